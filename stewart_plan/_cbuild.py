@@ -1,0 +1,164 @@
+"""Compile CasADi functions to a shared library with a batched, multi-threaded loop.
+
+CasADi's ``map`` called from Python converts numpy arrays to ``DM`` and back, which
+costs more than the arithmetic (DESIGN.md §10).  Here the CasADi-generated C of a
+per-sample function is wrapped in an OpenMP loop over samples that reads and writes
+numpy buffers in place (row ``k`` of each (N, n) C-contiguous array is sample ``k``),
+compiled once with the system C compiler and cached by a hash of the source.
+
+Used only by :mod:`stewart_plan.kinematics`.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform as _platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+_CFLAGS = ["-O3", "-fPIC", "-shared", "-fno-math-errno"]
+
+
+def cache_dir() -> Path:
+    """Where compiled kernels are kept (``$STEWART_PLAN_CACHE`` or ``~/.cache/stewart_plan``)."""
+    root = os.environ.get("STEWART_PLAN_CACHE")
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return Path(xdg or Path.home() / ".cache") / "stewart_plan"
+
+
+def find_compiler() -> str | None:
+    for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if cc and shutil.which(cc):
+            return shutil.which(cc)
+    return None
+
+
+def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w: int,
+                    sz_iw: int) -> str:
+    args = ", ".join([f"const casadi_real* in{i}" for i in range(n_in)]
+                     + [f"casadi_real* out{j}" for j in range(n_out)])
+    arg_set = "\n".join(f"    arg[{i}] = in{i} + k * {sizes_in[i]};" for i in range(n_in))
+    res_set = "\n".join(f"    res[{j}] = out{j} + k * {sizes_out[j]};" for j in range(n_out))
+    return f"""
+#include <stdint.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+
+int {name}_batch(long long n, int threads, {args}) {{
+  long long k;
+  int fail = 0;
+#ifdef _OPENMP
+  if (threads < 1) threads = omp_get_max_threads();
+#pragma omp parallel for schedule(static) num_threads(threads) if (n > 4096) reduction(|:fail)
+#endif
+  for (k = 0; k < n; ++k) {{
+    const casadi_real* arg[{max(n_in, 1)}];
+    casadi_real* res[{max(n_out, 1)}];
+    casadi_real w[{max(sz_w, 1)}];
+    casadi_int iw[{max(sz_iw, 1)}];
+{arg_set}
+{res_set}
+    fail |= {name}(arg, res, iw, w, 0);
+  }}
+  return fail;
+}}
+"""
+
+
+class BatchKernel:
+    """A compiled per-sample CasADi function evaluated over (N, n) numpy arrays.
+
+    ``kernel(a0, a1, ...)`` with C-contiguous float64 arrays of shape (N, n_i)
+    returns a list of (N, m_j) arrays.  All inputs and outputs must be dense
+    column vectors (use ``reshape`` for matrices; CasADi is column-major).
+    """
+
+    def __init__(self, fn: ca.Function, lib: ctypes.CDLL, name: str):
+        self.fn = fn
+        self.name = name
+        self.n_in = fn.n_in()
+        self.n_out = fn.n_out()
+        self.sizes_in = [fn.size1_in(i) * fn.size2_in(i) for i in range(self.n_in)]
+        self.sizes_out = [fn.size1_out(j) * fn.size2_out(j) for j in range(self.n_out)]
+        self._c = getattr(lib, name + "_batch")
+        ptr = ctypes.POINTER(ctypes.c_double)
+        self._c.argtypes = [ctypes.c_longlong, ctypes.c_int] + [ptr] * (self.n_in + self.n_out)
+        self._c.restype = ctypes.c_int
+        self._lib = lib
+        self.threads = 0  # 0 = all cores
+
+    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        if len(inputs) != self.n_in:
+            raise ValueError(f"{self.name}: expected {self.n_in} inputs, got {len(inputs)}")
+        n = inputs[0].shape[0]
+        arrs = []
+        for a, m in zip(inputs, self.sizes_in):
+            a = np.ascontiguousarray(a, dtype=np.float64)
+            if a.shape != (n, m):
+                raise ValueError(f"{self.name}: input of shape {a.shape}, expected ({n}, {m})")
+            arrs.append(a)
+        outs = [np.empty((n, m)) for m in self.sizes_out]
+        ptr = ctypes.POINTER(ctypes.c_double)
+        ptrs = [a.ctypes.data_as(ptr) for a in arrs + outs]
+        if n:
+            self._c(ctypes.c_longlong(n), ctypes.c_int(self.threads), *ptrs)
+        return outs
+
+
+def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True
+                    ) -> dict[str, BatchKernel] | None:
+    """Generate, compile (cached) and load batched kernels; None if no compiler works."""
+    cc = find_compiler()
+    if cc is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{tag}.c", {"with_header": False, "casadi_real": "double",
+                                           "casadi_int": "long long"})
+        for f in functions:
+            cg.add(f)
+        cg.generate(tmp + os.sep)
+        src = Path(tmp, f"{tag}.c").read_text()
+    for f in functions:
+        src += _wrapper_source(f.name(), f.n_in(), f.n_out(),
+                               [f.size1_in(i) * f.size2_in(i) for i in range(f.n_in())],
+                               [f.size1_out(j) * f.size2_out(j) for j in range(f.n_out())],
+                               f.sz_w(), f.sz_iw())
+    flags = _CFLAGS + (["-fopenmp"] if openmp else [])
+    key = hashlib.sha1((src + " ".join(flags) + cc + _platform.machine()
+                        + sys.platform).encode()).hexdigest()[:16]
+    cdir = cache_dir()
+    lib_path = cdir / f"{tag}_{key}.so"
+    if not lib_path.exists():
+        try:
+            cdir.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=cdir) as tmp:
+                c_path = Path(tmp, f"{tag}.c")
+                c_path.write_text(src)
+                out = Path(tmp, lib_path.name)
+                proc = subprocess.run([cc, *flags, str(c_path), "-o", str(out), "-lm"],
+                                      capture_output=True, text=True)
+                if proc.returncode != 0 and openmp:
+                    return compile_kernels(functions, tag, openmp=False)
+                if proc.returncode != 0:
+                    warnings.warn(f"stewart_plan: C compiler failed ({proc.stderr.strip()[:200]}); "
+                                  "using the slower CasADi map", RuntimeWarning, stacklevel=3)
+                    return None
+                os.replace(out, lib_path)  # atomic: a half-written library is never loaded
+        except OSError as exc:
+            warnings.warn(f"stewart_plan: cannot build compiled kernels ({exc}); "
+                          "using the slower CasADi map", RuntimeWarning, stacklevel=3)
+            return None
+    lib = ctypes.CDLL(str(lib_path))
+    return {f.name(): BatchKernel(f, lib, f.name()) for f in functions}

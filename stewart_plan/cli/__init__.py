@@ -1,0 +1,71 @@
+"""The ``stewart-plan`` command line.
+
+Each subcommand lives in its own module of this package and provides
+``register(subparsers)``, which adds its parser and sets ``func`` to a function
+``(args) -> int`` returning the exit code (DESIGN.md §7: 0 success and feasible,
+1 ran but a limit is violated or the plan is partial, 2 bad input).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from ..errors import SolverError, StewartInputError
+
+#: subcommand modules, in the order ``--help`` lists them
+COMMANDS = ("run", "plan", "check", "smooth", "export", "workspace", "codegen", "bench")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as for every other bad input
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+    parser = _Parser(prog="stewart-plan",
+                     description="Motion-compensation planning, limit verification and leg-"
+                                 "setpoint export for 6-UPS Stewart platforms whose base moves.")
+    parser.add_argument("--version", action="version", version=f"stewart-plan {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"{__name__}.{name}":
+                continue  # subcommand not built yet
+            raise
+        mod.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except StewartInputError as exc:
+        print(f"stewart-plan {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except SolverError as exc:
+        print(f"stewart-plan {args.command}: solver failed ({exc.status}): {exc}", file=sys.stderr)
+        return 1
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f"stewart-plan {args.command}: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"stewart-plan {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,43 @@
+"""The package's own exception types.
+
+Every problem with what a user gave us (a file, a key, an array) raises
+:class:`StewartInputError`, a ``ValueError`` whose message is one line naming
+where the problem is (file, line, key) and what was expected.  The command line
+prints that line and exits with status 2.
+"""
+from __future__ import annotations
+
+import os
+
+
+class StewartInputError(ValueError):
+    """Bad input: malformed file, wrong units, impossible geometry, bad array shape."""
+
+
+class SolverError(RuntimeError):
+    """A numerical solver failed; ``status`` holds the solver's own status string."""
+
+    def __init__(self, message: str, status: str = "unknown"):
+        super().__init__(message)
+        self.status = status
+
+
+def where(source: str | os.PathLike | None = None, line: int | None = None,
+          key: str | None = None) -> str:
+    """Format a location prefix such as ``base.csv:12: column 'z_mm'``."""
+    parts = []
+    if source is not None:
+        parts.append(str(source) + (f":{line}" if line is not None else ""))
+    elif line is not None:
+        parts.append(f"line {line}")
+    if key is not None:
+        parts.append(f"{key}")
+    return ": ".join(parts)
+
+
+def input_error(message: str, source=None, line: int | None = None,
+                key: str | None = None) -> StewartInputError:
+    """Build a one-line :class:`StewartInputError` with its location prefix."""
+    loc = where(source, line, key)
+    text = f"{loc}: {message}" if loc else message
+    return StewartInputError(" ".join(text.split("\n")))

@@ -1,0 +1,414 @@
+"""File reading and writing shared by every stage.
+
+* strict numeric CSV reading with one-line errors naming file, line and column;
+* unit suffixes in column and key names (``_mm``, ``_deg``, ``_mm_s`` ...);
+* TOML loading with located errors and a check for unknown keys;
+* atomic writes (write to a temporary name in the same folder, then rename), so
+  nothing half-written is ever left behind.
+"""
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import os
+import re
+import tempfile
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Iterator, Mapping
+
+import numpy as np
+
+from .errors import input_error
+
+#: factor that converts a value carrying the suffix into SI
+UNIT_FACTORS: dict[str, float] = {
+    "m": 1.0, "mm": 1e-3, "cm": 1e-2,
+    "rad": 1.0, "deg": math.pi / 180.0,
+    "s": 1.0, "ms": 1e-3,
+    "m_s": 1.0, "mm_s": 1e-3,
+    "m_s2": 1.0, "mm_s2": 1e-3,
+    "m_s3": 1.0, "mm_s3": 1e-3,
+    "rad_s": 1.0, "deg_s": math.pi / 180.0,
+    "rad_s2": 1.0, "deg_s2": math.pi / 180.0,
+    "hz": 1.0, "Hz": 1.0,
+}
+#: which physical dimension each suffix measures
+UNIT_KIND: dict[str, str] = {
+    "m": "length", "mm": "length", "cm": "length",
+    "rad": "angle", "deg": "angle",
+    "s": "time", "ms": "time",
+    "m_s": "speed", "mm_s": "speed", "m_s2": "accel", "mm_s2": "accel",
+    "m_s3": "jerk", "mm_s3": "jerk",
+    "rad_s": "angular speed", "deg_s": "angular speed",
+    "rad_s2": "angular accel", "deg_s2": "angular accel",
+}
+
+POSE_DOFS = ("x", "y", "z", "rx", "ry", "rz")
+POSE_KIND = {"x": "length", "y": "length", "z": "length",
+             "rx": "angle", "ry": "angle", "rz": "angle"}
+#: the canonical pose columns of DESIGN.md §7
+POSE_COLUMNS = ("x_m", "y_m", "z_m", "rx_deg", "ry_deg", "rz_deg")
+
+
+def split_unit(name: str) -> tuple[str, str | None]:
+    """Split ``'z_mm'`` into ``('z', 'mm')``; longest known suffix wins."""
+    best = None
+    for unit in UNIT_FACTORS:
+        if name.endswith("_" + unit) and len(name) > len(unit) + 1:
+            if best is None or len(unit) > len(best):
+                best = unit
+    if best is None:
+        return name, None
+    return name[: -len(best) - 1], best
+
+
+@dataclass(frozen=True)
+class Table:
+    """A numeric CSV: column names, data (rows, columns) and source line numbers."""
+
+    path: str
+    columns: tuple[str, ...]
+    data: np.ndarray
+    lines: np.ndarray
+
+    def has(self, name: str) -> bool:
+        return name in self.columns
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.columns.index(name)]
+
+
+def read_numeric_csv(path: str | os.PathLike) -> Table:
+    """Read a CSV file with one header row and numeric cells only.
+
+    Raises :class:`StewartInputError` naming the file, line and column for an
+    empty file, duplicate or empty column names, rows of the wrong length,
+    non-numeric cells and NaN/inf.
+    """
+    path = str(path)
+    try:
+        with open(path, newline="") as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        raise input_error("file not found", path) from None
+    except IsADirectoryError:
+        raise input_error("is a folder, expected a CSV file", path) from None
+    except UnicodeDecodeError:
+        raise input_error("not a text file, expected CSV", path) from None
+    rows = [(i + 1, r) for i, r in enumerate(csv.reader(io.StringIO(text)))]
+    rows = [(n, r) for n, r in rows if r and any(c.strip() for c in r)
+            and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise input_error("empty file, expected a header row and data rows", path)
+    hline, header = rows[0]
+    header = [h.strip() for h in header]
+    for h in header:
+        if not h:
+            raise input_error("empty column name in the header", path, hline)
+        try:
+            float(h)
+        except ValueError:
+            pass
+        else:
+            raise input_error(f"header expected, found the number '{h}'", path, hline)
+    seen = set()
+    for h in header:
+        if h in seen:
+            raise input_error(f"duplicate column '{h}'", path, hline)
+        seen.add(h)
+    if len(rows) < 2:
+        raise input_error("no data rows after the header", path)
+    data = np.empty((len(rows) - 1, len(header)))
+    lines = np.empty(len(rows) - 1, dtype=int)
+    for k, (n, r) in enumerate(rows[1:]):
+        if len(r) != len(header):
+            raise input_error(f"row has {len(r)} cells, expected {len(header)} "
+                              f"(one per header column)", path, n)
+        for j, cell in enumerate(r):
+            try:
+                v = float(cell)
+            except ValueError:
+                raise input_error(f"column '{header[j]}': '{cell.strip()}' is not a number",
+                                  path, n) from None
+            if not math.isfinite(v):
+                raise input_error(f"column '{header[j]}': {cell.strip()} is not a finite number",
+                                  path, n)
+            data[k, j] = v
+        lines[k] = n
+    return Table(path, tuple(header), data, lines)
+
+
+def check_time(t: np.ndarray, source=None, lines: np.ndarray | None = None,
+               key: str = "t_s") -> None:
+    """Require strictly increasing, finite times."""
+    t = np.asarray(t, float)
+    if t.ndim != 1 or t.size < 1:
+        raise input_error("expected a 1-D array of times", source, key=key)
+    if not np.all(np.isfinite(t)):
+        raise input_error("times must be finite", source, key=key)
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        k = int(bad[0]) + 1
+        line = int(lines[k]) if lines is not None else None
+        raise input_error(f"column '{key}': time {t[k]:g} s does not increase "
+                          f"(previous {t[k-1]:g} s); times must be strictly increasing",
+                          source, line)
+
+
+def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.ndarray | None:
+    """Extract a pose (N, 6) in SI from columns ``{prefix}{dof}_{unit}``.
+
+    Each DOF must appear exactly once, with a length unit for x, y, z and an
+    angle unit for rx, ry, rz.  Returns None if ``required`` is False and none of
+    the columns is present.
+    """
+    found: dict[str, tuple[int, str, str]] = {}
+    for j, name in enumerate(table.columns):
+        if not name.startswith(prefix):
+            continue
+        stem, unit = split_unit(name[len(prefix):])
+        if stem not in POSE_DOFS:
+            continue
+        if unit is None:
+            raise input_error(f"column '{name}' has no unit suffix; expected e.g. "
+                              f"'{prefix}{stem}_{'m' if POSE_KIND[stem] == 'length' else 'deg'}'",
+                              table.path, int(table.lines[0]) - 1 if table.lines.size else None)
+        if UNIT_KIND.get(unit) != POSE_KIND[stem]:
+            raise input_error(f"column '{name}': unit '{unit}' is not a {POSE_KIND[stem]} unit "
+                              f"(expected {'m or mm' if POSE_KIND[stem] == 'length' else 'deg or rad'})",
+                              table.path)
+        if stem in found:
+            raise input_error(f"columns '{found[stem][2]}' and '{name}' both give {prefix}{stem}",
+                              table.path)
+        found[stem] = (j, unit, name)
+    if not found and not required:
+        return None
+    missing = [prefix + d for d in POSE_DOFS if d not in found]
+    if missing:
+        raise input_error("missing column(s) " + ", ".join(f"'{m}_*'" for m in missing)
+                          + f"; expected {', '.join(prefix + c for c in POSE_COLUMNS)}",
+                          table.path)
+    out = np.empty((table.data.shape[0], 6))
+    for i, d in enumerate(POSE_DOFS):
+        j, unit, _ = found[d]
+        out[:, i] = table.data[:, j] * UNIT_FACTORS[unit]
+    return out
+
+
+def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
+    """Reject columns we would silently ignore (a typo, an unknown unit)."""
+    prefixes = tuple(known_prefixes)
+    for name in table.columns:
+        if name == "t_s":
+            continue
+        ok = False
+        for p in prefixes:
+            if name.startswith(p):
+                stem, unit = split_unit(name[len(p):])
+                if stem in POSE_DOFS and unit is not None:
+                    ok = True
+                    break
+                if stem in POSE_DOFS and unit is None:
+                    ok = True  # reported with a better message by pose_columns
+                    break
+        if not ok:
+            stem, unit = split_unit(name)
+            if unit is None and "_" in name:
+                raise input_error(f"column '{name}': unknown unit suffix '{name.rsplit('_', 1)[1]}' "
+                                  f"(known: m, mm, rad, deg)", table.path)
+            raise input_error(f"unexpected column '{name}'", table.path)
+
+
+def time_column(table: Table) -> np.ndarray:
+    """The time column in seconds (``t_s`` or ``t_ms``), checked to increase."""
+    for name, f in (("t_s", 1.0), ("t_ms", 1e-3)):
+        if table.has(name):
+            t = table.column(name) * f
+            check_time(t, table.path, table.lines, name)
+            return t
+    raise input_error("missing time column 't_s'", table.path)
+
+
+# --------------------------------------------------------------------------- TOML
+
+def load_toml(path: str | os.PathLike) -> dict:
+    """Parse a TOML file; errors name the file and the line."""
+    path = str(path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise input_error("file not found", path) from None
+    except IsADirectoryError:
+        raise input_error("is a folder, expected a TOML file", path) from None
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
+        if m:
+            base = msg[: m.start()].strip()
+            raise input_error(f"malformed TOML: {base} (column {m.group(2)})", path,
+                              int(m.group(1))) from None
+        raise input_error(f"malformed TOML: {msg}", path) from None
+    except UnicodeDecodeError:
+        raise input_error("not a text file, expected TOML", path) from None
+
+
+def reject_unknown(table: Mapping, known: Iterable[str], source, section: str) -> None:
+    """Raise for the first key of ``table`` not in ``known``."""
+    known = list(known)
+    for k in table:
+        if k not in known:
+            import difflib
+            close = difflib.get_close_matches(k, known, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(known)}"
+            raise input_error(f"unknown key{hint}", source, key=f"[{section}] {k}" if section else k)
+
+
+def get_number(table: Mapping, key: str, default, source, section: str,
+               positive: bool = False, nonnegative: bool = False, integer: bool = False):
+    """Read a finite number from a TOML table with a located error."""
+    if key not in table:
+        return default
+    v = table[key]
+    label = f"[{section}] {key}" if section else key
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise input_error(f"expected a number, got {type(v).__name__} {v!r}", source, key=label)
+    if integer and not float(v).is_integer():
+        raise input_error(f"expected an integer, got {v!r}", source, key=label)
+    v = float(v)
+    if not math.isfinite(v):
+        raise input_error(f"expected a finite number, got {v!r}", source, key=label)
+    if positive and v <= 0:
+        raise input_error(f"expected a positive number, got {v:g}", source, key=label)
+    if nonnegative and v < 0:
+        raise input_error(f"expected a number >= 0, got {v:g}", source, key=label)
+    return int(v) if integer else v
+
+
+def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None):
+    """Read a list of finite numbers from a TOML table with a located error."""
+    if key not in table:
+        return default
+    v = table[key]
+    label = f"[{section}] {key}" if section else key
+    if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                          for x in v):
+        raise input_error(f"expected a list of numbers, got {v!r}", source, key=label)
+    if length is not None and len(v) != length:
+        raise input_error(f"expected {length} numbers, got {len(v)}", source, key=label)
+    arr = np.asarray(v, float)
+    if not np.all(np.isfinite(arr)):
+        raise input_error("expected finite numbers", source, key=label)
+    return arr
+
+
+def get_string(table: Mapping, key: str, default, source, section: str,
+               choices: Iterable[str] | None = None):
+    if key not in table:
+        return default
+    v = table[key]
+    label = f"[{section}] {key}" if section else key
+    if not isinstance(v, str):
+        raise input_error(f"expected a string, got {v!r}", source, key=label)
+    if choices is not None and v not in choices:
+        raise input_error(f"'{v}' is not one of: {', '.join(choices)}", source, key=label)
+    return v
+
+
+def toml_dumps(sections: Mapping[str, Mapping]) -> str:
+    """Write simple TOML: tables of numbers, strings, bools and lists of numbers."""
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (int, np.integer)):
+            return str(int(v))
+        if isinstance(v, (float, np.floating)):
+            return repr(float(v))
+        if isinstance(v, (list, tuple, np.ndarray)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        raise TypeError(f"cannot write {type(v).__name__} to TOML")
+    out = []
+    for name, table in sections.items():
+        out.append(f"[{name}]")
+        for k, v in table.items():
+            out.append(f"{k} = {val(v)}")
+        out.append("")
+    return "\n".join(out)
+
+
+# --------------------------------------------------------------------------- atomic writes
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.IOBase]:
+    """Open a temporary file beside ``path``; rename it over ``path`` on success.
+
+    On any exception the temporary file is removed and ``path`` is untouched.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode, **kw) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_text_atomic(path, text: str) -> None:
+    with atomic_open(path, "w", newline="") as fh:
+        fh.write(text)
+
+
+def write_json_atomic(path, obj) -> None:
+    write_text_atomic(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.bool_,)):
+        return bool(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def write_csv_atomic(path, header: Iterable[str], data: np.ndarray, fmt: str = "%.9g") -> None:
+    """Write a numeric table with one header row, atomically."""
+    header = list(header)
+    data = np.asarray(data, float)
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise ValueError(f"data shape {data.shape} does not match {len(header)} columns")
+    buf = io.StringIO()
+    buf.write(",".join(header) + "\n")
+    np.savetxt(buf, data, delimiter=",", fmt=fmt)
+    write_text_atomic(path, buf.getvalue())
+
+
+def ensure_output_dir(path: str | os.PathLike) -> Path:
+    """Create ``path`` if needed and check it is a writable folder."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise input_error("exists and is not a folder", p) from None
+    except OSError as exc:
+        raise input_error(f"cannot create output folder ({exc.strerror})", p) from None
+    if not p.is_dir():
+        raise input_error("exists and is not a folder", p)
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise input_error("output folder is not writable", p)
+    return p

@@ -1,0 +1,336 @@
+"""The platform model: anchor geometry, stroke, joint and actuator limits.
+
+All attributes are SI (m, rad, s).  Files carry units in their key names
+(``radius_upper_mm``, ``joint_limit_deg`` ...) and :meth:`Platform.from_toml`
+converts.  See DESIGN.md §2–§3 for the conventions.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from .errors import input_error
+from .files import (get_number, get_numbers, get_string, load_toml, reject_unknown,
+                    toml_dumps, write_text_atomic)
+
+DEG = math.pi / 180.0
+JOINT_MODELS = ("paper", "hardware")
+
+#: Defaults for a small electric linear actuator (150 mm stroke class, ball-screw,
+#: ~100 mm/s no-load speed).  The paper gives none; problem files override them.
+DEFAULT_MAX_SPEED = 0.100      # m/s
+DEFAULT_MAX_ACCEL = 1.000      # m/s^2
+DEFAULT_MAX_JERK = 20.0        # m/s^3
+#: singularity guard: smallest allowed inverse condition number of the scaled J_U
+DEFAULT_MIN_CONDITIONING = 0.02
+
+# Paper, §4.1 and Table 1
+_PAPER_RADIUS = 0.184
+_PAPER_ALPHA_U = (15.0, 105.0, 135.0, 225.0, 255.0, 345.0)
+_PAPER_ALPHA_B = (45.0, 75.0, 165.0, 195.0, 285.0, 315.0)
+_PAPER_Z_MIN = 0.415705        # lowest joint-plane height, zero rotation (paper §4.1)
+_PAPER_STROKE = 0.150
+
+
+def _paper_min_length() -> float:
+    # l_min follows from the paper's lowest height: every leg spans the same
+    # horizontal chord 2 r sin(15 deg) at zero rotation.
+    chord = 2 * _PAPER_RADIUS * math.sin(15 * DEG)
+    return math.hypot(_PAPER_Z_MIN, chord)
+
+
+_TOML_KEYS = (
+    "preset", "name", "joint_model",
+    "radius_mm", "radius_upper_mm", "radius_lower_mm",
+    "anchors_upper_deg", "anchors_lower_deg",
+    "min_length_mm", "stroke_mm",
+    "joint_limit_deg", "universal_limit_deg", "spherical_limit_deg",
+    "max_speed_mm_s", "max_accel_mm_s2", "max_jerk_mm_s3",
+    "min_conditioning",
+)
+
+
+@dataclass(frozen=True)
+class Platform:
+    """Geometry and limits of a 6-UPS Stewart platform (SI units).
+
+    Leg ``i`` (0..5 in arrays, 1..6 in files) joins the upper anchor
+    ``P_i = r_U (cos a_Ui, sin a_Ui, 0)`` (upper frame) to the lower anchor
+    ``O_i = r_B (cos a_Bi, sin a_Bi, 0)`` (lower frame).  Its length is
+    ``l_i = l_min + D_i`` with stroke ``D_i`` in ``[0, stroke]``.
+
+    Joint-limit models: ``paper`` bounds |psi|, |gamma| by ``joint_limit``
+    (paper eq. 51); ``hardware`` bounds |psi|, |gamma| by ``universal_limit``
+    and the spherical-joint tilt by ``spherical_limit``.
+    """
+
+    radius_upper: float = _PAPER_RADIUS
+    radius_lower: float = _PAPER_RADIUS
+    anchors_upper: tuple[float, ...] = tuple(a * DEG for a in _PAPER_ALPHA_U)
+    anchors_lower: tuple[float, ...] = tuple(a * DEG for a in _PAPER_ALPHA_B)
+    min_length: float = field(default_factory=_paper_min_length)
+    stroke: float = _PAPER_STROKE
+    joint_model: str = "paper"
+    joint_limit: float = 24.25 * DEG
+    universal_limit: float = 32.25 * DEG
+    spherical_limit: float = 24.25 * DEG
+    max_speed: float = DEFAULT_MAX_SPEED
+    max_accel: float = DEFAULT_MAX_ACCEL
+    max_jerk: float = DEFAULT_MAX_JERK
+    min_conditioning: float = DEFAULT_MIN_CONDITIONING
+    name: str = "paper"
+
+    # ------------------------------------------------------------------ construction
+    def __post_init__(self):
+        object.__setattr__(self, "anchors_upper", tuple(float(a) for a in self.anchors_upper))
+        object.__setattr__(self, "anchors_lower", tuple(float(a) for a in self.anchors_lower))
+        self.validate()
+
+    @classmethod
+    def paper(cls, **overrides) -> "Platform":
+        """The platform of Mohamed & Ali (Table 1, eq. 51), DESIGN.md §3."""
+        return cls(**overrides)
+
+    def replace(self, **changes) -> "Platform":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def validate(self, source=None) -> None:
+        """Raise :class:`StewartInputError` naming the offending field."""
+        def bad(key, msg):
+            raise input_error(msg, source, key=key)
+        for key in ("radius_upper", "radius_lower", "min_length", "stroke", "max_speed",
+                    "max_accel", "max_jerk", "joint_limit", "universal_limit",
+                    "spherical_limit"):
+            v = getattr(self, key)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                bad(key, f"must be a positive finite number, got {v!r}")
+        if not (0 <= self.min_conditioning < 1):
+            bad("min_conditioning", f"must be in [0, 1), got {self.min_conditioning!r}")
+        for key in ("anchors_upper", "anchors_lower"):
+            a = getattr(self, key)
+            if len(a) != 6:
+                bad(key, f"expected 6 anchor angles (one per leg), got {len(a)}")
+            if not all(math.isfinite(x) for x in a):
+                bad(key, "anchor angles must be finite")
+        if self.joint_model not in JOINT_MODELS:
+            bad("joint_model", f"'{self.joint_model}' is not one of: {', '.join(JOINT_MODELS)}")
+        for key, pts in (("anchors_upper", self.upper_points), ("anchors_lower", self.lower_points)):
+            d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=-1)
+            d[np.diag_indices(6)] = np.inf
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            if d[i, j] < 1e-4:
+                bad(key, f"anchors of legs {i + 1} and {j + 1} coincide "
+                         f"({d[i, j] * 1e3:.3g} mm apart); anchors must be distinct")
+        for lim in ("joint_limit", "universal_limit", "spherical_limit"):
+            if getattr(self, lim) >= math.pi / 2:
+                bad(lim, "joint limits must be below 90 deg")
+        # home pose: every leg within the stroke, joint angles within limits
+        z = self.home_height()
+        if z is None:
+            raise input_error("no reachable home pose: at zero rotation no height puts every "
+                              "leg within [min_length, min_length + stroke]", source,
+                              key="min_length/stroke/radius")
+
+    # ------------------------------------------------------------------ derived geometry
+    @property
+    def upper_points(self) -> np.ndarray:
+        """(6, 3) upper anchors ``P_i`` in the upper frame, m."""
+        a = np.asarray(self.anchors_upper)
+        return self.radius_upper * np.stack([np.cos(a), np.sin(a), np.zeros(6)], axis=1)
+
+    @property
+    def lower_points(self) -> np.ndarray:
+        """(6, 3) lower anchors ``O_i`` in the lower frame, m."""
+        a = np.asarray(self.anchors_lower)
+        return self.radius_lower * np.stack([np.cos(a), np.sin(a), np.zeros(6)], axis=1)
+
+    @property
+    def max_length(self) -> float:
+        return self.min_length + self.stroke
+
+    @property
+    def psi_limit(self) -> float:
+        """Bound on |psi_i| under the active joint model, rad."""
+        return self.joint_limit if self.joint_model == "paper" else self.universal_limit
+
+    @property
+    def gamma_limit(self) -> float:
+        """Bound on |gamma_i| under the active joint model, rad."""
+        return self.psi_limit
+
+    @property
+    def tilt_limit(self) -> float | None:
+        """Bound on the spherical-joint tilt, rad, or None when the model has none."""
+        return None if self.joint_model == "paper" else self.spherical_limit
+
+    def with_joint_model(self, model: str) -> "Platform":
+        return self.replace(joint_model=model)
+
+    def _chords(self) -> np.ndarray:
+        """Horizontal distance of each leg's anchors at zero rotation, m."""
+        return np.linalg.norm(self.upper_points[:, :2] - self.lower_points[:, :2], axis=1)
+
+    def height_for_length(self, length: float) -> np.ndarray:
+        """Per-leg height (zero rotation, base at rest) at which leg i has ``length``."""
+        c = self._chords()
+        return np.sqrt(np.maximum(length ** 2 - c ** 2, 0.0))
+
+    def vertical_range(self) -> tuple[float, float]:
+        """Lowest and highest joint-plane height at zero rotation with legs in stroke, m.
+
+        Ignores joint angles (see :mod:`stewart_plan.workspace` for the full check).
+        """
+        c = self._chords()
+        lo = float(np.max(np.sqrt(np.maximum(self.min_length ** 2 - c ** 2, 0.0))))
+        hi = float(np.min(np.sqrt(np.maximum(self.max_length ** 2 - c ** 2, 0.0))))
+        return lo, hi
+
+    def home_height(self) -> float | None:
+        """Height of the home pose: zero rotation, legs as close to mid-stroke as possible.
+
+        For a symmetric platform (the paper's) every leg is exactly at mid-stroke.
+        Returns None if no height keeps every leg within the stroke.
+        """
+        c = self._chords()
+        if np.any(c >= self.max_length):
+            return None
+        lo, hi = self.vertical_range()
+        if not lo <= hi:
+            return None
+        mid = self.min_length + 0.5 * self.stroke
+        z = float(np.mean(np.sqrt(np.maximum(mid ** 2 - c ** 2, 0.0))))
+        return min(max(z, lo), hi)
+
+    def home_pose(self) -> np.ndarray:
+        """(6,) home pose of the upper platform with the base at rest, SI."""
+        return np.array([0.0, 0.0, self.home_height(), 0.0, 0.0, 0.0])
+
+    # ------------------------------------------------------------------ files
+    def limits_dict(self) -> dict:
+        """Limits with unit-named keys, as written in report.json (DESIGN.md §7)."""
+        d = {
+            "stroke_mm": [0.0, self.stroke * 1e3],
+            "min_length_mm": self.min_length * 1e3,
+            "max_speed_mm_s": self.max_speed * 1e3,
+            "max_accel_mm_s2": self.max_accel * 1e3,
+            "max_jerk_mm_s3": self.max_jerk * 1e3,
+            "joint_model": self.joint_model,
+            "joint_limit_deg": {"psi": self.psi_limit / DEG, "gamma": self.gamma_limit / DEG},
+            "min_conditioning": self.min_conditioning,
+        }
+        if self.tilt_limit is not None:
+            d["joint_limit_deg"]["tilt"] = self.tilt_limit / DEG
+        return d
+
+    def to_dict(self) -> dict:
+        """The platform as the unit-named keys of a ``[platform]`` TOML table."""
+        return {
+            "name": self.name,
+            "joint_model": self.joint_model,
+            "radius_upper_mm": self.radius_upper * 1e3,
+            "radius_lower_mm": self.radius_lower * 1e3,
+            "anchors_upper_deg": [a / DEG for a in self.anchors_upper],
+            "anchors_lower_deg": [a / DEG for a in self.anchors_lower],
+            "min_length_mm": self.min_length * 1e3,
+            "stroke_mm": self.stroke * 1e3,
+            "joint_limit_deg": self.joint_limit / DEG,
+            "universal_limit_deg": self.universal_limit / DEG,
+            "spherical_limit_deg": self.spherical_limit / DEG,
+            "max_speed_mm_s": self.max_speed * 1e3,
+            "max_accel_mm_s2": self.max_accel * 1e3,
+            "max_jerk_mm_s3": self.max_jerk * 1e3,
+            "min_conditioning": self.min_conditioning,
+        }
+
+    def to_toml(self, path: str | Path | None = None) -> str:
+        """TOML text of this platform (a ``[platform]`` table); written atomically if ``path``."""
+        text = toml_dumps({"platform": self.to_dict()})
+        if path is not None:
+            write_text_atomic(path, text)
+        return text
+
+    def fingerprint(self) -> str:
+        """Short hash of the geometry (used to match plan files to platforms)."""
+        import hashlib
+        g = self.to_dict()
+        g.pop("name")
+        return hashlib.sha1(repr(sorted(g.items())).encode()).hexdigest()[:12]
+
+    @classmethod
+    def from_mapping(cls, table: Mapping, source=None, section: str = "platform") -> "Platform":
+        """Build from a ``[platform]`` table with unit-named keys (see README)."""
+        if not isinstance(table, Mapping):
+            raise input_error("expected a table", source, key=f"[{section}]")
+        reject_unknown(table, _TOML_KEYS, source, section)
+        preset = get_string(table, "preset", "paper", source, section, choices=("paper",))
+        base = cls.paper() if preset == "paper" else None
+        kw = {}
+
+        def mm(key, attr):
+            v = get_number(table, key, None, source, section)
+            if v is not None:
+                kw[attr] = v * 1e-3
+
+        def deg(key, attr):
+            v = get_number(table, key, None, source, section)
+            if v is not None:
+                kw[attr] = v * DEG
+
+        if "radius_mm" in table:
+            r = get_number(table, "radius_mm", None, source, section) * 1e-3
+            kw["radius_upper"] = kw["radius_lower"] = r
+        mm("radius_upper_mm", "radius_upper")
+        mm("radius_lower_mm", "radius_lower")
+        for key, attr in (("anchors_upper_deg", "anchors_upper"), ("anchors_lower_deg", "anchors_lower")):
+            if key in table:
+                a = get_numbers(table, key, None, source, section)
+                if len(a) != 6:
+                    raise input_error(f"expected 6 anchor angles (one per leg), got {len(a)}",
+                                      source, key=f"[{section}] {key}")
+                kw[attr] = tuple(a * DEG)
+        mm("min_length_mm", "min_length")
+        mm("stroke_mm", "stroke")
+        deg("joint_limit_deg", "joint_limit")
+        deg("universal_limit_deg", "universal_limit")
+        deg("spherical_limit_deg", "spherical_limit")
+        mm("max_speed_mm_s", "max_speed")
+        mm("max_accel_mm_s2", "max_accel")
+        mm("max_jerk_mm_s3", "max_jerk")
+        v = get_number(table, "min_conditioning", None, source, section)
+        if v is not None:
+            kw["min_conditioning"] = v
+        kw["joint_model"] = get_string(table, "joint_model", base.joint_model, source, section,
+                                       choices=JOINT_MODELS)
+        kw["name"] = get_string(table, "name", base.name if not kw else "custom", source, section)
+        # validate with keys named as the file names them
+        names = {"radius_upper": "radius_upper_mm", "radius_lower": "radius_lower_mm",
+                 "min_length": "min_length_mm", "stroke": "stroke_mm",
+                 "anchors_upper": "anchors_upper_deg", "anchors_lower": "anchors_lower_deg",
+                 "max_speed": "max_speed_mm_s", "max_accel": "max_accel_mm_s2",
+                 "max_jerk": "max_jerk_mm_s3", "joint_limit": "joint_limit_deg",
+                 "universal_limit": "universal_limit_deg", "spherical_limit": "spherical_limit_deg"}
+        try:
+            return replace(base, **kw)
+        except ValueError as exc:
+            msg = str(exc)
+            for attr, key in sorted(names.items(), key=lambda kv: -len(kv[0])):
+                if msg.startswith(attr + ":"):
+                    msg = msg[len(attr) + 1:].strip()
+                    raise input_error(msg, source, key=f"[{section}] {key}") from None
+            raise input_error(msg, source, key=f"[{section}]") from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Platform":
+        """Load a platform file: either a ``[platform]`` table or the same keys at top level."""
+        data = load_toml(path)
+        if "platform" in data:
+            extra = [k for k in data if k != "platform"]
+            table = data["platform"]
+        else:
+            table = data
+        return cls.from_mapping(table, source=str(path))

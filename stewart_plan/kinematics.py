@@ -1,0 +1,389 @@
+"""Generalized inverse kinematics of a 6-UPS platform whose base moves (Mohamed & Ali).
+
+The IK is written **once**, symbolically in CasADi (:func:`leg_expressions`); every
+derivative (Jacobians w.r.t. both poses, leg speeds and accelerations) comes from
+automatic differentiation.  :class:`Kinematics` compiles the per-pose functions once
+per platform and evaluates them over whole trajectories:
+
+* ``compiled`` (default when a C compiler exists): CasADi-generated C inside an OpenMP
+  loop over samples that reads and writes numpy buffers in place;
+* ``map``: ``Function.map`` with numpy <-> DM conversion (no compiler needed);
+* ``jit``: CasADi's own JIT of the mapped function, called through ``Function.buffer``.
+
+Conventions (DESIGN.md §2): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI units;
+``R_U = Rx Ry Rz`` (upper), ``R_B = Rz Ry Rx`` (lower, ship convention).
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .errors import SolverError, input_error
+from .geometry import Platform
+
+__all__ = ["Kinematics", "LegStates", "leg_expressions", "rot_upper", "rot_lower"]
+
+
+# --------------------------------------------------------------------------- symbolic model
+
+def _rx(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
+
+
+def _ry(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
+
+
+def _rz(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+
+
+def rot_upper(theta):
+    """Upper-platform rotation ``Rx(thx) Ry(thy) Rz(thz)`` (paper eq. 9, 16)."""
+    return ca.mtimes([_rx(theta[0]), _ry(theta[1]), _rz(theta[2])])
+
+
+def rot_lower(theta):
+    """Lower-platform rotation ``Rz(thz) Ry(thy) Rx(thx)`` (roll, pitch, yaw)."""
+    return ca.mtimes([_rz(theta[2]), _ry(theta[1]), _rx(theta[0])])
+
+
+def leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]:
+    """The IK of one pose pair as CasADi expressions (SX or MX).
+
+    Returns ``length`` (6), ``unit`` (3x6, columns e_i in {abs}), ``psi``, ``gamma``
+    (universal joint, lower frame), ``cos_tilt`` and ``tilt`` (spherical joint),
+    each a 6-vector.
+    """
+    P = platform.upper_points
+    O = platform.lower_points
+    aB = np.asarray(platform.anchors_lower)
+    RU = rot_upper(q_upper[3:6])
+    RB = rot_lower(q_lower[3:6])
+    pU = q_upper[0:3]
+    pB = q_lower[0:3]
+    nU = RU[:, 2]
+    lengths, units, psis, gammas, ctilts, tilts = [], [], [], [], [], []
+    for i in range(6):
+        r = pU + ca.mtimes(RU, ca.DM(P[i])) - pB - ca.mtimes(RB, ca.DM(O[i]))
+        l = ca.sqrt(ca.sumsqr(r))
+        e = r / l
+        eb = ca.mtimes(RB.T, e)            # leg direction in the lower frame
+        ca_, sa_ = float(np.cos(aB[i])), float(np.sin(aB[i]))
+        gammas.append(ca.asin(eb[0] * ca_ + eb[1] * sa_))
+        psis.append(ca.atan2(eb[0] * sa_ - eb[1] * ca_, eb[2]))
+        ct = ca.dot(e, nU)
+        ctilts.append(ct)
+        tilts.append(ca.atan2(ca.norm_2(ca.cross(e, nU)), ct))
+        lengths.append(l)
+        units.append(e)
+    return {
+        "length": ca.vertcat(*lengths),
+        "unit": ca.horzcat(*units),
+        "psi": ca.vertcat(*psis),
+        "gamma": ca.vertcat(*gammas),
+        "cos_tilt": ca.vertcat(*ctilts),
+        "tilt": ca.vertcat(*tilts),
+    }
+
+
+def rate_expressions(platform: Platform, q_upper, q_lower, dq_upper, dq_lower,
+                     ddq_upper, ddq_lower) -> dict[str, Any]:
+    """Leg Jacobians, speeds and accelerations by AD (SX or MX expressions).
+
+    ``jacobian_upper = dl/dq_U`` and ``jacobian_lower = dl/dq_B`` (6x6);
+    ``velocity = J_U dq_U + J_B dq_B``;
+    ``acceleration = J_U ddq_U + J_B ddq_B + d(J)/dt dq`` (the last term by a
+    directional derivative of the velocity along the pose rates).
+    """
+    ex = leg_expressions(platform, q_upper, q_lower)
+    l = ex["length"]
+    q = ca.vertcat(q_upper, q_lower)
+    dq = ca.vertcat(dq_upper, dq_lower)
+    ddq = ca.vertcat(ddq_upper, ddq_lower)
+    JU = ca.jacobian(l, q_upper)
+    JB = ca.jacobian(l, q_lower)
+    v = ca.jtimes(l, q, dq)
+    a = ca.jtimes(v, q, dq) + ca.jtimes(l, q, ddq)
+    ex.update(jacobian_upper=JU, jacobian_lower=JB, velocity=v, acceleration=a)
+    return ex
+
+
+# --------------------------------------------------------------------------- results
+
+@dataclass(frozen=True)
+class LegStates:
+    """Leg quantities over a trajectory (SI).  Arrays are time-first.
+
+    For (N, 6) pose input: ``length``, ``stroke``, ``psi``, ``gamma``, ``tilt``,
+    ``velocity``, ``acceleration`` are (N, 6); ``unit`` is (N, 6, 3);
+    ``jacobian_upper``/``jacobian_lower`` are (N, 6, 6) with
+    ``[k, i, j] = d l_i / d q_j``; ``conditioning`` is (N,), the inverse condition
+    number of J_U with its rotational columns divided by the upper radius (1 =
+    isotropic, 0 = singular).  For a single (6,) pose the leading axis is dropped.
+    ``velocity`` and ``acceleration`` are None when no rates were given.
+    """
+
+    length: np.ndarray
+    stroke: np.ndarray
+    psi: np.ndarray
+    gamma: np.ndarray
+    tilt: np.ndarray
+    velocity: np.ndarray | None = None
+    acceleration: np.ndarray | None = None
+    unit: np.ndarray | None = None
+    jacobian_upper: np.ndarray | None = None
+    jacobian_lower: np.ndarray | None = None
+    conditioning: np.ndarray | None = None
+
+
+def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
+    """Validate a (6,) or (N, 6) pose array; returns (N, 6) float64 C-contiguous."""
+    try:
+        arr = np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise input_error(f"expected numbers of shape (6,) or (N, 6)", key=name) from None
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 6:
+        raise input_error(f"expected shape (6,) or (N, 6), got {np.shape(a)}", key=name)
+    if not np.all(np.isfinite(arr)):
+        k = int(np.nonzero(~np.all(np.isfinite(arr), axis=1))[0][0])
+        raise input_error(f"row {k} holds NaN or inf", key=name)
+    if n is not None and arr.shape[0] not in (1, n):
+        raise input_error(f"has {arr.shape[0]} rows, expected 1 or {n}", key=name)
+    if n is not None and arr.shape[0] == 1 and n > 1:
+        arr = np.broadcast_to(arr, (n, 6))
+    return np.ascontiguousarray(arr)
+
+
+# --------------------------------------------------------------------------- Kinematics
+
+class Kinematics:
+    """Inverse and forward kinematics of one platform, compiled once.
+
+    Parameters
+    ----------
+    platform : Platform
+    mode : {"auto", "compiled", "map", "jit"}
+        How batches are evaluated (see the module docstring).  ``auto`` uses
+        ``compiled`` when a C compiler works and falls back to ``map`` with a warning.
+    """
+
+    def __init__(self, platform: Platform, mode: str = "auto"):
+        if mode not in ("auto", "compiled", "map", "jit"):
+            raise input_error(f"'{mode}' is not one of auto, compiled, map, jit", key="mode")
+        self.platform = platform
+        qU = ca.SX.sym("q_upper", 6)
+        qB = ca.SX.sym("q_lower", 6)
+        dqU = ca.SX.sym("dq_upper", 6)
+        dqB = ca.SX.sym("dq_lower", 6)
+        ddqU = ca.SX.sym("ddq_upper", 6)
+        ddqB = ca.SX.sym("ddq_lower", 6)
+        ex = rate_expressions(platform, qU, qB, dqU, dqB, ddqU, ddqB)
+        # fast path: what a feasibility check needs per sample
+        self._f_legs = ca.Function("sp_legs", [qU, qB],
+                                   [ex["length"], ex["psi"], ex["gamma"], ex["tilt"]],
+                                   ["q_upper", "q_lower"], ["length", "psi", "gamma", "tilt"])
+        self._f_full = ca.Function(
+            "sp_full", [qU, qB, dqU, dqB, ddqU, ddqB],
+            [ex["length"], ex["psi"], ex["gamma"], ex["tilt"], ex["velocity"],
+             ex["acceleration"], ca.reshape(ex["unit"], 18, 1),
+             ca.reshape(ex["jacobian_upper"], 36, 1), ca.reshape(ex["jacobian_lower"], 36, 1)],
+            ["q_upper", "q_lower", "dq_upper", "dq_lower", "ddq_upper", "ddq_lower"],
+            ["length", "psi", "gamma", "tilt", "velocity", "acceleration", "unit",
+             "jacobian_upper", "jacobian_lower"])
+        self._f_lj = ca.Function("sp_lj", [qU, qB],
+                                 [ex["length"], ca.reshape(ex["jacobian_upper"], 36, 1)])
+        # forward kinematics: Newton on l(q_U, q_B) - l_target = 0
+        lt = ca.SX.sym("l_target", 6)
+        res = ca.Function("fk_residual", [qU, ca.vertcat(lt, qB)], [ex["length"] - lt])
+        self._fk = ca.rootfinder("sp_fk", "newton", res,
+                                 {"abstol": 1e-13, "abstolStep": 1e-15, "max_iter": 50,
+                                  "error_on_fail": False})
+        self._fk_maps: dict[int, ca.Function] = {}
+        self._jit_maps: dict[tuple[str, int], tuple] = {}
+        self._kernels = None
+        if mode in ("auto", "compiled"):
+            from ._cbuild import compile_kernels
+            self._kernels = compile_kernels([self._f_legs, self._f_full, self._f_lj],
+                                            "sp_kin_" + platform.fingerprint())
+            if self._kernels is None:
+                if mode == "compiled":
+                    raise RuntimeError("no working C compiler for mode='compiled'")
+                warnings.warn("stewart_plan: no C compiler found; kinematics falls back to "
+                              "CasADi map (several times slower)", RuntimeWarning, stacklevel=2)
+                mode = "map"
+            else:
+                mode = "compiled"
+        self.mode = mode
+
+    # ------------------------------------------------------------------ evaluation
+    def _eval(self, fn: ca.Function, *arrays: np.ndarray, mode: str | None = None) -> list[np.ndarray]:
+        """Evaluate a per-sample function over (N, n_i) arrays -> list of (N, m_j)."""
+        mode = mode or self.mode
+        n = arrays[0].shape[0]
+        if mode == "compiled" and self._kernels is not None:
+            return self._kernels[fn.name()](*arrays)
+        if mode == "jit":
+            return self._eval_jit(fn, arrays)
+        fm = fn.map(n)
+        outs = fm(*[a.T for a in arrays])
+        if not isinstance(outs, (list, tuple)):
+            outs = [outs]
+        return [np.asarray(o).T.copy() for o in outs]
+
+    def _eval_jit(self, fn: ca.Function, arrays) -> list[np.ndarray]:
+        """CasADi JIT of ``fn.map(N)``, called through ``Function.buffer`` (zero copy).
+
+        (N, n) C-contiguous arrays are exactly the (n, N) column-major matrices the
+        mapped function reads, so the memoryviews are passed as they are.
+        """
+        n = arrays[0].shape[0]
+        key = (fn.name(), n)
+        if key not in self._jit_maps:
+            opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
+                    "jit_options": {"flags": ["-O3"], "verbose": False}}
+            xs = fn.sx_in()
+            fj = ca.Function(fn.name() + "_jit", xs, fn.call(xs), opts)
+            self._jit_maps[key] = fj.map(n, "serial")
+        mapped = self._jit_maps[key]
+        buf, trigger = mapped.buffer()
+        ins = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
+        outs = [np.empty((n, fn.size1_out(j) * fn.size2_out(j))) for j in range(fn.n_out())]
+        for i, a in enumerate(ins):
+            buf.set_arg(i, memoryview(a))
+        for j, o in enumerate(outs):
+            buf.set_res(j, memoryview(o))
+        trigger()
+        return outs
+
+    def legs(self, upper, lower=None, mode: str | None = None) -> LegStates:
+        """Lengths, strokes, psi, gamma and tilt only: the fast path for long trajectories.
+
+        ``upper`` and ``lower`` are (6,) or (N, 6) poses (m, rad); ``lower`` None
+        means the base at rest at the origin.
+        """
+        single = np.ndim(upper) == 1 and (lower is None or np.ndim(lower) == 1)
+        qU = _as_poses(upper, "upper")
+        n = qU.shape[0]
+        qB = _as_poses(np.zeros(6) if lower is None else lower, "lower", n)
+        if qU.shape[0] == 1 and qB.shape[0] > 1:
+            n = qB.shape[0]
+            qU = _as_poses(qU, "upper", n)
+        l, psi, gamma, tilt = self._eval(self._f_legs, qU, qB, mode=mode)
+        out = LegStates(length=l, stroke=l - self.platform.min_length, psi=psi,
+                        gamma=gamma, tilt=tilt)
+        return _squeeze(out) if single else out
+
+    def inverse(self, upper, lower=None, upper_rate=None, lower_rate=None,
+                upper_acc=None, lower_acc=None) -> LegStates:
+        """The generalized IK over a trajectory: every leg quantity and both Jacobians.
+
+        Poses, rates (dq/dt of the pose vector: m/s, rad/s) and accelerations are
+        (6,) or (N, 6); ``lower`` None = base at rest at the origin; absent rates
+        are zero.  ``velocity``/``acceleration`` are returned when any rate is given.
+        """
+        single = all(a is None or np.ndim(a) == 1 for a in
+                     (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc))
+        given = [a for a in (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
+                 if a is not None]
+        n = max(_as_poses(a, "pose").shape[0] for a in given)
+        names = ("upper", "lower", "upper_rate", "lower_rate", "upper_acc", "lower_acc")
+        arrs = [_as_poses(np.zeros(6) if a is None else a, nm, n)
+                for a, nm in zip((upper, lower, upper_rate, lower_rate, upper_acc, lower_acc), names)]
+        l, psi, gamma, tilt, v, a, e, JU, JB = self._eval(self._f_full, *arrs)
+        has_rates = any(x is not None for x in (upper_rate, lower_rate, upper_acc, lower_acc))
+        JU = JU.reshape(n, 6, 6).transpose(0, 2, 1)  # CasADi is column-major
+        JB = JB.reshape(n, 6, 6).transpose(0, 2, 1)
+        out = LegStates(
+            length=l, stroke=l - self.platform.min_length, psi=psi, gamma=gamma, tilt=tilt,
+            velocity=v if has_rates else None, acceleration=a if has_rates else None,
+            unit=e.reshape(n, 6, 3), jacobian_upper=JU, jacobian_lower=JB,
+            conditioning=self.conditioning_of(JU))
+        return _squeeze(out) if single else out
+
+    def conditioning_of(self, jacobian_upper: np.ndarray) -> np.ndarray:
+        """Inverse condition number of J_U with rotations scaled by the upper radius."""
+        J = np.array(jacobian_upper, dtype=float, copy=True)
+        J[..., 3:] /= self.platform.radius_upper
+        s = np.linalg.svd(J, compute_uv=False)
+        return s[..., -1] / s[..., 0]
+
+    # ------------------------------------------------------------------ forward kinematics
+    def forward(self, length, lower=None, guess=None, tol: float = 1e-10) -> np.ndarray:
+        """Upper pose(s) from six leg lengths and the lower pose, by Newton (``rootfinder``).
+
+        ``length`` is (6,) or (N, 6) in m; ``lower`` (6,)/(N, 6) or None (at rest);
+        ``guess`` (6,)/(N, 6) defaults to the home pose on the moving base.  Raises
+        :class:`SolverError` naming the first sample whose residual exceeds ``tol`` m.
+        """
+        single = np.ndim(length) == 1
+        L = _as_poses(length, "length")
+        n = L.shape[0]
+        qB = _as_poses(np.zeros(6) if lower is None else lower, "lower", n)
+        if guess is None:
+            home = self.platform.home_pose()
+            g = _home_on_base(home, qB)
+        else:
+            g = _as_poses(guess, "guess", n)
+        if np.any(L <= 0):
+            raise input_error("leg lengths must be positive", key="length")
+        p = np.hstack([L, qB])
+        if n not in self._fk_maps:
+            self._fk_maps[n] = self._fk.map(n)
+        sol = np.asarray(self._fk_maps[n](g.T, p.T)).T.copy()
+        res = np.full(n, np.inf)
+        ok = np.all(np.isfinite(sol), axis=1)
+        if np.any(ok):
+            lchk = self.legs(sol[ok], qB[ok]).length
+            res[ok] = np.max(np.abs(lchk - L[ok]), axis=1)
+        bad = np.nonzero(~(res <= tol))[0]
+        if bad.size:
+            k = int(bad[0])
+            raise SolverError(f"forward kinematics did not converge at sample {k} "
+                              f"(leg-length residual {res[k]:.3g} m > {tol:g} m); "
+                              "the lengths may be unreachable or the guess too far",
+                              status="not_converged")
+        return sol[0] if single else sol
+
+    # ------------------------------------------------------------------ symbolic access
+    def expressions(self, q_upper, q_lower, dq_upper=None, dq_lower=None,
+                    ddq_upper=None, ddq_lower=None) -> dict[str, Any]:
+        """CasADi expressions of every leg quantity (for the planner and code generation)."""
+        if dq_upper is None:
+            return leg_expressions(self.platform, q_upper, q_lower)
+        z = type(q_upper).zeros(6)
+        return rate_expressions(self.platform, q_upper, q_lower, dq_upper,
+                                z if dq_lower is None else dq_lower,
+                                z if ddq_upper is None else ddq_upper,
+                                z if ddq_lower is None else ddq_lower)
+
+    @property
+    def legs_function(self) -> ca.Function:
+        """The per-pose CasADi Function (q_upper, q_lower) -> (length, psi, gamma, tilt)."""
+        return self._f_legs
+
+
+def _home_on_base(home: np.ndarray, qB: np.ndarray) -> np.ndarray:
+    """The home pose carried along by the base (a good Newton start)."""
+    from .rotations import rot_lower_np, euler_upper_from_matrix
+    R = rot_lower_np(qB[:, 3:6])
+    p = qB[:, :3] + np.einsum("nij,j->ni", R, home[:3])
+    ang = euler_upper_from_matrix(R)
+    return np.hstack([p, ang])
+
+
+def _squeeze(s: LegStates) -> LegStates:
+    kw = {}
+    for name in LegStates.__dataclass_fields__:
+        v = getattr(s, name)
+        kw[name] = None if v is None else v[0]
+    return LegStates(**kw)
