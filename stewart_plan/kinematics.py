@@ -273,11 +273,10 @@ class Kinematics:
         """
         single = np.ndim(upper) == 1 and (lower is None or np.ndim(lower) == 1)
         qU = _as_poses(upper, "upper")
-        n = qU.shape[0]
-        qB = _as_poses(np.zeros(6) if lower is None else lower, "lower", n)
-        if qU.shape[0] == 1 and qB.shape[0] > 1:
-            n = qB.shape[0]
-            qU = _as_poses(qU, "upper", n)
+        qB = _as_poses(np.zeros(6) if lower is None else lower, "lower")
+        n = max(qU.shape[0], qB.shape[0])  # one pose against a trajectory broadcasts
+        qU = _as_poses(qU, "upper", n)
+        qB = _as_poses(qB, "lower", n)
         l, psi, gamma, tilt = self._eval(self._f_legs, qU, qB, mode=mode)
         out = LegStates(length=l, stroke=l - self.platform.min_length, psi=psi,
                         gamma=gamma, tilt=tilt)

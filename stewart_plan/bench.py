@@ -1,0 +1,242 @@
+"""Benchmarks of stewart_plan (``stewart-plan bench``).
+
+Each benchmark section is a function ``section(quick: bool) -> list[dict]`` registered
+in :data:`SECTIONS` with :func:`register`; every returned row is a flat dict of numbers
+and strings (JSON-ready).  ``quick=True`` runs a tiny case that only proves the code
+path works: it asserts nothing about timing.
+
+Sections so far:
+
+* ``ik`` — :func:`ik_benchmark`: throughput of ``length, stroke, psi, gamma, tilt``
+  over pose pairs for each evaluation mode of :class:`~stewart_plan.kinematics.Kinematics`,
+  against a straightforward vectorized numpy implementation (:func:`numpy_legs`)
+  measured in the same run.
+
+Later sections (plan solve time, receding-horizon step, smoothing) are added the same
+way::
+
+    @register("plan", "trajectory NLP solve time")
+    def plan_section(quick: bool) -> list[dict]: ...
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import numpy as np
+
+from .errors import input_error
+from .geometry import Platform
+
+__all__ = ["SECTIONS", "Section", "register", "ik_benchmark", "numpy_legs",
+           "random_pose_pairs", "run_benchmarks", "format_table"]
+
+
+@dataclass(frozen=True)
+class Section:
+    """One benchmark section: ``func(quick) -> rows``."""
+
+    name: str
+    description: str
+    func: Callable[[bool], list[dict]]
+
+
+#: registered sections, in the order they run and print
+SECTIONS: list[Section] = []
+
+
+def register(name: str, description: str):
+    """Decorator adding ``func(quick: bool) -> list[dict]`` to :data:`SECTIONS`."""
+    def deco(func):
+        SECTIONS[:] = [s for s in SECTIONS if s.name != name]
+        SECTIONS.append(Section(name, description, func))
+        return func
+    return deco
+
+
+# --------------------------------------------------------------------------- IK baseline
+
+def numpy_legs(platform: Platform, upper: np.ndarray, lower: np.ndarray) -> dict[str, np.ndarray]:
+    """The fast-path IK in plain vectorized numpy: the benchmark's baseline.
+
+    ``upper``, ``lower``: (N, 6) poses (m, rad; DESIGN.md §2).  Returns (N, 6) arrays
+    ``length``, ``stroke`` (m), ``psi``, ``gamma``, ``tilt`` (rad).  Written with
+    explicit component formulas on (6, 1) x (N,) broadcasts: no Python loop over
+    samples or legs, no einsum, no (N, 3, 3) matrices.
+    """
+    P = platform.upper_points
+    O = platform.lower_points
+    aB = np.asarray(platform.anchors_lower)
+    # legs on axis 0, samples on axis 1: (6, 1) constants times contiguous (N,) rows
+    # vectorize well (the (N, 1) x (6,) layout is several times slower in numpy)
+    ca_, sa_ = np.cos(aB)[:, None], np.sin(aB)[:, None]
+    Px, Py = P[:, 0:1], P[:, 1:2]
+    Ox, Oy = O[:, 0:1], O[:, 1:2]
+    qu = np.ascontiguousarray(upper.T)   # (6, N): one contiguous row per pose component
+    ql = np.ascontiguousarray(lower.T)
+    # upper rotation Rx Ry Rz: columns 0, 1 (anchors lie in z = 0) and 2 (normal)
+    cx, sx = np.cos(qu[3]), np.sin(qu[3])
+    cy, sy = np.cos(qu[4]), np.sin(qu[4])
+    cz, sz = np.cos(qu[5]), np.sin(qu[5])
+    u00, u01, u02 = cy * cz, -cy * sz, sy
+    u10, u11, u12 = cx * sz + sx * sy * cz, cx * cz - sx * sy * sz, -sx * cy
+    u20, u21, u22 = sx * sz - cx * sy * cz, sx * cz + cx * sy * sz, cx * cy
+    # lower rotation Rz Ry Rx: all nine entries (the leg direction goes back to the lower frame)
+    bcx, bsx = np.cos(ql[3]), np.sin(ql[3])
+    bcy, bsy = np.cos(ql[4]), np.sin(ql[4])
+    bcz, bsz = np.cos(ql[5]), np.sin(ql[5])
+    b00, b01, b02 = bcz * bcy, bcz * bsy * bsx - bsz * bcx, bcz * bsy * bcx + bsz * bsx
+    b10, b11, b12 = bsz * bcy, bsz * bsy * bsx + bcz * bcx, bsz * bsy * bcx - bcz * bsx
+    b20, b21, b22 = -bsy, bcy * bsx, bcy * bcx
+    # leg vectors r = pU + R_U P - pB - R_B O, (6, N) per component
+    rx = (qu[0] - ql[0]) + Px * u00 + Py * u01 - Ox * b00 - Oy * b01
+    ry = (qu[1] - ql[1]) + Px * u10 + Py * u11 - Ox * b10 - Oy * b11
+    rz = (qu[2] - ql[2]) + Px * u20 + Py * u21 - Ox * b20 - Oy * b21
+    length = np.sqrt(rx * rx + ry * ry + rz * rz)
+    inv = 1.0 / length
+    ex, ey, ez = rx * inv, ry * inv, rz * inv
+    # universal joint: leg direction in the lower frame, e_b = R_B^T e
+    ebx = b00 * ex + b10 * ey + b20 * ez
+    eby = b01 * ex + b11 * ey + b21 * ez
+    ebz = b02 * ex + b12 * ey + b22 * ez
+    gamma = np.arcsin(ebx * ca_ + eby * sa_)
+    psi = np.arctan2(ebx * sa_ - eby * ca_, ebz)
+    # spherical joint: angle between e and the upper normal, atan2(|e x n|, e . n)
+    cxn = ey * u22 - ez * u12
+    cyn = ez * u02 - ex * u22
+    czn = ex * u12 - ey * u02
+    tilt = np.arctan2(np.sqrt(cxn * cxn + cyn * cyn + czn * czn),
+                      ex * u02 + ey * u12 + ez * u22)
+    # (N, 6) views of the (6, N) results: no copy, in the baseline's favour
+    length, psi, gamma, tilt = length.T, psi.T, gamma.T, tilt.T
+    return {"length": length, "stroke": length - platform.min_length, "psi": psi,
+            "gamma": gamma, "tilt": tilt}
+
+
+def random_pose_pairs(platform: Platform, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 6) upper and lower poses around the home pose, both platforms moving.
+
+    Upper: home +- 30 mm, +- 6 deg; lower: +- 30 mm, +- 6 deg (uniform).  Most pairs
+    are inside the workspace; the benchmark does not need them all to be.
+    """
+    rng = np.random.default_rng(seed)
+    span = np.array([0.03, 0.03, 0.03, 0.105, 0.105, 0.105])
+    upper = platform.home_pose() + rng.uniform(-1, 1, (n, 6)) * span
+    lower = rng.uniform(-1, 1, (n, 6)) * span
+    return upper, lower
+
+
+_IK_FIELDS = ("length", "stroke", "psi", "gamma", "tilt")
+
+
+def _best_time(fn: Callable[[], object], repeats: int) -> tuple[float, float, object]:
+    """(best, median) wall time of ``fn()`` over ``repeats`` calls after one warm-up."""
+    out = fn()  # warm-up: builds caches, JIT, maps
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), float(np.median(times)), out
+
+
+def ik_benchmark(n: int = 100_000, repeats: int = 5,
+                 modes: Iterable[str] = ("numpy", "map", "jit", "compiled"),
+                 platform: Platform | None = None, seed: int = 0) -> list[dict]:
+    """Throughput of the fast-path IK (``length, stroke, psi, gamma, tilt``) per mode.
+
+    ``n`` pose pairs (upper and lower both moving) are evaluated ``repeats`` times by
+    each mode after one untimed warm-up (which builds JIT code and caches).  ``numpy``
+    is :func:`numpy_legs`; the others are ``Kinematics(platform, mode).legs`` through the
+    public API (input validation included).  Rows: ``section, mode, n, repeats,
+    best_s, median_s, per_s`` (pose pairs/s from the best time), ``ratio_to_numpy``
+    (per_s over numpy's, when numpy ran) and ``max_abs_diff`` (largest difference
+    from numpy over all five quantities, m or rad).
+    """
+    from .kinematics import Kinematics
+
+    modes = list(modes)
+    known = ("numpy", "map", "jit", "compiled")
+    for m in modes:
+        if m not in known:
+            raise input_error(f"'{m}' is not one of {', '.join(known)}", key="modes")
+    if n < 1 or repeats < 1:
+        raise input_error("n and repeats must be at least 1", key="n/repeats")
+    platform = platform or Platform.paper()
+    upper, lower = random_pose_pairs(platform, n, seed)
+    reference = numpy_legs(platform, upper, lower)
+    rows = []
+    # one Kinematics: every mode is selectable per call (``compiled`` needs the kernels)
+    kin = Kinematics(platform, mode="compiled" if "compiled" in modes else "map")
+    for mode in modes:
+        if mode == "numpy":
+            fn = lambda: numpy_legs(platform, upper, lower)  # noqa: E731
+        else:
+            fn = (lambda mode=mode: kin.legs(upper, lower, mode=mode))  # noqa: E731
+        best, median, out = _best_time(fn, repeats)
+        get = (lambda k: out[k]) if isinstance(out, dict) else (lambda k: getattr(out, k))
+        diff = max(float(np.max(np.abs(get(k) - reference[k]))) for k in _IK_FIELDS)
+        rows.append({"section": "ik", "mode": mode, "n": n, "repeats": repeats,
+                     "best_s": best, "median_s": median, "per_s": n / best,
+                     "max_abs_diff": diff, "threads": os.cpu_count()})
+    base = next((r["per_s"] for r in rows if r["mode"] == "numpy"), None)
+    for r in rows:
+        r["ratio_to_numpy"] = r["per_s"] / base if base else None
+    return rows
+
+
+@register("ik", "IK fast path (length, stroke, psi, gamma, tilt) per evaluation mode vs numpy")
+def ik_section(quick: bool) -> list[dict]:
+    if quick:
+        return ik_benchmark(n=2_000, repeats=1, modes=("numpy", "map", "compiled"))
+    return ik_benchmark()
+
+
+# --------------------------------------------------------------------------- driver
+
+def run_benchmarks(only: Iterable[str] | None = None, quick: bool = False,
+                   progress: Callable[[str], None] | None = None) -> dict[str, list[dict]]:
+    """Run the registered sections (all, or those named in ``only``) -> {name: rows}."""
+    names = [s.name for s in SECTIONS]
+    chosen = list(names if only is None else only)
+    for c in chosen:
+        if c not in names:
+            raise input_error(f"unknown benchmark '{c}'; expected one of {', '.join(names)}",
+                              key="--only")
+    results = {}
+    for s in SECTIONS:
+        if s.name in chosen:
+            if progress:
+                progress(f"running {s.name}: {s.description}")
+            results[s.name] = s.func(quick)
+    return results
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        if v != 0 and (abs(v) >= 1e5 or abs(v) < 1e-3):
+            return f"{v:.3g}"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def format_table(results: dict[str, list[dict]]) -> str:
+    """A plain-text table per section (columns = the union of the rows' keys)."""
+    out = []
+    for name, rows in results.items():
+        if not rows:
+            continue
+        cols = [k for k in rows[0] if k != "section"]
+        for r in rows[1:]:
+            cols += [k for k in r if k not in cols and k != "section"]
+        cells = [[_fmt(r.get(c)) for c in cols] for r in rows]
+        width = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
+        out.append(f"[{name}]")
+        out.append("  ".join(c.rjust(w) for c, w in zip(cols, width)))
+        out.extend("  ".join(v.rjust(w) for v, w in zip(row, width)) for row in cells)
+        out.append("")
+    return "\n".join(out)
