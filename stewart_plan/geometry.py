@@ -272,17 +272,17 @@ class Platform:
         kw = {}
 
         def mm(key, attr):
-            v = get_number(table, key, None, source, section)
+            v = get_number(table, key, None, source, section, positive=True)
             if v is not None:
                 kw[attr] = v * 1e-3
 
         def deg(key, attr):
-            v = get_number(table, key, None, source, section)
+            v = get_number(table, key, None, source, section, positive=True)
             if v is not None:
                 kw[attr] = v * DEG
 
         if "radius_mm" in table:
-            r = get_number(table, "radius_mm", None, source, section) * 1e-3
+            r = get_number(table, "radius_mm", None, source, section, positive=True) * 1e-3
             kw["radius_upper"] = kw["radius_lower"] = r
         mm("radius_upper_mm", "radius_upper")
         mm("radius_lower_mm", "radius_lower")
