@@ -78,6 +78,24 @@ def _masks_from_states(p: Platform, s: LegStates, singularity: bool) -> dict[str
     return out
 
 
+def _margins_from_states(p: Platform, s: LegStates) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised margins: (N, 6) per leg (min over its limits) and (N,) conditioning.
+
+    Each limit's margin is divided by its bound (stroke by ``stroke``), so 0 is the
+    limit, 1 the far side of the range; a leg keeps all limits iff its margin >= 0.
+    Continuous in the pose, which makes contour lines of regions smooth.
+    """
+    parts = [s.stroke / p.stroke, (p.stroke - s.stroke) / p.stroke,
+             (p.psi_limit - np.abs(s.psi)) / p.psi_limit,
+             (p.gamma_limit - np.abs(s.gamma)) / p.gamma_limit]
+    if p.tilt_limit is not None:
+        parts.append((p.tilt_limit - s.tilt) / p.tilt_limit)
+    leg = np.minimum.reduce(parts)
+    c = s.conditioning
+    cond = (c - p.min_conditioning) / p.min_conditioning if p.min_conditioning > 0 else c
+    return leg, cond
+
+
 def limit_masks(kin: Kinematics, upper, lower=None, joint_model: str | None = None,
                 singularity: bool = False) -> dict[str, np.ndarray]:
     """Which leg keeps which limit, for a batch of pose pairs.
@@ -287,7 +305,9 @@ class XYRegion:
     ``x`` (nx,), ``y`` (ny,) grid lines in m; ``z`` m; ``orientation`` (3,) rad;
     ``leg_feasible`` (6, ny, nx): leg i keeps all its limits; ``limits``
     ``{limit: (6, ny, nx)}`` per-limit masks; ``well_conditioned`` (ny, nx);
-    ``feasible`` (ny, nx): all legs and the singularity guard.
+    ``feasible`` (ny, nx): all legs and the singularity guard; ``leg_margin``
+    (6, ny, nx) and ``margin`` (ny, nx): the normalised margins (>= 0 where
+    feasible, continuous, for contour lines).
     """
 
     x: np.ndarray
@@ -299,6 +319,8 @@ class XYRegion:
     limits: dict
     well_conditioned: np.ndarray
     feasible: np.ndarray
+    leg_margin: np.ndarray
+    margin: np.ndarray
 
 
 def xy_region(kin: Kinematics, z: float, orientation=(0.0, 0.0, 0.0), resolution: int = 161,
@@ -318,14 +340,18 @@ def xy_region(kin: Kinematics, z: float, orientation=(0.0, 0.0, 0.0), resolution
     up = np.zeros((X.size, 6))
     up[:, 0], up[:, 1], up[:, 2] = X.ravel(), Y.ravel(), z
     up[:, 3:] = np.asarray(orientation, float)
-    m = _masks_from_states(p, kin.inverse(up), True)
+    st = kin.inverse(up)
+    m = _masks_from_states(p, st, True)
+    lm, cm = _margins_from_states(p, st)
     shape = (6,) + X.shape
     limits = {k: m[k].T.reshape(shape) for k in LIMITS}
     leg_ok = np.logical_and.reduce([limits[k] for k in LIMITS])
     wc = m["singularity"].reshape(X.shape)
+    lm = lm.T.reshape(shape)
     return XYRegion(x=x, y=y, z=float(z), orientation=np.asarray(orientation, float),
                     joint_model=p.joint_model, leg_feasible=leg_ok, limits=limits,
-                    well_conditioned=wc, feasible=leg_ok.all(axis=0) & wc)
+                    well_conditioned=wc, feasible=leg_ok.all(axis=0) & wc,
+                    leg_margin=lm, margin=np.minimum(lm.min(axis=0), cm.reshape(X.shape)))
 
 
 # --------------------------------------------------------------------------- orientation
@@ -335,7 +361,9 @@ class OrientationRegion:
     """Reachable (rx, ry) of the upper platform at several rz, position fixed, base at rest.
 
     ``rx`` (n,), ``ry`` (n,), ``rz`` (m,) rad (Euler angles of ``R_U = Rx Ry Rz``);
-    ``leg_feasible`` (m, 6, n, n) indexed ``[rz, leg, ry, rx]``; ``feasible`` (m, n, n).
+    ``leg_feasible`` (m, 6, n, n) indexed ``[rz, leg, ry, rx]``; ``feasible`` (m, n, n);
+    ``leg_margin`` (m, 6, n, n) and ``margin`` (m, n, n) normalised margins as in
+    :class:`XYRegion`.
     """
 
     position: np.ndarray
@@ -346,6 +374,8 @@ class OrientationRegion:
     leg_feasible: np.ndarray
     well_conditioned: np.ndarray
     feasible: np.ndarray
+    leg_margin: np.ndarray
+    margin: np.ndarray
 
 
 def orientation_workspace(kin: Kinematics, pose=None, rz=(0.0,), resolution: int = 121,
@@ -364,13 +394,18 @@ def orientation_workspace(kin: Kinematics, pose=None, rz=(0.0,), resolution: int
     up = np.zeros((RX.size, 6))
     up[:, :3] = pose[:3]
     up[:, 3], up[:, 4], up[:, 5] = RX.ravel(), RY.ravel(), RZ.ravel()
-    m = _masks_from_states(p, kin.inverse(up), True)
+    st = kin.inverse(up)
+    m = _masks_from_states(p, st, True)
+    lm, cm = _margins_from_states(p, st)
     leg_ok = np.logical_and.reduce([m[k] for k in LIMITS])          # (K, 6)
     leg_ok = leg_ok.reshape(RX.shape + (6,)).transpose(0, 3, 1, 2)  # (m, 6, n, n)
+    lm = lm.reshape(RX.shape + (6,)).transpose(0, 3, 1, 2)
     wc = m["singularity"].reshape(RX.shape)
     return OrientationRegion(position=pose[:3].copy(), rx=a, ry=a.copy(), rz=rz,
                              joint_model=p.joint_model, leg_feasible=leg_ok,
-                             well_conditioned=wc, feasible=leg_ok.all(axis=1) & wc)
+                             well_conditioned=wc, feasible=leg_ok.all(axis=1) & wc,
+                             leg_margin=lm, margin=np.minimum(lm.min(axis=1),
+                                                              cm.reshape(RX.shape)))
 
 
 def tilt_pose(position, azimuth, angle) -> np.ndarray:

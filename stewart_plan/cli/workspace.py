@@ -1,0 +1,102 @@
+"""``stewart-plan workspace``: vertical range, compensation envelope and workspace plots.
+
+::
+
+    stewart-plan workspace [--platform P.toml] [--json FILE] [-o DIR] [--heights-mm Z,Z,...]
+
+Prints the vertical range of the upper joint plane and the single-DOF compensation
+envelope for both joint models (DESIGN.md §7); ``--json`` writes ``workspace.json``
+atomically, ``-o DIR`` the PNG plots (vertical range, x-y regions, orientation
+workspace, envelope).  Exit 0, or 2 on bad input; destinations are validated before
+any work, so bad input leaves no partial output.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import input_error
+from ..files import ensure_output_dir, write_json_atomic
+from ..geometry import Platform
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "workspace", help="vertical range, compensation envelope and workspace plots",
+        description="Workspace analysis of a platform: the vertical range of the upper joint "
+                    "plane (zero rotation, base at rest, every limit kept), the single-DOF "
+                    "compensation envelope (largest base displacement along each DOF that the "
+                    "upper platform held at home fully cancels) for both joint models, and "
+                    "PNG plots of the per-leg reachable regions and their intersection.")
+    p.add_argument("--platform", metavar="P.toml",
+                   help="platform file (a [platform] table; default: the paper's platform)")
+    p.add_argument("--json", metavar="FILE", help="write workspace.json (DESIGN.md §7)")
+    p.add_argument("-o", "--outdir", metavar="DIR", help="write the workspace PNG plots here")
+    p.add_argument("--heights-mm", metavar="Z,Z,...",
+                   help="heights of the x-y region plots, mm (default: 15%%, 50%%, 85%% of "
+                        "the vertical range)")
+    p.set_defaults(func=run)
+
+
+def _writable_folder(folder: Path, what: Path) -> None:
+    """Raise unless ``folder`` is (or can be created as) a writable folder."""
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise input_error(f"'{probe}' is not a folder", what)
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise input_error(f"folder '{probe}' is not writable", what)
+
+
+def _check_destinations(args) -> None:
+    if args.json:
+        j = Path(args.json)
+        if j.is_dir():
+            raise input_error("is a folder, expected a file name for workspace.json", j)
+        parent = j.parent if str(j.parent) else Path(".")
+        if not parent.is_dir():
+            raise input_error(f"folder '{parent}' does not exist", j)
+        _writable_folder(parent, j)
+    if args.outdir:
+        d = Path(args.outdir)
+        if d.exists() and not d.is_dir():
+            raise input_error("exists and is not a folder", d)
+        _writable_folder(d, d)
+
+
+def _heights(text: str | None) -> list[float] | None:
+    """``--heights-mm`` as a list of heights in m (None: the default heights)."""
+    if text is None:
+        return None
+    try:
+        zs = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise input_error(f"expected comma-separated numbers, got '{text}'",
+                          key="--heights-mm") from None
+    if not zs or any(not (z == z) or z <= 0 for z in zs):
+        raise input_error(f"expected positive heights in mm, got '{text}'", key="--heights-mm")
+    return [z * 1e-3 for z in zs]
+
+
+def run(args) -> int:
+    from ..kinematics import Kinematics
+    from ..workspace import format_report, workspace_report
+
+    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    _check_destinations(args)
+    heights = _heights(args.heights_mm)
+    kin = Kinematics(platform)
+    report = workspace_report(kin)
+    print(format_report(report))
+    if args.outdir:
+        from ..plots.workspace import save_workspace_plots
+        outdir = ensure_output_dir(args.outdir)
+        files = save_workspace_plots(kin, outdir, report, heights=heights)
+        print(f"wrote {len(files)} plots to {outdir}")
+    if args.json:
+        write_json_atomic(args.json, report)
+        print(f"wrote {args.json}")
+    return 0
