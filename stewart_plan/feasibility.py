@@ -20,20 +20,23 @@ limit           condition                              unit
 
 How derivatives are obtained (rates "come from the data consistently"):
 
-* poses: the pose rates are first differences on the (possibly non-uniform) time grid
-  (``np.gradient``: second-order central in the interior, first-order at the two ends),
-  the pose accelerations the three-point second difference (``_second_difference``);
-  rotational DOFs are unwrapped first.  Leg speeds and accelerations then come from the
-  exact AD Jacobians of :meth:`Kinematics.inverse` applied to those rates.
+* poses: pose rates and accelerations are derivatives of the five-sample Lagrange
+  polynomial through each sample and its neighbours (``_stencil_derivative``: exact for
+  quartics on any, also irregular, time grid; centred inside, shifted at the two ends),
+  rotational DOFs unwrapped first.  Leg speeds and accelerations then come from the
+  exact AD Jacobians of :meth:`Kinematics.inverse` applied to those rates.  Callers
+  that know the exact rates (the planner) may pass them instead.
 * setpoints: given speeds/accelerations are used as they are; absent ones are
-  differences of what is given (speed = gradient of stroke, acceleration = second
-  difference of stroke, or gradient of the given speed).
-* jerk (both kinds): gradient of the leg acceleration.
+  differences of what is given (speed = ``np.gradient`` of stroke, acceleration = the
+  three-point second difference of stroke, or the gradient of the given speed).
+* jerk (both kinds): ``np.gradient`` of the leg acceleration.
 
-Every first difference used here is a convex combination of the chord slopes of the
-two neighbouring intervals, so by the mean-value theorem it never exceeds the true
-extreme of the derivative: finite differences cannot invent a violation, they can only
-smooth a sharp peak by O(h^2).
+``np.gradient`` (second-order inside, first-order at the ends) is a convex combination
+of the chord slopes of the two neighbouring intervals, so by the mean-value theorem it
+never exceeds the true extreme of the derivative: on setpoints and for the jerk, finite
+differences cannot invent a violation (e.g. at the kinks of a jerk-limited profile);
+they can only smooth a sharp peak by O(h^2).  Pose data is usually smooth, and there the
+higher-order stencil matters more (the jerk is a third derivative of the positions).
 
 Violation intervals: one :class:`Violation` per maximal run of consecutive samples in
 which one leg breaks one limit.  ``t_start_s``/``t_end_s`` are where the margin crosses
@@ -294,6 +297,34 @@ def _second_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
+def _stencil_derivative(y: np.ndarray, t: np.ndarray, order: int,
+                        chunk: int = 65536) -> np.ndarray:
+    """Derivative of ``order`` (1 or 2) along axis 0 from 5-sample Lagrange polynomials.
+
+    Each sample uses the samples k-2..k+2 (shifted to 0..4 / N-5..N-1 at the ends); the
+    weights solve the Vandermonde system in offsets scaled by the window width, so an
+    irregular grid is handled exactly (error O(h^(5-order)) for smooth data).  Fewer than
+    5 samples fall back to ``_gradient`` / ``_second_difference``.
+    """
+    n = t.size
+    if n < 5:
+        return _gradient(y, t) if order == 1 else _second_difference(y, t)
+    start = np.clip(np.arange(n) - 2, 0, n - 5)
+    idx = start[:, None] + np.arange(5)
+    powers = np.arange(5)
+    out = np.empty_like(y)
+    for a in range(0, n, chunk):
+        sl = slice(a, min(n, a + chunk))
+        d = t[idx[sl]] - t[sl, None]                       # (m, 5) offsets, s
+        h = np.abs(d).max(axis=1, keepdims=True)
+        V = (d / h)[:, None, :] ** powers[None, :, None]   # V[k, p, j] = s_j^p
+        rhs = np.zeros((d.shape[0], 5, 1))
+        rhs[:, order, 0] = math.factorial(order)
+        w = np.linalg.solve(V, rhs)[..., 0] / h ** order  # (m, 5)
+        out[sl] = np.einsum("kj,kj...->k...", w, y[idx[sl]])
+    return out
+
+
 def _unwrap_angles(q: np.ndarray) -> np.ndarray:
     # rotations that wrap at +-180 deg would otherwise look like huge rates
     q = q.copy()
@@ -332,7 +363,24 @@ def _series(a, n: int, name: str, source) -> np.ndarray:
 
 # --------------------------------------------------------------------------- checks
 
-def check_poses(kin, t, upper, lower=None, *, source=None,
+def _rates(q, t, rate, acc, name, source):
+    """Pose rate and acceleration: the given ones, else stencil derivatives of the data."""
+    n = t.size
+    if rate is not None:
+        rate = _series(rate, n, name + "_rate", source)
+    if acc is not None:
+        acc = _series(acc, n, name + "_acc", source)
+    if rate is None or acc is None:
+        u = _unwrap_angles(q)
+        if rate is None:
+            rate = _stencil_derivative(u, t, 1)
+        if acc is None:
+            acc = _stencil_derivative(u, t, 2)
+    return rate, acc
+
+
+def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
+                lower_rate=None, lower_acc=None, source=None,
                 tolerance: float = DEFAULT_TOLERANCE) -> FeasibilityReport:
     """Check a motion given as poses against every limit of ``kin.platform``.
 
@@ -342,6 +390,8 @@ def check_poses(kin, t, upper, lower=None, *, source=None,
     t : (N,) strictly increasing times, s
     upper : (N, 6) upper-platform poses in {abs} (m, rad)
     lower : (N, 6) lower-platform poses, or None for the base at rest at the origin
+    upper_rate, upper_acc, lower_rate, lower_acc : optional exact (N, 6) pose rates
+        (m/s, rad/s) and accelerations; absent ones are derivatives of the poses
     source : a name for messages and the report (e.g. the CSV path)
     tolerance : margins above ``-tolerance * scale`` count as satisfied (scale = the
         limit value; the stroke for ``stroke_min``)
@@ -352,13 +402,14 @@ def check_poses(kin, t, upper, lower=None, *, source=None,
     qB = None if lower is None else _series(lower, n, "lower", source)
     platform = kin.platform
     if n >= 2:
-        uU = _unwrap_angles(qU)
-        rU, aU = _gradient(uU, t), _second_difference(uU, t)
+        rU, aU = _rates(qU, t, upper_rate, upper_acc, "upper", source)
         if qB is not None:
-            uB = _unwrap_angles(qB)
-            rB, aB = _gradient(uB, t), _second_difference(uB, t)
+            rB, aB = _rates(qB, t, lower_rate, lower_acc, "lower", source)
         else:
             rB = aB = None
+            if lower_rate is not None or lower_acc is not None:
+                raise input_error("lower-platform rates given without lower poses", source,
+                                  key="lower_rate")
         st = kin.inverse(qU, qB, rU, rB, aU, aB)
         vel, acc = st.velocity, st.acceleration
         jerk = _gradient(acc, t)

@@ -1,0 +1,77 @@
+"""``stewart-plan check``: verify a motion (poses or leg setpoints) against every limit.
+
+::
+
+    stewart-plan check MOTION.csv [--platform P.toml] [--joint-model paper|hardware]
+                       [--json OUT.json] [-o DIR]
+
+The CSV holds either poses (``t_s`` + ``x_m … rz_deg`` [+ ``base_x_m …``]) or leg
+setpoints (``t_s`` + ``D1_mm … D6_mm`` [+ ``v1_mm_s …``, ``a1_mm_s2 …``]); which one is
+detected from its columns.  Prints a table of margins and violations; ``--json`` writes
+``report.json`` (DESIGN.md §7), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible,
+1 a limit is violated, 2 bad input.  Everything is read, validated and computed before
+any file is written, so bad input leaves no partial output.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import input_error
+from ..files import ensure_output_dir, write_json_atomic
+from ..geometry import JOINT_MODELS, Platform
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "check", help="verify a motion (poses or leg setpoints) against every limit",
+        description="Check a motion against every limit (stroke, joint angles, actuator "
+                    "speed/acceleration/jerk, singularity guard). MOTION.csv holds poses "
+                    "(t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg and optional base_-prefixed lower "
+                    "pose; absent = base at rest) or leg setpoints (t_s,D1_mm..D6_mm, optional "
+                    "v1_mm_s.., a1_mm_s2..). Exit 0 feasible, 1 violated, 2 bad input.")
+    p.add_argument("motion", metavar="MOTION.csv", help="the motion to check")
+    p.add_argument("--platform", metavar="P.toml",
+                   help="platform file (a [platform] table; default: the paper's platform)")
+    p.add_argument("--joint-model", choices=JOINT_MODELS, default=None,
+                   help="joint-limit model (default: the platform file's, else 'paper')")
+    p.add_argument("--json", metavar="OUT.json", help="write the report as JSON")
+    p.add_argument("-o", "--outdir", metavar="DIR", help="write PNG plots of the leg quantities")
+    p.set_defaults(func=run)
+
+
+def _check_destinations(args) -> None:
+    """Refuse unusable output paths before doing any work (and before writing anything)."""
+    if args.json:
+        j = Path(args.json)
+        if j.is_dir():
+            raise input_error("is a folder, expected a file name for the JSON report", j)
+        parent = j.parent if str(j.parent) else Path(".")
+        if not parent.is_dir():
+            raise input_error(f"folder '{parent}' does not exist", j)
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise input_error(f"folder '{parent}' is not writable", j)
+    if args.outdir:
+        d = Path(args.outdir)
+        if d.exists() and not d.is_dir():
+            raise input_error("exists and is not a folder", d)
+
+
+def run(args) -> int:
+    from ..feasibility import check_csv
+
+    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    if args.joint_model:
+        platform = platform.with_joint_model(args.joint_model)
+    _check_destinations(args)
+    report = check_csv(args.motion, platform)
+    print(report.table())
+    if args.outdir:
+        from ..plots.legs import plot_leg_quantities
+        outdir = ensure_output_dir(args.outdir)
+        files = plot_leg_quantities(report, outdir)
+        print(f"wrote {len(files)} plots to {outdir}")
+    if args.json:
+        write_json_atomic(args.json, report.to_dict())
+        print(f"wrote {args.json}")
+    return 0 if report.feasible else 1

@@ -1,0 +1,199 @@
+"""Leg quantities of a motion over time, with the limits drawn (paper Figs. 16–19).
+
+:func:`plot_leg_quantities` writes one PNG per quantity: strokes (mm) with 0 and S,
+speeds (mm/s), accelerations (mm/s²) and jerks (mm/s³) with ±limit, ψ and γ (deg,
+two panels) with ±limit, the spherical-joint tilt under the ``hardware`` model, and
+the conditioning of J_U with the singularity guard.  Intervals in which a limit is
+violated are shaded.  Figures use the object-oriented matplotlib API (no pyplot, so no
+global state and no display needed) and are written atomically.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = ["plot_leg_quantities"]
+
+_DEG = 180.0 / math.pi
+_LEG_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+_LIMIT_STYLE = dict(color="k", linestyle="--", linewidth=1.0)
+_SHADE = dict(color="red", alpha=0.12, linewidth=0)
+#: above this many samples, each leg is drawn as a min/max envelope per bin
+MAX_POINTS = 4000
+
+
+def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+    """Thin a long series for drawing while keeping every peak (min and max per bin)."""
+    n = t.size
+    if n <= 2 * max_points:
+        return t, y
+    bs = int(math.ceil(n / max_points))
+    nb = n // bs
+    yy = y[: nb * bs].reshape(nb, bs)
+    base = np.arange(nb) * bs
+    i_lo = base + np.argmin(yy, axis=1)
+    i_hi = base + np.argmax(yy, axis=1)
+    idx = np.sort(np.concatenate([i_lo, i_hi, np.arange(nb * bs, n)]))
+    return t[idx], y[idx]
+
+
+def _merge(intervals):
+    out = []
+    for a, b in sorted(intervals):
+        if out and a <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return out
+
+
+def _shade(ax, violations, limits, t):
+    spans = [(v.t_start_s, v.t_end_s) for v in violations if v.limit in limits]
+    # a violation at a single sample still gets a visible band
+    width = 0.002 * (t[-1] - t[0]) if t.size > 1 else 0.0
+    for a, b in _merge(spans):
+        if b - a < width:
+            a, b = a - width / 2, b + width / 2
+        ax.axvspan(a, b, **_SHADE)
+
+
+def _legs(ax, t, y, scale):
+    for j in range(y.shape[1]):
+        tt, yy = _envelope(t, y[:, j] * scale)
+        ax.plot(tt, yy, color=_LEG_COLORS[j % 6], linewidth=1.0, label=f"leg {j + 1}")
+
+
+def _finish(ax, ylabel, title=None):
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+
+
+def _legend(fig, ax, shaded: bool):
+    handles, labels = ax.get_legend_handles_labels()
+    if shaded:
+        from matplotlib.patches import Patch
+        handles.append(Patch(**_SHADE))
+        labels.append("limit violated")
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False,
+               fontsize="small")
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png", dpi=110)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None) -> list[Path]:
+    """Write PNG figures of a motion's leg quantities into ``outdir``; returns their paths.
+
+    ``report_or_traj`` is a :class:`~stewart_plan.feasibility.FeasibilityReport`
+    (limits and violation shading come with it) or a
+    :class:`~stewart_plan.feasibility.LegTrajectory` (then limits are drawn only if
+    ``platform`` is given, and nothing is shaded).  File names:
+    ``{prefix}leg_strokes.png``, ``leg_speeds.png``, ``leg_accelerations.png``,
+    ``leg_jerks.png``, ``joint_angles.png``, ``joint_tilt.png`` (hardware model),
+    ``conditioning.png`` — each only when its quantity is known.
+    """
+    if hasattr(report_or_traj, "trajectory"):
+        traj = report_or_traj.trajectory
+        platform = report_or_traj.platform
+        violations = report_or_traj.violations
+    else:
+        traj = report_or_traj
+        violations = ()
+    outdir = Path(outdir)
+    t = np.asarray(traj.t, float)
+    written: list[Path] = []
+    src = f" — {Path(report_or_traj.source).name}" if getattr(report_or_traj, "source", None) else ""
+
+    def one(name, q, scale, ylabel, title, limits, lo=None, hi=None):
+        fig = Figure(figsize=(9, 4.8), layout="constrained")
+        ax = fig.subplots()
+        _legs(ax, t, q, scale)
+        for v in (lo, hi):
+            if v is not None:
+                ax.axhline(v, **_LIMIT_STYLE)
+        _shade(ax, violations, limits, t)
+        _finish(ax, ylabel, title + src)
+        shaded = any(v.limit in limits for v in violations)
+        _legend(fig, ax, shaded)
+        fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
+        written.append(_save(fig, outdir / f"{prefix}{name}.png"))
+
+    S = None if platform is None else platform.stroke * 1e3
+    one("leg_strokes", traj.stroke, 1e3, "stroke D = l − l_min [mm]",
+        "Leg strokes" + ("" if S is None else f" (limits 0 and S = {S:g} mm)"),
+        ("stroke_min", "stroke_max"), None if S is None else 0.0, S)
+    for name, q, lim, unit, title, key in (
+            ("leg_speeds", traj.velocity, "max_speed", "mm/s", "Leg speeds", "speed"),
+            ("leg_accelerations", traj.acceleration, "max_accel", "mm/s²",
+             "Leg accelerations", "accel"),
+            ("leg_jerks", traj.jerk, "max_jerk", "mm/s³", "Leg jerks", "jerk")):
+        if q is None:
+            continue
+        b = None if platform is None else getattr(platform, lim) * 1e3
+        sym = {"speed": "leg speed dl/dt", "accel": "leg acceleration d²l/dt²",
+               "jerk": "leg jerk d³l/dt³"}[key]
+        one(name, q, 1e3, f"{sym} [{unit}]",
+            title + ("" if b is None else f" (limit ±{b:g} {unit})"), (key,),
+            None if b is None else -b, b)
+
+    if traj.psi is not None and traj.gamma is not None:
+        fig = Figure(figsize=(12, 4.8), layout="constrained")
+        axes = fig.subplots(1, 2, sharey=True)
+        for ax, q, key, sym in ((axes[0], traj.psi, "psi", "ψ"), (axes[1], traj.gamma, "gamma", "γ")):
+            _legs(ax, t, q, _DEG)
+            if platform is not None:
+                b = getattr(platform, f"{key}_limit") * _DEG
+                ax.axhline(b, **_LIMIT_STYLE)
+                ax.axhline(-b, **_LIMIT_STYLE)
+                title = f"Universal joint {sym} (limit ±{b:g}°, {platform.joint_model} model)"
+            else:
+                title = f"Universal joint {sym}"
+            _shade(ax, violations, (key,), t)
+            _finish(ax, f"{sym} [deg]", title)
+        axes[1].tick_params(labelleft=True)
+        _legend(fig, axes[0], any(v.limit in ("psi", "gamma") for v in violations))
+        if src:
+            fig.suptitle(src.lstrip(" —"), fontsize="small")
+        fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
+        written.append(_save(fig, outdir / f"{prefix}joint_angles.png"))
+
+    if traj.tilt is not None and platform is not None and platform.tilt_limit is not None:
+        b = platform.tilt_limit * _DEG
+        one("joint_tilt", traj.tilt, _DEG, "tilt [deg]",
+            f"Spherical joint tilt (limit {b:g}°, hardware model)", ("tilt",), None, b)
+
+    if traj.conditioning is not None:
+        fig = Figure(figsize=(9, 4.0), layout="constrained")
+        ax = fig.subplots()
+        tt, cc = _envelope(t, np.asarray(traj.conditioning, float))
+        ax.plot(tt, cc, color="tab:blue", linewidth=1.0, label="1 / cond(J_U), scaled")
+        if platform is not None:
+            ax.axhline(platform.min_conditioning, **_LIMIT_STYLE)
+        _shade(ax, violations, ("singularity",), t)
+        _finish(ax, "inverse condition number [1]",
+                "Conditioning of the upper Jacobian"
+                + ("" if platform is None else f" (guard ≥ {platform.min_conditioning:g})") + src)
+        ax.set_ylim(bottom=0)
+        _legend(fig, ax, any(v.limit == "singularity" for v in violations))
+        fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
+        written.append(_save(fig, outdir / f"{prefix}conditioning.png"))
+    return written
