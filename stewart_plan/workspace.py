@@ -322,6 +322,14 @@ class XYRegion:
     leg_margin: np.ndarray
     margin: np.ndarray
 
+    def limiting_leg(self) -> np.ndarray:
+        """(ny, nx) int: the leg (0..5) closest to, or furthest past, its limits.
+
+        Along the boundary of :attr:`feasible` this is the leg whose limit bounds the
+        region (unless the singularity guard does: see :attr:`well_conditioned`).
+        """
+        return np.argmin(self.leg_margin, axis=0)
+
 
 def xy_region(kin: Kinematics, z: float, orientation=(0.0, 0.0, 0.0), resolution: int = 161,
               extent: float | None = None, joint_model: str | None = None) -> XYRegion:
