@@ -29,7 +29,7 @@ from matplotlib.patches import Patch
 
 from ..geometry import JOINT_MODELS
 from ..kinematics import Kinematics
-from ..workspace import (DOFS, LIMITS, OrientationRegion, XYRegion, limit_masks, max_tilt,
+from ..workspace import (DOFS, OrientationRegion, XYRegion, max_tilt,
                          orientation_workspace, vertical_range, workspace_report, xy_region)
 
 __all__ = ["plot_vertical_range", "plot_xy_regions", "plot_orientation", "plot_envelope",
