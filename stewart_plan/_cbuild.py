@@ -24,7 +24,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-_CFLAGS = ["-O3", "-fPIC", "-shared", "-fno-math-errno"]
+# -fno-semantic-interposition lets gcc inline CasADi's small global helpers (casadi_sq ...)
+# instead of calling them through the PLT; it changes no arithmetic.
+_CFLAGS = ["-O3", "-fPIC", "-shared", "-fno-math-errno", "-fno-semantic-interposition"]
 
 
 def cache_dir() -> Path:
@@ -120,6 +122,13 @@ class BatchKernel:
 def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True
                     ) -> dict[str, BatchKernel] | None:
     """Generate, compile (cached) and load batched kernels; None if no compiler works."""
+    for f in functions:  # the batch loop reads and writes dense buffers
+        for i in range(f.n_in()):
+            if not f.sparsity_in(i).is_dense():
+                raise ValueError(f"{f.name()}: input {i} must be dense")
+        for j in range(f.n_out()):
+            if not f.sparsity_out(j).is_dense():
+                raise ValueError(f"{f.name()}: output {j} must be dense (use casadi.densify)")
     cc = find_compiler()
     if cc is None:
         return None
