@@ -634,7 +634,9 @@ def _setpoints_from_table(table: Table):
                               table.path, hline)
         if unit not in UNIT_FACTORS or UNIT_KIND.get(unit) != kind:
             known = [u for u, k in UNIT_KIND.items() if k == kind]
-            raise input_error(f"column '{name}': unknown unit suffix '{unit}' for a {label} "
+            what_is = (f"unit '{unit}' is not a {kind} unit" if unit in UNIT_KIND
+                       else f"unknown unit suffix '{unit}'")
+            raise input_error(f"column '{name}': {what_is} for a {label} "
                               f"(known: {', '.join(known)}; e.g. '{what}{leg}_{example}')",
                               table.path, hline)
         if leg in found[what]:

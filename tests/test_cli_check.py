@@ -1,0 +1,230 @@
+"""``stewart-plan check`` in-process: exit codes, outputs, and every kind of bad input."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from stewart_plan.cli import main
+from stewart_plan.feasibility import LIMITS
+from stewart_plan.geometry import Platform
+
+POSE_HDR = "t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg"
+
+
+def write_rows(path, header, rows):
+    path.write_text(header + "\n" + "\n".join(",".join("%.12g" % x for x in r) for r in rows) + "\n")
+    return path
+
+
+def heave_csv(path, amplitude_m, period_s=4.0, h=0.02, base=False):
+    z0 = Platform.paper().home_height()
+    t = np.arange(0, period_s + h / 2, h)
+    z = z0 + amplitude_m * np.sin(2 * math.pi * t / period_s)
+    rows = np.zeros((t.size, 7))
+    rows[:, 0], rows[:, 3] = t, z
+    header = POSE_HDR
+    if base:
+        b = np.zeros((t.size, 6))
+        b[:, 2] = 0.004 * np.sin(2 * math.pi * t / period_s)
+        rows[:, 3] += b[:, 2]
+        rows = np.hstack([rows, b])
+        header += ",base_x_m,base_y_m,base_z_m,base_rx_deg,base_ry_deg,base_rz_deg"
+    return write_rows(path, header, rows)
+
+
+@pytest.fixture
+def feasible_csv(tmp_path):
+    return heave_csv(tmp_path / "ok.csv", 0.01, base=True)
+
+
+@pytest.fixture
+def violating_csv(tmp_path):
+    return heave_csv(tmp_path / "bad.csv", 0.09)
+
+
+def test_feasible_motion_exit_0_with_json_and_plots(tmp_path, feasible_csv, capsys):
+    out = tmp_path / "out"
+    js = tmp_path / "report.json"
+    rc = main(["check", str(feasible_csv), "--json", str(js), "-o", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert "FEASIBLE" in text and "NOT FEASIBLE" not in text
+    d = json.loads(js.read_text())
+    assert d["feasible"] is True and d["violations"] == []
+    assert set(d["margins"]) == set(LIMITS)
+    assert all(m["margin"] > 0 for m in d["margins"].values() if m["status"] == "ok")
+    assert d["check"]["input"] == "poses"
+    pngs = sorted(p.name for p in out.iterdir())
+    assert "leg_strokes.png" in pngs and "joint_angles.png" in pngs
+    assert all(n.endswith(".png") and not n.startswith(".") for n in pngs)
+
+
+def test_violating_motion_exit_1(tmp_path, violating_csv, capsys):
+    js = tmp_path / "r.json"
+    rc = main(["check", str(violating_csv), "--json", str(js)])
+    text = capsys.readouterr().out
+    assert rc == 1
+    d = json.loads(js.read_text())
+    assert d["feasible"] is False
+    limits = {v["limit"] for v in d["violations"]}
+    assert {"stroke_min", "stroke_max", "speed"} <= limits
+    for k in limits:
+        row = next(l for l in text.splitlines() if l.startswith(k + " "))
+        assert "VIOLATED" in row
+
+
+def test_joint_model_and_platform_options(tmp_path, feasible_csv, capsys):
+    js = tmp_path / "r.json"
+    assert main(["check", str(feasible_csv), "--joint-model", "hardware", "--json", str(js)]) == 0
+    d = json.loads(js.read_text())
+    assert d["limits"]["joint_model"] == "hardware"
+    assert d["margins"]["tilt"]["status"] == "ok"
+    # a platform file with a slower actuator makes the same motion violate the speed limit
+    pf = tmp_path / "slow.toml"
+    pf.write_text("[platform]\npreset = \"paper\"\nmax_speed_mm_s = 5.0\n")
+    rc = main(["check", str(feasible_csv), "--platform", str(pf), "--json", str(js)])
+    d = json.loads(js.read_text())
+    assert rc == 1 and d["limits"]["max_speed_mm_s"] == 5.0
+    assert {v["limit"] for v in d["violations"]} == {"speed"}
+    capsys.readouterr()
+
+
+def test_setpoints_csv_is_detected(tmp_path, capsys):
+    h = 0.01
+    t = np.arange(0, 2 + h / 2, h)
+    D = 75 + 40 * np.sin(math.pi * t)                  # mm; peak speed 125.7 mm/s > 100
+    v = 40 * math.pi * np.cos(math.pi * t)
+    cols = ["t_s"] + [f"D{i}_mm" for i in range(1, 7)] + [f"v{i}_mm_s" for i in range(1, 7)]
+    f = write_rows(tmp_path / "setpoints.csv", ",".join(cols),
+                   np.hstack([t[:, None], np.tile(D[:, None], 6), np.tile(v[:, None], 6)]))
+    js = tmp_path / "r.json"
+    rc = main(["check", str(f), "--json", str(js), "-o", str(tmp_path / "p")])
+    text = capsys.readouterr().out
+    d = json.loads(js.read_text())
+    assert rc == 1 and d["check"]["input"] == "setpoints"
+    assert {v["limit"] for v in d["violations"]} == {"speed"}
+    assert set(d["check"]["not_checked"]) == {"psi", "gamma", "tilt", "singularity"}
+    assert "not checked" in text
+    assert not (tmp_path / "p" / "joint_angles.png").exists()
+    assert (tmp_path / "p" / "leg_speeds.png").exists()
+
+
+def test_plan_csv_with_leg_columns_is_checked_as_poses(tmp_path, capsys):
+    p = Platform.paper()
+    z0 = p.home_height()
+    t = np.linspace(0, 1, 11)
+    pose = np.zeros((11, 6))
+    pose[:, 2] = z0
+    D = np.full((11, 6), 75.0)
+    hdr = (POSE_HDR + ",base_x_m,base_y_m,base_z_m,base_rx_deg,base_ry_deg,base_rz_deg,"
+           + ",".join(f"D{i}_mm" for i in range(1, 7)))
+    f = write_rows(tmp_path / "plan.csv", hdr,
+                   np.hstack([t[:, None], pose, np.zeros((11, 6)), D]))
+    js = tmp_path / "r.json"
+    assert main(["check", str(f), "--json", str(js)]) == 0
+    d = json.loads(js.read_text())
+    assert d["check"]["input"] == "poses"
+    assert d["check"]["ignored_columns"] == [f"D{i}_mm" for i in range(1, 7)]
+    assert d["margins"]["stroke_max"]["margin"] == pytest.approx(75.0, abs=1e-6)
+    capsys.readouterr()
+
+
+# --------------------------------------------------------------------------- bad input
+
+GOOD_ROWS = ["0,0,0,0.49,0,0,0", "0.1,0,0,0.49,0,0,0", "0.2,0,0,0.49,0,0,0"]
+
+
+def _csv(text):
+    return lambda d: (d / "m.csv", text)
+
+
+CSV_CASES = {
+    # name: (file text, text the message must contain: the file's line or key)
+    "header_is_numbers": ("0,1,2,3,4,5,6\n" + "\n".join(GOOD_ROWS), "m.csv:1"),
+    "missing_column": ("t_s,x_m,y_m,z_m,rx_deg,ry_deg\n0,0,0,0.49,0,0\n1,0,0,0.49,0,0\n",
+                       "rz_"),
+    "unknown_unit": (POSE_HDR.replace("z_m", "z_in") + "\n" + "\n".join(GOOD_ROWS), "z_in"),
+    "non_numeric": (POSE_HDR + "\n" + GOOD_ROWS[0] + "\n0.1,0,0,abc,0,0,0\n", "m.csv:3"),
+    "nan": (POSE_HDR + "\n" + GOOD_ROWS[0] + "\n0.1,0,0,nan,0,0,0\n", "m.csv:3"),
+    "inf": (POSE_HDR + "\n" + GOOD_ROWS[0] + "\n0.1,0,0,0.49,inf,0,0\n", "m.csv:3"),
+    "non_increasing_t": (POSE_HDR + "\n" + GOOD_ROWS[1] + "\n" + GOOD_ROWS[0] + "\n", "m.csv:3"),
+    "row_length": (POSE_HDR + "\n" + GOOD_ROWS[0] + "\n0.1,0,0,0.49,0,0\n", "m.csv:3"),
+    "empty_file": ("", "m.csv"),
+    "header_only": (POSE_HDR + "\n", "m.csv"),
+    "no_known_columns": ("t_s,foo,bar\n0,1,2\n1,1,2\n", "m.csv"),
+    "setpoints_missing_leg": ("t_s," + ",".join(f"D{i}_mm" for i in range(1, 6)) + "\n"
+                              "0,1,1,1,1,1\n1,1,1,1,1,1\n", "D6_mm"),
+    "setpoints_partial_speed": ("t_s," + ",".join(f"D{i}_mm" for i in range(1, 7))
+                                + ",v1_mm_s\n0,1,1,1,1,1,1,0\n1,1,1,1,1,1,1,0\n", "v2_mm_s"),
+    "setpoints_bad_unit": ("t_s," + ",".join(f"D{i}_mm" for i in range(1, 7))
+                           .replace("D3_mm", "D3_mm_s") + "\n0,1,1,1,1,1,1\n1,1,1,1,1,1,1\n",
+                           "D3_mm_s"),
+}
+
+TOML_CASES = {
+    "malformed_toml": ("[platform\nstroke_mm = 150\n", "p.toml:1"),
+    "coincident_anchors": ("[platform]\nanchors_upper_deg = [15, 15, 135, 225, 255, 345]\n",
+                           "anchors_upper_deg"),
+    "negative_stroke": ("[platform]\nstroke_mm = -10\n", "stroke_mm"),
+    "unknown_key": ("[platform]\nstrok_mm = 100\n", "strok_mm"),
+}
+
+
+def _assert_bad_input(rc, err, must_contain, outputs):
+    assert rc == 2
+    assert "Traceback" not in err
+    lines = [l for l in err.splitlines() if l.strip()]
+    assert len(lines) == 1, err
+    assert must_contain in lines[0], lines[0]
+    for p in outputs:
+        assert not p.exists(), f"partial output {p}"
+
+
+@pytest.mark.parametrize("case", sorted(CSV_CASES))
+def test_bad_motion_csv_exits_2_without_output(tmp_path, capsys, case):
+    text, must = CSV_CASES[case]
+    f = tmp_path / "m.csv"
+    f.write_text(text)
+    js, out = tmp_path / "r.json", tmp_path / "plots"
+    rc = main(["check", str(f), "--json", str(js), "-o", str(out)])
+    cap = capsys.readouterr()
+    _assert_bad_input(rc, cap.err, must, [js, out])
+    assert "m.csv" in cap.err
+    assert cap.out == ""
+
+
+@pytest.mark.parametrize("case", sorted(TOML_CASES))
+def test_bad_platform_exits_2_without_output(tmp_path, capsys, feasible_csv, case):
+    text, must = TOML_CASES[case]
+    pf = tmp_path / "p.toml"
+    pf.write_text(text)
+    js, out = tmp_path / "r.json", tmp_path / "plots"
+    rc = main(["check", str(feasible_csv), "--platform", str(pf), "--json", str(js),
+               "-o", str(out)])
+    cap = capsys.readouterr()
+    _assert_bad_input(rc, cap.err, must, [js, out])
+    assert "p.toml" in cap.err
+
+
+def test_missing_file_and_bad_destinations(tmp_path, capsys, feasible_csv):
+    out = tmp_path / "plots"
+    rc = main(["check", str(tmp_path / "nope.csv"), "-o", str(out)])
+    _assert_bad_input(rc, capsys.readouterr().err, "nope.csv", [out])
+    # JSON into a folder that does not exist: refused before the plots are written
+    rc = main(["check", str(feasible_csv), "--json", str(tmp_path / "no" / "r.json"),
+               "-o", str(out)])
+    _assert_bad_input(rc, capsys.readouterr().err, "r.json", [out])
+    # -o naming an existing file
+    f = tmp_path / "afile"
+    f.write_text("x")
+    js = tmp_path / "r.json"
+    rc = main(["check", str(feasible_csv), "--json", str(js), "-o", str(f)])
+    _assert_bad_input(rc, capsys.readouterr().err, "afile", [js])
+    # unknown joint model: argparse, one line, exit 2
+    with pytest.raises(SystemExit) as ei:
+        main(["check", str(feasible_csv), "--joint-model", "rigid"])
+    assert ei.value.code == 2
+    assert "Traceback" not in capsys.readouterr().err
