@@ -297,32 +297,54 @@ def _second_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def _stencil_derivative(y: np.ndarray, t: np.ndarray, order: int,
-                        chunk: int = 65536) -> np.ndarray:
-    """Derivative of ``order`` (1 or 2) along axis 0 from 5-sample Lagrange polynomials.
+def _stencil_weights(t: np.ndarray, chunk: int = 65536):
+    """Indices (N, 5) and weights (N, 5, 2) of 5-sample Lagrange first/second derivatives.
 
-    Each sample uses the samples k-2..k+2 (shifted to 0..4 / N-5..N-1 at the ends); the
-    weights solve the Vandermonde system in offsets scaled by the window width, so an
-    irregular grid is handled exactly (error O(h^(5-order)) for smooth data).  Fewer than
-    5 samples fall back to ``_gradient`` / ``_second_difference``.
+    Sample k uses samples k-2..k+2 (shifted to 0..4 / N-5..N-1 at the ends); the weights
+    solve the Vandermonde system in offsets scaled by the window width, so an irregular
+    grid is handled exactly (exact for quartics; error O(h^(5-order)) for smooth data).
+    On a regular grid only the five distinct windows are solved.
     """
     n = t.size
-    if n < 5:
-        return _gradient(y, t) if order == 1 else _second_difference(y, t)
     start = np.clip(np.arange(n) - 2, 0, n - 5)
     idx = start[:, None] + np.arange(5)
     powers = np.arange(5)
-    out = np.empty_like(y)
-    for a in range(0, n, chunk):
-        sl = slice(a, min(n, a + chunk))
-        d = t[idx[sl]] - t[sl, None]                       # (m, 5) offsets, s
+
+    def solve(rows):
+        d = t[idx[rows]] - t[rows, None]                   # (m, 5) offsets, s
         h = np.abs(d).max(axis=1, keepdims=True)
         V = (d / h)[:, None, :] ** powers[None, :, None]   # V[k, p, j] = s_j^p
-        rhs = np.zeros((d.shape[0], 5, 1))
-        rhs[:, order, 0] = math.factorial(order)
-        w = np.linalg.solve(V, rhs)[..., 0] / h ** order  # (m, 5)
-        out[sl] = np.einsum("kj,kj...->k...", w, y[idx[sl]])
-    return out
+        rhs = np.zeros((d.shape[0], 5, 2))
+        rhs[:, 1, 0] = 1.0
+        rhs[:, 2, 1] = 2.0
+        w = np.linalg.solve(V, rhs)
+        return w / np.stack([h, h ** 2], axis=2)
+
+    dt = np.diff(t)
+    if np.ptp(dt) <= 1e-9 * np.abs(dt).max():
+        ends = np.array([0, 1, 2, n - 2, n - 1])
+        w5 = solve(ends)
+        w = np.broadcast_to(w5[2], (n, 5, 2)).copy()
+        w[[0, 1]] = w5[[0, 1]]
+        w[[n - 2, n - 1]] = w5[[3, 4]]
+        return idx, w
+    w = np.empty((n, 5, 2))
+    for a in range(0, n, chunk):
+        rows = np.arange(a, min(n, a + chunk))
+        w[rows] = solve(rows)
+    return idx, w
+
+
+def _stencil_derivative(y: np.ndarray, t: np.ndarray, order: int, weights=None) -> np.ndarray:
+    """Derivative of ``order`` (1 or 2) along axis 0 from 5-sample Lagrange polynomials.
+
+    ``weights`` = ``_stencil_weights(t)`` may be passed to reuse them.  Fewer than 5
+    samples fall back to ``_gradient`` / ``_second_difference``.
+    """
+    if t.size < 5:
+        return _gradient(y, t) if order == 1 else _second_difference(y, t)
+    idx, w = _stencil_weights(t) if weights is None else weights
+    return np.einsum("kj,kj...->k...", w[:, :, order - 1], y[idx])
 
 
 def _unwrap_angles(q: np.ndarray) -> np.ndarray:
@@ -363,7 +385,7 @@ def _series(a, n: int, name: str, source) -> np.ndarray:
 
 # --------------------------------------------------------------------------- checks
 
-def _rates(q, t, rate, acc, name, source):
+def _rates(q, t, rate, acc, name, source, weights):
     """Pose rate and acceleration: the given ones, else stencil derivatives of the data."""
     n = t.size
     if rate is not None:
@@ -373,9 +395,9 @@ def _rates(q, t, rate, acc, name, source):
     if rate is None or acc is None:
         u = _unwrap_angles(q)
         if rate is None:
-            rate = _stencil_derivative(u, t, 1)
+            rate = _stencil_derivative(u, t, 1, weights)
         if acc is None:
-            acc = _stencil_derivative(u, t, 2)
+            acc = _stencil_derivative(u, t, 2, weights)
     return rate, acc
 
 
@@ -402,9 +424,10 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
     qB = None if lower is None else _series(lower, n, "lower", source)
     platform = kin.platform
     if n >= 2:
-        rU, aU = _rates(qU, t, upper_rate, upper_acc, "upper", source)
+        weights = _stencil_weights(t) if n >= 5 else None
+        rU, aU = _rates(qU, t, upper_rate, upper_acc, "upper", source, weights)
         if qB is not None:
-            rB, aB = _rates(qB, t, lower_rate, lower_acc, "lower", source)
+            rB, aB = _rates(qB, t, lower_rate, lower_acc, "lower", source, weights)
         else:
             rB = aB = None
             if lower_rate is not None or lower_acc is not None:

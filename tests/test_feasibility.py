@@ -591,10 +591,14 @@ def test_plot_envelope_keeps_peaks():
     assert yy.max() == 5.0 and yy.min() == -4.0
 
 
-def test_stencil_derivatives_exact_for_quartics_on_irregular_grid():
+@pytest.mark.parametrize("grid", ["irregular", "regular"])
+def test_stencil_derivatives_exact_for_quartics(grid):
     from stewart_plan.feasibility import _stencil_derivative
     rng = np.random.default_rng(0)
-    t = np.cumsum(rng.uniform(0.5, 1.5, 40)) * 0.01
+    if grid == "irregular":
+        t = np.cumsum(rng.uniform(0.5, 1.5, 40)) * 0.01
+    else:
+        t = 0.3 + np.arange(40) * 0.01       # takes the shared-weights path
     c = [1.0, 2.0, -3.0, 0.5, 0.7]
     y = np.polynomial.polynomial.polyval(t, c)
     d1 = np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c, 1))
