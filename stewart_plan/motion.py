@@ -834,15 +834,19 @@ class _BSpline:
         return out
 
     @classmethod
-    def fit(cls, x: np.ndarray, y: np.ndarray, h: float, ridge: float = 1e-7) -> "_BSpline":
+    def fit(cls, x: np.ndarray, y: np.ndarray, h: float, ridge: float = 1e-10) -> "_BSpline":
         """Least squares on uniform knots, plus a tiny third-difference penalty.
 
-        The penalty (``ridge`` x mean diagonal of B^T B) only matters where
+        The knots span exactly [x[0], x[-1]] with the largest spacing <= h.
+        The penalty (``ridge`` x mean diagonal of B^T B) changes a well-posed
+        fit by ~1e-5 of the data scale at most (at the ends); it matters where
         knot intervals hold no samples (gaps, or a log sampled slower than the
-        knots); there it bridges with the smoothest curve.
+        knots), where it bridges with the smoothest curve.
         """
         t0 = float(x[0])
-        nint = max(1, int(math.ceil((float(x[-1]) - t0) / h - 1e-9)))
+        span = float(x[-1]) - t0
+        nint = max(1, int(math.ceil(span / h - 1e-9)))
+        h = span / nint
         n = nint + _DEG
         spl = cls(t0, h, nint, np.zeros((n, y.shape[1])))
         i, V = spl.basis(x)
@@ -885,8 +889,8 @@ class RecordedMotion(BaseMotion):
         duration_s: horizon used by :meth:`grid`; default: to the log's end.
 
     Smoothing method: a least-squares fit of a quintic B-spline with uniform
-    knots every h = 1 / (2 f_c) (plus a negligible third-difference penalty
-    that bridges gaps).  Pose, rate and acceleration are the spline and its
+    knots spanning the log, spacing h = span / ceil(2 f_c span) <= 1 / (2 f_c)
+    (plus a negligible third-difference penalty that bridges gaps).  Pose, rate and acceleration are the spline and its
     first two derivatives, so they are consistent by construction.  Measured
     on long sine records (see the tests): periods >= 1.5 / f_c pass with gain
     within 0.1% of 1; periods <= 0.75 / f_c are attenuated to < 5%; the
