@@ -1,0 +1,32 @@
+"""``stewart-plan codegen``: self-contained C of a platform's inverse kinematics."""
+from __future__ import annotations
+
+import argparse
+
+from ..codegen import generate_c
+from ..geometry import Platform
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "codegen", help="write C code of the platform's inverse kinematics",
+        description="Write self-contained C (CasADi code generation) of this platform's "
+                    "inverse kinematics plus a small main program.  Build it with "
+                    "'cc DIR/*.c -lm'; it reads lines of 12 numbers on stdin (upper pose, "
+                    "lower pose; m and rad) and prints per line 18 numbers: six leg "
+                    "lengths (m), six psi and six gamma (rad).")
+    p.add_argument("--platform", metavar="P.toml",
+                   help="platform file (a [platform] table, or a problem file); "
+                        "default: the paper's platform")
+    p.add_argument("-o", "--output", metavar="DIR", required=True,
+                   help="output folder (created if needed)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    paths = generate_c(platform, args.output)
+    print(f"wrote {len(paths)} files to {args.output} (platform '{platform.name}', "
+          f"fingerprint {platform.fingerprint()})")
+    print(f"build: cc {args.output}/*.c -lm -o stewart_ik")
+    return 0
