@@ -63,7 +63,7 @@ int {name}_batch(long long n, int threads, {args}) {{
   int fail = 0;
 #ifdef _OPENMP
   if (threads < 1) threads = omp_get_max_threads();
-#pragma omp parallel for schedule(static) num_threads(threads) if (n > 4096) reduction(|:fail)
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) if (n > 4096) reduction(|:fail)
 #endif
   for (k = 0; k < n; ++k) {{
     const casadi_real* arg[{max(n_in, 1)}];

@@ -30,7 +30,10 @@ import numpy as np
 from .errors import input_error
 from .geometry import Platform
 
-__all__ = ["SECTIONS", "Section", "register", "ik_benchmark", "numpy_legs",
+_IK_FIELDS = ("length", "stroke", "psi", "gamma", "tilt")
+IK_MODES = ("numpy", "numpy_blocked", "map", "jit", "compiled")
+
+__all__ = ["IK_MODES", "numpy_legs_blocked", "SECTIONS", "Section", "register", "ik_benchmark", "numpy_legs",
            "random_pose_pairs", "run_benchmarks", "format_table"]
 
 
@@ -115,6 +118,22 @@ def numpy_legs(platform: Platform, upper: np.ndarray, lower: np.ndarray) -> dict
             "gamma": gamma, "tilt": tilt}
 
 
+def numpy_legs_blocked(platform: Platform, upper: np.ndarray, lower: np.ndarray,
+                       block: int = 8192) -> dict[str, np.ndarray]:
+    """:func:`numpy_legs` over blocks of ``block`` samples, so temporaries stay in cache.
+
+    Not "straightforward" any more, but the strongest plain-numpy variant we know; the
+    benchmark reports it beside the straightforward baseline so the ratio is honest.
+    """
+    n = upper.shape[0]
+    out = {k: np.empty((n, 6)) for k in _IK_FIELDS}
+    for s in range(0, n, block):
+        part = numpy_legs(platform, upper[s:s + block], lower[s:s + block])
+        for k in _IK_FIELDS:
+            out[k][s:s + block] = part[k]
+    return out
+
+
 def random_pose_pairs(platform: Platform, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(N, 6) upper and lower poses around the home pose, both platforms moving.
 
@@ -126,9 +145,6 @@ def random_pose_pairs(platform: Platform, n: int, seed: int = 0) -> tuple[np.nda
     upper = platform.home_pose() + rng.uniform(-1, 1, (n, 6)) * span
     lower = rng.uniform(-1, 1, (n, 6)) * span
     return upper, lower
-
-
-_IK_FIELDS = ("length", "stroke", "psi", "gamma", "tilt")
 
 
 def _best_time(fn: Callable[[], object], repeats: int) -> tuple[float, float, object]:
@@ -143,22 +159,25 @@ def _best_time(fn: Callable[[], object], repeats: int) -> tuple[float, float, ob
 
 
 def ik_benchmark(n: int = 100_000, repeats: int = 5,
-                 modes: Iterable[str] = ("numpy", "map", "jit", "compiled"),
+                 modes: Iterable[str] = IK_MODES,
                  platform: Platform | None = None, seed: int = 0) -> list[dict]:
     """Throughput of the fast-path IK (``length, stroke, psi, gamma, tilt``) per mode.
 
     ``n`` pose pairs (upper and lower both moving) are evaluated ``repeats`` times by
     each mode after one untimed warm-up (which builds JIT code and caches).  ``numpy``
-    is :func:`numpy_legs`; the others are ``Kinematics(platform, mode).legs`` through the
-    public API (input validation included).  Rows: ``section, mode, n, repeats,
-    best_s, median_s, per_s`` (pose pairs/s from the best time), ``ratio_to_numpy``
-    (per_s over numpy's, when numpy ran) and ``max_abs_diff`` (largest difference
-    from numpy over all five quantities, m or rad).
+    is :func:`numpy_legs` (the straightforward baseline the 2x target refers to),
+    ``numpy_blocked`` is :func:`numpy_legs_blocked`; the others are
+    ``Kinematics.legs(..., mode=mode)`` through the public API (input validation
+    included; ``compiled`` uses every core).  Rows: ``section, mode, n, repeats,
+    best_s, median_s, per_s`` (pose pairs/s from the best time), ``max_abs_diff``
+    (largest difference from numpy over all five quantities, m or rad), ``cores``,
+    ``ratio_to_numpy`` (per_s over numpy's) and ``ratio_to_best_numpy`` (over the
+    faster numpy variant), None when that baseline did not run.
     """
     from .kinematics import Kinematics
 
     modes = list(modes)
-    known = ("numpy", "map", "jit", "compiled")
+    known = IK_MODES
     for m in modes:
         if m not in known:
             raise input_error(f"'{m}' is not one of {', '.join(known)}", key="modes")
@@ -173,6 +192,8 @@ def ik_benchmark(n: int = 100_000, repeats: int = 5,
     for mode in modes:
         if mode == "numpy":
             fn = lambda: numpy_legs(platform, upper, lower)  # noqa: E731
+        elif mode == "numpy_blocked":
+            fn = lambda: numpy_legs_blocked(platform, upper, lower)  # noqa: E731
         else:
             fn = (lambda mode=mode: kin.legs(upper, lower, mode=mode))  # noqa: E731
         best, median, out = _best_time(fn, repeats)
@@ -180,17 +201,19 @@ def ik_benchmark(n: int = 100_000, repeats: int = 5,
         diff = max(float(np.max(np.abs(get(k) - reference[k]))) for k in _IK_FIELDS)
         rows.append({"section": "ik", "mode": mode, "n": n, "repeats": repeats,
                      "best_s": best, "median_s": median, "per_s": n / best,
-                     "max_abs_diff": diff, "threads": os.cpu_count()})
+                     "max_abs_diff": diff, "cores": os.cpu_count()})
     base = next((r["per_s"] for r in rows if r["mode"] == "numpy"), None)
+    best = max((r["per_s"] for r in rows if r["mode"].startswith("numpy")), default=None)
     for r in rows:
         r["ratio_to_numpy"] = r["per_s"] / base if base else None
+        r["ratio_to_best_numpy"] = r["per_s"] / best if best else None
     return rows
 
 
 @register("ik", "IK fast path (length, stroke, psi, gamma, tilt) per evaluation mode vs numpy")
 def ik_section(quick: bool) -> list[dict]:
     if quick:
-        return ik_benchmark(n=2_000, repeats=1, modes=("numpy", "map", "compiled"))
+        return ik_benchmark(n=2_000, repeats=1, modes=("numpy", "numpy_blocked", "map", "compiled"))
     return ik_benchmark()
 
 

@@ -94,6 +94,58 @@ def leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]:
     }
 
 
+def fast_leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]:
+    """``length, stroke, psi, gamma, tilt`` arranged for speed (the batch fast path).
+
+    Same quantities as :func:`leg_expressions` (equal to rounding, ~1e-16), with fewer
+    expensive operations per pose pair; used by :meth:`Kinematics.legs` only, while the
+    planner and the Jacobians differentiate :func:`leg_expressions`:
+
+    * the leg vector is formed directly in the lower frame,
+      ``r_b = R_B^T (p_U - p_B) + (R_B^T R_U) P_i - O_i`` (|r_b| = l);
+    * ``psi = atan2(a, b)`` becomes a half-angle ``asin`` (see the code; accurate to
+      rounding over the whole circle); glibc's asin is several times cheaper than
+      atan2 and atan (profiled: atan2/atan took 40% of the kernel);
+    * ``tilt = atan2(|e x n|, e . n)`` becomes ``2 asin(|e - n| / 2)`` (the chord between
+      unit vectors; ``pi - 2 asin(|e + n| / 2)`` beyond 90 deg).
+    """
+    P = platform.upper_points
+    O = platform.lower_points
+    aB = np.asarray(platform.anchors_lower)
+    RU = rot_upper(q_upper[3:6])
+    RB = rot_lower(q_lower[3:6])
+    M = ca.mtimes(RB.T, RU)                                   # upper axes in the lower frame
+    d = ca.mtimes(RB.T, q_upper[0:3] - q_lower[0:3])
+    n = M[:, 2]                                               # upper normal, lower frame
+    lengths, psis, gammas, tilts = [], [], [], []
+    for i in range(6):
+        rb = d + M[:, 0] * float(P[i, 0]) + M[:, 1] * float(P[i, 1]) - ca.DM(O[i])
+        l = ca.sqrt(ca.sumsqr(rb))
+        inv = 1 / l
+        e = rb * inv
+        ca_, sa_ = float(np.cos(aB[i])), float(np.sin(aB[i]))
+        gammas.append(ca.asin(e[0] * ca_ + e[1] * sa_))
+        a = rb[0] * sa_ - rb[1] * ca_
+        b = rb[2]
+        rho = ca.sqrt(a * a + b * b)
+        # phi = angle of (|a|, |b|) in [0, 90 deg] by the half-angle form
+        # sin(phi/2) = |a| / sqrt(2 rho (rho + |b|)) (no cancellation, asin argument
+        # <= 0.71); then psi = +-phi for b >= 0 and +-(pi - phi) for b < 0, sign of a
+        den = 2 * rho * (rho + ca.fabs(b))
+        phi = 2 * ca.asin(ca.if_else(den > 0, ca.fabs(a) / ca.sqrt(den), 0))
+        psis.append(ca.copysign(ca.if_else(b >= 0, phi, np.pi - phi), a))
+        # chords between unit vectors: |e - n| = 2 sin(tilt/2), |e + n| = 2 cos(tilt/2);
+        # take the asin of the smaller one (argument <= 0.71: well conditioned)
+        c_minus = ca.sqrt(ca.sumsqr(e - n))
+        c_plus = ca.sqrt(ca.sumsqr(e + n))
+        half = ca.asin(ca.fmin(c_minus, c_plus) / 2)
+        tilts.append(ca.if_else(c_minus <= c_plus, 2 * half, np.pi - 2 * half))
+        lengths.append(l)
+    length = ca.vertcat(*lengths)
+    return {"length": length, "stroke": length - platform.min_length,
+            "psi": ca.vertcat(*psis), "gamma": ca.vertcat(*gammas), "tilt": ca.vertcat(*tilts)}
+
+
 def rate_expressions(platform: Platform, q_upper, q_lower, dq_upper, dq_lower,
                      ddq_upper, ddq_lower) -> dict[str, Any]:
     """Leg Jacobians, speeds and accelerations by AD (SX or MX expressions).
@@ -200,6 +252,10 @@ class Kinematics:
             ["q_upper", "q_lower", "dq_upper", "dq_lower", "ddq_upper", "ddq_lower"],
             ["length", "psi", "gamma", "tilt", "velocity", "acceleration", "unit",
              "jacobian_upper", "jacobian_lower"])
+        fx = fast_leg_expressions(platform, qU, qB)
+        names = ["length", "stroke", "psi", "gamma", "tilt"]
+        self._f_fast = ca.Function("sp_legs_fast", [qU, qB], [fx[k] for k in names],
+                                   ["q_upper", "q_lower"], names)
         self._f_lj = ca.Function("sp_lj", [qU, qB],
                                  [ex["length"], ca.reshape(ex["jacobian_upper"], 36, 1)])
         # forward kinematics: Newton on l(q_U, q_B) - l_target = 0
@@ -213,7 +269,7 @@ class Kinematics:
         self._kernels = None
         if mode in ("auto", "compiled"):
             from ._cbuild import compile_kernels
-            self._kernels = compile_kernels([self._f_legs, self._f_full, self._f_lj],
+            self._kernels = compile_kernels([self._f_fast, self._f_legs, self._f_full, self._f_lj],
                                             "sp_kin_" + platform.fingerprint())
             if self._kernels is None:
                 if mode == "compiled":
@@ -277,9 +333,8 @@ class Kinematics:
         n = max(qU.shape[0], qB.shape[0])  # one pose against a trajectory broadcasts
         qU = _as_poses(qU, "upper", n)
         qB = _as_poses(qB, "lower", n)
-        l, psi, gamma, tilt = self._eval(self._f_legs, qU, qB, mode=mode)
-        out = LegStates(length=l, stroke=l - self.platform.min_length, psi=psi,
-                        gamma=gamma, tilt=tilt)
+        l, stroke, psi, gamma, tilt = self._eval(self._f_fast, qU, qB, mode=mode)
+        out = LegStates(length=l, stroke=stroke, psi=psi, gamma=gamma, tilt=tilt)
         return _squeeze(out) if single else out
 
     def inverse(self, upper, lower=None, upper_rate=None, lower_rate=None,

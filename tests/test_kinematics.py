@@ -193,6 +193,21 @@ def test_joint_angles_match_reference_and_rebuild_the_leg(kin, platform, rng):
     assert np.max(np.abs(out.psi)) < 60 * DEG and np.max(out.tilt) < 60 * DEG
 
 
+def test_fast_path_equals_full_ik_everywhere(kin, platform, rng):
+    """legs() uses a cheaper arrangement of the same formulas: equal to rounding, also far
+    outside the workspace (upper platform below the base: psi near +-180 deg, tilt > 90 deg)."""
+    qU, qB = random_pairs(platform, rng, 400, span_mm=300, span_deg=60)
+    qU[200:, 2] *= -1   # mirror half of the poses below the base
+    ref = ref_legs(platform, qU, qB)
+    fast, full = kin.legs(qU, qB), kin.inverse(qU, qB)
+    assert np.max(np.abs(ref["psi"][200:])) > 170 * DEG and np.max(ref["tilt"]) > 100 * DEG
+    for f in ("length", "stroke", "psi", "gamma", "tilt"):
+        np.testing.assert_allclose(getattr(fast, f), getattr(full, f), rtol=0, atol=2e-14,
+                                   err_msg=f)
+    d = np.abs(fast.psi - ref["psi"])
+    np.testing.assert_allclose(np.minimum(d, 2 * np.pi - d), 0, atol=1e-12)  # +-pi wrap
+
+
 def test_tilt_is_angle_to_upper_normal_even_when_small(kin, platform):
     """At the home pose the tilt equals the (exact) leg inclination from vertical."""
     home = platform.home_pose()
@@ -424,3 +439,39 @@ def test_bad_array_shapes_raise_input_error(kin, call, match):
     with pytest.raises(StewartInputError, match=match) as exc:
         call(kin)
     assert "\n" not in str(exc.value)
+
+
+# --------------------------------------------------------------------------- benchmark (no timing)
+
+def test_numpy_baseline_of_the_benchmark_is_correct(platform, rng):
+    """The benchmark's numpy baseline computes the same quantities (else the ratio is void)."""
+    from stewart_plan.bench import numpy_legs
+    qU, qB = random_pairs(platform, rng, 200, span_mm=50, span_deg=10)
+    ref = ref_legs(platform, qU, qB)
+    out = numpy_legs(platform, qU, qB)
+    for f in ("length", "psi", "gamma"):
+        np.testing.assert_allclose(out[f], ref[f], atol=1e-13)
+    np.testing.assert_allclose(out["stroke"], ref["length"] - platform.min_length, atol=1e-13)
+    np.testing.assert_allclose(out["tilt"], ref["tilt"], atol=1e-7)
+
+
+def test_bench_cli_quick_ik(tmp_path, capsys):
+    import json
+    from stewart_plan.cli import main
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--only", "ik", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "[ik]" in text and "numpy" in text and "compiled" in text and "ratio_to_numpy" in text
+    rows = json.loads(out.read_text())["results"]["ik"]
+    modes = {r["mode"]: r for r in rows}
+    assert {"numpy", "map", "compiled"} <= set(modes)
+    for r in rows:
+        assert r["per_s"] > 0 and r["max_abs_diff"] < 1e-7   # every mode computes the same thing
+    assert modes["numpy"]["ratio_to_numpy"] == 1.0
+
+
+def test_bench_cli_rejects_unknown_section(capsys):
+    from stewart_plan.cli import main
+    assert main(["bench", "--quick", "--only", "ik,nope"]) == 2
+    err = capsys.readouterr().err
+    assert "nope" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

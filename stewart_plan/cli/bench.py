@@ -1,0 +1,43 @@
+"""``stewart-plan bench``: run the benchmarks of :mod:`stewart_plan.bench` and print a table."""
+from __future__ import annotations
+
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "bench", help="measure throughput (IK evaluation modes vs numpy, ...)",
+        description="Run the registered benchmark sections and print a text table. "
+                    "Rows give best and median wall times over the repeats, throughput "
+                    "per second and the ratio to the numpy baseline.")
+    p.add_argument("--quick", action="store_true",
+                   help="tiny problem sizes: checks the code paths, the timings mean nothing")
+    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON to FILE")
+    p.add_argument("--only", metavar="NAMES",
+                   help="comma-separated sections to run (default: all), e.g. 'ik'")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..bench import SECTIONS, format_table, run_benchmarks
+    from ..errors import input_error
+    from ..files import write_json_atomic
+
+    only = None
+    if args.only is not None:
+        only = [s.strip() for s in args.only.split(",") if s.strip()]
+        if not only:
+            raise input_error("expected one or more section names, e.g. 'ik'", key="--only")
+    names = [s.name for s in SECTIONS]
+    for name in only or ():
+        if name not in names:
+            raise input_error(f"unknown benchmark '{name}'; expected one of {', '.join(names)}",
+                              key="--only")
+    results = run_benchmarks(only, quick=args.quick,
+                             progress=lambda m: print(m, file=sys.stderr, flush=True))
+    print(format_table(results), end="")
+    if args.quick:
+        print("(--quick: tiny sizes, timings are not meaningful)")
+    if args.json:
+        write_json_atomic(args.json, {"quick": bool(args.quick), "results": results})
+    return 0
