@@ -35,12 +35,12 @@ import os
 import re
 import warnings
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Mapping
 
 import numpy as np
 
 from . import files
-from .errors import StewartInputError, input_error
+from .errors import input_error
 
 DOFS = files.POSE_DOFS                     # ("x", "y", "z", "rx", "ry", "rz")
 DOF_INDEX = {d: i for i, d in enumerate(DOFS)}

@@ -86,9 +86,9 @@ def test_trajectory_sample_slice_shift():
     tn = np.linspace(0.3, 5.7, 37)
     # with a source: re-evaluated, so identical to evaluating directly
     np.testing.assert_array_equal(tr.sample(tn).pose, s.evaluate(tn).pose)
-    # without a source: quintic Hermite interpolation; error of a quintic Hermite
-    # is <= h^6 max|f^(6)| / 46080 (its remainder factor, s²(1-s)²... peaks at 1/46080 ... with
-    # (s(1-s))^3 <= 1/64 and 6! = 720); f^(6) of A sin(w t) is A w^6
+    # without a source: quintic Hermite interpolation, whose remainder is
+    # f^(6)(xi)/6! (t-t0)^3 (t-t1)^3, so |error| <= h^6 max|f^(6)| / (64 * 720);
+    # f^(6) of A sin(w t) is bounded by A w^6
     bare = mo.Trajectory(tr.t, tr.pose, tr.rate, tr.acc)
     got = bare.sample(tn)
     ref = s.evaluate(tn)
@@ -643,3 +643,52 @@ def test_base_keys_document_every_accepted_key():
         assert f"sines.{k}" in mo.BASE_KEYS
     for k in mo._RAO_KEYS:
         assert f"rao.<dof>.{k}" in mo.BASE_KEYS
+
+
+def test_config_from_a_real_toml_file(tmp_path):
+    """The nested tables a user writes ([[base.sines]], [base.rao.<dof>]) as tomllib parses them."""
+    from stewart_plan import files
+    p = write(tmp_path / "p.toml", """
+[base]
+kind = "sea_state"
+hs_m = 1.5
+tp_s = 7.0
+heading_deg = 90
+seed = 9
+scale = 25
+duration_s = 12.0
+
+[base.rao.rx]
+gain = 1.0
+natural_period_s = 9.0
+damping = 0.05
+""")
+    ss = mo.base_from_config(files.load_toml(p)["base"], p)
+    assert ss.duration_s == 12.0 and ss.scale == 25.0
+    ref = mo.SeaState(1.5, 7.0, 3.3, 90.0, {"rx": mo.ParametricRAO(1.0, 9.0, 0.05, -90.0)},
+                      9, 25.0)
+    tt = ss.grid(0.05)
+    np.testing.assert_array_equal(ss.evaluate(tt).pose, ref.evaluate(tt).pose)
+    p2 = write(tmp_path / "q.toml", """
+[base]
+kind = "sines"
+[[base.sines]]
+dof = "z"
+amplitude_mm = 30
+period_s = 5
+[[base.sines]]
+dof = "ry"
+amplitude_deg = 3
+period_s = 4
+phase_deg = 45
+""")
+    s = mo.base_from_config(files.load_toml(p2)["base"], p2)
+    assert [(c.dof, c.amplitude, c.period_s) for c in s.components] == \
+        [("z", 0.03, 5.0), ("ry", pytest.approx(math.radians(3)), 4.0)]
+
+
+def test_rao_table_warns_when_it_misses_the_spectrum(tmp_path):
+    path = write(tmp_path / "narrow.csv", "period_s,z_amp_m_m,z_phase_deg\n30,1,0\n15,1,0\n")
+    tab = mo.load_rao_csv(path)
+    with pytest.warns(UserWarning, match=r"narrow\.csv: \d+% of the wave energy"):
+        mo.SeaState(2.0, 8.0, rao=tab)
