@@ -31,10 +31,10 @@ from .errors import input_error
 from .geometry import Platform
 
 _IK_FIELDS = ("length", "stroke", "psi", "gamma", "tilt")
-IK_MODES = ("numpy", "numpy_blocked", "map", "jit", "compiled")
+IK_MODES = ("numpy", "numpy_blocked", "map", "jit", "compiled_1thread", "compiled")
 
 __all__ = ["IK_MODES", "numpy_legs_blocked", "SECTIONS", "Section", "register", "ik_benchmark", "numpy_legs",
-           "random_pose_pairs", "run_benchmarks", "format_table"]
+           "random_pose_pairs", "time_interleaved", "run_benchmarks", "format_table"]
 
 
 @dataclass(frozen=True)
@@ -147,15 +147,35 @@ def random_pose_pairs(platform: Platform, n: int, seed: int = 0) -> tuple[np.nda
     return upper, lower
 
 
-def _best_time(fn: Callable[[], object], repeats: int) -> tuple[float, float, object]:
-    """(best, median) wall time of ``fn()`` over ``repeats`` calls after one warm-up."""
-    out = fn()  # warm-up: builds caches, JIT, maps
-    times = []
+def time_interleaved(fns: dict[str, Callable[[], object]], repeats: int
+                     ) -> dict[str, tuple[float, float, object]]:
+    """{name: (best, median, last output)} of wall times, calls interleaved.
+
+    Each function is called once untimed (warm-up: caches, JIT, maps), then the
+    ``repeats`` rounds call every function in turn, so that a neighbour's load on a
+    shared machine hits all candidates alike instead of one of them.
+    """
+    outs = {k: f() for k, f in fns.items()}
+    times: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), float(np.median(times)), out
+        for k, f in fns.items():
+            t0 = time.perf_counter()
+            outs[k] = f()
+            times[k].append(time.perf_counter() - t0)
+    return {k: (min(v), float(np.median(v)), outs[k]) for k, v in times.items()}
+
+
+def _one_thread(kin, call):
+    """Run ``call()`` with the compiled kernels limited to one OpenMP thread."""
+    kernels = list((kin._kernels or {}).values())
+    saved = [k.threads for k in kernels]
+    for k in kernels:
+        k.threads = 1
+    try:
+        return call()
+    finally:
+        for k, t in zip(kernels, saved):
+            k.threads = t
 
 
 def ik_benchmark(n: int = 100_000, repeats: int = 5,
@@ -164,13 +184,15 @@ def ik_benchmark(n: int = 100_000, repeats: int = 5,
     """Throughput of the fast-path IK (``length, stroke, psi, gamma, tilt``) per mode.
 
     ``n`` pose pairs (upper and lower both moving) are evaluated ``repeats`` times by
-    each mode after one untimed warm-up (which builds JIT code and caches).  ``numpy``
+    each mode after one untimed warm-up (which builds JIT code and caches), the modes
+    interleaved (:func:`time_interleaved`).  ``numpy``
     is :func:`numpy_legs` (the straightforward baseline the 2x target refers to),
     ``numpy_blocked`` is :func:`numpy_legs_blocked`; the others are
     ``Kinematics.legs(..., mode=mode)`` through the public API (input validation
-    included; ``compiled`` uses every core).  Rows: ``section, mode, n, repeats,
+    included; ``compiled`` uses every core, ``compiled_1thread`` one).  Rows: ``section, mode, n, repeats,
     best_s, median_s, per_s`` (pose pairs/s from the best time), ``max_abs_diff``
     (largest difference from numpy over all five quantities, m or rad), ``cores``,
+    ``load_1min`` (the machine's load average before timing: other work skews results),
     ``ratio_to_numpy`` (per_s over numpy's) and ``ratio_to_best_numpy`` (over the
     faster numpy variant), None when that baseline did not run.
     """
@@ -188,20 +210,25 @@ def ik_benchmark(n: int = 100_000, repeats: int = 5,
     reference = numpy_legs(platform, upper, lower)
     rows = []
     # one Kinematics: every mode is selectable per call (``compiled`` needs the kernels)
-    kin = Kinematics(platform, mode="compiled" if "compiled" in modes else "map")
+    kin = Kinematics(platform, mode="compiled" if any(m.startswith("compiled") for m in modes)
+                     else "map")
+    fns: dict[str, Callable[[], object]] = {}
     for mode in modes:
         if mode == "numpy":
-            fn = lambda: numpy_legs(platform, upper, lower)  # noqa: E731
+            fns[mode] = lambda: numpy_legs(platform, upper, lower)  # noqa: E731
         elif mode == "numpy_blocked":
-            fn = lambda: numpy_legs_blocked(platform, upper, lower)  # noqa: E731
+            fns[mode] = lambda: numpy_legs_blocked(platform, upper, lower)  # noqa: E731
+        elif mode == "compiled_1thread":
+            fns[mode] = lambda: _one_thread(kin, lambda: kin.legs(upper, lower))  # noqa: E731
         else:
-            fn = (lambda mode=mode: kin.legs(upper, lower, mode=mode))  # noqa: E731
-        best, median, out = _best_time(fn, repeats)
+            fns[mode] = (lambda mode=mode: kin.legs(upper, lower, mode=mode))  # noqa: E731
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    for mode, (best, median, out) in time_interleaved(fns, repeats).items():
         get = (lambda k: out[k]) if isinstance(out, dict) else (lambda k: getattr(out, k))
         diff = max(float(np.max(np.abs(get(k) - reference[k]))) for k in _IK_FIELDS)
         rows.append({"section": "ik", "mode": mode, "n": n, "repeats": repeats,
                      "best_s": best, "median_s": median, "per_s": n / best,
-                     "max_abs_diff": diff, "cores": os.cpu_count()})
+                     "max_abs_diff": diff, "cores": os.cpu_count(), "load_1min": load})
     base = next((r["per_s"] for r in rows if r["mode"] == "numpy"), None)
     best = max((r["per_s"] for r in rows if r["mode"].startswith("numpy")), default=None)
     for r in rows:
