@@ -9,14 +9,14 @@ global state and no display needed) and are written atomically.
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from . import savefig_atomic
 
 __all__ = ["plot_leg_quantities"]
 
@@ -88,16 +88,7 @@ def _legend(fig, ax, shaded: bool):
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=110)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    return savefig_atomic(fig, path, dpi=110)
 
 
 def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None) -> list[Path]:

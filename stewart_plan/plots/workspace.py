@@ -14,16 +14,15 @@ then renamed over the target.
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from . import savefig_atomic
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
@@ -40,22 +39,6 @@ DEG = math.pi / 180.0
 LEG_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 _FILL = "#9fd89f"
 _MODEL_STYLE = {"paper": dict(color="#1f77b4"), "hardware": dict(color="#d62728")}
-
-
-def savefig_atomic(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> Path:
-    """Write ``fig`` as PNG to ``path`` via a temporary file in the same folder."""
-    path = Path(path)
-    FigureCanvasAgg(fig)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 # --------------------------------------------------------------------------- vertical range

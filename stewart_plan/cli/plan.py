@@ -1,0 +1,41 @@
+"""``stewart-plan plan PROBLEM.toml -o OUTDIR``: plan the upper platform, write plan.csv
+and report.json.  Exit 0: the reference is met everywhere within every limit; 1: only
+partial compensation was possible (the report says which DOFs, when and how much);
+2: bad input."""
+from __future__ import annotations
+
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plan", help="plan a motion-compensation path (plan.csv, report.json)",
+                       description=__doc__)
+    p.add_argument("problem", help="problem file (TOML, see the README)")
+    p.add_argument("-o", "--out", default="out", help="output folder (default: out)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="plan only the first S seconds of the horizon")
+    p.add_argument("--no-baseline", action="store_true",
+                   help="skip the clipping baseline comparison")
+    p.add_argument("--quiet", action="store_true", help="print only errors")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..files import ensure_output_dir
+    from ..pipeline import plan_problem, summary_text, write_plan
+    from ..problem import load_problem
+    problem = load_problem(args.problem)
+    if args.duration is not None:
+        if not args.duration > 0:
+            from ..errors import input_error
+            raise input_error(f"expected a positive duration, got {args.duration:g}",
+                              key="--duration")
+        problem = problem.with_duration(args.duration)
+    ensure_output_dir(args.out)
+    result = plan_problem(problem, with_baseline=not args.no_baseline,
+                          progress=not args.quiet)
+    files = write_plan(result, args.out)
+    if not args.quiet:
+        print(summary_text(result, files={k + (".csv" if k == "plan" else ".json"): v
+                                          for k, v in files.items()}))
+    return result.exit_code

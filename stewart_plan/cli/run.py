@@ -1,0 +1,56 @@
+"""``stewart-plan run [PROBLEM.toml] [-o OUTDIR]``: the main job.
+
+Plan -> smooth (ruckig) -> check -> export -> figures.  Without PROBLEM it runs the
+built-in default: the paper's platform on a model-scale sea state it fully
+compensates.  Exit 0: compensated and every limit kept; 1: partial compensation, a
+limit broken, or export refused; 2: bad input."""
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="plan, smooth, check, export and plot (the main job)",
+                       description=__doc__)
+    p.add_argument("problem", nargs="?", default=None,
+                   help="problem file (TOML); default: the built-in model-scale sea state")
+    p.add_argument("-o", "--out", default="out", help="output folder (default: out)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="run only the first S seconds of the horizon")
+    p.add_argument("--allow-violations", action="store_true",
+                   help="export setpoints even when they break a limit")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import input_error
+    from ..files import ensure_output_dir
+    from ..pipeline import run_problem, summary_text
+    from ..problem import default_problem, load_problem
+    problem = default_problem() if args.problem is None else load_problem(args.problem)
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise input_error(f"expected a positive duration, got {args.duration:g}",
+                              key="--duration")
+        problem = problem.with_duration(args.duration)
+    ensure_output_dir(args.out)
+    res = run_problem(problem, args.out, allow_violations=args.allow_violations,
+                      figures=not args.no_figures, progress=not args.quiet)
+    if not args.quiet:
+        sp = res.setpoints
+        g = res.gate_residual
+        extra = [f"setpoints: {sp.t.size} samples at {problem.smoothing['rate_hz']:g} Hz, "
+                 f"t = {sp.t[0]:.3f} .. {sp.t[-1]:.3f} s; "
+                 + ("every limit kept" if res.setpoint_check.feasible else
+                    f"{len(res.setpoint_check.violations)} limit violation(s)"),
+                 "upper pose the setpoints produce (FK at the controller rate) - reference: "
+                 + ", ".join(f"{k} max {v['max']:.4g}" for k, v in g.items())]
+        exp = res.files
+        if not any(k.startswith("setpoints.") for k in exp):
+            extra.append("EXPORT REFUSED: the setpoints break a limit (see report.json); "
+                         "use --allow-violations to export anyway")
+        print(summary_text(res.plan, files={k: v for k, v in res.files.items()
+                                            if not k.endswith(".png")} |
+                           {"figures": f"{sum(k.endswith('.png') for k in res.files)} PNG in "
+                                       f"{args.out}"}, extra=extra))
+    return res.exit_code

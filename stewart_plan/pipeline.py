@@ -1,0 +1,334 @@
+"""The three jobs end to end: plan -> smooth -> check -> export -> figures.
+
+``plan_problem`` plans a :class:`~stewart_plan.problem.Problem` and checks the plan;
+``run_problem`` also smooths the legs with ruckig, gates the setpoints (limits, and the
+upper pose they really produce by forward kinematics at the controller rate), exports
+them and draws the figures.  Everything is computed before anything is written, and
+every file is written atomically.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import feasibility
+from .errors import input_error
+from .files import POSE_COLUMNS, ensure_output_dir, write_csv_atomic, write_json_atomic
+from .geometry import DEG
+from .kinematics import Kinematics
+from .planner import Baseline, Plan, baseline, plan_motion, residual_stats
+from .problem import Problem
+
+_POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .. rz_deg
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A plan with its check, its residual and the clipping baseline."""
+
+    problem: Problem
+    plan: Plan
+    check: feasibility.FeasibilityReport
+    baseline: Baseline | None
+    baseline_check: feasibility.FeasibilityReport | None
+    residual: dict
+    timings: dict
+
+    @property
+    def compensated(self) -> bool:
+        return not any(v["partial"] for v in self.residual.values())
+
+    @property
+    def exit_code(self) -> int:
+        """0: reference met everywhere and every limit kept; 1: partial or a limit broken."""
+        return 0 if (self.compensated and self.check.feasible) else 1
+
+    def report(self) -> dict:
+        """``report.json`` (DESIGN.md §7) of the plan."""
+        extra = {
+            "residual": self.residual,
+            "solver": _solver_dict(self.plan.solver),
+            "compensated": self.compensated,
+            "partial": _partial_summary(self.residual),
+            "problem": {"name": self.problem.name, "source": self.problem.source,
+                        "description": self.problem.description,
+                        "duration_s": self.problem.duration, "dt_s": self.problem.planner.dt,
+                        "reference": self.problem.reference_kind,
+                        "washout": list(self.problem.washout)},
+        }
+        if self.baseline is not None:
+            extra["baseline"] = {
+                "method": "exact inversion, legs clipped to the stroke, forward kinematics",
+                "residual": residual_stats(self.baseline.t, self.baseline.residual),
+                "feasible": bool(self.baseline_check.feasible),
+                "violations": [v.to_dict() for v in self.baseline_check.violations],
+                "clipped_samples": int(self.baseline.clipped.any(axis=1).sum()),
+            }
+        return self.check.to_dict(extra)
+
+
+def _solver_dict(s: dict) -> dict:
+    keep = ("status", "success", "iterations", "solve_time_s", "setup_time_s", "rows",
+            "variables", "rounds", "windows", "windows_solved")
+    return {k: s[k] for k in keep if k in s}
+
+
+def _partial_summary(res: dict) -> list:
+    out = []
+    for dof, v in res.items():
+        for t0, t1, worst in v["intervals"]:
+            out.append({"dof": dof, "t_start_s": t0, "t_end_s": t1, "worst": worst})
+    return out
+
+
+def plan_problem(problem: Problem, kin: Kinematics | None = None,
+                 with_baseline: bool = True, progress: bool = False) -> PlanResult:
+    """Plan ``problem`` and check the plan (exact rates at the knots)."""
+    kin = kin or Kinematics(problem.platform)
+    t0 = time.perf_counter()
+    base = problem.base_trajectory()
+    ref = problem.reference(base)
+    initial = None
+    if problem.initial == "home":
+        initial = _home_state(kin, base)
+    opts = problem.planner
+    if progress and opts.horizon:
+        from dataclasses import replace
+        opts = replace(opts, progress=True)
+    plan = plan_motion(kin, base, ref, opts, initial=initial)
+    t1 = time.perf_counter()
+    chk = feasibility.check_poses(kin, plan.t, plan.upper, plan.base,
+                                  upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,
+                                  lower_rate=plan.base_rate, lower_acc=plan.base_acc,
+                                  source=problem.source or problem.name)
+    bl = blc = None
+    if with_baseline:
+        try:
+            bl = baseline(kin, base, ref)
+            blc = feasibility.check_poses(kin, bl.t, bl.upper, base.pose,
+                                          lower_rate=base.rate, lower_acc=base.acc,
+                                          source="baseline")
+        except Exception:  # the baseline is a comparison; FK may fail far outside
+            bl = blc = None
+    t2 = time.perf_counter()
+    return PlanResult(problem=problem, plan=plan, check=chk, baseline=bl, baseline_check=blc,
+                      residual=plan.residual_stats(),
+                      timings={"plan_s": t1 - t0, "check_s": t2 - t1})
+
+
+def _home_state(kin: Kinematics, base) -> np.ndarray:
+    """Upper state at t0 with every leg at its home length and at rest, riding the base."""
+    from .kinematics import _home_on_base
+    qB = base.pose[:1]
+    qU = _home_on_base(kin.platform.home_pose(), qB)
+    st = kin.inverse(qU, qB)
+    JU, JB = st.jacobian_upper[0], st.jacobian_lower[0]
+    rU = -np.linalg.solve(JU, JB @ base.rate[0])
+    st2 = kin.inverse(qU[0], qB[0], rU, base.rate[0], np.zeros(6), np.zeros(6))
+    aU = -np.linalg.solve(JU, st2.acceleration + JB @ base.acc[0])
+    return np.concatenate([qU[0], rU, aU])
+
+
+def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:
+    """``plan.csv`` columns (DESIGN.md §7) and data."""
+    header = (["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS]
+              + [f"D{i}_mm" for i in range(1, 7)])
+    data = np.hstack([plan.t[:, None], plan.upper * _POSE_FILE, plan.base * _POSE_FILE,
+                      plan.legs.stroke * 1e3])
+    return header, data
+
+
+def write_plan(result: PlanResult, outdir) -> dict[str, Path]:
+    """Write ``plan.csv`` and ``report.json`` into ``outdir`` (atomically)."""
+    out = ensure_output_dir(outdir)
+    header, data = plan_table(result.plan)
+    report = result.report()
+    paths = {"plan": out / "plan.csv", "report": out / "report.json"}
+    write_csv_atomic(paths["plan"], header, data, fmt="%.12g")
+    write_json_atomic(paths["report"], report)
+    return paths
+
+
+def summary_text(result: PlanResult, files: dict | None = None, extra: list[str] | None = None
+                 ) -> str:
+    """A one-screen summary: verdict, residual per DOF, smallest margins, files."""
+    p = result.plan
+    s = p.solver
+    lines = [f"problem '{result.problem.name}': {p.t.size} knots, dt = {p.dt * 1e3:g} ms, "
+             f"horizon {p.t[-1] - p.t[0]:g} s"]
+    lines.append(f"solver: {s.get('status')} in {s.get('iterations', 0)} iterations, "
+                 f"solve {s.get('solve_time_s', 0):.3f} s, setup {s.get('setup_time_s', 0):.3f} s")
+    verdict = "COMPENSATED: the reference is met everywhere" if result.compensated else \
+        "PARTIAL: the reference is out of reach somewhere (see the residual)"
+    lines.append(verdict + ("; every limit kept." if result.check.feasible
+                            else "; LIMITS VIOLATED (see the report)."))
+    lines.append("")
+    lines.append(f"{'residual':<10} {'RMS':>10} {'max':>10}" +
+                 ("   baseline RMS   max" if result.baseline is not None else ""))
+    bres = residual_stats(result.baseline.t, result.baseline.residual) \
+        if result.baseline is not None else None
+    for k, v in result.residual.items():
+        row = f"{k:<10} {v['rms']:>10.4f} {v['max']:>10.4f}"
+        if bres is not None:
+            row += f"   {bres[k]['rms']:>12.4f} {bres[k]['max']:>6.3f}"
+        lines.append(row)
+    if result.baseline_check is not None:
+        lines.append(f"baseline (clip to stroke): "
+                     f"{'feasible' if result.baseline_check.feasible else 'breaks ' + ', '.join(sorted({v.limit for v in result.baseline_check.violations}))}")
+    lines.append("")
+    lines.append("smallest margins:")
+    for k, m in result.check.margins.items():
+        if m.status == "not checked":
+            continue
+        leg = "" if m.leg is None else f" leg {m.leg}"
+        lines.append(f"  {k:<12} {m.margin:>10.4g} {m.unit:<7}{leg} at t = {m.t_s:.3f} s")
+    if extra:
+        lines.append("")
+        lines += extra
+    if files:
+        lines.append("")
+        lines.append("files:")
+        for k, v in files.items():
+            lines.append(f"  {k:<10} {v}")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- the main job
+
+@dataclass(frozen=True)
+class RunResult:
+    """Everything ``stewart-plan run`` produced."""
+
+    plan: PlanResult
+    setpoints: object
+    setpoint_check: feasibility.FeasibilityReport
+    gate_residual: dict
+    files: dict
+    exit_code: int
+    timings: dict = field(default_factory=dict)
+
+
+def gate_residual(kin: Kinematics, problem: Problem, plan: Plan, sp) -> dict:
+    """Upper world pose the setpoints really produce (FK at the controller rate) vs the reference.
+
+    Only the compensation phase (``0 <= t <= T``) is compared; the base pose there comes
+    from the problem's base motion evaluated at the controller ticks.
+    """
+    inside = (sp.t >= plan.t[0] - 1e-12) & (sp.t <= plan.t[-1] + 1e-12)
+    idx = np.flatnonzero(inside)
+    t = sp.t[idx]
+    base = problem.base.evaluate(t)
+    ref_full = problem.reference(problem.base_trajectory())
+    ref = np.column_stack([np.interp(t, ref_full.t, ref_full.pose[:, j]) for j in range(6)])
+    guess = np.column_stack([np.interp(t, plan.t, plan.upper[:, j]) for j in range(6)])
+    length = sp.stroke[idx] + kin.platform.min_length
+    upper = kin.forward(length, base.pose, guess=guess)
+    res = residual_stats(t, upper - ref, tol_m=5e-5, tol_rad=0.005 * DEG)
+    return res
+
+
+def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
+                figures: bool = True, progress: bool = True,
+                kin: Kinematics | None = None) -> RunResult:
+    """plan -> smooth -> check -> export -> figures, into ``outdir``.
+
+    Raises :class:`StewartInputError` for bad input; export refuses setpoints that break
+    a limit (the report is still written, exit code 1) unless ``allow_violations``.
+    """
+    from .export import ExportRefused, write_setpoints
+    from .smoothing import KnotStates, smooth
+    out = ensure_output_dir(outdir)
+    kin = kin or Kinematics(problem.platform)
+    steps = ["plan", "smooth", "check", "export", "figures"]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(steps), desc="stewart-plan run", unit="step", leave=False)
+
+    def tick(name):
+        if bar is not None:
+            bar.set_postfix_str(name)
+            bar.update(1)
+
+    t0 = time.perf_counter()
+    pr = plan_problem(problem, kin, progress=progress)
+    tick("plan")
+    t1 = time.perf_counter()
+    knots = KnotStates.from_leg_states(pr.plan.t, pr.plan.legs)
+    sm = problem.smoothing
+    sp = smooth(problem.platform, knots, rate_hz=sm["rate_hz"], homing=sm["homing"],
+                parking=sm["parking"])
+    tick("smooth")
+    t2 = time.perf_counter()
+    spc = feasibility.check_setpoints(problem.platform, sp.t, sp.stroke, sp.velocity,
+                                      sp.acceleration, source="setpoints")
+    gate = gate_residual(kin, problem, pr.plan, sp)
+    tick("check")
+    t3 = time.perf_counter()
+    report = pr.report()
+    report["setpoints"] = {
+        "feasible": bool(spc.feasible),
+        "violations": [v.to_dict() for v in spc.violations],
+        "margins": {k: m.to_dict() for k, m in spc.margins.items()},
+        "rate_hz": sm["rate_hz"],
+        "samples": int(sp.t.size),
+        "gate_residual": gate,
+        "summary": getattr(sp, "summary", {}),
+    }
+    feasible = bool(pr.check.feasible and spc.feasible)
+    report["feasible"] = feasible
+    files = {}
+    exit_code = 0 if (feasible and pr.compensated) else 1
+    ex = problem.export
+    try:
+        files.update({f"setpoints.{k}": v for k, v in write_setpoints(
+            sp, out, platform=problem.platform, formats=ex["formats"], rate_hz=ex["rate_hz"],
+            units=ex["units"], c_type=ex["c_type"],
+            metadata={"checks": {"plan_feasible": bool(pr.check.feasible),
+                                 "setpoints_feasible": bool(spc.feasible),
+                                 "violations": [v.to_dict() for v in spc.violations]},
+                      "residual": {"plan": pr.residual, "setpoints_fk": gate}},
+            feasible=feasible, allow_violations=allow_violations, report=report).items()})
+        report["export"] = {"written": True, "allow_violations": allow_violations}
+    except ExportRefused as exc:
+        report["export"] = {"written": False, "reason": str(exc)}
+        exit_code = 1
+    paths = write_plan_and_report(pr, out, report)
+    files.update(paths)
+    tick("export")
+    t4 = time.perf_counter()
+    if figures:
+        files.update(make_figures(kin, pr, spc, out))
+    tick("figures")
+    if bar is not None:
+        bar.close()
+    t5 = time.perf_counter()
+    return RunResult(plan=pr, setpoints=sp, setpoint_check=spc, gate_residual=gate, files=files,
+                     exit_code=exit_code,
+                     timings={"plan_s": t1 - t0, "smooth_s": t2 - t1, "check_s": t3 - t2,
+                              "export_s": t4 - t3, "figures_s": t5 - t4})
+
+
+def write_plan_and_report(pr: PlanResult, out: Path, report: dict) -> dict[str, Path]:
+    header, data = plan_table(pr.plan)
+    paths = {"plan.csv": out / "plan.csv", "report.json": out / "report.json"}
+    write_csv_atomic(paths["plan.csv"], header, data, fmt="%.12g")
+    write_json_atomic(paths["report.json"], report)
+    return paths
+
+
+def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, Path]:
+    from .plots.legs import plot_leg_quantities
+    from .plots.plan import plot_base_motion, plot_residual, plot_snapshot
+    files = {}
+    files["base.png"] = plot_base_motion(pr.plan, out / "base.png")
+    files["residual.png"] = plot_residual(pr, out / "residual.png")
+    files["snapshot.png"] = plot_snapshot(kin, pr.plan, out / "snapshot.png")
+    for p in plot_leg_quantities(pr.check, out, prefix="plan_"):
+        files[Path(p).name] = p
+    for p in plot_leg_quantities(spc, out, prefix="setpoints_"):
+        files[Path(p).name] = p
+    return files

@@ -1,0 +1,103 @@
+"""Figures of a plan: the base motion, the upper platform's world residual (plan and
+clipping baseline), and a 3-D snapshot of the platform at its most demanding moment."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from . import savefig_atomic
+from ..rotations import rot_lower_np, rot_upper_np
+
+_DEG = 180.0 / math.pi
+_DOF_LABELS = ("x", "y", "z", "rx (roll)", "ry (pitch)", "rz (yaw)")
+_SCALE = np.array([1e3, 1e3, 1e3, _DEG, _DEG, _DEG])
+_UNITS = ("mm", "mm", "mm", "deg", "deg", "deg")
+
+
+def plot_base_motion(plan, path) -> Path:
+    """The lower platform's pose over time, one panel per DOF (mm, deg)."""
+    fig = Figure(figsize=(10, 7), constrained_layout=True)
+    axes = fig.subplots(3, 2, sharex=True)
+    for j in range(6):
+        ax = axes[j % 3, j // 3]
+        ax.plot(plan.t, plan.base[:, j] * _SCALE[j], color="tab:blue", lw=1)
+        ax.set_ylabel(f"{_DOF_LABELS[j]} [{_UNITS[j]}]")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    fig.suptitle("Base (lower platform) motion in {abs}")
+    return savefig_atomic(fig, path)
+
+
+def plot_residual(result, path) -> Path:
+    """Upper world pose minus the reference per DOF: the plan and the clipping baseline."""
+    plan = result.plan
+    fig = Figure(figsize=(10, 7), constrained_layout=True)
+    axes = fig.subplots(3, 2, sharex=True)
+    bl = result.baseline
+    for j in range(6):
+        ax = axes[j % 3, j // 3]
+        if bl is not None:
+            ax.plot(bl.t, bl.residual[:, j] * _SCALE[j], color="tab:red", lw=0.8, alpha=0.8,
+                    label="baseline: exact inversion, legs clipped")
+        ax.plot(plan.t, plan.residual[:, j] * _SCALE[j], color="tab:blue", lw=1.2,
+                label="plan (every limit kept)")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_ylabel(f"{_DOF_LABELS[j]} residual [{_UNITS[j]}]")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    fig.suptitle("Upper platform: world pose minus reference")
+    return savefig_atomic(fig, path)
+
+
+def _anchors(platform, upper, lower):
+    P = platform.upper_points
+    O = platform.lower_points
+    RU = rot_upper_np(upper[3:6])
+    RB = rot_lower_np(lower[3:6])
+    top = upper[:3] + P @ RU.T
+    bot = lower[:3] + O @ RB.T
+    return top, bot
+
+
+def plot_snapshot(kin, plan, path, k: int | None = None) -> Path:
+    """3-D view of both platforms and the six legs at knot ``k`` (default: the knot
+    with the smallest stroke margin), legs coloured by stroke use."""
+    p = kin.platform
+    D = plan.legs.stroke
+    if k is None:
+        margin = np.minimum(D, p.stroke - D).min(axis=1)
+        k = int(np.argmin(margin))
+    top, bot = _anchors(p, plan.upper[k], plan.base[k])
+    fig = Figure(figsize=(7, 6.5), constrained_layout=True)
+    ax = fig.add_subplot(projection="3d")
+    for pts, colour, name in ((top, "tab:blue", "upper platform"),
+                              (bot, "tab:gray", "lower platform")):
+        loop = np.vstack([pts, pts[:1]]) * 1e3
+        ax.plot(loop[:, 0], loop[:, 1], loop[:, 2], color=colour, lw=2, label=name)
+    import matplotlib
+    cmap = matplotlib.colormaps["viridis"]
+    for i in range(6):
+        u = D[k, i] / p.stroke
+        seg = np.vstack([bot[i], top[i]]) * 1e3
+        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=cmap(u), lw=3)
+        mid = seg.mean(axis=0)
+        ax.text(mid[0], mid[1], mid[2], f"{i + 1}: {D[k, i] * 1e3:.1f} mm", fontsize=7)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm]")
+    allp = np.vstack([top, bot]) * 1e3
+    c = allp.mean(axis=0)
+    r = max(np.ptp(allp, axis=0).max() / 2, 1.0)
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"Platform at t = {plan.t[k]:.2f} s (smallest stroke margin); "
+                 f"stroke 0..{p.stroke * 1e3:g} mm")
+    return savefig_atomic(fig, path)

@@ -1,0 +1,312 @@
+"""Problem files (TOML, DESIGN.md §8) -> the objects one run needs.
+
+Every section and key is optional; paths are relative to the problem file.  Unknown
+keys are refused with the file and key named.  :data:`PROBLEM_KEYS` documents every
+key of the sections this module reads (unit, default, meaning); the ``[base]`` keys
+are documented by :data:`stewart_plan.motion.BASE_KEYS` and the ``[platform]`` keys in
+the README.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import motion
+from .errors import input_error
+from .files import (POSE_DOFS, get_number, get_numbers, get_string, load_toml,
+                    reject_unknown)
+from .geometry import DEG, Platform
+from .planner import PlannerOptions, Reference, apply_washout, hold_reference, path_reference
+
+SECTIONS = ("platform", "base", "reference", "planner", "smoothing", "export", "problem")
+
+#: key -> (unit, default, meaning), per section
+PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
+    "problem": {
+        "name": ("", "file name", "a short name shown in reports"),
+        "description": ("", "\"\"", "what the problem shows"),
+    },
+    "reference": {
+        "kind": ("", "\"hold\"", "\"hold\" (a fixed world pose) or \"path\" (a task path)"),
+        "pose_mm_deg": ("mm, deg", "home pose [0, 0, z_home, 0, 0, 0]",
+                        "\"hold\": the pose held; \"path\" with sines: the path's centre"),
+        "file": ("", "(none)", "\"path\": CSV of upper poses t_s,x_m,...,rz_deg (base-CSV "
+                               "columns), must cover the horizon"),
+        "cutoff_hz": ("Hz", "5", "\"path\" from a file: smoothing cut-off for its rates"),
+        "sines": ("", "[]", "\"path\": [[reference.sines]] entries dof, amplitude_mm | "
+                            "amplitude_deg, period_s, phase_deg, added to pose_mm_deg"),
+        "washout": ("", "[]", "DOFs whose slow base motion the reference follows, e.g. "
+                              "[\"x\", \"y\", \"rz\"]"),
+        "washout_period_s": ("s", "20", "cut-off period of the washout low-pass"),
+    },
+    "planner": {
+        "dt_s": ("s", "0.01", "knot period"),
+        "weights": ("1/mm, 1/deg", "[1, 1, 1, 1, 1, 1]", "deviation weight per DOF"),
+        "jerk_weight_s": ("s", "0.02", "tau: a deviation jerk J costs like a deviation "
+                                       "J*tau^3"),
+        "stroke_margin_mm": ("mm", "0.5", "kept from both stroke ends"),
+        "joint_margin_deg": ("deg", "0.1", "kept from the joint limits"),
+        "speed_margin": ("fraction", "0.01", "of the speed limit kept free"),
+        "accel_margin": ("fraction", "0.01", "of the acceleration limit kept free"),
+        "jerk_margin": ("fraction", "0.05", "of the jerk limit kept free between knots"),
+        "windows": ("bool", "true", "optimise only around where exact inversion breaks a "
+                                    "limit"),
+        "buffer_s": ("s", "1.5", "transition kept free on each side of such a place"),
+        "horizon_s": ("s", "0 (single shot)", "receding-horizon window"),
+        "step_s": ("s", "horizon_s / 2", "receding-horizon step"),
+        "max_iter": ("", "200", "IPOPT iterations per solve"),
+        "initial": ("", "\"reference\"", "\"reference\" (its own state at t = 0) or "
+                                         "\"home\" (legs at mid-stroke, riding the base)"),
+    },
+    "smoothing": {
+        "rate_hz": ("Hz", "1000", "controller rate of the setpoints"),
+        "homing": ("bool", "true", "add a homing move from mid-stroke before t = 0"),
+        "parking": ("bool", "true", "add a parking move to mid-stroke after the end"),
+    },
+    "export": {
+        "formats": ("", "[\"csv\", \"json\", \"npz\", \"h\"]", "setpoint files to write"),
+        "rate_hz": ("Hz", "controller rate", "rate of the exported files (must divide it)"),
+        "units": ("", "\"mm\"", "\"mm\" or \"m\" in setpoints.csv and the C header"),
+        "c_type": ("", "\"float\"", "\"float\" or \"int32\" (micrometres) in setpoints.h"),
+    },
+}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A parsed problem file (SI inside).  Build the arrays with the methods below."""
+
+    source: str | None
+    name: str
+    description: str
+    platform: Platform
+    base: motion.BaseMotion
+    duration: float
+    reference_kind: str
+    reference_pose: np.ndarray
+    reference_path: Any
+    washout: tuple[str, ...]
+    washout_period: float
+    planner: PlannerOptions
+    initial: str
+    smoothing: dict
+    export: dict
+
+    # ---------------------------------------------------------------- arrays
+    def knot_times(self) -> np.ndarray:
+        dt = self.planner.dt
+        n = int(math.floor(self.duration / dt + 1e-9))
+        return np.arange(n + 1) * dt
+
+    def base_trajectory(self) -> motion.Trajectory:
+        return self.base.evaluate(self.knot_times())
+
+    def reference(self, base: motion.Trajectory | None = None) -> Reference:
+        t = self.knot_times()
+        if self.reference_kind == "hold":
+            ref = hold_reference(t, self.reference_pose)
+        else:
+            lo, hi = _span(self.reference_path)
+            if t[0] < lo - 1e-9 or t[-1] > hi + 1e-9:
+                raise input_error(f"the reference path covers {lo:g}..{hi:g} s but the "
+                                  f"horizon is {t[0]:g}..{t[-1]:g} s", self.source,
+                                  key="[reference] file")
+            tr = self.reference_path.evaluate(t)
+            ref = path_reference(t, tr.pose, tr.rate, tr.acc)
+        if self.washout:
+            b = base if base is not None else self.base_trajectory()
+            ref = apply_washout(ref, b.pose, self.washout, self.washout_period)
+        return ref
+
+    def with_duration(self, seconds: float) -> "Problem":
+        """The same problem on a shorter horizon (for tests and quick runs)."""
+        from dataclasses import replace
+        return replace(self, duration=min(self.duration, float(seconds)))
+
+
+def _span(m) -> tuple[float, float]:
+    if hasattr(m, "span"):
+        return m.span
+    return (0.0, float(getattr(m, "duration_s", math.inf) or math.inf))
+
+
+def _bool(table, key, default, src, section):
+    if key not in table:
+        return default
+    v = table[key]
+    if not isinstance(v, bool):
+        raise input_error(f"expected true or false, got {v!r}", src, key=f"[{section}] {key}")
+    return v
+
+
+def parse_problem(data: Mapping, source: str | None = None) -> Problem:
+    """Build a :class:`Problem` from parsed TOML (``source`` names the file)."""
+    src = source
+    reject_unknown(data, SECTIONS, src, "")
+    for sec in SECTIONS:
+        if sec in data and not isinstance(data[sec], Mapping):
+            raise input_error("expected a table", src, key=f"[{sec}]")
+    meta = data.get("problem", {})
+    reject_unknown(meta, PROBLEM_KEYS["problem"], src, "problem")
+    name = get_string(meta, "name", Path(src).stem if src else "problem", src, "problem")
+    desc = get_string(meta, "description", "", src, "problem")
+
+    platform = Platform.from_mapping(data.get("platform", {}), src) if "platform" in data \
+        else Platform.paper()
+
+    # planner first: dt decides the grid
+    pl = data.get("planner", {})
+    reject_unknown(pl, PROBLEM_KEYS["planner"], src, "planner")
+    dt = get_number(pl, "dt_s", 0.01, src, "planner", positive=True)
+    w = get_numbers(pl, "weights", np.ones(6), src, "planner", length=6)
+    if np.any(w < 0) or not np.any(w > 0):
+        raise input_error("weights must be >= 0 and not all zero", src, key="[planner] weights")
+    opts = PlannerOptions(
+        dt=dt, weights=tuple(float(x) for x in w),
+        jerk_weight=get_number(pl, "jerk_weight_s", 0.02, src, "planner", nonnegative=True),
+        stroke_margin=get_number(pl, "stroke_margin_mm", 0.5, src, "planner",
+                                 nonnegative=True) * 1e-3,
+        joint_margin=get_number(pl, "joint_margin_deg", 0.1, src, "planner",
+                                nonnegative=True) * DEG,
+        speed_margin=_fraction(pl, "speed_margin", 0.01, src),
+        accel_margin=_fraction(pl, "accel_margin", 0.01, src),
+        jerk_margin=_fraction(pl, "jerk_margin", 0.05, src),
+        windows=_bool(pl, "windows", True, src, "planner"),
+        buffer=get_number(pl, "buffer_s", 1.5, src, "planner", nonnegative=True),
+        horizon=get_number(pl, "horizon_s", 0.0, src, "planner", nonnegative=True),
+        step=get_number(pl, "step_s", 0.0, src, "planner", nonnegative=True),
+        max_iter=get_number(pl, "max_iter", 200, src, "planner", integer=True, positive=True),
+    )
+    if 2 * opts.stroke_margin >= platform.stroke:
+        raise input_error("the stroke margins leave no stroke", src,
+                          key="[planner] stroke_margin_mm")
+    if opts.horizon and opts.horizon < 4 * dt:
+        raise input_error(f"horizon_s = {opts.horizon:g} s holds fewer than 4 knots of "
+                          f"{dt:g} s", src, key="[planner] horizon_s")
+    if opts.step and opts.horizon and opts.step >= opts.horizon:
+        raise input_error("step_s must be shorter than horizon_s", src, key="[planner] step_s")
+    initial = get_string(pl, "initial", "reference", src, "planner", choices=("reference", "home"))
+
+    base = motion.base_from_config(data.get("base", {}), src)
+    duration = float(base.duration_s)
+    if duration < dt:
+        raise input_error(f"the horizon ({duration:g} s) is shorter than one knot "
+                          f"({dt:g} s)", src, key="[base] duration_s")
+
+    ref = data.get("reference", {})
+    reject_unknown(ref, PROBLEM_KEYS["reference"], src, "reference")
+    kind = get_string(ref, "kind", "hold", src, "reference", choices=("hold", "path"))
+    pose = get_numbers(ref, "pose_mm_deg", None, src, "reference", length=6)
+    pose = platform.home_pose() if pose is None else pose * np.array([1e-3] * 3 + [DEG] * 3)
+    path = None
+    if kind == "hold":
+        for k in ("file", "sines", "cutoff_hz"):
+            if k in ref:
+                raise input_error("only used by kind = \"path\"", src, key=f"[reference] {k}")
+    else:
+        if ("file" in ref) == ("sines" in ref):
+            raise input_error("kind = \"path\" needs exactly one of 'file' or 'sines'", src,
+                              key="[reference] kind")
+        if "file" in ref:
+            fname = get_string(ref, "file", None, src, "reference")
+            fpath = os.path.join(os.path.dirname(os.path.abspath(src)) if src else os.getcwd(),
+                                 fname)
+            fc = get_number(ref, "cutoff_hz", motion.DEFAULT_CUTOFF_HZ, src, "reference",
+                            positive=True)
+            path = motion.load_base_csv(fpath, cutoff_hz=fc)
+        else:
+            table = {"kind": "sines", "sines": ref["sines"], "duration_s": duration,
+                     "offset_mm_deg": list(pose * np.array([1e3] * 3 + [1 / DEG] * 3))}
+            path = motion.base_from_config(table, src, section="reference")
+    wo = ref.get("washout", [])
+    if not isinstance(wo, list) or not all(isinstance(d, str) and d in POSE_DOFS for d in wo):
+        raise input_error(f"expected a list of DOF names from {list(POSE_DOFS)}, got {wo!r}",
+                          src, key="[reference] washout")
+    wo_period = get_number(ref, "washout_period_s", 20.0, src, "reference", positive=True)
+    if wo and wo_period < 4 * dt:
+        raise input_error("washout_period_s must span several knots", src,
+                          key="[reference] washout_period_s")
+
+    sm = data.get("smoothing", {})
+    reject_unknown(sm, PROBLEM_KEYS["smoothing"], src, "smoothing")
+    rate = get_number(sm, "rate_hz", 1000.0, src, "smoothing", positive=True)
+    ticks = dt * rate
+    if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
+        raise input_error(f"the controller rate {rate:g} Hz does not fit the knot period "
+                          f"{dt:g} s (dt * rate = {ticks:g} must be a whole number)", src,
+                          key="[smoothing] rate_hz")
+    smoothing = {"rate_hz": rate, "homing": _bool(sm, "homing", True, src, "smoothing"),
+                 "parking": _bool(sm, "parking", True, src, "smoothing")}
+
+    ex = data.get("export", {})
+    reject_unknown(ex, PROBLEM_KEYS["export"], src, "export")
+    formats = ex.get("formats", ["csv", "json", "npz", "h"])
+    if not isinstance(formats, list) or not all(f in ("csv", "json", "npz", "h") for f in formats):
+        raise input_error("expected a list from [\"csv\", \"json\", \"npz\", \"h\"]", src,
+                          key="[export] formats")
+    erate = get_number(ex, "rate_hz", rate, src, "export", positive=True)
+    ratio = rate / erate
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise input_error(f"the export rate {erate:g} Hz must divide the controller rate "
+                          f"{rate:g} Hz", src, key="[export] rate_hz")
+    export = {"formats": tuple(formats), "rate_hz": erate,
+              "units": get_string(ex, "units", "mm", src, "export", choices=("mm", "m")),
+              "c_type": get_string(ex, "c_type", "float", src, "export",
+                                   choices=("float", "int32"))}
+    return Problem(source=src, name=name, description=desc, platform=platform, base=base,
+                   duration=duration, reference_kind=kind, reference_pose=pose,
+                   reference_path=path, washout=tuple(wo), washout_period=wo_period,
+                   planner=opts, initial=initial, smoothing=smoothing, export=export)
+
+
+def _fraction(table, key, default, src):
+    v = get_number(table, key, default, src, "planner", nonnegative=True)
+    if v >= 1:
+        raise input_error(f"expected a fraction in [0, 1), got {v:g}", src,
+                          key=f"[planner] {key}")
+    return v
+
+
+def load_problem(path: str | os.PathLike) -> Problem:
+    """Read and validate a problem file."""
+    return parse_problem(load_toml(path), str(path))
+
+
+#: The built-in default problem: the paper's platform on a model-scale sea state
+#: (1:10 Froude scale of a moderate sea) that it fully compensates.
+DEFAULT_PROBLEM_TOML = """
+[problem]
+name = "default"
+description = "Paper platform holding its top still on a 1:10 model-scale sea state (Hs 0.35 m, Tp 9 s full scale) it fully compensates."
+
+[platform]
+preset = "paper"
+
+[base]
+kind = "sea_state"
+hs_m = 0.35
+tp_s = 9.0
+heading_deg = 150.0
+scale = 10.0
+seed = 7
+duration_s = 30.0
+
+[reference]
+kind = "hold"
+
+[planner]
+dt_s = 0.01
+
+[smoothing]
+rate_hz = 1000
+"""
+
+
+def default_problem() -> Problem:
+    return parse_problem(tomllib.loads(DEFAULT_PROBLEM_TOML), None)
