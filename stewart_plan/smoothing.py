@@ -17,6 +17,11 @@ ruckig's cloud service and are never used):
   knot time, the lateness ``duration - dt`` and the position error at the knot time are
   recorded, and the next interval starts from the state actually reached (the profile
   re-synchronises: it heads for the next knot, catching up when the limits allow);
+* ruckig's profiles are bang-bang in jerk: given the full ``max_jerk`` every interval
+  would switch between ±max_jerk even for a gentle plan (acceleration ripple of several
+  % of the limit at the knot rate).  So each interval first gets a per-leg *jerk budget*
+  near what the plan needs, ``2 |a_{k+1} - a_k| / dt + 2 % max_jerk``, raised ×4 until
+  the knot is reached on time, at most ``max_jerk`` (``jerk_budget=None`` disables it);
 * the profile is sampled at the controller rate with ``Trajectory.at_time`` (about
   1 µs per sample from Python; ``rate·dt`` samples per interval).  Ruckig has no
   vectorised sampler, so a Python loop over intervals is unavoidable; the per-sample work
@@ -68,6 +73,10 @@ DEFAULT_TARGET_TOLERANCE = 1e-6
 # Targets are clamped a hair inside the limits: ruckig rejects a target exactly on a
 # limit after its own round-off.
 _INSIDE = 1.0 - 1e-12
+#: per-interval jerk budget (see smooth): factor on the plan's jerk, floor as a
+#: fraction of max_jerk
+DEFAULT_JERK_BUDGET = 2.0
+DEFAULT_JERK_FLOOR = 0.02
 #: ruckig's unit of length: mm (see _Mover)
 _MM = 1e3
 
@@ -288,6 +297,27 @@ def _check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
     return v, a, n_clamped
 
 
+def _jerk_budget(L, V, A, dt, vmax, jmax, factor, floor):
+    """(K-1, 6) first jerk limit to try per interval and leg, or None (always max_jerk).
+
+    ``factor · |a_{k+1} - a_k| / dt + floor · jmax``, capped at ``jmax``.  Where a lower
+    jerk limit would make ruckig brake from the start state (``v + a|a|/(2j)`` beyond
+    the speed limit) or reject the target (``v - a|a|/(2j)`` beyond it), the full
+    ``jmax`` is used.  Arrays in SI.
+    """
+    if factor is None:
+        return None
+    if not (factor >= 0 and 0 < floor <= 1):
+        raise input_error(f"jerk_budget must be >= 0 and jerk_floor in (0, 1], got "
+                          f"{factor!r}, {floor!r}", key="jerk_budget")
+    j = np.minimum(jmax, factor * np.abs(np.diff(A, axis=0)) / dt + floor * jmax)
+    fwd = V[:-1] + A[:-1] * np.abs(A[:-1]) / (2 * j)
+    bwd = V[1:] - A[1:] * np.abs(A[1:]) / (2 * j)
+    unsafe = (np.abs(fwd) > vmax * _INSIDE) | (np.abs(bwd) > vmax * _INSIDE)
+    j[unsafe] = jmax
+    return j
+
+
 # --------------------------------------------------------------------------- ruckig helpers
 
 def _ruckig():
@@ -315,12 +345,14 @@ class _Mover:
         self.traj = rk.Trajectory(6)
         self.inp.max_velocity = [platform.max_speed * _MM] * 6
         self.inp.max_acceleration = [platform.max_accel * _MM] * 6
-        self.inp.max_jerk = [platform.max_jerk * _MM] * 6
+        self.jmax6 = [platform.max_jerk * _MM] * 6
+        self.inp.max_jerk = self.jmax6
         self.inp.synchronization = rk.Synchronization.Time
         self.cycles = 0
         self.time = 0.0
 
-    def move(self, p0, v0, a0, p1, v1, a1, min_duration: float, where: str):
+    def move(self, p0, v0, a0, p1, v1, a1, min_duration: float, where: str, jerk=None):
+        """One ruckig ``calculate``; ``jerk`` (6,) per-leg jerk limits (default the max)."""
         inp = self.inp
         inp.current_position = p0
         inp.current_velocity = v0
@@ -329,15 +361,22 @@ class _Mover:
         inp.target_velocity = v1
         inp.target_acceleration = a1
         inp.minimum_duration = min_duration
+        inp.max_jerk = self.jmax6 if jerk is None else jerk
         c0 = time.perf_counter()
         try:
             res = self.otg.calculate(inp, self.traj)
-        except RuntimeError as exc:  # RuckigError: invalid input that slipped past our checks
+        except self.rk.RuckigError as exc:  # invalid input that slipped past our checks
+            self.time += time.perf_counter() - c0
+            self.cycles += 1
+            if jerk is not None:
+                return None  # the caller retries with a higher jerk limit
             raise input_error(f"{where}: ruckig rejected the target: "
                               f"{' '.join(str(exc).split())}", key="knots") from None
         self.time += time.perf_counter() - c0
         self.cycles += 1
         if res not in (self.rk.Result.Working, self.rk.Result.Finished):
+            if jerk is not None:
+                return None
             raise SolverError(f"{where}: ruckig failed ({res})", status=str(res))
         return self.traj
 
@@ -391,7 +430,9 @@ def _transfer(mover: _Mover, start, end, rate_hz: float, where: str, lmin: float
 
 def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=None,
            park=None, *, homing: bool = True, parking: bool = True,
-           target_tolerance: float = DEFAULT_TARGET_TOLERANCE) -> Setpoints:
+           target_tolerance: float = DEFAULT_TARGET_TOLERANCE,
+           jerk_budget: float | None = DEFAULT_JERK_BUDGET,
+           jerk_floor: float = DEFAULT_JERK_FLOOR) -> Setpoints:
     """Jerk-limited setpoints through the plan's knots, sampled at ``rate_hz``.
 
     Parameters
@@ -412,6 +453,13 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
         Relative excess of a knot's speed/acceleration over the limits that counts as
         solver round-off and is clamped to the limit (counted in
         ``summary['clamped_targets']``); larger excesses raise.
+    jerk_budget, jerk_floor : float
+        Per-interval jerk limit given to ruckig first: ``min(max_jerk, jerk_budget ·
+        |a_{k+1} - a_k| / dt + jerk_floor · max_jerk)`` per leg, multiplied by 4 until
+        the knot is reached on time (at most ``max_jerk``).  Ruckig's profiles are
+        bang-bang in jerk, so with the full limit every interval would chatter at
+        ±max_jerk even for a gentle plan; the budget keeps the jerk near what the plan
+        needs.  ``jerk_budget=None`` gives ruckig the full ``max_jerk`` everywhere.
 
     Raises
     ------
@@ -448,9 +496,25 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
     lateness = np.zeros(K)
     chunks = []
     state = (Lt[0], Vt[0], At[0])
+    budget = _jerk_budget(L, V, A, dt, vmax, jmax, jerk_budget, jerk_floor)
+    escalations = 0
+    after_late = False
     for k in range(K - 1):
-        traj = mover.move(state[0], state[1], state[2], Lt[k + 1], Vt[k + 1], At[k + 1], dt,
-                          f"knot {k + 1} (t = {knots.t[k + 1]:g} s)")
+        where = f"knot {k + 1} (t = {knots.t[k + 1]:g} s)"
+        traj = None
+        if budget is not None and not after_late:
+            # smallest jerk budget that still reaches the knot on time (see _jerk_budget)
+            j = budget[k]
+            while True:
+                traj = mover.move(state[0], state[1], state[2], Lt[k + 1], Vt[k + 1],
+                                  At[k + 1], dt, where, jerk=(j * _MM).tolist())
+                if (traj is not None and traj.duration <= dt + 1e-12) or np.all(j >= jmax):
+                    break
+                j = np.minimum(j * 4.0, jmax)
+                escalations += 1
+        if traj is None:  # no budget, or even the full jerk limit failed: plain ruckig
+            traj = mover.move(state[0], state[1], state[2], Lt[k + 1], Vt[k + 1], At[k + 1],
+                              dt, where)
         chunks.append([traj.at_time(s) for s in taus])
         end = traj.at_time(dt)
         knot_error[k + 1] = max(abs(x - y) for x, y in zip(end[0], Lt[k + 1])) / _MM
@@ -459,8 +523,10 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
             # cut at the knot time and continue from where the legs really are
             lateness[k + 1] = late
             state = end
+            after_late = True
         else:
             state = (Lt[k + 1], Vt[k + 1], At[k + 1])
+            after_late = False
     comp = np.array(chunks).reshape(-1, 3, 6) if chunks else np.empty((0, 3, 6))
     comp = np.concatenate([comp, np.array([state])]) / _MM  # (K-1)·R + 1 samples, last at t_{K-1}
     comp[:, 0] += lmin  # back to leg lengths, m
@@ -514,6 +580,8 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
         "first_late_knot_t_s": float(knots.t[late_idx[0]]) if late_idx.size else None,
         "on_time": bool(late_idx.size == 0),
         "clamped_targets": n_clamped,
+        "jerk_budget": jerk_budget,
+        "jerk_escalations": escalations,
         "stroke_reached_m": [float(stroke.min()), float(stroke.max())],
         "stroke_within_limits": bool(stroke.min() >= 0 and stroke.max() <= platform.stroke),
         "max_abs_velocity_m_s": float(np.max(np.abs(data[:, 1]))),

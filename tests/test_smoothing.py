@@ -290,3 +290,28 @@ def test_benchmark_prints_cost():
     assert res["ruckig_cycles"] == 500
     assert res["n_samples"] == 5001
     assert res["max_knot_error_m"] <= 1e-9
+
+
+# --------------------------------------------------------------------------- jerk budget
+
+def test_jerk_budget_keeps_gentle_plans_gentle():
+    knots = sine_knots(2.0)          # plan jerk c w^3 <= 0.05 m/s^3, limit 20
+    plain = smooth(P, knots, homing=False, parking=False, jerk_budget=None)
+    gentle = smooth(P, knots, homing=False, parking=False)
+    # ruckig alone is bang-bang in jerk: it chatters at the limit between knots
+    assert np.max(np.abs(plain.jerk)) >= 0.9 * P.max_jerk
+    assert np.max(np.abs(gentle.jerk)) <= 0.1 * P.max_jerk
+    for sp in (plain, gentle):
+        assert np.max(sp.knot_error) <= 1e-9 and sp.summary["on_time"]
+    assert_jerk_consistent(gentle, 0.1 * P.max_jerk)
+
+
+def test_jerk_budget_escalates_when_too_small():
+    from stewart_plan.smoothing import sine_knots as limit_sines
+    knots = limit_sines(P, seconds=3.0, fraction=0.3, seed=5)
+    sp = smooth(P, knots, homing=False, parking=False, jerk_budget=0.0, jerk_floor=1e-4)
+    assert sp.summary["jerk_escalations"] > 0
+    assert sp.summary["on_time"] and np.max(sp.knot_error) <= 1e-9
+    assert_within_limits(sp, P)
+    with pytest.raises(StewartInputError, match="jerk_budget"):
+        smooth(P, knots, jerk_budget=-1.0)
