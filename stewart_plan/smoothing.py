@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SolverError, StewartInputError, input_error
+from .errors import SolverError, input_error
 from .geometry import Platform
 
 __all__ = ["KnotStates", "Setpoints", "smooth", "benchmark_smoothing", "PHASES",

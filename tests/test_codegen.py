@@ -96,7 +96,10 @@ def test_main_rejects_bad_lines_and_skips_comments(tmp_path):
     assert bad.returncode == 2
 
 
-def test_cli_codegen(tmp_path, capsys):
+def test_cli_codegen(tmp_path, capsys, monkeypatch):
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)      # nothing may be left in the working directory
     ptoml = tmp_path / "p.toml"
     ptoml.write_text("[platform]\npreset = \"paper\"\nradius_upper_mm = 170\n")
     out = tmp_path / "gen"
@@ -109,6 +112,10 @@ def test_cli_codegen(tmp_path, capsys):
     # the platform's geometry is baked in: different radius, different code
     generate_c(Platform.paper(), tmp_path / "paper")
     assert (tmp_path / "paper" / "stewart_ik.c").read_text() != src
+    assert list(cwd.iterdir()) == []
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["README.txt", "main.c", "stewart_ik.c", "stewart_ik.h", "stewart_ik_eval.c",
+         "stewart_ik_eval.h"])
     readme = (out / "README.txt").read_text()
     assert "-lm" in readme and Platform.from_toml(ptoml).fingerprint() in readme
 
