@@ -290,3 +290,74 @@ def format_table(results: dict[str, list[dict]]) -> str:
         out.extend("  ".join(v.rjust(w) for v, w in zip(row, width)) for row in cells)
         out.append("")
     return "\n".join(out)
+
+
+# --------------------------------------------------------------------------- planner
+
+#: the benchmark problem (same as problems/bench_heave_saturating.toml)
+BENCH_PROBLEM_TOML = """
+[problem]
+name = "bench_heave_saturating"
+[base]
+kind = "sines"
+duration_s = 20.0
+ramp_s = 1.5
+[[base.sines]]
+dof = "z"
+amplitude_mm = 100.0
+period_s = 6.0
+[planner]
+dt_s = 0.01
+"""
+
+
+def _bench_problem(seconds: float, dt: float = 0.01):
+    import tomllib
+    from .problem import parse_problem
+    data = tomllib.loads(BENCH_PROBLEM_TOML)
+    data["base"]["duration_s"] = seconds
+    data["planner"]["dt_s"] = dt
+    return parse_problem(data, "bench_heave_saturating")
+
+
+def plan_benchmark(knots=(500, 1000, 2000, 4000)) -> list[dict]:
+    """Solve the saturating-heave problem at several horizon lengths (100 Hz knots)."""
+    from .pipeline import plan_problem
+    from .planner import residual_stats
+    rows = []
+    kin = None
+    for k in knots:
+        pr = _bench_problem((k - 1) * 0.01)
+        from .kinematics import Kinematics
+        kin = kin or Kinematics(pr.platform)
+        t0 = time.perf_counter()
+        res = plan_problem(pr, kin, with_baseline=True)
+        wall = time.perf_counter() - t0
+        s = res.plan.solver
+        z = res.residual["z_mm"]["rms"]
+        zb = residual_stats(res.baseline.t, res.baseline.residual)["z_mm"]["rms"] \
+            if res.baseline is not None else float("nan")
+        rows.append({"knots": k, "solve_s": s["solve_time_s"], "setup_s": s["setup_time_s"],
+                     "iterations": s["iterations"], "rounds": s.get("rounds", 0),
+                     "rows": s.get("rows", 0), "solve_ms_per_knot": 1e3 * s["solve_time_s"] / k,
+                     "wall_s": wall, "feasible": int(res.check.feasible),
+                     "z_rms_over_clip": z / zb if zb > 0 else float("nan")})
+    return rows
+
+
+@register("plan", "saturating heave: planner solve time vs horizon (target <= 0.5 s at 2000 knots)")
+def plan_section(quick: bool) -> list[dict]:
+    return plan_benchmark((200, 400) if quick else (500, 1000, 2000, 4000))
+
+
+@register("receding", "receding-horizon step: 2 s window at 50 Hz (100 knots), target <= 5 ms median")
+def receding_section(quick: bool) -> list[dict]:
+    from .planner import mpc_step_benchmark
+    return [mpc_step_benchmark(steps=5 if quick else 50)]
+
+
+@register("smoothing", "ruckig: 60 s of six actuators at 1 kHz (target <= 1 s)")
+def smoothing_section(quick: bool) -> list[dict]:
+    from .smoothing import benchmark_smoothing
+    r = benchmark_smoothing(seconds=5.0 if quick else 60.0)
+    return [{k: v for k, v in r.items() if isinstance(v, (int, float))}]

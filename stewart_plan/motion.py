@@ -53,7 +53,7 @@ __all__ = [
     "Trajectory", "BaseMotion", "Rest", "SineComponent", "Sines", "jonswap",
     "ParametricRAO", "DEFAULT_RAO", "RAOTable", "load_rao_csv", "FroudeScale",
     "froude_scale", "FroudeScaled", "SeaState", "RecordedMotion", "load_base_csv",
-    "base_from_config", "BASE_KEYS", "DOFS",
+    "base_from_config", "BASE_KEYS", "DOFS", "RampedIn",
 ]
 
 
@@ -630,6 +630,35 @@ class FroudeScaled(BaseMotion):
         return Trajectory(t, *_froude_apply(fs, t, full), self)
 
 
+@dataclass(frozen=True, eq=False)
+class RampedIn(BaseMotion):
+    """A motion faded in from its offset over ``ramp_s`` seconds.
+
+    ``q(t) = offset + s(t) (q_m(t) - offset)`` with the quintic smoothstep
+    ``s = 10u^3 - 15u^4 + 6u^5``, ``u = t / ramp_s`` (clipped to [0, 1]), so the
+    motion starts at rest at its offset, exactly: real compensation runs start from a
+    calm platform.  Rates and accelerations follow by the product rule.
+    """
+
+    motion: BaseMotion
+    ramp_s: float
+    offset: np.ndarray
+    duration_s: float | None = None
+
+    def evaluate(self, t) -> Trajectory:
+        t = _times(t)
+        tr = self.motion.evaluate(t)
+        u = np.clip(t / self.ramp_s, 0.0, 1.0)
+        inside = (t > 0) & (t < self.ramp_s)
+        s = u ** 3 * (10 - 15 * u + 6 * u ** 2)
+        ds = np.where(inside, 30 * u ** 2 * (1 - u) ** 2 / self.ramp_s, 0.0)
+        dds = np.where(inside, 60 * u * (1 - u) * (1 - 2 * u) / self.ramp_s ** 2, 0.0)
+        e = tr.pose - self.offset
+        s_, ds_, dds_ = s[:, None], ds[:, None], dds[:, None]
+        return Trajectory(t, self.offset + s_ * e, s_ * tr.rate + ds_ * e,
+                          s_ * tr.acc + 2 * ds_ * tr.rate + dds_ * e, self)
+
+
 # --------------------------------------------------------------------------- sea state
 
 _BAND = (0.4, 5.0)   # discretised band, in units of omega_p
@@ -1009,6 +1038,8 @@ BASE_KEYS: dict[str, dict] = {
                  meaning='"rest" | "sines" | "sea_state" | "csv"'),
     "duration_s": dict(unit="s", default=f"{DEFAULT_DURATION_S:g} (csv: to the log's end)",
                        kinds="all", meaning="planning horizon, from t = 0"),
+    "ramp_s": dict(unit="s", default="0 (no ramp)", kinds="sines, sea_state",
+                   meaning="fade the motion in from its offset (at rest) over this time"),
     "offset_mm_deg": dict(unit="mm, deg", default="[0, 0, 0, 0, 0, 0]",
                           kinds="rest, sines, sea_state",
                           meaning="mean base pose x, y, z (mm), rx, ry, rz (deg)"),
@@ -1066,9 +1097,10 @@ BASE_KEYS: dict[str, dict] = {
 
 _KIND_KEYS = {
     "rest": {"kind", "duration_s", "offset_mm_deg"},
-    "sines": {"kind", "duration_s", "offset_mm_deg", "sines"},
+    "sines": {"kind", "duration_s", "offset_mm_deg", "sines", "ramp_s"},
     "sea_state": {"kind", "duration_s", "offset_mm_deg", "hs_m", "tp_s", "gamma",
-                  "heading_deg", "seed", "scale", "n_components", "rao", "rao_file"},
+                  "heading_deg", "seed", "scale", "n_components", "rao", "rao_file",
+                  "ramp_s"},
     "csv": {"kind", "duration_s", "file", "time_offset_s", "cutoff_hz"},
 }
 _ALL_KEYS = [k for k in BASE_KEYS if "." not in k]
@@ -1209,9 +1241,13 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
     offset = _offset(table, src, section)
     if kind == "rest":
         return Rest(offset, duration)
+    ramp = files.get_number(table, "ramp_s", 0.0, src, section, nonnegative=True)
+
+    def ramped(m):
+        return RampedIn(m, ramp, offset, duration) if ramp > 0 else m
     if kind == "sines":
         comps = _sines_from_config(table.get("sines", []), src, section)
-        return Sines(tuple(comps), offset, duration)
+        return ramped(Sines(tuple(comps), offset, duration))
     # sea_state
     for req in ("hs_m", "tp_s"):
         if req not in table:
@@ -1228,4 +1264,4 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
     ncomp = files.get_number(table, "n_components", 200, src, section, integer=True,
                              positive=True)
     rao = _rao_from_config(table, src, section, base_dir)
-    return SeaState(hs, tp, gamma, heading, rao, seed, scale, ncomp, offset, duration)
+    return ramped(SeaState(hs, tp, gamma, heading, rao, seed, scale, ncomp, offset, duration))

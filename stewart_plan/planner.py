@@ -86,6 +86,9 @@ class PlannerOptions:
                    [``buffer_s``]
     horizon, step: receding-horizon window and step, s; 0 = single shot
                    [``horizon_s``, ``step_s``]
+    control_every: knots per control interval of the deviation spline (1 = a
+                   triple integrator with its jerk constant between knots)
+                   [``control_every``]
     """
 
     dt: float = 0.01
@@ -100,9 +103,11 @@ class PlannerOptions:
     buffer: float = 1.5
     horizon: float = 0.0
     step: float = 0.0
+    control_every: int = 1
     max_iter: int = 200
     tol: float = 1e-8
-    active_threshold: float = 0.5
+    active_threshold: float = 0.8
+    all_rows_below: int = 400
     max_rounds: int = 8
     progress: bool = False
 
@@ -283,8 +288,16 @@ class _Callback(ca.Callback):
     def get_sparsity_out(self, i):
         return self._sp_out[i]
 
-    def eval(self, arg):
-        return self._fn(*[np.asarray(a) for a in arg])
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        # zero copy: CasADi hands us its buffers; outputs are written as nonzeros
+        ins = [np.zeros(0) if a is None else np.frombuffer(a, dtype=np.float64) for a in arg]
+        for r, o in zip(res, self._fn(*ins)):
+            if r is not None and len(r):  # None: the caller does not want this output
+                np.frombuffer(r, dtype=np.float64)[:] = o
+        return 0
 
     def has_jacobian(self):
         return self._jac is not None
@@ -374,22 +387,50 @@ class _KnotModel:
                                           accel_margin=0.0))[:2]
 
 
+def spline_weights(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Uniform cubic B-spline basis at the m knots inside one control interval.
+
+    Returns (m, 4) weights of value, first and second derivative (per unit
+    parameter: divide by h and h^2) on control points j .. j+3 at u = 0, 1/m, ...
+    With m = 1 this is the stencil (1, 4, 1)/6 of the module docstring.
+    """
+    u = np.arange(m) / m
+    w0 = np.stack([(1 - u) ** 3, 3 * u ** 3 - 6 * u ** 2 + 4,
+                   -3 * u ** 3 + 3 * u ** 2 + 3 * u + 1, u ** 3], axis=1) / 6
+    w1 = np.stack([-(1 - u) ** 2, 3 * u ** 2 - 4 * u, -3 * u ** 2 + 2 * u + 1, u ** 2],
+                  axis=1) / 2
+    w2 = np.stack([1 - u, 3 * u - 2, 1 - 3 * u, u], axis=1)
+    return w0, w1, w2
+
+
 class _Problem:
-    """One transcription: knots [0, K), control points [0, K + 2), some of them free."""
+    """One transcription: knots [0, K), control points every ``m`` knots, some free.
+
+    Knot k lies in control interval j = k // m and depends on control points
+    j .. j+3; the deviation jerk is constant on each control interval.
+    """
 
     def __init__(self, model: _KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
-                 base: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray):
-        self.model, self.opts, self.dt = model, opts, dt
+                 base: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1):
+        self.model, self.opts, self.dt, self.m = model, opts, dt, m
+        self.h = m * dt
         self.ref = ref
         self.B = base                           # (K, 18)
         self.K = ref.t.size
-        self.d_fixed = d_fixed                  # (K + 2, 6): values of non-free control points
-        self.free_cp = free_cp                  # (K + 2,) bool
-        self.cp_index = -np.ones(self.K + 2, dtype=np.int64)
+        self.ncp = n_control_points(self.K, m)
+        self.d_fixed = d_fixed                  # (ncp, 6): values of non-free control points
+        self.free_cp = free_cp                  # (ncp,) bool
+        self.cp_index = -np.ones(self.ncp, dtype=np.int64)
         self.cp_index[free_cp] = np.arange(int(free_cp.sum()))
         self.nx = int(free_cp.sum()) * 6
         self.glo, self.ghi, self.gsc = model.bounds(opts)
         self.jmax = model.platform.max_jerk * (1 - opts.jerk_margin)
+        k = np.arange(self.K)
+        self.j = k // m                          # first control point of each knot
+        w0, w1, w2 = spline_weights(m)
+        r = k % m
+        self.w0, self.w1, self.w2 = w0[r], w1[r] / self.h, w2[r] / self.h ** 2   # (K, 4)
+        self.cps = self.j[:, None] + np.arange(4)[None, :]                         # (K, 4)
         self.n_eval = 0
 
     # -- spline algebra
@@ -400,11 +441,10 @@ class _Problem:
 
     def states(self, d: np.ndarray) -> np.ndarray:
         """(K, 18) upper states (pose, rate, acc) = reference + spline deviation."""
-        dt = self.dt
-        d0, d1, d2 = d[:-2], d[1:-1], d[2:]
-        dev = (d0 + 4 * d1 + d2) / 6
-        ddev = (d2 - d0) / (2 * dt)
-        dddev = (d0 - 2 * d1 + d2) / dt ** 2
+        D = d[self.cps]                                                  # (K, 4, 6)
+        dev = np.einsum("ki,kij->kj", self.w0, D)
+        ddev = np.einsum("ki,kij->kj", self.w1, D)
+        dddev = np.einsum("ki,kij->kj", self.w2, D)
         return np.hstack([self.ref.pose + dev, self.ref.rate + ddev, self.ref.acc + dddev])
 
     def evaluate(self, d: np.ndarray):
@@ -432,31 +472,34 @@ class _Problem:
 
     def select(self, knot_rows: np.ndarray, jerk_rows: np.ndarray):
         """Fix the selected rows (boolean masks (K, ng), (K-1, 6)) and build sparsity."""
-        # rows whose every control point is fixed cannot be influenced: drop them
+        free = self.free_cp
+        # rows that no free control point can move are dropped (a point with zero
+        # basis weight at a knot does not move it)
+        moves = free[self.cps] & ((self.w0 != 0) | (self.w1 != 0) | (self.w2 != 0))
         kk, cc = np.nonzero(knot_rows)
-        infl = self.free_cp[kk] | self.free_cp[kk + 1] | self.free_cp[kk + 2]
+        infl = moves[kk].any(axis=1)
         kk, cc = kk[infl], cc[infl]
         jk, ji = np.nonzero(jerk_rows)
-        infl = (self.free_cp[jk] | self.free_cp[jk + 1] | self.free_cp[jk + 2]
-                | self.free_cp[jk + 3])
+        infl = moves[jk].any(axis=1) | moves[jk + 1].any(axis=1)
         jk, ji = jk[infl], ji[infl]
         self.kk, self.cc, self.jk, self.ji = kk, cc, jk, ji
         self.ng_sel = kk.size + jk.size
-        # jacobian triplets: knot rows touch cps k..k+2, jerk rows k..k+3, 6 DOFs each
-        r1 = np.repeat(np.arange(kk.size), 18)
-        cp1 = (kk[:, None, None] + np.arange(3)[None, :, None]).repeat(6, axis=2).reshape(-1)
-        dof1 = np.tile(np.arange(6), kk.size * 3)
-        r2 = kk.size + np.repeat(np.arange(jk.size), 24)
-        cp2 = (jk[:, None, None] + np.arange(4)[None, :, None]).repeat(6, axis=2).reshape(-1)
-        dof2 = np.tile(np.arange(6), jk.size * 4)
+        # knot rows touch 4 control points, jerk rows (knots k, k+1) at most 5; 6 DOFs each
+        r1 = np.repeat(np.arange(kk.size), 24)
+        cp1 = np.repeat(self.cps[kk], 6, axis=1).reshape(-1)
+        dof1 = np.tile(np.arange(6), kk.size * 4)
+        r2 = kk.size + np.repeat(np.arange(jk.size), 30)
+        cp2 = np.repeat(self.j[jk][:, None] + np.arange(5)[None, :], 6, axis=1).reshape(-1)
+        dof2 = np.tile(np.arange(6), jk.size * 5)
         rows = np.concatenate([r1, r2])
         cps = np.concatenate([cp1, cp2])
         dofs = np.concatenate([dof1, dof2])
-        keep = self.free_cp[cps]
+        keep = (cps < self.ncp)
+        keep[keep] &= free[cps[keep]]
         self._keep = keep
         cols = self.cp_index[cps[keep]] * 6 + dofs[keep]
+        self.jac_rows, self.jac_cols = rows[keep], cols     # triplet order
         self.jac_sp, self._perm = _ccs(self.ng_sel, self.nx, rows[keep], cols)
-        # scaled bounds of the selected rows
         sc = self.gsc[cc]
         lo = self.glo[cc] / sc
         hi = self.ghi[cc] / sc
@@ -480,48 +523,59 @@ class _Problem:
         jv = (a[self.jk + 1, self.ji] - a[self.jk, self.ji]) / self.model.platform.max_accel
         return np.concatenate([vals, jv])
 
+    def _blocks(self, k: np.ndarray, Jr: np.ndarray) -> np.ndarray:
+        """d(row)/d(control points j_k .. j_k+3) (n, 4, 6) from d(row)/dy (n, 18)."""
+        return (self.w0[k][:, :, None] * Jr[:, None, 0:6]
+                + self.w1[k][:, :, None] * Jr[:, None, 6:12]
+                + self.w2[k][:, :, None] * Jr[:, None, 12:18])
+
     def g_jacobian(self, x) -> np.ndarray:
         """Nonzeros of dg_sel/dx in CCS order."""
-        _, g, J = self._eval_cached(x)
-        dt = self.dt
-        Jr = J[self.kk, self.cc, :] / self.gsc[self.cc][:, None]        # (n, 18)
-        blk = (_C0[None, :, None] * Jr[:, None, 0:6] + (_C1 / dt)[None, :, None] * Jr[:, None, 6:12]
-               + (_C2 / dt ** 2)[None, :, None] * Jr[:, None, 12:18])   # (n, 3, 6)
-        Ja = J[:, 24:30, :] / self.model.platform.max_accel             # (K, 6, 18)
-        def ablk(k, i):
-            A = Ja[k, i, :]
-            return (_C0[None, :, None] * A[:, None, 0:6] + (_C1 / dt)[None, :, None] * A[:, None, 6:12]
-                    + (_C2 / dt ** 2)[None, :, None] * A[:, None, 12:18])
-        jb = np.zeros((self.jk.size, 4, 6))
-        if self.jk.size:
-            jb[:, 1:4] += ablk(self.jk + 1, self.ji)
-            jb[:, 0:3] -= ablk(self.jk, self.ji)
-        vals = np.concatenate([blk.reshape(-1), jb.reshape(-1)])[self._keep]
-        return vals[self._perm]
+        return self.jacobian_triplets(x)[self._perm]
 
-    # -- cost: sum |W A x + b|^2, a sparse least-squares term
+    def jacobian_triplets(self, x) -> np.ndarray:
+        """Nonzeros of dg_sel/dx in the order of (jac_rows, jac_cols)."""
+        _, g, J = self._eval_cached(x)
+        Jr = J[self.kk, self.cc, :] / self.gsc[self.cc][:, None]
+        blk = self._blocks(self.kk, Jr)                                    # (n, 4, 6)
+        jb = np.zeros((self.jk.size, 5, 6))
+        if self.jk.size:
+            amax = self.model.platform.max_accel
+            a1 = self._blocks(self.jk + 1, J[self.jk + 1, 24 + self.ji, :] / amax)
+            a0 = self._blocks(self.jk, J[self.jk, 24 + self.ji, :] / amax)
+            off = (self.j[self.jk + 1] - self.j[self.jk])                  # 0 or 1
+            jb[:, 0:4] -= a0
+            jb[off == 0, 0:4] += a1[off == 0]
+            jb[off == 1, 1:5] += a1[off == 1]
+        return np.concatenate([blk.reshape(-1), jb.reshape(-1)])[self._keep]
+
+    # -- cost: sum |A x + b|^2, a sparse least-squares term
     def cost_terms(self):
         """Sparse A (as triplets) and b for the weighted deviation and jerk residuals."""
-        K, dt = self.K, self.dt
         W = np.asarray(self.opts.weights, float) * _SI_TO_FILE   # per SI unit
         tau3 = self.opts.jerk_weight ** 3
         rows, cols, vals, b = [], [], [], []
         nres = 0
-        for stencil, nk, scale in ((_C0, K, 1.0), (_C3, K - 1, tau3 / dt ** 3)):
-            m = stencil.size
+        nint = self.ncp - 3
+        jerk_cps = np.arange(nint)[:, None] + np.arange(4)[None, :]
+        # the jerk of one control interval stands for its m knots
+        jerk_coef = np.broadcast_to(_C3 * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
+        for cp, coef0 in ((self.cps, self.w0), (jerk_cps, jerk_coef)):
             for j in range(6):
-                k = np.arange(nk)
-                cp = k[:, None] + np.arange(m)[None, :]                # (nk, m)
-                coef = np.broadcast_to(stencil * scale * W[j], cp.shape)
+                coef = coef0 * W[j]
                 free = self.free_cp[cp]
-                rr = nres + np.broadcast_to(k[:, None], cp.shape)
+                rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
                 rows.append(rr[free]); cols.append(self.cp_index[cp[free]] * 6 + j)
                 vals.append(coef[free])
-                fixed = (coef * np.where(free, 0.0, self.d_fixed[cp, j])).sum(axis=1)
-                b.append(fixed)
-                nres += nk
-        rows = np.concatenate(rows); cols = np.concatenate(cols); vals = np.concatenate(vals)
-        return nres, rows, cols, vals, np.concatenate(b)
+                b.append((coef * np.where(free, 0.0, self.d_fixed[cp, j])).sum(axis=1))
+                nres += cp.shape[0]
+        return (nres, np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                np.concatenate(b))
+
+
+def n_control_points(K: int, m: int) -> int:
+    """Control points of a spline over K knots with one control interval per m knots."""
+    return (K - 1) // m + 4
 
 
 def _solve_nlp(prob: _Problem, x0: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -529,44 +583,36 @@ def _solve_nlp(prob: _Problem, x0: np.ndarray) -> tuple[np.ndarray, dict]:
     nres, rows, cols, vals, bvec = prob.cost_terms()
     nx = prob.nx
     A_sp, perm = _ccs(nres, nx, rows, cols)
-    A = ca.DM(A_sp, vals[perm].tolist())
+    A = ca.DM(A_sp, vals[perm])
     H = 2 * ca.mtimes(A.T, A)
     Hu = ca.triu(H)
+    hsp = Hu.sparsity()
+    hnz = np.asarray(Hu.nonzeros())
     x = ca.MX.sym("x", nx)
-    r = ca.mtimes(A, x) + ca.DM(bvec)
-    f = ca.sumsqr(r)
+    f = ca.sumsqr(ca.mtimes(A, x) + ca.DM(bvec))
     D = ca.Sparsity.dense
     ng = prob.ng_sel
     sp_x, sp_p, sp_g = D(nx, 1), D(0, 1), D(ng, 1)
 
-    def g_fn(xv, p):
-        return [ca.DM(prob.g_values(xv))]
-
-    def jac_fn(xv, p):
-        return [ca.DM(prob.g_values(xv)), ca.DM(prob.jac_sp, prob.g_jacobian(xv))]
-
     def jac_of_g(name):
-        return _Callback(name, lambda xv, p, gout: [ca.DM(prob.jac_sp, prob.g_jacobian(xv)),
-                                                    ca.DM(ng, 0)],
+        return _Callback(name, lambda xv, p, gout: [prob.g_jacobian(xv), np.zeros(0)],
                          [sp_x, sp_p, sp_g], [prob.jac_sp, D(ng, 0)])
 
-    g_cb = _Callback("sp_g", g_fn, [sp_x, sp_p], [sp_g], jac=jac_of_g)
-    jac_cb = _Callback("sp_jac_g", jac_fn, [sp_x, sp_p], [sp_g, prob.jac_sp])
-    hsp = Hu.sparsity()
-
-    def hess_fn(xv, p, lam_f, lam_g):
-        return [ca.DM(hsp, (lam_f.item() * Hu).nonzeros())]
-
-    hess_cb = _Callback("sp_hess_l", hess_fn, [sp_x, sp_p, D(1, 1), sp_g], [hsp])
+    g_cb = _Callback("sp_g", lambda xv, p: [prob.g_values(xv)], [sp_x, sp_p], [sp_g],
+                     jac=jac_of_g)
+    jac_cb = _Callback("sp_jac_g", lambda xv, p: [prob.g_values(xv), prob.g_jacobian(xv)],
+                       [sp_x, sp_p], [sp_g, prob.jac_sp])
+    hess_cb = _Callback("sp_hess_l", lambda xv, p, lf, lg: [lf[0] * hnz],
+                        [sp_x, sp_p, D(1, 1), sp_g], [hsp])
     opts = {
         "jac_g": jac_cb, "hess_lag": hess_cb,
         "print_time": False, "calc_lam_p": False,
-        "ipopt.print_level": 0, "ipopt.sb": "yes", **_IPOPT_EXTRA,
+        "ipopt.print_level": 0, "ipopt.sb": "yes",
         "ipopt.hessian_constant": "yes",
         "ipopt.tol": prob.opts.tol, "ipopt.max_iter": prob.opts.max_iter,
-        "ipopt.mu_strategy": "adaptive",
-        "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 5,
-        "ipopt.linear_solver": "mumps",
+        "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 3,
+        "ipopt.linear_solver": "mumps", "ipopt.mumps_pivot_order": 0,
+        **_IPOPT_EXTRA,
     }
     t0 = time.perf_counter()
     g = g_cb(x, ca.MX(0, 1))
@@ -590,9 +636,12 @@ def _stack_base(base) -> np.ndarray:
 
 
 def _initial_control_points(delta0: np.ndarray, ddelta0: np.ndarray, dddelta0: np.ndarray,
-                            dt: float) -> np.ndarray:
-    """The three control points (3, 6) that give a deviation state at the first knot."""
-    M = np.array([_C0, _C1 / dt, _C2 / dt ** 2])
+                            h: float) -> np.ndarray:
+    """The three control points (3, 6) that give a deviation state at the first knot.
+
+    ``h`` is the control-point spacing, s (the basis at u = 0 has no fourth point).
+    """
+    M = np.array([_C0, _C1 / h, _C2 / h ** 2])
     return np.linalg.solve(M, np.vstack([delta0, ddelta0, dddelta0]))
 
 
@@ -608,9 +657,10 @@ def _model(platform: Platform) -> _KnotModel:
 
 
 def _dilate(mask: np.ndarray, n: int) -> np.ndarray:
+    """Grow a 1-D boolean mask by ``n`` samples on both sides."""
     if n <= 0 or not mask.any():
         return mask.copy()
-    c = np.convolve(mask.astype(float), np.ones(2 * n + 1), mode="same")
+    c = np.convolve(mask.astype(float), np.ones(2 * n + 1), mode="full")[n:n + mask.size]
     return c > 0.5
 
 
@@ -623,16 +673,18 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                 d_init: np.ndarray) -> tuple[np.ndarray, dict]:
     """Solve one window; ``d_init`` (3, 6) fixes its first three control points.
 
-    Returns the control points (K + 2, 6) and solver statistics.
+    Returns the control points (ncp, 6) and solver statistics.
     """
     model = _model(kin.platform)
     K = ref.t.size
     dt = _uniform_grid(ref.t)
+    m = opts.control_every
+    ncp = n_control_points(K, m)
     B = _stack_base(base)
-    d_fixed = np.zeros((K + 2, 6))
+    d_fixed = np.zeros((ncp, 6))
     d_fixed[:3] = d_init
     # exact inversion after the initial transient: which rows break a limit?
-    probe = _Problem(model, opts, dt, ref, B, d_fixed, np.zeros(K + 2, bool))
+    probe = _Problem(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m)
     _, g0, _ = probe.evaluate(d_fixed)
     knot_v, jerk_v = _violation_mask(probe, g0, 1.0)
     bad_knots = knot_v.any(axis=1)
@@ -647,16 +699,16 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         free_knots = _dilate(bad_knots, int(round(opts.buffer / dt)))
     else:
         free_knots = np.ones(K, bool)
-    free_cp = np.zeros(K + 2, bool)
-    free_cp[:K] |= free_knots
-    free_cp[2:] |= free_knots
-    free_cp[1:K + 1] |= free_knots
+    free_cp = np.zeros(ncp, bool)
+    for i in range(4):
+        free_cp[probe.cps[free_knots, i]] = True
     free_cp[:3] = False
     edges = np.flatnonzero(np.diff(np.concatenate([[0], free_knots.astype(int), [0]])))
-    stats["windows"] = [[float(ref.t[s]), float(ref.t[min(e, K) - 1])] for s, e in
+    stats["windows"] = [[float(ref.t[s_]), float(ref.t[min(e, K) - 1])] for s_, e in
                         zip(edges[::2], edges[1::2])]
-    prob = _Problem(model, opts, dt, ref, B, d_fixed, free_cp)
-    level = opts.active_threshold
+    prob = _Problem(model, opts, dt, ref, B, d_fixed, free_cp, m)
+    # short windows: every row at once is cheaper than rounds of row generation
+    level = opts.active_threshold if K > opts.all_rows_below else -1.0
     sel_k, sel_j = _violation_mask(prob, g0, level)
     x = np.zeros(prob.nx)
     total_solve = total_setup = 0.0
@@ -668,6 +720,8 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         total_solve += info["solve_time_s"]
         total_setup += info["setup_time_s"]
         iters += info["iterations"]
+        if not info["success"]:
+            break
         d = prob.control_points(x)
         _, g, _ = prob.evaluate(d)
         kv, jv = _violation_mask(prob, g, 1.0 + 1e-6)
@@ -675,12 +729,11 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         new_j = jv & ~sel_j
         if not new_k.any() and not new_j.any():
             break
-        # add the violated rows and their neighbours in time
+        # add the violated rows and, near them, the rows that come close to a bound
         grow = int(round(0.1 / dt))
-        sel_k |= _dilate_rows(new_k, grow) & (prob.all_row_values(g)[0] > level * 0.5)
-        sel_k |= new_k
-        sel_j |= _dilate_rows(new_j, grow) & (prob.all_row_values(g)[1] > level * 0.5)
-        sel_j |= new_j
+        kvals, jvals = prob.all_row_values(g)
+        sel_k |= new_k | (_dilate_rows(new_k, grow) & (kvals > level * 0.5))
+        sel_j |= new_j | (_dilate_rows(new_j, grow) & (jvals > level * 0.5))
     stats.update(info)
     stats.update(solve_time_s=total_solve, setup_time_s=total_setup, iterations=iters,
                  rounds=rnd + 1)
@@ -695,16 +748,19 @@ def _dilate_rows(mask: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: dict) -> Plan:
+def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: dict,
+            m: int) -> Plan:
     dt = _uniform_grid(ref.t)
     K = ref.t.size
     model = _model(kin.platform)
-    prob = _Problem(model, PlannerOptions(), dt, ref, _stack_base(base), d, np.zeros(K + 2, bool))
+    prob = _Problem(model, PlannerOptions(), dt, ref, _stack_base(base), d,
+                    np.zeros(d.shape[0], bool), m)
     Y = prob.states(d)
     legs = kin.inverse(Y[:, 0:6], base.pose, Y[:, 6:12], base.rate, Y[:, 12:18], base.acc)
     a = legs.acceleration
-    jerk = np.vstack([np.diff(a, axis=0) / dt, np.zeros((1, 6))]) if K > 1 else np.zeros((K, 6))
+    jerk = np.zeros((K, 6))
     if K > 1:
+        jerk[:-1] = np.diff(a, axis=0) / dt
         jerk[-1] = jerk[-2]
     return Plan(t=ref.t, upper=Y[:, 0:6], upper_rate=Y[:, 6:12], upper_acc=Y[:, 12:18],
                 base=np.asarray(base.pose), base_rate=np.asarray(base.rate),
@@ -770,7 +826,8 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     y0 = y_ref0 if initial is None else np.asarray(initial, float).reshape(18)
     _check_start(kin, reference, _window_base(base, slice(0, 1)), y0)
     dev0 = y0 - y_ref0
-    d_init = _initial_control_points(dev0[0:6], dev0[6:12], dev0[12:18], dt)
+    m = opts.control_every
+    d_init = _initial_control_points(dev0[0:6], dev0[6:12], dev0[12:18], m * dt)
     if opts.horizon and opts.horizon < (K - 1) * dt:
         d, stats = _receding(kin, base, reference, opts, d_init)
     else:
@@ -778,23 +835,28 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     if not stats.get("success", True):
         raise SolverError(f"the planner did not converge: IPOPT returned {stats['status']} "
                           f"after {stats['iterations']} iterations", status=str(stats["status"]))
-    return _finish(kin, reference, base, d, stats)
+    return _finish(kin, reference, base, d, stats, m)
 
 
 def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarray):
-    """Overlapping windows of ``horizon`` s every ``step`` s, sharing control points."""
+    """Overlapping windows of ``horizon`` s every ``step`` s, sharing control points.
+
+    Window starts are whole control intervals apart, so a window's first three control
+    points are the previous window's: position, speed and acceleration are continuous.
+    """
     dt = _uniform_grid(ref.t)
     K = ref.t.size
-    H = max(4, int(round(opts.horizon / dt)))
-    S = max(1, int(round((opts.step or opts.horizon / 2) / dt)))
-    S = min(S, H - 3)
-    d_all = np.zeros((K + 2, 6))
+    m = opts.control_every
+    H = max(4 * m, int(round(opts.horizon / dt)))
+    S = max(m, int(round((opts.step or opts.horizon / 2) / dt)) // m * m)
+    S = min(S, (H - 3 * m) // m * m) or m
+    d_all = np.zeros((n_control_points(K, m), 6))
     d_all[:3] = d_init
     agg = {"status": "Solve_Succeeded", "success": True, "iterations": 0, "solve_time_s": 0.0,
            "setup_time_s": 0.0, "windows_solved": 0, "step_times_s": []}
     starts = list(range(0, max(K - H, 0) + 1, S))
     if starts[-1] + H < K:
-        starts.append(K - H)
+        starts.append(starts[-1] + S)
     bar = None
     if opts.progress:
         from tqdm import tqdm
@@ -802,11 +864,12 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     for i, k0 in enumerate(starts):
         k1 = min(k0 + H, K)
         sl = slice(k0, k1)
+        c0 = k0 // m
         d_w, st = plan_window(kin, _slice_ref(ref, sl), _window_base(base, sl), opts,
-                              d_all[k0:k0 + 3])
+                              d_all[c0:c0 + 3])
         last = i == len(starts) - 1
-        commit_end = (k1 + 2) if last else (starts[i + 1] + 3)
-        d_all[k0 + 3:commit_end] = d_w[3:commit_end - k0]
+        c_end = d_all.shape[0] if last else starts[i + 1] // m + 3
+        d_all[c0 + 3:c_end] = d_w[3:c_end - c0]
         agg["iterations"] += st["iterations"]
         agg["solve_time_s"] += st["solve_time_s"]
         agg["setup_time_s"] += st["setup_time_s"]
@@ -842,3 +905,174 @@ def baseline(kin: Kinematics, base, reference: Reference) -> Baseline:
     real = kin.inverse(upper, base.pose, rate, base.rate, acc, base.acc)
     return Baseline(t=t, commanded_stroke=L - p.min_length, upper=upper, reference=reference.pose,
                     residual=upper - reference.pose, legs=real, clipped=clipped)
+
+
+# --------------------------------------------------------------------------- MPC
+
+class RecedingHorizonMPC:
+    """The planner as a model-predictive controller: real-time iterations on short windows.
+
+    One window of ``horizon`` s at knot period ``dt`` is transcribed once, with control
+    points every ``control_every`` knots.  Each :meth:`step` linearises every
+    constraint row at the warm start (the previous solution shifted), keeps the rows
+    that come within ``active_threshold`` of a bound (at most ``max_rows``; the others
+    get infinite bounds), and solves the Gauss-Newton QP with a dense active-set solver
+    (``daqp``) through ``Function.buffer`` (no conversions), ``sqp_iterations`` times.
+    The cost Hessian is constant and built once.
+    """
+
+    def __init__(self, kin: Kinematics, horizon: float = 2.0, dt: float = 0.02,
+                 options: PlannerOptions | None = None, control_every: int = 10,
+                 sqp_iterations: int = 1, qp: str = "daqp", max_rows: int = 600,
+                 active_threshold: float = 0.5):
+        self.kin = kin
+        self.opts = replace(options or PlannerOptions(), control_every=control_every)
+        self.dt = dt
+        self.K = int(round(horizon / dt)) + 1
+        self.m = control_every
+        self.ncp = n_control_points(self.K, self.m)
+        self.sqp_iterations = sqp_iterations
+        self.max_rows = max_rows
+        self.threshold = active_threshold
+        self.model = _model(kin.platform)
+        t = np.arange(self.K) * dt
+        z = np.zeros((self.K, 6))
+        free = np.ones(self.ncp, bool)
+        free[:3] = False
+        self._prob = _Problem(self.model, self.opts, dt, Reference(t, z, z, z),
+                              np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
+        pr = self._prob
+        pr.select(np.ones((self.K, self.model.ng), bool), np.ones((self.K - 1, 6), bool))
+        self.n = pr.nx
+        # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
+        nres, rows, cols, vals, _ = _Problem(self.model, self.opts, dt, pr.ref, pr.B,
+                                             pr.d_fixed, np.ones(self.ncp, bool),
+                                             self.m).cost_terms()
+        Afull = np.zeros((nres, self.ncp * 6))
+        Afull[rows, cols] = vals
+        Af, Ax = Afull[:, 18:], Afull[:, :18]
+        self.H = 2 * Af.T @ Af
+        self.G = 2 * Af.T @ Ax
+        D = ca.Sparsity.dense
+        self.solver = ca.conic("sp_mpc_qp", qp, {"h": D(self.n, self.n),
+                                                 "a": D(max_rows, self.n)},
+                               {"error_on_fail": False})
+        self._buf, self._trigger = self.solver.buffer()
+        self._in = {name: np.zeros(self.solver.size1_in(i) * self.solver.size2_in(i))
+                    for i, name in enumerate(self.solver.name_in())}
+        self._in["h"][:] = self.H.ravel(order="F")
+        self._out = {name: np.zeros(self.solver.size1_out(i) * self.solver.size2_out(i))
+                     for i, name in enumerate(self.solver.name_out())}
+        for i, name in enumerate(self.solver.name_in()):
+            self._buf.set_arg(i, memoryview(self._in[name]))
+        for i, name in enumerate(self.solver.name_out()):
+            self._buf.set_res(i, memoryview(self._out[name]))
+        self._in["lbx"][:] = -np.inf
+        self._in["ubx"][:] = np.inf
+        self._A = self._in["a"].reshape(self.n, max_rows)   # [col, row]: column-major
+        mid = 0.5 * (pr.lbg + pr.ubg)
+        self._mid, self._half = mid, 0.5 * (pr.ubg - pr.lbg)
+
+    def step(self, ref: Reference, base, d_init: np.ndarray,
+             guess: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+        """Plan one window; returns its control points (ncp, 6) and statistics.
+
+        ``ref``/``base`` on the window's K knots; ``d_init`` (3, 6) the first control
+        points (the state at the window start); ``guess`` (ncp, 6), e.g. the last
+        solution shifted by one control interval.
+        """
+        t0 = time.perf_counter()
+        pr = self._prob
+        pr.ref = ref
+        pr.B = _stack_base(base)
+        pr.d_fixed = np.zeros((self.ncp, 6)) if guess is None else np.array(guess, float)
+        pr.d_fixed[:3] = d_init
+        pr._cache_x = None
+        x = pr.d_fixed[3:].ravel().copy()
+        self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
+        n_rows = 0
+        for _ in range(self.sqp_iterations):
+            g0 = pr.g_values(x)
+            near = np.abs(g0 - self._mid) / self._half
+            R = np.flatnonzero(near > self.threshold)
+            if R.size > self.max_rows:
+                R = R[np.argsort(-near[R])[: self.max_rows]]
+            n_rows = R.size
+            slot = -np.ones(near.size, dtype=np.int64)
+            slot[R] = np.arange(R.size)
+            vals = pr.jacobian_triplets(x)
+            sel = slot[pr.jac_rows] >= 0
+            self._A[:] = 0.0
+            r_new = slot[pr.jac_rows[sel]]
+            self._A[pr.jac_cols[sel], r_new] = vals[sel]
+            Jx = np.bincount(r_new, vals[sel] * x[pr.jac_cols[sel]], minlength=self.max_rows)
+            lba = np.full(self.max_rows, -np.inf)
+            uba = np.full(self.max_rows, np.inf)
+            lba[:R.size] = pr.lbg[R] - g0[R] + Jx[:R.size]
+            uba[:R.size] = pr.ubg[R] - g0[R] + Jx[:R.size]
+            self._in["lba"][:] = lba
+            self._in["uba"][:] = uba
+            self._in["x0"][:] = x
+            self._trigger()
+            stats = self._buf.stats()
+            if stats.get("success", False):
+                x = self._out["x"].copy()
+            pr._cache_x = None
+        status = str(stats.get("return_status", stats.get("success", "unknown")))
+        d = pr.control_points(x)
+        return d, {"status": status, "success": bool(stats.get("success", False)),
+                   "rows": int(n_rows), "step_time_s": time.perf_counter() - t0}
+
+
+    def state_at(self, d: np.ndarray, k: int) -> np.ndarray:
+        """Deviation state (18,) = (delta, delta', delta'') of a window solution at knot k."""
+        pr = self._prob
+        D = d[pr.cps[k]]
+        return np.concatenate([pr.w0[k] @ D, pr.w1[k] @ D, pr.w2[k] @ D])
+
+    def initial_points(self, dev_state: np.ndarray) -> np.ndarray:
+        """First three control points (3, 6) for a deviation state (18,) at the window start."""
+        return _initial_control_points(dev_state[0:6], dev_state[6:12], dev_state[12:18],
+                                       self.m * self.dt)
+
+
+def mpc_step_benchmark(steps: int = 200, horizon: float = 2.0, dt: float = 0.02) -> dict:
+    """The MPC in closed loop at 50 Hz on the saturating-heave benchmark.
+
+    Heave 100 mm at 6 s, ramped in over 1.5 s.  Every 20 ms the controller plans a 2 s
+    window from the state its previous plan reached one knot later (warm start = the
+    previous control points), and that state is applied.  Reports the median and 90th
+    percentile step time, and whether the applied trajectory kept every limit.
+    """
+    from .motion import RampedIn, SineComponent, Sines
+    kin = Kinematics(Platform.paper())
+    mpc = RecedingHorizonMPC(kin, horizon, dt)
+    K = mpc.K
+    p = kin.platform
+    motion = RampedIn(Sines((SineComponent(2, 0.1, 6.0, 0.0),), np.zeros(6), None), 1.5,
+                      np.zeros(6))
+    times, ok = [], 0
+    dev = np.zeros(18)
+    d_prev = None
+    applied = []
+    for i in range(steps):
+        t = (i + np.arange(K)) * dt
+        b = motion.evaluate(t)
+        ref = hold_reference(t, p.home_pose())
+        d_prev, st = mpc.step(ref, b, mpc.initial_points(dev), d_prev)
+        times.append(st["step_time_s"])
+        ok += st["success"]
+        applied.append(np.concatenate([ref.pose[0], ref.rate[0], ref.acc[0]]) + dev)
+        dev = mpc.state_at(d_prev, 1)
+    Y = np.array(applied)
+    tt = np.arange(steps) * dt
+    b = motion.evaluate(tt)
+    legs = kin.inverse(Y[:, 0:6], b.pose, Y[:, 6:12], b.rate, Y[:, 12:18], b.acc)
+    lo, hi = _model(p).true_bounds()
+    g = np.hstack([legs.length, legs.psi, legs.gamma, legs.velocity, legs.acceleration])
+    worst = float(np.max(np.maximum(lo[:30] - g, g - hi[:30]) / _model(p).bounds(
+        PlannerOptions())[2][:30]))
+    return {"window_knots": K, "steps": steps, "step_median_ms": 1e3 * float(np.median(times)),
+            "step_p90_ms": 1e3 * float(np.percentile(times, 90)), "qp_success": ok,
+            "closed_loop_worst_violation": max(worst, 0.0),
+            "z_rms_mm": float(np.sqrt(np.mean((Y[:, 2] - p.home_pose()[2]) ** 2)) * 1e3)}

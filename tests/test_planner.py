@@ -390,9 +390,6 @@ def test_receding_horizon_matches_single_shot(kin, heave_case):
             assert np.abs(legs_a[s + 1] - legs_a[s]).max() <= J * DT * (1 + 1e-6)
 
 
-@pytest.mark.xfail(strict=True, reason="planner._dilate uses np.convolve(mode='same'), which "
-                   "returns max(M, N) samples: a window shorter than 2 buffer + 1 knots "
-                   "crashes with a numpy broadcast ValueError")
 def test_receding_horizon_window_shorter_than_buffers(kin, heave_case):
     """A 3 s window with the default 1.5 s buffers (2 x 75 + 1 knots > 150 knots)."""
     c = heave_case
