@@ -98,7 +98,7 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
     if progress and opts.horizon:
         from dataclasses import replace
         opts = replace(opts, progress=True)
-    plan = plan_motion(kin, base, ref, opts, initial=initial)
+    plan = plan_motion(kin, base, ref, opts, initial=initial, source=problem.source)
     t1 = time.perf_counter()
     chk = feasibility.check_poses(kin, plan.t, plan.upper, plan.base,
                                   upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,

@@ -21,7 +21,10 @@ the disturbance within reach, delta = 0 is feasible and has zero cost, so the pl
 S - margin], psi/gamma (and tilt under the hardware model) within the limits minus a
 margin, leg speed and acceleration within the actuator limits (exact, by AD,
 including the base's own rates and accelerations), and the leg jerk between knots
-(so the smoother reaches every knot on time).
+(so the smoother reaches every knot on time).  The singularity guard is checked at the
+start and verified on the result (reported, and export refused) but not optimised: the
+inverse condition number of a symmetric hexapod has repeated singular values, where it
+is not differentiable.
 
 Solver: IPOPT (MUMPS) with a Gauss-Newton Hessian (the cost Hessian, constant), the
 constraint values and Jacobians from a compiled per-knot CasADi function evaluated
@@ -357,6 +360,13 @@ class _KnotModel:
             g, J = np.asarray(g).T, np.asarray(J).T
         return g, J.reshape(n, 18, self.ng).transpose(0, 2, 1)
 
+    def conditioning(self, JU: np.ndarray) -> np.ndarray:
+        """Inverse condition number (N,) of J_U (N, 6, 6), rotations scaled by r_U."""
+        J = JU.copy()
+        J[..., 3:] /= self.platform.radius_upper
+        sv = np.linalg.svd(J, compute_uv=False)
+        return sv[..., -1] / sv[..., 0]
+
     def bounds(self, opts: PlannerOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lower and upper bounds of g (ng,) with the margins, and a row scale."""
         p = self.platform
@@ -424,6 +434,7 @@ class _Problem:
         self.cp_index[free_cp] = np.arange(int(free_cp.sum()))
         self.nx = int(free_cp.sum()) * 6
         self.glo, self.ghi, self.gsc = model.bounds(opts)
+        self.ngx = model.ng
         self.jmax = model.platform.max_jerk * (1 - opts.jerk_margin)
         k = np.arange(self.K)
         self.j = k // m                          # first control point of each knot
@@ -448,6 +459,7 @@ class _Problem:
         return np.hstack([self.ref.pose + dev, self.ref.rate + ddev, self.ref.acc + dddev])
 
     def evaluate(self, d: np.ndarray):
+        """Upper states (K, 18), constraint values (K, ng) and dg/dy (K, ng, 18)."""
         self.n_eval += 1
         Y = self.states(d)
         g, J = self.model(Y, self.B)
@@ -769,12 +781,17 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: dict,
                 platform=kin.platform)
 
 
-def _check_start(kin: Kinematics, ref: Reference, base, y0: np.ndarray) -> None:
+def _check_start(kin: Kinematics, ref: Reference, base, y0: np.ndarray, source=None) -> None:
     """An initial state that breaks a limit cannot start a plan: say which and why."""
     model = _model(kin.platform)
-    g, _ = model(y0[None, :], _stack_base(base)[:1])
+    g, J = model(y0[None, :], _stack_base(base)[:1])
     lo, hi = model.true_bounds()
     g = g[0]
+    cond = float(model.conditioning(J[:, 0:6, 0:6])[0])
+    if cond < kin.platform.min_conditioning:
+        raise input_error(f"the initial state is too close to a singularity: conditioning "
+                          f"{cond:.4g} < min_conditioning {kin.platform.min_conditioning:g} "
+                          f"at t = {ref.t[0]:g} s", source, key="[planner] initial")
     for c in range(model.ng):
         if g[c] < lo[c] - 1e-12 or g[c] > hi[c] + 1e-12:
             name = model.names[c // 6]
@@ -783,7 +800,7 @@ def _check_start(kin: Kinematics, ref: Reference, base, y0: np.ndarray) -> None:
                 f"[{lo[c]:.6g}, {hi[c]:.6g}] (SI) at t = {ref.t[0]:g} s; the reference or the "
                 f"base motion at the start is outside the workspace — start from a reachable "
                 f"state ([planner] initial = \"home\") or a smaller disturbance",
-                key="[planner] initial")
+                source, key="[planner] initial")
 
 
 def _window_base(base, sl: slice):
@@ -800,13 +817,13 @@ def _slice_ref(ref: Reference, sl: slice) -> Reference:
 
 
 def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOptions | None = None,
-                initial: np.ndarray | None = None) -> Plan:
+                initial: np.ndarray | None = None, source=None) -> Plan:
     """Plan the upper world trajectory over the horizon.
 
     ``base``: the lower platform on the knot grid, with ``pose``, ``rate``, ``acc``
     (K, 6) (e.g. ``motion.Trajectory``); ``reference``: :class:`Reference` on the
     same grid; ``initial``: (18,) upper state (pose, rate, acc) at the first knot,
-    default the reference's own state.  Runs single-shot, or receding-horizon when
+    default the reference's own state; ``source`` names the problem file in errors.  Runs single-shot, or receding-horizon when
     ``options.horizon`` > 0 (see :func:`plan_receding`).
 
     Raises :class:`StewartInputError` for an infeasible start and
@@ -824,7 +841,7 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
             raise input_error("holds NaN or inf", key=name)
     y_ref0 = np.concatenate([reference.pose[0], reference.rate[0], reference.acc[0]])
     y0 = y_ref0 if initial is None else np.asarray(initial, float).reshape(18)
-    _check_start(kin, reference, _window_base(base, slice(0, 1)), y0)
+    _check_start(kin, reference, _window_base(base, slice(0, 1)), y0, source)
     dev0 = y0 - y_ref0
     m = opts.control_every
     d_init = _initial_control_points(dev0[0:6], dev0[6:12], dev0[12:18], m * dt)
@@ -942,7 +959,7 @@ class RecedingHorizonMPC:
         self._prob = _Problem(self.model, self.opts, dt, Reference(t, z, z, z),
                               np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
         pr = self._prob
-        pr.select(np.ones((self.K, self.model.ng), bool), np.ones((self.K - 1, 6), bool))
+        pr.select(np.ones((self.K, pr.ngx), bool), np.ones((self.K - 1, 6), bool))
         self.n = pr.nx
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         nres, rows, cols, vals, _ = _Problem(self.model, self.opts, dt, pr.ref, pr.B,

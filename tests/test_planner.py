@@ -345,8 +345,10 @@ def test_hardware_joint_model_keeps_tilt(kin):
     assert_every_limit(k, plan, base)
 
 
-@pytest.mark.xfail(strict=True, reason="planner has no singularity-guard constraint: "
-                   "min_conditioning is not among the per-knot rows (issue 3 item 2)")
+@pytest.mark.xfail(strict=True, reason="the singularity guard is verified after the solve "
+                   "(report, refusal to export) but is not a planner constraint: the inverse "
+                   "condition number of this symmetric platform has repeated singular values "
+                   "and is not differentiable, and IPOPT stalls on it")
 def test_singularity_guard_is_kept(kin):
     t = grid(6.0)
     base = ramped(sine(t, "rx", 10 * DEG, 5.0), 2.0)

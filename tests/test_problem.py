@@ -330,8 +330,6 @@ def test_infeasible_start_is_an_input_error(tmp_path):
         pipeline.plan_problem(pr)
 
 
-@pytest.mark.xfail(strict=True, reason="planner._check_start raises without the problem "
-                   "file: input_error(..., key='[planner] initial') has no source")
 def test_infeasible_start_message_names_the_file(tmp_path):
     f = write(tmp_path, INFEASIBLE_START)
     with pytest.raises(StewartInputError) as info:
