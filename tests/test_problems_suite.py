@@ -218,9 +218,11 @@ def test_deck_log_is_reproducible(tmp_path):
     assert stored[-1, 0] == pytest.approx(30.0)
 
 
-@pytest.mark.slow
 def test_sea_state_ok_full_horizon(tmp_path):
-    """The fully compensable sea state over its whole 30 s: exit 0, every limit kept."""
+    """The fully compensable sea state over its whole 30 s: exit 0, every limit kept.
+
+    (Fast: exact inversion keeps every limit, so no NLP is solved; not marked slow.)
+    """
     path = PROBLEMS_DIR / "sea_state_model_scale_ok.toml"
     prob = problem.load_problem(path)
     out = tmp_path / "full"
