@@ -45,7 +45,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from .errors import input_error
-from .files import _json_default, ensure_output_dir
+from .files import _json_default, ensure_output_dir, current_umask
 from .geometry import Platform
 from .smoothing import PHASES, Setpoints
 
@@ -90,7 +90,7 @@ class StagedFiles:
         self._staged.append((tmp, final))
         # mkstemp makes the file private (0600); give it the usual permissions
         with contextlib.suppress(OSError):
-            os.fchmod(fd, 0o666 & ~_umask())
+            os.fchmod(fd, 0o666 & ~current_umask())
         fh = os.fdopen(fd, mode, **kw)
         self._handles.append(fh)
         return fh
@@ -132,12 +132,6 @@ class StagedFiles:
         if exc_type is not None:
             self.abort()
         return False
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 # --------------------------------------------------------------------------- formats

@@ -401,6 +401,15 @@ def _rates(q, t, rate, acc, name, source, weights):
     return rate, acc
 
 
+def pose_derivatives(t, pose) -> tuple[np.ndarray, np.ndarray]:
+    """Rate and acceleration (N, 6) of sampled poses (N, 6) on times (N,), by 5-sample
+    Lagrange stencils (angles unwrapped first); what :func:`check_poses` uses."""
+    t = np.asarray(t, float)
+    q = np.asarray(pose, float)
+    w = _stencil_weights(t) if t.size >= 5 else None
+    return _rates(q, t, None, None, "pose", None, w)
+
+
 def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
                 lower_rate=None, lower_acc=None, source=None,
                 tolerance: float = DEFAULT_TOLERANCE) -> FeasibilityReport:

@@ -75,6 +75,7 @@ class Table:
     columns: tuple[str, ...]
     data: np.ndarray
     lines: np.ndarray
+    header_line: int = 1
 
     def has(self, name: str) -> bool:
         return name in self.columns
@@ -123,24 +124,31 @@ def read_numeric_csv(path: str | os.PathLike) -> Table:
         seen.add(h)
     if len(rows) < 2:
         raise input_error("no data rows after the header", path)
-    data = np.empty((len(rows) - 1, len(header)))
-    lines = np.empty(len(rows) - 1, dtype=int)
-    for k, (n, r) in enumerate(rows[1:]):
+    body = rows[1:]
+    lines = np.fromiter((n for n, _ in body), dtype=int, count=len(body))
+    for n, r in body:
         if len(r) != len(header):
             raise input_error(f"row has {len(r)} cells, expected {len(header)} "
                               f"(one per header column)", path, n)
-        for j, cell in enumerate(r):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise input_error(f"column '{header[j]}': '{cell.strip()}' is not a number",
-                                  path, n) from None
-            if not math.isfinite(v):
-                raise input_error(f"column '{header[j]}': {cell.strip()} is not a finite number",
-                                  path, n)
-            data[k, j] = v
-        lines[k] = n
-    return Table(path, tuple(header), data, lines)
+    try:  # fast path: numpy parses every cell at once
+        data = np.array([r for _, r in body], dtype=float)
+    except ValueError:
+        data = None
+    if data is None:  # find the first bad cell, to name it
+        for n, r in body:
+            for j, cell in enumerate(r):
+                try:
+                    float(cell)
+                except ValueError:
+                    raise input_error(f"column '{header[j]}': '{cell.strip()}' is not a number",
+                                      path, n) from None
+        raise input_error("cells are not numbers", path)  # pragma: no cover
+    bad = ~np.isfinite(data)
+    if bad.any():
+        k, j = np.argwhere(bad)[0]
+        raise input_error(f"column '{header[j]}': {body[k][1][j].strip()} is not a finite number",
+                          path, int(lines[k]))
+    return Table(path, tuple(header), data, lines, hline)
 
 
 def check_time(t: np.ndarray, source=None, lines: np.ndarray | None = None,
@@ -177,14 +185,14 @@ def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.nd
         if unit is None:
             raise input_error(f"column '{name}' has no unit suffix; expected e.g. "
                               f"'{prefix}{stem}_{'m' if POSE_KIND[stem] == 'length' else 'deg'}'",
-                              table.path, int(table.lines[0]) - 1 if table.lines.size else None)
+                              table.path, table.header_line)
         if UNIT_KIND.get(unit) != POSE_KIND[stem]:
             raise input_error(f"column '{name}': unit '{unit}' is not a {POSE_KIND[stem]} unit "
                               f"(expected {'m or mm' if POSE_KIND[stem] == 'length' else 'deg or rad'})",
-                              table.path)
+                              table.path, table.header_line)
         if stem in found:
             raise input_error(f"columns '{found[stem][2]}' and '{name}' both give {prefix}{stem}",
-                              table.path)
+                              table.path, table.header_line)
         found[stem] = (j, unit, name)
     if not found and not required:
         return None
@@ -192,7 +200,7 @@ def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.nd
     if missing:
         raise input_error("missing column(s) " + ", ".join(f"'{m}_*'" for m in missing)
                           + f"; expected {', '.join(prefix + c for c in POSE_COLUMNS)}",
-                          table.path)
+                          table.path, table.header_line)
     out = np.empty((table.data.shape[0], 6))
     for i, d in enumerate(POSE_DOFS):
         j, unit, _ = found[d]
@@ -204,7 +212,7 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
     """Reject columns we would silently ignore (a typo, an unknown unit)."""
     prefixes = tuple(known_prefixes)
     for name in table.columns:
-        if name == "t_s":
+        if name in ("t_s", "t_ms"):
             continue
         ok = False
         for p in prefixes:
@@ -220,8 +228,8 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
             stem, unit = split_unit(name)
             if unit is None and "_" in name:
                 raise input_error(f"column '{name}': unknown unit suffix '{name.rsplit('_', 1)[1]}' "
-                                  f"(known: m, mm, rad, deg)", table.path)
-            raise input_error(f"unexpected column '{name}'", table.path)
+                                  f"(known: m, mm, rad, deg)", table.path, table.header_line)
+            raise input_error(f"unexpected column '{name}'", table.path, table.header_line)
 
 
 def time_column(table: Table) -> np.ndarray:
@@ -354,6 +362,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.I
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp makes 0600; files are for sharing
         with os.fdopen(fd, mode, **kw) as fh:
             yield fh
             fh.flush()
@@ -363,6 +372,13 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.I
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def current_umask() -> int:
+    """The process umask (read without changing it for more than an instant)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text_atomic(path, text: str) -> None:
@@ -396,6 +412,23 @@ def write_csv_atomic(path, header: Iterable[str], data: np.ndarray, fmt: str = "
     buf.write(",".join(header) + "\n")
     np.savetxt(buf, data, delimiter=",", fmt=fmt)
     write_text_atomic(path, buf.getvalue())
+
+
+def check_output_dir(path: str | os.PathLike) -> Path:
+    """Fail early (without creating anything) if ``path`` cannot become an output folder."""
+    p = Path(path)
+    if p.exists():
+        if not p.is_dir():
+            raise input_error("exists and is not a folder", p)
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise input_error("output folder is not writable", p)
+        return p
+    parent = p.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise input_error(f"cannot create output folder (parent {parent} is not writable)", p)
+    return p
 
 
 def ensure_output_dir(path: str | os.PathLike) -> Path:

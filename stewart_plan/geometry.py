@@ -255,11 +255,22 @@ class Platform:
         return text
 
     def fingerprint(self) -> str:
-        """Short hash of the geometry (used to match plan files to platforms)."""
+        """Short hash of the geometry and limits (used to match files to platforms)."""
         import hashlib
         g = self.to_dict()
         g.pop("name")
         return hashlib.sha1(repr(sorted(g.items())).encode()).hexdigest()[:12]
+
+    def geometry_fingerprint(self) -> str:
+        """Short hash of what the kinematics depends on (anchors, radii, lengths) only.
+
+        Compiled kinematics kernels are keyed by it, so changing a limit or the joint
+        model does not compile them again.
+        """
+        import hashlib
+        key = (self.radius_upper, self.radius_lower, self.anchors_upper, self.anchors_lower,
+               self.min_length)
+        return hashlib.sha1(repr(key).encode()).hexdigest()[:12]
 
     @classmethod
     def from_mapping(cls, table: Mapping, source=None, section: str = "platform") -> "Platform":
@@ -304,9 +315,11 @@ class Platform:
         v = get_number(table, "min_conditioning", None, source, section)
         if v is not None:
             kw["min_conditioning"] = v
+        changed = bool(kw)  # geometry or limits differ from the preset
         kw["joint_model"] = get_string(table, "joint_model", base.joint_model, source, section,
                                        choices=JOINT_MODELS)
-        kw["name"] = get_string(table, "name", base.name if not kw else "custom", source, section)
+        kw["name"] = get_string(table, "name", "custom" if changed else base.name, source,
+                                section)
         # validate with keys named as the file names them
         names = {"radius_upper": "radius_upper_mm", "radius_lower": "radius_lower_mm",
                  "min_length": "min_length_mm", "stroke": "stroke_mm",

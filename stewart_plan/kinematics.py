@@ -270,7 +270,7 @@ class Kinematics:
         if mode in ("auto", "compiled"):
             from ._cbuild import compile_kernels
             self._kernels = compile_kernels([self._f_fast, self._f_legs, self._f_full, self._f_lj],
-                                            "sp_kin_" + platform.fingerprint())
+                                            "sp_kin_" + platform.geometry_fingerprint())
             if self._kernels is None:
                 if mode == "compiled":
                     raise RuntimeError("no working C compiler for mode='compiled'")

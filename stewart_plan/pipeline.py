@@ -239,8 +239,9 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
     a limit (the report is still written, exit code 1) unless ``allow_violations``.
     """
     from .export import ExportRefused, write_setpoints
+    from .files import check_output_dir
     from .smoothing import KnotStates, smooth
-    out = ensure_output_dir(outdir)
+    check_output_dir(outdir)
     kin = kin or Kinematics(problem.platform)
     steps = ["plan", "smooth", "check", "export", "figures"]
     bar = None
@@ -280,6 +281,7 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
     }
     feasible = bool(pr.check.feasible and spc.feasible)
     report["feasible"] = feasible
+    out = ensure_output_dir(outdir)  # only now: bad input never leaves an empty folder
     files = {}
     exit_code = 0 if (feasible and pr.compensated) else 1
     ex = problem.export
@@ -332,3 +334,72 @@ def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, P
     for p in plot_leg_quantities(spc, out, prefix="setpoints_"):
         files[Path(p).name] = p
     return files
+
+
+# --------------------------------------------------------------------------- plan file -> setpoints
+
+def load_plan_csv(path, kin: Kinematics):
+    """Read ``plan.csv`` and check it belongs to ``kin.platform``.
+
+    Returns ``(t, upper, lower, legs)``: (K,) times, (K, 6) poses (SI) and the leg
+    states at the knots (rates from 5-sample stencils of the poses).  A plan whose
+    strokes do not match the inverse kinematics of its poses was planned for another
+    platform: :class:`StewartInputError` names the leg, line and difference.
+    """
+    from .files import pose_columns, read_numeric_csv, time_column
+    table = read_numeric_csv(path)
+    t = time_column(table)
+    upper = pose_columns(table, "")
+    lower = pose_columns(table, "base_")
+    cols = [f"D{i}_mm" for i in range(1, 7)]
+    missing = [c for c in cols if not table.has(c)]
+    if missing:
+        raise input_error(f"missing column(s) {', '.join(missing)}; a plan.csv holds "
+                          f"D1_mm..D6_mm after the poses", path, table.header_line)
+    D = np.column_stack([table.column(c) for c in cols]) * 1e-3
+    rU, aU = feasibility.pose_derivatives(t, upper)
+    rB, aB = feasibility.pose_derivatives(t, lower)
+    legs = kin.inverse(upper, lower, rU, rB, aU, aB)
+    diff = np.abs(legs.stroke - D)
+    k, i = np.unravel_index(np.argmax(diff), diff.shape)
+    if diff[k, i] > 1e-5:
+        raise input_error(
+            f"planned for another platform: leg {i + 1} stroke from the poses is "
+            f"{legs.stroke[k, i] * 1e3:.3f} mm on this platform but the file says "
+            f"{D[k, i] * 1e3:.3f} mm; pass the platform it was planned for (--platform)",
+            path, int(table.lines[k]))
+    return t, upper, lower, legs
+
+
+def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
+                     export_rate_hz: float | None = None, units: str = "mm",
+                     formats=("csv", "json", "npz", "h"), homing: bool = True,
+                     parking: bool = True, allow_violations: bool = False) -> dict:
+    """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks)."""
+    from .export import ExportRefused, write_setpoints
+    from .smoothing import KnotStates, smooth
+    kin = Kinematics(platform)
+    t, upper, lower, legs = load_plan_csv(plan_path, kin)
+    knots = KnotStates.from_leg_states(t, legs)
+    sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
+    chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,
+                                      source="setpoints")
+    report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
+                          "summary": getattr(sp, "summary", {})})
+    out = ensure_output_dir(outdir)
+    files = {}
+    exported = True
+    try:
+        files.update({f"setpoints.{k}": v for k, v in write_setpoints(
+            sp, out, platform=platform, formats=formats, rate_hz=export_rate_hz, units=units,
+            metadata={"checks": {"setpoints_feasible": bool(chk.feasible),
+                                 "violations": [v.to_dict() for v in chk.violations]},
+                      "source_plan": str(plan_path)},
+            feasible=bool(chk.feasible), allow_violations=allow_violations,
+            report=report).items()})
+    except ExportRefused as exc:
+        exported = False
+        report["export"] = {"written": False, "reason": str(exc)}
+    files["report.json"] = out / "report.json"
+    write_json_atomic(files["report.json"], report)
+    return {"check": chk, "setpoints": sp, "files": files, "exported": exported}

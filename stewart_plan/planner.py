@@ -343,7 +343,7 @@ class _KnotModel:
         self.f = ca.Function("sp_knot_g", [y, b], [ca.densify(g),
                                                     ca.densify(ca.reshape(J, self.ng * 18, 1))])
         from ._cbuild import compile_kernels
-        ker = compile_kernels([self.f], "sp_plan_" + platform.fingerprint()
+        ker = compile_kernels([self.f], "sp_plan_" + platform.geometry_fingerprint()
                               + ("h" if platform.tilt_limit is not None else "p"))
         self._kernel = None if ker is None else ker["sp_knot_g"]
         self._maps: dict[int, ca.Function] = {}

@@ -21,7 +21,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..files import ensure_output_dir
+    from ..files import check_output_dir
     from ..pipeline import plan_problem, summary_text, write_plan
     from ..problem import load_problem
     problem = load_problem(args.problem)
@@ -31,7 +31,7 @@ def run(args) -> int:
             raise input_error(f"expected a positive duration, got {args.duration:g}",
                               key="--duration")
         problem = problem.with_duration(args.duration)
-    ensure_output_dir(args.out)
+    check_output_dir(args.out)
     result = plan_problem(problem, with_baseline=not args.no_baseline,
                           progress=not args.quiet)
     files = write_plan(result, args.out)

@@ -24,7 +24,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..errors import input_error
-    from ..files import ensure_output_dir
+    from ..files import check_output_dir
     from ..pipeline import run_problem, summary_text
     from ..problem import default_problem, load_problem
     problem = default_problem() if args.problem is None else load_problem(args.problem)
@@ -33,7 +33,7 @@ def run(args) -> int:
             raise input_error(f"expected a positive duration, got {args.duration:g}",
                               key="--duration")
         problem = problem.with_duration(args.duration)
-    ensure_output_dir(args.out)
+    check_output_dir(args.out)
     res = run_problem(problem, args.out, allow_violations=args.allow_violations,
                       figures=not args.no_figures, progress=not args.quiet)
     if not args.quiet:

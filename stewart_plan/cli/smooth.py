@@ -1,0 +1,57 @@
+"""``stewart-plan smooth PLAN.csv -o DIR``: jerk-limited setpoints from a plan file.
+
+Reads a ``plan.csv`` (DESIGN.md §7), checks that it was made for this platform (its
+strokes must match the inverse kinematics of its poses), smooths the legs with ruckig
+at the controller rate, checks the setpoints and exports them.  Exit 0: exported,
+every limit kept; 1: a limit is broken (export refused unless --allow-violations);
+2: bad input."""
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("smooth", help="ruckig setpoints from a plan.csv, checked and exported",
+                       description=__doc__)
+    p.add_argument("plan", help="plan.csv written by `stewart-plan plan` or `run`")
+    p.add_argument("--platform", default=None, help="platform TOML (default: the paper's)")
+    p.add_argument("-o", "--out", default="out", help="output folder (default: out)")
+    p.add_argument("--rate-hz", type=float, default=1000.0,
+                   help="controller rate, Hz; must fit the knot period (default 1000)")
+    p.add_argument("--export-rate-hz", type=float, default=None,
+                   help="rate of the exported files; must divide the controller rate")
+    p.add_argument("--units", choices=("mm", "m"), default="mm")
+    p.add_argument("--formats", default="csv,json,npz,h",
+                   help="comma-separated subset of csv,json,npz,h")
+    p.add_argument("--no-homing", action="store_true")
+    p.add_argument("--no-parking", action="store_true")
+    p.add_argument("--allow-violations", action="store_true",
+                   help="export setpoints even when they break a limit")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..errors import input_error
+    from ..files import check_output_dir
+    from ..geometry import Platform
+    from ..pipeline import smooth_plan_file
+    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
+    bad = [f for f in formats if f not in ("csv", "json", "npz", "h")]
+    if bad or not formats:
+        raise input_error(f"unknown format(s) {bad}; expected a subset of csv,json,npz,h",
+                          key="--formats")
+    check_output_dir(args.out)
+    res = smooth_plan_file(args.plan, platform, args.out, rate_hz=args.rate_hz,
+                           export_rate_hz=args.export_rate_hz, units=args.units,
+                           formats=formats, homing=not args.no_homing,
+                           parking=not args.no_parking, allow_violations=args.allow_violations)
+    print(res["check"].table())
+    print()
+    if res["exported"]:
+        print("exported:")
+        for k, v in res["files"].items():
+            print(f"  {k:<16} {v}")
+    else:
+        print("EXPORT REFUSED: the setpoints break a limit (see report.json); use "
+              "--allow-violations to export anyway")
+        print(f"  report           {res['files']['report.json']}")
+    return 0 if (res["check"].feasible and res["exported"]) else 1
