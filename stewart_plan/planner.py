@@ -21,10 +21,9 @@ the disturbance within reach, delta = 0 is feasible and has zero cost, so the pl
 S - margin], psi/gamma (and tilt under the hardware model) within the limits minus a
 margin, leg speed and acceleration within the actuator limits (exact, by AD,
 including the base's own rates and accelerations), and the leg jerk between knots
-(so the smoother reaches every knot on time).  The singularity guard is checked at the
-start and verified on the result (reported, and export refused) but not optimised: the
-inverse condition number of a symmetric hexapod has repeated singular values, where it
-is not differentiable.
+(so the smoother reaches every knot on time), and the singularity guard (in a smooth
+form that never exceeds the inverse condition number, see
+``_KnotModel.soft_conditioning``).
 
 Solver: IPOPT (MUMPS) with a Gauss-Newton Hessian (the cost Hessian, constant), the
 constraint values and Jacobians from a compiled per-knot CasADi function evaluated
@@ -102,6 +101,7 @@ class PlannerOptions:
     speed_margin: float = 0.01
     accel_margin: float = 0.01
     jerk_margin: float = 0.05
+    singularity_margin: float = 0.01
     windows: bool = True
     buffer: float = 1.5
     horizon: float = 0.0
@@ -367,6 +367,26 @@ class _KnotModel:
         sv = np.linalg.svd(J, compute_uv=False)
         return sv[..., -1] / sv[..., 0]
 
+    def soft_conditioning(self, JU: np.ndarray, p: int = 4) -> np.ndarray:
+        """A smooth lower bound (N,) of the inverse condition number of J_U (N, 6, 6).
+
+        With M = J^T J (rotations scaled by r_U), ``(tr M^-p)^(-1/2p) / (tr M^p)^(1/2p)``
+        is a soft min over soft max of the singular values: differentiable wherever
+        J_U is invertible (sigma_min / sigma_max is not where singular values repeat,
+        as they do on a symmetric hexapod) and never above it, so keeping it above the
+        guard keeps the guard (conservative by at most 6^(1/p)).
+        """
+        J = JU.copy()
+        J[..., 3:] /= self.platform.radius_upper
+        M = np.swapaxes(J, -1, -2) @ J
+        scale = np.trace(M, axis1=-2, axis2=-1)[..., None, None] / 6
+        Mn = M / scale
+        Mp = np.linalg.matrix_power(Mn, p)
+        Mi = np.linalg.matrix_power(np.linalg.inv(Mn), p)
+        tp = np.trace(Mp, axis1=-2, axis2=-1)
+        ti = np.trace(Mi, axis1=-2, axis2=-1)
+        return ti ** (-1 / (2 * p)) / tp ** (1 / (2 * p))
+
     def bounds(self, opts: PlannerOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lower and upper bounds of g (ng,) with the margins, and a row scale."""
         p = self.platform
@@ -433,8 +453,12 @@ class _Problem:
         self.cp_index = -np.ones(self.ncp, dtype=np.int64)
         self.cp_index[free_cp] = np.arange(int(free_cp.sum()))
         self.nx = int(free_cp.sum()) * 6
-        self.glo, self.ghi, self.gsc = model.bounds(opts)
-        self.ngx = model.ng
+        lo, hi, sc = model.bounds(opts)
+        self.cmin = model.platform.min_conditioning * (1 + opts.singularity_margin)
+        self.ngx = model.ng + 1                  # + the singularity guard
+        self.glo = np.append(lo, self.cmin)
+        self.ghi = np.append(hi, 1e20)
+        self.gsc = np.append(sc, max(self.cmin, 1e-3))
         self.jmax = model.platform.max_jerk * (1 - opts.jerk_margin)
         k = np.arange(self.K)
         self.j = k // m                          # first control point of each knot
@@ -459,11 +483,31 @@ class _Problem:
         return np.hstack([self.ref.pose + dev, self.ref.rate + ddev, self.ref.acc + dddev])
 
     def evaluate(self, d: np.ndarray):
-        """Upper states (K, 18), constraint values (K, ng) and dg/dy (K, ng, 18)."""
+        """Upper states (K, 18), constraint values (K, ngx) and dg/dy (K, ngx, 18).
+
+        The last column is the singularity guard in a smooth form,
+        :meth:`_KnotModel.soft_conditioning` (a lower bound of the inverse condition
+        number, so keeping it above the guard keeps the guard).  Its gradient is a
+        central difference over the pose, computed only at knots where it comes near
+        the guard (elsewhere its rows are never selected).
+        """
         self.n_eval += 1
         Y = self.states(d)
         g, J = self.model(Y, self.B)
-        return Y, g, J
+        c = self.model.soft_conditioning(J[:, 0:6, 0:6])
+        Jc = np.zeros((Y.shape[0], 18))
+        near = c < 3 * self.cmin
+        if near.any():
+            idx = np.flatnonzero(near)
+            h = 1e-6
+            for i in range(6):
+                Yp, Ym = Y[idx].copy(), Y[idx].copy()
+                Yp[:, i] += h
+                Ym[:, i] -= h
+                cp = self.model.soft_conditioning(self.model(Yp, self.B[idx])[1][:, 0:6, 0:6])
+                cm = self.model.soft_conditioning(self.model(Ym, self.B[idx])[1][:, 0:6, 0:6])
+                Jc[idx, i] = (cp - cm) / (2 * h)
+        return Y, np.hstack([g, c[:, None]]), np.concatenate([J, Jc[:, None, :]], axis=1)
 
     # -- rows
     def all_row_values(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -471,9 +515,13 @@ class _Problem:
 
         Value 1 = at the (margin) bound, > 1 = beyond it.
         """
-        mid = 0.5 * (self.glo + self.ghi)
-        half = 0.5 * (self.ghi - self.glo)
-        knot = np.abs(g - mid) / half
+        ng = self.model.ng
+        mid = 0.5 * (self.glo[:ng] + self.ghi[:ng])
+        half = 0.5 * (self.ghi[:ng] - self.glo[:ng])
+        knot = np.empty_like(g)
+        knot[:, :ng] = np.abs(g[:, :ng] - mid) / half
+        # one-sided: soft conditioning >= cmin (1 at the guard, 0 when isotropic)
+        knot[:, ng] = (1 - g[:, ng]) / (1 - self.cmin) if self.cmin > 0 else 0.0
         if "cos_tilt" in self.model.names:  # one-sided: cos(tilt) >= lo
             j = self.model.names.index("cos_tilt") * 6
             lo = self.glo[j:j + 6]

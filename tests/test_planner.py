@@ -345,22 +345,21 @@ def test_hardware_joint_model_keeps_tilt(kin):
     assert_every_limit(k, plan, base)
 
 
-@pytest.mark.xfail(strict=True, reason="the singularity guard is verified after the solve "
-                   "(report, refusal to export) but is not a planner constraint: the inverse "
-                   "condition number of this symmetric platform has repeated singular values "
-                   "and is not differentiable, and IPOPT stalls on it")
 def test_singularity_guard_is_kept(kin):
-    t = grid(6.0)
-    base = ramped(sine(t, "rx", 10 * DEG, 5.0), 2.0)
+    """Yaw of the base up to 60 deg: the conditioning of exact inversion falls to 0.087
+    (0.132 at home); with a guard of 0.10 the plan must give up some yaw compensation."""
+    t = grid(8.0)
+    base = ramped(sine(t, "rz", 60 * DEG, 8.0), 2.0)
     ref = hold(t, kin.platform)
     cond = kin.inverse(ref.pose, base.pose).conditioning
-    # a guard between the best and the worst conditioning of the exact inversion
-    guard = 0.5 * (cond.min() + cond.max())
-    p = Platform.paper(min_conditioning=float(guard))
+    guard = 0.10
+    assert cond.min() < guard < cond[0]          # exact inversion breaks it, the start not
+    p = Platform.paper(min_conditioning=guard)
     k = Kinematics(p)
-    assert k.inverse(ref.pose[:1], base.pose[:1]).conditioning[0] >= guard   # feasible start
     plan = planner.plan_motion(k, base, ref)
     assert_every_limit(k, plan, base)
+    assert k.inverse(plan.upper, plan.base).conditioning.min() >= guard
+    assert not plan.compensated
 
 
 # --------------------------------------------------------------------------- 3. receding
