@@ -1,0 +1,181 @@
+"""Print the README's problem-file reference: every key with its unit and default.
+
+The tables come from the code, so they cannot drift from what the loaders accept:
+
+* ``[platform]``: :data:`stewart_plan.geometry._TOML_KEYS` (the keys
+  ``Platform.from_mapping`` accepts), defaults from ``Platform.paper()``;
+* ``[base]``: :data:`stewart_plan.motion.BASE_KEYS`;
+* ``[problem]``, ``[reference]``, ``[planner]``, ``[smoothing]``, ``[export]``:
+  :data:`stewart_plan.problem.PROBLEM_KEYS`.
+
+Usage, from the repository root::
+
+    python docs/make_key_tables.py            # print the block
+    python docs/make_key_tables.py --write    # replace it in README.md
+
+The block sits in README.md between ``<!-- keys:start -->`` and ``<!-- keys:end -->``;
+``tests/test_readme.py`` regenerates it and fails if the README's copy differs or a
+key is missing.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+START = "<!-- keys:start -->"
+END = "<!-- keys:end -->"
+
+#: what each [platform] key means; the unit is read off the key name and the default
+#: off Platform.paper().  A key added to geometry._TOML_KEYS without an entry here makes
+#: this script (and so the README test) fail.
+PLATFORM_MEANING = {
+    "preset": "start from this platform, then apply the keys below (only \"paper\")",
+    "name": "a name shown in reports (\"custom\" once any geometry or limit key is given)",
+    "joint_model": "\"paper\" (|psi|, |gamma| <= joint_limit_deg) or \"hardware\" "
+                   "(|psi|, |gamma| <= universal_limit_deg and tilt <= spherical_limit_deg)",
+    "radius_mm": "sets both radius_upper_mm and radius_lower_mm",
+    "radius_upper_mm": "r_U: radius of the upper anchor circle",
+    "radius_lower_mm": "r_B: radius of the lower anchor circle",
+    "anchors_upper_deg": "alpha_U1..alpha_U6: angles of the upper anchors P_i in the upper frame",
+    "anchors_lower_deg": "alpha_B1..alpha_B6: angles of the lower anchors O_i in the lower frame",
+    "min_length_mm": "l_min: joint-to-joint leg length at zero stroke",
+    "stroke_mm": "S: actuator travel; stroke D_i = l_i - l_min must stay in [0, S]",
+    "joint_limit_deg": "paper model: bound on |psi_i| and |gamma_i| (paper eq. 51)",
+    "universal_limit_deg": "hardware model: bound on |psi_i| and |gamma_i| (universal joint)",
+    "spherical_limit_deg": "hardware model: bound on the spherical-joint tilt",
+    "max_speed_mm_s": "actuator speed limit |dl/dt|",
+    "max_accel_mm_s2": "actuator acceleration limit |d2l/dt2|",
+    "max_jerk_mm_s3": "actuator jerk limit |d3l/dt3|",
+    "min_conditioning": "singularity guard: smallest allowed inverse condition number of "
+                        "J_U (rotation columns scaled by r_U)",
+}
+
+_UNIT_SUFFIX = (("_mm_s3", "mm/s³"), ("_mm_s2", "mm/s²"), ("_mm_s", "mm/s"),
+                ("_deg", "deg"), ("_mm", "mm"))
+
+
+def _unit(key: str) -> str:
+    for suffix, unit in _UNIT_SUFFIX:
+        if key.endswith(suffix):
+            return unit
+    return ""
+
+
+def _num(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _platform_default(key: str, d: dict) -> str:
+    if key == "preset":
+        return "\"paper\""
+    if key == "radius_mm":
+        return "(unset)"
+    if key == "min_length_mm":
+        return f"{_num(d[key])} (from the paper's lowest height 415.705 mm)"
+    v = d[key]
+    if isinstance(v, str):
+        return f"\"{v}\""
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_num(x) for x in v) + "]"
+    return _num(v)
+
+
+def _cell(text) -> str:
+    """A table cell: '|' would split the cell, so escape it; '' becomes '-'."""
+    s = str(text).replace("|", "\\|")
+    if not s.startswith("`"):
+        s = s.replace("<", "&lt;")  # else GitHub takes "<dof>" for an HTML tag
+    return s if s else "–"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
+    return out
+
+
+def platform_rows() -> list[list[str]]:
+    from stewart_plan.geometry import _TOML_KEYS, Platform
+    d = Platform.paper().to_dict()
+    rows = []
+    for key in _TOML_KEYS:
+        if key not in PLATFORM_MEANING:
+            raise KeyError(f"[platform] key '{key}' has no meaning in docs/make_key_tables.py "
+                           "PLATFORM_MEANING: add one")
+        rows.append([f"`{key}`", _unit(key), _platform_default(key, d), PLATFORM_MEANING[key]])
+    return rows
+
+
+def base_rows() -> list[list[str]]:
+    from stewart_plan.motion import BASE_KEYS
+    return [[f"`{k}`", v["unit"], v["default"], v["kinds"], v["meaning"]]
+            for k, v in BASE_KEYS.items()]
+
+
+def rao_rows() -> list[list[str]]:
+    from stewart_plan.motion import DEFAULT_RAO
+    return [[d, _num(r.gain), _num(r.natural_period_s), _num(r.damping_ratio),
+             _num(r.phase_deg)] for d, r in DEFAULT_RAO.items()]
+
+
+def problem_rows(section: str) -> list[list[str]]:
+    from stewart_plan.problem import PROBLEM_KEYS
+    return [[f"`{k}`", unit, default, meaning]
+            for k, (unit, default, meaning) in PROBLEM_KEYS[section].items()]
+
+
+def render() -> str:
+    """The Markdown block that goes between the markers (without the markers)."""
+    from stewart_plan.problem import PROBLEM_KEYS
+    cols = ["key", "unit", "default", "meaning"]
+    lines = ["<!-- generated by docs/make_key_tables.py: edit the code's key tables, "
+             "then run it with --write -->", ""]
+    lines += ["#### `[platform]`", "",
+              "A platform file (`--platform P.toml`) holds the same keys in a `[platform]` "
+              "table or at top level.", ""]
+    lines += _table(cols, platform_rows()) + [""]
+    lines += ["#### `[base]`: the lower platform's motion in {abs}", "",
+              "`kinds` says which `kind` uses the key; a key of another kind is refused. "
+              "`sines.*` are the keys of each `[[base.sines]]` entry, `rao.<dof>.*` those "
+              "of a `[base.rao.<dof>]` table (dof = x, y, z, rx, ry, rz).", ""]
+    lines += _table(["key", "unit", "default", "kinds", "meaning"], base_rows()) + [""]
+    lines += ["`DEFAULT_RAO` (`rao = \"default\"`): generic second-order response per DOF "
+              "(override any DOF with `[base.rao.<dof>]`, or give a "
+              "measured table with `rao_file`):", ""]
+    lines += _table(["dof", "gain", "natural_period_s", "damping", "phase_deg"],
+                    rao_rows()) + [""]
+    titles = {"problem": "#### `[problem]`", "reference": "#### `[reference]`: what the "
+              "upper platform should do in {abs}", "planner": "#### `[planner]`",
+              "smoothing": "#### `[smoothing]`", "export": "#### `[export]`"}
+    for section in ("problem", "reference", "planner", "smoothing", "export"):
+        if section not in PROBLEM_KEYS:
+            continue
+        lines += [titles.get(section, f"#### `[{section}]`"), ""]
+        lines += _table(cols, problem_rows(section)) + [""]
+    for section in PROBLEM_KEYS:  # a section added later still gets a table
+        if section not in titles:
+            lines += [f"#### `[{section}]`", ""] + _table(cols, problem_rows(section)) + [""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def replace_block(text: str, block: str) -> str:
+    """``text`` with the part between the markers replaced by ``block``."""
+    i, j = text.index(START), text.index(END)
+    return text[: i + len(START)] + "\n" + block + text[j:]
+
+
+def main(argv: list[str]) -> int:
+    block = render()
+    if "--write" in argv:
+        readme = Path(__file__).resolve().parent.parent / "README.md"
+        text = readme.read_text(encoding="utf-8")
+        readme.write_text(replace_block(text, block), encoding="utf-8")
+        print(f"updated {readme}")
+    else:
+        sys.stdout.write(block)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

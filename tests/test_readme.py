@@ -1,0 +1,249 @@
+"""The README is the manual: keep it true.
+
+* every ```python block runs (in a temporary folder, with ``problems/`` reachable as
+  from the repository root), so the examples never rot;
+* every ``stewart-plan <subcommand>`` it mentions exists, every subcommand has its own
+  section, and every option of every subcommand is mentioned;
+* the problem-file reference between ``<!-- keys:start -->`` and ``<!-- keys:end -->``
+  is exactly what ``docs/make_key_tables.py`` generates, and holds every key of
+  ``geometry._TOML_KEYS``, ``motion.BASE_KEYS`` and ``problem.PROBLEM_KEYS``;
+* every ```toml block is a valid problem file;
+* the two commands are there, and the test command is the one ``.ci/run`` runs;
+* the files and paths it names exist, and the conventions figure is a PNG.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+README = REPO / "README.md"
+TEXT = README.read_text(encoding="utf-8")
+
+INSTALL_RUN = ("python3 -m venv .venv && . .venv/bin/activate && pip install -e . && "
+               "stewart-plan run -o out")
+INSTALL_TEST = ("python3 -m venv .venv && . .venv/bin/activate && pip install -e \".[test]\" "
+                "&& python -m pytest -q")
+
+
+def _blocks(lang: str) -> list[tuple[int, str]]:
+    """(line number, code) of every fenced block of ``lang``."""
+    out = []
+    for m in re.finditer(rf"^```{lang}[ \t]*\n(.*?)^```[ \t]*$", TEXT, re.S | re.M):
+        out.append((TEXT[: m.start()].count("\n") + 1, m.group(1)))
+    return out
+
+
+def _load_script(name: str):
+    path = REPO / "docs" / name
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    from stewart_plan.cli import build_parser
+    parser = build_parser()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    raise AssertionError("stewart-plan has no subcommands")
+
+
+# --------------------------------------------------------------------------- examples
+
+PYTHON_BLOCKS = _blocks("python")
+
+
+def test_readme_has_python_examples():
+    assert len(PYTHON_BLOCKS) >= 1
+
+
+@pytest.mark.parametrize("line,code", PYTHON_BLOCKS,
+                         ids=[f"README.md:{n}" for n, _ in PYTHON_BLOCKS])
+def test_python_block_runs(line, code, tmp_path, monkeypatch, capsys):
+    # the examples are written for the repository root: make problems/ reachable there
+    (tmp_path / "problems").symlink_to(REPO / "problems", target_is_directory=True)
+    monkeypatch.chdir(tmp_path)
+    namespace = {"__name__": "__readme__"}
+    exec(compile(code, f"{README}:{line}", "exec"), namespace)
+    printed = capsys.readouterr().out
+    assert printed.strip(), "a README example should show what it computed"
+    # whatever an example writes stays in the temporary folder
+    assert not (REPO / "out_scenario1").exists()
+
+
+def test_first_example_plans_partial_and_feasible(tmp_path, monkeypatch, capsys):
+    """The first example's prose says: partial compensation, every limit kept, files written."""
+    monkeypatch.chdir(tmp_path)
+    ns = {"__name__": "__readme__"}
+    exec(compile(PYTHON_BLOCKS[0][1], "README example 1", "exec"), ns)
+    assert ns["plan"].compensated is False
+    assert ns["report"].feasible
+    worst = 1e3 * abs(ns["plan"].residual[:, 2]).max()
+    m = re.search(r"gives way by about (\d+) mm", TEXT)
+    assert m, "the sentence on the first example's residual is gone"
+    assert abs(worst - float(m.group(1))) < 1.5, worst
+    for name in ("setpoints.csv", "setpoints.json", "setpoints.npz", "setpoints.h"):
+        assert (tmp_path / "out" / name).is_file()
+
+
+# --------------------------------------------------------------------------- command line
+
+def test_every_mentioned_subcommand_exists():
+    subs = _subcommands()
+    mentioned = set(re.findall(r"stewart-plan ([a-z][a-z_-]*)", TEXT))
+    assert mentioned, "the README mentions no subcommand"
+    unknown = sorted(mentioned - set(subs))
+    assert not unknown, f"README mentions subcommands that do not exist: {unknown}"
+
+
+def test_every_subcommand_has_a_section():
+    for name in _subcommands():
+        assert f"### `stewart-plan {name}`" in TEXT, f"no README section for '{name}'"
+
+
+@pytest.mark.parametrize("name", sorted(_subcommands()))
+def test_every_option_is_documented(name):
+    sub = _subcommands()[name]
+    start = TEXT.index(f"### `stewart-plan {name}`")
+    end = TEXT.find("\n### ", start + 1)
+    nxt = TEXT.find("\n## ", start + 1)
+    end = min(e for e in (end, nxt, len(TEXT)) if e > 0)
+    section = TEXT[start:end]
+    for action in sub._actions:
+        if isinstance(action, argparse._HelpAction):
+            continue
+        names = action.option_strings       # e.g. ["-o", "--out"]: either spelling will do
+        if not names:  # a positional: its metavar or name
+            label = action.metavar or action.dest
+            assert label in section or label.upper() in section, \
+                f"'{name}': positional '{label}' is not in its README section"
+            continue
+        assert any(re.search(rf"(?<![\w-]){re.escape(o)}(?![\w-])", section) for o in names), \
+            f"'{name}': option {names} is not in its README section"
+
+
+# --------------------------------------------------------------------------- problem files
+
+def test_key_tables_match_the_generator():
+    gen = _load_script("make_key_tables.py")
+    assert gen.START in TEXT and gen.END in TEXT
+    block = TEXT[TEXT.index(gen.START) + len(gen.START): TEXT.index(gen.END)]
+    assert block.strip() == gen.render().strip(), \
+        "the README's key tables are stale: run python docs/make_key_tables.py --write"
+
+
+def test_every_key_is_in_the_readme():
+    from stewart_plan.geometry import _TOML_KEYS
+    from stewart_plan.motion import BASE_KEYS
+    from stewart_plan.problem import PROBLEM_KEYS
+    gen = _load_script("make_key_tables.py")
+    block = TEXT[TEXT.index(gen.START): TEXT.index(gen.END)]
+    sections = re.split(r"^#### ", block, flags=re.M)
+
+    def section(title):
+        found = [s for s in sections if s.startswith(f"`[{title}]`")]
+        assert found, f"no table for [{title}]"
+        return found[0]
+
+    wanted = {"platform": list(_TOML_KEYS), "base": list(BASE_KEYS)}
+    wanted.update({sec: list(keys) for sec, keys in PROBLEM_KEYS.items()})
+    for sec, keys in wanted.items():
+        body = section(sec)
+        for key in keys:
+            assert re.search(rf"^\| `{re.escape(key)}` \|", body, re.M), \
+                f"[{sec}] {key} is missing from the README"
+
+
+def test_key_generator_refuses_an_undocumented_platform_key(monkeypatch):
+    gen = _load_script("make_key_tables.py")
+    import stewart_plan.geometry as geometry
+    monkeypatch.setattr(geometry, "_TOML_KEYS", geometry._TOML_KEYS + ("new_key_mm",))
+    with pytest.raises(KeyError, match="new_key_mm"):
+        gen.render()
+
+
+def test_platform_defaults_in_the_tables_are_the_code_defaults():
+    from stewart_plan.geometry import Platform
+    p = Platform.paper()
+    gen = _load_script("make_key_tables.py")
+    rows = {r[0].strip("`"): r for r in gen.platform_rows()}
+    assert float(rows["max_speed_mm_s"][2]) == pytest.approx(p.max_speed * 1e3)
+    assert float(rows["max_accel_mm_s2"][2]) == pytest.approx(p.max_accel * 1e3)
+    assert float(rows["max_jerk_mm_s3"][2]) == pytest.approx(p.max_jerk * 1e3)
+    assert float(rows["stroke_mm"][2]) == pytest.approx(p.stroke * 1e3)
+    assert float(rows["min_length_mm"][2].split()[0]) == pytest.approx(p.min_length * 1e3,
+                                                                       abs=1e-3)
+    assert rows["max_speed_mm_s"][1] == "mm/s" and rows["max_jerk_mm_s3"][1] == "mm/s³"
+
+
+@pytest.mark.parametrize("line,code", _blocks("toml"),
+                         ids=[f"README.md:{n}" for n, _ in _blocks("toml")])
+def test_toml_block_is_a_valid_problem(line, code):
+    from stewart_plan.problem import parse_problem
+    problem = parse_problem(tomllib.loads(code), f"README.md:{line}")
+    assert problem.platform is not None
+
+
+def test_default_limits_table_matches_the_code():
+    from stewart_plan.geometry import Platform
+    p = Platform.paper()
+    for value, unit, key in ((p.max_speed, "mm/s", "max_speed_mm_s"),
+                             (p.max_accel, "mm/s²", "max_accel_mm_s2"),
+                             (p.max_jerk, "mm/s³", "max_jerk_mm_s3")):
+        assert re.search(rf"\| {value * 1e3:g} {re.escape(unit)} \| `{key}` \|", TEXT), key
+
+
+# --------------------------------------------------------------------------- commands, files
+
+def test_the_two_commands_are_at_the_top():
+    i_run, i_test = TEXT.find(INSTALL_RUN), TEXT.find(INSTALL_TEST)
+    assert i_run >= 0 and i_test >= 0
+    first_section = TEXT.index("\n## ", TEXT.index("## The two commands") + 1)
+    assert i_run < first_section and i_test < first_section
+
+
+def test_ci_runs_the_readme_test_command():
+    ci = (REPO / ".ci" / "run").read_text()
+    install, test = INSTALL_TEST.split(" && ")[-2:]
+    assert f"{install} && {test}" in ci
+    assert "python3 -m venv" in ci  # a fresh environment
+
+
+def test_named_files_exist():
+    for rel in sorted(set(re.findall(r"`((?:problems|docs|notebooks|tests|stewart_plan)/"
+                                     r"[\w./-]+)`", TEXT))):
+        if "*" in rel:
+            continue
+        assert (REPO / rel).exists(), f"README names {rel}, which does not exist"
+    for name in re.findall(r"`(\w+\.toml)`", TEXT):
+        if name in ("PROBLEM.toml", "P.toml"):
+            continue
+        assert (REPO / "problems" / name).is_file(), f"problems/{name} is not there"
+
+
+def test_every_problem_file_is_listed():
+    for path in sorted((REPO / "problems").glob("*.toml")):
+        assert f"`{path.name}`" in TEXT, f"{path.name} is not in the problems table"
+
+
+def test_conventions_figure_is_committed_and_linked():
+    png = REPO / "docs" / "conventions.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "](docs/conventions.png)" in TEXT
+
+
+def test_conventions_figure_script_draws(tmp_path):
+    fig = _load_script("make_conventions_figure.py")
+    out = fig.draw(tmp_path / "c.png")
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
+    assert list(tmp_path.iterdir()) == [out]  # nothing else left behind
