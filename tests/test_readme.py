@@ -247,3 +247,38 @@ def test_conventions_figure_script_draws(tmp_path):
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 50_000
     assert list(tmp_path.iterdir()) == [out]  # nothing else left behind
+
+
+def test_bench_table_states_each_target_honestly():
+    """The verdicts follow the numbers (synthetic rows: one target met, one missed each)."""
+    gen = _load_script("make_bench_table.py")
+    ik = [{"mode": "numpy", "n": 10, "repeats": 1, "best_s": 1.0, "median_s": 1.0, "per_s": 10,
+           "ratio_to_numpy": 1.0, "ratio_to_best_numpy": 1.0, "load_1min": 0.5, "cores": 2},
+          {"mode": "compiled", "n": 10, "repeats": 1, "best_s": 0.6, "median_s": 0.7,
+           "per_s": 16.7, "ratio_to_numpy": 1 / 0.6, "ratio_to_best_numpy": 1 / 0.6,
+           "load_1min": 0.5, "cores": 2}]
+    plan = [{"knots": k, "solve_s": s, "setup_s": 0.1, "iterations": 10, "rounds": 1,
+             "rows": 100, "solve_ms_per_knot": 1e3 * s / k, "feasible": 1,
+             "z_rms_over_clip": 1.01} for k, s in ((1000, 0.2), (2000, 0.4))]
+    rec = [{"window_knots": 101, "steps": 5, "step_median_ms": 6.0, "step_p90_ms": 7.0,
+            "qp_success": 5, "closed_loop_worst_violation": 0.0}]
+    sm = [{"seconds": 60.0, "rate_hz": 1000.0, "knot_hz": 100.0, "n_samples": 60001,
+           "ruckig_cycles": 6000, "us_per_ruckig_cycle": 10.0, "ruckig_time_s": 0.06,
+           "total_s": 0.3, "us_per_sample": 5.0, "max_knot_error_m": 1e-12}]
+    text = gen.render({"quick": False, "results": {"ik": ik, "plan": plan, "receding": rec,
+                                                   "smoothing": sm}})
+    paragraphs = {p.split("**")[1]: p for p in text.split("\n\n") if p.startswith("**")}
+    assert "**NOT met** (1.67×" in paragraphs["Inverse kinematics"]
+    assert "**met** (0.40 s" in paragraphs["Planner"]
+    assert "**NOT met**" in paragraphs["Receding horizon (MPC)"]
+    assert "**met**" in paragraphs["Smoothing (ruckig)"]
+    assert "NOT" not in paragraphs["Smoothing (ruckig)"]
+
+
+def test_readme_bench_block_is_filled_from_a_full_run():
+    gen = _load_script("make_bench_table.py")
+    block = TEXT[TEXT.index(gen.START) + len(gen.START): TEXT.index(gen.END)]
+    assert "--quick" not in block, "the README's benchmark figures must come from a full run"
+    for heading in ("Inverse kinematics", "Planner", "Receding horizon (MPC)",
+                    "Smoothing (ruckig)"):
+        assert f"**{heading}**" in block

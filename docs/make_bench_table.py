@@ -1,0 +1,153 @@
+"""Turn ``stewart-plan bench --json FILE`` output into the README's benchmark tables.
+
+Usage, from the repository root::
+
+    stewart-plan bench --json /tmp/bench.json
+    python docs/make_bench_table.py /tmp/bench.json            # print the block
+    python docs/make_bench_table.py /tmp/bench.json --write    # replace it in README.md
+
+The block sits in README.md between ``<!-- bench:start -->`` and ``<!-- bench:end -->``.
+Every figure comes from the JSON rows, and the targets are those of the issues:
+IK at least 2x vectorized numpy, a plan of 2,000 knots in at most 0.5 s, a
+receding-horizon step of at most 5 ms (median), 60 s of smoothing in at most 1 s.
+"""
+from __future__ import annotations
+
+import json
+import platform as _platform
+import sys
+from pathlib import Path
+
+START = "<!-- bench:start -->"
+END = "<!-- bench:end -->"
+
+IK_TARGET = 2.0          # x vectorized numpy
+PLAN_TARGET_S = 0.5      # at 2000 knots
+MPC_TARGET_MS = 5.0      # median step
+SMOOTH_TARGET_S = 1.0    # 60 s at 1 kHz
+
+IK_MODE_TEXT = {
+    "numpy": "vectorized numpy (the baseline)",
+    "numpy_blocked": "numpy in cache-sized blocks",
+    "map": "CasADi `map`, numpy↔DM conversion",
+    "jit": "CasADi JIT (`-O3`), `Function.buffer()`",
+    "compiled_1thread": "own C kernel (CasADi C + batch loop), 1 thread",
+    "compiled": "own C kernel, OpenMP on every core",
+}
+
+
+def _met(ok: bool) -> str:
+    return "**met**" if ok else "**NOT met**"
+
+
+def render(data: dict) -> str:
+    res = data["results"]
+    lines = []
+    loads = sorted({round(r["load_1min"], 2) for r in res.get("ik", []) if "load_1min" in r})
+    cores = {r.get("cores") for r in res.get("ik", [])} - {None}
+    lines += [f"Measured with `stewart-plan bench --json FILE` on a shared "
+              f"{'/'.join(str(c) for c in sorted(cores)) or '?'}-core Linux machine "
+              f"({_platform.python_implementation()} {_platform.python_version()}), 1-minute "
+              f"load average {', '.join(f'{x:g}' for x in loads) or '?'} during the IK rows "
+              "(other jobs were running). Times are wall-clock; run the command on your own "
+              "machine for your figures.", ""]
+    if data.get("quick"):
+        lines += ["**These rows come from `--quick`: the timings mean nothing.**", ""]
+    ik = res.get("ik", [])
+    if ik:
+        n = ik[0]["n"]
+        best = max((r for r in ik if r["mode"] != "numpy"), key=lambda r: r["ratio_to_numpy"])
+        lines += [f"**Inverse kinematics** (length, stroke, ψ, γ, tilt of {n:,} pose pairs, "
+                  f"both platforms moving; best and median of {ik[0]['repeats']} interleaved "
+                  f"repeats). Target ≥ {IK_TARGET:g}× vectorized numpy: "
+                  f"{_met(best['ratio_to_numpy'] >= IK_TARGET)} "
+                  f"({best['ratio_to_numpy']:.2f}× with `{best['mode']}`).", ""]
+        lines += ["| mode | how | best [ms] | median [ms] | pose pairs/s (best) | × numpy | "
+                  "× best numpy |", "|---|---|---:|---:|---:|---:|---:|"]
+        for r in ik:
+            lines.append(f"| `{r['mode']}` | {IK_MODE_TEXT.get(r['mode'], '')} | "
+                         f"{r['best_s'] * 1e3:.1f} | {r['median_s'] * 1e3:.1f} | "
+                         f"{r['per_s'] / 1e6:.2f} M | {r['ratio_to_numpy']:.2f} | "
+                         f"{r['ratio_to_best_numpy']:.2f} |")
+        comp = next((r for r in ik if r["mode"] == "compiled"), None)
+        np_row = next((r for r in ik if r["mode"] == "numpy"), None)
+        if comp and np_row:
+            lines += ["", f"By median time, `compiled` is {np_row['median_s'] / comp['median_s']:.2f}× "
+                      "numpy: on a shared machine the second core is often busy, and the "
+                      "one-thread kernel alone is "
+                      + next((f"{r['ratio_to_numpy']:.2f}×" for r in ik
+                              if r["mode"] == "compiled_1thread"), "?") + " numpy."]
+        lines.append("")
+    plan = res.get("plan", [])
+    if plan:
+        at2000 = next((r for r in plan if r["knots"] == 2000), None)
+        lines += ["**Planner** (`problems/bench_heave_saturating.toml`: heave of 100 mm at "
+                  "6 s, beyond the stroke and the speed limit, so the legs ride both limits; "
+                  "100 Hz knots; IPOPT with MUMPS)."
+                  + (f" Target ≤ {PLAN_TARGET_S:g} s at 2,000 knots: "
+                     f"{_met(at2000['solve_s'] <= PLAN_TARGET_S)} "
+                     f"({at2000['solve_s']:.2f} s"
+                     + (")." if at2000['solve_s'] <= PLAN_TARGET_S else
+                        f", {at2000['solve_s'] / PLAN_TARGET_S:.0f}× the target).")
+                     if at2000 else ""), ""]
+        lines += ["| knots | horizon [s] | solve [s] | per knot [ms] | setup [s] | IPOPT "
+                  "iterations | rounds | constraint rows | feasible | RMS z residual / "
+                  "clipping baseline |", "|---:|---:|---:|---:|---:|---:|---:|---:|:-:|---:|"]
+        for r in plan:
+            lines.append(f"| {r['knots']:,} | {(r['knots'] - 1) * 0.01:.2f} | "
+                         f"{r['solve_s']:.2f} | {r['solve_ms_per_knot']:.2f} | "
+                         f"{r['setup_s']:.2f} | {r['iterations']} | {r['rounds']} | "
+                         f"{r['rows']:,} | {'yes' if r['feasible'] else 'no'} | "
+                         f"{r['z_rms_over_clip']:.3f} |")
+        per = [r["solve_ms_per_knot"] for r in plan]
+        lines += ["", f"The solve time grows linearly with the horizon: {min(per):.2f}–"
+                  f"{max(per):.2f} ms per knot from {plan[0]['knots']:,} to "
+                  f"{plan[-1]['knots']:,} knots. The planned residual is within "
+                  f"{(max(r['z_rms_over_clip'] for r in plan) - 1) * 100:.0f} % of the "
+                  "clipping baseline's, and unlike the baseline the plan also keeps the speed, "
+                  "acceleration and jerk limits.", ""]
+    rec = res.get("receding", [])
+    if rec:
+        r = rec[0]
+        lines += [f"**Receding horizon (MPC)**: `RecedingHorizonMPC`, a 2 s window "
+                  f"({r['window_knots']} knots at 50 Hz), one real-time SQP iteration per step "
+                  "(a dense QP solved by daqp), in closed loop on the same saturating heave, "
+                  f"{r['steps']} steps. Median step **{r['step_median_ms']:.2f} ms** "
+                  f"(90th percentile {r['step_p90_ms']:.2f} ms). Target ≤ {MPC_TARGET_MS:g} ms: "
+                  f"{_met(r['step_median_ms'] <= MPC_TARGET_MS)}. QPs solved: "
+                  f"{r['qp_success']}/{r['steps']}, worst closed-loop limit violation "
+                  f"{r['closed_loop_worst_violation']:g} (fraction of the limit).", ""]
+    sm = res.get("smoothing", [])
+    if sm:
+        r = sm[0]
+        lines += [f"**Smoothing (ruckig)**: {r['seconds']:g} s of six actuators, knots at "
+                  f"{r['knot_hz']:g} Hz, sampled at {r['rate_hz']:g} Hz "
+                  f"({r['n_samples']:,} samples). {r['ruckig_cycles']:,} six-axis ruckig "
+                  f"`calculate` calls at **{r['us_per_ruckig_cycle']:.1f} µs** each "
+                  f"({r['ruckig_time_s'] * 1e3:.0f} ms in all); whole call **{r['total_s']:.2f} s** "
+                  f"({r['us_per_sample']:.1f} µs per sample). Target ≤ {SMOOTH_TARGET_S:g} s: "
+                  f"{_met(r['total_s'] <= SMOOTH_TARGET_S)}. Largest knot error "
+                  f"{r['max_knot_error_m']:.1e} m.", ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def main(argv: list[str]) -> int:
+    args = [a for a in argv if not a.startswith("--")]
+    if not args:
+        print(__doc__)
+        return 2
+    data = json.loads(Path(args[0]).read_text())
+    block = render(data)
+    if "--write" in argv:
+        readme = Path(__file__).resolve().parent.parent / "README.md"
+        text = readme.read_text(encoding="utf-8")
+        i, j = text.index(START), text.index(END)
+        readme.write_text(text[: i + len(START)] + "\n" + block + text[j:], encoding="utf-8")
+        print(f"updated {readme}")
+    else:
+        sys.stdout.write(block)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
