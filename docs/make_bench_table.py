@@ -69,14 +69,12 @@ def render(data: dict) -> str:
                          f"{r['best_s'] * 1e3:.1f} | {r['median_s'] * 1e3:.1f} | "
                          f"{r['per_s'] / 1e6:.2f} M | {r['ratio_to_numpy']:.2f} | "
                          f"{r['ratio_to_best_numpy']:.2f} |")
-        comp = next((r for r in ik if r["mode"] == "compiled"), None)
         np_row = next((r for r in ik if r["mode"] == "numpy"), None)
-        if comp and np_row:
-            lines += ["", f"By median time, `compiled` is {np_row['median_s'] / comp['median_s']:.2f}× "
-                      "numpy: on a shared machine the second core is often busy, and the "
-                      "one-thread kernel alone is "
-                      + next((f"{r['ratio_to_numpy']:.2f}×" for r in ik
-                              if r["mode"] == "compiled_1thread"), "?") + " numpy."]
+        med = [f"`{r['mode']}` {np_row['median_s'] / r['median_s']:.2f}×" for r in ik
+               if r["mode"].startswith("compiled")] if np_row else []
+        if med:
+            lines += ["", "By median times: " + ", ".join(med) + " numpy. The two-thread row "
+                      "gains little over one thread when the other core is busy."]
         lines.append("")
     plan = res.get("plan", [])
     if plan:
@@ -100,9 +98,10 @@ def render(data: dict) -> str:
                          f"{r['rows']:,} | {'yes' if r['feasible'] else 'no'} | "
                          f"{r['z_rms_over_clip']:.3f} |")
         per = [r["solve_ms_per_knot"] for r in plan]
-        lines += ["", f"The solve time grows linearly with the horizon: {min(per):.2f}–"
+        lines += ["", f"The solve time grows about linearly with the horizon: {min(per):.2f}–"
                   f"{max(per):.2f} ms per knot from {plan[0]['knots']:,} to "
-                  f"{plan[-1]['knots']:,} knots. The planned residual is within "
+                  f"{plan[-1]['knots']:,} knots, with the same iteration count at every "
+                  "length. The planned residual is within "
                   f"{(max(r['z_rms_over_clip'] for r in plan) - 1) * 100:.0f} % of the "
                   "clipping baseline's, and unlike the baseline the plan also keeps the speed, "
                   "acceleration and jerk limits.", ""]
