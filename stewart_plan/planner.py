@@ -685,7 +685,9 @@ def _solve_nlp(prob: _Problem, x0: np.ndarray, lam0: np.ndarray | None = None
         "ipopt.linear_solver": "mumps", "ipopt.mumps_pivot_order": 0,
     }
     if lam0 is not None:
+        # a warm start that has not converged quickly will not: the caller restarts cold
         opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                     "ipopt.max_iter": min(prob.opts.max_iter, 30),
                      "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                      "ipopt.warm_start_slack_bound_push": 1e-6})
     opts.update(_IPOPT_EXTRA)
@@ -811,7 +813,15 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
             pos = np.clip(pos, 0, ids.size - 1)
             hit = ids[pos] == new_ids
             lam0[hit] = lam[pos[hit]]
+        x_prev = x
         x, info = _solve_nlp(prob, x, lam0)
+        if not info["success"] and lam0 is not None:
+            # a warm start can stall (the new rows pull far from the old optimum):
+            # start the round again cold from the same point
+            total_solve += info["solve_time_s"]
+            total_setup += info["setup_time_s"]
+            iters += info["iterations"]
+            x, info = _solve_nlp(prob, x_prev, None)
         order = np.argsort(new_ids)
         ids, lam = new_ids[order], info.pop("lam_g")[order]
         total_solve += info["solve_time_s"]
