@@ -77,12 +77,14 @@ class PlannerOptions:
 
     weights:       per-DOF weight on the deviation, per mm (x, y, z) and per deg
                    (rx, ry, rz) [``weights``]
-    jerk_weight:   tau^3 in s^3: a deviation jerk of J mm/s^3 costs like J*tau^3 mm
-                   [``jerk_weight_s3``]
+    jerk_weight:   tau in s: a deviation jerk of J mm/s^3 costs like J*tau^3 mm
+                   [``jerk_weight_s``]
     stroke_margin: m kept from both stroke ends [``stroke_margin_mm``]
     joint_margin:  rad kept from the joint limits [``joint_margin_deg``]
     speed_margin, accel_margin, jerk_margin: fractions of the actuator limits kept
                    free [``speed_margin``, ``accel_margin``, ``jerk_margin``]
+    singularity_margin: fraction above ``min_conditioning`` kept by the smooth
+                   singularity guard [``singularity_margin``]
     windows:       optimise only around the places where exact inversion breaks a
                    limit [``windows``]; ``buffer``: s of transition on each side
                    [``buffer_s``]

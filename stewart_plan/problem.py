@@ -55,6 +55,10 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "speed_margin": ("fraction", "0.01", "of the speed limit kept free"),
         "accel_margin": ("fraction", "0.01", "of the acceleration limit kept free"),
         "jerk_margin": ("fraction", "0.05", "of the jerk limit kept free between knots"),
+        "singularity_margin": ("fraction", "0.01", "kept above min_conditioning by the "
+                                                   "planner's (smooth, conservative) guard"),
+        "control_every": ("knots", "1", "knots per control interval of the deviation spline "
+                                        "(1: jerk constant between knots)"),
         "windows": ("bool", "true", "optimise only around where exact inversion breaks a "
                                     "limit"),
         "buffer_s": ("s", "1.5", "transition kept free on each side of such a place"),
@@ -177,6 +181,9 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         speed_margin=_fraction(pl, "speed_margin", 0.01, src),
         accel_margin=_fraction(pl, "accel_margin", 0.01, src),
         jerk_margin=_fraction(pl, "jerk_margin", 0.05, src),
+        singularity_margin=_fraction(pl, "singularity_margin", 0.01, src),
+        control_every=get_number(pl, "control_every", 1, src, "planner", integer=True,
+                                 positive=True),
         windows=_bool(pl, "windows", True, src, "planner"),
         buffer=get_number(pl, "buffer_s", 1.5, src, "planner", nonnegative=True),
         horizon=get_number(pl, "horizon_s", 0.0, src, "planner", nonnegative=True),

@@ -16,12 +16,15 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ..files import current_umask
+
 
 def savefig_atomic(fig: Figure, path: str | os.PathLike, dpi: int = 120) -> Path:
     """Write ``fig`` as PNG to ``path`` via a temporary file in the same folder."""
     path = Path(path)
     FigureCanvasAgg(fig)
     fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp makes 0600
     os.close(fd)
     try:
         fig.savefig(tmp, format="png", dpi=dpi)
