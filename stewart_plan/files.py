@@ -431,6 +431,20 @@ def check_output_dir(path: str | os.PathLike) -> Path:
     return p
 
 
+def check_output_file(path: str | os.PathLike, what: str = "the output") -> Path:
+    """Fail early if ``path`` cannot be written as a file (it is a folder, or its folder
+    is missing or not writable); creates nothing."""
+    p = Path(path)
+    if p.is_dir():
+        raise input_error(f"is a folder, expected a file name for {what}", p)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise input_error(f"folder '{parent}' does not exist", p)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise input_error(f"folder '{parent}' is not writable", p)
+    return p
+
+
 def ensure_output_dir(path: str | os.PathLike) -> Path:
     """Create ``path`` if needed and check it is a writable folder."""
     p = Path(path)

@@ -41,6 +41,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def load_problem_arg(path: str | None, duration: float | None):
+    """The problem of a ``plan``/``run`` command line (None: the built-in default),
+    shortened to ``--duration`` seconds when given."""
+    from ..errors import input_error
+    from ..problem import default_problem, load_problem
+    problem = default_problem() if path is None else load_problem(path)
+    if duration is not None:
+        if not duration > 0:
+            raise input_error(f"expected a positive duration, got {duration:g}",
+                              key="--duration")
+        problem = problem.with_duration(duration)
+    return problem
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -14,11 +14,8 @@ any file is written, so bad input leaves no partial output.
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
 
-from ..errors import input_error
-from ..files import ensure_output_dir, write_json_atomic
+from ..files import check_output_dir, check_output_file, ensure_output_dir, write_json_atomic
 from ..geometry import JOINT_MODELS, Platform
 
 
@@ -43,18 +40,9 @@ def register(subparsers) -> None:
 def _check_destinations(args) -> None:
     """Refuse unusable output paths before doing any work (and before writing anything)."""
     if args.json:
-        j = Path(args.json)
-        if j.is_dir():
-            raise input_error("is a folder, expected a file name for the JSON report", j)
-        parent = j.parent if str(j.parent) else Path(".")
-        if not parent.is_dir():
-            raise input_error(f"folder '{parent}' does not exist", j)
-        if not os.access(parent, os.W_OK | os.X_OK):
-            raise input_error(f"folder '{parent}' is not writable", j)
+        check_output_file(args.json, "the JSON report")
     if args.outdir:
-        d = Path(args.outdir)
-        if d.exists() and not d.is_dir():
-            raise input_error("exists and is not a folder", d)
+        check_output_dir(args.outdir)
 
 
 def run(args) -> int:

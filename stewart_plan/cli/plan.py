@@ -4,8 +4,6 @@ partial compensation was possible (the report says which DOFs, when and how much
 2: bad input."""
 from __future__ import annotations
 
-import sys
-
 
 def register(sub) -> None:
     p = sub.add_parser("plan", help="plan a motion-compensation path (plan.csv, report.json)",
@@ -23,14 +21,8 @@ def register(sub) -> None:
 def run(args) -> int:
     from ..files import check_output_dir
     from ..pipeline import plan_problem, summary_text, write_plan
-    from ..problem import load_problem
-    problem = load_problem(args.problem)
-    if args.duration is not None:
-        if not args.duration > 0:
-            from ..errors import input_error
-            raise input_error(f"expected a positive duration, got {args.duration:g}",
-                              key="--duration")
-        problem = problem.with_duration(args.duration)
+    from . import load_problem_arg
+    problem = load_problem_arg(args.problem, args.duration)
     check_output_dir(args.out)
     result = plan_problem(problem, with_baseline=not args.no_baseline,
                           progress=not args.quiet)

@@ -23,16 +23,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..errors import input_error
     from ..files import check_output_dir
     from ..pipeline import run_problem, summary_text
-    from ..problem import default_problem, load_problem
-    problem = default_problem() if args.problem is None else load_problem(args.problem)
-    if args.duration is not None:
-        if not args.duration > 0:
-            raise input_error(f"expected a positive duration, got {args.duration:g}",
-                              key="--duration")
-        problem = problem.with_duration(args.duration)
+    from . import load_problem_arg
+    problem = load_problem_arg(args.problem, args.duration)
     check_output_dir(args.out)
     res = run_problem(problem, args.out, allow_violations=args.allow_violations,
                       figures=not args.no_figures, progress=not args.quiet)

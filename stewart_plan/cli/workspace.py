@@ -12,11 +12,9 @@ any work, so bad input leaves no partial output.
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
 
 from ..errors import input_error
-from ..files import ensure_output_dir, write_json_atomic
+from ..files import check_output_dir, check_output_file, ensure_output_dir, write_json_atomic
 from ..geometry import Platform
 
 
@@ -38,33 +36,11 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _writable_folder(folder: Path, what: Path) -> None:
-    """Raise unless ``folder`` is (or can be created as) a writable folder."""
-    probe = folder
-    while not probe.exists():
-        if probe.parent == probe:
-            break
-        probe = probe.parent
-    if probe.exists() and not probe.is_dir():
-        raise input_error(f"'{probe}' is not a folder", what)
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise input_error(f"folder '{probe}' is not writable", what)
-
-
 def _check_destinations(args) -> None:
     if args.json:
-        j = Path(args.json)
-        if j.is_dir():
-            raise input_error("is a folder, expected a file name for workspace.json", j)
-        parent = j.parent if str(j.parent) else Path(".")
-        if not parent.is_dir():
-            raise input_error(f"folder '{parent}' does not exist", j)
-        _writable_folder(parent, j)
+        check_output_file(args.json, "workspace.json")
     if args.outdir:
-        d = Path(args.outdir)
-        if d.exists() and not d.is_dir():
-            raise input_error("exists and is not a folder", d)
-        _writable_folder(d, d)
+        check_output_dir(args.outdir)
 
 
 def _heights(text: str | None) -> list[float] | None:
