@@ -119,6 +119,44 @@ class BatchKernel:
         return outs
 
 
+def build_library(src: str, tag: str, openmp: bool = False,
+                  extra_flags: list[str] | None = None) -> ctypes.CDLL | None:
+    """Compile C source to a shared library, cached by a hash of source and flags.
+
+    Returns None (with a warning) when no compiler works.  The library is written to a
+    temporary name and renamed, so a half-written file is never loaded.
+    """
+    cc = find_compiler()
+    if cc is None:
+        return None
+    flags = _CFLAGS + (["-fopenmp"] if openmp else []) + list(extra_flags or [])
+    key = hashlib.sha1((src + " ".join(flags) + cc + _platform.machine()
+                        + sys.platform).encode()).hexdigest()[:16]
+    cdir = cache_dir()
+    lib_path = cdir / f"{tag}_{key}.so"
+    if not lib_path.exists():
+        try:
+            cdir.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=cdir) as tmp:
+                c_path = Path(tmp, f"{tag}.c")
+                c_path.write_text(src)
+                out = Path(tmp, lib_path.name)
+                proc = subprocess.run([cc, *flags, str(c_path), "-o", str(out), "-lm"],
+                                      capture_output=True, text=True)
+                if proc.returncode != 0:
+                    if not openmp:
+                        warnings.warn(f"stewart_plan: C compiler failed "
+                                      f"({proc.stderr.strip()[:200]}); using slower fallbacks",
+                                      RuntimeWarning, stacklevel=3)
+                    return None
+                os.replace(out, lib_path)
+        except OSError as exc:
+            warnings.warn(f"stewart_plan: cannot build compiled code ({exc}); using slower "
+                          "fallbacks", RuntimeWarning, stacklevel=3)
+            return None
+    return ctypes.CDLL(str(lib_path))
+
+
 def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True
                     ) -> dict[str, BatchKernel] | None:
     """Generate, compile (cached) and load batched kernels; None if no compiler works."""
@@ -144,30 +182,9 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True
                                [f.size1_in(i) * f.size2_in(i) for i in range(f.n_in())],
                                [f.size1_out(j) * f.size2_out(j) for j in range(f.n_out())],
                                f.sz_w(), f.sz_iw())
-    flags = _CFLAGS + (["-fopenmp"] if openmp else [])
-    key = hashlib.sha1((src + " ".join(flags) + cc + _platform.machine()
-                        + sys.platform).encode()).hexdigest()[:16]
-    cdir = cache_dir()
-    lib_path = cdir / f"{tag}_{key}.so"
-    if not lib_path.exists():
-        try:
-            cdir.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=cdir) as tmp:
-                c_path = Path(tmp, f"{tag}.c")
-                c_path.write_text(src)
-                out = Path(tmp, lib_path.name)
-                proc = subprocess.run([cc, *flags, str(c_path), "-o", str(out), "-lm"],
-                                      capture_output=True, text=True)
-                if proc.returncode != 0 and openmp:
-                    return compile_kernels(functions, tag, openmp=False)
-                if proc.returncode != 0:
-                    warnings.warn(f"stewart_plan: C compiler failed ({proc.stderr.strip()[:200]}); "
-                                  "using the slower CasADi map", RuntimeWarning, stacklevel=3)
-                    return None
-                os.replace(out, lib_path)  # atomic: a half-written library is never loaded
-        except OSError as exc:
-            warnings.warn(f"stewart_plan: cannot build compiled kernels ({exc}); "
-                          "using the slower CasADi map", RuntimeWarning, stacklevel=3)
-            return None
-    lib = ctypes.CDLL(str(lib_path))
+    lib = build_library(src, tag, openmp)
+    if lib is None and openmp:
+        lib = build_library(src, tag, False)
+    if lib is None:
+        return None
     return {f.name(): BatchKernel(f, lib, f.name()) for f in functions}

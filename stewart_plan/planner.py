@@ -109,9 +109,10 @@ class PlannerOptions:
     horizon: float = 0.0
     step: float = 0.0
     control_every: int = 1
+    solver: str = "sqp"
     max_iter: int = 200
     tol: float = 1e-8
-    active_threshold: float = 0.8
+    active_threshold: float = 1.0
     all_rows_below: int = 400
     max_rounds: int = 8
     progress: bool = False
@@ -561,7 +562,7 @@ class _Problem:
         self._keep = keep
         cols = self.cp_index[cps[keep]] * 6 + dofs[keep]
         self.jac_rows, self.jac_cols = rows[keep], cols     # triplet order
-        self.jac_sp, self._perm = _ccs(self.ng_sel, self.nx, rows[keep], cols)
+        self._jac_sp = None
         sc = self.gsc[cc]
         lo = self.glo[cc] / sc
         hi = self.ghi[cc] / sc
@@ -569,6 +570,13 @@ class _Problem:
         self.lbg = np.concatenate([lo, jl])
         self.ubg = np.concatenate([hi, -jl])
         self._cache_x = None
+
+    @property
+    def jac_sp(self) -> ca.Sparsity:
+        """CCS sparsity of the selected rows' Jacobian (built when IPOPT needs it)."""
+        if self._jac_sp is None:
+            self._jac_sp, self._perm = _ccs(self.ng_sel, self.nx, self.jac_rows, self.jac_cols)
+        return self._jac_sp
 
     def row_ids(self) -> np.ndarray:
         """A unique integer per selected row (to carry multipliers between rounds)."""
@@ -598,6 +606,7 @@ class _Problem:
 
     def g_jacobian(self, x) -> np.ndarray:
         """Nonzeros of dg_sel/dx in CCS order."""
+        self.jac_sp  # noqa: B018 - builds the permutation
         return self.jacobian_triplets(x)[self._perm]
 
     def jacobian_triplets(self, x) -> np.ndarray:
@@ -729,6 +738,7 @@ def _initial_control_points(delta0: np.ndarray, ddelta0: np.ndarray, dddelta0: n
 
 
 _IPOPT_EXTRA: dict = {}
+_DEBUG = False
 _model_cache: dict[str, _KnotModel] = {}
 
 
@@ -801,6 +811,14 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     level = opts.active_threshold if K > opts.all_rows_below else -1.0
     sel_k, sel_j = _violation_mask(prob, g0, level)
     x = np.zeros(prob.nx)
+    if opts.solver == "sqp":
+        from . import bandqp
+        if bandqp.available():
+            x_sqp, info = _solve_sqp(prob, half, x, sel_k, sel_j, level, max_sqp=opts.max_iter)
+            if info["success"]:
+                stats.update(info)
+                return prob.control_points(x_sqp), stats
+            stats["sqp_fallback"] = info["status"]   # fall back to IPOPT below
     total_solve = total_setup = 0.0
     iters = 0
     info = {}
@@ -850,6 +868,112 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     stats.update(solve_time_s=total_solve, setup_time_s=total_setup, iterations=iters,
                  rounds=rnd + 1)
     return prob.control_points(x), stats
+
+
+def _banded_cost(prob: _Problem):
+    """Cost |A x + b|^2 as the lower band (b+1, n) of its Hessian 2 A'A, and 2 A'b."""
+    nres, rows, cols, vals, bvec = prob.cost_terms()
+    A_sp, perm = _ccs(nres, prob.nx, rows, cols)
+    A = ca.DM(A_sp, vals[perm])
+    H = ca.tril(2 * ca.mtimes(A.T, A))
+    hr, hc = (np.asarray(v) for v in H.sparsity().get_triplet())
+    hv = np.asarray(H.nonzeros())
+    return hr, hc, hv, 2 * np.asarray(ca.mtimes(A.T, ca.DM(bvec))).ravel()
+
+
+def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
+               sel_j: np.ndarray, level: float, max_sqp: int = 30,
+               step_tol: float = 1e-9) -> tuple[np.ndarray, dict]:
+    """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
+
+    Each iteration linearises the selected rows, solves the QP for the step, takes it
+    with a backtracking line search on an l1 merit function, and adds the rows that
+    use up more than half their margin; it ends when the step is negligible and no row
+    is missing.
+    """
+    from . import bandqp
+    t0 = time.perf_counter()
+    hr, hc, hv, cgrad = _banded_cost(prob)
+    W = 30
+    b = max(W - 1, int(np.max(hr - hc)) if hr.size else 0)
+    Hb = np.zeros((b + 1, prob.nx))
+    Hb[hr - hc, hc] = hv
+
+    def cost(xv):
+        # f = 1/2 x'Hx + cgrad'x + const (constant dropped)
+        Hx = _band_mult(Hb, xv)
+        return 0.5 * xv @ Hx + cgrad @ xv, Hx
+
+    qp_iters = 0
+    status = "Maximum_Iterations_Exceeded"
+    rho = 10.0
+    qp_tol = 1e-10
+    for it in range(max_sqp):
+        prob.select(sel_k, sel_j)
+        g = prob.g_values(x)
+        vals = prob.jacobian_triplets(x)
+        rows, cols = prob.jac_rows, prob.jac_cols
+        m = prob.ng_sel
+        c0 = np.full(m, prob.nx, dtype=np.int64)
+        np.minimum.at(c0, rows, cols)
+        c0 = np.minimum(c0, max(prob.nx - W, 0))
+        Ar = np.zeros((m, W))
+        Ar[rows, cols - c0[rows]] = vals
+        f0, Hx = cost(x)
+        dx, zl, zu, qst, qit = bandqp.solve(Hb, Hx + cgrad, c0, Ar, prob.lbg - g, prob.ubg - g,
+                                            np.zeros(prob.nx), tol=qp_tol, max_iter=200)
+        qp_iters += qit
+        if qst != "Solve_Succeeded":
+            status = "QP_" + qst
+            break
+        rho = max(rho, 2.0 * float(np.max(np.abs(zl - zu), initial=0.0)))
+
+        def merit(xv, gv):
+            viol = np.maximum(prob.lbg - gv, 0) + np.maximum(gv - prob.ubg, 0)
+            return cost(xv)[0] + rho * viol.sum()
+
+        m0 = merit(x, g)
+        alpha = 1.0
+        for _ in range(8):
+            xn = x + alpha * dx
+            gn = prob.g_values(xn)
+            if merit(xn, gn) <= m0 + 1e-12 * abs(m0) or alpha < 0.02:
+                break
+            alpha *= 0.5
+        x = xn
+        step = float(np.max(np.abs(alpha * dx), initial=0.0))
+        # rows missing from the selection? (every row is in the cached evaluation at x)
+        _, gfull, _ = prob._eval_cached(x)
+        kv, jv = _violation_mask(half, gfull, 1.0 + 1e-9)
+        new_k, new_j = kv & ~sel_k, jv & ~sel_j
+        if _DEBUG:
+            print(f"sqp {it}: qp {qst} {qit} it, alpha {alpha:g}, step {step:.3g}, new rows "
+                  f"{[int(new_k[:, 6 * i:6 * i + 6].sum()) for i in range(5)]} jerk "
+                  f"{int(new_j.sum())} sing {int(new_k[:, -1].sum())}")
+        if new_k.any() or new_j.any():
+            grow = int(round(0.1 / prob.dt))
+            kvals, jvals = prob.all_row_values(gfull)
+            sel_k = sel_k | new_k | (_dilate_rows(new_k, grow) & (kvals > level * 0.5))
+            sel_j = sel_j | new_j | (_dilate_rows(new_j, grow) & (jvals > level * 0.5))
+            continue
+        if step < step_tol:
+            status = "Solve_Succeeded"
+            break
+    info = {"status": status, "success": status == "Solve_Succeeded", "iterations": it + 1,
+            "qp_iterations": qp_iters, "solve_time_s": time.perf_counter() - t0,
+            "setup_time_s": 0.0, "rows": int(prob.ng_sel), "variables": int(prob.nx),
+            "rounds": it + 1, "solver": "sqp+bandqp"}
+    return x, info
+
+
+def _band_mult(Hb: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """H x for a symmetric H given by its lower band (b+1, n)."""
+    n = x.size
+    y = Hb[0] * x
+    for d in range(1, Hb.shape[0]):
+        y[d:] += Hb[d, :n - d] * x[:n - d]
+        y[:n - d] += Hb[d, :n - d] * x[d:]
+    return y
 
 
 def _dilate_rows(mask: np.ndarray, n: int) -> np.ndarray:

@@ -1,0 +1,253 @@
+/* A primal-dual interior-point solver (Mehrotra predictor-corrector) for banded QPs
+ *
+ *     min 1/2 x'Hx + q'x   s.t.   l <= A x <= u
+ *
+ * H symmetric positive definite with lower half-bandwidth b, stored LAPACK-style
+ * (Hb[d + (b+1) i] = H[i+d][i]); every row r of A has its nonzeros in the contiguous
+ * columns c0[r] .. c0[r]+W-1 (dense row Ar[r*W .. r*W+W-1], zero padded), with
+ * c0[r] + W - 1 - c0[r] <= b so the normal matrix H + A'DA stays in the band.
+ * Infinite bounds (|l|,|u| >= 1e19) are absent.
+ *
+ * Used by stewart_plan.planner (Gauss-Newton SQP): the knot-wise structure of the
+ * motion-compensation problem makes every Newton system banded, so one iteration
+ * costs O(n b^2) instead of a general sparse factorisation.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define BIG 1e19
+
+static int band_chol(long n, long b, double *L) {
+  /* in-place lower band Cholesky, L[d + (b+1) j] = N[j+d][j] */
+  long ld = b + 1;
+  for (long j = 0; j < n; ++j) {
+    double *cj = L + ld * j;
+    double d = cj[0];
+    if (!(d > 0)) return -1;
+    d = sqrt(d);
+    cj[0] = d;
+    long m = (n - 1 - j < b) ? n - 1 - j : b;
+    for (long i = 1; i <= m; ++i) cj[i] /= d;
+    for (long k = 1; k <= m; ++k) {       /* update column j+k */
+      double *ck = L + ld * (j + k);
+      double f = cj[k];
+      for (long i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
+    }
+  }
+  return 0;
+}
+
+static void band_solve(long n, long b, const double *L, double *x) {
+  long ld = b + 1;
+  for (long j = 0; j < n; ++j) {          /* L y = x */
+    const double *cj = L + ld * j;
+    x[j] /= cj[0];
+    long m = (n - 1 - j < b) ? n - 1 - j : b;
+    double xj = x[j];
+    for (long i = 1; i <= m; ++i) x[j + i] -= cj[i] * xj;
+  }
+  for (long j = n - 1; j >= 0; --j) {     /* L' x = y */
+    const double *cj = L + ld * j;
+    long m = (n - 1 - j < b) ? n - 1 - j : b;
+    double s = x[j];
+    for (long i = 1; i <= m; ++i) s -= cj[i] * x[j + i];
+    x[j] = s / cj[0];
+  }
+}
+
+static void mult_A(long m, long W, const long *c0, const double *Ar, const double *x,
+                   double *y) {
+  for (long r = 0; r < m; ++r) {
+    const double *a = Ar + W * r;
+    const double *xx = x + c0[r];
+    double s = 0;
+    for (long k = 0; k < W; ++k) s += a[k] * xx[k];
+    y[r] = s;
+  }
+}
+
+static void mult_At_add(long m, long W, const long *c0, const double *Ar, const double *y,
+                        double *x) {
+  for (long r = 0; r < m; ++r) {
+    const double *a = Ar + W * r;
+    double *xx = x + c0[r];
+    double yr = y[r];
+    if (yr == 0) continue;
+    for (long k = 0; k < W; ++k) xx[k] += a[k] * yr;
+  }
+}
+
+static void mult_H(long n, long b, const double *Hb, const double *x, double *y) {
+  long ld = b + 1;
+  for (long i = 0; i < n; ++i) y[i] = Hb[ld * i] * x[i];
+  for (long j = 0; j < n; ++j) {
+    const double *cj = Hb + ld * j;
+    long m = (n - 1 - j < b) ? n - 1 - j : b;
+    for (long d = 1; d <= m; ++d) {
+      y[j + d] += cj[d] * x[j];
+      y[j] += cj[d] * x[j + d];
+    }
+  }
+}
+
+static void add_AtDA(double *N, long ld, long m, long W, const long *c0, const double *Ar,
+                     const long *wid, const double *D) {
+  for (long r = 0; r < m; ++r) {
+    double dr = D[r];
+    if (dr == 0) continue;
+    const double *a = Ar + W * r;
+    long c = c0[r], w = wid[r];
+    for (long j = 0; j < w; ++j) {
+      double aj = a[j] * dr;
+      double *col = N + ld * (c + j);
+      for (long i = j; i < w; ++i) col[i - j] += a[i] * aj;
+    }
+  }
+}
+
+/* returns 0 converged, 1 max iterations, 2 factorisation failed */
+int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long W,
+                 const long *c0, const double *Ar, const double *l, const double *u,
+                 double *x, double *zl_out, double *zu_out, double tol, long max_iter,
+                 long *iters_out) {
+  long ld = b + 1;
+  double *N = malloc(sizeof(double) * ld * n);
+  double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
+  double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
+  double *Ax = malloc(sizeof(double) * m), *Adx = malloc(sizeof(double) * m);
+  double *sl = malloc(sizeof(double) * m), *su = malloc(sizeof(double) * m);
+  double *zl = malloc(sizeof(double) * m), *zu = malloc(sizeof(double) * m);
+  double *dsl = malloc(sizeof(double) * m), *dsu = malloc(sizeof(double) * m);
+  double *dzl = malloc(sizeof(double) * m), *dzu = malloc(sizeof(double) * m);
+  double *w = malloc(sizeof(double) * m), *D = malloc(sizeof(double) * m);
+  char *hl = malloc(m), *hu = malloc(m);
+  long *wid = malloc(sizeof(long) * (m ? m : 1));
+  for (long r = 0; r < m; ++r) {      /* row width up to its last nonzero */
+    long w = W;
+    while (w > 0 && Ar[W * r + w - 1] == 0) --w;
+    wid[r] = w;
+  }
+  int status = 1;
+  long it = 0, ncomp = 0;
+  int debug = getenv("BANDQP_DEBUG") != NULL;
+  double qn = 0;
+  for (long i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
+  mult_A(m, W, c0, Ar, x, Ax);
+  for (long r = 0; r < m; ++r) {
+    hl[r] = l[r] > -BIG;
+    hu[r] = u[r] < BIG;
+    sl[r] = hl[r] ? fmax(Ax[r] - l[r], 1e-2) : 1.0;
+    su[r] = hu[r] ? fmax(u[r] - Ax[r], 1e-2) : 1.0;
+    zl[r] = hl[r] ? 1.0 : 0.0;
+    zu[r] = hu[r] ? 1.0 : 0.0;
+    ncomp += hl[r] + hu[r];
+  }
+  if (ncomp == 0) ncomp = 1;
+  for (it = 0; it < max_iter; ++it) {
+    /* residuals */
+    mult_H(n, b, Hb, x, rd);
+    double dscale = 1 + qn;                         /* size of the terms of rd */
+    for (long i = 0; i < n; ++i) dscale = fmax(dscale, fabs(rd[i]));
+    for (long i = 0; i < n; ++i) rd[i] += q[i];
+    for (long r = 0; r < m; ++r) w[r] = zu[r] - zl[r];
+    memset(tmp, 0, sizeof(double) * n);
+    mult_At_add(m, W, c0, Ar, w, tmp);
+    for (long i = 0; i < n; ++i) { dscale = fmax(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
+    /* rd = Hx + q - A'(zl - zu) */
+    mult_A(m, W, c0, Ar, x, Ax);
+    double rdn = 0, rpn = 0, mu = 0;
+    for (long i = 0; i < n; ++i) rdn = fmax(rdn, fabs(rd[i]));
+    for (long r = 0; r < m; ++r) {
+      if (hl[r]) { rpn = fmax(rpn, fabs(Ax[r] - sl[r] - l[r])); mu += sl[r] * zl[r]; }
+      if (hu[r]) { rpn = fmax(rpn, fabs(Ax[r] + su[r] - u[r])); mu += su[r] * zu[r]; }
+    }
+    mu /= ncomp;
+    if (debug) fprintf(stderr, "it %ld rd %.3e rp %.3e mu %.3e\n", it, rdn, rpn, mu);
+    if (rdn <= tol * dscale && rpn <= tol && mu <= tol) { status = 0; break; }
+    /* normal matrix N = H + A' D A */
+    memcpy(N, Hb, sizeof(double) * ld * n);
+    for (long r = 0; r < m; ++r) {
+      double dr = (hl[r] ? zl[r] / sl[r] : 0) + (hu[r] ? zu[r] / su[r] : 0);
+      D[r] = dr;
+    }
+    add_AtDA(N, ld, m, W, c0, Ar, wid, D);
+    /* Near the solution z/s spans many decades and the pivots can lose all their
+       digits: retry with a growing diagonal shift (a proximal term), which only
+       slows the step down. */
+    double dmax = 0;
+    for (long i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
+    int ok = band_chol(n, b, N) == 0;
+    for (double shift = 1e-12 * dmax; !ok && shift < 1e-2 * dmax; shift *= 100) {
+      memcpy(N, Hb, sizeof(double) * ld * n);
+      add_AtDA(N, ld, m, W, c0, Ar, wid, D);
+      for (long i = 0; i < n; ++i) N[ld * i] += shift;
+      ok = band_chol(n, b, N) == 0;
+    }
+    if (!ok) { status = 2; break; }
+    double sigma_mu = 0.0;
+    for (int pass = 0; pass < 2; ++pass) {
+      /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff) */
+      for (long r = 0; r < m; ++r) {
+        double rl = Ax[r] - sl[r] - l[r], ru = Ax[r] + su[r] - u[r];
+        double cl = 0, cu = 0;
+        if (hl[r]) {
+          cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
+          w[r] = (cl - zl[r] * rl) / sl[r];
+        } else w[r] = 0;
+        if (hu[r]) {
+          cu = -su[r] * zu[r] + sigma_mu - (pass ? dsu[r] * dzu[r] : 0);
+          w[r] -= (cu + zu[r] * ru) / su[r];
+        }
+        dzl[r] = cl;   /* keep the targets */
+        dzu[r] = cu;
+      }
+      for (long i = 0; i < n; ++i) rhs[i] = -rd[i];
+      mult_At_add(m, W, c0, Ar, w, rhs);
+      memcpy(dx, rhs, sizeof(double) * n);
+      band_solve(n, b, N, dx);
+      mult_A(m, W, c0, Ar, dx, Adx);
+      double ap = 1.0, ad = 1.0;
+      for (long r = 0; r < m; ++r) {
+        double rl = Ax[r] - sl[r] - l[r], ru = Ax[r] + su[r] - u[r];
+        if (hl[r]) {
+          dsl[r] = Adx[r] + rl;
+          dzl[r] = (dzl[r] - zl[r] * dsl[r]) / sl[r];
+          if (dsl[r] < 0) ap = fmin(ap, -sl[r] / dsl[r]);
+          if (dzl[r] < 0) ad = fmin(ad, -zl[r] / dzl[r]);
+        } else { dsl[r] = 0; dzl[r] = 0; }
+        if (hu[r]) {
+          dsu[r] = -Adx[r] - ru;
+          dzu[r] = (dzu[r] - zu[r] * dsu[r]) / su[r];
+          if (dsu[r] < 0) ap = fmin(ap, -su[r] / dsu[r]);
+          if (dzu[r] < 0) ad = fmin(ad, -zu[r] / dzu[r]);
+        } else { dsu[r] = 0; dzu[r] = 0; }
+      }
+      if (pass == 0) {
+        double a = fmin(ap, ad), mua = 0;
+        for (long r = 0; r < m; ++r) {
+          if (hl[r]) mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r]);
+          if (hu[r]) mua += (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r]);
+        }
+        mua /= ncomp;
+        double sg = mua / mu;
+        sigma_mu = sg * sg * sg * mu;
+        continue;
+      }
+      double a = fmin(1.0, 0.995 * fmin(ap, ad));
+      for (long i = 0; i < n; ++i) x[i] += a * dx[i];
+      for (long r = 0; r < m; ++r) {
+        if (hl[r]) { sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; }
+        if (hu[r]) { su[r] += a * dsu[r]; zu[r] += a * dzu[r]; }
+      }
+    }
+  }
+  if (zl_out) memcpy(zl_out, zl, sizeof(double) * m);
+  if (zu_out) memcpy(zu_out, zu, sizeof(double) * m);
+  *iters_out = it;
+  free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax); free(Adx);
+  free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
+  free(w); free(D); free(hl); free(hu); free(wid);
+  return status;
+}

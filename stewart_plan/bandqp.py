@@ -1,0 +1,77 @@
+"""A banded interior-point QP solver (C, compiled once), for the planner's SQP.
+
+``min 1/2 x'Hx + q'x  s.t.  l <= A x <= u`` where H has a small half-bandwidth ``b``
+and each row of A touches ``W`` consecutive columns: the shape every Newton system
+of the knot-wise motion-compensation problem has.  One interior-point iteration is a
+banded Cholesky, O(n b^2), so a 2,000-knot QP takes tens of milliseconds.
+"""
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from ._cbuild import build_library
+
+_lib = None
+_FLAGS = ["-funroll-loops"]  # portable: no -march=native in a shared cache
+
+
+def _load():
+    global _lib
+    if _lib is None:
+        src = (Path(__file__).with_name("_bandqp.c")).read_text()
+        lib = build_library(src, "sp_bandqp", extra_flags=_FLAGS)
+        if lib is None:
+            return None
+        f = lib.bandqp_solve
+        P = ctypes.POINTER
+        f.argtypes = [ctypes.c_long, ctypes.c_long, P(ctypes.c_double), P(ctypes.c_double),
+                      ctypes.c_long, ctypes.c_long, P(ctypes.c_long), P(ctypes.c_double),
+                      P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_double),
+                      P(ctypes.c_double), P(ctypes.c_double), ctypes.c_double,
+                      ctypes.c_long, P(ctypes.c_long)]
+        f.restype = ctypes.c_int
+        _lib = lib
+    return _lib
+
+
+def available() -> bool:
+    return _load() is not None
+
+
+STATUS = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded", 2: "Factorization_Failed"}
+
+
+def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.ndarray,
+          hi: np.ndarray, x0: np.ndarray, tol: float = 1e-9, max_iter: int = 100):
+    """Solve the banded QP; returns (x, z_lower, z_upper, status string, iterations).
+
+    ``Hb`` (b + 1, n) lower band of H (``Hb[d, i] = H[i + d, i]``); ``c0`` (m,) first
+    column of each row of A, ``Ar`` (m, W) its values; ``lo``/``hi`` (m,) bounds (use
+    +-inf for none); ``x0`` (n,) start.
+    """
+    lib = _load()
+    if lib is None:
+        raise RuntimeError("no C compiler: the banded QP solver is unavailable")
+    b = Hb.shape[0] - 1
+    n = Hb.shape[1]
+    m, W = Ar.shape
+    if W - 1 > b:
+        raise ValueError(f"rows {W} wide need a half-bandwidth >= {W - 1}, got {b}")
+    HbT = np.ascontiguousarray(Hb.T)             # column j: its band entries
+    x = np.array(x0, dtype=float, copy=True)
+    zl = np.zeros(m)
+    zu = np.zeros(m)
+    it = ctypes.c_long(0)
+    dp = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    c0 = np.ascontiguousarray(c0, dtype=np.int64)
+    Ar = np.ascontiguousarray(Ar, dtype=float)
+    lo = np.ascontiguousarray(np.where(np.isfinite(lo), lo, -1e20), dtype=float)
+    hi = np.ascontiguousarray(np.where(np.isfinite(hi), hi, 1e20), dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)
+    st = lib.bandqp_solve(n, b, dp(HbT), dp(q), m, W,
+                          c0.ctypes.data_as(ctypes.POINTER(ctypes.c_long)), dp(Ar), dp(lo),
+                          dp(hi), dp(x), dp(zl), dp(zu), tol, max_iter, ctypes.byref(it))
+    return x, zl, zu, STATUS.get(st, str(st)), int(it.value)
