@@ -131,6 +131,9 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
   }
   int status = 1;
   long it = 0, ncomp = 0;
+  double best = INFINITY;
+  double *xb = malloc(sizeof(double) * n);
+  double *zlb = malloc(sizeof(double) * (m ? m : 1)), *zub = malloc(sizeof(double) * (m ? m : 1));
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (long i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
@@ -166,6 +169,15 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     mu /= ncomp;
     if (debug) fprintf(stderr, "it %ld rd %.3e rp %.3e mu %.3e\n", it, rdn, rpn, mu);
     if (rdn <= tol * dscale && rpn <= tol && mu <= tol) { status = 0; break; }
+    /* keep the best iterate: once mu is tiny the Newton systems lose their digits and
+       the iterates can wander off, so a stall ends on the best point seen */
+    double merit = fmax(fmax(rdn / dscale, rpn), mu);
+    if (merit < best) {
+      best = merit;
+      memcpy(xb, x, sizeof(double) * n);
+      memcpy(zlb, zl, sizeof(double) * m);
+      memcpy(zub, zu, sizeof(double) * m);
+    }
     /* normal matrix N = H + A' D A */
     memcpy(N, Hb, sizeof(double) * ld * n);
     for (long r = 0; r < m; ++r) {
@@ -232,7 +244,7 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
         }
         mua /= ncomp;
         double sg = mua / mu;
-        sigma_mu = sg * sg * sg * mu;
+        sigma_mu = fmax(sg * sg * sg * mu, 0.1 * tol);
         continue;
       }
       double a = fmin(1.0, 0.995 * fmin(ap, ad));
@@ -243,11 +255,17 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
       }
     }
   }
+  if (status != 0 && best <= 1e3 * tol) {   /* stalled at the solution's accuracy limit */
+    memcpy(x, xb, sizeof(double) * n);
+    memcpy(zl, zlb, sizeof(double) * m);
+    memcpy(zu, zub, sizeof(double) * m);
+    status = 0;
+  }
   if (zl_out) memcpy(zl_out, zl, sizeof(double) * m);
   if (zu_out) memcpy(zu_out, zu, sizeof(double) * m);
   *iters_out = it;
   free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax); free(Adx);
   free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
-  free(w); free(D); free(hl); free(hu); free(wid);
+  free(w); free(D); free(hl); free(hu); free(wid); free(xb); free(zlb); free(zub);
   return status;
 }

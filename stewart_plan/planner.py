@@ -883,7 +883,7 @@ def _banded_cost(prob: _Problem):
 
 def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
                sel_j: np.ndarray, level: float, max_sqp: int = 30,
-               step_tol: float = 1e-9) -> tuple[np.ndarray, dict]:
+               step_tol: float = 1e-8) -> tuple[np.ndarray, dict]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
     Each iteration linearises the selected rows, solves the QP for the step, takes it
