@@ -111,7 +111,7 @@ static void add_AtDA(double *N, long ld, long m, long W, const long *c0, const d
 int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long W,
                  const long *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, long max_iter,
-                 long *iters_out) {
+                 long *iters_out, long warm) {
   long ld = b + 1;
   double *N = malloc(sizeof(double) * ld * n);
   double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
@@ -141,10 +141,13 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
   for (long r = 0; r < m; ++r) {
     hl[r] = l[r] > -BIG;
     hu[r] = u[r] < BIG;
-    sl[r] = hl[r] ? fmax(Ax[r] - l[r], 1e-2) : 1.0;
-    su[r] = hu[r] ? fmax(u[r] - Ax[r], 1e-2) : 1.0;
-    zl[r] = hl[r] ? 1.0 : 0.0;
-    zu[r] = hu[r] ? 1.0 : 0.0;
+    /* warm start (multipliers of a similar QP, e.g. the previous SQP step): a much
+       smaller push into the interior */
+    double push = warm ? 1e-4 : 1e-2;
+    sl[r] = hl[r] ? fmax(Ax[r] - l[r], push) : 1.0;
+    su[r] = hu[r] ? fmax(u[r] - Ax[r], push) : 1.0;
+    zl[r] = hl[r] ? (warm ? fmax(zl_out[r], push) : 1.0) : 0.0;
+    zu[r] = hu[r] ? (warm ? fmax(zu_out[r], push) : 1.0) : 0.0;
     ncomp += hl[r] + hu[r];
   }
   if (ncomp == 0) ncomp = 1;

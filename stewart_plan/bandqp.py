@@ -31,7 +31,7 @@ def _load():
                       ctypes.c_long, ctypes.c_long, P(ctypes.c_long), P(ctypes.c_double),
                       P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_double),
                       P(ctypes.c_double), P(ctypes.c_double), ctypes.c_double,
-                      ctypes.c_long, P(ctypes.c_long)]
+                      ctypes.c_long, P(ctypes.c_long), ctypes.c_long]
         f.restype = ctypes.c_int
         _lib = lib
     return _lib
@@ -45,12 +45,14 @@ STATUS = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded", 2: "Factorizat
 
 
 def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.ndarray,
-          hi: np.ndarray, x0: np.ndarray, tol: float = 1e-9, max_iter: int = 100):
+          hi: np.ndarray, x0: np.ndarray, tol: float = 1e-9, max_iter: int = 100,
+          z0: tuple[np.ndarray, np.ndarray] | None = None):
     """Solve the banded QP; returns (x, z_lower, z_upper, status string, iterations).
 
     ``Hb`` (b + 1, n) lower band of H (``Hb[d, i] = H[i + d, i]``); ``c0`` (m,) first
     column of each row of A, ``Ar`` (m, W) its values; ``lo``/``hi`` (m,) bounds (use
-    +-inf for none); ``x0`` (n,) start.
+    +-inf for none); ``x0`` (n,) start; ``z0`` = (z_lower, z_upper) (m,) multipliers of
+    a similar QP for a warm start.
     """
     lib = _load()
     if lib is None:
@@ -62,8 +64,8 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
         raise ValueError(f"rows {W} wide need a half-bandwidth >= {W - 1}, got {b}")
     HbT = np.ascontiguousarray(Hb.T)             # column j: its band entries
     x = np.array(x0, dtype=float, copy=True)
-    zl = np.zeros(m)
-    zu = np.zeros(m)
+    zl = np.zeros(m) if z0 is None else np.array(z0[0], dtype=float, copy=True)
+    zu = np.zeros(m) if z0 is None else np.array(z0[1], dtype=float, copy=True)
     it = ctypes.c_long(0)
     dp = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
     c0 = np.ascontiguousarray(c0, dtype=np.int64)
@@ -73,5 +75,6 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     q = np.ascontiguousarray(q, dtype=float)
     st = lib.bandqp_solve(n, b, dp(HbT), dp(q), m, W,
                           c0.ctypes.data_as(ctypes.POINTER(ctypes.c_long)), dp(Ar), dp(lo),
-                          dp(hi), dp(x), dp(zl), dp(zu), tol, max_iter, ctypes.byref(it))
+                          dp(hi), dp(x), dp(zl), dp(zu), tol, max_iter, ctypes.byref(it),
+                          int(z0 is not None))
     return x, zl, zu, STATUS.get(st, str(st)), int(it.value)

@@ -908,6 +908,8 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
     status = "Maximum_Iterations_Exceeded"
     rho = 10.0
     qp_tol = 1e-10
+    z_prev = None
+    warm_ok = False   # a warm start pays only once the steps are small and the rows settled
     for it in range(max_sqp):
         prob.select(sel_k, sel_j)
         g = prob.g_values(x)
@@ -920,8 +922,21 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
         Ar = np.zeros((m, W))
         Ar[rows, cols - c0[rows]] = vals
         f0, Hx = cost(x)
+        ids = prob.row_ids()
+        z0 = None
+        if z_prev is not None and warm_ok:  # nearly the last QP: reuse its multipliers
+            pos = np.clip(np.searchsorted(z_prev[0], ids), 0, z_prev[0].size - 1)
+            hit = z_prev[0][pos] == ids
+            z0 = (np.where(hit, z_prev[1][pos], 0.0), np.where(hit, z_prev[2][pos], 0.0))
         dx, zl, zu, qst, qit = bandqp.solve(Hb, Hx + cgrad, c0, Ar, prob.lbg - g, prob.ubg - g,
-                                            np.zeros(prob.nx), tol=qp_tol, max_iter=200)
+                                            np.zeros(prob.nx), tol=qp_tol, max_iter=200, z0=z0)
+        if qst != "Solve_Succeeded" and z0 is not None:   # a warm start can stall
+            dx, zl, zu, qst, qit2 = bandqp.solve(Hb, Hx + cgrad, c0, Ar, prob.lbg - g,
+                                                 prob.ubg - g, np.zeros(prob.nx), tol=qp_tol,
+                                                 max_iter=200)
+            qit += qit2
+        order = np.argsort(ids)
+        z_prev = (ids[order], zl[order], zu[order])
         qp_iters += qit
         if qst != "Solve_Succeeded":
             status = "QP_" + qst
@@ -950,6 +965,7 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
             print(f"sqp {it}: qp {qst} {qit} it, alpha {alpha:g}, step {step:.3g}, new rows "
                   f"{[int(new_k[:, 6 * i:6 * i + 6].sum()) for i in range(5)]} jerk "
                   f"{int(new_j.sum())} sing {int(new_k[:, -1].sum())}")
+        warm_ok = step < 1e-5 and not (new_k.any() or new_j.any())
         if new_k.any() or new_j.any():
             grow = int(round(0.1 / prob.dt))
             kvals, jvals = prob.all_row_values(gfull)
