@@ -25,12 +25,17 @@ including the base's own rates and accelerations), and the leg jerk between knot
 form that never exceeds the inverse condition number, see
 ``_KnotModel.soft_conditioning``).
 
-Solver: IPOPT (MUMPS) with a Gauss-Newton Hessian (the cost Hessian, constant), the
-constraint values and Jacobians from a compiled per-knot CasADi function evaluated
-over all knots at once (C, OpenMP), only the constraint rows that can become active
-(rows near their bounds under exact inversion, then any row found violated, until
-none is), and only the knots in windows where exact inversion breaks a limit (with
-transition buffers); elsewhere the plan is the exact inversion.
+Solver (``PlannerOptions.solver``): ``"sqp"`` (default) is a Gauss-Newton SQP whose QP
+steps are solved by a banded interior-point method written for this structure
+(:mod:`stewart_plan.bandqp`: knot-local rows and a banded cost make every Newton system
+banded, so one iteration is a banded Cholesky, O(n b^2)); ``"ipopt"`` (also the
+fallback when the SQP fails) is IPOPT with MUMPS and the same Gauss-Newton Hessian.  Both
+evaluate the constraint values and Jacobians with a compiled per-knot CasADi function over
+all knots at once (C, OpenMP), keep only the rows that can become active (rows at or
+beyond their bounds under exact inversion, then any row found using up more than half
+of its margin, until none is), and optimise only the knots in windows where exact
+inversion breaks a limit (with transition buffers); elsewhere the plan is the exact
+inversion.
 """
 from __future__ import annotations
 

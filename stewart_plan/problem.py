@@ -57,6 +57,8 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "jerk_margin": ("fraction", "0.05", "of the jerk limit kept free between knots"),
         "singularity_margin": ("fraction", "0.01", "kept above min_conditioning by the "
                                                    "planner's (smooth, conservative) guard"),
+        "solver": ("", "\"sqp\"", "\"sqp\" (Gauss-Newton SQP on a banded interior-point QP "
+                                    "solver) or \"ipopt\" (also the fallback)"),
         "control_every": ("knots", "1", "knots per control interval of the deviation spline "
                                         "(1: jerk constant between knots)"),
         "windows": ("bool", "true", "optimise only around where exact inversion breaks a "
@@ -184,6 +186,7 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         singularity_margin=_fraction(pl, "singularity_margin", 0.01, src),
         control_every=get_number(pl, "control_every", 1, src, "planner", integer=True,
                                  positive=True),
+        solver=get_string(pl, "solver", "sqp", src, "planner", choices=("sqp", "ipopt")),
         windows=_bool(pl, "windows", True, src, "planner"),
         buffer=get_number(pl, "buffer_s", 1.5, src, "planner", nonnegative=True),
         horizon=get_number(pl, "horizon_s", 0.0, src, "planner", nonnegative=True),
