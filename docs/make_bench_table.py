@@ -76,35 +76,46 @@ def render(data: dict) -> str:
             lines += ["", "By median times: " + ", ".join(med) + " numpy. The two-thread row "
                       "gains little over one thread when the other core is busy."]
         lines.append("")
-    plan = res.get("plan", [])
+    allplan = res.get("plan", [])
+    plan = [r for r in allplan if r.get("solver", "sqp") == "sqp"]
+    ipopt = [r for r in allplan if r.get("solver") == "ipopt"]
     if plan:
         at2000 = next((r for r in plan if r["knots"] == 2000), None)
         lines += ["**Planner** (`problems/bench_heave_saturating.toml`: heave of 100 mm at "
                   "6 s, beyond the stroke and the speed limit, so the legs ride both limits; "
-                  "100 Hz knots; IPOPT with MUMPS)."
+                  "100 Hz knots; every constraint; Gauss-Newton SQP on the banded "
+                  "interior-point QP solver)."
                   + (f" Target ≤ {PLAN_TARGET_S:g} s at 2,000 knots: "
                      f"{_met(at2000['solve_s'] <= PLAN_TARGET_S)} "
                      f"({at2000['solve_s']:.2f} s"
                      + (")." if at2000['solve_s'] <= PLAN_TARGET_S else
-                        f", {at2000['solve_s'] / PLAN_TARGET_S:.0f}× the target).")
+                        f", {at2000['solve_s'] / PLAN_TARGET_S:.1f}× the target).")
                      if at2000 else ""), ""]
-        lines += ["| knots | horizon [s] | solve [s] | per knot [ms] | setup [s] | IPOPT "
-                  "iterations | rounds | constraint rows | feasible | RMS z residual / "
-                  "clipping baseline |", "|---:|---:|---:|---:|---:|---:|---:|---:|:-:|---:|"]
+        lines += ["| knots | horizon [s] | solve [s] | per knot [ms] | SQP iterations | "
+                  "QP iterations | constraint rows | feasible | RMS z residual / "
+                  "clipping baseline |", "|---:|---:|---:|---:|---:|---:|---:|:-:|---:|"]
         for r in plan:
             lines.append(f"| {r['knots']:,} | {(r['knots'] - 1) * 0.01:.2f} | "
                          f"{r['solve_s']:.2f} | {r['solve_ms_per_knot']:.2f} | "
-                         f"{r['setup_s']:.2f} | {r['iterations']} | {r['rounds']} | "
+                         f"{r['iterations']} | {r.get('qp_iterations', 0)} | "
                          f"{r['rows']:,} | {'yes' if r['feasible'] else 'no'} | "
                          f"{r['z_rms_over_clip']:.3f} |")
         per = [r["solve_ms_per_knot"] for r in plan]
-        lines += ["", f"The solve time grows about linearly with the horizon: {min(per):.2f}–"
-                  f"{max(per):.2f} ms per knot from {plan[0]['knots']:,} to "
-                  f"{plan[-1]['knots']:,} knots, with the same iteration count at every "
-                  "length. The planned residual is within "
+        lines += ["", f"Solve time per knot: {min(per):.2f}–{max(per):.2f} ms from "
+                  f"{plan[0]['knots']:,} to {plan[-1]['knots']:,} knots (about linear; the "
+                  "longest horizon needs one more SQP iteration). The planned residual is within "
                   f"{(max(r['z_rms_over_clip'] for r in plan) - 1) * 100:.0f} % of the "
                   "clipping baseline's, and unlike the baseline the plan also keeps the speed, "
-                  "acceleration and jerk limits.", ""]
+                  "acceleration and jerk limits."]
+        for r in ipopt:
+            same = next((q for q in plan if q["knots"] == r["knots"]), None)
+            if same:
+                lines += ["", f"Baseline in the same run: IPOPT (MUMPS, same transcription and "
+                          f"Gauss-Newton Hessian) at {r['knots']:,} knots takes "
+                          f"{r['solve_s']:.2f} s ({r['iterations']} iterations): the SQP is "
+                          f"{r['solve_s'] / same['solve_s']:.1f}× faster, with the same "
+                          f"residual ratio ({r['z_rms_over_clip']:.3f})."]
+        lines.append("")
     rec = res.get("receding", [])
     if rec:
         r = rec[0]

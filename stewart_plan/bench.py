@@ -320,14 +320,21 @@ def _bench_problem(seconds: float, dt: float = 0.01):
     return parse_problem(data, "bench_heave_saturating")
 
 
-def plan_benchmark(knots=(500, 1000, 2000, 4000)) -> list[dict]:
-    """Solve the saturating-heave problem at several horizon lengths (100 Hz knots)."""
+def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,)) -> list[dict]:
+    """Solve the saturating-heave problem at several horizon lengths (100 Hz knots).
+
+    The default solver (SQP on the banded QP) at every length, and IPOPT (the general
+    NLP solver, the baseline) at the lengths in ``ipopt_at``, in the same run.
+    """
+    from dataclasses import replace as _replace
     from .pipeline import plan_problem
     from .planner import residual_stats
     rows = []
     kin = None
-    for k in knots:
+    cases = [(k, "sqp") for k in knots] + [(k, "ipopt") for k in ipopt_at]
+    for k, solver in cases:
         pr = _bench_problem((k - 1) * 0.01)
+        pr = _replace(pr, planner=_replace(pr.planner, solver=solver))
         from .kinematics import Kinematics
         kin = kin or Kinematics(pr.platform)
         t0 = time.perf_counter()
@@ -337,8 +344,10 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000)) -> list[dict]:
         z = res.residual["z_mm"]["rms"]
         zb = residual_stats(res.baseline.t, res.baseline.residual)["z_mm"]["rms"] \
             if res.baseline is not None else float("nan")
-        rows.append({"knots": k, "solve_s": s["solve_time_s"], "setup_s": s["setup_time_s"],
+        rows.append({"knots": k, "solver": solver, "solve_s": s["solve_time_s"],
+                     "setup_s": s["setup_time_s"],
                      "iterations": s["iterations"], "rounds": s.get("rounds", 0),
+                     "qp_iterations": s.get("qp_iterations", 0),
                      "rows": s.get("rows", 0), "solve_ms_per_knot": 1e3 * s["solve_time_s"] / k,
                      "wall_s": wall, "feasible": int(res.check.feasible),
                      "z_rms_over_clip": z / zb if zb > 0 else float("nan")})
@@ -347,7 +356,9 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000)) -> list[dict]:
 
 @register("plan", "saturating heave: planner solve time vs horizon (target <= 0.5 s at 2000 knots)")
 def plan_section(quick: bool) -> list[dict]:
-    return plan_benchmark((200, 400) if quick else (500, 1000, 2000, 4000))
+    if quick:
+        return plan_benchmark((200, 400), ipopt_at=(200,))
+    return plan_benchmark((500, 1000, 2000, 4000), ipopt_at=(2000,))
 
 
 @register("receding", "receding-horizon step: 2 s window at 50 Hz (100 knots), target <= 5 ms median")

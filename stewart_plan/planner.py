@@ -812,8 +812,9 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                                    jerk_margin=opts.jerk_margin / 2,
                                    singularity_margin=opts.singularity_margin / 2),
                     dt, ref, B, d_fixed, free_cp, m)
-    # short windows: every row at once is cheaper than rounds of row generation
-    level = opts.active_threshold if K > opts.all_rows_below else -1.0
+    # short windows under IPOPT: every row at once is cheaper than rounds of row generation
+    level = opts.active_threshold if (K > opts.all_rows_below or opts.solver == "sqp") \
+        else -1.0
     sel_k, sel_j = _violation_mask(prob, g0, level)
     x = np.zeros(prob.nx)
     if opts.solver == "sqp":
