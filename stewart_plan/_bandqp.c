@@ -132,6 +132,7 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
   int status = 1;
   long it = 0, ncomp = 0;
   double best = INFINITY;
+  long it_best = 0;
   double *xb = malloc(sizeof(double) * n);
   double *zlb = malloc(sizeof(double) * (m ? m : 1)), *zub = malloc(sizeof(double) * (m ? m : 1));
   int debug = getenv("BANDQP_DEBUG") != NULL;
@@ -175,6 +176,8 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     /* keep the best iterate: once mu is tiny the Newton systems lose their digits and
        the iterates can wander off, so a stall ends on the best point seen */
     double merit = fmax(fmax(rdn / dscale, rpn), mu);
+    if (merit < 0.5 * best) it_best = it;        /* real progress */
+    if (it - it_best > 12 && best <= 1e3 * tol) break;   /* stalled near the solution */
     if (merit < best) {
       best = merit;
       memcpy(xb, x, sizeof(double) * n);

@@ -768,8 +768,12 @@ def _violation_mask(prob: _Problem, g: np.ndarray, level: float) -> tuple[np.nda
 
 
 def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
-                d_init: np.ndarray) -> tuple[np.ndarray, dict]:
+                d_init: np.ndarray, guess: np.ndarray | None = None
+                ) -> tuple[np.ndarray, dict]:
     """Solve one window; ``d_init`` (3, 6) fixes its first three control points.
+
+    ``guess`` (ncp, 6): a start for the free control points (e.g. the overlap of the
+    previous receding-horizon window), default zero deviation (exact inversion).
 
     Returns the control points (ncp, 6) and solver statistics.
     """
@@ -816,7 +820,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     level = opts.active_threshold if (K > opts.all_rows_below or opts.solver == "sqp") \
         else -1.0
     sel_k, sel_j = _violation_mask(prob, g0, level)
-    x = np.zeros(prob.nx)
+    x = np.zeros(prob.nx) if guess is None else np.asarray(guess, float)[free_cp].ravel()
     if opts.solver == "sqp":
         from . import bandqp
         if bandqp.available():
@@ -825,6 +829,9 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                 stats.update(info)
                 return prob.control_points(x_sqp), stats
             stats["sqp_fallback"] = info["status"]   # fall back to IPOPT below
+            if K <= opts.all_rows_below:
+                level = -1.0
+                sel_k, sel_j = _violation_mask(prob, g0, level)
     total_solve = total_setup = 0.0
     iters = 0
     info = {}
@@ -1124,12 +1131,20 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     if opts.progress:
         from tqdm import tqdm
         bar = tqdm(total=len(starts), desc="receding horizon", unit="window", leave=False)
+    d_last = None
     for i, k0 in enumerate(starts):
         k1 = min(k0 + H, K)
         sl = slice(k0, k1)
         c0 = k0 // m
+        ncp_w = n_control_points(k1 - k0, m)
+        guess = np.zeros((ncp_w, 6))
+        if d_last is not None:  # the previous window's plan over the overlap
+            c_prev = starts[i - 1] // m
+            n_over = min(ncp_w, d_last.shape[0] - (c0 - c_prev))
+            guess[:n_over] = d_last[c0 - c_prev:c0 - c_prev + n_over]
         d_w, st = plan_window(kin, _slice_ref(ref, sl), _window_base(base, sl), opts,
-                              d_all[c0:c0 + 3])
+                              d_all[c0:c0 + 3], guess)
+        d_last = d_w
         last = i == len(starts) - 1
         c_end = d_all.shape[0] if last else starts[i + 1] // m + 3
         d_all[c0 + 3:c_end] = d_w[3:c_end - c0]
