@@ -237,7 +237,7 @@ class FeasibilityReport:
             lines.append("FEASIBLE: every checked limit holds at every sample.")
         else:
             lines.append(f"NOT FEASIBLE: {len(self.violations)} violation interval"
-                         f"{'s' if len(self.violations) != 1 else ''} (first first):")
+                         f"{'s' if len(self.violations) != 1 else ''} (earliest first):")
             vh = f"{'#':>4}  {'limit':<12} {'leg':>4} {'t_start [s]':>12} {'t_end [s]':>12} " \
                  f"{'worst':>12}  unit"
             lines += [vh, "-" * len(vh)]
@@ -515,6 +515,9 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
         else:
             m = bound - np.abs(Q)
         scale = S if k == "stroke_min" else bound
+        # a value that is not a number (NaN, e.g. a conditioning at a degenerate pose) is
+        # not within any limit: count it as the worst violation
+        m = np.where(np.isfinite(m), m, -np.inf)
         bad = m < -tolerance * scale
         kk, jj = np.unravel_index(int(np.argmin(m)), m.shape)
         status = "violated" if np.any(bad) else "ok"
@@ -575,13 +578,13 @@ def _edges(t: np.ndarray, m: np.ndarray, s: int, e: int) -> tuple[float, float]:
         ts = float(t[0])
     else:
         m0, m1 = m[s - 1], m[s]
-        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if m0 != m1 else 1.0
+        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if (m0 != m1 and np.isfinite(m0 - m1)) else 1.0
         ts = float(t[s - 1] + f * (t[s] - t[s - 1]))
     if e == t.size - 1:
         te = float(t[-1])
     else:
         m0, m1 = m[e], m[e + 1]
-        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if m0 != m1 else 0.0
+        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if (m0 != m1 and np.isfinite(m0 - m1)) else 0.0
         te = float(t[e] + f * (t[e + 1] - t[e]))
     return ts, te
 

@@ -93,7 +93,7 @@ def read_numeric_csv(path: str | os.PathLike) -> Table:
     """
     path = str(path)
     try:
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:  # -sig: Excel's BOM
             text = fh.read()
     except FileNotFoundError:
         raise input_error("file not found", path) from None
@@ -187,7 +187,7 @@ def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.nd
                               f"'{prefix}{stem}_{'m' if POSE_KIND[stem] == 'length' else 'deg'}'",
                               table.path, table.header_line)
         if UNIT_KIND.get(unit) != POSE_KIND[stem]:
-            raise input_error(f"column '{name}': unit '{unit}' is not a {POSE_KIND[stem]} unit "
+            raise input_error(f"column '{name}': unit '{unit}' is not {'an' if POSE_KIND[stem] == 'angle' else 'a'} {POSE_KIND[stem]} unit "
                               f"(expected {'m or mm' if POSE_KIND[stem] == 'length' else 'deg or rad'})",
                               table.path, table.header_line)
         if stem in found:
@@ -387,7 +387,22 @@ def write_text_atomic(path, text: str) -> None:
 
 
 def write_json_atomic(path, obj) -> None:
-    write_text_atomic(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
+    """Strict JSON (no NaN/Infinity, which other programs reject): non-finite numbers are
+    written as the strings "nan", "inf", "-inf"."""
+    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=_json_default,
+                                       allow_nan=False) + "\n")
+
+
+def _finite(o):
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _finite(o.tolist())
+    if isinstance(o, (float, np.floating)) and not math.isfinite(float(o)):
+        return "nan" if math.isnan(float(o)) else ("inf" if o > 0 else "-inf")
+    return o
 
 
 def _json_default(o):
@@ -415,7 +430,10 @@ def write_csv_atomic(path, header: Iterable[str], data: np.ndarray, fmt: str = "
 
 
 def check_output_dir(path: str | os.PathLike) -> Path:
-    """Fail early (without creating anything) if ``path`` cannot become an output folder."""
+    """Fail early if ``path`` cannot become an output folder; leaves nothing behind.
+
+    A missing folder is created and removed again (access bits do not tell, e.g. for
+    root or under /proc)."""
     p = Path(path)
     if p.exists():
         if not p.is_dir():
@@ -423,12 +441,34 @@ def check_output_dir(path: str | os.PathLike) -> Path:
         if not os.access(p, os.W_OK | os.X_OK):
             raise input_error("output folder is not writable", p)
         return p
-    parent = p.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise input_error(f"cannot create output folder (parent {parent} is not writable)", p)
+    created = []
+    try:
+        q = p
+        missing = []
+        while not q.exists() and q != q.parent:
+            missing.append(q)
+            q = q.parent
+        for d in reversed(missing):
+            d.mkdir()
+            created.append(d)
+    except OSError as exc:
+        raise input_error(f"cannot create output folder ({exc.strerror or exc})", p) from None
+    finally:
+        for d in reversed(created):
+            with contextlib.suppress(OSError):
+                d.rmdir()
     return p
+
+
+def remove_stale(folder: str | os.PathLike, names) -> None:
+    """Delete the files ``names`` in ``folder`` (left by an earlier run) if present: after a
+    failed or refused run, old outputs must not look like its results."""
+    p = Path(folder)
+    if not p.is_dir():
+        return
+    for n in names:
+        with contextlib.suppress(FileNotFoundError, IsADirectoryError):
+            (p / n).unlink()
 
 
 def check_output_file(path: str | os.PathLike, what: str = "the output") -> Path:

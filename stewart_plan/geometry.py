@@ -43,6 +43,15 @@ def _paper_min_length() -> float:
     return math.hypot(_PAPER_Z_MIN, chord)
 
 
+def _rounded(v):
+    """Floats (and nested lists/tuples of them) to 12 significant digits, for hashing."""
+    if isinstance(v, float):
+        return float(f"{v:.12g}")
+    if isinstance(v, (list, tuple)):
+        return type(v)(_rounded(x) for x in v)
+    return v
+
+
 _TOML_KEYS = (
     "preset", "name", "joint_model",
     "radius_mm", "radius_upper_mm", "radius_lower_mm",
@@ -135,6 +144,29 @@ class Platform:
             raise input_error("no reachable home pose: at zero rotation no height puts every "
                               "leg within [min_length, min_length + stroke]", source,
                               key="min_length/stroke/radius")
+        psi, gamma, tilt = self._home_joint_angles(z)
+        worst = max(np.max(np.abs(psi)) - self.psi_limit, np.max(np.abs(gamma)) - self.gamma_limit,
+                    (np.max(tilt) - self.tilt_limit) if self.tilt_limit is not None else -1.0)
+        if worst > 0:
+            raise input_error(
+                f"no reachable home pose: at the home height {z * 1e3:.3f} mm the joint angles "
+                f"(|psi| up to {np.degrees(np.max(np.abs(psi))):.2f} deg, |gamma| up to "
+                f"{np.degrees(np.max(np.abs(gamma))):.2f} deg, tilt up to "
+                f"{np.degrees(np.max(tilt)):.2f} deg) break the '{self.joint_model}' joint limits",
+                source, key="joint_limit_deg/universal_limit_deg/spherical_limit_deg")
+
+    def _home_joint_angles(self, z: float):
+        """psi, gamma, tilt (6,) at the home pose (zero rotations, base at rest), rad.
+
+        The same definitions as the IK (DESIGN.md §2), written out for this one pose so
+        that validation needs no kinematics."""
+        r = self.upper_points + np.array([0.0, 0.0, z]) - self.lower_points
+        e = r / np.linalg.norm(r, axis=1, keepdims=True)
+        a = np.asarray(self.anchors_lower)
+        gamma = np.arcsin(e[:, 0] * np.cos(a) + e[:, 1] * np.sin(a))
+        psi = np.arctan2(e[:, 0] * np.sin(a) - e[:, 1] * np.cos(a), e[:, 2])
+        tilt = np.arccos(np.clip(e[:, 2], -1.0, 1.0))
+        return psi, gamma, tilt
 
     # ------------------------------------------------------------------ derived geometry
     @property
@@ -255,11 +287,15 @@ class Platform:
         return text
 
     def fingerprint(self) -> str:
-        """Short hash of the geometry and limits (used to match files to platforms)."""
+        """Short hash of the geometry and limits (used to match files to platforms).
+
+        Values are rounded to 12 significant digits, so a platform written to TOML and
+        read back (mm <-> m conversions) keeps its fingerprint."""
         import hashlib
         g = self.to_dict()
         g.pop("name")
-        return hashlib.sha1(repr(sorted(g.items())).encode()).hexdigest()[:12]
+        return hashlib.sha1(repr(sorted((k, _rounded(v)) for k, v in g.items()))
+                            .encode()).hexdigest()[:12]
 
     def geometry_fingerprint(self) -> str:
         """Short hash of what the kinematics depends on (anchors, radii, lengths) only.
@@ -270,7 +306,7 @@ class Platform:
         import hashlib
         key = (self.radius_upper, self.radius_lower, self.anchors_upper, self.anchors_lower,
                self.min_length)
-        return hashlib.sha1(repr(key).encode()).hexdigest()[:12]
+        return hashlib.sha1(repr(_rounded(key)).encode()).hexdigest()[:12]
 
     @classmethod
     def from_mapping(cls, table: Mapping, source=None, section: str = "platform") -> "Platform":

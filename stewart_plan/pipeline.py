@@ -16,13 +16,18 @@ import numpy as np
 
 from . import feasibility
 from .errors import input_error
-from .files import POSE_COLUMNS, ensure_output_dir, write_csv_atomic, write_json_atomic
+from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_atomic,
+                    write_json_atomic)
 from .geometry import DEG
 from .kinematics import Kinematics
 from .planner import Baseline, Plan, baseline, plan_motion, residual_stats
 from .problem import Problem
 
 _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .. rz_deg
+#: the files each job writes (removed when a later run of the job fails or refuses, so
+#: that old results never look like new ones)
+PLAN_OUTPUTS = ("plan.csv", "report.json")
+SETPOINT_OUTPUTS = ("setpoints.csv", "setpoints.json", "setpoints.npz", "setpoints.h")
 
 
 @dataclass(frozen=True)
@@ -238,9 +243,7 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
     Raises :class:`StewartInputError` for bad input; export refuses setpoints that break
     a limit (the report is still written, exit code 1) unless ``allow_violations``.
     """
-    from .export import ExportRefused, write_setpoints
     from .files import check_output_dir
-    from .smoothing import KnotStates, smooth
     check_output_dir(outdir)
     kin = kin or Kinematics(problem.platform)
     steps = ["plan", "smooth", "check", "export", "figures"]
@@ -254,6 +257,16 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
             bar.set_postfix_str(name)
             bar.update(1)
 
+    try:
+        return _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick) -> RunResult:
+    from .export import ExportRefused, write_setpoints
+    from .smoothing import KnotStates, smooth
     t0 = time.perf_counter()
     pr = plan_problem(problem, kin, progress=progress)
     tick("plan")
@@ -297,6 +310,7 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
         report["export"] = {"written": True, "allow_violations": allow_violations}
     except ExportRefused as exc:
         report["export"] = {"written": False, "reason": str(exc)}
+        remove_stale(out, SETPOINT_OUTPUTS)
         exit_code = 1
     paths = write_plan_and_report(pr, out, report)
     files.update(paths)
@@ -305,8 +319,6 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
     if figures:
         files.update(make_figures(kin, pr, spc, out))
     tick("figures")
-    if bar is not None:
-        bar.close()
     t5 = time.perf_counter()
     return RunResult(plan=pr, setpoints=sp, setpoint_check=spc, gate_residual=gate, files=files,
                      exit_code=exit_code,
@@ -386,6 +398,8 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
                                       source="setpoints")
     report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
                           "summary": getattr(sp, "summary", {})})
+    if export_rate_hz is not None:
+        sp.decimated(export_rate_hz)   # a rate that does not divide fails before any folder
     out = ensure_output_dir(outdir)
     files = {}
     exported = True
@@ -400,6 +414,7 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     except ExportRefused as exc:
         exported = False
         report["export"] = {"written": False, "reason": str(exc)}
+        remove_stale(out, SETPOINT_OUTPUTS)
     files["report.json"] = out / "report.json"
     write_json_atomic(files["report.json"], report)
     return {"check": chk, "setpoints": sp, "files": files, "exported": exported}

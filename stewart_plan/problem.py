@@ -257,7 +257,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     ex = data.get("export", {})
     reject_unknown(ex, PROBLEM_KEYS["export"], src, "export")
     formats = ex.get("formats", ["csv", "json", "npz", "h"])
-    if not isinstance(formats, list) or not all(f in ("csv", "json", "npz", "h") for f in formats):
+    if not isinstance(formats, list) or not formats or \
+            not all(f in ("csv", "json", "npz", "h") for f in formats):
         raise input_error("expected a list from [\"csv\", \"json\", \"npz\", \"h\"]", src,
                           key="[export] formats")
     erate = get_number(ex, "rate_hz", rate, src, "export", positive=True)

@@ -41,6 +41,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _remove_stale(args) -> None:
+    """After a failed run, the files a command writes must not survive from an earlier one."""
+    names = getattr(args, "stale_outputs", None)
+    out = getattr(args, "out", None)
+    if names and out:
+        from ..files import remove_stale
+        remove_stale(out, names)
+
+
 def load_problem_arg(path: str | None, duration: float | None):
     """The problem of a ``plan``/``run`` command line (None: the built-in default),
     shortened to ``--duration`` seconds when given."""
@@ -64,9 +73,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except StewartInputError as exc:
+        _remove_stale(args)
         print(f"stewart-plan {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except SolverError as exc:
+        _remove_stale(args)
         print(f"stewart-plan {args.command}: solver failed ({exc.status}): {exc}", file=sys.stderr)
         return 1
     except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
@@ -75,6 +86,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"stewart-plan {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `stewart-plan workspace | head`: the reader has gone
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 def entry() -> None:

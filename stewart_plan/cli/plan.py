@@ -15,7 +15,8 @@ def register(sub) -> None:
     p.add_argument("--no-baseline", action="store_true",
                    help="skip the clipping baseline comparison")
     p.add_argument("--quiet", action="store_true", help="print only errors")
-    p.set_defaults(func=run)
+    from ..pipeline import PLAN_OUTPUTS, SETPOINT_OUTPUTS
+    p.set_defaults(func=run, stale_outputs=PLAN_OUTPUTS)
 
 
 def run(args) -> int:

@@ -19,7 +19,8 @@ def register(sub) -> None:
                    help="export setpoints even when they break a limit")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    p.set_defaults(func=run)
+    from ..pipeline import PLAN_OUTPUTS, SETPOINT_OUTPUTS
+    p.set_defaults(func=run, stale_outputs=PLAN_OUTPUTS + SETPOINT_OUTPUTS)
 
 
 def run(args) -> int:

@@ -25,7 +25,8 @@ def register(sub) -> None:
     p.add_argument("--no-parking", action="store_true")
     p.add_argument("--allow-violations", action="store_true",
                    help="export setpoints even when they break a limit")
-    p.set_defaults(func=run)
+    from ..pipeline import PLAN_OUTPUTS, SETPOINT_OUTPUTS
+    p.set_defaults(func=run, stale_outputs=SETPOINT_OUTPUTS + ('report.json',))
 
 
 def run(args) -> int:
