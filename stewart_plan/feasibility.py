@@ -530,9 +530,9 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
                 ts, te = _edges(t, m[:, j], s, e)
                 viol = Violation(k, j + 1 if per_leg else None, ts, te, float(worst * f), unit)
                 violations.append((s, order, j, viol))
-    # by first bad sample (not the interpolated time, which differs by rounding between
-    # legs that break a limit together), then limit order, then leg
-    violations.sort(key=lambda x: x[:3])
+    # by start time as printed (rounded to 1 ns, so that legs breaking a limit together
+    # stay in leg order despite rounding), then limit order, then leg
+    violations.sort(key=lambda x: (round(x[3].t_start_s, 9), x[1], x[2]))
     vs = tuple(v for *_, v in violations)
     return FeasibilityReport(feasible=not vs, violations=vs, margins=margins, platform=platform,
                              trajectory=traj, source=None if source is None else str(source),

@@ -206,6 +206,8 @@ def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != 6:
         raise input_error(f"expected shape (6,) or (N, 6), got {np.shape(a)}", key=name)
+    if arr.shape[0] == 0:
+        raise input_error("expected at least one pose, got an empty array", key=name)
     if not np.all(np.isfinite(arr)):
         k = int(np.nonzero(~np.all(np.isfinite(arr), axis=1))[0][0])
         raise input_error(f"row {k} holds NaN or inf", key=name)
@@ -345,14 +347,12 @@ class Kinematics:
         (6,) or (N, 6); ``lower`` None = base at rest at the origin; absent rates
         are zero.  ``velocity``/``acceleration`` are returned when any rate is given.
         """
-        single = all(a is None or np.ndim(a) == 1 for a in
-                     (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc))
-        given = [a for a in (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
-                 if a is not None]
-        n = max(_as_poses(a, "pose").shape[0] for a in given)
+        inputs = (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
         names = ("upper", "lower", "upper_rate", "lower_rate", "upper_acc", "lower_acc")
+        single = all(a is None or np.ndim(a) == 1 for a in inputs)
+        n = max(_as_poses(a, nm).shape[0] for a, nm in zip(inputs, names) if a is not None)
         arrs = [_as_poses(np.zeros(6) if a is None else a, nm, n)
-                for a, nm in zip((upper, lower, upper_rate, lower_rate, upper_acc, lower_acc), names)]
+                for a, nm in zip(inputs, names)]
         l, psi, gamma, tilt, v, a, e, JU, JB = self._eval(self._f_full, *arrs)
         has_rates = any(x is not None for x in (upper_rate, lower_rate, upper_acc, lower_acc))
         JU = JU.reshape(n, 6, 6).transpose(0, 2, 1)  # CasADi is column-major

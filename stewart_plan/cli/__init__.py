@@ -57,8 +57,9 @@ def load_problem_arg(path: str | None, duration: float | None):
     from ..problem import default_problem, load_problem
     problem = default_problem() if path is None else load_problem(path)
     if duration is not None:
-        if not duration > 0:
-            raise input_error(f"expected a positive duration, got {duration:g}",
+        if not duration >= 2 * problem.planner.dt:
+            raise input_error(f"expected a duration of at least two knots "
+                              f"({2 * problem.planner.dt:g} s), got {duration:g} s",
                               key="--duration")
         problem = problem.with_duration(duration)
     return problem
