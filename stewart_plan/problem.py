@@ -66,7 +66,7 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "buffer_s": ("s", "1.5", "transition kept free on each side of such a place"),
         "horizon_s": ("s", "0 (single shot)", "receding-horizon window"),
         "step_s": ("s", "horizon_s / 2", "receding-horizon step"),
-        "max_iter": ("", "200", "IPOPT iterations per solve"),
+        "max_iter": ("", "200", "SQP (or IPOPT) iterations per solve"),
         "initial": ("", "\"reference\"", "\"reference\" (its own state at t = 0) or "
                                          "\"home\" (legs at mid-stroke, riding the base)"),
     },
