@@ -375,24 +375,27 @@ class _KnotModel:
         sv = np.linalg.svd(J, compute_uv=False)
         return sv[..., -1] / sv[..., 0]
 
-    def soft_conditioning(self, JU: np.ndarray, p: int = 4) -> np.ndarray:
+    def soft_conditioning(self, JU: np.ndarray) -> np.ndarray:
         """A smooth lower bound (N,) of the inverse condition number of J_U (N, 6, 6).
 
-        With M = J^T J (rotations scaled by r_U), ``(tr M^-p)^(-1/2p) / (tr M^p)^(1/2p)``
+        With M = J^T J (rotations scaled by r_U) and p = 4, ``(tr M^-p)^(-1/2p) / (tr M^p)^(1/2p)``
         is a soft min over soft max of the singular values: differentiable wherever
         J_U is invertible (sigma_min / sigma_max is not where singular values repeat,
         as they do on a symmetric hexapod) and never above it, so keeping it above the
         guard keeps the guard (conservative by at most 6^(1/p)).
         """
+        p = 4
         J = JU.copy()
         J[..., 3:] /= self.platform.radius_upper
         M = np.swapaxes(J, -1, -2) @ J
         scale = np.trace(M, axis1=-2, axis2=-1)[..., None, None] / 6
         Mn = M / scale
-        Mp = np.linalg.matrix_power(Mn, p)
-        Mi = np.linalg.matrix_power(np.linalg.inv(Mn), p)
-        tp = np.trace(Mp, axis1=-2, axis2=-1)
-        ti = np.trace(Mi, axis1=-2, axis2=-1)
+        # tr(S^4) = |S^2|_F^2 for a symmetric S: two products instead of six
+        M2 = Mn @ Mn
+        Mi = np.linalg.inv(Mn)
+        Mi2 = Mi @ Mi
+        tp = np.einsum("...ij,...ij->...", M2, M2)
+        ti = np.einsum("...ij,...ij->...", Mi2, Mi2)
         return ti ** (-1 / (2 * p)) / tp ** (1 / (2 * p))
 
     def bounds(self, opts: PlannerOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -920,7 +923,7 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
     qp_iters = 0
     status = "Maximum_Iterations_Exceeded"
     rho = 10.0
-    qp_tol = 1e-10
+    qp_tol = 1e-8
     z_prev = None
     warm_ok = False   # a warm start pays only once the steps are small and the rows settled
     for it in range(max_sqp):
