@@ -79,6 +79,7 @@ def render(data: dict) -> str:
     allplan = res.get("plan", [])
     plan = [r for r in allplan if r.get("solver", "sqp") == "sqp"]
     ipopt = [r for r in allplan if r.get("solver") == "ipopt"]
+    coarse = [r for r in allplan if r.get("solver") == "sqp_30ms"]
     if plan:
         at2000 = next((r for r in plan if r["knots"] == 2000), None)
         lines += ["**Planner** (`problems/bench_heave_saturating.toml`: heave of 100 mm at "
@@ -115,6 +116,11 @@ def render(data: dict) -> str:
                           f"{r['solve_s']:.2f} s ({r['iterations']} iterations): the SQP is "
                           f"{r['solve_s'] / same['solve_s']:.1f}× faster, with the same "
                           f"residual ratio ({r['z_rms_over_clip']:.3f})."]
+        for r in coarse:
+            lines += ["", f"With `control_interval_s = 0.03` (the deviation's jerk constant over "
+                      f"30 ms instead of 10 ms; constraints still at every knot) the same "
+                      f"{r['knots']:,} knots take {r['solve_s']:.2f} s with residual ratio "
+                      f"{r['z_rms_over_clip']:.4f}."]
         lines.append("")
     rec = res.get("receding", [])
     if rec:

@@ -320,21 +320,27 @@ def _bench_problem(seconds: float, dt: float = 0.01):
     return parse_problem(data, "bench_heave_saturating")
 
 
-def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,)) -> list[dict]:
+def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
+                   coarse_at=(2000,)) -> list[dict]:
     """Solve the saturating-heave problem at several horizon lengths (100 Hz knots).
 
     The default solver (SQP on the banded QP) at every length, and IPOPT (the general
-    NLP solver, the baseline) at the lengths in ``ipopt_at``, in the same run.
+    NLP solver, the baseline) at the lengths in ``ipopt_at``, and the SQP with 30 ms
+    control intervals (``control_interval_s = 0.03``) at the lengths in ``coarse_at``,
+    in the same run.
     """
     from dataclasses import replace as _replace
     from .pipeline import plan_problem
     from .planner import residual_stats
     rows = []
     kin = None
-    cases = [(k, "sqp") for k in knots] + [(k, "ipopt") for k in ipopt_at]
+    cases = ([(k, "sqp") for k in knots] + [(k, "ipopt") for k in ipopt_at]
+             + [(k, "sqp_30ms") for k in coarse_at])
     for k, solver in cases:
         pr = _bench_problem((k - 1) * 0.01)
-        pr = _replace(pr, planner=_replace(pr.planner, solver=solver))
+        pr = _replace(pr, planner=_replace(pr.planner, solver=solver.split("_")[0],
+                                           control_interval=0.03 if solver == "sqp_30ms"
+                                           else 0.0))
         from .kinematics import Kinematics
         kin = kin or Kinematics(pr.platform)
         t0 = time.perf_counter()
@@ -357,7 +363,7 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,)) -> list[dict
 @register("plan", "saturating heave: planner solve time vs horizon (target <= 0.5 s at 2000 knots)")
 def plan_section(quick: bool) -> list[dict]:
     if quick:
-        return plan_benchmark((200, 400), ipopt_at=(200,))
+        return plan_benchmark((200, 400), ipopt_at=(200,), coarse_at=(200,))
     return plan_benchmark((500, 1000, 2000, 4000), ipopt_at=(2000,))
 
 

@@ -369,7 +369,8 @@ class Kinematics:
         J = np.array(jacobian_upper, dtype=float, copy=True)
         J[..., 3:] /= self.platform.radius_upper
         s = np.linalg.svd(J, compute_uv=False)
-        return s[..., -1] / s[..., 0]
+        with np.errstate(invalid="ignore", divide="ignore"):  # degenerate poses give NaN
+            return s[..., -1] / s[..., 0]
 
     # ------------------------------------------------------------------ forward kinematics
     def forward(self, length, lower=None, guess=None, tol: float = 1e-10) -> np.ndarray:

@@ -95,9 +95,13 @@ class PlannerOptions:
                    [``buffer_s``]
     horizon, step: receding-horizon window and step, s; 0 = single shot
                    [``horizon_s``, ``step_s``]
-    control_every: knots per control interval of the deviation spline (1 = a
-                   triple integrator with its jerk constant between knots)
-                   [``control_every``]
+    control_interval: s over which the deviation's jerk is constant (the spline's
+                   control interval), rounded to whole knots; 0 = one knot
+                   [``control_interval_s``].  30 ms gives the benchmark's residual to 4
+                   digits at 1.5x the speed, but reacts less quickly where a limit is
+                   reached within a few knots of the start, so the default stays 0
+    control_every: knots per control interval; overrides ``control_interval`` when
+                   > 0 (1 = the jerk constant between knots) [``control_every``]
     """
 
     dt: float = 0.01
@@ -113,7 +117,8 @@ class PlannerOptions:
     buffer: float = 1.5
     horizon: float = 0.0
     step: float = 0.0
-    control_every: int = 1
+    control_interval: float = 0.0
+    control_every: int = 0
     solver: str = "sqp"
     max_iter: int = 200
     tol: float = 1e-8
@@ -657,6 +662,13 @@ class _Problem:
                 np.concatenate(b))
 
 
+def _spacing(opts: PlannerOptions, dt: float) -> int:
+    """Knots per control interval: ``control_every``, else ``control_interval`` / dt."""
+    if opts.control_every:
+        return opts.control_every
+    return max(1, int(round(opts.control_interval / dt))) if opts.control_interval > 0 else 1
+
+
 def n_control_points(K: int, m: int) -> int:
     """Control points of a spline over K knots with one control interval per m knots."""
     return (K - 1) // m + 4
@@ -783,7 +795,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     model = _model(kin.platform)
     K = ref.t.size
     dt = _uniform_grid(ref.t)
-    m = opts.control_every
+    m = _spacing(opts, dt)
     ncp = n_control_points(K, m)
     B = _stack_base(base)
     d_fixed = np.zeros((ncp, 6))
@@ -1099,7 +1111,8 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     y0 = y_ref0 if initial is None else np.asarray(initial, float).reshape(18)
     _check_start(kin, reference, _window_base(base, slice(0, 1)), y0, source)
     dev0 = y0 - y_ref0
-    m = opts.control_every
+    m = _spacing(opts, dt)
+    opts = replace(opts, control_every=m)
     d_init = _initial_control_points(dev0[0:6], dev0[6:12], dev0[12:18], m * dt)
     if opts.horizon and opts.horizon < (K - 1) * dt:
         d, stats = _receding(kin, base, reference, opts, d_init)
@@ -1119,7 +1132,7 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     """
     dt = _uniform_grid(ref.t)
     K = ref.t.size
-    m = opts.control_every
+    m = _spacing(opts, dt)
     H = max(4 * m, int(round(opts.horizon / dt)))
     S = max(m, int(round((opts.step or opts.horizon / 2) / dt)) // m * m)
     S = min(S, (H - 3 * m) // m * m) or m

@@ -59,8 +59,12 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
                                                    "planner's (smooth, conservative) guard"),
         "solver": ("", "\"sqp\"", "\"sqp\" (Gauss-Newton SQP on a banded interior-point QP "
                                     "solver) or \"ipopt\" (also the fallback)"),
-        "control_every": ("knots", "1", "knots per control interval of the deviation spline "
-                                        "(1: jerk constant between knots)"),
+        "control_interval_s": ("s", "dt_s (one knot)", "interval over which the deviation's "
+                               "jerk is constant (rounded to whole knots); longer is faster, "
+                               "shorter reacts sooner"),
+        "control_every": ("knots", "0 (from control_interval_s)", "knots per control "
+                          "interval; overrides control_interval_s (1: jerk constant between "
+                          "knots)"),
         "windows": ("bool", "true", "optimise only around where exact inversion breaks a "
                                     "limit"),
         "buffer_s": ("s", "1.5", "transition kept free on each side of such a place"),
@@ -184,8 +188,10 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         accel_margin=_fraction(pl, "accel_margin", 0.01, src),
         jerk_margin=_fraction(pl, "jerk_margin", 0.05, src),
         singularity_margin=_fraction(pl, "singularity_margin", 0.01, src),
-        control_every=get_number(pl, "control_every", 1, src, "planner", integer=True,
-                                 positive=True),
+        control_every=get_number(pl, "control_every", 0, src, "planner", integer=True,
+                                 nonnegative=True),
+        control_interval=get_number(pl, "control_interval_s", 0.0, src, "planner",
+                                    positive=True),
         solver=get_string(pl, "solver", "sqp", src, "planner", choices=("sqp", "ipopt")),
         windows=_bool(pl, "windows", True, src, "planner"),
         buffer=get_number(pl, "buffer_s", 1.5, src, "planner", nonnegative=True),

@@ -410,7 +410,16 @@ def _transfer(mover: _Mover, start, end, rate_hz: float, where: str, lmin: float
     start = (np.asarray(start[0]) - lmin, start[1], start[2])
     end_len = np.asarray(end[0])
     end = (end_len - lmin, end[1], end[2])
-    args = [(np.asarray(x, dtype=float) * _MM).tolist() for x in (*start, *end)]
+    # round-off (|v| ~ 1e-14 mm/s, |a| ~ 1e-11 mm/s^2 on a state that is at rest) makes
+    # ruckig's step 2 fail on an otherwise empty move: snap it to exact zeros
+    vals = [np.asarray(x, dtype=float) * _MM for x in (*start, *end)]
+    for i in (1, 2, 4, 5):
+        vals[i] = np.where(np.abs(vals[i]) < 1e-9, 0.0, vals[i])
+    if np.all(np.abs(vals[3] - vals[0]) < 1e-9) and all(np.all(vals[i] == 0) for i in (1, 2, 4, 5)):
+        smp = np.stack(end)[None].copy()            # already there, at rest: no move
+        smp[:, 0] += lmin
+        return smp, 0.0, 0.0
+    args = [v.tolist() for v in vals]
     traj = mover.move(*args, 0.0, where)
     n = int(math.ceil(traj.duration * rate_hz - 1e-9))
     if n > 0 and abs(n / rate_hz - traj.duration) > 1e-12:

@@ -74,6 +74,7 @@ accel_margin = 0.03
 jerk_margin = 0.04
 singularity_margin = 0.05
 control_every = 2
+control_interval_s = 0.05
 solver = "ipopt"
 windows = false
 buffer_s = 0.75
@@ -113,6 +114,7 @@ def test_every_key_of_a_hold_problem_reaches_the_objects(tmp_path):
     assert o.joint_margin == pytest.approx(0.25 * DEG)
     assert (o.speed_margin, o.accel_margin, o.jerk_margin) == (0.02, 0.03, 0.04)
     assert o.singularity_margin == 0.05 and o.control_every == 2 and o.solver == "ipopt"
+    assert o.control_interval == 0.05
     assert o.windows is False and o.buffer == 0.75
     assert (o.horizon, o.step, o.max_iter) == (1.0, 0.5, 77)
     assert pr.initial == "home"
