@@ -102,9 +102,12 @@ def render(data: dict) -> str:
                          f"{r['rows']:,} | {'yes' if r['feasible'] else 'no'} | "
                          f"{r['z_rms_over_clip']:.3f} |")
         per = [r["solve_ms_per_knot"] for r in plan]
+        its = sorted({r["iterations"] for r in plan})
+        note = ("the same number of SQP iterations at every length" if len(its) == 1 else
+                f"{its[0]}–{its[-1]} SQP iterations")
         lines += ["", f"Solve time per knot: {min(per):.2f}–{max(per):.2f} ms from "
-                  f"{plan[0]['knots']:,} to {plan[-1]['knots']:,} knots (about linear; the "
-                  "longest horizon needs one more SQP iteration). The planned residual is within "
+                  f"{plan[0]['knots']:,} to {plan[-1]['knots']:,} knots (about linear, {note}). "
+                  "The planned residual is within "
                   f"{(max(r['z_rms_over_clip'] for r in plan) - 1) * 100:.0f} % of the "
                   "clipping baseline's, and unlike the baseline the plan also keeps the speed, "
                   "acceleration and jerk limits."]
