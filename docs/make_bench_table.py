@@ -79,7 +79,7 @@ def render(data: dict) -> str:
     allplan = res.get("plan", [])
     plan = [r for r in allplan if r.get("solver", "sqp") == "sqp"]
     ipopt = [r for r in allplan if r.get("solver") == "ipopt"]
-    coarse = [r for r in allplan if r.get("solver") == "sqp_30ms"]
+    fine = [r for r in allplan if r.get("solver") == "sqp_1knot"]
     if plan:
         at2000 = next((r for r in plan if r["knots"] == 2000), None)
         lines += ["**Planner** (`problems/bench_heave_saturating.toml`: heave of 100 mm at "
@@ -119,11 +119,14 @@ def render(data: dict) -> str:
                           f"{r['solve_s']:.2f} s ({r['iterations']} iterations): the SQP is "
                           f"{r['solve_s'] / same['solve_s']:.1f}× faster, with the same "
                           f"residual ratio ({r['z_rms_over_clip']:.3f})."]
-        for r in coarse:
-            lines += ["", f"With `control_interval_s = 0.03` (the deviation's jerk constant over "
-                      f"30 ms instead of 10 ms; constraints still at every knot) the same "
+        for r in fine:
+            same = next((q for q in plan if q["knots"] == r["knots"]), None)
+            lines += ["", f"The deviation's jerk is constant over 30 ms control intervals "
+                      f"(`control_interval_s`, default; constraints at every 10 ms knot). With "
+                      f"one control point per knot (`control_every = 1`) the same "
                       f"{r['knots']:,} knots take {r['solve_s']:.2f} s with residual ratio "
-                      f"{r['z_rms_over_clip']:.4f}."]
+                      f"{r['z_rms_over_clip']:.4f}"
+                      + (f" (default: {same['z_rms_over_clip']:.4f})." if same else ".")]
         lines.append("")
     rec = res.get("receding", [])
     if rec:

@@ -325,9 +325,9 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
     """Solve the saturating-heave problem at several horizon lengths (100 Hz knots).
 
     The default solver (SQP on the banded QP) at every length, and IPOPT (the general
-    NLP solver, the baseline) at the lengths in ``ipopt_at``, and the SQP with 30 ms
-    control intervals (``control_interval_s = 0.03``) at the lengths in ``coarse_at``,
-    in the same run.
+    NLP solver, the baseline) at the lengths in ``ipopt_at``, and the SQP with one
+    control point per knot (instead of the default 30 ms intervals) at the lengths in
+    ``coarse_at``, in the same run.
     """
     from dataclasses import replace as _replace
     from .pipeline import plan_problem
@@ -335,12 +335,11 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
     rows = []
     kin = None
     cases = ([(k, "sqp") for k in knots] + [(k, "ipopt") for k in ipopt_at]
-             + [(k, "sqp_30ms") for k in coarse_at])
+             + [(k, "sqp_1knot") for k in coarse_at])
     for k, solver in cases:
         pr = _bench_problem((k - 1) * 0.01)
         pr = _replace(pr, planner=_replace(pr.planner, solver=solver.split("_")[0],
-                                           control_interval=0.03 if solver == "sqp_30ms"
-                                           else 0.0))
+                                           control_every=1 if solver == "sqp_1knot" else 0))
         from .kinematics import Kinematics
         kin = kin or Kinematics(pr.platform)
         t0 = time.perf_counter()

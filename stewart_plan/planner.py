@@ -98,8 +98,9 @@ class PlannerOptions:
     control_interval: s over which the deviation's jerk is constant (the spline's
                    control interval), rounded to whole knots; 0 = one knot
                    [``control_interval_s``].  30 ms gives the benchmark's residual to 4
-                   digits at 1.5x the speed, but reacts less quickly where a limit is
-                   reached within a few knots of the start, so the default stays 0
+                   digits at 1.5x the speed of one per knot; where coarse intervals
+                   react too late (a limit met a few knots into the horizon) the
+                   planner plans again with one control point per knot
     control_every: knots per control interval; overrides ``control_interval`` when
                    > 0 (1 = the jerk constant between knots) [``control_every``]
     """
@@ -117,9 +118,10 @@ class PlannerOptions:
     buffer: float = 1.5
     horizon: float = 0.0
     step: float = 0.0
-    control_interval: float = 0.0
+    control_interval: float = 0.03
     control_every: int = 0
     solver: str = "sqp"
+    ipopt_fallback: bool = True
     max_iter: int = 200
     tol: float = 1e-8
     active_threshold: float = 1.0
@@ -844,6 +846,11 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                 stats.update(info)
                 return prob.control_points(x_sqp), stats
             stats["sqp_fallback"] = info["status"]   # fall back to IPOPT below
+            if not opts.ipopt_fallback:
+                stats.update(status=info["status"], success=False,
+                             iterations=info["iterations"],
+                             solve_time_s=info["solve_time_s"])
+                return prob.control_points(x_sqp), stats
             if K <= opts.all_rows_below:
                 level = -1.0
                 sel_k, sel_j = _violation_mask(prob, g0, level)
@@ -1111,13 +1118,28 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     y0 = y_ref0 if initial is None else np.asarray(initial, float).reshape(18)
     _check_start(kin, reference, _window_base(base, slice(0, 1)), y0, source)
     dev0 = y0 - y_ref0
+
+    def attempt(m: int, ipopt_fallback: bool):
+        o = replace(opts, control_every=m, ipopt_fallback=ipopt_fallback)
+        d_init = _initial_control_points(dev0[0:6], dev0[6:12], dev0[12:18], m * dt)
+        if o.horizon and o.horizon < (K - 1) * dt:
+            d, st = _receding(kin, base, reference, o, d_init)
+        else:
+            d, st = plan_window(kin, reference, base, o, d_init)
+        return d, st, m
+
     m = _spacing(opts, dt)
-    opts = replace(opts, control_every=m)
-    d_init = _initial_control_points(dev0[0:6], dev0[6:12], dev0[12:18], m * dt)
-    if opts.horizon and opts.horizon < (K - 1) * dt:
-        d, stats = _receding(kin, base, reference, opts, d_init)
+    if m > 1 and opts.solver == "sqp":
+        # Coarse control intervals react late to a limit met a few knots into a window;
+        # when the SQP cannot cope, plan again with one control point per knot.
+        d, stats, m = attempt(m, ipopt_fallback=False)
+        if not stats.get("success", True):
+            coarse, spent = m, stats.get("solve_time_s", 0.0)
+            d, stats, m = attempt(1, ipopt_fallback=opts.ipopt_fallback)
+            stats["control_every_fallback"] = f"{coarse} -> 1"
+            stats["solve_time_s"] = stats.get("solve_time_s", 0.0) + spent  # both attempts
     else:
-        d, stats = plan_window(kin, reference, base, opts, d_init)
+        d, stats, m = attempt(m, ipopt_fallback=opts.ipopt_fallback)
     if not stats.get("success", True):
         raise SolverError(f"the planner did not converge: IPOPT returned {stats['status']} "
                           f"after {stats['iterations']} iterations", status=str(stats["status"]))

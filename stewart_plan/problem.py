@@ -59,9 +59,9 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
                                                    "planner's (smooth, conservative) guard"),
         "solver": ("", "\"sqp\"", "\"sqp\" (Gauss-Newton SQP on a banded interior-point QP "
                                     "solver) or \"ipopt\" (also the fallback)"),
-        "control_interval_s": ("s", "dt_s (one knot)", "interval over which the deviation's "
-                               "jerk is constant (rounded to whole knots); longer is faster, "
-                               "shorter reacts sooner"),
+        "control_interval_s": ("s", "0.03", "interval over which the deviation's jerk is "
+                               "constant (rounded to whole knots); where it reacts too late "
+                               "the planner retries with one knot"),
         "control_every": ("knots", "0 (from control_interval_s)", "knots per control "
                           "interval; overrides control_interval_s (1: jerk constant between "
                           "knots)"),
@@ -190,7 +190,7 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         singularity_margin=_fraction(pl, "singularity_margin", 0.01, src),
         control_every=get_number(pl, "control_every", 0, src, "planner", integer=True,
                                  nonnegative=True),
-        control_interval=get_number(pl, "control_interval_s", 0.0, src, "planner",
+        control_interval=get_number(pl, "control_interval_s", 0.03, src, "planner",
                                     positive=True),
         solver=get_string(pl, "solver", "sqp", src, "planner", choices=("sqp", "ipopt")),
         windows=_bool(pl, "windows", True, src, "planner"),
