@@ -321,7 +321,7 @@ def _bench_problem(seconds: float, dt: float = 0.01):
 
 
 def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
-                   coarse_at=(2000,)) -> list[dict]:
+                   coarse_at=(2000,), repeats: int = 5) -> list[dict]:
     """Solve the saturating-heave problem at several horizon lengths (100 Hz knots).
 
     The default solver (SQP on the banded QP) at every length, and IPOPT (the general
@@ -342,10 +342,18 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
                                            control_every=1 if solver == "sqp_1knot" else 0))
         from .kinematics import Kinematics
         kin = kin or Kinematics(pr.platform)
-        t0 = time.perf_counter()
-        res = plan_problem(pr, kin, with_baseline=True)
-        wall = time.perf_counter() - t0
-        s = res.plan.solver
+        # the median of ``repeats`` solves (IPOPT, the slow baseline, once): one solve on
+        # a shared machine is noisy
+        solves = []
+        for rep in range(1 if solver == "ipopt" else repeats):
+            t0 = time.perf_counter()
+            res = plan_problem(pr, kin, with_baseline=rep == 0)
+            wall = time.perf_counter() - t0
+            solves.append(res.plan.solver["solve_time_s"])
+            if rep == 0:
+                first = res
+        res = first
+        s = dict(res.plan.solver, solve_time_s=float(np.median(solves)))
         z = res.residual["z_mm"]["rms"]
         zb = residual_stats(res.baseline.t, res.baseline.residual)["z_mm"]["rms"] \
             if res.baseline is not None else float("nan")
@@ -354,7 +362,8 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
                      "iterations": s["iterations"], "rounds": s.get("rounds", 0),
                      "qp_iterations": s.get("qp_iterations", 0),
                      "rows": s.get("rows", 0), "solve_ms_per_knot": 1e3 * s["solve_time_s"] / k,
-                     "wall_s": wall, "feasible": int(res.check.feasible),
+                     "wall_s": wall, "repeats": len(solves),
+                     "feasible": int(res.check.feasible),
                      "z_rms_over_clip": z / zb if zb > 0 else float("nan")})
     return rows
 
@@ -362,14 +371,14 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
 @register("plan", "saturating heave: planner solve time vs horizon (target <= 0.5 s at 2000 knots)")
 def plan_section(quick: bool) -> list[dict]:
     if quick:
-        return plan_benchmark((200, 400), ipopt_at=(200,), coarse_at=(200,))
+        return plan_benchmark((200, 400), ipopt_at=(200,), coarse_at=(200,), repeats=1)
     return plan_benchmark((500, 1000, 2000, 4000), ipopt_at=(2000,))
 
 
 @register("receding", "receding-horizon step: 2 s window at 50 Hz (100 knots), target <= 5 ms median")
 def receding_section(quick: bool) -> list[dict]:
     from .planner import mpc_step_benchmark
-    return [mpc_step_benchmark(steps=5 if quick else 50)]
+    return [mpc_step_benchmark(steps=5 if quick else 250)]
 
 
 @register("smoothing", "ruckig: 60 s of six actuators at 1 kHz (target <= 1 s)")

@@ -1286,8 +1286,11 @@ class RecedingHorizonMPC:
         self._in["lbx"][:] = -np.inf
         self._in["ubx"][:] = np.inf
         self._A = self._in["a"].reshape(self.n, max_rows)   # [col, row]: column-major
-        mid = 0.5 * (pr.lbg + pr.ubg)
-        self._mid, self._half = mid, 0.5 * (pr.ubg - pr.lbg)
+        # rows that a free control point can move (the others are dropped by select)
+        moves = free[pr.cps] & ((pr.w0 != 0) | (pr.w1 != 0) | (pr.w2 != 0))
+        self._movable_k = np.broadcast_to(moves.any(axis=1)[:, None], (self.K, pr.ngx))
+        self._movable_j = np.broadcast_to((moves[:-1].any(axis=1) | moves[1:].any(axis=1))
+                                          [:, None], (self.K - 1, 6))
 
     def step(self, ref: Reference, base, d_init: np.ndarray,
              guess: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
@@ -1308,24 +1311,28 @@ class RecedingHorizonMPC:
         self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
         for _ in range(self.sqp_iterations):
-            g0 = pr.g_values(x)
-            near = np.abs(g0 - self._mid) / self._half
-            R = np.flatnonzero(near > self.threshold)
+            # the rows near a bound (at most max_rows, the nearest), from every row's value
+            _, gfull, _ = pr._eval_cached(x)
+            kv, jv = pr.all_row_values(gfull)
+            kv = np.where(self._movable_k, kv, 0.0)
+            jv = np.where(self._movable_j, jv, 0.0)
+            allv = np.concatenate([kv.ravel(), jv.ravel()])
+            R = np.flatnonzero(allv > self.threshold)
             if R.size > self.max_rows:
-                R = R[np.argsort(-near[R])[: self.max_rows]]
-            n_rows = R.size
-            slot = -np.ones(near.size, dtype=np.int64)
-            slot[R] = np.arange(R.size)
+                R = R[np.argsort(-allv[R])[: self.max_rows]]
+            keep = np.zeros(allv.size, bool)
+            keep[R] = True
+            pr.select(keep[:kv.size].reshape(kv.shape), keep[kv.size:].reshape(jv.shape))
+            n_rows = pr.ng_sel
+            g0 = pr.g_values(x)
             vals = pr.jacobian_triplets(x)
-            sel = slot[pr.jac_rows] >= 0
             self._A[:] = 0.0
-            r_new = slot[pr.jac_rows[sel]]
-            self._A[pr.jac_cols[sel], r_new] = vals[sel]
-            Jx = np.bincount(r_new, vals[sel] * x[pr.jac_cols[sel]], minlength=self.max_rows)
+            self._A[pr.jac_cols, pr.jac_rows] = vals
+            Jx = np.bincount(pr.jac_rows, vals * x[pr.jac_cols], minlength=self.max_rows)
             lba = np.full(self.max_rows, -np.inf)
             uba = np.full(self.max_rows, np.inf)
-            lba[:R.size] = pr.lbg[R] - g0[R] + Jx[:R.size]
-            uba[:R.size] = pr.ubg[R] - g0[R] + Jx[:R.size]
+            lba[:n_rows] = pr.lbg - g0 + Jx[:n_rows]
+            uba[:n_rows] = pr.ubg - g0 + Jx[:n_rows]
             self._in["lba"][:] = lba
             self._in["uba"][:] = uba
             self._in["x0"][:] = x
