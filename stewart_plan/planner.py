@@ -1,10 +1,11 @@
 """Motion-compensation planning: an optimal, limit-respecting upper-platform trajectory.
 
 The decision is the deviation ``delta(t) = q_U(t) - r(t)`` of the upper world pose
-from its reference, a uniform cubic B-spline per DOF with one control point per knot
-(period ``dt``).  A uniform cubic B-spline is exactly a triple integrator with
-piecewise-constant jerk, so pose, rate and acceleration at the knots are linear in
-the control points:
+from its reference, a uniform cubic B-spline per DOF with one control point per
+control interval (``control_interval``, default 30 ms = 3 knots at 100 Hz; the formulas
+below are for one knot per interval, ``dt``).  A uniform cubic B-spline is exactly a
+triple integrator with piecewise-constant jerk, so pose, rate and acceleration at the
+knots are linear in the control points:
 
     delta_k   = (d_k + 4 d_{k+1} + d_{k+2}) / 6
     delta'_k  = (d_{k+2} - d_k) / (2 dt)
