@@ -202,6 +202,7 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
       add_AtDA(N, ld, m, W, c0, Ar, wid, D);
       for (long i = 0; i < n; ++i) N[ld * i] += shift;
       ok = band_chol(n, b, N) == 0;
+      if (debug) fprintf(stderr, "  retry with shift %.3e: %s\n", shift, ok ? "ok" : "failed");
     }
     if (!ok) { status = 2; break; }
     double sigma_mu = 0.0;
