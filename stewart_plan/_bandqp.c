@@ -107,6 +107,46 @@ static void add_AtDA(double *N, long ld, long m, long W, const long *c0, const d
   }
 }
 
+/* N = H + A'DA and its band Cholesky in one sweep over the columns: before column j is
+   factored, the columns it updates are initialised from H and the rows that start at
+   column j are added (rows only touch columns >= their start, which are not factored
+   yet, and the sums commute).  One pass over N and A instead of three keeps the work
+   in cache for long horizons.  ``order`` lists the rows by first column. */
+static int assemble_factor(long n, long b, const double *Hb, double *N, long m, long W,
+                           const long *c0, const double *Ar, const long *wid,
+                           const double *D, const long *order) {
+  long ld = b + 1, init = 0, p = 0;
+  for (long j = 0; j < n; ++j) {
+    long need = j + b < n ? j + b : n - 1;
+    for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
+    for (; p < m && c0[order[p]] == j; ++p) {
+      long r = order[p];
+      double dr = D[r];
+      if (dr == 0) continue;
+      const double *a = Ar + W * r;
+      long w = wid[r];
+      for (long jj = 0; jj < w; ++jj) {
+        double aj = a[jj] * dr;
+        double *col = N + ld * (j + jj);
+        for (long i = jj; i < w; ++i) col[i - jj] += a[i] * aj;
+      }
+    }
+    double *cj = N + ld * j;
+    double d = cj[0];
+    if (!(d > 0)) return -1;
+    d = sqrt(d);
+    cj[0] = d;
+    long mm = (n - 1 - j < b) ? n - 1 - j : b;
+    for (long i = 1; i <= mm; ++i) cj[i] /= d;
+    for (long k = 1; k <= mm; ++k) {
+      double *ck = N + ld * (j + k);
+      double f = cj[k];
+      for (long i = k; i <= mm; ++i) ck[i - k] -= f * cj[i];
+    }
+  }
+  return 0;
+}
+
 /* returns 0 converged, 1 max iterations, 2 factorisation failed */
 int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long W,
                  const long *c0, const double *Ar, const double *l, const double *u,
@@ -124,6 +164,14 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
   double *w = malloc(sizeof(double) * m), *D = malloc(sizeof(double) * m);
   char *hl = malloc(m), *hu = malloc(m);
   long *wid = malloc(sizeof(long) * (m ? m : 1));
+  long *order = malloc(sizeof(long) * (m ? m : 1));
+  {  /* rows by first column (counting sort) */
+    long *cnt = calloc(n + 1, sizeof(long));
+    for (long r = 0; r < m; ++r) cnt[c0[r] + 1]++;
+    for (long i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
+    for (long r = 0; r < m; ++r) order[cnt[c0[r]]++] = r;
+    free(cnt);
+  }
   for (long r = 0; r < m; ++r) {      /* row width up to its last nonzero */
     long w = W;
     while (w > 0 && Ar[W * r + w - 1] == 0) --w;
@@ -185,18 +233,20 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
       memcpy(zub, zu, sizeof(double) * m);
     }
     /* normal matrix N = H + A' D A */
-    memcpy(N, Hb, sizeof(double) * ld * n);
     for (long r = 0; r < m; ++r) {
       double dr = (hl[r] ? zl[r] / sl[r] : 0) + (hu[r] ? zu[r] / su[r] : 0);
       D[r] = dr;
     }
-    add_AtDA(N, ld, m, W, c0, Ar, wid, D);
+    int ok = assemble_factor(n, b, Hb, N, m, W, c0, Ar, wid, D, order) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
        digits: retry with a growing diagonal shift (a proximal term), which only
        slows the step down. */
     double dmax = 0;
-    for (long i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
-    int ok = band_chol(n, b, N) == 0;
+    if (!ok) {
+      memcpy(N, Hb, sizeof(double) * ld * n);
+      add_AtDA(N, ld, m, W, c0, Ar, wid, D);
+      for (long i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
+    }
     for (double shift = 1e-12 * dmax; !ok && shift < 1e-2 * dmax; shift *= 100) {
       memcpy(N, Hb, sizeof(double) * ld * n);
       add_AtDA(N, ld, m, W, c0, Ar, wid, D);
@@ -273,6 +323,6 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
   *iters_out = it;
   free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax); free(Adx);
   free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
-  free(w); free(D); free(hl); free(hu); free(wid); free(xb); free(zlb); free(zub);
+  free(w); free(D); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
   return status;
 }
