@@ -356,8 +356,12 @@ class _KnotModel:
         g = ca.vertcat(*parts)
         self.ng = g.shape[0]
         J = ca.jacobian(g, y)
-        self.f = ca.Function("sp_knot_g", [y, b], [ca.densify(g),
-                                                    ca.densify(ca.reshape(J, self.ng * 18, 1))])
+        # one spare row (zeros) for the singularity guard, which is filled in numpy, and
+        # the Jacobian row-major per knot, so numpy gets (K, ng + 1, 18) without a copy
+        g1 = ca.vertcat(g, 0)
+        J1 = ca.vertcat(J, ca.DM.zeros(1, 18))
+        self.f = ca.Function("sp_knot_g", [y, b],
+                             [ca.densify(g1), ca.densify(ca.reshape(J1.T, (self.ng + 1) * 18, 1))])
         from ._cbuild import compile_kernels
         ker = compile_kernels([self.f], "sp_plan_" + platform.geometry_fingerprint()
                               + ("h" if platform.tilt_limit is not None else "p"))
@@ -365,7 +369,8 @@ class _KnotModel:
         self._maps: dict[int, ca.Function] = {}
 
     def __call__(self, Y: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """g (K, ng) and dg/dy (K, ng, 18) over all knots."""
+        """g (K, ng + 1) and dg/dy (K, ng + 1, 18) over all knots; the last row is zero
+        (a slot for the singularity guard)."""
         n = Y.shape[0]
         if self._kernel is not None:
             g, J = self._kernel(Y, B)
@@ -374,7 +379,7 @@ class _KnotModel:
                 self._maps[n] = self.f.map(n)
             g, J = self._maps[n](Y.T, B.T)
             g, J = np.asarray(g).T, np.asarray(J).T
-        return g, J.reshape(n, 18, self.ng).transpose(0, 2, 1)
+        return g, J.reshape(n, self.ng + 1, 18)
 
     def conditioning(self, JU: np.ndarray) -> np.ndarray:
         """Inverse condition number (N,) of J_U (N, 6, 6), rotations scaled by r_U."""
@@ -512,9 +517,10 @@ class _Problem:
         """
         self.n_eval += 1
         Y = self.states(d)
-        g, J = self.model(Y, self.B)
+        g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
+        ng = self.model.ng
         c = self.model.soft_conditioning(J[:, 0:6, 0:6])
-        Jc = np.zeros((Y.shape[0], 18))
+        g[:, ng] = c
         near = c < 3 * self.cmin
         if near.any():
             idx = np.flatnonzero(near)
@@ -525,8 +531,8 @@ class _Problem:
                 Ym[:, i] -= h
                 cp = self.model.soft_conditioning(self.model(Yp, self.B[idx])[1][:, 0:6, 0:6])
                 cm = self.model.soft_conditioning(self.model(Ym, self.B[idx])[1][:, 0:6, 0:6])
-                Jc[idx, i] = (cp - cm) / (2 * h)
-        return Y, np.hstack([g, c[:, None]]), np.concatenate([J, Jc[:, None, :]], axis=1)
+                J[idx, ng, i] = (cp - cm) / (2 * h)
+        return Y, g, J
 
     # -- rows
     def all_row_values(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
