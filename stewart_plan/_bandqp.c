@@ -19,23 +19,28 @@
 
 #define BIG 1e19
 
-static int band_chol(long n, long b, double *L) {
-  /* in-place lower band Cholesky, L[d + (b+1) j] = N[j+d][j] */
+static int factor_column(long n, long b, double *L, long j) {
+  /* one column of the in-place lower band Cholesky, L[d + (b+1) j] = N[j+d][j]:
+     scale column j and update the columns j+1 .. j+b it reaches */
   long ld = b + 1;
-  for (long j = 0; j < n; ++j) {
-    double *cj = L + ld * j;
-    double d = cj[0];
-    if (!(d > 0)) return -1;
-    d = sqrt(d);
-    cj[0] = d;
-    long m = (n - 1 - j < b) ? n - 1 - j : b;
-    for (long i = 1; i <= m; ++i) cj[i] /= d;
-    for (long k = 1; k <= m; ++k) {       /* update column j+k */
-      double *ck = L + ld * (j + k);
-      double f = cj[k];
-      for (long i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
-    }
+  double *cj = L + ld * j;
+  double d = cj[0];
+  if (!(d > 0)) return -1;
+  d = sqrt(d);
+  cj[0] = d;
+  long m = (n - 1 - j < b) ? n - 1 - j : b;
+  for (long i = 1; i <= m; ++i) cj[i] /= d;
+  for (long k = 1; k <= m; ++k) {
+    double *ck = L + ld * (j + k);
+    double f = cj[k];
+    for (long i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
   }
+  return 0;
+}
+
+static int band_chol(long n, long b, double *L) {
+  for (long j = 0; j < n; ++j)
+    if (factor_column(n, b, L, j)) return -1;
   return 0;
 }
 
@@ -131,18 +136,7 @@ static int assemble_factor(long n, long b, const double *Hb, double *N, long m, 
         for (long i = jj; i < w; ++i) col[i - jj] += a[i] * aj;
       }
     }
-    double *cj = N + ld * j;
-    double d = cj[0];
-    if (!(d > 0)) return -1;
-    d = sqrt(d);
-    cj[0] = d;
-    long mm = (n - 1 - j < b) ? n - 1 - j : b;
-    for (long i = 1; i <= mm; ++i) cj[i] /= d;
-    for (long k = 1; k <= mm; ++k) {
-      double *ck = N + ld * (j + k);
-      double f = cj[k];
-      for (long i = k; i <= mm; ++i) ck[i - k] -= f * cj[i];
-    }
+    if (factor_column(n, b, N, j)) return -1;
   }
   return 0;
 }
