@@ -242,10 +242,6 @@ class Kinematics:
         ddqU = ca.SX.sym("ddq_upper", 6)
         ddqB = ca.SX.sym("ddq_lower", 6)
         ex = rate_expressions(platform, qU, qB, dqU, dqB, ddqU, ddqB)
-        # fast path: what a feasibility check needs per sample
-        self._f_legs = ca.Function("sp_legs", [qU, qB],
-                                   [ex["length"], ex["psi"], ex["gamma"], ex["tilt"]],
-                                   ["q_upper", "q_lower"], ["length", "psi", "gamma", "tilt"])
         self._f_full = ca.Function(
             "sp_full", [qU, qB, dqU, dqB, ddqU, ddqB],
             [ex["length"], ex["psi"], ex["gamma"], ex["tilt"], ex["velocity"],
@@ -254,12 +250,12 @@ class Kinematics:
             ["q_upper", "q_lower", "dq_upper", "dq_lower", "ddq_upper", "ddq_lower"],
             ["length", "psi", "gamma", "tilt", "velocity", "acceleration", "unit",
              "jacobian_upper", "jacobian_lower"])
+        # fast path (what a feasibility check needs per sample), same values by cheaper
+        # arithmetic
         fx = fast_leg_expressions(platform, qU, qB)
         names = ["length", "stroke", "psi", "gamma", "tilt"]
         self._f_fast = ca.Function("sp_legs_fast", [qU, qB], [fx[k] for k in names],
                                    ["q_upper", "q_lower"], names)
-        self._f_lj = ca.Function("sp_lj", [qU, qB],
-                                 [ex["length"], ca.reshape(ex["jacobian_upper"], 36, 1)])
         # forward kinematics: Newton on l(q_U, q_B) - l_target = 0
         lt = ca.SX.sym("l_target", 6)
         res = ca.Function("fk_residual", [qU, ca.vertcat(lt, qB)], [ex["length"] - lt])
@@ -271,7 +267,7 @@ class Kinematics:
         self._kernels = None
         if mode in ("auto", "compiled"):
             from ._cbuild import compile_kernels
-            self._kernels = compile_kernels([self._f_fast, self._f_legs, self._f_full, self._f_lj],
+            self._kernels = compile_kernels([self._f_fast, self._f_full],
                                             "sp_kin_" + platform.geometry_fingerprint())
             if self._kernels is None:
                 if mode == "compiled":
@@ -420,11 +416,6 @@ class Kinematics:
                                 z if dq_lower is None else dq_lower,
                                 z if ddq_upper is None else ddq_upper,
                                 z if ddq_lower is None else ddq_lower)
-
-    @property
-    def legs_function(self) -> ca.Function:
-        """The per-pose CasADi Function (q_upper, q_lower) -> (length, psi, gamma, tilt)."""
-        return self._f_legs
 
 
 def _home_on_base(home: np.ndarray, qB: np.ndarray) -> np.ndarray:

@@ -146,14 +146,14 @@ def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:
     return header, data
 
 
-def write_plan(result: PlanResult, outdir) -> dict[str, Path]:
-    """Write ``plan.csv`` and ``report.json`` into ``outdir`` (atomically)."""
+def write_plan(result: PlanResult, outdir, report: dict | None = None) -> dict[str, Path]:
+    """Write ``plan.csv`` and ``report.json`` (default ``result.report()``) into
+    ``outdir``, atomically; returns ``{file name: path}``."""
     out = ensure_output_dir(outdir)
     header, data = plan_table(result.plan)
-    report = result.report()
-    paths = {"plan": out / "plan.csv", "report": out / "report.json"}
-    write_csv_atomic(paths["plan"], header, data, fmt="%.12g")
-    write_json_atomic(paths["report"], report)
+    paths = {"plan.csv": out / "plan.csv", "report.json": out / "report.json"}
+    write_csv_atomic(paths["plan.csv"], header, data, fmt="%.12g")
+    write_json_atomic(paths["report.json"], result.report() if report is None else report)
     return paths
 
 
@@ -312,7 +312,7 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick) -
         report["export"] = {"written": False, "reason": str(exc)}
         remove_stale(out, SETPOINT_OUTPUTS)
         exit_code = 1
-    paths = write_plan_and_report(pr, out, report)
+    paths = write_plan(pr, out, report)
     files.update(paths)
     tick("export")
     t4 = time.perf_counter()
@@ -324,14 +324,6 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick) -
                      exit_code=exit_code,
                      timings={"plan_s": t1 - t0, "smooth_s": t2 - t1, "check_s": t3 - t2,
                               "export_s": t4 - t3, "figures_s": t5 - t4})
-
-
-def write_plan_and_report(pr: PlanResult, out: Path, report: dict) -> dict[str, Path]:
-    header, data = plan_table(pr.plan)
-    paths = {"plan.csv": out / "plan.csv", "report.json": out / "report.json"}
-    write_csv_atomic(paths["plan.csv"], header, data, fmt="%.12g")
-    write_json_atomic(paths["report.json"], report)
-    return paths
 
 
 def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, Path]:

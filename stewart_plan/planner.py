@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import time
+from types import SimpleNamespace
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Sequence
 
@@ -54,7 +55,7 @@ from .geometry import DEG, Platform
 from .kinematics import Kinematics, LegStates, rate_expressions
 
 __all__ = ["Reference", "PlannerOptions", "Plan", "Baseline", "plan_motion",
-           "plan_receding", "baseline", "hold_reference", "path_reference", "apply_washout",
+           "baseline", "hold_reference", "path_reference", "apply_washout",
            "residual_stats"]
 
 # B-spline stencils (value, rate, acceleration) on control points k, k+1, k+2
@@ -381,13 +382,6 @@ class _KnotModel:
             g, J = np.asarray(g).T, np.asarray(J).T
         return g, J.reshape(n, self.ng + 1, 18)
 
-    def conditioning(self, JU: np.ndarray) -> np.ndarray:
-        """Inverse condition number (N,) of J_U (N, 6, 6), rotations scaled by r_U."""
-        J = JU.copy()
-        J[..., 3:] /= self.platform.radius_upper
-        sv = np.linalg.svd(J, compute_uv=False)
-        return sv[..., -1] / sv[..., 0]
-
     def soft_conditioning(self, JU: np.ndarray) -> np.ndarray:
         """A smooth lower bound (N,) of the inverse condition number of J_U (N, 6, 6).
 
@@ -490,7 +484,6 @@ class _Problem:
         r = k % m
         self.w0, self.w1, self.w2 = w0[r], w1[r] / self.h, w2[r] / self.h ** 2   # (K, 4)
         self.cps = self.j[:, None] + np.arange(4)[None, :]                         # (K, 4)
-        self.n_eval = 0
 
     # -- spline algebra
     def control_points(self, x: np.ndarray) -> np.ndarray:
@@ -515,7 +508,6 @@ class _Problem:
         central difference over the pose, computed only at knots where it comes near
         the guard (elsewhere its rows are never selected).
         """
-        self.n_eval += 1
         Y = self.states(d)
         g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
         ng = self.model.ng
@@ -730,7 +722,6 @@ def _solve_nlp(prob: _Problem, x0: np.ndarray, lam0: np.ndarray | None = None
                      "ipopt.max_iter": min(prob.opts.max_iter, 30),
                      "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
                      "ipopt.warm_start_slack_bound_push": 1e-6})
-    opts.update(_IPOPT_EXTRA)
     t0 = time.perf_counter()
     g = g_cb(x, ca.MX(0, 1))
     solver = ca.nlpsol("sp_plan", "ipopt", {"x": x, "f": f, "g": g}, opts)
@@ -766,8 +757,6 @@ def _initial_control_points(delta0: np.ndarray, ddelta0: np.ndarray, dddelta0: n
     return np.linalg.solve(M, np.vstack([delta0, ddelta0, dddelta0]))
 
 
-_IPOPT_EXTRA: dict = {}
-_DEBUG = False
 _model_cache: dict[str, _KnotModel] = {}
 
 
@@ -1003,10 +992,6 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
         _, gfull, _ = prob._eval_cached(x)
         kv, jv = _violation_mask(half, gfull, 1.0 + 1e-9)
         new_k, new_j = kv & ~sel_k, jv & ~sel_j
-        if _DEBUG:
-            print(f"sqp {it}: qp {qst} {qit} it, alpha {alpha:g}, step {step:.3g}, new rows "
-                  f"{[int(new_k[:, 6 * i:6 * i + 6].sum()) for i in range(5)]} jerk "
-                  f"{int(new_j.sum())} sing {int(new_k[:, -1].sum())}")
         warm_ok = step < 1e-5 and not (new_k.any() or new_j.any())
         if new_k.any() or new_j.any():
             grow = int(round(0.1 / prob.dt))
@@ -1069,7 +1054,7 @@ def _check_start(kin: Kinematics, ref: Reference, base, y0: np.ndarray, source=N
     g, J = model(y0[None, :], _stack_base(base)[:1])
     lo, hi = model.true_bounds()
     g = g[0]
-    cond = float(model.conditioning(J[:, 0:6, 0:6])[0])
+    cond = float(kin.conditioning_of(J[:, 0:6, 0:6])[0])
     if cond < kin.platform.min_conditioning:
         raise input_error(f"the initial state is too close to a singularity: conditioning "
                           f"{cond:.4g} < min_conditioning {kin.platform.min_conditioning:g} "
@@ -1085,13 +1070,9 @@ def _check_start(kin: Kinematics, ref: Reference, base, y0: np.ndarray, source=N
                 source, key="[planner] initial")
 
 
-def _window_base(base, sl: slice):
-    class _B:
-        pass
-    b = _B()
-    b.pose, b.rate, b.acc = (np.asarray(base.pose)[sl], np.asarray(base.rate)[sl],
-                             np.asarray(base.acc)[sl])
-    return b
+def _window_base(base, sl: slice) -> SimpleNamespace:
+    return SimpleNamespace(pose=np.asarray(base.pose)[sl], rate=np.asarray(base.rate)[sl],
+                           acc=np.asarray(base.acc)[sl])
 
 
 def _slice_ref(ref: Reference, sl: slice) -> Reference:
@@ -1106,7 +1087,7 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     (K, 6) (e.g. ``motion.Trajectory``); ``reference``: :class:`Reference` on the
     same grid; ``initial``: (18,) upper state (pose, rate, acc) at the first knot,
     default the reference's own state; ``source`` names the problem file in errors.  Runs single-shot, or receding-horizon when
-    ``options.horizon`` > 0 (see :func:`plan_receding`).
+    ``options.horizon`` > 0 (overlapping windows sharing control points).
 
     Raises :class:`StewartInputError` for an infeasible start and
     :class:`SolverError` (with the IPOPT status) when the solver fails.
@@ -1207,9 +1188,6 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     if bar is not None:
         bar.close()
     return d_all, agg
-
-
-plan_receding = plan_motion  # receding horizon is chosen by options.horizon
 
 
 # --------------------------------------------------------------------------- baseline

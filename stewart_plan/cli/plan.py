@@ -29,6 +29,5 @@ def run(args) -> int:
                           progress=not args.quiet)
     files = write_plan(result, args.out)
     if not args.quiet:
-        print(summary_text(result, files={k + (".csv" if k == "plan" else ".json"): v
-                                          for k, v in files.items()}))
+        print(summary_text(result, files=files))
     return result.exit_code
