@@ -58,7 +58,7 @@ import numpy as np
 from .errors import input_error
 from .files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_time,
                     check_unknown_columns, pose_columns, read_numeric_csv, split_unit,
-                    time_column)
+                    series6, time_column)
 from .geometry import Platform
 
 __all__ = ["LIMITS", "UNITS", "LegTrajectory", "Violation", "Margin", "FeasibilityReport",
@@ -370,17 +370,7 @@ def _times(t, source) -> np.ndarray:
 
 def _series(a, n: int, name: str, source) -> np.ndarray:
     """An (N, 6) finite float array (poses, strokes, rates)."""
-    try:
-        arr = np.asarray(a, dtype=float)
-    except (TypeError, ValueError):
-        raise input_error(f"expected numbers of shape ({n}, 6)", source, key=name) from None
-    if arr.shape != (n, 6):
-        raise input_error(f"expected shape ({n}, 6) (one row per time), got {arr.shape}",
-                          source, key=name)
-    bad = ~np.all(np.isfinite(arr), axis=1)
-    if np.any(bad):
-        raise input_error(f"row {int(np.nonzero(bad)[0][0])} holds NaN or inf", source, key=name)
-    return np.ascontiguousarray(arr)
+    return series6(a, n, name, source)
 
 
 # --------------------------------------------------------------------------- checks

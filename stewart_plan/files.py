@@ -232,6 +232,26 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
             raise input_error(f"unexpected column '{name}'", table.path, table.header_line)
 
 
+def series6(a, n: int, key: str, source=None, row_name: str = "row") -> np.ndarray:
+    """Validate one (n, 6) finite float array (poses, rates, leg states) of a time series.
+
+    Errors name ``key`` and, for NaN/inf, the first bad ``row_name`` (e.g. "knot 3").
+    Returns it C-contiguous."""
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise input_error(f"expected numbers of shape ({n}, 6)", source, key=key) from None
+    if arr.shape != (n, 6):
+        raise input_error(f"expected shape ({n}, 6) (one row per time), got {arr.shape}",
+                          source, key=key)
+    bad = ~np.all(np.isfinite(arr), axis=1)
+    if np.any(bad):
+        raise input_error(f"{row_name} {int(np.nonzero(bad)[0][0])} holds NaN or inf "
+                          "(values must be finite)", source,
+                          key=key)
+    return np.ascontiguousarray(arr)
+
+
 def time_column(table: Table) -> np.ndarray:
     """The time column in seconds (``t_s`` or ``t_ms``), checked to increase."""
     for name, f in (("t_s", 1.0), ("t_ms", 1e-3)):

@@ -123,12 +123,8 @@ class Trajectory:
         t = _times(self.t, "Trajectory.t")
         object.__setattr__(self, "t", _readonly(t))
         for name in ("pose", "rate", "acc"):
-            a = np.asarray(getattr(self, name), dtype=float)
-            if a.shape != (t.size, 6):
-                raise input_error(f"expected shape ({t.size}, 6), got {a.shape}",
-                                  key=f"Trajectory.{name}")
-            if not np.all(np.isfinite(a)):
-                raise input_error("values must be finite", key=f"Trajectory.{name}")
+            a = files.series6(getattr(self, name), t.size, f"Trajectory.{name}",
+                              row_name="sample")
             object.__setattr__(self, name, _readonly(a))
 
     @property

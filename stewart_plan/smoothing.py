@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SolverError, input_error
+from .files import series6
 from .geometry import Platform
 
 __all__ = ["KnotStates", "Setpoints", "smooth", "benchmark_smoothing", "PHASES",
@@ -116,13 +117,7 @@ class KnotStates:
                               f"is {dev[k]:.3g} s off", key="knots.t")
         object.__setattr__(self, "t", t)
         for name in ("length", "velocity", "acceleration"):
-            a = np.asarray(getattr(self, name), dtype=float)
-            if a.shape != (t.size, 6):
-                raise input_error(f"expected shape ({t.size}, 6), got {a.shape}",
-                                  key=f"knots.{name}")
-            if not np.all(np.isfinite(a)):
-                k = int(np.nonzero(~np.all(np.isfinite(a), axis=1))[0][0])
-                raise input_error(f"knot {k} holds NaN or inf", key=f"knots.{name}")
+            a = series6(getattr(self, name), t.size, f"knots.{name}", row_name="knot")
             object.__setattr__(self, name, a)
         if np.any(self.length <= 0):
             raise input_error("leg lengths must be positive", key="knots.length")
