@@ -232,6 +232,27 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
             raise input_error(f"unexpected column '{name}'", table.path, table.header_line)
 
 
+def knot_period(t, key: str = "t") -> float:
+    """The period (s) of strictly increasing, uniformly spaced knot times (K,), K >= 2."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise input_error(f"expected at least 2 knot times in a 1-D array (a horizon holds at "
+                          f"least two knots), got shape {t.shape}", key=key)
+    if not np.all(np.isfinite(t)):
+        raise input_error("knot times must be finite", key=key)
+    d = np.diff(t)
+    if np.any(d <= 0):
+        k = int(np.nonzero(d <= 0)[0][0]) + 1
+        raise input_error(f"knot {k}: time {t[k]:g} s does not increase", key=key)
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
+    if np.max(dev) > 1e-9 * max(1.0, abs(t[-1])):
+        k = int(np.argmax(dev))
+        raise input_error(f"knots must be uniformly spaced (period {dt:g} s); knot {k} "
+                          f"is {dev[k]:.3g} s off", key=key)
+    return float(dt)
+
+
 def series6(a, n: int, key: str, source=None, row_name: str = "row") -> np.ndarray:
     """Validate one (n, 6) finite float array (poses, rates, leg states) of a time series.
 

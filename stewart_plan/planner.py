@@ -50,7 +50,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import SolverError, input_error
-from .files import POSE_DOFS
+from .files import POSE_DOFS, knot_period
 from .geometry import DEG, Platform
 from .kinematics import Kinematics, LegStates, rate_expressions
 
@@ -188,16 +188,7 @@ class Baseline:
 # --------------------------------------------------------------------------- references
 
 def _uniform_grid(t: np.ndarray, what: str = "t") -> float:
-    t = np.asarray(t, float)
-    if t.ndim != 1 or t.size < 2:
-        raise input_error("the horizon must hold at least two knots", key=what)
-    d = np.diff(t)
-    dt = float(np.mean(d))
-    if not np.all(np.abs(d - dt) <= 1e-9 * max(1.0, abs(t[-1]))):
-        raise input_error("knot times must be uniformly spaced", key=what)
-    if dt <= 0:
-        raise input_error("knot times must increase", key=what)
-    return dt
+    return knot_period(t, what)
 
 
 def hold_reference(t: np.ndarray, pose: np.ndarray) -> Reference:

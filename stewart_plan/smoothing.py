@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SolverError, input_error
-from .files import series6
+from .files import knot_period, series6
 from .geometry import Platform
 
 __all__ = ["KnotStates", "Setpoints", "smooth", "benchmark_smoothing", "PHASES",
@@ -100,21 +100,7 @@ class KnotStates:
 
     def __post_init__(self):
         t = np.asarray(self.t, dtype=float)
-        if t.ndim != 1 or t.size < 2:
-            raise input_error(f"expected a 1-D array of at least 2 knot times, got shape "
-                              f"{t.shape}", key="knots.t")
-        if not np.all(np.isfinite(t)):
-            raise input_error("knot times must be finite", key="knots.t")
-        d = np.diff(t)
-        if np.any(d <= 0):
-            k = int(np.nonzero(d <= 0)[0][0]) + 1
-            raise input_error(f"knot {k}: time {t[k]:g} s does not increase", key="knots.t")
-        dt = (t[-1] - t[0]) / (t.size - 1)
-        dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
-        if np.max(dev) > 1e-9 * max(1.0, abs(t[-1])):
-            k = int(np.argmax(dev))
-            raise input_error(f"knots must be uniformly spaced (period {dt:g} s); knot {k} "
-                              f"is {dev[k]:.3g} s off", key="knots.t")
+        knot_period(t, "knots.t")
         object.__setattr__(self, "t", t)
         for name in ("length", "velocity", "acceleration"):
             a = series6(getattr(self, name), t.size, f"knots.{name}", row_name="knot")
