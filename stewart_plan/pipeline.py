@@ -226,8 +226,8 @@ def gate_residual(kin: Kinematics, problem: Problem, plan: Plan, sp) -> dict:
     idx = np.flatnonzero(inside)
     t = sp.t[idx]
     base = problem.base.evaluate(t)
-    ref_full = problem.reference(problem.base_trajectory())
-    ref = np.column_stack([np.interp(t, ref_full.t, ref_full.pose[:, j]) for j in range(6)])
+    # the plan carries its reference at the knots (no need to build it again)
+    ref = np.column_stack([np.interp(t, plan.t, plan.reference[:, j]) for j in range(6)])
     guess = np.column_stack([np.interp(t, plan.t, plan.upper[:, j]) for j in range(6)])
     length = sp.stroke[idx] + kin.platform.min_length
     upper = kin.forward(length, base.pose, guess=guess)
