@@ -141,22 +141,35 @@ static int assemble_factor(long n, long b, const double *Hb, double *N, long m, 
   return 0;
 }
 
-/* returns 0 converged, 1 max iterations, 2 factorisation failed */
+/* returns 0 converged, 1 max iterations, 2 factorisation failed, 3 non-finite values.
+
+   With rho > 0 the rows are elastic (an l1 penalty, as in Sl1QP methods): each side
+   of a row r gets a variable t >= 0 that lets it give way, l - t_l <= a_r x <= u + t_u,
+   at the cost rho (t_l + t_u).  The QP is then feasible whatever its linearisation, and
+   for rho above the multipliers its solution is the hard QP's whenever that one is
+   feasible.  t and its multiplier y = rho - z are eliminated row by row: the normal
+   matrix keeps its band, with the weight 1 / (s/z + t/y) instead of z/s. */
 int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long W,
                  const long *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, long max_iter,
-                 long *iters_out, long warm) {
+                 long *iters_out, long warm, double rho, double *viol_out) {
   long ld = b + 1;
+  int elastic = rho > 0;
+  size_t mm = sizeof(double) * (m ? m : 1);
   double *N = malloc(sizeof(double) * ld * n);
   double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
   double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
-  double *Ax = malloc(sizeof(double) * m), *Adx = malloc(sizeof(double) * m);
-  double *sl = malloc(sizeof(double) * m), *su = malloc(sizeof(double) * m);
-  double *zl = malloc(sizeof(double) * m), *zu = malloc(sizeof(double) * m);
-  double *dsl = malloc(sizeof(double) * m), *dsu = malloc(sizeof(double) * m);
-  double *dzl = malloc(sizeof(double) * m), *dzu = malloc(sizeof(double) * m);
-  double *w = malloc(sizeof(double) * m), *D = malloc(sizeof(double) * m);
-  char *hl = malloc(m), *hu = malloc(m);
+  double *Ax = malloc(mm), *Adx = malloc(mm);
+  double *sl = malloc(mm), *su = malloc(mm), *zl = malloc(mm), *zu = malloc(mm);
+  double *dsl = malloc(mm), *dsu = malloc(mm), *dzl = malloc(mm), *dzu = malloc(mm);
+  double *tl = calloc(m ? m : 1, sizeof(double)), *tu = calloc(m ? m : 1, sizeof(double));
+  double *yl = calloc(m ? m : 1, sizeof(double)), *yu = calloc(m ? m : 1, sizeof(double));
+  double *dtl = calloc(m ? m : 1, sizeof(double)), *dtu = calloc(m ? m : 1, sizeof(double));
+  double *dyl = calloc(m ? m : 1, sizeof(double)), *dyu = calloc(m ? m : 1, sizeof(double));
+  double *ctl = calloc(m ? m : 1, sizeof(double)), *ctu = calloc(m ? m : 1, sizeof(double));
+  double *wl = malloc(mm), *wu = malloc(mm), *El = malloc(mm), *Eu = malloc(mm);
+  double *w = malloc(mm), *D = malloc(mm);
+  char *hl = malloc(m ? m : 1), *hu = malloc(m ? m : 1);
   long *wid = malloc(sizeof(long) * (m ? m : 1));
   long *order = malloc(sizeof(long) * (m ? m : 1));
   {  /* rows by first column (counting sort) */
@@ -176,7 +189,7 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
   double best = INFINITY;
   long it_best = 0;
   double *xb = malloc(sizeof(double) * n);
-  double *zlb = malloc(sizeof(double) * (m ? m : 1)), *zub = malloc(sizeof(double) * (m ? m : 1));
+  double *zlb = malloc(mm), *zub = malloc(mm);
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (long i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
@@ -187,11 +200,20 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     /* warm start (multipliers of a similar QP, e.g. the previous SQP step): a much
        smaller push into the interior */
     double push = warm ? 1e-4 : 1e-2;
-    sl[r] = hl[r] ? fmax(Ax[r] - l[r], push) : 1.0;
-    su[r] = hu[r] ? fmax(u[r] - Ax[r], push) : 1.0;
+    if (elastic) {
+      /* a row beyond its bound starts given way by that much */
+      tl[r] = hl[r] ? fmax(l[r] - Ax[r], 0) + push : 0;
+      tu[r] = hu[r] ? fmax(Ax[r] - u[r], 0) + push : 0;
+    }
+    sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - l[r], push) : 1.0;
+    su[r] = hu[r] ? fmax(u[r] - Ax[r] + tu[r], push) : 1.0;
     zl[r] = hl[r] ? (warm ? fmax(zl_out[r], push) : 1.0) : 0.0;
     zu[r] = hu[r] ? (warm ? fmax(zu_out[r], push) : 1.0) : 0.0;
-    ncomp += hl[r] + hu[r];
+    if (elastic) {
+      if (hl[r]) { zl[r] = fmin(zl[r], 0.5 * rho); yl[r] = rho - zl[r]; }
+      if (hu[r]) { zu[r] = fmin(zu[r], 0.5 * rho); yu[r] = rho - zu[r]; }
+    }
+    ncomp += (hl[r] + hu[r]) * (elastic ? 2 : 1);
   }
   if (ncomp == 0) ncomp = 1;
   for (it = 0; it < max_iter; ++it) {
@@ -207,12 +229,21 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     /* rd = Hx + q - A'(zl - zu) */
     mult_A(m, W, c0, Ar, x, Ax);
     double rdn = 0, rpn = 0, mu = 0;
-    for (long i = 0; i < n; ++i) rdn = fmax(rdn, fabs(rd[i]));
+    int finite = 1;
+    for (long i = 0; i < n; ++i) { rdn = fmax(rdn, fabs(rd[i])); finite &= isfinite(rd[i]); }
     for (long r = 0; r < m; ++r) {
-      if (hl[r]) { rpn = fmax(rpn, fabs(Ax[r] - sl[r] - l[r])); mu += sl[r] * zl[r]; }
-      if (hu[r]) { rpn = fmax(rpn, fabs(Ax[r] + su[r] - u[r])); mu += su[r] * zu[r]; }
+      if (hl[r]) {
+        rpn = fmax(rpn, fabs(Ax[r] + tl[r] - sl[r] - l[r])); mu += sl[r] * zl[r] + tl[r] * yl[r];
+        if (elastic) rdn = fmax(rdn, fabs(zl[r] + yl[r] - rho) * dscale / (1 + rho));
+      }
+      if (hu[r]) {
+        rpn = fmax(rpn, fabs(Ax[r] + su[r] - tu[r] - u[r])); mu += su[r] * zu[r] + tu[r] * yu[r];
+        if (elastic) rdn = fmax(rdn, fabs(zu[r] + yu[r] - rho) * dscale / (1 + rho));
+      }
     }
     mu /= ncomp;
+    /* fmax drops a NaN: test for it, or a blown-up iterate would look converged */
+    if (!finite || !isfinite(mu) || !isfinite(rpn)) { status = 3; break; }
     if (debug) fprintf(stderr, "it %ld rd %.3e rp %.3e mu %.3e\n", it, rdn, rpn, mu);
     if (rdn <= tol * dscale && rpn <= tol && mu <= tol) { status = 0; break; }
     /* keep the best iterate: once mu is tiny the Newton systems lose their digits and
@@ -223,13 +254,14 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     if (merit < best) {
       best = merit;
       memcpy(xb, x, sizeof(double) * n);
-      memcpy(zlb, zl, sizeof(double) * m);
-      memcpy(zub, zu, sizeof(double) * m);
+      memcpy(zlb, zl, mm);
+      memcpy(zub, zu, mm);
     }
-    /* normal matrix N = H + A' D A */
+    /* normal matrix N = H + A' D A, D = E_l + E_u */
     for (long r = 0; r < m; ++r) {
-      double dr = (hl[r] ? zl[r] / sl[r] : 0) + (hu[r] ? zu[r] / su[r] : 0);
-      D[r] = dr;
+      El[r] = hl[r] ? 1.0 / (sl[r] / zl[r] + (elastic ? tl[r] / yl[r] : 0)) : 0;
+      Eu[r] = hu[r] ? 1.0 / (su[r] / zu[r] + (elastic ? tu[r] / yu[r] : 0)) : 0;
+      D[r] = El[r] + Eu[r];
     }
     int ok = assemble_factor(n, b, Hb, N, m, W, c0, Ar, wid, D, order) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
@@ -251,18 +283,31 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     if (!ok) { status = 2; break; }
     double sigma_mu = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
-      /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff) */
+      /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
+         side is dz = w - E (+-a dx), w from the eliminated s, t and y */
       for (long r = 0; r < m; ++r) {
-        double rl = Ax[r] - sl[r] - l[r], ru = Ax[r] + su[r] - u[r];
+        double rl = Ax[r] + tl[r] - sl[r] - l[r], ru = Ax[r] + su[r] - tu[r] - u[r];
         double cl = 0, cu = 0;
+        wl[r] = wu[r] = 0;
         if (hl[r]) {
           cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
-          w[r] = (cl - zl[r] * rl) / sl[r];
-        } else w[r] = 0;
+          double e = cl / zl[r] - rl;
+          if (elastic) {
+            ctl[r] = -tl[r] * yl[r] + sigma_mu - (pass ? dtl[r] * dyl[r] : 0);
+            e -= (ctl[r] + tl[r] * (zl[r] + yl[r] - rho)) / yl[r];
+          }
+          wl[r] = El[r] * e;
+        }
         if (hu[r]) {
           cu = -su[r] * zu[r] + sigma_mu - (pass ? dsu[r] * dzu[r] : 0);
-          w[r] -= (cu + zu[r] * ru) / su[r];
+          double e = cu / zu[r] + ru;
+          if (elastic) {
+            ctu[r] = -tu[r] * yu[r] + sigma_mu - (pass ? dtu[r] * dyu[r] : 0);
+            e -= (ctu[r] + tu[r] * (zu[r] + yu[r] - rho)) / yu[r];
+          }
+          wu[r] = Eu[r] * e;
         }
+        w[r] = wl[r] - wu[r];
         dzl[r] = cl;   /* keep the targets */
         dzu[r] = cu;
       }
@@ -273,25 +318,40 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
       mult_A(m, W, c0, Ar, dx, Adx);
       double ap = 1.0, ad = 1.0;
       for (long r = 0; r < m; ++r) {
-        double rl = Ax[r] - sl[r] - l[r], ru = Ax[r] + su[r] - u[r];
         if (hl[r]) {
-          dsl[r] = Adx[r] + rl;
-          dzl[r] = (dzl[r] - zl[r] * dsl[r]) / sl[r];
+          double cl = dzl[r];
+          dzl[r] = wl[r] - El[r] * Adx[r];
+          dsl[r] = (cl - sl[r] * dzl[r]) / zl[r];
           if (dsl[r] < 0) ap = fmin(ap, -sl[r] / dsl[r]);
           if (dzl[r] < 0) ad = fmin(ad, -zl[r] / dzl[r]);
+          if (elastic) {
+            dyl[r] = -(zl[r] + yl[r] - rho) - dzl[r];
+            dtl[r] = (ctl[r] - tl[r] * dyl[r]) / yl[r];
+            if (dtl[r] < 0) ap = fmin(ap, -tl[r] / dtl[r]);
+            if (dyl[r] < 0) ad = fmin(ad, -yl[r] / dyl[r]);
+          }
         } else { dsl[r] = 0; dzl[r] = 0; }
         if (hu[r]) {
-          dsu[r] = -Adx[r] - ru;
-          dzu[r] = (dzu[r] - zu[r] * dsu[r]) / su[r];
+          double cu = dzu[r];
+          dzu[r] = wu[r] + Eu[r] * Adx[r];
+          dsu[r] = (cu - su[r] * dzu[r]) / zu[r];
           if (dsu[r] < 0) ap = fmin(ap, -su[r] / dsu[r]);
           if (dzu[r] < 0) ad = fmin(ad, -zu[r] / dzu[r]);
+          if (elastic) {
+            dyu[r] = -(zu[r] + yu[r] - rho) - dzu[r];
+            dtu[r] = (ctu[r] - tu[r] * dyu[r]) / yu[r];
+            if (dtu[r] < 0) ap = fmin(ap, -tu[r] / dtu[r]);
+            if (dyu[r] < 0) ad = fmin(ad, -yu[r] / dyu[r]);
+          }
         } else { dsu[r] = 0; dzu[r] = 0; }
       }
       if (pass == 0) {
         double a = fmin(ap, ad), mua = 0;
         for (long r = 0; r < m; ++r) {
-          if (hl[r]) mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r]);
-          if (hu[r]) mua += (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r]);
+          if (hl[r]) mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r])
+                            + (tl[r] + a * dtl[r]) * (yl[r] + a * dyl[r]);
+          if (hu[r]) mua += (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r])
+                            + (tu[r] + a * dtu[r]) * (yu[r] + a * dyu[r]);
         }
         mua /= ncomp;
         double sg = mua / mu;
@@ -301,22 +361,35 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
       double a = fmin(1.0, 0.995 * fmin(ap, ad));
       for (long i = 0; i < n; ++i) x[i] += a * dx[i];
       for (long r = 0; r < m; ++r) {
-        if (hl[r]) { sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; }
-        if (hu[r]) { su[r] += a * dsu[r]; zu[r] += a * dzu[r]; }
+        if (hl[r]) { sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; tl[r] += a * dtl[r]; yl[r] += a * dyl[r]; }
+        if (hu[r]) { su[r] += a * dsu[r]; zu[r] += a * dzu[r]; tu[r] += a * dtu[r]; yu[r] += a * dyu[r]; }
       }
     }
   }
-  if (status != 0 && best <= 1e3 * tol) {   /* stalled at the solution's accuracy limit */
+  if (status == 1 && best <= 1e3 * tol) {   /* stalled at the solution's accuracy limit */
     memcpy(x, xb, sizeof(double) * n);
-    memcpy(zl, zlb, sizeof(double) * m);
-    memcpy(zu, zub, sizeof(double) * m);
+    memcpy(zl, zlb, mm);
+    memcpy(zu, zub, mm);
     status = 0;
   }
-  if (zl_out) memcpy(zl_out, zl, sizeof(double) * m);
-  if (zu_out) memcpy(zu_out, zu, sizeof(double) * m);
+  for (long i = 0; i < n && status == 0; ++i)
+    if (!isfinite(x[i])) status = 3;
+  if (viol_out) {  /* how far the (linearised) rows give way at the end */
+    double v = 0;
+    mult_A(m, W, c0, Ar, x, Ax);
+    for (long r = 0; r < m; ++r) {
+      if (hl[r]) v = fmax(v, l[r] - Ax[r]);
+      if (hu[r]) v = fmax(v, Ax[r] - u[r]);
+    }
+    *viol_out = v;
+  }
+  if (zl_out) memcpy(zl_out, zl, mm);
+  if (zu_out) memcpy(zu_out, zu, mm);
   *iters_out = it;
   free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax); free(Adx);
   free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
+  free(tl); free(tu); free(yl); free(yu); free(dtl); free(dtu); free(dyl); free(dyu);
+  free(ctl); free(ctu); free(wl); free(wu); free(El); free(Eu);
   free(w); free(D); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
   return status;
 }

@@ -31,7 +31,8 @@ def _load():
                       ctypes.c_long, ctypes.c_long, P(ctypes.c_long), P(ctypes.c_double),
                       P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_double),
                       P(ctypes.c_double), P(ctypes.c_double), ctypes.c_double,
-                      ctypes.c_long, P(ctypes.c_long), ctypes.c_long]
+                      ctypes.c_long, P(ctypes.c_long), ctypes.c_long, ctypes.c_double,
+                      P(ctypes.c_double)]
         f.restype = ctypes.c_int
         _lib = lib
     return _lib
@@ -41,13 +42,19 @@ def available() -> bool:
     return _load() is not None
 
 
-STATUS = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded", 2: "Factorization_Failed"}
+STATUS = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded", 2: "Factorization_Failed",
+          3: "Non_Finite"}
 
 
 def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.ndarray,
           hi: np.ndarray, x0: np.ndarray, tol: float = 1e-9, max_iter: int = 100,
-          z0: tuple[np.ndarray, np.ndarray] | None = None):
+          z0: tuple[np.ndarray, np.ndarray] | None = None, elastic: float = 0.0,
+          info: dict | None = None):
     """Solve the banded QP; returns (x, z_lower, z_upper, status string, iterations).
+
+    ``elastic`` > 0 makes every row elastic with that l1 penalty per unit of violation
+    (the QP is then always feasible; see ``_bandqp.c``); ``info``, when given, receives
+    ``violation``: the largest amount by which a row gives way at the solution.
 
     ``Hb`` (b + 1, n) lower band of H (``Hb[d, i] = H[i + d, i]``); ``c0`` (m,) first
     column of each row of A, ``Ar`` (m, W) its values; ``lo``/``hi`` (m,) bounds (use
@@ -67,6 +74,7 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     zl = np.zeros(m) if z0 is None else np.array(z0[0], dtype=float, copy=True)
     zu = np.zeros(m) if z0 is None else np.array(z0[1], dtype=float, copy=True)
     it = ctypes.c_long(0)
+    viol = ctypes.c_double(0.0)
     dp = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
     c0 = np.ascontiguousarray(c0, dtype=np.int64)
     Ar = np.ascontiguousarray(Ar, dtype=float)
@@ -76,5 +84,10 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     st = lib.bandqp_solve(n, b, dp(HbT), dp(q), m, W,
                           c0.ctypes.data_as(ctypes.POINTER(ctypes.c_long)), dp(Ar), dp(lo),
                           dp(hi), dp(x), dp(zl), dp(zu), tol, max_iter, ctypes.byref(it),
-                          int(z0 is not None))
-    return x, zl, zu, STATUS.get(st, str(st)), int(it.value)
+                          int(z0 is not None), float(elastic), ctypes.byref(viol))
+    status = STATUS.get(st, str(st))
+    if status == "Solve_Succeeded" and not np.all(np.isfinite(x)):
+        status = "Non_Finite"        # never hand a non-finite step on as a solution
+    if info is not None:
+        info["violation"] = float(viol.value)
+    return x, zl, zu, status, int(it.value)

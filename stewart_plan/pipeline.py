@@ -96,14 +96,11 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
     t0 = time.perf_counter()
     base = problem.base_trajectory()
     ref = problem.reference(base)
-    initial = None
-    if problem.initial == "home":
-        initial = _home_state(kin, base)
     opts = problem.planner
     if progress and opts.horizon:
         from dataclasses import replace
         opts = replace(opts, progress=True)
-    plan = plan_motion(kin, base, ref, opts, initial=initial, source=problem.source)
+    plan = plan_motion(kin, base, ref, opts, initial=problem.initial, source=problem.source)
     t1 = time.perf_counter()
     chk = feasibility.check_poses(kin, plan.t, plan.upper, plan.base,
                                   upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,
@@ -122,19 +119,6 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
     return PlanResult(problem=problem, plan=plan, check=chk, baseline=bl, baseline_check=blc,
                       residual=plan.residual_stats(),
                       timings={"plan_s": t1 - t0, "check_s": t2 - t1})
-
-
-def _home_state(kin: Kinematics, base) -> np.ndarray:
-    """Upper state at t0 with every leg at its home length and at rest, riding the base."""
-    from .kinematics import _home_on_base
-    qB = base.pose[:1]
-    qU = _home_on_base(kin.platform.home_pose(), qB)
-    st = kin.inverse(qU, qB)
-    JU, JB = st.jacobian_upper[0], st.jacobian_lower[0]
-    rU = -np.linalg.solve(JU, JB @ base.rate[0])
-    st2 = kin.inverse(qU[0], qB[0], rU, base.rate[0], np.zeros(6), np.zeros(6))
-    aU = -np.linalg.solve(JU, st2.acceleration + JB @ base.acc[0])
-    return np.concatenate([qU[0], rU, aU])
 
 
 def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:

@@ -49,21 +49,35 @@ from typing import Iterable, Sequence
 import casadi as ca
 import numpy as np
 
-from .errors import SolverError, input_error
+from .errors import input_error
 from .files import POSE_DOFS, knot_period
 from .geometry import DEG, Platform
 from .kinematics import Kinematics, LegStates, rate_expressions
 
-__all__ = ["Reference", "PlannerOptions", "Plan", "Baseline", "plan_motion",
+__all__ = ["Reference", "PlannerOptions", "Plan", "Baseline", "plan_motion", "ride_states",
+           "start_violation", "INITIAL_MODES",
            "baseline", "hold_reference", "path_reference", "apply_washout",
            "residual_stats"]
 
+import os
+_DEBUG = bool(os.environ.get("STEWART_PLAN_DEBUG"))
+#: exact inversion breaking no row by more than this (normalised, 1 = at the bound)
+#: starts the SQP from itself; beyond it the start is riding the base (see plan_window)
+_MILD = 1.5
 # B-spline stencils (value, rate, acceleration) on control points k, k+1, k+2
 _C0 = np.array([1.0, 4.0, 1.0]) / 6.0
 _C1 = np.array([-1.0, 0.0, 1.0]) / 2.0      # / dt
 _C2 = np.array([1.0, -2.0, 1.0])            # / dt^2
 _C3 = np.array([-1.0, 3.0, -3.0, 1.0])      # / dt^3
 _SI_TO_FILE = np.array([1e3, 1e3, 1e3, 1 / DEG, 1 / DEG, 1 / DEG])  # m->mm, rad->deg
+# Leg jerk at the two ends of a knot interval [t_k, t_k + h], from the quintic Hermite
+# through the knot states (l, v, a)_k and (l, v, a)_k+1: coefficients on
+# (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-3, h^-2, h^-1, h^-3, h^-2, h^-1).
+# The mean jerk (a_k+1 - a_k)/h alone does not bound the jerk *inside* the interval,
+# which the IK's nonlinearity tilts by several % of the limit when the plan rides it
+# (so ruckig would reach the next knot late); the end values of the quintic do.
+_JERK_ENDS = np.array([[-60.0, -36.0, -9.0, 60.0, -24.0, 3.0],
+                       [-60.0, -24.0, -3.0, 60.0, -36.0, 9.0]])
 
 
 # --------------------------------------------------------------------------- containers
@@ -519,7 +533,8 @@ class _Problem:
 
     # -- rows
     def all_row_values(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Normalised violation of every row: (K, ng) knot rows and (K-1, 6) jerk rows.
+        """Normalised violation of every row: (K, ng) knot rows and (K-1, 12) jerk rows
+        (leg jerk at the start, columns 0-5, and at the end, 6-11, of each knot interval).
 
         Value 1 = at the (margin) bound, > 1 = beyond it.
         """
@@ -534,12 +549,23 @@ class _Problem:
             j = self.model.names.index("cos_tilt") * 6
             lo = self.glo[j:j + 6]
             knot[:, j:j + 6] = (1 - g[:, j:j + 6]) / (1 - lo)
-        a = g[:, 24:30]
-        jerk = np.abs(np.diff(a, axis=0)) / (self.jmax * self.dt)
+        jerk = np.abs(self.interval_jerk(g)) / self.jmax
         return knot, jerk
 
+    def interval_jerk(self, g: np.ndarray) -> np.ndarray:
+        """(K-1, 12) leg jerk (m/s^3) at the start (0-5) and end (6-11) of each knot
+        interval, from the knot rows of ``g`` (see ``_JERK_ENDS``)."""
+        L, V, A = g[:, 0:6], g[:, 18:24], g[:, 24:30]
+        h = self.dt
+        out = np.empty((max(self.K - 1, 0), 12))
+        for side in (0, 1):
+            c = _JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
+            out[:, 6 * side:6 * side + 6] = (c[0] * L[:-1] + c[1] * V[:-1] + c[2] * A[:-1]
+                                             + c[3] * L[1:] + c[4] * V[1:] + c[5] * A[1:])
+        return out
+
     def select(self, knot_rows: np.ndarray, jerk_rows: np.ndarray):
-        """Fix the selected rows (boolean masks (K, ng), (K-1, 6)) and build sparsity."""
+        """Fix the selected rows (boolean masks (K, ng + 1), (K-1, 12)) and build sparsity."""
         free = self.free_cp
         # rows that no free control point can move are dropped (a point with zero
         # basis weight at a knot does not move it)
@@ -556,7 +582,7 @@ class _Problem:
         r1 = np.repeat(np.arange(kk.size), 24)
         cp1 = np.repeat(self.cps[kk], 6, axis=1).reshape(-1)
         dof1 = np.tile(np.arange(6), kk.size * 4)
-        r2 = kk.size + np.repeat(np.arange(jk.size), 30)
+        r2 = kk.size + np.repeat(np.arange(jk.size), 30)   # jerk rows: knots k and k+1
         cp2 = np.repeat(self.j[jk][:, None] + np.arange(5)[None, :], 6, axis=1).reshape(-1)
         dof2 = np.tile(np.arange(6), jk.size * 5)
         rows = np.concatenate([r1, r2])
@@ -571,7 +597,7 @@ class _Problem:
         sc = self.gsc[cc]
         lo = self.glo[cc] / sc
         hi = self.ghi[cc] / sc
-        jl = np.full(jk.size, -self.jmax * self.dt / self.model.platform.max_accel)
+        jl = np.full(jk.size, -self.jmax / self.model.platform.max_jerk)
         self.lbg = np.concatenate([lo, jl])
         self.ubg = np.concatenate([hi, -jl])
         self._cache_x = None
@@ -586,7 +612,7 @@ class _Problem:
     def row_ids(self) -> np.ndarray:
         """A unique integer per selected row (to carry multipliers between rounds)."""
         return np.concatenate([self.kk * self.ngx + self.cc,
-                               self.K * self.ngx + self.jk * 6 + self.ji])
+                               self.K * self.ngx + self.jk * 12 + self.ji])
 
     def _eval_cached(self, x):
         x = np.asarray(x, float).ravel()
@@ -599,9 +625,22 @@ class _Problem:
     def g_values(self, x) -> np.ndarray:
         _, g, _ = self._eval_cached(x)
         vals = g[self.kk, self.cc] / self.gsc[self.cc]
-        a = g[:, 24:30]
-        jv = (a[self.jk + 1, self.ji] - a[self.jk, self.ji]) / self.model.platform.max_accel
+        jv = self._jerk_rows_values(g)
         return np.concatenate([vals, jv])
+
+    def _jerk_coefficients(self) -> np.ndarray:
+        """(n_sel_jerk, 6) coefficients of the selected jerk rows on (l, v, a)_k, (l, v, a)_k+1,
+        divided by max_jerk (rows are jerk / max_jerk)."""
+        h = self.dt
+        c = _JERK_ENDS[self.ji // 6] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
+        return c / self.model.platform.max_jerk
+
+    def _jerk_rows_values(self, g: np.ndarray) -> np.ndarray:
+        leg = self.ji % 6
+        c = self._jerk_coefficients()
+        k0, k1 = self.jk, self.jk + 1
+        return (c[:, 0] * g[k0, leg] + c[:, 1] * g[k0, 18 + leg] + c[:, 2] * g[k0, 24 + leg]
+                + c[:, 3] * g[k1, leg] + c[:, 4] * g[k1, 18 + leg] + c[:, 5] * g[k1, 24 + leg])
 
     def _blocks(self, k: np.ndarray, Jr: np.ndarray) -> np.ndarray:
         """d(row)/d(control points j_k .. j_k+3) (n, 4, 6) from d(row)/dy (n, 18)."""
@@ -621,9 +660,15 @@ class _Problem:
         blk = self._blocks(self.kk, Jr)                                    # (n, 4, 6)
         jb = np.zeros((self.jk.size, 5, 6))
         if self.jk.size:
-            amax = self.model.platform.max_accel
-            a1 = self._blocks(self.jk + 1, J[self.jk + 1, 24 + self.ji, :] / amax)
-            a0 = self._blocks(self.jk, J[self.jk, 24 + self.ji, :] / amax)
+            leg = self.ji % 6
+            c = self._jerk_coefficients()
+            k0, k1 = self.jk, self.jk + 1
+            d0 = (c[:, 0:1] * J[k0, leg, :] + c[:, 1:2] * J[k0, 18 + leg, :]
+                  + c[:, 2:3] * J[k0, 24 + leg, :])
+            d1 = (c[:, 3:4] * J[k1, leg, :] + c[:, 4:5] * J[k1, 18 + leg, :]
+                  + c[:, 5:6] * J[k1, 24 + leg, :])
+            a0 = -self._blocks(k0, d0)     # jb = a1 - a0 below
+            a1 = self._blocks(k1, d1)
             off = (self.j[self.jk + 1] - self.j[self.jk])                  # 0 or 1
             jb[:, 0:4] -= a0
             jb[off == 0, 0:4] += a1[off == 0]
@@ -771,15 +816,117 @@ def _violation_mask(prob: _Problem, g: np.ndarray, level: float) -> tuple[np.nda
     return knot > level, jerk > level
 
 
+def ride_states(kin: Kinematics, base) -> np.ndarray:
+    """(K, 18) upper states (pose, rate, acc, SI) with every leg at mid-stroke and at rest:
+    the platform riding the base at its home pose.
+
+    Always within every limit (legs still at mid-stroke), so it is the plan of last
+    resort, the ``"home"`` initial state and the seed of the planner's initial guess.
+    Rates and accelerations follow from the exact Jacobians: l' = J_U q_U' + J_B q_B' = 0
+    and l'' = J_U q_U'' + (terms in the rates) + J_B q_B'' = 0.
+    """
+    from .kinematics import _home_on_base
+    qB = np.asarray(base.pose, float)
+    rB, aB = np.asarray(base.rate, float), np.asarray(base.acc, float)
+    qU = _home_on_base(kin.platform.home_pose(), qB)
+    st = kin.inverse(qU, qB)
+    JU, JB = st.jacobian_upper, st.jacobian_lower
+    rU = -np.linalg.solve(JU, np.einsum("kij,kj->ki", JB, rB)[..., None])[..., 0]
+    z = np.zeros_like(qU)
+    st2 = kin.inverse(qU, qB, rU, rB, z, z)     # acceleration = the rate terms only
+    aU = -np.linalg.solve(JU, (st2.acceleration + np.einsum("kij,kj->ki", JB, aB))[..., None])[..., 0]
+    return np.hstack([qU, rU, aU])
+
+
+def _quasi_interpolant(f: np.ndarray, m: int, ncp: int) -> np.ndarray:
+    """Control points (ncp, 6) of a cubic B-spline (one interval per m knots) close to the
+    knot values f (K, 6): c_i = (8 f(s_i) - f(s_i - h) - f(s_i + h)) / 6 at the interval
+    starts s_i = (i - 1) m (the standard quasi-interpolant, exact for cubics); beyond the
+    ends f is continued by point reflection (keeps its value and slope there)."""
+    K = f.shape[0]
+
+    def at(j):
+        lo, hi = j < 0, j > K - 1
+        jj = np.clip(j, 0, K - 1)
+        out = f[jj].copy()
+        out[lo] = 2 * f[0] - f[np.clip(-j[lo], 0, K - 1)]
+        out[hi] = 2 * f[K - 1] - f[np.clip(2 * (K - 1) - j[hi], 0, K - 1)]
+        return out
+
+    s = (np.arange(ncp) - 1) * m
+    return (8 * at(s) - at(s - m) - at(s + m)) / 6
+
+
+def _guess(kin, ref: Reference, base, core: np.ndarray, free_cp: np.ndarray, d_fixed,
+           m: int, ramp_s: float) -> np.ndarray:
+    """Initial control points (ncp, 6): ride the base at home where exact inversion
+    breaks a limit (``core`` knots), blended smoothly into exact inversion over
+    ``ramp_s`` s around it.  Riding keeps every limit, so the SQP starts near a
+    limit-keeping point and its first QPs are feasible; zero deviation (exact inversion)
+    would start it where the limits are broken by far, and from a fixed start that is
+    off the reference it would jump."""
+    t = ref.t
+    dt = float(t[1] - t[0])
+    n = max(int(round(ramp_s / dt)), 1)
+    # distance (in knots) of every knot to the nearest core knot
+    k = np.arange(t.size)
+    idx = np.flatnonzero(core)
+    pos = np.searchsorted(idx, k)
+    left = idx[np.clip(pos - 1, 0, idx.size - 1)]
+    right = idx[np.clip(pos, 0, idx.size - 1)]
+    dist = np.minimum(np.abs(k - left), np.abs(right - k))
+    s = np.clip(1.0 - dist / n, 0.0, 1.0)
+    lam = s * s * (3 - 2 * s)                                  # smoothstep
+    ride = ride_states(kin, base)
+    dev = (ride[:, :6] - ref.pose) * lam[:, None]
+    d = _quasi_interpolant(dev, m, d_fixed.shape[0])
+    # the start exactly: the blended deviation's state at the first knot
+    d0 = lam[0] * (ride[0] - np.concatenate([ref.pose[0], ref.rate[0], ref.acc[0]]))
+    d[:3] = _initial_control_points(d0[0:6], d0[6:12], d0[12:18], m * dt)
+    return np.where(free_cp[:, None], d, d_fixed)
+
+
+def _exact_problem(prob: _Problem) -> _Problem:
+    """The same transcription with every margin zero: what 'keeps every limit' means."""
+    o = replace(prob.opts, stroke_margin=0.0, joint_margin=0.0, speed_margin=0.0,
+                accel_margin=0.0, jerk_margin=0.0, singularity_margin=0.0)
+    return _Problem(prob.model, o, prob.dt, prob.ref, prob.B, prob.d_fixed, prob.free_cp,
+                    prob.m)
+
+
+def _keeps_limits(exact: _Problem, g: np.ndarray) -> bool:
+    return _worst_violation(exact, g) <= 1e-9
+
+
+def _worst_violation(exact: _Problem, g: np.ndarray) -> float:
+    """Largest excess over a limit, as a fraction of the row's half range (0: every
+    limit kept; inf for NaN)."""
+    if not np.all(np.isfinite(g)):
+        return math.inf
+    kv, jv = exact.all_row_values(g)
+    return max(float(kv.max(initial=0.0)), float(jv.max(initial=0.0))) - 1.0
+
+
+def _margin_problem(model, opts, dt, ref, B, d_fixed, free_cp, m, scale: float) -> _Problem:
+    o = replace(opts, stroke_margin=opts.stroke_margin * scale,
+                joint_margin=opts.joint_margin * scale, speed_margin=opts.speed_margin * scale,
+                accel_margin=opts.accel_margin * scale, jerk_margin=opts.jerk_margin * scale,
+                singularity_margin=opts.singularity_margin * scale)
+    return _Problem(model, o, dt, ref, B, d_fixed, free_cp, m)
+
+
 def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
-                d_init: np.ndarray, guess: np.ndarray | None = None
-                ) -> tuple[np.ndarray, dict]:
-    """Solve one window; ``d_init`` (3, 6) fixes its first three control points.
+                d_init: np.ndarray, guess: np.ndarray | None = None,
+                free_start: bool = False) -> tuple[np.ndarray, dict]:
+    """Solve one window; ``d_init`` (3, 6) fixes its first three control points, or,
+    with ``free_start``, is only their initial guess and the optimizer chooses the
+    initial state (the start of the reference is out of reach).
 
     ``guess`` (ncp, 6): a start for the free control points (e.g. the overlap of the
-    previous receding-horizon window), default zero deviation (exact inversion).
+    previous receding-horizon window), default :func:`_guess`.
 
-    Returns the control points (ncp, 6) and solver statistics.
+    Returns the control points (ncp, 6) and solver statistics: ``success`` (converged),
+    ``feasible`` (the returned points keep every limit, also when not converged).
     """
     model = _model(kin.platform)
     K = ref.t.size
@@ -795,11 +942,13 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     knot_v, jerk_v = _violation_mask(probe, g0, 1.0)
     bad_knots = knot_v.any(axis=1)
     bad_knots[:-1] |= jerk_v.any(axis=1)
-    stats = {"status": "reference_feasible", "success": True, "iterations": 0,
-             "solve_time_s": 0.0, "setup_time_s": 0.0, "rows": 0, "variables": 0,
-             "rounds": 0, "windows": []}
-    if not bad_knots.any():
+    stats = {"status": "reference_feasible", "success": True, "feasible": True,
+             "iterations": 0, "solve_time_s": 0.0, "setup_time_s": 0.0, "rows": 0,
+             "variables": 0, "rounds": 0, "windows": []}
+    if not bad_knots.any() and not free_start:
         return d_fixed, stats
+    if free_start:
+        bad_knots[0] = True
     # free control points: windows around the bad knots, plus buffers
     if opts.windows:
         free_knots = _dilate(bad_knots, int(round(opts.buffer / dt)))
@@ -808,43 +957,119 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     free_cp = np.zeros(ncp, bool)
     for i in range(4):
         free_cp[probe.cps[free_knots, i]] = True
-    free_cp[:3] = False
+    free_cp[:3] = free_start
     edges = np.flatnonzero(np.diff(np.concatenate([[0], free_knots.astype(int), [0]])))
     stats["windows"] = [[float(ref.t[s_]), float(ref.t[min(e, K) - 1])] for s_, e in
                         zip(edges[::2], edges[1::2])]
     prob = _Problem(model, opts, dt, ref, B, d_fixed, free_cp, m)
-    half = _Problem(model, replace(opts, stroke_margin=opts.stroke_margin / 2,
-                                   joint_margin=opts.joint_margin / 2,
-                                   speed_margin=opts.speed_margin / 2,
-                                   accel_margin=opts.accel_margin / 2,
-                                   jerk_margin=opts.jerk_margin / 2,
-                                   singularity_margin=opts.singularity_margin / 2),
-                    dt, ref, B, d_fixed, free_cp, m)
+    half = _margin_problem(model, opts, dt, ref, B, d_fixed, free_cp, m, 0.5)
+    exact = _exact_problem(prob)
+    off_start = bool(np.any(d_init != 0) or free_start)
+    kv0, jv0 = probe.all_row_values(g0)
+    mild = max(kv0.max(initial=0.0), jv0.max(initial=0.0)) < _MILD
+    given = np.zeros(ncp, bool) if guess is None else np.all(np.isfinite(guess), axis=1)
+    if not given.all():
+        # Exact inversion (zero deviation) is the better start where it breaks the
+        # limits only mildly; far beyond them, or from a start off the reference, ride
+        # the base at home there instead (see _guess).
+        if mild and not off_start:
+            fill = d_fixed
+        else:
+            core = bad_knots.copy()
+            core[0] |= off_start            # a start off the reference rides out of it
+            fill = _guess(kin, ref, base, core, free_cp, d_fixed, m, opts.buffer)
+        guess = fill if guess is None else np.where(given[:, None], guess, fill)
+    x = np.asarray(guess, float)[free_cp].ravel()
     # short windows under IPOPT: every row at once is cheaper than rounds of row generation
     level = opts.active_threshold if (K > opts.all_rows_below or opts.solver == "sqp") \
         else -1.0
-    sel_k, sel_j = _violation_mask(prob, g0, level)
-    x = np.zeros(prob.nx) if guess is None else np.asarray(guess, float)[free_cp].ravel()
+    _, g_guess, _ = prob.evaluate(prob.control_points(x))
+    sel_k, sel_j = _violation_mask(prob, np.where(np.isfinite(g_guess), g_guess, 1e9), level)
+    s0k, s0j = _violation_mask(prob, g0, level)      # and those exact inversion breaks
+    sel_k |= s0k
+    sel_j |= s0j
+    best = _Best(prob, exact)
+    best.offer(x, "initial guess")
+    failures = []
     if opts.solver == "sqp":
         from . import bandqp
         if bandqp.available():
-            x_sqp, info = _solve_sqp(prob, half, x, sel_k, sel_j, level, max_sqp=opts.max_iter)
+            x_sqp, info = _solve_sqp(prob, half, x, sel_k, sel_j, level, max_sqp=opts.max_iter,
+                                     best=best)
             if info["success"]:
                 stats.update(info)
                 return prob.control_points(x_sqp), stats
-            stats["sqp_fallback"] = info["status"]   # fall back to IPOPT below
+            failures.append(f"sqp: {info['status']}")
+            stats["sqp_fallback"] = info["status"]
+            stats.update(iterations=info["iterations"], solve_time_s=info["solve_time_s"],
+                         qp_iterations=info["qp_iterations"])
             if not opts.ipopt_fallback:
-                stats.update(status=info["status"], success=False,
-                             iterations=info["iterations"],
-                             solve_time_s=info["solve_time_s"])
-                return prob.control_points(x_sqp), stats
+                return best.answer(stats, failures)
             if K <= opts.all_rows_below:
                 level = -1.0
                 sel_k, sel_j = _violation_mask(prob, g0, level)
+    x_ip, info = _ipopt_rounds(prob, half, x, sel_k, sel_j, level, best)
+    for key in ("iterations", "solve_time_s", "setup_time_s"):
+        stats[key] = stats.get(key, 0) + info[key] if key in stats and "sqp_fallback" in stats \
+            else info[key]
+    stats.update(rows=info["rows"], variables=info["variables"], rounds=info["rounds"])
+    if info["success"]:
+        stats.update(status=info["status"], success=True, feasible=True)
+        return prob.control_points(x_ip), stats
+    failures.append(f"ipopt: {info['status']}")
+    return best.answer(stats, failures)
+
+
+class _Best:
+    """The lowest-cost limit-keeping iterate seen so far (the answer when no solver
+    converges: iterations running out must not lose a plan that keeps every limit)."""
+
+    def __init__(self, prob: _Problem, exact: _Problem):
+        self.prob, self.exact = prob, exact
+        self.x, self.cost, self.source = None, math.inf, None
+        self._A = prob.cost_terms()
+
+    def cost_of(self, x: np.ndarray) -> float:
+        nres, rows, cols, vals, b = self._A
+        r = b + np.bincount(rows, vals * x[cols], minlength=nres)
+        return float(r @ r)
+
+    def offer(self, x: np.ndarray, source: str, g: np.ndarray | None = None) -> None:
+        """Keep ``x`` if it keeps every limit and costs less; ``g`` its constraint values
+        (K, ngx) when the caller has them."""
+        if not np.all(np.isfinite(x)):
+            return
+        if g is None:
+            _, g, _ = self.exact.evaluate(self.prob.control_points(x))
+        if not _keeps_limits(self.exact, g):
+            return
+        c = self.cost_of(x)
+        if c < self.cost:
+            self.x, self.cost, self.source = np.array(x, float), c, source
+
+    def answer(self, stats: dict, failures: list[str]) -> tuple[np.ndarray, dict]:
+        """The best iterate (not converged, every limit kept), or no answer (``x`` None)."""
+        stats["success"] = False
+        if self.x is None:
+            stats.update(status="; ".join(failures) + "; no limit-keeping iterate",
+                         feasible=False)
+            return None, stats
+        stats.update(status="; ".join(failures) + f"; best limit-keeping iterate ({self.source})",
+                     feasible=True)
+        return self.prob.control_points(self.x), stats
+
+
+def _ipopt_rounds(prob: _Problem, half: _Problem, x: np.ndarray, sel_k, sel_j, level: float,
+                  best: _Best) -> tuple[np.ndarray, dict]:
+    """IPOPT with row generation: solve on the selected rows, add the rows the solution
+    uses up more than half the margin of, again (at most ``max_rounds``)."""
+    opts = prob.opts
+    dt = prob.dt
     total_solve = total_setup = 0.0
     iters = 0
     info = {}
     lam, ids = None, None
+    rnd = 0
     for rnd in range(opts.max_rounds):
         prob.select(sel_k, sel_j)
         new_ids = prob.row_ids()
@@ -869,10 +1094,11 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         total_solve += info["solve_time_s"]
         total_setup += info["setup_time_s"]
         iters += info["iterations"]
-        if not info["success"]:
+        best.offer(x, f"ipopt round {rnd + 1}")
+        if not info["success"] or not np.all(np.isfinite(x)):
+            info["success"] = False
             break
-        d = prob.control_points(x)
-        _, g, _ = prob.evaluate(d)
+        _, g, _ = prob.evaluate(prob.control_points(x))
         # Another round only for rows that use up more than half of their margin: the
         # margins are there to absorb exactly this, so a row just past its margin
         # bound still keeps the limit by a clear distance.
@@ -881,15 +1107,20 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         new_j = jv & ~sel_j
         if not new_k.any() and not new_j.any():
             break
-        # add the violated rows and, near them, the rows that come close to a bound
-        grow = int(round(0.1 / dt))
-        kvals, jvals = prob.all_row_values(g)
-        sel_k |= new_k | (_dilate_rows(new_k, grow) & (kvals > level * 0.5))
-        sel_j |= new_j | (_dilate_rows(new_j, grow) & (jvals > level * 0.5))
-    stats.update(info)
-    stats.update(solve_time_s=total_solve, setup_time_s=total_setup, iterations=iters,
-                 rounds=rnd + 1)
-    return prob.control_points(x), stats
+        sel_k, sel_j = _grow_selection(prob, g, sel_k, sel_j, new_k, new_j, level)
+    info.update(solve_time_s=total_solve, setup_time_s=total_setup, iterations=iters,
+                rounds=rnd + 1)
+    return x, info
+
+
+def _grow_selection(prob: _Problem, g: np.ndarray, sel_k, sel_j, new_k, new_j, level: float):
+    """Add the rows found beyond half their margin and, within 0.1 s of them, the rows
+    that come close to a bound (the row-generation step of both solvers)."""
+    grow = int(round(0.1 / prob.dt))
+    kvals, jvals = prob.all_row_values(g)
+    sel_k = sel_k | new_k | (_dilate_rows(new_k, grow) & (kvals > level * 0.5))
+    sel_j = sel_j | new_j | (_dilate_rows(new_j, grow) & (jvals > level * 0.5))
+    return sel_k, sel_j
 
 
 def _banded_cost(prob: _Problem):
@@ -905,16 +1136,18 @@ def _banded_cost(prob: _Problem):
 
 def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
                sel_j: np.ndarray, level: float, max_sqp: int = 30,
-               step_tol: float = 1e-8) -> tuple[np.ndarray, dict]:
+               step_tol: float = 1e-8, best: "_Best | None" = None) -> tuple[np.ndarray, dict]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
     Each iteration linearises the selected rows, solves the QP for the step, takes it
     with a backtracking line search on an l1 merit function, and adds the rows that
     use up more than half their margin; it ends when the step is negligible and no row
-    is missing.
+    is missing.  Every accepted iterate is offered to ``best`` (the limit-keeping
+    answer should the iterations run out).
     """
     from . import bandqp
     t0 = time.perf_counter()
+    exact = best.exact if best is not None else _exact_problem(prob)
     hr, hc, hv, cgrad = _banded_cost(prob)
     W = 30
     b = max(W - 1, int(np.max(hr - hc)) if hr.size else 0)
@@ -932,10 +1165,15 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
     qp_tol = 1e-8
     z_prev = None
     warm_ok = False   # a warm start pays only once the steps are small and the rows settled
+    it = 0
+    screens = 0
     for it in range(max_sqp):
         prob.select(sel_k, sel_j)
         g = prob.g_values(x)
         vals = prob.jacobian_triplets(x)
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(vals))):
+            status = "Non_Finite_Constraints"
+            break
         rows, cols = prob.jac_rows, prob.jac_cols
         m = prob.ng_sel
         c0 = np.full(m, prob.nx, dtype=np.int64)
@@ -963,36 +1201,69 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
         if qst != "Solve_Succeeded":
             status = "QP_" + qst
             break
+        if not np.all(np.isfinite(dx)):
+            status = "QP_Non_Finite_Step"
+            break
+        # Rows the full step would break that the QP did not hold: add them and solve
+        # the QP again at the same point (a few times at most), so the step is not cut
+        # to nothing by the line search below for want of a row.
+        if screens < 6:
+            _, gstep, _ = prob._eval_cached(x + dx)
+            kv, jv = _violation_mask(half, np.where(np.isfinite(gstep), gstep, 1e9), 1.0 + 1e-9)
+            new_k, new_j = kv & ~sel_k, jv & ~sel_j
+            if new_k.any() or new_j.any():
+                screens += 1
+                sel_k, sel_j = _grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j, level)
+                continue
+        screens = 0
         rho = max(rho, 2.0 * float(np.max(np.abs(zl - zu), initial=0.0)))
 
         def merit(xv, gv):
             viol = np.maximum(prob.lbg - gv, 0) + np.maximum(gv - prob.ubg, 0)
-            return cost(xv)[0] + rho * viol.sum()
+            v = cost(xv)[0] + rho * viol.sum()
+            return v if np.isfinite(v) else math.inf   # a NaN trial point is rejected
 
         m0 = merit(x, g)
+        v0 = _worst_violation(exact, prob._eval_cached(x)[1])
         alpha = 1.0
-        for _ in range(8):
+        xn = x
+        for _ in range(16):
             xn = x + alpha * dx
-            gn = prob.g_values(xn)
-            if merit(xn, gn) <= m0 + 1e-12 * abs(m0) or alpha < 0.02:
+            mn = merit(xn, prob.g_values(xn))
+            # Keep the iterates from breaking the limits further than they already do
+            # (every row, not only the selected ones): a full Gauss-Newton step from a
+            # limit-keeping point can land far outside, where the next linearisation
+            # has no feasible QP.
+            vn = _worst_violation(exact, prob._eval_cached(xn)[1])
+            if vn <= max(v0, 0.0) + 1e-9 and (mn <= m0 + 1e-12 * abs(m0) or alpha < 0.02):
                 break
             alpha *= 0.5
+        else:
+            status = "Line_Search_Failed"
+            break
         x = xn
         step = float(np.max(np.abs(alpha * dx), initial=0.0))
         # rows missing from the selection? (every row is in the cached evaluation at x)
         _, gfull, _ = prob._eval_cached(x)
+        if best is not None:
+            best.offer(x, f"sqp iteration {it + 1}", gfull)
         kv, jv = _violation_mask(half, gfull, 1.0 + 1e-9)
         new_k, new_j = kv & ~sel_k, jv & ~sel_j
         warm_ok = step < 1e-5 and not (new_k.any() or new_j.any())
+        if _DEBUG:
+            print(f"sqp {it}: alpha {alpha:.3g} step {step:.3g} qp {qst} {qit} rows {prob.ng_sel} "
+                  f"new {int(new_k.sum() + new_j.sum())} viol {vn:.3g} cost {f0:.6g}")
         if new_k.any() or new_j.any():
-            grow = int(round(0.1 / prob.dt))
-            kvals, jvals = prob.all_row_values(gfull)
-            sel_k = sel_k | new_k | (_dilate_rows(new_k, grow) & (kvals > level * 0.5))
-            sel_j = sel_j | new_j | (_dilate_rows(new_j, grow) & (jvals > level * 0.5))
+            sel_k, sel_j = _grow_selection(prob, gfull, sel_k, sel_j, new_k, new_j, level)
             continue
-        if step < step_tol:
+        f1 = cost(x)[0]
+        # converged: a negligible step, or a small one that no longer lowers the cost
+        # (the Gauss-Newton SQP converges linearly; its last digits are not worth it)
+        if step < step_tol or (step < 1e-4 and abs(f1 - f0) <= 1e-7 * max(abs(f1), 1.0)):
             status = "Solve_Succeeded"
             break
+    if _DEBUG:
+        print(f"sqp end: {status} after {it + 1} iterations, {qp_iters} QP iterations")
     info = {"status": status, "success": status == "Solve_Succeeded", "iterations": it + 1,
             "qp_iterations": qp_iters, "solve_time_s": time.perf_counter() - t0,
             "setup_time_s": 0.0, "rows": int(prob.ng_sel), "variables": int(prob.nx),
@@ -1021,11 +1292,17 @@ def _dilate_rows(mask: np.ndarray, n: int) -> np.ndarray:
 def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: dict,
             m: int) -> Plan:
     dt = _uniform_grid(ref.t)
-    K = ref.t.size
     model = _model(kin.platform)
     prob = _Problem(model, PlannerOptions(), dt, ref, _stack_base(base), d,
                     np.zeros(d.shape[0], bool), m)
-    Y = prob.states(d)
+    return _plan_from_states(kin, ref, base, prob.states(d), solver, d)
+
+
+def _plan_from_states(kin: Kinematics, ref: Reference, base, Y: np.ndarray, solver: dict,
+                      d: np.ndarray | None) -> Plan:
+    """A :class:`Plan` from upper states (K, 18) on the knots."""
+    dt = _uniform_grid(ref.t)
+    K = ref.t.size
     legs = kin.inverse(Y[:, 0:6], base.pose, Y[:, 6:12], base.rate, Y[:, 12:18], base.acc)
     a = legs.acceleration
     jerk = np.zeros((K, 6))
@@ -1039,26 +1316,43 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: dict,
                 platform=kin.platform)
 
 
-def _check_start(kin: Kinematics, ref: Reference, base, y0: np.ndarray, source=None) -> None:
-    """An initial state that breaks a limit cannot start a plan: say which and why."""
+def _ride_plan(kin: Kinematics, ref: Reference, base, solver: dict) -> Plan:
+    """The plan of last resort: ride the base at home (every leg at mid-stroke, at rest),
+    which keeps every limit whatever the base does."""
+    solver = dict(solver, success=False, feasible=True,
+                  status=f"{solver.get('status', 'failed')}; fell back to riding the base "
+                         f"at home (legs at mid-stroke)")
+    solver["fallback"] = "ride_base_at_home"
+    return _plan_from_states(kin, ref, base, ride_states(kin, base), solver, None)
+
+
+#: (row block, unit in messages, factor from SI) for the start check's messages
+_START_UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
+                "gamma": ("gamma", "deg", 1 / DEG), "speed": ("speed", "mm/s", 1e3),
+                "accel": ("acceleration", "mm/s^2", 1e3), "cos_tilt": ("cos(tilt)", "", 1.0)}
+
+
+def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> str | None:
+    """Why the upper state ``y0`` (18,) over the base state ``base0`` (pose, rate, acc at
+    one instant) breaks a limit, in file units, or None when it keeps every limit."""
     model = _model(kin.platform)
-    g, J = model(y0[None, :], _stack_base(base)[:1])
+    p = kin.platform
+    g, J = model(y0[None, :], _stack_base(base0)[:1])
+    if not np.all(np.isfinite(g)):
+        return "the kinematics are not defined there (NaN)"
     lo, hi = model.true_bounds()
     g = g[0]
     cond = float(kin.conditioning_of(J[:, 0:6, 0:6])[0])
-    if cond < kin.platform.min_conditioning:
-        raise input_error(f"the initial state is too close to a singularity: conditioning "
-                          f"{cond:.4g} < min_conditioning {kin.platform.min_conditioning:g} "
-                          f"at t = {ref.t[0]:g} s", source, key="[planner] initial")
+    if cond < p.min_conditioning:
+        return (f"conditioning {cond:.4g} < min_conditioning {p.min_conditioning:g} "
+                f"(too close to a singularity)")
     for c in range(model.ng):
         if g[c] < lo[c] - 1e-12 or g[c] > hi[c] + 1e-12:
-            name = model.names[c // 6]
-            raise input_error(
-                f"the initial state is infeasible: leg {c % 6 + 1} {name} = {g[c]:.6g} outside "
-                f"[{lo[c]:.6g}, {hi[c]:.6g}] (SI) at t = {ref.t[0]:g} s; the reference or the "
-                f"base motion at the start is outside the workspace — start from a reachable "
-                f"state ([planner] initial = \"home\") or a smaller disturbance",
-                source, key="[planner] initial")
+            name, unit, f = _START_UNITS[model.names[c // 6]]
+            off = p.min_length if name == "stroke" else 0.0
+            return (f"leg {c % 6 + 1} {name} {(g[c] - off) * f:.4g} {unit} outside "
+                    f"[{(lo[c] - off) * f:.4g}, {(hi[c] - off) * f:.4g}] {unit}")
+    return None
 
 
 def _window_base(base, sl: slice) -> SimpleNamespace:
@@ -1070,66 +1364,124 @@ def _slice_ref(ref: Reference, sl: slice) -> Reference:
     return Reference(ref.t[sl], ref.pose[sl], ref.rate[sl], ref.acc[sl])
 
 
+INITIAL_MODES = ("auto", "reference", "home")
+
+
+def _resolve_initial(kin, base, reference: Reference, initial, source):
+    """(upper state (18,) at t0 or None for a free start, the report's ``initial`` dict)."""
+    y_ref0 = np.concatenate([reference.pose[0], reference.rate[0], reference.acc[0]])
+    b0 = _window_base(base, slice(0, 1))
+    t0 = float(reference.t[0])
+    if initial is None:
+        initial = "auto"
+    if isinstance(initial, str):
+        if initial not in INITIAL_MODES:
+            raise input_error(f"expected one of {', '.join(INITIAL_MODES)}, got {initial!r}",
+                              source, key="[planner] initial")
+        if initial == "home":
+            y0 = ride_states(kin, b0)[0]
+            return y0, {"mode": "home", "used": "home",
+                        "reason": "legs at mid-stroke and at rest, riding the base"}
+        why = start_violation(kin, b0, y_ref0)
+        if why is None:
+            return y_ref0, {"mode": initial, "used": "reference",
+                            "reason": "the reference's own state at t = 0 keeps every limit"}
+        if initial == "reference":
+            raise input_error(
+                f"the reference's state at t = {t0:g} s is out of reach: {why}; the base "
+                f"motion or the reference at the start is outside the workspace (use "
+                f"initial = \"auto\" to let the planner choose the start, or \"home\")",
+                source, key="[planner] initial")
+        return None, {"mode": "auto", "used": "optimized",
+                      "reason": f"the reference's state at t = {t0:g} s is out of reach "
+                                f"({why}); the planner chose the start"}
+    y0 = np.asarray(initial, float).reshape(18)
+    why = start_violation(kin, b0, y0)
+    if why is not None:
+        raise input_error(f"the given initial state at t = {t0:g} s breaks a limit: {why}",
+                          source, key="initial")
+    return y0, {"mode": "given", "used": "given", "reason": "given by the caller"}
+
+
 def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOptions | None = None,
-                initial: np.ndarray | None = None, source=None) -> Plan:
+                initial="auto", source=None) -> Plan:
     """Plan the upper world trajectory over the horizon.
 
     ``base``: the lower platform on the knot grid, with ``pose``, ``rate``, ``acc``
     (K, 6) (e.g. ``motion.Trajectory``); ``reference``: :class:`Reference` on the
-    same grid; ``initial``: (18,) upper state (pose, rate, acc) at the first knot,
-    default the reference's own state; ``source`` names the problem file in errors.  Runs single-shot, or receding-horizon when
-    ``options.horizon`` > 0 (overlapping windows sharing control points).
+    same grid; ``initial``: the upper state at the first knot, ``"auto"`` (default:
+    the reference's own state when it keeps every limit, otherwise the optimizer
+    chooses it), ``"reference"`` (strict), ``"home"`` (legs at mid-stroke at rest,
+    riding the base) or an (18,) state (pose, rate, acc); ``source`` names the problem
+    file in errors.  Runs single-shot, or receding-horizon when ``options.horizon`` > 0
+    (overlapping windows sharing control points).
 
-    Raises :class:`StewartInputError` for an infeasible start and
-    :class:`SolverError` (with the IPOPT status) when the solver fails.
+    Always answers with a plan that keeps every limit: when the solvers do not converge
+    it is their best limit-keeping iterate, else the platform riding the base at home;
+    ``plan.solver['success']`` is then False and ``status`` says what happened.  Raises
+    :class:`StewartInputError` only for bad input (shapes, NaN, a strict start that
+    breaks a limit).
     """
     opts = options or PlannerOptions()
     K = reference.t.size
     dt = _uniform_grid(reference.t)
     for name, arr in (("base.pose", base.pose), ("base.rate", base.rate), ("base.acc", base.acc),
-                      ("reference.pose", reference.pose)):
+                      ("reference.pose", reference.pose), ("reference.rate", reference.rate),
+                      ("reference.acc", reference.acc)):
         a = np.asarray(arr)
         if a.shape != (K, 6):
             raise input_error(f"expected shape ({K}, 6), got {a.shape}", key=name)
         if not np.all(np.isfinite(a)):
             raise input_error("holds NaN or inf", key=name)
+    y0, init_info = _resolve_initial(kin, base, reference, initial, source)
     y_ref0 = np.concatenate([reference.pose[0], reference.rate[0], reference.acc[0]])
-    y0 = y_ref0 if initial is None else np.asarray(initial, float).reshape(18)
-    _check_start(kin, reference, _window_base(base, slice(0, 1)), y0, source)
-    dev0 = y0 - y_ref0
+    free_start = y0 is None
+    dev0 = np.zeros(18) if free_start else y0 - y_ref0
 
     def attempt(m: int, ipopt_fallback: bool):
         o = replace(opts, control_every=m, ipopt_fallback=ipopt_fallback)
         d_init = _initial_control_points(dev0[0:6], dev0[6:12], dev0[12:18], m * dt)
         if o.horizon and o.horizon < (K - 1) * dt:
-            d, st = _receding(kin, base, reference, o, d_init)
+            d, st = _receding(kin, base, reference, o, d_init, free_start)
         else:
-            d, st = plan_window(kin, reference, base, o, d_init)
+            d, st = plan_window(kin, reference, base, o, d_init, free_start=free_start)
         return d, st, m
 
+    t_start = time.perf_counter()
     m = _spacing(opts, dt)
     if m > 1 and opts.solver == "sqp":
         # Coarse control intervals react late to a limit met a few knots into a window;
         # when the SQP cannot cope, plan again with one control point per knot.
         d, stats, m = attempt(m, ipopt_fallback=False)
         if not stats.get("success", True):
-            coarse, spent = m, stats.get("solve_time_s", 0.0)
+            coarse, spent, first = m, stats.get("solve_time_s", 0.0), (d, stats, m)
             d, stats, m = attempt(1, ipopt_fallback=opts.ipopt_fallback)
             stats["control_every_fallback"] = f"{coarse} -> 1"
             stats["solve_time_s"] = stats.get("solve_time_s", 0.0) + spent  # both attempts
+            if d is None and first[0] is not None:     # the coarse attempt kept the limits
+                d, m = first[0], first[2]
+                stats.update(status=first[1]["status"], feasible=True)
     else:
         d, stats, m = attempt(m, ipopt_fallback=opts.ipopt_fallback)
-    if not stats.get("success", True):
-        raise SolverError(f"the planner did not converge: IPOPT returned {stats['status']} "
-                          f"after {stats['iterations']} iterations", status=str(stats["status"]))
-    return _finish(kin, reference, base, d, stats, m)
+    stats["initial"] = init_info
+    stats["wall_time_s"] = time.perf_counter() - t_start
+    if d is None or not np.all(np.isfinite(d)):
+        return _ride_plan(kin, reference, base, stats)
+    plan = _finish(kin, reference, base, d, stats, m)
+    if not (np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))):
+        stats["status"] = f"{stats.get('status')}; the plan held NaN"
+        return _ride_plan(kin, reference, base, stats)
+    return plan
 
 
-def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarray):
+def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarray,
+              free_start: bool = False):
     """Overlapping windows of ``horizon`` s every ``step`` s, sharing control points.
 
     Window starts are whole control intervals apart, so a window's first three control
     points are the previous window's: position, speed and acceleration are continuous.
+    A window that does not converge still hands on its best limit-keeping iterate; one
+    with none ends the horizon (no control points: the caller falls back).
     """
     dt = _uniform_grid(ref.t)
     K = ref.t.size
@@ -1139,8 +1491,9 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     S = min(S, (H - 3 * m) // m * m) or m
     d_all = np.zeros((n_control_points(K, m), 6))
     d_all[:3] = d_init
-    agg = {"status": "Solve_Succeeded", "success": True, "iterations": 0, "solve_time_s": 0.0,
-           "setup_time_s": 0.0, "windows_solved": 0, "step_times_s": []}
+    agg = {"status": "Solve_Succeeded", "success": True, "feasible": True, "iterations": 0,
+           "solve_time_s": 0.0, "setup_time_s": 0.0, "windows_solved": 0,
+           "windows_not_converged": 0, "step_times_s": []}
     starts = list(range(0, max(K - H, 0) + 1, S))
     if starts[-1] + H < K:
         starts.append(starts[-1] + S)
@@ -1149,35 +1502,43 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
         from tqdm import tqdm
         bar = tqdm(total=len(starts), desc="receding horizon", unit="window", leave=False)
     d_last = None
-    for i, k0 in enumerate(starts):
-        k1 = min(k0 + H, K)
-        sl = slice(k0, k1)
-        c0 = k0 // m
-        ncp_w = n_control_points(k1 - k0, m)
-        guess = np.zeros((ncp_w, 6))
-        if d_last is not None:  # the previous window's plan over the overlap
-            c_prev = starts[i - 1] // m
-            n_over = min(ncp_w, d_last.shape[0] - (c0 - c_prev))
-            guess[:n_over] = d_last[c0 - c_prev:c0 - c_prev + n_over]
-        d_w, st = plan_window(kin, _slice_ref(ref, sl), _window_base(base, sl), opts,
-                              d_all[c0:c0 + 3], guess)
-        d_last = d_w
-        last = i == len(starts) - 1
-        c_end = d_all.shape[0] if last else starts[i + 1] // m + 3
-        d_all[c0 + 3:c_end] = d_w[3:c_end - c0]
-        agg["iterations"] += st["iterations"]
-        agg["solve_time_s"] += st["solve_time_s"]
-        agg["setup_time_s"] += st["setup_time_s"]
-        agg["step_times_s"].append(st["solve_time_s"] + st["setup_time_s"])
-        agg["windows_solved"] += 1
-        if not st.get("success", True):
-            agg["success"] = False
-            agg["status"] = st["status"]
-            break
+    try:
+        for i, k0 in enumerate(starts):
+            k1 = min(k0 + H, K)
+            sl = slice(k0, k1)
+            c0 = k0 // m
+            ncp_w = n_control_points(k1 - k0, m)
+            guess = None
+            if d_last is not None:  # the previous window's plan over the overlap
+                c_prev = starts[i - 1] // m
+                n_over = min(ncp_w, d_last.shape[0] - (c0 - c_prev))
+                guess = np.full((ncp_w, 6), np.nan)     # NaN rows: plan_window fills them
+                guess[:n_over] = d_last[c0 - c_prev:c0 - c_prev + n_over]
+            d_w, st = plan_window(kin, _slice_ref(ref, sl), _window_base(base, sl), opts,
+                                  d_all[c0:c0 + 3], guess, free_start=free_start and i == 0)
+            for key in ("iterations", "solve_time_s", "setup_time_s"):
+                agg[key] += st[key]
+            agg["step_times_s"].append(st["solve_time_s"] + st["setup_time_s"])
+            agg["windows_solved"] += 1
+            if d_w is None:
+                agg.update(success=False, feasible=False,
+                           status=f"window {i + 1} at t = {ref.t[k0]:g} s: {st['status']}")
+                return None, agg
+            if not st.get("success", True):
+                agg["windows_not_converged"] += 1
+                agg["success"] = False
+                agg["status"] = f"window {i + 1} at t = {ref.t[k0]:g} s: {st['status']}"
+            if free_start and i == 0:
+                d_all[:3] = d_w[:3]
+            d_last = d_w
+            last = i == len(starts) - 1
+            c_end = d_all.shape[0] if last else starts[i + 1] // m + 3
+            d_all[c0 + 3:c_end] = d_w[3:c_end - c0]
+            if bar is not None:
+                bar.update(1)
+    finally:
         if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+            bar.close()
     return d_all, agg
 
 
@@ -1234,7 +1595,7 @@ class RecedingHorizonMPC:
         self._prob = _Problem(self.model, self.opts, dt, Reference(t, z, z, z),
                               np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
         pr = self._prob
-        pr.select(np.ones((self.K, pr.ngx), bool), np.ones((self.K - 1, 6), bool))
+        pr.select(np.ones((self.K, pr.ngx), bool), np.ones((self.K - 1, 12), bool))
         self.n = pr.nx
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         nres, rows, cols, vals, _ = _Problem(self.model, self.opts, dt, pr.ref, pr.B,
@@ -1266,7 +1627,7 @@ class RecedingHorizonMPC:
         moves = free[pr.cps] & ((pr.w0 != 0) | (pr.w1 != 0) | (pr.w2 != 0))
         self._movable_k = np.broadcast_to(moves.any(axis=1)[:, None], (self.K, pr.ngx))
         self._movable_j = np.broadcast_to((moves[:-1].any(axis=1) | moves[1:].any(axis=1))
-                                          [:, None], (self.K - 1, 6))
+                                          [:, None], (self.K - 1, 12))
 
     def step(self, ref: Reference, base, d_init: np.ndarray,
              guess: np.ndarray | None = None) -> tuple[np.ndarray, dict]:

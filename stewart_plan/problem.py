@@ -71,8 +71,10 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "horizon_s": ("s", "0 (single shot)", "receding-horizon window"),
         "step_s": ("s", "horizon_s / 2", "receding-horizon step"),
         "max_iter": ("", "200", "SQP (or IPOPT) iterations per solve"),
-        "initial": ("", "\"reference\"", "\"reference\" (its own state at t = 0) or "
-                                         "\"home\" (legs at mid-stroke, riding the base)"),
+        "initial": ("", "\"auto\"", "\"auto\" (the reference's own state at t = 0 when it "
+                                    "keeps every limit, else the planner chooses the start), "
+                                    "\"reference\" (strict: refuse an unreachable start) or "
+                                    "\"home\" (legs at mid-stroke, riding the base)"),
     },
     "smoothing": {
         "rate_hz": ("Hz", "1000", "controller rate of the setpoints"),
@@ -207,7 +209,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
                           f"{dt:g} s", src, key="[planner] horizon_s")
     if opts.step and opts.horizon and opts.step >= opts.horizon:
         raise input_error("step_s must be shorter than horizon_s", src, key="[planner] step_s")
-    initial = get_string(pl, "initial", "reference", src, "planner", choices=("reference", "home"))
+    initial = get_string(pl, "initial", "auto", src, "planner",
+                         choices=("auto", "reference", "home"))
 
     base = motion.base_from_config(data.get("base", {}), src)
     duration = float(base.duration_s)
