@@ -56,10 +56,11 @@ from typing import Mapping
 import numpy as np
 
 from .errors import input_error
-from .files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_time,
-                    check_unknown_columns, pose_columns, read_numeric_csv, split_unit,
+from .files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, time_axis,
+                    check_unknown_columns, pose_columns, read_numeric_csv,
                     series6, time_column)
 from .geometry import Platform
+from .intervals import run_bounds
 
 __all__ = ["LIMITS", "UNITS", "LegTrajectory", "Violation", "Margin", "FeasibilityReport",
            "check_poses", "check_setpoints", "check_csv", "load_motion_csv",
@@ -356,18 +357,6 @@ def _unwrap_angles(q: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------- validation
 
-def _times(t, source) -> np.ndarray:
-    try:
-        arr = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
-        raise input_error("expected a 1-D array of times in s", source, key="t") from None
-    if arr.ndim != 1 or arr.size < 1:
-        raise input_error(f"expected a 1-D array of times in s, got shape {arr.shape}",
-                          source, key="t")
-    check_time(arr, source, key="t")
-    return arr
-
-
 def _series(a, n: int, name: str, source) -> np.ndarray:
     """An (N, 6) finite float array (poses, strokes, rates)."""
     return series6(a, n, name, source)
@@ -417,7 +406,7 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
     tolerance : margins above ``-tolerance * scale`` count as satisfied (scale = the
         limit value; the stroke for ``stroke_min``)
     """
-    t = _times(t, source)
+    t = time_axis(t, "t", source)
     n = t.size
     qU = _series(upper, n, "upper", source)
     qB = None if lower is None else _series(lower, n, "lower", source)
@@ -452,7 +441,7 @@ def check_setpoints(platform: Platform, t, stroke, velocity=None, acceleration=N
     ``acceleration`` (N, 6) m/s^2 optional (absent: differences of what is given).
     Joint angles, tilt and the singularity guard need poses: they are "not checked".
     """
-    t = _times(t, source)
+    t = time_axis(t, "t", source)
     n = t.size
     D = _series(stroke, n, "stroke", source)
     v = None if velocity is None else _series(velocity, n, "velocity", source)
@@ -541,9 +530,7 @@ def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
 
 def _runs(bad: np.ndarray, q: np.ndarray, limit: str):
     """(start, end, worst) of each maximal run of True in ``bad`` (end inclusive)."""
-    d = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
-    starts = np.nonzero(d == 1)[0]
-    ends = np.nonzero(d == -1)[0] - 1
+    starts, ends = run_bounds(bad)
     if starts.size == 0:
         return []
     # reduce over exactly [start, end]: the boundaries interleave starts and ends + 1

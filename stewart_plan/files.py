@@ -151,21 +151,66 @@ def read_numeric_csv(path: str | os.PathLike) -> Table:
     return Table(path, tuple(header), data, lines, hline)
 
 
-def check_time(t: np.ndarray, source=None, lines: np.ndarray | None = None,
-               key: str = "t_s") -> None:
-    """Require strictly increasing, finite times."""
-    t = np.asarray(t, float)
-    if t.ndim != 1 or t.size < 1:
-        raise input_error("expected a 1-D array of times", source, key=key)
-    if not np.all(np.isfinite(t)):
-        raise input_error("times must be finite", source, key=key)
-    bad = np.nonzero(np.diff(t) <= 0)[0]
+def finite_number(v, key: str, source=None, *, positive: bool = False,
+                  nonnegative: bool = False, at_least: float | None = None,
+                  integer: bool = False, what: str = "a number") -> float:
+    """One finite real number (int, float or numpy scalar; not bool), checked and as float.
+
+    The one place where scalar arguments and keys are validated: errors name ``key``
+    (and ``source``) and say what was expected (``what``, e.g. "a period in s").
+    ``positive``: > 0; ``nonnegative``: >= 0; ``at_least``: >= that value;
+    ``integer``: a whole number (returned as int).
+    """
+    note = "" if what == "a number" else f" ({what})"
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise input_error(f"expected a number{note}, got {type(v).__name__} {v!r}", source,
+                          key=key)
+    if integer and not float(v).is_integer():
+        raise input_error(f"expected an integer{note}, got {v!r}", source, key=key)
+    f = float(v)
+    if not math.isfinite(f):
+        raise input_error(f"expected a finite number{note}, got {v!r}", source, key=key)
+    if positive and f <= 0:
+        raise input_error(f"expected a positive number{note}, got {f:g}", source, key=key)
+    if nonnegative and f < 0:
+        raise input_error(f"expected a number >= 0{note}, got {f:g}", source, key=key)
+    if at_least is not None and f < at_least:
+        raise input_error(f"expected a number >= {at_least:g}{note}, got {f:g}", source,
+                          key=key)
+    return int(f) if integer else f
+
+
+def time_axis(t, key: str = "t", source=None, lines: np.ndarray | None = None, *,
+              min_size: int = 1, what: str = "times") -> np.ndarray:
+    """Times (s) as a finite, strictly increasing (N,) float array, N >= ``min_size``.
+
+    The one time-axis check of the package (arrays, CSV columns, knot grids).  A scalar
+    gives shape (1,).  With ``lines`` (the CSV line of each sample) errors name the line
+    and the column ``key``; otherwise they name ``key``.
+    """
+    try:
+        arr = np.atleast_1d(np.asarray(t, dtype=float))
+    except (TypeError, ValueError):
+        raise input_error(f"expected a 1-D array of {what} in s", source, key=key) from None
+    if arr.ndim != 1 or arr.size < min_size:
+        need = (f"a non-empty 1-D array of {what} in s" if min_size <= 1 else
+                f"at least {min_size} {what} (s) in a 1-D array")
+        raise input_error(f"expected {need}, got shape {arr.shape}", source, key=key)
+
+    def fail(k: int, msg: str):
+        if lines is not None:
+            raise input_error(f"column '{key}': {msg}", source, int(lines[k]))
+        raise input_error(msg, source, key=key)
+    bad = np.nonzero(~np.isfinite(arr))[0]
+    if bad.size:
+        k = int(bad[0])
+        fail(k, f"{what} must be finite (sample {k} is {arr[k]})")
+    bad = np.nonzero(np.diff(arr) <= 0)[0]
     if bad.size:
         k = int(bad[0]) + 1
-        line = int(lines[k]) if lines is not None else None
-        raise input_error(f"column '{key}': time {t[k]:g} s does not increase "
-                          f"(previous {t[k-1]:g} s); times must be strictly increasing",
-                          source, line)
+        fail(k, f"time {arr[k]:g} s does not increase (previous {arr[k-1]:g} s); "
+                f"{what} must be strictly increasing")
+    return arr
 
 
 def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.ndarray | None:
@@ -234,16 +279,7 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
 
 def knot_period(t, key: str = "t") -> float:
     """The period (s) of strictly increasing, uniformly spaced knot times (K,), K >= 2."""
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size < 2:
-        raise input_error(f"expected at least 2 knot times in a 1-D array (a horizon holds at "
-                          f"least two knots), got shape {t.shape}", key=key)
-    if not np.all(np.isfinite(t)):
-        raise input_error("knot times must be finite", key=key)
-    d = np.diff(t)
-    if np.any(d <= 0):
-        k = int(np.nonzero(d <= 0)[0][0]) + 1
-        raise input_error(f"knot {k}: time {t[k]:g} s does not increase", key=key)
+    t = time_axis(t, key, min_size=2, what="knot times")
     dt = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
     if np.max(dev) > 1e-9 * max(1.0, abs(t[-1])):
@@ -277,9 +313,7 @@ def time_column(table: Table) -> np.ndarray:
     """The time column in seconds (``t_s`` or ``t_ms``), checked to increase."""
     for name, f in (("t_s", 1.0), ("t_ms", 1e-3)):
         if table.has(name):
-            t = table.column(name) * f
-            check_time(t, table.path, table.lines, name)
-            return t
+            return time_axis(table.column(name) * f, name, table.path, table.lines)
     raise input_error("missing time column 't_s'", table.path)
 
 
@@ -323,20 +357,9 @@ def get_number(table: Mapping, key: str, default, source, section: str,
     """Read a finite number from a TOML table with a located error."""
     if key not in table:
         return default
-    v = table[key]
     label = f"[{section}] {key}" if section else key
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise input_error(f"expected a number, got {type(v).__name__} {v!r}", source, key=label)
-    if integer and not float(v).is_integer():
-        raise input_error(f"expected an integer, got {v!r}", source, key=label)
-    v = float(v)
-    if not math.isfinite(v):
-        raise input_error(f"expected a finite number, got {v!r}", source, key=label)
-    if positive and v <= 0:
-        raise input_error(f"expected a positive number, got {v:g}", source, key=label)
-    if nonnegative and v < 0:
-        raise input_error(f"expected a number >= 0, got {v:g}", source, key=label)
-    return int(v) if integer else v
+    return finite_number(table[key], label, source, positive=positive,
+                         nonnegative=nonnegative, integer=integer)
 
 
 def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None):

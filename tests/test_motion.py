@@ -374,7 +374,7 @@ def test_spline_fit_matches_scipy_least_squares_spline():
     y = np.sin(1.3 * t) + 0.1 * rng.standard_normal(t.size)
     x = t - t[0]
     # without the ridge: the same least-squares problem as scipy's (assembly + banded Cholesky)
-    spl = mo._BSpline.fit(x, y[:, None], 0.5, ridge=0.0)
+    spl = mo.QuinticBSpline.fit(x, y[:, None], 0.5, ridge=0.0)
     k = 5
     knots = (np.arange(-k, spl.nint + k + 1)) * spl.h
     ref = make_lsq_spline(x, y, knots, k=k)
@@ -520,7 +520,7 @@ def test_rao_csv_loads_interpolates_and_drives_a_sea_state(tmp_path):
     scale = np.max(np.abs(b.pose), axis=0)
     assert np.all(np.max(np.abs(a.pose - b.pose), axis=0) < 0.03 * scale)
     # the packaged example loads
-    ex = Path(mo.__file__).parent / "data" / "rao_example.csv"
+    ex = Path(mo.__file__).parent.parent / "data" / "rao_example.csv"
     assert mo.load_rao_csv(ex).amp.shape[0] == 6
 
 
@@ -635,13 +635,13 @@ def test_config_errors(tmp_path, table, match):
 
 
 def test_base_keys_document_every_accepted_key():
-    for kind, keys in mo._KIND_KEYS.items():
+    for kind, keys in mo.KIND_KEYS.items():
         for k in keys:
             entry = mo.BASE_KEYS[k]
             assert set(entry) == {"unit", "default", "kinds", "meaning"} and entry["meaning"]
     for k in ("dof", "amplitude_mm", "amplitude_deg", "period_s", "phase_deg"):
         assert f"sines.{k}" in mo.BASE_KEYS
-    for k in mo._RAO_KEYS:
+    for k in mo.RAO_KEYS:
         assert f"rao.<dof>.{k}" in mo.BASE_KEYS
 
 

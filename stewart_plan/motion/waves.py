@@ -1,0 +1,418 @@
+"""Irregular seas: the JONSWAP spectrum, response amplitude operators (RAOs), Froude
+scaling and the :class:`SeaState` base motion they make.
+
+Sea states are long-crested (one wave direction), linear, and at zero forward speed
+(the wave frequency is the encounter frequency); see the README's Limitations.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import warnings
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from .. import files
+from ..errors import input_error
+from .trajectory import (DOF_INDEX, DOFS, LINEAR, BaseMotion, Trajectory, dof_index, pose6,
+                         readonly, times)
+
+G = 9.80665                                # standard gravity, m/s²
+
+__all__ = ["jonswap", "ParametricRAO", "DEFAULT_RAO", "RAOTable", "load_rao_csv",
+           "FroudeScale", "froude_scale", "FroudeScaled", "SeaState", "G"]
+
+
+_SHAPE_CACHE: dict[float, float] = {}
+
+
+def _jonswap_shape(x: np.ndarray, gamma: float) -> np.ndarray:
+    """Unnormalised JONSWAP shape in x = omega / omega_p (PM shape times peak enhancement)."""
+    x = np.asarray(x, float)
+    out = np.zeros_like(x)
+    pos = x > 0
+    xp = x[pos]
+    sigma = np.where(xp <= 1.0, 0.07, 0.09)
+    r = np.exp(-((xp - 1.0) ** 2) / (2 * sigma ** 2))
+    out[pos] = xp ** -5 * np.exp(-1.25 * xp ** -4) * gamma ** r
+    return out
+
+
+def _jonswap_shape_integral(gamma: float) -> float:
+    """Integral over x in (0, inf) of the shape, by fine quadrature plus the analytic tail."""
+    if gamma not in _SHAPE_CACHE:
+        # below x = 0.3 the shape is < exp(-154): nothing; above x = 20 it is the
+        # PM tail x^-5 (gamma^r = 1 to double precision there), integral 20^-4 / 4.
+        x = np.linspace(0.3, 20.0, 400_001)
+        y = _jonswap_shape(x, gamma)
+        core = float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
+        _SHAPE_CACHE[gamma] = core + 20.0 ** -4 / 4.0
+    return _SHAPE_CACHE[gamma]
+
+
+def jonswap(omega, hs_m: float, tp_s: float, gamma: float = 3.3) -> np.ndarray:
+    """JONSWAP wave spectrum S(omega) in m²·s/rad at angular frequencies omega (rad/s).
+
+    ``S = C * omega^-5 * exp(-5/4 (omega_p/omega)^4) * gamma^r``,
+    ``r = exp(-(omega - omega_p)² / (2 sigma² omega_p²))``, sigma = 0.07 for
+    omega <= omega_p and 0.09 above, omega_p = 2 pi / Tp; C is chosen
+    numerically so that the zeroth moment m0 = integral of S satisfies
+    4 sqrt(m0) = Hs exactly (to quadrature accuracy, ~1e-9), for any gamma >= 1
+    (gamma = 1 is Pierson-Moskowitz).
+    """
+    if not (hs_m > 0 and tp_s > 0 and gamma >= 1):
+        raise input_error(f"need hs_m > 0, tp_s > 0, gamma >= 1; got {hs_m}, {tp_s}, {gamma}",
+                          key="jonswap")
+    wp = 2 * math.pi / tp_s
+    x = np.asarray(omega, float) / wp
+    # S(omega) d omega = (Hs²/16) * shape(x) / I dx  with dx = d omega / wp
+    return (hs_m ** 2 / 16.0) * _jonswap_shape(x, gamma) / (_jonswap_shape_integral(gamma) * wp)
+
+
+@dataclass(frozen=True)
+class ParametricRAO:
+    """A second-order response amplitude operator for one DOF.
+
+    ``H(omega, beta) = gain * f_dof(beta) * E_dof(omega)
+    * omega_n² / (omega_n² - omega² + 2 i zeta omega_n omega) * exp(i phase)``
+
+    * omega_n = 2 pi / natural_period_s, zeta = damping_ratio (> 0);
+    * E = 1 for x, y, z: ``gain`` is in m per m of wave amplitude (long waves:
+      heave follows the surface, surge/sway the orbital motion);
+    * E = k = omega²/g (the wave slope per m of amplitude, deep water) for rx,
+      ry, rz: ``gain`` is in rad per rad of wave slope, so in long waves the
+      hull follows the slope and the response falls to zero like omega²;
+    * heading factor f (beta = direction of wave travel relative to the
+      vessel's x axis, 0 = following seas, 90 = waves travelling to +y,
+      180 = head seas): x cos beta, y sin beta, z 1, rx |sin beta|,
+      ry |cos beta|, rz sin 2 beta.
+
+    Units of the response: m/m (x, y, z) and rad/m (rx, ry, rz).
+    """
+
+    gain: float
+    natural_period_s: float
+    damping_ratio: float
+    phase_deg: float = 0.0
+
+    def __post_init__(self):
+        for name, rule, what in (("gain", "nonnegative", "a gain"),
+                                 ("natural_period_s", "positive", "a period in s"),
+                                 ("damping_ratio", "positive", "a damping ratio"),
+                                 ("phase_deg", None, "a phase in deg")):
+            object.__setattr__(self, name, files.finite_number(
+                getattr(self, name), name, what=what, **({rule: True} if rule else {})))
+
+    def response(self, dof, omega, heading_rad: float) -> np.ndarray:
+        """Complex H (M,) of DOF ``dof`` at omega (rad/s, (M,)) and heading (rad)."""
+        j = dof_index(dof)
+        w = np.asarray(omega, float)
+        wn = 2 * math.pi / self.natural_period_s
+        h2 = wn ** 2 / (wn ** 2 - w ** 2 + 2j * self.damping_ratio * wn * w)
+        b = heading_rad
+        f = (math.cos(b), math.sin(b), 1.0, abs(math.sin(b)), abs(math.cos(b)),
+             math.sin(2 * b))[j]
+        excite = np.ones_like(w) if j < 3 else w ** 2 / G
+        return self.gain * f * excite * h2 * np.exp(1j * math.radians(self.phase_deg))
+
+
+#: Generic RAOs of a mid-size vessel (~80 m), full scale; not any particular ship.
+#: Roll lightly damped (resonance about 9 deg/m in beam seas at 10 s),
+#: pitch and heave well damped, surge/sway/yaw low-pass.
+DEFAULT_RAO: dict[str, ParametricRAO] = {
+    "x": ParametricRAO(0.8, 12.0, 0.7, 90.0),
+    "y": ParametricRAO(0.8, 12.0, 0.7, 90.0),
+    "z": ParametricRAO(1.0, 8.0, 0.3, 0.0),
+    "rx": ParametricRAO(0.8, 10.0, 0.1, -90.0),
+    "ry": ParametricRAO(0.5, 7.0, 0.3, -90.0),
+    "rz": ParametricRAO(0.2, 10.0, 0.5, 0.0),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class RAOTable:
+    """Tabulated RAOs (one heading), linearly interpolated in frequency.
+
+    ``omega``: (K,) rad/s increasing; ``amp``: (6, K) m/m or rad/m;
+    ``phase``: (6, K) rad, unwrapped along frequency.  DOFs absent from the
+    table have zero amplitude.  Outside the table's frequency range the
+    response is zero.  The sea state's heading is *not* applied: the table is
+    the vessel's response at that heading.
+    """
+
+    omega: np.ndarray
+    amp: np.ndarray
+    phase: np.ndarray
+    source: str | None = None
+
+    def response(self, omega, heading_rad: float = 0.0) -> np.ndarray:
+        """Complex H (6, M) at omega (rad/s, (M,))."""
+        w = np.asarray(omega, float)
+        out = np.zeros((6, w.size), complex)
+        inside = (w >= self.omega[0]) & (w <= self.omega[-1])
+        for j in range(6):
+            a = np.interp(w[inside], self.omega, self.amp[j])
+            p = np.interp(w[inside], self.omega, self.phase[j])
+            out[j, inside] = a * np.exp(1j * p)
+        return out
+
+
+_RAO_AMP = re.compile(r"^(x|y|z|rx|ry|rz)_amp_(m|mm|cm|deg|rad)_m$")
+_RAO_PHASE = re.compile(r"^(x|y|z|rx|ry|rz)_phase_(deg|rad)$")
+
+
+def load_rao_csv(path: str | os.PathLike) -> RAOTable:
+    """Load an RAO table from CSV.
+
+    Columns: ``period_s`` or ``freq_hz`` (one of them, strictly monotonic),
+    then for any DOFs ``<dof>_amp_<unit>_m`` (response per m of wave
+    amplitude: ``m_m``/``mm_m`` for x, y, z; ``deg_m``/``rad_m`` for rx, ry,
+    rz; >= 0) together with ``<dof>_phase_deg`` (or ``_rad``), e.g.
+    ``period_s,z_amp_m_m,z_phase_deg,rx_amp_deg_m,rx_phase_deg``.
+    Errors name the file, line and column.
+    """
+    tab = files.read_numeric_csv(path)
+    p = tab.path
+    hline = int(tab.lines[0]) - 1 if tab.lines.size else None
+    xcols = [c for c in ("period_s", "freq_hz") if tab.has(c)]
+    if len(xcols) != 1:
+        raise input_error("expected exactly one of the columns 'period_s' or 'freq_hz', found "
+                          + (" and ".join(f"'{c}'" for c in xcols) or "neither"), p, hline)
+    xname = xcols[0]
+    x = tab.column(xname)
+    for k, v in enumerate(x):
+        if v <= 0:
+            raise input_error(f"column '{xname}': {v:g} is not > 0", p, int(tab.lines[k]))
+    omega = 2 * math.pi / x if xname == "period_s" else 2 * math.pi * x
+    d = np.diff(omega)
+    if omega.size > 1 and not (np.all(d > 0) or np.all(d < 0)):
+        k = int(np.nonzero(np.sign(d) != np.sign(d[0]))[0][0]) + 1 if np.any(d != 0) else 1
+        if np.any(d == 0):
+            k = int(np.nonzero(d == 0)[0][0]) + 1
+        raise input_error(f"column '{xname}': values must be strictly increasing or strictly "
+                          f"decreasing ({x[k]:g} after {x[k-1]:g})", p, int(tab.lines[k]))
+    if omega.size < 2:
+        raise input_error("an RAO table needs at least two frequencies", p)
+    amp = np.zeros((6, omega.size))
+    phase = np.zeros((6, omega.size))
+    have_amp, have_phase = {}, {}
+    for j, name in enumerate(tab.columns):
+        if name == xname:
+            continue
+        m, mp = _RAO_AMP.match(name), _RAO_PHASE.match(name)
+        if m:
+            dof, unit = m.group(1), m.group(2)
+            kind = files.POSE_KIND[dof]
+            if files.UNIT_KIND[unit] != kind:
+                good = "m_m or mm_m" if kind == "length" else "deg_m or rad_m"
+                raise input_error(f"column '{name}': unit '{unit}/m' is not a {kind} per m of "
+                                  f"wave (expected {dof}_amp_{good})", p, hline)
+            col = tab.data[:, j]
+            neg = np.nonzero(col < 0)[0]
+            if neg.size:
+                raise input_error(f"column '{name}': amplitude {col[neg[0]]:g} is negative",
+                                  p, int(tab.lines[neg[0]]))
+            have_amp[dof] = name
+            amp[DOF_INDEX[dof]] = col * files.UNIT_FACTORS[unit]
+        elif mp:
+            dof = mp.group(1)
+            have_phase[dof] = name
+            phase[DOF_INDEX[dof]] = tab.data[:, j] * files.UNIT_FACTORS[mp.group(2)]
+        else:
+            raise input_error(f"unexpected column '{name}'; expected '{xname}', "
+                              f"'<dof>_amp_<unit>_m' (e.g. z_amp_m_m, rx_amp_deg_m) and "
+                              f"'<dof>_phase_deg' with dof in {', '.join(DOFS)}", p, hline)
+    for dof in DOFS:
+        if (dof in have_amp) != (dof in have_phase):
+            missing = f"'{dof}_phase_deg'" if dof in have_amp else f"'{dof}_amp_..._m'"
+            present = have_amp.get(dof) or have_phase.get(dof)
+            raise input_error(f"column '{present}' needs its partner column {missing}", p, hline)
+    if not have_amp:
+        raise input_error("no RAO columns; expected e.g. 'z_amp_m_m,z_phase_deg'", p, hline)
+    order = np.argsort(omega)
+    phase = np.unwrap(phase[:, order], axis=1)
+    return RAOTable(readonly(omega[order]), readonly(amp[:, order]), readonly(phase), p)
+
+
+def _rao_matrix(rao, omega: np.ndarray, heading_rad: float) -> np.ndarray:
+    """Complex (6, M) response of a table or a mapping dof -> ParametricRAO."""
+    if isinstance(rao, RAOTable):
+        return rao.response(omega, heading_rad)
+    table = dict(DEFAULT_RAO)
+    if rao is not None:
+        if not isinstance(rao, Mapping):
+            raise input_error("expected an RAOTable or a mapping of DOF -> ParametricRAO",
+                              key="rao")
+        for k, v in rao.items():
+            if not isinstance(v, ParametricRAO):
+                raise input_error(f"expected a ParametricRAO, got {type(v).__name__}",
+                                  key=f"rao[{k!r}]")
+            table[DOFS[dof_index(k, f"rao[{k!r}]")]] = v
+    return np.stack([table[d].response(d, omega, heading_rad) for d in DOFS])
+
+
+@dataclass(frozen=True)
+class FroudeScale:
+    """Factors that take full-scale quantities to a 1:lam model (multiply by them).
+
+    Froude similarity keeps g: lengths x 1/lam, times x 1/sqrt(lam),
+    frequencies x sqrt(lam), angles x 1, linear speeds x 1/sqrt(lam), linear
+    accelerations x 1, angular rates x sqrt(lam), angular accelerations x lam.
+    """
+
+    lam: float
+    length: float
+    time: float
+    frequency: float
+    angle: float = 1.0
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(6,) factors on a pose (length, length, length, 1, 1, 1)."""
+        return np.where(LINEAR, self.length, self.angle)
+
+
+def froude_scale(lam: float) -> FroudeScale:
+    """Froude factors for a 1:lam model (lam > 0; lam = 1 is full scale)."""
+    lam = files.finite_number(lam, "scale", positive=True, what="a scale 1:lam")
+    return FroudeScale(lam, 1.0 / lam, 1.0 / math.sqrt(lam), math.sqrt(lam))
+
+
+def _froude_apply(fs: FroudeScale, t: np.ndarray, full_eval) -> tuple:
+    """Model-scale pose, rate, acc at model times t from full-scale ``full_eval(t_full)``.
+
+    q_m(t) = P q_f(t / T) with T = fs.time, so q_m' = P q_f' / T, q_m'' = P q_f'' / T².
+    """
+    pose, rate, acc = full_eval(t / fs.time)
+    P = fs.pose
+    return pose * P, rate * (P / fs.time), acc * (P / fs.time ** 2)
+
+
+@dataclass(frozen=True, eq=False)
+class FroudeScaled(BaseMotion):
+    """Any full-scale motion shown at model scale 1:lam (see :class:`FroudeScale`)."""
+
+    motion: BaseMotion
+    lam: float
+    duration_s: float | None = None
+
+    def evaluate(self, t) -> Trajectory:
+        t = times(t)
+        fs = froude_scale(self.lam)
+
+        def full(tf):
+            tr = self.motion.evaluate(tf)
+            return tr.pose, tr.rate, tr.acc
+        return Trajectory(t, *_froude_apply(fs, t, full), self)
+
+
+_BAND = (0.4, 5.0)   # discretised band, in units of omega_p
+
+
+@dataclass(frozen=True, eq=False)
+class SeaState(BaseMotion):
+    """Irregular-sea base motion: JONSWAP spectrum x RAOs, seeded, optionally Froude-scaled.
+
+    Args (full-scale values):
+        hs_m: significant wave height (m, > 0).
+        tp_s: peak period (s, > 0).
+        gamma: JONSWAP peak enhancement (>= 1; 1 = Pierson-Moskowitz).
+        heading_deg: direction of wave travel relative to the vessel's x axis
+            (0 following, 90 beam seas travelling to +y, 180 head seas).
+        rao: None (the generic :data:`DEFAULT_RAO`), a mapping dof ->
+            :class:`ParametricRAO` overriding some DOFs, or an :class:`RAOTable`.
+        seed: seed of ``numpy.random.default_rng``.
+        scale: Froude scale 1:lam of the output (1 = full scale).
+        n_components: number M of wave components.
+        offset: (6,) mean pose (m, rad), added at model scale.
+        duration_s: horizon used by :meth:`grid` (model-scale s).
+
+    Discretisation: the band 0.4..5 omega_p (it holds all but ~0.2% of the
+    energy) is cut into M equal bins of width dw; component k sits at a
+    uniformly random point of its bin (seeded jitter, which keeps the record
+    from repeating every 2 pi / dw) with amplitude a_k = sqrt(2 S(omega_k) dw)
+    and a uniformly random phase phi_k.  Draw order: M jitters, then M
+    phases.  Wave elevation eta(t) = sum_k a_k cos(omega_k t + phi_k); DOF j
+    responds with q_j(t) = offset_j + sum_k a_k |H_j| cos(omega_k t + phi_k +
+    arg H_j) (zero forward speed: omega is also the encounter frequency).
+    """
+
+    hs_m: float
+    tp_s: float
+    gamma: float = 3.3
+    heading_deg: float = 150.0
+    rao: object = None
+    seed: int = 0
+    scale: float = 1.0
+    n_components: int = 200
+    offset: np.ndarray | None = None
+    duration_s: float | None = None
+    omega: np.ndarray = field(init=False, repr=False)       # (M,) rad/s, full scale
+    amplitude: np.ndarray = field(init=False, repr=False)   # (M,) m, full scale
+    phase: np.ndarray = field(init=False, repr=False)       # (M,) rad
+    response: np.ndarray = field(init=False, repr=False)    # (6, M) complex a_k H_j
+
+    def __post_init__(self):
+        for name, kw, what in (("hs_m", dict(positive=True), "a wave height in m"),
+                               ("tp_s", dict(positive=True), "a peak period in s"),
+                               ("gamma", dict(at_least=1.0), "a peak enhancement"),
+                               ("heading_deg", {}, "a heading in deg")):
+            files.finite_number(getattr(self, name), name, what=what, **kw)
+        files.finite_number(self.n_components, "n_components", integer=True, at_least=1,
+                            what="a number of components")
+        fs = froude_scale(self.scale)
+        object.__setattr__(self, "offset", readonly(pose6(self.offset, "offset")))
+        rng = np.random.default_rng(self.seed)
+        m = int(self.n_components)
+        wp = 2 * math.pi / self.tp_s
+        lo, hi = _BAND[0] * wp, _BAND[1] * wp
+        dw = (hi - lo) / m
+        w = lo + (np.arange(m) + rng.uniform(size=m)) * dw
+        phi = rng.uniform(0.0, 2 * math.pi, size=m)
+        a = np.sqrt(2.0 * jonswap(w, self.hs_m, self.tp_s, self.gamma) * dw)
+        H = _rao_matrix(self.rao, w, math.radians(self.heading_deg))
+        if isinstance(self.rao, RAOTable):
+            s = jonswap(w, self.hs_m, self.tp_s, self.gamma)
+            outside = (w < self.rao.omega[0]) | (w > self.rao.omega[-1])
+            frac = float(s[outside].sum() / s.sum())
+            if frac > 0.05:
+                warnings.warn(f"{self.rao.source}: {100 * frac:.0f}% of the wave energy lies "
+                              f"outside the RAO table's frequency range, where the response "
+                              f"is taken as zero", stacklevel=2)
+        object.__setattr__(self, "omega", readonly(w))
+        object.__setattr__(self, "amplitude", readonly(a))
+        object.__setattr__(self, "phase", readonly(phi))
+        resp = a * H * np.exp(1j * phi)
+        resp.setflags(write=False)
+        object.__setattr__(self, "response", resp)
+        object.__setattr__(self, "_fs", fs)
+
+    def _full(self, tf: np.ndarray):
+        """Full-scale pose, rate, acc (N, 6) at full-scale times tf (N,), without offset."""
+        pose = np.empty((tf.size, 6))
+        rate = np.empty((tf.size, 6))
+        acc = np.empty((tf.size, 6))
+        C = self.response.T                              # (M, 6) complex
+        w = self.omega
+        for s in range(0, tf.size, 4096):                # bounded memory: N x M blocks
+            E = np.exp(1j * np.outer(tf[s:s + 4096], w))
+            pose[s:s + 4096] = (E @ C).real
+            rate[s:s + 4096] = (E @ (1j * w[:, None] * C)).real
+            acc[s:s + 4096] = (E @ (-(w ** 2)[:, None] * C)).real
+        return pose, rate, acc
+
+    def evaluate(self, t) -> Trajectory:
+        """Pose, rate, acc at model-scale times t (s, (N,))."""
+        t = times(t)
+        pose, rate, acc = _froude_apply(self._fs, t, self._full)
+        return Trajectory(t, pose + self.offset, rate, acc, self)
+
+    def elevation(self, t) -> np.ndarray:
+        """Wave elevation (N,) in m at the vessel's origin, at model scale and model times."""
+        t = times(t)
+        tf = t / self._fs.time
+        return self._fs.length * (np.cos(np.outer(tf, self.omega) + self.phase)
+                                  @ self.amplitude)
