@@ -692,3 +692,45 @@ def test_rao_table_warns_when_it_misses_the_spectrum(tmp_path):
     tab = mo.load_rao_csv(path)
     with pytest.warns(UserWarning, match=r"narrow\.csv: \d+% of the wave energy"):
         mo.SeaState(2.0, 8.0, rao=tab)
+
+
+# --------------------------------------------------------------------------- banded solve
+
+def _reference_chol_banded(ab):
+    """Plain-loop banded Cholesky (the package's own before it used LAPACK), kept here as
+    an independent reference: ``ab[d, j] = A[j + d, j]``; returns L[d, j] = L(j + d, j)."""
+    p, n = ab.shape[0] - 1, ab.shape[1]
+    L = np.zeros((n, p + 1))                               # L[i, d] = L(i, i - d)
+    for i in range(n):
+        for d in range(min(p, i), 0, -1):
+            j = i - d
+            s = ab[d, j] - sum(L[i, i - k] * L[j, j - k] for k in range(max(0, i - p), j))
+            L[i, d] = s / L[j, 0]
+        L[i, 0] = math.sqrt(ab[0, i] - sum(L[i, d] ** 2 for d in range(1, min(p, i) + 1)))
+    out = np.zeros_like(ab)
+    for d in range(p + 1):
+        out[d, :n - d] = L[d:, d]
+    return out
+
+
+def test_spline_banded_solve_equals_the_plain_cholesky():
+    """The smoothing spline's normal equations, solved by LAPACK (solveh_banded), agree
+    with a plain banded Cholesky: factor and fitted curve to ~1e-15 of their scale, the
+    coefficients to what the matrix's conditioning (~3e6) allows."""
+    from scipy.linalg import cholesky_banded, solve_triangular
+    t = np.arange(0, 20.0 + 1e-9, 0.01)
+    y = np.column_stack([np.sin(0.3 * t + k) + 0.2 * np.cos(2.1 * t) for k in range(6)])
+    spl, ab, rhs = mo.QuinticBSpline.normal_equations(t, y, 0.1)
+    L_ref = _reference_chol_banded(ab)
+    L = cholesky_banded(ab, lower=True)
+    assert np.max(np.abs(L - L_ref)) <= 1e-14 * np.max(np.abs(L))
+    # coefficients from the reference factor (dense triangular solves)
+    n = ab.shape[1]
+    Ld = np.zeros((n, n))
+    for d in range(ab.shape[0]):
+        Ld[np.arange(d, n), np.arange(n - d)] = L_ref[d, :n - d]
+    c_ref = solve_triangular(Ld, solve_triangular(Ld, rhs, lower=True), lower=True, trans="T")
+    fit = mo.QuinticBSpline.fit(t, y, 0.1)
+    assert np.max(np.abs(fit.coef - c_ref)) <= 1e-10 * np.max(np.abs(c_ref))
+    ref = mo.QuinticBSpline(spl.t0, spl.h, spl.nint, c_ref)
+    assert np.max(np.abs(fit(t) - ref(t))) <= 1e-14 * np.max(np.abs(y))
