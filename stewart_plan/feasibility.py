@@ -598,24 +598,12 @@ def csv_kind(table: Table) -> str:
                       "v1_mm_s …, a1_mm_s2 …) found", table.path)
 
 
-def _header_line(table: Table) -> int | None:
-    # the header is the first non-blank, non-comment line; data lines follow it
-    try:
-        with open(table.path) as fh:
-            for i, line in enumerate(fh, 1):
-                if line.strip().strip(",") and not line.lstrip().startswith("#"):
-                    return i
-    except OSError:
-        return None
-    return None
-
-
 def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
     """The table without its leg-setpoint columns, and their names."""
     keep = [j for j, c in enumerate(table.columns) if not _SETPOINT_RE.match(c)]
     dropped = tuple(c for c in table.columns if _SETPOINT_RE.match(c))
     return Table(table.path, tuple(table.columns[j] for j in keep), table.data[:, keep],
-                 table.lines), dropped
+                 table.lines, table.header_line), dropped
 
 
 def _poses_from_table(table: Table):
@@ -629,7 +617,7 @@ def _poses_from_table(table: Table):
 
 def _setpoints_from_table(table: Table):
     t = time_column(table)
-    hline = _header_line(table)
+    hline = table.header_line
     found: dict[str, dict[int, np.ndarray]] = {"D": {}, "v": {}, "a": {}}
     names: dict[tuple[str, int], str] = {}
     for j, name in enumerate(table.columns):
