@@ -5,6 +5,7 @@ Usage, from the repository root::
     stewart-plan bench --json /tmp/bench.json
     python docs/make_bench_table.py /tmp/bench.json            # print the block
     python docs/make_bench_table.py /tmp/bench.json --write    # replace it in README.md
+    python docs/make_bench_table.py /tmp/bench.json --check    # exit 1 if README.md differs
 
 The block sits in README.md between ``<!-- bench:start -->`` and ``<!-- bench:end -->``.
 Every figure comes from the JSON rows, and the targets are those of the issues:
@@ -160,16 +161,9 @@ def main(argv: list[str]) -> int:
         print(__doc__)
         return 2
     data = json.loads(Path(args[0]).read_text())
-    block = render(data)
-    if "--write" in argv:
-        readme = Path(__file__).resolve().parent.parent / "README.md"
-        text = readme.read_text(encoding="utf-8")
-        i, j = text.index(START), text.index(END)
-        readme.write_text(text[: i + len(START)] + "\n" + block + text[j:], encoding="utf-8")
-        print(f"updated {readme}")
-    else:
-        sys.stdout.write(block)
-    return 0
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from readme_block import publish
+    return publish(render(data), START, END, argv, "make_bench_table.py")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 The geometry is the paper's platform (``Platform.paper()``) and every number in the
 figure (anchor angles, the leg of the example pose, its psi and gamma) comes from the
 package itself (``Kinematics``), so the picture shows the conventions the code uses
-(DESIGN.md §2).
+(docs/design.md, "Conventions").
 
 Usage, from the repository root::
 
@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-DEG = math.pi / 180.0
+from stewart_plan.geometry import DEG
+
 #: an example pose pair (SI): base tilted and turned, upper platform moved and turned
 BASE_POSE = np.array([0.12, -0.06, 0.13, 7 * DEG, -5 * DEG, 12 * DEG])
 UPPER_POSE = np.array([0.15, -0.02, 0.64, -4 * DEG, 6 * DEG, 25 * DEG])
@@ -226,7 +227,7 @@ def draw(out: Path) -> Path:
     tax.axis("off")
     tax.text(0.01, 0.95, text, va="top", ha="left", fontsize=11.5, linespacing=1.75,
              transform=tax.transAxes)
-    fig.suptitle("stewart_plan conventions (DESIGN.md §2)", fontsize=14, y=0.985)
+    fig.suptitle("stewart_plan conventions (docs/design.md §1)", fontsize=14, y=0.985)
     fig.subplots_adjust(left=0.01, right=0.99, top=0.92, bottom=0.01)
     out.parent.mkdir(parents=True, exist_ok=True)
     from stewart_plan.plots import savefig_atomic

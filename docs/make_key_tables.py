@@ -2,7 +2,7 @@
 
 The tables come from the code, so they cannot drift from what the loaders accept:
 
-* ``[platform]``: :data:`stewart_plan.geometry._TOML_KEYS` (the keys
+* ``[platform]``: :data:`stewart_plan.geometry.TOML_KEYS` (the keys
   ``Platform.from_mapping`` accepts), defaults from ``Platform.paper()``;
 * ``[base]``: :data:`stewart_plan.motion.BASE_KEYS`;
 * ``[problem]``, ``[reference]``, ``[planner]``, ``[smoothing]``, ``[export]``:
@@ -12,6 +12,7 @@ Usage, from the repository root::
 
     python docs/make_key_tables.py            # print the block
     python docs/make_key_tables.py --write    # replace it in README.md
+    python docs/make_key_tables.py --check    # exit 1 if README.md's copy is stale
 
 The block sits in README.md between ``<!-- keys:start -->`` and ``<!-- keys:end -->``;
 ``tests/test_readme.py`` regenerates it and fails if the README's copy differs or a
@@ -19,7 +20,6 @@ key is missing.
 """
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
@@ -27,7 +27,7 @@ START = "<!-- keys:start -->"
 END = "<!-- keys:end -->"
 
 #: what each [platform] key means; the unit is read off the key name and the default
-#: off Platform.paper().  A key added to geometry._TOML_KEYS without an entry here makes
+#: off Platform.paper().  A key added to geometry.TOML_KEYS without an entry here makes
 #: this script (and so the README test) fail.
 PLATFORM_MEANING = {
     "preset": "start from this platform, then apply the keys below (only \"paper\")",
@@ -96,10 +96,10 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def platform_rows() -> list[list[str]]:
-    from stewart_plan.geometry import _TOML_KEYS, Platform
+    from stewart_plan.geometry import TOML_KEYS, Platform
     d = Platform.paper().to_dict()
     rows = []
-    for key in _TOML_KEYS:
+    for key in TOML_KEYS:
         if key not in PLATFORM_MEANING:
             raise KeyError(f"[platform] key '{key}' has no meaning in docs/make_key_tables.py "
                            "PLATFORM_MEANING: add one")
@@ -159,22 +159,11 @@ def render() -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def replace_block(text: str, block: str) -> str:
-    """``text`` with the part between the markers replaced by ``block``."""
-    i, j = text.index(START), text.index(END)
-    return text[: i + len(START)] + "\n" + block + text[j:]
-
-
 def main(argv: list[str]) -> int:
-    block = render()
-    if "--write" in argv:
-        readme = Path(__file__).resolve().parent.parent / "README.md"
-        text = readme.read_text(encoding="utf-8")
-        readme.write_text(replace_block(text, block), encoding="utf-8")
-        print(f"updated {readme}")
-    else:
-        sys.stdout.write(block)
-    return 0
+    """Print the tables; ``--write`` puts them into README.md, ``--check`` checks it."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from readme_block import publish
+    return publish(render(), START, END, argv, "make_key_tables.py")
 
 
 if __name__ == "__main__":

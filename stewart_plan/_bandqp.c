@@ -13,101 +13,102 @@
  * costs O(n b^2) instead of a general sparse factorisation.
  */
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #define BIG 1e19
 
-static int factor_column(long n, long b, double *L, long j) {
+static int factor_column(int64_t n, int64_t b, double *L, int64_t j) {
   /* one column of the in-place lower band Cholesky, L[d + (b+1) j] = N[j+d][j]:
      scale column j and update the columns j+1 .. j+b it reaches */
-  long ld = b + 1;
+  int64_t ld = b + 1;
   double *cj = L + ld * j;
   double d = cj[0];
   if (!(d > 0)) return -1;
   d = sqrt(d);
   cj[0] = d;
-  long m = (n - 1 - j < b) ? n - 1 - j : b;
-  for (long i = 1; i <= m; ++i) cj[i] /= d;
-  for (long k = 1; k <= m; ++k) {
+  int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
+  for (int64_t i = 1; i <= m; ++i) cj[i] /= d;
+  for (int64_t k = 1; k <= m; ++k) {
     double *ck = L + ld * (j + k);
     double f = cj[k];
-    for (long i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
+    for (int64_t i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
   }
   return 0;
 }
 
-static int band_chol(long n, long b, double *L) {
-  for (long j = 0; j < n; ++j)
+static int band_chol(int64_t n, int64_t b, double *L) {
+  for (int64_t j = 0; j < n; ++j)
     if (factor_column(n, b, L, j)) return -1;
   return 0;
 }
 
-static void band_solve(long n, long b, const double *L, double *x) {
-  long ld = b + 1;
-  for (long j = 0; j < n; ++j) {          /* L y = x */
+static void band_solve(int64_t n, int64_t b, const double *L, double *x) {
+  int64_t ld = b + 1;
+  for (int64_t j = 0; j < n; ++j) {          /* L y = x */
     const double *cj = L + ld * j;
     x[j] /= cj[0];
-    long m = (n - 1 - j < b) ? n - 1 - j : b;
+    int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
     double xj = x[j];
-    for (long i = 1; i <= m; ++i) x[j + i] -= cj[i] * xj;
+    for (int64_t i = 1; i <= m; ++i) x[j + i] -= cj[i] * xj;
   }
-  for (long j = n - 1; j >= 0; --j) {     /* L' x = y */
+  for (int64_t j = n - 1; j >= 0; --j) {     /* L' x = y */
     const double *cj = L + ld * j;
-    long m = (n - 1 - j < b) ? n - 1 - j : b;
+    int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
     double s = x[j];
-    for (long i = 1; i <= m; ++i) s -= cj[i] * x[j + i];
+    for (int64_t i = 1; i <= m; ++i) s -= cj[i] * x[j + i];
     x[j] = s / cj[0];
   }
 }
 
-static void mult_A(long m, long W, const long *c0, const double *Ar, const double *x,
+static void mult_A(int64_t m, int64_t W, const int64_t *c0, const double *Ar, const double *x,
                    double *y) {
-  for (long r = 0; r < m; ++r) {
+  for (int64_t r = 0; r < m; ++r) {
     const double *a = Ar + W * r;
     const double *xx = x + c0[r];
     double s = 0;
-    for (long k = 0; k < W; ++k) s += a[k] * xx[k];
+    for (int64_t k = 0; k < W; ++k) s += a[k] * xx[k];
     y[r] = s;
   }
 }
 
-static void mult_At_add(long m, long W, const long *c0, const double *Ar, const double *y,
+static void mult_At_add(int64_t m, int64_t W, const int64_t *c0, const double *Ar, const double *y,
                         double *x) {
-  for (long r = 0; r < m; ++r) {
+  for (int64_t r = 0; r < m; ++r) {
     const double *a = Ar + W * r;
     double *xx = x + c0[r];
     double yr = y[r];
     if (yr == 0) continue;
-    for (long k = 0; k < W; ++k) xx[k] += a[k] * yr;
+    for (int64_t k = 0; k < W; ++k) xx[k] += a[k] * yr;
   }
 }
 
-static void mult_H(long n, long b, const double *Hb, const double *x, double *y) {
-  long ld = b + 1;
-  for (long i = 0; i < n; ++i) y[i] = Hb[ld * i] * x[i];
-  for (long j = 0; j < n; ++j) {
+static void mult_H(int64_t n, int64_t b, const double *Hb, const double *x, double *y) {
+  int64_t ld = b + 1;
+  for (int64_t i = 0; i < n; ++i) y[i] = Hb[ld * i] * x[i];
+  for (int64_t j = 0; j < n; ++j) {
     const double *cj = Hb + ld * j;
-    long m = (n - 1 - j < b) ? n - 1 - j : b;
-    for (long d = 1; d <= m; ++d) {
+    int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
+    for (int64_t d = 1; d <= m; ++d) {
       y[j + d] += cj[d] * x[j];
       y[j] += cj[d] * x[j + d];
     }
   }
 }
 
-static void add_AtDA(double *N, long ld, long m, long W, const long *c0, const double *Ar,
-                     const long *wid, const double *D) {
-  for (long r = 0; r < m; ++r) {
+static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t *c0, const double *Ar,
+                     const int64_t *wid, const double *D) {
+  for (int64_t r = 0; r < m; ++r) {
     double dr = D[r];
     if (dr == 0) continue;
     const double *a = Ar + W * r;
-    long c = c0[r], w = wid[r];
-    for (long j = 0; j < w; ++j) {
+    int64_t c = c0[r], w = wid[r];
+    for (int64_t j = 0; j < w; ++j) {
       double aj = a[j] * dr;
       double *col = N + ld * (c + j);
-      for (long i = j; i < w; ++i) col[i - j] += a[i] * aj;
+      for (int64_t i = j; i < w; ++i) col[i - j] += a[i] * aj;
     }
   }
 }
@@ -117,23 +118,23 @@ static void add_AtDA(double *N, long ld, long m, long W, const long *c0, const d
    column j are added (rows only touch columns >= their start, which are not factored
    yet, and the sums commute).  One pass over N and A instead of three keeps the work
    in cache for long horizons.  ``order`` lists the rows by first column. */
-static int assemble_factor(long n, long b, const double *Hb, double *N, long m, long W,
-                           const long *c0, const double *Ar, const long *wid,
-                           const double *D, const long *order) {
-  long ld = b + 1, init = 0, p = 0;
-  for (long j = 0; j < n; ++j) {
-    long need = j + b < n ? j + b : n - 1;
+static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t m, int64_t W,
+                           const int64_t *c0, const double *Ar, const int64_t *wid,
+                           const double *D, const int64_t *order) {
+  int64_t ld = b + 1, init = 0, p = 0;
+  for (int64_t j = 0; j < n; ++j) {
+    int64_t need = j + b < n ? j + b : n - 1;
     for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
     for (; p < m && c0[order[p]] == j; ++p) {
-      long r = order[p];
+      int64_t r = order[p];
       double dr = D[r];
       if (dr == 0) continue;
       const double *a = Ar + W * r;
-      long w = wid[r];
-      for (long jj = 0; jj < w; ++jj) {
+      int64_t w = wid[r];
+      for (int64_t jj = 0; jj < w; ++jj) {
         double aj = a[jj] * dr;
         double *col = N + ld * (j + jj);
-        for (long i = jj; i < w; ++i) col[i - jj] += a[i] * aj;
+        for (int64_t i = jj; i < w; ++i) col[i - jj] += a[i] * aj;
       }
     }
     if (factor_column(n, b, N, j)) return -1;
@@ -142,11 +143,11 @@ static int assemble_factor(long n, long b, const double *Hb, double *N, long m, 
 }
 
 /* returns 0 converged, 1 max iterations, 2 factorisation failed */
-int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long W,
-                 const long *c0, const double *Ar, const double *l, const double *u,
-                 double *x, double *zl_out, double *zu_out, double tol, long max_iter,
-                 long *iters_out, long warm) {
-  long ld = b + 1;
+int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
+                 const int64_t *c0, const double *Ar, const double *l, const double *u,
+                 double *x, double *zl_out, double *zu_out, double tol, int64_t max_iter,
+                 int64_t *iters_out, int64_t warm) {
+  int64_t ld = b + 1;
   double *N = malloc(sizeof(double) * ld * n);
   double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
   double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
@@ -157,31 +158,31 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
   double *dzl = malloc(sizeof(double) * m), *dzu = malloc(sizeof(double) * m);
   double *w = malloc(sizeof(double) * m), *D = malloc(sizeof(double) * m);
   char *hl = malloc(m), *hu = malloc(m);
-  long *wid = malloc(sizeof(long) * (m ? m : 1));
-  long *order = malloc(sizeof(long) * (m ? m : 1));
+  int64_t *wid = malloc(sizeof(int64_t) * (m ? m : 1));
+  int64_t *order = malloc(sizeof(int64_t) * (m ? m : 1));
   {  /* rows by first column (counting sort) */
-    long *cnt = calloc(n + 1, sizeof(long));
-    for (long r = 0; r < m; ++r) cnt[c0[r] + 1]++;
-    for (long i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
-    for (long r = 0; r < m; ++r) order[cnt[c0[r]]++] = r;
+    int64_t *cnt = calloc(n + 1, sizeof(int64_t));
+    for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
+    for (int64_t i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
+    for (int64_t r = 0; r < m; ++r) order[cnt[c0[r]]++] = r;
     free(cnt);
   }
-  for (long r = 0; r < m; ++r) {      /* row width up to its last nonzero */
-    long w = W;
+  for (int64_t r = 0; r < m; ++r) {      /* row width up to its last nonzero */
+    int64_t w = W;
     while (w > 0 && Ar[W * r + w - 1] == 0) --w;
     wid[r] = w;
   }
   int status = 1;
-  long it = 0, ncomp = 0;
+  int64_t it = 0, ncomp = 0;
   double best = INFINITY;
-  long it_best = 0;
+  int64_t it_best = 0;
   double *xb = malloc(sizeof(double) * n);
   double *zlb = malloc(sizeof(double) * (m ? m : 1)), *zub = malloc(sizeof(double) * (m ? m : 1));
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
-  for (long i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
+  for (int64_t i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
   mult_A(m, W, c0, Ar, x, Ax);
-  for (long r = 0; r < m; ++r) {
+  for (int64_t r = 0; r < m; ++r) {
     hl[r] = l[r] > -BIG;
     hu[r] = u[r] < BIG;
     /* warm start (multipliers of a similar QP, e.g. the previous SQP step): a much
@@ -198,17 +199,17 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     /* residuals */
     mult_H(n, b, Hb, x, rd);
     double dscale = 1 + qn;                         /* size of the terms of rd */
-    for (long i = 0; i < n; ++i) dscale = fmax(dscale, fabs(rd[i]));
-    for (long i = 0; i < n; ++i) rd[i] += q[i];
-    for (long r = 0; r < m; ++r) w[r] = zu[r] - zl[r];
+    for (int64_t i = 0; i < n; ++i) dscale = fmax(dscale, fabs(rd[i]));
+    for (int64_t i = 0; i < n; ++i) rd[i] += q[i];
+    for (int64_t r = 0; r < m; ++r) w[r] = zu[r] - zl[r];
     memset(tmp, 0, sizeof(double) * n);
     mult_At_add(m, W, c0, Ar, w, tmp);
-    for (long i = 0; i < n; ++i) { dscale = fmax(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
+    for (int64_t i = 0; i < n; ++i) { dscale = fmax(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
     /* rd = Hx + q - A'(zl - zu) */
     mult_A(m, W, c0, Ar, x, Ax);
     double rdn = 0, rpn = 0, mu = 0;
-    for (long i = 0; i < n; ++i) rdn = fmax(rdn, fabs(rd[i]));
-    for (long r = 0; r < m; ++r) {
+    for (int64_t i = 0; i < n; ++i) rdn = fmax(rdn, fabs(rd[i]));
+    for (int64_t r = 0; r < m; ++r) {
       if (hl[r]) { rpn = fmax(rpn, fabs(Ax[r] - sl[r] - l[r])); mu += sl[r] * zl[r]; }
       if (hu[r]) { rpn = fmax(rpn, fabs(Ax[r] + su[r] - u[r])); mu += su[r] * zu[r]; }
     }
@@ -227,7 +228,7 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
       memcpy(zub, zu, sizeof(double) * m);
     }
     /* normal matrix N = H + A' D A */
-    for (long r = 0; r < m; ++r) {
+    for (int64_t r = 0; r < m; ++r) {
       double dr = (hl[r] ? zl[r] / sl[r] : 0) + (hu[r] ? zu[r] / su[r] : 0);
       D[r] = dr;
     }
@@ -239,12 +240,12 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     if (!ok) {
       memcpy(N, Hb, sizeof(double) * ld * n);
       add_AtDA(N, ld, m, W, c0, Ar, wid, D);
-      for (long i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
+      for (int64_t i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
     }
     for (double shift = 1e-12 * dmax; !ok && shift < 1e-2 * dmax; shift *= 100) {
       memcpy(N, Hb, sizeof(double) * ld * n);
       add_AtDA(N, ld, m, W, c0, Ar, wid, D);
-      for (long i = 0; i < n; ++i) N[ld * i] += shift;
+      for (int64_t i = 0; i < n; ++i) N[ld * i] += shift;
       ok = band_chol(n, b, N) == 0;
       if (debug) fprintf(stderr, "  retry with shift %.3e: %s\n", shift, ok ? "ok" : "failed");
     }
@@ -252,7 +253,7 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
     double sigma_mu = 0.0;
     for (int pass = 0; pass < 2; ++pass) {
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff) */
-      for (long r = 0; r < m; ++r) {
+      for (int64_t r = 0; r < m; ++r) {
         double rl = Ax[r] - sl[r] - l[r], ru = Ax[r] + su[r] - u[r];
         double cl = 0, cu = 0;
         if (hl[r]) {
@@ -266,13 +267,13 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
         dzl[r] = cl;   /* keep the targets */
         dzu[r] = cu;
       }
-      for (long i = 0; i < n; ++i) rhs[i] = -rd[i];
+      for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
       mult_At_add(m, W, c0, Ar, w, rhs);
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
       mult_A(m, W, c0, Ar, dx, Adx);
       double ap = 1.0, ad = 1.0;
-      for (long r = 0; r < m; ++r) {
+      for (int64_t r = 0; r < m; ++r) {
         double rl = Ax[r] - sl[r] - l[r], ru = Ax[r] + su[r] - u[r];
         if (hl[r]) {
           dsl[r] = Adx[r] + rl;
@@ -289,7 +290,7 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
       }
       if (pass == 0) {
         double a = fmin(ap, ad), mua = 0;
-        for (long r = 0; r < m; ++r) {
+        for (int64_t r = 0; r < m; ++r) {
           if (hl[r]) mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r]);
           if (hu[r]) mua += (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r]);
         }
@@ -299,8 +300,8 @@ int bandqp_solve(long n, long b, const double *Hb, const double *q, long m, long
         continue;
       }
       double a = fmin(1.0, 0.995 * fmin(ap, ad));
-      for (long i = 0; i < n; ++i) x[i] += a * dx[i];
-      for (long r = 0; r < m; ++r) {
+      for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
+      for (int64_t r = 0; r < m; ++r) {
         if (hl[r]) { sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; }
         if (hu[r]) { su[r] += a * dsu[r]; zu[r] += a * dzu[r]; }
       }

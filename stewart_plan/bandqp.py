@@ -26,12 +26,12 @@ def _load():
         if lib is None:
             return None
         f = lib.bandqp_solve
-        P = ctypes.POINTER
-        f.argtypes = [ctypes.c_long, ctypes.c_long, P(ctypes.c_double), P(ctypes.c_double),
-                      ctypes.c_long, ctypes.c_long, P(ctypes.c_long), P(ctypes.c_double),
+        P = ctypes.POINTER            # every integer of the C side is int64_t
+        f.argtypes = [ctypes.c_int64, ctypes.c_int64, P(ctypes.c_double), P(ctypes.c_double),
+                      ctypes.c_int64, ctypes.c_int64, P(ctypes.c_int64), P(ctypes.c_double),
                       P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_double),
                       P(ctypes.c_double), P(ctypes.c_double), ctypes.c_double,
-                      ctypes.c_long, P(ctypes.c_long), ctypes.c_long]
+                      ctypes.c_int64, P(ctypes.c_int64), ctypes.c_int64]
         f.restype = ctypes.c_int
         _lib = lib
     return _lib
@@ -66,7 +66,7 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     x = np.array(x0, dtype=float, copy=True)
     zl = np.zeros(m) if z0 is None else np.array(z0[0], dtype=float, copy=True)
     zu = np.zeros(m) if z0 is None else np.array(z0[1], dtype=float, copy=True)
-    it = ctypes.c_long(0)
+    it = ctypes.c_int64(0)
     dp = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
     c0 = np.ascontiguousarray(c0, dtype=np.int64)
     Ar = np.ascontiguousarray(Ar, dtype=float)
@@ -74,7 +74,7 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     hi = np.ascontiguousarray(np.where(np.isfinite(hi), hi, 1e20), dtype=float)
     q = np.ascontiguousarray(q, dtype=float)
     st = lib.bandqp_solve(n, b, dp(HbT), dp(q), m, W,
-                          c0.ctypes.data_as(ctypes.POINTER(ctypes.c_long)), dp(Ar), dp(lo),
+                          c0.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), dp(Ar), dp(lo),
                           dp(hi), dp(x), dp(zl), dp(zu), tol, max_iter, ctypes.byref(it),
                           int(z0 is not None))
     return x, zl, zu, STATUS.get(st, str(st)), int(it.value)

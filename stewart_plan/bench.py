@@ -64,7 +64,7 @@ def register(name: str, description: str):
 def numpy_legs(platform: Platform, upper: np.ndarray, lower: np.ndarray) -> dict[str, np.ndarray]:
     """The fast-path IK in plain vectorized numpy: the benchmark's baseline.
 
-    ``upper``, ``lower``: (N, 6) poses (m, rad; DESIGN.md §2).  Returns (N, 6) arrays
+    ``upper``, ``lower``: (N, 6) poses (m, rad; docs/design.md §1).  Returns (N, 6) arrays
     ``length``, ``stroke`` (m), ``psi``, ``gamma``, ``tilt`` (rad).  Written with
     explicit component formulas on (6, 1) x (N,) broadcasts: no Python loop over
     samples or legs, no einsum, no (N, 3, 3) matrices.
@@ -167,7 +167,7 @@ def time_interleaved(fns: dict[str, Callable[[], object]], repeats: int
 
 def _one_thread(kin, call):
     """Run ``call()`` with the compiled kernels limited to one OpenMP thread."""
-    kernels = list((kin._kernels or {}).values())
+    kernels = list((kin.kernels or {}).values())
     saved = [k.threads for k in kernels]
     for k in kernels:
         k.threads = 1

@@ -1,4 +1,4 @@
-"""Leg-setpoint export: CSV, JSON metadata, NPZ and a C header (DESIGN.md §7).
+"""Leg-setpoint export: CSV, JSON metadata, NPZ and a C header (docs/design.md §6).
 
 :func:`write_setpoints` writes, into one output folder,
 
@@ -45,7 +45,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from .errors import input_error
-from .files import _json_default, ensure_output_dir, current_umask
+from .files import json_default, ensure_output_dir, current_umask
 from .geometry import Platform
 from .smoothing import PHASES, Setpoints
 
@@ -137,7 +137,7 @@ class StagedFiles:
 # --------------------------------------------------------------------------- formats
 
 def csv_header(units: str = "mm") -> list[str]:
-    """The column names of ``setpoints.csv`` (DESIGN.md §7)."""
+    """The column names of ``setpoints.csv`` (docs/design.md §6)."""
     u = units
     return (["t_s"] + [f"D{i}_{u}" for i in range(1, 7)] + [f"v{i}_{u}_s" for i in range(1, 7)]
             + [f"a{i}_{u}_s2" for i in range(1, 7)])
@@ -342,7 +342,7 @@ def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
     names = {f: FILE_NAMES[f] for f in dict.fromkeys(formats)}
     meta = _metadata(sp, platform, units, c_type, feasible, allow_violations,
                      list(names.values()), metadata)
-    meta_json = json.dumps(meta, indent=2, default=_json_default) + "\n"
+    meta_json = json.dumps(meta, indent=2, default=json_default) + "\n"
     try:
         with StagedFiles(out) as staged:
             if "csv" in names:

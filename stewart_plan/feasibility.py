@@ -178,7 +178,7 @@ class FeasibilityReport:
         return tuple(k for k in LIMITS if self.margins[k].status == "not checked")
 
     def to_dict(self, extra: Mapping | None = None) -> dict:
-        """``report.json`` of DESIGN.md §7; ``extra`` (e.g. ``residual``, ``solver``) is merged in.
+        """``report.json`` of docs/design.md §6; ``extra`` (e.g. ``residual``, ``solver``) is merged in.
 
         ``residual`` and ``solver`` are None unless ``extra`` provides them (a plain
         check has neither).  ``check`` describes the input that was checked.
@@ -672,7 +672,7 @@ def load_motion_csv(path):
 
 
 def load_setpoints_csv(path):
-    """Read ``setpoints.csv`` (DESIGN.md §7): ``t_s, D1_mm … D6_mm[, v1_mm_s …][, a1_mm_s2 …]``.
+    """Read ``setpoints.csv`` (docs/design.md §6): ``t_s, D1_mm … D6_mm[, v1_mm_s …][, a1_mm_s2 …]``.
 
     Returns ``(t (N,) s, stroke (N, 6) m, velocity (N, 6) m/s or None,
     acceleration (N, 6) m/s^2 or None)``.  ``_m``, ``_m_s``, ``_m_s2`` are accepted too.

@@ -51,7 +51,7 @@ UNIT_KIND: dict[str, str] = {
 POSE_DOFS = ("x", "y", "z", "rx", "ry", "rz")
 POSE_KIND = {"x": "length", "y": "length", "z": "length",
              "rx": "angle", "ry": "angle", "rz": "angle"}
-#: the canonical pose columns of DESIGN.md §7
+#: the canonical pose columns of docs/design.md §6
 POSE_COLUMNS = ("x_m", "y_m", "z_m", "rx_deg", "ry_deg", "rz_deg")
 
 
@@ -385,7 +385,10 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
 
 def knot_period(t, key: str = "t") -> float:
     """The period (s) of strictly increasing, uniformly spaced knot times (K,), K >= 2."""
-    t = time_axis(t, key, min_size=2, what="knot times")
+    if np.ndim(t) != 1 or np.size(t) < 2:
+        raise input_error(f"expected at least 2 knot times in a 1-D array (a horizon holds at "
+                          f"least two knots), got shape {np.shape(t)}", key=key)
+    t = time_axis(t, key, what="knot times")
     dt = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
     if np.max(dev) > 1e-9 * max(1.0, abs(t[-1])):
@@ -553,7 +556,7 @@ def write_text_atomic(path, text: str) -> None:
 def write_json_atomic(path, obj) -> None:
     """Strict JSON (no NaN/Infinity, which other programs reject): non-finite numbers are
     written as the strings "nan", "inf", "-inf"."""
-    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=_json_default,
+    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=json_default,
                                        allow_nan=False) + "\n")
 
 
@@ -569,7 +572,8 @@ def _finite(o):
     return o
 
 
-def _json_default(o):
+def json_default(o):
+    """``json.dumps(default=...)`` for numpy arrays and scalars."""
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, (np.floating,)):

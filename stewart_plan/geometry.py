@@ -2,7 +2,7 @@
 
 All attributes are SI (m, rad, s).  Files carry units in their key names
 (``radius_upper_mm``, ``joint_limit_deg`` ...) and :meth:`Platform.from_toml`
-converts.  See DESIGN.md §2–§3 for the conventions.
+converts.  See docs/design.md §1–§2 for the conventions.
 """
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ def _rounded(v):
     return v
 
 
-_TOML_KEYS = (
+TOML_KEYS = (
     "preset", "name", "joint_model",
     "radius_mm", "radius_upper_mm", "radius_lower_mm",
     "anchors_upper_deg", "anchors_lower_deg",
@@ -101,7 +101,7 @@ class Platform:
 
     @classmethod
     def paper(cls, **overrides) -> "Platform":
-        """The platform of Mohamed & Ali (Table 1, eq. 51), DESIGN.md §3."""
+        """The platform of Mohamed & Ali (Table 1, eq. 51), docs/design.md §2."""
         return cls(**overrides)
 
     def replace(self, **changes) -> "Platform":
@@ -158,7 +158,7 @@ class Platform:
     def _home_joint_angles(self, z: float):
         """psi, gamma, tilt (6,) at the home pose (zero rotations, base at rest), rad.
 
-        The same definitions as the IK (DESIGN.md §2), written out for this one pose so
+        The same definitions as the IK (docs/design.md §1), written out for this one pose so
         that validation needs no kinematics."""
         r = self.upper_points + np.array([0.0, 0.0, z]) - self.lower_points
         e = r / np.linalg.norm(r, axis=1, keepdims=True)
@@ -207,11 +207,6 @@ class Platform:
         """Horizontal distance of each leg's anchors at zero rotation, m."""
         return np.linalg.norm(self.upper_points[:, :2] - self.lower_points[:, :2], axis=1)
 
-    def height_for_length(self, length: float) -> np.ndarray:
-        """Per-leg height (zero rotation, base at rest) at which leg i has ``length``."""
-        c = self._chords()
-        return np.sqrt(np.maximum(length ** 2 - c ** 2, 0.0))
-
     def vertical_range(self) -> tuple[float, float]:
         """Lowest and highest joint-plane height at zero rotation with legs in stroke, m.
 
@@ -244,7 +239,7 @@ class Platform:
 
     # ------------------------------------------------------------------ files
     def limits_dict(self) -> dict:
-        """Limits with unit-named keys, as written in report.json (DESIGN.md §7)."""
+        """Limits with unit-named keys, as written in report.json (docs/design.md §6)."""
         d = {
             "stroke_mm": [0.0, self.stroke * 1e3],
             "min_length_mm": self.min_length * 1e3,
@@ -313,7 +308,7 @@ class Platform:
         """Build from a ``[platform]`` table with unit-named keys (see README)."""
         if not isinstance(table, Mapping):
             raise input_error("expected a table", source, key=f"[{section}]")
-        reject_unknown(table, _TOML_KEYS, source, section)
+        reject_unknown(table, TOML_KEYS, source, section)
         preset = get_string(table, "preset", "paper", source, section, choices=("paper",))
         base = cls.paper() if preset == "paper" else None
         kw = {}

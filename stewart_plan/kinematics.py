@@ -10,7 +10,7 @@ per platform and evaluates them over whole trajectories:
 * ``map``: ``Function.map`` with numpy <-> DM conversion (no compiler needed);
 * ``jit``: CasADi's own JIT of the mapped function, called through ``Function.buffer``.
 
-Conventions (DESIGN.md §2): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI units;
+Conventions (docs/design.md §1): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI units;
 ``R_U = Rx Ry Rz`` (upper), ``R_B = Rz Ry Rx`` (lower, ship convention).
 """
 from __future__ import annotations
@@ -382,7 +382,7 @@ class Kinematics:
         qB = _as_poses(np.zeros(6) if lower is None else lower, "lower", n)
         if guess is None:
             home = self.platform.home_pose()
-            g = _home_on_base(home, qB)
+            g = home_on_base(home, qB)
         else:
             g = _as_poses(guess, "guess", n)
         if np.any(L <= 0):
@@ -405,21 +405,16 @@ class Kinematics:
                               status="not_converged")
         return sol[0] if single else sol
 
-    # ------------------------------------------------------------------ symbolic access
-    def expressions(self, q_upper, q_lower, dq_upper=None, dq_lower=None,
-                    ddq_upper=None, ddq_lower=None) -> dict[str, Any]:
-        """CasADi expressions of every leg quantity (for the planner and code generation)."""
-        if dq_upper is None:
-            return leg_expressions(self.platform, q_upper, q_lower)
-        z = type(q_upper).zeros(6)
-        return rate_expressions(self.platform, q_upper, q_lower, dq_upper,
-                                z if dq_lower is None else dq_lower,
-                                z if ddq_upper is None else ddq_upper,
-                                z if ddq_lower is None else ddq_lower)
+    @property
+    def kernels(self) -> dict | None:
+        """The compiled C kernels by function name (None in the CasADi modes); their
+        ``threads`` attribute sets the OpenMP threads (the benchmark uses it)."""
+        return self._kernels
 
 
-def _home_on_base(home: np.ndarray, qB: np.ndarray) -> np.ndarray:
-    """The home pose carried along by the base (a good Newton start)."""
+def home_on_base(home: np.ndarray, qB: np.ndarray) -> np.ndarray:
+    """The home pose (6,) carried along by base poses qB (N, 6): upper poses (N, 6) in
+    {abs} (m, rad), rigidly fixed to the base as at rest (a good Newton start)."""
     from .rotations import rot_lower_np, euler_upper_from_matrix
     R = rot_lower_np(qB[:, 3:6])
     p = qB[:, :3] + np.einsum("nij,j->ni", R, home[:3])

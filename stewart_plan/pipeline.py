@@ -52,7 +52,7 @@ class PlanResult:
         return 0 if (self.compensated and self.check.feasible) else 1
 
     def report(self) -> dict:
-        """``report.json`` (DESIGN.md §7) of the plan."""
+        """``report.json`` (docs/design.md §6) of the plan."""
         extra = {
             "residual": self.residual,
             "solver": _solver_dict(self.plan.solver),
@@ -126,9 +126,9 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
 
 def _home_state(kin: Kinematics, base) -> np.ndarray:
     """Upper state at t0 with every leg at its home length and at rest, riding the base."""
-    from .kinematics import _home_on_base
+    from .kinematics import home_on_base
     qB = base.pose[:1]
-    qU = _home_on_base(kin.platform.home_pose(), qB)
+    qU = home_on_base(kin.platform.home_pose(), qB)
     st = kin.inverse(qU, qB)
     JU, JB = st.jacobian_upper[0], st.jacobian_lower[0]
     rU = -np.linalg.solve(JU, JB @ base.rate[0])
@@ -138,7 +138,7 @@ def _home_state(kin: Kinematics, base) -> np.ndarray:
 
 
 def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:
-    """``plan.csv`` columns (DESIGN.md §7) and data."""
+    """``plan.csv`` columns (docs/design.md §6) and data."""
     header = (["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS]
               + [f"D{i}_mm" for i in range(1, 7)])
     data = np.hstack([plan.t[:, None], plan.upper * _POSE_FILE, plan.base * _POSE_FILE,

@@ -4,7 +4,7 @@ Everything here is numbers from :meth:`Kinematics.legs` / :meth:`Kinematics.inve
 evaluated over whole batches (grids, or many rays bisected at once); there are no
 Python loops over samples.
 
-Limits (DESIGN.md §2, §7), per leg ``i`` (0..5 in arrays):
+Limits (docs/design.md §1, §6), per leg ``i`` (0..5 in arrays):
 
 * ``stroke_min`` / ``stroke_max``: ``0 <= D_i <= stroke``;
 * ``psi`` / ``gamma``: universal-joint angles within the joint model's bound;
@@ -16,7 +16,7 @@ The joint model only changes which bounds apply, not the leg geometry, so one
 (``None`` = the platform's own model).
 
 Units: the library functions take and return SI (m, rad); :func:`workspace_report`
-returns the file units of DESIGN.md §7 (mm, deg).
+returns the file units of docs/design.md §6 (mm, deg).
 """
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import input_error
-from .geometry import JOINT_MODELS, Platform
+from .geometry import DEG, JOINT_MODELS, Platform
 from .kinematics import Kinematics, LegStates
 from .rotations import euler_upper_from_matrix
 
@@ -38,7 +38,6 @@ __all__ = [
     "workspace_report",
 ]
 
-DEG = math.pi / 180.0
 #: pose components, in the order of a pose vector
 DOFS = ("x", "y", "z", "rx", "ry", "rz")
 #: per-leg limits, in the order masks and reports list them
@@ -273,7 +272,7 @@ def compensation_limit(kin: Kinematics, directions, joint_model: str | None = No
 
 def compensation_envelope(kin: Kinematics, joint_model: str | None = None,
                           details: bool = False):
-    """Single-DOF compensation envelope of DESIGN.md §7 for one joint model.
+    """Single-DOF compensation envelope of docs/design.md §6 for one joint model.
 
     For each DOF (``x, y, z`` in mm; ``rx, ry, rz`` in deg) and sign, the largest base
     displacement from rest along that DOF alone that the upper platform, held at the
@@ -474,7 +473,7 @@ def _home_mm_deg(p: Platform) -> list[float]:
 
 
 def workspace_report(kin: Kinematics) -> dict:
-    """The content of ``workspace.json`` (DESIGN.md §7), in mm and deg.
+    """The content of ``workspace.json`` (docs/design.md §6), in mm and deg.
 
     Keys: ``vertical_range_mm`` [lo, hi] under the platform's joint model (every limit
     incl. the singularity guard), ``vertical_range_by_model_mm``, ``envelope``

@@ -1,14 +1,12 @@
 """Platform: the paper's geometry, TOML round trip, and validation errors that name the field."""
 import dataclasses
-import math
 
 import numpy as np
 import pytest
 
 from stewart_plan.errors import StewartInputError
-from stewart_plan.geometry import Platform
+from stewart_plan.geometry import DEG, Platform
 
-DEG = math.pi / 180
 
 
 def test_paper_anchors_match_table_1(platform):

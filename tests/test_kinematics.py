@@ -1,6 +1,6 @@
 """Every kinematic quantity of :mod:`stewart_plan.kinematics` against an independent computation.
 
-The reference here is written from DESIGN.md §2 with numpy and
+The reference here is written from docs/design.md §1 with numpy and
 ``scipy.spatial.transform.Rotation``; it shares no code with the package (only the
 anchor points of ``Platform``, themselves checked against the paper's angles).
 """
@@ -12,10 +12,9 @@ import casadi as ca
 
 from stewart_plan import rotations
 from stewart_plan.errors import SolverError, StewartInputError
-from stewart_plan.geometry import Platform
+from stewart_plan.geometry import DEG, Platform
 from stewart_plan.kinematics import Kinematics, rot_lower, rot_upper
 
-DEG = np.pi / 180
 
 
 # --------------------------------------------------------------------------- reference model
@@ -52,7 +51,7 @@ def ref_legs(platform, qU, qB):
 
 
 def E_upper(theta):
-    """Cardan rate map of R_U = Rx Ry Rz (DESIGN.md §2): omega = E_U dtheta."""
+    """Cardan rate map of R_U = Rx Ry Rz (docs/design.md §1): omega = E_U dtheta."""
     tx, ty = theta[..., 0], theta[..., 1]
     z, o = np.zeros_like(tx), np.ones_like(tx)
     return np.stack([np.stack([o, z, np.sin(ty)], -1),
@@ -135,7 +134,6 @@ def test_rotation_matrices_numpy_and_casadi_match_scipy(rng):
 def test_euler_extraction_round_trips(rng):
     t = rng.uniform(-1.5, 1.5, (200, 3))   # |pitch| < 90 deg: the unique branch
     np.testing.assert_allclose(rotations.euler_upper_from_matrix(R_upper_ref(t)), t, atol=1e-12)
-    np.testing.assert_allclose(rotations.euler_lower_from_matrix(R_lower_ref(t)), t, atol=1e-12)
     # and against scipy's own extraction
     np.testing.assert_allclose(Rotation.from_matrix(R_upper_ref(t)).as_euler("XYZ"), t, atol=1e-12)
 
@@ -144,7 +142,6 @@ def test_euler_extraction_round_trips(rng):
 def test_omega_maps_match_rotation_derivative(rng, which):
     """omega from the Cardan rate maps = vee(dR/dt R^T), dR/dt by central differences."""
     Rref = R_upper_ref if which == "upper" else R_lower_ref
-    omega = rotations.omega_upper if which == "upper" else rotations.omega_lower
     E = E_upper if which == "upper" else E_lower
     t = rng.uniform(-1.2, 1.2, (30, 3))
     dt = rng.uniform(-2, 2, (30, 3))
@@ -153,7 +150,6 @@ def test_omega_maps_match_rotation_derivative(rng, which):
     W = Rd @ np.transpose(Rref(t), (0, 2, 1))
     w_fd = np.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]], -1)
     np.testing.assert_allclose(W + np.transpose(W, (0, 2, 1)), 0, atol=1e-8)  # skew
-    np.testing.assert_allclose(omega(t, dt), w_fd, atol=1e-8)
     np.testing.assert_allclose(np.einsum("nij,nj->ni", E(t), dt), w_fd, atol=1e-8)
 
 

@@ -221,7 +221,7 @@ def test_deck_log_is_reproducible(tmp_path):
 def test_sea_state_ok_full_horizon(tmp_path):
     """The fully compensable sea state over its whole 30 s: exit 0, every limit kept.
 
-    (Fast: exact inversion keeps every limit, so no NLP is solved; not marked slow.)
+    (Fast: exact inversion keeps every limit, so no NLP is solved.)
     """
     path = PROBLEMS_DIR / "sea_state_model_scale_ok.toml"
     prob = problem.load_problem(path)

@@ -6,7 +6,7 @@
   section, and every option of every subcommand is mentioned;
 * the problem-file reference between ``<!-- keys:start -->`` and ``<!-- keys:end -->``
   is exactly what ``docs/make_key_tables.py`` generates, and holds every key of
-  ``geometry._TOML_KEYS``, ``motion.BASE_KEYS`` and ``problem.PROBLEM_KEYS``;
+  ``geometry.TOML_KEYS``, ``motion.BASE_KEYS`` and ``problem.PROBLEM_KEYS``;
 * every ```toml block is a valid problem file;
 * the two commands are there, and the test command is the one ``.ci/run`` runs;
 * the files and paths it names exist, and the conventions figure is a PNG.
@@ -150,7 +150,7 @@ def test_key_tables_match_the_generator():
 
 
 def test_every_key_is_in_the_readme():
-    from stewart_plan.geometry import _TOML_KEYS
+    from stewart_plan.geometry import TOML_KEYS
     from stewart_plan.motion import BASE_KEYS
     from stewart_plan.problem import PROBLEM_KEYS
     gen = _load_script("make_key_tables.py")
@@ -162,7 +162,7 @@ def test_every_key_is_in_the_readme():
         assert found, f"no table for [{title}]"
         return found[0]
 
-    wanted = {"platform": list(_TOML_KEYS), "base": list(BASE_KEYS)}
+    wanted = {"platform": list(TOML_KEYS), "base": list(BASE_KEYS)}
     wanted.update({sec: list(keys) for sec, keys in PROBLEM_KEYS.items()})
     for sec, keys in wanted.items():
         body = section(sec)
@@ -174,7 +174,7 @@ def test_every_key_is_in_the_readme():
 def test_key_generator_refuses_an_undocumented_platform_key(monkeypatch):
     gen = _load_script("make_key_tables.py")
     import stewart_plan.geometry as geometry
-    monkeypatch.setattr(geometry, "_TOML_KEYS", geometry._TOML_KEYS + ("new_key_mm",))
+    monkeypatch.setattr(geometry, "TOML_KEYS", geometry.TOML_KEYS + ("new_key_mm",))
     with pytest.raises(KeyError, match="new_key_mm"):
         gen.render()
 

@@ -14,12 +14,11 @@ import pytest
 
 from stewart_plan.cli import main
 from stewart_plan.errors import StewartInputError
-from stewart_plan.geometry import Platform
+from stewart_plan.geometry import DEG, Platform
 from stewart_plan.kinematics import Kinematics
 from stewart_plan.rotations import rot_upper_np
 from stewart_plan import workspace as ws
 
-DEG = math.pi / 180
 CHORD = 2 * 0.184 * math.sin(15 * DEG)   # horizontal leg span at zero rotation (paper)
 
 
@@ -34,7 +33,7 @@ def report(kin):
 
 
 def independent_ok(kin, upper, lower=None, model="paper", singularity=True):
-    """(N,) bool straight from the leg quantities and DESIGN.md §2's limits."""
+    """(N,) bool straight from the leg quantities and docs/design.md §1's limits."""
     p = kin.platform
     s = kin.inverse(np.atleast_2d(upper), None if lower is None else np.atleast_2d(lower))
     lim_ug = 24.25 * DEG if model == "paper" else 32.25 * DEG

@@ -2,7 +2,7 @@
 
 Each subcommand lives in its own module of this package and provides
 ``register(subparsers)``, which adds its parser and sets ``func`` to a function
-``(args) -> int`` returning the exit code (DESIGN.md §7: 0 success and feasible,
+``(args) -> int`` returning the exit code (docs/design.md §6: 0 success and feasible,
 1 ran but a limit is violated or the plan is partial, 2 bad input).
 """
 from __future__ import annotations
@@ -31,13 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"stewart-plan {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
-        try:
-            mod = importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"{__name__}.{name}":
-                continue  # subcommand not built yet
-            raise
-        mod.register(sub)
+        importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
 
 

@@ -16,11 +16,12 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..geometry import DEG
 from . import savefig_atomic
 
 __all__ = ["plot_leg_quantities"]
 
-_DEG = 180.0 / math.pi
+TO_DEG = 1 / DEG                # rad -> deg in the plots
 _LEG_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 _LIMIT_STYLE = dict(color="k", linestyle="--", linewidth=1.0)
 _SHADE = dict(color="red", alpha=0.12, linewidth=0)
@@ -150,9 +151,9 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
         fig = Figure(figsize=(12, 4.8), layout="constrained")
         axes = fig.subplots(1, 2, sharey=True)
         for ax, q, key, sym in ((axes[0], traj.psi, "psi", "ψ"), (axes[1], traj.gamma, "gamma", "γ")):
-            _legs(ax, t, q, _DEG)
+            _legs(ax, t, q, TO_DEG)
             if platform is not None:
-                b = getattr(platform, f"{key}_limit") * _DEG
+                b = getattr(platform, f"{key}_limit") * TO_DEG
                 ax.axhline(b, **_LIMIT_STYLE)
                 ax.axhline(-b, **_LIMIT_STYLE)
                 title = f"Universal joint {sym} (limit ±{b:g}°, {platform.joint_model} model)"
@@ -168,8 +169,8 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
         written.append(_save(fig, outdir / f"{prefix}joint_angles.png"))
 
     if traj.tilt is not None and platform is not None and platform.tilt_limit is not None:
-        b = platform.tilt_limit * _DEG
-        one("joint_tilt", traj.tilt, _DEG, "tilt [deg]",
+        b = platform.tilt_limit * TO_DEG
+        one("joint_tilt", traj.tilt, TO_DEG, "tilt [deg]",
             f"Spherical joint tilt (limit {b:g}°, hardware model)", ("tilt",), None, b)
 
     if traj.conditioning is not None:

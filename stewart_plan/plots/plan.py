@@ -2,18 +2,17 @@
 clipping baseline), and a 3-D snapshot of the platform at its most demanding moment."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from . import savefig_atomic
+from ..geometry import DEG
 from ..rotations import rot_lower_np, rot_upper_np
 
-_DEG = 180.0 / math.pi
 _DOF_LABELS = ("x", "y", "z", "rx (roll)", "ry (pitch)", "rz (yaw)")
-_SCALE = np.array([1e3, 1e3, 1e3, _DEG, _DEG, _DEG])
+_SCALE = np.array([1e3, 1e3, 1e3, 1 / DEG, 1 / DEG, 1 / DEG])
 _UNITS = ("mm", "mm", "mm", "deg", "deg", "deg")
 
 

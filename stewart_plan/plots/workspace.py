@@ -14,8 +14,6 @@ then renamed over the target.
 """
 from __future__ import annotations
 
-import math
-import os
 from pathlib import Path
 from typing import Sequence
 
@@ -26,7 +24,7 @@ from . import savefig_atomic
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ..geometry import JOINT_MODELS
+from ..geometry import DEG, JOINT_MODELS
 from ..kinematics import Kinematics
 from ..workspace import (DOFS, OrientationRegion, XYRegion, max_tilt,
                          orientation_workspace, vertical_range, workspace_report, xy_region)
@@ -34,7 +32,6 @@ from ..workspace import (DOFS, OrientationRegion, XYRegion, max_tilt,
 __all__ = ["plot_vertical_range", "plot_xy_regions", "plot_orientation", "plot_envelope",
            "save_workspace_plots", "savefig_atomic", "LEG_COLOURS"]
 
-DEG = math.pi / 180.0
 #: one colour per leg (1..6), shared by every workspace plot
 LEG_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 _FILL = "#9fd89f"
