@@ -1,7 +1,7 @@
 """Compile CasADi functions to a shared library with a batched, multi-threaded loop.
 
 CasADi's ``map`` called from Python converts numpy arrays to ``DM`` and back, which
-costs more than the arithmetic (DESIGN.md §10).  Here the CasADi-generated C of a
+costs more than the arithmetic (docs/design.md §8).  Here the CasADi-generated C of a
 per-sample function is wrapped in an OpenMP loop over samples that reads and writes
 numpy buffers in place (row ``k`` of each (N, n) C-contiguous array is sample ``k``),
 compiled once with the system C compiler and cached by a hash of the source.

@@ -6,7 +6,7 @@
   ``stewart_ik(q_upper[6], q_lower[6]) -> (length[6], psi[6], gamma[6])``: the
   generalized IK of :func:`stewart_plan.kinematics.leg_expressions` with this
   platform's anchors baked in (SI: m and rad; poses ``(x, y, z, thx, thy, thz)``,
-  ``R_U = Rx Ry Rz``, ``R_B = Rz Ry Rx``, DESIGN.md §2);
+  ``R_U = Rx Ry Rz``, ``R_B = Rz Ry Rx``, docs/design.md §1);
 * ``stewart_ik_eval.c`` / ``stewart_ik_eval.h`` -- a plain wrapper
   ``int stewart_ik_eval(const double q_upper[6], const double q_lower[6],
   double length[6], double psi[6], double gamma[6])`` with static work buffers (no
@@ -96,7 +96,7 @@ _MAIN_C = """\
 /* main.c -- read poses on stdin, print leg lengths and joint angles.
  *
  * Input: one line per sample with 12 numbers: upper pose then lower pose,
- *        x y z [m] thx thy thz [rad] each (DESIGN.md conventions).
+ *        x y z [m] thx thy thz [rad] each (docs/design.md §1 conventions).
  * Output: one line per sample with 18 numbers (%.17g): length1..6 [m],
  *         psi1..6 [rad], gamma1..6 [rad].
  * Build: cc *.c -lm      Run: ./a.out < poses.txt

@@ -1,4 +1,4 @@
-"""Problem files (TOML, DESIGN.md §8) -> the objects one run needs.
+"""Problem files (TOML, docs/design.md §7) -> the objects one run needs.
 
 Every section and key is optional; paths are relative to the problem file.  Unknown
 keys are refused with the file and key named.  :data:`PROBLEM_KEYS` documents every

@@ -15,7 +15,7 @@ from stewart_plan.kinematics import Kinematics
 
 @pytest.fixture
 def platform() -> Platform:
-    """``Platform.paper()`` (DESIGN.md §3)."""
+    """``Platform.paper()`` (docs/design.md §2)."""
     return Platform.paper()
 
 

@@ -35,7 +35,7 @@ def _compiler():
     return None
 
 
-DESIGN_HEADER = ("t_s,D1_mm,D2_mm,D3_mm,D4_mm,D5_mm,D6_mm,"
+SPEC_HEADER = ("t_s,D1_mm,D2_mm,D3_mm,D4_mm,D5_mm,D6_mm,"
                  "v1_mm_s,v2_mm_s,v3_mm_s,v4_mm_s,v5_mm_s,v6_mm_s,"
                  "a1_mm_s2,a2_mm_s2,a3_mm_s2,a4_mm_s2,a5_mm_s2,a6_mm_s2")
 
@@ -43,7 +43,7 @@ DESIGN_HEADER = ("t_s,D1_mm,D2_mm,D3_mm,D4_mm,D5_mm,D6_mm,"
 def test_csv_header_and_round_trip(sp, tmp_path):
     paths = E.write_setpoints(sp, tmp_path, platform=P, formats=("csv",))
     text = paths["csv"].read_text()
-    assert text.splitlines()[0] == DESIGN_HEADER   # DESIGN.md §7, literally
+    assert text.splitlines()[0] == SPEC_HEADER   # docs/design.md §6, literally
     data = np.loadtxt(paths["csv"], delimiter=",", skiprows=1)
     assert data.shape == (sp.n_samples, 19)
     np.testing.assert_allclose(data[:, 0], sp.t, atol=1e-9)

@@ -3,7 +3,7 @@
 Independent references used here: the closed-form leg length of a pure heave on the
 paper's platform, l = sqrt(z^2 + c^2) with c = 2 r sin 15 deg, and its analytic time
 derivatives; a direct numpy/scipy implementation of the leg vectors, joint angles and
-tilt of DESIGN.md §2; finite-difference Jacobians of that implementation.
+tilt of docs/design.md §1; finite-difference Jacobians of that implementation.
 """
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def heave_poses(t, z0, A, w):
 
 
 def numpy_legs(platform, qU, qB):
-    """Leg vectors (N, 6, 3) by a direct formula with scipy rotations (DESIGN.md §2)."""
+    """Leg vectors (N, 6, 3) by a direct formula with scipy rotations (docs/design.md §1)."""
     RU = Rotation.from_euler("XYZ", qU[:, 3:]).as_matrix()          # Rx Ry Rz
     RB = Rotation.from_euler("ZYX", qB[:, [5, 4, 3]]).as_matrix()   # Rz Ry Rx
     P, O = platform.upper_points, platform.lower_points

@@ -1,4 +1,4 @@
-"""Problem files (DESIGN.md §8): every documented key parses into the right SI value, and
+"""Problem files (docs/design.md §7): every documented key parses into the right SI value, and
 every kind of bad input is a one-line StewartInputError naming the file and the key."""
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def write(tmp_path: Path, text: str, name: str = "problem.toml") -> Path:
 
 
 def write_pose_csv(path: Path, t: np.ndarray, pose_si: np.ndarray) -> None:
-    """Columns t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg (DESIGN.md §7)."""
+    """Columns t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg (docs/design.md §6)."""
     data = np.column_stack([t, pose_si[:, :3], np.degrees(pose_si[:, 3:])])
     lines = ["t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg"]
     lines += [",".join(f"{v:.12g}" for v in row) for row in data]

@@ -2,7 +2,7 @@
 
 Model-scale deck motion of a small vessel in a moderate sea, as a motion reference unit
 would log it: 100 Hz, 30 s, columns ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (the base-CSV
-format of DESIGN.md §7).  Each DOF is a narrow-band sum of sines around the vessel's
+format of docs/design.md §6).  Each DOF is a narrow-band sum of sines around the vessel's
 response (heave near 2.5 s, roll near 3.5 s, pitch near 2.8 s: 8, 11 and 9 s at full
 scale, divided by sqrt(10) at 1:10 model scale) with a
 slowly varying envelope, plus white sensor noise (0.2 mm, 0.02 deg RMS) and a small slow

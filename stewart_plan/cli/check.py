@@ -8,7 +8,7 @@
 The CSV holds either poses (``t_s`` + ``x_m … rz_deg`` [+ ``base_x_m …``]) or leg
 setpoints (``t_s`` + ``D1_mm … D6_mm`` [+ ``v1_mm_s …``, ``a1_mm_s2 …``]); which one is
 detected from its columns.  Prints a table of margins and violations; ``--json`` writes
-``report.json`` (DESIGN.md §7), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible,
+``report.json`` (docs/design.md §6), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible,
 1 a limit is violated, 2 bad input.  Everything is read, validated and computed before
 any file is written, so bad input leaves no partial output.
 """

@@ -1,6 +1,6 @@
 """``stewart-plan smooth PLAN.csv -o DIR``: jerk-limited setpoints from a plan file.
 
-Reads a ``plan.csv`` (DESIGN.md §7), checks that it was made for this platform (its
+Reads a ``plan.csv`` (docs/design.md §6), checks that it was made for this platform (its
 strokes must match the inverse kinematics of its poses), smooths the legs with ruckig
 at the controller rate, checks the setpoints and exports them.  Exit 0: exported,
 every limit kept; 1: a limit is broken (export refused unless --allow-violations);

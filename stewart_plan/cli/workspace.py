@@ -5,7 +5,7 @@
     stewart-plan workspace [--platform P.toml] [--json FILE] [-o DIR] [--heights-mm Z,Z,...]
 
 Prints the vertical range of the upper joint plane and the single-DOF compensation
-envelope for both joint models (DESIGN.md §7); ``--json`` writes ``workspace.json``
+envelope for both joint models (docs/design.md §6); ``--json`` writes ``workspace.json``
 atomically, ``-o DIR`` the PNG plots (vertical range, x-y regions, orientation
 workspace, envelope).  Exit 0, or 2 on bad input; destinations are validated before
 any work, so bad input leaves no partial output.
@@ -28,7 +28,7 @@ def register(subparsers) -> None:
                     "PNG plots of the per-leg reachable regions and their intersection.")
     p.add_argument("--platform", metavar="P.toml",
                    help="platform file (a [platform] table; default: the paper's platform)")
-    p.add_argument("--json", metavar="FILE", help="write workspace.json (DESIGN.md §7)")
+    p.add_argument("--json", metavar="FILE", help="write workspace.json (docs/design.md §6)")
     p.add_argument("-o", "--outdir", metavar="DIR", help="write the workspace PNG plots here")
     p.add_argument("--heights-mm", metavar="Z,Z,...",
                    help="heights of the x-y region plots, mm (default: 15%%, 50%%, 85%% of "

@@ -211,7 +211,7 @@ class RecordedMotion(BaseMotion):
 
 def load_base_csv(path: str | os.PathLike, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                   time_offset_s: float = 0.0) -> RecordedMotion:
-    """Read a base-motion log ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (DESIGN.md §7).
+    """Read a base-motion log ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (docs/design.md §6).
 
     Other unit suffixes (``_mm``, ``_rad``, ``t_ms``) are converted.  Time 0 of
     the result is the log's first time plus ``time_offset_s`` (>= 0, inside the
