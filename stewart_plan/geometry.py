@@ -14,8 +14,8 @@ from typing import Mapping
 import numpy as np
 
 from .errors import input_error
-from .files import (get_number, get_numbers, get_string, load_toml, reject_unknown,
-                    toml_dumps, write_text_atomic)
+from .files import (finite_number, get_number, get_numbers, get_string, load_toml,
+                    reject_unknown, toml_dumps, write_text_atomic)
 
 DEG = math.pi / 180.0
 JOINT_MODELS = ("paper", "hardware")
@@ -115,9 +115,7 @@ class Platform:
         for key in ("radius_upper", "radius_lower", "min_length", "stroke", "max_speed",
                     "max_accel", "max_jerk", "joint_limit", "universal_limit",
                     "spherical_limit"):
-            v = getattr(self, key)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                bad(key, f"must be a positive finite number, got {v!r}")
+            finite_number(getattr(self, key), key, source, positive=True)
         if not (0 <= self.min_conditioning < 1):
             bad("min_conditioning", f"must be in [0, 1), got {self.min_conditioning!r}")
         for key in ("anchors_upper", "anchors_lower"):

@@ -82,7 +82,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"stewart-plan {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `stewart-plan workspace | head`: the reader has gone
-        import os
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0

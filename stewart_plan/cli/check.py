@@ -15,8 +15,8 @@ any file is written, so bad input leaves no partial output.
 from __future__ import annotations
 
 
-from ..files import check_output_dir, check_output_file, ensure_output_dir, write_json_atomic
-from ..geometry import JOINT_MODELS, Platform
+from ..geometry import JOINT_MODELS
+from .common import add_platform_option, check_destinations, platform_of, write_plots_and_json
 
 
 def register(subparsers) -> None:
@@ -28,8 +28,7 @@ def register(subparsers) -> None:
                     "pose; absent = base at rest) or leg setpoints (t_s,D1_mm..D6_mm, optional "
                     "v1_mm_s.., a1_mm_s2..). Exit 0 feasible, 1 violated, 2 bad input.")
     p.add_argument("motion", metavar="MOTION.csv", help="the motion to check")
-    p.add_argument("--platform", metavar="P.toml",
-                   help="platform file (a [platform] table; default: the paper's platform)")
+    add_platform_option(p)
     p.add_argument("--joint-model", choices=JOINT_MODELS, default=None,
                    help="joint-limit model (default: the platform file's, else 'paper')")
     p.add_argument("--json", metavar="OUT.json", help="write the report as JSON")
@@ -37,29 +36,18 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _check_destinations(args) -> None:
-    """Refuse unusable output paths before doing any work (and before writing anything)."""
-    if args.json:
-        check_output_file(args.json, "the JSON report")
-    if args.outdir:
-        check_output_dir(args.outdir)
-
-
 def run(args) -> int:
     from ..feasibility import check_csv
 
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    platform = platform_of(args)
     if args.joint_model:
         platform = platform.with_joint_model(args.joint_model)
-    _check_destinations(args)
+    check_destinations(args, "the JSON report")
     report = check_csv(args.motion, platform)
     print(report.table())
-    if args.outdir:
+
+    def plot(outdir):
         from ..plots.legs import plot_leg_quantities
-        outdir = ensure_output_dir(args.outdir)
-        files = plot_leg_quantities(report, outdir)
-        print(f"wrote {len(files)} plots to {outdir}")
-    if args.json:
-        write_json_atomic(args.json, report.to_dict())
-        print(f"wrote {args.json}")
+        return plot_leg_quantities(report, outdir)
+    write_plots_and_json(args, plot, report.to_dict())
     return 0 if report.feasible else 1

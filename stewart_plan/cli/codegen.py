@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 
 from ..codegen import generate_c
-from ..geometry import Platform
+from .common import add_platform_option, platform_of
 
 
 def register(subparsers) -> None:
@@ -15,8 +15,7 @@ def register(subparsers) -> None:
                     "'cc DIR/*.c -lm'; it reads lines of 12 numbers on stdin (upper pose, "
                     "lower pose; m and rad) and prints per line 18 numbers: six leg "
                     "lengths (m), six psi and six gamma (rad).")
-    p.add_argument("--platform", metavar="P.toml",
-                   help="platform file (a [platform] table, or a problem file); "
+    add_platform_option(p, help="platform file (a [platform] table, or a problem file); "
                         "default: the paper's platform")
     p.add_argument("-o", "--output", metavar="DIR", required=True,
                    help="output folder (created if needed)")
@@ -24,7 +23,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    platform = platform_of(args)
     paths = generate_c(platform, args.output)
     print(f"wrote {len(paths)} files to {args.output} (platform '{platform.name}', "
           f"fingerprint {platform.fingerprint()})")

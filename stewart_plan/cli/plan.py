@@ -4,18 +4,18 @@ partial compensation was possible (the report says which DOFs, when and how much
 2: bad input."""
 from __future__ import annotations
 
+from .common import add_out_and_duration
+
 
 def register(sub) -> None:
     p = sub.add_parser("plan", help="plan a motion-compensation path (plan.csv, report.json)",
                        description=__doc__)
     p.add_argument("problem", help="problem file (TOML, see the README)")
-    p.add_argument("-o", "--out", default="out", help="output folder (default: out)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="plan only the first S seconds of the horizon")
+    add_out_and_duration(p, "plan")
     p.add_argument("--no-baseline", action="store_true",
                    help="skip the clipping baseline comparison")
     p.add_argument("--quiet", action="store_true", help="print only errors")
-    from ..pipeline import PLAN_OUTPUTS, SETPOINT_OUTPUTS
+    from ..pipeline import PLAN_OUTPUTS
     p.set_defaults(func=run, stale_outputs=PLAN_OUTPUTS)
 
 

@@ -6,15 +6,15 @@ compensates.  Exit 0: compensated and every limit kept; 1: partial compensation,
 limit broken, or export refused; 2: bad input."""
 from __future__ import annotations
 
+from .common import add_out_and_duration
+
 
 def register(sub) -> None:
     p = sub.add_parser("run", help="plan, smooth, check, export and plot (the main job)",
                        description=__doc__)
     p.add_argument("problem", nargs="?", default=None,
                    help="problem file (TOML); default: the built-in model-scale sea state")
-    p.add_argument("-o", "--out", default="out", help="output folder (default: out)")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="run only the first S seconds of the horizon")
+    add_out_and_duration(p, "run")
     p.add_argument("--allow-violations", action="store_true",
                    help="export setpoints even when they break a limit")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

@@ -25,16 +25,16 @@ def register(sub) -> None:
     p.add_argument("--no-parking", action="store_true")
     p.add_argument("--allow-violations", action="store_true",
                    help="export setpoints even when they break a limit")
-    from ..pipeline import PLAN_OUTPUTS, SETPOINT_OUTPUTS
+    from ..pipeline import SETPOINT_OUTPUTS
     p.set_defaults(func=run, stale_outputs=SETPOINT_OUTPUTS + ('report.json',))
 
 
 def run(args) -> int:
     from ..errors import input_error
     from ..files import check_output_dir
-    from ..geometry import Platform
+    from .common import platform_of
     from ..pipeline import smooth_plan_file
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    platform = platform_of(args)
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     bad = [f for f in formats if f not in ("csv", "json", "npz", "h")]
     if bad or not formats:

@@ -14,8 +14,7 @@ from __future__ import annotations
 
 
 from ..errors import input_error
-from ..files import check_output_dir, check_output_file, ensure_output_dir, write_json_atomic
-from ..geometry import Platform
+from .common import add_platform_option, check_destinations, platform_of, write_plots_and_json
 
 
 def register(subparsers) -> None:
@@ -26,21 +25,13 @@ def register(subparsers) -> None:
                     "compensation envelope (largest base displacement along each DOF that the "
                     "upper platform held at home fully cancels) for both joint models, and "
                     "PNG plots of the per-leg reachable regions and their intersection.")
-    p.add_argument("--platform", metavar="P.toml",
-                   help="platform file (a [platform] table; default: the paper's platform)")
+    add_platform_option(p)
     p.add_argument("--json", metavar="FILE", help="write workspace.json (docs/design.md §6)")
     p.add_argument("-o", "--outdir", metavar="DIR", help="write the workspace PNG plots here")
     p.add_argument("--heights-mm", metavar="Z,Z,...",
                    help="heights of the x-y region plots, mm (default: 15%%, 50%%, 85%% of "
                         "the vertical range)")
     p.set_defaults(func=run)
-
-
-def _check_destinations(args) -> None:
-    if args.json:
-        check_output_file(args.json, "workspace.json")
-    if args.outdir:
-        check_output_dir(args.outdir)
 
 
 def _heights(text: str | None) -> list[float] | None:
@@ -61,18 +52,15 @@ def run(args) -> int:
     from ..kinematics import Kinematics
     from ..workspace import format_report, workspace_report
 
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
-    _check_destinations(args)
+    platform = platform_of(args)
+    check_destinations(args, "workspace.json")
     heights = _heights(args.heights_mm)
     kin = Kinematics(platform)
     report = workspace_report(kin)
     print(format_report(report))
-    if args.outdir:
+
+    def plot(outdir):
         from ..plots.workspace import save_workspace_plots
-        outdir = ensure_output_dir(args.outdir)
-        files = save_workspace_plots(kin, outdir, report, heights=heights)
-        print(f"wrote {len(files)} plots to {outdir}")
-    if args.json:
-        write_json_atomic(args.json, report)
-        print(f"wrote {args.json}")
+        return save_workspace_plots(kin, outdir, report, heights=heights)
+    write_plots_and_json(args, plot, report)
     return 0
