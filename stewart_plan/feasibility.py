@@ -56,10 +56,11 @@ from typing import Mapping
 import numpy as np
 
 from .errors import input_error
-from .files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_time,
-                    check_unknown_columns, pose_columns, read_numeric_csv, split_unit,
+from .files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, time_axis,
+                    check_unknown_columns, pose_columns, read_numeric_csv,
                     series6, time_column)
 from .geometry import Platform
+from .intervals import run_bounds
 
 __all__ = ["LIMITS", "UNITS", "LegTrajectory", "Violation", "Margin", "FeasibilityReport",
            "check_poses", "check_setpoints", "check_csv", "load_motion_csv",
@@ -177,7 +178,7 @@ class FeasibilityReport:
         return tuple(k for k in LIMITS if self.margins[k].status == "not checked")
 
     def to_dict(self, extra: Mapping | None = None) -> dict:
-        """``report.json`` of DESIGN.md §7; ``extra`` (e.g. ``residual``, ``solver``) is merged in.
+        """``report.json`` of docs/design.md §6; ``extra`` (e.g. ``residual``, ``solver``) is merged in.
 
         ``residual`` and ``solver`` are None unless ``extra`` provides them (a plain
         check has neither).  ``check`` describes the input that was checked.
@@ -356,18 +357,6 @@ def _unwrap_angles(q: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------- validation
 
-def _times(t, source) -> np.ndarray:
-    try:
-        arr = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
-        raise input_error("expected a 1-D array of times in s", source, key="t") from None
-    if arr.ndim != 1 or arr.size < 1:
-        raise input_error(f"expected a 1-D array of times in s, got shape {arr.shape}",
-                          source, key="t")
-    check_time(arr, source, key="t")
-    return arr
-
-
 def _series(a, n: int, name: str, source) -> np.ndarray:
     """An (N, 6) finite float array (poses, strokes, rates)."""
     return series6(a, n, name, source)
@@ -417,7 +406,7 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
     tolerance : margins above ``-tolerance * scale`` count as satisfied (scale = the
         limit value; the stroke for ``stroke_min``)
     """
-    t = _times(t, source)
+    t = time_axis(t, "t", source)
     n = t.size
     qU = _series(upper, n, "upper", source)
     qB = None if lower is None else _series(lower, n, "lower", source)
@@ -452,7 +441,7 @@ def check_setpoints(platform: Platform, t, stroke, velocity=None, acceleration=N
     ``acceleration`` (N, 6) m/s^2 optional (absent: differences of what is given).
     Joint angles, tilt and the singularity guard need poses: they are "not checked".
     """
-    t = _times(t, source)
+    t = time_axis(t, "t", source)
     n = t.size
     D = _series(stroke, n, "stroke", source)
     v = None if velocity is None else _series(velocity, n, "velocity", source)
@@ -541,9 +530,7 @@ def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
 
 def _runs(bad: np.ndarray, q: np.ndarray, limit: str):
     """(start, end, worst) of each maximal run of True in ``bad`` (end inclusive)."""
-    d = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
-    starts = np.nonzero(d == 1)[0]
-    ends = np.nonzero(d == -1)[0] - 1
+    starts, ends = run_bounds(bad)
     if starts.size == 0:
         return []
     # reduce over exactly [start, end]: the boundaries interleave starts and ends + 1
@@ -611,24 +598,12 @@ def csv_kind(table: Table) -> str:
                       "v1_mm_s …, a1_mm_s2 …) found", table.path)
 
 
-def _header_line(table: Table) -> int | None:
-    # the header is the first non-blank, non-comment line; data lines follow it
-    try:
-        with open(table.path) as fh:
-            for i, line in enumerate(fh, 1):
-                if line.strip().strip(",") and not line.lstrip().startswith("#"):
-                    return i
-    except OSError:
-        return None
-    return None
-
-
 def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
     """The table without its leg-setpoint columns, and their names."""
     keep = [j for j, c in enumerate(table.columns) if not _SETPOINT_RE.match(c)]
     dropped = tuple(c for c in table.columns if _SETPOINT_RE.match(c))
     return Table(table.path, tuple(table.columns[j] for j in keep), table.data[:, keep],
-                 table.lines), dropped
+                 table.lines, table.header_line), dropped
 
 
 def _poses_from_table(table: Table):
@@ -642,7 +617,7 @@ def _poses_from_table(table: Table):
 
 def _setpoints_from_table(table: Table):
     t = time_column(table)
-    hline = _header_line(table)
+    hline = table.header_line
     found: dict[str, dict[int, np.ndarray]] = {"D": {}, "v": {}, "a": {}}
     names: dict[tuple[str, int], str] = {}
     for j, name in enumerate(table.columns):
@@ -697,7 +672,7 @@ def load_motion_csv(path):
 
 
 def load_setpoints_csv(path):
-    """Read ``setpoints.csv`` (DESIGN.md §7): ``t_s, D1_mm … D6_mm[, v1_mm_s …][, a1_mm_s2 …]``.
+    """Read ``setpoints.csv`` (docs/design.md §6): ``t_s, D1_mm … D6_mm[, v1_mm_s …][, a1_mm_s2 …]``.
 
     Returns ``(t (N,) s, stroke (N, 6) m, velocity (N, 6) m/s or None,
     acceleration (N, 6) m/s^2 or None)``.  ``_m``, ``_m_s``, ``_m_s2`` are accepted too.

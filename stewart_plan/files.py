@@ -1,6 +1,8 @@
 """File reading and writing shared by every stage.
 
-* strict numeric CSV reading with one-line errors naming file, line and column;
+* strict numeric CSV reading (:mod:`stewart_plan.csvfile`, re-exported here) with
+  one-line errors naming file, line and column;
+* the package's validators of numbers, time axes and (N, 6) series;
 * unit suffixes in column and key names (``_mm``, ``_deg``, ``_mm_s`` ...);
 * TOML loading with located errors and a check for unknown keys;
 * atomic writes (write to a temporary name in the same folder, then rename), so
@@ -9,7 +11,6 @@
 from __future__ import annotations
 
 import contextlib
-import csv
 import io
 import json
 import math
@@ -17,12 +18,12 @@ import os
 import re
 import tempfile
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping
 
 import numpy as np
 
+from .csvfile import MAX_CELL_CHARS, Table, read_numeric_csv, read_text  # noqa: F401
 from .errors import input_error
 
 #: factor that converts a value carrying the suffix into SI
@@ -51,7 +52,7 @@ UNIT_KIND: dict[str, str] = {
 POSE_DOFS = ("x", "y", "z", "rx", "ry", "rz")
 POSE_KIND = {"x": "length", "y": "length", "z": "length",
              "rx": "angle", "ry": "angle", "rz": "angle"}
-#: the canonical pose columns of DESIGN.md §7
+#: the canonical pose columns of docs/design.md §6
 POSE_COLUMNS = ("x_m", "y_m", "z_m", "rx_deg", "ry_deg", "rz_deg")
 
 
@@ -67,105 +68,66 @@ def split_unit(name: str) -> tuple[str, str | None]:
     return name[: -len(best) - 1], best
 
 
-@dataclass(frozen=True)
-class Table:
-    """A numeric CSV: column names, data (rows, columns) and source line numbers."""
+def finite_number(v, key: str, source=None, *, positive: bool = False,
+                  nonnegative: bool = False, at_least: float | None = None,
+                  integer: bool = False, what: str = "a number") -> float:
+    """One finite real number (int, float or numpy scalar; not bool), checked and as float.
 
-    path: str
-    columns: tuple[str, ...]
-    data: np.ndarray
-    lines: np.ndarray
-    header_line: int = 1
-
-    def has(self, name: str) -> bool:
-        return name in self.columns
-
-    def column(self, name: str) -> np.ndarray:
-        return self.data[:, self.columns.index(name)]
-
-
-def read_numeric_csv(path: str | os.PathLike) -> Table:
-    """Read a CSV file with one header row and numeric cells only.
-
-    Raises :class:`StewartInputError` naming the file, line and column for an
-    empty file, duplicate or empty column names, rows of the wrong length,
-    non-numeric cells and NaN/inf.
+    The one place where scalar arguments and keys are validated: errors name ``key``
+    (and ``source``) and say what was expected (``what``, e.g. "a period in s").
+    ``positive``: > 0; ``nonnegative``: >= 0; ``at_least``: >= that value;
+    ``integer``: a whole number (returned as int).
     """
-    path = str(path)
+    note = "" if what == "a number" else f" ({what})"
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise input_error(f"expected a number{note}, got {type(v).__name__} {v!r}", source,
+                          key=key)
+    if integer and not float(v).is_integer():
+        raise input_error(f"expected an integer{note}, got {v!r}", source, key=key)
+    f = float(v)
+    if not math.isfinite(f):
+        raise input_error(f"expected a finite number{note}, got {v!r}", source, key=key)
+    if positive and f <= 0:
+        raise input_error(f"expected a positive number{note}, got {f:g}", source, key=key)
+    if nonnegative and f < 0:
+        raise input_error(f"expected a number >= 0{note}, got {f:g}", source, key=key)
+    if at_least is not None and f < at_least:
+        raise input_error(f"expected a number >= {at_least:g}{note}, got {f:g}", source,
+                          key=key)
+    return int(f) if integer else f
+
+
+def time_axis(t, key: str = "t", source=None, lines: np.ndarray | None = None, *,
+              min_size: int = 1, what: str = "times") -> np.ndarray:
+    """Times (s) as a finite, strictly increasing (N,) float array, N >= ``min_size``.
+
+    The one time-axis check of the package (arrays, CSV columns, knot grids).  A scalar
+    gives shape (1,).  With ``lines`` (the CSV line of each sample) errors name the line
+    and the column ``key``; otherwise they name ``key``.
+    """
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:  # -sig: Excel's BOM
-            text = fh.read()
-    except FileNotFoundError:
-        raise input_error("file not found", path) from None
-    except IsADirectoryError:
-        raise input_error("is a folder, expected a CSV file", path) from None
-    except UnicodeDecodeError:
-        raise input_error("not a text file, expected CSV", path) from None
-    rows = [(i + 1, r) for i, r in enumerate(csv.reader(io.StringIO(text)))]
-    rows = [(n, r) for n, r in rows if r and any(c.strip() for c in r)
-            and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise input_error("empty file, expected a header row and data rows", path)
-    hline, header = rows[0]
-    header = [h.strip() for h in header]
-    for h in header:
-        if not h:
-            raise input_error("empty column name in the header", path, hline)
-        try:
-            float(h)
-        except ValueError:
-            pass
-        else:
-            raise input_error(f"header expected, found the number '{h}'", path, hline)
-    seen = set()
-    for h in header:
-        if h in seen:
-            raise input_error(f"duplicate column '{h}'", path, hline)
-        seen.add(h)
-    if len(rows) < 2:
-        raise input_error("no data rows after the header", path)
-    body = rows[1:]
-    lines = np.fromiter((n for n, _ in body), dtype=int, count=len(body))
-    for n, r in body:
-        if len(r) != len(header):
-            raise input_error(f"row has {len(r)} cells, expected {len(header)} "
-                              f"(one per header column)", path, n)
-    try:  # fast path: numpy parses every cell at once
-        data = np.array([r for _, r in body], dtype=float)
-    except ValueError:
-        data = None
-    if data is None:  # find the first bad cell, to name it
-        for n, r in body:
-            for j, cell in enumerate(r):
-                try:
-                    float(cell)
-                except ValueError:
-                    raise input_error(f"column '{header[j]}': '{cell.strip()}' is not a number",
-                                      path, n) from None
-        raise input_error("cells are not numbers", path)  # pragma: no cover
-    bad = ~np.isfinite(data)
-    if bad.any():
-        k, j = np.argwhere(bad)[0]
-        raise input_error(f"column '{header[j]}': {body[k][1][j].strip()} is not a finite number",
-                          path, int(lines[k]))
-    return Table(path, tuple(header), data, lines, hline)
+        arr = np.atleast_1d(np.asarray(t, dtype=float))
+    except (TypeError, ValueError):
+        raise input_error(f"expected a 1-D array of {what} in s", source, key=key) from None
+    if arr.ndim != 1 or arr.size < min_size:
+        need = (f"a non-empty 1-D array of {what} in s" if min_size <= 1 else
+                f"at least {min_size} {what} (s) in a 1-D array")
+        raise input_error(f"expected {need}, got shape {arr.shape}", source, key=key)
 
-
-def check_time(t: np.ndarray, source=None, lines: np.ndarray | None = None,
-               key: str = "t_s") -> None:
-    """Require strictly increasing, finite times."""
-    t = np.asarray(t, float)
-    if t.ndim != 1 or t.size < 1:
-        raise input_error("expected a 1-D array of times", source, key=key)
-    if not np.all(np.isfinite(t)):
-        raise input_error("times must be finite", source, key=key)
-    bad = np.nonzero(np.diff(t) <= 0)[0]
+    def fail(k: int, msg: str):
+        if lines is not None:
+            raise input_error(f"column '{key}': {msg}", source, int(lines[k]))
+        raise input_error(msg, source, key=key)
+    bad = np.nonzero(~np.isfinite(arr))[0]
+    if bad.size:
+        k = int(bad[0])
+        fail(k, f"{what} must be finite (sample {k} is {arr[k]})")
+    bad = np.nonzero(np.diff(arr) <= 0)[0]
     if bad.size:
         k = int(bad[0]) + 1
-        line = int(lines[k]) if lines is not None else None
-        raise input_error(f"column '{key}': time {t[k]:g} s does not increase "
-                          f"(previous {t[k-1]:g} s); times must be strictly increasing",
-                          source, line)
+        fail(k, f"time {arr[k]:g} s does not increase (previous {arr[k-1]:g} s); "
+                f"{what} must be strictly increasing")
+    return arr
 
 
 def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.ndarray | None:
@@ -234,16 +196,10 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
 
 def knot_period(t, key: str = "t") -> float:
     """The period (s) of strictly increasing, uniformly spaced knot times (K,), K >= 2."""
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size < 2:
+    if np.ndim(t) != 1 or np.size(t) < 2:
         raise input_error(f"expected at least 2 knot times in a 1-D array (a horizon holds at "
-                          f"least two knots), got shape {t.shape}", key=key)
-    if not np.all(np.isfinite(t)):
-        raise input_error("knot times must be finite", key=key)
-    d = np.diff(t)
-    if np.any(d <= 0):
-        k = int(np.nonzero(d <= 0)[0][0]) + 1
-        raise input_error(f"knot {k}: time {t[k]:g} s does not increase", key=key)
+                          f"least two knots), got shape {np.shape(t)}", key=key)
+    t = time_axis(t, key, what="knot times")
     dt = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
     if np.max(dev) > 1e-9 * max(1.0, abs(t[-1])):
@@ -277,24 +233,18 @@ def time_column(table: Table) -> np.ndarray:
     """The time column in seconds (``t_s`` or ``t_ms``), checked to increase."""
     for name, f in (("t_s", 1.0), ("t_ms", 1e-3)):
         if table.has(name):
-            t = table.column(name) * f
-            check_time(t, table.path, table.lines, name)
-            return t
+            return time_axis(table.column(name) * f, name, table.path, table.lines)
     raise input_error("missing time column 't_s'", table.path)
 
 
 # --------------------------------------------------------------------------- TOML
 
 def load_toml(path: str | os.PathLike) -> dict:
-    """Parse a TOML file; errors name the file and the line."""
+    """Parse a TOML file (UTF-8, a byte-order mark accepted); errors name the file and line."""
     path = str(path)
+    text = read_text(path, "a TOML file")
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise input_error("file not found", path) from None
-    except IsADirectoryError:
-        raise input_error("is a folder, expected a TOML file", path) from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
@@ -303,8 +253,6 @@ def load_toml(path: str | os.PathLike) -> dict:
             raise input_error(f"malformed TOML: {base} (column {m.group(2)})", path,
                               int(m.group(1))) from None
         raise input_error(f"malformed TOML: {msg}", path) from None
-    except UnicodeDecodeError:
-        raise input_error("not a text file, expected TOML", path) from None
 
 
 def reject_unknown(table: Mapping, known: Iterable[str], source, section: str) -> None:
@@ -323,20 +271,9 @@ def get_number(table: Mapping, key: str, default, source, section: str,
     """Read a finite number from a TOML table with a located error."""
     if key not in table:
         return default
-    v = table[key]
     label = f"[{section}] {key}" if section else key
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise input_error(f"expected a number, got {type(v).__name__} {v!r}", source, key=label)
-    if integer and not float(v).is_integer():
-        raise input_error(f"expected an integer, got {v!r}", source, key=label)
-    v = float(v)
-    if not math.isfinite(v):
-        raise input_error(f"expected a finite number, got {v!r}", source, key=label)
-    if positive and v <= 0:
-        raise input_error(f"expected a positive number, got {v:g}", source, key=label)
-    if nonnegative and v < 0:
-        raise input_error(f"expected a number >= 0, got {v:g}", source, key=label)
-    return int(v) if integer else v
+    return finite_number(table[key], label, source, positive=positive,
+                         nonnegative=nonnegative, integer=integer)
 
 
 def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None):
@@ -430,7 +367,7 @@ def write_text_atomic(path, text: str) -> None:
 def write_json_atomic(path, obj) -> None:
     """Strict JSON (no NaN/Infinity, which other programs reject): non-finite numbers are
     written as the strings "nan", "inf", "-inf"."""
-    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=_json_default,
+    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=json_default,
                                        allow_nan=False) + "\n")
 
 
@@ -446,7 +383,8 @@ def _finite(o):
     return o
 
 
-def _json_default(o):
+def json_default(o):
+    """``json.dumps(default=...)`` for numpy arrays and scalars."""
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, (np.floating,)):

@@ -2,7 +2,7 @@
 
 All attributes are SI (m, rad, s).  Files carry units in their key names
 (``radius_upper_mm``, ``joint_limit_deg`` ...) and :meth:`Platform.from_toml`
-converts.  See DESIGN.md §2–§3 for the conventions.
+converts.  See docs/design.md §1–§2 for the conventions.
 """
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from typing import Mapping
 import numpy as np
 
 from .errors import input_error
-from .files import (get_number, get_numbers, get_string, load_toml, reject_unknown,
-                    toml_dumps, write_text_atomic)
+from .files import (finite_number, get_number, get_numbers, get_string, load_toml,
+                    reject_unknown, toml_dumps, write_text_atomic)
 
 DEG = math.pi / 180.0
 JOINT_MODELS = ("paper", "hardware")
@@ -52,7 +52,7 @@ def _rounded(v):
     return v
 
 
-_TOML_KEYS = (
+TOML_KEYS = (
     "preset", "name", "joint_model",
     "radius_mm", "radius_upper_mm", "radius_lower_mm",
     "anchors_upper_deg", "anchors_lower_deg",
@@ -101,7 +101,7 @@ class Platform:
 
     @classmethod
     def paper(cls, **overrides) -> "Platform":
-        """The platform of Mohamed & Ali (Table 1, eq. 51), DESIGN.md §3."""
+        """The platform of Mohamed & Ali (Table 1, eq. 51), docs/design.md §2."""
         return cls(**overrides)
 
     def replace(self, **changes) -> "Platform":
@@ -115,9 +115,7 @@ class Platform:
         for key in ("radius_upper", "radius_lower", "min_length", "stroke", "max_speed",
                     "max_accel", "max_jerk", "joint_limit", "universal_limit",
                     "spherical_limit"):
-            v = getattr(self, key)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                bad(key, f"must be a positive finite number, got {v!r}")
+            finite_number(getattr(self, key), key, source, positive=True)
         if not (0 <= self.min_conditioning < 1):
             bad("min_conditioning", f"must be in [0, 1), got {self.min_conditioning!r}")
         for key in ("anchors_upper", "anchors_lower"):
@@ -158,7 +156,7 @@ class Platform:
     def _home_joint_angles(self, z: float):
         """psi, gamma, tilt (6,) at the home pose (zero rotations, base at rest), rad.
 
-        The same definitions as the IK (DESIGN.md §2), written out for this one pose so
+        The same definitions as the IK (docs/design.md §1), written out for this one pose so
         that validation needs no kinematics."""
         r = self.upper_points + np.array([0.0, 0.0, z]) - self.lower_points
         e = r / np.linalg.norm(r, axis=1, keepdims=True)
@@ -207,11 +205,6 @@ class Platform:
         """Horizontal distance of each leg's anchors at zero rotation, m."""
         return np.linalg.norm(self.upper_points[:, :2] - self.lower_points[:, :2], axis=1)
 
-    def height_for_length(self, length: float) -> np.ndarray:
-        """Per-leg height (zero rotation, base at rest) at which leg i has ``length``."""
-        c = self._chords()
-        return np.sqrt(np.maximum(length ** 2 - c ** 2, 0.0))
-
     def vertical_range(self) -> tuple[float, float]:
         """Lowest and highest joint-plane height at zero rotation with legs in stroke, m.
 
@@ -244,7 +237,7 @@ class Platform:
 
     # ------------------------------------------------------------------ files
     def limits_dict(self) -> dict:
-        """Limits with unit-named keys, as written in report.json (DESIGN.md §7)."""
+        """Limits with unit-named keys, as written in report.json (docs/design.md §6)."""
         d = {
             "stroke_mm": [0.0, self.stroke * 1e3],
             "min_length_mm": self.min_length * 1e3,
@@ -313,7 +306,7 @@ class Platform:
         """Build from a ``[platform]`` table with unit-named keys (see README)."""
         if not isinstance(table, Mapping):
             raise input_error("expected a table", source, key=f"[{section}]")
-        reject_unknown(table, _TOML_KEYS, source, section)
+        reject_unknown(table, TOML_KEYS, source, section)
         preset = get_string(table, "preset", "paper", source, section, choices=("paper",))
         base = cls.paper() if preset == "paper" else None
         kw = {}

@@ -52,7 +52,7 @@ class PlanResult:
         return 0 if (self.compensated and self.check.feasible) else 1
 
     def report(self) -> dict:
-        """``report.json`` (DESIGN.md §7) of the plan."""
+        """``report.json`` (docs/design.md §6) of the plan."""
         extra = {
             "residual": self.residual,
             "solver": _solver_dict(self.plan.solver),
@@ -122,7 +122,7 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
 
 
 def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:
-    """``plan.csv`` columns (DESIGN.md §7) and data."""
+    """``plan.csv`` columns (docs/design.md §6) and data."""
     header = (["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS]
               + [f"D{i}_mm" for i in range(1, 7)])
     data = np.hstack([plan.t[:, None], plan.upper * _POSE_FILE, plan.base * _POSE_FILE,

@@ -825,10 +825,10 @@ def ride_states(kin: Kinematics, base) -> np.ndarray:
     Rates and accelerations follow from the exact Jacobians: l' = J_U q_U' + J_B q_B' = 0
     and l'' = J_U q_U'' + (terms in the rates) + J_B q_B'' = 0.
     """
-    from .kinematics import _home_on_base
+    from .kinematics import home_on_base
     qB = np.asarray(base.pose, float)
     rB, aB = np.asarray(base.rate, float), np.asarray(base.acc, float)
-    qU = _home_on_base(kin.platform.home_pose(), qB)
+    qU = home_on_base(kin.platform.home_pose(), qB)
     st = kin.inverse(qU, qB)
     JU, JB = st.jacobian_upper, st.jacobian_lower
     rU = -np.linalg.solve(JU, np.einsum("kij,kj->ki", JB, rB)[..., None])[..., 0]
