@@ -15,7 +15,7 @@ import sys
 from ..errors import SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
-COMMANDS = ("run", "plan", "check", "smooth", "workspace", "codegen", "bench")
+COMMANDS = ("run", "plan", "check", "smooth", "workspace", "codegen", "bench", "rao")
 
 
 class _Parser(argparse.ArgumentParser):
