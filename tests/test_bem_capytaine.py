@@ -203,3 +203,11 @@ def test_mesh_hull_matches_the_box(tmp_path, result, monkeypatch):
     mesh = r.at_heading(45)
     for j in (2, 3, 4):              # heave, roll, pitch: the motions that matter
         assert np.allclose(mesh[j], box[j], rtol=0.02, atol=0.01 * np.abs(box[j]).max())
+
+
+def test_no_cache_solves_again_and_refreshes(vessel_file, result, tmp_path, monkeypatch):
+    monkeypatch.setenv("STEWART_PLAN_CACHE", str(tmp_path / "c"))
+    v = load_vessel(vessel_file)
+    fresh = solve_hydrodynamics(v, progress=False, cache=False)
+    assert not fresh.cached and np.allclose(fresh.excitation, result.hydro.excitation)
+    assert solve_hydrodynamics(v, progress=False).cached

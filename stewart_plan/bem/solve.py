@@ -318,7 +318,8 @@ def _quiet():
 def solve_hydrodynamics(vessel: Vessel, *, n_jobs: int | None = None, progress: bool = True,
                         cache: bool = True) -> Hydrodynamics:
     """BEM coefficients of ``vessel`` (see :class:`Hydrodynamics`), from the cache when
-    the hull's fingerprint is there (``cache=False`` always solves, and refreshes it).
+    the hull's fingerprint is there (``cache=False`` always solves); a solve is saved to
+    the cache either way.
 
     ``n_jobs``: worker processes (default: every core).  ``progress``: a tqdm bar over
     the frequencies.  Raises StewartInputError if capytaine is missing, the mesh cannot
@@ -376,10 +377,9 @@ def solve_hydrodynamics(vessel: Vessel, *, n_jobs: int | None = None, progress: 
     n_panels = int(body.mesh.nb_faces)
     hydro = Hydrodynamics(omega, np.asarray(vessel.headings_deg, float), A, Bd, F, C, hs,
                           n_panels, time.perf_counter() - t0, cpt.__version__)
-    if cache:
-        with contextlib.suppress(OSError):
-            path.parent.mkdir(parents=True, exist_ok=True)
-            hydro.save(path)
+    with contextlib.suppress(OSError):     # a read-only cache only costs the next rerun
+        path.parent.mkdir(parents=True, exist_ok=True)
+        hydro.save(path)
     return hydro
 
 

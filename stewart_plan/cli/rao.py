@@ -34,7 +34,7 @@ def register(subparsers) -> None:
                    help="worker processes (default 1: one process whose BEM kernels run on "
                         "every core; N > 1 splits the periods over N processes)")
     p.add_argument("--no-cache", action="store_true",
-                   help="solve again even if this hull's solution is cached")
+                   help="solve again even if this hull's solution is cached (and refresh the cache)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=run, stale_outputs=None)
