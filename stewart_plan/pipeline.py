@@ -41,20 +41,29 @@ class PlanResult:
     baseline_check: feasibility.FeasibilityReport | None
     residual: dict
     timings: dict
+    transition: dict | None = None
 
     @property
     def compensated(self) -> bool:
         return not any(v["partial"] for v in self.residual.values())
 
     @property
+    def converged(self) -> bool:
+        """False when the solvers did not converge (the plan is then their best
+        limit-keeping iterate, or the platform riding the base at home)."""
+        return bool(self.plan.solver.get("success", True))
+
+    @property
     def exit_code(self) -> int:
-        """0: reference met everywhere and every limit kept; 1: partial or a limit broken."""
-        return 0 if (self.compensated and self.check.feasible) else 1
+        """0: reference met everywhere (after a transition from home), every limit kept,
+        the solver converged; 1 otherwise."""
+        return 0 if (self.compensated and self.check.feasible and self.converged) else 1
 
     def report(self) -> dict:
         """``report.json`` (docs/design.md §6) of the plan."""
         extra = {
             "residual": self.residual,
+            "transition": self.transition,
             "solver": _solver_dict(self.plan.solver),
             "compensated": self.compensated,
             "partial": _partial_summary(self.residual),
@@ -76,9 +85,42 @@ class PlanResult:
 
 
 def _solver_dict(s: dict) -> dict:
-    keep = ("status", "success", "iterations", "solve_time_s", "setup_time_s", "rows",
-            "variables", "rounds", "windows", "windows_solved")
+    keep = ("status", "success", "feasible", "initial", "fallback", "sqp_fallback",
+            "control_every_fallback", "iterations", "qp_iterations", "solve_time_s",
+            "setup_time_s", "wall_time_s", "rows", "variables", "rounds", "windows",
+            "windows_solved", "windows_not_converged")
     return {k: s[k] for k in keep if k in s}
+
+
+def transition_end(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
+                   tol_rad: float = 1e-5) -> float | None:
+    """End time (s) of the transition from a start off the reference: the last time of
+    the interval, beginning at the first knot, in which some DOF misses the reference;
+    None when the plan starts on it."""
+    tol = np.array([tol_m] * 3 + [tol_rad] * 3)
+    off = np.any(np.abs(residual) > tol, axis=1)
+    if not off[0]:
+        return None
+    k = int(np.argmin(off)) if not off.all() else off.size
+    return float(t[k - 1])
+
+
+def _residuals(plan: Plan) -> tuple[dict, dict | None]:
+    """(residual stats, transition) for the report.  After a start from home the
+    transition to the reference is reported on its own and the residual (and so
+    'compensated') covers what follows it; after an optimized start it stays in."""
+    init = plan.solver.get("initial") or {}
+    t_end = transition_end(plan.t, plan.residual) if init.get("used") in ("home", "optimized") \
+        else None
+    if t_end is None:
+        return plan.residual_stats(), None
+    inside = plan.t <= t_end
+    trans = {"from": init["used"], "t_start_s": float(plan.t[0]), "t_end_s": t_end,
+             "counted_as_partial": init["used"] != "home",
+             "residual": residual_stats(plan.t[inside], plan.residual[inside])}
+    if init["used"] != "home" or inside.all():
+        return plan.residual_stats(), trans
+    return residual_stats(plan.t[~inside], plan.residual[~inside]), trans
 
 
 def _partial_summary(res: dict) -> list:
@@ -116,8 +158,9 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
         except Exception:  # the baseline is a comparison; FK may fail far outside
             bl = blc = None
     t2 = time.perf_counter()
+    residual, transition = _residuals(plan)
     return PlanResult(problem=problem, plan=plan, check=chk, baseline=bl, baseline_check=blc,
-                      residual=plan.residual_stats(),
+                      residual=residual, transition=transition,
                       timings={"plan_s": t1 - t0, "check_s": t2 - t1})
 
 
@@ -150,7 +193,20 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
              f"horizon {p.t[-1] - p.t[0]:g} s"]
     lines.append(f"solver: {s.get('status')} in {s.get('iterations', 0)} iterations, "
                  f"solve {s.get('solve_time_s', 0):.3f} s, setup {s.get('setup_time_s', 0):.3f} s")
-    verdict = "COMPENSATED: the reference is met everywhere" if result.compensated else \
+    init = s.get("initial") or {}
+    if init:
+        lines.append(f"initial state: {init.get('used')} ({init.get('reason')})")
+    if not result.converged:
+        lines.append("SOLVER DID NOT CONVERGE: the plan is its best limit-keeping answer "
+                     "(see solver.status in the report)")
+    tr = result.transition
+    if tr is not None:
+        lines.append(f"transition from the {tr['from']} start until t = {tr['t_end_s']:.3f} s"
+                     + ("" if tr["counted_as_partial"] else
+                        " (reported apart; the residual below follows it)"))
+    everywhere = "after the transition" if tr is not None and not tr["counted_as_partial"] \
+        else "everywhere"
+    verdict = f"COMPENSATED: the reference is met {everywhere}" if result.compensated else \
         "PARTIAL: the reference is out of reach somewhere (see the residual)"
     lines.append(verdict + ("; every limit kept." if result.check.feasible
                             else "; LIMITS VIOLATED (see the report)."))
@@ -197,31 +253,64 @@ class RunResult:
     gate_residual: dict
     files: dict
     exit_code: int
+    tracking: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
 
 
-def gate_residual(kin: Kinematics, problem: Problem, plan: Plan, sp) -> dict:
-    """Upper world pose the setpoints really produce (FK at the controller rate) vs the reference.
+#: the setpoints follow the plan when, at every knot, their strokes are within this of
+#: the plan's and ruckig reaches the knot no later than ``LAG_TOLERANCE_S``
+STROKE_TOLERANCE_MM = 0.1
+LAG_TOLERANCE_S = 0.01
 
-    Only the compensation phase (``0 <= t <= T``) is compared; the base pose there comes
-    from the problem's base motion evaluated at the controller ticks.
-    """
+
+def setpoint_pose(kin: Kinematics, problem: Problem, plan: Plan, sp) -> tuple[np.ndarray, np.ndarray]:
+    """(t (M,), upper (M, 6)): the upper world pose the setpoints really produce (forward
+    kinematics at the controller rate) over the compensation phase ``0 <= t <= T``, on
+    the problem's base motion evaluated at the controller ticks."""
     inside = (sp.t >= plan.t[0] - 1e-12) & (sp.t <= plan.t[-1] + 1e-12)
     idx = np.flatnonzero(inside)
     t = sp.t[idx]
     base = problem.base.evaluate(t)
-    # the plan carries its reference at the knots (no need to build it again)
-    ref = np.column_stack([np.interp(t, plan.t, plan.reference[:, j]) for j in range(6)])
     guess = np.column_stack([np.interp(t, plan.t, plan.upper[:, j]) for j in range(6)])
     length = sp.stroke[idx] + kin.platform.min_length
-    upper = kin.forward(length, base.pose, guess=guess)
-    res = residual_stats(t, upper - ref, tol_m=5e-5, tol_rad=0.005 * DEG)
-    return res
+    return t, kin.forward(length, base.pose, guess=guess)
+
+
+def gate_residual(t: np.ndarray, upper: np.ndarray, plan: Plan) -> dict:
+    """Residual per DOF of the setpoints' pose (from :func:`setpoint_pose`) against the
+    plan's reference (which the plan carries at its knots)."""
+    ref = np.column_stack([np.interp(t, plan.t, plan.reference[:, j]) for j in range(6)])
+    return residual_stats(t, upper - ref, tol_m=5e-5, tol_rad=0.005 * DEG)
+
+
+def gate_tracking(t: np.ndarray, upper: np.ndarray, plan: Plan, sp) -> dict:
+    """Do the setpoints follow the *plan*?  Strokes at the knots against the plan's,
+    ruckig's lateness, and the setpoints' pose against the plan's upper pose (cubic
+    Hermite through the plan's knot poses and rates) at the controller rate."""
+    from scipy.interpolate import CubicHermiteSpline
+    knot_idx = np.clip(np.searchsorted(sp.t, plan.t - 0.5 / sp.rate_hz), 0, sp.t.size - 1)
+    stroke_err = np.abs(sp.stroke[knot_idx] - plan.legs.stroke) * 1e3            # mm
+    lateness = float(np.max(sp.lateness, initial=0.0))
+    planned = CubicHermiteSpline(plan.t, plan.upper, plan.upper_rate, axis=0)(t)
+    err = np.abs(upper - planned) * np.array([1e3] * 3 + [1 / DEG] * 3)
+    k = int(np.argmax(stroke_err.max(axis=1)))
+    follows = bool(stroke_err.max(initial=0.0) <= STROKE_TOLERANCE_MM
+                   and lateness <= LAG_TOLERANCE_S)
+    return {
+        "follows_plan": follows,
+        "max_stroke_error_mm": float(stroke_err.max(initial=0.0)),
+        "worst_knot_t_s": float(plan.t[k]),
+        "max_lateness_s": lateness,
+        "late_knots": int(np.count_nonzero(sp.lateness > 0)),
+        "pose_error_max": {f"{d}_{'mm' if j < 3 else 'deg'}": float(err[:, j].max(initial=0.0))
+                           for j, d in enumerate(("x", "y", "z", "rx", "ry", "rz"))},
+        "tolerance": {"stroke_mm": STROKE_TOLERANCE_MM, "lateness_s": LAG_TOLERANCE_S},
+    }
 
 
 def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
                 figures: bool = True, progress: bool = True,
-                kin: Kinematics | None = None) -> RunResult:
+                kin: Kinematics | None = None, allow_lag: bool = False) -> RunResult:
     """plan -> smooth -> check -> export -> figures, into ``outdir``.
 
     Raises :class:`StewartInputError` for bad input; export refuses setpoints that break
@@ -242,13 +331,15 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
             bar.update(1)
 
     try:
-        return _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick)
+        return _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
+                    allow_lag)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick) -> RunResult:
+def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
+         allow_lag=False) -> RunResult:
     from .export import ExportRefused, write_setpoints
     from .smoothing import KnotStates, smooth
     t0 = time.perf_counter()
@@ -263,7 +354,9 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick) -
     t2 = time.perf_counter()
     spc = feasibility.check_setpoints(problem.platform, sp.t, sp.stroke, sp.velocity,
                                       sp.acceleration, source="setpoints")
-    gate = gate_residual(kin, problem, pr.plan, sp)
+    t_fk, upper_fk = setpoint_pose(kin, problem, pr.plan, sp)
+    gate = gate_residual(t_fk, upper_fk, pr.plan)
+    tracking = gate_tracking(t_fk, upper_fk, pr.plan, sp)
     tick("check")
     t3 = time.perf_counter()
     report = pr.report()
@@ -274,13 +367,16 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick) -
         "rate_hz": sm["rate_hz"],
         "samples": int(sp.t.size),
         "gate_residual": gate,
+        "tracking": tracking,
         "summary": getattr(sp, "summary", {}),
     }
     feasible = bool(pr.check.feasible and spc.feasible)
     report["feasible"] = feasible
     out = ensure_output_dir(outdir)  # only now: bad input never leaves an empty folder
     files = {}
-    exit_code = 0 if (feasible and pr.compensated) else 1
+    # setpoints that do not follow the plan are a finding (exit 1) unless allowed
+    lagging = not tracking["follows_plan"] and not allow_lag
+    exit_code = 0 if (feasible and pr.compensated and pr.converged and not lagging) else 1
     ex = problem.export
     try:
         files.update({f"setpoints.{k}": v for k, v in write_setpoints(
@@ -304,7 +400,8 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick) -
         files.update(make_figures(kin, pr, spc, out))
     tick("figures")
     t5 = time.perf_counter()
-    return RunResult(plan=pr, setpoints=sp, setpoint_check=spc, gate_residual=gate, files=files,
+    return RunResult(plan=pr, setpoints=sp, setpoint_check=spc, gate_residual=gate,
+                     tracking=tracking, files=files,
                      exit_code=exit_code,
                      timings={"plan_s": t1 - t0, "smooth_s": t2 - t1, "check_s": t3 - t2,
                               "export_s": t4 - t3, "figures_s": t5 - t4})

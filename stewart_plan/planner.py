@@ -64,6 +64,8 @@ _DEBUG = bool(os.environ.get("STEWART_PLAN_DEBUG"))
 #: exact inversion breaking no row by more than this (normalised, 1 = at the bound)
 #: starts the SQP from itself; beyond it the start is riding the base (see plan_window)
 _MILD = 1.5
+#: smallest l1 penalty of the elastic QP rows (per unit of normalised violation)
+_ELASTIC_MIN = 1e5
 # B-spline stencils (value, rate, acceleration) on control points k, k+1, k+2
 _C0 = np.array([1.0, 4.0, 1.0]) / 6.0
 _C1 = np.array([-1.0, 0.0, 1.0]) / 2.0      # / dt
@@ -978,6 +980,14 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
             core = bad_knots.copy()
             core[0] |= off_start            # a start off the reference rides out of it
             fill = _guess(kin, ref, base, core, free_cp, d_fixed, m, opts.buffer)
+        if guess is not None and given.any():
+            # continue from the given points (the previous window's overlap): shift the
+            # fill to meet the last of them and let the shift fade out over 0.5 s
+            n = int(np.flatnonzero(given)[-1]) + 1
+            fade = max(int(round(0.5 / (m * dt))), 1)
+            s_ = np.clip(1.0 - np.arange(ncp - n) / fade, 0.0, 1.0)
+            fill = fill.copy()
+            fill[n:] += (guess[n - 1] - fill[n - 1]) * (s_ * s_ * (3 - 2 * s_))[:, None]
         guess = fill if guess is None else np.where(given[:, None], guess, fill)
     x = np.asarray(guess, float)[free_cp].ravel()
     # short windows under IPOPT: every row at once is cheaper than rounds of row generation
@@ -1162,6 +1172,12 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
     qp_iters = 0
     status = "Maximum_Iterations_Exceeded"
     rho = 10.0
+    # Elastic QP rows (an l1 penalty per unit of normalised violation, far above the
+    # multipliers): a linearisation with no feasible point still gives a step that
+    # reduces the violation, instead of an interior point diverging for 200 iterations.
+    # The penalty follows the multipliers (10x the largest seen); a much larger one makes
+    # the interior point's Newton systems lose their digits.
+    elastic = _ELASTIC_MIN
     qp_tol = 1e-8
     z_prev = None
     warm_ok = False   # a warm start pays only once the steps are small and the rows settled
@@ -1188,12 +1204,14 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
             pos = np.clip(np.searchsorted(z_prev[0], ids), 0, z_prev[0].size - 1)
             hit = z_prev[0][pos] == ids
             z0 = (np.where(hit, z_prev[1][pos], 0.0), np.where(hit, z_prev[2][pos], 0.0))
+        qinfo = {}
         dx, zl, zu, qst, qit = bandqp.solve(Hb, Hx + cgrad, c0, Ar, prob.lbg - g, prob.ubg - g,
-                                            np.zeros(prob.nx), tol=qp_tol, max_iter=200, z0=z0)
+                                            np.zeros(prob.nx), tol=qp_tol, max_iter=200, z0=z0,
+                                            elastic=elastic, info=qinfo)
         if qst != "Solve_Succeeded" and z0 is not None:   # a warm start can stall
             dx, zl, zu, qst, qit2 = bandqp.solve(Hb, Hx + cgrad, c0, Ar, prob.lbg - g,
                                                  prob.ubg - g, np.zeros(prob.nx), tol=qp_tol,
-                                                 max_iter=200)
+                                                 max_iter=200, elastic=elastic, info=qinfo)
             qit += qit2
         order = np.argsort(ids)
         z_prev = (ids[order], zl[order], zu[order])
@@ -1216,7 +1234,9 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
                 sel_k, sel_j = _grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j, level)
                 continue
         screens = 0
-        rho = max(rho, 2.0 * float(np.max(np.abs(zl - zu), initial=0.0)))
+        zmax = float(np.max(np.abs(zl - zu), initial=0.0))
+        rho = max(rho, 2.0 * zmax)
+        elastic = max(elastic, 10.0 * zmax)
 
         def merit(xv, gv):
             viol = np.maximum(prob.lbg - gv, 0) + np.maximum(gv - prob.ubg, 0)
@@ -1251,7 +1271,7 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
         new_k, new_j = kv & ~sel_k, jv & ~sel_j
         warm_ok = step < 1e-5 and not (new_k.any() or new_j.any())
         if _DEBUG:
-            print(f"sqp {it}: alpha {alpha:.3g} step {step:.3g} qp {qst} {qit} rows {prob.ng_sel} "
+            print(f"sqp {it}: alpha {alpha:.3g} step {step:.3g} qp {qst} {qit} zmax {np.abs(zl - zu).max(initial=0):.3g} qviol {qinfo.get('violation', 0):.3g} rows {prob.ng_sel} "
                   f"new {int(new_k.sum() + new_j.sum())} viol {vn:.3g} cost {f0:.6g}")
         if new_k.any() or new_j.any():
             sel_k, sel_j = _grow_selection(prob, gfull, sel_k, sel_j, new_k, new_j, level)
@@ -1259,7 +1279,7 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
         f1 = cost(x)[0]
         # converged: a negligible step, or a small one that no longer lowers the cost
         # (the Gauss-Newton SQP converges linearly; its last digits are not worth it)
-        if step < step_tol or (step < 1e-4 and abs(f1 - f0) <= 1e-7 * max(abs(f1), 1.0)):
+        if step < step_tol or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0)):
             status = "Solve_Succeeded"
             break
     if _DEBUG:

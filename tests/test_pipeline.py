@@ -184,23 +184,28 @@ def test_cli_plan_partial_exits_1_and_reports_where(tmp_path, capsys, kin):
     assert rep["baseline"]["feasible"] is False
 
 
-def test_cli_plan_solver_failure_is_reported_not_written(tmp_path, capsys):
+def test_cli_plan_solver_that_does_not_converge_still_answers(tmp_path, capsys):
+    """Iterations running out: exit 1 with plan.csv and report.json written, the status
+    saying what happened, and a plan that keeps every limit."""
     f = write(tmp_path, PARTIAL_TOML.format(extra="max_iter = 1"))
     out = tmp_path / "out"
     rc = main(["plan", str(f), "-o", str(out), "--quiet"])
     assert rc == 1
-    line = assert_one_line_error(capsys, "solver failed")
-    assert "Maximum_Iterations" in line or "Iterations" in line, line
-    assert "plan.csv" not in files_in(out) and "report.json" not in files_in(out)
+    assert {"plan.csv", "report.json"} <= set(files_in(out))
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["solver"]["success"] is False
+    assert "Iterations" in rep["solver"]["status"], rep["solver"]["status"]
+    assert rep["feasible"] is True and rep["violations"] == []
 
 
 BAD_PLAN_INPUTS = {
     "unknown key": ("[planner]\ndt = 0.01\n", "[planner] dt"),
     "wrong type": ("[planner]\ndt_s = \"x\"\n", "[planner] dt_s"),
     "rate vs knot": ("[smoothing]\nrate_hz = 333\n", "[smoothing] rate_hz"),
-    "infeasible start": ("[base]\nkind = \"sines\"\nduration_s = 2\n[[base.sines]]\n"
-                         "dof = \"z\"\namplitude_mm = 100\nperiod_s = 4\nphase_deg = 90\n",
-                         "[planner] initial"),
+    "strict start out of reach": ("[base]\nkind = \"sines\"\nduration_s = 2\n[[base.sines]]\n"
+                                  "dof = \"z\"\namplitude_mm = 100\nperiod_s = 4\n"
+                                  "phase_deg = 90\n[planner]\ninitial = \"reference\"\n",
+                                  "[planner] initial"),
     "path not covering": ("[base]\nduration_s = 5.0\n[reference]\nkind = \"path\"\n"
                           "file = \"path.csv\"\n", "[reference] file"),
 }

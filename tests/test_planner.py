@@ -75,6 +75,12 @@ def assert_every_limit(kin: Kinematics, plan, base) -> None:
     edge = 3 * dt
     bad = [v for v in fd.violations if not (v.limit == "jerk" and (v.t_end_s <= t[0] + edge
                                                                    or v.t_start_s >= t[-1] - edge))]
+    # A fitted second derivative of a C2 spline whose jerk jumps by up to 2 max_jerk at a
+    # knot is off by up to about dt * max_jerk / 3: an acceleration riding its limit (minus
+    # the 1 % margin) can read a little beyond it.  Anything more is a real break.
+    acc_tol = 1e3 * dt * p.max_jerk / 3                              # mm/s^2
+    bad = [v for v in bad if not (v.limit == "accel"
+                                  and abs(v.worst) <= 1e3 * p.max_accel + acc_tol)]
     assert not bad, fd.table()
     st = kin.inverse(plan.upper, base.pose, plan.upper_rate, base.rate, plan.upper_acc,
                      base.acc)
@@ -238,16 +244,21 @@ def test_infeasible_start_is_a_clear_input_error(kin):
     p = kin.platform
     t = grid(2.0)
     base = sine(t, "z", 0.100, 4.0, phase=math.pi / 2)   # 100 mm up at t = 0
-    with pytest.raises(StewartInputError, match=r"initial.*infeasible.*leg \d"):
-        planner.plan_motion(kin, base, hold(t, p))
+    with pytest.raises(StewartInputError, match=r"initial.*out of reach.*leg \d"):
+        planner.plan_motion(kin, base, hold(t, p), initial="reference")
 
 
-def test_solver_failure_raises_with_status(kin, heave_case):
+def test_iteration_limit_still_answers_with_a_limit_keeping_plan(kin, heave_case):
+    """Iterations running out is not an error: the answer is the best limit-keeping
+    iterate (or riding the base at home), with the solvers' statuses in the report."""
     c = heave_case
-    with pytest.raises(SolverError) as info:
-        planner.plan_motion(kin, c.base, c.ref, PlannerOptions(dt=DT, max_iter=1))
-    assert info.value.status and info.value.status != "unknown"
-    assert info.value.status in str(info.value)
+    plan = planner.plan_motion(kin, c.base, c.ref, PlannerOptions(dt=DT, max_iter=1))
+    s = plan.solver
+    assert s["success"] is False and s["feasible"] is True
+    assert "Maximum_Iterations" in s["status"] or "Iterations" in s["status"], s["status"]
+    assert "sqp" in s["status"] and "ipopt" in s["status"]
+    assert np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))
+    assert_every_limit(kin, plan, c.base)
 
 
 def test_bad_arrays_are_input_errors(kin):

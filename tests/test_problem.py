@@ -199,7 +199,7 @@ def test_empty_file_is_the_documented_defaults(tmp_path):
     assert pr.planner.dt == 0.01 and pr.planner.stroke_margin == pytest.approx(0.5e-3)
     assert pr.planner.weights == (1.0,) * 6
     assert pr.smoothing["rate_hz"] == 1000.0
-    assert pr.initial == "reference" and pr.washout == ()
+    assert pr.initial == "auto" and pr.washout == ()
     assert pr.duration == motion.DEFAULT_DURATION_S
     assert isinstance(pr.base, motion.Rest)
 
@@ -327,12 +327,14 @@ dof = "z"
 amplitude_mm = 100
 period_s = 4.0
 phase_deg = 90
+[planner]
+initial = "reference"
 """
 
 
 def test_infeasible_start_is_an_input_error(tmp_path):
     pr = load_problem(write(tmp_path, INFEASIBLE_START))
-    with pytest.raises(StewartInputError, match=r"\[planner\] initial.*infeasible"):
+    with pytest.raises(StewartInputError, match=r"\[planner\] initial.*out of reach"):
         pipeline.plan_problem(pr)
 
 

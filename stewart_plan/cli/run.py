@@ -3,7 +3,8 @@
 Plan -> smooth (ruckig) -> check -> export -> figures.  Without PROBLEM it runs the
 built-in default: the paper's platform on a model-scale sea state it fully
 compensates.  Exit 0: compensated and every limit kept; 1: partial compensation, a
-limit broken, or export refused; 2: bad input."""
+limit broken, the solver not converged, setpoints lagging the plan (unless
+--allow-lag), or export refused; 2: bad input."""
 from __future__ import annotations
 
 from .common import add_out_and_duration
@@ -17,6 +18,9 @@ def register(sub) -> None:
     add_out_and_duration(p, "run")
     p.add_argument("--allow-violations", action="store_true",
                    help="export setpoints even when they break a limit")
+    p.add_argument("--allow-lag", action="store_true",
+                   help="exit 0 even when the setpoints lag the plan beyond the tolerance "
+                        "(0.1 mm of stroke, 10 ms)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     from ..pipeline import PLAN_OUTPUTS, SETPOINT_OUTPUTS
@@ -30,7 +34,8 @@ def run(args) -> int:
     problem = load_problem_arg(args.problem, args.duration)
     check_output_dir(args.out)
     res = run_problem(problem, args.out, allow_violations=args.allow_violations,
-                      figures=not args.no_figures, progress=not args.quiet)
+                      figures=not args.no_figures, progress=not args.quiet,
+                      allow_lag=args.allow_lag)
     if not args.quiet:
         sp = res.setpoints
         g = res.gate_residual
@@ -40,6 +45,14 @@ def run(args) -> int:
                     f"{len(res.setpoint_check.violations)} limit violation(s)"),
                  "upper pose the setpoints produce (FK at the controller rate) - reference: "
                  + ", ".join(f"{k} max {v['max']:.4g}" for k, v in g.items())]
+        tr = res.tracking
+        extra.append(
+            ("setpoints follow the plan" if tr["follows_plan"] else "SETPOINTS LAG THE PLAN")
+            + f": strokes within {tr['max_stroke_error_mm']:.3g} mm of it at every knot "
+              f"(tolerance {tr['tolerance']['stroke_mm']:g} mm), ruckig "
+            + ("on time" if tr["late_knots"] == 0 else
+               f"late at {tr['late_knots']} knots by up to {1e3 * tr['max_lateness_s']:.3g} ms")
+            + ("" if tr["follows_plan"] or not args.allow_lag else " (allowed: --allow-lag)"))
         exp = res.files
         if not any(k.startswith("setpoints.") for k in exp):
             extra.append("EXPORT REFUSED: the setpoints break a limit (see report.json); "
