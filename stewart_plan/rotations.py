@@ -46,3 +46,48 @@ def euler_upper_from_matrix(R: np.ndarray) -> np.ndarray:
     thx = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
     thz = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
     return np.stack([thx, thy, thz], axis=-1)
+
+
+# generators K of the elementary rotations: dE(a)/da = E(a) K, d²E/da² = E(a) K²
+_GEN = np.zeros((3, 3, 3))
+_GEN[0, 2, 1], _GEN[0, 1, 2] = 1.0, -1.0          # about x
+_GEN[1, 0, 2], _GEN[1, 2, 0] = 1.0, -1.0          # about y
+_GEN[2, 1, 0], _GEN[2, 0, 1] = 1.0, -1.0          # about z
+
+
+def rot_lower_derivatives(theta, rate, acc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``R_B = Rz Ry Rx`` and its exact first and second time derivatives.
+
+    Args: the angles ``theta = (rx, ry, rz)`` (rad), their rates (rad/s) and their
+    accelerations (rad/s²), each (..., 3).  Returns ``(R, dR/dt, d²R/dt²)``, each
+    (..., 3, 3), by the chain rule on the three factors (so ``p = R r`` has
+    ``p' = R' r`` and ``p'' = R'' r`` for a vector r fixed in the body):
+
+    ``R' = sum_i (dR/dθ_i) θ̇_i``,
+    ``R'' = sum_i (dR/dθ_i) θ̈_i + sum_ij (d²R/dθ_i dθ_j) θ̇_i θ̇_j``.
+    """
+    t = np.asarray(theta, float)
+    w = np.asarray(rate, float)
+    a = np.asarray(acc, float)
+    # E[k][i]: i-th derivative of the elementary rotation about axis k
+    E = []
+    for k in range(3):
+        e0 = _elem(k, t[..., k])
+        e1 = e0 @ _GEN[k]
+        E.append((e0, e1, e1 @ _GEN[k]))
+    X, Y, Z = E[0], E[1], E[2]
+
+    def prod(iz, iy, ix):
+        return Z[iz] @ Y[iy] @ X[ix]
+
+    R = prod(0, 0, 0)
+    dz, dy, dx = prod(1, 0, 0), prod(0, 1, 0), prod(0, 0, 1)
+    s = (..., None, None)
+    wx, wy, wz = w[..., 0][s], w[..., 1][s], w[..., 2][s]
+    ax, ay, az = a[..., 0][s], a[..., 1][s], a[..., 2][s]
+    R1 = dz * wz + dy * wy + dx * wx
+    R2 = (dz * az + dy * ay + dx * ax
+          + prod(2, 0, 0) * wz ** 2 + prod(0, 2, 0) * wy ** 2 + prod(0, 0, 2) * wx ** 2
+          + 2 * (prod(1, 1, 0) * wz * wy + prod(1, 0, 1) * wz * wx
+                 + prod(0, 1, 1) * wy * wx))
+    return R, R1, R2

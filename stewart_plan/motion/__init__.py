@@ -9,14 +9,16 @@ are always mutually consistent.
 Kinds of motion (each has ``evaluate(t) -> Trajectory``), one module each:
 
 * :mod:`.trajectory`: the :class:`Trajectory` container, the :class:`BaseMotion`
-  interface, :class:`Rest` (the base standing still at an offset pose) and
-  :class:`RampedIn` (any motion faded in from rest).
+  interface, :class:`Rest` (the base standing still at an offset pose),
+  :class:`RampedIn` (any motion faded in from rest) and :class:`DeckPoint` (the motion
+  of a point on deck, lever arm included, from that of the vessel's reference point).
 * :mod:`.sines`: :class:`Sines`, a sum of sines per DOF,
   ``q_j(t) = offset_j + sum_c A_c sin(2 pi t / T_c + phi_c)``; analytic derivatives.
 * :mod:`.waves`: :class:`SeaState`, an irregular sea: a JONSWAP spectrum
   (:func:`jonswap`) discretised into M components with seeded random phases, times a
-  per-DOF response amplitude operator (RAO; :class:`ParametricRAO` or a table from
-  CSV, :func:`load_rao_csv`), optionally Froude-scaled for model tests
+  per-DOF response amplitude operator (RAO; :class:`ParametricRAO`, a one-heading
+  table :class:`RAOTable` or a multi-heading :class:`HeadingRAOTable` from CSV,
+  :func:`load_rao_file`), optionally Froude-scaled for model tests
   (:func:`froude_scale`, :class:`FroudeScaled`).  Analytic derivatives.
 * :mod:`.recorded`: :class:`RecordedMotion` (:func:`load_base_csv`), a log smoothed by
   a least-squares quintic B-spline whose knot spacing sets a sharp low-pass cut-off
@@ -30,16 +32,18 @@ from __future__ import annotations
 from .config import BASE_KEYS, DEFAULT_DURATION_S, KIND_KEYS, RAO_KEYS, base_from_config
 from .recorded import QuinticBSpline, RecordedMotion, load_base_csv
 from .sines import SineComponent, Sines
-from .trajectory import (DEFAULT_CUTOFF_HZ, DOF_INDEX, DOFS, BaseMotion, RampedIn, Rest,
-                         Trajectory)
-from .waves import (DEFAULT_RAO, G, FroudeScale, FroudeScaled, ParametricRAO, RAOTable,
-                    SeaState, froude_scale, jonswap, load_rao_csv)
+from .trajectory import (DEFAULT_CUTOFF_HZ, DOF_INDEX, DOFS, BaseMotion, DeckPoint, RampedIn,
+                         Rest, Trajectory)
+from .waves import (DEFAULT_RAO, G, FroudeScale, FroudeScaled, HeadingRAOTable, ParametricRAO,
+                    RAOTable, SeaState, builtin_rao_tables, froude_scale, jonswap, load_rao_csv,
+                    load_rao_file)
 
 __all__ = [
     "Trajectory", "BaseMotion", "Rest", "SineComponent", "Sines", "jonswap",
     "ParametricRAO", "DEFAULT_RAO", "RAOTable", "load_rao_csv", "FroudeScale",
     "froude_scale", "FroudeScaled", "SeaState", "RecordedMotion", "load_base_csv",
-    "base_from_config", "BASE_KEYS", "DOFS", "RampedIn",
+    "base_from_config", "BASE_KEYS", "DOFS", "RampedIn", "DeckPoint", "HeadingRAOTable",
+    "load_rao_file", "builtin_rao_tables",
     # also used by the package and its tests
     "DOF_INDEX", "DEFAULT_CUTOFF_HZ", "DEFAULT_DURATION_S", "G", "KIND_KEYS", "RAO_KEYS",
     "QuinticBSpline",

@@ -11,8 +11,9 @@ from .. import files
 from ..errors import input_error
 from .recorded import DEFAULT_CUTOFF_HZ, load_base_csv
 from .sines import SineComponent, Sines
-from .trajectory import DOF_INDEX, DOFS, LINEAR, BaseMotion, RampedIn, Rest
-from .waves import DEFAULT_RAO, ParametricRAO, SeaState, load_rao_csv
+from .trajectory import DOF_INDEX, DOFS, LINEAR, BaseMotion, DeckPoint, RampedIn, Rest
+from .waves import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO, SeaState,
+                    builtin_rao_tables, load_rao_file)
 
 DEFAULT_DURATION_S = 20.0                  # horizon of analytic motions in problem files
 
@@ -71,7 +72,16 @@ BASE_KEYS: dict[str, dict] = {
                                 meaning="extra phase of the response"),
     "rao_file": dict(unit="", default="(none)", kinds="sea_state",
                      meaning="RAO table CSV (period_s or freq_hz, <dof>_amp_<unit>_m, "
-                             "<dof>_phase_deg), relative to the problem file"),
+                             "<dof>_phase_deg), relative to the problem file; with a "
+                             "heading_deg column (the rao.csv of stewart-plan rao) it is "
+                             "interpolated at heading_deg; \"builtin:box_barge\" is the "
+                             "shipped table of the default barge"),
+    "platform_position_m": dict(unit="m", default="[0, 0, 0]", kinds="sines, sea_state, csv",
+                                meaning="the platform base's origin relative to the point "
+                                        "whose motion the kind gives (sea_state: the RAO "
+                                        "reference point, the centre of gravity for "
+                                        "stewart-plan rao tables), vessel frame x forward, "
+                                        "y port, z up; sea_state: full scale"),
     "file": dict(unit="", default="(required)", kinds="csv",
                  meaning="base log CSV t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg, relative to "
                          "the problem file"),
@@ -84,11 +94,11 @@ BASE_KEYS: dict[str, dict] = {
 
 KIND_KEYS = {
     "rest": {"kind", "duration_s", "offset_mm_deg"},
-    "sines": {"kind", "duration_s", "offset_mm_deg", "sines", "ramp_s"},
+    "sines": {"kind", "duration_s", "offset_mm_deg", "sines", "ramp_s", "platform_position_m"},
     "sea_state": {"kind", "duration_s", "offset_mm_deg", "hs_m", "tp_s", "gamma",
                   "heading_deg", "seed", "scale", "n_components", "rao", "rao_file",
-                  "ramp_s"},
-    "csv": {"kind", "duration_s", "file", "time_offset_s", "cutoff_hz"},
+                  "ramp_s", "platform_position_m"},
+    "csv": {"kind", "duration_s", "file", "time_offset_s", "cutoff_hz", "platform_position_m"},
 }
 _ALL_KEYS = [k for k in BASE_KEYS if "." not in k]
 RAO_KEYS = ("gain", "natural_period_s", "damping", "phase_deg")
@@ -146,8 +156,14 @@ def _rao_from_config(table, src, section, base_dir):
             raise input_error("give either rao (parametric) or rao_file (a table), not both",
                               src, key=f"[{section}] rao_file")
         name = files.get_string(table, "rao_file", None, src, section)
-        path = os.path.join(base_dir, name)
-        return load_rao_csv(path)
+        if name.startswith(BUILTIN_PREFIX):
+            if name[len(BUILTIN_PREFIX):] not in builtin_rao_tables():
+                raise input_error(f"'{name}' is not a shipped RAO table; expected one of "
+                                  + ", ".join(f'"{BUILTIN_PREFIX}{k}"'
+                                              for k in builtin_rao_tables()),
+                                  src, key=f"[{section}] rao_file")
+            return load_rao_file(name)
+        return load_rao_file(os.path.join(base_dir, name))
     if not has_rao:
         return None
     r = table["rao"]
@@ -202,6 +218,13 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
             raise input_error(f"key is not used by kind '{kind}' (it belongs to "
                               f"{' / '.join(users)})", src, key=f"[{section}] {k}")
     duration = files.get_number(table, "duration_s", None, src, section, positive=True)
+    position = files.get_numbers(table, "platform_position_m", None, src, section, length=3)
+
+    def at_deck(m, length_scale):
+        # the platform on deck: the motion of that point (exact rates and accelerations)
+        if position is None or not np.any(position):
+            return m
+        return DeckPoint(m, np.asarray(position, float) * length_scale, m.duration_s)
 
     if kind == "csv":
         if "file" not in table:
@@ -221,7 +244,7 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
                               f"{rec.source} provides after time_offset_s = {off:g} s "
                               f"({hi:g} s; log span {rec.t_log[0]:g}..{rec.t_log[-1]:g} s)",
                               src, key=f"[{section}] duration_s")
-        return rec._with_duration(float(duration))
+        return at_deck(rec._with_duration(float(duration)), 1.0)
 
     if duration is None:
         duration = DEFAULT_DURATION_S
@@ -234,7 +257,7 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
         return RampedIn(m, ramp, offset, duration) if ramp > 0 else m
     if kind == "sines":
         comps = _sines_from_config(table.get("sines", []), src, section)
-        return ramped(Sines(tuple(comps), offset, duration))
+        return at_deck(ramped(Sines(tuple(comps), offset, duration)), 1.0)
     # sea_state
     for req in ("hs_m", "tp_s"):
         if req not in table:
@@ -251,4 +274,11 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
     ncomp = files.get_number(table, "n_components", 200, src, section, integer=True,
                              positive=True)
     rao = _rao_from_config(table, src, section, base_dir)
-    return ramped(SeaState(hs, tp, gamma, heading, rao, seed, scale, ncomp, offset, duration))
+    if isinstance(rao, HeadingRAOTable) and not rao.covers(heading):
+        lst = ", ".join(f"{v:g}" for v in rao.headings_deg)
+        raise input_error(f"{heading:g} deg is outside the headings of {rao.source} ({lst} "
+                          f"deg, which do not go round the circle)", src,
+                          key=f"[{section}] heading_deg")
+    # platform_position_m is full scale, like the sea state: 1/scale at model scale
+    return at_deck(ramped(SeaState(hs, tp, gamma, heading, rao, seed, scale, ncomp, offset,
+                                   duration)), 1.0 / scale)

@@ -21,13 +21,14 @@ import numpy as np
 
 from .. import files
 from ..errors import input_error
+from ..rotations import rot_lower_derivatives
 
 DOFS = files.POSE_DOFS                     # ("x", "y", "z", "rx", "ry", "rz")
 DOF_INDEX = {d: i for i, d in enumerate(DOFS)}
 LINEAR = np.array([True, True, True, False, False, False])   # x, y, z are lengths
 DEFAULT_CUTOFF_HZ = 5.0                    # smoothing cut-off of recorded logs
 
-__all__ = ["Trajectory", "BaseMotion", "Rest", "RampedIn", "DOFS", "DOF_INDEX",
+__all__ = ["Trajectory", "BaseMotion", "Rest", "RampedIn", "DeckPoint", "DOFS", "DOF_INDEX",
            "DEFAULT_CUTOFF_HZ"]
 
 
@@ -249,3 +250,53 @@ class RampedIn(BaseMotion):
         s_, ds_, dds_ = s[:, None], ds[:, None], dds[:, None]
         return Trajectory(t, self.offset + s_ * e, s_ * tr.rate + ds_ * e,
                           s_ * tr.acc + 2 * ds_ * tr.rate + dds_ * e, self)
+
+
+@dataclass(frozen=True, eq=False)
+class DeckPoint(BaseMotion):
+    """The motion of a point fixed on the vessel, from the motion of its reference point.
+
+    ``motion`` gives the pose of the vessel's reference point (for a sea state, the RAO
+    reference point: the centre of gravity for ``stewart-plan rao`` tables);
+    ``position_m`` (3,) is the platform base's origin relative to that point, in the
+    vessel frame (x forward, y to port, z up), m.  The base keeps the vessel's
+    orientation, and its origin moves as
+
+    ``p_B = p_ref + (R(θ) - I) r``,  ``p_B' = p_ref' + R' r``,  ``p_B'' = p_ref'' + R'' r``
+
+    with ``R = Rz Ry Rx`` (docs/design.md §1) and R', R'' its exact derivatives from the
+    angle rates and accelerations (:func:`stewart_plan.rotations.rot_lower_derivatives`).
+    The constant ``- r`` puts {abs} at the point's calm position (vessel upright, at
+    rest), so the base pose is the point's displacement, as for every other motion.
+    """
+
+    motion: BaseMotion
+    position_m: np.ndarray
+    duration_s: float | None = None
+
+    def __post_init__(self):
+        r = np.asarray(self.position_m, dtype=float)
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise input_error(f"expected 3 finite numbers x, y, z in m, got {np.shape(r)}",
+                              key="platform_position_m")
+        object.__setattr__(self, "position_m", readonly(r))
+        if self.duration_s is None:
+            object.__setattr__(self, "duration_s", getattr(self.motion, "duration_s", None))
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """The wrapped motion's span (s), or 0 .. duration_s."""
+        if hasattr(self.motion, "span"):
+            return self.motion.span
+        return (0.0, float(self.duration_s if self.duration_s is not None else math.inf))
+
+    def evaluate(self, t) -> Trajectory:
+        t = times(t)
+        tr = self.motion.evaluate(t)
+        r = self.position_m
+        R, R1, R2 = rot_lower_derivatives(tr.pose[:, 3:], tr.rate[:, 3:], tr.acc[:, 3:])
+        pose, rate, acc = tr.pose.copy(), tr.rate.copy(), tr.acc.copy()
+        pose[:, :3] += R @ r - r
+        rate[:, :3] += R1 @ r
+        acc[:, :3] += R2 @ r
+        return Trajectory(t, pose, rate, acc, self)

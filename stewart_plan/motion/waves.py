@@ -23,6 +23,7 @@ from .trajectory import (DOF_INDEX, DOFS, LINEAR, BaseMotion, Trajectory, dof_in
 G = 9.80665                                # standard gravity, m/s²
 
 __all__ = ["jonswap", "ParametricRAO", "DEFAULT_RAO", "RAOTable", "load_rao_csv",
+           "HeadingRAOTable", "load_rao_file", "builtin_rao_tables", "BUILTIN_PREFIX",
            "FroudeScale", "froude_scale", "FroudeScaled", "SeaState", "G"]
 
 
@@ -87,8 +88,15 @@ class ParametricRAO:
       hull follows the slope and the response falls to zero like omega²;
     * heading factor f (beta = direction of wave travel relative to the
       vessel's x axis, 0 = following seas, 90 = waves travelling to +y,
-      180 = head seas): x cos beta, y sin beta, z 1, rx |sin beta|,
-      ry |cos beta|, rz sin 2 beta.
+      180 = head seas): x cos beta, y sin beta, z 1, rx sin beta,
+      ry -cos beta, rz -sin 2 beta.  The factors keep their sign, so waves
+      from port and from starboard roll the vessel opposite ways.  With the
+      phases of :data:`DEFAULT_RAO` (-90 deg on x, y, rx, ry; 0 on z, rz) the
+      long-wave limits are those of the BEM tables of ``stewart-plan rao``
+      (README, "Vessel RAOs"): surge and sway the orbital motion
+      ``a cos beta sin wt``, ``a sin beta sin wt``; heave the surface
+      ``a cos wt``; roll and pitch the slope ``a k sin beta sin wt``,
+      ``-a k cos beta sin wt``; yaw ``-a k sin 2 beta cos wt`` as the box barge.
 
     Units of the response: m/m (x, y, z) and rad/m (rx, ry, rz).
     """
@@ -113,18 +121,19 @@ class ParametricRAO:
         wn = 2 * math.pi / self.natural_period_s
         h2 = wn ** 2 / (wn ** 2 - w ** 2 + 2j * self.damping_ratio * wn * w)
         b = heading_rad
-        f = (math.cos(b), math.sin(b), 1.0, abs(math.sin(b)), abs(math.cos(b)),
-             math.sin(2 * b))[j]
+        f = (math.cos(b), math.sin(b), 1.0, math.sin(b), -math.cos(b),
+             -math.sin(2 * b))[j]
         excite = np.ones_like(w) if j < 3 else w ** 2 / G
         return self.gain * f * excite * h2 * np.exp(1j * math.radians(self.phase_deg))
 
 
 #: Generic RAOs of a mid-size vessel (~80 m), full scale; not any particular ship.
 #: Roll lightly damped (resonance about 9 deg/m in beam seas at 10 s),
-#: pitch and heave well damped, surge/sway/yaw low-pass.
+#: pitch and heave well damped, surge/sway/yaw low-pass.  The phases (with the
+#: heading factors of :class:`ParametricRAO`) give the long-wave signs of a BEM table.
 DEFAULT_RAO: dict[str, ParametricRAO] = {
-    "x": ParametricRAO(0.8, 12.0, 0.7, 90.0),
-    "y": ParametricRAO(0.8, 12.0, 0.7, 90.0),
+    "x": ParametricRAO(0.8, 12.0, 0.7, -90.0),
+    "y": ParametricRAO(0.8, 12.0, 0.7, -90.0),
     "z": ParametricRAO(1.0, 8.0, 0.3, 0.0),
     "rx": ParametricRAO(0.8, 10.0, 0.1, -90.0),
     "ry": ParametricRAO(0.5, 7.0, 0.3, -90.0),
@@ -237,9 +246,148 @@ def load_rao_csv(path: str | os.PathLike) -> RAOTable:
     return RAOTable(readonly(omega[order]), readonly(amp[:, order]), readonly(phase), p)
 
 
+@dataclass(frozen=True, eq=False)
+class HeadingRAOTable:
+    """RAOs tabulated over headings and frequencies: a multi-heading ``rao.csv``.
+
+    ``headings_deg``: (H,) deg, increasing in [0, 360); ``omega``: (K,) rad/s
+    increasing; ``rao``: (H, 6, K) complex, m/m (x, y, z) and rad/m (rx, ry, rz),
+    the phase being the lead over the wave elevation at the vessel frame's origin
+    (README, "Vessel RAOs").  Unlike :class:`RAOTable`, the sea state's heading *is*
+    applied:
+
+    * in heading, the complex RAO is interpolated at each tabulated frequency, so a
+      response can pass through zero and change sign (roll between seas from port and
+      from starboard) instead of keeping its amplitude while its phase turns.  When
+      the headings go round the circle (the wrap-around gap, last heading back to the
+      first + 360, no wider than the widest gap between listed headings) a periodic
+      cubic spline is used; otherwise the headings span a sector, the interpolation is
+      linear between neighbours, and a heading outside the sector is refused.  A
+      single heading is used at that heading only.
+    * in frequency, as :class:`RAOTable`: amplitude and unwrapped phase linearly in
+      omega, zero outside the table's range.
+    """
+
+    headings_deg: np.ndarray
+    omega: np.ndarray
+    rao: np.ndarray
+    source: str | None = None
+    wraps: bool = field(init=False, default=False)     # the headings go round the circle
+
+    def __post_init__(self):
+        h = np.array(self.headings_deg, dtype=float)
+        w = np.array(self.omega, dtype=float)
+        H = np.array(self.rao, dtype=complex)
+        if h.ndim != 1 or h.size < 1 or np.any(np.diff(h) <= 0) or h[0] < 0 or h[-1] >= 360:
+            raise input_error("expected headings increasing in [0, 360) deg", self.source,
+                              key="heading_deg")
+        if w.ndim != 1 or w.size < 2 or np.any(np.diff(w) <= 0):
+            raise input_error("expected two or more increasing frequencies", self.source,
+                              key="omega")
+        if H.shape != (h.size, 6, w.size) or not np.all(np.isfinite(H)):
+            raise input_error(f"expected a finite (H, 6, K) = ({h.size}, 6, {w.size}) complex "
+                              f"RAO, got {H.shape}", self.source, key="rao")
+        H.setflags(write=False)
+        object.__setattr__(self, "headings_deg", readonly(h))
+        object.__setattr__(self, "omega", readonly(w))
+        object.__setattr__(self, "rao", H)
+        gaps = np.diff(np.append(h, h[0] + 360.0))
+        wraps = h.size > 1 and gaps[-1] <= gaps[:-1].max() * (1 + 1e-9)
+        object.__setattr__(self, "wraps", bool(wraps))
+        if wraps:
+            from scipy.interpolate import CubicSpline
+            spline = CubicSpline(np.append(h, h[0] + 360.0), np.concatenate([H, H[:1]]),
+                                 axis=0, bc_type="periodic")
+            object.__setattr__(self, "_spline", spline)
+
+    @classmethod
+    def from_rao_set(cls, rs) -> "HeadingRAOTable":
+        """From a :class:`stewart_plan.bem.RAOSet` (periods increasing, so omega reversed)."""
+        return cls(rs.headings_deg, (2 * math.pi / np.asarray(rs.periods_s, float))[::-1],
+                   np.asarray(rs.rao)[:, :, ::-1], rs.source)
+
+    def covers(self, heading_deg: float) -> bool:
+        """Whether the table gives a response at this heading (deg, any turn)."""
+        b = float(heading_deg) % 360.0
+        h = self.headings_deg
+        if self.wraps:
+            return True
+        tol = 1e-9 * 360.0
+        return bool(h[0] - tol <= b <= h[-1] + tol) or (b > 360.0 - tol and h[0] < tol)
+
+    def at_heading(self, heading_deg: float) -> RAOTable:
+        """The single-heading :class:`RAOTable` at this heading (deg, any turn)."""
+        b = float(heading_deg) % 360.0
+        h = self.headings_deg
+        if not self.covers(b):
+            lst = ", ".join(f"{v:g}" for v in h)
+            raise input_error(f"heading {b:g} deg is outside the RAO table's headings ({lst} "
+                              f"deg; they do not go round the circle)", self.source,
+                              key="heading_deg")
+        if b > 360.0 - 1e-7 and h[0] < 1e-7:
+            b = 0.0
+        if self.wraps:
+            Hb = self._spline(b + 360.0 if b < h[0] else b)
+        elif h.size == 1:
+            Hb = self.rao[0]
+        else:
+            i = int(np.clip(np.searchsorted(h, b, side="right") - 1, 0, h.size - 2))
+            u = float(np.clip((b - h[i]) / (h[i + 1] - h[i]), 0.0, 1.0))
+            Hb = (1 - u) * self.rao[i] + u * self.rao[i + 1]
+        return RAOTable(self.omega, np.abs(Hb), np.unwrap(np.angle(Hb), axis=1),
+                        self.source)
+
+    def response(self, omega, heading_rad: float = 0.0) -> np.ndarray:
+        """Complex H (6, M) at omega (rad/s, (M,)) and heading (rad)."""
+        return self.at_heading(math.degrees(heading_rad)).response(omega)
+
+
+BUILTIN_PREFIX = "builtin:"
+
+
+def builtin_rao_tables() -> dict[str, str]:
+    """The RAO tables shipped in the package: ``name -> path``, for ``rao_file =
+    "builtin:<name>"`` (``stewart_plan/data/rao_<name>.csv``: ``box_barge``, the default
+    barge's multi-heading table; ``example``, a single-heading example)."""
+    from importlib import resources
+    data = resources.files("stewart_plan") / "data"
+    return {p.name[4:-4]: str(p) for p in sorted(data.iterdir(), key=lambda q: q.name)
+            if p.name.startswith("rao_") and p.name.endswith(".csv")}
+
+
+def load_rao_file(path: str | os.PathLike) -> "RAOTable | HeadingRAOTable":
+    """An RAO table from CSV, or ``"builtin:<name>"`` (:func:`builtin_rao_tables`).
+
+    With a ``heading_deg`` column it is a multi-heading table (the ``rao.csv`` of
+    ``stewart-plan rao``, :func:`stewart_plan.bem.read_rao_table`) and gives a
+    :class:`HeadingRAOTable`; without, a single-heading :class:`RAOTable`
+    (:func:`load_rao_csv`).
+    """
+    name = os.fspath(path)
+    if name.startswith(BUILTIN_PREFIX):
+        tables = builtin_rao_tables()
+        key = name[len(BUILTIN_PREFIX):]
+        if key not in tables:
+            raise input_error(f"'{name}' is not a shipped RAO table; expected one of "
+                              + ", ".join(f"'{BUILTIN_PREFIX}{k}'" for k in tables),
+                              key="rao_file")
+        name = tables[key]
+    if files.read_numeric_csv(name).has("heading_deg"):
+        from ..bem.table import read_rao_table
+        return HeadingRAOTable.from_rao_set(read_rao_table(name))
+    return load_rao_csv(name)
+
+
+def _as_table(rao):
+    """A :class:`stewart_plan.bem.RAOSet` as a :class:`HeadingRAOTable`; others unchanged."""
+    if all(hasattr(rao, a) for a in ("headings_deg", "periods_s", "rao")):
+        return HeadingRAOTable.from_rao_set(rao)
+    return rao
+
+
 def _rao_matrix(rao, omega: np.ndarray, heading_rad: float) -> np.ndarray:
     """Complex (6, M) response of a table or a mapping dof -> ParametricRAO."""
-    if isinstance(rao, RAOTable):
+    if isinstance(rao, (RAOTable, HeadingRAOTable)):
         return rao.response(omega, heading_rad)
     table = dict(DEFAULT_RAO)
     if rao is not None:
@@ -323,7 +471,9 @@ class SeaState(BaseMotion):
         heading_deg: direction of wave travel relative to the vessel's x axis
             (0 following, 90 beam seas travelling to +y, 180 head seas).
         rao: None (the generic :data:`DEFAULT_RAO`), a mapping dof ->
-            :class:`ParametricRAO` overriding some DOFs, or an :class:`RAOTable`.
+            :class:`ParametricRAO` overriding some DOFs, an :class:`RAOTable` (one
+            heading, taken as is), or a :class:`HeadingRAOTable` (or a
+            :class:`stewart_plan.bem.RAOSet`), interpolated at ``heading_deg``.
         seed: seed of ``numpy.random.default_rng``.
         scale: Froude scale 1:lam of the output (1 = full scale).
         n_components: number M of wave components.
@@ -373,8 +523,9 @@ class SeaState(BaseMotion):
         w = lo + (np.arange(m) + rng.uniform(size=m)) * dw
         phi = rng.uniform(0.0, 2 * math.pi, size=m)
         a = np.sqrt(2.0 * jonswap(w, self.hs_m, self.tp_s, self.gamma) * dw)
+        object.__setattr__(self, "rao", _as_table(self.rao))
         H = _rao_matrix(self.rao, w, math.radians(self.heading_deg))
-        if isinstance(self.rao, RAOTable):
+        if isinstance(self.rao, (RAOTable, HeadingRAOTable)):
             s = jonswap(w, self.hs_m, self.tp_s, self.gamma)
             outside = (w < self.rao.omega[0]) | (w > self.rao.omega[-1])
             frac = float(s[outside].sum() / s.sum())
