@@ -142,7 +142,9 @@ def render() -> str:
     lines += _table(["key", "unit", "default", "kinds", "meaning"], base_rows()) + [""]
     lines += ["`DEFAULT_RAO` (`rao = \"default\"`): generic second-order response per DOF "
               "(override any DOF with `[base.rao.<dof>]`, or give a "
-              "measured table with `rao_file`):", ""]
+              "measured table with `rao_file`), times the heading factor x cos β, y sin β, "
+              "z 1, rx sin β, ry −cos β, rz −sin 2β (signed: with these phases the long-wave "
+              "limits have the signs of a BEM table, see [Vessel RAOs](#vessel-raos)):", ""]
     lines += _table(["dof", "gain", "natural_period_s", "damping", "phase_deg"],
                     rao_rows()) + [""]
     titles = {"problem": "#### `[problem]`", "reference": "#### `[reference]`: what the "

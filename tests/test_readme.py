@@ -28,7 +28,7 @@ TEXT = README.read_text(encoding="utf-8")
 
 INSTALL_RUN = ("python3 -m venv .venv && . .venv/bin/activate && pip install -e . && "
                "stewart-plan run -o out")
-INSTALL_TEST = ("python3 -m venv .venv && . .venv/bin/activate && pip install -e \".[test]\" "
+INSTALL_TEST = ("python3 -m venv .venv && . .venv/bin/activate && pip install -e \".[test,bem]\" "
                 "&& python -m pytest -q")
 
 
