@@ -94,7 +94,7 @@ def test_deck_point_pitch_makes_heave_and_a_heel_moves_a_side_point():
 
 @pytest.mark.parametrize("heading", [135.0, 200.0])
 def test_lever_arm_motion_against_the_direct_deck_point(heading):
-    """Pose exactly, rate and acceleration to ~1e-6 relative, against 8th-order
+    """Pose exactly, rate and acceleration to 1e-8 relative, against 8th-order
     differences of p_ref + R r - r built from the 6-DOF motion with scipy."""
     sea = mo.SeaState(2.5, 8.0, heading_deg=heading, rao=default_rao_table(), seed=3,
                       n_components=120)
@@ -105,8 +105,9 @@ def test_lever_arm_motion_against_the_direct_deck_point(heading):
     np.testing.assert_allclose(tr.pose[:, :3], deck_point_direct(sea, t, r), atol=1e-12)
     np.testing.assert_array_equal(tr.pose[:, 3:], sea.evaluate(t).pose[:, 3:])
     rate, acc = fd_rate_acc(sea, t, r, h=0.02)
-    assert np.all(rel_err(tr.rate[:, :3], rate) < 1e-6), rel_err(tr.rate[:, :3], rate)
-    assert np.all(rel_err(tr.acc[:, :3], acc) < 1e-6), rel_err(tr.acc[:, :3], acc)
+    # measured: rates 1e-11, accelerations 1.4e-9 (the differences' rounding)
+    assert np.all(rel_err(tr.rate[:, :3], rate) < 1e-8), rel_err(tr.rate[:, :3], rate)
+    assert np.all(rel_err(tr.acc[:, :3], acc) < 1e-8), rel_err(tr.acc[:, :3], acc)
     # the lever arm matters: a rigid translation (no R' r term) would be far off
     ref = sea.evaluate(t)
     assert np.all(rel_err(ref.acc[:, :3], acc) > 0.1)
