@@ -66,6 +66,7 @@ _DEBUG = bool(os.environ.get("STEWART_PLAN_DEBUG"))
 _MILD = 1.5
 #: smallest l1 penalty of the elastic QP rows (per unit of normalised violation)
 _ELASTIC_MIN = 1e5
+
 # B-spline stencils (value, rate, acceleration) on control points k, k+1, k+2
 _C0 = np.array([1.0, 4.0, 1.0]) / 6.0
 _C1 = np.array([-1.0, 0.0, 1.0]) / 2.0      # / dt
@@ -1178,7 +1179,8 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
     # The penalty follows the multipliers (10x the largest seen); a much larger one makes
     # the interior point's Newton systems lose their digits.
     elastic = _ELASTIC_MIN
-    qp_tol = 1e-8
+    # inexact SQP: QPs to 1e-6 while the steps are large, 1e-8 near the end
+    qp_tol = 1e-6
     z_prev = None
     warm_ok = False   # a warm start pays only once the steps are small and the rows settled
     it = 0
@@ -1263,6 +1265,7 @@ def _solve_sqp(prob: _Problem, half: _Problem, x: np.ndarray, sel_k: np.ndarray,
             break
         x = xn
         step = float(np.max(np.abs(alpha * dx), initial=0.0))
+        qp_tol = 1e-6 if step > 1e-4 else 1e-8
         # rows missing from the selection? (every row is in the cached evaluation at x)
         _, gfull, _ = prob._eval_cached(x)
         if best is not None:
