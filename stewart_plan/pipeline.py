@@ -22,6 +22,7 @@ from .geometry import DEG
 from .kinematics import Kinematics
 from .planner import Baseline, Plan, baseline, plan_motion, residual_stats
 from .problem import Problem
+from .spec import within_spec
 
 _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .. rz_deg
 #: the files each job writes (removed when a later run of the job fails or refuses, so
@@ -55,6 +56,7 @@ class PlanResult:
         """``report.json`` (docs/design.md §6) of the plan."""
         extra = {
             "residual": self.residual,
+            "within_spec_pct": within_spec(self.plan.t, self.plan.residual, self.problem.spec),
             "solver": _solver_dict(self.plan.solver),
             "compensated": self.compensated,
             "partial": _partial_summary(self.residual),
@@ -68,6 +70,8 @@ class PlanResult:
             extra["baseline"] = {
                 "method": "exact inversion, legs clipped to the stroke, forward kinematics",
                 "residual": residual_stats(self.baseline.t, self.baseline.residual),
+                "within_spec_pct": within_spec(self.baseline.t, self.baseline.residual,
+                                               self.problem.spec),
                 "feasible": bool(self.baseline_check.feasible),
                 "violations": [v.to_dict() for v in self.baseline_check.violations],
                 "clipped_samples": int(self.baseline.clipped.any(axis=1).sum()),

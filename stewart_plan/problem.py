@@ -23,8 +23,10 @@ from .files import (POSE_DOFS, get_number, get_numbers, get_string, load_toml,
                     reject_unknown)
 from .geometry import DEG, Platform
 from .planner import PlannerOptions, Reference, apply_washout, hold_reference, path_reference
+from .spec import SPEC_KEYS, SPEC_TO_SI
 
-SECTIONS = ("platform", "base", "reference", "planner", "smoothing", "export", "problem")
+SECTIONS = ("platform", "base", "reference", "planner", "smoothing", "export", "problem",
+            "spec", "controller")
 
 #: key -> (unit, default, meaning), per section
 PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
@@ -87,6 +89,22 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "units": ("", "\"mm\"", "\"mm\" or \"m\" in setpoints.csv and the C header"),
         "c_type": ("", "\"float\"", "\"float\" or \"int32\" (micrometres) in setpoints.h"),
     },
+    "spec": SPEC_KEYS,
+    "controller": {
+        "rate_hz": ("Hz", "50", "control rate: one MPC step (and one MRU sample in simulate) per "
+                                "period; must divide [smoothing] rate_hz"),
+        "horizon_s": ("s", "2", "MPC window (at least 4 control periods, at most 30 s)"),
+        "latency_s": ("s", "0.02", "measurement delay of the MRU (0..1 s)"),
+        "noise_mm_deg": ("mm, deg", "0", "MRU noise standard deviation per DOF (one number or "
+                                         "six: x, y, z in mm, rx, ry, rz in deg)"),
+        "predictor": ("", "\"ar\"", "base prediction over the window from past measurements: "
+                                    "\"hold\", \"constant_velocity\", \"ar\" (autoregressive, "
+                                    "fitted online) or \"oracle\" (the true future)"),
+        "ar_order": ("", "8", "\"ar\": number of lags (1..64)"),
+        "ar_window_s": ("s", "20", "\"ar\": sliding window the model is fitted on"),
+        "ar_step_s": ("s", "0.1", "\"ar\": spacing of the lags (rounded to whole MRU periods)"),
+        "seed": ("", "0", "seed of the simulated MRU noise"),
+    },
 }
 
 
@@ -109,6 +127,10 @@ class Problem:
     initial: str
     smoothing: dict
     export: dict
+    #: [spec]: allowed |upper - reference| per DOF (6,) SI, 0 = exact
+    spec: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    #: [controller]: the causal controller's settings (SI), see CONTROLLER_DEFAULTS
+    controller: dict = field(default_factory=lambda: dict(CONTROLLER_DEFAULTS))
 
     # ---------------------------------------------------------------- arrays
     def knot_times(self) -> np.ndarray:
@@ -279,10 +301,78 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
               "units": get_string(ex, "units", "mm", src, "export", choices=("mm", "m")),
               "c_type": get_string(ex, "c_type", "float", src, "export",
                                    choices=("float", "int32"))}
+    spec = _parse_spec(data.get("spec", {}), src)
+    controller = _parse_controller(data.get("controller", {}), src, rate)
     return Problem(source=src, name=name, description=desc, platform=platform, base=base,
                    duration=duration, reference_kind=kind, reference_pose=pose,
                    reference_path=path, washout=tuple(wo), washout_period=wo_period,
-                   planner=opts, initial=initial, smoothing=smoothing, export=export)
+                   planner=opts, initial=initial, smoothing=smoothing, export=export,
+                   spec=spec, controller=controller)
+
+
+#: the [controller] settings in SI when a key is absent
+CONTROLLER_DEFAULTS = {"rate_hz": 50.0, "horizon_s": 2.0, "latency_s": 0.02,
+                       "noise": (0.0,) * 6, "predictor": "ar", "ar_order": 8,
+                       "ar_window_s": 20.0, "ar_step_s": 0.1, "seed": 0}
+PREDICTORS = ("hold", "constant_velocity", "ar", "oracle")
+
+
+def _parse_spec(table, src) -> np.ndarray:
+    """[spec] -> (6,) SI tolerances, each >= 0 (mm for x, y, z; deg for rx, ry, rz)."""
+    reject_unknown(table, SPEC_KEYS, src, "spec")
+    vals = []
+    for j, key in enumerate(SPEC_KEYS):
+        v = get_number(table, key, 0.0, src, "spec", nonnegative=True)
+        limit = 1000.0 if j < 3 else 180.0
+        if v > limit:
+            raise input_error(f"expected at most {limit:g}, got {v:g}", src, key=f"[spec] {key}")
+        vals.append(v)
+    return np.array(vals) * SPEC_TO_SI
+
+
+def _parse_controller(table, src, setpoint_rate: float) -> dict:
+    """[controller] -> settings in SI (keys of CONTROLLER_DEFAULTS), bounds checked."""
+    sec = "controller"
+    reject_unknown(table, PROBLEM_KEYS[sec], src, sec)
+
+    def num(key, lo, hi, integer=False, lo_open=False):
+        v = get_number(table, key, CONTROLLER_DEFAULTS[key], src, sec, integer=integer)
+        if (v <= lo if lo_open else v < lo) or v > hi:
+            raise input_error(f"expected a value in {'(' if lo_open else '['}{lo:g}, {hi:g}], "
+                              f"got {v:g}", src, key=f"[{sec}] {key}")
+        return v
+
+    rate = num("rate_hz", 0.0, 1000.0, lo_open=True)
+    ratio = setpoint_rate / rate
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise input_error(f"the control rate {rate:g} Hz must divide the setpoint rate "
+                          f"([smoothing] rate_hz = {setpoint_rate:g} Hz)", src,
+                          key=f"[{sec}] rate_hz")
+    horizon = num("horizon_s", 0.0, 30.0, lo_open=True)
+    if horizon < 4 / rate - 1e-9:
+        raise input_error(f"horizon_s = {horizon:g} s holds fewer than 4 control periods of "
+                          f"{1 / rate:g} s", src, key=f"[{sec}] horizon_s")
+    latency = num("latency_s", 0.0, 1.0)
+    noise = table.get("noise_mm_deg", 0.0)
+    if isinstance(noise, (int, float)) and not isinstance(noise, bool):
+        noise = [noise] * 6
+    noise = get_numbers({"noise_mm_deg": noise}, "noise_mm_deg", None, src, sec, length=6)
+    if np.any(noise < 0) or np.any(noise > 1000):
+        raise input_error("expected standard deviations in [0, 1000]", src,
+                          key=f"[{sec}] noise_mm_deg")
+    predictor = get_string(table, "predictor", CONTROLLER_DEFAULTS["predictor"], src, sec,
+                           choices=PREDICTORS)
+    order = int(num("ar_order", 1, 64, integer=True))
+    step = num("ar_step_s", 0.0, 10.0, lo_open=True)
+    window = num("ar_window_s", 0.0, 3600.0, lo_open=True)
+    if window < 3 * order * step:
+        raise input_error(f"ar_window_s = {window:g} s is too short to fit {order} lags of "
+                          f"{step:g} s (at least {3 * order * step:g} s)", src,
+                          key=f"[{sec}] ar_window_s")
+    seed = int(num("seed", 0, 2 ** 32 - 1, integer=True))
+    return {"rate_hz": rate, "horizon_s": horizon, "latency_s": latency,
+            "noise": tuple(float(x) for x in noise * SPEC_TO_SI), "predictor": predictor,
+            "ar_order": order, "ar_window_s": window, "ar_step_s": step, "seed": seed}
 
 
 def _fraction(table, key, default, src):
