@@ -15,7 +15,8 @@ import sys
 from ..errors import SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
-COMMANDS = ("run", "plan", "check", "smooth", "workspace", "codegen", "bench", "rao")
+COMMANDS = ("run", "plan", "check", "smooth", "simulate", "serve", "workspace", "codegen", "bench",
+            "rao")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,53 @@
+"""``stewart-plan serve PROBLEM.toml --listen HOST:PORT --send HOST:PORT``: the causal
+controller on the wire.  MRU samples in (one UDP datagram each, ASCII
+``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg``), leg setpoints out (one datagram per tick,
+``t_s,D1_mm..D6_mm,v1_mm_s..v6_mm_s``, t_s on the MRU's clock).  Bad datagrams are
+counted and ignored; after --timeout-s of silence the legs park at mid-stroke.  Stops on
+SIGINT/SIGTERM or after --duration; writes OUT/serve_log.csv and OUT/report.json.
+Exit 0 when every sent setpoint kept the limits, 1 otherwise, 2 bad input, 130/143 on
+SIGINT/SIGTERM."""
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="stream the causal controller over UDP", description=__doc__)
+    p.add_argument("problem", help="problem file (TOML): platform, reference, [controller]")
+    p.add_argument("--listen", required=True, metavar="HOST:PORT", help="where MRU samples arrive")
+    p.add_argument("--send", required=True, metavar="HOST:PORT", help="where setpoints go")
+    p.add_argument("--rate-hz", type=float, default=100.0, help="setpoint rate (default 100)")
+    p.add_argument("--timeout-s", type=float, default=0.5,
+                   help="park at mid-stroke after this much silence (default 0.5)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
+    p.add_argument("-o", "--out", default="out", help="output folder (default: out)")
+    p.add_argument("--quiet", action="store_true", help="print only errors")
+    from ..control.serve import SERVE_OUTPUTS
+    p.set_defaults(func=run, stale_outputs=SERVE_OUTPUTS)
+
+
+def run(args) -> int:
+    import signal
+    from ..control.serve import parse_address, serve
+    from ..errors import input_error
+    from ..files import check_output_dir
+    from ..problem import load_problem
+    problem = load_problem(args.problem)
+    listen = parse_address(args.listen, "--listen")
+    send = parse_address(args.send, "--send")
+    if not args.rate_hz > 0:
+        raise input_error(f"expected a positive rate, got {args.rate_hz:g}", key="--rate-hz")
+    if args.duration is not None and not args.duration > 0:
+        raise input_error(f"expected a positive duration, got {args.duration:g}", key="--duration")
+    check_output_dir(args.out)
+    try:
+        rep = serve(problem, listen, send, rate_hz=args.rate_hz, timeout_s=args.timeout_s,
+                    duration=args.duration, out=args.out, quiet=args.quiet)
+    except OSError as exc:
+        raise input_error(f"cannot use the socket: {exc.strerror or exc}", key="--listen") from None
+    if not args.quiet:
+        c = rep["counts"]
+        print(f"serve: {c['accepted']} samples accepted ({c['malformed']} malformed, "
+              f"{c['duplicated']} duplicated, {c['out_of_order']} out of order, {c['late']} late), "
+              f"{c['sent']} setpoints sent, parked {c['parked']} times; "
+              f"limits {'kept' if rep['feasible'] else 'BROKEN'}; wrote {args.out}")
+    code = 0 if rep["feasible"] else 1
+    return {"SIGINT": 130, "SIGTERM": 143}.get(rep["stopped_by"], code)

@@ -1,0 +1,63 @@
+"""``stewart-plan simulate PROBLEM.toml``: the causal controller in closed loop.
+
+The true base motion comes from the problem; the controller sees only delayed, noisy
+measurements (``[controller]``); the platform follows its setpoints.  Writes
+``simulate.csv`` and ``report.json`` (and figures).  Exit 0: within ``[spec]``
+everywhere and every limit kept; 1 otherwise; 2 bad input.
+"""
+from __future__ import annotations
+
+from .common import add_out_and_duration
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="closed-loop simulation of the causal controller "
+                                        "(simulate.csv, report.json)", description=__doc__)
+    p.add_argument("problem", help="problem file (TOML, see the README)")
+    add_out_and_duration(p, "simulate")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="print only errors")
+    from ..control.simulate import SIMULATE_OUTPUTS
+    p.set_defaults(func=run, stale_outputs=SIMULATE_OUTPUTS)
+
+
+def run(args) -> int:
+    from ..control.simulate import simulate, simulate_table
+    from ..files import check_output_dir, ensure_output_dir, write_csv_atomic, write_json_atomic
+    from . import load_problem_arg
+    problem = load_problem_arg(args.problem, args.duration)
+    check_output_dir(args.out)
+    res = simulate(problem, progress=not args.quiet)
+    out = ensure_output_dir(args.out)
+    header, data = simulate_table(res)
+    files = {"simulate.csv": out / "simulate.csv", "report.json": out / "report.json"}
+    write_csv_atomic(files["simulate.csv"], header, data, fmt="%.12g")
+    write_json_atomic(files["report.json"], res.report)
+    if not args.no_figures:
+        from ..plots.control import plot_simulation
+        files.update(plot_simulation(res, out))
+    if not args.quiet:
+        print(summary(res, files))
+    return res.exit_code
+
+
+def summary(res, files) -> str:
+    r = res.report
+    lines = [f"problem '{res.problem.name}': {r['problem']['duration_s']:g} s closed loop, "
+             f"predictor {r['controller']['predictor']}, latency "
+             f"{r['controller']['latency_s'] * 1e3:g} ms"]
+    lines.append(("WITHIN SPEC everywhere" if r["compensated"] else
+                  f"OUT OF SPEC part of the time ({r['within_spec_pct']['overall']:.1f} % within)")
+                 + ("; every limit kept." if r["feasible"] else "; LIMITS VIOLATED."))
+    lines.append(f"{'residual RMS':<12} {'causal':>9} {'clairvoyant':>12} {'reactive':>9}")
+    for k, v in r["residual"].items():
+        c = r.get("clairvoyant", {}).get("residual", {}).get(k, {}).get("rms", float("nan"))
+        x = r.get("reactive", {}).get("residual", {}).get(k, {}).get("rms", float("nan"))
+        lines.append(f"{k:<12} {v['rms']:>9.3f} {c:>12.3f} {x:>9.3f}")
+    tm = r["timing"]
+    lines.append(f"control tick: p50 {tm['step_p50_ms']:.2f} ms, p99 {tm['step_p99_ms']:.2f} ms, "
+                 f"max {tm['step_max_ms']:.2f} ms, {tm['deadline_misses']} deadline misses "
+                 f"(period {tm['period_ms']:g} ms)")
+    lines.append("files:")
+    lines += [f"  {k:<14} {v}" for k, v in files.items()]
+    return "\n".join(lines)

@@ -1,0 +1,279 @@
+"""Base-motion predictors: the future base pose from past (delayed, noisy) measurements.
+
+Every predictor keeps the measurements it was given (:meth:`Predictor.observe`, MRU
+time ``t`` in s and the base pose (6,) in m, rad) and returns, for a set of future times,
+the predicted pose with its rate and acceleration (:meth:`Predictor.predict`, a
+:class:`~stewart_plan.motion.Trajectory`-like :class:`Prediction` of (K, 6) arrays).
+Only :class:`Oracle` looks at the true motion: it measures what prediction is worth.
+
+* :class:`Hold`: the last measured pose, at rest.
+* :class:`ConstantVelocity`: a straight line fitted to the last ``fit_s`` of samples.
+* :class:`Autoregressive`: per DOF, an AR(p) model with lags ``step`` s apart, fitted by
+  least squares on a sliding window (refitted at every prediction), iterated forward,
+  and interpolated by a C2 cubic spline through the forecast points (whose
+  derivatives give the rate and acceleration).  The standard tool for short-term ship-motion
+  prediction (e.g. Triantafyllou et al. 1983; Yumori 1981).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Prediction", "Predictor", "Hold", "ConstantVelocity", "Autoregressive", "Oracle",
+           "make_predictor"]
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Predicted base motion at times ``t`` (K,): ``pose``, ``rate``, ``acc`` (K, 6) SI."""
+
+    t: np.ndarray
+    pose: np.ndarray
+    rate: np.ndarray
+    acc: np.ndarray
+
+
+class Predictor:
+    """Keeps the measurement history; subclasses implement :meth:`predict`.
+
+    ``keep_s``: how much history is kept (older samples are dropped).
+    """
+
+    name = "predictor"
+
+    def __init__(self, keep_s: float = 1.0):
+        self.keep_s = float(keep_s)
+        self._t = np.empty(0)
+        self._q = np.empty((0, 6))
+        self._n = 0
+
+    # the history lives in a buffer grown by doubling; the kept part is [_start:_n]
+    def observe(self, t: float, pose) -> None:
+        """Add one measurement (MRU time t in s, pose (6,) m, rad); times must increase."""
+        if self._n == self._t.size:
+            cap = max(64, 2 * self._t.size)
+            start = self._first_kept()
+            keep = self._n - start
+            if keep * 2 > cap:
+                cap = 2 * cap
+            t_new, q_new = np.empty(cap), np.empty((cap, 6))
+            t_new[:keep] = self._t[start:self._n]
+            q_new[:keep] = self._q[start:self._n]
+            self._t, self._q, self._n = t_new, q_new, keep
+        self._t[self._n] = t
+        self._q[self._n] = pose
+        self._n += 1
+
+    def _first_kept(self) -> int:
+        if self._n == 0:
+            return 0
+        return int(np.searchsorted(self._t[:self._n], self._t[self._n - 1] - self.keep_s - 1e-9))
+
+    @property
+    def history(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times (n,), poses (n, 6)) of the kept measurements."""
+        s = self._first_kept()
+        return self._t[s:self._n], self._q[s:self._n]
+
+    @property
+    def count(self) -> int:
+        return self._n
+
+    @property
+    def last_time(self) -> float:
+        return float(self._t[self._n - 1]) if self._n else -np.inf
+
+    def predict(self, t) -> Prediction:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class Hold(Predictor):
+    """The last measured pose, held at rest."""
+
+    name = "hold"
+
+    def __init__(self):
+        super().__init__(keep_s=0.0)
+
+    def predict(self, t) -> Prediction:
+        t = np.asarray(t, float)
+        q = self._q[self._n - 1]
+        z = np.zeros((t.size, 6))
+        return Prediction(t, np.broadcast_to(q, (t.size, 6)).copy(), z, z.copy())
+
+
+class ConstantVelocity(Predictor):
+    """A straight line per DOF, fitted (least squares) to the last ``fit_s`` s of samples
+    (at least two): the fit averages the noise out and its value at the last sample
+    replaces the last raw sample."""
+
+    name = "constant_velocity"
+
+    def __init__(self, fit_s: float = 0.1):
+        super().__init__(keep_s=fit_s)
+
+    def predict(self, t) -> Prediction:
+        t = np.asarray(t, float)
+        ts, qs = self.history
+        if ts.size < 2:
+            ts, qs = self._t[max(0, self._n - 2):self._n], self._q[max(0, self._n - 2):self._n]
+        if ts.size < 2:
+            return Hold.predict(self, t)
+        x = ts - ts[-1]
+        X = np.column_stack([np.ones_like(x), x])
+        coef, *_ = np.linalg.lstsq(X, qs, rcond=None)        # (2, 6)
+        dt = (t - ts[-1])[:, None]
+        pose = coef[0] + dt * coef[1]
+        return Prediction(t, pose, np.broadcast_to(coef[1], pose.shape).copy(),
+                          np.zeros_like(pose))
+
+
+class Autoregressive(Predictor):
+    """Per-DOF AR(``order``) with lags ``step`` s apart, fitted on the last ``window`` s.
+
+    The lag stride is ``step`` rounded to whole measurement periods (the median spacing
+    of the history).  Each DOF is centred on its window mean and fitted by ridge-
+    regularised least squares (a ridge of 1e-6 of the signal's energy keeps the fit
+    unique on a motion at rest).  A model whose characteristic roots leave the unit circle
+    is pulled back inside (all roots scaled by 0.999/max|root|), so forecasts never grow.
+    The model is refitted every ``refit_s`` s of measurements; the forecast starts from
+    the newest samples at every call.  Until the window holds enough samples (3 * order lags) it predicts like
+    :class:`ConstantVelocity`.
+    """
+
+    name = "ar"
+
+    def __init__(self, order: int = 8, window: float = 20.0, step: float = 0.1,
+                 refit_s: float = 0.5):
+        super().__init__(keep_s=window)
+        self.order = int(order)
+        self.window = float(window)
+        self.step = float(step)
+        self.refit_s = float(refit_s)
+        self._fit_time = -np.inf
+        self._fit_stride = 0
+        self._cv = ConstantVelocity()
+        self.last_coefficients: np.ndarray | None = None   # (6, order), for inspection
+
+    def observe(self, t, pose) -> None:
+        super().observe(t, pose)
+        self._cv.observe(t, pose)
+
+    def _fit(self, x: np.ndarray, s: int) -> np.ndarray:
+        """AR coefficients (6, p) for centred series x (n, 6) at lag stride s."""
+        p = self.order
+        n = x.shape[0]
+        rows = np.arange(p * s, n)
+        xt = np.ascontiguousarray(x.T)                     # (6, n)
+        Y = xt[:, rows]                                    # (6, m)
+        lags = rows[:, None] - s * np.arange(1, p + 1)[None, :]
+        X = xt[:, lags]                                    # (6, m, p)
+        XtX = np.matmul(X.transpose(0, 2, 1), X)           # (6, p, p), BLAS
+        XtY = np.matmul(X.transpose(0, 2, 1), Y[..., None])[..., 0]   # (6, p)
+        ridge = 1e-6 * np.sum(Y * Y, axis=1) + 1e-18
+        XtX = XtX + ridge[:, None, None] * np.eye(p)[None]
+        a = np.linalg.solve(XtX, XtY[..., None])[..., 0]   # (6, p)
+        # characteristic roots: z^p - a1 z^(p-1) - ... - ap
+        comp = np.zeros((6, p, p))
+        comp[:, 0, :] = a
+        if p > 1:
+            comp[:, 1:, :-1] = np.eye(p - 1)
+        rho = np.max(np.abs(np.linalg.eigvals(comp)), axis=1)
+        scale = np.where(rho > 0.999, 0.999 / np.maximum(rho, 1e-300), 1.0)
+        a = a * scale[:, None] ** np.arange(1, p + 1)[None, :]
+        return a
+
+    def predict(self, t) -> Prediction:
+        t = np.asarray(t, float)
+        ts, qs = self.history
+        if ts.size < 3:
+            return self._cv.predict(t)
+        period = float(np.median(np.diff(ts)))
+        s = max(1, int(round(self.step / period))) if period > 0 else 1
+        p = self.order
+        if ts.size < 3 * p * s + 1:
+            return self._cv.predict(t)
+        mean = qs.mean(axis=0)
+        x = qs - mean
+        # the model changes slowly: refit every refit_s (the forecast uses the newest
+        # samples at every call)
+        if ts[-1] - self._fit_time >= self.refit_s - 1e-9 or s != self._fit_stride:
+            self.last_coefficients = self._fit(x, s)
+            self._fit_time, self._fit_stride = ts[-1], s
+        a = self.last_coefficients
+        h = s * period
+        # lag state: the last p samples at stride s, newest first
+        state = x[ts.size - 1 - s * np.arange(p)]          # (p, 6)
+        n_ahead = int(np.ceil((t[-1] - ts[-1]) / h)) + 1
+        # forecast: the series extended sample by sample (n_ahead ~ horizon / step, a few
+        # tens of dot products of length p per DOF)
+        ext = np.empty((6, p + n_ahead))
+        ext[:, :p] = state[::-1].T                         # oldest .. newest
+        ar = a[:, ::-1]                                    # coefficient of the oldest first
+        for j in range(n_ahead):
+            ext[:, p + j] = np.sum(ar * ext[:, j:j + p], axis=1)
+        fc = ext[:, p:].T
+        knots_q = np.vstack([state[::-1], fc]) + mean      # at ts[-1] + h * (j - (p - 1))
+        pose, rate, acc = _spline_eval(knots_q, ts[-1] - (p - 1) * h, h, t)
+        return Prediction(t, pose, rate, acc)
+
+
+_SPLINE_CACHE: dict = {}
+
+
+def _spline_eval(q: np.ndarray, t0: float, h: float, t: np.ndarray):
+    """The not-a-knot cubic spline (C2, as scipy's CubicSpline) through uniform
+    samples q (n, 6) at t0 + h*j, with its first two derivatives, at times t (K,).
+
+    The spline is linear in the samples, so the three (K, n) evaluation matrices are
+    built once per (n, h, query offsets) and cached: a prediction is then three small
+    matrix products (~20 us instead of ~0.5 ms for a CubicSpline per call).  The
+    acceleration must be continuous: a Catmull-Rom's jumps at the knots make the MPC's
+    leg-jerk rows infeasible.
+    """
+    n = q.shape[0]
+    u = np.round((np.asarray(t, float) - t0) / h, 9)
+    key = (n, round(h, 12), u.tobytes())
+    mats = _SPLINE_CACHE.get(key)
+    if mats is None:
+        from scipy.interpolate import CubicSpline
+        spl = CubicSpline(np.arange(n, dtype=float), np.eye(n), axis=0)
+        mats = (spl(u), spl(u, 1) / h, spl(u, 2) / h ** 2)
+        if len(_SPLINE_CACHE) > 256:
+            _SPLINE_CACHE.clear()
+        _SPLINE_CACHE[key] = mats
+    return mats[0] @ q, mats[1] @ q, mats[2] @ q
+
+
+class Oracle(Predictor):
+    """The true future: ``motion.evaluate(t)`` (exact pose, rate and acceleration)."""
+
+    name = "oracle"
+
+    def __init__(self, motion):
+        super().__init__(keep_s=0.0)
+        self.motion = motion
+
+    def predict(self, t) -> Prediction:
+        tr = self.motion.evaluate(np.asarray(t, float))
+        return Prediction(np.asarray(t, float), np.array(tr.pose), np.array(tr.rate),
+                          np.array(tr.acc))
+
+
+def make_predictor(settings: dict, motion=None) -> Predictor:
+    """The predictor a ``[controller]`` table asks for (``motion``: the true base motion,
+    used only by ``"oracle"``)."""
+    kind = settings["predictor"]
+    if kind == "hold":
+        return Hold()
+    if kind == "constant_velocity":
+        return ConstantVelocity()
+    if kind == "ar":
+        return Autoregressive(settings["ar_order"], settings["ar_window_s"],
+                              settings["ar_step_s"])
+    if kind == "oracle":
+        if motion is None:
+            raise ValueError("the oracle predictor needs the true motion")
+        return Oracle(motion)
+    raise ValueError(f"unknown predictor {kind!r}")

@@ -1,0 +1,268 @@
+"""The causal controller on the wire (``stewart-plan serve``): UDP in, UDP out.
+
+* In: one datagram per MRU sample, ASCII ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (the
+  base pose in {abs}).  Malformed, duplicated, out-of-order and late (older than
+  ``timeout_s`` on arrival) datagrams are counted and ignored.
+* Out: one datagram per setpoint tick, ASCII ``t_s,D1_mm,...,D6_mm,v1_mm_s,...,v6_mm_s``;
+  ``t_s`` is on the MRU's clock (the local clock plus the offset of the freshest sample,
+  plus ``latency_s``): the time the setpoint is meant for.  Nothing is sent before the
+  first sample (the MRU clock is unknown); the legs wait at mid-stroke.
+* After ``timeout_s`` without a valid sample the legs move to mid-stroke within every
+  limit (parking) and the service says so on stderr; control resumes with the data.
+* It stops on SIGINT, SIGTERM or after ``duration`` s and writes ``serve_log.csv`` (every
+  datagram received and sent) and ``report.json`` (counts, deadlines, the limits check of
+  what was sent).
+"""
+from __future__ import annotations
+
+import math
+import signal
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import feasibility
+from ..errors import input_error
+from ..geometry import DEG
+from ..kinematics import Kinematics
+from .controller import CausalController
+from .predictors import Oracle, make_predictor
+from .simulate import reference_on
+
+__all__ = ["parse_address", "parse_sample", "serve", "SERVE_OUTPUTS"]
+
+SERVE_OUTPUTS = ("serve_log.csv", "report.json")
+_TO_SI = np.array([1.0, 1.0, 1.0, DEG, DEG, DEG])
+
+
+def parse_address(text: str, key: str) -> tuple[str, int]:
+    """``HOST:PORT`` -> (host, port); a one-line error naming ``key`` otherwise."""
+    host, sep, port = str(text).rpartition(":")
+    if not sep or not host:
+        raise input_error(f"expected HOST:PORT, got {text!r}", key=key)
+    try:
+        p = int(port)
+    except ValueError:
+        raise input_error(f"expected a port number after ':', got {port!r}", key=key) from None
+    if not 0 <= p <= 65535:
+        raise input_error(f"port {p} is not in 0..65535", key=key)
+    return host, p
+
+
+def parse_sample(data: bytes) -> tuple[float, np.ndarray] | None:
+    """One MRU datagram -> (t_s, pose (6,) SI), or None when malformed."""
+    try:
+        parts = data.decode("ascii").strip().split(",")
+        if len(parts) != 7:
+            return None
+        v = np.array([float(x) for x in parts])
+    except (UnicodeDecodeError, ValueError):
+        return None
+    if not np.all(np.isfinite(v)):
+        return None
+    return float(v[0]), v[1:] * _TO_SI
+
+
+def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: float = 100.0,
+          timeout_s: float = 0.5, duration: float | None = None, out=None,
+          stop: threading.Event | None = None, ready=None, quiet: bool = False,
+          kin: Kinematics | None = None) -> dict:
+    """Run the service until ``stop`` is set, a signal (main thread only) or ``duration``.
+
+    ``ready(port)`` is called with the bound listening port once it listens.  Returns the
+    report (also written to ``out``/report.json with ``out``/serve_log.csv when ``out``).
+    """
+    from ..files import ensure_output_dir, write_json_atomic, write_text_atomic
+    c = problem.controller
+    sub = rate_hz / c["rate_hz"]
+    if abs(sub - round(sub)) > 1e-6 or round(sub) < 1:
+        raise input_error(f"the setpoint rate {rate_hz:g} Hz must be a whole multiple of the "
+                          f"control rate [controller] rate_hz = {c['rate_hz']:g} Hz",
+                          key="--rate-hz")
+    if c["predictor"] == "oracle":
+        raise input_error("\"oracle\" knows the future: it cannot serve a real MRU", problem.source,
+                          key="[controller] predictor")
+    if not timeout_s > 0:
+        raise input_error(f"expected a positive timeout, got {timeout_s:g}", key="--timeout-s")
+    sub = int(round(sub))
+    kin = kin or Kinematics(problem.platform)
+    dt_c = 1.0 / c["rate_hz"]
+    # the reference on a grid from 0; times beyond it hold its last value
+    span = problem.duration + c["horizon_s"] + 3600.0 if problem.reference_kind != "hold" else 0
+    ref_hold = problem.reference_kind == "hold" and not problem.washout
+    if not ref_hold:
+        ref_grid = reference_on(problem, np.arange(0.0, span, dt_c))
+
+    def reference(times):
+        from ..planner import Reference, hold_reference
+        if ref_hold:
+            return hold_reference(times, problem.reference_pose)
+        i = np.clip(np.round(times / dt_c).astype(int), 0, ref_grid.t.size - 1)
+        return Reference(times, ref_grid.pose[i], ref_grid.rate[i], ref_grid.acc[i])
+
+    ctrl = CausalController(kin, reference, make_predictor(c), rate_hz=c["rate_hz"],
+                            horizon_s=c["horizon_s"], setpoint_rate_hz=rate_hz,
+                            options=problem.planner)
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(listen)
+    rx.setblocking(False)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stop = stop or threading.Event()
+    got_signal = {"sig": None}
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        def handler(signum, frame):
+            got_signal["sig"] = signum
+            stop.set()
+        for s in (signal.SIGINT, signal.SIGTERM):
+            old[s] = signal.signal(s, handler)
+    if ready is not None:
+        ready(rx.getsockname()[1])
+    counts = {"received": 0, "accepted": 0, "malformed": 0, "duplicated": 0,
+              "out_of_order": 0, "late": 0, "sent": 0, "send_errors": 0, "parked": 0}
+    log: list[str] = []
+    sent_rows: list[list[float]] = []
+    lateness: list[float] = []
+    ctrl_ms: list[float] = []
+    period = 1.0 / rate_hz
+    t_start = time.monotonic()
+    next_tick = t_start
+    offset = None            # MRU time - local time (freshest sample), s
+    last_t = -math.inf
+    last_rx = None
+    parked = True
+    tick = 0
+    try:
+        while not stop.is_set():
+            now = time.monotonic()
+            if duration is not None and now - t_start >= duration:
+                break
+            if now < next_tick:
+                stop.wait(min(next_tick - now, 0.05))
+                continue
+            lateness.append(now - next_tick)
+            next_tick += period
+            if next_tick < now - period:       # far behind: skip, do not burst
+                next_tick = now + period
+            # ---- drain the socket
+            while True:
+                try:
+                    data, _ = rx.recvfrom(4096)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    break
+                counts["received"] += 1
+                arrival = time.monotonic()
+                text = data[:200].decode("ascii", "replace").strip().replace("\n", " ")
+                s = parse_sample(data)
+                verdict = "ok"
+                if s is None:
+                    counts["malformed"] += 1
+                    verdict = "malformed"
+                else:
+                    t_m, pose = s
+                    if t_m == last_t:
+                        counts["duplicated"] += 1
+                        verdict = "duplicated"
+                    elif t_m < last_t:
+                        counts["out_of_order"] += 1
+                        verdict = "out_of_order"
+                    elif offset is not None and \
+                            (arrival + offset - c["latency_s"]) - t_m > timeout_s:
+                        counts["late"] += 1
+                        verdict = "late"
+                    else:
+                        counts["accepted"] += 1
+                        last_t, last_rx = t_m, arrival
+                        off = t_m + c["latency_s"] - arrival
+                        # the smallest delay seen gives the clock; drift follows slowly
+                        offset = off if offset is None else max(off, offset - 1e-3)
+                        ctrl.observe(t_m, pose)
+                log.append(f"{arrival - t_start:.6f},rx,{verdict},\"{text}\"")
+            # ---- control
+            now = time.monotonic()
+            silent = last_rx is None or now - last_rx > timeout_s
+            if tick % sub == 0:
+                if silent:
+                    if not parked:
+                        ctrl.park()
+                        parked = True
+                        counts["parked"] += 1
+                        if not quiet:
+                            print(f"stewart-plan serve: no MRU data for {timeout_s:g} s: "
+                                  "parking the legs at mid-stroke", file=sys.stderr)
+                        log.append(f"{now - t_start:.6f},park,,")
+                else:
+                    if parked and not quiet and counts["parked"]:
+                        print("stewart-plan serve: MRU data again: controlling", file=sys.stderr)
+                    parked = False
+                    t0 = time.perf_counter()
+                    ctrl.control_tick(now + offset)
+                    ctrl_ms.append(1e3 * (time.perf_counter() - t0))
+            tick += 1
+            st = ctrl.setpoint_tick()
+            if offset is None:
+                continue
+            t_sp = time.monotonic() + offset
+            D = (st.length - problem.platform.min_length) * 1e3
+            v = st.velocity * 1e3
+            row = [t_sp] + list(D) + list(v)
+            msg = ",".join(f"{x:.6f}" for x in row)
+            try:
+                tx.sendto(msg.encode("ascii"), send)
+                counts["sent"] += 1
+                sent_rows.append(row + list(st.acceleration * 1e3))
+            except OSError:
+                counts["send_errors"] += 1
+            log.append(f"{time.monotonic() - t_start:.6f},tx,ok,\"{msg}\"")
+    finally:
+        rx.close()
+        tx.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    report = _report(problem, counts, sent_rows, lateness, ctrl_ms, period, dt_c, ctrl,
+                     got_signal["sig"])
+    if out is not None:
+        o = ensure_output_dir(out)
+        write_text_atomic(o / "serve_log.csv",
+                          "wall_s,direction,verdict,datagram\n" + "\n".join(log) + "\n")
+        write_json_atomic(o / "report.json", report)
+    return report
+
+
+def _report(problem, counts, rows, lateness, ctrl_ms, period, dt_c, ctrl, sig) -> dict:
+    lat = np.array(lateness) * 1e3
+    cm = np.array(ctrl_ms)
+
+    def q(a, p):
+        return float(np.percentile(a, p)) if a.size else 0.0
+    rep = {"counts": counts,
+           "deadlines": {"setpoint_period_ms": period * 1e3, "control_period_ms": dt_c * 1e3,
+                         "tick_late_p50_ms": q(lat, 50), "tick_late_p99_ms": q(lat, 99),
+                         "tick_late_max_ms": float(lat.max()) if lat.size else 0.0,
+                         "setpoint_deadline_misses": int(np.sum(lat > period * 1e3)),
+                         "control_p50_ms": q(cm, 50), "control_p99_ms": q(cm, 99),
+                         "control_max_ms": float(cm.max()) if cm.size else 0.0,
+                         "control_deadline_misses": int(np.sum(cm > dt_c * 1e3))},
+           "controller": {**{k: v for k, v in problem.controller.items() if k != "noise"},
+                          "ticks": dict(ctrl.counts)},
+           "stopped_by": {None: "duration", signal.SIGINT: "SIGINT",
+                          signal.SIGTERM: "SIGTERM"}.get(sig, str(sig))}
+    if len(rows) >= 2:
+        a = np.array(rows)
+        t = a[:, 0]
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        chk = feasibility.check_setpoints(problem.platform, t[keep], a[keep, 1:7] * 1e-3,
+                                          a[keep, 7:13] * 1e-3, a[keep, 13:19] * 1e-3,
+                                          source="sent setpoints")
+        rep.update({"feasible": bool(chk.feasible),
+                    "violations": [v.to_dict() for v in chk.violations],
+                    "margins": {k: m.to_dict() for k, m in chk.margins.items()}})
+    else:
+        rep.update({"feasible": True, "violations": [], "margins": {}})
+    return rep
