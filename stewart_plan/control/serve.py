@@ -5,7 +5,8 @@
   ``timeout_s`` on arrival) datagrams are counted and ignored.
 * Out: one datagram per setpoint tick, ASCII ``t_s,D1_mm,...,D6_mm,v1_mm_s,...,v6_mm_s``;
   ``t_s`` is on the MRU's clock (the local clock plus the offset of the freshest sample,
-  plus ``latency_s``): the time the setpoint is meant for.  Nothing is sent before the
+  plus ``latency_s``, at the first setpoint, then one setpoint period per tick): the
+  time the setpoint is meant for.  Nothing is sent before the
   first sample (the MRU clock is unknown); the legs wait at mid-stroke.
 * After ``timeout_s`` without a valid sample the legs move to mid-stroke within every
   limit (parking) and the service says so on stderr; control resumes with the data.
@@ -136,6 +137,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     last_rx = None
     parked = True
     tick = 0
+    t_origin = None
     try:
         while not stop.is_set():
             now = time.monotonic()
@@ -208,7 +210,11 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             st = ctrl.setpoint_tick()
             if offset is None:
                 continue
-            t_sp = time.monotonic() + offset
+            # on the MRU clock, on the setpoint grid from the first one sent (the legs'
+            # state is one setpoint period per tick)
+            if t_origin is None:
+                t_origin = time.monotonic() + offset
+            t_sp = t_origin + counts["sent"] * period
             D = (st.length - problem.platform.min_length) * 1e3
             v = st.velocity * 1e3
             row = [t_sp] + list(D) + list(v)

@@ -1,0 +1,311 @@
+"""The causal controller (issue 11): predictors, limits under prediction error,
+simulate, serve over loopback, bad input."""
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+import tomllib
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from stewart_plan import Kinematics, Platform
+from stewart_plan.cli import main
+from stewart_plan.control.controller import CausalController, LegState
+from stewart_plan.control.predictors import Autoregressive, ConstantVelocity, Hold, Predictor
+from stewart_plan.control.serve import parse_sample, serve
+from stewart_plan.control.simulate import simulate
+from stewart_plan.errors import StewartInputError
+from stewart_plan.planner import hold_reference
+from stewart_plan.problem import parse_problem
+from stewart_plan.spec import within_spec
+
+SEA = """
+[base]
+kind = "sea_state"
+hs_m = {hs}
+tp_s = 10.0
+heading_deg = 150.0
+scale = 10.0
+seed = 5
+duration_s = {T}
+[smoothing]
+rate_hz = 100
+[controller]
+predictor = "{pred}"
+latency_s = {lat}
+noise_mm_deg = {noise}
+"""
+
+
+def sea(hs=0.4, T=3.0, pred="ar", lat=0.02, noise=0.0, extra=""):
+    return parse_problem(tomllib.loads(SEA.format(hs=hs, T=T, pred=pred, lat=lat, noise=noise)
+                                       + extra), "sea.toml")
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return Kinematics(Platform.paper())
+
+
+# --------------------------------------------------------------------------- predictors
+
+def _feed(p: Predictor, f, t):
+    for ti in t:
+        p.observe(ti, f(ti))
+
+
+def test_predictors_on_a_sine_against_the_formula():
+    w = 2 * np.pi / 3.0
+    f = lambda t: np.array([0, 0, 0.05 * np.sin(w * t), 0, 0, 0])   # noqa: E731
+    t = np.arange(0, 12, 0.02)
+    fut = t[-1] + 0.02 + np.arange(50) * 0.02
+    truth = 0.05 * np.sin(w * fut)
+    h, cv, ar = Hold(), ConstantVelocity(), Autoregressive(8, 10.0, 0.1)
+    for p in (h, cv, ar):
+        _feed(p, f, t)
+    assert np.allclose(h.predict(fut).pose[:, 2], 0.05 * np.sin(w * t[-1]))
+    # constant velocity: the tangent (a line fitted over 0.1 s: close to the derivative)
+    v = cv.predict(fut).rate[0, 2]
+    assert abs(v - 0.05 * w * np.cos(w * t[-1])) < 0.02 * 0.05 * w
+    # an AR model predicts a sine (an AR(2) process) almost exactly over a second
+    pr = ar.predict(fut)
+    assert np.max(np.abs(pr.pose[:, 2] - truth)) < 2e-4
+    assert np.max(np.abs(pr.rate[:, 2] - 0.05 * w * np.cos(w * fut))) < 2e-3
+    assert np.max(np.abs(pr.acc[:, 2] + 0.05 * w * w * np.sin(w * fut))) < 2e-2
+
+
+def test_ar_without_enough_history_predicts_like_constant_velocity():
+    ar, cv = Autoregressive(8, 20.0, 0.1), ConstantVelocity()
+    f = lambda t: np.full(6, 0.01 * t)   # noqa: E731
+    t = np.arange(0, 0.5, 0.02)
+    _feed(ar, f, t)
+    _feed(cv, f, t)
+    fut = np.array([0.6, 0.8])
+    assert np.allclose(ar.predict(fut).pose, cv.predict(fut).pose)
+    assert np.allclose(ar.predict(fut).pose, 0.01 * fut[:, None])
+
+
+# --------------------------------------------------------------------------- spec
+
+def test_within_spec_counts_time_inside_the_band():
+    t = np.linspace(0, 1, 101)
+    r = np.zeros((101, 6))
+    r[:51, 2] = 0.002          # 2 mm on the first half, z spec 1 mm
+    out = within_spec(t, r, np.array([0, 0, 1e-3, 0, 0, 0]))
+    assert out["x_mm"] == 100.0 and not out["within"]
+    assert abs(out["z_mm"] - 49.5) < 1e-9     # trapezoid weights: 0.495 s of 1 s outside
+    assert out["overall"] == out["z_mm"]
+    assert within_spec(t, r, np.array([0, 0, 2e-3, 0, 0, 0]))["within"]
+
+
+# --------------------------------------------------------------------------- limits
+
+def _check_every_limit(res, kin):
+    """Independent of the controller's guard: the applied strokes at the setpoint rate
+    against the platform's numbers, and the joints of the FK poses by the IK."""
+    p = kin.platform
+    sp = res.setpoints
+    assert sp["stroke"].min() >= -1e-9 and sp["stroke"].max() <= p.stroke + 1e-9
+    assert np.abs(sp["velocity"]).max() <= p.max_speed * (1 + 1e-9)
+    assert np.abs(sp["acceleration"]).max() <= p.max_accel * (1 + 1e-9)
+    jerk = np.diff(sp["acceleration"], axis=0) / np.diff(sp["t"])[:, None]
+    assert np.abs(jerk).max() <= p.max_jerk * (1 + 1e-6)
+    st = kin.legs(res.upper, res.base)
+    assert np.abs(st.psi).max() <= p.psi_limit and np.abs(st.gamma).max() <= p.gamma_limit
+    assert res.report["feasible"]
+
+
+def test_no_limit_broken_under_a_wrong_prediction_beyond_the_envelope(kin):
+    # hold predicts the base at rest while it heaves ~100 mm: a large prediction error
+    pb = sea(hs=1.0, T=4.0, pred="hold", lat=0.05, noise=0.5)
+    res = simulate(pb, kin, references=False)
+    _check_every_limit(res, kin)
+
+
+def test_no_limit_broken_from_a_mid_motion_start(kin):
+    pb = sea(hs=1.0, T=2.0, pred="constant_velocity")
+    p = kin.platform
+    ctrl = CausalController(kin, lambda t: hold_reference(t, p.home_pose()),
+                            ConstantVelocity(), setpoint_rate_hz=100, options=pb.planner,
+                            initial=LegState(np.full(6, p.min_length + 0.02), np.full(6, -0.09),
+                                             np.full(6, -0.5)))
+    t = np.arange(0, 2.0, 0.02)
+    base = pb.base.evaluate(t + 3.0)          # joins the sea 3 s in, moving
+    D = []
+    for i, ti in enumerate(t):
+        ctrl.observe(ti, base.pose[i])
+        ctrl.control_tick(ti)
+        for _ in range(2):
+            D.append(ctrl.setpoint_tick().length - p.min_length)
+    D = np.array(D)
+    # it starts 20 mm from the bottom going down at 90 mm/s: braking keeps the stroke
+    assert D.min() >= 0 and D.max() <= p.stroke
+
+
+def test_no_limit_broken_with_measurements_dropped(kin):
+    pb = sea(hs=1.0, T=3.0, pred="ar")
+    p = kin.platform
+    pred = Autoregressive(8, 20.0, 0.1)
+    ctrl = CausalController(kin, lambda t: hold_reference(t, p.home_pose()), pred,
+                            setpoint_rate_hz=100, options=pb.planner)
+    t = np.arange(0, 3.0, 0.02)
+    base = pb.base.evaluate(t)
+    rng = np.random.default_rng(1)
+    D, V = [], []
+    for i, ti in enumerate(t):
+        if rng.random() > 0.5 and not (1.0 < ti < 1.6):     # half dropped, and a gap
+            ctrl.observe(ti, base.pose[i])
+        ctrl.control_tick(ti)
+        for _ in range(2):
+            s = ctrl.setpoint_tick()
+            D.append(s.length - p.min_length)
+            V.append(s.velocity)
+    D, V = np.array(D), np.array(V)
+    assert D.min() >= 0 and D.max() <= p.stroke
+    assert np.abs(V).max() <= p.max_speed
+
+
+# --------------------------------------------------------------------------- simulate
+
+def test_simulate_is_deterministic_for_a_seed(kin):
+    pb = sea(T=1.5, noise=0.5)
+    a = simulate(pb, kin, references=False)
+    b = simulate(pb, kin, references=False)
+    assert np.array_equal(a.stroke, b.stroke) and np.array_equal(a.upper, b.upper)
+    c = simulate(replace(pb, controller={**pb.controller, "seed": 9}), kin, references=False)
+    assert not np.array_equal(a.stroke, c.stroke)
+
+
+def test_oracle_without_latency_matches_the_exact_inversion(kin):
+    # a sea the platform compensates: with the true future, the causal controller
+    # converges to exact cancellation (after its start from mid-stroke)
+    pb = sea(hs=0.2, T=5.0, pred="oracle", lat=0.0)
+    res = simulate(pb, kin, references=False)
+    late = res.t > 3.5
+    assert np.abs(res.residual[late, :3]).max() < 2e-4
+
+
+def test_simulate_cli_writes_csv_report_and_exits(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(SEA.format(hs=0.4, T=2.0, pred="ar", lat=0.02, noise=0.0)
+                 + "[spec]\nx_mm = 1000\ny_mm = 1000\nz_mm = 1000\nrx_deg = 90\nry_deg = 90"
+                   "\nrz_deg = 90\n")
+    out = tmp_path / "o"
+    code = main(["simulate", str(f), "-o", str(out), "--quiet", "--no-figures"])
+    rep = json.loads((out / "report.json").read_text())
+    assert code == 0 and rep["compensated"] and rep["feasible"]
+    assert rep["within_spec_pct"]["overall"] == 100.0
+    for k in ("step_p50_ms", "step_p99_ms", "step_max_ms", "deadline_misses"):
+        assert k in rep["timing"]
+    assert set(rep["clairvoyant"]["residual"]) == set(rep["residual"]) == \
+        set(rep["reactive"]["residual"])
+    head = (out / "simulate.csv").read_text().splitlines()[0].split(",")
+    assert head[0] == "t_s" and head[1] == "x_m" and head[7] == "base_x_m" and head[-1] == "D6_mm"
+    # the exact spec (default) is not met by a causal controller: exit 1
+    f.write_text(SEA.format(hs=0.4, T=2.0, pred="ar", lat=0.02, noise=0.0))
+    assert main(["simulate", str(f), "-o", str(out), "--quiet", "--no-figures"]) == 1
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[controller]\nrate_hz = 0", "[controller] rate_hz"),
+    ("[controller]\nrate_hz = 30", "[controller] rate_hz"),
+    ("[controller]\npredictor = \"kalman\"", "[controller] predictor"),
+    ("[controller]\nlatency_s = -0.1", "[controller] latency_s"),
+    ("[controller]\nnoise_mm_deg = [1, 2]", "[controller] noise_mm_deg"),
+    ("[controller]\nar_order = 0", "[controller] ar_order"),
+    ("[controller]\nhorizon_s = 0.01", "[controller] horizon_s"),
+    ("[controller]\nwhat = 1", "[controller] what"),
+    ("[spec]\nz_mm = -1", "[spec] z_mm"),
+    ("[spec]\nyaw = 1", "[spec] yaw"),
+])
+def test_bad_input_names_file_and_key(tmp_path, capsys, text, key):
+    f = tmp_path / "bad.toml"
+    f.write_text(text + "\n")
+    assert main(["simulate", str(f), "-o", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "bad.toml" in err and key in err
+    assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------------------------- serve
+
+def test_parse_sample():
+    t, q = parse_sample(b"1.5,0.01,0,0.02,1,0,0")
+    assert t == 1.5 and np.allclose(q, [0.01, 0, 0.02, np.radians(1), 0, 0])
+    for bad in (b"", b"1,2,3", b"a,b,c,d,e,f,g", b"1,2,3,4,5,6,nan", b"\xff\xfe", b"1,2,3,4,5,6,7,8"):
+        assert parse_sample(bad) is None
+
+
+def _free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    return s, port
+
+
+def test_serve_survives_bad_datagrams_and_parks_when_the_mru_falls_silent(tmp_path, kin):
+    pb = sea(T=30.0, pred="constant_velocity")
+    sink, sink_port = _free_port()
+    sink.settimeout(0.05)
+    ready = threading.Event()
+    port = {}
+    result = {}
+
+    def run():
+        result["rep"] = serve(pb, ("127.0.0.1", 0), ("127.0.0.1", sink_port), rate_hz=100,
+                              timeout_s=0.3, duration=3.0, out=tmp_path, quiet=True, kin=kin,
+                              ready=lambda p: (port.setdefault("p", p), ready.set()))
+    th = threading.Thread(target=run)
+    th.start()
+    assert ready.wait(10)
+    mru = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    dest = ("127.0.0.1", port["p"])
+    t0 = time.monotonic()
+    k = 0
+    while time.monotonic() - t0 < 1.2:                     # 1.2 s of a 50 Hz MRU
+        tm = 0.02 * k
+        q = pb.base.evaluate(np.array([tm])).pose[0]
+        msg = f"{tm:.4f}," + ",".join(f"{x:.6f}" for x in
+                                       np.concatenate([q[:3], np.degrees(q[3:])]))
+        mru.sendto(msg.encode(), dest)
+        if k % 10 == 3:
+            mru.sendto(b"garbage,,", dest)
+            mru.sendto(msg.encode(), dest)                # duplicate
+        if k % 17 == 5:
+            mru.sendto(f"{tm - 0.5:.4f},0,0,0,0,0,0".encode(), dest)   # out of order
+        k += 1
+        time.sleep(0.02)
+    # then silence: the service parks at mid-stroke
+    th.join(15)
+    assert not th.is_alive()
+    rep = result["rep"]
+    c = rep["counts"]
+    assert c["malformed"] >= 5 and c["duplicated"] >= 5 and c["out_of_order"] >= 2
+    assert c["accepted"] > 30 and c["sent"] > 100 and c["parked"] == 1
+    assert rep["feasible"], rep["violations"][:3]
+    got = []
+    try:
+        while True:
+            got.append(sink.recv(4096))
+    except socket.timeout:
+        pass
+    rows = np.array([[float(x) for x in g.decode().split(",")] for g in got])
+    assert rows.shape[1] == 13
+    mid = kin.platform.stroke * 1e3 / 2
+    assert np.allclose(rows[-1, 1:7], mid, atol=1e-6) and np.allclose(rows[-1, 7:], 0, atol=1e-6)
+    assert (tmp_path / "serve_log.csv").exists()
+    assert json.loads((tmp_path / "report.json").read_text())["counts"]["parked"] == 1
+    sink.close()
+    mru.close()
+
+
+def test_serve_bad_address_is_bad_input(tmp_path, capsys):
+    f = tmp_path / "p.toml"
+    f.write_text("")
+    assert main(["serve", str(f), "--listen", "nohost", "--send", "127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert "--listen" in err and len(err.strip().splitlines()) == 1
