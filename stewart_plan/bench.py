@@ -386,3 +386,32 @@ def smoothing_section(quick: bool) -> list[dict]:
     from .smoothing import benchmark_smoothing
     r = benchmark_smoothing(seconds=5.0 if quick else 60.0)
     return [{k: v for k, v in r.items() if isinstance(v, (int, float))}]
+
+
+@register("control", "causal controller in closed loop: MPC step and predictor cost")
+def control_section(quick: bool) -> list[dict]:
+    """The causal controller (stewart_plan.control) in closed loop at 50 Hz with a 2 s
+    horizon on the beyond-envelope sea state: the MPC step (median, p99) and the
+    predictor's cost, measured separately, per predictor."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from .control.simulate import simulate
+    from .problem import load_problem
+    path = Path(__file__).resolve().parent.parent / "problems" / "sea_state_beyond_envelope.toml"
+    pb = load_problem(path).with_duration(1.0 if quick else 20.0)
+    pb = replace(pb, smoothing={**pb.smoothing, "rate_hz": 100.0})
+    rows = []
+    for pred in (("ar",) if quick else ("hold", "constant_velocity", "ar")):
+        p = replace(pb, controller={**pb.controller, "predictor": pred})
+        r = simulate(p, references=False)
+        tm = r.report["timing"]
+        rows.append({"predictor": pred, "rate_hz": p.controller["rate_hz"],
+                     "horizon_s": p.controller["horizon_s"], "ticks": tm["ticks"],
+                     "mpc_median_ms": tm["mpc_p50_ms"], "mpc_p99_ms": tm["mpc_p99_ms"],
+                     "predictor_median_ms": tm["predictor_p50_ms"],
+                     "predictor_p99_ms": tm["predictor_p99_ms"],
+                     "tick_median_ms": tm["step_p50_ms"], "tick_p99_ms": tm["step_p99_ms"],
+                     "deadline_misses": tm["deadline_misses"],
+                     "goal_met": bool(tm["mpc_p50_ms"] <= 2.0 and tm["mpc_p99_ms"] <= 5.0)})
+    return rows
