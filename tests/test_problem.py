@@ -350,3 +350,35 @@ def test_problem_keys_table_is_well_formed():
         for entry in keys.values():
             assert isinstance(entry, tuple) and len(entry) == 3
             assert all(isinstance(s, str) for s in entry)
+
+
+def test_spec_and_controller_keys_parse_into_si(tmp_path):
+    pr = load_problem(write(tmp_path, """
+[spec]
+x_mm = 1.0
+y_mm = 2.0
+z_mm = 3.0
+rx_deg = 0.5
+ry_deg = 0.25
+rz_deg = 4.0
+[controller]
+rate_hz = 100
+horizon_s = 1.5
+latency_s = 0.05
+noise_mm_deg = [1, 2, 3, 0.1, 0.2, 0.3]
+predictor = "constant_velocity"
+ar_order = 4
+ar_window_s = 10
+ar_step_s = 0.2
+seed = 3
+"""))
+    assert np.allclose(pr.spec, [1e-3, 2e-3, 3e-3, np.radians(0.5), np.radians(0.25),
+                                 np.radians(4.0)])
+    c = pr.controller
+    assert (c["rate_hz"], c["horizon_s"], c["latency_s"], c["predictor"], c["ar_order"],
+            c["ar_window_s"], c["ar_step_s"], c["seed"]) == \
+        (100, 1.5, 0.05, "constant_velocity", 4, 10, 0.2, 3)
+    assert np.allclose(c["noise"], [1e-3, 2e-3, 3e-3, np.radians(0.1), np.radians(0.2),
+                                    np.radians(0.3)])
+    d = load_problem(write(tmp_path, "")).controller
+    assert (d["rate_hz"], d["horizon_s"], d["latency_s"], d["predictor"]) == (50, 2, 0.02, "ar")
