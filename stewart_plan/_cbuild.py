@@ -123,8 +123,10 @@ def build_library(src: str, tag: str, openmp: bool = False,
                   extra_flags: list[str] | None = None) -> ctypes.CDLL | None:
     """Compile C source to a shared library, cached by a hash of source and flags.
 
-    Returns None (with a warning) when no compiler works.  The library is written to a
-    temporary name and renamed, so a half-written file is never loaded.
+    Returns None (with a warning) when no compiler works or the cache folder cannot be
+    written (the warning says which).  The library is written to a temporary name and
+    renamed, so a half-written file is never loaded; a cached library that fails to load
+    (truncated, corrupted) is removed and built again, once.
     """
     cc = find_compiler()
     if cc is None:
@@ -134,27 +136,80 @@ def build_library(src: str, tag: str, openmp: bool = False,
                         + sys.platform).encode()).hexdigest()[:16]
     cdir = cache_dir()
     lib_path = cdir / f"{tag}_{key}.so"
-    if not lib_path.exists():
+    for attempt in range(2):
+        if not _intact(lib_path):
+            built = _compile(cc, flags, src, tag, cdir, lib_path, openmp)
+            if not built:
+                return None
         try:
-            cdir.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=cdir) as tmp:
-                c_path = Path(tmp, f"{tag}.c")
-                c_path.write_text(src)
-                out = Path(tmp, lib_path.name)
-                proc = subprocess.run([cc, *flags, str(c_path), "-o", str(out), "-lm"],
-                                      capture_output=True, text=True)
-                if proc.returncode != 0:
-                    if not openmp:
-                        warnings.warn(f"stewart_plan: C compiler failed "
-                                      f"({proc.stderr.strip()[:200]}); using slower fallbacks",
-                                      RuntimeWarning, stacklevel=3)
-                    return None
-                os.replace(out, lib_path)
+            return ctypes.CDLL(str(lib_path))
         except OSError as exc:
-            warnings.warn(f"stewart_plan: cannot build compiled code ({exc}); using slower "
-                          "fallbacks", RuntimeWarning, stacklevel=3)
-            return None
-    return ctypes.CDLL(str(lib_path))
+            # a truncated or foreign file under our name: remove it and build once more
+            if attempt == 1:
+                warnings.warn(f"stewart_plan: cannot load the compiled kernel {lib_path} "
+                              f"({exc}); using slower fallbacks", RuntimeWarning, stacklevel=3)
+                return None
+            try:
+                lib_path.unlink()
+            except OSError as exc2:
+                warnings.warn(f"stewart_plan: the cached kernel {lib_path} is broken and cannot "
+                              f"be removed ({exc2.strerror or exc2}); using slower fallbacks",
+                              RuntimeWarning, stacklevel=3)
+                return None
+    return None  # pragma: no cover
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _intact(lib_path: Path) -> bool:
+    """True when ``lib_path`` exists and matches the digest recorded when it was built.
+
+    Loading a truncated shared library is not an error but a SIGBUS (the loader maps
+    pages past the end of the file), so a library is only loaded after this check; one
+    without its digest file, or with a different digest, is built again."""
+    sums = lib_path.with_name(lib_path.name + ".sha256")
+    try:
+        return lib_path.is_file() and sums.read_text().strip() == _digest(lib_path)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _compile(cc, flags, src, tag, cdir: Path, lib_path: Path, openmp: bool) -> bool:
+    """Compile ``src`` into ``lib_path`` (via a temporary folder in ``cdir``)."""
+    try:
+        cdir.mkdir(parents=True, exist_ok=True)
+        if not os.access(cdir, os.W_OK | os.X_OK):
+            raise PermissionError(13, "Permission denied", str(cdir))
+    except OSError as exc:
+        warnings.warn(f"stewart_plan: the kernel cache folder {cdir} is not writable "
+                      f"({exc.strerror or exc}); set STEWART_PLAN_CACHE to a writable folder. "
+                      "Using slower fallbacks", RuntimeWarning, stacklevel=4)
+        return False
+    try:
+        with tempfile.TemporaryDirectory(dir=cdir) as tmp:
+            c_path = Path(tmp, f"{tag}.c")
+            c_path.write_text(src)
+            out = Path(tmp, lib_path.name)
+            proc = subprocess.run([cc, *flags, str(c_path), "-o", str(out), "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                if not openmp:
+                    warnings.warn(f"stewart_plan: C compiler failed "
+                                  f"({proc.stderr.strip()[:200]}); using slower fallbacks",
+                                  RuntimeWarning, stacklevel=4)
+                return False
+            sums = Path(tmp, lib_path.name + ".sha256")
+            sums.write_text(_digest(out) + "\n")
+            os.replace(out, lib_path)       # the library first, then its digest: a reader
+            os.replace(sums, lib_path.with_name(sums.name))  # never trusts a partial file
+    except OSError as exc:
+        warnings.warn(f"stewart_plan: cannot build compiled code in the kernel cache {cdir} "
+                      f"({exc.strerror or exc}); using slower fallbacks", RuntimeWarning,
+                      stacklevel=4)
+        return False
+    return True
 
 
 def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True

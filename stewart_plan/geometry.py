@@ -144,6 +144,13 @@ class Platform:
             raise input_error("no reachable home pose: at zero rotation no height puts every "
                               "leg within [min_length, min_length + stroke]", source,
                               key="min_length/stroke/radius")
+        cond = self._home_conditioning(z)
+        if not cond > 1e-6:
+            raise input_error(
+                f"singular home pose: the legs cannot hold the upper platform at the home "
+                f"height {z * 1e3:.3f} mm (inverse condition number of J_U {cond:.3g}); "
+                "choose anchor angles whose legs are not all parallel or concurrent",
+                source, key="anchors_upper_deg/anchors_lower_deg")
         psi, gamma, tilt = self._home_joint_angles(z)
         worst = max(np.max(np.abs(psi)) - self.psi_limit, np.max(np.abs(gamma)) - self.gamma_limit,
                     (np.max(tilt) - self.tilt_limit) if self.tilt_limit is not None else -1.0)
@@ -154,6 +161,16 @@ class Platform:
                 f"{np.degrees(np.max(np.abs(gamma))):.2f} deg, tilt up to "
                 f"{np.degrees(np.max(tilt)):.2f} deg) break the '{self.joint_model}' joint limits",
                 source, key="joint_limit_deg/universal_limit_deg/spherical_limit_deg")
+
+    def _home_conditioning(self, z: float) -> float:
+        """Inverse condition number of J_U at the home pose (zero rotations, base at rest),
+        rotation columns divided by r_U, as :meth:`Kinematics.conditioning_of`.  At zero
+        rotation E_U = I, so row i of J_U is ``[e_i, (P_i x e_i)]`` (Plücker line of leg i)."""
+        r = self.upper_points + np.array([0.0, 0.0, z]) - self.lower_points
+        e = r / np.linalg.norm(r, axis=1, keepdims=True)
+        J = np.hstack([e, np.cross(self.upper_points, e) / self.radius_upper])
+        s = np.linalg.svd(J, compute_uv=False)
+        return float(s[-1] / s[0]) if s[0] > 0 else 0.0
 
     def _home_joint_angles(self, z: float):
         """psi, gamma, tilt (6,) at the home pose (zero rotations, base at rest), rad.

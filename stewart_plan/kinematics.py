@@ -242,11 +242,14 @@ class Kinematics:
         ddqU = ca.SX.sym("ddq_upper", 6)
         ddqB = ca.SX.sym("ddq_lower", 6)
         ex = rate_expressions(platform, qU, qB, dqU, dqB, ddqU, ddqB)
+        # densify every output: with an anchor at exactly 0, 90 or 180 deg some Jacobian
+        # entries are structural zeros, and the batch kernels read and write dense rows
         self._f_full = ca.Function(
             "sp_full", [qU, qB, dqU, dqB, ddqU, ddqB],
-            [ex["length"], ex["psi"], ex["gamma"], ex["tilt"], ex["velocity"],
-             ex["acceleration"], ca.reshape(ex["unit"], 18, 1),
-             ca.reshape(ex["jacobian_upper"], 36, 1), ca.reshape(ex["jacobian_lower"], 36, 1)],
+            [ca.densify(x) for x in (
+                ex["length"], ex["psi"], ex["gamma"], ex["tilt"], ex["velocity"],
+                ex["acceleration"], ca.reshape(ex["unit"], 18, 1),
+                ca.reshape(ex["jacobian_upper"], 36, 1), ca.reshape(ex["jacobian_lower"], 36, 1))],
             ["q_upper", "q_lower", "dq_upper", "dq_lower", "ddq_upper", "ddq_lower"],
             ["length", "psi", "gamma", "tilt", "velocity", "acceleration", "unit",
              "jacobian_upper", "jacobian_lower"])
@@ -254,7 +257,7 @@ class Kinematics:
         # arithmetic
         fx = fast_leg_expressions(platform, qU, qB)
         names = ["length", "stroke", "psi", "gamma", "tilt"]
-        self._f_fast = ca.Function("sp_legs_fast", [qU, qB], [fx[k] for k in names],
+        self._f_fast = ca.Function("sp_legs_fast", [qU, qB], [ca.densify(fx[k]) for k in names],
                                    ["q_upper", "q_lower"], names)
         # forward kinematics: Newton on l(q_U, q_B) - l_target = 0
         lt = ca.SX.sym("l_target", 6)
@@ -272,7 +275,10 @@ class Kinematics:
             if self._kernels is None:
                 if mode == "compiled":
                     raise RuntimeError("no working C compiler for mode='compiled'")
-                warnings.warn("stewart_plan: no C compiler found; kinematics falls back to "
+                from ._cbuild import find_compiler
+                why = ("no C compiler found" if find_compiler() is None else
+                       "the compiled kernels are unavailable (see the warning above)")
+                warnings.warn(f"stewart_plan: {why}; kinematics falls back to "
                               "CasADi map (several times slower)", RuntimeWarning, stacklevel=2)
                 mode = "map"
             else:
