@@ -29,7 +29,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from .errors import input_error
+from .errors import OutputError, input_error
 from .files import ensure_output_dir
 from .geometry import Platform
 from .kinematics import leg_expressions
@@ -170,10 +170,24 @@ Platform (SI):
 """
 
 
-def generate_c(platform: Platform, outdir: str | os.PathLike) -> dict[str, Path]:
+def c_comment_text(text: str) -> str:
+    """``text`` made safe inside a C block comment (and on one line of README.txt):
+    control and non-ASCII characters become JSON-style escapes, and ``*/`` (which would
+    end the comment) becomes ``*\\/``.  The platform name is the only user text that
+    reaches the generated files."""
+    import json
+    safe = json.dumps(str(text), ensure_ascii=True)[1:-1]
+    return safe.replace("*/", "*\\/").replace("/*", "/\\*").replace("??", "?\\?")
+
+
+def generate_c(platform: Platform, outdir: str | os.PathLike,
+               display_dir: str | None = None) -> dict[str, Path]:
     """Write the C sources for ``platform`` into ``outdir``; returns ``{file name: path}``.
 
-    Raises :class:`StewartInputError` if ``outdir`` cannot be created or written.
+    ``display_dir`` is the folder named in README.txt's build line (default ``outdir``;
+    the command line writes into a stage folder first).  Raises
+    :class:`StewartInputError` if ``outdir`` cannot be created, and
+    :class:`~stewart_plan.errors.OutputError` if a file cannot be written.
     """
     from .export import StagedFiles  # group-atomic writer
 
@@ -188,7 +202,7 @@ def generate_c(platform: Platform, outdir: str | os.PathLike) -> dict[str, Path]
         cg.generate(tmp + os.sep)
         for name in (FUNCTION_NAME + ".c", FUNCTION_NAME + ".h"):
             texts[name] = (Path(tmp) / name).read_text()
-    info = dict(fingerprint=platform.fingerprint(), name=platform.name,
+    info = dict(fingerprint=platform.fingerprint(), name=c_comment_text(platform.name),
                 min_length=platform.min_length, stroke=platform.stroke)
     texts["stewart_ik_eval.h"] = _EVAL_H.format(**info)
     texts["stewart_ik_eval.c"] = _EVAL_C.format(
@@ -196,7 +210,7 @@ def generate_c(platform: Platform, outdir: str | os.PathLike) -> dict[str, Path]
         sz_w=max(f.sz_w(), 1))
     texts["main.c"] = _MAIN_C
     texts["README.txt"] = _README.format(
-        casadi=ca.__version__, dirname=str(outdir), au=[round(math.degrees(a), 9) for a in
+        casadi=ca.__version__, dirname=str(display_dir or outdir), au=[round(math.degrees(a), 9) for a in
                                                          platform.anchors_upper],
         ab=[round(math.degrees(a), 9) for a in platform.anchors_lower],
         ru=platform.radius_upper, rb=platform.radius_lower, home_z=platform.home_height(),
@@ -206,6 +220,6 @@ def generate_c(platform: Platform, outdir: str | os.PathLike) -> dict[str, Path]
             for name, text in texts.items():
                 staged.write_text(name, text)
             staged.commit()
-    except OSError as exc:
-        raise input_error(f"cannot write the C files ({exc.strerror or exc})", out) from None
+    except OSError as exc:  # disk full, folder gone: exit 1 (not bad input)
+        raise OutputError(f"{out}: cannot write the C files ({exc.strerror or exc})") from None
     return {name: out / name for name in texts}

@@ -22,6 +22,13 @@ class SolverError(RuntimeError):
         self.status = status
 
 
+class OutputError(RuntimeError):
+    """The output could not be written (disk full, folder gone, read-only file system).
+
+    The message is one line naming the output folder; the command line prints it and
+    exits 1.  The previous complete output of that folder is kept."""
+
+
 def where(source: str | os.PathLike | None = None, line: int | None = None,
           key: str | None = None) -> str:
     """Format a location prefix such as ``base.csv:12: column 'z_mm'``."""

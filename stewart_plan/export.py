@@ -44,7 +44,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from .errors import input_error
+from .errors import OutputError, input_error
 from .files import _json_default, ensure_output_dir, current_umask
 from .geometry import Platform
 from .smoothing import PHASES, Setpoints
@@ -361,6 +361,7 @@ def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
             if "h" in names:
                 staged.write_text(names["h"], _header_text(sp, units, c_type, meta))
             staged.commit()
-    except OSError as exc:
-        raise input_error(f"cannot write the setpoint files ({exc.strerror or exc})", out) from None
+    except OSError as exc:  # disk full, folder gone: exit 1 (not bad input)
+        raise OutputError(f"{out}: cannot write the setpoint files "
+                          f"({exc.strerror or exc})") from None
     return {f: out / n for f, n in names.items()}

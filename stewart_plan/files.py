@@ -9,12 +9,14 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import csv
 import io
 import json
 import math
 import os
 import re
+import shutil
 import tempfile
 import tomllib
 from dataclasses import dataclass
@@ -475,6 +477,8 @@ def check_output_dir(path: str | os.PathLike) -> Path:
 
     A missing folder is created and removed again (access bits do not tell, e.g. for
     root or under /proc)."""
+    if not str(os.fspath(path)).strip():
+        raise input_error("expected an output folder name, got an empty string")
     p = Path(path)
     if p.exists():
         if not p.is_dir():
@@ -515,6 +519,8 @@ def remove_stale(folder: str | os.PathLike, names) -> None:
 def check_output_file(path: str | os.PathLike, what: str = "the output") -> Path:
     """Fail early if ``path`` cannot be written as a file (it is a folder, or its folder
     is missing or not writable); creates nothing."""
+    if not str(os.fspath(path)).strip():
+        raise input_error(f"expected a file name for {what}, got an empty string")
     p = Path(path)
     if p.is_dir():
         raise input_error(f"is a folder, expected a file name for {what}", p)
@@ -540,3 +546,154 @@ def ensure_output_dir(path: str | os.PathLike) -> Path:
     if not os.access(p, os.W_OK | os.X_OK):
         raise input_error("output folder is not writable", p)
     return p
+
+
+# --------------------------------------------------------------------------- output folders
+
+#: the file, written last, that lists the files of the folder's last complete run
+MANIFEST = "manifest.json"
+_STAGE_PREFIX = ".stewart-plan-stage-"
+#: errors that mean "the output cannot be written" rather than "an input is missing"
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO}
+
+
+class Stage:
+    """The temporary folder a run writes into (``path``) and the folder it will become
+    part of (``final``); see :func:`staged_output`."""
+
+    def __init__(self, path: Path, final: Path):
+        self.path = path
+        self.final = final
+
+    def final_paths(self, files: Mapping) -> dict:
+        """``{key: path in the stage}`` -> ``{key: the same file in the final folder}``."""
+        return {k: self.final / Path(v).name for k, v in files.items()}
+
+
+def _is_write_error(exc: OSError, stage: Path) -> bool:
+    if exc.errno in _WRITE_ERRNOS:
+        return True
+    for name in (exc.filename, getattr(exc, "filename2", None)):
+        if name and str(name).startswith(str(stage)):
+            return True
+    return False
+
+
+@contextlib.contextmanager
+def staged_output(outdir: str | os.PathLike, legacy: Iterable[str] = ()) -> Iterator[Stage]:
+    """Write a run into a hidden stage folder inside ``outdir``, then commit it.
+
+    The ``with`` body writes its files into ``stage.path``.  When it ends normally the
+    files are moved into ``outdir`` (renames, with SIGINT/SIGTERM held back and the
+    folder locked against a concurrent commit), every file that the previous run's
+    ``manifest.json`` listed and this run did not write is removed, and a new
+    ``manifest.json`` is written last.  ``legacy`` holds file-name patterns this job
+    writes; they are removed too, for folders written before manifests existed.
+
+    If the body raises (bad input, a failed solve, an interrupt) or a write fails, the
+    stage is removed and ``outdir`` is exactly as it was (created folders removed again).
+    A failed write (disk full ...) raises :class:`~stewart_plan.errors.OutputError`
+    naming ``outdir``.  Why a manifest rather than swapping in a whole folder: ``outdir``
+    may hold the user's own files, or be ``.``, and a folder swap would delete them.
+    """
+    from .errors import OutputError
+    final = Path(outdir)
+    check_output_dir(final)
+    created = []
+    q = final
+    while not q.exists() and q != q.parent:
+        created.append(q)
+        q = q.parent
+    try:
+        final.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise input_error(f"cannot create output folder ({exc.strerror or exc})", final) from None
+    committed = False
+    stage = None
+    try:
+        try:
+            stage = Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=final))
+            os.chmod(stage, 0o777 & ~current_umask())
+            yield Stage(stage, final)
+            _commit(stage, final, legacy)
+            committed = True
+        except OSError as exc:
+            if stage is not None and not _is_write_error(exc, stage):
+                raise
+            raise OutputError(f"{final}: cannot write the output ({exc.strerror or exc}); "
+                              "the previous output is kept") from None
+        except OutputError as exc:
+            raise OutputError(f"{final}: cannot write the output ({_reason(exc)}); the "
+                              "previous output is kept") from None
+    finally:
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
+        if not committed:
+            for d in created:  # innermost first; only folders this call made, if empty
+                with contextlib.suppress(OSError):
+                    d.rmdir()
+
+
+def _reason(exc: Exception) -> str:
+    m = re.search(r"\(([^()]*)\)[^()]*$", str(exc))
+    return m.group(1) if m else str(exc)
+
+
+def read_manifest(folder: str | os.PathLike) -> list[str] | None:
+    """The file names ``folder/manifest.json`` lists, or None (absent or unreadable)."""
+    try:
+        data = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
+        names = data["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not isinstance(names, list):
+        return None
+    # only plain file names of this folder: a hand-edited manifest must not delete elsewhere
+    return [n for n in names if isinstance(n, str) and n and n == Path(n).name
+            and n not in (".", "..") and not n.startswith(".")]
+
+
+@contextlib.contextmanager
+def _commit_guard(folder: Path):
+    """Hold SIGINT/SIGTERM back and lock ``folder`` while a commit's renames run."""
+    import fcntl
+    import signal
+    blocked = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield fd
+    finally:
+        os.close(fd)  # releases the lock
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a held-back signal arrives now
+
+
+def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
+    import fnmatch
+    new = sorted(p.name for p in stage.iterdir() if p.is_file() and p.name != MANIFEST)
+    for n in new:  # contents durable before any rename
+        fd = os.open(stage / n, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    manifest = json.dumps({"files": new, "written_by": "stewart_plan"}, indent=2) + "\n"
+    with _commit_guard(final) as dirfd:
+        old = read_manifest(final) or []
+        present = [p.name for p in final.iterdir() if p.is_file()]
+        stale = set(old) | {n for n in present for pat in legacy if fnmatch.fnmatch(n, pat)}
+        stale -= set(new)
+        stale.discard(MANIFEST)
+        # the old manifest goes first: should the machine stop in the middle, the folder
+        # has no manifest, which says "not a complete run"
+        with contextlib.suppress(FileNotFoundError):
+            (final / MANIFEST).unlink()
+        for n in new:
+            os.replace(stage / n, final / n)
+        for n in sorted(stale):
+            with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
+                (final / n).unlink()
+        write_text_atomic(final / MANIFEST, manifest)
+        with contextlib.suppress(OSError):
+            os.fsync(dirfd)

@@ -9,7 +9,7 @@ every file is written atomically.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +28,9 @@ _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .
 #: that old results never look like new ones)
 PLAN_OUTPUTS = ("plan.csv", "report.json")
 SETPOINT_OUTPUTS = ("setpoints.csv", "setpoints.json", "setpoints.npz", "setpoints.h")
+#: file-name patterns of everything ``run`` writes (a folder without a manifest.json)
+RUN_OUTPUTS = PLAN_OUTPUTS + SETPOINT_OUTPUTS + ("base.png", "residual.png", "snapshot.png",
+                                                 "plan_*.png", "setpoints_*.png")
 
 
 @dataclass(frozen=True)
@@ -243,8 +246,7 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
     Raises :class:`StewartInputError` for bad input; export refuses setpoints that break
     a limit (the report is still written, exit code 1) unless ``allow_violations``.
     """
-    from .files import check_output_dir
-    check_output_dir(outdir)
+    from .files import staged_output
     kin = kin or Kinematics(problem.platform)
     steps = ["plan", "smooth", "check", "export", "figures"]
     bar = None
@@ -258,7 +260,12 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
             bar.update(1)
 
     try:
-        return _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick)
+        # the run is written into a stage folder and committed at the end (see
+        # files.staged_output): outdir never holds a mix of two runs
+        with staged_output(outdir, RUN_OUTPUTS) as stage:
+            res = _run(problem, stage.path, kin, allow_violations, figures, progress, bar,
+                       tick)
+        return replace(res, files=stage.final_paths(res.files))
     finally:
         if bar is not None:
             bar.close()

@@ -57,7 +57,7 @@ def test_feasible_motion_exit_0_with_json_and_plots(tmp_path, feasible_csv, caps
     assert set(d["margins"]) == set(LIMITS)
     assert all(m["margin"] > 0 for m in d["margins"].values() if m["status"] == "ok")
     assert d["check"]["input"] == "poses"
-    pngs = sorted(p.name for p in out.iterdir())
+    pngs = sorted(p.name for p in out.iterdir() if p.name != "manifest.json")
     assert "leg_strokes.png" in pngs and "joint_angles.png" in pngs
     assert all(n.endswith(".png") and not n.startswith(".") for n in pngs)
 

@@ -114,7 +114,7 @@ def test_cli_codegen(tmp_path, capsys, monkeypatch):
     assert (tmp_path / "paper" / "stewart_ik.c").read_text() != src
     assert list(cwd.iterdir()) == []
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["README.txt", "main.c", "stewart_ik.c", "stewart_ik.h", "stewart_ik_eval.c",
+        ["manifest.json", "README.txt", "main.c", "stewart_ik.c", "stewart_ik.h", "stewart_ik_eval.c",
          "stewart_ik_eval.h"])
     readme = (out / "README.txt").read_text()
     assert "-lm" in readme and Platform.from_toml(ptoml).fingerprint() in readme

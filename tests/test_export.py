@@ -182,7 +182,8 @@ def test_failure_keeps_previous_export(sp, tmp_path, monkeypatch):
     def boom(*a, **k):
         raise OSError(28, "No space left on device")
     monkeypatch.setattr(np, "savez", boom)
-    with pytest.raises(StewartInputError, match="cannot write the setpoint files"):
+    from stewart_plan.errors import OutputError
+    with pytest.raises(OutputError, match="cannot write the setpoint files"):
         E.write_setpoints(sp, tmp_path, platform=P, rate_hz=100)
     monkeypatch.setattr(np, "savez", orig)
     after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}

@@ -215,11 +215,19 @@ def test_tilt_is_angle_to_upper_normal_even_when_small(kin, platform):
     chord = np.linalg.norm(platform.upper_points[:, :2] - platform.lower_points[:, :2], axis=1)
     np.testing.assert_allclose(out.tilt, np.arctan2(chord, home[2]), atol=1e-14)
     # a tiny tilt: upper anchor straight above the lower anchor, to 1e-9 rad
-    p = Platform.paper(anchors_upper=Platform.paper().anchors_lower)
-    k2 = Kinematics(p)
+    # (such a platform is singular at home, so Platform refuses it: the fast-path
+    # expression is evaluated directly on a stand-in geometry)
+    import casadi as ca
+    from types import SimpleNamespace
+    from stewart_plan.kinematics import fast_leg_expressions
+    pp = Platform.paper()
+    p = SimpleNamespace(upper_points=pp.lower_points, lower_points=pp.lower_points,
+                        anchors_lower=pp.anchors_lower, min_length=pp.min_length)
+    qU, qB = ca.SX.sym("qU", 6), ca.SX.sym("qB", 6)
+    f = ca.Function("f", [qU, qB], [fast_leg_expressions(p, qU, qB)["tilt"]])
     q = np.array([0, 0, 0.5, 0, 0, 0.0])
     q[3] = 1e-9  # roll the upper platform: every leg stays vertical-ish, normal tilts by 1e-9
-    t = k2.legs(q).tilt
+    t = np.asarray(f(q, np.zeros(6))).ravel()
     assert np.all(t > 0) and np.all(t < 2e-9)
 
 

@@ -102,7 +102,13 @@ def within_base(t: np.ndarray) -> np.ndarray:
 
 
 def files_in(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+    """The files of a run in ``folder`` (its manifest.json must list exactly them)."""
+    if not folder.exists():
+        return []
+    names = sorted(p.name for p in folder.iterdir() if p.name != "manifest.json")
+    if (folder / "manifest.json").exists():
+        assert json.loads((folder / "manifest.json").read_text())["files"] == names
+    return names
 
 
 def assert_one_line_error(capsys, *fragments) -> str:

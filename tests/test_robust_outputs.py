@@ -23,7 +23,7 @@ period_s = 2.0
 """
 
 
-def test_failed_plan_removes_the_previous_outputs(tmp_path, capsys):
+def test_failed_plan_keeps_the_previous_complete_output(tmp_path, capsys):
     good = tmp_path / "good.toml"
     good.write_text(PROBLEM)
     out = tmp_path / "out"
@@ -31,11 +31,12 @@ def test_failed_plan_removes_the_previous_outputs(tmp_path, capsys):
     assert (out / "plan.csv").exists() and (out / "report.json").exists()
     bad = tmp_path / "bad.toml"
     bad.write_text(PROBLEM.replace("amplitude_mm = 10", "amplitude_mm = nan"))
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
     assert main(["plan", str(bad), "-o", str(out), "--quiet"]) == 2
-    assert not (out / "plan.csv").exists() and not (out / "report.json").exists()
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
-def test_refused_smooth_removes_old_setpoints(tmp_path, capsys):
+def test_refused_smooth_keeps_old_setpoints(tmp_path, capsys):
     p = tmp_path / "p.toml"
     p.write_text(PROBLEM)
     assert main(["plan", str(p), "-o", str(tmp_path / "plan"), "--quiet"]) == 0
@@ -45,10 +46,12 @@ def test_refused_smooth_removes_old_setpoints(tmp_path, capsys):
     # the same plan on a platform with a 1 mm/s actuator: refused, old setpoints gone
     slow = tmp_path / "slow.toml"
     slow.write_text("[platform]\nmax_speed_mm_s = 1\nmax_accel_mm_s2 = 10\n")
+    before = {p.name: p.read_bytes() for p in sp.iterdir()}
     rc = main(["smooth", str(tmp_path / "plan" / "plan.csv"), "--platform", str(slow),
                "-o", str(sp)])
-    assert rc in (1, 2)
-    assert not (sp / "setpoints.csv").exists()
+    # ruckig cannot follow the plan on it: bad input, the previous complete output kept
+    assert rc == 2
+    assert {p.name: p.read_bytes() for p in sp.iterdir()} == before
 
 
 def test_json_is_strict(tmp_path):

@@ -292,7 +292,7 @@ def test_cli_writes_json_and_pngs(tmp_path, capsys, report):
     data = json.loads(js.read_text())
     assert data["vertical_range_mm"] == pytest.approx(report["vertical_range_mm"], abs=1e-9)
     assert data["envelope"] == report["envelope"]
-    pngs = sorted(p.name for p in out.iterdir())
+    pngs = sorted(p.name for p in out.iterdir() if p.name != "manifest.json")
     assert pngs == ["workspace_envelope.png", "workspace_orientation.png",
                     "workspace_vertical.png", "workspace_xy.png"]
     for name in pngs:

@@ -12,7 +12,7 @@ import importlib
 import os
 import sys
 
-from ..errors import SolverError, StewartInputError
+from ..errors import OutputError, SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
 COMMANDS = ("run", "plan", "check", "smooth", "workspace", "codegen", "bench")
@@ -41,13 +41,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _remove_stale(args) -> None:
-    """After a failed run, the files a command writes must not survive from an earlier one."""
-    names = getattr(args, "stale_outputs", None)
-    out = getattr(args, "out", None)
-    if names and out:
-        from ..files import remove_stale
-        remove_stale(out, names)
+class Terminated(BaseException):
+    """Raised by the SIGTERM handler, so that a terminated run unwinds like Ctrl-C (stage
+    folders and temporary files removed, the previous output kept) and exits 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def load_problem_arg(path: str | None, duration: float | None):
@@ -66,32 +66,58 @@ def load_problem_arg(path: str | None, duration: float | None):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
+    """Run one command; returns the exit code (0, 1, 2; 130 on SIGINT, 143 on SIGTERM)."""
+    import signal
+    import threading
+    restore = None
+    if threading.current_thread() is threading.main_thread():
+        restore = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
+        return _main(argv)
+    finally:
+        if restore is not None:
+            signal.signal(signal.SIGTERM, restore)
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = build_parser()
+    command = "?"
+    try:
+        args = parser.parse_args(argv)
+        command = args.command
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
         return int(args.func(args) or 0)
     except StewartInputError as exc:
-        _remove_stale(args)
-        print(f"stewart-plan {args.command}: error: {exc}", file=sys.stderr)
+        print(f"stewart-plan {command}: error: {exc}", file=sys.stderr)
         return 2
     except SolverError as exc:
-        _remove_stale(args)
-        print(f"stewart-plan {args.command}: solver failed ({exc.status}): {exc}", file=sys.stderr)
+        print(f"stewart-plan {command}: solver failed ({exc.status}): {exc}", file=sys.stderr)
         return 1
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        print(f"stewart-plan {args.command}: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+    except OutputError as exc:
+        print(f"stewart-plan {command}: error: {exc}", file=sys.stderr)
+        return 1
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError) as exc:
+        print(f"stewart-plan {command}: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"stewart-plan {args.command}: interrupted", file=sys.stderr)
+        print(f"stewart-plan {command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"stewart-plan {command}: terminated", file=sys.stderr)
+        return 143
     except BrokenPipeError:  # e.g. `stewart-plan workspace | head`: the reader has gone
-        import os
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as exc:  # anything else the system refused (e.g. disk full on --json)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"stewart-plan {command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        print(f"stewart-plan {command}: error: out of memory", file=sys.stderr)
+        return 1
 
 
 def entry() -> None:

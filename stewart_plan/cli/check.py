@@ -15,7 +15,7 @@ any file is written, so bad input leaves no partial output.
 from __future__ import annotations
 
 
-from ..files import check_output_dir, check_output_file, ensure_output_dir, write_json_atomic
+from ..files import check_output_dir, check_output_file, staged_output, write_json_atomic
 from ..geometry import JOINT_MODELS, Platform
 
 
@@ -56,9 +56,9 @@ def run(args) -> int:
     print(report.table())
     if args.outdir:
         from ..plots.legs import plot_leg_quantities
-        outdir = ensure_output_dir(args.outdir)
-        files = plot_leg_quantities(report, outdir)
-        print(f"wrote {len(files)} plots to {outdir}")
+        with staged_output(args.outdir) as stage:  # never a mix of two runs
+            files = plot_leg_quantities(report, stage.path)
+        print(f"wrote {len(files)} plots to {args.outdir}")
     if args.json:
         write_json_atomic(args.json, report.to_dict())
         print(f"wrote {args.json}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 
 from ..codegen import generate_c
+from ..errors import input_error
 from ..geometry import Platform
 
 
@@ -25,7 +26,12 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
-    paths = generate_c(platform, args.output)
+    from ..files import check_output_dir, staged_output
+    if not args.output.strip():
+        raise input_error("expected a folder name, got an empty string", key="-o/--output")
+    check_output_dir(args.output)
+    with staged_output(args.output) as stage:  # never a mix of two runs
+        paths = generate_c(platform, stage.path, display_dir=args.output)
     print(f"wrote {len(paths)} files to {args.output} (platform '{platform.name}', "
           f"fingerprint {platform.fingerprint()})")
     print(f"build: cc {args.output}/*.c -lm -o stewart_ik")

@@ -20,14 +20,15 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..files import check_output_dir
+    from ..files import check_output_dir, staged_output
     from ..pipeline import plan_problem, summary_text, write_plan
     from . import load_problem_arg
     problem = load_problem_arg(args.problem, args.duration)
     check_output_dir(args.out)
     result = plan_problem(problem, with_baseline=not args.no_baseline,
                           progress=not args.quiet)
-    files = write_plan(result, args.out)
+    with staged_output(args.out, args.stale_outputs) as stage:  # never a mix of two runs
+        files = stage.final_paths(write_plan(result, stage.path))
     if not args.quiet:
         print(summary_text(result, files=files))
     return result.exit_code

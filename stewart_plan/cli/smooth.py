@@ -31,7 +31,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..errors import input_error
-    from ..files import check_output_dir
+    from ..files import check_output_dir, staged_output
     from ..geometry import Platform
     from ..pipeline import smooth_plan_file
     platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
@@ -41,10 +41,13 @@ def run(args) -> int:
         raise input_error(f"unknown format(s) {bad}; expected a subset of csv,json,npz,h",
                           key="--formats")
     check_output_dir(args.out)
-    res = smooth_plan_file(args.plan, platform, args.out, rate_hz=args.rate_hz,
-                           export_rate_hz=args.export_rate_hz, units=args.units,
-                           formats=formats, homing=not args.no_homing,
-                           parking=not args.no_parking, allow_violations=args.allow_violations)
+    with staged_output(args.out, args.stale_outputs) as stage:  # never a mix of two runs
+        res = smooth_plan_file(args.plan, platform, stage.path, rate_hz=args.rate_hz,
+                               export_rate_hz=args.export_rate_hz, units=args.units,
+                               formats=formats, homing=not args.no_homing,
+                               parking=not args.no_parking,
+                               allow_violations=args.allow_violations)
+    res["files"] = stage.final_paths(res["files"])
     print(res["check"].table())
     print()
     if res["exported"]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 
 from ..errors import input_error
-from ..files import check_output_dir, check_output_file, ensure_output_dir, write_json_atomic
+from ..files import check_output_dir, check_output_file, staged_output, write_json_atomic
 from ..geometry import Platform
 
 
@@ -69,9 +69,9 @@ def run(args) -> int:
     print(format_report(report))
     if args.outdir:
         from ..plots.workspace import save_workspace_plots
-        outdir = ensure_output_dir(args.outdir)
-        files = save_workspace_plots(kin, outdir, report, heights=heights)
-        print(f"wrote {len(files)} plots to {outdir}")
+        with staged_output(args.outdir) as stage:  # never a mix of two runs
+            files = save_workspace_plots(kin, stage.path, report, heights=heights)
+        print(f"wrote {len(files)} plots to {args.outdir}")
     if args.json:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json}")
