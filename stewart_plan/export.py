@@ -96,7 +96,7 @@ class StagedFiles:
         return fh
 
     def write_text(self, name: str, text: str) -> None:
-        with self.open(name, "w", newline="") as fh:
+        with self.open(name, "w", newline="", encoding="utf-8") as fh:  # whatever the locale
             fh.write(text)
 
     def commit(self) -> list[Path]:

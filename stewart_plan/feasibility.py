@@ -612,15 +612,8 @@ def csv_kind(table: Table) -> str:
 
 
 def _header_line(table: Table) -> int | None:
-    # the header is the first non-blank, non-comment line; data lines follow it
-    try:
-        with open(table.path) as fh:
-            for i, line in enumerate(fh, 1):
-                if line.strip().strip(",") and not line.lstrip().startswith("#"):
-                    return i
-    except OSError:
-        return None
-    return None
+    # the header is the first non-blank, non-comment line (the reader records it)
+    return table.header_line
 
 
 def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:

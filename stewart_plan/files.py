@@ -86,6 +86,55 @@ class Table:
         return self.data[:, self.columns.index(name)]
 
 
+def check_input_file(path: str | os.PathLike, what: str = "file") -> str:
+    """Refuse, before any open, a path that is not a regular file: missing, a folder, a
+    FIFO, a device or socket (reading those could block forever or never end), or a
+    symlink loop.  Every reader calls this first; returns the path as a string."""
+    import stat
+    p = os.fspath(path)
+    if not isinstance(p, str):
+        p = os.fsdecode(p)
+    if not p.strip():
+        raise input_error(f"expected a {what} name, got an empty string")
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise input_error("file not found", p) from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise input_error("symbolic link loop", p) from None
+        raise input_error(f"cannot read ({exc.strerror or exc})", p) from None
+    mode = st.st_mode
+    if stat.S_ISDIR(mode):
+        raise input_error(f"is a folder, expected a {what}", p)
+    if not stat.S_ISREG(mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(mode) else
+                "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+                "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+        raise input_error(f"is {kind}, expected a regular {what}", p)
+    if st.st_size > MAX_INPUT_BYTES:
+        raise input_error(f"is {st.st_size / 2**20:.0f} MiB, more than the "
+                          f"{MAX_INPUT_BYTES // 2**20} MiB an input file may hold", p)
+    return p
+
+
+#: the largest input file read (CSV logs, TOML): larger ones are refused at once
+MAX_INPUT_BYTES = 512 * 2**20
+
+
+def _pre_checked(what: str):
+    """Decorator: run :func:`check_input_file` on a reader's first argument."""
+    import functools
+
+    def wrap(reader):
+        @functools.wraps(reader)
+        def checked(path, *a, **k):
+            return reader(check_input_file(path, what), *a, **k)
+        return checked
+    return wrap
+
+
+@_pre_checked("CSV file")
 def read_numeric_csv(path: str | os.PathLike) -> Table:
     """Read a CSV file with one header row and numeric cells only.
 
@@ -289,10 +338,13 @@ def time_column(table: Table) -> np.ndarray:
 
 def load_toml(path: str | os.PathLike) -> dict:
     """Parse a TOML file; errors name the file and the line."""
-    path = str(path)
+    path = check_input_file(path, "TOML file")
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read()
+        if raw.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark (Windows editors)
+            raw = raw[3:]
+        return tomllib.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise input_error("file not found", path) from None
     except IsADirectoryError:
@@ -320,15 +372,33 @@ def reject_unknown(table: Mapping, known: Iterable[str], source, section: str) -
             raise input_error(f"unknown key{hint}", source, key=f"[{section}] {k}" if section else k)
 
 
+def _number_label(section, key):
+    return f"[{section}] {key}" if section else key
+
+
+def _check_int_range(v, section, key, source, label):
+    """A TOML integer beyond what a float holds exactly (e.g. 10**400) is refused, with
+    the key's range when it has one (float() of it would overflow or lose digits)."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 2**53:
+        from .bounds import describe
+        rng = describe(section or "", key)
+        digits = int(abs(v).bit_length() * 0.30103) + 1  # str() of it may be refused too
+        raise input_error(f"an integer of about {digits} digits is out of range"
+                          + (f": expected a value in {rng}" if rng else ""), source, key=label)
+
+
 def get_number(table: Mapping, key: str, default, source, section: str,
                positive: bool = False, nonnegative: bool = False, integer: bool = False):
-    """Read a finite number from a TOML table with a located error."""
+    """Read a finite number from a TOML table with a located error.
+
+    The value must also lie in the key's range (:data:`stewart_plan.bounds.BOUNDS`)."""
     if key not in table:
         return default
     v = table[key]
-    label = f"[{section}] {key}" if section else key
+    label = _number_label(section, key)
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise input_error(f"expected a number, got {type(v).__name__} {v!r}", source, key=label)
+    _check_int_range(v, section, key, source, label)
     if integer and not float(v).is_integer():
         raise input_error(f"expected an integer, got {v!r}", source, key=label)
     v = float(v)
@@ -338,23 +408,31 @@ def get_number(table: Mapping, key: str, default, source, section: str,
         raise input_error(f"expected a positive number, got {v:g}", source, key=label)
     if nonnegative and v < 0:
         raise input_error(f"expected a number >= 0, got {v:g}", source, key=label)
+    from .bounds import check
+    check(v, section, key, source, label)
     return int(v) if integer else v
 
 
 def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None):
-    """Read a list of finite numbers from a TOML table with a located error."""
+    """Read a list of finite numbers from a TOML table with a located error (each in the
+    key's range, :data:`stewart_plan.bounds.BOUNDS`)."""
     if key not in table:
         return default
     v = table[key]
-    label = f"[{section}] {key}" if section else key
+    label = _number_label(section, key)
     if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                           for x in v):
         raise input_error(f"expected a list of numbers, got {v!r}", source, key=label)
     if length is not None and len(v) != length:
         raise input_error(f"expected {length} numbers, got {len(v)}", source, key=label)
+    for x in v:
+        _check_int_range(x, section, key, source, label)
     arr = np.asarray(v, float)
     if not np.all(np.isfinite(arr)):
         raise input_error("expected finite numbers", source, key=label)
+    from .bounds import check
+    for x in arr:
+        check(float(x), section, key, source, label)
     return arr
 
 
@@ -425,7 +503,7 @@ def current_umask() -> int:
 
 
 def write_text_atomic(path, text: str) -> None:
-    with atomic_open(path, "w", newline="") as fh:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as fh:  # whatever the locale
         fh.write(text)
 
 

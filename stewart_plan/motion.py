@@ -899,6 +899,11 @@ class _BSpline:
 
 # --------------------------------------------------------------------------- recorded logs
 
+#: the fewest samples a recorded log (or a path file) may hold: the quintic smoothing
+#: spline needs three to give a rate and an acceleration (two give a singular fit)
+MIN_LOG_SAMPLES = 3
+
+
 @dataclass(frozen=True, eq=False)
 class RecordedMotion(BaseMotion):
     """A recorded base motion, smoothed so that pose, rate and acceleration agree.
@@ -937,8 +942,10 @@ class RecordedMotion(BaseMotion):
         src = self.source
         t = np.atleast_1d(np.asarray(self.t_log, float))
         q = np.asarray(self.pose_log, float)
-        if t.ndim != 1 or t.size < 2:
-            raise input_error(f"a log needs at least 2 samples, got {t.size}", src, key="t_s")
+        if t.ndim != 1 or t.size < MIN_LOG_SAMPLES:
+            raise input_error(f"too short to differentiate: a log needs at least "
+                              f"{MIN_LOG_SAMPLES} samples for its rates and accelerations, "
+                              f"got {t.size}", src, key="t_s")
         if q.shape != (t.size, 6):
             raise input_error(f"pose shape {q.shape}, expected ({t.size}, 6)", src, key="pose")
         if not np.all(np.isfinite(t)):
@@ -968,7 +975,12 @@ class RecordedMotion(BaseMotion):
         object.__setattr__(self, "cutoff_hz", float(fc))
         object.__setattr__(self, "t0_s", t0)
         # fit on times relative to the first sample (conditioning of the basis)
-        spl = _BSpline.fit(t - t[0], q, 1.0 / (2.0 * float(fc)))
+        try:
+            spl = _BSpline.fit(t - t[0], q, 1.0 / (2.0 * float(fc)))
+        except np.linalg.LinAlgError:  # e.g. samples bunched far closer than the cut-off
+            raise input_error(f"cannot fit the smoothing spline to these {t.size} samples "
+                              f"(cut-off {fc:g} Hz); give more samples or a higher "
+                              "cutoff_hz", src, key="t_s") from None
         object.__setattr__(self, "spline", spl)
         lo, hi = self.span
         if self.duration_s is None:
@@ -1016,8 +1028,10 @@ def load_base_csv(path: str | os.PathLike, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     files.check_unknown_columns(tab, [""])
     t = files.time_column(tab)
     pose = files.pose_columns(tab)
-    if t.size < 2:
-        raise input_error("a log needs at least 2 samples", tab.path)
+    if t.size < MIN_LOG_SAMPLES:
+        raise input_error(f"too short to differentiate: a log needs at least "
+                          f"{MIN_LOG_SAMPLES} samples for its rates and accelerations, got "
+                          f"{t.size}", tab.path)
     off = float(time_offset_s)
     if not (math.isfinite(off) and 0 <= off < t[-1] - t[0]):
         raise input_error(f"time_offset_s = {off:g} s is not inside the log "

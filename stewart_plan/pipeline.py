@@ -391,6 +391,8 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     from .smoothing import KnotStates, smooth
     kin = Kinematics(platform)
     t, upper, lower, legs = load_plan_csv(plan_path, kin)
+    from .bounds import check_run_size  # a typo in the rate must not fill the memory
+    check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key="rate_hz")
     knots = KnotStates.from_leg_states(t, legs)
     sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
     chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,

@@ -257,6 +257,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         raise input_error(f"the controller rate {rate:g} Hz does not fit the knot period "
                           f"{dt:g} s (dt * rate = {ticks:g} must be a whole number)", src,
                           key="[smoothing] rate_hz")
+    from .bounds import check_run_size, wave_components  # no run may allocate terabytes on a typo
+    check_run_size(duration, dt, rate, src, wave_components(base))
     smoothing = {"rate_hz": rate, "homing": _bool(sm, "homing", True, src, "smoothing"),
                  "parking": _bool(sm, "parking", True, src, "smoothing")}
 

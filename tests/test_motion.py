@@ -470,7 +470,7 @@ def test_load_base_csv_unwraps_yaw(tmp_path):
      r"bad\.csv.*rx_mm"),
     ("t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg,heave_m\n0,0,0,0,0,0,0,0\n0.1,0,0,0,0,0,0,0\n",
      r"bad\.csv.*heave_m"),
-    ("t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg\n0,0,0,0,0,0,0\n", r"bad\.csv.*2 samples"),
+    ("t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg\n0,0,0,0,0,0,0\n", r"bad\.csv.*too short to differentiate.*3 samples"),
 ])
 def test_load_base_csv_errors(tmp_path, text, match):
     with pytest.raises(StewartInputError, match=match):

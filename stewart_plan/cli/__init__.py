@@ -61,6 +61,10 @@ def load_problem_arg(path: str | None, duration: float | None):
             raise input_error(f"expected a duration of at least two knots "
                               f"({2 * problem.planner.dt:g} s), got {duration:g} s",
                               key="--duration")
+        from ..bounds import check_run_size, wave_components
+        check_run_size(duration, problem.planner.dt, problem.smoothing["rate_hz"],
+                       key="--duration",
+                       n_components=wave_components(problem.base))
         problem = problem.with_duration(duration)
     return problem
 

@@ -40,6 +40,10 @@ def run(args) -> int:
     if bad or not formats:
         raise input_error(f"unknown format(s) {bad}; expected a subset of csv,json,npz,h",
                           key="--formats")
+    from ..bounds import check
+    check(args.rate_hz, "smoothing", "rate_hz", label="--rate-hz", unit="Hz")
+    if args.export_rate_hz is not None:
+        check(args.export_rate_hz, "export", "rate_hz", label="--export-rate-hz", unit="Hz")
     check_output_dir(args.out)
     with staged_output(args.out, args.stale_outputs) as stage:  # never a mix of two runs
         res = smooth_plan_file(args.plan, platform, stage.path, rate_hz=args.rate_hz,

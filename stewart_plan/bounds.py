@@ -1,0 +1,173 @@
+"""The accepted range of every numeric key of the problem and platform files, and caps
+on the size of a run.
+
+A typo (``duration_s = 3e9``, ``rate_hz = 1e12``, ``n_components = 10**30``) must be an
+error naming the key, not an attempt to allocate terabytes or to run for hours.  Every
+number a file gives is checked against ``BOUNDS`` by :func:`stewart_plan.files.get_number`
+(the loaders need not repeat it), and :func:`check_run_size` caps the knots and samples
+a run creates.  The README's key tables show each range (``docs/make_key_tables.py``).
+Ranges are in the key's own unit and inclusive; they are far wider than any real
+platform needs.
+"""
+from __future__ import annotations
+
+import math
+import re
+
+from .errors import input_error
+
+#: (section, key) -> (low, high), in the key's unit.  Section "base.sines" is any
+#: [[base.sines]] entry (also [[reference.sines]]), "base.rao" any [base.rao.<dof>].
+BOUNDS: dict[tuple[str, str], tuple[float, float]] = {
+    # [platform]
+    ("platform", "radius_mm"): (1.0, 1e5),
+    ("platform", "radius_upper_mm"): (1.0, 1e5),
+    ("platform", "radius_lower_mm"): (1.0, 1e5),
+    ("platform", "anchors_upper_deg"): (-720.0, 720.0),
+    ("platform", "anchors_lower_deg"): (-720.0, 720.0),
+    ("platform", "min_length_mm"): (1.0, 1e5),
+    ("platform", "stroke_mm"): (0.01, 1e5),
+    ("platform", "joint_limit_deg"): (0.01, 90.0),
+    ("platform", "universal_limit_deg"): (0.01, 90.0),
+    ("platform", "spherical_limit_deg"): (0.01, 90.0),
+    ("platform", "max_speed_mm_s"): (1e-3, 1e6),
+    ("platform", "max_accel_mm_s2"): (1e-3, 1e8),
+    ("platform", "max_jerk_mm_s3"): (1e-3, 1e10),
+    # [base]
+    ("base", "duration_s"): (1e-3, 86400.0),
+    ("base", "ramp_s"): (0.0, 86400.0),
+    ("base", "offset_mm_deg"): (-1e5, 1e5),
+    ("base.sines", "amplitude_mm"): (0.0, 1e5),
+    ("base.sines", "amplitude_m"): (0.0, 100.0),
+    ("base.sines", "amplitude_deg"): (0.0, 360.0),
+    ("base.sines", "amplitude_rad"): (0.0, 2 * math.pi),
+    ("base.sines", "period_s"): (1e-3, 1e6),
+    ("base.sines", "phase_deg"): (-3600.0, 3600.0),
+    ("base", "hs_m"): (1e-6, 100.0),
+    ("base", "tp_s"): (0.01, 1000.0),
+    ("base", "gamma"): (1.0, 20.0),
+    ("base", "heading_deg"): (-3600.0, 3600.0),
+    ("base", "seed"): (0, 2**32 - 1),
+    ("base", "scale"): (1e-3, 1e4),
+    ("base", "n_components"): (1, 5000),
+    ("base.rao", "gain"): (0.0, 1e3),
+    ("base.rao", "natural_period_s"): (1e-3, 1e4),
+    ("base.rao", "damping"): (1e-6, 100.0),
+    ("base.rao", "phase_deg"): (-3600.0, 3600.0),
+    ("base", "time_offset_s"): (0.0, 1e7),
+    ("base", "cutoff_hz"): (1e-3, 1e4),
+    # [reference]
+    ("reference", "pose_mm_deg"): (-1e5, 1e5),
+    ("reference", "cutoff_hz"): (1e-3, 1e4),
+    ("reference", "washout_period_s"): (1e-3, 1e6),
+    # [planner]
+    ("planner", "dt_s"): (1e-4, 1.0),
+    ("planner", "weights"): (0.0, 1e6),
+    ("planner", "jerk_weight_s"): (0.0, 10.0),
+    ("planner", "stroke_margin_mm"): (0.0, 1e4),
+    ("planner", "joint_margin_deg"): (0.0, 45.0),
+    ("planner", "speed_margin"): (0.0, 0.99),
+    ("planner", "accel_margin"): (0.0, 0.99),
+    ("planner", "jerk_margin"): (0.0, 0.99),
+    ("planner", "singularity_margin"): (0.0, 0.99),
+    ("planner", "control_interval_s"): (0.0, 60.0),
+    ("planner", "control_every"): (0, 10000),
+    ("planner", "buffer_s"): (0.0, 3600.0),
+    ("planner", "horizon_s"): (0.0, 86400.0),
+    ("planner", "step_s"): (0.0, 86400.0),
+    ("planner", "max_iter"): (1, 10000),
+    # [smoothing], [export]
+    ("smoothing", "rate_hz"): (1.0, 1e5),
+    ("export", "rate_hz"): (1e-3, 1e5),
+}
+
+#: ranges checked by the loaders themselves (shown in the README like BOUNDS)
+CHECKED_ELSEWHERE: dict[tuple[str, str], str] = {
+    ("platform", "min_conditioning"): "[0, 1)",
+}
+
+#: the most knots (duration / dt + 1) a plan may have: ~1 min of planner time
+MAX_KNOTS = 200_000
+#: the most controller samples a run or `smooth` may create (~1.4 h at 1 kHz, ~2 GB)
+MAX_SAMPLES = 5_000_000
+#: the most wave-component evaluations (samples x n_components) of a sea state
+MAX_WAVE_WORK = 2e9
+#: the homing and parking moves add at most this much time, s (a generous estimate, used
+#: only for the sample cap before smoothing)
+_HOMING_PARKING_S = 60.0
+
+
+def section_of(section: str | None) -> str:
+    """'base.sines #3' -> 'base.sines', 'reference.sines #1' -> 'base.sines',
+    'base.rao.z' -> 'base.rao'."""
+    s = re.sub(r"\s*#\d+$", "", section or "")
+    if s.endswith(".sines"):
+        return "base.sines"
+    if re.match(r"^\w+\.rao\.\w+$", s):
+        return "base.rao"
+    return s
+
+
+def lookup(section: str | None, key: str) -> tuple[float, float] | None:
+    """The range of ``key`` in ``section`` (None: not bounded here)."""
+    return BOUNDS.get((section_of(section), key))
+
+
+def describe(section: str, key: str) -> str:
+    """The range as the README shows it, e.g. ``[0.0001, 1]``; '' when unbounded."""
+    b = lookup(section, key)
+    if b is None:
+        return CHECKED_ELSEWHERE.get((section_of(section), key), "")
+    return f"[{b[0]:g}, {b[1]:g}]"
+
+
+def check(value: float, section: str | None, key: str, source=None, label: str | None = None,
+          unit: str = "") -> None:
+    """Raise :class:`StewartInputError` naming the key if ``value`` is outside its range."""
+    b = lookup(section, key)
+    if b is None:
+        return
+    lo, hi = b
+    if not (lo <= value <= hi):
+        raise input_error(f"{value:g} is out of range: expected a value in [{lo:g}, {hi:g}]"
+                          + (f" {unit}" if unit else ""), source,
+                          key=label or (f"[{section}] {key}" if section else key))
+
+
+def _count(n: float) -> str:
+    return f"{n:,.0f}" if n < 1e12 else f"{n:.3g}"
+
+
+def wave_components(motion) -> int | None:
+    """The number of wave components of a (possibly ramped or scaled) sea state."""
+    for _ in range(8):
+        n = getattr(motion, "n_components", None)
+        if n is not None:
+            return int(n)
+        motion = getattr(motion, "motion", None)
+        if motion is None:
+            return None
+    return None
+
+
+def check_run_size(duration: float, dt: float | None, rate_hz: float | None, source=None,
+                   n_components: int | None = None, key: str = "[base] duration_s") -> None:
+    """Cap the knots (``duration / dt``) and controller samples (``duration * rate_hz``,
+    plus homing and parking) a run creates; the error names ``key`` and the cap."""
+    if dt:
+        knots = duration / dt + 1
+        if knots > MAX_KNOTS:
+            raise input_error(f"{duration:g} s at dt = {dt:g} s makes {_count(knots)} knots, more "
+                              f"than the {MAX_KNOTS:,} a plan may have; shorten the horizon or "
+                              "raise [planner] dt_s", source, key=key)
+    if rate_hz:
+        samples = (duration + _HOMING_PARKING_S) * rate_hz
+        if samples > MAX_SAMPLES:
+            raise input_error(f"{duration:g} s at {rate_hz:g} Hz makes about {_count(samples)} "
+                              f"setpoint samples, more than the {MAX_SAMPLES:,} a run may "
+                              "create; shorten the horizon or lower the rate", source, key=key)
+        if n_components and samples * n_components > MAX_WAVE_WORK:
+            raise input_error(f"{n_components} wave components over {_count(samples)} samples is "
+                              f"more than {MAX_WAVE_WORK:.0e} evaluations; use fewer "
+                              "components or a shorter horizon", source,
+                              key="[base] n_components")
