@@ -481,7 +481,10 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.I
     On any exception the temporary file is removed and ``path`` is untouched.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    except OSError as exc:  # name the file the user asked for, not our temporary name
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
         os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp makes 0600; files are for sharing
         with os.fdopen(fd, mode, **kw) as fh:
@@ -489,6 +492,12 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.I
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        if exc.filename == tmp or exc.filename is None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
+        raise
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
@@ -550,13 +559,13 @@ def write_csv_atomic(path, header: Iterable[str], data: np.ndarray, fmt: str = "
     write_text_atomic(path, buf.getvalue())
 
 
-def check_output_dir(path: str | os.PathLike) -> Path:
+def check_output_dir(path: str | os.PathLike, key: str | None = None) -> Path:
     """Fail early if ``path`` cannot become an output folder; leaves nothing behind.
 
     A missing folder is created and removed again (access bits do not tell, e.g. for
     root or under /proc)."""
     if not str(os.fspath(path)).strip():
-        raise input_error("expected an output folder name, got an empty string")
+        raise input_error("expected an output folder name, got an empty string", key=key)
     p = Path(path)
     if p.exists():
         if not p.is_dir():
@@ -594,11 +603,12 @@ def remove_stale(folder: str | os.PathLike, names) -> None:
             (p / n).unlink()
 
 
-def check_output_file(path: str | os.PathLike, what: str = "the output") -> Path:
+def check_output_file(path: str | os.PathLike, what: str = "the output",
+                      key: str | None = None) -> Path:
     """Fail early if ``path`` cannot be written as a file (it is a folder, or its folder
     is missing or not writable); creates nothing."""
     if not str(os.fspath(path)).strip():
-        raise input_error(f"expected a file name for {what}, got an empty string")
+        raise input_error(f"expected a file name for {what}, got an empty string", key=key)
     p = Path(path)
     if p.is_dir():
         raise input_error(f"is a folder, expected a file name for {what}", p)

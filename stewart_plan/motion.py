@@ -1126,10 +1126,11 @@ def _offset(table, src, section) -> np.ndarray:
 
 def _sines_from_config(entries, src, section) -> list[SineComponent]:
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
-        raise input_error("expected an array of tables [[base.sines]]", src,
+        raise input_error(f"expected an array of tables [[{section}.sines]]", src,
                           key=f"[{section}] sines")
     if not entries:
-        raise input_error("kind 'sines' needs at least one [[base.sines]] entry", src,
+        what = "kind 'path' with sines" if section == "reference" else "kind 'sines'"
+        raise input_error(f"{what} needs at least one [[{section}.sines]] entry", src,
                           key=f"[{section}] sines")
     out = []
     for n, e in enumerate(entries, start=1):

@@ -332,8 +332,10 @@ phase_deg = 90
 
 def test_infeasible_start_is_an_input_error(tmp_path):
     pr = load_problem(write(tmp_path, INFEASIBLE_START))
-    with pytest.raises(StewartInputError, match=r"\[planner\] initial.*infeasible"):
+    # the start is the reference riding the base: the keys named are those the user typed
+    with pytest.raises(StewartInputError, match=r"\[base\]/\[reference\].*infeasible") as e:
         pipeline.plan_problem(pr)
+    assert "[planner] initial:" not in str(e.value)
 
 
 def test_infeasible_start_message_names_the_file(tmp_path):

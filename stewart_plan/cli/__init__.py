@@ -50,6 +50,18 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def platform_arg(path: str | None):
+    """The platform of ``--platform`` (None: the paper's; "" is refused, not ignored)."""
+    from ..errors import input_error
+    from ..geometry import Platform
+    if path is None:
+        return Platform.paper()
+    if not path.strip():
+        raise input_error("expected a platform file name, got an empty string",
+                          key="--platform")
+    return Platform.from_toml(path)
+
+
 def load_problem_arg(path: str | None, duration: float | None):
     """The problem of a ``plan``/``run`` command line (None: the built-in default),
     shortened to ``--duration`` seconds when given."""

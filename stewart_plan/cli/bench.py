@@ -38,6 +38,6 @@ def run(args) -> int:
     print(format_table(results), end="")
     if args.quick:
         print("(--quick: tiny sizes, timings are not meaningful)")
-    if args.json:
+    if args.json is not None:
         write_json_atomic(args.json, {"quick": bool(args.quick), "results": results})
     return 0

@@ -19,6 +19,9 @@ from ..files import check_output_dir, check_output_file, staged_output, write_js
 from ..geometry import JOINT_MODELS, Platform
 
 
+from . import platform_arg  # noqa: E402
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "check", help="verify a motion (poses or leg setpoints) against every limit",
@@ -39,27 +42,27 @@ def register(subparsers) -> None:
 
 def _check_destinations(args) -> None:
     """Refuse unusable output paths before doing any work (and before writing anything)."""
-    if args.json:
-        check_output_file(args.json, "the JSON report")
-    if args.outdir:
-        check_output_dir(args.outdir)
+    if args.json is not None:
+        check_output_file(args.json, "the JSON report", key="--json")
+    if args.outdir is not None:
+        check_output_dir(args.outdir, key="-o/--outdir")
 
 
 def run(args) -> int:
     from ..feasibility import check_csv
 
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    platform = platform_arg(args.platform)
     if args.joint_model:
         platform = platform.with_joint_model(args.joint_model)
     _check_destinations(args)
     report = check_csv(args.motion, platform)
     print(report.table())
-    if args.outdir:
+    if args.outdir is not None:
         from ..plots.legs import plot_leg_quantities
         with staged_output(args.outdir) as stage:  # never a mix of two runs
             files = plot_leg_quantities(report, stage.path)
         print(f"wrote {len(files)} plots to {args.outdir}")
-    if args.json:
+    if args.json is not None:
         write_json_atomic(args.json, report.to_dict())
         print(f"wrote {args.json}")
     return 0 if report.feasible else 1

@@ -8,6 +8,9 @@ from ..errors import input_error
 from ..geometry import Platform
 
 
+from . import platform_arg  # noqa: E402
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "codegen", help="write C code of the platform's inverse kinematics",
@@ -25,7 +28,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    platform = platform_arg(args.platform)
     from ..files import check_output_dir, staged_output
     if not args.output.strip():
         raise input_error("expected a folder name, got an empty string", key="-o/--output")

@@ -24,7 +24,7 @@ def run(args) -> int:
     from ..pipeline import plan_problem, summary_text, write_plan
     from . import load_problem_arg
     problem = load_problem_arg(args.problem, args.duration)
-    check_output_dir(args.out)
+    check_output_dir(args.out, key="-o/--out")
     result = plan_problem(problem, with_baseline=not args.no_baseline,
                           progress=not args.quiet)
     with staged_output(args.out, args.stale_outputs) as stage:  # never a mix of two runs

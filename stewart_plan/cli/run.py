@@ -28,7 +28,7 @@ def run(args) -> int:
     from ..pipeline import run_problem, summary_text
     from . import load_problem_arg
     problem = load_problem_arg(args.problem, args.duration)
-    check_output_dir(args.out)
+    check_output_dir(args.out, key="-o/--out")
     res = run_problem(problem, args.out, allow_violations=args.allow_violations,
                       figures=not args.no_figures, progress=not args.quiet)
     if not args.quiet:

@@ -8,6 +8,9 @@ every limit kept; 1: a limit is broken (export refused unless --allow-violations
 from __future__ import annotations
 
 
+from . import platform_arg  # noqa: E402
+
+
 def register(sub) -> None:
     p = sub.add_parser("smooth", help="ruckig setpoints from a plan.csv, checked and exported",
                        description=__doc__)
@@ -34,7 +37,7 @@ def run(args) -> int:
     from ..files import check_output_dir, staged_output
     from ..geometry import Platform
     from ..pipeline import smooth_plan_file
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    platform = platform_arg(args.platform)
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     bad = [f for f in formats if f not in ("csv", "json", "npz", "h")]
     if bad or not formats:
@@ -44,7 +47,7 @@ def run(args) -> int:
     check(args.rate_hz, "smoothing", "rate_hz", label="--rate-hz", unit="Hz")
     if args.export_rate_hz is not None:
         check(args.export_rate_hz, "export", "rate_hz", label="--export-rate-hz", unit="Hz")
-    check_output_dir(args.out)
+    check_output_dir(args.out, key="-o/--out")
     with staged_output(args.out, args.stale_outputs) as stage:  # never a mix of two runs
         res = smooth_plan_file(args.plan, platform, stage.path, rate_hz=args.rate_hz,
                                export_rate_hz=args.export_rate_hz, units=args.units,

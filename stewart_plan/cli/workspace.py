@@ -12,10 +12,15 @@ any work, so bad input leaves no partial output.
 """
 from __future__ import annotations
 
+import math
+
 
 from ..errors import input_error
 from ..files import check_output_dir, check_output_file, staged_output, write_json_atomic
 from ..geometry import Platform
+
+
+from . import platform_arg  # noqa: E402
 
 
 def register(subparsers) -> None:
@@ -37,10 +42,10 @@ def register(subparsers) -> None:
 
 
 def _check_destinations(args) -> None:
-    if args.json:
-        check_output_file(args.json, "workspace.json")
-    if args.outdir:
-        check_output_dir(args.outdir)
+    if args.json is not None:
+        check_output_file(args.json, "workspace.json", key="--json")
+    if args.outdir is not None:
+        check_output_dir(args.outdir, key="-o/--outdir")
 
 
 def _heights(text: str | None) -> list[float] | None:
@@ -52,8 +57,9 @@ def _heights(text: str | None) -> list[float] | None:
     except ValueError:
         raise input_error(f"expected comma-separated numbers, got '{text}'",
                           key="--heights-mm") from None
-    if not zs or any(not (z == z) or z <= 0 for z in zs):
-        raise input_error(f"expected positive heights in mm, got '{text}'", key="--heights-mm")
+    if not zs or any(not math.isfinite(z) or z <= 0 or z > 1e5 for z in zs):
+        raise input_error(f"expected positive finite heights in mm (at most 1e5), got '{text}'",
+                          key="--heights-mm")
     return [z * 1e-3 for z in zs]
 
 
@@ -61,18 +67,18 @@ def run(args) -> int:
     from ..kinematics import Kinematics
     from ..workspace import format_report, workspace_report
 
-    platform = Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    platform = platform_arg(args.platform)
     _check_destinations(args)
     heights = _heights(args.heights_mm)
     kin = Kinematics(platform)
     report = workspace_report(kin)
     print(format_report(report))
-    if args.outdir:
+    if args.outdir is not None:
         from ..plots.workspace import save_workspace_plots
         with staged_output(args.outdir) as stage:  # never a mix of two runs
             files = save_workspace_plots(kin, stage.path, report, heights=heights)
         print(f"wrote {len(files)} plots to {args.outdir}")
-    if args.json:
+    if args.json is not None:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json}")
     return 0

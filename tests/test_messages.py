@@ -1,0 +1,87 @@
+"""Issue 10, item 4: messages name what the user typed."""
+import pytest
+
+from stewart_plan.cli import main
+
+
+def err_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+def run_plan(tmp_path, text):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    return main(["plan", str(f), "-o", str(tmp_path / "o"), "--quiet"])
+
+
+def test_infeasible_start_names_base_reference_and_the_limit(tmp_path, capsys):
+    assert run_plan(tmp_path, "[platform]\nmax_speed_mm_s = 1\n[base]\nkind = 'sines'\n"
+                    "duration_s = 1\n[[base.sines]]\ndof = 'z'\namplitude_mm = 20\n"
+                    "period_s = 2\n") == 2
+    err = err_line(capsys)
+    assert "[base]/[reference]" in err and "max_speed_mm_s" in err
+    assert "[planner] initial:" not in err
+
+
+def test_offset_out_of_the_workspace_names_the_stroke(tmp_path, capsys):
+    assert run_plan(tmp_path, "[base]\nkind = 'rest'\nduration_s = 1\n"
+                    "offset_mm_deg = [0, 0, 200, 0, 0, 0]\n") == 2
+    err = err_line(capsys)
+    assert "[base]/[reference]" in err and "stroke_mm" in err
+
+
+@pytest.mark.parametrize("body,expect", [
+    ("sines = 5", "[[reference.sines]]"),
+    ("sines = []", "[[reference.sines]]"),
+    ("[[reference.sines]]\ndof = 'q'", "[reference.sines #1] dof"),
+])
+def test_reference_sines_errors_name_reference(tmp_path, capsys, body, expect):
+    assert run_plan(tmp_path, f"[base]\nduration_s = 1\n[reference]\nkind = 'path'\n"
+                              f"{body}\n") == 2
+    err = err_line(capsys)
+    assert expect in err and "base.sines" not in err
+
+
+def test_tiny_period_is_refused_at_its_key(tmp_path, capsys):
+    assert run_plan(tmp_path, "[base]\nkind = 'sines'\nduration_s = 1\n[[base.sines]]\n"
+                              "dof = 'z'\namplitude_mm = 3\nperiod_s = 1e-300\n") == 2
+    assert "[base.sines #1] period_s" in err_line(capsys)
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "-5", "1e300"])
+def test_workspace_heights_name_the_option(capsys, value):
+    assert main(["workspace", "--heights-mm", value]) == 2
+    err = err_line(capsys)
+    assert "--heights-mm" in err and "row 0" not in err
+
+
+def test_json_into_proc_names_the_file(tmp_path, capsys):
+    motion = tmp_path / "m.csv"
+    motion.write_text("t_s,D1_mm,D2_mm,D3_mm,D4_mm,D5_mm,D6_mm\n"
+                      + "".join(f"{0.01 * i},75,75,75,75,75,75\n" for i in range(10)))
+    rc = main(["check", str(motion), "--json", "/proc/x"])
+    assert rc in (1, 2)
+    err = err_line(capsys)
+    assert "/proc/x" in err and ".tmp" not in err
+
+
+@pytest.mark.parametrize("argv,key", [
+    (["codegen", "-o", ""], "-o/--output"),
+    (["check", "M", "--json", ""], "--json"),
+    (["check", "M", "-o", ""], "-o/--outdir"),
+    (["check", "M", "--platform", ""], "--platform"),
+    (["workspace", "--json", ""], "--json"),
+    (["run", "-o", ""], "-o/--out"),
+    (["plan", "P", "-o", " "], "-o/--out"),
+])
+def test_empty_names_are_refused(tmp_path, capsys, argv, key):
+    m = tmp_path / "m.csv"
+    m.write_text("t_s,D1_mm,D2_mm,D3_mm,D4_mm,D5_mm,D6_mm\n0,75,75,75,75,75,75\n"
+                 "0.01,75,75,75,75,75,75\n")
+    p = tmp_path / "p.toml"
+    p.write_text("[base]\nduration_s = 0.5\n")
+    argv = [{"M": str(m), "P": str(p)}.get(a, a) for a in argv]
+    assert main(argv) == 2
+    assert key in err_line(capsys)
