@@ -95,8 +95,16 @@ class Platform:
 
     # ------------------------------------------------------------------ construction
     def __post_init__(self):
-        object.__setattr__(self, "anchors_upper", tuple(float(a) for a in self.anchors_upper))
-        object.__setattr__(self, "anchors_lower", tuple(float(a) for a in self.anchors_lower))
+        for key in ("anchors_upper", "anchors_lower"):
+            a = getattr(self, key)
+            try:
+                if isinstance(a, (str, bytes)):
+                    raise TypeError
+                vals = tuple(float(x) for x in a)
+            except (TypeError, ValueError):
+                raise input_error(f"expected 6 anchor angles in rad, got {a!r:.60}",
+                                  key=key) from None
+            object.__setattr__(self, key, vals)
         self.validate()
 
     @classmethod
@@ -118,7 +126,12 @@ class Platform:
             v = getattr(self, key)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 bad(key, f"must be a positive finite number, got {v!r}")
-        if not (0 <= self.min_conditioning < 1):
+        if not isinstance(self.name, str) or len(self.name) > 200:
+            bad("name", f"expected a string of at most 200 characters, got {self.name!r:.60}")
+        if not isinstance(self.joint_model, str):
+            bad("joint_model", f"expected a string, got {self.joint_model!r:.40}")
+        mc = self.min_conditioning
+        if isinstance(mc, bool) or not isinstance(mc, (int, float)) or not (0 <= mc < 1):
             bad("min_conditioning", f"must be in [0, 1), got {self.min_conditioning!r}")
         for key in ("anchors_upper", "anchors_lower"):
             a = getattr(self, key)

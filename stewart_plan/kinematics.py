@@ -15,6 +15,7 @@ Conventions (DESIGN.md §2): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI 
 """
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -196,11 +197,21 @@ class LegStates:
     conditioning: np.ndarray | None = None
 
 
+#: the largest |value| a pose, rate or length may hold (m, rad, m/s ...): far beyond any
+#: platform, and small enough that no leg length overflows to inf
+MAX_POSE_VALUE = 1e6
+
+
 def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
     """Validate a (6,) or (N, 6) pose array; returns (N, 6) float64 C-contiguous."""
+    if a is None:
+        raise input_error("expected numbers of shape (6,) or (N, 6), got None", key=name)
+    if isinstance(a, (str, bytes)) or np.iscomplexobj(a):
+        raise input_error(f"expected real numbers of shape (6,) or (N, 6), got "
+                          f"{type(a).__name__}", key=name)
     try:
         arr = np.asarray(a, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise input_error(f"expected numbers of shape (6,) or (N, 6)", key=name) from None
     if arr.ndim == 1:
         arr = arr[None, :]
@@ -211,6 +222,11 @@ def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         k = int(np.nonzero(~np.all(np.isfinite(arr), axis=1))[0][0])
         raise input_error(f"row {k} holds NaN or inf", key=name)
+    big = np.abs(arr) > MAX_POSE_VALUE
+    if big.any():
+        k, j = map(int, np.argwhere(big)[0])
+        raise input_error(f"row {k}, column {j}: {arr[k, j]:.3g} is out of range (|value| "
+                          f"<= {MAX_POSE_VALUE:g} in SI units)", key=name)
     if n is not None and arr.shape[0] not in (1, n):
         raise input_error(f"has {arr.shape[0]} rows, expected 1 or {n}", key=name)
     if n is not None and arr.shape[0] == 1 and n > 1:
@@ -232,7 +248,11 @@ class Kinematics:
     """
 
     def __init__(self, platform: Platform, mode: str = "auto"):
-        if mode not in ("auto", "compiled", "map", "jit"):
+        if not isinstance(platform, Platform):
+            raise TypeError(f"Kinematics(platform): expected a Platform, got "
+                            f"{type(platform).__name__} {platform!r:.40}; e.g. "
+                            "Kinematics(Platform.paper())")
+        if not isinstance(mode, str) or mode not in ("auto", "compiled", "map", "jit"):
             raise input_error(f"'{mode}' is not one of auto, compiled, map, jit", key="mode")
         self.platform = platform
         qU = ca.SX.sym("q_upper", 6)
@@ -351,6 +371,9 @@ class Kinematics:
         """
         inputs = (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
         names = ("upper", "lower", "upper_rate", "lower_rate", "upper_acc", "lower_acc")
+        if upper is None:
+            raise input_error("expected the upper pose(s), shape (6,) or (N, 6), got None",
+                              key="upper")
         single = all(a is None or np.ndim(a) == 1 for a in inputs)
         n = max(_as_poses(a, nm).shape[0] for a, nm in zip(inputs, names) if a is not None)
         arrs = [_as_poses(np.zeros(6) if a is None else a, nm, n)
@@ -369,6 +392,9 @@ class Kinematics:
     def conditioning_of(self, jacobian_upper: np.ndarray) -> np.ndarray:
         """Inverse condition number of J_U with rotations scaled by the upper radius."""
         J = np.array(jacobian_upper, dtype=float, copy=True)
+        if J.ndim < 2 or J.shape[-2:] != (6, 6):
+            raise input_error(f"expected (..., 6, 6) Jacobians, got shape {J.shape}",
+                              key="jacobian_upper")
         J[..., 3:] /= self.platform.radius_upper
         s = np.linalg.svd(J, compute_uv=False)
         with np.errstate(invalid="ignore", divide="ignore"):  # degenerate poses give NaN
@@ -382,6 +408,10 @@ class Kinematics:
         ``guess`` (6,)/(N, 6) defaults to the home pose on the moving base.  Raises
         :class:`SolverError` naming the first sample whose residual exceeds ``tol`` m.
         """
+        if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)) \
+                or not math.isfinite(tol) or tol <= 0:
+            raise input_error(f"expected a positive finite tolerance in m, got {tol!r}",
+                              key="tol")
         single = np.ndim(length) == 1
         L = _as_poses(length, "length")
         n = L.shape[0]
@@ -393,6 +423,10 @@ class Kinematics:
             g = _as_poses(guess, "guess", n)
         if np.any(L <= 0):
             raise input_error("leg lengths must be positive", key="length")
+        reach = 100 * (self.platform.min_length + self.platform.stroke)
+        if np.any(L > reach):  # Newton would overflow on such lengths, not just fail
+            raise input_error(f"leg lengths must be at most {reach:g} m (100 times the "
+                              "longest leg)", key="length")
         p = np.hstack([L, qB])
         if n not in self._fk_maps:
             self._fk_maps[n] = self._fk.map(n)

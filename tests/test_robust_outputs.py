@@ -62,13 +62,15 @@ def test_json_is_strict(tmp_path):
     assert json.loads(text) == {"a": "nan", "b": ["inf", 1.0], "c": "-inf"}
 
 
-def test_nan_quantity_counts_as_violated(kin):
+def test_overflowing_pose_is_refused(kin):
+    """A pose whose lengths would overflow (inf lengths, NaN conditioning) is bad input,
+    not a silently infeasible motion (issue 10)."""
     from stewart_plan.feasibility import check_poses
     t = np.arange(10) * 0.01
     upper = np.tile(kin.platform.home_pose(), (10, 1))
-    upper[5, 2] = 1e300        # degenerate: lengths overflow, conditioning NaN
-    rep = check_poses(kin, t, upper)
-    assert not rep.feasible
+    upper[5, 2] = 1e300
+    with pytest.raises(StewartInputError, match="row 5.*out of range"):
+        check_poses(kin, t, upper)
 
 
 def test_csv_with_excel_bom(tmp_path):

@@ -1,0 +1,40 @@
+"""Issue 10, item 5: misuse of the Python API raises StewartInputError (or TypeError with
+a clear message), never a bare AttributeError, LinAlgError or numpy ValueError."""
+import numpy as np
+import pytest
+
+from stewart_plan import Kinematics, Platform
+from stewart_plan.errors import StewartInputError
+
+HOME = Platform.paper().home_pose()
+
+
+@pytest.mark.parametrize("call,exc,match", [
+    (lambda k: Kinematics("paper"), TypeError, "expected a Platform"),
+    (lambda k: Kinematics(None), TypeError, "expected a Platform"),
+    (lambda k: Kinematics(Platform.paper(), mode=5), StewartInputError, "mode"),
+    (lambda k: k.inverse(None), StewartInputError, "upper.*None"),
+    (lambda k: k.inverse(np.full(6, 1e200)), StewartInputError, "out of range"),
+    (lambda k: k.legs(np.full(6, 1e200)), StewartInputError, "out of range"),
+    (lambda k: k.inverse(HOME, upper_rate=np.full(6, 1e300)), StewartInputError, "upper_rate"),
+    (lambda k: k.inverse(["a"] * 6), StewartInputError, "upper"),
+    (lambda k: k.inverse("123456"), StewartInputError, "upper"),
+    (lambda k: k.inverse(HOME + 1j), StewartInputError, "real"),
+    (lambda k: k.inverse([]), StewartInputError, "upper"),
+    (lambda k: k.forward(np.full(6, 0.5), tol=float("nan")), StewartInputError, "tol"),
+    (lambda k: k.forward(np.full(6, 0.5), tol="x"), StewartInputError, "tol"),
+    (lambda k: k.forward(np.full(6, 0.5), tol=-1), StewartInputError, "tol"),
+    (lambda k: k.forward(np.full(6, 1e200)), StewartInputError, "length"),
+    (lambda k: k.forward(np.full(6, 1e5)), StewartInputError, "length"),
+    (lambda k: k.forward(None), StewartInputError, "length"),
+    (lambda k: k.conditioning_of(None), StewartInputError, "jacobian_upper"),
+    (lambda k: Platform.paper(anchors_upper=None), StewartInputError, "anchors_upper"),
+    (lambda k: Platform.paper(anchors_upper="abcdef"), StewartInputError, "anchors_upper"),
+    (lambda k: Platform.paper(radius_upper="x"), StewartInputError, "radius_upper"),
+    (lambda k: Platform.paper(min_conditioning="x"), StewartInputError, "min_conditioning"),
+    (lambda k: Platform.paper(name=3), StewartInputError, "name"),
+])
+def test_misuse_is_a_clear_error(kin, call, exc, match):
+    with pytest.raises(exc, match=match) as e:
+        call(kin)
+    assert "\n" not in str(e.value)
