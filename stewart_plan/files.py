@@ -304,15 +304,23 @@ def knot_period(t, key: str = "t") -> float:
     return float(dt)
 
 
+def float_array(a, key: str, what: str = "numbers", source=None) -> np.ndarray:
+    """``a`` as a float64 array, or a :class:`StewartInputError` naming ``key``: for None,
+    strings, complex numbers and anything numpy cannot convert (the API's misuse guard)."""
+    if a is None or isinstance(a, (str, bytes)) or np.iscomplexobj(a):
+        raise input_error(f"expected {what}, got {type(a).__name__} {a!r:.40}", source, key=key)
+    try:
+        return np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise input_error(f"expected {what}", source, key=key) from None
+
+
 def series6(a, n: int, key: str, source=None, row_name: str = "row") -> np.ndarray:
     """Validate one (n, 6) finite float array (poses, rates, leg states) of a time series.
 
     Errors name ``key`` and, for NaN/inf, the first bad ``row_name`` (e.g. "knot 3").
     Returns it C-contiguous."""
-    try:
-        arr = np.asarray(a, dtype=float)
-    except (TypeError, ValueError):
-        raise input_error(f"expected numbers of shape ({n}, 6)", source, key=key) from None
+    arr = float_array(a, key, f"numbers of shape ({n}, 6)", source)
     if arr.shape != (n, 6):
         raise input_error(f"expected shape ({n}, 6) (one row per time), got {arr.shape}",
                           source, key=key)
@@ -767,6 +775,9 @@ def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
         finally:
             os.close(fd)
     manifest = json.dumps({"files": new, "written_by": "stewart_plan"}, indent=2) + "\n"
+    # the new manifest is written (and made durable) in the stage first: the commit
+    # itself only renames and unlinks, which a full disk cannot stop half-way
+    write_text_atomic(stage / MANIFEST, manifest)
     with _commit_guard(final) as dirfd:
         old = read_manifest(final) or []
         present = [p.name for p in final.iterdir() if p.is_file()]
@@ -782,6 +793,6 @@ def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
         for n in sorted(stale):
             with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
                 (final / n).unlink()
-        write_text_atomic(final / MANIFEST, manifest)
+        os.replace(stage / MANIFEST, final / MANIFEST)
         with contextlib.suppress(OSError):
             os.fsync(dirfd)

@@ -391,7 +391,9 @@ class Kinematics:
 
     def conditioning_of(self, jacobian_upper: np.ndarray) -> np.ndarray:
         """Inverse condition number of J_U with rotations scaled by the upper radius."""
-        J = np.array(jacobian_upper, dtype=float, copy=True)
+        from .files import float_array
+        J = np.array(float_array(jacobian_upper, "jacobian_upper", "(..., 6, 6) Jacobians"),
+                     copy=True)
         if J.ndim < 2 or J.shape[-2:] != (6, 6):
             raise input_error(f"expected (..., 6, 6) Jacobians, got shape {J.shape}",
                               key="jacobian_upper")

@@ -61,7 +61,7 @@ __all__ = [
 
 def _times(t, name: str = "t") -> np.ndarray:
     """Times as a strictly increasing finite (N,) float array (a scalar gives (1,))."""
-    t = np.atleast_1d(np.asarray(t, dtype=float))
+    t = np.atleast_1d(files.float_array(t, name, "an array of times in s"))
     if t.ndim != 1 or t.size == 0:
         raise input_error(f"expected a non-empty 1-D array of times in s, got shape {t.shape}",
                           key=name)

@@ -29,3 +29,32 @@ def kin() -> Kinematics:
 def rng() -> np.random.Generator:
     """A fresh generator with a fixed seed, so failures reproduce."""
     return np.random.default_rng(20240611)
+
+
+# --------------------------------------------------------------------------- hypothesis
+# The fuzz suite (tests/test_fuzz.py) and the property tests run a fixed-seed subset by
+# default ("ci": derandomized, no example database, so every run is the same few hundred
+# cases).  HYPOTHESIS_PROFILE=long runs 20 times as many random cases per test.
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+settings.register_profile("ci", derandomize=True, database=None, deadline=None,
+                          print_blob=True,
+                          suppress_health_check=[HealthCheck.too_slow,
+                                                 HealthCheck.filter_too_much,
+                                                 HealthCheck.data_too_large])
+settings.register_profile("long", derandomize=False, database=None, deadline=None,
+                          print_blob=True,
+                          suppress_health_check=[HealthCheck.too_slow,
+                                                 HealthCheck.filter_too_much,
+                                                 HealthCheck.data_too_large])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+#: multiplier of the number of fuzz cases per test (1 in "ci", 20 in "long")
+FUZZ_SCALE = 20 if os.environ.get("HYPOTHESIS_PROFILE") == "long" else 1
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Print the fuzz figures (cases and exit codes per category) when the fuzz ran."""
+    import sys
+    harness = sys.modules.get("fuzz_harness")
+    if harness is not None and harness.COUNTS:
+        terminalreporter.write_line(harness.summary())

@@ -33,6 +33,10 @@ HOME = Platform.paper().home_pose()
     (lambda k: Platform.paper(radius_upper="x"), StewartInputError, "radius_upper"),
     (lambda k: Platform.paper(min_conditioning="x"), StewartInputError, "min_conditioning"),
     (lambda k: Platform.paper(name=3), StewartInputError, "name"),
+    # found by the fuzz suite (tests/test_fuzz.py::test_fuzz_api_arguments)
+    (lambda k: k.conditioning_of("abc"), StewartInputError, "jacobian_upper"),
+    (lambda k: __import__("stewart_plan.motion", fromlist=["Sines"]).Sines(
+        [("z", 0.01, 2.0)]).evaluate("abc"), StewartInputError, "t"),
 ])
 def test_misuse_is_a_clear_error(kin, call, exc, match):
     with pytest.raises(exc, match=match) as e:

@@ -137,7 +137,18 @@ def _main(argv: list[str] | None) -> int:
 
 
 def entry() -> None:
-    sys.exit(main())
+    """The console script: SIGTERM unwinds like Ctrl-C from the first instant."""
+    import signal
+    try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+        code = main()
+    except KeyboardInterrupt:  # before main() could report it (e.g. during the imports)
+        print("stewart-plan: interrupted", file=sys.stderr)
+        code = 130
+    except Terminated:
+        print("stewart-plan: terminated", file=sys.stderr)
+        code = 143
+    sys.exit(code)
 
 
 if __name__ == "__main__":

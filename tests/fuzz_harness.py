@@ -1,0 +1,212 @@
+"""The fuzz suite's harness: run one command in-process under a time limit and check the
+invariants of issue 10.
+
+Invariants of every case:
+
+* the exit code is 0, 1 or 2 (130/143 for signals, in the subprocess tests);
+* nothing escapes ``main`` (no traceback), and on exit 2 stderr is exactly one line;
+* no case takes longer than :data:`CASE_TIMEOUT_S` (an alarm turns a hang into a failure);
+* every output folder is either exactly as before the case or holds one complete new
+  run: its ``manifest.json`` lists files that all exist, the previous run's files that
+  the new run did not write are gone, and no stage folder or ``.tmp`` file is left.
+
+:func:`run_case` keeps the case's inputs when an invariant fails (the assertion says
+where), so that the input can be added to the catalogue in ``tests/data/fuzz/``.
+"""
+from __future__ import annotations
+
+import collections
+import contextlib
+import io
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+from stewart_plan.cli import main
+
+#: wall-clock bound of one case, s
+CASE_TIMEOUT_S = 60.0
+#: cases run per category in this session (printed in the pytest summary)
+COUNTS: collections.Counter = collections.Counter()
+#: exit codes per category
+CODES: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+FOUND_DIR = Path(tempfile.gettempdir()) / "stewart_plan_fuzz_found"
+
+
+class Hang(BaseException):
+    """A case ran longer than its time limit (a BaseException: no `except Exception` in
+    the code under test may swallow it)."""
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float):
+    def on_alarm(signum, frame):
+        raise Hang(f"the case ran longer than {seconds:g} s")
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def snapshot(folder: Path) -> dict | None:
+    """{name: bytes} of the files of ``folder`` (None when it does not exist)."""
+    if not folder.exists():
+        return None
+    return {p.name: (p.read_bytes() if p.is_file() else None) for p in sorted(folder.iterdir())}
+
+
+def previous_run(folder: Path) -> dict:
+    """Fill ``folder`` with a complete fake previous run (manifest included)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {"plan.csv": b"old plan\n", "report.json": b"{}\n", "setpoints.h": b"/* old */\n",
+             "base.png": b"old png"}
+    for n, b in files.items():
+        (folder / n).write_bytes(b)
+    (folder / "manifest.json").write_text(json.dumps({"files": sorted(files)}))
+    (folder / "user_notes.txt").write_text("the user's own file")
+    return snapshot(folder)
+
+
+def check_folder(folder: Path, before: dict | None, rc: int) -> None:
+    after = snapshot(folder)
+    if after == before:
+        return
+    assert after is not None, f"{folder}: the previous output folder disappeared"
+    stray = [n for n in after if n.startswith(".stewart-plan-stage-") or n.endswith(".tmp")]
+    assert not stray, f"{folder}: left behind {stray}"
+    assert rc in (0, 1), f"{folder}: exit {rc} but the folder changed"
+    assert "manifest.json" in after, f"{folder}: changed, but holds no manifest.json"
+    listed = json.loads(after["manifest.json"])["files"]
+    missing = [n for n in listed if n not in after]
+    assert not missing, f"{folder}: the manifest lists missing files {missing}"
+    if before:
+        old = json.loads(before["manifest.json"])["files"] if "manifest.json" in before else []
+        stale = [n for n in old if n not in listed and n in after]
+        assert not stale, f"{folder}: stale files of the previous run survived: {stale}"
+        if "user_notes.txt" in before:
+            assert after.get("user_notes.txt") == before["user_notes.txt"], \
+                f"{folder}: the user's own file was touched"
+
+
+def run_case(category: str, argv: list[str], outdirs: list[Path] = (), inputs: dict | None = None,
+             timeout: float = CASE_TIMEOUT_S, allowed=(0, 1, 2)) -> tuple[int, str]:
+    """Run ``stewart-plan ARGV`` in-process and check the invariants; returns (rc, stderr).
+
+    ``inputs`` ({name: text or bytes}) are saved under FOUND_DIR when a check fails."""
+    COUNTS[category] += 1
+    befores = [snapshot(Path(d)) for d in outdirs]
+    err = io.StringIO()
+    out = io.StringIO()
+    rc = None
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out), \
+                warnings.catch_warnings():
+            warnings.simplefilter("ignore")    # warnings are not the one-line message
+            with time_limit(timeout):
+                rc = main(argv)
+        text = err.getvalue()
+        assert rc in allowed, f"exit code {rc!r}"
+        assert "Traceback" not in text, "traceback in stderr"
+        if rc == 2:
+            lines = [ln for ln in text.splitlines() if ln.strip()]
+            assert len(lines) == 1, f"exit 2 with {len(lines)} lines of stderr"
+        for d, b in zip(outdirs, befores):
+            check_folder(Path(d), b, rc)
+    except BaseException as exc:
+        where = _keep(category, argv, inputs)
+        raise AssertionError(f"fuzz case failed ({category}: {type(exc).__name__}: {exc}); "
+                             f"argv {argv}; stderr {err.getvalue()[-800:]!r}; inputs kept in "
+                             f"{where}") from exc
+    CODES[category][rc] += 1
+    if os.environ.get("FUZZ_VERBOSE"):  # see what the cases get to
+        print(f"[{category}] {rc} {err.getvalue().strip()[:300]}", file=sys.__stderr__)
+    return rc, err.getvalue()
+
+
+def _keep(category: str, argv, inputs) -> Path:
+    FOUND_DIR.mkdir(parents=True, exist_ok=True)
+    d = Path(tempfile.mkdtemp(prefix=category + "-", dir=FOUND_DIR))
+    (d / "argv.json").write_text(json.dumps([str(a) for a in argv]))
+    for name, data in (inputs or {}).items():
+        p = d / name
+        if isinstance(data, bytes):
+            p.write_bytes(data)
+        else:
+            p.write_text(str(data), encoding="utf-8")
+    return d
+
+
+@contextlib.contextmanager
+def case_dir():
+    """A fresh temporary folder per case (hypothesis examples cannot use tmp_path)."""
+    d = Path(tempfile.mkdtemp(prefix="sp_fuzz_"))
+    try:
+        yield d
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- TOML writing
+
+def toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):  # a TOML basic string: no surrogate escapes, DEL escaped
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{json.dumps(k)} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(type(v))
+
+
+def toml_dumps(doc: dict) -> str:
+    """A small TOML writer for nested dicts; lists of dicts become arrays of tables."""
+    lines: list[str] = []
+
+    def table(prefix: str, d: dict):
+        simple = {k: v for k, v in d.items()
+                  if not isinstance(v, dict) and not (isinstance(v, list) and v
+                                                      and all(isinstance(x, dict) for x in v))}
+        if prefix:
+            lines.append(f"[{prefix}]")
+        for k, v in simple.items():
+            lines.append(f"{json.dumps(k)} = {toml_value(v)}")
+        for k, v in d.items():
+            name = f"{prefix}.{json.dumps(k)}" if prefix else json.dumps(k)
+            if isinstance(v, dict):
+                table(name, v)
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                for x in v:
+                    lines.append(f"[[{name}]]")
+                    for kk, vv in x.items():
+                        lines.append(f"{json.dumps(kk)} = {toml_value(vv)}")
+    table("", doc)
+    return "\n".join(lines) + "\n"
+
+
+def summary() -> str:
+    rows = [f"  {c:<18} {n:>5} cases   exit codes {dict(sorted(CODES[c].items()))}"
+            for c, n in sorted(COUNTS.items())]
+    return "\n".join(["fuzz cases run:"] + rows + [f"  {'total':<18} {sum(COUNTS.values()):>5}"])
+
+
+def env_without_cache_clutter(cache: Path) -> dict:
+    return dict(os.environ, STEWART_PLAN_CACHE=str(cache))
