@@ -70,15 +70,19 @@ def value(good):
     reach every code path); sometimes an out-of-range number or a wrong type."""
     # (hypothesis biases integers to their bounds, so the choice is a sampled list with the
     # good value first, which is what it leans to)
-    return st.randoms(use_true_random=True).flatmap(
+    return seeded.flatmap(
         lambda r: (lambda u: good if u > 0.06 else bad_number if u > 0.03 else wrong_type)(
             r.random()))
 
 
+#: a random.Random seeded by hypothesis: uniform (hypothesis leans its own integers and
+#: sampled lists to their ends), and the same in every derandomized run
+seeded = st.integers(0, 2**32 - 1).map(random.Random)
+
+
 def rarely(draw, k: int) -> bool:
-    """True about once in k + 1 draws.  (A random.Random from hypothesis: its integers and
-    sampled lists lean to their ends, far too often for a rare event.)"""
-    return draw(st.randoms(use_true_random=True)).random() < 1 / (k + 1)
+    """True about once in k + 1 draws."""
+    return draw(seeded).random() < 1 / (k + 1)
 
 
 def optional_keys(**strategies):
@@ -280,8 +284,9 @@ def csv_text(draw, pool=POSE_COLS + LEG_COLS, well_formed=WELL_FORMED, base=Fals
     if draw(st.booleans()):   # a file of the right shape, damaged a little below
         cols = list(draw(st.sampled_from(well_formed)))
     else:
-        cols = draw(st.lists(st.sampled_from(pool + ["junk", "", "1.5"]), min_size=1,
-                             max_size=10, unique=True))
+        cols = draw(st.lists(st.sampled_from(pool), min_size=1, max_size=10, unique=True))
+    if rarely(draw, 6):                      # a column the readers must refuse
+        cols.insert(draw(st.integers(0, len(cols))), draw(st.sampled_from(["junk", "", "1.5"])))
     if not rarely(draw, 4):
         cols = ["t_s"] + [c for c in cols if c != "t_s"]
     nrows = draw(st.sampled_from(list(range(5, 15)) * 3 + list(range(5))))
