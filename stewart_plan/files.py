@@ -589,7 +589,12 @@ def check_output_dir(path: str | os.PathLike, key: str | None = None) -> Path:
             missing.append(q)
             q = q.parent
         for d in reversed(missing):
-            d.mkdir()
+            try:
+                d.mkdir()
+            except FileExistsError:  # made meanwhile by a concurrent run: not ours
+                if not d.is_dir():
+                    raise
+                continue
             created.append(d)
     except OSError as exc:
         raise input_error(f"cannot create output folder ({exc.strerror or exc})", p) from None
@@ -693,22 +698,24 @@ def staged_output(outdir: str | os.PathLike, legacy: Iterable[str] = ()) -> Iter
     may hold the user's own files, or be ``.``, and a folder swap would delete them.
     """
     from .errors import OutputError
+    if not str(os.fspath(outdir)).strip():
+        raise input_error("expected an output folder name, got an empty string")
     final = Path(outdir)
-    check_output_dir(final)
     created = []
     q = final
     while not q.exists() and q != q.parent:
         created.append(q)
         q = q.parent
-    try:
+    try:  # (no create-and-remove probe here: a concurrent run may create it too)
         final.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise input_error(f"cannot create output folder ({exc.strerror or exc})", final) from None
+    check_output_dir(final)
     committed = False
     stage = None
     try:
         try:
-            stage = Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=final))
+            stage = _make_stage(final)
             os.chmod(stage, 0o777 & ~current_umask())
             yield Stage(stage, final)
             _commit(stage, final, legacy)
@@ -728,6 +735,19 @@ def staged_output(outdir: str | os.PathLike, legacy: Iterable[str] = ()) -> Iter
             for d in created:  # innermost first; only folders this call made, if empty
                 with contextlib.suppress(OSError):
                     d.rmdir()
+
+
+def _make_stage(final: Path) -> Path:
+    """The stage folder; if a concurrent run's probe (check_output_dir) removed ``final``
+    in between, it is made again."""
+    for attempt in range(3):
+        try:
+            return Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=final))
+        except FileNotFoundError:
+            if attempt == 2:
+                raise
+            final.mkdir(parents=True, exist_ok=True)
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def _reason(exc: Exception) -> str:

@@ -186,3 +186,21 @@ def test_signal_keeps_the_previous_output(tmp_path, sig, code):
     assert proc.returncode == code, err
     assert "Traceback" not in err and err.count("\n") == 1
     assert snapshot(out) == before
+
+
+def test_concurrent_runs_never_mix(tmp_path):
+    """Two runs into one folder at once: the folder ends with one of them, complete (the
+    commit locks the folder)."""
+    out = tmp_path / "out"
+    a = problem(tmp_path, ("csv",), "a.toml")
+    b = problem(tmp_path, ("h", "json"), "b.toml")
+    procs = [subprocess.Popen([sys.executable, "-m", "stewart_plan", "run", str(f), "-o",
+                               str(out), "--no-figures", "--quiet"], stderr=subprocess.PIPE,
+                              text=True) for f in (a, b)]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    listed = assert_complete(out)
+    assert listed in (["plan.csv", "report.json", "setpoints.csv"],
+                      ["plan.csv", "report.json", "setpoints.h", "setpoints.json"])
+    assert sorted(p.name for p in out.iterdir()) == sorted(listed + ["manifest.json"])
