@@ -116,6 +116,7 @@ def run_case(category: str, argv: list[str], outdirs: list[Path] = (), inputs: d
         text = err.getvalue()
         assert rc in allowed, f"exit code {rc!r}"
         assert "Traceback" not in text, "traceback in stderr"
+        assert "internal error" not in text, "an internal error (a bug caught by main)"
         if rc == 2:
             lines = [ln for ln in text.splitlines() if ln.strip()]
             assert len(lines) == 1, f"exit 2 with {len(lines)} lines of stderr"

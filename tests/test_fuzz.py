@@ -684,6 +684,14 @@ def test_fuzz_full_disk(tmp_path):
 CATALOGUE = ROOT / "tests" / "data" / "fuzz"
 
 
+def _fails(argv) -> bool:
+    try:
+        run_case("regression", argv)
+    except AssertionError:
+        return True
+    return False
+
+
 def catalogue_cases():
     return sorted(p for p in CATALOGUE.iterdir() if (p / "case.json").exists())
 
@@ -703,6 +711,9 @@ def test_fuzz_regressions_replay(case, tmp_path):
         argv.append(a)
     if spec.get("previous_output"):
         previous_run(tmp_path / "out")
+    if spec.get("open"):  # found, not fixed yet: strict, so a fix makes this fail
+        pytest.xfail(spec["open"]) if _fails(argv) else pytest.fail(
+            f"{case.name} passes now: remove its 'open' entry")
     rc, err = run_case("regression", argv, [tmp_path / "out"])
     assert rc == spec["exit"], (rc, err)
     for s in spec.get("stderr_contains", []):

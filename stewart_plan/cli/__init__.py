@@ -134,6 +134,11 @@ def _main(argv: list[str] | None) -> int:
     except MemoryError:
         print(f"stewart-plan {command}: error: out of memory", file=sys.stderr)
         return 1
+    except Exception as exc:  # a bug: still one line and exit 1, never a traceback
+        text = " ".join(str(exc).split())[:300]
+        print(f"stewart-plan {command}: internal error ({type(exc).__name__}: {text}); "
+              "please report it with the input files", file=sys.stderr)
+        return 1
 
 
 def entry() -> None:
