@@ -11,9 +11,11 @@ Re-exported by :mod:`stewart_plan.files`.
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import math
 import os
+import stat
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,13 +47,49 @@ class Table:
 MAX_CELL_CHARS = 1000
 
 
+def check_input_file(path: str | os.PathLike, what: str = "file") -> str:
+    """Refuse, before any open, a path that is not a regular file: missing, a folder, a
+    FIFO, a device or socket (reading those could block forever or never end), or a
+    symlink loop.  Every reader calls this first; returns the path as a string."""
+    p = os.fspath(path)
+    if not isinstance(p, str):
+        p = os.fsdecode(p)
+    if not p.strip():
+        raise input_error(f"expected a {what} name, got an empty string")
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise input_error("file not found", p) from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise input_error("symbolic link loop", p) from None
+        raise input_error(f"cannot read ({exc.strerror or exc})", p) from None
+    mode = st.st_mode
+    if stat.S_ISDIR(mode):
+        raise input_error(f"is a folder, expected a {what}", p)
+    if not stat.S_ISREG(mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(mode) else
+                "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+                "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+        raise input_error(f"is {kind}, expected a regular {what}", p)
+    if st.st_size > MAX_INPUT_BYTES:
+        raise input_error(f"is {st.st_size / 2**20:.0f} MiB, more than the "
+                          f"{MAX_INPUT_BYTES // 2**20} MiB an input file may hold", p)
+    return p
+
+
+#: the largest input file read (CSV logs, TOML): larger ones are refused at once
+MAX_INPUT_BYTES = 512 * 2**20
+
+
 def read_text(path: str | os.PathLike, what: str = "a text file") -> str:
     """The text of a file, decoded as UTF-8 whatever the locale (a byte-order mark is
     dropped), with every line ending (CRLF, bare CR, LF) turned into LF.
 
     Raises :class:`StewartInputError` naming the file (and the line, for NUL bytes
-    and bytes that are not UTF-8)."""
-    path = str(path)
+    and bytes that are not UTF-8).  A path that is not a regular file (a folder, FIFO,
+    device, symlink loop) is refused before any open (:func:`check_input_file`)."""
+    path = check_input_file(path, what.removeprefix("a ").removeprefix("an "))
     try:
         with open(path, "rb") as fh:
             raw = fh.read()

@@ -11,11 +11,13 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import json
 import math
 import os
 import re
+import shutil
 import tempfile
 import tomllib
 from pathlib import Path
@@ -23,7 +25,8 @@ from typing import Iterable, Iterator, Mapping
 
 import numpy as np
 
-from .csvfile import MAX_CELL_CHARS, Table, read_numeric_csv, read_text  # noqa: F401
+from .csvfile import (MAX_CELL_CHARS, MAX_INPUT_BYTES, Table, check_input_file,  # noqa: F401
+                      read_numeric_csv, read_text)
 from .errors import input_error
 
 #: factor that converts a value carrying the suffix into SI
@@ -209,15 +212,23 @@ def knot_period(t, key: str = "t") -> float:
     return float(dt)
 
 
+def float_array(a, key: str, what: str = "numbers", source=None) -> np.ndarray:
+    """``a`` as a float64 array, or a :class:`StewartInputError` naming ``key``: for None,
+    strings, complex numbers and anything numpy cannot convert (the API's misuse guard)."""
+    if a is None or isinstance(a, (str, bytes)) or np.iscomplexobj(a):
+        raise input_error(f"expected {what}, got {type(a).__name__} {a!r:.40}", source, key=key)
+    try:
+        return np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise input_error(f"expected {what}", source, key=key) from None
+
+
 def series6(a, n: int, key: str, source=None, row_name: str = "row") -> np.ndarray:
     """Validate one (n, 6) finite float array (poses, rates, leg states) of a time series.
 
     Errors name ``key`` and, for NaN/inf, the first bad ``row_name`` (e.g. "knot 3").
     Returns it C-contiguous."""
-    try:
-        arr = np.asarray(a, dtype=float)
-    except (TypeError, ValueError):
-        raise input_error(f"expected numbers of shape ({n}, 6)", source, key=key) from None
+    arr = float_array(a, key, f"numbers of shape ({n}, 6)", source)
     if arr.shape != (n, 6):
         raise input_error(f"expected shape ({n}, 6) (one row per time), got {arr.shape}",
                           source, key=key)
@@ -266,30 +277,60 @@ def reject_unknown(table: Mapping, known: Iterable[str], source, section: str) -
             raise input_error(f"unknown key{hint}", source, key=f"[{section}] {k}" if section else k)
 
 
+def _number_label(section, key):
+    return f"[{section}] {key}" if section else key
+
+
+def _check_int_range(v, section, key, source, label):
+    """A TOML integer beyond what a float holds exactly (e.g. 10**400) is refused, with
+    the key's range when it has one (float() of it would overflow or lose digits)."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 2**53:
+        from .bounds import describe
+        rng = describe(section or "", key)
+        digits = int(abs(v).bit_length() * 0.30103) + 1  # str() of it may be refused too
+        raise input_error(f"an integer of about {digits} digits is out of range"
+                          + (f": expected a value in {rng}" if rng else ""), source, key=label)
+
+
 def get_number(table: Mapping, key: str, default, source, section: str,
                positive: bool = False, nonnegative: bool = False, integer: bool = False):
-    """Read a finite number from a TOML table with a located error."""
-    if key not in table:
-        return default
-    label = f"[{section}] {key}" if section else key
-    return finite_number(table[key], label, source, positive=positive,
-                         nonnegative=nonnegative, integer=integer)
+    """Read a finite number from a TOML table with a located error.
 
-
-def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None):
-    """Read a list of finite numbers from a TOML table with a located error."""
+    The value must also lie in the key's range (:data:`stewart_plan.bounds.BOUNDS`)."""
     if key not in table:
         return default
     v = table[key]
-    label = f"[{section}] {key}" if section else key
+    label = _number_label(section, key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise input_error(f"expected a number, got {type(v).__name__} {v!r}", source, key=label)
+    _check_int_range(v, section, key, source, label)
+    v = finite_number(v, label, source, positive=positive, nonnegative=nonnegative,
+                      integer=integer)
+    from .bounds import check
+    check(float(v), section, key, source, label)
+    return v
+
+
+def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None):
+    """Read a list of finite numbers from a TOML table with a located error (each in the
+    key's range, :data:`stewart_plan.bounds.BOUNDS`)."""
+    if key not in table:
+        return default
+    v = table[key]
+    label = _number_label(section, key)
     if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                           for x in v):
         raise input_error(f"expected a list of numbers, got {v!r}", source, key=label)
     if length is not None and len(v) != length:
         raise input_error(f"expected {length} numbers, got {len(v)}", source, key=label)
+    for x in v:
+        _check_int_range(x, section, key, source, label)
     arr = np.asarray(v, float)
     if not np.all(np.isfinite(arr)):
         raise input_error("expected finite numbers", source, key=label)
+    from .bounds import check
+    for x in arr:
+        check(float(x), section, key, source, label)
     return arr
 
 
@@ -338,7 +379,10 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.I
     On any exception the temporary file is removed and ``path`` is untouched.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    except OSError as exc:  # name the file the user asked for, not our temporary name
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
         os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp makes 0600; files are for sharing
         with os.fdopen(fd, mode, **kw) as fh:
@@ -346,6 +390,12 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.I
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        if exc.filename == tmp or exc.filename is None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
+        raise
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
@@ -360,7 +410,7 @@ def current_umask() -> int:
 
 
 def write_text_atomic(path, text: str) -> None:
-    with atomic_open(path, "w", newline="") as fh:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as fh:  # whatever the locale
         fh.write(text)
 
 
@@ -408,11 +458,13 @@ def write_csv_atomic(path, header: Iterable[str], data: np.ndarray, fmt: str = "
     write_text_atomic(path, buf.getvalue())
 
 
-def check_output_dir(path: str | os.PathLike) -> Path:
+def check_output_dir(path: str | os.PathLike, key: str | None = None) -> Path:
     """Fail early if ``path`` cannot become an output folder; leaves nothing behind.
 
     A missing folder is created and removed again (access bits do not tell, e.g. for
     root or under /proc)."""
+    if not str(os.fspath(path)).strip():
+        raise input_error("expected an output folder name, got an empty string", key=key)
     p = Path(path)
     if p.exists():
         if not p.is_dir():
@@ -428,7 +480,12 @@ def check_output_dir(path: str | os.PathLike) -> Path:
             missing.append(q)
             q = q.parent
         for d in reversed(missing):
-            d.mkdir()
+            try:
+                d.mkdir()
+            except FileExistsError:  # made meanwhile by a concurrent run: not ours
+                if not d.is_dir():
+                    raise
+                continue
             created.append(d)
     except OSError as exc:
         raise input_error(f"cannot create output folder ({exc.strerror or exc})", p) from None
@@ -450,9 +507,12 @@ def remove_stale(folder: str | os.PathLike, names) -> None:
             (p / n).unlink()
 
 
-def check_output_file(path: str | os.PathLike, what: str = "the output") -> Path:
+def check_output_file(path: str | os.PathLike, what: str = "the output",
+                      key: str | None = None) -> Path:
     """Fail early if ``path`` cannot be written as a file (it is a folder, or its folder
     is missing or not writable); creates nothing."""
+    if not str(os.fspath(path)).strip():
+        raise input_error(f"expected a file name for {what}, got an empty string", key=key)
     p = Path(path)
     if p.is_dir():
         raise input_error(f"is a folder, expected a file name for {what}", p)
@@ -478,3 +538,172 @@ def ensure_output_dir(path: str | os.PathLike) -> Path:
     if not os.access(p, os.W_OK | os.X_OK):
         raise input_error("output folder is not writable", p)
     return p
+
+
+# --------------------------------------------------------------------------- output folders
+
+#: the file, written last, that lists the files of the folder's last complete run
+MANIFEST = "manifest.json"
+_STAGE_PREFIX = ".stewart-plan-stage-"
+#: errors that mean "the output cannot be written" rather than "an input is missing"
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO}
+
+
+class Stage:
+    """The temporary folder a run writes into (``path``) and the folder it will become
+    part of (``final``); see :func:`staged_output`."""
+
+    def __init__(self, path: Path, final: Path):
+        self.path = path
+        self.final = final
+
+    def final_paths(self, files: Mapping) -> dict:
+        """``{key: path in the stage}`` -> ``{key: the same file in the final folder}``."""
+        return {k: self.final / Path(v).name for k, v in files.items()}
+
+
+def _is_write_error(exc: OSError, stage: Path) -> bool:
+    if exc.errno in _WRITE_ERRNOS:
+        return True
+    for name in (exc.filename, getattr(exc, "filename2", None)):
+        if name and str(name).startswith(str(stage)):
+            return True
+    return False
+
+
+@contextlib.contextmanager
+def staged_output(outdir: str | os.PathLike, legacy: Iterable[str] = ()) -> Iterator[Stage]:
+    """Write a run into a hidden stage folder inside ``outdir``, then commit it.
+
+    The ``with`` body writes its files into ``stage.path``.  When it ends normally the
+    files are moved into ``outdir`` (renames, with SIGINT/SIGTERM held back and the
+    folder locked against a concurrent commit), every file that the previous run's
+    ``manifest.json`` listed and this run did not write is removed, and a new
+    ``manifest.json`` is written last.  ``legacy`` holds file-name patterns this job
+    writes; they are removed too, for folders written before manifests existed.
+
+    If the body raises (bad input, a failed solve, an interrupt) or a write fails, the
+    stage is removed and ``outdir`` is exactly as it was (created folders removed again).
+    A failed write (disk full ...) raises :class:`~stewart_plan.errors.OutputError`
+    naming ``outdir``.  Why a manifest rather than swapping in a whole folder: ``outdir``
+    may hold the user's own files, or be ``.``, and a folder swap would delete them.
+    """
+    from .errors import OutputError
+    if not str(os.fspath(outdir)).strip():
+        raise input_error("expected an output folder name, got an empty string")
+    final = Path(outdir)
+    created = []
+    q = final
+    while not q.exists() and q != q.parent:
+        created.append(q)
+        q = q.parent
+    try:  # (no create-and-remove probe here: a concurrent run may create it too)
+        final.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise input_error(f"cannot create output folder ({exc.strerror or exc})", final) from None
+    check_output_dir(final)
+    committed = False
+    stage = None
+    try:
+        try:
+            stage = _make_stage(final)
+            os.chmod(stage, 0o777 & ~current_umask())
+            yield Stage(stage, final)
+            _commit(stage, final, legacy)
+            committed = True
+        except OSError as exc:
+            if stage is not None and not _is_write_error(exc, stage):
+                raise
+            raise OutputError(f"{final}: cannot write the output ({exc.strerror or exc}); "
+                              "the previous output is kept") from None
+        except OutputError as exc:
+            raise OutputError(f"{final}: cannot write the output ({_reason(exc)}); the "
+                              "previous output is kept") from None
+    finally:
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
+        if not committed:
+            for d in created:  # innermost first; only folders this call made, if empty
+                with contextlib.suppress(OSError):
+                    d.rmdir()
+
+
+def _make_stage(final: Path) -> Path:
+    """The stage folder; if a concurrent run's probe (check_output_dir) removed ``final``
+    in between, it is made again."""
+    for attempt in range(3):
+        try:
+            return Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=final))
+        except FileNotFoundError:
+            if attempt == 2:
+                raise
+            final.mkdir(parents=True, exist_ok=True)
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _reason(exc: Exception) -> str:
+    m = re.search(r"\(([^()]*)\)[^()]*$", str(exc))
+    return m.group(1) if m else str(exc)
+
+
+def read_manifest(folder: str | os.PathLike) -> list[str] | None:
+    """The file names ``folder/manifest.json`` lists, or None (absent or unreadable)."""
+    try:
+        data = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
+        names = data["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not isinstance(names, list):
+        return None
+    # only plain file names of this folder: a hand-edited manifest must not delete elsewhere
+    return [n for n in names if isinstance(n, str) and n and n == Path(n).name
+            and n not in (".", "..") and not n.startswith(".")]
+
+
+@contextlib.contextmanager
+def _commit_guard(folder: Path):
+    """Hold SIGINT/SIGTERM back and lock ``folder`` while a commit's renames run."""
+    import fcntl
+    import signal
+    blocked = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield fd
+    finally:
+        os.close(fd)  # releases the lock
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a held-back signal arrives now
+
+
+def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
+    import fnmatch
+    new = sorted(p.name for p in stage.iterdir() if p.is_file() and p.name != MANIFEST)
+    for n in new:  # contents durable before any rename
+        fd = os.open(stage / n, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    manifest = json.dumps({"files": new, "written_by": "stewart_plan"}, indent=2) + "\n"
+    # the new manifest is written (and made durable) in the stage first: the commit
+    # itself only renames and unlinks, which a full disk cannot stop half-way
+    write_text_atomic(stage / MANIFEST, manifest)
+    with _commit_guard(final) as dirfd:
+        old = read_manifest(final) or []
+        present = [p.name for p in final.iterdir() if p.is_file()]
+        stale = set(old) | {n for n in present for pat in legacy if fnmatch.fnmatch(n, pat)}
+        stale -= set(new)
+        stale.discard(MANIFEST)
+        # the old manifest goes first: should the machine stop in the middle, the folder
+        # has no manifest, which says "not a complete run"
+        with contextlib.suppress(FileNotFoundError):
+            (final / MANIFEST).unlink()
+        for n in new:
+            os.replace(stage / n, final / n)
+        for n in sorted(stale):
+            with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
+                (final / n).unlink()
+        os.replace(stage / MANIFEST, final / MANIFEST)
+        with contextlib.suppress(OSError):
+            os.fsync(dirfd)

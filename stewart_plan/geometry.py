@@ -95,8 +95,16 @@ class Platform:
 
     # ------------------------------------------------------------------ construction
     def __post_init__(self):
-        object.__setattr__(self, "anchors_upper", tuple(float(a) for a in self.anchors_upper))
-        object.__setattr__(self, "anchors_lower", tuple(float(a) for a in self.anchors_lower))
+        for key in ("anchors_upper", "anchors_lower"):
+            a = getattr(self, key)
+            try:
+                if isinstance(a, (str, bytes)):
+                    raise TypeError
+                vals = tuple(float(x) for x in a)
+            except (TypeError, ValueError):
+                raise input_error(f"expected 6 anchor angles in rad, got {a!r:.60}",
+                                  key=key) from None
+            object.__setattr__(self, key, vals)
         self.validate()
 
     @classmethod
@@ -116,7 +124,12 @@ class Platform:
                     "max_accel", "max_jerk", "joint_limit", "universal_limit",
                     "spherical_limit"):
             finite_number(getattr(self, key), key, source, positive=True)
-        if not (0 <= self.min_conditioning < 1):
+        if not isinstance(self.name, str) or len(self.name) > 200:
+            bad("name", f"expected a string of at most 200 characters, got {self.name!r:.60}")
+        if not isinstance(self.joint_model, str):
+            bad("joint_model", f"expected a string, got {self.joint_model!r:.40}")
+        mc = self.min_conditioning
+        if isinstance(mc, bool) or not isinstance(mc, (int, float)) or not (0 <= mc < 1):
             bad("min_conditioning", f"must be in [0, 1), got {self.min_conditioning!r}")
         for key in ("anchors_upper", "anchors_lower"):
             a = getattr(self, key)
@@ -142,6 +155,13 @@ class Platform:
             raise input_error("no reachable home pose: at zero rotation no height puts every "
                               "leg within [min_length, min_length + stroke]", source,
                               key="min_length/stroke/radius")
+        cond = self._home_conditioning(z)
+        if not cond > 1e-6:
+            raise input_error(
+                f"singular home pose: the legs cannot hold the upper platform at the home "
+                f"height {z * 1e3:.3f} mm (inverse condition number of J_U {cond:.3g}); "
+                "choose anchor angles whose legs are not all parallel or concurrent",
+                source, key="anchors_upper_deg/anchors_lower_deg")
         psi, gamma, tilt = self._home_joint_angles(z)
         worst = max(np.max(np.abs(psi)) - self.psi_limit, np.max(np.abs(gamma)) - self.gamma_limit,
                     (np.max(tilt) - self.tilt_limit) if self.tilt_limit is not None else -1.0)
@@ -152,6 +172,16 @@ class Platform:
                 f"{np.degrees(np.max(np.abs(gamma))):.2f} deg, tilt up to "
                 f"{np.degrees(np.max(tilt)):.2f} deg) break the '{self.joint_model}' joint limits",
                 source, key="joint_limit_deg/universal_limit_deg/spherical_limit_deg")
+
+    def _home_conditioning(self, z: float) -> float:
+        """Inverse condition number of J_U at the home pose (zero rotations, base at rest),
+        rotation columns divided by r_U, as :meth:`Kinematics.conditioning_of`.  At zero
+        rotation E_U = I, so row i of J_U is ``[e_i, (P_i x e_i)]`` (Plücker line of leg i)."""
+        r = self.upper_points + np.array([0.0, 0.0, z]) - self.lower_points
+        e = r / np.linalg.norm(r, axis=1, keepdims=True)
+        J = np.hstack([e, np.cross(self.upper_points, e) / self.radius_upper])
+        s = np.linalg.svd(J, compute_uv=False)
+        return float(s[-1] / s[0]) if s[0] > 0 else 0.0
 
     def _home_joint_angles(self, z: float):
         """psi, gamma, tilt (6,) at the home pose (zero rotations, base at rest), rad.

@@ -9,13 +9,13 @@ every file is written atomically.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from . import feasibility
-from .errors import input_error
+from .errors import StewartInputError, input_error
 from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_atomic,
                     write_json_atomic)
 from .geometry import DEG
@@ -29,6 +29,9 @@ _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .
 #: that old results never look like new ones)
 PLAN_OUTPUTS = ("plan.csv", "report.json")
 SETPOINT_OUTPUTS = ("setpoints.csv", "setpoints.json", "setpoints.npz", "setpoints.h")
+#: file-name patterns of everything ``run`` writes (a folder without a manifest.json)
+RUN_OUTPUTS = PLAN_OUTPUTS + SETPOINT_OUTPUTS + ("base.png", "residual.png", "snapshot.png",
+                                                 "plan_*.png", "setpoints_*.png")
 
 
 @dataclass(frozen=True)
@@ -146,7 +149,11 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
     if progress and opts.horizon:
         from dataclasses import replace
         opts = replace(opts, progress=True)
-    plan = plan_motion(kin, base, ref, opts, initial=problem.initial, source=problem.source)
+    try:
+        plan = plan_motion(kin, base, ref, opts, initial=problem.initial, source=problem.source)
+    except StewartInputError as exc:  # name the keys the user typed (issue 10)
+        from .problem import name_start_error
+        raise name_start_error(exc, problem) from None
     t1 = time.perf_counter()
     chk = feasibility.check_poses(kin, plan.t, plan.upper, plan.base,
                                   upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,
@@ -320,8 +327,7 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
     Raises :class:`StewartInputError` for bad input; export refuses setpoints that break
     a limit (the report is still written, exit code 1) unless ``allow_violations``.
     """
-    from .files import check_output_dir
-    check_output_dir(outdir)
+    from .files import staged_output
     kin = kin or Kinematics(problem.platform)
     steps = ["plan", "smooth", "check", "export", "figures"]
     bar = None
@@ -335,8 +341,12 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
             bar.update(1)
 
     try:
-        return _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
-                    allow_lag)
+        # the run is written into a stage folder and committed at the end (see
+        # files.staged_output): outdir never holds a mix of two runs
+        with staged_output(outdir, RUN_OUTPUTS) as stage:
+            res = _run(problem, stage.path, kin, allow_violations, figures, progress, bar,
+                       tick, allow_lag)
+        return replace(res, files=stage.final_paths(res.files))
     finally:
         if bar is not None:
             bar.close()
@@ -469,6 +479,8 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     from .smoothing import KnotStates, smooth
     kin = Kinematics(platform)
     t, upper, lower, legs = load_plan_csv(plan_path, kin)
+    from .bounds import check_run_size  # a typo in the rate must not fill the memory
+    check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key="rate_hz")
     knots = KnotStates.from_leg_states(t, legs)
     sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
     chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,7 +19,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import motion
-from .errors import input_error
+from .errors import StewartInputError, input_error
 from .files import (POSE_DOFS, get_number, get_numbers, get_string, load_toml,
                     reject_unknown)
 from .geometry import DEG, Platform
@@ -282,6 +283,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         raise input_error(f"the controller rate {rate:g} Hz does not fit the knot period "
                           f"{dt:g} s (dt * rate = {ticks:g} must be a whole number)", src,
                           key="[smoothing] rate_hz")
+    from .bounds import check_run_size, wave_components  # no run may allocate terabytes on a typo
+    check_run_size(duration, dt, rate, src, wave_components(base))
     smoothing = {"rate_hz": rate, "homing": _bool(sm, "homing", True, src, "smoothing"),
                  "parking": _bool(sm, "parking", True, src, "smoothing")}
 
@@ -322,11 +325,7 @@ def _parse_spec(table, src) -> np.ndarray:
     reject_unknown(table, SPEC_KEYS, src, "spec")
     vals = []
     for j, key in enumerate(SPEC_KEYS):
-        v = get_number(table, key, 0.0, src, "spec", nonnegative=True)
-        limit = 1000.0 if j < 3 else 180.0
-        if v > limit:
-            raise input_error(f"expected at most {limit:g}, got {v:g}", src, key=f"[spec] {key}")
-        vals.append(v)
+        vals.append(get_number(table, key, 0.0, src, "spec", nonnegative=True))  # BOUNDS
     return np.array(vals) * SPEC_TO_SI
 
 
@@ -335,41 +334,34 @@ def _parse_controller(table, src, setpoint_rate: float) -> dict:
     sec = "controller"
     reject_unknown(table, PROBLEM_KEYS[sec], src, sec)
 
-    def num(key, lo, hi, integer=False, lo_open=False):
-        v = get_number(table, key, CONTROLLER_DEFAULTS[key], src, sec, integer=integer)
-        if (v <= lo if lo_open else v < lo) or v > hi:
-            raise input_error(f"expected a value in {'(' if lo_open else '['}{lo:g}, {hi:g}], "
-                              f"got {v:g}", src, key=f"[{sec}] {key}")
-        return v
+    def num(key, integer=False):   # ranges: stewart_plan.bounds.BOUNDS
+        return get_number(table, key, CONTROLLER_DEFAULTS[key], src, sec, integer=integer)
 
-    rate = num("rate_hz", 0.0, 1000.0, lo_open=True)
+    rate = num("rate_hz")
     ratio = setpoint_rate / rate
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
         raise input_error(f"the control rate {rate:g} Hz must divide the setpoint rate "
                           f"([smoothing] rate_hz = {setpoint_rate:g} Hz)", src,
                           key=f"[{sec}] rate_hz")
-    horizon = num("horizon_s", 0.0, 30.0, lo_open=True)
+    horizon = num("horizon_s")
     if horizon < 4 / rate - 1e-9:
         raise input_error(f"horizon_s = {horizon:g} s holds fewer than 4 control periods of "
                           f"{1 / rate:g} s", src, key=f"[{sec}] horizon_s")
-    latency = num("latency_s", 0.0, 1.0)
+    latency = num("latency_s")
     noise = table.get("noise_mm_deg", 0.0)
     if isinstance(noise, (int, float)) and not isinstance(noise, bool):
         noise = [noise] * 6
     noise = get_numbers({"noise_mm_deg": noise}, "noise_mm_deg", None, src, sec, length=6)
-    if np.any(noise < 0) or np.any(noise > 1000):
-        raise input_error("expected standard deviations in [0, 1000]", src,
-                          key=f"[{sec}] noise_mm_deg")
     predictor = get_string(table, "predictor", CONTROLLER_DEFAULTS["predictor"], src, sec,
                            choices=PREDICTORS)
-    order = int(num("ar_order", 1, 64, integer=True))
-    step = num("ar_step_s", 0.0, 10.0, lo_open=True)
-    window = num("ar_window_s", 0.0, 3600.0, lo_open=True)
+    order = int(num("ar_order", integer=True))
+    step = num("ar_step_s")
+    window = num("ar_window_s")
     if window < 3 * order * step:
         raise input_error(f"ar_window_s = {window:g} s is too short to fit {order} lags of "
                           f"{step:g} s (at least {3 * order * step:g} s)", src,
                           key=f"[{sec}] ar_window_s")
-    seed = int(num("seed", 0, 2 ** 32 - 1, integer=True))
+    seed = int(num("seed", integer=True))
     return {"rate_hz": rate, "horizon_s": horizon, "latency_s": latency,
             "noise": tuple(float(x) for x in noise * SPEC_TO_SI), "predictor": predictor,
             "ar_order": order, "ar_window_s": window, "ar_step_s": step, "seed": seed}
@@ -420,3 +412,33 @@ rate_hz = 1000
 
 def default_problem() -> Problem:
     return parse_problem(tomllib.loads(DEFAULT_PROBLEM_TOML), None)
+
+
+#: the keys a start-state problem comes from, by the planner's limit name
+_START_KEYS = {"stroke": "[base]/[reference] (the stroke: [platform] min_length_mm, stroke_mm)",
+               "psi": "[base]/[reference] (joint limits: [platform] joint_limit_deg)",
+               "gamma": "[base]/[reference] (joint limits: [platform] joint_limit_deg)",
+               "cos(tilt)": "[base]/[reference] (joint limits: [platform] spherical_limit_deg)",
+               "speed": "[base]/[reference] (speed limit: [platform] max_speed_mm_s)",
+               "acceleration": "[base]/[reference] (acceleration limit: [platform] "
+                               "max_accel_mm_s2)"}
+
+
+def name_start_error(exc: Exception, problem: "Problem") -> Exception:
+    """The planner's "initial state" error, keyed by what the user typed.
+
+    With ``initial = "reference"`` (strict) the start state is the reference's own at
+    t = 0, so a limit broken there comes from ``[base]``/``[reference]`` and the
+    platform's limit, not from ``[planner] initial``."""
+    msg = str(exc)
+    tag = "[planner] initial: "
+    if problem.initial != "reference" or tag not in msg:
+        return exc
+    m = re.search(r"leg \d+ (stroke|psi|gamma|cos\(tilt\)|speed|acceleration) ", msg)
+    if m and m.group(1) in _START_KEYS:
+        key = _START_KEYS[m.group(1)]
+    elif "singularity" in msg or "conditioning" in msg:
+        key = "[base]/[reference] (singularity guard: [platform] min_conditioning)"
+    else:
+        key = "[base]/[reference]"
+    return StewartInputError(msg.replace(tag, key + ": ", 1))

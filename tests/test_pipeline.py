@@ -102,7 +102,13 @@ def within_base(t: np.ndarray) -> np.ndarray:
 
 
 def files_in(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+    """The files of a run in ``folder`` (its manifest.json must list exactly them)."""
+    if not folder.exists():
+        return []
+    names = sorted(p.name for p in folder.iterdir() if p.name != "manifest.json")
+    if (folder / "manifest.json").exists():
+        assert json.loads((folder / "manifest.json").read_text())["files"] == names
+    return names
 
 
 def assert_one_line_error(capsys, *fragments) -> str:
@@ -205,7 +211,7 @@ BAD_PLAN_INPUTS = {
     "strict start out of reach": ("[base]\nkind = \"sines\"\nduration_s = 2\n[[base.sines]]\n"
                                   "dof = \"z\"\namplitude_mm = 100\nperiod_s = 4\n"
                                   "phase_deg = 90\n[planner]\ninitial = \"reference\"\n",
-                                  "[planner] initial"),
+                                  "[base]/[reference]"),
     "path not covering": ("[base]\nduration_s = 5.0\n[reference]\nkind = \"path\"\n"
                           "file = \"path.csv\"\n", "[reference] file"),
 }

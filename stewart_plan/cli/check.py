@@ -19,6 +19,8 @@ from ..geometry import JOINT_MODELS
 from .common import add_platform_option, check_destinations, platform_of, write_plots_and_json
 
 
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "check", help="verify a motion (poses or leg setpoints) against every limit",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from ..files import check_output_dir, check_output_file, ensure_output_dir, write_json_atomic
+from ..files import check_output_dir, check_output_file, staged_output, write_json_atomic
 from ..geometry import Platform
 
 PLATFORM_HELP = "platform file (a [platform] table; default: the paper's platform)"
@@ -22,24 +22,28 @@ def add_out_and_duration(p, verb: str) -> None:
 
 
 def platform_of(args) -> Platform:
-    """The platform of ``--platform`` (a TOML file), else the paper's."""
-    return Platform.from_toml(args.platform) if args.platform else Platform.paper()
+    """The platform of ``--platform`` (a TOML file), else the paper's ("" is refused,
+    not ignored)."""
+    from . import platform_arg
+    return platform_arg(args.platform)
 
 
 def check_destinations(args, json_what: str) -> None:
-    """Refuse unusable ``--json`` / ``-o`` paths before doing any work (or writing)."""
-    if args.json:
-        check_output_file(args.json, json_what)
-    if args.outdir:
-        check_output_dir(args.outdir)
+    """Refuse unusable ``--json`` / ``-o`` paths (an empty name too) before doing any
+    work (or writing)."""
+    if args.json is not None:
+        check_output_file(args.json, json_what, key="--json")
+    if args.outdir is not None:
+        check_output_dir(args.outdir, key="-o/--outdir")
 
 
 def write_plots_and_json(args, plot: Callable, report: dict) -> None:
-    """``plot(outdir) -> files`` into ``-o DIR`` if given, then ``report`` to ``--json``."""
-    if args.outdir:
-        outdir = ensure_output_dir(args.outdir)
-        files = plot(outdir)
-        print(f"wrote {len(files)} plots to {outdir}")
-    if args.json:
+    """``plot(outdir) -> files`` into ``-o DIR`` if given (a stage folder committed at
+    the end: never a mix of two runs), then ``report`` to ``--json``."""
+    if args.outdir is not None:
+        with staged_output(args.outdir) as stage:
+            files = plot(stage.path)
+        print(f"wrote {len(files)} plots to {args.outdir}")
+    if args.json is not None:
         write_json_atomic(args.json, report)
         print(f"wrote {args.json}")

@@ -8,6 +8,8 @@ every limit kept; 1: a limit is broken (export refused unless --allow-violations
 from __future__ import annotations
 
 
+
+
 def register(sub) -> None:
     p = sub.add_parser("smooth", help="ruckig setpoints from a plan.csv, checked and exported",
                        description=__doc__)
@@ -31,7 +33,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..errors import input_error
-    from ..files import check_output_dir
+    from ..files import check_output_dir, staged_output
     from .common import platform_of
     from ..pipeline import smooth_plan_file
     platform = platform_of(args)
@@ -40,11 +42,18 @@ def run(args) -> int:
     if bad or not formats:
         raise input_error(f"unknown format(s) {bad}; expected a subset of csv,json,npz,h",
                           key="--formats")
-    check_output_dir(args.out)
-    res = smooth_plan_file(args.plan, platform, args.out, rate_hz=args.rate_hz,
-                           export_rate_hz=args.export_rate_hz, units=args.units,
-                           formats=formats, homing=not args.no_homing,
-                           parking=not args.no_parking, allow_violations=args.allow_violations)
+    from ..bounds import check
+    check(args.rate_hz, "smoothing", "rate_hz", label="--rate-hz", unit="Hz")
+    if args.export_rate_hz is not None:
+        check(args.export_rate_hz, "export", "rate_hz", label="--export-rate-hz", unit="Hz")
+    check_output_dir(args.out, key="-o/--out")
+    with staged_output(args.out, args.stale_outputs) as stage:  # never a mix of two runs
+        res = smooth_plan_file(args.plan, platform, stage.path, rate_hz=args.rate_hz,
+                               export_rate_hz=args.export_rate_hz, units=args.units,
+                               formats=formats, homing=not args.no_homing,
+                               parking=not args.no_parking,
+                               allow_violations=args.allow_violations)
+    res["files"] = stage.final_paths(res["files"])
     print(res["check"].table())
     print()
     if res["exported"]:

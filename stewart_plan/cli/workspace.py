@@ -12,9 +12,13 @@ any work, so bad input leaves no partial output.
 """
 from __future__ import annotations
 
+import math
+
 
 from ..errors import input_error
 from .common import add_platform_option, check_destinations, platform_of, write_plots_and_json
+
+
 
 
 def register(subparsers) -> None:
@@ -43,8 +47,9 @@ def _heights(text: str | None) -> list[float] | None:
     except ValueError:
         raise input_error(f"expected comma-separated numbers, got '{text}'",
                           key="--heights-mm") from None
-    if not zs or any(not (z == z) or z <= 0 for z in zs):
-        raise input_error(f"expected positive heights in mm, got '{text}'", key="--heights-mm")
+    if not zs or any(not math.isfinite(z) or z <= 0 or z > 1e5 for z in zs):
+        raise input_error(f"expected positive finite heights in mm (at most 1e5), got '{text}'",
+                          key="--heights-mm")
     return [z * 1e-3 for z in zs]
 
 

@@ -118,6 +118,11 @@ class QuinticBSpline:
         return spl, ab, rhs
 
 
+#: the fewest samples a recorded log (or a path file) may hold: the quintic smoothing
+#: spline needs three to give a rate and an acceleration (two give a singular fit)
+MIN_LOG_SAMPLES = 3
+
+
 @dataclass(frozen=True, eq=False)
 class RecordedMotion(BaseMotion):
     """A recorded base motion, smoothed so that pose, rate and acceleration agree.
@@ -154,7 +159,11 @@ class RecordedMotion(BaseMotion):
 
     def __post_init__(self):
         src = self.source
-        t = files.time_axis(self.t_log, "t_s", src, min_size=2, what="log times")
+        t = files.time_axis(self.t_log, "t_s", src, min_size=1, what="log times")
+        if t.size < MIN_LOG_SAMPLES:
+            raise input_error(f"too short to differentiate: a log needs at least "
+                              f"{MIN_LOG_SAMPLES} samples for its rates and accelerations, "
+                              f"got {t.size}", src, key="t_s")
         q = np.asarray(self.pose_log, float)
         if q.shape != (t.size, 6):
             raise input_error(f"pose shape {q.shape}, expected ({t.size}, 6)", src, key="pose")
@@ -174,7 +183,12 @@ class RecordedMotion(BaseMotion):
         object.__setattr__(self, "cutoff_hz", float(fc))
         object.__setattr__(self, "t0_s", t0)
         # fit on times relative to the first sample (conditioning of the basis)
-        spl = QuinticBSpline.fit(t - t[0], q, 1.0 / (2.0 * float(fc)))
+        try:
+            spl = QuinticBSpline.fit(t - t[0], q, 1.0 / (2.0 * float(fc)))
+        except np.linalg.LinAlgError:  # e.g. samples bunched far closer than the cut-off
+            raise input_error(f"cannot fit the smoothing spline to these {t.size} samples "
+                              f"(cut-off {fc:g} Hz); give more samples or a higher "
+                              "cutoff_hz", src, key="t_s") from None
         object.__setattr__(self, "spline", spl)
         lo, hi = self.span
         if self.duration_s is None:
@@ -222,8 +236,10 @@ def load_base_csv(path: str | os.PathLike, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     files.check_unknown_columns(tab, [""])
     t = files.time_column(tab)
     pose = files.pose_columns(tab)
-    if t.size < 2:
-        raise input_error("a log needs at least 2 samples", tab.path)
+    if t.size < MIN_LOG_SAMPLES:
+        raise input_error(f"too short to differentiate: a log needs at least "
+                          f"{MIN_LOG_SAMPLES} samples for its rates and accelerations, got "
+                          f"{t.size}", tab.path)
     off = files.finite_number(time_offset_s, "time_offset_s", tab.path, what="an offset in s")
     if not 0 <= off < t[-1] - t[0]:
         raise input_error(f"time_offset_s = {off:g} s is not inside the log "
