@@ -9,9 +9,9 @@ hundred cases; ``HYPOTHESIS_PROFILE=long python -m pytest tests/test_fuzz.py`` r
 twenty times as many random ones.  Generated problems keep ``duration_s <= 2`` so that
 no valid case plans for long.
 
-Not generated here: the CSV reader's own classes (bare CR line ends, over-long fields,
-unterminated quotes, NUL bytes, invalid UTF-8), which the rewrite of
-``files.read_numeric_csv`` covers; set ``CSV_READER_CLASSES = True`` once it is merged.
+The CSV files are also generated with the reader's own classes of damage (bare CR line
+ends, over-long fields, unterminated quotes, NUL bytes, invalid UTF-8):
+``CSV_READER_CLASSES``.
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ from fuzz_harness import (CASE_TIMEOUT_S, case_dir, previous_run, run_case, snap
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = sorted((ROOT / "problems").glob("*.toml"))
-CSV_READER_CLASSES = False
+CSV_READER_CLASSES = True
 
 
 def n(cases: int) -> int:
