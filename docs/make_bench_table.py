@@ -11,6 +11,12 @@ The block sits in README.md between ``<!-- bench:start -->`` and ``<!-- bench:en
 Every figure comes from the JSON rows, and the targets are those of the issues:
 IK at least 2x vectorized numpy, a plan of 2,000 knots in at most 0.5 s, a
 receding-horizon step of at most 5 ms (median), 60 s of smoothing in at most 1 s.
+
+The robustness corpus (``stewart-plan bench --only robustness --json FILE``) has its own
+block, between ``<!-- robustness:start -->`` and ``<!-- robustness:end -->``; a JSON file
+holding both kinds of sections fills both blocks.  Its targets (issue 8): no exit 2, no
+limit broken by the independent check, a median solve of at most 0.3 ms per knot and a
+worst of at most 1 ms per knot.
 """
 from __future__ import annotations
 
@@ -21,11 +27,17 @@ from pathlib import Path
 
 START = "<!-- bench:start -->"
 END = "<!-- bench:end -->"
+ROBUST_START = "<!-- robustness:start -->"
+ROBUST_END = "<!-- robustness:end -->"
+MAIN_SECTIONS = ("ik", "plan", "receding", "smoothing")
 
 IK_TARGET = 2.0          # x vectorized numpy
 PLAN_TARGET_S = 0.5      # at 2000 knots
 MPC_TARGET_MS = 5.0      # median step
 SMOOTH_TARGET_S = 1.0    # 60 s at 1 kHz
+ROBUST_MEDIAN_MS = 0.3   # per knot, median over the cases that need a solve
+ROBUST_WORST_MS = 1.0    # per knot, worst case
+ROBUST_LISTED = 25       # notable cases listed by name, the rest counted
 
 IK_MODE_TEXT = {
     "numpy": "vectorized numpy (the baseline)",
@@ -155,6 +167,92 @@ def render(data: dict) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+FAMILY_TEXT = {
+    "sea": "1:10 sea states, Hs 0.2–3 m, Tp 5–14 s, headings 0–180°, default options",
+    "log": "6-DOF multi-sine logs moving at t = 0, 0.2–4× the envelope (auto; every fifth from home)",
+    "limits": "sea states and logs, tight (50 mm/s, 300 mm/s²) and loose (250 mm/s, 2500 mm/s²) actuators",
+    "receding": "sea states and logs in 4–5 s receding-horizon windows",
+    "long": "120 s horizons (12,001 knots)",
+    "all": "the whole corpus",
+}
+
+
+def _why(r: dict) -> list[str]:
+    why = []
+    if r["exit_code"] == 2:
+        why.append("exit 2")
+    if r.get("no_plan"):
+        why.append("no plan")
+    if r["breaks"]:
+        why.append(f"breaks {r['break_limits']}")
+    if r.get("nan"):
+        why.append("NaN")
+    if r.get("converged") == 0:
+        why.append("not converged")
+    if r["solve_ms_per_knot"] > ROBUST_WORST_MS:
+        why.append(f"{r['solve_ms_per_knot']:.2f} ms/knot")
+    return why
+
+
+def render_robustness(data: dict) -> str:
+    """The README block of the robustness corpus from its bench rows."""
+    rows = data["results"]["robustness"]
+    cases = [r for r in rows if r.get("kind") == "case"]
+    fams = [r for r in rows if r.get("kind") == "family"]
+    total = next(r for r in fams if r["family"] == "all")
+    seed = total.get("seed", 0)
+    load = total.get("load_1min")
+    lines = []
+    if data.get("quick"):
+        lines += ["**These rows come from `--quick`: the timings mean nothing.**", ""]
+    med, worst = total["solve_ms_per_knot_median"], total["solve_ms_per_knot_worst"]
+    lines += [f"**Robustness corpus** (`stewart-plan bench --only robustness`): the "
+              f"{total['cases']} problems of `problems/robustness/generate.py` (seed {seed}; "
+              "[families](problems/robustness/README.md)), each planned by "
+              "`pipeline.plan_problem` and its plan checked independently of the planner: "
+              "leg lengths from `Kinematics.legs` (cross-checked with plain numpy), strokes "
+              "in [0, S], leg speeds and accelerations by central differences of those "
+              "lengths on the knots (tolerance: the truncation error estimated from third "
+              "and fourth differences, ×2 and ×4), joint angles, the base against the "
+              "input, no NaN. Run in one process on a shared "
+              f"{total.get('cores', '?')}-core machine (1-minute load average "
+              f"{load:.2f} when it started). Solve time per knot is `solver.solve_time_s` / "
+              "knots over the cases that needed a solve (not those whose reference is "
+              "feasible as it is); wall time covers loading, planning and checking.", ""]
+    lines += [f"Targets (issue 8): no exit 2: {_met(total['exit2'] == 0)} "
+              f"({total['exit2']}); no limit broken: {_met(total['cases_breaking'] == 0)} "
+              f"({total['cases_breaking']} cases); median ≤ {ROBUST_MEDIAN_MS:g} ms per knot: "
+              f"{_met(med <= ROBUST_MEDIAN_MS)} ({med:.2f} ms); worst ≤ {ROBUST_WORST_MS:g} ms "
+              f"per knot: {_met(worst <= ROBUST_WORST_MS)} ({worst:.2f} ms).", ""]
+    lines += ["| family | what | cases | exit 0 / 1 / 2 | no plan | limits broken (cases) | "
+              "NaN | not converged | solved | solve ms/knot median | p95 | worst | "
+              "wall ms/knot median | worst |",
+              "|---|---|---:|:-:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in fams:
+        name = "**all**" if r["family"] == "all" else f"`{r['family']}`"
+        lines.append(f"| {name} | {FAMILY_TEXT.get(r['family'], '')} | {r['cases']} | "
+                     f"{r['exit0']} / {r['exit1']} / {r['exit2']} | {r['no_plan']} | "
+                     f"{r['cases_breaking']} | {r['nan']} | {r['not_converged']} | "
+                     f"{r['solved']} | {r['solve_ms_per_knot_median']:.2f} | "
+                     f"{r['solve_ms_per_knot_p95']:.2f} | {r['solve_ms_per_knot_worst']:.2f} | "
+                     f"{r['wall_ms_per_knot_median']:.2f} | {r['wall_ms_per_knot_worst']:.2f} |")
+    bad = [(r, _why(r)) for r in cases if _why(r)]
+    bad.sort(key=lambda x: (-x[0]["exit_code"] == 2, -x[0]["breaks"], -x[0]["solve_ms_per_knot"]))
+    if bad:
+        lines += ["", f"Cases to look at ({len(bad)}: exit 2, no plan, a limit broken, NaN, "
+                  f"not converged, or more than {ROBUST_WORST_MS:g} ms per knot), worst first:", ""]
+        for r, why in bad[:ROBUST_LISTED]:
+            lines.append(f"- `{r['case']}`: {', '.join(why)} (exit {r['exit_code']}, "
+                         f"`{r['status']}`, initial {r['initial']}, {r['knots']:,} knots, "
+                         f"solve {r['solve_s']:.2f} s)")
+        if len(bad) > ROBUST_LISTED:
+            lines.append(f"- and {len(bad) - ROBUST_LISTED} more (the JSON rows list them)")
+    else:
+        lines += ["", "No case exits 2, breaks a limit, fails to converge or takes more than "
+                  f"{ROBUST_WORST_MS:g} ms per knot."]
+    return "\n".join(lines).rstrip() + "\n"
+
+
 def main(argv: list[str]) -> int:
     args = [a for a in argv if not a.startswith("--")]
     if not args:
@@ -163,7 +261,19 @@ def main(argv: list[str]) -> int:
     data = json.loads(Path(args[0]).read_text())
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from readme_block import publish
-    return publish(render(data), START, END, argv, "make_bench_table.py")
+    res = data.get("results", {})
+    blocks = []
+    if any(k in res for k in MAIN_SECTIONS):
+        blocks.append((render(data), START, END))
+    if "robustness" in res:
+        blocks.append((render_robustness(data), ROBUST_START, ROBUST_END))
+    if not blocks:
+        print(f"{args[0]}: no benchmark section this script renders", file=sys.stderr)
+        return 2
+    rc = 0
+    for block, start, end in blocks:
+        rc = max(rc, publish(block, start, end, argv, "make_bench_table.py"))
+    return rc
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ in :data:`SECTIONS` with :func:`register`; every returned row is a flat dict of 
 and strings (JSON-ready).  ``quick=True`` runs a tiny case that only proves the code
 path works: it asserts nothing about timing.
 
-Sections so far:
+Sections: ``ik``, ``plan``, ``receding``, ``smoothing`` and ``robustness`` (the corpus of
+``problems/robustness``, :mod:`stewart_plan.robustness`).  The first:
 
 * ``ik`` — :func:`ik_benchmark`: throughput of ``length, stroke, psi, gamma, tilt``
   over pose pairs for each evaluation mode of :class:`~stewart_plan.kinematics.Kinematics`,
@@ -280,6 +281,10 @@ def format_table(results: dict[str, list[dict]]) -> str:
     for name, rows in results.items():
         if not rows:
             continue
+        if name == "robustness":      # 100+ case rows: per family, then what to look at
+            from .robustness import format_rows
+            out += [f"[{name}]", format_rows(rows)]
+            continue
         cols = [k for k in rows[0] if k != "section"]
         for r in rows[1:]:
             cols += [k for k in r if k not in cols and k != "section"]
@@ -386,3 +391,17 @@ def smoothing_section(quick: bool) -> list[dict]:
     from .smoothing import benchmark_smoothing
     r = benchmark_smoothing(seconds=5.0 if quick else 60.0)
     return [{k: v for k, v in r.items() if isinstance(v, (int, float))}]
+
+
+# --------------------------------------------------------------------------- robustness
+
+@register("robustness", "robustness corpus (problems/robustness): every case planned and "
+                        "checked independently, per family")
+def robustness_section(quick: bool) -> list[dict]:
+    """The corpus of ``problems/robustness/generate.py`` (seed 0) written into a temporary
+    folder, each case planned by ``pipeline.plan_problem`` and checked by
+    :func:`stewart_plan.robustness.independent_check`: one row per case
+    (``kind = "case"``), then one per family and one for all (``kind = "family"``).
+    ``quick``: the fast subset (10 cases, 5-8 s horizons)."""
+    from .robustness import run_corpus
+    return run_corpus(subset="quick" if quick else None)

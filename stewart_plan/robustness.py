@@ -380,3 +380,66 @@ def run_corpus(folder=None, seed: int = 0, subset=None, progress: bool = True,
         r["load_1min"] = load
         r["cores"] = os.cpu_count()
     return rows + summary
+
+
+# --------------------------------------------------------------------------- text
+
+FAMILY_COLUMNS = ("family", "cases", "exit0", "exit1", "exit2", "no_plan", "cases_breaking",
+                  "nan", "not_converged", "solved", "solve_ms_per_knot_median",
+                  "solve_ms_per_knot_p95", "solve_ms_per_knot_worst",
+                  "wall_ms_per_knot_median", "wall_ms_per_knot_worst", "slow")
+
+
+def notable(rows: list[dict]) -> list[dict]:
+    """The case rows the lead must look at: exit 2, no plan, a limit broken by the
+    independent check, NaN, not converged, or slower than ``SLOW_MS_PER_KNOT``; each
+    with a ``why`` list."""
+    out = []
+    for r in rows:
+        if r.get("kind") != "case":
+            continue
+        why = []
+        if r["exit_code"] == 2:
+            why.append("exit 2")
+        if r["no_plan"]:
+            why.append("no plan")
+        if r["breaks"]:
+            why.append(f"breaks {r['break_limits']}")
+        if r["nan"]:
+            why.append("NaN")
+        if r["converged"] == 0:
+            why.append("not converged")
+        if r["solve_ms_per_knot"] > SLOW_MS_PER_KNOT:
+            why.append(f"slow {r['solve_ms_per_knot']:.2f} ms/knot")
+        if why:
+            out.append(dict(r, why=why))
+    return out
+
+
+def format_rows(rows: list[dict]) -> str:
+    """The plain-text table of ``stewart-plan bench --only robustness``: one line per
+    family, then the notable cases (:func:`notable`)."""
+    fam = [r for r in rows if r.get("kind") == "family"]
+    cells = [[_cell(r.get(c)) for c in FAMILY_COLUMNS] for r in fam]
+    width = [max(len(c), *(len(row[i]) for row in cells)) if cells else len(c)
+             for i, c in enumerate(FAMILY_COLUMNS)]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(FAMILY_COLUMNS, width))]
+    lines += ["  ".join(v.rjust(w) for v, w in zip(row, width)) for row in cells]
+    bad = notable(rows)
+    lines.append("")
+    lines.append(f"notable cases ({len(bad)}): exit 2, no plan, limit broken, NaN, not "
+                 f"converged, or solve > {SLOW_MS_PER_KNOT:g} ms/knot")
+    for r in bad:
+        lines.append(f"  {r['case']}: {'; '.join(r['why'])} | exit {r['exit_code']}, "
+                     f"status {r['status']}, initial {r['initial']}, {r['knots']} knots, "
+                     f"solve {r['solve_s']:.2f} s, wall {r['wall_s']:.2f} s"
+                     + (f" | {r['error']}" if r["error"] else ""))
+    return "\n".join(lines) + "\n"
+
+
+def _cell(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3f}"
+    return str(v)

@@ -6,7 +6,8 @@ import sys
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "bench", help="measure throughput (IK evaluation modes vs numpy, ...)",
+        "bench", help="measure throughput (IK vs numpy, planner, MPC, smoothing) and run "
+                      "the robustness corpus",
         description="Run the registered benchmark sections and print a text table. "
                     "Rows give best and median wall times over the repeats, throughput "
                     "per second and the ratio to the numpy baseline.")
@@ -14,7 +15,8 @@ def register(subparsers) -> None:
                    help="tiny problem sizes: checks the code paths, the timings mean nothing")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON to FILE")
     p.add_argument("--only", metavar="NAMES",
-                   help="comma-separated sections to run (default: all), e.g. 'ik'")
+                   help="comma-separated sections to run (default: all): ik, plan, "
+                        "receding, smoothing, robustness")
     p.set_defaults(func=run)
 
 
