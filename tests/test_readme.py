@@ -290,3 +290,41 @@ def test_readme_bench_block_is_filled_from_a_full_run():
     for heading in ("Inverse kinematics", "Planner", "Receding horizon (MPC)",
                     "Smoothing (ruckig)"):
         assert f"**{heading}**" in block
+
+
+def _robust_rows(median, worst, exit2=0, breaking=0):
+    case = {"kind": "case", "family": "sea", "case": "sea__x.toml", "exit_code": 2 if exit2 else 1,
+            "status": "Solve_Succeeded", "converged": 1, "initial": "optimized", "knots": 501,
+            "solve_s": worst * 0.501, "wall_s": 1.0, "solve_ms_per_knot": worst,
+            "wall_ms_per_knot": 2.0, "breaks": breaking, "break_limits": "speed" if breaking
+            else "", "nan": 0, "no_plan": 0, "error": ""}
+    fam = {"cases": 1, "exit0": 0, "exit1": 1 - exit2, "exit2": exit2, "no_plan": 0,
+           "cases_breaking": breaking, "breaks": breaking, "nan": 0, "not_converged": 0,
+           "solved": 1, "solve_ms_per_knot_median": median, "solve_ms_per_knot_p95": worst,
+           "solve_ms_per_knot_worst": worst, "wall_ms_per_knot_median": 2.0,
+           "wall_ms_per_knot_p95": 2.0, "wall_ms_per_knot_worst": 2.0, "slow": 0,
+           "seed": 0, "load_1min": 1.0, "cores": 2}
+    return [case, dict(fam, kind="family", family="sea"), dict(fam, kind="family", family="all")]
+
+
+def test_robustness_table_states_each_target_honestly():
+    gen = _load_script("make_bench_table.py")
+    good = gen.render_robustness({"results": {"robustness": _robust_rows(0.2, 0.9)}})
+    targets = next(p for p in good.split("\n\n") if p.startswith("Targets"))
+    assert "NOT" not in targets and targets.count("**met**") == 4
+    assert "No case exits 2" in good
+    bad = gen.render_robustness({"results": {"robustness": _robust_rows(0.5, 3.0, exit2=1,
+                                                                        breaking=1)}})
+    targets = next(p for p in bad.split("\n\n") if p.startswith("Targets"))
+    assert targets.count("**NOT met**") == 4, targets
+    assert "`sea__x.toml`: exit 2, breaks speed, 3.00 ms/knot" in bad
+
+
+def test_readme_robustness_block_is_filled_from_a_full_run():
+    gen = _load_script("make_bench_table.py")
+    block = TEXT[TEXT.index(gen.ROBUST_START) + len(gen.ROBUST_START):
+                 TEXT.index(gen.ROBUST_END)]
+    assert "--quick" not in block, "the README's robustness figures must come from a full run"
+    assert "**Robustness corpus**" in block and "| **all** |" in block
+    total = int(block.split("| **all** | the whole corpus | ")[1].split(" |")[0])
+    assert total >= 100
