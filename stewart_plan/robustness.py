@@ -240,7 +240,8 @@ def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
 
     The row: ``family, case, exit_code`` (0/1 as the CLI's; 2 for a
     :class:`StewartInputError`, a defect here; 1 with ``no_plan`` for a
-    :class:`SolverError`, also a defect), ``status``, ``converged``, ``initial``,
+    :class:`SolverError` or any other exception, status ``crash: <type>``, also
+    defects), ``status``, ``converged``, ``initial``,
     ``knots``, ``solve_s`` (solver.solve_time_s), ``wall_s`` (load + plan + check),
     ``solve_ms_per_knot``, ``wall_ms_per_knot``, ``breaks`` (count of the independent
     check's findings), ``break_limits``, ``nan``, ``error``.
@@ -271,6 +272,12 @@ def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
     except SolverError as exc:
         row.update(exit_code=1, no_plan=1, status=exc.status, error=str(exc),
                    wall_s=time.perf_counter() - t0)
+        return CaseResult(row)
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except Exception as exc:   # the CLI would print a traceback (exit 1): a defect too
+        row.update(exit_code=1, no_plan=1, status=f"crash: {type(exc).__name__}",
+                   error=" ".join(str(exc).split()), wall_s=time.perf_counter() - t0)
         return CaseResult(row)
     chk = independent_check(problem, pr.plan, kin)
     report = pr.report()

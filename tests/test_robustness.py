@@ -435,3 +435,21 @@ def test_bench_cli_robustness_section_writes_rows(tmp_path, capsys, monkeypatch)
     assert len(cases) == 2 and fams["all"]["cases"] == 2
     assert all(r["exit_code"] in (0, 1) and r["breaks"] == 0 for r in cases)
     assert fams["all"]["exit0"] + fams["all"]["exit1"] == 2
+
+
+def test_run_case_rows_for_bad_input_and_a_crash(tmp_path, monkeypatch):
+    """Exit 2 (bad input) and an exception inside the planner are recorded as rows, not
+    raised, so one case cannot stop the corpus; both count as defects."""
+    bad = write(tmp_path, "[planner]\ndt = 0.01\n", "sea__bad.toml")
+    row = run_case(bad).row
+    assert row["exit_code"] == 2 and "[planner] dt" in row["error"] and row["family"] == "sea"
+    ok = write(tmp_path, FAST_START, "log__ok.toml")
+
+    def boom(*a, **k):
+        raise RuntimeError("boom")
+    monkeypatch.setattr(pipeline, "plan_problem", boom)
+    row = run_case(ok).row
+    assert row["no_plan"] == 1 and row["status"] == "crash: RuntimeError"
+    assert "boom" in row["error"]
+    fam = {r["family"]: r for r in family_rows([row])}
+    assert fam["log"]["no_plan"] == 1
