@@ -240,9 +240,11 @@ def render_robustness(data: dict) -> str:
     bad.sort(key=lambda x: (-x[0]["exit_code"] == 2, -x[0]["breaks"], -x[0]["solve_ms_per_knot"]))
     if bad:
         lines += ["", f"Cases to look at ({len(bad)}: exit 2, no plan, a limit broken, NaN, "
-                  f"not converged, or more than {ROBUST_WORST_MS:g} ms per knot), worst first:", ""]
+                  f"not converged, or more than {ROBUST_WORST_MS:g} ms per knot), worst first "
+                  "(names of the generated files, without `.toml`):", ""]
         for r, why in bad[:ROBUST_LISTED]:
-            lines.append(f"- `{r['case']}`: {', '.join(why)} (exit {r['exit_code']}, "
+            stem = r["case"][:-5] if r["case"].endswith(".toml") else r["case"]
+            lines.append(f"- `{stem}`: {', '.join(why)} (exit {r['exit_code']}, "
                          f"`{r['status']}`, initial {r['initial']}, {r['knots']:,} knots, "
                          f"solve {r['solve_s']:.2f} s)")
         if len(bad) > ROBUST_LISTED:

@@ -317,7 +317,7 @@ def test_robustness_table_states_each_target_honestly():
                                                                         breaking=1)}})
     targets = next(p for p in bad.split("\n\n") if p.startswith("Targets"))
     assert targets.count("**NOT met**") == 4, targets
-    assert "`sea__x.toml`: exit 2, breaks speed, 3.00 ms/knot" in bad
+    assert "`sea__x`: exit 2, breaks speed, 3.00 ms/knot" in bad
 
 
 def test_readme_robustness_block_is_filled_from_a_full_run():
