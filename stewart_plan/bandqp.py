@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ._cbuild import build_library
+from .status import SolverStatus
 
 _lib = None
 _FLAGS = ["-funroll-loops"]  # portable: no -march=native in a shared cache
@@ -42,15 +43,19 @@ def available() -> bool:
     return _load() is not None
 
 
-STATUS = {0: "Solve_Succeeded", 1: "Maximum_Iterations_Exceeded", 2: "Factorization_Failed",
-          3: "Non_Finite"}
+#: the C solver's return codes
+STATUS = {0: SolverStatus.SUCCESS, 1: SolverStatus.ITERATION_LIMIT,
+          2: SolverStatus.FACTORIZATION_FAILED, 3: SolverStatus.NON_FINITE}
 
 
 def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.ndarray,
           hi: np.ndarray, x0: np.ndarray, tol: float = 1e-9, max_iter: int = 100,
           z0: tuple[np.ndarray, np.ndarray] | None = None, elastic: float = 0.0,
           info: dict | None = None):
-    """Solve the banded QP; returns (x, z_lower, z_upper, status string, iterations).
+    """Solve the banded QP; returns (x, z_lower, z_upper, status, iterations).
+
+    ``status`` is a :class:`~stewart_plan.status.SolverStatus` (a ``str``: it compares
+    equal to the status strings ``"Solve_Succeeded"`` and so on).
 
     ``elastic`` > 0 makes every row elastic with that l1 penalty per unit of violation
     (the QP is then always feasible; see ``_bandqp.c``); ``info``, when given, receives
@@ -85,9 +90,9 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
                           c0.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), dp(Ar), dp(lo),
                           dp(hi), dp(x), dp(zl), dp(zu), tol, max_iter, ctypes.byref(it),
                           int(z0 is not None), float(elastic), ctypes.byref(viol))
-    status = STATUS.get(st, str(st))
-    if status == "Solve_Succeeded" and not np.all(np.isfinite(x)):
-        status = "Non_Finite"        # never hand a non-finite step on as a solution
+    status = STATUS.get(st, SolverStatus.OTHER)
+    if status is SolverStatus.SUCCESS and not np.all(np.isfinite(x)):
+        status = SolverStatus.NON_FINITE   # never hand a non-finite step on as a solution
     if info is not None:
         info["violation"] = float(viol.value)
     return x, zl, zu, status, int(it.value)

@@ -349,11 +349,11 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
             t0 = time.perf_counter()
             res = plan_problem(pr, kin, with_baseline=rep == 0)
             wall = time.perf_counter() - t0
-            solves.append(res.plan.solver["solve_time_s"])
+            solves.append(res.plan.solver.solve_time_s)
             if rep == 0:
                 first = res
         res = first
-        s = dict(res.plan.solver, solve_time_s=float(np.median(solves)))
+        s = dict(res.plan.solver.to_dict(), solve_time_s=float(np.median(solves)))
         z = res.residual["z_mm"]["rms"]
         zb = residual_stats(res.baseline.t, res.baseline.residual)["z_mm"]["rms"] \
             if res.baseline is not None else float("nan")
@@ -375,9 +375,57 @@ def plan_section(quick: bool) -> list[dict]:
     return plan_benchmark((500, 1000, 2000, 4000), ipopt_at=(2000,))
 
 
+def mpc_step_benchmark(steps: int = 200, horizon: float = 2.0, dt: float = 0.02) -> dict:
+    """The MPC in closed loop at 50 Hz on the saturating-heave benchmark.
+
+    Heave 100 mm at 6 s, ramped in over 1.5 s.  Every 20 ms the controller plans a 2 s
+    window from the state its previous plan reached one knot later (warm start = the
+    previous control points), and that state is applied.  Reports the median and 90th
+    percentile step time (ms), and the worst excess over a limit of the applied
+    trajectory (a fraction of the limit's scale; 0 = every limit kept).
+    """
+    from .kinematics import Kinematics
+    from .motion import RampedIn, SineComponent, Sines
+    from .planner import PlannerOptions, RecedingHorizonMPC, hold_reference
+    from .planner.rows import knot_model
+    kin = Kinematics(Platform.paper())
+    mpc = RecedingHorizonMPC(kin, horizon, dt)
+    K = mpc.K
+    p = kin.platform
+    motion = RampedIn(Sines((SineComponent(2, 0.1, 6.0, 0.0),), np.zeros(6), None), 1.5,
+                      np.zeros(6))
+    times, ok = [], 0
+    dev = np.zeros(18)
+    d_prev = None
+    applied = []
+    for i in range(steps):
+        t = (i + np.arange(K)) * dt
+        b = motion.evaluate(t)
+        ref = hold_reference(t, p.home_pose())
+        d_prev, st = mpc.step(ref, b, mpc.initial_points(dev), d_prev)
+        times.append(st["step_time_s"])
+        ok += st["success"]
+        applied.append(ref.state(0) + dev)
+        dev = mpc.state_at(d_prev, 1)
+    Y = np.array(applied)
+    tt = np.arange(steps) * dt
+    b = motion.evaluate(tt)
+    legs = kin.inverse(Y[:, 0:6], b.pose, Y[:, 6:12], b.rate, Y[:, 12:18], b.acc)
+    model = knot_model(p)
+    lo, hi = model.true_bounds()
+    scale = model.rows.knot_bounds(p, PlannerOptions(), ik_only=True)[2]
+    values = {"length": legs.length, "psi": legs.psi, "gamma": legs.gamma,
+              "speed": legs.velocity, "accel": legs.acceleration}
+    worst = max(float(np.max(np.maximum(lo[c] - g, g - hi[c]) / scale[c]))
+                for c, g in ((model.rows[n].cols, v) for n, v in values.items()))
+    return {"window_knots": K, "steps": steps, "step_median_ms": 1e3 * float(np.median(times)),
+            "step_p90_ms": 1e3 * float(np.percentile(times, 90)), "qp_success": ok,
+            "closed_loop_worst_violation": max(worst, 0.0),
+            "z_rms_mm": float(np.sqrt(np.mean((Y[:, 2] - p.home_pose()[2]) ** 2)) * 1e3)}
+
+
 @register("receding", "receding-horizon step: 2 s window at 50 Hz (100 knots), target <= 5 ms median")
 def receding_section(quick: bool) -> list[dict]:
-    from .planner import mpc_step_benchmark
     return [mpc_step_benchmark(steps=5 if quick else 250)]
 
 

@@ -20,7 +20,7 @@ from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_ato
                     write_json_atomic)
 from .geometry import DEG
 from .kinematics import Kinematics
-from .planner import Baseline, Plan, baseline, plan_motion, residual_stats
+from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .problem import Problem
 
 _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .. rz_deg
@@ -51,7 +51,7 @@ class PlanResult:
     def converged(self) -> bool:
         """False when the solvers did not converge (the plan is then their best
         limit-keeping iterate, or the platform riding the base at home)."""
-        return bool(self.plan.solver.get("success", True))
+        return bool(self.plan.solver.success)
 
     @property
     def exit_code(self) -> int:
@@ -84,7 +84,9 @@ class PlanResult:
         return self.check.to_dict(extra)
 
 
-def _solver_dict(s: dict) -> dict:
+def _solver_dict(stats: SolverStats) -> dict:
+    """The report's ``solver`` keys, in this order, of those the solve set."""
+    s = stats.to_dict()
     keep = ("status", "success", "feasible", "initial", "fallback", "sqp_fallback",
             "control_every_fallback", "iterations", "qp_iterations", "solve_time_s",
             "setup_time_s", "wall_time_s", "rows", "variables", "rounds", "windows",
@@ -109,7 +111,7 @@ def _residuals(plan: Plan) -> tuple[dict, dict | None]:
     """(residual stats, transition) for the report.  After a start from home the
     transition to the reference is reported on its own and the residual (and so
     'compensated') covers what follows it; after an optimized start it stays in."""
-    init = plan.solver.get("initial") or {}
+    init = plan.solver.initial or {}
     t_end = transition_end(plan.t, plan.residual) if init.get("used") in ("home", "optimized") \
         else None
     if t_end is None:
@@ -191,9 +193,9 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
     s = p.solver
     lines = [f"problem '{result.problem.name}': {p.t.size} knots, dt = {p.dt * 1e3:g} ms, "
              f"horizon {p.t[-1] - p.t[0]:g} s"]
-    lines.append(f"solver: {s.get('status')} in {s.get('iterations', 0)} iterations, "
-                 f"solve {s.get('solve_time_s', 0):.3f} s, setup {s.get('setup_time_s', 0):.3f} s")
-    init = s.get("initial") or {}
+    lines.append(f"solver: {s.text} in {s.iterations} iterations, "
+                 f"solve {s.solve_time_s:.3f} s, setup {s.setup_time_s:.3f} s")
+    init = s.initial or {}
     if init:
         lines.append(f"initial state: {init.get('used')} ({init.get('reason')})")
     if not result.converged:

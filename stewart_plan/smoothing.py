@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SolverError, input_error
+from .status import SolverStatus
 from .files import knot_period, series6
 from .geometry import Platform
 
@@ -355,10 +356,11 @@ class _Mover:
                               f"{' '.join(str(exc).split())}", key="knots") from None
         self.time += time.perf_counter() - c0
         self.cycles += 1
-        if res not in (self.rk.Result.Working, self.rk.Result.Finished):
+        status = SolverStatus.from_ruckig(res)
+        if status is not SolverStatus.SUCCESS:
             if jerk is not None:
                 return None
-            raise SolverError(f"{where}: ruckig failed ({res})", status=str(res))
+            raise SolverError(f"{where}: ruckig failed ({res})", status=status)
         return self.traj
 
 

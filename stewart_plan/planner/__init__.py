@@ -1,0 +1,48 @@
+"""Motion-compensation planning: an optimal, limit-respecting upper-platform trajectory.
+
+The decision is the deviation of the upper world pose from its reference, a cubic
+B-spline whose control points are optimised where exact inversion would break a limit;
+the whole problem (variables, cost, every constraint row with its margins, and how the
+solvers treat it) is stated in :mod:`stewart_plan.planner.transcription`, and in
+docs/design.md ("The optimisation problem").
+
+Modules, one idea each:
+
+==================  ==================================================================
+``reference``       :class:`Reference`, hold and path references, washout, residual stats
+``options``         :class:`PlannerOptions`
+``rows``            the table of named constraint-row blocks, the compiled knot model
+``transcription``   the problem statement; spline, rows and cost on the knots
+``sqp``             the Gauss-Newton SQP on the banded QP; row generation; best iterate
+``ipopt``           IPOPT, the fallback (and ``solver = "ipopt"``)
+``windows``         :func:`plan_window`, the initial guess, receding horizon, :func:`plan_motion`
+``initial``         the initial state (``initial = ...``), riding the base at home
+``stats``           :class:`SolverStats` (with :class:`~stewart_plan.status.SolverStatus`)
+``baseline``        exact inversion with clipped legs, for comparison
+``mpc``             :class:`RecedingHorizonMPC`
+==================  ==================================================================
+"""
+from __future__ import annotations
+
+from ..status import SolverStatus
+from .baseline import Baseline, baseline
+from .initial import INITIAL_MODES, ride_states, start_violation
+from .mpc import RecedingHorizonMPC
+from .options import PlannerOptions
+from .reference import Reference, apply_washout, hold_reference, path_reference, residual_stats
+from .stats import SolverStats
+from .transcription import n_control_points, spline_weights
+from .windows import Plan, plan_motion, plan_window
+
+__all__ = ["Reference", "PlannerOptions", "Plan", "Baseline", "plan_motion", "plan_window",
+           "ride_states", "start_violation", "INITIAL_MODES", "baseline", "hold_reference",
+           "path_reference", "apply_washout", "residual_stats", "RecedingHorizonMPC",
+           "SolverStats", "SolverStatus", "n_control_points", "spline_weights"]
+
+
+def __getattr__(name: str):
+    # the benchmark driver lives in stewart_plan.bench; kept importable from here
+    if name == "mpc_step_benchmark":
+        from ..bench import mpc_step_benchmark
+        return mpc_step_benchmark
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,110 @@
+"""The initial state of a plan, and the plan of last resort: riding the base at home.
+
+:func:`ride_states` (every leg at mid-stroke, at rest) keeps every limit whatever the
+base does: it is the ``"home"`` initial state, the seed of the initial guess and the
+answer when no solver finds a limit-keeping plan.  :func:`resolve_initial` turns the
+``initial`` option (``"auto"``, ``"reference"``, ``"home"`` or a state) into a fixed start
+or a free one, and :func:`start_violation` says why a start breaks a limit.
+"""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..errors import input_error
+from ..kinematics import Kinematics, home_on_base
+from .reference import Reference
+from .rows import Y_POSE, knot_model
+from .transcription import stack_base
+
+__all__ = ["INITIAL_MODES", "ride_states", "start_violation", "resolve_initial", "base_window"]
+
+INITIAL_MODES = ("auto", "reference", "home")
+
+
+def base_window(base, sl: slice) -> SimpleNamespace:
+    """The knots ``sl`` of a base motion (``pose``, ``rate``, ``acc`` (K, 6))."""
+    return SimpleNamespace(pose=np.asarray(base.pose)[sl], rate=np.asarray(base.rate)[sl],
+                           acc=np.asarray(base.acc)[sl])
+
+
+def ride_states(kin: Kinematics, base) -> np.ndarray:
+    """(K, 18) upper states (pose, rate, acc, SI) with every leg at mid-stroke and at rest:
+    the platform riding the base at its home pose.
+
+    Always within every limit (legs still at mid-stroke), so it is the plan of last
+    resort, the ``"home"`` initial state and the seed of the planner's initial guess.
+    Rates and accelerations follow from the exact Jacobians: l' = J_U q_U' + J_B q_B' = 0
+    and l'' = J_U q_U'' + (terms in the rates) + J_B q_B'' = 0.
+    """
+    qB = np.asarray(base.pose, float)
+    rB, aB = np.asarray(base.rate, float), np.asarray(base.acc, float)
+    qU = home_on_base(kin.platform.home_pose(), qB)
+    st = kin.inverse(qU, qB)
+    JU, JB = st.jacobian_upper, st.jacobian_lower
+    rU = -np.linalg.solve(JU, np.einsum("kij,kj->ki", JB, rB)[..., None])[..., 0]
+    z = np.zeros_like(qU)
+    st2 = kin.inverse(qU, qB, rU, rB, z, z)     # acceleration = the rate terms only
+    aU = -np.linalg.solve(JU, (st2.acceleration + np.einsum("kij,kj->ki", JB, aB))[..., None])[..., 0]
+    return np.hstack([qU, rU, aU])
+
+
+def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> str | None:
+    """Why the upper state ``y0`` (18,) over the base state ``base0`` (pose, rate, acc at
+    one instant) breaks a limit, in file units, or None when it keeps every limit."""
+    model = knot_model(kin.platform)
+    p = kin.platform
+    g, J = model(y0[None, :], stack_base(base0)[:1])
+    if not np.all(np.isfinite(g)):
+        return "the kinematics are not defined there (NaN)"
+    lo, hi = model.true_bounds()
+    g = g[0]
+    cond = float(kin.conditioning_of(J[:, model.rows["length"].cols, Y_POSE])[0])
+    if cond < p.min_conditioning:
+        return (f"conditioning {cond:.4g} < min_conditioning {p.min_conditioning:g} "
+                f"(too close to a singularity)")
+    for c in range(lo.size):
+        if g[c] < lo[c] - 1e-12 or g[c] > hi[c] + 1e-12:
+            b = model.rows.block_of(c)
+            off = p.min_length if b.name == "length" else 0.0
+            f = b.factor
+            return (f"leg {c - b.start + 1} {b.label} {(g[c] - off) * f:.4g} {b.unit} outside "
+                    f"[{(lo[c] - off) * f:.4g}, {(hi[c] - off) * f:.4g}] {b.unit}")
+    return None
+
+
+def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source):
+    """(upper state (18,) at t0, or None for a free start; the report's ``initial`` dict)."""
+    y_ref0 = reference.state(0)
+    b0 = base_window(base, slice(0, 1))
+    t0 = float(reference.t[0])
+    if initial is None:
+        initial = "auto"
+    if not isinstance(initial, str):
+        y0 = np.asarray(initial, float).reshape(18)
+        why = start_violation(kin, b0, y0)
+        if why is not None:
+            raise input_error(f"the given initial state at t = {t0:g} s breaks a limit: {why}",
+                              source, key="initial")
+        return y0, {"mode": "given", "used": "given", "reason": "given by the caller"}
+    if initial not in INITIAL_MODES:
+        raise input_error(f"expected one of {', '.join(INITIAL_MODES)}, got {initial!r}",
+                          source, key="[planner] initial")
+    if initial == "home":
+        y0 = ride_states(kin, b0)[0]
+        return y0, {"mode": "home", "used": "home",
+                    "reason": "legs at mid-stroke and at rest, riding the base"}
+    why = start_violation(kin, b0, y_ref0)
+    if why is None:
+        return y_ref0, {"mode": initial, "used": "reference",
+                        "reason": "the reference's own state at t = 0 keeps every limit"}
+    if initial == "reference":
+        raise input_error(
+            f"the reference's state at t = {t0:g} s is out of reach: {why}; the base "
+            f"motion or the reference at the start is outside the workspace (use "
+            f"initial = \"auto\" to let the planner choose the start, or \"home\")",
+            source, key="[planner] initial")
+    return None, {"mode": "auto", "used": "optimized",
+                  "reason": f"the reference's state at t = {t0:g} s is out of reach "
+                            f"({why}); the planner chose the start"}

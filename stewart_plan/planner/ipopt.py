@@ -1,0 +1,184 @@
+"""IPOPT on the transcription: the fallback when the SQP fails, and ``solver = "ipopt"``.
+
+IPOPT with MUMPS and the same Gauss-Newton Hessian as the SQP; the constraint values
+and Jacobian come from the compiled per-knot kernels through CasADi callbacks, and rows
+are generated in rounds (:func:`ipopt_rounds`) as in the SQP.
+"""
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..status import SolverStatus
+from .sqp import BestIterate, grow_selection, missing_rows
+from .stats import SolverStats
+from .transcription import Transcription, ccs_sparsity
+
+__all__ = ["NumpyCallback", "solve_nlp", "ipopt_rounds"]
+
+
+class NumpyCallback(ca.Callback):
+    """A CasADi Function whose evaluation is a Python callable on numpy arrays."""
+
+    def __init__(self, name, fn, sp_in, sp_out, jac=None):
+        ca.Callback.__init__(self)
+        self._fn, self._sp_in, self._sp_out, self._jac = fn, sp_in, sp_out, jac
+        self._keep = []
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return len(self._sp_in)
+
+    def get_n_out(self):
+        return len(self._sp_out)
+
+    def get_sparsity_in(self, i):
+        return self._sp_in[i]
+
+    def get_sparsity_out(self, i):
+        return self._sp_out[i]
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        # zero copy: CasADi hands us its buffers; outputs are written as nonzeros
+        ins = [np.zeros(0) if a is None else np.frombuffer(a, dtype=np.float64) for a in arg]
+        for r, o in zip(res, self._fn(*ins)):
+            if r is not None and len(r):  # None: the caller does not want this output
+                np.frombuffer(r, dtype=np.float64)[:] = o
+        return 0
+
+    def has_jacobian(self):
+        return self._jac is not None
+
+    def get_jacobian(self, name, inames, onames, opts):
+        cb = self._jac(name)
+        self._keep.append(cb)
+        return cb
+
+
+def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool) -> dict:
+    opts = {
+        "jac_g": jac_cb, "hess_lag": hess_cb,
+        "print_time": False, "calc_lam_p": False,
+        "ipopt.print_level": 0, "ipopt.sb": "yes",
+        "ipopt.hessian_constant": "yes",
+        "ipopt.tol": prob.opts.tol, "ipopt.max_iter": prob.opts.max_iter,
+        "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 3,
+        "ipopt.linear_solver": "mumps", "ipopt.mumps_pivot_order": 0,
+    }
+    if warm:
+        # a warm start that has not converged quickly will not: the caller restarts cold
+        opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                     "ipopt.max_iter": min(prob.opts.max_iter, 30),
+                     "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                     "ipopt.warm_start_slack_bound_push": 1e-6})
+    return opts
+
+
+def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = None
+              ) -> tuple[np.ndarray, SolverStats, np.ndarray]:
+    """IPOPT on the selected rows, Gauss-Newton Hessian, callbacks into compiled kernels:
+    (solution, statistics, multipliers of the selected rows).
+
+    With ``lam0`` (multipliers of the selected rows from an earlier round) IPOPT is
+    warm-started: the earlier solution is nearly optimal, so a small barrier
+    parameter saves most of the iterations.
+    """
+    nres, rows, cols, vals, bvec = prob.cost_terms()
+    nx = prob.nx
+    A_sp, perm = ccs_sparsity(nres, nx, rows, cols)
+    A = ca.DM(A_sp, vals[perm])
+    Hu = ca.triu(2 * ca.mtimes(A.T, A))
+    hsp = Hu.sparsity()
+    hnz = np.asarray(Hu.nonzeros())
+    x = ca.MX.sym("x", nx)
+    f = ca.sumsqr(ca.mtimes(A, x) + ca.DM(bvec))
+    D = ca.Sparsity.dense
+    ng = prob.ng_sel
+    sp_x, sp_p, sp_g = D(nx, 1), D(0, 1), D(ng, 1)
+
+    def jac_of_g(name):
+        return NumpyCallback(name, lambda xv, p, gout: [prob.g_jacobian(xv), np.zeros(0)],
+                             [sp_x, sp_p, sp_g], [prob.jac_sp, D(ng, 0)])
+
+    g_cb = NumpyCallback("sp_g", lambda xv, p: [prob.g_values(xv)], [sp_x, sp_p], [sp_g],
+                         jac=jac_of_g)
+    jac_cb = NumpyCallback("sp_jac_g", lambda xv, p: [prob.g_values(xv), prob.g_jacobian(xv)],
+                           [sp_x, sp_p], [sp_g, prob.jac_sp])
+    hess_cb = NumpyCallback("sp_hess_l", lambda xv, p, lf, lg: [lf[0] * hnz],
+                            [sp_x, sp_p, D(1, 1), sp_g], [hsp])
+    t0 = time.perf_counter()
+    g = g_cb(x, ca.MX(0, 1))
+    solver = ca.nlpsol("sp_plan", "ipopt", {"x": x, "f": f, "g": g},
+                       _ipopt_options(prob, jac_cb, hess_cb, lam0 is not None))
+    setup = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    args = {"x0": x0, "lbg": prob.lbg, "ubg": prob.ubg}
+    if lam0 is not None:
+        args["lam_g0"] = lam0
+    sol = solver(**args)
+    solve = time.perf_counter() - t1
+    st = solver.stats()
+    text = st.get("return_status", "unknown")
+    stats = SolverStats(status=SolverStatus.from_ipopt(text), message=text,
+                        success=bool(st.get("success", False)),
+                        iterations=int(st.get("iter_count", 0)), solve_time_s=solve,
+                        setup_time_s=setup, rows=int(ng), variables=int(nx))
+    return np.asarray(sol["x"]).ravel(), stats, np.asarray(sol["lam_g"]).ravel()
+
+
+def _carried_multipliers(ids, lam, new_ids):
+    """Multipliers of the rows ``new_ids`` kept from the last round (sorted ``ids``)."""
+    lam0 = np.zeros(new_ids.size)
+    pos = np.clip(np.searchsorted(ids, new_ids), 0, ids.size - 1)
+    hit = ids[pos] == new_ids
+    lam0[hit] = lam[pos[hit]]
+    return lam0
+
+
+def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k, sel_j,
+                 level: float, best: BestIterate) -> tuple[np.ndarray, SolverStats]:
+    """IPOPT with row generation: solve on the selected rows, add the rows the solution
+    uses up more than half the margin of, again (at most ``max_rounds``)."""
+    total_solve = total_setup = 0.0
+    iters = 0
+    stats = None
+    lam, ids = None, None
+    rnd = 0
+    for rnd in range(prob.opts.max_rounds):
+        prob.select(sel_k, sel_j)
+        new_ids = prob.row_ids()
+        lam0 = None if lam is None else _carried_multipliers(ids, lam, new_ids)
+        x_prev = x
+        x, stats, lam_g = solve_nlp(prob, x, lam0)
+        if not stats.success and lam0 is not None:
+            # a warm start can stall (the new rows pull far from the old optimum):
+            # start the round again cold from the same point
+            total_solve += stats.solve_time_s
+            total_setup += stats.setup_time_s
+            iters += stats.iterations
+            x, stats, lam_g = solve_nlp(prob, x_prev, None)
+        order = np.argsort(new_ids)
+        ids, lam = new_ids[order], lam_g[order]
+        total_solve += stats.solve_time_s
+        total_setup += stats.setup_time_s
+        iters += stats.iterations
+        best.offer(x, f"ipopt round {rnd + 1}")
+        if not stats.success or not np.all(np.isfinite(x)):
+            stats.success = False
+            break
+        _, g, _ = prob.evaluate(prob.control_points(x))
+        # Another round only for rows that use up more than half of their margin: the
+        # margins are there to absorb exactly this, so a row just past its margin
+        # bound still keeps the limit by a clear distance.
+        new_k, new_j = missing_rows(half, g, sel_k, sel_j)
+        if not new_k.any() and not new_j.any():
+            break
+        sel_k, sel_j = grow_selection(prob, g, sel_k, sel_j, new_k, new_j, level)
+    stats.solve_time_s, stats.setup_time_s, stats.iterations = total_solve, total_setup, iters
+    stats.rounds = rnd + 1
+    return x, stats

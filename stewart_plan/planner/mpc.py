@@ -1,0 +1,149 @@
+"""The planner as a model-predictive controller (:class:`RecedingHorizonMPC`)."""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+
+from ..kinematics import Kinematics
+from .options import PlannerOptions
+from .reference import Reference
+from .rows import knot_model
+from .transcription import Transcription, initial_control_points, n_control_points, stack_base
+
+__all__ = ["RecedingHorizonMPC"]
+
+
+class RecedingHorizonMPC:
+    """The planner as a model-predictive controller: real-time iterations on short windows.
+
+    One window of ``horizon`` s at knot period ``dt`` is transcribed once, with control
+    points every ``control_every`` knots.  Each :meth:`step` linearises every
+    constraint row at the warm start (the previous solution shifted), keeps the rows
+    that come within ``active_threshold`` of a bound (at most ``max_rows``; the others
+    get infinite bounds), and solves the Gauss-Newton QP with a dense active-set solver
+    (``daqp``) through ``Function.buffer`` (no conversions), ``sqp_iterations`` times.
+    The cost Hessian is constant and built once.
+    """
+
+    def __init__(self, kin: Kinematics, horizon: float = 2.0, dt: float = 0.02,
+                 options: PlannerOptions | None = None, control_every: int = 10,
+                 sqp_iterations: int = 1, qp: str = "daqp", max_rows: int = 600,
+                 active_threshold: float = 0.5):
+        self.kin = kin
+        self.opts = replace(options or PlannerOptions(), control_every=control_every)
+        self.dt = dt
+        self.K = int(round(horizon / dt)) + 1
+        self.m = control_every
+        self.ncp = n_control_points(self.K, self.m)
+        self.sqp_iterations = sqp_iterations
+        self.max_rows = max_rows
+        self.threshold = active_threshold
+        self.model = knot_model(kin.platform)
+        t = np.arange(self.K) * dt
+        z = np.zeros((self.K, 6))
+        free = np.ones(self.ncp, bool)
+        free[:3] = False
+        self._prob = Transcription(self.model, self.opts, dt, Reference(t, z, z, z),
+                                   np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
+        pr = self._prob
+        pr.select(np.ones((self.K, pr.rows.n_knot), bool),
+                  np.ones((self.K - 1, pr.rows.n_interval), bool))
+        self.n = pr.nx
+        # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
+        nres, rows, cols, vals, _ = Transcription(self.model, self.opts, dt, pr.ref, pr.B,
+                                                  pr.d_fixed, np.ones(self.ncp, bool),
+                                                  self.m).cost_terms()
+        Afull = np.zeros((nres, self.ncp * 6))
+        Afull[rows, cols] = vals
+        n_fix = 3 * 6                      # the first three control points: d_init
+        Af, Ax = Afull[:, n_fix:], Afull[:, :n_fix]
+        self.H = 2 * Af.T @ Af
+        self.G = 2 * Af.T @ Ax
+        D = ca.Sparsity.dense
+        self.solver = ca.conic("sp_mpc_qp", qp, {"h": D(self.n, self.n),
+                                                 "a": D(max_rows, self.n)},
+                               {"error_on_fail": False})
+        self._buf, self._trigger = self.solver.buffer()
+        self._in = {name: np.zeros(self.solver.size1_in(i) * self.solver.size2_in(i))
+                    for i, name in enumerate(self.solver.name_in())}
+        self._in["h"][:] = self.H.ravel(order="F")
+        self._out = {name: np.zeros(self.solver.size1_out(i) * self.solver.size2_out(i))
+                     for i, name in enumerate(self.solver.name_out())}
+        for i, name in enumerate(self.solver.name_in()):
+            self._buf.set_arg(i, memoryview(self._in[name]))
+        for i, name in enumerate(self.solver.name_out()):
+            self._buf.set_res(i, memoryview(self._out[name]))
+        self._in["lbx"][:] = -np.inf
+        self._in["ubx"][:] = np.inf
+        self._A = self._in["a"].reshape(self.n, max_rows)   # [col, row]: column-major
+        # rows that a free control point can move (the others are dropped by select)
+        knot_mov, interval_mov = pr.movable()
+        self._movable_k = np.broadcast_to(knot_mov[:, None], (self.K, pr.rows.n_knot))
+        self._movable_j = np.broadcast_to(interval_mov[:, None], (self.K - 1, pr.rows.n_interval))
+
+    def _near_rows(self, x: np.ndarray):
+        """Masks of the rows near a bound at ``x`` (at most ``max_rows``, the nearest),
+        from every row's value."""
+        pr = self._prob
+        _, gfull, _ = pr.evaluate_at(x)
+        kv, jv = pr.all_row_values(gfull)
+        kv = np.where(self._movable_k, kv, 0.0)
+        jv = np.where(self._movable_j, jv, 0.0)
+        allv = np.concatenate([kv.ravel(), jv.ravel()])
+        R = np.flatnonzero(allv > self.threshold)
+        if R.size > self.max_rows:
+            R = R[np.argsort(-allv[R])[: self.max_rows]]
+        keep = np.zeros(allv.size, bool)
+        keep[R] = True
+        return keep[:kv.size].reshape(kv.shape), keep[kv.size:].reshape(jv.shape)
+
+    def step(self, ref: Reference, base, d_init: np.ndarray,
+             guess: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+        """Plan one window; returns its control points (ncp, 6) and statistics.
+
+        ``ref``/``base`` on the window's K knots; ``d_init`` (3, 6) the first control
+        points (the state at the window start); ``guess`` (ncp, 6), e.g. the last
+        solution shifted by one control interval.
+        """
+        t0 = time.perf_counter()
+        pr = self._prob
+        d_fixed = np.zeros((self.ncp, 6)) if guess is None else np.array(guess, float)
+        d_fixed[:3] = d_init
+        pr.rebase(ref, stack_base(base), d_fixed)
+        x = d_fixed[3:].ravel().copy()
+        self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
+        n_rows = 0
+        for _ in range(self.sqp_iterations):
+            pr.select(*self._near_rows(x))
+            n_rows = pr.ng_sel
+            g0 = pr.g_values(x)
+            vals = pr.jacobian_triplets(x)
+            self._A[:] = 0.0
+            self._A[pr.jac_cols, pr.jac_rows] = vals
+            Jx = np.bincount(pr.jac_rows, vals * x[pr.jac_cols], minlength=self.max_rows)
+            lba = np.full(self.max_rows, -np.inf)
+            uba = np.full(self.max_rows, np.inf)
+            lba[:n_rows] = pr.lbg - g0 + Jx[:n_rows]
+            uba[:n_rows] = pr.ubg - g0 + Jx[:n_rows]
+            self._in["lba"][:] = lba
+            self._in["uba"][:] = uba
+            self._in["x0"][:] = x
+            self._trigger()
+            stats = self._buf.stats()
+            if stats.get("success", False):
+                x = self._out["x"].copy()
+        status = str(stats.get("return_status", stats.get("success", "unknown")))
+        d = pr.control_points(x)
+        return d, {"status": status, "success": bool(stats.get("success", False)),
+                   "rows": int(n_rows), "step_time_s": time.perf_counter() - t0}
+
+    def state_at(self, d: np.ndarray, k: int) -> np.ndarray:
+        """Deviation state (18,) = (delta, delta', delta'') of a window solution at knot k."""
+        return self._prob.deviation_state(d, k)
+
+    def initial_points(self, dev_state: np.ndarray) -> np.ndarray:
+        """First three control points (3, 6) for a deviation state (18,) at the window start."""
+        return initial_control_points(dev_state, self.m * self.dt)

@@ -1,0 +1,81 @@
+"""The planner's settings (:class:`PlannerOptions`), SI, with the problem-file keys."""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from ..geometry import DEG
+
+__all__ = ["PlannerOptions"]
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Planner settings (SI; problem-file keys in brackets, see the README).
+
+    weights:       per-DOF weight on the deviation, per mm (x, y, z) and per deg
+                   (rx, ry, rz) [``weights``]
+    jerk_weight:   tau in s: a deviation jerk of J mm/s^3 costs like J*tau^3 mm
+                   [``jerk_weight_s``]
+    stroke_margin: m kept from both stroke ends [``stroke_margin_mm``]
+    joint_margin:  rad kept from the joint limits [``joint_margin_deg``]
+    speed_margin, accel_margin, jerk_margin: fractions of the actuator limits kept
+                   free [``speed_margin``, ``accel_margin``, ``jerk_margin``]
+    singularity_margin: fraction above ``min_conditioning`` kept by the smooth
+                   singularity guard [``singularity_margin``]
+    windows:       optimise only around the places where exact inversion breaks a
+                   limit [``windows``]; ``buffer``: s of transition on each side
+                   [``buffer_s``]
+    horizon, step: receding-horizon window and step, s; 0 = single shot
+                   [``horizon_s``, ``step_s``]
+    control_interval: s over which the deviation's jerk is constant (the spline's
+                   control interval), rounded to whole knots; 0 = one knot
+                   [``control_interval_s``].  30 ms gives the benchmark's residual to 4
+                   digits at 1.5x the speed of one per knot; where coarse intervals
+                   react too late (a limit met a few knots into the horizon) the
+                   planner plans again with one control point per knot
+    control_every: knots per control interval; overrides ``control_interval`` when
+                   > 0 (1 = the jerk constant between knots) [``control_every``]
+    """
+
+    dt: float = 0.01
+    weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    jerk_weight: float = 0.02
+    stroke_margin: float = 0.5e-3
+    joint_margin: float = 0.1 * DEG
+    speed_margin: float = 0.01
+    accel_margin: float = 0.01
+    jerk_margin: float = 0.05
+    singularity_margin: float = 0.01
+    windows: bool = True
+    buffer: float = 1.5
+    horizon: float = 0.0
+    step: float = 0.0
+    control_interval: float = 0.03
+    control_every: int = 0
+    solver: str = "sqp"
+    ipopt_fallback: bool = True
+    max_iter: int = 200
+    tol: float = 1e-8
+    active_threshold: float = 1.0
+    all_rows_below: int = 400
+    max_rounds: int = 8
+    progress: bool = False
+
+    def scaled_margins(self, scale: float) -> "PlannerOptions":
+        """The same options with every margin times ``scale`` (0: the limits themselves,
+        what "keeps every limit" means; 0.5: the row-generation test)."""
+        return replace(self, stroke_margin=self.stroke_margin * scale,
+                       joint_margin=self.joint_margin * scale,
+                       speed_margin=self.speed_margin * scale,
+                       accel_margin=self.accel_margin * scale,
+                       jerk_margin=self.jerk_margin * scale,
+                       singularity_margin=self.singularity_margin * scale)
+
+    def knots_per_interval(self, dt: float) -> int:
+        """Knots per control interval: ``control_every``, else ``control_interval`` / dt
+        (``dt`` the knot period, s)."""
+        if self.control_every:
+            return self.control_every
+        if self.control_interval > 0:
+            return max(1, int(round(self.control_interval / dt)))
+        return 1

@@ -1,0 +1,129 @@
+"""What the upper platform should do: the reference, its washout, and how far a plan is from it.
+
+A :class:`Reference` is the world pose, rate and acceleration the upper platform should
+follow on the knot grid (SI, time first): a held pose (:func:`hold_reference`), a task
+path (:func:`path_reference`), optionally following the base's slow motion on chosen
+DOFs (:func:`apply_washout`).  :func:`residual_stats` measures a plan against it in file
+units.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from ..files import POSE_DOFS
+from ..geometry import DEG
+from ..intervals import run_bounds
+
+__all__ = ["Reference", "hold_reference", "path_reference", "apply_washout", "residual_stats",
+           "SI_TO_FILE"]
+
+#: per-DOF factor from SI to file units: m -> mm (x, y, z), rad -> deg (rx, ry, rz)
+SI_TO_FILE = np.array([1e3, 1e3, 1e3, 1 / DEG, 1 / DEG, 1 / DEG])
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the upper platform should do in {abs}: (K,) times and (K, 6) pose, rate, acc (SI)."""
+
+    t: np.ndarray
+    pose: np.ndarray
+    rate: np.ndarray
+    acc: np.ndarray
+
+    def window(self, sl: slice) -> "Reference":
+        """The knots ``sl`` of the reference (a receding-horizon window)."""
+        return Reference(self.t[sl], self.pose[sl], self.rate[sl], self.acc[sl])
+
+    def state(self, k: int = 0) -> np.ndarray:
+        """(18,) pose, rate and acceleration at knot ``k``."""
+        return np.concatenate([self.pose[k], self.rate[k], self.acc[k]])
+
+
+def hold_reference(t: np.ndarray, pose: np.ndarray) -> Reference:
+    """Hold a fixed world pose (6,) SI over the knot times (K,)."""
+    t = np.asarray(t, float)
+    pose = np.asarray(pose, float).reshape(6)
+    z = np.zeros((t.size, 6))
+    return Reference(t, np.tile(pose, (t.size, 1)), z, z.copy())
+
+
+def path_reference(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, acc: np.ndarray) -> Reference:
+    """A task path in the world: (K, 6) pose, rate and acceleration on the knot times."""
+    return Reference(np.asarray(t, float), np.asarray(pose, float), np.asarray(rate, float),
+                     np.asarray(acc, float))
+
+
+def apply_washout(ref: Reference, base_pose: np.ndarray, dofs: Iterable[str],
+                  cutoff_period: float) -> Reference:
+    """Let the reference follow the base's slow motion on chosen DOFs.
+
+    On each DOF in ``dofs`` the reference gains the output of a critically damped
+    second-order low-pass filter (cut-off period ``cutoff_period`` s) of the base
+    pose (K, 6), started at rest at the base's first value, so drift slower than the
+    cut-off is followed and faster motion is compensated.  The filter states give the
+    rate, and its ODE the acceleration, consistently.
+    """
+    dofs = list(dofs)
+    if not dofs:
+        return ref
+    idx = [POSE_DOFS.index(d) for d in dofs]
+    w = 2 * math.pi / cutoff_period
+    t = ref.t
+    u = np.asarray(base_pose, float)[:, idx]
+    x = np.empty_like(u)
+    v = np.empty_like(u)
+    x[0] = u[0]
+    v[0] = 0.0
+
+    # RK4 with the input interpolated linearly inside each knot interval (a loop over
+    # knots: each step needs the last, and it is a few arithmetic operations per knot)
+    def f(xx, vv, uu):
+        return vv, w * w * (uu - xx) - 2 * w * vv
+    for k in range(t.size - 1):
+        h = t[k + 1] - t[k]
+        u0, u1 = u[k], u[k + 1]
+        um = 0.5 * (u0 + u1)
+        k1x, k1v = f(x[k], v[k], u0)
+        k2x, k2v = f(x[k] + 0.5 * h * k1x, v[k] + 0.5 * h * k1v, um)
+        k3x, k3v = f(x[k] + 0.5 * h * k2x, v[k] + 0.5 * h * k2v, um)
+        k4x, k4v = f(x[k] + h * k3x, v[k] + h * k3v, u1)
+        x[k + 1] = x[k] + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        v[k + 1] = v[k] + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    a = w * w * (u - x) - 2 * w * v
+    pose, rate, acc = ref.pose.copy(), ref.rate.copy(), ref.acc.copy()
+    pose[:, idx] += x
+    rate[:, idx] += v
+    acc[:, idx] += a
+    return Reference(t, pose, rate, acc)
+
+
+def residual_stats(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
+                   tol_rad: float = 1e-5) -> dict:
+    """RMS and max |residual| (K, 6) per DOF in file units (``x_mm`` ... ``rz_deg``).
+
+    ``partial`` is True where |residual| exceeds the tolerance (m, rad) somewhere;
+    ``intervals`` lists [t_start_s, t_end_s, worst] for each maximal interval where it
+    does (times of its first and last knot).
+    """
+    out = {}
+    for j, d in enumerate(POSE_DOFS):
+        unit = "mm" if j < 3 else "deg"
+        tol = tol_m if j < 3 else tol_rad
+        r = residual[:, j]
+        bad = np.abs(r) > tol
+        intervals = []
+        for s, e in zip(*run_bounds(bad)):
+            seg = r[s:e + 1]
+            worst = seg[np.argmax(np.abs(seg))] * SI_TO_FILE[j]
+            intervals.append([float(t[s]), float(t[e]), float(worst)])
+        out[f"{d}_{unit}"] = {
+            "rms": float(np.sqrt(np.mean(r ** 2)) * SI_TO_FILE[j]),
+            "max": float(np.max(np.abs(r)) * SI_TO_FILE[j]) if r.size else 0.0,
+            "partial": bool(np.any(bad)),
+            "intervals": intervals,
+        }
+    return out

@@ -1,0 +1,228 @@
+"""The constraint rows by name, and the compiled per-knot function that evaluates them.
+
+:class:`RowTable` is the one table of row blocks (stroke length, psi, gamma, speed,
+acceleration, cos_tilt, the singularity guard at every knot; the leg jerk at both ends
+of every knot interval) that the bounds, the row selection, the Jacobian assembly, the
+normalised violations and the start check all address rows through.
+:class:`KnotModel` compiles g(y, b) and dg/dy once per platform.  The problem these
+rows constrain is stated in :mod:`stewart_plan.planner.transcription`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .._cbuild import compile_kernels
+from ..geometry import DEG, Platform
+from ..kinematics import rate_expressions
+from .options import PlannerOptions
+
+__all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP",
+           "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
+
+#: columns of a knot state y = (q, q', q'') (18)
+Y_POSE, Y_RATE, Y_ACC = slice(0, 6), slice(6, 12), slice(12, 18)
+
+#: Leg jerk at the start (row 0) and end (row 1) of a knot interval [t_k, t_k + h], from
+#: the quintic Hermite through the knot states (l, v, a)_k and (l, v, a)_k+1:
+#: coefficients on (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-3, h^-2, h^-1, ...).
+JERK_ENDS = np.array([[-60.0, -36.0, -9.0, 60.0, -24.0, 3.0],
+                      [-60.0, -24.0, -3.0, 60.0, -36.0, 9.0]])
+
+#: control points a knot row depends on (the cubic basis) ...
+KNOT_CP = 4
+#: ... and a jerk row (knots k and k+1, which may lie in consecutive control intervals)
+ROW_CP = KNOT_CP + 1
+#: columns of the constraint Jacobian one row can touch: ROW_CP control points x 6 DOFs.
+#: The banded QP stores each row as this many consecutive columns, and its Hessian band
+#: must be at least this wide.
+ROW_WIDTH = ROW_CP * 6
+
+
+@dataclass(frozen=True)
+class RowBlock:
+    """One named block of constraint rows: columns ``cols`` of the knot rows (K, n_knot),
+    or, with ``interval``, of the knot-interval rows (K-1, n_interval).
+
+    ``lower_only``: a one-sided row (only ``g >= lo``; its ideal value is 1).
+    ``label``/``unit``/``factor``: how messages name it and scale it from SI."""
+
+    name: str
+    start: int
+    size: int
+    lower_only: bool = False
+    interval: bool = False
+    label: str = ""
+    unit: str = ""
+    factor: float = 1.0
+
+    @property
+    def cols(self) -> slice:
+        return slice(self.start, self.start + self.size)
+
+
+class RowTable:
+    """The constraint rows by name: every block of the module docstring's table.
+
+    Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
+    joint model, cos_tilt; 6 each) then the singularity guard (1); interval rows: the
+    leg jerk at the start (jerk_start) and end (jerk_end) of each knot interval."""
+
+    IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
+    _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
+              "gamma": ("gamma", "deg", 1 / DEG), "speed": ("speed", "mm/s", 1e3),
+              "accel": ("acceleration", "mm/s^2", 1e3), "cos_tilt": ("cos(tilt)", "", 1.0),
+              "singularity": ("conditioning", "", 1.0),
+              "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3)}
+
+    def __init__(self, tilt: bool):
+        self.ik = [n for n in self.IK_BLOCKS if tilt or n != "cos_tilt"]
+        blocks = [self._block(n, 6 * i, 6) for i, n in enumerate(self.ik)]
+        self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
+        blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
+        self.n_knot = self.n_ik + 1
+        blocks += [self._block("jerk_start", 0, 6, interval=True),
+                   self._block("jerk_end", 6, 6, interval=True)]
+        self.n_interval = 12
+        self.blocks = {b.name: b for b in blocks}
+
+    def _block(self, name, start, size, lower_only=None, interval=False) -> RowBlock:
+        label, unit, f = self._UNITS[name]
+        lower = name == "cos_tilt" if lower_only is None else lower_only
+        return RowBlock(name, start, size, lower, interval, label, unit, f)
+
+    def __getitem__(self, name: str) -> RowBlock:
+        return self.blocks[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.blocks
+
+    def knot_blocks(self) -> list[RowBlock]:
+        return [b for b in self.blocks.values() if not b.interval]
+
+    def block_of(self, col: int, interval: bool = False) -> RowBlock:
+        """The block holding column ``col`` of the knot (or interval) rows."""
+        for b in self.blocks.values():
+            if b.interval == interval and b.start <= col < b.start + b.size:
+                return b
+        raise IndexError(col)
+
+    @staticmethod
+    def limits(name: str, p: Platform, o: PlannerOptions) -> tuple[float, float, float]:
+        """(lo, hi, scale) of one row of block ``name`` with the margins of ``o``."""
+        m_ang = o.joint_margin
+        if name == "length":
+            return p.min_length + o.stroke_margin, p.max_length - o.stroke_margin, p.stroke
+        if name in ("psi", "gamma"):
+            lim = p.psi_limit - m_ang
+            return -lim, lim, p.psi_limit
+        if name == "speed":
+            lim = p.max_speed * (1 - o.speed_margin)
+            return -lim, lim, p.max_speed
+        if name == "accel":
+            lim = p.max_accel * (1 - o.accel_margin)
+            return -lim, lim, p.max_accel
+        if name == "cos_tilt":
+            return math.cos(p.tilt_limit - m_ang), 1.0 + 1.0, 1.0
+        if name == "singularity":
+            cmin = p.min_conditioning * (1 + o.singularity_margin)
+            return cmin, 1e20, max(cmin, 1e-3)
+        if name in ("jerk_start", "jerk_end"):
+            lim = p.max_jerk * (1 - o.jerk_margin)
+            return -lim, lim, p.max_jerk
+        raise KeyError(name)
+
+    def knot_bounds(self, p: Platform, o: PlannerOptions, ik_only: bool = False):
+        """(lo, hi, scale) (n_knot,) of the knot rows, or (n_ik,) of the IK rows only."""
+        lo, hi, sc = (np.empty(self.n_knot) for _ in range(3))
+        for b in self.knot_blocks():
+            lo[b.cols], hi[b.cols], sc[b.cols] = self.limits(b.name, p, o)
+        n = self.n_ik if ik_only else self.n_knot
+        return lo[:n], hi[:n], sc[:n]
+
+
+class KnotModel:
+    """Per-knot constraint function g(y, b) and its Jacobian dg/dy, compiled once.
+
+    y = (q_U, dq_U, ddq_U) (18), b = (q_B, dq_B, ddq_B) (18).  g (n_knot,) holds the
+    knot rows of :class:`RowTable` ``rows``; the singularity guard's slot is filled in
+    numpy (:meth:`Transcription.evaluate`)."""
+
+    def __init__(self, platform: Platform):
+        self.platform = platform
+        self.rows = RowTable(platform.tilt_limit is not None)
+        y = ca.SX.sym("y", 18)
+        b = ca.SX.sym("b", 18)
+        ex = rate_expressions(platform, y[Y_POSE], b[Y_POSE], y[Y_RATE], b[Y_RATE], y[Y_ACC],
+                              b[Y_ACC])
+        expr = {"length": "length", "psi": "psi", "gamma": "gamma", "speed": "velocity",
+                "accel": "acceleration", "cos_tilt": "cos_tilt"}
+        g = ca.vertcat(*[ex[expr[n]] for n in self.rows.ik])
+        self.ng = self.rows.n_ik
+        J = ca.jacobian(g, y)
+        # a spare row (zeros) for the singularity guard, and the Jacobian row-major per
+        # knot, so numpy gets (K, n_knot, 18) without a copy
+        g1 = ca.vertcat(g, 0)
+        J1 = ca.vertcat(J, ca.DM.zeros(1, 18))
+        n = self.rows.n_knot
+        self.f = ca.Function("sp_knot_g", [y, b],
+                             [ca.densify(g1), ca.densify(ca.reshape(J1.T, n * 18, 1))])
+        ker = compile_kernels([self.f], "sp_plan_" + platform.geometry_fingerprint()
+                              + ("h" if platform.tilt_limit is not None else "p"))
+        self._kernel = None if ker is None else ker["sp_knot_g"]
+        self._maps: dict[int, ca.Function] = {}
+
+    def __call__(self, Y: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """g (K, n_knot) and dg/dy (K, n_knot, 18) over all knots (the singularity
+        guard's column zero)."""
+        n = Y.shape[0]
+        if self._kernel is not None:
+            g, J = self._kernel(Y, B)
+        else:
+            if n not in self._maps:
+                self._maps[n] = self.f.map(n)
+            g, J = self._maps[n](Y.T, B.T)
+            g, J = np.asarray(g).T, np.asarray(J).T
+        return g, J.reshape(n, self.rows.n_knot, 18)
+
+    def soft_conditioning(self, JU: np.ndarray) -> np.ndarray:
+        """A smooth lower bound (N,) of the inverse condition number of J_U (N, 6, 6).
+
+        With M = J^T J (rotations scaled by r_U) and p = 4, ``(tr M^-p)^(-1/2p) / (tr M^p)^(1/2p)``
+        is a soft min over soft max of the singular values: differentiable wherever
+        J_U is invertible (sigma_min / sigma_max is not where singular values repeat,
+        as they do on a symmetric hexapod) and never above it, so keeping it above the
+        guard keeps the guard (conservative by at most 6^(1/p)).
+        """
+        p = 4
+        J = JU.copy()
+        J[..., 3:] /= self.platform.radius_upper
+        M = np.swapaxes(J, -1, -2) @ J
+        scale = np.trace(M, axis1=-2, axis2=-1)[..., None, None] / 6
+        Mn = M / scale
+        # tr(S^4) = |S^2|_F^2 for a symmetric S: two products instead of six
+        M2 = Mn @ Mn
+        Mi = np.linalg.inv(Mn)
+        Mi2 = Mi @ Mi
+        tp = np.einsum("...ij,...ij->...", M2, M2)
+        ti = np.einsum("...ij,...ij->...", Mi2, Mi2)
+        return ti ** (-1 / (2 * p)) / tp ** (1 / (2 * p))
+
+    def true_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (n_ik,) of the IK rows without margins (what 'feasible' means)."""
+        return self.rows.knot_bounds(self.platform, PlannerOptions().scaled_margins(0.0),
+                                     ik_only=True)[:2]
+
+
+_model_cache: dict[str, KnotModel] = {}
+
+
+def knot_model(platform: Platform) -> KnotModel:
+    """The compiled :class:`KnotModel` of a platform (built once per geometry and joints)."""
+    key = platform.fingerprint() + platform.joint_model
+    if key not in _model_cache:
+        _model_cache[key] = KnotModel(platform)
+    return _model_cache[key]

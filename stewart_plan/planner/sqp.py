@@ -1,0 +1,342 @@
+"""The Gauss-Newton SQP on the banded QP, and what both solvers share: row generation,
+the limit check and the best limit-keeping iterate.
+
+The problem and how the SQP treats it (row generation, step screening, elastic QP rows,
+the limit-keeping line search) are stated in :mod:`stewart_plan.planner.transcription`.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from .. import bandqp
+from ..intervals import dilate
+from ..status import SolverStatus
+from .stats import SolverStats
+from .rows import ROW_WIDTH
+from .transcription import Transcription, ccs_sparsity
+
+__all__ = ["solve_sqp", "BestIterate", "grow_selection", "violation_mask", "worst_violation",
+           "keeps_limits", "exact_problem", "ELASTIC_MIN"]
+
+logger = logging.getLogger(__name__)
+
+#: smallest l1 penalty of the elastic QP rows (per unit of normalised violation)
+ELASTIC_MIN = 1e5
+#: QP solves at one point to add rows the full step would break (step screening)
+_MAX_SCREENS = 6
+#: halvings of the step in the line search
+_MAX_HALVINGS = 16
+#: the row-generation test: beyond half the margin (normalised, margins halved)
+_BEYOND_HALF = 1.0 + 1e-9
+
+
+def violation_mask(prob: Transcription, g: np.ndarray, level: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (knot (K, n_knot), interval (K-1, n_interval) masks) beyond ``level``."""
+    knot, jerk = prob.all_row_values(g)
+    return knot > level, jerk > level
+
+
+def exact_problem(prob: Transcription) -> Transcription:
+    """The same transcription with every margin zero: what 'keeps every limit' means."""
+    return prob.with_options(prob.opts.scaled_margins(0.0))
+
+
+def worst_violation(exact: Transcription, g: np.ndarray) -> float:
+    """Largest excess over a limit, as a fraction of the row's half range (<= 0: every
+    limit kept; inf for NaN)."""
+    if not np.all(np.isfinite(g)):
+        return math.inf
+    kv, jv = exact.all_row_values(g)
+    return max(float(kv.max(initial=0.0)), float(jv.max(initial=0.0))) - 1.0
+
+
+def keeps_limits(exact: Transcription, g: np.ndarray) -> bool:
+    return worst_violation(exact, g) <= 1e-9
+
+
+def grow_selection(prob: Transcription, g: np.ndarray, sel_k, sel_j, new_k, new_j,
+                   level: float):
+    """Add the rows found beyond half their margin and, within 0.1 s of them, the rows
+    that come close to a bound (the row-generation step of both solvers)."""
+    grow = int(round(0.1 / prob.dt))
+    kvals, jvals = prob.all_row_values(g)
+    sel_k = sel_k | new_k | (dilate(new_k, grow) & (kvals > level * 0.5))
+    sel_j = sel_j | new_j | (dilate(new_j, grow) & (jvals > level * 0.5))
+    return sel_k, sel_j
+
+
+def missing_rows(half: Transcription, g: np.ndarray, sel_k, sel_j):
+    """Rows beyond half their margin at ``g`` that are not selected (NaN counts as far
+    beyond)."""
+    kv, jv = violation_mask(half, np.where(np.isfinite(g), g, 1e9), _BEYOND_HALF)
+    return kv & ~sel_k, jv & ~sel_j
+
+
+class BestIterate:
+    """The lowest-cost limit-keeping iterate seen so far (the answer when no solver
+    converges: iterations running out must not lose a plan that keeps every limit)."""
+
+    def __init__(self, prob: Transcription, exact: Transcription):
+        self.prob, self.exact = prob, exact
+        self.x, self.cost, self.source = None, math.inf, None
+        self._A = prob.cost_terms()
+
+    def cost_of(self, x: np.ndarray) -> float:
+        nres, rows, cols, vals, b = self._A
+        r = b + np.bincount(rows, vals * x[cols], minlength=nres)
+        return float(r @ r)
+
+    def offer(self, x: np.ndarray, source: str, g: np.ndarray | None = None) -> None:
+        """Keep ``x`` if it keeps every limit and costs less; ``g`` its knot rows
+        (K, n_knot) when the caller has them."""
+        if not np.all(np.isfinite(x)):
+            return
+        if g is None:
+            _, g, _ = self.exact.evaluate(self.prob.control_points(x))
+        if not keeps_limits(self.exact, g):
+            return
+        c = self.cost_of(x)
+        if c < self.cost:
+            self.x, self.cost, self.source = np.array(x, float), c, source
+
+    def answer(self, stats: SolverStats, failures: list[str]):
+        """The best iterate (not converged, every limit kept) and ``stats`` saying so, or
+        no answer (None) and ``stats`` saying there was none.  ``failures`` "solver:
+        status" texts of the solvers that failed, in order."""
+        stats.success = False
+        if self.x is None:
+            stats.status = SolverStatus.NO_FEASIBLE_ITERATE
+            stats.message = "; ".join(failures) + "; no limit-keeping iterate"
+            stats.feasible = False
+            return None, stats
+        stats.status = SolverStatus.BEST_ITERATE
+        stats.message = "; ".join(failures) + f"; best limit-keeping iterate ({self.source})"
+        stats.feasible = True
+        return self.prob.control_points(self.x), stats
+
+
+def banded_cost(prob: Transcription):
+    """Cost |A x + b|^2 as the lower triangle triplets (rows, cols, values) of its
+    Hessian 2 A'A, and its gradient at zero 2 A'b."""
+    nres, rows, cols, vals, bvec = prob.cost_terms()
+    A_sp, perm = ccs_sparsity(nres, prob.nx, rows, cols)
+    A = ca.DM(A_sp, vals[perm])
+    H = ca.tril(2 * ca.mtimes(A.T, A))
+    hr, hc = (np.asarray(v) for v in H.sparsity().get_triplet())
+    hv = np.asarray(H.nonzeros())
+    return hr, hc, hv, 2 * np.asarray(ca.mtimes(A.T, ca.DM(bvec))).ravel()
+
+
+def band_mult(Hb: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """H x for a symmetric H given by its lower band (b+1, n)."""
+    n = x.size
+    y = Hb[0] * x
+    for d in range(1, Hb.shape[0]):
+        y[d:] += Hb[d, :n - d] * x[:n - d]
+        y[:n - d] += Hb[d, :n - d] * x[d:]
+    return y
+
+
+class _Cost:
+    """The constant Gauss-Newton cost f = 1/2 x'Hx + q'x (+ const) on the band of H.
+
+    The band is at least ROW_WIDTH - 1 wide, as the banded QP needs for rows that touch
+    ROW_WIDTH consecutive columns."""
+
+    def __init__(self, prob: Transcription):
+        hr, hc, hv, self.q = banded_cost(prob)
+        b = max(ROW_WIDTH - 1, int(np.max(hr - hc)) if hr.size else 0)
+        self.Hb = np.zeros((b + 1, prob.nx))
+        self.Hb[hr - hc, hc] = hv
+
+    def __call__(self, x: np.ndarray):
+        """(f(x) without its constant, H x)."""
+        Hx = band_mult(self.Hb, x)
+        return 0.5 * x @ Hx + self.q @ x, Hx
+
+
+def _band_rows(prob: Transcription, vals: np.ndarray):
+    """The selected rows' Jacobian as the QP wants it: first column c0 (m,) of each row
+    and its ROW_WIDTH values from there (m, ROW_WIDTH)."""
+    rows, cols = prob.jac_rows, prob.jac_cols
+    m = prob.ng_sel
+    c0 = np.full(m, prob.nx, dtype=np.int64)
+    np.minimum.at(c0, rows, cols)
+    c0 = np.minimum(c0, max(prob.nx - ROW_WIDTH, 0))   # the last rows' window fits
+    Ar = np.zeros((m, ROW_WIDTH))
+    Ar[rows, cols - c0[rows]] = vals
+    return c0, Ar
+
+
+def _warm_multipliers(z_prev, ids: np.ndarray):
+    """Multipliers of the previous QP for the rows ``ids`` (0 for new rows)."""
+    pos = np.clip(np.searchsorted(z_prev[0], ids), 0, z_prev[0].size - 1)
+    hit = z_prev[0][pos] == ids
+    return np.where(hit, z_prev[1][pos], 0.0), np.where(hit, z_prev[2][pos], 0.0)
+
+
+class _SQP:
+    """The state of one SQP solve (see :func:`solve_sqp`)."""
+
+    def __init__(self, prob: Transcription, half: Transcription, best: BestIterate,
+                 level: float):
+        self.prob, self.half, self.best, self.level = prob, half, best, level
+        self.exact = best.exact
+        self.cost = _Cost(prob)
+        self.qp_iters = 0
+        self.rho = 10.0
+        # Elastic QP rows (an l1 penalty per unit of normalised violation, far above the
+        # multipliers): a linearisation with no feasible point still gives a step that
+        # reduces the violation, instead of an interior point diverging for 200
+        # iterations.  The penalty follows the multipliers (10x the largest seen); a much
+        # larger one makes the interior point's Newton systems lose their digits.
+        self.elastic = ELASTIC_MIN
+        # inexact SQP: QPs to 1e-6 while the steps are large, 1e-8 near the end
+        self.qp_tol = 1e-6
+        self.z_prev = None
+        self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
+
+    def qp_step(self, x: np.ndarray, g: np.ndarray, vals: np.ndarray):
+        """Solve the QP of the selected rows linearised at ``x`` (values ``g``, Jacobian
+        triplets ``vals``): (step, z_lower, z_upper, QP status, QP info)."""
+        prob = self.prob
+        c0, Ar = _band_rows(prob, vals)
+        _, Hx = self.cost(x)
+        ids = prob.row_ids()
+        z0 = None
+        if self.z_prev is not None and self.warm_ok:  # nearly the last QP: its multipliers
+            z0 = _warm_multipliers(self.z_prev, ids)
+        qinfo = {}
+        args = (self.cost.Hb, Hx + self.cost.q, c0, Ar, prob.lbg - g, prob.ubg - g,
+                np.zeros(prob.nx))
+        kw = dict(tol=self.qp_tol, max_iter=200, elastic=self.elastic, info=qinfo)
+        dx, zl, zu, qst, qit = bandqp.solve(*args, z0=z0, **kw)
+        if qst is not SolverStatus.SUCCESS and z0 is not None:   # a warm start can stall
+            dx, zl, zu, qst, qit2 = bandqp.solve(*args, **kw)
+            qit += qit2
+        order = np.argsort(ids)
+        self.z_prev = (ids[order], zl[order], zu[order])
+        self.qp_iters += qit
+        qinfo["iterations"] = qit
+        return dx, zl, zu, qst, qinfo
+
+    def line_search(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
+        """Backtracking on the l1 merit that never lets the worst violation of any row
+        grow: (step length, new point, its worst violation), or None when it fails."""
+        prob = self.prob
+
+        def merit(xv, gv):
+            viol = np.maximum(prob.lbg - gv, 0) + np.maximum(gv - prob.ubg, 0)
+            v = self.cost(xv)[0] + self.rho * viol.sum()
+            return v if np.isfinite(v) else math.inf   # a NaN trial point is rejected
+
+        m0 = merit(x, g)
+        v0 = worst_violation(self.exact, prob.evaluate_at(x)[1])
+        alpha = 1.0
+        for _ in range(_MAX_HALVINGS):
+            xn = x + alpha * dx
+            mn = merit(xn, prob.g_values(xn))
+            # Keep the iterates from breaking the limits further than they already do
+            # (every row, not only the selected ones): a full Gauss-Newton step from a
+            # limit-keeping point can land far outside, where the next linearisation
+            # has no feasible QP.
+            vn = worst_violation(self.exact, prob.evaluate_at(xn)[1])
+            if vn <= max(v0, 0.0) + 1e-9 and (mn <= m0 + 1e-12 * abs(m0) or alpha < 0.02):
+                return alpha, xn, vn
+            alpha *= 0.5
+        return None
+
+    def run(self, x: np.ndarray, sel_k, sel_j, max_sqp: int, step_tol: float):
+        """The SQP iterations from ``x``: (last iterate, status, iterations).  Each
+        ``continue`` re-linearises at the same or the new point with more rows."""
+        prob, half = self.prob, self.half
+        status = SolverStatus.ITERATION_LIMIT
+        it = screens = 0
+        for it in range(max_sqp):
+            prob.select(sel_k, sel_j)
+            g = prob.g_values(x)
+            vals = prob.jacobian_triplets(x)
+            if not (np.all(np.isfinite(g)) and np.all(np.isfinite(vals))):
+                status = SolverStatus.NON_FINITE_CONSTRAINTS
+                break
+            f0 = self.cost(x)[0]
+            dx, zl, zu, qst, qinfo = self.qp_step(x, g, vals)
+            if qst is not SolverStatus.SUCCESS:
+                status = qst.qp()
+                break
+            if not np.all(np.isfinite(dx)):
+                status = SolverStatus.QP_NON_FINITE_STEP
+                break
+            # Rows the full step would break that the QP did not hold: add them and solve
+            # the QP again at the same point (a few times at most), so the step is not
+            # cut to nothing by the line search for want of a row.
+            if screens < _MAX_SCREENS:
+                gstep = prob.evaluate_at(x + dx)[1]
+                new_k, new_j = missing_rows(half, gstep, sel_k, sel_j)
+                if new_k.any() or new_j.any():
+                    screens += 1
+                    sel_k, sel_j = grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j,
+                                                  self.level)
+                    continue
+            screens = 0
+            zmax = float(np.max(np.abs(zl - zu), initial=0.0))
+            self.rho = max(self.rho, 2.0 * zmax)
+            self.elastic = max(self.elastic, 10.0 * zmax)
+            found = self.line_search(x, dx, g)
+            if found is None:
+                status = SolverStatus.LINE_SEARCH_FAILED
+                break
+            alpha, x, vn = found
+            step = float(np.max(np.abs(alpha * dx), initial=0.0))
+            self.qp_tol = 1e-6 if step > 1e-4 else 1e-8
+            # rows missing from the selection? (every row is in the cached evaluation)
+            gfull = prob.evaluate_at(x)[1]
+            self.best.offer(x, f"sqp iteration {it + 1}", gfull)
+            new_k, new_j = missing_rows(half, gfull, sel_k, sel_j)
+            self.warm_ok = step < 1e-5 and not (new_k.any() or new_j.any())
+            logger.debug("sqp %d: alpha %.3g step %.3g qp %s %d zmax %.3g qviol %.3g rows %d "
+                         "new %d viol %.3g cost %.6g", it, alpha, step, qst,
+                         qinfo["iterations"], zmax, qinfo.get("violation", 0), prob.ng_sel,
+                         int(new_k.sum() + new_j.sum()), vn, f0)
+            if new_k.any() or new_j.any():
+                sel_k, sel_j = grow_selection(prob, gfull, sel_k, sel_j, new_k, new_j,
+                                              self.level)
+                continue
+            f1 = self.cost(x)[0]
+            # converged: a negligible step, or a small one that no longer lowers the cost
+            # (the Gauss-Newton SQP converges linearly; its last digits are not worth it)
+            if step < step_tol or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0)):
+                status = SolverStatus.SUCCESS
+                break
+        return x, status, it + 1
+
+
+def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np.ndarray,
+              sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
+              step_tol: float = 1e-8) -> tuple[np.ndarray, SolverStats]:
+    """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
+
+    Each iteration linearises the selected rows (masks ``sel_k``, ``sel_j``), solves the
+    elastic QP for the step, screens it for rows it would break, takes it with the
+    limit-keeping line search, and adds the rows that use up more than half their
+    margin (``half``: the transcription with halved margins); it ends when the step is
+    negligible and no row is missing.  Every accepted iterate is offered to ``best``
+    (the limit-keeping answer should the iterations run out).
+    """
+    t0 = time.perf_counter()
+    sqp = _SQP(prob, half, best, level)
+    x, status, iterations = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
+    logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
+                 sqp.qp_iters)
+    stats = SolverStats(status=status, success=status is SolverStatus.SUCCESS,
+                        iterations=iterations, qp_iterations=sqp.qp_iters,
+                        solve_time_s=time.perf_counter() - t0, setup_time_s=0.0,
+                        rows=int(prob.ng_sel), variables=int(prob.nx), rounds=iterations,
+                        solver="sqp+bandqp")
+    return x, stats

@@ -1,0 +1,443 @@
+r"""The optimisation problem, in one place, and its transcription onto the knots.
+
+Notation: knots :math:`t_k = t_0 + k\,\Delta t`, k = 0 .. K-1; reference
+:math:`r_k = (q_r, \dot q_r, \ddot q_r)_k` (18); base state :math:`b_k` (18); ``m``
+knots per control interval of length :math:`h = m\,\Delta t`.  Margins from
+:class:`~stewart_plan.planner.options.PlannerOptions`: :math:`\mu_s` (m, stroke),
+:math:`\mu_\theta` (rad, joints), :math:`\mu_v, \mu_a, \mu_j, \mu_\kappa` (fractions).
+
+**Variables.**  The deviation :math:`\delta(t) = q_U(t) - q_r(t)` is a uniform cubic
+B-spline per DOF with control points :math:`d_i \in \mathbb{R}^6`,
+i = 0 .. N-1, :math:`N = \lfloor (K-1)/m \rfloor + 4` (:func:`n_control_points`).  Knot
+k lies in control interval :math:`j_k = \lfloor k/m \rfloor`, at
+:math:`u_k = (k \bmod m)/m`, and
+
+.. math::  (\delta, \dot\delta, \ddot\delta)_k = \sum_{a=0}^{3}
+           \big(w_a(u_k),\ w'_a(u_k)/h,\ w''_a(u_k)/h^2\big)\, d_{j_k + a}
+
+(:func:`spline_weights`; for m = 1 the stencils (1, 4, 1)/6, (-1, 0, 1)/2h,
+(1, -2, 1)/h^2).  The jerk :math:`\dddot\delta_i = (-d_i + 3d_{i+1} - 3d_{i+2} +
+d_{i+3})/h^3` is constant on control interval i: the spline is a triple integrator,
+so the upper state :math:`y_k = r_k + (\delta, \dot\delta, \ddot\delta)_k` is linear in d.
+Only the *free* control points :math:`x = (d_i)_{i \in F}` are variables: those that
+move a knot inside an optimised window (where exact inversion breaks a limit, plus
+``buffer`` s each side); the others are fixed (zero: exact inversion).  The first three
+are fixed by the initial state (:func:`initial_control_points`), except under
+``initial = "auto"`` when the reference's own start is out of reach: then they are
+free too and the optimizer chooses the start.
+
+**Cost** (a sparse least-squares term :math:`|A x + c|^2`, :meth:`Transcription.cost_terms`):
+
+.. math::  J(x) = \sum_{k} |W \delta_k|^2 + \sum_{i} m\, |W \tau^3 \dddot\delta_i|^2,
+           \qquad W = \mathrm{diag}(\text{weights}) \cdot (10^3, 10^3, 10^3,
+           180/\pi, 180/\pi, 180/\pi)
+
+(weights per mm and per deg, :math:`\tau` = ``jerk_weight``; each control interval's
+jerk stands for its m knots).  With the disturbance within reach, x = 0 is feasible and
+costs nothing: the plan *is* the reference.
+
+**Constraints**, the row blocks of :class:`RowTable` (6 rows each, one per leg, unless
+said), with :math:`g_k = g(y_k, b_k)` from the exact, AD-differentiated inverse
+kinematics (including the base's own rates and accelerations):
+
+=============  ===========================================================================
+block          rows at every knot k (K, .) or knot interval [t_k, t_k+1] (K-1, .)
+=============  ===========================================================================
+length         :math:`l_{min} + \mu_s \le l_k \le l_{max} - \mu_s`
+psi, gamma     :math:`|\psi_k|, |\gamma_k| \le \psi_{max} - \mu_\theta`
+speed          :math:`|\dot l_k| \le (1 - \mu_v)\, v_{max}`
+accel          :math:`|\ddot l_k| \le (1 - \mu_a)\, a_{max}`
+cos_tilt       :math:`\cos\vartheta_k \ge \cos(\vartheta_{max} - \mu_\theta)` (hardware
+               joint model only)
+singularity    1 row: :math:`\tilde\kappa(J_U(y_k)) \ge (1 + \mu_\kappa)\, \kappa_{min}`
+jerk_start,    :math:`|j^{0}_k|, |j^{1}_k| \le (1 - \mu_j)\, j_{max}` on each knot interval
+jerk_end
+=============  ===========================================================================
+
+:math:`\tilde\kappa` is a smooth lower bound of the inverse condition number
+(:meth:`KnotModel.soft_conditioning`), so keeping it above the guard keeps the guard;
+its gradient is a central difference, computed only near the guard.  The jerk rows are
+the leg jerk at the start and end of the quintic Hermite through the knot states
+:math:`(l, \dot l, \ddot l)_k` and :math:`(\cdot)_{k+1}` (``JERK_ENDS``):
+
+.. math::  j^{0}_k = \big(-60 l_k - 36 \Delta t \dot l_k - 9 \Delta t^2 \ddot l_k
+           + 60 l_{k+1} - 24 \Delta t \dot l_{k+1} + 3 \Delta t^2 \ddot l_{k+1}\big)
+           / \Delta t^3
+
+and :math:`j^{1}_k` likewise with (-60, -24, -3, 60, -36, 9).  The mean jerk
+:math:`(\ddot l_{k+1} - \ddot l_k)/\Delta t` alone does not bound the jerk *inside* the
+interval, which the IK's nonlinearity tilts by several % of the limit when the plan
+rides it (the smoother would reach the next knot late); the quintic's end values do.
+Rows are scaled by their block's scale (stroke, :math:`\psi_{max}`, :math:`v_{max}`,
+:math:`a_{max}`, 1, :math:`\kappa_{min}`, :math:`j_{max}`); a row's *normalised
+violation* (:meth:`Transcription.all_row_values`) is 1 at its margin bound and > 1
+beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
+:math:`(1 - g)/(1 - \text{lo})` for the one-sided cos_tilt and singularity rows).
+
+**How the solvers treat it** (:mod:`.sqp`, :mod:`.ipopt`, :mod:`.windows`):
+
+* *Row generation*: only rows that can become active are in the NLP: those beyond
+  ``active_threshold`` under exact inversion or at the initial guess; after each step
+  every row that uses up more than half its margin (normalised violation > 1 with the
+  margins halved) joins, with the rows within 0.1 s of it that come within half the
+  threshold of a bound (:func:`~.sqp.grow_selection`).
+* *SQP* (default): Gauss-Newton (the Hessian is the cost's, constant); each QP
+  :math:`\min \tfrac12 \Delta^T H \Delta + \nabla J^T \Delta` s.t.
+  :math:`\text{lo} - g \le G \Delta \le \text{hi} - g` on the selected rows is banded
+  (rows touch ``ROW_CP`` consecutive control points) and is solved by
+  :mod:`stewart_plan.bandqp`.  QP rows are *elastic*: each may give way at an l1
+  penalty :math:`\rho_e \ge 10^5` per unit of normalised violation (10x the largest
+  multiplier seen), so a linearisation without a feasible point still gives a step that
+  lowers the violation.  *Step screening*: rows the full step would break beyond half
+  their margin are added and the QP solved again at the same point (at most 6 times).
+  *Line search*: backtracking on the l1 merit :math:`J + \rho \sum \text{viol}` that
+  also refuses any step raising the worst violation of *every* row (margins zero)
+  above the current one: from a limit-keeping point the iterates keep the limits.
+* *Best iterate*: every limit-keeping iterate is offered to
+  :class:`~.sqp.BestIterate`; when no solver converges (SQP, then IPOPT as fallback,
+  then one control point per knot) the answer is the lowest-cost one, and when there is
+  none the platform rides the base at home (legs at mid-stroke, at rest), which keeps
+  every limit whatever the base does.
+"""
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from .options import PlannerOptions
+from .reference import SI_TO_FILE, Reference
+from .rows import JERK_ENDS, KNOT_CP, ROW_CP, Y_ACC, Y_POSE, Y_RATE, KnotModel
+
+__all__ = ["Transcription", "spline_weights", "n_control_points", "initial_control_points",
+           "stack_base", "ccs_sparsity"]
+
+# B-spline stencils (value, rate, acceleration, jerk) on control points k .. k+3 at u = 0
+_C0 = np.array([1.0, 4.0, 1.0]) / 6.0
+_C1 = np.array([-1.0, 0.0, 1.0]) / 2.0      # / h
+_C2 = np.array([1.0, -2.0, 1.0])            # / h^2
+_C3 = np.array([-1.0, 3.0, -3.0, 1.0])      # / h^3
+
+
+
+def spline_weights(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Uniform cubic B-spline basis at the m knots inside one control interval.
+
+    Returns (m, 4) weights of value, first and second derivative (per unit
+    parameter: divide by h and h^2) on control points j .. j+3 at u = 0, 1/m, ...
+    With m = 1 this is the stencil (1, 4, 1)/6 of the module docstring.
+    """
+    u = np.arange(m) / m
+    w0 = np.stack([(1 - u) ** 3, 3 * u ** 3 - 6 * u ** 2 + 4,
+                   -3 * u ** 3 + 3 * u ** 2 + 3 * u + 1, u ** 3], axis=1) / 6
+    w1 = np.stack([-(1 - u) ** 2, 3 * u ** 2 - 4 * u, -3 * u ** 2 + 2 * u + 1, u ** 2],
+                  axis=1) / 2
+    w2 = np.stack([1 - u, 3 * u - 2, 1 - 3 * u, u], axis=1)
+    return w0, w1, w2
+
+
+def n_control_points(K: int, m: int) -> int:
+    """Control points of a spline over K knots with one control interval per m knots."""
+    return (K - 1) // m + 4
+
+
+def initial_control_points(dev0: np.ndarray, h: float) -> np.ndarray:
+    """The three control points (3, 6) that give the deviation state ``dev0`` (18,) =
+    (delta, delta', delta'') at the first knot; ``h`` the control interval, s (the basis
+    at u = 0 has no fourth point)."""
+    M = np.array([_C0, _C1 / h, _C2 / h ** 2])
+    return np.linalg.solve(M, np.vstack([dev0[Y_POSE], dev0[Y_RATE], dev0[Y_ACC]]))
+
+
+def stack_base(base) -> np.ndarray:
+    """(K, 18) base states (pose, rate, acc) of an object with ``pose``, ``rate``, ``acc``."""
+    return np.hstack([np.asarray(base.pose, float), np.asarray(base.rate, float),
+                      np.asarray(base.acc, float)])
+
+
+def ccs_sparsity(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
+    """CCS sparsity of unique (row, col) pairs and the permutation into its nonzeros."""
+    order = np.lexsort((rows, cols))
+    colind = np.searchsorted(cols[order], np.arange(ncol + 1))
+    sp = ca.Sparsity(nrow, ncol, colind.astype(np.int64).tolist(),
+                     rows[order].astype(np.int64).tolist())
+    return sp, order
+
+
+class Transcription:
+    """One transcription: knots [0, K), control points every ``m`` knots, some free.
+
+    Knot k lies in control interval j = k // m and depends on control points
+    j .. j+3; the deviation jerk is constant on each control interval.  ``B`` (K, 18)
+    base states; ``d_fixed`` (ncp, 6) the values of the control points that are not
+    free; ``free_cp`` (ncp,) bool.  :meth:`select` fixes the constraint rows of the NLP
+    (by masks over the row table), after which :meth:`g_values` and
+    :meth:`jacobian_triplets` evaluate them at the free control points ``x``.
+    """
+
+    def __init__(self, model: KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
+                 B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1):
+        self.model, self.opts, self.dt, self.m = model, opts, dt, m
+        self.rows = model.rows
+        self.h = m * dt
+        self.K = ref.t.size
+        self.ncp = n_control_points(self.K, m)
+        self.free_cp = free_cp                  # (ncp,) bool
+        self.cp_index = -np.ones(self.ncp, dtype=np.int64)
+        self.cp_index[free_cp] = np.arange(int(free_cp.sum()))
+        self.nx = int(free_cp.sum()) * 6
+        p = model.platform
+        self.ngx = self.rows.n_knot
+        self.glo, self.ghi, self.gsc = self.rows.knot_bounds(p, opts)
+        self.cmin = self.glo[self.rows["singularity"].start]
+        _, self.jmax, self.jsc = self.rows.limits("jerk_start", p, opts)
+        k = np.arange(self.K)
+        self.j = k // m                          # first control point of each knot
+        w0, w1, w2 = spline_weights(m)
+        r = k % m
+        self.w0, self.w1, self.w2 = w0[r], w1[r] / self.h, w2[r] / self.h ** 2   # (K, 4)
+        self.cps = self.j[:, None] + np.arange(KNOT_CP)[None, :]                   # (K, 4)
+        self.rebase(ref, B, d_fixed)
+
+    def rebase(self, ref: Reference, B: np.ndarray, d_fixed: np.ndarray) -> None:
+        """Move the same transcription (knots, free points, rows) onto another window:
+        reference ``ref`` (K knots), base states ``B`` (K, 18), fixed control points
+        ``d_fixed`` (ncp, 6).  Forgets the cached evaluation."""
+        if ref.t.size != self.K or B.shape != (self.K, 18) or d_fixed.shape != (self.ncp, 6):
+            raise ValueError("rebase: the window must keep its knots and control points")
+        self.ref, self.B, self.d_fixed = ref, B, d_fixed
+        self._cache_x = None
+
+    def with_options(self, opts: PlannerOptions) -> "Transcription":
+        """The same transcription with other options (e.g. scaled margins)."""
+        return Transcription(self.model, opts, self.dt, self.ref, self.B, self.d_fixed,
+                             self.free_cp, self.m)
+
+    # -- spline algebra
+    def control_points(self, x: np.ndarray) -> np.ndarray:
+        """All control points (ncp, 6) for the free ones ``x`` (nx,)."""
+        d = self.d_fixed.copy()
+        d[self.free_cp] = np.asarray(x, float).reshape(-1, 6)
+        return d
+
+    def states(self, d: np.ndarray) -> np.ndarray:
+        """(K, 18) upper states (pose, rate, acc) = reference + spline deviation."""
+        D = d[self.cps]                                                  # (K, 4, 6)
+        dev = np.einsum("ki,kij->kj", self.w0, D)
+        ddev = np.einsum("ki,kij->kj", self.w1, D)
+        dddev = np.einsum("ki,kij->kj", self.w2, D)
+        return np.hstack([self.ref.pose + dev, self.ref.rate + ddev, self.ref.acc + dddev])
+
+    def deviation_state(self, d: np.ndarray, k: int) -> np.ndarray:
+        """Deviation state (18,) = (delta, delta', delta'') at knot k."""
+        D = d[self.cps[k]]
+        return np.concatenate([self.w0[k] @ D, self.w1[k] @ D, self.w2[k] @ D])
+
+    def evaluate(self, d: np.ndarray):
+        """Upper states (K, 18), knot rows g (K, n_knot) and dg/dy (K, n_knot, 18).
+
+        The singularity row is the guard in a smooth form,
+        :meth:`KnotModel.soft_conditioning` of J_U = d(length)/d(pose).  Its gradient is a
+        central difference over the pose, computed only at knots where it comes near
+        the guard (elsewhere its rows are never selected).
+        """
+        Y = self.states(d)
+        g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
+        L, s = self.rows["length"].cols, self.rows["singularity"].start
+        c = self.model.soft_conditioning(J[:, L, Y_POSE])
+        g[:, s] = c
+        near = c < 3 * self.cmin
+        if near.any():
+            idx = np.flatnonzero(near)
+            h = 1e-6
+            for i in range(6):
+                Yp, Ym = Y[idx].copy(), Y[idx].copy()
+                Yp[:, i] += h
+                Ym[:, i] -= h
+                cp = self.model.soft_conditioning(self.model(Yp, self.B[idx])[1][:, L, Y_POSE])
+                cm = self.model.soft_conditioning(self.model(Ym, self.B[idx])[1][:, L, Y_POSE])
+                J[idx, s, i] = (cp - cm) / (2 * h)
+        return Y, g, J
+
+    def evaluate_at(self, x):
+        """:meth:`evaluate` at the free control points ``x``, cached for the last x."""
+        x = np.asarray(x, float).ravel()
+        if self._cache_x is None or not np.array_equal(x, self._cache_x):
+            d = self.control_points(x)
+            self._cache = self.evaluate(d)
+            self._cache_x = x.copy()
+        return self._cache
+
+    # -- rows
+    def all_row_values(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised violation of every row: (K, n_knot) knot rows and (K-1, n_interval)
+        jerk rows (see the row table).  Value 1 = at the (margin) bound, > 1 = beyond it.
+        """
+        n = self.rows.n_ik
+        mid = 0.5 * (self.glo[:n] + self.ghi[:n])
+        half = 0.5 * (self.ghi[:n] - self.glo[:n])
+        knot = np.empty_like(g)
+        knot[:, :n] = np.abs(g[:, :n] - mid) / half
+        for b in self.rows.knot_blocks():
+            if not b.lower_only:
+                continue
+            lo = self.glo[b.cols]
+            # one-sided rows whose ideal value is 1 (cos 0, an isotropic Jacobian); a
+            # singularity guard of 0 is no guard
+            if b.name == "singularity" and not self.cmin > 0:
+                knot[:, b.cols] = 0.0
+            else:
+                knot[:, b.cols] = (1 - g[:, b.cols]) / (1 - lo)
+        jerk = np.abs(self.interval_jerk(g)) / self.jmax
+        return knot, jerk
+
+    def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
+        """(n, 6) coefficients of jerk rows (side 0: start, 1: end of the interval) on
+        (l, v, a)_k, (l, v, a)_k+1, m/s^3 per (m, m/s, m/s^2)."""
+        h = self.dt
+        return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
+
+    def interval_jerk(self, g: np.ndarray) -> np.ndarray:
+        """(K-1, n_interval) leg jerk (m/s^3) at the start (jerk_start) and end (jerk_end)
+        of each knot interval, from the knot rows of ``g`` (see ``JERK_ENDS``)."""
+        L, V, A = (g[:, self.rows[n].cols] for n in ("length", "speed", "accel"))
+        out = np.empty((max(self.K - 1, 0), self.rows.n_interval))
+        for side, name in enumerate(("jerk_start", "jerk_end")):
+            c = self._jerk_coefficients(side)
+            out[:, self.rows[name].cols] = (c[0] * L[:-1] + c[1] * V[:-1] + c[2] * A[:-1]
+                                            + c[3] * L[1:] + c[4] * V[1:] + c[5] * A[1:])
+        return out
+
+    def movable(self) -> tuple[np.ndarray, np.ndarray]:
+        """(K,) knots and (K-1,) knot intervals whose rows some free control point moves
+        (a point with zero basis weight at a knot does not move it)."""
+        moves = self.free_cp[self.cps] & ((self.w0 != 0) | (self.w1 != 0) | (self.w2 != 0))
+        knot = moves.any(axis=1)
+        return knot, knot[:-1] | knot[1:]
+
+    def select(self, knot_rows: np.ndarray, jerk_rows: np.ndarray) -> None:
+        """Fix the selected rows (boolean masks (K, n_knot), (K-1, n_interval)) and build
+        the Jacobian's triplet pattern and the scaled bounds ``lbg``/``ubg``."""
+        free = self.free_cp
+        knot_mov, interval_mov = self.movable()    # rows nothing can move are dropped
+        kk, cc = np.nonzero(knot_rows)
+        infl = knot_mov[kk]
+        kk, cc = kk[infl], cc[infl]
+        jk, ji = np.nonzero(jerk_rows)
+        infl = interval_mov[jk]
+        jk, ji = jk[infl], ji[infl]
+        self.kk, self.cc, self.jk, self.ji = kk, cc, jk, ji
+        end = self.rows["jerk_end"].start
+        self._jside = (ji >= end).astype(np.int64)           # 0: jerk_start, 1: jerk_end
+        self._jleg = ji - np.where(self._jside == 1, end, self.rows["jerk_start"].start)
+        self.ng_sel = kk.size + jk.size
+        # knot rows touch KNOT_CP control points, jerk rows (knots k, k+1) at most ROW_CP
+        r1 = np.repeat(np.arange(kk.size), KNOT_CP * 6)
+        cp1 = np.repeat(self.cps[kk], 6, axis=1).reshape(-1)
+        dof1 = np.tile(np.arange(6), kk.size * KNOT_CP)
+        r2 = kk.size + np.repeat(np.arange(jk.size), ROW_CP * 6)
+        cp2 = np.repeat(self.j[jk][:, None] + np.arange(ROW_CP)[None, :], 6, axis=1).reshape(-1)
+        dof2 = np.tile(np.arange(6), jk.size * ROW_CP)
+        rows = np.concatenate([r1, r2])
+        cps = np.concatenate([cp1, cp2])
+        dofs = np.concatenate([dof1, dof2])
+        keep = (cps < self.ncp)
+        keep[keep] &= free[cps[keep]]
+        self._keep = keep
+        cols = self.cp_index[cps[keep]] * 6 + dofs[keep]
+        self.jac_rows, self.jac_cols = rows[keep], cols     # triplet order
+        self._jac_sp = None
+        sc = self.gsc[cc]
+        lo = self.glo[cc] / sc
+        hi = self.ghi[cc] / sc
+        jl = np.full(jk.size, -self.jmax / self.jsc)
+        self.lbg = np.concatenate([lo, jl])
+        self.ubg = np.concatenate([hi, -jl])
+        self._cache_x = None
+
+    @property
+    def jac_sp(self) -> ca.Sparsity:
+        """CCS sparsity of the selected rows' Jacobian (built when IPOPT needs it)."""
+        if self._jac_sp is None:
+            self._jac_sp, self._perm = ccs_sparsity(self.ng_sel, self.nx, self.jac_rows,
+                                                    self.jac_cols)
+        return self._jac_sp
+
+    def row_ids(self) -> np.ndarray:
+        """A unique integer per selected row (to carry multipliers between rounds)."""
+        return np.concatenate([self.kk * self.ngx + self.cc,
+                               self.K * self.ngx + self.jk * self.rows.n_interval + self.ji])
+
+    def g_values(self, x) -> np.ndarray:
+        """Values (ng_sel,) of the selected rows at ``x``, scaled (bounds lbg, ubg)."""
+        _, g, _ = self.evaluate_at(x)
+        vals = g[self.kk, self.cc] / self.gsc[self.cc]
+        c = self._jerk_coefficients(self._jside) / self.jsc
+        t0 = self._lva_terms(g, self.jk, c[:, 0:3])
+        t1 = self._lva_terms(g, self.jk + 1, c[:, 3:6])
+        jv = t0[0] + t0[1] + t0[2] + t1[0] + t1[1] + t1[2]
+        return np.concatenate([vals, jv])
+
+    def _lva_terms(self, arr: np.ndarray, k: np.ndarray, c: np.ndarray) -> list:
+        """c_0 l, c_1 v, c_2 a of the selected jerk rows' legs at knots ``k`` (n,), from
+        knot-row values (K, n_knot) or their Jacobian (K, n_knot, 18); ``c`` (n, 3)."""
+        cols = [self.rows[n].start + self._jleg for n in ("length", "speed", "accel")]
+        if arr.ndim == 3:
+            return [c[:, i:i + 1] * arr[k, col, :] for i, col in enumerate(cols)]
+        return [c[:, i] * arr[k, col] for i, col in enumerate(cols)]
+
+    def _blocks(self, k: np.ndarray, Jr: np.ndarray) -> np.ndarray:
+        """d(row)/d(control points j_k .. j_k+3) (n, 4, 6) from d(row)/dy (n, 18)."""
+        return (self.w0[k][:, :, None] * Jr[:, None, Y_POSE]
+                + self.w1[k][:, :, None] * Jr[:, None, Y_RATE]
+                + self.w2[k][:, :, None] * Jr[:, None, Y_ACC])
+
+    def g_jacobian(self, x) -> np.ndarray:
+        """Nonzeros of dg_sel/dx in CCS order."""
+        self.jac_sp  # noqa: B018 - builds the permutation
+        return self.jacobian_triplets(x)[self._perm]
+
+    def jacobian_triplets(self, x) -> np.ndarray:
+        """Nonzeros of dg_sel/dx in the order of (jac_rows, jac_cols)."""
+        _, g, J = self.evaluate_at(x)
+        Jr = J[self.kk, self.cc, :] / self.gsc[self.cc][:, None]
+        blk = self._blocks(self.kk, Jr)                                    # (n, 4, 6)
+        jb = np.zeros((self.jk.size, ROW_CP, 6))
+        if self.jk.size:
+            c = self._jerk_coefficients(self._jside) / self.jsc
+            k0, k1 = self.jk, self.jk + 1
+            t0 = self._lva_terms(J, k0, c[:, 0:3])
+            t1 = self._lva_terms(J, k1, c[:, 3:6])
+            a0 = -self._blocks(k0, t0[0] + t0[1] + t0[2])     # jb = a1 - a0 below
+            a1 = self._blocks(k1, t1[0] + t1[1] + t1[2])
+            off = (self.j[k1] - self.j[k0])                    # 0 or 1 control interval
+            jb[:, 0:KNOT_CP] -= a0
+            jb[off == 0, 0:KNOT_CP] += a1[off == 0]
+            jb[off == 1, 1:ROW_CP] += a1[off == 1]
+        return np.concatenate([blk.reshape(-1), jb.reshape(-1)])[self._keep]
+
+    # -- cost: sum |A x + b|^2, a sparse least-squares term
+    def cost_terms(self):
+        """Sparse A (as triplets) and b for the weighted deviation and jerk residuals:
+        (number of residuals, rows, cols, values, b)."""
+        W = np.asarray(self.opts.weights, float) * SI_TO_FILE   # per SI unit
+        tau3 = self.opts.jerk_weight ** 3
+        rows, cols, vals, b = [], [], [], []
+        nres = 0
+        nint = self.ncp - 3
+        jerk_cps = np.arange(nint)[:, None] + np.arange(4)[None, :]
+        # the jerk of one control interval stands for its m knots
+        jerk_coef = np.broadcast_to(_C3 * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
+        for cp, coef0 in ((self.cps, self.w0), (jerk_cps, jerk_coef)):
+            for j in range(6):
+                coef = coef0 * W[j]
+                free = self.free_cp[cp]
+                rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
+                rows.append(rr[free])
+                cols.append(self.cp_index[cp[free]] * 6 + j)
+                vals.append(coef[free])
+                b.append((coef * np.where(free, 0.0, self.d_fixed[cp, j])).sum(axis=1))
+                nres += cp.shape[0]
+        return (nres, np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                np.concatenate(b))

@@ -1,0 +1,444 @@
+"""Planning: exact inversion where it keeps the limits, optimised windows where it does
+not, the receding horizon, and the answer of last resort.
+
+:func:`plan_motion` is the entry point; :func:`plan_window` solves one window (the whole
+horizon single-shot, or one receding-horizon window): it finds where exact inversion
+breaks a limit, frees the control points there (plus buffers), builds the initial
+guess, and runs the solvers (SQP, then IPOPT), answering with their best limit-keeping
+iterate when none converges.  The problem itself is stated in
+:mod:`stewart_plan.planner.transcription`.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .. import bandqp
+from ..files import knot_period, series6
+from ..geometry import Platform
+from ..intervals import dilate, run_bounds
+from ..kinematics import Kinematics, LegStates
+from ..status import SolverStatus
+from .initial import base_window, resolve_initial, ride_states
+from .ipopt import ipopt_rounds
+from .options import PlannerOptions
+from .reference import Reference, residual_stats
+from .rows import KNOT_CP, knot_model
+from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
+from .stats import SolverStats
+from .transcription import Transcription, initial_control_points, n_control_points, stack_base
+
+__all__ = ["Plan", "plan_motion", "plan_window"]
+
+#: exact inversion breaking no row by more than this (normalised, 1 = at the bound)
+#: starts the SQP from itself; beyond it the start is riding the base (see plan_window)
+_MILD = 1.5
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned upper-platform trajectory over the knots (SI, time first).
+
+    ``upper``/``upper_rate``/``upper_acc`` (K, 6) world pose of the upper platform;
+    ``base*`` the lower platform; ``reference*`` the reference; ``legs`` the leg states
+    from :class:`Kinematics` (length, stroke, velocity, acceleration, psi, gamma,
+    tilt, Jacobians); ``leg_jerk`` (K, 6) m/s^3 between knots (last row repeats);
+    ``residual`` = upper - reference (K, 6); ``solver`` the :class:`SolverStats`
+    (also readable as the report's dict); ``control_points`` (ncp, 6) of the deviation
+    spline (None when the plan rides the base).
+    """
+
+    t: np.ndarray
+    upper: np.ndarray
+    upper_rate: np.ndarray
+    upper_acc: np.ndarray
+    base: np.ndarray
+    base_rate: np.ndarray
+    base_acc: np.ndarray
+    reference: np.ndarray
+    legs: LegStates
+    leg_jerk: np.ndarray
+    residual: np.ndarray
+    solver: SolverStats
+    control_points: np.ndarray
+    platform: Platform
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
+
+    def residual_stats(self, tol_m: float = 1e-6, tol_rad: float = 1e-5) -> dict:
+        return residual_stats(self.t, self.residual, tol_m, tol_rad)
+
+    @property
+    def compensated(self) -> bool:
+        """True when the reference is met everywhere (to 1e-6 m, 1e-5 rad)."""
+        return not any(v["partial"] for v in self.residual_stats().values())
+
+
+# --------------------------------------------------------------------------- initial guess
+
+def _quasi_interpolant(f: np.ndarray, m: int, ncp: int) -> np.ndarray:
+    """Control points (ncp, 6) of a cubic B-spline (one interval per m knots) close to the
+    knot values f (K, 6): c_i = (8 f(s_i) - f(s_i - h) - f(s_i + h)) / 6 at the interval
+    starts s_i = (i - 1) m (the standard quasi-interpolant, exact for cubics); beyond the
+    ends f is continued by point reflection (keeps its value and slope there)."""
+    K = f.shape[0]
+
+    def at(j):
+        lo, hi = j < 0, j > K - 1
+        jj = np.clip(j, 0, K - 1)
+        out = f[jj].copy()
+        out[lo] = 2 * f[0] - f[np.clip(-j[lo], 0, K - 1)]
+        out[hi] = 2 * f[K - 1] - f[np.clip(2 * (K - 1) - j[hi], 0, K - 1)]
+        return out
+
+    s = (np.arange(ncp) - 1) * m
+    return (8 * at(s) - at(s - m) - at(s + m)) / 6
+
+
+def _ride_guess(kin, ref: Reference, base, core: np.ndarray, free_cp: np.ndarray, d_fixed,
+                m: int, ramp_s: float) -> np.ndarray:
+    """Initial control points (ncp, 6): ride the base at home where exact inversion
+    breaks a limit (``core`` knots), blended smoothly into exact inversion over
+    ``ramp_s`` s around it.  Riding keeps every limit, so the SQP starts near a
+    limit-keeping point and its first QPs are feasible; zero deviation (exact inversion)
+    would start it where the limits are broken by far, and from a fixed start that is
+    off the reference it would jump."""
+    t = ref.t
+    dt = float(t[1] - t[0])
+    n = max(int(round(ramp_s / dt)), 1)
+    # distance (in knots) of every knot to the nearest core knot
+    k = np.arange(t.size)
+    idx = np.flatnonzero(core)
+    pos = np.searchsorted(idx, k)
+    left = idx[np.clip(pos - 1, 0, idx.size - 1)]
+    right = idx[np.clip(pos, 0, idx.size - 1)]
+    dist = np.minimum(np.abs(k - left), np.abs(right - k))
+    s = np.clip(1.0 - dist / n, 0.0, 1.0)
+    lam = s * s * (3 - 2 * s)                                  # smoothstep
+    ride = ride_states(kin, base)
+    dev = (ride[:, :6] - ref.pose) * lam[:, None]
+    d = _quasi_interpolant(dev, m, d_fixed.shape[0])
+    # the start exactly: the blended deviation's state at the first knot
+    d[:3] = initial_control_points(lam[0] * (ride[0] - ref.state(0)), m * dt)
+    return np.where(free_cp[:, None], d, d_fixed)
+
+
+def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, free_cp,
+                   off_start: bool, guess) -> np.ndarray:
+    """Control points (ncp, 6) to start the solvers from: ``guess`` where given (finite
+    rows), else exact inversion where it breaks the limits only mildly, else riding the
+    base at home there (see _ride_guess)."""
+    m, dt, ncp, d_fixed = probe.m, probe.dt, probe.ncp, probe.d_fixed
+    kv0, jv0 = probe.all_row_values(g0)
+    mild = max(kv0.max(initial=0.0), jv0.max(initial=0.0)) < _MILD
+    given = np.zeros(ncp, bool) if guess is None else np.all(np.isfinite(guess), axis=1)
+    if given.all():
+        return np.asarray(guess, float)
+    if mild and not off_start:
+        fill = d_fixed
+    else:
+        core = bad_knots.copy()
+        core[0] |= off_start            # a start off the reference rides out of it
+        fill = _ride_guess(kin, ref, base, core, free_cp, d_fixed, m, opts.buffer)
+    if guess is None:
+        return fill
+    if given.any():
+        # continue from the given points (the previous window's overlap): shift the fill
+        # to meet the last of them and let the shift fade out over 0.5 s
+        n = int(np.flatnonzero(given)[-1]) + 1
+        fade = max(int(round(0.5 / (m * dt))), 1)
+        s_ = np.clip(1.0 - np.arange(ncp - n) / fade, 0.0, 1.0)
+        fill = fill.copy()
+        fill[n:] += (guess[n - 1] - fill[n - 1]) * (s_ * s_ * (3 - 2 * s_))[:, None]
+    return np.where(given[:, None], guess, fill)
+
+
+# --------------------------------------------------------------------------- one window
+
+def _free_points(probe: Transcription, g0, opts: PlannerOptions, free_start: bool):
+    """(knots exact inversion breaks a limit at (K,), free knots (K,), free control
+    points (ncp,)): windows around the bad knots plus ``buffer`` s each side."""
+    knot_v, jerk_v = violation_mask(probe, g0, 1.0)
+    bad_knots = knot_v.any(axis=1)
+    bad_knots[:-1] |= jerk_v.any(axis=1)
+    if free_start:
+        bad_knots[0] = True
+    if opts.windows:
+        free_knots = dilate(bad_knots, int(round(opts.buffer / probe.dt)))
+    else:
+        free_knots = np.ones(probe.K, bool)
+    free_cp = np.zeros(probe.ncp, bool)
+    for i in range(KNOT_CP):
+        free_cp[probe.cps[free_knots, i]] = True
+    free_cp[:3] = free_start
+    return bad_knots, free_knots, free_cp
+
+
+def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
+                 stats: SolverStats):
+    """The SQP, IPOPT as its fallback, and the best limit-keeping iterate when neither
+    converges: (control points (ncp, 6) or None, statistics)."""
+    opts = prob.opts
+    half = prob.with_options(opts.scaled_margins(0.5))
+    best = BestIterate(prob, exact_problem(prob))
+    best.offer(x, "initial guess")
+    failures = []
+    if opts.solver == "sqp" and bandqp.available():
+        x_sqp, info = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter)
+        if info.success:
+            info.windows = stats.windows
+            return prob.control_points(x_sqp), info
+        failures.append(f"sqp: {info.text}")
+        stats.failed("sqp", info.status)
+        stats.iterations, stats.solve_time_s = info.iterations, info.solve_time_s
+        stats.qp_iterations = info.qp_iterations
+        if not opts.ipopt_fallback:
+            return best.answer(stats, failures)
+        if prob.K <= opts.all_rows_below:
+            level = -1.0
+            sel_k, sel_j = violation_mask(prob, g0, level)
+    x_ip, info = ipopt_rounds(prob, half, x, sel_k, sel_j, level, best)
+    after_sqp = stats.sqp_fallback is not None      # both solvers' effort counts
+    stats.iterations = info.iterations + (stats.iterations if after_sqp else 0)
+    stats.solve_time_s = info.solve_time_s + (stats.solve_time_s if after_sqp else 0)
+    stats.setup_time_s = info.setup_time_s + (stats.setup_time_s if after_sqp else 0)
+    stats.rows, stats.variables, stats.rounds = info.rows, info.variables, info.rounds
+    if info.success:
+        stats.status, stats.message = info.status, info.message
+        stats.success = stats.feasible = True
+        return prob.control_points(x_ip), stats
+    failures.append(f"ipopt: {info.text}")
+    stats.failed("ipopt", info.status)
+    return best.answer(stats, failures)
+
+
+def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
+                d_init: np.ndarray, guess: np.ndarray | None = None,
+                free_start: bool = False) -> tuple[np.ndarray | None, SolverStats]:
+    """Solve one window; ``d_init`` (3, 6) fixes its first three control points, or,
+    with ``free_start``, is only their initial guess and the optimizer chooses the
+    initial state (the start of the reference is out of reach).
+
+    ``guess`` (ncp, 6): a start for the free control points (e.g. the overlap of the
+    previous receding-horizon window; NaN rows are filled), default the initial guess of
+    :func:`_initial_guess`.
+
+    Returns the control points (ncp, 6), or None when no limit-keeping answer was found,
+    and statistics: ``success`` (converged), ``feasible`` (the returned points keep
+    every limit, also when not converged).
+    """
+    model = knot_model(kin.platform)
+    K = ref.t.size
+    dt = knot_period(ref.t)
+    m = opts.knots_per_interval(dt)
+    ncp = n_control_points(K, m)
+    B = stack_base(base)
+    d_fixed = np.zeros((ncp, 6))
+    d_fixed[:3] = d_init
+    # exact inversion after the initial transient: which rows break a limit?
+    probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m)
+    _, g0, _ = probe.evaluate(d_fixed)
+    bad_knots, free_knots, free_cp = _free_points(probe, g0, opts, free_start)
+    stats = SolverStats(status=SolverStatus.REFERENCE_FEASIBLE, success=True, feasible=True,
+                        rows=0, variables=0, rounds=0, windows=[])
+    if not bad_knots.any():             # (a free start counts as a bad first knot)
+        return d_fixed, stats
+    stats.windows = [[float(ref.t[s]), float(ref.t[e])] for s, e in zip(*run_bounds(free_knots))]
+    prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m)
+    off_start = bool(np.any(d_init != 0) or free_start)
+    guess = _initial_guess(kin, ref, base, opts, probe, g0, bad_knots, free_cp, off_start,
+                           guess)
+    x = np.asarray(guess, float)[free_cp].ravel()
+    # short windows under IPOPT: every row at once is cheaper than rounds of row generation
+    level = opts.active_threshold if (K > opts.all_rows_below or opts.solver == "sqp") \
+        else -1.0
+    _, g_guess, _ = prob.evaluate(prob.control_points(x))
+    sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_guess), g_guess, 1e9), level)
+    s0k, s0j = violation_mask(prob, g0, level)      # and those exact inversion breaks
+    return _run_solvers(prob, g0, x, sel_k | s0k, sel_j | s0j, level, stats)
+
+
+# --------------------------------------------------------------------------- the horizon
+
+def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarray,
+              free_start: bool = False):
+    """Overlapping windows of ``horizon`` s every ``step`` s, sharing control points.
+
+    Window starts are whole control intervals apart, so a window's first three control
+    points are the previous window's: position, speed and acceleration are continuous.
+    A window that does not converge still hands on its best limit-keeping iterate; one
+    with none ends the horizon (no control points: the caller falls back).
+    """
+    dt = knot_period(ref.t)
+    K = ref.t.size
+    m = opts.knots_per_interval(dt)
+    H = max(4 * m, int(round(opts.horizon / dt)))
+    S = max(m, int(round((opts.step or opts.horizon / 2) / dt)) // m * m)
+    S = min(S, (H - 3 * m) // m * m) or m
+    d_all = np.zeros((n_control_points(K, m), 6))
+    d_all[:3] = d_init
+    agg = SolverStats(status=SolverStatus.SUCCESS, success=True, feasible=True,
+                      windows_solved=0, windows_not_converged=0, step_times_s=[])
+    starts = list(range(0, max(K - H, 0) + 1, S))
+    if starts[-1] + H < K:
+        starts.append(starts[-1] + S)
+    bar = None
+    if opts.progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(starts), desc="receding horizon", unit="window", leave=False)
+    d_last = None
+    try:
+        for i, k0 in enumerate(starts):
+            k1 = min(k0 + H, K)
+            sl = slice(k0, k1)
+            c0 = k0 // m
+            ncp_w = n_control_points(k1 - k0, m)
+            guess = None
+            if d_last is not None:  # the previous window's plan over the overlap
+                c_prev = starts[i - 1] // m
+                n_over = min(ncp_w, d_last.shape[0] - (c0 - c_prev))
+                guess = np.full((ncp_w, 6), np.nan)     # NaN rows: plan_window fills them
+                guess[:n_over] = d_last[c0 - c_prev:c0 - c_prev + n_over]
+            d_w, st = plan_window(kin, ref.window(sl), base_window(base, sl), opts,
+                                  d_all[c0:c0 + 3], guess, free_start=free_start and i == 0)
+            agg.iterations += st.iterations
+            agg.solve_time_s += st.solve_time_s
+            agg.setup_time_s += st.setup_time_s
+            agg.step_times_s.append(st.solve_time_s + st.setup_time_s)
+            agg.windows_solved += 1
+            where = f"window {i + 1} at t = {ref.t[k0]:g} s: {st.text}"
+            if d_w is None:
+                agg.success = agg.feasible = False
+                agg.status, agg.message = st.status, where
+                return None, agg
+            if not st.success:
+                agg.windows_not_converged += 1
+                agg.success = False
+                agg.status, agg.message = st.status, where
+            if free_start and i == 0:
+                d_all[:3] = d_w[:3]
+            d_last = d_w
+            last = i == len(starts) - 1
+            c_end = d_all.shape[0] if last else starts[i + 1] // m + 3
+            d_all[c0 + 3:c_end] = d_w[3:c_end - c0]
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return d_all, agg
+
+
+# --------------------------------------------------------------------------- the plan
+
+def _plan_from_states(kin: Kinematics, ref: Reference, base, Y: np.ndarray,
+                      solver: SolverStats, d: np.ndarray | None) -> Plan:
+    """A :class:`Plan` from upper states (K, 18) on the knots."""
+    dt = knot_period(ref.t)
+    K = ref.t.size
+    legs = kin.inverse(Y[:, 0:6], base.pose, Y[:, 6:12], base.rate, Y[:, 12:18], base.acc)
+    a = legs.acceleration
+    jerk = np.zeros((K, 6))
+    if K > 1:
+        jerk[:-1] = np.diff(a, axis=0) / dt
+        jerk[-1] = jerk[-2]
+    return Plan(t=ref.t, upper=Y[:, 0:6], upper_rate=Y[:, 6:12], upper_acc=Y[:, 12:18],
+                base=np.asarray(base.pose), base_rate=np.asarray(base.rate),
+                base_acc=np.asarray(base.acc), reference=ref.pose, legs=legs, leg_jerk=jerk,
+                residual=Y[:, 0:6] - ref.pose, solver=solver, control_points=d,
+                platform=kin.platform)
+
+
+def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: SolverStats,
+            m: int) -> Plan:
+    """The plan of the control points ``d`` (ncp, 6), m knots per control interval."""
+    dt = knot_period(ref.t)
+    prob = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, stack_base(base),
+                         d, np.zeros(d.shape[0], bool), m)
+    return _plan_from_states(kin, ref, base, prob.states(d), solver, d)
+
+
+def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats) -> Plan:
+    """The plan of last resort: ride the base at home (every leg at mid-stroke, at rest),
+    which keeps every limit whatever the base does."""
+    solver.success, solver.feasible = False, True
+    solver.message = (f"{solver.text}; fell back to riding the base at home "
+                      f"(legs at mid-stroke)")
+    solver.fallback = "ride_base_at_home"
+    return _plan_from_states(kin, ref, base, ride_states(kin, base), solver, None)
+
+
+def _plan_once(kin, base, reference: Reference, opts: PlannerOptions, dev0: np.ndarray,
+               free_start: bool, m: int, ipopt_fallback: bool):
+    """One attempt with m knots per control interval: (control points or None, stats, m)."""
+    o = replace(opts, control_every=m, ipopt_fallback=ipopt_fallback)
+    dt = knot_period(reference.t)
+    d_init = initial_control_points(dev0, m * dt)
+    if o.horizon and o.horizon < (reference.t.size - 1) * dt:
+        d, st = _receding(kin, base, reference, o, d_init, free_start)
+    else:
+        d, st = plan_window(kin, reference, base, o, d_init, free_start=free_start)
+    return d, st, m
+
+
+def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOptions | None = None,
+                initial="auto", source=None) -> Plan:
+    """Plan the upper world trajectory over the horizon.
+
+    ``base``: the lower platform on the knot grid, with ``pose``, ``rate``, ``acc``
+    (K, 6) (e.g. ``motion.Trajectory``); ``reference``: :class:`Reference` on the
+    same grid; ``initial``: the upper state at the first knot, ``"auto"`` (default:
+    the reference's own state when it keeps every limit, otherwise the optimizer
+    chooses it), ``"reference"`` (strict), ``"home"`` (legs at mid-stroke at rest,
+    riding the base) or an (18,) state (pose, rate, acc); ``source`` names the problem
+    file in errors.  Runs single-shot, or receding-horizon when ``options.horizon`` > 0
+    (overlapping windows sharing control points).
+
+    Always answers with a plan that keeps every limit: when the solvers do not converge
+    it is their best limit-keeping iterate, else the platform riding the base at home;
+    ``plan.solver.success`` is then False and its status says what happened.  Raises
+    :class:`StewartInputError` only for bad input (shapes, NaN, a strict start that
+    breaks a limit).
+    """
+    opts = options or PlannerOptions()
+    K = reference.t.size
+    dt = knot_period(reference.t)
+    for name, arr in (("base.pose", base.pose), ("base.rate", base.rate), ("base.acc", base.acc),
+                      ("reference.pose", reference.pose), ("reference.rate", reference.rate),
+                      ("reference.acc", reference.acc)):
+        series6(arr, K, name, source, row_name="knot")
+    y0, init_info = resolve_initial(kin, base, reference, initial, source)
+    free_start = y0 is None
+    dev0 = np.zeros(18) if free_start else y0 - reference.state(0)
+    t_start = time.perf_counter()
+    m = opts.knots_per_interval(dt)
+    if m > 1 and opts.solver == "sqp":
+        # Coarse control intervals react late to a limit met a few knots into a window;
+        # when the SQP cannot cope, plan again with one control point per knot.
+        first = _plan_once(kin, base, reference, opts, dev0, free_start, m, False)
+        d, stats, m = first
+        if not stats.success:
+            d, stats, m = _plan_once(kin, base, reference, opts, dev0, free_start, 1,
+                                     opts.ipopt_fallback)
+            stats.control_every_fallback = f"{first[2]} -> 1"
+            stats.solve_time_s += first[1].solve_time_s                   # both attempts
+            if d is None and first[0] is not None:     # the coarse attempt kept the limits
+                d, m = first[0], first[2]
+                stats.status, stats.message = first[1].status, first[1].message
+                stats.feasible = True
+    else:
+        d, stats, m = _plan_once(kin, base, reference, opts, dev0, free_start, m,
+                                 opts.ipopt_fallback)
+    stats.initial = init_info
+    stats.wall_time_s = time.perf_counter() - t_start
+    if d is None or not np.all(np.isfinite(d)):
+        return _ride_plan(kin, reference, base, stats)
+    plan = _finish(kin, reference, base, d, stats, m)
+    if not (np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))):
+        stats.message = f"{stats.text}; the plan held NaN"
+        return _ride_plan(kin, reference, base, stats)
+    return plan
