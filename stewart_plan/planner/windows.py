@@ -25,7 +25,7 @@ from .initial import base_window, resolve_initial, ride_states
 from .ipopt import ipopt_rounds
 from .options import PlannerOptions
 from .reference import Reference, residual_stats
-from .rows import KNOT_CP, knot_model
+from .rows import KNOT_CP, Y_ACC, Y_POSE, Y_RATE, knot_model
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .stats import SolverStats
 from .transcription import Transcription, initial_control_points, n_control_points, stack_base
@@ -340,16 +340,16 @@ def _plan_from_states(kin: Kinematics, ref: Reference, base, Y: np.ndarray,
     """A :class:`Plan` from upper states (K, 18) on the knots."""
     dt = knot_period(ref.t)
     K = ref.t.size
-    legs = kin.inverse(Y[:, 0:6], base.pose, Y[:, 6:12], base.rate, Y[:, 12:18], base.acc)
+    legs = kin.inverse(Y[:, Y_POSE], base.pose, Y[:, Y_RATE], base.rate, Y[:, Y_ACC], base.acc)
     a = legs.acceleration
     jerk = np.zeros((K, 6))
     if K > 1:
         jerk[:-1] = np.diff(a, axis=0) / dt
         jerk[-1] = jerk[-2]
-    return Plan(t=ref.t, upper=Y[:, 0:6], upper_rate=Y[:, 6:12], upper_acc=Y[:, 12:18],
+    return Plan(t=ref.t, upper=Y[:, Y_POSE], upper_rate=Y[:, Y_RATE], upper_acc=Y[:, Y_ACC],
                 base=np.asarray(base.pose), base_rate=np.asarray(base.rate),
                 base_acc=np.asarray(base.acc), reference=ref.pose, legs=legs, leg_jerk=jerk,
-                residual=Y[:, 0:6] - ref.pose, solver=solver, control_points=d,
+                residual=Y[:, Y_POSE] - ref.pose, solver=solver, control_points=d,
                 platform=kin.platform)
 
 
