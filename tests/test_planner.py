@@ -8,6 +8,7 @@ Horizons are short (8-10 s at dt = 0.02 s) so the file runs in well under a minu
 """
 from __future__ import annotations
 
+import logging
 import math
 from types import SimpleNamespace
 
@@ -248,11 +249,18 @@ def test_infeasible_start_is_a_clear_input_error(kin):
         planner.plan_motion(kin, base, hold(t, p), initial="reference")
 
 
-def test_iteration_limit_still_answers_with_a_limit_keeping_plan(kin, heave_case):
+def test_iteration_limit_still_answers_with_a_limit_keeping_plan(kin, heave_case, caplog):
     """Iterations running out is not an error: the answer is the best limit-keeping
     iterate (or riding the base at home), with the solvers' statuses in the report."""
     c = heave_case
-    plan = planner.plan_motion(kin, c.base, c.ref, PlannerOptions(dt=DT, max_iter=1))
+    with caplog.at_level(logging.DEBUG, logger="stewart_plan.planner.sqp"):
+        plan = planner.plan_motion(kin, c.base, c.ref, PlannerOptions(dt=DT, max_iter=1))
+    assert "sqp end: Maximum_Iterations_Exceeded" in caplog.text   # debug lines by logging
+    # the fallback layers say which solver failed and why, in order
+    limit = planner.SolverStatus.ITERATION_LIMIT
+    assert plan.solver.fallbacks == [("sqp", limit), ("ipopt", limit)]
+    assert plan.solver.status in (planner.SolverStatus.BEST_ITERATE,
+                                  planner.SolverStatus.NO_FEASIBLE_ITERATE)
     s = plan.solver
     assert s["success"] is False and s["feasible"] is True
     assert "Maximum_Iterations" in s["status"] or "Iterations" in s["status"], s["status"]

@@ -1,0 +1,148 @@
+"""The planner's named row blocks, its jerk rows and its typed statistics, each against
+something independent: the IK of ``Kinematics.inverse``, a quintic polynomial solved
+with numpy, a transcription built afresh, and the report keys of ``pipeline``."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stewart_plan import bandqp
+from stewart_plan.geometry import Platform
+from stewart_plan.kinematics import Kinematics
+from stewart_plan.planner import (PlannerOptions, SolverStats, SolverStatus, hold_reference,
+                                  n_control_points)
+from stewart_plan.planner.rows import ROW_WIDTH, knot_model
+from stewart_plan.planner.transcription import Transcription, stack_base
+
+
+def _states(kin, rng, n):
+    """n upper/base state pairs near home (pose, rate, acc), SI."""
+    home = kin.platform.home_pose()
+    scale = np.array([0.02, 0.02, 0.02, 0.05, 0.05, 0.05])
+    qU = home + scale * rng.uniform(-1, 1, (n, 6))
+    qB = scale * rng.uniform(-1, 1, (n, 6))
+    rU, rB, aU, aB = (scale * rng.uniform(-1, 1, (n, 6)) for _ in range(4))
+    return np.hstack([qU, rU, aU]), np.hstack([qB, rB, aB])
+
+
+@pytest.mark.parametrize("joints", ["paper", "hardware"])
+def test_row_blocks_name_what_the_ik_computes(joints, rng):
+    """Every knot-row block holds, in its columns, the quantity it is named after."""
+    kin = Kinematics(Platform.paper().with_joint_model(joints))
+    model = knot_model(kin.platform)
+    rows = model.rows
+    Y, B = _states(kin, rng, 7)
+    g, J = model(Y, B)
+    legs = kin.inverse(Y[:, :6], B[:, :6], Y[:, 6:12], B[:, 6:12], Y[:, 12:], B[:, 12:])
+    expect = {"length": legs.length, "psi": legs.psi, "gamma": legs.gamma,
+              "speed": legs.velocity, "accel": legs.acceleration}
+    if joints == "hardware":
+        expect["cos_tilt"] = np.cos(legs.tilt)
+    assert set(rows.ik) == set(expect)
+    for name, v in expect.items():
+        np.testing.assert_allclose(g[:, rows[name].cols], v, atol=1e-10, rtol=1e-10)
+    # the blocks tile the knot rows exactly, the singularity guard last
+    cols = np.concatenate([np.arange(b.start, b.start + b.size) for b in rows.knot_blocks()])
+    assert np.array_equal(np.sort(cols), np.arange(rows.n_knot))
+    assert rows["singularity"].start == rows.n_knot - 1 == g.shape[1] - 1
+    np.testing.assert_array_equal(g[:, -1], 0.0)     # its slot, filled by the transcription
+    # the leg-length Jacobian wrt the upper pose is the IK's J_U
+    np.testing.assert_allclose(J[:, rows["length"].cols, :6], legs.jacobian_upper, atol=1e-9)
+
+
+def _transcription(kin, K=6, dt=0.01, m=1):
+    ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose())
+    z = np.zeros((K, 18))
+    ncp = n_control_points(K, m)
+    free = np.ones(ncp, bool)
+    free[:3] = False
+    return Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, z,
+                         np.zeros((ncp, 6)), free, m)
+
+
+def test_jerk_rows_are_the_end_jerks_of_the_quintic_through_the_knots(kin, rng):
+    """jerk_start/jerk_end equal the third derivative at both ends of the quintic that
+    matches (l, l', l'') at the two knots (solved here as a 6x6 linear system)."""
+    tr = _transcription(kin)
+    h, K = tr.dt, tr.K
+    g = np.zeros((K, tr.rows.n_knot))
+    L, V, A = (tr.rows[n].cols for n in ("length", "speed", "accel"))
+    g[:, L] = 1.0 + 0.01 * rng.standard_normal((K, 6))
+    g[:, V] = 0.1 * rng.standard_normal((K, 6))
+    g[:, A] = rng.standard_normal((K, 6))
+    jerk = tr.interval_jerk(g)
+    assert jerk.shape == (K - 1, tr.rows.n_interval)
+
+    def rows_at(s):  # value, 1st, 2nd derivative of sum c_n s^n, n = 0..5
+        n = np.arange(6)
+        return np.array([s ** n, n * s ** np.maximum(n - 1, 0),
+                         n * (n - 1) * s ** np.maximum(n - 2, 0)])
+    M = np.vstack([rows_at(0.0), rows_at(h)])
+    for k in range(K - 1):
+        for leg in range(6):
+            rhs = [g[k, L][leg], g[k, V][leg], g[k, A][leg],
+                   g[k + 1, L][leg], g[k + 1, V][leg], g[k + 1, A][leg]]
+            c = np.linalg.solve(M, rhs)
+            j = lambda s: 6 * c[3] + 24 * c[4] * s + 60 * c[5] * s ** 2
+            got = jerk[k]
+            assert got[tr.rows["jerk_start"].cols][leg] == pytest.approx(j(0.0), rel=1e-7)
+            assert got[tr.rows["jerk_end"].cols][leg] == pytest.approx(j(h), rel=1e-7)
+
+
+def test_rebase_equals_a_fresh_transcription(kin, rng):
+    """Moving a transcription onto another window (the MPC's use) gives the rows and
+    Jacobian of one built for that window."""
+    K, dt, m = 31, 0.02, 3
+    a = _transcription(kin, K, dt, m)
+    ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose() + 0.003)
+    base = type("B", (), {})()
+    _, Bst = _states(kin, rng, K)
+    base.pose, base.rate, base.acc = Bst[:, :6], Bst[:, 6:12], Bst[:, 12:]
+    d = 1e-3 * rng.standard_normal((a.ncp, 6))
+    fresh = Transcription(a.model, a.opts, dt, ref, stack_base(base), d, a.free_cp, m)
+    sel = (np.ones((K, a.rows.n_knot), bool), np.ones((K - 1, a.rows.n_interval), bool))
+    a.select(*sel)
+    x = d[3:].ravel()
+    a.g_values(x)                            # fill the cache at the old window
+    a.rebase(ref, stack_base(base), d)
+    fresh.select(*sel)
+    np.testing.assert_array_equal(a.g_values(x), fresh.g_values(x))
+    np.testing.assert_array_equal(a.jacobian_triplets(x), fresh.jacobian_triplets(x))
+    # every selected row touches at most ROW_WIDTH consecutive columns (the QP's band)
+    for r in np.unique(a.jac_rows):
+        cols = a.jac_cols[a.jac_rows == r]
+        assert cols.max() - cols.min() < ROW_WIDTH
+    with pytest.raises(ValueError):
+        a.rebase(ref.window(slice(0, K - 1)), stack_base(base), d)
+
+
+def test_solver_stats_report_keys_and_status_enum():
+    s = SolverStats(status=SolverStatus.SUCCESS, success=True, iterations=3, rows=10,
+                    variables=4, rounds=2, windows=[[0.0, 1.0]], solver="sqp+bandqp")
+    d = s.to_dict()
+    assert d["status"] == "Solve_Succeeded" and d["success"] is True and d["rows"] == 10
+    assert "qp_iterations" not in d and "sqp_fallback" not in d     # unset keys stay out
+    assert s["iterations"] == 3 and s.get("wall_time_s") is None and "solver" in s
+    s.failed("sqp", SolverStatus.LINE_SEARCH_FAILED)
+    assert s.to_dict()["sqp_fallback"] == "Line_Search_Failed"
+    # the enum is its report string
+    assert SolverStatus.ITERATION_LIMIT == "Maximum_Iterations_Exceeded"
+    assert f"{SolverStatus.ITERATION_LIMIT.qp()}" == "QP_Maximum_Iterations_Exceeded"
+    assert SolverStatus.from_ipopt("Infeasible_Problem_Detected") is SolverStatus.INFEASIBLE
+    assert SolverStatus.from_ipopt("Restoration_Failed") is SolverStatus.OTHER
+    ruckig = pytest.importorskip("ruckig")
+    assert SolverStatus.from_ruckig(ruckig.Result.Finished) is SolverStatus.SUCCESS
+    assert SolverStatus.from_ruckig(ruckig.Result.ErrorInvalidInput) is \
+        SolverStatus.INVALID_INPUT
+
+
+def test_bandqp_status_is_the_enum():
+    if not bandqp.available():
+        pytest.skip("no C compiler")
+    H = np.array([[2.0, 0.0], [0.0, 2.0]])
+    Hb = np.array([np.diag(H), [0.0, 0.0]])
+    x, _, _, st, _ = bandqp.solve(Hb, np.array([-2.0, -2.0]), np.zeros(1, np.int64),
+                                  np.array([[1.0, 1.0]]), np.array([-np.inf]), np.array([1.0]),
+                                  np.zeros(2))
+    assert st is SolverStatus.SUCCESS
+    np.testing.assert_allclose(x, [0.5, 0.5], atol=1e-7)   # min |x - 1|^2 s.t. x1 + x2 <= 1
