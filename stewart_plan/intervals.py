@@ -10,6 +10,9 @@ import numpy as np
 
 __all__ = ["mask_intervals", "run_bounds", "dilate"]
 
+#: dilations up to this many samples are done by shifted ORs (faster there)
+_SHIFT_MAX = 32
+
 
 def run_bounds(mask) -> tuple[np.ndarray, np.ndarray]:
     """First and last index (both inclusive) of each maximal run of True in a 1-D mask.
@@ -33,7 +36,7 @@ def dilate(mask, n: int) -> np.ndarray:
 
     ``mask``: (N,) or (N, C) bool; each column of a 2-D mask is dilated on its own.
     Sample k of the result is True when any sample in k-n..k+n (clipped to the array)
-    is True.  O(N C), by a cumulative sum."""
+    is True.  O(N C) by a cumulative sum, or O(n N C) by shifts when n is small."""
     m = np.asarray(mask, dtype=bool)
     if m.ndim not in (1, 2):
         raise ValueError(f"expected a 1-D or 2-D mask, got shape {m.shape}")
@@ -43,6 +46,14 @@ def dilate(mask, n: int) -> np.ndarray:
     if n == 0 or m.shape[0] == 0:
         return m.copy()
     N = m.shape[0]
+    if n <= _SHIFT_MAX:
+        # a few shifted ORs beat the cumulative sum's int64 passes and gathers for small
+        # n (measured: (2000, 37) with n = 10, 0.05 ms against 0.33 ms; even at n ~ 64)
+        out = m.copy()
+        for s in range(1, min(n, N - 1) + 1):
+            out[s:] |= m[:-s]
+            out[:-s] |= m[s:]
+        return out
     c = np.concatenate([np.zeros((1,) + m.shape[1:], dtype=np.int64),
                         np.cumsum(m, axis=0, dtype=np.int64)])
     k = np.arange(N)

@@ -37,9 +37,11 @@ def test_mask_intervals_match_a_plain_scan(seed):
     assert mask_intervals(np.zeros(4, bool)) == []
 
 
-@pytest.mark.parametrize("n", [0, 1, 3, 50])
+@pytest.mark.parametrize("n", [0, 1, 3, 20, 50])   # shifted ORs up to 32, cumsum beyond
 def test_dilate_matches_brute_force_in_1d_and_2d(n):
     rng = np.random.default_rng(n)
+    short = rng.uniform(size=(5, 3)) < 0.3          # n beyond the mask's length
+    np.testing.assert_array_equal(dilate(short, n), _brute_dilate(short, n))
     m1 = rng.uniform(size=40) < 0.1
     np.testing.assert_array_equal(dilate(m1, n), _brute_dilate(m1, n))
     m2 = rng.uniform(size=(40, 6)) < 0.1
