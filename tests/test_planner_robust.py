@@ -10,6 +10,7 @@ from stewart_plan import Kinematics, Platform, bandqp
 from stewart_plan import planner
 from stewart_plan.errors import StewartInputError
 from stewart_plan.motion import Sines
+from stewart_plan.status import SolverStatus
 
 pytestmark = pytest.mark.skipif(not bandqp.available(), reason="no C compiler")
 
@@ -61,7 +62,7 @@ def test_elastic_rows_equal_hard_rows_on_a_feasible_qp():
     info = {}
     x2, *_, st2, _ = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(n), tol=1e-10,
                                   elastic=1e4, info=info)
-    assert st1 == st2 == "Solve_Succeeded"
+    assert st1 == st2 == SolverStatus.SUCCESS
     assert info["violation"] <= 1e-8
     np.testing.assert_allclose(x2, x1, atol=1e-6)
 
@@ -78,11 +79,11 @@ def test_elastic_rows_solve_an_infeasible_qp_and_the_hard_one_says_so():
     Ar = np.array([[1.0, 0, 0], [1.0, 0, 0]])
     lo, hi = np.array([1.0, -np.inf]), np.array([np.inf, 0.0])
     x, _, _, st, _ = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(n), max_iter=100)
-    assert st != "Solve_Succeeded"
+    assert st != SolverStatus.SUCCESS
     info = {}
     x, _, _, st, _ = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(n), max_iter=100,
                                   elastic=10.0, info=info)
-    assert st == "Solve_Succeeded" and np.all(np.isfinite(x))
+    assert st == SolverStatus.SUCCESS and np.all(np.isfinite(x))
     assert 0.0 < x[3] < 1.0
     assert info["violation"] == pytest.approx(max(1 - x[3], x[3]), rel=1e-6)
 
@@ -146,7 +147,7 @@ def test_a_qp_that_returns_nan_is_rejected_and_the_plan_stays_finite(kin, monkey
         calls["n"] += 1
         if calls["n"] == 1:
             out[0] = np.full_like(out[0], np.nan)      # as if the C solver had blown up
-            out[3] = "Solve_Succeeded"
+            out[3] = SolverStatus.SUCCESS
         return tuple(out)
 
     monkeypatch.setattr(bandqp, "solve", first_returns_nan)
@@ -168,7 +169,7 @@ def test_no_limit_keeping_iterate_falls_back_to_riding_the_base(kin, monkeypatch
 
     def broken(Hb, q, c0, Ar, *a, **k):
         m = Ar.shape[0]
-        return np.full(q.size, np.nan), np.zeros(m), np.zeros(m), "Non_Finite", 0
+        return np.full(q.size, np.nan), np.zeros(m), np.zeros(m), SolverStatus.NON_FINITE, 0
 
     monkeypatch.setattr(bandqp, "solve", broken)
     opts = planner.PlannerOptions(dt=DT, ipopt_fallback=False)

@@ -137,7 +137,7 @@ def band_mult(Hb: np.ndarray, x: np.ndarray) -> np.ndarray:
     """H x for a symmetric H given by its lower band (b+1, n)."""
     n = x.size
     y = Hb[0] * x
-    for d in range(1, Hb.shape[0]):
+    for d in range(1, min(Hb.shape[0], n)):    # a short window has fewer than b columns
         y[d:] += Hb[d, :n - d] * x[:n - d]
         y[:n - d] += Hb[d, :n - d] * x[d:]
     return y
