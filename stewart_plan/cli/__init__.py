@@ -16,7 +16,7 @@ from ..errors import SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
 COMMANDS = ("run", "plan", "check", "smooth", "simulate", "serve", "workspace", "codegen", "bench",
-            "rao")
+            "rao", "operability")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,197 @@
+"""One record = one task: a (cell, seed) of the sweep, planned or simulated.
+
+:func:`run_record` is the task.  It is a module-level function of plain data (a dict
+from :func:`make_task`: the problem file's text and path and the record's overrides),
+so Dask pickles it by reference and any worker that can import ``stewart_plan`` runs
+it.  It is deterministic: the same task gives the same record, in this process or on
+any worker, except the measured times (``solve_time_s``, ``wall_time_s``, listed in
+:data:`TIMING_FIELDS`).  It never raises: any exception inside is caught and returned
+as a record with ``status`` and ``message``.
+
+Record ``status``:
+
+* ``"ok"``: planned (or simulated) and measured;
+* ``"not_converged"``: the planner's solvers did not converge (the plan is their best
+  limit-keeping answer; its numbers are still reported, and the record counts as
+  failed);
+* ``"input_error"``: the problem is impossible for this cell (e.g. ``[planner]
+  initial = "reference"`` with a start out of reach), a :class:`StewartInputError`;
+* ``"solver_error"``: a :class:`SolverError`;
+* ``"error"``: any other exception (the message holds its type);
+* ``"lost"`` (set by the driver, never by the task): the workers that ran it died
+  repeatedly; ``--resume`` runs such records again.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+import tomllib
+
+from .. import __version__
+
+DOFS = ("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg")
+#: the limits whose largest used fraction a record reports (``usage_<limit>``)
+USAGE_LIMITS = ("stroke", "psi", "gamma", "speed", "accel", "jerk")
+#: fields that are measurements of time, not results (they differ run to run)
+TIMING_FIELDS = ("solve_time_s", "wall_time_s")
+#: record statuses that do not count as a result
+FAILED = ("not_converged", "input_error", "solver_error", "error", "lost")
+
+#: per process: one Kinematics per platform (building one loads the compiled kernels)
+_KIN_CACHE: dict = {}
+
+
+def cell_name(hs_m: float, tp_s: float, heading_deg: float) -> str:
+    """``hs1.5_tp8_hd180``: a cell's name in file names."""
+    return f"hs{hs_m:g}_tp{tp_s:g}_hd{heading_deg:g}"
+
+
+def record_name(task: dict) -> str:
+    """``<cell>_<seed>``, the record's file name without ``.json``."""
+    return f"{cell_name(task['hs_m'], task['tp_s'], task['heading_deg'])}_{task['seed']}"
+
+
+def make_task(sweep, hs_m: float, tp_s: float, heading_deg: float, seed: int) -> dict:
+    """The plain data of one record (picklable; JSON-ready).  ``task_hash`` is a digest
+    of everything the result depends on (problem text, overrides, mode, package
+    version): a stored record is reused by ``--resume`` only when its hash matches."""
+    task = {"problem_text": sweep.problem_text, "problem_path": sweep.problem_path,
+            "mode": sweep.mode, "hs_m": float(hs_m), "tp_s": float(tp_s),
+            "heading_deg": float(heading_deg), "seed": int(seed),
+            "duration_s": float(sweep.duration_s)}
+    blob = json.dumps({**task, "version": __version__}, sort_keys=True).encode()
+    task["task_hash"] = hashlib.sha256(blob).hexdigest()[:16]
+    task["name"] = record_name(task)
+    return task
+
+
+def problem_of(task: dict):
+    """The :class:`~stewart_plan.problem.Problem` of a task (its [base] overridden)."""
+    from ..problem import parse_problem
+    data = tomllib.loads(task["problem_text"])
+    base = dict(data.get("base", {}))
+    base.update(hs_m=task["hs_m"], tp_s=task["tp_s"], heading_deg=task["heading_deg"],
+                seed=task["seed"], duration_s=task["duration_s"])
+    data["base"] = base
+    return parse_problem(data, task["problem_path"])
+
+
+def _kinematics(platform):
+    from ..kinematics import Kinematics
+    key = platform.fingerprint()
+    kin = _KIN_CACHE.get(key)
+    if kin is None:
+        kin = Kinematics(platform)
+        # one task per core: the kernels' OpenMP threads would compete with the other
+        # workers (the batch loop is per sample, so the thread count never changes a result)
+        for k in (kin.kernels or {}).values():
+            k.threads = 1
+        _KIN_CACHE[key] = kin
+    return kin
+
+
+def usage(margins: dict) -> dict:
+    """``usage_<limit>``: the largest fraction of each limit used, from a report's
+    ``margins`` (``{limit: {"margin", "bound", "status"}}``, report units).
+
+    psi, gamma, speed, accel, jerk: ``1 - margin / bound`` (margin = bound - max |q|).
+    stroke: the largest excursion from mid-stroke over half the stroke,
+    ``1 - min(margin_min, margin_max) / (S / 2)`` (1 = at an end).  A limit that was not
+    checked gives NaN.  Above 1 means broken."""
+    out = {}
+    for k in USAGE_LIMITS:
+        if k == "stroke":
+            lo, hi = margins.get("stroke_min", {}), margins.get("stroke_max", {})
+            if lo.get("margin") is None or hi.get("margin") is None or not hi.get("bound"):
+                out["usage_stroke"] = math.nan
+            else:
+                out["usage_stroke"] = 1.0 - min(lo["margin"], hi["margin"]) / (hi["bound"] / 2)
+            continue
+        m = margins.get(k, {})
+        out[f"usage_{k}"] = (1.0 - m["margin"] / m["bound"]) if (
+            m.get("margin") is not None and m.get("bound")) else math.nan
+    return out
+
+
+def _blank(task: dict) -> dict:
+    rec = {"name": task["name"], "task_hash": task["task_hash"], "mode": task["mode"],
+           "hs_m": task["hs_m"], "tp_s": task["tp_s"], "heading_deg": task["heading_deg"],
+           "seed": task["seed"], "duration_s": task["duration_s"], "status": "error",
+           "message": "", "within_spec_pct": math.nan, "within_spec": {}, "feasible": None,
+           "violations": 0, "solver_status": None}
+    for d in DOFS:
+        rec[f"rms_{d}"] = math.nan
+        rec[f"max_{d}"] = math.nan
+    for k in USAGE_LIMITS:
+        rec[f"usage_{k}"] = math.nan
+    rec["solve_time_s"] = math.nan
+    rec["wall_time_s"] = math.nan
+    return rec
+
+
+def _fill(rec: dict, report: dict) -> None:
+    ws = report["within_spec_pct"]
+    rec["within_spec_pct"] = float(ws["overall"])
+    rec["within_spec"] = {k: float(v) for k, v in ws.items() if k not in ("overall", "within")}
+    rec["feasible"] = bool(report["feasible"])
+    rec["violations"] = len(report.get("violations") or [])
+    for d in DOFS:
+        r = report["residual"][d]
+        rec[f"rms_{d}"] = float(r["rms"])
+        rec[f"max_{d}"] = float(r["max"])
+    rec.update(usage(report["margins"]))
+
+
+def run_record(task: dict) -> dict:
+    """Plan (``mode = "plan"``) or simulate (``"simulate"``) one record; never raises.
+
+    Returns the record (a JSON-ready dict): the task's ``hs_m, tp_s, heading_deg, seed,
+    duration_s, mode, name, task_hash``; ``status`` and ``message``;
+    ``within_spec_pct`` (share of time within ``[spec]`` in every DOF, 0..100) and
+    ``within_spec`` per DOF; ``feasible`` (every limit kept) and the number of
+    ``violations``; ``rms_<dof>`` and ``max_<dof>`` of upper pose - reference (mm, deg);
+    ``usage_<limit>`` (:func:`usage`); ``solver_status``; ``solve_time_s`` (planner
+    solve time; simulate: the closed loop's wall time) and ``wall_time_s`` (the whole
+    task).
+    """
+    from ..errors import SolverError, StewartInputError
+    t0 = time.perf_counter()
+    rec = _blank(task)
+    try:
+        problem = problem_of(task)
+        kin = _kinematics(problem.platform)
+        if task["mode"] == "simulate":
+            from ..control.simulate import simulate
+            res = simulate(problem, kin, references=False)
+            _fill(rec, res.report)
+            rec["solver_status"] = "closed_loop"
+            rec["solve_time_s"] = float(res.report["wall_time_s"])
+            rec["status"] = "ok"
+        else:
+            from ..pipeline import plan_problem
+            pr = plan_problem(problem, kin, with_baseline=False)
+            _fill(rec, pr.report())
+            s = pr.plan.solver
+            rec["solver_status"] = s.get("status")
+            rec["solve_time_s"] = float(s.get("solve_time_s", 0.0))
+            if pr.converged:
+                rec["status"] = "ok"
+            else:
+                rec["status"] = "not_converged"
+                rec["message"] = f"the planner did not converge (solver status " \
+                                 f"{s.get('status')!r}); its best limit-keeping answer is reported"
+    except StewartInputError as exc:
+        rec.update(status="input_error", message=str(exc))
+    except SolverError as exc:
+        rec.update(status="solver_error", message=f"{exc.status}: {exc}")
+    except Exception as exc:  # noqa: BLE001  -- a record never stops the sweep
+        rec.update(status="error", message=f"{type(exc).__name__}: {exc}")
+    rec["wall_time_s"] = time.perf_counter() - t0
+    return rec
+
+
+def comparable(rec: dict) -> dict:
+    """A record without its measured times: what serial and cluster runs must share."""
+    return {k: v for k, v in rec.items() if k not in TIMING_FIELDS}
