@@ -10,6 +10,18 @@ the outputs with their status); 2: bad input.
 """
 from __future__ import annotations
 
+import signal
+import sys
+import threading
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is, so that every ``finally`` runs."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated()
+
 
 def register(sub) -> None:
     p = sub.add_parser("operability", help="operability over a scatter diagram of sea states "
@@ -47,8 +59,21 @@ def run(args) -> int:
                               f"{args.scheduler!r}", key="--scheduler")
     sweep = load_sweep(args.sweep)
     check_output_dir(args.out)
-    res = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler,
-                    resume=args.resume, progress=not args.quiet, figures=not args.no_figures)
+    # SIGTERM (a batch system's stop) unwinds like Ctrl-C: the futures are cancelled, the
+    # LocalCluster is closed, the stored records stay for --resume; exit 143
+    previous = signal.signal(signal.SIGTERM, _terminate) \
+        if threading.current_thread() is threading.main_thread() else None
+    try:
+        res = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler,
+                        resume=args.resume, progress=not args.quiet,
+                        figures=not args.no_figures)
+    except _Terminated:
+        print("stewart-plan operability: terminated (SIGTERM); the stored records stay, "
+              "run again with --resume", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     if not args.quiet:
         print(summary(res))
     return res.exit_code

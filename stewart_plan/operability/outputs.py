@@ -205,8 +205,7 @@ def plot_heatmap(sweep, G: np.ndarray, heading: float, path) -> Path:
     nh, nt = G.shape
     fig = Figure(figsize=(max(5.0, 2.7 + 0.75 * nt), 1.6 + 0.5 * nh), layout="constrained")
     ax = fig.subplots()
-    cmap = colormaps["RdYlGn"].copy()
-    cmap.set_bad("0.8")
+    cmap = colormaps["RdYlGn"].with_extremes(bad="0.8")
     im = ax.imshow(np.ma.masked_invalid(G), cmap=cmap, vmin=0.0, vmax=100.0, aspect="auto")
     ax.set_xticks(range(nt), [f"{t:g}" for t in sweep.tp_s])
     ax.set_yticks(range(nh), [f"{h:g}" for h in sweep.hs_m])

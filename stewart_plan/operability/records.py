@@ -55,13 +55,16 @@ def record_name(task: dict) -> str:
 
 def make_task(sweep, hs_m: float, tp_s: float, heading_deg: float, seed: int) -> dict:
     """The plain data of one record (picklable; JSON-ready).  ``task_hash`` is a digest
-    of everything the result depends on (problem text, overrides, mode, package
-    version): a stored record is reused by ``--resume`` only when its hash matches."""
+    of what the result depends on: the problem file's text (not its path, so a moved
+    folder resumes; files it names, such as a ``rao_file``, are not hashed), the
+    overrides, the mode and the package version.  A stored record is reused by
+    ``--resume`` only when its hash matches."""
     task = {"problem_text": sweep.problem_text, "problem_path": sweep.problem_path,
             "mode": sweep.mode, "hs_m": float(hs_m), "tp_s": float(tp_s),
             "heading_deg": float(heading_deg), "seed": int(seed),
             "duration_s": float(sweep.duration_s)}
-    blob = json.dumps({**task, "version": __version__}, sort_keys=True).encode()
+    blob = json.dumps({**{k: v for k, v in task.items() if k != "problem_path"},
+                       "version": __version__}, sort_keys=True).encode()
     task["task_hash"] = hashlib.sha256(blob).hexdigest()[:16]
     task["name"] = record_name(task)
     return task
