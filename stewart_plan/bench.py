@@ -415,3 +415,65 @@ def control_section(quick: bool) -> list[dict]:
                      "deadline_misses": tm["deadline_misses"],
                      "goal_met": bool(tm["mpc_p50_ms"] <= 2.0 and tm["mpc_p99_ms"] <= 5.0)})
     return rows
+
+
+# --------------------------------------------------------------------------- operability
+
+def operability_benchmark(workers=(1, 2), records: int = 16, duration_s: float = 10.0
+                          ) -> list[dict]:
+    """Records per minute of ``stewart-plan operability`` on LocalClusters of 1 and 2
+    worker processes (and the ratio to 1 worker).
+
+    The sweep is problems/operability/vessel.toml (the box barge, 1:25) over Hs 1-3 m
+    and Tp 8-10 s at 165 deg, ``records`` records of ``duration_s`` s (model time).  The
+    clock runs from the first submit to the last stored record; the cluster is started
+    and every worker has imported the planner (one warm-up record each, not counted)
+    before it starts.  The rate is what a long sweep gets, without start-up.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from .operability import dask_client, run_sweep
+    from .operability.records import run_record
+    from .operability.sweep import loads_sweep
+    vessel = Path(__file__).resolve().parent.parent / "problems" / "operability" / "vessel.toml"
+    seeds = max(1, records // 4)
+    text = (f"[sweep]\nproblem = {json_str(vessel)}\nhs_m = [1.0, 3.0]\ntp_s = [8, 10]\n"
+            f"heading_deg = [165]\nseeds = {list(range(seeds))}\nduration_s = {duration_s}\n")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        sweep = loads_sweep(text, str(Path(tmp) / "sweep.toml"))
+        warm = sweep.records()[-1]
+        for n in workers:
+            with dask_client(n) as client:
+                # warm-up: one record on every worker (imports, compiled kernels)
+                client.gather([client.submit(run_record, warm, key=f"warm-{n}-{i}",
+                                             workers=[w], pure=False)
+                               for i, w in enumerate(client.scheduler_info()["workers"])])
+                t0 = time.perf_counter()
+                res = run_sweep(sweep, Path(tmp) / f"out{n}", client=client, progress=False,
+                                figures=False)
+                wall = time.perf_counter() - t0
+            cpu = sum(r["wall_time_s"] for r in res.records)
+            rows.append({"workers": n, "records": len(res.records), "duration_s": duration_s,
+                         "wall_s": wall, "records_per_min": 60.0 * len(res.records) / wall,
+                         "mean_record_s": cpu / len(res.records), "failed": res.failed,
+                         "cores": os.cpu_count(),
+                         "load_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None})
+    one = next((r["records_per_min"] for r in rows if r["workers"] == 1), None)
+    for r in rows:
+        r["ratio_to_1_worker"] = r["records_per_min"] / one if one else None
+    return rows
+
+
+def json_str(path) -> str:
+    """A TOML basic string of a path (JSON string syntax is valid TOML)."""
+    import json
+    return json.dumps(str(path))
+
+
+@register("operability", "operability sweep: records per minute on 1 and 2 Dask worker processes")
+def operability_section(quick: bool) -> list[dict]:
+    if quick:
+        return operability_benchmark(workers=(1, 2), records=4, duration_s=2.0)
+    return operability_benchmark(workers=(1, 2), records=24, duration_s=30.0)
