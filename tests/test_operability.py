@@ -389,3 +389,30 @@ def test_cli_option_errors_exit_2(tmp_path, capsys):
     assert main(["operability", str(path), "--scheduler", "tcp://h:1", "--workers", "2"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 3 and "Traceback" not in err
+
+
+def test_simulate_mode_record_is_the_closed_loop_of_stewart_plan_simulate(tmp_path):
+    """mode = "simulate": the record is the causal controller's closed loop (the same
+    numbers as stewart_plan.control.simulate on the record's problem)."""
+    from stewart_plan.control.simulate import simulate
+    text = SWEEP.replace("hs_m = [1.0, 3.0]", "hs_m = [3.0]").replace("tp_s = [8, 10]", "tp_s = [9]") \
+        .replace("seeds = [0, 1, 2]", "seeds = [4]") + "mode = \"simulate\"\n"
+    task = load_sweep(_sweep_dir(tmp_path, text)).records()[0]
+    rec = run_record(task)
+    assert rec["status"] == "ok" and rec["mode"] == "simulate", rec["message"]
+    rep = simulate(problem_of(task), references=False).report
+    assert rec["within_spec_pct"] == rep["within_spec_pct"]["overall"]
+    assert rec["feasible"] == rep["feasible"]
+    assert rec["max_z_mm"] == rep["residual"]["z_mm"]["max"]
+    m = rep["margins"]["speed"]
+    assert rec["usage_speed"] == pytest.approx(1 - m["margin"] / m["bound"])
+
+
+def test_readme_documents_every_sweep_key_with_its_bound():
+    from stewart_plan.operability.sweep import SWEEP_KEYS
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    start = text.index("### `stewart-plan operability`")
+    section = text[start:text.index("\n## ", start)]
+    for key, (_unit, _default, bound, _meaning) in SWEEP_KEYS.items():
+        assert f"| `{key}` |" in section and bound in section, key
+    assert f"{MAX_RECORDS:,}" in section
