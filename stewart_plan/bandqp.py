@@ -82,6 +82,9 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     viol = ctypes.c_double(0.0)
     dp = lambda a: a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
     c0 = np.ascontiguousarray(c0, dtype=np.int64)
+    if m and (c0.min() < 0 or c0.max() + W > n):   # the C side reads W columns from c0
+        raise ValueError(f"row windows must lie in the {n} columns: c0 in "
+                         f"[{c0.min()}, {c0.max()}] with width {W}")
     Ar = np.ascontiguousarray(Ar, dtype=float)
     lo = np.ascontiguousarray(np.where(np.isfinite(lo), lo, -1e20), dtype=float)
     hi = np.ascontiguousarray(np.where(np.isfinite(hi), hi, 1e20), dtype=float)

@@ -16,7 +16,7 @@ from ..errors import OutputError, SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
 COMMANDS = ("run", "plan", "check", "smooth", "simulate", "serve", "workspace", "codegen", "bench",
-            "rao")
+            "rao", "operability")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -148,6 +148,11 @@ def entry() -> None:
     except Terminated:
         print("stewart-plan: terminated", file=sys.stderr)
         code = 143
+    # The work is done and its outputs committed: a signal arriving now, while the
+    # interpreter shuts down, must not print a traceback from some finalizer.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    sys.stdout.flush()
     sys.exit(code)
 
 

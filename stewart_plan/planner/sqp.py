@@ -168,8 +168,9 @@ def _band_rows(prob: Transcription, vals: np.ndarray):
     m = prob.ng_sel
     c0 = np.full(m, prob.nx, dtype=np.int64)
     np.minimum.at(c0, rows, cols)
-    c0 = np.minimum(c0, max(prob.nx - ROW_WIDTH, 0))   # the last rows' window fits
-    Ar = np.zeros((m, ROW_WIDTH))
+    width = min(ROW_WIDTH, prob.nx)        # a window with fewer variables than a row
+    c0 = np.minimum(c0, prob.nx - width)   # the last rows' window fits
+    Ar = np.zeros((m, width))
     Ar[rows, cols - c0[rows]] = vals
     return c0, Ar
 
