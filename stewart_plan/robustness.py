@@ -40,7 +40,7 @@ SLOW_MS_PER_KNOT = 1.0
 #: safety factors on the truncation-error estimates of :func:`fd_rates`
 SPEED_FACTOR = 2.0
 ACCEL_FACTOR = 4.0
-#: a limit counts as kept up to this fraction of its scale (as feasibility.py does)
+#: a limit counts as kept up to this fraction of its scale (as stewart_plan.feasibility does)
 REL_TOL = 1e-6
 #: the plan's base equals the problem's base motion to this (m, rad)
 BASE_TOL = 1e-9

@@ -593,7 +593,7 @@ def test_plot_envelope_keeps_peaks():
 
 @pytest.mark.parametrize("grid", ["irregular", "regular"])
 def test_stencil_derivatives_exact_for_quartics(grid):
-    from stewart_plan.feasibility import _stencil_derivative
+    from stewart_plan.feasibility.derivatives import stencil_derivative
     rng = np.random.default_rng(0)
     if grid == "irregular":
         t = np.cumsum(rng.uniform(0.5, 1.5, 40)) * 0.01
@@ -604,8 +604,8 @@ def test_stencil_derivatives_exact_for_quartics(grid):
     d1 = np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c, 1))
     d2 = np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c, 2))
     Y = np.stack([y, 2 * y], axis=1)
-    assert np.allclose(_stencil_derivative(Y, t, 1), np.stack([d1, 2 * d1], 1), atol=1e-9)
-    assert np.allclose(_stencil_derivative(Y, t, 2), np.stack([d2, 2 * d2], 1), atol=1e-6)
+    assert np.allclose(stencil_derivative(Y, t, 1), np.stack([d1, 2 * d1], 1), atol=1e-9)
+    assert np.allclose(stencil_derivative(Y, t, 2), np.stack([d2, 2 * d2], 1), atol=1e-6)
 
 
 def test_exact_rates_can_be_passed(paper, kin):

@@ -1,0 +1,149 @@
+"""Motion CSV input: which kind a table holds (poses or leg setpoints), its readers,
+and :func:`check_csv`."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import input_error
+from ..files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_unknown_columns,
+                     pose_columns, read_numeric_csv, time_column)
+from ..geometry import Platform
+from .checks import DEFAULT_TOLERANCE, evaluate
+from .poses import check_poses
+from .setpoints import check_setpoints
+from .report import FeasibilityReport
+
+_SETPOINT_RE = re.compile(r"^([Dva])(\d+)_(.+)$")
+_SETPOINT_KIND = {"D": ("length", "stroke", "mm"), "v": ("speed", "speed", "mm_s"),
+                  "a": ("accel", "acceleration", "mm_s2")}
+
+
+def csv_kind(table: Table) -> str:
+    """``"poses"`` if the table has pose columns, else ``"setpoints"`` if it has leg columns.
+
+    A table with both (e.g. ``plan.csv``: poses then ``D1_mm…``) is checked as poses,
+    the leg columns being derived data.
+    """
+    pose = False
+    legs = False
+    for name in table.columns:
+        if name == "t_s":
+            continue
+        stem = name[5:] if name.startswith("base_") else name
+        if name.startswith("base_") or stem.split("_")[0] in POSE_DOFS:
+            pose = True
+        elif _SETPOINT_RE.match(name):
+            legs = True
+    if pose:
+        return "poses"
+    if legs:
+        return "setpoints"
+    raise input_error("no pose columns (t_s, x_m, y_m, z_m, rx_deg, ry_deg, rz_deg, optional "
+                      "base_x_m …) and no leg setpoint columns (t_s, D1_mm … D6_mm, optional "
+                      "v1_mm_s …, a1_mm_s2 …) found", table.path)
+
+
+def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
+    """The table without its leg-setpoint columns, and their names."""
+    keep = [j for j, c in enumerate(table.columns) if not _SETPOINT_RE.match(c)]
+    dropped = tuple(c for c in table.columns if _SETPOINT_RE.match(c))
+    return Table(table.path, tuple(table.columns[j] for j in keep), table.data[:, keep],
+                 table.lines, table.header_line), dropped
+
+
+def _poses_from_table(table: Table):
+    t = time_column(table)
+    poses, dropped = _split_leg_columns(table)
+    check_unknown_columns(poses, ("", "base_"))
+    upper = pose_columns(poses, "")
+    lower = pose_columns(poses, "base_", required=False)
+    return t, upper, lower, dropped
+
+
+def _setpoints_from_table(table: Table):
+    t = time_column(table)
+    hline = table.header_line
+    found: dict[str, dict[int, np.ndarray]] = {"D": {}, "v": {}, "a": {}}
+    names: dict[tuple[str, int], str] = {}
+    for j, name in enumerate(table.columns):
+        if name == "t_s":
+            continue
+        m = _SETPOINT_RE.match(name)
+        if not m:
+            raise input_error(f"column '{name}' is not a setpoint column (expected D1_mm … D6_mm, "
+                              "v1_mm_s … v6_mm_s, a1_mm_s2 … a6_mm_s2)", table.path, hline)
+        what, leg, unit = m.group(1), int(m.group(2)), m.group(3)
+        kind, label, example = _SETPOINT_KIND[what]
+        if not 1 <= leg <= 6:
+            raise input_error(f"column '{name}': leg {leg} does not exist (legs are 1..6)",
+                              table.path, hline)
+        if unit not in UNIT_FACTORS or UNIT_KIND.get(unit) != kind:
+            known = [u for u, k in UNIT_KIND.items() if k == kind]
+            what_is = (f"unit '{unit}' is not a {kind} unit" if unit in UNIT_KIND
+                       else f"unknown unit suffix '{unit}'")
+            raise input_error(f"column '{name}': {what_is} for a {label} "
+                              f"(known: {', '.join(known)}; e.g. '{what}{leg}_{example}')",
+                              table.path, hline)
+        if leg in found[what]:
+            raise input_error(f"columns '{names[(what, leg)]}' and '{name}' both give "
+                              f"the {label} of leg {leg}", table.path, hline)
+        found[what][leg] = table.data[:, j] * UNIT_FACTORS[unit]
+        names[(what, leg)] = name
+    out = {}
+    for what in ("D", "v", "a"):
+        got = found[what]
+        _, label, example = _SETPOINT_KIND[what]
+        if what != "D" and not got:
+            out[what] = None
+            continue
+        missing = [f"{what}{i}_{example}" for i in range(1, 7) if i not in got]
+        if missing:
+            extra = "" if what == "D" else f" ({label} columns are all present or all absent)"
+            raise input_error(f"missing column(s) {', '.join(missing)}{extra}", table.path, hline)
+        out[what] = np.stack([got[i] for i in range(1, 7)], axis=1)
+    return t, out["D"], out["v"], out["a"]
+
+
+def load_motion_csv(path):
+    """Read a pose CSV: ``t_s``, upper pose, optional ``base_`` lower pose.
+
+    Columns ``x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (suffixes ``_mm``, ``_rad`` accepted);
+    leg columns (``D1_mm`` …, as in ``plan.csv``) are ignored.  Returns
+    ``(t (N,), upper (N, 6), lower (N, 6) or None)`` in SI.
+    """
+    table = read_numeric_csv(path)
+    t, upper, lower, _ = _poses_from_table(table)
+    return t, upper, lower
+
+
+def load_setpoints_csv(path):
+    """Read ``setpoints.csv`` (docs/design.md §6): ``t_s, D1_mm … D6_mm[, v1_mm_s …][, a1_mm_s2 …]``.
+
+    Returns ``(t (N,) s, stroke (N, 6) m, velocity (N, 6) m/s or None,
+    acceleration (N, 6) m/s^2 or None)``.  ``_m``, ``_m_s``, ``_m_s2`` are accepted too.
+    """
+    return _setpoints_from_table(read_numeric_csv(path))
+
+
+def check_csv(path, platform: Platform, kin=None, *,
+              tolerance: float = DEFAULT_TOLERANCE) -> FeasibilityReport:
+    """Read a motion CSV (poses or setpoints, detected by its columns) and check it.
+
+    ``kin`` (a :class:`Kinematics` of ``platform``) is built when needed and not given.
+    """
+    table = read_numeric_csv(path)
+    kind = csv_kind(table)
+    if kind == "setpoints":
+        t, D, v, a = _setpoints_from_table(table)
+        return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance)
+    t, upper, lower, dropped = _poses_from_table(table)
+    if kin is None or kin.platform != platform:
+        from ..kinematics import Kinematics
+        kin = Kinematics(platform)
+    rep = check_poses(kin, t, upper, lower, source=path, tolerance=tolerance)
+    if dropped:
+        rep = evaluate(rep.trajectory, platform, source=path, tolerance=tolerance,
+                       ignored_columns=dropped)
+    return rep

@@ -1,0 +1,213 @@
+"""Results of a feasibility check: :class:`LegTrajectory`, :class:`Violation`,
+:class:`Margin` and :class:`FeasibilityReport`, with its table and ``report.json``.
+
+The limits, their report units and the factor from SI to each unit are defined here,
+once, for the checks and the report alike.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from ..geometry import Platform
+
+#: every limit, in the order reports list them
+LIMITS = ("stroke_min", "stroke_max", "psi", "gamma", "tilt", "speed", "accel", "jerk",
+          "singularity")
+#: the unit each limit is reported in
+UNITS = {"stroke_min": "mm", "stroke_max": "mm", "psi": "deg", "gamma": "deg", "tilt": "deg",
+         "speed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "singularity": "1"}
+#: factor from SI to the report unit
+TO_UNIT = {"mm": 1e3, "deg": 180.0 / math.pi, "mm/s": 1e3, "mm/s^2": 1e3, "mm/s^3": 1e3,
+            "1": 1.0}
+
+
+@dataclass(frozen=True, eq=False)
+class LegTrajectory:
+    """Per-sample leg quantities of a motion, SI, time first.
+
+    ``t`` (N,) s; ``stroke`` (N, 6) m; ``velocity`` m/s, ``acceleration`` m/s^2,
+    ``jerk`` m/s^3 (N, 6); ``psi``, ``gamma``, ``tilt`` (N, 6) rad; ``conditioning``
+    (N,) dimensionless.  Quantities the input does not determine are None.
+    ``kind`` is ``"poses"`` or ``"setpoints"``.
+    """
+
+    t: np.ndarray
+    stroke: np.ndarray
+    velocity: np.ndarray | None = None
+    acceleration: np.ndarray | None = None
+    jerk: np.ndarray | None = None
+    psi: np.ndarray | None = None
+    gamma: np.ndarray | None = None
+    tilt: np.ndarray | None = None
+    conditioning: np.ndarray | None = None
+    kind: str = "poses"
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One maximal interval in which one leg breaks one limit.
+
+    ``leg`` is 1..6 (None for ``singularity``, a property of the whole platform);
+    ``worst`` is the extreme of the bounded quantity inside the interval (signed, for
+    two-sided limits the value of largest magnitude), in ``unit``.
+    """
+
+    limit: str
+    leg: int | None
+    t_start_s: float
+    t_end_s: float
+    worst: float
+    unit: str
+
+    def to_dict(self) -> dict:
+        return {"limit": self.limit, "leg": self.leg, "t_start_s": self.t_start_s,
+                "t_end_s": self.t_end_s, "worst": self.worst, "unit": self.unit}
+
+
+@dataclass(frozen=True)
+class Margin:
+    """Smallest margin of one limit over the motion (negative = violated), in ``unit``.
+
+    ``status`` is ``"ok"``, ``"violated"`` or ``"not checked"`` (then ``margin``,
+    ``leg`` and ``t_s`` are None and ``reason`` says why).  ``bound`` is the limit
+    value in ``unit`` (0 for ``stroke_min``).
+    """
+
+    limit: str
+    margin: float | None
+    leg: int | None
+    t_s: float | None
+    bound: float | None
+    unit: str
+    status: str
+    reason: str | None = None
+
+    def to_dict(self) -> dict:
+        d = {"margin": self.margin, "leg": self.leg, "t_s": self.t_s, "bound": self.bound,
+             "unit": self.unit, "status": self.status}
+        if self.reason is not None:
+            d["reason"] = self.reason
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class FeasibilityReport:
+    """Result of a check: verdict, violations, margins and the per-sample data.
+
+    ``violations`` are sorted by start time (then limit order, then leg).
+    ``margins`` maps every name of :data:`LIMITS` to a :class:`Margin`.
+    """
+
+    feasible: bool
+    violations: tuple[Violation, ...]
+    margins: dict
+    platform: Platform
+    trajectory: LegTrajectory
+    source: str | None = None
+    ignored_columns: tuple[str, ...] = field(default=())
+
+    @property
+    def first_violation(self) -> Violation | None:
+        return self.violations[0] if self.violations else None
+
+    @property
+    def not_checked(self) -> tuple[str, ...]:
+        return tuple(k for k in LIMITS if self.margins[k].status == "not checked")
+
+    def to_dict(self, extra: Mapping | None = None) -> dict:
+        """``report.json`` of docs/design.md §6; ``extra`` (e.g. ``residual``, ``solver``) is merged in.
+
+        ``residual`` and ``solver`` are None unless ``extra`` provides them (a plain
+        check has neither).  ``check`` describes the input that was checked.
+        """
+        t = self.trajectory.t
+        d = {
+            "feasible": bool(self.feasible),
+            "violations": [v.to_dict() for v in self.violations],
+            "margins": {k: self.margins[k].to_dict() for k in LIMITS},
+            "residual": None,
+            "platform": {**self.platform.to_dict(), "fingerprint": self.platform.fingerprint()},
+            "limits": self.platform.limits_dict(),
+            "solver": None,
+            "check": {
+                "source": self.source,
+                "input": self.trajectory.kind,
+                "samples": int(t.size),
+                "t_start_s": float(t[0]),
+                "t_end_s": float(t[-1]),
+                "not_checked": list(self.not_checked),
+                "ignored_columns": list(self.ignored_columns),
+            },
+        }
+        if extra:
+            d.update(extra)
+        return d
+
+    def table(self, max_violations: int = 50) -> str:
+        """A human-readable summary: one row per limit, then the violations in time order."""
+        tr = self.trajectory
+        p = self.platform
+        lines = [f"check of {self.source or 'motion'}: {tr.t.size} samples, "
+                 f"t = {tr.t[0]:.3f} .. {tr.t[-1]:.3f} s, input {tr.kind}, "
+                 f"platform '{p.name}', joint model '{p.joint_model}'"]
+        if self.ignored_columns:
+            lines.append("ignored columns (derived from the poses): "
+                         + ", ".join(self.ignored_columns))
+        counts = {k: 0 for k in LIMITS}
+        for v in self.violations:
+            counts[v.limit] += 1
+        hdr = f"{'limit':<12} {'bound':>20} {'margin':>13} {'leg':>4} {'t [s]':>10}  status"
+        lines += ["", hdr, "-" * len(hdr)]
+        for k in LIMITS:
+            m = self.margins[k]
+            bound = _bound_text(k, m)
+            if m.status == "not checked":
+                lines.append(f"{k:<12} {bound:>20} {'-':>13} {'-':>4} {'-':>10}  "
+                             f"not checked ({m.reason})")
+                continue
+            leg = "-" if m.leg is None else str(m.leg)
+            status = "OK" if m.status == "ok" else f"VIOLATED ({counts[k]} interval" \
+                     f"{'s' if counts[k] != 1 else ''})"
+            lines.append(f"{k:<12} {bound:>20} {_num(m.margin):>13} {leg:>4} "
+                         f"{m.t_s:>10.4f}  {status}")
+        lines.append("")
+        if self.feasible:
+            lines.append("FEASIBLE: every checked limit holds at every sample.")
+        else:
+            lines.append(f"NOT FEASIBLE: {len(self.violations)} violation interval"
+                         f"{'s' if len(self.violations) != 1 else ''} (earliest first):")
+            vh = f"{'#':>4}  {'limit':<12} {'leg':>4} {'t_start [s]':>12} {'t_end [s]':>12} " \
+                 f"{'worst':>12}  unit"
+            lines += [vh, "-" * len(vh)]
+            for i, v in enumerate(self.violations[:max_violations]):
+                leg = "-" if v.leg is None else str(v.leg)
+                lines.append(f"{i + 1:>4}  {v.limit:<12} {leg:>4} {v.t_start_s:>12.4f} "
+                             f"{v.t_end_s:>12.4f} {_num(v.worst):>12}  {v.unit}")
+            if len(self.violations) > max_violations:
+                lines.append(f"... and {len(self.violations) - max_violations} more "
+                             "(all are in the JSON report)")
+        return "\n".join(lines)
+
+
+def _num(x: float) -> str:
+    return f"{x:.4g}" if abs(x) >= 1e5 or (x != 0 and abs(x) < 1e-3) else f"{x:.3f}"
+
+
+def _bound_text(k: str, m: Margin) -> str:
+    if m.bound is None:
+        return "-"
+    u = m.unit if m.unit != "1" else ""
+    if k == "stroke_min":
+        return f">= {m.bound:g} {u}"
+    if k == "stroke_max":
+        return f"<= {m.bound:g} {u}"
+    if k == "singularity":
+        return f"cond >= {m.bound:g}"
+    if k == "tilt":
+        return f"<= {m.bound:g} {u}"
+    return f"|.| <= {m.bound:g} {u}"
+
