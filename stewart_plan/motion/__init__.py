@@ -16,10 +16,12 @@ Kinds of motion (each has ``evaluate(t) -> Trajectory``), one module each:
   ``q_j(t) = offset_j + sum_c A_c sin(2 pi t / T_c + phi_c)``; analytic derivatives.
 * :mod:`.waves`: :class:`SeaState`, an irregular sea: a JONSWAP spectrum
   (:func:`jonswap`) discretised into M components with seeded random phases, times a
-  per-DOF response amplitude operator (RAO; :class:`ParametricRAO`, a one-heading
-  table :class:`RAOTable` or a multi-heading :class:`HeadingRAOTable` from CSV,
-  :func:`load_rao_file`), optionally Froude-scaled for model tests
-  (:func:`froude_scale`, :class:`FroudeScaled`).  Analytic derivatives.
+  per-DOF response amplitude operator (RAO, from :mod:`.rao`), optionally
+  Froude-scaled for model tests (:func:`froude_scale`, :class:`FroudeScaled`).
+  Analytic derivatives.
+* :mod:`.rao`: the RAOs: :class:`ParametricRAO`, a one-heading table
+  :class:`RAOTable` or a multi-heading :class:`HeadingRAOTable` from CSV
+  (:func:`load_rao_file`, :func:`builtin_rao_tables`).
 * :mod:`.recorded`: :class:`RecordedMotion` (:func:`load_base_csv`), a log smoothed by
   a least-squares quintic B-spline whose knot spacing sets a sharp low-pass cut-off
   (``cutoff_hz``, default 5 Hz); pose, rate and acceleration are the spline and its
@@ -34,9 +36,9 @@ from .recorded import QuinticBSpline, RecordedMotion, load_base_csv
 from .sines import SineComponent, Sines
 from .trajectory import (DEFAULT_CUTOFF_HZ, DOF_INDEX, DOFS, BaseMotion, DeckPoint, RampedIn,
                          Rest, Trajectory)
-from .waves import (DEFAULT_RAO, G, FroudeScale, FroudeScaled, HeadingRAOTable, ParametricRAO,
-                    RAOTable, SeaState, builtin_rao_tables, froude_scale, jonswap, load_rao_csv,
-                    load_rao_file)
+from .rao import (DEFAULT_RAO, G, HeadingRAOTable, ParametricRAO, RAOTable, builtin_rao_tables,
+                  load_rao_csv, load_rao_file)
+from .waves import FroudeScale, FroudeScaled, SeaState, froude_scale, jonswap
 
 __all__ = [
     "Trajectory", "BaseMotion", "Rest", "SineComponent", "Sines", "jonswap",

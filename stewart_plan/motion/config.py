@@ -12,8 +12,9 @@ from ..errors import input_error
 from .recorded import DEFAULT_CUTOFF_HZ, load_base_csv
 from .sines import SineComponent, Sines
 from .trajectory import DOF_INDEX, DOFS, LINEAR, BaseMotion, DeckPoint, RampedIn, Rest
-from .waves import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO, SeaState,
-                    builtin_rao_tables, load_rao_file)
+from .rao import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO,
+                  builtin_rao_tables, load_rao_file)
+from .waves import SeaState
 
 DEFAULT_DURATION_S = 20.0                  # horizon of analytic motions in problem files
 
