@@ -241,7 +241,22 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         raise input_error(f"the horizon ({duration:g} s) is shorter than one knot "
                           f"({dt:g} s)", src, key="[base] duration_s")
 
-    ref = data.get("reference", {})
+    kind, pose, path, wo, wo_period = _parse_reference(data.get("reference", {}), platform,
+                                                       dt, duration, src)
+    smoothing = _parse_smoothing(data.get("smoothing", {}), dt, duration, base, src)
+    rate = smoothing["rate_hz"]
+    export = _parse_export(data.get("export", {}), rate, src)
+    spec = _parse_spec(data.get("spec", {}), src)
+    controller = _parse_controller(data.get("controller", {}), src, rate)
+    return Problem(source=src, name=name, description=desc, platform=platform, base=base,
+                   duration=duration, reference_kind=kind, reference_pose=pose,
+                   reference_path=path, washout=tuple(wo), washout_period=wo_period,
+                   planner=opts, initial=initial, smoothing=smoothing, export=export,
+                   spec=spec, controller=controller)
+
+
+def _parse_reference(ref: Mapping, platform: Platform, dt: float, duration: float, src):
+    """``[reference]``: ``(kind, pose (6,) SI, path or None, washout DOFs, washout period s)``."""
     reject_unknown(ref, PROBLEM_KEYS["reference"], src, "reference")
     kind = get_string(ref, "kind", "hold", src, "reference", choices=("hold", "path"))
     pose = get_numbers(ref, "pose_mm_deg", None, src, "reference", length=6)
@@ -274,8 +289,11 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     if wo and wo_period < 4 * dt:
         raise input_error("washout_period_s must span several knots", src,
                           key="[reference] washout_period_s")
+    return kind, pose, path, wo, wo_period
 
-    sm = data.get("smoothing", {})
+
+def _parse_smoothing(sm: Mapping, dt: float, duration: float, base, src) -> dict:
+    """``[smoothing]``: the controller rate (a whole multiple of ``1 / dt``) and the flags."""
     reject_unknown(sm, PROBLEM_KEYS["smoothing"], src, "smoothing")
     rate = get_number(sm, "rate_hz", 1000.0, src, "smoothing", positive=True)
     ticks = dt * rate
@@ -287,8 +305,11 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     check_run_size(duration, dt, rate, src, wave_components(base))
     smoothing = {"rate_hz": rate, "homing": _bool(sm, "homing", True, src, "smoothing"),
                  "parking": _bool(sm, "parking", True, src, "smoothing")}
+    return smoothing
 
-    ex = data.get("export", {})
+
+def _parse_export(ex: Mapping, rate: float, src) -> dict:
+    """``[export]``: formats, a rate dividing the controller ``rate`` (Hz), units, C type."""
     reject_unknown(ex, PROBLEM_KEYS["export"], src, "export")
     formats = ex.get("formats", ["csv", "json", "npz", "h"])
     if not isinstance(formats, list) or not formats or \
@@ -304,13 +325,7 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
               "units": get_string(ex, "units", "mm", src, "export", choices=("mm", "m")),
               "c_type": get_string(ex, "c_type", "float", src, "export",
                                    choices=("float", "int32"))}
-    spec = _parse_spec(data.get("spec", {}), src)
-    controller = _parse_controller(data.get("controller", {}), src, rate)
-    return Problem(source=src, name=name, description=desc, platform=platform, base=base,
-                   duration=duration, reference_kind=kind, reference_pose=pose,
-                   reference_path=path, washout=tuple(wo), washout_period=wo_period,
-                   planner=opts, initial=initial, smoothing=smoothing, export=export,
-                   spec=spec, controller=controller)
+    return export
 
 
 #: the [controller] settings in SI when a key is absent

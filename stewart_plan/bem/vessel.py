@@ -273,6 +273,7 @@ def _headings(table, src) -> np.ndarray:
 def load_vessel(path: str | os.PathLike) -> Vessel:
     """Read and check a ``VESSEL.toml`` (see the module docstring); a bad key or value
     raises :class:`~stewart_plan.errors.StewartInputError` naming the file and key."""
+    # About 80 lines of one key read and checked per line, in the order of the file.
     src = str(path)
     doc = files.load_toml(src)
     files.reject_unknown(doc, SECTIONS, src, "")

@@ -77,6 +77,11 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     ``ready(port)`` is called with the bound listening port once it listens.  Returns the
     report (also written to ``out``/report.json with ``out``/serve_log.csv when ``out``).
     """
+    # Long (~170 lines) on purpose: one real-time loop whose state (the sockets, the clock
+    # offset, the last sample, counters, the tick clock) lives in locals read on every
+    # tick.  Split up, that state would have to travel through every piece or hide in an
+    # object, and the timing path (receive, control, send, sleep) would no longer read in
+    # one place.
     from ..files import ensure_output_dir, write_json_atomic, write_text_atomic
     c = problem.controller
     sub = rate_hz / c["rate_hz"]

@@ -182,6 +182,9 @@ def _reactive(problem, kin, lim: ControllerLimits, ref_c, meas_t, meas_q, avail,
 def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool = False,
              references: bool = True) -> SimResult:
     """Run the closed loop of ``problem`` (its ``[controller]`` and ``[spec]``)."""
+    # Long (~130 lines) on purpose: it reads as the loop it simulates, top to bottom (the
+    # MRU samples, the controller ticks, the setpoints, then the checks of what the
+    # platform did), and its arrays are shared by all of those steps.
     kin = kin or Kinematics(problem.platform)
     c = problem.controller
     p = problem.platform

@@ -206,6 +206,8 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
     :class:`StewartInputError` naming the file and key.  The result has
     ``duration_s`` set.
     """
+    # A little over 80 lines: one branch per kind of motion, each only a few lines, kept
+    # together so that the keys each kind accepts read in one place.
     src = None if source_path is None else str(source_path)
     base_dir = os.path.dirname(os.path.abspath(src)) if src else os.getcwd()
     if table is None:

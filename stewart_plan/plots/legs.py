@@ -148,25 +148,8 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
             None if b is None else -b, b)
 
     if traj.psi is not None and traj.gamma is not None:
-        fig = Figure(figsize=(12, 4.8), layout="constrained")
-        axes = fig.subplots(1, 2, sharey=True)
-        for ax, q, key, sym in ((axes[0], traj.psi, "psi", "ψ"), (axes[1], traj.gamma, "gamma", "γ")):
-            _legs(ax, t, q, TO_DEG)
-            if platform is not None:
-                b = getattr(platform, f"{key}_limit") * TO_DEG
-                ax.axhline(b, **_LIMIT_STYLE)
-                ax.axhline(-b, **_LIMIT_STYLE)
-                title = f"Universal joint {sym} (limit ±{b:g}°, {platform.joint_model} model)"
-            else:
-                title = f"Universal joint {sym}"
-            _shade(ax, violations, (key,), t)
-            _finish(ax, f"{sym} [deg]", title)
-        axes[1].tick_params(labelleft=True)
-        _legend(fig, axes[0], any(v.limit in ("psi", "gamma") for v in violations))
-        if src:
-            fig.suptitle(src.lstrip(" —"), fontsize="small")
-        fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
-        written.append(_save(fig, outdir / f"{prefix}joint_angles.png"))
+        written.append(_save(_joint_angles_figure(t, traj, platform, violations, src),
+                             outdir / f"{prefix}joint_angles.png"))
 
     if traj.tilt is not None and platform is not None and platform.tilt_limit is not None:
         b = platform.tilt_limit * TO_DEG
@@ -174,18 +157,47 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
             f"Spherical joint tilt (limit {b:g}°, hardware model)", ("tilt",), None, b)
 
     if traj.conditioning is not None:
-        fig = Figure(figsize=(9, 4.0), layout="constrained")
-        ax = fig.subplots()
-        tt, cc = _envelope(t, np.asarray(traj.conditioning, float))
-        ax.plot(tt, cc, color="tab:blue", linewidth=1.0, label="1 / cond(J_U), scaled")
-        if platform is not None:
-            ax.axhline(platform.min_conditioning, **_LIMIT_STYLE)
-        _shade(ax, violations, ("singularity",), t)
-        _finish(ax, "inverse condition number [1]",
-                "Conditioning of the upper Jacobian"
-                + ("" if platform is None else f" (guard ≥ {platform.min_conditioning:g})") + src)
-        ax.set_ylim(bottom=0)
-        _legend(fig, ax, any(v.limit == "singularity" for v in violations))
-        fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
-        written.append(_save(fig, outdir / f"{prefix}conditioning.png"))
+        written.append(_save(_conditioning_figure(t, traj, platform, violations, src),
+                             outdir / f"{prefix}conditioning.png"))
     return written
+
+
+def _joint_angles_figure(t, traj, platform, violations, src: str) -> Figure:
+    """ψ and γ of every leg side by side, with the joint model's limits."""
+    fig = Figure(figsize=(12, 4.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, q, key, sym in ((axes[0], traj.psi, "psi", "ψ"), (axes[1], traj.gamma, "gamma", "γ")):
+        _legs(ax, t, q, TO_DEG)
+        if platform is not None:
+            b = getattr(platform, f"{key}_limit") * TO_DEG
+            ax.axhline(b, **_LIMIT_STYLE)
+            ax.axhline(-b, **_LIMIT_STYLE)
+            title = f"Universal joint {sym} (limit ±{b:g}°, {platform.joint_model} model)"
+        else:
+            title = f"Universal joint {sym}"
+        _shade(ax, violations, (key,), t)
+        _finish(ax, f"{sym} [deg]", title)
+    axes[1].tick_params(labelleft=True)
+    _legend(fig, axes[0], any(v.limit in ("psi", "gamma") for v in violations))
+    if src:
+        fig.suptitle(src.lstrip(" —"), fontsize="small")
+    fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
+    return fig
+
+
+def _conditioning_figure(t, traj, platform, violations, src: str) -> Figure:
+    """The conditioning of the upper Jacobian against the singularity guard."""
+    fig = Figure(figsize=(9, 4.0), layout="constrained")
+    ax = fig.subplots()
+    tt, cc = _envelope(t, np.asarray(traj.conditioning, float))
+    ax.plot(tt, cc, color="tab:blue", linewidth=1.0, label="1 / cond(J_U), scaled")
+    if platform is not None:
+        ax.axhline(platform.min_conditioning, **_LIMIT_STYLE)
+    _shade(ax, violations, ("singularity",), t)
+    _finish(ax, "inverse condition number [1]",
+            "Conditioning of the upper Jacobian"
+            + ("" if platform is None else f" (guard ≥ {platform.min_conditioning:g})") + src)
+    ax.set_ylim(bottom=0)
+    _legend(fig, ax, any(v.limit == "singularity" for v in violations))
+    fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
+    return fig
