@@ -150,6 +150,29 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
    for rho above the multipliers its solution is the hard QP's whenever that one is
    feasible.  t and its multiplier y = rho - z are eliminated row by row: the normal
    matrix keeps its band, with the weight 1 / (s/z + t/y) instead of z/s. */
+/* Step of one side (lower or upper) of row r's bound: the multiplier step dz (on entry
+ * dz holds its corrector term), the slack step ds and, for elastic rows, dy and dt; the
+ * largest primal (ap) and dual (ad) step lengths shrink to keep every variable positive.
+ * sgn is -1 for a lower and +1 for an upper bound (dz = w + sgn E A dx), so both sides
+ * share this one implementation; the negation is exact, so the arithmetic is the same. */
+static inline void side_step(int64_t r, double sgn, const double *E, const double *Adx,
+                             const double *w, const double *s,
+                             const double *z, const double *y, const double *t,
+                             const double *ct, double *ds, double *dz, double *dy, double *dt,
+                             int elastic, double rho, double *ap, double *ad) {
+  double c = dz[r];
+  dz[r] = w[r] + sgn * E[r] * Adx[r];
+  ds[r] = (c - s[r] * dz[r]) / z[r];
+  if (ds[r] < 0) *ap = fmin(*ap, -s[r] / ds[r]);
+  if (dz[r] < 0) *ad = fmin(*ad, -z[r] / dz[r]);
+  if (elastic) {
+    dy[r] = -(z[r] + y[r] - rho) - dz[r];
+    dt[r] = (ct[r] - t[r] * dy[r]) / y[r];
+    if (dt[r] < 0) *ap = fmin(*ap, -t[r] / dt[r]);
+    if (dy[r] < 0) *ad = fmin(*ad, -y[r] / dy[r]);
+  }
+}
+
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, int64_t max_iter,
@@ -319,32 +342,12 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       mult_A(m, W, c0, Ar, dx, Adx);
       double ap = 1.0, ad = 1.0;
       for (int64_t r = 0; r < m; ++r) {
-        if (hl[r]) {
-          double cl = dzl[r];
-          dzl[r] = wl[r] - El[r] * Adx[r];
-          dsl[r] = (cl - sl[r] * dzl[r]) / zl[r];
-          if (dsl[r] < 0) ap = fmin(ap, -sl[r] / dsl[r]);
-          if (dzl[r] < 0) ad = fmin(ad, -zl[r] / dzl[r]);
-          if (elastic) {
-            dyl[r] = -(zl[r] + yl[r] - rho) - dzl[r];
-            dtl[r] = (ctl[r] - tl[r] * dyl[r]) / yl[r];
-            if (dtl[r] < 0) ap = fmin(ap, -tl[r] / dtl[r]);
-            if (dyl[r] < 0) ad = fmin(ad, -yl[r] / dyl[r]);
-          }
-        } else { dsl[r] = 0; dzl[r] = 0; }
-        if (hu[r]) {
-          double cu = dzu[r];
-          dzu[r] = wu[r] + Eu[r] * Adx[r];
-          dsu[r] = (cu - su[r] * dzu[r]) / zu[r];
-          if (dsu[r] < 0) ap = fmin(ap, -su[r] / dsu[r]);
-          if (dzu[r] < 0) ad = fmin(ad, -zu[r] / dzu[r]);
-          if (elastic) {
-            dyu[r] = -(zu[r] + yu[r] - rho) - dzu[r];
-            dtu[r] = (ctu[r] - tu[r] * dyu[r]) / yu[r];
-            if (dtu[r] < 0) ap = fmin(ap, -tu[r] / dtu[r]);
-            if (dyu[r] < 0) ad = fmin(ad, -yu[r] / dyu[r]);
-          }
-        } else { dsu[r] = 0; dzu[r] = 0; }
+        if (hl[r]) side_step(r, -1.0, El, Adx, wl, sl, zl, yl, tl, ctl, dsl, dzl, dyl, dtl,
+                             elastic, rho, &ap, &ad);
+        else { dsl[r] = 0; dzl[r] = 0; }
+        if (hu[r]) side_step(r, 1.0, Eu, Adx, wu, su, zu, yu, tu, ctu, dsu, dzu, dyu, dtu,
+                             elastic, rho, &ap, &ad);
+        else { dsu[r] = 0; dzu[r] = 0; }
       }
       if (pass == 0) {
         double a = fmin(ap, ad), mua = 0;
