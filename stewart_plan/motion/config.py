@@ -12,8 +12,9 @@ from ..errors import input_error
 from .recorded import DEFAULT_CUTOFF_HZ, load_base_csv
 from .sines import SineComponent, Sines
 from .trajectory import DOF_INDEX, DOFS, LINEAR, BaseMotion, DeckPoint, RampedIn, Rest
-from .waves import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO, SeaState,
-                    builtin_rao_tables, load_rao_file)
+from .rao import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO,
+                  builtin_rao_tables, load_rao_file)
+from .waves import SeaState
 
 DEFAULT_DURATION_S = 20.0                  # horizon of analytic motions in problem files
 
@@ -205,6 +206,8 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
     :class:`StewartInputError` naming the file and key.  The result has
     ``duration_s`` set.
     """
+    # A little over 80 lines: one branch per kind of motion, each only a few lines, kept
+    # together so that the keys each kind accepts read in one place.
     src = None if source_path is None else str(source_path)
     base_dir = os.path.dirname(os.path.abspath(src)) if src else os.getcwd()
     if table is None:
