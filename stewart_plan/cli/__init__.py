@@ -11,6 +11,7 @@ import argparse
 import importlib
 import os
 import sys
+import signal
 
 from ..errors import OutputError, SolverError, StewartInputError
 
@@ -41,8 +42,20 @@ class Terminated(BaseException):
     folders and temporary files removed, the previous output kept) and exits 143."""
 
 
+#: the last SIGINT/SIGTERM received: a signal landing inside a C extension's import
+#: comes out as some other exception (e.g. ImportError "initialization failed"), which
+#: must still be reported as the interrupt it is
+_RECEIVED: dict[str, int | None] = {"signal": None}
+
+
 def _on_sigterm(signum, frame):
+    _RECEIVED["signal"] = signum
     raise Terminated()
+
+
+def _on_sigint(signum, frame):
+    _RECEIVED["signal"] = signum
+    raise KeyboardInterrupt
 
 
 def platform_arg(path: str | None):
@@ -82,12 +95,14 @@ def main(argv: list[str] | None = None) -> int:
     import threading
     restore = None
     if threading.current_thread() is threading.main_thread():
-        restore = signal.signal(signal.SIGTERM, _on_sigterm)
+        restore = (signal.signal(signal.SIGTERM, _on_sigterm),
+                   signal.signal(signal.SIGINT, _on_sigint))
     try:
         return _main(argv)
     finally:
         if restore is not None:
-            signal.signal(signal.SIGTERM, restore)
+            signal.signal(signal.SIGTERM, restore[0])
+            signal.signal(signal.SIGINT, restore[1])
 
 
 def _main(argv: list[str] | None) -> int:
@@ -130,6 +145,12 @@ def _main(argv: list[str] | None) -> int:
         print(f"stewart-plan {command}: error: out of memory", file=sys.stderr)
         return 1
     except Exception as exc:  # a bug: still one line and exit 1, never a traceback
+        sig = _RECEIVED["signal"]
+        if sig is not None:      # ... unless a signal caused it (see _RECEIVED)
+            term = sig == signal.SIGTERM
+            print(f"stewart-plan {command}: {'terminated' if term else 'interrupted'}",
+                  file=sys.stderr)
+            return 143 if term else 130
         text = " ".join(str(exc).split())[:300]
         print(f"stewart-plan {command}: internal error ({type(exc).__name__}: {text}); "
               "please report it with the input files", file=sys.stderr)
@@ -141,6 +162,7 @@ def entry() -> None:
     import signal
     try:
         signal.signal(signal.SIGTERM, _on_sigterm)
+        signal.signal(signal.SIGINT, _on_sigint)
         code = main()
     except KeyboardInterrupt:  # before main() could report it (e.g. during the imports)
         print("stewart-plan: interrupted", file=sys.stderr)
@@ -152,6 +174,16 @@ def entry() -> None:
     # interpreter shuts down, must not print a traceback from some finalizer.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if code in (130, 143):
+        # Interrupted: the stage folders are already gone (the handlers unwound the
+        # run).  Skip the interpreter's finalisation, where a compiled library's worker
+        # threads caught by the signal can abort the process (seen rarely under load).
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
     sys.stdout.flush()
     sys.exit(code)
 
