@@ -1,0 +1,68 @@
+"""Jerk-limited actuator profiles at the controller rate, with ruckig (docs/design.md §5,
+"Smoothing and verification").
+
+The planner gives the six leg states (length, speed, acceleration) at uniformly spaced
+knots (:class:`KnotStates`).  :func:`smooth` moves the actuators from knot to knot with
+ruckig (community edition, offline ``calculate``; intermediate waypoints would need
+ruckig's cloud service and are never used):
+
+* one ruckig ``calculate`` per knot interval: current state = the state at the knot,
+  target = the next knot's length, speed and acceleration, ``minimum_duration`` = the
+  knot period ``dt``, limits = the platform's ``max_speed``, ``max_accel``, ``max_jerk``;
+  ruckig's time synchronisation makes all six legs take the same time;
+* when ruckig's profile is no longer than ``dt`` (the plan respects the limits) the knot
+  is reached on time, and the next interval starts from the knot state itself (so the
+  error cannot accumulate); the knot error recorded is ruckig's own end-state error
+  (~1e-14 m);
+* when the profile is longer than ``dt`` the knot is *late*: the profile is cut at the
+  knot time, the lateness ``duration - dt`` and the position error at the knot time are
+  recorded, and the next interval starts from the state actually reached (the profile
+  re-synchronises: it heads for the next knot, catching up when the limits allow);
+* ruckig's profiles are bang-bang in jerk: given the full ``max_jerk`` every interval
+  would switch between ±max_jerk even for a gentle plan (acceleration ripple of several
+  % of the limit at the knot rate).  So each interval first gets a per-leg *jerk budget*
+  near what the plan needs, ``2 |a_{k+1} - a_k| / dt + 2 % max_jerk``, raised ×4 until
+  the knot is reached on time, at most ``max_jerk`` (``jerk_budget=None`` disables it);
+* the profile is sampled at the controller rate with ``Trajectory.at_time`` (about
+  1 µs per sample from Python; ``rate·dt`` samples per interval).  Ruckig has no
+  vectorised sampler, so a Python loop over intervals is unavoidable; the per-sample work
+  is one ``at_time`` call in a list comprehension.  (ruckig's online mode,
+  ``Ruckig(6, 1/rate).update()`` per control cycle, was measured at the same speed and
+  gives the same knot errors; the offline form is kept because it exposes each
+  interval's duration, which is the lateness.)
+
+Homing (from a given leg state, default mid-stroke at rest, to the first knot state) and
+parking (from the last knot state to a given state, default mid-stroke at rest) are single
+time-synchronised ruckig motions whose durations are rounded up to whole controller
+ticks, so all legs finish together on a tick.  Homing occupies negative times (relative
+to the first knot time): compensation starts at the first knot time, where the homing's
+last sample is exactly the first knot state.
+
+Ruckig ignores position limits in state-to-state motion, so nothing here assumes the
+stroke holds; the result records the stroke range reached and the feasibility check must
+verify the setpoints.
+
+Jerk: ruckig's at_time gives position, speed and acceleration; the ``jerk`` of the
+setpoints is the mean jerk over the control period that follows each sample,
+``(a[n+1] - a[n]) · rate`` (0 for the last sample).  As ruckig's jerk is piecewise
+constant and bounded by ``max_jerk``, so is this mean.
+
+Units: SI throughout (m, m/s, m/s², m/s³, s); stroke ``D = l - l_min``.
+
+The package, one idea per module: :mod:`~stewart_plan.smoothing.setpoints` (the
+containers :class:`KnotStates` and :class:`Setpoints`, phases, decimation),
+:mod:`~stewart_plan.smoothing.targets` (clamping or refusing knot targets, the per-interval
+jerk budget), :mod:`~stewart_plan.smoothing.moves` (the ruckig wrapper, homing/parking
+transfers), :mod:`~stewart_plan.smoothing.smoother` (:func:`smooth`) and
+:mod:`~stewart_plan.smoothing.benchmark`.
+"""
+from __future__ import annotations
+
+from .benchmark import benchmark_smoothing, sine_knots
+from .setpoints import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES, KnotStates,
+                        Setpoints)
+from .smoother import smooth
+from .targets import DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE
+
+__all__ = ["KnotStates", "Setpoints", "smooth", "benchmark_smoothing", "PHASES",
+           "PHASE_HOMING", "PHASE_COMPENSATION", "PHASE_PARKING"]
