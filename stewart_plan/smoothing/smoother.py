@@ -4,7 +4,7 @@ The method is described in :mod:`stewart_plan.smoothing`.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -12,7 +12,7 @@ from ..errors import input_error
 from ..geometry import Platform
 from .moves import MM, Mover, leg_state, transfer
 from .setpoints import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES, KnotStates,
-                        Setpoints, check_rate)
+                        Setpoints, check_rate, mean_jerk)
 from .targets import (DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE,
                       check_targets, interval_jerk_budget)
 
@@ -63,7 +63,38 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
     if not isinstance(knots, KnotStates):
         raise input_error(f"expected KnotStates, got {type(knots).__name__}", key="knots")
     rate_hz = check_rate(rate_hz, "rate_hz")
-    dt = knots.dt
+    R = _samples_per_knot(knots.dt, rate_hz)
+    vmax, amax, jmax = platform.max_speed, platform.max_accel, platform.max_jerk
+    V, A, n_clamped = check_targets(knots, vmax, amax, jmax, target_tolerance,
+                                    first=0 if homing else 1)
+    mover = Mover(platform)
+    budget = interval_jerk_budget(V, A, knots.dt, vmax, jmax, jerk_budget, jerk_floor)
+    comp = _compensate(mover, knots, V, A, platform.min_length, R, rate_hz, budget, jmax)
+    data, phase, n_home, home_info, park_info = _add_homing_parking(
+        mover, platform, comp.samples, (knots.length[0], V[0], A[0]),
+        home, park, homing, parking, rate_hz)
+    h = 1.0 / rate_hz
+    t = knots.t[0] + (np.arange(len(data)) - n_home) * h
+    acc = data[:, 2]
+    jerk = mean_jerk(acc, rate_hz)
+    # floating-point round-off (ruckig's phase times, the difference quotient) can put a
+    # value a few 1e-13 beyond a limit it sits on; clamp only that, keep real overshoots
+    for x, lim in ((data[:, 1], vmax), (acc, amax), (jerk, jmax)):
+        tiny = (np.abs(x) > lim) & (np.abs(x) <= lim * (1 + 1e-9))
+        x[tiny] = np.sign(x[tiny]) * lim
+    stroke = data[:, 0] - platform.min_length
+    summary = _summary(platform, knots, rate_hz, t, phase, stroke, data[:, 1], acc, jerk, comp,
+                       mover, clamped_targets=n_clamped, jerk_budget=jerk_budget,
+                       homing=home_info, parking=park_info)
+    return Setpoints(t=t, stroke=stroke, velocity=np.ascontiguousarray(data[:, 1]),
+                     acceleration=np.ascontiguousarray(acc), jerk=jerk, rate_hz=rate_hz,
+                     phase=phase, knot_t=knots.t.copy(), knot_error=comp.knot_error,
+                     lateness=comp.lateness, min_length=platform.min_length,
+                     ruckig_cycles=mover.cycles, ruckig_time_s=mover.time, summary=summary)
+
+
+def _samples_per_knot(dt: float, rate_hz: float) -> int:
+    """Controller samples per knot period ``dt`` (s) at ``rate_hz``; raises unless whole."""
     r = dt * rate_hz
     R = int(round(r))
     if R < 1 or abs(r - R) > 1e-9 * max(1.0, r):
@@ -71,44 +102,51 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
                           f"{dt:g} s: dt x rate = {r:.9g} must be a whole number of "
                           f"samples per knot (e.g. rate_hz = {max(1, round(r)) / dt:g})",
                           key="rate_hz")
-    vmax, amax, jmax = platform.max_speed, platform.max_accel, platform.max_jerk
-    V, A, n_clamped = check_targets(knots, vmax, amax, jmax, target_tolerance,
-                                    first=0 if homing else 1)
-    L = knots.length
-    K = knots.t.size
-    mover = Mover(platform)
-    h = 1.0 / rate_hz
-    taus = (np.arange(R) * h).tolist()
-    lmin = platform.min_length
-    # ruckig in stroke mm (see Mover)
-    Lt, Vt, At = ((L - lmin) * MM).tolist(), (V * MM).tolist(), (A * MM).tolist()
+    return R
 
+
+class _Compensation(NamedTuple):
+    """The compensation phase: ``samples`` ((K-1)·R + 1, 3, 6) lengths m, speeds m/s,
+    accelerations m/s², the last at the last knot time; ``knot_error`` (K,) m and
+    ``lateness`` (K,) s per knot; ``escalations`` how often a jerk budget was raised."""
+
+    samples: np.ndarray
+    knot_error: np.ndarray
+    lateness: np.ndarray
+    escalations: int
+
+
+def _compensate(mover: Mover, knots: KnotStates, V, A, lmin: float, R: int, rate_hz: float,
+                budget, jmax: float) -> _Compensation:
+    """One ruckig move per knot interval, from the state reached to the next knot.
+
+    ``V``, ``A`` (K, 6) the checked knot speeds (m/s) and accelerations (m/s²);
+    ``budget`` (K-1, 6) first jerk limits to try (m/s³) or None; ``lmin`` m.
+    """
+    dt = knots.dt
+    K = knots.t.size
+    taus = (np.arange(R) * (1.0 / rate_hz)).tolist()
+    # ruckig in stroke mm (see Mover)
+    Lt = ((knots.length - lmin) * MM).tolist()
+    Vt, At = (V * MM).tolist(), (A * MM).tolist()
     knot_error = np.zeros(K)
     lateness = np.zeros(K)
     chunks = []
     state = (Lt[0], Vt[0], At[0])
-    budget = interval_jerk_budget(V, A, dt, vmax, jmax, jerk_budget, jerk_floor)
     escalations = 0
     after_late = False
     for k in range(K - 1):
         where = f"knot {k + 1} (t = {knots.t[k + 1]:g} s)"
+        target = (Lt[k + 1], Vt[k + 1], At[k + 1])
         traj = None
         if budget is not None and not after_late:
-            # smallest jerk budget that still reaches the knot on time (see interval_jerk_budget)
-            j = budget[k]
-            while True:
-                traj = mover.move(state[0], state[1], state[2], Lt[k + 1], Vt[k + 1],
-                                  At[k + 1], dt, where, jerk=(j * MM).tolist())
-                if (traj is not None and traj.duration <= dt + 1e-12) or np.all(j >= jmax):
-                    break
-                j = np.minimum(j * 4.0, jmax)
-                escalations += 1
+            traj, raised = _budgeted_move(mover, state, target, dt, where, budget[k], jmax)
+            escalations += raised
         if traj is None:  # no budget, or even the full jerk limit failed: plain ruckig
-            traj = mover.move(state[0], state[1], state[2], Lt[k + 1], Vt[k + 1], At[k + 1],
-                              dt, where)
+            traj = mover.move(*state, *target, dt, where)
         chunks.append([traj.at_time(s) for s in taus])
         end = traj.at_time(dt)
-        knot_error[k + 1] = max(abs(x - y) for x, y in zip(end[0], Lt[k + 1])) / MM
+        knot_error[k + 1] = max(abs(x - y) for x, y in zip(end[0], target[0])) / MM
         late = traj.duration - dt
         if late > 1e-12:
             # cut at the knot time and continue from where the legs really are
@@ -116,76 +154,98 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
             state = end
             after_late = True
         else:
-            state = (Lt[k + 1], Vt[k + 1], At[k + 1])
+            state = target
             after_late = False
     comp = np.array(chunks).reshape(-1, 3, 6) if chunks else np.empty((0, 3, 6))
     comp = np.concatenate([comp, np.array([state])]) / MM  # (K-1)·R + 1 samples, last at t_{K-1}
     comp[:, 0] += lmin  # back to leg lengths, m
+    return _Compensation(comp, knot_error, lateness, escalations)
 
+
+def _budgeted_move(mover: Mover, state, target, dt: float, where: str, j, jmax: float):
+    """The smallest jerk budget, from ``j`` (6,) m/s³ up ×4 to ``jmax``, that reaches the
+    knot on time (see :func:`interval_jerk_budget`); returns (trajectory or None, raises).
+
+    ``state`` and ``target`` in stroke mm (see Mover); the trajectory is None when ruckig
+    failed even at the full jerk limit, and may be late when ``j`` reached ``jmax``.
+    """
+    raises = 0
+    while True:
+        traj = mover.move(*state, *target, dt, where, jerk=(j * MM).tolist())
+        if (traj is not None and traj.duration <= dt + 1e-12) or np.all(j >= jmax):
+            return traj, raises
+        j = np.minimum(j * 4.0, jmax)
+        raises += 1
+
+
+def _add_homing_parking(mover: Mover, platform: Platform, comp: np.ndarray, first, home, park,
+                        homing: bool, parking: bool, rate_hz: float):
+    """The compensation samples with the homing before and the parking after them.
+
+    ``comp`` (n, 3, 6) compensation samples (m, m/s, m/s²); ``first`` the first knot's
+    (length, speed, acceleration); ``home``, ``park``, ``homing``, ``parking`` as
+    :func:`smooth` takes them.  Returns the samples (M, 3, 6), their phases (M,) int8,
+    the number of homing samples and the homing and parking summaries (None without).
+    """
+    h = 1.0 / rate_hz
+    lmin = platform.min_length
     parts = []
     phases = []
     home_info = park_info = None
     if homing:
-        start = leg_state(home, platform, "home")
-        smp, err, dur = transfer(mover, start, (L[0], V[0], A[0]), rate_hz, "homing", lmin)
+        home = leg_state(home, platform, "home")
+        smp, err, dur = transfer(mover, home, first, rate_hz, "homing", lmin)
         parts.append(smp[:-1])
         phases.append(np.full(len(smp) - 1, PHASE_HOMING, np.int8))
         home_info = {"duration_s": (len(smp) - 1) * h, "ruckig_duration_s": dur,
-                     "end_error_m": err, "start_length_m": np.asarray(start[0]).tolist()}
+                     "end_error_m": err, "start_length_m": np.asarray(home[0]).tolist()}
     parts.append(comp)
     phases.append(np.full(len(comp), PHASE_COMPENSATION, np.int8))
     if parking:
-        end_state = leg_state(park, platform, "park")
-        smp, err, dur = transfer(mover, tuple(comp[-1]), end_state, rate_hz, "parking", lmin)
+        park = leg_state(park, platform, "park")
+        smp, err, dur = transfer(mover, tuple(comp[-1]), park, rate_hz, "parking", lmin)
         parts.append(smp[1:])
         phases.append(np.full(len(smp) - 1, PHASE_PARKING, np.int8))
         park_info = {"duration_s": (len(smp) - 1) * h, "ruckig_duration_s": dur,
-                     "end_error_m": err, "end_length_m": np.asarray(end_state[0]).tolist()}
-    data = np.concatenate(parts)
-    phase = np.concatenate(phases)
+                     "end_error_m": err, "end_length_m": np.asarray(park[0]).tolist()}
     n_home = len(parts[0]) if homing else 0
-    t = knots.t[0] + (np.arange(len(data)) - n_home) * h
-    acc = data[:, 2]
-    jerk = np.zeros_like(acc)
-    jerk[:-1] = np.diff(acc, axis=0) * rate_hz
-    # floating-point round-off (ruckig's phase times, the difference quotient) can put a
-    # value a few 1e-13 beyond a limit it sits on; clamp only that, keep real overshoots
-    for x, lim in ((data[:, 1], vmax), (acc, amax), (jerk, jmax)):
-        tiny = (np.abs(x) > lim) & (np.abs(x) <= lim * (1 + 1e-9))
-        x[tiny] = np.sign(x[tiny]) * lim
-    stroke = data[:, 0] - platform.min_length
+    return np.concatenate(parts), np.concatenate(phases), n_home, home_info, park_info
 
-    late_idx = np.nonzero(lateness > 0)[0]
-    summary: dict[str, Any] = {
+
+def _summary(platform: Platform, knots: KnotStates, rate_hz: float, t, phase, stroke, vel,
+             acc, jerk, comp: _Compensation, mover: Mover, *, clamped_targets: int,
+             jerk_budget, homing, parking) -> dict[str, Any]:
+    """``Setpoints.summary``: a JSON-ready dict (SI).
+
+    ``t`` (M,) s, ``phase`` (M,), ``stroke``/``vel``/``acc``/``jerk`` (M, 6) m, m/s,
+    m/s², m/s³; ``homing`` / ``parking`` the moves' summaries or None.
+    """
+    late_idx = np.nonzero(comp.lateness > 0)[0]
+    return {
         "rate_hz": rate_hz,
-        "knot_period_s": dt,
-        "n_knots": int(K),
+        "knot_period_s": knots.dt,
+        "n_knots": int(knots.t.size),
         "n_samples": int(len(t)),
         "t_start_s": float(t[0]),
         "t_end_s": float(t[-1]),
         "phases": {name: [int(np.argmax(phase == i)), int(len(phase) - np.argmax(phase[::-1] == i))]
                    for i, name in enumerate(PHASES) if np.any(phase == i)},
-        "max_knot_error_m": float(np.max(knot_error)),
+        "max_knot_error_m": float(np.max(comp.knot_error)),
         "n_late_knots": int(late_idx.size),
-        "max_lateness_s": float(np.max(lateness)),
+        "max_lateness_s": float(np.max(comp.lateness)),
         "first_late_knot_t_s": float(knots.t[late_idx[0]]) if late_idx.size else None,
         "on_time": bool(late_idx.size == 0),
-        "clamped_targets": n_clamped,
+        "clamped_targets": clamped_targets,
         "jerk_budget": jerk_budget,
-        "jerk_escalations": escalations,
+        "jerk_escalations": comp.escalations,
         "stroke_reached_m": [float(stroke.min()), float(stroke.max())],
         "stroke_within_limits": bool(stroke.min() >= 0 and stroke.max() <= platform.stroke),
-        "max_abs_velocity_m_s": float(np.max(np.abs(data[:, 1]))),
+        "max_abs_velocity_m_s": float(np.max(np.abs(vel))),
         "max_abs_acceleration_m_s2": float(np.max(np.abs(acc))),
         "max_abs_jerk_m_s3": float(np.max(np.abs(jerk))),
-        "homing": home_info,
-        "parking": park_info,
+        "homing": homing,
+        "parking": parking,
         "ruckig_cycles": mover.cycles,
         "ruckig_time_s": mover.time,
         "us_per_ruckig_cycle": 1e6 * mover.time / max(mover.cycles, 1),
     }
-    return Setpoints(t=t, stroke=stroke, velocity=np.ascontiguousarray(data[:, 1]),
-                     acceleration=np.ascontiguousarray(acc), jerk=jerk, rate_hz=rate_hz,
-                     phase=phase, knot_t=knots.t.copy(), knot_error=knot_error,
-                     lateness=lateness, min_length=platform.min_length,
-                     ruckig_cycles=mover.cycles, ruckig_time_s=mover.time, summary=summary)
