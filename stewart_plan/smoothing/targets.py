@@ -7,6 +7,8 @@ first jerk limit to try per knot interval and leg (ruckig's profiles are bang-ba
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from ..errors import input_error
@@ -44,31 +46,23 @@ def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
     checks = (("speed", np.abs(v[tgt]), vmax, "m/s", "max_speed"),
               ("acceleration", np.abs(a[tgt]), amax, "m/s^2", "max_accel"))
     for what, x, lim, unit, key in checks:
-        over = x > lim * (1 + tol)
-        if np.any(over):
-            k, i = np.argwhere(over)[0]
-            val = x[k, i]
-            k += first
-            raise input_error(
-                f"knot {k} (t = {knots.t[k]:g} s), leg {i + 1}: target {what} "
-                f"{val:.6g} {unit} exceeds the limit {lim:.6g} {unit}; ruckig cannot "
-                f"reach it (the plan breaks the actuator limit; re-plan, or raise "
-                f"{key} if the actuator allows it)", key=f"knots.{'velocity' if what == 'speed' else 'acceleration'}")
+        # describe is called inside _refuse_first, while the loop variables are current
+        _refuse_first(knots, x > lim * (1 + tol), first,
+                      f"knots.{'velocity' if what == 'speed' else 'acceleration'}",
+                      lambda k, i: f"target {what} {x[k, i]:.6g} {unit} exceeds the limit "
+                                   f"{lim:.6g} {unit}; ruckig cannot reach it (the plan "
+                                   f"breaks the actuator limit; re-plan, or raise {key} if "
+                                   f"the actuator allows it)")
     n_clamped = int(np.count_nonzero(np.abs(v[tgt]) > vmax * INSIDE)
                     + np.count_nonzero(np.abs(a[tgt]) > amax * INSIDE))
     v[tgt] = np.clip(v[tgt], -vmax * INSIDE, vmax * INSIDE)
     a[tgt] = np.clip(a[tgt], -amax * INSIDE, amax * INSIDE)
     vb = v[tgt] - a[tgt] * np.abs(a[tgt]) / (2 * jmax)
-    over = np.abs(vb) > vmax * (1 + tol)
-    if np.any(over):
-        k, i = np.argwhere(over)[0]
-        vb_ki = vb[k, i]
-        k += first
-        raise input_error(
-            f"knot {k} (t = {knots.t[k]:g} s), leg {i + 1}: target speed "
-            f"{v[k, i]:.6g} m/s with acceleration {a[k, i]:.6g} m/s^2 means a speed "
-            f"of {vb_ki:.6g} m/s just before the knot, beyond the limit {vmax:.6g} m/s "
-            f"at max_jerk {jmax:.6g} m/s^3; ruckig cannot reach it", key="knots.velocity")
+    _refuse_first(knots, np.abs(vb) > vmax * (1 + tol), first, "knots.velocity",
+                  lambda k, i: f"target speed {v[k + first, i]:.6g} m/s with acceleration "
+                               f"{a[k + first, i]:.6g} m/s^2 means a speed of {vb[k, i]:.6g} "
+                               f"m/s just before the knot, beyond the limit {vmax:.6g} m/s "
+                               f"at max_jerk {jmax:.6g} m/s^3; ruckig cannot reach it")
     # round-off: shrink |a| until the speed before the knot is inside the limit
     near = np.abs(vb) > vmax * INSIDE
     if np.any(near):
@@ -79,6 +73,20 @@ def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
         a[tgt] = at
         n_clamped += int(np.count_nonzero(near))
     return v, a, n_clamped
+
+
+def _refuse_first(knots: KnotStates, over: np.ndarray, first: int, key: str,
+                  describe: Callable[[int, int], str]) -> None:
+    """Raise for the first (knot, leg) flagged in ``over``, if any.
+
+    ``over`` (K - first, 6) bool over the target knots ``first``..K-1; ``describe(k, i)``
+    gives the reason for row ``k`` of ``over`` and leg index ``i``.  The message names
+    the knot, its time and the leg; ``key`` is the error's key.
+    """
+    if np.any(over):
+        k, i = (int(n) for n in np.argwhere(over)[0])
+        raise input_error(f"knot {k + first} (t = {knots.t[k + first]:g} s), leg {i + 1}: "
+                          f"{describe(k, i)}", key=key)
 
 
 def interval_jerk_budget(V, A, dt, vmax, jmax, factor, floor):
