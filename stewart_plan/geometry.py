@@ -400,9 +400,5 @@ class Platform:
     def from_toml(cls, path: str | Path) -> "Platform":
         """Load a platform file: either a ``[platform]`` table or the same keys at top level."""
         data = load_toml(path)
-        if "platform" in data:
-            extra = [k for k in data if k != "platform"]
-            table = data["platform"]
-        else:
-            table = data
+        table = data["platform"] if "platform" in data else data
         return cls.from_mapping(table, source=str(path))

@@ -212,7 +212,7 @@ def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
     try:
         arr = np.asarray(a, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
-        raise input_error(f"expected numbers of shape (6,) or (N, 6)", key=name) from None
+        raise input_error("expected numbers of shape (6,) or (N, 6)", key=name) from None
     if arr.ndim == 1:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != 6:

@@ -25,7 +25,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    import signal
     from ..control.serve import parse_address, serve
     from ..errors import input_error
     from ..files import check_output_dir

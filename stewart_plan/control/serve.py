@@ -22,7 +22,6 @@ import socket
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -31,7 +30,7 @@ from ..errors import input_error
 from ..geometry import DEG
 from ..kinematics import Kinematics
 from .controller import CausalController
-from .predictors import Oracle, make_predictor
+from .predictors import make_predictor
 from .simulate import reference_on
 
 __all__ = ["parse_address", "parse_sample", "serve", "SERVE_OUTPUTS"]

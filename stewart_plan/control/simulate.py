@@ -30,7 +30,7 @@ from ..kinematics import Kinematics
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from ..problem import Problem
 from ..spec import SPEC_TO_SI, within_spec
-from .controller import CausalController, ControllerLimits, LegState
+from .controller import CausalController, ControllerLimits
 from .predictors import make_predictor
 
 __all__ = ["SimResult", "simulate", "reference_on", "mru_samples", "timing_stats",

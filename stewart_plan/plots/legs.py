@@ -10,7 +10,6 @@ global state and no display needed) and are written atomically.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
