@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import feasibility
-from .errors import StewartInputError, input_error
+from .errors import input_error
 from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_atomic,
                     write_json_atomic)
 from .geometry import DEG
@@ -151,11 +151,7 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
     if progress and opts.horizon:
         from dataclasses import replace
         opts = replace(opts, progress=True)
-    try:
-        plan = plan_motion(kin, base, ref, opts, initial=problem.initial, source=problem.source)
-    except StewartInputError as exc:  # name the keys the user typed (issue 10)
-        from .problem import name_start_error
-        raise name_start_error(exc, problem) from None
+    plan = plan_motion(kin, base, ref, opts, initial=problem.initial, source=problem.source)
     t1 = time.perf_counter()
     chk = feasibility.check_poses(kin, plan.t, plan.upper, plan.base,
                                   upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import motion
-from .errors import StewartInputError, input_error
+from .errors import input_error
 from .files import (POSE_DOFS, get_number, get_numbers, get_string, load_toml,
                     reject_unknown)
 from .geometry import DEG, Platform
@@ -427,33 +426,3 @@ rate_hz = 1000
 
 def default_problem() -> Problem:
     return parse_problem(tomllib.loads(DEFAULT_PROBLEM_TOML), None)
-
-
-#: the keys a start-state problem comes from, by the planner's limit name
-_START_KEYS = {"stroke": "[base]/[reference] (the stroke: [platform] min_length_mm, stroke_mm)",
-               "psi": "[base]/[reference] (joint limits: [platform] joint_limit_deg)",
-               "gamma": "[base]/[reference] (joint limits: [platform] joint_limit_deg)",
-               "cos(tilt)": "[base]/[reference] (joint limits: [platform] spherical_limit_deg)",
-               "speed": "[base]/[reference] (speed limit: [platform] max_speed_mm_s)",
-               "acceleration": "[base]/[reference] (acceleration limit: [platform] "
-                               "max_accel_mm_s2)"}
-
-
-def name_start_error(exc: Exception, problem: "Problem") -> Exception:
-    """The planner's "initial state" error, keyed by what the user typed.
-
-    With ``initial = "reference"`` (strict) the start state is the reference's own at
-    t = 0, so a limit broken there comes from ``[base]``/``[reference]`` and the
-    platform's limit, not from ``[planner] initial``."""
-    msg = str(exc)
-    tag = "[planner] initial: "
-    if problem.initial != "reference" or tag not in msg:
-        return exc
-    m = re.search(r"leg \d+ (stroke|psi|gamma|cos\(tilt\)|speed|acceleration) ", msg)
-    if m and m.group(1) in _START_KEYS:
-        key = _START_KEYS[m.group(1)]
-    elif "singularity" in msg or "conditioning" in msg:
-        key = "[base]/[reference] (singularity guard: [platform] min_conditioning)"
-    else:
-        key = "[base]/[reference]"
-    return StewartInputError(msg.replace(tag, key + ": ", 1))

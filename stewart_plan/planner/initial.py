@@ -50,27 +50,29 @@ def ride_states(kin: Kinematics, base) -> np.ndarray:
     return np.hstack([qU, rU, aU])
 
 
-def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> str | None:
+def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> tuple[str, str] | None:
     """Why the upper state ``y0`` (18,) over the base state ``base0`` (pose, rate, acc at
-    one instant) breaks a limit, in file units, or None when it keeps every limit."""
+    one instant) breaks a limit: (the reason in file units, the platform keys that set
+    that limit), or None when it keeps every limit."""
     model = knot_model(kin.platform)
     p = kin.platform
     g, J = model(y0[None, :], stack_base(base0)[:1])
     if not np.all(np.isfinite(g)):
-        return "the kinematics are not defined there (NaN)"
+        return "the kinematics are not defined there (NaN)", ""
     lo, hi = model.true_bounds()
     g = g[0]
     cond = float(kin.conditioning_of(J[:, model.rows["length"].cols, Y_POSE])[0])
     if cond < p.min_conditioning:
         return (f"conditioning {cond:.4g} < min_conditioning {p.min_conditioning:g} "
-                f"(too close to a singularity)")
+                f"(too close to a singularity)", model.rows["singularity"].limit_keys)
     for c in range(lo.size):
         if g[c] < lo[c] - 1e-12 or g[c] > hi[c] + 1e-12:
             b = model.rows.block_of(c)
             off = p.min_length if b.name == "length" else 0.0
             f = b.factor
             return (f"leg {c - b.start + 1} {b.label} {(g[c] - off) * f:.4g} {b.unit} outside "
-                    f"[{(lo[c] - off) * f:.4g}, {(hi[c] - off) * f:.4g}] {b.unit}")
+                    f"[{(lo[c] - off) * f:.4g}, {(hi[c] - off) * f:.4g}] {b.unit}",
+                    b.limit_keys)
     return None
 
 
@@ -83,10 +85,10 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
         initial = "auto"
     if not isinstance(initial, str):
         y0 = np.asarray(initial, float).reshape(18)
-        why = start_violation(kin, b0, y0)
-        if why is not None:
-            raise input_error(f"the given initial state at t = {t0:g} s breaks a limit: {why}",
-                              source, key="initial")
+        broken = start_violation(kin, b0, y0)
+        if broken is not None:
+            raise input_error(f"the given initial state at t = {t0:g} s breaks a limit: "
+                              f"{broken[0]}", source, key="initial")
         return y0, {"mode": "given", "used": "given", "reason": "given by the caller"}
     if initial not in INITIAL_MODES:
         raise input_error(f"expected one of {', '.join(INITIAL_MODES)}, got {initial!r}",
@@ -95,16 +97,19 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
         y0 = ride_states(kin, b0)[0]
         return y0, {"mode": "home", "used": "home",
                     "reason": "legs at mid-stroke and at rest, riding the base"}
-    why = start_violation(kin, b0, y_ref0)
-    if why is None:
+    broken = start_violation(kin, b0, y_ref0)
+    if broken is None:
         return y_ref0, {"mode": initial, "used": "reference",
                         "reason": "the reference's own state at t = 0 keeps every limit"}
+    why, keys = broken
     if initial == "reference":
+        # the start is the reference's own state over the base: the keys the user typed
+        # that put it out of reach are the base motion, the reference and the limit
         raise input_error(
-            f"the reference's state at t = {t0:g} s is out of reach: {why}; the base "
-            f"motion or the reference at the start is outside the workspace (use "
-            f"initial = \"auto\" to let the planner choose the start, or \"home\")",
-            source, key="[planner] initial")
+            f"the initial state (the reference's at t = {t0:g} s) is out of reach: {why}; "
+            f"the base motion or the reference at the start is outside the workspace (use "
+            f"[planner] initial = \"auto\" to let the planner choose the start, or "
+            f"\"home\")", source, key="[base]/[reference]" + (f" ({keys})" if keys else ""))
     return None, {"mode": "auto", "used": "optimized",
                   "reason": f"the reference's state at t = {t0:g} s is out of reach "
                             f"({why}); the planner chose the start"}

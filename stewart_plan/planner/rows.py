@@ -48,7 +48,8 @@ class RowBlock:
     or, with ``interval``, of the knot-interval rows (K-1, n_interval).
 
     ``lower_only``: a one-sided row (only ``g >= lo``; its ideal value is 1).
-    ``label``/``unit``/``factor``: how messages name it and scale it from SI."""
+    ``label``/``unit``/``factor``: how messages name it and scale it from SI;
+    ``limit_keys``: the platform-file keys that set its limit (for messages)."""
 
     name: str
     start: int
@@ -58,6 +59,7 @@ class RowBlock:
     label: str = ""
     unit: str = ""
     factor: float = 1.0
+    limit_keys: str = ""
 
     @property
     def cols(self) -> slice:
@@ -77,8 +79,19 @@ class RowTable:
               "accel": ("acceleration", "mm/s^2", 1e3), "cos_tilt": ("cos(tilt)", "", 1.0),
               "singularity": ("conditioning", "", 1.0),
               "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3)}
+    _LIMIT_KEYS = {"length": "the stroke: [platform] min_length_mm, stroke_mm",
+                   "speed": "speed limit: [platform] max_speed_mm_s",
+                   "accel": "acceleration limit: [platform] max_accel_mm_s2",
+                   "cos_tilt": "joint limits: [platform] spherical_limit_deg",
+                   "singularity": "singularity guard: [platform] min_conditioning",
+                   "jerk_start": "jerk limit: [platform] max_jerk_mm_s3",
+                   "jerk_end": "jerk limit: [platform] max_jerk_mm_s3"}
 
     def __init__(self, tilt: bool):
+        # psi and gamma: the paper model's joint limit, or the hardware model's universal one
+        joint = "universal_limit_deg" if tilt else "joint_limit_deg"
+        self._limit_keys = dict(self._LIMIT_KEYS, psi=f"joint limits: [platform] {joint}",
+                                gamma=f"joint limits: [platform] {joint}")
         self.ik = [n for n in self.IK_BLOCKS if tilt or n != "cos_tilt"]
         blocks = [self._block(n, 6 * i, 6) for i, n in enumerate(self.ik)]
         self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
@@ -92,7 +105,8 @@ class RowTable:
     def _block(self, name, start, size, lower_only=None, interval=False) -> RowBlock:
         label, unit, f = self._UNITS[name]
         lower = name == "cos_tilt" if lower_only is None else lower_only
-        return RowBlock(name, start, size, lower, interval, label, unit, f)
+        return RowBlock(name, start, size, lower, interval, label, unit, f,
+                        self._limit_keys[name])
 
     def __getitem__(self, name: str) -> RowBlock:
         return self.blocks[name]
