@@ -179,6 +179,7 @@ class Transcription:
     def __init__(self, model: KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
                  B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1):
         self.model, self.opts, self.dt, self.m = model, opts, dt, m
+        self._cost = None                # cost_terms(), built once
         self.rows = model.rows
         self.h = m * dt
         self.K = ref.t.size
@@ -208,6 +209,7 @@ class Transcription:
             raise ValueError("rebase: the window must keep its knots and control points")
         self.ref, self.B, self.d_fixed = ref, B, d_fixed
         self._cache_x = None
+        self._cost = None
 
     def with_options(self, opts: PlannerOptions) -> "Transcription":
         """The same transcription with other options (e.g. scaled margins)."""
@@ -421,6 +423,8 @@ class Transcription:
     def cost_terms(self):
         """Sparse A (as triplets) and b for the weighted deviation and jerk residuals:
         (number of residuals, rows, cols, values, b)."""
+        if self._cost is not None:      # fixed while the free points and d_fixed stay
+            return self._cost
         W = np.asarray(self.opts.weights, float) * SI_TO_FILE   # per SI unit
         tau3 = self.opts.jerk_weight ** 3
         rows, cols, vals, b = [], [], [], []
@@ -439,5 +443,6 @@ class Transcription:
                 vals.append(coef[free])
                 b.append((coef * np.where(free, 0.0, self.d_fixed[cp, j])).sum(axis=1))
                 nres += cp.shape[0]
-        return (nres, np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
-                np.concatenate(b))
+        self._cost = (nres, np.concatenate(rows), np.concatenate(cols),
+                      np.concatenate(vals), np.concatenate(b))
+        return self._cost
