@@ -149,7 +149,13 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
    at the cost rho (t_l + t_u).  The QP is then feasible whatever its linearisation, and
    for rho above the multipliers its solution is the hard QP's whenever that one is
    feasible.  t and its multiplier y = rho - z are eliminated row by row: the normal
-   matrix keeps its band, with the weight 1 / (s/z + t/y) instead of z/s. */
+   matrix keeps its band, with the weight 1 / (s/z + t/y) instead of z/s.
+
+   With reg (m values >= 0, or NULL) row r is also *quadratically* elastic: each side may
+   give way by t at the cost t^2 / (2 reg[r]) (a dead band of the cost: l <= a'x <= u
+   costs nothing, beyond it the distance squared / (2 reg)).  Stationarity in t gives
+   t = reg z, so t is eliminated as a primal regularisation: the row's residual gains
+   reg z and its weight becomes 1 / (s/z + reg) (+ t/y when also l1-elastic). */
 /* Step of one side (lower or upper) of row r's bound: the multiplier step dz (on entry
  * dz holds its corrector term), the slack step ds and, for elastic rows, dy and dt; the
  * largest primal (ap) and dual (ad) step lengths shrink to keep every variable positive.
@@ -176,7 +182,8 @@ static inline void side_step(int64_t r, double sgn, const double *E, const doubl
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, int64_t max_iter,
-                 int64_t *iters_out, int64_t warm, double rho, double *viol_out) {
+                 int64_t *iters_out, int64_t warm, double rho, double *viol_out,
+                 const double *reg) {
   int64_t ld = b + 1;
   int elastic = rho > 0;
   size_t mm = sizeof(double) * (m ? m : 1);
@@ -257,11 +264,13 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     for (int64_t i = 0; i < n; ++i) { rdn = fmax(rdn, fabs(rd[i])); finite &= isfinite(rd[i]); }
     for (int64_t r = 0; r < m; ++r) {
       if (hl[r]) {
-        rpn = fmax(rpn, fabs(Ax[r] + tl[r] - sl[r] - l[r])); mu += sl[r] * zl[r] + tl[r] * yl[r];
+        rpn = fmax(rpn, fabs(Ax[r] + tl[r] - sl[r] - l[r] + (reg ? reg[r] * zl[r] : 0)));
+        mu += sl[r] * zl[r] + tl[r] * yl[r];
         if (elastic) rdn = fmax(rdn, fabs(zl[r] + yl[r] - rho) * dscale / (1 + rho));
       }
       if (hu[r]) {
-        rpn = fmax(rpn, fabs(Ax[r] + su[r] - tu[r] - u[r])); mu += su[r] * zu[r] + tu[r] * yu[r];
+        rpn = fmax(rpn, fabs(Ax[r] + su[r] - tu[r] - u[r] - (reg ? reg[r] * zu[r] : 0)));
+        mu += su[r] * zu[r] + tu[r] * yu[r];
         if (elastic) rdn = fmax(rdn, fabs(zu[r] + yu[r] - rho) * dscale / (1 + rho));
       }
     }
@@ -283,8 +292,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     }
     /* normal matrix N = H + A' D A, D = E_l + E_u */
     for (int64_t r = 0; r < m; ++r) {
-      El[r] = hl[r] ? 1.0 / (sl[r] / zl[r] + (elastic ? tl[r] / yl[r] : 0)) : 0;
-      Eu[r] = hu[r] ? 1.0 / (su[r] / zu[r] + (elastic ? tu[r] / yu[r] : 0)) : 0;
+      double rr = reg ? reg[r] : 0;
+      El[r] = hl[r] ? 1.0 / (sl[r] / zl[r] + (elastic ? tl[r] / yl[r] : 0) + rr) : 0;
+      Eu[r] = hu[r] ? 1.0 / (su[r] / zu[r] + (elastic ? tu[r] / yu[r] : 0) + rr) : 0;
       D[r] = El[r] + Eu[r];
     }
     int ok = assemble_factor(n, b, Hb, N, m, W, c0, Ar, wid, D, order) == 0;
@@ -310,7 +320,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
          side is dz = w - E (+-a dx), w from the eliminated s, t and y */
       for (int64_t r = 0; r < m; ++r) {
-        double rl = Ax[r] + tl[r] - sl[r] - l[r], ru = Ax[r] + su[r] - tu[r] - u[r];
+        double rg = reg ? reg[r] : 0;
+        double rl = Ax[r] + tl[r] - sl[r] - l[r] + rg * zl[r];
+        double ru = Ax[r] + su[r] - tu[r] - u[r] - rg * zu[r];
         double cl = 0, cu = 0;
         wl[r] = wu[r] = 0;
         if (hl[r]) {

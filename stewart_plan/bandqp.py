@@ -33,7 +33,7 @@ def _load():
                       P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_double),
                       P(ctypes.c_double), P(ctypes.c_double), ctypes.c_double,
                       ctypes.c_int64, P(ctypes.c_int64), ctypes.c_int64, ctypes.c_double,
-                      P(ctypes.c_double)]
+                      P(ctypes.c_double), P(ctypes.c_double)]
         f.restype = ctypes.c_int
         _lib = lib
     return _lib
@@ -51,7 +51,7 @@ STATUS = {0: SolverStatus.SUCCESS, 1: SolverStatus.ITERATION_LIMIT,
 def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.ndarray,
           hi: np.ndarray, x0: np.ndarray, tol: float = 1e-9, max_iter: int = 100,
           z0: tuple[np.ndarray, np.ndarray] | None = None, elastic: float = 0.0,
-          info: dict | None = None):
+          info: dict | None = None, reg: np.ndarray | None = None):
     """Solve the banded QP; returns (x, z_lower, z_upper, status, iterations).
 
     ``status`` is a :class:`~stewart_plan.status.SolverStatus` (a ``str``: it compares
@@ -60,6 +60,10 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     ``elastic`` > 0 makes every row elastic with that l1 penalty per unit of violation
     (the QP is then always feasible; see ``_bandqp.c``); ``info``, when given, receives
     ``violation``: the largest amount by which a row gives way at the solution.
+    ``reg`` (m,) >= 0, when given, makes the rows with ``reg > 0`` quadratically elastic:
+    a row may give way by t at the cost t^2 / (2 reg), so ``lo <= A x <= hi`` is a dead
+    band of the cost (the planner's tolerance spec).  Their multipliers are then the
+    gradient of that cost, not of a limit.
 
     ``Hb`` (b + 1, n) lower band of H (``Hb[d, i] = H[i + d, i]``); ``c0`` (m,) first
     column of each row of A, ``Ar`` (m, W) its values; ``lo``/``hi`` (m,) bounds (use
@@ -89,10 +93,15 @@ def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.
     lo = np.ascontiguousarray(np.where(np.isfinite(lo), lo, -1e20), dtype=float)
     hi = np.ascontiguousarray(np.where(np.isfinite(hi), hi, 1e20), dtype=float)
     q = np.ascontiguousarray(q, dtype=float)
+    if reg is not None:
+        reg = np.ascontiguousarray(reg, dtype=float)
+        if reg.shape != (m,) or not np.all(reg >= 0):
+            raise ValueError(f"reg must be {m} values >= 0")
     st = lib.bandqp_solve(n, b, dp(HbT), dp(q), m, W,
                           c0.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), dp(Ar), dp(lo),
                           dp(hi), dp(x), dp(zl), dp(zu), tol, max_iter, ctypes.byref(it),
-                          int(z0 is not None), float(elastic), ctypes.byref(viol))
+                          int(z0 is not None), float(elastic), ctypes.byref(viol),
+                          None if reg is None else dp(reg))
     status = STATUS.get(st, SolverStatus.OTHER)
     if status is SolverStatus.SUCCESS and not np.all(np.isfinite(x)):
         status = SolverStatus.NON_FINITE   # never hand a non-finite step on as a solution

@@ -70,6 +70,7 @@ BOUNDS: dict[tuple[str, str], tuple[float, float]] = {
     ("planner", "speed_margin"): (0.0, 0.99),
     ("planner", "accel_margin"): (0.0, 0.99),
     ("planner", "jerk_margin"): (0.0, 0.99),
+    ("planner", "spec_margin"): (0.0, 0.99),
     ("planner", "singularity_margin"): (0.0, 0.99),
     ("planner", "control_interval_s"): (0.0, 60.0),
     ("planner", "control_every"): (0, 10000),

@@ -81,7 +81,8 @@ class PlanResult:
         if self.baseline is not None:
             extra["baseline"] = {
                 "method": "exact inversion, legs clipped to the stroke, forward kinematics",
-                "residual": residual_stats(self.baseline.t, self.baseline.residual),
+                "residual": residual_stats(self.baseline.t, self.baseline.residual,
+                                           spec=self.problem.spec),
                 "within_spec_pct": within_spec(self.baseline.t, self.baseline.residual,
                                                self.problem.spec),
                 "feasible": bool(self.baseline_check.feasible),
@@ -114,7 +115,7 @@ def transition_end(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
     return float(t[k - 1])
 
 
-def _residuals(plan: Plan) -> tuple[dict, dict | None]:
+def _residuals(plan: Plan, spec) -> tuple[dict, dict | None]:
     """(residual stats, transition) for the report.  After a start from home the
     transition to the reference is reported on its own and the residual (and so
     'compensated') covers what follows it; after an optimized start it stays in."""
@@ -122,14 +123,14 @@ def _residuals(plan: Plan) -> tuple[dict, dict | None]:
     t_end = transition_end(plan.t, plan.residual) if init.get("used") in ("home", "optimized") \
         else None
     if t_end is None:
-        return plan.residual_stats(), None
+        return residual_stats(plan.t, plan.residual, spec=spec), None
     inside = plan.t <= t_end
     trans = {"from": init["used"], "t_start_s": float(plan.t[0]), "t_end_s": t_end,
              "counted_as_partial": init["used"] != "home",
              "residual": residual_stats(plan.t[inside], plan.residual[inside])}
     if init["used"] != "home" or inside.all():
-        return plan.residual_stats(), trans
-    return residual_stats(plan.t[~inside], plan.residual[~inside]), trans
+        return residual_stats(plan.t, plan.residual, spec=spec), trans
+    return residual_stats(plan.t[~inside], plan.residual[~inside], spec=spec), trans
 
 
 def _partial_summary(res: dict) -> list:
@@ -167,7 +168,7 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
         except Exception:  # the baseline is a comparison; FK may fail far outside
             bl = blc = None
     t2 = time.perf_counter()
-    residual, transition = _residuals(plan)
+    residual, transition = _residuals(plan, problem.spec)
     return PlanResult(problem=problem, plan=plan, check=chk, baseline=bl, baseline_check=blc,
                       residual=residual, transition=transition,
                       timings={"plan_s": t1 - t0, "check_s": t2 - t1})
@@ -215,8 +216,12 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
                         " (reported apart; the residual below follows it)"))
     everywhere = "after the transition" if tr is not None and not tr["counted_as_partial"] \
         else "everywhere"
-    verdict = f"COMPENSATED: the reference is met {everywhere}" if result.compensated else \
-        "PARTIAL: the reference is out of reach somewhere (see the residual)"
+    spec = bool(np.any(result.problem.spec > 0))
+    if result.compensated:
+        verdict = f"COMPENSATED: {'within spec' if spec else 'the reference is met'} {everywhere}"
+    else:
+        verdict = ("PARTIAL: outside the spec somewhere" if spec else
+                   "PARTIAL: the reference is out of reach somewhere") + " (see the residual)"
     lines.append(verdict + ("; every limit kept." if result.check.feasible
                             else "; LIMITS VIOLATED (see the report)."))
     lines.append("")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -57,6 +57,9 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "speed_margin": ("fraction", "0.01", "of the speed limit kept free"),
         "accel_margin": ("fraction", "0.01", "of the acceleration limit kept free"),
         "jerk_margin": ("fraction", "0.05", "of the jerk limit kept free between knots"),
+        "spec_margin": ("fraction", "0.2", "of each [spec] tolerance kept free: the planner's "
+                        "dead band is (1 - spec_margin) x the spec, so what a limit forces "
+                        "beyond the band and the smoothing's error stay within spec"),
         "singularity_margin": ("fraction", "0.01", "kept above min_conditioning by the "
                                                    "planner's (smooth, conservative) guard"),
         "solver": ("", "\"sqp\"", "\"sqp\" (Gauss-Newton SQP on a banded interior-point QP "
@@ -246,6 +249,9 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     rate = smoothing["rate_hz"]
     export = _parse_export(data.get("export", {}), rate, src)
     spec = _parse_spec(data.get("spec", {}), src)
+    # the planner spends the platform's freedom where the spec is tight: a dead band
+    band = (1.0 - _fraction(pl, "spec_margin", 0.2, src)) * spec
+    opts = replace(opts, dead_band=tuple(float(v) for v in band))
     controller = _parse_controller(data.get("controller", {}), src, rate)
     return Problem(source=src, name=name, description=desc, platform=platform, base=base,
                    duration=duration, reference_kind=kind, reference_pose=pose,
@@ -394,19 +400,23 @@ def load_problem(path: str | os.PathLike) -> Problem:
     return parse_problem(load_toml(path), str(path))
 
 
-#: The built-in default problem: the paper's platform on a model-scale sea state
-#: (1:10 Froude scale of a moderate sea) that it fully compensates.
+#: The built-in default problem: the paper's platform on a model-scale sea state (1:10
+#: Froude scale of Hs 0.6 m, Tp 9 s) under a gangway-like tolerance spec: tight heave,
+#: roll and pitch, loose surge, sway and yaw.  Exact inversion cannot follow this sea
+#: within the leg speed limit; the planner spends the loose DOFs' freedom (the spec is
+#: its dead band) and the plan stays within spec everywhere, every limit kept: exit 0,
+#: with a solver status other than reference_feasible.
 DEFAULT_PROBLEM_TOML = """
 [problem]
 name = "default"
-description = "Paper platform holding its top still on a 1:10 model-scale sea state (Hs 0.35 m, Tp 9 s full scale) it fully compensates."
+description = "Paper platform on a 1:10 model-scale sea state (Hs 0.6 m, Tp 9 s full scale) beyond exact inversion's reach, held within a gangway-like spec (z 5 mm, roll and pitch 0.5 deg)."
 
 [platform]
 preset = "paper"
 
 [base]
 kind = "sea_state"
-hs_m = 0.35
+hs_m = 0.6
 tp_s = 9.0
 heading_deg = 150.0
 scale = 10.0
@@ -418,6 +428,14 @@ kind = "hold"
 
 [planner]
 dt_s = 0.01
+
+[spec]
+x_mm = 30.0
+y_mm = 30.0
+z_mm = 5.0
+rx_deg = 0.5
+ry_deg = 0.5
+rz_deg = 10.0
 
 [smoothing]
 rate_hz = 1000

@@ -19,7 +19,7 @@ import pytest
 from stewart_plan import feasibility, pipeline, smoothing
 from stewart_plan.cli import main
 from stewart_plan.geometry import DEG, Platform
-from stewart_plan.problem import load_problem
+from stewart_plan.problem import default_problem, load_problem
 
 POSE_COLS = ["x_m", "y_m", "z_m", "rx_deg", "ry_deg", "rz_deg"]
 PLAN_HEADER = (["t_s"] + POSE_COLS + ["base_" + c for c in POSE_COLS]
@@ -396,14 +396,18 @@ def test_cli_run_default_problem_short(tmp_path, capsys):
 
 
 def test_cli_run_default_problem_full(tmp_path, capsys):
-    """The whole 30 s default (measured ~4 s here: within reach, no solve needed)."""
+    """The whole 30 s default: beyond exact inversion, within spec by the dead band
+    (measured ~6 s here)."""
     out = tmp_path / "out"
     rc = main(["run", "-o", str(out), "--no-figures", "--quiet"])
     assert rc == 0, capsys.readouterr().err
     rep = json.loads((out / "report.json").read_text())
-    assert rep["feasible"] and rep["compensated"]
+    assert rep["feasible"] and rep["compensated"] and rep["within_spec_pct"]["within"]
+    assert rep["solver"]["status"] not in ("reference_feasible",)
+    assert not rep["baseline"]["feasible"]
+    spec = default_problem().spec * np.array([1e3] * 3 + [np.degrees(1)] * 3)
     for j, k in enumerate(DOF_KEYS):
-        assert rep["setpoints"]["gate_residual"][k]["max"] <= (0.05 if j < 3 else 0.005)
+        assert rep["setpoints"]["gate_residual"][k]["max"] <= spec[j]
     _, plan = read_csv(out / "plan.csv")
     assert plan[-1, 0] == pytest.approx(30.0)
 

@@ -204,14 +204,22 @@ def test_empty_file_is_the_documented_defaults(tmp_path):
     assert isinstance(pr.base, motion.Rest)
 
 
-def test_default_problem_is_a_fully_compensated_sea_state():
+def test_default_problem_is_a_sea_state_held_within_its_spec():
+    """The default needs the optimizer (exact inversion breaks a limit in its first
+    6 s) and its dead band keeps the plan within spec there."""
     pr = default_problem()
     assert isinstance(pr.base, motion.SeaState)
     assert pr.reference_kind == "hold" and pr.duration == 30.0
-    short = pr.with_duration(2.0)
-    assert short.knot_times()[-1] == pytest.approx(2.0) and short.duration == 2.0
-    res = pipeline.plan_problem(short, with_baseline=False)
+    assert np.all(pr.spec > 0)
+    short = pr.with_duration(6.0)
+    assert short.knot_times()[-1] == pytest.approx(6.0) and short.duration == 6.0
+    res = pipeline.plan_problem(short, with_baseline=True)
+    assert res.plan.solver.status != "reference_feasible"
+    assert res.baseline_check is not None and not res.baseline_check.feasible
     assert res.compensated and res.check.feasible and res.exit_code == 0
+    # within spec, but not the reference itself: the band was used
+    assert np.all(np.abs(res.plan.residual) <= pr.spec + 1e-9)
+    assert np.abs(res.plan.residual[:, 2]).max() > 1e-3
 
 
 # --------------------------------------------------------------------------- bad input
@@ -358,6 +366,8 @@ def test_problem_keys_table_is_well_formed():
 
 def test_spec_and_controller_keys_parse_into_si(tmp_path):
     pr = load_problem(write(tmp_path, """
+[planner]
+spec_margin = 0.25
 [spec]
 x_mm = 1.0
 y_mm = 2.0
@@ -378,6 +388,9 @@ seed = 3
 """))
     assert np.allclose(pr.spec, [1e-3, 2e-3, 3e-3, np.radians(0.5), np.radians(0.25),
                                  np.radians(4.0)])
+    # the planner's dead band: the spec less its margin
+    assert np.allclose(pr.planner.dead_band, 0.75 * pr.spec)
+    assert np.allclose(default_problem().planner.dead_band, 0.8 * default_problem().spec)
     c = pr.controller
     assert (c["rate_hz"], c["horizon_s"], c["latency_s"], c["predictor"], c["ar_order"],
             c["ar_window_s"], c["ar_step_s"], c["seed"]) == \

@@ -14,6 +14,7 @@ import numpy as np
 from ..status import SolverStatus
 from .sqp import BestIterate, grow_selection, missing_rows
 from .stats import SolverStats
+from .cost import TrackingCost
 from .transcription import Transcription, ccs_sparsity
 
 __all__ = ["NumpyCallback", "solve_nlp", "ipopt_rounds"]
@@ -90,25 +91,36 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
     """
     nres, rows, cols, vals, bvec = prob.cost_terms()
     nx = prob.nx
-    A_sp, perm = ccs_sparsity(nres, nx, rows, cols)
-    A = ca.DM(A_sp, vals[perm])
+    tracking = TrackingCost(prob)
+    # The dead band (see .cost) as IPOPT likes it, smooth: one variable s_r in
+    # [-beta_r, beta_r] per banded residual, which the residual may use for free,
+    # J = |A x - S s + c|^2.  Still a constant Gauss-Newton Hessian.
+    nb = tracking.band_ids.size
+    rows_e = np.concatenate([rows, tracking.band_ids])
+    cols_e = np.concatenate([cols, nx + np.arange(nb)])
+    vals_e = np.concatenate([vals, -np.ones(nb)])
+    nv = nx + nb
+    A_sp, perm = ccs_sparsity(nres, nv, rows_e, cols_e)
+    A = ca.DM(A_sp, vals_e[perm])
     Hu = ca.triu(2 * ca.mtimes(A.T, A))
     hsp = Hu.sparsity()
     hnz = np.asarray(Hu.nonzeros())
-    x = ca.MX.sym("x", nx)
+    x = ca.MX.sym("x", nv)
     f = ca.sumsqr(ca.mtimes(A, x) + ca.DM(bvec))
     D = ca.Sparsity.dense
     ng = prob.ng_sel
-    sp_x, sp_p, sp_g = D(nx, 1), D(0, 1), D(ng, 1)
+    sp_x, sp_p, sp_g = D(nv, 1), D(0, 1), D(ng, 1)
+    jac_sp = ca.horzcat(prob.jac_sp, ca.Sparsity(ng, nb)) if nb else prob.jac_sp
 
     def jac_of_g(name):
-        return NumpyCallback(name, lambda xv, p, gout: [prob.g_jacobian(xv), np.zeros(0)],
-                             [sp_x, sp_p, sp_g], [prob.jac_sp, D(ng, 0)])
+        return NumpyCallback(name, lambda xv, p, gout: [prob.g_jacobian(xv[:nx]), np.zeros(0)],
+                             [sp_x, sp_p, sp_g], [jac_sp, D(ng, 0)])
 
-    g_cb = NumpyCallback("sp_g", lambda xv, p: [prob.g_values(xv)], [sp_x, sp_p], [sp_g],
+    g_cb = NumpyCallback("sp_g", lambda xv, p: [prob.g_values(xv[:nx])], [sp_x, sp_p], [sp_g],
                          jac=jac_of_g)
-    jac_cb = NumpyCallback("sp_jac_g", lambda xv, p: [prob.g_values(xv), prob.g_jacobian(xv)],
-                           [sp_x, sp_p], [sp_g, prob.jac_sp])
+    jac_cb = NumpyCallback("sp_jac_g", lambda xv, p: [prob.g_values(xv[:nx]),
+                                                      prob.g_jacobian(xv[:nx])],
+                           [sp_x, sp_p], [sp_g, jac_sp])
     hess_cb = NumpyCallback("sp_hess_l", lambda xv, p, lf, lg: [lf[0] * hnz],
                             [sp_x, sp_p, D(1, 1), sp_g], [hsp])
     t0 = time.perf_counter()
@@ -117,7 +129,11 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
                        _ipopt_options(prob, jac_cb, hess_cb, lam0 is not None))
     setup = time.perf_counter() - t0
     t1 = time.perf_counter()
-    args = {"x0": x0, "lbg": prob.lbg, "ubg": prob.ubg}
+    beta = tracking.beta[tracking.band_ids]
+    s0 = np.clip(tracking.residual(np.asarray(x0, float))[tracking.band_ids], -beta, beta)
+    args = {"x0": np.concatenate([x0, s0]), "lbg": prob.lbg, "ubg": prob.ubg,
+            "lbx": np.concatenate([np.full(nx, -np.inf), -beta]),
+            "ubx": np.concatenate([np.full(nx, np.inf), beta])}
     if lam0 is not None:
         args["lam_g0"] = lam0
     sol = solver(**args)
@@ -127,8 +143,8 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
     stats = SolverStats(status=SolverStatus.from_ipopt(text), message=text,
                         success=bool(st.get("success", False)),
                         iterations=int(st.get("iter_count", 0)), solve_time_s=solve,
-                        setup_time_s=setup, rows=int(ng), variables=int(nx))
-    return np.asarray(sol["x"]).ravel(), stats, np.asarray(sol["lam_g"]).ravel()
+                        setup_time_s=setup, rows=int(ng), variables=int(nv))
+    return np.asarray(sol["x"]).ravel()[:nx], stats, np.asarray(sol["lam_g"]).ravel()
 
 
 def _carried_multipliers(ids, lam, new_ids):

@@ -35,6 +35,9 @@ class PlannerOptions:
                    planner plans again with one control point per knot
     control_every: knots per control interval; overrides ``control_interval`` when
                    > 0 (1 = the jerk constant between knots) [``control_every``]
+    dead_band:     (6,) the tolerance spec, m (x, y, z) and rad (rx, ry, rz): a deviation
+                   within it costs nothing, beyond it costs from its edge (``[spec]``;
+                   zeros: exact, the plain quadratic cost)
     """
 
     dt: float = 0.01
@@ -60,6 +63,7 @@ class PlannerOptions:
     all_rows_below: int = 400
     max_rounds: int = 8
     progress: bool = False
+    dead_band: tuple[float, ...] = (0.0,) * 6
 
     def scaled_margins(self, scale: float) -> "PlannerOptions":
         """The same options with every margin times ``scale`` (0: the limits themselves,

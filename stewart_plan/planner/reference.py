@@ -102,17 +102,19 @@ def apply_washout(ref: Reference, base_pose: np.ndarray, dofs: Iterable[str],
 
 
 def residual_stats(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
-                   tol_rad: float = 1e-5) -> dict:
+                   tol_rad: float = 1e-5, spec=None) -> dict:
     """RMS and max |residual| (K, 6) per DOF in file units (``x_mm`` ... ``rz_deg``).
 
-    ``partial`` is True where |residual| exceeds the tolerance (m, rad) somewhere;
-    ``intervals`` lists [t_start_s, t_end_s, worst] for each maximal interval where it
-    does (times of its first and last knot).
+    ``partial`` is True where |residual| exceeds the tolerance (m, rad) somewhere, or
+    the user's tolerance spec ``spec`` (6,) SI where that is larger; ``intervals``
+    lists [t_start_s, t_end_s, worst] for each maximal interval where it does (times
+    of its first and last knot).
     """
     out = {}
+    spec = np.zeros(6) if spec is None else np.asarray(spec, float)
     for j, d in enumerate(POSE_DOFS):
         unit = "mm" if j < 3 else "deg"
-        tol = tol_m if j < 3 else tol_rad
+        tol = max(tol_m if j < 3 else tol_rad, float(spec[j]))
         r = residual[:, j]
         bad = np.abs(r) > tol
         intervals = []

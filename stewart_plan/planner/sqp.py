@@ -10,7 +10,6 @@ import logging
 import math
 import time
 
-import casadi as ca
 import numpy as np
 
 from .. import bandqp
@@ -18,7 +17,8 @@ from ..intervals import dilate
 from ..status import SolverStatus
 from .stats import SolverStats
 from .rows import ROW_WIDTH
-from .transcription import Transcription, ccs_sparsity
+from .cost import TrackingCost
+from .transcription import Transcription
 
 __all__ = ["solve_sqp", "BestIterate", "grow_selection", "violation_mask", "worst_violation",
            "keeps_limits", "exact_problem", "ELASTIC_MIN"]
@@ -31,6 +31,10 @@ ELASTIC_MIN = 1e5
 _MAX_SCREENS = 6
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
+#: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
+_FLAT_COST = 1e-7
+#: row ids of the dead band's QP rows (after every limit row's id), for the warm start
+_BAND_IDS = 1 << 40
 #: the row-generation test: beyond half the margin (normalised, margins halved)
 _BEYOND_HALF = 1.0 + 1e-9
 
@@ -85,12 +89,10 @@ class BestIterate:
     def __init__(self, prob: Transcription, exact: Transcription):
         self.prob, self.exact = prob, exact
         self.x, self.cost, self.source = None, math.inf, None
-        self._A = prob.cost_terms()
+        self.tracking = TrackingCost(prob)
 
     def cost_of(self, x: np.ndarray) -> float:
-        nres, rows, cols, vals, b = self._A
-        r = b + np.bincount(rows, vals * x[cols], minlength=nres)
-        return float(r @ r)
+        return self.tracking.value(x)
 
     def offer(self, x: np.ndarray, source: str, g: np.ndarray | None = None) -> None:
         """Keep ``x`` if it keeps every limit and costs less; ``g`` its knot rows
@@ -121,46 +123,6 @@ class BestIterate:
         return self.prob.control_points(self.x), stats
 
 
-def banded_cost(prob: Transcription):
-    """Cost |A x + b|^2 as the lower triangle triplets (rows, cols, values) of its
-    Hessian 2 A'A, and its gradient at zero 2 A'b."""
-    nres, rows, cols, vals, bvec = prob.cost_terms()
-    A_sp, perm = ccs_sparsity(nres, prob.nx, rows, cols)
-    A = ca.DM(A_sp, vals[perm])
-    H = ca.tril(2 * ca.mtimes(A.T, A))
-    hr, hc = (np.asarray(v) for v in H.sparsity().get_triplet())
-    hv = np.asarray(H.nonzeros())
-    return hr, hc, hv, 2 * np.asarray(ca.mtimes(A.T, ca.DM(bvec))).ravel()
-
-
-def band_mult(Hb: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """H x for a symmetric H given by its lower band (b+1, n)."""
-    n = x.size
-    y = Hb[0] * x
-    for d in range(1, min(Hb.shape[0], n)):    # a short window has fewer than b columns
-        y[d:] += Hb[d, :n - d] * x[:n - d]
-        y[:n - d] += Hb[d, :n - d] * x[d:]
-    return y
-
-
-class _Cost:
-    """The constant Gauss-Newton cost f = 1/2 x'Hx + q'x (+ const) on the band of H.
-
-    The band is at least ROW_WIDTH - 1 wide, as the banded QP needs for rows that touch
-    ROW_WIDTH consecutive columns."""
-
-    def __init__(self, prob: Transcription):
-        hr, hc, hv, self.q = banded_cost(prob)
-        b = max(ROW_WIDTH - 1, int(np.max(hr - hc)) if hr.size else 0)
-        self.Hb = np.zeros((b + 1, prob.nx))
-        self.Hb[hr - hc, hc] = hv
-
-    def __call__(self, x: np.ndarray):
-        """(f(x) without its constant, H x)."""
-        Hx = band_mult(self.Hb, x)
-        return 0.5 * x @ Hx + self.q @ x, Hx
-
-
 def _band_rows(prob: Transcription, vals: np.ndarray):
     """The selected rows' Jacobian as the QP wants it: first column c0 (m,) of each row
     and its ROW_WIDTH values from there (m, ROW_WIDTH)."""
@@ -189,7 +151,7 @@ class _SQP:
                  level: float):
         self.prob, self.half, self.best, self.level = prob, half, best, level
         self.exact = best.exact
-        self.cost = _Cost(prob)
+        self.cost = best.tracking      # the same TrackingCost
         self.qp_iters = 0
         self.rho = 10.0
         # Elastic QP rows (an l1 penalty per unit of normalised violation, far above the
@@ -200,23 +162,36 @@ class _SQP:
         self.elastic = ELASTIC_MIN
         # inexact SQP: QPs to 1e-6 while the steps are large, 1e-8 near the end
         self.qp_tol = 1e-6
+        # the dead band's proximal weight (Levenberg-Marquardt-like): up when the line
+        # search cuts the step (the band let the QP jump further than the
+        # linearisation holds), down when full steps are taken
+        self.prox = 1e-2
         self.z_prev = None
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, vals: np.ndarray):
         """Solve the QP of the selected rows linearised at ``x`` (values ``g``, Jacobian
-        triplets ``vals``): (step, z_lower, z_upper, QP status, QP info)."""
+        triplets ``vals``), with the spec's dead band as quadratically elastic rows
+        (:class:`~.cost.TrackingCost`): (step, z_lower, z_upper of the limit rows, QP
+        status, QP info)."""
         prob = self.prob
         c0, Ar = _band_rows(prob, vals)
-        _, Hx = self.cost(x)
+        grad, Hb, band = self.cost.model(x, self.prox)
+        lo, hi, reg = prob.lbg - g, prob.ubg - g, None
         ids = prob.row_ids()
+        m = ids.size
+        if band is not None:
+            bc0, bAr, blo, bhi, breg = band
+            c0, Ar = np.concatenate([c0, bc0]), np.vstack([Ar, bAr])
+            lo, hi = np.concatenate([lo, blo]), np.concatenate([hi, bhi])
+            reg = np.concatenate([np.zeros(m), breg])
+            ids = np.concatenate([ids, _BAND_IDS + self.cost.band_ids])
         z0 = None
         if self.z_prev is not None and self.warm_ok:  # nearly the last QP: its multipliers
             z0 = _warm_multipliers(self.z_prev, ids)
         qinfo = {}
-        args = (self.cost.Hb, Hx + self.cost.q, c0, Ar, prob.lbg - g, prob.ubg - g,
-                np.zeros(prob.nx))
-        kw = dict(tol=self.qp_tol, max_iter=200, elastic=self.elastic, info=qinfo)
+        args = (Hb, grad, c0, Ar, lo, hi, np.zeros(prob.nx))
+        kw = dict(tol=self.qp_tol, max_iter=200, elastic=self.elastic, info=qinfo, reg=reg)
         dx, zl, zu, qst, qit = bandqp.solve(*args, z0=z0, **kw)
         if qst is not SolverStatus.SUCCESS and z0 is not None:   # a warm start can stall
             dx, zl, zu, qst, qit2 = bandqp.solve(*args, **kw)
@@ -225,7 +200,7 @@ class _SQP:
         self.z_prev = (ids[order], zl[order], zu[order])
         self.qp_iters += qit
         qinfo["iterations"] = qit
-        return dx, zl, zu, qst, qinfo
+        return dx, zl[:m], zu[:m], qst, qinfo
 
     def line_search(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
         """Backtracking on the l1 merit that never lets the worst violation of any row
@@ -234,7 +209,7 @@ class _SQP:
 
         def merit(xv, gv):
             viol = np.maximum(prob.lbg - gv, 0) + np.maximum(gv - prob.ubg, 0)
-            v = self.cost(xv)[0] + self.rho * viol.sum()
+            v = self.cost.value(xv) + self.rho * viol.sum()
             return v if np.isfinite(v) else math.inf   # a NaN trial point is rejected
 
         m0 = merit(x, g)
@@ -266,7 +241,7 @@ class _SQP:
             if not (np.all(np.isfinite(g)) and np.all(np.isfinite(vals))):
                 status = SolverStatus.NON_FINITE_CONSTRAINTS
                 break
-            f0 = self.cost(x)[0]
+            f0 = self.cost.value(x)
             dx, zl, zu, qst, qinfo = self.qp_step(x, g, vals)
             if qst is not SolverStatus.SUCCESS:
                 status = qst.qp()
@@ -294,6 +269,7 @@ class _SQP:
                 status = SolverStatus.LINE_SEARCH_FAILED
                 break
             alpha, x, vn = found
+            self.prox = min(self.prox * 4, 1.0) if alpha < 1 else max(self.prox / 2, 1e-6)
             step = float(np.max(np.abs(alpha * dx), initial=0.0))
             self.qp_tol = 1e-6 if step > 1e-4 else 1e-8
             # rows missing from the selection? (every row is in the cached evaluation)
@@ -309,10 +285,13 @@ class _SQP:
                 sel_k, sel_j = grow_selection(prob, gfull, sel_k, sel_j, new_k, new_j,
                                               self.level)
                 continue
-            f1 = self.cost(x)[0]
+            f1 = self.cost.value(x)
             # converged: a negligible step, or a small one that no longer lowers the cost
-            # (the Gauss-Newton SQP converges linearly; its last digits are not worth it)
-            if step < step_tol or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0)):
+            # (the Gauss-Newton SQP converges linearly; its last digits are not worth it),
+            # or, keeping every limit, a cost change below 1e-7 mm^2 per knot (a dead band
+            # leaves flat valleys: the iterates drift along them at no gain)
+            if step < step_tol or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0)) \
+                    or (vn <= 0 and abs(f1 - f0) <= _FLAT_COST * prob.K):
                 status = SolverStatus.SUCCESS
                 break
         return x, status, it + 1

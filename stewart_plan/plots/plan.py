@@ -32,16 +32,30 @@ def plot_base_motion(plan, path) -> Path:
 
 
 def plot_residual(result, path) -> Path:
-    """Upper world pose minus the reference per DOF: the plan and the clipping baseline."""
+    """Upper world pose minus the reference per DOF: the plan, the clipping baseline and
+    the tolerance spec (the band the planner aims for, inside it, dashed)."""
     plan = result.plan
     fig = Figure(figsize=(10, 7), constrained_layout=True)
     axes = fig.subplots(3, 2, sharex=True)
     bl = result.baseline
+    spec = np.asarray(result.problem.spec, float) * _SCALE
+    band = np.asarray(result.problem.planner.dead_band, float) * _SCALE
+    broken = ""
+    if bl is not None and result.baseline_check is not None \
+            and not result.baseline_check.feasible:
+        kinds = sorted({v.limit for v in result.baseline_check.violations})
+        broken = f" (breaks {', '.join(kinds)})"
     for j in range(6):
         ax = axes[j % 3, j // 3]
+        if spec[j] > 0:
+            ax.axhspan(-spec[j], spec[j], color="tab:green", alpha=0.12, lw=0,
+                       label="tolerance spec")
+            for sgn in (-1, 1):
+                ax.axhline(sgn * band[j], color="tab:green", lw=0.8, ls="--",
+                           label="planner's dead band" if sgn > 0 else None)
         if bl is not None:
             ax.plot(bl.t, bl.residual[:, j] * _SCALE[j], color="tab:red", lw=0.8, alpha=0.8,
-                    label="baseline: exact inversion, legs clipped")
+                    label="baseline: exact inversion, legs clipped" + broken)
         ax.plot(plan.t, plan.residual[:, j] * _SCALE[j], color="tab:blue", lw=1.2,
                 label="plan (every limit kept)")
         ax.axhline(0.0, color="k", lw=0.6)
@@ -49,8 +63,9 @@ def plot_residual(result, path) -> Path:
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
-    axes[0, 0].legend(loc="upper right", fontsize=8)
-    fig.suptitle("Upper platform: world pose minus reference")
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    fig.suptitle("Upper platform: world pose minus reference"
+                 + (" (green: tolerance spec)" if spec.any() else ""))
     return savefig_atomic(fig, path)
 
 

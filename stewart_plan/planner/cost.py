@@ -1,0 +1,126 @@
+r"""The tracking cost with the user's tolerance spec as a dead band.
+
+The transcription's cost is a sparse least-squares term :math:`|A x + c|^2`
+(:meth:`~.transcription.Transcription.cost_terms`): weighted deviations at the knots
+and the deviation jerk per control interval.  With a tolerance spec (``[spec]``,
+:attr:`~.options.PlannerOptions.dead_band`, SI per DOF) a deviation inside the band
+costs nothing and one beyond it costs as without the spec, from the band's edge:
+
+.. math::  J(x) = \sum_r h_r(A_r x + c_r)^2, \qquad
+           h_r(e) = \mathrm{sign}(e)\, \max(|e| - \beta_r, 0)
+
+with :math:`\beta_r = W_j s_j` for the deviation residuals of DOF j (0 for the jerk
+residuals, which the spec does not concern).  J is continuously differentiable and
+piecewise quadratic.  The SQP hands it to the QP exactly: the residuals of the DOFs
+with a band become *quadratically elastic* QP rows (:func:`stewart_plan.bandqp.solve`'s
+``reg``: a row may leave :math:`[-\beta_r, \beta_r]` at the cost of the distance
+squared), the others stay in the QP's Hessian.  So the QP's model of J is J itself
+(the residuals are linear in x) and the SQP converges as fast as without a spec.
+Without a spec J is the plain quadratic and its Hessian is constant.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .reference import SI_TO_FILE
+from .rows import ROW_WIDTH
+
+__all__ = ["TrackingCost", "PROX_WEIGHT"]
+
+#: smallest weight of the banded residuals' change in the QP's Hessian: a proximal
+#: term that keeps the Hessian positive definite where the deviation has a band and no
+#: other cost, and changes the steps but not the solution
+PROX_WEIGHT = 1e-6
+
+
+class TrackingCost:
+    """J(x) of a transcription, its gradient, and the QP model of it.
+
+    ``x`` (nx,) the free control points (SI); a Hessian is given as its lower band
+    ``Hb`` (b + 1, nx) with ``Hb[d, i] = H[i + d, i]`` and b >= ROW_WIDTH - 1 (the band
+    the QP's rows need)."""
+
+    def __init__(self, prob):
+        self.nres, self.rows, self.cols, self.vals, self.c = prob.cost_terms()
+        nx = prob.nx
+        self.nx = nx
+        W = np.asarray(prob.opts.weights, float) * SI_TO_FILE
+        band = np.asarray(prob.opts.dead_band, float) * W
+        # the deviation residuals come first, DOF by DOF, K each (cost_terms' order)
+        self.beta = np.zeros(self.nres)
+        self.beta[:6 * prob.K] = np.repeat(band, prob.K)
+        banded = self.beta > 0
+        # only residuals that a free control point moves (the others are constants)
+        moved = np.zeros(self.nres, bool)
+        moved[self.rows] = True
+        self.band_ids = np.flatnonzero(banded & moved)
+        self.has_band = bool(self.band_ids.size)
+        starts = np.searchsorted(self.rows, np.arange(self.nres))
+        pos = np.arange(self.rows.size) - starts[self.rows]
+        width = max(int(pos.max(initial=-1)) + 1, 1)
+        C = np.full((self.nres, width), -1, dtype=np.int64)
+        V = np.zeros((self.nres, width))
+        C[self.rows, pos] = self.cols
+        V[self.rows, pos] = self.vals
+        # every residual's pairs of nonzeros (i >= j) -> flat index into the band array
+        pi, pj = np.tril_indices(width)
+        ci, cj = C[:, pi], C[:, pj]
+        ok = (ci >= 0) & (cj >= 0)
+        lo, hi = np.minimum(ci, cj), np.maximum(ci, cj)
+        self.b = max(ROW_WIDTH - 1, int((hi - lo)[ok].max(initial=0)))
+        res = np.broadcast_to(np.arange(self.nres)[:, None], ci.shape)[ok]
+        idx, prod = ((hi - lo) * nx + lo)[ok], 2.0 * (V[:, pi] * V[:, pj])[ok]
+
+        def band_of(weight):
+            flat = np.bincount(idx, prod * weight[res], minlength=(self.b + 1) * nx)
+            return flat.reshape(self.b + 1, nx)
+        # the unbanded residuals' Hessian, constant; the banded ones are the QP's rows,
+        # their Hessian (Hb_band) only for the proximal term
+        self.Hb = band_of(np.where(banded, 0.0, 1.0))
+        self.Hb_band = band_of(banded.astype(float)) if banded.any() else None
+        self._plain = np.where(banded, 0.0, 1.0)
+        if self.has_band:
+            # the banded residuals as QP rows: first column and ROW_WIDTH values from it
+            Cb, Vb = C[self.band_ids], V[self.band_ids]
+            wrow = min(ROW_WIDTH, nx)
+            c0 = np.where(Cb >= 0, Cb, nx).min(axis=1)
+            self.band_c0 = np.minimum(c0, nx - wrow)
+            self.band_Ar = np.zeros((self.band_ids.size, wrow))
+            r, k = np.nonzero(Cb >= 0)
+            self.band_Ar[r, Cb[r, k] - self.band_c0[r]] = Vb[r, k]
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """A x + c (nres,), before the dead band."""
+        return self.c + np.bincount(self.rows, self.vals * x[self.cols], minlength=self.nres)
+
+    def _hinge(self, e: np.ndarray) -> np.ndarray:
+        if not self.has_band:
+            return e
+        return np.sign(e) * np.maximum(np.abs(e) - self.beta, 0.0)
+
+    def value(self, x: np.ndarray) -> float:
+        """J(x)."""
+        h = self._hinge(self.residual(x))
+        return float(h @ h)
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """dJ/dx (nx,)."""
+        h = self._hinge(self.residual(x))
+        return 2.0 * np.bincount(self.cols, self.vals * h[self.rows], minlength=self.nx)
+
+    def model(self, x: np.ndarray, prox: float = PROX_WEIGHT):
+        """The QP's model of J at ``x``: (gradient of the unbanded part (nx,), the band
+        Hb of its Hessian plus ``prox`` times the banded residuals' (a proximal term on
+        the step: the band leaves directions where nothing else bounds it), banded rows
+        or None).  The banded rows are (c0 (mb,), Ar (mb, ROW_WIDTH), lo (mb,), hi (mb,),
+        reg (mb,)) for :func:`bandqp.solve`: the step dx keeps residual r within its
+        band for free, beyond it at a cost of the distance squared (reg = 1/2)."""
+        e = self.residual(x)
+        grad = 2.0 * np.bincount(self.cols, self.vals * (e * self._plain)[self.rows],
+                                 minlength=self.nx)
+        if not self.has_band:
+            return grad, self.Hb, None
+        eb, bb = e[self.band_ids], self.beta[self.band_ids]
+        Hb = self.Hb + max(prox, PROX_WEIGHT) * self.Hb_band
+        return grad, Hb, (self.band_c0, self.band_Ar, -bb - eb, bb - eb,
+                               np.full(eb.size, 0.5))
