@@ -225,6 +225,9 @@ class _SQP:
             vn = worst_violation(self.exact, prob.evaluate_at(xn)[1])
             if vn <= max(v0, 0.0) + 1e-9 and (mn <= m0 + 1e-12 * abs(m0) or alpha < 0.02):
                 return alpha, xn, vn
+            logger.debug("line search: alpha %.3g refused (%s)", alpha,
+                         "violation %.3g > %.3g" % (vn, max(v0, 0.0)) if vn > max(v0, 0.0) + 1e-9
+                         else "merit %.9g > %.9g" % (mn, m0))
             alpha *= 0.5
         return None
 
@@ -299,7 +302,7 @@ class _SQP:
 
 def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np.ndarray,
               sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
-              step_tol: float = 1e-8) -> tuple[np.ndarray, SolverStats]:
+              step_tol: float = 1e-7) -> tuple[np.ndarray, SolverStats]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
     Each iteration linearises the selected rows (masks ``sel_k``, ``sel_j``), solves the
