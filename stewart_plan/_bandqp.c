@@ -63,35 +63,60 @@ static void band_solve(int64_t n, int64_t b, const double *L, double *x) {
   }
 }
 
-static void mult_A(int64_t m, int64_t W, const int64_t *c0, const double *Ar, const double *x,
-                   double *y) {
+/* y = A x; a row's products stop at its last nonzero (wid[r] <= W) */
+static void mult_A(int64_t m, int64_t W, const int64_t *restrict c0, const double *restrict Ar,
+                   const int64_t *restrict wid, const double *restrict x, double *restrict y) {
   for (int64_t r = 0; r < m; ++r) {
     const double *a = Ar + W * r;
     const double *xx = x + c0[r];
+    int64_t w = wid[r];
     double s = 0;
-    for (int64_t k = 0; k < W; ++k) s += a[k] * xx[k];
+    for (int64_t k = 0; k < w; ++k) s += a[k] * xx[k];
     y[r] = s;
   }
 }
 
-static void mult_At_add(int64_t m, int64_t W, const int64_t *c0, const double *Ar, const double *y,
-                        double *x) {
+static void mult_At_add(int64_t m, int64_t W, const int64_t *restrict c0, const double *restrict Ar,
+                        const int64_t *restrict wid, const double *restrict y, double *restrict x) {
   for (int64_t r = 0; r < m; ++r) {
     const double *a = Ar + W * r;
     double *xx = x + c0[r];
     double yr = y[r];
     if (yr == 0) continue;
-    for (int64_t k = 0; k < W; ++k) xx[k] += a[k] * yr;
+    int64_t w = wid[r];
+    for (int64_t k = 0; k < w; ++k) xx[k] += a[k] * yr;
   }
 }
 
-static void mult_H(int64_t n, int64_t b, const double *Hb, const double *x, double *y) {
+/* Ax = A x and x_out += A' y in one sweep over the rows (the residuals need both) */
+static void mult_A_At_add(int64_t m, int64_t W, const int64_t *restrict c0,
+                          const double *restrict Ar, const int64_t *restrict wid,
+                          const double *restrict x, double *restrict Ax,
+                          const double *restrict y, double *restrict xo) {
+  for (int64_t r = 0; r < m; ++r) {
+    const double *a = Ar + W * r;
+    const double *xx = x + c0[r];
+    double *oo = xo + c0[r];
+    int64_t w = wid[r];
+    double s = 0, yr = y[r];
+    for (int64_t k = 0; k < w; ++k) s += a[k] * xx[k];
+    Ax[r] = s;
+    if (yr != 0)
+      for (int64_t k = 0; k < w; ++k) oo[k] += a[k] * yr;
+  }
+}
+
+/* y = H x over the diagonals 1..b of H that hold a nonzero (diag[0..nd-1]; a cost
+   Hessian couples few of its band's diagonals) */
+static void mult_H(int64_t n, int64_t b, const double *restrict Hb, int64_t nd,
+                   const int64_t *restrict diag, const double *restrict x, double *restrict y) {
   int64_t ld = b + 1;
   for (int64_t i = 0; i < n; ++i) y[i] = Hb[ld * i] * x[i];
   for (int64_t j = 0; j < n; ++j) {
     const double *cj = Hb + ld * j;
     int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
-    for (int64_t d = 1; d <= m; ++d) {
+    for (int64_t k = 0; k < nd && diag[k] <= m; ++k) {
+      int64_t d = diag[k];
       y[j + d] += cj[d] * x[j];
       y[j] += cj[d] * x[j + d];
     }
@@ -149,29 +174,40 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
    at the cost rho (t_l + t_u).  The QP is then feasible whatever its linearisation, and
    for rho above the multipliers its solution is the hard QP's whenever that one is
    feasible.  t and its multiplier y = rho - z are eliminated row by row: the normal
-   matrix keeps its band, with the weight 1 / (s/z + t/y) instead of z/s. */
-/* Step of one side (lower or upper) of row r's bound: the multiplier step dz (on entry
- * dz holds its corrector term), the slack step ds and, for elastic rows, dy and dt; the
- * largest primal (ap) and dual (ad) step lengths shrink to keep every variable positive.
- * sgn is -1 for a lower and +1 for an upper bound (dz = w + sgn E A dx), so both sides
- * share this one implementation; the negation is exact, so the arithmetic is the same. */
-static inline void side_step(int64_t r, double sgn, const double *E, const double *Adx,
-                             const double *w, const double *s,
-                             const double *z, const double *y, const double *t,
-                             const double *ct, double *ds, double *dz, double *dy, double *dt,
-                             int elastic, double rho, double *ap, double *ad) {
-  double c = dz[r];
-  dz[r] = w[r] + sgn * E[r] * Adx[r];
-  ds[r] = (c - s[r] * dz[r]) / z[r];
-  if (ds[r] < 0) *ap = fmin(*ap, -s[r] / ds[r]);
-  if (dz[r] < 0) *ad = fmin(*ad, -z[r] / dz[r]);
+   matrix keeps its band, with the weight 1 / (s/z + t/y) instead of z/s.
+
+   The per-row work is written for speed: the reciprocals 1/z and 1/y are formed once per
+   iteration and serve both passes; the step-length tests divide only when a bound
+   shortens the step; the products with A stop at a row's last nonzero and are fused
+   with the row loops that use them.  A side without a bound keeps s = 1, z = t = y = 0
+   and zero steps, so the sums over the sides (mu, the predicted mu) need no branch. */
+
+/* Step of one side (lower or upper) of a row: on entry *dz holds the complementarity
+   target c; out come dz = w + sgn E a'dx, ds and, for elastic rows, dy and dt; the
+   largest primal (ap) and dual (ad) step lengths shrink to keep every variable
+   positive.  sgn is -1 for a lower and +1 for an upper bound. */
+static inline __attribute__((always_inline)) void side_step(
+    double sgn, double E, double adx, double w, double s, double z, double iz, double y,
+    double iy, double t, double ct, double *ds, double *dz, double *dy, double *dt,
+    int elastic, double rho, double *ap, double *ad) {
+  double c = *dz;
+  double dzr = w + sgn * E * adx;
+  double dsr = (c - s * dzr) * iz;
+  *dz = dzr;
+  *ds = dsr;
+  if (s + *ap * dsr < 0) { double v = -s / dsr; if (v < *ap) *ap = v; }
+  if (z + *ad * dzr < 0) { double v = -z / dzr; if (v < *ad) *ad = v; }
   if (elastic) {
-    dy[r] = -(z[r] + y[r] - rho) - dz[r];
-    dt[r] = (ct[r] - t[r] * dy[r]) / y[r];
-    if (dt[r] < 0) *ap = fmin(*ap, -t[r] / dt[r]);
-    if (dy[r] < 0) *ad = fmin(*ad, -y[r] / dy[r]);
+    double dyr = -(z + y - rho) - dzr;
+    double dtr = (ct - t * dyr) * iy;
+    *dy = dyr;
+    *dt = dtr;
+    if (t + *ap * dtr < 0) { double v = -t / dtr; if (v < *ap) *ap = v; }
+    if (y + *ad * dyr < 0) { double v = -y / dyr; if (v < *ad) *ad = v; }
   }
 }
+
+#define MAXF(acc, v) do { double v_ = (v); if (v_ > (acc)) (acc) = v_; } while (0)
 
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
@@ -180,22 +216,34 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int64_t ld = b + 1;
   int elastic = rho > 0;
   size_t mm = sizeof(double) * (m ? m : 1);
+  size_t m1 = m ? m : 1;
   double *N = malloc(sizeof(double) * ld * n);
   double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
   double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
-  double *Ax = malloc(mm), *Adx = malloc(mm);
+  double *Ax = malloc(mm);
   double *sl = malloc(mm), *su = malloc(mm), *zl = malloc(mm), *zu = malloc(mm);
-  double *dsl = malloc(mm), *dsu = malloc(mm), *dzl = malloc(mm), *dzu = malloc(mm);
-  double *tl = calloc(m ? m : 1, sizeof(double)), *tu = calloc(m ? m : 1, sizeof(double));
-  double *yl = calloc(m ? m : 1, sizeof(double)), *yu = calloc(m ? m : 1, sizeof(double));
-  double *dtl = calloc(m ? m : 1, sizeof(double)), *dtu = calloc(m ? m : 1, sizeof(double));
-  double *dyl = calloc(m ? m : 1, sizeof(double)), *dyu = calloc(m ? m : 1, sizeof(double));
-  double *ctl = calloc(m ? m : 1, sizeof(double)), *ctu = calloc(m ? m : 1, sizeof(double));
-  double *wl = malloc(mm), *wu = malloc(mm), *El = malloc(mm), *Eu = malloc(mm);
+  double *dsl = calloc(m1, sizeof(double)), *dsu = calloc(m1, sizeof(double));
+  double *dzl = calloc(m1, sizeof(double)), *dzu = calloc(m1, sizeof(double));
+  double *tl = calloc(m1, sizeof(double)), *tu = calloc(m1, sizeof(double));
+  double *yl = calloc(m1, sizeof(double)), *yu = calloc(m1, sizeof(double));
+  double *dtl = calloc(m1, sizeof(double)), *dtu = calloc(m1, sizeof(double));
+  double *dyl = calloc(m1, sizeof(double)), *dyu = calloc(m1, sizeof(double));
+  double *ctl = calloc(m1, sizeof(double)), *ctu = calloc(m1, sizeof(double));
+  double *wl = calloc(m1, sizeof(double)), *wu = calloc(m1, sizeof(double));
+  double *El = calloc(m1, sizeof(double)), *Eu = calloc(m1, sizeof(double));
+  double *izl = calloc(m1, sizeof(double)), *izu = calloc(m1, sizeof(double));
+  double *iyl = calloc(m1, sizeof(double)), *iyu = calloc(m1, sizeof(double));
+  double *rl = calloc(m1, sizeof(double)), *ru = calloc(m1, sizeof(double));
   double *w = malloc(mm), *D = malloc(mm);
-  char *hl = malloc(m ? m : 1), *hu = malloc(m ? m : 1);
-  int64_t *wid = malloc(sizeof(int64_t) * (m ? m : 1));
-  int64_t *order = malloc(sizeof(int64_t) * (m ? m : 1));
+  char *hl = malloc(m1), *hu = malloc(m1);
+  int64_t *wid = malloc(sizeof(int64_t) * m1);
+  int64_t *order = malloc(sizeof(int64_t) * m1);
+  int64_t *diag = malloc(sizeof(int64_t) * (b + 1)), nd = 0;
+  for (int64_t d = 1; d <= b; ++d) {       /* the diagonals of H that hold a nonzero */
+    int64_t any = 0;
+    for (int64_t j = 0; j + d < n && !any; ++j) any = Hb[ld * j + d] != 0;
+    if (any) diag[nd++] = d;
+  }
   {  /* rows by first column (counting sort) */
     int64_t *cnt = calloc(n + 1, sizeof(int64_t));
     for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
@@ -217,7 +265,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (int64_t i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
-  mult_A(m, W, c0, Ar, x, Ax);
+  mult_A(m, W, c0, Ar, wid, x, Ax);
   for (int64_t r = 0; r < m; ++r) {
     hl[r] = l[r] > -BIG;
     hu[r] = u[r] < BIG;
@@ -241,33 +289,59 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   }
   if (ncomp == 0) ncomp = 1;
   for (it = 0; it < max_iter; ++it) {
-    /* residuals */
-    mult_H(n, b, Hb, x, rd);
+    /* residuals: rd = Hx + q - A'(zl - zu), and Ax */
+    mult_H(n, b, Hb, nd, diag, x, rd);
     double dscale = 1 + qn;                         /* size of the terms of rd */
-    for (int64_t i = 0; i < n; ++i) dscale = fmax(dscale, fabs(rd[i]));
+    for (int64_t i = 0; i < n; ++i) MAXF(dscale, fabs(rd[i]));
     for (int64_t i = 0; i < n; ++i) rd[i] += q[i];
     for (int64_t r = 0; r < m; ++r) w[r] = zu[r] - zl[r];
     memset(tmp, 0, sizeof(double) * n);
-    mult_At_add(m, W, c0, Ar, w, tmp);
-    for (int64_t i = 0; i < n; ++i) { dscale = fmax(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
-    /* rd = Hx + q - A'(zl - zu) */
-    mult_A(m, W, c0, Ar, x, Ax);
-    double rdn = 0, rpn = 0, mu = 0;
-    int finite = 1;
-    for (int64_t i = 0; i < n; ++i) { rdn = fmax(rdn, fabs(rd[i])); finite &= isfinite(rd[i]); }
+    mult_A_At_add(m, W, c0, Ar, wid, x, Ax, w, tmp);
+    for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
+    double rdn = 0, rpn = 0, mu = 0, rdy = 0, chk = 0;
+    for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
+    /* the primal residuals, mu, and (used only if the iteration goes on) the weights
+       E = 1/(s/z + t/y) of the normal matrix and the reciprocals of z and y */
     for (int64_t r = 0; r < m; ++r) {
+      double el = 0, eu = 0;
       if (hl[r]) {
-        rpn = fmax(rpn, fabs(Ax[r] + tl[r] - sl[r] - l[r])); mu += sl[r] * zl[r] + tl[r] * yl[r];
-        if (elastic) rdn = fmax(rdn, fabs(zl[r] + yl[r] - rho) * dscale / (1 + rho));
+        double v = Ax[r] + tl[r] - sl[r] - l[r];
+        rl[r] = v; chk += v;
+        MAXF(rpn, fabs(v));
+        double iz = 1.0 / zl[r];
+        izl[r] = iz;
+        if (elastic) {
+          MAXF(rdy, fabs(zl[r] + yl[r] - rho));
+          double iy = 1.0 / yl[r];
+          iyl[r] = iy;
+          el = 1.0 / (sl[r] * iz + tl[r] * iy);
+        } else el = 1.0 / (sl[r] * iz);
       }
       if (hu[r]) {
-        rpn = fmax(rpn, fabs(Ax[r] + su[r] - tu[r] - u[r])); mu += su[r] * zu[r] + tu[r] * yu[r];
-        if (elastic) rdn = fmax(rdn, fabs(zu[r] + yu[r] - rho) * dscale / (1 + rho));
+        double v = Ax[r] + su[r] - tu[r] - u[r];
+        ru[r] = v; chk += v;
+        MAXF(rpn, fabs(v));
+        double iz = 1.0 / zu[r];
+        izu[r] = iz;
+        if (elastic) {
+          MAXF(rdy, fabs(zu[r] + yu[r] - rho));
+          double iy = 1.0 / yu[r];
+          iyu[r] = iy;
+          eu = 1.0 / (su[r] * iz + tu[r] * iy);
+        } else eu = 1.0 / (su[r] * iz);
       }
+      /* absent sides: s = 1, z = t = y = 0 add nothing */
+      mu += sl[r] * zl[r] + tl[r] * yl[r];
+      mu += su[r] * zu[r] + tu[r] * yu[r];
+      El[r] = el;
+      Eu[r] = eu;
+      D[r] = el + eu;
     }
+    if (elastic) MAXF(rdn, rdy * dscale / (1 + rho));
     mu /= ncomp;
-    /* fmax drops a NaN: test for it, or a blown-up iterate would look converged */
-    if (!finite || !isfinite(mu) || !isfinite(rpn)) { status = 3; break; }
+    /* the maxima drop a NaN: the sums test for one, or a blown-up iterate would look
+       converged */
+    if (!isfinite(chk) || !isfinite(mu) || !isfinite(rdn)) { status = 3; break; }
     if (debug) fprintf(stderr, "it %ld rd %.3e rp %.3e mu %.3e\n", it, rdn, rpn, mu);
     if (rdn <= tol * dscale && rpn <= tol && mu <= tol) { status = 0; break; }
     /* keep the best iterate: once mu is tiny the Newton systems lose their digits and
@@ -282,11 +356,6 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       memcpy(zub, zu, mm);
     }
     /* normal matrix N = H + A' D A, D = E_l + E_u */
-    for (int64_t r = 0; r < m; ++r) {
-      El[r] = hl[r] ? 1.0 / (sl[r] / zl[r] + (elastic ? tl[r] / yl[r] : 0)) : 0;
-      Eu[r] = hu[r] ? 1.0 / (su[r] / zu[r] + (elastic ? tu[r] / yu[r] : 0)) : 0;
-      D[r] = El[r] + Eu[r];
-    }
     int ok = assemble_factor(n, b, Hb, N, m, W, c0, Ar, wid, D, order) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
        digits: retry with a growing diagonal shift (a proximal term), which only
@@ -310,53 +379,58 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
          side is dz = w - E (+-a dx), w from the eliminated s, t and y */
       for (int64_t r = 0; r < m; ++r) {
-        double rl = Ax[r] + tl[r] - sl[r] - l[r], ru = Ax[r] + su[r] - tu[r] - u[r];
-        double cl = 0, cu = 0;
-        wl[r] = wu[r] = 0;
+        double cl = 0, cu = 0, wlr = 0, wur = 0;
         if (hl[r]) {
           cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
-          double e = cl / zl[r] - rl;
+          double e = cl * izl[r] - rl[r];
           if (elastic) {
-            ctl[r] = -tl[r] * yl[r] + sigma_mu - (pass ? dtl[r] * dyl[r] : 0);
-            e -= (ctl[r] + tl[r] * (zl[r] + yl[r] - rho)) / yl[r];
+            double ct = -tl[r] * yl[r] + sigma_mu - (pass ? dtl[r] * dyl[r] : 0);
+            ctl[r] = ct;
+            e -= (ct + tl[r] * (zl[r] + yl[r] - rho)) * iyl[r];
           }
-          wl[r] = El[r] * e;
+          wlr = El[r] * e;
         }
         if (hu[r]) {
           cu = -su[r] * zu[r] + sigma_mu - (pass ? dsu[r] * dzu[r] : 0);
-          double e = cu / zu[r] + ru;
+          double e = cu * izu[r] + ru[r];
           if (elastic) {
-            ctu[r] = -tu[r] * yu[r] + sigma_mu - (pass ? dtu[r] * dyu[r] : 0);
-            e -= (ctu[r] + tu[r] * (zu[r] + yu[r] - rho)) / yu[r];
+            double ct = -tu[r] * yu[r] + sigma_mu - (pass ? dtu[r] * dyu[r] : 0);
+            ctu[r] = ct;
+            e -= (ct + tu[r] * (zu[r] + yu[r] - rho)) * iyu[r];
           }
-          wu[r] = Eu[r] * e;
+          wur = Eu[r] * e;
         }
-        w[r] = wl[r] - wu[r];
+        wl[r] = wlr;
+        wu[r] = wur;
+        w[r] = wlr - wur;
         dzl[r] = cl;   /* keep the targets */
         dzu[r] = cu;
       }
       for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
-      mult_At_add(m, W, c0, Ar, w, rhs);
+      mult_At_add(m, W, c0, Ar, wid, w, rhs);
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
-      mult_A(m, W, c0, Ar, dx, Adx);
       double ap = 1.0, ad = 1.0;
-      for (int64_t r = 0; r < m; ++r) {
-        if (hl[r]) side_step(r, -1.0, El, Adx, wl, sl, zl, yl, tl, ctl, dsl, dzl, dyl, dtl,
-                             elastic, rho, &ap, &ad);
-        else { dsl[r] = 0; dzl[r] = 0; }
-        if (hu[r]) side_step(r, 1.0, Eu, Adx, wu, su, zu, yu, tu, ctu, dsu, dzu, dyu, dtu,
-                             elastic, rho, &ap, &ad);
-        else { dsu[r] = 0; dzu[r] = 0; }
+      for (int64_t r = 0; r < m; ++r) {   /* a'dx and the steps of the row's sides */
+        const double *a = Ar + W * r;
+        const double *xx = dx + c0[r];
+        int64_t wr = wid[r];
+        double adx = 0;
+        for (int64_t k = 0; k < wr; ++k) adx += a[k] * xx[k];
+        if (hl[r]) side_step(-1.0, El[r], adx, wl[r], sl[r], zl[r], izl[r], yl[r], iyl[r],
+                             tl[r], ctl[r], dsl + r, dzl + r, dyl + r, dtl + r, elastic, rho,
+                             &ap, &ad);
+        if (hu[r]) side_step(1.0, Eu[r], adx, wu[r], su[r], zu[r], izu[r], yu[r], iyu[r],
+                             tu[r], ctu[r], dsu + r, dzu + r, dyu + r, dtu + r, elastic, rho,
+                             &ap, &ad);
       }
       if (pass == 0) {
         double a = fmin(ap, ad), mua = 0;
-        for (int64_t r = 0; r < m; ++r) {
-          if (hl[r]) mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r])
-                            + (tl[r] + a * dtl[r]) * (yl[r] + a * dyl[r]);
-          if (hu[r]) mua += (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r])
-                            + (tu[r] + a * dtu[r]) * (yu[r] + a * dyu[r]);
-        }
+        for (int64_t r = 0; r < m; ++r)   /* absent sides add 0 */
+          mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r])
+                 + (tl[r] + a * dtl[r]) * (yl[r] + a * dyl[r])
+                 + (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r])
+                 + (tu[r] + a * dtu[r]) * (yu[r] + a * dyu[r]);
         mua /= ncomp;
         double sg = mua / mu;
         sigma_mu = fmax(sg * sg * sg * mu, 0.1 * tol);
@@ -364,9 +438,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       }
       double a = fmin(1.0, 0.995 * fmin(ap, ad));
       for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
-      for (int64_t r = 0; r < m; ++r) {
-        if (hl[r]) { sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; tl[r] += a * dtl[r]; yl[r] += a * dyl[r]; }
-        if (hu[r]) { su[r] += a * dsu[r]; zu[r] += a * dzu[r]; tu[r] += a * dtu[r]; yu[r] += a * dyu[r]; }
+      for (int64_t r = 0; r < m; ++r) {   /* absent sides have zero steps */
+        sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; tl[r] += a * dtl[r]; yl[r] += a * dyl[r];
+        su[r] += a * dsu[r]; zu[r] += a * dzu[r]; tu[r] += a * dtu[r]; yu[r] += a * dyu[r];
       }
     }
   }
@@ -380,7 +454,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     if (!isfinite(x[i])) status = 3;
   if (viol_out) {  /* how far the (linearised) rows give way at the end */
     double v = 0;
-    mult_A(m, W, c0, Ar, x, Ax);
+    mult_A(m, W, c0, Ar, wid, x, Ax);
     for (int64_t r = 0; r < m; ++r) {
       if (hl[r]) v = fmax(v, l[r] - Ax[r]);
       if (hu[r]) v = fmax(v, Ax[r] - u[r]);
@@ -390,10 +464,11 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   if (zl_out) memcpy(zl_out, zl, mm);
   if (zu_out) memcpy(zu_out, zu, mm);
   *iters_out = it;
-  free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax); free(Adx);
+  free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax);
   free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
   free(tl); free(tu); free(yl); free(yu); free(dtl); free(dtu); free(dyl); free(dyu);
   free(ctl); free(ctu); free(wl); free(wu); free(El); free(Eu);
+  free(izl); free(izu); free(iyl); free(iyu); free(rl); free(ru); free(diag);
   free(w); free(D); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
   return status;
 }
