@@ -20,6 +20,24 @@
 
 #define BIG 1e19
 
+/* two doubles in one vector register (GCC/Clang vector extensions: SSE2 on x86-64, NEON
+   on arm64); aligned(8) lets it load from any double */
+typedef double v2d __attribute__((vector_size(16), aligned(8)));
+
+/* a'b over n terms in four interleaved partial sums: a dot product summed in order is
+   bound by the latency of its additions */
+static inline double dot(const double *restrict a, const double *restrict b, int64_t n) {
+  v2d s0 = {0, 0}, s1 = {0, 0};
+  int64_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    s0 += *(const v2d *)(a + k) * *(const v2d *)(b + k);
+    s1 += *(const v2d *)(a + k + 2) * *(const v2d *)(b + k + 2);
+  }
+  double s = (s0[0] + s1[0]) + (s0[1] + s1[1]);
+  for (; k < n; ++k) s += a[k] * b[k];
+  return s;
+}
+
 static int factor_column(int64_t n, int64_t b, double *L, int64_t j) {
   /* one column of the in-place lower band Cholesky, L[d + (b+1) j] = N[j+d][j]:
      scale column j and update the columns j+1 .. j+b it reaches */
@@ -30,7 +48,8 @@ static int factor_column(int64_t n, int64_t b, double *L, int64_t j) {
   d = sqrt(d);
   cj[0] = d;
   int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
-  for (int64_t i = 1; i <= m; ++i) cj[i] /= d;
+  double id = 1.0 / d;
+  for (int64_t i = 1; i <= m; ++i) cj[i] *= id;
   for (int64_t k = 1; k <= m; ++k) {
     double *ck = L + ld * (j + k);
     double f = cj[k];
@@ -57,9 +76,7 @@ static void band_solve(int64_t n, int64_t b, const double *L, double *x) {
   for (int64_t j = n - 1; j >= 0; --j) {     /* L' x = y */
     const double *cj = L + ld * j;
     int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
-    double s = x[j];
-    for (int64_t i = 1; i <= m; ++i) s -= cj[i] * x[j + i];
-    x[j] = s / cj[0];
+    x[j] = (x[j] - dot(cj + 1, x + j + 1, m)) / cj[0];
   }
 }
 
@@ -69,10 +86,7 @@ static void mult_A(int64_t m, int64_t W, const int64_t *restrict c0, const doubl
   for (int64_t r = 0; r < m; ++r) {
     const double *a = Ar + W * r;
     const double *xx = x + c0[r];
-    int64_t w = wid[r];
-    double s = 0;
-    for (int64_t k = 0; k < w; ++k) s += a[k] * xx[k];
-    y[r] = s;
+    y[r] = dot(a, xx, wid[r]);
   }
 }
 
@@ -98,9 +112,8 @@ static void mult_A_At_add(int64_t m, int64_t W, const int64_t *restrict c0,
     const double *xx = x + c0[r];
     double *oo = xo + c0[r];
     int64_t w = wid[r];
-    double s = 0, yr = y[r];
-    for (int64_t k = 0; k < w; ++k) s += a[k] * xx[k];
-    Ax[r] = s;
+    double yr = y[r];
+    Ax[r] = dot(a, xx, w);
     if (yr != 0)
       for (int64_t k = 0; k < w; ++k) oo[k] += a[k] * yr;
   }
@@ -138,29 +151,61 @@ static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t 
   }
 }
 
+#ifndef TILE
+#define TILE 8
+#endif
+
+/* N[columns j ..] += A_g' D_g A_g for a group of k rows that all start at column j
+   (wg: the widest of them).  The rows come from Ap, the rows in ``order`` with stride
+   WP >= W + TILE - 1, zero padded.  The sums over the group run in a tile of TILE
+   accumulators held in registers, and each entry of N is loaded and stored once per
+   group instead of once per row: the rank-1 updates of single rows were bound by those
+   loads and stores.  The lanes of a tile past the column's end are computed (from the
+   zero padding) but not stored. */
+#define NV (TILE / 2)
+
+static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int64_t k,
+                      const double *restrict Ap, int64_t WP, const double *restrict Dg) {
+  for (int64_t jj = 0; jj < wg; ++jj) {
+    double *col = N + ld * (j + jj);
+    int64_t len = wg - jj;
+    for (int64_t i0 = 0; i0 < len; i0 += TILE) {
+      v2d acc[NV];
+      for (int t = 0; t < NV; ++t) acc[t] = (v2d){0, 0};
+      const double *a = Ap + jj;
+      for (int64_t r = 0; r < k; ++r, a += WP) {
+        double f = a[0] * Dg[r];
+        v2d f2 = {f, f};
+        const v2d *ai = (const v2d *)(a + i0);
+        for (int t = 0; t < NV; ++t) acc[t] += ai[t] * f2;
+      }
+      double out[TILE];
+      memcpy(out, acc, sizeof out);
+      int64_t tl = len - i0 < TILE ? len - i0 : TILE;
+      for (int64_t t = 0; t < tl; ++t) col[i0 + t] += out[t];
+    }
+  }
+}
+
 /* N = H + A'DA and its band Cholesky in one sweep over the columns: before column j is
    factored, the columns it updates are initialised from H and the rows that start at
    column j are added (rows only touch columns >= their start, which are not factored
    yet, and the sums commute).  One pass over N and A instead of three keeps the work
-   in cache for long horizons.  ``order`` lists the rows by first column. */
-static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t m, int64_t W,
-                           const int64_t *c0, const double *Ar, const int64_t *wid,
-                           const double *D, const int64_t *order) {
-  int64_t ld = b + 1, init = 0, p = 0;
+   in cache for long horizons.  ``order`` lists the rows by first column and width, Ap
+   holds them in that order (see add_group); group g (the rows of one first column gcol[g]
+   and one width gw[g]) is order[gstart[g] .. gstart[g+1]-1]; Dg is scratch of m. */
+static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t ng,
+                           const int64_t *gstart, const int64_t *gcol, const int64_t *gw,
+                           const double *Ap, int64_t WP, const double *D,
+                           const int64_t *order, double *Dg) {
+  int64_t ld = b + 1, init = 0, g = 0;
   for (int64_t j = 0; j < n; ++j) {
     int64_t need = j + b < n ? j + b : n - 1;
     for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
-    for (; p < m && c0[order[p]] == j; ++p) {
-      int64_t r = order[p];
-      double dr = D[r];
-      if (dr == 0) continue;
-      const double *a = Ar + W * r;
-      int64_t w = wid[r];
-      for (int64_t jj = 0; jj < w; ++jj) {
-        double aj = a[jj] * dr;
-        double *col = N + ld * (j + jj);
-        for (int64_t i = jj; i < w; ++i) col[i - jj] += a[i] * aj;
-      }
+    for (; g < ng && gcol[g] == j; ++g) {
+      int64_t p0 = gstart[g], k = gstart[g + 1] - p0;
+      for (int64_t p = 0; p < k; ++p) Dg[p] = D[order[p0 + p]];
+      add_group(N, ld, j, gw[g], k, Ap + WP * p0, WP, Dg);
     }
     if (factor_column(n, b, N, j)) return -1;
   }
@@ -244,18 +289,33 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     for (int64_t j = 0; j + d < n && !any; ++j) any = Hb[ld * j + d] != 0;
     if (any) diag[nd++] = d;
   }
-  {  /* rows by first column (counting sort) */
-    int64_t *cnt = calloc(n + 1, sizeof(int64_t));
-    for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
-    for (int64_t i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
-    for (int64_t r = 0; r < m; ++r) order[cnt[c0[r]]++] = r;
-    free(cnt);
-  }
   for (int64_t r = 0; r < m; ++r) {      /* row width up to its last nonzero */
     int64_t w = W;
     while (w > 0 && Ar[W * r + w - 1] == 0) --w;
     wid[r] = w;
   }
+  int64_t ng = 0, *gstart = malloc(sizeof(int64_t) * (m1 + 1));
+  int64_t *gcol = malloc(sizeof(int64_t) * m1), *gw = malloc(sizeof(int64_t) * m1);
+  {  /* rows by first column and width (counting sort), and their groups */
+    int64_t nk = n * (W + 1);
+    int64_t *cnt = calloc(nk + 1, sizeof(int64_t));
+    for (int64_t r = 0; r < m; ++r) cnt[c0[r] * (W + 1) + wid[r] + 1]++;
+    for (int64_t i = 0; i < nk; ++i) cnt[i + 1] += cnt[i];
+    for (int64_t r = 0; r < m; ++r) order[cnt[c0[r] * (W + 1) + wid[r]]++] = r;
+    free(cnt);
+    for (int64_t p = 0; p < m; ++p) {
+      int64_t r = order[p];
+      if (wid[r] == 0) continue;            /* an empty row adds nothing */
+      if (!(ng > 0 && gcol[ng - 1] == c0[r] && gw[ng - 1] == wid[r] && gstart[ng] == p)) {
+        gstart[ng] = p; gcol[ng] = c0[r]; gw[ng] = wid[r]; ++ng;
+      }
+      gstart[ng] = p + 1;           /* the end of the last group */
+    }
+  }
+  /* the rows in order of their first column, zero padded for add_group's tiles */
+  int64_t WP = W + TILE;
+  double *Ap = calloc((size_t)WP * m1, sizeof(double)), *Dg = malloc(mm);
+  for (int64_t p = 0; p < m; ++p) memcpy(Ap + WP * p, Ar + W * order[p], sizeof(double) * W);
   int status = 1;
   int64_t it = 0, ncomp = 0;
   double best = INFINITY;
@@ -272,19 +332,23 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     /* warm start (multipliers of a similar QP, e.g. the previous SQP step): a much
        smaller push into the interior */
     double push = warm ? 1e-4 : 1e-2;
-    if (elastic) {
-      /* a row beyond its bound starts given way by that much */
-      tl[r] = hl[r] ? fmax(l[r] - Ax[r], 0) + push : 0;
-      tu[r] = hu[r] ? fmax(Ax[r] - u[r], 0) + push : 0;
-    }
-    sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - l[r], push) : 1.0;
-    su[r] = hu[r] ? fmax(u[r] - Ax[r] + tu[r], push) : 1.0;
     zl[r] = hl[r] ? (warm ? fmax(zl_out[r], push) : 1.0) : 0.0;
     zu[r] = hu[r] ? (warm ? fmax(zu_out[r], push) : 1.0) : 0.0;
     if (elastic) {
       if (hl[r]) { zl[r] = fmin(zl[r], 0.5 * rho); yl[r] = rho - zl[r]; }
       if (hu[r]) { zu[r] = fmin(zu[r], 0.5 * rho); yu[r] = rho - zu[r]; }
+      /* the elastic variable of a side within its bound starts at push z/y, which puts
+         its complementarity t y at push z, as for a side pushed push into the interior
+         (t = push gave t y = push rho: a start far off the central path, whose first
+         steps were a few 1e-4 long).  With multipliers of a similar QP the start is
+         then close enough that a warm start pays. */
+      double tp_l = hl[r] ? push * zl[r] / yl[r] : 0, tp_u = hu[r] ? push * zu[r] / yu[r] : 0;
+      /* a row beyond its bound starts given way by that much more */
+      tl[r] = hl[r] ? fmax(l[r] - Ax[r], 0) + tp_l : 0;
+      tu[r] = hu[r] ? fmax(Ax[r] - u[r], 0) + tp_u : 0;
     }
+    sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - l[r], push) : 1.0;
+    su[r] = hu[r] ? fmax(u[r] - Ax[r] + tu[r], push) : 1.0;
     ncomp += (hl[r] + hu[r]) * (elastic ? 2 : 1);
   }
   if (ncomp == 0) ncomp = 1;
@@ -356,7 +420,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       memcpy(zub, zu, mm);
     }
     /* normal matrix N = H + A' D A, D = E_l + E_u */
-    int ok = assemble_factor(n, b, Hb, N, m, W, c0, Ar, wid, D, order) == 0;
+    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gcol, gw, Ap, WP, D, order, Dg) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
        digits: retry with a growing diagonal shift (a proximal term), which only
        slows the step down. */
@@ -414,9 +478,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       for (int64_t r = 0; r < m; ++r) {   /* a'dx and the steps of the row's sides */
         const double *a = Ar + W * r;
         const double *xx = dx + c0[r];
-        int64_t wr = wid[r];
-        double adx = 0;
-        for (int64_t k = 0; k < wr; ++k) adx += a[k] * xx[k];
+        double adx = dot(a, xx, wid[r]);
         if (hl[r]) side_step(-1.0, El[r], adx, wl[r], sl[r], zl[r], izl[r], yl[r], iyl[r],
                              tl[r], ctl[r], dsl + r, dzl + r, dyl + r, dtl + r, elastic, rho,
                              &ap, &ad);
@@ -437,6 +499,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         continue;
       }
       double a = fmin(1.0, 0.995 * fmin(ap, ad));
+      if (debug) fprintf(stderr, "  ap %.3e ad %.3e sigma_mu %.3e\n", ap, ad, sigma_mu);
       for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
       for (int64_t r = 0; r < m; ++r) {   /* absent sides have zero steps */
         sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; tl[r] += a * dtl[r]; yl[r] += a * dyl[r];
@@ -469,6 +532,6 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   free(tl); free(tu); free(yl); free(yu); free(dtl); free(dtu); free(dyl); free(dyu);
   free(ctl); free(ctu); free(wl); free(wu); free(El); free(Eu);
   free(izl); free(izu); free(iyl); free(iyu); free(rl); free(ru); free(diag);
-  free(w); free(D); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
+  free(w); free(D); free(Ap); free(Dg); free(gstart); free(gcol); free(gw); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
   return status;
 }
