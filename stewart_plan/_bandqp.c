@@ -38,29 +38,69 @@ static inline double dot(const double *restrict a, const double *restrict b, int
   return s;
 }
 
-static int factor_column(int64_t n, int64_t b, double *L, int64_t j) {
-  /* one column of the in-place lower band Cholesky, L[d + (b+1) j] = N[j+d][j]:
-     scale column j and update the columns j+1 .. j+b it reaches */
-  int64_t ld = b + 1;
-  double *cj = L + ld * j;
-  double d = cj[0];
-  if (!(d > 0)) return -1;
-  d = sqrt(d);
-  cj[0] = d;
-  int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
-  double id = 1.0 / d;
-  for (int64_t i = 1; i <= m; ++i) cj[i] *= id;
-  for (int64_t k = 1; k <= m; ++k) {
-    double *ck = L + ld * (j + k);
-    double f = cj[k];
-    for (int64_t i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
+#define NB 4   /* the columns of a block of the band Cholesky */
+
+/* Columns j .. j+nb-1 of the in-place lower band Cholesky, as one block: the block's
+   columns are factored with the updates among themselves, then the columns they reach
+   beyond the block get their rank-nb update in one sweep (each entry loaded and stored
+   once for nb multiply-adds: column by column, the rank-1 updates were bound by those
+   loads and stores). */
+static int factor_block(int64_t n, int64_t b, double *restrict L, int64_t j, int64_t nb) {
+  int64_t ld = b + 1, je = j + nb;
+  for (int64_t jj = j; jj < je; ++jj) {
+    double *cj = L + ld * jj;
+    double d = cj[0];
+    if (!(d > 0)) return -1;
+    d = sqrt(d);
+    cj[0] = d;
+    double id = 1.0 / d;
+    int64_t m = (n - 1 - jj < b) ? n - 1 - jj : b;
+    for (int64_t i = 1; i <= m; ++i) cj[i] *= id;
+    for (int64_t k = 1; k <= m && jj + k < je; ++k) {
+      double *ck = L + ld * (jj + k);
+      double f = cj[k];
+      for (int64_t i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
+    }
+  }
+  int64_t cend = je - 1 + b < n - 1 ? je - 1 + b : n - 1;
+  for (int64_t c = je; c <= cend; ++c) {
+    double *cc = L + ld * c;
+    int64_t mc = (n - 1 - c < b) ? n - 1 - c : b;
+    if (nb == NB && c - j <= b) {           /* every column of the block reaches c */
+      const double *v[NB];
+      double f[NB];
+      for (int p = 0; p < NB; ++p) { v[p] = L + ld * (j + p) + (c - j - p); f[p] = v[p][0]; }
+      int64_t dm = b - (c - j) < mc ? b - (c - j) : mc;
+      for (int64_t d = 0; d <= dm; ++d) {
+        double s = 0;
+        for (int p = 0; p < NB; ++p) s += f[p] * v[p][d];
+        cc[d] -= s;
+      }
+      /* the later columns of the block reach a few rows further */
+      for (int p = 1; p < NB; ++p) {
+        int64_t d = dm + p;
+        if (d > mc) break;
+        double s = 0;
+        for (int q = p; q < NB; ++q) s += f[q] * v[q][d];
+        cc[d] -= s;
+      }
+    } else {
+      for (int64_t jj = j; jj < je; ++jj) {
+        int64_t o = c - jj;
+        if (o > b) continue;
+        const double *v = L + ld * jj + o;
+        double f = v[0];
+        int64_t dm = b - o < mc ? b - o : mc;
+        for (int64_t d = 0; d <= dm; ++d) cc[d] -= f * v[d];
+      }
+    }
   }
   return 0;
 }
 
 static int band_chol(int64_t n, int64_t b, double *L) {
-  for (int64_t j = 0; j < n; ++j)
-    if (factor_column(n, b, L, j)) return -1;
+  for (int64_t j = 0; j < n; j += NB)
+    if (factor_block(n, b, L, j, n - j < NB ? n - j : NB)) return -1;
   return 0;
 }
 
@@ -87,18 +127,6 @@ static void mult_A(int64_t m, int64_t W, const int64_t *restrict c0, const doubl
     const double *a = Ar + W * r;
     const double *xx = x + c0[r];
     y[r] = dot(a, xx, wid[r]);
-  }
-}
-
-static void mult_At_add(int64_t m, int64_t W, const int64_t *restrict c0, const double *restrict Ar,
-                        const int64_t *restrict wid, const double *restrict y, double *restrict x) {
-  for (int64_t r = 0; r < m; ++r) {
-    const double *a = Ar + W * r;
-    double *xx = x + c0[r];
-    double yr = y[r];
-    if (yr == 0) continue;
-    int64_t w = wid[r];
-    for (int64_t k = 0; k < w; ++k) xx[k] += a[k] * yr;
   }
 }
 
@@ -151,46 +179,55 @@ static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t 
   }
 }
 
-#ifndef TILE
-#define TILE 8
-#endif
+#define TILE 8   /* the lanes of add_group's tiles */
 
 /* N[columns j ..] += A_g' D_g A_g for a group of k rows that all start at column j
-   (wg: the widest of them).  The rows come from Ap, the rows in ``order`` with stride
+   and end at column j + wg - 1.  The rows come from Ap, the rows in ``order`` with stride
    WP >= W + TILE - 1, zero padded.  The sums over the group run in a tile of TILE
    accumulators held in registers, and each entry of N is loaded and stored once per
    group instead of once per row: the rank-1 updates of single rows were bound by those
    loads and stores.  The lanes of a tile past the column's end are computed (from the
-   zero padding) but not stored. */
-#define NV (TILE / 2)
+   zero padding) but not stored; a column's last tile is only as wide as it needs. */
+
+/* the sums of one tile of 2 NV lanes over the group's rows (NV a constant: the loops
+   unroll and the accumulators stay in registers) */
+static inline __attribute__((always_inline)) void group_tile(
+    double *restrict out, int NV, int64_t k, const double *restrict a, int64_t WP,
+    int64_t i0, const double *restrict Dg) {
+  v2d acc[4] = {{0, 0}, {0, 0}, {0, 0}, {0, 0}};
+  for (int64_t r = 0; r < k; ++r, a += WP) {
+    double f = a[0] * Dg[r];
+    v2d f2 = {f, f};
+    const v2d *ai = (const v2d *)(a + i0);
+    for (int t = 0; t < NV; ++t) acc[t] += ai[t] * f2;
+  }
+  memcpy(out, acc, sizeof(double) * 2 * NV);
+}
 
 static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int64_t k,
                       const double *restrict Ap, int64_t WP, const double *restrict Dg) {
   for (int64_t jj = 0; jj < wg; ++jj) {
     double *col = N + ld * (j + jj);
     int64_t len = wg - jj;
-    for (int64_t i0 = 0; i0 < len; i0 += TILE) {
-      v2d acc[NV];
-      for (int t = 0; t < NV; ++t) acc[t] = (v2d){0, 0};
-      const double *a = Ap + jj;
-      for (int64_t r = 0; r < k; ++r, a += WP) {
-        double f = a[0] * Dg[r];
-        v2d f2 = {f, f};
-        const v2d *ai = (const v2d *)(a + i0);
-        for (int t = 0; t < NV; ++t) acc[t] += ai[t] * f2;
+    for (int64_t i0 = 0; i0 < len; i0 += 8) {
+      double out[8];
+      int64_t tl = len - i0 < 8 ? len - i0 : 8;
+      /* the last tile of a column only as wide as it needs (in pairs of lanes) */
+      switch ((tl + 1) / 2) {
+        case 4: group_tile(out, 4, k, Ap + jj, WP, i0, Dg); break;
+        case 3: group_tile(out, 3, k, Ap + jj, WP, i0, Dg); break;
+        case 2: group_tile(out, 2, k, Ap + jj, WP, i0, Dg); break;
+        default: group_tile(out, 1, k, Ap + jj, WP, i0, Dg); break;
       }
-      double out[TILE];
-      memcpy(out, acc, sizeof out);
-      int64_t tl = len - i0 < TILE ? len - i0 : TILE;
       for (int64_t t = 0; t < tl; ++t) col[i0 + t] += out[t];
     }
   }
 }
 
-/* N = H + A'DA and its band Cholesky in one sweep over the columns: before column j is
-   factored, the columns it updates are initialised from H and the rows that start at
-   column j are added (rows only touch columns >= their start, which are not factored
-   yet, and the sums commute).  One pass over N and A instead of three keeps the work
+/* N = H + A'DA and its band Cholesky in one sweep over the columns: before the block of
+   columns j .. j+NB-1 is factored, the columns it updates are initialised from H and the
+   rows that start in the block are added (rows only touch columns >= their start, which
+   are not factored yet, and the sums commute).  One pass over N and A instead of three keeps the work
    in cache for long horizons.  ``order`` lists the rows by first column and width, Ap
    holds them in that order (see add_group); group g (the rows of one first column gcol[g]
    and one width gw[g]) is order[gstart[g] .. gstart[g+1]-1]; Dg is scratch of m. */
@@ -199,15 +236,16 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
                            const double *Ap, int64_t WP, const double *D,
                            const int64_t *order, double *Dg) {
   int64_t ld = b + 1, init = 0, g = 0;
-  for (int64_t j = 0; j < n; ++j) {
-    int64_t need = j + b < n ? j + b : n - 1;
+  for (int64_t j = 0; j < n; j += NB) {
+    int64_t nb = n - j < NB ? n - j : NB, je = j + nb;
+    int64_t need = je - 1 + b < n ? je - 1 + b : n - 1;
     for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
-    for (; g < ng && gcol[g] == j; ++g) {
+    for (; g < ng && gcol[g] < je; ++g) {
       int64_t p0 = gstart[g], k = gstart[g + 1] - p0;
       for (int64_t p = 0; p < k; ++p) Dg[p] = D[order[p0 + p]];
-      add_group(N, ld, j, gw[g], k, Ap + WP * p0, WP, Dg);
+      add_group(N, ld, gcol[g], gw[g], k, Ap + WP * p0, WP, Dg);
     }
-    if (factor_column(n, b, N, j)) return -1;
+    if (factor_block(n, b, N, j, nb)) return -1;
   }
   return 0;
 }
@@ -442,7 +480,8 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     for (int pass = 0; pass < 2; ++pass) {
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
          side is dz = w - E (+-a dx), w from the eliminated s, t and y */
-      for (int64_t r = 0; r < m; ++r) {
+      for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
+      for (int64_t r = 0; r < m; ++r) {   /* ... and rhs = -rd + A'w in the same sweep */
         double cl = 0, cu = 0, wlr = 0, wur = 0;
         if (hl[r]) {
           cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
@@ -466,12 +505,15 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         }
         wl[r] = wlr;
         wu[r] = wur;
-        w[r] = wlr - wur;
         dzl[r] = cl;   /* keep the targets */
         dzu[r] = cu;
+        double wr = wlr - wur;
+        if (wr != 0) {
+          const double *a = Ar + W * r;
+          double *xx = rhs + c0[r];
+          for (int64_t k = 0, wk = wid[r]; k < wk; ++k) xx[k] += a[k] * wr;
+        }
       }
-      for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
-      mult_At_add(m, W, c0, Ar, wid, w, rhs);
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
       double ap = 1.0, ad = 1.0;

@@ -129,7 +129,7 @@ def test_warm_start_reaches_the_same_solution_sooner():
     the solver close to the solution: the same x in fewer iterations."""
     rng = np.random.default_rng(3)
     H, Hb, q, c0, Ar, A, lo, hi = grouped_qp(rng)
-    kw = dict(tol=1e-10, elastic=1e3)
+    kw = dict(tol=1e-12, elastic=1e3)
     x1, zl1, zu1, st1, it1 = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size), **kw)
     q2 = q + 1e-6 * rng.normal(size=q.size)
     xc, *_, stc, itc = bandqp.solve(Hb, q2, c0, Ar, lo, hi, np.zeros(q.size), **kw)
