@@ -163,3 +163,35 @@ def test_deterministic():
     for a, b in zip(r1[:3], r2[:3]):
         assert np.array_equal(a, b)
     assert r1[3:] == r2[3:]
+
+
+def test_singular_normal_matrix_takes_the_shifted_retry():
+    """Columns that neither H nor any row touch make the normal matrix singular: the
+    factorisation fails and is retried with a small diagonal shift (the block Cholesky
+    of the retry path), which leaves those unknowns at 0 and solves the rest."""
+    rng = np.random.default_rng(8)
+    H, Hb, q, c0, Ar, A, lo, hi = grouped_qp(rng)
+    free = np.setdiff1d(np.arange(q.size), np.flatnonzero(np.abs(A).sum(0)))[:5]
+    assert free.size >= 2
+    H, Hb, q = H.copy(), Hb.copy(), q.copy()
+    H[free, :] = 0
+    H[:, free] = 0
+    for d in range(Hb.shape[0]):
+        Hb[d, free] = 0                        # H[free + d, free]
+        Hb[d, free[free >= d] - d] = 0          # H[free, free - d]
+    q[free] = 0
+    x, zl, zu, status, it = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size))
+    assert status == "Solve_Succeeded"
+    keep = np.setdiff1d(np.arange(q.size), free)
+    xr = qpoases(H[np.ix_(keep, keep)], q[keep], A[:, keep], lo, hi)
+    # the shifted steps stop short of tight tolerances (as before the block Cholesky)
+    np.testing.assert_allclose(x[keep], xr, atol=1e-5)
+    np.testing.assert_array_equal(x[free], 0.0)
+
+
+def test_indefinite_hessian_fails_the_factorisation():
+    rng = np.random.default_rng(9)
+    H, Hb, q, c0, Ar, A, lo, hi = grouped_qp(rng)
+    Hb = Hb.copy()
+    Hb[0, 10] = -50.0                      # a negative curvature no shift repairs
+    assert bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size))[3] == "Factorization_Failed"
