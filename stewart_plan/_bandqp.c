@@ -334,13 +334,18 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   }
   int64_t ng = 0, *gstart = malloc(sizeof(int64_t) * (m1 + 1));
   int64_t *gcol = malloc(sizeof(int64_t) * m1), *gw = malloc(sizeof(int64_t) * m1);
-  {  /* rows by first column and width (counting sort), and their groups */
-    int64_t nk = n * (W + 1);
-    int64_t *cnt = calloc(nk + 1, sizeof(int64_t));
-    for (int64_t r = 0; r < m; ++r) cnt[c0[r] * (W + 1) + wid[r] + 1]++;
-    for (int64_t i = 0; i < nk; ++i) cnt[i + 1] += cnt[i];
-    for (int64_t r = 0; r < m; ++r) order[cnt[c0[r] * (W + 1) + wid[r]]++] = r;
+  {  /* rows by first column and width (two stable counting sorts), and their groups */
+    int64_t nc = (n > W ? n : W) + 2;
+    int64_t *cnt = calloc(nc, sizeof(int64_t)), *byw = malloc(sizeof(int64_t) * m1);
+    for (int64_t r = 0; r < m; ++r) cnt[wid[r] + 1]++;
+    for (int64_t i = 0; i <= W; ++i) cnt[i + 1] += cnt[i];
+    for (int64_t r = 0; r < m; ++r) byw[cnt[wid[r]]++] = r;
+    memset(cnt, 0, sizeof(int64_t) * nc);
+    for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
+    for (int64_t i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
+    for (int64_t p = 0; p < m; ++p) order[cnt[c0[byw[p]]]++] = byw[p];
     free(cnt);
+    free(byw);
     for (int64_t p = 0; p < m; ++p) {
       int64_t r = order[p];
       if (wid[r] == 0) continue;            /* an empty row adds nothing */
