@@ -20,28 +20,87 @@
 
 #define BIG 1e19
 
-static int factor_column(int64_t n, int64_t b, double *L, int64_t j) {
-  /* one column of the in-place lower band Cholesky, L[d + (b+1) j] = N[j+d][j]:
-     scale column j and update the columns j+1 .. j+b it reaches */
-  int64_t ld = b + 1;
-  double *cj = L + ld * j;
-  double d = cj[0];
-  if (!(d > 0)) return -1;
-  d = sqrt(d);
-  cj[0] = d;
-  int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
-  for (int64_t i = 1; i <= m; ++i) cj[i] /= d;
-  for (int64_t k = 1; k <= m; ++k) {
-    double *ck = L + ld * (j + k);
-    double f = cj[k];
-    for (int64_t i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
+/* two doubles in one vector register (GCC/Clang vector extensions: SSE2 on x86-64, NEON
+   on arm64); aligned(8) lets it load from any double */
+typedef double v2d __attribute__((vector_size(16), aligned(8)));
+
+/* a'b over n terms in four interleaved partial sums: a dot product summed in order is
+   bound by the latency of its additions */
+static inline double dot(const double *restrict a, const double *restrict b, int64_t n) {
+  v2d s0 = {0, 0}, s1 = {0, 0};
+  int64_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    s0 += *(const v2d *)(a + k) * *(const v2d *)(b + k);
+    s1 += *(const v2d *)(a + k + 2) * *(const v2d *)(b + k + 2);
+  }
+  double s = (s0[0] + s1[0]) + (s0[1] + s1[1]);
+  for (; k < n; ++k) s += a[k] * b[k];
+  return s;
+}
+
+#define NB 4   /* the columns of a block of the band Cholesky */
+
+/* Columns j .. j+nb-1 of the in-place lower band Cholesky, as one block: the block's
+   columns are factored with the updates among themselves, then the columns they reach
+   beyond the block get their rank-nb update in one sweep (each entry loaded and stored
+   once for nb multiply-adds: column by column, the rank-1 updates were bound by those
+   loads and stores). */
+static int factor_block(int64_t n, int64_t b, double *restrict L, int64_t j, int64_t nb) {
+  int64_t ld = b + 1, je = j + nb;
+  for (int64_t jj = j; jj < je; ++jj) {
+    double *cj = L + ld * jj;
+    double d = cj[0];
+    if (!(d > 0)) return -1;
+    d = sqrt(d);
+    cj[0] = d;
+    double id = 1.0 / d;
+    int64_t m = (n - 1 - jj < b) ? n - 1 - jj : b;
+    for (int64_t i = 1; i <= m; ++i) cj[i] *= id;
+    for (int64_t k = 1; k <= m && jj + k < je; ++k) {
+      double *ck = L + ld * (jj + k);
+      double f = cj[k];
+      for (int64_t i = k; i <= m; ++i) ck[i - k] -= f * cj[i];
+    }
+  }
+  int64_t cend = je - 1 + b < n - 1 ? je - 1 + b : n - 1;
+  for (int64_t c = je; c <= cend; ++c) {
+    double *cc = L + ld * c;
+    int64_t mc = (n - 1 - c < b) ? n - 1 - c : b;
+    if (nb == NB && c - j <= b) {           /* every column of the block reaches c */
+      const double *v[NB];
+      double f[NB];
+      for (int p = 0; p < NB; ++p) { v[p] = L + ld * (j + p) + (c - j - p); f[p] = v[p][0]; }
+      int64_t dm = b - (c - j) < mc ? b - (c - j) : mc;
+      for (int64_t d = 0; d <= dm; ++d) {
+        double s = 0;
+        for (int p = 0; p < NB; ++p) s += f[p] * v[p][d];
+        cc[d] -= s;
+      }
+      /* the later columns of the block reach a few rows further */
+      for (int p = 1; p < NB; ++p) {
+        int64_t d = dm + p;
+        if (d > mc) break;
+        double s = 0;
+        for (int q = p; q < NB; ++q) s += f[q] * v[q][d];
+        cc[d] -= s;
+      }
+    } else {
+      for (int64_t jj = j; jj < je; ++jj) {
+        int64_t o = c - jj;
+        if (o > b) continue;
+        const double *v = L + ld * jj + o;
+        double f = v[0];
+        int64_t dm = b - o < mc ? b - o : mc;
+        for (int64_t d = 0; d <= dm; ++d) cc[d] -= f * v[d];
+      }
+    }
   }
   return 0;
 }
 
 static int band_chol(int64_t n, int64_t b, double *L) {
-  for (int64_t j = 0; j < n; ++j)
-    if (factor_column(n, b, L, j)) return -1;
+  for (int64_t j = 0; j < n; j += NB)
+    if (factor_block(n, b, L, j, n - j < NB ? n - j : NB)) return -1;
   return 0;
 }
 
@@ -57,41 +116,48 @@ static void band_solve(int64_t n, int64_t b, const double *L, double *x) {
   for (int64_t j = n - 1; j >= 0; --j) {     /* L' x = y */
     const double *cj = L + ld * j;
     int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
-    double s = x[j];
-    for (int64_t i = 1; i <= m; ++i) s -= cj[i] * x[j + i];
-    x[j] = s / cj[0];
+    x[j] = (x[j] - dot(cj + 1, x + j + 1, m)) / cj[0];
   }
 }
 
-static void mult_A(int64_t m, int64_t W, const int64_t *c0, const double *Ar, const double *x,
-                   double *y) {
+/* y = A x; a row's products stop at its last nonzero (wid[r] <= W) */
+static void mult_A(int64_t m, int64_t W, const int64_t *restrict c0, const double *restrict Ar,
+                   const int64_t *restrict wid, const double *restrict x, double *restrict y) {
   for (int64_t r = 0; r < m; ++r) {
     const double *a = Ar + W * r;
     const double *xx = x + c0[r];
-    double s = 0;
-    for (int64_t k = 0; k < W; ++k) s += a[k] * xx[k];
-    y[r] = s;
+    y[r] = dot(a, xx, wid[r]);
   }
 }
 
-static void mult_At_add(int64_t m, int64_t W, const int64_t *c0, const double *Ar, const double *y,
-                        double *x) {
+/* Ax = A x and x_out += A' y in one sweep over the rows (the residuals need both) */
+static void mult_A_At_add(int64_t m, int64_t W, const int64_t *restrict c0,
+                          const double *restrict Ar, const int64_t *restrict wid,
+                          const double *restrict x, double *restrict Ax,
+                          const double *restrict y, double *restrict xo) {
   for (int64_t r = 0; r < m; ++r) {
     const double *a = Ar + W * r;
-    double *xx = x + c0[r];
+    const double *xx = x + c0[r];
+    double *oo = xo + c0[r];
+    int64_t w = wid[r];
     double yr = y[r];
-    if (yr == 0) continue;
-    for (int64_t k = 0; k < W; ++k) xx[k] += a[k] * yr;
+    Ax[r] = dot(a, xx, w);
+    if (yr != 0)
+      for (int64_t k = 0; k < w; ++k) oo[k] += a[k] * yr;
   }
 }
 
-static void mult_H(int64_t n, int64_t b, const double *Hb, const double *x, double *y) {
+/* y = H x over the diagonals 1..b of H that hold a nonzero (diag[0..nd-1]; a cost
+   Hessian couples few of its band's diagonals) */
+static void mult_H(int64_t n, int64_t b, const double *restrict Hb, int64_t nd,
+                   const int64_t *restrict diag, const double *restrict x, double *restrict y) {
   int64_t ld = b + 1;
   for (int64_t i = 0; i < n; ++i) y[i] = Hb[ld * i] * x[i];
   for (int64_t j = 0; j < n; ++j) {
     const double *cj = Hb + ld * j;
     int64_t m = (n - 1 - j < b) ? n - 1 - j : b;
-    for (int64_t d = 1; d <= m; ++d) {
+    for (int64_t k = 0; k < nd && diag[k] <= m; ++k) {
+      int64_t d = diag[k];
       y[j + d] += cj[d] * x[j];
       y[j] += cj[d] * x[j + d];
     }
@@ -113,31 +179,73 @@ static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t 
   }
 }
 
-/* N = H + A'DA and its band Cholesky in one sweep over the columns: before column j is
-   factored, the columns it updates are initialised from H and the rows that start at
-   column j are added (rows only touch columns >= their start, which are not factored
-   yet, and the sums commute).  One pass over N and A instead of three keeps the work
-   in cache for long horizons.  ``order`` lists the rows by first column. */
-static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t m, int64_t W,
-                           const int64_t *c0, const double *Ar, const int64_t *wid,
-                           const double *D, const int64_t *order) {
-  int64_t ld = b + 1, init = 0, p = 0;
-  for (int64_t j = 0; j < n; ++j) {
-    int64_t need = j + b < n ? j + b : n - 1;
-    for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
-    for (; p < m && c0[order[p]] == j; ++p) {
-      int64_t r = order[p];
-      double dr = D[r];
-      if (dr == 0) continue;
-      const double *a = Ar + W * r;
-      int64_t w = wid[r];
-      for (int64_t jj = 0; jj < w; ++jj) {
-        double aj = a[jj] * dr;
-        double *col = N + ld * (j + jj);
-        for (int64_t i = jj; i < w; ++i) col[i - jj] += a[i] * aj;
+#define TILE 8   /* the lanes of add_group's tiles */
+
+/* N[columns j ..] += A_g' D_g A_g for a group of k rows that all start at column j
+   and end at column j + wg - 1.  The rows come from Ap, the rows in ``order`` with stride
+   WP >= W + TILE - 1, zero padded.  The sums over the group run in a tile of TILE
+   accumulators held in registers, and each entry of N is loaded and stored once per
+   group instead of once per row: the rank-1 updates of single rows were bound by those
+   loads and stores.  The lanes of a tile past the column's end are computed (from the
+   zero padding) but not stored; a column's last tile is only as wide as it needs. */
+
+/* the sums of one tile of 2 NV lanes over the group's rows (NV a constant: the loops
+   unroll and the accumulators stay in registers) */
+static inline __attribute__((always_inline)) void group_tile(
+    double *restrict out, int NV, int64_t k, const double *restrict a, int64_t WP,
+    int64_t i0, const double *restrict Dg) {
+  v2d acc[4] = {{0, 0}, {0, 0}, {0, 0}, {0, 0}};
+  for (int64_t r = 0; r < k; ++r, a += WP) {
+    double f = a[0] * Dg[r];
+    v2d f2 = {f, f};
+    const v2d *ai = (const v2d *)(a + i0);
+    for (int t = 0; t < NV; ++t) acc[t] += ai[t] * f2;
+  }
+  memcpy(out, acc, sizeof(double) * 2 * NV);
+}
+
+static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int64_t k,
+                      const double *restrict Ap, int64_t WP, const double *restrict Dg) {
+  for (int64_t jj = 0; jj < wg; ++jj) {
+    double *col = N + ld * (j + jj);
+    int64_t len = wg - jj;
+    for (int64_t i0 = 0; i0 < len; i0 += 8) {
+      double out[8];
+      int64_t tl = len - i0 < 8 ? len - i0 : 8;
+      /* the last tile of a column only as wide as it needs (in pairs of lanes) */
+      switch ((tl + 1) / 2) {
+        case 4: group_tile(out, 4, k, Ap + jj, WP, i0, Dg); break;
+        case 3: group_tile(out, 3, k, Ap + jj, WP, i0, Dg); break;
+        case 2: group_tile(out, 2, k, Ap + jj, WP, i0, Dg); break;
+        default: group_tile(out, 1, k, Ap + jj, WP, i0, Dg); break;
       }
+      for (int64_t t = 0; t < tl; ++t) col[i0 + t] += out[t];
     }
-    if (factor_column(n, b, N, j)) return -1;
+  }
+}
+
+/* N = H + A'DA and its band Cholesky in one sweep over the columns: before the block of
+   columns j .. j+NB-1 is factored, the columns it updates are initialised from H and the
+   rows that start in the block are added (rows only touch columns >= their start, which
+   are not factored yet, and the sums commute).  One pass over N and A instead of three keeps the work
+   in cache for long horizons.  ``order`` lists the rows by first column and width, Ap
+   holds them in that order (see add_group); group g (the rows of one first column gcol[g]
+   and one width gw[g]) is order[gstart[g] .. gstart[g+1]-1]; Dg is scratch of m. */
+static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t ng,
+                           const int64_t *gstart, const int64_t *gcol, const int64_t *gw,
+                           const double *Ap, int64_t WP, const double *D,
+                           const int64_t *order, double *Dg) {
+  int64_t ld = b + 1, init = 0, g = 0;
+  for (int64_t j = 0; j < n; j += NB) {
+    int64_t nb = n - j < NB ? n - j : NB, je = j + nb;
+    int64_t need = je - 1 + b < n ? je - 1 + b : n - 1;
+    for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
+    for (; g < ng && gcol[g] < je; ++g) {
+      int64_t p0 = gstart[g], k = gstart[g + 1] - p0;
+      for (int64_t p = 0; p < k; ++p) Dg[p] = D[order[p0 + p]];
+      add_group(N, ld, gcol[g], gw[g], k, Ap + WP * p0, WP, Dg);
+    }
+    if (factor_block(n, b, N, j, nb)) return -1;
   }
   return 0;
 }
@@ -151,33 +259,43 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
    feasible.  t and its multiplier y = rho - z are eliminated row by row: the normal
    matrix keeps its band, with the weight 1 / (s/z + t/y) instead of z/s.
 
+   The per-row work is written for speed: the reciprocals 1/z and 1/y are formed once per
+   iteration and serve both passes; the step-length tests divide only when a bound
+   shortens the step; the products with A stop at a row's last nonzero and are fused
+   with the row loops that use them.  A side without a bound keeps s = 1, z = t = y = 0
+   and zero steps, so the sums over the sides (mu, the predicted mu) need no branch. 
    With reg (m values >= 0, or NULL) row r is also *quadratically* elastic: each side may
    give way by t at the cost t^2 / (2 reg[r]) (a dead band of the cost: l <= a'x <= u
    costs nothing, beyond it the distance squared / (2 reg)).  Stationarity in t gives
    t = reg z, so t is eliminated as a primal regularisation: the row's residual gains
    reg z and its weight becomes 1 / (s/z + reg) (+ t/y when also l1-elastic). */
-/* Step of one side (lower or upper) of row r's bound: the multiplier step dz (on entry
- * dz holds its corrector term), the slack step ds and, for elastic rows, dy and dt; the
- * largest primal (ap) and dual (ad) step lengths shrink to keep every variable positive.
- * sgn is -1 for a lower and +1 for an upper bound (dz = w + sgn E A dx), so both sides
- * share this one implementation; the negation is exact, so the arithmetic is the same. */
-static inline void side_step(int64_t r, double sgn, const double *E, const double *Adx,
-                             const double *w, const double *s,
-                             const double *z, const double *y, const double *t,
-                             const double *ct, double *ds, double *dz, double *dy, double *dt,
-                             int elastic, double rho, double *ap, double *ad) {
-  double c = dz[r];
-  dz[r] = w[r] + sgn * E[r] * Adx[r];
-  ds[r] = (c - s[r] * dz[r]) / z[r];
-  if (ds[r] < 0) *ap = fmin(*ap, -s[r] / ds[r]);
-  if (dz[r] < 0) *ad = fmin(*ad, -z[r] / dz[r]);
+
+/* Step of one side (lower or upper) of a row: on entry *dz holds the complementarity
+   target c; out come dz = w + sgn E a'dx, ds and, for elastic rows, dy and dt; the
+   largest primal (ap) and dual (ad) step lengths shrink to keep every variable
+   positive.  sgn is -1 for a lower and +1 for an upper bound. */
+static inline __attribute__((always_inline)) void side_step(
+    double sgn, double E, double adx, double w, double s, double z, double iz, double y,
+    double iy, double t, double ct, double *ds, double *dz, double *dy, double *dt,
+    int elastic, double rho, double *ap, double *ad) {
+  double c = *dz;
+  double dzr = w + sgn * E * adx;
+  double dsr = (c - s * dzr) * iz;
+  *dz = dzr;
+  *ds = dsr;
+  if (s + *ap * dsr < 0) { double v = -s / dsr; if (v < *ap) *ap = v; }
+  if (z + *ad * dzr < 0) { double v = -z / dzr; if (v < *ad) *ad = v; }
   if (elastic) {
-    dy[r] = -(z[r] + y[r] - rho) - dz[r];
-    dt[r] = (ct[r] - t[r] * dy[r]) / y[r];
-    if (dt[r] < 0) *ap = fmin(*ap, -t[r] / dt[r]);
-    if (dy[r] < 0) *ad = fmin(*ad, -y[r] / dy[r]);
+    double dyr = -(z + y - rho) - dzr;
+    double dtr = (ct - t * dyr) * iy;
+    *dy = dyr;
+    *dt = dtr;
+    if (t + *ap * dtr < 0) { double v = -t / dtr; if (v < *ap) *ap = v; }
+    if (y + *ad * dyr < 0) { double v = -y / dyr; if (v < *ad) *ad = v; }
   }
 }
+
+#define MAXF(acc, v) do { double v_ = (v); if (v_ > (acc)) (acc) = v_; } while (0)
 
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
@@ -187,34 +305,66 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int64_t ld = b + 1;
   int elastic = rho > 0;
   size_t mm = sizeof(double) * (m ? m : 1);
+  size_t m1 = m ? m : 1;
   double *N = malloc(sizeof(double) * ld * n);
   double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
   double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
-  double *Ax = malloc(mm), *Adx = malloc(mm);
+  double *Ax = malloc(mm);
   double *sl = malloc(mm), *su = malloc(mm), *zl = malloc(mm), *zu = malloc(mm);
-  double *dsl = malloc(mm), *dsu = malloc(mm), *dzl = malloc(mm), *dzu = malloc(mm);
-  double *tl = calloc(m ? m : 1, sizeof(double)), *tu = calloc(m ? m : 1, sizeof(double));
-  double *yl = calloc(m ? m : 1, sizeof(double)), *yu = calloc(m ? m : 1, sizeof(double));
-  double *dtl = calloc(m ? m : 1, sizeof(double)), *dtu = calloc(m ? m : 1, sizeof(double));
-  double *dyl = calloc(m ? m : 1, sizeof(double)), *dyu = calloc(m ? m : 1, sizeof(double));
-  double *ctl = calloc(m ? m : 1, sizeof(double)), *ctu = calloc(m ? m : 1, sizeof(double));
-  double *wl = malloc(mm), *wu = malloc(mm), *El = malloc(mm), *Eu = malloc(mm);
+  double *dsl = calloc(m1, sizeof(double)), *dsu = calloc(m1, sizeof(double));
+  double *dzl = calloc(m1, sizeof(double)), *dzu = calloc(m1, sizeof(double));
+  double *tl = calloc(m1, sizeof(double)), *tu = calloc(m1, sizeof(double));
+  double *yl = calloc(m1, sizeof(double)), *yu = calloc(m1, sizeof(double));
+  double *dtl = calloc(m1, sizeof(double)), *dtu = calloc(m1, sizeof(double));
+  double *dyl = calloc(m1, sizeof(double)), *dyu = calloc(m1, sizeof(double));
+  double *ctl = calloc(m1, sizeof(double)), *ctu = calloc(m1, sizeof(double));
+  double *wl = calloc(m1, sizeof(double)), *wu = calloc(m1, sizeof(double));
+  double *El = calloc(m1, sizeof(double)), *Eu = calloc(m1, sizeof(double));
+  double *izl = calloc(m1, sizeof(double)), *izu = calloc(m1, sizeof(double));
+  double *iyl = calloc(m1, sizeof(double)), *iyu = calloc(m1, sizeof(double));
+  double *rl = calloc(m1, sizeof(double)), *ru = calloc(m1, sizeof(double));
   double *w = malloc(mm), *D = malloc(mm);
-  char *hl = malloc(m ? m : 1), *hu = malloc(m ? m : 1);
-  int64_t *wid = malloc(sizeof(int64_t) * (m ? m : 1));
-  int64_t *order = malloc(sizeof(int64_t) * (m ? m : 1));
-  {  /* rows by first column (counting sort) */
-    int64_t *cnt = calloc(n + 1, sizeof(int64_t));
-    for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
-    for (int64_t i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
-    for (int64_t r = 0; r < m; ++r) order[cnt[c0[r]]++] = r;
-    free(cnt);
+  char *hl = malloc(m1), *hu = malloc(m1);
+  int64_t *wid = malloc(sizeof(int64_t) * m1);
+  int64_t *order = malloc(sizeof(int64_t) * m1);
+  int64_t *diag = malloc(sizeof(int64_t) * (b + 1)), nd = 0;
+  for (int64_t d = 1; d <= b; ++d) {       /* the diagonals of H that hold a nonzero */
+    int64_t any = 0;
+    for (int64_t j = 0; j + d < n && !any; ++j) any = Hb[ld * j + d] != 0;
+    if (any) diag[nd++] = d;
   }
   for (int64_t r = 0; r < m; ++r) {      /* row width up to its last nonzero */
     int64_t w = W;
     while (w > 0 && Ar[W * r + w - 1] == 0) --w;
     wid[r] = w;
   }
+  int64_t ng = 0, *gstart = malloc(sizeof(int64_t) * (m1 + 1));
+  int64_t *gcol = malloc(sizeof(int64_t) * m1), *gw = malloc(sizeof(int64_t) * m1);
+  {  /* rows by first column and width (two stable counting sorts), and their groups */
+    int64_t nc = (n > W ? n : W) + 2;
+    int64_t *cnt = calloc(nc, sizeof(int64_t)), *byw = malloc(sizeof(int64_t) * m1);
+    for (int64_t r = 0; r < m; ++r) cnt[wid[r] + 1]++;
+    for (int64_t i = 0; i <= W; ++i) cnt[i + 1] += cnt[i];
+    for (int64_t r = 0; r < m; ++r) byw[cnt[wid[r]]++] = r;
+    memset(cnt, 0, sizeof(int64_t) * nc);
+    for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
+    for (int64_t i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
+    for (int64_t p = 0; p < m; ++p) order[cnt[c0[byw[p]]]++] = byw[p];
+    free(cnt);
+    free(byw);
+    for (int64_t p = 0; p < m; ++p) {
+      int64_t r = order[p];
+      if (wid[r] == 0) continue;            /* an empty row adds nothing */
+      if (!(ng > 0 && gcol[ng - 1] == c0[r] && gw[ng - 1] == wid[r] && gstart[ng] == p)) {
+        gstart[ng] = p; gcol[ng] = c0[r]; gw[ng] = wid[r]; ++ng;
+      }
+      gstart[ng] = p + 1;           /* the end of the last group */
+    }
+  }
+  /* the rows in order of their first column, zero padded for add_group's tiles */
+  int64_t WP = W + TILE;
+  double *Ap = calloc((size_t)WP * m1, sizeof(double)), *Dg = malloc(mm);
+  for (int64_t p = 0; p < m; ++p) memcpy(Ap + WP * p, Ar + W * order[p], sizeof(double) * W);
   int status = 1;
   int64_t it = 0, ncomp = 0;
   double best = INFINITY;
@@ -224,59 +374,87 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (int64_t i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
-  mult_A(m, W, c0, Ar, x, Ax);
+  mult_A(m, W, c0, Ar, wid, x, Ax);
   for (int64_t r = 0; r < m; ++r) {
     hl[r] = l[r] > -BIG;
     hu[r] = u[r] < BIG;
     /* warm start (multipliers of a similar QP, e.g. the previous SQP step): a much
        smaller push into the interior */
     double push = warm ? 1e-4 : 1e-2;
-    if (elastic) {
-      /* a row beyond its bound starts given way by that much */
-      tl[r] = hl[r] ? fmax(l[r] - Ax[r], 0) + push : 0;
-      tu[r] = hu[r] ? fmax(Ax[r] - u[r], 0) + push : 0;
-    }
-    sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - l[r], push) : 1.0;
-    su[r] = hu[r] ? fmax(u[r] - Ax[r] + tu[r], push) : 1.0;
     zl[r] = hl[r] ? (warm ? fmax(zl_out[r], push) : 1.0) : 0.0;
     zu[r] = hu[r] ? (warm ? fmax(zu_out[r], push) : 1.0) : 0.0;
     if (elastic) {
       if (hl[r]) { zl[r] = fmin(zl[r], 0.5 * rho); yl[r] = rho - zl[r]; }
       if (hu[r]) { zu[r] = fmin(zu[r], 0.5 * rho); yu[r] = rho - zu[r]; }
+      /* the elastic variable of a side within its bound starts at push z/y, which puts
+         its complementarity t y at push z, as for a side pushed push into the interior
+         (t = push gave t y = push rho: a start far off the central path, whose first
+         steps were a few 1e-4 long).  With multipliers of a similar QP the start is
+         then close enough that a warm start pays. */
+      double tp_l = hl[r] ? push * zl[r] / yl[r] : 0, tp_u = hu[r] ? push * zu[r] / yu[r] : 0;
+      /* a row beyond its bound starts given way by that much more */
+      tl[r] = hl[r] ? fmax(l[r] - Ax[r], 0) + tp_l : 0;
+      tu[r] = hu[r] ? fmax(Ax[r] - u[r], 0) + tp_u : 0;
     }
+    sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - l[r], push) : 1.0;
+    su[r] = hu[r] ? fmax(u[r] - Ax[r] + tu[r], push) : 1.0;
     ncomp += (hl[r] + hu[r]) * (elastic ? 2 : 1);
   }
   if (ncomp == 0) ncomp = 1;
   for (it = 0; it < max_iter; ++it) {
-    /* residuals */
-    mult_H(n, b, Hb, x, rd);
+    /* residuals: rd = Hx + q - A'(zl - zu), and Ax */
+    mult_H(n, b, Hb, nd, diag, x, rd);
     double dscale = 1 + qn;                         /* size of the terms of rd */
-    for (int64_t i = 0; i < n; ++i) dscale = fmax(dscale, fabs(rd[i]));
+    for (int64_t i = 0; i < n; ++i) MAXF(dscale, fabs(rd[i]));
     for (int64_t i = 0; i < n; ++i) rd[i] += q[i];
     for (int64_t r = 0; r < m; ++r) w[r] = zu[r] - zl[r];
     memset(tmp, 0, sizeof(double) * n);
-    mult_At_add(m, W, c0, Ar, w, tmp);
-    for (int64_t i = 0; i < n; ++i) { dscale = fmax(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
-    /* rd = Hx + q - A'(zl - zu) */
-    mult_A(m, W, c0, Ar, x, Ax);
-    double rdn = 0, rpn = 0, mu = 0;
-    int finite = 1;
-    for (int64_t i = 0; i < n; ++i) { rdn = fmax(rdn, fabs(rd[i])); finite &= isfinite(rd[i]); }
+    mult_A_At_add(m, W, c0, Ar, wid, x, Ax, w, tmp);
+    for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
+    double rdn = 0, rpn = 0, mu = 0, rdy = 0, chk = 0;
+    for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
+    /* the primal residuals, mu, and (used only if the iteration goes on) the weights
+       E = 1/(s/z + t/y) of the normal matrix and the reciprocals of z and y */
     for (int64_t r = 0; r < m; ++r) {
+      double el = 0, eu = 0, rg = reg ? reg[r] : 0;
       if (hl[r]) {
-        rpn = fmax(rpn, fabs(Ax[r] + tl[r] - sl[r] - l[r] + (reg ? reg[r] * zl[r] : 0)));
-        mu += sl[r] * zl[r] + tl[r] * yl[r];
-        if (elastic) rdn = fmax(rdn, fabs(zl[r] + yl[r] - rho) * dscale / (1 + rho));
+        double v = Ax[r] + tl[r] - sl[r] - l[r] + rg * zl[r];
+        rl[r] = v; chk += v;
+        MAXF(rpn, fabs(v));
+        double iz = 1.0 / zl[r];
+        izl[r] = iz;
+        if (elastic) {
+          MAXF(rdy, fabs(zl[r] + yl[r] - rho));
+          double iy = 1.0 / yl[r];
+          iyl[r] = iy;
+          el = 1.0 / (sl[r] * iz + tl[r] * iy + rg);
+        } else el = 1.0 / (sl[r] * iz + rg);
       }
       if (hu[r]) {
-        rpn = fmax(rpn, fabs(Ax[r] + su[r] - tu[r] - u[r] - (reg ? reg[r] * zu[r] : 0)));
-        mu += su[r] * zu[r] + tu[r] * yu[r];
-        if (elastic) rdn = fmax(rdn, fabs(zu[r] + yu[r] - rho) * dscale / (1 + rho));
+        double v = Ax[r] + su[r] - tu[r] - u[r] - rg * zu[r];
+        ru[r] = v; chk += v;
+        MAXF(rpn, fabs(v));
+        double iz = 1.0 / zu[r];
+        izu[r] = iz;
+        if (elastic) {
+          MAXF(rdy, fabs(zu[r] + yu[r] - rho));
+          double iy = 1.0 / yu[r];
+          iyu[r] = iy;
+          eu = 1.0 / (su[r] * iz + tu[r] * iy + rg);
+        } else eu = 1.0 / (su[r] * iz + rg);
       }
+      /* absent sides: s = 1, z = t = y = 0 add nothing */
+      mu += sl[r] * zl[r] + tl[r] * yl[r];
+      mu += su[r] * zu[r] + tu[r] * yu[r];
+      El[r] = el;
+      Eu[r] = eu;
+      D[r] = el + eu;
     }
+    if (elastic) MAXF(rdn, rdy * dscale / (1 + rho));
     mu /= ncomp;
-    /* fmax drops a NaN: test for it, or a blown-up iterate would look converged */
-    if (!finite || !isfinite(mu) || !isfinite(rpn)) { status = 3; break; }
+    /* the maxima drop a NaN: the sums test for one, or a blown-up iterate would look
+       converged */
+    if (!isfinite(chk) || !isfinite(mu) || !isfinite(rdn)) { status = 3; break; }
     if (debug) fprintf(stderr, "it %ld rd %.3e rp %.3e mu %.3e\n", it, rdn, rpn, mu);
     if (rdn <= tol * dscale && rpn <= tol && mu <= tol) { status = 0; break; }
     /* keep the best iterate: once mu is tiny the Newton systems lose their digits and
@@ -291,13 +469,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       memcpy(zub, zu, mm);
     }
     /* normal matrix N = H + A' D A, D = E_l + E_u */
-    for (int64_t r = 0; r < m; ++r) {
-      double rr = reg ? reg[r] : 0;
-      El[r] = hl[r] ? 1.0 / (sl[r] / zl[r] + (elastic ? tl[r] / yl[r] : 0) + rr) : 0;
-      Eu[r] = hu[r] ? 1.0 / (su[r] / zu[r] + (elastic ? tu[r] / yu[r] : 0) + rr) : 0;
-      D[r] = El[r] + Eu[r];
-    }
-    int ok = assemble_factor(n, b, Hb, N, m, W, c0, Ar, wid, D, order) == 0;
+    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gcol, gw, Ap, WP, D, order, Dg) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
        digits: retry with a growing diagonal shift (a proximal term), which only
        slows the step down. */
@@ -319,66 +491,72 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     for (int pass = 0; pass < 2; ++pass) {
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
          side is dz = w - E (+-a dx), w from the eliminated s, t and y */
-      for (int64_t r = 0; r < m; ++r) {
-        double rg = reg ? reg[r] : 0;
-        double rl = Ax[r] + tl[r] - sl[r] - l[r] + rg * zl[r];
-        double ru = Ax[r] + su[r] - tu[r] - u[r] - rg * zu[r];
-        double cl = 0, cu = 0;
-        wl[r] = wu[r] = 0;
+      for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
+      for (int64_t r = 0; r < m; ++r) {   /* ... and rhs = -rd + A'w in the same sweep */
+        double cl = 0, cu = 0, wlr = 0, wur = 0;
         if (hl[r]) {
           cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
-          double e = cl / zl[r] - rl;
+          double e = cl * izl[r] - rl[r];
           if (elastic) {
-            ctl[r] = -tl[r] * yl[r] + sigma_mu - (pass ? dtl[r] * dyl[r] : 0);
-            e -= (ctl[r] + tl[r] * (zl[r] + yl[r] - rho)) / yl[r];
+            double ct = -tl[r] * yl[r] + sigma_mu - (pass ? dtl[r] * dyl[r] : 0);
+            ctl[r] = ct;
+            e -= (ct + tl[r] * (zl[r] + yl[r] - rho)) * iyl[r];
           }
-          wl[r] = El[r] * e;
+          wlr = El[r] * e;
         }
         if (hu[r]) {
           cu = -su[r] * zu[r] + sigma_mu - (pass ? dsu[r] * dzu[r] : 0);
-          double e = cu / zu[r] + ru;
+          double e = cu * izu[r] + ru[r];
           if (elastic) {
-            ctu[r] = -tu[r] * yu[r] + sigma_mu - (pass ? dtu[r] * dyu[r] : 0);
-            e -= (ctu[r] + tu[r] * (zu[r] + yu[r] - rho)) / yu[r];
+            double ct = -tu[r] * yu[r] + sigma_mu - (pass ? dtu[r] * dyu[r] : 0);
+            ctu[r] = ct;
+            e -= (ct + tu[r] * (zu[r] + yu[r] - rho)) * iyu[r];
           }
-          wu[r] = Eu[r] * e;
+          wur = Eu[r] * e;
         }
-        w[r] = wl[r] - wu[r];
+        wl[r] = wlr;
+        wu[r] = wur;
         dzl[r] = cl;   /* keep the targets */
         dzu[r] = cu;
+        double wr = wlr - wur;
+        if (wr != 0) {
+          const double *a = Ar + W * r;
+          double *xx = rhs + c0[r];
+          for (int64_t k = 0, wk = wid[r]; k < wk; ++k) xx[k] += a[k] * wr;
+        }
       }
-      for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
-      mult_At_add(m, W, c0, Ar, w, rhs);
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
-      mult_A(m, W, c0, Ar, dx, Adx);
       double ap = 1.0, ad = 1.0;
-      for (int64_t r = 0; r < m; ++r) {
-        if (hl[r]) side_step(r, -1.0, El, Adx, wl, sl, zl, yl, tl, ctl, dsl, dzl, dyl, dtl,
-                             elastic, rho, &ap, &ad);
-        else { dsl[r] = 0; dzl[r] = 0; }
-        if (hu[r]) side_step(r, 1.0, Eu, Adx, wu, su, zu, yu, tu, ctu, dsu, dzu, dyu, dtu,
-                             elastic, rho, &ap, &ad);
-        else { dsu[r] = 0; dzu[r] = 0; }
+      for (int64_t r = 0; r < m; ++r) {   /* a'dx and the steps of the row's sides */
+        const double *a = Ar + W * r;
+        const double *xx = dx + c0[r];
+        double adx = dot(a, xx, wid[r]);
+        if (hl[r]) side_step(-1.0, El[r], adx, wl[r], sl[r], zl[r], izl[r], yl[r], iyl[r],
+                             tl[r], ctl[r], dsl + r, dzl + r, dyl + r, dtl + r, elastic, rho,
+                             &ap, &ad);
+        if (hu[r]) side_step(1.0, Eu[r], adx, wu[r], su[r], zu[r], izu[r], yu[r], iyu[r],
+                             tu[r], ctu[r], dsu + r, dzu + r, dyu + r, dtu + r, elastic, rho,
+                             &ap, &ad);
       }
       if (pass == 0) {
         double a = fmin(ap, ad), mua = 0;
-        for (int64_t r = 0; r < m; ++r) {
-          if (hl[r]) mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r])
-                            + (tl[r] + a * dtl[r]) * (yl[r] + a * dyl[r]);
-          if (hu[r]) mua += (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r])
-                            + (tu[r] + a * dtu[r]) * (yu[r] + a * dyu[r]);
-        }
+        for (int64_t r = 0; r < m; ++r)   /* absent sides add 0 */
+          mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r])
+                 + (tl[r] + a * dtl[r]) * (yl[r] + a * dyl[r])
+                 + (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r])
+                 + (tu[r] + a * dtu[r]) * (yu[r] + a * dyu[r]);
         mua /= ncomp;
         double sg = mua / mu;
         sigma_mu = fmax(sg * sg * sg * mu, 0.1 * tol);
         continue;
       }
       double a = fmin(1.0, 0.995 * fmin(ap, ad));
+      if (debug) fprintf(stderr, "  ap %.3e ad %.3e sigma_mu %.3e\n", ap, ad, sigma_mu);
       for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
-      for (int64_t r = 0; r < m; ++r) {
-        if (hl[r]) { sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; tl[r] += a * dtl[r]; yl[r] += a * dyl[r]; }
-        if (hu[r]) { su[r] += a * dsu[r]; zu[r] += a * dzu[r]; tu[r] += a * dtu[r]; yu[r] += a * dyu[r]; }
+      for (int64_t r = 0; r < m; ++r) {   /* absent sides have zero steps */
+        sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; tl[r] += a * dtl[r]; yl[r] += a * dyl[r];
+        su[r] += a * dsu[r]; zu[r] += a * dzu[r]; tu[r] += a * dtu[r]; yu[r] += a * dyu[r];
       }
     }
   }
@@ -392,7 +570,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     if (!isfinite(x[i])) status = 3;
   if (viol_out) {  /* how far the (linearised) rows give way at the end */
     double v = 0;
-    mult_A(m, W, c0, Ar, x, Ax);
+    mult_A(m, W, c0, Ar, wid, x, Ax);
     for (int64_t r = 0; r < m; ++r) {
       if (hl[r]) v = fmax(v, l[r] - Ax[r]);
       if (hu[r]) v = fmax(v, Ax[r] - u[r]);
@@ -402,10 +580,11 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   if (zl_out) memcpy(zl_out, zl, mm);
   if (zu_out) memcpy(zu_out, zu, mm);
   *iters_out = it;
-  free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax); free(Adx);
+  free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax);
   free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
   free(tl); free(tu); free(yl); free(yu); free(dtl); free(dtu); free(dyl); free(dyu);
   free(ctl); free(ctu); free(wl); free(wu); free(El); free(Eu);
-  free(w); free(D); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
+  free(izl); free(izu); free(iyl); free(iyu); free(rl); free(ru); free(diag);
+  free(w); free(D); free(Ap); free(Dg); free(gstart); free(gcol); free(gw); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
   return status;
 }
