@@ -263,7 +263,8 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
    iteration and serve both passes; the step-length tests divide only when a bound
    shortens the step; the products with A stop at a row's last nonzero and are fused
    with the row loops that use them.  A side without a bound keeps s = 1, z = t = y = 0
-   and zero steps, so the sums over the sides (mu, the predicted mu) need no branch. 
+   and zero steps, so the sums over the sides (mu, the predicted mu) need no branch.
+
    With reg (m values >= 0, or NULL) row r is also *quadratically* elastic: each side may
    give way by t at the cost t^2 / (2 reg[r]) (a dead band of the cost: l <= a'x <= u
    costs nothing, beyond it the distance squared / (2 reg)).  Stationarity in t gives

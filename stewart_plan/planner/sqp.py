@@ -29,10 +29,18 @@ logger = logging.getLogger(__name__)
 ELASTIC_MIN = 1e5
 #: QP solves at one point to add rows the full step would break (step screening)
 _MAX_SCREENS = 6
+#: steps below which the next QP starts from the last one's multipliers (when its rows
+#: are the same): the warm start pays from here on (measured: fewer interior-point
+#: iterations on the benchmark and the corpus than from 1e-5 or from any step)
+_WARM_STEP = 1e-2
+#: try a second-order correction when the full step is refused
+_SOC = True
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
 _FLAT_COST = 1e-7
+#: relative cost change below which a limit-keeping SQP has converged
+_FLAT_REL = 1e-8
 #: row ids of the dead band's QP rows (after every limit row's id), for the warm start
 _BAND_IDS = 1 << 40
 #: the row-generation test: beyond half the margin (normalised, margins halved)
@@ -200,7 +208,30 @@ class _SQP:
         self.z_prev = (ids[order], zl[order], zu[order])
         self.qp_iters += qit
         qinfo["iterations"] = qit
+        self._last_qp = (args, kw, m, c0, Ar, zl, zu)
         return dx, zl[:m], zu[:m], qst, qinfo
+
+    def second_order_correction(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
+        """The step of the last QP with its rows' bounds shifted by their linearisation
+        error at ``x + dx`` (a second-order correction: the full step then lands on the
+        rows' curved bounds instead of beyond them), warm started from that QP; None when
+        that QP fails."""
+        args, kw, m, c0, Ar, zl, zu = self._last_qp
+        prob = self.prob
+        cols = np.minimum(c0[:m, None] + np.arange(Ar.shape[1]), prob.nx - 1)
+        lin = g + np.einsum("rw,rw->r", Ar[:m], dx[cols])
+        err = prob.g_values(x + dx) - lin
+        if not np.all(np.isfinite(err)):
+            return None
+        lo, hi = args[4].copy(), args[5].copy()
+        lo[:m] -= err
+        hi[:m] -= err
+        kw = dict(kw, info={})
+        ds, _, _, qst, qit = bandqp.solve(*args[:4], lo, hi, args[6], z0=(zl, zu), **kw)
+        self.qp_iters += qit
+        if qst is not SolverStatus.SUCCESS or not np.all(np.isfinite(ds)):
+            return None
+        return ds
 
     def line_search(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
         """Backtracking on the l1 merit that never lets the worst violation of any row
@@ -228,6 +259,18 @@ class _SQP:
             logger.debug("line search: alpha %.3g refused (%s)", alpha,
                          "violation %.3g > %.3g" % (vn, max(v0, 0.0)) if vn > max(v0, 0.0) + 1e-9
                          else "merit %.9g > %.9g" % (mn, m0))
+            if alpha == 1.0 and _SOC:
+                # the full step refused for the rows' curvature: correct it once
+                ds = self.second_order_correction(x, dx, g)
+                if ds is not None:
+                    xs = x + ds
+                    ms = merit(xs, prob.g_values(xs))
+                    vs = worst_violation(self.exact, prob.evaluate_at(xs)[1])
+                    ok = vs <= max(v0, 0.0) + 1e-9 and ms <= m0 + 1e-12 * abs(m0)
+                    logger.debug("line search: second-order correction %s (merit %.9g, "
+                                 "violation %.3g)", "taken" if ok else "refused", ms, vs)
+                    if ok:
+                        return 1.0, xs, vs
             alpha *= 0.5
         return None
 
@@ -279,7 +322,7 @@ class _SQP:
             gfull = prob.evaluate_at(x)[1]
             self.best.offer(x, f"sqp iteration {it + 1}", gfull)
             new_k, new_j = missing_rows(half, gfull, sel_k, sel_j)
-            self.warm_ok = step < 1e-5 and not (new_k.any() or new_j.any())
+            self.warm_ok = step < _WARM_STEP and not (new_k.any() or new_j.any())
             logger.debug("sqp %d: alpha %.3g step %.3g qp %s %d zmax %.3g qviol %.3g rows %d "
                          "new %d viol %.3g cost %.6g", it, alpha, step, qst,
                          qinfo["iterations"], zmax, qinfo.get("violation", 0), prob.ng_sel,
@@ -291,10 +334,11 @@ class _SQP:
             f1 = self.cost.value(x)
             # converged: a negligible step, or a small one that no longer lowers the cost
             # (the Gauss-Newton SQP converges linearly; its last digits are not worth it),
-            # or, keeping every limit, a cost change below 1e-7 mm^2 per knot (a dead band
-            # leaves flat valleys: the iterates drift along them at no gain)
+            # or, keeping every limit, a cost change below 1e-8 of the cost or 1e-7 mm^2
+            # per knot (flat valleys, of a dead band or of rows held at their bounds: the
+            # iterates drift along them at no gain)
             if step < step_tol or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0)) \
-                    or (vn <= 0 and abs(f1 - f0) <= _FLAT_COST * prob.K):
+                    or (vn <= 0 and abs(f1 - f0) <= max(_FLAT_COST * prob.K, _FLAT_REL * abs(f1))):
                 status = SolverStatus.SUCCESS
                 break
         return x, status, it + 1

@@ -93,6 +93,8 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
   *Line search*: backtracking on the l1 merit :math:`J + \rho \sum \text{viol}` that
   also refuses any step raising the worst violation of *every* row (margins zero)
   above the current one: from a limit-keeping point the iterates keep the limits.
+  When it refuses the full step, a *second-order correction* (the QP again, its rows'
+  bounds shifted by their linearisation error at the full step) is tried once.
 * *Best iterate*: every limit-keeping iterate is offered to
   :class:`~.sqp.BestIterate`; when no solver converges (SQP, then IPOPT as fallback,
   then one control point per knot) the answer is the lowest-cost one, and when there is
