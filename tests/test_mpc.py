@@ -49,3 +49,18 @@ def test_mpc_within_reach_is_the_reference():
     d, st = mpc.step(ref, b, np.zeros((3, 6)))
     assert st["success"]
     assert np.max(np.abs(d)) < 1e-9   # zero deviation: exact cancellation
+
+
+def test_lead_weighting_only_lightens_the_far_cost():
+    """lead_tau_s weights knot k's deviation cost by 1/(1 + (t_k/tau)^2) <= 1: the cost
+    Hessian can only lose (H_flat - H_tau is positive semidefinite, and nonzero), and a
+    huge tau is the flat cost."""
+    kin = Kinematics(Platform.paper())
+    flat = RecedingHorizonMPC(kin, 1.0, 0.02)
+    tau = RecedingHorizonMPC(kin, 1.0, 0.02, lead_tau_s=0.3)
+    huge = RecedingHorizonMPC(kin, 1.0, 0.02, lead_tau_s=1e9)
+    np.testing.assert_allclose(huge.H, flat.H, rtol=1e-12, atol=1e-12 * np.abs(flat.H).max())
+    diff = flat.H - tau.H
+    ev = np.linalg.eigvalsh(0.5 * (diff + diff.T))
+    assert ev.min() > -1e-9 * np.abs(flat.H).max()
+    assert ev.max() > 1e-3 * np.abs(flat.H).max()

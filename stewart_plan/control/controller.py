@@ -144,7 +144,8 @@ class CausalController:
     def __init__(self, kin: Kinematics, reference, predictor: Predictor, *,
                  rate_hz: float = 50.0, horizon_s: float = 2.0,
                  setpoint_rate_hz: float = 1000.0, options: PlannerOptions | None = None,
-                 initial: LegState | None = None, control_every: int = 10):
+                 initial: LegState | None = None, control_every: int = 10,
+                 mpc_options: dict | None = None):
         self.kin = kin
         self.platform = kin.platform
         self.reference = reference
@@ -157,7 +158,9 @@ class CausalController:
         self.opts = options or PlannerOptions()
         self.lim = ControllerLimits.of(self.platform, self.opts)
         self.mpc = RecedingHorizonMPC(kin, horizon_s, self.dt, self.opts,
-                                      control_every=control_every)
+                                      control_every=control_every,
+                                      **(self.mpc_options(predictor) if mpc_options is None
+                                         else mpc_options))
         self.adapter = MPCAdapter(kin, self.mpc)
         mid = self.platform.min_length + self.platform.stroke / 2
         self.state = initial.copy() if initial is not None else \
@@ -178,6 +181,16 @@ class CausalController:
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.counts = {"track": 0, "brake": 0, "park": 0, "qp_fail": 0, "reanchor": 0}
+
+    @staticmethod
+    def mpc_options(predictor: Predictor) -> dict:
+        """The MPC's causal options for a predictor: a forecast's deviation cost decays
+        with lead time (``lead_tau_s`` = the predictor's ``confidence_tau_s``; the oracle
+        has none).  The far rows stay hard: on the beyond-envelope sea state, relaxing
+        them past 0.5 s made the residual worse (34 mm z instead of 25 mm, AR, 20 s): the
+        plan must still see the limits ahead to give way in time."""
+        tau = getattr(predictor, "confidence_tau_s", None)
+        return {} if tau is None else {"lead_tau_s": tau}
 
     # ----------------------------------------------------------------- ruckig helpers
     def _set_limits(self, inp) -> None:
@@ -283,14 +296,23 @@ class CausalController:
             return "brake joint"
         return ""
 
+    #: re-anchor the MPC on the applied legs when they are this far (m) from the last
+    #: target.  Small lags are left alone on purpose: the plan's own state is consistent
+    #: with its window, while a state estimated by the forward kinematics on the *new*
+    #: prediction every time the legs lag a little (ruckig cannot meet every target's
+    #: acceleration within one period when the forecast moves) restarts the plan from
+    #: a state its last solution does not contain.  Measured on the beyond-envelope sea
+    #: state (20 s, AR): re-anchoring at 0.5 mm / 5 mm/s / 0.1 m/s^2 (38 % of the ticks)
+    #: gave a z residual of 40 mm, at 20 mm (a few ticks) 25 mm.  Limits do not depend
+    #: on it: the guard checks every move from the applied state.
+    REANCHOR_LAG_M = 0.02
+
     def _tracking_ok(self) -> bool:
-        """The legs reached the last target (within 0.5 mm, 5 mm/s, 0.1 m/s^2)."""
+        """The legs are within :attr:`REANCHOR_LAG_M` of the last target."""
         if self._target is None:
             return False
-        g = self._target
-        return bool(np.max(np.abs(self.state.length - g.length)) < 5e-4 and
-                    np.max(np.abs(self.state.velocity - g.velocity)) < 5e-3 and
-                    np.max(np.abs(self.state.acceleration - g.acceleration)) < 0.1)
+        return bool(np.max(np.abs(self.state.length - self._target.length))
+                    < self.REANCHOR_LAG_M)
 
     # ----------------------------------------------------------------- the loop
     def observe(self, t: float, pose) -> None:

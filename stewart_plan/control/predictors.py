@@ -41,6 +41,11 @@ class Predictor:
     """
 
     name = "predictor"
+    #: lead time (s) at which the MPC weights the forecast's deviation cost by 1/2 (the
+    #: weight is 1 / (1 + (lead / tau)^2)); None: the forecast is exact (the oracle).
+    #: 1 s: where the AR's z forecast error on the beyond-envelope sea state reaches
+    #: about a third of the signal's RMS (13-15 mm of 43 mm).
+    confidence_tau_s: float | None = 1.0
 
     def __init__(self, keep_s: float = 1.0):
         self.keep_s = float(keep_s)
@@ -250,6 +255,7 @@ class Oracle(Predictor):
     """The true future: ``motion.evaluate(t)`` (exact pose, rate and acceleration)."""
 
     name = "oracle"
+    confidence_tau_s = None
 
     def __init__(self, motion):
         super().__init__(keep_s=0.0)

@@ -26,12 +26,18 @@ class RecedingHorizonMPC:
     get infinite bounds), and solves the Gauss-Newton QP with a dense active-set solver
     (``daqp``) through ``Function.buffer`` (no conversions), ``sqp_iterations`` times.
     The cost Hessian is constant and built once.
+
+    Causal use (the base ahead is a forecast whose error grows with the lead time):
+
+    * ``lead_tau_s``: the deviation cost of knot k is weighted by the forecast
+      confidence ``1 / (1 + (t_k / lead_tau_s)^2)`` (t_k the lead time, s); the far
+      future, which is mostly forecast error, then pulls the plan less.  ``None``: flat.
     """
 
     def __init__(self, kin: Kinematics, horizon: float = 2.0, dt: float = 0.02,
                  options: PlannerOptions | None = None, control_every: int = 10,
                  sqp_iterations: int = 1, qp: str = "daqp", max_rows: int = 600,
-                 active_threshold: float = 0.5):
+                 active_threshold: float = 0.5, lead_tau_s: float | None = None):
         self.kin = kin
         self.opts = replace(options or PlannerOptions(), control_every=control_every)
         self.dt = dt
@@ -41,6 +47,7 @@ class RecedingHorizonMPC:
         self.sqp_iterations = sqp_iterations
         self.max_rows = max_rows
         self.threshold = active_threshold
+        self.lead_tau_s = lead_tau_s
         self.model = knot_model(kin.platform)
         t = np.arange(self.K) * dt
         z = np.zeros((self.K, 6))
@@ -58,6 +65,11 @@ class RecedingHorizonMPC:
                                                   self.m).cost_terms()
         Afull = np.zeros((nres, self.ncp * 6))
         Afull[rows, cols] = vals
+        if lead_tau_s is not None:
+            # the first 6 K residuals are the per-knot deviations (DOF-major), the rest
+            # the jerk regulariser (left as it is)
+            w = 1.0 / (1.0 + (t / lead_tau_s) ** 2)
+            Afull[:6 * self.K] *= np.sqrt(np.tile(w, 6))[:, None]
         n_fix = 3 * 6                      # the first three control points: d_init
         Af, Ax = Afull[:, n_fix:], Afull[:, :n_fix]
         self.H = 2 * Af.T @ Af
