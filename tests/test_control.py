@@ -309,3 +309,30 @@ def test_serve_bad_address_is_bad_input(tmp_path, capsys):
     assert main(["serve", str(f), "--listen", "nohost", "--send", "127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
     assert "--listen" in err and len(err.strip().splitlines()) == 1
+
+
+def test_guard_refuses_states_whose_brake_breaks_the_speed_limit(kin):
+    """At speed v and acceleration a the speed still grows by a|a| / 2 j_max before the
+    acceleration (jerk-limited) reaches 0.  Ruckig's own brake from 95 % of the speed
+    limit still accelerating outward goes past the limit (checked here by ruckig itself);
+    the guard refuses such states, in both directions, and accepts the decelerating one."""
+    import ruckig
+    p = kin.platform
+    ctrl = CausalController(kin, lambda t: hold_reference(t, p.home_pose()), Hold(),
+                            setpoint_rate_hz=100)
+    L = ctrl.lim
+    mid = np.full(6, p.min_length + p.stroke / 2)
+    v = np.full(6, 0.95 * L.v_max)
+    a_out = np.full(6, 0.9 * L.a_max)
+    inp = ctrl._state_inp(LegState(mid, v, a_out))
+    ctrl._brake_inp(inp)
+    otg, out = ruckig.Ruckig(6, 0.001), ruckig.OutputParameter(6)
+    peak = 0.0
+    while otg.update(inp, out) == ruckig.Result.Working:
+        peak = max(peak, max(out.new_velocity))
+        out.pass_to_input(inp)
+    assert peak > L.v_max * 1.01                  # the brake itself overshoots
+    assert not ctrl._speed_recoverable(LegState(mid, v, a_out))
+    assert not ctrl._speed_recoverable(LegState(mid, -v, -a_out))
+    assert ctrl._speed_recoverable(LegState(mid, v, -a_out))
+    assert ctrl._speed_recoverable(LegState(mid, np.full(6, L.v_max), np.zeros(6)))

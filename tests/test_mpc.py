@@ -64,3 +64,23 @@ def test_lead_weighting_only_lightens_the_far_cost():
     ev = np.linalg.eigvalsh(0.5 * (diff + diff.T))
     assert ev.min() > -1e-9 * np.abs(flat.H).max()
     assert ev.max() > 1e-3 * np.abs(flat.H).max()
+
+
+def test_far_rows_thinned_to_every_other_knot():
+    """thin_after_s/thin_every: past 0.3 s only the rows of every 2nd knot (and the last)
+    enter the QP, before it all near rows; the plan stays a solved QP."""
+    kin = Kinematics(Platform.paper())
+    p = kin.platform
+    mpc = RecedingHorizonMPC(kin, 1.0, 0.02, thin_after_s=0.3, thin_every=2,
+                             active_threshold=0.3)
+    t = np.arange(mpc.K) * 0.02
+    b = motion.Sines((motion.SineComponent(2, 0.02, 3.0, 0.0),), np.zeros(6), None).evaluate(t)
+    d, st = mpc.step(hold_reference(t, p.home_pose()), b, mpc.initial_points(np.zeros(18)))
+    assert st["success"] and st["rows"] < mpc.max_rows      # nothing trimmed but thinning
+    pr = mpc._prob
+    far = pr.kk * 0.02 > 0.3 + 1e-9
+    assert far.any() and (~far).any()
+    assert np.all((pr.kk[far] % 2 == 0) | (pr.kk[far] == mpc.K - 1))
+    assert np.any(pr.kk[~far] % 2 == 1)          # near knots: every one
+    jfar = pr.jk * 0.02 > 0.3 + 1e-9
+    assert np.all(pr.jk[jfar] % 2 == 0)

@@ -184,13 +184,17 @@ class CausalController:
 
     @staticmethod
     def mpc_options(predictor: Predictor) -> dict:
-        """The MPC's causal options for a predictor: a forecast's deviation cost decays
+        """The MPC's options for a predictor: fewer far rows (below), and a forecast's deviation cost decays
         with lead time (``lead_tau_s`` = the predictor's ``confidence_tau_s``; the oracle
         has none).  The far rows stay hard: on the beyond-envelope sea state, relaxing
         them past 0.5 s made the residual worse (34 mm z instead of 25 mm, AR, 20 s): the
         plan must still see the limits ahead to give way in time."""
         tau = getattr(predictor, "confidence_tau_s", None)
-        return {} if tau is None else {"lead_tau_s": tau}
+        # rows past 0.5 s at every 2nd knot, at most 400: the QP's cost is in its rows
+        # (MPC step median 2.2 -> 1.7 ms, p99 4.7 -> 3.0 ms on the beyond-envelope sea
+        # state, AR, the residual unchanged within 1 %)
+        fast = {"thin_after_s": 0.5, "thin_every": 2, "max_rows": 400}
+        return fast if tau is None else {**fast, "lead_tau_s": tau}
 
     # ----------------------------------------------------------------- ruckig helpers
     def _set_limits(self, inp) -> None:
@@ -260,6 +264,15 @@ class CausalController:
     def _rel_guess(self):
         return self.platform.home_pose()
 
+    def _speed_recoverable(self, s: LegState) -> bool:
+        """The speed stays within the limit while the acceleration is brought to 0 at
+        the jerk limit: |v + a|a| / 2 j_max| <= v_max.  A brake (ruckig's velocity
+        interface) from a state that fails this overshoots the speed limit, and ruckig
+        does not refuse it (a 101 mm/s leg speed was applied once, the limit 100 mm/s)."""
+        L = self.lim
+        v, a = s.velocity, s.acceleration
+        return bool(np.max(np.abs(v + a * np.abs(a) / (2 * L.j_max))) <= L.v_max)
+
     def _safe(self, target: LegState, ik) -> str:
         """'' when tracking ``target`` keeps every limit, else the reason."""
         L = self.lim
@@ -269,6 +282,8 @@ class CausalController:
         if l.min() < L.l_lo or l.max() > L.l_hi:
             return "target stroke"
         if np.max(np.abs(v)) > L.v_max or np.max(np.abs(a)) > L.a_max:
+            return "target speed/accel"
+        if not self._speed_recoverable(target):
             return "target speed/accel"
         if np.max(np.abs(ik.psi)) > L.joint or np.max(np.abs(ik.gamma)) > L.joint or \
                 (L.tilt is not None and np.max(ik.tilt) > L.tilt):
@@ -289,6 +304,8 @@ class CausalController:
             nxt = LegState(np.asarray(p), np.asarray(vv), np.asarray(aa))
         else:
             nxt = target
+        if not self._speed_recoverable(nxt):
+            return "brake speed"
         end = self._brake_end(nxt)
         if end is None:
             return "brake stroke"

@@ -180,8 +180,12 @@ def _reactive(problem, kin, lim: ControllerLimits, ref_c, meas_t, meas_q, avail,
 
 
 def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool = False,
-             references: bool = True) -> SimResult:
-    """Run the closed loop of ``problem`` (its ``[controller]`` and ``[spec]``)."""
+             references: bool | tuple = True) -> SimResult:
+    """Run the closed loop of ``problem`` (its ``[controller]`` and ``[spec]``).
+
+    ``references``: True for both references, False for none, or a tuple of the names
+    wanted (``"clairvoyant"``, ``"reactive"``; the offline plan is the slow one and does
+    not depend on the controller's latency, noise or predictor)."""
     # Long (~130 lines) on purpose: it reads as the loop it simulates, top to bottom (the
     # MRU samples, the controller ticks, the setpoints, then the checks of what the
     # platform did), and its arrays are shared by all of those steps.
@@ -282,7 +286,9 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
         "wall_time_s": wall,
     }
     refs = {}
-    if references:
+    wanted = ("clairvoyant", "reactive") if references is True else \
+        (references or ())
+    if "clairvoyant" in wanted:
         from ..pipeline import plan_problem
         pr = plan_problem(problem.with_duration(T), kin, with_baseline=False)
         refs["clairvoyant"] = (pr.plan.t, pr.plan.residual)
@@ -292,6 +298,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
             "residual": residual_stats(pr.plan.t, pr.plan.residual),
             "within_spec_pct": within_spec(pr.plan.t, pr.plan.residual, problem.spec),
             "feasible": bool(pr.check.feasible)}
+    if "reactive" in wanted:
         D = _reactive(problem, kin, ctrl.lim, ref_c, meas_t, meas_q, avail, n_ticks, sub, dt_c)
         up_r = _fk(kin, D[idx], true.pose, None)
         res_r = up_r - ref.pose

@@ -37,7 +37,8 @@ class RecedingHorizonMPC:
     def __init__(self, kin: Kinematics, horizon: float = 2.0, dt: float = 0.02,
                  options: PlannerOptions | None = None, control_every: int = 10,
                  sqp_iterations: int = 1, qp: str = "daqp", max_rows: int = 600,
-                 active_threshold: float = 0.5, lead_tau_s: float | None = None):
+                 active_threshold: float = 0.5, lead_tau_s: float | None = None,
+                 thin_after_s: float = np.inf, thin_every: int = 1):
         self.kin = kin
         self.opts = replace(options or PlannerOptions(), control_every=control_every)
         self.dt = dt
@@ -95,6 +96,17 @@ class RecedingHorizonMPC:
         knot_mov, interval_mov = pr.movable()
         self._movable_k = np.broadcast_to(knot_mov[:, None], (self.K, pr.rows.n_knot))
         self._movable_j = np.broadcast_to(interval_mov[:, None], (self.K - 1, pr.rows.n_interval))
+        # rows past thin_after_s are kept at every thin_every-th knot (and interval) only:
+        # between control points the deviation is one cubic per control interval, so
+        # neighbouring knots' rows are nearly the same row, and the far future is a
+        # forecast anyway; this keeps the QP under max_rows when many rows are near
+        # their bounds (a saturating sea state)
+        kk = np.arange(self.K)
+        keep_k = (kk * dt <= thin_after_s + 1e-9) | (kk % thin_every == 0) | (kk == self.K - 1)
+        keep_j = keep_k[:-1]
+        self._thin = np.concatenate([
+            np.broadcast_to(keep_k[:, None], (self.K, pr.rows.n_knot)).ravel(),
+            np.broadcast_to(keep_j[:, None], (self.K - 1, pr.rows.n_interval)).ravel()])
 
     def _near_rows(self, x: np.ndarray):
         """Masks of the rows near a bound at ``x`` (at most ``max_rows``, the nearest),
@@ -105,7 +117,7 @@ class RecedingHorizonMPC:
         kv = np.where(self._movable_k, kv, 0.0)
         jv = np.where(self._movable_j, jv, 0.0)
         allv = np.concatenate([kv.ravel(), jv.ravel()])
-        R = np.flatnonzero(allv > self.threshold)
+        R = np.flatnonzero((allv > self.threshold) & self._thin)
         if R.size > self.max_rows:
             R = R[np.argsort(-allv[R])[: self.max_rows]]
         keep = np.zeros(allv.size, bool)
@@ -129,7 +141,13 @@ class RecedingHorizonMPC:
         self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
         for _ in range(self.sqp_iterations):
-            pr.select(*self._near_rows(x))
+            rows = self._near_rows(x)
+            # select() forgets the evaluation at x, which does not depend on the rows
+            # selected (it is of every row): keep it, rather than evaluate x twice
+            # (~0.5 ms a step)
+            cached = pr._cache, pr._cache_x
+            pr.select(*rows)
+            pr._cache, pr._cache_x = cached
             n_rows = pr.ng_sel
             g0 = pr.g_values(x)
             vals = pr.jacobian_triplets(x)
