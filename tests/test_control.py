@@ -78,6 +78,33 @@ def test_predictors_on_a_sine_against_the_formula():
     assert np.max(np.abs(pr.acc[:, 2] + 0.05 * w * w * np.sin(w * fut))) < 2e-2
 
 
+def test_ar_averages_its_phases_only_on_noisy_dofs():
+    """z carries 1 mm of white noise, rx none: the noise test flags z only; averaging the
+    forecasts of the lag grid's 5 phases cuts z's acceleration error (against the
+    formula) several-fold, and rx (clean) is forecast as by the newest phase alone."""
+    w = 2 * np.pi / 3.0
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 12, 0.02)
+    clean = np.zeros((t.size, 6))
+    clean[:, 2] = 0.05 * np.sin(w * t)
+    clean[:, 3] = 0.02 * np.sin(w * t + 1.0)
+    meas = clean.copy()
+    meas[:, 2] += 1e-3 * rng.standard_normal(t.size)
+    noisy = Autoregressive._noise_dominated(meas - meas.mean(axis=0))
+    assert noisy.tolist() == [False, False, True, False, False, False]
+    fut = t[-1] + 0.02 + np.arange(3) * 0.02
+    one, five = Autoregressive(8, 10.0, 0.1, phases=1), Autoregressive(8, 10.0, 0.1, phases=5)
+    for p in (one, five):
+        for ti, q in zip(t, meas):
+            p.observe(ti, q)
+    a1, a5 = one.predict(fut), five.predict(fut)
+    acc_true = -0.05 * w * w * np.sin(w * fut)
+    e1 = np.sqrt(np.mean((a1.acc[:, 2] - acc_true) ** 2))
+    e5 = np.sqrt(np.mean((a5.acc[:, 2] - acc_true) ** 2))
+    assert e5 < 0.5 * e1
+    np.testing.assert_array_equal(a5.pose[:, 3], a1.pose[:, 3])
+
+
 def test_ar_without_enough_history_predicts_like_constant_velocity():
     ar, cv = Autoregressive(8, 20.0, 0.1), ConstantVelocity()
     f = lambda t: np.full(6, 0.01 * t)   # noqa: E731

@@ -142,7 +142,10 @@ class Autoregressive(Predictor):
     regularised least squares (a ridge of 1e-6 of the signal's energy keeps the fit
     unique on a motion at rest).  A model whose characteristic roots leave the unit circle
     is pulled back inside (all roots scaled by 0.999/max|root|), so forecasts never grow.
-    The model is refitted every ``refit_s`` s of measurements; the forecast starts from
+    The forecast is started from up to ``phases`` phases of the lag grid (the newest
+    sample, the one before, ...) and, for the DOFs whose measurements are noise-dominated
+    at the sampling rate (:meth:`_noise_dominated`), averaged over them; the others use
+    the newest phase only.  The model is refitted every ``refit_s`` s of measurements; the forecast starts from
     the newest samples at every call.  Until the window holds enough samples (3 * order lags) it predicts like
     :class:`ConstantVelocity`.
     """
@@ -150,12 +153,13 @@ class Autoregressive(Predictor):
     name = "ar"
 
     def __init__(self, order: int = 8, window: float = 20.0, step: float = 0.1,
-                 refit_s: float = 0.5):
+                 refit_s: float = 0.5, phases: int = 5):
         super().__init__(keep_s=window)
         self.order = int(order)
         self.window = float(window)
         self.step = float(step)
         self.refit_s = float(refit_s)
+        self.phases = int(phases)
         self._fit_time = -np.inf
         self._fit_stride = 0
         self._cv = ConstantVelocity()
@@ -208,20 +212,58 @@ class Autoregressive(Predictor):
             self._fit_time, self._fit_stride = ts[-1], s
         a = self.last_coefficients
         h = s * period
-        # lag state: the last p samples at stride s, newest first
-        state = x[ts.size - 1 - s * np.arange(p)]          # (p, 6)
-        n_ahead = int(np.ceil((t[-1] - ts[-1]) / h)) + 1
+        # one forecast per phase of the lag grid (the newest sample, the one before, ...
+        # up to s - 1 back), averaged: the phases' measurement noise is independent, so
+        # the mean forecast's noise (and its spline's rate and acceleration, which
+        # amplify it by 1/h and 1/h^2) drops by up to sqrt(phases)
+        F = max(1, min(s, self.phases, ts.size - 3 * p * s))
+        newest = ts.size - 1 - np.arange(F)                # (F,)
+        idx = newest[:, None] - s * np.arange(p)[None, :]  # (F, p), newest first
+        n_ahead = int(np.ceil((t[-1] - ts[newest[-1]]) / h)) + 1
         # forecast: the series extended sample by sample (n_ahead ~ horizon / step, a few
-        # tens of dot products of length p per DOF)
-        ext = np.empty((6, p + n_ahead))
-        ext[:, :p] = state[::-1].T                         # oldest .. newest
-        ar = a[:, ::-1]                                    # coefficient of the oldest first
+        # tens of dot products of length p per DOF and phase)
+        ext = np.empty((F, 6, p + n_ahead))
+        ext[:, :, :p] = x[idx[:, ::-1]].transpose(0, 2, 1)  # oldest .. newest
+        ar = a[:, ::-1][None]                              # coefficient of the oldest first
         for j in range(n_ahead):
-            ext[:, p + j] = np.sum(ar * ext[:, j:j + p], axis=1)
-        fc = ext[:, p:].T
-        knots_q = np.vstack([state[::-1], fc]) + mean      # at ts[-1] + h * (j - (p - 1))
-        pose, rate, acc = _spline_eval(knots_q, ts[-1] - (p - 1) * h, h, t)
+            ext[:, :, p + j] = np.sum(ar * ext[:, :, j:j + p], axis=2)
+        # per DOF: the mean of the phases where noise dominates, else the newest phase
+        # alone (an older phase's forecast is that much staler)
+        w = np.zeros((F, 6))
+        w[0] = 1.0
+        if F > 1:
+            noisy = self._noise_dominated(x)
+            w[:, noisy] = 1.0 / F
+        pose = np.zeros((t.size, 6))
+        rate = np.zeros((t.size, 6))
+        acc = np.zeros((t.size, 6))
+        for f in range(F):
+            if not np.any(w[f]):
+                continue
+            # each phase's spline through the forecast points it needs only (the same
+            # spline as a forecast of that phase alone)
+            tf = ts[newest[f]]
+            n_f = p + int(np.ceil((t[-1] - tf) / h)) + 1
+            knots_q = ext[f, :, :n_f].T + mean             # at t_f + h * (j - (p - 1))
+            pf, rf, af = _spline_eval(knots_q, tf - (p - 1) * h, h, t)
+            pose += w[f] * pf
+            rate += w[f] * rf
+            acc += w[f] * af
         return Prediction(t, pose, rate, acc)
+
+    @staticmethod
+    def _noise_dominated(x: np.ndarray, n: int = 100) -> np.ndarray:
+        """(6,) bool: the DOFs whose sample-to-sample curvature is mostly measurement
+        noise, from the last ``n`` samples of x (n, 6).  For white noise the 4th
+        difference has 70/6 times the variance of the 2nd; for a motion smooth at the
+        sampling rate it has almost none.  So var(d4) / var(d2) * 6/70 estimates the
+        noise's share of the 2nd difference; above one half the DOF is noisy."""
+        y = x[-n:]
+        if y.shape[0] < 9:
+            return np.zeros(6, bool)
+        v2 = np.var(np.diff(y, 2, axis=0), axis=0)
+        v4 = np.var(np.diff(y, 4, axis=0), axis=0)
+        return v4 * 6.0 > 0.5 * 70.0 * np.maximum(v2, 1e-300)
 
 
 _SPLINE_CACHE: dict = {}
