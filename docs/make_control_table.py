@@ -5,12 +5,17 @@ AR controller degrades with latency and noise.
 
     python docs/make_control_table.py [--duration S] [--predictors hold,constant_velocity,ar,oracle]
                                       [--latencies-ms 0,20,50,100] [--noise 1:0.05,1:1]
+                                      [--settle S]
 
 Prints a markdown table.  Setpoints at 100 Hz keep the runs short; the offline plan
 (`clairvoyant`) is computed once per sea state (it knows neither latency nor noise);
 `reactive` is recomputed with every latency and noise.  The predictors are compared at
 the default latency (20 ms) without noise; the latency and noise rows are for AR.
-"3-D" is the RMS over x, y, z together.
+"3-D" is the RMS over x, y, z together.  Each cell gives the whole run and, after the
+slash, the run from ``--settle`` s on (default 5 s): both causal controllers start with
+the legs at mid-stroke, at rest, on a moving base, while the offline plan starts
+compensating; and AR predicts like constant_velocity until it has 3 x order lags of
+history.
 """
 from __future__ import annotations
 
@@ -25,8 +30,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def _tr(res) -> float:
-    return float(np.sqrt(sum(res[k]["rms"] ** 2 for k in ("x_mm", "y_mm", "z_mm"))))
+def _rms(t, res, t0, cols):
+    """RMS (mm) over the DOFs ``cols`` together of residual (N, 6) m, from time t0 on."""
+    m = t >= t0 - 1e-9
+    return float(np.sqrt(np.mean(np.sum(res[m][:, cols] ** 2, axis=1)))) * 1e3
 
 
 def main(argv) -> int:
@@ -40,6 +47,8 @@ def main(argv) -> int:
     ap.add_argument("--noise", default="1:0.05,1:1",
                     help="MRU noise rows (AR, 20 ms): MM:DEG standard deviations, "
                          "translations:rotations")
+    ap.add_argument("--settle", type=float, default=5.0,
+                    help="the second figure of each cell: from this time on, s")
     a = ap.parse_args(argv)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     rows = ["| sea state | predictor | latency ms | noise mm, deg | z RMS mm | "
@@ -60,17 +69,26 @@ def main(argv) -> int:
             c = {**pb.controller, "predictor": pred, "latency_s": lat,
                  "noise": (nz[0] * 1e-3,) * 3 + (np.radians(nz[1]),) * 3}
             want = ("reactive",) if clair is not None else ("clairvoyant", "reactive")
-            r = simulate(replace(pb, controller=c), kin, references=want).report
+            sim = simulate(replace(pb, controller=c), kin, references=want)
             if clair is None:
-                clair = r["clairvoyant"]["residual"]
-            rea = r["reactive"]["residual"]
-            q = r["residual"]
-            kc = _tr(clair)
-            ratio_c = f"{_tr(q) / kc:.2f}" if kc > 1e-3 else "(clairvoyant 0)"
-            rows.append(f"| {pb.name} | {pred} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} | {q['z_mm']['rms']:.2f} "
-                        f"| {rea['z_mm']['rms']:.2f} | {clair['z_mm']['rms']:.2f} | {ratio_c} "
-                        f"| {_tr(q) / max(_tr(rea), 1e-9):.2f} "
-                        f"| {'yes' if r['feasible'] else 'no'} |")
+                clair = sim.references["clairvoyant"]
+            series = {"causal": (sim.t, sim.residual), "reactive": sim.references["reactive"],
+                      "clairvoyant": clair}
+
+            def cell(name, cols, t0s=(0.0, a.settle)):
+                return [_rms(*series[name], t0, cols) for t0 in t0s]
+
+            def pair(v, fmt="{:.2f}"):
+                return " / ".join(fmt.format(x) for x in v)
+
+            z = {n: cell(n, [2]) for n in series}
+            x3 = {n: cell(n, [0, 1, 2]) for n in series}
+            rc = ["(0)" if k < 1e-3 else f"{q / k:.2f}" for q, k in zip(x3["causal"], x3["clairvoyant"])]
+            rr = [q / max(r, 1e-9) for q, r in zip(x3["causal"], x3["reactive"])]
+            rows.append(f"| {pb.name} | {pred} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} "
+                        f"| {pair(z['causal'])} | {pair(z['reactive'])} | {pair(z['clairvoyant'])} "
+                        f"| {' / '.join(rc)} | {pair(rr)} "
+                        f"| {'yes' if sim.report['feasible'] else 'no'} |")
             print(rows[-1], file=sys.stderr, flush=True)
     print("\n".join(rows))
     return 0
