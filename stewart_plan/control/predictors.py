@@ -160,6 +160,7 @@ class Autoregressive(Predictor):
         self.step = float(step)
         self.refit_s = float(refit_s)
         self.phases = int(phases)
+        self._noisy = np.zeros(6, bool)
         self._fit_time = -np.inf
         self._fit_stride = 0
         self._cv = ConstantVelocity()
@@ -210,13 +211,14 @@ class Autoregressive(Predictor):
         if ts[-1] - self._fit_time >= self.refit_s - 1e-9 or s != self._fit_stride:
             self.last_coefficients = self._fit(x, s)
             self._fit_time, self._fit_stride = ts[-1], s
+            self._noisy = self._noise_dominated(x)         # as slow to change as the fit
         a = self.last_coefficients
         h = s * period
         # one forecast per phase of the lag grid (the newest sample, the one before, ...
         # up to s - 1 back), averaged: the phases' measurement noise is independent, so
         # the mean forecast's noise (and its spline's rate and acceleration, which
         # amplify it by 1/h and 1/h^2) drops by up to sqrt(phases)
-        F = max(1, min(s, self.phases, ts.size - 3 * p * s))
+        F = max(1, min(s, self.phases, ts.size - 3 * p * s)) if self._noisy.any() else 1
         newest = ts.size - 1 - np.arange(F)                # (F,)
         idx = newest[:, None] - s * np.arange(p)[None, :]  # (F, p), newest first
         n_ahead = int(np.ceil((t[-1] - ts[newest[-1]]) / h)) + 1
@@ -232,8 +234,7 @@ class Autoregressive(Predictor):
         w = np.zeros((F, 6))
         w[0] = 1.0
         if F > 1:
-            noisy = self._noise_dominated(x)
-            w[:, noisy] = 1.0 / F
+            w[:, self._noisy] = 1.0 / F
         pose = np.zeros((t.size, 6))
         rate = np.zeros((t.size, 6))
         acc = np.zeros((t.size, 6))
