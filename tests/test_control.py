@@ -363,3 +363,14 @@ def test_guard_refuses_states_whose_brake_breaks_the_speed_limit(kin):
     assert not ctrl._speed_recoverable(LegState(mid, -v, -a_out))
     assert ctrl._speed_recoverable(LegState(mid, v, -a_out))
     assert ctrl._speed_recoverable(LegState(mid, np.full(6, L.v_max), np.zeros(6)))
+
+
+def test_mpc_keeps_its_own_state_while_the_legs_follow(kin):
+    """The MPC re-anchors on the applied legs at the start and after a brake only, not
+    on every small lag of ruckig behind a target (that made the plan restart from
+    states its last solution did not contain, in 38 % of the ticks): on a sea state
+    within the envelope, one re-anchor (the first plan) in 4 s."""
+    res = simulate(sea(hs=0.4, T=4.0), kin, references=False)
+    ticks = res.report["controller"]["ticks"]
+    assert ticks["brake"] == 0 and ticks["reanchor"] == 1
+    assert ticks["track"] + ticks["park"] == 200          # 4 s at 50 Hz, the first parked
