@@ -83,7 +83,8 @@ def main(argv) -> int:
 
             z = {n: cell(n, [2]) for n in series}
             x3 = {n: cell(n, [0, 1, 2]) for n in series}
-            rc = ["(0)" if k < 1e-3 else f"{q / k:.2f}" for q, k in zip(x3["causal"], x3["clairvoyant"])]
+            rc = ["(0)" if k < 1e-3 else f"{q / k:.2f}"
+                  for q, k in zip(x3["causal"], x3["clairvoyant"])]
             rr = [q / max(r, 1e-9) for q, r in zip(x3["causal"], x3["reactive"])]
             rows.append(f"| {pb.name} | {pred} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} "
                         f"| {pair(z['causal'])} | {pair(z['reactive'])} | {pair(z['clairvoyant'])} "

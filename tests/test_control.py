@@ -18,7 +18,6 @@ from stewart_plan.control.controller import CausalController, LegState
 from stewart_plan.control.predictors import Autoregressive, ConstantVelocity, Hold, Predictor
 from stewart_plan.control.serve import parse_sample, serve
 from stewart_plan.control.simulate import simulate
-from stewart_plan.errors import StewartInputError
 from stewart_plan.planner import hold_reference
 from stewart_plan.problem import parse_problem
 from stewart_plan.spec import within_spec

@@ -4,7 +4,6 @@ import math
 import numpy as np
 
 from stewart_plan import Kinematics, Platform, motion
-from stewart_plan import planner
 from stewart_plan.planner import RecedingHorizonMPC, hold_reference, mpc_step_benchmark
 
 

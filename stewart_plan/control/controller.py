@@ -4,9 +4,11 @@ Every control period (``1 / rate_hz``) :meth:`CausalController.control_tick`
 
 1. predicts the base over the MPC window from the measurements so far (a
    :mod:`~stewart_plan.control.predictors` predictor);
-2. estimates the platform's current deviation state from what is really applied: the
-   legs' lengths, speeds and accelerations (ruckig's state) through the forward
-   kinematics on the predicted base (:class:`MPCAdapter`);
+2. takes the MPC's starting state from its last plan one period on while the legs
+   follow their targets, and re-estimates it from what is really applied (the legs'
+   lengths, speeds and accelerations, ruckig's state, through the forward kinematics on
+   the predicted base, :class:`MPCAdapter`) at the start, after a brake, or when a leg
+   lags its target by more than :attr:`CausalController.REANCHOR_LAG_M`;
 3. plans the window with :class:`~stewart_plan.planner.RecedingHorizonMPC` (one real-
    time SQP iteration, warm started from the previous solution);
 4. turns the plan's state one control period ahead into a leg target (length, speed,
@@ -14,8 +16,10 @@ Every control period (``1 / rate_hz``) :meth:`CausalController.control_tick`
 5. guards it (:meth:`CausalController._safe`): the target must keep the stroke and the
    joint and singularity limits (these depend on the legs alone: the relative pose of
    the two platforms is fixed by the six lengths), the ruckig move to it must stay
-   inside the stroke, and a full brake from where the move stands at the next control
-   tick must stay inside the stroke and end within the joint limits.  Otherwise the
+   inside the stroke, neither the target nor where the move stands at the next control
+   tick may carry an acceleration that overshoots the speed limit before a jerk-limited
+   stop of it, and a full brake from that next state must stay inside the stroke and
+   end within the joint limits.  Otherwise the
    controller brakes the legs to rest (they then ride the base): it gives up
    compensation, never a limit.
 
@@ -184,15 +188,16 @@ class CausalController:
 
     @staticmethod
     def mpc_options(predictor: Predictor) -> dict:
-        """The MPC's options for a predictor: fewer far rows (below), and a forecast's deviation cost decays
-        with lead time (``lead_tau_s`` = the predictor's ``confidence_tau_s``; the oracle
-        has none).  The far rows stay hard: on the beyond-envelope sea state, relaxing
-        them past 0.5 s made the residual worse (34 mm z instead of 25 mm, AR, 20 s): the
-        plan must still see the limits ahead to give way in time."""
+        """The MPC's options for a predictor: fewer far rows (below), and a forecast's
+        deviation cost decays with lead time (``lead_tau_s`` = the predictor's
+        ``confidence_tau_s``; the oracle has none).  The far rows stay hard: on the
+        beyond-envelope sea state, relaxing them past 0.5 s made the residual worse
+        (34 mm z instead of 25 mm, AR, 20 s): the plan must still see the limits ahead
+        to give way in time."""
         tau = getattr(predictor, "confidence_tau_s", None)
         # rows past 0.5 s at every 2nd knot, at most 400: the QP's cost is in its rows
-        # (MPC step median 2.2 -> 1.7 ms, p99 4.7 -> 3.0 ms on the beyond-envelope sea
-        # state, AR, the residual unchanged within 1 %)
+        # (MPC step median 2.2 -> 1.7 ms on the beyond-envelope sea state, AR, in one
+        # run; the residual unchanged within 1 %)
         fast = {"thin_after_s": 0.5, "thin_every": 2, "max_rows": 400}
         return fast if tau is None else {**fast, "lead_tau_s": tau}
 

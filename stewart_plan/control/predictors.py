@@ -145,9 +145,9 @@ class Autoregressive(Predictor):
     The forecast is started from up to ``phases`` phases of the lag grid (the newest
     sample, the one before, ...) and, for the DOFs whose measurements are noise-dominated
     at the sampling rate (:meth:`_noise_dominated`), averaged over them; the others use
-    the newest phase only.  The model is refitted every ``refit_s`` s of measurements; the forecast starts from
-    the newest samples at every call.  Until the window holds enough samples (3 * order lags) it predicts like
-    :class:`ConstantVelocity`.
+    the newest phase only.  The model is refitted every ``refit_s`` s of measurements;
+    the forecast starts from the newest samples at every call.  Until the window holds
+    enough samples (3 * order lags) it predicts like :class:`ConstantVelocity`.
     """
 
     name = "ar"
