@@ -243,7 +243,7 @@ class CausalController:
         self._brake_inp(inp)
         try:
             res = self._calc.calculate(inp, self._traj)
-        except RuntimeError:
+        except (RuntimeError, ruckig.RuckigError):
             return None
         if res not in (ruckig.Result.Working, ruckig.Result.Finished) or \
                 not self._stroke_ok(self._traj):
@@ -297,7 +297,7 @@ class CausalController:
         self._position_inp(inp, target, self.dt)
         try:
             res = self._calc.calculate(inp, self._traj)
-        except RuntimeError:
+        except (RuntimeError, ruckig.RuckigError):
             return "move not computable"
         if res not in (ruckig.Result.Working, ruckig.Result.Finished):
             return "move not computable"
