@@ -188,9 +188,9 @@ class CausalController:
 
     @staticmethod
     def mpc_options(predictor: Predictor) -> dict:
-        """The MPC's options for a predictor: fewer far rows (below), and a forecast's
-        deviation cost decays with lead time (``lead_tau_s`` = the predictor's
-        ``confidence_tau_s``; the oracle has none).  The far rows stay hard: on the
+        """The MPC's options for a predictor: fewer far rows (below), and, if the
+        predictor has a ``confidence_tau_s`` (none has by default), a forecast deviation
+        cost decaying with lead time (``lead_tau_s``).  The far rows stay hard: on the
         beyond-envelope sea state, relaxing them past 0.5 s made the residual worse
         (34 mm z instead of 25 mm, AR, 20 s): the plan must still see the limits ahead
         to give way in time."""

@@ -41,11 +41,12 @@ class Predictor:
     """
 
     name = "predictor"
-    #: lead time (s) at which the MPC weights the forecast's deviation cost by 1/2 (the
-    #: weight is 1 / (1 + (lead / tau)^2)); None: the forecast is exact (the oracle).
-    #: 1 s: where the AR's z forecast error on the beyond-envelope sea state reaches
-    #: about a third of the signal's RMS (13-15 mm of 43 mm).
-    confidence_tau_s: float | None = 1.0
+    #: lead time (s) at which the MPC would weight the forecast's deviation cost by 1/2
+    #: (1 / (1 + (lead / tau)^2)); None: a flat cost.  Off: on the beyond-envelope sea
+    #: state (AR, 20 s, base seeds 5-8) the mean z residual was 18.6 mm flat, 20.3 mm
+    #: with tau = 1 s or 2 s (the forecast's error at 1 s is about a third of the
+    #: signal): the limits ahead, not the cost, are what the far forecast steers.
+    confidence_tau_s: float | None = None
 
     def __init__(self, keep_s: float = 1.0):
         self.keep_s = float(keep_s)
@@ -298,7 +299,6 @@ class Oracle(Predictor):
     """The true future: ``motion.evaluate(t)`` (exact pose, rate and acceleration)."""
 
     name = "oracle"
-    confidence_tau_s = None
 
     def __init__(self, motion):
         super().__init__(keep_s=0.0)
