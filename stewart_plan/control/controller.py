@@ -258,7 +258,11 @@ class CausalController:
         try:
             rel = self.kin.forward(length, None, guess=self._rel_guess())
         except Exception:
+            self._rel_last = None
             return False
+        # the next brake ends near this one: its pose is the next FK's guess (fewer
+        # Newton steps than from home; the home pose again after a failure)
+        self._rel_last = rel
         st = self.kin.inverse(rel)
         if np.max(np.abs(st.psi)) > L.joint or np.max(np.abs(st.gamma)) > L.joint:
             return False
@@ -267,7 +271,11 @@ class CausalController:
         return bool(st.conditioning >= L.min_conditioning)
 
     def _rel_guess(self):
-        return self.platform.home_pose()
+        if getattr(self, "_rel_last", None) is not None:
+            return self._rel_last
+        if getattr(self, "_home", None) is None:
+            self._home = self.platform.home_pose()      # ~0.1 ms a call: computed once
+        return self._home
 
     def _speed_recoverable(self, s: LegState) -> bool:
         """The speed stays within the limit while the acceleration is brought to 0 at
