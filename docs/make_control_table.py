@@ -1,12 +1,21 @@
 """The causal controller's quality table (issue 11 item 6): on the problems suite's sea
-states, the residual RMS (z in mm, and the worst DOF relative to clairvoyant) of each
-predictor against `clairvoyant` (the offline plan) and `reactive` (exact inversion of
-the delayed measurement, clipped, ruckig), and how it degrades with latency and noise.
+states, the residual RMS of each predictor against `clairvoyant` (the offline plan) and
+`reactive` (exact inversion of the delayed measurement, clipped, ruckig), and how the
+AR controller degrades with latency and noise.
 
-    python docs/make_control_table.py [--duration S] [--predictors hold,ar] [--latencies-ms 0,20,50,100]
-                                      [--noise 0,1]
+    python docs/make_control_table.py [--duration S] [--predictors hold,constant_velocity,ar,oracle]
+                                      [--latencies-ms 0,20,50,100] [--noise 1:0.05,1:1]
+                                      [--settle S]
 
-Prints a markdown table (setpoints at 100 Hz to keep the runs short).
+Prints a markdown table.  Setpoints at 100 Hz keep the runs short; the offline plan
+(`clairvoyant`) is computed once per sea state (it knows neither latency nor noise);
+`reactive` is recomputed with every latency and noise.  The predictors are compared at
+the default latency (20 ms) without noise; the latency and noise rows are for AR.
+"3-D" is the RMS over x, y, z together.  Each cell gives the whole run and, after the
+slash, the run from ``--settle`` s on (default 5 s): both causal controllers start with
+the legs at mid-stroke, at rest, on a moving base, while the offline plan starts
+compensating; and AR predicts like constant_velocity until it has 3 x order lags of
+history.
 """
 from __future__ import annotations
 
@@ -21,6 +30,12 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
+def _rms(t, res, t0, cols):
+    """RMS (mm) over the DOFs ``cols`` together of residual (N, 6) m, from time t0 on."""
+    m = t >= t0 - 1e-9
+    return float(np.sqrt(np.mean(np.sum(res[m][:, cols] ** 2, axis=1)))) * 1e3
+
+
 def main(argv) -> int:
     from stewart_plan.control.simulate import simulate
     from stewart_plan.kinematics import Kinematics
@@ -29,31 +44,53 @@ def main(argv) -> int:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--predictors", default="hold,constant_velocity,ar,oracle")
     ap.add_argument("--latencies-ms", default="0,20,50,100")
-    ap.add_argument("--noise", default="0,1", help="noise_mm_deg values")
+    ap.add_argument("--noise", default="1:0.05,1:1",
+                    help="MRU noise rows (AR, 20 ms): MM:DEG standard deviations, "
+                         "translations:rotations")
+    ap.add_argument("--settle", type=float, default=5.0,
+                    help="the second figure of each cell: from this time on, s")
     a = ap.parse_args(argv)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    rows = ["| sea state | predictor | latency ms | noise mm/deg | z RMS causal mm | "
-            "clairvoyant | reactive | causal/clairvoyant (3-D RMS) | causal < reactive |",
-            "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    rows = ["| sea state | predictor | latency ms | noise mm, deg | z RMS mm | "
+            "reactive z RMS mm | clairvoyant z RMS mm | 3-D RMS / clairvoyant | "
+            "3-D RMS / reactive | limits kept |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     for path in sorted(glob.glob(os.path.join(root, "problems", "sea_state_*.toml"))):
         pb = load_problem(path).with_duration(a.duration)
         pb = replace(pb, smoothing={**pb.smoothing, "rate_hz": 100.0})
         kin = Kinematics(pb.platform)
-        for pred in a.predictors.split(","):
-            for lat in (float(x) / 1e3 for x in a.latencies_ms.split(",")):
-                for nz in (float(x) for x in a.noise.split(",")):
-                    c = {**pb.controller, "predictor": pred, "latency_s": lat,
-                         "noise": (nz * 1e-3,) * 3 + (np.radians(nz),) * 3}
-                    r = simulate(replace(pb, controller=c), kin).report
+        clair = None
+        runs = [(p, 0.02, (0.0, 0.0)) for p in a.predictors.split(",")]
+        runs += [("ar", float(x) / 1e3, (0.0, 0.0)) for x in a.latencies_ms.split(",")
+                 if abs(float(x) - 20.0) > 1e-9]
+        runs += [("ar", 0.02, tuple(float(v) for v in x.split(":")))
+                 for x in a.noise.split(",") if x]
+        for pred, lat, nz in runs:
+            c = {**pb.controller, "predictor": pred, "latency_s": lat,
+                 "noise": (nz[0] * 1e-3,) * 3 + (np.radians(nz[1]),) * 3}
+            want = ("reactive",) if clair is not None else ("clairvoyant", "reactive")
+            sim = simulate(replace(pb, controller=c), kin, references=want)
+            if clair is None:
+                clair = sim.references["clairvoyant"]
+            series = {"causal": (sim.t, sim.residual), "reactive": sim.references["reactive"],
+                      "clairvoyant": clair}
 
-                    def tr(res):
-                        return float(np.sqrt(sum(res[k]["rms"] ** 2 for k in ("x_mm", "y_mm", "z_mm"))))
-                    cz, kz, rz = (r["residual"]["z_mm"]["rms"], r["clairvoyant"]["residual"]["z_mm"]["rms"],
-                                  r["reactive"]["residual"]["z_mm"]["rms"])
-                    ratio = tr(r["residual"]) / max(tr(r["clairvoyant"]["residual"]), 1e-9)
-                    rows.append(f"| {pb.name} | {pred} | {lat * 1e3:g} | {nz:g} | {cz:.2f} | {kz:.2f} "
-                                f"| {rz:.2f} | {ratio:.2f} | {'yes' if tr(r['residual']) < tr(r['reactive']['residual']) else 'no'} |")
-                    print(rows[-1], file=sys.stderr, flush=True)
+            def cell(name, cols, t0s=(0.0, a.settle)):
+                return [_rms(*series[name], t0, cols) for t0 in t0s]
+
+            def pair(v, fmt="{:.2f}"):
+                return " / ".join(fmt.format(x) for x in v)
+
+            z = {n: cell(n, [2]) for n in series}
+            x3 = {n: cell(n, [0, 1, 2]) for n in series}
+            rc = ["(0)" if k < 1e-3 else f"{q / k:.2f}"
+                  for q, k in zip(x3["causal"], x3["clairvoyant"])]
+            rr = [q / max(r, 1e-9) for q, r in zip(x3["causal"], x3["reactive"])]
+            rows.append(f"| {pb.name} | {pred} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} "
+                        f"| {pair(z['causal'])} | {pair(z['reactive'])} | {pair(z['clairvoyant'])} "
+                        f"| {' / '.join(rc)} | {pair(rr)} "
+                        f"| {'yes' if sim.report['feasible'] else 'no'} |")
+            print(rows[-1], file=sys.stderr, flush=True)
     print("\n".join(rows))
     return 0
 

@@ -18,7 +18,6 @@ from stewart_plan.control.controller import CausalController, LegState
 from stewart_plan.control.predictors import Autoregressive, ConstantVelocity, Hold, Predictor
 from stewart_plan.control.serve import parse_sample, serve
 from stewart_plan.control.simulate import simulate
-from stewart_plan.errors import StewartInputError
 from stewart_plan.planner import hold_reference
 from stewart_plan.problem import parse_problem
 from stewart_plan.spec import within_spec
@@ -76,6 +75,33 @@ def test_predictors_on_a_sine_against_the_formula():
     assert np.max(np.abs(pr.pose[:, 2] - truth)) < 2e-4
     assert np.max(np.abs(pr.rate[:, 2] - 0.05 * w * np.cos(w * fut))) < 2e-3
     assert np.max(np.abs(pr.acc[:, 2] + 0.05 * w * w * np.sin(w * fut))) < 2e-2
+
+
+def test_ar_averages_its_phases_only_on_noisy_dofs():
+    """z carries 1 mm of white noise, rx none: the noise test flags z only; averaging the
+    forecasts of the lag grid's 5 phases cuts z's acceleration error (against the
+    formula) several-fold, and rx (clean) is forecast as by the newest phase alone."""
+    w = 2 * np.pi / 3.0
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 12, 0.02)
+    clean = np.zeros((t.size, 6))
+    clean[:, 2] = 0.05 * np.sin(w * t)
+    clean[:, 3] = 0.02 * np.sin(w * t + 1.0)
+    meas = clean.copy()
+    meas[:, 2] += 1e-3 * rng.standard_normal(t.size)
+    noisy = Autoregressive._noise_dominated(meas - meas.mean(axis=0))
+    assert noisy.tolist() == [False, False, True, False, False, False]
+    fut = t[-1] + 0.02 + np.arange(3) * 0.02
+    one, five = Autoregressive(8, 10.0, 0.1, phases=1), Autoregressive(8, 10.0, 0.1, phases=5)
+    for p in (one, five):
+        for ti, q in zip(t, meas):
+            p.observe(ti, q)
+    a1, a5 = one.predict(fut), five.predict(fut)
+    acc_true = -0.05 * w * w * np.sin(w * fut)
+    e1 = np.sqrt(np.mean((a1.acc[:, 2] - acc_true) ** 2))
+    e5 = np.sqrt(np.mean((a5.acc[:, 2] - acc_true) ** 2))
+    assert e5 < 0.5 * e1
+    np.testing.assert_array_equal(a5.pose[:, 3], a1.pose[:, 3])
 
 
 def test_ar_without_enough_history_predicts_like_constant_velocity():
@@ -309,3 +335,41 @@ def test_serve_bad_address_is_bad_input(tmp_path, capsys):
     assert main(["serve", str(f), "--listen", "nohost", "--send", "127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
     assert "--listen" in err and len(err.strip().splitlines()) == 1
+
+
+def test_guard_refuses_states_whose_brake_breaks_the_speed_limit(kin):
+    """At speed v and acceleration a the speed still grows by a|a| / 2 j_max before the
+    acceleration (jerk-limited) reaches 0.  Ruckig's own brake from 95 % of the speed
+    limit still accelerating outward goes past the limit (checked here by ruckig itself);
+    the guard refuses such states, in both directions, and accepts the decelerating one."""
+    import ruckig
+    p = kin.platform
+    ctrl = CausalController(kin, lambda t: hold_reference(t, p.home_pose()), Hold(),
+                            setpoint_rate_hz=100)
+    L = ctrl.lim
+    mid = np.full(6, p.min_length + p.stroke / 2)
+    v = np.full(6, 0.95 * L.v_max)
+    a_out = np.full(6, 0.9 * L.a_max)
+    inp = ctrl._state_inp(LegState(mid, v, a_out))
+    ctrl._brake_inp(inp)
+    otg, out = ruckig.Ruckig(6, 0.001), ruckig.OutputParameter(6)
+    peak = 0.0
+    while otg.update(inp, out) == ruckig.Result.Working:
+        peak = max(peak, max(out.new_velocity))
+        out.pass_to_input(inp)
+    assert peak > L.v_max * 1.01                  # the brake itself overshoots
+    assert not ctrl._speed_recoverable(LegState(mid, v, a_out))
+    assert not ctrl._speed_recoverable(LegState(mid, -v, -a_out))
+    assert ctrl._speed_recoverable(LegState(mid, v, -a_out))
+    assert ctrl._speed_recoverable(LegState(mid, np.full(6, L.v_max), np.zeros(6)))
+
+
+def test_mpc_keeps_its_own_state_while_the_legs_follow(kin):
+    """The MPC re-anchors on the applied legs at the start and after a brake only, not
+    on every small lag of ruckig behind a target (that made the plan restart from
+    states its last solution did not contain, in 38 % of the ticks): on a sea state
+    within the envelope, one re-anchor (the first plan) in 4 s."""
+    res = simulate(sea(hs=0.4, T=4.0), kin, references=False)
+    ticks = res.report["controller"]["ticks"]
+    assert ticks["brake"] == 0 and ticks["reanchor"] == 1
+    assert ticks["track"] + ticks["park"] == 200          # 4 s at 50 Hz, the first parked

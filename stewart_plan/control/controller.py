@@ -4,9 +4,11 @@ Every control period (``1 / rate_hz``) :meth:`CausalController.control_tick`
 
 1. predicts the base over the MPC window from the measurements so far (a
    :mod:`~stewart_plan.control.predictors` predictor);
-2. estimates the platform's current deviation state from what is really applied: the
-   legs' lengths, speeds and accelerations (ruckig's state) through the forward
-   kinematics on the predicted base (:class:`MPCAdapter`);
+2. takes the MPC's starting state from its last plan one period on while the legs
+   follow their targets, and re-estimates it from what is really applied (the legs'
+   lengths, speeds and accelerations, ruckig's state, through the forward kinematics on
+   the predicted base, :class:`MPCAdapter`) at the start, after a brake, or when a leg
+   lags its target by more than :attr:`CausalController.REANCHOR_LAG_M`;
 3. plans the window with :class:`~stewart_plan.planner.RecedingHorizonMPC` (one real-
    time SQP iteration, warm started from the previous solution);
 4. turns the plan's state one control period ahead into a leg target (length, speed,
@@ -14,8 +16,10 @@ Every control period (``1 / rate_hz``) :meth:`CausalController.control_tick`
 5. guards it (:meth:`CausalController._safe`): the target must keep the stroke and the
    joint and singularity limits (these depend on the legs alone: the relative pose of
    the two platforms is fixed by the six lengths), the ruckig move to it must stay
-   inside the stroke, and a full brake from where the move stands at the next control
-   tick must stay inside the stroke and end within the joint limits.  Otherwise the
+   inside the stroke, neither the target nor where the move stands at the next control
+   tick may carry an acceleration that overshoots the speed limit before a jerk-limited
+   stop of it, and a full brake from that next state must stay inside the stroke and
+   end within the joint limits.  Otherwise the
    controller brakes the legs to rest (they then ride the base): it gives up
    compensation, never a limit.
 
@@ -144,7 +148,8 @@ class CausalController:
     def __init__(self, kin: Kinematics, reference, predictor: Predictor, *,
                  rate_hz: float = 50.0, horizon_s: float = 2.0,
                  setpoint_rate_hz: float = 1000.0, options: PlannerOptions | None = None,
-                 initial: LegState | None = None, control_every: int = 10):
+                 initial: LegState | None = None, control_every: int = 10,
+                 mpc_options: dict | None = None):
         self.kin = kin
         self.platform = kin.platform
         self.reference = reference
@@ -157,7 +162,9 @@ class CausalController:
         self.opts = options or PlannerOptions()
         self.lim = ControllerLimits.of(self.platform, self.opts)
         self.mpc = RecedingHorizonMPC(kin, horizon_s, self.dt, self.opts,
-                                      control_every=control_every)
+                                      control_every=control_every,
+                                      **(self.mpc_options(predictor) if mpc_options is None
+                                         else mpc_options))
         self.adapter = MPCAdapter(kin, self.mpc)
         mid = self.platform.min_length + self.platform.stroke / 2
         self.state = initial.copy() if initial is not None else \
@@ -178,6 +185,22 @@ class CausalController:
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.counts = {"track": 0, "brake": 0, "park": 0, "qp_fail": 0, "reanchor": 0}
+
+    @staticmethod
+    def mpc_options(predictor: Predictor) -> dict:
+        """The MPC's options for a predictor: fewer far rows (below), and, if the
+        predictor has a ``confidence_tau_s`` (none has by default), a forecast deviation
+        cost decaying with lead time (``lead_tau_s``).  The far rows stay hard: on the
+        beyond-envelope sea state, relaxing them past 0.5 s made the residual worse
+        (34 mm z instead of 25 mm, AR, 20 s): the plan must still see the limits ahead
+        to give way in time."""
+        tau = getattr(predictor, "confidence_tau_s", None)
+        # rows past 0.5 s at every 3rd knot, at most 350: the QP's cost is in its rows.
+        # Beyond-envelope sea state, AR, base seeds 5-8, in one run: MPC step median
+        # 1.5-1.7 ms and p99 2.5-2.7 ms, mean z residual 18.6 mm (every 2nd knot, 400 rows:
+        # p99 3.0-6.5 ms, the same residual; every 2nd knot, 300 rows: 19.1 mm)
+        fast = {"thin_after_s": 0.5, "thin_every": 3, "max_rows": 350}
+        return fast if tau is None else {**fast, "lead_tau_s": tau}
 
     # ----------------------------------------------------------------- ruckig helpers
     def _set_limits(self, inp) -> None:
@@ -221,7 +244,7 @@ class CausalController:
         self._brake_inp(inp)
         try:
             res = self._calc.calculate(inp, self._traj)
-        except RuntimeError:
+        except (RuntimeError, ruckig.RuckigError):
             return None
         if res not in (ruckig.Result.Working, ruckig.Result.Finished) or \
                 not self._stroke_ok(self._traj):
@@ -236,7 +259,11 @@ class CausalController:
         try:
             rel = self.kin.forward(length, None, guess=self._rel_guess())
         except Exception:
+            self._rel_last = None
             return False
+        # the next brake ends near this one: its pose is the next FK's guess (fewer
+        # Newton steps than from home; the home pose again after a failure)
+        self._rel_last = rel
         st = self.kin.inverse(rel)
         if np.max(np.abs(st.psi)) > L.joint or np.max(np.abs(st.gamma)) > L.joint:
             return False
@@ -245,7 +272,20 @@ class CausalController:
         return bool(st.conditioning >= L.min_conditioning)
 
     def _rel_guess(self):
-        return self.platform.home_pose()
+        if getattr(self, "_rel_last", None) is not None:
+            return self._rel_last
+        if getattr(self, "_home", None) is None:
+            self._home = self.platform.home_pose()      # ~0.1 ms a call: computed once
+        return self._home
+
+    def _speed_recoverable(self, s: LegState) -> bool:
+        """The speed stays within the limit while the acceleration is brought to 0 at
+        the jerk limit: |v + a|a| / 2 j_max| <= v_max.  A brake (ruckig's velocity
+        interface) from a state that fails this overshoots the speed limit, and ruckig
+        does not refuse it (a 101 mm/s leg speed was applied once, the limit 100 mm/s)."""
+        L = self.lim
+        v, a = s.velocity, s.acceleration
+        return bool(np.max(np.abs(v + a * np.abs(a) / (2 * L.j_max))) <= L.v_max)
 
     def _safe(self, target: LegState, ik) -> str:
         """'' when tracking ``target`` keeps every limit, else the reason."""
@@ -257,6 +297,8 @@ class CausalController:
             return "target stroke"
         if np.max(np.abs(v)) > L.v_max or np.max(np.abs(a)) > L.a_max:
             return "target speed/accel"
+        if not self._speed_recoverable(target):
+            return "target speed/accel"
         if np.max(np.abs(ik.psi)) > L.joint or np.max(np.abs(ik.gamma)) > L.joint or \
                 (L.tilt is not None and np.max(ik.tilt) > L.tilt):
             return "target joint"
@@ -264,7 +306,7 @@ class CausalController:
         self._position_inp(inp, target, self.dt)
         try:
             res = self._calc.calculate(inp, self._traj)
-        except RuntimeError:
+        except (RuntimeError, ruckig.RuckigError):
             return "move not computable"
         if res not in (ruckig.Result.Working, ruckig.Result.Finished):
             return "move not computable"
@@ -276,6 +318,8 @@ class CausalController:
             nxt = LegState(np.asarray(p), np.asarray(vv), np.asarray(aa))
         else:
             nxt = target
+        if not self._speed_recoverable(nxt):
+            return "brake speed"
         end = self._brake_end(nxt)
         if end is None:
             return "brake stroke"
@@ -283,14 +327,23 @@ class CausalController:
             return "brake joint"
         return ""
 
+    #: re-anchor the MPC on the applied legs when they are this far (m) from the last
+    #: target.  Small lags are left alone on purpose: the plan's own state is consistent
+    #: with its window, while a state estimated by the forward kinematics on the *new*
+    #: prediction every time the legs lag a little (ruckig cannot meet every target's
+    #: acceleration within one period when the forecast moves) restarts the plan from
+    #: a state its last solution does not contain.  Measured on the beyond-envelope sea
+    #: state (20 s, AR): re-anchoring at 0.5 mm / 5 mm/s / 0.1 m/s^2 (38 % of the ticks)
+    #: gave a z residual of 40 mm, at 20 mm (a few ticks) 25 mm.  Limits do not depend
+    #: on it: the guard checks every move from the applied state.
+    REANCHOR_LAG_M = 0.02
+
     def _tracking_ok(self) -> bool:
-        """The legs reached the last target (within 0.5 mm, 5 mm/s, 0.1 m/s^2)."""
+        """The legs are within :attr:`REANCHOR_LAG_M` of the last target."""
         if self._target is None:
             return False
-        g = self._target
-        return bool(np.max(np.abs(self.state.length - g.length)) < 5e-4 and
-                    np.max(np.abs(self.state.velocity - g.velocity)) < 5e-3 and
-                    np.max(np.abs(self.state.acceleration - g.acceleration)) < 0.1)
+        return bool(np.max(np.abs(self.state.length - self._target.length))
+                    < self.REANCHOR_LAG_M)
 
     # ----------------------------------------------------------------- the loop
     def observe(self, t: float, pose) -> None:
