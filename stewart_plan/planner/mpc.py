@@ -141,13 +141,8 @@ class RecedingHorizonMPC:
         self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
         for _ in range(self.sqp_iterations):
-            rows = self._near_rows(x)
-            # select() forgets the evaluation at x, which does not depend on the rows
-            # selected (it is of every row): keep it, rather than evaluate x twice
-            # (~0.5 ms a step)
-            cached = pr._cache, pr._cache_x
-            pr.select(*rows)
-            pr._cache, pr._cache_x = cached
+            # select() keeps the evaluation at x _near_rows made (it is of every row)
+            pr.select(*self._near_rows(x))
             n_rows = pr.ng_sel
             g0 = pr.g_values(x)
             vals = pr.jacobian_triplets(x)

@@ -358,7 +358,7 @@ class Transcription:
         jl = np.full(jk.size, -self.jmax / self.jsc)
         self.lbg = np.concatenate([lo, jl])
         self.ubg = np.concatenate([hi, -jl])
-        self._cache_x = None
+        # the cached evaluation (of every row, whatever the selection) stays valid
 
     @property
     def jac_sp(self) -> ca.Sparsity:
