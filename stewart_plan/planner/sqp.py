@@ -33,6 +33,10 @@ _MAX_SCREENS = 6
 #: are the same): the warm start pays from here on (measured: fewer interior-point
 #: iterations on the benchmark and the corpus than from 1e-5 or from any step)
 _WARM_STEP = 1e-2
+#: inexact SQP: the QPs' tolerance while the steps exceed _TOLSTEP (1e-6 down to 1e-4,
+#: then 1e-8); measured 5-15 % fewer interior-point iterations than from 1e-6
+_TOL0 = 1e-4
+_TOLSTEP = 1e-3
 #: try a second-order correction when the full step is refused
 _SOC = True
 #: halvings of the step in the line search
@@ -168,8 +172,8 @@ class _SQP:
         # iterations.  The penalty follows the multipliers (10x the largest seen); a much
         # larger one makes the interior point's Newton systems lose their digits.
         self.elastic = ELASTIC_MIN
-        # inexact SQP: QPs to 1e-6 while the steps are large, 1e-8 near the end
-        self.qp_tol = 1e-6
+        # inexact SQP: QPs to 1e-4 while the steps are large, 1e-8 near the end
+        self.qp_tol = _TOL0
         # the dead band's proximal weight (Levenberg-Marquardt-like): up when the line
         # search cuts the step (the band let the QP jump further than the
         # linearisation holds), down when full steps are taken
@@ -317,7 +321,7 @@ class _SQP:
             alpha, x, vn = found
             self.prox = min(self.prox * 4, 1.0) if alpha < 1 else max(self.prox / 2, 1e-6)
             step = float(np.max(np.abs(alpha * dx), initial=0.0))
-            self.qp_tol = 1e-6 if step > 1e-4 else 1e-8
+            self.qp_tol = _TOL0 if step > _TOLSTEP else (1e-6 if step > 1e-4 else 1e-8)
             # rows missing from the selection? (every row is in the cached evaluation)
             gfull = prob.evaluate_at(x)[1]
             self.best.offer(x, f"sqp iteration {it + 1}", gfull)
