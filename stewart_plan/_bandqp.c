@@ -298,6 +298,29 @@ static inline __attribute__((always_inline)) void side_step(
 
 #define MAXF(acc, v) do { double v_ = (v); if (v_ > (acc)) (acc) = v_; } while (0)
 
+/* One side of a row in the residual sweep: its primal residual (lower, sgn = -1:
+   a'x + t - s - l + reg z; upper, sgn = +1: a'x + s - t - u - reg z) into *res, the
+   reciprocals of z and y, the largest residuals so far, and the side's weight
+   E = 1/(s/z + t/y + reg) in the normal matrix (returned). */
+static inline __attribute__((always_inline)) double side_residual(
+    double sgn, double Ax, double bound, double s, double z, double t, double y, double rg,
+    int elastic, double rho, double *res, double *iz_out, double *iy_out, double *chk,
+    double *rpn, double *rdy) {
+  double v = Ax - bound - sgn * (t - s + rg * z);
+  *res = v;
+  *chk += v;
+  MAXF(*rpn, fabs(v));
+  double iz = 1.0 / z;
+  *iz_out = iz;
+  if (elastic) {
+    MAXF(*rdy, fabs(z + y - rho));
+    double iy = 1.0 / y;
+    *iy_out = iy;
+    return 1.0 / (s * iz + t * iy + rg);
+  }
+  return 1.0 / (s * iz + rg);
+}
+
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, int64_t max_iter,
@@ -418,32 +441,10 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
        E = 1/(s/z + t/y) of the normal matrix and the reciprocals of z and y */
     for (int64_t r = 0; r < m; ++r) {
       double el = 0, eu = 0, rg = reg ? reg[r] : 0;
-      if (hl[r]) {
-        double v = Ax[r] + tl[r] - sl[r] - l[r] + rg * zl[r];
-        rl[r] = v; chk += v;
-        MAXF(rpn, fabs(v));
-        double iz = 1.0 / zl[r];
-        izl[r] = iz;
-        if (elastic) {
-          MAXF(rdy, fabs(zl[r] + yl[r] - rho));
-          double iy = 1.0 / yl[r];
-          iyl[r] = iy;
-          el = 1.0 / (sl[r] * iz + tl[r] * iy + rg);
-        } else el = 1.0 / (sl[r] * iz + rg);
-      }
-      if (hu[r]) {
-        double v = Ax[r] + su[r] - tu[r] - u[r] - rg * zu[r];
-        ru[r] = v; chk += v;
-        MAXF(rpn, fabs(v));
-        double iz = 1.0 / zu[r];
-        izu[r] = iz;
-        if (elastic) {
-          MAXF(rdy, fabs(zu[r] + yu[r] - rho));
-          double iy = 1.0 / yu[r];
-          iyu[r] = iy;
-          eu = 1.0 / (su[r] * iz + tu[r] * iy + rg);
-        } else eu = 1.0 / (su[r] * iz + rg);
-      }
+      if (hl[r]) el = side_residual(-1.0, Ax[r], l[r], sl[r], zl[r], tl[r], yl[r], rg, elastic,
+                                    rho, rl + r, izl + r, iyl + r, &chk, &rpn, &rdy);
+      if (hu[r]) eu = side_residual(1.0, Ax[r], u[r], su[r], zu[r], tu[r], yu[r], rg, elastic,
+                                    rho, ru + r, izu + r, iyu + r, &chk, &rpn, &rdy);
       /* absent sides: s = 1, z = t = y = 0 add nothing */
       mu += sl[r] * zl[r] + tl[r] * yl[r];
       mu += su[r] * zu[r] + tu[r] * yu[r];

@@ -33,7 +33,7 @@ def test_sqp_and_ipopt_agree(case):
     rb = np.sqrt(np.mean(b.residual ** 2, axis=0))
     # the same optimum: residual RMS within 0.1 % (IPOPT stops at its tolerance)
     assert np.all(np.abs(ra - rb) <= 1e-3 * np.maximum(ra, rb) + 1e-9)
-    # and the same plan to 30 um / 30 urad: each solver stops at its own tolerance (the
-    # SQP once a limit-keeping iterate's cost changes by < 1e-8 of itself), and along
-    # the rows held at their bounds the cost is flat to that level
-    assert np.max(np.abs(a.upper - b.upper)) < 3e-5
+    # and the same plan to 60 um / 60 urad: each solver stops at its own tolerance (the
+    # SQP once a limit-keeping iterate's cost has fallen by < 1e-5 of itself over 5
+    # iterations), and along the rows held at their bounds the cost is flat to that level
+    assert np.max(np.abs(a.upper - b.upper)) < 6e-5

@@ -45,6 +45,10 @@ _MAX_HALVINGS = 16
 _FLAT_COST = 1e-7
 #: relative cost change below which a limit-keeping SQP has converged
 _FLAT_REL = 1e-8
+#: a limit-keeping SQP whose cost fell by less than _STALL_REL of itself over the last
+#: _STALL iterations has converged
+_STALL = 5
+_STALL_REL = 1e-5
 #: row ids of the dead band's QP rows (after every limit row's id), for the warm start
 _BAND_IDS = 1 << 40
 #: the row-generation test: beyond half the margin (normalised, margins halved)
@@ -284,6 +288,7 @@ class _SQP:
         prob, half = self.prob, self.half
         status = SolverStatus.ITERATION_LIMIT
         it = screens = 0
+        history: list[float] = []      # the cost after each accepted step
         for it in range(max_sqp):
             prob.select(sel_k, sel_j)
             g = prob.g_values(x)
@@ -336,13 +341,18 @@ class _SQP:
                                               self.level)
                 continue
             f1 = self.cost.value(x)
+            history.append(f1)
             # converged: a negligible step, or a small one that no longer lowers the cost
             # (the Gauss-Newton SQP converges linearly; its last digits are not worth it),
             # or, keeping every limit, a cost change below 1e-8 of the cost or 1e-7 mm^2
-            # per knot (flat valleys, of a dead band or of rows held at their bounds: the
-            # iterates drift along them at no gain)
+            # per knot, or below _STALL_REL of it over the last _STALL iterations (flat
+            # valleys, of a dead band or of rows held at their bounds: the iterates crawl
+            # along them at no gain)
+            flat = max(_FLAT_COST * prob.K, _FLAT_REL * abs(f1))
+            stalled = len(history) > _STALL and \
+                history[-1 - _STALL] - f1 <= _STALL_REL * abs(f1)
             if step < step_tol or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0)) \
-                    or (vn <= 0 and abs(f1 - f0) <= max(_FLAT_COST * prob.K, _FLAT_REL * abs(f1))):
+                    or (vn <= 0 and (abs(f1 - f0) <= flat or stalled)):
                 status = SolverStatus.SUCCESS
                 break
         return x, status, it + 1
