@@ -37,8 +37,6 @@ _WARM_STEP = 1e-2
 #: then 1e-8); measured 5-15 % fewer interior-point iterations than from 1e-6
 _TOL0 = 1e-4
 _TOLSTEP = 1e-3
-#: try a second-order correction when the full step is refused
-_SOC = True
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -267,7 +265,7 @@ class _SQP:
             logger.debug("line search: alpha %.3g refused (%s)", alpha,
                          "violation %.3g > %.3g" % (vn, max(v0, 0.0)) if vn > max(v0, 0.0) + 1e-9
                          else "merit %.9g > %.9g" % (mn, m0))
-            if alpha == 1.0 and _SOC:
+            if alpha == 1.0:
                 # the full step refused for the rows' curvature: correct it once
                 ds = self.second_order_correction(x, dx, g)
                 if ds is not None:
