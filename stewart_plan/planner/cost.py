@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..intervals import dilate
 from .reference import SI_TO_FILE
 from .rows import ROW_WIDTH
 
@@ -44,6 +45,7 @@ class TrackingCost:
         self.nres, self.rows, self.cols, self.vals, self.c = prob.cost_terms()
         nx = prob.nx
         self.nx = nx
+        self.K = prob.K
         W = np.asarray(prob.opts.weights, float) * SI_TO_FILE
         band = np.asarray(prob.opts.dead_band, float) * W
         # the deviation residuals come first, DOF by DOF, K each (cost_terms' order)
@@ -108,19 +110,41 @@ class TrackingCost:
         h = self._hinge(self.residual(x))
         return 2.0 * np.bincount(self.cols, self.vals * h[self.rows], minlength=self.nx)
 
-    def model(self, x: np.ndarray, prox: float = PROX_WEIGHT):
+    def model(self, x: np.ndarray, prox: float = PROX_WEIGHT, rows: np.ndarray | None = None):
         """The QP's model of J at ``x``: (gradient of the unbanded part (nx,), the band
         Hb of its Hessian plus ``prox`` times the banded residuals' (a proximal term on
         the step: the band leaves directions where nothing else bounds it), banded rows
         or None).  The banded rows are (c0 (mb,), Ar (mb, ROW_WIDTH), lo (mb,), hi (mb,),
         reg (mb,)) for :func:`bandqp.solve`: the step dx keeps residual r within its
-        band for free, beyond it at a cost of the distance squared (reg = 1/2)."""
+        band for free, beyond it at a cost of the distance squared (reg = 1/2).  ``rows``
+        (mask over ``band_ids``) keeps only some of them: the model is then exact as
+        long as the step keeps the others within their band (:meth:`missing`)."""
         e = self.residual(x)
         grad = 2.0 * np.bincount(self.cols, self.vals * (e * self._plain)[self.rows],
                                  minlength=self.nx)
         if not self.has_band:
             return grad, self.Hb, None
-        eb, bb = e[self.band_ids], self.beta[self.band_ids]
+        keep = slice(None) if rows is None else rows
+        ids = self.band_ids[keep]
+        eb, bb = e[ids], self.beta[ids]
         Hb = self.Hb + max(prox, PROX_WEIGHT) * self.Hb_band
-        return grad, Hb, (self.band_c0, self.band_Ar, -bb - eb, bb - eb,
-                               np.full(eb.size, 0.5))
+        return grad, Hb, (self.band_c0[keep], self.band_Ar[keep], -bb - eb, bb - eb,
+                          np.full(eb.size, 0.5))
+
+    def missing(self, x: np.ndarray, rows: np.ndarray | None, level: float) -> np.ndarray:
+        """Mask over ``band_ids`` of the banded residuals beyond ``level`` x their band
+        at ``x`` that ``rows`` (a mask, or None for none yet) leaves out."""
+        e = self.residual(x)[self.band_ids]
+        far = np.abs(e) > level * self.beta[self.band_ids]
+        return far if rows is None else far & ~rows
+
+    def grow(self, rows: np.ndarray | None, new: np.ndarray, knots: int) -> np.ndarray:
+        """``rows`` with ``new`` and, in the same DOF, the residuals within ``knots``
+        knots of them (a band is left over stretches, not at single knots)."""
+        grid = np.zeros((self.K, 6), bool)
+        j, k = np.divmod(self.band_ids[new], self.K)
+        grid[k, j] = True
+        grid = dilate(grid, knots)
+        j, k = np.divmod(self.band_ids, self.K)
+        near = grid[k, j]
+        return near if rows is None else rows | near

@@ -47,6 +47,11 @@ _FLAT_REL = 1e-8
 #: _STALL iterations has converged
 _STALL = 5
 _STALL_REL = 1e-5
+#: the dead band's residuals join the QP beyond this fraction of their band (at the
+#: point: _BAND_NEAR; after a step, screened like the limit rows: _BAND_STEP); the
+#: others cost nothing as long as they stay inside it
+_BAND_NEAR = 0.5
+_BAND_STEP = 0.9
 #: row ids of the dead band's QP rows (after every limit row's id), for the warm start
 _BAND_IDS = 1 << 40
 #: the row-generation test: beyond half the margin (normalised, margins halved)
@@ -181,6 +186,8 @@ class _SQP:
         # linearisation holds), down when full steps are taken
         self.prox = 1e-2
         self.z_prev = None
+        self.band_rows = None  # the dead band's residuals the QP holds (mask over band_ids)
+        self.grow_knots = int(round(0.1 / prob.dt))
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, vals: np.ndarray):
@@ -190,7 +197,11 @@ class _SQP:
         status, QP info)."""
         prob = self.prob
         c0, Ar = _band_rows(prob, vals)
-        grad, Hb, band = self.cost.model(x, self.prox)
+        if self.cost.has_band and self.band_rows is None:
+            # the band's rows where the deviation comes near its band (and around)
+            self.band_rows = self.cost.grow(None, self.cost.missing(x, None, _BAND_NEAR),
+                                            self.grow_knots)
+        grad, Hb, band = self.cost.model(x, self.prox, self.band_rows)
         lo, hi, reg = prob.lbg - g, prob.ubg - g, None
         ids = prob.row_ids()
         m = ids.size
@@ -199,7 +210,7 @@ class _SQP:
             c0, Ar = np.concatenate([c0, bc0]), np.vstack([Ar, bAr])
             lo, hi = np.concatenate([lo, blo]), np.concatenate([hi, bhi])
             reg = np.concatenate([np.zeros(m), breg])
-            ids = np.concatenate([ids, _BAND_IDS + self.cost.band_ids])
+            ids = np.concatenate([ids, _BAND_IDS + self.cost.band_ids[self.band_rows]])
         z0 = None
         if self.z_prev is not None and self.warm_ok:  # nearly the last QP: its multipliers
             z0 = _warm_multipliers(self.z_prev, ids)
@@ -216,6 +227,17 @@ class _SQP:
         qinfo["iterations"] = qit
         self._last_qp = (args, kw, m, c0, Ar, zl, zu)
         return dx, zl[:m], zu[:m], qst, qinfo
+
+    def _band_missing(self, x: np.ndarray, level: float) -> np.ndarray:
+        """The dead band's residuals beyond ``level`` x their band at ``x`` that the QP
+        does not hold (an empty mask without a band)."""
+        if not self.cost.has_band or self.band_rows is None:
+            return np.zeros(0, bool)
+        return self.cost.missing(x, self.band_rows, level)
+
+    def _band_grow(self, new: np.ndarray) -> None:
+        if new.any():
+            self.band_rows = self.cost.grow(self.band_rows, new, self.grow_knots)
 
     def second_order_correction(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
         """The step of the last QP with its rows' bounds shifted by their linearisation
@@ -308,10 +330,12 @@ class _SQP:
             if screens < _MAX_SCREENS:
                 gstep = prob.evaluate_at(x + dx)[1]
                 new_k, new_j = missing_rows(half, gstep, sel_k, sel_j)
-                if new_k.any() or new_j.any():
+                new_b = self._band_missing(x + dx, _BAND_STEP)
+                if new_k.any() or new_j.any() or new_b.any():
                     screens += 1
                     sel_k, sel_j = grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j,
                                                   self.level)
+                    self._band_grow(new_b)
                     continue
             screens = 0
             zmax = float(np.max(np.abs(zl - zu), initial=0.0))
@@ -329,7 +353,9 @@ class _SQP:
             gfull = prob.evaluate_at(x)[1]
             self.best.offer(x, f"sqp iteration {it + 1}", gfull)
             new_k, new_j = missing_rows(half, gfull, sel_k, sel_j)
-            self.warm_ok = step < _WARM_STEP and not (new_k.any() or new_j.any())
+            new_b = self._band_missing(x, _BAND_NEAR)
+            self._band_grow(new_b)
+            self.warm_ok = step < _WARM_STEP and not (new_k.any() or new_j.any() or new_b.any())
             logger.debug("sqp %d: alpha %.3g step %.3g qp %s %d zmax %.3g qviol %.3g rows %d "
                          "new %d viol %.3g cost %.6g", it, alpha, step, qst,
                          qinfo["iterations"], zmax, qinfo.get("violation", 0), prob.ng_sel,
