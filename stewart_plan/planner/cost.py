@@ -24,7 +24,7 @@ import numpy as np
 
 from ..intervals import dilate
 from .reference import SI_TO_FILE
-from .rows import ROW_WIDTH
+from .rows import ROW_WIDTH, row_windows
 
 __all__ = ["TrackingCost", "PROX_WEIGHT"]
 
@@ -82,14 +82,13 @@ class TrackingCost:
         self.Hb_band = band_of(banded.astype(float)) if banded.any() else None
         self._plain = np.where(banded, 0.0, 1.0)
         if self.has_band:
-            # the banded residuals as QP rows: first column and ROW_WIDTH values from it
-            Cb, Vb = C[self.band_ids], V[self.band_ids]
-            wrow = min(ROW_WIDTH, nx)
-            c0 = np.where(Cb >= 0, Cb, nx).min(axis=1)
-            self.band_c0 = np.minimum(c0, nx - wrow)
-            self.band_Ar = np.zeros((self.band_ids.size, wrow))
-            r, k = np.nonzero(Cb >= 0)
-            self.band_Ar[r, Cb[r, k] - self.band_c0[r]] = Vb[r, k]
+            # the banded residuals as QP rows
+            row_of = np.full(self.nres, -1, dtype=np.int64)
+            row_of[self.band_ids] = np.arange(self.band_ids.size)
+            mine = row_of[self.rows] >= 0
+            self.band_c0, self.band_Ar = row_windows(
+                self.band_ids.size, nx, row_of[self.rows[mine]], self.cols[mine],
+                self.vals[mine])
 
     def residual(self, x: np.ndarray) -> np.ndarray:
         """A x + c (nres,), before the dead band."""

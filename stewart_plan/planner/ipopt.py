@@ -80,18 +80,20 @@ def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool) -> dict:
     return opts
 
 
-def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = None
+def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = None,
+              tracking: TrackingCost | None = None
               ) -> tuple[np.ndarray, SolverStats, np.ndarray]:
     """IPOPT on the selected rows, Gauss-Newton Hessian, callbacks into compiled kernels:
     (solution, statistics, multipliers of the selected rows).
 
     With ``lam0`` (multipliers of the selected rows from an earlier round) IPOPT is
     warm-started: the earlier solution is nearly optimal, so a small barrier
-    parameter saves most of the iterations.
+    parameter saves most of the iterations.  ``tracking``: the transcription's
+    :class:`~.cost.TrackingCost` when the caller has it (it does not depend on the rows).
     """
     nres, rows, cols, vals, bvec = prob.cost_terms()
     nx = prob.nx
-    tracking = TrackingCost(prob)
+    tracking = tracking or TrackingCost(prob)
     # The dead band (see .cost) as IPOPT likes it, smooth: one variable s_r in
     # [-beta_r, beta_r] per banded residual, which the residual may use for free,
     # J = |A x - S s + c|^2.  Still a constant Gauss-Newton Hessian.
@@ -170,14 +172,14 @@ def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k,
         new_ids = prob.row_ids()
         lam0 = None if lam is None else _carried_multipliers(ids, lam, new_ids)
         x_prev = x
-        x, stats, lam_g = solve_nlp(prob, x, lam0)
+        x, stats, lam_g = solve_nlp(prob, x, lam0, best.tracking)
         if not stats.success and lam0 is not None:
             # a warm start can stall (the new rows pull far from the old optimum):
             # start the round again cold from the same point
             total_solve += stats.solve_time_s
             total_setup += stats.setup_time_s
             iters += stats.iterations
-            x, stats, lam_g = solve_nlp(prob, x_prev, None)
+            x, stats, lam_g = solve_nlp(prob, x_prev, None, best.tracking)
         order = np.argsort(new_ids)
         ids, lam = new_ids[order], lam_g[order]
         total_solve += stats.solve_time_s

@@ -20,7 +20,7 @@ from ..geometry import DEG, Platform
 from ..kinematics import rate_expressions
 from .options import PlannerOptions
 
-__all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP",
+__all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
 
 #: columns of a knot state y = (q, q', q'') (18)
@@ -40,6 +40,19 @@ ROW_CP = KNOT_CP + 1
 #: The banded QP stores each row as this many consecutive columns, and its Hessian band
 #: must be at least this wide.
 ROW_WIDTH = ROW_CP * 6
+
+
+def row_windows(m: int, nx: int, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray):
+    """Rows given as triplets (row in 0..m-1, column, value) in the banded QP's form:
+    each row's first column c0 (m,) and its ROW_WIDTH values from there (m, ROW_WIDTH),
+    the window moved left where it would run past the last of the ``nx`` columns."""
+    c0 = np.full(m, nx, dtype=np.int64)
+    np.minimum.at(c0, rows, cols)
+    width = min(ROW_WIDTH, nx)          # a window with fewer variables than a row
+    c0 = np.minimum(c0, nx - width)     # the last rows' window fits
+    Ar = np.zeros((m, width))
+    Ar[rows, cols - c0[rows]] = vals
+    return c0, Ar
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from .. import bandqp
 from ..intervals import dilate
 from ..status import SolverStatus
 from .stats import SolverStats
-from .rows import ROW_WIDTH
+from .rows import row_windows
 from .cost import TrackingCost
 from .transcription import Transcription
 
@@ -143,17 +143,8 @@ class BestIterate:
 
 
 def _band_rows(prob: Transcription, vals: np.ndarray):
-    """The selected rows' Jacobian as the QP wants it: first column c0 (m,) of each row
-    and its ROW_WIDTH values from there (m, ROW_WIDTH)."""
-    rows, cols = prob.jac_rows, prob.jac_cols
-    m = prob.ng_sel
-    c0 = np.full(m, prob.nx, dtype=np.int64)
-    np.minimum.at(c0, rows, cols)
-    width = min(ROW_WIDTH, prob.nx)        # a window with fewer variables than a row
-    c0 = np.minimum(c0, prob.nx - width)   # the last rows' window fits
-    Ar = np.zeros((m, width))
-    Ar[rows, cols - c0[rows]] = vals
-    return c0, Ar
+    """The selected rows' Jacobian as the QP wants it (:func:`~.rows.row_windows`)."""
+    return row_windows(prob.ng_sel, prob.nx, prob.jac_rows, prob.jac_cols, vals)
 
 
 def _warm_multipliers(z_prev, ids: np.ndarray):
