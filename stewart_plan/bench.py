@@ -445,21 +445,29 @@ def smoothing_section(quick: bool) -> list[dict]:
 def control_section(quick: bool) -> list[dict]:
     """The causal controller (stewart_plan.control) in closed loop at 50 Hz with a 2 s
     horizon on the beyond-envelope sea state: the MPC step (median, p99) and the
-    predictor's cost, measured separately, per predictor."""
+    predictor's cost, measured separately, per predictor; and AR once more with the MPC
+    honouring a dead band (``dead_band``: the default problem's gangway spec, every DOF
+    banded, ``[controller] dead_band = true``), in the same run."""
     from dataclasses import replace
     from pathlib import Path
 
     from .control.simulate import simulate
-    from .problem import load_problem
+    from .problem import default_problem, load_problem
     path = Path(__file__).resolve().parent.parent / "problems" / "sea_state_beyond_envelope.toml"
     pb = load_problem(path).with_duration(1.0 if quick else 20.0)
     pb = replace(pb, smoothing={**pb.smoothing, "rate_hz": 100.0})
+    gangway = default_problem()
     rows = []
-    for pred in (("ar",) if quick else ("hold", "constant_velocity", "ar")):
-        p = replace(pb, controller={**pb.controller, "predictor": pred})
+    for pred, band in ((("ar", False), ("ar", True)) if quick else
+                       (("hold", False), ("constant_velocity", False), ("ar", False),
+                        ("ar", True))):
+        p = replace(pb, controller={**pb.controller, "predictor": pred, "dead_band": band})
+        if band:
+            p = replace(p, spec=gangway.spec, planner=replace(
+                p.planner, dead_band=gangway.planner.dead_band))
         r = simulate(p, references=False)
         tm = r.report["timing"]
-        rows.append({"predictor": pred, "rate_hz": p.controller["rate_hz"],
+        rows.append({"predictor": pred, "dead_band": band, "rate_hz": p.controller["rate_hz"],
                      "horizon_s": p.controller["horizon_s"], "ticks": tm["ticks"],
                      "mpc_median_ms": tm["mpc_p50_ms"], "mpc_p99_ms": tm["mpc_p99_ms"],
                      "predictor_median_ms": tm["predictor_p50_ms"],

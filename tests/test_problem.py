@@ -385,6 +385,7 @@ ar_order = 4
 ar_window_s = 10
 ar_step_s = 0.2
 seed = 3
+dead_band = true
 """))
     assert np.allclose(pr.spec, [1e-3, 2e-3, 3e-3, np.radians(0.5), np.radians(0.25),
                                  np.radians(4.0)])
@@ -393,9 +394,10 @@ seed = 3
     assert np.allclose(default_problem().planner.dead_band, 0.8 * default_problem().spec)
     c = pr.controller
     assert (c["rate_hz"], c["horizon_s"], c["latency_s"], c["predictor"], c["ar_order"],
-            c["ar_window_s"], c["ar_step_s"], c["seed"]) == \
-        (100, 1.5, 0.05, "constant_velocity", 4, 10, 0.2, 3)
+            c["ar_window_s"], c["ar_step_s"], c["seed"], c["dead_band"]) == \
+        (100, 1.5, 0.05, "constant_velocity", 4, 10, 0.2, 3, True)
     assert np.allclose(c["noise"], [1e-3, 2e-3, 3e-3, np.radians(0.1), np.radians(0.2),
                                     np.radians(0.3)])
     d = load_problem(write(tmp_path, "")).controller
-    assert (d["rate_hz"], d["horizon_s"], d["latency_s"], d["predictor"]) == (50, 2, 0.02, "ar")
+    assert (d["rate_hz"], d["horizon_s"], d["latency_s"], d["predictor"], d["dead_band"]) == \
+        (50, 2, 0.02, "ar", False)

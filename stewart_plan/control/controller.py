@@ -141,7 +141,9 @@ class CausalController:
     rate_hz : control rate (one MPC step per period), Hz
     horizon_s : MPC window, s
     setpoint_rate_hz : ruckig online rate, a whole multiple of ``rate_hz``
-    options : PlannerOptions (margins, weights) of the MPC and the guard
+    options : PlannerOptions (margins, weights, dead band) of the MPC and the guard
+    dead_band : the MPC honours ``options.dead_band`` (``RecedingHorizonMPC(dead_band=)``,
+        ``[controller] dead_band``); off by default
     initial : LegState at start (default: every leg at mid-stroke, at rest)
     """
 
@@ -149,7 +151,7 @@ class CausalController:
                  rate_hz: float = 50.0, horizon_s: float = 2.0,
                  setpoint_rate_hz: float = 1000.0, options: PlannerOptions | None = None,
                  initial: LegState | None = None, control_every: int = 10,
-                 mpc_options: dict | None = None):
+                 mpc_options: dict | None = None, dead_band: bool = False):
         self.kin = kin
         self.platform = kin.platform
         self.reference = reference
@@ -161,10 +163,10 @@ class CausalController:
         self.setpoint_dt = 1.0 / setpoint_rate_hz
         self.opts = options or PlannerOptions()
         self.lim = ControllerLimits.of(self.platform, self.opts)
+        mopts = self.mpc_options(predictor) if mpc_options is None else mpc_options
         self.mpc = RecedingHorizonMPC(kin, horizon_s, self.dt, self.opts,
                                       control_every=control_every,
-                                      **(self.mpc_options(predictor) if mpc_options is None
-                                         else mpc_options))
+                                      **{"dead_band": dead_band, **mopts})
         self.adapter = MPCAdapter(kin, self.mpc)
         mid = self.platform.min_length + self.platform.stroke / 2
         self.state = initial.copy() if initial is not None else \

@@ -111,7 +111,8 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
 
     ctrl = CausalController(kin, reference, make_predictor(c), rate_hz=c["rate_hz"],
                             horizon_s=c["horizon_s"], setpoint_rate_hz=rate_hz,
-                            options=problem.planner)
+                            options=problem.planner,
+                            dead_band=bool(c.get("dead_band", False)))
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(listen)
     rx.setblocking(False)

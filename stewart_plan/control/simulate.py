@@ -209,7 +209,8 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     predictor = make_predictor(c, problem.base)
     ctrl = CausalController(kin, lambda times: _slice_ref(ref_c, times, dt_c), predictor,
                             rate_hz=c["rate_hz"], horizon_s=c["horizon_s"],
-                            setpoint_rate_hz=sp_rate, options=problem.planner)
+                            setpoint_rate_hz=sp_rate, options=problem.planner,
+                            dead_band=bool(c.get("dead_band", False)))
     n_sp = n_ticks * sub + 1
     SP = {"t": np.arange(n_sp) * (dt_c / sub), "stroke": np.empty((n_sp, 6)),
           "velocity": np.empty((n_sp, 6)), "acceleration": np.empty((n_sp, 6))}
@@ -275,7 +276,8 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                            np.asarray(c["noise"]) / SPEC_TO_SI),
                        "predictor": c["predictor"], "ar_order": c["ar_order"],
                        "ar_window_s": c["ar_window_s"], "ar_step_s": c["ar_step_s"],
-                       "seed": c["seed"], "setpoint_rate_hz": sp_rate,
+                       "seed": c["seed"], "dead_band": bool(c.get("dead_band", False)),
+                       "setpoint_rate_hz": sp_rate,
                        "ticks": counts, "fallback_reasons": reasons},
         "timing": timing_stats(ctrl.records, dt_c),
         "platform": {**p.to_dict(), "fingerprint": p.fingerprint()},

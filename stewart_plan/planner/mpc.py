@@ -9,7 +9,7 @@ import numpy as np
 
 from ..kinematics import Kinematics
 from .options import PlannerOptions
-from .reference import Reference
+from .reference import SI_TO_FILE, Reference
 from .rows import knot_model
 from .transcription import Transcription, initial_control_points, n_control_points, stack_base
 
@@ -32,13 +32,33 @@ class RecedingHorizonMPC:
     * ``lead_tau_s``: the deviation cost of knot k is weighted by the forecast
       confidence ``1 / (1 + (t_k / lead_tau_s)^2)`` (t_k the lead time, s); the far
       future, which is mostly forecast error, then pulls the plan less.  ``None``: flat.
+
+    ``dead_band=True``: the tolerance spec (``options.dead_band``, (6,) m, rad, as in the
+    offline planner's :class:`~.cost.TrackingCost`) is a dead band, modelled per control
+    point.  Each DOF j with a band gets a *slack spline* sigma_j on the window's control
+    points (QP variables with the simple bounds ``-band_j <= s <= band_j``), and the
+    deviation cost of knot k is ``(W_j (delta_j(t_k) - sigma_j(t_k)))^2`` instead of
+    ``(W_j delta_j(t_k))^2``; the jerk cost stays on delta.  The cubic B-spline's basis
+    is a convex combination, so |sigma_j| <= band_j at every knot: a deviation that is
+    such a spline within the band costs nothing, one beyond it costs from the band's
+    edge (exactly the hinge of ``TrackingCost`` for deviations whose control points are
+    in the band; a little more otherwise, as the slack is a spline too).  The slack of
+    the three fixed points is free as well: a start state inside the band is not pulled
+    back.  Inside the band only the jerk cost is left, which lets a deviation rate run
+    on to the band's edge and back; ``band_settle_s`` (T) adds a cost
+    ``W_j tau^3 / T^2 delta_j'`` per knot on the banded DOFs' deviation rate (tau the
+    jerk weight), which brings such a rate to rest in about T.  The QP then has
+    ``n + (ncp - 1) x banded DOFs`` variables (66 + 78 at 2 s, 50 Hz, every DOF banded),
+    and daqp's cost grows with their square (see the README for the step times).
+    Without a band (or ``dead_band=False``, the default) the QP is the plain one.
     """
 
     def __init__(self, kin: Kinematics, horizon: float = 2.0, dt: float = 0.02,
                  options: PlannerOptions | None = None, control_every: int = 10,
                  sqp_iterations: int = 1, qp: str = "daqp", max_rows: int = 600,
                  active_threshold: float = 0.5, lead_tau_s: float | None = None,
-                 thin_after_s: float = np.inf, thin_every: int = 1):
+                 thin_after_s: float = np.inf, thin_every: int = 1,
+                 dead_band: bool = False, band_settle_s: float = 0.05):
         self.kin = kin
         self.opts = replace(options or PlannerOptions(), control_every=control_every)
         self.dt = dt
@@ -71,13 +91,20 @@ class RecedingHorizonMPC:
             # the jerk regulariser (left as it is)
             w = 1.0 / (1.0 + (t / lead_tau_s) ** 2)
             Afull[:6 * self.K] *= np.sqrt(np.tile(w, 6))[:, None]
+        band = np.asarray(self.opts.dead_band, float)
+        self.band_dofs = np.flatnonzero(band > 0) if dead_band else np.zeros(0, int)
+        slack_band = np.zeros(0)
+        if self.band_dofs.size:
+            Afull, slack_band = self._with_slack(Afull, band, band_settle_s)
+        self.ns = slack_band.size          # slack variables, after the n free points'
+        self.nq = self.n + self.ns
         n_fix = 3 * 6                      # the first three control points: d_init
         Af, Ax = Afull[:, n_fix:], Afull[:, :n_fix]
         self.H = 2 * Af.T @ Af
         self.G = 2 * Af.T @ Ax
         D = ca.Sparsity.dense
-        self.solver = ca.conic("sp_mpc_qp", qp, {"h": D(self.n, self.n),
-                                                 "a": D(max_rows, self.n)},
+        self.solver = ca.conic("sp_mpc_qp", qp, {"h": D(self.nq, self.nq),
+                                                 "a": D(max_rows, self.nq)},
                                {"error_on_fail": False})
         self._buf, self._trigger = self.solver.buffer()
         self._in = {name: np.zeros(self.solver.size1_in(i) * self.solver.size2_in(i))
@@ -91,7 +118,10 @@ class RecedingHorizonMPC:
             self._buf.set_res(i, memoryview(self._out[name]))
         self._in["lbx"][:] = -np.inf
         self._in["ubx"][:] = np.inf
-        self._A = self._in["a"].reshape(self.n, max_rows)   # [col, row]: column-major
+        self._in["lbx"][self.n:] = -slack_band
+        self._in["ubx"][self.n:] = slack_band
+        self._slack = np.zeros(self.ns)     # the last solution's slack (x0's tail)
+        self._A = self._in["a"].reshape(self.nq, max_rows)   # [col, row]: column-major
         # rows that a free control point can move (the others are dropped by select)
         knot_mov, interval_mov = pr.movable()
         self._movable_k = np.broadcast_to(knot_mov[:, None], (self.K, pr.rows.n_knot))
@@ -107,6 +137,35 @@ class RecedingHorizonMPC:
         self._thin = np.concatenate([
             np.broadcast_to(keep_k[:, None], (self.K, pr.rows.n_knot)).ravel(),
             np.broadcast_to(keep_j[:, None], (self.K - 1, pr.rows.n_interval)).ravel()])
+
+    def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
+        """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
+        deviation-rate rows appended and one slack column per control point of a banded
+        DOF that some knot uses; and the slack variables' bounds (ns,) SI."""
+        pr = self._prob
+        K, ncp = self.K, self.ncp
+        W = np.asarray(self.opts.weights, float) * SI_TO_FILE
+        if settle_s:
+            tau_v = self.opts.jerk_weight ** 3 / settle_s ** 2
+            rate = []
+            for j in self.band_dofs:
+                R = np.zeros((K, ncp * 6))
+                np.add.at(R, (np.repeat(np.arange(K), pr.cps.shape[1]), pr.cps.ravel() * 6 + j),
+                          (tau_v * W[j] * pr.w1).ravel())
+                rate.append(R)
+            Afull = np.vstack([Afull] + rate)
+        cols, bounds = [], []
+        for j in self.band_dofs:
+            rows = slice(j * K, (j + 1) * K)          # DOF j's deviation residuals
+            dev = Afull[rows, j::6]                    # column cp * 6 + j: cp's DOF j
+            # the last control point enters the jerk only (the basis at a knot has no
+            # fourth point): its slack would be a free direction, a singular Hessian
+            for cp in np.flatnonzero(np.any(dev != 0.0, axis=0)):
+                c = np.zeros(Afull.shape[0])
+                c[rows] = -dev[:, cp]
+                cols.append(c)
+                bounds.append(band[j])
+        return np.hstack([Afull, np.array(cols).T]), np.array(bounds)
 
     def _near_rows(self, x: np.ndarray):
         """Masks of the rows near a bound at ``x`` (at most ``max_rows``, the nearest),
@@ -140,6 +199,7 @@ class RecedingHorizonMPC:
         x = d_fixed[3:].ravel().copy()
         self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
+        qp_s = 0.0
         for _ in range(self.sqp_iterations):
             # select() keeps the evaluation at x _near_rows made (it is of every row)
             pr.select(*self._near_rows(x))
@@ -155,15 +215,20 @@ class RecedingHorizonMPC:
             uba[:n_rows] = pr.ubg - g0 + Jx[:n_rows]
             self._in["lba"][:] = lba
             self._in["uba"][:] = uba
-            self._in["x0"][:] = x
+            self._in["x0"][:self.n] = x
+            self._in["x0"][self.n:] = self._slack
+            tq = time.perf_counter()
             self._trigger()
+            qp_s += time.perf_counter() - tq
             stats = self._buf.stats()
             if stats.get("success", False):
-                x = self._out["x"].copy()
+                x = self._out["x"][:self.n].copy()
+                self._slack = self._out["x"][self.n:].copy()
         status = str(stats.get("return_status", stats.get("success", "unknown")))
         d = pr.control_points(x)
         return d, {"status": status, "success": bool(stats.get("success", False)),
-                   "rows": int(n_rows), "step_time_s": time.perf_counter() - t0}
+                   "rows": int(n_rows), "qp_time_s": qp_s,
+                   "step_time_s": time.perf_counter() - t0}
 
     def state_at(self, d: np.ndarray, k: int) -> np.ndarray:
         """Deviation state (18,) = (delta, delta', delta'') of a window solution at knot k."""
