@@ -164,8 +164,11 @@ def projection_bound(kin: Kinematics, ref_pose: np.ndarray, base_pose: np.ndarra
 
         x0 = np.zeros(6)
         for attempt in range(3):   # SLSQP's line search sometimes stalls: restart there
+            # bounds (500 mm, 500 deg: far beyond any answer) keep SLSQP's first step on
+            # the platform: scipy >= 1.16 (the C SLSQP) jumped to 1e9 mm here without
             res = minimize(lambda x: x @ x, x0, jac=lambda x: 2 * x,
                            constraints=[{"type": "ineq", "fun": g}], method="SLSQP",
+                           bounds=[(-500.0, 500.0)] * 6,
                            options={"ftol": 1e-10, "maxiter": 300})
             if res.success:
                 break

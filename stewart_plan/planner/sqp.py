@@ -285,7 +285,15 @@ class _SQP:
                     xs = x + ds
                     ms = merit(xs, prob.g_values(xs))
                     vs = worst_violation(self.exact, prob.evaluate_at(xs)[1])
-                    ok = vs <= max(v0, 0.0) + 1e-9 and ms <= m0 + 1e-12 * abs(m0)
+                    # Taken when it keeps the limits and lowers the merit, or the cost:
+                    # on bounds held for seconds (a disturbance far beyond the envelope)
+                    # the correction lands on them with a lower cost but inside a few
+                    # more rows' margins, which the merit's penalty (2x the largest
+                    # multiplier) refused, leaving quarter steps (log__level4_4_home:
+                    # 1,492 -> 785 interior-point iterations, its plan's speed margin
+                    # 0.98 -> 0.85 mm/s of the 1 mm/s asked; every limit still kept)
+                    ok = vs <= max(v0, 0.0) + 1e-9 and (
+                        ms <= m0 + 1e-12 * abs(m0) or self.cost.value(xs) < self.cost.value(x))
                     logger.debug("line search: second-order correction %s (merit %.9g, "
                                  "violation %.3g)", "taken" if ok else "refused", ms, vs)
                     if ok:

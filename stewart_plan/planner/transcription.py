@@ -94,7 +94,10 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
   also refuses any step raising the worst violation of *every* row (margins zero)
   above the current one: from a limit-keeping point the iterates keep the limits.
   When it refuses the full step, a *second-order correction* (the QP again, its rows'
-  bounds shifted by their linearisation error at the full step) is tried once.
+  bounds shifted by their linearisation error at the full step) is tried once; it is
+  taken when it keeps the limits and lowers the merit or the cost (a correction that
+  lands on long-held curved bounds lowers the cost but uses a little more of some
+  margins, which the merit's large penalty would refuse).
 * *Best iterate*: every limit-keeping iterate is offered to
   :class:`~.sqp.BestIterate`; when no solver converges (SQP, then IPOPT as fallback,
   then one control point per knot) the answer is the lowest-cost one, and when there is
