@@ -159,6 +159,15 @@ def run_record(task: dict) -> dict:
     solve time; simulate: the closed loop's wall time) and ``wall_time_s`` (the whole
     task).
     """
+    from threadpoolctl import threadpool_limits
+    # BLAS on one thread, wherever the record runs: a multi-threaded BLAS splits long
+    # dot products differently, and the plans differed in their last digits between this
+    # process (all cores) and a Dask worker (one thread by Dask's default environment)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run_record(task)
+
+
+def _run_record(task: dict) -> dict:
     from ..errors import SolverError, StewartInputError
     t0 = time.perf_counter()
     rec = _blank(task)
