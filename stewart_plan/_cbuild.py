@@ -95,8 +95,10 @@ class BatchKernel:
         self.sizes_in = [fn.size1_in(i) * fn.size2_in(i) for i in range(self.n_in)]
         self.sizes_out = [fn.size1_out(j) * fn.size2_out(j) for j in range(self.n_out)]
         self._c = getattr(lib, name + "_batch")
-        ptr = ctypes.POINTER(ctypes.c_double)
-        self._c.argtypes = [ctypes.c_longlong, ctypes.c_int] + [ptr] * (self.n_in + self.n_out)
+        # plain addresses: building a ctypes pointer per array cost more than a
+        # 100-knot kernel call (the causal controller calls four per tick)
+        self._c.argtypes = [ctypes.c_longlong, ctypes.c_int] + \
+            [ctypes.c_void_p] * (self.n_in + self.n_out)
         self._c.restype = ctypes.c_int
         self._lib = lib
         self.threads = 0  # 0 = all cores
@@ -112,10 +114,8 @@ class BatchKernel:
                 raise ValueError(f"{self.name}: input of shape {a.shape}, expected ({n}, {m})")
             arrs.append(a)
         outs = [np.empty((n, m)) for m in self.sizes_out]
-        ptr = ctypes.POINTER(ctypes.c_double)
-        ptrs = [a.ctypes.data_as(ptr) for a in arrs + outs]
         if n:
-            self._c(ctypes.c_longlong(n), ctypes.c_int(self.threads), *ptrs)
+            self._c(n, self.threads, *[a.ctypes.data for a in arrs + outs])
         return outs
 
 
