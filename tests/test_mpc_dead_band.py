@@ -13,6 +13,7 @@ from stewart_plan.control.simulate import simulate
 from stewart_plan.errors import StewartInputError
 from stewart_plan.planner import PlannerOptions, RecedingHorizonMPC, hold_reference
 from stewart_plan.problem import parse_problem
+from test_control import _check_every_limit
 
 DEG = np.pi / 180
 
@@ -149,16 +150,7 @@ def test_every_limit_kept_with_a_band_beyond_the_envelope(kin):
             "rz_deg = 10.0")
     pb = problem(spec, True, kind="sea_state", T=3.0, pred="ar", extra=extra)
     res = simulate(pb, kin, references=False)
-    p = kin.platform
-    sp = res.setpoints
-    assert sp["stroke"].min() >= -1e-9 and sp["stroke"].max() <= p.stroke + 1e-9
-    assert np.abs(sp["velocity"]).max() <= p.max_speed * (1 + 1e-9)
-    assert np.abs(sp["acceleration"]).max() <= p.max_accel * (1 + 1e-9)
-    jerk = np.diff(sp["acceleration"], axis=0) / np.diff(sp["t"])[:, None]
-    assert np.abs(jerk).max() <= p.max_jerk * (1 + 1e-6)
-    st = kin.legs(res.upper, res.base)
-    assert np.abs(st.psi).max() <= p.psi_limit and np.abs(st.gamma).max() <= p.gamma_limit
-    assert res.report["feasible"]
+    _check_every_limit(res, kin)
     assert res.report["controller"]["ticks"]["track"] > 0.9 * len(res.t) / 2
 
 
