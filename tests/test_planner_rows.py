@@ -146,3 +146,30 @@ def test_bandqp_status_is_the_enum():
                                   np.zeros(2))
     assert st is SolverStatus.SUCCESS
     np.testing.assert_allclose(x, [0.5, 0.5], atol=1e-7)   # min |x - 1|^2 s.t. x1 + x2 <= 1
+
+
+def test_soft_conditioning_bounds_the_inverse_condition_number(rng):
+    """The compiled guard against numpy's SVD: 6^(-1/4) / kappa <= c <= 1 / kappa
+    (p = 4; the rotation columns scaled by r_U), equal to the numpy fallback, NaN for a
+    non-finite J_U and 0 for a singular one; and on a view, as the planner passes it."""
+    model = knot_model(Platform.paper())
+    r = model.platform.radius_upper
+    J = rng.normal(size=(200, 6, 6)) * np.geomspace(1.0, 1e-2, 6)   # well to badly conditioned
+    c = model.soft_conditioning(J)
+    A = J.copy()
+    A[..., 3:] /= r
+    s = np.linalg.svd(A, compute_uv=False)
+    inv_kappa = s[:, -1] / s[:, 0]
+    assert np.all(c <= inv_kappa * (1 + 1e-7))     # M = A'A squares kappa: roundoff
+    assert np.all(c >= 6 ** -0.25 * inv_kappa * (1 - 1e-7))
+    # the same as numpy's (to roundoff, which grows with kappa^2 near singular ones)
+    cn = model.soft_conditioning_numpy(J)
+    assert np.all(np.abs(c - cn) <= 1e-12 / inv_kappa ** 2 * cn)
+    bad = rng.normal(size=(3, 6, 6))
+    bad[1, :, 2] = 0.0                     # a leg-independent direction: singular
+    bad[2, 4, 4] = np.nan
+    out = model.soft_conditioning(bad)
+    assert out[0] > 0 and out[1] == 0.0 and np.isnan(out[2])
+    big = rng.normal(size=(40, 43, 18))
+    np.testing.assert_allclose(model.soft_conditioning(big[:, :6, :6]),
+                               model.soft_conditioning_numpy(big[:, :6, :6]), rtol=1e-9)

@@ -224,6 +224,18 @@ class KnotModel:
         as they do on a symmetric hexapod) and never above it, so keeping it above the
         guard keeps the guard (conservative by at most 6^(1/p)).
         """
+        lib = _conditioning_lib()
+        if lib is not None:
+            JU = np.ascontiguousarray(JU, dtype=float)
+            n = int(np.prod(JU.shape[:-2], dtype=np.int64))
+            out = np.empty(JU.shape[:-2])
+            lib.soft_conditioning(n, JU.ctypes.data, float(self.platform.radius_upper),
+                                  out.ctypes.data)
+            return out
+        return self.soft_conditioning_numpy(JU)
+
+    def soft_conditioning_numpy(self, JU: np.ndarray) -> np.ndarray:
+        """:meth:`soft_conditioning` in numpy (the fallback without a C compiler)."""
         p = 4
         J = JU.copy()
         J[..., 3:] /= self.platform.radius_upper
@@ -245,6 +257,23 @@ class KnotModel:
 
 
 _model_cache: dict[str, KnotModel] = {}
+_cond_lib: list = []
+
+
+def _conditioning_lib():
+    """The compiled soft conditioning (``_conditioning.c``), or None without a compiler."""
+    if not _cond_lib:
+        import ctypes
+        from pathlib import Path
+        from .._cbuild import build_library
+        src = (Path(__file__).resolve().parent.parent / "_conditioning.c").read_text()
+        lib = build_library(src, "sp_conditioning")
+        if lib is not None:
+            f = lib.soft_conditioning
+            f.argtypes = [ctypes.c_int64, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p]
+            f.restype = None
+        _cond_lib.append(lib)
+    return _cond_lib[0]
 
 
 def knot_model(platform: Platform) -> KnotModel:

@@ -204,6 +204,7 @@ class Transcription:
         r = k % m
         self.w0, self.w1, self.w2 = w0[r], w1[r] / self.h, w2[r] / self.h ** 2   # (K, 4)
         self.cps = self.j[:, None] + np.arange(KNOT_CP)[None, :]                   # (K, 4)
+        self._movable = None
         self.rebase(ref, B, d_fixed)
 
     def rebase(self, ref: Reference, B: np.ndarray, d_fixed: np.ndarray) -> None:
@@ -319,9 +320,11 @@ class Transcription:
     def movable(self) -> tuple[np.ndarray, np.ndarray]:
         """(K,) knots and (K-1,) knot intervals whose rows some free control point moves
         (a point with zero basis weight at a knot does not move it)."""
-        moves = self.free_cp[self.cps] & ((self.w0 != 0) | (self.w1 != 0) | (self.w2 != 0))
-        knot = moves.any(axis=1)
-        return knot, knot[:-1] | knot[1:]
+        if self._movable is None:     # fixed with the free points (every select asks)
+            moves = self.free_cp[self.cps] & ((self.w0 != 0) | (self.w1 != 0) | (self.w2 != 0))
+            knot = moves.any(axis=1)
+            self._movable = (knot, knot[:-1] | knot[1:])
+        return self._movable
 
     def select(self, knot_rows: np.ndarray, jerk_rows: np.ndarray) -> None:
         """Fix the selected rows (boolean masks (K, n_knot), (K-1, n_interval)) and build

@@ -1,0 +1,78 @@
+/* The planner's smooth singularity guard, knot by knot (see KnotModel.soft_conditioning):
+ * with M = A'A, A = J_U with its rotation columns divided by r, normalised by tr(M)/6,
+ *     c = (tr M^-4)^(-1/8) / (tr M^4)^(1/8),
+ * tr M^4 = |M^2|_F^2 and tr M^-4 = |M^-2|_F^2 (M symmetric), M^-1 by Cholesky.
+ * In numpy this was a dozen calls on (K, 6, 6) arrays, a third of a causal-controller
+ * tick's kinematics; here it is one loop.  A non-finite J gives NaN (the planner treats
+ * it as such); a J_U that is singular to working precision gives 0. */
+#include <math.h>
+#include <stdint.h>
+
+static double frob2_of_square(const double S[36]) {
+  double P[36], t = 0.0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 6; ++j) {
+      double s = 0.0;
+      for (int k = 0; k < 6; ++k) s += S[6 * i + k] * S[6 * k + j];
+      P[6 * i + j] = s;
+    }
+  for (int i = 0; i < 36; ++i) t += P[i] * P[i];
+  return t;
+}
+
+/* J: n blocks of 36 doubles, row-major (J[6 i + j] = d length_i / d pose_j) */
+void soft_conditioning(int64_t n, const double *J, double r, double *out) {
+  for (int64_t k = 0; k < n; ++k) {
+    const double *Jk = J + 36 * k;
+    double A[36], M[36], L[36], Mi[36];
+    int finite = 1;
+    for (int i = 0; i < 36; ++i) {
+      A[i] = Jk[i] / ((i % 6) >= 3 ? r : 1.0);
+      finite &= isfinite(A[i]);
+    }
+    if (!finite) { out[k] = NAN; continue; }
+    double tr = 0.0;
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) {
+        double s = 0.0;
+        for (int q = 0; q < 6; ++q) s += A[6 * q + i] * A[6 * q + j];
+        M[6 * i + j] = s;
+      }
+    for (int i = 0; i < 6; ++i) tr += M[7 * i];
+    if (!(tr > 0.0)) { out[k] = 0.0; continue; }
+    double scale = tr / 6.0;
+    for (int i = 0; i < 36; ++i) M[i] /= scale;
+    /* Cholesky M = L L' */
+    int ok = 1;
+    for (int j = 0; j < 6 && ok; ++j) {
+      double d = M[7 * j];
+      for (int q = 0; q < j; ++q) d -= L[6 * j + q] * L[6 * j + q];
+      if (!(d > 1e-300)) { ok = 0; break; }
+      double ljj = sqrt(d);
+      L[7 * j] = ljj;
+      for (int i = j + 1; i < 6; ++i) {
+        double s = M[6 * i + j];
+        for (int q = 0; q < j; ++q) s -= L[6 * i + q] * L[6 * j + q];
+        L[6 * i + j] = s / ljj;
+      }
+    }
+    if (!ok) { out[k] = 0.0; continue; }
+    /* M^-1 column by column: L y = e_c, L' x = y */
+    for (int c = 0; c < 6; ++c) {
+      double y[6], x[6];
+      for (int i = 0; i < 6; ++i) {
+        double s = (i == c) ? 1.0 : 0.0;
+        for (int q = 0; q < i; ++q) s -= L[6 * i + q] * y[q];
+        y[i] = s / L[7 * i];
+      }
+      for (int i = 5; i >= 0; --i) {
+        double s = y[i];
+        for (int q = i + 1; q < 6; ++q) s -= L[6 * q + i] * x[q];
+        x[i] = s / L[7 * i];
+      }
+      for (int i = 0; i < 6; ++i) Mi[6 * i + c] = x[i];
+    }
+    double tp = frob2_of_square(M), ti = frob2_of_square(Mi);
+    out[k] = pow(ti, -1.0 / 8.0) / pow(tp, 1.0 / 8.0);
+  }
+}
