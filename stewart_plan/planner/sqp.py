@@ -44,9 +44,12 @@ _FLAT_COST = 1e-7
 #: relative cost change below which a limit-keeping SQP has converged
 _FLAT_REL = 1e-8
 #: a limit-keeping SQP whose cost fell by less than _STALL_REL of itself over the last
-#: _STALL iterations has converged
+#: _STALL iterations has converged (1e-4: on the operability vessel at Hs 3 m, whose
+#: dead band leaves flat valleys, the records took 1,889 and 1,145 interior-point
+#: iterations at 1e-5 and 850 and 501 here, within spec 72.65 / 62.63 % of the time
+#: against 72.55 / 62.67 %; plans without a band are unchanged to 1e-3 mm)
 _STALL = 5
-_STALL_REL = 1e-5
+_STALL_REL = 1e-4
 #: the dead band's residuals join the QP beyond this fraction of their band (at the
 #: point: _BAND_NEAR; after a step, screened like the limit rows: _BAND_STEP); the
 #: others cost nothing as long as they stay inside it
