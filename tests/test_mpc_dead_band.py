@@ -8,14 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from stewart_plan import Kinematics, Platform, motion
+from stewart_plan import motion
 from stewart_plan.control.simulate import simulate
 from stewart_plan.errors import StewartInputError
+from stewart_plan.geometry import DEG
 from stewart_plan.planner import PlannerOptions, RecedingHorizonMPC, hold_reference
 from stewart_plan.problem import parse_problem
 from test_control import _check_every_limit
-
-DEG = np.pi / 180
 
 PROBLEM = """
 [base]
@@ -38,11 +37,6 @@ def problem(spec="", band=True, offset="[0, 0, 0, 0, 0, 0]", kind="rest", T=3.0,
     return parse_problem(tomllib.loads(PROBLEM.format(
         kind=kind, T=T, offset=offset, extra=extra, pred=pred,
         band="true" if band else "false", spec=spec)), "band.toml")
-
-
-@pytest.fixture(scope="module")
-def kin():
-    return Kinematics(Platform.paper())
 
 
 def _stroke_travel(res) -> np.ndarray:
