@@ -17,7 +17,7 @@ import pytest
 from scipy.optimize import minimize
 
 from stewart_plan import feasibility, motion, planner
-from stewart_plan.errors import SolverError, StewartInputError
+from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import DEG, Platform
 from stewart_plan.kinematics import Kinematics
 from stewart_plan.planner import PlannerOptions
