@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from stewart_plan import Kinematics, Platform, motion
 from stewart_plan.planner import RecedingHorizonMPC, hold_reference, mpc_step_benchmark
@@ -76,10 +77,86 @@ def test_far_rows_thinned_to_every_other_knot():
     b = motion.Sines((motion.SineComponent(2, 0.02, 3.0, 0.0),), np.zeros(6), None).evaluate(t)
     d, st = mpc.step(hold_reference(t, p.home_pose()), b, mpc.initial_points(np.zeros(18)))
     assert st["success"] and st["rows"] < mpc.max_rows      # nothing trimmed but thinning
-    pr = mpc._prob
-    far = pr.kk * 0.02 > 0.3 + 1e-9
+    kk, _, jk, _ = mpc.selected
+    far = kk * 0.02 > 0.3 + 1e-9
     assert far.any() and (~far).any()
-    assert np.all((pr.kk[far] % 2 == 0) | (pr.kk[far] == mpc.K - 1))
-    assert np.any(pr.kk[~far] % 2 == 1)          # near knots: every one
-    jfar = pr.jk * 0.02 > 0.3 + 1e-9
-    assert np.all(pr.jk[jfar] % 2 == 0)
+    assert np.all((kk[far] % 2 == 0) | (kk[far] == mpc.K - 1))
+    assert np.any(kk[~far] % 2 == 1)          # near knots: every one
+    jfar = jk * 0.02 > 0.3 + 1e-9
+    assert np.all(jk[jfar] % 2 == 0)
+
+
+def _saturating_window(mpc, p):
+    """A base ramped in from rest to beyond the envelope within the window (heave, roll,
+    surge) and the platform's home as the reference: hundreds of rows near their bounds,
+    jerk rows among them."""
+    t = np.arange(mpc.K) * mpc.dt
+    sines = motion.Sines((motion.SineComponent(2, 0.08, 1.5, 0.0),
+                          motion.SineComponent(3, math.radians(8), 1.7, 0.5),
+                          motion.SineComponent(0, 0.056, 1.3, 1.0)), np.zeros(6), None)
+    b = motion.RampedIn(sines, 0.6, np.zeros(6)).evaluate(t)
+    return hold_reference(t, p.home_pose()), b
+
+
+def test_compiled_rows_are_the_transcriptions_rows():
+    """The MPC's compiled row assembly (_mpc_rows.c) gives the linearised rows (matrix
+    and bounds) that the transcription's select / g_values / jacobian_triplets give, on a
+    window with knot rows, jerk rows and thinning; and a whole step is the same plan."""
+    from stewart_plan.planner.mpc import _mpc_rows_lib
+    if _mpc_rows_lib() is None:
+        pytest.skip("no C compiler")
+    kin = Kinematics(Platform.paper())
+    p = kin.platform
+    mpcs = [RecedingHorizonMPC(kin, 2.0, 0.02, thin_after_s=0.5, thin_every=3,
+                               max_rows=350, row_path=path) for path in ("c", "numpy")]
+    ref, b = _saturating_window(mpcs[0], p)
+    out = []
+    for mpc in mpcs:
+        d, st = mpc.step(ref, b, mpc.initial_points(np.zeros(18)))
+        assert st["success"]
+        out.append(d)
+    np.testing.assert_allclose(out[0], out[1], rtol=0, atol=1e-9)
+    mpc = mpcs[0]
+    x = np.ascontiguousarray(out[0][3:].ravel())
+    got = []
+    for fill in (lambda: mpc._rows_c(x, _mpc_rows_lib()), lambda: mpc._rows_numpy(x)):
+        mpc._lba[:] = -np.inf
+        mpc._uba[:] = np.inf
+        n = fill()
+        got.append((n, mpc._A.copy(), mpc._lba.copy(), mpc._uba.copy(),
+                    [a.copy() for a in mpc.selected]))
+    (n1, A1, l1, u1, s1), (n2, A2, l2, u2, s2) = got
+    assert n1 == n2 and n1 > 100
+    assert s1[2].size > 0 and s1[0].size > 0                   # knot and jerk rows
+    for a, c in zip(s1, s2):
+        np.testing.assert_array_equal(a, c)
+    scale = np.abs(A2).max()
+    np.testing.assert_allclose(A1, A2, rtol=0, atol=1e-12 * scale)
+    # the jerk rows sum terms of 1/h^3: compare to rounding of the largest bound
+    tol = 1e-10 * max(np.abs(l2[:n2]).max(), np.abs(u2[:n2]).max())
+    np.testing.assert_allclose(l1[:n1], l2[:n2], rtol=0, atol=tol)
+    np.testing.assert_allclose(u1[:n1], u2[:n2], rtol=0, atol=tol)
+    assert np.all(np.isinf(l1[n1:])) and np.all(np.isinf(u1[n1:]))
+
+
+def test_least_distance_form_solves_the_plain_qp():
+    """The MPC hands daqp its QP with x = R^-1 u (H = R'R): the step's solution is the
+    one a QP solver finds for the plain QP (H, G d_init, the same rows) in x."""
+    import casadi as ca
+    kin = Kinematics(Platform.paper())
+    mpc = RecedingHorizonMPC(kin, 2.0, 0.02, thin_after_s=0.5, thin_every=3, max_rows=350)
+    ref, b = _saturating_window(mpc, kin.platform)
+    d0 = mpc.initial_points(np.zeros(18))
+    d, st = mpc.step(ref, b, d0)
+    assert st["success"] and st["rows"] > 100
+    n = mpc.n
+    A = mpc._A[:n].T                                   # (max_rows, n), the rows in x
+    g = mpc._R.T @ mpc._in["g"]                        # back from u: g_x = R' g_u
+    x0 = d[3:].ravel()
+    qp = ca.conic("plain", "qpoases", {"h": ca.Sparsity.dense(n, n),
+                                       "a": ca.Sparsity.dense(*A.shape)},
+                  {"printLevel": "none", "error_on_fail": True})
+    # the step linearised at its warm start (zeros here: no guess), the rows' bounds as built
+    sol = qp(h=mpc.H, g=g, a=A, lba=mpc._lba, uba=mpc._uba)
+    x = np.asarray(sol["x"]).ravel()
+    np.testing.assert_allclose(x0, x, rtol=0, atol=1e-7 * max(1.0, np.abs(x).max()))

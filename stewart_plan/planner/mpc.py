@@ -15,6 +15,27 @@ from .transcription import Transcription, initial_control_points, n_control_poin
 
 __all__ = ["RecedingHorizonMPC"]
 
+_rows_lib: list = []
+
+
+def _mpc_rows_lib():
+    """The compiled row assembly (``_mpc_rows.c``), or None without a C compiler."""
+    if not _rows_lib:
+        import ctypes
+        from pathlib import Path
+
+        from .._cbuild import build_library
+        src = (Path(__file__).resolve().parent.parent / "_mpc_rows.c").read_text()
+        lib = build_library(src, "sp_mpc_rows")
+        if lib is not None:
+            i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
+            lib.mpc_rows.argtypes = ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr]
+                                     + [ptr] * 9 + [dbl, i64, i64, i64, ptr, i64, i64,
+                                                    ptr, ptr, ptr])
+            lib.mpc_rows.restype = None
+        _rows_lib.append(lib)
+    return _rows_lib[0]
+
 
 class RecedingHorizonMPC:
     """The planner as a model-predictive controller: real-time iterations on short windows.
@@ -58,7 +79,8 @@ class RecedingHorizonMPC:
                  sqp_iterations: int = 1, qp: str = "daqp", max_rows: int = 600,
                  active_threshold: float = 0.5, lead_tau_s: float | None = None,
                  thin_after_s: float = np.inf, thin_every: int = 1,
-                 dead_band: bool = False, band_settle_s: float = 0.05):
+                 dead_band: bool = False, band_settle_s: float = 0.05,
+                 row_path: str = "c"):
         self.kin = kin
         self.opts = replace(options or PlannerOptions(), control_every=control_every)
         self.dt = dt
@@ -100,16 +122,29 @@ class RecedingHorizonMPC:
         self.nq = self.n + self.ns
         n_fix = 3 * 6                      # the first three control points: d_init
         Af, Ax = Afull[:, n_fix:], Afull[:, :n_fix]
-        self.H = 2 * Af.T @ Af
-        self.G = 2 * Af.T @ Ax
+        H = 2 * Af.T @ Af
+        G = 2 * Af.T @ Ax
+        # The QP goes to daqp in its own least-distance form: with H = R'R (constant,
+        # factored once) and x = R^-1 u, the cost is |u|^2 / 2 + (R^-T g)'u and the rows
+        # are A R^-1.  daqp sees an identity Hessian and skips its own per-call
+        # factorisation and its scalar product M = A R^-1 of every row; BLAS forms
+        # A R^-1 here instead (daqp's time at 350 rows: 0.94 -> 0.22 ms median, the
+        # same solutions to 3e-12).  The slack bounds of the dead band become fixed rows
+        # (e_s' R^-1 u) after the linearised ones.
+        self._R = np.linalg.cholesky(H).T                  # upper: H = R' R
+        self._Rinv = np.linalg.solve(self._R, np.eye(self.nq))
+        self._RinvT = np.ascontiguousarray(self._Rinv.T)
+        self.H = H
+        self.G = self._Rinv.T @ G                           # g_u = R^-T G d_init
+        n_a = max_rows + self.ns
         D = ca.Sparsity.dense
-        self.solver = ca.conic("sp_mpc_qp", qp, {"h": D(self.nq, self.nq),
-                                                 "a": D(max_rows, self.nq)},
+        self.solver = ca.conic("sp_mpc_qp", qp, {"h": ca.Sparsity.diag(self.nq),
+                                                 "a": D(n_a, self.nq)},
                                {"error_on_fail": False})
         self._buf, self._trigger = self.solver.buffer()
         self._in = {name: np.zeros(self.solver.size1_in(i) * self.solver.size2_in(i))
                     for i, name in enumerate(self.solver.name_in())}
-        self._in["h"][:] = self.H.ravel(order="F")
+        self._in["h"][:] = 1.0
         self._out = {name: np.zeros(self.solver.size1_out(i) * self.solver.size2_out(i))
                      for i, name in enumerate(self.solver.name_out())}
         for i, name in enumerate(self.solver.name_in()):
@@ -118,10 +153,36 @@ class RecedingHorizonMPC:
             self._buf.set_res(i, memoryview(self._out[name]))
         self._in["lbx"][:] = -np.inf
         self._in["ubx"][:] = np.inf
-        self._in["lbx"][self.n:] = -slack_band
-        self._in["ubx"][self.n:] = slack_band
-        self._slack = np.zeros(self.ns)     # the last solution's slack (x0's tail)
-        self._A = self._in["a"].reshape(self.nq, max_rows)   # [col, row]: column-major
+        self._slack = np.zeros(self.ns)     # the last solution's slack (x's tail)
+        # the rows in u, as daqp reads them: column-major (n_a, nq) = row-major (nq, n_a)
+        a_u = self._in["a"].reshape(self.nq, n_a)
+        self._Au = a_u[:, :max_rows]
+        a_u[:, max_rows:] = self._Rinv[self.n:].T
+        self._in["lba"][max_rows:] = -slack_band
+        self._in["uba"][max_rows:] = slack_band
+        self._A = np.zeros((self.nq, max_rows))             # A' in x: [col, row]
+        self._lba = self._in["lba"][:max_rows]
+        self._uba = self._in["uba"][:max_rows]
+        #: "c": the rows are assembled by ``_mpc_rows.c`` (numpy when no compiler);
+        #: "numpy": by the transcription's select / g_values / jacobian_triplets
+        self.row_path = row_path
+        #: the last step's rows: knots and columns (kk, cc) of the knot rows, intervals
+        #: and columns (jk, ji) of the jerk rows
+        self.selected = None
+        rows = pr.rows
+        self._jerk_start, self._jerk_end = rows["jerk_start"].start, rows["jerk_end"].start
+        colof = np.full(self.ncp, -1, np.int64)
+        colof[pr.free_cp] = 6 * np.arange(int(pr.free_cp.sum()))
+        self._c_tables = {
+            "w0": np.ascontiguousarray(pr.w0, float), "w1": np.ascontiguousarray(pr.w1, float),
+            "w2": np.ascontiguousarray(pr.w2, float),
+            "cps": np.ascontiguousarray(pr.cps, np.int64), "colof": colof,
+            "gsc": np.ascontiguousarray(pr.gsc, float), "glo": np.ascontiguousarray(pr.glo, float),
+            "ghi": np.ascontiguousarray(pr.ghi, float),
+            "jc": np.ascontiguousarray(np.vstack([pr._jerk_coefficients(0),
+                                                  pr._jerk_coefficients(1)]) / pr.jsc),
+            "jlim": float(pr.jmax / pr.jsc),
+            "Lc": rows["length"].start, "Vc": rows["speed"].start, "Ac": rows["accel"].start}
         # rows that a free control point can move (the others are dropped by select)
         knot_mov, interval_mov = pr.movable()
         self._movable_k = np.broadcast_to(knot_mov[:, None], (self.K, pr.rows.n_knot))
@@ -167,9 +228,10 @@ class RecedingHorizonMPC:
                 bounds.append(band[j])
         return np.hstack([Afull, np.array(cols).T]), np.array(bounds)
 
-    def _near_rows(self, x: np.ndarray):
-        """Masks of the rows near a bound at ``x`` (at most ``max_rows``, the nearest),
-        from every row's value."""
+    def _near_row_ids(self, x: np.ndarray) -> np.ndarray:
+        """Flat ids (ascending) of the rows near a bound at ``x`` (at most ``max_rows``,
+        the nearest), from every row's value: knot row (k, c) is ``k n_knot + c``, jerk
+        row (k, i) is ``K n_knot + k n_interval + i``."""
         pr = self._prob
         _, gfull, _ = pr.evaluate_at(x)
         kv, jv = pr.all_row_values(gfull)
@@ -178,10 +240,59 @@ class RecedingHorizonMPC:
         allv = np.concatenate([kv.ravel(), jv.ravel()])
         R = np.flatnonzero((allv > self.threshold) & self._thin)
         if R.size > self.max_rows:
-            R = R[np.argsort(-allv[R])[: self.max_rows]]
-        keep = np.zeros(allv.size, bool)
-        keep[R] = True
-        return keep[:kv.size].reshape(kv.shape), keep[kv.size:].reshape(jv.shape)
+            R = np.sort(R[np.argsort(-allv[R])[: self.max_rows]])
+        return R
+
+    def _near_rows(self, x: np.ndarray):
+        """:meth:`_near_row_ids` as masks (K, n_knot), (K-1, n_interval) for
+        :meth:`Transcription.select`."""
+        pr = self._prob
+        nkv = self.K * pr.rows.n_knot
+        keep = np.zeros(nkv + (self.K - 1) * pr.rows.n_interval, bool)
+        keep[self._near_row_ids(x)] = True
+        return (keep[:nkv].reshape(self.K, pr.rows.n_knot),
+                keep[nkv:].reshape(self.K - 1, pr.rows.n_interval))
+
+    def _rows_numpy(self, x: np.ndarray) -> int:
+        """The linearised rows at ``x`` through the transcription's own selection and
+        Jacobian: fills ``_A`` (A' in x, [col, row]) and the bounds; returns the row count."""
+        pr = self._prob
+        pr.select(*self._near_rows(x))     # keeps the evaluation at x (it is of every row)
+        n_rows = pr.ng_sel
+        self.selected = (pr.kk, pr.cc, pr.jk, pr.ji)
+        g0 = pr.g_values(x)
+        vals = pr.jacobian_triplets(x)
+        self._A[:] = 0.0
+        self._A[pr.jac_cols, pr.jac_rows] = vals
+        Jx = np.bincount(pr.jac_rows, vals * x[pr.jac_cols], minlength=self.max_rows)
+        self._lba[:n_rows] = pr.lbg - g0 + Jx[:n_rows]
+        self._uba[:n_rows] = pr.ubg - g0 + Jx[:n_rows]
+        return n_rows
+
+    def _rows_c(self, x: np.ndarray, lib) -> int:
+        """:meth:`_rows_numpy` in one compiled pass (``_mpc_rows.c``), the same numbers."""
+        pr = self._prob
+        R = self._near_row_ids(x)
+        _, g, J = pr.evaluate_at(x)
+        nkv = self.K * pr.rows.n_knot
+        nk = int(np.searchsorted(R, nkv))
+        kk, cc = np.divmod(R[:nk], pr.rows.n_knot)
+        jk, ji = np.divmod(R[nk:] - nkv, pr.rows.n_interval)
+        side = (ji >= self._jerk_end).astype(np.int64)
+        leg = ji - np.where(side == 1, self._jerk_end, self._jerk_start)
+        self.selected = (kk, cc, jk, ji)
+        g = np.ascontiguousarray(g)
+        J = np.ascontiguousarray(J)
+        t = self._c_tables
+        lib.mpc_rows(nk, kk.ctypes.data, cc.ctypes.data, R.size - nk, jk.ctypes.data,
+                     side.ctypes.data, leg.ctypes.data, pr.rows.n_knot, g.ctypes.data,
+                     J.ctypes.data, t["w0"].ctypes.data, t["w1"].ctypes.data,
+                     t["w2"].ctypes.data, t["cps"].ctypes.data, t["colof"].ctypes.data,
+                     t["gsc"].ctypes.data, t["glo"].ctypes.data, t["ghi"].ctypes.data,
+                     t["jc"].ctypes.data, t["jlim"], t["Lc"], t["Vc"], t["Ac"],
+                     x.ctypes.data, self.nq, self.max_rows, self._A.ctypes.data,
+                     self._lba.ctypes.data, self._uba.ctypes.data)
+        return int(R.size)
 
     def step(self, ref: Reference, base, d_init: np.ndarray,
              guess: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
@@ -200,30 +311,25 @@ class RecedingHorizonMPC:
         self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
         qp_s = 0.0
+        lib = _mpc_rows_lib() if self.row_path == "c" else None
         for _ in range(self.sqp_iterations):
-            # select() keeps the evaluation at x _near_rows made (it is of every row)
-            pr.select(*self._near_rows(x))
-            n_rows = pr.ng_sel
-            g0 = pr.g_values(x)
-            vals = pr.jacobian_triplets(x)
-            self._A[:] = 0.0
-            self._A[pr.jac_cols, pr.jac_rows] = vals
-            Jx = np.bincount(pr.jac_rows, vals * x[pr.jac_cols], minlength=self.max_rows)
-            lba = np.full(self.max_rows, -np.inf)
-            uba = np.full(self.max_rows, np.inf)
-            lba[:n_rows] = pr.lbg - g0 + Jx[:n_rows]
-            uba[:n_rows] = pr.ubg - g0 + Jx[:n_rows]
-            self._in["lba"][:] = lba
-            self._in["uba"][:] = uba
-            self._in["x0"][:self.n] = x
-            self._in["x0"][self.n:] = self._slack
+            x = np.ascontiguousarray(x, dtype=float)
+            self._lba[:] = -np.inf
+            self._uba[:] = np.inf
+            n_rows = self._rows_c(x, lib) if lib is not None else self._rows_numpy(x)
+            if self.ns:                                    # a strided view
+                self._Au[:] = self._RinvT @ self._A
+            else:
+                np.dot(self._RinvT, self._A, out=self._Au)  # (A R^-1)'
+            self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
             tq = time.perf_counter()
             self._trigger()
             qp_s += time.perf_counter() - tq
             stats = self._buf.stats()
             if stats.get("success", False):
-                x = self._out["x"][:self.n].copy()
-                self._slack = self._out["x"][self.n:].copy()
+                xs = self._Rinv @ self._out["x"]
+                x = xs[:self.n]
+                self._slack = xs[self.n:]
         status = str(stats.get("return_status", stats.get("success", "unknown")))
         d = pr.control_points(x)
         return d, {"status": status, "success": bool(stats.get("success", False)),

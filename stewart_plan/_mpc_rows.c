@@ -1,0 +1,72 @@
+/* The causal controller's QP rows, one pass (see RecedingHorizonMPC._rows_c).
+ *
+ * The MPC linearises its selected constraint rows at the warm start x every tick.  The
+ * general path (Transcription.select, g_values, jacobian_triplets, then a scatter into
+ * the dense matrix) is a few dozen numpy calls on arrays of a few hundred rows: most of
+ * a tick's time.  Here the same arithmetic is one loop that writes the dense matrix.
+ *
+ * Knot row (k, c), scaled by 1/gsc[c]: value g[k, c]; gradient on free control point
+ * cps[k, i], DOF d: w0[k, i] J[k, c, d] + w1[k, i] J[k, c, 6 + d] + w2[k, i] J[k, c, 12 + d].
+ * Jerk row (k, side, leg): sum over the two knots t = k, k + 1 of c_l l + c_v v + c_a a
+ * of that leg (c = jc[side], 6 coefficients, already divided by the jerk scale), and its
+ * gradient the same combination of the three rows' gradients.
+ *
+ * At: (n_col, ld) row-major, At[col * ld + row] (the QP matrix transposed), zeroed here.
+ * colof: (ncp,) 6 x (index of the free control point), or -1 for a fixed one.
+ * Out: lb, ub (n_rows,) the linearised bounds lo - g + J x, hi - g + J x. */
+#include <stdint.h>
+#include <string.h>
+
+static void add_grad(int64_t k, const double *grad, const double *w0, const double *w1,
+                     const double *w2, const int64_t *cps, const int64_t *colof,
+                     double scale, double *At, int64_t ld, int64_t row, const double *x,
+                     double *jx) {
+  for (int i = 0; i < 4; ++i) {
+    int64_t base = colof[cps[4 * k + i]];
+    if (base < 0) continue;
+    double a = w0[4 * k + i] * scale, b = w1[4 * k + i] * scale, c = w2[4 * k + i] * scale;
+    for (int d = 0; d < 6; ++d) {
+      double v = a * grad[d] + b * grad[6 + d] + c * grad[12 + d];
+      At[(base + d) * ld + row] += v;
+      *jx += v * x[base + d];
+    }
+  }
+}
+
+void mpc_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
+              int64_t nj, const int64_t *jk, const int64_t *jside, const int64_t *jleg,
+              int64_t n_knot, const double *g, const double *J,
+              const double *w0, const double *w1, const double *w2, const int64_t *cps,
+              const int64_t *colof, const double *gsc, const double *glo,
+              const double *ghi, const double *jc, double jlim,
+              int64_t Lc, int64_t Vc, int64_t Ac,
+              const double *x, int64_t n_col, int64_t ld, double *At,
+              double *lb, double *ub) {
+  memset(At, 0, sizeof(double) * (size_t)(n_col * ld));
+  for (int64_t r = 0; r < nk; ++r) {
+    int64_t k = kk[r], c = cc[r];
+    double s = 1.0 / gsc[c], jx = 0.0;
+    add_grad(k, J + 18 * (k * n_knot + c), w0, w1, w2, cps, colof, s, At, ld, r, x, &jx);
+    double val = g[k * n_knot + c] * s;
+    lb[r] = glo[c] * s - val + jx;
+    ub[r] = ghi[c] * s - val + jx;
+  }
+  for (int64_t q = 0; q < nj; ++q) {
+    int64_t r = nk + q, leg = jleg[q];
+    const double *cf = jc + 6 * jside[q];
+    double val = 0.0, jx = 0.0;
+    for (int t = 0; t < 2; ++t) {
+      int64_t k = jk[q] + t;
+      const double *cl = cf + 3 * t;
+      int64_t rl = k * n_knot + Lc + leg, rv = k * n_knot + Vc + leg,
+              ra = k * n_knot + Ac + leg;
+      double grad[18];
+      for (int i = 0; i < 18; ++i)
+        grad[i] = cl[0] * J[18 * rl + i] + cl[1] * J[18 * rv + i] + cl[2] * J[18 * ra + i];
+      val += cl[0] * g[rl] + cl[1] * g[rv] + cl[2] * g[ra];
+      add_grad(k, grad, w0, w1, w2, cps, colof, 1.0, At, ld, r, x, &jx);
+    }
+    lb[r] = -jlim - val + jx;
+    ub[r] = jlim - val + jx;
+  }
+}
