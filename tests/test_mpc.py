@@ -137,6 +137,12 @@ def test_compiled_rows_are_the_transcriptions_rows():
     np.testing.assert_allclose(l1[:n1], l2[:n2], rtol=0, atol=tol)
     np.testing.assert_allclose(u1[:n1], u2[:n2], rtol=0, atol=tol)
     assert np.all(np.isinf(l1[n1:])) and np.all(np.isinf(u1[n1:]))
+    # every row's normalised value, from which the near rows are picked
+    mpc._near_row_ids(x)
+    kv, jv = mpc._prob.all_row_values(mpc._prob.evaluate_at(x)[1])
+    want = np.concatenate([kv.ravel(), jv.ravel()])
+    np.testing.assert_allclose(mpc._allv, want, rtol=1e-12, atol=1e-12)
+    assert np.sum(want > 1.0) > 10                # rows beyond their bounds among them
 
 
 def test_least_distance_form_solves_the_plain_qp():

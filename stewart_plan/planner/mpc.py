@@ -33,6 +33,9 @@ def _mpc_rows_lib():
                                      + [ptr] * 9 + [dbl, i64, i64, i64, ptr, i64, i64,
                                                     ptr, ptr, ptr])
             lib.mpc_rows.restype = None
+            lib.mpc_row_values.argtypes = [i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr,
+                                           dbl, i64, i64, i64, ptr]
+            lib.mpc_row_values.restype = None
         _rows_lib.append(lib)
     return _rows_lib[0]
 
@@ -183,6 +186,12 @@ class RecedingHorizonMPC:
                                                   pr._jerk_coefficients(1)]) / pr.jsc),
             "jlim": float(pr.jmax / pr.jsc),
             "Lc": rows["length"].start, "Vc": rows["speed"].start, "Ac": rows["accel"].start}
+        # the fixed arguments of mpc_rows, addresses taken once (the arrays are kept)
+        t = self._c_tables
+        self._c_rows_args = tuple(t[k].ctypes.data for k in ("w0", "w1", "w2", "cps", "colof",
+                                                            "gsc", "glo", "ghi", "jc")) + (
+            t["jlim"], t["Lc"], t["Vc"], t["Ac"])
+        self._c_out = (self._A.ctypes.data, self._lba.ctypes.data, self._uba.ctypes.data)
         # rows that a free control point can move (the others are dropped by select)
         knot_mov, interval_mov = pr.movable()
         self._movable_k = np.broadcast_to(knot_mov[:, None], (self.K, pr.rows.n_knot))
@@ -195,9 +204,49 @@ class RecedingHorizonMPC:
         kk = np.arange(self.K)
         keep_k = (kk * dt <= thin_after_s + 1e-9) | (kk % thin_every == 0) | (kk == self.K - 1)
         keep_j = keep_k[:-1]
-        self._thin = np.concatenate([
-            np.broadcast_to(keep_k[:, None], (self.K, pr.rows.n_knot)).ravel(),
-            np.broadcast_to(keep_j[:, None], (self.K - 1, pr.rows.n_interval)).ravel()])
+        # rows a free point moves (the others are dropped by select), after thinning
+        self._eligible = np.concatenate([
+            (np.broadcast_to(keep_k[:, None], (self.K, pr.rows.n_knot)) & self._movable_k).ravel(),
+            (np.broadcast_to(keep_j[:, None], (self.K - 1, pr.rows.n_interval))
+             & self._movable_j).ravel()])
+        self._allv = np.empty(self._eligible.size)
+        # the guard is only read at the knots whose rows can be selected
+        pr.guard_knots = keep_k & knot_mov
+        self._allv_ptr = self._allv.ctypes.data
+        self._c_values = self._value_tables()
+
+    def _value_tables(self) -> tuple:
+        """The arguments of ``mpc_row_values`` after g (see ``_mpc_rows.c``): per knot
+        column a mode and two numbers, per jerk column its side and leg; the jerk
+        coefficients and 1 / jmax; the length, speed and accel columns.  The arrays are
+        kept (the C reads their memory)."""
+        pr = self._prob
+        rows = pr.rows
+        n = rows.n_ik
+        mode = np.zeros(rows.n_knot, np.int64)
+        a = np.zeros(rows.n_knot)
+        b = np.zeros(rows.n_knot)
+        a[:n] = 0.5 * (pr.glo[:n] + pr.ghi[:n])
+        b[:n] = 1.0 / (0.5 * (pr.ghi[:n] - pr.glo[:n]))
+        for blk in rows.knot_blocks():
+            if not blk.lower_only:
+                continue
+            if blk.name == "singularity" and not pr.cmin > 0:
+                mode[blk.cols] = 2
+            else:
+                mode[blk.cols] = 1
+                b[blk.cols] = 1.0 / (1.0 - pr.glo[blk.cols])
+        side = np.zeros(rows.n_interval, np.int64)
+        leg = np.zeros(rows.n_interval, np.int64)
+        for s, name in enumerate(("jerk_start", "jerk_end")):
+            side[rows[name].cols] = s
+            leg[rows[name].cols] = np.arange(rows[name].size)
+        jc = np.ascontiguousarray(np.vstack([pr._jerk_coefficients(0),
+                                             pr._jerk_coefficients(1)]))
+        self._value_arrays = (mode, a, b, side, leg, jc)
+        return (mode.ctypes.data, a.ctypes.data, b.ctypes.data, rows.n_interval,
+                side.ctypes.data, leg.ctypes.data, jc.ctypes.data, float(1.0 / pr.jmax),
+                rows["length"].start, rows["speed"].start, rows["accel"].start)
 
     def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
@@ -234,11 +283,16 @@ class RecedingHorizonMPC:
         row (k, i) is ``K n_knot + k n_interval + i``."""
         pr = self._prob
         _, gfull, _ = pr.evaluate_at(x)
-        kv, jv = pr.all_row_values(gfull)
-        kv = np.where(self._movable_k, kv, 0.0)
-        jv = np.where(self._movable_j, jv, 0.0)
-        allv = np.concatenate([kv.ravel(), jv.ravel()])
-        R = np.flatnonzero((allv > self.threshold) & self._thin)
+        lib = _mpc_rows_lib() if self.row_path == "c" else None
+        if lib is not None:
+            allv = self._allv
+            gfull = np.ascontiguousarray(gfull)
+            lib.mpc_row_values(self.K, pr.rows.n_knot, gfull.ctypes.data, *self._c_values,
+                               self._allv_ptr)
+        else:
+            kv, jv = pr.all_row_values(gfull)
+            allv = np.concatenate([kv.ravel(), jv.ravel()])
+        R = np.flatnonzero((allv > self.threshold) & self._eligible)
         if R.size > self.max_rows:
             R = np.sort(R[np.argsort(-allv[R])[: self.max_rows]])
         return R
@@ -283,15 +337,10 @@ class RecedingHorizonMPC:
         self.selected = (kk, cc, jk, ji)
         g = np.ascontiguousarray(g)
         J = np.ascontiguousarray(J)
-        t = self._c_tables
         lib.mpc_rows(nk, kk.ctypes.data, cc.ctypes.data, R.size - nk, jk.ctypes.data,
                      side.ctypes.data, leg.ctypes.data, pr.rows.n_knot, g.ctypes.data,
-                     J.ctypes.data, t["w0"].ctypes.data, t["w1"].ctypes.data,
-                     t["w2"].ctypes.data, t["cps"].ctypes.data, t["colof"].ctypes.data,
-                     t["gsc"].ctypes.data, t["glo"].ctypes.data, t["ghi"].ctypes.data,
-                     t["jc"].ctypes.data, t["jlim"], t["Lc"], t["Vc"], t["Ac"],
-                     x.ctypes.data, self.nq, self.max_rows, self._A.ctypes.data,
-                     self._lba.ctypes.data, self._uba.ctypes.data)
+                     J.ctypes.data, *self._c_rows_args, x.ctypes.data, self.nq,
+                     self.max_rows, *self._c_out)
         return int(R.size)
 
     def step(self, ref: Reference, base, d_init: np.ndarray,

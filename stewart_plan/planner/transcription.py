@@ -205,6 +205,8 @@ class Transcription:
         self.w0, self.w1, self.w2 = w0[r], w1[r] / self.h, w2[r] / self.h ** 2   # (K, 4)
         self.cps = self.j[:, None] + np.arange(KNOT_CP)[None, :]                   # (K, 4)
         self._movable = None
+        #: (K,) bool or None: the knots whose singularity guard :meth:`evaluate` computes
+        self.guard_knots = None
         self.rebase(ref, B, d_fixed)
 
     def rebase(self, ref: Reference, B: np.ndarray, d_fixed: np.ndarray) -> None:
@@ -248,12 +250,18 @@ class Transcription:
         The singularity row is the guard in a smooth form,
         :meth:`KnotModel.soft_conditioning` of J_U = d(length)/d(pose).  Its gradient is a
         central difference over the pose, computed only at knots where it comes near
-        the guard (elsewhere its rows are never selected).
+        the guard (elsewhere its rows are never selected).  With ``guard_knots`` set (a
+        (K,) mask), the guard is computed at those knots only and reads 1 (ideal, never
+        near) elsewhere: for a caller that never selects the other knots' rows.
         """
         Y = self.states(d)
         g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
         L, s = self.rows["length"].cols, self.rows["singularity"].start
-        c = self.model.soft_conditioning(J[:, L, Y_POSE])
+        if self.guard_knots is None:
+            c = self.model.soft_conditioning(J[:, L, Y_POSE])
+        else:
+            c = np.ones(self.K)
+            c[self.guard_knots] = self.model.soft_conditioning(J[self.guard_knots, L, Y_POSE])
         g[:, s] = c
         near = c < 3 * self.cmin
         if near.any():
