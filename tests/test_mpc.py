@@ -100,8 +100,9 @@ def _saturating_window(mpc, p):
 
 def test_compiled_rows_are_the_transcriptions_rows():
     """The MPC's compiled row assembly (_mpc_rows.c) gives the linearised rows (matrix
-    and bounds) that the transcription's select / g_values / jacobian_triplets give, on a
-    window with knot rows, jerk rows and thinning; and a whole step is the same plan."""
+    in u = R x, and bounds) that the transcription's select / g_values /
+    jacobian_triplets and a dense product give, on a window with knot rows, jerk rows
+    and thinning; and a whole step is the same plan."""
     from stewart_plan.planner.mpc import _mpc_rows_lib
     if _mpc_rows_lib() is None:
         pytest.skip("no C compiler")
@@ -123,7 +124,7 @@ def test_compiled_rows_are_the_transcriptions_rows():
         mpc._lba[:] = -np.inf
         mpc._uba[:] = np.inf
         n = fill()
-        got.append((n, mpc._A.copy(), mpc._lba.copy(), mpc._uba.copy(),
+        got.append((n, mpc._Au.copy(), mpc._lba.copy(), mpc._uba.copy(),
                     [a.copy() for a in mpc.selected]))
     (n1, A1, l1, u1, s1), (n2, A2, l2, u2, s2) = got
     assert n1 == n2 and n1 > 100
@@ -156,13 +157,15 @@ def test_least_distance_form_solves_the_plain_qp():
     d, st = mpc.step(ref, b, d0)
     assert st["success"] and st["rows"] > 100
     n = mpc.n
+    # the step linearised at its warm start, zeros here (no guess): the same rows in x,
+    # through the transcription's own Jacobian
+    mpc._rows_numpy(np.zeros(n))
     A = mpc._A[:n].T                                   # (max_rows, n), the rows in x
     g = mpc._R.T @ mpc._in["g"]                        # back from u: g_x = R' g_u
     x0 = d[3:].ravel()
     qp = ca.conic("plain", "qpoases", {"h": ca.Sparsity.dense(n, n),
                                        "a": ca.Sparsity.dense(*A.shape)},
                   {"printLevel": "none", "error_on_fail": True})
-    # the step linearised at its warm start (zeros here: no guess), the rows' bounds as built
     sol = qp(h=mpc.H, g=g, a=A, lba=mpc._lba, uba=mpc._uba)
     x = np.asarray(sol["x"]).ravel()
     np.testing.assert_allclose(x0, x, rtol=0, atol=1e-7 * max(1.0, np.abs(x).max()))

@@ -30,9 +30,9 @@ def _mpc_rows_lib():
         if lib is not None:
             i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
             lib.mpc_rows.argtypes = ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr]
-                                     + [ptr] * 9 + [dbl, i64, i64, i64, ptr, i64, i64,
-                                                    ptr, ptr, ptr])
-            lib.mpc_rows.restype = None
+                                     + [ptr] * 9 + [dbl, i64, i64, i64, ptr, i64, i64, ptr,
+                                                    i64, i64, ptr, ptr, ptr])
+            lib.mpc_rows.restype = ctypes.c_int
             lib.mpc_row_values.argtypes = [i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr,
                                            dbl, i64, i64, i64, ptr]
             lib.mpc_row_values.restype = None
@@ -130,13 +130,14 @@ class RecedingHorizonMPC:
         # The QP goes to daqp in its own least-distance form: with H = R'R (constant,
         # factored once) and x = R^-1 u, the cost is |u|^2 / 2 + (R^-T g)'u and the rows
         # are A R^-1.  daqp sees an identity Hessian and skips its own per-call
-        # factorisation and its scalar product M = A R^-1 of every row; BLAS forms
-        # A R^-1 here instead (daqp's time at 350 rows: 0.94 -> 0.22 ms median, the
-        # same solutions to 3e-12).  The slack bounds of the dead band become fixed rows
+        # factorisation and its scalar product M = A R^-1 of every row; _mpc_rows.c
+        # forms A R^-1 with the rows, from their few nonzeros (daqp's time at 350 rows:
+        # 0.94 -> 0.22 ms median, the same solutions to 3e-12).  The slack bounds of the dead band become fixed rows
         # (e_s' R^-1 u) after the linearised ones.
         self._R = np.linalg.cholesky(H).T                  # upper: H = R' R
         self._Rinv = np.linalg.solve(self._R, np.eye(self.nq))
         self._RinvT = np.ascontiguousarray(self._Rinv.T)
+        self._Rinv_c = np.ascontiguousarray(np.triu(self._Rinv))    # for _mpc_rows.c
         self.H = H
         self.G = self._Rinv.T @ G                           # g_u = R^-T G d_init
         n_a = max_rows + self.ns
@@ -191,7 +192,8 @@ class RecedingHorizonMPC:
         self._c_rows_args = tuple(t[k].ctypes.data for k in ("w0", "w1", "w2", "cps", "colof",
                                                             "gsc", "glo", "ghi", "jc")) + (
             t["jlim"], t["Lc"], t["Vc"], t["Ac"])
-        self._c_out = (self._A.ctypes.data, self._lba.ctypes.data, self._uba.ctypes.data)
+        self._c_out = (self.nq, self._Rinv_c.ctypes.data, n_a, max_rows,
+                       self._in["a"].ctypes.data, self._lba.ctypes.data, self._uba.ctypes.data)
         # rows that a free control point can move (the others are dropped by select)
         knot_mov, interval_mov = pr.movable()
         self._movable_k = np.broadcast_to(knot_mov[:, None], (self.K, pr.rows.n_knot))
@@ -309,7 +311,8 @@ class RecedingHorizonMPC:
 
     def _rows_numpy(self, x: np.ndarray) -> int:
         """The linearised rows at ``x`` through the transcription's own selection and
-        Jacobian: fills ``_A`` (A' in x, [col, row]) and the bounds; returns the row count."""
+        Jacobian: fills ``_A`` (A' in x, [col, row]), the QP's rows in u (``_Au``,
+        (A R^-1)') and the bounds; returns the row count."""
         pr = self._prob
         pr.select(*self._near_rows(x))     # keeps the evaluation at x (it is of every row)
         n_rows = pr.ng_sel
@@ -321,6 +324,7 @@ class RecedingHorizonMPC:
         Jx = np.bincount(pr.jac_rows, vals * x[pr.jac_cols], minlength=self.max_rows)
         self._lba[:n_rows] = pr.lbg - g0 + Jx[:n_rows]
         self._uba[:n_rows] = pr.ubg - g0 + Jx[:n_rows]
+        self._Au[:] = self._RinvT @ self._A
         return n_rows
 
     def _rows_c(self, x: np.ndarray, lib) -> int:
@@ -337,10 +341,11 @@ class RecedingHorizonMPC:
         self.selected = (kk, cc, jk, ji)
         g = np.ascontiguousarray(g)
         J = np.ascontiguousarray(J)
-        lib.mpc_rows(nk, kk.ctypes.data, cc.ctypes.data, R.size - nk, jk.ctypes.data,
-                     side.ctypes.data, leg.ctypes.data, pr.rows.n_knot, g.ctypes.data,
-                     J.ctypes.data, *self._c_rows_args, x.ctypes.data, self.nq,
-                     self.max_rows, *self._c_out)
+        if lib.mpc_rows(nk, kk.ctypes.data, cc.ctypes.data, R.size - nk, jk.ctypes.data,
+                        side.ctypes.data, leg.ctypes.data, pr.rows.n_knot, g.ctypes.data,
+                        J.ctypes.data, *self._c_rows_args, x.ctypes.data, self.n,
+                        *self._c_out):
+            return self._rows_numpy(x)         # more columns than the C's buffers
         return int(R.size)
 
     def step(self, ref: Reference, base, d_init: np.ndarray,
@@ -366,10 +371,6 @@ class RecedingHorizonMPC:
             self._lba[:] = -np.inf
             self._uba[:] = np.inf
             n_rows = self._rows_c(x, lib) if lib is not None else self._rows_numpy(x)
-            if self.ns:                                    # a strided view
-                self._Au[:] = self._RinvT @ self._A
-            else:
-                np.dot(self._RinvT, self._A, out=self._Au)  # (A R^-1)'
             self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
             tq = time.perf_counter()
             self._trigger()
