@@ -54,9 +54,19 @@ class LegState:
         return LegState(self.length.copy(), self.velocity.copy(), self.acceleration.copy())
 
 
+#: The MPC plans with the planner's margins; the guard and ruckig hold what is applied to
+#: this fraction of them.  A plan on its (linearised) bound lands a hair beyond it: the
+#: targets of 7 of the 8 brakes of the oracle on the beyond-envelope sea state (20 s) had
+#: a leg speed 1e-5 over the margin-reduced limit, and each brake gave up compensation
+#: for about a second.  With half the margins for the guard none of these brakes is left,
+#: and every applied motion still keeps half the margins.
+GUARD_MARGIN_SCALE = 0.5
+
+
 @dataclass(frozen=True)
 class ControllerLimits:
-    """The limits the guard keeps (SI), with the planner's margins applied."""
+    """The limits the guard keeps (SI), with margins applied (the controller's:
+    ``GUARD_MARGIN_SCALE`` of the planner's)."""
 
     l_lo: float
     l_hi: float
@@ -162,7 +172,8 @@ class CausalController:
             raise ValueError("the setpoint rate must be a whole multiple of the control rate")
         self.setpoint_dt = 1.0 / setpoint_rate_hz
         self.opts = options or PlannerOptions()
-        self.lim = ControllerLimits.of(self.platform, self.opts)
+        self.lim = ControllerLimits.of(self.platform,
+                                       self.opts.scaled_margins(GUARD_MARGIN_SCALE))
         mopts = self.mpc_options(predictor) if mpc_options is None else mpc_options
         self.mpc = RecedingHorizonMPC(kin, horizon_s, self.dt, self.opts,
                                       control_every=control_every,
