@@ -93,6 +93,7 @@ BOUNDS: dict[tuple[str, str], tuple[float, float]] = {
     ("controller", "ar_order"): (1, 64),
     ("controller", "ar_step_s"): (1e-3, 10.0),
     ("controller", "ar_window_s"): (1e-3, 3600.0),
+    ("controller", "mru_history_s"): (0.0, 3600.0),
     ("controller", "seed"): (0, 2**32 - 1),
     # [smoothing], [export]
     ("smoothing", "rate_hz"): (1.0, 1e5),

@@ -107,6 +107,10 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "ar_window_s": ("s", "20", "\"ar\": sliding window the model is fitted on"),
         "ar_step_s": ("s", "0.1", "\"ar\": spacing of the lags (rounded to whole MRU periods)"),
         "seed": ("", "0", "seed of the simulated MRU noise"),
+        "mru_history_s": ("s", "0", "simulate: MRU samples the predictor is given from before "
+                                    "the start (the MRU ran before the controller did; a "
+                                    "recorded log gives none before its first sample); 0: "
+                                    "none, the controller starts cold"),
         "dead_band": ("", "false", "the MPC honours the planner's dead band ((1 - "
                                    "spec_margin) x [spec]) as the offline planner does; off "
                                    "by default: with every DOF banded its step is 2x slower "
@@ -340,7 +344,8 @@ def _parse_export(ex: Mapping, rate: float, src) -> dict:
 #: the [controller] settings in SI when a key is absent
 CONTROLLER_DEFAULTS = {"rate_hz": 50.0, "horizon_s": 2.0, "latency_s": 0.02,
                        "noise": (0.0,) * 6, "predictor": "ar", "ar_order": 8,
-                       "ar_window_s": 20.0, "ar_step_s": 0.1, "seed": 0, "dead_band": False}
+                       "ar_window_s": 20.0, "ar_step_s": 0.1, "seed": 0, "dead_band": False,
+                       "mru_history_s": 0.0}
 PREDICTORS = ("hold", "constant_velocity", "ar", "oracle")
 
 
@@ -386,11 +391,12 @@ def _parse_controller(table, src, setpoint_rate: float) -> dict:
                           f"{step:g} s (at least {3 * order * step:g} s)", src,
                           key=f"[{sec}] ar_window_s")
     seed = int(num("seed", integer=True))
+    history = num("mru_history_s")
     band = _bool(table, "dead_band", CONTROLLER_DEFAULTS["dead_band"], src, sec)
     return {"rate_hz": rate, "horizon_s": horizon, "latency_s": latency,
             "noise": tuple(float(x) for x in noise * SPEC_TO_SI), "predictor": predictor,
             "ar_order": order, "ar_window_s": window, "ar_step_s": step, "seed": seed,
-            "dead_band": band}
+            "dead_band": band, "mru_history_s": history}
 
 
 def _fraction(table, key, default, src):

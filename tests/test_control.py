@@ -244,6 +244,7 @@ def test_simulate_cli_writes_csv_report_and_exits(tmp_path):
     ("[controller]\nnoise_mm_deg = [1, 2]", "[controller] noise_mm_deg"),
     ("[controller]\nar_order = 0", "[controller] ar_order"),
     ("[controller]\nhorizon_s = 0.01", "[controller] horizon_s"),
+    ("[controller]\nmru_history_s = -1", "[controller] mru_history_s"),
     ("[controller]\nwhat = 1", "[controller] what"),
     ("[spec]\nz_mm = -1", "[spec] z_mm"),
     ("[spec]\nyaw = 1", "[spec] yaw"),
@@ -255,6 +256,58 @@ def test_bad_input_names_file_and_key(tmp_path, capsys, text, key):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "bad.toml" in err and key in err
     assert not (tmp_path / "o").exists()
+
+
+def test_mru_history_starts_the_ar_predictor_warm(kin):
+    """[controller] mru_history_s: the predictor is given that much MRU history from
+    before the start, so the controller tracks from the first tick (no park for want of
+    a measurement) and the AR model is fitted from the start (it predicts like
+    constant_velocity until its window holds 3 x order lags); the history is the same
+    seeded MRU, so the run stays deterministic, and every limit is kept."""
+    import stewart_plan.control.controller as C
+    seen = []
+    orig = C.CausalController.control_tick
+
+    def tick(self, t):
+        if not seen:
+            seen.append((self.predictor.count, self.predictor.history[0][0]))
+            self.predictor.predict(t + np.arange(3) * 0.02)
+            seen.append(self.predictor.last_coefficients is not None)
+        return orig(self, t)
+
+    C.CausalController.control_tick = tick
+    try:
+        pb = sea(hs=0.6, T=1.0, noise=0.5, extra="mru_history_s = 10\n")
+        res = simulate(pb, kin, references=False)
+    finally:
+        C.CausalController.control_tick = orig
+    (count, first), fitted = seen
+    assert count == 500 and abs(first - (-10.0)) < 1e-9 and fitted      # 10 s at 50 Hz
+    assert res.report["controller"]["ticks"]["park"] == 0
+    _check_every_limit(res, kin)
+    again = simulate(pb, kin, references=False)
+    np.testing.assert_array_equal(res.stroke, again.stroke)
+    cold = simulate(sea(hs=0.6, T=1.0, noise=0.5), kin, references=False)
+    assert cold.report["controller"]["ticks"]["park"] == 1
+
+
+def test_mru_history_of_a_recorded_log_starts_at_its_first_sample(kin, tmp_path):
+    """A base log has no motion before its first sample: mru_history_s gives none (the
+    run is the cold one, no error for asking)."""
+    t = np.arange(0, 3.0001, 0.01)
+    z = 0.01 * np.sin(2 * np.pi * t / 1.5)
+    rows = "\n".join(f"{a:.2f},0,0,{b:.6f},0,0,0" for a, b in zip(t, z))
+    (tmp_path / "log.csv").write_text("t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg\n" + rows + "\n")
+    text = ('[base]\nkind = "csv"\nfile = "log.csv"\nduration_s = 1\n[smoothing]\n'
+            'rate_hz = 100\n[controller]\nmru_history_s = {h}\n')
+    runs = []
+    for h in (0, 30):
+        f = tmp_path / f"p{h}.toml"
+        f.write_text(text.format(h=h))
+        runs.append(simulate(parse_problem(tomllib.loads(f.read_text()), str(f)), kin,
+                             references=False))
+    np.testing.assert_array_equal(runs[0].stroke, runs[1].stroke)
+    assert runs[1].report["controller"]["ticks"]["park"] == 1
 
 
 # --------------------------------------------------------------------------- serve

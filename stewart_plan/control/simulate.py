@@ -198,8 +198,12 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     T = problem.duration
     n_ticks = int(math.floor(T / dt_c + 1e-9))
     T = n_ticks * dt_c
-    # the MRU: one sample per control period from t = 0, arriving latency_s later
-    meas_t = np.arange(n_ticks + 1) * dt_c
+    # the MRU: one sample per control period from t = 0, arriving latency_s later, and
+    # mru_history_s of samples from before the start (one noise sequence for all)
+    n_hist = int(round(c.get("mru_history_s", 0.0) / dt_c))
+    if hasattr(problem.base, "span"):        # a recorded log: nothing before its first sample
+        n_hist = min(n_hist, int(math.floor(-problem.base.span[0] / dt_c + 1e-9)))
+    meas_t = np.arange(-n_hist, n_ticks + 1) * dt_c
     meas_q = mru_samples(problem, meas_t)
     tick_t = np.arange(n_ticks) * dt_c
     avail = np.searchsorted(meas_t + c["latency_s"], tick_t + 1e-9, side="right") - 1
