@@ -10,7 +10,9 @@ AR controller degrades with latency and noise.
 Prints a markdown table.  Setpoints at 100 Hz keep the runs short; the offline plan
 (`clairvoyant`) is computed once per sea state (it knows neither latency nor noise);
 `reactive` is recomputed with every latency and noise.  The predictors are compared at
-the default latency (20 ms) without noise; the latency and noise rows are for AR.
+the default latency (20 ms) without noise; the latency and noise rows are for AR, and the
+history rows for AR given ``mru_history_s`` of MRU samples from before the start (with
+the default model and with 30 lags fitted on 60 s).
 "3-D" is the RMS over x, y, z together.  Each cell gives the whole run and, after the
 slash, the run from ``--settle`` s on (default 5 s): both causal controllers start with
 the legs at mid-stroke, at rest, on a moving base, while the offline plan starts
@@ -47,27 +49,36 @@ def main(argv) -> int:
     ap.add_argument("--noise", default="1:0.05,1:1",
                     help="MRU noise rows (AR, 20 ms): MM:DEG standard deviations, "
                          "translations:rotations")
+    ap.add_argument("--history", default="60:8:20,60:30:60",
+                    help="AR rows with MRU history from before the start (20 ms, no noise): "
+                         "HISTORY_S:ORDER:WINDOW_S, comma separated")
     ap.add_argument("--settle", type=float, default=5.0,
                     help="the second figure of each cell: from this time on, s")
     a = ap.parse_args(argv)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    rows = ["| sea state | predictor | latency ms | noise mm, deg | z RMS mm | "
+    rows = ["| sea state | predictor | latency ms | noise mm, deg | MRU history s | z RMS mm | "
             "reactive z RMS mm | clairvoyant z RMS mm | 3-D RMS / clairvoyant | "
             "3-D RMS / reactive | limits kept |",
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for path in sorted(glob.glob(os.path.join(root, "problems", "sea_state_*.toml"))):
         pb = load_problem(path).with_duration(a.duration)
         pb = replace(pb, smoothing={**pb.smoothing, "rate_hz": 100.0})
         kin = Kinematics(pb.platform)
         clair = None
-        runs = [(p, 0.02, (0.0, 0.0)) for p in a.predictors.split(",")]
-        runs += [("ar", float(x) / 1e3, (0.0, 0.0)) for x in a.latencies_ms.split(",")
+        runs = [(p, 0.02, (0.0, 0.0), {}) for p in a.predictors.split(",")]
+        runs += [("ar", float(x) / 1e3, (0.0, 0.0), {}) for x in a.latencies_ms.split(",")
                  if abs(float(x) - 20.0) > 1e-9]
-        runs += [("ar", 0.02, tuple(float(v) for v in x.split(":")))
+        runs += [("ar", 0.02, tuple(float(v) for v in x.split(":")), {})
                  for x in a.noise.split(",") if x]
-        for pred, lat, nz in runs:
+        for x in a.history.split(","):
+            if x:
+                h, order, window = x.split(":")
+                runs.append(("ar", 0.02, (0.0, 0.0),
+                             {"mru_history_s": float(h), "ar_order": int(order),
+                              "ar_window_s": float(window)}))
+        for pred, lat, nz, extra in runs:
             c = {**pb.controller, "predictor": pred, "latency_s": lat,
-                 "noise": (nz[0] * 1e-3,) * 3 + (np.radians(nz[1]),) * 3}
+                 "noise": (nz[0] * 1e-3,) * 3 + (np.radians(nz[1]),) * 3, **extra}
             want = ("reactive",) if clair is not None else ("clairvoyant", "reactive")
             sim = simulate(replace(pb, controller=c), kin, references=want)
             if clair is None:
@@ -86,7 +97,10 @@ def main(argv) -> int:
             rc = ["(0)" if k < 1e-3 else f"{q / k:.2f}"
                   for q, k in zip(x3["causal"], x3["clairvoyant"])]
             rr = [q / max(r, 1e-9) for q, r in zip(x3["causal"], x3["reactive"])]
-            rows.append(f"| {pb.name} | {pred} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} "
+            name = pred if not extra else \
+                f"ar ({extra['ar_order']} lags, {extra['ar_window_s']:g} s)"
+            rows.append(f"| {pb.name} | {name} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} "
+                        f"| {c.get('mru_history_s', 0.0):g} "
                         f"| {pair(z['causal'])} | {pair(z['reactive'])} | {pair(z['clairvoyant'])} "
                         f"| {' / '.join(rc)} | {pair(rr)} "
                         f"| {'yes' if sim.report['feasible'] else 'no'} |")

@@ -29,6 +29,8 @@ limits on every setpoint.
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import time
 from dataclasses import dataclass
 
@@ -39,7 +41,7 @@ from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC, Reference
 from .predictors import Prediction, Predictor
 
-__all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState"]
+__all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "frozen_heap"]
 
 
 @dataclass
@@ -52,6 +54,20 @@ class LegState:
 
     def copy(self) -> "LegState":
         return LegState(self.length.copy(), self.velocity.copy(), self.acceleration.copy())
+
+
+@contextlib.contextmanager
+def frozen_heap():
+    """Run a control loop with the objects that exist now out of the garbage collector's
+    sight (``gc.freeze``): a full collection then scans only what the loop allocates.
+    Otherwise one full collection over the loaded modules (casadi, scipy, ...) took
+    15-20 ms, a missed deadline in a 20 s run at 50 Hz."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 #: The MPC plans with the planner's margins; the guard and ruckig hold what is applied to

@@ -19,6 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+# at import, not at the first AR forecast: importing scipy.interpolate took 0.27 s, a
+# control tick 2.4 s into a run (the first with enough history for the AR fit)
+from scipy.interpolate import CubicSpline
 
 __all__ = ["Prediction", "Predictor", "Hold", "ConstantVelocity", "Autoregressive", "Oracle",
            "make_predictor"]
@@ -286,7 +289,6 @@ def _spline_eval(q: np.ndarray, t0: float, h: float, t: np.ndarray):
     key = (n, round(h, 12), u.tobytes())
     mats = _SPLINE_CACHE.get(key)
     if mats is None:
-        from scipy.interpolate import CubicSpline
         spl = CubicSpline(np.arange(n, dtype=float), np.eye(n), axis=0)
         mats = (spl(u), spl(u, 1) / h, spl(u, 2) / h ** 2)
         if len(_SPLINE_CACHE) > 256:

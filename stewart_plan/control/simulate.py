@@ -30,7 +30,7 @@ from ..kinematics import Kinematics
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from ..problem import Problem
 from ..spec import SPEC_TO_SI, within_spec
-from .controller import CausalController, ControllerLimits
+from .controller import CausalController, ControllerLimits, frozen_heap
 from .predictors import make_predictor
 
 __all__ = ["SimResult", "simulate", "reference_on", "mru_samples", "timing_stats",
@@ -228,23 +228,24 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     fed = 0
     k = 1
     wall0 = time.perf_counter()
-    try:
-        for i in range(n_ticks):
-            while fed <= avail[i]:
-                ctrl.observe(meas_t[fed], meas_q[fed])
-                fed += 1
-            ctrl.control_tick(tick_t[i])
-            for _ in range(sub):
-                s = ctrl.setpoint_tick()
-                SP["stroke"][k] = s.length - p.min_length
-                SP["velocity"][k] = s.velocity
-                SP["acceleration"][k] = s.acceleration
-                k += 1
-            if bar is not None and i % 25 == 0:
-                bar.update(min(25, n_ticks - bar.n))
-    finally:
-        if bar is not None:
-            bar.close()
+    with frozen_heap():
+        try:
+            for i in range(n_ticks):
+                while fed <= avail[i]:
+                    ctrl.observe(meas_t[fed], meas_q[fed])
+                    fed += 1
+                ctrl.control_tick(tick_t[i])
+                for _ in range(sub):
+                    s = ctrl.setpoint_tick()
+                    SP["stroke"][k] = s.length - p.min_length
+                    SP["velocity"][k] = s.velocity
+                    SP["acceleration"][k] = s.acceleration
+                    k += 1
+                if bar is not None and i % 25 == 0:
+                    bar.update(min(25, n_ticks - bar.n))
+        finally:
+            if bar is not None:
+                bar.close()
     wall = time.perf_counter() - wall0
 
     # evaluate on the knot grid of the planner
