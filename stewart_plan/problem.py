@@ -114,7 +114,7 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "dead_band": ("", "false", "the MPC honours the planner's dead band ((1 - "
                                    "spec_margin) x [spec]) as the offline planner does; off "
                                    "by default: with every DOF banded its step is 2x slower "
-                                   "(p99 6x) and it gave no more time within spec"),
+                                   "(p99 8x) and it gave no more time within spec"),
     },
 }
 
