@@ -159,6 +159,25 @@ def build_library(src: str, tag: str, openmp: bool = False,
     return None  # pragma: no cover
 
 
+_PACKAGE_LIBS: dict[str, ctypes.CDLL | None] = {}
+
+
+def package_library(filename: str, tag: str, signatures: dict) -> ctypes.CDLL | None:
+    """A C file of this package (``stewart_plan/<filename>``), built once per process
+    (:func:`build_library`) with its functions' ctypes ``signatures``
+    ({name: (argtypes, restype)}); None without a C compiler (the callers' numpy
+    paths take over)."""
+    if filename not in _PACKAGE_LIBS:
+        src = (Path(__file__).resolve().parent / filename).read_text()
+        lib = build_library(src, tag)
+        if lib is not None:
+            for name, (argtypes, restype) in signatures.items():
+                f = getattr(lib, name)
+                f.argtypes, f.restype = argtypes, restype
+        _PACKAGE_LIBS[filename] = lib
+    return _PACKAGE_LIBS[filename]
+
+
 def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 

@@ -15,29 +15,17 @@ from .transcription import Transcription, initial_control_points, n_control_poin
 
 __all__ = ["RecedingHorizonMPC"]
 
-_rows_lib: list = []
-
-
 def _mpc_rows_lib():
     """The compiled row assembly (``_mpc_rows.c``), or None without a C compiler."""
-    if not _rows_lib:
-        import ctypes
-        from pathlib import Path
-
-        from .._cbuild import build_library
-        src = (Path(__file__).resolve().parent.parent / "_mpc_rows.c").read_text()
-        lib = build_library(src, "sp_mpc_rows")
-        if lib is not None:
-            i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
-            lib.mpc_rows.argtypes = ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr]
-                                     + [ptr] * 9 + [dbl, i64, i64, i64, ptr, i64, i64, ptr,
-                                                    i64, i64, ptr, ptr, ptr])
-            lib.mpc_rows.restype = ctypes.c_int
-            lib.mpc_row_values.argtypes = [i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr,
-                                           dbl, i64, i64, i64, ptr]
-            lib.mpc_row_values.restype = None
-        _rows_lib.append(lib)
-    return _rows_lib[0]
+    import ctypes
+    from .._cbuild import package_library
+    i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
+    return package_library("_mpc_rows.c", "sp_mpc_rows", {
+        "mpc_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 9
+                     + [dbl, i64, i64, i64, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
+                     ctypes.c_int),
+        "mpc_row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, i64, i64,
+                            i64, ptr], None)})
 
 
 class RecedingHorizonMPC:
@@ -170,6 +158,7 @@ class RecedingHorizonMPC:
         #: "c": the rows are assembled by ``_mpc_rows.c`` (numpy when no compiler);
         #: "numpy": by the transcription's select / g_values / jacobian_triplets
         self.row_path = row_path
+        self._lib = _mpc_rows_lib() if row_path == "c" else None
         #: the last step's rows: knots and columns (kk, cc) of the knot rows, intervals
         #: and columns (jk, ji) of the jerk rows
         self.selected = None
@@ -285,7 +274,7 @@ class RecedingHorizonMPC:
         row (k, i) is ``K n_knot + k n_interval + i``."""
         pr = self._prob
         _, gfull, _ = pr.evaluate_at(x)
-        lib = _mpc_rows_lib() if self.row_path == "c" else None
+        lib = self._lib
         if lib is not None:
             allv = self._allv
             gfull = np.ascontiguousarray(gfull)
@@ -365,7 +354,7 @@ class RecedingHorizonMPC:
         self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
         qp_s = 0.0
-        lib = _mpc_rows_lib() if self.row_path == "c" else None
+        lib = self._lib
         for _ in range(self.sqp_iterations):
             x = np.ascontiguousarray(x, dtype=float)
             self._lba[:] = -np.inf

@@ -257,23 +257,15 @@ class KnotModel:
 
 
 _model_cache: dict[str, KnotModel] = {}
-_cond_lib: list = []
 
 
 def _conditioning_lib():
     """The compiled soft conditioning (``_conditioning.c``), or None without a compiler."""
-    if not _cond_lib:
-        import ctypes
-        from pathlib import Path
-        from .._cbuild import build_library
-        src = (Path(__file__).resolve().parent.parent / "_conditioning.c").read_text()
-        lib = build_library(src, "sp_conditioning")
-        if lib is not None:
-            f = lib.soft_conditioning
-            f.argtypes = [ctypes.c_int64, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p]
-            f.restype = None
-        _cond_lib.append(lib)
-    return _cond_lib[0]
+    import ctypes
+    from .._cbuild import package_library
+    return package_library("_conditioning.c", "sp_conditioning", {
+        "soft_conditioning": ([ctypes.c_int64, ctypes.c_void_p, ctypes.c_double,
+                               ctypes.c_void_p], None)})
 
 
 def knot_model(platform: Platform) -> KnotModel:
