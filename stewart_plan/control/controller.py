@@ -71,12 +71,15 @@ def frozen_heap():
 
 
 #: The MPC plans with the planner's margins; the guard and ruckig hold what is applied to
-#: this fraction of them.  A plan on its (linearised) bound lands a hair beyond it: the
-#: targets of 7 of the 8 brakes of the oracle on the beyond-envelope sea state (20 s) had
-#: a leg speed 1e-5 over the margin-reduced limit, and each brake gave up compensation
-#: for about a second.  With half the margins for the guard none of these brakes is left,
-#: and every applied motion still keeps half the margins.
-GUARD_MARGIN_SCALE = 0.5
+#: this fraction of them.  A plan on its (linearised) bound lands a hair beyond it (7 of
+#: the 8 brakes of the oracle on the beyond-envelope sea state, 20 s: a target leg speed
+#: 1e-5 over the margin-reduced limit), and the spline's speed between two knots can pass
+#: its knots' bound by about half the speed margin (AR: a target ruckig cannot arrive at
+#: within the limits), and each brake gives up compensation for about a second.  Mean
+#: over base seeds 5-8 (20 s), AR: 28 brakes and 17.5 mm (3-D RMS) with half the margins,
+#: 19 and 16.1 mm with a quarter, 15 and 17.2 mm with none; the oracle 29 brakes with the
+#: full margins, none with half or a quarter.  What is applied keeps a quarter of them.
+GUARD_MARGIN_SCALE = 0.25
 
 
 @dataclass(frozen=True)
