@@ -98,7 +98,7 @@ def main(argv) -> int:
                   for q, k in zip(x3["causal"], x3["clairvoyant"])]
             rr = [q / max(r, 1e-9) for q, r in zip(x3["causal"], x3["reactive"])]
             name = pred if not extra else \
-                f"ar ({extra['ar_order']} lags, {extra['ar_window_s']:g} s)"
+                f"ar (up to {extra['ar_order']} lags, {extra['ar_window_s']:g} s)"
             rows.append(f"| {pb.name} | {name} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} "
                         f"| {c.get('mru_history_s', 0.0):g} "
                         f"| {pair(z['causal'])} | {pair(z['reactive'])} | {pair(z['clairvoyant'])} "

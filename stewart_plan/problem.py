@@ -103,8 +103,10 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "predictor": ("", "\"ar\"", "base prediction over the window from past measurements: "
                                     "\"hold\", \"constant_velocity\", \"ar\" (autoregressive, "
                                     "fitted online) or \"oracle\" (the true future)"),
-        "ar_order": ("", "8", "\"ar\": number of lags (1..64)"),
-        "ar_window_s": ("s", "20", "\"ar\": sliding window the model is fitted on"),
+        "ar_order": ("", "30", "\"ar\": the largest number of lags (1..64); the model uses "
+                               "one lag per 20 lag-spaced samples of its history, at least "
+                               "8 (or ar_order)"),
+        "ar_window_s": ("s", "60", "\"ar\": sliding window the model is fitted on"),
         "ar_step_s": ("s", "0.1", "\"ar\": spacing of the lags (rounded to whole MRU periods)"),
         "seed": ("", "0", "seed of the simulated MRU noise"),
         "mru_history_s": ("s", "0", "simulate: MRU samples the predictor is given from before "
@@ -343,8 +345,8 @@ def _parse_export(ex: Mapping, rate: float, src) -> dict:
 
 #: the [controller] settings in SI when a key is absent
 CONTROLLER_DEFAULTS = {"rate_hz": 50.0, "horizon_s": 2.0, "latency_s": 0.02,
-                       "noise": (0.0,) * 6, "predictor": "ar", "ar_order": 8,
-                       "ar_window_s": 20.0, "ar_step_s": 0.1, "seed": 0, "dead_band": False,
+                       "noise": (0.0,) * 6, "predictor": "ar", "ar_order": 30,
+                       "ar_window_s": 60.0, "ar_step_s": 0.1, "seed": 0, "dead_band": False,
                        "mru_history_s": 0.0}
 PREDICTORS = ("hold", "constant_velocity", "ar", "oracle")
 

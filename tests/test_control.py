@@ -104,6 +104,30 @@ def test_ar_averages_its_phases_only_on_noisy_dofs():
     np.testing.assert_array_equal(a5.pose[:, 3], a1.pose[:, 3])
 
 
+def test_ar_order_grows_with_its_history():
+    """The AR model uses one lag per 20 lag-spaced samples of its window, at least 8 and
+    at most ar_order: 8 lags on 10 s of 50 Hz samples (100 lag-spaced samples), 15 on
+    15 s... 30 once 60 s are in (its window); a model of ar_order <= 8 keeps its order.
+    Every order forecasts a two-sine motion (an AR(4) process) to a few mm at 0.5 s
+    (about 2 mm on 10 s of history, under 1.1 mm on more)."""
+    w1, w2 = 2 * np.pi / 3.0, 2 * np.pi / 1.7
+    f = lambda t: np.array([0, 0, 0.04 * np.sin(w1 * t) + 0.01 * np.sin(w2 * t + 1),   # noqa: E731
+                            0, 0, 0])
+    orders = []
+    for T in (10.0, 30.0, 80.0):
+        ar, small = Autoregressive(30, 60.0, 0.1), Autoregressive(6, 60.0, 0.1)
+        t = np.arange(0, T, 0.02)
+        for p in (ar, small):
+            _feed(p, f, t)
+        fut = t[-1] + 0.02 + np.arange(25) * 0.02
+        truth = np.array([f(x)[2] for x in fut])
+        for p in (ar, small):
+            err = np.max(np.abs(p.predict(fut).pose[:, 2] - truth))
+            assert err < (2.5e-3 if T < 20 else 1.2e-3)
+        orders.append((ar.last_coefficients.shape[1], small.last_coefficients.shape[1]))
+    assert orders == [(8, 6), (15, 6), (30, 6)]
+
+
 def test_ar_without_enough_history_predicts_like_constant_velocity():
     ar, cv = Autoregressive(8, 20.0, 0.1), ConstantVelocity()
     f = lambda t: np.full(6, 0.01 * t)   # noqa: E731

@@ -58,14 +58,19 @@ class LegState:
 
 @contextlib.contextmanager
 def frozen_heap():
-    """Run a control loop with the objects that exist now out of the garbage collector's
-    sight (``gc.freeze``): a full collection then scans only what the loop allocates.
-    Otherwise one full collection over the loaded modules (casadi, scipy, ...) took
-    15-20 ms, a missed deadline in a 20 s run at 50 Hz."""
+    """Run a control loop as a real-time loop: the objects that exist now out of the
+    garbage collector's sight (``gc.freeze``), so a full collection scans only what the
+    loop allocates (one over the loaded modules, casadi, scipy, ..., took 15-20 ms, a
+    missed deadline at 50 Hz); and BLAS on one thread (``threadpoolctl``): the loop's
+    matrices are small, where two OpenBLAS threads were half as fast as one (the AR fit's
+    30 x 2850 products: 0.5 against 0.25 ms) and stalled for milliseconds when the other
+    core was busy."""
+    from threadpoolctl import threadpool_limits
     gc.collect()
     gc.freeze()
     try:
-        yield
+        with threadpool_limits(1, "blas"):
+            yield
     finally:
         gc.unfreeze()
 

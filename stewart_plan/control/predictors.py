@@ -8,8 +8,9 @@ Only :class:`Oracle` looks at the true motion: it measures what prediction is wo
 
 * :class:`Hold`: the last measured pose, at rest.
 * :class:`ConstantVelocity`: a straight line fitted to the last ``fit_s`` of samples.
-* :class:`Autoregressive`: per DOF, an AR(p) model with lags ``step`` s apart, fitted by
-  least squares on a sliding window (refitted at every prediction), iterated forward,
+* :class:`Autoregressive`: per DOF, an AR(p) model with lags ``step`` s apart (p growing
+  with the history, up to ``order``), fitted by least squares on a sliding window
+  (refitted every ``refit_s``), iterated forward,
   and interpolated by a C2 cubic spline through the forecast points (whose
   derivatives give the rate and acceleration).  The standard tool for short-term ship-motion
   prediction (e.g. Triantafyllou et al. 1983; Yumori 1981).
@@ -139,7 +140,14 @@ class ConstantVelocity(Predictor):
 
 
 class Autoregressive(Predictor):
-    """Per-DOF AR(``order``) with lags ``step`` s apart, fitted on the last ``window`` s.
+    """Per-DOF AR(p) with lags ``step`` s apart, fitted on the last ``window`` s.
+
+    The order p grows with the history: one lag per ``samples_per_lag`` lag-spaced
+    samples of the window, at least ``min(8, order)`` and at most ``order``.  A model of
+    30 lags fitted on 60 s forecast the beyond-envelope sea state about a third better at
+    1-1.5 s lead than one of 8 lags on 20 s, but fitted on less than 20 s it was worse
+    than the small one (it overfits): the growing order is the small model while the
+    history is short and the large one once it is long.
 
     The lag stride is ``step`` rounded to whole measurement periods (the median spacing
     of the history).  Each DOF is centred on its window mean and fitted by ridge-
@@ -151,40 +159,53 @@ class Autoregressive(Predictor):
     at the sampling rate (:meth:`_noise_dominated`), averaged over them; the others use
     the newest phase only.  The model is refitted every ``refit_s`` s of measurements;
     the forecast starts from the newest samples at every call.  Until the window holds
-    enough samples (3 * order lags) it predicts like :class:`ConstantVelocity`.
+    enough samples (3 p lags) it predicts like :class:`ConstantVelocity`.
     """
 
     name = "ar"
+    #: the most equations (samples) a fit uses
+    FIT_ROWS = 1000
 
-    def __init__(self, order: int = 8, window: float = 20.0, step: float = 0.1,
-                 refit_s: float = 0.5, phases: int = 5):
+    def __init__(self, order: int = 30, window: float = 60.0, step: float = 0.1,
+                 refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 20):
         super().__init__(keep_s=window)
         self.order = int(order)
         self.window = float(window)
         self.step = float(step)
         self.refit_s = float(refit_s)
         self.phases = int(phases)
+        self.samples_per_lag = int(samples_per_lag)
         self._noisy = np.zeros(6, bool)
         self._fit_time = -np.inf
         self._fit_stride = 0
         self._cv = ConstantVelocity()
-        self.last_coefficients: np.ndarray | None = None   # (6, order), for inspection
+        self.last_coefficients: np.ndarray | None = None   # (6, p), for inspection
 
     def observe(self, t, pose) -> None:
         super().observe(t, pose)
         self._cv.observe(t, pose)
 
-    def _fit(self, x: np.ndarray, s: int) -> np.ndarray:
+    def order_for(self, n_samples: int, stride: int) -> int:
+        """The order used with ``n_samples`` in the window at lag stride ``stride``."""
+        grown = (n_samples // max(stride, 1)) // self.samples_per_lag
+        return int(min(self.order, max(min(8, self.order), grown)))
+
+    def _fit(self, x: np.ndarray, s: int, p: int) -> np.ndarray:
         """AR coefficients (6, p) for centred series x (n, 6) at lag stride s."""
-        p = self.order
         n = x.shape[0]
-        rows = np.arange(p * s, n)
+        # at most FIT_ROWS equations, evenly spaced back from the newest sample: a long
+        # window (60 s at 50 Hz, 30 lags) cost 10-25 ms per fit with all of them, and
+        # every third gave the same forecasts (z error at 0.5-2 s lead within 0.1 mm)
+        every = max(1, -(-(n - p * s) // self.FIT_ROWS))
+        rows = np.arange(n - 1, p * s - 1, -every)[::-1]
         xt = np.ascontiguousarray(x.T)                     # (6, n)
         Y = xt[:, rows]                                    # (6, m)
         lags = rows[:, None] - s * np.arange(1, p + 1)[None, :]
         X = xt[:, lags]                                    # (6, m, p)
-        XtX = np.matmul(X.transpose(0, 2, 1), X)           # (6, p, p), BLAS
-        XtY = np.matmul(X.transpose(0, 2, 1), Y[..., None])[..., 0]   # (6, p)
+        # one BLAS product per DOF: numpy's batched matmul of the transposed view was
+        # 10x slower (22 ms at 30 lags on 60 s of 50 Hz samples)
+        XtX = np.stack([X[d].T @ X[d] for d in range(6)])  # (6, p, p)
+        XtY = np.stack([X[d].T @ Y[d] for d in range(6)])  # (6, p)
         ridge = 1e-6 * np.sum(Y * Y, axis=1) + 1e-18
         XtX = XtX + ridge[:, None, None] * np.eye(p)[None]
         a = np.linalg.solve(XtX, XtY[..., None])[..., 0]   # (6, p)
@@ -205,15 +226,16 @@ class Autoregressive(Predictor):
             return self._cv.predict(t)
         period = float(np.median(np.diff(ts)))
         s = max(1, int(round(self.step / period))) if period > 0 else 1
-        p = self.order
+        p = self.order_for(ts.size, s)
         if ts.size < 3 * p * s + 1:
             return self._cv.predict(t)
         mean = qs.mean(axis=0)
         x = qs - mean
         # the model changes slowly: refit every refit_s (the forecast uses the newest
-        # samples at every call)
-        if ts[-1] - self._fit_time >= self.refit_s - 1e-9 or s != self._fit_stride:
-            self.last_coefficients = self._fit(x, s)
+        # samples at every call), or when the order grows
+        if ts[-1] - self._fit_time >= self.refit_s - 1e-9 or s != self._fit_stride or \
+                self.last_coefficients is None or self.last_coefficients.shape[1] != p:
+            self.last_coefficients = self._fit(x, s, p)
             self._fit_time, self._fit_stride = ts[-1], s
             self._noisy = self._noise_dominated(x)         # as slow to change as the fit
         a = self.last_coefficients
