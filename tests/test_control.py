@@ -128,6 +128,22 @@ def test_ar_order_grows_with_its_history():
     assert orders == [(8, 6), (15, 6), (30, 6)]
 
 
+def test_ar_normal_equations_are_the_explicit_least_squares_ones():
+    """The AR fit's X'X, X'y, y'y (from strided windows) equal those of the explicit
+    regression matrix X (rows r = p s .. n-1, column i = x[r - s (i + 1)])."""
+    from stewart_plan.control.predictors import _lagged_normal_equations
+    rng = np.random.default_rng(4)
+    for n, s, p in ((3000, 5, 30), (300, 5, 8), (50, 1, 3)):
+        x = rng.standard_normal((n, 6))
+        A, b, c = _lagged_normal_equations(x, s, p)
+        rows = np.arange(p * s, n)
+        X = x.T[:, rows[:, None] - s * np.arange(1, p + 1)[None, :]]     # (6, m, p)
+        Y = x.T[:, rows]
+        np.testing.assert_allclose(A, np.einsum("dmi,dmj->dij", X, X), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(b, np.einsum("dmi,dm->di", X, Y), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(c, (Y * Y).sum(axis=1), rtol=1e-12)
+
+
 def test_ar_without_enough_history_predicts_like_constant_velocity():
     ar, cv = Autoregressive(8, 20.0, 0.1), ConstantVelocity()
     f = lambda t: np.full(6, 0.01 * t)   # noqa: E731

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 # at import, not at the first AR forecast: importing scipy.interpolate took 0.27 s, a
 # control tick 2.4 s into a run (the first with enough history for the AR fit)
 from scipy.interpolate import CubicSpline
@@ -163,8 +164,6 @@ class Autoregressive(Predictor):
     """
 
     name = "ar"
-    #: the most equations (samples) a fit uses
-    FIT_ROWS = 1000
 
     def __init__(self, order: int = 30, window: float = 60.0, step: float = 0.1,
                  refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 20):
@@ -192,21 +191,8 @@ class Autoregressive(Predictor):
 
     def _fit(self, x: np.ndarray, s: int, p: int) -> np.ndarray:
         """AR coefficients (6, p) for centred series x (n, 6) at lag stride s."""
-        n = x.shape[0]
-        # at most FIT_ROWS equations, evenly spaced back from the newest sample: a long
-        # window (60 s at 50 Hz, 30 lags) cost 10-25 ms per fit with all of them, and
-        # every third gave the same forecasts (z error at 0.5-2 s lead within 0.1 mm)
-        every = max(1, -(-(n - p * s) // self.FIT_ROWS))
-        rows = np.arange(n - 1, p * s - 1, -every)[::-1]
-        xt = np.ascontiguousarray(x.T)                     # (6, n)
-        Y = xt[:, rows]                                    # (6, m)
-        lags = rows[:, None] - s * np.arange(1, p + 1)[None, :]
-        X = xt[:, lags]                                    # (6, m, p)
-        # one BLAS product per DOF: numpy's batched matmul of the transposed view was
-        # 10x slower (22 ms at 30 lags on 60 s of 50 Hz samples)
-        XtX = np.stack([X[d].T @ X[d] for d in range(6)])  # (6, p, p)
-        XtY = np.stack([X[d].T @ Y[d] for d in range(6)])  # (6, p)
-        ridge = 1e-6 * np.sum(Y * Y, axis=1) + 1e-18
+        XtX, XtY, YtY = _lagged_normal_equations(x, s, p)
+        ridge = 1e-6 * YtY + 1e-18
         XtX = XtX + ridge[:, None, None] * np.eye(p)[None]
         a = np.linalg.solve(XtX, XtY[..., None])[..., 0]   # (6, p)
         # characteristic roots: z^p - a1 z^(p-1) - ... - ap
@@ -291,6 +277,24 @@ class Autoregressive(Predictor):
         v2 = np.var(np.diff(y, 2, axis=0), axis=0)
         v4 = np.var(np.diff(y, 4, axis=0), axis=0)
         return v4 * 6.0 > 0.5 * 70.0 * np.maximum(v2, 1e-300)
+
+
+def _lagged_normal_equations(x: np.ndarray, s: int, p: int):
+    """Normal equations of the AR(p) least-squares fit with lag stride s on the centred
+    series x (n, 6): every sample r = p s .. n-1 is one equation x[r] = sum_i a_i
+    x[r - s i].  Returns X'X (6, p, p), X'y (6, p) and y'y (6,).
+
+    Per DOF, Z = [y, X] is a strided window view copied once (a fancy-index gather of X
+    cost more than the products) and Z'Z one BLAS product: about 3 ms for 30 lags on
+    60 s of 50 Hz samples, against 10-25 ms for numpy's batched product of X'X."""
+    n = x.shape[0]
+    xt = np.ascontiguousarray(x.T)                          # (6, n)
+    M = np.empty((6, p + 1, p + 1))
+    for d in range(6):
+        W = sliding_window_view(xt[d], p * s + 1)[:, ::s]   # (m, p+1): x[r - p s] .. x[r]
+        Z = np.ascontiguousarray(W[:, ::-1])                # x[r], x[r - s], ..., x[r - p s]
+        M[d] = Z.T @ Z
+    return M[:, 1:, 1:], M[:, 1:, 0], M[:, 0, 0]
 
 
 _SPLINE_CACHE: dict = {}
