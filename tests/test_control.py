@@ -324,6 +324,7 @@ def test_mru_history_starts_the_ar_predictor_warm(kin):
     (count, first), fitted = seen
     assert count == 500 and abs(first - (-10.0)) < 1e-9 and fitted      # 10 s at 50 Hz
     assert res.report["controller"]["ticks"]["park"] == 0
+    assert res.report["controller"]["mru_history_s"] == pytest.approx(10.0)
     _check_every_limit(res, kin)
     again = simulate(pb, kin, references=False)
     np.testing.assert_array_equal(res.stroke, again.stroke)
@@ -348,6 +349,7 @@ def test_mru_history_of_a_recorded_log_starts_at_its_first_sample(kin, tmp_path)
                              references=False))
     np.testing.assert_array_equal(runs[0].stroke, runs[1].stroke)
     assert runs[1].report["controller"]["ticks"]["park"] == 1
+    assert runs[1].report["controller"]["mru_history_s"] == 0.0     # what it really had
 
 
 # --------------------------------------------------------------------------- serve

@@ -282,7 +282,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                        "predictor": c["predictor"], "ar_order": c["ar_order"],
                        "ar_window_s": c["ar_window_s"], "ar_step_s": c["ar_step_s"],
                        "seed": c["seed"], "dead_band": bool(c.get("dead_band", False)),
-                       "setpoint_rate_hz": sp_rate,
+                       "mru_history_s": n_hist * dt_c, "setpoint_rate_hz": sp_rate,
                        "ticks": counts, "fallback_reasons": reasons},
         "timing": timing_stats(ctrl.records, dt_c),
         "platform": {**p.to_dict(), "fingerprint": p.fingerprint()},
