@@ -41,7 +41,7 @@ from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC, Reference
 from .predictors import Prediction, Predictor
 
-__all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "frozen_heap"]
+__all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "realtime_loop"]
 
 
 @dataclass
@@ -57,7 +57,7 @@ class LegState:
 
 
 @contextlib.contextmanager
-def frozen_heap():
+def realtime_loop():
     """Run a control loop as a real-time loop: the objects that exist now out of the
     garbage collector's sight (``gc.freeze``), so a full collection scans only what the
     loop allocates (one over the loaded modules, casadi, scipy, ..., took 15-20 ms, a

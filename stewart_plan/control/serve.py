@@ -29,7 +29,7 @@ from .. import feasibility
 from ..errors import input_error
 from ..geometry import DEG
 from ..kinematics import Kinematics
-from .controller import CausalController, frozen_heap
+from .controller import CausalController, realtime_loop
 from .predictors import make_predictor
 from .simulate import reference_on
 
@@ -143,8 +143,8 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     parked = True
     tick = 0
     t_origin = None
-    heap = frozen_heap()          # no full garbage collection over the loaded modules
-    heap.__enter__()
+    loop = realtime_loop()          # frozen heap, BLAS on one thread
+    loop.__enter__()
     try:
         while not stop.is_set():
             now = time.monotonic()
@@ -234,7 +234,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                 counts["send_errors"] += 1
             log.append(f"{time.monotonic() - t_start:.6f},tx,ok,\"{msg}\"")
     finally:
-        heap.__exit__(None, None, None)
+        loop.__exit__(None, None, None)
         rx.close()
         tx.close()
         for s, h in old.items():

@@ -30,7 +30,7 @@ from ..kinematics import Kinematics
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from ..problem import Problem
 from ..spec import SPEC_TO_SI, within_spec
-from .controller import CausalController, ControllerLimits, frozen_heap
+from .controller import CausalController, ControllerLimits, realtime_loop
 from .predictors import make_predictor
 
 __all__ = ["SimResult", "simulate", "reference_on", "mru_samples", "timing_stats",
@@ -228,7 +228,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     fed = 0
     k = 1
     wall0 = time.perf_counter()
-    with frozen_heap():
+    with realtime_loop():
         try:
             for i in range(n_ticks):
                 while fed <= avail[i]:

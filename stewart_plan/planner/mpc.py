@@ -15,6 +15,7 @@ from .transcription import Transcription, initial_control_points, n_control_poin
 
 __all__ = ["RecedingHorizonMPC"]
 
+
 def _mpc_rows_lib():
     """The compiled row assembly (``_mpc_rows.c``), or None without a C compiler."""
     import ctypes
@@ -37,7 +38,10 @@ class RecedingHorizonMPC:
     that come within ``active_threshold`` of a bound (at most ``max_rows``; the others
     get infinite bounds), and solves the Gauss-Newton QP with a dense active-set solver
     (``daqp``) through ``Function.buffer`` (no conversions), ``sqp_iterations`` times.
-    The cost Hessian is constant and built once.
+    The cost Hessian is constant: it is factored once (H = R'R) and daqp gets the QP in
+    u = R x, its own least-distance form.  ``row_path="c"`` assembles the rows in
+    ``_mpc_rows.c`` (the transcription's numpy path when no C compiler works, or with
+    ``row_path="numpy"``).
 
     Causal use (the base ahead is a forecast whose error grows with the lead time):
 
@@ -120,8 +124,8 @@ class RecedingHorizonMPC:
         # are A R^-1.  daqp sees an identity Hessian and skips its own per-call
         # factorisation and its scalar product M = A R^-1 of every row; _mpc_rows.c
         # forms A R^-1 with the rows, from their few nonzeros (daqp's time at 350 rows:
-        # 0.94 -> 0.22 ms median, the same solutions to 3e-12).  The slack bounds of the dead band become fixed rows
-        # (e_s' R^-1 u) after the linearised ones.
+        # 0.94 -> 0.22 ms median, the same solutions to 3e-12).  The slack bounds of the
+        # dead band become fixed rows (e_s' R^-1 u) after the linearised ones.
         self._R = np.linalg.cholesky(H).T                  # upper: H = R' R
         self._Rinv = np.linalg.solve(self._R, np.eye(self.nq))
         self._RinvT = np.ascontiguousarray(self._Rinv.T)
