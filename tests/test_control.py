@@ -432,6 +432,30 @@ def test_serve_bad_address_is_bad_input(tmp_path, capsys):
     assert "--listen" in err and len(err.strip().splitlines()) == 1
 
 
+def test_guard_keeps_a_quarter_of_the_margins_the_mpc_plans_with(kin):
+    """The MPC plans leg speeds to (1 - speed_margin) of the limit; a target a hair
+    beyond that (its linearisation error) is accepted by the guard, which holds what is
+    applied to (1 - speed_margin / 4); beyond that, and beyond the true limit, refused."""
+    from types import SimpleNamespace
+    p = kin.platform
+    ctrl = CausalController(kin, lambda t: hold_reference(t, p.home_pose()), Hold(),
+                            setpoint_rate_hz=100)
+    m = ctrl.opts.speed_margin
+    assert ctrl.lim.v_max == pytest.approx(p.max_speed * (1 - m / 4))
+    mid = np.full(6, p.min_length + p.stroke / 2)
+    ik = SimpleNamespace(psi=np.zeros(6), gamma=np.zeros(6), tilt=np.zeros(6))
+
+    def verdict(speed):
+        v = np.full(6, speed)
+        ctrl.state = LegState(mid - v * ctrl.dt, v.copy(), np.zeros(6))
+        return ctrl._safe(LegState(mid, v, np.zeros(6)), ik)
+
+    planned = p.max_speed * (1 - m)
+    assert verdict(planned * (1 + 1e-5)) == ""
+    assert verdict(p.max_speed * (1 - m / 8)) == "target speed/accel"
+    assert verdict(p.max_speed * 1.001) == "target speed/accel"
+
+
 def test_guard_refuses_states_whose_brake_breaks_the_speed_limit(kin):
     """At speed v and acceleration a the speed still grows by a|a| / 2 j_max before the
     acceleration (jerk-limited) reaches 0.  Ruckig's own brake from 95 % of the speed
