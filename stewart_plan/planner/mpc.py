@@ -167,7 +167,6 @@ class RecedingHorizonMPC:
         #: and columns (jk, ji) of the jerk rows
         self.selected = None
         rows = pr.rows
-        self._jerk_start, self._jerk_end = rows["jerk_start"].start, rows["jerk_end"].start
         colof = np.full(self.ncp, -1, np.int64)
         colof[pr.free_cp] = 6 * np.arange(int(pr.free_cp.sum()))
         self._c_tables = {
@@ -176,8 +175,7 @@ class RecedingHorizonMPC:
             "cps": np.ascontiguousarray(pr.cps, np.int64), "colof": colof,
             "gsc": np.ascontiguousarray(pr.gsc, float), "glo": np.ascontiguousarray(pr.glo, float),
             "ghi": np.ascontiguousarray(pr.ghi, float),
-            "jc": np.ascontiguousarray(np.vstack([pr._jerk_coefficients(0),
-                                                  pr._jerk_coefficients(1)]) / pr.jsc),
+            "jc": np.ascontiguousarray(pr._jerk_coefficients(np.array([0, 1])) / pr.jsc),
             "jlim": float(pr.jmax / pr.jsc),
             "Lc": rows["length"].start, "Vc": rows["speed"].start, "Ac": rows["accel"].start}
         # the fixed arguments of mpc_rows, addresses taken once (the arrays are kept)
@@ -189,8 +187,6 @@ class RecedingHorizonMPC:
                        self._in["a"].ctypes.data, self._lba.ctypes.data, self._uba.ctypes.data)
         # rows that a free control point can move (the others are dropped by select)
         knot_mov, interval_mov = pr.movable()
-        self._movable_k = np.broadcast_to(knot_mov[:, None], (self.K, pr.rows.n_knot))
-        self._movable_j = np.broadcast_to(interval_mov[:, None], (self.K - 1, pr.rows.n_interval))
         # rows past thin_after_s are kept at every thin_every-th knot (and interval) only:
         # between control points the deviation is one cubic per control interval, so
         # neighbouring knots' rows are nearly the same row, and the far future is a
@@ -201,9 +197,8 @@ class RecedingHorizonMPC:
         keep_j = keep_k[:-1]
         # rows a free point moves (the others are dropped by select), after thinning
         self._eligible = np.concatenate([
-            (np.broadcast_to(keep_k[:, None], (self.K, pr.rows.n_knot)) & self._movable_k).ravel(),
-            (np.broadcast_to(keep_j[:, None], (self.K - 1, pr.rows.n_interval))
-             & self._movable_j).ravel()])
+            np.repeat(keep_k & knot_mov, pr.rows.n_knot),
+            np.repeat(keep_j & interval_mov, pr.rows.n_interval)])
         self._allv = np.empty(self._eligible.size)
         # the guard is only read at the knots whose rows can be selected
         pr.guard_knots = keep_k & knot_mov
@@ -217,27 +212,10 @@ class RecedingHorizonMPC:
         kept (the C reads their memory)."""
         pr = self._prob
         rows = pr.rows
-        n = rows.n_ik
-        mode = np.zeros(rows.n_knot, np.int64)
-        a = np.zeros(rows.n_knot)
-        b = np.zeros(rows.n_knot)
-        a[:n] = 0.5 * (pr.glo[:n] + pr.ghi[:n])
-        b[:n] = 1.0 / (0.5 * (pr.ghi[:n] - pr.glo[:n]))
-        for blk in rows.knot_blocks():
-            if not blk.lower_only:
-                continue
-            if blk.name == "singularity" and not pr.cmin > 0:
-                mode[blk.cols] = 2
-            else:
-                mode[blk.cols] = 1
-                b[blk.cols] = 1.0 / (1.0 - pr.glo[blk.cols])
-        side = np.zeros(rows.n_interval, np.int64)
-        leg = np.zeros(rows.n_interval, np.int64)
-        for s, name in enumerate(("jerk_start", "jerk_end")):
-            side[rows[name].cols] = s
-            leg[rows[name].cols] = np.arange(rows[name].size)
-        jc = np.ascontiguousarray(np.vstack([pr._jerk_coefficients(0),
-                                             pr._jerk_coefficients(1)]))
+        mode, a, d = pr.knot_value_scales()
+        b = 1.0 / d
+        side, leg = pr.jerk_side_leg(np.arange(rows.n_interval))
+        jc = np.ascontiguousarray(pr._jerk_coefficients(np.array([0, 1])))
         self._value_arrays = (mode, a, b, side, leg, jc)
         return (mode.ctypes.data, a.ctypes.data, b.ctypes.data, rows.n_interval,
                 side.ctypes.data, leg.ctypes.data, jc.ctypes.data, float(1.0 / pr.jmax),
@@ -329,8 +307,7 @@ class RecedingHorizonMPC:
         nk = int(np.searchsorted(R, nkv))
         kk, cc = np.divmod(R[:nk], pr.rows.n_knot)
         jk, ji = np.divmod(R[nk:] - nkv, pr.rows.n_interval)
-        side = (ji >= self._jerk_end).astype(np.int64)
-        leg = ji - np.where(side == 1, self._jerk_end, self._jerk_start)
+        side, leg = pr.jerk_side_leg(ji)
         self.selected = (kk, cc, jk, ji)
         g = np.ascontiguousarray(g)
         J = np.ascontiguousarray(J)

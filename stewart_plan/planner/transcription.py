@@ -205,6 +205,7 @@ class Transcription:
         self.w0, self.w1, self.w2 = w0[r], w1[r] / self.h, w2[r] / self.h ** 2   # (K, 4)
         self.cps = self.j[:, None] + np.arange(KNOT_CP)[None, :]                   # (K, 4)
         self._movable = None
+        self._value_scales = None
         #: (K,) bool or None: the knots whose singularity guard :meth:`evaluate` computes
         self.guard_knots = None
         self.rebase(ref, B, d_fixed)
@@ -286,27 +287,45 @@ class Transcription:
         return self._cache
 
     # -- rows
+    def knot_value_scales(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """How each knot row's value is normalised (:meth:`all_row_values`): per column
+        (n_knot,) a mode and two numbers a, d.  Mode 0: |g - a| / d (two-sided, a the
+        middle, d the half width); mode 1: (1 - g) / d (a one-sided row whose ideal
+        value is 1, cos 0 or an isotropic Jacobian: d = 1 - lo); mode 2: 0 (a
+        singularity guard of 0 is no guard)."""
+        if self._value_scales is None:
+            n = self.rows.n_ik
+            mode = np.zeros(self.rows.n_knot, np.int64)
+            a = np.zeros(self.rows.n_knot)
+            d = np.ones(self.rows.n_knot)
+            a[:n] = 0.5 * (self.glo[:n] + self.ghi[:n])
+            d[:n] = 0.5 * (self.ghi[:n] - self.glo[:n])
+            for blk in self.rows.knot_blocks():
+                if not blk.lower_only:
+                    continue
+                if blk.name == "singularity" and not self.cmin > 0:
+                    mode[blk.cols] = 2
+                else:
+                    mode[blk.cols] = 1
+                    d[blk.cols] = 1.0 - self.glo[blk.cols]
+            self._value_scales = (mode, a, d)
+        return self._value_scales
+
     def all_row_values(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Normalised violation of every row: (K, n_knot) knot rows and (K-1, n_interval)
         jerk rows (see the row table).  Value 1 = at the (margin) bound, > 1 = beyond it.
         """
-        n = self.rows.n_ik
-        mid = 0.5 * (self.glo[:n] + self.ghi[:n])
-        half = 0.5 * (self.ghi[:n] - self.glo[:n])
-        knot = np.empty_like(g)
-        knot[:, :n] = np.abs(g[:, :n] - mid) / half
-        for b in self.rows.knot_blocks():
-            if not b.lower_only:
-                continue
-            lo = self.glo[b.cols]
-            # one-sided rows whose ideal value is 1 (cos 0, an isotropic Jacobian); a
-            # singularity guard of 0 is no guard
-            if b.name == "singularity" and not self.cmin > 0:
-                knot[:, b.cols] = 0.0
-            else:
-                knot[:, b.cols] = (1 - g[:, b.cols]) / (1 - lo)
+        mode, a, d = self.knot_value_scales()
+        knot = np.where(mode == 0, np.abs(g - a) / d, np.where(mode == 1, (1 - g) / d, 0.0))
         jerk = np.abs(self.interval_jerk(g)) / self.jmax
         return knot, jerk
+
+    def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For jerk-row columns ``ji``: the end of the interval (0: jerk_start, 1:
+        jerk_end) and the leg (0..5), int64 arrays."""
+        end = self.rows["jerk_end"].start
+        side = (np.asarray(ji) >= end).astype(np.int64)
+        return side, np.asarray(ji) - np.where(side == 1, end, self.rows["jerk_start"].start)
 
     def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
         """(n, 6) coefficients of jerk rows (side 0: start, 1: end of the interval) on
@@ -346,9 +365,7 @@ class Transcription:
         infl = interval_mov[jk]
         jk, ji = jk[infl], ji[infl]
         self.kk, self.cc, self.jk, self.ji = kk, cc, jk, ji
-        end = self.rows["jerk_end"].start
-        self._jside = (ji >= end).astype(np.int64)           # 0: jerk_start, 1: jerk_end
-        self._jleg = ji - np.where(self._jside == 1, end, self.rows["jerk_start"].start)
+        self._jside, self._jleg = self.jerk_side_leg(ji)
         self.ng_sel = kk.size + jk.size
         # knot rows touch KNOT_CP control points, jerk rows (knots k, k+1) at most ROW_CP
         r1 = np.repeat(np.arange(kk.size), KNOT_CP * 6)
