@@ -169,3 +169,67 @@ def test_least_distance_form_solves_the_plain_qp():
     sol = qp(h=mpc.H, g=g, a=A, lba=mpc._lba, uba=mpc._uba)
     x = np.asarray(sol["x"]).ravel()
     np.testing.assert_allclose(x0, x, rtol=0, atol=1e-7 * max(1.0, np.abs(x).max()))
+
+
+def test_warm_started_daqp_is_the_cold_solution():
+    """daqp's package gets the last step's multipliers as its warm start: in closed loop
+    on the saturating heave (as ``mpc_step_benchmark``) every plan is the one a cold
+    solve finds, in fewer active-set iterations over the run."""
+    kin = Kinematics(Platform.paper())
+    p = kin.platform
+    warm = RecedingHorizonMPC(kin, 2.0, 0.02)
+    cold = RecedingHorizonMPC(kin, 2.0, 0.02)
+    base = motion.RampedIn(motion.Sines((motion.SineComponent(2, 0.1, 6.0, 0.0),),
+                                        np.zeros(6), None), 1.5, np.zeros(6))
+    its = {"warm": 0, "cold": 0}
+    active = 0
+    dev, guess = np.zeros(18), None
+    worst = 0.0
+    for k in range(150):
+        t = (k + np.arange(warm.K)) * warm.dt       # the window one knot on each tick
+        ref, b = hold_reference(t, p.home_pose()), base.evaluate(t)
+        d0 = warm.initial_points(dev)
+        dw, sw = warm.step(ref, b, d0, guess)
+        cold._warm = None
+        dc, sc = cold.step(ref, b, d0, guess)
+        assert sw["success"] and sc["success"], k
+        worst = max(worst, float(np.abs(dw - dc).max()))
+        its["warm"] += sw["qp_iterations"]
+        its["cold"] += sc["qp_iterations"]
+        active += int(np.count_nonzero(warm._warm[1]))
+        guess, dev = dw, warm.state_at(dw, 1)     # the plan's state one tick on
+    # the same plans to daqp's tolerance (its rows hold to 1e-6 of their scales; measured
+    # 0.65 um here), a third of the iterations (measured 8,308 against 25,172)
+    assert worst < 1e-5
+    assert active > 500                 # rows on their bounds: the warm start has work
+    assert its["warm"] < 0.5 * its["cold"]
+
+
+def test_a_casadi_qp_plugin_gives_the_same_step():
+    """``qp`` other than daqp goes through ``casadi.conic`` (cold): the same plan."""
+    kin = Kinematics(Platform.paper())
+    a = RecedingHorizonMPC(kin, 2.0, 0.02, thin_after_s=0.5, thin_every=3, max_rows=350)
+    b_ = RecedingHorizonMPC(kin, 2.0, 0.02, thin_after_s=0.5, thin_every=3, max_rows=350,
+                            qp="qpoases")
+    ref, b = _saturating_window(a, kin.platform)
+    d0 = a.initial_points(np.zeros(18))
+    da, sa = a.step(ref, b, d0)
+    db, sb = b_.step(ref, b, d0)
+    assert sa["success"] and sb["success"] and sa["rows"] > 100
+    np.testing.assert_allclose(da, db, rtol=0, atol=1e-7 * max(1.0, np.abs(da).max()))
+
+
+def test_warm_start_across_ticks_with_and_without_rows():
+    """A tick with no row near its bound between ticks with many (the warm start has
+    nothing to start from, then nothing to match): every step solves."""
+    kin = Kinematics(Platform.paper())
+    mpc = RecedingHorizonMPC(kin, 2.0, 0.02, thin_after_s=0.5, thin_every=3, max_rows=350)
+    ref, b = _saturating_window(mpc, kin.platform)
+    d0 = mpc.initial_points(np.zeros(18))
+    rows = []
+    for threshold in (10.0, 0.5, 10.0, 0.5, 0.5):   # 10: no row is that near its bound
+        mpc.threshold = threshold
+        d, st = mpc.step(ref, b, d0)
+        assert st["success"], st
+        rows.append(st["rows"])
+    assert rows[0] == rows[2] == 0 and min(rows[1], rows[3]) > 100

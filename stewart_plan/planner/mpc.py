@@ -15,6 +15,16 @@ from .transcription import Transcription, initial_control_points, n_control_poin
 
 __all__ = ["RecedingHorizonMPC"]
 
+try:   # daqp's own package: the same solver as casadi's "daqp", with a warm start
+    import daqp as _daqp
+except ImportError:  # pragma: no cover - a dependency; casadi's daqp then, cold
+    _daqp = None
+
+#: daqp's exit flag of an optimal solution
+_DAQP_OPTIMAL = 1
+#: daqp iterations (each adds or drops one row) before a QP counts as failed
+_DAQP_ITER_LIMIT = 2000
+
 
 def _mpc_rows_lib():
     """The compiled row assembly (``_mpc_rows.c``), or None without a C compiler."""
@@ -37,9 +47,12 @@ class RecedingHorizonMPC:
     constraint row at the warm start (the previous solution shifted), keeps the rows
     that come within ``active_threshold`` of a bound (at most ``max_rows``; the others
     get infinite bounds), and solves the Gauss-Newton QP with a dense active-set solver
-    (``daqp``) through ``Function.buffer`` (no conversions), ``sqp_iterations`` times.
-    The cost Hessian is constant: it is factored once (H = R'R) and daqp gets the QP in
-    u = R x, its own least-distance form.  ``row_path="c"`` assembles the rows in
+    (``daqp``), ``sqp_iterations`` times.  The cost Hessian is constant: it is factored
+    once (H = R'R) and daqp gets the QP in u = R x, its own least-distance form.  daqp's
+    own package is called with the last step's multipliers as its warm start (its
+    active set: rows are matched by knot and column, which stay where they are in the
+    window from tick to tick); another ``qp`` (a ``casadi.conic`` plugin) is called
+    cold through ``Function.buffer``.  ``row_path="c"`` assembles the rows in
     ``_mpc_rows.c`` (the transcription's numpy path when no C compiler works, or with
     ``row_path="numpy"``).
 
@@ -147,6 +160,10 @@ class RecedingHorizonMPC:
             self._buf.set_arg(i, memoryview(self._in[name]))
         for i, name in enumerate(self.solver.name_out()):
             self._buf.set_res(i, memoryview(self._out[name]))
+        #: daqp's package (warm started) for qp="daqp"; casadi's plugin otherwise
+        self._daqp = _daqp if qp == "daqp" else None
+        self._eye = np.eye(self.nq)
+        self._warm = None     # the last QP's (row ids ascending, multipliers) for daqp
         self._in["lbx"][:] = -np.inf
         self._in["ubx"][:] = np.inf
         self._slack = np.zeros(self.ns)     # the last solution's slack (x's tail)
@@ -335,6 +352,8 @@ class RecedingHorizonMPC:
         self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
         qp_s = 0.0
+        ok, status = False, "no iteration"
+        self._qp_iterations = 0
         lib = self._lib
         for _ in range(self.sqp_iterations):
             x = np.ascontiguousarray(x, dtype=float)
@@ -343,18 +362,76 @@ class RecedingHorizonMPC:
             n_rows = self._rows_c(x, lib) if lib is not None else self._rows_numpy(x)
             self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
             tq = time.perf_counter()
-            self._trigger()
+            if self._daqp is not None:
+                u, ok, status = self._solve_daqp(n_rows)
+            else:
+                self._trigger()
+                stats = self._buf.stats()
+                u, ok = self._out["x"], bool(stats.get("success", False))
+                status = str(stats.get("return_status", ok))
             qp_s += time.perf_counter() - tq
-            stats = self._buf.stats()
-            if stats.get("success", False):
-                xs = self._Rinv @ self._out["x"]
+            if ok:
+                xs = self._Rinv @ u
                 x = xs[:self.n]
                 self._slack = xs[self.n:]
-        status = str(stats.get("return_status", stats.get("success", "unknown")))
         d = pr.control_points(x)
-        return d, {"status": status, "success": bool(stats.get("success", False)),
+        return d, {"status": status, "success": ok,
                    "rows": int(n_rows), "qp_time_s": qp_s,
+                   "qp_iterations": self._qp_iterations,   # daqp's package only
                    "step_time_s": time.perf_counter() - t0}
+
+    def _qp_row_ids(self, n_rows: int) -> np.ndarray:
+        """Ids of the QP's rows in daqp's order: the linearised rows' flat ids (see
+        :meth:`_near_row_ids`), then the dead band's slack rows as -1, -2, ..."""
+        kk, cc, jk, ji = self.selected
+        nk, ni = self._prob.rows.n_knot, self._prob.rows.n_interval
+        ids = np.concatenate([kk * nk + cc, self.K * nk + jk * ni + ji,
+                              -1 - np.arange(self.ns)])
+        return ids
+
+    def _solve_daqp(self, n_rows: int):
+        """The QP in u through daqp's package, warm started from the last QP's multipliers
+        of the same rows (cold again should that fail): (u, optimal, daqp's exit flag)."""
+        rows = np.concatenate([np.arange(n_rows), self.max_rows + np.arange(self.ns)])
+        a_u = self._in["a"].reshape(self.nq, -1)          # row-major (nq, n_a): A' in u
+        A = a_u[:, rows].T
+        lo, hi = self._in["lba"][rows], self._in["uba"][rows]
+        # Rows of unit norm: a row the free points barely move (norm 1e-6 in u) made
+        # daqp report a feasible QP infeasible at its first iteration; a row they do not
+        # move at all is left out (or, when its bounds exclude its constant value, the
+        # QP is infeasible, as it is)
+        norm = np.sqrt(np.einsum("ij,ij->i", A, A))
+        live = norm > 0.0
+        if np.any(~live & ((lo > 0.0) | (hi < 0.0))):
+            self._warm = None
+            return self._out["x"], False, "-1"
+        inv = 1.0 / norm[live]
+        A = A[live] * inv[:, None]
+        lo = np.maximum(lo[live] * inv, -1e30)
+        hi = np.minimum(hi[live] * inv, 1e30)
+        g = self._in["g"]
+        ids = self._qp_row_ids(n_rows)[live]
+        dual = None
+        if self._warm is not None and self._warm[0].size and ids.size:
+            wid, wlam = self._warm
+            pos = np.clip(np.searchsorted(wid, ids), 0, wid.size - 1)
+            dual = np.where(wid[pos] == ids, wlam[pos], 0.0)
+            if not dual.any():
+                dual = None
+        u, _, flag, info = self._daqp.solve(self._eye, g, A, hi, lo, dual_start=dual,
+                                            iter_limit=_DAQP_ITER_LIMIT)
+        self._qp_iterations += int(info["iterations"])
+        if flag != _DAQP_OPTIMAL and dual is not None:     # a warm start can mislead it
+            u, _, flag, info = self._daqp.solve(self._eye, g, A, hi, lo,
+                                                iter_limit=_DAQP_ITER_LIMIT)
+            self._qp_iterations += int(info["iterations"])
+        ok = flag == _DAQP_OPTIMAL and bool(np.all(np.isfinite(u)))
+        if ok:
+            order = np.argsort(ids)
+            self._warm = (ids[order], np.asarray(info["lam"], float)[order])
+        else:
+            self._warm = None
+        return np.asarray(u, float), ok, str(int(flag))
 
     def state_at(self, d: np.ndarray, k: int) -> np.ndarray:
         """Deviation state (18,) = (delta, delta', delta'') of a window solution at knot k."""
