@@ -115,8 +115,8 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
                                     "none, the controller starts cold"),
         "dead_band": ("", "false", "the MPC honours the planner's dead band ((1 - "
                                    "spec_margin) x [spec]) as the offline planner does; off "
-                                   "by default: with every DOF banded its step is 2x slower "
-                                   "(p99 8x) and it gave no more time within spec"),
+                                   "by default: with every DOF banded its step is 1.6x slower "
+                                   "(p99 4x) and it gave no more time within spec"),
     },
 }
 
