@@ -276,6 +276,30 @@ def test_simulate_cli_writes_csv_report_and_exits(tmp_path):
     assert main(["simulate", str(f), "-o", str(out), "--quiet", "--no-figures"]) == 1
 
 
+def test_simulate_summary_names_why_ticks_braked(monkeypatch, kin):
+    """A tick that brakes says why in the summary; an exception inside a tick (a defect,
+    never a broken limit: the controller brakes) is called an internal error."""
+    from stewart_plan.cli.simulate import summary
+    pb = sea(hs=0.4, T=3.0, pred="hold", lat=0.02).with_duration(1.0)
+    orig = CausalController._safe
+    calls = {"n": 0}
+
+    def failing(self, target, ik):
+        calls["n"] += 1
+        if calls["n"] % 5 == 0:
+            raise IndexError("a planted fault")
+        return orig(self, target, ik)
+
+    monkeypatch.setattr(CausalController, "_safe", failing)
+    res = simulate(pb, kin, references=False)
+    reasons = res.report["controller"]["fallback_reasons"]
+    assert reasons.get("error: IndexError", 0) >= 1
+    assert res.report["feasible"]               # a brake keeps every limit
+    text = summary(res, {})
+    line = [x for x in text.splitlines() if x.startswith("ticks that braked")]
+    assert line and "error: IndexError (an internal error: please report it)" in line[0]
+
+
 @pytest.mark.parametrize("text, key", [
     ("[controller]\nrate_hz = 0", "[controller] rate_hz"),
     ("[controller]\nrate_hz = 30", "[controller] rate_hz"),

@@ -54,6 +54,14 @@ def summary(res, files) -> str:
         c = r.get("clairvoyant", {}).get("residual", {}).get(k, {}).get("rms", float("nan"))
         x = r.get("reactive", {}).get("residual", {}).get(k, {}).get("rms", float("nan"))
         lines.append(f"{k:<12} {v['rms']:>9.3f} {c:>12.3f} {x:>9.3f}")
+    reasons = r["controller"].get("fallback_reasons", {})
+    if reasons:
+        # why ticks gave up compensation (a brake keeps every limit); an exception in a
+        # tick is a defect of ours and is said so, not hidden among the brakes
+        parts = [f"{n} x {k}" + (" (an internal error: please report it)"
+                                 if k.startswith("error:") else "")
+                 for k, n in sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0]))]
+        lines.append("ticks that braked instead of tracking: " + "; ".join(parts))
     tm = r["timing"]
     lines.append(f"control tick: p50 {tm['step_p50_ms']:.2f} ms, p99 {tm['step_p99_ms']:.2f} ms, "
                  f"max {tm['step_max_ms']:.2f} ms, {tm['deadline_misses']} deadline misses "
