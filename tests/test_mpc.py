@@ -233,3 +233,22 @@ def test_warm_start_across_ticks_with_and_without_rows():
         assert st["success"], st
         rows.append(st["rows"])
     assert rows[0] == rows[2] == 0 and min(rows[1], rows[3]) > 100
+
+
+def test_a_row_no_free_point_moves_is_left_out_or_infeasible():
+    """A QP row with no nonzero (its value is a constant) is left out of daqp's QP when
+    its bounds hold that value, and makes the QP infeasible when they exclude it."""
+    kin = Kinematics(Platform.paper())
+    mpc = RecedingHorizonMPC(kin, 2.0, 0.02, thin_after_s=0.5, thin_every=3, max_rows=350)
+    ref, b = _saturating_window(mpc, kin.platform)
+    d, st = mpc.step(ref, b, mpc.initial_points(np.zeros(18)))
+    n = st["rows"]
+    assert st["success"] and n > 100
+    a_u = mpc._in["a"].reshape(mpc.nq, -1)
+    a_u[:, 0] = 0.0                           # row 0 now depends on no variable
+    mpc._in["lba"][0], mpc._in["uba"][0] = -1.0, 1.0
+    u, ok, _ = mpc._solve_daqp(n)
+    assert ok and np.all(np.isfinite(u))
+    mpc._in["lba"][0] = 0.5                   # 0 outside [0.5, 1]: infeasible
+    u, ok, status = mpc._solve_daqp(n)
+    assert not ok and status == "-1"

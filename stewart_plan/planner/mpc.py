@@ -360,11 +360,11 @@ class RecedingHorizonMPC:
             self._lba[:] = -np.inf
             self._uba[:] = np.inf
             n_rows = self._rows_c(x, lib) if lib is not None else self._rows_numpy(x)
-            self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
             tq = time.perf_counter()
             if self._daqp is not None:
                 u, ok, status = self._solve_daqp(n_rows)
             else:
+                self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
                 self._trigger()
                 stats = self._buf.stats()
                 u, ok = self._out["x"], bool(stats.get("success", False))
@@ -404,7 +404,7 @@ class RecedingHorizonMPC:
         live = norm > 0.0
         if np.any(~live & ((lo > 0.0) | (hi < 0.0))):
             self._warm = None
-            return self._out["x"], False, "-1"
+            return np.zeros(self.nq), False, "-1"
         inv = 1.0 / norm[live]
         A = A[live] * inv[:, None]
         lo = np.maximum(lo[live] * inv, -1e30)
