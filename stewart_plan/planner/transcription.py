@@ -118,6 +118,9 @@ from .rows import JERK_ENDS, KNOT_CP, ROW_CP, Y_ACC, Y_POSE, Y_RATE, KnotModel
 __all__ = ["Transcription", "spline_weights", "n_control_points", "initial_control_points",
            "stack_base", "ccs_sparsity"]
 
+#: points whose evaluation (states, knot rows, Jacobian) a transcription keeps
+_CACHED_POINTS = 2
+
 # B-spline stencils (value, rate, acceleration, jerk) on control points k .. k+3 at u = 0
 _C0 = np.array([1.0, 4.0, 1.0]) / 6.0
 _C1 = np.array([-1.0, 0.0, 1.0]) / 2.0      # / h
@@ -217,7 +220,7 @@ class Transcription:
         if ref.t.size != self.K or B.shape != (self.K, 18) or d_fixed.shape != (self.ncp, 6):
             raise ValueError("rebase: the window must keep its knots and control points")
         self.ref, self.B, self.d_fixed = ref, B, d_fixed
-        self._cache_x = None
+        self._cache: list[tuple[np.ndarray, tuple]] = []
         self._cost = None
 
     def with_options(self, opts: PlannerOptions) -> "Transcription":
@@ -278,13 +281,18 @@ class Transcription:
         return Y, g, J
 
     def evaluate_at(self, x):
-        """:meth:`evaluate` at the free control points ``x``, cached for the last x."""
+        """:meth:`evaluate` at the free control points ``x``, cached for the last two x
+        (an SQP step visits x + dx to screen it, x again for the line search's start,
+        then x + dx: one evaluation instead of three)."""
         x = np.asarray(x, float).ravel()
-        if self._cache_x is None or not np.array_equal(x, self._cache_x):
-            d = self.control_points(x)
-            self._cache = self.evaluate(d)
-            self._cache_x = x.copy()
-        return self._cache
+        for i, (cx, res) in enumerate(self._cache):
+            if np.array_equal(x, cx):
+                if i:
+                    self._cache.insert(0, self._cache.pop(i))
+                return res
+        res = self.evaluate(self.control_points(x))
+        self._cache = [(x.copy(), res)] + self._cache[:_CACHED_POINTS - 1]
+        return res
 
     # -- rows
     def knot_value_scales(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
