@@ -116,6 +116,35 @@ def test_rebase_equals_a_fresh_transcription(kin, rng):
         a.rebase(ref.window(slice(0, K - 1)), stack_base(base), d)
 
 
+def test_row_windows_follow_the_selection_and_the_cached_points(kin, rng):
+    """The selected rows' QP windows equal rows.row_windows of the triplets, after each
+    change of selection (the same masks again keep the pattern); evaluate_at keeps two
+    points, and both answer as a fresh evaluation does."""
+    from stewart_plan.planner.rows import row_windows
+    K, dt, m = 31, 0.02, 3
+    tr = _transcription(kin, K, dt, m)
+    x = 1e-3 * rng.standard_normal(tr.nx)
+    for p in (1.0, 0.3, 0.3, 0.6):
+        sel_k = rng.random((K, tr.rows.n_knot)) < p
+        sel_j = rng.random((K - 1, tr.rows.n_interval)) < p
+        tr.select(sel_k, sel_j)
+        vals = tr.jacobian_triplets(x)
+        c0, Ar = tr.row_windows(vals)
+        c0r, Arr = row_windows(tr.ng_sel, tr.nx, tr.jac_rows, tr.jac_cols, vals)
+        np.testing.assert_array_equal(c0, c0r)
+        np.testing.assert_array_equal(Ar, Arr)
+        kk = tr.kk
+        tr.select(sel_k.copy(), sel_j.copy())        # the same masks: the same pattern
+        assert tr.kk is kk
+    y = x + 1e-4
+    a, b = tr.evaluate_at(x), tr.evaluate_at(y)
+    assert tr.evaluate_at(x) is a and tr.evaluate_at(y) is b
+    for point, got in ((x, a), (y, b)):
+        want = tr.evaluate(tr.control_points(point))
+        for u, v in zip(got, want):
+            np.testing.assert_array_equal(u, v)
+
+
 def test_solver_stats_report_keys_and_status_enum():
     s = SolverStats(status=SolverStatus.SUCCESS, success=True, iterations=3, rows=10,
                     variables=4, rounds=2, windows=[[0.0, 1.0]], solver="sqp+bandqp")

@@ -16,7 +16,6 @@ from .. import bandqp
 from ..intervals import dilate
 from ..status import SolverStatus
 from .stats import SolverStats
-from .rows import row_windows
 from .cost import TrackingCost
 from .transcription import Transcription
 
@@ -145,11 +144,6 @@ class BestIterate:
         return self.prob.control_points(self.x), stats
 
 
-def _band_rows(prob: Transcription, vals: np.ndarray):
-    """The selected rows' Jacobian as the QP wants it (:func:`~.rows.row_windows`)."""
-    return row_windows(prob.ng_sel, prob.nx, prob.jac_rows, prob.jac_cols, vals)
-
-
 def _warm_multipliers(z_prev, ids: np.ndarray):
     """Multipliers of the previous QP for the rows ``ids`` (0 for new rows)."""
     pos = np.clip(np.searchsorted(z_prev[0], ids), 0, z_prev[0].size - 1)
@@ -190,7 +184,7 @@ class _SQP:
         (:class:`~.cost.TrackingCost`): (step, z_lower, z_upper of the limit rows, QP
         status, QP info)."""
         prob = self.prob
-        c0, Ar = _band_rows(prob, vals)
+        c0, Ar = prob.row_windows(vals)
         if self.cost.has_band and self.band_rows is None:
             # the band's rows where the deviation comes near its band (and around)
             self.band_rows = self.cost.grow(None, self.cost.missing(x, None, _BAND_NEAR),

@@ -113,7 +113,8 @@ import numpy as np
 
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
-from .rows import JERK_ENDS, KNOT_CP, ROW_CP, Y_ACC, Y_POSE, Y_RATE, KnotModel
+from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
+                   row_windows)
 
 __all__ = ["Transcription", "spline_weights", "n_control_points", "initial_control_points",
            "stack_base", "ccs_sparsity"]
@@ -211,6 +212,8 @@ class Transcription:
         self._value_scales = None
         #: (K,) bool or None: the knots whose singularity guard :meth:`evaluate` computes
         self.guard_knots = None
+        self._selection = None    # the masks of the last select
+        self._windows = None      # the selected rows' QP windows (row_windows)
         self.rebase(ref, B, d_fixed)
 
     def rebase(self, ref: Reference, B: np.ndarray, d_fixed: np.ndarray) -> None:
@@ -363,7 +366,14 @@ class Transcription:
 
     def select(self, knot_rows: np.ndarray, jerk_rows: np.ndarray) -> None:
         """Fix the selected rows (boolean masks (K, n_knot), (K-1, n_interval)) and build
-        the Jacobian's triplet pattern and the scaled bounds ``lbg``/``ubg``."""
+        the Jacobian's triplet pattern and the scaled bounds ``lbg``/``ubg`` (kept as they
+        are when the masks are the last ones)."""
+        last = self._selection
+        if last is not None and np.array_equal(last[0], knot_rows) \
+                and np.array_equal(last[1], jerk_rows):
+            return
+        self._selection = (np.array(knot_rows, bool), np.array(jerk_rows, bool))
+        self._windows = None
         free = self.free_cp
         knot_mov, interval_mov = self.movable()    # rows nothing can move are dropped
         kk, cc = np.nonzero(knot_rows)
@@ -406,6 +416,22 @@ class Transcription:
             self._jac_sp, self._perm = ccs_sparsity(self.ng_sel, self.nx, self.jac_rows,
                                                     self.jac_cols)
         return self._jac_sp
+
+    def row_windows(self, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The selected rows' Jacobian nonzeros ``vals`` (in the order of jac_rows,
+        jac_cols) as the banded QP wants them (:func:`~.rows.row_windows`): each row's
+        first column (ng_sel,) and its values from there (ng_sel, ROW_WIDTH); the
+        windows are placed once per selection."""
+        if self._windows is None:
+            c0, _ = row_windows(self.ng_sel, self.nx, self.jac_rows, self.jac_cols,
+                                np.zeros(self.jac_rows.size))
+            width = min(ROW_WIDTH, self.nx)
+            self._windows = (c0, self.jac_rows * width + self.jac_cols - c0[self.jac_rows],
+                             width)
+        c0, flat, width = self._windows
+        Ar = np.zeros(self.ng_sel * width)
+        Ar[flat] = vals
+        return c0, Ar.reshape(self.ng_sel, width)
 
     def row_ids(self) -> np.ndarray:
         """A unique integer per selected row (to carry multipliers between rounds)."""
