@@ -432,6 +432,9 @@ def test_serve_survives_bad_datagrams_and_parks_when_the_mru_falls_silent(tmp_pa
     assert c["malformed"] >= 5 and c["duplicated"] >= 5 and c["out_of_order"] >= 2
     assert c["accepted"] > 30 and c["sent"] > 100 and c["parked"] == 1
     assert rep["feasible"], rep["violations"][:3]
+    # why ticks did not track, as in simulate's report; never an exception in a tick
+    reasons = rep["controller"]["fallback_reasons"]
+    assert isinstance(reasons, dict) and not any(k.startswith("error:") for k in reasons)
     got = []
     try:
         while True:

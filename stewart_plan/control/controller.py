@@ -456,6 +456,15 @@ class CausalController:
         self.records.append(rec)
         return rec
 
+    def fallback_reasons(self) -> dict[str, int]:
+        """Ticks that did not track, by reason ("qp failed", a refused target, or
+        "error: ..." for an exception inside the tick, which brakes too)."""
+        reasons: dict[str, int] = {}
+        for r in self.records:
+            if r.reason:
+                reasons[r.reason] = reasons.get(r.reason, 0) + 1
+        return reasons
+
     def park(self) -> None:
         """Move every leg to mid-stroke, at rest (a safe state, e.g. when the MRU is silent)."""
         mid = self.platform.min_length + self.platform.stroke / 2

@@ -287,7 +287,6 @@ def _lagged_normal_equations(x: np.ndarray, s: int, p: int):
     Per DOF, Z = [y, X] is a strided window view copied once (a fancy-index gather of X
     cost more than the products) and Z'Z one BLAS product: about 3 ms for 30 lags on
     60 s of 50 Hz samples, against 10-25 ms for numpy's batched product of X'X."""
-    n = x.shape[0]
     xt = np.ascontiguousarray(x.T)                          # (6, n)
     M = np.empty((6, p + 1, p + 1))
     for d in range(6):

@@ -264,7 +264,8 @@ def _report(problem, counts, rows, lateness, ctrl_ms, period, dt_c, ctrl, sig) -
                          "control_max_ms": float(cm.max()) if cm.size else 0.0,
                          "control_deadline_misses": int(np.sum(cm > dt_c * 1e3))},
            "controller": {**{k: v for k, v in problem.controller.items() if k != "noise"},
-                          "ticks": dict(ctrl.counts)},
+                          "ticks": dict(ctrl.counts),
+                          "fallback_reasons": ctrl.fallback_reasons()},
            "stopped_by": {None: "duration", signal.SIGINT: "SIGINT",
                           signal.SIGTERM: "SIGTERM"}.get(sig, str(sig))}
     if len(rows) >= 2:

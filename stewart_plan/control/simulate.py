@@ -264,10 +264,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     merged = _merged_check(spc, poc)
     wsp = within_spec(t, res, problem.spec)
     counts = dict(ctrl.counts)
-    reasons: dict[str, int] = {}
-    for r in ctrl.records:
-        if r.reason:
-            reasons[r.reason] = reasons.get(r.reason, 0) + 1
+    reasons = ctrl.fallback_reasons()
     report = {
         **merged,
         "residual": residual_stats(t, res),
