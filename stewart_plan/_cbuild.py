@@ -162,14 +162,15 @@ def build_library(src: str, tag: str, openmp: bool = False,
 _PACKAGE_LIBS: dict[str, ctypes.CDLL | None] = {}
 
 
-def package_library(filename: str, tag: str, signatures: dict) -> ctypes.CDLL | None:
+def package_library(filename: str, tag: str, signatures: dict,
+                    extra_flags: list[str] | None = None) -> ctypes.CDLL | None:
     """A C file of this package (``stewart_plan/<filename>``), built once per process
-    (:func:`build_library`) with its functions' ctypes ``signatures``
-    ({name: (argtypes, restype)}); None without a C compiler (the callers' numpy
-    paths take over)."""
+    (:func:`build_library`, with ``extra_flags``) with its functions' ctypes
+    ``signatures`` ({name: (argtypes, restype)}); None without a C compiler (the
+    callers' numpy paths take over)."""
     if filename not in _PACKAGE_LIBS:
         src = (Path(__file__).resolve().parent / filename).read_text()
-        lib = build_library(src, tag)
+        lib = build_library(src, tag, extra_flags=extra_flags)
         if lib is not None:
             for name, (argtypes, restype) in signatures.items():
                 f = getattr(lib, name)

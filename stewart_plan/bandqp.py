@@ -8,35 +8,23 @@ banded Cholesky, O(n b^2), so a 2,000-knot QP takes tens of milliseconds.
 from __future__ import annotations
 
 import ctypes
-from pathlib import Path
 
 import numpy as np
 
-from ._cbuild import build_library
+from ._cbuild import package_library
 from .status import SolverStatus
 
-_lib = None
 _FLAGS = ["-funroll-loops"]  # portable: no -march=native in a shared cache
 
 
 def _load():
-    global _lib
-    if _lib is None:
-        src = (Path(__file__).with_name("_bandqp.c")).read_text()
-        lib = build_library(src, "sp_bandqp", extra_flags=_FLAGS)
-        if lib is None:
-            return None
-        f = lib.bandqp_solve
-        P = ctypes.POINTER            # every integer of the C side is int64_t
-        f.argtypes = [ctypes.c_int64, ctypes.c_int64, P(ctypes.c_double), P(ctypes.c_double),
-                      ctypes.c_int64, ctypes.c_int64, P(ctypes.c_int64), P(ctypes.c_double),
-                      P(ctypes.c_double), P(ctypes.c_double), P(ctypes.c_double),
-                      P(ctypes.c_double), P(ctypes.c_double), ctypes.c_double,
-                      ctypes.c_int64, P(ctypes.c_int64), ctypes.c_int64, ctypes.c_double,
-                      P(ctypes.c_double), P(ctypes.c_double)]
-        f.restype = ctypes.c_int
-        _lib = lib
-    return _lib
+    """The compiled solver (``_bandqp.c``), or None without a C compiler."""
+    P = ctypes.POINTER            # every integer of the C side is int64_t
+    i64, dbl, pd = ctypes.c_int64, ctypes.c_double, ctypes.POINTER(ctypes.c_double)
+    return package_library("_bandqp.c", "sp_bandqp", {
+        "bandqp_solve": ([i64, i64, pd, pd, i64, i64, P(i64), pd, pd, pd, pd, pd, pd, dbl,
+                          i64, P(i64), i64, dbl, pd, pd], ctypes.c_int)},
+        extra_flags=_FLAGS)
 
 
 def available() -> bool:

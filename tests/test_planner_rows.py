@@ -202,3 +202,15 @@ def test_soft_conditioning_bounds_the_inverse_condition_number(rng):
     big = rng.normal(size=(40, 43, 18))
     np.testing.assert_allclose(model.soft_conditioning(big[:, :6, :6]),
                                model.soft_conditioning_numpy(big[:, :6, :6]), rtol=1e-9)
+
+
+def test_values_carried_by_row_id():
+    """carried_by_id (the warm starts of the SQP, IPOPT's rounds and the MPC) takes the
+    value of each row kept and 0 for a new one, also with no row before or none now."""
+    from stewart_plan.planner.transcription import carried_by_id
+    ids = np.array([2, 5, 9, 40])
+    vals = np.array([1.0, -2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(carried_by_id(ids, vals, np.array([0, 5, 9, 41, 2])),
+                                  [0.0, -2.0, 3.0, 0.0, 1.0])
+    np.testing.assert_array_equal(carried_by_id(ids[:0], vals[:0], np.array([1, 2])), [0, 0])
+    assert carried_by_id(ids, vals, np.array([], int)).size == 0

@@ -15,7 +15,7 @@ from ..status import SolverStatus
 from .sqp import BestIterate, grow_selection, missing_rows
 from .stats import SolverStats
 from .cost import TrackingCost
-from .transcription import Transcription, ccs_sparsity
+from .transcription import Transcription, carried_by_id, ccs_sparsity
 
 __all__ = ["NumpyCallback", "solve_nlp", "ipopt_rounds"]
 
@@ -149,15 +149,6 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
     return np.asarray(sol["x"]).ravel()[:nx], stats, np.asarray(sol["lam_g"]).ravel()
 
 
-def _carried_multipliers(ids, lam, new_ids):
-    """Multipliers of the rows ``new_ids`` kept from the last round (sorted ``ids``)."""
-    lam0 = np.zeros(new_ids.size)
-    pos = np.clip(np.searchsorted(ids, new_ids), 0, ids.size - 1)
-    hit = ids[pos] == new_ids
-    lam0[hit] = lam[pos[hit]]
-    return lam0
-
-
 def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k, sel_j,
                  level: float, best: BestIterate) -> tuple[np.ndarray, SolverStats]:
     """IPOPT with row generation: solve on the selected rows, add the rows the solution
@@ -170,7 +161,7 @@ def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k,
     for rnd in range(prob.opts.max_rounds):
         prob.select(sel_k, sel_j)
         new_ids = prob.row_ids()
-        lam0 = None if lam is None else _carried_multipliers(ids, lam, new_ids)
+        lam0 = None if lam is None else carried_by_id(ids, lam, new_ids)
         x_prev = x
         x, stats, lam_g = solve_nlp(prob, x, lam0, best.tracking)
         if not stats.success and lam0 is not None:

@@ -11,7 +11,8 @@ from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .rows import knot_model
-from .transcription import Transcription, initial_control_points, n_control_points, stack_base
+from .transcription import (Transcription, carried_by_id, initial_control_points,
+                            n_control_points, stack_base)
 
 __all__ = ["RecedingHorizonMPC"]
 
@@ -268,9 +269,8 @@ class RecedingHorizonMPC:
         return np.hstack([Afull, np.array(cols).T]), np.array(bounds)
 
     def _near_row_ids(self, x: np.ndarray) -> np.ndarray:
-        """Flat ids (ascending) of the rows near a bound at ``x`` (at most ``max_rows``,
-        the nearest), from every row's value: knot row (k, c) is ``k n_knot + c``, jerk
-        row (k, i) is ``K n_knot + k n_interval + i``."""
+        """Ids (ascending, :meth:`Transcription.row_ids`) of the rows near a bound at
+        ``x`` (at most ``max_rows``, the nearest), from every row's value."""
         pr = self._prob
         _, gfull, _ = pr.evaluate_at(x)
         lib = self._lib
@@ -380,14 +380,10 @@ class RecedingHorizonMPC:
                    "qp_iterations": self._qp_iterations,   # daqp's package only
                    "step_time_s": time.perf_counter() - t0}
 
-    def _qp_row_ids(self, n_rows: int) -> np.ndarray:
-        """Ids of the QP's rows in daqp's order: the linearised rows' flat ids (see
-        :meth:`_near_row_ids`), then the dead band's slack rows as -1, -2, ..."""
-        kk, cc, jk, ji = self.selected
-        nk, ni = self._prob.rows.n_knot, self._prob.rows.n_interval
-        ids = np.concatenate([kk * nk + cc, self.K * nk + jk * ni + ji,
-                              -1 - np.arange(self.ns)])
-        return ids
+    def _qp_row_ids(self) -> np.ndarray:
+        """Ids of the QP's rows in daqp's order: the linearised rows'
+        (:meth:`Transcription.row_ids`), then the dead band's slack rows as -1, -2, ..."""
+        return np.concatenate([self._prob.row_ids(*self.selected), -1 - np.arange(self.ns)])
 
     def _solve_daqp(self, n_rows: int):
         """The QP in u through daqp's package, warm started from the last QP's multipliers
@@ -410,14 +406,10 @@ class RecedingHorizonMPC:
         lo = np.maximum(lo[live] * inv, -1e30)
         hi = np.minimum(hi[live] * inv, 1e30)
         g = self._in["g"]
-        ids = self._qp_row_ids(n_rows)[live]
-        dual = None
-        if self._warm is not None and self._warm[0].size and ids.size:
-            wid, wlam = self._warm
-            pos = np.clip(np.searchsorted(wid, ids), 0, wid.size - 1)
-            dual = np.where(wid[pos] == ids, wlam[pos], 0.0)
-            if not dual.any():
-                dual = None
+        ids = self._qp_row_ids()[live]
+        dual = None if self._warm is None else carried_by_id(*self._warm, ids)
+        if dual is not None and not dual.any():
+            dual = None
         u, _, flag, info = self._daqp.solve(self._eye, g, A, hi, lo, dual_start=dual,
                                             iter_limit=_DAQP_ITER_LIMIT)
         self._qp_iterations += int(info["iterations"])

@@ -17,7 +17,7 @@ from ..intervals import dilate
 from ..status import SolverStatus
 from .stats import SolverStats
 from .cost import TrackingCost
-from .transcription import Transcription
+from .transcription import Transcription, carried_by_id
 
 __all__ = ["solve_sqp", "BestIterate", "grow_selection", "violation_mask", "worst_violation",
            "keeps_limits", "exact_problem", "ELASTIC_MIN"]
@@ -144,13 +144,6 @@ class BestIterate:
         return self.prob.control_points(self.x), stats
 
 
-def _warm_multipliers(z_prev, ids: np.ndarray):
-    """Multipliers of the previous QP for the rows ``ids`` (0 for new rows)."""
-    pos = np.clip(np.searchsorted(z_prev[0], ids), 0, z_prev[0].size - 1)
-    hit = z_prev[0][pos] == ids
-    return np.where(hit, z_prev[1][pos], 0.0), np.where(hit, z_prev[2][pos], 0.0)
-
-
 class _SQP:
     """The state of one SQP solve (see :func:`solve_sqp`)."""
 
@@ -201,7 +194,8 @@ class _SQP:
             ids = np.concatenate([ids, _BAND_IDS + self.cost.band_ids[self.band_rows]])
         z0 = None
         if self.z_prev is not None and self.warm_ok:  # nearly the last QP: its multipliers
-            z0 = _warm_multipliers(self.z_prev, ids)
+            z0 = (carried_by_id(self.z_prev[0], self.z_prev[1], ids),
+                  carried_by_id(self.z_prev[0], self.z_prev[2], ids))
         qinfo = {}
         args = (Hb, grad, c0, Ar, lo, hi, np.zeros(prob.nx))
         kw = dict(tol=self.qp_tol, max_iter=200, elastic=self.elastic, info=qinfo, reg=reg)

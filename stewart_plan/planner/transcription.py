@@ -117,10 +117,23 @@ from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE,
                    row_windows)
 
 __all__ = ["Transcription", "spline_weights", "n_control_points", "initial_control_points",
-           "stack_base", "ccs_sparsity"]
+           "stack_base", "ccs_sparsity", "carried_by_id"]
 
 #: points whose evaluation (states, knot rows, Jacobian) a transcription keeps
 _CACHED_POINTS = 2
+
+
+def carried_by_id(ids: np.ndarray, values: np.ndarray, new_ids: np.ndarray) -> np.ndarray:
+    """The ``values`` of the rows ``ids`` (ascending) carried over to the rows ``new_ids``
+    (:meth:`Transcription.row_ids`), 0 for a row that is new: the warm starts of the
+    SQP's QPs, of IPOPT's rounds and of the MPC's ticks."""
+    out = np.zeros(np.shape(new_ids))
+    if ids.size == 0 or out.size == 0:
+        return out
+    pos = np.clip(np.searchsorted(ids, new_ids), 0, ids.size - 1)
+    hit = ids[pos] == new_ids
+    out[hit] = values[pos[hit]]
+    return out
 
 # B-spline stencils (value, rate, acceleration, jerk) on control points k .. k+3 at u = 0
 _C0 = np.array([1.0, 4.0, 1.0]) / 6.0
@@ -433,10 +446,15 @@ class Transcription:
         Ar[flat] = vals
         return c0, Ar.reshape(self.ng_sel, width)
 
-    def row_ids(self) -> np.ndarray:
-        """A unique integer per selected row (to carry multipliers between rounds)."""
-        return np.concatenate([self.kk * self.ngx + self.cc,
-                               self.K * self.ngx + self.jk * self.rows.n_interval + self.ji])
+    def row_ids(self, kk=None, cc=None, jk=None, ji=None) -> np.ndarray:
+        """A unique integer per selected row (to carry multipliers between rounds and
+        ticks): knot row (k, c) is ``k n_knot + c``, jerk row (k, i) is
+        ``K n_knot + k n_interval + i``, the order of every row's values flattened
+        (:meth:`all_row_values`).  Of the rows (kk, cc), (jk, ji) when given."""
+        if kk is None:
+            kk, cc, jk, ji = self.kk, self.cc, self.jk, self.ji
+        return np.concatenate([kk * self.ngx + cc,
+                               self.K * self.ngx + jk * self.rows.n_interval + ji])
 
     def g_values(self, x) -> np.ndarray:
         """Values (ng_sel,) of the selected rows at ``x``, scaled (bounds lbg, ubg)."""
