@@ -61,7 +61,7 @@ def summary(res, files) -> str:
         parts = [f"{n} x {k}" + (" (an internal error: please report it)"
                                  if k.startswith("error:") else "")
                  for k, n in sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0]))]
-        lines.append("ticks that braked instead of tracking: " + "; ".join(parts))
+        lines.append("ticks that braked or parked instead of tracking: " + "; ".join(parts))
     tm = r["timing"]
     lines.append(f"control tick: p50 {tm['step_p50_ms']:.2f} ms, p99 {tm['step_p99_ms']:.2f} ms, "
                  f"max {tm['step_max_ms']:.2f} ms, {tm['deadline_misses']} deadline misses "
