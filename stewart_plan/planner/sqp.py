@@ -32,10 +32,10 @@ _MAX_SCREENS = 6
 #: are the same): the warm start pays from here on (measured: fewer interior-point
 #: iterations on the benchmark and the corpus than from 1e-5 or from any step)
 _WARM_STEP = 1e-2
-#: inexact SQP: the QPs' tolerance while the steps exceed _TOLSTEP (1e-6 down to 1e-4,
-#: then 1e-8); measured 5-15 % fewer interior-point iterations than from 1e-6
-_TOL0 = 1e-4
-_TOLSTEP = 1e-3
+#: inexact SQP: the QPs' tolerance after a step of a given size (the first QP's: _TOL0);
+#: (step above, tolerance), the first that applies
+_TOL0 = 1e-2
+_TOL_SCHEDULE = ((1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -338,7 +338,7 @@ class _SQP:
             alpha, x, vn = found
             self.prox = min(self.prox * 4, 1.0) if alpha < 1 else max(self.prox / 2, 1e-6)
             step = float(np.max(np.abs(alpha * dx), initial=0.0))
-            self.qp_tol = _TOL0 if step > _TOLSTEP else (1e-6 if step > 1e-4 else 1e-8)
+            self.qp_tol = next(tol for above, tol in _TOL_SCHEDULE if step > above)
             # rows missing from the selection? (every row is in the cached evaluation)
             gfull = prob.evaluate_at(x)[1]
             self.best.offer(x, f"sqp iteration {it + 1}", gfull)
