@@ -36,6 +36,10 @@ _WARM_STEP = 1e-2
 #: (step above, tolerance), the first that applies
 _TOL0 = 1e-2
 _TOL_SCHEDULE = ((1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
+#: the second-order correction is tried only when the full step breaks no limit by more
+#: than this fraction of a half range beyond the current point's worst violation: a
+#: linear correction at the same linearisation did not repair more (see the design notes)
+_SOC_MAX_BREAK = float(__import__("os").environ.get("SOC_MAX", "inf"))
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -269,7 +273,7 @@ class _SQP:
             logger.debug("line search: alpha %.3g refused (%s)", alpha,
                          "violation %.3g > %.3g" % (vn, max(v0, 0.0)) if vn > max(v0, 0.0) + 1e-9
                          else "merit %.9g > %.9g" % (mn, m0))
-            if alpha == 1.0:
+            if alpha == 1.0 and vn - max(v0, 0.0) <= _SOC_MAX_BREAK:
                 # the full step refused for the rows' curvature: correct it once
                 ds = self.second_order_correction(x, dx, g)
                 if ds is not None:
