@@ -37,9 +37,11 @@ _WARM_STEP = 1e-2
 _TOL0 = 1e-2
 _TOL_SCHEDULE = ((1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
 #: the second-order correction is tried only when the full step breaks no limit by more
-#: than this fraction of a half range beyond the current point's worst violation: a
-#: linear correction at the same linearisation did not repair more (see the design notes)
-_SOC_MAX_BREAK = float(__import__("os").environ.get("SOC_MAX", "inf"))
+#: than this fraction of a half range beyond the current point's worst violation: on the
+#: hard corpus cases every correction tried beyond 0.1 was refused (full steps 0.1-0.56
+#: beyond), the ones taken came from 0.04 and less; skipping the others left every plan
+#: the same and cut 6-9 % of the QP work on three of 16 cases
+_SOC_MAX_BREAK = 0.1
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
