@@ -96,35 +96,3 @@ int mpc_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
     for (int64_t r = nk + nj; r < n_rows_max; ++r) AuT[j * ld + r] = 0.0;
   return 0;
 }
-
-/* Every row's normalised violation (Transcription.all_row_values; 1 = at the bound),
- * flat: knot row (k, c) at k n_knot + c, jerk row (k, i) at K n_knot + k n_int + i.
- * Knot column c: mode 0 |g - a| b (two-sided: a the middle, b 1 / half width);
- * mode 1 (1 - g) b (one-sided, ideal value 1: b = 1 / (1 - lo)); mode 2: 0 (no guard).
- * Jerk column i: |jc[side] . (l, v, a)_k, (l, v, a)_k+1| / jmax of leg jleg[i]. */
-void mpc_row_values(int64_t K, int64_t n_knot, const double *g, const int64_t *mode,
-                    const double *a, const double *b, int64_t n_int, const int64_t *jside,
-                    const int64_t *jleg, const double *jc, double inv_jmax,
-                    int64_t Lc, int64_t Vc, int64_t Ac, double *out) {
-  for (int64_t k = 0; k < K; ++k) {
-    const double *gk = g + k * n_knot;
-    double *o = out + k * n_knot;
-    for (int64_t c = 0; c < n_knot; ++c) {
-      double v = 0.0;
-      if (mode[c] == 0) v = fabs(gk[c] - a[c]) * b[c];
-      else if (mode[c] == 1) v = (1.0 - gk[c]) * b[c];
-      o[c] = v;
-    }
-  }
-  double *oj = out + K * n_knot;
-  for (int64_t k = 0; k + 1 < K; ++k) {
-    const double *g0 = g + k * n_knot, *g1 = g0 + n_knot;
-    for (int64_t i = 0; i < n_int; ++i) {
-      const double *cf = jc + 6 * jside[i];
-      int64_t l = jleg[i];
-      double j = cf[0] * g0[Lc + l] + cf[1] * g0[Vc + l] + cf[2] * g0[Ac + l]
-               + cf[3] * g1[Lc + l] + cf[4] * g1[Vc + l] + cf[5] * g1[Ac + l];
-      oj[k * n_int + i] = fabs(j) * inv_jmax;
-    }
-  }
-}

@@ -214,3 +214,40 @@ def test_values_carried_by_row_id():
                                   [0.0, -2.0, 3.0, 0.0, 1.0])
     np.testing.assert_array_equal(carried_by_id(ids[:0], vals[:0], np.array([1, 2])), [0, 0])
     assert carried_by_id(ids, vals, np.array([], int)).size == 0
+
+
+@pytest.mark.parametrize("m", [1, 3])
+def test_compiled_rows_equal_the_numpy_path(kin, rng, m):
+    """band_rows (``_band_rows.c``) gives the values and QP windows of g_values and
+    row_windows(jacobian_triplets), and all_row_values the normalised values of the
+    row table, over random selections (jerk rows across two control intervals at m = 1,
+    fixed control points at the start and in the middle)."""
+    from stewart_plan.planner.transcription import _band_rows_lib
+    if _band_rows_lib() is None:
+        pytest.skip("no C compiler")
+    K, dt = 31, 0.02
+    ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose() + 0.002)
+    _, Bst = _states(kin, rng, K)
+    ncp = n_control_points(K, m)
+    free = np.ones(ncp, bool)
+    free[:3] = False
+    free[ncp // 2] = False
+    d = 1e-3 * rng.standard_normal((ncp, 6))
+    tr = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, Bst, d, free, m)
+    x = d[free].ravel() + 1e-3 * rng.standard_normal(tr.nx)
+    for p in (1.0, 0.3, 0.6):
+        tr.select(rng.random((K, tr.rows.n_knot)) < p,
+                  rng.random((K - 1, tr.rows.n_interval)) < p)
+        vals, c0, Ar = tr.band_rows(x)
+        v_np, c0_np, Ar_np = tr.band_rows(x, path="numpy")
+        np.testing.assert_array_equal(c0, c0_np)
+        np.testing.assert_allclose(vals, v_np, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(Ar, Ar_np, rtol=1e-12, atol=1e-12 * np.abs(Ar_np).max())
+        np.testing.assert_array_equal(Ar != 0, Ar_np != 0)
+    g = tr.evaluate_at(x)[1]
+    knot, jerk = tr.all_row_values(g)
+    mode, a, dd = tr.knot_value_scales()
+    want_k = np.where(mode == 0, np.abs(g - a) / dd, np.where(mode == 1, (1 - g) / dd, 0.0))
+    np.testing.assert_allclose(knot, want_k, rtol=1e-14)
+    np.testing.assert_allclose(jerk, np.abs(tr.interval_jerk(g)) / tr.jmax, rtol=1e-12)
+    assert (knot > 0).any() and (jerk > 0).any()

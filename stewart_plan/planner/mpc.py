@@ -11,8 +11,8 @@ from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .rows import knot_model
-from .transcription import (Transcription, carried_by_id, initial_control_points,
-                            n_control_points, stack_base)
+from .transcription import (Transcription, _band_rows_lib, carried_by_id,
+                            initial_control_points, n_control_points, stack_base)
 
 __all__ = ["RecedingHorizonMPC"]
 
@@ -35,9 +35,7 @@ def _mpc_rows_lib():
     return package_library("_mpc_rows.c", "sp_mpc_rows", {
         "mpc_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 9
                      + [dbl, i64, i64, i64, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
-                     ctypes.c_int),
-        "mpc_row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, i64, i64,
-                            i64, ptr], None)})
+                     ctypes.c_int)})
 
 
 class RecedingHorizonMPC:
@@ -181,6 +179,8 @@ class RecedingHorizonMPC:
         #: "numpy": by the transcription's select / g_values / jacobian_triplets
         self.row_path = row_path
         self._lib = _mpc_rows_lib() if row_path == "c" else None
+        # every row's normalised value, compiled (the transcription's, ``_band_rows.c``)
+        self._values_lib = _band_rows_lib() if row_path == "c" else None
         #: the last step's rows: knots and columns (kk, cc) of the knot rows, intervals
         #: and columns (jk, ji) of the jerk rows
         self.selected = None
@@ -221,23 +221,6 @@ class RecedingHorizonMPC:
         # the guard is only read at the knots whose rows can be selected
         pr.guard_knots = keep_k & knot_mov
         self._allv_ptr = self._allv.ctypes.data
-        self._c_values = self._value_tables()
-
-    def _value_tables(self) -> tuple:
-        """The arguments of ``mpc_row_values`` after g (see ``_mpc_rows.c``): per knot
-        column a mode and two numbers, per jerk column its side and leg; the jerk
-        coefficients and 1 / jmax; the length, speed and accel columns.  The arrays are
-        kept (the C reads their memory)."""
-        pr = self._prob
-        rows = pr.rows
-        mode, a, d = pr.knot_value_scales()
-        b = 1.0 / d
-        side, leg = pr.jerk_side_leg(np.arange(rows.n_interval))
-        jc = np.ascontiguousarray(pr._jerk_coefficients(np.array([0, 1])))
-        self._value_arrays = (mode, a, b, side, leg, jc)
-        return (mode.ctypes.data, a.ctypes.data, b.ctypes.data, rows.n_interval,
-                side.ctypes.data, leg.ctypes.data, jc.ctypes.data, float(1.0 / pr.jmax),
-                rows["length"].start, rows["speed"].start, rows["accel"].start)
 
     def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
@@ -273,12 +256,12 @@ class RecedingHorizonMPC:
         ``x`` (at most ``max_rows``, the nearest), from every row's value."""
         pr = self._prob
         _, gfull, _ = pr.evaluate_at(x)
-        lib = self._lib
-        if lib is not None:
+        vlib = self._values_lib
+        if vlib is not None:
             allv = self._allv
             gfull = np.ascontiguousarray(gfull)
-            lib.mpc_row_values(self.K, pr.rows.n_knot, gfull.ctypes.data, *self._c_values,
-                               self._allv_ptr)
+            vlib.row_values(self.K, pr.rows.n_knot, gfull.ctypes.data, *pr.value_tables(),
+                            self._allv_ptr)
         else:
             kv, jv = pr.all_row_values(gfull)
             allv = np.concatenate([kv.ravel(), jv.ravel()])

@@ -123,6 +123,18 @@ __all__ = ["Transcription", "spline_weights", "n_control_points", "initial_contr
 _CACHED_POINTS = 2
 
 
+def _band_rows_lib():
+    """The compiled row assembly (``_band_rows.c``), or None without a C compiler."""
+    import ctypes
+    from .._cbuild import package_library
+    i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
+    return package_library("_band_rows.c", "sp_band_rows", {
+        "band_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 7
+                      + [i64, i64, i64, ptr, i64, ptr, ptr], ctypes.c_int),
+        "row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, i64, i64,
+                        i64, ptr], None)})
+
+
 def carried_by_id(ids: np.ndarray, values: np.ndarray, new_ids: np.ndarray) -> np.ndarray:
     """The ``values`` of the rows ``ids`` (ascending) carried over to the rows ``new_ids``
     (:meth:`Transcription.row_ids`), 0 for a row that is new: the warm starts of the
@@ -227,6 +239,8 @@ class Transcription:
         self.guard_knots = None
         self._selection = None    # the masks of the last select
         self._windows = None      # the selected rows' QP windows (row_windows)
+        self._c_tab = None        # band_rows' fixed arguments
+        self._v_tab = None        # row_values' fixed arguments
         self.rebase(ref, B, d_fixed)
 
     def rebase(self, ref: Reference, B: np.ndarray, d_fixed: np.ndarray) -> None:
@@ -339,10 +353,37 @@ class Transcription:
         """Normalised violation of every row: (K, n_knot) knot rows and (K-1, n_interval)
         jerk rows (see the row table).  Value 1 = at the (margin) bound, > 1 = beyond it.
         """
+        lib = _band_rows_lib()
+        if lib is not None and g.shape == (self.K, self.ngx):
+            g = np.ascontiguousarray(g, float)
+            n_int = self.rows.n_interval
+            out = np.empty(self.K * self.ngx + max(self.K - 1, 0) * n_int)
+            lib.row_values(self.K, self.ngx, g.ctypes.data, *self.value_tables(),
+                           out.ctypes.data)
+            nkv = self.K * self.ngx
+            return out[:nkv].reshape(self.K, self.ngx), out[nkv:].reshape(-1, n_int)
         mode, a, d = self.knot_value_scales()
         knot = np.where(mode == 0, np.abs(g - a) / d, np.where(mode == 1, (1 - g) / d, 0.0))
         jerk = np.abs(self.interval_jerk(g)) / self.jmax
         return knot, jerk
+
+    def value_tables(self) -> tuple:
+        """The arguments of ``row_values`` (``_band_rows.c``) after g: per knot column a
+        mode and two numbers, per jerk column its side and leg; the jerk coefficients
+        and 1 / jmax; the length, speed and accel columns (the arrays are kept on the
+        transcription: the C reads their memory)."""
+        if self._v_tab is None:
+            rows = self.rows
+            mode, a, d = self.knot_value_scales()
+            b = 1.0 / d
+            side, leg = self.jerk_side_leg(np.arange(rows.n_interval))
+            jc = np.ascontiguousarray(self._jerk_coefficients(np.array([0, 1])))
+            self._v_arrays = (mode, a, b, side, leg, jc)
+            self._v_tab = (mode.ctypes.data, a.ctypes.data, b.ctypes.data, rows.n_interval,
+                           side.ctypes.data, leg.ctypes.data, jc.ctypes.data,
+                           float(1.0 / self.jmax), rows["length"].start,
+                           rows["speed"].start, rows["accel"].start)
+        return self._v_tab
 
     def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For jerk-row columns ``ji``: the end of the interval (0: jerk_start, 1:
@@ -435,16 +476,60 @@ class Transcription:
         jac_cols) as the banded QP wants them (:func:`~.rows.row_windows`): each row's
         first column (ng_sel,) and its values from there (ng_sel, ROW_WIDTH); the
         windows are placed once per selection."""
+        c0, flat, width = self._placed_windows()
+        Ar = np.zeros(self.ng_sel * width)
+        Ar[flat] = vals
+        return c0, Ar.reshape(self.ng_sel, width)
+
+    def _placed_windows(self):
+        """(c0, flat positions of the triplets in Ar, width) of the selection, placed once."""
         if self._windows is None:
             c0, _ = row_windows(self.ng_sel, self.nx, self.jac_rows, self.jac_cols,
                                 np.zeros(self.jac_rows.size))
             width = min(ROW_WIDTH, self.nx)
             self._windows = (c0, self.jac_rows * width + self.jac_cols - c0[self.jac_rows],
                              width)
-        c0, flat, width = self._windows
-        Ar = np.zeros(self.ng_sel * width)
-        Ar[flat] = vals
-        return c0, Ar.reshape(self.ng_sel, width)
+        return self._windows
+
+    def band_rows(self, x, path: str = "c") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The selected rows linearised at ``x`` as the banded QP wants them: values
+        (ng_sel,) (scaled, as :meth:`g_values`), first columns c0 (ng_sel,) and windows
+        Ar (ng_sel, ROW_WIDTH) (as :meth:`row_windows` of :meth:`jacobian_triplets`).
+        ``path="c"``: one compiled pass (``_band_rows.c``), the numpy path when no C
+        compiler works; ``"numpy"``: the numpy path."""
+        c0 = self._placed_windows()[0]
+        lib = _band_rows_lib() if path == "c" else None
+        if lib is not None and self.nx >= ROW_WIDTH:
+            _, g, J = self.evaluate_at(x)
+            g, J = np.ascontiguousarray(g, float), np.ascontiguousarray(J, float)
+            t = self._c_tables()
+            sel = [np.ascontiguousarray(a, np.int64)
+                   for a in (self.kk, self.cc, self.jk, self._jside, self._jleg)]
+            vals = np.empty(self.ng_sel)
+            Ar = np.empty((self.ng_sel, ROW_WIDTH))
+            err = lib.band_rows(self.kk.size, sel[0].ctypes.data, sel[1].ctypes.data,
+                                self.jk.size, sel[2].ctypes.data, sel[3].ctypes.data,
+                                sel[4].ctypes.data, self.ngx, g.ctypes.data, J.ctypes.data,
+                                *t, c0.ctypes.data, ROW_WIDTH, vals.ctypes.data,
+                                Ar.ctypes.data)
+            if err == 0:
+                return vals, c0, Ar
+        vals = self.g_values(x)
+        c0, Ar = self.row_windows(self.jacobian_triplets(x))
+        return vals, c0, Ar
+
+    def _c_tables(self) -> tuple:
+        """The fixed arguments of ``band_rows`` (arrays kept alive on the transcription)."""
+        if self._c_tab is None:
+            colof = np.where(self.cp_index >= 0, 6 * self.cp_index, -1).astype(np.int64)
+            arrs = [np.ascontiguousarray(a, float) for a in (self.w0, self.w1, self.w2)]
+            arrs += [np.ascontiguousarray(self.cps, np.int64), colof,
+                     np.ascontiguousarray(self.gsc, float),
+                     np.ascontiguousarray(self._jerk_coefficients(np.array([0, 1])) / self.jsc)]
+            self._c_arrays = arrs
+            self._c_tab = tuple(a.ctypes.data for a in arrs) + (
+                self.rows["length"].start, self.rows["speed"].start, self.rows["accel"].start)
+        return self._c_tab
 
     def row_ids(self, kk=None, cc=None, jk=None, ji=None) -> np.ndarray:
         """A unique integer per selected row (to carry multipliers between rounds and
