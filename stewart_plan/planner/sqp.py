@@ -177,13 +177,12 @@ class _SQP:
         self.grow_knots = int(round(0.1 / prob.dt))
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
 
-    def qp_step(self, x: np.ndarray, g: np.ndarray, vals: np.ndarray):
+    def qp_step(self, x: np.ndarray, g: np.ndarray, c0: np.ndarray, Ar: np.ndarray):
         """Solve the QP of the selected rows linearised at ``x`` (values ``g``, Jacobian
-        triplets ``vals``), with the spec's dead band as quadratically elastic rows
-        (:class:`~.cost.TrackingCost`): (step, z_lower, z_upper of the limit rows, QP
-        status, QP info)."""
+        windows ``c0``, ``Ar``: :meth:`Transcription.band_rows`), with the spec's dead
+        band as quadratically elastic rows (:class:`~.cost.TrackingCost`): (step,
+        z_lower, z_upper of the limit rows, QP status, QP info)."""
         prob = self.prob
-        c0, Ar = prob.row_windows(vals)
         if self.cost.has_band and self.band_rows is None:
             # the band's rows where the deviation comes near its band (and around)
             self.band_rows = self.cost.grow(None, self.cost.missing(x, None, _BAND_NEAR),
@@ -307,13 +306,12 @@ class _SQP:
         history: list[float] = []      # the cost after each accepted step
         for it in range(max_sqp):
             prob.select(sel_k, sel_j)
-            g = prob.g_values(x)
-            vals = prob.jacobian_triplets(x)
-            if not (np.all(np.isfinite(g)) and np.all(np.isfinite(vals))):
+            g, c0, Ar = prob.band_rows(x)
+            if not (np.all(np.isfinite(g)) and np.all(np.isfinite(Ar))):
                 status = SolverStatus.NON_FINITE_CONSTRAINTS
                 break
             f0 = self.cost.value(x)
-            dx, zl, zu, qst, qinfo = self.qp_step(x, g, vals)
+            dx, zl, zu, qst, qinfo = self.qp_step(x, g, c0, Ar)
             if qst is not SolverStatus.SUCCESS:
                 status = qst.qp()
                 break
