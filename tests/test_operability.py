@@ -184,7 +184,12 @@ def test_record_usage_and_residual_against_the_plan_itself(serial):
     rec = run_record(task)
     assert rec["status"] == "ok" and rec["feasible"]
     pb = problem_of(task)
-    pr = plan_problem(pb, Kinematics(pb.platform), with_baseline=False)
+    # under one BLAS thread, as run_record plans: a threaded BLAS sums in another order,
+    # and on a flat valley of the cost the SQP's path (and its plan, by a few um) follows
+    # the last digits
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="blas"):
+        pr = plan_problem(pb, Kinematics(pb.platform), with_baseline=False)
     plat = pb.platform
     S = plat.stroke
     D = pr.plan.legs.stroke

@@ -453,3 +453,50 @@ def test_run_case_rows_for_bad_input_and_a_crash(tmp_path, monkeypatch):
     assert "boom" in row["error"]
     fam = {r["family"]: r for r in family_rows([row])}
     assert fam["log"]["no_plan"] == 1
+
+
+def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
+    """A screen that adds a few rows is solved around them only (the last step held
+    elsewhere): on quick-corpus cases where that happens, the local step keeps every
+    linearised row the whole QP keeps, its model cost is within 1e-2 of the whole QP's
+    (both solved to the SQP's loose early tolerance, 1e-2), and it moves at most 5 % of
+    the step from the whole QP's step."""
+    import stewart_plan.planner.sqp as sqp
+    from stewart_plan import bandqp
+    seen = []
+    real = sqp._SQP._local_screen
+
+    def spy(self, args, kw, ids):
+        got = real(self, args, kw, ids)
+        if got is not None:
+            whole = bandqp.solve(*args, **dict(kw, info={}))
+            seen.append((args, got[0], whole[0]))
+        return got
+
+    sqp._SQP._local_screen = spy
+    try:
+        for path in GEN.write_corpus(tmp_path, subset="quick"):
+            if path.stem in ("sea__hs3_tp5_h180", "limits__tight_sea_hs1"):
+                assert run_case(path).check["breaks"] == []
+    finally:
+        sqp._SQP._local_screen = real
+    assert len(seen) >= 2
+
+    def model(args, v):
+        Hb, q = args[0], args[1]
+        Hv = Hb[0] * v
+        for d in range(1, Hb.shape[0]):
+            Hv[d:] += Hb[d, :-d] * v[:-d]
+            Hv[:-d] += Hb[d, :-d] * v[d:]
+        return 0.5 * v @ Hv + q @ v
+
+    def violation(args, v):
+        c0, Ar, lo, hi = args[2:6]
+        av = np.einsum("rw,rw->r", Ar, v[np.minimum(c0[:, None] + np.arange(Ar.shape[1]),
+                                                     v.size - 1)])
+        return max(float(np.max(lo - av, initial=0.0)), float(np.max(av - hi, initial=0.0)))
+
+    for args, local, whole in seen:
+        assert violation(args, local) <= violation(args, whole) + 1e-6
+        assert model(args, local) <= model(args, whole) + 1e-2 * abs(model(args, whole))
+        assert np.abs(local - whole).max() <= 0.05 * np.abs(whole).max()

@@ -42,6 +42,14 @@ _TOL_SCHEDULE = ((1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
 #: beyond), the ones taken came from 0.04 and less; skipping the others left every plan
 #: the same and cut 6-9 % of the QP work on three of 16 cases
 _SOC_MAX_BREAK = 0.1
+#: a screen's QP solved around its new rows only (:meth:`_SQP._local_screen`) when they
+#: are at most _LOCAL_MAX_NEW of the rows and, widened by _LOCAL_PAD s each side, cover at
+#: most _LOCAL_MAX_COLS of the columns (0.5 s instead of 1 s: 4 % less work over 16
+#: cases, but one case 3 % more and a cost 9e-7 higher)
+_LOCAL_SCREENS = True
+_LOCAL_MAX_NEW = 0.05
+_LOCAL_PAD = 1.0
+_LOCAL_MAX_COLS = 0.5
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -176,6 +184,7 @@ class _SQP:
         self.band_rows = None  # the dead band's residuals the QP holds (mask over band_ids)
         self.grow_knots = int(round(0.1 / prob.dt))
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
+        self.screen_dx = None  # at a screen: the last step (the next QP may be solved locally)
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, c0: np.ndarray, Ar: np.ndarray):
         """Solve the QP of the selected rows linearised at ``x`` (values ``g``, Jacobian
@@ -204,16 +213,101 @@ class _SQP:
         qinfo = {}
         args = (Hb, grad, c0, Ar, lo, hi, np.zeros(prob.nx))
         kw = dict(tol=self.qp_tol, max_iter=200, elastic=self.elastic, info=qinfo, reg=reg)
-        dx, zl, zu, qst, qit = bandqp.solve(*args, z0=z0, **kw)
-        if qst is not SolverStatus.SUCCESS and z0 is not None:   # a warm start can stall
-            dx, zl, zu, qst, qit2 = bandqp.solve(*args, **kw)
-            qit += qit2
+        local = self._local_screen(args, kw, ids) if self.screen_dx is not None else None
+        if local is not None:
+            dx, zl, zu, qst, qit = local
+        else:
+            dx, zl, zu, qst, qit = bandqp.solve(*args, z0=z0, **kw)
+            if qst is not SolverStatus.SUCCESS and z0 is not None:   # a warm start can stall
+                dx, zl, zu, qst, qit2 = bandqp.solve(*args, **kw)
+                qit += qit2
+        self.screen_dx = None
         order = np.argsort(ids)
         self.z_prev = (ids[order], zl[order], zu[order])
         self.qp_iters += qit
         qinfo["iterations"] = qit
         self._last_qp = (args, kw, m, c0, Ar, zl, zu)
         return dx, zl[:m], zu[:m], qst, qinfo
+
+    def _local_screen(self, args, kw, ids):
+        """A screen's QP (the last QP at the same point with a few rows more) solved
+        only around the new rows: the step stays the last one's elsewhere.  (dx, zl,
+        zu, status, iterations), or None when the new rows are too many or too spread
+        (then the whole QP is solved).
+
+        The QP's work is its rows times its iterations, and a screen that adds a few
+        dozen rows to 24k solved the whole QP again.  The banded QP's solution moves
+        little far from a change (its sensitivity decays along the band), so each
+        stretch of columns the new rows touch, widened by _LOCAL_PAD s each side, is
+        solved with the last step held outside it (rows reaching outside carry that
+        part into their bounds)."""
+        Hb, grad, c0, Ar, lo, hi, _ = args
+        reg = kw["reg"]
+        dx_prev = self.screen_dx
+        old_ids = self.z_prev[0]
+        new = ~np.isin(ids, old_ids)
+        n, W = dx_prev.size, Ar.shape[1]
+        if not new.any() or new.sum() > _LOCAL_MAX_NEW * ids.size or n < 4 * W:
+            return None
+        cols = np.zeros(n + 1, np.int64)            # columns the new rows touch
+        np.add.at(cols, np.minimum(c0[new], n), 1)
+        np.add.at(cols, np.minimum(c0[new] + W, n), -1)
+        touched = np.cumsum(cols[:n]) > 0
+        pad = 6 * max(1, int(round(_LOCAL_PAD / self.prob.h)))
+        seg = dilate(touched, pad)
+        if seg.sum() > _LOCAL_MAX_COLS * n:
+            return None
+        # segments closer than a row's width are one (H and the rows couple them)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], seg.astype(np.int8), [0]])))
+        starts, ends = list(edges[0::2]), list(edges[1::2])
+        merged = [[starts[0], ends[0]]]
+        for a, e in zip(starts[1:], ends[1:]):
+            if a - merged[-1][1] < W:
+                merged[-1][1] = e
+            else:
+                merged.append([a, e])
+        zl = carried_by_id(self.z_prev[0], self.z_prev[1], ids)
+        zu = carried_by_id(self.z_prev[0], self.z_prev[2], ids)
+        dx = dx_prev.copy()
+        qit, viol = 0, 0.0
+        b = Hb.shape[0] - 1
+        colw = c0[:, None] + np.arange(W)[None, :]               # (m, W) global columns
+        for a, e in merged:
+            ns = e - a
+            if ns < W:
+                return None
+            v = dx_prev.copy()
+            v[a:e] = 0.0
+            Hv = Hb[0] * v
+            for d in range(1, b + 1):
+                Hv[d:] += Hb[d, :-d] * v[:-d]
+                Hv[:-d] += Hb[d, :-d] * v[d:]
+            Hs = Hb[:, a:e].copy()
+            for d in range(1, b + 1):
+                Hs[d, max(ns - d, 0):] = 0.0
+            inside = (colw >= a) & (colw < e) & (Ar != 0.0)
+            rows = np.flatnonzero(inside.any(axis=1))
+            Ai, Ii, Ci = Ar[rows], inside[rows], colw[rows]
+            shift = np.einsum("rw,rw->r", np.where(Ii, 0.0, Ai), v[np.minimum(Ci, n - 1)])
+            loc = np.where(Ii, Ci - a, ns)
+            c0s = np.minimum(loc.min(axis=1), ns - W)
+            As = np.zeros_like(Ai)
+            r_i, w_i = np.nonzero(Ii)
+            As[r_i, loc[r_i, w_i] - c0s[r_i]] = Ai[r_i, w_i]
+            info = {}
+            kws = dict(kw, info=info, reg=None if reg is None else reg[rows])
+            ds, zls, zus, qst, it = bandqp.solve(Hs, grad[a:e] + Hv[a:e], c0s, As,
+                                                 lo[rows] - shift, hi[rows] - shift,
+                                                 np.zeros(ns), **kws)
+            qit += it
+            if qst is not SolverStatus.SUCCESS or not np.all(np.isfinite(ds)):
+                self.qp_iters += qit
+                return None
+            dx[a:e] = ds
+            zl[rows], zu[rows] = zls, zus
+            viol = max(viol, info.get("violation", 0.0))
+        kw["info"]["violation"] = viol
+        return dx, zl, zu, SolverStatus.SUCCESS, qit
 
     def _band_missing(self, x: np.ndarray, level: float) -> np.ndarray:
         """The dead band's residuals beyond ``level`` x their band at ``x`` that the QP
@@ -330,6 +424,8 @@ class _SQP:
                     sel_k, sel_j = grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j,
                                                   self.level)
                     self._band_grow(new_b)
+                    if _LOCAL_SCREENS:
+                        self.screen_dx = dx
                     continue
             screens = 0
             zmax = float(np.max(np.abs(zl - zu), initial=0.0))
