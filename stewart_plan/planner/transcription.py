@@ -238,6 +238,7 @@ class Transcription:
         #: (K,) bool or None: the knots whose singularity guard :meth:`evaluate` computes
         self.guard_knots = None
         self._selection = None    # the masks of the last select
+        self._pattern = self._c0 = None
         self._windows = None      # the selected rows' QP windows (row_windows)
         self._c_tab = None        # band_rows' fixed arguments
         self._v_tab = None        # row_values' fixed arguments
@@ -439,6 +440,34 @@ class Transcription:
         self.kk, self.cc, self.jk, self.ji = kk, cc, jk, ji
         self._jside, self._jleg = self.jerk_side_leg(ji)
         self.ng_sel = kk.size + jk.size
+        self._pattern = None       # the triplet pattern, built when a caller asks
+        self._c0 = None
+        self._jac_sp = None
+        sc = self.gsc[cc]
+        lo = self.glo[cc] / sc
+        hi = self.ghi[cc] / sc
+        jl = np.full(jk.size, -self.jmax / self.jsc)
+        self.lbg = np.concatenate([lo, jl])
+        self.ubg = np.concatenate([hi, -jl])
+        # the cached evaluation (of every row, whatever the selection) stays valid
+
+    @property
+    def jac_rows(self) -> np.ndarray:
+        """Row (0 .. ng_sel - 1) of each Jacobian nonzero of the selection (triplets)."""
+        return self._triplet_pattern()[0]
+
+    @property
+    def jac_cols(self) -> np.ndarray:
+        """Column (0 .. nx - 1) of each Jacobian nonzero of the selection (triplets)."""
+        return self._triplet_pattern()[1]
+
+    def _triplet_pattern(self):
+        """(jac_rows, jac_cols, keep) of the selection, built once (the compiled rows of
+        :meth:`band_rows` do without it: IPOPT, the MPC's numpy path and the numpy
+        path ask for it)."""
+        if self._pattern is not None:
+            return self._pattern
+        kk, jk, free = self.kk, self.jk, self.free_cp
         # knot rows touch KNOT_CP control points, jerk rows (knots k, k+1) at most ROW_CP
         r1 = np.repeat(np.arange(kk.size), KNOT_CP * 6)
         cp1 = np.repeat(self.cps[kk], 6, axis=1).reshape(-1)
@@ -451,17 +480,29 @@ class Transcription:
         dofs = np.concatenate([dof1, dof2])
         keep = (cps < self.ncp)
         keep[keep] &= free[cps[keep]]
-        self._keep = keep
         cols = self.cp_index[cps[keep]] * 6 + dofs[keep]
-        self.jac_rows, self.jac_cols = rows[keep], cols     # triplet order
-        self._jac_sp = None
-        sc = self.gsc[cc]
-        lo = self.glo[cc] / sc
-        hi = self.ghi[cc] / sc
-        jl = np.full(jk.size, -self.jmax / self.jsc)
-        self.lbg = np.concatenate([lo, jl])
-        self.ubg = np.concatenate([hi, -jl])
-        # the cached evaluation (of every row, whatever the selection) stays valid
+        self._pattern = (rows[keep], cols, keep)     # triplet order
+        return self._pattern
+
+    def _band_c0(self) -> np.ndarray:
+        """Each selected row's first QP column (:meth:`row_windows`' c0) from the control
+        points alone: the first free one among the row's (KNOT_CP of a knot row, ROW_CP
+        of a jerk row), the window moved left where it would run past the last column."""
+        if self._c0 is None:
+            ncp = self.ncp
+            free = np.flatnonzero(self.free_cp)
+            pos = np.searchsorted(free, np.arange(ncp))       # first free point >= j
+            nxt = np.where(pos < free.size, free[np.minimum(pos, max(free.size - 1, 0))]
+                           if free.size else ncp, ncp)
+            start = np.concatenate([self.j[self.kk], self.j[self.jk]])
+            span = np.concatenate([np.full(self.kk.size, KNOT_CP),
+                                   np.full(self.jk.size, ROW_CP)])
+            f = nxt[start]
+            ok = (f < start + span) & (f < ncp)
+            c0 = np.where(ok, 6 * self.cp_index[np.minimum(f, ncp - 1)], self.nx)
+            self._c0 = np.ascontiguousarray(np.minimum(c0, self.nx - min(ROW_WIDTH, self.nx)),
+                                            dtype=np.int64)
+        return self._c0
 
     @property
     def jac_sp(self) -> ca.Sparsity:
@@ -497,9 +538,9 @@ class Transcription:
         Ar (ng_sel, ROW_WIDTH) (as :meth:`row_windows` of :meth:`jacobian_triplets`).
         ``path="c"``: one compiled pass (``_band_rows.c``), the numpy path when no C
         compiler works; ``"numpy"``: the numpy path."""
-        c0 = self._placed_windows()[0]
         lib = _band_rows_lib() if path == "c" else None
         if lib is not None and self.nx >= ROW_WIDTH:
+            c0 = self._band_c0()
             _, g, J = self.evaluate_at(x)
             g, J = np.ascontiguousarray(g, float), np.ascontiguousarray(J, float)
             t = self._c_tables()
@@ -587,7 +628,7 @@ class Transcription:
             jb[:, 0:KNOT_CP] -= a0
             jb[off == 0, 0:KNOT_CP] += a1[off == 0]
             jb[off == 1, 1:ROW_CP] += a1[off == 1]
-        return np.concatenate([blk.reshape(-1), jb.reshape(-1)])[self._keep]
+        return np.concatenate([blk.reshape(-1), jb.reshape(-1)])[self._triplet_pattern()[2]]
 
     # -- cost: sum |A x + b|^2, a sparse least-squares term
     def cost_terms(self):
