@@ -43,6 +43,7 @@ class TrackingCost:
 
     def __init__(self, prob):
         self.nres, self.rows, self.cols, self.vals, self.c = prob.cost_terms()
+        self._values: list[tuple[np.ndarray, float]] = []
         nx = prob.nx
         self.nx = nx
         self.K = prob.K
@@ -100,9 +101,15 @@ class TrackingCost:
         return np.sign(e) * np.maximum(np.abs(e) - self.beta, 0.0)
 
     def value(self, x: np.ndarray) -> float:
-        """J(x)."""
+        """J(x) (the last two points' values kept: an SQP iteration asks at the same
+        points for its start, its merit, the best iterate and its convergence test)."""
+        for cx, v in self._values:
+            if np.array_equal(cx, x):
+                return v
         h = self._hinge(self.residual(x))
-        return float(h @ h)
+        v = float(h @ h)
+        self._values = [(np.array(x, float, copy=True), v)] + self._values[:1]
+        return v
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         """dJ/dx (nx,)."""
