@@ -218,12 +218,12 @@ def test_values_carried_by_row_id():
 
 @pytest.mark.parametrize("m", [1, 3])
 def test_compiled_rows_equal_the_numpy_path(kin, rng, m):
-    """band_rows (``_band_rows.c``) gives the values and QP windows of g_values and
+    """band_rows (``_rows.c``) gives the values and QP windows of g_values and
     row_windows(jacobian_triplets), and all_row_values the normalised values of the
     row table, over random selections (jerk rows across two control intervals at m = 1,
     fixed control points at the start and in the middle)."""
-    from stewart_plan.planner.transcription import _band_rows_lib
-    if _band_rows_lib() is None:
+    from stewart_plan.planner.transcription import _rows_lib
+    if _rows_lib() is None:
         pytest.skip("no C compiler")
     K, dt = 31, 0.02
     ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose() + 0.002)

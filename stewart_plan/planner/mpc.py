@@ -11,7 +11,7 @@ from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .rows import knot_model
-from .transcription import (Transcription, _band_rows_lib, carried_by_id,
+from .transcription import (Transcription, _rows_lib, carried_by_id,
                             initial_control_points, n_control_points, stack_base)
 
 __all__ = ["RecedingHorizonMPC"]
@@ -25,17 +25,6 @@ except ImportError:  # pragma: no cover - a dependency; casadi's daqp then, cold
 _DAQP_OPTIMAL = 1
 #: daqp iterations (each adds or drops one row) before a QP counts as failed
 _DAQP_ITER_LIMIT = 2000
-
-
-def _mpc_rows_lib():
-    """The compiled row assembly (``_mpc_rows.c``), or None without a C compiler."""
-    import ctypes
-    from .._cbuild import package_library
-    i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
-    return package_library("_mpc_rows.c", "sp_mpc_rows", {
-        "mpc_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 9
-                     + [dbl, i64, i64, i64, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
-                     ctypes.c_int)})
 
 
 class RecedingHorizonMPC:
@@ -52,7 +41,7 @@ class RecedingHorizonMPC:
     active set: rows are matched by knot and column, which stay where they are in the
     window from tick to tick); another ``qp`` (a ``casadi.conic`` plugin) is called
     cold through ``Function.buffer``.  ``row_path="c"`` assembles the rows in
-    ``_mpc_rows.c`` (the transcription's numpy path when no C compiler works, or with
+    ``_rows.c`` (the transcription's numpy path when no C compiler works, or with
     ``row_path="numpy"``).
 
     Causal use (the base ahead is a forecast whose error grows with the lead time):
@@ -134,14 +123,14 @@ class RecedingHorizonMPC:
         # The QP goes to daqp in its own least-distance form: with H = R'R (constant,
         # factored once) and x = R^-1 u, the cost is |u|^2 / 2 + (R^-T g)'u and the rows
         # are A R^-1.  daqp sees an identity Hessian and skips its own per-call
-        # factorisation and its scalar product M = A R^-1 of every row; _mpc_rows.c
+        # factorisation and its scalar product M = A R^-1 of every row; _rows.c
         # forms A R^-1 with the rows, from their few nonzeros (daqp's time at 350 rows:
         # 0.94 -> 0.22 ms median, the same solutions to 3e-12).  The slack bounds of the
         # dead band become fixed rows (e_s' R^-1 u) after the linearised ones.
         self._R = np.linalg.cholesky(H).T                  # upper: H = R' R
         self._Rinv = np.linalg.solve(self._R, np.eye(self.nq))
         self._RinvT = np.ascontiguousarray(self._Rinv.T)
-        self._Rinv_c = np.ascontiguousarray(np.triu(self._Rinv))    # for _mpc_rows.c
+        self._Rinv_c = np.ascontiguousarray(np.triu(self._Rinv))    # for _rows.c
         self.H = H
         self.G = self._Rinv.T @ G                           # g_u = R^-T G d_init
         n_a = max_rows + self.ns
@@ -175,12 +164,10 @@ class RecedingHorizonMPC:
         self._A = np.zeros((self.nq, max_rows))             # A' in x: [col, row]
         self._lba = self._in["lba"][:max_rows]
         self._uba = self._in["uba"][:max_rows]
-        #: "c": the rows are assembled by ``_mpc_rows.c`` (numpy when no compiler);
+        #: "c": the rows are assembled by ``_rows.c`` (numpy when no compiler);
         #: "numpy": by the transcription's select / g_values / jacobian_triplets
         self.row_path = row_path
-        self._lib = _mpc_rows_lib() if row_path == "c" else None
-        # every row's normalised value, compiled (the transcription's, ``_band_rows.c``)
-        self._values_lib = _band_rows_lib() if row_path == "c" else None
+        self._lib = _rows_lib() if row_path == "c" else None
         #: the last step's rows: knots and columns (kk, cc) of the knot rows, intervals
         #: and columns (jk, ji) of the jerk rows
         self.selected = None
@@ -256,7 +243,7 @@ class RecedingHorizonMPC:
         ``x`` (at most ``max_rows``, the nearest), from every row's value."""
         pr = self._prob
         _, gfull, _ = pr.evaluate_at(x)
-        vlib = self._values_lib
+        vlib = self._lib
         if vlib is not None:
             allv = self._allv
             gfull = np.ascontiguousarray(gfull)
@@ -299,7 +286,7 @@ class RecedingHorizonMPC:
         return n_rows
 
     def _rows_c(self, x: np.ndarray, lib) -> int:
-        """:meth:`_rows_numpy` in one compiled pass (``_mpc_rows.c``), the same numbers."""
+        """:meth:`_rows_numpy` in one compiled pass (``_rows.c``), the same numbers."""
         pr = self._prob
         R = self._near_row_ids(x)
         _, g, J = pr.evaluate_at(x)

@@ -123,14 +123,18 @@ __all__ = ["Transcription", "spline_weights", "n_control_points", "initial_contr
 _CACHED_POINTS = 2
 
 
-def _band_rows_lib():
-    """The compiled row assembly (``_band_rows.c``), or None without a C compiler."""
+def _rows_lib():
+    """The compiled rows (``_rows.c``: the SQP's banded rows, the MPC's rows of A R^-1,
+    every row's normalised value), or None without a C compiler."""
     import ctypes
     from .._cbuild import package_library
     i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
-    return package_library("_band_rows.c", "sp_band_rows", {
+    return package_library("_rows.c", "sp_rows", {
         "band_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 7
                       + [i64, i64, i64, ptr, i64, ptr, ptr], ctypes.c_int),
+        "mpc_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 9
+                     + [dbl, i64, i64, i64, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
+                     ctypes.c_int),
         "row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, i64, i64,
                         i64, ptr], None)})
 
@@ -354,7 +358,7 @@ class Transcription:
         """Normalised violation of every row: (K, n_knot) knot rows and (K-1, n_interval)
         jerk rows (see the row table).  Value 1 = at the (margin) bound, > 1 = beyond it.
         """
-        lib = _band_rows_lib()
+        lib = _rows_lib()
         if lib is not None and g.shape == (self.K, self.ngx):
             g = np.ascontiguousarray(g, float)
             n_int = self.rows.n_interval
@@ -369,7 +373,7 @@ class Transcription:
         return knot, jerk
 
     def value_tables(self) -> tuple:
-        """The arguments of ``row_values`` (``_band_rows.c``) after g: per knot column a
+        """The arguments of ``row_values`` (``_rows.c``) after g: per knot column a
         mode and two numbers, per jerk column its side and leg; the jerk coefficients
         and 1 / jmax; the length, speed and accel columns (the arrays are kept on the
         transcription: the C reads their memory)."""
@@ -536,9 +540,9 @@ class Transcription:
         """The selected rows linearised at ``x`` as the banded QP wants them: values
         (ng_sel,) (scaled, as :meth:`g_values`), first columns c0 (ng_sel,) and windows
         Ar (ng_sel, ROW_WIDTH) (as :meth:`row_windows` of :meth:`jacobian_triplets`).
-        ``path="c"``: one compiled pass (``_band_rows.c``), the numpy path when no C
+        ``path="c"``: one compiled pass (``_rows.c``), the numpy path when no C
         compiler works; ``"numpy"``: the numpy path."""
-        lib = _band_rows_lib() if path == "c" else None
+        lib = _rows_lib() if path == "c" else None
         if lib is not None and self.nx >= ROW_WIDTH:
             c0 = self._band_c0()
             _, g, J = self.evaluate_at(x)
