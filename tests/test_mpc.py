@@ -103,8 +103,8 @@ def test_compiled_rows_are_the_transcriptions_rows():
     in u = R x, and bounds) that the transcription's select / g_values /
     jacobian_triplets and a dense product give, on a window with knot rows, jerk rows
     and thinning; and a whole step is the same plan."""
-    from stewart_plan.planner.transcription import _rows_lib
-    if _rows_lib() is None:
+    from stewart_plan.planner.compiled_rows import rows_lib
+    if rows_lib() is None:
         pytest.skip("no C compiler")
     kin = Kinematics(Platform.paper())
     p = kin.platform
@@ -120,7 +120,7 @@ def test_compiled_rows_are_the_transcriptions_rows():
     mpc = mpcs[0]
     x = np.ascontiguousarray(out[0][3:].ravel())
     got = []
-    for fill in (lambda: mpc._rows_c(x, _rows_lib()), lambda: mpc._rows_numpy(x)):
+    for fill in (lambda: mpc._rows_c(x, rows_lib()), lambda: mpc._rows_numpy(x)):
         mpc._lba[:] = -np.inf
         mpc._uba[:] = np.inf
         n = fill()

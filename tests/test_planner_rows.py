@@ -222,8 +222,8 @@ def test_compiled_rows_equal_the_numpy_path(kin, rng, m):
     row_windows(jacobian_triplets), and all_row_values the normalised values of the
     row table, over random selections (jerk rows across two control intervals at m = 1,
     fixed control points at the start and in the middle)."""
-    from stewart_plan.planner.transcription import _rows_lib
-    if _rows_lib() is None:
+    from stewart_plan.planner.compiled_rows import rows_lib
+    if rows_lib() is None:
         pytest.skip("no C compiler")
     K, dt = 31, 0.02
     ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose() + 0.002)

@@ -11,7 +11,8 @@ from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .rows import knot_model
-from .transcription import (Transcription, _rows_lib, carried_by_id,
+from .compiled_rows import rows_lib
+from .transcription import (Transcription, carried_by_id,
                             initial_control_points, n_control_points, stack_base)
 
 __all__ = ["RecedingHorizonMPC"]
@@ -167,7 +168,7 @@ class RecedingHorizonMPC:
         #: "c": the rows are assembled by ``_rows.c`` (numpy when no compiler);
         #: "numpy": by the transcription's select / g_values / jacobian_triplets
         self.row_path = row_path
-        self._lib = _rows_lib() if row_path == "c" else None
+        self._lib = rows_lib() if row_path == "c" else None
         #: the last step's rows: knots and columns (kk, cc) of the knot rows, intervals
         #: and columns (jk, ji) of the jerk rows
         self.selected = None
@@ -247,7 +248,7 @@ class RecedingHorizonMPC:
         if vlib is not None:
             allv = self._allv
             gfull = np.ascontiguousarray(gfull)
-            vlib.row_values(self.K, pr.rows.n_knot, gfull.ctypes.data, *pr.value_tables(),
+            vlib.row_values(self.K, pr.rows.n_knot, gfull.ctypes.data, *pr.compiled_rows().value_args,
                             self._allv_ptr)
         else:
             kv, jv = pr.all_row_values(gfull)

@@ -111,6 +111,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
@@ -121,22 +122,6 @@ __all__ = ["Transcription", "spline_weights", "n_control_points", "initial_contr
 
 #: points whose evaluation (states, knot rows, Jacobian) a transcription keeps
 _CACHED_POINTS = 2
-
-
-def _rows_lib():
-    """The compiled rows (``_rows.c``: the SQP's banded rows, the MPC's rows of A R^-1,
-    every row's normalised value), or None without a C compiler."""
-    import ctypes
-    from .._cbuild import package_library
-    i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
-    return package_library("_rows.c", "sp_rows", {
-        "band_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 7
-                      + [i64, i64, i64, ptr, i64, ptr, ptr], ctypes.c_int),
-        "mpc_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 9
-                     + [dbl, i64, i64, i64, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
-                     ctypes.c_int),
-        "row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, i64, i64,
-                        i64, ptr], None)})
 
 
 def carried_by_id(ids: np.ndarray, values: np.ndarray, new_ids: np.ndarray) -> np.ndarray:
@@ -242,10 +227,9 @@ class Transcription:
         #: (K,) bool or None: the knots whose singularity guard :meth:`evaluate` computes
         self.guard_knots = None
         self._selection = None    # the masks of the last select
-        self._pattern = self._c0 = None
+        self._pattern = None
         self._windows = None      # the selected rows' QP windows (row_windows)
-        self._c_tab = None        # band_rows' fixed arguments
-        self._v_tab = None        # row_values' fixed arguments
+        self._compiled = None     # CompiledRows (False: no C compiler)
         self.rebase(ref, B, d_fixed)
 
     def rebase(self, ref: Reference, B: np.ndarray, d_fixed: np.ndarray) -> None:
@@ -358,37 +342,13 @@ class Transcription:
         """Normalised violation of every row: (K, n_knot) knot rows and (K-1, n_interval)
         jerk rows (see the row table).  Value 1 = at the (margin) bound, > 1 = beyond it.
         """
-        lib = _rows_lib()
-        if lib is not None and g.shape == (self.K, self.ngx):
-            g = np.ascontiguousarray(g, float)
-            n_int = self.rows.n_interval
-            out = np.empty(self.K * self.ngx + max(self.K - 1, 0) * n_int)
-            lib.row_values(self.K, self.ngx, g.ctypes.data, *self.value_tables(),
-                           out.ctypes.data)
-            nkv = self.K * self.ngx
-            return out[:nkv].reshape(self.K, self.ngx), out[nkv:].reshape(-1, n_int)
+        cr = self.compiled_rows()
+        if cr is not None and g.shape == (self.K, self.ngx):
+            return cr.row_values(g)
         mode, a, d = self.knot_value_scales()
         knot = np.where(mode == 0, np.abs(g - a) / d, np.where(mode == 1, (1 - g) / d, 0.0))
         jerk = np.abs(self.interval_jerk(g)) / self.jmax
         return knot, jerk
-
-    def value_tables(self) -> tuple:
-        """The arguments of ``row_values`` (``_rows.c``) after g: per knot column a
-        mode and two numbers, per jerk column its side and leg; the jerk coefficients
-        and 1 / jmax; the length, speed and accel columns (the arrays are kept on the
-        transcription: the C reads their memory)."""
-        if self._v_tab is None:
-            rows = self.rows
-            mode, a, d = self.knot_value_scales()
-            b = 1.0 / d
-            side, leg = self.jerk_side_leg(np.arange(rows.n_interval))
-            jc = np.ascontiguousarray(self._jerk_coefficients(np.array([0, 1])))
-            self._v_arrays = (mode, a, b, side, leg, jc)
-            self._v_tab = (mode.ctypes.data, a.ctypes.data, b.ctypes.data, rows.n_interval,
-                           side.ctypes.data, leg.ctypes.data, jc.ctypes.data,
-                           float(1.0 / self.jmax), rows["length"].start,
-                           rows["speed"].start, rows["accel"].start)
-        return self._v_tab
 
     def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For jerk-row columns ``ji``: the end of the interval (0: jerk_start, 1:
@@ -445,7 +405,6 @@ class Transcription:
         self._jside, self._jleg = self.jerk_side_leg(ji)
         self.ng_sel = kk.size + jk.size
         self._pattern = None       # the triplet pattern, built when a caller asks
-        self._c0 = None
         self._jac_sp = None
         sc = self.gsc[cc]
         lo = self.glo[cc] / sc
@@ -488,26 +447,6 @@ class Transcription:
         self._pattern = (rows[keep], cols, keep)     # triplet order
         return self._pattern
 
-    def _band_c0(self) -> np.ndarray:
-        """Each selected row's first QP column (:meth:`row_windows`' c0) from the control
-        points alone: the first free one among the row's (KNOT_CP of a knot row, ROW_CP
-        of a jerk row), the window moved left where it would run past the last column."""
-        if self._c0 is None:
-            ncp = self.ncp
-            free = np.flatnonzero(self.free_cp)
-            pos = np.searchsorted(free, np.arange(ncp))       # first free point >= j
-            nxt = np.where(pos < free.size, free[np.minimum(pos, max(free.size - 1, 0))]
-                           if free.size else ncp, ncp)
-            start = np.concatenate([self.j[self.kk], self.j[self.jk]])
-            span = np.concatenate([np.full(self.kk.size, KNOT_CP),
-                                   np.full(self.jk.size, ROW_CP)])
-            f = nxt[start]
-            ok = (f < start + span) & (f < ncp)
-            c0 = np.where(ok, 6 * self.cp_index[np.minimum(f, ncp - 1)], self.nx)
-            self._c0 = np.ascontiguousarray(np.minimum(c0, self.nx - min(ROW_WIDTH, self.nx)),
-                                            dtype=np.int64)
-        return self._c0
-
     @property
     def jac_sp(self) -> ca.Sparsity:
         """CCS sparsity of the selected rows' Jacobian (built when IPOPT needs it)."""
@@ -542,39 +481,22 @@ class Transcription:
         Ar (ng_sel, ROW_WIDTH) (as :meth:`row_windows` of :meth:`jacobian_triplets`).
         ``path="c"``: one compiled pass (``_rows.c``), the numpy path when no C
         compiler works; ``"numpy"``: the numpy path."""
-        lib = _rows_lib() if path == "c" else None
-        if lib is not None and self.nx >= ROW_WIDTH:
-            c0 = self._band_c0()
-            _, g, J = self.evaluate_at(x)
-            g, J = np.ascontiguousarray(g, float), np.ascontiguousarray(J, float)
-            t = self._c_tables()
-            sel = [np.ascontiguousarray(a, np.int64)
-                   for a in (self.kk, self.cc, self.jk, self._jside, self._jleg)]
-            vals = np.empty(self.ng_sel)
-            Ar = np.empty((self.ng_sel, ROW_WIDTH))
-            err = lib.band_rows(self.kk.size, sel[0].ctypes.data, sel[1].ctypes.data,
-                                self.jk.size, sel[2].ctypes.data, sel[3].ctypes.data,
-                                sel[4].ctypes.data, self.ngx, g.ctypes.data, J.ctypes.data,
-                                *t, c0.ctypes.data, ROW_WIDTH, vals.ctypes.data,
-                                Ar.ctypes.data)
-            if err == 0:
-                return vals, c0, Ar
+        cr = self.compiled_rows() if path == "c" else None
+        if cr is not None and self.nx >= ROW_WIDTH:
+            got = cr.band_rows(x)
+            if got is not None:
+                return got
         vals = self.g_values(x)
         c0, Ar = self.row_windows(self.jacobian_triplets(x))
         return vals, c0, Ar
 
-    def _c_tables(self) -> tuple:
-        """The fixed arguments of ``band_rows`` (arrays kept alive on the transcription)."""
-        if self._c_tab is None:
-            colof = np.where(self.cp_index >= 0, 6 * self.cp_index, -1).astype(np.int64)
-            arrs = [np.ascontiguousarray(a, float) for a in (self.w0, self.w1, self.w2)]
-            arrs += [np.ascontiguousarray(self.cps, np.int64), colof,
-                     np.ascontiguousarray(self.gsc, float),
-                     np.ascontiguousarray(self._jerk_coefficients(np.array([0, 1])) / self.jsc)]
-            self._c_arrays = arrs
-            self._c_tab = tuple(a.ctypes.data for a in arrs) + (
-                self.rows["length"].start, self.rows["speed"].start, self.rows["accel"].start)
-        return self._c_tab
+    def compiled_rows(self):
+        """This transcription's :class:`~.compiled_rows.CompiledRows`, or None without a
+        C compiler (built once)."""
+        if self._compiled is None:
+            lib = rows_lib()
+            self._compiled = False if lib is None else CompiledRows(self, lib)
+        return self._compiled or None
 
     def row_ids(self, kk=None, cc=None, jk=None, ji=None) -> np.ndarray:
         """A unique integer per selected row (to carry multipliers between rounds and

@@ -1,0 +1,108 @@
+"""The transcription's rows through the compiled ``_rows.c``: the SQP's banded rows, the
+MPC's rows of A R^-1 (called by :mod:`.mpc`) and every row's normalised value.
+
+Each function has a numpy twin in :class:`~.transcription.Transcription` (the path when
+no C compiler works); tests hold them equal.  The C reads the tables' memory, so a
+:class:`CompiledRows` keeps the arrays it passes.
+"""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from .._cbuild import package_library
+from .rows import KNOT_CP, ROW_CP, ROW_WIDTH
+
+__all__ = ["rows_lib", "CompiledRows"]
+
+
+def rows_lib() -> ctypes.CDLL | None:
+    """The compiled rows (``_rows.c``), or None without a C compiler."""
+    i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
+    return package_library("_rows.c", "sp_rows", {
+        "band_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 7
+                      + [i64, i64, i64, ptr, i64, ptr, ptr], ctypes.c_int),
+        "mpc_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 9
+                     + [dbl, i64, i64, i64, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
+                     ctypes.c_int),
+        "row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, i64, i64,
+                        i64, ptr], None)})
+
+
+class CompiledRows:
+    """``band_rows`` and ``row_values`` of one transcription ``tr``, with their fixed
+    arguments built once (the spline weights, control points and row scales do not
+    change with a selection or a rebase)."""
+
+    def __init__(self, tr, lib: ctypes.CDLL):
+        self.tr, self.lib = tr, lib
+        self._c0 = None         # (kk, jk, c0) of the last selection
+        rows = tr.rows
+        cols = (rows["length"].start, rows["speed"].start, rows["accel"].start)
+        jc = tr._jerk_coefficients(np.array([0, 1]))
+        colof = np.where(tr.cp_index >= 0, 6 * tr.cp_index, -1).astype(np.int64)
+        band = [np.ascontiguousarray(a, float) for a in (tr.w0, tr.w1, tr.w2)]
+        band += [np.ascontiguousarray(tr.cps, np.int64), colof,
+                 np.ascontiguousarray(tr.gsc, float), np.ascontiguousarray(jc / tr.jsc)]
+        mode, a, d = tr.knot_value_scales()
+        side, leg = tr.jerk_side_leg(np.arange(rows.n_interval))
+        value = [np.ascontiguousarray(mode, np.int64), np.ascontiguousarray(a, float),
+                 1.0 / d, side, leg, np.ascontiguousarray(jc)]
+        self._arrays = band + value                   # the C reads their memory
+        self.band_args = tuple(v.ctypes.data for v in band) + cols
+        #: the arguments of ``row_values`` after g (``_rows.c``)
+        self.value_args = (value[0].ctypes.data, value[1].ctypes.data, value[2].ctypes.data,
+                           rows.n_interval, value[3].ctypes.data, value[4].ctypes.data,
+                           value[5].ctypes.data, float(1.0 / tr.jmax)) + cols
+
+    def band_c0(self) -> np.ndarray:
+        """Each selected row's first QP column (``Transcription.row_windows``' c0) from the
+        control points alone: the first free one among the row's (KNOT_CP of a knot row,
+        ROW_CP of a jerk row), the window moved left where it would run past the last
+        column.  Kept while the selection is the same."""
+        tr = self.tr
+        if self._c0 is not None and self._c0[0] is tr.kk and self._c0[1] is tr.jk:
+            return self._c0[2]
+        ncp, nx = tr.ncp, tr.nx
+        free = np.flatnonzero(tr.free_cp)
+        pos = np.searchsorted(free, np.arange(ncp))       # the first free point >= j
+        nxt = np.where(pos < free.size, free[np.minimum(pos, max(free.size - 1, 0))]
+                       if free.size else ncp, ncp)
+        start = np.concatenate([tr.j[tr.kk], tr.j[tr.jk]])
+        span = np.concatenate([np.full(tr.kk.size, KNOT_CP), np.full(tr.jk.size, ROW_CP)])
+        f = nxt[start]
+        ok = (f < start + span) & (f < ncp)
+        c0 = np.where(ok, 6 * tr.cp_index[np.minimum(f, ncp - 1)], nx)
+        c0 = np.ascontiguousarray(np.minimum(c0, nx - min(ROW_WIDTH, nx)), dtype=np.int64)
+        self._c0 = (tr.kk, tr.jk, c0)
+        return c0
+
+    def band_rows(self, x):
+        """(values, c0, Ar) of the selected rows at ``x`` (see
+        :meth:`Transcription.band_rows`), or None when a nonzero falls outside its
+        window (the caller takes the numpy path)."""
+        tr = self.tr
+        c0 = self.band_c0()
+        _, g, J = tr.evaluate_at(x)
+        g, J = np.ascontiguousarray(g, float), np.ascontiguousarray(J, float)
+        sel = [np.ascontiguousarray(v, np.int64)
+               for v in (tr.kk, tr.cc, tr.jk, tr._jside, tr._jleg)]
+        vals = np.empty(tr.ng_sel)
+        Ar = np.empty((tr.ng_sel, ROW_WIDTH))
+        err = self.lib.band_rows(tr.kk.size, sel[0].ctypes.data, sel[1].ctypes.data,
+                                 tr.jk.size, sel[2].ctypes.data, sel[3].ctypes.data,
+                                 sel[4].ctypes.data, tr.ngx, g.ctypes.data, J.ctypes.data,
+                                 *self.band_args, c0.ctypes.data, ROW_WIDTH,
+                                 vals.ctypes.data, Ar.ctypes.data)
+        return None if err else (vals, c0, Ar)
+
+    def row_values(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`Transcription.all_row_values` of knot rows ``g`` (K, n_knot)."""
+        tr = self.tr
+        g = np.ascontiguousarray(g, float)
+        n_int = tr.rows.n_interval
+        nkv = tr.K * tr.ngx
+        out = np.empty(nkv + max(tr.K - 1, 0) * n_int)
+        self.lib.row_values(tr.K, tr.ngx, g.ctypes.data, *self.value_args, out.ctypes.data)
+        return out[:nkv].reshape(tr.K, tr.ngx), out[nkv:].reshape(-1, n_int)
