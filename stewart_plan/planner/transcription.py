@@ -89,12 +89,14 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
   penalty :math:`\rho_e \ge 10^5` per unit of normalised violation (10x the largest
   multiplier seen), so a linearisation without a feasible point still gives a step that
   lowers the violation.  *Step screening*: rows the full step would break beyond half
-  their margin are added and the QP solved again at the same point (at most 6 times).
-  *Line search*: backtracking on the l1 merit :math:`J + \rho \sum \text{viol}` that
+  their margin are added and the QP solved again at the same point (at most 6 times;
+  around the new rows only, the last step held elsewhere, when they are few and in few
+  places).  *Line search*: backtracking on the l1 merit :math:`J + \rho \sum \text{viol}` that
   also refuses any step raising the worst violation of *every* row (margins zero)
   above the current one: from a limit-keeping point the iterates keep the limits.
-  When it refuses the full step, a *second-order correction* (the QP again, its rows'
-  bounds shifted by their linearisation error at the full step) is tried once; it is
+  When it refuses the full step (and that step broke no limit by more than 0.1 of a
+  half range beyond the current worst), a *second-order correction* (the QP again, its
+  rows' bounds shifted by their linearisation error at the full step) is tried once; it is
   taken when it keeps the limits and lowers the merit or the cost (a correction that
   lands on long-held curved bounds lowers the cost but uses a little more of some
   margins, which the merit's large penalty would refuse).
