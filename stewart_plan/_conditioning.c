@@ -8,40 +8,41 @@
 #include <math.h>
 #include <stdint.h>
 
+/* |S^2|_F^2 of a symmetric S: S^2 is symmetric too, so its lower half counts twice */
 static double frob2_of_square(const double S[36]) {
-  double P[36], t = 0.0;
+  double t = 0.0;
   for (int i = 0; i < 6; ++i)
-    for (int j = 0; j < 6; ++j) {
+    for (int j = 0; j <= i; ++j) {
       double s = 0.0;
       for (int k = 0; k < 6; ++k) s += S[6 * i + k] * S[6 * k + j];
-      P[6 * i + j] = s;
+      t += (i == j ? 1.0 : 2.0) * s * s;
     }
-  for (int i = 0; i < 36; ++i) t += P[i] * P[i];
   return t;
 }
 
 /* J: n blocks of 36 doubles, row-major (J[6 i + j] = d length_i / d pose_j) */
 void soft_conditioning(int64_t n, const double *J, double r, double *out) {
+  double ir = 1.0 / r;
   for (int64_t k = 0; k < n; ++k) {
     const double *Jk = J + 36 * k;
-    double A[36], M[36], L[36], Mi[36];
+    double A[36], M[36], L[36], Mi[36], il[6];
     int finite = 1;
     for (int i = 0; i < 36; ++i) {
-      A[i] = Jk[i] / ((i % 6) >= 3 ? r : 1.0);
+      A[i] = Jk[i] * ((i % 6) >= 3 ? ir : 1.0);
       finite &= isfinite(A[i]);
     }
     if (!finite) { out[k] = NAN; continue; }
     double tr = 0.0;
-    for (int i = 0; i < 6; ++i)
-      for (int j = 0; j < 6; ++j) {
+    for (int i = 0; i < 6; ++i)         /* M = A'A, symmetric: its lower half, mirrored */
+      for (int j = 0; j <= i; ++j) {
         double s = 0.0;
         for (int q = 0; q < 6; ++q) s += A[6 * q + i] * A[6 * q + j];
-        M[6 * i + j] = s;
+        M[6 * i + j] = M[6 * j + i] = s;
       }
     for (int i = 0; i < 6; ++i) tr += M[7 * i];
     if (!(tr > 0.0)) { out[k] = 0.0; continue; }
-    double scale = tr / 6.0;
-    for (int i = 0; i < 36; ++i) M[i] /= scale;
+    double iscale = 6.0 / tr;
+    for (int i = 0; i < 36; ++i) M[i] *= iscale;
     /* Cholesky M = L L' */
     int ok = 1;
     for (int j = 0; j < 6 && ok; ++j) {
@@ -50,10 +51,11 @@ void soft_conditioning(int64_t n, const double *J, double r, double *out) {
       if (!(d > 1e-300)) { ok = 0; break; }
       double ljj = sqrt(d);
       L[7 * j] = ljj;
+      il[j] = 1.0 / ljj;
       for (int i = j + 1; i < 6; ++i) {
         double s = M[6 * i + j];
         for (int q = 0; q < j; ++q) s -= L[6 * i + q] * L[6 * j + q];
-        L[6 * i + j] = s / ljj;
+        L[6 * i + j] = s * il[j];
       }
     }
     if (!ok) { out[k] = 0.0; continue; }
@@ -63,16 +65,16 @@ void soft_conditioning(int64_t n, const double *J, double r, double *out) {
       for (int i = 0; i < 6; ++i) {
         double s = (i == c) ? 1.0 : 0.0;
         for (int q = 0; q < i; ++q) s -= L[6 * i + q] * y[q];
-        y[i] = s / L[7 * i];
+        y[i] = s * il[i];
       }
       for (int i = 5; i >= 0; --i) {
         double s = y[i];
         for (int q = i + 1; q < 6; ++q) s -= L[6 * q + i] * x[q];
-        x[i] = s / L[7 * i];
+        x[i] = s * il[i];
       }
       for (int i = 0; i < 6; ++i) Mi[6 * i + c] = x[i];
     }
     double tp = frob2_of_square(M), ti = frob2_of_square(Mi);
-    out[k] = pow(ti, -1.0 / 8.0) / pow(tp, 1.0 / 8.0);
+    out[k] = pow(ti * tp, -1.0 / 8.0);     /* ti^(-1/8) / tp^(1/8) in one pow */
   }
 }
