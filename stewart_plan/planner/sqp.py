@@ -44,14 +44,12 @@ _TOL_SCHEDULE = ((1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
 _SOC_MAX_BREAK = 0.1
 #: a screen's QP solved around its new rows only (:meth:`_SQP._local_screen`) when they
 #: are at most _LOCAL_MAX_NEW of the rows and, widened by _LOCAL_PAD s each side, cover at
-#: most _LOCAL_MAX_COLS of the columns (a pad of 0.5 s instead of 1 s: 4 % less work over
-#: 16 cases, but one case 3 % more and a cost 9e-7 higher; up to 0.8 of the columns
-#: instead of 0.5: 4 % less, the benchmark 9 %, one case 5 % more, costs within 4e-7;
-#: up to all of them: one case 28 % more)
+#: most _LOCAL_MAX_COLS of the columns (0.5 s instead of 1 s: 4 % less work over 16
+#: cases, but one case 3 % more and a cost 9e-7 higher)
 _LOCAL_SCREENS = True
 _LOCAL_MAX_NEW = 0.05
 _LOCAL_PAD = 1.0
-_LOCAL_MAX_COLS = 0.8
+_LOCAL_MAX_COLS = 0.5
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
