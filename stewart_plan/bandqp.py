@@ -36,6 +36,16 @@ STATUS = {0: SolverStatus.SUCCESS, 1: SolverStatus.ITERATION_LIMIT,
           2: SolverStatus.FACTORIZATION_FAILED, 3: SolverStatus.NON_FINITE}
 
 
+def band_matvec(Hb: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """H v (n,) for the symmetric H given by its lower band ``Hb`` (b + 1, n),
+    ``Hb[d, i] = H[i + d, i]`` (the layout of :func:`solve`)."""
+    Hv = Hb[0] * v
+    for d in range(1, Hb.shape[0]):
+        Hv[d:] += Hb[d, :-d] * v[:-d]
+        Hv[:-d] += Hb[d, :-d] * v[d:]
+    return Hv
+
+
 def solve(Hb: np.ndarray, q: np.ndarray, c0: np.ndarray, Ar: np.ndarray, lo: np.ndarray,
           hi: np.ndarray, x0: np.ndarray, tol: float = 1e-9, max_iter: int = 100,
           z0: tuple[np.ndarray, np.ndarray] | None = None, elastic: float = 0.0,

@@ -56,3 +56,15 @@ def test_unconstrained_is_the_linear_solve():
                                      np.array([-np.inf]), np.array([np.inf]), np.zeros(q.size))
     assert status == "Solve_Succeeded"
     np.testing.assert_allclose(x, np.linalg.solve(H, -q), atol=1e-8)
+
+
+def test_band_matvec_is_the_dense_product():
+    """band_matvec of a random symmetric band equals H @ v with H built densely."""
+    rng = np.random.default_rng(3)
+    n, b = 40, 5
+    Hb = rng.standard_normal((b + 1, n))
+    H = np.diag(Hb[0])
+    for d in range(1, b + 1):
+        H += np.diag(Hb[d, :n - d], -d) + np.diag(Hb[d, :n - d], d)
+    v = rng.standard_normal(n)
+    np.testing.assert_allclose(bandqp.band_matvec(Hb, v), H @ v, rtol=1e-12, atol=1e-12)

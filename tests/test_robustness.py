@@ -483,12 +483,14 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
     assert len(seen) >= 2
 
     def model(args, v):
+        # H from its band as a scipy sparse matrix (independent of bandqp.band_matvec)
+        import scipy.sparse as sps
         Hb, q = args[0], args[1]
-        Hv = Hb[0] * v
-        for d in range(1, Hb.shape[0]):
-            Hv[d:] += Hb[d, :-d] * v[:-d]
-            Hv[:-d] += Hb[d, :-d] * v[d:]
-        return 0.5 * v @ Hv + q @ v
+        n = v.size
+        lower = sps.diags([Hb[d, :n - d] for d in range(Hb.shape[0])],
+                          [-d for d in range(Hb.shape[0])], shape=(n, n))
+        H = lower + sps.triu(lower.T, k=1)
+        return 0.5 * v @ (H @ v) + q @ v
 
     def violation(args, v):
         c0, Ar, lo, hi = args[2:6]

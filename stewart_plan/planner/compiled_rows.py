@@ -49,8 +49,12 @@ class CompiledRows:
         side, leg = tr.jerk_side_leg(np.arange(rows.n_interval))
         value = [np.ascontiguousarray(mode, np.int64), np.ascontiguousarray(a, float),
                  1.0 / d, side, leg, np.ascontiguousarray(jc)]
-        self._arrays = band + value                   # the C reads their memory
+        bounds = [np.ascontiguousarray(tr.glo, float), np.ascontiguousarray(tr.ghi, float)]
+        self._arrays = band + value + bounds          # the C reads their memory
+        #: the fixed arguments of ``band_rows`` and of ``mpc_rows`` (``_rows.c``)
         self.band_args = tuple(v.ctypes.data for v in band) + cols
+        self.mpc_args = tuple(v.ctypes.data for v in band[:6] + bounds + band[6:]) + (
+            float(tr.jmax / tr.jsc),) + cols
         #: the arguments of ``row_values`` after g (``_rows.c``)
         self.value_args = (value[0].ctypes.data, value[1].ctypes.data, value[2].ctypes.data,
                            rows.n_interval, value[3].ctypes.data, value[4].ctypes.data,
@@ -97,12 +101,16 @@ class CompiledRows:
                                  vals.ctypes.data, Ar.ctypes.data)
         return None if err else (vals, c0, Ar)
 
-    def row_values(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`Transcription.all_row_values` of knot rows ``g`` (K, n_knot)."""
+    def row_values(self, g: np.ndarray, out: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`Transcription.all_row_values` of knot rows ``g`` (K, n_knot), written
+        flat into ``out`` (knot rows, then jerk rows: the order of ``row_ids``) when
+        given (the MPC's tick reuses one buffer)."""
         tr = self.tr
         g = np.ascontiguousarray(g, float)
         n_int = tr.rows.n_interval
         nkv = tr.K * tr.ngx
-        out = np.empty(nkv + max(tr.K - 1, 0) * n_int)
+        if out is None:
+            out = np.empty(nkv + max(tr.K - 1, 0) * n_int)
         self.lib.row_values(tr.K, tr.ngx, g.ctypes.data, *self.value_args, out.ctypes.data)
         return out[:nkv].reshape(tr.K, tr.ngx), out[nkv:].reshape(-1, n_int)

@@ -169,26 +169,11 @@ class RecedingHorizonMPC:
         #: "numpy": by the transcription's select / g_values / jacobian_triplets
         self.row_path = row_path
         self._lib = rows_lib() if row_path == "c" else None
+        # mpc_rows' fixed arguments: the transcription's compiled rows
+        self._compiled = pr.compiled_rows() if self._lib is not None else None
         #: the last step's rows: knots and columns (kk, cc) of the knot rows, intervals
         #: and columns (jk, ji) of the jerk rows
         self.selected = None
-        rows = pr.rows
-        colof = np.full(self.ncp, -1, np.int64)
-        colof[pr.free_cp] = 6 * np.arange(int(pr.free_cp.sum()))
-        self._c_tables = {
-            "w0": np.ascontiguousarray(pr.w0, float), "w1": np.ascontiguousarray(pr.w1, float),
-            "w2": np.ascontiguousarray(pr.w2, float),
-            "cps": np.ascontiguousarray(pr.cps, np.int64), "colof": colof,
-            "gsc": np.ascontiguousarray(pr.gsc, float), "glo": np.ascontiguousarray(pr.glo, float),
-            "ghi": np.ascontiguousarray(pr.ghi, float),
-            "jc": np.ascontiguousarray(pr._jerk_coefficients(np.array([0, 1])) / pr.jsc),
-            "jlim": float(pr.jmax / pr.jsc),
-            "Lc": rows["length"].start, "Vc": rows["speed"].start, "Ac": rows["accel"].start}
-        # the fixed arguments of mpc_rows, addresses taken once (the arrays are kept)
-        t = self._c_tables
-        self._c_rows_args = tuple(t[k].ctypes.data for k in ("w0", "w1", "w2", "cps", "colof",
-                                                            "gsc", "glo", "ghi", "jc")) + (
-            t["jlim"], t["Lc"], t["Vc"], t["Ac"])
         self._c_out = (self.nq, self._Rinv_c.ctypes.data, n_a, max_rows,
                        self._in["a"].ctypes.data, self._lba.ctypes.data, self._uba.ctypes.data)
         # rows that a free control point can move (the others are dropped by select)
@@ -208,7 +193,6 @@ class RecedingHorizonMPC:
         self._allv = np.empty(self._eligible.size)
         # the guard is only read at the knots whose rows can be selected
         pr.guard_knots = keep_k & knot_mov
-        self._allv_ptr = self._allv.ctypes.data
 
     def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
@@ -244,12 +228,9 @@ class RecedingHorizonMPC:
         ``x`` (at most ``max_rows``, the nearest), from every row's value."""
         pr = self._prob
         _, gfull, _ = pr.evaluate_at(x)
-        vlib = self._lib
-        if vlib is not None:
+        if self._compiled is not None:
             allv = self._allv
-            gfull = np.ascontiguousarray(gfull)
-            vlib.row_values(self.K, pr.rows.n_knot, gfull.ctypes.data, *pr.compiled_rows().value_args,
-                            self._allv_ptr)
+            self._compiled.row_values(gfull, out=allv)
         else:
             kv, jv = pr.all_row_values(gfull)
             allv = np.concatenate([kv.ravel(), jv.ravel()])
@@ -301,7 +282,7 @@ class RecedingHorizonMPC:
         J = np.ascontiguousarray(J)
         if lib.mpc_rows(nk, kk.ctypes.data, cc.ctypes.data, R.size - nk, jk.ctypes.data,
                         side.ctypes.data, leg.ctypes.data, pr.rows.n_knot, g.ctypes.data,
-                        J.ctypes.data, *self._c_rows_args, x.ctypes.data, self.n,
+                        J.ctypes.data, *self._compiled.mpc_args, x.ctypes.data, self.n,
                         *self._c_out):
             return self._rows_numpy(x)         # more columns than the C's buffers
         return int(R.size)

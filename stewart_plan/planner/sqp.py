@@ -46,7 +46,6 @@ _SOC_MAX_BREAK = 0.1
 #: are at most _LOCAL_MAX_NEW of the rows and, widened by _LOCAL_PAD s each side, cover at
 #: most _LOCAL_MAX_COLS of the columns (0.5 s instead of 1 s: 4 % less work over 16
 #: cases, but one case 3 % more and a cost 9e-7 higher)
-_LOCAL_SCREENS = True
 _LOCAL_MAX_NEW = 0.05
 _LOCAL_PAD = 1.0
 _LOCAL_MAX_COLS = 0.5
@@ -278,10 +277,7 @@ class _SQP:
                 return None
             v = dx_prev.copy()
             v[a:e] = 0.0
-            Hv = Hb[0] * v
-            for d in range(1, b + 1):
-                Hv[d:] += Hb[d, :-d] * v[:-d]
-                Hv[:-d] += Hb[d, :-d] * v[d:]
+            Hv = bandqp.band_matvec(Hb, v)
             Hs = Hb[:, a:e].copy()
             for d in range(1, b + 1):
                 Hs[d, max(ns - d, 0):] = 0.0
@@ -424,8 +420,7 @@ class _SQP:
                     sel_k, sel_j = grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j,
                                                   self.level)
                     self._band_grow(new_b)
-                    if _LOCAL_SCREENS:
-                        self.screen_dx = dx
+                    self.screen_dx = dx
                     continue
             screens = 0
             zmax = float(np.max(np.abs(zl - zu), initial=0.0))

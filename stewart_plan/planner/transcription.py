@@ -427,9 +427,8 @@ class Transcription:
         return self._triplet_pattern()[1]
 
     def _triplet_pattern(self):
-        """(jac_rows, jac_cols, keep) of the selection, built once (the compiled rows of
-        :meth:`band_rows` do without it: IPOPT, the MPC's numpy path and the numpy
-        path ask for it)."""
+        """(jac_rows, jac_cols, keep) of the selection, built once it is asked for (by
+        IPOPT and the numpy paths; the compiled :meth:`band_rows` does without it)."""
         if self._pattern is not None:
             return self._pattern
         kk, jk, free = self.kk, self.jk, self.free_cp
