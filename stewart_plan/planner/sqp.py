@@ -49,6 +49,13 @@ _SOC_MAX_BREAK = 0.1
 _LOCAL_MAX_NEW = 0.05
 _LOCAL_PAD = 1.0
 _LOCAL_MAX_COLS = 0.5
+#: rows that an accepted step leaves this far inside their range (normalised value:
+#: 0 the middle, 1 the margin's bound) leave the selection; missing_rows brings them back
+#: should a later step come within half their margin.  Rows only ever joining kept
+#: 14k rows where 5k were near a bound; dropping below 0.2 cut the QP work by 13 % on
+#: 12 median corpus cases and 20 % on the 10 hardest (0.1-0.3 alike; 0.6, or dropping
+#: only after two iterates below, less), the costs within 2e-5
+_DROP_BELOW = 0.2
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -437,6 +444,8 @@ class _SQP:
             # rows missing from the selection? (every row is in the cached evaluation)
             gfull = prob.evaluate_at(x)[1]
             self.best.offer(x, f"sqp iteration {it + 1}", gfull)
+            kv, jv = prob.all_row_values(gfull)
+            sel_k, sel_j = sel_k & ~(kv < _DROP_BELOW), sel_j & ~(jv < _DROP_BELOW)
             new_k, new_j = missing_rows(half, gfull, sel_k, sel_j)
             new_b = self._band_missing(x, _BAND_NEAR)
             self._band_grow(new_b)
