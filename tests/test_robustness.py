@@ -458,9 +458,13 @@ def test_run_case_rows_for_bad_input_and_a_crash(tmp_path, monkeypatch):
 def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
     """A screen that adds a few rows is solved around them only (the last step held
     elsewhere): on quick-corpus cases where that happens, the local step keeps every
-    linearised row the whole QP keeps, its model cost is within 1e-2 of the whole QP's
-    (both solved to the SQP's loose early tolerance, 1e-2), and it moves at most 5 % of
-    the step from the whole QP's step."""
+    linearised row the whole QP keeps and its model cost is within 1e-2 of the whole
+    QP's (both solved to the SQP's tolerance there, 1e-2).  And the locality itself:
+    with the last step exact (its QP, without the new rows, solved to 1e-8), the local
+    step solved to 1e-8 is within 1e-3 of the step from the whole QP's exact step
+    (measured 1e-5; 4e-3 with 0.01-0.3 s instead of _LOCAL_PAD's 1 s.  At 1e-2 a flat
+    model's answers scatter more: on log__level2.5_home the whole QP's lies 58 % of the
+    step from its exact one)."""
     import stewart_plan.planner.sqp as sqp
     from stewart_plan import bandqp
     seen = []
@@ -470,13 +474,26 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
         got = real(self, args, kw, ids)
         if got is not None:
             whole = bandqp.solve(*args, **dict(kw, info={}))
-            seen.append((args, got[0], whole[0]))
+            tight = dict(kw, tol=1e-8, info={})
+            exact = bandqp.solve(*args, **tight)[0]
+            old = np.isin(ids, self.z_prev[0])
+            reg = kw["reg"]
+            prev = bandqp.solve(args[0], args[1], args[2][old], args[3][old], args[4][old],
+                                args[5][old], args[6],
+                                **dict(tight, reg=None if reg is None else reg[old]))[0]
+            kept = self.screen_dx
+            self.screen_dx = prev
+            try:
+                local_exact = real(self, args, dict(tight, info={}), ids)[0]
+            finally:
+                self.screen_dx = kept
+            seen.append((args, got[0], whole[0], local_exact, exact))
         return got
 
     sqp._SQP._local_screen = spy
     try:
         for path in GEN.write_corpus(tmp_path, subset="quick"):
-            if path.stem in ("sea__hs3_tp5_h180", "limits__tight_sea_hs1"):
+            if path.stem in ("log__level2.5_home", "limits__tight_sea_hs1"):
                 assert run_case(path).check["breaks"] == []
     finally:
         sqp._SQP._local_screen = real
@@ -498,7 +515,7 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
                                                      v.size - 1)])
         return max(float(np.max(lo - av, initial=0.0)), float(np.max(av - hi, initial=0.0)))
 
-    for args, local, whole in seen:
+    for args, local, whole, local_exact, exact in seen:
         assert violation(args, local) <= violation(args, whole) + 1e-6
         assert model(args, local) <= model(args, whole) + 1e-2 * abs(model(args, whole))
-        assert np.abs(local - whole).max() <= 0.05 * np.abs(whole).max()
+        assert np.abs(local_exact - exact).max() <= 1e-3 * np.abs(exact).max()

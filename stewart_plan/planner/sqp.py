@@ -56,6 +56,11 @@ _LOCAL_MAX_COLS = 0.5
 #: 12 median corpus cases and 20 % on the 10 hardest (0.1-0.3 alike; 0.6, or dropping
 #: only after two iterates below, less), the costs within 2e-5
 _DROP_BELOW = 0.2
+#: the SQP's row generation takes every row of a new row's column within 0.1 s (the
+#: ones far inside leave again after the step): against those beyond 0.5 of their
+#: range, 7 % less QP work and 12 % less time on 12 median cases, 7 % less time on
+#: the 10 hardest (fewer screens), the costs within 1e-5
+_GROW_NEAR = 0.0
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -106,13 +111,15 @@ def keeps_limits(exact: Transcription, g: np.ndarray) -> bool:
 
 
 def grow_selection(prob: Transcription, g: np.ndarray, sel_k, sel_j, new_k, new_j,
-                   level: float):
+                   level: float, near: float = 0.5):
     """Add the rows found beyond half their margin and, within 0.1 s of them, the rows
-    that come close to a bound (the row-generation step of both solvers)."""
+    of the same column whose normalised value exceeds ``near`` x ``level`` (the
+    row-generation step of both solvers; the SQP, which drops rows again, takes them
+    all: ``near`` 0)."""
     grow = int(round(0.1 / prob.dt))
     kvals, jvals = prob.all_row_values(g)
-    sel_k = sel_k | new_k | (dilate(new_k, grow) & (kvals > level * 0.5))
-    sel_j = sel_j | new_j | (dilate(new_j, grow) & (jvals > level * 0.5))
+    sel_k = sel_k | new_k | (dilate(new_k, grow) & (kvals > level * near))
+    sel_j = sel_j | new_j | (dilate(new_j, grow) & (jvals > level * near))
     return sel_k, sel_j
 
 
@@ -425,7 +432,7 @@ class _SQP:
                 if new_k.any() or new_j.any() or new_b.any():
                     screens += 1
                     sel_k, sel_j = grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j,
-                                                  self.level)
+                                                  self.level, _GROW_NEAR)
                     self._band_grow(new_b)
                     self.screen_dx = dx
                     continue
@@ -456,7 +463,7 @@ class _SQP:
                          int(new_k.sum() + new_j.sum()), vn, f0)
             if new_k.any() or new_j.any():
                 sel_k, sel_j = grow_selection(prob, gfull, sel_k, sel_j, new_k, new_j,
-                                              self.level)
+                                              self.level, _GROW_NEAR)
                 continue
             f1 = self.cost.value(x)
             history.append(f1)

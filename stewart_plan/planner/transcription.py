@@ -79,8 +79,9 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
 * *Row generation*: only rows that can become active are in the NLP: those beyond
   ``active_threshold`` under exact inversion or at the initial guess; after each step
   every row that uses up more than half its margin (normalised violation > 1 with the
-  margins halved) joins, with the rows within 0.1 s of it that come within half the
-  threshold of a bound (:func:`~.sqp.grow_selection`).
+  margins halved) joins, with the rows of its column within 0.1 s of it (under IPOPT
+  those that come within half the threshold of a bound; :func:`~.sqp.grow_selection`).
+  The SQP drops the rows an accepted step leaves below 0.2 of their normalised range.
 * *SQP* (default): Gauss-Newton (the Hessian is the cost's, constant); each QP
   :math:`\min \tfrac12 \Delta^T H \Delta + \nabla J^T \Delta` s.t.
   :math:`\text{lo} - g \le G \Delta \le \text{hi} - g` on the selected rows is banded
