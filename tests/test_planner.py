@@ -421,6 +421,34 @@ def test_receding_horizon_window_shorter_than_buffers(kin, heave_case):
     assert_c2(rh)
 
 
+def test_receding_window_starts_with_the_last_windows_rows(kin, heave_case, monkeypatch):
+    """Each receding-horizon window's row generation starts with the rows the previous
+    window's SQP ended with over their overlap (those at their bounds would otherwise
+    be found again by screens)."""
+    from stewart_plan.planner import windows
+    seen = []
+    real = windows._run_solvers
+
+    def spy(prob, g0, x, sel_k, sel_j, level, stats):
+        got = real(prob, g0, x, sel_k.copy(), sel_j.copy(), level, stats)
+        seen.append((sel_k.copy(), sel_j.copy(), got[1].selection))
+        return got
+
+    monkeypatch.setattr(windows, "_run_solvers", spy)
+    c = heave_case
+    opts = PlannerOptions(dt=DT, horizon=4.0, step=2.0)
+    rh = planner.plan_motion(kin, c.base, c.ref, opts)
+    assert len(seen) >= 3
+    off = int(round(2.0 / DT))
+    for (_, _, last), (start_k, start_j, _) in zip(seen, seen[1:]):
+        lk, lj = last
+        assert lk[off:].any()
+        n = min(lk.shape[0] - off, start_k.shape[0])
+        assert np.all(start_k[:n][lk[off:off + n]])
+        assert np.all(start_j[:n - 1][lj[off:off + n - 1]])
+    assert_every_limit(kin, rh, c.base)
+
+
 # --------------------------------------------------------------------------- 4. washout
 
 def test_washout_follows_slow_drift(kin):

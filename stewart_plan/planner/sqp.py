@@ -402,8 +402,9 @@ class _SQP:
         return None
 
     def run(self, x: np.ndarray, sel_k, sel_j, max_sqp: int, step_tol: float):
-        """The SQP iterations from ``x``: (last iterate, status, iterations).  Each
-        ``continue`` re-linearises at the same or the new point with more rows."""
+        """The SQP iterations from ``x``: (last iterate, status, iterations, the rows
+        selected at the end (knot mask, interval mask)).  Each ``continue``
+        re-linearises at the same or the new point with more rows."""
         prob, half = self.prob, self.half
         status = SolverStatus.ITERATION_LIMIT
         it = screens = 0
@@ -480,7 +481,7 @@ class _SQP:
                     or (vn <= 0 and (abs(f1 - f0) <= flat or stalled)):
                 status = SolverStatus.SUCCESS
                 break
-        return x, status, it + 1
+        return x, status, it + 1, (sel_k, sel_j)
 
 
 def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np.ndarray,
@@ -497,12 +498,12 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     """
     t0 = time.perf_counter()
     sqp = _SQP(prob, half, best, level)
-    x, status, iterations = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
+    x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)
     stats = SolverStats(status=status, success=status is SolverStatus.SUCCESS,
                         iterations=iterations, qp_iterations=sqp.qp_iters,
                         solve_time_s=time.perf_counter() - t0, setup_time_s=0.0,
                         rows=int(prob.ng_sel), variables=int(prob.nx), rounds=iterations,
-                        solver="sqp+bandqp")
+                        solver="sqp+bandqp", selection=selection)
     return x, stats

@@ -58,6 +58,10 @@ class SolverStats(Mapping):
     windows_not_converged: int | None = None
     step_times_s: list | None = None
     solver: str | None = None
+    #: the rows the SQP ended with (knot mask (K, n_knot), interval mask (K-1,
+    #: n_interval)): where the next receding-horizon window starts its row generation
+    #: over the overlap; not part of the report
+    selection: tuple | None = field(default=None, repr=False)
 
     @property
     def text(self) -> str:

@@ -218,14 +218,17 @@ def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
 
 def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                 d_init: np.ndarray, guess: np.ndarray | None = None,
-                free_start: bool = False) -> tuple[np.ndarray | None, SolverStats]:
+                free_start: bool = False, selection: tuple | None = None
+                ) -> tuple[np.ndarray | None, SolverStats]:
     """Solve one window; ``d_init`` (3, 6) fixes its first three control points, or,
     with ``free_start``, is only their initial guess and the optimizer chooses the
     initial state (the start of the reference is out of reach).
 
     ``guess`` (ncp, 6): a start for the free control points (e.g. the overlap of the
     previous receding-horizon window; NaN rows are filled), default the initial guess of
-    :func:`_initial_guess`.
+    :func:`_initial_guess`.  ``selection`` (knot mask, interval mask) over the first
+    knots: rows the row generation starts with besides its own (the previous window's
+    final rows over the overlap, :attr:`SolverStats.selection`).
 
     Returns the control points (ncp, 6), or None when no limit-keeping answer was found,
     and statistics: ``success`` (converged), ``feasible`` (the returned points keep
@@ -259,7 +262,14 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     _, g_guess, _ = prob.evaluate(prob.control_points(x))
     sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_guess), g_guess, 1e9), level)
     s0k, s0j = violation_mask(prob, g0, level)      # and those exact inversion breaks
-    return _run_solvers(prob, g0, x, sel_k | s0k, sel_j | s0j, level, stats)
+    sel_k, sel_j = sel_k | s0k, sel_j | s0j
+    if selection is not None and level > 0:
+        # rows at their bounds in the last plan (value just under 1) would otherwise be
+        # found only by screens (10 % of the QP work on seven receding-horizon cases)
+        n = min(selection[0].shape[0], K)
+        sel_k[:n] |= selection[0][:n]
+        sel_j[:n - 1] |= selection[1][:n - 1]
+    return _run_solvers(prob, g0, x, sel_k, sel_j, level, stats)
 
 
 # --------------------------------------------------------------------------- the horizon
@@ -290,21 +300,26 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     if opts.progress:
         from tqdm import tqdm
         bar = tqdm(total=len(starts), desc="receding horizon", unit="window", leave=False)
-    d_last = None
+    d_last = sel_last = None
     try:
         for i, k0 in enumerate(starts):
             k1 = min(k0 + H, K)
             sl = slice(k0, k1)
             c0 = k0 // m
             ncp_w = n_control_points(k1 - k0, m)
-            guess = None
+            guess = carried = None
+            if sel_last is not None:   # and the rows it ended with there
+                off = k0 - starts[i - 1]
+                if sel_last[0].shape[0] > off:
+                    carried = (sel_last[0][off:], sel_last[1][off:])
             if d_last is not None:  # the previous window's plan over the overlap
                 c_prev = starts[i - 1] // m
                 n_over = min(ncp_w, d_last.shape[0] - (c0 - c_prev))
                 guess = np.full((ncp_w, 6), np.nan)     # NaN rows: plan_window fills them
                 guess[:n_over] = d_last[c0 - c_prev:c0 - c_prev + n_over]
             d_w, st = plan_window(kin, ref.window(sl), base_window(base, sl), opts,
-                                  d_all[c0:c0 + 3], guess, free_start=free_start and i == 0)
+                                  d_all[c0:c0 + 3], guess, free_start=free_start and i == 0,
+                                  selection=carried)
             agg.iterations += st.iterations
             agg.solve_time_s += st.solve_time_s
             agg.setup_time_s += st.setup_time_s
@@ -321,7 +336,7 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
                 agg.status, agg.message = st.status, where
             if free_start and i == 0:
                 d_all[:3] = d_w[:3]
-            d_last = d_w
+            d_last, sel_last = d_w, st.selection
             last = i == len(starts) - 1
             c_end = d_all.shape[0] if last else starts[i + 1] // m + 3
             d_all[c0 + 3:c_end] = d_w[3:c_end - c0]
