@@ -61,6 +61,13 @@ _DROP_BELOW = 0.2
 #: range, 7 % less QP work and 12 % less time on 12 median cases, 7 % less time on
 #: the 10 hardest (fewer screens), the costs within 1e-5
 _GROW_NEAR = 0.0
+#: the line search takes a step that breaks a limit by up to this fraction of its half
+#: range (never more than the current point does, if that is more); the SQP converges
+#: only at a point that keeps every limit.  From a limit-keeping point, full steps of
+#: hard cases broke a limit by 0.2-0.3 and half steps by 0.001-0.02, so every step was
+#: cut to a quarter; with 0.02: 2-4 % less QP work over 22 median and hard cases, none
+#: more (0.05 alike)
+_VIOLATION_SLACK = 0.02
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -354,7 +361,8 @@ class _SQP:
 
     def line_search(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
         """Backtracking on the l1 merit that never lets the worst violation of any row
-        grow: (step length, new point, its worst violation), or None when it fails."""
+        grow beyond the current one or _VIOLATION_SLACK: (step length, new point, its
+        worst violation), or None when it fails."""
         prob = self.prob
 
         def merit(xv, gv):
@@ -364,19 +372,20 @@ class _SQP:
 
         m0 = merit(x, g)
         v0 = worst_violation(self.exact, prob.evaluate_at(x)[1])
+        allowed = max(v0, _VIOLATION_SLACK)
         alpha = 1.0
         for _ in range(_MAX_HALVINGS):
             xn = x + alpha * dx
             mn = merit(xn, prob.g_values(xn))
             # Keep the iterates from breaking the limits further than they already do
-            # (every row, not only the selected ones): a full Gauss-Newton step from a
-            # limit-keeping point can land far outside, where the next linearisation
-            # has no feasible QP.
+            # (every row, not only the selected ones; beyond a slack a margin absorbs):
+            # a full Gauss-Newton step from a limit-keeping point can land far outside,
+            # where the next linearisation has no feasible QP.
             vn = worst_violation(self.exact, prob.evaluate_at(xn)[1])
-            if vn <= max(v0, 0.0) + 1e-9 and (mn <= m0 + 1e-12 * abs(m0) or alpha < 0.02):
+            if vn <= allowed + 1e-9 and (mn <= m0 + 1e-12 * abs(m0) or alpha < 0.02):
                 return alpha, xn, vn
             logger.debug("line search: alpha %.3g refused (%s)", alpha,
-                         "violation %.3g > %.3g" % (vn, max(v0, 0.0)) if vn > max(v0, 0.0) + 1e-9
+                         "violation %.3g > %.3g" % (vn, allowed) if vn > allowed + 1e-9
                          else "merit %.9g > %.9g" % (mn, m0))
             if alpha == 1.0 and vn - max(v0, 0.0) <= _SOC_MAX_BREAK:
                 # the full step refused for the rows' curvature: correct it once
@@ -468,17 +477,19 @@ class _SQP:
                 continue
             f1 = self.cost.value(x)
             history.append(f1)
-            # converged: a negligible step, or a small one that no longer lowers the cost
-            # (the Gauss-Newton SQP converges linearly; its last digits are not worth it),
-            # or, keeping every limit, a cost change below 1e-8 of the cost or 1e-7 mm^2
-            # per knot, or below _STALL_REL of it over the last _STALL iterations (flat
-            # valleys, of a dead band or of rows held at their bounds: the iterates crawl
-            # along them at no gain)
+            # converged: a negligible step, or, keeping every limit (a step may break
+            # one by _VIOLATION_SLACK), a small step that no longer lowers the cost (the
+            # Gauss-Newton SQP converges linearly; its last digits are not worth it), a
+            # cost change below 1e-8 of the cost or 1e-7 mm^2 per knot, or below
+            # _STALL_REL of it over the last _STALL iterations (flat valleys, of a dead
+            # band or of rows held at their bounds: the iterates crawl along them at no
+            # gain)
             flat = max(_FLAT_COST * prob.K, _FLAT_REL * abs(f1))
             stalled = len(history) > _STALL and \
                 history[-1 - _STALL] - f1 <= _STALL_REL * abs(f1)
-            if step < step_tol or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0)) \
-                    or (vn <= 0 and (abs(f1 - f0) <= flat or stalled)):
+            if step < step_tol or vn <= 0 and (
+                    abs(f1 - f0) <= flat or stalled
+                    or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0))):
                 status = SolverStatus.SUCCESS
                 break
         return x, status, it + 1, (sel_k, sel_j)

@@ -94,7 +94,8 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
   around the new rows only, the last step held elsewhere, when they are few and in few
   places).  *Line search*: backtracking on the l1 merit :math:`J + \rho \sum \text{viol}` that
   also refuses any step raising the worst violation of *every* row (margins zero)
-  above the current one: from a limit-keeping point the iterates keep the limits.
+  above the current one or 0.02 of a half range (within the margins' reach; the SQP
+  converges only at a point that keeps every limit).
   When it refuses the full step (and that step broke no limit by more than 0.1 of a
   half range beyond the current worst), a *second-order correction* (the QP again, its
   rows' bounds shifted by their linearisation error at the full step) is tried once; it is
