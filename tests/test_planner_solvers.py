@@ -39,3 +39,28 @@ def test_sqp_and_ipopt_agree(case):
     # their bounds the cost is flat to that level, so where the SQP stops depends on its
     # path: 51 um from IPOPT's plan with QPs to 1e-4 at first, 79 um with 1e-2 or 1e-3
     assert np.max(np.abs(a.upper - b.upper)) < 1e-4
+
+
+def test_line_search_bisects_back_towards_the_refused_step():
+    """After halving to an acceptable step, the line search bisects between it and the
+    refused one: on a row curving out of its bound (g = x^2 <= 1, cost (x - 3)^2, the
+    step 0 -> 3), halving alone stops at alpha 0.25 (x = 0.75); the longest step within
+    the 0.02 slack is alpha = sqrt(1.02) / 3 = 0.3367, and three bisections reach 0.3125."""
+    from types import SimpleNamespace
+    from stewart_plan.planner import sqp
+
+    def rows(x):
+        return np.asarray(x, float) ** 2
+
+    prob = SimpleNamespace(lbg=np.array([-np.inf]), ubg=np.array([1.0]), g_values=rows,
+                           evaluate_at=lambda x: (None, rows(x), None))
+    exact = SimpleNamespace(all_row_values=lambda g: (np.reshape(g, (1, 1)),
+                                                      np.zeros((0, 1))))
+    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0,
+                            cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
+    alpha, xn, vn = sqp._SQP.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
+    longest = math.sqrt(1.0 + sqp._VIOLATION_SLACK) / 3.0
+    assert 0.25 < alpha <= longest
+    assert alpha > longest - 0.25 / 2 ** sqp._LS_REFINE
+    assert vn <= sqp._VIOLATION_SLACK + 1e-12
+    assert xn[0] == pytest.approx(3.0 * alpha)

@@ -68,6 +68,14 @@ _GROW_NEAR = 0.0
 #: cut to a quarter; with 0.02: 2-4 % less QP work over 22 median and hard cases, none
 #: more (0.05 alike)
 _VIOLATION_SLACK = 0.02
+#: bisections between an accepted step alpha < 1 and the refused 2 alpha, for the longest
+#: step the line search takes (each costs an evaluation, cheap against a QP).  Halving
+#: alone left hard cases at quarter steps for ten iterations while the full steps broke
+#: a limit by 0.25-0.5 from curvature; with 3: 7 % less QP work over 13 hard corpus
+#: cases (36 % on one, 3 % more on one), 18 % less solve time over 11; the plans within
+#: 0.1 mm and 0.1 deg (one flat sea state 0.6 mm, 0.5 deg, its cost no higher); 1, 2, 4 or
+#: 6 alike or less
+_LS_REFINE = 3
 #: halvings of the step in the line search
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
@@ -361,8 +369,9 @@ class _SQP:
 
     def line_search(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
         """Backtracking on the l1 merit that never lets the worst violation of any row
-        grow beyond the current one or _VIOLATION_SLACK: (step length, new point, its
-        worst violation), or None when it fails."""
+        grow beyond the current one or _VIOLATION_SLACK, then bisecting back towards the
+        last refused step (_LS_REFINE times): (step length, new point, its worst
+        violation), or None when it fails."""
         prob = self.prob
 
         def merit(xv, gv):
@@ -383,6 +392,19 @@ class _SQP:
             # where the next linearisation has no feasible QP.
             vn = worst_violation(self.exact, prob.evaluate_at(xn)[1])
             if vn <= allowed + 1e-9 and (mn <= m0 + 1e-12 * abs(m0) or alpha < 0.02):
+                if alpha < 1.0:
+                    # the step was refused at 2 alpha: bisect for a longer one
+                    lo_a, hi_a = alpha, 2.0 * alpha
+                    for _ in range(_LS_REFINE):
+                        a = 0.5 * (lo_a + hi_a)
+                        xa = x + a * dx
+                        ma = merit(xa, prob.g_values(xa))
+                        va = worst_violation(self.exact, prob.evaluate_at(xa)[1])
+                        if va <= allowed + 1e-9 and ma <= m0 + 1e-12 * abs(m0):
+                            lo_a, xn, vn = a, xa, va
+                        else:
+                            hi_a = a
+                    alpha = lo_a
                 return alpha, xn, vn
             logger.debug("line search: alpha %.3g refused (%s)", alpha,
                          "violation %.3g > %.3g" % (vn, allowed) if vn > allowed + 1e-9

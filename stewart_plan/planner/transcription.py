@@ -95,7 +95,8 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
   places).  *Line search*: backtracking on the l1 merit :math:`J + \rho \sum \text{viol}` that
   also refuses any step raising the worst violation of *every* row (margins zero)
   above the current one or 0.02 of a half range (within the margins' reach; the SQP
-  converges only at a point that keeps every limit).
+  converges only at a point that keeps every limit); after halving to an acceptable
+  step it bisects back towards the refused one (three times) for a longer step.
   When it refuses the full step (and that step broke no limit by more than 0.1 of a
   half range beyond the current worst), a *second-order correction* (the QP again, its
   rows' bounds shifted by their linearisation error at the full step) is tried once; it is
