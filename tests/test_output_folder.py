@@ -204,3 +204,38 @@ def test_concurrent_runs_never_mix(tmp_path):
     assert listed in (["plan.csv", "report.json", "setpoints.csv"],
                       ["plan.csv", "report.json", "setpoints.h", "setpoints.json"])
     assert sorted(p.name for p in out.iterdir()) == sorted(listed + ["manifest.json"])
+
+
+@pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated"),
+                                           (signal.SIGINT, 130, "interrupted")])
+def test_signal_inside_an_import_while_the_parser_is_built(monkeypatch, capsys, sig, code,
+                                                           word):
+    """A signal landing inside a C extension's import while the subcommands are imported
+    comes out of the import as another exception ("ImportError: initialization failed",
+    seen in CI at 0.7 s after SIGTERM): still the interrupt's exit code and one line, no
+    traceback, both from main() and from the console script's entry()."""
+    from stewart_plan import cli
+
+    def landing(*_a, **_k):
+        cli._RECEIVED["signal"] = sig
+        raise ImportError("initialization failed")
+
+    monkeypatch.setattr(cli, "build_parser", landing)
+    monkeypatch.setitem(cli._RECEIVED, "signal", None)
+    assert cli.main(["run", "--quiet"]) == code
+    err = capsys.readouterr().err
+    assert err == f"stewart-plan ?: {word}\n"
+
+    # the console script: main() itself fails before it can report (the same exception
+    # escaping it, e.g. from the handlers' set-up)
+    monkeypatch.setitem(cli._RECEIVED, "signal", None)
+    monkeypatch.setattr(cli, "main", lambda: landing())
+    def leave(c):                 # os._exit, without leaving the test process
+        raise SystemExit(c)
+
+    monkeypatch.setattr(cli.os, "_exit", leave)
+    monkeypatch.setattr(cli.signal, "signal", lambda *a: None)
+    with pytest.raises(SystemExit) as left:
+        cli.entry()
+    assert left.value.code == code
+    assert capsys.readouterr().err == f"stewart-plan: {word}\n"

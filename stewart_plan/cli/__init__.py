@@ -106,9 +106,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = build_parser()
     command = "?"
     try:
+        # inside the try: building the parser imports every subcommand (numpy, casadi, ...),
+        # where a signal can land
+        parser = build_parser()
         args = parser.parse_args(argv)
         command = args.command
         if not getattr(args, "func", None):
@@ -145,16 +147,21 @@ def _main(argv: list[str] | None) -> int:
         print(f"stewart-plan {command}: error: out of memory", file=sys.stderr)
         return 1
     except Exception as exc:  # a bug: still one line and exit 1, never a traceback
-        sig = _RECEIVED["signal"]
-        if sig is not None:      # ... unless a signal caused it (see _RECEIVED)
-            term = sig == signal.SIGTERM
-            print(f"stewart-plan {command}: {'terminated' if term else 'interrupted'}",
-                  file=sys.stderr)
-            return 143 if term else 130
-        text = " ".join(str(exc).split())[:300]
-        print(f"stewart-plan {command}: internal error ({type(exc).__name__}: {text}); "
-              "please report it with the input files", file=sys.stderr)
-        return 1
+        return _unexpected(f"stewart-plan {command}", exc)
+
+
+def _unexpected(who: str, exc: Exception) -> int:
+    """Report an exception no handler expected: the interrupt it stands for when a signal
+    caused it (see _RECEIVED; 130/143), else an internal error (1), in one line."""
+    sig = _RECEIVED["signal"]
+    if sig is not None:
+        term = sig == signal.SIGTERM
+        print(f"{who}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
+        return 143 if term else 130
+    text = " ".join(str(exc).split())[:300]
+    print(f"{who}: internal error ({type(exc).__name__}: {text}); "
+          "please report it with the input files", file=sys.stderr)
+    return 1
 
 
 def entry() -> None:
@@ -170,6 +177,8 @@ def entry() -> None:
     except Terminated:
         print("stewart-plan: terminated", file=sys.stderr)
         code = 143
+    except Exception as exc:    # e.g. a signal inside a C extension's import (ImportError)
+        code = _unexpected("stewart-plan", exc)
     # The work is done and its outputs committed: a signal arriving now, while the
     # interpreter shuts down, must not print a traceback from some finalizer.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
