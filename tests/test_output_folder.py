@@ -239,3 +239,19 @@ def test_signal_inside_an_import_while_the_parser_is_built(monkeypatch, capsys, 
         cli.entry()
     assert left.value.code == code
     assert capsys.readouterr().err == f"stewart-plan: {word}\n"
+
+
+@pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated"),
+                                           (signal.SIGINT, 130, "interrupted")])
+def test_signal_before_the_command_line_is_imported(sig, code, word):
+    """The console script's first handlers (stewart_plan._console, before argparse, numpy
+    and casadi are imported): the signal's exit code and one line, no traceback."""
+    script = ("import os, signal, stewart_plan._console as c\n"
+              "signal.signal(signal.SIGINT, c._early)\n"
+              "signal.signal(signal.SIGTERM, c._early)\n"
+              f"os.kill(os.getpid(), {int(sig)})\n"
+              "import time; time.sleep(5)\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == code
+    assert proc.stderr == f"stewart-plan: {word}\n"
