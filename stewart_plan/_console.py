@@ -11,13 +11,18 @@ import signal
 import sys
 
 
+def interrupt_exit(signum: int) -> tuple[str, int]:
+    """How the command line reports SIGINT/SIGTERM: (word, exit code 130/143)."""
+    return ("terminated" if signum == signal.SIGTERM else "interrupted"), 128 + int(signum)
+
+
 def _early(signum, frame):
-    word = "terminated" if signum == signal.SIGTERM else "interrupted"
+    word, code = interrupt_exit(signum)
     try:
         sys.stderr.write(f"stewart-plan: {word}\n")
         sys.stderr.flush()
     finally:
-        os._exit(128 + signum)
+        os._exit(code)
 
 
 def entry() -> None:

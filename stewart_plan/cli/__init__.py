@@ -13,6 +13,7 @@ import os
 import sys
 import signal
 
+from .._console import interrupt_exit
 from ..errors import OutputError, SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
@@ -155,9 +156,9 @@ def _unexpected(who: str, exc: Exception) -> int:
     caused it (see _RECEIVED; 130/143), else an internal error (1), in one line."""
     sig = _RECEIVED["signal"]
     if sig is not None:
-        term = sig == signal.SIGTERM
-        print(f"{who}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
-        return 143 if term else 130
+        word, code = interrupt_exit(sig)
+        print(f"{who}: {word}", file=sys.stderr)
+        return code
     text = " ".join(str(exc).split())[:300]
     print(f"{who}: internal error ({type(exc).__name__}: {text}); "
           "please report it with the input files", file=sys.stderr)

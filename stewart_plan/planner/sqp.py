@@ -382,6 +382,9 @@ class _SQP:
         m0 = merit(x, g)
         v0 = worst_violation(self.exact, prob.evaluate_at(x)[1])
         allowed = max(v0, _VIOLATION_SLACK)
+
+        def keeps(v, mv):         # within the violation allowed, the merit not raised
+            return v <= allowed + 1e-9 and mv <= m0 + 1e-12 * abs(m0)
         alpha = 1.0
         for _ in range(_MAX_HALVINGS):
             xn = x + alpha * dx
@@ -391,16 +394,15 @@ class _SQP:
             # a full Gauss-Newton step from a limit-keeping point can land far outside,
             # where the next linearisation has no feasible QP.
             vn = worst_violation(self.exact, prob.evaluate_at(xn)[1])
-            if vn <= allowed + 1e-9 and (mn <= m0 + 1e-12 * abs(m0) or alpha < 0.02):
+            if keeps(vn, mn) or (vn <= allowed + 1e-9 and alpha < 0.02):
                 if alpha < 1.0:
                     # the step was refused at 2 alpha: bisect for a longer one
                     lo_a, hi_a = alpha, 2.0 * alpha
                     for _ in range(_LS_REFINE):
                         a = 0.5 * (lo_a + hi_a)
                         xa = x + a * dx
-                        ma = merit(xa, prob.g_values(xa))
                         va = worst_violation(self.exact, prob.evaluate_at(xa)[1])
-                        if va <= allowed + 1e-9 and ma <= m0 + 1e-12 * abs(m0):
+                        if keeps(va, merit(xa, prob.g_values(xa))):
                             lo_a, xn, vn = a, xa, va
                         else:
                             hi_a = a
