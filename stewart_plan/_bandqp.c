@@ -548,23 +548,28 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
                              &ap, &ad);
       }
       if (pass == 0) {
-        double a = fmin(ap, ad), mua = 0;
+        double a = ap, bd = ad, mua = 0;
         for (int64_t r = 0; r < m; ++r)   /* absent sides add 0 */
-          mua += (sl[r] + a * dsl[r]) * (zl[r] + a * dzl[r])
-                 + (tl[r] + a * dtl[r]) * (yl[r] + a * dyl[r])
-                 + (su[r] + a * dsu[r]) * (zu[r] + a * dzu[r])
-                 + (tu[r] + a * dtu[r]) * (yu[r] + a * dyu[r]);
+          mua += (sl[r] + a * dsl[r]) * (zl[r] + bd * dzl[r])
+                 + (tl[r] + a * dtl[r]) * (yl[r] + bd * dyl[r])
+                 + (su[r] + a * dsu[r]) * (zu[r] + bd * dzu[r])
+                 + (tu[r] + a * dtu[r]) * (yu[r] + bd * dyu[r]);
         mua /= ncomp;
         double sg = mua / mu;
         sigma_mu = fmax(sg * sg * sg * mu, 0.1 * tol);
         continue;
       }
-      double a = fmin(1.0, 0.995 * fmin(ap, ad));
+      /* separate primal and dual step lengths: one step for both (the smaller) was
+         cut by whichever side blocked, often to a tenth of the other, and mu fell by
+         only 2x per iteration; apart, 11 % fewer QP iterations over the corpus (geometric
+         mean; none failed).  Gondzio's centrality correctors cut another 22 %, but each
+         costs a pass over the rows, which is most of an iteration here: no faster. */
+      double a = fmin(1.0, 0.995 * ap), bd = fmin(1.0, 0.995 * ad);
       if (debug) fprintf(stderr, "  ap %.3e ad %.3e sigma_mu %.3e\n", ap, ad, sigma_mu);
       for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
       for (int64_t r = 0; r < m; ++r) {   /* absent sides have zero steps */
-        sl[r] += a * dsl[r]; zl[r] += a * dzl[r]; tl[r] += a * dtl[r]; yl[r] += a * dyl[r];
-        su[r] += a * dsu[r]; zu[r] += a * dzu[r]; tu[r] += a * dtu[r]; yu[r] += a * dyu[r];
+        sl[r] += a * dsl[r]; zl[r] += bd * dzl[r]; tl[r] += a * dtl[r]; yl[r] += bd * dyl[r];
+        su[r] += a * dsu[r]; zu[r] += bd * dzu[r]; tu[r] += a * dtu[r]; yu[r] += bd * dyu[r];
       }
     }
   }

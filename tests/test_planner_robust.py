@@ -179,3 +179,29 @@ def test_no_limit_keeping_iterate_falls_back_to_riding_the_base(kin, monkeypatch
     st = kin.legs(plan.upper, base.pose)
     np.testing.assert_allclose(st.stroke, 0.5 * kin.platform.stroke, atol=1e-9)
     keeps_every_limit(kin, plan, base)
+
+
+def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
+    """The guess's control points after a fixed start (or the previous receding window's
+    plan) meet the fill over the join by a quintic: the third differences of the control
+    points (the spline's jerk x h^3) stay small, where an offset that only kept the
+    positions continuous left a spike as large as the slope's mismatch."""
+    from stewart_plan.planner.windows import _join
+    ncp, n, F = 60, 3, 16.0
+    j = np.arange(ncp, dtype=float)[:, None]
+    given = np.hstack([1.0 * j + 0.05 * j**2, -0.3 * j, np.zeros((ncp, 4))])
+    fill = np.full((ncp, 6), 2.0)
+    out = _join(given, fill, n, F)
+    np.testing.assert_array_equal(out[:n], given[:n])
+    np.testing.assert_allclose(out[n + int(F):], fill[n + int(F):])
+    jerk = np.abs(np.diff(out, 3, axis=0)).max()
+    # the old join: a position offset faded by a smoothstep
+    s = np.clip(1.0 - np.arange(ncp - n) / F, 0.0, 1.0)
+    old = fill.copy()
+    old[:n] = given[:n]
+    old[n:] += (given[n - 1] - fill[n - 1]) * (s * s * (3 - 2 * s))[:, None]
+    old_jerk = np.abs(np.diff(old, 3, axis=0)).max()
+    assert old_jerk > 0.9                 # the slope's mismatch (1 per interval) as a spike
+    # the quintic's own third derivative: at most 60 |e0| / F^3 + 36 |e1| / F^2 + 9 |e2| / F
+    # (mismatch of value 2.6, slope 1, curvature 0.1 here): 0.16
+    assert jerk < 0.2 * old_jerk, (jerk, old_jerk)

@@ -35,6 +35,8 @@ __all__ = ["Plan", "plan_motion", "plan_window"]
 #: exact inversion breaking no row by more than this (normalised, 1 = at the bound)
 #: starts the SQP from itself; beyond it the start is riding the base (see plan_window)
 _MILD = 1.5
+#: s over which an initial guess leaves a fixed start or the previous window's plan
+_JOIN_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -124,7 +126,31 @@ def _ride_guess(kin, ref: Reference, base, core: np.ndarray, free_cp: np.ndarray
     d = _quasi_interpolant(dev, m, d_fixed.shape[0])
     # the start exactly: the blended deviation's state at the first knot
     d[:3] = initial_control_points(lam[0] * (ride[0] - ref.state(0)), m * dt)
+    if not free_cp[:3].any():       # a fixed start: leave it smoothly, not by a jump
+        d = _join(d_fixed, d, 3, _JOIN_S / (m * dt))
     return np.where(free_cp[:, None], d, d_fixed)
+
+
+def _join(given: np.ndarray, fill: np.ndarray, n: int, fade: float) -> np.ndarray:
+    """Control points (ncp, 6): ``given[:n]``, then ``fill`` reached over ``fade``
+    control intervals by a quintic (value, slope and curvature of the mismatch at the
+    seam taken to zero, each continuous): a plain offset kept the positions continuous
+    but not the slope, and the acceleration's jump at the seam broke the jerk limits
+    by up to 13x, which the SQP's first iterations spent their steps undoing."""
+    out = np.array(fill, float)
+    out[:n] = given[:n]
+    if n < 3 or n >= out.shape[0]:
+        return out
+    e = given[n - 3:n] - fill[n - 3:n]
+    e0, e1, e2 = e[2], 0.5 * (3 * e[2] - 4 * e[1] + e[0]), e[2] - 2 * e[1] + e[0]
+    F = max(float(fade), 3.0)
+    u = np.arange(1, out.shape[0] - n + 1, dtype=float)
+    tau = np.minimum(u / F, 1.0)[:, None]
+    h0 = 1 - tau**3 * (10 - 15 * tau + 6 * tau**2)
+    h1 = tau - tau**3 * (6 - 8 * tau + 3 * tau**2)
+    h2 = 0.5 * tau**2 * (1 - tau)**3
+    out[n:] += e0 * h0 + e1 * F * h1 + e2 * F**2 * h2
+    return out
 
 
 def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, free_cp,
@@ -150,10 +176,7 @@ def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, fr
         # continue from the given points (the previous window's overlap): shift the fill
         # to meet the last of them and let the shift fade out over 0.5 s
         n = int(np.flatnonzero(given)[-1]) + 1
-        fade = max(int(round(0.5 / (m * dt))), 1)
-        s_ = np.clip(1.0 - np.arange(ncp - n) / fade, 0.0, 1.0)
-        fill = fill.copy()
-        fill[n:] += (guess[n - 1] - fill[n - 1]) * (s_ * s_ * (3 - 2 * s_))[:, None]
+        fill = _join(np.where(given[:, None], guess, fill), fill, n, _JOIN_S / (m * dt))
     return np.where(given[:, None], guess, fill)
 
 
