@@ -19,6 +19,10 @@
 #include <string.h>
 
 #define BIG 1e19
+/* a warm start's complementarity (see bandqp_solve), and the largest slack a row at
+   its bound with a tiny multiplier starts with */
+#define WARM_MU 0.1
+#define WARM_SLACK_CAP 1e-2
 
 /* two doubles in one vector register (GCC/Clang vector extensions: SSE2 on x86-64, NEON
    on arm64); aligned(8) lets it load from any double */
@@ -429,6 +433,32 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - l[r], push) : 1.0;
     su[r] = hu[r] ? fmax(u[r] - Ax[r] + tu[r], push) : 1.0;
     ncomp += (hl[r] + hu[r]) * (elastic ? 2 : 1);
+  }
+  if (warm) {
+    /* A warm start centred: every side's complementarity s z (and t y) at least
+       WARM_MU, the multipliers of the similar QP kept where they are larger.  Pushed
+       1e-4 in with those multipliers, the products spanned 1e-8 (rows far inside) to
+       10 (rows at their bounds, z ~ 1e5): the first 5-8 steps were 1e-4 to 1e-1 long,
+       and a warm QP took 14 iterations where 8 do now.  WARM_MU 0.1 (1e-3 to 1: 0.91
+       of the QP work at 0.1, 0.93-0.95 else, on 20 median and hard corpus cases,
+       with the SQP's warm starts from steps below 0.1). */
+    const double wmu = WARM_MU, wcap = WARM_SLACK_CAP;
+    for (int64_t r = 0; r < m; ++r) {
+      for (int side = 0; side < 2; ++side) {
+        if (!(side ? hu[r] : hl[r])) continue;
+        double *S = side ? su + r : sl + r, *Z = side ? zu + r : zl + r;
+        double *T = side ? tu + r : tl + r, *Y = side ? yu + r : yl + r;
+        double viol = side ? fmax(Ax[r] - u[r], 0) : fmax(l[r] - Ax[r], 0);
+        double slack = side ? u[r] - Ax[r] : Ax[r] - l[r];
+        double zc = fmax(side ? zu_out[r] : zl_out[r], 1e-8);
+        if (elastic) zc = fmin(zc, 0.5 * rho);
+        double t = elastic ? viol : 0;
+        double sv = fmax(slack + t, fmin(wmu / zc, wcap));
+        *Z = fmax(zc, wmu / sv);
+        if (elastic) { *Z = fmin(*Z, 0.5 * rho); *Y = rho - *Z; *T = t + wmu / *Y; sv += wmu / *Y; }
+        *S = sv;
+      }
+    }
   }
   if (ncomp == 0) ncomp = 1;
   for (it = 0; it < max_iter; ++it) {

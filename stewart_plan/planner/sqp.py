@@ -29,9 +29,10 @@ ELASTIC_MIN = 1e5
 #: QP solves at one point to add rows the full step would break (step screening)
 _MAX_SCREENS = 6
 #: steps below which the next QP starts from the last one's multipliers (when its rows
-#: are the same): the warm start pays from here on (measured: fewer interior-point
-#: iterations on the benchmark and the corpus than from 1e-5 or from any step)
-_WARM_STEP = 1e-2
+#: are the same): the warm start pays from here on.  With the banded QP's centred warm
+#: start, 0.1 (1e-2 before it: 8 % less QP work over 20 median and hard corpus cases
+#: than at 1e-2; from any step, or at screens too, more; also warm with new rows, alike)
+_WARM_STEP = 1e-1
 #: inexact SQP: the QPs' tolerance after a step of a given size (the first QP's: _TOL0);
 #: (step above, tolerance), the first that applies
 _TOL0 = 1e-2
