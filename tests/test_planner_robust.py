@@ -205,3 +205,30 @@ def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
     # the quintic's own third derivative: at most 60 |e0| / F^3 + 36 |e1| / F^2 + 9 |e2| / F
     # (mismatch of value 2.6, slope 1, curvature 0.1 here): 0.16
     assert jerk < 0.2 * old_jerk, (jerk, old_jerk)
+
+
+def test_the_planner_runs_blas_on_one_thread(kin, monkeypatch):
+    """An idle multi-threaded BLAS spins on another core: two planners at once each
+    took 1.6x as long.  plan_motion limits BLAS to one thread while it plans, and
+    gives the caller's setting back."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+    from stewart_plan.planner import windows
+
+    def blas_threads():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    if not blas_threads():
+        pytest.skip("numpy reports no BLAS library")
+    seen = []
+    real = windows.plan_window
+
+    def spy(*a, **k):
+        seen.append(blas_threads())
+        return real(*a, **k)
+    monkeypatch.setattr(windows, "plan_window", spy)
+    t, base, ref = out_of_reach_start(kin)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        planner.plan_motion(kin, base, ref)
+        after = blas_threads()
+    assert seen and all(n == [1] * len(n) for n in seen), seen
+    assert after == before

@@ -441,7 +441,17 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     ``plan.solver.success`` is then False and its status says what happened.  Raises
     :class:`StewartInputError` only for bad input (shapes, NaN, a strict start that
     breaks a limit).
+
+    BLAS runs on one thread meanwhile: the planner's BLAS calls are small, and an idle
+    OpenBLAS thread spins on another core (two planners run at once took 1.6x as long
+    each, 1.03-1.18x on one thread; the MPC and the operability records do the same).
     """
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _plan_motion(kin, base, reference, options, initial, source)
+
+
+def _plan_motion(kin, base, reference: Reference, options, initial, source) -> Plan:
     opts = options or PlannerOptions()
     K = reference.t.size
     dt = knot_period(reference.t)
