@@ -33,12 +33,13 @@ def test_sqp_and_ipopt_agree(case):
     rb = np.sqrt(np.mean(b.residual ** 2, axis=0))
     # the same optimum: residual RMS within 0.1 % (IPOPT stops at its tolerance)
     assert np.all(np.abs(ra - rb) <= 1e-3 * np.maximum(ra, rb) + 1e-9)
-    # and the same plan to 0.1 mm / 0.1 mrad: each solver stops at its own tolerance (the
-    # SQP once a limit-keeping iterate's cost has fallen by < 1e-4 of itself over 5
-    # iterations; here it ends 1.1e-4 above IPOPT's cost), and along the rows held at
-    # their bounds the cost is flat to that level, so where the SQP stops depends on its
-    # path: 51 um from IPOPT's plan with QPs to 1e-4 at first, 79 um with 1e-2 or 1e-3
-    assert np.max(np.abs(a.upper - b.upper)) < 1e-4
+    # and the same plan to 0.15 mm / 0.15 mrad: each solver stops at its own tolerance
+    # (the SQP once a limit-keeping iterate's cost changes by < 1e-6 of itself in one
+    # iteration, or by < 1e-4 over 5), and along the rows held at their bounds the cost
+    # is flat to that level, so where the SQP stops depends on its path: 51 um from
+    # IPOPT's plan with QPs to 1e-4 at first, 79 um with 1e-2 or 1e-3, 122 um since the
+    # SQP stops at a change of 1e-6 (1e-8 before; 12 % less QP work over the corpus)
+    assert np.max(np.abs(a.upper - b.upper)) < 1.5e-4
 
 
 def test_line_search_bisects_back_towards_the_refused_step():

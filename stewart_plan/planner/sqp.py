@@ -81,8 +81,10 @@ _LS_REFINE = 3
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
 _FLAT_COST = 1e-7
-#: relative cost change below which a limit-keeping SQP has converged
-_FLAT_REL = 1e-8
+#: relative cost change below which a limit-keeping SQP has converged (1e-8 before:
+#: 1e-6 cut 12 % of the QP work over the corpus, the plans within 0.08 mm and 0.08 deg;
+#: 1e-5 cut 16 %, but plans in flat valleys moved by 2.2 mm and 2.3 deg)
+_FLAT_REL = 1e-6
 #: a limit-keeping SQP whose cost fell by less than _STALL_REL of itself over the last
 #: _STALL iterations has converged (1e-4: on the operability vessel at Hs 3 m, whose
 #: dead band leaves flat valleys, the records took 1,889 and 1,145 interior-point
