@@ -413,7 +413,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     hl[r] = l[r] > -BIG;
     hu[r] = u[r] < BIG;
     /* warm start (multipliers of a similar QP, e.g. the previous SQP step): a much
-       smaller push into the interior */
+       smaller push into the interior here, then every side centred (below) */
     double push = warm ? 1e-4 : 1e-1;
     zl[r] = hl[r] ? (warm ? fmax(zl_out[r], push) : z_cold) : 0.0;
     zu[r] = hu[r] ? (warm ? fmax(zu_out[r], push) : z_cold) : 0.0;

@@ -173,8 +173,8 @@ def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, fr
     if guess is None:
         return fill
     if given.any():
-        # continue from the given points (the previous window's overlap): shift the fill
-        # to meet the last of them and let the shift fade out over 0.5 s
+        # continue from the given points (the previous window's overlap): the fill
+        # joins the last of them over _JOIN_S
         n = int(np.flatnonzero(given)[-1]) + 1
         fill = _join(np.where(given[:, None], guess, fill), fill, n, _JOIN_S / (m * dt))
     return np.where(given[:, None], guess, fill)
