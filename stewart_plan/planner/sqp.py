@@ -46,10 +46,13 @@ _SOC_MAX_BREAK = 0.1
 #: a screen's QP solved around its new rows only (:meth:`_SQP._local_screen`) when they
 #: are at most _LOCAL_MAX_NEW of the rows and, widened by _LOCAL_PAD s each side, cover at
 #: most _LOCAL_MAX_COLS of the columns (0.5 s instead of 1 s: 4 % less work over 16
-#: cases, but one case 3 % more and a cost 9e-7 higher)
-_LOCAL_MAX_NEW = 0.05
+#: cases, but one case 3 % more and a cost 9e-7 higher).  Up to half the rows and 0.8 of
+#: the columns (0.05 and 0.5 before): 6 % less QP work over the corpus, 8 % on its worst
+#: case, the plans within 0.11 mm and 0.3 deg; 0.9 of the columns saved 11 % there, but
+#: moved the solver-agreement test's plan 277 um from IPOPT's (122 um here)
+_LOCAL_MAX_NEW = 0.5
 _LOCAL_PAD = 1.0
-_LOCAL_MAX_COLS = 0.5
+_LOCAL_MAX_COLS = 0.8
 #: rows that an accepted step leaves this far inside their range (normalised value:
 #: 0 the middle, 1 the margin's bound) leave the selection; missing_rows brings them back
 #: should a later step come within half their margin.  Rows only ever joining kept
