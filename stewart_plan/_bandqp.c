@@ -412,19 +412,17 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   for (int64_t r = 0; r < m; ++r) {
     hl[r] = l[r] > -BIG;
     hu[r] = u[r] < BIG;
-    /* warm start (multipliers of a similar QP, e.g. the previous SQP step): a much
-       smaller push into the interior here, then every side centred (below) */
-    double push = warm ? 1e-4 : 1e-1;
-    zl[r] = hl[r] ? (warm ? fmax(zl_out[r], push) : z_cold) : 0.0;
-    zu[r] = hu[r] ? (warm ? fmax(zu_out[r], push) : z_cold) : 0.0;
+    /* the cold start; a warm start replaces every present side's values below */
+    const double push = 1e-1;
+    zl[r] = hl[r] ? z_cold : 0.0;
+    zu[r] = hu[r] ? z_cold : 0.0;
     if (elastic) {
       if (hl[r]) { zl[r] = fmin(zl[r], 0.5 * rho); yl[r] = rho - zl[r]; }
       if (hu[r]) { zu[r] = fmin(zu[r], 0.5 * rho); yu[r] = rho - zu[r]; }
       /* the elastic variable of a side within its bound starts at push z/y, which puts
          its complementarity t y at push z, as for a side pushed push into the interior
          (t = push gave t y = push rho: a start far off the central path, whose first
-         steps were a few 1e-4 long).  With multipliers of a similar QP the start is
-         then close enough that a warm start pays. */
+         steps were a few 1e-4 long). */
       double tp_l = hl[r] ? push * zl[r] / yl[r] : 0, tp_u = hu[r] ? push * zu[r] / yu[r] : 0;
       /* a row beyond its bound starts given way by that much more */
       tl[r] = hl[r] ? fmax(l[r] - Ax[r], 0) + tp_l : 0;
