@@ -3,6 +3,8 @@
 Every plan here is checked independently of the planner's own constraint evaluation:
 leg states recomputed with Kinematics.inverse and compared with the limits.
 """
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -232,3 +234,20 @@ def test_the_planner_runs_blas_on_one_thread(kin, monkeypatch):
         after = blas_threads()
     assert seen and all(n == [1] * len(n) for n in seen), seen
     assert after == before
+
+
+def test_a_sea_states_base_motion_is_the_same_on_any_number_of_blas_threads():
+    """A sea state's base motion is a sum of wave components (a matrix product): with
+    two OpenBLAS threads its last bits differed from one thread's (a Dask worker runs
+    one), and so did the plans.  Problem.base_trajectory runs BLAS on one thread."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+    from stewart_plan.problem import load_problem
+    if not any(i["user_api"] == "blas" for i in threadpool_info()):
+        pytest.skip("numpy reports no BLAS library")
+    pr = load_problem(Path(__file__).parents[1] / "problems" / "sea_state_beyond_envelope.toml")
+    got = []
+    for n in (1, 2):
+        with threadpool_limits(limits=n, user_api="blas"):
+            b = pr.base_trajectory()
+        got.append(np.concatenate([b.pose, b.rate, b.acc], axis=1))
+    assert np.array_equal(got[0], got[1])
