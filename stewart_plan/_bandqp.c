@@ -134,23 +134,6 @@ static void mult_A(int64_t m, int64_t W, const int64_t *restrict c0, const doubl
   }
 }
 
-/* Ax = A x and x_out += A' y in one sweep over the rows (the residuals need both) */
-static void mult_A_At_add(int64_t m, int64_t W, const int64_t *restrict c0,
-                          const double *restrict Ar, const int64_t *restrict wid,
-                          const double *restrict x, double *restrict Ax,
-                          const double *restrict y, double *restrict xo) {
-  for (int64_t r = 0; r < m; ++r) {
-    const double *a = Ar + W * r;
-    const double *xx = x + c0[r];
-    double *oo = xo + c0[r];
-    int64_t w = wid[r];
-    double yr = y[r];
-    Ax[r] = dot(a, xx, w);
-    if (yr != 0)
-      for (int64_t k = 0; k < w; ++k) oo[k] += a[k] * yr;
-  }
-}
-
 /* y = H x over the diagonals 1..b of H that hold a nonzero (diag[0..nd-1]; a cost
    Hessian couples few of its band's diagonals) */
 static void mult_H(int64_t n, int64_t b, const double *restrict Hb, int64_t nd,
@@ -186,7 +169,7 @@ static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t 
 #define TILE 8   /* the lanes of add_group's tiles */
 
 /* N[columns j ..] += A_g' D_g A_g for a group of k rows that all start at column j
-   and end at column j + wg - 1.  The rows come from Ap, the rows in ``order`` with stride
+   and end at column j + wg - 1.  The rows come from Ap, the sorted rows with stride
    WP >= W + TILE - 1, zero padded.  The sums over the group run in a tile of TILE
    accumulators held in registers, and each entry of N is loaded and stored once per
    group instead of once per row: the rank-1 updates of single rows were bound by those
@@ -231,14 +214,13 @@ static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int
 /* N = H + A'DA and its band Cholesky in one sweep over the columns: before the block of
    columns j .. j+NB-1 is factored, the columns it updates are initialised from H and the
    rows that start in the block are added (rows only touch columns >= their start, which
-   are not factored yet, and the sums commute).  One pass over N and A instead of three keeps the work
-   in cache for long horizons.  ``order`` lists the rows by first column and width, Ap
-   holds them in that order (see add_group); group g (the rows of one first column gcol[g]
-   and one width gw[g]) is order[gstart[g] .. gstart[g+1]-1]; Dg is scratch of m. */
+   are not factored yet, and the sums commute).  One pass over N and A instead of three
+   keeps the work in cache for long horizons.  The rows are sorted by first column and
+   width: Ap holds them (see add_group) and D their weights in that order; group g (the
+   rows of one first column gcol[g] and one width gw[g]) is rows gstart[g] .. gstart[g+1]-1. */
 static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t ng,
                            const int64_t *gstart, const int64_t *gcol, const int64_t *gw,
-                           const double *Ap, int64_t WP, const double *D,
-                           const int64_t *order, double *Dg) {
+                           const double *Ap, int64_t WP, const double *D) {
   int64_t ld = b + 1, init = 0, g = 0;
   for (int64_t j = 0; j < n; j += NB) {
     int64_t nb = n - j < NB ? n - j : NB, je = j + nb;
@@ -246,8 +228,7 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
     for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
     for (; g < ng && gcol[g] < je; ++g) {
       int64_t p0 = gstart[g], k = gstart[g + 1] - p0;
-      for (int64_t p = 0; p < k; ++p) Dg[p] = D[order[p0 + p]];
-      add_group(N, ld, gcol[g], gw[g], k, Ap + WP * p0, WP, Dg);
+      add_group(N, ld, gcol[g], gw[g], k, Ap + WP * p0, WP, D + p0);
     }
     if (factor_block(n, b, N, j, nb)) return -1;
   }
@@ -351,7 +332,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   double *izl = calloc(m1, sizeof(double)), *izu = calloc(m1, sizeof(double));
   double *iyl = calloc(m1, sizeof(double)), *iyu = calloc(m1, sizeof(double));
   double *rl = calloc(m1, sizeof(double)), *ru = calloc(m1, sizeof(double));
-  double *w = malloc(mm), *D = malloc(mm);
+  double *D = malloc(mm);
   char *hl = malloc(m1), *hu = malloc(m1);
   int64_t *wid = malloc(sizeof(int64_t) * m1);
   int64_t *order = malloc(sizeof(int64_t) * m1);
@@ -389,10 +370,19 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       gstart[ng] = p + 1;           /* the end of the last group */
     }
   }
-  /* the rows in order of their first column, zero padded for add_group's tiles */
+  /* Every row-wise array from here on is in that sorted order (row p is order[p]), so
+     the sweeps over the rows walk along the columns: the products with A and A' stay
+     in cache.  Ap holds the rows zero padded for add_group's tiles, with stride WP. */
   int64_t WP = W + TILE;
-  double *Ap = calloc((size_t)WP * m1, sizeof(double)), *Dg = malloc(mm);
-  for (int64_t p = 0; p < m; ++p) memcpy(Ap + WP * p, Ar + W * order[p], sizeof(double) * W);
+  double *Ap = calloc((size_t)WP * m1, sizeof(double));
+  int64_t *cs = malloc(sizeof(int64_t) * m1), *ws = malloc(sizeof(int64_t) * m1);
+  double *ls = malloc(mm), *us = malloc(mm), *rs = reg ? malloc(mm) : NULL;
+  for (int64_t p = 0; p < m; ++p) {
+    int64_t r = order[p];
+    memcpy(Ap + WP * p, Ar + W * r, sizeof(double) * W);
+    cs[p] = c0[r]; ws[p] = wid[r]; ls[p] = l[r]; us[p] = u[r];
+    if (reg) rs[p] = reg[r];
+  }
   int status = 1;
   int64_t it = 0, ncomp = 0;
   double best = INFINITY;
@@ -402,7 +392,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (int64_t i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
-  mult_A(m, W, c0, Ar, wid, x, Ax);
+  mult_A(m, WP, cs, Ap, ws, x, Ax);
   /* A cold start's multipliers: of elastic rows a tenth of the penalty, whose box
      [0, rho] holds them.  Started at 1, the rows that end up at their bounds (with
      multipliers of 1e4 .. rho) spent a QP's first 10-25 iterations on steps of 1e-6 .. 1e-1:
@@ -410,8 +400,8 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
      16-29 % fewer iterations (with the slacks pushed 0.1 instead of 0.01 in). */
   double z_cold = elastic ? 0.1 * rho : 1.0;
   for (int64_t r = 0; r < m; ++r) {
-    hl[r] = l[r] > -BIG;
-    hu[r] = u[r] < BIG;
+    hl[r] = ls[r] > -BIG;
+    hu[r] = us[r] < BIG;
     /* the cold start; a warm start replaces every present side's values below */
     const double push = 1e-1;
     zl[r] = hl[r] ? z_cold : 0.0;
@@ -425,11 +415,11 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
          steps were a few 1e-4 long). */
       double tp_l = hl[r] ? push * zl[r] / yl[r] : 0, tp_u = hu[r] ? push * zu[r] / yu[r] : 0;
       /* a row beyond its bound starts given way by that much more */
-      tl[r] = hl[r] ? fmax(l[r] - Ax[r], 0) + tp_l : 0;
-      tu[r] = hu[r] ? fmax(Ax[r] - u[r], 0) + tp_u : 0;
+      tl[r] = hl[r] ? fmax(ls[r] - Ax[r], 0) + tp_l : 0;
+      tu[r] = hu[r] ? fmax(Ax[r] - us[r], 0) + tp_u : 0;
     }
-    sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - l[r], push) : 1.0;
-    su[r] = hu[r] ? fmax(u[r] - Ax[r] + tu[r], push) : 1.0;
+    sl[r] = hl[r] ? fmax(Ax[r] + tl[r] - ls[r], push) : 1.0;
+    su[r] = hu[r] ? fmax(us[r] - Ax[r] + tu[r], push) : 1.0;
     ncomp += (hl[r] + hu[r]) * (elastic ? 2 : 1);
   }
   if (warm) {
@@ -446,9 +436,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         if (!(side ? hu[r] : hl[r])) continue;
         double *S = side ? su + r : sl + r, *Z = side ? zu + r : zl + r;
         double *T = side ? tu + r : tl + r, *Y = side ? yu + r : yl + r;
-        double viol = side ? fmax(Ax[r] - u[r], 0) : fmax(l[r] - Ax[r], 0);
-        double slack = side ? u[r] - Ax[r] : Ax[r] - l[r];
-        double zc = fmax(side ? zu_out[r] : zl_out[r], 1e-8);
+        double viol = side ? fmax(Ax[r] - us[r], 0) : fmax(ls[r] - Ax[r], 0);
+        double slack = side ? us[r] - Ax[r] : Ax[r] - ls[r];
+        double zc = fmax(side ? zu_out[order[r]] : zl_out[order[r]], 1e-8);
         if (elastic) zc = fmin(zc, 0.5 * rho);
         double t = elastic ? viol : 0;
         double sv = fmax(slack + t, fmin(wmu / zc, wcap));
@@ -465,19 +455,26 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     double dscale = 1 + qn;                         /* size of the terms of rd */
     for (int64_t i = 0; i < n; ++i) MAXF(dscale, fabs(rd[i]));
     for (int64_t i = 0; i < n; ++i) rd[i] += q[i];
-    for (int64_t r = 0; r < m; ++r) w[r] = zu[r] - zl[r];
-    memset(tmp, 0, sizeof(double) * n);
-    mult_A_At_add(m, W, c0, Ar, wid, x, Ax, w, tmp);
-    for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
-    double rdn = 0, rpn = 0, mu = 0, rdy = 0, chk = 0;
-    for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
-    /* the primal residuals, mu, and (used only if the iteration goes on) the weights
+    /* one sweep over the rows (with the rows sorted, 0.92 of the time of two sweeps in
+       the caller's order on the largest QPs of log__level4_1): Ax, A'(zu - zl),
+       the primal residuals, mu, and (used only if the iteration goes on) the weights
        E = 1/(s/z + t/y) of the normal matrix and the reciprocals of z and y */
+    double rdn = 0, rpn = 0, mu = 0, rdy = 0, chk = 0;
+    memset(tmp, 0, sizeof(double) * n);
     for (int64_t r = 0; r < m; ++r) {
-      double el = 0, eu = 0, rg = reg ? reg[r] : 0;
-      if (hl[r]) el = side_residual(-1.0, Ax[r], l[r], sl[r], zl[r], tl[r], yl[r], rg, elastic,
+      const double *a = Ap + WP * r;
+      int64_t wr = ws[r];
+      double Axr = dot(a, x + cs[r], wr);
+      Ax[r] = Axr;
+      double yr = zu[r] - zl[r];
+      if (yr != 0) {
+        double *oo = tmp + cs[r];
+        for (int64_t j = 0; j < wr; ++j) oo[j] += a[j] * yr;
+      }
+      double el = 0, eu = 0, rg = rs ? rs[r] : 0;
+      if (hl[r]) el = side_residual(-1.0, Axr, ls[r], sl[r], zl[r], tl[r], yl[r], rg, elastic,
                                     rho, rl + r, izl + r, iyl + r, &chk, &rpn, &rdy);
-      if (hu[r]) eu = side_residual(1.0, Ax[r], u[r], su[r], zu[r], tu[r], yu[r], rg, elastic,
+      if (hu[r]) eu = side_residual(1.0, Axr, us[r], su[r], zu[r], tu[r], yu[r], rg, elastic,
                                     rho, ru + r, izu + r, iyu + r, &chk, &rpn, &rdy);
       /* absent sides: s = 1, z = t = y = 0 add nothing */
       mu += sl[r] * zl[r] + tl[r] * yl[r];
@@ -486,6 +483,8 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       Eu[r] = eu;
       D[r] = el + eu;
     }
+    for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
+    for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
     if (elastic) MAXF(rdn, rdy * dscale / (1 + rho));
     mu /= ncomp;
     /* the maxima drop a NaN: the sums test for one, or a blown-up iterate would look
@@ -505,19 +504,19 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       memcpy(zub, zu, mm);
     }
     /* normal matrix N = H + A' D A, D = E_l + E_u */
-    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gcol, gw, Ap, WP, D, order, Dg) == 0;
+    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gcol, gw, Ap, WP, D) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
        digits: retry with a growing diagonal shift (a proximal term), which only
        slows the step down. */
     double dmax = 0;
     if (!ok) {
       memcpy(N, Hb, sizeof(double) * ld * n);
-      add_AtDA(N, ld, m, W, c0, Ar, wid, D);
+      add_AtDA(N, ld, m, WP, cs, Ap, ws, D);
       for (int64_t i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
     }
     for (double shift = 1e-12 * dmax; !ok && shift < 1e-2 * dmax; shift *= 100) {
       memcpy(N, Hb, sizeof(double) * ld * n);
-      add_AtDA(N, ld, m, W, c0, Ar, wid, D);
+      add_AtDA(N, ld, m, WP, cs, Ap, ws, D);
       for (int64_t i = 0; i < n; ++i) N[ld * i] += shift;
       ok = band_chol(n, b, N) == 0;
       if (debug) fprintf(stderr, "  retry with shift %.3e: %s\n", shift, ok ? "ok" : "failed");
@@ -528,7 +527,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
          side is dz = w - E (+-a dx), w from the eliminated s, t and y */
       for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
-      for (int64_t r = 0; r < m; ++r) {   /* ... and rhs = -rd + A'w in the same sweep */
+      for (int64_t r = 0; r < m; ++r) {  /* ... and rhs = -rd + A'w in the same sweep */
         double cl = 0, cu = 0, wlr = 0, wur = 0;
         if (hl[r]) {
           cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
@@ -556,18 +555,16 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         dzu[r] = cu;
         double wr = wlr - wur;
         if (wr != 0) {
-          const double *a = Ar + W * r;
-          double *xx = rhs + c0[r];
-          for (int64_t k = 0, wk = wid[r]; k < wk; ++k) xx[k] += a[k] * wr;
+          const double *a = Ap + WP * r;
+          double *xx = rhs + cs[r];
+          for (int64_t j = 0, wk = ws[r]; j < wk; ++j) xx[j] += a[j] * wr;
         }
       }
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
       double ap = 1.0, ad = 1.0;
-      for (int64_t r = 0; r < m; ++r) {   /* a'dx and the steps of the row's sides */
-        const double *a = Ar + W * r;
-        const double *xx = dx + c0[r];
-        double adx = dot(a, xx, wid[r]);
+      for (int64_t r = 0; r < m; ++r) {  /* a'dx and the steps of the row's sides */
+        double adx = dot(Ap + WP * r, dx + cs[r], ws[r]);
         if (hl[r]) side_step(-1.0, El[r], adx, wl[r], sl[r], zl[r], izl[r], yl[r], iyl[r],
                              tl[r], ctl[r], dsl + r, dzl + r, dyl + r, dtl + r, elastic, rho,
                              &ap, &ad);
@@ -579,9 +576,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         double a = ap, bd = ad, mua = 0;
         for (int64_t r = 0; r < m; ++r)   /* absent sides add 0 */
           mua += (sl[r] + a * dsl[r]) * (zl[r] + bd * dzl[r])
-                 + (tl[r] + a * dtl[r]) * (yl[r] + bd * dyl[r])
-                 + (su[r] + a * dsu[r]) * (zu[r] + bd * dzu[r])
-                 + (tu[r] + a * dtu[r]) * (yu[r] + bd * dyu[r]);
+               + (tl[r] + a * dtl[r]) * (yl[r] + bd * dyl[r])
+               + (su[r] + a * dsu[r]) * (zu[r] + bd * dzu[r])
+               + (tu[r] + a * dtu[r]) * (yu[r] + bd * dyu[r]);
         mua /= ncomp;
         double sg = mua / mu;
         sigma_mu = fmax(sg * sg * sg * mu, 0.1 * tol);
@@ -595,7 +592,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       double a = fmin(1.0, 0.995 * ap), bd = fmin(1.0, 0.995 * ad);
       if (debug) fprintf(stderr, "  ap %.3e ad %.3e sigma_mu %.3e\n", ap, ad, sigma_mu);
       for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
-      for (int64_t r = 0; r < m; ++r) {   /* absent sides have zero steps */
+      for (int64_t r = 0; r < m; ++r) {  /* absent sides have zero steps */
         sl[r] += a * dsl[r]; zl[r] += bd * dzl[r]; tl[r] += a * dtl[r]; yl[r] += bd * dyl[r];
         su[r] += a * dsu[r]; zu[r] += bd * dzu[r]; tu[r] += a * dtu[r]; yu[r] += bd * dyu[r];
       }
@@ -611,21 +608,24 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     if (!isfinite(x[i])) status = 3;
   if (viol_out) {  /* how far the (linearised) rows give way at the end */
     double v = 0;
-    mult_A(m, W, c0, Ar, wid, x, Ax);
+    mult_A(m, WP, cs, Ap, ws, x, Ax);
     for (int64_t r = 0; r < m; ++r) {
-      if (hl[r]) v = fmax(v, l[r] - Ax[r]);
-      if (hu[r]) v = fmax(v, Ax[r] - u[r]);
+      if (hl[r]) v = fmax(v, ls[r] - Ax[r]);
+      if (hu[r]) v = fmax(v, Ax[r] - us[r]);
     }
     *viol_out = v;
   }
-  if (zl_out) memcpy(zl_out, zl, mm);
-  if (zu_out) memcpy(zu_out, zu, mm);
+  /* the multipliers back in the caller's row order */
+  if (zl_out) for (int64_t p = 0; p < m; ++p) zl_out[order[p]] = zl[p];
+  if (zu_out) for (int64_t p = 0; p < m; ++p) zu_out[order[p]] = zu[p];
   *iters_out = it;
   free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax);
   free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
   free(tl); free(tu); free(yl); free(yu); free(dtl); free(dtu); free(dyl); free(dyu);
   free(ctl); free(ctu); free(wl); free(wu); free(El); free(Eu);
   free(izl); free(izu); free(iyl); free(iyu); free(rl); free(ru); free(diag);
-  free(w); free(D); free(Ap); free(Dg); free(gstart); free(gcol); free(gw); free(hl); free(hu); free(wid); free(order); free(xb); free(zlb); free(zub);
+  free(D); free(Ap); free(gstart); free(gcol); free(gw); free(hl); free(hu);
+  free(wid); free(order); free(xb); free(zlb); free(zub);
+  free(cs); free(ws); free(ls); free(us); free(rs);
   return status;
 }
