@@ -305,7 +305,7 @@ class _SQP:
         dx = dx_prev.copy()
         qit, viol = 0, 0.0
         b = Hb.shape[0] - 1
-        colw = c0[:, None] + np.arange(W)[None, :]               # (m, W) global columns
+        span = np.arange(W)[None, :]
         for a, e in merged:
             ns = e - a
             if ns < W:
@@ -316,9 +316,13 @@ class _SQP:
             Hs = Hb[:, a:e].copy()
             for d in range(1, b + 1):
                 Hs[d, max(ns - d, 0):] = 0.0
-            inside = (colw >= a) & (colw < e) & (Ar != 0.0)
-            rows = np.flatnonzero(inside.any(axis=1))
-            Ai, Ii, Ci = Ar[rows], inside[rows], colw[rows]
+            # the rows reaching into [a, e) (their (m, W) masks only for those that can)
+            cand = np.flatnonzero((c0 < e) & (c0 + W > a))
+            Cc = c0[cand, None] + span                          # their global columns
+            Ic = (Cc >= a) & (Cc < e) & (Ar[cand] != 0.0)
+            keep = Ic.any(axis=1)
+            rows, Ii, Ci = cand[keep], Ic[keep], Cc[keep]
+            Ai = Ar[rows]
             shift = np.einsum("rw,rw->r", np.where(Ii, 0.0, Ai), v[np.minimum(Ci, n - 1)])
             loc = np.where(Ii, Ci - a, ns)
             c0s = np.minimum(loc.min(axis=1), ns - W)
