@@ -98,7 +98,7 @@ def _solver_dict(stats: SolverStats) -> dict:
     keep = ("status", "success", "feasible", "initial", "fallback", "sqp_fallback",
             "control_every_fallback", "iterations", "qp_iterations", "solve_time_s",
             "setup_time_s", "wall_time_s", "rows", "variables", "rounds", "windows",
-            "windows_solved", "windows_not_converged")
+            "windows_solved", "windows_not_converged", "coarse")
     return {k: s[k] for k in keep if k in s}
 
 

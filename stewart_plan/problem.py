@@ -70,6 +70,9 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
         "control_every": ("knots", "0 (from control_interval_s)", "knots per control "
                           "interval; overrides control_interval_s (1: jerk constant between "
                           "knots)"),
+        "coarse_start": ("bool", "true", "the SQP first plans on one knot per control "
+                         "interval, then on every knot from that plan (hard cases in "
+                         "about half the time)"),
         "windows": ("bool", "true", "optimise only around where exact inversion breaks a "
                                     "limit"),
         "buffer_s": ("s", "1.5", "transition kept free on each side of such a place"),
@@ -236,6 +239,7 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
                                     positive=True),
         solver=get_string(pl, "solver", "sqp", src, "planner", choices=("sqp", "ipopt")),
         windows=_bool(pl, "windows", True, src, "planner"),
+        coarse_start=_bool(pl, "coarse_start", True, src, "planner"),
         buffer=get_number(pl, "buffer_s", 1.5, src, "planner", nonnegative=True),
         horizon=get_number(pl, "horizon_s", 0.0, src, "planner", nonnegative=True),
         step=get_number(pl, "step_s", 0.0, src, "planner", nonnegative=True),

@@ -519,3 +519,48 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
         assert violation(args, local) <= violation(args, whole) + 1e-6
         assert model(args, local) <= model(args, whole) + 1e-2 * abs(model(args, whole))
         assert np.abs(local_exact - exact).max() <= 1e-3 * np.abs(exact).max()
+
+
+# --------------------------------------------------------------------------- coarse start
+
+def test_a_hard_case_plans_on_the_coarse_knots_first_and_lands_on_the_same_plan(tmp_path, kin):
+    """A 6-DOF log 4x beyond the envelope: the SQP first solves on one knot per control
+    interval (every third knot), then on every knot from that plan.  The answer keeps
+    every limit by the independent check, is the plan of the SQP on every knot from the
+    start (``coarse_start = false``) to well under a millimetre at no higher cost, and
+    the solve on every knot needs fewer iterations from it; the report says so, and its
+    totals hold the coarse solve's effort."""
+    path = GEN.write_corpus(tmp_path, subset=["log__level4_0"])[0]
+    pr = load_problem(path).with_duration(6.0)
+    res = pipeline.plan_problem(pr, kin, with_baseline=False)
+    s, c = res.plan.solver, res.plan.solver.coarse
+    K = res.plan.t.size
+    assert c is not None and c["status"] == "Solve_Succeeded", c
+    assert c["knots"] == (K - 1) // 3 + 1 and c["iterations"] >= 3
+    assert s.success and s.iterations > c["iterations"] and s.solve_time_s >= c["solve_time_s"]
+    assert res.report()["solver"]["coarse"] == c
+    assert not independent_check(pr, res.plan, kin)["breaks"]
+
+    flat = dataclasses.replace(pr, planner=dataclasses.replace(pr.planner, coarse_start=False))
+    ref = pipeline.plan_problem(flat, kin, with_baseline=False)
+    assert ref.plan.solver.success and ref.plan.solver.coarse is None
+    assert "coarse" not in ref.report()["solver"]
+    d = np.abs(res.plan.upper - ref.plan.upper)
+    assert d[:, :3].max() < 0.5e-3 and np.degrees(d[:, 3:].max()) < 0.5, d.max(axis=0)
+    w = np.array([1e3] * 3 + [np.degrees(1.0)] * 3)      # deviation in mm and deg
+    cost = [float(((r.plan.residual * w) ** 2).sum()) for r in (res, ref)]
+    assert cost[0] <= cost[1] * (1 + 1e-4), cost
+    assert s.iterations - c["iterations"] < ref.plan.solver.iterations
+
+
+def test_an_easy_problem_goes_to_every_knot_after_one_coarse_step(kin):
+    """The saturating-heave benchmark problem (5 SQP iterations on every knot): its first
+    coarse step is taken whole and keeps the limits, so the SQP goes on to every knot
+    from there instead of converging on the coarse knots first."""
+    from stewart_plan import bench
+    pr = bench._bench_problem(499 * 0.01)
+    res = pipeline.plan_problem(pr, kin, with_baseline=False)
+    c = res.plan.solver.coarse
+    assert c is not None and c["status"].startswith("easy") and c["iterations"] <= 3, c
+    assert res.plan.solver.success
+    assert not independent_check(pr, res.plan, kin)["breaks"]

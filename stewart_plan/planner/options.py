@@ -35,6 +35,9 @@ class PlannerOptions:
                    planner plans again with one control point per knot
     control_every: knots per control interval; overrides ``control_interval`` when
                    > 0 (1 = the jerk constant between knots) [``control_every``]
+    coarse_start:  the SQP first solves on one knot per control interval, then on every
+                   knot from that plan [``coarse_start``] (hard cases: about half the
+                   work; an easy one goes to every knot after one coarse step)
     dead_band:     (6,) the tolerance spec, m (x, y, z) and rad (rx, ry, rz): a deviation
                    within it costs nothing, beyond it costs from its edge (``[spec]``;
                    zeros: exact, the plain quadratic cost)
@@ -55,6 +58,7 @@ class PlannerOptions:
     step: float = 0.0
     control_interval: float = 0.03
     control_every: int = 0
+    coarse_start: bool = True
     solver: str = "sqp"
     ipopt_fallback: bool = True
     max_iter: int = 200

@@ -219,6 +219,12 @@ class _SQP:
         self.grow_knots = int(round(0.1 / prob.dt))
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
         self.screen_dx = None  # at a screen: the last step (the next QP may be solved locally)
+        self.flat_rel = _FLAT_REL
+        # stop after the first accepted step when it is a full step that breaks no limit
+        # by more than this (the SQP on every knot solves such a problem in a few
+        # iterations anyway)
+        self.probe = None
+        self.probed_easy = False
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, c0: np.ndarray, Ar: np.ndarray):
         """Solve the QP of the selected rows linearised at ``x`` (values ``g``, Jacobian
@@ -495,6 +501,9 @@ class _SQP:
             # rows missing from the selection? (every row is in the cached evaluation)
             gfull = prob.evaluate_at(x)[1]
             self.best.offer(x, f"sqp iteration {it + 1}", gfull)
+            if self.probe is not None and not history and alpha == 1.0 and vn <= self.probe:
+                self.probed_easy = True
+                break
             kv, jv = prob.all_row_values(gfull)
             sel_k, sel_j = sel_k & ~(kv < _DROP_BELOW), sel_j & ~(jv < _DROP_BELOW)
             new_k, new_j = missing_rows(half, gfull, sel_k, sel_j)
@@ -518,7 +527,7 @@ class _SQP:
             # _STALL_REL of it over the last _STALL iterations (flat valleys, of a dead
             # band or of rows held at their bounds: the iterates crawl along them at no
             # gain)
-            flat = max(_FLAT_COST * prob.K, _FLAT_REL * abs(f1))
+            flat = max(_FLAT_COST * prob.K, self.flat_rel * abs(f1))
             stalled = len(history) > _STALL and \
                 history[-1 - _STALL] - f1 <= _STALL_REL * abs(f1)
             if step < step_tol or vn <= 0 and (
@@ -531,7 +540,8 @@ class _SQP:
 
 def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np.ndarray,
               sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
-              step_tol: float = 1e-7) -> tuple[np.ndarray, SolverStats]:
+              step_tol: float = 1e-7, flat_rel: float = _FLAT_REL
+              ) -> tuple[np.ndarray, SolverStats]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
     Each iteration linearises the selected rows (masks ``sel_k``, ``sel_j``), solves the
@@ -543,6 +553,7 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     """
     t0 = time.perf_counter()
     sqp = _SQP(prob, half, best, level)
+    sqp.flat_rel = flat_rel
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)

@@ -11,7 +11,7 @@ __all__ = ["SolverStats", "SolverStatus"]
 # report keys in the order of the fields (None-valued optional fields are left out)
 _OPTIONAL = ("initial", "fallback", "sqp_fallback", "control_every_fallback", "qp_iterations",
              "wall_time_s", "rows", "variables", "rounds", "windows", "windows_solved",
-             "windows_not_converged", "step_times_s", "solver")
+             "windows_not_converged", "step_times_s", "solver", "coarse")
 
 
 @dataclass(eq=False)
@@ -31,7 +31,8 @@ class SolverStats(Mapping):
     last resort when one was used (``"ride_base_at_home"``); ``control_every_fallback``
     ``"m -> 1"`` when the planner planned again with one control point per knot;
     ``windows_solved``/``windows_not_converged``/``step_times_s`` of a receding horizon;
-    ``solver`` the solver that converged when it was the SQP (``"sqp+bandqp"``).
+    ``solver`` the solver that converged when it was the SQP (``"sqp+bandqp"``);
+    ``coarse`` the SQP's first solve on one knot per control interval, when it ran.
 
     A read-only mapping too (``stats["status"]``, ``stats.get("iterations")``): its
     items are :meth:`to_dict`'s, the keys ``report.json`` has always had.
@@ -58,6 +59,10 @@ class SolverStats(Mapping):
     windows_not_converged: int | None = None
     step_times_s: list | None = None
     solver: str | None = None
+    #: the SQP's first solve on one knot per control interval (windows.plan_window):
+    #: knots, iterations, qp_iterations, status, solve_time_s (its effort is also in
+    #: the totals above)
+    coarse: dict | None = None
     #: the rows the SQP ended with (knot mask (K, n_knot), interval mask (K-1,
     #: n_interval)): where the next receding-horizon window starts its row generation
     #: over the overlap; not part of the report

@@ -26,7 +26,7 @@ from .ipopt import ipopt_rounds
 from .options import PlannerOptions
 from .reference import Reference, residual_stats
 from .rows import KNOT_CP, Y_ACC, Y_POSE, Y_RATE, knot_model
-from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
+from .sqp import _SQP, BestIterate, exact_problem, solve_sqp, violation_mask
 from .stats import SolverStats
 from .transcription import Transcription, initial_control_points, n_control_points, stack_base
 
@@ -202,13 +202,17 @@ def _free_points(probe: Transcription, g0, opts: PlannerOptions, free_start: boo
 
 
 def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
-                 stats: SolverStats):
+                 stats: SolverStats, guess: np.ndarray | None = None):
     """The SQP, IPOPT as its fallback, and the best limit-keeping iterate when neither
-    converges: (control points (ncp, 6) or None, statistics)."""
+    converges: (control points (ncp, 6) or None, statistics).  ``x`` the start (the
+    coarse plan, when there is one; ``guess`` then the initial guess, a candidate
+    answer too)."""
     opts = prob.opts
     half = prob.with_options(opts.scaled_margins(0.5))
     best = BestIterate(prob, exact_problem(prob))
-    best.offer(x, "initial guess")
+    if guess is not None:
+        best.offer(guess, "initial guess")
+    best.offer(x, "initial guess" if guess is None else "coarse plan")
     failures = []
     if opts.solver == "sqp" and bandqp.available():
         x_sqp, info = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter)
@@ -292,7 +296,84 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         n = min(selection[0].shape[0], K)
         sel_k[:n] |= selection[0][:n]
         sel_j[:n - 1] |= selection[1][:n - 1]
-    return _run_solvers(prob, g0, x, sel_k, sel_j, level, stats)
+    coarse, guess_x = None, None
+    if opts.coarse_start and m > 1 and opts.solver == "sqp" and level > 0 \
+            and bandqp.available():
+        coarse = _coarse_solve(model, opts, dt, ref, B, d_fixed, free_cp, m, x, level)
+    if coarse is not None and coarse[0] is not None:
+        # from the coarse plan, with the rows it comes near on every knot besides the
+        # first selection; the guess stays a candidate answer (it may keep every limit
+        # on every knot where the coarse plan does not)
+        guess_x, x = x, coarse[0]
+        _, g_c, _ = prob.evaluate(prob.control_points(x))
+        ck, cj = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9), level)
+        sel_k, sel_j = sel_k | ck, sel_j | cj
+    d, st = _run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x)
+    if coarse is not None:      # its effort counts (the time includes its set-up)
+        st.iterations += coarse[1]["iterations"]
+        st.qp_iterations = (st.qp_iterations or 0) + coarse[1]["qp_iterations"]
+        st.solve_time_s += coarse[1]["solve_time_s"]
+        st.coarse = coarse[1]
+    return d, st
+
+
+#: the coarse solve's convergence test (relative cost change; the solve on every knot
+#: converges from its plan to 1e-6): 1e-6 here too took 8 % more QP work on four hard
+#: corpus cases, 1e-3 17 % more on the worst one
+_COARSE_FLAT_REL = 1e-4
+#: a first coarse step taken whole that breaks no limit by more than this (normalised,
+#: of a half range) marks an easy problem: the SQP goes to every knot from there
+_COARSE_PROBE = 0.1
+
+
+def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fixed,
+                  free_cp, m: int, x: np.ndarray, level: float):
+    """The window on one knot per control interval (every m-th knot, where the spline
+    is at the start of an interval: the same control points, a third of the rows at
+    m = 3), solved by the SQP from ``x``: (its free control points, or None when it
+    gave no finite answer; what it did, for :attr:`SolverStats.coarse`), or None when
+    the coarse knots do not give the same control points.
+
+    The knots in between are left out, so the coarse plan may break a limit there by a
+    little; the SQP on every knot starts from it.  A hard case spends most of its SQP
+    iterations far from the solution, finding which rows bind (20-45 of them on a
+    disturbance 4x beyond the envelope); on the coarse knots they cost half as much,
+    and the SQP on every knot then converges in 5-10.  An easy problem, whose first
+    coarse step is taken whole and breaks no limit by more than _COARSE_PROBE of a half
+    range, goes on to every knot from that step: there a coarse solve would only add
+    work (the benchmark's 5 iterations, 10 with it)."""
+    t0 = time.perf_counter()
+    ks = np.arange(0, ref.t.size, m)
+    ref_c = Reference(ref.t[ks], ref.pose[ks], ref.rate[ks], ref.acc[ks])
+    prob_c = Transcription(model, opts, dt * m, ref_c, B[ks], d_fixed, free_cp, 1)
+    if prob_c.ncp != d_fixed.shape[0]:      # (the same control points by construction)
+        return None
+    half = prob_c.with_options(opts.scaled_margins(0.5))
+    best = BestIterate(prob_c, exact_problem(prob_c))
+    _, g, _ = prob_c.evaluate(prob_c.control_points(x))
+    sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9), level)
+    sqp = _SQP(prob_c, half, best, level)
+    sqp.flat_rel, sqp.probe = _COARSE_FLAT_REL, _COARSE_PROBE
+    x_c, status, its, _ = sqp.run(x, sel_k, sel_j, opts.max_iter, 1e-7)
+    info = {"knots": int(ks.size), "iterations": int(its), "qp_iterations": int(sqp.qp_iters),
+            "status": "easy: every knot at once" if sqp.probed_easy else status.value,
+            "solve_time_s": time.perf_counter() - t0}
+    if not np.all(np.isfinite(x_c)):
+        x_c = None
+    return x_c, info
+
+
+def _sum_coarse(total: dict | None, one: dict) -> dict:
+    """The receding horizon's :attr:`SolverStats.coarse`: windows that ran a coarse
+    solve, how many of them went on to every knot after one step (easy), and their
+    iterations, interior-point iterations and seconds."""
+    t = dict(total or {"windows": 0, "easy": 0, "iterations": 0, "qp_iterations": 0,
+                       "solve_time_s": 0.0})
+    t["windows"] += 1
+    t["easy"] += int(one["status"].startswith("easy"))
+    for k in ("iterations", "qp_iterations", "solve_time_s"):
+        t[k] += one[k]
+    return t
 
 
 # --------------------------------------------------------------------------- the horizon
@@ -345,6 +426,8 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
                                   selection=carried)
             agg.iterations += st.iterations
             agg.solve_time_s += st.solve_time_s
+            if st.coarse is not None:   # the windows' coarse solves, summed
+                agg.coarse = _sum_coarse(agg.coarse, st.coarse)
             agg.setup_time_s += st.setup_time_s
             agg.step_times_s.append(st.solve_time_s + st.setup_time_s)
             agg.windows_solved += 1
