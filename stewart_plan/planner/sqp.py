@@ -540,8 +540,8 @@ class _SQP:
 
 def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np.ndarray,
               sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
-              step_tol: float = 1e-7, flat_rel: float = _FLAT_REL
-              ) -> tuple[np.ndarray, SolverStats]:
+              step_tol: float = 1e-7, flat_rel: float = _FLAT_REL,
+              probe: float | None = None) -> tuple[np.ndarray, SolverStats]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
     Each iteration linearises the selected rows (masks ``sel_k``, ``sel_j``), solves the
@@ -550,10 +550,15 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     margin (``half``: the transcription with halved margins); it ends when the step is
     negligible and no row is missing.  Every accepted iterate is offered to ``best``
     (the limit-keeping answer should the iterations run out).
+
+    ``flat_rel``: the relative cost change below which a limit-keeping iterate has
+    converged.  ``probe``: stop after the first accepted step when it is a full step that
+    breaks no limit by more than this (normalised, of a half range); the statistics'
+    ``easy`` then says so (the coarse start of :func:`.windows.plan_window`).
     """
     t0 = time.perf_counter()
     sqp = _SQP(prob, half, best, level)
-    sqp.flat_rel = flat_rel
+    sqp.flat_rel, sqp.probe = flat_rel, probe
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)
@@ -561,5 +566,5 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
                         iterations=iterations, qp_iterations=sqp.qp_iters,
                         solve_time_s=time.perf_counter() - t0, setup_time_s=0.0,
                         rows=int(prob.ng_sel), variables=int(prob.nx), rounds=iterations,
-                        solver="sqp+bandqp", selection=selection)
+                        solver="sqp+bandqp", selection=selection, easy=sqp.probed_easy)
     return x, stats

@@ -67,6 +67,9 @@ class SolverStats(Mapping):
     #: n_interval)): where the next receding-horizon window starts its row generation
     #: over the overlap; not part of the report
     selection: tuple | None = field(default=None, repr=False)
+    #: the SQP stopped after one full, limit-keeping step at its ``probe`` (an easy
+    #: problem: see :func:`.sqp.solve_sqp`); not part of the report
+    easy: bool = field(default=False, repr=False)
 
     @property
     def text(self) -> str:

@@ -26,7 +26,7 @@ from .ipopt import ipopt_rounds
 from .options import PlannerOptions
 from .reference import Reference, residual_stats
 from .rows import KNOT_CP, Y_ACC, Y_POSE, Y_RATE, knot_model
-from .sqp import _SQP, BestIterate, exact_problem, solve_sqp, violation_mask
+from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .stats import SolverStats
 from .transcription import Transcription, initial_control_points, n_control_points, stack_base
 
@@ -352,11 +352,11 @@ def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_f
     best = BestIterate(prob_c, exact_problem(prob_c))
     _, g, _ = prob_c.evaluate(prob_c.control_points(x))
     sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9), level)
-    sqp = _SQP(prob_c, half, best, level)
-    sqp.flat_rel, sqp.probe = _COARSE_FLAT_REL, _COARSE_PROBE
-    x_c, status, its, _ = sqp.run(x, sel_k, sel_j, opts.max_iter, 1e-7)
-    info = {"knots": int(ks.size), "iterations": int(its), "qp_iterations": int(sqp.qp_iters),
-            "status": "easy: every knot at once" if sqp.probed_easy else status.value,
+    x_c, st = solve_sqp(prob_c, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
+                        flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE)
+    info = {"knots": int(ks.size), "iterations": int(st.iterations),
+            "qp_iterations": int(st.qp_iterations or 0),
+            "status": "easy: every knot at once" if st.easy else st.status.value,
             "solve_time_s": time.perf_counter() - t0}
     if not np.all(np.isfinite(x_c)):
         x_c = None
