@@ -155,12 +155,7 @@ class Problem:
         return np.arange(n + 1) * dt
 
     def base_trajectory(self) -> motion.Trajectory:
-        """The base motion on the knots.  BLAS on one thread: a sea state's sum of
-        components is a matrix product, whose last bits depended on OpenBLAS's thread
-        count (a Dask worker runs one), and the plans with them."""
-        from threadpoolctl import threadpool_limits
-        with threadpool_limits(limits=1, user_api="blas"):
-            return self.base.evaluate(self.knot_times())
+        return self.base.evaluate(self.knot_times())
 
     def reference(self, base: motion.Trajectory | None = None) -> Reference:
         t = self.knot_times()

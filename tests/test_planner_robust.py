@@ -239,7 +239,8 @@ def test_the_planner_runs_blas_on_one_thread(kin, monkeypatch):
 def test_a_sea_states_base_motion_is_the_same_on_any_number_of_blas_threads():
     """A sea state's base motion is a sum of wave components (a matrix product): with
     two OpenBLAS threads its last bits differed from one thread's (a Dask worker runs
-    one), and so did the plans.  Problem.base_trajectory runs BLAS on one thread."""
+    one), and so did the plans.  The wave synthesis runs BLAS on one thread, for every
+    caller (the planner, the independent check, the simulator)."""
     from threadpoolctl import threadpool_info, threadpool_limits
     from stewart_plan.problem import load_problem
     if not any(i["user_api"] == "blas" for i in threadpool_info()):
@@ -248,6 +249,6 @@ def test_a_sea_states_base_motion_is_the_same_on_any_number_of_blas_threads():
     got = []
     for n in (1, 2):
         with threadpool_limits(limits=n, user_api="blas"):
-            b = pr.base_trajectory()
+            b = pr.base.evaluate(pr.knot_times())
         got.append(np.concatenate([b.pose, b.rate, b.acc], axis=1))
     assert np.array_equal(got[0], got[1])

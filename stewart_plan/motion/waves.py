@@ -210,17 +210,23 @@ class SeaState(BaseMotion):
         object.__setattr__(self, "_fs", fs)
 
     def _full(self, tf: np.ndarray):
-        """Full-scale pose, rate, acc (N, 6) at full-scale times tf (N,), without offset."""
+        """Full-scale pose, rate, acc (N, 6) at full-scale times tf (N,), without offset.
+
+        The sums over the components are matrix products on one BLAS thread: their last
+        bits depended on OpenBLAS's thread count (a Dask worker runs one, a shell all
+        cores), and so did the plans of the same sea state."""
+        from threadpoolctl import threadpool_limits
         pose = np.empty((tf.size, 6))
         rate = np.empty((tf.size, 6))
         acc = np.empty((tf.size, 6))
         C = self.response.T                              # (M, 6) complex
         w = self.omega
-        for s in range(0, tf.size, 4096):                # bounded memory: N x M blocks
-            E = np.exp(1j * np.outer(tf[s:s + 4096], w))
-            pose[s:s + 4096] = (E @ C).real
-            rate[s:s + 4096] = (E @ (1j * w[:, None] * C)).real
-            acc[s:s + 4096] = (E @ (-(w ** 2)[:, None] * C)).real
+        with threadpool_limits(limits=1, user_api="blas"):
+            for s in range(0, tf.size, 4096):            # bounded memory: N x M blocks
+                E = np.exp(1j * np.outer(tf[s:s + 4096], w))
+                pose[s:s + 4096] = (E @ C).real
+                rate[s:s + 4096] = (E @ (1j * w[:, None] * C)).real
+                acc[s:s + 4096] = (E @ (-(w ** 2)[:, None] * C)).real
         return pose, rate, acc
 
     def evaluate(self, t) -> Trajectory:
@@ -231,7 +237,9 @@ class SeaState(BaseMotion):
 
     def elevation(self, t) -> np.ndarray:
         """Wave elevation (N,) in m at the vessel's origin, at model scale and model times."""
+        from threadpoolctl import threadpool_limits
         t = times(t)
         tf = t / self._fs.time
-        return self._fs.length * (np.cos(np.outer(tf, self.omega) + self.phase)
-                                  @ self.amplitude)
+        with threadpool_limits(limits=1, user_api="blas"):   # (see _full)
+            return self._fs.length * (np.cos(np.outer(tf, self.omega) + self.phase)
+                                      @ self.amplitude)

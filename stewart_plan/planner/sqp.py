@@ -196,7 +196,7 @@ class _SQP:
     """The state of one SQP solve (see :func:`solve_sqp`)."""
 
     def __init__(self, prob: Transcription, half: Transcription, best: BestIterate,
-                 level: float):
+                 level: float, flat_rel: float = _FLAT_REL, probe: float | None = None):
         self.prob, self.half, self.best, self.level = prob, half, best, level
         self.exact = best.exact
         self.cost = best.tracking      # the same TrackingCost
@@ -219,11 +219,7 @@ class _SQP:
         self.grow_knots = int(round(0.1 / prob.dt))
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
         self.screen_dx = None  # at a screen: the last step (the next QP may be solved locally)
-        self.flat_rel = _FLAT_REL
-        # stop after the first accepted step when it is a full step that breaks no limit
-        # by more than this (the SQP on every knot solves such a problem in a few
-        # iterations anyway)
-        self.probe = None
+        self.flat_rel, self.probe = flat_rel, probe     # (see solve_sqp)
         self.probed_easy = False
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, c0: np.ndarray, Ar: np.ndarray):
@@ -557,8 +553,7 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     ``easy`` then says so (the coarse start of :func:`.windows.plan_window`).
     """
     t0 = time.perf_counter()
-    sqp = _SQP(prob, half, best, level)
-    sqp.flat_rel, sqp.probe = flat_rel, probe
+    sqp = _SQP(prob, half, best, level, flat_rel, probe)
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)
