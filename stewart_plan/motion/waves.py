@@ -70,6 +70,20 @@ def jonswap(omega, hs_m: float, tp_s: float, gamma: float = 3.3) -> np.ndarray:
     return (hs_m ** 2 / 16.0) * _jonswap_shape(x, gamma) / (_jonswap_shape_integral(gamma) * wp)
 
 
+_BLAS_CONTROLLER = None
+
+
+def _one_blas_thread():
+    """A context holding BLAS to one thread.  The controller (which finds the loaded
+    libraries, about 1 ms) is made once: the closed loop's true-future predictor
+    evaluates a sea state every tick, where 1 ms is 5 % of a 50 Hz tick."""
+    global _BLAS_CONTROLLER
+    if _BLAS_CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+        _BLAS_CONTROLLER = ThreadpoolController()
+    return _BLAS_CONTROLLER.limit(limits=1, user_api="blas")
+
+
 @dataclass(frozen=True)
 class FroudeScale:
     """Factors that take full-scale quantities to a 1:lam model (multiply by them).
@@ -215,13 +229,12 @@ class SeaState(BaseMotion):
         The sums over the components are matrix products on one BLAS thread: their last
         bits depended on OpenBLAS's thread count (a Dask worker runs one, a shell all
         cores), and so did the plans of the same sea state."""
-        from threadpoolctl import threadpool_limits
         pose = np.empty((tf.size, 6))
         rate = np.empty((tf.size, 6))
         acc = np.empty((tf.size, 6))
         C = self.response.T                              # (M, 6) complex
         w = self.omega
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _one_blas_thread():
             for s in range(0, tf.size, 4096):            # bounded memory: N x M blocks
                 E = np.exp(1j * np.outer(tf[s:s + 4096], w))
                 pose[s:s + 4096] = (E @ C).real
@@ -237,9 +250,8 @@ class SeaState(BaseMotion):
 
     def elevation(self, t) -> np.ndarray:
         """Wave elevation (N,) in m at the vessel's origin, at model scale and model times."""
-        from threadpoolctl import threadpool_limits
         t = times(t)
         tf = t / self._fs.time
-        with threadpool_limits(limits=1, user_api="blas"):   # (see _full)
+        with _one_blas_thread():                             # (see _full)
             return self._fs.length * (np.cos(np.outer(tf, self.omega) + self.phase)
                                       @ self.amplitude)
