@@ -458,11 +458,15 @@ def test_run_case_rows_for_bad_input_and_a_crash(tmp_path, monkeypatch):
 def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
     """A screen that adds a few rows is solved around them only (the last step held
     elsewhere): on quick-corpus cases where that happens, the local step keeps every
-    linearised row the whole QP keeps and its model cost is within 1e-2 of the whole
-    QP's (both solved to the SQP's tolerance there, 1e-2).  And the locality itself:
+    linearised row the whole QP keeps, and its model cost is above the exact optimum's
+    by no more than twice the whole QP's own excess (both solved to the SQP's tolerance
+    there, 1e-2, where the whole QP's model cost lies up to 11 % above the exact
+    optimum's), plus 1e-2 of it.  And the locality itself:
     with the last step exact (its QP, without the new rows, solved to 1e-8), the local
-    step solved to 1e-8 is within 1e-3 of the step from the whole QP's exact step
-    (measured 1e-5; 4e-3 with 0.01-0.3 s instead of _LOCAL_PAD's 1 s.  At 1e-2 a flat
+    step solved to 1e-8 is within 1e-3 of the step from the whole QP's exact step, or
+    1 um where the step is under a millimetre (measured 1e-5 on steps of 5-13 mm, 0.8 um
+    on a 0.4 mm step; with 0.1-0.3 s instead of _LOCAL_PAD's 1 s, 2 mm on a 90 mm step,
+    which fails.  At 1e-2 a flat
     model's answers scatter more: on log__level2.5_home the whole QP's lies 58 % of the
     step from its exact one)."""
     import stewart_plan.planner.sqp as sqp
@@ -517,8 +521,9 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
 
     for args, local, whole, local_exact, exact in seen:
         assert violation(args, local) <= violation(args, whole) + 1e-6
-        assert model(args, local) <= model(args, whole) + 1e-2 * abs(model(args, whole))
-        assert np.abs(local_exact - exact).max() <= 1e-3 * np.abs(exact).max()
+        best = model(args, exact)
+        assert model(args, local) - best <= 2 * (model(args, whole) - best) + 1e-2 * abs(best)
+        assert np.abs(local_exact - exact).max() <= max(1e-3 * np.abs(exact).max(), 1e-6)
 
 
 # --------------------------------------------------------------------------- coarse start

@@ -196,7 +196,8 @@ class _SQP:
     """The state of one SQP solve (see :func:`solve_sqp`)."""
 
     def __init__(self, prob: Transcription, half: Transcription, best: BestIterate,
-                 level: float, flat_rel: float = _FLAT_REL, probe: float | None = None):
+                 level: float, flat_rel: float = _FLAT_REL, probe: float | None = None,
+                 drop_below: float | None = _DROP_BELOW):
         self.prob, self.half, self.best, self.level = prob, half, best, level
         self.exact = best.exact
         self.cost = best.tracking      # the same TrackingCost
@@ -220,6 +221,7 @@ class _SQP:
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
         self.screen_dx = None  # at a screen: the last step (the next QP may be solved locally)
         self.flat_rel, self.probe = flat_rel, probe     # (see solve_sqp)
+        self.drop_below = drop_below
         self.probed_easy = False
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, c0: np.ndarray, Ar: np.ndarray):
@@ -501,7 +503,8 @@ class _SQP:
                 self.probed_easy = True
                 break
             kv, jv = prob.all_row_values(gfull)
-            sel_k, sel_j = sel_k & ~(kv < _DROP_BELOW), sel_j & ~(jv < _DROP_BELOW)
+            if self.drop_below is not None:
+                sel_k, sel_j = sel_k & ~(kv < self.drop_below), sel_j & ~(jv < self.drop_below)
             new_k, new_j = missing_rows(half, gfull, sel_k, sel_j)
             new_b = self._band_missing(x, _BAND_NEAR)
             self._band_grow(new_b)
@@ -537,7 +540,8 @@ class _SQP:
 def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np.ndarray,
               sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
               step_tol: float = 1e-7, flat_rel: float = _FLAT_REL,
-              probe: float | None = None) -> tuple[np.ndarray, SolverStats]:
+              probe: float | None = None, drop_below: float | None = _DROP_BELOW
+              ) -> tuple[np.ndarray, SolverStats]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
     Each iteration linearises the selected rows (masks ``sel_k``, ``sel_j``), solves the
@@ -551,9 +555,11 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     converged.  ``probe``: stop after the first accepted step when it is a full step that
     breaks no limit by more than this (normalised, of a half range); the statistics'
     ``easy`` then says so (the coarse start of :func:`.windows.plan_window`).
+    ``drop_below``: rows an accepted step leaves below this normalised value leave the
+    selection (None: rows only ever join).
     """
     t0 = time.perf_counter()
-    sqp = _SQP(prob, half, best, level, flat_rel, probe)
+    sqp = _SQP(prob, half, best, level, flat_rel, probe, drop_below)
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)

@@ -37,6 +37,8 @@ __all__ = ["Plan", "plan_motion", "plan_window"]
 _MILD = 1.5
 #: s over which an initial guess leaves a fixed start or the previous window's plan
 _JOIN_S = 0.5
+#: the least share of the ride guess a receding window's new stretch starts from
+_SHARE_MIN = 0.01
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,21 @@ def _ride_guess(kin, ref: Reference, base, core: np.ndarray, free_cp: np.ndarray
     return np.where(free_cp[:, None], d, d_fixed)
 
 
+def _ride_share(given: np.ndarray, ride: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """(6,) per DOF, the least-squares share of the ride guess's deviation ``ride``
+    (ncp, 6) that the plan ``given`` (ncp, 6) took on the control points ``rows``, in
+    [_SHARE_MIN, 1] (1 where the ride does not deviate there).
+
+    A receding window's new stretch starts from riding the base, far from the plan of a
+    disturbance beyond the envelope (that plan gives up part of the ride's deviation:
+    0.14-1 per DOF on a 4x envelope log).  The previous window's plan over the overlap
+    says how much; the same share of the ride is a start nearer the solution."""
+    num = np.sum(given[rows] * ride[rows], axis=0)
+    den = np.sum(ride[rows] ** 2, axis=0)
+    share = np.divide(num, den, out=np.ones(6), where=den > 0)
+    return np.clip(share, _SHARE_MIN, 1.0)
+
+
 def _join(given: np.ndarray, fill: np.ndarray, n: int, fade: float) -> np.ndarray:
     """Control points (ncp, 6): ``given[:n]``, then ``fill`` reached over ``fade``
     control intervals by a quintic (value, slope and curvature of the mismatch at the
@@ -173,9 +190,11 @@ def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, fr
     if guess is None:
         return fill
     if given.any():
-        # continue from the given points (the previous window's overlap): the fill
-        # joins the last of them over _JOIN_S
+        # continue from the given points (the previous window's overlap): the fill,
+        # scaled to the share of the ride the given plan took, joins the last of them
+        # over _JOIN_S
         n = int(np.flatnonzero(given)[-1]) + 1
+        fill = fill * _ride_share(guess, fill, given & free_cp)
         fill = _join(np.where(given[:, None], guess, fill), fill, n, _JOIN_S / (m * dt))
     return np.where(given[:, None], guess, fill)
 
@@ -290,12 +309,15 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_guess), g_guess, 1e9), level)
     s0k, s0j = violation_mask(prob, g0, level)      # and those exact inversion breaks
     sel_k, sel_j = sel_k | s0k, sel_j | s0j
+    carried = None
     if selection is not None and level > 0:
         # rows at their bounds in the last plan (value just under 1) would otherwise be
         # found only by screens (10 % of the QP work on seven receding-horizon cases)
         n = min(selection[0].shape[0], K)
-        sel_k[:n] |= selection[0][:n]
-        sel_j[:n - 1] |= selection[1][:n - 1]
+        carried = np.zeros_like(sel_k), np.zeros_like(sel_j)
+        carried[0][:n] = selection[0][:n]
+        carried[1][:n - 1] = selection[1][:n - 1]
+        sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
     coarse, guess_x = None, None
     if opts.coarse_start and m > 1 and opts.solver == "sqp" and level > 0 \
             and bandqp.available():
@@ -306,8 +328,10 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         # on every knot where the coarse plan does not)
         guess_x, x = x, coarse[0]
         _, g_c, _ = prob.evaluate(prob.control_points(x))
-        ck, cj = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9), level)
-        sel_k, sel_j = sel_k | ck, sel_j | cj
+        sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9),
+                                      _FINE_SELECT * level)
+        if carried is not None:
+            sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
     d, st = _run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x)
     if coarse is not None:      # its effort counts (the time includes its set-up)
         st.iterations += coarse[1]["iterations"]
@@ -324,6 +348,13 @@ _COARSE_FLAT_REL = 1e-4
 #: a first coarse step taken whole that breaks no limit by more than this (normalised,
 #: of a half range) marks an easy problem: the SQP goes to every knot from there
 _COARSE_PROBE = 0.1
+#: the solve on every knot starts with the rows beyond this x the active threshold at
+#: the coarse plan (and a receding window's carried rows): not the rows the initial
+#: guess or exact inversion break, which are far inside at the solution of a large
+#: disturbance and only made the first QPs larger (0.73 of the QP work on 20 hard
+#: corpus cases, against their union with the coarse plan's; 1.0 x the threshold
+#: was worse, 0.7-0.9 a little)
+_FINE_SELECT = 0.95
 
 
 def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fixed,
@@ -341,7 +372,9 @@ def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_f
     and the SQP on every knot then converges in 5-10.  An easy problem, whose first
     coarse step is taken whole and breaks no limit by more than _COARSE_PROBE of a half
     range, goes on to every knot from that step: there a coarse solve would only add
-    work (the benchmark's 5 iterations, 10 with it)."""
+    work (the benchmark's 5 iterations, 10 with it).  Its rows only ever join the
+    selection: rows let go after a step came back by screens at the next (279 -> 207 QPs
+    on the worst corpus case, 0.9 of its time, the same QP work)."""
     t0 = time.perf_counter()
     ks = np.arange(0, ref.t.size, m)
     ref_c = Reference(ref.t[ks], ref.pose[ks], ref.rate[ks], ref.acc[ks])
@@ -353,7 +386,7 @@ def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_f
     _, g, _ = prob_c.evaluate(prob_c.control_points(x))
     sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9), level)
     x_c, st = solve_sqp(prob_c, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
-                        flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE)
+                        flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
     info = {"knots": int(ks.size), "iterations": int(st.iterations),
             "qp_iterations": int(st.qp_iterations or 0),
             "status": "easy: every knot at once" if st.easy else st.status.value,
