@@ -46,8 +46,19 @@ def test_row_blocks_name_what_the_ik_computes(joints, rng):
     assert np.array_equal(np.sort(cols), np.arange(rows.n_knot))
     assert rows["singularity"].start == rows.n_knot - 1 == g.shape[1] - 1
     np.testing.assert_array_equal(g[:, -1], 0.0)     # its slot, filled by the transcription
-    # the leg-length Jacobian wrt the upper pose is the IK's J_U
+    # the leg-length Jacobian wrt the upper pose is the IK's J_U, and so is the model's
+    # own J_U function (the singularity guard's finite differences), which equals
+    # central differences of the IK's lengths too
     np.testing.assert_allclose(J[:, rows["length"].cols, :6], legs.jacobian_upper, atol=1e-9)
+    JU = model.length_jacobian(Y, B)
+    np.testing.assert_array_equal(JU, J[:, rows["length"].cols, :6])
+    h = 1e-6
+    for i in range(6):
+        step = np.zeros(6)
+        step[i] = h
+        fd = (kin.legs(Y[:, :6] + step, B[:, :6]).length
+              - kin.legs(Y[:, :6] - step, B[:, :6]).length) / (2 * h)
+        np.testing.assert_allclose(JU[:, :, i], fd, atol=1e-7)
 
 
 def _transcription(kin, K=6, dt=0.01, m=1):

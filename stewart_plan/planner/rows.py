@@ -197,10 +197,15 @@ class KnotModel:
         n = self.rows.n_knot
         self.f = ca.Function("sp_knot_g", [y, b],
                              [ca.densify(g1), ca.densify(ca.reshape(J1.T, n * 18, 1))])
-        ker = compile_kernels([self.f], "sp_plan_" + platform.geometry_fingerprint()
+        # d(length)/d(upper pose) alone, row-major: the singularity guard's finite
+        # differences need only it (the whole knot model there cost 7x as much)
+        JL = ca.jacobian(ex["length"], y[Y_POSE])
+        self.f_ju = ca.Function("sp_knot_ju", [y, b], [ca.densify(ca.reshape(JL.T, 36, 1))])
+        ker = compile_kernels([self.f, self.f_ju], "sp_plan_" + platform.geometry_fingerprint()
                               + ("h" if platform.tilt_limit is not None else "p"))
         self._kernel = None if ker is None else ker["sp_knot_g"]
-        self._maps: dict[int, ca.Function] = {}
+        self._kernel_ju = None if ker is None else ker["sp_knot_ju"]
+        self._maps: dict[tuple, ca.Function] = {}
 
     def __call__(self, Y: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """g (K, n_knot) and dg/dy (K, n_knot, 18) over all knots (the singularity
@@ -209,11 +214,24 @@ class KnotModel:
         if self._kernel is not None:
             g, J = self._kernel(Y, B)
         else:
-            if n not in self._maps:
-                self._maps[n] = self.f.map(n)
-            g, J = self._maps[n](Y.T, B.T)
-            g, J = np.asarray(g).T, np.asarray(J).T
+            g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T))
         return g, J.reshape(n, self.rows.n_knot, 18)
+
+    def length_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """J_U = d(length)/d(upper pose) (K, 6, 6) at upper states Y (K, 18) over base
+        states B (K, 18): the length rows' pose columns of :meth:`__call__`'s Jacobian."""
+        n = Y.shape[0]
+        if self._kernel_ju is not None:
+            (J,) = self._kernel_ju(Y, B)
+        else:
+            J = np.asarray(self._mapped(self.f_ju, n)(Y.T, B.T)).T
+        return J.reshape(n, 6, 6)
+
+    def _mapped(self, f: ca.Function, n: int) -> ca.Function:
+        """``f`` mapped over n samples (the fallback without a C compiler)."""
+        if (f.name(), n) not in self._maps:
+            self._maps[f.name(), n] = f.map(n)
+        return self._maps[f.name(), n]
 
     def soft_conditioning(self, JU: np.ndarray) -> np.ndarray:
         """A smooth lower bound (N,) of the inverse condition number of J_U (N, 6, 6).

@@ -293,15 +293,16 @@ class Transcription:
         g[:, s] = c
         near = c < 3 * self.cmin
         if near.any():
+            # the 12 perturbed poses of every near knot in one call (12 calls each of
+            # the model and the guard had cost as much as the whole evaluation)
             idx = np.flatnonzero(near)
             h = 1e-6
-            for i in range(6):
-                Yp, Ym = Y[idx].copy(), Y[idx].copy()
-                Yp[:, i] += h
-                Ym[:, i] -= h
-                cp = self.model.soft_conditioning(self.model(Yp, self.B[idx])[1][:, L, Y_POSE])
-                cm = self.model.soft_conditioning(self.model(Ym, self.B[idx])[1][:, L, Y_POSE])
-                J[idx, s, i] = (cp - cm) / (2 * h)
+            steps = np.concatenate([np.eye(18)[:6] * h, -np.eye(18)[:6] * h])   # (12, 18)
+            Yd = (Y[idx][None, :, :] + steps[:, None, :]).reshape(-1, 18)
+            Bd = np.broadcast_to(self.B[idx], (12,) + self.B[idx].shape).reshape(-1, self.B.shape[1])
+            cd = self.model.soft_conditioning(self.model.length_jacobian(Yd, Bd))
+            cd = cd.reshape(12, idx.size)
+            J[idx, s, :6] = ((cd[:6] - cd[6:]) / (2 * h)).T
         return Y, g, J
 
     def evaluate_at(self, x):
