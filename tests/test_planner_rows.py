@@ -130,7 +130,8 @@ def test_rebase_equals_a_fresh_transcription(kin, rng):
 def test_row_windows_follow_the_selection_and_the_cached_points(kin, rng):
     """The selected rows' QP windows equal rows.row_windows of the triplets, after each
     change of selection (the same masks again keep the pattern); evaluate_at keeps two
-    points, and both answer as a fresh evaluation does."""
+    points, and both answer as a fresh evaluation does (the values alone until the
+    Jacobian is asked for, the same values)."""
     from stewart_plan.planner.rows import row_windows
     K, dt, m = 31, 0.02, 3
     tr = _transcription(kin, K, dt, m)
@@ -147,12 +148,17 @@ def test_row_windows_follow_the_selection_and_the_cached_points(kin, rng):
         kk = tr.kk
         tr.select(sel_k.copy(), sel_j.copy())        # the same masks: the same pattern
         assert tr.kk is kk
-    y = x + 1e-4
-    a, b = tr.evaluate_at(x), tr.evaluate_at(y)
+    x, y = x + 2e-4, x + 1e-4                          # points not evaluated yet
+    a, b = tr.evaluate_at(x), tr.evaluate_at(y)       # the values alone
     assert tr.evaluate_at(x) is a and tr.evaluate_at(y) is b
+    assert a[2] is None and b[2] is None
     for point, got in ((x, a), (y, b)):
         want = tr.evaluate(tr.control_points(point))
-        for u, v in zip(got, want):
+        for u, v in zip(got[:2], want[:2]):             # the same values, bit for bit
+            np.testing.assert_array_equal(u, v)
+        full = tr.evaluate_at(point, jacobian=True)     # asked for: evaluated again
+        assert full is not got and tr.evaluate_at(point) is full
+        for u, v in zip(full, want):
             np.testing.assert_array_equal(u, v)
 
 

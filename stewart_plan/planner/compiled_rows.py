@@ -88,7 +88,7 @@ class CompiledRows:
         window (the caller takes the numpy path)."""
         tr = self.tr
         c0 = self.band_c0()
-        _, g, J = tr.evaluate_at(x)
+        _, g, J = tr.evaluate_at(x, jacobian=True)
         g, J = np.ascontiguousarray(g, float), np.ascontiguousarray(J, float)
         sel = [np.ascontiguousarray(v, np.int64)
                for v in (tr.kk, tr.cc, tr.jk, tr._jside, tr._jleg)]

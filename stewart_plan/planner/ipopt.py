@@ -118,7 +118,9 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
         return NumpyCallback(name, lambda xv, p, gout: [prob.g_jacobian(xv[:nx]), np.zeros(0)],
                              [sp_x, sp_p, sp_g], [jac_sp, D(ng, 0)])
 
-    g_cb = NumpyCallback("sp_g", lambda xv, p: [prob.g_values(xv[:nx])], [sp_x, sp_p], [sp_g],
+    # (IPOPT asks for the Jacobian at most points it evaluates: one evaluation of both)
+    g_cb = NumpyCallback("sp_g", lambda xv, p: [prob.g_values(xv[:nx], jacobian=True)],
+                         [sp_x, sp_p], [sp_g],
                          jac=jac_of_g)
     jac_cb = NumpyCallback("sp_jac_g", lambda xv, p: [prob.g_values(xv[:nx]),
                                                       prob.g_jacobian(xv[:nx])],
@@ -180,7 +182,7 @@ def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k,
         if not stats.success or not np.all(np.isfinite(x)):
             stats.success = False
             break
-        _, g, _ = prob.evaluate(prob.control_points(x))
+        _, g, _ = prob.evaluate(prob.control_points(x), jacobian=False)
         # Another round only for rows that use up more than half of their margin: the
         # margins are there to absorb exactly this, so a row just past its margin
         # bound still keeps the limit by a clear distance.

@@ -271,7 +271,7 @@ class RecedingHorizonMPC:
         """:meth:`_rows_numpy` in one compiled pass (``_rows.c``), the same numbers."""
         pr = self._prob
         R = self._near_row_ids(x)
-        _, g, J = pr.evaluate_at(x)
+        _, g, J = pr.evaluate_at(x, jacobian=True)
         nkv = self.K * pr.rows.n_knot
         nk = int(np.searchsorted(R, nkv))
         kk, cc = np.divmod(R[:nk], pr.rows.n_knot)

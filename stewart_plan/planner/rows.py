@@ -201,10 +201,15 @@ class KnotModel:
         # differences need only it (the whole knot model there cost 7x as much)
         JL = ca.jacobian(ex["length"], y[Y_POSE])
         self.f_ju = ca.Function("sp_knot_ju", [y, b], [ca.densify(ca.reshape(JL.T, 36, 1))])
-        ker = compile_kernels([self.f, self.f_ju], "sp_plan_" + platform.geometry_fingerprint()
+        # the rows' values alone: line-search trials and screens need no Jacobian
+        # (it is 18x the values and most of their cost)
+        self.f_v = ca.Function("sp_knot_v", [y, b], [ca.densify(g1)])
+        ker = compile_kernels([self.f, self.f_ju, self.f_v],
+                              "sp_plan_" + platform.geometry_fingerprint()
                               + ("h" if platform.tilt_limit is not None else "p"))
         self._kernel = None if ker is None else ker["sp_knot_g"]
         self._kernel_ju = None if ker is None else ker["sp_knot_ju"]
+        self._kernel_v = None if ker is None else ker["sp_knot_v"]
         self._maps: dict[tuple, ca.Function] = {}
 
     def __call__(self, Y: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -216,6 +221,13 @@ class KnotModel:
         else:
             g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T))
         return g, J.reshape(n, self.rows.n_knot, 18)
+
+    def values(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """g (K, n_knot) of :meth:`__call__` without the Jacobian (the same numbers)."""
+        if self._kernel_v is not None:
+            (g,) = self._kernel_v(Y, B)
+            return g
+        return np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T)).T
 
     def length_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """J_U = d(length)/d(upper pose) (K, 6, 6) at upper states Y (K, 18) over base

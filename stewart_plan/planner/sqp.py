@@ -169,7 +169,7 @@ class BestIterate:
         if not np.all(np.isfinite(x)):
             return
         if g is None:
-            _, g, _ = self.exact.evaluate(self.prob.control_points(x))
+            _, g, _ = self.exact.evaluate(self.prob.control_points(x), jacobian=False)
         if not keeps_limits(self.exact, g):
             return
         c = self.cost_of(x)

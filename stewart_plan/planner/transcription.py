@@ -272,8 +272,10 @@ class Transcription:
         D = d[self.cps[k]]
         return np.concatenate([self.w0[k] @ D, self.w1[k] @ D, self.w2[k] @ D])
 
-    def evaluate(self, d: np.ndarray):
-        """Upper states (K, 18), knot rows g (K, n_knot) and dg/dy (K, n_knot, 18).
+    def evaluate(self, d: np.ndarray, jacobian: bool = True):
+        """Upper states (K, 18), knot rows g (K, n_knot) and dg/dy (K, n_knot, 18)
+        (None with ``jacobian`` false: the values alone, the same numbers, at a fraction
+        of the cost).
 
         The singularity row is the guard in a smooth form,
         :meth:`KnotModel.soft_conditioning` of J_U = d(length)/d(pose).  Its gradient is a
@@ -283,16 +285,23 @@ class Transcription:
         near) elsewhere: for a caller that never selects the other knots' rows.
         """
         Y = self.states(d)
-        g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
         L, s = self.rows["length"].cols, self.rows["singularity"].start
+        if jacobian:
+            g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
+            JU = J[:, L, Y_POSE]
+        else:
+            g, J = self.model.values(Y, self.B), None
+            guard = slice(None) if self.guard_knots is None else self.guard_knots
+            JU = np.zeros((self.K, 6, 6))
+            JU[guard] = self.model.length_jacobian(Y[guard], self.B[guard])
         if self.guard_knots is None:
-            c = self.model.soft_conditioning(J[:, L, Y_POSE])
+            c = self.model.soft_conditioning(JU)
         else:
             c = np.ones(self.K)
-            c[self.guard_knots] = self.model.soft_conditioning(J[self.guard_knots, L, Y_POSE])
+            c[self.guard_knots] = self.model.soft_conditioning(JU[self.guard_knots])
         g[:, s] = c
         near = c < 3 * self.cmin
-        if near.any():
+        if jacobian and near.any():
             # the 12 perturbed poses of every near knot in one call (12 calls each of
             # the model and the guard had cost as much as the whole evaluation)
             idx = np.flatnonzero(near)
@@ -305,18 +314,21 @@ class Transcription:
             J[idx, s, :6] = ((cd[:6] - cd[6:]) / (2 * h)).T
         return Y, g, J
 
-    def evaluate_at(self, x):
+    def evaluate_at(self, x, jacobian: bool = False):
         """:meth:`evaluate` at the free control points ``x``, cached for the last two x
         (an SQP step visits x + dx to screen it, x again for the line search's start,
-        then x + dx: one evaluation instead of three)."""
+        then x + dx: one evaluation instead of three).  The Jacobian (None unless
+        ``jacobian``) is computed only when asked for: the trial points of the line
+        search and the screens need the values alone, the next QP its Jacobian."""
         x = np.asarray(x, float).ravel()
         for i, (cx, res) in enumerate(self._cache):
-            if np.array_equal(x, cx):
+            if np.array_equal(x, cx) and (res[2] is not None or not jacobian):
                 if i:
                     self._cache.insert(0, self._cache.pop(i))
                 return res
-        res = self.evaluate(self.control_points(x))
-        self._cache = [(x.copy(), res)] + self._cache[:_CACHED_POINTS - 1]
+        res = self.evaluate(self.control_points(x), jacobian)
+        self._cache = [(x.copy(), res)] + [c for c in self._cache if not np.array_equal(x, c[0])][
+            :_CACHED_POINTS - 1]
         return res
 
     # -- rows
@@ -513,9 +525,11 @@ class Transcription:
         return np.concatenate([kk * self.ngx + cc,
                                self.K * self.ngx + jk * self.rows.n_interval + ji])
 
-    def g_values(self, x) -> np.ndarray:
-        """Values (ng_sel,) of the selected rows at ``x``, scaled (bounds lbg, ubg)."""
-        _, g, _ = self.evaluate_at(x)
+    def g_values(self, x, jacobian: bool = False) -> np.ndarray:
+        """Values (ng_sel,) of the selected rows at ``x``, scaled (bounds lbg, ubg);
+        ``jacobian``: evaluate (and cache) the Jacobian there too (a caller that will
+        ask for it at the same point)."""
+        _, g, _ = self.evaluate_at(x, jacobian)
         vals = g[self.kk, self.cc] / self.gsc[self.cc]
         c = self._jerk_coefficients(self._jside) / self.jsc
         t0 = self._lva_terms(g, self.jk, c[:, 0:3])
@@ -544,7 +558,7 @@ class Transcription:
 
     def jacobian_triplets(self, x) -> np.ndarray:
         """Nonzeros of dg_sel/dx in the order of (jac_rows, jac_cols)."""
-        _, g, J = self.evaluate_at(x)
+        _, g, J = self.evaluate_at(x, jacobian=True)
         Jr = J[self.kk, self.cc, :] / self.gsc[self.cc][:, None]
         blk = self._blocks(self.kk, Jr)                                    # (n, 4, 6)
         jb = np.zeros((self.jk.size, ROW_CP, 6))

@@ -290,7 +290,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     d_fixed[:3] = d_init
     # exact inversion after the initial transient: which rows break a limit?
     probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m)
-    _, g0, _ = probe.evaluate(d_fixed)
+    _, g0, _ = probe.evaluate(d_fixed, jacobian=False)
     bad_knots, free_knots, free_cp = _free_points(probe, g0, opts, free_start)
     stats = SolverStats(status=SolverStatus.REFERENCE_FEASIBLE, success=True, feasible=True,
                         rows=0, variables=0, rounds=0, windows=[])
@@ -305,7 +305,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     # short windows under IPOPT: every row at once is cheaper than rounds of row generation
     level = opts.active_threshold if (K > opts.all_rows_below or opts.solver == "sqp") \
         else -1.0
-    _, g_guess, _ = prob.evaluate(prob.control_points(x))
+    _, g_guess, _ = prob.evaluate(prob.control_points(x), jacobian=False)
     sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_guess), g_guess, 1e9), level)
     s0k, s0j = violation_mask(prob, g0, level)      # and those exact inversion breaks
     sel_k, sel_j = sel_k | s0k, sel_j | s0j
@@ -327,7 +327,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         # first selection; the guess stays a candidate answer (it may keep every limit
         # on every knot where the coarse plan does not)
         guess_x, x = x, coarse[0]
-        _, g_c, _ = prob.evaluate(prob.control_points(x))
+        _, g_c, _ = prob.evaluate(prob.control_points(x), jacobian=False)
         sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9),
                                       _FINE_SELECT * level)
         if carried is not None:
@@ -383,7 +383,7 @@ def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_f
         return None
     half = prob_c.with_options(opts.scaled_margins(0.5))
     best = BestIterate(prob_c, exact_problem(prob_c))
-    _, g, _ = prob_c.evaluate(prob_c.control_points(x))
+    _, g, _ = prob_c.evaluate(prob_c.control_points(x), jacobian=False)
     sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9), level)
     x_c, st = solve_sqp(prob_c, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
                         flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
