@@ -268,3 +268,25 @@ def test_compiled_rows_equal_the_numpy_path(kin, rng, m):
     np.testing.assert_allclose(knot, want_k, rtol=1e-14)
     np.testing.assert_allclose(jerk, np.abs(tr.interval_jerk(g)) / tr.jmax, rtol=1e-12)
     assert (knot > 0).any() and (jerk > 0).any()
+
+
+@pytest.mark.parametrize("K", [61, 62, 66, 500])
+def test_subdivision_gives_the_same_curve_on_half_the_interval(kin, rng, K):
+    """The coarser level's subdivision: control points P C of a spline of interval h
+    give, at every knot, the states (deviation, rate, acceleration) of the spline of
+    interval 2h with points C, both evaluated by the transcription."""
+    from stewart_plan.planner.windows import _subdivision
+    dt, m = 0.01, 3
+    ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose())
+    z = np.zeros((K, 18))
+
+    def spline(mm):
+        ncp = n_control_points(K, mm)
+        return Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, z,
+                             np.zeros((ncp, 6)), np.ones(ncp, bool), mm)
+    fine, coarse = spline(m), spline(2 * m)
+    P = _subdivision(fine.ncp)
+    assert P.shape == (fine.ncp, coarse.ncp)
+    C = rng.standard_normal((coarse.ncp, 6))
+    Yf, Yc = fine.states(P @ C), coarse.states(C)
+    np.testing.assert_allclose(Yf, Yc, atol=1e-9 * np.abs(Yc).max())

@@ -530,18 +530,25 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
 
 def test_a_hard_case_plans_on_the_coarse_knots_first_and_lands_on_the_same_plan(tmp_path, kin):
     """A 6-DOF log 4x beyond the envelope: the SQP first solves on one knot per control
-    interval (every third knot), then on every knot from that plan.  The answer keeps
-    every limit by the independent check, is the plan of the SQP on every knot from the
-    start (``coarse_start = false``) to well under a millimetre at no higher cost, and
-    the solve on every knot needs fewer iterations from it; the report says so, and its
-    totals hold the coarse solve's effort."""
+    interval (every third knot), then on every knot from that plan; its start is free
+    (out of reach), so the coarse solve begins one level coarser still, on a spline of
+    twice the interval (every sixth knot).  The answer keeps every limit by the
+    independent check, is the plan of the SQP on every knot from the start
+    (``coarse_start = false``) to well under a millimetre at no higher cost, and the
+    solve on every knot needs fewer iterations from it; the report says so, and its
+    totals hold the coarse solves' effort."""
     path = GEN.write_corpus(tmp_path, subset=["log__level4_0"])[0]
     pr = load_problem(path).with_duration(6.0)
     res = pipeline.plan_problem(pr, kin, with_baseline=False)
     s, c = res.plan.solver, res.plan.solver.coarse
     K = res.plan.t.size
-    assert c is not None and c["status"] == "Solve_Succeeded", c
+    assert res.report()["solver"]["initial"]["used"] == "optimized"
+    assert c is not None and c["status"] in (
+        "Solve_Succeeded", "every knot after one step from the coarser plan"), c
     assert c["knots"] == (K - 1) // 3 + 1 and c["iterations"] >= 3
+    cc = c["coarser"]
+    assert cc["status"] == "Solve_Succeeded" and cc["knots"] == (K - 1) // 6 + 1
+    assert 3 <= cc["iterations"] < c["iterations"]
     assert s.success and s.iterations > c["iterations"] and s.solve_time_s >= c["solve_time_s"]
     assert res.report()["solver"]["coarse"] == c
     assert not independent_check(pr, res.plan, kin)["breaks"]

@@ -355,6 +355,8 @@ _COARSE_PROBE = 0.1
 #: corpus cases, against their union with the coarse plan's; 1.0 x the threshold
 #: was worse, 0.7-0.9 a little)
 _FINE_SELECT = 0.95
+#: the fewest knots of a coarser level worth solving
+_COARSER_MIN_KNOTS = 12
 
 
 def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fixed,
@@ -383,29 +385,100 @@ def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_f
         return None
     half = prob_c.with_options(opts.scaled_margins(0.5))
     best = BestIterate(prob_c, exact_problem(prob_c))
+    coarser = _coarser_solve(model, opts, dt, ref, B, free_cp, m, x, level) \
+        if free_cp.all() else None
+    if coarser is not None and coarser[0] is not None:
+        x = coarser[0]
     _, g, _ = prob_c.evaluate(prob_c.control_points(x), jacobian=False)
     sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9), level)
     x_c, st = solve_sqp(prob_c, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
                         flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
+    easy = "easy: every knot at once"
+    if coarser is not None and coarser[0] is not None:
+        # (not an easy problem: the coarser plan was near enough)
+        easy = "every knot after one step from the coarser plan"
     info = {"knots": int(ks.size), "iterations": int(st.iterations),
             "qp_iterations": int(st.qp_iterations or 0),
-            "status": "easy: every knot at once" if st.easy else st.status.value,
-            "solve_time_s": time.perf_counter() - t0}
+            "status": easy if st.easy else st.status.value}
+    if coarser is not None:     # its effort counts in the coarse solve's
+        info["coarser"] = coarser[1]
+        info["iterations"] += coarser[1]["iterations"]
+        info["qp_iterations"] += coarser[1]["qp_iterations"]
+    info["solve_time_s"] = time.perf_counter() - t0
     if not np.all(np.isfinite(x_c)):
         x_c = None
     return x_c, info
 
 
+def _subdivision(ncp: int) -> np.ndarray:
+    """(ncp, ncp // 2 + 2): the control points of a uniform cubic B-spline of interval h
+    (point j at (j - 1) h) from those of the same curve at interval 2h (point i at
+    (i - 1) 2h): c_j = (C_i-1 + 6 C_i + C_i+1) / 8 at j = 2i - 1, (C_i + C_i+1) / 2 at
+    j = 2i (Lane-Riesenfeld subdivision)."""
+    P = np.zeros((ncp, ncp // 2 + 2))
+    for j in range(ncp):
+        i = (j + 1) // 2
+        if j % 2:
+            P[j, i - 1:i + 2] = (1 / 8, 6 / 8, 1 / 8)
+        else:
+            P[j, i:i + 2] = 0.5
+    return P
+
+
+def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, free_cp,
+                   m: int, x: np.ndarray, level: float):
+    """A free start's coarse solve begins one level coarser: on a spline of twice the
+    control interval, on every 2m-th knot, whose plan, subdivided exactly onto the
+    spline of the window (the same curve), starts the coarse solve.  (The free control
+    points (ncp * 6,) or None when that solve did not converge or found the problem
+    easy; what it did), or None when it does not apply.
+
+    A free start rides the base from t = 0 in its initial guess and the optimizer also
+    chooses the initial state: the SQP travels farthest there (the worst corpus case's
+    first window: 34 coarse iterations, 59 before session 12), and at the coarser level
+    those iterations cost less.  On fixed starts it did not pay: the 2h spline cannot
+    always leave a given state within the jerk limits (its SQP failed on a receding
+    window), and elsewhere its smaller QPs cost more time than they saved."""
+    K = ref.t.size
+    ks = np.arange(0, K, 2 * m)
+    ncp = free_cp.size
+    ncp2 = n_control_points(ks.size, 1)
+    if ks.size < _COARSER_MIN_KNOTS or ncp2 != ncp // 2 + 2:
+        return None
+    P = _subdivision(ncp)
+    d = np.asarray(x, float).reshape(ncp, 6)
+    D0 = np.linalg.lstsq(P, d, rcond=None)[0]       # the guess on the 2h spline
+    ref2 = Reference(ref.t[ks], ref.pose[ks], ref.rate[ks], ref.acc[ks])
+    prob2 = Transcription(model, opts, dt * 2 * m, ref2, B[ks], np.zeros((ncp2, 6)),
+                          np.ones(ncp2, bool), 1)
+    half = prob2.with_options(opts.scaled_margins(0.5))
+    best = BestIterate(prob2, exact_problem(prob2))
+    x2 = D0.ravel()
+    _, g, _ = prob2.evaluate(D0, jacobian=False)
+    sel_k, sel_j = violation_mask(prob2, np.where(np.isfinite(g), g, 1e9), level)
+    x2, st = solve_sqp(prob2, half, x2, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
+                       flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
+    info = {"knots": int(ks.size), "iterations": int(st.iterations),
+            "qp_iterations": int(st.qp_iterations or 0),
+            "status": "easy" if st.easy else st.status.value}
+    if st.easy or not st.success or not np.all(np.isfinite(x2)):
+        return None, info
+    return (P @ x2.reshape(ncp2, 6)).ravel(), info
+
+
 def _sum_coarse(total: dict | None, one: dict) -> dict:
     """The receding horizon's :attr:`SolverStats.coarse`: windows that ran a coarse
     solve, how many of them went on to every knot after one step (easy), and their
-    iterations, interior-point iterations and seconds."""
+    iterations, interior-point iterations and seconds (and the first window's coarser
+    level, when its start was free)."""
     t = dict(total or {"windows": 0, "easy": 0, "iterations": 0, "qp_iterations": 0,
                        "solve_time_s": 0.0})
     t["windows"] += 1
     t["easy"] += int(one["status"].startswith("easy"))
     for k in ("iterations", "qp_iterations", "solve_time_s"):
         t[k] += one[k]
+    if "coarser" in one:        # (the first window's, of a free start)
+        t["coarser"] = one["coarser"]
     return t
 
 
