@@ -355,6 +355,11 @@ _COARSE_PROBE = 0.1
 #: corpus cases, against their union with the coarse plan's; 1.0 x the threshold
 #: was worse, 0.7-0.9 a little)
 _FINE_SELECT = 0.95
+#: the coarse solve starts with the rows beyond this x the active threshold at its start
+#: (the rows a receding window's overlap holds at their bounds, just inside them on the
+#: previous window's plan, and those the coarser plan comes near, came by screens one
+#: step later): 0.92 of the QP work on 20 hard corpus cases (0.95: 0.96)
+_COARSE_SELECT = 0.9
 #: the fewest knots of a coarser level worth solving
 _COARSER_MIN_KNOTS = 12
 
@@ -390,7 +395,8 @@ def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_f
     if coarser is not None and coarser[0] is not None:
         x = coarser[0]
     _, g, _ = prob_c.evaluate(prob_c.control_points(x), jacobian=False)
-    sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9), level)
+    sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9),
+                                  _COARSE_SELECT * level)
     x_c, st = solve_sqp(prob_c, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
                         flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
     easy = "easy: every knot at once"
