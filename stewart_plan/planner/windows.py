@@ -671,7 +671,10 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
             stats.solve_time_s += first[1].solve_time_s                   # both attempts
             if d is None and first[0] is not None:     # the coarse attempt kept the limits
                 d, m = first[0], first[2]
-                stats.status, stats.message = first[1].status, first[1].message
+                # its answer, and why the second attempt gave none
+                stats.message = (f"{first[1].text}; with one control point per knot: "
+                                 f"{stats.text}")
+                stats.status = first[1].status
                 stats.feasible = True
     else:
         d, stats, m = _plan_once(kin, base, reference, opts, dev0, free_start, m,
