@@ -227,7 +227,7 @@ class RecedingHorizonMPC:
         """Ids (ascending, :meth:`Transcription.row_ids`) of the rows near a bound at
         ``x`` (at most ``max_rows``, the nearest), from every row's value."""
         pr = self._prob
-        _, gfull, _ = pr.evaluate_at(x)
+        _, gfull, _ = pr.evaluate_at(x, jacobian=True)     # (the step's QP needs it next)
         if self._compiled is not None:
             allv = self._allv
             self._compiled.row_values(gfull, out=allv)

@@ -353,7 +353,8 @@ _COARSE_PROBE = 0.1
 #: guess or exact inversion break, which are far inside at the solution of a large
 #: disturbance and only made the first QPs larger (0.73 of the QP work on 20 hard
 #: corpus cases, against their union with the coarse plan's; 1.0 x the threshold
-#: was worse, 0.7-0.9 a little)
+#: was worse, 0.7-0.9 a little.  After an easy probe too: the union there kept the
+#: benchmark at 6 SQP iterations instead of 7, but cost the corpus 1.22x the work)
 _FINE_SELECT = 0.95
 #: the coarse solve starts with the rows beyond this x the active threshold at its start
 #: (the rows a receding window's overlap holds at their bounds, just inside them on the
