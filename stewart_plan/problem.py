@@ -71,7 +71,8 @@ PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
                           "interval; overrides control_interval_s (1: jerk constant between "
                           "knots)"),
         "coarse_start": ("bool", "true", "the SQP first plans on one knot per control "
-                         "interval, then on every knot from that plan (hard cases in "
+                         "interval (a free start first on a spline of twice the "
+                         "interval), then on every knot from that plan (hard cases in "
                          "about half the time)"),
         "windows": ("bool", "true", "optimise only around where exact inversion breaks a "
                                     "limit"),

@@ -35,9 +35,10 @@ class PlannerOptions:
                    planner plans again with one control point per knot
     control_every: knots per control interval; overrides ``control_interval`` when
                    > 0 (1 = the jerk constant between knots) [``control_every``]
-    coarse_start:  the SQP first solves on one knot per control interval, then on every
-                   knot from that plan [``coarse_start``] (hard cases: about half the
-                   work; an easy one goes to every knot after one coarse step)
+    coarse_start:  the SQP first solves on one knot per control interval (a free start
+                   first on a spline of twice the interval, every 2m-th knot), then on
+                   every knot from that plan [``coarse_start``] (hard cases: about half
+                   the work; an easy one goes to every knot after one coarse step)
     dead_band:     (6,) the tolerance spec, m (x, y, z) and rad (rx, ry, rz): a deviation
                    within it costs nothing, beyond it costs from its edge (``[spec]``;
                    zeros: exact, the plain quadratic cost)
