@@ -25,8 +25,35 @@ import casadi as ca
 import numpy as np
 
 # -fno-semantic-interposition lets gcc inline CasADi's small global helpers (casadi_sq ...)
-# instead of calling them through the PLT; it changes no arithmetic.
-_CFLAGS = ["-O3", "-fPIC", "-shared", "-fno-math-errno", "-fno-semantic-interposition"]
+# instead of calling them through the PLT; it changes no arithmetic.  -ffp-contract=off:
+# no a * b + c is fused into one rounding, so a kernel gives the same bits whatever vector
+# instructions it is built for (and on arm64, where gcc fuses by default, as on x86-64).
+_CFLAGS = ["-O3", "-fPIC", "-shared", "-fno-math-errno", "-fno-semantic-interposition",
+           "-ffp-contract=off"]
+
+
+def host_vector_flags() -> list[str]:
+    """["-mavx2"] on an x86-64 Linux CPU that has AVX2, else [].
+
+    The kernels' loops then run on 4-lane vectors: the banded QP solver takes 0.91 of
+    the time (its solves of the worst corpus case, replayed).  With fusing off the
+    results are bit for bit those of the plain build.  The flag is part of a library's
+    cache key, so a cache shared with a CPU without AVX2 holds that CPU's own build."""
+    if _platform.machine() not in ("x86_64", "AMD64") or not sys.platform.startswith("linux"):
+        return []
+    global _HOST_FLAGS
+    if _HOST_FLAGS is None:
+        try:
+            text = Path("/proc/cpuinfo").read_text(errors="replace")
+        except OSError:
+            text = ""
+        flags = next((line.split(":", 1)[1].split() for line in text.splitlines()
+                      if line.startswith("flags") and ":" in line), [])
+        _HOST_FLAGS = ["-mavx2"] if "avx2" in flags else []
+    return list(_HOST_FLAGS)
+
+
+_HOST_FLAGS: list[str] | None = None
 
 
 def cache_dir() -> Path:
@@ -131,7 +158,8 @@ def build_library(src: str, tag: str, openmp: bool = False,
     cc = find_compiler()
     if cc is None:
         return None
-    flags = _CFLAGS + (["-fopenmp"] if openmp else []) + list(extra_flags or [])
+    flags = _CFLAGS + host_vector_flags() + (["-fopenmp"] if openmp else []) \
+        + list(extra_flags or [])
     key = hashlib.sha1((src + " ".join(flags) + cc + _platform.machine()
                         + sys.platform).encode()).hexdigest()[:16]
     cdir = cache_dir()

@@ -14,7 +14,9 @@ import numpy as np
 from ._cbuild import package_library
 from .status import SolverStatus
 
-_FLAGS = ["-funroll-loops"]  # portable: no -march=native in a shared cache
+# portable: no -march=native in a shared cache (the CPU's AVX2 comes from
+# _cbuild.host_vector_flags, part of the cache key)
+_FLAGS = ["-funroll-loops"]
 
 
 def _load():
