@@ -12,7 +12,8 @@ from stewart_plan.feasibility import check_poses
 from stewart_plan.planner import PlannerOptions, hold_reference, plan_motion
 from stewart_plan.planner.cost import TrackingCost
 from stewart_plan.planner.rows import knot_model
-from stewart_plan.planner.transcription import Transcription, n_control_points, stack_base
+from stewart_plan.planner.spline import n_control_points
+from stewart_plan.planner.transcription import Transcription, stack_base
 
 pytestmark = pytest.mark.skipif(not bandqp.available(), reason="no C compiler")
 

@@ -275,7 +275,7 @@ def test_subdivision_gives_the_same_curve_on_half_the_interval(kin, rng, K):
     """The coarser level's subdivision: control points P C of a spline of interval h
     give, at every knot, the states (deviation, rate, acceleration) of the spline of
     interval 2h with points C, both evaluated by the transcription."""
-    from stewart_plan.planner.windows import _subdivision
+    from stewart_plan.planner.spline import subdivision
     dt, m = 0.01, 3
     ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose())
     z = np.zeros((K, 18))
@@ -285,7 +285,7 @@ def test_subdivision_gives_the_same_curve_on_half_the_interval(kin, rng, K):
         return Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, z,
                              np.zeros((ncp, 6)), np.ones(ncp, bool), mm)
     fine, coarse = spline(m), spline(2 * m)
-    P = _subdivision(fine.ncp)
+    P = subdivision(fine.ncp)
     assert P.shape == (fine.ncp, coarse.ncp)
     C = rng.standard_normal((coarse.ncp, 6))
     Yf, Yc = fine.states(P @ C), coarse.states(C)

@@ -31,7 +31,7 @@ from .mpc import RecedingHorizonMPC
 from .options import PlannerOptions
 from .reference import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from .stats import SolverStats
-from .transcription import n_control_points, spline_weights
+from .spline import n_control_points, spline_weights
 from .windows import Plan, plan_motion, plan_window
 
 __all__ = ["Reference", "PlannerOptions", "Plan", "Baseline", "plan_motion", "plan_window",

@@ -12,8 +12,8 @@ from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .rows import knot_model
 from .compiled_rows import rows_lib
-from .transcription import (Transcription, carried_by_id,
-                            initial_control_points, n_control_points, stack_base)
+from .spline import initial_control_points, n_control_points
+from .transcription import Transcription, carried_by_id, stack_base
 
 __all__ = ["RecedingHorizonMPC"]
 

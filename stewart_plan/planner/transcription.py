@@ -121,9 +121,9 @@ from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
                    row_windows)
+from .spline import JERK_STENCIL, n_control_points, spline_weights
 
-__all__ = ["Transcription", "spline_weights", "n_control_points", "initial_control_points",
-           "stack_base", "ccs_sparsity", "carried_by_id"]
+__all__ = ["Transcription", "stack_base", "ccs_sparsity", "carried_by_id"]
 
 #: points whose evaluation (states, knot rows, Jacobian) a transcription keeps
 _CACHED_POINTS = 2
@@ -140,43 +140,6 @@ def carried_by_id(ids: np.ndarray, values: np.ndarray, new_ids: np.ndarray) -> n
     hit = ids[pos] == new_ids
     out[hit] = values[pos[hit]]
     return out
-
-# B-spline stencils (value, rate, acceleration, jerk) on control points k .. k+3 at u = 0
-_C0 = np.array([1.0, 4.0, 1.0]) / 6.0
-_C1 = np.array([-1.0, 0.0, 1.0]) / 2.0      # / h
-_C2 = np.array([1.0, -2.0, 1.0])            # / h^2
-_C3 = np.array([-1.0, 3.0, -3.0, 1.0])      # / h^3
-
-
-
-def spline_weights(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Uniform cubic B-spline basis at the m knots inside one control interval.
-
-    Returns (m, 4) weights of value, first and second derivative (per unit
-    parameter: divide by h and h^2) on control points j .. j+3 at u = 0, 1/m, ...
-    With m = 1 this is the stencil (1, 4, 1)/6 of the module docstring.
-    """
-    u = np.arange(m) / m
-    w0 = np.stack([(1 - u) ** 3, 3 * u ** 3 - 6 * u ** 2 + 4,
-                   -3 * u ** 3 + 3 * u ** 2 + 3 * u + 1, u ** 3], axis=1) / 6
-    w1 = np.stack([-(1 - u) ** 2, 3 * u ** 2 - 4 * u, -3 * u ** 2 + 2 * u + 1, u ** 2],
-                  axis=1) / 2
-    w2 = np.stack([1 - u, 3 * u - 2, 1 - 3 * u, u], axis=1)
-    return w0, w1, w2
-
-
-def n_control_points(K: int, m: int) -> int:
-    """Control points of a spline over K knots with one control interval per m knots."""
-    return (K - 1) // m + 4
-
-
-def initial_control_points(dev0: np.ndarray, h: float) -> np.ndarray:
-    """The three control points (3, 6) that give the deviation state ``dev0`` (18,) =
-    (delta, delta', delta'') at the first knot; ``h`` the control interval, s (the basis
-    at u = 0 has no fourth point)."""
-    M = np.array([_C0, _C1 / h, _C2 / h ** 2])
-    return np.linalg.solve(M, np.vstack([dev0[Y_POSE], dev0[Y_RATE], dev0[Y_ACC]]))
-
 
 def stack_base(base) -> np.ndarray:
     """(K, 18) base states (pose, rate, acc) of an object with ``pose``, ``rate``, ``acc``."""
@@ -411,7 +374,6 @@ class Transcription:
             return
         self._selection = (np.array(knot_rows, bool), np.array(jerk_rows, bool))
         self._windows = None
-        free = self.free_cp
         knot_mov, interval_mov = self.movable()    # rows nothing can move are dropped
         kk, cc = np.nonzero(knot_rows)
         infl = knot_mov[kk]
@@ -588,7 +550,7 @@ class Transcription:
         nint = self.ncp - 3
         jerk_cps = np.arange(nint)[:, None] + np.arange(4)[None, :]
         # the jerk of one control interval stands for its m knots
-        jerk_coef = np.broadcast_to(_C3 * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
+        jerk_coef = np.broadcast_to(JERK_STENCIL * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
         for cp, coef0 in ((self.cps, self.w0), (jerk_cps, jerk_coef)):
             for j in range(6):
                 coef = coef0 * W[j]

@@ -21,6 +21,7 @@ from ..geometry import Platform
 from ..intervals import dilate, run_bounds
 from ..kinematics import Kinematics, LegStates
 from ..status import SolverStatus
+from .coarse import FINE_SELECT, coarse_solve, sum_coarse
 from .initial import base_window, resolve_initial, ride_states
 from .ipopt import ipopt_rounds
 from .options import PlannerOptions
@@ -28,7 +29,8 @@ from .reference import Reference, residual_stats
 from .rows import KNOT_CP, Y_ACC, Y_POSE, Y_RATE, knot_model
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .stats import SolverStats
-from .transcription import Transcription, initial_control_points, n_control_points, stack_base
+from .spline import initial_control_points, n_control_points
+from .transcription import Transcription, stack_base
 
 __all__ = ["Plan", "plan_motion", "plan_window"]
 
@@ -321,7 +323,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     coarse, guess_x = None, None
     if opts.coarse_start and m > 1 and opts.solver == "sqp" and level > 0 \
             and bandqp.available():
-        coarse = _coarse_solve(model, opts, dt, ref, B, d_fixed, free_cp, m, x, level)
+        coarse = coarse_solve(model, opts, dt, ref, B, d_fixed, free_cp, m, x, level)
     if coarse is not None and coarse[0] is not None:
         # from the coarse plan, with the rows it comes near on every knot besides the
         # first selection; the guess stays a candidate answer (it may keep every limit
@@ -329,7 +331,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         guess_x, x = x, coarse[0]
         _, g_c, _ = prob.evaluate(prob.control_points(x), jacobian=False)
         sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9),
-                                      _FINE_SELECT * level)
+                                      FINE_SELECT * level)
         if carried is not None:
             sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
     d, st = _run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x)
@@ -339,154 +341,6 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         st.solve_time_s += coarse[1]["solve_time_s"]
         st.coarse = coarse[1]
     return d, st
-
-
-#: the coarse solve's convergence test (relative cost change; the solve on every knot
-#: converges from its plan to 1e-6): 1e-6 here too took 8 % more QP work on four hard
-#: corpus cases, 1e-3 17 % more on the worst one
-_COARSE_FLAT_REL = 1e-4
-#: a first coarse step taken whole that breaks no limit by more than this (normalised,
-#: of a half range) marks an easy problem: the SQP goes to every knot from there
-_COARSE_PROBE = 0.1
-#: the solve on every knot starts with the rows beyond this x the active threshold at
-#: the coarse plan (and a receding window's carried rows): not the rows the initial
-#: guess or exact inversion break, which are far inside at the solution of a large
-#: disturbance and only made the first QPs larger (0.73 of the QP work on 20 hard
-#: corpus cases, against their union with the coarse plan's; 1.0 x the threshold
-#: was worse, 0.7-0.9 a little.  After an easy probe too: the union there kept the
-#: benchmark at 6 SQP iterations instead of 7, but cost the corpus 1.22x the work)
-_FINE_SELECT = 0.95
-#: the coarse solve starts with the rows beyond this x the active threshold at its start
-#: (the rows a receding window's overlap holds at their bounds, just inside them on the
-#: previous window's plan, and those the coarser plan comes near, came by screens one
-#: step later): 0.92 of the QP work on 20 hard corpus cases (0.95: 0.96)
-_COARSE_SELECT = 0.9
-#: the fewest knots of a coarser level worth solving
-_COARSER_MIN_KNOTS = 12
-
-
-def _coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fixed,
-                  free_cp, m: int, x: np.ndarray, level: float):
-    """The window on one knot per control interval (every m-th knot, where the spline
-    is at the start of an interval: the same control points, a third of the rows at
-    m = 3), solved by the SQP from ``x``: (its free control points, or None when it
-    gave no finite answer; what it did, for :attr:`SolverStats.coarse`), or None when
-    the coarse knots do not give the same control points.
-
-    The knots in between are left out, so the coarse plan may break a limit there by a
-    little; the SQP on every knot starts from it.  A hard case spends most of its SQP
-    iterations far from the solution, finding which rows bind (20-45 of them on a
-    disturbance 4x beyond the envelope); on the coarse knots they cost half as much,
-    and the SQP on every knot then converges in 5-10.  An easy problem, whose first
-    coarse step is taken whole and breaks no limit by more than _COARSE_PROBE of a half
-    range, goes on to every knot from that step: there a coarse solve would only add
-    work (the benchmark's 5 iterations, 10 with it).  Its rows only ever join the
-    selection: rows let go after a step came back by screens at the next (279 -> 207 QPs
-    on the worst corpus case, 0.9 of its time, the same QP work)."""
-    t0 = time.perf_counter()
-    ks = np.arange(0, ref.t.size, m)
-    ref_c = Reference(ref.t[ks], ref.pose[ks], ref.rate[ks], ref.acc[ks])
-    prob_c = Transcription(model, opts, dt * m, ref_c, B[ks], d_fixed, free_cp, 1)
-    if prob_c.ncp != d_fixed.shape[0]:      # (the same control points by construction)
-        return None
-    half = prob_c.with_options(opts.scaled_margins(0.5))
-    best = BestIterate(prob_c, exact_problem(prob_c))
-    coarser = _coarser_solve(model, opts, dt, ref, B, free_cp, m, x, level) \
-        if free_cp.all() else None
-    if coarser is not None and coarser[0] is not None:
-        x = coarser[0]
-    _, g, _ = prob_c.evaluate(prob_c.control_points(x), jacobian=False)
-    sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9),
-                                  _COARSE_SELECT * level)
-    x_c, st = solve_sqp(prob_c, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
-                        flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
-    easy = "easy: every knot at once"
-    if coarser is not None and coarser[0] is not None:
-        # (not an easy problem: the coarser plan was near enough)
-        easy = "every knot after one step from the coarser plan"
-    info = {"knots": int(ks.size), "iterations": int(st.iterations),
-            "qp_iterations": int(st.qp_iterations or 0),
-            "status": easy if st.easy else st.status.value}
-    if coarser is not None:     # its effort counts in the coarse solve's
-        info["coarser"] = coarser[1]
-        info["iterations"] += coarser[1]["iterations"]
-        info["qp_iterations"] += coarser[1]["qp_iterations"]
-    info["solve_time_s"] = time.perf_counter() - t0
-    if not np.all(np.isfinite(x_c)):
-        x_c = None
-    return x_c, info
-
-
-def _subdivision(ncp: int) -> np.ndarray:
-    """(ncp, ncp // 2 + 2): the control points of a uniform cubic B-spline of interval h
-    (point j at (j - 1) h) from those of the same curve at interval 2h (point i at
-    (i - 1) 2h): c_j = (C_i-1 + 6 C_i + C_i+1) / 8 at j = 2i - 1, (C_i + C_i+1) / 2 at
-    j = 2i (Lane-Riesenfeld subdivision)."""
-    P = np.zeros((ncp, ncp // 2 + 2))
-    for j in range(ncp):
-        i = (j + 1) // 2
-        if j % 2:
-            P[j, i - 1:i + 2] = (1 / 8, 6 / 8, 1 / 8)
-        else:
-            P[j, i:i + 2] = 0.5
-    return P
-
-
-def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, free_cp,
-                   m: int, x: np.ndarray, level: float):
-    """A free start's coarse solve begins one level coarser: on a spline of twice the
-    control interval, on every 2m-th knot, whose plan, subdivided exactly onto the
-    spline of the window (the same curve), starts the coarse solve.  (The free control
-    points (ncp * 6,) or None when that solve did not converge or found the problem
-    easy; what it did), or None when it does not apply.
-
-    A free start rides the base from t = 0 in its initial guess and the optimizer also
-    chooses the initial state: the SQP travels farthest there (the worst corpus case's
-    first window: 34 coarse iterations, 59 before session 12), and at the coarser level
-    those iterations cost less.  On fixed starts it did not pay: the 2h spline cannot
-    always leave a given state within the jerk limits (its SQP failed on a receding
-    window), and elsewhere its smaller QPs cost more time than they saved."""
-    K = ref.t.size
-    ks = np.arange(0, K, 2 * m)
-    ncp = free_cp.size
-    ncp2 = n_control_points(ks.size, 1)
-    if ks.size < _COARSER_MIN_KNOTS or ncp2 != ncp // 2 + 2:
-        return None
-    P = _subdivision(ncp)
-    d = np.asarray(x, float).reshape(ncp, 6)
-    D0 = np.linalg.lstsq(P, d, rcond=None)[0]       # the guess on the 2h spline
-    ref2 = Reference(ref.t[ks], ref.pose[ks], ref.rate[ks], ref.acc[ks])
-    prob2 = Transcription(model, opts, dt * 2 * m, ref2, B[ks], np.zeros((ncp2, 6)),
-                          np.ones(ncp2, bool), 1)
-    half = prob2.with_options(opts.scaled_margins(0.5))
-    best = BestIterate(prob2, exact_problem(prob2))
-    x2 = D0.ravel()
-    _, g, _ = prob2.evaluate(D0, jacobian=False)
-    sel_k, sel_j = violation_mask(prob2, np.where(np.isfinite(g), g, 1e9), level)
-    x2, st = solve_sqp(prob2, half, x2, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
-                       flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
-    info = {"knots": int(ks.size), "iterations": int(st.iterations),
-            "qp_iterations": int(st.qp_iterations or 0),
-            "status": "easy" if st.easy else st.status.value}
-    if st.easy or not st.success or not np.all(np.isfinite(x2)):
-        return None, info
-    return (P @ x2.reshape(ncp2, 6)).ravel(), info
-
-
-def _sum_coarse(total: dict | None, one: dict) -> dict:
-    """The receding horizon's :attr:`SolverStats.coarse`: windows that ran a coarse
-    solve, how many of them went on to every knot after one step (easy), and their
-    iterations, interior-point iterations and seconds (and the first window's coarser
-    level, when its start was free)."""
-    t = dict(total or {"windows": 0, "easy": 0, "iterations": 0, "qp_iterations": 0,
-                       "solve_time_s": 0.0})
-    t["windows"] += 1
-    t["easy"] += int(one["status"].startswith("easy"))
-    for k in ("iterations", "qp_iterations", "solve_time_s"):
-        t[k] += one[k]
-    if "coarser" in one:        # (the first window's, of a free start)
-        t["coarser"] = one["coarser"]
-    return t
 
 
 # --------------------------------------------------------------------------- the horizon
@@ -540,7 +394,7 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
             agg.iterations += st.iterations
             agg.solve_time_s += st.solve_time_s
             if st.coarse is not None:   # the windows' coarse solves, summed
-                agg.coarse = _sum_coarse(agg.coarse, st.coarse)
+                agg.coarse = sum_coarse(agg.coarse, st.coarse)
             agg.setup_time_s += st.setup_time_s
             agg.step_times_s.append(st.solve_time_s + st.setup_time_s)
             agg.windows_solved += 1
