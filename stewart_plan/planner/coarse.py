@@ -45,7 +45,7 @@ _COARSER_MIN_KNOTS = 12
 
 
 def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fixed,
-                 free_cp, m: int, x: np.ndarray, level: float, given=None):
+                 free_cp, m: int, x: np.ndarray, level: float):
     """The window on one knot per control interval (every m-th knot, where the spline
     is at the start of an interval: the same control points, a third of the rows at
     m = 3), solved by the SQP from ``x``: (its free control points, or None when it
