@@ -35,8 +35,9 @@ _CFLAGS = ["-O3", "-fPIC", "-shared", "-fno-math-errno", "-fno-semantic-interpos
 def host_vector_flags() -> list[str]:
     """["-mavx2"] on an x86-64 Linux CPU that has AVX2, else [].
 
-    The kernels' loops then run on 4-lane vectors: the banded QP solver takes 0.91 of
-    the time (its solves of the worst corpus case, replayed).  With fusing off the
+    The compiler then emits VEX-encoded code and vectorises loops 4 lanes wide: the
+    banded QP solver takes 0.91 of the time (its solves of the worst corpus case,
+    replayed).  With fusing off the
     results are bit for bit those of the plain build.  The flag is part of a library's
     cache key, so a cache shared with a CPU without AVX2 holds that CPU's own build."""
     if _platform.machine() not in ("x86_64", "AMD64") or not sys.platform.startswith("linux"):

@@ -93,4 +93,3 @@ def test_vector_build_gives_the_same_bits(monkeypatch):
     assert vec[3] == plain[3]
     for a, b in zip(vec[:3], plain[:3]):
         assert a.tobytes() == b.tobytes()
-    monkeypatch.setattr(_cbuild, "_PACKAGE_LIBS", {})   # the next test loads its own
