@@ -178,6 +178,24 @@ static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t 
 
 /* the sums of one tile of 2 NV lanes over the group's rows (NV a constant: the loops
    unroll and the accumulators stay in registers) */
+#ifdef __AVX2__
+/* with AVX2 the tile's lanes in 4-wide registers (each lane sums its rows in the same
+   order as with 2-wide ones: the same bits) */
+typedef double v4d __attribute__((vector_size(32), aligned(8)));
+static inline __attribute__((always_inline)) void group_tile(
+    double *restrict out, int NV, int64_t k, const double *restrict a, int64_t WP,
+    int64_t i0, const double *restrict Dg) {
+  v4d acc[2] = {{0, 0, 0, 0}, {0, 0, 0, 0}};
+  int N4 = (NV + 1) / 2;
+  for (int64_t r = 0; r < k; ++r, a += WP) {
+    double f = a[0] * Dg[r];
+    v4d f4 = {f, f, f, f};
+    const v4d *ai = (const v4d *)(a + i0);
+    for (int t = 0; t < N4; ++t) acc[t] += ai[t] * f4;
+  }
+  memcpy(out, acc, sizeof(double) * 2 * NV);
+}
+#else
 static inline __attribute__((always_inline)) void group_tile(
     double *restrict out, int NV, int64_t k, const double *restrict a, int64_t WP,
     int64_t i0, const double *restrict Dg) {
@@ -190,6 +208,7 @@ static inline __attribute__((always_inline)) void group_tile(
   }
   memcpy(out, acc, sizeof(double) * 2 * NV);
 }
+#endif
 
 static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int64_t k,
                       const double *restrict Ap, int64_t WP, const double *restrict Dg) {
