@@ -221,6 +221,32 @@ def test_soft_conditioning_bounds_the_inverse_condition_number(rng):
                                model.soft_conditioning_numpy(big[:, :6, :6]), rtol=1e-9)
 
 
+def test_soft_conditioning_blocks_give_the_scalar_bits(monkeypatch):
+    """The compiled guard runs several knots at once in vector lanes: every knot gets
+    exactly what the one-knot (scalar) loop gives it, singular and non-finite ones
+    included, with and without the CPU's AVX2 build."""
+    from stewart_plan import _cbuild
+    rng = np.random.default_rng(5)
+    J = rng.normal(size=(203, 6, 6)) * np.geomspace(1.0, 1e-2, 6)
+    J[5, :, 2] = 0.0          # singular: 0
+    J[9, 4, 4] = np.nan       # non-finite: NaN
+    J[10] = 0.0               # tr M = 0: 0
+    J[11, 0, 0] = np.inf
+
+    def run():
+        monkeypatch.setattr(_cbuild, "_PACKAGE_LIBS", {})
+        model = knot_model(Platform.paper())    # it looks its library up on each call
+        batch = model.soft_conditioning(J)
+        one = np.array([model.soft_conditioning(J[i:i + 1])[0] for i in range(len(J))])
+        assert batch.tobytes() == one.tobytes()
+        return batch
+
+    vec = run()
+    assert vec[5] == 0.0 and np.isnan(vec[9]) and vec[10] == 0.0 and np.isnan(vec[11])
+    monkeypatch.setattr(_cbuild, "_HOST_FLAGS", [])
+    assert run().tobytes() == vec.tobytes()
+
+
 def test_values_carried_by_row_id():
     """carried_by_id (the warm starts of the SQP, IPOPT's rounds and the MPC) takes the
     value of each row kept and 0 for a new one, also with no row before or none now."""
