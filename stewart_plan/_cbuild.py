@@ -4,9 +4,14 @@ CasADi's ``map`` called from Python converts numpy arrays to ``DM`` and back, wh
 costs more than the arithmetic (docs/design.md §8).  Here the CasADi-generated C of a
 per-sample function is wrapped in an OpenMP loop over samples that reads and writes
 numpy buffers in place (row ``k`` of each (N, n) C-contiguous array is sample ``k``),
-compiled once with the system C compiler and cached by a hash of the source.
+compiled once with the system C compiler and cached by a hash of the source.  A
+function whose generated body is plain arithmetic and maths calls (the planner's knot
+model) also gets a twin that runs 4 samples at once in vector lanes (2 without AVX2),
+with the same bits (:func:`_lane_body`).
 
-Used only by :mod:`stewart_plan.kinematics`.
+Used by :mod:`stewart_plan.kinematics` and the planner's knot model
+(:mod:`stewart_plan.planner.rows`); the package's own C files go through
+:func:`package_library`.
 """
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ import ctypes
 import hashlib
 import os
 import platform as _platform
+import re
 import shutil
 import subprocess
 import sys
@@ -73,12 +79,99 @@ def find_compiler() -> str | None:
     return None
 
 
+# -- lanes: a CasADi function's generated body run on several samples at once
+
+#: the statements a generated body may hold to be run in vector lanes: declarations of
+#: its temporaries, arithmetic on them, the maths functions below, reads of the inputs
+#: and writes of the outputs.  Anything else (work arrays, comparisons, branches) keeps
+#: the function on the one-sample loop.
+_LANE_LINE = re.compile(
+    r"\s*(casadi_real( a\d+,?)+;"
+    r"|a\d+=arg\[\d+\]\? arg\[\d+\]\[\d+\] : 0;"
+    r"|a\d+=[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?;"
+    r"|a\d+=\((-?a\d+|[-+]?\d+\.\d*)[-+*/]a\d+\);"
+    r"|a\d+=\(-a\d+\);"
+    r"|a\d+=(sin|cos|sqrt|asin|casadi_sq)\(a\d+\);"
+    r"|a\d+=atan2\(a\d+,a\d+\);"
+    r"|if \(res\[\d+\]!=0\) res\[\d+\]\[\d+\]=a\d+;"
+    r"|return 0;)\s*$")
+
+_LANE_PRELUDE = """
+/* lanes: VW samples per vector, every operation of the one-sample code in its order
+   and no multiply-add fused, so each lane's results are that code's bits */
+#ifdef __AVX2__
+#define SP_VW 4
+#else
+#define SP_VW 2
+#endif
+typedef double sp_vd __attribute__((vector_size(8 * SP_VW)));
+static inline sp_vd sp_vbc(double x) { sp_vd v; for (int l = 0; l < SP_VW; ++l) v[l] = x; return v; }
+#define SP_LANEWISE(name, f) static inline sp_vd name(sp_vd x) { \\
+  sp_vd r; for (int l = 0; l < SP_VW; ++l) r[l] = f(x[l]); return r; }
+SP_LANEWISE(sp_vsin, sin)
+SP_LANEWISE(sp_vcos, cos)
+SP_LANEWISE(sp_vasin, asin)
+SP_LANEWISE(sp_vsqrt, sqrt)
+static inline sp_vd sp_vatan2(sp_vd y, sp_vd x) {
+  sp_vd r; for (int l = 0; l < SP_VW; ++l) r[l] = atan2(y[l], x[l]); return r; }
+static inline sp_vd sp_vsq(sp_vd x) { return x * x; }
+"""
+
+
+def _lane_body(src: str, name: str) -> str | None:
+    """The vector-lane twin (``sp_lanes_<name>``) of the generated function ``name``, or
+    None when its body holds a statement that :data:`_LANE_LINE` does not allow."""
+    m = re.search(r"int " + re.escape(name) + r"\(const casadi_real\*\* arg[^{]*\{\s*"
+                  r"return (casadi_f\d+)\(arg, res, iw, w, mem\);", src)
+    if m is None:
+        return None
+    inner = m.group(1)
+    b = re.search(r"static int " + inner + r"\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                  r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?)\n\}\n", src, re.S)
+    if b is None:
+        return None
+    lines = b.group(1).splitlines()
+    if not all(_LANE_LINE.match(line) for line in lines):
+        return None
+    body = "\n".join(lines)
+    body = body.replace("casadi_real a", "sp_vd a")
+    body = re.sub(r"(arg\[\d+\]\? arg\[\d+\]\[\d+\] : )0;", r"\1sp_vbc(0.);", body)
+    body = re.sub(r"^(\s*a\d+=)([-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?);$", r"\1sp_vbc(\2);",
+                  body, flags=re.M)
+    body = re.sub(r"\b(sin|cos|sqrt|asin|atan2)\(", r"sp_v\1(", body)
+    body = body.replace("casadi_sq(", "sp_vsq(")
+    return (f"static int sp_lanes_{name}(const sp_vd** arg, sp_vd** res) {{\n{body}\n}}\n")
+
+
 def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w: int,
-                    sz_iw: int) -> str:
+                    sz_iw: int, lanes: bool = False) -> str:
     args = ", ".join([f"const casadi_real* in{i}" for i in range(n_in)]
                      + [f"casadi_real* out{j}" for j in range(n_out)])
     arg_set = "\n".join(f"    arg[{i}] = in{i} + k * {sizes_in[i]};" for i in range(n_in))
     res_set = "\n".join(f"    res[{j}] = out{j} + k * {sizes_out[j]};" for j in range(n_out))
+    lane_loop = ""
+    if lanes:   # whole blocks of SP_VW samples in lanes (the rest above, one by one)
+        decl = "\n".join([f"    sp_vd v{i}[{sizes_in[i]}];" for i in range(n_in)]
+                         + [f"    sp_vd r{j}[{sizes_out[j]}];" for j in range(n_out)])
+        gather = "\n".join(
+            f"    for (int e = 0; e < {sizes_in[i]}; ++e) for (int l = 0; l < SP_VW; ++l) "
+            f"v{i}[e][l] = in{i}[(b * SP_VW + l) * {sizes_in[i]} + e];" for i in range(n_in))
+        scatter = "\n".join(
+            f"    for (int e = 0; e < {sizes_out[j]}; ++e) for (int l = 0; l < SP_VW; ++l) "
+            f"out{j}[(b * SP_VW + l) * {sizes_out[j]} + e] = r{j}[e][l];" for j in range(n_out))
+        lane_loop = f"""  long long nb = n / SP_VW, b;
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 256) num_threads(threads) if (n > 4096)
+#endif
+  for (b = 0; b < nb; ++b) {{
+{decl}
+{gather}
+    const sp_vd* arg[{max(n_in, 1)}] = {{{", ".join(f"v{i}" for i in range(n_in))}}};
+    sp_vd* res[{max(n_out, 1)}] = {{{", ".join(f"r{j}" for j in range(n_out))}}};
+    sp_lanes_{name}(arg, res);
+{scatter}
+  }}
+"""
     return f"""
 #include <stdint.h>
 #ifdef _OPENMP
@@ -93,7 +186,7 @@ int {name}_batch(long long n, int threads, {args}) {{
   if (threads < 1) threads = omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) if (n > 4096) reduction(|:fail)
 #endif
-  for (k = 0; k < n; ++k) {{
+  for (k = {"n / SP_VW * SP_VW" if lanes else "0"}; k < n; ++k) {{
     const casadi_real* arg[{max(n_in, 1)}];
     casadi_real* res[{max(n_out, 1)}];
     casadi_real w[{max(sz_w, 1)}];
@@ -102,7 +195,7 @@ int {name}_batch(long long n, int threads, {args}) {{
 {res_set}
     fail |= {name}(arg, res, iw, w, 0);
   }}
-  return fail;
+{lane_loop}  return fail;
 }}
 """
 
@@ -115,9 +208,11 @@ class BatchKernel:
     column vectors (use ``reshape`` for matrices; CasADi is column-major).
     """
 
-    def __init__(self, fn: ca.Function, lib: ctypes.CDLL, name: str):
+    def __init__(self, fn: ca.Function, lib: ctypes.CDLL, name: str, lanes: bool = False):
         self.fn = fn
         self.name = name
+        #: whole blocks of samples run in vector lanes (:func:`_lane_body`)
+        self.lanes = lanes
         self.n_in = fn.n_in()
         self.n_out = fn.n_out()
         self.sizes_in = [fn.size1_in(i) * fn.size2_in(i) for i in range(self.n_in)]
@@ -281,14 +376,18 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True
             cg.add(f)
         cg.generate(tmp + os.sep)
         src = Path(tmp, f"{tag}.c").read_text()
+    lanes = {f.name(): _lane_body(src, f.name()) for f in functions}
+    if any(lanes.values()):
+        src += _LANE_PRELUDE + "".join(b for b in lanes.values() if b)
     for f in functions:
         src += _wrapper_source(f.name(), f.n_in(), f.n_out(),
                                [f.size1_in(i) * f.size2_in(i) for i in range(f.n_in())],
                                [f.size1_out(j) * f.size2_out(j) for j in range(f.n_out())],
-                               f.sz_w(), f.sz_iw())
+                               f.sz_w(), f.sz_iw(), lanes=lanes[f.name()] is not None)
     lib = build_library(src, tag, openmp)
     if lib is None and openmp:
         lib = build_library(src, tag, False)
     if lib is None:
         return None
-    return {f.name(): BatchKernel(f, lib, f.name()) for f in functions}
+    return {f.name(): BatchKernel(f, lib, f.name(), lanes[f.name()] is not None)
+            for f in functions}

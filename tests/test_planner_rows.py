@@ -247,6 +247,55 @@ def test_soft_conditioning_blocks_give_the_scalar_bits(monkeypatch):
     assert run().tobytes() == vec.tobytes()
 
 
+def test_knot_kernels_in_lanes_give_the_one_knot_bits(monkeypatch, rng):
+    """The knot model's compiled kernels (values, Jacobian, J_U) run whole blocks of
+    knots in vector lanes: every knot gets exactly what the one-knot loop gives it, in
+    the AVX2 build and the plain one, and both builds agree."""
+    from stewart_plan import _cbuild
+    from stewart_plan.planner.rows import KnotModel
+    platform = Platform.paper()
+    K = 11                                 # blocks of 4 (or 2) and a remainder
+    Y = np.zeros((K, 18))
+    Y[:, :6] = platform.home_pose() + 0.02 * rng.standard_normal((K, 6))
+    Y[:, 6:] = 0.1 * rng.standard_normal((K, 12))
+    B = 0.02 * rng.standard_normal((K, 18))
+
+    def run():
+        model = KnotModel(platform)
+        got = []
+        for ker in (model._kernel, model._kernel_v, model._kernel_ju):
+            assert ker is not None and ker.lanes
+            batch = ker(Y, B)
+            one = [ker(Y[i:i + 1], B[i:i + 1]) for i in range(K)]
+            for j, out in enumerate(batch):
+                assert out.tobytes() == np.vstack([o[j] for o in one]).tobytes()
+            got.append(batch)
+        return got
+
+    vec = run()
+    monkeypatch.setattr(_cbuild, "_HOST_FLAGS", [])
+    plain = run()
+    for a, b in zip(vec, plain):
+        for x, y in zip(a, b):
+            assert x.tobytes() == y.tobytes()
+
+
+def test_lanes_only_for_the_statements_they_know():
+    """A generated body with a statement the lanes do not know (a work array, a
+    comparison) stays on the one-sample loop."""
+    from stewart_plan import _cbuild
+    head = ("int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+            "casadi_real* w, int mem){\n  return casadi_f0(arg, res, iw, w, mem);\n}\n")
+    body = ("static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+            "casadi_real* w, int mem) {{\n  casadi_real a0, a1;\n"
+            "  a0=arg[0]? arg[0][0] : 0;\n  a1=-2.5e-01;\n  {}\n"
+            "  if (res[0]!=0) res[0][0]=a1;\n  return 0;\n}}\n")
+    ok = _cbuild._lane_body(body.format("a1=(a1*a0);") + head, "f")
+    assert ok is not None and "sp_vbc(-2.5e-01)" in ok and "sp_vbc(0.)" in ok
+    assert _cbuild._lane_body(body.format("a1=(a1<a0);") + head, "f") is None
+    assert _cbuild._lane_body(body.format("w[0]=a1;") + head, "f") is None
+
+
 def test_values_carried_by_row_id():
     """carried_by_id (the warm starts of the SQP, IPOPT's rounds and the MPC) takes the
     value of each row kept and 0 for a new one, also with no row before or none now."""
