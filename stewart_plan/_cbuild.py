@@ -81,40 +81,43 @@ def find_compiler() -> str | None:
 
 # -- lanes: a CasADi function's generated body run on several samples at once
 
+#: pure scalar functions of one and two arguments a generated body may call: in lanes
+#: each lane calls the same function
+_LANE_F1 = ("sin", "cos", "tan", "asin", "acos", "atan", "sqrt", "exp", "log", "fabs",
+            "casadi_sq", "casadi_fabs")
+_LANE_F2 = ("atan2", "copysign", "pow", "casadi_fmin", "casadi_fmax")
+_A = r"a\d+"
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 #: the statements a generated body may hold to be run in vector lanes: declarations of
-#: its temporaries, arithmetic on them, the maths functions below, reads of the inputs
-#: and writes of the outputs.  Anything else (work arrays, comparisons, branches) keeps
-#: the function on the one-sample loop.
+#: its temporaries, arithmetic on them, the functions above, comparisons and selections
+#: (lane by lane), reads of the inputs and writes of the outputs.  Anything else (work
+#: arrays, calls of other functions) keeps the function on the one-sample loop.
 _LANE_LINE = re.compile(
-    r"\s*(casadi_real( a\d+,?)+;"
-    r"|a\d+=arg\[\d+\]\? arg\[\d+\]\[\d+\] : 0;"
-    r"|a\d+=[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?;"
-    r"|a\d+=\((-?a\d+|[-+]?\d+\.\d*)[-+*/]a\d+\);"
-    r"|a\d+=\(-a\d+\);"
-    r"|a\d+=(sin|cos|sqrt|asin|casadi_sq)\(a\d+\);"
-    r"|a\d+=atan2\(a\d+,a\d+\);"
-    r"|if \(res\[\d+\]!=0\) res\[\d+\]\[\d+\]=a\d+;"
-    r"|return 0;)\s*$")
+    rf"\s*(?:casadi_real(?: {_A},?)+;"
+    rf"|{_A}=arg\[\d+\]\? arg\[\d+\]\[\d+\] : 0;"
+    rf"|{_A}={_NUM};"
+    rf"|{_A}=\((?:-?{_A}|{_NUM})[-+*/]{_A}\);"
+    rf"|{_A}=\(-?{_A}[-+*/]{_NUM}\);"
+    rf"|{_A}=\(-{_A}\);"
+    rf"|{_A}=(?:{'|'.join(_LANE_F1)})\({_A}\);"
+    rf"|{_A}=(?:{'|'.join(_LANE_F2)})\({_A},{_A}\);"
+    rf"|{_A}=\({_A}(?:<=|<|>=|>|==|!=|&&|\|\|){_A}\);"
+    rf"|{_A}=\(!{_A}\);"
+    rf"|{_A}=\({_A}\?(?:{_A}|{_NUM}):(?:{_A}|{_NUM})\);"
+    rf"|if \(res\[\d+\]!=0\) res\[\d+\]\[\d+\]={_A};"
+    rf"|return 0;)\s*$")
 
 _LANE_PRELUDE = """
-/* lanes: VW samples per vector, every operation of the one-sample code in its order
-   and no multiply-add fused, so each lane's results are that code's bits */
+/* lanes: SP_VW samples per vector, every operation of the one-sample code in its order
+   and no multiply-add fused, so each lane's results are that code's bits; calls,
+   comparisons and selections lane by lane with the one-sample code's own scalars */
 #ifdef __AVX2__
 #define SP_VW 4
 #else
 #define SP_VW 2
 #endif
 typedef double sp_vd __attribute__((vector_size(8 * SP_VW)));
-static inline sp_vd sp_vbc(double x) { sp_vd v; for (int l = 0; l < SP_VW; ++l) v[l] = x; return v; }
-#define SP_LANEWISE(name, f) static inline sp_vd name(sp_vd x) { \\
-  sp_vd r; for (int l = 0; l < SP_VW; ++l) r[l] = f(x[l]); return r; }
-SP_LANEWISE(sp_vsin, sin)
-SP_LANEWISE(sp_vcos, cos)
-SP_LANEWISE(sp_vasin, asin)
-SP_LANEWISE(sp_vsqrt, sqrt)
-static inline sp_vd sp_vatan2(sp_vd y, sp_vd x) {
-  sp_vd r; for (int l = 0; l < SP_VW; ++l) r[l] = atan2(y[l], x[l]); return r; }
-static inline sp_vd sp_vsq(sp_vd x) { return x * x; }
+#define SP_LANES(expr) ({ sp_vd r_; for (int l = 0; l < SP_VW; ++l) r_[l] = (expr); r_; })
 """
 
 
@@ -125,22 +128,31 @@ def _lane_body(src: str, name: str) -> str | None:
                   r"return (casadi_f\d+)\(arg, res, iw, w, mem\);", src)
     if m is None:
         return None
-    inner = m.group(1)
-    b = re.search(r"static int " + inner + r"\(const casadi_real\*\* arg, casadi_real\*\* res, "
-                  r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?)\n\}\n", src, re.S)
+    b = re.search(r"static int " + m.group(1) + r"\(const casadi_real\*\* arg, casadi_real\*\* "
+                  r"res, casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?)\n\}\n", src, re.S)
     if b is None:
         return None
     lines = b.group(1).splitlines()
     if not all(_LANE_LINE.match(line) for line in lines):
         return None
-    body = "\n".join(lines)
-    body = body.replace("casadi_real a", "sp_vd a")
-    body = re.sub(r"(arg\[\d+\]\? arg\[\d+\]\[\d+\] : )0;", r"\1sp_vbc(0.);", body)
-    body = re.sub(r"^(\s*a\d+=)([-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?);$", r"\1sp_vbc(\2);",
-                  body, flags=re.M)
-    body = re.sub(r"\b(sin|cos|sqrt|asin|atan2)\(", r"sp_v\1(", body)
-    body = body.replace("casadi_sq(", "sp_vsq(")
-    return (f"static int sp_lanes_{name}(const sp_vd** arg, sp_vd** res) {{\n{body}\n}}\n")
+    body = "\n".join(lines).replace("casadi_real a", "sp_vd a")
+    lane = rf"({_A})"            # a temporary, read in lane l
+    num = rf"({_NUM})"
+    rules = [
+        (rf"(arg\[\d+\]\? arg\[\d+\]\[\d+\] : )0;", r"\1SP_LANES(0.);"),
+        (rf"=({_NUM});", r"=SP_LANES(\1);"),
+        (rf"=({'|'.join(_LANE_F1)})\({lane}\);", r"=SP_LANES(\1(\2[l]));"),
+        (rf"=({'|'.join(_LANE_F2)})\({lane},{lane}\);", r"=SP_LANES(\1(\2[l],\3[l]));"),
+        (rf"=\({lane}(<=|<|>=|>|==|!=|&&|\|\|){lane}\);", r"=SP_LANES(\1[l]\2\3[l]);"),
+        (rf"=\(!{lane}\);", r"=SP_LANES(!\1[l]);"),
+        (rf"=\({lane}\?{lane}:{lane}\);", r"=SP_LANES(\1[l]?\2[l]:\3[l]);"),
+        (rf"=\({lane}\?{lane}:{num}\);", r"=SP_LANES(\1[l]?\2[l]:\3);"),
+        (rf"=\({lane}\?{num}:{lane}\);", r"=SP_LANES(\1[l]?\2:\3[l]);"),
+        (rf"=\({lane}\?{num}:{num}\);", r"=SP_LANES(\1[l]?\2:\3);"),
+    ]
+    for pat, rep in rules:
+        body = re.sub(pat, rep, body)
+    return f"static int sp_lanes_{name}(const sp_vd** arg, sp_vd** res) {{\n{body}\n}}\n"
 
 
 def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w: int,

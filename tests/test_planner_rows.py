@@ -280,9 +280,28 @@ def test_knot_kernels_in_lanes_give_the_one_knot_bits(monkeypatch, rng):
             assert x.tobytes() == y.tobytes()
 
 
+def test_ik_kernels_in_lanes_give_the_one_pose_bits(rng):
+    """The inverse kinematics' compiled kernels (the fast path with its branches on the
+    joint angles, and the full one with rates and Jacobians) run in lanes too, with the
+    one-pose loop's bits."""
+    platform = Platform.paper()
+    kin = Kinematics(platform, mode="compiled")
+    n = 13
+    qU = platform.home_pose() + 0.03 * rng.standard_normal((n, 6))
+    qB = 0.03 * rng.standard_normal((n, 6))
+    for name, ker in kin._kernels.items():
+        assert ker.lanes, name
+        ins = [qU, qB] + [0.1 * rng.standard_normal((n, m)) for m in ker.sizes_in[2:]]
+        batch = ker(*ins)
+        one = [ker(*[a[i:i + 1] for a in ins]) for i in range(n)]
+        for j, out in enumerate(batch):
+            assert out.tobytes() == np.vstack([o[j] for o in one]).tobytes(), (name, j)
+
+
 def test_lanes_only_for_the_statements_they_know():
-    """A generated body with a statement the lanes do not know (a work array, a
-    comparison) stays on the one-sample loop."""
+    """Arithmetic stays vector arithmetic, comparisons and selections go lane by lane,
+    and a generated body with a statement the lanes do not know (a work array, another
+    function) stays on the one-sample loop."""
     from stewart_plan import _cbuild
     head = ("int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
             "casadi_real* w, int mem){\n  return casadi_f0(arg, res, iw, w, mem);\n}\n")
@@ -291,9 +310,14 @@ def test_lanes_only_for_the_statements_they_know():
             "  a0=arg[0]? arg[0][0] : 0;\n  a1=-2.5e-01;\n  {}\n"
             "  if (res[0]!=0) res[0][0]=a1;\n  return 0;\n}}\n")
     ok = _cbuild._lane_body(body.format("a1=(a1*a0);") + head, "f")
-    assert ok is not None and "sp_vbc(-2.5e-01)" in ok and "sp_vbc(0.)" in ok
-    assert _cbuild._lane_body(body.format("a1=(a1<a0);") + head, "f") is None
+    assert ok is not None and "a1=SP_LANES(-2.5e-01);" in ok and "SP_LANES(0.)" in ok
+    assert "a1=(a1*a0);" in ok                      # vector arithmetic as it stands
+    ok = _cbuild._lane_body(body.format("a1=(a1<a0);") + head, "f")
+    assert "a1=SP_LANES(a1[l]<a0[l]);" in ok        # a comparison lane by lane
+    ok = _cbuild._lane_body(body.format("a1=(a0?a1:0);") + head, "f")
+    assert "a1=SP_LANES(a0[l]?a1[l]:0);" in ok
     assert _cbuild._lane_body(body.format("w[0]=a1;") + head, "f") is None
+    assert _cbuild._lane_body(body.format("a1=casadi_dot(a0);") + head, "f") is None
 
 
 def test_values_carried_by_row_id():
