@@ -139,7 +139,7 @@ def _lane_body(src: str, name: str) -> str | None:
     lane = rf"({_A})"            # a temporary, read in lane l
     num = rf"({_NUM})"
     rules = [
-        (rf"(arg\[\d+\]\? arg\[\d+\]\[\d+\] : )0;", r"\1SP_LANES(0.);"),
+        (r"(arg\[\d+\]\? arg\[\d+\]\[\d+\] : )0;", r"\1SP_LANES(0.);"),
         (rf"=({_NUM});", r"=SP_LANES(\1);"),
         (rf"=({'|'.join(_LANE_F1)})\({lane}\);", r"=SP_LANES(\1(\2[l]));"),
         (rf"=({'|'.join(_LANE_F2)})\({lane},{lane}\);", r"=SP_LANES(\1(\2[l],\3[l]));"),
