@@ -101,7 +101,11 @@ def render(data: dict) -> str:
                   "6 s, beyond the stroke and the speed limit, so the legs ride both limits; "
                   "100 Hz knots; every constraint; Gauss-Newton SQP on the banded "
                   "interior-point QP solver; solve time = median of "
-                  f"{plan[0].get('repeats', 1)} solves)."
+                  f"{plan[0].get('repeats', 1)} solves"
+                  + (f"; {at2000['repeats']} at 2,000 knots, half of them right after "
+                     "IPOPT's baseline below" if at2000 and ipopt and
+                     at2000.get('repeats', 1) != plan[0].get('repeats', 1) else "")
+                  + ")."
                   + (f" Target ≤ {PLAN_TARGET_S:g} s at 2,000 knots: "
                      f"{_met(at2000['solve_s'] <= PLAN_TARGET_S)} "
                      f"({at2000['solve_s']:.2f} s"

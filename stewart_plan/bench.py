@@ -337,27 +337,42 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
     from dataclasses import replace as _replace
     from .pipeline import plan_problem
     from .planner import residual_stats
+    from .kinematics import Kinematics
     rows = []
     kin = None
     cases = ([(k, "sqp") for k in knots] + [(k, "ipopt") for k in ipopt_at]
              + [(k, "sqp_1knot") for k in coarse_at])
+    sqp_at: dict[int, tuple] = {}      # knots -> (problem, solve times, row) of the SQP
+
+    def timed(pr, n, baseline):
+        """n solves' times, the first result, the last wall time."""
+        solves, first, wall = [], None, 0.0
+        for rep in range(n):
+            t0 = time.perf_counter()
+            res = plan_problem(pr, kin, with_baseline=baseline and rep == 0)
+            wall = time.perf_counter() - t0
+            solves.append(res.plan.solver.solve_time_s)
+            if first is None:
+                first = res
+        return solves, first, wall
+
     for k, solver in cases:
         pr = _bench_problem((k - 1) * 0.01)
         pr = _replace(pr, planner=_replace(pr.planner, solver=solver.split("_")[0],
                                            control_every=1 if solver == "sqp_1knot" else 0))
-        from .kinematics import Kinematics
         kin = kin or Kinematics(pr.platform)
         # the median of ``repeats`` solves (IPOPT, the slow baseline, once): one solve on
         # a shared machine is noisy
-        solves = []
-        for rep in range(1 if solver == "ipopt" else repeats):
-            t0 = time.perf_counter()
-            res = plan_problem(pr, kin, with_baseline=rep == 0)
-            wall = time.perf_counter() - t0
-            solves.append(res.plan.solver.solve_time_s)
-            if rep == 0:
-                first = res
-        res = first
+        solves, res, wall = timed(pr, 1 if solver == "ipopt" else repeats, True)
+        if solver == "ipopt" and k in sqp_at:
+            # as many SQP solves again right after IPOPT's: the ratio's two sides then
+            # see the same machine (a burst of other jobs of a few seconds had landed on
+            # all five SQP solves, 0.25-0.29 s where they take 0.20-0.22)
+            pr_sqp, before, row = sqp_at[k]
+            after, _, _ = timed(pr_sqp, repeats, False)
+            both = before + after
+            row.update(solve_s=float(np.median(both)), repeats=len(both),
+                       solve_ms_per_knot=1e3 * float(np.median(both)) / k)
         s = dict(res.plan.solver.to_dict(), solve_time_s=float(np.median(solves)))
         z = res.residual["z_mm"]["rms"]
         zb = residual_stats(res.baseline.t, res.baseline.residual)["z_mm"]["rms"] \
@@ -370,6 +385,8 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
                      "wall_s": wall, "repeats": len(solves),
                      "feasible": int(res.check.feasible),
                      "z_rms_over_clip": z / zb if zb > 0 else float("nan")})
+        if solver == "sqp":
+            sqp_at[k] = (pr, solves, rows[-1])
     return rows
 
 
