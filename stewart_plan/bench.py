@@ -332,7 +332,9 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
     The default solver (SQP on the banded QP) at every length, and IPOPT (the general
     NLP solver, the baseline) at the lengths in ``ipopt_at``, and the SQP with one
     control point per knot (instead of the default 30 ms intervals) at the lengths in
-    ``coarse_at``, in the same run.
+    ``coarse_at``, in the same run.  Each SQP time is the median of ``repeats`` solves;
+    at the lengths in ``ipopt_at``, of twice as many, half of them right after IPOPT's
+    (so a burst of other jobs on a shared machine weighs on both sides of the ratio).
     """
     from dataclasses import replace as _replace
     from .pipeline import plan_problem
