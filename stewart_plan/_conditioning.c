@@ -7,82 +7,14 @@
  * it as such); a J_U that is singular to working precision gives 0. */
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 
-/* |S^2|_F^2 of a symmetric S: S^2 is symmetric too, so its lower half counts twice */
-static double frob2_of_square(const double S[36]) {
-  double t = 0.0;
-  for (int i = 0; i < 6; ++i)
-    for (int j = 0; j <= i; ++j) {
-      double s = 0.0;
-      for (int k = 0; k < 6; ++k) s += S[6 * i + k] * S[6 * k + j];
-      t += (i == j ? 1.0 : 2.0) * s * s;
-    }
-  return t;
-}
-
-/* J: n blocks of 36 doubles, row-major (J[6 i + j] = d length_i / d pose_j) */
-static void soft_conditioning_scalar(int64_t n, const double *J, double r, double *out) {
-  double ir = 1.0 / r;
-  for (int64_t k = 0; k < n; ++k) {
-    const double *Jk = J + 36 * k;
-    double A[36], M[36], L[36], Mi[36], il[6];
-    int finite = 1;
-    for (int i = 0; i < 36; ++i) {
-      A[i] = Jk[i] * ((i % 6) >= 3 ? ir : 1.0);
-      finite &= isfinite(A[i]);
-    }
-    if (!finite) { out[k] = NAN; continue; }
-    double tr = 0.0;
-    for (int i = 0; i < 6; ++i)         /* M = A'A, symmetric: its lower half, mirrored */
-      for (int j = 0; j <= i; ++j) {
-        double s = 0.0;
-        for (int q = 0; q < 6; ++q) s += A[6 * q + i] * A[6 * q + j];
-        M[6 * i + j] = M[6 * j + i] = s;
-      }
-    for (int i = 0; i < 6; ++i) tr += M[7 * i];
-    if (!(tr > 0.0)) { out[k] = 0.0; continue; }
-    double iscale = 6.0 / tr;
-    for (int i = 0; i < 36; ++i) M[i] *= iscale;
-    /* Cholesky M = L L' */
-    int ok = 1;
-    for (int j = 0; j < 6 && ok; ++j) {
-      double d = M[7 * j];
-      for (int q = 0; q < j; ++q) d -= L[6 * j + q] * L[6 * j + q];
-      if (!(d > 1e-300)) { ok = 0; break; }
-      double ljj = sqrt(d);
-      L[7 * j] = ljj;
-      il[j] = 1.0 / ljj;
-      for (int i = j + 1; i < 6; ++i) {
-        double s = M[6 * i + j];
-        for (int q = 0; q < j; ++q) s -= L[6 * i + q] * L[6 * j + q];
-        L[6 * i + j] = s * il[j];
-      }
-    }
-    if (!ok) { out[k] = 0.0; continue; }
-    /* M^-1 column by column: L y = e_c, L' x = y */
-    for (int c = 0; c < 6; ++c) {
-      double y[6], x[6];
-      for (int i = 0; i < 6; ++i) {
-        double s = (i == c) ? 1.0 : 0.0;
-        for (int q = 0; q < i; ++q) s -= L[6 * i + q] * y[q];
-        y[i] = s * il[i];
-      }
-      for (int i = 5; i >= 0; --i) {
-        double s = y[i];
-        for (int q = i + 1; q < 6; ++q) s -= L[6 * q + i] * x[q];
-        x[i] = s * il[i];
-      }
-      for (int i = 0; i < 6; ++i) Mi[6 * i + c] = x[i];
-    }
-    double tp = frob2_of_square(M), ti = frob2_of_square(Mi);
-    out[k] = pow(ti * tp, -1.0 / 8.0);     /* ti^(-1/8) / tp^(1/8) in one pow */
-  }
-}
-
-/* The same sums, VW knots at once (each lane one knot, every operation in the scalar
-   code's order, no multiply-add fused: the same bits); a lane that fails a test the
-   scalar code branches on computes on and is replaced at the end.  On 2,000 knots
-   the scalar loop took more than the values of every row (latency-bound sums). */
+/* VW knots at once, one per vector lane: every lane does the same operations in the
+   same order, with no multiply-add fused, so a knot's value does not depend on its
+   neighbours or on the build (VW = 4 under AVX2, 2 without).  A lane that fails a test
+   (non-finite, tr M <= 0, not positive definite) computes on and is replaced at the
+   end.  One knot at a time, the sums' chains of additions were latency-bound: on 2,000
+   knots that loop took more than the values of every row. */
 #ifdef __AVX2__
 #define VW 4
 #else
@@ -160,8 +92,16 @@ static void soft_conditioning_block(const double *J, double r, double *out) {
     out[l] = bad[l] == 1 ? NAN : bad[l] == 2 ? 0.0 : pow(ti[l] * tp[l], -1.0 / 8.0);
 }
 
+/* J: n blocks of 36 doubles, row-major (J[6 i + j] = d length_i / d pose_j); the last
+   partial block is padded with copies of its first knot */
 void soft_conditioning(int64_t n, const double *J, double r, double *out) {
   int64_t k = 0;
   for (; k + VW <= n; k += VW) soft_conditioning_block(J + 36 * k, r, out + k);
-  soft_conditioning_scalar(n - k, J + 36 * k, r, out + k);
+  if (k < n) {
+    double Jp[36 * VW], op[VW];
+    for (int l = 0; l < VW; ++l)
+      memcpy(Jp + 36 * l, J + 36 * (k + (k + l < n ? l : 0)), sizeof(double) * 36);
+    soft_conditioning_block(Jp, r, op);
+    for (int64_t l = 0; k + l < n; ++l) out[k + l] = op[l];
+  }
 }

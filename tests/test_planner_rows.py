@@ -223,8 +223,9 @@ def test_soft_conditioning_bounds_the_inverse_condition_number(rng):
 
 def test_soft_conditioning_blocks_give_the_scalar_bits(monkeypatch):
     """The compiled guard runs several knots at once in vector lanes: every knot gets
-    exactly what the one-knot (scalar) loop gives it, singular and non-finite ones
-    included, with and without the CPU's AVX2 build."""
+    exactly what a call on that knot alone gives it (its lane does not depend on its
+    neighbours or on the padding of a last partial block), singular and non-finite ones
+    included, and the AVX2 build (4 lanes) gives the plain one's bits (2 lanes)."""
     from stewart_plan import _cbuild
     rng = np.random.default_rng(5)
     J = rng.normal(size=(203, 6, 6)) * np.geomspace(1.0, 1e-2, 6)
