@@ -5,9 +5,10 @@ costs more than the arithmetic (docs/design.md §8).  Here the CasADi-generated 
 per-sample function is wrapped in an OpenMP loop over samples that reads and writes
 numpy buffers in place (row ``k`` of each (N, n) C-contiguous array is sample ``k``),
 compiled once with the system C compiler and cached by a hash of the source.  A
-function whose generated body is plain arithmetic and maths calls (the planner's knot
-model) also gets a twin that runs 4 samples at once in vector lanes (2 without AVX2),
-with the same bits (:func:`_lane_body`).
+function whose generated body is plain arithmetic, maths calls, comparisons and
+selections (the planner's knot model, the inverse kinematics) also gets a twin that runs
+4 samples at once in vector lanes (2 without AVX2), with the same bits
+(:func:`_lane_body`).
 
 Used by :mod:`stewart_plan.kinematics` and the planner's knot model
 (:mod:`stewart_plan.planner.rows`); the package's own C files go through
@@ -162,7 +163,8 @@ def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w:
     arg_set = "\n".join(f"    arg[{i}] = in{i} + k * {sizes_in[i]};" for i in range(n_in))
     res_set = "\n".join(f"    res[{j}] = out{j} + k * {sizes_out[j]};" for j in range(n_out))
     lane_loop = ""
-    if lanes:   # whole blocks of SP_VW samples in lanes (the rest above, one by one)
+    if lanes:   # whole blocks of SP_VW samples in lanes; the last few above, one by one
+                # and on one thread
         decl = "\n".join([f"    sp_vd v{i}[{sizes_in[i]}];" for i in range(n_in)]
                          + [f"    sp_vd r{j}[{sizes_out[j]}];" for j in range(n_out)])
         gather = "\n".join(
@@ -196,7 +198,7 @@ int {name}_batch(long long n, int threads, {args}) {{
   int fail = 0;
 #ifdef _OPENMP
   if (threads < 1) threads = omp_get_max_threads();
-#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) if (n > 4096) reduction(|:fail)
+#pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) if ({"0" if lanes else "n > 4096"}) reduction(|:fail)
 #endif
   for (k = {"n / SP_VW * SP_VW" if lanes else "0"}; k < n; ++k) {{
     const casadi_real* arg[{max(n_in, 1)}];
