@@ -325,7 +325,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
 def _slice_ref(ref: Reference, times: np.ndarray, dt: float) -> Reference:
     i = int(round(times[0] / dt))
     n = times.size
-    return Reference(ref.t[i:i + n], ref.pose[i:i + n], ref.rate[i:i + n], ref.acc[i:i + n])
+    return ref.window(slice(i, i + n))
 
 
 def simulate_table(res: SimResult) -> tuple[list[str], np.ndarray]:

@@ -64,28 +64,19 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
     on the worst corpus case, 0.9 of its time, the same QP work)."""
     t0 = time.perf_counter()
     ks = np.arange(0, ref.t.size, m)
-    ref_c = Reference(ref.t[ks], ref.pose[ks], ref.rate[ks], ref.acc[ks])
-    prob_c = Transcription(model, opts, dt * m, ref_c, B[ks], d_fixed, free_cp, 1)
+    prob_c = Transcription(model, opts, dt * m, ref.window(ks), B[ks], d_fixed, free_cp, 1)
     if prob_c.ncp != d_fixed.shape[0]:      # (the same control points by construction)
         return None
-    half = prob_c.with_options(opts.scaled_margins(0.5))
-    best = BestIterate(prob_c, exact_problem(prob_c))
     coarser = _coarser_solve(model, opts, dt, ref, B, free_cp, m, x, level) \
         if free_cp.all() else None
     if coarser is not None and coarser[0] is not None:
         x = coarser[0]
-    _, g, _ = prob_c.evaluate(prob_c.control_points(x), jacobian=False)
-    sel_k, sel_j = violation_mask(prob_c, np.where(np.isfinite(g), g, 1e9),
-                                  _COARSE_SELECT * level)
-    x_c, st = solve_sqp(prob_c, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
-                        flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
-    easy = "easy: every knot at once"
-    if coarser is not None and coarser[0] is not None:
+    x_c, st, info = _solve_level(prob_c, x, level, _COARSE_SELECT * level)
+    if st.easy and coarser is not None and coarser[0] is not None:
         # (not an easy problem: the coarser plan was near enough)
-        easy = "every knot after one step from the coarser plan"
-    info = {"knots": int(ks.size), "iterations": int(st.iterations),
-            "qp_iterations": int(st.qp_iterations or 0),
-            "status": easy if st.easy else st.status.value}
+        info["status"] = "every knot after one step from the coarser plan"
+    elif st.easy:
+        info["status"] = "easy: every knot at once"
     if coarser is not None:     # its effort counts in the coarse solve's
         info["coarser"] = coarser[1]
         info["iterations"] += coarser[1]["iterations"]
@@ -119,22 +110,31 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
     P = subdivision(ncp)
     d = np.asarray(x, float).reshape(ncp, 6)
     D0 = np.linalg.lstsq(P, d, rcond=None)[0]       # the guess on the 2h spline
-    ref2 = Reference(ref.t[ks], ref.pose[ks], ref.rate[ks], ref.acc[ks])
-    prob2 = Transcription(model, opts, dt * 2 * m, ref2, B[ks], np.zeros((ncp2, 6)),
-                          np.ones(ncp2, bool), 1)
-    half = prob2.with_options(opts.scaled_margins(0.5))
-    best = BestIterate(prob2, exact_problem(prob2))
-    x2 = D0.ravel()
-    _, g, _ = prob2.evaluate(D0, jacobian=False)
-    sel_k, sel_j = violation_mask(prob2, np.where(np.isfinite(g), g, 1e9), level)
-    x2, st = solve_sqp(prob2, half, x2, sel_k, sel_j, level, best, max_sqp=opts.max_iter,
-                       flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
-    info = {"knots": int(ks.size), "iterations": int(st.iterations),
-            "qp_iterations": int(st.qp_iterations or 0),
-            "status": "easy" if st.easy else st.status.value}
+    prob2 = Transcription(model, opts, dt * 2 * m, ref.window(ks), B[ks],
+                          np.zeros((ncp2, 6)), np.ones(ncp2, bool), 1)
+    x2, st, info = _solve_level(prob2, D0.ravel(), level, level)
+    if st.easy:
+        info["status"] = "easy"
     if st.easy or not st.success or not np.all(np.isfinite(x2)):
         return None, info
     return (P @ x2.reshape(ncp2, 6)).ravel(), info
+
+
+def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float):
+    """One level of the coarse start: the SQP on ``prob`` from ``x``, starting with the
+    rows beyond ``select`` (normalised) there, to _COARSE_FLAT_REL, stopping after an
+    easy first step (_COARSE_PROBE), its rows only ever joining.  (x, statistics, the
+    level's part of :attr:`SolverStats.coarse`: knots, iterations, qp_iterations,
+    status)."""
+    half = prob.with_options(prob.opts.scaled_margins(0.5))
+    best = BestIterate(prob, exact_problem(prob))
+    _, g, _ = prob.evaluate(prob.control_points(x), jacobian=False)
+    sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g), g, 1e9), select)
+    x, st = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=prob.opts.max_iter,
+                      flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
+    info = {"knots": int(prob.K), "iterations": int(st.iterations),
+            "qp_iterations": int(st.qp_iterations or 0), "status": st.status.value}
+    return x, st, info
 
 
 def sum_coarse(total: dict | None, one: dict) -> dict:
