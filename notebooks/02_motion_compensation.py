@@ -143,8 +143,7 @@ print(check.table())
 # ## 5. Export
 
 # %%
-files = export.write_setpoints(sp, "nb02_out", platform=prob.platform,
-                               feasible=check.feasible)
+files = export.write_setpoints(sp, "nb02_out", platform=prob.platform, report=check)
 for kind, path in files.items():
     print(f"{kind:5s} {path}  ({Path(path).stat().st_size} bytes)")
 print(Path(files["csv"]).read_text().splitlines()[0][:120], "...")

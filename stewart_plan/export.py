@@ -28,9 +28,12 @@ fails before that, every temporary file is removed and earlier files of the same
 are untouched (the final renames are individually atomic; a failure *between* them,
 e.g. the disk vanishing, is the only way to get a mixed set).
 
-Feasibility is decided elsewhere (the feasibility check).  The exporter takes the
-verdict, ``feasible``, and refuses to write setpoints that break a limit
-(:class:`ExportRefused`, carrying the caller's report) unless ``allow_violations``.
+Safe by default: setpoints that break a limit are never written silently.  The verdict
+is a :class:`~stewart_plan.feasibility.FeasibilityReport` of these very setpoints (the
+caller's ``report``, or the exporter's own :func:`~stewart_plan.feasibility.check_setpoints`
+when none is given); when it fails, :class:`ExportRefused` (carrying the report) is raised
+and nothing is written, unless ``allow_violations``, and ``setpoints.json`` records it
+(``"feasible"``).
 """
 from __future__ import annotations
 
@@ -45,6 +48,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from .errors import OutputError, input_error
+from .feasibility import FeasibilityReport, check_setpoints
 from .files import json_default, ensure_output_dir, current_umask
 from .geometry import Platform
 from .smoothing import PHASES, Setpoints
@@ -62,8 +66,9 @@ _FACTOR = {"mm": 1e3, "m": 1.0}
 class ExportRefused(RuntimeError):
     """The setpoints break a limit and ``allow_violations`` was not given.
 
-    ``report`` is whatever the caller passed (the feasibility report); the command line
-    prints it and exits 1.  Nothing is written.
+    ``report`` is the failing :class:`~stewart_plan.feasibility.FeasibilityReport` (the
+    caller's, or the exporter's own check); the command line prints it and exits 1.
+    Nothing is written.
     """
 
     def __init__(self, message: str, report=None):
@@ -296,12 +301,16 @@ def _metadata(sp: Setpoints, platform: Platform | None, units: str, c_type: str,
 # --------------------------------------------------------------------------- export
 
 def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
-                    platform: Platform | None = None,
+                    platform: Platform | None = None, report: FeasibilityReport | None = None,
+                    allow_violations: bool = False,
                     formats: Iterable[str] = FORMATS, rate_hz: float | None = None,
                     units: str = "mm", c_type: str = "float",
-                    metadata: Mapping | None = None, feasible: bool = True,
-                    allow_violations: bool = False, report=None) -> dict[str, Path]:
+                    metadata: Mapping | None = None) -> dict[str, Path]:
     """Write the setpoints into ``outdir``; returns ``{format: path}``.
+
+    Setpoints that break a limit are refused (:class:`ExportRefused`, nothing written)
+    unless ``allow_violations``.  The verdict comes from ``report`` when given, else
+    from checking the setpoints against ``platform`` here.
 
     Parameters
     ----------
@@ -309,17 +318,25 @@ def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
         From :func:`stewart_plan.smoothing.smooth`.
     outdir : folder, created if needed (:class:`StewartInputError` if it cannot be
         created or written).
-    platform : Platform, optional
-        Recorded in the JSON (``platform``, ``limits`` with unit-named keys).
+    platform : Platform
+        The limits the setpoints are checked against when no ``report`` is given, and
+        the platform recorded in the JSON (``platform``, ``limits`` with unit-named keys).
+        Required unless ``report`` is given (then it defaults to the report's platform;
+        with a passing report the two must agree).
+    report : FeasibilityReport, optional
+        A check of these setpoints, e.g. ``check_setpoints(platform, sp.t, sp.stroke,
+        sp.velocity, sp.acceleration)``.  A passing report is accepted only if it checked
+        exactly these times, strokes, speeds and accelerations (else
+        :class:`StewartInputError`); a failing one (of any motion, e.g. the plan's check)
+        refuses the export.
+    allow_violations : export even when the verdict fails; ``setpoints.json`` then says
+        ``"feasible": false``.
     formats : any of ``"csv"``, ``"json"``, ``"npz"``, ``"h"``.
     rate_hz : output rate, Hz; None = the controller rate.  Must divide it (decimation).
     units : ``"mm"`` (default) or ``"m"`` for the CSV and the float C header.
     c_type : ``"float"`` or ``"int32"`` (micrometres) for the C header.
     metadata : extra JSON-ready entries for ``setpoints.json`` (e.g. ``checks``,
         ``residual``); keys the exporter writes itself are refused.
-    feasible, allow_violations : the feasibility verdict and the user's override; when
-        not feasible and not allowed, :class:`ExportRefused` is raised (with ``report``)
-        and nothing is written.
     """
     if not isinstance(setpoints, Setpoints):
         raise input_error(f"expected Setpoints, got {type(setpoints).__name__}", key="setpoints")
@@ -333,10 +350,18 @@ def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
         raise input_error(f"'{units}' is not one of: {', '.join(UNITS)}", key="units")
     if c_type not in C_TYPES:
         raise input_error(f"'{c_type}' is not one of: {', '.join(C_TYPES)}", key="c_type")
-    if not feasible and not allow_violations:
-        raise ExportRefused("the setpoints break a limit; nothing exported (pass "
-                            "allow_violations / --allow-violations to export anyway)", report)
+    if platform is not None and not isinstance(platform, Platform):
+        raise input_error(f"expected a Platform, got {type(platform).__name__}", key="platform")
+    # the rate first: a rate that does not divide is bad input, whatever the verdict
     sp = setpoints if rate_hz is None else setpoints.decimated(rate_hz)
+    report = _verdict(setpoints, platform, report)  # every sample of the profile, not sp's
+    if platform is None:
+        platform = report.platform
+    feasible = bool(report.feasible)
+    if not feasible and not allow_violations:
+        raise ExportRefused(f"the setpoints break a limit ({_first_violation(report)}); "
+                            "nothing exported (pass allow_violations / --allow-violations "
+                            "to export anyway)", report)
     out = ensure_output_dir(outdir)
     # dict.fromkeys: drop duplicates, keep order
     names = {f: FILE_NAMES[f] for f in dict.fromkeys(formats)}
@@ -365,3 +390,45 @@ def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
         raise OutputError(f"{out}: cannot write the setpoint files "
                           f"({exc.strerror or exc})") from None
     return {f: out / n for f, n in names.items()}
+
+
+def _verdict(sp: Setpoints, platform: Platform | None,
+             report: FeasibilityReport | None) -> FeasibilityReport:
+    """The feasibility report the export decision rests on (see :func:`write_setpoints`)."""
+    if report is None:
+        if platform is None:
+            raise input_error("a platform is needed to check the setpoints before they are "
+                              "exported (or pass report=, a passing check of them)",
+                              key="platform")
+        return check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,
+                               source="setpoints")
+    if not isinstance(report, FeasibilityReport):
+        raise input_error(f"expected a FeasibilityReport, got {type(report).__name__}",
+                          key="report")
+    if not report.feasible:
+        return report
+    tr = report.trajectory
+    same = (tr.kind == "setpoints"
+            and all(a is not None and np.shape(a) == np.shape(b) and np.array_equal(a, b)
+                    for a, b in ((tr.t, sp.t), (tr.stroke, sp.stroke),
+                                 (tr.velocity, sp.velocity),
+                                 (tr.acceleration, sp.acceleration))))
+    if not same:
+        raise input_error("the passing report is not a check of these setpoints (it must "
+                          "cover their times, strokes, speeds and accelerations: "
+                          "check_setpoints(platform, sp.t, sp.stroke, sp.velocity, "
+                          "sp.acceleration))", key="report")
+    if platform is not None and platform.fingerprint() != report.platform.fingerprint():
+        raise input_error(f"the report checked platform '{report.platform.name}' "
+                          f"({report.platform.fingerprint()}), not the platform given "
+                          f"'{platform.name}' ({platform.fingerprint()})", key="report")
+    return report
+
+
+def _first_violation(report: FeasibilityReport) -> str:
+    v = report.first_violation
+    if v is None:
+        return "see the report"
+    leg = f" of leg {v.leg}" if v.leg is not None else ""
+    return (f"first: {v.limit}{leg}, t = {v.t_start_s:.3f}..{v.t_end_s:.3f} s, "
+            f"worst {v.worst:.6g} {v.unit}")

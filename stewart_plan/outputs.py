@@ -18,6 +18,7 @@ import math
 import os
 import re
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping
@@ -31,22 +32,42 @@ from .errors import input_error
 
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.IOBase]:
-    """Open a temporary file beside ``path``; rename it over ``path`` on success.
+    """Open ``path`` for writing such that nothing half-written is ever left there.
 
-    On any exception the temporary file is removed and ``path`` is untouched.
+    What ``path`` names decides how (see :func:`output_target`):
+
+    * a regular file, or nothing yet: a temporary file beside it is renamed over it on
+      success (an existing file keeps its permission bits);
+    * a symbolic link: followed (through any chain); the file it points to is replaced
+      that way and the link stays;
+    * a FIFO or a character device (``/dev/null``, a terminal): written in place, never
+      replaced.  The body writes into memory and the bytes go out in one go when it ends,
+      so a failure in the body sends nothing.  A FIFO nobody reads raises
+      :class:`~stewart_plan.errors.OutputError` at once instead of waiting for a reader;
+    * a folder, or any other kind of file: :class:`~stewart_plan.errors.StewartInputError`.
+
+    On any exception the temporary file is removed and ``path`` is untouched.  OS errors
+    name ``path``, not the temporary name (a full disk, ``/dev/full``: ``ENOSPC``).
     """
     path = Path(path)
+    kind, target, st = output_target(path)
+    if kind == "stream":
+        with _stream_open(path, mode, **kw) as fh:
+            yield fh
+        return
     try:
-        fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix="." + target.name + ".", suffix=".tmp",
+                                   dir=target.parent)
     except OSError as exc:  # name the file the user asked for, not our temporary name
         raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
-        os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp makes 0600; files are for sharing
+        # mkstemp makes 0600; files are for sharing, and a replaced file keeps its bits
+        os.fchmod(fd, (st.st_mode & 0o777) if st is not None else 0o666 & ~current_umask())
         with os.fdopen(fd, mode, **kw) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        os.replace(tmp, target)
     except OSError as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
@@ -57,6 +78,95 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw) -> Iterator[io.I
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def output_target(path: str | os.PathLike, what: str = "the output"
+                  ) -> tuple[str, Path, os.stat_result | None]:
+    """How a single-file output at ``path`` is written: ``(kind, target, stat)``.
+
+    ``kind`` is ``"file"`` (``target`` is the file to create or replace: ``path`` with
+    every symbolic link resolved; ``stat`` its status, None if it does not exist yet) or
+    ``"stream"`` (a FIFO or character device, written in place through ``path``).
+    A folder, a block device or a socket raises
+    :class:`~stewart_plan.errors.StewartInputError` (naming ``path``), as does a path
+    the system cannot resolve (a loop of links, a file used as a folder, ...).
+    """
+    p = Path(path)
+    try:
+        st = os.stat(p)  # follows links, the kernel's own (/dev/stdout, /proc/self/fd/N) too
+    except (FileNotFoundError, NotADirectoryError):
+        st = None
+    except OSError as exc:
+        raise input_error(f"cannot be used as an output file ({exc.strerror or exc})", p) from None
+    if st is not None:
+        if stat.S_ISDIR(st.st_mode):
+            raise input_error(f"is a folder, expected a file name for {what}", p)
+        if stat.S_ISFIFO(st.st_mode) or stat.S_ISCHR(st.st_mode):
+            return "stream", p, st
+        if not stat.S_ISREG(st.st_mode):
+            raise input_error("is neither a regular file, a FIFO nor a character device; "
+                              f"expected a file name for {what}", p)
+    target = Path(os.path.realpath(p))  # a dangling link names the file to create
+    if st is not None:
+        try:
+            rst = os.stat(target)
+        except OSError:
+            rst = None
+        if rst is None or (rst.st_dev, rst.st_ino) != (st.st_dev, st.st_ino):
+            # a link the kernel resolves but no path reaches (a deleted file): in place
+            return "stream", p, st
+    return "file", target, st
+
+
+@contextlib.contextmanager
+def _stream_open(path: Path, mode: str, **kw) -> Iterator[io.IOBase]:
+    """Collect what the body writes, then write it to the FIFO or device ``path``."""
+    raw = io.BytesIO()
+    fh = raw if "b" in mode else io.TextIOWrapper(raw, **kw)
+    yield fh
+    if fh is not raw:
+        fh.flush()
+    data = raw.getvalue()
+    write_stream(path, data)
+
+
+def write_stream(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to the existing FIFO or character device ``path``, in place.
+
+    A FIFO that nobody has open for reading, or whose reader leaves before the end,
+    raises :class:`~stewart_plan.errors.OutputError` (one line naming ``path``) without
+    waiting; other failures raise ``OSError`` naming ``path`` (``/dev/full``: ``ENOSPC``).
+    """
+    from .errors import OutputError
+    # O_NONBLOCK: opening a FIFO for writing would otherwise wait for a reader forever
+    # (and a serial line for its carrier); writes then block as usual
+    flags = os.O_WRONLY | os.O_NOCTTY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        if exc.errno == errno.ENXIO and stat.S_ISFIFO(_mode(path)):
+            raise OutputError(f"{path}: nobody is reading this FIFO (start the reader "
+                              "first); nothing written") from None
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    try:
+        os.set_blocking(fd, True)
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+    except BrokenPipeError:
+        raise OutputError(f"{path}: the reader closed the FIFO before the output was "
+                          "complete") from None
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    finally:
+        os.close(fd)
+
+
+def _mode(path) -> int:
+    try:
+        return os.stat(path).st_mode
+    except OSError:
+        return 0
 
 
 def current_umask() -> int:
@@ -72,10 +182,14 @@ def write_text_atomic(path, text: str) -> None:
 
 
 def write_json_atomic(path, obj) -> None:
-    """Strict JSON (no NaN/Infinity, which other programs reject): non-finite numbers are
-    written as the strings "nan", "inf", "-inf"."""
-    write_text_atomic(path, json.dumps(_finite(obj), indent=2, default=json_default,
-                                       allow_nan=False) + "\n")
+    """Write :func:`json_text` of ``obj`` with :func:`atomic_open`."""
+    write_text_atomic(path, json_text(obj))
+
+
+def json_text(obj) -> str:
+    """Strict JSON (no NaN/Infinity, which other programs reject), indented, with a final
+    newline: non-finite numbers are written as the strings "nan", "inf", "-inf"."""
+    return json.dumps(_finite(obj), indent=2, default=json_default, allow_nan=False) + "\n"
 
 
 def _finite(o):
@@ -166,14 +280,19 @@ def remove_stale(folder: str | os.PathLike, names) -> None:
 
 def check_output_file(path: str | os.PathLike, what: str = "the output",
                       key: str | None = None) -> Path:
-    """Fail early if ``path`` cannot be written as a file (it is a folder, or its folder
-    is missing or not writable); creates nothing."""
+    """Fail early if ``path`` cannot be written as a file by :func:`atomic_open` (it is a
+    folder or another kind of file that is neither a FIFO nor a character device, or
+    the folder of the file it names is missing or not writable); creates nothing and
+    opens nothing (opening a FIFO would be seen by its reader)."""
     if not str(os.fspath(path)).strip():
         raise input_error(f"expected a file name for {what}, got an empty string", key=key)
     p = Path(path)
-    if p.is_dir():
-        raise input_error(f"is a folder, expected a file name for {what}", p)
-    parent = p.parent if str(p.parent) else Path(".")
+    kind, target, _ = output_target(p, what)
+    if kind == "stream":
+        if not os.access(p, os.W_OK):
+            raise input_error(f"is not writable ({what})", p)
+        return p
+    parent = target.parent
     if not parent.is_dir():
         raise input_error(f"folder '{parent}' does not exist", p)
     if not os.access(parent, os.W_OK | os.X_OK):

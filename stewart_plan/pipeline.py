@@ -403,7 +403,9 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
                                  "setpoints_feasible": bool(spc.feasible),
                                  "violations": [v.to_dict() for v in spc.violations]},
                       "residual": {"plan": pr.residual, "setpoints_fk": gate}},
-            feasible=feasible, allow_violations=allow_violations, report=report).items()})
+            # the run's verdict: the plan's check when it fails, else the setpoints' own
+            report=spc if pr.check.feasible else pr.check,
+            allow_violations=allow_violations).items()})
         report["export"] = {"written": True, "allow_violations": allow_violations}
     except ExportRefused as exc:
         report["export"] = {"written": False, "reason": str(exc)}
@@ -501,8 +503,7 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
             metadata={"checks": {"setpoints_feasible": bool(chk.feasible),
                                  "violations": [v.to_dict() for v in chk.violations]},
                       "source_plan": str(plan_path)},
-            feasible=bool(chk.feasible), allow_violations=allow_violations,
-            report=report).items()})
+            report=chk, allow_violations=allow_violations).items()})
     except ExportRefused as exc:
         exported = False
         report["export"] = {"written": False, "reason": str(exc)}

@@ -56,7 +56,7 @@ def test_csv_header_and_round_trip(sp, tmp_path):
 
 
 def test_csv_in_metres(sp, tmp_path):
-    paths = E.write_setpoints(sp, tmp_path, formats=("csv",), units="m")
+    paths = E.write_setpoints(sp, tmp_path, platform=P, formats=("csv",), units="m")
     header = paths["csv"].read_text().splitlines()[0].split(",")
     assert header[:2] == ["t_s", "D1_m"] and header[7] == "v1_m_s" and header[13] == "a1_m_s2"
     data = np.loadtxt(paths["csv"], delimiter=",", skiprows=1)
@@ -102,7 +102,8 @@ def test_c_header_compiles_and_holds_rows(sp, tmp_path, c_type):
     cc = _compiler()
     if cc is None:
         pytest.skip("no C compiler")
-    paths = E.write_setpoints(sp, tmp_path, formats=("h",), c_type=c_type, rate_hz=200)
+    paths = E.write_setpoints(sp, tmp_path, platform=P, formats=("h",), c_type=c_type,
+                             rate_hz=200)
     d = sp.decimated(200)
     arr = "sp_stroke_mm" if c_type == "float" else "sp_stroke_um"
     spd = "sp_speed_mm_s" if c_type == "float" else "sp_speed_um_s"
@@ -142,24 +143,27 @@ int main(void) {{
 
 
 def test_rate_option(sp, tmp_path):
-    paths = E.write_setpoints(sp, tmp_path, formats=("csv", "json"), rate_hz=50)
+    paths = E.write_setpoints(sp, tmp_path, platform=P, formats=("csv", "json"), rate_hz=50)
     data = np.loadtxt(paths["csv"], delimiter=",", skiprows=1)
     np.testing.assert_allclose(np.diff(data[:, 0]), 0.02, atol=1e-9)
     assert np.any(data[:, 0] == 0.0)
     meta = json.loads(paths["json"].read_text())
     assert meta["controller_rate_hz"] == 50.0 and meta["smoothed_at_rate_hz"] == 1000.0
     with pytest.raises(StewartInputError, match="does not divide"):
-        E.write_setpoints(sp, tmp_path / "r", rate_hz=300)
+        E.write_setpoints(sp, tmp_path / "r", platform=P, rate_hz=300)
     assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())
 
 
 def test_refuses_infeasible_unless_allowed(sp, tmp_path):
-    report = {"feasible": False, "violations": [{"limit": "stroke_max", "leg": 2}]}
-    with pytest.raises(E.ExportRefused) as info:
-        E.write_setpoints(sp, tmp_path / "a", feasible=False, report=report)
-    assert info.value.report is report
+    # a platform whose stroke ends 1 mm above the home position: the setpoints, about
+    # mid-stroke (75 mm), leave it; the verdict comes from the exporter's own check
+    short = P.replace(stroke=0.001)
+    with pytest.raises(E.ExportRefused, match="stroke_max") as info:
+        E.write_setpoints(sp, tmp_path / "a", platform=short)
+    assert info.value.report.feasible is False
+    assert info.value.report.first_violation.limit == "stroke_max"
     assert not (tmp_path / "a").exists()
-    paths = E.write_setpoints(sp, tmp_path / "b", feasible=False, allow_violations=True,
+    paths = E.write_setpoints(sp, tmp_path / "b", platform=short, allow_violations=True,
                               formats=("json",))
     meta = json.loads(paths["json"].read_text())
     assert meta["feasible"] is False and meta["allow_violations"] is True
@@ -194,25 +198,25 @@ def test_unwritable_folder(sp, tmp_path):
     f = tmp_path / "file"
     f.write_text("x")
     with pytest.raises(StewartInputError, match="not a folder"):
-        E.write_setpoints(sp, f)
+        E.write_setpoints(sp, f, platform=P)
     with pytest.raises(StewartInputError):
-        E.write_setpoints(sp, f / "sub")
+        E.write_setpoints(sp, f / "sub", platform=P)
     if os.geteuid() != 0:  # root ignores permission bits
         ro = tmp_path / "ro"
         ro.mkdir()
         ro.chmod(0o500)
         try:
             with pytest.raises(StewartInputError, match="not writable"):
-                E.write_setpoints(sp, ro)
+                E.write_setpoints(sp, ro, platform=P)
         finally:
             ro.chmod(0o700)
 
 
 def test_bad_options(sp, tmp_path):
     with pytest.raises(StewartInputError, match="formats"):
-        E.write_setpoints(sp, tmp_path, formats=("xlsx",))
+        E.write_setpoints(sp, tmp_path, platform=P, formats=("xlsx",))
     with pytest.raises(StewartInputError, match="units"):
-        E.write_setpoints(sp, tmp_path, units="inch")
+        E.write_setpoints(sp, tmp_path, platform=P, units="inch")
     with pytest.raises(StewartInputError, match="c_type"):
-        E.write_setpoints(sp, tmp_path, c_type="double")
+        E.write_setpoints(sp, tmp_path, platform=P, c_type="double")
     assert list(tmp_path.iterdir()) == []

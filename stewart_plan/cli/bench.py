@@ -13,7 +13,9 @@ def register(subparsers) -> None:
                     "per second and the ratio to the numpy baseline.")
     p.add_argument("--quick", action="store_true",
                    help="tiny problem sizes: checks the code paths, the timings mean nothing")
-    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON to FILE")
+    p.add_argument("--json", metavar="FILE",
+                   help="also write the rows as JSON to FILE ('-': to standard output, the "
+                        "table then to standard error)")
     p.add_argument("--only", metavar="NAMES",
                    help="comma-separated sections to run (default: all): ik, plan, "
                         "receding, smoothing, robustness")
@@ -23,7 +25,8 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from ..bench import SECTIONS, format_table, run_benchmarks
     from ..errors import input_error
-    from ..files import write_json_atomic
+    from ..files import check_output_file
+    from .common import text_out, write_json
 
     only = None
     if args.only is not None:
@@ -35,11 +38,13 @@ def run(args) -> int:
         if name not in names:
             raise input_error(f"unknown benchmark '{name}'; expected one of {', '.join(names)}",
                               key="--only")
+    if args.json is not None and args.json != "-":  # before minutes of work, not after
+        check_output_file(args.json, "the benchmark rows", key="--json")
     results = run_benchmarks(only, quick=args.quick,
                              progress=lambda m: print(m, file=sys.stderr, flush=True))
-    print(format_table(results), end="")
+    out = text_out(args)
+    print(format_table(results), end="", file=out)
     if args.quick:
-        print("(--quick: tiny sizes, timings are not meaningful)")
-    if args.json is not None:
-        write_json_atomic(args.json, {"quick": bool(args.quick), "results": results})
+        print("(--quick: tiny sizes, timings are not meaningful)", file=out)
+    write_json(args, {"quick": bool(args.quick), "results": results})
     return 0

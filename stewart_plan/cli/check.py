@@ -8,7 +8,8 @@
 The CSV holds either poses (``t_s`` + ``x_m … rz_deg`` [+ ``base_x_m …``]) or leg
 setpoints (``t_s`` + ``D1_mm … D6_mm`` [+ ``v1_mm_s …``, ``a1_mm_s2 …``]); which one is
 detected from its columns.  Prints a table of margins and violations; ``--json`` writes
-``report.json`` (docs/design.md §6), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible,
+``report.json`` (docs/design.md §6; ``-``: to standard output, the table then to standard
+error), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible,
 1 a limit is violated, 2 bad input.  Everything is read, validated and computed before
 any file is written, so bad input leaves no partial output.
 """
@@ -16,7 +17,8 @@ from __future__ import annotations
 
 
 from ..geometry import JOINT_MODELS
-from .common import add_platform_option, check_destinations, platform_of, write_plots_and_json
+from .common import (add_platform_option, check_destinations, platform_of, text_out,
+                     write_plots_and_json)
 
 
 
@@ -33,7 +35,9 @@ def register(subparsers) -> None:
     add_platform_option(p)
     p.add_argument("--joint-model", choices=JOINT_MODELS, default=None,
                    help="joint-limit model (default: the platform file's, else 'paper')")
-    p.add_argument("--json", metavar="OUT.json", help="write the report as JSON")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the report as JSON ('-': to standard output, the table then "
+                        "to standard error)")
     p.add_argument("-o", "--outdir", metavar="DIR", help="write PNG plots of the leg quantities")
     p.set_defaults(func=run)
 
@@ -46,7 +50,7 @@ def run(args) -> int:
         platform = platform.with_joint_model(args.joint_model)
     check_destinations(args, "the JSON report")
     report = check_csv(args.motion, platform)
-    print(report.table())
+    print(report.table(), file=text_out(args))
 
     def plot(outdir):
         from ..plots.legs import plot_leg_quantities

@@ -1,10 +1,17 @@
 """What several subcommands share: the ``--platform`` option, early checks of the
-destinations, and writing the plots and the JSON report at the end."""
+destinations, and writing the plots and the JSON report at the end.
+
+``--json FILE`` follows :func:`stewart_plan.outputs.atomic_open` (a link is followed, a
+FIFO or device written in place); ``--json -`` writes the JSON to standard output, and
+the command's table and messages then go to standard error (:func:`text_out`), so the
+JSON can be piped on unmixed."""
 from __future__ import annotations
 
-from typing import Callable
+import sys
+from typing import Callable, TextIO
 
 from ..files import check_output_dir, check_output_file, staged_output, write_json_atomic
+from ..outputs import json_text
 from ..geometry import Platform
 
 PLATFORM_HELP = "platform file (a [platform] table; default: the paper's platform)"
@@ -28,10 +35,21 @@ def platform_of(args) -> Platform:
     return platform_arg(args.platform)
 
 
+def json_to_stdout(args) -> bool:
+    """``--json -``: the JSON goes to standard output."""
+    return getattr(args, "json", None) == "-"
+
+
+def text_out(args) -> TextIO:
+    """Where the table and messages go: standard error when the JSON takes standard
+    output (``--json -``), else standard output."""
+    return sys.stderr if json_to_stdout(args) else sys.stdout
+
+
 def check_destinations(args, json_what: str) -> None:
     """Refuse unusable ``--json`` / ``-o`` paths (an empty name too) before doing any
     work (or writing)."""
-    if args.json is not None:
+    if args.json is not None and not json_to_stdout(args):
         check_output_file(args.json, json_what, key="--json")
     if args.outdir is not None:
         check_output_dir(args.outdir, key="-o/--outdir")
@@ -43,7 +61,30 @@ def write_plots_and_json(args, plot: Callable, report: dict) -> None:
     if args.outdir is not None:
         with staged_output(args.outdir) as stage:
             files = plot(stage.path)
-        print(f"wrote {len(files)} plots to {args.outdir}")
-    if args.json is not None:
-        write_json_atomic(args.json, report)
-        print(f"wrote {args.json}")
+        print(f"wrote {len(files)} plots to {args.outdir}", file=text_out(args))
+    write_json(args, report)
+
+
+def write_json(args, obj) -> None:
+    """``obj`` to ``--json`` (a file, or standard output for ``-``), if given."""
+    if args.json is None:
+        return
+    if json_to_stdout(args):
+        write_json_stdout(obj)
+    else:
+        write_json_atomic(args.json, obj)
+        print(f"wrote {args.json}", file=text_out(args))
+
+
+def write_json_stdout(obj) -> None:
+    """``obj`` as strict JSON on standard output (a failed write names it; a reader that
+    has gone is the caller's broken pipe, as for any output to a pipe)."""
+    text = json_text(obj)
+    try:
+        sys.stdout.flush()  # nothing of ours may land inside the JSON
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, "<standard output>") from None

@@ -6,7 +6,7 @@
 
 Prints the vertical range of the upper joint plane and the single-DOF compensation
 envelope for both joint models (docs/design.md §6); ``--json`` writes ``workspace.json``
-atomically, ``-o DIR`` the PNG plots (vertical range, x-y regions, orientation
+atomically (``-``: to standard output, the table then to standard error), ``-o DIR`` the PNG plots (vertical range, x-y regions, orientation
 workspace, envelope).  Exit 0, or 2 on bad input; destinations are validated before
 any work, so bad input leaves no partial output.
 """
@@ -16,7 +16,8 @@ import math
 
 
 from ..errors import input_error
-from .common import add_platform_option, check_destinations, platform_of, write_plots_and_json
+from .common import (add_platform_option, check_destinations, platform_of, text_out,
+                     write_plots_and_json)
 
 
 
@@ -30,7 +31,9 @@ def register(subparsers) -> None:
                     "upper platform held at home fully cancels) for both joint models, and "
                     "PNG plots of the per-leg reachable regions and their intersection.")
     add_platform_option(p)
-    p.add_argument("--json", metavar="FILE", help="write workspace.json (docs/design.md §6)")
+    p.add_argument("--json", metavar="FILE",
+                   help="write workspace.json (docs/design.md §6; '-': to standard output, "
+                        "the table then to standard error)")
     p.add_argument("-o", "--outdir", metavar="DIR", help="write the workspace PNG plots here")
     p.add_argument("--heights-mm", metavar="Z,Z,...",
                    help="heights of the x-y region plots, mm (default: 15%%, 50%%, 85%% of "
@@ -62,7 +65,7 @@ def run(args) -> int:
     heights = _heights(args.heights_mm)
     kin = Kinematics(platform)
     report = workspace_report(kin)
-    print(format_report(report))
+    print(format_report(report), file=text_out(args))
 
     def plot(outdir):
         from ..plots.workspace import save_workspace_plots
