@@ -679,6 +679,101 @@ def test_fuzz_full_disk(tmp_path):
     del builtins
 
 
+# --------------------------------------------------------------------------- hostile --json targets
+
+def _hostile_target(kind: str, d: Path):
+    """Make a ``--json`` target of ``kind`` in ``d``: (path, check) where ``check()``
+    asserts afterwards that the target kept its kind (nothing was replaced)."""
+    import socket
+    import stat as st_
+    real = d / "real.json"
+    if kind == "symlink":
+        real.write_text("{}\n")
+        (d / "t").symlink_to("real.json")
+        return d / "t", lambda: (d / "t").is_symlink() and real.is_file()
+    if kind == "dangling_symlink":
+        (d / "t").symlink_to(real)
+        return d / "t", lambda: (d / "t").is_symlink() and real.is_file()
+    if kind == "symlink_loop":
+        (d / "t").symlink_to(d / "u")
+        (d / "u").symlink_to(d / "t")
+        return d / "t", lambda: (d / "t").is_symlink() and (d / "u").is_symlink()
+    if kind in ("fifo", "fifo_read"):
+        os.mkfifo(d / "t")
+        return d / "t", lambda: st_.S_ISFIFO(os.lstat(d / "t").st_mode)
+    if kind in ("/dev/null", "/dev/full"):
+        rdev = os.lstat(kind).st_rdev
+        return Path(kind), lambda: (st_.S_ISCHR(os.lstat(kind).st_mode)
+                                    and os.lstat(kind).st_rdev == rdev)
+    if kind == "folder":
+        (d / "t").mkdir()
+        return d / "t", lambda: (d / "t").is_dir() and not any((d / "t").iterdir())
+    if kind == "symlink_to_folder":
+        real.mkdir()
+        (d / "t").symlink_to(real)
+        return d / "t", lambda: (d / "t").is_symlink() and real.is_dir()
+    if kind == "socket":
+        sk = socket.socket(socket.AF_UNIX)
+        sk.bind(str(d / "t"))
+        sk.close()
+        return d / "t", lambda: st_.S_ISSOCK(os.lstat(d / "t").st_mode)
+    if kind == "under_a_file":
+        real.write_text("x")
+        return real / "t.json", lambda: real.read_text() == "x"
+    if kind == "stdout":
+        return Path("-"), lambda: not Path("-").exists()
+    raise AssertionError(kind)
+
+
+HOSTILE = {"symlink": 0, "dangling_symlink": 0, "symlink_loop": 2, "fifo": 1, "fifo_read": 0,
+           "/dev/null": 0, "/dev/full": 1, "folder": 2, "symlink_to_folder": 2, "socket": 2,
+           "under_a_file": 2, "stdout": 0}
+
+
+@pytest.mark.parametrize("plots", [False, True], ids=["json", "json_and_plots"])
+@pytest.mark.parametrize("kind", sorted(HOSTILE))
+def test_fuzz_hostile_json_targets(kind, plots):
+    """``check --json`` on links, FIFOs (with and without a reader), devices, folders and
+    sockets: the harness's invariants, the documented exit code, and the target keeps
+    its kind (a link stays a link, a device a device, a FIFO a FIFO)."""
+    if kind.startswith("/dev/") and not os.path.exists(kind):
+        pytest.skip(f"no {kind}")
+    with case_dir() as d:
+        motion = d / "poses.csv"
+        motion.write_text(POSES)
+        target, kept = _hostile_target(kind, d)
+        argv = ["check", str(motion), "--json", str(target)]
+        dirs = []
+        if plots:
+            argv += ["-o", str(d / "plots")]
+            dirs = [d / "plots"]
+        rfd = None
+        if kind == "fifo_read":  # a reader that is there before the writer
+            rfd = os.open(target, os.O_RDONLY | os.O_NONBLOCK)
+        try:
+            rc, err = run_case("json_target", argv, dirs, {"poses.csv": POSES})
+            if rfd is not None:
+                import select
+                data = b""
+                while select.select([rfd], [], [], CASE_TIMEOUT_S)[0]:
+                    b = os.read(rfd, 1 << 16)
+                    if not b:
+                        break
+                    data += b
+                assert json.loads(data)["check"]["samples"] == 8
+        finally:
+            if rfd is not None:
+                os.close(rfd)
+        assert rc == HOSTILE[kind], (rc, err)
+        assert kept(), f"{kind}: the target was replaced"
+        if rc == 1:
+            assert len(err.strip().splitlines()) == 1 and str(target) in err, err
+        if kind in ("symlink", "dangling_symlink"):
+            assert json.loads((d / "real.json").read_text())["check"]["samples"] == 8
+        if rc == 2:  # refused before any work: no plots folder made either
+            assert not (d / "plots").exists()
+
+
 # --------------------------------------------------------------------------- the catalogue
 
 CATALOGUE = ROOT / "tests" / "data" / "fuzz"
