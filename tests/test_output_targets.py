@@ -308,6 +308,27 @@ def test_json_dash_goes_to_stdout_and_the_table_to_stderr(motion):
     assert not Path("-").exists()
 
 
+def test_bench_json_dash(tmp_path):
+    rc, out, err = cli(["bench", "--quick", "--only", "ik", "--json", "-"])
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["quick"] is True and {r["mode"] for r in doc["results"]["ik"]} >= {"numpy"}
+    assert "[ik]" in err and "--quick" in err
+
+
+def test_bench_refuses_a_folder_before_running(tmp_path):
+    rc, out, err = cli(["bench", "--quick", "--only", "ik", "--json", tmp_path])
+    assert rc == 2 and "is a folder" in err and "[ik]" not in out + err
+
+
+def test_workspace_json_dash(tmp_path):
+    rc, out, err = cli(["workspace", "--json", "-"])
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert len(doc["vertical_range_mm"]) == 2 and "envelope" in doc
+    assert f"{doc['vertical_range_mm'][0]:.3f}" in err   # the table, on stderr
+
+
 def test_json_dash_with_plots_keeps_stdout_clean(tmp_path, motion):
     rc, out, err = cli(["check", motion, "--json", "-", "-o", tmp_path / "plots"])
     assert rc == 0, err
