@@ -1,5 +1,6 @@
 """Fuzz suite (issue 10, item 6): hostile problem files, platform files, CSVs, plans,
-setpoint files, API arguments, mutated ``problems/*.toml``, signals and a full disk.
+setpoint files, API arguments, mutated ``problems/*.toml``, signals, a full disk and
+hostile ``--json`` targets (links, FIFOs, devices, folders, sockets).
 
 Every case runs ``stewart-plan`` in-process (``stewart_plan.cli.main``) under a time
 limit and checks the invariants in ``fuzz_harness``: exit 0/1/2, no traceback, one line
