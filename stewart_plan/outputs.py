@@ -86,7 +86,9 @@ def output_target(path: str | os.PathLike, what: str = "the output"
 
     ``kind`` is ``"file"`` (``target`` is the file to create or replace: ``path`` with
     every symbolic link resolved; ``stat`` its status, None if it does not exist yet) or
-    ``"stream"`` (a FIFO or character device, written in place through ``path``).
+    ``"stream"`` (a FIFO or character device, written in place through ``path``; also a
+    regular file that only a kernel link such as ``/proc/self/fd/N`` still reaches, which
+    is appended to).
     A folder, a block device or a socket raises
     :class:`~stewart_plan.errors.StewartInputError` (naming ``path``), as does a path
     the system cannot resolve (a loop of links, a file used as a folder, ...).
@@ -113,7 +115,8 @@ def output_target(path: str | os.PathLike, what: str = "the output"
         except OSError:
             rst = None
         if rst is None or (rst.st_dev, rst.st_ino) != (st.st_dev, st.st_ino):
-            # a link the kernel resolves but no path reaches (a deleted file): in place
+            # a link the kernel resolves but no path reaches (a deleted file): nothing
+            # to rename over, so in place
             return "stream", p, st
     return "file", target, st
 
@@ -131,7 +134,8 @@ def _stream_open(path: Path, mode: str, **kw) -> Iterator[io.IOBase]:
 
 
 def write_stream(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to the existing FIFO or character device ``path``, in place.
+    """Write ``data`` to the existing FIFO or character device ``path``, in place (to a
+    regular file: appended).
 
     A FIFO that nobody has open for reading, or whose reader leaves before the end,
     raises :class:`~stewart_plan.errors.OutputError` (one line naming ``path``) without
@@ -141,6 +145,8 @@ def write_stream(path: str | os.PathLike, data: bytes) -> None:
     # O_NONBLOCK: opening a FIFO for writing would otherwise wait for a reader forever
     # (and a serial line for its carrier); writes then block as usual
     flags = os.O_WRONLY | os.O_NOCTTY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+    if stat.S_ISREG(_mode(path)):  # never overwrite what is already there
+        flags |= os.O_APPEND
     try:
         fd = os.open(path, flags)
     except OSError as exc:

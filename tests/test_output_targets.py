@@ -452,3 +452,22 @@ def test_allow_violations_writes_and_records_infeasible(beyond, tmp_path):
 def test_report_must_be_a_feasibility_report(sp, tmp_path):
     with pytest.raises(StewartInputError, match="FeasibilityReport"):
         E.write_setpoints(sp, tmp_path / "out", platform=P, report={"feasible": True})
+
+
+def test_file_reached_only_through_a_kernel_link_is_appended_to(tmp_path):
+    """``/proc/self/fd/N`` of a deleted file: nothing to rename over, so the file is
+    written in place, after what it holds."""
+    if not os.path.isdir("/proc/self/fd"):
+        pytest.skip("no /proc/self/fd")
+    f = tmp_path / "gone.txt"
+    with open(f, "w+b") as fh:
+        fh.write(b"kept\n")
+        fh.flush()
+        f.unlink()
+        link = f"/proc/self/fd/{fh.fileno()}"
+        assert output_target(link)[0] == "stream"
+        with atomic_open(link) as out:
+            out.write("new\n")
+        fh.seek(0)
+        assert fh.read() == b"kept\nnew\n"
+    assert list(tmp_path.iterdir()) == []
