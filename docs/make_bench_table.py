@@ -1,22 +1,25 @@
-"""Turn ``stewart-plan bench --json FILE`` output into the README's benchmark tables.
+"""Turn ``stewart-plan bench --json FILE`` output into the tables of ``docs/bench.md``.
 
 Usage, from the repository root::
 
     stewart-plan bench --json /tmp/bench.json
-    python docs/make_bench_table.py /tmp/bench.json            # print the block
-    python docs/make_bench_table.py /tmp/bench.json --write    # replace it in README.md
-    python docs/make_bench_table.py /tmp/bench.json --check    # exit 1 if README.md differs
+    python docs/make_bench_table.py /tmp/bench.json            # print the blocks
+    python docs/make_bench_table.py /tmp/bench.json --write    # replace them in docs/bench.md
+    python docs/make_bench_table.py /tmp/bench.json --check    # exit 1 if docs/bench.md differs
+    python docs/make_bench_table.py /tmp/bench.json --write --machine "AMD EPYC, 2 cores"
 
-The block sits in README.md between ``<!-- bench:start -->`` and ``<!-- bench:end -->``.
-Every figure comes from the JSON rows, and the targets are those of the issues:
-IK at least 2x vectorized numpy, a plan of 2,000 knots in at most 0.5 s, a
-receding-horizon step of at most 5 ms (median), 60 s of smoothing in at most 1 s.
+The main block sits in docs/bench.md between ``<!-- bench:start -->`` and
+``<!-- bench:end -->``.  Every figure comes from the JSON rows; the machine is the JSON's
+``machine`` field when it has one, else ``--machine TEXT``, else its core count.  The
+targets: IK at least 2x vectorized numpy, a plan of 2,000 knots in at most 0.5 s, a
+receding-horizon step of at most 5 ms (median), the causal controller's MPC step at most
+2 ms median and 5 ms p99, 60 s of smoothing in at most 1 s.
 
 The robustness corpus (``stewart-plan bench --only robustness --json FILE``) has its own
 block, between ``<!-- robustness:start -->`` and ``<!-- robustness:end -->``; a JSON file
-holding both kinds of sections fills both blocks.  Its targets (issue 8): no exit 2, no
-limit broken by the independent check, a median solve of at most 0.3 ms per knot and a
-worst of at most 1 ms per knot.
+holding both kinds of sections fills both blocks.  Its targets: no exit 2, no limit
+broken by the independent check, a median solve of at most 0.3 ms per knot and a worst of
+at most 1 ms per knot.
 """
 from __future__ import annotations
 
@@ -25,8 +28,11 @@ import platform as _platform
 import sys
 from pathlib import Path
 
+PAGE = Path(__file__).resolve().parent / "bench.md"
 START = "<!-- bench:start -->"
 END = "<!-- bench:end -->"
+OPER_START = "<!-- operability:start -->"
+OPER_END = "<!-- operability:end -->"
 ROBUST_START = "<!-- robustness:start -->"
 ROBUST_END = "<!-- robustness:end -->"
 MAIN_SECTIONS = ("ik", "plan", "receding", "smoothing", "control")
@@ -34,7 +40,7 @@ MAIN_SECTIONS = ("ik", "plan", "receding", "smoothing", "control")
 IK_TARGET = 2.0          # x vectorized numpy
 PLAN_TARGET_S = 0.5      # at 2000 knots
 MPC_TARGET_MS = 5.0      # median step
-CONTROL_MEDIAN_MS = 2.0  # causal controller's MPC step, median (issue 11)
+CONTROL_MEDIAN_MS = 2.0  # causal controller's MPC step, median
 CONTROL_P99_MS = 5.0     # and 99th percentile
 SMOOTH_TARGET_S = 1.0    # 60 s at 1 kHz
 ROBUST_MEDIAN_MS = 0.3   # per knot, median over the cases that need a solve
@@ -55,14 +61,18 @@ def _met(ok: bool) -> str:
     return "**met**" if ok else "**NOT met**"
 
 
-def render(data: dict) -> str:
+def render(data: dict, machine: str | None = None) -> str:
+    """The main block: IK, planner, receding horizon, causal controller, smoothing."""
     res = data["results"]
     lines = []
     loads = sorted({round(r["load_1min"], 2) for r in res.get("ik", []) if "load_1min" in r})
     cores = {r.get("cores") for r in res.get("ik", [])} - {None}
-    lines += [f"Measured with `stewart-plan bench --json FILE` on a shared "
-              f"{'/'.join(str(c) for c in sorted(cores)) or '?'}-core Linux machine "
-              f"({_platform.python_implementation()} {_platform.python_version()}), 1-minute "
+    machine = data.get("machine") or machine or \
+        f"a shared {'/'.join(str(c) for c in sorted(cores)) or '?'}-core Linux machine"
+    python = data.get("python") or \
+        f"{_platform.python_implementation()} {_platform.python_version()}"
+    lines += [f"Measured with `stewart-plan bench --json FILE` on {machine} "
+              f"({python}), 1-minute "
               f"load average {', '.join(f'{x:g}' for x in loads) or '?'} during the IK rows "
               "(other jobs were running). Times are wall-clock; run the command on your own "
               "machine for your figures.", ""]
@@ -223,7 +233,7 @@ def _why(r: dict) -> list[str]:
 
 
 def render_robustness(data: dict) -> str:
-    """The README block of the robustness corpus from its bench rows."""
+    """The block of the robustness corpus from its bench rows."""
     rows = data["results"]["robustness"]
     cases = [r for r in rows if r.get("kind") == "case"]
     fams = [r for r in rows if r.get("kind") == "family"]
@@ -236,7 +246,7 @@ def render_robustness(data: dict) -> str:
     med, worst = total["solve_ms_per_knot_median"], total["solve_ms_per_knot_worst"]
     lines += [f"**Robustness corpus** (`stewart-plan bench --only robustness`): the "
               f"{total['cases']} problems of `problems/robustness/generate.py` (seed {seed}; "
-              "[families](problems/robustness/README.md)), each planned by "
+              "[families](../problems/robustness/README.md)), each planned by "
               "`pipeline.plan_problem` and its plan checked independently of the planner: "
               "leg lengths from `Kinematics.legs` (cross-checked with plain numpy), strokes "
               "in [0, S], leg speeds and accelerations by central differences of those "
@@ -247,7 +257,7 @@ def render_robustness(data: dict) -> str:
               f"{load:.2f} when it started). Solve time per knot is `solver.solve_time_s` / "
               "knots over the cases that needed a solve (not those whose reference is "
               "feasible as it is); wall time covers loading, planning and checking.", ""]
-    lines += [f"Targets (issue 8): no exit 2: {_met(total['exit2'] == 0)} "
+    lines += [f"Targets: no exit 2: {_met(total['exit2'] == 0)} "
               f"({total['exit2']}); no limit broken: {_met(total['cases_breaking'] == 0)} "
               f"({total['cases_breaking']} cases); median ≤ {ROBUST_MEDIAN_MS:g} ms per knot: "
               f"{_met(med <= ROBUST_MEDIAN_MS)} ({med:.2f} ms); worst ≤ {ROBUST_WORST_MS:g} ms "
@@ -283,18 +293,55 @@ def render_robustness(data: dict) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+def render_operability(data: dict) -> str:
+    """The block of the operability sweep's rate from its bench rows."""
+    rows = data["results"]["operability"]
+    lines = []
+    if data.get("quick"):
+        lines += ["**These rows come from `--quick`: the timings mean nothing.**", ""]
+    r0 = rows[0]
+    lines += [f"**Operability sweep** (`stewart-plan bench --only operability`): "
+              f"{r0['records']} records of {r0['duration_s']:g} s (model time) of the example "
+              "vessel (`problems/operability/vessel.toml`, Hs 1–3 m, Tp 8–10 s, 165°) on a "
+              "Dask `LocalCluster` of each number of worker processes, timed from the first "
+              "submit to the last stored record, after a warm-up record on every worker.", "",
+              "| workers | records | records/min | × 1 worker | mean s per record | failed | "
+              "1-minute load |", "|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        ratio = r.get("ratio_to_1_worker")
+        load = r.get("load_1min")
+        lines.append(f"| {r['workers']} | {r['records']} | {r['records_per_min']:.1f} | "
+                     f"{ratio:.2f} | {r['mean_record_s']:.1f} | {r['failed']} | "
+                     f"{load:.1f} |" if ratio is not None and load is not None else
+                     f"| {r['workers']} | {r['records']} | {r['records_per_min']:.1f} | – | "
+                     f"{r['mean_record_s']:.1f} | {r['failed']} | – |")
+    return "\n".join(lines).rstrip() + "\n"
+
+
 def main(argv: list[str]) -> int:
+    """Print, write (``--write``) or check (``--check``) the blocks of docs/bench.md."""
+    argv = list(argv)
+    machine = None
+    if "--machine" in argv:
+        i = argv.index("--machine")
+        if i + 1 >= len(argv):
+            print("--machine needs a text naming the machine", file=sys.stderr)
+            return 2
+        machine = argv[i + 1]
+        del argv[i:i + 2]
     args = [a for a in argv if not a.startswith("--")]
     if not args:
         print(__doc__)
         return 2
     data = json.loads(Path(args[0]).read_text())
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from readme_block import publish
+    from doc_block import publish_block
     res = data.get("results", {})
     blocks = []
     if any(k in res for k in MAIN_SECTIONS):
-        blocks.append((render(data), START, END))
+        blocks.append((render(data, machine), START, END))
+    if "operability" in res:
+        blocks.append((render_operability(data), OPER_START, OPER_END))
     if "robustness" in res:
         blocks.append((render_robustness(data), ROBUST_START, ROBUST_END))
     if not blocks:
@@ -302,7 +349,7 @@ def main(argv: list[str]) -> int:
         return 2
     rc = 0
     for block, start, end in blocks:
-        rc = max(rc, publish(block, start, end, argv, "make_bench_table.py"))
+        rc = max(rc, publish_block(block, PAGE, start, end, argv, "make_bench_table.py"))
     return rc
 
 

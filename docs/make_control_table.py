@@ -1,13 +1,15 @@
-"""The causal controller's quality table (issue 11 item 6): on the problems suite's sea
+"""The causal controller's quality table of ``docs/controller.md``: on the problems suite's sea
 states, the residual RMS of each predictor against `clairvoyant` (the offline plan) and
 `reactive` (exact inversion of the delayed measurement, clipped, ruckig), and how the
 AR controller degrades with latency and noise.
 
     python docs/make_control_table.py [--duration S] [--predictors hold,constant_velocity,ar,oracle]
                                       [--latencies-ms 0,20,50,100] [--noise 1:0.05,1:1]
-                                      [--settle S]
+                                      [--settle S] [--write | --check]
 
-Prints a markdown table.  Setpoints at 100 Hz keep the runs short; the offline plan
+Prints a markdown table; ``--write`` puts it into docs/controller.md between
+``<!-- control-table:start -->`` and ``<!-- control-table:end -->``, ``--check`` exits 1
+when the committed table differs (a run takes several minutes).  Setpoints at 100 Hz keep the runs short; the offline plan
 (`clairvoyant`) is computed once per sea state (it knows neither latency nor noise);
 `reactive` is recomputed with every latency and noise.  The predictors are compared at
 the default latency (20 ms) without noise; the latency and noise rows are for AR, and the
@@ -26,6 +28,7 @@ import glob
 import os
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -54,6 +57,8 @@ def main(argv) -> int:
                          "HISTORY_S:ORDER:WINDOW_S, comma separated")
     ap.add_argument("--settle", type=float, default=5.0,
                     help="the second figure of each cell: from this time on, s")
+    ap.add_argument("--write", action="store_true", help="write the table into docs/controller.md")
+    ap.add_argument("--check", action="store_true", help="exit 1 if docs/controller.md differs")
     a = ap.parse_args(argv)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     rows = ["| sea state | predictor | latency ms | noise mm, deg | MRU history s | z RMS mm | "
@@ -105,8 +110,13 @@ def main(argv) -> int:
                         f"| {' / '.join(rc)} | {pair(rr)} "
                         f"| {'yes' if sim.report['feasible'] else 'no'} |")
             print(rows[-1], file=sys.stderr, flush=True)
-    print("\n".join(rows))
-    return 0
+    table = "\n".join(rows) + "\n"
+    sys.path.insert(0, os.path.join(root, "docs"))
+    from doc_block import publish_block
+    flags = [f for f, on in (("--write", a.write), ("--check", a.check)) if on]
+    return publish_block(table, Path(root) / "docs" / "controller.md",
+                         "<!-- control-table:start -->", "<!-- control-table:end -->", flags,
+                         "make_control_table.py")
 
 
 if __name__ == "__main__":

@@ -219,7 +219,7 @@ def test_outputs_and_the_scatter_weighted_operability(serial, tmp_path):
         mine = [float(r["within_spec_pct"]) * (r["feasible"] == "1") for r in rows
                 if (r["hs_m"], r["tp_s"]) == (c["hs_m"], c["tp_s"])]
         assert float(c["within_spec_pct"]) == pytest.approx(np.mean(mine), rel=1e-9)
-    # the overall operability from the scatter by the README's rule: each scatter row to
+    # the overall operability from the scatter by the documented rule (docs/operability.md): each scatter row to
     # the smallest swept Hs >= its Hs and the nearest swept Tp; above the sweep: 0
     W = {(float(c["hs_m"]), float(c["tp_s"])): float(c["within_spec_pct"]) for c in table}
     body = [ln for ln in SCATTER.read_text().splitlines() if not ln.startswith("#")]
@@ -413,11 +413,10 @@ def test_simulate_mode_record_is_the_closed_loop_of_stewart_plan_simulate(tmp_pa
     assert rec["usage_speed"] == pytest.approx(1 - m["margin"] / m["bound"])
 
 
-def test_readme_documents_every_sweep_key_with_its_bound():
+def test_docs_document_every_sweep_key_with_its_bound():
     from stewart_plan.operability.sweep import SWEEP_KEYS
-    text = (REPO / "README.md").read_text(encoding="utf-8")
-    start = text.index("### `stewart-plan operability`")
-    section = text[start:text.index("\n## ", start)]
+    text = (REPO / "docs" / "keys.md").read_text(encoding="utf-8")
+    section = text[text.index("## Sweep files"):text.index("## Vessel files")]
     for key, (_unit, _default, bound, _meaning) in SWEEP_KEYS.items():
         assert f"| `{key}` |" in section and bound in section, key
     assert f"{MAX_RECORDS:,}" in section

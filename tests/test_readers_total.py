@@ -136,9 +136,10 @@ def test_command_line_numbers_are_bounded(tmp_path, capsys, argv, key):
 
 
 def test_every_numeric_key_has_a_documented_range():
-    """The README key tables show a range for every key whose default is a number."""
-    text = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
-    block = text[text.index("<!-- keys:start -->"):text.index("<!-- keys:end -->")]
+    """The key tables (docs/keys.md) show a range for every key whose default is a number."""
+    text = (Path(__file__).resolve().parent.parent / "docs" / "keys.md").read_text(
+        encoding="utf-8")
+    block = text[text.index("## Problem files"):text.index("## Sweep files")]
     rows = [r for r in block.splitlines() if r.startswith("| `")]
     assert len(rows) > 50
     for r in rows:
