@@ -349,10 +349,7 @@ def test_links_and_named_files_exist(page):
         assert (REPO / rel).exists(), f"{page.name} names {rel}, which does not exist"
 
 
-MANUAL_PAGES = [p for p in ALL_PAGES if p.name != "design.md"]
-
-
-@pytest.mark.parametrize("page", MANUAL_PAGES, ids=[p.name for p in MANUAL_PAGES])
+@pytest.mark.parametrize("page", ALL_PAGES, ids=[p.name for p in ALL_PAGES])
 def test_pages_speak_of_the_product(page):
     """No development history: no numbered rounds of work, issue numbers or commit hashes."""
     text = page.read_text(encoding="utf-8")
