@@ -54,7 +54,7 @@ def _help(name: str, action: argparse.Action) -> str:
 
 
 def _value(action: argparse.Action) -> str:
-    if action.nargs == 0:
+    if action.nargs == 0 or not action.option_strings:
         return ""
     if action.choices:
         return "`" + "` \\| `".join(str(c) for c in action.choices) + "`"

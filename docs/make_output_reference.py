@@ -295,9 +295,10 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "timing.predictor_p99_ms": (SIM, "base prediction, 99th percentile, ms"),
     "timing.deadline_misses": (SIM, "ticks longer than the control period"),
     "wall_time_s": (SIM, "wall time of the simulation, s"),
-    "counts": (SERVE, "datagrams by verdict (received, sent, malformed, duplicated, late, "
-               "out of order)"),
+    "counts": (SERVE, "datagrams and ticks: `received`, `accepted`, `malformed`, "
+               "`duplicated`, `out_of_order`, `late`, `parked`, `sent`, `send_errors`"),
     "counts.<reason>": (SERVE, "a count"),
+    "deadlines": (SERVE, "timing of the setpoint ticks and of the controller"),
     "deadlines.setpoint_period_ms": (SERVE, "setpoint period, ms"),
     "deadlines.control_period_ms": (SERVE, "control period, ms"),
     "deadlines.tick_late_p50_ms": (SERVE, "lateness of the setpoint ticks, median, ms"),
@@ -430,32 +431,34 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
         [f"D{i}_mm" for i in range(1, 7)]
     return [
         ("plan.csv", "plan, run", plan,
-         "one row per knot: the upper world pose, the lower (base) pose with the prefix "
+         "One row per knot: the upper world pose, the lower (base) pose with the prefix "
          "`base_`, the six strokes. `stewart-plan check plan.csv` reads its poses and ignores "
          "the strokes; `stewart-plan smooth plan.csv` reads it back."),
         ("setpoints.csv", "run, smooth", csv_header("mm"),
-         "one row per controller tick (1 kHz by default): stroke, speed, acceleration of each "
+         "One row per controller tick (1 kHz by default): stroke, speed, acceleration of each "
          "leg. `t_s` is the problem's time: compensation starts at 0, the homing move from "
          "mid-stroke takes negative times, the parking move follows the horizon. With "
          "`[export] units = \"m\"`: " + ", ".join(f"`{c}`" for c in csv_header("m")[1:2]
                                                   + csv_header("m")[7:8]
                                                   + csv_header("m")[13:14]) + " …"),
         ("simulate.csv", "simulate", plan,
-         "on the planner's knot grid: the applied upper pose, the true base pose, the "
+         "On the planner's knot grid: the applied upper pose, the true base pose, the "
          "strokes."),
         ("serve_log.csv", "serve", ["wall_s", "direction", "verdict", "datagram"],
-         "every datagram received and sent, with its verdict (ok, malformed, duplicated, "
-         "late, out of order)."),
+         "Every datagram, with the time since the start: `direction` `rx` (received), `tx` "
+         "(sent) or `park` (a tick that parked for silence); `verdict` of a received one "
+         "`ok`, `malformed`, `duplicated`, `out_of_order` or `late`; the datagram's text, "
+         "quoted."),
         ("operability.csv", "operability", list(RECORD_COLUMNS),
-         "one row per record. `rms_<dof>`, `max_<dof>`: upper pose − reference, mm or deg. "
+         "One row per record. `rms_<dof>`, `max_<dof>`: upper pose − reference, mm or deg. "
          "`usage_<limit>`: the largest fraction of the limit used (`1 − margin/bound`; the "
          "stroke as the largest excursion from mid-stroke over half the stroke), 1 = at the "
          "limit. `feasible` is 1 or 0; a failed record has empty numbers."),
         ("operability_table.csv", "operability", list(CELL_COLUMNS),
-         "one row per cell (Hs × Tp × heading): the mean over its seeds, with `records`, "
+         "One row per cell (Hs × Tp × heading): the mean over its seeds, with `records`, "
          "`failed` and `feasible_pct`."),
         ("rao.csv", "rao", list(RAO_COLUMNS),
-         "amplitude (m/m for x, y, z; deg/m for rx, ry, rz) and phase (deg, lead over the "
+         "Amplitude (m/m for x, y, z; deg/m for rx, ry, rz) and phase (deg, lead over the "
          "wave elevation at the vessel frame's origin) of the centre of gravity's motion, "
          "rows grouped by increasing heading, every heading over the same periods; readable "
          "as a `[base] rao_file`."),

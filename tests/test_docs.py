@@ -175,6 +175,49 @@ def test_every_report_field_is_documented(outputs, command):
                          "docs/make_output_reference.py and run it with --write")
 
 
+def test_every_serve_report_field_is_documented(tmp_path):
+    """``serve`` for two seconds on one second of MRU samples: it tracks, parks, reports."""
+    import socket
+    import threading
+    import time
+
+    import numpy as np
+
+    from stewart_plan.control.serve import serve
+    from stewart_plan.problem import load_problem
+    problem = load_problem(REPO / "problems" / "sea_state_model_scale_ok.toml")
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    ready, port, result = threading.Event(), {}, {}
+
+    def run():
+        result["report"] = serve(problem, ("127.0.0.1", 0), sink.getsockname(), duration=2.0,
+                                 timeout_s=0.3, out=tmp_path, quiet=True,
+                                 ready=lambda p: (port.setdefault("p", p), ready.set()))
+    th = threading.Thread(target=run)
+    th.start()
+    try:
+        assert ready.wait(60)
+        mru = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for k in range(50):                                   # 1 s of a 50 Hz MRU
+            q = problem.base.evaluate(np.array([0.02 * k])).pose[0]
+            msg = f"{0.02 * k:.4f}," + ",".join(
+                f"{x:.6f}" for x in np.concatenate([q[:3], np.degrees(q[3:])]))
+            mru.sendto(msg.encode(), ("127.0.0.1", port["p"]))
+            time.sleep(0.02)
+        mru.close()
+        th.join(60)
+    finally:
+        sink.close()
+    report = result["report"]
+    assert report["counts"]["sent"] > 0 and report["margins"]
+    gen = _load_script("make_output_reference.py")
+    assert not gen.undocumented(report), gen.undocumented(report)
+    header = (tmp_path / "serve_log.csv").read_text().splitlines()[0]
+    text = _text("columns.md")
+    assert header == text[text.index("### `serve_log.csv`"):].split("```\n", 2)[1].strip()
+
+
 def test_the_field_check_can_fail(outputs):
     gen = _load_script("make_output_reference.py")
     report = dict(outputs[1]["run"], new_field={"x_mm": 1.0})
