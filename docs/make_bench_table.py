@@ -232,7 +232,14 @@ def _why(r: dict) -> list[str]:
     return why
 
 
-def render_robustness(data: dict) -> str:
+def _machine(data: dict, rows: list[dict], machine: str | None) -> str:
+    """The machine named in the JSON, else ``--machine``, else its core count."""
+    cores = {r.get("cores") for r in rows} - {None}
+    return data.get("machine") or machine or \
+        f"a shared {'/'.join(str(c) for c in sorted(cores)) or '?'}-core machine"
+
+
+def render_robustness(data: dict, machine: str | None = None) -> str:
     """The block of the robustness corpus from its bench rows."""
     rows = data["results"]["robustness"]
     cases = [r for r in rows if r.get("kind") == "case"]
@@ -252,8 +259,8 @@ def render_robustness(data: dict) -> str:
               "in [0, S], leg speeds and accelerations by central differences of those "
               "lengths on the knots (tolerance: the truncation error estimated from third "
               "and fourth differences, ×2 and ×4), joint angles, the base against the "
-              "input, no NaN. Run in one process on a shared "
-              f"{total.get('cores', '?')}-core machine (1-minute load average "
+              f"input, no NaN. Run in one process on {_machine(data, [total], machine)} "
+              "(1-minute load average "
               f"{load:.2f} when it started). Solve time per knot is `solver.solve_time_s` / "
               "knots over the cases that needed a solve (not those whose reference is "
               "feasible as it is); wall time covers loading, planning and checking.", ""]
@@ -293,7 +300,7 @@ def render_robustness(data: dict) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def render_operability(data: dict) -> str:
+def render_operability(data: dict, machine: str | None = None) -> str:
     """The block of the operability sweep's rate from its bench rows."""
     rows = data["results"]["operability"]
     lines = []
@@ -304,7 +311,8 @@ def render_operability(data: dict) -> str:
               f"{r0['records']} records of {r0['duration_s']:g} s (model time) of the example "
               "vessel (`problems/operability/vessel.toml`, Hs 1–3 m, Tp 8–10 s, 165°) on a "
               "Dask `LocalCluster` of each number of worker processes, timed from the first "
-              "submit to the last stored record, after a warm-up record on every worker.", "",
+              "submit to the last stored record, after a warm-up record on every worker, on "
+              f"{_machine(data, rows, machine)}.", "",
               "| workers | records | records/min | × 1 worker | mean s per record | failed | "
               "1-minute load |", "|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
@@ -341,9 +349,9 @@ def main(argv: list[str]) -> int:
     if any(k in res for k in MAIN_SECTIONS):
         blocks.append((render(data, machine), START, END))
     if "operability" in res:
-        blocks.append((render_operability(data), OPER_START, OPER_END))
+        blocks.append((render_operability(data, machine), OPER_START, OPER_END))
     if "robustness" in res:
-        blocks.append((render_robustness(data), ROBUST_START, ROBUST_END))
+        blocks.append((render_robustness(data, machine), ROBUST_START, ROBUST_END))
     if not blocks:
         print(f"{args[0]}: no benchmark section this script renders", file=sys.stderr)
         return 2
