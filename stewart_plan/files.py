@@ -248,10 +248,59 @@ def time_column(table: Table) -> np.ndarray:
 
 # --------------------------------------------------------------------------- TOML
 
-def load_toml(path: str | os.PathLike) -> dict:
-    """Parse a TOML file (UTF-8, a byte-order mark accepted); errors name the file and line."""
-    path = str(path)
-    text = read_text(path, "a TOML file")
+#: deepest nesting of arrays and inline tables a TOML file may hold: no key takes more
+#: than two levels, and the parser recurses once per level (a few thousand levels would
+#: exhaust Python's stack before it could say what is wrong)
+MAX_TOML_NESTING = 64
+
+#: what the nesting scan stops at: string openers, comments, brackets and braces
+_TOML_TOKEN = re.compile(r'"""|' + r"'''" + r"""|["'#\[\]{}]""")
+#: the rest of a string after its opener
+_TOML_STRING_END = {
+    '"': re.compile(r'(?:[^"\\\n]|\\.)*"'),
+    "'": re.compile(r"[^'\n]*'"),
+    '"""': re.compile(r'(?:[^"\\]|\\.|"(?!""))*"{3,5}', re.S),
+    "'''": re.compile(r"(?:[^']|'(?!''))*'{3,5}", re.S),
+}
+
+
+def check_toml_nesting(text: str, source=None) -> None:
+    """Refuse TOML text whose arrays and inline tables nest deeper than
+    :data:`MAX_TOML_NESTING`, naming the line where they do.
+
+    Brackets inside strings and comments do not count.  Text that is not valid TOML is
+    left to the parser (an unterminated string ends the scan)."""
+    if text.count("[") + text.count("{") <= MAX_TOML_NESTING:
+        return                                  # cannot nest that deep: the usual case
+    depth, pos = 0, 0
+    while True:
+        m = _TOML_TOKEN.search(text, pos)
+        if m is None:
+            return
+        tok, pos = m.group(), m.end()
+        if tok in _TOML_STRING_END:
+            end = _TOML_STRING_END[tok].match(text, pos)
+            if end is None:
+                return
+            pos = end.end()
+        elif tok == "#":
+            pos = text.find("\n", pos)
+            if pos < 0:
+                return
+        elif tok in "[{":
+            depth += 1
+            if depth > MAX_TOML_NESTING:
+                raise input_error(f"arrays or inline tables nested more than "
+                                  f"{MAX_TOML_NESTING} levels deep; expected a number, a "
+                                  f"string, a list of them or a table", source,
+                                  text.count("\n", 0, m.start()) + 1)
+        else:
+            depth = max(0, depth - 1)
+
+
+def loads_toml(text: str, source=None) -> dict:
+    """Parse TOML text; errors name ``source`` (a file name) and the line."""
+    check_toml_nesting(text, source)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -259,9 +308,20 @@ def load_toml(path: str | os.PathLike) -> dict:
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
         if m:
             base = msg[: m.start()].strip()
-            raise input_error(f"malformed TOML: {base} (column {m.group(2)})", path,
+            raise input_error(f"malformed TOML: {base} (column {m.group(2)})", source,
                               int(m.group(1))) from None
-        raise input_error(f"malformed TOML: {msg}", path) from None
+        raise input_error(f"malformed TOML: {msg}", source) from None
+    except RecursionError:
+        # within MAX_TOML_NESTING, yet parsed from deep inside some other call stack
+        raise input_error(f"nested too deeply to parse here; expected at most "
+                          f"{MAX_TOML_NESTING} levels of arrays and inline tables",
+                          source) from None
+
+
+def load_toml(path: str | os.PathLike) -> dict:
+    """Parse a TOML file (UTF-8, a byte-order mark accepted); errors name the file and line."""
+    path = str(path)
+    return loads_toml(read_text(path, "a TOML file"), path)
 
 
 def reject_unknown(table: Mapping, known: Iterable[str], source, section: str) -> None:

@@ -24,7 +24,7 @@ from typing import Iterable, Iterator, Mapping
 
 import numpy as np
 
-from .errors import input_error
+from .errors import OutputError, input_error
 
 
 # --------------------------------------------------------------------------- atomic writes
@@ -115,11 +115,34 @@ def write_csv_atomic(path, header: Iterable[str], data: np.ndarray, fmt: str = "
     write_text_atomic(path, buf.getvalue())
 
 
+#: why mkdir fails when the name itself is no usable folder path (bad input, exit 2);
+#: any other refusal (permissions, a read-only or special file system) means the output
+#: cannot be written there (exit 1)
+_BAD_PATH_ERRNOS = {errno.ENOTDIR, errno.ENAMETOOLONG, errno.ELOOP, errno.EEXIST,
+                    errno.EINVAL}
+
+
+def _cannot_create(p: Path, exc: OSError) -> Exception:
+    """The error for a folder ``p`` that mkdir refused with ``exc``."""
+    reason = exc.strerror or str(exc)
+    if exc.errno in _BAD_PATH_ERRNOS:
+        return input_error(f"cannot create output folder ({reason})", p)
+    return OutputError(f"{p}: cannot write the output (cannot create output folder: "
+                       f"{reason})")
+
+
+def _not_writable(p: Path) -> OutputError:
+    return OutputError(f"{p}: cannot write the output (output folder is not writable)")
+
+
 def check_output_dir(path: str | os.PathLike, key: str | None = None) -> Path:
     """Fail early if ``path`` cannot become an output folder; leaves nothing behind.
 
     A missing folder is created and removed again (access bits do not tell, e.g. for
-    root or under /proc)."""
+    root or under /proc).  A name that is no folder (empty, a file, a path through a
+    file) is a :class:`~stewart_plan.errors.StewartInputError`; a folder the system
+    will not let us create or write is an :class:`~stewart_plan.errors.OutputError`
+    naming it, as when a write fails later."""
     if not str(os.fspath(path)).strip():
         raise input_error("expected an output folder name, got an empty string", key=key)
     p = Path(path)
@@ -127,7 +150,7 @@ def check_output_dir(path: str | os.PathLike, key: str | None = None) -> Path:
         if not p.is_dir():
             raise input_error("exists and is not a folder", p)
         if not os.access(p, os.W_OK | os.X_OK):
-            raise input_error("output folder is not writable", p)
+            raise _not_writable(p)
         return p
     created = []
     try:
@@ -145,7 +168,7 @@ def check_output_dir(path: str | os.PathLike, key: str | None = None) -> Path:
                 continue
             created.append(d)
     except OSError as exc:
-        raise input_error(f"cannot create output folder ({exc.strerror or exc})", p) from None
+        raise _cannot_create(p, exc) from None
     finally:
         for d in reversed(created):
             with contextlib.suppress(OSError):
@@ -182,18 +205,19 @@ def check_output_file(path: str | os.PathLike, what: str = "the output",
 
 
 def ensure_output_dir(path: str | os.PathLike) -> Path:
-    """Create ``path`` if needed and check it is a writable folder."""
+    """Create ``path`` if needed and check it is a writable folder (errors as
+    :func:`check_output_dir`)."""
     p = Path(path)
     try:
         p.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
         raise input_error("exists and is not a folder", p) from None
     except OSError as exc:
-        raise input_error(f"cannot create output folder ({exc.strerror})", p) from None
+        raise _cannot_create(p, exc) from None
     if not p.is_dir():
         raise input_error("exists and is not a folder", p)
     if not os.access(p, os.W_OK | os.X_OK):
-        raise input_error("output folder is not writable", p)
+        raise _not_writable(p)
     return p
 
 
@@ -245,7 +269,6 @@ def staged_output(outdir: str | os.PathLike, legacy: Iterable[str] = ()) -> Iter
     naming ``outdir``.  Why a manifest rather than swapping in a whole folder: ``outdir``
     may hold the user's own files, or be ``.``, and a folder swap would delete them.
     """
-    from .errors import OutputError
     if not str(os.fspath(outdir)).strip():
         raise input_error("expected an output folder name, got an empty string")
     final = Path(outdir)
@@ -256,8 +279,10 @@ def staged_output(outdir: str | os.PathLike, legacy: Iterable[str] = ()) -> Iter
         q = q.parent
     try:  # (no create-and-remove probe here: a concurrent run may create it too)
         final.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise input_error("exists and is not a folder", final) from None
     except OSError as exc:
-        raise input_error(f"cannot create output folder ({exc.strerror or exc})", final) from None
+        raise _cannot_create(final, exc) from None
     check_output_dir(final)
     committed = False
     stage = None

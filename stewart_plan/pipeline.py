@@ -477,15 +477,22 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
                      export_rate_hz: float | None = None, units: str = "mm",
                      formats=("csv", "json", "npz", "h"), homing: bool = True,
                      parking: bool = True, allow_violations: bool = False) -> dict:
-    """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks)."""
+    """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks).
+
+    A plan whose knots break a speed or acceleration limit (ruckig cannot reach them)
+    gives no setpoints: ``report.json`` then holds the check of the plan and the knot
+    that cannot be reached (``smoothing``), and the export is refused."""
     from .export import ExportRefused, write_setpoints
-    from .smoothing import KnotStates, smooth
+    from .smoothing import KnotStates, UnreachableTarget, smooth
     kin = Kinematics(platform)
     t, upper, lower, legs = load_plan_csv(plan_path, kin)
     from .bounds import check_run_size  # a typo in the rate must not fill the memory
     check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key="rate_hz")
     knots = KnotStates.from_leg_states(t, legs)
-    sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
+    try:
+        sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
+    except UnreachableTarget as exc:
+        return _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir)
     chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,
                                       source="setpoints")
     report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
@@ -510,3 +517,20 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     files["report.json"] = out / "report.json"
     write_json_atomic(files["report.json"], report)
     return {"check": chk, "setpoints": sp, "files": files, "exported": exported}
+
+
+def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> dict:
+    """``smooth_plan_file``'s result for a plan ruckig cannot follow: the plan's own check
+    (``check``) and ``report.json`` with the unreachable knot; no setpoints."""
+    chk = feasibility.check_poses(kin, t, upper, lower, source=str(plan_path))
+    where = f"{plan_path}: knot {exc.knot} (t = {exc.t_s:g} s), leg {exc.leg}"
+    report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
+                          "smoothing": {"done": False, **exc.to_dict()},
+                          "export": {"written": False,
+                                     "reason": f"no setpoints: {where}: {exc.detail}"}})
+    report["feasible"] = False     # the plan breaks a limit at that knot, seen or not
+    out = ensure_output_dir(outdir)
+    files = {"report.json": out / "report.json"}
+    write_json_atomic(files["report.json"], report)
+    return {"check": chk, "setpoints": None, "files": files, "exported": False,
+            "unreachable": f"{where}: {exc.detail}"}

@@ -202,7 +202,8 @@ def test_unwritable_folder(sp, tmp_path):
         ro.mkdir()
         ro.chmod(0o500)
         try:
-            with pytest.raises(StewartInputError, match="not writable"):
+            from stewart_plan.errors import OutputError
+            with pytest.raises(OutputError, match="not writable"):
                 E.write_setpoints(sp, ro)
         finally:
             ro.chmod(0o700)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from stewart_plan import Platform, StewartInputError
+from stewart_plan.errors import OutputError
 from stewart_plan.cli import main
 from stewart_plan.files import check_output_dir, read_numeric_csv, write_json_atomic
 
@@ -36,22 +37,24 @@ def test_failed_plan_keeps_the_previous_complete_output(tmp_path, capsys):
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
-def test_refused_smooth_keeps_old_setpoints(tmp_path, capsys):
+def test_refused_smooth_removes_old_setpoints(tmp_path, capsys):
     p = tmp_path / "p.toml"
     p.write_text(PROBLEM)
     assert main(["plan", str(p), "-o", str(tmp_path / "plan"), "--quiet"]) == 0
     sp = tmp_path / "sp"
     assert main(["smooth", str(tmp_path / "plan" / "plan.csv"), "-o", str(sp)]) == 0
     assert (sp / "setpoints.csv").exists()
-    # the same plan on a platform with a 1 mm/s actuator: refused, old setpoints gone
+    # the same plan on a platform with a 1 mm/s actuator: ruckig cannot follow it, a
+    # limit finding (exit 1) whose report replaces the old run; the old setpoints are
+    # gone, never left beside a report that refuses them
     slow = tmp_path / "slow.toml"
     slow.write_text("[platform]\nmax_speed_mm_s = 1\nmax_accel_mm_s2 = 10\n")
-    before = {p.name: p.read_bytes() for p in sp.iterdir()}
     rc = main(["smooth", str(tmp_path / "plan" / "plan.csv"), "--platform", str(slow),
                "-o", str(sp)])
-    # ruckig cannot follow the plan on it: bad input, the previous complete output kept
-    assert rc == 2
-    assert {p.name: p.read_bytes() for p in sp.iterdir()} == before
+    assert rc == 1
+    assert sorted(p.name for p in sp.iterdir()) == ["manifest.json", "report.json"]
+    report = json.loads((sp / "report.json").read_text())
+    assert report["feasible"] is False and report["export"]["written"] is False
 
 
 def test_json_is_strict(tmp_path):
@@ -81,7 +84,9 @@ def test_csv_with_excel_bom(tmp_path):
 
 
 def test_output_folder_that_cannot_be_created(tmp_path):
-    with pytest.raises(StewartInputError, match="cannot create output folder"):
+    # the output cannot be written there (exit 1), like a write that fails later
+    with pytest.raises(OutputError, match="^/proc/stewart_plan_cannot_be_here: cannot write "
+                                          "the output .cannot create output folder"):
         check_output_dir("/proc/stewart_plan_cannot_be_here")
     ok = tmp_path / "a" / "b"
     check_output_dir(ok)

@@ -3,8 +3,9 @@
 Reads a ``plan.csv`` (docs/design.md §6), checks that it was made for this platform (its
 strokes must match the inverse kinematics of its poses), smooths the legs with ruckig
 at the controller rate, checks the setpoints and exports them.  Exit 0: exported,
-every limit kept; 1: a limit is broken (export refused unless --allow-violations);
-2: bad input."""
+every limit kept; 1: a limit is broken (export refused unless --allow-violations; a
+plan whose knot speeds or accelerations break the limits gives no setpoints at all, and
+report.json holds the plan's check); 2: bad input."""
 from __future__ import annotations
 
 
@@ -56,7 +57,11 @@ def run(args) -> int:
     res["files"] = stage.final_paths(res["files"])
     print(res["check"].table())
     print()
-    if res["exported"]:
+    if res.get("unreachable") is not None:
+        print(f"SMOOTHING FAILED: {res['unreachable']}")
+        print("EXPORT REFUSED: no setpoints were made (see report.json)")
+        print(f"  report           {res['files']['report.json']}")
+    elif res["exported"]:
         print("exported:")
         for k, v in res["files"].items():
             print(f"  {k:<16} {v}")

@@ -24,14 +24,13 @@ from __future__ import annotations
 import itertools
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import StewartInputError, input_error
-from ..files import load_toml, read_numeric_csv, read_text, reject_unknown
+from ..files import load_toml, loads_toml, read_numeric_csv, read_text, reject_unknown
 
 #: most records (cells x seeds) one sweep may hold: 20,000 records of 2 minutes are
 #: already about two CPU-weeks of planning
@@ -239,11 +238,7 @@ def load_sweep(path: str | os.PathLike) -> Sweep:
 
 def loads_sweep(text: str, source: str) -> Sweep:
     """A sweep from TOML text; ``source`` is where relative paths start (a file path)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise input_error(f"malformed TOML: {exc}", source) from None
-    return parse_sweep(data, source)
+    return parse_sweep(loads_toml(text, source), source)
 
 
 def load_scatter(path) -> Scatter:

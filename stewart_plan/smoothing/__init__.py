@@ -62,7 +62,8 @@ from .benchmark import benchmark_smoothing, sine_knots
 from .setpoints import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES, KnotStates,
                         Setpoints)
 from .smoother import smooth
-from .targets import DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE
+from .targets import (DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE,
+                      UnreachableTarget)
 
-__all__ = ["KnotStates", "Setpoints", "smooth", "benchmark_smoothing", "PHASES",
-           "PHASE_HOMING", "PHASE_COMPENSATION", "PHASE_PARKING"]
+__all__ = ["KnotStates", "Setpoints", "smooth", "UnreachableTarget", "benchmark_smoothing",
+           "PHASES", "PHASE_HOMING", "PHASE_COMPENSATION", "PHASE_PARKING"]

@@ -54,9 +54,11 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
 
     Raises
     ------
+    UnreachableTarget
+        (a :class:`StewartInputError`) a knot speed/acceleration ruckig cannot reach
+        within the limits; the message names the knot, leg and limit.
     StewartInputError
-        rate not fitting the knot period; a knot speed/acceleration ruckig cannot reach
-        (message names the knot, leg and limit); bad home/park states.
+        rate not fitting the knot period; bad home/park states.
     """
     if not isinstance(platform, Platform):
         raise input_error(f"expected a Platform, got {type(platform).__name__}", key="platform")

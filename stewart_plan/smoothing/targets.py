@@ -11,11 +11,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import input_error
+from ..errors import StewartInputError, input_error
 from .setpoints import KnotStates
 
 __all__ = ["DEFAULT_TARGET_TOLERANCE", "DEFAULT_JERK_BUDGET", "DEFAULT_JERK_FLOOR", "INSIDE",
-           "check_targets", "interval_jerk_budget"]
+           "UnreachableTarget", "check_targets", "interval_jerk_budget"]
 
 #: relative tolerance on a knot's speed/acceleration beyond the limits that is treated as
 #: round-off of the planner's solver and clamped (anything larger is an input error)
@@ -27,6 +27,26 @@ INSIDE = 1.0 - 1e-12
 #: fraction of max_jerk
 DEFAULT_JERK_BUDGET = 2.0
 DEFAULT_JERK_FLOOR = 0.02
+
+
+class UnreachableTarget(StewartInputError):
+    """A knot state no jerk-limited move within the actuator limits reaches: the plan
+    itself breaks a limit there (an input error to :func:`~stewart_plan.smoothing.smooth`,
+    a limit finding to the command line, which reports it and exits 1).
+
+    ``knot`` (index), ``t_s`` (its time, s), ``leg`` (1..6) and ``limit`` (``"speed"`` or
+    ``"accel"``, the names of :data:`stewart_plan.feasibility.LIMITS`) say where;
+    ``detail`` says why (the message is the location and the detail)."""
+
+    def __init__(self, message: str, *, knot: int, t_s: float, leg: int, limit: str,
+                 detail: str):
+        super().__init__(message)
+        self.knot, self.t_s, self.leg, self.limit = knot, t_s, leg, limit
+        self.detail = detail
+
+    def to_dict(self) -> dict:
+        return {"knot": self.knot, "t_s": self.t_s, "leg": self.leg, "limit": self.limit,
+                "reason": self.detail}
 
 
 def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
@@ -49,6 +69,7 @@ def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
         # describe is called inside _refuse_first, while the loop variables are current
         _refuse_first(knots, x > lim * (1 + tol), first,
                       f"knots.{'velocity' if what == 'speed' else 'acceleration'}",
+                      "speed" if what == "speed" else "accel",
                       lambda k, i: f"target {what} {x[k, i]:.6g} {unit} exceeds the limit "
                                    f"{lim:.6g} {unit}; ruckig cannot reach it (the plan "
                                    f"breaks the actuator limit; re-plan, or raise {key} if "
@@ -58,7 +79,7 @@ def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
     v[tgt] = np.clip(v[tgt], -vmax * INSIDE, vmax * INSIDE)
     a[tgt] = np.clip(a[tgt], -amax * INSIDE, amax * INSIDE)
     vb = v[tgt] - a[tgt] * np.abs(a[tgt]) / (2 * jmax)
-    _refuse_first(knots, np.abs(vb) > vmax * (1 + tol), first, "knots.velocity",
+    _refuse_first(knots, np.abs(vb) > vmax * (1 + tol), first, "knots.velocity", "speed",
                   lambda k, i: f"target speed {v[k + first, i]:.6g} m/s with acceleration "
                                f"{a[k + first, i]:.6g} m/s^2 means a speed of {vb[k, i]:.6g} "
                                f"m/s just before the knot, beyond the limit {vmax:.6g} m/s "
@@ -75,18 +96,23 @@ def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
     return v, a, n_clamped
 
 
-def _refuse_first(knots: KnotStates, over: np.ndarray, first: int, key: str,
+def _refuse_first(knots: KnotStates, over: np.ndarray, first: int, key: str, limit: str,
                   describe: Callable[[int, int], str]) -> None:
-    """Raise for the first (knot, leg) flagged in ``over``, if any.
+    """Raise :class:`UnreachableTarget` for the first (knot, leg) flagged in ``over``.
 
     ``over`` (K - first, 6) bool over the target knots ``first``..K-1; ``describe(k, i)``
     gives the reason for row ``k`` of ``over`` and leg index ``i``.  The message names
-    the knot, its time and the leg; ``key`` is the error's key.
+    the knot, its time and the leg; ``key`` is the error's key, ``limit`` the limit
+    broken.
     """
     if np.any(over):
         k, i = (int(n) for n in np.argwhere(over)[0])
-        raise input_error(f"knot {k + first} (t = {knots.t[k + first]:g} s), leg {i + 1}: "
-                          f"{describe(k, i)}", key=key)
+        t_k = float(knots.t[k + first])
+        detail = describe(k, i)
+        msg = input_error(f"knot {k + first} (t = {t_k:g} s), leg {i + 1}: {detail}",
+                          key=key)
+        raise UnreachableTarget(str(msg), knot=k + first, t_s=t_k, leg=i + 1, limit=limit,
+                                detail=detail)
 
 
 def interval_jerk_budget(V, A, dt, vmax, jmax, factor, floor):
