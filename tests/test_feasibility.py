@@ -407,8 +407,11 @@ def test_tolerance_accepts_rounding_at_a_limit(paper):
 def test_single_sample_checks_statics_only(paper, kin):
     rep = check_poses(kin, [0.0], paper.home_pose()[None, :])
     assert rep.feasible
-    for k in ("speed", "accel", "jerk"):
-        assert rep.margins[k].status == "not checked" and "2 samples" in rep.margins[k].reason
+    # a difference quotient of order d needs d + 1 samples
+    for k, need in (("speed", 2), ("accel", 3), ("jerk", 4)):
+        assert rep.margins[k].status == "not checked"
+        assert f"needs at least {need} samples" in rep.margins[k].reason
+    assert rep.unchecked_limits == ("speed", "accel", "jerk")
     assert rep.margins["stroke_max"].margin == pytest.approx(paper.stroke / 2 * 1e3, abs=1e-6)
 
 

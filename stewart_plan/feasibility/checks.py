@@ -83,9 +83,20 @@ def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
         return f"no spherical-joint limit under the '{platform.joint_model}' joint model"
     if traj.kind == "setpoints" and k in ("psi", "gamma", "tilt", "singularity"):
         return "needs poses; leg setpoints give strokes only"
-    if k in ("speed", "accel", "jerk") and traj.t.size < 2:
-        return "needs at least 2 samples"
+    if k in traj.samples_needed:
+        n = traj.t.size
+        return (f"needs at least {traj.samples_needed[k]} samples; the motion has {n} "
+                f"sample{'s' if n != 1 else ''}")
     return "quantity not available"
+
+
+def samples_needed(n: int, orders) -> dict[str, int]:
+    """The rate limits that ``n`` samples cannot check, with the samples each needs.
+
+    ``orders`` maps ``speed``, ``accel``, ``jerk`` to how many differences of the
+    samples give that rate (0: given): a difference quotient of order d needs d + 1
+    samples (fewer give zeros or copies of one value, not the rate)."""
+    return {k: d + 1 for k, d in orders.items() if n < d + 1}
 
 
 def _runs(bad: np.ndarray, q: np.ndarray, limit: str):

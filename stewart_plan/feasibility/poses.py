@@ -5,7 +5,7 @@ import numpy as np
 
 from ..errors import input_error
 from ..files import series6, time_axis
-from .checks import DEFAULT_TOLERANCE, evaluate
+from .checks import DEFAULT_TOLERANCE, evaluate, samples_needed
 from .derivatives import gradient, stencil_derivative, stencil_weights, unwrap_angles
 from .report import FeasibilityReport, LegTrajectory
 
@@ -57,6 +57,11 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
     qU = series6(upper, n, "upper", source)
     qB = None if lower is None else series6(lower, n, "lower", source)
     platform = kin.platform
+    exact_rate = upper_rate is not None and (qB is None or lower_rate is not None)
+    exact_acc = upper_acc is not None and (qB is None or lower_acc is not None)
+    orders = {"speed": 0 if exact_rate else 1, "accel": 0 if exact_acc else 2,
+              "jerk": 1 if exact_acc else 3}
+    short = samples_needed(n, orders)
     if n >= 2:
         weights = stencil_weights(t) if n >= 5 else None
         rU, aU = _rates(qU, t, upper_rate, upper_acc, "upper", source, weights)
@@ -70,10 +75,13 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
         st = kin.inverse(qU, qB, rU, rB, aU, aB)
         vel, acc = st.velocity, st.acceleration
         jerk = gradient(acc, t)
-    else:
+    else:   # one sample: no rate at all (given rates too: the jerk needs two)
         st = kin.inverse(qU, qB)
         vel = acc = jerk = None
+        short = {k: max(2, d + 1) for k, d in orders.items()}
+    vel, acc, jerk = (None if k in short else q for k, q in
+                      (("speed", vel), ("accel", acc), ("jerk", jerk)))
     traj = LegTrajectory(t=t, stroke=st.stroke, velocity=vel, acceleration=acc, jerk=jerk,
                          psi=st.psi, gamma=st.gamma, tilt=st.tilt,
-                         conditioning=st.conditioning, kind="poses")
+                         conditioning=st.conditioning, kind="poses", samples_needed=short)
     return evaluate(traj, platform, source=source, tolerance=tolerance)

@@ -32,7 +32,9 @@ class LegTrajectory:
     ``t`` (N,) s; ``stroke`` (N, 6) m; ``velocity`` m/s, ``acceleration`` m/s^2,
     ``jerk`` m/s^3 (N, 6); ``psi``, ``gamma``, ``tilt`` (N, 6) rad; ``conditioning``
     (N,) dimensionless.  Quantities the input does not determine are None.
-    ``kind`` is ``"poses"`` or ``"setpoints"``.
+    ``kind`` is ``"poses"`` or ``"setpoints"``.  ``samples_needed`` maps a limit whose
+    quantity the motion has too few samples to derive (a rate by differences needs one
+    sample more than its order) to the samples it needs; that quantity is then None.
     """
 
     t: np.ndarray
@@ -45,6 +47,7 @@ class LegTrajectory:
     tilt: np.ndarray | None = None
     conditioning: np.ndarray | None = None
     kind: str = "poses"
+    samples_needed: Mapping[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,33 @@ class FeasibilityReport:
     def not_checked(self) -> tuple[str, ...]:
         return tuple(k for k in LIMITS if self.margins[k].status == "not checked")
 
+    @property
+    def unchecked_limits(self) -> tuple[str, ...]:
+        """The limits of the platform this check could not verify (from setpoints: the
+        joint angles and the singularity guard; from too few samples: the rates).  A
+        limit the platform does not have (``tilt`` under the ``paper`` joint model) is
+        not among them."""
+        return tuple(k for k in self.not_checked if self.margins[k].bound is not None)
+
+    def verdict(self) -> str:
+        """The one-line verdict: FEASIBLE or NOT FEASIBLE, and the limits not checked."""
+        if self.feasible:
+            head = ("FEASIBLE: every checked limit holds at every sample" if
+                    not self.unchecked_limits else "FEASIBLE for the limits checked")
+        else:
+            n = len(self.violations)
+            head = f"NOT FEASIBLE: {n} violation interval{'s' if n != 1 else ''}"
+        if not self.unchecked_limits:
+            return head + "."
+        by_reason: dict[str, list[str]] = {}
+        for k in self.unchecked_limits:   # the reasons in short; the margins say more
+            why = (f"too few samples: {self.trajectory.t.size}"
+                   if k in self.trajectory.samples_needed
+                   else (self.margins[k].reason or "not available").split(";")[0])
+            by_reason.setdefault(why, []).append(k)
+        return (f"{head}; not checked: "
+                + "; ".join(f"{', '.join(ks)} ({r})" for r, ks in by_reason.items()) + ".")
+
     def to_dict(self, extra: Mapping | None = None) -> dict:
         """``report.json`` of docs/design.md §6; ``extra`` (e.g. ``residual``, ``solver``) is merged in.
 
@@ -140,6 +170,8 @@ class FeasibilityReport:
                 "t_start_s": float(t[0]),
                 "t_end_s": float(t[-1]),
                 "not_checked": list(self.not_checked),
+                "all_limits_checked": not self.unchecked_limits,
+                "verdict": self.verdict(),
                 "ignored_columns": list(self.ignored_columns),
             },
         }
@@ -175,11 +207,9 @@ class FeasibilityReport:
             lines.append(f"{k:<12} {bound:>20} {_num(m.margin):>13} {leg:>4} "
                          f"{m.t_s:>10.4f}  {status}")
         lines.append("")
-        if self.feasible:
-            lines.append("FEASIBLE: every checked limit holds at every sample.")
-        else:
-            lines.append(f"NOT FEASIBLE: {len(self.violations)} violation interval"
-                         f"{'s' if len(self.violations) != 1 else ''} (earliest first):")
+        lines.append(self.verdict())
+        if not self.feasible:
+            lines.append("Violation intervals, earliest first:")
             vh = f"{'#':>4}  {'limit':<12} {'leg':>4} {'t_start [s]':>12} {'t_end [s]':>12} " \
                  f"{'worst':>12}  unit"
             lines += [vh, "-" * len(vh)]
