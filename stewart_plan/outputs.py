@@ -131,6 +131,10 @@ def _cannot_create(p: Path, exc: OSError) -> Exception:
                        f"{reason})")
 
 
+#: the hidden folder check_output_dir makes (and removes) to see that a folder takes files
+_PROBE_PREFIX = ".stewart-plan-probe-"
+
+
 def _not_writable(p: Path) -> OutputError:
     return OutputError(f"{p}: cannot write the output (output folder is not writable)")
 
@@ -151,6 +155,12 @@ def check_output_dir(path: str | os.PathLike, key: str | None = None) -> Path:
             raise input_error("exists and is not a folder", p)
         if not os.access(p, os.W_OK | os.X_OK):
             raise _not_writable(p)
+        try:   # what the stage will do: access bits do not tell for root, nor on a
+            # read-only or special file system, and a long plan must not run in vain
+            os.rmdir(tempfile.mkdtemp(prefix=_PROBE_PREFIX, dir=p))
+        except OSError as exc:
+            raise OutputError(f"{p}: cannot write the output ({exc.strerror or exc}); "
+                              "the previous output is kept") from None
         return p
     created = []
     try:

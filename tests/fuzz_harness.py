@@ -8,7 +8,9 @@ Invariants of every case:
 * no case takes longer than :data:`CASE_TIMEOUT_S` (an alarm turns a hang into a failure);
 * every output folder is either exactly as before the case or holds one complete new
   run: its ``manifest.json`` lists files that all exist, the previous run's files that
-  the new run did not write are gone, and no stage folder or ``.tmp`` file is left.
+  the new run did not write are gone, and no stage folder or ``.tmp`` file is left;
+* a printed check whose table leaves a limit of the platform unchecked never ends in
+  the unqualified "FEASIBLE: every checked limit holds" verdict.
 
 :func:`run_case` keeps the case's inputs when an invariant fails (the assertion says
 where), so that the input can be added to the catalogue in ``tests/data/fuzz/``.
@@ -97,9 +99,27 @@ def check_folder(folder: Path, before: dict | None, rc: int) -> None:
                 f"{folder}: the user's own file was touched"
 
 
+UNQUALIFIED = "FEASIBLE: every checked limit holds at every sample."
+#: the reason of a "not checked" row for a limit the platform does not have
+NOT_A_LIMIT = "no spherical-joint limit"
+
+
+def check_verdicts(stdout: str) -> None:
+    """Each printed check table (from its "check of" line on) that marks a limit of the
+    platform "not checked" must say so in its verdict."""
+    blocks = stdout.split("\ncheck of ")
+    for block in blocks:
+        unchecked = [ln.split()[0] for ln in block.splitlines()
+                     if "  not checked (" in ln and NOT_A_LIMIT not in ln]
+        if unchecked:
+            assert UNQUALIFIED not in block, \
+                f"unqualified FEASIBLE though {unchecked} were not checked"
+
+
 def run_case(category: str, argv: list[str], outdirs: list[Path] = (), inputs: dict | None = None,
-             timeout: float = CASE_TIMEOUT_S, allowed=(0, 1, 2)) -> tuple[int, str]:
-    """Run ``stewart-plan ARGV`` in-process and check the invariants; returns (rc, stderr).
+             timeout: float = CASE_TIMEOUT_S, allowed=(0, 1, 2), want_stdout: bool = False):
+    """Run ``stewart-plan ARGV`` in-process and check the invariants; returns (rc, stderr),
+    or (rc, stderr, stdout) with ``want_stdout``.
 
     ``inputs`` ({name: text or bytes}) are saved under FOUND_DIR when a check fails."""
     COUNTS[category] += 1
@@ -122,6 +142,7 @@ def run_case(category: str, argv: list[str], outdirs: list[Path] = (), inputs: d
             assert len(lines) == 1, f"exit 2 with {len(lines)} lines of stderr"
         for d, b in zip(outdirs, befores):
             check_folder(Path(d), b, rc)
+        check_verdicts("\n" + out.getvalue())
     except BaseException as exc:
         where = _keep(category, argv, inputs)
         raise AssertionError(f"fuzz case failed ({category}: {type(exc).__name__}: {exc}); "
@@ -130,6 +151,8 @@ def run_case(category: str, argv: list[str], outdirs: list[Path] = (), inputs: d
     CODES[category][rc] += 1
     if os.environ.get("FUZZ_VERBOSE"):  # see what the cases get to
         print(f"[{category}] {rc} {err.getvalue().strip()[:300]}", file=sys.__stderr__)
+    if want_stdout:
+        return rc, err.getvalue(), out.getvalue()
     return rc, err.getvalue()
 
 

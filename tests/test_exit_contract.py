@@ -189,14 +189,35 @@ def commands(tmp_path, out):
 
 @pytest.mark.parametrize("command", ["check", "codegen", "smooth"])
 @pytest.mark.parametrize("out", ["/proc/stewart_plan_out", "/proc/stewart_plan_out/sub",
-                                 "/proc"])
+                                 "/proc", "/sys"])
 def test_folder_that_cannot_be_written_is_exit_1_naming_it(tmp_path, capsys, command, out):
-    """Refused early (it cannot be created) or late (the stage cannot be made in it):
-    the same exit 1 and a line naming the folder."""
+    """Refused before any work, whether it cannot be created (under /proc) or exists
+    and takes no files (even for root): exit 1 and a line naming the folder."""
     rc = main(commands(tmp_path, out)[command])
     msg = one_line(capsys.readouterr().err)
     assert rc == 1, msg
     assert f"error: {out}: cannot write the output" in msg
+    assert capsys.readouterr().out == ""          # refused before the check ran
+
+
+def test_folder_refused_late_is_exit_1_naming_it(tmp_path, capsys, monkeypatch):
+    """The folder passes the early check, then refuses the stage: the same contract."""
+    import errno
+    import tempfile
+    real = tempfile.mkdtemp
+
+    def mkdtemp(*a, prefix=None, dir=None, **k):
+        if prefix and prefix.startswith(".stewart-plan-stage-"):
+            raise PermissionError(errno.EACCES, "Permission denied", str(dir))
+        return real(*a, prefix=prefix, dir=dir, **k)
+    monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
+    out = tmp_path / "new" / "out"
+    rc = main(["codegen", "-o", str(out)])
+    msg = one_line(capsys.readouterr().err)
+    assert rc == 1
+    assert msg == (f"stewart-plan codegen: error: {out}: cannot write the output "
+                   "(Permission denied); the previous output is kept")
+    assert not (tmp_path / "new").exists()        # the folders it made are gone again
 
 
 def test_unwritable_folder_early_is_exit_1(tmp_path, capsys, monkeypatch):

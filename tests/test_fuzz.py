@@ -714,7 +714,9 @@ def test_fuzz_regressions_replay(case, tmp_path):
     if spec.get("open"):  # found, not fixed yet: strict, so a fix makes this fail
         pytest.xfail(spec["open"]) if _fails(argv) else pytest.fail(
             f"{case.name} passes now: remove its 'open' entry")
-    rc, err = run_case("regression", argv, [tmp_path / "out"])
+    rc, err, out = run_case("regression", argv, [tmp_path / "out"], want_stdout=True)
     assert rc == spec["exit"], (rc, err)
     for s in spec.get("stderr_contains", []):
         assert s in err, err
+    for s in spec.get("stdout_contains", []):
+        assert s in out, out
