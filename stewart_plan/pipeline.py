@@ -269,6 +269,9 @@ class RunResult:
     exit_code: int
     tracking: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    #: why there are no setpoints (a knot ruckig cannot reach), else None; then
+    #: ``setpoints`` and ``setpoint_check`` are None
+    smoothing_error: str | None = None
 
 
 #: the setpoints follow the plan when, at every knot, their strokes are within this of
@@ -358,15 +361,18 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
 def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
          allow_lag=False) -> RunResult:
     from .export import ExportRefused, write_setpoints
-    from .smoothing import KnotStates, smooth
+    from .smoothing import KnotStates, UnreachableTarget, smooth
     t0 = time.perf_counter()
     pr = plan_problem(problem, kin, progress=progress)
     tick("plan")
     t1 = time.perf_counter()
     knots = KnotStates.from_leg_states(pr.plan.t, pr.plan.legs)
     sm = problem.smoothing
-    sp = smooth(problem.platform, knots, rate_hz=sm["rate_hz"], homing=sm["homing"],
-                parking=sm["parking"])
+    try:
+        sp = smooth(problem.platform, knots, rate_hz=sm["rate_hz"], homing=sm["homing"],
+                    parking=sm["parking"])
+    except UnreachableTarget as exc:   # the plan breaks a limit at a knot: exit 1
+        return _run_unreachable(pr, exc, outdir, kin, figures, t1 - t0)
     tick("smooth")
     t2 = time.perf_counter()
     spc = feasibility.check_setpoints(problem.platform, sp.t, sp.stroke, sp.velocity,
@@ -424,7 +430,25 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
                               "export_s": t4 - t3, "figures_s": t5 - t4})
 
 
+def _run_unreachable(pr: PlanResult, exc, outdir, kin, figures, plan_s) -> RunResult:
+    """``run``'s result when ruckig cannot reach a knot of the plan: the plan and its
+    report (``setpoints``: the knot, ``export``: refused), no setpoints, exit 1."""
+    why = f"knot {exc.knot} (t = {exc.t_s:g} s), leg {exc.leg}: {exc.detail}"
+    report = pr.report()
+    report["setpoints"] = {"done": False, **exc.to_dict()}
+    report["feasible"] = False
+    report["export"] = {"written": False, "reason": f"no setpoints: {why}"}
+    out = ensure_output_dir(outdir)
+    files = write_plan(pr, out, report)
+    if figures:
+        files.update(make_figures(kin, pr, None, out))
+    return RunResult(plan=pr, setpoints=None, setpoint_check=None, gate_residual={},
+                     files=files, exit_code=1, timings={"plan_s": plan_s},
+                     smoothing_error=why)
+
+
 def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, Path]:
+    """The figures of a run (``spc`` None: no setpoints, the plan's only)."""
     from .plots.legs import plot_leg_quantities
     from .plots.plan import plot_base_motion, plot_residual, plot_snapshot
     files = {}
@@ -433,7 +457,7 @@ def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, P
     files["snapshot.png"] = plot_snapshot(kin, pr.plan, out / "snapshot.png")
     for p in plot_leg_quantities(pr.check, out, prefix="plan_"):
         files[Path(p).name] = p
-    for p in plot_leg_quantities(spc, out, prefix="setpoints_"):
+    for p in plot_leg_quantities(spc, out, prefix="setpoints_") if spc is not None else ():
         files[Path(p).name] = p
     return files
 

@@ -331,3 +331,33 @@ def test_pose_checks_of_few_samples(kin):
                                         else "FEASIBLE for the limits checked; not checked:")
     # a full check names nothing: tilt is no limit of the paper's joint model
     assert rep.not_checked == ("tilt",) and rep.to_dict()["check"]["all_limits_checked"]
+
+
+def test_run_whose_plan_ruckig_cannot_follow_is_exit_1_with_report(tmp_path, capsys,
+                                                                    monkeypatch):
+    """``run`` on a plan with a knot beyond the speed limit (made so here by raising one
+    knot's speed on its way to the smoother): the plan and its report, no setpoints."""
+    from stewart_plan import smoothing
+    real = smoothing.smooth
+
+    def smooth_beyond(platform, knots, **kw):
+        v = knots.velocity.copy()
+        v[3, 4] = 1.5 * platform.max_speed
+        return real(platform, smoothing.KnotStates(knots.t, knots.length, v,
+                                                   knots.acceleration), **kw)
+    monkeypatch.setattr(smoothing, "smooth", smooth_beyond)
+    p = tmp_path / "p.toml"
+    p.write_text('[base]\nkind = "sines"\nduration_s = 1.0\n[[base.sines]]\ndof = "z"\n'
+                 "amplitude_mm = 5\nperiod_s = 3.0\n")
+    out = tmp_path / "out"
+    rc = main(["run", str(p), "-o", str(out)])
+    cap = capsys.readouterr()
+    assert rc == 1 and "SMOOTHING FAILED: knot 3" in cap.out and "EXPORT REFUSED" in cap.out
+    names = sorted(q.name for q in out.iterdir())
+    assert "plan.csv" in names and "report.json" in names
+    assert not any(n.startswith("setpoints") for n in names)
+    assert "residual.png" in names and not any(n.startswith("setpoints_") for n in names)
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["feasible"] is False and rep["export"]["written"] is False
+    assert {k: rep["setpoints"][k] for k in ("done", "knot", "leg", "limit")} == \
+        {"done": False, "knot": 3, "leg": 5, "limit": "speed"}

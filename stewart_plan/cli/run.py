@@ -36,7 +36,11 @@ def run(args) -> int:
     res = run_problem(problem, args.out, allow_violations=args.allow_violations,
                       figures=not args.no_figures, progress=not args.quiet,
                       allow_lag=args.allow_lag)
-    if not args.quiet:
+    if not args.quiet and res.setpoints is None:
+        print(summary_text(res.plan, files=res.files,
+                           extra=[f"SMOOTHING FAILED: {res.smoothing_error}",
+                                  "EXPORT REFUSED: no setpoints were made (see report.json)"]))
+    elif not args.quiet:
         sp = res.setpoints
         g = res.gate_residual
         extra = [f"setpoints: {sp.t.size} samples at {problem.smoothing['rate_hz']:g} Hz, "
