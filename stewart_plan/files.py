@@ -249,7 +249,7 @@ def time_column(table: Table) -> np.ndarray:
 # --------------------------------------------------------------------------- TOML
 
 #: deepest nesting of arrays and inline tables a TOML file may hold: no key takes more
-#: than two levels, and the parser recurses once per level (a few thousand levels would
+#: than two levels, and the parser recurses with every level (a few hundred levels
 #: exhaust Python's stack before it could say what is wrong)
 MAX_TOML_NESTING = 64
 

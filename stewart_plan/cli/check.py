@@ -9,7 +9,8 @@ The CSV holds either poses (``t_s`` + ``x_m … rz_deg`` [+ ``base_x_m …``]) o
 setpoints (``t_s`` + ``D1_mm … D6_mm`` [+ ``v1_mm_s …``, ``a1_mm_s2 …``]); which one is
 detected from its columns.  Prints a table of margins and violations; ``--json`` writes
 ``report.json`` (docs/design.md §6), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible,
-1 a limit is violated, 2 bad input.  Everything is read, validated and computed before
+1 a limit is violated, 2 bad input.  A limit the motion cannot show (a rate of too few
+samples, the joint angles of setpoints) is "not checked", and the verdict names it.  Everything is read, validated and computed before
 any file is written, so bad input leaves no partial output.
 """
 from __future__ import annotations
