@@ -269,6 +269,9 @@ class RunResult:
     exit_code: int
     tracking: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    #: why there are no setpoints (a knot ruckig cannot reach), else None; then
+    #: ``setpoints`` and ``setpoint_check`` are None
+    smoothing_error: str | None = None
 
 
 #: the setpoints follow the plan when, at every knot, their strokes are within this of
@@ -358,15 +361,18 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
 def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
          allow_lag=False) -> RunResult:
     from .export import ExportRefused, write_setpoints
-    from .smoothing import KnotStates, smooth
+    from .smoothing import KnotStates, UnreachableTarget, smooth
     t0 = time.perf_counter()
     pr = plan_problem(problem, kin, progress=progress)
     tick("plan")
     t1 = time.perf_counter()
     knots = KnotStates.from_leg_states(pr.plan.t, pr.plan.legs)
     sm = problem.smoothing
-    sp = smooth(problem.platform, knots, rate_hz=sm["rate_hz"], homing=sm["homing"],
-                parking=sm["parking"])
+    try:
+        sp = smooth(problem.platform, knots, rate_hz=sm["rate_hz"], homing=sm["homing"],
+                    parking=sm["parking"])
+    except UnreachableTarget as exc:   # the plan breaks a limit at a knot: exit 1
+        return _run_unreachable(pr, exc, outdir, kin, figures, t1 - t0)
     tick("smooth")
     t2 = time.perf_counter()
     spc = feasibility.check_setpoints(problem.platform, sp.t, sp.stroke, sp.velocity,
@@ -426,7 +432,25 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
                               "export_s": t4 - t3, "figures_s": t5 - t4})
 
 
+def _run_unreachable(pr: PlanResult, exc, outdir, kin, figures, plan_s) -> RunResult:
+    """``run``'s result when ruckig cannot reach a knot of the plan: the plan and its
+    report (``setpoints``: the knot, ``export``: refused), no setpoints, exit 1."""
+    why = f"knot {exc.knot} (t = {exc.t_s:g} s), leg {exc.leg}: {exc.detail}"
+    report = pr.report()
+    report["setpoints"] = {"done": False, **exc.to_dict()}
+    report["feasible"] = False
+    report["export"] = {"written": False, "reason": f"no setpoints: {why}"}
+    out = ensure_output_dir(outdir)
+    files = write_plan(pr, out, report)
+    if figures:
+        files.update(make_figures(kin, pr, None, out))
+    return RunResult(plan=pr, setpoints=None, setpoint_check=None, gate_residual={},
+                     files=files, exit_code=1, timings={"plan_s": plan_s},
+                     smoothing_error=why)
+
+
 def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, Path]:
+    """The figures of a run (``spc`` None: no setpoints, the plan's only)."""
     from .plots.legs import plot_leg_quantities
     from .plots.plan import plot_base_motion, plot_residual, plot_snapshot
     files = {}
@@ -435,7 +459,7 @@ def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, P
     files["snapshot.png"] = plot_snapshot(kin, pr.plan, out / "snapshot.png")
     for p in plot_leg_quantities(pr.check, out, prefix="plan_"):
         files[Path(p).name] = p
-    for p in plot_leg_quantities(spc, out, prefix="setpoints_"):
+    for p in plot_leg_quantities(spc, out, prefix="setpoints_") if spc is not None else ():
         files[Path(p).name] = p
     return files
 
@@ -479,15 +503,22 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
                      export_rate_hz: float | None = None, units: str = "mm",
                      formats=("csv", "json", "npz", "h"), homing: bool = True,
                      parking: bool = True, allow_violations: bool = False) -> dict:
-    """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks)."""
+    """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks).
+
+    A plan whose knots break a speed or acceleration limit (ruckig cannot reach them)
+    gives no setpoints: ``report.json`` then holds the check of the plan and the knot
+    that cannot be reached (``smoothing``), and the export is refused."""
     from .export import ExportRefused, write_setpoints
-    from .smoothing import KnotStates, smooth
+    from .smoothing import KnotStates, UnreachableTarget, smooth
     kin = Kinematics(platform)
     t, upper, lower, legs = load_plan_csv(plan_path, kin)
     from .bounds import check_run_size  # a typo in the rate must not fill the memory
     check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key="rate_hz")
     knots = KnotStates.from_leg_states(t, legs)
-    sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
+    try:
+        sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
+    except UnreachableTarget as exc:
+        return _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir)
     chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,
                                       source="setpoints")
     report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
@@ -511,3 +542,20 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     files["report.json"] = out / "report.json"
     write_json_atomic(files["report.json"], report)
     return {"check": chk, "setpoints": sp, "files": files, "exported": exported}
+
+
+def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> dict:
+    """``smooth_plan_file``'s result for a plan ruckig cannot follow: the plan's own check
+    (``check``) and ``report.json`` with the unreachable knot; no setpoints."""
+    chk = feasibility.check_poses(kin, t, upper, lower, source=str(plan_path))
+    where = f"{plan_path}: knot {exc.knot} (t = {exc.t_s:g} s), leg {exc.leg}"
+    report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
+                          "smoothing": {"done": False, **exc.to_dict()},
+                          "export": {"written": False,
+                                     "reason": f"no setpoints: {where}: {exc.detail}"}})
+    report["feasible"] = False     # the plan breaks a limit at that knot, seen or not
+    out = ensure_output_dir(outdir)
+    files = {"report.json": out / "report.json"}
+    write_json_atomic(files["report.json"], report)
+    return {"check": chk, "setpoints": None, "files": files, "exported": False,
+            "unreachable": f"{where}: {exc.detail}"}
