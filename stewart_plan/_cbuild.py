@@ -8,7 +8,9 @@ compiled once with the system C compiler and cached by a hash of the source.  A
 function whose generated body is plain arithmetic, maths calls, comparisons and
 selections (the planner's knot model, the inverse kinematics) also gets a twin that runs
 4 samples at once in vector lanes (2 without AVX2), with the same bits
-(:func:`_lane_body`).
+(:func:`_lane_body`).  A function's last ``shared`` inputs (the platform's parameters)
+are one row for all samples: the C reads them in place (broadcast to every lane), so
+the generated source, and its compiled library, is the same whatever their values.
 
 Used by :mod:`stewart_plan.kinematics` and the planner's knot model
 (:mod:`stewart_plan.planner.rows`); the package's own C files go through
@@ -157,23 +159,34 @@ def _lane_body(src: str, name: str) -> str | None:
 
 
 def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w: int,
-                    sz_iw: int, lanes: bool = False) -> str:
+                    sz_iw: int, lanes: bool = False, shared: int = 0) -> str:
+    """``<name>_batch(n, threads, in..., out...)``: the per-sample loop (and the lanes'
+    loop) over row-major (n, size) buffers; the last ``shared`` inputs are one row read
+    by every sample."""
+    per = n_in - shared                    # inputs with a row per sample
     args = ", ".join([f"const casadi_real* in{i}" for i in range(n_in)]
                      + [f"casadi_real* out{j}" for j in range(n_out)])
-    arg_set = "\n".join(f"    arg[{i}] = in{i} + k * {sizes_in[i]};" for i in range(n_in))
+    arg_set = "\n".join(f"    arg[{i}] = in{i} + k * {sizes_in[i]};" if i < per else
+                        f"    arg[{i}] = in{i};" for i in range(n_in))
     res_set = "\n".join(f"    res[{j}] = out{j} + k * {sizes_out[j]};" for j in range(n_out))
     lane_loop = ""
     if lanes:   # whole blocks of SP_VW samples in lanes; the last few above, one by one
                 # and on one thread
-        decl = "\n".join([f"    sp_vd v{i}[{sizes_in[i]}];" for i in range(n_in)]
+        # a shared input in every lane, once for the whole batch (read only)
+        splat = "\n".join(
+            f"  sp_vd v{i}[{sizes_in[i]}];\n"
+            f"  for (int e = 0; e < {sizes_in[i]}; ++e) for (int l = 0; l < SP_VW; ++l) "
+            f"v{i}[e][l] = in{i}[e];" for i in range(per, n_in))
+        decl = "\n".join([f"    sp_vd v{i}[{sizes_in[i]}];" for i in range(per)]
                          + [f"    sp_vd r{j}[{sizes_out[j]}];" for j in range(n_out)])
         gather = "\n".join(
             f"    for (int e = 0; e < {sizes_in[i]}; ++e) for (int l = 0; l < SP_VW; ++l) "
-            f"v{i}[e][l] = in{i}[(b * SP_VW + l) * {sizes_in[i]} + e];" for i in range(n_in))
+            f"v{i}[e][l] = in{i}[(b * SP_VW + l) * {sizes_in[i]} + e];" for i in range(per))
         scatter = "\n".join(
             f"    for (int e = 0; e < {sizes_out[j]}; ++e) for (int l = 0; l < SP_VW; ++l) "
             f"out{j}[(b * SP_VW + l) * {sizes_out[j]} + e] = r{j}[e][l];" for j in range(n_out))
         lane_loop = f"""  long long nb = n / SP_VW, b;
+{splat}
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 256) num_threads(threads) if (n > 4096)
 #endif
@@ -218,15 +231,19 @@ class BatchKernel:
     """A compiled per-sample CasADi function evaluated over (N, n) numpy arrays.
 
     ``kernel(a0, a1, ...)`` with C-contiguous float64 arrays of shape (N, n_i)
-    returns a list of (N, m_j) arrays.  All inputs and outputs must be dense
+    returns a list of (N, m_j) arrays; the last ``shared`` inputs are one row, (n_i,)
+    or (1, n_i), read by every sample.  All inputs and outputs must be dense
     column vectors (use ``reshape`` for matrices; CasADi is column-major).
     """
 
-    def __init__(self, fn: ca.Function, lib: ctypes.CDLL, name: str, lanes: bool = False):
+    def __init__(self, fn: ca.Function, lib: ctypes.CDLL, name: str, lanes: bool = False,
+                 shared: int = 0):
         self.fn = fn
         self.name = name
         #: whole blocks of samples run in vector lanes (:func:`_lane_body`)
         self.lanes = lanes
+        #: the last ``shared`` inputs are one row for all samples
+        self.shared = shared
         self.n_in = fn.n_in()
         self.n_out = fn.n_out()
         self.sizes_in = [fn.size1_in(i) * fn.size2_in(i) for i in range(self.n_in)]
@@ -243,11 +260,16 @@ class BatchKernel:
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         if len(inputs) != self.n_in:
             raise ValueError(f"{self.name}: expected {self.n_in} inputs, got {len(inputs)}")
-        n = inputs[0].shape[0]
+        per = self.n_in - self.shared
+        n = inputs[0].shape[0] if per else 1
         arrs = []
-        for a, m in zip(inputs, self.sizes_in):
+        for i, (a, m) in enumerate(zip(inputs, self.sizes_in)):
             a = np.ascontiguousarray(a, dtype=np.float64)
-            if a.shape != (n, m):
+            if i >= per:
+                if a.shape not in ((m,), (1, m)):
+                    raise ValueError(f"{self.name}: shared input {i} of shape {a.shape}, "
+                                     f"expected ({m},)")
+            elif a.shape != (n, m):
                 raise ValueError(f"{self.name}: input of shape {a.shape}, expected ({n}, {m})")
             arrs.append(a)
         outs = [np.empty((n, m)) for m in self.sizes_out]
@@ -370,9 +392,26 @@ def _compile(cc, flags, src, tag, cdir: Path, lib_path: Path, openmp: bool) -> b
     return True
 
 
-def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True
-                    ) -> dict[str, BatchKernel] | None:
-    """Generate, compile (cached) and load batched kernels; None if no compiler works."""
+#: the libraries of compile_kernels by its arguments and the build's settings: a second
+#: platform with the same kernels (the geometry a parameter) generates no source again
+_KERNEL_LIBS: dict[tuple, tuple] = {}
+
+
+def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
+                    shared: int = 0) -> dict[str, BatchKernel] | None:
+    """Generate, compile (cached) and load batched kernels; None if no compiler works.
+
+    The last ``shared`` inputs of every function are one row for all samples
+    (:class:`BatchKernel`).  Each call returns new :class:`BatchKernel` objects (their
+    ``threads`` are the caller's own); the same functions again (the same objects) load
+    the library built for them without generating its source again."""
+    memo = (tuple(id(f) for f in functions), tag, openmp, shared, find_compiler(),
+            tuple(host_vector_flags()), str(cache_dir()))
+    got = _KERNEL_LIBS.get(memo)
+    if got is not None and all(a is b for a, b in zip(got[0], functions)):
+        lib, lanes = got[1], got[2]
+        return {f.name(): BatchKernel(f, lib, f.name(), lanes[f.name()], shared)
+                for f in functions}
     for f in functions:  # the batch loop reads and writes dense buffers
         for i in range(f.n_in()):
             if not f.sparsity_in(i).is_dense():
@@ -397,11 +436,14 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True
         src += _wrapper_source(f.name(), f.n_in(), f.n_out(),
                                [f.size1_in(i) * f.size2_in(i) for i in range(f.n_in())],
                                [f.size1_out(j) * f.size2_out(j) for j in range(f.n_out())],
-                               f.sz_w(), f.sz_iw(), lanes=lanes[f.name()] is not None)
+                               f.sz_w(), f.sz_iw(), lanes=lanes[f.name()] is not None,
+                               shared=shared)
     lib = build_library(src, tag, openmp)
     if lib is None and openmp:
         lib = build_library(src, tag, False)
     if lib is None:
         return None
-    return {f.name(): BatchKernel(f, lib, f.name(), lanes[f.name()] is not None)
+    has_lanes = {k: v is not None for k, v in lanes.items()}
+    _KERNEL_LIBS[memo] = (tuple(functions), lib, has_lanes)   # keeps the ids' objects
+    return {f.name(): BatchKernel(f, lib, f.name(), has_lanes[f.name()], shared)
             for f in functions}

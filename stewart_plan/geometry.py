@@ -52,6 +52,45 @@ def _rounded(v):
     return v
 
 
+#: The blocks of the parameter vector ``p`` the compiled kinematics and knot kernels take
+#: (:func:`platform_parameters`), in order:
+#: (name, size, unit, meaning).  Legs in order 0..5 inside each block; anchors lie in
+#: their platform's plane (z = 0 in its frame).  Later blocks are appended, so the
+#: offsets of these stay.
+PARAMETER_BLOCKS = (
+    ("upper_xy", 12, "m", "upper anchors P_i = (x, y), upper frame: x_0, y_0, x_1, ..."),
+    ("lower_xy", 12, "m", "lower anchors O_i = (x, y), lower frame: x_0, y_0, x_1, ..."),
+    ("lower_axes", 12, "1", "(cos a_Bi, sin a_Bi) of the lower anchor angles (the "
+                            "universal joints' axes): c_0, s_0, c_1, ..."),
+    ("min_length", 1, "m", "leg length at zero stroke"),
+)
+#: the length of ``p``
+N_PARAMETERS = sum(b[1] for b in PARAMETER_BLOCKS)
+
+
+def parameter_slices() -> dict[str, slice]:
+    """{block name: slice of ``p``} of :data:`PARAMETER_BLOCKS`."""
+    out, at = {}, 0
+    for name, size, _, _ in PARAMETER_BLOCKS:
+        out[name] = slice(at, at + size)
+        at += size
+    return out
+
+
+def platform_parameters(platform: Platform) -> np.ndarray:
+    """The parameter vector ``p`` (N_PARAMETERS,) of ``platform`` (SI), laid out as
+    :data:`PARAMETER_BLOCKS` says: the same numbers the geometry-constant build bakes
+    into its kernels."""
+    sl = parameter_slices()
+    aB = np.asarray(platform.anchors_lower)
+    p = np.empty(N_PARAMETERS)
+    p[sl["upper_xy"]] = np.asarray(platform.upper_points)[:, :2].ravel()
+    p[sl["lower_xy"]] = np.asarray(platform.lower_points)[:, :2].ravel()
+    p[sl["lower_axes"]] = np.stack([np.cos(aB), np.sin(aB)], axis=1).ravel()
+    p[sl["min_length"]] = platform.min_length
+    return p
+
+
 TOML_KEYS = (
     "preset", "name", "joint_model",
     "radius_mm", "radius_upper_mm", "radius_lower_mm",

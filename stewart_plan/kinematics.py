@@ -10,6 +10,13 @@ per platform and evaluates them over whole trajectories:
 * ``map``: ``Function.map`` with numpy <-> DM conversion (no compiler needed);
 * ``jit``: CasADi's own JIT of the mapped function, called through ``Function.buffer``.
 
+The geometry enters the compiled kernels as parameters: one flat vector ``p``
+(:func:`platform_parameters`, layout :data:`PARAMETER_BLOCKS`) is an input of every
+kernel, shared by all samples, so the generated C does not depend on the platform and
+is compiled once per kernel, whatever the radii and anchor angles (``geometry =
+"constant"`` bakes the numbers in instead: one build per geometry, the benchmark's
+baseline; the exported C of :mod:`stewart_plan.codegen` keeps them baked in too).
+
 Conventions (docs/design.md §1): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI units;
 ``R_U = Rx Ry Rz`` (upper), ``R_B = Rz Ry Rx`` (lower, ship convention).
 """
@@ -24,12 +31,40 @@ import casadi as ca
 import numpy as np
 
 from .errors import SolverError, input_error
-from .geometry import Platform
+from .geometry import (N_PARAMETERS, PARAMETER_BLOCKS, Platform, parameter_slices,
+                       platform_parameters)
 
-__all__ = ["Kinematics", "LegStates", "leg_expressions", "rot_upper", "rot_lower"]
+__all__ = ["Kinematics", "LegStates", "leg_expressions", "rot_upper", "rot_lower",
+           "PARAMETER_BLOCKS", "N_PARAMETERS", "parameter_slices", "platform_parameters"]
 
 
 # --------------------------------------------------------------------------- symbolic model
+
+class _Geometry:
+    """What the expressions read of the geometry, per leg: numbers of a platform (baked
+    into the expressions as constants) or the elements of a symbolic ``p``."""
+
+    def __init__(self, geometry):
+        if isinstance(geometry, (ca.SX, ca.MX)):
+            if geometry.numel() != N_PARAMETERS:
+                raise ValueError(f"expected {N_PARAMETERS} parameters, got {geometry.numel()}")
+            sl = parameter_slices()
+            u, o, c = (geometry[sl[k]] for k in ("upper_xy", "lower_xy", "lower_axes"))
+            self.Pxy = [(u[2 * i], u[2 * i + 1]) for i in range(6)]
+            self.P = [ca.vertcat(x, y, 0) for x, y in self.Pxy]       # z = 0: in the plane
+            self.O = [ca.vertcat(o[2 * i], o[2 * i + 1], 0) for i in range(6)]
+            self.axes = [(c[2 * i], c[2 * i + 1]) for i in range(6)]
+            self.min_length = geometry[sl["min_length"].start]
+            return
+        P = np.asarray(geometry.upper_points)
+        O = np.asarray(geometry.lower_points)
+        aB = np.asarray(geometry.anchors_lower)
+        self.P = [ca.DM(P[i]) for i in range(6)]
+        self.O = [ca.DM(O[i]) for i in range(6)]
+        self.Pxy = [(float(P[i, 0]), float(P[i, 1])) for i in range(6)]
+        self.axes = [(float(np.cos(aB[i])), float(np.sin(aB[i]))) for i in range(6)]
+        self.min_length = geometry.min_length
+
 
 def _rx(a):
     c, s = ca.cos(a), ca.sin(a)
@@ -56,16 +91,16 @@ def rot_lower(theta):
     return ca.mtimes([_rz(theta[2]), _ry(theta[1]), _rx(theta[0])])
 
 
-def leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]:
+def leg_expressions(platform, q_upper, q_lower) -> dict[str, Any]:
     """The IK of one pose pair as CasADi expressions (SX or MX).
 
-    Returns ``length`` (6), ``unit`` (3x6, columns e_i in {abs}), ``psi``, ``gamma``
-    (universal joint, lower frame), ``cos_tilt`` and ``tilt`` (spherical joint),
-    each a 6-vector.
+    ``platform``: a :class:`Platform` (its numbers become constants of the expressions)
+    or a symbolic parameter vector ``p`` (N_PARAMETERS,) laid out as
+    :data:`PARAMETER_BLOCKS`.  Returns ``length`` (6), ``unit`` (3x6, columns e_i in
+    {abs}), ``psi``, ``gamma`` (universal joint, lower frame), ``cos_tilt`` and ``tilt``
+    (spherical joint), each a 6-vector.
     """
-    P = platform.upper_points
-    O = platform.lower_points
-    aB = np.asarray(platform.anchors_lower)
+    geo = _Geometry(platform)
     RU = rot_upper(q_upper[3:6])
     RB = rot_lower(q_lower[3:6])
     pU = q_upper[0:3]
@@ -73,11 +108,11 @@ def leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]:
     nU = RU[:, 2]
     lengths, units, psis, gammas, ctilts, tilts = [], [], [], [], [], []
     for i in range(6):
-        r = pU + ca.mtimes(RU, ca.DM(P[i])) - pB - ca.mtimes(RB, ca.DM(O[i]))
+        r = pU + ca.mtimes(RU, geo.P[i]) - pB - ca.mtimes(RB, geo.O[i])
         l = ca.sqrt(ca.sumsqr(r))
         e = r / l
         eb = ca.mtimes(RB.T, e)            # leg direction in the lower frame
-        ca_, sa_ = float(np.cos(aB[i])), float(np.sin(aB[i]))
+        ca_, sa_ = geo.axes[i]
         gammas.append(ca.asin(eb[0] * ca_ + eb[1] * sa_))
         psis.append(ca.atan2(eb[0] * sa_ - eb[1] * ca_, eb[2]))
         ct = ca.dot(e, nU)
@@ -95,7 +130,7 @@ def leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]:
     }
 
 
-def fast_leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]:
+def fast_leg_expressions(platform, q_upper, q_lower) -> dict[str, Any]:
     """``length, stroke, psi, gamma, tilt`` arranged for speed (the batch fast path).
 
     Same quantities as :func:`leg_expressions` (equal to rounding, ~1e-16), with fewer
@@ -109,10 +144,10 @@ def fast_leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]
       atan2 and atan (profiled: atan2/atan took 40% of the kernel);
     * ``tilt = atan2(|e x n|, e . n)`` becomes ``2 asin(|e - n| / 2)`` (the chord between
       unit vectors; ``pi - 2 asin(|e + n| / 2)`` beyond 90 deg).
+
+    ``platform`` as in :func:`leg_expressions` (numbers or the parameters ``p``).
     """
-    P = platform.upper_points
-    O = platform.lower_points
-    aB = np.asarray(platform.anchors_lower)
+    geo = _Geometry(platform)
     RU = rot_upper(q_upper[3:6])
     RB = rot_lower(q_lower[3:6])
     M = ca.mtimes(RB.T, RU)                                   # upper axes in the lower frame
@@ -120,11 +155,12 @@ def fast_leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]
     n = M[:, 2]                                               # upper normal, lower frame
     lengths, psis, gammas, tilts = [], [], [], []
     for i in range(6):
-        rb = d + M[:, 0] * float(P[i, 0]) + M[:, 1] * float(P[i, 1]) - ca.DM(O[i])
+        px, py = geo.Pxy[i]
+        rb = d + M[:, 0] * px + M[:, 1] * py - geo.O[i]
         l = ca.sqrt(ca.sumsqr(rb))
         inv = 1 / l
         e = rb * inv
-        ca_, sa_ = float(np.cos(aB[i])), float(np.sin(aB[i]))
+        ca_, sa_ = geo.axes[i]
         gammas.append(ca.asin(e[0] * ca_ + e[1] * sa_))
         a = rb[0] * sa_ - rb[1] * ca_
         b = rb[2]
@@ -143,13 +179,14 @@ def fast_leg_expressions(platform: Platform, q_upper, q_lower) -> dict[str, Any]
         tilts.append(ca.if_else(c_minus <= c_plus, 2 * half, np.pi - 2 * half))
         lengths.append(l)
     length = ca.vertcat(*lengths)
-    return {"length": length, "stroke": length - platform.min_length,
+    return {"length": length, "stroke": length - geo.min_length,
             "psi": ca.vertcat(*psis), "gamma": ca.vertcat(*gammas), "tilt": ca.vertcat(*tilts)}
 
 
-def rate_expressions(platform: Platform, q_upper, q_lower, dq_upper, dq_lower,
+def rate_expressions(platform, q_upper, q_lower, dq_upper, dq_lower,
                      ddq_upper, ddq_lower) -> dict[str, Any]:
-    """Leg Jacobians, speeds and accelerations by AD (SX or MX expressions).
+    """Leg Jacobians, speeds and accelerations by AD (SX or MX expressions); ``platform``
+    as in :func:`leg_expressions`.
 
     ``jacobian_upper = dl/dq_U`` and ``jacobian_lower = dl/dq_B`` (6x6);
     ``velocity = J_U dq_U + J_B dq_B``;
@@ -236,6 +273,56 @@ def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
 
 # --------------------------------------------------------------------------- Kinematics
 
+GEOMETRY_BUILDS = ("parameter", "constant")
+
+
+def _ik_functions(platform: Platform | None) -> dict[str, ca.Function]:
+    """The per-sample CasADi functions of the IK: ``sp_full`` (every quantity, rates and
+    Jacobians), ``sp_legs_fast`` (the fast path) and ``sp_fk`` (the forward kinematics'
+    Newton).  ``platform`` None: the geometry is the last input ``p`` of the first two
+    and the tail of the Newton's parameter (l_target, q_lower, p); else the platform's
+    numbers are constants of the expressions."""
+    qU = ca.SX.sym("q_upper", 6)
+    qB = ca.SX.sym("q_lower", 6)
+    dqU = ca.SX.sym("dq_upper", 6)
+    dqB = ca.SX.sym("dq_lower", 6)
+    ddqU = ca.SX.sym("ddq_upper", 6)
+    ddqB = ca.SX.sym("ddq_lower", 6)
+    p = ca.SX.sym("p", N_PARAMETERS) if platform is None else None
+    geo = p if platform is None else platform
+    tail, tail_names = ([p], ["p"]) if platform is None else ([], [])
+    ex = rate_expressions(geo, qU, qB, dqU, dqB, ddqU, ddqB)
+    # densify every output: with an anchor at exactly 0, 90 or 180 deg some Jacobian
+    # entries of the geometry-constant build are structural zeros, and the batch kernels
+    # read and write dense rows
+    full = ca.Function(
+        "sp_full", [qU, qB, dqU, dqB, ddqU, ddqB] + tail,
+        [ca.densify(x) for x in (
+            ex["length"], ex["psi"], ex["gamma"], ex["tilt"], ex["velocity"],
+            ex["acceleration"], ca.reshape(ex["unit"], 18, 1),
+            ca.reshape(ex["jacobian_upper"], 36, 1), ca.reshape(ex["jacobian_lower"], 36, 1))],
+        ["q_upper", "q_lower", "dq_upper", "dq_lower", "ddq_upper", "ddq_lower"] + tail_names,
+        ["length", "psi", "gamma", "tilt", "velocity", "acceleration", "unit",
+         "jacobian_upper", "jacobian_lower"])
+    # fast path (what a feasibility check needs per sample), same values by cheaper
+    # arithmetic
+    fx = fast_leg_expressions(geo, qU, qB)
+    names = ["length", "stroke", "psi", "gamma", "tilt"]
+    fast = ca.Function("sp_legs_fast", [qU, qB] + tail, [ca.densify(fx[k]) for k in names],
+                       ["q_upper", "q_lower"] + tail_names, names)
+    # forward kinematics: Newton on l(q_U, q_B) - l_target = 0
+    lt = ca.SX.sym("l_target", 6)
+    res = ca.Function("fk_residual", [qU, ca.vertcat(lt, qB, *tail)], [ex["length"] - lt])
+    fk = ca.rootfinder("sp_fk", "newton", res,
+                       {"abstol": 1e-13, "abstolStep": 1e-15, "max_iter": 50,
+                        "error_on_fail": False})
+    return {"sp_full": full, "sp_legs_fast": fast, "sp_fk": fk}
+
+
+#: the geometry-free functions, built once per process (every platform shares them)
+_SHARED: dict[str, dict[str, ca.Function]] = {}
+
+
 class Kinematics:
     """Inverse and forward kinematics of one platform, compiled once.
 
@@ -245,53 +332,44 @@ class Kinematics:
     mode : {"auto", "compiled", "map", "jit"}
         How batches are evaluated (see the module docstring).  ``auto`` uses
         ``compiled`` when a C compiler works and falls back to ``map`` with a warning.
+    geometry : {"parameter", "constant"}
+        ``parameter`` (default): the kernels take the geometry as the input ``p``
+        (:func:`platform_parameters`) and are shared by every platform, compiled once;
+        ``constant``: the platform's numbers are compiled into its own kernels (one
+        build per geometry; the benchmark's baseline).  The same values either way,
+        to rounding.
     """
 
-    def __init__(self, platform: Platform, mode: str = "auto"):
+    def __init__(self, platform: Platform, mode: str = "auto", geometry: str = "parameter"):
         if not isinstance(platform, Platform):
             raise TypeError(f"Kinematics(platform): expected a Platform, got "
                             f"{type(platform).__name__} {platform!r:.40}; e.g. "
                             "Kinematics(Platform.paper())")
         if not isinstance(mode, str) or mode not in ("auto", "compiled", "map", "jit"):
             raise input_error(f"'{mode}' is not one of auto, compiled, map, jit", key="mode")
+        if not isinstance(geometry, str) or geometry not in GEOMETRY_BUILDS:
+            raise input_error(f"'{geometry}' is not one of {', '.join(GEOMETRY_BUILDS)}",
+                              key="geometry")
         self.platform = platform
-        qU = ca.SX.sym("q_upper", 6)
-        qB = ca.SX.sym("q_lower", 6)
-        dqU = ca.SX.sym("dq_upper", 6)
-        dqB = ca.SX.sym("dq_lower", 6)
-        ddqU = ca.SX.sym("ddq_upper", 6)
-        ddqB = ca.SX.sym("ddq_lower", 6)
-        ex = rate_expressions(platform, qU, qB, dqU, dqB, ddqU, ddqB)
-        # densify every output: with an anchor at exactly 0, 90 or 180 deg some Jacobian
-        # entries are structural zeros, and the batch kernels read and write dense rows
-        self._f_full = ca.Function(
-            "sp_full", [qU, qB, dqU, dqB, ddqU, ddqB],
-            [ca.densify(x) for x in (
-                ex["length"], ex["psi"], ex["gamma"], ex["tilt"], ex["velocity"],
-                ex["acceleration"], ca.reshape(ex["unit"], 18, 1),
-                ca.reshape(ex["jacobian_upper"], 36, 1), ca.reshape(ex["jacobian_lower"], 36, 1))],
-            ["q_upper", "q_lower", "dq_upper", "dq_lower", "ddq_upper", "ddq_lower"],
-            ["length", "psi", "gamma", "tilt", "velocity", "acceleration", "unit",
-             "jacobian_upper", "jacobian_lower"])
-        # fast path (what a feasibility check needs per sample), same values by cheaper
-        # arithmetic
-        fx = fast_leg_expressions(platform, qU, qB)
-        names = ["length", "stroke", "psi", "gamma", "tilt"]
-        self._f_fast = ca.Function("sp_legs_fast", [qU, qB], [ca.densify(fx[k]) for k in names],
-                                   ["q_upper", "q_lower"], names)
-        # forward kinematics: Newton on l(q_U, q_B) - l_target = 0
-        lt = ca.SX.sym("l_target", 6)
-        res = ca.Function("fk_residual", [qU, ca.vertcat(lt, qB)], [ex["length"] - lt])
-        self._fk = ca.rootfinder("sp_fk", "newton", res,
-                                 {"abstol": 1e-13, "abstolStep": 1e-15, "max_iter": 50,
-                                  "error_on_fail": False})
+        self.geometry = geometry
+        if geometry == "parameter":
+            if "ik" not in _SHARED:
+                _SHARED["ik"] = _ik_functions(None)
+            fns = _SHARED["ik"]
+            #: the kernels' parameter input (platform_parameters), None when constant
+            self._p = platform_parameters(platform)
+            tag, shared = "sp_kin", 1
+        else:
+            fns = _ik_functions(platform)
+            self._p = None
+            tag, shared = "sp_kin_" + platform.geometry_fingerprint(), 0
+        self._f_full, self._f_fast, self._fk = fns["sp_full"], fns["sp_legs_fast"], fns["sp_fk"]
         self._fk_maps: dict[int, ca.Function] = {}
         self._jit_maps: dict[tuple[str, int], tuple] = {}
         self._kernels = None
         if mode in ("auto", "compiled"):
             from ._cbuild import compile_kernels
-            self._kernels = compile_kernels([self._f_fast, self._f_full],
-                                            "sp_kin_" + platform.geometry_fingerprint())
+            self._kernels = compile_kernels([self._f_fast, self._f_full], tag, shared=shared)
             if self._kernels is None:
                 if mode == "compiled":
                     raise RuntimeError("no working C compiler for mode='compiled'")
@@ -307,15 +385,17 @@ class Kinematics:
 
     # ------------------------------------------------------------------ evaluation
     def _eval(self, fn: ca.Function, *arrays: np.ndarray, mode: str | None = None) -> list[np.ndarray]:
-        """Evaluate a per-sample function over (N, n_i) arrays -> list of (N, m_j)."""
+        """Evaluate a per-sample function over (N, n_i) arrays -> list of (N, m_j) (the
+        parameters, when the geometry is one, go in as one row shared by all samples)."""
         mode = mode or self.mode
         n = arrays[0].shape[0]
+        shared = () if self._p is None else (self._p,)
         if mode == "compiled" and self._kernels is not None:
-            return self._kernels[fn.name()](*arrays)
+            return self._kernels[fn.name()](*arrays, *shared)
         if mode == "jit":
             return self._eval_jit(fn, arrays)
         fm = fn.map(n)
-        outs = fm(*[a.T for a in arrays])
+        outs = fm(*[a.T for a in arrays], *shared)   # a (n_p, 1) input is broadcast
         if not isinstance(outs, (list, tuple)):
             outs = [outs]
         return [np.asarray(o).T.copy() for o in outs]
@@ -328,15 +408,17 @@ class Kinematics:
         """
         n = arrays[0].shape[0]
         key = (fn.name(), n)
+        shared = [] if self._p is None else [len(arrays)]   # p: one column for all
         if key not in self._jit_maps:
             opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
                     "jit_options": {"flags": ["-O3"], "verbose": False}}
             xs = fn.sx_in()
             fj = ca.Function(fn.name() + "_jit", xs, fn.call(xs), opts)
-            self._jit_maps[key] = fj.map(n, "serial")
+            self._jit_maps[key] = fj.map(fn.name() + "_map", "serial", n, shared, [])
         mapped = self._jit_maps[key]
         buf, trigger = mapped.buffer()
-        ins = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
+        ins = [np.ascontiguousarray(a, dtype=np.float64)
+               for a in (*arrays, *([] if self._p is None else [self._p]))]
         outs = [np.empty((n, fn.size1_out(j) * fn.size2_out(j))) for j in range(fn.n_out())]
         for i, a in enumerate(ins):
             buf.set_arg(i, memoryview(a))
@@ -429,7 +511,8 @@ class Kinematics:
         if np.any(L > reach):  # Newton would overflow on such lengths, not just fail
             raise input_error(f"leg lengths must be at most {reach:g} m (100 times the "
                               "longest leg)", key="length")
-        p = np.hstack([L, qB])
+        p = np.hstack([L, qB] + ([] if self._p is None else
+                                 [np.broadcast_to(self._p, (n, self._p.size))]))
         if n not in self._fk_maps:
             self._fk_maps[n] = self._fk.map(n)
         sol = np.asarray(self._fk_maps[n](g.T, p.T)).T.copy()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from stewart_plan import bandqp
-from stewart_plan.geometry import Platform
+from stewart_plan.geometry import Platform, platform_parameters
 from stewart_plan.kinematics import Kinematics
 from stewart_plan.planner import (PlannerOptions, SolverStats, SolverStatus, hold_reference,
                                   n_control_points)
@@ -265,9 +265,9 @@ def test_knot_kernels_in_lanes_give_the_one_knot_bits(monkeypatch, rng):
         model = KnotModel(platform)
         got = []
         for ker in (model._kernel, model._kernel_v, model._kernel_ju):
-            assert ker is not None and ker.lanes
-            batch = ker(Y, B)
-            one = [ker(Y[i:i + 1], B[i:i + 1]) for i in range(K)]
+            assert ker is not None and ker.lanes and ker.shared == 1
+            batch = ker(Y, B, model.p)
+            one = [ker(Y[i:i + 1], B[i:i + 1], model.p) for i in range(K)]
             for j, out in enumerate(batch):
                 assert out.tobytes() == np.vstack([o[j] for o in one]).tobytes()
             got.append(batch)
@@ -290,11 +290,12 @@ def test_ik_kernels_in_lanes_give_the_one_pose_bits(rng):
     n = 13
     qU = platform.home_pose() + 0.03 * rng.standard_normal((n, 6))
     qB = 0.03 * rng.standard_normal((n, 6))
+    p = platform_parameters(platform)
     for name, ker in kin._kernels.items():
-        assert ker.lanes, name
-        ins = [qU, qB] + [0.1 * rng.standard_normal((n, m)) for m in ker.sizes_in[2:]]
-        batch = ker(*ins)
-        one = [ker(*[a[i:i + 1] for a in ins]) for i in range(n)]
+        assert ker.lanes and ker.shared == 1, name
+        ins = [qU, qB] + [0.1 * rng.standard_normal((n, m)) for m in ker.sizes_in[2:-1]]
+        batch = ker(*ins, p)
+        one = [ker(*[a[i:i + 1] for a in ins], p) for i in range(n)]
         for j, out in enumerate(batch):
             assert out.tobytes() == np.vstack([o[j] for o in one]).tobytes(), (name, j)
 

@@ -4,12 +4,15 @@
 acceleration, cos_tilt, the singularity guard at every knot; the leg jerk at both ends
 of every knot interval) that the bounds, the row selection, the Jacobian assembly, the
 normalised violations and the start check all address rows through.
-:class:`KnotModel` compiles g(y, b) and dg/dy once per platform.  The problem these
-rows constrain is stated in :mod:`stewart_plan.planner.transcription`.
+:class:`KnotModel` evaluates g(y, b) and dg/dy through kernels compiled once per joint
+model: the geometry is their parameter input (:func:`~stewart_plan.kinematics.platform_parameters`),
+so every platform shares them.  The problem these rows constrain is stated in
+:mod:`stewart_plan.planner.transcription`.
 """
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import casadi as ca
@@ -17,10 +20,11 @@ import numpy as np
 
 from .._cbuild import compile_kernels
 from ..geometry import DEG, Platform
-from ..kinematics import rate_expressions
+from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
+                          rate_expressions)
 from .options import PlannerOptions
 
-__all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
+__all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
 
 #: columns of a knot state y = (q, q', q'') (18)
@@ -171,42 +175,75 @@ class RowTable:
         return lo[:n], hi[:n], sc[:n]
 
 
+def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Function]:
+    """``sp_knot_g`` (g and dg/dy), ``sp_knot_ju`` (J_U) and ``sp_knot_v`` (g) of the knot
+    rows ``rows``: functions of (y, b, p) with the geometry the parameters ``p``
+    (``platform`` None), or of (y, b) with the platform's numbers as constants."""
+    y = ca.SX.sym("y", 18)
+    b = ca.SX.sym("b", 18)
+    p = ca.SX.sym("p", N_PARAMETERS) if platform is None else None
+    tail = [p] if platform is None else []
+    ex = rate_expressions(p if platform is None else platform, y[Y_POSE], b[Y_POSE],
+                          y[Y_RATE], b[Y_RATE], y[Y_ACC], b[Y_ACC])
+    expr = {"length": "length", "psi": "psi", "gamma": "gamma", "speed": "velocity",
+            "accel": "acceleration", "cos_tilt": "cos_tilt"}
+    g = ca.vertcat(*[ex[expr[n]] for n in rows.ik])
+    J = ca.jacobian(g, y)
+    # a spare row (zeros) for the singularity guard, and the Jacobian row-major per
+    # knot, so numpy gets (K, n_knot, 18) without a copy
+    g1 = ca.vertcat(g, 0)
+    J1 = ca.vertcat(J, ca.DM.zeros(1, 18))
+    n = rows.n_knot
+    f = ca.Function("sp_knot_g", [y, b] + tail,
+                    [ca.densify(g1), ca.densify(ca.reshape(J1.T, n * 18, 1))])
+    # d(length)/d(upper pose) alone, row-major: the singularity guard's finite
+    # differences need only it (the whole knot model there cost 7x as much)
+    JL = ca.jacobian(ex["length"], y[Y_POSE])
+    f_ju = ca.Function("sp_knot_ju", [y, b] + tail, [ca.densify(ca.reshape(JL.T, 36, 1))])
+    # the rows' values alone: line-search trials and screens need no Jacobian
+    # (it is 18x the values and most of their cost)
+    f_v = ca.Function("sp_knot_v", [y, b] + tail, [ca.densify(g1)])
+    return [f, f_ju, f_v]
+
+
+#: the geometry-free knot functions by joint model ("h" with the tilt rows, "p"
+#: without), built once per process
+_SHARED: dict[str, list[ca.Function]] = {}
+
+
 class KnotModel:
     """Per-knot constraint function g(y, b) and its Jacobian dg/dy, compiled once.
 
     y = (q_U, dq_U, ddq_U) (18), b = (q_B, dq_B, ddq_B) (18).  g (n_knot,) holds the
     knot rows of :class:`RowTable` ``rows``; the singularity guard's slot is filled in
-    numpy (:meth:`Transcription.evaluate`)."""
+    numpy (:meth:`Transcription.evaluate`).  ``geometry`` as in
+    :class:`~stewart_plan.kinematics.Kinematics`: ``parameter`` (default) evaluates the
+    kernels shared by every platform of the joint model at this platform's parameters
+    ``p``; ``constant`` compiles the platform's numbers into kernels of its own (the
+    benchmark's baseline)."""
 
-    def __init__(self, platform: Platform):
+    def __init__(self, platform: Platform, geometry: str = "parameter"):
+        if geometry not in GEOMETRY_BUILDS:
+            raise ValueError(f"geometry: '{geometry}' is not one of {', '.join(GEOMETRY_BUILDS)}")
         self.platform = platform
+        self.geometry = geometry
         self.rows = RowTable(platform.tilt_limit is not None)
-        y = ca.SX.sym("y", 18)
-        b = ca.SX.sym("b", 18)
-        ex = rate_expressions(platform, y[Y_POSE], b[Y_POSE], y[Y_RATE], b[Y_RATE], y[Y_ACC],
-                              b[Y_ACC])
-        expr = {"length": "length", "psi": "psi", "gamma": "gamma", "speed": "velocity",
-                "accel": "acceleration", "cos_tilt": "cos_tilt"}
-        g = ca.vertcat(*[ex[expr[n]] for n in self.rows.ik])
         self.ng = self.rows.n_ik
-        J = ca.jacobian(g, y)
-        # a spare row (zeros) for the singularity guard, and the Jacobian row-major per
-        # knot, so numpy gets (K, n_knot, 18) without a copy
-        g1 = ca.vertcat(g, 0)
-        J1 = ca.vertcat(J, ca.DM.zeros(1, 18))
-        n = self.rows.n_knot
-        self.f = ca.Function("sp_knot_g", [y, b],
-                             [ca.densify(g1), ca.densify(ca.reshape(J1.T, n * 18, 1))])
-        # d(length)/d(upper pose) alone, row-major: the singularity guard's finite
-        # differences need only it (the whole knot model there cost 7x as much)
-        JL = ca.jacobian(ex["length"], y[Y_POSE])
-        self.f_ju = ca.Function("sp_knot_ju", [y, b], [ca.densify(ca.reshape(JL.T, 36, 1))])
-        # the rows' values alone: line-search trials and screens need no Jacobian
-        # (it is 18x the values and most of their cost)
-        self.f_v = ca.Function("sp_knot_v", [y, b], [ca.densify(g1)])
-        ker = compile_kernels([self.f, self.f_ju, self.f_v],
-                              "sp_plan_" + platform.geometry_fingerprint()
-                              + ("h" if platform.tilt_limit is not None else "p"))
+        shape = "h" if platform.tilt_limit is not None else "p"
+        if geometry == "parameter":
+            if shape not in _SHARED:
+                _SHARED[shape] = _knot_functions(self.rows, None)
+            fns = _SHARED[shape]
+            #: the parameters ``p`` the kernels read (None: the geometry is constant)
+            self.p = platform_parameters(platform)
+            tag, shared = "sp_plan_" + shape, 1
+        else:
+            fns = _knot_functions(self.rows, platform)
+            self.p = None
+            tag, shared = "sp_plan_" + platform.geometry_fingerprint() + shape, 0
+        self.f, self.f_ju, self.f_v = fns
+        self._tail = () if self.p is None else (self.p,)
+        ker = compile_kernels([self.f, self.f_ju, self.f_v], tag, shared=shared)
         self._kernel = None if ker is None else ker["sp_knot_g"]
         self._kernel_ju = None if ker is None else ker["sp_knot_ju"]
         self._kernel_v = None if ker is None else ker["sp_knot_v"]
@@ -217,30 +254,31 @@ class KnotModel:
         guard's column zero)."""
         n = Y.shape[0]
         if self._kernel is not None:
-            g, J = self._kernel(Y, B)
+            g, J = self._kernel(Y, B, *self._tail)
         else:
-            g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T))
+            g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T, *self._tail))
         return g, J.reshape(n, self.rows.n_knot, 18)
 
     def values(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """g (K, n_knot) of :meth:`__call__` without the Jacobian (the same numbers)."""
         if self._kernel_v is not None:
-            (g,) = self._kernel_v(Y, B)
+            (g,) = self._kernel_v(Y, B, *self._tail)
             return g
-        return np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T)).T
+        return np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T, *self._tail)).T
 
     def length_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """J_U = d(length)/d(upper pose) (K, 6, 6) at upper states Y (K, 18) over base
         states B (K, 18): the length rows' pose columns of :meth:`__call__`'s Jacobian."""
         n = Y.shape[0]
         if self._kernel_ju is not None:
-            (J,) = self._kernel_ju(Y, B)
+            (J,) = self._kernel_ju(Y, B, *self._tail)
         else:
-            J = np.asarray(self._mapped(self.f_ju, n)(Y.T, B.T)).T
+            J = np.asarray(self._mapped(self.f_ju, n)(Y.T, B.T, *self._tail)).T
         return J.reshape(n, 6, 6)
 
     def _mapped(self, f: ca.Function, n: int) -> ca.Function:
-        """``f`` mapped over n samples (the fallback without a C compiler)."""
+        """``f`` mapped over n samples (the fallback without a C compiler; ``p``, one
+        column, is broadcast)."""
         if (f.name(), n) not in self._maps:
             self._maps[f.name(), n] = f.map(n)
         return self._maps[f.name(), n]
@@ -299,8 +337,26 @@ def _conditioning_lib():
 
 
 def knot_model(platform: Platform) -> KnotModel:
-    """The compiled :class:`KnotModel` of a platform (built once per geometry and joints)."""
+    """The :class:`KnotModel` of a platform (one per platform and joint model; the
+    compiled kernels are one per joint model)."""
     key = platform.fingerprint() + platform.joint_model
     if key not in _model_cache:
         _model_cache[key] = KnotModel(platform)
     return _model_cache[key]
+
+
+@contextmanager
+def use_knot_model(model: KnotModel):
+    """Within the block, :func:`knot_model` of ``model.platform`` is ``model`` (the
+    benchmark plans with the geometry-constant build this way); the model before is
+    back after it."""
+    key = model.platform.fingerprint() + model.platform.joint_model
+    before = _model_cache.get(key)
+    _model_cache[key] = model
+    try:
+        yield model
+    finally:
+        if before is None:
+            _model_cache.pop(key, None)
+        else:
+            _model_cache[key] = before
