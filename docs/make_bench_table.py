@@ -48,7 +48,10 @@ IK_MODE_TEXT = {
     "jit": "CasADi JIT (`-O3`), `Function.buffer()`",
     "compiled_1thread": "own C kernel (CasADi C + batch loop), 1 thread",
     "compiled": "own C kernel, OpenMP on every core",
+    "compiled_1thread_constant": "the same, geometry compiled in as constants, 1 thread",
+    "compiled_constant": "the same, geometry compiled in as constants",
 }
+GEOMETRY_TARGET = 1.1    # x the geometry-constant build's time (IK and planner)
 
 
 def _met(ok: bool) -> str:
@@ -71,7 +74,8 @@ def render(data: dict) -> str:
     ik = res.get("ik", [])
     if ik:
         n = ik[0]["n"]
-        best = max((r for r in ik if r["mode"] != "numpy"), key=lambda r: r["ratio_to_numpy"])
+        best = max((r for r in ik if r["mode"] != "numpy" and not r["mode"].endswith("_constant")),
+                   key=lambda r: r["ratio_to_numpy"])
         lines += [f"**Inverse kinematics** (length, stroke, ψ, γ, tilt of {n:,} pose pairs, "
                   f"both platforms moving; best and median of {ik[0]['repeats']} interleaved "
                   f"repeats). Target ≥ {IK_TARGET:g}× vectorized numpy: "
@@ -90,6 +94,16 @@ def render(data: dict) -> str:
         if med:
             lines += ["", "By median times: " + ", ".join(med) + " numpy. The two-thread row "
                       "gains little over one thread when the other core is busy."]
+        geo = [r for r in ik if "time_over_constant" in r]
+        if geo:
+            lines += ["", "The kernels take the geometry as parameters (one build for every "
+                      "platform); against the geometry-constant build in the same run (best "
+                      "times): " + ", ".join(f"`{r['mode']}` {r['time_over_constant']:.3f}×"
+                                             for r in geo)
+                      + f". Target ≤ {GEOMETRY_TARGET:g}×: "
+                      + _met(all(r["time_over_constant"] <= GEOMETRY_TARGET for r in geo))
+                      + (", the same bits." if all(r.get("same_as_constant") for r in geo)
+                         else ".")]
         lines.append("")
     allplan = res.get("plan", [])
     plan = [r for r in allplan if r.get("solver", "sqp") == "sqp"]
@@ -139,6 +153,14 @@ def render(data: dict) -> str:
                           f"{r['solve_s']:.2f} s ({r['iterations']} iterations): the SQP is "
                           f"{r['solve_s'] / same['solve_s']:.1f}× faster, with the same "
                           f"residual ratio ({r['z_rms_over_clip']:.3f})."]
+        for r in (q for q in allplan if q.get("solver") == "sqp_constant"):
+            lines += ["", f"Geometry as parameters against the geometry-constant build "
+                      f"(the platform's numbers compiled into the kinematics and the knot "
+                      f"model), {r['repeats']} solves each, alternating, {r['knots']:,} knots: "
+                      f"{r['parameter_solve_s']:.3f} s against {r['solve_s']:.3f} s, "
+                      f"{r['time_over_constant']:.3f}×. Target ≤ {GEOMETRY_TARGET:g}×: "
+                      f"{_met(r['time_over_constant'] <= GEOMETRY_TARGET)}"
+                      + ("; the same plan bit for bit." if r.get("same_plan") else ".")]
         for r in fine:
             same = next((q for q in plan if q["knots"] == r["knots"]), None)
             lines += ["", f"The deviation's jerk is constant over 30 ms control intervals "

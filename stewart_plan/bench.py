@@ -11,7 +11,9 @@ Sections: ``ik``, ``plan``, ``receding``, ``smoothing`` and ``robustness`` (the 
 * ``ik`` — :func:`ik_benchmark`: throughput of ``length, stroke, psi, gamma, tilt``
   over pose pairs for each evaluation mode of :class:`~stewart_plan.kinematics.Kinematics`,
   against a straightforward vectorized numpy implementation (:func:`numpy_legs`)
-  measured in the same run.
+  measured in the same run, and the compiled kernels against the geometry-constant
+  build (``*_constant``: the platform's numbers compiled in) as the baseline of the
+  geometry's parameters.
 
 Later sections (plan solve time, receding-horizon step, smoothing) are added the same
 way::
@@ -32,7 +34,8 @@ from .errors import input_error
 from .geometry import Platform
 
 _IK_FIELDS = ("length", "stroke", "psi", "gamma", "tilt")
-IK_MODES = ("numpy", "numpy_blocked", "map", "jit", "compiled_1thread", "compiled")
+IK_MODES = ("numpy", "numpy_blocked", "map", "jit", "compiled_1thread", "compiled",
+            "compiled_1thread_constant", "compiled_constant")
 
 __all__ = ["IK_MODES", "numpy_legs_blocked", "SECTIONS", "Section", "register", "ik_benchmark", "numpy_legs",
            "random_pose_pairs", "time_interleaved", "run_benchmarks", "format_table"]
@@ -190,12 +193,17 @@ def ik_benchmark(n: int = 100_000, repeats: int = 5,
     is :func:`numpy_legs` (the straightforward baseline the 2x target refers to),
     ``numpy_blocked`` is :func:`numpy_legs_blocked`; the others are
     ``Kinematics.legs(..., mode=mode)`` through the public API (input validation
-    included; ``compiled`` uses every core, ``compiled_1thread`` one).  Rows: ``section, mode, n, repeats,
+    included; ``compiled`` uses every core, ``compiled_1thread`` one; ``*_constant`` the
+    same with the geometry-constant build, ``Kinematics(geometry="constant")``).  Rows:
+    ``section, mode, n, repeats,
     best_s, median_s, per_s`` (pose pairs/s from the best time), ``max_abs_diff``
     (largest difference from numpy over all five quantities, m or rad), ``cores``,
     ``load_1min`` (the machine's load average before timing: other work skews results),
     ``ratio_to_numpy`` (per_s over numpy's) and ``ratio_to_best_numpy`` (over the
-    faster numpy variant), None when that baseline did not run.
+    faster numpy variant), None when that baseline did not run; a compiled row whose
+    ``*_constant`` twin ran also has ``time_over_constant`` (its best time over the
+    twin's: the cost of the geometry as parameters) and ``same_as_constant`` (1 when
+    the two give the same bits).
     """
     from .kinematics import Kinematics
 
@@ -213,18 +221,24 @@ def ik_benchmark(n: int = 100_000, repeats: int = 5,
     # one Kinematics: every mode is selectable per call (``compiled`` needs the kernels)
     kin = Kinematics(platform, mode="compiled" if any(m.startswith("compiled") for m in modes)
                      else "map")
+    kin_c = Kinematics(platform, mode="compiled", geometry="constant") \
+        if any(m.endswith("_constant") for m in modes) else None
     fns: dict[str, Callable[[], object]] = {}
     for mode in modes:
+        k = kin_c if mode.endswith("_constant") else kin
         if mode == "numpy":
             fns[mode] = lambda: numpy_legs(platform, upper, lower)  # noqa: E731
         elif mode == "numpy_blocked":
             fns[mode] = lambda: numpy_legs_blocked(platform, upper, lower)  # noqa: E731
-        elif mode == "compiled_1thread":
-            fns[mode] = lambda: _one_thread(kin, lambda: kin.legs(upper, lower))  # noqa: E731
+        elif mode.startswith("compiled_1thread"):
+            fns[mode] = lambda k=k: _one_thread(k, lambda: k.legs(upper, lower))  # noqa: E731
+        elif mode == "compiled_constant":
+            fns[mode] = lambda: kin_c.legs(upper, lower)  # noqa: E731
         else:
             fns[mode] = (lambda mode=mode: kin.legs(upper, lower, mode=mode))  # noqa: E731
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    for mode, (best, median, out) in time_interleaved(fns, repeats).items():
+    timed = time_interleaved(fns, repeats)
+    for mode, (best, median, out) in timed.items():
         get = (lambda k: out[k]) if isinstance(out, dict) else (lambda k: getattr(out, k))
         diff = max(float(np.max(np.abs(get(k) - reference[k]))) for k in _IK_FIELDS)
         rows.append({"section": "ik", "mode": mode, "n": n, "repeats": repeats,
@@ -235,13 +249,21 @@ def ik_benchmark(n: int = 100_000, repeats: int = 5,
     for r in rows:
         r["ratio_to_numpy"] = r["per_s"] / base if base else None
         r["ratio_to_best_numpy"] = r["per_s"] / best if best else None
+        twin = timed.get(r["mode"] + "_constant")
+        if twin is not None:
+            out = timed[r["mode"]][2]
+            r["time_over_constant"] = r["best_s"] / twin[0]
+            r["same_as_constant"] = int(all(getattr(out, k).tobytes()
+                                            == getattr(twin[2], k).tobytes()
+                                            for k in _IK_FIELDS))
     return rows
 
 
 @register("ik", "IK fast path (length, stroke, psi, gamma, tilt) per evaluation mode vs numpy")
 def ik_section(quick: bool) -> list[dict]:
     if quick:
-        return ik_benchmark(n=2_000, repeats=1, modes=("numpy", "numpy_blocked", "map", "compiled"))
+        return ik_benchmark(n=2_000, repeats=1, modes=("numpy", "numpy_blocked", "map", "compiled",
+                                                     "compiled_constant"))
     return ik_benchmark()
 
 
@@ -326,7 +348,7 @@ def _bench_problem(seconds: float, dt: float = 0.01):
 
 
 def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
-                   coarse_at=(2000,), repeats: int = 5) -> list[dict]:
+                   coarse_at=(2000,), repeats: int = 5, constant_at=(2000,)) -> list[dict]:
     """Solve the saturating-heave problem at several horizon lengths (100 Hz knots).
 
     The default solver (SQP on the banded QP) at every length, and IPOPT (the general
@@ -335,6 +357,12 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
     ``coarse_at``, in the same run.  Each SQP time is the median of ``repeats`` solves;
     at the lengths in ``ipopt_at``, of twice as many, half of them right after IPOPT's
     (so a burst of other jobs on a shared machine weighs on both sides of the ratio).
+    At the lengths in ``constant_at``, a ``sqp_constant`` row: the SQP with the
+    geometry-constant build of the kinematics and the knot model (the platform's
+    numbers compiled in), ``repeats`` solves alternating with as many of the default
+    build; ``solve_s`` is its median, ``parameter_solve_s`` the default build's over the
+    alternating solves, ``time_over_constant`` their ratio and ``same_plan`` 1 when the
+    two plans hold the same bits.
     """
     from dataclasses import replace as _replace
     from .pipeline import plan_problem
@@ -389,13 +417,47 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
                      "z_rms_over_clip": z / zb if zb > 0 else float("nan")})
         if solver == "sqp":
             sqp_at[k] = (pr, solves, rows[-1])
+    for k in constant_at:
+        rows.append(_constant_geometry_row(_bench_problem((k - 1) * 0.01), k, repeats, kin))
     return rows
+
+
+def _constant_geometry_row(pr, k: int, repeats: int, kin) -> dict:
+    """The SQP on ``pr`` (``k`` knots) with the geometry-constant build against the
+    default one, ``repeats`` solves each, alternating (which goes first alternates too)."""
+    from .kinematics import Kinematics
+    from .pipeline import plan_problem
+    from .planner.rows import KnotModel, use_knot_model
+    kin = kin or Kinematics(pr.platform)
+    kin_c = Kinematics(pr.platform, geometry="constant")
+    model_c = KnotModel(pr.platform, geometry="constant")
+
+    def par():
+        return plan_problem(pr, kin, with_baseline=False)
+
+    def con():
+        with use_knot_model(model_c):
+            return plan_problem(pr, kin_c, with_baseline=False)
+
+    times: dict = {par: [], con: []}
+    plans: dict = {}
+    for rep in range(repeats):
+        for f in ((par, con) if rep % 2 == 0 else (con, par)):
+            res = f()
+            times[f].append(res.plan.solver.solve_time_s)
+            plans[f] = res.plan.upper
+    tp, tc = float(np.median(times[par])), float(np.median(times[con]))
+    return {"knots": k, "solver": "sqp_constant", "solve_s": tc,
+            "solve_ms_per_knot": 1e3 * tc / k, "repeats": repeats,
+            "parameter_solve_s": tp, "time_over_constant": tp / tc,
+            "same_plan": int(plans[par].tobytes() == plans[con].tobytes())}
 
 
 @register("plan", "saturating heave: planner solve time vs horizon (target <= 0.5 s at 2000 knots)")
 def plan_section(quick: bool) -> list[dict]:
     if quick:
-        return plan_benchmark((200, 400), ipopt_at=(200,), coarse_at=(200,), repeats=1)
+        return plan_benchmark((200, 400), ipopt_at=(200,), coarse_at=(200,), repeats=1,
+                              constant_at=(200,))
     return plan_benchmark((500, 1000, 2000, 4000), ipopt_at=(2000,))
 
 

@@ -472,6 +472,10 @@ def test_bench_cli_quick_ik(tmp_path, capsys):
     for r in rows:
         assert r["per_s"] > 0 and r["max_abs_diff"] < 1e-7   # every mode computes the same thing
     assert modes["numpy"]["ratio_to_numpy"] == 1.0
+    # the geometry-constant build is the compiled row's baseline, with the same bits
+    assert modes["compiled"]["same_as_constant"] == 1
+    assert modes["compiled"]["time_over_constant"] == pytest.approx(
+        modes["compiled"]["best_s"] / modes["compiled_constant"]["best_s"])
 
 
 def test_bench_cli_rejects_unknown_section(capsys):
