@@ -362,8 +362,9 @@ class Platform:
     def geometry_fingerprint(self) -> str:
         """Short hash of what the kinematics depends on (anchors, radii, lengths) only.
 
-        Compiled kinematics kernels are keyed by it, so changing a limit or the joint
-        model does not compile them again.
+        The geometry-constant builds of the compiled kernels (``geometry="constant"``)
+        are named by it; the default builds take the geometry as parameters and serve
+        every platform.
         """
         import hashlib
         key = (self.radius_upper, self.radius_lower, self.anchors_upper, self.anchors_lower,

@@ -3,7 +3,7 @@
 The IK is written **once**, symbolically in CasADi (:func:`leg_expressions`); every
 derivative (Jacobians w.r.t. both poses, leg speeds and accelerations) comes from
 automatic differentiation.  :class:`Kinematics` compiles the per-pose functions once
-per platform and evaluates them over whole trajectories:
+(for every platform: see below) and evaluates them over whole trajectories:
 
 * ``compiled`` (default when a C compiler exists): CasADi-generated C inside an OpenMP
   loop over samples that reads and writes numpy buffers in place;
@@ -11,11 +11,12 @@ per platform and evaluates them over whole trajectories:
 * ``jit``: CasADi's own JIT of the mapped function, called through ``Function.buffer``.
 
 The geometry enters the compiled kernels as parameters: one flat vector ``p``
-(:func:`platform_parameters`, layout :data:`PARAMETER_BLOCKS`) is an input of every
-kernel, shared by all samples, so the generated C does not depend on the platform and
-is compiled once per kernel, whatever the radii and anchor angles (``geometry =
-"constant"`` bakes the numbers in instead: one build per geometry, the benchmark's
-baseline; the exported C of :mod:`stewart_plan.codegen` keeps them baked in too).
+(:func:`~stewart_plan.geometry.platform_parameters`, layout
+:data:`~stewart_plan.geometry.PARAMETER_BLOCKS`) is an input of every kernel, shared by
+all samples, so the generated C does not depend on the platform and is compiled once,
+whatever the radii and anchor angles (``geometry="constant"`` bakes the numbers in
+instead: one build per geometry, the benchmark's baseline; the exported C of
+:mod:`stewart_plan.codegen` keeps them baked in too, for a controller).
 
 Conventions (docs/design.md §1): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI units;
 ``R_U = Rx Ry Rz`` (upper), ``R_B = Rz Ry Rx`` (lower, ship convention).
