@@ -392,8 +392,9 @@ def _compile(cc, flags, src, tag, cdir: Path, lib_path: Path, openmp: bool) -> b
     return True
 
 
-#: the libraries of compile_kernels by its arguments and the build's settings: a second
-#: platform with the same kernels (the geometry a parameter) generates no source again
+#: the libraries of compile_kernels' shared-input builds by its arguments and the build's
+#: settings: a second platform with the same kernels (the geometry a parameter) generates
+#: no source again
 _KERNEL_LIBS: dict[tuple, tuple] = {}
 
 
@@ -403,8 +404,9 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
 
     The last ``shared`` inputs of every function are one row for all samples
     (:class:`BatchKernel`).  Each call returns new :class:`BatchKernel` objects (their
-    ``threads`` are the caller's own); the same functions again (the same objects) load
-    the library built for them without generating its source again."""
+    ``threads`` are the caller's own); with shared inputs, the same functions again (the
+    same objects: every platform's) load the library built for them without generating
+    its source again."""
     memo = (tuple(id(f) for f in functions), tag, openmp, shared, find_compiler(),
             tuple(host_vector_flags()), str(cache_dir()))
     got = _KERNEL_LIBS.get(memo)
@@ -444,6 +446,7 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
     if lib is None:
         return None
     has_lanes = {k: v is not None for k, v in lanes.items()}
-    _KERNEL_LIBS[memo] = (tuple(functions), lib, has_lanes)   # keeps the ids' objects
+    if shared:              # the functions are kept with it: their ids stay theirs
+        _KERNEL_LIBS[memo] = (tuple(functions), lib, has_lanes)
     return {f.name(): BatchKernel(f, lib, f.name(), has_lanes[f.name()], shared)
             for f in functions}

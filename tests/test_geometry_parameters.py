@@ -89,12 +89,12 @@ def test_knot_model_source_does_not_depend_on_the_geometry(monkeypatch, joint_mo
         return build(src, tag, *args, **kw)
 
     monkeypatch.setattr(_cbuild, "build_library", recorded)
-    monkeypatch.setattr(_cbuild, "_KERNEL_LIBS", {})      # generate the source again
     for p in (Platform.paper(), SKEWED):
+        monkeypatch.setattr(_cbuild, "_KERNEL_LIBS", {})      # generate the source again
         KnotModel(p.with_joint_model(joint_model))
-    tags = {t for t, _ in built}
-    assert len(tags) == 1 and tags <= {"sp_plan_p", "sp_plan_h"}
-    assert len({s for _, s in built if "sp_knot_g" in s}) == 1
+    assert len(built) == 2
+    assert {t for t, _ in built} == {"sp_plan_" + ("p" if joint_model == "paper" else "h")}
+    assert built[0][1] == built[1][1] and "sp_knot_g" in built[0][1]
 
 
 def test_second_geometry_matches_numpy_and_the_direct_formula(rng):
