@@ -429,8 +429,9 @@ def test_receding_window_starts_with_the_last_windows_rows(kin, heave_case, monk
     seen = []
     real = windows._run_solvers
 
-    def spy(prob, g0, x, sel_k, sel_j, level, stats, guess=None):
-        got = real(prob, g0, x, sel_k.copy(), sel_j.copy(), level, stats, guess)
+    def spy(prob, g0, x, sel_k, sel_j, level, stats, guess=None, known_future=None):
+        got = real(prob, g0, x, sel_k.copy(), sel_j.copy(), level, stats, guess,
+                   known_future)
         seen.append((sel_k.copy(), sel_j.copy(), got[1].selection))
         return got
 

@@ -161,8 +161,9 @@ def test_a_qp_that_returns_nan_is_rejected_and_the_plan_stays_finite(kin, monkey
 
 
 def test_no_limit_keeping_iterate_falls_back_to_riding_the_base(kin, monkeypatch):
-    """Every solver failing without a limit-keeping iterate still gives a plan: the legs
-    at mid-stroke, riding the base, with the status saying so."""
+    """Every solver failing without a limit-keeping iterate, and the known-future MPC
+    too, still gives a plan: the legs at mid-stroke, riding the base, with the status
+    saying so."""
     t = grid(3.0)
     # heave a little beyond the stroke from a start in reach: the SQP starts from exact
     # inversion, which breaks the stroke, so no iterate keeps every limit
@@ -174,9 +175,13 @@ def test_no_limit_keeping_iterate_falls_back_to_riding_the_base(kin, monkeypatch
         return np.full(q.size, np.nan), np.zeros(m), np.zeros(m), SolverStatus.NON_FINITE, 0
 
     monkeypatch.setattr(bandqp, "solve", broken)
+    from stewart_plan.planner import windows
+    monkeypatch.setattr(windows, "mpc_through_window",
+                        lambda *a, **k: (None, {"ticks": 0, "qp_failures": 1, "time_s": 0.0}))
     opts = planner.PlannerOptions(dt=DT, ipopt_fallback=False)
     plan = planner.plan_motion(kin, base, ref, opts)
     assert plan.solver["success"] is False and plan.solver.get("fallback") == "ride_base_at_home"
+    assert "known-future MPC: a QP failed" in plan.solver["status"]
     assert "riding the base" in plan.solver["status"]
     st = kin.legs(plan.upper, base.pose)
     np.testing.assert_allclose(st.stroke, 0.5 * kin.platform.stroke, atol=1e-9)

@@ -18,7 +18,8 @@ from .reference import Reference
 from .rows import Y_POSE, knot_model
 from .transcription import stack_base
 
-__all__ = ["INITIAL_MODES", "ride_states", "start_violation", "resolve_initial", "base_window"]
+__all__ = ["INITIAL_MODES", "ride_states", "start_violation", "start_unstoppable", "brake_reach",
+           "resolve_initial", "base_window"]
 
 INITIAL_MODES = ("auto", "reference", "home")
 
@@ -76,6 +77,65 @@ def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> tuple[str, str] |
     return None
 
 
+def brake_reach(v: np.ndarray, a: np.ndarray, max_accel: float, max_jerk: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The fastest stop of 1-D motions from speed ``v`` and acceleration ``a`` (n,) (m/s,
+    m/s^2) with |acceleration| <= ``max_accel`` and |jerk| <= ``max_jerk``: (how far each
+    still travels until its speed is zero (n,) m, signed like the motion; the least
+    largest speed (n,) m/s, unsigned, any motion from there reaches).
+
+    Braking as hard as the limits allow is the stop that travels least, so a leg whose
+    fastest stop leaves its stroke cannot be kept in it by any plan.  The stop is the
+    jerk-limited profile: jerk -J down to a1, a1 held, jerk +J back to 0 as the speed
+    reaches 0, with a1 = -sqrt(J v + a0^2 / 2) (clamped at -A); or, when the
+    acceleration already brakes harder than needed (v <= a0^2 / 2J), jerk +J until the
+    speed is 0."""
+    v, a = np.asarray(v, float), np.asarray(a, float)
+    sgn = np.where(v != 0, np.sign(v), np.where(a != 0, np.sign(a), 1.0))
+    v0, a0 = v * sgn, a * sgn                        # moving forwards: v0 >= 0
+    A, J = float(max_accel), float(max_jerk)
+    early = (a0 < 0) & (v0 <= a0 * a0 / (2 * J))
+    # jerk +J only: the speed is zero at the first root of v0 + a0 t + J t^2 / 2
+    t_e = (-a0 - np.sqrt(np.maximum(a0 * a0 - 2 * J * v0, 0.0))) / J
+    x_e = v0 * t_e + a0 * t_e ** 2 / 2 + J * t_e ** 3 / 6
+    a1 = np.maximum(-np.sqrt(np.maximum(J * v0 + a0 * a0 / 2, 0.0)), -A)
+    T1 = np.maximum(a0 - a1, 0.0) / J
+    x1 = v0 * T1 + a0 * T1 ** 2 / 2 - J * T1 ** 3 / 6
+    v1 = v0 + a0 * T1 - J * T1 ** 2 / 2
+    T3 = -a1 / J
+    T2 = np.where(a1 < 0, np.maximum(v1 - a1 * a1 / (2 * J), 0.0) / np.maximum(-a1, 1e-300), 0.0)
+    x2 = v1 * T2 + a1 * T2 ** 2 / 2
+    v2 = v1 + a1 * T2
+    x3 = v2 * T3 + a1 * T3 ** 2 / 2 + J * T3 ** 3 / 6
+    reach = np.where(early, x_e, x1 + x2 + x3)
+    # the fastest a speed can get: forwards while a positive acceleration is brought
+    # to zero, or backwards after the stop while a braking one is
+    top = np.where(a0 > 0, v0 + a0 * a0 / (2 * J), np.maximum(v0, a0 * a0 / (2 * J) - v0))
+    return reach * sgn, top
+
+
+def start_unstoppable(kin: Kinematics, base0, y0: np.ndarray) -> str | None:
+    """Why no plan from the upper state ``y0`` (18,) over the base state ``base0`` keeps
+    the stroke or the speed limit (a leg whose fastest stop leaves them, see
+    :func:`brake_reach`), in file units; None when every leg can stop within them."""
+    p = kin.platform
+    b = stack_base(base0)[0]
+    st = kin.inverse(y0[None, 0:6], b[None, 0:6], y0[None, 6:12], b[None, 6:12],
+                     y0[None, 12:18], b[None, 12:18])
+    l, v, a = st.length[0], st.velocity[0], st.acceleration[0]
+    reach, top = brake_reach(v, a, p.max_accel, p.max_jerk)
+    end = l + reach - p.min_length
+    for i in range(6):
+        out = end[i] - p.stroke if end[i] > p.stroke else (-end[i] if end[i] < 0 else 0.0)
+        if out > 1e-9 or top[i] > p.max_speed * (1 + 1e-9):
+            what = (f"stops {out * 1e3:.3g} mm beyond the stroke" if out > 1e-9 else
+                    f"reaches {top[i] * 1e3:.4g} mm/s on the way")
+            return (f"leg {i + 1} at {(l[i] - p.min_length) * 1e3:.4g} mm, moving at "
+                    f"{v[i] * 1e3:.4g} mm/s and {a[i] * 1e3:.4g} mm/s^2, {what} at the "
+                    f"fastest stop")
+    return None
+
+
 def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source):
     """(upper state (18,) at t0, or None for a free start; the report's ``initial`` dict)."""
     y_ref0 = reference.state(0)
@@ -99,8 +159,23 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
                     "reason": "legs at mid-stroke and at rest, riding the base"}
     broken = start_violation(kin, b0, y_ref0)
     if broken is None:
-        return y_ref0, {"mode": initial, "used": "reference",
-                        "reason": "the reference's own state at t = 0 keeps every limit"}
+        why = start_unstoppable(kin, b0, y_ref0)
+        if why is not None and initial == "reference":
+            raise input_error(
+                f"the initial state (the reference's at t = {t0:g} s) cannot be held within "
+                f"the limits: {why} (use [planner] initial = \"auto\" to let the planner "
+                f"choose the start, or \"home\")", source,
+                key="[base]/[reference] ([platform] stroke_mm, max_speed_mm_s, "
+                    "max_accel_mm_s2, max_jerk_mm_s3)")
+        if why is None:
+            return y_ref0, {"mode": initial, "used": "reference",
+                            "reason": "the reference's own state at t = 0 keeps every limit"}
+        # keeps every limit at t0, but is on its way out of them: no plan from it can
+        # keep them (the solvers spent their iterations on that, and the plan rode the
+        # base at home)
+        return None, {"mode": "auto", "used": "optimized",
+                      "reason": f"the reference's state at t = {t0:g} s cannot be held within "
+                                f"the limits ({why}); the planner chose the start"}
     why, keys = broken
     if initial == "reference":
         # the start is the reference's own state over the base: the keys the user typed

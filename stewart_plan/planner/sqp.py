@@ -26,6 +26,11 @@ logger = logging.getLogger(__name__)
 
 #: smallest l1 penalty of the elastic QP rows (per unit of normalised violation)
 ELASTIC_MIN = 1e5
+#: the elastic penalty is raised no further for the rows that give way once this many
+#: tenfold raises in a row have not halved how far they give way (in their blocks'
+#: scales; a row within _HELD is held): see _SQP._penalty_evidence
+_PENALTY_STRIKES = 2
+_HELD = 1e-9
 #: QP solves at one point to add rows the full step would break (step screening)
 _MAX_SCREENS = 6
 #: steps below which the next QP starts from the last one's multipliers (when its rows
@@ -37,6 +42,8 @@ _WARM_STEP = 1e-1
 #: (step above, tolerance), the first that applies
 _TOL0 = 1e-2
 _TOL_SCHEDULE = ((1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
+#: the tolerance a QP that failed at a tighter one is solved again at (see qp_step)
+_TOL_RETRY = 1e-4
 #: the second-order correction is tried only when the full step breaks no limit by more
 #: than this fraction of a half range beyond the current point's worst violation: on the
 #: hard corpus cases every correction tried beyond 0.1 was refused (full steps 0.1-0.56
@@ -95,6 +102,13 @@ _FLAT_REL = 1e-6
 #: against 72.55 / 62.67 %; plans without a band are unchanged to 1e-3 mm)
 _STALL = 5
 _STALL_REL = 1e-4
+#: an SQP whose iterates break a limit by no less than (1 - _STUCK_REL) of what they
+#: did _STUCK accepted iterations before, at a cost no more than _STUCK_COST of it
+#: below its value then, stops (Infeasible_Problem_Detected): the linearisations do not
+#: lead out
+_STUCK = 10
+_STUCK_REL = 0.01
+_STUCK_COST = 1e-3
 #: the dead band's residuals join the QP beyond this fraction of their band (at the
 #: point: _BAND_NEAR; after a step, screened like the limit rows: _BAND_STEP); the
 #: others cost nothing as long as they stay inside it
@@ -158,6 +172,7 @@ class BestIterate:
     def __init__(self, prob: Transcription, exact: Transcription):
         self.prob, self.exact = prob, exact
         self.x, self.cost, self.source = None, math.inf, None
+        self.d = None           # the best one's control points (ncp, 6)
         self.tracking = TrackingCost(prob)
 
     def cost_of(self, x: np.ndarray) -> float:
@@ -175,13 +190,38 @@ class BestIterate:
         c = self.cost_of(x)
         if c < self.cost:
             self.x, self.cost, self.source = np.array(x, float), c, source
+            self.d = self.prob.control_points(self.x)
+
+    def offer_points(self, d: np.ndarray, source: str) -> bool:
+        """Keep the control points ``d`` (ncp, 6) if they keep every limit and cost less;
+        unlike :meth:`offer` they may also move the points the transcription holds fixed
+        (all but the first three, whose state is the window's start): checked and costed
+        on the same window with every later point free.  True when kept."""
+        prob = self.prob
+        if not np.all(np.isfinite(d)):
+            return False
+        free = np.ones(prob.ncp, bool)
+        free[:3] = prob.free_cp[:3]
+        if not np.array_equal(d[~free], prob.d_fixed[~free]):
+            return False                # another start: not an answer of this window
+        wide = Transcription(prob.model, prob.opts, prob.dt, prob.ref, prob.B, prob.d_fixed,
+                             free, prob.m)
+        exact = exact_problem(wide)
+        _, g, _ = exact.evaluate(d, jacobian=False)
+        if not keeps_limits(exact, g):
+            return False
+        c = TrackingCost(wide).value(d[free].ravel())
+        if c >= self.cost:
+            return False
+        self.x, self.cost, self.source, self.d = None, c, source, np.array(d, float)
+        return True
 
     def answer(self, stats: SolverStats, failures: list[str]):
         """The best iterate (not converged, every limit kept) and ``stats`` saying so, or
         no answer (None) and ``stats`` saying there was none.  ``failures`` "solver:
         status" texts of the solvers that failed, in order."""
         stats.success = False
-        if self.x is None:
+        if self.d is None:
             stats.status = SolverStatus.NO_FEASIBLE_ITERATE
             stats.message = "; ".join(failures) + "; no limit-keeping iterate"
             stats.feasible = False
@@ -189,7 +229,8 @@ class BestIterate:
         stats.status = SolverStatus.BEST_ITERATE
         stats.message = "; ".join(failures) + f"; best limit-keeping iterate ({self.source})"
         stats.feasible = True
-        return self.prob.control_points(self.x), stats
+        stats.answer = self.source
+        return self.d.copy(), stats
 
 
 class _SQP:
@@ -209,8 +250,10 @@ class _SQP:
         # iterations.  The penalty follows the multipliers (10x the largest seen); a much
         # larger one makes the interior point's Newton systems lose their digits.
         self.elastic = ELASTIC_MIN
+        self.give_prev, self.strikes = None, 0      # (see _penalty_evidence)
         # inexact SQP: QPs to 1e-4 while the steps are large, 1e-8 near the end
         self.qp_tol = _TOL0
+        self.tol_floor = 0.0    # raised when a QP failed at a tighter tolerance
         # the dead band's proximal weight (Levenberg-Marquardt-like): up when the line
         # search cuts the step (the band let the QP jump further than the
         # linearisation holds), down when full steps are taken
@@ -259,6 +302,17 @@ class _SQP:
             if qst is not SolverStatus.SUCCESS and z0 is not None:   # a warm start can stall
                 dx, zl, zu, qst, qit2 = bandqp.solve(*args, **kw)
                 qit += qit2
+            if qst is not SolverStatus.SUCCESS and kw["tol"] < _TOL_RETRY:
+                # A QP whose rows give way at the penalty (a linearisation without a
+                # limit-keeping point) can stall at a tight tolerance: the normal
+                # matrix loses its digits before the dual residual is down (at 1e-8
+                # on a start the limits cannot be kept from, at every penalty from
+                # 1e5 to 1e7; at 1e-4 it converged in 19-31 iterations).  The SQP is
+                # inexact anyway: the step at _TOL_RETRY, and no tighter QPs from here on
+                # (each would spend its 200 iterations first).
+                dx, zl, zu, qst, qit2 = bandqp.solve(*args, **dict(kw, tol=_TOL_RETRY))
+                qit += qit2
+                self.tol_floor = _TOL_RETRY
         self.screen_dx = None
         order = np.argsort(ids)
         self.z_prev = (ids[order], zl[order], zu[order])
@@ -347,6 +401,40 @@ class _SQP:
             viol = max(viol, info.get("violation", 0.0))
         kw["info"]["violation"] = viol
         return dx, zl, zu, SolverStatus.SUCCESS, qit
+
+    def _penalty_evidence(self, zabs: np.ndarray, dx: np.ndarray, g: np.ndarray,
+                          c0: np.ndarray, Ar: np.ndarray) -> float:
+        """The multiplier the elastic penalty is raised to 10x of, from the limit rows'
+        multipliers ``zabs`` (m,) of the QP whose step is ``dx``.
+
+        A multiplier cannot exceed the penalty, so rows at the penalty give way: either
+        their multipliers are larger, and a tenfold penalty holds them (on the corpus),
+        or the linearisation has no point that keeps them (from a start the limits
+        cannot be kept from, the same 0.015 of the stroke at every penalty).  Raising
+        the penalty helps only the first; for the second it ran up tenfold per
+        iteration, to 1e10, where the banded QP's normal matrix needed a diagonal shift
+        of 1e22 and the QP stopped at its iteration limit.  So once two tenfold raises
+        in a row have not halved how far the rows give way, the rows that give way
+        no longer count (the others' multipliers still do)."""
+        prob = self.prob
+        cols = c0[:, None] + np.arange(Ar.shape[1])
+        lin = g + np.einsum("rw,rw->r", Ar, dx[cols])
+        give = np.maximum(np.maximum(prob.lbg - lin, lin - prob.ubg), 0.0)
+        held = give <= _HELD
+        gmax = float(give.max(initial=0.0))
+        zmax = float(zabs.max(initial=0.0))
+        if held.all() or 10.0 * zmax <= self.elastic:
+            return zmax                       # no row gives way, or no raise anyway
+        if self.give_prev is not None and gmax > 0.5 * self.give_prev:
+            self.strikes += 1
+        else:
+            self.strikes = 0
+        logger.debug("elastic %.3g: %d rows give way, by up to %.3g (%d raises without "
+                     "halving that)", self.elastic, int((~held).sum()), gmax, self.strikes)
+        if self.strikes >= _PENALTY_STRIKES:
+            return float(zabs[held].max(initial=0.0))
+        self.give_prev = gmax
+        return zmax
 
     def _band_missing(self, x: np.ndarray, level: float) -> np.ndarray:
         """The dead band's residuals beyond ``level`` x their band at ``x`` that the QP
@@ -456,6 +544,7 @@ class _SQP:
         status = SolverStatus.ITERATION_LIMIT
         it = screens = 0
         history: list[float] = []      # the cost after each accepted step
+        viols: list[float] = []        # and the worst violation
         for it in range(max_sqp):
             prob.select(sel_k, sel_j)
             g, c0, Ar = prob.band_rows(x)
@@ -485,9 +574,10 @@ class _SQP:
                     self.screen_dx = dx
                     continue
             screens = 0
-            zmax = float(np.max(np.abs(zl - zu), initial=0.0))
+            zabs = np.abs(zl - zu)
+            zmax = float(np.max(zabs, initial=0.0))
             self.rho = max(self.rho, 2.0 * zmax)
-            self.elastic = max(self.elastic, 10.0 * zmax)
+            self.elastic = max(self.elastic, 10.0 * self._penalty_evidence(zabs, dx, g, c0, Ar))
             found = self.line_search(x, dx, g)
             if found is None:
                 status = SolverStatus.LINE_SEARCH_FAILED
@@ -495,7 +585,8 @@ class _SQP:
             alpha, x, vn = found
             self.prox = min(self.prox * 4, 1.0) if alpha < 1 else max(self.prox / 2, 1e-6)
             step = float(np.max(np.abs(alpha * dx), initial=0.0))
-            self.qp_tol = next(tol for above, tol in _TOL_SCHEDULE if step > above)
+            self.qp_tol = max(next(tol for above, tol in _TOL_SCHEDULE if step > above),
+                              self.tol_floor)
             # rows missing from the selection? (every row is in the cached evaluation)
             gfull = prob.evaluate_at(x)[1]
             self.best.offer(x, f"sqp iteration {it + 1}", gfull)
@@ -519,6 +610,16 @@ class _SQP:
                 continue
             f1 = self.cost.value(x)
             history.append(f1)
+            viols.append(vn)
+            if vn > 0 and len(viols) > _STUCK and min(viols[-_STUCK:]) > \
+                    (1 - _STUCK_REL) * viols[-1 - _STUCK] and \
+                    history[-1 - _STUCK] - f1 <= _STUCK_COST * abs(f1):
+                # still breaking a limit, by as much as _STUCK iterations ago, and the cost
+                # no lower: a point the linearisations cannot lead out of (from a start the
+                # limits cannot be kept from, 200 iterations of 0.1-3 s went by here, the
+                # cost creeping up)
+                status = SolverStatus.INFEASIBLE
+                break
             # converged: a negligible step, or, keeping every limit (a step may break
             # one by _VIOLATION_SLACK), a small step that no longer lowers the cost (the
             # Gauss-Newton SQP converges linearly; its last digits are not worth it), a

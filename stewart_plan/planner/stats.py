@@ -11,7 +11,7 @@ __all__ = ["SolverStats", "SolverStatus"]
 # report keys in the order of the fields (None-valued optional fields are left out)
 _OPTIONAL = ("initial", "fallback", "sqp_fallback", "control_every_fallback", "qp_iterations",
              "wall_time_s", "rows", "variables", "rounds", "windows", "windows_solved",
-             "windows_not_converged", "step_times_s", "solver", "coarse")
+             "windows_not_converged", "window_answers", "step_times_s", "solver", "coarse")
 
 
 @dataclass(eq=False)
@@ -30,7 +30,8 @@ class SolverStats(Mapping):
     ``[("sqp", ITERATION_LIMIT), ("ipopt", ITERATION_LIMIT)]``); ``fallback`` the plan of
     last resort when one was used (``"ride_base_at_home"``); ``control_every_fallback``
     ``"m -> 1"`` when the planner planned again with one control point per knot;
-    ``windows_solved``/``windows_not_converged``/``step_times_s`` of a receding horizon;
+    ``windows_solved``/``windows_not_converged``/``window_answers``/``step_times_s`` of a
+    receding horizon;
     ``solver`` the solver that converged when it was the SQP (``"sqp+bandqp"``);
     ``coarse`` the SQP's first solve on one knot per control interval, when it ran.
 
@@ -57,6 +58,11 @@ class SolverStats(Mapping):
     windows: list | None = None
     windows_solved: int | None = None
     windows_not_converged: int | None = None
+    #: a receding horizon's windows, in order: which strategy gave each one's plan
+    #: ("reference_feasible", "sqp", "ipopt", or the best limit-keeping iterate's
+    #: source: "sqp iteration 12", "ipopt round 2", "initial guess", "coarse plan",
+    #: "known-future MPC")
+    window_answers: list | None = None
     step_times_s: list | None = None
     solver: str | None = None
     #: the SQP's first solve on one knot per control interval (windows.plan_window):
@@ -67,6 +73,9 @@ class SolverStats(Mapping):
     #: n_interval)): where the next receding-horizon window starts its row generation
     #: over the overlap; not part of the report
     selection: tuple | None = field(default=None, repr=False)
+    #: where a window's answer came from when no solver converged (the best iterate's
+    #: source, see window_answers); not part of the report
+    answer: str | None = field(default=None, repr=False)
     #: the SQP stopped after one full, limit-keeping step at its ``probe`` (an easy
     #: problem: see :func:`.sqp.solve_sqp`); not part of the report
     easy: bool = field(default=False, repr=False)

@@ -24,6 +24,7 @@ from ..status import SolverStatus
 from .coarse import FINE_SELECT, coarse_solve, sum_coarse
 from .initial import base_window, resolve_initial, ride_states
 from .ipopt import ipopt_rounds
+from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .reference import Reference, residual_stats
 from .rows import KNOT_CP, Y_ACC, Y_POSE, Y_RATE, knot_model
@@ -222,12 +223,27 @@ def _free_points(probe: Transcription, g0, opts: PlannerOptions, free_start: boo
     return bad_knots, free_knots, free_cp
 
 
+def _last_resort(best: BestIterate, stats: SolverStats, failures: list, known_future):
+    """The answer when no solver converged: the lowest-cost limit-keeping one of the
+    solvers' iterates and, when ``known_future`` is given (a callable returning control
+    points (ncp, 6) or None, and statistics: :func:`.known_future.mpc_through_window`),
+    the receding-horizon MPC's plan through the window."""
+    if known_future is not None:
+        d, info = known_future()
+        stats.setup_time_s += info["time_s"]
+        if d is None:
+            failures.append(f"known-future MPC: a QP failed after {info['ticks']} ticks")
+        elif not best.offer_points(d, "known-future MPC") and best.d is None:
+            failures.append("known-future MPC: its plan breaks a limit")
+    return best.answer(stats, failures)
+
+
 def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
-                 stats: SolverStats, guess: np.ndarray | None = None):
-    """The SQP, IPOPT as its fallback, and the best limit-keeping iterate when neither
-    converges: (control points (ncp, 6) or None, statistics).  ``x`` the start (the
-    coarse plan, when there is one; ``guess`` then the initial guess, a candidate
-    answer too)."""
+                 stats: SolverStats, guess: np.ndarray | None = None, known_future=None):
+    """The SQP, IPOPT as its fallback, and the best limit-keeping answer when neither
+    converges (:func:`_last_resort`): (control points (ncp, 6) or None, statistics).
+    ``x`` the start (the coarse plan, when there is one; ``guess`` then the initial
+    guess, a candidate answer too)."""
     opts = prob.opts
     half = prob.with_options(opts.scaled_margins(0.5))
     best = BestIterate(prob, exact_problem(prob))
@@ -245,7 +261,7 @@ def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
         stats.iterations, stats.solve_time_s = info.iterations, info.solve_time_s
         stats.qp_iterations = info.qp_iterations
         if not opts.ipopt_fallback:
-            return best.answer(stats, failures)
+            return _last_resort(best, stats, failures, known_future)
         if prob.K <= opts.all_rows_below:
             level = -1.0
             sel_k, sel_j = violation_mask(prob, g0, level)
@@ -261,13 +277,13 @@ def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
         return prob.control_points(x_ip), stats
     failures.append(f"ipopt: {info.text}")
     stats.failed("ipopt", info.status)
-    return best.answer(stats, failures)
+    return _last_resort(best, stats, failures, known_future)
 
 
 def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                 d_init: np.ndarray, guess: np.ndarray | None = None,
-                free_start: bool = False, selection: tuple | None = None
-                ) -> tuple[np.ndarray | None, SolverStats]:
+                free_start: bool = False, selection: tuple | None = None,
+                last_resort: bool = False) -> tuple[np.ndarray | None, SolverStats]:
     """Solve one window; ``d_init`` (3, 6) fixes its first three control points, or,
     with ``free_start``, is only their initial guess and the optimizer chooses the
     initial state (the start of the reference is out of reach).
@@ -276,7 +292,9 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     previous receding-horizon window; NaN rows are filled), default the initial guess of
     :func:`_initial_guess`.  ``selection`` (knot mask, interval mask) over the first
     knots: rows the row generation starts with besides its own (the previous window's
-    final rows over the overlap, :attr:`SolverStats.selection`).
+    final rows over the overlap, :attr:`SolverStats.selection`).  ``last_resort``: when
+    no solver converges, the receding-horizon MPC run through the window with its known
+    future is a candidate answer too (:mod:`.known_future`).
 
     Returns the control points (ncp, 6), or None when no limit-keeping answer was found,
     and statistics: ``success`` (converged), ``feasible`` (the returned points keep
@@ -334,7 +352,13 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                                       FINE_SELECT * level)
         if carried is not None:
             sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
-    d, st = _run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x)
+    known = None
+    if last_resort:
+        start = np.asarray(guess, float)[:3] if free_start else d_init
+
+        def known():
+            return mpc_through_window(kin, ref, base, opts, start, m, ncp)
+    d, st = _run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x, known)
     if coarse is not None:      # its effort counts (the time includes its set-up)
         st.iterations += coarse[1]["iterations"]
         st.qp_iterations = (st.qp_iterations or 0) + coarse[1]["qp_iterations"]
@@ -345,14 +369,24 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
 
 # --------------------------------------------------------------------------- the horizon
 
+def _answer_of(st: SolverStats) -> str:
+    """Which strategy gave a window's plan (:attr:`SolverStats.window_answers`)."""
+    if st.status is SolverStatus.REFERENCE_FEASIBLE:
+        return SolverStatus.REFERENCE_FEASIBLE.value
+    if st.success:
+        return "sqp" if st.solver == "sqp+bandqp" else "ipopt"
+    return st.answer or "none"
+
+
 def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarray,
-              free_start: bool = False):
+              free_start: bool = False, last_resort: bool = False):
     """Overlapping windows of ``horizon`` s every ``step`` s, sharing control points.
 
     Window starts are whole control intervals apart, so a window's first three control
     points are the previous window's: position, speed and acceleration are continuous.
-    A window that does not converge still hands on its best limit-keeping iterate; one
-    with none ends the horizon (no control points: the caller falls back).
+    A window that does not converge still hands on its best limit-keeping answer
+    (``last_resort``: the known-future MPC's too, see :func:`plan_window`); one with
+    none ends the horizon (no control points: the caller falls back).
     """
     dt = knot_period(ref.t)
     K = ref.t.size
@@ -363,7 +397,8 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     d_all = np.zeros((n_control_points(K, m), 6))
     d_all[:3] = d_init
     agg = SolverStats(status=SolverStatus.SUCCESS, success=True, feasible=True,
-                      windows_solved=0, windows_not_converged=0, step_times_s=[])
+                      windows_solved=0, windows_not_converged=0, step_times_s=[],
+                      window_answers=[])
     starts = list(range(0, max(K - H, 0) + 1, S))
     if starts[-1] + H < K:
         starts.append(starts[-1] + S)
@@ -390,7 +425,7 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
                 guess[:n_over] = d_last[c0 - c_prev:c0 - c_prev + n_over]
             d_w, st = plan_window(kin, ref.window(sl), base_window(base, sl), opts,
                                   d_all[c0:c0 + 3], guess, free_start=free_start and i == 0,
-                                  selection=carried)
+                                  selection=carried, last_resort=last_resort)
             agg.iterations += st.iterations
             agg.solve_time_s += st.solve_time_s
             if st.coarse is not None:   # the windows' coarse solves, summed
@@ -398,6 +433,7 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
             agg.setup_time_s += st.setup_time_s
             agg.step_times_s.append(st.solve_time_s + st.setup_time_s)
             agg.windows_solved += 1
+            agg.window_answers.append(_answer_of(st))
             where = f"window {i + 1} at t = {ref.t[k0]:g} s: {st.text}"
             if d_w is None:
                 agg.success = agg.feasible = False
@@ -418,6 +454,8 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     finally:
         if bar is not None:
             bar.close()
+    if not agg.success:
+        agg.message += "; the windows' plans: " + ", ".join(agg.window_answers)
     return d_all, agg
 
 
@@ -461,15 +499,18 @@ def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats) -> Pl
 
 
 def _plan_once(kin, base, reference: Reference, opts: PlannerOptions, dev0: np.ndarray,
-               free_start: bool, m: int, ipopt_fallback: bool):
-    """One attempt with m knots per control interval: (control points or None, stats, m)."""
+               free_start: bool, m: int, ipopt_fallback: bool, last_resort: bool = True):
+    """One attempt with m knots per control interval: (control points or None, stats, m);
+    ``last_resort``: the known-future MPC is a candidate answer of windows no solver
+    converges on (the last attempt's)."""
     o = replace(opts, control_every=m, ipopt_fallback=ipopt_fallback)
     dt = knot_period(reference.t)
     d_init = initial_control_points(dev0, m * dt)
     if o.horizon and o.horizon < (reference.t.size - 1) * dt:
-        d, st = _receding(kin, base, reference, o, d_init, free_start)
+        d, st = _receding(kin, base, reference, o, d_init, free_start, last_resort)
     else:
-        d, st = plan_window(kin, reference, base, o, d_init, free_start=free_start)
+        d, st = plan_window(kin, reference, base, o, d_init, free_start=free_start,
+                            last_resort=last_resort)
     return d, st, m
 
 
@@ -517,7 +558,7 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
     if m > 1 and opts.solver == "sqp":
         # Coarse control intervals react late to a limit met a few knots into a window;
         # when the SQP cannot cope, plan again with one control point per knot.
-        first = _plan_once(kin, base, reference, opts, dev0, free_start, m, False)
+        first = _plan_once(kin, base, reference, opts, dev0, free_start, m, False, False)
         d, stats, m = first
         if not stats.success:
             d, stats, m = _plan_once(kin, base, reference, opts, dev0, free_start, 1,
