@@ -29,6 +29,15 @@ def kin():
     return Kinematics(Platform.paper())
 
 
+@pytest.fixture(scope="module")
+def sea():
+    """The beyond-envelope sea state (its platform's speed limit 199 mm/s): problem,
+    kinematics, base motion, reference."""
+    pb = load_problem(UNHOLDABLE)
+    base = pb.base_trajectory()
+    return pb, Kinematics(pb.platform), base, pb.reference(base)
+
+
 def _keeps_every_limit(kin, plan, base) -> bool:
     chk = feasibility.check_poses(kin, plan.t, plan.upper, np.asarray(base.pose),
                                   upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,
@@ -63,14 +72,12 @@ def test_brake_reach_is_the_fastest_stop_of_ruckig():
         assert top_c[0] == pytest.approx(top, abs=2e-5)
 
 
-def test_an_auto_start_that_cannot_be_held_is_chosen_by_the_planner(kin):
+def test_an_auto_start_that_cannot_be_held_is_chosen_by_the_planner(sea):
     """At t = 0 the reference keeps every limit, but leg 2 (147.4 mm, moving out at
     83 mm/s) cannot stop within the stroke: no plan from there keeps the limits (the
     solvers ran out of iterations and the plan rode the base at home, z RMS 53 mm).  The
     planner chooses the start, and every window converges."""
-    pb = load_problem(UNHOLDABLE)
-    base = pb.base_trajectory()
-    ref = pb.reference(base)
+    pb, kin, base, ref = sea
     st = kin.inverse(ref.pose[:1], base.pose[:1], ref.rate[:1], base.rate[:1], ref.acc[:1],
                      base.acc[:1])
     p = kin.platform
@@ -85,25 +92,21 @@ def test_an_auto_start_that_cannot_be_held_is_chosen_by_the_planner(kin):
     assert len(s["window_answers"]) == 5 and set(s["window_answers"]) <= {"sqp", "reference_feasible"}
     assert pr.check.feasible
     z_rms = float(np.sqrt(np.mean(pr.plan.residual[:, 2] ** 2)))
-    assert z_rms < 0.025         # riding the base: 53 mm; the causal controller: 31 mm
+    assert z_rms < 0.015         # riding the base: 53 mm; the causal controller: 31 mm
 
 
-def test_a_strict_reference_start_that_cannot_be_held_is_refused(kin):
-    pb = load_problem(UNHOLDABLE)
-    base = pb.base_trajectory()
-    ref = pb.reference(base)
+def test_a_strict_reference_start_that_cannot_be_held_is_refused(sea):
+    pb, kin, base, ref = sea
     with pytest.raises(StewartInputError, match=r"cannot be held.*leg 2.*beyond the stroke"):
         planner.plan_motion(kin, base, ref, pb.planner, initial="reference")
 
 
-def test_the_elastic_penalty_stops_rising_where_rows_cannot_be_held(kin, monkeypatch):
+def test_the_elastic_penalty_stops_rising_where_rows_cannot_be_held(sea, monkeypatch):
     """From the unholdable start (one control point per knot, the first window) the
     linearised stroke rows give way by the same 0.015 of the stroke at every penalty: the
     penalty once rose tenfold per iteration to 1e10 and the QPs ended at their iteration
     limit.  Now it stops after two raises that did not help, and no QP fails."""
-    pb = load_problem(UNHOLDABLE)
-    base = pb.base_trajectory()
-    ref = pb.reference(base)
+    pb, kin, base, ref = sea
     from dataclasses import replace
     opts = replace(pb.planner, control_every=1, ipopt_fallback=False)
     K = int(round(2.0 / opts.dt))              # the first 2 s of the first window
@@ -201,5 +204,7 @@ def test_the_offline_plan_is_never_worse_than_the_causal_controller():
 
 @pytest.mark.slow
 def test_the_offline_plan_is_never_worse_than_the_causal_controller_on_eight_seeds():
-    rows = _clairvoyant_against_causal(range(1, 9), 10.0)
-    assert sum(clair > 0 for _, _, clair, _ in rows) >= 6     # mostly beyond the envelope
+    """The same on eight seeds (10 s each) whose sea goes beyond the envelope (exact
+    inversion breaks a limit: the plan deviates from the reference somewhere)."""
+    rows = _clairvoyant_against_causal((1, 2, 3, 5, 7, 10, 12, 13), 10.0)
+    assert all(clair > 0.1 for _, _, clair, _ in rows)         # mm: beyond the envelope

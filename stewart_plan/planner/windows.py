@@ -352,12 +352,9 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                                       FINE_SELECT * level)
         if carried is not None:
             sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
-    known = None
-    if last_resort:
-        start = np.asarray(guess, float)[:3] if free_start else d_init
-
-        def known():
-            return mpc_through_window(kin, ref, base, opts, start, m, ncp)
+    start = np.asarray(guess, float)[:3] if free_start else d_init
+    known = (lambda: mpc_through_window(kin, ref, base, opts, start, m, ncp)) \
+        if last_resort else None
     d, st = _run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x, known)
     if coarse is not None:      # its effort counts (the time includes its set-up)
         st.iterations += coarse[1]["iterations"]
