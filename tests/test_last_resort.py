@@ -74,9 +74,9 @@ def test_brake_reach_is_the_fastest_stop_of_ruckig():
 
 def test_an_auto_start_that_cannot_be_held_is_chosen_by_the_planner(sea):
     """At t = 0 the reference keeps every limit, but leg 2 (147.4 mm, moving out at
-    83 mm/s) cannot stop within the stroke: no plan from there keeps the limits (the
-    solvers ran out of iterations and the plan rode the base at home, z RMS 53 mm).  The
-    planner chooses the start, and every window converges."""
+    83 mm/s) cannot stop within the stroke: no plan from there keeps the limits.  The
+    planner chooses the start, every window converges, and the plan compensates (riding
+    the base at home leaves a z RMS of 53 mm, the causal controller 31 mm)."""
     pb, kin, base, ref = sea
     st = kin.inverse(ref.pose[:1], base.pose[:1], ref.rate[:1], base.rate[:1], ref.acc[:1],
                      base.acc[:1])
@@ -102,10 +102,11 @@ def test_a_strict_reference_start_that_cannot_be_held_is_refused(sea):
 
 
 def test_the_elastic_penalty_stops_rising_where_rows_cannot_be_held(sea, monkeypatch):
-    """From the unholdable start (one control point per knot, the first window) the
-    linearised stroke rows give way by the same 0.015 of the stroke at every penalty: the
-    penalty once rose tenfold per iteration to 1e10 and the QPs ended at their iteration
-    limit.  Now it stops after two raises that did not help, and no QP fails."""
+    """From the unholdable start (one control point per knot, the first 2 s) the
+    linearised stroke rows give way by the same 0.015 of the stroke at every penalty: a
+    penalty raised tenfold per iteration on them reaches 1e10, where the QPs end at their
+    iteration limit.  It stops after two raises that did not help, no QP ends the SQP,
+    and the SQP stops where it cannot lead out of the broken limit."""
     pb, kin, base, ref = sea
     from dataclasses import replace
     opts = replace(pb.planner, control_every=1, ipopt_fallback=False)
@@ -121,7 +122,7 @@ def test_the_elastic_penalty_stops_rising_where_rows_cannot_be_held(sea, monkeyp
     d, st = plan_window(kin, ref.window(slice(0, K)), base_window(base, slice(0, K)), opts,
                         np.zeros((3, 6)))          # from the reference's own state
     assert d is None and st.status is SolverStatus.NO_FEASIBLE_ITERATE
-    assert "QP_" not in st.text                  # no QP ended the SQP
+    assert "sqp: Infeasible_Problem_Detected" in st.text      # no QP ended the SQP
     assert max(e for e, _ in seen) <= 1.0001e7
 
 

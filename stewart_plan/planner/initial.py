@@ -171,8 +171,8 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
             return y_ref0, {"mode": initial, "used": "reference",
                             "reason": "the reference's own state at t = 0 keeps every limit"}
         # keeps every limit at t0, but is on its way out of them: no plan from it can
-        # keep them (the solvers spent their iterations on that, and the plan rode the
-        # base at home)
+        # keep them (the solvers would spend their iterations on it, and the plan ride
+        # the base at home)
         return None, {"mode": "auto", "used": "optimized",
                       "reason": f"the reference's state at t = {t0:g} s cannot be held within "
                                 f"the limits ({why}); the planner chose the start"}

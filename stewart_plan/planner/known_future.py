@@ -2,7 +2,7 @@
 window with the known future (:func:`mpc_through_window`).
 
 When neither the SQP nor IPOPT converges on a window and no iterate of theirs keeps
-every limit, the plan used to ride the base at home, with no compensation at all.  The
+every limit, riding the base at home keeps the limits with no compensation at all.  The
 causal controller's MPC (:class:`~.mpc.RecedingHorizonMPC`: one real-time Gauss-Newton
 iteration per control tick on a short window, its rows linearised at the last solution)
 keeps the limits on such problems while still compensating; run offline on the true

@@ -325,9 +325,9 @@ class _SQP:
         their multipliers are larger, and a tenfold penalty holds them (on the corpus),
         or the linearisation has no point that keeps them (from a start the limits
         cannot be kept from, the same 0.015 of the stroke at every penalty).  Raising
-        the penalty helps only the first; for the second it ran up tenfold per
-        iteration, to 1e10, where the banded QP's normal matrix needed a diagonal shift
-        of 1e22 and the QP stopped at its iteration limit.  So once two tenfold raises
+        the penalty helps only the first; counting the second runs it up tenfold per
+        iteration (to 1e10 in five, where the banded QP's normal matrix needs a
+        diagonal shift of 1e22 and the QP stops at its iteration limit).  So once two tenfold raises
         in a row have not halved how far the rows give way, the rows that give way
         no longer count (the others' multipliers still do)."""
         prob = self.prob
@@ -530,8 +530,8 @@ class _SQP:
                     history[-1 - _STUCK] - f1 <= _STUCK_COST * abs(f1):
                 # still breaking a limit, by as much as _STUCK iterations ago, and the cost
                 # no lower: a point the linearisations cannot lead out of (from a start the
-                # limits cannot be kept from, 200 iterations of 0.1-3 s went by here, the
-                # cost creeping up)
+                # limits cannot be kept from: otherwise all 200 iterations, of 0.1-3 s
+                # each, the cost creeping up)
                 status = SolverStatus.INFEASIBLE
                 break
             # converged: a negligible step, or, keeping every limit (a step may break
