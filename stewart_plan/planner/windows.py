@@ -230,7 +230,7 @@ def _last_resort(best: BestIterate, stats: SolverStats, failures: list, known_fu
     the receding-horizon MPC's plan through the window."""
     if known_future is not None:
         d, info = known_future()
-        stats.setup_time_s += info["time_s"]
+        stats.solve_time_s += info["time_s"]
         if d is None:
             failures.append(f"known-future MPC: a QP failed after {info['ticks']} ticks")
         elif not best.offer_points(d, "known-future MPC") and best.d is None:
