@@ -1,19 +1,60 @@
-"""The console script's first instant: SIGINT/SIGTERM handled before the command line's
-own imports (argparse, then numpy and casadi), which take most of a start-up.
+"""The console script's first instant, and the record of SIGINT/SIGTERM.
 
-Until :func:`stewart_plan.cli.entry` installs the real handlers (which unwind a run and
-keep the previous output), nothing has been read or written, so a signal just ends the
-process with its exit code and one line.  The interpreter's own start-up, before this
-module runs, is out of any program's reach.
+SIGINT/SIGTERM are handled before the command line's own imports (argparse, then numpy
+and casadi), which take most of a start-up.  Until :func:`stewart_plan.cli.entry`
+installs the real handlers (which unwind a run and keep the previous output), nothing
+has been read or written, so a signal just ends the process with its exit code and one
+line.  The interpreter's own start-up, before the first line of this package runs
+(``site``, ``.pth`` files), keeps the default disposition: a signal then kills the
+process (a shell reports 143 or 130 all the same).
+
+The handlers also *record* the signal (:func:`received`): compiled libraries run Python
+code (callbacks) inside their own calls, and CasADi, for one, catches what the handler
+raises there and returns normally ("NonIpopt_Exception_Thrown").  The record is what
+then still stops the run: :func:`stop_if_signalled` after such calls, and the commit of
+an output folder (:mod:`stewart_plan.outputs`), which never commits once a signal has
+been received.
 """
 import os
 import signal
 import sys
 
+class Terminated(BaseException):
+    """Raised by the command line's SIGTERM handler, so that a terminated run unwinds
+    like Ctrl-C (stage folders and temporary files removed, the previous output kept)
+    and exits 143."""
+
+
+#: the last SIGINT/SIGTERM the command line's handlers received (None: none)
+RECEIVED: dict = {"signal": None}
+
 
 def interrupt_exit(signum: int) -> tuple[str, int]:
     """How the command line reports SIGINT/SIGTERM: (word, exit code 130/143)."""
     return ("terminated" if signum == signal.SIGTERM else "interrupted"), 128 + int(signum)
+
+
+def record(signum: int) -> None:
+    """Note that ``signum`` arrived (called by the command line's handlers)."""
+    RECEIVED["signal"] = int(signum)
+
+
+def received() -> int | None:
+    """The SIGINT/SIGTERM received since :func:`clear`, or None."""
+    return RECEIVED["signal"]
+
+
+def clear() -> None:
+    RECEIVED["signal"] = None
+
+
+def stop_if_signalled() -> None:
+    """Deliver a recorded signal again, so that its handler stops the run now: for use
+    right after a call into a library that may have swallowed what the handler raised.
+    Without a recorded signal (the library used on its own), nothing happens."""
+    sig = RECEIVED["signal"]
+    if sig is not None:
+        signal.raise_signal(sig)
 
 
 def _early(signum, frame):

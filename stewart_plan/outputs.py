@@ -319,22 +319,50 @@ def read_manifest(folder: str | os.PathLike) -> list[str] | None:
 
 @contextlib.contextmanager
 def _commit_guard(folder: Path):
-    """Hold SIGINT/SIGTERM back and lock ``folder`` while a commit's renames run."""
+    """Lock ``folder`` and hold SIGINT/SIGTERM back while a commit's renames run.
+
+    Yields ``stop()``: the signal that has stopped the run before the commit began (one
+    received earlier, see :func:`stewart_plan._console.received`, or one held or pending
+    now), else None.  The signals are blocked for this thread and, in the main thread,
+    their Python handlers are replaced by ones that only note them: a signal delivered
+    to another thread (a library's worker) runs its Python handler in the main thread,
+    which must not raise half-way through the renames.  On leaving, the handlers of
+    before are back, and what was held is delivered to them.  An ignored signal stays
+    ignored.
+    """
     import fcntl
     import signal
-    blocked = {signal.SIGINT, signal.SIGTERM}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
-    fd = os.open(folder, os.O_RDONLY)
+    import threading
+    from . import _console
+    stops = (signal.SIGINT, signal.SIGTERM)
+    held: list[int] = []
+    handlers = {}
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, stops)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield fd
+        if threading.current_thread() is threading.main_thread():
+            for s in stops:
+                if signal.getsignal(s) is not signal.SIG_IGN:
+                    handlers[s] = signal.signal(s, lambda signum, frame: held.append(signum))
+
+        def stop():
+            pending = [s for s in stops if s in signal.sigpending()]
+            return next(iter(held + pending), None) or _console.received()
+
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            yield stop
+        finally:
+            os.close(fd)  # releases the lock
     finally:
-        os.close(fd)  # releases the lock
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a held-back signal arrives now
+        for s, h in handlers.items():
+            signal.signal(s, h)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)  # a blocked signal arrives now
+        for s in dict.fromkeys(held):                          # a noted one too
+            signal.raise_signal(s)
 
 
 def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
-    import fnmatch
     new = sorted(p.name for p in stage.iterdir() if p.is_file() and p.name != MANIFEST)
     for n in new:  # contents durable before any rename
         fd = os.open(stage / n, os.O_RDONLY)
@@ -346,21 +374,37 @@ def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
     # the new manifest is written (and made durable) in the stage first: the commit
     # itself only renames and unlinks, which a full disk cannot stop half-way
     write_text_atomic(stage / MANIFEST, manifest)
-    with _commit_guard(final) as dirfd:
-        old = read_manifest(final) or []
-        present = [p.name for p in final.iterdir() if p.is_file()]
-        stale = set(old) | {n for n in present for pat in legacy if fnmatch.fnmatch(n, pat)}
-        stale -= set(new)
-        stale.discard(MANIFEST)
-        # the old manifest goes first: should the machine stop in the middle, the folder
-        # has no manifest, which says "not a complete run"
-        with contextlib.suppress(FileNotFoundError):
-            (final / MANIFEST).unlink()
-        for n in new:
-            os.replace(stage / n, final / n)
-        for n in sorted(stale):
-            with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
-                (final / n).unlink()
-        os.replace(stage / MANIFEST, final / MANIFEST)
+    with _commit_guard(final) as stop:
+        stopped = stop()
+        if stopped is None:
+            _swap_in(stage, final, new, legacy)
+    if stopped is not None:  # a signal ended the run before its commit: nothing changes
+        import signal
+        from ._console import Terminated
+        raise KeyboardInterrupt if stopped == signal.SIGINT else Terminated()
+
+
+def _swap_in(stage: Path, final: Path, new: list[str], legacy: Iterable[str]) -> None:
+    """The commit's renames and unlinks (under :func:`_commit_guard`)."""
+    import fnmatch
+    old = read_manifest(final) or []
+    present = [p.name for p in final.iterdir() if p.is_file()]
+    stale = set(old) | {n for n in present for pat in legacy if fnmatch.fnmatch(n, pat)}
+    stale -= set(new)
+    stale.discard(MANIFEST)
+    # the old manifest goes first: should the machine stop in the middle, the folder
+    # has no manifest, which says "not a complete run"
+    with contextlib.suppress(FileNotFoundError):
+        (final / MANIFEST).unlink()
+    for n in new:
+        os.replace(stage / n, final / n)
+    for n in sorted(stale):
+        with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
+            (final / n).unlink()
+    os.replace(stage / MANIFEST, final / MANIFEST)
+    fd = os.open(final, os.O_RDONLY)
+    try:
         with contextlib.suppress(OSError):
-            os.fsync(dirfd)
+            os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -13,7 +13,9 @@ import os
 import sys
 import signal
 
-from .._console import interrupt_exit
+from .._console import RECEIVED as _RECEIVED
+from .._console import clear as _clear_received
+from .._console import Terminated, interrupt_exit, record
 from ..errors import OutputError, SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
@@ -38,24 +40,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class Terminated(BaseException):
-    """Raised by the SIGTERM handler, so that a terminated run unwinds like Ctrl-C (stage
-    folders and temporary files removed, the previous output kept) and exits 143."""
-
-
-#: the last SIGINT/SIGTERM received: a signal landing inside a C extension's import
-#: comes out as some other exception (e.g. ImportError "initialization failed"), which
-#: must still be reported as the interrupt it is
-_RECEIVED: dict[str, int | None] = {"signal": None}
-
+# The handlers record the signal (stewart_plan._console.RECEIVED): a signal landing
+# inside a C extension's import comes out as some other exception (e.g. ImportError
+# "initialization failed"), and one landing in a library's callback may be swallowed by
+# the library (CasADi's solvers return normally); either must still end the command as
+# the interrupt it is, and no output folder is committed after it.
 
 def _on_sigterm(signum, frame):
-    _RECEIVED["signal"] = signum
+    record(signum)
     raise Terminated()
 
 
 def _on_sigint(signum, frame):
-    _RECEIVED["signal"] = signum
+    record(signum)
     raise KeyboardInterrupt
 
 
@@ -96,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     import threading
     restore = None
     if threading.current_thread() is threading.main_thread():
+        _clear_received()           # a new command (main() may run many in one process)
         restore = (signal.signal(signal.SIGTERM, _on_sigterm),
                    signal.signal(signal.SIGINT, _on_sigint))
     try:
@@ -117,7 +115,14 @@ def _main(argv: list[str] | None) -> int:
         if not getattr(args, "func", None):
             parser.print_help()
             return 2
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sig = _RECEIVED["signal"]
+        if sig is not None and code not in (130, 143):
+            # the command ran on after a signal a library swallowed (nothing was
+            # committed after it, see stewart_plan.outputs): still the interrupt
+            word, code = interrupt_exit(sig)
+            print(f"stewart-plan {command}: {word}", file=sys.stderr)
+        return code
     except StewartInputError as exc:
         print(f"stewart-plan {command}: error: {exc}", file=sys.stderr)
         return 2
@@ -178,10 +183,15 @@ def entry() -> None:
     except Terminated:
         print("stewart-plan: terminated", file=sys.stderr)
         code = 143
+    except SystemExit as exc:   # --help, --version, a usage error: argparse's exit
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+        if not isinstance(exc.code, (int, type(None))):
+            print(exc.code, file=sys.stderr)
     except Exception as exc:    # e.g. a signal inside a C extension's import (ImportError)
         code = _unexpected("stewart-plan", exc)
     # The work is done and its outputs committed: a signal arriving now, while the
-    # interpreter shuts down, must not print a traceback from some finalizer.
+    # interpreter shuts down, must not print a traceback from some finalizer, nor kill
+    # the process once the interpreter has put the default handlers back.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if code in (130, 143):

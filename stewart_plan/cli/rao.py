@@ -9,14 +9,15 @@ diffraction problems with capytaine (cached by the hull's fingerprint), and writ
 ``OUT/rao.csv`` (every heading; :mod:`stewart_plan.bem.table`), ``OUT/rao.json`` (hull,
 mass properties, hydrostatics, natural periods) and ``OUT/rao_<dof>.png``.  Exit 0, or
 2 on bad input (including a missing capytaine: ``pip install -e ".[bem]"``); files are
-written only once everything is computed, each atomically.
+written only once everything is computed, into a stage committed with a
+``manifest.json``.
 """
 from __future__ import annotations
 
 import time
 
 from ..errors import input_error
-from ..files import check_output_dir, ensure_output_dir
+from ..files import check_output_dir, staged_output
 
 
 def register(subparsers) -> None:
@@ -79,9 +80,10 @@ def run(args) -> int:
         require_capytaine()
         raise
     elapsed = time.perf_counter() - t0
-    out = ensure_output_dir(args.out)
-    written = write_rao_outputs(result, out, figures=not args.no_figures)
+    # a stage committed with a manifest, as `run` does: never a mix of two runs
+    with staged_output(args.out, OUTPUT_FILES) as stage:
+        written = write_rao_outputs(result, stage.path, figures=not args.no_figures)
     if not args.quiet:
         print(_summary(result, elapsed))
-        print(f"wrote {', '.join(p.name for p in written)} to {out}")
+        print(f"wrote {', '.join(p.name for p in written)} to {args.out}")
     return 0

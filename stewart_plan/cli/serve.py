@@ -1,9 +1,10 @@
 """``stewart-plan serve PROBLEM.toml --listen HOST:PORT --send HOST:PORT``: the causal
 controller on the wire.  MRU samples in (one UDP datagram each, ASCII
 ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg``), leg setpoints out (one datagram per tick,
-``t_s,D1_mm..D6_mm,v1_mm_s..v6_mm_s``, t_s on the MRU's clock).  Bad datagrams are
-counted and ignored; after --timeout-s of silence the legs park at mid-stroke.  Stops on
-SIGINT/SIGTERM or after --duration; writes OUT/serve_log.csv and OUT/report.json.
+``t_s,D1_mm..D6_mm,v1_mm_s..v6_mm_s``, t_s on the MRU's clock).  Bad datagrams
+(malformed, implausible, duplicated, out of order, late) are counted and ignored; after
+--timeout-s of silence the legs park at mid-stroke.  Stops on SIGINT/SIGTERM or after
+--duration; writes OUT/serve_log.csv and OUT/report.json (with a manifest.json).
 Exit 0 when every sent setpoint kept the limits, 1 otherwise, 2 bad input, 130/143 on
 SIGINT/SIGTERM."""
 from __future__ import annotations
@@ -45,7 +46,9 @@ def run(args) -> int:
     if not args.quiet:
         c = rep["counts"]
         print(f"serve: {c['accepted']} samples accepted ({c['malformed']} malformed, "
-              f"{c['duplicated']} duplicated, {c['out_of_order']} out of order, {c['late']} late), "
+              f"{c['implausible']} implausible, {c['duplicated']} duplicated, "
+              f"{c['out_of_order']} out of order, {c['late']} late; MRU clock re-locked "
+              f"{c['clock_relocks']} times), "
               f"{c['sent']} setpoints sent, parked {c['parked']} times; "
               f"limits {'kept' if rep['feasible'] else 'BROKEN'}; wrote {args.out}")
     code = 0 if rep["feasible"] else 1

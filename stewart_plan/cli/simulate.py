@@ -2,8 +2,8 @@
 
 The true base motion comes from the problem; the controller sees only delayed, noisy
 measurements (``[controller]``); the platform follows its setpoints.  Writes
-``simulate.csv`` and ``report.json`` (and figures).  Exit 0: within ``[spec]``
-everywhere and every limit kept; 1 otherwise; 2 bad input.
+``simulate.csv`` and ``report.json`` (and figures), committed with a ``manifest.json``.
+Exit 0: within ``[spec]`` everywhere and every limit kept; 1 otherwise; 2 bad input.
 """
 from __future__ import annotations
 
@@ -22,20 +22,23 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..control.simulate import simulate, simulate_table
-    from ..files import check_output_dir, ensure_output_dir, write_csv_atomic, write_json_atomic
+    from ..control.simulate import SIMULATE_OUTPUTS, simulate, simulate_table
+    from ..files import check_output_dir, staged_output, write_csv_atomic, write_json_atomic
     from . import load_problem_arg
     problem = load_problem_arg(args.problem, args.duration)
     check_output_dir(args.out)
     res = simulate(problem, progress=not args.quiet)
-    out = ensure_output_dir(args.out)
-    header, data = simulate_table(res)
-    files = {"simulate.csv": out / "simulate.csv", "report.json": out / "report.json"}
-    write_csv_atomic(files["simulate.csv"], header, data, fmt="%.12g")
-    write_json_atomic(files["report.json"], res.report)
-    if not args.no_figures:
-        from ..plots.control import plot_simulation
-        files.update(plot_simulation(res, out))
+    # a stage committed with a manifest, as `run` does: never a mix of two runs
+    with staged_output(args.out, SIMULATE_OUTPUTS + ("simulate_*.png",)) as stage:
+        out = stage.path
+        header, data = simulate_table(res)
+        files = {"simulate.csv": out / "simulate.csv", "report.json": out / "report.json"}
+        write_csv_atomic(files["simulate.csv"], header, data, fmt="%.12g")
+        write_json_atomic(files["report.json"], res.report)
+        if not args.no_figures:
+            from ..plots.control import plot_simulation
+            files.update(plot_simulation(res, out))
+    files = stage.final_paths(files)
     if not args.quiet:
         print(summary(res, files))
     return res.exit_code

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import ruckig
 
+from .._console import stop_if_signalled
 from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC, Reference
 from .predictors import Prediction, Predictor
@@ -437,6 +438,7 @@ class CausalController:
                 self.counts["qp_fail"] += 1
                 reason = "qp failed"
         except Exception as exc:   # FK or IK failed far outside: never a limit, brake
+            stop_if_signalled()    # (unless a signal's exception came out as this one)
             t3 = time.perf_counter()
             reason = f"error: {type(exc).__name__}"
         if reason:
@@ -464,6 +466,14 @@ class CausalController:
             if r.reason:
                 reasons[r.reason] = reasons.get(r.reason, 0) + 1
         return reasons
+
+    def new_clock(self, predictor: Predictor) -> None:
+        """The MRU's clock has stepped: measure afresh with ``predictor`` (the history's
+        times are on the old clock); the legs keep their state, and the next tick
+        re-anchors on it."""
+        self.predictor = predictor
+        self._d_prev = None
+        self._dev_next = None
 
     def park(self) -> None:
         """Move every leg to mid-stroke, at rest (a safe state, e.g. when the MRU is silent)."""

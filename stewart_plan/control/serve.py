@@ -1,8 +1,10 @@
 """The causal controller on the wire (``stewart-plan serve``): UDP in, UDP out.
 
 * In: one datagram per MRU sample, ASCII ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (the
-  base pose in {abs}).  Malformed, duplicated, out-of-order and late (older than
-  ``timeout_s`` on arrival) datagrams are counted and ignored.
+  base pose in {abs}).  Malformed, implausible (values no MRU sends, or a time far
+  ahead of the MRU clock), duplicated, out-of-order and late (older than ``timeout_s``
+  on arrival) datagrams are counted and ignored, each as a whole; only the samples
+  taken move the MRU clock (:mod:`.mru_input`).
 * Out: one datagram per setpoint tick, ASCII ``t_s,D1_mm,...,D6_mm,v1_mm_s,...,v6_mm_s``;
   ``t_s`` is on the MRU's clock (the local clock plus the offset of the freshest sample,
   plus ``latency_s``, at the first setpoint, then one setpoint period per tick): the
@@ -16,7 +18,6 @@
 """
 from __future__ import annotations
 
-import math
 import signal
 import socket
 import sys
@@ -27,16 +28,15 @@ import numpy as np
 
 from .. import feasibility
 from ..errors import input_error
-from ..geometry import DEG
 from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
+from .mru_input import MruClock, parse_sample
 from .predictors import make_predictor
 from .simulate import reference_on
 
 __all__ = ["parse_address", "parse_sample", "serve", "SERVE_OUTPUTS"]
 
 SERVE_OUTPUTS = ("serve_log.csv", "report.json")
-_TO_SI = np.array([1.0, 1.0, 1.0, DEG, DEG, DEG])
 
 
 def parse_address(text: str, key: str) -> tuple[str, int]:
@@ -53,20 +53,6 @@ def parse_address(text: str, key: str) -> tuple[str, int]:
     return host, p
 
 
-def parse_sample(data: bytes) -> tuple[float, np.ndarray] | None:
-    """One MRU datagram -> (t_s, pose (6,) SI), or None when malformed."""
-    try:
-        parts = data.decode("ascii").strip().split(",")
-        if len(parts) != 7:
-            return None
-        v = np.array([float(x) for x in parts])
-    except (UnicodeDecodeError, ValueError):
-        return None
-    if not np.all(np.isfinite(v)):
-        return None
-    return float(v[0]), v[1:] * _TO_SI
-
-
 def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: float = 100.0,
           timeout_s: float = 0.5, duration: float | None = None, out=None,
           stop: threading.Event | None = None, ready=None, quiet: bool = False,
@@ -81,7 +67,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     # tick.  Split up, that state would have to travel through every piece or hide in an
     # object, and the timing path (receive, control, send, sleep) would no longer read in
     # one place.
-    from ..files import ensure_output_dir, write_json_atomic, write_text_atomic
+    from ..files import staged_output, write_json_atomic, write_text_atomic
     c = problem.controller
     sub = rate_hz / c["rate_hz"]
     if abs(sub - round(sub)) > 1e-6 or round(sub) < 1:
@@ -128,8 +114,9 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             old[s] = signal.signal(s, handler)
     if ready is not None:
         ready(rx.getsockname()[1])
-    counts = {"received": 0, "accepted": 0, "malformed": 0, "duplicated": 0,
-              "out_of_order": 0, "late": 0, "sent": 0, "send_errors": 0, "parked": 0}
+    counts = {"received": 0, "accepted": 0, "malformed": 0, "implausible": 0,
+              "duplicated": 0, "out_of_order": 0, "late": 0, "clock_relocks": 0, "sent": 0,
+              "send_errors": 0, "parked": 0}
     log: list[str] = []
     sent_rows: list[list[float]] = []
     lateness: list[float] = []
@@ -137,8 +124,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     period = 1.0 / rate_hz
     t_start = time.monotonic()
     next_tick = t_start
-    offset = None            # MRU time - local time (freshest sample), s
-    last_t = -math.inf
+    clock = MruClock(c["latency_s"], timeout_s)
     last_rx = None
     parked = True
     tick = 0
@@ -168,30 +154,20 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                 counts["received"] += 1
                 arrival = time.monotonic()
                 text = data[:200].decode("ascii", "replace").strip().replace("\n", " ")
-                s = parse_sample(data)
-                verdict = "ok"
-                if s is None:
-                    counts["malformed"] += 1
-                    verdict = "malformed"
+                verdict, sample = clock.admit(data, arrival)
+                if verdict != "ok":
+                    counts[verdict] += 1
                 else:
-                    t_m, pose = s
-                    if t_m == last_t:
-                        counts["duplicated"] += 1
-                        verdict = "duplicated"
-                    elif t_m < last_t:
-                        counts["out_of_order"] += 1
-                        verdict = "out_of_order"
-                    elif offset is not None and \
-                            (arrival + offset - c["latency_s"]) - t_m > timeout_s:
-                        counts["late"] += 1
-                        verdict = "late"
-                    else:
-                        counts["accepted"] += 1
-                        last_t, last_rx = t_m, arrival
-                        off = t_m + c["latency_s"] - arrival
-                        # the smallest delay seen gives the clock; drift follows slowly
-                        offset = off if offset is None else max(off, offset - 1e-3)
-                        ctrl.observe(t_m, pose)
+                    counts["accepted"] += 1
+                    if clock.relocked:
+                        # the MRU's clock stepped: the history on the old one goes, the
+                        # setpoints' times continue on the new one
+                        counts["clock_relocks"] += 1
+                        ctrl.new_clock(make_predictor(c))
+                        if t_origin is not None:
+                            t_origin = clock.now(arrival) - counts["sent"] * period
+                    last_rx = arrival
+                    ctrl.observe(*sample)
                 log.append(f"{arrival - t_start:.6f},rx,{verdict},\"{text}\"")
             # ---- control
             now = time.monotonic()
@@ -211,16 +187,16 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                         print("stewart-plan serve: MRU data again: controlling", file=sys.stderr)
                     parked = False
                     t0 = time.perf_counter()
-                    ctrl.control_tick(now + offset)
+                    ctrl.control_tick(clock.now(now))
                     ctrl_ms.append(1e3 * (time.perf_counter() - t0))
             tick += 1
             st = ctrl.setpoint_tick()
-            if offset is None:
+            if clock.offset is None:
                 continue
             # on the MRU clock, on the setpoint grid from the first one sent (the legs'
             # state is one setpoint period per tick)
             if t_origin is None:
-                t_origin = time.monotonic() + offset
+                t_origin = clock.now(time.monotonic())
             t_sp = t_origin + counts["sent"] * period
             D = (st.length - problem.platform.min_length) * 1e3
             v = st.velocity * 1e3
@@ -241,11 +217,11 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             signal.signal(s, h)
     report = _report(problem, counts, sent_rows, lateness, ctrl_ms, period, dt_c, ctrl,
                      got_signal["sig"])
-    if out is not None:
-        o = ensure_output_dir(out)
-        write_text_atomic(o / "serve_log.csv",
-                          "wall_s,direction,verdict,datagram\n" + "\n".join(log) + "\n")
-        write_json_atomic(o / "report.json", report)
+    if out is not None:  # committed with a manifest, as `run` does (a signal's stop too)
+        with staged_output(out, SERVE_OUTPUTS) as stage:
+            write_text_atomic(stage.path / "serve_log.csv",
+                              "wall_s,direction,verdict,datagram\n" + "\n".join(log) + "\n")
+            write_json_atomic(stage.path / "report.json", report)
     return report
 
 

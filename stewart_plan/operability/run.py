@@ -30,11 +30,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from ..files import ensure_output_dir, write_json_atomic
+from ..files import ensure_output_dir, staged_output, write_json_atomic
 from .records import FAILED, run_record
 from .sweep import Sweep
 
 RECORDS_DIR = "records"
+#: the files of the sweep's outputs (their folder's manifest lists those written)
+OUTPUT_PATTERNS = ("operability.csv", "operability_table.csv", "operability.json",
+                   "operability_*.png")
 
 
 @dataclass
@@ -188,7 +191,11 @@ def run_sweep(sweep: Sweep, out, *, workers: int | None = None, scheduler: str |
         bar.close()
     records = [done[t["name"]] for t in tasks]
     assert set(done) >= names
-    files, summary = write_outputs(sweep, records, outdir, figures=figures)
+    # the tables and figures: a stage committed with a manifest, as `run` does (the
+    # records stay in RECORDS_DIR, for --resume)
+    with staged_output(outdir, OUTPUT_PATTERNS) as stage:
+        files, summary = write_outputs(sweep, records, stage.path, figures=figures)
+    files = stage.final_paths(files)
     return SweepResult(sweep=sweep, records=records, computed=len(todo), reused=len(stored),
                        files=files, summary=summary)
 

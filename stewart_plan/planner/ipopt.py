@@ -11,6 +11,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from .._console import received, stop_if_signalled
 from ..status import SolverStatus
 from .sqp import BestIterate, grow_selection, missing_rows
 from .stats import SolverStats
@@ -61,7 +62,40 @@ class NumpyCallback(ca.Callback):
         return cb
 
 
-def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool) -> dict:
+class _StopOnSignal(ca.Callback):
+    """IPOPT's iteration callback: asks IPOPT to stop once SIGINT/SIGTERM has been
+    received (:func:`stewart_plan._console.received`).  The signal's handler raises in
+    one of the evaluation callbacks, which CasADi catches; IPOPT would go on for the
+    rest of its iterations."""
+
+    def __init__(self, nx: int, ng: int):
+        ca.Callback.__init__(self)
+        self._sp = {"x": ca.Sparsity.dense(nx, 1), "lam_x": ca.Sparsity.dense(nx, 1),
+                    "g": ca.Sparsity.dense(ng, 1), "lam_g": ca.Sparsity.dense(ng, 1),
+                    "f": ca.Sparsity.dense(1, 1)}
+        self.construct("sp_stop_on_signal", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        return self._sp.get(ca.nlpsol_out(i), ca.Sparsity(0, 0))
+
+    def eval(self, arg):
+        return [1 if received() is not None else 0]
+
+
+def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool,
+                   stop: ca.Callback | None = None) -> dict:
     opts = {
         "jac_g": jac_cb, "hess_lag": hess_cb,
         "print_time": False, "calc_lam_p": False,
@@ -71,6 +105,8 @@ def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool) -> dict:
         "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 3,
         "ipopt.linear_solver": "mumps", "ipopt.mumps_pivot_order": 0,
     }
+    if stop is not None:
+        opts["iteration_callback"] = stop
     if warm:
         # a warm start that has not converged quickly will not: the caller restarts cold
         opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
@@ -129,8 +165,9 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
                             [sp_x, sp_p, D(1, 1), sp_g], [hsp])
     t0 = time.perf_counter()
     g = g_cb(x, ca.MX(0, 1))
+    stop_cb = _StopOnSignal(nv, ng)
     solver = ca.nlpsol("sp_plan", "ipopt", {"x": x, "f": f, "g": g},
-                       _ipopt_options(prob, jac_cb, hess_cb, lam0 is not None))
+                       _ipopt_options(prob, jac_cb, hess_cb, lam0 is not None, stop_cb))
     setup = time.perf_counter() - t0
     t1 = time.perf_counter()
     beta = tracking.beta[tracking.band_ids]
@@ -141,6 +178,9 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
     if lam0 is not None:
         args["lam_g0"] = lam0
     sol = solver(**args)
+    # a signal whose handler ran in one of the callbacks: CasADi catches the exception
+    # and returns ("NonIpopt_Exception_Thrown"); the run stops here all the same
+    stop_if_signalled()
     solve = time.perf_counter() - t1
     st = solver.stats()
     text = st.get("return_status", "unknown")

@@ -7,6 +7,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
+from .._console import stop_if_signalled
 from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
@@ -318,6 +319,7 @@ class RecedingHorizonMPC:
             else:
                 self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
                 self._trigger()
+                stop_if_signalled()     # CasADi's interrupt check catches the handler's
                 stats = self._buf.stats()
                 u, ok = self._out["x"], bool(stats.get("success", False))
                 status = str(stats.get("return_status", ok))
