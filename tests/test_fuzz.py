@@ -615,7 +615,9 @@ def test_fuzz_signals_at_random_stages(tmp_path, seed):
                              "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True, cwd=tmp_path)
     time.sleep(delay)
+    state = _disposition(proc.pid, sig)
     proc.send_signal(sig)
+    t_sent = time.time()
     try:
         _, err = proc.communicate(timeout=CASE_TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -623,21 +625,36 @@ def test_fuzz_signals_at_random_stages(tmp_path, seed):
         raise AssertionError(f"no exit {CASE_TIMEOUT_S} s after {sig.name}")
     CODES["signal"][proc.returncode] += 1
     expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[sig]
-    # -sig: killed by the signal itself, which the shell reports as 128 + sig (130/143)
-    # too; it happens when the signal lands while the interpreter shuts down after the
-    # run, when Python has already restored the default handlers
-    assert proc.returncode in (0, expected, -sig), (delay, proc.returncode, err)
+    # -sig: killed by the signal itself (a shell reports 128 + sig, 130/143, too): only
+    # while the interpreter starts, before the first line of the package has run
+    allowed = (0, expected) if state in ("caught", "ignored") else (0, expected, -sig)
+    assert proc.returncode in allowed, (delay, state, proc.returncode, err)
     assert "Traceback" not in err
     after = snapshot(out)
     names = sorted(after)
     assert not any(n.endswith(".tmp") or n.startswith(".stewart-plan-stage") for n in names)
     assert not any(q.name.endswith(".tmp") for q in tmp_path.iterdir())
     if proc.returncode != 0 and after != before:
-        # the signal arrived during the commit (held back): a complete new run
+        # the signal arrived during the commit (held back): a complete new run, whose
+        # manifest was written before the signal (never a commit begun after it)
         listed = json.loads(after["manifest.json"])["files"]
         assert all(n in after for n in listed) and "setpoints.h" not in after
+        assert (out / "manifest.json").stat().st_mtime <= t_sent
     if proc.returncode == 0:
         assert "setpoints.npz" in after and "setpoints.h" not in after
+
+
+def _disposition(pid: int, sig: int) -> str | None:
+    """"caught", "ignored" or "default" for ``sig`` in process ``pid`` (None: gone or
+    no /proc)."""
+    try:
+        f = dict(ln.split(":", 1) for ln in Path(f"/proc/{pid}/status").read_text().splitlines()
+                 if ":" in ln)
+    except OSError:
+        return None
+    bit = 1 << (sig - 1)
+    return "caught" if int(f["SigCgt"], 16) & bit else \
+        "ignored" if int(f["SigIgn"], 16) & bit else "default"
 
 
 # --------------------------------------------------------------------------- full disk

@@ -246,10 +246,11 @@ def _report(problem, counts, rows, lateness, ctrl_ms, period, dt_c, ctrl, sig) -
                           signal.SIGTERM: "SIGTERM"}.get(sig, str(sig))}
     if len(rows) >= 2:
         a = np.array(rows)
-        t = a[:, 0]
-        keep = np.concatenate([[True], np.diff(t) > 0])
-        chk = feasibility.check_setpoints(problem.platform, t[keep], a[keep, 1:7] * 1e-3,
-                                          a[keep, 7:13] * 1e-3, a[keep, 13:19] * 1e-3,
+        # the legs' time: one setpoint period per row sent (the rows' own times are on
+        # the MRU clock, which jumps where it was re-locked)
+        t = a[0, 0] + period * np.arange(a.shape[0])
+        chk = feasibility.check_setpoints(problem.platform, t, a[:, 1:7] * 1e-3,
+                                          a[:, 7:13] * 1e-3, a[:, 13:19] * 1e-3,
                                           source="sent setpoints")
         rep.update({"feasible": bool(chk.feasible),
                     "violations": [v.to_dict() for v in chk.violations],
