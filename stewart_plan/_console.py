@@ -57,6 +57,36 @@ def stop_if_signalled() -> None:
         signal.raise_signal(sig)
 
 
+def unraisable_hook(previous):
+    """A ``sys.unraisablehook`` for while the command line's handlers are installed.
+
+    A handler that runs inside a finalizer or a weakref callback (the garbage collector
+    runs those between any two lines) raises where Python ignores exceptions: it
+    prints "Exception ignored in ..." with a traceback and carries on.  The signal is
+    recorded, so no output is committed after it; this hook keeps quiet about it and
+    delivers the signal again from a helper thread, which lands once the finalizer has
+    returned.  Anything else goes to ``previous``."""
+    def hook(unraisable):
+        sig = RECEIVED["signal"]
+        if sig is not None and isinstance(unraisable.exc_type, type) and \
+                issubclass(unraisable.exc_type, (Terminated, KeyboardInterrupt)):
+            import _thread
+            _thread.start_new_thread(_deliver_later, (sig,))   # (returns at once)
+            return
+        previous(unraisable)
+    return hook
+
+
+def _deliver_later(sig: int, after_s: float = 0.01) -> None:
+    """(A helper thread) Deliver ``sig`` to the main thread's handler in ``after_s``:
+    finalizers take microseconds, so it lands in ordinary code (or, should it meet
+    another finalizer, comes back through the hook)."""
+    import _thread
+    import time
+    time.sleep(after_s)
+    _thread.interrupt_main(sig)
+
+
 def _early(signum, frame):
     word, code = interrupt_exit(signum)
     try:

@@ -59,18 +59,18 @@ def test_parse_sample_bounds():
 def test_one_bad_time_moves_neither_watermark_nor_clock():
     """A sample 1e300 s (or CLOCK_WINDOW_S and a bit) ahead of the clock is rejected
     and the stream after it is taken sample by sample, as without it."""
-    for bad in ("1e300,0,0,0,0,0,0", f"{{t:.4f}},1e300,0,0,0,0,0", "{t_far:.4f},0,0,0,0,0,0"):
+    for bad in ("1e300,0,0,0,0,0,0", "{t:.4f},1e300,0,0,0,0,0", "{t_far:.4f},0,0,0,0,0,0"):
         c = MruClock(latency_s=0.02, timeout_s=0.5)
         verdicts = []
         for k in range(200):
             t, arrival = 0.02 * k, 1000.0 + 0.02 * k + 0.003
             if k == 50:
                 text = bad.format(t=t, t_far=t + CLOCK_WINDOW_S + 0.05).encode()
-                assert c.admit(text, arrival)[0] in ("implausible", "malformed")
-                assert c.last_t == 0.02 * 49
+                assert c.admit(text, arrival) == ("implausible", None)
+                assert c.last_t == pytest.approx(0.02 * 49, abs=1e-9)
             verdicts.append(c.admit(_good(t), arrival)[0])
         assert verdicts == ["ok"] * 200, bad
-        assert c.now(arrival) == pytest.approx(t + 0.02 + 0.0, abs=0.004)
+        assert c.now(arrival) == pytest.approx(t + 0.02, abs=1e-4)     # + latency
 
 
 def test_a_stepped_mru_clock_is_relocked_after_agreeing_samples():

@@ -12,7 +12,6 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -194,6 +193,59 @@ def test_a_signal_that_casadi_swallows_still_stops_the_run_and_commits_nothing(t
     assert t_exit - t_signal < 30.0
 
 
+FINALIZER_RUN = """
+import os, signal, sys, weakref
+from stewart_plan import pipeline
+
+real = pipeline.plan_problem
+
+
+def plan_problem(*args, **kw):
+    # SIGTERM lands inside a weakref callback (the garbage collector runs those between
+    # any two lines), where Python ignores what the handler raises
+    class Thing:
+        pass
+    thing = Thing()
+
+    def callback(ref):
+        sys.stdout.write("signal in a weakref callback\\n")
+        sys.stdout.flush()
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(1000):
+            pass
+    ref = weakref.ref(thing, callback)
+    del thing
+    return real(*args, **kw)
+
+
+pipeline.plan_problem = plan_problem
+from stewart_plan._console import entry
+sys.argv = ["stewart-plan", "run", sys.argv[1], "-o", sys.argv[2], "--quiet", "--no-figures"]
+entry()
+"""
+
+
+def test_a_signal_inside_a_finalizer_still_stops_the_run_quietly(tmp_path):
+    """SIGTERM whose handler runs inside a weakref callback: no "Exception ignored"
+    traceback, exit 143, nothing committed."""
+    script = tmp_path / "finalizer.py"
+    script.write_text(FINALIZER_RUN)
+    out = tmp_path / "out"
+    before = previous_run(out)
+    proc = subprocess.Popen([sys.executable, str(script), str(_problem(tmp_path)), str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(), cwd=tmp_path)
+    try:
+        got, err = proc.communicate(timeout=WAIT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    assert "signal in a weakref callback" in got
+    assert proc.returncode == 143, (proc.returncode, err)
+    assert err == "stewart-plan run: terminated\n", err
+    assert snapshot(out) == before
+
+
 @pytest.mark.parametrize("delay_s", [0.8, 1.6, 2.4, 3.2])
 def test_a_commit_never_follows_a_sigterm(tmp_path, delay_s):
     """SIGTERM at some moment of a run: either the folder is exactly as before, or it
@@ -263,3 +315,56 @@ def test_sigterm_during_simulate_keeps_the_previous_output(tmp_path):
     err = _finish(proc)
     assert proc.returncode == 143, (proc.returncode, err)
     assert snapshot(out) == before
+
+
+SWEEP = """
+[sweep]
+problem = "vessel.toml"
+hs_m = [1.0]
+tp_s = [8, 10]
+heading_deg = [165]
+seeds = [0, 1]
+duration_s = 2
+"""
+
+
+def _sweep(tmp_path: Path) -> Path:
+    root = Path(__file__).resolve().parent.parent / "problems" / "operability"
+    (tmp_path / "vessel.toml").write_text((root / "vessel.toml").read_text())
+    (tmp_path / "sweep.toml").write_text(SWEEP)
+    return tmp_path / "sweep.toml"
+
+
+def test_operability_commits_its_tables_with_a_manifest_and_keeps_records_on_sigterm(tmp_path):
+    """SIGTERM once records are stored: 143, the records stay and no table is written;
+    the run with --resume then commits the tables through the stage, manifest.json
+    listing them (not the records folder), the previous run's tables replaced."""
+    from stewart_plan.cli import main
+    sweep = _sweep(tmp_path)
+    out = tmp_path / "out"
+    previous_run(out)
+    proc = subprocess.Popen(_command("operability", str(sweep), "-o", str(out), "--workers", "0",
+                                     "--quiet", "--no-figures"),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=_env(), cwd=tmp_path)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and proc.poll() is None and \
+            len(list((out / "records").glob("*.json"))) < 1:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGTERM)
+    err = _finish(proc)
+    stored = sorted(p.name for p in (out / "records").glob("*.json"))
+    if proc.returncode == 143:
+        assert 1 <= len(stored) < 4, stored
+        assert not (out / "operability.csv").exists()
+        assert json.loads((out / "manifest.json").read_text())["files"] == \
+            ["base.png", "plan.csv", "report.json", "setpoints.h"]
+    else:                                   # all four done before the signal landed
+        assert proc.returncode == 0, err
+    assert main(["operability", str(sweep), "-o", str(out), "--workers", "0", "--quiet",
+                 "--no-figures", "--resume"]) == 0
+    listed = json.loads((out / "manifest.json").read_text())["files"]
+    assert listed == ["operability.csv", "operability.json", "operability_table.csv"]
+    present = {p.name for p in out.iterdir()}
+    assert present == set(listed) | {"manifest.json", "user_notes.txt", "records"}
+    assert len(list((out / "records").glob("*.json"))) == 4

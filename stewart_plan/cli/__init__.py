@@ -15,7 +15,7 @@ import signal
 
 from .._console import RECEIVED as _RECEIVED
 from .._console import clear as _clear_received
-from .._console import Terminated, interrupt_exit, record
+from .._console import Terminated, interrupt_exit, record, unraisable_hook
 from ..errors import OutputError, SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
@@ -95,13 +95,15 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         _clear_received()           # a new command (main() may run many in one process)
         restore = (signal.signal(signal.SIGTERM, _on_sigterm),
-                   signal.signal(signal.SIGINT, _on_sigint))
+                   signal.signal(signal.SIGINT, _on_sigint), sys.unraisablehook)
+        sys.unraisablehook = unraisable_hook(restore[2])
     try:
         return _main(argv)
     finally:
         if restore is not None:
             signal.signal(signal.SIGTERM, restore[0])
             signal.signal(signal.SIGINT, restore[1])
+            sys.unraisablehook = restore[2]
 
 
 def _main(argv: list[str] | None) -> int:
