@@ -222,6 +222,45 @@ def independent_check(problem, plan, kin: Kinematics | None = None) -> dict:
     return out
 
 
+# --------------------------------------------------------------------------- setpoints
+
+def setpoint_check(problem, plan) -> dict:
+    """Smooth ``plan`` into setpoints as ``stewart-plan run`` does (the problem's
+    ``[smoothing]``: rate, homing, parking) and check them against every actuator limit.
+
+    Returns ``{"feasible", "limits", "phases", "margins", "late_s", "smooth_s"}``: the
+    check's verdict, the limits it found broken and the phases they lie in (``homing``,
+    ``compensation``, ``parking``), and per phase the smallest margins of the stroke
+    (mm, to either end), the speed (mm/s) and the acceleration (mm/s^2) over its samples
+    (None for an empty phase); ``late_s`` the largest lateness of a knot.
+    """
+    from .feasibility import check_setpoints
+    from .smoothing import PHASES, KnotStates, smooth
+    p = problem.platform
+    sm = problem.smoothing
+    t0 = time.perf_counter()
+    sp = smooth(p, KnotStates.from_leg_states(plan.t, plan.legs), rate_hz=sm["rate_hz"],
+                homing=sm["homing"], parking=sm["parking"])
+    chk = check_setpoints(p, sp.t, sp.stroke, sp.velocity, sp.acceleration, source="setpoints")
+    out = {"feasible": bool(chk.feasible), "limits": sorted({v.limit for v in chk.violations}),
+           "phases": sorted({PHASES[int(sp.phase[np.searchsorted(sp.t, v.t_start_s - 1e-9)
+                                                    .clip(0, sp.t.size - 1)])]
+                             for v in chk.violations}),
+           "margins": {}, "late_s": float(np.max(sp.lateness, initial=0.0)),
+           "smooth_s": time.perf_counter() - t0}
+    for i, name in enumerate(PHASES):
+        on = sp.phase == i
+        if not on.any():
+            out["margins"][name] = None
+            continue
+        D = sp.stroke[on]
+        out["margins"][name] = {
+            "stroke_mm": 1e3 * float(min(D.min(), p.stroke - D.max())),
+            "speed_mm_s": 1e3 * float(p.max_speed - np.abs(sp.velocity[on]).max()),
+            "accel_mm_s2": 1e3 * float(p.max_accel - np.abs(sp.acceleration[on]).max())}
+    return out
+
+
 # --------------------------------------------------------------------------- one case
 
 @dataclass
@@ -233,10 +272,13 @@ class CaseResult:
     check: dict | None = None
 
 
-def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
+def run_case(path, kin_cache: dict | None = None, outdir=None,
+             setpoints: bool | None = None) -> CaseResult:
     """Plan the problem file ``path`` with :func:`pipeline.plan_problem` (no clipping
     baseline) and check the plan independently; with ``outdir`` also write
-    ``plan.csv``/``report.json`` there (:func:`pipeline.write_plan`).
+    ``plan.csv``/``report.json`` there (:func:`pipeline.write_plan`).  With
+    ``setpoints`` (default: for the ``random`` family) also smooth the plan and check
+    the setpoints (:func:`setpoint_check`).
 
     The row: ``family, case, exit_code`` (0/1 as the CLI's; 2 for a
     :class:`StewartInputError`, a defect here; 1 with ``no_plan`` for a
@@ -244,7 +286,12 @@ def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
     defects), ``status``, ``converged``, ``initial``,
     ``knots``, ``solve_s`` (solver.solve_time_s), ``wall_s`` (load + plan + check),
     ``solve_ms_per_knot``, ``wall_ms_per_knot``, ``breaks`` (count of the independent
-    check's findings), ``break_limits``, ``nan``, ``error``.
+    check's findings), ``break_limits``, ``nan``, ``error``; with ``setpoints``:
+    ``sp_feasible``, ``refused`` (1 when the plan keeps every limit and its setpoints
+    do not: ``stewart-plan run`` would refuse their export), ``sp_break``
+    (limits@phases), the smallest stroke margins of the homing and parking moves
+    (``home_stroke_mm``, ``park_stroke_mm``), their smallest speed margins
+    (``home_speed_mm_s``, ``park_speed_mm_s``) and ``late_s``.
     """
     from .pipeline import plan_problem, write_plan
     from .problem import load_problem
@@ -255,7 +302,11 @@ def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
            "solve_ms_per_knot": 0.0, "wall_ms_per_knot": 0.0, "breaks": 0,
            "break_limits": "", "nan": 0, "no_plan": 0, "fine_control": 0,
            "speed_over_mm_s": None, "accel_over_mm_s2": None, "fd_tol_speed_mm_s": None,
-           "fd_tol_accel_mm_s2": None, "error": ""}
+           "fd_tol_accel_mm_s2": None, "error": "", "sp_feasible": None, "refused": 0,
+           "sp_break": "", "home_stroke_mm": None, "park_stroke_mm": None,
+           "home_speed_mm_s": None, "park_speed_mm_s": None, "late_s": None}
+    if setpoints is None:
+        setpoints = family == "random"
     t0 = time.perf_counter()
     try:
         problem = load_problem(path)
@@ -280,6 +331,22 @@ def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
                    error=" ".join(str(exc).split()), wall_s=time.perf_counter() - t0)
         return CaseResult(row)
     chk = independent_check(problem, pr.plan, kin)
+    if setpoints:
+        try:
+            spc = setpoint_check(problem, pr.plan)
+        except StewartInputError as exc:       # ruckig cannot follow the plan: a defect
+            spc = {"feasible": False, "limits": ["smoothing"], "phases": [str(exc)],
+                   "margins": {}, "late_s": None}
+        mg = spc["margins"]
+        row.update(sp_feasible=int(spc["feasible"]),
+                   refused=int(pr.check.feasible and not spc["feasible"]),
+                   sp_break=",".join(spc["limits"]) + ("@" + ",".join(spc["phases"])
+                                                       if spc["phases"] else ""),
+                   late_s=spc["late_s"])
+        for key, phase in (("home", "homing"), ("park", "parking")):
+            if mg.get(phase):
+                row[f"{key}_stroke_mm"] = mg[phase]["stroke_mm"]
+                row[f"{key}_speed_mm_s"] = mg[phase]["speed_mm_s"]
     report = pr.report()
     try:
         json.dumps(report, allow_nan=False, default=float)
@@ -314,8 +381,8 @@ def _pct(x, q):
 
 def family_rows(case_rows: list[dict]) -> list[dict]:
     """One summary row per family, and one for the whole corpus (``family = "all"``)."""
-    fams = sorted({r["family"] for r in case_rows},
-                  key=lambda f: (["sea", "log", "limits", "receding", "long"] + [f]).index(f))
+    order = ["sea", "log", "limits", "receding", "long", "random"]
+    fams = sorted({r["family"] for r in case_rows}, key=lambda f: (order + [f]).index(f))
     out = []
     for fam in fams + ["all"]:
         rs = [r for r in case_rows if fam == "all" or r["family"] == fam]
@@ -341,10 +408,22 @@ def family_rows(case_rows: list[dict]) -> list[dict]:
             "wall_ms_per_knot_p95": _pct(wall, 95),
             "wall_ms_per_knot_worst": max(wall, default=0.0),
             "slow": sum(r["solve_ms_per_knot"] > SLOW_MS_PER_KNOT for r in rs),
+            "smoothed": sum(r.get("sp_feasible") is not None for r in rs),
+            "refused": sum(r.get("refused", 0) for r in rs),
+            "park_stroke_mm_min": _least(rs, "park_stroke_mm"),
+            "home_stroke_mm_min": _least(rs, "home_stroke_mm"),
+            "park_speed_mm_s_min": _least(rs, "park_speed_mm_s"),
+            "late_s_max": max((r["late_s"] for r in rs if r.get("late_s") is not None),
+                              default=None),
             "knots": sum(r["knots"] for r in rs),
             "wall_s": sum(r["wall_s"] for r in rs),
         })
     return out
+
+
+def _least(rows: list[dict], key: str):
+    vals = [r[key] for r in rows if r.get(key) is not None]
+    return min(vals) if vals else None
 
 
 def run_corpus(folder=None, seed: int = 0, subset=None, progress: bool = True,
@@ -394,13 +473,14 @@ def run_corpus(folder=None, seed: int = 0, subset=None, progress: bool = True,
 FAMILY_COLUMNS = ("family", "cases", "exit0", "exit1", "exit2", "no_plan", "cases_breaking",
                   "nan", "not_converged", "solved", "solve_ms_per_knot_median",
                   "solve_ms_per_knot_p95", "solve_ms_per_knot_worst",
-                  "wall_ms_per_knot_median", "wall_ms_per_knot_worst", "slow")
+                  "wall_ms_per_knot_median", "wall_ms_per_knot_worst", "slow", "smoothed",
+                  "refused", "park_stroke_mm_min", "home_stroke_mm_min", "late_s_max")
 
 
 def notable(rows: list[dict]) -> list[dict]:
     """The case rows the lead must look at: exit 2, no plan, a limit broken by the
-    independent check, NaN, not converged, or slower than ``SLOW_MS_PER_KNOT``; each
-    with a ``why`` list."""
+    independent check, NaN, not converged, setpoints refused though the plan keeps
+    every limit, or slower than ``SLOW_MS_PER_KNOT``; each with a ``why`` list."""
     out = []
     for r in rows:
         if r.get("kind") != "case":
@@ -416,6 +496,8 @@ def notable(rows: list[dict]) -> list[dict]:
             why.append("NaN")
         if r["converged"] == 0:
             why.append("not converged")
+        if r.get("refused"):
+            why.append(f"export refused: setpoints break {r['sp_break']}")
         if r["solve_ms_per_knot"] > SLOW_MS_PER_KNOT:
             why.append(f"slow {r['solve_ms_per_knot']:.2f} ms/knot")
         if why:
@@ -435,7 +517,7 @@ def format_rows(rows: list[dict]) -> str:
     bad = notable(rows)
     lines.append("")
     lines.append(f"notable cases ({len(bad)}): exit 2, no plan, limit broken, NaN, not "
-                 f"converged, or solve > {SLOW_MS_PER_KNOT:g} ms/knot")
+                 f"converged, export refused, or solve > {SLOW_MS_PER_KNOT:g} ms/knot")
     for r in bad:
         lines.append(f"  {r['case']}: {'; '.join(r['why'])} | exit {r['exit_code']}, "
                      f"status {r['status']}, initial {r['initial']}, {r['knots']} knots, "

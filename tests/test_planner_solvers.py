@@ -56,7 +56,8 @@ def test_line_search_bisects_back_towards_the_refused_step():
     prob = SimpleNamespace(lbg=np.array([-np.inf]), ubg=np.array([1.0]), g_values=rows,
                            evaluate_at=lambda x: (None, rows(x), None))
     exact = SimpleNamespace(all_row_values=lambda g: (np.reshape(g, (1, 1)),
-                                                      np.zeros((0, 1))))
+                                                      np.zeros((0, 1))),
+                            stop_violation=lambda g: np.zeros(0))
     state = SimpleNamespace(prob=prob, exact=exact, rho=10.0,
                             cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
     alpha, xn, vn = sqp._SQP.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))

@@ -25,9 +25,13 @@ and opens with a comment saying what it is.  The families (README.md beside this
 * ``receding``: sea states and logs planned in receding-horizon windows
   (``horizon_s`` 4-5 s, ``step_s`` 2-2.5 s), several starting out of reach.
 * ``long``: 120 s horizons (12,001 knots), one of them in receding-horizon windows.
+* ``random``: 200 seeded random problems of the kinds a user writes: sines or sea
+  states at random sizes, actuator limits, tolerance specs, starts and horizons (to the
+  millisecond, so most are not a whole number of knots), each also smoothed into
+  setpoints with homing and parking (:func:`stewart_plan.robustness.run_case`).
 
 The same ``seed`` gives the same files, byte for byte.  ``subset="quick"`` is a fast
-subset (10 cases, 5-8 s horizons, every family); ``subset`` may also be a collection
+subset (12 cases, 3-8 s horizons, every family); ``subset`` may also be a collection
 of family names or case names (file stems) of the full corpus.
 """
 from __future__ import annotations
@@ -39,7 +43,10 @@ from pathlib import Path
 
 import numpy as np
 
-FAMILIES = ("sea", "log", "limits", "receding", "long")
+FAMILIES = ("sea", "log", "limits", "receding", "long", "random")
+#: problems of the ``random`` family (the quick subset has RANDOM_QUICK, on shorter horizons)
+RANDOM_CASES = 200
+RANDOM_QUICK = 2
 DOFS = ("x", "y", "z", "rx", "ry", "rz")
 SCALE = 10.0                       # Froude scale of the sea states (1:10)
 LOG_RATE_HZ = 100.0
@@ -65,6 +72,7 @@ class Case:
     platform: dict = field(default_factory=dict)
     planner: dict = field(default_factory=dict)
     log: np.ndarray | None = None      # (N, 7) t_s, x_m .. z_m, rx_deg .. rz_deg
+    spec: dict = field(default_factory=dict)
 
     @property
     def stem(self) -> str:
@@ -162,7 +170,7 @@ def _cases(seed: int, quick: bool) -> list[Case]:
         log_case("receding", "log_level3_h2.5", 3.0, 5.0,
                  planner={"horizon_s": 2.5, "step_s": 1.25})
         sea_case("long", "sea_hs1.4_8s", 1.4, 11.0, 150.0, 8.0)
-        return cases
+        return cases + random_cases(seed, RANDOM_QUICK, short=True)
 
     # (a) sea states: the full Hs x Tp grid, headings in a Latin square over it (each
     # heading meets every Hs and every Tp), then more seeds where it gets hard
@@ -224,7 +232,70 @@ def _cases(seed: int, quick: bool) -> list[Case]:
              planner={"horizon_s": 10.0, "step_s": 5.0},
              note=", receding horizon 10 s, step 5 s")
     log_case("long", "log_level1.2_120s", 1.2, 120.0)
-    return cases
+    return cases + random_cases(seed)
+
+
+def random_cases(seed: int, n: int = RANDOM_CASES, short: bool = False) -> list[Case]:
+    """``n`` random problems of the kinds a user writes (the ``random`` family), drawn
+    from their own stream of ``seed`` (the other families' draws do not move).
+
+    Each is, with the probabilities given: a base of 1-3 sines (periods 2.5-10 s, random
+    phases, so the base moves at t = 0; together 0.2-2x the single-DOF envelope, shared
+    as the logs share it) or a sea state (Hs 0.3-3 m, Tp 5-13 s, any heading, Froude
+    scale 8-12), 1/2 each; actuator limits changed from the paper's (speed 80-350 mm/s,
+    0.6; acceleration 600-3000 mm/s^2, 0.3; jerk 8000-60000 mm/s^3, 0.4); a tolerance
+    spec on some DOFs (0.7); the start "auto" or "home" (3:1); a receding horizon of
+    4-6 s (0.15, not with ``short``); a horizon of 5-25 s (``short``: 3-6 s) to the
+    millisecond, so most horizons are not a whole number of 10 ms knots.
+    """
+    rng = np.random.default_rng([seed, 0x5EED])
+    env = envelope()
+    out = []
+    for k in range(n):
+        dur = round(float(rng.uniform(3.0, 6.0) if short else rng.uniform(5.0, 25.0)), 3)
+        platform = {}
+        for key, p, lo, hi in (("max_speed_mm_s", 0.6, 80.0, 350.0),
+                               ("max_accel_mm_s2", 0.3, 600.0, 3000.0),
+                               ("max_jerk_mm_s3", 0.4, 8000.0, 60000.0)):
+            if rng.random() < p:
+                platform[key] = round(float(rng.uniform(lo, hi)), 1)
+        if rng.random() < 0.5:
+            level = float(rng.uniform(0.2, 2.0))
+            dofs = list(rng.choice(DOFS, int(rng.integers(1, 4)), replace=False))
+            share = rng.dirichlet(np.full(len(dofs), 2.0))
+            sines = []
+            for d, w in zip(dofs, share):
+                unit = "amplitude_mm" if d in ("x", "y", "z") else "amplitude_deg"
+                sines.append({"dof": str(d), "period_s": round(float(rng.uniform(2.5, 10.0)), 3),
+                              "phase_deg": round(float(rng.uniform(-180.0, 180.0)), 1),
+                              unit: round(float(level * w * env[d]), 3)})
+            base = {"kind": "sines", "duration_s": dur, "sines": sines}
+            what = (f"{len(dofs)} sine(s) on {', '.join(str(d) for d in dofs)} at "
+                    f"{level:.2f}x the single-DOF envelope")
+        else:
+            hs, tp = round(float(rng.uniform(0.3, 3.0)), 2), round(float(rng.uniform(5.0, 13.0)), 2)
+            heading = round(float(rng.uniform(0.0, 180.0)), 1)
+            base = {"kind": "sea_state", "hs_m": hs, "tp_s": tp, "heading_deg": heading,
+                    "scale": round(float(rng.uniform(8.0, 12.0)), 2),
+                    "seed": int(rng.integers(1, 1_000_000)), "duration_s": dur}
+            what = f"sea state Hs {hs:g} m, Tp {tp:g} s, heading {heading:g} deg"
+        spec = {}
+        if rng.random() < 0.7:
+            for d, lo, hi in (("x_mm", 5, 40), ("y_mm", 5, 40), ("z_mm", 2, 10),
+                              ("rx_deg", 0.1, 1.0), ("ry_deg", 0.1, 1.0), ("rz_deg", 0.5, 5.0)):
+                if rng.random() < 0.7:
+                    spec[d] = round(float(rng.uniform(lo, hi)), 2)
+        planner = {"initial": "home" if rng.random() < 0.25 else "auto"}
+        if not short and rng.random() < 0.15:
+            hz = round(float(rng.uniform(4.0, 6.0)), 1)
+            planner.update(horizon_s=hz, step_s=round(hz / 2, 2))
+        limits = ", ".join(f"{key} = {v:g}" for key, v in platform.items()) or "paper limits"
+        out.append(Case("random", f"r{k:03d}", f"{what}, {dur:g} s, {limits}, start "
+                                                f"{planner['initial']}"
+                                                + (", receding horizon" if "horizon_s" in planner
+                                                   else ""),
+                        base, platform, planner, spec=spec))
+    return out
 
 
 def _toml_value(v) -> str:
@@ -246,8 +317,13 @@ def case_toml(case: Case, seed: int) -> str:
     if case.platform:
         lines += ["[platform]", 'preset = "paper"']
         lines += [f"{k} = {_toml_value(v)}" for k, v in case.platform.items()] + [""]
-    lines += ["[base]"] + [f"{k} = {_toml_value(v)}" for k, v in case.base.items()] + [""]
+    lines += ["[base]"] + [f"{k} = {_toml_value(v)}" for k, v in case.base.items()
+                           if k != "sines"] + [""]
+    for sine in case.base.get("sines", []):
+        lines += ["[[base.sines]]"] + [f"{k} = {_toml_value(v)}" for k, v in sine.items()] + [""]
     lines += ["[reference]", 'kind = "hold"', ""]
+    if case.spec:
+        lines += ["[spec]"] + [f"{k} = {_toml_value(v)}" for k, v in case.spec.items()] + [""]
     lines += ["[planner]", "dt_s = 0.01"]
     lines += [f"{k} = {_toml_value(v)}" for k, v in case.planner.items()]
     return "\n".join(lines) + "\n"
@@ -256,8 +332,8 @@ def case_toml(case: Case, seed: int) -> str:
 def write_corpus(folder, seed: int = 0, subset=None) -> list[Path]:
     """Write the corpus into ``folder`` (created if needed); returns the TOML paths.
 
-    ``subset``: None (the full corpus, at least 100 cases), ``"quick"`` (the fast
-    subset: 10 cases on 5-8 s horizons covering every family), or a collection of
+    ``subset``: None (the full corpus, at least 300 cases), ``"quick"`` (the fast
+    subset: 12 cases on 3-8 s horizons covering every family), or a collection of
     family names and/or case names (file stems) of the full corpus.
     """
     folder = Path(folder)
@@ -271,6 +347,14 @@ def write_corpus(folder, seed: int = 0, subset=None) -> list[Path]:
             raise ValueError(f"unknown families or cases: {', '.join(sorted(unknown))}; "
                              f"families are {', '.join(FAMILIES)}")
         cases = [c for c in cases if c.family in wanted or c.stem in wanted]
+    return write_cases(folder, cases, seed)
+
+
+def write_cases(folder, cases: list[Case], seed: int = 0) -> list[Path]:
+    """Write ``cases`` (problem files, and their logs) into ``folder`` (created if
+    needed); returns the TOML paths.  ``seed`` is named in each file's comment."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for c in cases:
         if c.log is not None:

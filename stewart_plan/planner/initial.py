@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import input_error
 from ..kinematics import Kinematics, home_on_base
+from ..stopping import stop_extremes
 from .reference import Reference
 from .rows import Y_POSE, knot_model
 from .transcription import stack_base
@@ -52,8 +53,10 @@ def ride_states(kin: Kinematics, base) -> np.ndarray:
 
 def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> tuple[str, str] | None:
     """Why the upper state ``y0`` (18,) over the base state ``base0`` (pose, rate, acc at
-    one instant) breaks a limit: (the reason in file units, the platform keys that set
-    that limit), or None when it keeps every limit."""
+    one instant) breaks a limit, or cannot be reached from rest within the limits (the
+    homing move plays the legs' fastest stop from it backwards, :mod:`.stop_rows`):
+    (the reason in file units, the platform keys that set that limit), or None when it
+    keeps every limit."""
     model = knot_model(kin.platform)
     p = kin.platform
     g, J = model(y0[None, :], stack_base(base0)[:1])
@@ -73,6 +76,21 @@ def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> tuple[str, str] |
             return (f"leg {c - b.start + 1} {b.label} {(g[c] - off) * f:.4g} {b.unit} outside "
                     f"[{(lo[c] - off) * f:.4g}, {(hi[c] - off) * f:.4g}] {b.unit}",
                     b.limit_keys)
+    rows = model.rows
+    L, V, A = (g[rows[n].cols] for n in ("length", "speed", "accel"))
+    st = stop_extremes(-V, A, p.max_accel, p.max_jerk)       # reversed time
+    for i in range(6):
+        reach = (L[i] + st.down[i] - p.min_length, L[i] + st.up[i] - p.min_length)
+        if reach[0] < -1e-12 or reach[1] > p.stroke + 1e-12:
+            return (f"leg {i + 1} cannot reach its stroke {(L[i] - p.min_length) * 1e3:.4g} mm "
+                    f"and speed {V[i] * 1e3:.4g} mm/s from rest within the stroke (it would "
+                    f"pass {reach[0] * 1e3 if reach[0] < 0 else reach[1] * 1e3:.4g} mm)",
+                    rows["length"].limit_keys)
+        if abs(st.turn[i]) > p.max_speed * (1 + 1e-12):
+            return (f"leg {i + 1} cannot reach its speed {V[i] * 1e3:.4g} mm/s and "
+                    f"acceleration {A[i] * 1e3:.4g} mm/s^2 from rest within the speed limit "
+                    f"(it would pass {abs(st.turn[i]) * 1e3:.4g} mm/s)",
+                    rows["speed"].limit_keys)
     return None
 
 

@@ -124,7 +124,9 @@ def worst_violation(exact: Transcription, g: np.ndarray) -> float:
     if not np.all(np.isfinite(g)):
         return math.inf
     kv, jv = exact.all_row_values(g)
-    return max(float(kv.max(initial=0.0)), float(jv.max(initial=0.0))) - 1.0
+    sv = exact.stop_violation(g)
+    return max(float(kv.max(initial=0.0)), float(jv.max(initial=0.0)),
+               float(sv.max(initial=0.0))) - 1.0
 
 
 def keeps_limits(exact: Transcription, g: np.ndarray) -> bool:

@@ -52,6 +52,9 @@ cos_tilt       :math:`\cos\vartheta_k \ge \cos(\vartheta_{max} - \mu_\theta)` (h
 singularity    1 row: :math:`\tilde\kappa(J_U(y_k)) \ge (1 + \mu_\kappa)\, \kappa_{min}`
 jerk_start,    :math:`|j^{0}_k|, |j^{1}_k| \le (1 - \mu_j)\, j_{max}` on each knot interval
 jerk_end
+stop_up,       at the last knot (and a free first knot, in reversed time): the legs' fastest
+stop_down,     stop keeps the stroke and the speed limit (:mod:`.stop_rows`), so the
+stop_turn      parking (homing) move can keep every limit
 =============  ===========================================================================
 
 :math:`\tilde\kappa` is a smooth lower bound of the inverse condition number
@@ -122,6 +125,7 @@ from .reference import SI_TO_FILE, Reference
 from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
                    row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
+from .stop_rows import StopRows, stop_band_rows, stop_blocks
 
 __all__ = ["Transcription", "stack_base", "ccs_sparsity", "carried_by_id"]
 
@@ -165,10 +169,14 @@ class Transcription:
     free; ``free_cp`` (ncp,) bool.  :meth:`select` fixes the constraint rows of the NLP
     (by masks over the row table), after which :meth:`g_values` and
     :meth:`jacobian_triplets` evaluate them at the free control points ``x``.
+    ``stops`` (first, last): the stop rows (:mod:`.stop_rows`) at the first knot (a
+    free start) and at the last (the end of the horizon); they follow the selected
+    knot and interval rows, in every selection whose knot a free point moves.
     """
 
     def __init__(self, model: KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
-                 B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1):
+                 B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1,
+                 stops: tuple[bool, bool] = (False, False)):
         self.model, self.opts, self.dt, self.m = model, opts, dt, m
         self._cost = None                # cost_terms(), built once
         self.rows = model.rows
@@ -198,6 +206,9 @@ class Transcription:
         self._pattern = None
         self._windows = None      # the selected rows' QP windows (row_windows)
         self._compiled = None     # CompiledRows (False: no C compiler)
+        self.stops = (bool(stops[0]), bool(stops[1]))
+        self.stop = StopRows(self, *self.stops) if any(self.stops) else None
+        self._stop_sel = np.zeros(0, np.int64)   # the stop rows of the selection
         self.rebase(ref, B, d_fixed)
 
     def rebase(self, ref: Reference, B: np.ndarray, d_fixed: np.ndarray) -> None:
@@ -213,7 +224,7 @@ class Transcription:
     def with_options(self, opts: PlannerOptions) -> "Transcription":
         """The same transcription with other options (e.g. scaled margins)."""
         return Transcription(self.model, opts, self.dt, self.ref, self.B, self.d_fixed,
-                             self.free_cp, self.m)
+                             self.free_cp, self.m, self.stops)
 
     # -- spline algebra
     def control_points(self, x: np.ndarray) -> np.ndarray:
@@ -390,8 +401,13 @@ class Transcription:
         lo = self.glo[cc] / sc
         hi = self.ghi[cc] / sc
         jl = np.full(jk.size, -self.jmax / self.jsc)
-        self.lbg = np.concatenate([lo, jl])
-        self.ubg = np.concatenate([hi, -jl])
+        st = self.stop
+        self._stop_sel = np.zeros(0, np.int64) if st is None else \
+            np.flatnonzero(knot_mov[st.k])
+        sr = self._stop_sel
+        self.ng_sel += sr.size
+        self.lbg = np.concatenate([lo, jl] + ([st.lo[sr] / st.scale[sr]] if sr.size else []))
+        self.ubg = np.concatenate([hi, -jl] + ([st.hi[sr] / st.scale[sr]] if sr.size else []))
         # the cached evaluation (of every row, whatever the selection) stays valid
 
     @property
@@ -417,9 +433,14 @@ class Transcription:
         r2 = kk.size + np.repeat(np.arange(jk.size), ROW_CP * 6)
         cp2 = np.repeat(self.j[jk][:, None] + np.arange(ROW_CP)[None, :], 6, axis=1).reshape(-1)
         dof2 = np.tile(np.arange(6), jk.size * ROW_CP)
-        rows = np.concatenate([r1, r2])
-        cps = np.concatenate([cp1, cp2])
-        dofs = np.concatenate([dof1, dof2])
+        sr = self._stop_sel
+        r3 = kk.size + jk.size + np.repeat(np.arange(sr.size), KNOT_CP * 6)
+        cp3 = np.repeat(self.cps[self.stop.k[sr]] if sr.size else np.zeros((0, KNOT_CP), np.int64),
+                        6, axis=1).reshape(-1)
+        dof3 = np.tile(np.arange(6), sr.size * KNOT_CP)
+        rows = np.concatenate([r1, r2, r3])
+        cps = np.concatenate([cp1, cp2, cp3])
+        dofs = np.concatenate([dof1, dof2, dof3])
         keep = (cps < self.ncp)
         keep[keep] &= free[cps[keep]]
         cols = self.cp_index[cps[keep]] * 6 + dofs[keep]
@@ -464,10 +485,28 @@ class Transcription:
         if cr is not None and self.nx >= ROW_WIDTH:
             got = cr.band_rows(x)
             if got is not None:
-                return got
+                return self._with_stop_rows(x, *got)
         vals = self.g_values(x)
         c0, Ar = self.row_windows(self.jacobian_triplets(x))
         return vals, c0, Ar
+
+    def _with_stop_rows(self, x, vals, c0, Ar):
+        """The compiled rows' (values, c0, Ar), which end before the stop rows, with
+        the stop rows' own (numpy: they are few)."""
+        if self._stop_sel.size == 0:
+            return vals, c0, Ar
+        _, g, J = self.evaluate_at(x, jacobian=True)
+        return stop_band_rows(self, g, J, vals, c0, Ar)
+
+    def _stop_values(self, g: np.ndarray) -> np.ndarray:
+        """The selected stop rows' values, scaled (bounds lbg, ubg)."""
+        sr = self._stop_sel
+        return self.stop.values(g)[sr] / self.stop.scale[sr]
+
+    def stop_violation(self, g: np.ndarray) -> np.ndarray:
+        """Normalised violation (see :meth:`all_row_values`) of every stop row
+        (:class:`~.stop_rows.StopRows`, whatever the selection); empty without them."""
+        return np.zeros(0) if self.stop is None else self.stop.violation(g)
 
     def compiled_rows(self):
         """This transcription's :class:`~.compiled_rows.CompiledRows`, or None without a
@@ -482,10 +521,12 @@ class Transcription:
         ticks): knot row (k, c) is ``k n_knot + c``, jerk row (k, i) is
         ``K n_knot + k n_interval + i``, the order of every row's values flattened
         (:meth:`all_row_values`).  Of the rows (kk, cc), (jk, ji) when given."""
+        stop = np.zeros(0, np.int64)
         if kk is None:
             kk, cc, jk, ji = self.kk, self.cc, self.jk, self.ji
+            stop = self.K * self.ngx + max(self.K - 1, 0) * self.rows.n_interval + self._stop_sel
         return np.concatenate([kk * self.ngx + cc,
-                               self.K * self.ngx + jk * self.rows.n_interval + ji])
+                               self.K * self.ngx + jk * self.rows.n_interval + ji, stop])
 
     def g_values(self, x, jacobian: bool = False) -> np.ndarray:
         """Values (ng_sel,) of the selected rows at ``x``, scaled (bounds lbg, ubg);
@@ -497,6 +538,8 @@ class Transcription:
         t0 = self._lva_terms(g, self.jk, c[:, 0:3])
         t1 = self._lva_terms(g, self.jk + 1, c[:, 3:6])
         jv = t0[0] + t0[1] + t0[2] + t1[0] + t1[1] + t1[2]
+        if self._stop_sel.size:
+            return np.concatenate([vals, jv, self._stop_values(g)])
         return np.concatenate([vals, jv])
 
     def _lva_terms(self, arr: np.ndarray, k: np.ndarray, c: np.ndarray) -> list:
@@ -535,7 +578,10 @@ class Transcription:
             jb[:, 0:KNOT_CP] -= a0
             jb[off == 0, 0:KNOT_CP] += a1[off == 0]
             jb[off == 1, 1:ROW_CP] += a1[off == 1]
-        return np.concatenate([blk.reshape(-1), jb.reshape(-1)])[self._triplet_pattern()[2]]
+        parts = [blk.reshape(-1), jb.reshape(-1)]
+        if self._stop_sel.size:
+            parts.append(stop_blocks(self, g, J).reshape(-1))
+        return np.concatenate(parts)[self._triplet_pattern()[2]]
 
     # -- cost: sum |A x + b|^2, a sparse least-squares term
     def cost_terms(self):

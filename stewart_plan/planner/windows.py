@@ -209,6 +209,8 @@ def _free_points(probe: Transcription, g0, opts: PlannerOptions, free_start: boo
     knot_v, jerk_v = violation_mask(probe, g0, 1.0)
     bad_knots = knot_v.any(axis=1)
     bad_knots[:-1] |= jerk_v.any(axis=1)
+    if probe.stop is not None:      # no limit-keeping stop from an end: free it
+        bad_knots[probe.stop.k[probe.stop_violation(g0) > 1.0]] = True
     if free_start:
         bad_knots[0] = True
     if opts.windows:
@@ -266,8 +268,8 @@ def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
 
 def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                 d_init: np.ndarray, guess: np.ndarray | None = None,
-                free_start: bool = False, selection: tuple | None = None
-                ) -> tuple[np.ndarray | None, SolverStats]:
+                free_start: bool = False, selection: tuple | None = None,
+                final: bool = True) -> tuple[np.ndarray | None, SolverStats]:
     """Solve one window; ``d_init`` (3, 6) fixes its first three control points, or,
     with ``free_start``, is only their initial guess and the optimizer chooses the
     initial state (the start of the reference is out of reach).
@@ -276,7 +278,9 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     previous receding-horizon window; NaN rows are filled), default the initial guess of
     :func:`_initial_guess`.  ``selection`` (knot mask, interval mask) over the first
     knots: rows the row generation starts with besides its own (the previous window's
-    final rows over the overlap, :attr:`SolverStats.selection`).
+    final rows over the overlap, :attr:`SolverStats.selection`).  ``final``: the window
+    ends the horizon, so its last knot keeps a limit-keeping stop (the parking move's;
+    a free start keeps the homing move's, :mod:`.stop_rows`).
 
     Returns the control points (ncp, 6), or None when no limit-keeping answer was found,
     and statistics: ``success`` (converged), ``feasible`` (the returned points keep
@@ -291,7 +295,8 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     d_fixed = np.zeros((ncp, 6))
     d_fixed[:3] = d_init
     # exact inversion after the initial transient: which rows break a limit?
-    probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m)
+    stops = (free_start, final)
+    probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m, stops)
     _, g0, _ = probe.evaluate(d_fixed, jacobian=False)
     bad_knots, free_knots, free_cp = _free_points(probe, g0, opts, free_start)
     stats = SolverStats(status=SolverStatus.REFERENCE_FEASIBLE, success=True, feasible=True,
@@ -299,7 +304,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     if not bad_knots.any():             # (a free start counts as a bad first knot)
         return d_fixed, stats
     stats.windows = [[float(ref.t[s]), float(ref.t[e])] for s, e in zip(*run_bounds(free_knots))]
-    prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m)
+    prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m, stops)
     off_start = bool(np.any(d_init != 0) or free_start)
     guess = _initial_guess(kin, ref, base, opts, probe, g0, bad_knots, free_cp, off_start,
                            guess)
@@ -390,7 +395,7 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
                 guess[:n_over] = d_last[c0 - c_prev:c0 - c_prev + n_over]
             d_w, st = plan_window(kin, ref.window(sl), base_window(base, sl), opts,
                                   d_all[c0:c0 + 3], guess, free_start=free_start and i == 0,
-                                  selection=carried)
+                                  selection=carried, final=i == len(starts) - 1)
             agg.iterations += st.iterations
             agg.solve_time_s += st.solve_time_s
             if st.coarse is not None:   # the windows' coarse solves, summed

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import input_error
 from ..geometry import Platform
-from .moves import MM, Mover, leg_state, transfer
+from .moves import MM, Mover, homing_move, leg_state, parking_move
 from .setpoints import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES, KnotStates,
                         Setpoints, check_rate, mean_jerk)
 from .targets import (DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE,
@@ -194,22 +194,35 @@ def _add_homing_parking(mover: Mover, platform: Platform, comp: np.ndarray, firs
     home_info = park_info = None
     if homing:
         home = leg_state(home, platform, "home")
-        smp, err, dur = transfer(mover, home, first, rate_hz, "homing", lmin)
+        smp, info = homing_move(mover, home, first, rate_hz, lmin)
         parts.append(smp[:-1])
         phases.append(np.full(len(smp) - 1, PHASE_HOMING, np.int8))
-        home_info = {"duration_s": (len(smp) - 1) * h, "ruckig_duration_s": dur,
-                     "end_error_m": err, "start_length_m": np.asarray(home[0]).tolist()}
+        home_info = dict({"duration_s": (len(smp) - 1) * h,
+                          "start_length_m": np.asarray(home[0]).tolist()}, **info,
+                         **_move_range(platform, smp))
     parts.append(comp)
     phases.append(np.full(len(comp), PHASE_COMPENSATION, np.int8))
     if parking:
         park = leg_state(park, platform, "park")
-        smp, err, dur = transfer(mover, tuple(comp[-1]), park, rate_hz, "parking", lmin)
+        smp, info = parking_move(mover, tuple(comp[-1]), park, rate_hz, lmin)
         parts.append(smp[1:])
         phases.append(np.full(len(smp) - 1, PHASE_PARKING, np.int8))
-        park_info = {"duration_s": (len(smp) - 1) * h, "ruckig_duration_s": dur,
-                     "end_error_m": err, "end_length_m": np.asarray(park[0]).tolist()}
+        park_info = dict({"duration_s": (len(smp) - 1) * h,
+                          "end_length_m": np.asarray(park[0]).tolist()}, **info,
+                         **_move_range(platform, smp))
     n_home = len(parts[0]) if homing else 0
     return np.concatenate(parts), np.concatenate(phases), n_home, home_info, park_info
+
+
+def _move_range(platform: Platform, smp: np.ndarray) -> dict[str, Any]:
+    """The stroke (m) and the largest speed (m/s) a homing or parking move's samples
+    ``smp`` (n, 3, 6) reach, and whether they keep the stroke and the speed limit."""
+    D = smp[:, 0] - platform.min_length
+    lo, hi = float(D.min()), float(D.max())
+    vmax = float(np.max(np.abs(smp[:, 1])))
+    return {"stroke_reached_m": [lo, hi], "max_abs_velocity_m_s": vmax,
+            "within_limits": bool(lo >= 0 and hi <= platform.stroke
+                                  and vmax <= platform.max_speed * (1 + 1e-9))}
 
 
 def _summary(platform: Platform, knots: KnotStates, rate_hz: float, t, phase, stroke, vel,

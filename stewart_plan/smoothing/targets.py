@@ -37,8 +37,11 @@ def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
     from which the speed *before* the target would inevitably have exceeded the limit:
     arriving with acceleration ``a`` the speed ``a|a|/(2 j_max)`` earlier was
     ``v - a|a|/(2 j_max)``.  Knots ``first``..K-1 are targets (knot 0 too when a
-    homing move leads to it).  Returns the (possibly clamped)
-    velocity and acceleration and the number of clamped values.
+    homing move leads to it).  The homing move reaches knot 0 by a stop played
+    backwards, which ruckig never rejects: a speed before it beyond the limit is only
+    clamped when it is round-off, and otherwise left to the setpoint check (the homing
+    move breaks the speed limit).  Returns the (possibly clamped) velocity and
+    acceleration and the number of clamped values.
     """
     v = knots.velocity.copy()
     a = knots.acceleration.copy()
@@ -58,13 +61,16 @@ def check_targets(knots: KnotStates, vmax: float, amax: float, jmax: float,
     v[tgt] = np.clip(v[tgt], -vmax * INSIDE, vmax * INSIDE)
     a[tgt] = np.clip(a[tgt], -amax * INSIDE, amax * INSIDE)
     vb = v[tgt] - a[tgt] * np.abs(a[tgt]) / (2 * jmax)
-    _refuse_first(knots, np.abs(vb) > vmax * (1 + tol), first, "knots.velocity",
+    beyond = np.abs(vb) > vmax * (1 + tol)
+    homing_knot = np.zeros_like(beyond)
+    homing_knot[:1] = first == 0
+    _refuse_first(knots, beyond & ~homing_knot, first, "knots.velocity",
                   lambda k, i: f"target speed {v[k + first, i]:.6g} m/s with acceleration "
                                f"{a[k + first, i]:.6g} m/s^2 means a speed of {vb[k, i]:.6g} "
                                f"m/s just before the knot, beyond the limit {vmax:.6g} m/s "
                                f"at max_jerk {jmax:.6g} m/s^3; ruckig cannot reach it")
     # round-off: shrink |a| until the speed before the knot is inside the limit
-    near = np.abs(vb) > vmax * INSIDE
+    near = (np.abs(vb) > vmax * INSIDE) & ~beyond
     if np.any(near):
         vt, at = v[tgt], a[tgt]
         # arriving with a > 0 the speed before was lower: room down to -vmax, and vice versa
