@@ -1,4 +1,4 @@
-"""The stop rows: from the last knot (and a free first knot, in reversed time) the legs
+r"""The stop rows: from the last knot (and a free first knot, in reversed time) the legs
 can stop within every limit.
 
 After the horizon the parking move stops each leg the fastest way
@@ -7,14 +7,14 @@ backwards from the first knot state with its speed reversed.  No stop travels le
 the rows below are what a limit-keeping parking (homing) move needs, and all it needs:
 
 =========  ===================================================================
-row        at the knot k, per leg, with :math:`\\sigma` = +1 (last knot) or -1 (first)
+row        at the knot k, per leg, with :math:`\sigma` = +1 (last knot) or -1 (first)
 =========  ===================================================================
-stop_up    :math:`l_{min} + \\mu_s \\le l_k + e_{up}(\\sigma \\dot l_k, \\ddot l_k)
-           \\le l_{max} - \\mu_s`
-stop_down  :math:`l_{min} + \\mu_s \\le l_k + e_{down}(\\sigma \\dot l_k, \\ddot l_k)
-           \\le l_{max} - \\mu_s`
-stop_turn  :math:`|\\sigma \\dot l_k + \\ddot l_k |\\ddot l_k| / 2 j_{max}|
-           \\le (1 - \\mu_v)\\, v_{max}`
+stop_up    :math:`l_{min} + \mu_s \le l_k + e_{up}(\sigma \dot l_k, \ddot l_k)
+           \le l_{max} - \mu_s`
+stop_down  :math:`l_{min} + \mu_s \le l_k + e_{down}(\sigma \dot l_k, \ddot l_k)
+           \le l_{max} - \mu_s`
+stop_turn  :math:`|\sigma \dot l_k + \ddot l_k |\ddot l_k| / 2 j_{max}|
+           \le (1 - \mu_v)\, v_{max}`
 =========  ===================================================================
 
 with half the margins :math:`\mu_s, \mu_v` of the knot rows (at rest a stop row is
