@@ -201,8 +201,13 @@ FAMILY_TEXT = {
     "limits": "sea states and logs, tight (50 mm/s, 300 mm/s²) and loose (250 mm/s, 2500 mm/s²) actuators",
     "receding": "sea states and logs in 4–5 s receding-horizon windows",
     "long": "120 s horizons (12,001 knots)",
+    "random": "random sines and sea states, limits, specs, starts, horizons to the ms; smoothed and checked too",
     "all": "the whole corpus",
 }
+
+
+def _mm(v) -> str:
+    return "-" if v is None else f"{v:.2f} mm"
 
 
 def _why(r: dict) -> list[str]:
@@ -217,6 +222,8 @@ def _why(r: dict) -> list[str]:
         why.append("NaN")
     if r.get("converged") == 0:
         why.append("not converged")
+    if r.get("refused"):
+        why.append(f"export refused ({r.get('sp_break')})")
     if r["solve_ms_per_knot"] > ROBUST_WORST_MS:
         why.append(f"{r['solve_ms_per_knot']:.2f} ms/knot")
     return why
@@ -247,6 +254,12 @@ def render_robustness(data: dict) -> str:
               f"{load:.2f} when it started). Solve time per knot is `solver.solve_time_s` / "
               "knots over the cases that needed a solve (not those whose reference is "
               "feasible as it is); wall time covers loading, planning and checking.", ""]
+    if total.get("smoothed"):
+        lines += [f"Setpoints: {total['smoothed']} plans smoothed (homing and parking "
+                  f"included) and checked; exports refused though the plan keeps every "
+                  f"limit: {total['refused']}; smallest stroke margin of a parking move "
+                  f"{_mm(total.get('park_stroke_mm_min'))}, of a homing move "
+                  f"{_mm(total.get('home_stroke_mm_min'))}.", ""]
     lines += [f"Targets (issue 8): no exit 2: {_met(total['exit2'] == 0)} "
               f"({total['exit2']}); no limit broken: {_met(total['cases_breaking'] == 0)} "
               f"({total['cases_breaking']} cases); median ≤ {ROBUST_MEDIAN_MS:g} ms per knot: "
