@@ -485,18 +485,12 @@ class Transcription:
         if cr is not None and self.nx >= ROW_WIDTH:
             got = cr.band_rows(x)
             if got is not None:
-                return self._with_stop_rows(x, *got)
+                if self._stop_sel.size:        # the stop rows in numpy: they are few
+                    got = stop_band_rows(self, *self.evaluate_at(x, jacobian=True)[1:], *got)
+                return got
         vals = self.g_values(x)
         c0, Ar = self.row_windows(self.jacobian_triplets(x))
         return vals, c0, Ar
-
-    def _with_stop_rows(self, x, vals, c0, Ar):
-        """The compiled rows' (values, c0, Ar), which end before the stop rows, with
-        the stop rows' own (numpy: they are few)."""
-        if self._stop_sel.size == 0:
-            return vals, c0, Ar
-        _, g, J = self.evaluate_at(x, jacobian=True)
-        return stop_band_rows(self, g, J, vals, c0, Ar)
 
     def _stop_values(self, g: np.ndarray) -> np.ndarray:
         """The selected stop rows' values, scaled (bounds lbg, ubg)."""
