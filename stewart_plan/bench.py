@@ -505,8 +505,9 @@ def robustness_section(quick: bool) -> list[dict]:
     """The corpus of ``problems/robustness/generate.py`` (seed 0) written into a temporary
     folder, each case planned by ``pipeline.plan_problem`` and checked by
     :func:`stewart_plan.robustness.independent_check`: one row per case
-    (``kind = "case"``), then one per family and one for all (``kind = "family"``).
-    ``quick``: the fast subset (10 cases, 5-8 s horizons)."""
+    (``kind = "case"``), then one per family and one for all (``kind = "family"``); the
+    random family's plans are smoothed and their setpoints checked too (``refused``).
+    ``quick``: the fast subset (12 cases, 3-8 s horizons)."""
     from .robustness import run_corpus
     return run_corpus(subset="quick" if quick else None)
 

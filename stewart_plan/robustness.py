@@ -16,8 +16,10 @@ logs); :func:`run_corpus` plans each case in-process with
 * the plan's base against the problem's base motion evaluated on the knots;
 * no NaN or infinity in any array of the plan, or in its report.
 
-``stewart-plan bench --only robustness`` (:mod:`stewart_plan.bench`) runs it and
-reports per family.
+The ``random`` family is also smoothed into setpoints as ``stewart-plan run`` would
+(:func:`setpoint_check`): a plan that keeps every limit must give setpoints that do
+(``refused`` counts those that do not).  ``stewart-plan bench --only robustness``
+(:mod:`stewart_plan.bench`) runs it and reports per family.
 """
 from __future__ import annotations
 

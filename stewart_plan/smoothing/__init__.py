@@ -31,16 +31,21 @@ ruckig's cloud service and are never used):
   gives the same knot errors; the offline form is kept because it exposes each
   interval's duration, which is the lateness.)
 
-Homing (from a given leg state, default mid-stroke at rest, to the first knot state) and
-parking (from the last knot state to a given state, default mid-stroke at rest) are single
-time-synchronised ruckig motions whose durations are rounded up to whole controller
-ticks, so all legs finish together on a tick.  Homing occupies negative times (relative
-to the first knot time): compensation starts at the first knot time, where the homing's
-last sample is exactly the first knot state.
-
-Ruckig ignores position limits in state-to-state motion, so nothing here assumes the
-stroke holds; the result records the stroke range reached and the feasibility check must
-verify the setpoints.
+Parking (from the last knot state to a given state, default mid-stroke at rest) first
+stops each leg the fastest way (ruckig's velocity interface, every leg on its own: no
+stop travels less, :mod:`stewart_plan.stopping`), then moves the legs at rest to the
+parking state in one time-synchronised ruckig motion.  Homing (from a given leg state,
+default mid-stroke at rest, to the first knot state) is the same in reversed time: a
+synchronised move to where the fastest stop from the first knot state, its speed
+reversed, comes to rest, then that stop played backwards.  Ruckig ignores position
+limits in state-to-state motion; a move between states at rest is monotone, so its
+stroke stays between its ends, and the stops' stroke and peak speed are what the
+planner holds within the limits at the ends of the horizon (its stop rows).  Durations
+are rounded up to whole controller ticks.  Homing occupies negative times (relative to
+the first knot time): compensation starts at the first knot time, where the homing's
+last sample is exactly the first knot state.  Nothing here assumes the limits hold: the
+summary records the stroke and speed each move reaches, and the feasibility check
+verifies the setpoints.
 
 Jerk: ruckig's at_time gives position, speed and acceleration; the ``jerk`` of the
 setpoints is the mean jerk over the control period that follows each sample,
