@@ -336,7 +336,7 @@ def run_case(path, kin_cache: dict | None = None, outdir=None,
     if setpoints:
         try:
             spc = setpoint_check(problem, pr.plan)
-        except StewartInputError as exc:       # ruckig cannot follow the plan: a defect
+        except (StewartInputError, SolverError) as exc:   # no setpoints from it: a defect
             spc = {"feasible": False, "limits": ["smoothing"], "phases": [str(exc)],
                    "margins": {}, "late_s": None}
         mg = spc["margins"]
