@@ -15,7 +15,7 @@ from stewart_plan.errors import StewartInputError
 from stewart_plan.motion import Sines
 from stewart_plan.pipeline import plan_problem
 from stewart_plan.planner import known_future
-from stewart_plan.planner.initial import base_window, brake_reach, ride_states
+from stewart_plan.planner.initial import base_window, ride_states
 from stewart_plan.planner.windows import plan_window
 from stewart_plan.problem import load_problem, parse_problem
 from stewart_plan.status import SolverStatus
@@ -56,20 +56,6 @@ def _ruckig_stop(v, a, A, J):
     otg.calculate(inp, tr)
     s = np.array([tr.at_time(t)[:2] for t in np.linspace(0, tr.duration, 3001)])[:, :, 0]
     return s[:, 0], np.abs(s[:, 1]).max()
-
-
-def test_brake_reach_is_the_fastest_stop_of_ruckig():
-    """brake_reach's closed form against ruckig's velocity interface (to rest as fast as
-    the limits allow), sampled: how far the motion still goes, and the least top speed."""
-    rng = np.random.default_rng(4)
-    A, J = 1.0, 20.0
-    for _ in range(60):
-        v, a = rng.uniform(-0.2, 0.2), rng.uniform(-A, A)
-        pos, top = _ruckig_stop(v, a, A, J)
-        reach, top_c = brake_reach(np.array([v]), np.array([a]), A, J)
-        far = pos.max() if (v > 0 or (v == 0 and a > 0)) else pos.min()
-        assert reach[0] == pytest.approx(far, abs=2e-7)
-        assert top_c[0] == pytest.approx(top, abs=2e-5)
 
 
 def test_an_auto_start_that_cannot_be_held_is_chosen_by_the_planner(sea):

@@ -14,11 +14,12 @@ import numpy as np
 
 from ..errors import input_error
 from ..kinematics import Kinematics, home_on_base
+from ..stopping import stop_extremes
 from .reference import Reference
 from .rows import Y_POSE, knot_model
 from .transcription import stack_base
 
-__all__ = ["INITIAL_MODES", "ride_states", "start_violation", "start_unstoppable", "brake_reach",
+__all__ = ["INITIAL_MODES", "ride_states", "start_violation", "start_unstoppable",
            "resolve_initial", "base_window"]
 
 INITIAL_MODES = ("auto", "reference", "home")
@@ -53,8 +54,10 @@ def ride_states(kin: Kinematics, base) -> np.ndarray:
 
 def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> tuple[str, str] | None:
     """Why the upper state ``y0`` (18,) over the base state ``base0`` (pose, rate, acc at
-    one instant) breaks a limit: (the reason in file units, the platform keys that set
-    that limit), or None when it keeps every limit."""
+    one instant) breaks a limit, or cannot be reached from rest within the limits (the
+    homing move plays the legs' fastest stop from it backwards, :mod:`.stop_rows`):
+    (the reason in file units, the platform keys that set that limit), or None when it
+    keeps every limit."""
     model = knot_model(kin.platform)
     p = kin.platform
     g, J = model(y0[None, :], stack_base(base0)[:1])
@@ -74,59 +77,42 @@ def start_violation(kin: Kinematics, base0, y0: np.ndarray) -> tuple[str, str] |
             return (f"leg {c - b.start + 1} {b.label} {(g[c] - off) * f:.4g} {b.unit} outside "
                     f"[{(lo[c] - off) * f:.4g}, {(hi[c] - off) * f:.4g}] {b.unit}",
                     b.limit_keys)
+    rows = model.rows
+    L, V, A = (g[rows[n].cols] for n in ("length", "speed", "accel"))
+    st = stop_extremes(-V, A, p.max_accel, p.max_jerk)       # reversed time
+    for i in range(6):
+        reach = (L[i] + st.down[i] - p.min_length, L[i] + st.up[i] - p.min_length)
+        if reach[0] < -1e-12 or reach[1] > p.stroke + 1e-12:
+            return (f"leg {i + 1} cannot reach its stroke {(L[i] - p.min_length) * 1e3:.4g} mm "
+                    f"and speed {V[i] * 1e3:.4g} mm/s from rest within the stroke (it would "
+                    f"pass {reach[0] * 1e3 if reach[0] < 0 else reach[1] * 1e3:.4g} mm)",
+                    rows["length"].limit_keys)
+        if abs(st.turn[i]) > p.max_speed * (1 + 1e-12):
+            return (f"leg {i + 1} cannot reach its speed {V[i] * 1e3:.4g} mm/s and "
+                    f"acceleration {A[i] * 1e3:.4g} mm/s^2 from rest within the speed limit "
+                    f"(it would pass {abs(st.turn[i]) * 1e3:.4g} mm/s)",
+                    rows["speed"].limit_keys)
     return None
-
-
-def brake_reach(v: np.ndarray, a: np.ndarray, max_accel: float, max_jerk: float
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """The fastest stop of 1-D motions from speed ``v`` and acceleration ``a`` (n,) (m/s,
-    m/s^2) with |acceleration| <= ``max_accel`` and |jerk| <= ``max_jerk``: (how far each
-    still travels until its speed is zero (n,) m, signed like the motion; the least
-    largest speed (n,) m/s, unsigned, any motion from there reaches).
-
-    Braking as hard as the limits allow is the stop that travels least, so a leg whose
-    fastest stop leaves its stroke cannot be kept in it by any plan.  The stop is the
-    jerk-limited profile: jerk -J down to a1, a1 held, jerk +J back to 0 as the speed
-    reaches 0, with a1 = -sqrt(J v + a0^2 / 2) (clamped at -A); or, when the
-    acceleration already brakes harder than needed (v <= a0^2 / 2J), jerk +J until the
-    speed is 0."""
-    v, a = np.asarray(v, float), np.asarray(a, float)
-    sgn = np.where(v != 0, np.sign(v), np.where(a != 0, np.sign(a), 1.0))
-    v0, a0 = v * sgn, a * sgn                        # moving forwards: v0 >= 0
-    A, J = float(max_accel), float(max_jerk)
-    early = (a0 < 0) & (v0 <= a0 * a0 / (2 * J))
-    # jerk +J only: the speed is zero at the first root of v0 + a0 t + J t^2 / 2
-    t_e = (-a0 - np.sqrt(np.maximum(a0 * a0 - 2 * J * v0, 0.0))) / J
-    x_e = v0 * t_e + a0 * t_e ** 2 / 2 + J * t_e ** 3 / 6
-    a1 = np.maximum(-np.sqrt(np.maximum(J * v0 + a0 * a0 / 2, 0.0)), -A)
-    T1 = np.maximum(a0 - a1, 0.0) / J
-    x1 = v0 * T1 + a0 * T1 ** 2 / 2 - J * T1 ** 3 / 6
-    v1 = v0 + a0 * T1 - J * T1 ** 2 / 2
-    T3 = -a1 / J
-    T2 = np.where(a1 < 0, np.maximum(v1 - a1 * a1 / (2 * J), 0.0) / np.maximum(-a1, 1e-300), 0.0)
-    x2 = v1 * T2 + a1 * T2 ** 2 / 2
-    v2 = v1 + a1 * T2
-    x3 = v2 * T3 + a1 * T3 ** 2 / 2 + J * T3 ** 3 / 6
-    reach = np.where(early, x_e, x1 + x2 + x3)
-    # the fastest a speed can get: forwards while a positive acceleration is brought
-    # to zero, or backwards after the stop while a braking one is
-    top = np.where(a0 > 0, v0 + a0 * a0 / (2 * J), np.maximum(v0, a0 * a0 / (2 * J) - v0))
-    return reach * sgn, top
 
 
 def start_unstoppable(kin: Kinematics, base0, y0: np.ndarray) -> str | None:
     """Why no plan from the upper state ``y0`` (18,) over the base state ``base0`` keeps
-    the stroke or the speed limit (a leg whose fastest stop leaves them, see
-    :func:`brake_reach`), in file units; None when every leg can stop within them."""
+    the stroke or the speed limit, in file units; None when every leg can stop within
+    them.  Braking as hard as the limits allow is the stop that travels least
+    (:func:`stewart_plan.stopping.stop_extremes`), so a leg whose fastest stop leaves
+    the stroke, or passes the speed limit on the way, cannot be kept within them by any
+    plan."""
     p = kin.platform
     b = stack_base(base0)[0]
     st = kin.inverse(y0[None, 0:6], b[None, 0:6], y0[None, 6:12], b[None, 6:12],
                      y0[None, 12:18], b[None, 12:18])
     l, v, a = st.length[0], st.velocity[0], st.acceleration[0]
-    reach, top = brake_reach(v, a, p.max_accel, p.max_jerk)
-    end = l + reach - p.min_length
+    stop = stop_extremes(v, a, p.max_accel, p.max_jerk)
+    hi_end = l + stop.up - p.min_length
+    lo_end = l + stop.down - p.min_length
+    top = np.abs(stop.turn)
     for i in range(6):
-        out = end[i] - p.stroke if end[i] > p.stroke else (-end[i] if end[i] < 0 else 0.0)
+        out = hi_end[i] - p.stroke if hi_end[i] > p.stroke else max(-lo_end[i], 0.0)
         if out > 1e-9 or top[i] > p.max_speed * (1 + 1e-9):
             what = (f"stops {out * 1e3:.3g} mm beyond the stroke" if out > 1e-9 else
                     f"reaches {top[i] * 1e3:.4g} mm/s on the way")
