@@ -67,7 +67,7 @@ def main(argv) -> int:
             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for path in sorted(glob.glob(os.path.join(root, "problems", "sea_state_*.toml"))):
         pb = load_problem(path).with_duration(a.duration)
-        pb = replace(pb, smoothing={**pb.smoothing, "rate_hz": 100.0})
+        pb = replace(pb, smoothing=replace(pb.smoothing, rate_hz=100.0))
         kin = Kinematics(pb.platform)
         clair = None
         runs = [(p, 0.02, (0.0, 0.0), {}) for p in a.predictors.split(",")]
@@ -82,8 +82,8 @@ def main(argv) -> int:
                              {"mru_history_s": float(h), "ar_order": int(order),
                               "ar_window_s": float(window)}))
         for pred, lat, nz, extra in runs:
-            c = {**pb.controller, "predictor": pred, "latency_s": lat,
-                 "noise": (nz[0] * 1e-3,) * 3 + (np.radians(nz[1]),) * 3, **extra}
+            c = replace(pb.controller, predictor=pred, latency_s=lat,
+                        noise=(nz[0] * 1e-3,) * 3 + (np.radians(nz[1]),) * 3, **extra)
             want = ("reactive",) if clair is not None else ("clairvoyant", "reactive")
             sim = simulate(replace(pb, controller=c), kin, references=want)
             if clair is None:

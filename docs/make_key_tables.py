@@ -2,11 +2,11 @@
 
 The tables come from the code, so they cannot drift from what the loaders accept:
 
-* ``[platform]``: :data:`stewart_plan.geometry.TOML_KEYS` (the keys
-  ``Platform.from_mapping`` accepts), defaults from ``Platform.paper()``;
+* ``[platform]``, ``[problem]``, ``[reference]``, ``[planner]``, ``[smoothing]``,
+  ``[export]``, ``[spec]``, ``[controller]``: the key declarations of
+  :mod:`stewart_plan.keys` (the loaders read through them, so a row is what the loader
+  accepts);
 * ``[base]``: :data:`stewart_plan.motion.BASE_KEYS`;
-* ``[problem]``, ``[reference]``, ``[planner]``, ``[smoothing]``, ``[export]``, ``[spec]``,
-  ``[controller]``: :data:`stewart_plan.problem.PROBLEM_KEYS`;
 * the sweep file's ``[sweep]``: :data:`stewart_plan.operability.SWEEP_KEYS`;
 * the vessel file's ``[vessel]``, ``[hull]``, ``[rao]``: the key lists of
   :mod:`stewart_plan.bem.vessel`, with the meanings below.
@@ -27,59 +27,9 @@ from pathlib import Path
 
 PAGE = Path(__file__).resolve().parent / "keys.md"
 
-#: what each [platform] key means; the unit is read off the key name and the default
-#: off Platform.paper().  A key added to geometry.TOML_KEYS without an entry here makes
-#: this script (and so the docs test) fail.
-PLATFORM_MEANING = {
-    "preset": "start from this platform, then apply the keys below (only \"paper\")",
-    "name": "a name shown in reports (\"custom\" once any geometry or limit key is given)",
-    "joint_model": "\"paper\" (|psi|, |gamma| <= joint_limit_deg) or \"hardware\" "
-                   "(|psi|, |gamma| <= universal_limit_deg and tilt <= spherical_limit_deg)",
-    "radius_mm": "sets both radius_upper_mm and radius_lower_mm",
-    "radius_upper_mm": "r_U: radius of the upper anchor circle",
-    "radius_lower_mm": "r_B: radius of the lower anchor circle",
-    "anchors_upper_deg": "alpha_U1..alpha_U6: angles of the upper anchors P_i in the upper frame",
-    "anchors_lower_deg": "alpha_B1..alpha_B6: angles of the lower anchors O_i in the lower frame",
-    "min_length_mm": "l_min: joint-to-joint leg length at zero stroke",
-    "stroke_mm": "S: actuator travel; stroke D_i = l_i - l_min must stay in [0, S]",
-    "joint_limit_deg": "paper model: bound on |psi_i| and |gamma_i| (paper eq. 51)",
-    "universal_limit_deg": "hardware model: bound on |psi_i| and |gamma_i| (universal joint)",
-    "spherical_limit_deg": "hardware model: bound on the spherical-joint tilt",
-    "max_speed_mm_s": "actuator speed limit |dl/dt|",
-    "max_accel_mm_s2": "actuator acceleration limit |d2l/dt2|",
-    "max_jerk_mm_s3": "actuator jerk limit |d3l/dt3|",
-    "min_conditioning": "singularity guard: smallest allowed inverse condition number of "
-                        "J_U (rotation columns scaled by r_U)",
-}
-
-_UNIT_SUFFIX = (("_mm_s3", "mm/s³"), ("_mm_s2", "mm/s²"), ("_mm_s", "mm/s"),
-                ("_deg", "deg"), ("_mm", "mm"))
-
-
-def _unit(key: str) -> str:
-    for suffix, unit in _UNIT_SUFFIX:
-        if key.endswith(suffix):
-            return unit
-    return ""
-
 
 def _num(x: float) -> str:
     return f"{x:.6g}"
-
-
-def _platform_default(key: str, d: dict) -> str:
-    if key == "preset":
-        return "\"paper\""
-    if key == "radius_mm":
-        return "(unset)"
-    if key == "min_length_mm":
-        return f"{_num(d[key])} (from the paper's lowest height 415.705 mm)"
-    v = d[key]
-    if isinstance(v, str):
-        return f"\"{v}\""
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_num(x) for x in v) + "]"
-    return _num(v)
 
 
 def _cell(text) -> str:
@@ -97,16 +47,20 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def platform_rows() -> list[list[str]]:
-    from stewart_plan.geometry import TOML_KEYS, Platform
-    d = Platform.paper().to_dict()
+    from stewart_plan import geometry
+    from stewart_plan.keys import PLATFORM
     rows = []
-    for key in TOML_KEYS:
-        if key not in PLATFORM_MEANING:
-            raise KeyError(f"[platform] key '{key}' has no meaning in docs/make_key_tables.py "
-                           "PLATFORM_MEANING: add one")
-        rows.append([f"`{key}`", _unit(key), _platform_default(key, d), _range("platform", key),
-                     PLATFORM_MEANING[key]])
+    for name in geometry.TOML_KEYS:
+        if name not in PLATFORM:
+            raise KeyError(f"[platform] key '{name}' is not declared in "
+                           "stewart_plan.keys.PLATFORM: declare it there")
+        rows.append(_key_row(PLATFORM[name]))
     return rows
+
+
+def _key_row(k) -> list[str]:
+    """key, unit, default, range, meaning of one declared key."""
+    return [f"`{k.name}`", k.unit, k.default_text, k.range_text or "–", k.doc]
 
 
 def base_rows() -> list[list[str]]:
@@ -137,9 +91,8 @@ def rao_rows() -> list[list[str]]:
 
 
 def problem_rows(section: str) -> list[list[str]]:
-    from stewart_plan.problem import PROBLEM_KEYS
-    return [[f"`{k}`", unit, default, _range(section, k), meaning]
-            for k, (unit, default, meaning) in PROBLEM_KEYS[section].items()]
+    from stewart_plan.keys import SECTIONS
+    return [_key_row(k) for k in SECTIONS[section].values()]
 
 
 #: the vessel file's keys (stewart_plan.bem.vessel): (default, meaning).  The unit is read
@@ -209,7 +162,8 @@ def sweep_rows() -> list[list[str]]:
 def render() -> str:
     """The whole of docs/keys.md."""
     from stewart_plan.operability import MAX_RECORDS
-    from stewart_plan.problem import PROBLEM_KEYS
+    from stewart_plan.keys import SECTIONS
+    problem_sections = [s for s in SECTIONS if s != "platform"]
     cols = ["key", "unit", "default", "range", "meaning"]
     lines = ["# Every key of the input files", "",
              "<!-- generated by docs/make_key_tables.py from the loaders' own key tables; "
@@ -248,11 +202,9 @@ def render() -> str:
               "upper platform should do in {abs}", "planner": "### `[planner]`",
               "smoothing": "### `[smoothing]`", "export": "### `[export]`"}
     for section in ("problem", "reference", "planner", "smoothing", "export"):
-        if section not in PROBLEM_KEYS:
-            continue
         lines += [titles.get(section, f"### `[{section}]`"), ""]
         lines += _table(cols, problem_rows(section)) + [""]
-    for section in PROBLEM_KEYS:  # any other section gets a table too
+    for section in problem_sections:  # any other section gets a table too
         if section not in titles:
             lines += [f"### `[{section}]`", ""] + _table(cols, problem_rows(section)) + [""]
     lines += ["## Sweep files", "",

@@ -536,20 +536,20 @@ def control_section(quick: bool) -> list[dict]:
     from .problem import default_problem, load_problem
     path = Path(__file__).resolve().parent.parent / "problems" / "sea_state_beyond_envelope.toml"
     pb = load_problem(path).with_duration(1.0 if quick else 20.0)
-    pb = replace(pb, smoothing={**pb.smoothing, "rate_hz": 100.0})
+    pb = replace(pb, smoothing=replace(pb.smoothing, rate_hz=100.0))
     gangway = default_problem()
     rows = []
     for pred, band in ((("ar", False), ("ar", True)) if quick else
                        (("hold", False), ("constant_velocity", False), ("ar", False),
                         ("ar", True))):
-        p = replace(pb, controller={**pb.controller, "predictor": pred, "dead_band": band})
+        p = replace(pb, controller=replace(pb.controller, predictor=pred, dead_band=band))
         if band:
             p = replace(p, spec=gangway.spec, planner=replace(
                 p.planner, dead_band=gangway.planner.dead_band))
         r = simulate(p, references=False)
         tm = r.report["timing"]
-        rows.append({"predictor": pred, "dead_band": band, "rate_hz": p.controller["rate_hz"],
-                     "horizon_s": p.controller["horizon_s"], "ticks": tm["ticks"],
+        rows.append({"predictor": pred, "dead_band": band, "rate_hz": p.controller.rate_hz,
+                     "horizon_s": p.controller.horizon_s, "ticks": tm["ticks"],
                      "mpc_median_ms": tm["mpc_p50_ms"], "mpc_p99_ms": tm["mpc_p99_ms"],
                      "predictor_median_ms": tm["predictor_p50_ms"],
                      "predictor_p99_ms": tm["predictor_p99_ms"],

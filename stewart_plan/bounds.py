@@ -3,7 +3,7 @@ on the size of a run.
 
 A typo (``duration_s = 3e9``, ``rate_hz = 1e12``, ``n_components = 10**30``) must be an
 error naming the key, not an attempt to allocate terabytes or to run for hours.  Every
-number a file gives is checked against ``BOUNDS`` by :func:`stewart_plan.files.get_number`
+number a file gives is checked against :data:`BOUNDS` by :func:`stewart_plan.files.get_number`
 (the loaders need not repeat it), and :func:`check_run_size` caps the knots and samples
 a run creates.  The README's key tables show each range (``docs/make_key_tables.py``).
 Ranges are in the key's own unit and inclusive; they are far wider than any real
@@ -14,25 +14,15 @@ from __future__ import annotations
 import math
 import re
 
+from . import keys as _keys
 from .errors import input_error
 
-#: (section, key) -> (low, high), in the key's unit.  Section "base.sines" is any
-#: [[base.sines]] entry (also [[reference.sines]]), "base.rao" any [base.rao.<dof>].
+#: (section, key) -> (low, high), in the key's unit.  The ranges of the platform and
+#: problem keys are declared with the keys (:mod:`stewart_plan.keys`), the ``[base]`` ones
+#: here.  Section "base.sines" is any [[base.sines]] entry (also [[reference.sines]]),
+#: "base.rao" any [base.rao.<dof>].
 BOUNDS: dict[tuple[str, str], tuple[float, float]] = {
-    # [platform]
-    ("platform", "radius_mm"): (1.0, 1e5),
-    ("platform", "radius_upper_mm"): (1.0, 1e5),
-    ("platform", "radius_lower_mm"): (1.0, 1e5),
-    ("platform", "anchors_upper_deg"): (-720.0, 720.0),
-    ("platform", "anchors_lower_deg"): (-720.0, 720.0),
-    ("platform", "min_length_mm"): (1.0, 1e5),
-    ("platform", "stroke_mm"): (0.01, 1e5),
-    ("platform", "joint_limit_deg"): (0.01, 90.0),
-    ("platform", "universal_limit_deg"): (0.01, 90.0),
-    ("platform", "spherical_limit_deg"): (0.01, 90.0),
-    ("platform", "max_speed_mm_s"): (1e-3, 1e6),
-    ("platform", "max_accel_mm_s2"): (1e-3, 1e8),
-    ("platform", "max_jerk_mm_s3"): (1e-3, 1e10),
+    **_keys.bounds(),
     # [base]
     ("base", "duration_s"): (1e-3, 86400.0),
     ("base", "ramp_s"): (0.0, 86400.0),
@@ -57,53 +47,12 @@ BOUNDS: dict[tuple[str, str], tuple[float, float]] = {
     ("base", "time_offset_s"): (0.0, 1e7),
     ("base", "cutoff_hz"): (1e-3, 1e4),
     ("base", "platform_position_m"): (-1e4, 1e4),
-    # [reference]
-    ("reference", "pose_mm_deg"): (-1e5, 1e5),
-    ("reference", "cutoff_hz"): (1e-3, 1e4),
-    ("reference", "washout_period_s"): (1e-3, 1e6),
-    # [planner]
-    ("planner", "dt_s"): (1e-4, 1.0),
-    ("planner", "weights"): (0.0, 1e6),
-    ("planner", "jerk_weight_s"): (0.0, 10.0),
-    ("planner", "stroke_margin_mm"): (0.0, 1e4),
-    ("planner", "joint_margin_deg"): (0.0, 45.0),
-    ("planner", "speed_margin"): (0.0, 0.99),
-    ("planner", "accel_margin"): (0.0, 0.99),
-    ("planner", "jerk_margin"): (0.0, 0.99),
-    ("planner", "spec_margin"): (0.0, 0.99),
-    ("planner", "singularity_margin"): (0.0, 0.99),
-    ("planner", "control_interval_s"): (0.0, 60.0),
-    ("planner", "control_every"): (0, 10000),
-    ("planner", "buffer_s"): (0.0, 3600.0),
-    ("planner", "horizon_s"): (0.0, 86400.0),
-    ("planner", "step_s"): (0.0, 86400.0),
-    ("planner", "max_iter"): (1, 10000),
-    # [spec]: tolerances of the upper pose about the reference
-    ("spec", "x_mm"): (0.0, 1000.0),
-    ("spec", "y_mm"): (0.0, 1000.0),
-    ("spec", "z_mm"): (0.0, 1000.0),
-    ("spec", "rx_deg"): (0.0, 180.0),
-    ("spec", "ry_deg"): (0.0, 180.0),
-    ("spec", "rz_deg"): (0.0, 180.0),
-    # [controller]
-    ("controller", "rate_hz"): (1e-3, 1000.0),
-    ("controller", "horizon_s"): (1e-3, 30.0),
-    ("controller", "latency_s"): (0.0, 1.0),
-    ("controller", "noise_mm_deg"): (0.0, 1000.0),
-    ("controller", "ar_order"): (1, 64),
-    ("controller", "ar_step_s"): (1e-3, 10.0),
-    ("controller", "ar_window_s"): (1e-3, 3600.0),
-    ("controller", "mru_history_s"): (0.0, 3600.0),
-    ("controller", "seed"): (0, 2**32 - 1),
-    # [smoothing], [export]
-    ("smoothing", "rate_hz"): (1.0, 1e5),
-    ("export", "rate_hz"): (1e-3, 1e5),
 }
 
-#: ranges checked by the loaders themselves (shown in the README like BOUNDS)
+#: ranges checked by the loaders themselves (shown in the docs like BOUNDS)
 CHECKED_ELSEWHERE: dict[tuple[str, str], str] = {
-    ("platform", "min_conditioning"): "[0, 1)",
-}
+    (sec, k.name): k.range_doc for sec, keys in _keys.SECTIONS.items()
+    for k in keys.values() if k.range is None and k.range_doc}
 
 #: the most knots (duration / dt + 1) a plan may have: ~1 min of planner time
 MAX_KNOTS = 200_000

@@ -7,40 +7,25 @@ converts.  See docs/design.md §1–§2 for the conventions.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
 from .errors import input_error
-from .files import (finite_number, get_number, get_numbers, get_string, load_toml,
-                    reject_unknown, toml_dumps, write_text_atomic)
+from .files import finite_number, load_toml, reject_unknown, toml_dumps, write_text_atomic
+from .keys import DEG, PLATFORM
 
-DEG = math.pi / 180.0
-JOINT_MODELS = ("paper", "hardware")
+JOINT_MODELS = PLATFORM["joint_model"].choices
 
 #: Defaults for a small electric linear actuator (150 mm stroke class, ball-screw,
-#: ~100 mm/s no-load speed).  The paper gives none; problem files override them.
-DEFAULT_MAX_SPEED = 0.100      # m/s
-DEFAULT_MAX_ACCEL = 1.000      # m/s^2
-DEFAULT_MAX_JERK = 20.0        # m/s^3
+#: ~100 mm/s no-load speed), declared with the keys (:data:`stewart_plan.keys.PLATFORM`).
+DEFAULT_MAX_SPEED = PLATFORM["max_speed_mm_s"].default      # m/s
+DEFAULT_MAX_ACCEL = PLATFORM["max_accel_mm_s2"].default     # m/s^2
+DEFAULT_MAX_JERK = PLATFORM["max_jerk_mm_s3"].default       # m/s^3
 #: singularity guard: smallest allowed inverse condition number of the scaled J_U
-DEFAULT_MIN_CONDITIONING = 0.02
-
-# Paper, §4.1 and Table 1
-_PAPER_RADIUS = 0.184
-_PAPER_ALPHA_U = (15.0, 105.0, 135.0, 225.0, 255.0, 345.0)
-_PAPER_ALPHA_B = (45.0, 75.0, 165.0, 195.0, 285.0, 315.0)
-_PAPER_Z_MIN = 0.415705        # lowest joint-plane height, zero rotation (paper §4.1)
-_PAPER_STROKE = 0.150
-
-
-def _paper_min_length() -> float:
-    # l_min follows from the paper's lowest height: every leg spans the same
-    # horizontal chord 2 r sin(15 deg) at zero rotation.
-    chord = 2 * _PAPER_RADIUS * math.sin(15 * DEG)
-    return math.hypot(_PAPER_Z_MIN, chord)
+DEFAULT_MIN_CONDITIONING = PLATFORM["min_conditioning"].default
 
 
 def _rounded(v):
@@ -91,15 +76,8 @@ def platform_parameters(platform: Platform) -> np.ndarray:
     return p
 
 
-TOML_KEYS = (
-    "preset", "name", "joint_model",
-    "radius_mm", "radius_upper_mm", "radius_lower_mm",
-    "anchors_upper_deg", "anchors_lower_deg",
-    "min_length_mm", "stroke_mm",
-    "joint_limit_deg", "universal_limit_deg", "spherical_limit_deg",
-    "max_speed_mm_s", "max_accel_mm_s2", "max_jerk_mm_s3",
-    "min_conditioning",
-)
+#: the keys of a ``[platform]`` table (declared in :data:`stewart_plan.keys.PLATFORM`)
+TOML_KEYS = tuple(PLATFORM)
 
 
 @dataclass(frozen=True)
@@ -116,21 +94,21 @@ class Platform:
     and the spherical-joint tilt by ``spherical_limit``.
     """
 
-    radius_upper: float = _PAPER_RADIUS
-    radius_lower: float = _PAPER_RADIUS
-    anchors_upper: tuple[float, ...] = tuple(a * DEG for a in _PAPER_ALPHA_U)
-    anchors_lower: tuple[float, ...] = tuple(a * DEG for a in _PAPER_ALPHA_B)
-    min_length: float = field(default_factory=_paper_min_length)
-    stroke: float = _PAPER_STROKE
-    joint_model: str = "paper"
-    joint_limit: float = 24.25 * DEG
-    universal_limit: float = 32.25 * DEG
-    spherical_limit: float = 24.25 * DEG
+    radius_upper: float = PLATFORM["radius_upper_mm"].default
+    radius_lower: float = PLATFORM["radius_lower_mm"].default
+    anchors_upper: tuple[float, ...] = PLATFORM["anchors_upper_deg"].default
+    anchors_lower: tuple[float, ...] = PLATFORM["anchors_lower_deg"].default
+    min_length: float = PLATFORM["min_length_mm"].default
+    stroke: float = PLATFORM["stroke_mm"].default
+    joint_model: str = PLATFORM["joint_model"].default
+    joint_limit: float = PLATFORM["joint_limit_deg"].default
+    universal_limit: float = PLATFORM["universal_limit_deg"].default
+    spherical_limit: float = PLATFORM["spherical_limit_deg"].default
     max_speed: float = DEFAULT_MAX_SPEED
     max_accel: float = DEFAULT_MAX_ACCEL
     max_jerk: float = DEFAULT_MAX_JERK
     min_conditioning: float = DEFAULT_MIN_CONDITIONING
-    name: str = "paper"
+    name: str = PLATFORM["name"].default
 
     # ------------------------------------------------------------------ construction
     def __post_init__(self):
@@ -377,55 +355,33 @@ class Platform:
         if not isinstance(table, Mapping):
             raise input_error("expected a table", source, key=f"[{section}]")
         reject_unknown(table, TOML_KEYS, source, section)
-        preset = get_string(table, "preset", "paper", source, section, choices=("paper",))
+        K = PLATFORM
+
+        def read(key):
+            return K[key].read(table, source, default=None, section=section)
+        preset = K["preset"].read(table, source, section=section)
         base = cls.paper() if preset == "paper" else None
         kw = {}
-
-        def mm(key, attr):
-            v = get_number(table, key, None, source, section, positive=True)
-            if v is not None:
-                kw[attr] = v * 1e-3
-
-        def deg(key, attr):
-            v = get_number(table, key, None, source, section, positive=True)
-            if v is not None:
-                kw[attr] = v * DEG
-
         if "radius_mm" in table:
-            r = get_number(table, "radius_mm", None, source, section, positive=True) * 1e-3
-            kw["radius_upper"] = kw["radius_lower"] = r
-        mm("radius_upper_mm", "radius_upper")
-        mm("radius_lower_mm", "radius_lower")
-        for key, attr in (("anchors_upper_deg", "anchors_upper"), ("anchors_lower_deg", "anchors_lower")):
-            if key in table:
-                a = get_numbers(table, key, None, source, section)
-                if len(a) != 6:
-                    raise input_error(f"expected 6 anchor angles (one per leg), got {len(a)}",
+            kw["radius_upper"] = kw["radius_lower"] = read("radius_mm")
+        for key in ("radius_upper_mm", "radius_lower_mm", "anchors_upper_deg",
+                    "anchors_lower_deg", "min_length_mm", "stroke_mm", "joint_limit_deg",
+                    "universal_limit_deg", "spherical_limit_deg", "max_speed_mm_s",
+                    "max_accel_mm_s2", "max_jerk_mm_s3", "min_conditioning"):
+            v = read(key)
+            if v is None:
+                continue
+            if K[key].kind == "numbers":
+                if len(v) != 6:
+                    raise input_error(f"expected 6 anchor angles (one per leg), got {len(v)}",
                                       source, key=f"[{section}] {key}")
-                kw[attr] = tuple(a * DEG)
-        mm("min_length_mm", "min_length")
-        mm("stroke_mm", "stroke")
-        deg("joint_limit_deg", "joint_limit")
-        deg("universal_limit_deg", "universal_limit")
-        deg("spherical_limit_deg", "spherical_limit")
-        mm("max_speed_mm_s", "max_speed")
-        mm("max_accel_mm_s2", "max_accel")
-        mm("max_jerk_mm_s3", "max_jerk")
-        v = get_number(table, "min_conditioning", None, source, section)
-        if v is not None:
-            kw["min_conditioning"] = v
+                v = tuple(v)
+            kw[K[key].field] = v
         changed = bool(kw)  # geometry or limits differ from the preset
-        kw["joint_model"] = get_string(table, "joint_model", base.joint_model, source, section,
-                                       choices=JOINT_MODELS)
-        kw["name"] = get_string(table, "name", "custom" if changed else base.name, source,
-                                section)
+        kw["joint_model"] = K["joint_model"].read(table, source, base.joint_model, section)
+        kw["name"] = K["name"].read(table, source, "custom" if changed else base.name, section)
         # validate with keys named as the file names them
-        names = {"radius_upper": "radius_upper_mm", "radius_lower": "radius_lower_mm",
-                 "min_length": "min_length_mm", "stroke": "stroke_mm",
-                 "anchors_upper": "anchors_upper_deg", "anchors_lower": "anchors_lower_deg",
-                 "max_speed": "max_speed_mm_s", "max_accel": "max_accel_mm_s2",
-                 "max_jerk": "max_jerk_mm_s3", "joint_limit": "joint_limit_deg",
-                 "universal_limit": "universal_limit_deg", "spherical_limit": "spherical_limit_deg"}
+        names = {k.field: k.name for k in K.values() if k.field and k.si != 1.0}
         try:
             return replace(base, **kw)
         except ValueError as exc:

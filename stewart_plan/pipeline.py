@@ -369,8 +369,8 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
     knots = KnotStates.from_leg_states(pr.plan.t, pr.plan.legs)
     sm = problem.smoothing
     try:
-        sp = smooth(problem.platform, knots, rate_hz=sm["rate_hz"], homing=sm["homing"],
-                    parking=sm["parking"])
+        sp = smooth(problem.platform, knots, rate_hz=sm.rate_hz, homing=sm.homing,
+                    parking=sm.parking)
     except UnreachableTarget as exc:   # the plan breaks a limit at a knot: exit 1
         return _run_unreachable(pr, exc, outdir, kin, figures, t1 - t0)
     tick("smooth")
@@ -387,7 +387,7 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
         "feasible": bool(spc.feasible),
         "violations": [v.to_dict() for v in spc.violations],
         "margins": {k: m.to_dict() for k, m in spc.margins.items()},
-        "rate_hz": sm["rate_hz"],
+        "rate_hz": sm.rate_hz,
         "samples": int(sp.t.size),
         "gate_residual": gate,
         "tracking": tracking,
@@ -403,8 +403,8 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
     ex = problem.export
     try:
         files.update({f"setpoints.{k}": v for k, v in write_setpoints(
-            sp, out, platform=problem.platform, formats=ex["formats"], rate_hz=ex["rate_hz"],
-            units=ex["units"], c_type=ex["c_type"],
+            sp, out, platform=problem.platform, formats=ex.formats, rate_hz=ex.rate_hz,
+            units=ex.units, c_type=ex.c_type,
             metadata={"checks": {"plan_feasible": bool(pr.check.feasible),
                                  "setpoints_feasible": bool(spc.feasible),
                                  "violations": [v.to_dict() for v in spc.violations]},

@@ -10,17 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .files import POSE_DOFS
-from .geometry import DEG
+from .keys import SPEC, problem_table
 
-#: [spec] key -> (unit, default, meaning); SI factor per DOF below
-SPEC_KEYS: dict[str, tuple[str, str, str]] = {
-    f"{d}_{'mm' if j < 3 else 'deg'}": ("mm" if j < 3 else "deg", "0 (exact)",
-                                         f"allowed |{d} - reference {d}| of the upper pose (0: exact)")
-    for j, d in enumerate(POSE_DOFS)
-}
+#: [spec] key -> (unit, default, meaning): a view of :data:`stewart_plan.keys.SPEC`
+SPEC_KEYS: dict[str, tuple[str, str, str]] = problem_table(SPEC)
 #: file units -> SI, per DOF
-SPEC_TO_SI = np.array([1e-3] * 3 + [DEG] * 3)
+SPEC_TO_SI = np.array([k.si for k in SPEC.values()])
 #: what counts as zero residual (as planner.residual_stats), SI per DOF
 EXACT_TOL = np.array([1e-6] * 3 + [1e-5] * 3)
 

@@ -242,7 +242,7 @@ def test_simulate_is_deterministic_for_a_seed(kin):
     a = simulate(pb, kin, references=False)
     b = simulate(pb, kin, references=False)
     assert np.array_equal(a.stroke, b.stroke) and np.array_equal(a.upper, b.upper)
-    c = simulate(replace(pb, controller={**pb.controller, "seed": 9}), kin, references=False)
+    c = simulate(replace(pb, controller=replace(pb.controller, seed=9)), kin, references=False)
     assert not np.array_equal(a.stroke, c.stroke)
 
 

@@ -167,7 +167,7 @@ def test_dead_band_key_must_be_a_bool():
 
 def test_the_band_reaches_the_mpc_as_the_planner_options(kin):
     pb = problem("z_mm = 10.0", True)
-    assert pb.controller["dead_band"]
+    assert pb.controller.dead_band
     np.testing.assert_allclose(pb.planner.dead_band[2], 0.8 * 0.010)
     mpc = RecedingHorizonMPC(kin, 2.0, 0.02, replace(pb.planner), dead_band=True)
     assert list(mpc.band_dofs) == [2]

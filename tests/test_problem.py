@@ -12,6 +12,7 @@ import pytest
 from stewart_plan import motion, pipeline, problem
 from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import DEG, Platform
+from stewart_plan.options import SmoothingOptions
 from stewart_plan.problem import PROBLEM_KEYS, default_problem, load_problem, parse_problem
 
 
@@ -119,10 +120,10 @@ def test_every_key_of_a_hold_problem_reaches_the_objects(tmp_path):
     assert o.windows is False and o.buffer == 0.75 and o.coarse_start is False
     assert (o.horizon, o.step, o.max_iter) == (1.0, 0.5, 77)
     assert pr.initial == "home"
-    assert pr.smoothing == {"rate_hz": 500.0, "homing": False, "parking": False}
-    assert pr.export["formats"] == ("csv", "npz")
-    assert pr.export["rate_hz"] == 250.0
-    assert pr.export["units"] == "m" and pr.export["c_type"] == "int32"
+    assert pr.smoothing == SmoothingOptions(rate_hz=500.0, homing=False, parking=False)
+    assert pr.export.formats == ("csv", "npz")
+    assert pr.export.rate_hz == 250.0
+    assert pr.export.units == "m" and pr.export.c_type == "int32"
     # knots 0, 0.02, ..., 2.0 and a held reference that the washout moves on x, rz only
     t = pr.knot_times()
     assert t.size == 101 and t[-1] == pytest.approx(2.0)
@@ -199,7 +200,7 @@ def test_empty_file_is_the_documented_defaults(tmp_path):
     np.testing.assert_allclose(pr.reference_pose, p.home_pose())
     assert pr.planner.dt == 0.01 and pr.planner.stroke_margin == pytest.approx(0.5e-3)
     assert pr.planner.weights == (1.0,) * 6
-    assert pr.smoothing["rate_hz"] == 1000.0
+    assert pr.smoothing.rate_hz == 1000.0
     assert pr.initial == "auto" and pr.washout == ()
     assert pr.duration == motion.DEFAULT_DURATION_S
     assert isinstance(pr.base, motion.Rest)
@@ -395,11 +396,11 @@ mru_history_s = 30
     assert np.allclose(pr.planner.dead_band, 0.75 * pr.spec)
     assert np.allclose(default_problem().planner.dead_band, 0.8 * default_problem().spec)
     c = pr.controller
-    assert (c["rate_hz"], c["horizon_s"], c["latency_s"], c["predictor"], c["ar_order"],
-            c["ar_window_s"], c["ar_step_s"], c["seed"], c["dead_band"], c["mru_history_s"]) == \
+    assert (c.rate_hz, c.horizon_s, c.latency_s, c.predictor, c.ar_order,
+            c.ar_window_s, c.ar_step_s, c.seed, c.dead_band, c.mru_history_s) == \
         (100, 1.5, 0.05, "constant_velocity", 4, 10, 0.2, 3, True, 30)
-    assert np.allclose(c["noise"], [1e-3, 2e-3, 3e-3, np.radians(0.1), np.radians(0.2),
+    assert np.allclose(c.noise, [1e-3, 2e-3, 3e-3, np.radians(0.1), np.radians(0.2),
                                     np.radians(0.3)])
     d = load_problem(write(tmp_path, "")).controller
-    assert (d["rate_hz"], d["horizon_s"], d["latency_s"], d["predictor"], d["dead_band"],
-            d["mru_history_s"]) == (50, 2, 0.02, "ar", False, 0)
+    assert (d.rate_hz, d.horizon_s, d.latency_s, d.predictor, d.dead_band,
+            d.mru_history_s) == (50, 2, 0.02, "ar", False, 0)

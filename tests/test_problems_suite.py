@@ -66,7 +66,7 @@ def check_outputs(path: Path, out: Path, horizon: float) -> dict:
     assert rep.feasible, f"{path.name}: {rep.table()}"
     # the setpoints cover the compensation phase 0 .. horizon at the controller rate
     assert t[0] <= 1e-9 and t[-1] >= horizon - 1e-9
-    assert np.allclose(np.diff(t), 1.0 / prob.smoothing["rate_hz"], rtol=1e-6)
+    assert np.allclose(np.diff(t), 1.0 / prob.smoothing.rate_hz, rtol=1e-6)
     # plan.csv spans the horizon on the knot grid
     plan = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1)
     assert plan[0, 0] == pytest.approx(0.0) and plan[-1, 0] == pytest.approx(horizon)

@@ -80,7 +80,7 @@ def load_problem_arg(path: str | None, duration: float | None):
                               f"({2 * problem.planner.dt:g} s), got {duration:g} s",
                               key="--duration")
         from ..bounds import check_run_size, wave_components
-        check_run_size(duration, problem.planner.dt, problem.smoothing["rate_hz"],
+        check_run_size(duration, problem.planner.dt, problem.smoothing.rate_hz,
                        key="--duration",
                        n_components=wave_components(problem.base))
         problem = problem.with_duration(duration)

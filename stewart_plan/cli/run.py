@@ -43,7 +43,7 @@ def run(args) -> int:
     elif not args.quiet:
         sp = res.setpoints
         g = res.gate_residual
-        extra = [f"setpoints: {sp.t.size} samples at {problem.smoothing['rate_hz']:g} Hz, "
+        extra = [f"setpoints: {sp.t.size} samples at {problem.smoothing.rate_hz:g} Hz, "
                  f"t = {sp.t[0]:.3f} .. {sp.t[-1]:.3f} s; "
                  + ("every limit kept" if res.setpoint_check.feasible else
                     f"{len(res.setpoint_check.violations)} limit violation(s)"),

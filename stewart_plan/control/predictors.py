@@ -337,17 +337,17 @@ class Oracle(Predictor):
                           np.array(tr.acc))
 
 
-def make_predictor(settings: dict, motion=None) -> Predictor:
-    """The predictor a ``[controller]`` table asks for (``motion``: the true base motion,
-    used only by ``"oracle"``)."""
-    kind = settings["predictor"]
+def make_predictor(settings, motion=None) -> Predictor:
+    """The predictor ``settings`` (a :class:`~stewart_plan.options.ControllerOptions`) asks
+    for (``motion``: the true base motion, used only by ``"oracle"``)."""
+    kind = settings.predictor
     if kind == "hold":
         return Hold()
     if kind == "constant_velocity":
         return ConstantVelocity()
     if kind == "ar":
-        return Autoregressive(settings["ar_order"], settings["ar_window_s"],
-                              settings["ar_step_s"])
+        return Autoregressive(settings.ar_order, settings.ar_window_s,
+                              settings.ar_step_s)
     if kind == "oracle":
         if motion is None:
             raise ValueError("the oracle predictor needs the true motion")

@@ -69,21 +69,21 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     # one place.
     from ..files import staged_output, write_json_atomic, write_text_atomic
     c = problem.controller
-    sub = rate_hz / c["rate_hz"]
+    sub = rate_hz / c.rate_hz
     if abs(sub - round(sub)) > 1e-6 or round(sub) < 1:
         raise input_error(f"the setpoint rate {rate_hz:g} Hz must be a whole multiple of the "
-                          f"control rate [controller] rate_hz = {c['rate_hz']:g} Hz",
+                          f"control rate [controller] rate_hz = {c.rate_hz:g} Hz",
                           key="--rate-hz")
-    if c["predictor"] == "oracle":
+    if c.predictor == "oracle":
         raise input_error("\"oracle\" knows the future: it cannot serve a real MRU", problem.source,
                           key="[controller] predictor")
     if not timeout_s > 0:
         raise input_error(f"expected a positive timeout, got {timeout_s:g}", key="--timeout-s")
     sub = int(round(sub))
     kin = kin or Kinematics(problem.platform)
-    dt_c = 1.0 / c["rate_hz"]
+    dt_c = 1.0 / c.rate_hz
     # the reference on a grid from 0; times beyond it hold its last value
-    span = problem.duration + c["horizon_s"] + 3600.0 if problem.reference_kind != "hold" else 0
+    span = problem.duration + c.horizon_s + 3600.0 if problem.reference_kind != "hold" else 0
     ref_hold = problem.reference_kind == "hold" and not problem.washout
     if not ref_hold:
         ref_grid = reference_on(problem, np.arange(0.0, span, dt_c))
@@ -95,10 +95,10 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         i = np.clip(np.round(times / dt_c).astype(int), 0, ref_grid.t.size - 1)
         return Reference(times, ref_grid.pose[i], ref_grid.rate[i], ref_grid.acc[i])
 
-    ctrl = CausalController(kin, reference, make_predictor(c), rate_hz=c["rate_hz"],
-                            horizon_s=c["horizon_s"], setpoint_rate_hz=rate_hz,
+    ctrl = CausalController(kin, reference, make_predictor(c), rate_hz=c.rate_hz,
+                            horizon_s=c.horizon_s, setpoint_rate_hz=rate_hz,
                             options=problem.planner,
-                            dead_band=bool(c.get("dead_band", False)))
+                            dead_band=c.dead_band)
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(listen)
     rx.setblocking(False)
@@ -124,7 +124,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     period = 1.0 / rate_hz
     t_start = time.monotonic()
     next_tick = t_start
-    clock = MruClock(c["latency_s"], timeout_s)
+    clock = MruClock(c.latency_s, timeout_s)
     last_rx = None
     parked = True
     tick = 0
@@ -239,7 +239,8 @@ def _report(problem, counts, rows, lateness, ctrl_ms, period, dt_c, ctrl, sig) -
                          "control_p50_ms": q(cm, 50), "control_p99_ms": q(cm, 99),
                          "control_max_ms": float(cm.max()) if cm.size else 0.0,
                          "control_deadline_misses": int(np.sum(cm > dt_c * 1e3))},
-           "controller": {**{k: v for k, v in problem.controller.items() if k != "noise"},
+           "controller": {**{k: v for k, v in problem.controller.as_dict().items()
+                             if k != "noise"},
                           "ticks": dict(ctrl.counts),
                           "fallback_reasons": ctrl.fallback_reasons()},
            "stopped_by": {None: "duration", signal.SIGINT: "SIGINT",

@@ -71,9 +71,9 @@ def mru_samples(problem: Problem, t: np.ndarray) -> np.ndarray:
     plus seeded Gaussian noise (``[controller] noise_mm_deg``, ``seed``)."""
     c = problem.controller
     pose = np.array(problem.base.evaluate(t).pose)
-    noise = np.asarray(c["noise"], float)
+    noise = np.asarray(c.noise, float)
     if np.any(noise > 0):
-        rng = np.random.default_rng(c["seed"])
+        rng = np.random.default_rng(c.seed)
         pose = pose + rng.standard_normal(pose.shape) * noise
     return pose
 
@@ -192,29 +192,29 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     kin = kin or Kinematics(problem.platform)
     c = problem.controller
     p = problem.platform
-    dt_c = 1.0 / c["rate_hz"]
-    sp_rate = problem.smoothing["rate_hz"]
-    sub = int(round(sp_rate / c["rate_hz"]))
+    dt_c = 1.0 / c.rate_hz
+    sp_rate = problem.smoothing.rate_hz
+    sub = int(round(sp_rate / c.rate_hz))
     T = problem.duration
     n_ticks = int(math.floor(T / dt_c + 1e-9))
     T = n_ticks * dt_c
     # the MRU: one sample per control period from t = 0, arriving latency_s later, and
     # mru_history_s of samples from before the start (one noise sequence for all)
-    n_hist = int(round(c.get("mru_history_s", 0.0) / dt_c))
+    n_hist = int(round(c.mru_history_s / dt_c))
     if hasattr(problem.base, "span"):        # a recorded log: nothing before its first sample
         n_hist = min(n_hist, int(math.floor(-problem.base.span[0] / dt_c + 1e-9)))
     meas_t = np.arange(-n_hist, n_ticks + 1) * dt_c
     meas_q = mru_samples(problem, meas_t)
     tick_t = np.arange(n_ticks) * dt_c
-    avail = np.searchsorted(meas_t + c["latency_s"], tick_t + 1e-9, side="right") - 1
-    K = int(round(c["horizon_s"] / dt_c)) + 1
+    avail = np.searchsorted(meas_t + c.latency_s, tick_t + 1e-9, side="right") - 1
+    K = int(round(c.horizon_s / dt_c)) + 1
     ref_c = reference_on(problem, np.arange(n_ticks + K + 1) * dt_c)
 
     predictor = make_predictor(c, problem.base)
     ctrl = CausalController(kin, lambda times: _slice_ref(ref_c, times, dt_c), predictor,
-                            rate_hz=c["rate_hz"], horizon_s=c["horizon_s"],
+                            rate_hz=c.rate_hz, horizon_s=c.horizon_s,
                             setpoint_rate_hz=sp_rate, options=problem.planner,
-                            dead_band=bool(c.get("dead_band", False)))
+                            dead_band=c.dead_band)
     n_sp = n_ticks * sub + 1
     SP = {"t": np.arange(n_sp) * (dt_c / sub), "stroke": np.empty((n_sp, 6)),
           "velocity": np.empty((n_sp, 6)), "acceleration": np.empty((n_sp, 6))}
@@ -273,12 +273,12 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
         "spec": {key: float(v / f) for key, v, f in
                  zip(("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"), problem.spec,
                      SPEC_TO_SI)},
-        "controller": {"rate_hz": c["rate_hz"], "horizon_s": c["horizon_s"],
-                       "latency_s": c["latency_s"], "noise_mm_deg": list(
-                           np.asarray(c["noise"]) / SPEC_TO_SI),
-                       "predictor": c["predictor"], "ar_order": c["ar_order"],
-                       "ar_window_s": c["ar_window_s"], "ar_step_s": c["ar_step_s"],
-                       "seed": c["seed"], "dead_band": bool(c.get("dead_band", False)),
+        "controller": {"rate_hz": c.rate_hz, "horizon_s": c.horizon_s,
+                       "latency_s": c.latency_s, "noise_mm_deg": list(
+                           np.asarray(c.noise) / SPEC_TO_SI),
+                       "predictor": c.predictor, "ar_order": c.ar_order,
+                       "ar_window_s": c.ar_window_s, "ar_step_s": c.ar_step_s,
+                       "seed": c.seed, "dead_band": c.dead_band,
                        "mru_history_s": n_hist * dt_c, "setpoint_rate_hz": sp_rate,
                        "ticks": counts, "fallback_reasons": reasons},
         "timing": timing_stats(ctrl.records, dt_c),

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from ..geometry import DEG
+from ..keys import PLANNER
 
 __all__ = ["PlannerOptions"]
 
@@ -44,25 +44,26 @@ class PlannerOptions:
                    zeros: exact, the plain quadratic cost)
     """
 
-    dt: float = 0.01
-    weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-    jerk_weight: float = 0.02
-    stroke_margin: float = 0.5e-3
-    joint_margin: float = 0.1 * DEG
-    speed_margin: float = 0.01
-    accel_margin: float = 0.01
-    jerk_margin: float = 0.05
-    singularity_margin: float = 0.01
-    windows: bool = True
-    buffer: float = 1.5
-    horizon: float = 0.0
-    step: float = 0.0
-    control_interval: float = 0.03
-    control_every: int = 0
-    coarse_start: bool = True
-    solver: str = "sqp"
+    # the problem-file keys' fields: defaults as declared (stewart_plan.keys.PLANNER)
+    dt: float = PLANNER["dt_s"].default
+    weights: tuple[float, ...] = PLANNER["weights"].default
+    jerk_weight: float = PLANNER["jerk_weight_s"].default
+    stroke_margin: float = PLANNER["stroke_margin_mm"].default
+    joint_margin: float = PLANNER["joint_margin_deg"].default
+    speed_margin: float = PLANNER["speed_margin"].default
+    accel_margin: float = PLANNER["accel_margin"].default
+    jerk_margin: float = PLANNER["jerk_margin"].default
+    singularity_margin: float = PLANNER["singularity_margin"].default
+    windows: bool = PLANNER["windows"].default
+    buffer: float = PLANNER["buffer_s"].default
+    horizon: float = PLANNER["horizon_s"].default
+    step: float = PLANNER["step_s"].default
+    control_interval: float = PLANNER["control_interval_s"].default
+    control_every: int = PLANNER["control_every"].default
+    coarse_start: bool = PLANNER["coarse_start"].default
+    solver: str = PLANNER["solver"].default
     ipopt_fallback: bool = True
-    max_iter: int = 200
+    max_iter: int = PLANNER["max_iter"].default
     tol: float = 1e-8
     active_threshold: float = 1.0
     all_rows_below: int = 400

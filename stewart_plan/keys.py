@@ -1,0 +1,391 @@
+"""The key schema: every key of the ``[platform]`` table and of the problem file's
+``[problem]``, ``[reference]``, ``[planner]``, ``[smoothing]``, ``[export]``, ``[spec]``
+and ``[controller]`` sections, declared once.
+
+A :class:`Key` holds the key's name, unit, SI factor, default, accepted range,
+documentation and the field it fills.  The loaders read values through it
+(:meth:`Key.read`), the dataclasses take their defaults from it, the ranges of
+:data:`stewart_plan.bounds.BOUNDS` come from it and ``docs/make_key_tables.py``
+renders ``docs/keys.md`` from it.  Defaults are SI (what the field holds); ranges are in
+the key's own unit, inclusive.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from .errors import input_error
+from .files import POSE_DOFS, get_number, get_numbers, get_string
+
+DEG = math.pi / 180.0
+#: how a key is read: a float, an int, a fraction in [0, 1), true/false, a string (of
+#: ``choices`` when given), a list of numbers, or "other" (the loader reads it itself)
+KINDS = ("number", "integer", "fraction", "bool", "string", "numbers", "other")
+_ABSENT = object()
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of an input file.
+
+    name:    the key as the file spells it (``stroke_margin_mm``)
+    doc:     what it means (the docs' ``meaning`` column)
+    unit:    its unit as the docs show it (``mm``; '' for none)
+    default: the SI value its field takes when the key is absent (None: the loader
+             derives it, see ``shown``)
+    si:      factor from the key's unit to SI (a value read is ``v * si``)
+    range:   accepted (low, high) in the key's unit, inclusive; None: unbounded here
+    field:   the attribute it fills (of the dataclass its section builds)
+    kind:    one of :data:`KINDS`
+    sign:    "positive" (> 0) or "nonnegative" (>= 0), checked before the range
+    choices: the accepted strings of a "string" key
+    length:  the number of entries of a "numbers" key
+    shown:   the default as the docs show it, when it is not ``default / si``
+    range_doc: the range as the docs show it, when the loader checks it itself
+    section: the section it belongs to (set by :func:`section`)
+    """
+
+    name: str
+    doc: str
+    unit: str = ""
+    default: Any = None
+    si: float = 1.0
+    range: tuple[float, float] | None = None
+    field: str | None = None
+    kind: str = "number"
+    sign: str = ""
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    shown: str | None = None
+    range_doc: str = ""
+    section: str = ""
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"key {self.name}: kind {self.kind!r} is not one of {KINDS}")
+
+    def read(self, table: Mapping, source=None, default: Any = _ABSENT,
+             section: str | None = None):
+        """The key's value from ``table`` in SI, or its default (``default`` overrides
+        the declared one).  Errors name ``source`` and ``[section] name``."""
+        sec = self.section if section is None else section
+        dflt = self.default if default is _ABSENT else default
+        k = self.kind
+        if k in ("number", "integer", "fraction"):
+            v = get_number(table, self.name, None, source, sec,
+                           positive=self.sign == "positive",
+                           nonnegative=self.sign == "nonnegative" or k == "fraction",
+                           integer=k == "integer")
+            if v is None:
+                return dflt
+            if k == "fraction" and v >= 1:
+                raise input_error(f"expected a fraction in [0, 1), got {v:g}", source,
+                                  key=f"[{sec}] {self.name}")
+            return v if self.si == 1.0 else v * self.si
+        if k == "bool":
+            if self.name not in table:
+                return dflt
+            v = table[self.name]
+            if not isinstance(v, bool):
+                raise input_error(f"expected true or false, got {v!r}", source,
+                                  key=f"[{sec}] {self.name}")
+            return v
+        if k == "string":
+            return get_string(table, self.name, dflt, source, sec,
+                              choices=self.choices or None)
+        if k == "numbers":
+            v = get_numbers(table, self.name, None, source, sec, length=self.length)
+            if v is None:
+                return dflt
+            return v if self.si == 1.0 else v * self.si
+        raise TypeError(f"[{sec}] {self.name} is read by its loader, not by Key.read")
+
+    @property
+    def default_text(self) -> str:
+        """The default as the docs show it, in the key's unit."""
+        if self.shown is not None:
+            return self.shown
+        return _show(self.default, self.si)
+
+    @property
+    def range_text(self) -> str:
+        """The range as the docs show it (``[0.0001, 1]``), '' when unbounded."""
+        if self.range is not None:
+            return f"[{self.range[0]:g}, {self.range[1]:g}]"
+        return self.range_doc
+
+
+def _show(v, si: float) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f"\"{v}\""
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_show(x, si) for x in v) + "]"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return f"{v / si:.6g}"
+    raise TypeError(f"no text for default {v!r}")
+
+
+def section(name: str, *keys: Key) -> dict[str, Key]:
+    """The keys of section ``name``, in file order (each told its section)."""
+    from dataclasses import replace
+    out = {}
+    for k in keys:
+        if k.name in out:
+            raise ValueError(f"[{name}] {k.name} is declared twice")
+        out[k.name] = replace(k, section=name)
+    return out
+
+
+def read_fields(keys: Mapping[str, Key], names, table: Mapping, source=None,
+                section: str | None = None) -> dict:
+    """``{field: value}`` of the keys ``names`` read in that order (the first bad key of
+    a table is the one reported)."""
+    return {keys[n].field: keys[n].read(table, source, section=section) for n in names}
+
+
+def problem_table(keys: Mapping[str, Key]) -> dict[str, tuple[str, str, str]]:
+    """``{name: (unit, default as shown, meaning)}`` of a section's keys."""
+    return {k.name: (k.unit, k.default_text, k.doc) for k in keys.values()}
+
+
+# --------------------------------------------------------------------------- [platform]
+#: the paper's platform (Mohamed & Ali, Table 1, §4.1)
+PAPER_RADIUS = 0.184                                        # m
+PAPER_ALPHA_U = (15.0, 105.0, 135.0, 225.0, 255.0, 345.0)   # deg
+PAPER_ALPHA_B = (45.0, 75.0, 165.0, 195.0, 285.0, 315.0)    # deg
+PAPER_Z_MIN = 0.415705     # lowest joint-plane height at zero rotation, m (paper §4.1)
+PAPER_STROKE = 0.150       # m
+
+
+def paper_min_length() -> float:
+    """l_min from the paper's lowest height: every leg spans the same horizontal chord
+    2 r sin(15 deg) at zero rotation, m."""
+    chord = 2 * PAPER_RADIUS * math.sin(15 * DEG)
+    return math.hypot(PAPER_Z_MIN, chord)
+
+
+_LIMIT = dict(unit="deg", si=DEG, range=(0.01, 90.0), sign="positive")
+PLATFORM = section(
+    "platform",
+    Key("preset", "start from this platform, then apply the keys below (only \"paper\")",
+        kind="string", default="paper", choices=("paper",)),
+    Key("name", "a name shown in reports (\"custom\" once any geometry or limit key is "
+        "given)", kind="string", default="paper", field="name"),
+    Key("joint_model", "\"paper\" (|psi|, |gamma| <= joint_limit_deg) or \"hardware\" "
+        "(|psi|, |gamma| <= universal_limit_deg and tilt <= spherical_limit_deg)",
+        kind="string", default="paper", choices=("paper", "hardware"), field="joint_model"),
+    Key("radius_mm", "sets both radius_upper_mm and radius_lower_mm", unit="mm", si=1e-3,
+        range=(1.0, 1e5), sign="positive", shown="(unset)"),
+    Key("radius_upper_mm", "r_U: radius of the upper anchor circle", unit="mm", si=1e-3,
+        default=PAPER_RADIUS, range=(1.0, 1e5), sign="positive", field="radius_upper"),
+    Key("radius_lower_mm", "r_B: radius of the lower anchor circle", unit="mm", si=1e-3,
+        default=PAPER_RADIUS, range=(1.0, 1e5), sign="positive", field="radius_lower"),
+    Key("anchors_upper_deg", "alpha_U1..alpha_U6: angles of the upper anchors P_i in the "
+        "upper frame", unit="deg", si=DEG, kind="numbers",
+        default=tuple(a * DEG for a in PAPER_ALPHA_U), range=(-720.0, 720.0),
+        field="anchors_upper"),
+    Key("anchors_lower_deg", "alpha_B1..alpha_B6: angles of the lower anchors O_i in the "
+        "lower frame", unit="deg", si=DEG, kind="numbers",
+        default=tuple(a * DEG for a in PAPER_ALPHA_B), range=(-720.0, 720.0),
+        field="anchors_lower"),
+    Key("min_length_mm", "l_min: joint-to-joint leg length at zero stroke", unit="mm",
+        si=1e-3, default=paper_min_length(), range=(1.0, 1e5), sign="positive",
+        field="min_length",
+        shown=f"{paper_min_length() * 1e3:.6g} (from the paper's lowest height 415.705 mm)"),
+    Key("stroke_mm", "S: actuator travel; stroke D_i = l_i - l_min must stay in [0, S]",
+        unit="mm", si=1e-3, default=PAPER_STROKE, range=(0.01, 1e5), sign="positive",
+        field="stroke"),
+    Key("joint_limit_deg", "paper model: bound on |psi_i| and |gamma_i| (paper eq. 51)",
+        default=24.25 * DEG, field="joint_limit", **_LIMIT),
+    Key("universal_limit_deg", "hardware model: bound on |psi_i| and |gamma_i| (universal "
+        "joint)", default=32.25 * DEG, field="universal_limit", **_LIMIT),
+    Key("spherical_limit_deg", "hardware model: bound on the spherical-joint tilt",
+        default=24.25 * DEG, field="spherical_limit", **_LIMIT),
+    # a small electric linear actuator (150 mm stroke class, ball-screw, ~100 mm/s
+    # no-load speed): the paper gives no actuator limits
+    Key("max_speed_mm_s", "actuator speed limit |dl/dt|", unit="mm/s", si=1e-3,
+        default=0.100, range=(1e-3, 1e6), sign="positive", field="max_speed"),
+    Key("max_accel_mm_s2", "actuator acceleration limit |d2l/dt2|", unit="mm/s²", si=1e-3,
+        default=1.000, range=(1e-3, 1e8), sign="positive", field="max_accel"),
+    Key("max_jerk_mm_s3", "actuator jerk limit |d3l/dt3|", unit="mm/s³", si=1e-3,
+        default=20.0, range=(1e-3, 1e10), sign="positive", field="max_jerk"),
+    Key("min_conditioning", "singularity guard: smallest allowed inverse condition number "
+        "of J_U (rotation columns scaled by r_U)", default=0.02, range_doc="[0, 1)",
+        field="min_conditioning"),
+)
+
+# --------------------------------------------------------------------------- [problem]
+PROBLEM = section(
+    "problem",
+    Key("name", "a short name shown in reports", kind="string", shown="file name",
+        field="name"),
+    Key("description", "what the problem shows", kind="string", default="",
+        field="description"),
+)
+
+REFERENCE = section(
+    "reference",
+    Key("kind", "\"hold\" (a fixed world pose) or \"path\" (a task path)", kind="string",
+        default="hold", choices=("hold", "path"), field="reference_kind"),
+    Key("pose_mm_deg", "\"hold\": the pose held; \"path\" with sines: the path's centre",
+        unit="mm, deg", kind="numbers", length=6, range=(-1e5, 1e5),
+        shown="home pose [0, 0, z_home, 0, 0, 0]", field="reference_pose"),
+    Key("file", "\"path\": CSV of upper poses t_s,x_m,...,rz_deg (base-CSV columns), must "
+        "cover the horizon", kind="string", shown="(none)"),
+    Key("cutoff_hz", "\"path\" from a file: smoothing cut-off for its rates", unit="Hz",
+        default=5.0, range=(1e-3, 1e4), sign="positive"),
+    Key("sines", "\"path\": [[reference.sines]] entries dof, amplitude_mm | amplitude_deg, "
+        "period_s, phase_deg, added to pose_mm_deg", kind="other", shown="[]"),
+    Key("washout", "DOFs whose slow base motion the reference follows, e.g. "
+        "[\"x\", \"y\", \"rz\"]", kind="other", default=(), shown="[]", field="washout"),
+    Key("washout_period_s", "cut-off period of the washout low-pass", unit="s",
+        default=20.0, range=(1e-3, 1e6), sign="positive", field="washout_period"),
+)
+
+_FRACTION = dict(unit="fraction", kind="fraction", range=(0.0, 0.99))
+PLANNER = section(
+    "planner",
+    Key("dt_s", "knot period", unit="s", default=0.01, range=(1e-4, 1.0), sign="positive",
+        field="dt"),
+    Key("weights", "deviation weight per DOF", unit="1/mm, 1/deg", kind="numbers", length=6,
+        default=(1.0,) * 6, range=(0.0, 1e6), field="weights"),
+    Key("jerk_weight_s", "tau: a deviation jerk J costs like a deviation J*tau^3", unit="s",
+        default=0.02, range=(0.0, 10.0), sign="nonnegative", field="jerk_weight"),
+    Key("stroke_margin_mm", "kept from both stroke ends", unit="mm", si=1e-3, default=0.5e-3,
+        range=(0.0, 1e4), sign="nonnegative", field="stroke_margin"),
+    Key("joint_margin_deg", "kept from the joint limits", unit="deg", si=DEG,
+        default=0.1 * DEG, range=(0.0, 45.0), sign="nonnegative", field="joint_margin"),
+    Key("speed_margin", "of the speed limit kept free", default=0.01, field="speed_margin",
+        **_FRACTION),
+    Key("accel_margin", "of the acceleration limit kept free", default=0.01,
+        field="accel_margin", **_FRACTION),
+    Key("jerk_margin", "of the jerk limit kept free between knots", default=0.05,
+        field="jerk_margin", **_FRACTION),
+    Key("spec_margin", "of each [spec] tolerance kept free: the planner's dead band is "
+        "(1 - spec_margin) x the spec, so what a limit forces beyond the band and the "
+        "smoothing's error stay within spec", default=0.2, **_FRACTION),
+    Key("singularity_margin", "kept above min_conditioning by the planner's (smooth, "
+        "conservative) guard", default=0.01, field="singularity_margin", **_FRACTION),
+    Key("solver", "\"sqp\" (Gauss-Newton SQP on a banded interior-point QP solver) or "
+        "\"ipopt\" (also the fallback)", kind="string", default="sqp",
+        choices=("sqp", "ipopt"), field="solver"),
+    Key("control_interval_s", "interval over which the deviation's jerk is constant "
+        "(rounded to whole knots); where it reacts too late the planner retries with one "
+        "knot", unit="s", default=0.03, range=(0.0, 60.0), sign="positive",
+        field="control_interval"),
+    Key("control_every", "knots per control interval; overrides control_interval_s (1: "
+        "jerk constant between knots)", unit="knots", kind="integer", default=0,
+        range=(0, 10000), sign="nonnegative", shown="0 (from control_interval_s)",
+        field="control_every"),
+    Key("coarse_start", "the SQP first plans on one knot per control interval (a free "
+        "start first on a spline of twice the interval), then on every knot from that plan "
+        "(hard cases in about half the time)", unit="bool", kind="bool", default=True,
+        field="coarse_start"),
+    Key("windows", "optimise only around where exact inversion breaks a limit", unit="bool",
+        kind="bool", default=True, field="windows"),
+    Key("buffer_s", "transition kept free on each side of such a place", unit="s",
+        default=1.5, range=(0.0, 3600.0), sign="nonnegative", field="buffer"),
+    Key("horizon_s", "receding-horizon window", unit="s", default=0.0,
+        range=(0.0, 86400.0), sign="nonnegative", shown="0 (single shot)", field="horizon"),
+    Key("step_s", "receding-horizon step", unit="s", default=0.0, range=(0.0, 86400.0),
+        sign="nonnegative", shown="horizon_s / 2", field="step"),
+    Key("max_iter", "SQP (or IPOPT) iterations per solve", kind="integer", default=200,
+        range=(1, 10000), sign="positive", field="max_iter"),
+    Key("initial", "\"auto\" (the reference's own state at t = 0 when it keeps every limit, "
+        "else the planner chooses the start), \"reference\" (strict: refuse an unreachable "
+        "start) or \"home\" (legs at mid-stroke, riding the base)", kind="string",
+        default="auto", choices=("auto", "reference", "home"), field="initial"),
+)
+
+SMOOTHING = section(
+    "smoothing",
+    Key("rate_hz", "controller rate of the setpoints", unit="Hz", default=1000.0,
+        range=(1.0, 1e5), sign="positive", field="rate_hz"),
+    Key("homing", "add a homing move from mid-stroke before t = 0", unit="bool", kind="bool",
+        default=True, field="homing"),
+    Key("parking", "add a parking move to mid-stroke after the end", unit="bool",
+        kind="bool", default=True, field="parking"),
+)
+
+EXPORT_FORMATS = ("csv", "json", "npz", "h")
+EXPORT = section(
+    "export",
+    Key("formats", "setpoint files to write", kind="other", default=EXPORT_FORMATS,
+        field="formats"),
+    Key("rate_hz", "rate of the exported files (must divide it)", unit="Hz",
+        range=(1e-3, 1e5), sign="positive", shown="controller rate", field="rate_hz"),
+    Key("units", "\"mm\" or \"m\" in setpoints.csv and the C header", kind="string",
+        default="mm", choices=("mm", "m"), field="units"),
+    Key("c_type", "\"float\" or \"int32\" (micrometres) in setpoints.h", kind="string",
+        default="float", choices=("float", "int32"), field="c_type"),
+)
+
+#: [spec] tolerances, in POSE_DOFS order
+SPEC = section(
+    "spec",
+    *(Key(f"{d}_{'mm' if j < 3 else 'deg'}",
+          f"allowed |{d} - reference {d}| of the upper pose (0: exact)",
+          unit="mm" if j < 3 else "deg", si=1e-3 if j < 3 else DEG, default=0.0,
+          range=(0.0, 1000.0) if j < 3 else (0.0, 180.0), sign="nonnegative",
+          shown="0 (exact)") for j, d in enumerate(POSE_DOFS)),
+)
+
+PREDICTORS = ("hold", "constant_velocity", "ar", "oracle")
+CONTROLLER = section(
+    "controller",
+    Key("rate_hz", "control rate: one MPC step (and one MRU sample in simulate) per period; "
+        "must divide [smoothing] rate_hz", unit="Hz", default=50.0, range=(1e-3, 1000.0),
+        field="rate_hz"),
+    Key("horizon_s", "MPC window (at least 4 control periods, at most 30 s)", unit="s",
+        default=2.0, range=(1e-3, 30.0), field="horizon_s"),
+    Key("latency_s", "measurement delay of the MRU (0..1 s)", unit="s", default=0.02,
+        range=(0.0, 1.0), field="latency_s"),
+    Key("noise_mm_deg", "MRU noise standard deviation per DOF (one number or six: x, y, z "
+        "in mm, rx, ry, rz in deg)", unit="mm, deg", kind="other", default=(0.0,) * 6,
+        range=(0.0, 1000.0), shown="0", field="noise"),
+    Key("predictor", "base prediction over the window from past measurements: \"hold\", "
+        "\"constant_velocity\", \"ar\" (autoregressive, fitted online) or \"oracle\" (the "
+        "true future)", kind="string", default="ar", choices=PREDICTORS, field="predictor"),
+    Key("ar_order", "\"ar\": the largest number of lags (1..64); the model uses one lag per "
+        "20 lag-spaced samples of its history, at least 8 (or ar_order)", kind="integer",
+        default=30, range=(1, 64), field="ar_order"),
+    Key("ar_window_s", "\"ar\": sliding window the model is fitted on", unit="s",
+        default=60.0, range=(1e-3, 3600.0), field="ar_window_s"),
+    Key("ar_step_s", "\"ar\": spacing of the lags (rounded to whole MRU periods)", unit="s",
+        default=0.1, range=(1e-3, 10.0), field="ar_step_s"),
+    Key("seed", "seed of the simulated MRU noise", kind="integer", default=0,
+        range=(0, 2**32 - 1), field="seed"),
+    Key("mru_history_s", "simulate: MRU samples the predictor is given from before the "
+        "start (the MRU ran before the controller did; a recorded log gives none before "
+        "its first sample); 0: none, the controller starts cold", unit="s", default=0.0,
+        range=(0.0, 3600.0), field="mru_history_s"),
+    Key("dead_band", "the MPC honours the planner's dead band ((1 - spec_margin) x [spec]) "
+        "as the offline planner does; off by default: with every DOF banded its step is "
+        "1.6x slower (p99 4x) and it gave no more time within spec", kind="bool",
+        default=False, field="dead_band"),
+)
+
+#: every declared section, by name, in the order docs/keys.md shows them
+SECTIONS: dict[str, dict[str, Key]] = {
+    "platform": PLATFORM, "problem": PROBLEM, "reference": REFERENCE, "planner": PLANNER,
+    "smoothing": SMOOTHING, "export": EXPORT, "spec": SPEC, "controller": CONTROLLER,
+}
+
+
+def bounds() -> dict[tuple[str, str], tuple[float, float]]:
+    """``{(section, key): (low, high)}`` of every declared key with a range."""
+    return {(sec, k.name): k.range for sec, keys in SECTIONS.items()
+            for k in keys.values() if k.range is not None}
+
+
+def fields_default(keys: Mapping[str, Key], field: str):
+    """The declared SI default of the key that fills ``field``."""
+    for k in keys.values():
+        if k.field == field:
+            return k.default
+    raise KeyError(field)
