@@ -36,7 +36,8 @@ class Key:
              derives it, see ``shown``)
     si:      factor from the key's unit to SI (a value read is ``v * si``)
     range:   accepted (low, high) in the key's unit, inclusive; None: unbounded here
-    field:   the attribute it fills (of the dataclass its section builds)
+    field:   the attribute it fills: of the dataclass its section builds, else (the
+             ``[problem]`` and ``[reference]`` keys, ``[planner] initial``) of the Problem
     kind:    one of :data:`KINDS`
     sign:    "positive" (> 0) or "nonnegative" (>= 0), checked before the range
     choices: the accepted strings of a "string" key
