@@ -11,43 +11,15 @@ platform needs.
 """
 from __future__ import annotations
 
-import math
 import re
 
 from . import keys as _keys
 from .errors import input_error
 
-#: (section, key) -> (low, high), in the key's unit.  The ranges of the platform and
-#: problem keys are declared with the keys (:mod:`stewart_plan.keys`), the ``[base]`` ones
-#: here.  Section "base.sines" is any [[base.sines]] entry (also [[reference.sines]]),
-#: "base.rao" any [base.rao.<dof>].
-BOUNDS: dict[tuple[str, str], tuple[float, float]] = {
-    **_keys.bounds(),
-    # [base]
-    ("base", "duration_s"): (1e-3, 86400.0),
-    ("base", "ramp_s"): (0.0, 86400.0),
-    ("base", "offset_mm_deg"): (-1e5, 1e5),
-    ("base.sines", "amplitude_mm"): (0.0, 1e5),
-    ("base.sines", "amplitude_m"): (0.0, 100.0),
-    ("base.sines", "amplitude_deg"): (0.0, 360.0),
-    ("base.sines", "amplitude_rad"): (0.0, 2 * math.pi),
-    ("base.sines", "period_s"): (1e-3, 1e6),
-    ("base.sines", "phase_deg"): (-3600.0, 3600.0),
-    ("base", "hs_m"): (1e-6, 100.0),
-    ("base", "tp_s"): (0.01, 1000.0),
-    ("base", "gamma"): (1.0, 20.0),
-    ("base", "heading_deg"): (-3600.0, 3600.0),
-    ("base", "seed"): (0, 2**32 - 1),
-    ("base", "scale"): (1e-3, 1e4),
-    ("base", "n_components"): (1, 5000),
-    ("base.rao", "gain"): (0.0, 1e3),
-    ("base.rao", "natural_period_s"): (1e-3, 1e4),
-    ("base.rao", "damping"): (1e-6, 100.0),
-    ("base.rao", "phase_deg"): (-3600.0, 3600.0),
-    ("base", "time_offset_s"): (0.0, 1e7),
-    ("base", "cutoff_hz"): (1e-3, 1e4),
-    ("base", "platform_position_m"): (-1e4, 1e4),
-}
+#: (section, key) -> (low, high), in the key's unit: the ranges declared with the keys
+#: (:mod:`stewart_plan.keys`).  Section "base.sines" is any [[base.sines]] entry (also
+#: [[reference.sines]]), "base.rao" any [base.rao.<dof>].
+BOUNDS: dict[tuple[str, str], tuple[float, float]] = _keys.bounds()
 
 #: ranges checked by the loaders themselves (shown in the docs like BOUNDS)
 CHECKED_ELSEWHERE: dict[tuple[str, str], str] = {

@@ -44,6 +44,8 @@ class Key:
     length:  the number of entries of a "numbers" key
     shown:   the default as the docs show it, when it is not ``default / si``
     range_doc: the range as the docs show it, when the loader checks it itself
+    kinds:   ``[base]``: the motion kinds that use it
+    alias_of: another spelling of that key, documented with it (``amplitude_m``)
     section: the section it belongs to (set by :func:`section`)
     """
 
@@ -60,6 +62,8 @@ class Key:
     length: int | None = None
     shown: str | None = None
     range_doc: str = ""
+    kinds: str = ""
+    alias_of: str = ""
     section: str = ""
 
     def __post_init__(self):
@@ -371,11 +375,104 @@ CONTROLLER = section(
         default=False, field="dead_band"),
 )
 
+# --------------------------------------------------------------------------- [base]
+BASE_KINDS = ("rest", "sines", "sea_state", "csv")
+_SEA = dict(kinds="sea_state")
+BASE = section(
+    "base",
+    Key("kind", '"rest" | "sines" | "sea_state" | "csv"', kind="string", default="rest",
+        choices=BASE_KINDS, shown="rest", kinds="all"),
+    Key("duration_s", "planning horizon, from t = 0", unit="s", default=20.0,
+        range=(1e-3, 86400.0), sign="positive", shown="20 (csv: to the log's end)",
+        kinds="all"),
+    Key("ramp_s", "fade the motion in from its offset (at rest) over this time", unit="s",
+        default=0.0, range=(0.0, 86400.0), sign="nonnegative", shown="0 (no ramp)",
+        kinds="sines, sea_state"),
+    Key("offset_mm_deg", "mean base pose x, y, z (mm), rx, ry, rz (deg)", unit="mm, deg",
+        kind="numbers", length=6, range=(-1e5, 1e5), shown="[0, 0, 0, 0, 0, 0]",
+        kinds="rest, sines, sea_state"),
+    Key("sines", "array of tables [[base.sines]], one sine each", kind="other", shown="[]",
+        kinds="sines"),
+    Key("hs_m", "significant wave height (full scale)", unit="m", range=(1e-6, 100.0),
+        sign="positive", shown="(required)", **_SEA),
+    Key("tp_s", "spectral peak period (full scale)", unit="s", range=(0.01, 1000.0),
+        sign="positive", shown="(required)", **_SEA),
+    Key("gamma", "JONSWAP peak enhancement, >= 1 (1 = Pierson-Moskowitz)", default=3.3,
+        range=(1.0, 20.0), **_SEA),
+    Key("heading_deg", "direction of wave travel relative to the vessel's x axis (0 "
+        "following, 90 beam, 180 head seas)", unit="deg", default=150.0,
+        range=(-3600.0, 3600.0), shown="150", **_SEA),
+    Key("seed", "seed of the random phases and frequency jitter", kind="integer", default=0,
+        range=(0, 2**32 - 1), sign="nonnegative", **_SEA),
+    Key("scale", "Froude scale 1:lambda (lengths / lambda, times / sqrt(lambda))",
+        default=1.0, range=(1e-3, 1e4), sign="positive", **_SEA),
+    Key("n_components", "number of wave components", kind="integer", default=200,
+        range=(1, 5000), sign="positive", **_SEA),
+    Key("rao", '"default" (generic parametric RAOs) or per-DOF override tables '
+        '[base.rao.<dof>]', kind="other", shown='"default"', **_SEA),
+    Key("rao_file", "RAO table CSV (period_s or freq_hz, <dof>_amp_<unit>_m, "
+        "<dof>_phase_deg), relative to the problem file; with a heading_deg column (the "
+        "rao.csv of stewart-plan rao) it is interpolated at heading_deg; "
+        "\"builtin:box_barge\" is the shipped table of the default barge", kind="string",
+        shown="(none)", **_SEA),
+    Key("platform_position_m", "the platform base's origin relative to the point whose "
+        "motion the kind gives (sea_state: the RAO reference point, the centre of gravity "
+        "for stewart-plan rao tables), vessel frame x forward, y port, z up; sea_state: "
+        "full scale", unit="m", kind="numbers", length=3, range=(-1e4, 1e4),
+        shown="[0, 0, 0]", kinds="sines, sea_state, csv"),
+    Key("file", "base log CSV t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg, relative to the "
+        "problem file", kind="string", shown="(required)", kinds="csv"),
+    Key("time_offset_s", "skip this much of the log: t = 0 is the log's first time plus "
+        "this", unit="s", default=0.0, range=(0.0, 1e7), sign="nonnegative", kinds="csv"),
+    Key("cutoff_hz", "smoothing cut-off for rates and accelerations", unit="Hz",
+        default=5.0, range=(1e-3, 1e4), sign="positive", kinds="csv"),
+)
+
+#: each [[base.sines]] entry (also [[reference.sines]])
+BASE_SINES = section(
+    "base.sines",
+    Key("dof", "x, y, z, rx, ry or rz", kind="string", choices=POSE_DOFS,
+        shown="(required)", kinds="sines"),
+    Key("amplitude_mm", "amplitude of a translation (or amplitude_m in m)", unit="mm",
+        si=1e-3, range=(0.0, 1e5), sign="nonnegative", shown="(required for x, y, z)",
+        kinds="sines"),
+    Key("amplitude_m", "amplitude of a translation, m", unit="m", range=(0.0, 100.0),
+        sign="nonnegative", alias_of="amplitude_mm", kinds="sines"),
+    Key("amplitude_deg", "amplitude of a rotation (or amplitude_rad in rad)", unit="deg",
+        si=DEG, range=(0.0, 360.0), sign="nonnegative", shown="(required for rx, ry, rz)",
+        kinds="sines"),
+    Key("amplitude_rad", "amplitude of a rotation, rad", unit="rad",
+        range=(0.0, 2 * math.pi), sign="nonnegative", alias_of="amplitude_deg",
+        kinds="sines"),
+    Key("period_s", "period > 0", unit="s", range=(1e-3, 1e6), sign="positive",
+        shown="(required)", kinds="sines"),
+    Key("phase_deg", "phase: q = A sin(2 pi t / T + phase)", unit="deg", si=DEG,
+        default=0.0, range=(-3600.0, 3600.0), kinds="sines"),
+)
+
+#: each [base.rao.<dof>] table; the defaults are the DOF's DEFAULT_RAO entry
+BASE_RAO = section(
+    "base.rao",
+    Key("gain", "low-frequency gain of the parametric RAO",
+        unit="m/m (x, y, z); rad per rad of wave slope (rx, ry, rz)", range=(0.0, 1e3),
+        sign="nonnegative", shown="see DEFAULT_RAO", **_SEA),
+    Key("natural_period_s", "natural period of the 2nd-order response", unit="s",
+        range=(1e-3, 1e4), sign="positive", shown="see DEFAULT_RAO", **_SEA),
+    Key("damping", "damping ratio zeta > 0", range=(1e-6, 100.0), sign="positive",
+        shown="see DEFAULT_RAO", **_SEA),
+    Key("phase_deg", "extra phase of the response", unit="deg", range=(-3600.0, 3600.0),
+        shown="see DEFAULT_RAO", **_SEA),
+)
+
 #: every declared section, by name, in the order docs/keys.md shows them
 SECTIONS: dict[str, dict[str, Key]] = {
-    "platform": PLATFORM, "problem": PROBLEM, "reference": REFERENCE, "planner": PLANNER,
+    "platform": PLATFORM, "base": BASE, "base.sines": BASE_SINES, "base.rao": BASE_RAO,
+    "problem": PROBLEM, "reference": REFERENCE, "planner": PLANNER,
     "smoothing": SMOOTHING, "export": EXPORT, "spec": SPEC, "controller": CONTROLLER,
 }
+#: the sections of a problem file other than [platform] and [base], with their own tables
+PROBLEM_SECTIONS = ("problem", "reference", "planner", "smoothing", "export", "spec",
+                    "controller")
 
 
 def bounds() -> dict[tuple[str, str], tuple[float, float]]:

@@ -34,8 +34,7 @@ SECTIONS = ("platform", "base", "reference", "planner", "smoothing", "export", "
 #: key -> (unit, default, meaning), per section: a view of the declarations in
 #: :mod:`stewart_plan.keys`
 PROBLEM_KEYS: dict[str, dict[str, tuple[str, str, str]]] = {
-    sec: problem_table(keys.SECTIONS[sec]) for sec in
-    ("problem", "reference", "planner", "smoothing", "export", "spec", "controller")}
+    sec: problem_table(keys.SECTIONS[sec]) for sec in keys.PROBLEM_SECTIONS}
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ def test_the_documented_default_read_from_a_file_is_the_default(sec, key):
     assert got == pytest.approx(key.default, rel=1e-5, abs=1e-12)
 
 
-@pytest.mark.parametrize("sec,key", [(s, k) for s in keys.SECTIONS if s != "platform"
+@pytest.mark.parametrize("sec,key", [(s, k) for s in keys.PROBLEM_SECTIONS
                                      for k in keys.SECTIONS[s].values()
                                      if k.range is not None and k.kind in NUMERIC],
                          ids=lambda v: getattr(v, "name", v))
@@ -117,3 +117,24 @@ def test_a_key_is_declared_once():
         keys.section("s", keys.Key("a", "x"), keys.Key("a", "y"))
     with pytest.raises(ValueError, match="kind"):
         keys.Key("a", "x", kind="float")
+
+
+def test_base_keys_read_through_their_declarations():
+    """[base] defaults and ranges come from keys.BASE (and its sines and RAO tables)."""
+    pr = parse_problem({"base": {"kind": "sea_state", "hs_m": 1.0, "tp_s": 8.0,
+                                 "duration_s": 2.0}}, "t.toml")
+    sea = pr.base
+    while not hasattr(sea, "n_components"):
+        sea = sea.motion
+    assert sea.n_components == keys.BASE["n_components"].default
+    for sec, table, key in (("base", {"kind": "rest", "duration_s": 1e9}, "[base] duration_s"),
+                            ("base", {"kind": "sines", "sines": [
+                                {"dof": "z", "amplitude_mm": 1.0, "period_s": 1e9}]},
+                             "[base.sines #1] period_s")):
+        with pytest.raises(StewartInputError, match=r"out of range") as info:
+            parse_problem({sec: table}, "t.toml")
+        assert key in str(info.value)
+    pr = parse_problem({"base": {"kind": "sines", "duration_s": 2.0, "sines": [
+        {"dof": "rx", "amplitude_deg": 2.0, "period_s": 4.0, "phase_deg": 90.0}]}}, "t.toml")
+    tr = pr.base.evaluate(np.array([0.0]))
+    assert tr.pose[0, 3] == pytest.approx(math.radians(2.0))   # 2 deg * sin(90 deg)

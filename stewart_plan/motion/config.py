@@ -1,7 +1,6 @@
 """The problem file's ``[base]`` table: :data:`BASE_KEYS` and :func:`base_from_config`."""
 from __future__ import annotations
 
-import math
 import os
 from typing import Mapping
 
@@ -9,89 +8,39 @@ import numpy as np
 
 from .. import files
 from ..errors import input_error
+from ..keys import BASE, BASE_RAO, BASE_SINES, Key
 from .recorded import DEFAULT_CUTOFF_HZ, load_base_csv
 from .sines import SineComponent, Sines
-from .trajectory import DOF_INDEX, DOFS, LINEAR, BaseMotion, DeckPoint, RampedIn, Rest
+from .trajectory import DOF_INDEX, LINEAR, BaseMotion, DeckPoint, RampedIn, Rest
 from .rao import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO,
                   builtin_rao_tables, load_rao_file)
 from .waves import SeaState
 
-DEFAULT_DURATION_S = 20.0                  # horizon of analytic motions in problem files
+DEFAULT_DURATION_S = BASE["duration_s"].default  # horizon of analytic motions, s
 
 __all__ = ["BASE_KEYS", "KIND_KEYS", "RAO_KEYS", "base_from_config", "DEFAULT_DURATION_S"]
 
 
-#: Keys of the problem file's ``[base]`` table: name -> unit, default, kinds, meaning.
-BASE_KEYS: dict[str, dict] = {
-    "kind": dict(unit="", default="rest", kinds="all",
-                 meaning='"rest" | "sines" | "sea_state" | "csv"'),
-    "duration_s": dict(unit="s", default=f"{DEFAULT_DURATION_S:g} (csv: to the log's end)",
-                       kinds="all", meaning="planning horizon, from t = 0"),
-    "ramp_s": dict(unit="s", default="0 (no ramp)", kinds="sines, sea_state",
-                   meaning="fade the motion in from its offset (at rest) over this time"),
-    "offset_mm_deg": dict(unit="mm, deg", default="[0, 0, 0, 0, 0, 0]",
-                          kinds="rest, sines, sea_state",
-                          meaning="mean base pose x, y, z (mm), rx, ry, rz (deg)"),
-    "sines": dict(unit="", default="[]", kinds="sines",
-                  meaning="array of tables [[base.sines]], one sine each"),
-    "sines.dof": dict(unit="", default="(required)", kinds="sines",
-                      meaning="x, y, z, rx, ry or rz"),
-    "sines.amplitude_mm": dict(unit="mm", default="(required for x, y, z)", kinds="sines",
-                               meaning="amplitude of a translation (or amplitude_m in m)"),
-    "sines.amplitude_deg": dict(unit="deg", default="(required for rx, ry, rz)",
-                                kinds="sines",
-                                meaning="amplitude of a rotation (or amplitude_rad in rad)"),
-    "sines.period_s": dict(unit="s", default="(required)", kinds="sines", meaning="period > 0"),
-    "sines.phase_deg": dict(unit="deg", default="0", kinds="sines",
-                            meaning="phase: q = A sin(2 pi t / T + phase)"),
-    "hs_m": dict(unit="m", default="(required)", kinds="sea_state",
-                 meaning="significant wave height (full scale)"),
-    "tp_s": dict(unit="s", default="(required)", kinds="sea_state",
-                 meaning="spectral peak period (full scale)"),
-    "gamma": dict(unit="", default="3.3", kinds="sea_state",
-                  meaning="JONSWAP peak enhancement, >= 1 (1 = Pierson-Moskowitz)"),
-    "heading_deg": dict(unit="deg", default="150", kinds="sea_state",
-                        meaning="direction of wave travel relative to the vessel's x axis "
-                                "(0 following, 90 beam, 180 head seas)"),
-    "seed": dict(unit="", default="0", kinds="sea_state",
-                 meaning="seed of the random phases and frequency jitter"),
-    "scale": dict(unit="", default="1", kinds="sea_state",
-                  meaning="Froude scale 1:lambda (lengths / lambda, times / sqrt(lambda))"),
-    "n_components": dict(unit="", default="200", kinds="sea_state",
-                         meaning="number of wave components"),
-    "rao": dict(unit="", default='"default"', kinds="sea_state",
-                meaning='"default" (generic parametric RAOs) or per-DOF override tables '
-                        '[base.rao.<dof>]'),
-    "rao.<dof>.gain": dict(unit="m/m (x, y, z); rad per rad of wave slope (rx, ry, rz)",
-                           default="see DEFAULT_RAO", kinds="sea_state",
-                           meaning="low-frequency gain of the parametric RAO"),
-    "rao.<dof>.natural_period_s": dict(unit="s", default="see DEFAULT_RAO", kinds="sea_state",
-                                       meaning="natural period of the 2nd-order response"),
-    "rao.<dof>.damping": dict(unit="", default="see DEFAULT_RAO", kinds="sea_state",
-                              meaning="damping ratio zeta > 0"),
-    "rao.<dof>.phase_deg": dict(unit="deg", default="see DEFAULT_RAO", kinds="sea_state",
-                                meaning="extra phase of the response"),
-    "rao_file": dict(unit="", default="(none)", kinds="sea_state",
-                     meaning="RAO table CSV (period_s or freq_hz, <dof>_amp_<unit>_m, "
-                             "<dof>_phase_deg), relative to the problem file; with a "
-                             "heading_deg column (the rao.csv of stewart-plan rao) it is "
-                             "interpolated at heading_deg; \"builtin:box_barge\" is the "
-                             "shipped table of the default barge"),
-    "platform_position_m": dict(unit="m", default="[0, 0, 0]", kinds="sines, sea_state, csv",
-                                meaning="the platform base's origin relative to the point "
-                                        "whose motion the kind gives (sea_state: the RAO "
-                                        "reference point, the centre of gravity for "
-                                        "stewart-plan rao tables), vessel frame x forward, "
-                                        "y port, z up; sea_state: full scale"),
-    "file": dict(unit="", default="(required)", kinds="csv",
-                 meaning="base log CSV t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg, relative to "
-                         "the problem file"),
-    "time_offset_s": dict(unit="s", default="0", kinds="csv",
-                          meaning="skip this much of the log: t = 0 is the log's first time "
-                                  "plus this"),
-    "cutoff_hz": dict(unit="Hz", default=f"{DEFAULT_CUTOFF_HZ:g}", kinds="csv",
-                      meaning="smoothing cut-off for rates and accelerations"),
-}
+def _base_entry(k: Key) -> dict:
+    return dict(unit=k.unit, default=k.default_text, kinds=k.kinds, meaning=k.doc)
+
+
+#: Keys of the problem file's ``[base]`` table: name -> unit, default, kinds, meaning; a
+#: view of :data:`stewart_plan.keys.BASE` with the ``[[base.sines]]`` keys after
+#: ``sines`` and the ``[base.rao.<dof>]`` keys after ``rao``
+def _base_keys() -> dict[str, dict]:
+    subtables = {"sines": ("sines", BASE_SINES), "rao": ("rao.<dof>", BASE_RAO)}
+    out = {}
+    for k in BASE.values():
+        out[k.name] = _base_entry(k)
+        if k.name in subtables:
+            prefix, sub = subtables[k.name]
+            out.update({f"{prefix}.{s.name}": _base_entry(s) for s in sub.values()
+                        if not s.alias_of})
+    return out
+
+
+BASE_KEYS: dict[str, dict] = _base_keys()
 
 KIND_KEYS = {
     "rest": {"kind", "duration_s", "offset_mm_deg"},
@@ -101,12 +50,12 @@ KIND_KEYS = {
                   "ramp_s", "platform_position_m"},
     "csv": {"kind", "duration_s", "file", "time_offset_s", "cutoff_hz", "platform_position_m"},
 }
-_ALL_KEYS = [k for k in BASE_KEYS if "." not in k]
-RAO_KEYS = ("gain", "natural_period_s", "damping", "phase_deg")
+_ALL_KEYS = list(BASE)
+RAO_KEYS = tuple(BASE_RAO)
 
 
 def _offset(table, src, section) -> np.ndarray:
-    v = files.get_numbers(table, "offset_mm_deg", None, src, section, length=6)
+    v = BASE["offset_mm_deg"].read(table, src, section=section)
     if v is None:
         return np.zeros(6)
     return np.where(LINEAR, v * 1e-3, np.radians(v))
@@ -123,11 +72,10 @@ def _sines_from_config(entries, src, section) -> list[SineComponent]:
     out = []
     for n, e in enumerate(entries, start=1):
         sec = f"{section}.sines #{n}"
-        files.reject_unknown(e, ["dof", "amplitude_mm", "amplitude_m", "amplitude_deg",
-                                 "amplitude_rad", "period_s", "phase_deg"], src, sec)
+        files.reject_unknown(e, BASE_SINES, src, sec)
         if "dof" not in e:
             raise input_error("missing key 'dof' (x, y, z, rx, ry or rz)", src, key=f"[{sec}]")
-        dof = files.get_string(e, "dof", None, src, sec, choices=DOFS)
+        dof = BASE_SINES["dof"].read(e, src, section=sec)
         lin = files.POSE_KIND[dof] == "length"
         good = ("amplitude_mm", "amplitude_m") if lin else ("amplitude_deg", "amplitude_rad")
         wrong = ("amplitude_deg", "amplitude_rad") if lin else ("amplitude_mm", "amplitude_m")
@@ -140,13 +88,11 @@ def _sines_from_config(entries, src, section) -> list[SineComponent]:
         if len(given) != 1:
             raise input_error(f"give exactly one of {good[0]} or {good[1]}", src,
                               key=f"[{sec}]")
-        amp = files.get_number(e, given[0], None, src, sec, nonnegative=True)
-        amp *= {"amplitude_mm": 1e-3, "amplitude_m": 1.0, "amplitude_deg": math.pi / 180,
-                "amplitude_rad": 1.0}[given[0]]
+        amp = BASE_SINES[given[0]].read(e, src, section=sec)
         if "period_s" not in e:
             raise input_error("missing key 'period_s'", src, key=f"[{sec}]")
-        period = files.get_number(e, "period_s", None, src, sec, positive=True)
-        phase = math.radians(files.get_number(e, "phase_deg", 0.0, src, sec))
+        period = BASE_SINES["period_s"].read(e, src, section=sec)
+        phase = BASE_SINES["phase_deg"].read(e, src, section=sec)
         out.append(SineComponent(dof, amp, period, phase))
     return out
 
@@ -157,7 +103,7 @@ def _rao_from_config(table, src, section, base_dir):
         if has_rao:
             raise input_error("give either rao (parametric) or rao_file (a table), not both",
                               src, key=f"[{section}] rao_file")
-        name = files.get_string(table, "rao_file", None, src, section)
+        name = BASE["rao_file"].read(table, src, section=section)
         if name.startswith(BUILTIN_PREFIX):
             if name[len(BUILTIN_PREFIX):] not in builtin_rao_tables():
                 raise input_error(f"'{name}' is not a shipped RAO table; expected one of "
@@ -188,12 +134,9 @@ def _rao_from_config(table, src, section, base_dir):
                               src, key=f"[{section}.rao] {dof}")
         files.reject_unknown(t, RAO_KEYS, src, sec)
         d = DEFAULT_RAO[dof]
-        over[dof] = ParametricRAO(
-            files.get_number(t, "gain", d.gain, src, sec, nonnegative=True),
-            files.get_number(t, "natural_period_s", d.natural_period_s, src, sec,
-                             positive=True),
-            files.get_number(t, "damping", d.damping_ratio, src, sec, positive=True),
-            files.get_number(t, "phase_deg", d.phase_deg, src, sec))
+        over[dof] = ParametricRAO(*(BASE_RAO[k].read(t, src, default, sec) for k, default in (
+            ("gain", d.gain), ("natural_period_s", d.natural_period_s),
+            ("damping", d.damping_ratio), ("phase_deg", d.phase_deg))))
     return over
 
 
@@ -215,14 +158,18 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
     if not isinstance(table, Mapping):
         raise input_error("expected a table", src, key=f"[{section}]")
     files.reject_unknown(table, _ALL_KEYS, src, section)
-    kind = files.get_string(table, "kind", "rest", src, section, choices=tuple(KIND_KEYS))
+    K = BASE
+
+    def read(key, default=None):
+        return K[key].read(table, src, default, section)
+    kind = read("kind", K["kind"].default)
     for k in table:
         if k not in KIND_KEYS[kind]:
             users = [n for n, ks in KIND_KEYS.items() if k in ks]
             raise input_error(f"key is not used by kind '{kind}' (it belongs to "
                               f"{' / '.join(users)})", src, key=f"[{section}] {k}")
-    duration = files.get_number(table, "duration_s", None, src, section, positive=True)
-    position = files.get_numbers(table, "platform_position_m", None, src, section, length=3)
+    duration = read("duration_s")
+    position = read("platform_position_m")
 
     def at_deck(m, length_scale):
         # the platform on deck: the motion of that point (exact rates and accelerations)
@@ -234,10 +181,9 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
         if "file" not in table:
             raise input_error("kind 'csv' needs key 'file' (the base log)", src,
                               key=f"[{section}] file")
-        name = files.get_string(table, "file", None, src, section)
-        off = files.get_number(table, "time_offset_s", 0.0, src, section, nonnegative=True)
-        fc = files.get_number(table, "cutoff_hz", DEFAULT_CUTOFF_HZ, src, section,
-                              positive=True)
+        name = read("file")
+        off = read("time_offset_s", K["time_offset_s"].default)
+        fc = read("cutoff_hz", DEFAULT_CUTOFF_HZ)
         path = os.path.join(base_dir, name)
         rec = load_base_csv(path, cutoff_hz=fc, time_offset_s=off)
         lo, hi = rec.span
@@ -255,7 +201,7 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
     offset = _offset(table, src, section)
     if kind == "rest":
         return Rest(offset, duration)
-    ramp = files.get_number(table, "ramp_s", 0.0, src, section, nonnegative=True)
+    ramp = read("ramp_s", K["ramp_s"].default)
 
     def ramped(m):
         return RampedIn(m, ramp, offset, duration) if ramp > 0 else m
@@ -267,16 +213,13 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
         if req not in table:
             raise input_error(f"kind 'sea_state' needs key '{req}'", src,
                               key=f"[{section}] {req}")
-    hs = files.get_number(table, "hs_m", None, src, section, positive=True)
-    tp = files.get_number(table, "tp_s", None, src, section, positive=True)
-    gamma = files.get_number(table, "gamma", 3.3, src, section)
+    hs = read("hs_m")
+    tp = read("tp_s")
+    gamma = read("gamma", K["gamma"].default)
     if gamma < 1:
         raise input_error(f"expected gamma >= 1, got {gamma:g}", src, key=f"[{section}] gamma")
-    heading = files.get_number(table, "heading_deg", 150.0, src, section)
-    seed = files.get_number(table, "seed", 0, src, section, integer=True, nonnegative=True)
-    scale = files.get_number(table, "scale", 1.0, src, section, positive=True)
-    ncomp = files.get_number(table, "n_components", 200, src, section, integer=True,
-                             positive=True)
+    heading, seed, scale, ncomp = (read(k, K[k].default) for k in (
+        "heading_deg", "seed", "scale", "n_components"))
     rao = _rao_from_config(table, src, section, base_dir)
     if isinstance(rao, HeadingRAOTable) and not rao.covers(heading):
         lst = ", ".join(f"{v:g}" for v in rao.headings_deg)
