@@ -3,9 +3,10 @@ on the size of a run.
 
 A typo (``duration_s = 3e9``, ``rate_hz = 1e12``, ``n_components = 10**30``) must be an
 error naming the key, not an attempt to allocate terabytes or to run for hours.  Every
-number a file gives is checked against :data:`BOUNDS` by :func:`stewart_plan.files.get_number`
-(the loaders need not repeat it), and :func:`check_run_size` caps the knots and samples
-a run creates.  The README's key tables show each range (``docs/make_key_tables.py``).
+number a file gives is checked against :data:`BOUNDS` (the ranges declared with the keys
+in :mod:`stewart_plan.keys`) by :func:`stewart_plan.files.get_number` (the loaders need not
+repeat it), and :func:`check_run_size` caps the knots and samples a run creates.
+``docs/keys.md`` shows each range (``docs/make_key_tables.py``).
 Ranges are in the key's own unit and inclusive; they are far wider than any real
 platform needs.
 """
@@ -54,7 +55,7 @@ def lookup(section: str | None, key: str) -> tuple[float, float] | None:
 
 
 def describe(section: str, key: str) -> str:
-    """The range as the README shows it, e.g. ``[0.0001, 1]``; '' when unbounded."""
+    """The range as docs/keys.md shows it, e.g. ``[0.0001, 1]``; '' when unbounded."""
     b = lookup(section, key)
     if b is None:
         return CHECKED_ELSEWHERE.get((section_of(section), key), "")

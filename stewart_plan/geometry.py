@@ -351,7 +351,8 @@ class Platform:
 
     @classmethod
     def from_mapping(cls, table: Mapping, source=None, section: str = "platform") -> "Platform":
-        """Build from a ``[platform]`` table with unit-named keys (see README)."""
+        """Build from a ``[platform]`` table with unit-named keys
+        (:data:`stewart_plan.keys.PLATFORM`, docs/keys.md)."""
         if not isinstance(table, Mapping):
             raise input_error("expected a table", source, key=f"[{section}]")
         reject_unknown(table, TOML_KEYS, source, section)

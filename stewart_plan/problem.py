@@ -1,10 +1,11 @@
 """Problem files (TOML, docs/design.md §7) -> the objects one run needs.
 
 Every section and key is optional; paths are relative to the problem file.  Unknown
-keys are refused with the file and key named.  :data:`PROBLEM_KEYS` documents every
-key of the sections this module reads (unit, default, meaning); the ``[base]`` keys
-are documented by :data:`stewart_plan.motion.BASE_KEYS` and the ``[platform]`` keys in
-the README.
+keys are refused with the file and key named.  Each key is declared once in
+:mod:`stewart_plan.keys` (unit, SI factor, default, range, meaning, the field it fills)
+and read through that declaration; :data:`PROBLEM_KEYS` is the (unit, default, meaning)
+view of the sections this module reads, :data:`stewart_plan.motion.BASE_KEYS` that of
+``[base]``.
 """
 from __future__ import annotations
 
