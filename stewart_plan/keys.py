@@ -12,7 +12,7 @@ the key's own unit, inclusive.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 from .errors import input_error
@@ -69,6 +69,9 @@ class Key:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"key {self.name}: kind {self.kind!r} is not one of {KINDS}")
+        if self.sign not in ("", "positive", "nonnegative"):
+            raise ValueError(f"key {self.name}: sign {self.sign!r} is not 'positive' or "
+                             "'nonnegative'")
 
     def read(self, table: Mapping, source=None, default: Any = _ABSENT,
              section: str | None = None):
@@ -137,7 +140,6 @@ def _show(v, si: float) -> str:
 
 def section(name: str, *keys: Key) -> dict[str, Key]:
     """The keys of section ``name``, in file order (each told its section)."""
-    from dataclasses import replace
     out = {}
     for k in keys:
         if k.name in out:
@@ -480,10 +482,3 @@ def bounds() -> dict[tuple[str, str], tuple[float, float]]:
     return {(sec, k.name): k.range for sec, keys in SECTIONS.items()
             for k in keys.values() if k.range is not None}
 
-
-def fields_default(keys: Mapping[str, Key], field: str):
-    """The declared SI default of the key that fills ``field``."""
-    for k in keys.values():
-        if k.field == field:
-            return k.default
-    raise KeyError(field)
