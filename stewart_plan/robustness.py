@@ -241,8 +241,8 @@ def setpoint_check(problem, plan) -> dict:
     p = problem.platform
     sm = problem.smoothing
     t0 = time.perf_counter()
-    sp = smooth(p, KnotStates.from_leg_states(plan.t, plan.legs), rate_hz=sm["rate_hz"],
-                homing=sm["homing"], parking=sm["parking"])
+    sp = smooth(p, KnotStates.from_leg_states(plan.t, plan.legs), rate_hz=sm.rate_hz,
+                homing=sm.homing, parking=sm.parking)
     chk = check_setpoints(p, sp.t, sp.stroke, sp.velocity, sp.acceleration, source="setpoints")
     out = {"feasible": bool(chk.feasible), "limits": sorted({v.limit for v in chk.violations}),
            "phases": sorted({PHASES[int(sp.phase[np.searchsorted(sp.t, v.t_start_s - 1e-9)
