@@ -126,7 +126,7 @@ def numpy_legs_blocked(platform: Platform, upper: np.ndarray, lower: np.ndarray,
                        block: int = 8192) -> dict[str, np.ndarray]:
     """:func:`numpy_legs` over blocks of ``block`` samples, so temporaries stay in cache.
 
-    Not "straightforward" any more, but the strongest plain-numpy variant we know; the
+    Not the straightforward form, but the strongest plain-numpy variant we know; the
     benchmark reports it beside the straightforward baseline so the ratio is honest.
     """
     n = upper.shape[0]

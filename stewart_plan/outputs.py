@@ -396,7 +396,7 @@ def staged_output(outdir: str | os.PathLike, legacy: Iterable[str] = ()) -> Iter
     folder locked against a concurrent commit), every file that the previous run's
     ``manifest.json`` listed and this run did not write is removed, and a new
     ``manifest.json`` is written last.  ``legacy`` holds file-name patterns this job
-    writes; they are removed too, for folders written before manifests existed.
+    writes; they are removed too, for folders that hold no manifest.
 
     If the body raises (bad input, a failed solve, an interrupt) or a write fails, the
     stage is removed and ``outdir`` is exactly as it was (created folders removed again).

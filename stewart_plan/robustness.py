@@ -35,7 +35,7 @@ from .kinematics import Kinematics
 
 #: the corpus generator (committed in the repository, not in the package)
 GENERATOR = Path(__file__).resolve().parent.parent / "problems" / "robustness" / "generate.py"
-#: a solve slower than this per knot is listed as slow (issue 8's goal for the worst case)
+#: a solve slower than this per knot is listed as slow (the worst case's time budget)
 SLOW_MS_PER_KNOT = 1.0
 #: safety factors on the truncation-error estimates of :func:`fd_rates`
 SPEED_FACTOR = 2.0

@@ -1,8 +1,8 @@
 """How a numerical solve ended: one status enum for the planner, the banded QP and the smoother.
 
 Like ruckig's ``Result``, a :class:`SolverStatus` names the outcome; its ``value`` is the
-status string the reports have always carried (``"Solve_Succeeded"``,
-``"Maximum_Iterations_Exceeded"``, ...), so ``report.json`` reads as before.  IPOPT's
+status string ``report.json`` carries, in IPOPT's spelling (``"Solve_Succeeded"``,
+``"Maximum_Iterations_Exceeded"``, ...).  IPOPT's
 return statuses map onto the same members (:meth:`SolverStatus.from_ipopt`; one that
 has no member of its own is :attr:`SolverStatus.OTHER`, its text kept by the caller),
 and so do ruckig's results (:meth:`SolverStatus.from_ruckig`).

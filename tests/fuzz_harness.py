@@ -1,5 +1,5 @@
 """The fuzz suite's harness: run one command in-process under a time limit and check the
-invariants of issue 10.
+robustness invariants.
 
 Invariants of every case:
 
@@ -34,7 +34,7 @@ from stewart_plan.cli import main
 
 #: wall-clock bound of one case, s
 CASE_TIMEOUT_S = 60.0
-#: cases run per category in this session (printed in the pytest summary)
+#: cases run per category in this pytest run (printed in the pytest summary)
 COUNTS: collections.Counter = collections.Counter()
 #: exit codes per category
 CODES: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)

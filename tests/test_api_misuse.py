@@ -1,4 +1,4 @@
-"""Issue 10, item 5: misuse of the Python API raises StewartInputError (or TypeError with
+"""Misuse of the Python API raises StewartInputError (or TypeError with
 a clear message), never a bare AttributeError, LinAlgError or numpy ValueError."""
 import numpy as np
 import pytest

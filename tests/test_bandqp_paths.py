@@ -184,7 +184,7 @@ def test_singular_normal_matrix_takes_the_shifted_retry():
     assert status == "Solve_Succeeded"
     keep = np.setdiff1d(np.arange(q.size), free)
     xr = qpoases(H[np.ix_(keep, keep)], q[keep], A[:, keep], lo, hi)
-    # the shifted steps stop short of tight tolerances (as before the block Cholesky)
+    # the shifted steps stop short of tight tolerances
     np.testing.assert_allclose(x[keep], xr, atol=1e-5)
     np.testing.assert_array_equal(x[free], 0.0)
 

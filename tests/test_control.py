@@ -1,4 +1,4 @@
-"""The causal controller (issue 11): predictors, limits under prediction error,
+"""The causal controller: predictors, limits under prediction error,
 simulate, serve over loopback, bad input."""
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The tolerance spec as the planner's dead band: the cost, the QP's quadratically
-elastic rows, and plans that use the band (issue 11 item 1)."""
+elastic rows, and plans that use the band."""
 import math
 from dataclasses import replace
 

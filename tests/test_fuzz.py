@@ -1,4 +1,4 @@
-"""Fuzz suite (issue 10, item 6): hostile problem files, platform files, CSVs, plans,
+"""Fuzz suite: hostile problem files, platform files, CSVs, plans,
 setpoint files, API arguments, mutated ``problems/*.toml``, signals, a full disk and
 hostile ``--json`` targets (links, FIFOs, devices, folders, sockets).
 

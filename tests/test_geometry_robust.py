@@ -1,4 +1,4 @@
-"""Item 1 of issue 10: any valid geometry gives working kernels; a degenerate one is a
+"""Any valid geometry gives working kernels; a degenerate one is a
 one-line StewartInputError naming the key.  The cache of compiled kernels survives
 truncation and reports an unwritable folder."""
 import subprocess
@@ -46,7 +46,7 @@ def _check_geometry(p: Platform, seed: int = 0) -> None:
 
 
 @pytest.mark.parametrize("lower", [
-    [0, 75, 165, 195, 285, 315],        # the issue's case: an anchor at exactly 0 deg
+    [0, 75, 165, 195, 285, 315],        # an anchor at exactly 0 deg
     [0, 90, 165, 180, 270, 315],        # 0, 90, 180 and 270 deg together
     [0, 60, 120, 180, 240, 300],        # a regular hexagon with anchors on the axes
     [30, 90, 150, 210, 270, 330],       # a regular hexagon

@@ -1,4 +1,4 @@
-"""Issue 10, item 4: messages name what the user typed."""
+"""Messages name what the user typed."""
 import pytest
 
 from stewart_plan.cli import main

@@ -1,4 +1,4 @@
-"""The tolerance spec as a dead band in the causal controller's MPC (issue 11, item 1):
+"""The tolerance spec as a dead band in the causal controller's MPC:
 ``RecedingHorizonMPC(dead_band=True)``, ``[controller] dead_band = true``."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 10, item 3: an output folder is never a mix of two runs.
+"""An output folder is never a mix of two runs.
 
 Each run is written into a stage folder and committed with ``manifest.json``
 (:func:`stewart_plan.files.staged_output`).  Checked here: stale setpoints and PNGs
@@ -66,7 +66,7 @@ def test_stale_files_of_the_previous_run_are_removed(tmp_path, capsys):
                                                      "report.json", "setpoints.json"]
 
 
-def test_folder_of_an_older_version_without_manifest(tmp_path, capsys):
+def test_folder_without_manifest(tmp_path, capsys):
     """No manifest: the files `run` may write (setpoints.*, its PNGs) are still removed."""
     out = tmp_path / "out"
     out.mkdir()

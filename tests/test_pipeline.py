@@ -1,5 +1,5 @@
 """The main pipeline and its command lines: ``stewart-plan plan`` and ``stewart-plan run``
-(issue 3 item 5, issue 4 items 2, 5, 7; docs/design.md §6 file formats).
+(docs/design.md §6 file formats).
 
 Files are read back and checked against quantities recomputed here: the base motion from
 its analytic formula, leg strokes by inverse kinematics, the pose the exported 1 kHz

@@ -1,4 +1,4 @@
-"""Independent tests of the motion-compensation planner (issue 3, items 2-4).
+"""Independent tests of the motion-compensation planner.
 
 Every figure is checked against something the planner does not compute itself: the
 analytic heave range of the paper's platform (l = sqrt(z^2 + chord^2)), a per-knot

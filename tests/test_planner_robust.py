@@ -192,7 +192,7 @@ def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
     """The guess's control points after a fixed start (or the previous receding window's
     plan) meet the fill over the join by a quintic: the third differences of the control
     points (the spline's jerk x h^3) stay small, where an offset that only kept the
-    positions continuous left a spike as large as the slope's mismatch."""
+    positions continuous leaves a spike as large as the slope's mismatch."""
     from stewart_plan.planner.windows import _join
     ncp, n, F = 60, 3, 16.0
     j = np.arange(ncp, dtype=float)[:, None]
@@ -202,7 +202,7 @@ def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
     np.testing.assert_array_equal(out[:n], given[:n])
     np.testing.assert_allclose(out[n + int(F):], fill[n + int(F):])
     jerk = np.abs(np.diff(out, 3, axis=0)).max()
-    # the old join: a position offset faded by a smoothstep
+    # a join that keeps only the positions continuous: an offset faded by a smoothstep
     s = np.clip(1.0 - np.arange(ncp - n) / F, 0.0, 1.0)
     old = fill.copy()
     old[:n] = given[:n]

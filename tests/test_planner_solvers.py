@@ -37,8 +37,8 @@ def test_sqp_and_ipopt_agree(case):
     # (the SQP once a limit-keeping iterate's cost changes by < 1e-6 of itself in one
     # iteration, or by < 1e-4 over 5), and along the rows held at their bounds the cost
     # is flat to that level, so where the SQP stops depends on its path: 51 um from
-    # IPOPT's plan with QPs to 1e-4 at first, 79 um with 1e-2 or 1e-3, 122 um since the
-    # SQP stops at a change of 1e-6 (1e-8 before; 12 % less QP work over the corpus)
+    # IPOPT's plan with QPs to 1e-4 at first, 79 um with 1e-2 or 1e-3, 122 um with the
+    # SQP's stop at a change of 1e-6 (12 % less QP work over the corpus than 1e-8)
     assert np.max(np.abs(a.upper - b.upper)) < 1.5e-4
 
 

@@ -31,7 +31,7 @@ PROBLEM_FILES = sorted(PROBLEMS_DIR.glob("*.toml"))
 _EXPECT = re.compile(r"^#\s*expect:\s*exit\s+(\d)\s*$", re.M)
 _DURATION = re.compile(r"^#\s*test_duration_s:\s*([0-9.]+)\s*$", re.M)
 
-# The problems issue 5 asks for; the suite may hold more.
+# The problems the suite must hold; it may hold more.
 REQUIRED = ("paper_scenario1_moving_base", "paper_scenario2_fixed_base",
             "paper_experiment1_static", "paper_experiment2_static",
             "sea_state_model_scale_ok", "sea_state_beyond_envelope", "recorded_log",

@@ -1,4 +1,4 @@
-"""Issue 10, item 2: every reader is total.  Special files are refused before any open,
+"""Every reader is total.  Special files are refused before any open,
 short logs get a clear message, TOML with a byte-order mark is read, huge and
 out-of-range numbers are refused with the key named, and no run may create more than
 the capped knots and samples."""

@@ -67,7 +67,7 @@ def test_json_is_strict(tmp_path):
 
 def test_overflowing_pose_is_refused(kin):
     """A pose whose lengths would overflow (inf lengths, NaN conditioning) is bad input,
-    not a silently infeasible motion (issue 10)."""
+    not a silently infeasible motion."""
     from stewart_plan.feasibility import check_poses
     t = np.arange(10) * 0.01
     upper = np.tile(kin.platform.home_pose(), (10, 1))

@@ -1,4 +1,4 @@
-"""The robustness corpus and the planner's answers to hard starts (issue 8 items 1, 2, 5-7).
+"""The robustness corpus and the planner's answers to hard starts.
 
 * The fast subset of ``problems/robustness/generate.py`` (10 cases, 5-8 s, every family)
   planned through ``stewart_plan.pipeline`` and checked by
@@ -211,7 +211,7 @@ def test_independent_check_finds_base_drift_nan_and_a_clean_plan(sea_plan, kin):
     assert chk["nan"] == ["upper"]
 
 
-# --------------------------------------------------------------------------- issue 8 paths
+# ------------------------------------------------------------------------ hard-start paths
 
 #: heave 30 mm at 3 s and pitch 2 deg at 2.5 s from phase 0: the base moves fast at
 #: t = 0 (63 mm/s of heave) but every limit holds there

@@ -1,4 +1,4 @@
-"""The vessel in the sea state (issue 13 item 2): multi-heading RAO tables interpolated in
+"""The vessel in the sea state: multi-heading RAO tables interpolated in
 heading, the platform's deck position (lever arm), and the signs of the parametric RAOs.
 
 Independent references: ``scipy.spatial.transform.Rotation`` for R_B = Rz Ry Rx, high-order
@@ -288,8 +288,8 @@ def test_parametric_raos_have_the_long_wave_signs_of_the_bem_table(barge):
 
 
 def test_parametric_roll_and_pitch_keep_their_sign():
-    """Seas from port and from starboard roll the vessel opposite ways (the old |sin b|
-    factor rolled it the same way); head and following seas pitch it opposite ways."""
+    """Seas from port and from starboard roll the vessel opposite ways (a |sin b|
+    factor would roll it the same way); head and following seas pitch it opposite ways."""
     t = np.linspace(0, 60, 121)
     a = mo.SeaState(2.0, 8.0, heading_deg=60, seed=1).evaluate(t)
     b = mo.SeaState(2.0, 8.0, heading_deg=300, seed=1).evaluate(t)

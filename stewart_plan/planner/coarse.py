@@ -97,7 +97,7 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
 
     A free start rides the base from t = 0 in its initial guess and the optimizer also
     chooses the initial state: the SQP travels farthest there (the worst corpus case's
-    first window: 34 coarse iterations, 59 before session 12), and at the coarser level
+    first window: 34 coarse iterations), and at the coarser level
     those iterations cost less.  On fixed starts it did not pay: the 2h spline cannot
     always leave a given state within the jerk limits (its SQP failed on a receding
     window), and elsewhere its smaller QPs cost more time than they saved."""

@@ -35,7 +35,7 @@ _HELD = 1e-9
 _MAX_SCREENS = 6
 #: steps below which the next QP starts from the last one's multipliers (when its rows
 #: are the same): the warm start pays from here on.  With the banded QP's centred warm
-#: start, 0.1 (1e-2 before it: 8 % less QP work over 20 median and hard corpus cases
+#: start, 0.1 (8 % less QP work over 20 median and hard corpus cases
 #: than at 1e-2; from any step, or at screens too, more; also warm with new rows, alike)
 _WARM_STEP = 1e-1
 #: inexact SQP: the QPs' tolerance after a step of a given size (the first QP's: _TOL0);
@@ -54,7 +54,7 @@ _SOC_MAX_BREAK = 0.1
 #: are at most _LOCAL_MAX_NEW of the rows and, widened by _LOCAL_PAD s each side, cover at
 #: most _LOCAL_MAX_COLS of the columns (0.5 s instead of 1 s: 4 % less work over 16
 #: cases, but one case 3 % more and a cost 9e-7 higher).  Up to half the rows and 0.8 of
-#: the columns (0.05 and 0.5 before): 6 % less QP work over the corpus, 8 % on its worst
+#: the columns (rather than 0.05 and 0.5): 6 % less QP work over the corpus, 8 % on its worst
 #: case, the plans within 0.11 mm and 0.3 deg; 0.9 of the columns saved 11 % there, but
 #: moved the solver-agreement test's plan 277 um from IPOPT's (122 um here)
 _LOCAL_MAX_NEW = 0.5
@@ -91,7 +91,7 @@ _LS_REFINE = 3
 _MAX_HALVINGS = 16
 #: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
 _FLAT_COST = 1e-7
-#: relative cost change below which a limit-keeping SQP has converged (1e-8 before:
+#: relative cost change below which a limit-keeping SQP has converged (against 1e-8:
 #: 1e-6 cut 12 % of the QP work over the corpus, the plans within 0.08 mm and 0.08 deg;
 #: 1e-5 cut 16 %, but plans in flat valleys moved by 2.2 mm and 2.3 deg)
 _FLAT_REL = 1e-6
