@@ -339,18 +339,16 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
   double *Ax = malloc(mm);
   double *sl = malloc(mm), *su = malloc(mm), *zl = malloc(mm), *zu = malloc(mm);
-  double *dsl = calloc(m1, sizeof(double)), *dsu = calloc(m1, sizeof(double));
-  double *dzl = calloc(m1, sizeof(double)), *dzu = calloc(m1, sizeof(double));
-  double *tl = calloc(m1, sizeof(double)), *tu = calloc(m1, sizeof(double));
-  double *yl = calloc(m1, sizeof(double)), *yu = calloc(m1, sizeof(double));
-  double *dtl = calloc(m1, sizeof(double)), *dtu = calloc(m1, sizeof(double));
-  double *dyl = calloc(m1, sizeof(double)), *dyu = calloc(m1, sizeof(double));
-  double *ctl = calloc(m1, sizeof(double)), *ctu = calloc(m1, sizeof(double));
-  double *wl = calloc(m1, sizeof(double)), *wu = calloc(m1, sizeof(double));
-  double *El = calloc(m1, sizeof(double)), *Eu = calloc(m1, sizeof(double));
-  double *izl = calloc(m1, sizeof(double)), *izu = calloc(m1, sizeof(double));
-  double *iyl = calloc(m1, sizeof(double)), *iyu = calloc(m1, sizeof(double));
-  double *rl = calloc(m1, sizeof(double)), *ru = calloc(m1, sizeof(double));
+  /* the 24 per-row vectors of the two sides' slacks, multipliers and steps, zeroed: one
+     block of m1 doubles each, SIDE(k) the k-th */
+  double *side = calloc((size_t)24 * m1, sizeof(double));
+#define SIDE(k) (side + (size_t)(k) * m1)
+  double *dsl = SIDE(0), *dsu = SIDE(1), *dzl = SIDE(2), *dzu = SIDE(3), *tl = SIDE(4);
+  double *tu = SIDE(5), *yl = SIDE(6), *yu = SIDE(7), *dtl = SIDE(8), *dtu = SIDE(9);
+  double *dyl = SIDE(10), *dyu = SIDE(11), *ctl = SIDE(12), *ctu = SIDE(13), *wl = SIDE(14);
+  double *wu = SIDE(15), *El = SIDE(16), *Eu = SIDE(17), *izl = SIDE(18), *izu = SIDE(19);
+  double *iyl = SIDE(20), *iyu = SIDE(21), *rl = SIDE(22), *ru = SIDE(23);
+#undef SIDE
   double *D = malloc(mm);
   char *hl = malloc(m1), *hu = malloc(m1);
   int64_t *wid = malloc(sizeof(int64_t) * m1);
@@ -639,10 +637,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   if (zu_out) for (int64_t p = 0; p < m; ++p) zu_out[order[p]] = zu[p];
   *iters_out = it;
   free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax);
-  free(sl); free(su); free(zl); free(zu); free(dsl); free(dsu); free(dzl); free(dzu);
-  free(tl); free(tu); free(yl); free(yu); free(dtl); free(dtu); free(dyl); free(dyu);
-  free(ctl); free(ctu); free(wl); free(wu); free(El); free(Eu);
-  free(izl); free(izu); free(iyl); free(iyu); free(rl); free(ru); free(diag);
+  free(sl); free(su); free(zl); free(zu); free(side); free(diag);
   free(D); free(Ap); free(gstart); free(gcol); free(gw); free(hl); free(hu);
   free(wid); free(order); free(xb); free(zlb); free(zub);
   free(cs); free(ws); free(ls); free(us); free(rs);
