@@ -398,7 +398,7 @@ FAMILY_COLUMNS = ("family", "cases", "exit0", "exit1", "exit2", "no_plan", "case
 
 
 def notable(rows: list[dict]) -> list[dict]:
-    """The case rows the lead must look at: exit 2, no plan, a limit broken by the
+    """The case rows that need a look: exit 2, no plan, a limit broken by the
     independent check, NaN, not converged, or slower than ``SLOW_MS_PER_KNOT``; each
     with a ``why`` list."""
     out = []
