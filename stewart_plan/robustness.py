@@ -37,7 +37,7 @@ from .kinematics import Kinematics
 
 #: the corpus generator (committed in the repository, not in the package)
 GENERATOR = Path(__file__).resolve().parent.parent / "problems" / "robustness" / "generate.py"
-#: a solve slower than this per knot is listed as slow (issue 8's goal for the worst case)
+#: a solve slower than this per knot is listed as slow (the worst case's time budget)
 SLOW_MS_PER_KNOT = 1.0
 #: safety factors on the truncation-error estimates of :func:`fd_rates`
 SPEED_FACTOR = 2.0
@@ -480,7 +480,7 @@ FAMILY_COLUMNS = ("family", "cases", "exit0", "exit1", "exit2", "no_plan", "case
 
 
 def notable(rows: list[dict]) -> list[dict]:
-    """The case rows the lead must look at: exit 2, no plan, a limit broken by the
+    """The case rows that need a look: exit 2, no plan, a limit broken by the
     independent check, NaN, not converged, setpoints refused though the plan keeps
     every limit, or slower than ``SLOW_MS_PER_KNOT``; each with a ``why`` list."""
     out = []
