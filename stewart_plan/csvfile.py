@@ -2,9 +2,10 @@
 
 * :func:`read_text`: UTF-8 whatever the locale (a byte-order mark accepted), any line
   endings; NUL bytes and bytes that are not UTF-8 are errors naming the line.
-* :func:`read_numeric_csv`: one header row, numeric cells; ``numpy.loadtxt`` parses
-  plain files, and the cell-by-cell parser runs only when that fails, to accept what
-  ``float`` accepts or to name the file, line and column of the first bad cell.
+* :func:`read_numeric_csv`: one header row, cells of plain decimal or scientific
+  numbers (:data:`NUMBER`); ``numpy.loadtxt`` parses the body after a byte-wise check,
+  and rows are matched one by one only when that fails, to skip odd blank rows or to
+  name the file, line and column of the first bad cell.
 
 Re-exported by :mod:`stewart_plan.files`.
 """
@@ -15,6 +16,7 @@ import errno
 import io
 import math
 import os
+import re
 import stat
 from dataclasses import dataclass
 
@@ -22,7 +24,7 @@ import numpy as np
 
 from .errors import input_error
 
-__all__ = ["Table", "read_text", "read_numeric_csv", "MAX_CELL_CHARS"]
+__all__ = ["Table", "read_text", "read_numeric_csv", "MAX_CELL_CHARS", "NUMBER"]
 
 
 @dataclass(frozen=True)
@@ -122,59 +124,155 @@ def _skipped(cells: list[str]) -> bool:
     return not any(c.strip() for c in cells) or cells[0].lstrip().startswith("#")
 
 
+#: a number as a CSV cell may hold it: plain decimal or scientific notation, ASCII only
+#: (no ``1_000``, hex, ``nan`` or ``inf``, which Python's ``float`` would take)
+NUMBER = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+_NUMBER_RE = re.compile(NUMBER)
+_PAD = " \t"                   # the spaces a cell may have around its number
+#: every byte a data line of plain numbers can hold: ``numpy.loadtxt`` alone would also
+#: take ``nan``/``inf``; within this set it takes exactly :data:`NUMBER` (tested)
+_NUMBER_BYTES = b"0123456789eE+-., \t\n"
+
+
 def read_numeric_csv(path: str | os.PathLike) -> Table:
     """Read a CSV file with one header row and numeric cells only.
 
     Blank lines and lines whose first cell starts with ``#`` are skipped.  The file is
-    UTF-8 (a byte-order mark is accepted) with any line endings.  Raises
-    :class:`StewartInputError` naming the file, line and column for an empty file,
-    duplicate or empty column names, rows of the wrong length, non-numeric, over-long
-    or non-finite cells, quotes that do not close and NUL bytes.
+    UTF-8 (a byte-order mark is accepted) with any line endings.  A cell holds a plain
+    decimal or scientific number (:data:`NUMBER`, spaces around it allowed): ``1_000``,
+    ``0x10``, ``nan`` and ``inf`` are refused.  Raises :class:`StewartInputError`
+    naming the file, line and column for an empty file, duplicate or empty column
+    names, rows of the wrong length, non-numeric, over-long or non-finite cells, quotes
+    that do not close and NUL bytes.
 
-    Speed: a file without quotes is parsed by ``numpy.loadtxt`` (a 1-hour 100 Hz log of
-    7 columns, 360k rows, in about 0.3 s); the cell-by-cell parser runs only when that
-    fails, to accept what it accepts or to name the bad cell.
+    Speed: a body without quotes is checked byte-wise and parsed by ``numpy.loadtxt``
+    (1,000,000 rows of 19 columns in about 2 s); lines are matched one by one only when
+    that fails, to skip odd blank rows or to name the bad cell; the csv module's
+    parser runs only for quoted cells.
     """
     path = str(path)
     text = read_text(path, "a CSV file")
     lines = text.split("\n")
-    hline = next((i + 1 for i, ln in enumerate(lines)
-                  if not _skipped(ln.split(","))), None) if '"' not in text else None
-    table = _fast_csv(path, lines, hline, "#" in text) if hline is not None else None
+    hline = next((i + 1 for i, ln in enumerate(lines) if not _skipped(ln.split(","))), None)
+    if hline is None:
+        raise input_error("empty file, expected a header row and data rows", path)
+    quotes = text.count('"')
+    if quotes and quotes != lines[hline - 1].count('"'):
+        return _careful_csv(path, text)          # quoted cells below the header
+    table = _fast_csv(path, lines, hline, "#" in text)
     return table if table is not None else _careful_csv(path, text)
 
 
+def _header_cells(line: str) -> list[str] | None:
+    """The header's names (quotes allowed); None when the csv module must say what is
+    wrong."""
+    if '"' not in line:
+        return [h.strip() for h in line.split(",")]
+    try:
+        rows = list(csv.reader([line], strict=True))
+    except csv.Error:
+        return None
+    return [h.strip() for h in rows[0]] if len(rows) == 1 else None
+
+
 def _fast_csv(path: str, lines: list[str], hline: int, comments: bool) -> Table | None:
-    """numpy.loadtxt on the data lines; None when anything needs the careful parser.
+    """The body (no quotes in it) through ``numpy.loadtxt``; None when the header needs
+    the careful parser's message.  Raises for a bad row or cell.
 
     ``comments``: the text holds a ``#`` somewhere, so comment lines must be dropped
     first (loadtxt itself skips only empty lines)."""
-    header = [h.strip() for h in lines[hline - 1].split(",")]
-    if _header_error(header) is not None:
+    header = _header_cells(lines[hline - 1])
+    if header is None:
         return None
+    err = _header_error(header)
+    if err is not None:
+        raise input_error(err, path, hline)
     body = lines[hline:]
     while body and not body[-1]:
         body.pop()
-    if not body or max(map(len, body)) > MAX_CELL_CHARS:
-        return None
     numbers = None
     if comments:
-        kept = [(i, ln) for i, ln in enumerate(body)
-                if ln.strip() and not ln.lstrip().startswith("#")]
-        numbers = [i for i, _ in kept]
-        body = [ln for _, ln in kept]
-        if not body:
-            return None
-    try:
-        data = np.loadtxt(body, delimiter=",", dtype=float, ndmin=2, comments=None)
-    except ValueError:
-        return None
-    if data.shape[1] != len(header) or not np.all(np.isfinite(data)):
-        return None
-    if numbers is None:                      # loadtxt skipped the empty lines only
-        numbers = (np.arange(len(body)) if data.shape[0] == len(body) else
-                   [i for i, ln in enumerate(body) if ln])
-    return Table(path, tuple(header), data, hline + 1 + np.asarray(numbers, dtype=int), hline)
+        numbers = [i for i, ln in enumerate(body) if not ln.lstrip().startswith("#")]
+        if len(numbers) < len(body):
+            body = [body[i] for i in numbers]
+        else:
+            numbers = None
+    data = None
+    if body and max(map(len, body)) <= MAX_CELL_CHARS:      # longer: cells are checked
+        joined = "\n".join(body)
+        if joined.isascii() and not joined.encode("ascii").translate(None, _NUMBER_BYTES):
+            try:
+                data = np.loadtxt(body, delimiter=",", dtype=float, ndmin=2, comments=None)
+            except ValueError:
+                data = None
+            if data is not None and data.shape[1] != len(header):
+                data = None
+    if data is not None and data.shape[0] == len(body):
+        kept = None                              # every line a row
+    elif data is not None and data.shape[0] == sum(1 for ln in body if ln):
+        kept = [i for i, ln in enumerate(body) if ln]    # loadtxt skipped empty lines
+    else:
+        kept = _scan_rows(path, header, body, hline + 1, numbers)
+        data = np.loadtxt([body[i] for i in kept], delimiter=",", dtype=float, ndmin=2,
+                          comments=None) if kept else np.empty((0, len(header)))
+    if data.shape[0] == 0:
+        raise input_error("no data rows after the header", path)
+    index = np.arange(len(body)) if kept is None else np.asarray(kept, dtype=int)
+    if numbers is not None:
+        index = np.asarray(numbers, dtype=int)[index]
+    lines_no = hline + 1 + index
+    finite = np.isfinite(data)
+    if not finite.all():
+        k, j = map(int, np.argwhere(~finite)[0])
+        cell = lines[int(lines_no[k]) - 1].split(",")[j]
+        raise input_error(f"column '{header[j]}': {_cell_text(cell)} is not a finite "
+                          f"number", path, int(lines_no[k]))
+    return Table(path, tuple(header), data, lines_no, hline)
+
+
+def _scan_rows(path: str, header: list[str], body: list[str], first: int,
+               numbers: list[int] | None) -> list[int]:
+    """Indices of the data rows of ``body`` (line ``first`` + number), matched one by
+    one: blank rows (also ``,,,``) are skipped, the first bad row or cell is raised."""
+    ncol = len(header)
+    cell = rf"[{_PAD}]*{NUMBER}[{_PAD}]*"
+    match = re.compile(rf"{cell}(?:,{cell}){{{ncol - 1}}}").fullmatch
+    kept = []
+    for i, ln in enumerate(body):
+        if match(ln) is not None and (len(ln) <= MAX_CELL_CHARS or max(
+                map(len, ln.split(","))) <= MAX_CELL_CHARS):
+            kept.append(i)
+            continue
+        cells = ln.split(",")
+        if _skipped(cells):
+            continue
+        line = first + (i if numbers is None else numbers[i])
+        _row_values(cells, header, path, line)       # raises: the row is bad
+        raise input_error("malformed row", path, line)      # (not reached)
+    return kept
+
+
+def _row_values(cells: list[str], header: list[str], path: str, line: int) -> list[float]:
+    """The numbers of one data row, or the error naming its first bad cell."""
+    if len(cells) != len(header):
+        raise input_error(f"row has {len(cells)} cells, expected {len(header)} "
+                          f"(one per header column)", path, line)
+    out = []
+    for name, cell in zip(header, cells):
+        if len(cell) > MAX_CELL_CHARS:
+            raise input_error(f"column '{name}': a cell of {len(cell)} characters, longer "
+                              f"than {MAX_CELL_CHARS} characters, is not a number", path, line)
+        c = cell.strip(_PAD)
+        if _NUMBER_RE.fullmatch(c) is None:
+            raise input_error(f"column '{name}': '{_cell_text(cell)}' is not a number "
+                              f"(expected plain decimal or scientific notation, e.g. -0.25 "
+                              f"or 1.5e-3)", path, line)
+        v = float(c)
+        if not math.isfinite(v):
+            raise input_error(f"column '{name}': {_cell_text(cell)} is not a finite "
+                              f"number", path, line)
+        out.append(v)
+    return out
 
 
 def _header_error(header: list[str]) -> str | None:
@@ -200,8 +298,8 @@ def _cell_text(cell: str) -> str:
 
 
 def _careful_csv(path: str, text: str) -> Table:
-    """The cell-by-cell parser (quotes, odd cells): accepts what ``float`` accepts and
-    names the file, line and column of the first problem."""
+    """The csv module's parser (quoted cells): the same numbers as the fast path, and
+    the file, line and column of the first problem."""
     reader = csv.reader(io.StringIO(text), strict=True)
     rows, prev = [], 0
     try:
@@ -230,22 +328,6 @@ def _careful_csv(path: str, text: str) -> Table:
     if len(rows) < 2:
         raise input_error("no data rows after the header", path)
     body = rows[1:]
-    data = np.empty((len(body), len(header)))
-    for k, (n, r) in enumerate(body):
-        if len(r) != len(header):
-            raise input_error(f"row has {len(r)} cells, expected {len(header)} "
-                              f"(one per header column)", path, n)
-        for j, cell in enumerate(r):
-            if len(cell) > MAX_CELL_CHARS:
-                raise input_error(f"column '{header[j]}': a cell of {len(cell)} characters "
-                                  f"(at most {MAX_CELL_CHARS}) is not a number", path, n)
-            try:
-                data[k, j] = float(cell)
-            except ValueError:
-                raise input_error(f"column '{header[j]}': '{_cell_text(cell)}' is not a "
-                                  f"number", path, n) from None
-            if not math.isfinite(data[k, j]):
-                raise input_error(f"column '{header[j]}': {_cell_text(cell)} is not a finite "
-                                  f"number", path, n)
+    data = np.array([_row_values(r, header, path, n) for n, r in body], dtype=float)
     lines = np.fromiter((n for n, _ in body), dtype=int, count=len(body))
-    return Table(path, tuple(header), data, lines, hline)
+    return Table(path, tuple(header), data.reshape(len(body), len(header)), lines, hline)

@@ -131,13 +131,42 @@ def time_axis(t, key: str = "t", source=None, lines: np.ndarray | None = None, *
     return arr
 
 
-def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.ndarray | None:
+def pose_columns(table: Table, prefix: str = "", required: bool = True, *,
+                 max_abs: float | None = None) -> np.ndarray | None:
     """Extract a pose (N, 6) in SI from columns ``{prefix}{dof}_{unit}``.
 
     Each DOF must appear exactly once, with a length unit for x, y, z and an
     angle unit for rx, ry, rz.  Returns None if ``required`` is False and none of
-    the columns is present.
+    the columns is present.  ``max_abs`` (SI: m, rad): a larger |value| is an error
+    naming the file, the line and the column.
     """
+    found = _pose_found(table, prefix, required)
+    if found is None:
+        return None
+    out = np.empty((table.data.shape[0], 6))
+    for i, d in enumerate(POSE_DOFS):
+        j, unit, name = found[d]
+        f = UNIT_FACTORS[unit]
+        out[:, i] = table.data[:, j] * f
+        if max_abs is not None:
+            big = np.flatnonzero(np.abs(out[:, i]) > max_abs)
+            if big.size:
+                k = int(big[0])
+                raise input_error(f"column '{name}': {table.data[k, j]:.6g} is out of range "
+                                  f"(|value| <= {max_abs / f:g} {unit})", table.path,
+                                  int(table.lines[k]))
+    return out
+
+
+def pose_column_names(table: Table, prefix: str = "") -> tuple[str, ...] | None:
+    """The names of the six columns :func:`pose_columns` reads, in DOF order (x … rz);
+    None when there are none."""
+    found = _pose_found(table, prefix, False)
+    return None if found is None else tuple(found[d][2] for d in POSE_DOFS)
+
+
+def _pose_found(table: Table, prefix: str, required: bool) -> dict | None:
+    """{dof: (column index, unit, name)} of the pose columns with ``prefix``."""
     found: dict[str, tuple[int, str, str]] = {}
     for j, name in enumerate(table.columns):
         if not name.startswith(prefix):
@@ -164,11 +193,7 @@ def pose_columns(table: Table, prefix: str = "", required: bool = True) -> np.nd
         raise input_error("missing column(s) " + ", ".join(f"'{m}_*'" for m in missing)
                           + f"; expected {', '.join(prefix + c for c in POSE_COLUMNS)}",
                           table.path, table.header_line)
-    out = np.empty((table.data.shape[0], 6))
-    for i, d in enumerate(POSE_DOFS):
-        j, unit, _ = found[d]
-        out[:, i] = table.data[:, j] * UNIT_FACTORS[unit]
-    return out
+    return found
 
 
 def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
@@ -195,16 +220,35 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
             raise input_error(f"unexpected column '{name}'", table.path, table.header_line)
 
 
-def knot_period(t, key: str = "t") -> float:
-    """The period (s) of strictly increasing, uniformly spaced knot times (K,), K >= 2."""
+def knot_period(t, key: str = "t", source=None, lines: np.ndarray | None = None) -> float:
+    """The period (s) of strictly increasing, uniformly spaced knot times (K,), K >= 2.
+
+    With ``lines`` (the CSV line of each knot) errors name ``source``, the line and the
+    column ``key``; otherwise they name ``key``."""
     if np.ndim(t) != 1 or np.size(t) < 2:
         raise input_error(f"expected at least 2 knot times in a 1-D array (a horizon holds at "
-                          f"least two knots), got shape {np.shape(t)}", key=key)
-    t = time_axis(t, key, what="knot times")
+                          f"least two knots), got shape {np.shape(t)}", source,
+                          key=None if lines is not None else key)
+    t = time_axis(t, key, source, lines, what="knot times")
     dt = (t[-1] - t[0]) / (t.size - 1)
     dev = np.abs(t - (t[0] + dt * np.arange(t.size)))
     if np.max(dev) > 1e-9 * max(1.0, abs(t[-1])):
         k = int(np.argmax(dev))
+        if lines is not None:
+            # name the first step that differs from the usual one (a knot missing or
+            # doubled), else the knot farthest from the uniform grid (a slow drift)
+            step = np.diff(t)
+            usual = float(np.median(step))
+            odd = np.flatnonzero(np.abs(step - usual) > 1e-9 * max(1.0, abs(t[-1])))
+            if odd.size:
+                k = int(odd[0]) + 1
+                raise input_error(f"column '{key}': knots must be uniformly spaced: t = "
+                                  f"{t[k]:g} s comes {step[k - 1]:.6g} s after the previous "
+                                  f"knot, the others {usual:.6g} s apart", source,
+                                  int(lines[k]))
+            raise input_error(f"column '{key}': knots must be uniformly spaced (period "
+                              f"{dt:g} s); t = {t[k]:g} s is {dev[k]:.3g} s off", source,
+                              int(lines[k]))
         raise input_error(f"knots must be uniformly spaced (period {dt:g} s); knot {k} "
                           f"is {dev[k]:.3g} s off", key=key)
     return float(dt)

@@ -448,19 +448,24 @@ def load_plan_csv(path, kin: Kinematics):
     strokes do not match the inverse kinematics of its poses was planned for another
     platform: :class:`StewartInputError` names the leg, line and difference.
     """
-    from .files import pose_columns, read_numeric_csv, time_column
+    from .files import (knot_period, pose_column_names, pose_columns, read_numeric_csv,
+                        time_column)
+    from .kinematics import MAX_POSE_VALUE
     table = read_numeric_csv(path)
     t = time_column(table)
-    upper = pose_columns(table, "")
-    lower = pose_columns(table, "base_")
+    knot_period(t, "t_s", path, table.lines)  # knots uniformly spaced, or name the line
+    upper = pose_columns(table, "", max_abs=MAX_POSE_VALUE)
+    lower = pose_columns(table, "base_", max_abs=MAX_POSE_VALUE)
     cols = [f"D{i}_mm" for i in range(1, 7)]
     missing = [c for c in cols if not table.has(c)]
     if missing:
         raise input_error(f"missing column(s) {', '.join(missing)}; a plan.csv holds "
                           f"D1_mm..D6_mm after the poses", path, table.header_line)
     D = np.column_stack([table.column(c) for c in cols]) * 1e-3
-    rU, aU = feasibility.pose_derivatives(t, upper)
-    rB, aB = feasibility.pose_derivatives(t, lower)
+    rU, aU = feasibility.pose_derivatives(t, upper, source=path, lines=table.lines,
+                                          columns=pose_column_names(table, ""))
+    rB, aB = feasibility.pose_derivatives(t, lower, source=path, lines=table.lines,
+                                          columns=pose_column_names(table, "base_"))
     legs = kin.inverse(upper, lower, rU, rB, aU, aB)
     diff = np.abs(legs.stroke - D)
     k, i = np.unravel_index(np.argmax(diff), diff.shape)

@@ -6,6 +6,8 @@ Invariants of every case:
 * the exit code is 0, 1 or 2 (130/143 for signals, in the subprocess tests);
 * nothing escapes ``main`` (no traceback), and on exit 2 stderr is exactly one line;
 * no case takes longer than :data:`CASE_TIMEOUT_S` (an alarm turns a hang into a failure);
+* on exit 2 of a command reading one CSV, the message names the file, and for a bad
+  cell or sample also the line and the column;
 * every output folder is either exactly as before the case or holds one complete new
   run: its ``manifest.json`` lists files that all exist, the previous run's files that
   the new run did not write are gone, and no stage folder or ``.tmp`` file is left.
@@ -21,6 +23,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import sys
@@ -97,11 +100,28 @@ def check_folder(folder: Path, before: dict | None, rc: int) -> None:
                 f"{folder}: the user's own file was touched"
 
 
+#: messages about one cell or sample of a CSV: they must name its line and column
+_CELL_MESSAGES = re.compile(r"is not a number|is not a finite number|is out of range|"
+                            r"must be uniformly spaced|does not increase|motion jumps")
+
+
+def check_csv_message(text: str, csv_path: str) -> None:
+    """An exit-2 message of a command whose one input is the CSV ``csv_path`` names that
+    file; one about a cell or a sample also names its line and its column."""
+    assert csv_path in text, f"the message does not name {csv_path}"
+    if _CELL_MESSAGES.search(text):
+        assert re.search(re.escape(csv_path) + r":\d+: column '[^']+'", text), \
+            "a cell's or sample's message without the file's line and the column's name"
+
+
 def run_case(category: str, argv: list[str], outdirs: list[Path] = (), inputs: dict | None = None,
-             timeout: float = CASE_TIMEOUT_S, allowed=(0, 1, 2)) -> tuple[int, str]:
+             timeout: float = CASE_TIMEOUT_S, allowed=(0, 1, 2),
+             csv_path: str | None = None) -> tuple[int, str]:
     """Run ``stewart-plan ARGV`` in-process and check the invariants; returns (rc, stderr).
 
-    ``inputs`` ({name: text or bytes}) are saved under FOUND_DIR when a check fails."""
+    ``inputs`` ({name: text or bytes}) are saved under FOUND_DIR when a check fails.
+    ``csv_path``: the command's one input file, which every exit-2 message must name
+    (:func:`check_csv_message`)."""
     COUNTS[category] += 1
     befores = [snapshot(Path(d)) for d in outdirs]
     err = io.StringIO()
@@ -120,6 +140,8 @@ def run_case(category: str, argv: list[str], outdirs: list[Path] = (), inputs: d
         if rc == 2:
             lines = [ln for ln in text.splitlines() if ln.strip()]
             assert len(lines) == 1, f"exit 2 with {len(lines)} lines of stderr"
+            if csv_path is not None:
+                check_csv_message(text, csv_path)
         for d, b in zip(outdirs, befores):
             check_folder(Path(d), b, rc)
     except BaseException as exc:

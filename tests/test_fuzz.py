@@ -248,7 +248,8 @@ POSE_COLS = ["t_s", "t_ms", "x_m", "x_mm", "y_m", "z_m", "z_mm", "rx_deg", "rx_r
 LEG_COLS = [f"D{i}_mm" for i in range(1, 7)] + [f"v{i}_mm_s" for i in range(1, 7)] + \
            [f"a{i}_mm_s2" for i in range(1, 4)]
 odd_cells = st.sampled_from(["", "abc", "nan", "inf", "-inf", "1e400", " 3 ", "0x10", "1,5",
-                             "--1", "1e-400", "٣"])
+                             "--1", "1e-400", "٣", "1_000", "Infinity", "1e", "+", "1e300",
+                             "-1e300", "1e7"])
 if CSV_READER_CLASSES:
     odd_cells = odd_cells | st.sampled_from(['"open', "\x00", "9" * 200000, "\r"])
 
@@ -324,7 +325,7 @@ def test_fuzz_motion_csvs(text, joint, plots):
         if plots and text.count("\n") < 6:  # plots are slow; only for short files
             argv += ["-o", str(out)]
             dirs = [out]
-        run_case("motion_csv", argv, dirs, {"motion.csv": text})
+        run_case("motion_csv", argv, dirs, {"motion.csv": text}, csv_path=str(f))
 
 
 @settings(max_examples=n(30))
@@ -441,7 +442,7 @@ def test_fuzz_setpoint_files(real_outputs, data):
         f = d / "setpoints.csv"
         f.write_text(sp)
         run_case("setpoint_csv", ["check", str(f), "--json", str(d / "r.json")], [],
-                 {"setpoints.csv": sp})
+                 {"setpoints.csv": sp}, csv_path=str(f))
 
 
 # --------------------------------------------------------------------------- API arguments

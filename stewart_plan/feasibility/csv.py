@@ -2,15 +2,17 @@
 and :func:`check_csv`."""
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
 
 from ..errors import input_error
 from ..files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_unknown_columns,
-                     pose_columns, read_numeric_csv, time_column)
+                     pose_column_names, pose_columns, read_numeric_csv,
+                     time_column)
 from ..geometry import Platform
-from .checks import DEFAULT_TOLERANCE, evaluate
+from .checks import DEFAULT_TOLERANCE
 from .poses import check_poses
 from .setpoints import check_setpoints
 from .report import FeasibilityReport
@@ -54,12 +56,15 @@ def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
 
 
 def _poses_from_table(table: Table):
+    """(t, upper, lower or None, dropped leg columns, the pose columns' names)."""
+    from ..kinematics import MAX_POSE_VALUE
     t = time_column(table)
     poses, dropped = _split_leg_columns(table)
     check_unknown_columns(poses, ("", "base_"))
-    upper = pose_columns(poses, "")
-    lower = pose_columns(poses, "base_", required=False)
-    return t, upper, lower, dropped
+    upper = pose_columns(poses, "", max_abs=MAX_POSE_VALUE)
+    lower = pose_columns(poses, "base_", required=False, max_abs=MAX_POSE_VALUE)
+    names = pose_column_names(poses, "") + (pose_column_names(poses, "base_") or ())
+    return t, upper, lower, dropped, names
 
 
 def _setpoints_from_table(table: Table):
@@ -114,7 +119,7 @@ def load_motion_csv(path):
     ``(t (N,), upper (N, 6), lower (N, 6) or None)`` in SI.
     """
     table = read_numeric_csv(path)
-    t, upper, lower, _ = _poses_from_table(table)
+    t, upper, lower, *_ = _poses_from_table(table)
     return t, upper, lower
 
 
@@ -138,12 +143,10 @@ def check_csv(path, platform: Platform, kin=None, *,
     if kind == "setpoints":
         t, D, v, a = _setpoints_from_table(table)
         return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance)
-    t, upper, lower, dropped = _poses_from_table(table)
+    t, upper, lower, dropped, names = _poses_from_table(table)
     if kin is None or kin.platform != platform:
         from ..kinematics import Kinematics
         kin = Kinematics(platform)
-    rep = check_poses(kin, t, upper, lower, source=path, tolerance=tolerance)
-    if dropped:
-        rep = evaluate(rep.trajectory, platform, source=path, tolerance=tolerance,
-                       ignored_columns=dropped)
-    return rep
+    rep = check_poses(kin, t, upper, lower, source=path, tolerance=tolerance,
+                      lines=table.lines, columns=names)
+    return dataclasses.replace(rep, ignored_columns=dropped) if dropped else rep
