@@ -5,8 +5,9 @@ in :data:`SECTIONS` with :func:`register`; every returned row is a flat dict of 
 and strings (JSON-ready).  ``quick=True`` runs a tiny case that only proves the code
 path works: it asserts nothing about timing.
 
-Sections: ``ik``, ``plan``, ``receding``, ``smoothing`` and ``robustness`` (the corpus of
-``problems/robustness``, :mod:`stewart_plan.robustness`).  The first:
+Sections: ``ik``, ``plan``, ``receding``, ``smoothing``, ``control``, ``robustness`` (the
+corpus of ``problems/robustness``, :mod:`stewart_plan.robustness`), ``operability`` and
+``check`` (:mod:`stewart_plan.bench_check`).  The first:
 
 * ``ik`` — :func:`ik_benchmark`: throughput of ``length, stroke, psi, gamma, tilt``
   over pose pairs for each evaluation mode of :class:`~stewart_plan.kinematics.Kinematics`,
@@ -571,3 +572,6 @@ def operability_section(quick: bool) -> list[dict]:
     if quick:
         return operability_benchmark(workers=(1, 2), records=4, duration_s=2.0)
     return operability_benchmark(workers=(1, 2), records=24, duration_s=30.0)
+
+
+from . import bench_check  # noqa: E402,F401  (registers the "check" section)

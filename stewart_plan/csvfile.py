@@ -126,7 +126,7 @@ def _skipped(cells: list[str]) -> bool:
 
 #: a number as a CSV cell may hold it: plain decimal or scientific notation, ASCII only
 #: (no ``1_000``, hex, ``nan`` or ``inf``, which Python's ``float`` would take)
-NUMBER = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+NUMBER = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
 _NUMBER_RE = re.compile(NUMBER)
 _PAD = " \t"                   # the spaces a cell may have around its number
 #: every byte a data line of plain numbers can hold: ``numpy.loadtxt`` alone would also
@@ -235,20 +235,20 @@ def _scan_rows(path: str, header: list[str], body: list[str], first: int,
     """Indices of the data rows of ``body`` (line ``first`` + number), matched one by
     one: blank rows (also ``,,,``) are skipped, the first bad row or cell is raised."""
     ncol = len(header)
-    cell = rf"[{_PAD}]*{NUMBER}[{_PAD}]*"
+    # atomic cells: a row that fails is given up in linear time, however long its cells
+    cell = rf"(?>[{_PAD}]*{NUMBER}[{_PAD}]*)"
     match = re.compile(rf"{cell}(?:,{cell}){{{ncol - 1}}}").fullmatch
     kept = []
     for i, ln in enumerate(body):
-        if match(ln) is not None and (len(ln) <= MAX_CELL_CHARS or max(
-                map(len, ln.split(","))) <= MAX_CELL_CHARS):
+        if len(ln) <= MAX_CELL_CHARS and match(ln) is not None:
             kept.append(i)
             continue
         cells = ln.split(",")
         if _skipped(cells):
             continue
-        line = first + (i if numbers is None else numbers[i])
-        _row_values(cells, header, path, line)       # raises: the row is bad
-        raise input_error("malformed row", path, line)      # (not reached)
+        # raises for a bad row or cell; a long row of good cells is kept
+        _row_values(cells, header, path, first + (i if numbers is None else numbers[i]))
+        kept.append(i)
     return kept
 
 

@@ -178,3 +178,33 @@ def test_check_refuses_an_underscore_number(capsys):
     assert err.endswith(f"{f}:7: column 'x_m': '1_000' is not a number (expected plain "
                         "decimal or scientific notation, e.g. -0.25 or 1.5e-3)"), err
     assert f.read_text().splitlines()[6].split(",")[1] == "1_000"
+
+
+@pytest.mark.parametrize("cell", ["9" * 200_000, "1." + "9" * 200_000, "9" * 600 + "e" + "9" * 300])
+def test_a_row_of_the_wrong_length_with_a_long_number_is_named_at_once(tmp_path, cell):
+    """A 200,000-digit cell in a row one cell short: the row matcher gives up in linear
+    time (atomic cells) and names the row (a hang guard, not a timing)."""
+    from fuzz_harness import time_limit
+    f = tmp_path / "long.csv"
+    f.write_text(POSE_HEADER + "\n" + cell + ",-0.00413,-0.00857,0.50307,0.00200,-0.00519\n"
+                 "0.01,0,0,0.49,0,0,0\n")
+    with time_limit(30), pytest.raises(StewartInputError) as exc:
+        read_numeric_csv(f)
+    assert str(exc.value) == f"{f}:2: row has 6 cells, expected 7 (one per header column)"
+    # one cell more: then the over-long (or overflowing) cell is what is wrong
+    f.write_text(POSE_HEADER + "\n" + cell + ",0,-0.00413,-0.00857,0.50307,0.00200,-0.00519\n")
+    what = (f"a cell of {len(cell)} characters, longer than 1000 characters" if len(cell) > 1000
+            else "is not a finite number")
+    with time_limit(30), pytest.raises(StewartInputError) as exc:
+        read_numeric_csv(f)
+    assert str(exc.value).startswith(f"{f}:2: column 't_s': ") and what in str(exc.value)
+
+
+def test_a_wide_row_of_good_cells_is_read(tmp_path):
+    """A row longer than a cell may be (300 columns) is matched cell by cell and kept."""
+    f = tmp_path / "wide.csv"
+    f.write_text(",".join(f"c{i}" for i in range(300)) + "\n" + ",".join(["1.25"] * 300) + "\n"
+                 + ",".join(["-2e-3"] * 300) + "\n")
+    tab = read_numeric_csv(f)
+    assert tab.data.shape == (2, 300) and tab.lines.tolist() == [2, 3]
+    assert np.all(tab.data[0] == 1.25) and np.all(tab.data[1] == -2e-3)

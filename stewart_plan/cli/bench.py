@@ -16,7 +16,7 @@ def register(subparsers) -> None:
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON to FILE")
     p.add_argument("--only", metavar="NAMES",
                    help="comma-separated sections to run (default: all): ik, plan, "
-                        "receding, smoothing, robustness")
+                        "receding, smoothing, control, robustness, operability, check")
     p.set_defaults(func=run)
 
 

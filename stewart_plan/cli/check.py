@@ -49,7 +49,12 @@ def run(args) -> int:
     print(report.table())
 
     def plot(outdir):
-        from ..plots.legs import plot_leg_quantities
-        return plot_leg_quantities(report, outdir)
-    write_plots_and_json(args, plot, report.to_dict())
+        from ..plots.legs import decimation_note, plot_leg_quantities
+        files = plot_leg_quantities(report, outdir)
+        note = decimation_note(report.trajectory.t.size)
+        if note:
+            print(f"plots {note}")
+        return files
+    # the JSON document of a long motion's many violations only when it is written
+    write_plots_and_json(args, plot, report.to_dict() if args.json is not None else None)
     return 0 if report.feasible else 1

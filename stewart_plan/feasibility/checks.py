@@ -29,7 +29,7 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
               "speed": platform.max_speed, "accel": platform.max_accel,
               "jerk": platform.max_jerk, "singularity": platform.min_conditioning}
     margins: dict[str, Margin] = {}
-    violations: list[tuple[int, int, int, Violation]] = []
+    found = []       # per limit and leg: (start index, order, leg, t_start, t_end, worst)
     for order, k in enumerate(LIMITS):
         unit = UNITS[k]
         f = TO_UNIT[unit]
@@ -65,17 +65,40 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
         if status == "ok":
             continue
         for j in range(Q.shape[1]):
-            for s, e, worst in _runs(bad[:, j], Q[:, j], k):
-                ts, te = _edges(t, m[:, j], s, e)
-                viol = Violation(k, j + 1 if per_leg else None, ts, te, float(worst * f), unit)
-                violations.append((s, order, j, viol))
-    # by start time as printed (rounded to 1 ns, so that legs breaking a limit together
-    # stay in leg order despite rounding), then limit order, then leg
-    violations.sort(key=lambda x: (round(x[3].t_start_s, 9), x[1], x[2]))
-    vs = tuple(v for *_, v in violations)
-    return FeasibilityReport(feasible=not vs, violations=vs, margins=margins, platform=platform,
-                             trajectory=traj, source=None if source is None else str(source),
+            starts, ends = run_bounds(bad[:, j])
+            if starts.size == 0:
+                continue
+            worst = _worst(starts, ends, Q[:, j], k)
+            ts, te = _edges(t, m[:, j], starts, ends)
+            found.append((starts, np.full(starts.size, order), np.full(starts.size, j),
+                          ts, te, worst * f, per_leg, k, unit))
+    return FeasibilityReport(feasible=not found, violations=_in_report_order(found),
+                             margins=margins, platform=platform, trajectory=traj,
+                             source=None if source is None else str(source),
                              ignored_columns=tuple(ignored_columns))
+
+
+def _in_report_order(found) -> tuple[Violation, ...]:
+    """The violations by start time as printed (rounded to 1 ns, so that legs breaking a
+    limit together stay in leg order despite rounding), then limit order, then leg."""
+    if not found:
+        return ()
+    ts = np.concatenate([x[3] for x in found])
+    te = np.concatenate([x[4] for x in found])
+    worst = np.concatenate([x[5] for x in found])
+    order = np.concatenate([x[1] for x in found])
+    leg = np.concatenate([x[2] for x in found])
+    which = np.concatenate([np.full(x[0].size, i) for i, x in enumerate(found)])
+    # Python's round (correctly rounded), as the printed table rounds
+    key = np.array([round(x, 9) for x in ts.tolist()])
+    idx = np.lexsort((leg, order, key))
+    limit = [x[7] for x in found]
+    unit = [x[8] for x in found]
+    legs = np.where([x[6] for x in found], 1, -10**9)[which] + leg    # < 0: no leg
+    return tuple(Violation(limit[i], None if lg < 0 else lg, a, b, w, unit[i])
+                 for i, lg, a, b, w in zip(which[idx].tolist(), legs[idx].tolist(),
+                                           ts[idx].tolist(), te[idx].tolist(),
+                                           worst[idx].tolist()))
 
 
 def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
@@ -88,11 +111,8 @@ def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
     return "quantity not available"
 
 
-def _runs(bad: np.ndarray, q: np.ndarray, limit: str):
-    """(start, end, worst) of each maximal run of True in ``bad`` (end inclusive)."""
-    starts, ends = run_bounds(bad)
-    if starts.size == 0:
-        return []
+def _worst(starts: np.ndarray, ends: np.ndarray, q: np.ndarray, limit: str) -> np.ndarray:
+    """The extreme of ``q`` over each run [start, end] (end inclusive) of a limit."""
     # reduce over exactly [start, end]: the boundaries interleave starts and ends + 1
     # (strictly increasing, because maximal runs are separated by good samples)
     idx = np.stack([starts, ends + 1], axis=1).ravel()
@@ -101,27 +121,26 @@ def _runs(bad: np.ndarray, q: np.ndarray, limit: str):
     hi = np.maximum.reduceat(q, idx)[::2]
     lo = np.minimum.reduceat(q, idx)[::2]
     if limit in ("stroke_max", "tilt"):
-        worst = hi
-    elif limit in ("stroke_min", "singularity"):
-        worst = lo
-    else:
-        worst = np.where(np.abs(hi) >= np.abs(lo), hi, lo)
-    return list(zip(starts.tolist(), ends.tolist(), worst.tolist()))
+        return hi
+    if limit in ("stroke_min", "singularity"):
+        return lo
+    return np.where(np.abs(hi) >= np.abs(lo), hi, lo)
 
 
-def _edges(t: np.ndarray, m: np.ndarray, s: int, e: int) -> tuple[float, float]:
-    """Zero crossings of the margin ``m`` around the bad run [s, e], interpolated."""
-    if s == 0:
-        ts = float(t[0])
-    else:
-        m0, m1 = m[s - 1], m[s]
-        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if (m0 != m1 and np.isfinite(m0 - m1)) else 1.0
-        ts = float(t[s - 1] + f * (t[s] - t[s - 1]))
-    if e == t.size - 1:
-        te = float(t[-1])
-    else:
-        m0, m1 = m[e], m[e + 1]
-        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if (m0 != m1 and np.isfinite(m0 - m1)) else 0.0
-        te = float(t[e] + f * (t[e + 1] - t[e]))
+def _edges(t: np.ndarray, m: np.ndarray, s: np.ndarray, e: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Zero crossings of the margin ``m`` around the bad runs [s, e], interpolated
+    (the first / last sample time where a run touches the record's start / end)."""
+    n = t.size
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        a = np.maximum(s - 1, 0)            # the good sample before, and the first bad one
+        m0, m1 = m[a], m[s]
+        ok = (m0 != m1) & np.isfinite(m0 - m1)
+        f = np.where(ok, np.clip(m0 / np.where(ok, m0 - m1, 1.0), 0.0, 1.0), 1.0)
+        ts = np.where(s == 0, t[0], t[a] + f * (t[s] - t[a]))
+        b = np.minimum(e + 1, n - 1)        # the last bad sample, and the good one after
+        m0, m1 = m[e], m[b]
+        ok = (m0 != m1) & np.isfinite(m0 - m1)
+        f = np.where(ok, np.clip(m0 / np.where(ok, m0 - m1, 1.0), 0.0, 1.0), 0.0)
+        te = np.where(e == n - 1, t[-1], t[e] + f * (t[b] - t[e]))
     return ts, te
-

@@ -51,6 +51,8 @@ def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
     """The table without its leg-setpoint columns, and their names."""
     keep = [j for j, c in enumerate(table.columns) if not _SETPOINT_RE.match(c)]
     dropped = tuple(c for c in table.columns if _SETPOINT_RE.match(c))
+    if not dropped:
+        return table, ()
     return Table(table.path, tuple(table.columns[j] for j in keep), table.data[:, keep],
                  table.lines, table.header_line), dropped
 

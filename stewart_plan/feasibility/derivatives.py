@@ -82,7 +82,18 @@ def stencil_derivative(y: np.ndarray, t: np.ndarray, order: int, weights=None) -
     if t.size < 5:
         return gradient(y, t) if order == 1 else second_difference(y, t)
     idx, w = stencil_weights(t) if weights is None else weights
-    return np.einsum("kj,kj...->k...", w[:, :, order - 1], y[idx])
+    w = w[:, :, order - 1]
+    n = t.size
+    shape = (-1,) + (1,) * (y.ndim - 1)
+    out = np.empty(y.shape, dtype=np.result_type(y, w))
+    # the inner samples use k-2..k+2: five shifted slices instead of a gather of (N, 5, ...)
+    inner = slice(2, n - 2)
+    out[inner] = w[inner, 0].reshape(shape) * y[0:n - 4]
+    for j in range(1, 5):
+        out[inner] += w[inner, j].reshape(shape) * y[j:n - 4 + j]
+    ends = np.array([0, 1, n - 2, n - 1])
+    out[ends] = np.einsum("kj,kj...->k...", w[ends], y[idx[ends]])
+    return out
 
 
 def unwrap_angles(q: np.ndarray) -> np.ndarray:

@@ -4,8 +4,10 @@
 speeds (mm/s), accelerations (mm/s²) and jerks (mm/s³) with ±limit, ψ and γ (deg,
 two panels) with ±limit, the spherical-joint tilt under the ``hardware`` model, and
 the conditioning of J_U with the singularity guard.  Intervals in which a limit is
-violated are shaded.  Figures use the object-oriented matplotlib API (no pyplot, so no
-global state and no display needed) and are written atomically.
+violated are shaded.  A long motion is drawn decimated (the min and max of each of
+:data:`MAX_POINTS` bins, so every peak stays) and each figure says so.  Figures use the
+object-oriented matplotlib API (no pyplot, so no global state and no display needed)
+and are written atomically.
 """
 from __future__ import annotations
 
@@ -13,40 +15,57 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 
 from ..geometry import DEG
 from . import savefig_atomic
 
-__all__ = ["plot_leg_quantities"]
+__all__ = ["plot_leg_quantities", "decimation_note", "MAX_POINTS"]
 
 TO_DEG = 1 / DEG                # rad -> deg in the plots
 _LEG_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 _LIMIT_STYLE = dict(color="k", linestyle="--", linewidth=1.0)
 _SHADE = dict(color="red", alpha=0.12, linewidth=0)
-#: above this many samples, each leg is drawn as a min/max envelope per bin
+#: above twice this many samples, each leg is drawn as a min/max envelope of this many bins
 MAX_POINTS = 4000
+
+
+def _bin_size(n: int, max_points: int = MAX_POINTS) -> int:
+    """Samples per drawn bin: 1 (every sample drawn) up to ``2 max_points`` samples."""
+    return 1 if n <= 2 * max_points else int(math.ceil(n / max_points))
+
+
+def decimation_note(n: int, max_points: int = MAX_POINTS) -> str | None:
+    """What the figures of a motion of ``n`` samples say about their decimation, or None
+    when every sample is drawn."""
+    bs = _bin_size(n, max_points)
+    if bs == 1:
+        return None
+    return (f"decimated for drawing: {n:,} samples as the min and max of every {bs} "
+            "(every peak kept)")
 
 
 def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     """Thin a long series for drawing while keeping every peak (min and max per bin)."""
     n = t.size
-    if n <= 2 * max_points:
+    bs = _bin_size(n, max_points)
+    if bs == 1:
         return t, y
-    bs = int(math.ceil(n / max_points))
     nb = n // bs
     yy = y[: nb * bs].reshape(nb, bs)
     base = np.arange(nb) * bs
     i_lo = base + np.argmin(yy, axis=1)
     i_hi = base + np.argmax(yy, axis=1)
-    idx = np.sort(np.concatenate([i_lo, i_hi, np.arange(nb * bs, n)]))
+    idx = np.unique(np.concatenate([i_lo, i_hi, np.arange(nb * bs, n)]))
     return t[idx], y[idx]
 
 
-def _merge(intervals):
+def _merge(intervals, gap: float = 0.0):
+    """Union of intervals; ones closer than ``gap`` (a drawn band's width) join too."""
     out = []
     for a, b in sorted(intervals):
-        if out and a <= out[-1][1]:
+        if out and a <= out[-1][1] + gap:
             out[-1][1] = max(out[-1][1], b)
         else:
             out.append([a, b])
@@ -55,12 +74,26 @@ def _merge(intervals):
 
 def _shade(ax, violations, limits, t):
     spans = [(v.t_start_s, v.t_end_s) for v in violations if v.limit in limits]
-    # a violation at a single sample still gets a visible band
+    if not spans:
+        return
+    # a violation at a single sample still gets a visible band; bands closer than that
+    # width are one band at the figure's resolution (one collection, however many)
     width = 0.002 * (t[-1] - t[0]) if t.size > 1 else 0.0
-    for a, b in _merge(spans):
+    verts = []
+    for a, b in _merge(spans, width):
         if b - a < width:
             a, b = a - width / 2, b + width / 2
-        ax.axvspan(a, b, **_SHADE)
+        verts.append([(a, 0.0), (a, 1.0), (b, 1.0), (b, 0.0)])
+    ax.add_collection(PolyCollection(verts, transform=ax.get_xaxis_transform(), **_SHADE),
+                      autolim=False)
+
+
+def _note(ax, t) -> None:
+    """Say in the figure that it is decimated."""
+    note = decimation_note(t.size)
+    if note:
+        ax.text(0.995, 0.01, note, transform=ax.transAxes, ha="right", va="bottom",
+                fontsize="x-small", color="0.3")
 
 
 def _legs(ax, t, y, scale):
@@ -122,6 +155,7 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
             if v is not None:
                 ax.axhline(v, **_LIMIT_STYLE)
         _shade(ax, violations, limits, t)
+        _note(ax, t)
         _finish(ax, ylabel, title + src)
         shaded = any(v.limit in limits for v in violations)
         _legend(fig, ax, shaded)
@@ -175,6 +209,7 @@ def _joint_angles_figure(t, traj, platform, violations, src: str) -> Figure:
         else:
             title = f"Universal joint {sym}"
         _shade(ax, violations, (key,), t)
+        _note(ax, t)
         _finish(ax, f"{sym} [deg]", title)
     axes[1].tick_params(labelleft=True)
     _legend(fig, axes[0], any(v.limit in ("psi", "gamma") for v in violations))
@@ -193,6 +228,7 @@ def _conditioning_figure(t, traj, platform, violations, src: str) -> Figure:
     if platform is not None:
         ax.axhline(platform.min_conditioning, **_LIMIT_STYLE)
     _shade(ax, violations, ("singularity",), t)
+    _note(ax, t)
     _finish(ax, "inverse condition number [1]",
             "Conditioning of the upper Jacobian"
             + ("" if platform is None else f" (guard ≥ {platform.min_conditioning:g})") + src)
