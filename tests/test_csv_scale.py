@@ -144,3 +144,35 @@ def test_singular_values_of_a_long_batch_on_every_core_are_numpys():
     J4 = J[:140_000].reshape(2, 70_000, 6, 6)
     assert np.array_equal(_singular_values(J4, chunk=30_000),
                           np.linalg.svd(J4, compute_uv=False))
+
+
+def test_report_order_rounds_start_times_as_python_does():
+    """The sort key of the violations is Python's round(t, 9) for every time, ties at
+    exact halves of a nanosecond and times beyond the fast path's range included."""
+    from stewart_plan.feasibility.checks import _round_ns
+    rng = np.random.default_rng(6)
+    for x in (rng.random(200_000) * 1e4 - 10, np.arange(200_000) * 5e-10 - 3e-5,
+              np.round(rng.random(50_000) * 100, 10), rng.random(1000) * 1e9,
+              np.array([0.5e-9, 1.5e-9, 2.5e-9, -0.5e-9, -2.5e-9, 1e300, -0.0, 7.0])):
+        want = np.array([round(v, 9) for v in x.tolist()])
+        assert np.array_equal(_round_ns(x), want)
+
+
+def test_violation_bands_are_the_union_at_the_drawing_gap():
+    """Bands cover every interval, lie apart by more than the gap, and start and end
+    where some interval does."""
+    from stewart_plan.plots.legs import _merge
+    rng = np.random.default_rng(7)
+    assert _merge([]) == []
+    for _ in range(200):
+        n = int(rng.integers(1, 80))
+        a = np.round(rng.random(n) * 10, 2)
+        iv = list(zip(a.tolist(), (a + np.round(rng.random(n) * rng.choice([0.02, 1.0]), 2))
+                      .tolist()))
+        gap = float(rng.choice([0.0, 0.05, 0.5]))
+        bands = _merge(iv, gap)
+        assert all(b[0] > p[1] + gap for p, b in zip(bands, bands[1:]))
+        for x, y in iv:
+            assert sum(lo <= x and y <= hi for lo, hi in bands) == 1
+        starts, ends = {x for x, _ in iv}, {y for _, y in iv}
+        assert all(lo in starts and hi in ends for lo, hi in bands)

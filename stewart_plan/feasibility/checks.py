@@ -89,8 +89,7 @@ def _in_report_order(found) -> tuple[Violation, ...]:
     order = np.concatenate([x[1] for x in found])
     leg = np.concatenate([x[2] for x in found])
     which = np.concatenate([np.full(x[0].size, i) for i, x in enumerate(found)])
-    # Python's round (correctly rounded), as the printed table rounds
-    key = np.array([round(x, 9) for x in ts.tolist()])
+    key = _round_ns(ts)
     idx = np.lexsort((leg, order, key))
     limit = [x[7] for x in found]
     unit = [x[8] for x in found]
@@ -109,6 +108,21 @@ def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
     if k in ("speed", "accel", "jerk") and traj.t.size < 2:
         return "needs at least 2 samples"
     return "quantity not available"
+
+
+def _round_ns(x: np.ndarray) -> np.ndarray:
+    """``round(x, 9)`` of Python (correctly rounded, half to even) for every element:
+    ``rint(x * 1e9) / 1e9`` where the product is far from a half (then both round to the
+    same integer, and dividing it is the nearest double, as Python's is), Python's
+    ``round`` for the others."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = x * 1e9
+        out = np.rint(s) / 1e9
+        half = np.abs(s - np.floor(s) - 0.5) <= 8 * np.spacing(np.abs(s)) + 1e-9
+        doubt = np.flatnonzero(half | ~(np.abs(x) < 1e6))
+    if doubt.size:
+        out[doubt] = [round(v, 9) for v in x[doubt].tolist()]
+    return out
 
 
 def _worst(starts: np.ndarray, ends: np.ndarray, q: np.ndarray, limit: str) -> np.ndarray:

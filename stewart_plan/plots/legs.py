@@ -61,15 +61,19 @@ def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     return t[idx], y[idx]
 
 
-def _merge(intervals, gap: float = 0.0):
-    """Union of intervals; ones closer than ``gap`` (a drawn band's width) join too."""
-    out = []
-    for a, b in sorted(intervals):
-        if out and a <= out[-1][1] + gap:
-            out[-1][1] = max(out[-1][1], b)
-        else:
-            out.append([a, b])
-    return out
+def _merge(intervals, gap: float = 0.0) -> list[list[float]]:
+    """Union of intervals ``[(a, b), ...]``; ones closer than ``gap`` (a drawn band's
+    width) join too.  Sorted, as ``[[a, b], ...]``."""
+    if len(intervals) == 0:
+        return []
+    iv = np.asarray(intervals, dtype=float).reshape(-1, 2)
+    iv = iv[np.lexsort((iv[:, 1], iv[:, 0]))]
+    reach = np.maximum.accumulate(iv[:, 1])
+    # a new band where an interval starts beyond every earlier one's end (plus the gap)
+    new = np.concatenate([[True], iv[1:, 0] > reach[:-1] + gap])
+    first = np.flatnonzero(new)
+    last = np.append(first[1:], iv.shape[0]) - 1
+    return np.column_stack([iv[first, 0], reach[last]]).tolist()
 
 
 def _shade(ax, violations, limits, t):
