@@ -16,7 +16,6 @@ Conventions (docs/design.md §1): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -235,25 +234,6 @@ def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def _singular_values(J: np.ndarray, chunk: int = 65536) -> np.ndarray:
-    """Singular values of (..., 6, 6) matrices; a long batch in chunks on every core
-    (LAPACK runs one matrix at a time and numpy releases the GIL: a 1,000,000-sample
-    check spends seconds here)."""
-    flat = J.reshape(-1, 6, 6)
-    n = flat.shape[0]
-    workers = min(os.cpu_count() or 1, n // chunk)
-    if workers < 2:
-        return np.linalg.svd(J, compute_uv=False)
-    from concurrent.futures import ThreadPoolExecutor
-    out = np.empty((n, 6))
-
-    def part(a: int) -> None:
-        out[a:a + chunk] = np.linalg.svd(flat[a:a + chunk], compute_uv=False)
-    with ThreadPoolExecutor(workers) as ex:
-        list(ex.map(part, range(0, n, chunk)))
-    return out.reshape(J.shape[:-1])
-
-
 # --------------------------------------------------------------------------- Kinematics
 
 class Kinematics:
@@ -418,7 +398,7 @@ class Kinematics:
             raise input_error(f"expected (..., 6, 6) Jacobians, got shape {J.shape}",
                               key="jacobian_upper")
         J[..., 3:] /= self.platform.radius_upper
-        s = _singular_values(J)
+        s = np.linalg.svd(J, compute_uv=False)
         with np.errstate(invalid="ignore", divide="ignore"):  # degenerate poses give NaN
             return s[..., -1] / s[..., 0]
 

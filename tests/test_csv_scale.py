@@ -133,19 +133,6 @@ def test_bench_lists_the_check_section():
     assert main(["bench", "--only", "check,nope"]) == 2
 
 
-def test_singular_values_of_a_long_batch_on_every_core_are_numpys():
-    """A batch long enough to be split across threads gives numpy's values exactly (and
-    the conditioning of a long check is built from them)."""
-    from stewart_plan.kinematics import _singular_values
-    rng = np.random.default_rng(5)
-    J = rng.standard_normal((140_001, 6, 6))
-    assert np.array_equal(_singular_values(J), np.linalg.svd(J, compute_uv=False))
-    assert np.array_equal(_singular_values(J[:7]), np.linalg.svd(J[:7], compute_uv=False))
-    J4 = J[:140_000].reshape(2, 70_000, 6, 6)
-    assert np.array_equal(_singular_values(J4, chunk=30_000),
-                          np.linalg.svd(J4, compute_uv=False))
-
-
 def test_report_order_rounds_start_times_as_python_does():
     """The sort key of the violations is Python's round(t, 9) for every time, ties at
     exact halves of a nanosecond and times beyond the fast path's range included."""
