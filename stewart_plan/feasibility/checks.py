@@ -5,6 +5,8 @@ the violation runs come from :func:`stewart_plan.intervals.run_bounds`.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..geometry import Platform
@@ -29,7 +31,7 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
               "speed": platform.max_speed, "accel": platform.max_accel,
               "jerk": platform.max_jerk, "singularity": platform.min_conditioning}
     margins: dict[str, Margin] = {}
-    found = []       # per limit and leg: (start index, order, leg, t_start, t_end, worst)
+    found: list[_Runs] = []
     for order, k in enumerate(LIMITS):
         unit = UNITS[k]
         f = TO_UNIT[unit]
@@ -70,34 +72,40 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
                 continue
             worst = _worst(starts, ends, Q[:, j], k)
             ts, te = _edges(t, m[:, j], starts, ends)
-            found.append((starts, np.full(starts.size, order), np.full(starts.size, j),
-                          ts, te, worst * f, per_leg, k, unit))
+            found.append(_Runs(ts, te, worst * f, order, j + 1 if per_leg else None, k, unit))
     return FeasibilityReport(feasible=not found, violations=_in_report_order(found),
                              margins=margins, platform=platform, trajectory=traj,
                              source=None if source is None else str(source),
                              ignored_columns=tuple(ignored_columns))
 
 
-def _in_report_order(found) -> tuple[Violation, ...]:
+class _Runs(NamedTuple):
+    """The violation intervals of one limit on one leg: arrays of one length R."""
+
+    t_start: np.ndarray       # (R,) s
+    t_end: np.ndarray         # (R,) s
+    worst: np.ndarray         # (R,) in ``unit``
+    order: int                # the limit's place in LIMITS
+    leg: int | None           # 1..6, None for the singularity guard
+    limit: str
+    unit: str
+
+
+def _in_report_order(found: list[_Runs]) -> tuple[Violation, ...]:
     """The violations by start time as printed (rounded to 1 ns, so that legs breaking a
     limit together stay in leg order despite rounding), then limit order, then leg."""
     if not found:
         return ()
-    ts = np.concatenate([x[3] for x in found])
-    te = np.concatenate([x[4] for x in found])
-    worst = np.concatenate([x[5] for x in found])
-    order = np.concatenate([x[1] for x in found])
-    leg = np.concatenate([x[2] for x in found])
-    which = np.concatenate([np.full(x[0].size, i) for i, x in enumerate(found)])
-    key = _round_ns(ts)
-    idx = np.lexsort((leg, order, key))
-    limit = [x[7] for x in found]
-    unit = [x[8] for x in found]
-    legs = np.where([x[6] for x in found], 1, -10**9)[which] + leg    # < 0: no leg
-    return tuple(Violation(limit[i], None if lg < 0 else lg, a, b, w, unit[i])
-                 for i, lg, a, b, w in zip(which[idx].tolist(), legs[idx].tolist(),
-                                           ts[idx].tolist(), te[idx].tolist(),
-                                           worst[idx].tolist()))
+    ts = np.concatenate([r.t_start for r in found])
+    te = np.concatenate([r.t_end for r in found])
+    worst = np.concatenate([r.worst for r in found])
+    which = np.concatenate([np.full(r.t_start.size, i) for i, r in enumerate(found)])
+    order = np.array([r.order for r in found])[which]
+    leg = np.array([0 if r.leg is None else r.leg for r in found])[which]
+    idx = np.lexsort((leg, order, _round_ns(ts)))
+    return tuple(Violation(found[i].limit, found[i].leg, a, b, w, found[i].unit)
+                 for i, a, b, w in zip(which[idx].tolist(), ts[idx].tolist(),
+                                       te[idx].tolist(), worst[idx].tolist()))
 
 
 def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
