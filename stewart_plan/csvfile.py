@@ -145,10 +145,10 @@ def read_numeric_csv(path: str | os.PathLike) -> Table:
     names, rows of the wrong length, non-numeric, over-long or non-finite cells, quotes
     that do not close and NUL bytes.
 
-    Speed: a body without quotes is checked byte-wise and parsed by ``numpy.loadtxt``
-    (1,000,000 rows of 19 columns in about 2 s); lines are matched one by one only when
-    that fails, to skip odd blank rows or to name the bad cell; the csv module's
-    parser runs only for quoted cells.
+    Speed: the body is checked byte-wise and parsed by ``numpy.loadtxt`` (1,000,000
+    rows of 19 columns in about 2 s), quotes that wrap whole cells dropped first; lines
+    are matched one by one only when that fails, to skip odd blank rows or to name the
+    bad cell; the csv module's parser runs only for other quotes.
     """
     path = str(path)
     text = read_text(path, "a CSV file")
@@ -157,10 +157,33 @@ def read_numeric_csv(path: str | os.PathLike) -> Table:
     if hline is None:
         raise input_error("empty file, expected a header row and data rows", path)
     quotes = text.count('"')
-    if quotes and quotes != lines[hline - 1].count('"'):
-        return _careful_csv(path, text)          # quoted cells below the header
+    if quotes and quotes != lines[hline - 1].count('"'):     # quoted cells below the header
+        body = _unquoted("\n".join(lines[hline:]))
+        if body is None:
+            return _careful_csv(path, text)
+        lines = lines[:hline] + body.split("\n")
     table = _fast_csv(path, lines, hline, "#" in text)
     return table if table is not None else _careful_csv(path, text)
+
+
+def _unquoted(body: str) -> str | None:
+    """``body`` without its quotes when each pair of them wraps a whole cell that holds
+    no comma, line end or quote (then the csv module reads the same cells); None when
+    only the csv module can say what the quotes mean."""
+    if not body.isascii():
+        return None
+    b = np.frombuffer(body.encode("ascii"), dtype=np.uint8)
+    q = np.flatnonzero(b == ord('"'))
+    if q.size % 2:
+        return None
+    opens, closes = q[0::2], q[1::2]
+    seps = np.flatnonzero((b == ord(",")) | (b == ord("\n")))
+    # the first separator (or the end) after each opening quote comes right after its
+    # closing quote, and the last one before it right before it (or the body starts)
+    after = np.searchsorted(seps, opens)
+    at_end = np.append(seps, b.size)[after] == closes + 1
+    at_start = np.where(after > 0, seps[np.maximum(after - 1, 0)] == opens - 1, opens == 0)
+    return body.replace('"', "") if at_end.all() and at_start.all() else None
 
 
 def _header_cells(line: str) -> list[str] | None:

@@ -208,3 +208,26 @@ def test_a_wide_row_of_good_cells_is_read(tmp_path):
     tab = read_numeric_csv(f)
     assert tab.data.shape == (2, 300) and tab.lines.tolist() == [2, 3]
     assert np.all(tab.data[0] == 1.25) and np.all(tab.data[1] == -2e-3)
+
+
+@settings(max_examples=300, deadline=None)
+@given(cells=st.lists(st.lists(st.sampled_from(['1.5', '"2"', '"-3e2"', '""', '"1,5"', '"a"',
+                                                '"4"5', '6"', ' "7"', '"8" ', '"9""', '"',
+                                                '"1_0"', '"inf"', '0']),
+                               min_size=2, max_size=2), min_size=1, max_size=5))
+def test_cells_in_quotes_read_as_the_csv_module_reads_them(tmp_path_factory, cells):
+    """Quotes that wrap whole cells are dropped before the fast path; any other quotes
+    go to the csv module.  Either way: the same numbers, or the same error."""
+    f = tmp_path_factory.mktemp("q") / "q.csv"
+    f.write_text('"t_s",x_m\n' + "\n".join(",".join(r) for r in cells) + "\n")
+
+    def outcome():
+        try:
+            tab = read_numeric_csv(f)
+        except StewartInputError as exc:
+            return str(exc)
+        return tab.data.tolist(), tab.lines.tolist()
+    fast = outcome()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(csvfile, "_unquoted", lambda body: None)
+        assert outcome() == fast
