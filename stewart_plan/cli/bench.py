@@ -18,7 +18,7 @@ def register(subparsers) -> None:
                         "table then to standard error)")
     p.add_argument("--only", metavar="NAMES",
                    help="comma-separated sections to run (default: all): ik, plan, "
-                        "receding, smoothing, robustness")
+                        "receding, smoothing, control, robustness, operability, check")
     p.set_defaults(func=run)
 
 

@@ -5,6 +5,8 @@ the violation runs come from :func:`stewart_plan.intervals.run_bounds`.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..geometry import Platform
@@ -29,7 +31,7 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
               "speed": platform.max_speed, "accel": platform.max_accel,
               "jerk": platform.max_jerk, "singularity": platform.min_conditioning}
     margins: dict[str, Margin] = {}
-    violations: list[tuple[int, int, int, Violation]] = []
+    found: list[_Runs] = []
     for order, k in enumerate(LIMITS):
         unit = UNITS[k]
         f = TO_UNIT[unit]
@@ -65,17 +67,45 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
         if status == "ok":
             continue
         for j in range(Q.shape[1]):
-            for s, e, worst in _runs(bad[:, j], Q[:, j], k):
-                ts, te = _edges(t, m[:, j], s, e)
-                viol = Violation(k, j + 1 if per_leg else None, ts, te, float(worst * f), unit)
-                violations.append((s, order, j, viol))
-    # by start time as printed (rounded to 1 ns, so that legs breaking a limit together
-    # stay in leg order despite rounding), then limit order, then leg
-    violations.sort(key=lambda x: (round(x[3].t_start_s, 9), x[1], x[2]))
-    vs = tuple(v for *_, v in violations)
-    return FeasibilityReport(feasible=not vs, violations=vs, margins=margins, platform=platform,
-                             trajectory=traj, source=None if source is None else str(source),
+            starts, ends = run_bounds(bad[:, j])
+            if starts.size == 0:
+                continue
+            worst = _worst(starts, ends, Q[:, j], k)
+            ts, te = _edges(t, m[:, j], starts, ends)
+            found.append(_Runs(ts, te, worst * f, order, j + 1 if per_leg else None, k, unit))
+    return FeasibilityReport(feasible=not found, violations=_in_report_order(found),
+                             margins=margins, platform=platform, trajectory=traj,
+                             source=None if source is None else str(source),
                              ignored_columns=tuple(ignored_columns))
+
+
+class _Runs(NamedTuple):
+    """The violation intervals of one limit on one leg: arrays of one length R."""
+
+    t_start: np.ndarray       # (R,) s
+    t_end: np.ndarray         # (R,) s
+    worst: np.ndarray         # (R,) in ``unit``
+    order: int                # the limit's place in LIMITS
+    leg: int | None           # 1..6, None for the singularity guard
+    limit: str
+    unit: str
+
+
+def _in_report_order(found: list[_Runs]) -> tuple[Violation, ...]:
+    """The violations by start time as printed (rounded to 1 ns, so that legs breaking a
+    limit together stay in leg order despite rounding), then limit order, then leg."""
+    if not found:
+        return ()
+    ts = np.concatenate([r.t_start for r in found])
+    te = np.concatenate([r.t_end for r in found])
+    worst = np.concatenate([r.worst for r in found])
+    which = np.concatenate([np.full(r.t_start.size, i) for i, r in enumerate(found)])
+    order = np.array([r.order for r in found])[which]
+    leg = np.array([0 if r.leg is None else r.leg for r in found])[which]
+    idx = np.lexsort((leg, order, _round_ns(ts)))
+    return tuple(Violation(found[i].limit, found[i].leg, a, b, w, found[i].unit)
+                 for i, a, b, w in zip(which[idx].tolist(), ts[idx].tolist(),
+                                       te[idx].tolist(), worst[idx].tolist()))
 
 
 def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
@@ -99,11 +129,23 @@ def samples_needed(n: int, orders) -> dict[str, int]:
     return {k: d + 1 for k, d in orders.items() if n < d + 1}
 
 
-def _runs(bad: np.ndarray, q: np.ndarray, limit: str):
-    """(start, end, worst) of each maximal run of True in ``bad`` (end inclusive)."""
-    starts, ends = run_bounds(bad)
-    if starts.size == 0:
-        return []
+def _round_ns(x: np.ndarray) -> np.ndarray:
+    """``round(x, 9)`` of Python (correctly rounded, half to even) for every element:
+    ``rint(x * 1e9) / 1e9`` where the product is far from a half (then both round to the
+    same integer, and dividing it is the nearest double, as Python's is), Python's
+    ``round`` for the others."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = x * 1e9
+        out = np.rint(s) / 1e9
+        half = np.abs(s - np.floor(s) - 0.5) <= 8 * np.spacing(np.abs(s)) + 1e-9
+        doubt = np.flatnonzero(half | ~(np.abs(x) < 1e6))
+    if doubt.size:
+        out[doubt] = [round(v, 9) for v in x[doubt].tolist()]
+    return out
+
+
+def _worst(starts: np.ndarray, ends: np.ndarray, q: np.ndarray, limit: str) -> np.ndarray:
+    """The extreme of ``q`` over each run [start, end] (end inclusive) of a limit."""
     # reduce over exactly [start, end]: the boundaries interleave starts and ends + 1
     # (strictly increasing, because maximal runs are separated by good samples)
     idx = np.stack([starts, ends + 1], axis=1).ravel()
@@ -112,27 +154,26 @@ def _runs(bad: np.ndarray, q: np.ndarray, limit: str):
     hi = np.maximum.reduceat(q, idx)[::2]
     lo = np.minimum.reduceat(q, idx)[::2]
     if limit in ("stroke_max", "tilt"):
-        worst = hi
-    elif limit in ("stroke_min", "singularity"):
-        worst = lo
-    else:
-        worst = np.where(np.abs(hi) >= np.abs(lo), hi, lo)
-    return list(zip(starts.tolist(), ends.tolist(), worst.tolist()))
+        return hi
+    if limit in ("stroke_min", "singularity"):
+        return lo
+    return np.where(np.abs(hi) >= np.abs(lo), hi, lo)
 
 
-def _edges(t: np.ndarray, m: np.ndarray, s: int, e: int) -> tuple[float, float]:
-    """Zero crossings of the margin ``m`` around the bad run [s, e], interpolated."""
-    if s == 0:
-        ts = float(t[0])
-    else:
-        m0, m1 = m[s - 1], m[s]
-        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if (m0 != m1 and np.isfinite(m0 - m1)) else 1.0
-        ts = float(t[s - 1] + f * (t[s] - t[s - 1]))
-    if e == t.size - 1:
-        te = float(t[-1])
-    else:
-        m0, m1 = m[e], m[e + 1]
-        f = np.clip(m0 / (m0 - m1), 0.0, 1.0) if (m0 != m1 and np.isfinite(m0 - m1)) else 0.0
-        te = float(t[e] + f * (t[e + 1] - t[e]))
+def _edges(t: np.ndarray, m: np.ndarray, s: np.ndarray, e: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Zero crossings of the margin ``m`` around the bad runs [s, e], interpolated
+    (the first / last sample time where a run touches the record's start / end)."""
+    n = t.size
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        a = np.maximum(s - 1, 0)            # the good sample before, and the first bad one
+        m0, m1 = m[a], m[s]
+        ok = (m0 != m1) & np.isfinite(m0 - m1)
+        f = np.where(ok, np.clip(m0 / np.where(ok, m0 - m1, 1.0), 0.0, 1.0), 1.0)
+        ts = np.where(s == 0, t[0], t[a] + f * (t[s] - t[a]))
+        b = np.minimum(e + 1, n - 1)        # the last bad sample, and the good one after
+        m0, m1 = m[e], m[b]
+        ok = (m0 != m1) & np.isfinite(m0 - m1)
+        f = np.where(ok, np.clip(m0 / np.where(ok, m0 - m1, 1.0), 0.0, 1.0), 0.0)
+        te = np.where(e == n - 1, t[-1], t[e] + f * (t[b] - t[e]))
     return ts, te
-
