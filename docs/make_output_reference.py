@@ -74,6 +74,11 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "check.t_end_s": ("plan, run, check, smooth", "last time checked, s"),
     "check.not_checked[]": ("plan, run, check, smooth", "limits that could not be checked "
                             "from this input"),
+    "check.all_limits_checked": ("plan, run, check, smooth", "true when every limit of the "
+                                 "platform could be checked from this input"),
+    "check.verdict": ("plan, run, check, smooth", "the verdict as printed, naming the limits "
+                      "left unchecked (e.g. `FEASIBLE for the limits checked; not checked: "
+                      "speed, accel, jerk (too few samples: 1).`)"),
     "check.ignored_columns[]": ("plan, run, check, smooth", "CSV columns read but not used "
                                 "(e.g. `D1_mm` of a `plan.csv` checked as poses)"),
     "platform": ("plan, run, check, smooth, simulate", "the platform: its `[platform]` keys "
@@ -164,6 +169,11 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "solver.windows_not_converged": (PLAN, "receding horizon: windows whose solver did not "
                                      "converge (their best limit-keeping iterate was used)"),
     "solver.step_times_s[]": (PLAN, "receding horizon: each window's time, s"),
+    "solver.window_answers[]": (PLAN, "receding horizon: what produced each window's plan: "
+                                "`reference_feasible`, `sqp`, `ipopt`, or the best "
+                                "limit-keeping candidate's source (`sqp iteration N`, "
+                                "`ipopt round N`, `initial guess`, `coarse plan`, "
+                                "`known-future MPC`)"),
     "solver.solver": (PLAN, "the solver that gave the answer, when not the one asked for"),
     "solver.sqp_fallback": (PLAN, "the SQP's status when it failed and IPOPT answered"),
     "solver.control_every_fallback": (PLAN, "why the plan was made again with one control "
@@ -223,10 +233,28 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "setpoints.summary.homing.ruckig_duration_s": (RUN, "ruckig's time-optimal duration, s"),
     "setpoints.summary.homing.end_error_m": (RUN, "error at its end, m"),
     "setpoints.summary.homing.start_length_m[]": (RUN, "leg lengths it starts from, m"),
+    "setpoints.summary.homing.start_duration_s": (RUN, "the reversed stop's duration (the "
+                                                  "move's last part), s"),
+    "setpoints.summary.homing.rest_length_m[]": (RUN, "leg lengths at rest where the reversed "
+                                                 "stop begins, m"),
+    "setpoints.summary.homing.stroke_reached_m[]": (RUN, "[smallest, largest] stroke of the "
+                                                    "move, m"),
+    "setpoints.summary.homing.max_abs_velocity_m_s": (RUN, "largest |speed| of the move, m/s"),
+    "setpoints.summary.homing.within_limits": (RUN, "the move keeps the stroke and the speed "
+                                               "limit"),
     "setpoints.summary.parking.duration_s": (RUN, "parking move's duration, s"),
     "setpoints.summary.parking.ruckig_duration_s": (RUN, "ruckig's time-optimal duration, s"),
     "setpoints.summary.parking.end_error_m": (RUN, "error at its end, m"),
     "setpoints.summary.parking.end_length_m[]": (RUN, "leg lengths it ends at, m"),
+    "setpoints.summary.parking.stop_duration_s": (RUN, "the legs' fastest stop (the move's "
+                                                  "first part), s"),
+    "setpoints.summary.parking.stop_length_m[]": (RUN, "leg lengths where the stop ends at "
+                                                  "rest, m"),
+    "setpoints.summary.parking.stroke_reached_m[]": (RUN, "[smallest, largest] stroke of the "
+                                                     "move, m"),
+    "setpoints.summary.parking.max_abs_velocity_m_s": (RUN, "largest |speed| of the move, m/s"),
+    "setpoints.summary.parking.within_limits": (RUN, "the move keeps the stroke and the speed "
+                                                "limit"),
     "setpoints.summary.max_knot_error_m": (RUN, "largest error at a knot, m"),
     "setpoints.summary.max_lateness_s": (RUN, "largest lateness at a knot, s"),
     "setpoints.summary.n_late_knots": (RUN, "knots reached late"),
@@ -245,6 +273,14 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "setpoints.summary.ruckig_cycles": (RUN, "ruckig `calculate` calls"),
     "setpoints.summary.ruckig_time_s": (RUN, "time in ruckig, s"),
     "setpoints.summary.us_per_ruckig_cycle": (RUN, "µs per call"),
+    "smoothing": ("run, smooth", "present when the plan could not be smoothed: its knots "
+                  "break the actuator's limits"),
+    "smoothing.done": ("run, smooth", "false"),
+    "smoothing.knot": ("run, smooth", "the first knot ruckig cannot reach"),
+    "smoothing.t_s": ("run, smooth", "its time, s"),
+    "smoothing.leg": ("run, smooth", "its leg, 1..6"),
+    "smoothing.limit": ("run, smooth", "`speed` or `accel`"),
+    "smoothing.reason": ("run, smooth", "why, in the file's units"),
     "export": (RUN, "whether the setpoint files were written"),
     "export.written": (RUN, "true when written"),
     "export.allow_violations": (RUN, "`--allow-violations` was given"),
