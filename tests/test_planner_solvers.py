@@ -49,6 +49,8 @@ def test_line_search_bisects_back_towards_the_refused_step():
     the 0.02 slack is alpha = sqrt(1.02) / 3 = 0.3367, and three bisections reach 0.3125."""
     from types import SimpleNamespace
     from stewart_plan.planner import sqp
+    from stewart_plan.planner.settings import SQPSettings
+    s = SQPSettings()
 
     def rows(x):
         return np.asarray(x, float) ** 2
@@ -57,11 +59,11 @@ def test_line_search_bisects_back_towards_the_refused_step():
                            evaluate_at=lambda x: (None, rows(x), None))
     exact = SimpleNamespace(all_row_values=lambda g: (np.reshape(g, (1, 1)),
                                                       np.zeros((0, 1))))
-    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0,
+    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=s,
                             cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
     alpha, xn, vn = sqp._SQP.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
-    longest = math.sqrt(1.0 + sqp._VIOLATION_SLACK) / 3.0
+    longest = math.sqrt(1.0 + s.violation_slack) / 3.0
     assert 0.25 < alpha <= longest
-    assert alpha > longest - 0.25 / 2 ** sqp._LS_REFINE
-    assert vn <= sqp._VIOLATION_SLACK + 1e-12
+    assert alpha > longest - 0.25 / 2 ** s.ls_refine
+    assert vn <= s.violation_slack + 1e-12
     assert xn[0] == pytest.approx(3.0 * alpha)

@@ -20,30 +20,6 @@ from .spline import n_control_points, subdivision
 from .transcription import Transcription
 
 
-#: the coarse solve's convergence test (relative cost change; the solve on every knot
-#: converges from its plan to 1e-6): 1e-6 here too took 8 % more QP work on four hard
-#: corpus cases, 1e-3 17 % more on the worst one
-_COARSE_FLAT_REL = 1e-4
-#: a first coarse step taken whole that breaks no limit by more than this (normalised,
-#: of a half range) marks an easy problem: the SQP goes to every knot from there
-_COARSE_PROBE = 0.1
-#: the solve on every knot starts with the rows beyond this x the active threshold at
-#: the coarse plan (and a receding window's carried rows): not the rows the initial
-#: guess or exact inversion break, which are far inside at the solution of a large
-#: disturbance and only made the first QPs larger (0.73 of the QP work on 20 hard
-#: corpus cases, against their union with the coarse plan's; 1.0 x the threshold
-#: was worse, 0.7-0.9 a little.  After an easy probe too: the union there kept the
-#: benchmark at 6 SQP iterations instead of 7, but cost the corpus 1.22x the work)
-FINE_SELECT = 0.95
-#: the coarse solve starts with the rows beyond this x the active threshold at its start
-#: (the rows a receding window's overlap holds at their bounds, just inside them on the
-#: previous window's plan, and those the coarser plan comes near, came by screens one
-#: step later): 0.92 of the QP work on 20 hard corpus cases (0.95: 0.96)
-_COARSE_SELECT = 0.9
-#: the fewest knots of a coarser level worth solving
-_COARSER_MIN_KNOTS = 12
-
-
 def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fixed,
                  free_cp, m: int, x: np.ndarray, level: float):
     """The window on one knot per control interval (every m-th knot, where the spline
@@ -57,9 +33,9 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
     iterations far from the solution, finding which rows bind (20-45 of them on a
     disturbance 4x beyond the envelope); on the coarse knots they cost half as much,
     and the SQP on every knot then converges in 5-10.  An easy problem, whose first
-    coarse step is taken whole and breaks no limit by more than _COARSE_PROBE of a half
-    range, goes on to every knot from that step: there a coarse solve would only add
-    work (the benchmark's 5 iterations, 10 with it).  Its rows only ever join the
+    coarse step is taken whole and breaks no limit by more than ``coarse_probe`` of a
+    half range (:class:`~.settings.SQPSettings`), goes on to every knot from that step:
+    there a coarse solve would only add work (the benchmark's 5 iterations, 10 with it).  Its rows only ever join the
     selection: rows let go after a step came back by screens at the next (279 -> 207 QPs
     on the worst corpus case, 0.9 of its time, the same QP work)."""
     t0 = time.perf_counter()
@@ -71,7 +47,7 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
         if free_cp.all() else None
     if coarser is not None and coarser[0] is not None:
         x = coarser[0]
-    x_c, st, info = _solve_level(prob_c, x, level, _COARSE_SELECT * level)
+    x_c, st, info = _solve_level(prob_c, x, level, opts.sqp.coarse_select * level)
     if st.easy and coarser is not None and coarser[0] is not None:
         # (not an easy problem: the coarser plan was near enough)
         info["status"] = "every knot after one step from the coarser plan"
@@ -105,7 +81,7 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
     ks = np.arange(0, K, 2 * m)
     ncp = free_cp.size
     ncp2 = n_control_points(ks.size, 1)
-    if ks.size < _COARSER_MIN_KNOTS or ncp2 != ncp // 2 + 2:
+    if ks.size < opts.sqp.coarser_min_knots or ncp2 != ncp // 2 + 2:
         return None
     P = subdivision(ncp)
     d = np.asarray(x, float).reshape(ncp, 6)
@@ -122,16 +98,19 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
 
 def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float):
     """One level of the coarse start: the SQP on ``prob`` from ``x``, starting with the
-    rows beyond ``select`` (normalised) there, to _COARSE_FLAT_REL, stopping after an
-    easy first step (_COARSE_PROBE), its rows only ever joining.  (x, statistics, the
+    rows beyond ``select`` (normalised) there, to ``coarse_flat_rel``, stopping after an
+    easy first step (``coarse_probe``), its rows only ever joining (the settings
+    ``prob.opts.sqp``).  (x, statistics, the
     level's part of :attr:`SolverStats.coarse`: knots, iterations, qp_iterations,
     status)."""
     half = prob.with_options(prob.opts.scaled_margins(0.5))
     best = BestIterate(prob, exact_problem(prob))
     _, g, _ = prob.evaluate(prob.control_points(x), jacobian=False)
     sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g), g, 1e9), select)
+    s = prob.opts.sqp
     x, st = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=prob.opts.max_iter,
-                      flat_rel=_COARSE_FLAT_REL, probe=_COARSE_PROBE, drop_below=None)
+                      flat_rel=s.coarse_flat_rel, probe=s.coarse_probe, drop=False,
+                      settings=s)
     info = {"knots": int(prob.K), "iterations": int(st.iterations),
             "qp_iterations": int(st.qp_iterations or 0), "status": st.status.value}
     return x, st, info

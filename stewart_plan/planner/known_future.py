@@ -34,21 +34,7 @@ from .mpc import RecedingHorizonMPC
 from .options import PlannerOptions
 from .reference import Reference
 
-__all__ = ["mpc_through_window", "MPC_HORIZON_S", "MPC_CONTROL_S"]
-
-#: s of known future each MPC tick plans (the causal controller's default window)
-MPC_HORIZON_S = 2.0
-#: s per control interval of the MPC's own spline, about (rounded to whole ticks; the
-#: causal controller's 10 ticks of 20 ms)
-MPC_CONTROL_S = 0.2
-#: the MPC's options: the causal controller's rows (CausalController.mpc_options), but
-#: every knot's and more of them (no real-time budget: with the controller's thinned
-#: 350 rows, rows left out let the plan run into states its QP had no solution from),
-#: two Gauss-Newton iterations per tick (with one, the linearisation at the last tick's
-#: solution let the acceleration pass its limit by 45 %)
-_MPC = {"sqp_iterations": 2, "max_rows": 1500}
-#: shorter horizons (each half the last) the MPC plans the window's end with
-_SHORTER = 2
+__all__ = ["mpc_through_window"]
 
 
 def _jerk(d: np.ndarray, i: int, h: float) -> np.ndarray:
@@ -65,7 +51,7 @@ def _state(d: np.ndarray, j: int, h: float) -> np.ndarray:
 
 def mpc_through_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                        d_init: np.ndarray, m: int, ncp: int,
-                       horizon_s: float = MPC_HORIZON_S) -> tuple[np.ndarray | None, dict]:
+                       horizon_s: float | None = None) -> tuple[np.ndarray | None, dict]:
     """Control points (ncp, 6) of the window's deviation spline (m knots per control
     interval, the first three ``d_init`` (3, 6)) that the receding-horizon MPC gives,
     run through the window on its known base motion and reference (K knots of period
@@ -73,7 +59,11 @@ def mpc_through_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptio
     after the last one solved (or at the first tick).  And its statistics: ``ticks``,
     ``qp_failures``, ``time_s``.
 
-    ``base``: ``pose``, ``rate``, ``acc`` (K, 6) on the window's knots."""
+    ``base``: ``pose``, ``rate``, ``acc`` (K, 6) on the window's knots.  The MPC's
+    settings are ``opts.known_future`` (:class:`~.settings.KnownFutureSettings`);
+    ``horizon_s`` overrides their horizon."""
+    s = opts.known_future
+    horizon_s = s.horizon_s if horizon_s is None else horizon_s
     t0 = time.perf_counter()
     t = np.asarray(ref.t, float)
     K = t.size
@@ -83,10 +73,12 @@ def mpc_through_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptio
     # MPCs of the whole horizon and of shorter ones, for the window's end
     mpcs = []
     k_mpc = min(int(round(horizon_s / h)), n_win) + 1
-    while k_mpc >= 5 and len(mpcs) < _SHORTER + 1:
-        every = max(1, min(int(round(MPC_CONTROL_S / h)), (k_mpc - 1) // 2))
+    while k_mpc >= 5 and len(mpcs) < s.shorter + 1:
+        every = max(1, min(int(round(s.control_s / h)), (k_mpc - 1) // 2))
         mpcs.append((k_mpc, every, RecedingHorizonMPC(kin, (k_mpc - 1) * h, h, opts,
-                                                      control_every=every, **_MPC)))
+                                                      control_every=every,
+                                                      sqp_iterations=s.sqp_iterations,
+                                                      max_rows=s.max_rows)))
         k_mpc = (k_mpc - 1) // 2 + 1
     pose, rate, acc = (np.asarray(a, float) for a in (base.pose, base.rate, base.acc))
     d = np.zeros((ncp, 6))

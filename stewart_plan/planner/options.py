@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from ..geometry import DEG
+from .settings import KnownFutureSettings, SQPSettings
 
 __all__ = ["PlannerOptions"]
 
@@ -42,6 +43,9 @@ class PlannerOptions:
     dead_band:     (6,) the tolerance spec, m (x, y, z) and rad (rx, ry, rz): a deviation
                    within it costs nothing, beyond it costs from its edge (``[spec]``;
                    zeros: exact, the plain quadratic cost)
+    sqp:           :class:`~.settings.SQPSettings`, how the SQP searches (Python only)
+    known_future:  :class:`~.settings.KnownFutureSettings`, the known-future MPC of last
+                   resort (Python only)
     """
 
     dt: float = 0.01
@@ -69,6 +73,8 @@ class PlannerOptions:
     max_rounds: int = 8
     progress: bool = False
     dead_band: tuple[float, ...] = (0.0,) * 6
+    sqp: SQPSettings = SQPSettings()
+    known_future: KnownFutureSettings = KnownFutureSettings()
 
     def scaled_margins(self, scale: float) -> "PlannerOptions":
         """The same options with every margin times ``scale`` (0: the limits themselves,

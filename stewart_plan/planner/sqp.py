@@ -15,105 +15,16 @@ import numpy as np
 from .. import bandqp
 from ..intervals import dilate
 from ..status import SolverStatus
+from .settings import SQPSettings
 from .stats import SolverStats
 from .transcription import Transcription, carried_by_id
 from .best_iterate import BestIterate, exact_problem, keeps_limits, worst_violation
 
 __all__ = ["solve_sqp", "BestIterate", "grow_selection", "violation_mask", "worst_violation",
-           "keeps_limits", "exact_problem", "ELASTIC_MIN"]
+           "keeps_limits", "exact_problem"]
 
 logger = logging.getLogger(__name__)
 
-#: smallest l1 penalty of the elastic QP rows (per unit of normalised violation)
-ELASTIC_MIN = 1e5
-#: the elastic penalty is raised no further for the rows that give way once this many
-#: tenfold raises in a row have not halved how far they give way (in their blocks'
-#: scales; a row within _HELD is held): see _SQP._penalty_evidence
-_PENALTY_STRIKES = 2
-_HELD = 1e-9
-#: QP solves at one point to add rows the full step would break (step screening)
-_MAX_SCREENS = 6
-#: steps below which the next QP starts from the last one's multipliers (when its rows
-#: are the same): the warm start pays from here on.  With the banded QP's centred warm
-#: start, 0.1 (1e-2 before it: 8 % less QP work over 20 median and hard corpus cases
-#: than at 1e-2; from any step, or at screens too, more; also warm with new rows, alike)
-_WARM_STEP = 1e-1
-#: inexact SQP: the QPs' tolerance after a step of a given size (the first QP's: _TOL0);
-#: (step above, tolerance), the first that applies
-_TOL0 = 1e-2
-_TOL_SCHEDULE = ((1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
-#: the tolerance a QP that failed at a tighter one is solved again at (see qp_step)
-_TOL_RETRY = 1e-4
-#: the second-order correction is tried only when the full step breaks no limit by more
-#: than this fraction of a half range beyond the current point's worst violation: on the
-#: hard corpus cases every correction tried beyond 0.1 was refused (full steps 0.1-0.56
-#: beyond), the ones taken came from 0.04 and less; skipping the others left every plan
-#: the same and cut 6-9 % of the QP work on three of 16 cases
-_SOC_MAX_BREAK = 0.1
-#: a screen's QP solved around its new rows only (:meth:`_SQP._local_screen`) when they
-#: are at most _LOCAL_MAX_NEW of the rows and, widened by _LOCAL_PAD s each side, cover at
-#: most _LOCAL_MAX_COLS of the columns (0.5 s instead of 1 s: 4 % less work over 16
-#: cases, but one case 3 % more and a cost 9e-7 higher).  Up to half the rows and 0.8 of
-#: the columns (0.05 and 0.5 before): 6 % less QP work over the corpus, 8 % on its worst
-#: case, the plans within 0.11 mm and 0.3 deg; 0.9 of the columns saved 11 % there, but
-#: moved the solver-agreement test's plan 277 um from IPOPT's (122 um here)
-_LOCAL_MAX_NEW = 0.5
-_LOCAL_PAD = 1.0
-_LOCAL_MAX_COLS = 0.8
-#: rows that an accepted step leaves this far inside their range (normalised value:
-#: 0 the middle, 1 the margin's bound) leave the selection; missing_rows brings them back
-#: should a later step come within half their margin.  Rows only ever joining kept
-#: 14k rows where 5k were near a bound; dropping below 0.2 cut the QP work by 13 % on
-#: 12 median corpus cases and 20 % on the 10 hardest (0.1-0.3 alike; 0.6, or dropping
-#: only after two iterates below, less), the costs within 2e-5
-_DROP_BELOW = 0.2
-#: the SQP's row generation takes every row of a new row's column within 0.1 s (the
-#: ones far inside leave again after the step): against those beyond 0.5 of their
-#: range, 7 % less QP work and 12 % less time on 12 median cases, 7 % less time on
-#: the 10 hardest (fewer screens), the costs within 1e-5
-_GROW_NEAR = 0.0
-#: the line search takes a step that breaks a limit by up to this fraction of its half
-#: range (never more than the current point does, if that is more); the SQP converges
-#: only at a point that keeps every limit.  From a limit-keeping point, full steps of
-#: hard cases broke a limit by 0.2-0.3 and half steps by 0.001-0.02, so every step was
-#: cut to a quarter; with 0.02: 2-4 % less QP work over 22 median and hard cases, none
-#: more (0.05 alike)
-_VIOLATION_SLACK = 0.02
-#: bisections between an accepted step alpha < 1 and the refused 2 alpha, for the longest
-#: step the line search takes (each costs an evaluation, cheap against a QP).  Halving
-#: alone left hard cases at quarter steps for ten iterations while the full steps broke
-#: a limit by 0.25-0.5 from curvature; with 3: 7 % less QP work over 13 hard corpus
-#: cases (36 % on one, 3 % more on one), 18 % less solve time over 11; the plans within
-#: 0.1 mm and 0.1 deg (one flat sea state 0.6 mm, 0.5 deg, its cost no higher); 1, 2, 4 or
-#: 6 alike or less
-_LS_REFINE = 3
-#: halvings of the step in the line search
-_MAX_HALVINGS = 16
-#: cost change per knot (mm^2 for unit weights) below which a limit-keeping SQP has converged
-_FLAT_COST = 1e-7
-#: relative cost change below which a limit-keeping SQP has converged (1e-8 before:
-#: 1e-6 cut 12 % of the QP work over the corpus, the plans within 0.08 mm and 0.08 deg;
-#: 1e-5 cut 16 %, but plans in flat valleys moved by 2.2 mm and 2.3 deg)
-_FLAT_REL = 1e-6
-#: a limit-keeping SQP whose cost fell by less than _STALL_REL of itself over the last
-#: _STALL iterations has converged (1e-4: on the operability vessel at Hs 3 m, whose
-#: dead band leaves flat valleys, the records took 1,889 and 1,145 interior-point
-#: iterations at 1e-5 and 850 and 501 here, within spec 72.65 / 62.63 % of the time
-#: against 72.55 / 62.67 %; plans without a band are unchanged to 1e-3 mm)
-_STALL = 5
-_STALL_REL = 1e-4
-#: an SQP whose iterates break a limit by no less than (1 - _STUCK_REL) of what they
-#: did _STUCK accepted iterations before, at a cost no more than _STUCK_COST of it
-#: below its value then, stops (Infeasible_Problem_Detected): the linearisations do not
-#: lead out
-_STUCK = 10
-_STUCK_REL = 0.01
-_STUCK_COST = 1e-3
-#: the dead band's residuals join the QP beyond this fraction of their band (at the
-#: point: _BAND_NEAR; after a step, screened like the limit rows: _BAND_STEP); the
-#: others cost nothing as long as they stay inside it
-_BAND_NEAR = 0.5
-_BAND_STEP = 0.9
 #: row ids of the dead band's QP rows (after every limit row's id), for the warm start
 _BAND_IDS = 1 << 40
 #: the row-generation test: beyond half the margin (normalised, margins halved)
@@ -151,9 +62,10 @@ class _SQP:
     """The state of one SQP solve (see :func:`solve_sqp`)."""
 
     def __init__(self, prob: Transcription, half: Transcription, best: BestIterate,
-                 level: float, flat_rel: float = _FLAT_REL, probe: float | None = None,
-                 drop_below: float | None = _DROP_BELOW):
+                 level: float, settings: SQPSettings, flat_rel: float,
+                 probe: float | None = None, drop: bool = True):
         self.prob, self.half, self.best, self.level = prob, half, best, level
+        self.s = settings
         self.exact = best.exact
         self.cost = best.tracking      # the same TrackingCost
         self.qp_iters = 0
@@ -163,10 +75,10 @@ class _SQP:
         # reduces the violation, instead of an interior point diverging for 200
         # iterations.  The penalty follows the multipliers (10x the largest seen); a much
         # larger one makes the interior point's Newton systems lose their digits.
-        self.elastic = ELASTIC_MIN
+        self.elastic = settings.elastic_min
         self.give_prev, self.strikes = None, 0      # (see _penalty_evidence)
         # inexact SQP: QPs to 1e-4 while the steps are large, 1e-8 near the end
-        self.qp_tol = _TOL0
+        self.qp_tol = settings.qp_tol_first
         self.tol_floor = 0.0    # raised when a QP failed at a tighter tolerance
         # the dead band's proximal weight (Levenberg-Marquardt-like): up when the line
         # search cuts the step (the band let the QP jump further than the
@@ -178,7 +90,7 @@ class _SQP:
         self.warm_ok = False  # a warm start pays only once the steps are small, rows settled
         self.screen_dx = None  # at a screen: the last step (the next QP may be solved locally)
         self.flat_rel, self.probe = flat_rel, probe     # (see solve_sqp)
-        self.drop_below = drop_below
+        self.drop_below = settings.drop_below if drop else None
         self.probed_easy = False
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, c0: np.ndarray, Ar: np.ndarray):
@@ -189,7 +101,7 @@ class _SQP:
         prob = self.prob
         if self.cost.has_band and self.band_rows is None:
             # the band's rows where the deviation comes near its band (and around)
-            self.band_rows = self.cost.grow(None, self.cost.missing(x, None, _BAND_NEAR),
+            self.band_rows = self.cost.grow(None, self.cost.missing(x, None, self.s.band_near),
                                             self.grow_knots)
         grad, Hb, band = self.cost.model(x, self.prox, self.band_rows)
         lo, hi, reg = prob.lbg - g, prob.ubg - g, None
@@ -207,7 +119,8 @@ class _SQP:
                   carried_by_id(self.z_prev[0], self.z_prev[2], ids))
         qinfo = {}
         args = (Hb, grad, c0, Ar, lo, hi, np.zeros(prob.nx))
-        kw = dict(tol=self.qp_tol, max_iter=200, elastic=self.elastic, info=qinfo, reg=reg)
+        kw = dict(tol=self.qp_tol, max_iter=self.s.qp_max_iter, elastic=self.elastic,
+                  info=qinfo, reg=reg)
         local = self._local_screen(args, kw, ids) if self.screen_dx is not None else None
         if local is not None:
             dx, zl, zu, qst, qit = local
@@ -216,17 +129,17 @@ class _SQP:
             if qst is not SolverStatus.SUCCESS and z0 is not None:   # a warm start can stall
                 dx, zl, zu, qst, qit2 = bandqp.solve(*args, **kw)
                 qit += qit2
-            if qst is not SolverStatus.SUCCESS and kw["tol"] < _TOL_RETRY:
+            if qst is not SolverStatus.SUCCESS and kw["tol"] < self.s.qp_tol_retry:
                 # A QP whose rows give way at the penalty (a linearisation without a
                 # limit-keeping point) can stall at a tight tolerance: the normal
                 # matrix loses its digits before the dual residual is down (at 1e-8
                 # on a start the limits cannot be kept from, at every penalty from
                 # 1e5 to 1e7; at 1e-4 it converged in 19-31 iterations).  The SQP is
-                # inexact anyway: the step at _TOL_RETRY, and no tighter QPs from here on
+                # inexact anyway: the step at qp_tol_retry, and no tighter QPs from here on
                 # (each would spend its 200 iterations first).
-                dx, zl, zu, qst, qit2 = bandqp.solve(*args, **dict(kw, tol=_TOL_RETRY))
+                dx, zl, zu, qst, qit2 = bandqp.solve(*args, **dict(kw, tol=self.s.qp_tol_retry))
                 qit += qit2
-                self.tol_floor = _TOL_RETRY
+                self.tol_floor = self.s.qp_tol_retry
         self.screen_dx = None
         order = np.argsort(ids)
         self.z_prev = (ids[order], zl[order], zu[order])
@@ -244,7 +157,7 @@ class _SQP:
         The QP's work is its rows times its iterations, and a screen that adds a few
         dozen rows to 24k solved the whole QP again.  The banded QP's solution moves
         little far from a change (its sensitivity decays along the band), so each
-        stretch of columns the new rows touch, widened by _LOCAL_PAD s each side, is
+        stretch of columns the new rows touch, widened by ``local_pad_s`` s each side, is
         solved with the last step held outside it (rows reaching outside carry that
         part into their bounds)."""
         Hb, grad, c0, Ar, lo, hi, _ = args
@@ -253,15 +166,15 @@ class _SQP:
         old_ids = self.z_prev[0]
         new = ~np.isin(ids, old_ids)
         n, W = dx_prev.size, Ar.shape[1]
-        if not new.any() or new.sum() > _LOCAL_MAX_NEW * ids.size or n < 4 * W:
+        if not new.any() or new.sum() > self.s.local_max_new * ids.size or n < 4 * W:
             return None
         cols = np.zeros(n + 1, np.int64)            # columns the new rows touch
         np.add.at(cols, np.minimum(c0[new], n), 1)
         np.add.at(cols, np.minimum(c0[new] + W, n), -1)
         touched = np.cumsum(cols[:n]) > 0
-        pad = 6 * max(1, int(round(_LOCAL_PAD / self.prob.h)))
+        pad = 6 * max(1, int(round(self.s.local_pad_s / self.prob.h)))
         seg = dilate(touched, pad)
-        if seg.sum() > _LOCAL_MAX_COLS * n:
+        if seg.sum() > self.s.local_max_cols * n:
             return None
         # segments closer than a row's width are one (H and the rows couple them)
         edges = np.flatnonzero(np.diff(np.concatenate([[0], seg.astype(np.int8), [0]])))
@@ -334,7 +247,7 @@ class _SQP:
         cols = c0[:, None] + np.arange(Ar.shape[1])
         lin = g + np.einsum("rw,rw->r", Ar, dx[cols])
         give = np.maximum(np.maximum(prob.lbg - lin, lin - prob.ubg), 0.0)
-        held = give <= _HELD
+        held = give <= self.s.held
         gmax = float(give.max(initial=0.0))
         zmax = float(zabs.max(initial=0.0))
         if held.all() or 10.0 * zmax <= self.elastic:
@@ -345,7 +258,7 @@ class _SQP:
             self.strikes = 0
         logger.debug("elastic %.3g: %d rows give way, by up to %.3g (%d raises without "
                      "halving that)", self.elastic, int((~held).sum()), gmax, self.strikes)
-        if self.strikes >= _PENALTY_STRIKES:
+        if self.strikes >= self.s.penalty_strikes:
             return float(zabs[held].max(initial=0.0))
         self.give_prev = gmax
         return zmax
@@ -385,8 +298,8 @@ class _SQP:
 
     def line_search(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
         """Backtracking on the l1 merit that never lets the worst violation of any row
-        grow beyond the current one or _VIOLATION_SLACK, then bisecting back towards the
-        last refused step (_LS_REFINE times): (step length, new point, its worst
+        grow beyond the current one or ``violation_slack``, then bisecting back towards the
+        last refused step (``ls_refine`` times): (step length, new point, its worst
         violation), or None when it fails."""
         prob = self.prob
 
@@ -397,12 +310,12 @@ class _SQP:
 
         m0 = merit(x, g)
         v0 = worst_violation(self.exact, prob.evaluate_at(x)[1])
-        allowed = max(v0, _VIOLATION_SLACK)
+        allowed = max(v0, self.s.violation_slack)
 
         def keeps(v, mv):         # within the violation allowed, the merit not raised
             return v <= allowed + 1e-9 and mv <= m0 + 1e-12 * abs(m0)
         alpha = 1.0
-        for _ in range(_MAX_HALVINGS):
+        for _ in range(self.s.max_halvings):
             xn = x + alpha * dx
             mn = merit(xn, prob.g_values(xn))
             # Keep the iterates from breaking the limits further than they already do
@@ -414,7 +327,7 @@ class _SQP:
                 if alpha < 1.0:
                     # the step was refused at 2 alpha: bisect for a longer one
                     lo_a, hi_a = alpha, 2.0 * alpha
-                    for _ in range(_LS_REFINE):
+                    for _ in range(self.s.ls_refine):
                         a = 0.5 * (lo_a + hi_a)
                         xa = x + a * dx
                         va = worst_violation(self.exact, prob.evaluate_at(xa)[1])
@@ -427,7 +340,7 @@ class _SQP:
             logger.debug("line search: alpha %.3g refused (%s)", alpha,
                          "violation %.3g > %.3g" % (vn, allowed) if vn > allowed + 1e-9
                          else "merit %.9g > %.9g" % (mn, m0))
-            if alpha == 1.0 and vn - max(v0, 0.0) <= _SOC_MAX_BREAK:
+            if alpha == 1.0 and vn - max(v0, 0.0) <= self.s.soc_max_break:
                 # the full step refused for the rows' curvature: correct it once
                 ds = self.second_order_correction(x, dx, g)
                 if ds is not None:
@@ -476,14 +389,14 @@ class _SQP:
             # Rows the full step would break that the QP did not hold: add them and solve
             # the QP again at the same point (a few times at most), so the step is not
             # cut to nothing by the line search for want of a row.
-            if screens < _MAX_SCREENS:
+            if screens < self.s.max_screens:
                 gstep = prob.evaluate_at(x + dx)[1]
                 new_k, new_j = missing_rows(half, gstep, sel_k, sel_j)
-                new_b = self._band_missing(x + dx, _BAND_STEP)
+                new_b = self._band_missing(x + dx, self.s.band_step)
                 if new_k.any() or new_j.any() or new_b.any():
                     screens += 1
                     sel_k, sel_j = grow_selection(prob, gstep, sel_k, sel_j, new_k, new_j,
-                                                  self.level, _GROW_NEAR)
+                                                  self.level, self.s.grow_near)
                     self._band_grow(new_b)
                     self.screen_dx = dx
                     continue
@@ -499,7 +412,7 @@ class _SQP:
             alpha, x, vn = found
             self.prox = min(self.prox * 4, 1.0) if alpha < 1 else max(self.prox / 2, 1e-6)
             step = float(np.max(np.abs(alpha * dx), initial=0.0))
-            self.qp_tol = max(next(tol for above, tol in _TOL_SCHEDULE if step > above),
+            self.qp_tol = max(next(tol for above, tol in self.s.qp_tol_schedule if step > above),
                               self.tol_floor)
             # rows missing from the selection? (every row is in the cached evaluation)
             gfull = prob.evaluate_at(x)[1]
@@ -511,39 +424,40 @@ class _SQP:
             if self.drop_below is not None:
                 sel_k, sel_j = sel_k & ~(kv < self.drop_below), sel_j & ~(jv < self.drop_below)
             new_k, new_j = missing_rows(half, gfull, sel_k, sel_j)
-            new_b = self._band_missing(x, _BAND_NEAR)
+            new_b = self._band_missing(x, self.s.band_near)
             self._band_grow(new_b)
-            self.warm_ok = step < _WARM_STEP and not (new_k.any() or new_j.any() or new_b.any())
+            self.warm_ok = step < self.s.warm_step and not (
+                new_k.any() or new_j.any() or new_b.any())
             logger.debug("sqp %d: alpha %.3g step %.3g qp %s %d zmax %.3g qviol %.3g rows %d "
                          "new %d viol %.3g cost %.6g", it, alpha, step, qst,
                          qinfo["iterations"], zmax, qinfo.get("violation", 0), prob.ng_sel,
                          int(new_k.sum() + new_j.sum()), vn, f0)
             if new_k.any() or new_j.any():
                 sel_k, sel_j = grow_selection(prob, gfull, sel_k, sel_j, new_k, new_j,
-                                              self.level, _GROW_NEAR)
+                                              self.level, self.s.grow_near)
                 continue
             f1 = self.cost.value(x)
             history.append(f1)
             viols.append(vn)
-            if vn > 0 and len(viols) > _STUCK and min(viols[-_STUCK:]) > \
-                    (1 - _STUCK_REL) * viols[-1 - _STUCK] and \
-                    history[-1 - _STUCK] - f1 <= _STUCK_COST * abs(f1):
-                # still breaking a limit, by as much as _STUCK iterations ago, and the cost
+            if vn > 0 and len(viols) > self.s.stuck and min(viols[-self.s.stuck:]) > \
+                    (1 - self.s.stuck_rel) * viols[-1 - self.s.stuck] and \
+                    history[-1 - self.s.stuck] - f1 <= self.s.stuck_cost * abs(f1):
+                # still breaking a limit, by as much as ``stuck`` iterations ago, and the cost
                 # no lower: a point the linearisations cannot lead out of (from a start the
                 # limits cannot be kept from: otherwise all 200 iterations, of 0.1-3 s
                 # each, the cost creeping up)
                 status = SolverStatus.INFEASIBLE
                 break
             # converged: a negligible step, or, keeping every limit (a step may break
-            # one by _VIOLATION_SLACK), a small step that no longer lowers the cost (the
+            # one by violation_slack), a small step that no longer lowers the cost (the
             # Gauss-Newton SQP converges linearly; its last digits are not worth it), a
             # cost change below 1e-8 of the cost or 1e-7 mm^2 per knot, or below
-            # _STALL_REL of it over the last _STALL iterations (flat valleys, of a dead
+            # stall_rel of it over the last stall iterations (flat valleys, of a dead
             # band or of rows held at their bounds: the iterates crawl along them at no
             # gain)
-            flat = max(_FLAT_COST * prob.K, self.flat_rel * abs(f1))
-            stalled = len(history) > _STALL and \
-                history[-1 - _STALL] - f1 <= _STALL_REL * abs(f1)
+            flat = max(self.s.flat_cost * prob.K, self.flat_rel * abs(f1))
+            stalled = len(history) > self.s.stall and \
+                history[-1 - self.s.stall] - f1 <= self.s.stall_rel * abs(f1)
             if step < step_tol or vn <= 0 and (
                     abs(f1 - f0) <= flat or stalled
                     or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0))):
@@ -554,8 +468,9 @@ class _SQP:
 
 def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np.ndarray,
               sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
-              step_tol: float = 1e-7, flat_rel: float = _FLAT_REL,
-              probe: float | None = None, drop_below: float | None = _DROP_BELOW
+              step_tol: float = 1e-7, flat_rel: float | None = None,
+              probe: float | None = None, drop: bool = True,
+              settings: SQPSettings | None = None
               ) -> tuple[np.ndarray, SolverStats]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
@@ -566,15 +481,19 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     negligible and no row is missing.  Every accepted iterate is offered to ``best``
     (the limit-keeping answer should the iterations run out).
 
-    ``flat_rel``: the relative cost change below which a limit-keeping iterate has
-    converged.  ``probe``: stop after the first accepted step when it is a full step that
-    breaks no limit by more than this (normalised, of a half range); the statistics'
+    ``settings``: the SQP's settings (default ``prob.opts.sqp``,
+    :class:`~.settings.SQPSettings`).  ``flat_rel``: the relative cost change below which
+    a limit-keeping iterate has converged (default the settings' ``flat_rel``).
+    ``probe``: stop after the first accepted step when it is a full step that breaks no
+    limit by more than this (normalised, of a half range); the statistics'
     ``easy`` then says so (the coarse start of :func:`.windows.plan_window`).
-    ``drop_below``: rows an accepted step leaves below this normalised value leave the
-    selection (None: rows only ever join).
+    ``drop``: rows an accepted step leaves below the settings' ``drop_below``
+    (normalised) leave the selection (False: rows only ever join).
     """
     t0 = time.perf_counter()
-    sqp = _SQP(prob, half, best, level, flat_rel, probe, drop_below)
+    s = settings if settings is not None else prob.opts.sqp
+    sqp = _SQP(prob, half, best, level, s, s.flat_rel if flat_rel is None else flat_rel,
+               probe, drop)
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)

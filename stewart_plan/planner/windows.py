@@ -11,79 +11,29 @@ iterate when none converges.  The problem itself is stated in
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from .. import bandqp
 from ..files import knot_period, series6
-from ..geometry import Platform
 from ..intervals import dilate, run_bounds
-from ..kinematics import Kinematics, LegStates
+from ..kinematics import Kinematics
 from ..status import SolverStatus
-from .coarse import FINE_SELECT, coarse_solve, sum_coarse
+from .coarse import coarse_solve, sum_coarse
 from .initial import base_window, resolve_initial, ride_states
 from .ipopt import ipopt_rounds
 from .known_future import mpc_through_window
 from .options import PlannerOptions
-from .reference import Reference, residual_stats
-from .rows import KNOT_CP, Y_ACC, Y_POSE, Y_RATE, knot_model
+from .plan import Plan, plan_from_states
+from .reference import Reference
+from .rows import KNOT_CP, knot_model
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .stats import SolverStats
 from .spline import initial_control_points, n_control_points
 from .transcription import Transcription, stack_base
 
-__all__ = ["Plan", "plan_motion", "plan_window"]
-
-#: exact inversion breaking no row by more than this (normalised, 1 = at the bound)
-#: starts the SQP from itself; beyond it the start is riding the base (see plan_window)
-_MILD = 1.5
-#: s over which an initial guess leaves a fixed start or the previous window's plan
-_JOIN_S = 0.5
-#: the least share of the ride guess a receding window's new stretch starts from
-_SHARE_MIN = 0.01
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A planned upper-platform trajectory over the knots (SI, time first).
-
-    ``upper``/``upper_rate``/``upper_acc`` (K, 6) world pose of the upper platform;
-    ``base*`` the lower platform; ``reference*`` the reference; ``legs`` the leg states
-    from :class:`Kinematics` (length, stroke, velocity, acceleration, psi, gamma,
-    tilt, Jacobians); ``leg_jerk`` (K, 6) m/s^3 between knots (last row repeats);
-    ``residual`` = upper - reference (K, 6); ``solver`` the :class:`SolverStats`
-    (also readable as the report's dict); ``control_points`` (ncp, 6) of the deviation
-    spline (None when the plan rides the base).
-    """
-
-    t: np.ndarray
-    upper: np.ndarray
-    upper_rate: np.ndarray
-    upper_acc: np.ndarray
-    base: np.ndarray
-    base_rate: np.ndarray
-    base_acc: np.ndarray
-    reference: np.ndarray
-    legs: LegStates
-    leg_jerk: np.ndarray
-    residual: np.ndarray
-    solver: SolverStats
-    control_points: np.ndarray
-    platform: Platform
-
-    @property
-    def dt(self) -> float:
-        return float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
-
-    def residual_stats(self, tol_m: float = 1e-6, tol_rad: float = 1e-5) -> dict:
-        return residual_stats(self.t, self.residual, tol_m, tol_rad)
-
-    @property
-    def compensated(self) -> bool:
-        """True when the reference is met everywhere (to 1e-6 m, 1e-5 rad)."""
-        return not any(v["partial"] for v in self.residual_stats().values())
-
+__all__ = ["plan_motion", "plan_window"]
 
 # --------------------------------------------------------------------------- initial guess
 
@@ -107,7 +57,7 @@ def _quasi_interpolant(f: np.ndarray, m: int, ncp: int) -> np.ndarray:
 
 
 def _ride_guess(kin, ref: Reference, base, core: np.ndarray, free_cp: np.ndarray, d_fixed,
-                m: int, ramp_s: float) -> np.ndarray:
+                m: int, ramp_s: float, join_s: float) -> np.ndarray:
     """Initial control points (ncp, 6): ride the base at home where exact inversion
     breaks a limit (``core`` knots), blended smoothly into exact inversion over
     ``ramp_s`` s around it.  Riding keeps every limit, so the SQP starts near a
@@ -132,14 +82,15 @@ def _ride_guess(kin, ref: Reference, base, core: np.ndarray, free_cp: np.ndarray
     # the start exactly: the blended deviation's state at the first knot
     d[:3] = initial_control_points(lam[0] * (ride[0] - ref.state(0)), m * dt)
     if not free_cp[:3].any():       # a fixed start: leave it smoothly, not by a jump
-        d = _join(d_fixed, d, 3, _JOIN_S / (m * dt))
+        d = _join(d_fixed, d, 3, join_s / (m * dt))
     return np.where(free_cp[:, None], d, d_fixed)
 
 
-def _ride_share(given: np.ndarray, ride: np.ndarray, rows: np.ndarray) -> np.ndarray:
+def _ride_share(given: np.ndarray, ride: np.ndarray, rows: np.ndarray,
+                share_min: float) -> np.ndarray:
     """(6,) per DOF, the least-squares share of the ride guess's deviation ``ride``
     (ncp, 6) that the plan ``given`` (ncp, 6) took on the control points ``rows``, in
-    [_SHARE_MIN, 1] (1 where the ride does not deviate there).
+    [``share_min``, 1] (1 where the ride does not deviate there).
 
     A receding window's new stretch starts from riding the base, far from the plan of a
     disturbance beyond the envelope (that plan gives up part of the ride's deviation:
@@ -148,7 +99,7 @@ def _ride_share(given: np.ndarray, ride: np.ndarray, rows: np.ndarray) -> np.nda
     num = np.sum(given[rows] * ride[rows], axis=0)
     den = np.sum(ride[rows] ** 2, axis=0)
     share = np.divide(num, den, out=np.ones(6), where=den > 0)
-    return np.clip(share, _SHARE_MIN, 1.0)
+    return np.clip(share, share_min, 1.0)
 
 
 def _join(given: np.ndarray, fill: np.ndarray, n: int, fade: float) -> np.ndarray:
@@ -180,7 +131,7 @@ def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, fr
     base at home there (see _ride_guess)."""
     m, dt, ncp, d_fixed = probe.m, probe.dt, probe.ncp, probe.d_fixed
     kv0, jv0 = probe.all_row_values(g0)
-    mild = max(kv0.max(initial=0.0), jv0.max(initial=0.0)) < _MILD
+    mild = max(kv0.max(initial=0.0), jv0.max(initial=0.0)) < opts.sqp.mild
     given = np.zeros(ncp, bool) if guess is None else np.all(np.isfinite(guess), axis=1)
     if given.all():
         return np.asarray(guess, float)
@@ -189,16 +140,18 @@ def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, fr
     else:
         core = bad_knots.copy()
         core[0] |= off_start            # a start off the reference rides out of it
-        fill = _ride_guess(kin, ref, base, core, free_cp, d_fixed, m, opts.buffer)
+        fill = _ride_guess(kin, ref, base, core, free_cp, d_fixed, m, opts.buffer,
+                           opts.sqp.join_s)
     if guess is None:
         return fill
     if given.any():
         # continue from the given points (the previous window's overlap): the fill,
         # scaled to the share of the ride the given plan took, joins the last of them
-        # over _JOIN_S
+        # over join_s (:class:`~.settings.SQPSettings`)
         n = int(np.flatnonzero(given)[-1]) + 1
-        fill = fill * _ride_share(guess, fill, given & free_cp)
-        fill = _join(np.where(given[:, None], guess, fill), fill, n, _JOIN_S / (m * dt))
+        fill = fill * _ride_share(guess, fill, given & free_cp, opts.sqp.share_min)
+        fill = _join(np.where(given[:, None], guess, fill), fill, n,
+                     opts.sqp.join_s / (m * dt))
     return np.where(given[:, None], guess, fill)
 
 
@@ -349,7 +302,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         guess_x, x = x, coarse[0]
         _, g_c, _ = prob.evaluate(prob.control_points(x), jacobian=False)
         sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9),
-                                      FINE_SELECT * level)
+                                      opts.sqp.fine_select * level)
         if carried is not None:
             sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
     start = np.asarray(guess, float)[:3] if free_start else d_init
@@ -458,31 +411,13 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
 
 # --------------------------------------------------------------------------- the plan
 
-def _plan_from_states(kin: Kinematics, ref: Reference, base, Y: np.ndarray,
-                      solver: SolverStats, d: np.ndarray | None) -> Plan:
-    """A :class:`Plan` from upper states (K, 18) on the knots."""
-    dt = knot_period(ref.t)
-    K = ref.t.size
-    legs = kin.inverse(Y[:, Y_POSE], base.pose, Y[:, Y_RATE], base.rate, Y[:, Y_ACC], base.acc)
-    a = legs.acceleration
-    jerk = np.zeros((K, 6))
-    if K > 1:
-        jerk[:-1] = np.diff(a, axis=0) / dt
-        jerk[-1] = jerk[-2]
-    return Plan(t=ref.t, upper=Y[:, Y_POSE], upper_rate=Y[:, Y_RATE], upper_acc=Y[:, Y_ACC],
-                base=np.asarray(base.pose), base_rate=np.asarray(base.rate),
-                base_acc=np.asarray(base.acc), reference=ref.pose, legs=legs, leg_jerk=jerk,
-                residual=Y[:, Y_POSE] - ref.pose, solver=solver, control_points=d,
-                platform=kin.platform)
-
-
 def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: SolverStats,
             m: int) -> Plan:
     """The plan of the control points ``d`` (ncp, 6), m knots per control interval."""
     dt = knot_period(ref.t)
     prob = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, stack_base(base),
                          d, np.zeros(d.shape[0], bool), m)
-    return _plan_from_states(kin, ref, base, prob.states(d), solver, d)
+    return plan_from_states(kin, ref, base, prob.states(d), solver, d)
 
 
 def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats) -> Plan:
@@ -492,7 +427,7 @@ def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats) -> Pl
     solver.message = (f"{solver.text}; fell back to riding the base at home "
                       f"(legs at mid-stroke)")
     solver.fallback = "ride_base_at_home"
-    return _plan_from_states(kin, ref, base, ride_states(kin, base), solver, None)
+    return plan_from_states(kin, ref, base, ride_states(kin, base), solver, None)
 
 
 def _plan_once(kin, base, reference: Reference, opts: PlannerOptions, dev0: np.ndarray,
