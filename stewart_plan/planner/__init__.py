@@ -17,6 +17,7 @@ Modules, one idea each:
 ``sqp``             the Gauss-Newton SQP on the banded QP; row generation; best iterate
 ``ipopt``           IPOPT, the fallback (and ``solver = "ipopt"``)
 ``windows``         :func:`plan_window`, the initial guess, receding horizon, :func:`plan_motion`
+``fallback``        the window's solver chain (:class:`~.fallback.Strategy`, ``WINDOW_CHAIN``)
 ``plan``            :class:`Plan`, the answer
 ``initial``         the initial state (``initial = ...``), riding the base at home
 ``stats``           :class:`SolverStats` (with :class:`~stewart_plan.status.SolverStatus`)

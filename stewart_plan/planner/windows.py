@@ -4,14 +4,16 @@ not, the receding horizon, and the answer of last resort.
 :func:`plan_motion` is the entry point; :func:`plan_window` solves one window (the whole
 horizon single-shot, or one receding-horizon window): it finds where exact inversion
 breaks a limit, frees the control points there (plus buffers), builds the initial
-guess, and runs the solvers (SQP, then IPOPT), answering with their best limit-keeping
-iterate when none converges.  The problem itself is stated in
+guess, and runs the window's solver chain (:data:`.fallback.WINDOW_CHAIN`: SQP, IPOPT,
+the known-future MPC, the best limit-keeping candidate); :data:`PLAN_CHAIN` orders the
+plan's attempts around it.  The problem itself is stated in
 :mod:`stewart_plan.planner.transcription`.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -22,13 +24,13 @@ from ..kinematics import Kinematics
 from ..status import SolverStatus
 from .coarse import coarse_solve, sum_coarse
 from .initial import base_window, resolve_initial, ride_states
-from .ipopt import ipopt_rounds
+from .fallback import WINDOW_CHAIN, Strategy, WindowRun, run_chain
 from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .plan import Plan, plan_from_states
 from .reference import Reference
 from .rows import KNOT_CP, knot_model
-from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
+from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import SolverStats
 from .spline import initial_control_points, n_control_points
 from .transcription import Transcription, stack_base
@@ -176,61 +178,22 @@ def _free_points(probe: Transcription, g0, opts: PlannerOptions, free_start: boo
     return bad_knots, free_knots, free_cp
 
 
-def _last_resort(best: BestIterate, stats: SolverStats, failures: list, known_future):
-    """The answer when no solver converged: the lowest-cost limit-keeping one of the
-    solvers' iterates and, when ``known_future`` is given (a callable returning control
-    points (ncp, 6) or None, and statistics: :func:`.known_future.mpc_through_window`),
-    the receding-horizon MPC's plan through the window."""
-    if known_future is not None:
-        d, info = known_future()
-        stats.solve_time_s += info["time_s"]
-        if d is None:
-            failures.append(f"known-future MPC: a QP failed after {info['ticks']} ticks")
-        elif not best.offer_points(d, "known-future MPC") and best.d is None:
-            failures.append("known-future MPC: its plan breaks a limit")
-    return best.answer(stats, failures)
-
-
 def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
                  stats: SolverStats, guess: np.ndarray | None = None, known_future=None):
-    """The SQP, IPOPT as its fallback, and the best limit-keeping answer when neither
-    converges (:func:`_last_resort`): (control points (ncp, 6) or None, statistics).
-    ``x`` the start (the coarse plan, when there is one; ``guess`` then the initial
-    guess, a candidate answer too)."""
+    """The window's solver chain (:data:`WINDOW_CHAIN`): (control points (ncp, 6) or
+    None, statistics).  ``x`` the start (the coarse plan, when there is one; ``guess``
+    then the initial guess, a candidate answer too); ``known_future``: a callable
+    returning control points (ncp, 6) or None, and statistics
+    (:func:`.known_future.mpc_through_window`), or None."""
     opts = prob.opts
     half = prob.with_options(opts.scaled_margins(0.5))
     best = BestIterate(prob, exact_problem(prob))
     if guess is not None:
         best.offer(guess, "initial guess")
     best.offer(x, "initial guess" if guess is None else "coarse plan")
-    failures = []
-    if opts.solver == "sqp" and bandqp.available():
-        x_sqp, info = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=opts.max_iter)
-        if info.success:
-            info.windows = stats.windows
-            return prob.control_points(x_sqp), info
-        failures.append(f"sqp: {info.text}")
-        stats.failed("sqp", info.status)
-        stats.iterations, stats.solve_time_s = info.iterations, info.solve_time_s
-        stats.qp_iterations = info.qp_iterations
-        if not opts.ipopt_fallback:
-            return _last_resort(best, stats, failures, known_future)
-        if prob.K <= opts.all_rows_below:
-            level = -1.0
-            sel_k, sel_j = violation_mask(prob, g0, level)
-    x_ip, info = ipopt_rounds(prob, half, x, sel_k, sel_j, level, best)
-    after_sqp = stats.sqp_fallback is not None      # both solvers' effort counts
-    stats.iterations = info.iterations + (stats.iterations if after_sqp else 0)
-    stats.solve_time_s = info.solve_time_s + (stats.solve_time_s if after_sqp else 0)
-    stats.setup_time_s = info.setup_time_s + (stats.setup_time_s if after_sqp else 0)
-    stats.rows, stats.variables, stats.rounds = info.rows, info.variables, info.rounds
-    if info.success:
-        stats.status, stats.message = info.status, info.message
-        stats.success = stats.feasible = True
-        return prob.control_points(x_ip), stats
-    failures.append(f"ipopt: {info.text}")
-    stats.failed("ipopt", info.status)
-    return _last_resort(best, stats, failures, known_future)
+    run = WindowRun(prob, half, best, g0, x, sel_k, sel_j, level, stats, known_future)
+    run_chain(WINDOW_CHAIN, run)
+    return run.answer
 
 
 def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
@@ -446,6 +409,74 @@ def _plan_once(kin, base, reference: Reference, opts: PlannerOptions, dev0: np.n
     return d, st, m
 
 
+@dataclass
+class _Planning:
+    """The state of one plan's attempts (:data:`PLAN_CHAIN`); ``m`` the options' knots
+    per control interval."""
+
+    kin: Kinematics
+    base: Any
+    reference: Reference
+    opts: PlannerOptions
+    dev0: np.ndarray
+    free_start: bool
+    m: int
+    tried: list = field(default_factory=list)
+    first: tuple | None = None      # the attempt on the control intervals (d, stats, m)
+    answer: tuple | None = None     # (control points (ncp, 6) or None, statistics, m)
+
+    def attempt(self, m: int, ipopt_fallback: bool, last_resort: bool = True):
+        return _plan_once(self.kin, self.base, self.reference, self.opts, self.dev0,
+                          self.free_start, m, ipopt_fallback, last_resort)
+
+
+def _on_intervals(p: _Planning) -> bool:
+    """The SQP on the options' control intervals, without IPOPT or the known-future MPC:
+    its plan when it converges."""
+    p.first = p.attempt(p.m, False, False)
+    if p.first[1].success:
+        p.answer = p.first
+        return True
+    return False
+
+
+def _on_every_knot(p: _Planning) -> bool:
+    """Coarse control intervals react late to a limit met a few knots into a window;
+    when the SQP cannot cope, plan again with one control point per knot (IPOPT and the
+    known-future MPC its windows' fallbacks).  Should that give no answer, the first
+    attempt's limit-keeping one, and why the second gave none."""
+    first = p.first
+    d, stats, m = p.attempt(1, p.opts.ipopt_fallback)
+    stats.control_every_fallback = f"{first[2]} -> 1"
+    stats.solve_time_s += first[1].solve_time_s                   # both attempts
+    if d is None and first[0] is not None:     # the coarse attempt kept the limits
+        d, m = first[0], first[2]
+        stats.message = f"{first[1].text}; with one control point per knot: {stats.text}"
+        stats.status = first[1].status
+        stats.feasible = True
+    p.answer = d, stats, m
+    return True
+
+
+def _as_configured(p: _Planning) -> bool:
+    """The options' control intervals and solvers, every fallback of the windows'."""
+    p.answer = p.attempt(p.m, p.opts.ipopt_fallback)
+    return True
+
+
+#: the plan's attempts in order (:func:`plan_motion`): with coarse control intervals
+#: under the SQP, the SQP alone on them, then one control point per knot with every
+#: window fallback (:data:`WINDOW_CHAIN`); otherwise the options as they are.  When no
+#: attempt gives finite control points, or the plan holds NaN, the plan rides the base
+#: at home (:func:`_ride_plan`), which keeps every limit
+PLAN_CHAIN = (
+    Strategy("sqp on the control intervals", lambda p: p.m > 1 and p.opts.solver == "sqp",
+             _on_intervals),
+    Strategy("one control point per knot", lambda p: p.first is not None, _on_every_knot),
+    Strategy("as configured", lambda p: p.first is None, _as_configured),
+)
+
+
 def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOptions | None = None,
                 initial="auto", source=None) -> Plan:
     """Plan the upper world trajectory over the horizon.
@@ -486,27 +517,9 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
     free_start = y0 is None
     dev0 = np.zeros(18) if free_start else y0 - reference.state(0)
     t_start = time.perf_counter()
-    m = opts.knots_per_interval(dt)
-    if m > 1 and opts.solver == "sqp":
-        # Coarse control intervals react late to a limit met a few knots into a window;
-        # when the SQP cannot cope, plan again with one control point per knot.
-        first = _plan_once(kin, base, reference, opts, dev0, free_start, m, False, False)
-        d, stats, m = first
-        if not stats.success:
-            d, stats, m = _plan_once(kin, base, reference, opts, dev0, free_start, 1,
-                                     opts.ipopt_fallback)
-            stats.control_every_fallback = f"{first[2]} -> 1"
-            stats.solve_time_s += first[1].solve_time_s                   # both attempts
-            if d is None and first[0] is not None:     # the coarse attempt kept the limits
-                d, m = first[0], first[2]
-                # its answer, and why the second attempt gave none
-                stats.message = (f"{first[1].text}; with one control point per knot: "
-                                 f"{stats.text}")
-                stats.status = first[1].status
-                stats.feasible = True
-    else:
-        d, stats, m = _plan_once(kin, base, reference, opts, dev0, free_start, m,
-                                 opts.ipopt_fallback)
+    p = _Planning(kin, base, reference, opts, dev0, free_start, opts.knots_per_interval(dt))
+    run_chain(PLAN_CHAIN, p)
+    d, stats, m = p.answer
     stats.initial = init_info
     stats.wall_time_s = time.perf_counter() - t_start
     if d is None or not np.all(np.isfinite(d)):

@@ -1,0 +1,134 @@
+"""The fallback chains: a :class:`Strategy` is one step (a solver, or a candidate
+answer), a chain the ordered tuple of them, tried until one ends it.
+
+:data:`WINDOW_CHAIN` is a window's: the SQP, IPOPT, the known-future MPC, the best
+limit-keeping candidate.  The plan's attempts around it (:data:`.windows.PLAN_CHAIN`:
+coarse control intervals, one control point per knot, riding the base at home) are in
+:mod:`.windows`.  Each solver that fails adds ``"name: why"`` to the failures and
+``(name, status)`` to :attr:`SolverStats.fallbacks`, in the chain's order.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from .. import bandqp
+from .ipopt import ipopt_rounds
+from .sqp import BestIterate, solve_sqp, violation_mask
+from .stats import SolverStats
+from .transcription import Transcription
+
+__all__ = ["Strategy", "run_chain", "WindowRun", "WINDOW_CHAIN"]
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """One step of a fallback chain: ``name`` as the report names it, ``applies(run)``
+    whether it is tried given what the chain did so far, and ``run(run)`` that tries it:
+    True when the chain ends with it (its answer is the run's)."""
+
+    name: str
+    applies: Callable[[Any], bool]
+    run: Callable[[Any], bool]
+
+
+def run_chain(chain: tuple[Strategy, ...], state) -> None:
+    """Try the strategies of ``chain`` that apply, in order, until one ends it."""
+    for strategy in chain:
+        if strategy.applies(state):
+            state.tried.append(strategy.name)
+            if strategy.run(state):
+                return
+
+
+@dataclass
+class WindowRun:
+    """The state of one window's solver chain (:data:`WINDOW_CHAIN`)."""
+
+    prob: Transcription
+    half: Transcription
+    best: BestIterate
+    g0: np.ndarray
+    x: np.ndarray
+    sel_k: np.ndarray
+    sel_j: np.ndarray
+    level: float
+    stats: SolverStats
+    known_future: Callable | None
+    failures: list = field(default_factory=list)
+    tried: list = field(default_factory=list)
+    answer: tuple | None = None     # (control points (ncp, 6) or None, statistics)
+
+
+def _sqp(r: WindowRun) -> bool:
+    """The SQP on the banded QP; on failure its effort counts in the window's."""
+    opts = r.prob.opts
+    x_sqp, info = solve_sqp(r.prob, r.half, r.x, r.sel_k, r.sel_j, r.level, r.best,
+                            max_sqp=opts.max_iter, settings=opts.sqp)
+    if info.success:
+        info.windows = r.stats.windows
+        r.answer = r.prob.control_points(x_sqp), info
+        return True
+    r.failures.append(f"sqp: {info.text}")
+    r.stats.failed("sqp", info.status)
+    r.stats.iterations, r.stats.solve_time_s = info.iterations, info.solve_time_s
+    r.stats.qp_iterations = info.qp_iterations
+    return False
+
+
+def _ipopt(r: WindowRun) -> bool:
+    """IPOPT (after the SQP on a short window: every row at once); both solvers'
+    effort counts."""
+    prob, opts = r.prob, r.prob.opts
+    after_sqp = "sqp" in r.tried
+    if after_sqp and prob.K <= opts.all_rows_below:
+        r.level = -1.0
+        r.sel_k, r.sel_j = violation_mask(prob, r.g0, r.level)
+    x_ip, info = ipopt_rounds(prob, r.half, r.x, r.sel_k, r.sel_j, r.level, r.best)
+    stats = r.stats
+    stats.iterations = info.iterations + (stats.iterations if after_sqp else 0)
+    stats.solve_time_s = info.solve_time_s + (stats.solve_time_s if after_sqp else 0)
+    stats.setup_time_s = info.setup_time_s + (stats.setup_time_s if after_sqp else 0)
+    stats.rows, stats.variables, stats.rounds = info.rows, info.variables, info.rounds
+    if info.success:
+        stats.status, stats.message = info.status, info.message
+        stats.success = stats.feasible = True
+        r.answer = prob.control_points(x_ip), stats
+        return True
+    r.failures.append(f"ipopt: {info.text}")
+    stats.failed("ipopt", info.status)
+    return False
+
+
+def _known_future(r: WindowRun) -> bool:
+    """The receding-horizon MPC through the window with its known future
+    (:func:`.known_future.mpc_through_window`): a candidate answer, verified on every
+    knot by the best iterate."""
+    d, info = r.known_future()
+    r.stats.solve_time_s += info["time_s"]
+    if d is None:
+        r.failures.append(f"known-future MPC: a QP failed after {info['ticks']} ticks")
+    elif not r.best.offer_points(d, "known-future MPC") and r.best.d is None:
+        r.failures.append("known-future MPC: its plan breaks a limit")
+    return False
+
+
+def _best_iterate(r: WindowRun) -> bool:
+    """The lowest-cost limit-keeping candidate seen (the solvers' iterates, the initial
+    guess, the coarse plan, the known-future MPC's plan), or none."""
+    r.answer = r.best.answer(r.stats, r.failures)
+    return True
+
+
+#: a window's solvers in order (:func:`.windows._run_solvers`): the SQP (``solver = "sqp"`` with
+#: the banded QP), IPOPT (the solver, or the SQP's fallback), the known-future MPC (the
+#: last attempt's windows), then the best limit-keeping candidate; a window with none
+#: has no answer and the plan rides the base (:data:`.windows.PLAN_CHAIN`)
+WINDOW_CHAIN = (
+    Strategy("sqp", lambda r: r.prob.opts.solver == "sqp" and bandqp.available(), _sqp),
+    Strategy("ipopt", lambda r: not r.tried or r.prob.opts.ipopt_fallback, _ipopt),
+    Strategy("known-future MPC", lambda r: r.known_future is not None, _known_future),
+    Strategy("best iterate", lambda r: True, _best_iterate),
+)
