@@ -112,16 +112,17 @@ def test_rebase_equals_a_fresh_transcription(kin, rng):
     d = 1e-3 * rng.standard_normal((a.ncp, 6))
     fresh = Transcription(a.model, a.opts, dt, ref, stack_base(base), d, a.free_cp, m)
     sel = (np.ones((K, a.rows.n_knot), bool), np.ones((K - 1, a.rows.n_interval), bool))
-    a.select(*sel)
+    sa = a.select(*sel)
     x = d[3:].ravel()
-    a.g_values(x)                            # fill the cache at the old window
+    a.g_values(x, sa)                        # fill the cache at the old window
     a.rebase(ref, stack_base(base), d)
-    fresh.select(*sel)
-    np.testing.assert_array_equal(a.g_values(x), fresh.g_values(x))
-    np.testing.assert_array_equal(a.jacobian_triplets(x), fresh.jacobian_triplets(x))
+    sf = fresh.select(*sel)
+    np.testing.assert_array_equal(a.g_values(x, sa), fresh.g_values(x, sf))
+    np.testing.assert_array_equal(a.jacobian_triplets(x, sa), fresh.jacobian_triplets(x, sf))
     # every selected row touches at most ROW_WIDTH consecutive columns (the QP's band)
-    for r in np.unique(a.jac_rows):
-        cols = a.jac_cols[a.jac_rows == r]
+    rows, cols_all = a.jac_rows(sa), a.jac_cols(sa)
+    for r in np.unique(rows):
+        cols = cols_all[rows == r]
         assert cols.max() - cols.min() < ROW_WIDTH
     with pytest.raises(ValueError):
         a.rebase(ref.window(slice(0, K - 1)), stack_base(base), d)
@@ -139,15 +140,20 @@ def test_row_windows_follow_the_selection_and_the_cached_points(kin, rng):
     for p in (1.0, 0.3, 0.3, 0.6):
         sel_k = rng.random((K, tr.rows.n_knot)) < p
         sel_j = rng.random((K - 1, tr.rows.n_interval)) < p
-        tr.select(sel_k, sel_j)
-        vals = tr.jacobian_triplets(x)
-        c0, Ar = tr.row_windows(vals)
-        c0r, Arr = row_windows(tr.ng_sel, tr.nx, tr.jac_rows, tr.jac_cols, vals)
+        sel = tr.select(sel_k, sel_j)
+        vals = tr.jacobian_triplets(x, sel)
+        c0, Ar = tr.row_windows(vals, sel)
+        c0r, Arr = row_windows(sel.ng, tr.nx, tr.jac_rows(sel), tr.jac_cols(sel), vals)
         np.testing.assert_array_equal(c0, c0r)
         np.testing.assert_array_equal(Ar, Arr)
-        kk = tr.kk
-        tr.select(sel_k.copy(), sel_j.copy())        # the same masks: the same pattern
-        assert tr.kk is kk
+        # the same masks: the same selection, with its pattern; the selection is frozen
+        assert tr.select(sel_k.copy(), sel_j.copy()) is sel
+        assert sel.ng == int(np.count_nonzero(sel.knot_rows[sel.kk, sel.cc])
+                             + np.count_nonzero(sel.jerk_rows[sel.jk, sel.ji]))
+        with pytest.raises(ValueError):
+            sel.lbg[0] = 0.0
+        with pytest.raises(AttributeError):
+            sel.kk = sel.kk[:1]
     x, y = x + 2e-4, x + 1e-4                          # points not evaluated yet
     a, b = tr.evaluate_at(x), tr.evaluate_at(y)       # the values alone
     assert tr.evaluate_at(x) is a and tr.evaluate_at(y) is b
@@ -354,10 +360,10 @@ def test_compiled_rows_equal_the_numpy_path(kin, rng, m):
     tr = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, Bst, d, free, m)
     x = d[free].ravel() + 1e-3 * rng.standard_normal(tr.nx)
     for p in (1.0, 0.3, 0.6):
-        tr.select(rng.random((K, tr.rows.n_knot)) < p,
-                  rng.random((K - 1, tr.rows.n_interval)) < p)
-        vals, c0, Ar = tr.band_rows(x)
-        v_np, c0_np, Ar_np = tr.band_rows(x, path="numpy")
+        sel = tr.select(rng.random((K, tr.rows.n_knot)) < p,
+                        rng.random((K - 1, tr.rows.n_interval)) < p)
+        vals, c0, Ar = tr.band_rows(x, sel)
+        v_np, c0_np, Ar_np = tr.band_rows(x, sel, path="numpy")
         np.testing.assert_array_equal(c0, c0_np)
         np.testing.assert_allclose(vals, v_np, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(Ar, Ar_np, rtol=1e-12, atol=1e-12 * np.abs(Ar_np).max())

@@ -55,11 +55,12 @@ def test_line_search_bisects_back_towards_the_refused_step():
     def rows(x):
         return np.asarray(x, float) ** 2
 
-    prob = SimpleNamespace(lbg=np.array([-np.inf]), ubg=np.array([1.0]), g_values=rows,
+    sel = SimpleNamespace(lbg=np.array([-np.inf]), ubg=np.array([1.0]))
+    prob = SimpleNamespace(g_values=lambda x, sel: rows(x),
                            evaluate_at=lambda x: (None, rows(x), None))
     exact = SimpleNamespace(all_row_values=lambda g: (np.reshape(g, (1, 1)),
                                                       np.zeros((0, 1))))
-    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=s,
+    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=s, sel=sel,
                             cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
     alpha, xn, vn = sqp._SQP.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
     longest = math.sqrt(1.0 + s.violation_slack) / 3.0

@@ -37,7 +37,6 @@ class CompiledRows:
 
     def __init__(self, tr, lib: ctypes.CDLL):
         self.tr, self.lib = tr, lib
-        self._c0 = None         # (kk, jk, c0) of the last selection
         rows = tr.rows
         cols = (rows["length"].start, rows["speed"].start, rows["accel"].start)
         jc = tr._jerk_coefficients(np.array([0, 1]))
@@ -60,43 +59,44 @@ class CompiledRows:
                            rows.n_interval, value[3].ctypes.data, value[4].ctypes.data,
                            value[5].ctypes.data, float(1.0 / tr.jmax)) + cols
 
-    def band_c0(self) -> np.ndarray:
+    def band_c0(self, sel) -> np.ndarray:
         """Each selected row's first QP column (``Transcription.row_windows``' c0) from the
         control points alone: the first free one among the row's (KNOT_CP of a knot row,
         ROW_CP of a jerk row), the window moved left where it would run past the last
-        column.  Kept while the selection is the same."""
+        column (``sel`` a :class:`~.row_selection.RowSelection`).  Kept with the
+        selection."""
         tr = self.tr
-        if self._c0 is not None and self._c0[0] is tr.kk and self._c0[1] is tr.jk:
-            return self._c0[2]
+        got = sel._derived.get("band_c0")
+        if got is not None:
+            return got
         ncp, nx = tr.ncp, tr.nx
         free = np.flatnonzero(tr.free_cp)
         pos = np.searchsorted(free, np.arange(ncp))       # the first free point >= j
         nxt = np.where(pos < free.size, free[np.minimum(pos, max(free.size - 1, 0))]
                        if free.size else ncp, ncp)
-        start = np.concatenate([tr.j[tr.kk], tr.j[tr.jk]])
-        span = np.concatenate([np.full(tr.kk.size, KNOT_CP), np.full(tr.jk.size, ROW_CP)])
+        start = np.concatenate([tr.j[sel.kk], tr.j[sel.jk]])
+        span = np.concatenate([np.full(sel.kk.size, KNOT_CP), np.full(sel.jk.size, ROW_CP)])
         f = nxt[start]
         ok = (f < start + span) & (f < ncp)
         c0 = np.where(ok, 6 * tr.cp_index[np.minimum(f, ncp - 1)], nx)
         c0 = np.ascontiguousarray(np.minimum(c0, nx - min(ROW_WIDTH, nx)), dtype=np.int64)
-        self._c0 = (tr.kk, tr.jk, c0)
-        return c0
+        return sel._derive("band_c0", c0)
 
-    def band_rows(self, x):
+    def band_rows(self, x, sel):
         """(values, c0, Ar) of the selected rows at ``x`` (see
         :meth:`Transcription.band_rows`), or None when a nonzero falls outside its
         window (the caller takes the numpy path)."""
         tr = self.tr
-        c0 = self.band_c0()
+        c0 = self.band_c0(sel)
         _, g, J = tr.evaluate_at(x, jacobian=True)
         g, J = np.ascontiguousarray(g, float), np.ascontiguousarray(J, float)
-        sel = [np.ascontiguousarray(v, np.int64)
-               for v in (tr.kk, tr.cc, tr.jk, tr._jside, tr._jleg)]
-        vals = np.empty(tr.ng_sel)
-        Ar = np.empty((tr.ng_sel, ROW_WIDTH))
-        err = self.lib.band_rows(tr.kk.size, sel[0].ctypes.data, sel[1].ctypes.data,
-                                 tr.jk.size, sel[2].ctypes.data, sel[3].ctypes.data,
-                                 sel[4].ctypes.data, tr.ngx, g.ctypes.data, J.ctypes.data,
+        idx = [np.ascontiguousarray(v, np.int64)
+               for v in (sel.kk, sel.cc, sel.jk, sel.jside, sel.jleg)]
+        vals = np.empty(sel.ng)
+        Ar = np.empty((sel.ng, ROW_WIDTH))
+        err = self.lib.band_rows(sel.kk.size, idx[0].ctypes.data, idx[1].ctypes.data,
+                                 sel.jk.size, idx[2].ctypes.data, idx[3].ctypes.data,
+                                 idx[4].ctypes.data, tr.ngx, g.ctypes.data, J.ctypes.data,
                                  *self.band_args, c0.ctypes.data, ROW_WIDTH,
                                  vals.ctypes.data, Ar.ctypes.data)
         return None if err else (vals, c0, Ar)

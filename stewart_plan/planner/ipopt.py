@@ -16,6 +16,7 @@ from ..status import SolverStatus
 from .sqp import BestIterate, grow_selection, missing_rows
 from .stats import SolverStats
 from .cost import TrackingCost
+from .row_selection import RowSelection
 from .transcription import Transcription, carried_by_id, ccs_sparsity
 
 __all__ = ["NumpyCallback", "solve_nlp", "ipopt_rounds"]
@@ -116,11 +117,11 @@ def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool,
     return opts
 
 
-def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = None,
-              tracking: TrackingCost | None = None
+def solve_nlp(prob: Transcription, sel: RowSelection, x0: np.ndarray,
+              lam0: np.ndarray | None = None, tracking: TrackingCost | None = None
               ) -> tuple[np.ndarray, SolverStats, np.ndarray]:
-    """IPOPT on the selected rows, Gauss-Newton Hessian, callbacks into compiled kernels:
-    (solution, statistics, multipliers of the selected rows).
+    """IPOPT on the rows ``sel`` (:meth:`Transcription.select`), Gauss-Newton Hessian,
+    callbacks into compiled kernels: (solution, statistics, multipliers of the selected rows).
 
     With ``lam0`` (multipliers of the selected rows from an earlier round) IPOPT is
     warm-started: the earlier solution is nearly optimal, so a small barrier
@@ -146,20 +147,20 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
     x = ca.MX.sym("x", nv)
     f = ca.sumsqr(ca.mtimes(A, x) + ca.DM(bvec))
     D = ca.Sparsity.dense
-    ng = prob.ng_sel
+    ng = sel.ng
     sp_x, sp_p, sp_g = D(nv, 1), D(0, 1), D(ng, 1)
-    jac_sp = ca.horzcat(prob.jac_sp, ca.Sparsity(ng, nb)) if nb else prob.jac_sp
+    jac_sp = ca.horzcat(prob.jac_sp(sel), ca.Sparsity(ng, nb)) if nb else prob.jac_sp(sel)
 
     def jac_of_g(name):
-        return NumpyCallback(name, lambda xv, p, gout: [prob.g_jacobian(xv[:nx]), np.zeros(0)],
+        return NumpyCallback(name, lambda xv, p, gout: [prob.g_jacobian(xv[:nx], sel), np.zeros(0)],
                              [sp_x, sp_p, sp_g], [jac_sp, D(ng, 0)])
 
     # (IPOPT asks for the Jacobian at most points it evaluates: one evaluation of both)
-    g_cb = NumpyCallback("sp_g", lambda xv, p: [prob.g_values(xv[:nx], jacobian=True)],
+    g_cb = NumpyCallback("sp_g", lambda xv, p: [prob.g_values(xv[:nx], sel, jacobian=True)],
                          [sp_x, sp_p], [sp_g],
                          jac=jac_of_g)
-    jac_cb = NumpyCallback("sp_jac_g", lambda xv, p: [prob.g_values(xv[:nx]),
-                                                      prob.g_jacobian(xv[:nx])],
+    jac_cb = NumpyCallback("sp_jac_g", lambda xv, p: [prob.g_values(xv[:nx], sel),
+                                                      prob.g_jacobian(xv[:nx], sel)],
                            [sp_x, sp_p], [sp_g, jac_sp])
     hess_cb = NumpyCallback("sp_hess_l", lambda xv, p, lf, lg: [lf[0] * hnz],
                             [sp_x, sp_p, D(1, 1), sp_g], [hsp])
@@ -172,7 +173,7 @@ def solve_nlp(prob: Transcription, x0: np.ndarray, lam0: np.ndarray | None = Non
     t1 = time.perf_counter()
     beta = tracking.beta[tracking.band_ids]
     s0 = np.clip(tracking.residual(np.asarray(x0, float))[tracking.band_ids], -beta, beta)
-    args = {"x0": np.concatenate([x0, s0]), "lbg": prob.lbg, "ubg": prob.ubg,
+    args = {"x0": np.concatenate([x0, s0]), "lbg": sel.lbg, "ubg": sel.ubg,
             "lbx": np.concatenate([np.full(nx, -np.inf), -beta]),
             "ubx": np.concatenate([np.full(nx, np.inf), beta])}
     if lam0 is not None:
@@ -201,18 +202,18 @@ def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k,
     lam, ids = None, None
     rnd = 0
     for rnd in range(prob.opts.max_rounds):
-        prob.select(sel_k, sel_j)
-        new_ids = prob.row_ids()
+        sel = prob.select(sel_k, sel_j)
+        new_ids = prob.row_ids(sel)
         lam0 = None if lam is None else carried_by_id(ids, lam, new_ids)
         x_prev = x
-        x, stats, lam_g = solve_nlp(prob, x, lam0, best.tracking)
+        x, stats, lam_g = solve_nlp(prob, sel, x, lam0, best.tracking)
         if not stats.success and lam0 is not None:
             # a warm start can stall (the new rows pull far from the old optimum):
             # start the round again cold from the same point
             total_solve += stats.solve_time_s
             total_setup += stats.setup_time_s
             iters += stats.iterations
-            x, stats, lam_g = solve_nlp(prob, x_prev, None, best.tracking)
+            x, stats, lam_g = solve_nlp(prob, sel, x_prev, None, best.tracking)
         order = np.argsort(new_ids)
         ids, lam = new_ids[order], lam_g[order]
         total_solve += stats.solve_time_s

@@ -97,8 +97,6 @@ class RecedingHorizonMPC:
         self._prob = Transcription(self.model, self.opts, dt, Reference(t, z, z, z),
                                    np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
         pr = self._prob
-        pr.select(np.ones((self.K, pr.rows.n_knot), bool),
-                  np.ones((self.K - 1, pr.rows.n_interval), bool))
         self.n = pr.nx
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         nres, rows, cols, vals, _ = Transcription(self.model, self.opts, dt, pr.ref, pr.B,
@@ -255,16 +253,17 @@ class RecedingHorizonMPC:
         Jacobian: fills ``_A`` (A' in x, [col, row]), the QP's rows in u (``_Au``,
         (A R^-1)') and the bounds; returns the row count."""
         pr = self._prob
-        pr.select(*self._near_rows(x))     # keeps the evaluation at x (it is of every row)
-        n_rows = pr.ng_sel
-        self.selected = (pr.kk, pr.cc, pr.jk, pr.ji)
-        g0 = pr.g_values(x)
-        vals = pr.jacobian_triplets(x)
+        sel = pr.select(*self._near_rows(x))   # keeps the evaluation at x (of every row)
+        n_rows = sel.ng
+        self.selected = (sel.kk, sel.cc, sel.jk, sel.ji)
+        g0 = pr.g_values(x, sel)
+        vals = pr.jacobian_triplets(x, sel)
+        rows, cols = pr.jac_rows(sel), pr.jac_cols(sel)
         self._A[:] = 0.0
-        self._A[pr.jac_cols, pr.jac_rows] = vals
-        Jx = np.bincount(pr.jac_rows, vals * x[pr.jac_cols], minlength=self.max_rows)
-        self._lba[:n_rows] = pr.lbg - g0 + Jx[:n_rows]
-        self._uba[:n_rows] = pr.ubg - g0 + Jx[:n_rows]
+        self._A[cols, rows] = vals
+        Jx = np.bincount(rows, vals * x[cols], minlength=self.max_rows)
+        self._lba[:n_rows] = sel.lbg - g0 + Jx[:n_rows]
+        self._uba[:n_rows] = sel.ubg - g0 + Jx[:n_rows]
         self._Au[:] = self._RinvT @ self._A
         return n_rows
 
@@ -337,7 +336,7 @@ class RecedingHorizonMPC:
     def _qp_row_ids(self) -> np.ndarray:
         """Ids of the QP's rows in daqp's order: the linearised rows'
         (:meth:`Transcription.row_ids`), then the dead band's slack rows as -1, -2, ..."""
-        return np.concatenate([self._prob.row_ids(*self.selected), -1 - np.arange(self.ns)])
+        return np.concatenate([self._prob.row_ids(None, *self.selected), -1 - np.arange(self.ns)])
 
     def _solve_daqp(self, n_rows: int):
         """The QP in u through daqp's package, warm started from the last QP's multipliers

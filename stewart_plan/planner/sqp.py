@@ -92,6 +92,7 @@ class _SQP:
         self.flat_rel, self.probe = flat_rel, probe     # (see solve_sqp)
         self.drop_below = settings.drop_below if drop else None
         self.probed_easy = False
+        self.sel = None        # the rows of the current QP (RowSelection)
 
     def qp_step(self, x: np.ndarray, g: np.ndarray, c0: np.ndarray, Ar: np.ndarray):
         """Solve the QP of the selected rows linearised at ``x`` (values ``g``, Jacobian
@@ -104,8 +105,8 @@ class _SQP:
             self.band_rows = self.cost.grow(None, self.cost.missing(x, None, self.s.band_near),
                                             self.grow_knots)
         grad, Hb, band = self.cost.model(x, self.prox, self.band_rows)
-        lo, hi, reg = prob.lbg - g, prob.ubg - g, None
-        ids = prob.row_ids()
+        lo, hi, reg = self.sel.lbg - g, self.sel.ubg - g, None
+        ids = prob.row_ids(self.sel)
         m = ids.size
         if band is not None:
             bc0, bAr, blo, bhi, breg = band
@@ -243,10 +244,9 @@ class _SQP:
         diagonal shift of 1e22 and the QP stops at its iteration limit).  So once two tenfold raises
         in a row have not halved how far the rows give way, the rows that give way
         no longer count (the others' multipliers still do)."""
-        prob = self.prob
         cols = c0[:, None] + np.arange(Ar.shape[1])
         lin = g + np.einsum("rw,rw->r", Ar, dx[cols])
-        give = np.maximum(np.maximum(prob.lbg - lin, lin - prob.ubg), 0.0)
+        give = np.maximum(np.maximum(self.sel.lbg - lin, lin - self.sel.ubg), 0.0)
         held = give <= self.s.held
         gmax = float(give.max(initial=0.0))
         zmax = float(zabs.max(initial=0.0))
@@ -283,7 +283,7 @@ class _SQP:
         prob = self.prob
         cols = np.minimum(c0[:m, None] + np.arange(Ar.shape[1]), prob.nx - 1)
         lin = g + np.einsum("rw,rw->r", Ar[:m], dx[cols])
-        err = prob.g_values(x + dx) - lin
+        err = prob.g_values(x + dx, self.sel) - lin
         if not np.all(np.isfinite(err)):
             return None
         lo, hi = args[4].copy(), args[5].copy()
@@ -301,10 +301,10 @@ class _SQP:
         grow beyond the current one or ``violation_slack``, then bisecting back towards the
         last refused step (``ls_refine`` times): (step length, new point, its worst
         violation), or None when it fails."""
-        prob = self.prob
+        prob, sel = self.prob, self.sel
 
         def merit(xv, gv):
-            viol = np.maximum(prob.lbg - gv, 0) + np.maximum(gv - prob.ubg, 0)
+            viol = np.maximum(sel.lbg - gv, 0) + np.maximum(gv - sel.ubg, 0)
             v = self.cost.value(xv) + self.rho * viol.sum()
             return v if np.isfinite(v) else math.inf   # a NaN trial point is rejected
 
@@ -317,7 +317,7 @@ class _SQP:
         alpha = 1.0
         for _ in range(self.s.max_halvings):
             xn = x + alpha * dx
-            mn = merit(xn, prob.g_values(xn))
+            mn = merit(xn, prob.g_values(xn, sel))
             # Keep the iterates from breaking the limits further than they already do
             # (every row, not only the selected ones; beyond a slack a margin absorbs):
             # a full Gauss-Newton step from a limit-keeping point can land far outside,
@@ -331,7 +331,7 @@ class _SQP:
                         a = 0.5 * (lo_a + hi_a)
                         xa = x + a * dx
                         va = worst_violation(self.exact, prob.evaluate_at(xa)[1])
-                        if keeps(va, merit(xa, prob.g_values(xa))):
+                        if keeps(va, merit(xa, prob.g_values(xa, sel))):
                             lo_a, xn, vn = a, xa, va
                         else:
                             hi_a = a
@@ -345,7 +345,7 @@ class _SQP:
                 ds = self.second_order_correction(x, dx, g)
                 if ds is not None:
                     xs = x + ds
-                    ms = merit(xs, prob.g_values(xs))
+                    ms = merit(xs, prob.g_values(xs, sel))
                     vs = worst_violation(self.exact, prob.evaluate_at(xs)[1])
                     # Taken when it keeps the limits and lowers the merit, or the cost:
                     # on bounds held for seconds (a disturbance far beyond the envelope)
@@ -373,8 +373,8 @@ class _SQP:
         history: list[float] = []      # the cost after each accepted step
         viols: list[float] = []        # and the worst violation
         for it in range(max_sqp):
-            prob.select(sel_k, sel_j)
-            g, c0, Ar = prob.band_rows(x)
+            self.sel = prob.select(sel_k, sel_j)
+            g, c0, Ar = prob.band_rows(x, self.sel)
             if not (np.all(np.isfinite(g)) and np.all(np.isfinite(Ar))):
                 status = SolverStatus.NON_FINITE_CONSTRAINTS
                 break
@@ -430,7 +430,7 @@ class _SQP:
                 new_k.any() or new_j.any() or new_b.any())
             logger.debug("sqp %d: alpha %.3g step %.3g qp %s %d zmax %.3g qviol %.3g rows %d "
                          "new %d viol %.3g cost %.6g", it, alpha, step, qst,
-                         qinfo["iterations"], zmax, qinfo.get("violation", 0), prob.ng_sel,
+                         qinfo["iterations"], zmax, qinfo.get("violation", 0), self.sel.ng,
                          int(new_k.sum() + new_j.sum()), vn, f0)
             if new_k.any() or new_j.any():
                 sel_k, sel_j = grow_selection(prob, gfull, sel_k, sel_j, new_k, new_j,
@@ -500,6 +500,6 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     stats = SolverStats(status=status, success=status is SolverStatus.SUCCESS,
                         iterations=iterations, qp_iterations=sqp.qp_iters,
                         solve_time_s=time.perf_counter() - t0, setup_time_s=0.0,
-                        rows=int(prob.ng_sel), variables=int(prob.nx), rounds=iterations,
+                        rows=sqp.sel.ng, variables=int(prob.nx), rounds=iterations,
                         solver="sqp+bandqp", selection=selection, easy=sqp.probed_easy)
     return x, stats

@@ -119,6 +119,7 @@ import numpy as np
 from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
+from .row_selection import RowSelection
 from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
                    row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
@@ -194,9 +195,7 @@ class Transcription:
         self._value_scales = None
         #: (K,) bool or None: the knots whose singularity guard :meth:`evaluate` computes
         self.guard_knots = None
-        self._selection = None    # the masks of the last select
-        self._pattern = None
-        self._windows = None      # the selected rows' QP windows (row_windows)
+        self._selection = None    # the last select's RowSelection
         self._compiled = None     # CompiledRows (False: no C compiler)
         self.rebase(ref, B, d_fixed)
 
@@ -364,16 +363,14 @@ class Transcription:
             self._movable = (knot, knot[:-1] | knot[1:])
         return self._movable
 
-    def select(self, knot_rows: np.ndarray, jerk_rows: np.ndarray) -> None:
-        """Fix the selected rows (boolean masks (K, n_knot), (K-1, n_interval)) and build
-        the Jacobian's triplet pattern and the scaled bounds ``lbg``/``ubg`` (kept as they
-        are when the masks are the last ones)."""
+    def select(self, knot_rows: np.ndarray, jerk_rows: np.ndarray) -> RowSelection:
+        """The constraint rows of the boolean masks (K, n_knot), (K-1, n_interval), with
+        their scaled bounds (:class:`RowSelection`); the last one again when the masks
+        are its own (its Jacobian pattern and QP windows are then built already)."""
         last = self._selection
-        if last is not None and np.array_equal(last[0], knot_rows) \
-                and np.array_equal(last[1], jerk_rows):
-            return
-        self._selection = (np.array(knot_rows, bool), np.array(jerk_rows, bool))
-        self._windows = None
+        if last is not None and np.array_equal(last.knot_rows, knot_rows) \
+                and np.array_equal(last.jerk_rows, jerk_rows):
+            return last
         knot_mov, interval_mov = self.movable()    # rows nothing can move are dropped
         kk, cc = np.nonzero(knot_rows)
         infl = knot_mov[kk]
@@ -381,35 +378,32 @@ class Transcription:
         jk, ji = np.nonzero(jerk_rows)
         infl = interval_mov[jk]
         jk, ji = jk[infl], ji[infl]
-        self.kk, self.cc, self.jk, self.ji = kk, cc, jk, ji
-        self._jside, self._jleg = self.jerk_side_leg(ji)
-        self.ng_sel = kk.size + jk.size
-        self._pattern = None       # the triplet pattern, built when a caller asks
-        self._jac_sp = None
+        jside, jleg = self.jerk_side_leg(ji)
         sc = self.gsc[cc]
         lo = self.glo[cc] / sc
         hi = self.ghi[cc] / sc
         jl = np.full(jk.size, -self.jmax / self.jsc)
-        self.lbg = np.concatenate([lo, jl])
-        self.ubg = np.concatenate([hi, -jl])
-        # the cached evaluation (of every row, whatever the selection) stays valid
+        self._selection = RowSelection(
+            knot_rows=np.array(knot_rows, bool), jerk_rows=np.array(jerk_rows, bool),
+            kk=kk, cc=cc, jk=jk, ji=ji, jside=jside, jleg=jleg,
+            lbg=np.concatenate([lo, jl]), ubg=np.concatenate([hi, -jl]))
+        return self._selection
 
-    @property
-    def jac_rows(self) -> np.ndarray:
-        """Row (0 .. ng_sel - 1) of each Jacobian nonzero of the selection (triplets)."""
-        return self._triplet_pattern()[0]
+    def jac_rows(self, sel: RowSelection) -> np.ndarray:
+        """Row (0 .. sel.ng - 1) of each Jacobian nonzero of the selection (triplets)."""
+        return self._triplet_pattern(sel)[0]
 
-    @property
-    def jac_cols(self) -> np.ndarray:
+    def jac_cols(self, sel: RowSelection) -> np.ndarray:
         """Column (0 .. nx - 1) of each Jacobian nonzero of the selection (triplets)."""
-        return self._triplet_pattern()[1]
+        return self._triplet_pattern(sel)[1]
 
-    def _triplet_pattern(self):
+    def _triplet_pattern(self, sel: RowSelection):
         """(jac_rows, jac_cols, keep) of the selection, built once it is asked for (by
         IPOPT and the numpy paths; the compiled :meth:`band_rows` does without it)."""
-        if self._pattern is not None:
-            return self._pattern
-        kk, jk, free = self.kk, self.jk, self.free_cp
+        got = sel._derived.get("pattern")
+        if got is not None:
+            return got
+        kk, jk, free = sel.kk, sel.jk, self.free_cp
         # knot rows touch KNOT_CP control points, jerk rows (knots k, k+1) at most ROW_CP
         r1 = np.repeat(np.arange(kk.size), KNOT_CP * 6)
         cp1 = np.repeat(self.cps[kk], 6, axis=1).reshape(-1)
@@ -423,50 +417,54 @@ class Transcription:
         keep = (cps < self.ncp)
         keep[keep] &= free[cps[keep]]
         cols = self.cp_index[cps[keep]] * 6 + dofs[keep]
-        self._pattern = (rows[keep], cols, keep)     # triplet order
-        return self._pattern
+        return sel._derive("pattern", (rows[keep], cols, keep))     # triplet order
 
-    @property
-    def jac_sp(self) -> ca.Sparsity:
+    def jac_sp(self, sel: RowSelection) -> ca.Sparsity:
         """CCS sparsity of the selected rows' Jacobian (built when IPOPT needs it)."""
-        if self._jac_sp is None:
-            self._jac_sp, self._perm = ccs_sparsity(self.ng_sel, self.nx, self.jac_rows,
-                                                    self.jac_cols)
-        return self._jac_sp
+        return self._ccs(sel)[0]
 
-    def row_windows(self, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _ccs(self, sel: RowSelection):
+        got = sel._derived.get("ccs")
+        if got is None:
+            got = sel._derive("ccs", ccs_sparsity(sel.ng, self.nx, self.jac_rows(sel),
+                                                  self.jac_cols(sel)))
+        return got
+
+    def row_windows(self, vals: np.ndarray, sel: RowSelection
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """The selected rows' Jacobian nonzeros ``vals`` (in the order of jac_rows,
         jac_cols) as the banded QP wants them (:func:`~.rows.row_windows`): each row's
-        first column (ng_sel,) and its values from there (ng_sel, ROW_WIDTH); the
+        first column (sel.ng,) and its values from there (sel.ng, ROW_WIDTH); the
         windows are placed once per selection."""
-        c0, flat, width = self._placed_windows()
-        Ar = np.zeros(self.ng_sel * width)
+        c0, flat, width = self._placed_windows(sel)
+        Ar = np.zeros(sel.ng * width)
         Ar[flat] = vals
-        return c0, Ar.reshape(self.ng_sel, width)
+        return c0, Ar.reshape(sel.ng, width)
 
-    def _placed_windows(self):
+    def _placed_windows(self, sel: RowSelection):
         """(c0, flat positions of the triplets in Ar, width) of the selection, placed once."""
-        if self._windows is None:
-            c0, _ = row_windows(self.ng_sel, self.nx, self.jac_rows, self.jac_cols,
-                                np.zeros(self.jac_rows.size))
+        got = sel._derived.get("windows")
+        if got is None:
+            rows, cols = self.jac_rows(sel), self.jac_cols(sel)
+            c0, _ = row_windows(sel.ng, self.nx, rows, cols, np.zeros(rows.size))
             width = min(ROW_WIDTH, self.nx)
-            self._windows = (c0, self.jac_rows * width + self.jac_cols - c0[self.jac_rows],
-                             width)
-        return self._windows
+            got = sel._derive("windows", (c0, rows * width + cols - c0[rows], width))
+        return got
 
-    def band_rows(self, x, path: str = "c") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def band_rows(self, x, sel: RowSelection, path: str = "c"
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The selected rows linearised at ``x`` as the banded QP wants them: values
-        (ng_sel,) (scaled, as :meth:`g_values`), first columns c0 (ng_sel,) and windows
-        Ar (ng_sel, ROW_WIDTH) (as :meth:`row_windows` of :meth:`jacobian_triplets`).
+        (sel.ng,) (scaled, as :meth:`g_values`), first columns c0 (sel.ng,) and windows
+        Ar (sel.ng, ROW_WIDTH) (as :meth:`row_windows` of :meth:`jacobian_triplets`).
         ``path="c"``: one compiled pass (``_rows.c``), the numpy path when no C
         compiler works; ``"numpy"``: the numpy path."""
         cr = self.compiled_rows() if path == "c" else None
         if cr is not None and self.nx >= ROW_WIDTH:
-            got = cr.band_rows(x)
+            got = cr.band_rows(x, sel)
             if got is not None:
                 return got
-        vals = self.g_values(x)
-        c0, Ar = self.row_windows(self.jacobian_triplets(x))
+        vals = self.g_values(x, sel)
+        c0, Ar = self.row_windows(self.jacobian_triplets(x, sel), sel)
         return vals, c0, Ar
 
     def compiled_rows(self):
@@ -477,32 +475,36 @@ class Transcription:
             self._compiled = False if lib is None else CompiledRows(self, lib)
         return self._compiled or None
 
-    def row_ids(self, kk=None, cc=None, jk=None, ji=None) -> np.ndarray:
+    def row_ids(self, sel: RowSelection | None = None, kk=None, cc=None, jk=None,
+                ji=None) -> np.ndarray:
         """A unique integer per selected row (to carry multipliers between rounds and
         ticks): knot row (k, c) is ``k n_knot + c``, jerk row (k, i) is
         ``K n_knot + k n_interval + i``, the order of every row's values flattened
-        (:meth:`all_row_values`).  Of the rows (kk, cc), (jk, ji) when given."""
-        if kk is None:
-            kk, cc, jk, ji = self.kk, self.cc, self.jk, self.ji
+        (:meth:`all_row_values`).  Of the selection ``sel``, or of the rows (kk, cc),
+        (jk, ji)."""
+        if sel is not None:
+            kk, cc, jk, ji = sel.kk, sel.cc, sel.jk, sel.ji
         return np.concatenate([kk * self.ngx + cc,
                                self.K * self.ngx + jk * self.rows.n_interval + ji])
 
-    def g_values(self, x, jacobian: bool = False) -> np.ndarray:
-        """Values (ng_sel,) of the selected rows at ``x``, scaled (bounds lbg, ubg);
-        ``jacobian``: evaluate (and cache) the Jacobian there too (a caller that will
-        ask for it at the same point)."""
+    def g_values(self, x, sel: RowSelection, jacobian: bool = False) -> np.ndarray:
+        """Values (sel.ng,) of the selected rows at ``x``, scaled (bounds sel.lbg,
+        sel.ubg); ``jacobian``: evaluate (and cache) the Jacobian there too (a caller
+        that will ask for it at the same point)."""
         _, g, _ = self.evaluate_at(x, jacobian)
-        vals = g[self.kk, self.cc] / self.gsc[self.cc]
-        c = self._jerk_coefficients(self._jside) / self.jsc
-        t0 = self._lva_terms(g, self.jk, c[:, 0:3])
-        t1 = self._lva_terms(g, self.jk + 1, c[:, 3:6])
+        vals = g[sel.kk, sel.cc] / self.gsc[sel.cc]
+        c = self._jerk_coefficients(sel.jside) / self.jsc
+        t0 = self._lva_terms(g, sel.jk, sel.jleg, c[:, 0:3])
+        t1 = self._lva_terms(g, sel.jk + 1, sel.jleg, c[:, 3:6])
         jv = t0[0] + t0[1] + t0[2] + t1[0] + t1[1] + t1[2]
         return np.concatenate([vals, jv])
 
-    def _lva_terms(self, arr: np.ndarray, k: np.ndarray, c: np.ndarray) -> list:
-        """c_0 l, c_1 v, c_2 a of the selected jerk rows' legs at knots ``k`` (n,), from
-        knot-row values (K, n_knot) or their Jacobian (K, n_knot, 18); ``c`` (n, 3)."""
-        cols = [self.rows[n].start + self._jleg for n in ("length", "speed", "accel")]
+    def _lva_terms(self, arr: np.ndarray, k: np.ndarray, leg: np.ndarray,
+                   c: np.ndarray) -> list:
+        """c_0 l, c_1 v, c_2 a of the selected jerk rows' legs ``leg`` (n,) at knots
+        ``k`` (n,), from knot-row values (K, n_knot) or their Jacobian (K, n_knot, 18);
+        ``c`` (n, 3)."""
+        cols = [self.rows[n].start + leg for n in ("length", "speed", "accel")]
         if arr.ndim == 3:
             return [c[:, i:i + 1] * arr[k, col, :] for i, col in enumerate(cols)]
         return [c[:, i] * arr[k, col] for i, col in enumerate(cols)]
@@ -513,29 +515,29 @@ class Transcription:
                 + self.w1[k][:, :, None] * Jr[:, None, Y_RATE]
                 + self.w2[k][:, :, None] * Jr[:, None, Y_ACC])
 
-    def g_jacobian(self, x) -> np.ndarray:
+    def g_jacobian(self, x, sel: RowSelection) -> np.ndarray:
         """Nonzeros of dg_sel/dx in CCS order."""
-        self.jac_sp  # noqa: B018 - builds the permutation
-        return self.jacobian_triplets(x)[self._perm]
+        return self.jacobian_triplets(x, sel)[self._ccs(sel)[1]]
 
-    def jacobian_triplets(self, x) -> np.ndarray:
+    def jacobian_triplets(self, x, sel: RowSelection) -> np.ndarray:
         """Nonzeros of dg_sel/dx in the order of (jac_rows, jac_cols)."""
         _, g, J = self.evaluate_at(x, jacobian=True)
-        Jr = J[self.kk, self.cc, :] / self.gsc[self.cc][:, None]
-        blk = self._blocks(self.kk, Jr)                                    # (n, 4, 6)
-        jb = np.zeros((self.jk.size, ROW_CP, 6))
-        if self.jk.size:
-            c = self._jerk_coefficients(self._jside) / self.jsc
-            k0, k1 = self.jk, self.jk + 1
-            t0 = self._lva_terms(J, k0, c[:, 0:3])
-            t1 = self._lva_terms(J, k1, c[:, 3:6])
+        Jr = J[sel.kk, sel.cc, :] / self.gsc[sel.cc][:, None]
+        blk = self._blocks(sel.kk, Jr)                                     # (n, 4, 6)
+        jb = np.zeros((sel.jk.size, ROW_CP, 6))
+        if sel.jk.size:
+            c = self._jerk_coefficients(sel.jside) / self.jsc
+            k0, k1 = sel.jk, sel.jk + 1
+            t0 = self._lva_terms(J, k0, sel.jleg, c[:, 0:3])
+            t1 = self._lva_terms(J, k1, sel.jleg, c[:, 3:6])
             a0 = -self._blocks(k0, t0[0] + t0[1] + t0[2])     # jb = a1 - a0 below
             a1 = self._blocks(k1, t1[0] + t1[1] + t1[2])
             off = (self.j[k1] - self.j[k0])                    # 0 or 1 control interval
             jb[:, 0:KNOT_CP] -= a0
             jb[off == 0, 0:KNOT_CP] += a1[off == 0]
             jb[off == 1, 1:ROW_CP] += a1[off == 1]
-        return np.concatenate([blk.reshape(-1), jb.reshape(-1)])[self._triplet_pattern()[2]]
+        keep = self._triplet_pattern(sel)[2]
+        return np.concatenate([blk.reshape(-1), jb.reshape(-1)])[keep]
 
     # -- cost: sum |A x + b|^2, a sparse least-squares term
     def cost_terms(self):

@@ -1,0 +1,52 @@
+"""The constraint rows one solve holds (:class:`RowSelection`), as
+:meth:`.transcription.Transcription.select` returns them."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["RowSelection"]
+
+
+@dataclass(frozen=True, eq=False)
+class RowSelection:
+    """The selected constraint rows of one transcription, immutable (every array is
+    read-only).
+
+    ``knot_rows`` (K, n_knot), ``jerk_rows`` (K-1, n_interval): the masks asked for;
+    ``kk``, ``cc`` (n_k,): knot and row-table column of each knot row kept (rows no
+    control point can move are left out); ``jk``, ``ji`` (n_j,): interval and jerk row
+    of each jerk row kept, ``jside``, ``jleg`` (n_j,) its end of the interval (0 start,
+    1 end) and leg; ``lbg``, ``ubg`` (ng,) the scaled bounds (knot rows first, in that order).
+    Derived data of the selection (its Jacobian pattern, CCS sparsity, QP windows) is
+    built by the transcription once it is asked for and kept with it.
+    """
+
+    knot_rows: np.ndarray
+    jerk_rows: np.ndarray
+    kk: np.ndarray
+    cc: np.ndarray
+    jk: np.ndarray
+    ji: np.ndarray
+    jside: np.ndarray
+    jleg: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    _derived: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        for name in ("knot_rows", "jerk_rows", "kk", "cc", "jk", "ji", "jside", "jleg",
+                     "lbg", "ubg"):
+            getattr(self, name).setflags(write=False)
+
+    @property
+    def ng(self) -> int:
+        """Number of selected rows (knot rows, then jerk rows)."""
+        return int(self.kk.size + self.jk.size)
+
+    def _derive(self, key: str, value):
+        """Keep ``value`` as the selection's derived ``key`` (a function of the rows
+        alone) and return it."""
+        self._derived[key] = value
+        return value
