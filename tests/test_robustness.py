@@ -465,7 +465,8 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
     with the last step exact (its QP, without the new rows, solved to 1e-8), the local
     step solved to 1e-8 is within 1e-3 of the step from the whole QP's exact step, or
     1 um where the step is under a millimetre (measured 1e-5 on steps of 5-13 mm, 0.8 um
-    on a 0.4 mm step; with 0.1-0.3 s instead of _LOCAL_PAD's 1 s, 2 mm on a 90 mm step,
+    on a 0.4 mm step; with 0.1-0.3 s instead of the 1 s of SQPSettings.local_pad_s, 2 mm
+    on a 90 mm step,
     which fails.  At 1e-2 a flat
     model's answers scatter more: on log__level2.5_home the whole QP's lies 58 % of the
     step from its exact one)."""
