@@ -68,3 +68,66 @@ def test_line_search_bisects_back_towards_the_refused_step():
     assert alpha > longest - 0.25 / 2 ** s.ls_refine
     assert vn <= s.violation_slack + 1e-12
     assert xn[0] == pytest.approx(3.0 * alpha)
+
+
+def test_line_search_halves_only_without_refinement():
+    """With ``ls_refine = 0`` the same line search stops where halving does: alpha 0.25
+    (x = 0.75, g = 0.5625 within the bound 1), the refused 0.5 giving g = 2.25."""
+    from types import SimpleNamespace
+    from stewart_plan.planner import sqp
+    from stewart_plan.planner.settings import SQPSettings
+
+    def rows(x):
+        return np.asarray(x, float) ** 2
+    sel = SimpleNamespace(lbg=np.array([-np.inf]), ubg=np.array([1.0]))
+    prob = SimpleNamespace(g_values=lambda x, sel: rows(x),
+                           evaluate_at=lambda x: (None, rows(x), None))
+    exact = SimpleNamespace(all_row_values=lambda g: (np.reshape(g, (1, 1)),
+                                                      np.zeros((0, 1))))
+    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=SQPSettings(ls_refine=0),
+                            sel=sel,
+                            cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
+    alpha, xn, vn = sqp._SQP.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
+    assert alpha == 0.25 and xn[0] == 0.75 and vn == 0.5625 - 1.0   # (its worst violation)
+
+
+def test_the_solvers_settings_reach_them_through_the_options(case):
+    """``PlannerOptions.sqp`` and ``.known_future`` are the settings the planner runs
+    with: no step halvings leave every SQP line search failed, which the report says;
+    and a known-future MPC without a horizon plans no tick, so the answer is the best
+    iterate with that failure named."""
+    from stewart_plan.planner import KnownFutureSettings, SQPSettings
+    from stewart_plan.status import SolverStatus
+    kin, base, ref = case
+    opts = PlannerOptions(sqp=SQPSettings(max_halvings=0), ipopt_fallback=False,
+                          known_future=KnownFutureSettings(horizon_s=0.0))
+    p = plan_motion(kin, base, ref, opts)
+    assert plan_motion(kin, base, ref).solver.success
+    assert not p.solver.success
+    assert p.solver.fallbacks[0] == ("sqp", SolverStatus.LINE_SEARCH_FAILED)
+    assert "known-future MPC: a QP failed after 0 ticks" in p.solver.message
+    rep = check_poses(kin, p.t, p.upper, p.base, upper_rate=p.upper_rate,
+                      upper_acc=p.upper_acc, lower_rate=p.base_rate, lower_acc=p.base_acc)
+    assert rep.feasible
+
+
+def test_settings_are_checked_documented_and_in_the_manual():
+    """Every setting is documented exactly once in its class's docstring, the generated
+    docs/sqp_settings.md is up to date, and bad values are refused."""
+    from dataclasses import fields
+    from pathlib import Path
+    from stewart_plan.planner.settings import KnownFutureSettings, SQPSettings
+    from stewart_plan.planner.settings_doc import documented, settings_markdown
+    for cls in (SQPSettings, KnownFutureSettings):
+        names = [n for _, ns, _ in documented(cls) for n in ns]
+        assert sorted(names) == sorted(f.name for f in fields(cls))
+    manual = Path(__file__).resolve().parents[1] / "docs" / "sqp_settings.md"
+    assert manual.read_text(encoding="utf-8") == settings_markdown()
+    with pytest.raises(ValueError, match="ls_refine"):
+        SQPSettings(ls_refine=-1)
+    with pytest.raises(ValueError, match="qp_tol_schedule"):
+        SQPSettings(qp_tol_schedule=((1e-2, 1e-2),))
+    with pytest.raises(ValueError, match="max_rows"):
+        KnownFutureSettings(max_rows=math.nan)
+    with pytest.raises(AttributeError):
+        SQPSettings().flat_rel = 1.0

@@ -35,9 +35,10 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
     and the SQP on every knot then converges in 5-10.  An easy problem, whose first
     coarse step is taken whole and breaks no limit by more than ``coarse_probe`` of a
     half range (:class:`~.settings.SQPSettings`), goes on to every knot from that step:
-    there a coarse solve would only add work (the benchmark's 5 iterations, 10 with it).  Its rows only ever join the
-    selection: rows let go after a step came back by screens at the next (279 -> 207 QPs
-    on the worst corpus case, 0.9 of its time, the same QP work)."""
+    there a coarse solve would only add work (the benchmark's 5 iterations, 10 with it).
+    Its rows only ever join the selection: rows let go after a step came back by screens
+    at the next (279 -> 207 QPs on the worst corpus case, 0.9 of its time, the same QP
+    work)."""
     t0 = time.perf_counter()
     ks = np.arange(0, ref.t.size, m)
     prob_c = Transcription(model, opts, dt * m, ref.window(ks), B[ks], d_fixed, free_cp, 1)

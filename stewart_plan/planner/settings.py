@@ -252,3 +252,4 @@ class KnownFutureSettings:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"KnownFutureSettings.{f.name}: expected a finite number "
                                  f">= 0, got {v!r}")
+
