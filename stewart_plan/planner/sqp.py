@@ -500,6 +500,7 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     stats = SolverStats(status=status, success=status is SolverStatus.SUCCESS,
                         iterations=iterations, qp_iterations=sqp.qp_iters,
                         solve_time_s=time.perf_counter() - t0, setup_time_s=0.0,
-                        rows=sqp.sel.ng, variables=int(prob.nx), rounds=iterations,
+                        rows=sqp.sel.ng if sqp.sel is not None else 0,
+                        variables=int(prob.nx), rounds=iterations,
                         solver="sqp+bandqp", selection=selection, easy=sqp.probed_easy)
     return x, stats
