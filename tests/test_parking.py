@@ -199,27 +199,28 @@ def test_stop_rows_jacobian_matches_finite_differences_on_both_paths():
     _, g, _ = tr.evaluate_at(x)
     A = g[:, tr.rows["accel"].cols]
     assert np.abs(A[[0, -1]]).max() < P.max_accel
-    tr.select(np.zeros((K, tr.rows.n_knot), bool), np.zeros((K - 1, tr.rows.n_interval), bool))
-    assert tr.ng_sel == tr.stop.n == 36
-    J = np.zeros((tr.ng_sel, tr.nx))
-    J[tr.jac_rows, tr.jac_cols] = tr.jacobian_triplets(x)
+    sel = tr.select(np.zeros((K, tr.rows.n_knot), bool),
+                    np.zeros((K - 1, tr.rows.n_interval), bool))
+    assert sel.ng == sel.stop.size == tr.stop.n == 36
+    J = np.zeros((sel.ng, tr.nx))
+    J[tr.jac_rows(sel), tr.jac_cols(sel)] = tr.jacobian_triplets(x, sel)
     h = 1e-7
-    fd = np.column_stack([(tr.g_values(x + h * e) - tr.g_values(x - h * e)) / (2 * h)
+    fd = np.column_stack([(tr.g_values(x + h * e, sel) - tr.g_values(x - h * e, sel)) / (2 * h)
                           for e in np.eye(tr.nx)])
     assert np.abs(fd).max() > 1.0
     np.testing.assert_allclose(J, fd, atol=1e-5 * np.abs(fd).max())
-    vc, cc, Ac = tr.band_rows(x, "c")
-    vn, cn, An = tr.band_rows(x, "numpy")
+    vc, cc, Ac = tr.band_rows(x, sel, "c")
+    vn, cn, An = tr.band_rows(x, sel, "numpy")
     np.testing.assert_allclose(vc, vn, atol=1e-12)
     assert np.array_equal(cc, cn)
     np.testing.assert_allclose(Ac, An, atol=1e-9)
-    ids = tr.row_ids()
-    assert ids.size == tr.ng_sel and np.unique(ids).size == ids.size
+    ids = tr.row_ids(sel)
+    assert ids.size == sel.ng and np.unique(ids).size == ids.size
     # the values are the stop's: the last knot's leg 1 up row
     L, V = g[-1, tr.rows["length"].start], g[-1, tr.rows["speed"].start]
     st = stop_extremes(V, A[-1, 0], P.max_accel, P.max_jerk)
     r = int(np.flatnonzero((tr.stop.k == K - 1) & (tr.stop.kind == 0) & (tr.stop.leg == 0))[0])
-    assert tr.g_values(x)[r] * tr.stop.scale[r] == pytest.approx(L + float(st.up), abs=1e-15)
+    assert tr.g_values(x, sel)[r] * tr.stop.scale[r] == pytest.approx(L + float(st.up), abs=1e-15)
 
 
 @pytest.fixture(scope="module")

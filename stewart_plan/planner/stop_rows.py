@@ -110,28 +110,29 @@ class StopRows:
         return np.where(np.isfinite(out), out, np.inf)
 
 
-def stop_blocks(tr, g: np.ndarray, J: np.ndarray) -> np.ndarray:
-    """d(row)/d(control points j_k .. j_k+3) (n, 4, 6) of the stop rows ``tr`` selected,
-    scaled (as its other rows), from the knot rows ``g`` and their Jacobian ``J``."""
-    st, sr = tr.stop, tr._stop_sel
+def stop_blocks(tr, sel, g: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """d(row)/d(control points j_k .. j_k+3) (n, 4, 6) of the stop rows of ``tr`` in the
+    selection ``sel``, scaled (as its other rows), from the knot rows ``g`` and their
+    Jacobian ``J``."""
+    st, sr = tr.stop, sel.stop
     Js = st.jacobian(g, J)[sr] / st.scale[sr][:, None]                      # (n, 18)
     return tr._blocks(st.k[sr], Js)
 
 
-def stop_band_rows(tr, g: np.ndarray, J: np.ndarray, vals: np.ndarray, c0: np.ndarray,
-                   Ar: np.ndarray):
-    """The banded QP's (values, c0, Ar) of ``tr``'s selected rows, given those of the
+def stop_band_rows(tr, sel, g: np.ndarray, J: np.ndarray, vals: np.ndarray,
+                   c0: np.ndarray, Ar: np.ndarray):
+    """The banded QP's (values, c0, Ar) of the rows of ``tr`` in ``sel``, given those of the
     knot and interval rows (``vals`` and ``Ar`` sized for every selected row, ``c0`` for
     those before the stop rows), with the stop rows' filled in."""
-    st, sr = tr.stop, tr._stop_sel
+    st, sr = tr.stop, sel.stop
     n = sr.size
-    n0 = tr.ng_sel - n
+    n0 = sel.ng - n
     vals[n0:] = st.values(g)[sr] / st.scale[sr]
     cps = tr.cps[st.k[sr]]                                                   # (n, 4)
     cols = tr.cp_index[cps][:, :, None] * 6 + np.arange(6)                   # (n, 4, 6)
     free = np.broadcast_to(tr.free_cp[cps][:, :, None], cols.shape)
     rows = np.broadcast_to(np.arange(n)[:, None, None], cols.shape)
-    c0s, Ars = row_windows(n, tr.nx, rows[free], cols[free], stop_blocks(tr, g, J)[free])
+    c0s, Ars = row_windows(n, tr.nx, rows[free], cols[free], stop_blocks(tr, sel, g, J)[free])
     Ar[n0:] = 0.0
     Ar[n0:, :Ars.shape[1]] = Ars
     return vals, np.concatenate([c0[:n0], c0s]), Ar
