@@ -5,13 +5,57 @@ Public API (SI units everywhere: m, rad, s)::
     from stewart_plan import Platform, Kinematics
     kin = Kinematics(Platform.paper())
     legs = kin.inverse(upper_poses, lower_poses, upper_rates, lower_rates)
+
+Every name of :data:`__all__` is importable from here; each is the object of the module
+that defines it (listed in ``_LAZY``), imported on first use.
 """
 from .errors import SolverError, StewartInputError
 
-__all__ = ["Platform", "Kinematics", "LegStates", "StewartInputError", "SolverError"]
 __version__ = "0.1.0"
 
-_LAZY = {"Platform": "geometry", "Kinematics": "kinematics", "LegStates": "kinematics"}
+#: name -> the module (relative to this package) that defines it
+_LAZY = {
+    # the platform and its kinematics
+    "Platform": "geometry",
+    "Kinematics": "kinematics",
+    "LegStates": "kinematics",
+    # base motions
+    "Sines": "motion",
+    "SeaState": "motion",
+    "RecordedMotion": "motion",
+    "Trajectory": "motion",
+    # planning
+    "PlannerOptions": "planner",
+    "Reference": "planner",
+    "hold_reference": "planner",
+    "path_reference": "planner",
+    "plan_motion": "planner",
+    "Plan": "planner",
+    "SolverStats": "planner",
+    "SolverStatus": "status",
+    # smoothing, checking, exporting
+    "KnotStates": "smoothing",
+    "Setpoints": "smoothing",
+    "smooth": "smoothing",
+    "check_poses": "feasibility",
+    "check_setpoints": "feasibility",
+    "check_csv": "feasibility",
+    "FeasibilityReport": "feasibility",
+    "write_setpoints": "export",
+    "ExportRefused": "export",
+    # problem files and the whole run
+    "Problem": "problem",
+    "load_problem": "problem",
+    "parse_problem": "problem",
+    "plan_problem": "pipeline",
+    "run_problem": "pipeline",
+    "PlanResult": "pipeline",
+    "RunResult": "pipeline",
+    # the causal controller's closed loop
+    "SimResult": "control.simulate",
+}
+
+__all__ = ["StewartInputError", "SolverError", *_LAZY]
 
 
 def __getattr__(name):
@@ -26,4 +70,4 @@ def __getattr__(name):
 
 
 def __dir__():
-    return sorted(list(globals()) + list(_LAZY))
+    return sorted(set(globals()) | set(_LAZY))

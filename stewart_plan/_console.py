@@ -1,90 +1,18 @@
-"""The console script's first instant, and the record of SIGINT/SIGTERM.
+"""The console script's first instant.
 
 SIGINT/SIGTERM are handled before the command line's own imports (argparse, then numpy
 and casadi), which take most of a start-up.  Until :func:`stewart_plan.cli.entry`
-installs the real handlers (which unwind a run and keep the previous output), nothing
-has been read or written, so a signal just ends the process with its exit code and one
-line.  The interpreter's own start-up, before the first line of this package runs
-(``site``, ``.pth`` files), keeps the default disposition: a signal then kills the
-process (a shell reports 143 or 130 all the same).
-
-The handlers also *record* the signal (:func:`received`): compiled libraries run Python
-code (callbacks) inside their own calls, and CasADi, for one, catches what the handler
-raises there and returns normally ("NonIpopt_Exception_Thrown").  The record is what
-then still stops the run: :func:`stop_if_signalled` after such calls, and the commit of
-an output folder (:mod:`stewart_plan.outputs`), which never commits once a signal has
-been received.
+installs the real handlers (which unwind a run, keep the previous output and record the
+signal, :mod:`stewart_plan._signals`), nothing has been read or written, so a signal
+just ends the process with its exit code and one line.  The interpreter's own start-up,
+before the first line of this package runs (``site``, ``.pth`` files), keeps the default
+disposition: a signal then kills the process (a shell reports 143 or 130 all the same).
 """
 import os
 import signal
 import sys
 
-class Terminated(BaseException):
-    """Raised by the command line's SIGTERM handler, so that a terminated run unwinds
-    like Ctrl-C (stage folders and temporary files removed, the previous output kept)
-    and exits 143."""
-
-
-#: the last SIGINT/SIGTERM the command line's handlers received (None: none)
-RECEIVED: dict = {"signal": None}
-
-
-def interrupt_exit(signum: int) -> tuple[str, int]:
-    """How the command line reports SIGINT/SIGTERM: (word, exit code 130/143)."""
-    return ("terminated" if signum == signal.SIGTERM else "interrupted"), 128 + int(signum)
-
-
-def record(signum: int) -> None:
-    """Note that ``signum`` arrived (called by the command line's handlers)."""
-    RECEIVED["signal"] = int(signum)
-
-
-def received() -> int | None:
-    """The SIGINT/SIGTERM received since :func:`clear`, or None."""
-    return RECEIVED["signal"]
-
-
-def clear() -> None:
-    RECEIVED["signal"] = None
-
-
-def stop_if_signalled() -> None:
-    """Deliver a recorded signal again, so that its handler stops the run now: for use
-    right after a call into a library that may have swallowed what the handler raised.
-    Without a recorded signal (the library used on its own), nothing happens."""
-    sig = RECEIVED["signal"]
-    if sig is not None:
-        signal.raise_signal(sig)
-
-
-def unraisable_hook(previous):
-    """A ``sys.unraisablehook`` for while the command line's handlers are installed.
-
-    A handler that runs inside a finalizer or a weakref callback (the garbage collector
-    runs those between any two lines) raises where Python ignores exceptions: it
-    prints "Exception ignored in ..." with a traceback and carries on.  The signal is
-    recorded, so no output is committed after it; this hook keeps quiet about it and
-    delivers the signal again from a helper thread, which lands once the finalizer has
-    returned.  Anything else goes to ``previous``."""
-    def hook(unraisable):
-        sig = RECEIVED["signal"]
-        if sig is not None and isinstance(unraisable.exc_type, type) and \
-                issubclass(unraisable.exc_type, (Terminated, KeyboardInterrupt)):
-            import _thread
-            _thread.start_new_thread(_deliver_later, (sig,))   # (returns at once)
-            return
-        previous(unraisable)
-    return hook
-
-
-def _deliver_later(sig: int, after_s: float = 0.01) -> None:
-    """(A helper thread) Deliver ``sig`` to the main thread's handler in ``after_s``:
-    finalizers take microseconds, so it lands in ordinary code (or, should it meet
-    another finalizer, comes back through the hook)."""
-    import _thread
-    import time
-    time.sleep(after_s)
-    _thread.interrupt_main(sig)
+from ._signals import interrupt_exit
 
 
 def _early(signum, frame):

@@ -482,7 +482,7 @@ def _commit_guard(folder: Path):
     """Lock ``folder`` and hold SIGINT/SIGTERM back while a commit's renames run.
 
     Yields ``stop()``: the signal that has stopped the run before the commit began (one
-    received earlier, see :func:`stewart_plan._console.received`, or one held or pending
+    received earlier, see :func:`stewart_plan._signals.received`, or one held or pending
     now), else None.  The signals are blocked for this thread and, in the main thread,
     their Python handlers are replaced by ones that only note them: a signal delivered
     to another thread (a library's worker) runs its Python handler in the main thread,
@@ -493,7 +493,7 @@ def _commit_guard(folder: Path):
     import fcntl
     import signal
     import threading
-    from . import _console
+    from . import _signals
     stops = (signal.SIGINT, signal.SIGTERM)
     held: list[int] = []
     handlers = {}
@@ -506,7 +506,7 @@ def _commit_guard(folder: Path):
 
         def stop():
             pending = [s for s in stops if s in signal.sigpending()]
-            return next(iter(held + pending), None) or _console.received()
+            return next(iter(held + pending), None) or _signals.received()
 
         fd = os.open(folder, os.O_RDONLY)
         try:
@@ -540,7 +540,7 @@ def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
             _swap_in(stage, final, new, legacy)
     if stopped is not None:  # a signal ended the run before its commit: nothing changes
         import signal
-        from ._console import Terminated
+        from ._signals import Terminated
         raise KeyboardInterrupt if stopped == signal.SIGINT else Terminated()
 
 

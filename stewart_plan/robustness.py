@@ -6,7 +6,7 @@ logs); :func:`run_corpus` plans each case in-process with
 :func:`independent_check`, which does *not* use the planner's constraint evaluation:
 
 * leg lengths from the plan's poses (:meth:`Kinematics.legs`, compared with the
-  plain-numpy formulas of :func:`stewart_plan.bench.numpy_legs` as a cross-check);
+  plain-numpy formulas of :func:`stewart_plan.reference_ik.numpy_legs` as a cross-check);
   strokes in [0, S];
 * leg speeds and accelerations by finite differences of those lengths on the knot grid
   (central, second order; one-sided second order at the two end knots) against the
@@ -164,7 +164,7 @@ def independent_check(problem, plan, kin: Kinematics | None = None) -> dict:
     without the tolerance; ``fd_tolerance`` the largest FD tolerances (mm/s, mm/s^2).
     ``nan`` names the arrays holding NaN or inf.
     """
-    from .bench import numpy_legs
+    from .reference_ik import numpy_legs
     p = problem.platform
     kin = kin or Kinematics(p)
     out: dict = {"breaks": [], "nan": plan_arrays_finite(plan), "worst": {}, "over": {}}

@@ -160,7 +160,8 @@ def test_smooth_of_a_plan_beyond_the_actuator_is_exit_1_with_report(tmp_path, ca
 
 
 def test_smooth_api_still_raises_an_input_error():
-    from stewart_plan.smoothing import KnotStates, UnreachableTarget, sine_knots, smooth
+    from stewart_plan.smoothing import KnotStates, UnreachableTarget, smooth
+    from stewart_plan.smoothing.benchmark import sine_knots
     P = Platform.paper()
     k = sine_knots(P, seconds=0.3)
     v = k.velocity.copy()

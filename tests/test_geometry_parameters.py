@@ -2,7 +2,7 @@
 numbers of the geometry-constant build, and each platform's own kinematics.
 
 The references are independent of the package's kinematics: the benchmark's plain-numpy
-IK (``bench.numpy_legs``, itself checked against scipy in test_kinematics), the leg
+IK (``reference_ik.numpy_legs``, itself checked against scipy in test_kinematics), the leg
 vector written out from its definition, and central differences.
 """
 import numpy as np
@@ -10,12 +10,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from stewart_plan import _cbuild
-from stewart_plan.bench import numpy_legs, random_pose_pairs
+from stewart_plan.bench import random_pose_pairs
 from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import (N_PARAMETERS, PARAMETER_BLOCKS, Platform, parameter_slices,
                                    platform_parameters)
 from stewart_plan.kinematics import Kinematics
 from stewart_plan.planner.rows import KnotModel
+from stewart_plan.reference_ik import numpy_legs
 
 #: a platform unlike the paper's in every number the kernels read: radii, both anchor
 #: sets (no symmetry), the shortest leg

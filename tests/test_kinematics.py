@@ -449,7 +449,7 @@ def test_bad_array_shapes_raise_input_error(kin, call, match):
 
 def test_numpy_baseline_of_the_benchmark_is_correct(platform, rng):
     """The benchmark's numpy baseline computes the same quantities (else the ratio is void)."""
-    from stewart_plan.bench import numpy_legs
+    from stewart_plan.reference_ik import numpy_legs
     qU, qB = random_pairs(platform, rng, 200, span_mm=50, span_deg=10)
     ref = ref_legs(platform, qU, qB)
     out = numpy_legs(platform, qU, qB)

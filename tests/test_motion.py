@@ -404,10 +404,10 @@ def test_spline_bridges_a_gap():
     np.testing.assert_allclose(tr.rate[:, 2], 0.01, atol=1e-5)
 
 
-def test_trajectory_from_arrays():
+def test_trajectory_from_samples():
     truth = _smooth_truth()
     t = np.arange(0.0, 10.0, 0.01)
-    tr = mo.Trajectory.from_arrays(t, truth.evaluate(t).pose, cutoff_hz=3.0)
+    tr = mo.trajectory_from_samples(t, truth.evaluate(t).pose, cutoff_hz=3.0)
     np.testing.assert_array_equal(tr.t, t)
     inner = (t > 1) & (t < 9)
     ref = truth.evaluate(t)

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from stewart_plan import Kinematics, Platform, motion
-from stewart_plan.planner import RecedingHorizonMPC, hold_reference, mpc_step_benchmark
+from stewart_plan.bench import mpc_step_benchmark
+from stewart_plan.planner import RecedingHorizonMPC, hold_reference
 
 
 def test_ramped_in_motion_is_consistent_and_starts_at_rest():

@@ -17,7 +17,8 @@ import pytest
 from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import Platform
 from stewart_plan.smoothing import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING,
-                                    KnotStates, Setpoints, benchmark_smoothing, smooth)
+                                    KnotStates, Setpoints, smooth)
+from stewart_plan.smoothing.benchmark import benchmark_smoothing
 
 P = Platform.paper()
 MID = P.min_length + 0.5 * P.stroke
@@ -79,7 +80,7 @@ def test_knots_reached_on_time_and_limits_kept():
 def test_fast_knots_near_limits_reach_knots_within_1e9():
     """Sines at half the speed/accel/jerk limits: ruckig's profiles are nearly time-optimal
     (the hard case for its solver tolerances); knots must still be met to 1e-9 m."""
-    from stewart_plan.smoothing import sine_knots as limit_sines
+    from stewart_plan.smoothing.benchmark import sine_knots as limit_sines
     knots = limit_sines(P, seconds=20.0, knot_hz=100.0, fraction=0.5, seed=3)
     sp = smooth(P, knots, rate_hz=1000.0, homing=False, parking=False)
     assert np.max(sp.knot_error) <= 1e-9
@@ -307,7 +308,7 @@ def test_jerk_budget_keeps_gentle_plans_gentle():
 
 
 def test_jerk_budget_escalates_when_too_small():
-    from stewart_plan.smoothing import sine_knots as limit_sines
+    from stewart_plan.smoothing.benchmark import sine_knots as limit_sines
     knots = limit_sines(P, seconds=3.0, fraction=0.3, seed=5)
     sp = smooth(P, knots, homing=False, parking=False, jerk_budget=0.0, jerk_floor=1e-4)
     assert sp.summary["jerk_escalations"] > 0

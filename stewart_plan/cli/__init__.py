@@ -13,9 +13,9 @@ import os
 import sys
 import signal
 
-from .._console import RECEIVED as _RECEIVED
-from .._console import clear as _clear_received
-from .._console import Terminated, interrupt_exit, record, unraisable_hook
+from .._signals import RECEIVED as _RECEIVED
+from .._signals import clear as _clear_received
+from .._signals import Terminated, interrupt_exit, record, unraisable_hook
 from ..errors import OutputError, SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-# The handlers record the signal (stewart_plan._console.RECEIVED): a signal landing
+# The handlers record the signal (stewart_plan._signals.RECEIVED): a signal landing
 # inside a C extension's import comes out as some other exception (e.g. ImportError
 # "initialization failed"), and one landing in a library's callback may be swallowed by
 # the library (CasADi's solvers return normally); either must still end the command as

@@ -20,7 +20,7 @@ class _Terminated(KeyboardInterrupt):
 
 
 def _terminate(signum, frame):
-    from .._console import record
+    from .._signals import record
     record(signum)   # stops the sweep even where a library swallows what this raises
     raise _Terminated()
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 import ruckig
 
-from .._console import stop_if_signalled
+from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC, Reference
 from .predictors import Prediction, Predictor

@@ -32,7 +32,7 @@ Kinds of motion (each has ``evaluate(t) -> Trajectory``), one module each:
 from __future__ import annotations
 
 from .config import BASE_KEYS, DEFAULT_DURATION_S, KIND_KEYS, RAO_KEYS, base_from_config
-from .recorded import QuinticBSpline, RecordedMotion, load_base_csv
+from .recorded import QuinticBSpline, RecordedMotion, load_base_csv, trajectory_from_samples
 from .sines import SineComponent, Sines
 from .trajectory import (DEFAULT_CUTOFF_HZ, DOF_INDEX, DOFS, BaseMotion, DeckPoint, RampedIn,
                          Rest, Trajectory)
@@ -45,7 +45,7 @@ __all__ = [
     "ParametricRAO", "DEFAULT_RAO", "RAOTable", "load_rao_csv", "FroudeScale",
     "froude_scale", "FroudeScaled", "SeaState", "RecordedMotion", "load_base_csv",
     "base_from_config", "BASE_KEYS", "DOFS", "RampedIn", "DeckPoint", "HeadingRAOTable",
-    "load_rao_file", "builtin_rao_tables",
+    "load_rao_file", "builtin_rao_tables", "trajectory_from_samples",
     # also used by the package and its tests
     "DOF_INDEX", "DEFAULT_CUTOFF_HZ", "DEFAULT_DURATION_S", "G", "KIND_KEYS", "RAO_KEYS",
     "QuinticBSpline",

@@ -3,7 +3,7 @@
 The spline's knot spacing sets a sharp low-pass cut-off (``cutoff_hz``, default 5 Hz);
 pose, rate and acceleration are the spline and its first two derivatives, so they are
 consistent by construction.  This is the package's one way of differentiating sampled
-poses (:meth:`stewart_plan.motion.Trajectory.from_arrays` uses it too).
+poses (:func:`trajectory_from_samples` for poses already in memory).
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from .. import files
 from ..errors import input_error
 from .trajectory import DEFAULT_CUTOFF_HZ, DOFS, BaseMotion, Trajectory, readonly, times
 
-__all__ = ["RecordedMotion", "load_base_csv", "QuinticBSpline"]
+__all__ = ["RecordedMotion", "load_base_csv", "QuinticBSpline", "trajectory_from_samples"]
 
 
 _DEG = 5            # quintic: acceleration is C², jerk continuous
@@ -221,6 +221,22 @@ class RecordedMotion(BaseMotion):
                               f"span {lo:g}..{hi:g} s", self.source)
         x = np.clip(t + self.t0_s - self.t_log[0], 0.0, self.t_log[-1] - self.t_log[0])
         return Trajectory(t, self.spline(x), self.spline(x, 1), self.spline(x, 2), self)
+
+
+def trajectory_from_samples(t, pose, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+                            source: str | None = None) -> Trajectory:
+    """Smooth sampled poses and estimate rates and accelerations.
+
+    Args:
+        t: (N,) s, strictly increasing (any spacing).
+        pose: (N, 6) m / rad.
+        cutoff_hz: smoothing cut-off; see :class:`RecordedMotion`.
+    Returns the smoothing spline at ``t``: its pose (which differs from the
+    input by the filtered-out content), rate and acceleration; ``sample``
+    evaluates the same spline elsewhere in the span.
+    """
+    rec = RecordedMotion(t, pose, cutoff_hz=cutoff_hz, source=source, t0_s=0.0)
+    return rec.evaluate(rec.t_log)
 
 
 def load_base_csv(path: str | os.PathLike, cutoff_hz: float = DEFAULT_CUTOFF_HZ,

@@ -8,8 +8,8 @@ are always mutually consistent: the rate *is* the time derivative of the pose an
 acceleration that of the rate.
 
 Sampled poses are differentiated one way only: by the smoothing spline of
-:mod:`stewart_plan.motion.recorded` (:meth:`Trajectory.from_arrays`).  This module
-also holds the motions that wrap others (:class:`Rest`, :class:`RampedIn`) and the
+:mod:`stewart_plan.motion.recorded` (``trajectory_from_samples``).  This module also
+holds the motions that wrap others (:class:`Rest`, :class:`RampedIn`) and the
 small validators every motion shares.
 """
 from __future__ import annotations
@@ -156,23 +156,6 @@ class Trajectory:
         off = pose6(offset_pose, "offset_pose")
         src = _Shifted(self.source, off) if self.source is not None else None
         return Trajectory(self.t, self.pose + off, self.rate, self.acc, src)
-
-    @classmethod
-    def from_arrays(cls, t, pose, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-                    source: str | None = None) -> "Trajectory":
-        """Smooth sampled poses and estimate rates and accelerations.
-
-        Args:
-            t: (N,) s, strictly increasing (any spacing).
-            pose: (N, 6) m / rad.
-            cutoff_hz: smoothing cut-off; see :class:`RecordedMotion`.
-        Returns the smoothing spline at ``t``: its pose (which differs from the
-        input by the filtered-out content), rate and acceleration; ``sample``
-        evaluates the same spline elsewhere in the span.
-        """
-        from .recorded import RecordedMotion
-        rec = RecordedMotion(t, pose, cutoff_hz=cutoff_hz, source=source, t0_s=0.0)
-        return rec.evaluate(rec.t_log)
 
 
 @dataclass(frozen=True, eq=False)

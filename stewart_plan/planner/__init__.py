@@ -39,10 +39,3 @@ __all__ = ["Reference", "PlannerOptions", "Plan", "Baseline", "plan_motion", "pl
            "path_reference", "apply_washout", "residual_stats", "RecedingHorizonMPC",
            "SolverStats", "SolverStatus", "n_control_points", "spline_weights"]
 
-
-def __getattr__(name: str):
-    # the benchmark driver lives in stewart_plan.bench; kept importable from here
-    if name == "mpc_step_benchmark":
-        from ..bench import mpc_step_benchmark
-        return mpc_step_benchmark
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -11,7 +11,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from .._console import received, stop_if_signalled
+from .._signals import received, stop_if_signalled
 from ..status import SolverStatus
 from .sqp import BestIterate, grow_selection, missing_rows
 from .stats import SolverStats
@@ -64,7 +64,7 @@ class NumpyCallback(ca.Callback):
 
 class _StopOnSignal(ca.Callback):
     """IPOPT's iteration callback: asks IPOPT to stop once SIGINT/SIGTERM has been
-    received (:func:`stewart_plan._console.received`).  The signal's handler raises in
+    received (:func:`stewart_plan._signals.received`).  The signal's handler raises in
     one of the evaluation callbacks, which CasADi catches; IPOPT would go on for the
     rest of its iterations."""
 

@@ -53,17 +53,16 @@ The package, one idea per module: :mod:`~stewart_plan.smoothing.setpoints` (the
 containers :class:`KnotStates` and :class:`Setpoints`, phases, decimation),
 :mod:`~stewart_plan.smoothing.targets` (clamping or refusing knot targets, the per-interval
 jerk budget), :mod:`~stewart_plan.smoothing.moves` (the ruckig wrapper, homing/parking
-transfers), :mod:`~stewart_plan.smoothing.smoother` (:func:`smooth`) and
-:mod:`~stewart_plan.smoothing.benchmark`.
+transfers), :mod:`~stewart_plan.smoothing.smoother` (:func:`smooth`); the benchmark
+:mod:`~stewart_plan.smoothing.benchmark` is imported by ``stewart-plan bench`` only.
 """
 from __future__ import annotations
 
-from .benchmark import benchmark_smoothing, sine_knots
 from .setpoints import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES, KnotStates,
                         Setpoints)
 from .smoother import smooth
 from .targets import (DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE,
                       UnreachableTarget)
 
-__all__ = ["KnotStates", "Setpoints", "smooth", "UnreachableTarget", "benchmark_smoothing",
-           "PHASES", "PHASE_HOMING", "PHASE_COMPENSATION", "PHASE_PARKING"]
+__all__ = ["KnotStates", "Setpoints", "smooth", "UnreachableTarget", "PHASES", "PHASE_HOMING",
+           "PHASE_COMPENSATION", "PHASE_PARKING"]
