@@ -28,7 +28,7 @@ PROMISED = ("Platform", "Kinematics", "plan_motion", "smooth", "check_setpoints"
 
 @pytest.fixture(scope="module")
 def graph():
-    return grimp.build_graph("stewart_plan", include_external_packages=False)
+    return grimp.build_graph("stewart_plan", include_external_packages=False, cache_dir=None)
 
 
 # --------------------------------------------------------------------------- top-level API
