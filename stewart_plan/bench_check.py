@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .bench import register
 from .geometry import Platform
 
 __all__ = ["write_motion_csv", "check_benchmark"]
@@ -113,9 +112,3 @@ def check_benchmark(rows: int = ROWS, kinds=("poses", "setpoints"),
             f.unlink()
             out.append(row)
     return out
-
-
-@register("check", "check of a 1,000,000-row pose CSV and leg-setpoint CSV (target <= 10 s, "
-                   "<= 30 s with -o figures), against numpy.loadtxt of the same file")
-def check_section(quick: bool) -> list[dict]:
-    return check_benchmark(rows=20_000 if quick else ROWS)

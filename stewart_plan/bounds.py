@@ -4,7 +4,7 @@ on the size of a run.
 A typo (``duration_s = 3e9``, ``rate_hz = 1e12``, ``n_components = 10**30``) must be an
 error naming the key, not an attempt to allocate terabytes or to run for hours.  Every
 number a file gives is checked against :data:`BOUNDS` (the ranges declared with the keys
-in :mod:`stewart_plan.keys`) by :func:`stewart_plan.files.get_number` (the loaders need not
+in :mod:`stewart_plan.keys`) by :meth:`stewart_plan.keys.Key.read` (the loaders need not
 repeat it), and :func:`check_run_size` caps the knots and samples a run creates.
 ``docs/keys.md`` shows each range (``docs/make_key_tables.py``).
 Ranges are in the key's own unit and inclusive; they are far wider than any real
@@ -16,6 +16,7 @@ import re
 
 from . import keys as _keys
 from .errors import input_error
+from .files import check_range
 
 #: (section, key) -> (low, high), in the key's unit: the ranges declared with the keys
 #: (:mod:`stewart_plan.keys`).  Section "base.sines" is any [[base.sines]] entry (also
@@ -65,14 +66,8 @@ def describe(section: str, key: str) -> str:
 def check(value: float, section: str | None, key: str, source=None, label: str | None = None,
           unit: str = "") -> None:
     """Raise :class:`StewartInputError` naming the key if ``value`` is outside its range."""
-    b = lookup(section, key)
-    if b is None:
-        return
-    lo, hi = b
-    if not (lo <= value <= hi):
-        raise input_error(f"{value:g} is out of range: expected a value in [{lo:g}, {hi:g}]"
-                          + (f" {unit}" if unit else ""), source,
-                          key=label or (f"[{section}] {key}" if section else key))
+    check_range(value, lookup(section, key), source,
+                label or (f"[{section}] {key}" if section else key), unit)
 
 
 def _count(n: float) -> str:

@@ -383,39 +383,61 @@ def _number_label(section, key):
     return f"[{section}] {key}" if section else key
 
 
-def _check_int_range(v, section, key, source, label):
+def range_text(rng: tuple[float, float] | None, doc: str | None = None) -> str:
+    """A key's range as docs/keys.md shows it, e.g. ``[0.0001, 1]``; ``doc`` (a range its
+    loader checks) when it has no numeric one; '' when unbounded."""
+    if rng is not None:
+        return f"[{rng[0]:g}, {rng[1]:g}]"
+    return doc or ""
+
+
+def check_range(value: float, rng: tuple[float, float] | None, source=None,
+                label: str = "", unit: str = "") -> None:
+    """Raise :class:`StewartInputError` naming ``label`` if ``value`` is outside the
+    inclusive range ``rng`` (low, high) in the key's unit; None: unbounded."""
+    if rng is None:
+        return
+    lo, hi = rng
+    if not (lo <= value <= hi):
+        raise input_error(f"{value:g} is out of range: expected a value in [{lo:g}, {hi:g}]"
+                          + (f" {unit}" if unit else ""), source, key=label)
+
+
+def _check_int_range(v, source, label, rng_doc: str):
     """A TOML integer beyond what a float holds exactly (e.g. 10**400) is refused, with
     the key's range when it has one (float() of it would overflow or lose digits)."""
     if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 2**53:
-        from .bounds import describe
-        rng = describe(section or "", key)
+        rng = rng_doc
         digits = int(abs(v).bit_length() * 0.30103) + 1  # str() of it may be refused too
         raise input_error(f"an integer of about {digits} digits is out of range"
                           + (f": expected a value in {rng}" if rng else ""), source, key=label)
 
 
 def get_number(table: Mapping, key: str, default, source, section: str,
-               positive: bool = False, nonnegative: bool = False, integer: bool = False):
+               positive: bool = False, nonnegative: bool = False, integer: bool = False,
+               rng: tuple[float, float] | None = None, rng_doc: str | None = None):
     """Read a finite number from a TOML table with a located error.
 
-    The value must also lie in the key's range (:data:`stewart_plan.bounds.BOUNDS`)."""
+    The value must also lie in the key's inclusive range ``rng`` (low, high, in the key's
+    unit; the declared keys pass theirs, :meth:`stewart_plan.keys.Key.read`); ``rng_doc``
+    names a range the loader checks itself, for the message of a huge integer."""
     if key not in table:
         return default
     v = table[key]
     label = _number_label(section, key)
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise input_error(f"expected a number, got {type(v).__name__} {v!r}", source, key=label)
-    _check_int_range(v, section, key, source, label)
+    _check_int_range(v, source, label, range_text(rng, rng_doc))
     v = finite_number(v, label, source, positive=positive, nonnegative=nonnegative,
                       integer=integer)
-    from .bounds import check
-    check(float(v), section, key, source, label)
+    check_range(float(v), rng, source, label)
     return v
 
 
-def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None):
+def get_numbers(table: Mapping, key: str, default, source, section: str, length: int | None = None,
+                rng: tuple[float, float] | None = None, rng_doc: str | None = None):
     """Read a list of finite numbers from a TOML table with a located error (each in the
-    key's range, :data:`stewart_plan.bounds.BOUNDS`)."""
+    inclusive range ``rng``, as :func:`get_number`)."""
     if key not in table:
         return default
     v = table[key]
@@ -426,13 +448,12 @@ def get_numbers(table: Mapping, key: str, default, source, section: str, length:
     if length is not None and len(v) != length:
         raise input_error(f"expected {length} numbers, got {len(v)}", source, key=label)
     for x in v:
-        _check_int_range(x, section, key, source, label)
+        _check_int_range(x, source, label, range_text(rng, rng_doc))
     arr = np.asarray(v, float)
     if not np.all(np.isfinite(arr)):
         raise input_error("expected finite numbers", source, key=label)
-    from .bounds import check
     for x in arr:
-        check(float(x), section, key, source, label)
+        check_range(float(x), rng, source, label)
     return arr
 
 

@@ -84,7 +84,7 @@ class Key:
             v = get_number(table, self.name, None, source, sec,
                            positive=self.sign == "positive",
                            nonnegative=self.sign == "nonnegative" or k == "fraction",
-                           integer=k == "integer")
+                           integer=k == "integer", rng=self.range, rng_doc=self.range_doc)
             if v is None:
                 return dflt
             if k == "fraction" and v >= 1:
@@ -103,7 +103,8 @@ class Key:
             return get_string(table, self.name, dflt, source, sec,
                               choices=self.choices or None)
         if k == "numbers":
-            v = get_numbers(table, self.name, None, source, sec, length=self.length)
+            v = get_numbers(table, self.name, None, source, sec, length=self.length,
+                            rng=self.range, rng_doc=self.range_doc)
             if v is None:
                 return dflt
             return v if self.si == 1.0 else v * self.si
