@@ -404,8 +404,8 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
             row.update(solve_s=float(np.median(both)), repeats=len(both),
                        solve_ms_per_knot=1e3 * float(np.median(both)) / k)
         s = dict(res.plan.solver.to_dict(), solve_time_s=float(np.median(solves)))
-        z = res.residual["z_mm"]["rms"]
-        zb = residual_stats(res.baseline.t, res.baseline.residual)["z_mm"]["rms"] \
+        z = res.residual.to_report()["z_mm"]["rms"]
+        zb = residual_stats(res.baseline.t, res.baseline.residual).to_report()["z_mm"]["rms"] \
             if res.baseline is not None else float("nan")
         rows.append({"knots": k, "solver": solver, "solve_s": s["solve_time_s"],
                      "setup_s": s["setup_time_s"],
@@ -489,8 +489,8 @@ def mpc_step_benchmark(steps: int = 200, horizon: float = 2.0, dt: float = 0.02)
         b = motion.evaluate(t)
         ref = hold_reference(t, p.home_pose())
         d_prev, st = mpc.step(ref, b, mpc.initial_points(dev), d_prev)
-        times.append(st["step_time_s"])
-        ok += st["success"]
+        times.append(st.step_time_s)
+        ok += st.success
         applied.append(ref.state(0) + dev)
         dev = mpc.state_at(d_prev, 1)
     Y = np.array(applied)

@@ -21,6 +21,7 @@ from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_ato
 from .geometry import DEG
 from .kinematics import Kinematics
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
+from .planner.reference import SI_TO_FILE, ResidualStats
 from .problem import Problem
 from .spec import within_spec
 
@@ -43,13 +44,13 @@ class PlanResult:
     check: feasibility.FeasibilityReport
     baseline: Baseline | None
     baseline_check: feasibility.FeasibilityReport | None
-    residual: dict
+    residual: ResidualStats
     timings: dict
     transition: dict | None = None
 
     @property
     def compensated(self) -> bool:
-        return not any(v["partial"] for v in self.residual.values())
+        return not self.residual.partial
 
     @property
     def converged(self) -> bool:
@@ -66,12 +67,12 @@ class PlanResult:
     def report(self) -> dict:
         """``report.json`` (docs/design.md §6) of the plan."""
         extra = {
-            "residual": self.residual,
+            "residual": self.residual.to_report(),
             "transition": self.transition,
             "within_spec_pct": within_spec(self.plan.t, self.plan.residual, self.problem.spec),
             "solver": _solver_dict(self.plan.solver),
             "compensated": self.compensated,
-            "partial": _partial_summary(self.residual),
+            "partial": self.residual.partial_intervals(),
             "problem": {"name": self.problem.name, "source": self.problem.source,
                         "description": self.problem.description,
                         "duration_s": self.problem.duration, "dt_s": self.problem.planner.dt,
@@ -82,7 +83,7 @@ class PlanResult:
             extra["baseline"] = {
                 "method": "exact inversion, legs clipped to the stroke, forward kinematics",
                 "residual": residual_stats(self.baseline.t, self.baseline.residual,
-                                           spec=self.problem.spec),
+                                           spec=self.problem.spec).to_report(),
                 "within_spec_pct": within_spec(self.baseline.t, self.baseline.residual,
                                                self.problem.spec),
                 "feasible": bool(self.baseline_check.feasible),
@@ -115,7 +116,7 @@ def transition_end(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
     return float(t[k - 1])
 
 
-def _residuals(plan: Plan, spec) -> tuple[dict, dict | None]:
+def _residuals(plan: Plan, spec) -> tuple[ResidualStats, dict | None]:
     """(residual stats, transition) for the report.  After a start from home the
     transition to the reference is reported on its own and the residual (and so
     'compensated') covers what follows it; after an optimized start it stays in."""
@@ -127,18 +128,10 @@ def _residuals(plan: Plan, spec) -> tuple[dict, dict | None]:
     inside = plan.t <= t_end
     trans = {"from": init["used"], "t_start_s": float(plan.t[0]), "t_end_s": t_end,
              "counted_as_partial": init["used"] != "home",
-             "residual": residual_stats(plan.t[inside], plan.residual[inside])}
+             "residual": residual_stats(plan.t[inside], plan.residual[inside]).to_report()}
     if init["used"] != "home" or inside.all():
         return residual_stats(plan.t, plan.residual, spec=spec), trans
     return residual_stats(plan.t[~inside], plan.residual[~inside], spec=spec), trans
-
-
-def _partial_summary(res: dict) -> list:
-    out = []
-    for dof, v in res.items():
-        for t0, t1, worst in v["intervals"]:
-            out.append({"dof": dof, "t_start_s": t0, "t_end_s": t1, "worst": worst})
-    return out
 
 
 def plan_problem(problem: Problem, kin: Kinematics | None = None,
@@ -229,10 +222,12 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
                  ("   baseline RMS   max" if result.baseline is not None else ""))
     bres = residual_stats(result.baseline.t, result.baseline.residual) \
         if result.baseline is not None else None
-    for k, v in result.residual.items():
-        row = f"{k:<10} {v['rms']:>10.4f} {v['max']:>10.4f}"
+    for j, d in enumerate(result.residual.dofs):
+        f = SI_TO_FILE[j]
+        row = f"{d.key:<10} {d.rms * f:>10.4f} {d.max * f:>10.4f}"
         if bres is not None:
-            row += f"   {bres[k]['rms']:>12.4f} {bres[k]['max']:>6.3f}"
+            b = bres.dofs[j]
+            row += f"   {b.rms * f:>12.4f} {b.max * f:>6.3f}"
         lines.append(row)
     if result.baseline_check is not None:
         lines.append(f"baseline (clip to stroke): "
@@ -264,7 +259,9 @@ class RunResult:
     plan: PlanResult
     setpoints: object
     setpoint_check: feasibility.FeasibilityReport
-    gate_residual: dict
+    #: the upper pose the setpoints produce (forward kinematics) against the reference;
+    #: None without setpoints
+    gate_residual: ResidualStats | None
     files: dict
     exit_code: int
     tracking: dict = field(default_factory=dict)
@@ -293,7 +290,7 @@ def setpoint_pose(kin: Kinematics, problem: Problem, plan: Plan, sp) -> tuple[np
     return t, kin.forward(length, base.pose, guess=guess)
 
 
-def gate_residual(t: np.ndarray, upper: np.ndarray, plan: Plan) -> dict:
+def gate_residual(t: np.ndarray, upper: np.ndarray, plan: Plan) -> ResidualStats:
     """Residual per DOF of the setpoints' pose (from :func:`setpoint_pose`) against the
     plan's reference (which the plan carries at its knots)."""
     ref = np.column_stack([np.interp(t, plan.t, plan.reference[:, j]) for j in range(6)])
@@ -389,7 +386,7 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
         "margins": {k: m.to_dict() for k, m in spc.margins.items()},
         "rate_hz": sm["rate_hz"],
         "samples": int(sp.t.size),
-        "gate_residual": gate,
+        "gate_residual": gate.to_report(),
         "tracking": tracking,
         "summary": getattr(sp, "summary", {}),
     }
@@ -408,7 +405,8 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
             metadata={"checks": {"plan_feasible": bool(pr.check.feasible),
                                  "setpoints_feasible": bool(spc.feasible),
                                  "violations": [v.to_dict() for v in spc.violations]},
-                      "residual": {"plan": pr.residual, "setpoints_fk": gate}},
+                      "residual": {"plan": pr.residual.to_report(),
+                                   "setpoints_fk": gate.to_report()}},
             # the run's verdict: the plan's check when it fails, else the setpoints' own
             report=spc if pr.check.feasible else pr.check,
             allow_violations=allow_violations).items()})
@@ -444,7 +442,7 @@ def _run_unreachable(pr: PlanResult, exc, outdir, kin, figures, plan_s) -> RunRe
     files = write_plan(pr, out, report)
     if figures:
         files.update(make_figures(kin, pr, None, out))
-    return RunResult(plan=pr, setpoints=None, setpoint_check=None, gate_residual={},
+    return RunResult(plan=pr, setpoints=None, setpoint_check=None, gate_residual=None,
                      files=files, exit_code=1, timings={"plan_s": plan_s},
                      smoothing_error=why)
 

@@ -290,10 +290,10 @@ def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
     wall = time.perf_counter() - t0
     s = pr.plan.solver
     k = int(pr.plan.t.size)
-    solve = float(s.get("solve_time_s", 0.0) or 0.0)
-    row.update(exit_code=pr.exit_code, status=str(s.get("status")),
+    solve = float(s.solve_time_s)
+    row.update(exit_code=pr.exit_code, status=s.text,
                converged=int(pr.converged),
-               initial=str((s.get("initial") or {}).get("used")), knots=k, solve_s=solve,
+               initial=str((s.initial or {}).get("used")), knots=k, solve_s=solve,
                wall_s=wall, solve_ms_per_knot=1e3 * solve / k, wall_ms_per_knot=1e3 * wall / k,
                breaks=len(chk["breaks"]),
                break_limits=",".join(sorted({b["limit"] for b in chk["breaks"]})),

@@ -86,10 +86,10 @@ def test_an_auto_start_that_cannot_be_held_is_chosen_by_the_planner(sea):
     assert feasibility.check_poses(kin, ref.t[:1], ref.pose[:1], base.pose[:1]).feasible
     pr = plan_problem(pb, kin, with_baseline=False)
     s = pr.plan.solver
-    assert s["initial"]["used"] == "optimized" and "cannot be held" in s["initial"]["reason"]
-    assert "leg 2" in s["initial"]["reason"]
-    assert s["success"] and s.get("fallback") is None
-    assert len(s["window_answers"]) == 5 and set(s["window_answers"]) <= {"sqp", "reference_feasible"}
+    assert s.initial["used"] == "optimized" and "cannot be held" in s.initial["reason"]
+    assert "leg 2" in s.initial["reason"]
+    assert s.success and s.fallback is None
+    assert len(s.window_answers) == 5 and set(s.window_answers) <= {"sqp", "reference_feasible"}
     assert pr.check.feasible
     z_rms = float(np.sqrt(np.mean(pr.plan.residual[:, 2] ** 2)))
     assert z_rms < 0.015         # riding the base: 53 mm; the causal controller: 31 mm
@@ -149,20 +149,20 @@ def test_the_known_future_mpc_answers_when_no_solver_does(kin, monkeypatch):
 
     def step(self, ref_w, base_w, d_init, guess=None):
         d, st = real_step(self, ref_w, base_w, d_init, guess)
-        ticks.append((self, d_init, d, st["success"]))
+        ticks.append((self, d_init, d, st.success))
         return d, st
     monkeypatch.setattr(known_future.RecedingHorizonMPC, "step", step)
     opts = planner.PlannerOptions(dt=0.02, ipopt_fallback=False)
     plan = planner.plan_motion(kin, base, ref, opts)
     s = plan.solver
-    assert not s["success"] and s.get("fallback") is None
-    assert "known-future MPC" in s["status"]
+    assert not s.success and s.fallback is None
+    assert "known-future MPC" in s.text
     assert _keeps_every_limit(kin, plan, base)
     ride = ride_states(kin, base)[:, :6] - ref.pose
     assert np.sqrt(np.mean(plan.residual[:, 2] ** 2)) < 0.5 * np.sqrt(np.mean(ride[:, 2] ** 2))
     # the window's spline follows each tick's MPC solution over one control interval
     # (the last attempt, with one control point per knot, is the one with the MPC)
-    assert s["control_every_fallback"] == f"{opts.knots_per_interval(0.02)} -> 1"
+    assert s.control_every_fallback == f"{opts.knots_per_interval(0.02)} -> 1"
     h = 0.02
     d = plan.control_points
     checked = 0

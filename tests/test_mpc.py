@@ -47,7 +47,7 @@ def test_mpc_within_reach_is_the_reference():
     b = motion.Sines((motion.SineComponent("z", 0.01, 4.0),), np.zeros(6)).evaluate(t)
     ref = hold_reference(t, kin.platform.home_pose())
     d, st = mpc.step(ref, b, np.zeros((3, 6)))
-    assert st["success"]
+    assert st.success
     assert np.max(np.abs(d)) < 1e-9   # zero deviation: exact cancellation
 
 
@@ -76,7 +76,7 @@ def test_far_rows_thinned_to_every_other_knot():
     t = np.arange(mpc.K) * 0.02
     b = motion.Sines((motion.SineComponent(2, 0.02, 3.0, 0.0),), np.zeros(6), None).evaluate(t)
     d, st = mpc.step(hold_reference(t, p.home_pose()), b, mpc.initial_points(np.zeros(18)))
-    assert st["success"] and st["rows"] < mpc.max_rows      # nothing trimmed but thinning
+    assert st.success and st.rows < mpc.max_rows      # nothing trimmed but thinning
     kk, _, jk, _ = mpc.selected
     far = kk * 0.02 > 0.3 + 1e-9
     assert far.any() and (~far).any()
@@ -114,7 +114,7 @@ def test_compiled_rows_are_the_transcriptions_rows():
     out = []
     for mpc in mpcs:
         d, st = mpc.step(ref, b, mpc.initial_points(np.zeros(18)))
-        assert st["success"]
+        assert st.success
         out.append(d)
     np.testing.assert_allclose(out[0], out[1], rtol=0, atol=1e-9)
     mpc = mpcs[0]
@@ -155,7 +155,7 @@ def test_least_distance_form_solves_the_plain_qp():
     ref, b = _saturating_window(mpc, kin.platform)
     d0 = mpc.initial_points(np.zeros(18))
     d, st = mpc.step(ref, b, d0)
-    assert st["success"] and st["rows"] > 100
+    assert st.success and st.rows > 100
     n = mpc.n
     # the step linearised at its warm start, zeros here (no guess): the same rows in x,
     # through the transcription's own Jacobian
@@ -192,10 +192,10 @@ def test_warm_started_daqp_is_the_cold_solution():
         dw, sw = warm.step(ref, b, d0, guess)
         cold._warm = None
         dc, sc = cold.step(ref, b, d0, guess)
-        assert sw["success"] and sc["success"], k
+        assert sw.success and sc.success, k
         worst = max(worst, float(np.abs(dw - dc).max()))
-        its["warm"] += sw["qp_iterations"]
-        its["cold"] += sc["qp_iterations"]
+        its["warm"] += sw.qp_iterations
+        its["cold"] += sc.qp_iterations
         active += int(np.count_nonzero(warm._warm[1]))
         guess, dev = dw, warm.state_at(dw, 1)     # the plan's state one tick on
     # the same plans to daqp's tolerance (its rows hold to 1e-6 of their scales; measured
@@ -215,7 +215,7 @@ def test_a_casadi_qp_plugin_gives_the_same_step():
     d0 = a.initial_points(np.zeros(18))
     da, sa = a.step(ref, b, d0)
     db, sb = b_.step(ref, b, d0)
-    assert sa["success"] and sb["success"] and sa["rows"] > 100
+    assert sa.success and sb.success and sa.rows > 100
     np.testing.assert_allclose(da, db, rtol=0, atol=1e-7 * max(1.0, np.abs(da).max()))
 
 
@@ -230,8 +230,8 @@ def test_warm_start_across_ticks_with_and_without_rows():
     for threshold in (10.0, 0.5, 10.0, 0.5, 0.5):   # 10: no row is that near its bound
         mpc.threshold = threshold
         d, st = mpc.step(ref, b, d0)
-        assert st["success"], st
-        rows.append(st["rows"])
+        assert st.success, st
+        rows.append(st.rows)
     assert rows[0] == rows[2] == 0 and min(rows[1], rows[3]) > 100
 
 
@@ -242,8 +242,8 @@ def test_a_row_no_free_point_moves_is_left_out_or_infeasible():
     mpc = RecedingHorizonMPC(kin, 2.0, 0.02, thin_after_s=0.5, thin_every=3, max_rows=350)
     ref, b = _saturating_window(mpc, kin.platform)
     d, st = mpc.step(ref, b, mpc.initial_points(np.zeros(18)))
-    n = st["rows"]
-    assert st["success"] and n > 100
+    n = st.rows
+    assert st.success and n > 100
     a_u = mpc._in["a"].reshape(mpc.nq, -1)
     a_u[:, 0] = 0.0                           # row 0 now depends on no variable
     mpc._in["lba"][0], mpc._in["uba"][0] = -1.0, 1.0

@@ -57,7 +57,7 @@ def _hold_step(kin, band_z, dev_z, **kw):
     dev0[2] = dev_z
     d, st = mpc.step(hold_reference(t, kin.platform.home_pose()), base,
                      mpc.initial_points(dev0))
-    assert st["success"]
+    assert st.success
     return np.array([mpc.state_at(d, k)[2] for k in range(mpc.K)])
 
 
@@ -95,7 +95,7 @@ def test_a_vanishing_band_is_the_plain_qp(kin):
     dp, sp = plain.step(ref, base, d0)
     dt_, st = tiny.step(ref, base, d0)
     dz, sz = zero.step(ref, base, d0)
-    assert sp["success"] and st["success"] and sz["success"]
+    assert sp.success and st.success and sz.success
     assert np.max(np.abs(dt_ - dp)) < 1e-6          # m: solver tolerance
     np.testing.assert_array_equal(dz, dp)
 

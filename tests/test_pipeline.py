@@ -376,7 +376,7 @@ def test_run_problem_api_gate_matches_cli(tmp_path, kin):
     assert res.exit_code == 1
     assert res.setpoint_check.feasible
     assert res.plan.check.feasible and not res.plan.compensated
-    assert res.gate_residual["z_mm"]["max"] > 1.0
+    assert res.gate_residual.z.max > 1e-3          # m
     assert "setpoints.csv" in files_in(tmp_path / "out")
 
 

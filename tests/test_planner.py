@@ -217,8 +217,8 @@ def test_within_reach_is_exact_cancellation(kin, case):
     assert np.abs(plan.upper_rate - ref.rate).max() <= 1e-6
     assert plan.compensated
     stats = plan.residual_stats()
-    assert set(stats) == {"x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"}
-    assert not any(v["partial"] for v in stats.values())
+    assert [d.key for d in stats.dofs] == ["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"]
+    assert not stats.partial and not any(d.intervals for d in stats.dofs)
     # the legs are the exact inversion of the reference on the moving base
     np.testing.assert_allclose(plan.legs.length, kin.legs(ref.pose, base.pose).length,
                                atol=1e-9)
@@ -265,9 +265,9 @@ def test_iteration_limit_still_answers_with_a_limit_keeping_plan(kin, heave_case
     assert plan.solver.status in (planner.SolverStatus.BEST_ITERATE,
                                   planner.SolverStatus.NO_FEASIBLE_ITERATE)
     s = plan.solver
-    assert s["success"] is False and s["feasible"] is True
-    assert "Maximum_Iterations" in s["status"] or "Iterations" in s["status"], s["status"]
-    assert "sqp" in s["status"] and "ipopt" in s["status"]
+    assert s.success is False and s.feasible is True
+    assert "Maximum_Iterations" in s.text or "Iterations" in s.text, s.text
+    assert "sqp" in s.text and "ipopt" in s.text
     assert np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))
     assert_every_limit(kin, plan, c.base)
 
@@ -294,7 +294,7 @@ def test_heave_beyond_stroke_keeps_limits_near_clip_bound(kin, heave_case):
     c = heave_case
     p = kin.platform
     plan = c.plan
-    assert plan.solver["success"] and plan.solver["iterations"] > 0
+    assert plan.solver.success and plan.solver.iterations > 0
     assert not plan.compensated
     assert_every_limit(kin, plan, c.base)
     assert_c2(plan)
@@ -396,7 +396,7 @@ def test_receding_horizon_matches_single_shot(kin, heave_case):
     """
     c = heave_case
     rh = planner.plan_motion(kin, c.base, c.ref, PlannerOptions(dt=DT, horizon=4.0, step=2.0))
-    assert rh.solver["windows_solved"] >= 3
+    assert rh.solver.windows_solved >= 3
     np.testing.assert_allclose(rh.upper, c.plan.upper, atol=1e-6)
     np.testing.assert_allclose(rh.upper_rate, c.plan.upper_rate, atol=1e-4)
     r1 = math.sqrt(np.mean(rh.residual[:, 2] ** 2))

@@ -97,7 +97,7 @@ def test_auto_start_out_of_reach_is_optimized_and_keeps_every_limit(kin):
     with pytest.raises(StewartInputError, match="out of reach"):
         planner.plan_motion(kin, base, ref, initial="reference")
     plan = planner.plan_motion(kin, base, ref)               # "auto" is the default
-    init = plan.solver["initial"]
+    init = plan.solver.initial
     assert init["mode"] == "auto" and init["used"] == "optimized"
     assert "stroke" in init["reason"] and "mm" in init["reason"]   # file units
     keeps_every_limit(kin, plan, base)
@@ -109,7 +109,7 @@ def test_auto_start_within_reach_uses_the_reference_state(kin):
     base = Sines((("z", 0.030, 4.0, 0.4),)).evaluate(t)        # moving at t = 0, in reach
     ref = planner.hold_reference(t, kin.platform.home_pose())
     plan = planner.plan_motion(kin, base, ref)
-    assert plan.solver["initial"]["used"] == "reference"
+    assert plan.solver.initial["used"] == "reference"
     assert plan.compensated
     keeps_every_limit(kin, plan, base)
 
@@ -118,8 +118,8 @@ def test_receding_horizon_from_an_out_of_reach_start(kin):
     t, base, ref = out_of_reach_start(kin)
     opts = planner.PlannerOptions(dt=DT, horizon=1.5, step=0.75)
     plan = planner.plan_motion(kin, base, ref, opts)
-    assert plan.solver["initial"]["used"] == "optimized"
-    assert plan.solver.get("windows_solved", 0) >= 2
+    assert plan.solver.initial["used"] == "optimized"
+    assert (plan.solver.windows_solved or 0) >= 2
     keeps_every_limit(kin, plan, base)
 
 
@@ -157,7 +157,7 @@ def test_a_qp_that_returns_nan_is_rejected_and_the_plan_stays_finite(kin, monkey
     assert calls["n"] >= 1
     assert np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.control_points))
     keeps_every_limit(kin, plan, base)
-    assert plan.solver["feasible"] is True
+    assert plan.solver.feasible is True
 
 
 def test_no_limit_keeping_iterate_falls_back_to_riding_the_base(kin, monkeypatch):
@@ -180,9 +180,9 @@ def test_no_limit_keeping_iterate_falls_back_to_riding_the_base(kin, monkeypatch
                         lambda *a, **k: (None, {"ticks": 0, "qp_failures": 1, "time_s": 0.0}))
     opts = planner.PlannerOptions(dt=DT, ipopt_fallback=False)
     plan = planner.plan_motion(kin, base, ref, opts)
-    assert plan.solver["success"] is False and plan.solver.get("fallback") == "ride_base_at_home"
-    assert "known-future MPC: a QP failed" in plan.solver["status"]
-    assert "riding the base" in plan.solver["status"]
+    assert plan.solver.success is False and plan.solver.fallback == "ride_base_at_home"
+    assert "known-future MPC: a QP failed" in plan.solver.text
+    assert "riding the base" in plan.solver.text
     st = kin.legs(plan.upper, base.pose)
     np.testing.assert_allclose(st.stroke, 0.5 * kin.platform.stroke, atol=1e-9)
     keeps_every_limit(kin, plan, base)

@@ -23,8 +23,8 @@ def test_sqp_and_ipopt_agree(case):
     kin, base, ref = case
     a = plan_motion(kin, base, ref, PlannerOptions(solver="sqp"))
     b = plan_motion(kin, base, ref, PlannerOptions(solver="ipopt"))
-    assert a.solver.get("solver") == "sqp+bandqp"
-    assert "solver" not in b.solver or b.solver["solver"] != "sqp+bandqp"
+    assert a.solver.solver == "sqp+bandqp"
+    assert b.solver.solver != "sqp+bandqp"
     for p in (a, b):
         rep = check_poses(kin, p.t, p.upper, p.base, upper_rate=p.upper_rate,
                           upper_acc=p.upper_acc, lower_rate=p.base_rate, lower_acc=p.base_acc)

@@ -48,7 +48,7 @@ def run(args) -> int:
                  + ("every limit kept" if res.setpoint_check.feasible else
                     f"{len(res.setpoint_check.violations)} limit violation(s)"),
                  "upper pose the setpoints produce (FK at the controller rate) - reference: "
-                 + ", ".join(f"{k} max {v['max']:.4g}" for k, v in g.items())]
+                 + ", ".join(f"{k} max {v['max']:.4g}" for k, v in g.to_report().items())]
         tr = res.tracking
         extra.append(
             ("setpoints follow the plan" if tr["follows_plan"] else "SETPOINTS LAG THE PLAN")

@@ -420,14 +420,14 @@ class CausalController:
                 self.counts["reanchor"] += 1
             t2 = time.perf_counter()
             d, st = self.mpc.step(ref, base, self.mpc.initial_points(dev0), self._d_prev)
-            ok = bool(st["success"])
+            ok = bool(st.success)
             if not ok and self._d_prev is not None:
                 # the new prediction made the old plan's state infeasible: once more,
                 # from the real state and without the warm start
                 q, r, a = self.adapter.upper_state(self.state, base, 0)
                 dev0 = np.concatenate([q - ref.pose[0], r - ref.rate[0], a - ref.acc[0]])
                 d, st = self.mpc.step(ref, base, self.mpc.initial_points(dev0), None)
-                ok = bool(st["success"])
+                ok = bool(st.success)
             t3 = time.perf_counter()
             if ok:
                 self._d_prev = d

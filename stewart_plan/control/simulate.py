@@ -267,7 +267,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     reasons = ctrl.fallback_reasons()
     report = {
         **merged,
-        "residual": residual_stats(t, res),
+        "residual": residual_stats(t, res).to_report(),
         "within_spec_pct": wsp,
         "compensated": bool(wsp["within"]),
         "spec": {key: float(v / f) for key, v, f in
@@ -299,7 +299,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
         report["clairvoyant"] = {
             "method": "the offline plan (stewart_plan.pipeline.plan_problem): the whole "
                       "base motion known in advance",
-            "residual": residual_stats(pr.plan.t, pr.plan.residual),
+            "residual": residual_stats(pr.plan.t, pr.plan.residual).to_report(),
             "within_spec_pct": within_spec(pr.plan.t, pr.plan.residual, problem.spec),
             "feasible": bool(pr.check.feasible)}
     if "reactive" in wanted:
@@ -314,7 +314,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
         report["reactive"] = {
             "method": "exact inversion of the latest (delayed, noisy) measurement, legs "
                       "clipped to the stroke, ruckig online",
-            "residual": residual_stats(t, res_r),
+            "residual": residual_stats(t, res_r).to_report(),
             "within_spec_pct": within_spec(t, res_r, problem.spec),
             "feasible": rm["feasible"], "violations": rm["violations"]}
     return SimResult(problem=problem, t=t, upper=upper, base=np.array(true.pose),

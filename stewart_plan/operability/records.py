@@ -186,8 +186,8 @@ def _run_record(task: dict) -> dict:
             pr = plan_problem(problem, kin, with_baseline=False)
             _fill(rec, pr.report())
             s = pr.plan.solver
-            rec["solver_status"] = s.get("status")
-            rec["solve_time_s"] = float(s.get("solve_time_s", 0.0))
+            rec["solver_status"] = s.text
+            rec["solve_time_s"] = float(s.solve_time_s)
             if pr.converged:
                 rec["status"] = "ok"
             else:

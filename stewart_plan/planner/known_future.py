@@ -105,9 +105,9 @@ def mpc_through_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptio
             warm = d_mpc if mpc is mpc_last else None
             d_new, st = mpc.step(w_ref, w_base, d_init_j, warm)
             info["ticks"] += 1
-            if not st["success"] and warm is not None:
+            if not st.success and warm is not None:
                 d_new, st = mpc.step(w_ref, w_base, d_init_j, None)
-            solved = bool(st["success"]) and bool(np.all(np.isfinite(d_new)))
+            solved = bool(st.success) and bool(np.all(np.isfinite(d_new)))
             info["qp_failures"] += not solved
         if solved:
             d_mpc, j_last, every_last, mpc_last = d_new, j, every, mpc

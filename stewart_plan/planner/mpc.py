@@ -14,6 +14,7 @@ from .reference import SI_TO_FILE, Reference
 from .rows import knot_model
 from .compiled_rows import rows_lib
 from .spline import initial_control_points, n_control_points
+from .stats import MPCStepStats
 from .transcription import Transcription, carried_by_id, stack_base
 
 __all__ = ["RecedingHorizonMPC"]
@@ -289,7 +290,7 @@ class RecedingHorizonMPC:
         return int(R.size)
 
     def step(self, ref: Reference, base, d_init: np.ndarray,
-             guess: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+             guess: np.ndarray | None = None) -> tuple[np.ndarray, MPCStepStats]:
         """Plan one window; returns its control points (ncp, 6) and statistics.
 
         ``ref``/``base`` on the window's K knots; ``d_init`` (3, 6) the first control
@@ -329,10 +330,9 @@ class RecedingHorizonMPC:
                 x = xs[:self.n]
                 self._slack = xs[self.n:]
         d = pr.control_points(x)
-        return d, {"status": status, "success": ok,
-                   "rows": int(n_rows), "qp_time_s": qp_s,
-                   "qp_iterations": self._qp_iterations,   # daqp's package only
-                   "step_time_s": time.perf_counter() - t0}
+        return d, MPCStepStats(status=status, success=bool(ok), rows=int(n_rows),
+                               qp_time_s=qp_s, qp_iterations=int(self._qp_iterations),
+                               step_time_s=time.perf_counter() - t0)
 
     def _qp_row_ids(self) -> np.ndarray:
         """Ids of the QP's rows in daqp's order: the linearised rows'

@@ -3,8 +3,9 @@
 A :class:`Reference` is the world pose, rate and acceleration the upper platform should
 follow on the knot grid (SI, time first): a held pose (:func:`hold_reference`), a task
 path (:func:`path_reference`), optionally following the base's slow motion on chosen
-DOFs (:func:`apply_washout`).  :func:`residual_stats` measures a plan against it in file
-units.
+DOFs (:func:`apply_washout`).  :func:`residual_stats` measures a plan against it
+(:class:`ResidualStats`, SI; :meth:`ResidualStats.to_report` gives the file units of
+``report.json``).
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from ..geometry import DEG
 from ..intervals import run_bounds
 
 __all__ = ["Reference", "hold_reference", "path_reference", "apply_washout", "residual_stats",
-           "SI_TO_FILE"]
+           "ResidualStats", "DofResidual", "SI_TO_FILE"]
 
 #: per-DOF factor from SI to file units: m -> mm (x, y, z), rad -> deg (rx, ry, rz)
 SI_TO_FILE = np.array([1e3, 1e3, 1e3, 1 / DEG, 1 / DEG, 1 / DEG])
@@ -101,31 +102,96 @@ def apply_washout(ref: Reference, base_pose: np.ndarray, dofs: Iterable[str],
     return Reference(t, pose, rate, acc)
 
 
-def residual_stats(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
-                   tol_rad: float = 1e-5, spec=None) -> dict:
-    """RMS and max |residual| (K, 6) per DOF in file units (``x_mm`` ... ``rz_deg``).
+@dataclass(frozen=True)
+class DofResidual:
+    """The residual (upper pose - reference) of one DOF, SI (m for x, y, z; rad for rx,
+    ry, rz).
 
-    ``partial`` is True where |residual| exceeds the tolerance (m, rad) somewhere, or
-    the user's tolerance spec ``spec`` (6,) SI where that is larger; ``intervals``
-    lists [t_start_s, t_end_s, worst] for each maximal interval where it does (times
-    of its first and last knot).
+    ``dof`` its name (``"x"`` ... ``"rz"``); ``rms`` and ``max`` RMS and max |residual|
+    over the samples; ``partial`` |residual| exceeds the tolerance somewhere;
+    ``intervals`` ``(t_start_s, t_end_s, worst)`` of each maximal run of samples where it
+    does (times of its first and last sample, ``worst`` the signed residual of largest
+    magnitude in it).
     """
-    out = {}
+
+    dof: str
+    rms: float
+    max: float
+    partial: bool
+    intervals: tuple[tuple[float, float, float], ...] = ()
+
+    @property
+    def key(self) -> str:
+        """Its key in ``report.json``: ``x_mm`` ... ``rz_deg``."""
+        return f"{self.dof}_{'mm' if POSE_DOFS.index(self.dof) < 3 else 'deg'}"
+
+    def to_report(self) -> dict:
+        """``{"rms", "max", "partial", "intervals"}`` in file units (mm, deg)."""
+        f = SI_TO_FILE[POSE_DOFS.index(self.dof)]
+        return {"rms": float(self.rms * f), "max": float(self.max * f),
+                "partial": self.partial,
+                "intervals": [[t0, t1, float(w * f)] for t0, t1, w in self.intervals]}
+
+
+@dataclass(frozen=True)
+class ResidualStats:
+    """The residual of a pose series against its reference, per DOF (SI).
+
+    ``dofs`` the six :class:`DofResidual` in the order x, y, z, rx, ry, rz (also as the
+    attributes ``x`` ... ``rz``).
+    """
+
+    dofs: tuple[DofResidual, ...]
+
+    def __post_init__(self):
+        if tuple(d.dof for d in self.dofs) != tuple(POSE_DOFS):
+            raise ValueError(f"ResidualStats needs the DOFs {', '.join(POSE_DOFS)} in order")
+
+    x = property(lambda self: self.dofs[0], doc="x (m)")
+    y = property(lambda self: self.dofs[1], doc="y (m)")
+    z = property(lambda self: self.dofs[2], doc="z (m)")
+    rx = property(lambda self: self.dofs[3], doc="rx (rad)")
+    ry = property(lambda self: self.dofs[4], doc="ry (rad)")
+    rz = property(lambda self: self.dofs[5], doc="rz (rad)")
+
+    @property
+    def partial(self) -> bool:
+        """Some DOF exceeds its tolerance somewhere."""
+        return any(d.partial for d in self.dofs)
+
+    def to_report(self) -> dict:
+        """``report.json``'s residual: ``{"x_mm": {"rms", "max", "partial", "intervals"},
+        ..., "rz_deg": {...}}`` in mm and deg."""
+        return {d.key: d.to_report() for d in self.dofs}
+
+    def partial_intervals(self) -> list[dict]:
+        """``report.json``'s ``partial``: ``{"dof", "t_start_s", "t_end_s", "worst"}`` of
+        every interval of every DOF (``dof`` the file key, ``worst`` in mm or deg)."""
+        return [{"dof": d.key, "t_start_s": t0, "t_end_s": t1, "worst": w}
+                for d in self.dofs for t0, t1, w in d.to_report()["intervals"]]
+
+
+def residual_stats(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
+                   tol_rad: float = 1e-5, spec=None) -> ResidualStats:
+    """RMS, max |residual| and the intervals out of tolerance of ``residual`` (K, 6) SI on
+    the times ``t`` (K,) s, per DOF.
+
+    A DOF is ``partial`` where |residual| exceeds the tolerance (``tol_m`` m for x, y, z,
+    ``tol_rad`` rad for rx, ry, rz) somewhere, or the user's tolerance spec ``spec`` (6,)
+    SI where that is larger.
+    """
+    dofs = []
     spec = np.zeros(6) if spec is None else np.asarray(spec, float)
     for j, d in enumerate(POSE_DOFS):
-        unit = "mm" if j < 3 else "deg"
         tol = max(tol_m if j < 3 else tol_rad, float(spec[j]))
         r = residual[:, j]
         bad = np.abs(r) > tol
         intervals = []
         for s, e in zip(*run_bounds(bad)):
             seg = r[s:e + 1]
-            worst = seg[np.argmax(np.abs(seg))] * SI_TO_FILE[j]
-            intervals.append([float(t[s]), float(t[e]), float(worst)])
-        out[f"{d}_{unit}"] = {
-            "rms": float(np.sqrt(np.mean(r ** 2)) * SI_TO_FILE[j]),
-            "max": float(np.max(np.abs(r)) * SI_TO_FILE[j]) if r.size else 0.0,
-            "partial": bool(np.any(bad)),
-            "intervals": intervals,
-        }
-    return out
+            intervals.append((float(t[s]), float(t[e]), float(seg[np.argmax(np.abs(seg))])))
+        dofs.append(DofResidual(
+            dof=d, rms=float(np.sqrt(np.mean(r ** 2))),
+            max=float(np.max(np.abs(r))) if r.size else 0.0,
+            partial=bool(np.any(bad)), intervals=tuple(intervals)))
+    return ResidualStats(tuple(dofs))

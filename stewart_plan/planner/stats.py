@@ -1,12 +1,12 @@
-"""What a planner solve reports: :class:`SolverStats`, typed, and its ``report.json`` form."""
+"""What a planner solve reports: :class:`SolverStats` and its ``report.json`` form, and what
+one receding-horizon step reports: :class:`MPCStepStats`."""
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from ..status import SolverStatus
 
-__all__ = ["SolverStats", "SolverStatus"]
+__all__ = ["SolverStats", "SolverStatus", "MPCStepStats"]
 
 # report keys in the order of the fields (None-valued optional fields are left out)
 _OPTIONAL = ("initial", "fallback", "sqp_fallback", "control_every_fallback", "qp_iterations",
@@ -15,7 +15,7 @@ _OPTIONAL = ("initial", "fallback", "sqp_fallback", "control_every_fallback", "q
 
 
 @dataclass(eq=False)
-class SolverStats(Mapping):
+class SolverStats:
     """Statistics of one planner solve (a window, a receding horizon or a whole plan).
 
     ``status`` how it ended; ``message`` the full status text of the report when it says
@@ -34,9 +34,6 @@ class SolverStats(Mapping):
     receding horizon;
     ``solver`` the solver that converged when it was the SQP (``"sqp+bandqp"``);
     ``coarse`` the SQP's first solve on one knot per control interval, when it ran.
-
-    A read-only mapping too (``stats["status"]``, ``stats.get("iterations")``): its
-    items are :meth:`to_dict`'s, the keys ``report.json`` has always had.
     """
 
     status: SolverStatus
@@ -110,12 +107,21 @@ class SolverStats(Mapping):
                 out[key] = v
         return out
 
-    # -- the read-only mapping (the report's keys)
-    def __getitem__(self, key: str):
-        return self.to_dict()[key]
 
-    def __iter__(self):
-        return iter(self.to_dict())
+@dataclass(frozen=True)
+class MPCStepStats:
+    """Statistics of one window of :meth:`.mpc.RecedingHorizonMPC.step`.
 
-    def __len__(self) -> int:
-        return len(self.to_dict())
+    ``status`` the QP solver's last exit (daqp's exit flag, or the CasADi QP's return
+    status); ``success`` the last QP was solved (the window's control points are its
+    answer); ``rows`` linearised limit rows of the last QP; ``qp_iterations`` active-set
+    iterations (daqp only, else 0); ``qp_time_s``/``step_time_s`` s in the QPs and in the
+    whole step.
+    """
+
+    status: str
+    success: bool
+    rows: int
+    qp_time_s: float
+    qp_iterations: int
+    step_time_s: float

@@ -26,7 +26,7 @@ from .initial import base_window, resolve_initial, ride_states
 from .ipopt import ipopt_rounds
 from .known_future import mpc_through_window
 from .options import PlannerOptions
-from .reference import Reference, residual_stats
+from .reference import Reference, ResidualStats, residual_stats
 from .rows import KNOT_CP, Y_ACC, Y_POSE, Y_RATE, knot_model
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .stats import SolverStats
@@ -76,13 +76,14 @@ class Plan:
     def dt(self) -> float:
         return float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
 
-    def residual_stats(self, tol_m: float = 1e-6, tol_rad: float = 1e-5) -> dict:
+    def residual_stats(self, tol_m: float = 1e-6, tol_rad: float = 1e-5) -> ResidualStats:
+        """The residual per DOF against the reference (tolerances m, rad)."""
         return residual_stats(self.t, self.residual, tol_m, tol_rad)
 
     @property
     def compensated(self) -> bool:
         """True when the reference is met everywhere (to 1e-6 m, 1e-5 rad)."""
-        return not any(v["partial"] for v in self.residual_stats().values())
+        return not self.residual_stats().partial
 
 
 # --------------------------------------------------------------------------- initial guess

@@ -1,0 +1,68 @@
+"""The typed results: residual statistics in SI and their report.json form."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from stewart_plan.geometry import DEG
+from stewart_plan.planner import residual_stats
+from stewart_plan.planner.reference import DofResidual, ResidualStats
+
+
+def _series():
+    t = np.linspace(0.0, 1.0, 11)
+    r = np.zeros((11, 6))
+    r[3:6, 2] = [2e-3, -5e-3, 1e-3]        # z: out of tolerance on knots 3..5, worst -5 mm
+    r[8, 2] = 4e-3                          # and again at knot 8
+    r[:, 4] = 0.5 * DEG                     # ry: everywhere 0.5 deg
+    r[:, 0] = 1e-7                          # x: within the 1e-6 m tolerance
+    return t, r
+
+
+def test_residual_stats_are_si_against_direct_formulas():
+    t, r = _series()
+    s = residual_stats(t, r)
+    assert isinstance(s, ResidualStats)
+    assert [d.dof for d in s.dofs] == ["x", "y", "z", "rx", "ry", "rz"]
+    z = s.z
+    assert z.rms == pytest.approx(math.sqrt((4 + 25 + 1 + 16) * 1e-6 / 11), rel=1e-12)
+    assert z.max == pytest.approx(5e-3, rel=1e-12)
+    assert z.partial
+    assert z.intervals == ((t[3], t[5], -5e-3), (t[8], t[8], 4e-3))
+    assert s.ry.rms == pytest.approx(0.5 * DEG) and s.ry.partial
+    assert s.ry.intervals == ((0.0, 1.0, pytest.approx(0.5 * DEG)),)
+    assert not s.x.partial and s.x.max == pytest.approx(1e-7)
+    assert s.partial
+    # a looser tolerance spec on z clears z but not ry
+    spec = np.array([0, 0, 6e-3, 0, 0, 0])
+    assert not residual_stats(t, r, spec=spec).z.partial
+    assert residual_stats(t, r, spec=spec).partial
+
+
+def test_residual_report_is_file_units():
+    t, r = _series()
+    rep = residual_stats(t, r).to_report()
+    assert list(rep) == ["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"]
+    assert rep["z_mm"]["max"] == pytest.approx(5.0)
+    assert rep["z_mm"]["intervals"] == [[t[3], t[5], pytest.approx(-5.0)],
+                                        [t[8], t[8], pytest.approx(4.0)]]
+    assert rep["ry_deg"]["rms"] == pytest.approx(0.5)
+    assert rep["x_mm"] == {"rms": pytest.approx(1e-4), "max": pytest.approx(1e-4),
+                           "partial": False, "intervals": []}
+    part = residual_stats(t, r).partial_intervals()
+    assert [(p["dof"], p["t_start_s"]) for p in part] == [("z_mm", t[3]), ("z_mm", t[8]),
+                                                          ("ry_deg", 0.0)]
+    assert part[0]["worst"] == pytest.approx(-5.0)
+
+
+def test_residual_stats_are_frozen_and_ordered():
+    t, r = _series()
+    s = residual_stats(t, r)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.z.rms = 0.0
+    with pytest.raises(ValueError):
+        ResidualStats(tuple(reversed(s.dofs)))
+    with pytest.raises(TypeError):
+        s["z_mm"]                               # not a mapping: attributes, SI
+    assert DofResidual("rz", 0.0, 0.0, False).key == "rz_deg"
