@@ -9,8 +9,9 @@ every file is written atomically.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,8 +23,12 @@ from .geometry import DEG
 from .kinematics import Kinematics
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .planner.reference import SI_TO_FILE, ResidualStats
+from .results import StepTimes, Tracking, Transition
 from .problem import Problem
 from .spec import within_spec
+
+if TYPE_CHECKING:       # smoothing (ruckig) is imported when a run smooths
+    from .smoothing import Setpoints
 
 _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .. rz_deg
 #: the files each job writes (removed when a later run of the job fails or refuses, so
@@ -37,7 +42,13 @@ RUN_OUTPUTS = PLAN_OUTPUTS + SETPOINT_OUTPUTS + ("base.png", "residual.png", "sn
 
 @dataclass(frozen=True)
 class PlanResult:
-    """A plan with its check, its residual and the clipping baseline."""
+    """A plan with its check, its residual and the clipping baseline.
+
+    ``residual`` the plan's against the reference (after the transition from a start at
+    home, which ``transition`` reports); ``baseline``/``baseline_check`` the exact
+    inversion with the legs clipped to the stroke and its check (None when not made);
+    ``timings`` of the plan and its check.
+    """
 
     problem: Problem
     plan: Plan
@@ -45,11 +56,12 @@ class PlanResult:
     baseline: Baseline | None
     baseline_check: feasibility.FeasibilityReport | None
     residual: ResidualStats
-    timings: dict
-    transition: dict | None = None
+    timings: StepTimes
+    transition: Transition | None = None
 
     @property
     def compensated(self) -> bool:
+        """The reference (or the tolerance spec) is met everywhere."""
         return not self.residual.partial
 
     @property
@@ -68,7 +80,7 @@ class PlanResult:
         """``report.json`` (docs/design.md §6) of the plan."""
         extra = {
             "residual": self.residual.to_report(),
-            "transition": self.transition,
+            "transition": None if self.transition is None else self.transition.to_report(),
             "within_spec_pct": within_spec(self.plan.t, self.plan.residual, self.problem.spec),
             "solver": _solver_dict(self.plan.solver),
             "compensated": self.compensated,
@@ -116,7 +128,7 @@ def transition_end(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
     return float(t[k - 1])
 
 
-def _residuals(plan: Plan, spec) -> tuple[ResidualStats, dict | None]:
+def _residuals(plan: Plan, spec) -> tuple[ResidualStats, Transition | None]:
     """(residual stats, transition) for the report.  After a start from home the
     transition to the reference is reported on its own and the residual (and so
     'compensated') covers what follows it; after an optimized start it stays in."""
@@ -126,9 +138,9 @@ def _residuals(plan: Plan, spec) -> tuple[ResidualStats, dict | None]:
     if t_end is None:
         return residual_stats(plan.t, plan.residual, spec=spec), None
     inside = plan.t <= t_end
-    trans = {"from": init["used"], "t_start_s": float(plan.t[0]), "t_end_s": t_end,
-             "counted_as_partial": init["used"] != "home",
-             "residual": residual_stats(plan.t[inside], plan.residual[inside]).to_report()}
+    trans = Transition(start=init["used"], t_start_s=float(plan.t[0]), t_end_s=t_end,
+                       counted_as_partial=init["used"] != "home",
+                       residual=residual_stats(plan.t[inside], plan.residual[inside]))
     if init["used"] != "home" or inside.all():
         return residual_stats(plan.t, plan.residual, spec=spec), trans
     return residual_stats(plan.t[~inside], plan.residual[~inside], spec=spec), trans
@@ -164,7 +176,7 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
     residual, transition = _residuals(plan, problem.spec)
     return PlanResult(problem=problem, plan=plan, check=chk, baseline=bl, baseline_check=blc,
                       residual=residual, transition=transition,
-                      timings={"plan_s": t1 - t0, "check_s": t2 - t1})
+                      timings=StepTimes(plan_s=t1 - t0, check_s=t2 - t1))
 
 
 def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:
@@ -204,10 +216,10 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
                      "(see solver.status in the report)")
     tr = result.transition
     if tr is not None:
-        lines.append(f"transition from the {tr['from']} start until t = {tr['t_end_s']:.3f} s"
-                     + ("" if tr["counted_as_partial"] else
+        lines.append(f"transition from the {tr.start} start until t = {tr.t_end_s:.3f} s"
+                     + ("" if tr.counted_as_partial else
                         " (reported apart; the residual below follows it)"))
-    everywhere = "after the transition" if tr is not None and not tr["counted_as_partial"] \
+    everywhere = "after the transition" if tr is not None and not tr.counted_as_partial \
         else "everywhere"
     spec = bool(np.any(result.problem.spec > 0))
     if result.compensated:
@@ -254,21 +266,39 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
 
 @dataclass(frozen=True)
 class RunResult:
-    """Everything ``stewart-plan run`` produced."""
+    """Everything ``stewart-plan run`` produced.
+
+    ``setpoints`` the ruckig setpoints and ``setpoint_check`` their check;
+    ``gate_residual`` the upper pose they produce (forward kinematics at the controller
+    rate) against the reference; ``tracking`` whether they follow the plan (all four
+    None when ruckig cannot reach a knot: ``smoothing_error`` says which);
+    ``export_refused`` why no setpoint files were written (None: written); ``files``
+    file name -> path of everything written; ``allow_lag`` setpoints that lag the plan
+    were allowed.
+    """
 
     plan: PlanResult
-    setpoints: object
-    setpoint_check: feasibility.FeasibilityReport
-    #: the upper pose the setpoints produce (forward kinematics) against the reference;
-    #: None without setpoints
+    setpoints: Setpoints | None
+    setpoint_check: feasibility.FeasibilityReport | None
     gate_residual: ResidualStats | None
-    files: dict
-    exit_code: int
-    tracking: dict = field(default_factory=dict)
-    timings: dict = field(default_factory=dict)
-    #: why there are no setpoints (a knot ruckig cannot reach), else None; then
-    #: ``setpoints`` and ``setpoint_check`` are None
+    files: dict[str, Path]
+    timings: StepTimes
+    tracking: Tracking | None = None
     smoothing_error: str | None = None
+    export_refused: str | None = None
+    allow_lag: bool = False
+
+    @property
+    def exit_code(self) -> int:
+        """0: setpoints made and exported, every limit kept by the plan and the setpoints,
+        the reference met, the solver converged, and the setpoints follow the plan (or
+        lagging is allowed); 1 otherwise."""
+        if self.setpoints is None or self.export_refused is not None:
+            return 1
+        lagging = not self.tracking.follows_plan and not self.allow_lag
+        ok = (self.plan.check.feasible and self.setpoint_check.feasible
+              and self.plan.compensated and self.plan.converged and not lagging)
+        return 0 if ok else 1
 
 
 #: the setpoints follow the plan when, at every knot, their strokes are within this of
@@ -297,29 +327,26 @@ def gate_residual(t: np.ndarray, upper: np.ndarray, plan: Plan) -> ResidualStats
     return residual_stats(t, upper - ref, tol_m=5e-5, tol_rad=0.005 * DEG)
 
 
-def gate_tracking(t: np.ndarray, upper: np.ndarray, plan: Plan, sp) -> dict:
+def gate_tracking(t: np.ndarray, upper: np.ndarray, plan: Plan, sp: Setpoints) -> Tracking:
     """Do the setpoints follow the *plan*?  Strokes at the knots against the plan's,
     ruckig's lateness, and the setpoints' pose against the plan's upper pose (cubic
     Hermite through the plan's knot poses and rates) at the controller rate."""
     from scipy.interpolate import CubicHermiteSpline
     knot_idx = np.clip(np.searchsorted(sp.t, plan.t - 0.5 / sp.rate_hz), 0, sp.t.size - 1)
-    stroke_err = np.abs(sp.stroke[knot_idx] - plan.legs.stroke) * 1e3            # mm
+    stroke_err = np.abs(sp.stroke[knot_idx] - plan.legs.stroke)                  # m
     lateness = float(np.max(sp.lateness, initial=0.0))
     planned = CubicHermiteSpline(plan.t, plan.upper, plan.upper_rate, axis=0)(t)
-    err = np.abs(upper - planned) * np.array([1e3] * 3 + [1 / DEG] * 3)
+    err = np.abs(upper - planned)                                                # m, rad
     k = int(np.argmax(stroke_err.max(axis=1)))
-    follows = bool(stroke_err.max(initial=0.0) <= STROKE_TOLERANCE_MM
+    # compared in mm, as the tolerance is given
+    follows = bool((stroke_err * 1e3).max(initial=0.0) <= STROKE_TOLERANCE_MM
                    and lateness <= LAG_TOLERANCE_S)
-    return {
-        "follows_plan": follows,
-        "max_stroke_error_mm": float(stroke_err.max(initial=0.0)),
-        "worst_knot_t_s": float(plan.t[k]),
-        "max_lateness_s": lateness,
-        "late_knots": int(np.count_nonzero(sp.lateness > 0)),
-        "pose_error_max": {f"{d}_{'mm' if j < 3 else 'deg'}": float(err[:, j].max(initial=0.0))
-                           for j, d in enumerate(("x", "y", "z", "rx", "ry", "rz"))},
-        "tolerance": {"stroke_mm": STROKE_TOLERANCE_MM, "lateness_s": LAG_TOLERANCE_S},
-    }
+    return Tracking(follows_plan=follows, max_stroke_error=float(stroke_err.max(initial=0.0)),
+                    worst_knot_t_s=float(plan.t[k]), max_lateness_s=lateness,
+                    late_knots=int(np.count_nonzero(sp.lateness > 0)),
+                    pose_error_max=tuple(float(err[:, j].max(initial=0.0)) for j in range(6)),
+                    stroke_tolerance=STROKE_TOLERANCE_MM * 1e-3,
+                    lateness_tolerance_s=LAG_TOLERANCE_S)
 
 
 def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
@@ -387,7 +414,7 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
         "rate_hz": sm["rate_hz"],
         "samples": int(sp.t.size),
         "gate_residual": gate.to_report(),
-        "tracking": tracking,
+        "tracking": tracking.to_report(),
         "summary": getattr(sp, "summary", {}),
     }
     feasible = bool(pr.check.feasible and spc.feasible)
@@ -395,8 +422,7 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
     out = ensure_output_dir(outdir)  # only now: bad input never leaves an empty folder
     files = {}
     # setpoints that do not follow the plan are a finding (exit 1) unless allowed
-    lagging = not tracking["follows_plan"] and not allow_lag
-    exit_code = 0 if (feasible and pr.compensated and pr.converged and not lagging) else 1
+    refused = None
     ex = problem.export
     try:
         files.update({f"setpoints.{k}": v for k, v in write_setpoints(
@@ -412,9 +438,9 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
             allow_violations=allow_violations).items()})
         report["export"] = {"written": True, "allow_violations": allow_violations}
     except ExportRefused as exc:
-        report["export"] = {"written": False, "reason": str(exc)}
+        refused = str(exc)
+        report["export"] = {"written": False, "reason": refused}
         remove_stale(out, SETPOINT_OUTPUTS)
-        exit_code = 1
     paths = write_plan(pr, out, report)
     files.update(paths)
     tick("export")
@@ -424,10 +450,10 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
     tick("figures")
     t5 = time.perf_counter()
     return RunResult(plan=pr, setpoints=sp, setpoint_check=spc, gate_residual=gate,
-                     tracking=tracking, files=files,
-                     exit_code=exit_code,
-                     timings={"plan_s": t1 - t0, "smooth_s": t2 - t1, "check_s": t3 - t2,
-                              "export_s": t4 - t3, "figures_s": t5 - t4})
+                     tracking=tracking, files=files, export_refused=refused,
+                     allow_lag=allow_lag,
+                     timings=StepTimes(plan_s=t1 - t0, smooth_s=t2 - t1, check_s=t3 - t2,
+                                       export_s=t4 - t3, figures_s=t5 - t4))
 
 
 def _run_unreachable(pr: PlanResult, exc, outdir, kin, figures, plan_s) -> RunResult:
@@ -443,8 +469,8 @@ def _run_unreachable(pr: PlanResult, exc, outdir, kin, figures, plan_s) -> RunRe
     if figures:
         files.update(make_figures(kin, pr, None, out))
     return RunResult(plan=pr, setpoints=None, setpoint_check=None, gate_residual=None,
-                     files=files, exit_code=1, timings={"plan_s": plan_s},
-                     smoothing_error=why)
+                     files=files, timings=StepTimes(plan_s=plan_s), smoothing_error=why,
+                     export_refused=report["export"]["reason"])
 
 
 def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, Path]:

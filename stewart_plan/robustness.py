@@ -298,7 +298,7 @@ def run_case(path, kin_cache: dict | None = None, outdir=None) -> CaseResult:
                breaks=len(chk["breaks"]),
                break_limits=",".join(sorted({b["limit"] for b in chk["breaks"]})),
                nan=int(bool(chk["nan"])),
-               fine_control=int(bool(s.get("control_every_fallback"))),
+               fine_control=int(bool(s.control_every_fallback)),
                speed_over_mm_s=chk["over"].get("speed"),
                accel_over_mm_s2=chk["over"].get("accel"),
                fd_tol_speed_mm_s=chk.get("fd_tolerance", {}).get("speed_mm_s"),

@@ -389,19 +389,20 @@ def test_gate_tracking_flags_a_shifted_stroke_and_a_late_knot(tmp_path, kin):
         return pipeline.gate_tracking(t, upper, pr.plan, s)
 
     ok = gate(sp)
-    assert ok["follows_plan"] is True
+    assert ok.follows_plan is True
     shifted = gate(dataclasses.replace(sp, stroke=sp.stroke + 0.2e-3))    # 0.2 mm
-    assert shifted["follows_plan"] is False
-    assert shifted["max_stroke_error_mm"] == pytest.approx(0.2, abs=1e-3)
-    assert shifted["pose_error_max"]["z_mm"] > 0.1
+    assert shifted.follows_plan is False
+    assert shifted.max_stroke_error == pytest.approx(0.2e-3, abs=1e-6)           # m
+    assert shifted.pose_error_max[2] > 0.1e-3
+    assert shifted.to_report()["max_stroke_error_mm"] == pytest.approx(0.2, abs=1e-3)
     lateness = sp.lateness.copy()
     lateness[10] = 0.05
     late = gate(dataclasses.replace(sp, lateness=lateness))
-    assert late["follows_plan"] is False and late["max_lateness_s"] == 0.05
-    assert late["late_knots"] == 1
+    assert late.follows_plan is False and late.max_lateness_s == 0.05
+    assert late.late_knots == 1
     within = sp.lateness.copy()
     within[10] = 0.5 * pipeline.LAG_TOLERANCE_S
-    assert gate(dataclasses.replace(sp, lateness=within))["follows_plan"] is True
+    assert gate(dataclasses.replace(sp, lateness=within)).follows_plan is True
 
 
 def test_run_exits_1_on_lagging_setpoints_unless_allowed(tmp_path, monkeypatch):

@@ -51,12 +51,12 @@ def run(args) -> int:
                  + ", ".join(f"{k} max {v['max']:.4g}" for k, v in g.to_report().items())]
         tr = res.tracking
         extra.append(
-            ("setpoints follow the plan" if tr["follows_plan"] else "SETPOINTS LAG THE PLAN")
-            + f": strokes within {tr['max_stroke_error_mm']:.3g} mm of it at every knot "
-              f"(tolerance {tr['tolerance']['stroke_mm']:g} mm), ruckig "
-            + ("on time" if tr["late_knots"] == 0 else
-               f"late at {tr['late_knots']} knots by up to {1e3 * tr['max_lateness_s']:.3g} ms")
-            + ("" if tr["follows_plan"] or not args.allow_lag else " (allowed: --allow-lag)"))
+            ("setpoints follow the plan" if tr.follows_plan else "SETPOINTS LAG THE PLAN")
+            + f": strokes within {tr.max_stroke_error * 1e3:.3g} mm of it at every knot "
+              f"(tolerance {tr.stroke_tolerance * 1e3:g} mm), ruckig "
+            + ("on time" if tr.late_knots == 0 else
+               f"late at {tr.late_knots} knots by up to {1e3 * tr.max_lateness_s:.3g} ms")
+            + ("" if tr.follows_plan or not args.allow_lag else " (allowed: --allow-lag)"))
         exp = res.files
         if not any(k.startswith("setpoints.") for k in exp):
             extra.append("EXPORT REFUSED: the setpoints break a limit (see report.json); "

@@ -193,7 +193,7 @@ def _run_record(task: dict) -> dict:
             else:
                 rec["status"] = "not_converged"
                 rec["message"] = f"the planner did not converge (solver status " \
-                                 f"{s.get('status')!r}); its best limit-keeping answer is reported"
+                                 f"{s.text!r}); its best limit-keeping answer is reported"
     except StewartInputError as exc:
         rec.update(status="input_error", message=str(exc))
     except SolverError as exc:
