@@ -28,12 +28,13 @@ from .. import feasibility
 from ..geometry import DEG
 from ..kinematics import Kinematics
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
+from ..planner.reference import ResidualStats
 from ..problem import Problem
 from ..spec import SPEC_TO_SI, within_spec
 from .controller import CausalController, ControllerLimits, realtime_loop
 from .predictors import make_predictor
 
-__all__ = ["SimResult", "simulate", "reference_on", "mru_samples", "timing_stats",
+__all__ = ["SimResult", "SimChecks", "simulate", "reference_on", "mru_samples", "timing_stats",
            "SIMULATE_OUTPUTS"]
 
 SIMULATE_OUTPUTS = ("simulate.csv", "report.json")
@@ -95,29 +96,54 @@ def timing_stats(records, period: float) -> dict:
             "predictor_p50_ms": q(pred, 50), "predictor_p99_ms": q(pred, 99)}
 
 
-@dataclass
+@dataclass(frozen=True)
+class SimChecks:
+    """The checks of a closed-loop run: ``setpoints`` the applied leg setpoints (stroke and
+    actuator limits, at the setpoint rate), ``poses`` the applied upper poses on the true
+    base (joints and the singularity guard, on the knot grid)."""
+
+    setpoints: feasibility.FeasibilityReport
+    poses: feasibility.FeasibilityReport
+
+
+@dataclass(frozen=True)
 class SimResult:
-    """Everything one closed-loop run produced (SI arrays on the knot grid ``t``)."""
+    """Everything one closed-loop run produced (SI arrays on the knot grid ``t``).
+
+    ``t`` (N,) the planner's knot grid, s; ``upper`` (N, 6) the applied upper pose (FK
+    on the true base); ``base`` (N, 6) the true base pose; ``reference`` (N, 6);
+    ``stroke`` (N, 6) the applied strokes, m; ``setpoints`` the applied leg setpoints at
+    the setpoint rate (t, stroke, velocity, acceleration); ``check`` their checks;
+    ``residual_stats`` of ``upper - reference``; ``feasible`` every limit kept (the
+    verdict of both checks); ``compensated`` within the tolerance spec everywhere;
+    ``references`` name -> (t (M,), residual (M, 6)) of the comparisons that ran
+    (``clairvoyant``, ``reactive``); ``report`` the ``report.json`` document (JSON-ready,
+    file units).
+    """
 
     problem: Problem
-    t: np.ndarray                 # (N,) knot grid (the planner's dt_s)
-    upper: np.ndarray             # (N, 6) applied upper pose (FK on the true base)
-    base: np.ndarray              # (N, 6) true base pose
-    reference: np.ndarray         # (N, 6)
-    stroke: np.ndarray            # (N, 6) applied strokes
-    setpoints: dict               # t, stroke, velocity, acceleration at the setpoint rate
-    check: dict                   # "setpoints" and "poses" FeasibilityReports
+    t: np.ndarray
+    upper: np.ndarray
+    base: np.ndarray
+    reference: np.ndarray
+    stroke: np.ndarray
+    setpoints: feasibility.LegTrajectory
+    check: SimChecks
+    residual_stats: ResidualStats
+    feasible: bool
+    compensated: bool
     report: dict
-    references: dict = field(default_factory=dict)   # name -> (t, residual (N, 6))
+    references: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     @property
     def residual(self) -> np.ndarray:
+        """(N, 6) applied upper pose - reference, SI."""
         return self.upper - self.reference
 
     @property
     def exit_code(self) -> int:
         """0: within spec everywhere and every limit kept; 1 otherwise."""
-        return 0 if (self.report["feasible"] and self.report["compensated"]) else 1
+        return 0 if (self.feasible and self.compensated) else 1
 
 
 def _merged_check(sp: feasibility.FeasibilityReport, po: feasibility.FeasibilityReport) -> dict:
@@ -265,9 +291,10 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     wsp = within_spec(t, res, problem.spec)
     counts = dict(ctrl.counts)
     reasons = ctrl.fallback_reasons()
+    residual = residual_stats(t, res)
     report = {
         **merged,
-        "residual": residual_stats(t, res).to_report(),
+        "residual": residual.to_report(),
         "within_spec_pct": wsp,
         "compensated": bool(wsp["within"]),
         "spec": {key: float(v / f) for key, v, f in
@@ -318,8 +345,13 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
             "within_spec_pct": within_spec(t, res_r, problem.spec),
             "feasible": rm["feasible"], "violations": rm["violations"]}
     return SimResult(problem=problem, t=t, upper=upper, base=np.array(true.pose),
-                     reference=np.array(ref.pose), stroke=SP["stroke"][idx], setpoints=SP,
-                     check={"setpoints": spc, "poses": poc}, report=report, references=refs)
+                     reference=np.array(ref.pose), stroke=SP["stroke"][idx],
+                     setpoints=feasibility.LegTrajectory(
+                         t=SP["t"], stroke=SP["stroke"], velocity=SP["velocity"],
+                         acceleration=SP["acceleration"], kind="setpoints"),
+                     check=SimChecks(setpoints=spc, poses=poc), residual_stats=residual,
+                     feasible=bool(report["feasible"]), compensated=bool(wsp["within"]),
+                     report=report, references=refs)
 
 
 def _slice_ref(ref: Reference, times: np.ndarray, dt: float) -> Reference:

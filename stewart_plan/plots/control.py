@@ -36,6 +36,6 @@ def plot_simulation(res, out) -> dict[str, Path]:
     axes[0].legend(loc="upper right", fontsize=8)
     fig.suptitle("upper pose - reference (residual)")
     files = {"simulate_residual.png": savefig_atomic(fig, out / "simulate_residual.png")}
-    for p in plot_leg_quantities(res.check["poses"], out, prefix="simulate_"):
+    for p in plot_leg_quantities(res.check.poses, out, prefix="simulate_"):
         files[Path(p).name] = p
     return files
