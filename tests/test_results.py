@@ -66,3 +66,21 @@ def test_residual_stats_are_frozen_and_ordered():
     with pytest.raises(TypeError):
         s["z_mm"]                               # not a mapping: attributes, SI
     assert DofResidual("rz", 0.0, 0.0, False).key == "rz_deg"
+
+
+def test_a_reference_is_a_validated_trajectory():
+    from stewart_plan.errors import StewartInputError
+    from stewart_plan.motion import Trajectory
+    from stewart_plan.planner import Reference, hold_reference
+    t = np.linspace(0.0, 0.1, 6)
+    ref = hold_reference(t, [0, 0, 0.5, 0, 0, 0])
+    assert isinstance(ref, Trajectory)
+    w = ref.window(slice(1, 6, 2))
+    assert isinstance(w, Reference) and np.array_equal(w.t, t[1::2])
+    assert np.array_equal(w.state(0), np.r_[ref.pose[1], ref.rate[1], ref.acc[1]])
+    with pytest.raises(ValueError):          # read-only, as any trajectory
+        ref.pose[0, 0] = 1.0
+    bad = ref.pose.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(StewartInputError, match="sample 2"):
+        Reference(t, bad, ref.rate, ref.acc)

@@ -18,6 +18,7 @@ import numpy as np
 from ..files import POSE_DOFS
 from ..geometry import DEG
 from ..intervals import run_bounds
+from ..motion.trajectory import Trajectory
 
 __all__ = ["Reference", "hold_reference", "path_reference", "apply_washout", "residual_stats",
            "ResidualStats", "DofResidual", "SI_TO_FILE"]
@@ -26,14 +27,11 @@ __all__ = ["Reference", "hold_reference", "path_reference", "apply_washout", "re
 SI_TO_FILE = np.array([1e3, 1e3, 1e3, 1 / DEG, 1 / DEG, 1 / DEG])
 
 
-@dataclass(frozen=True)
-class Reference:
-    """What the upper platform should do in {abs}: (K,) times and (K, 6) pose, rate, acc (SI)."""
-
-    t: np.ndarray
-    pose: np.ndarray
-    rate: np.ndarray
-    acc: np.ndarray
+@dataclass(frozen=True, eq=False)
+class Reference(Trajectory):
+    """What the upper platform should do in {abs}: a :class:`~stewart_plan.motion.Trajectory`
+    of the upper pose on the knot grid, (K,) times and (K, 6) pose, rate, acc (SI;
+    validated and read-only as any trajectory)."""
 
     def window(self, sl: slice) -> "Reference":
         """The knots ``sl`` of the reference (a receding-horizon window)."""
