@@ -67,10 +67,11 @@ plt.show()
 # %%
 result = pipeline.plan_problem(prob, kin)
 plan = result.plan
-print("solver:", {k: plan.solver[k] for k in ("status", "iterations", "solve_time_s")})
+print("solver:", plan.solver.text, "|", plan.solver.iterations, "iterations in",
+      f"{plan.solver.solve_time_s:.3f} s")
 print("compensated everywhere:", result.compensated, "| plan keeps every limit:",
       result.check.feasible, "| baseline keeps every limit:", result.baseline_check.feasible)
-for dof, r in result.residual.items():
+for dof, r in result.residual.to_report().items():      # in mm and deg, as report.json
     print(f"  residual {dof:<7} RMS {r['rms']:8.3f}   max {r['max']:8.3f}")
 
 # %% [markdown]

@@ -197,7 +197,7 @@ for name, r in positions.items():
     ref_base = res.plan.base
     print(f"{name:>9}: base heave {1e3 * np.ptp(ref_base[:, 2]):.0f} mm peak to peak; "
           f"compensated {res.compensated}, every limit kept {res.check.feasible}; residual "
-          f"z max {res.residual['z_mm']['max']:.2f} mm, ry max {res.residual['ry_deg']['max']:.3f} deg")
+          f"z max {1e3 * res.residual.z.max:.2f} mm, ry max {np.degrees(res.residual.ry.max):.3f} deg")
     print(f"{'':>9}  limits used: stroke {1e3 * legs.stroke.min():.0f}..{1e3 * legs.stroke.max():.0f}"
           f" of 0..{1e3 * p.stroke:.0f} mm, speed {100 * np.abs(legs.velocity).max() / p.max_speed:.0f} %,"
           f" acceleration {100 * np.abs(legs.acceleration).max() / p.max_accel:.0f} %")
