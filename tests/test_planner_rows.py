@@ -3,6 +3,8 @@ something independent: the IK of ``Kinematics.inverse``, a quintic polynomial so
 with numpy, a transcription built afresh, and the report keys of ``pipeline``."""
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import pytest
 
@@ -168,7 +170,8 @@ def test_solver_stats_report_keys_and_status_enum():
     d = s.to_dict()
     assert d["status"] == "Solve_Succeeded" and d["success"] is True and d["rows"] == 10
     assert "qp_iterations" not in d and "sqp_fallback" not in d     # unset keys stay out
-    assert s["iterations"] == 3 and s.get("wall_time_s") is None and "solver" in s
+    assert s.iterations == 3 and s.wall_time_s is None and s.solver == "sqp+bandqp"
+    assert not isinstance(s, Mapping)       # attributes, not a mapping of report keys
     s.failed("sqp", SolverStatus.LINE_SEARCH_FAILED)
     assert s.to_dict()["sqp_fallback"] == "Line_Search_Failed"
     # the enum is its report string
