@@ -186,14 +186,14 @@ def _run_record(task: dict) -> dict:
             pr = plan_problem(problem, kin, with_baseline=False)
             _fill(rec, pr.report())
             s = pr.plan.solver
-            rec["solver_status"] = s.get("status")
-            rec["solve_time_s"] = float(s.get("solve_time_s", 0.0))
+            rec["solver_status"] = s.text
+            rec["solve_time_s"] = float(s.solve_time_s)
             if pr.converged:
                 rec["status"] = "ok"
             else:
                 rec["status"] = "not_converged"
                 rec["message"] = f"the planner did not converge (solver status " \
-                                 f"{s.get('status')!r}); its best limit-keeping answer is reported"
+                                 f"{s.text!r}); its best limit-keeping answer is reported"
     except StewartInputError as exc:
         rec.update(status="input_error", message=str(exc))
     except SolverError as exc:

@@ -9,7 +9,7 @@ import numpy as np
 from ..files import knot_period
 from ..geometry import Platform
 from ..kinematics import Kinematics, LegStates
-from .reference import Reference, residual_stats
+from .reference import Reference, ResidualStats, residual_stats
 from .rows import Y_ACC, Y_POSE, Y_RATE
 from .stats import SolverStats
 
@@ -48,13 +48,14 @@ class Plan:
     def dt(self) -> float:
         return float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
 
-    def residual_stats(self, tol_m: float = 1e-6, tol_rad: float = 1e-5) -> dict:
+    def residual_stats(self, tol_m: float = 1e-6, tol_rad: float = 1e-5) -> ResidualStats:
+        """The residual per DOF against the reference (tolerances m, rad)."""
         return residual_stats(self.t, self.residual, tol_m, tol_rad)
 
     @property
     def compensated(self) -> bool:
         """True when the reference is met everywhere (to 1e-6 m, 1e-5 rad)."""
-        return not any(v["partial"] for v in self.residual_stats().values())
+        return not self.residual_stats().partial
 
 
 def plan_from_states(kin: Kinematics, ref: Reference, base, Y: np.ndarray,
