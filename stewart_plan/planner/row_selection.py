@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
-__all__ = ["RowSelection"]
+__all__ = ["RowSelection", "carried_by_id", "ccs_sparsity"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,3 +54,25 @@ class RowSelection:
         alone) and return it."""
         self._derived[key] = value
         return value
+
+
+def carried_by_id(ids: np.ndarray, values: np.ndarray, new_ids: np.ndarray) -> np.ndarray:
+    """The ``values`` of the rows ``ids`` (ascending) carried over to the rows ``new_ids``
+    (:meth:`.transcription.Transcription.row_ids`), 0 for a row that is new: the warm starts of the
+    SQP's QPs, of IPOPT's rounds and of the MPC's ticks."""
+    out = np.zeros(np.shape(new_ids))
+    if ids.size == 0 or out.size == 0:
+        return out
+    pos = np.clip(np.searchsorted(ids, new_ids), 0, ids.size - 1)
+    hit = ids[pos] == new_ids
+    out[hit] = values[pos[hit]]
+    return out
+
+
+def ccs_sparsity(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
+    """CCS sparsity of unique (row, col) pairs and the permutation into its nonzeros."""
+    order = np.lexsort((rows, cols))
+    colind = np.searchsorted(cols[order], np.arange(ncol + 1))
+    sp = ca.Sparsity(nrow, ncol, colind.astype(np.int64).tolist(),
+                     rows[order].astype(np.int64).tolist())
+    return sp, order

@@ -122,7 +122,7 @@ import numpy as np
 from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
-from .row_selection import RowSelection
+from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
 from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
                    row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
@@ -134,31 +134,10 @@ __all__ = ["Transcription", "stack_base", "ccs_sparsity", "carried_by_id"]
 _CACHED_POINTS = 2
 
 
-def carried_by_id(ids: np.ndarray, values: np.ndarray, new_ids: np.ndarray) -> np.ndarray:
-    """The ``values`` of the rows ``ids`` (ascending) carried over to the rows ``new_ids``
-    (:meth:`Transcription.row_ids`), 0 for a row that is new: the warm starts of the
-    SQP's QPs, of IPOPT's rounds and of the MPC's ticks."""
-    out = np.zeros(np.shape(new_ids))
-    if ids.size == 0 or out.size == 0:
-        return out
-    pos = np.clip(np.searchsorted(ids, new_ids), 0, ids.size - 1)
-    hit = ids[pos] == new_ids
-    out[hit] = values[pos[hit]]
-    return out
-
 def stack_base(base) -> np.ndarray:
     """(K, 18) base states (pose, rate, acc) of an object with ``pose``, ``rate``, ``acc``."""
     return np.hstack([np.asarray(base.pose, float), np.asarray(base.rate, float),
                       np.asarray(base.acc, float)])
-
-
-def ccs_sparsity(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):
-    """CCS sparsity of unique (row, col) pairs and the permutation into its nonzeros."""
-    order = np.lexsort((rows, cols))
-    colind = np.searchsorted(cols[order], np.arange(ncol + 1))
-    sp = ca.Sparsity(nrow, ncol, colind.astype(np.int64).tolist(),
-                     rows[order].astype(np.int64).tolist())
-    return sp, order
 
 
 class Transcription:
