@@ -8,7 +8,7 @@ compiled once with the system C compiler and cached by a hash of the source.  A
 function whose generated body is plain arithmetic, maths calls, comparisons and
 selections (the planner's knot model, the inverse kinematics) also gets a twin that runs
 4 samples at once in vector lanes (2 without AVX2), with the same bits
-(:func:`_lane_body`).  A function's last ``shared`` inputs (the platform's parameters)
+(:func:`lane_body`).  A function's last ``shared`` inputs (the platform's parameters)
 are one row for all samples: the C reads them in place (broadcast to every lane), so
 the generated source, and its compiled library, is the same whatever their values.
 
@@ -124,7 +124,7 @@ typedef double sp_vd __attribute__((vector_size(8 * SP_VW)));
 """
 
 
-def _lane_body(src: str, name: str) -> str | None:
+def lane_body(src: str, name: str) -> str | None:
     """The vector-lane twin (``sp_lanes_<name>``) of the generated function ``name``, or
     None when its body holds a statement that :data:`_LANE_LINE` does not allow."""
     m = re.search(r"int " + re.escape(name) + r"\(const casadi_real\*\* arg[^{]*\{\s*"
@@ -240,7 +240,7 @@ class BatchKernel:
                  shared: int = 0):
         self.fn = fn
         self.name = name
-        #: whole blocks of samples run in vector lanes (:func:`_lane_body`)
+        #: whole blocks of samples run in vector lanes (:func:`lane_body`)
         self.lanes = lanes
         #: the last ``shared`` inputs are one row for all samples
         self.shared = shared
@@ -431,7 +431,7 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
             cg.add(f)
         cg.generate(tmp + os.sep)
         src = Path(tmp, f"{tag}.c").read_text()
-    lanes = {f.name(): _lane_body(src, f.name()) for f in functions}
+    lanes = {f.name(): lane_body(src, f.name()) for f in functions}
     if any(lanes.values()):
         src += _LANE_PRELUDE + "".join(b for b in lanes.values() if b)
     for f in functions:

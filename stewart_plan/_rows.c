@@ -6,7 +6,7 @@
  * numpy path (g_values, jacobian_triplets, row_windows) builds (rows, 4, 6) blocks,
  * flattens, filters and scatters them: a fifth of a benchmark solve.
  *
- * mpc_rows (RecedingHorizonMPC._rows_c): the MPC's few hundred rows straight to rows of
+ * mpc_rows (RecedingHorizonMPC.rows_c): the MPC's few hundred rows straight to rows of
  * A R^-1 (the QP in u = R x), written transposed: AuT[j * ld + row], rows n_rows ..
  * n_rows_max - 1 zero; lb, ub (n_rows,) the linearised bounds lo - g + A x, hi - g + A x
  * (in x and u alike).  The numpy path was most of a tick's time, and its threaded BLAS

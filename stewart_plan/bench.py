@@ -267,7 +267,7 @@ dt_s = 0.01
 """
 
 
-def _bench_problem(seconds: float, dt: float = 0.01):
+def bench_problem(seconds: float, dt: float = 0.01):
     import tomllib
     from .problem import parse_problem
     data = tomllib.loads(BENCH_PROBLEM_TOML)
@@ -316,7 +316,7 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
         return solves, first, wall
 
     for k, solver in cases:
-        pr = _bench_problem((k - 1) * 0.01)
+        pr = bench_problem((k - 1) * 0.01)
         pr = _replace(pr, planner=_replace(pr.planner, solver=solver.split("_")[0],
                                            control_every=1 if solver == "sqp_1knot" else 0))
         kin = kin or Kinematics(pr.platform)
@@ -347,11 +347,11 @@ def plan_benchmark(knots=(500, 1000, 2000, 4000), ipopt_at=(2000,),
         if solver == "sqp":
             sqp_at[k] = (pr, solves, rows[-1])
     for k in constant_at:
-        rows.append(_constant_geometry_row(_bench_problem((k - 1) * 0.01), k, repeats, kin))
+        rows.append(constant_geometry_row(bench_problem((k - 1) * 0.01), k, repeats, kin))
     return rows
 
 
-def _constant_geometry_row(pr, k: int, repeats: int, kin) -> dict:
+def constant_geometry_row(pr, k: int, repeats: int, kin) -> dict:
     """The SQP on ``pr`` (``k`` knots) with the geometry-constant build against the
     default one, ``repeats`` solves each, alternating (which goes first alternates too)."""
     from .kinematics import Kinematics

@@ -22,6 +22,8 @@ from stewart_plan.planner import hold_reference
 from stewart_plan.problem import parse_problem
 from stewart_plan.spec import within_spec
 
+from helpers import check_every_limit
+
 SEA = """
 [base]
 kind = "sea_state"
@@ -89,7 +91,7 @@ def test_ar_averages_its_phases_only_on_noisy_dofs():
     clean[:, 3] = 0.02 * np.sin(w * t + 1.0)
     meas = clean.copy()
     meas[:, 2] += 1e-3 * rng.standard_normal(t.size)
-    noisy = Autoregressive._noise_dominated(meas - meas.mean(axis=0))
+    noisy = Autoregressive.noise_dominated(meas - meas.mean(axis=0))
     assert noisy.tolist() == [False, False, True, False, False, False]
     fut = t[-1] + 0.02 + np.arange(3) * 0.02
     one, five = Autoregressive(8, 10.0, 0.1, phases=1), Autoregressive(8, 10.0, 0.1, phases=5)
@@ -131,11 +133,11 @@ def test_ar_order_grows_with_its_history():
 def test_ar_normal_equations_are_the_explicit_least_squares_ones():
     """The AR fit's X'X, X'y, y'y (from strided windows) equal those of the explicit
     regression matrix X (rows r = p s .. n-1, column i = x[r - s (i + 1)])."""
-    from stewart_plan.control.predictors import _lagged_normal_equations
+    from stewart_plan.control.predictors import lagged_normal_equations
     rng = np.random.default_rng(4)
     for n, s, p in ((3000, 5, 30), (300, 5, 8), (50, 1, 3)):
         x = rng.standard_normal((n, 6))
-        A, b, c = _lagged_normal_equations(x, s, p)
+        A, b, c = lagged_normal_equations(x, s, p)
         rows = np.arange(p * s, n)
         X = x.T[:, rows[:, None] - s * np.arange(1, p + 1)[None, :]]     # (6, m, p)
         Y = x.T[:, rows]
@@ -170,26 +172,11 @@ def test_within_spec_counts_time_inside_the_band():
 
 # --------------------------------------------------------------------------- limits
 
-def _check_every_limit(res, kin):
-    """Independent of the controller's guard: the applied strokes at the setpoint rate
-    against the platform's numbers, and the joints of the FK poses by the IK."""
-    p = kin.platform
-    sp = res.setpoints
-    assert sp.stroke.min() >= -1e-9 and sp.stroke.max() <= p.stroke + 1e-9
-    assert np.abs(sp.velocity).max() <= p.max_speed * (1 + 1e-9)
-    assert np.abs(sp.acceleration).max() <= p.max_accel * (1 + 1e-9)
-    jerk = np.diff(sp.acceleration, axis=0) / np.diff(sp.t)[:, None]
-    assert np.abs(jerk).max() <= p.max_jerk * (1 + 1e-6)
-    st = kin.legs(res.upper, res.base)
-    assert np.abs(st.psi).max() <= p.psi_limit and np.abs(st.gamma).max() <= p.gamma_limit
-    assert res.report["feasible"]
-
-
 def test_no_limit_broken_under_a_wrong_prediction_beyond_the_envelope(kin):
     # hold predicts the base at rest while it heaves ~100 mm: a large prediction error
     pb = sea(hs=1.0, T=4.0, pred="hold", lat=0.05, noise=0.5)
     res = simulate(pb, kin, references=False)
-    _check_every_limit(res, kin)
+    check_every_limit(res, kin)
 
 
 def test_no_limit_broken_from_a_mid_motion_start(kin):
@@ -281,7 +268,7 @@ def test_simulate_summary_names_why_ticks_braked(monkeypatch, kin):
     never a broken limit: the controller brakes) is called an internal error."""
     from stewart_plan.cli.simulate import summary
     pb = sea(hs=0.4, T=3.0, pred="hold", lat=0.02).with_duration(1.0)
-    orig = CausalController._safe
+    orig = CausalController.safe
     calls = {"n": 0}
 
     def failing(self, target, ik):
@@ -290,7 +277,7 @@ def test_simulate_summary_names_why_ticks_braked(monkeypatch, kin):
             raise IndexError("a planted fault")
         return orig(self, target, ik)
 
-    monkeypatch.setattr(CausalController, "_safe", failing)
+    monkeypatch.setattr(CausalController, "safe", failing)
     res = simulate(pb, kin, references=False)
     reasons = res.report["controller"]["fallback_reasons"]
     assert reasons.get("error: IndexError", 0) >= 1
@@ -349,7 +336,7 @@ def test_mru_history_starts_the_ar_predictor_warm(kin):
     assert count == 500 and abs(first - (-10.0)) < 1e-9 and fitted      # 10 s at 50 Hz
     assert res.report["controller"]["ticks"]["park"] == 0
     assert res.report["controller"]["mru_history_s"] == pytest.approx(10.0)
-    _check_every_limit(res, kin)
+    check_every_limit(res, kin)
     again = simulate(pb, kin, references=False)
     np.testing.assert_array_equal(res.stroke, again.stroke)
     cold = simulate(sea(hs=0.6, T=1.0, noise=0.5), kin, references=False)
@@ -475,7 +462,7 @@ def test_guard_keeps_a_quarter_of_the_margins_the_mpc_plans_with(kin):
     def verdict(speed):
         v = np.full(6, speed)
         ctrl.state = LegState(mid - v * ctrl.dt, v.copy(), np.zeros(6))
-        return ctrl._safe(LegState(mid, v, np.zeros(6)), ik)
+        return ctrl.safe(LegState(mid, v, np.zeros(6)), ik)
 
     planned = p.max_speed * (1 - m)
     assert verdict(planned * (1 + 1e-5)) == ""
@@ -496,18 +483,18 @@ def test_guard_refuses_states_whose_brake_breaks_the_speed_limit(kin):
     mid = np.full(6, p.min_length + p.stroke / 2)
     v = np.full(6, 0.95 * L.v_max)
     a_out = np.full(6, 0.9 * L.a_max)
-    inp = ctrl._state_inp(LegState(mid, v, a_out))
-    ctrl._brake_inp(inp)
+    inp = ctrl.state_inp(LegState(mid, v, a_out))
+    ctrl.brake_inp(inp)
     otg, out = ruckig.Ruckig(6, 0.001), ruckig.OutputParameter(6)
     peak = 0.0
     while otg.update(inp, out) == ruckig.Result.Working:
         peak = max(peak, max(out.new_velocity))
         out.pass_to_input(inp)
     assert peak > L.v_max * 1.01                  # the brake itself overshoots
-    assert not ctrl._speed_recoverable(LegState(mid, v, a_out))
-    assert not ctrl._speed_recoverable(LegState(mid, -v, -a_out))
-    assert ctrl._speed_recoverable(LegState(mid, v, -a_out))
-    assert ctrl._speed_recoverable(LegState(mid, np.full(6, L.v_max), np.zeros(6)))
+    assert not ctrl.speed_recoverable(LegState(mid, v, a_out))
+    assert not ctrl.speed_recoverable(LegState(mid, -v, -a_out))
+    assert ctrl.speed_recoverable(LegState(mid, v, -a_out))
+    assert ctrl.speed_recoverable(LegState(mid, np.full(6, L.v_max), np.zeros(6)))
 
 
 def test_mpc_keeps_its_own_state_while_the_legs_follow(kin):

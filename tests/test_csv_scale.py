@@ -12,7 +12,7 @@ from stewart_plan.feasibility import check_csv, check_setpoints
 from stewart_plan.files import read_numeric_csv
 from stewart_plan.geometry import Platform
 from stewart_plan.plots import legs
-from stewart_plan.plots.legs import MAX_POINTS, _envelope, decimation_note
+from stewart_plan.plots.legs import MAX_POINTS, envelope, decimation_note
 
 
 @pytest.fixture
@@ -32,7 +32,7 @@ def test_envelope_keeps_every_bins_min_and_max():
     n = 100_003
     t = np.cumsum(rng.uniform(0.5, 1.5, n))
     y = np.cumsum(rng.standard_normal(n))
-    tt, yy = _envelope(t, y)
+    tt, yy = envelope(t, y)
     bs = int(np.ceil(n / MAX_POINTS))
     assert tt.size <= 2 * (n // bs) + bs and np.all(np.diff(tt) > 0)
     # every drawn point is a sample, and each bin's extremes are among them
@@ -48,7 +48,7 @@ def test_envelope_keeps_every_bins_min_and_max():
         assert y[sel].max() == bins[b].max() and y[sel].min() == bins[b].min()
     assert np.all(drawn[nb * bs:])                          # the tail drawn as it is
     # short series are drawn whole, and then nothing is said
-    assert _envelope(t[:2 * MAX_POINTS], y[:2 * MAX_POINTS])[0].size == 2 * MAX_POINTS
+    assert envelope(t[:2 * MAX_POINTS], y[:2 * MAX_POINTS])[0].size == 2 * MAX_POINTS
     assert decimation_note(2 * MAX_POINTS) is None
     assert decimation_note(n) == (f"decimated for drawing: {n:,} samples as the min and max "
                                   f"of every {bs} (every peak kept)")
@@ -136,28 +136,28 @@ def test_bench_lists_the_check_section():
 def test_report_order_rounds_start_times_as_python_does():
     """The sort key of the violations is Python's round(t, 9) for every time, ties at
     exact halves of a nanosecond and times beyond the fast path's range included."""
-    from stewart_plan.feasibility.checks import _round_ns
+    from stewart_plan.feasibility.checks import round_ns
     rng = np.random.default_rng(6)
     for x in (rng.random(200_000) * 1e4 - 10, np.arange(200_000) * 5e-10 - 3e-5,
               np.round(rng.random(50_000) * 100, 10), rng.random(1000) * 1e9,
               np.array([0.5e-9, 1.5e-9, 2.5e-9, -0.5e-9, -2.5e-9, 1e300, -0.0, 7.0])):
         want = np.array([round(v, 9) for v in x.tolist()])
-        assert np.array_equal(_round_ns(x), want)
+        assert np.array_equal(round_ns(x), want)
 
 
 def test_violation_bands_are_the_union_at_the_drawing_gap():
     """Bands cover every interval, lie apart by more than the gap, and start and end
     where some interval does."""
-    from stewart_plan.plots.legs import _merge
+    from stewart_plan.plots.legs import merge_spans
     rng = np.random.default_rng(7)
-    assert _merge([]) == []
+    assert merge_spans([]) == []
     for _ in range(200):
         n = int(rng.integers(1, 80))
         a = np.round(rng.random(n) * 10, 2)
         iv = list(zip(a.tolist(), (a + np.round(rng.random(n) * rng.choice([0.02, 1.0]), 2))
                       .tolist()))
         gap = float(rng.choice([0.0, 0.05, 0.5]))
-        bands = _merge(iv, gap)
+        bands = merge_spans(iv, gap)
         assert all(b[0] > p[1] + gap for p, b in zip(bands, bands[1:]))
         for x, y in iv:
             assert sum(lo <= x and y <= hi for lo, hi in bands) == 1

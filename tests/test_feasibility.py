@@ -584,12 +584,12 @@ def test_plots_written_as_png(tmp_path, paper, kin, kin_hw):
 
 
 def test_plot_envelope_keeps_peaks():
-    from stewart_plan.plots.legs import _envelope
+    from stewart_plan.plots.legs import envelope
     t = np.linspace(0, 10, 100_003)
     y = np.sin(7 * t)
     y[12_345] = 5.0
     y[77_777] = -4.0
-    tt, yy = _envelope(t, y, max_points=1000)
+    tt, yy = envelope(t, y, max_points=1000)
     assert tt.size < 3000 and np.all(np.diff(tt) > 0)
     assert yy.max() == 5.0 and yy.min() == -4.0
 

@@ -209,8 +209,8 @@ def test_bad_geometry_build_is_an_input_error():
 def test_bench_row_of_the_constant_build_times_the_same_plan():
     """The planner benchmark's baseline row: the same solves with the geometry-constant
     build, alternating with the default build's, and the same plan."""
-    from stewart_plan.bench import _bench_problem, _constant_geometry_row
-    row = _constant_geometry_row(_bench_problem(1.99), 200, 2, None)
+    from stewart_plan.bench import bench_problem, constant_geometry_row
+    row = constant_geometry_row(bench_problem(1.99), 200, 2, None)
     assert row["solver"] == "sqp_constant" and row["repeats"] == 2 and row["same_plan"] == 1
     assert row["solve_s"] > 0 and row["parameter_solve_s"] > 0
     assert row["time_over_constant"] == pytest.approx(row["parameter_solve_s"] / row["solve_s"])

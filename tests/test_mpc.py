@@ -121,7 +121,7 @@ def test_compiled_rows_are_the_transcriptions_rows():
     mpc = mpcs[0]
     x = np.ascontiguousarray(out[0][3:].ravel())
     got = []
-    for fill in (lambda: mpc._rows_c(x, rows_lib()), lambda: mpc._rows_numpy(x)):
+    for fill in (lambda: mpc.rows_c(x, rows_lib()), lambda: mpc.rows_numpy(x)):
         mpc._lba[:] = -np.inf
         mpc._uba[:] = np.inf
         n = fill()
@@ -140,7 +140,7 @@ def test_compiled_rows_are_the_transcriptions_rows():
     np.testing.assert_allclose(u1[:n1], u2[:n2], rtol=0, atol=tol)
     assert np.all(np.isinf(l1[n1:])) and np.all(np.isinf(u1[n1:]))
     # every row's normalised value, from which the near rows are picked
-    mpc._near_row_ids(x)
+    mpc.near_row_ids(x)
     kv, jv = mpc._prob.all_row_values(mpc._prob.evaluate_at(x)[1])
     want = np.concatenate([kv.ravel(), jv.ravel()])
     np.testing.assert_allclose(mpc._allv, want, rtol=1e-12, atol=1e-12)
@@ -160,7 +160,7 @@ def test_least_distance_form_solves_the_plain_qp():
     n = mpc.n
     # the step linearised at its warm start, zeros here (no guess): the same rows in x,
     # through the transcription's own Jacobian
-    mpc._rows_numpy(np.zeros(n))
+    mpc.rows_numpy(np.zeros(n))
     A = mpc._A[:n].T                                   # (max_rows, n), the rows in x
     g = mpc._R.T @ mpc._in["g"]                        # back from u: g_x = R' g_u
     x0 = d[3:].ravel()
@@ -248,8 +248,8 @@ def test_a_row_no_free_point_moves_is_left_out_or_infeasible():
     a_u = mpc._in["a"].reshape(mpc.nq, -1)
     a_u[:, 0] = 0.0                           # row 0 now depends on no variable
     mpc._in["lba"][0], mpc._in["uba"][0] = -1.0, 1.0
-    u, ok, _ = mpc._solve_daqp(n)
+    u, ok, _ = mpc.solve_daqp(n)
     assert ok and np.all(np.isfinite(u))
     mpc._in["lba"][0] = 0.5                   # 0 outside [0.5, 1]: infeasible
-    u, ok, status = mpc._solve_daqp(n)
+    u, ok, status = mpc.solve_daqp(n)
     assert not ok and status == "-1"

@@ -14,7 +14,8 @@ from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import DEG
 from stewart_plan.planner import PlannerOptions, RecedingHorizonMPC, hold_reference
 from stewart_plan.problem import parse_problem
-from test_control import _check_every_limit
+
+from helpers import check_every_limit
 
 PROBLEM = """
 [base]
@@ -144,7 +145,7 @@ def test_every_limit_kept_with_a_band_beyond_the_envelope(kin):
             "rz_deg = 10.0")
     pb = problem(spec, True, kind="sea_state", T=3.0, pred="ar", extra=extra)
     res = simulate(pb, kin, references=False)
-    _check_every_limit(res, kin)
+    check_every_limit(res, kin)
     assert res.report["controller"]["ticks"]["track"] > 0.9 * len(res.t) / 2
 
 

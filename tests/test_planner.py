@@ -427,7 +427,7 @@ def test_receding_window_starts_with_the_last_windows_rows(kin, heave_case, monk
     be found again by screens)."""
     from stewart_plan.planner import windows
     seen = []
-    real = windows._run_solvers
+    real = windows.run_solvers
 
     def spy(prob, g0, x, sel_k, sel_j, level, stats, guess=None, known_future=None):
         got = real(prob, g0, x, sel_k.copy(), sel_j.copy(), level, stats, guess,
@@ -435,7 +435,7 @@ def test_receding_window_starts_with_the_last_windows_rows(kin, heave_case, monk
         seen.append((sel_k.copy(), sel_j.copy(), got[1].selection))
         return got
 
-    monkeypatch.setattr(windows, "_run_solvers", spy)
+    monkeypatch.setattr(windows, "run_solvers", spy)
     c = heave_case
     opts = PlannerOptions(dt=DT, horizon=4.0, step=2.0)
     rh = planner.plan_motion(kin, c.base, c.ref, opts)

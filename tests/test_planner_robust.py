@@ -193,12 +193,12 @@ def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
     plan) meet the fill over the join by a quintic: the third differences of the control
     points (the spline's jerk x h^3) stay small, where an offset that only kept the
     positions continuous leaves a spike as large as the slope's mismatch."""
-    from stewart_plan.planner.windows import _join
+    from stewart_plan.planner.windows import fade_join
     ncp, n, F = 60, 3, 16.0
     j = np.arange(ncp, dtype=float)[:, None]
     given = np.hstack([1.0 * j + 0.05 * j**2, -0.3 * j, np.zeros((ncp, 4))])
     fill = np.full((ncp, 6), 2.0)
-    out = _join(given, fill, n, F)
+    out = fade_join(given, fill, n, F)
     np.testing.assert_array_equal(out[:n], given[:n])
     np.testing.assert_allclose(out[n + int(F):], fill[n + int(F):])
     jerk = np.abs(np.diff(out, 3, axis=0)).max()

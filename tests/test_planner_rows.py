@@ -320,15 +320,15 @@ def test_lanes_only_for_the_statements_they_know():
             "casadi_real* w, int mem) {{\n  casadi_real a0, a1;\n"
             "  a0=arg[0]? arg[0][0] : 0;\n  a1=-2.5e-01;\n  {}\n"
             "  if (res[0]!=0) res[0][0]=a1;\n  return 0;\n}}\n")
-    ok = _cbuild._lane_body(body.format("a1=(a1*a0);") + head, "f")
+    ok = _cbuild.lane_body(body.format("a1=(a1*a0);") + head, "f")
     assert ok is not None and "a1=SP_LANES(-2.5e-01);" in ok and "SP_LANES(0.)" in ok
     assert "a1=(a1*a0);" in ok                      # vector arithmetic as it stands
-    ok = _cbuild._lane_body(body.format("a1=(a1<a0);") + head, "f")
+    ok = _cbuild.lane_body(body.format("a1=(a1<a0);") + head, "f")
     assert "a1=SP_LANES(a1[l]<a0[l]);" in ok        # a comparison lane by lane
-    ok = _cbuild._lane_body(body.format("a1=(a0?a1:0);") + head, "f")
+    ok = _cbuild.lane_body(body.format("a1=(a0?a1:0);") + head, "f")
     assert "a1=SP_LANES(a0[l]?a1[l]:0);" in ok
-    assert _cbuild._lane_body(body.format("w[0]=a1;") + head, "f") is None
-    assert _cbuild._lane_body(body.format("a1=casadi_dot(a0);") + head, "f") is None
+    assert _cbuild.lane_body(body.format("w[0]=a1;") + head, "f") is None
+    assert _cbuild.lane_body(body.format("a1=casadi_dot(a0);") + head, "f") is None
 
 
 def test_values_carried_by_row_id():

@@ -63,7 +63,7 @@ def test_line_search_bisects_back_towards_the_refused_step():
                             stop_violation=lambda g: np.zeros(0))
     state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=s, sel=sel,
                             cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
-    alpha, xn, vn = sqp._SQP.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
+    alpha, xn, vn = sqp.SQPSolve.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
     longest = math.sqrt(1.0 + s.violation_slack) / 3.0
     assert 0.25 < alpha <= longest
     assert alpha > longest - 0.25 / 2 ** s.ls_refine
@@ -89,7 +89,7 @@ def test_line_search_halves_only_without_refinement():
     state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=SQPSettings(ls_refine=0),
                             sel=sel,
                             cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
-    alpha, xn, vn = sqp._SQP.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
+    alpha, xn, vn = sqp.SQPSolve.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
     assert alpha == 0.25 and xn[0] == 0.75 and vn == 0.5625 - 1.0   # (its worst violation)
 
 

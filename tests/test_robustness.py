@@ -474,7 +474,7 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
     import stewart_plan.planner.sqp as sqp
     from stewart_plan import bandqp
     seen = []
-    real = sqp._SQP._local_screen
+    real = sqp.SQPSolve.local_screen
 
     def spy(self, args, kw, ids):
         got = real(self, args, kw, ids)
@@ -496,13 +496,13 @@ def test_local_screens_solve_the_screens_qp_to_its_tolerance(tmp_path):
             seen.append((args, got[0], whole[0], local_exact, exact))
         return got
 
-    sqp._SQP._local_screen = spy
+    sqp.SQPSolve.local_screen = spy
     try:
         for path in GEN.write_corpus(tmp_path, subset="quick"):
             if path.stem in ("log__level2.5_home", "limits__tight_sea_hs1"):
                 assert run_case(path).check["breaks"] == []
     finally:
-        sqp._SQP._local_screen = real
+        sqp.SQPSolve.local_screen = real
     assert len(seen) >= 2
 
     def model(args, v):
@@ -572,7 +572,7 @@ def test_an_easy_problem_goes_to_every_knot_after_one_coarse_step(kin):
     coarse step is taken whole and keeps the limits, so the SQP goes on to every knot
     from there instead of converging on the coarse knots first."""
     from stewart_plan import bench
-    pr = bench._bench_problem(499 * 0.01)
+    pr = bench.bench_problem(499 * 0.01)
     res = pipeline.plan_problem(pr, kin, with_baseline=False)
     c = res.plan.solver.coarse
     assert c is not None and c["status"].startswith("easy") and c["iterations"] <= 3, c

@@ -13,7 +13,7 @@ Every control period (``1 / rate_hz``) :meth:`CausalController.control_tick`
    time SQP iteration, warm started from the previous solution);
 4. turns the plan's state one control period ahead into a leg target (length, speed,
    acceleration) by the inverse kinematics on the predicted base;
-5. guards it (:meth:`CausalController._safe`): the target must keep the stroke and the
+5. guards it (:meth:`CausalController.safe`): the target must keep the stroke and the
    joint and singularity limits (these depend on the legs alone: the relative pose of
    the two platforms is fixed by the six lengths), the ruckig move to it must stay
    inside the stroke, neither the target nor where the move stands at the next control
@@ -214,7 +214,7 @@ class CausalController:
         self._inp.current_position = list(self.state.length)
         self._inp.current_velocity = list(self.state.velocity)
         self._inp.current_acceleration = list(self.state.acceleration)
-        self._brake_inp(self._inp)
+        self.brake_inp(self._inp)
         self._calc = ruckig.Ruckig(6)            # offline, for the guard's look-ahead
         self._traj = ruckig.Trajectory(6)
         self._d_prev = None
@@ -247,7 +247,7 @@ class CausalController:
         inp.max_acceleration = [L.a_max] * 6
         inp.max_jerk = [L.j_max] * 6
 
-    def _brake_inp(self, inp) -> None:
+    def brake_inp(self, inp) -> None:
         """Velocity control to rest as fast as the limits allow (the legs then ride the base)."""
         inp.control_interface = ruckig.ControlInterface.Velocity
         inp.target_velocity = [0.0] * 6
@@ -261,7 +261,7 @@ class CausalController:
         inp.target_acceleration = list(target.acceleration)
         inp.minimum_duration = duration
 
-    def _state_inp(self, state: LegState):
+    def state_inp(self, state: LegState):
         inp = ruckig.InputParameter(6)
         self._set_limits(inp)
         inp.current_position = list(state.length)
@@ -278,8 +278,8 @@ class CausalController:
 
     def _brake_end(self, state: LegState):
         """Where a full brake from ``state`` ends (6,), or None if it leaves the stroke."""
-        inp = self._state_inp(state)
-        self._brake_inp(inp)
+        inp = self.state_inp(state)
+        self.brake_inp(inp)
         try:
             res = self._calc.calculate(inp, self._traj)
         except (RuntimeError, ruckig.RuckigError):
@@ -316,7 +316,7 @@ class CausalController:
             self._home = self.platform.home_pose()      # ~0.1 ms a call: computed once
         return self._home
 
-    def _speed_recoverable(self, s: LegState) -> bool:
+    def speed_recoverable(self, s: LegState) -> bool:
         """The speed stays within the limit while the acceleration is brought to 0 at
         the jerk limit: |v + a|a| / 2 j_max| <= v_max.  A brake (ruckig's velocity
         interface) from a state that fails this overshoots the speed limit, and ruckig
@@ -325,7 +325,7 @@ class CausalController:
         v, a = s.velocity, s.acceleration
         return bool(np.max(np.abs(v + a * np.abs(a) / (2 * L.j_max))) <= L.v_max)
 
-    def _safe(self, target: LegState, ik) -> str:
+    def safe(self, target: LegState, ik) -> str:
         """'' when tracking ``target`` keeps every limit, else the reason."""
         L = self.lim
         l, v, a = target.length, target.velocity, target.acceleration
@@ -335,12 +335,12 @@ class CausalController:
             return "target stroke"
         if np.max(np.abs(v)) > L.v_max or np.max(np.abs(a)) > L.a_max:
             return "target speed/accel"
-        if not self._speed_recoverable(target):
+        if not self.speed_recoverable(target):
             return "target speed/accel"
         if np.max(np.abs(ik.psi)) > L.joint or np.max(np.abs(ik.gamma)) > L.joint or \
                 (L.tilt is not None and np.max(ik.tilt) > L.tilt):
             return "target joint"
-        inp = self._state_inp(self.state)
+        inp = self.state_inp(self.state)
         self._position_inp(inp, target, self.dt)
         try:
             res = self._calc.calculate(inp, self._traj)
@@ -356,7 +356,7 @@ class CausalController:
             nxt = LegState(np.asarray(p), np.asarray(vv), np.asarray(aa))
         else:
             nxt = target
-        if not self._speed_recoverable(nxt):
+        if not self.speed_recoverable(nxt):
             return "brake speed"
         end = self._brake_end(nxt)
         if end is None:
@@ -433,7 +433,7 @@ class CausalController:
                 self._d_prev = d
                 self._dev_next = self.mpc.state_at(d, 1)
                 target, ik = self.adapter.leg_target(ref, self._dev_next, base, 1)
-                reason = self._safe(target, ik)
+                reason = self.safe(target, ik)
             else:
                 self.counts["qp_fail"] += 1
                 reason = "qp failed"
@@ -451,7 +451,7 @@ class CausalController:
             self._position_inp(self._inp, target, self.dt)
             self.mode = "track"
         else:
-            self._brake_inp(self._inp)
+            self.brake_inp(self._inp)
             self.mode = "brake"
         self.counts[self.mode] += 1
         rec = TickRecord(t, t1 - t0, t3 - t2, time.perf_counter() - t0, self.mode, ok, reason)
@@ -490,7 +490,7 @@ class CausalController:
         res = self._otg.update(self._inp, self._out)
         if res not in (ruckig.Result.Working, ruckig.Result.Finished):
             # cannot happen with targets the guard accepted; brake as the last resort
-            self._brake_inp(self._inp)
+            self.brake_inp(self._inp)
             self._otg.update(self._inp, self._out)
         self._out.pass_to_input(self._inp)
         self.state = LegState(np.asarray(self._out.new_position),

@@ -157,7 +157,7 @@ class Autoregressive(Predictor):
     is pulled back inside (all roots scaled by 0.999/max|root|), so forecasts never grow.
     The forecast is started from up to ``phases`` phases of the lag grid (the newest
     sample, the one before, ...) and, for the DOFs whose measurements are noise-dominated
-    at the sampling rate (:meth:`_noise_dominated`), averaged over them; the others use
+    at the sampling rate (:meth:`noise_dominated`), averaged over them; the others use
     the newest phase only.  The model is refitted every ``refit_s`` s of measurements;
     the forecast starts from the newest samples at every call.  Until the window holds
     enough samples (3 p lags) it predicts like :class:`ConstantVelocity`.
@@ -191,7 +191,7 @@ class Autoregressive(Predictor):
 
     def _fit(self, x: np.ndarray, s: int, p: int) -> np.ndarray:
         """AR coefficients (6, p) for centred series x (n, 6) at lag stride s."""
-        XtX, XtY, YtY = _lagged_normal_equations(x, s, p)
+        XtX, XtY, YtY = lagged_normal_equations(x, s, p)
         ridge = 1e-6 * YtY + 1e-18
         XtX = XtX + ridge[:, None, None] * np.eye(p)[None]
         a = np.linalg.solve(XtX, XtY[..., None])[..., 0]   # (6, p)
@@ -223,7 +223,7 @@ class Autoregressive(Predictor):
                 self.last_coefficients is None or self.last_coefficients.shape[1] != p:
             self.last_coefficients = self._fit(x, s, p)
             self._fit_time, self._fit_stride = ts[-1], s
-            self._noisy = self._noise_dominated(x)         # as slow to change as the fit
+            self._noisy = self.noise_dominated(x)         # as slow to change as the fit
         a = self.last_coefficients
         h = s * period
         # one forecast per phase of the lag grid (the newest sample, the one before, ...
@@ -265,7 +265,7 @@ class Autoregressive(Predictor):
         return Prediction(t, pose, rate, acc)
 
     @staticmethod
-    def _noise_dominated(x: np.ndarray, n: int = 100) -> np.ndarray:
+    def noise_dominated(x: np.ndarray, n: int = 100) -> np.ndarray:
         """(6,) bool: the DOFs whose sample-to-sample curvature is mostly measurement
         noise, from the last ``n`` samples of x (n, 6).  For white noise the 4th
         difference has 70/6 times the variance of the 2nd; for a motion smooth at the
@@ -279,7 +279,7 @@ class Autoregressive(Predictor):
         return v4 * 6.0 > 0.5 * 70.0 * np.maximum(v2, 1e-300)
 
 
-def _lagged_normal_equations(x: np.ndarray, s: int, p: int):
+def lagged_normal_equations(x: np.ndarray, s: int, p: int):
     """Normal equations of the AR(p) least-squares fit with lag stride s on the centred
     series x (n, 6): every sample r = p s .. n-1 is one equation x[r] = sum_i a_i
     x[r - s i].  Returns X'X (6, p, p), X'y (6, p) and y'y (6,).

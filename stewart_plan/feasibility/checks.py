@@ -102,7 +102,7 @@ def _in_report_order(found: list[_Runs]) -> tuple[Violation, ...]:
     which = np.concatenate([np.full(r.t_start.size, i) for i, r in enumerate(found)])
     order = np.array([r.order for r in found])[which]
     leg = np.array([0 if r.leg is None else r.leg for r in found])[which]
-    idx = np.lexsort((leg, order, _round_ns(ts)))
+    idx = np.lexsort((leg, order, round_ns(ts)))
     return tuple(Violation(found[i].limit, found[i].leg, a, b, w, found[i].unit)
                  for i, a, b, w in zip(which[idx].tolist(), ts[idx].tolist(),
                                        te[idx].tolist(), worst[idx].tolist()))
@@ -129,7 +129,7 @@ def samples_needed(n: int, orders) -> dict[str, int]:
     return {k: d + 1 for k, d in orders.items() if n < d + 1}
 
 
-def _round_ns(x: np.ndarray) -> np.ndarray:
+def round_ns(x: np.ndarray) -> np.ndarray:
     """``round(x, 9)`` of Python (correctly rounded, half to even) for every element:
     ``rint(x * 1e9) / 1e9`` where the product is far from a half (then both round to the
     same integer, and dividing it is the nearest double, as Python's is), Python's

@@ -122,7 +122,7 @@ def _best_iterate(r: WindowRun) -> bool:
     return True
 
 
-#: a window's solvers in order (:func:`.windows._run_solvers`): the SQP (``solver = "sqp"`` with
+#: a window's solvers in order (:func:`.windows.run_solvers`): the SQP (``solver = "sqp"`` with
 #: the banded QP), IPOPT (the solver, or the SQP's fallback), the known-future MPC (the
 #: last attempt's windows), then the best limit-keeping candidate; a window with none
 #: has no answer and the plan rides the base (:data:`.windows.PLAN_CHAIN`)

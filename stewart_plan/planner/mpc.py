@@ -223,7 +223,7 @@ class RecedingHorizonMPC:
                 bounds.append(band[j])
         return np.hstack([Afull, np.array(cols).T]), np.array(bounds)
 
-    def _near_row_ids(self, x: np.ndarray) -> np.ndarray:
+    def near_row_ids(self, x: np.ndarray) -> np.ndarray:
         """Ids (ascending, :meth:`Transcription.row_ids`) of the rows near a bound at
         ``x`` (at most ``max_rows``, the nearest), from every row's value."""
         pr = self._prob
@@ -240,16 +240,16 @@ class RecedingHorizonMPC:
         return R
 
     def _near_rows(self, x: np.ndarray):
-        """:meth:`_near_row_ids` as masks (K, n_knot), (K-1, n_interval) for
+        """:meth:`near_row_ids` as masks (K, n_knot), (K-1, n_interval) for
         :meth:`Transcription.select`."""
         pr = self._prob
         nkv = self.K * pr.rows.n_knot
         keep = np.zeros(nkv + (self.K - 1) * pr.rows.n_interval, bool)
-        keep[self._near_row_ids(x)] = True
+        keep[self.near_row_ids(x)] = True
         return (keep[:nkv].reshape(self.K, pr.rows.n_knot),
                 keep[nkv:].reshape(self.K - 1, pr.rows.n_interval))
 
-    def _rows_numpy(self, x: np.ndarray) -> int:
+    def rows_numpy(self, x: np.ndarray) -> int:
         """The linearised rows at ``x`` through the transcription's own selection and
         Jacobian: fills ``_A`` (A' in x, [col, row]), the QP's rows in u (``_Au``,
         (A R^-1)') and the bounds; returns the row count."""
@@ -268,10 +268,10 @@ class RecedingHorizonMPC:
         self._Au[:] = self._RinvT @ self._A
         return n_rows
 
-    def _rows_c(self, x: np.ndarray, lib) -> int:
-        """:meth:`_rows_numpy` in one compiled pass (``_rows.c``), the same numbers."""
+    def rows_c(self, x: np.ndarray, lib) -> int:
+        """:meth:`rows_numpy` in one compiled pass (``_rows.c``), the same numbers."""
         pr = self._prob
-        R = self._near_row_ids(x)
+        R = self.near_row_ids(x)
         _, g, J = pr.evaluate_at(x, jacobian=True)
         nkv = self.K * pr.rows.n_knot
         nk = int(np.searchsorted(R, nkv))
@@ -285,7 +285,7 @@ class RecedingHorizonMPC:
                         side.ctypes.data, leg.ctypes.data, pr.rows.n_knot, g.ctypes.data,
                         J.ctypes.data, *self._compiled.mpc_args, x.ctypes.data, self.n,
                         *self._c_out):
-            return self._rows_numpy(x)         # more columns than the C's buffers
+            return self.rows_numpy(x)         # more columns than the C's buffers
         return int(R.size)
 
     def step(self, ref: Reference, base, d_init: np.ndarray,
@@ -312,10 +312,10 @@ class RecedingHorizonMPC:
             x = np.ascontiguousarray(x, dtype=float)
             self._lba[:] = -np.inf
             self._uba[:] = np.inf
-            n_rows = self._rows_c(x, lib) if lib is not None else self._rows_numpy(x)
+            n_rows = self.rows_c(x, lib) if lib is not None else self.rows_numpy(x)
             tq = time.perf_counter()
             if self._daqp is not None:
-                u, ok, status = self._solve_daqp(n_rows)
+                u, ok, status = self.solve_daqp(n_rows)
             else:
                 self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
                 self._trigger()
@@ -338,7 +338,7 @@ class RecedingHorizonMPC:
         (:meth:`Transcription.row_ids`), then the dead band's slack rows as -1, -2, ..."""
         return np.concatenate([self._prob.row_ids(None, *self.selected), -1 - np.arange(self.ns)])
 
-    def _solve_daqp(self, n_rows: int):
+    def solve_daqp(self, n_rows: int):
         """The QP in u through daqp's package, warm started from the last QP's multipliers
         of the same rows (cold again should that fail): (u, optimal, daqp's exit flag)."""
         rows = np.concatenate([np.arange(n_rows), self.max_rows + np.arange(self.ns)])

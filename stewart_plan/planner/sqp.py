@@ -58,7 +58,7 @@ def missing_rows(half: Transcription, g: np.ndarray, sel_k, sel_j):
     return kv & ~sel_k, jv & ~sel_j
 
 
-class _SQP:
+class SQPSolve:
     """The state of one SQP solve (see :func:`solve_sqp`)."""
 
     def __init__(self, prob: Transcription, half: Transcription, best: BestIterate,
@@ -122,7 +122,7 @@ class _SQP:
         args = (Hb, grad, c0, Ar, lo, hi, np.zeros(prob.nx))
         kw = dict(tol=self.qp_tol, max_iter=self.s.qp_max_iter, elastic=self.elastic,
                   info=qinfo, reg=reg)
-        local = self._local_screen(args, kw, ids) if self.screen_dx is not None else None
+        local = self.local_screen(args, kw, ids) if self.screen_dx is not None else None
         if local is not None:
             dx, zl, zu, qst, qit = local
         else:
@@ -149,7 +149,7 @@ class _SQP:
         self._last_qp = (args, kw, m, c0, Ar, zl, zu)
         return dx, zl[:m], zu[:m], qst, qinfo
 
-    def _local_screen(self, args, kw, ids):
+    def local_screen(self, args, kw, ids):
         """A screen's QP (the last QP at the same point with a few rows more) solved
         only around the new rows: the step stays the last one's elsewhere.  (dx, zl,
         zu, status, iterations), or None when the new rows are too many or too spread
@@ -492,7 +492,7 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     """
     t0 = time.perf_counter()
     s = settings if settings is not None else prob.opts.sqp
-    sqp = _SQP(prob, half, best, level, s, s.flat_rel if flat_rel is None else flat_rel,
+    sqp = SQPSolve(prob, half, best, level, s, s.flat_rel if flat_rel is None else flat_rel,
                probe, drop)
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,

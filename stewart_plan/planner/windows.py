@@ -84,7 +84,7 @@ def _ride_guess(kin, ref: Reference, base, core: np.ndarray, free_cp: np.ndarray
     # the start exactly: the blended deviation's state at the first knot
     d[:3] = initial_control_points(lam[0] * (ride[0] - ref.state(0)), m * dt)
     if not free_cp[:3].any():       # a fixed start: leave it smoothly, not by a jump
-        d = _join(d_fixed, d, 3, join_s / (m * dt))
+        d = fade_join(d_fixed, d, 3, join_s / (m * dt))
     return np.where(free_cp[:, None], d, d_fixed)
 
 
@@ -104,7 +104,7 @@ def _ride_share(given: np.ndarray, ride: np.ndarray, rows: np.ndarray,
     return np.clip(share, share_min, 1.0)
 
 
-def _join(given: np.ndarray, fill: np.ndarray, n: int, fade: float) -> np.ndarray:
+def fade_join(given: np.ndarray, fill: np.ndarray, n: int, fade: float) -> np.ndarray:
     """Control points (ncp, 6): ``given[:n]``, then ``fill`` reached over ``fade``
     control intervals by a quintic (value, slope and curvature of the mismatch at the
     seam taken to zero, each continuous): a plain offset kept the positions continuous
@@ -152,7 +152,7 @@ def _initial_guess(kin, ref, base, opts, probe: Transcription, g0, bad_knots, fr
         # over join_s (:class:`~.settings.SQPSettings`)
         n = int(np.flatnonzero(given)[-1]) + 1
         fill = fill * _ride_share(guess, fill, given & free_cp, opts.sqp.share_min)
-        fill = _join(np.where(given[:, None], guess, fill), fill, n,
+        fill = fade_join(np.where(given[:, None], guess, fill), fill, n,
                      opts.sqp.join_s / (m * dt))
     return np.where(given[:, None], guess, fill)
 
@@ -180,7 +180,7 @@ def _free_points(probe: Transcription, g0, opts: PlannerOptions, free_start: boo
     return bad_knots, free_knots, free_cp
 
 
-def _run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
+def run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
                  stats: SolverStats, guess: np.ndarray | None = None, known_future=None):
     """The window's solver chain (:data:`WINDOW_CHAIN`): (control points (ncp, 6) or
     None, statistics).  ``x`` the start (the coarse plan, when there is one; ``guess``
@@ -277,7 +277,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     start = np.asarray(guess, float)[:3] if free_start else d_init
     known = (lambda: mpc_through_window(kin, ref, base, opts, start, m, ncp)) \
         if last_resort else None
-    d, st = _run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x, known)
+    d, st = run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x, known)
     if coarse is not None:      # its effort counts (the time includes its set-up)
         st.iterations += coarse[1]["iterations"]
         st.qp_iterations = (st.qp_iterations or 0) + coarse[1]["qp_iterations"]

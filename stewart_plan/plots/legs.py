@@ -46,7 +46,7 @@ def decimation_note(n: int, max_points: int = MAX_POINTS) -> str | None:
             "(every peak kept)")
 
 
-def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     """Thin a long series for drawing while keeping every peak (min and max per bin)."""
     n = t.size
     bs = _bin_size(n, max_points)
@@ -61,7 +61,7 @@ def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     return t[idx], y[idx]
 
 
-def _merge(intervals, gap: float = 0.0) -> list[list[float]]:
+def merge_spans(intervals, gap: float = 0.0) -> list[list[float]]:
     """Union of intervals ``[(a, b), ...]``; ones closer than ``gap`` (a drawn band's
     width) join too.  Sorted, as ``[[a, b], ...]``."""
     if len(intervals) == 0:
@@ -84,7 +84,7 @@ def _shade(ax, violations, limits, t):
     # width are one band at the figure's resolution (one collection, however many)
     width = 0.002 * (t[-1] - t[0]) if t.size > 1 else 0.0
     verts = []
-    for a, b in _merge(spans, width):
+    for a, b in merge_spans(spans, width):
         if b - a < width:
             a, b = a - width / 2, b + width / 2
         verts.append([(a, 0.0), (a, 1.0), (b, 1.0), (b, 0.0)])
@@ -102,7 +102,7 @@ def _note(ax, t) -> None:
 
 def _legs(ax, t, y, scale):
     for j in range(y.shape[1]):
-        tt, yy = _envelope(t, y[:, j] * scale)
+        tt, yy = envelope(t, y[:, j] * scale)
         ax.plot(tt, yy, color=_LEG_COLORS[j % 6], linewidth=1.0, label=f"leg {j + 1}")
 
 
@@ -227,7 +227,7 @@ def _conditioning_figure(t, traj, platform, violations, src: str) -> Figure:
     """The conditioning of the upper Jacobian against the singularity guard."""
     fig = Figure(figsize=(9, 4.0), layout="constrained")
     ax = fig.subplots()
-    tt, cc = _envelope(t, np.asarray(traj.conditioning, float))
+    tt, cc = envelope(t, np.asarray(traj.conditioning, float))
     ax.plot(tt, cc, color="tab:blue", linewidth=1.0, label="1 / cond(J_U), scaled")
     if platform is not None:
         ax.axhline(platform.min_conditioning, **_LIMIT_STYLE)
