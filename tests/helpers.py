@@ -2,7 +2,34 @@
 files plan.  (Fixtures live in ``conftest.py``; ``fuzz_harness.py`` holds the fuzzers.)"""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+
+def write(folder: Path, text: str, name: str = "problem.toml") -> Path:
+    """Write ``text`` to ``folder / name`` and return that path."""
+    path = Path(folder) / name
+    path.write_text(text)
+    return path
+
+
+def z_sine_problem(duration_s: float = 2.0, formats=("csv", "npz")) -> str:
+    """A problem text: a 10 mm heave sine of period 2 s over ``duration_s`` (0.5 s ramp),
+    well inside every limit; ``formats`` the ``[export] formats`` list, or None for none."""
+    text = f"""
+[base]
+kind = "sines"
+duration_s = {duration_s}
+ramp_s = 0.5
+[[base.sines]]
+dof = "z"
+amplitude_mm = 10
+period_s = 2.0
+"""
+    if formats is not None:
+        text += "[export]\nformats = [" + ", ".join(f'"{f}"' for f in formats) + "]\n"
+    return text
 
 
 def check_every_limit(res, kin):

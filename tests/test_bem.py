@@ -15,6 +15,7 @@ from stewart_plan.bem import (COLUMNS, default_rao_table, default_rao_table_path
 from stewart_plan.bem.solve import MIRROR_SIGN, natural_period
 from stewart_plan.cli import main
 from stewart_plan.errors import StewartInputError
+from helpers import write
 
 REPO = Path(__file__).resolve().parents[1]
 BARGE = REPO / "problems" / "vessels" / "box_barge.toml"
@@ -34,12 +35,6 @@ kzz_m = 10.5
 periods_s = [4.0, 8.0, 60.0]
 headings_deg = [0, 90, 180]
 """
-
-
-def write(tmp_path, text, name="v.toml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
 
 
 def test_default_barge_file_reads():

@@ -35,6 +35,7 @@ from hypothesis import strategies as st
 from conftest import FUZZ_SCALE
 from fuzz_harness import (CASE_TIMEOUT_S, case_dir, previous_run, run_case, snapshot,
                           toml_dumps)
+from helpers import z_sine_problem
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = sorted((ROOT / "problems").glob("*.toml"))
@@ -586,18 +587,7 @@ def test_fuzz_mutated_problems(data, which, level):
 
 # --------------------------------------------------------------------------- signals
 
-SIGNAL_PROBLEM = """
-[base]
-kind = "sines"
-duration_s = 2.0
-ramp_s = 0.5
-[[base.sines]]
-dof = "z"
-amplitude_mm = 10
-period_s = 2.0
-[export]
-formats = ["csv", "npz"]
-"""
+SIGNAL_PROBLEM = z_sine_problem()
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -10,6 +10,7 @@ import pytest
 
 from stewart_plan import motion as mo
 from stewart_plan.errors import StewartInputError
+from helpers import write
 
 EPS = np.finfo(float).eps
 
@@ -53,11 +54,6 @@ def assert_consistent(tr: mo.Trajectory, scale: np.ndarray | None = None):
         moving = scale > 0
         assert np.all(bound_p[moving] < 1e-3 * scale[moving]), (bound_p, scale)
     return err_p, err_v
-
-
-def write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
 
 
 # --------------------------------------------------------------------------- Trajectory
@@ -432,9 +428,9 @@ def test_load_base_csv_units_offset_and_span(tmp_path):
     truth = _smooth_truth()
     t = np.arange(0, 20.0001, 0.01)
     q = truth.evaluate(t).pose
-    a = mo.load_base_csv(write(tmp_path / "a.csv", _log_text(t, q)), cutoff_hz=3.0)
-    b = mo.load_base_csv(write(tmp_path / "b.csv", _log_text(
-        t, q, "t_s,x_mm,y_mm,z_mm,rx_rad,ry_rad,rz_rad", lin=1e3, ang=1.0)), cutoff_hz=3.0)
+    a = mo.load_base_csv(write(tmp_path, _log_text(t, q), "a.csv"), cutoff_hz=3.0)
+    b = mo.load_base_csv(write(tmp_path, _log_text(
+        t, q, "t_s,x_mm,y_mm,z_mm,rx_rad,ry_rad,rz_rad", lin=1e3, ang=1.0), "b.csv"), cutoff_hz=3.0)
     tt = np.linspace(0, 20, 101)
     np.testing.assert_allclose(a.evaluate(tt).pose, b.evaluate(tt).pose, atol=1e-9)
     assert a.duration_s == pytest.approx(20.0) and a.span == pytest.approx((0.0, 20.0))
@@ -454,7 +450,7 @@ def test_load_base_csv_unwraps_yaw(tmp_path):
     q = np.zeros((t.size, 6))
     q[:, 5] = np.angle(np.exp(1j * yaw))                        # as a sensor wraps it
     assert q[:, 5].min() < 0
-    rec = mo.load_base_csv(write(tmp_path / "yaw.csv", _log_text(t, q)), cutoff_hz=2.0)
+    rec = mo.load_base_csv(write(tmp_path, _log_text(t, q), "yaw.csv"), cutoff_hz=2.0)
     tr = rec.evaluate(np.linspace(0.5, 9.5, 50))
     np.testing.assert_allclose(tr.rate[:, 5], np.radians(2.0), rtol=1e-6)
     assert tr.pose[:, 5].max() > math.pi
@@ -474,7 +470,7 @@ def test_load_base_csv_unwraps_yaw(tmp_path):
 ])
 def test_load_base_csv_errors(tmp_path, text, match):
     with pytest.raises(StewartInputError, match=match):
-        mo.load_base_csv(write(tmp_path / "bad.csv", text))
+        mo.load_base_csv(write(tmp_path, text, "bad.csv"))
 
 
 def test_recorded_motion_array_errors():
@@ -505,7 +501,7 @@ def test_rao_csv_loads_interpolates_and_drives_a_sea_state(tmp_path):
             f = 1.0 if j < 3 else 180 / math.pi
             cells += [abs(H[j, k]) * f, math.degrees(np.angle(H[j, k]))]
         rows.append(",".join(f"{c:.12g}" for c in cells))
-    path = write(tmp_path / "rao.csv", "\n".join(rows) + "\n")
+    path = write(tmp_path, "\n".join(rows) + "\n", "rao.csv")
     tab = mo.load_rao_csv(path)
     np.testing.assert_allclose(tab.response(w), H, atol=1e-10)          # at the table's points
     # linear interpolation between points: midpoint amplitude is the mean of its neighbours
@@ -538,7 +534,7 @@ def test_rao_csv_loads_interpolates_and_drives_a_sea_state(tmp_path):
 ])
 def test_rao_csv_errors(tmp_path, text, match):
     with pytest.raises(StewartInputError, match=match):
-        mo.load_rao_csv(write(tmp_path / "rao.csv", text))
+        mo.load_rao_csv(write(tmp_path, text, "rao.csv"))
 
 
 # --------------------------------------------------------------------------- config factory
@@ -565,13 +561,13 @@ def test_config_builds_each_kind(tmp_path):
     direct = mo.SeaState(2.0, 8.0, 3.3, 120.0, {"z": mo.ParametricRAO(0.5, 8.0, 0.3, 0.0)},
                          3, 4.0, 50)
     np.testing.assert_array_equal(ss.evaluate(t).pose, direct.evaluate(t).pose)
-    write(tmp_path / "rao.csv", "period_s,z_amp_m_m,z_phase_deg\n20,1,0\n2,0.1,-90\n")
+    write(tmp_path, "period_s,z_amp_m_m,z_phase_deg\n20,1,0\n2,0.1,-90\n", "rao.csv")
     st = mo.base_from_config({"kind": "sea_state", "hs_m": 2.0, "tp_s": 8.0,
                               "rao_file": "rao.csv"}, src)
     assert isinstance(st.rao, mo.RAOTable)
     assert not st.evaluate(t).pose[:, [0, 1, 3, 4, 5]].any()
     tl = np.arange(0, 12.0001, 0.01)
-    write(tmp_path / "log.csv", _log_text(tl, _smooth_truth().evaluate(tl).pose))
+    write(tmp_path, _log_text(tl, _smooth_truth().evaluate(tl).pose), "log.csv")
     c = mo.base_from_config({"kind": "csv", "file": "log.csv", "time_offset_s": 2.0}, src)
     assert isinstance(c, mo.RecordedMotion) and c.duration_s == pytest.approx(10.0)
     c2 = mo.base_from_config({"kind": "csv", "file": "log.csv", "duration_s": 5.0,
@@ -628,7 +624,7 @@ def test_config_builds_each_kind(tmp_path):
 ])
 def test_config_errors(tmp_path, table, match):
     tl = np.arange(0, 12.0001, 0.05)
-    write(tmp_path / "log.csv", _log_text(tl, np.zeros((tl.size, 6))))
+    write(tmp_path, _log_text(tl, np.zeros((tl.size, 6))), "log.csv")
     with pytest.raises(StewartInputError, match=match) as exc:
         mo.base_from_config(table, tmp_path / "problem.toml")
     assert "\n" not in str(exc.value)
@@ -648,7 +644,7 @@ def test_base_keys_document_every_accepted_key():
 def test_config_from_a_real_toml_file(tmp_path):
     """The nested tables a user writes ([[base.sines]], [base.rao.<dof>]) as tomllib parses them."""
     from stewart_plan import files
-    p = write(tmp_path / "p.toml", """
+    p = write(tmp_path, """
 [base]
 kind = "sea_state"
 hs_m = 1.5
@@ -662,14 +658,14 @@ duration_s = 12.0
 gain = 1.0
 natural_period_s = 9.0
 damping = 0.05
-""")
+""", "p.toml")
     ss = mo.base_from_config(files.load_toml(p)["base"], p)
     assert ss.duration_s == 12.0 and ss.scale == 25.0
     ref = mo.SeaState(1.5, 7.0, 3.3, 90.0, {"rx": mo.ParametricRAO(1.0, 9.0, 0.05, -90.0)},
                       9, 25.0)
     tt = ss.grid(0.05)
     np.testing.assert_array_equal(ss.evaluate(tt).pose, ref.evaluate(tt).pose)
-    p2 = write(tmp_path / "q.toml", """
+    p2 = write(tmp_path, """
 [base]
 kind = "sines"
 [[base.sines]]
@@ -681,14 +677,14 @@ dof = "ry"
 amplitude_deg = 3
 period_s = 4
 phase_deg = 45
-""")
+""", "q.toml")
     s = mo.base_from_config(files.load_toml(p2)["base"], p2)
     assert [(c.dof, c.amplitude, c.period_s) for c in s.components] == \
         [("z", 0.03, 5.0), ("ry", pytest.approx(math.radians(3)), 4.0)]
 
 
 def test_rao_table_warns_when_it_misses_the_spectrum(tmp_path):
-    path = write(tmp_path / "narrow.csv", "period_s,z_amp_m_m,z_phase_deg\n30,1,0\n15,1,0\n")
+    path = write(tmp_path, "period_s,z_amp_m_m,z_phase_deg\n30,1,0\n15,1,0\n", "narrow.csv")
     tab = mo.load_rao_csv(path)
     with pytest.warns(UserWarning, match=r"narrow\.csv: \d+% of the wave energy"):
         mo.SeaState(2.0, 8.0, rao=tab)

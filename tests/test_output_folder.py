@@ -18,23 +18,13 @@ import pytest
 
 from stewart_plan.cli import main
 
-PROBLEM = """
-[base]
-kind = "sines"
-duration_s = 1.0
-ramp_s = 0.5
-[[base.sines]]
-dof = "z"
-amplitude_mm = 10
-period_s = 2.0
-[export]
-formats = {formats}
-"""
+from helpers import z_sine_problem
+
 
 
 def problem(tmp_path: Path, formats=("csv",), name="p.toml") -> Path:
     f = tmp_path / name
-    f.write_text(PROBLEM.format(formats=json.dumps(list(formats))))
+    f.write_text(z_sine_problem(1.0, formats))
     return f
 
 
@@ -85,7 +75,7 @@ def test_bad_input_leaves_the_previous_output_untouched(tmp_path, capsys):
                  "--quiet"]) == 0
     before = snapshot(out)
     bad = tmp_path / "bad.toml"
-    bad.write_text(PROBLEM.format(formats='["csv"]').replace("amplitude_mm = 10",
+    bad.write_text(z_sine_problem(1.0, ["csv"]).replace("amplitude_mm = 10",
                                                              "amplitude_mm = 1e400"))
     assert main(["run", str(bad), "-o", str(out), "--quiet"]) == 2
     assert snapshot(out) == before
@@ -172,7 +162,7 @@ def test_signal_keeps_the_previous_output(tmp_path, sig, code):
     before = snapshot(out)
     # a longer horizon with figures: the signal arrives while the run is busy
     slow = tmp_path / "slow.toml"
-    slow.write_text(PROBLEM.format(formats='["csv", "npz"]').replace("duration_s = 1.0",
+    slow.write_text(z_sine_problem(1.0).replace("duration_s = 1.0",
                                                                      "duration_s = 2.0"))
     proc = subprocess.Popen([sys.executable, "-m", "stewart_plan", "run", str(slow), "-o",
                              str(out), "--quiet"], stderr=subprocess.PIPE, text=True)

@@ -20,6 +20,7 @@ from stewart_plan import feasibility, pipeline, smoothing
 from stewart_plan.cli import main
 from stewart_plan.geometry import DEG, Platform
 from stewart_plan.problem import default_problem, load_problem
+from helpers import write
 
 POSE_COLS = ["x_m", "y_m", "z_m", "rx_deg", "ry_deg", "rz_deg"]
 PLAN_HEADER = (["t_s"] + POSE_COLS + ["base_" + c for c in POSE_COLS]
@@ -78,12 +79,6 @@ duration_s = 4.0
 [planner]
 dt_s = 0.02
 """
-
-
-def write(tmp_path: Path, text: str, name: str = "problem.toml") -> Path:
-    f = tmp_path / name
-    f.write_text(text)
-    return f
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:

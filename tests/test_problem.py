@@ -14,12 +14,7 @@ from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import DEG, Platform
 from stewart_plan.options import SmoothingOptions
 from stewart_plan.problem import PROBLEM_KEYS, default_problem, load_problem, parse_problem
-
-
-def write(tmp_path: Path, text: str, name: str = "problem.toml") -> Path:
-    f = tmp_path / name
-    f.write_text(text)
-    return f
+from helpers import write
 
 
 def write_pose_csv(path: Path, t: np.ndarray, pose_si: np.ndarray) -> None:

@@ -11,17 +11,9 @@ from stewart_plan import Platform, StewartInputError
 from stewart_plan.errors import OutputError
 from stewart_plan.cli import main
 from stewart_plan.files import check_output_dir, read_numeric_csv, write_json_atomic
+from helpers import z_sine_problem
 
-PROBLEM = """
-[base]
-kind = "sines"
-duration_s = 2.0
-ramp_s = 0.5
-[[base.sines]]
-dof = "z"
-amplitude_mm = 10
-period_s = 2.0
-"""
+PROBLEM = z_sine_problem(formats=None)
 
 
 def test_failed_plan_keeps_the_previous_complete_output(tmp_path, capsys):

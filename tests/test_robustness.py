@@ -26,14 +26,9 @@ from stewart_plan.cli import main
 from stewart_plan.problem import load_problem
 from stewart_plan.robustness import (fd_rates, family_rows, independent_check, load_generator,
                                      run_case)
+from helpers import write
 
 GEN = load_generator()
-
-
-def write(tmp_path: Path, text: str, name: str = "problem.toml") -> Path:
-    f = tmp_path / name
-    f.write_text(text)
-    return f
 
 
 def strict_json(path: Path):

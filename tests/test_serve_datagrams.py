@@ -23,6 +23,7 @@ from stewart_plan.control.mru_input import (CLOCK_WINDOW_S, MAX_ANGLE_DEG, MAX_P
                                             RELOCK_SAMPLES, MruClock, parse_sample)
 from stewart_plan.control.serve import serve
 from stewart_plan.problem import load_problem
+from helpers import write
 
 RATE_HZ = 50.0
 PROBLEM = """
@@ -118,7 +119,7 @@ def test_bad_samples_that_disagree_with_each_other_never_relock():
 
 def _serve(tmp_path, duration, **kw):
     """serve() in a thread on loopback: (thread, result dict, listening port, sink)."""
-    problem = load_problem(_write(tmp_path, PROBLEM))
+    problem = load_problem(write(tmp_path, PROBLEM, "p.toml"))
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     ready = threading.Event()
@@ -133,12 +134,6 @@ def _serve(tmp_path, duration, **kw):
     th.start()
     assert ready.wait(60), "serve did not start listening"
     return th, result, port["p"], sink
-
-
-def _write(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "p.toml"
-    p.write_text(text)
-    return p
 
 
 def _stream(port, n, bad_at=None, bad=(), step_at=None, step=0.0):
@@ -222,7 +217,7 @@ def test_a_stepped_mru_clock_on_the_wire(tmp_path):
 def test_sigterm_to_serve_writes_its_log_and_manifest(tmp_path):
     """SIGTERM stops serve with 143 after it has written serve_log.csv and report.json,
     committed with their manifest."""
-    f = _write(tmp_path, PROBLEM)
+    f = write(tmp_path, PROBLEM, "p.toml")
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]

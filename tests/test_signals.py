@@ -18,24 +18,14 @@ from pathlib import Path
 import pytest
 
 from fuzz_harness import previous_run, snapshot
+from helpers import z_sine_problem
 
 WAIT_S = 120.0
 PROC = Path("/proc")
 needs_proc = pytest.mark.skipif(not (PROC / "self" / "status").exists(),
                                 reason="reads /proc/PID/status")
 
-PROBLEM = """
-[base]
-kind = "sines"
-duration_s = 2.0
-ramp_s = 0.5
-[[base.sines]]
-dof = "z"
-amplitude_mm = 10
-period_s = 2.0
-[export]
-formats = ["csv", "npz"]
-"""
+PROBLEM = z_sine_problem()
 #: a heave beyond the stroke planned with IPOPT, which evaluates the constraints in
 #: Python callbacks (where CasADi catches whatever a signal handler raises)
 IPOPT_PROBLEM = PROBLEM.replace("duration_s = 2.0", "duration_s = 1.0").replace(
