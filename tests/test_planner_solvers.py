@@ -1,11 +1,13 @@
 """The two planner solvers (SQP on the banded QP, and IPOPT) reach the same optimum."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from stewart_plan import Kinematics, Platform, motion
 from stewart_plan.feasibility import check_poses
+from stewart_plan.geometry import DEG
 from stewart_plan.planner import PlannerOptions, hold_reference, plan_motion
 
 
@@ -19,27 +21,37 @@ def case():
     return kin, m.evaluate(t), hold_reference(t, kin.platform.home_pose())
 
 
+def tracking_cost(plan, opts: PlannerOptions) -> float:
+    """The planner's cost of a plan, from its samples alone: the weighted squared
+    deviation at every knot (mm, deg) plus, per control interval of m knots, m times the
+    weighted squared deviation jerk scaled by tau^3, the jerk taken as the change of the
+    deviation's acceleration over the interval (the reference here is at rest, so that
+    acceleration is the platform's)."""
+    W = np.asarray(opts.weights) * np.array([1e3] * 3 + [1 / DEG] * 3)
+    m = int(round(opts.control_interval / plan.dt))
+    jerk = (plan.upper_acc[m::m] - plan.upper_acc[:-m:m]) / (m * plan.dt)
+    return float(np.sum((plan.residual * W) ** 2)
+                 + m * np.sum((W * opts.jerk_weight ** 3 * jerk) ** 2))
+
+
 def test_sqp_and_ipopt_agree(case):
+    """Both solvers end optimal within their own tolerances, both plans keep every limit
+    by the independent check, and the two costs agree to a relative 1e-4.  (Where the
+    plans themselves stop along the rows held at their bounds depends on each solver's
+    path, since the cost is flat there to the solvers' tolerances.)"""
     kin, base, ref = case
-    a = plan_motion(kin, base, ref, PlannerOptions(solver="sqp"))
-    b = plan_motion(kin, base, ref, PlannerOptions(solver="ipopt"))
+    opts = PlannerOptions()
+    a = plan_motion(kin, base, ref, replace(opts, solver="sqp"))
+    b = plan_motion(kin, base, ref, replace(opts, solver="ipopt"))
     assert a.solver.solver == "sqp+bandqp"
     assert b.solver.solver != "sqp+bandqp"
     for p in (a, b):
+        assert p.solver.success, p.solver.status
         rep = check_poses(kin, p.t, p.upper, p.base, upper_rate=p.upper_rate,
                           upper_acc=p.upper_acc, lower_rate=p.base_rate, lower_acc=p.base_acc)
         assert rep.feasible
-    ra = np.sqrt(np.mean(a.residual ** 2, axis=0))
-    rb = np.sqrt(np.mean(b.residual ** 2, axis=0))
-    # the same optimum: residual RMS within 0.1 % (IPOPT stops at its tolerance)
-    assert np.all(np.abs(ra - rb) <= 1e-3 * np.maximum(ra, rb) + 1e-9)
-    # and the same plan to 0.15 mm / 0.15 mrad: each solver stops at its own tolerance
-    # (the SQP once a limit-keeping iterate's cost changes by < 1e-6 of itself in one
-    # iteration, or by < 1e-4 over 5), and along the rows held at their bounds the cost
-    # is flat to that level, so where the SQP stops depends on its path: 51 um from
-    # IPOPT's plan with QPs to 1e-4 at first, 79 um with 1e-2 or 1e-3, 122 um with the
-    # SQP's stop at a change of 1e-6 (12 % less QP work over the corpus than 1e-8)
-    assert np.max(np.abs(a.upper - b.upper)) < 1.5e-4
+    ca, cb = tracking_cost(a, opts), tracking_cost(b, opts)
+    assert ca > 0 and abs(ca - cb) <= 1e-4 * max(ca, cb), (ca, cb)
 
 
 def test_line_search_bisects_back_towards_the_refused_step():
