@@ -590,7 +590,8 @@ def test_fuzz_mutated_problems(data, which, level):
 SIGNAL_PROBLEM = z_sine_problem()
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=pytest.mark.slow) if s in (0, 2) else s
+                                  for s in range(6)])
 def test_fuzz_signals_at_random_stages(tmp_path, seed):
     """SIGINT or SIGTERM at a random moment of `stewart-plan run` (start-up, imports,
     kernels, planning, smoothing, export, figures, commit)."""

@@ -182,7 +182,8 @@ def _disposition(pid: int) -> str | None:
         "ignored" if int(f["SigIgn"], 16) & bit else "default"
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=pytest.mark.slow) if s == 3 else s
+                                  for s in range(4)])
 def test_fuzz_signals_against_simulate(tmp_path, seed):
     """SIGINT or SIGTERM at a random moment of `stewart-plan simulate`: once the process
     catches it, 130/143 (or 0 if it finished); the folder as before, or one complete

@@ -58,7 +58,8 @@ def test_notebook_is_stripped_and_generated(path):
         f"{path.name} differs from its source: run jupytext --update --to ipynb {path.stem}.py"
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+@pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] * (p.stem == "05_operability"))
+                                  for p in NOTEBOOKS])
 def test_notebook_executes(path, tmp_path, monkeypatch):
     monkeypatch.setenv("STEWART_PLAN_REPO", str(REPO))
     monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")

@@ -34,6 +34,7 @@ def tracking_cost(plan, opts: PlannerOptions) -> float:
                  + m * np.sum((W * opts.jerk_weight ** 3 * jerk) ** 2))
 
 
+@pytest.mark.slow
 def test_sqp_and_ipopt_agree(case):
     """Both solvers end optimal within their own tolerances, both plans keep every limit
     by the independent check, and the two costs agree to a relative 1e-4.  (Where the

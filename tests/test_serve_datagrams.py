@@ -157,6 +157,7 @@ BAD = (b"1e300,0,0,0,0,0,0", b"T,1e300,0,0,0,0,0", b"T,1e300", b"1e9,0,0,0,0,0,0
        b"T,0,0,0,0,0,nan")
 
 
+@pytest.mark.slow
 def test_bad_datagrams_never_lock_out_the_good_ones(tmp_path):
     """One of each bad datagram after the 30th sample: every good sample is taken
     (none counted out of order or late), the bad ones are counted, the platform never
