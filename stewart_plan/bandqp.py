@@ -11,11 +11,11 @@ import ctypes
 
 import numpy as np
 
-from ._cbuild import package_library
+from .cbuild import package_library
 from .status import SolverStatus
 
 # portable: no -march=native in a shared cache (the CPU's AVX2 comes from
-# _cbuild.host_vector_flags, part of the cache key)
+# cbuild.host_vector_flags, part of the cache key)
 _FLAGS = ["-funroll-loops"]
 
 

@@ -369,12 +369,12 @@ class Kinematics:
         self._jit_maps: dict[tuple[str, int], tuple] = {}
         self._kernels = None
         if mode in ("auto", "compiled"):
-            from ._cbuild import compile_kernels
+            from .cbuild import compile_kernels
             self._kernels = compile_kernels([self._f_fast, self._f_full], tag, shared=shared)
             if self._kernels is None:
                 if mode == "compiled":
                     raise RuntimeError("no working C compiler for mode='compiled'")
-                from ._cbuild import find_compiler
+                from .cbuild import find_compiler
                 why = ("no C compiler found" if find_compiler() is None else
                        "the compiled kernels are unavailable (see the warning above)")
                 warnings.warn(f"stewart_plan: {why}; kinematics falls back to "

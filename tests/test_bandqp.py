@@ -73,22 +73,22 @@ def test_band_matvec_is_the_dense_product():
 def test_vector_build_gives_the_same_bits(monkeypatch):
     """The solver built for the CPU's vector instructions (AVX2) returns exactly what
     the plain build returns: no multiply-add is fused, so only the speed differs."""
-    from stewart_plan import _cbuild
-    host = _cbuild.host_vector_flags()
+    from stewart_plan import cbuild
+    host = cbuild.host_vector_flags()
     if not host:
         pytest.skip("no AVX2 here: only the plain build exists")
     rng = np.random.default_rng(3)
     H, Hb, q, c0, Ar, A, lo, hi = random_qp(rng, n=600, b=29, W=30, m=900)
 
     def run():
-        monkeypatch.setattr(_cbuild, "_PACKAGE_LIBS", {})
+        monkeypatch.setattr(cbuild, "PACKAGE_LIBS", {})
         x, zl, zu, status, it = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size))
         assert status == "Solve_Succeeded"
         return x, zl, zu, it
 
     vec = run()
-    monkeypatch.setattr(_cbuild, "_HOST_FLAGS", [])
-    assert _cbuild.host_vector_flags() == []
+    monkeypatch.setattr(cbuild, "HOST_FLAGS", [])
+    assert cbuild.host_vector_flags() == []
     plain = run()
     assert vec[3] == plain[3]
     for a, b in zip(vec[:3], plain[:3]):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from stewart_plan import _cbuild
+from stewart_plan import cbuild
 from stewart_plan.bench import random_pose_pairs
 from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import (N_PARAMETERS, PARAMETER_BLOCKS, Platform, parameter_slices,
@@ -59,13 +59,13 @@ def test_two_geometries_share_one_compiled_library(tmp_path, monkeypatch):
     are the first's."""
     monkeypatch.setenv("STEWART_PLAN_CACHE", str(tmp_path))
     runs = []
-    compile_ = _cbuild._compile
+    compile_ = cbuild.compile_library
 
     def counted(*args, **kw):
         runs.append(args[3])                     # the tag
         return compile_(*args, **kw)
 
-    monkeypatch.setattr(_cbuild, "_compile", counted)
+    monkeypatch.setattr(cbuild, "compile_library", counted)
     a = Kinematics(Platform.paper(), mode="compiled")
     b = Kinematics(SKEWED, mode="compiled")
     c = Kinematics(Platform.paper(radius_upper=0.17, radius_lower=0.17), mode="compiled")
@@ -83,15 +83,15 @@ def test_knot_model_source_does_not_depend_on_the_geometry(monkeypatch, joint_mo
     """The knot model's kernels are generated from the same C source for every platform
     of a joint model (so the source-keyed cache holds one library for them all)."""
     built = []
-    build = _cbuild.build_library
+    build = cbuild.build_library
 
     def recorded(src, tag, *args, **kw):
         built.append((tag, src))
         return build(src, tag, *args, **kw)
 
-    monkeypatch.setattr(_cbuild, "build_library", recorded)
+    monkeypatch.setattr(cbuild, "build_library", recorded)
     for p in (Platform.paper(), SKEWED):
-        monkeypatch.setattr(_cbuild, "_KERNEL_LIBS", {})      # generate the source again
+        monkeypatch.setattr(cbuild, "KERNEL_LIBS", {})      # generate the source again
         KnotModel(p.with_joint_model(joint_model))
     assert len(built) == 2
     assert {t for t, _ in built} == {"sp_plan_" + ("p" if joint_model == "paper" else "h")}

@@ -235,7 +235,7 @@ def test_soft_conditioning_blocks_give_the_scalar_bits(monkeypatch):
     exactly what a call on that knot alone gives it (its lane does not depend on its
     neighbours or on the padding of a last partial block), singular and non-finite ones
     included, and the AVX2 build (4 lanes) gives the plain one's bits (2 lanes)."""
-    from stewart_plan import _cbuild
+    from stewart_plan import cbuild
     rng = np.random.default_rng(5)
     J = rng.normal(size=(203, 6, 6)) * np.geomspace(1.0, 1e-2, 6)
     J[5, :, 2] = 0.0          # singular: 0
@@ -244,7 +244,7 @@ def test_soft_conditioning_blocks_give_the_scalar_bits(monkeypatch):
     J[11, 0, 0] = np.inf
 
     def run():
-        monkeypatch.setattr(_cbuild, "_PACKAGE_LIBS", {})
+        monkeypatch.setattr(cbuild, "PACKAGE_LIBS", {})
         model = knot_model(Platform.paper())    # it looks its library up on each call
         batch = model.soft_conditioning(J)
         one = np.array([model.soft_conditioning(J[i:i + 1])[0] for i in range(len(J))])
@@ -253,7 +253,7 @@ def test_soft_conditioning_blocks_give_the_scalar_bits(monkeypatch):
 
     vec = run()
     assert vec[5] == 0.0 and np.isnan(vec[9]) and vec[10] == 0.0 and np.isnan(vec[11])
-    monkeypatch.setattr(_cbuild, "_HOST_FLAGS", [])
+    monkeypatch.setattr(cbuild, "HOST_FLAGS", [])
     assert run().tobytes() == vec.tobytes()
 
 
@@ -261,7 +261,7 @@ def test_knot_kernels_in_lanes_give_the_one_knot_bits(monkeypatch, rng):
     """The knot model's compiled kernels (values, Jacobian, J_U) run whole blocks of
     knots in vector lanes: every knot gets exactly what the one-knot loop gives it, in
     the AVX2 build and the plain one, and both builds agree."""
-    from stewart_plan import _cbuild
+    from stewart_plan import cbuild
     from stewart_plan.planner.rows import KnotModel
     platform = Platform.paper()
     K = 11                                 # blocks of 4 (or 2) and a remainder
@@ -283,7 +283,7 @@ def test_knot_kernels_in_lanes_give_the_one_knot_bits(monkeypatch, rng):
         return got
 
     vec = run()
-    monkeypatch.setattr(_cbuild, "_HOST_FLAGS", [])
+    monkeypatch.setattr(cbuild, "HOST_FLAGS", [])
     plain = run()
     for a, b in zip(vec, plain):
         for x, y in zip(a, b):
@@ -313,22 +313,22 @@ def test_lanes_only_for_the_statements_they_know():
     """Arithmetic stays vector arithmetic, comparisons and selections go lane by lane,
     and a generated body with a statement the lanes do not know (a work array, another
     function) stays on the one-sample loop."""
-    from stewart_plan import _cbuild
+    from stewart_plan import cbuild
     head = ("int f(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
             "casadi_real* w, int mem){\n  return casadi_f0(arg, res, iw, w, mem);\n}\n")
     body = ("static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
             "casadi_real* w, int mem) {{\n  casadi_real a0, a1;\n"
             "  a0=arg[0]? arg[0][0] : 0;\n  a1=-2.5e-01;\n  {}\n"
             "  if (res[0]!=0) res[0][0]=a1;\n  return 0;\n}}\n")
-    ok = _cbuild.lane_body(body.format("a1=(a1*a0);") + head, "f")
+    ok = cbuild.lane_body(body.format("a1=(a1*a0);") + head, "f")
     assert ok is not None and "a1=SP_LANES(-2.5e-01);" in ok and "SP_LANES(0.)" in ok
     assert "a1=(a1*a0);" in ok                      # vector arithmetic as it stands
-    ok = _cbuild.lane_body(body.format("a1=(a1<a0);") + head, "f")
+    ok = cbuild.lane_body(body.format("a1=(a1<a0);") + head, "f")
     assert "a1=SP_LANES(a1[l]<a0[l]);" in ok        # a comparison lane by lane
-    ok = _cbuild.lane_body(body.format("a1=(a0?a1:0);") + head, "f")
+    ok = cbuild.lane_body(body.format("a1=(a0?a1:0);") + head, "f")
     assert "a1=SP_LANES(a0[l]?a1[l]:0);" in ok
-    assert _cbuild.lane_body(body.format("w[0]=a1;") + head, "f") is None
-    assert _cbuild.lane_body(body.format("a1=casadi_dot(a0);") + head, "f") is None
+    assert cbuild.lane_body(body.format("w[0]=a1;") + head, "f") is None
+    assert cbuild.lane_body(body.format("a1=casadi_dot(a0);") + head, "f") is None
 
 
 def test_values_carried_by_row_id():

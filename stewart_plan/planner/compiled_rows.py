@@ -11,7 +11,7 @@ import ctypes
 
 import numpy as np
 
-from .._cbuild import package_library
+from ..cbuild import package_library
 from .rows import KNOT_CP, ROW_CP, ROW_WIDTH
 
 __all__ = ["rows_lib", "CompiledRows"]

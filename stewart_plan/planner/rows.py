@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .._cbuild import compile_kernels
+from ..cbuild import compile_kernels
 from ..geometry import DEG, Platform
 from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
@@ -330,7 +330,7 @@ _model_cache: dict[str, KnotModel] = {}
 def _conditioning_lib():
     """The compiled soft conditioning (``_conditioning.c``), or None without a compiler."""
     import ctypes
-    from .._cbuild import package_library
+    from ..cbuild import package_library
     return package_library("_conditioning.c", "sp_conditioning", {
         "soft_conditioning": ([ctypes.c_int64, ctypes.c_void_p, ctypes.c_double,
                                ctypes.c_void_p], None)})

@@ -51,19 +51,19 @@ def host_vector_flags() -> list[str]:
     cache key, so a cache shared with a CPU without AVX2 holds that CPU's own build."""
     if _platform.machine() not in ("x86_64", "AMD64") or not sys.platform.startswith("linux"):
         return []
-    global _HOST_FLAGS
-    if _HOST_FLAGS is None:
+    global HOST_FLAGS
+    if HOST_FLAGS is None:
         try:
             text = Path("/proc/cpuinfo").read_text(errors="replace")
         except OSError:
             text = ""
         flags = next((line.split(":", 1)[1].split() for line in text.splitlines()
                       if line.startswith("flags") and ":" in line), [])
-        _HOST_FLAGS = ["-mavx2"] if "avx2" in flags else []
-    return list(_HOST_FLAGS)
+        HOST_FLAGS = ["-mavx2"] if "avx2" in flags else []
+    return list(HOST_FLAGS)
 
 
-_HOST_FLAGS: list[str] | None = None
+HOST_FLAGS: list[str] | None = None
 
 
 def cache_dir() -> Path:
@@ -298,7 +298,7 @@ def build_library(src: str, tag: str, openmp: bool = False,
     lib_path = cdir / f"{tag}_{key}.so"
     for attempt in range(2):
         if not _intact(lib_path):
-            built = _compile(cc, flags, src, tag, cdir, lib_path, openmp)
+            built = compile_library(cc, flags, src, tag, cdir, lib_path, openmp)
             if not built:
                 return None
         try:
@@ -319,7 +319,7 @@ def build_library(src: str, tag: str, openmp: bool = False,
     return None  # pragma: no cover
 
 
-_PACKAGE_LIBS: dict[str, ctypes.CDLL | None] = {}
+PACKAGE_LIBS: dict[str, ctypes.CDLL | None] = {}
 
 
 def package_library(filename: str, tag: str, signatures: dict,
@@ -328,15 +328,15 @@ def package_library(filename: str, tag: str, signatures: dict,
     (:func:`build_library`, with ``extra_flags``) with its functions' ctypes
     ``signatures`` ({name: (argtypes, restype)}); None without a C compiler (the
     callers' numpy paths take over)."""
-    if filename not in _PACKAGE_LIBS:
+    if filename not in PACKAGE_LIBS:
         src = (Path(__file__).resolve().parent / filename).read_text()
         lib = build_library(src, tag, extra_flags=extra_flags)
         if lib is not None:
             for name, (argtypes, restype) in signatures.items():
                 f = getattr(lib, name)
                 f.argtypes, f.restype = argtypes, restype
-        _PACKAGE_LIBS[filename] = lib
-    return _PACKAGE_LIBS[filename]
+        PACKAGE_LIBS[filename] = lib
+    return PACKAGE_LIBS[filename]
 
 
 def _digest(path: Path) -> str:
@@ -356,7 +356,7 @@ def _intact(lib_path: Path) -> bool:
         return False
 
 
-def _compile(cc, flags, src, tag, cdir: Path, lib_path: Path, openmp: bool) -> bool:
+def compile_library(cc, flags, src, tag, cdir: Path, lib_path: Path, openmp: bool) -> bool:
     """Compile ``src`` into ``lib_path`` (via a temporary folder in ``cdir``)."""
     try:
         cdir.mkdir(parents=True, exist_ok=True)
@@ -395,7 +395,7 @@ def _compile(cc, flags, src, tag, cdir: Path, lib_path: Path, openmp: bool) -> b
 #: the libraries of compile_kernels' shared-input builds by its arguments and the build's
 #: settings: a second platform with the same kernels (the geometry a parameter) generates
 #: no source again
-_KERNEL_LIBS: dict[tuple, tuple] = {}
+KERNEL_LIBS: dict[tuple, tuple] = {}
 
 
 def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
@@ -409,7 +409,7 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
     its source again."""
     memo = (tuple(id(f) for f in functions), tag, openmp, shared, find_compiler(),
             tuple(host_vector_flags()), str(cache_dir()))
-    got = _KERNEL_LIBS.get(memo)
+    got = KERNEL_LIBS.get(memo)
     if got is not None and all(a is b for a, b in zip(got[0], functions)):
         lib, lanes = got[1], got[2]
         return {f.name(): BatchKernel(f, lib, f.name(), lanes[f.name()], shared)
@@ -447,6 +447,6 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
         return None
     has_lanes = {k: v is not None for k, v in lanes.items()}
     if shared:              # the functions are kept with it: their ids stay theirs
-        _KERNEL_LIBS[memo] = (tuple(functions), lib, has_lanes)
+        KERNEL_LIBS[memo] = (tuple(functions), lib, has_lanes)
     return {f.name(): BatchKernel(f, lib, f.name(), has_lanes[f.name()], shared)
             for f in functions}
