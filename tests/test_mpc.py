@@ -122,10 +122,10 @@ def test_compiled_rows_are_the_transcriptions_rows():
     x = np.ascontiguousarray(out[0][3:].ravel())
     got = []
     for fill in (lambda: mpc.rows_c(x, rows_lib()), lambda: mpc.rows_numpy(x)):
-        mpc._lba[:] = -np.inf
-        mpc._uba[:] = np.inf
+        mpc.lba[:] = -np.inf
+        mpc.uba[:] = np.inf
         n = fill()
-        got.append((n, mpc._Au.copy(), mpc._lba.copy(), mpc._uba.copy(),
+        got.append((n, mpc.Au.copy(), mpc.lba.copy(), mpc.uba.copy(),
                     [a.copy() for a in mpc.selected]))
     (n1, A1, l1, u1, s1), (n2, A2, l2, u2, s2) = got
     assert n1 == n2 and n1 > 100
@@ -141,9 +141,9 @@ def test_compiled_rows_are_the_transcriptions_rows():
     assert np.all(np.isinf(l1[n1:])) and np.all(np.isinf(u1[n1:]))
     # every row's normalised value, from which the near rows are picked
     mpc.near_row_ids(x)
-    kv, jv = mpc._prob.all_row_values(mpc._prob.evaluate_at(x)[1])
+    kv, jv = mpc.transcription.all_row_values(mpc.transcription.evaluate_at(x)[1])
     want = np.concatenate([kv.ravel(), jv.ravel()])
-    np.testing.assert_allclose(mpc._allv, want, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(mpc.row_values, want, rtol=1e-12, atol=1e-12)
     assert np.sum(want > 1.0) > 10                # rows beyond their bounds among them
 
 
@@ -161,13 +161,13 @@ def test_least_distance_form_solves_the_plain_qp():
     # the step linearised at its warm start, zeros here (no guess): the same rows in x,
     # through the transcription's own Jacobian
     mpc.rows_numpy(np.zeros(n))
-    A = mpc._A[:n].T                                   # (max_rows, n), the rows in x
-    g = mpc._R.T @ mpc._in["g"]                        # back from u: g_x = R' g_u
+    A = mpc.A[:n].T                                   # (max_rows, n), the rows in x
+    g = mpc.R.T @ mpc.qp_inputs["g"]                        # back from u: g_x = R' g_u
     x0 = d[3:].ravel()
     qp = ca.conic("plain", "qpoases", {"h": ca.Sparsity.dense(n, n),
                                        "a": ca.Sparsity.dense(*A.shape)},
                   {"printLevel": "none", "error_on_fail": True})
-    sol = qp(h=mpc.H, g=g, a=A, lba=mpc._lba, uba=mpc._uba)
+    sol = qp(h=mpc.H, g=g, a=A, lba=mpc.lba, uba=mpc.uba)
     x = np.asarray(sol["x"]).ravel()
     np.testing.assert_allclose(x0, x, rtol=0, atol=1e-7 * max(1.0, np.abs(x).max()))
 
@@ -191,13 +191,13 @@ def test_warm_started_daqp_is_the_cold_solution():
         ref, b = hold_reference(t, p.home_pose()), base.evaluate(t)
         d0 = warm.initial_points(dev)
         dw, sw = warm.step(ref, b, d0, guess)
-        cold._warm = None
+        cold.warm_start = None
         dc, sc = cold.step(ref, b, d0, guess)
         assert sw.success and sc.success, k
         worst = max(worst, float(np.abs(dw - dc).max()))
         its["warm"] += sw.qp_iterations
         its["cold"] += sc.qp_iterations
-        active += int(np.count_nonzero(warm._warm[1]))
+        active += int(np.count_nonzero(warm.warm_start[1]))
         guess, dev = dw, warm.state_at(dw, 1)     # the plan's state one tick on
     # the same plans to daqp's tolerance (its rows hold to 1e-6 of their scales; measured
     # 0.65 um here), a third of the iterations (measured 8,308 against 25,172)
@@ -245,11 +245,11 @@ def test_a_row_no_free_point_moves_is_left_out_or_infeasible():
     d, st = mpc.step(ref, b, mpc.initial_points(np.zeros(18)))
     n = st.rows
     assert st.success and n > 100
-    a_u = mpc._in["a"].reshape(mpc.nq, -1)
+    a_u = mpc.qp_inputs["a"].reshape(mpc.nq, -1)
     a_u[:, 0] = 0.0                           # row 0 now depends on no variable
-    mpc._in["lba"][0], mpc._in["uba"][0] = -1.0, 1.0
+    mpc.qp_inputs["lba"][0], mpc.qp_inputs["uba"][0] = -1.0, 1.0
     u, ok, _ = mpc.solve_daqp(n)
     assert ok and np.all(np.isfinite(u))
-    mpc._in["lba"][0] = 0.5                   # 0 outside [0.5, 1]: infeasible
+    mpc.qp_inputs["lba"][0] = 0.5                   # 0 outside [0.5, 1]: infeasible
     u, ok, status = mpc.solve_daqp(n)
     assert not ok and status == "-1"

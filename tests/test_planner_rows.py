@@ -273,7 +273,7 @@ def test_knot_kernels_in_lanes_give_the_one_knot_bits(monkeypatch, rng):
     def run():
         model = KnotModel(platform)
         got = []
-        for ker in (model._kernel, model._kernel_v, model._kernel_ju):
+        for ker in (model.kernel, model.kernel_v, model.kernel_ju):
             assert ker is not None and ker.lanes and ker.shared == 1
             batch = ker(Y, B, model.p)
             one = [ker(Y[i:i + 1], B[i:i + 1], model.p) for i in range(K)]
@@ -300,7 +300,7 @@ def test_ik_kernels_in_lanes_give_the_one_pose_bits(rng):
     qU = platform.home_pose() + 0.03 * rng.standard_normal((n, 6))
     qB = 0.03 * rng.standard_normal((n, 6))
     p = platform_parameters(platform)
-    for name, ker in kin._kernels.items():
+    for name, ker in kin.kernels.items():
         assert ker.lanes and ker.shared == 1, name
         ins = [qU, qB] + [0.1 * rng.standard_normal((n, m)) for m in ker.sizes_in[2:-1]]
         batch = ker(*ins, p)

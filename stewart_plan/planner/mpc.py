@@ -95,9 +95,9 @@ class RecedingHorizonMPC:
         z = np.zeros((self.K, 6))
         free = np.ones(self.ncp, bool)
         free[:3] = False
-        self._prob = Transcription(self.model, self.opts, dt, Reference(t, z, z, z),
+        self.transcription = Transcription(self.model, self.opts, dt, Reference(t, z, z, z),
                                    np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
-        pr = self._prob
+        pr = self.transcription
         self.n = pr.nx
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         nres, rows, cols, vals, _ = Transcription(self.model, self.opts, dt, pr.ref, pr.B,
@@ -128,8 +128,8 @@ class RecedingHorizonMPC:
         # forms A R^-1 with the rows, from their few nonzeros (daqp's time at 350 rows:
         # 0.94 -> 0.22 ms median, the same solutions to 3e-12).  The slack bounds of the
         # dead band become fixed rows (e_s' R^-1 u) after the linearised ones.
-        self._R = np.linalg.cholesky(H).T                  # upper: H = R' R
-        self._Rinv = np.linalg.solve(self._R, np.eye(self.nq))
+        self.R = np.linalg.cholesky(H).T                  # upper: H = R' R
+        self._Rinv = np.linalg.solve(self.R, np.eye(self.nq))
         self._RinvT = np.ascontiguousarray(self._Rinv.T)
         self._Rinv_c = np.ascontiguousarray(np.triu(self._Rinv))    # for _rows.c
         self.H = H
@@ -140,31 +140,31 @@ class RecedingHorizonMPC:
                                                  "a": D(n_a, self.nq)},
                                {"error_on_fail": False})
         self._buf, self._trigger = self.solver.buffer()
-        self._in = {name: np.zeros(self.solver.size1_in(i) * self.solver.size2_in(i))
+        self.qp_inputs = {name: np.zeros(self.solver.size1_in(i) * self.solver.size2_in(i))
                     for i, name in enumerate(self.solver.name_in())}
-        self._in["h"][:] = 1.0
+        self.qp_inputs["h"][:] = 1.0
         self._out = {name: np.zeros(self.solver.size1_out(i) * self.solver.size2_out(i))
                      for i, name in enumerate(self.solver.name_out())}
         for i, name in enumerate(self.solver.name_in()):
-            self._buf.set_arg(i, memoryview(self._in[name]))
+            self._buf.set_arg(i, memoryview(self.qp_inputs[name]))
         for i, name in enumerate(self.solver.name_out()):
             self._buf.set_res(i, memoryview(self._out[name]))
         #: daqp's package (warm started) for qp="daqp"; casadi's plugin otherwise
         self._daqp = _daqp if qp == "daqp" else None
         self._eye = np.eye(self.nq)
-        self._warm = None     # the last QP's (row ids ascending, multipliers) for daqp
-        self._in["lbx"][:] = -np.inf
-        self._in["ubx"][:] = np.inf
+        self.warm_start = None     # the last QP's (row ids ascending, multipliers) for daqp
+        self.qp_inputs["lbx"][:] = -np.inf
+        self.qp_inputs["ubx"][:] = np.inf
         self._slack = np.zeros(self.ns)     # the last solution's slack (x's tail)
         # the rows in u, as daqp reads them: column-major (n_a, nq) = row-major (nq, n_a)
-        a_u = self._in["a"].reshape(self.nq, n_a)
-        self._Au = a_u[:, :max_rows]
+        a_u = self.qp_inputs["a"].reshape(self.nq, n_a)
+        self.Au = a_u[:, :max_rows]
         a_u[:, max_rows:] = self._Rinv[self.n:].T
-        self._in["lba"][max_rows:] = -slack_band
-        self._in["uba"][max_rows:] = slack_band
-        self._A = np.zeros((self.nq, max_rows))             # A' in x: [col, row]
-        self._lba = self._in["lba"][:max_rows]
-        self._uba = self._in["uba"][:max_rows]
+        self.qp_inputs["lba"][max_rows:] = -slack_band
+        self.qp_inputs["uba"][max_rows:] = slack_band
+        self.A = np.zeros((self.nq, max_rows))             # A' in x: [col, row]
+        self.lba = self.qp_inputs["lba"][:max_rows]
+        self.uba = self.qp_inputs["uba"][:max_rows]
         #: "c": the rows are assembled by ``_rows.c`` (numpy when no compiler);
         #: "numpy": by the transcription's select / g_values / jacobian_triplets
         self.row_path = row_path
@@ -175,7 +175,7 @@ class RecedingHorizonMPC:
         #: and columns (jk, ji) of the jerk rows
         self.selected = None
         self._c_out = (self.nq, self._Rinv_c.ctypes.data, n_a, max_rows,
-                       self._in["a"].ctypes.data, self._lba.ctypes.data, self._uba.ctypes.data)
+                       self.qp_inputs["a"].ctypes.data, self.lba.ctypes.data, self.uba.ctypes.data)
         # rows that a free control point can move (the others are dropped by select)
         knot_mov, interval_mov = pr.movable()
         # rows past thin_after_s are kept at every thin_every-th knot (and interval) only:
@@ -190,7 +190,7 @@ class RecedingHorizonMPC:
         self._eligible = np.concatenate([
             np.repeat(keep_k & knot_mov, pr.rows.n_knot),
             np.repeat(keep_j & interval_mov, pr.rows.n_interval)])
-        self._allv = np.empty(self._eligible.size)
+        self.row_values = np.empty(self._eligible.size)
         # the guard is only read at the knots whose rows can be selected
         pr.guard_knots = keep_k & knot_mov
 
@@ -198,7 +198,7 @@ class RecedingHorizonMPC:
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
         deviation-rate rows appended and one slack column per control point of a banded
         DOF that some knot uses; and the slack variables' bounds (ns,) SI."""
-        pr = self._prob
+        pr = self.transcription
         K, ncp = self.K, self.ncp
         W = np.asarray(self.opts.weights, float) * SI_TO_FILE
         if settle_s:
@@ -226,10 +226,10 @@ class RecedingHorizonMPC:
     def near_row_ids(self, x: np.ndarray) -> np.ndarray:
         """Ids (ascending, :meth:`Transcription.row_ids`) of the rows near a bound at
         ``x`` (at most ``max_rows``, the nearest), from every row's value."""
-        pr = self._prob
+        pr = self.transcription
         _, gfull, _ = pr.evaluate_at(x, jacobian=True)     # (the step's QP needs it next)
         if self._compiled is not None:
-            allv = self._allv
+            allv = self.row_values
             self._compiled.row_values(gfull, out=allv)
         else:
             kv, jv = pr.all_row_values(gfull)
@@ -242,7 +242,7 @@ class RecedingHorizonMPC:
     def _near_rows(self, x: np.ndarray):
         """:meth:`near_row_ids` as masks (K, n_knot), (K-1, n_interval) for
         :meth:`Transcription.select`."""
-        pr = self._prob
+        pr = self.transcription
         nkv = self.K * pr.rows.n_knot
         keep = np.zeros(nkv + (self.K - 1) * pr.rows.n_interval, bool)
         keep[self.near_row_ids(x)] = True
@@ -253,24 +253,24 @@ class RecedingHorizonMPC:
         """The linearised rows at ``x`` through the transcription's own selection and
         Jacobian: fills ``_A`` (A' in x, [col, row]), the QP's rows in u (``_Au``,
         (A R^-1)') and the bounds; returns the row count."""
-        pr = self._prob
+        pr = self.transcription
         sel = pr.select(*self._near_rows(x))   # keeps the evaluation at x (of every row)
         n_rows = sel.ng
         self.selected = (sel.kk, sel.cc, sel.jk, sel.ji)
         g0 = pr.g_values(x, sel)
         vals = pr.jacobian_triplets(x, sel)
         rows, cols = pr.jac_rows(sel), pr.jac_cols(sel)
-        self._A[:] = 0.0
-        self._A[cols, rows] = vals
+        self.A[:] = 0.0
+        self.A[cols, rows] = vals
         Jx = np.bincount(rows, vals * x[cols], minlength=self.max_rows)
-        self._lba[:n_rows] = sel.lbg - g0 + Jx[:n_rows]
-        self._uba[:n_rows] = sel.ubg - g0 + Jx[:n_rows]
-        self._Au[:] = self._RinvT @ self._A
+        self.lba[:n_rows] = sel.lbg - g0 + Jx[:n_rows]
+        self.uba[:n_rows] = sel.ubg - g0 + Jx[:n_rows]
+        self.Au[:] = self._RinvT @ self.A
         return n_rows
 
     def rows_c(self, x: np.ndarray, lib) -> int:
         """:meth:`rows_numpy` in one compiled pass (``_rows.c``), the same numbers."""
-        pr = self._prob
+        pr = self.transcription
         R = self.near_row_ids(x)
         _, g, J = pr.evaluate_at(x, jacobian=True)
         nkv = self.K * pr.rows.n_knot
@@ -297,12 +297,12 @@ class RecedingHorizonMPC:
         solution shifted by one control interval.
         """
         t0 = time.perf_counter()
-        pr = self._prob
+        pr = self.transcription
         d_fixed = np.zeros((self.ncp, 6)) if guess is None else np.array(guess, float)
         d_fixed[:3] = d_init
         pr.rebase(ref, stack_base(base), d_fixed)
         x = d_fixed[3:].ravel().copy()
-        self._in["g"][:] = self.G @ np.asarray(d_init, float).ravel()
+        self.qp_inputs["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         n_rows = 0
         qp_s = 0.0
         ok, status = False, "no iteration"
@@ -310,14 +310,14 @@ class RecedingHorizonMPC:
         lib = self._lib
         for _ in range(self.sqp_iterations):
             x = np.ascontiguousarray(x, dtype=float)
-            self._lba[:] = -np.inf
-            self._uba[:] = np.inf
+            self.lba[:] = -np.inf
+            self.uba[:] = np.inf
             n_rows = self.rows_c(x, lib) if lib is not None else self.rows_numpy(x)
             tq = time.perf_counter()
             if self._daqp is not None:
                 u, ok, status = self.solve_daqp(n_rows)
             else:
-                self._in["x0"][:] = self._R @ np.concatenate([x, self._slack])
+                self.qp_inputs["x0"][:] = self.R @ np.concatenate([x, self._slack])
                 self._trigger()
                 stop_if_signalled()     # CasADi's interrupt check catches the handler's
                 stats = self._buf.stats()
@@ -336,15 +336,15 @@ class RecedingHorizonMPC:
     def _qp_row_ids(self) -> np.ndarray:
         """Ids of the QP's rows in daqp's order: the linearised rows'
         (:meth:`Transcription.row_ids`), then the dead band's slack rows as -1, -2, ..."""
-        return np.concatenate([self._prob.row_ids(None, *self.selected), -1 - np.arange(self.ns)])
+        return np.concatenate([self.transcription.row_ids(None, *self.selected), -1 - np.arange(self.ns)])
 
     def solve_daqp(self, n_rows: int):
         """The QP in u through daqp's package, warm started from the last QP's multipliers
         of the same rows (cold again should that fail): (u, optimal, daqp's exit flag)."""
         rows = np.concatenate([np.arange(n_rows), self.max_rows + np.arange(self.ns)])
-        a_u = self._in["a"].reshape(self.nq, -1)          # row-major (nq, n_a): A' in u
+        a_u = self.qp_inputs["a"].reshape(self.nq, -1)          # row-major (nq, n_a): A' in u
         A = a_u[:, rows].T
-        lo, hi = self._in["lba"][rows], self._in["uba"][rows]
+        lo, hi = self.qp_inputs["lba"][rows], self.qp_inputs["uba"][rows]
         # Rows of unit norm: a row the free points barely move (norm 1e-6 in u) made
         # daqp report a feasible QP infeasible at its first iteration; a row they do not
         # move at all is left out (or, when its bounds exclude its constant value, the
@@ -352,15 +352,15 @@ class RecedingHorizonMPC:
         norm = np.sqrt(np.einsum("ij,ij->i", A, A))
         live = norm > 0.0
         if np.any(~live & ((lo > 0.0) | (hi < 0.0))):
-            self._warm = None
+            self.warm_start = None
             return np.zeros(self.nq), False, "-1"
         inv = 1.0 / norm[live]
         A = A[live] * inv[:, None]
         lo = np.maximum(lo[live] * inv, -1e30)
         hi = np.minimum(hi[live] * inv, 1e30)
-        g = self._in["g"]
+        g = self.qp_inputs["g"]
         ids = self._qp_row_ids()[live]
-        dual = None if self._warm is None else carried_by_id(*self._warm, ids)
+        dual = None if self.warm_start is None else carried_by_id(*self.warm_start, ids)
         if dual is not None and not dual.any():
             dual = None
         u, _, flag, info = self._daqp.solve(self._eye, g, A, hi, lo, dual_start=dual,
@@ -373,14 +373,14 @@ class RecedingHorizonMPC:
         ok = flag == _DAQP_OPTIMAL and bool(np.all(np.isfinite(u)))
         if ok:
             order = np.argsort(ids)
-            self._warm = (ids[order], np.asarray(info["lam"], float)[order])
+            self.warm_start = (ids[order], np.asarray(info["lam"], float)[order])
         else:
-            self._warm = None
+            self.warm_start = None
         return np.asarray(u, float), ok, str(int(flag))
 
     def state_at(self, d: np.ndarray, k: int) -> np.ndarray:
         """Deviation state (18,) = (delta, delta', delta'') of a window solution at knot k."""
-        return self._prob.deviation_state(d, k)
+        return self.transcription.deviation_state(d, k)
 
     def initial_points(self, dev_state: np.ndarray) -> np.ndarray:
         """First three control points (3, 6) for a deviation state (18,) at the window start."""

@@ -244,25 +244,25 @@ class KnotModel:
         self.f, self.f_ju, self.f_v = fns
         self._tail = () if self.p is None else (self.p,)
         ker = compile_kernels([self.f, self.f_ju, self.f_v], tag, shared=shared)
-        self._kernel = None if ker is None else ker["sp_knot_g"]
-        self._kernel_ju = None if ker is None else ker["sp_knot_ju"]
-        self._kernel_v = None if ker is None else ker["sp_knot_v"]
+        self.kernel = None if ker is None else ker["sp_knot_g"]
+        self.kernel_ju = None if ker is None else ker["sp_knot_ju"]
+        self.kernel_v = None if ker is None else ker["sp_knot_v"]
         self._maps: dict[tuple, ca.Function] = {}
 
     def __call__(self, Y: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """g (K, n_knot) and dg/dy (K, n_knot, 18) over all knots (the singularity
         guard's column zero)."""
         n = Y.shape[0]
-        if self._kernel is not None:
-            g, J = self._kernel(Y, B, *self._tail)
+        if self.kernel is not None:
+            g, J = self.kernel(Y, B, *self._tail)
         else:
             g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T, *self._tail))
         return g, J.reshape(n, self.rows.n_knot, 18)
 
     def values(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """g (K, n_knot) of :meth:`__call__` without the Jacobian (the same numbers)."""
-        if self._kernel_v is not None:
-            (g,) = self._kernel_v(Y, B, *self._tail)
+        if self.kernel_v is not None:
+            (g,) = self.kernel_v(Y, B, *self._tail)
             return g
         return np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T, *self._tail)).T
 
@@ -270,8 +270,8 @@ class KnotModel:
         """J_U = d(length)/d(upper pose) (K, 6, 6) at upper states Y (K, 18) over base
         states B (K, 18): the length rows' pose columns of :meth:`__call__`'s Jacobian."""
         n = Y.shape[0]
-        if self._kernel_ju is not None:
-            (J,) = self._kernel_ju(Y, B, *self._tail)
+        if self.kernel_ju is not None:
+            (J,) = self.kernel_ju(Y, B, *self._tail)
         else:
             J = np.asarray(self._mapped(self.f_ju, n)(Y.T, B.T, *self._tail)).T
         return J.reshape(n, 6, 6)
