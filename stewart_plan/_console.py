@@ -15,7 +15,7 @@ import sys
 from ._signals import interrupt_exit
 
 
-def _early(signum, frame):
+def early_handler(signum, frame):
     word, code = interrupt_exit(signum)
     try:
         sys.stderr.write(f"stewart-plan: {word}\n")
@@ -26,7 +26,7 @@ def _early(signum, frame):
 
 def entry() -> None:
     """``stewart-plan``: the handlers above, then :func:`stewart_plan.cli.entry`."""
-    signal.signal(signal.SIGINT, _early)
-    signal.signal(signal.SIGTERM, _early)
+    signal.signal(signal.SIGINT, early_handler)
+    signal.signal(signal.SIGTERM, early_handler)
     from .cli import entry as cli_entry
     cli_entry()

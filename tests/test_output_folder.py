@@ -207,18 +207,18 @@ def test_signal_inside_an_import_while_the_parser_is_built(monkeypatch, capsys, 
     from stewart_plan import cli
 
     def landing(*_a, **_k):
-        cli._RECEIVED["signal"] = sig
+        cli.RECEIVED["signal"] = sig
         raise ImportError("initialization failed")
 
     monkeypatch.setattr(cli, "build_parser", landing)
-    monkeypatch.setitem(cli._RECEIVED, "signal", None)
+    monkeypatch.setitem(cli.RECEIVED, "signal", None)
     assert cli.main(["run", "--quiet"]) == code
     err = capsys.readouterr().err
     assert err == f"stewart-plan ?: {word}\n"
 
     # the console script: main() itself fails before it can report (the same exception
     # escaping it, e.g. from the handlers' set-up)
-    monkeypatch.setitem(cli._RECEIVED, "signal", None)
+    monkeypatch.setitem(cli.RECEIVED, "signal", None)
     monkeypatch.setattr(cli, "main", lambda: landing())
     def leave(c):                 # os._exit, without leaving the test process
         raise SystemExit(c)
@@ -237,8 +237,8 @@ def test_signal_before_the_command_line_is_imported(sig, code, word):
     """The console script's first handlers (stewart_plan._console, before argparse, numpy
     and casadi are imported): the signal's exit code and one line, no traceback."""
     script = ("import os, signal, stewart_plan._console as c\n"
-              "signal.signal(signal.SIGINT, c._early)\n"
-              "signal.signal(signal.SIGTERM, c._early)\n"
+              "signal.signal(signal.SIGINT, c.early_handler)\n"
+              "signal.signal(signal.SIGTERM, c.early_handler)\n"
               f"os.kill(os.getpid(), {int(sig)})\n"
               "import time; time.sleep(5)\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,

@@ -13,7 +13,7 @@ import os
 import sys
 import signal
 
-from .._signals import RECEIVED as _RECEIVED
+from .._signals import RECEIVED
 from .._signals import clear as _clear_received
 from .._signals import Terminated, interrupt_exit, record, unraisable_hook
 from ..errors import OutputError, SolverError, StewartInputError
@@ -118,7 +118,7 @@ def _main(argv: list[str] | None) -> int:
             parser.print_help()
             return 2
         code = int(args.func(args) or 0)
-        sig = _RECEIVED["signal"]
+        sig = RECEIVED["signal"]
         if sig is not None and code not in (130, 143):
             # the command ran on after a signal a library swallowed (nothing was
             # committed after it, see stewart_plan.outputs): still the interrupt
@@ -160,8 +160,8 @@ def _main(argv: list[str] | None) -> int:
 
 def _unexpected(who: str, exc: Exception) -> int:
     """Report an exception no handler expected: the interrupt it stands for when a signal
-    caused it (see _RECEIVED; 130/143), else an internal error (1), in one line."""
-    sig = _RECEIVED["signal"]
+    caused it (see RECEIVED; 130/143), else an internal error (1), in one line."""
+    sig = RECEIVED["signal"]
     if sig is not None:
         word, code = interrupt_exit(sig)
         print(f"{who}: {word}", file=sys.stderr)
