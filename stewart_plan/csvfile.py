@@ -158,15 +158,15 @@ def read_numeric_csv(path: str | os.PathLike) -> Table:
         raise input_error("empty file, expected a header row and data rows", path)
     quotes = text.count('"')
     if quotes and quotes != lines[hline - 1].count('"'):     # quoted cells below the header
-        body = _unquoted("\n".join(lines[hline:]))
+        body = unquoted("\n".join(lines[hline:]))
         if body is None:
-            return _careful_csv(path, text)
+            return careful_csv(path, text)
         lines = lines[:hline] + body.split("\n")
-    table = _fast_csv(path, lines, hline, "#" in text)
-    return table if table is not None else _careful_csv(path, text)
+    table = fast_csv(path, lines, hline, "#" in text)
+    return table if table is not None else careful_csv(path, text)
 
 
-def _unquoted(body: str) -> str | None:
+def unquoted(body: str) -> str | None:
     """``body`` without its quotes when each pair of them wraps a whole cell that holds
     no comma, line end or quote (then the csv module reads the same cells); None when
     only the csv module can say what the quotes mean."""
@@ -198,7 +198,7 @@ def _header_cells(line: str) -> list[str] | None:
     return [h.strip() for h in rows[0]] if len(rows) == 1 else None
 
 
-def _fast_csv(path: str, lines: list[str], hline: int, comments: bool) -> Table | None:
+def fast_csv(path: str, lines: list[str], hline: int, comments: bool) -> Table | None:
     """The body (no quotes in it) through ``numpy.loadtxt``; None when the header needs
     the careful parser's message.  Raises for a bad row or cell.
 
@@ -320,7 +320,7 @@ def _cell_text(cell: str) -> str:
     return c if len(c) <= 40 else c[:37] + "..."
 
 
-def _careful_csv(path: str, text: str) -> Table:
+def careful_csv(path: str, text: str) -> Table:
     """The csv module's parser (quoted cells): the same numbers as the fast path, and
     the file, line and column of the first problem."""
     reader = csv.reader(io.StringIO(text), strict=True)

@@ -170,7 +170,7 @@ def _c_table(arr: np.ndarray, c_type: str) -> str:
     return "  {" + body[: -len("\n  {")] if body else ""
 
 
-def _header_text(sp: Setpoints, units: str, c_type: str, meta: dict) -> str:
+def header_text(sp: Setpoints, units: str, c_type: str, meta: dict) -> str:
     n = sp.n_samples
     rate = sp.rate_hz
     rate_txt = str(int(rate)) if float(rate).is_integer() else repr(float(rate))
@@ -384,7 +384,7 @@ def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
                              rate_hz=np.float64(sp.rate_hz),
                              metadata_json=np.array(meta_json))
             if "h" in names:
-                staged.write_text(names["h"], _header_text(sp, units, c_type, meta))
+                staged.write_text(names["h"], header_text(sp, units, c_type, meta))
             staged.commit()
     except OSError as exc:  # disk full, folder gone: exit 1 (not bad input)
         raise OutputError(f"{out}: cannot write the setpoint files "

@@ -34,7 +34,7 @@ def test_fast_path_and_careful_parser_agree(tmp_path, monkeypatch):
     f.write_text(text, encoding="utf-8")
     fast = read_numeric_csv(f)
     np.testing.assert_array_equal(fast.data, data)
-    monkeypatch.setattr(csvfile, "_fast_csv", lambda *a: None)
+    monkeypatch.setattr(csvfile, "fast_csv", lambda *a: None)
     careful = read_numeric_csv(f)
     assert careful.columns == fast.columns and careful.header_line == fast.header_line == 2
     np.testing.assert_array_equal(careful.data, fast.data)
@@ -50,7 +50,7 @@ def test_a_plain_log_takes_the_fast_path(tmp_path, monkeypatch):
 
     def refuse(*a):
         raise AssertionError("the cell-by-cell parser ran on a plain numeric file")
-    monkeypatch.setattr(csvfile, "_careful_csv", refuse)
+    monkeypatch.setattr(csvfile, "careful_csv", refuse)
     np.testing.assert_array_equal(read_numeric_csv(f).data, data)
 
 

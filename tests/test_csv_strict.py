@@ -229,5 +229,5 @@ def test_cells_in_quotes_read_as_the_csv_module_reads_them(tmp_path_factory, cel
         return tab.data.tolist(), tab.lines.tolist()
     fast = outcome()
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(csvfile, "_unquoted", lambda body: None)
+        mp.setattr(csvfile, "unquoted", lambda body: None)
         assert outcome() == fast

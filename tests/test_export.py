@@ -172,7 +172,7 @@ def test_refuses_infeasible_unless_allowed(sp, tmp_path):
 def test_failure_mid_export_leaves_nothing(sp, tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("simulated failure while writing the header")
-    monkeypatch.setattr(E, "_header_text", boom)
+    monkeypatch.setattr(E, "header_text", boom)
     with pytest.raises(RuntimeError, match="simulated"):
         E.write_setpoints(sp, tmp_path, platform=P)
     assert list(tmp_path.iterdir()) == []      # no final file, no temporary file
