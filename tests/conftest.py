@@ -58,3 +58,21 @@ def pytest_terminal_summary(terminalreporter):
     harness = sys.modules.get("fuzz_harness")
     if harness is not None and harness.COUNTS:
         terminalreporter.write_line(harness.summary())
+
+
+def fuzz_cases(cases: int) -> int:
+    """``cases`` times the profile's scale (1, or 20 under HYPOTHESIS_PROFILE=long)."""
+    return cases * FUZZ_SCALE
+
+
+@pytest.fixture(scope="module")
+def own_kernel_cache(tmp_path_factory):
+    """Random geometries compile their own kernels: keep them out of the user's cache
+    (a module's tests share one cache folder)."""
+    old = os.environ.get("STEWART_PLAN_CACHE")
+    os.environ["STEWART_PLAN_CACHE"] = str(tmp_path_factory.mktemp("kernel_cache"))
+    yield
+    if old is None:
+        os.environ.pop("STEWART_PLAN_CACHE", None)
+    else:
+        os.environ["STEWART_PLAN_CACHE"] = old

@@ -6,6 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from stewart_plan.geometry import Platform
+from stewart_plan.smoothing import KnotStates, smooth
+
 
 def write(folder: Path, text: str, name: str = "problem.toml") -> Path:
     """Write ``text`` to ``folder / name`` and return that path."""
@@ -45,3 +48,16 @@ def check_every_limit(res, kin):
     st = kin.legs(res.upper, res.base)
     assert np.abs(st.psi).max() <= p.psi_limit and np.abs(st.gamma).max() <= p.gamma_limit
     assert res.report["feasible"]
+
+
+def mid_stroke_setpoints(platform: Platform | None = None):
+    """Smooth leg motions about mid-stroke (a few mm, well inside every limit): 0.5 s of
+    knots every 10 ms, smoothed to 1 kHz setpoints of ``platform`` (default the paper's)."""
+    P = platform or Platform.paper()
+    t = np.arange(51) * 0.01
+    w = 2 * np.pi * np.array([0.3, 0.5, 0.7, 0.4, 0.9, 0.2])
+    c = np.array([2, 3, 4, 5, 1, 6]) * 1e-3
+    arg = w * t[:, None]
+    mid = P.min_length + 0.5 * P.stroke
+    knots = KnotStates(t, mid + c * np.sin(arg), c * w * np.cos(arg), -c * w ** 2 * np.sin(arg))
+    return smooth(P, knots, rate_hz=1000.0)

@@ -12,20 +12,15 @@ import pytest
 from stewart_plan import export as E
 from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import Platform
-from stewart_plan.smoothing import KnotStates, smooth
+
+from helpers import mid_stroke_setpoints
 
 P = Platform.paper()
 
 
 @pytest.fixture(scope="module")
 def sp():
-    t = np.arange(51) * 0.01
-    w = 2 * np.pi * np.array([0.3, 0.5, 0.7, 0.4, 0.9, 0.2])
-    c = np.array([2, 3, 4, 5, 1, 6]) * 1e-3
-    arg = w * t[:, None]
-    mid = P.min_length + 0.5 * P.stroke
-    knots = KnotStates(t, mid + c * np.sin(arg), c * w * np.cos(arg), -c * w ** 2 * np.sin(arg))
-    return smooth(P, knots, rate_hz=1000.0)
+    return mid_stroke_setpoints(P)
 
 
 def _compiler():

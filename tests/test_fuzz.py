@@ -32,7 +32,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import FUZZ_SCALE
+from conftest import fuzz_cases as n
 from fuzz_harness import (CASE_TIMEOUT_S, case_dir, previous_run, run_case, snapshot,
                           toml_dumps)
 from helpers import z_sine_problem
@@ -42,20 +42,7 @@ PROBLEMS = sorted((ROOT / "problems").glob("*.toml"))
 CSV_READER_CLASSES = True
 
 
-def n(cases: int) -> int:
-    return cases * FUZZ_SCALE
-
-
-@pytest.fixture(scope="module", autouse=True)
-def own_kernel_cache(tmp_path_factory):
-    """Random geometries compile their own kernels: keep them out of the user's cache."""
-    old = os.environ.get("STEWART_PLAN_CACHE")
-    os.environ["STEWART_PLAN_CACHE"] = str(tmp_path_factory.mktemp("kernel_cache"))
-    yield
-    if old is None:
-        os.environ.pop("STEWART_PLAN_CACHE", None)
-    else:
-        os.environ["STEWART_PLAN_CACHE"] = old
+pytestmark = pytest.mark.usefixtures("own_kernel_cache")
 
 
 # --------------------------------------------------------------------------- values

@@ -17,24 +17,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import FUZZ_SCALE
+from conftest import fuzz_cases as n
 from fuzz_harness import case_dir, previous_run, run_case
 from stewart_plan.files import MAX_TOML_NESTING
 
 
-def n(cases: int) -> int:
-    return cases * FUZZ_SCALE
-
-
-@pytest.fixture(scope="module", autouse=True)
-def own_kernel_cache(tmp_path_factory):
-    old = os.environ.get("STEWART_PLAN_CACHE")
-    os.environ["STEWART_PLAN_CACHE"] = str(tmp_path_factory.mktemp("kernel_cache"))
-    yield
-    if old is None:
-        os.environ.pop("STEWART_PLAN_CACHE", None)
-    else:
-        os.environ["STEWART_PLAN_CACHE"] = old
+pytestmark = pytest.mark.usefixtures("own_kernel_cache")
 
 
 POSES = ("t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg\n"

@@ -31,7 +31,8 @@ from stewart_plan.errors import OutputError, StewartInputError
 from stewart_plan.feasibility import check_setpoints
 from stewart_plan.geometry import Platform
 from stewart_plan.outputs import atomic_open, output_target, write_json_atomic
-from stewart_plan.smoothing import KnotStates, smooth
+
+from helpers import mid_stroke_setpoints
 
 P = Platform.paper()
 #: a bound on every command here: a write that waits for a FIFO's reader fails the test
@@ -354,13 +355,7 @@ def test_json_dash_on_a_real_process(motion, tmp_path):
 @pytest.fixture(scope="module")
 def sp():
     """Smooth leg motions about mid-stroke (a few mm, well inside every limit)."""
-    t = np.arange(51) * 0.01
-    w = 2 * np.pi * np.array([0.3, 0.5, 0.7, 0.4, 0.9, 0.2])
-    c = np.array([2, 3, 4, 5, 1, 6]) * 1e-3
-    arg = w * t[:, None]
-    mid = P.min_length + 0.5 * P.stroke
-    knots = KnotStates(t, mid + c * np.sin(arg), c * w * np.cos(arg), -c * w ** 2 * np.sin(arg))
-    return smooth(P, knots, rate_hz=1000.0)
+    return mid_stroke_setpoints(P)
 
 
 @pytest.fixture(scope="module")
