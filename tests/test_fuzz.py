@@ -32,29 +32,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import FUZZ_SCALE
+from conftest import fuzz_cases as n
 from fuzz_harness import (CASE_TIMEOUT_S, case_dir, previous_run, run_case, snapshot,
                           toml_dumps)
+from helpers import z_sine_problem
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = sorted((ROOT / "problems").glob("*.toml"))
 CSV_READER_CLASSES = True
 
 
-def n(cases: int) -> int:
-    return cases * FUZZ_SCALE
-
-
-@pytest.fixture(scope="module", autouse=True)
-def own_kernel_cache(tmp_path_factory):
-    """Random geometries compile their own kernels: keep them out of the user's cache."""
-    old = os.environ.get("STEWART_PLAN_CACHE")
-    os.environ["STEWART_PLAN_CACHE"] = str(tmp_path_factory.mktemp("kernel_cache"))
-    yield
-    if old is None:
-        os.environ.pop("STEWART_PLAN_CACHE", None)
-    else:
-        os.environ["STEWART_PLAN_CACHE"] = old
+pytestmark = pytest.mark.usefixtures("own_kernel_cache")
 
 
 # --------------------------------------------------------------------------- values
@@ -586,21 +574,11 @@ def test_fuzz_mutated_problems(data, which, level):
 
 # --------------------------------------------------------------------------- signals
 
-SIGNAL_PROBLEM = """
-[base]
-kind = "sines"
-duration_s = 2.0
-ramp_s = 0.5
-[[base.sines]]
-dof = "z"
-amplitude_mm = 10
-period_s = 2.0
-[export]
-formats = ["csv", "npz"]
-"""
+SIGNAL_PROBLEM = z_sine_problem()
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=pytest.mark.slow) if s in (0, 2) else s
+                                  for s in range(6)])
 def test_fuzz_signals_at_random_stages(tmp_path, seed):
     """SIGINT or SIGTERM at a random moment of `stewart-plan run` (start-up, imports,
     kernels, planning, smoothing, export, figures, commit)."""

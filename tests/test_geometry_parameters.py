@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from stewart_plan import _cbuild
+from stewart_plan import cbuild
 from stewart_plan.bench import random_pose_pairs
 from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import (N_PARAMETERS, PARAMETER_BLOCKS, Platform, parameter_slices,
@@ -59,13 +59,13 @@ def test_two_geometries_share_one_compiled_library(tmp_path, monkeypatch):
     are the first's."""
     monkeypatch.setenv("STEWART_PLAN_CACHE", str(tmp_path))
     runs = []
-    compile_ = _cbuild._compile
+    compile_ = cbuild.compile_library
 
     def counted(*args, **kw):
         runs.append(args[3])                     # the tag
         return compile_(*args, **kw)
 
-    monkeypatch.setattr(_cbuild, "_compile", counted)
+    monkeypatch.setattr(cbuild, "compile_library", counted)
     a = Kinematics(Platform.paper(), mode="compiled")
     b = Kinematics(SKEWED, mode="compiled")
     c = Kinematics(Platform.paper(radius_upper=0.17, radius_lower=0.17), mode="compiled")
@@ -83,15 +83,15 @@ def test_knot_model_source_does_not_depend_on_the_geometry(monkeypatch, joint_mo
     """The knot model's kernels are generated from the same C source for every platform
     of a joint model (so the source-keyed cache holds one library for them all)."""
     built = []
-    build = _cbuild.build_library
+    build = cbuild.build_library
 
     def recorded(src, tag, *args, **kw):
         built.append((tag, src))
         return build(src, tag, *args, **kw)
 
-    monkeypatch.setattr(_cbuild, "build_library", recorded)
+    monkeypatch.setattr(cbuild, "build_library", recorded)
     for p in (Platform.paper(), SKEWED):
-        monkeypatch.setattr(_cbuild, "_KERNEL_LIBS", {})      # generate the source again
+        monkeypatch.setattr(cbuild, "KERNEL_LIBS", {})      # generate the source again
         KnotModel(p.with_joint_model(joint_model))
     assert len(built) == 2
     assert {t for t, _ in built} == {"sp_plan_" + ("p" if joint_model == "paper" else "h")}
@@ -209,8 +209,8 @@ def test_bad_geometry_build_is_an_input_error():
 def test_bench_row_of_the_constant_build_times_the_same_plan():
     """The planner benchmark's baseline row: the same solves with the geometry-constant
     build, alternating with the default build's, and the same plan."""
-    from stewart_plan.bench import _bench_problem, _constant_geometry_row
-    row = _constant_geometry_row(_bench_problem(1.99), 200, 2, None)
+    from stewart_plan.bench import bench_problem, constant_geometry_row
+    row = constant_geometry_row(bench_problem(1.99), 200, 2, None)
     assert row["solver"] == "sqp_constant" and row["repeats"] == 2 and row["same_plan"] == 1
     assert row["solve_s"] > 0 and row["parameter_solve_s"] > 0
     assert row["time_over_constant"] == pytest.approx(row["parameter_solve_s"] / row["solve_s"])

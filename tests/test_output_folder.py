@@ -18,23 +18,13 @@ import pytest
 
 from stewart_plan.cli import main
 
-PROBLEM = """
-[base]
-kind = "sines"
-duration_s = 1.0
-ramp_s = 0.5
-[[base.sines]]
-dof = "z"
-amplitude_mm = 10
-period_s = 2.0
-[export]
-formats = {formats}
-"""
+from helpers import z_sine_problem
+
 
 
 def problem(tmp_path: Path, formats=("csv",), name="p.toml") -> Path:
     f = tmp_path / name
-    f.write_text(PROBLEM.format(formats=json.dumps(list(formats))))
+    f.write_text(z_sine_problem(1.0, formats))
     return f
 
 
@@ -85,7 +75,7 @@ def test_bad_input_leaves_the_previous_output_untouched(tmp_path, capsys):
                  "--quiet"]) == 0
     before = snapshot(out)
     bad = tmp_path / "bad.toml"
-    bad.write_text(PROBLEM.format(formats='["csv"]').replace("amplitude_mm = 10",
+    bad.write_text(z_sine_problem(1.0, ["csv"]).replace("amplitude_mm = 10",
                                                              "amplitude_mm = 1e400"))
     assert main(["run", str(bad), "-o", str(out), "--quiet"]) == 2
     assert snapshot(out) == before
@@ -172,7 +162,7 @@ def test_signal_keeps_the_previous_output(tmp_path, sig, code):
     before = snapshot(out)
     # a longer horizon with figures: the signal arrives while the run is busy
     slow = tmp_path / "slow.toml"
-    slow.write_text(PROBLEM.format(formats='["csv", "npz"]').replace("duration_s = 1.0",
+    slow.write_text(z_sine_problem(1.0).replace("duration_s = 1.0",
                                                                      "duration_s = 2.0"))
     proc = subprocess.Popen([sys.executable, "-m", "stewart_plan", "run", str(slow), "-o",
                              str(out), "--quiet"], stderr=subprocess.PIPE, text=True)
@@ -217,18 +207,18 @@ def test_signal_inside_an_import_while_the_parser_is_built(monkeypatch, capsys, 
     from stewart_plan import cli
 
     def landing(*_a, **_k):
-        cli._RECEIVED["signal"] = sig
+        cli.RECEIVED["signal"] = sig
         raise ImportError("initialization failed")
 
     monkeypatch.setattr(cli, "build_parser", landing)
-    monkeypatch.setitem(cli._RECEIVED, "signal", None)
+    monkeypatch.setitem(cli.RECEIVED, "signal", None)
     assert cli.main(["run", "--quiet"]) == code
     err = capsys.readouterr().err
     assert err == f"stewart-plan ?: {word}\n"
 
     # the console script: main() itself fails before it can report (the same exception
     # escaping it, e.g. from the handlers' set-up)
-    monkeypatch.setitem(cli._RECEIVED, "signal", None)
+    monkeypatch.setitem(cli.RECEIVED, "signal", None)
     monkeypatch.setattr(cli, "main", lambda: landing())
     def leave(c):                 # os._exit, without leaving the test process
         raise SystemExit(c)
@@ -247,8 +237,8 @@ def test_signal_before_the_command_line_is_imported(sig, code, word):
     """The console script's first handlers (stewart_plan._console, before argparse, numpy
     and casadi are imported): the signal's exit code and one line, no traceback."""
     script = ("import os, signal, stewart_plan._console as c\n"
-              "signal.signal(signal.SIGINT, c._early)\n"
-              "signal.signal(signal.SIGTERM, c._early)\n"
+              "signal.signal(signal.SIGINT, c.early_handler)\n"
+              "signal.signal(signal.SIGTERM, c.early_handler)\n"
               f"os.kill(os.getpid(), {int(sig)})\n"
               "import time; time.sleep(5)\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,

@@ -1,0 +1,63 @@
+"""Helpers shared by the test modules: independent checks and the problem texts several
+files plan.  (Fixtures live in ``conftest.py``; ``fuzz_harness.py`` holds the fuzzers.)"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from stewart_plan.geometry import Platform
+from stewart_plan.smoothing import KnotStates, smooth
+
+
+def write(folder: Path, text: str, name: str = "problem.toml") -> Path:
+    """Write ``text`` to ``folder / name`` and return that path."""
+    path = Path(folder) / name
+    path.write_text(text)
+    return path
+
+
+def z_sine_problem(duration_s: float = 2.0, formats=("csv", "npz")) -> str:
+    """A problem text: a 10 mm heave sine of period 2 s over ``duration_s`` (0.5 s ramp),
+    well inside every limit; ``formats`` the ``[export] formats`` list, or None for none."""
+    text = f"""
+[base]
+kind = "sines"
+duration_s = {duration_s}
+ramp_s = 0.5
+[[base.sines]]
+dof = "z"
+amplitude_mm = 10
+period_s = 2.0
+"""
+    if formats is not None:
+        text += "[export]\nformats = [" + ", ".join(f'"{f}"' for f in formats) + "]\n"
+    return text
+
+
+def check_every_limit(res, kin):
+    """Independent of the controller's guard: the applied strokes at the setpoint rate
+    against the platform's numbers, and the joints of the FK poses by the IK."""
+    p = kin.platform
+    sp = res.setpoints
+    assert sp.stroke.min() >= -1e-9 and sp.stroke.max() <= p.stroke + 1e-9
+    assert np.abs(sp.velocity).max() <= p.max_speed * (1 + 1e-9)
+    assert np.abs(sp.acceleration).max() <= p.max_accel * (1 + 1e-9)
+    jerk = np.diff(sp.acceleration, axis=0) / np.diff(sp.t)[:, None]
+    assert np.abs(jerk).max() <= p.max_jerk * (1 + 1e-6)
+    st = kin.legs(res.upper, res.base)
+    assert np.abs(st.psi).max() <= p.psi_limit and np.abs(st.gamma).max() <= p.gamma_limit
+    assert res.report["feasible"]
+
+
+def mid_stroke_setpoints(platform: Platform | None = None):
+    """Smooth leg motions about mid-stroke (a few mm, well inside every limit): 0.5 s of
+    knots every 10 ms, smoothed to 1 kHz setpoints of ``platform`` (default the paper's)."""
+    P = platform or Platform.paper()
+    t = np.arange(51) * 0.01
+    w = 2 * np.pi * np.array([0.3, 0.5, 0.7, 0.4, 0.9, 0.2])
+    c = np.array([2, 3, 4, 5, 1, 6]) * 1e-3
+    arg = w * t[:, None]
+    mid = P.min_length + 0.5 * P.stroke
+    knots = KnotStates(t, mid + c * np.sin(arg), c * w * np.cos(arg), -c * w ** 2 * np.sin(arg))
+    return smooth(P, knots, rate_hz=1000.0)
