@@ -28,8 +28,10 @@ import os
 import re
 import shutil
 import signal
+import subprocess
 import sys
 import tempfile
+import time
 import warnings
 from pathlib import Path
 
@@ -50,9 +52,10 @@ class Hang(BaseException):
 
 
 @contextlib.contextmanager
-def time_limit(seconds: float):
+def time_limit(seconds: float, error: type[BaseException] = Hang):
+    """Raise ``error`` in the main thread once ``seconds`` have passed (SIGALRM)."""
     def on_alarm(signum, frame):
-        raise Hang(f"the case ran longer than {seconds:g} s")
+        raise error(f"ran longer than {seconds:g} s")
     old = signal.signal(signal.SIGALRM, on_alarm)
     signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
@@ -256,3 +259,36 @@ def summary() -> str:
 
 def env_without_cache_clutter(cache: Path) -> dict:
     return dict(os.environ, STEWART_PLAN_CACHE=str(cache))
+
+
+def disposition(pid: int, sig: int = signal.SIGTERM) -> str | None:
+    """"caught", "ignored" or "default" for ``sig`` in process ``pid``, from
+    ``/proc/PID/status`` (None: the process is gone, or no /proc)."""
+    try:
+        f = dict(ln.split(":", 1) for ln in Path(f"/proc/{pid}/status").read_text().splitlines()
+                 if ":" in ln)
+    except OSError:
+        return None
+    bit = 1 << (sig - 1)
+    return "caught" if int(f["SigCgt"], 16) & bit else \
+        "ignored" if int(f["SigIgn"], 16) & bit else "default"
+
+
+def signal_run(argv: list[str], cwd: Path, delay: float, sig: int):
+    """Start ``python -m stewart_plan ARGV`` in ``cwd``, send ``sig`` after ``delay`` s and
+    wait (at most CASE_TIMEOUT_S): (the signal's disposition when sent, the exit code,
+    stderr, the time it was sent).  The exit code is counted in CODES["signal"]."""
+    proc = subprocess.Popen([sys.executable, "-m", "stewart_plan", *argv],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            cwd=cwd)
+    time.sleep(delay)
+    state = disposition(proc.pid, sig)
+    proc.send_signal(sig)
+    t_sent = time.time()
+    try:
+        _, err = proc.communicate(timeout=CASE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError(f"no exit {CASE_TIMEOUT_S} s after {signal.Signals(sig).name}")
+    CODES["signal"][proc.returncode] += 1
+    return state, proc.returncode, err, t_sent

@@ -22,8 +22,6 @@ import random
 import shutil
 import signal
 import subprocess
-import sys
-import time
 import tomllib
 from pathlib import Path
 
@@ -582,7 +580,7 @@ SIGNAL_PROBLEM = z_sine_problem()
 def test_fuzz_signals_at_random_stages(tmp_path, seed):
     """SIGINT or SIGTERM at a random moment of `stewart-plan run` (start-up, imports,
     kernels, planning, smoothing, export, figures, commit)."""
-    from fuzz_harness import COUNTS, CODES
+    from fuzz_harness import COUNTS, signal_run
     rng = random.Random(seed)
     sig = (signal.SIGINT, signal.SIGTERM)[seed % 2]
     delay = rng.uniform(0.05, 5.0)
@@ -591,50 +589,26 @@ def test_fuzz_signals_at_random_stages(tmp_path, seed):
     out = tmp_path / "out"
     before = previous_run(out)
     COUNTS["signal"] += 1
-    proc = subprocess.Popen([sys.executable, "-m", "stewart_plan", "run", str(p), "-o", str(out),
-                             "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, cwd=tmp_path)
-    time.sleep(delay)
-    state = _disposition(proc.pid, sig)
-    proc.send_signal(sig)
-    t_sent = time.time()
-    try:
-        _, err = proc.communicate(timeout=CASE_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        raise AssertionError(f"no exit {CASE_TIMEOUT_S} s after {sig.name}")
-    CODES["signal"][proc.returncode] += 1
+    state, rc, err, t_sent = signal_run(["run", str(p), "-o", str(out), "--quiet"], tmp_path,
+                                        delay, sig)
     expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[sig]
     # -sig: killed by the signal itself (a shell reports 128 + sig, 130/143, too): only
     # while the interpreter starts, before the first line of the package has run
     allowed = (0, expected) if state in ("caught", "ignored") else (0, expected, -sig)
-    assert proc.returncode in allowed, (delay, state, proc.returncode, err)
+    assert rc in allowed, (delay, state, rc, err)
     assert "Traceback" not in err
     after = snapshot(out)
     names = sorted(after)
     assert not any(n.endswith(".tmp") or n.startswith(".stewart-plan-stage") for n in names)
     assert not any(q.name.endswith(".tmp") for q in tmp_path.iterdir())
-    if proc.returncode != 0 and after != before:
+    if rc != 0 and after != before:
         # the signal arrived during the commit (held back): a complete new run, whose
         # manifest was written before the signal (never a commit begun after it)
         listed = json.loads(after["manifest.json"])["files"]
         assert all(n in after for n in listed) and "setpoints.h" not in after
         assert (out / "manifest.json").stat().st_mtime <= t_sent
-    if proc.returncode == 0:
+    if rc == 0:
         assert "setpoints.npz" in after and "setpoints.h" not in after
-
-
-def _disposition(pid: int, sig: int) -> str | None:
-    """"caught", "ignored" or "default" for ``sig`` in process ``pid`` (None: gone or
-    no /proc)."""
-    try:
-        f = dict(ln.split(":", 1) for ln in Path(f"/proc/{pid}/status").read_text().splitlines()
-                 if ":" in ln)
-    except OSError:
-        return None
-    bit = 1 << (sig - 1)
-    return "caught" if int(f["SigCgt"], 16) & bit else \
-        "ignored" if int(f["SigIgn"], 16) & bit else "default"
 
 
 # --------------------------------------------------------------------------- full disk
@@ -644,7 +618,6 @@ def test_fuzz_full_disk(tmp_path):
     folder, the previous output kept.  (tests/test_output_folder.py also fills a real
     tmpfs when one can be mounted.)"""
     import builtins
-    from fuzz_harness import COUNTS
     p = tmp_path / "p.toml"
     p.write_text(SIGNAL_PROBLEM.replace("duration_s = 2.0", "duration_s = 0.5"))
     out = tmp_path / "out"

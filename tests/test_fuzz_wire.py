@@ -14,8 +14,6 @@ import math
 import random
 import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -25,7 +23,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import FUZZ_SCALE
-from fuzz_harness import CASE_TIMEOUT_S, CODES, COUNTS, previous_run, snapshot
+from fuzz_harness import CASE_TIMEOUT_S, CODES, COUNTS, previous_run, signal_run, snapshot
 from stewart_plan.control.mru_input import (CLOCK_WINDOW_S, MAX_TIME_S, RELOCK_SAMPLES,
                                             MruClock)
 
@@ -171,17 +169,6 @@ predictor = "constant_velocity"
 """
 
 
-def _disposition(pid: int) -> str | None:
-    try:
-        f = dict(ln.split(":", 1) for ln in Path(f"/proc/{pid}/status").read_text().splitlines()
-                 if ":" in ln)
-    except OSError:
-        return None
-    bit = 1 << (signal.SIGTERM - 1)
-    return "caught" if int(f["SigCgt"], 16) & bit else \
-        "ignored" if int(f["SigIgn"], 16) & bit else "default"
-
-
 @pytest.mark.parametrize("seed", [pytest.param(s, marks=pytest.mark.slow) if s == 3 else s
                                   for s in range(4)])
 def test_fuzz_signals_against_simulate(tmp_path, seed):
@@ -196,27 +183,16 @@ def test_fuzz_signals_against_simulate(tmp_path, seed):
     out = tmp_path / "out"
     before = previous_run(out)
     COUNTS["signal"] += 1
-    proc = subprocess.Popen([sys.executable, "-m", "stewart_plan", "simulate", str(p), "-o",
-                             str(out), "--quiet"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
-    time.sleep(delay)
-    state = _disposition(proc.pid)
-    proc.send_signal(sig)
-    t_sent = time.time()
-    try:
-        _, err = proc.communicate(timeout=CASE_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        raise AssertionError(f"no exit {CASE_TIMEOUT_S} s after {sig.name}")
-    CODES["signal"][proc.returncode] += 1
+    state, rc, err, t_sent = signal_run(["simulate", str(p), "-o", str(out), "--quiet"],
+                                        tmp_path, delay, sig)
     expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[sig]
     allowed = (0, 1, expected) if state in ("caught", "ignored") else (0, 1, expected, -sig)
-    assert proc.returncode in allowed, (delay, state, proc.returncode, err)
+    assert rc in allowed, (delay, state, rc, err)
     assert "Traceback" not in err
     after = snapshot(out)
     assert not any(n.endswith(".tmp") or n.startswith(".stewart-plan-stage") for n in after)
     if after != before:
         listed = json.loads(after["manifest.json"])["files"]
         assert "simulate.csv" in listed and all(n in after for n in listed)
-        if proc.returncode == expected:
+        if rc == expected:
             assert (out / "manifest.json").stat().st_mtime <= t_sent

@@ -16,7 +16,6 @@ import io
 import json
 import os
 import select
-import signal
 import socket
 import stat
 import threading
@@ -32,6 +31,7 @@ from stewart_plan.feasibility import check_setpoints
 from stewart_plan.geometry import Platform
 from stewart_plan.outputs import atomic_open, output_target, write_json_atomic
 
+from fuzz_harness import time_limit
 from helpers import mid_stroke_setpoints
 
 P = Platform.paper()
@@ -39,23 +39,10 @@ P = Platform.paper()
 LIMIT_S = 60.0
 
 
-@contextlib.contextmanager
-def time_limit(seconds: float = LIMIT_S):
-    def on_alarm(signum, frame):
-        raise TimeoutError(f"blocked for more than {seconds:g} s")
-    old = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
-
-
 def cli(argv) -> tuple[int, str, str]:
     """``stewart-plan ARGV`` in-process under the time limit: (exit code, stdout, stderr)."""
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), time_limit():
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), time_limit(LIMIT_S, TimeoutError):
         rc = main([str(a) for a in argv])
     return rc, out.getvalue(), err.getvalue()
 

@@ -55,28 +55,33 @@ def test_sqp_and_ipopt_agree(case):
     assert ca > 0 and abs(ca - cb) <= 1e-4 * max(ca, cb), (ca, cb)
 
 
-def test_line_search_bisects_back_towards_the_refused_step():
-    """After halving to an acceptable step, the line search bisects between it and the
-    refused one: on a row curving out of its bound (g = x^2 <= 1, cost (x - 3)^2, the
-    step 0 -> 3), halving alone stops at alpha 0.25 (x = 0.75); the longest step within
-    the 0.02 slack is alpha = sqrt(1.02) / 3 = 0.3367, and three bisections reach 0.3125."""
+def _toy_line_search(settings):
+    """The SQP's line search on one row curving out of its bound (g = x^2 <= 1, cost
+    (x - 3)^2, the step 0 -> 3) with the settings ``settings``: (alpha, x, violation)."""
     from types import SimpleNamespace
     from stewart_plan.planner import sqp
-    from stewart_plan.planner.settings import SQPSettings
-    s = SQPSettings()
 
     def rows(x):
         return np.asarray(x, float) ** 2
-
     sel = SimpleNamespace(lbg=np.array([-np.inf]), ubg=np.array([1.0]))
     prob = SimpleNamespace(g_values=lambda x, sel: rows(x),
                            evaluate_at=lambda x: (None, rows(x), None))
     exact = SimpleNamespace(all_row_values=lambda g: (np.reshape(g, (1, 1)),
                                                       np.zeros((0, 1))),
                             stop_violation=lambda g: np.zeros(0))
-    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=s, sel=sel,
+    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=settings, sel=sel,
                             cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
-    alpha, xn, vn = sqp.SQPSolve.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
+    return sqp.SQPSolve.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
+
+
+def test_line_search_bisects_back_towards_the_refused_step():
+    """After halving to an acceptable step, the line search bisects between it and the
+    refused one: on a row curving out of its bound (g = x^2 <= 1, cost (x - 3)^2, the
+    step 0 -> 3), halving alone stops at alpha 0.25 (x = 0.75); the longest step within
+    the 0.02 slack is alpha = sqrt(1.02) / 3 = 0.3367, and three bisections reach 0.3125."""
+    from stewart_plan.planner.settings import SQPSettings
+    s = SQPSettings()
+    alpha, xn, vn = _toy_line_search(s)
     longest = math.sqrt(1.0 + s.violation_slack) / 3.0
     assert 0.25 < alpha <= longest
     assert alpha > longest - 0.25 / 2 ** s.ls_refine
@@ -87,22 +92,8 @@ def test_line_search_bisects_back_towards_the_refused_step():
 def test_line_search_halves_only_without_refinement():
     """With ``ls_refine = 0`` the same line search stops where halving does: alpha 0.25
     (x = 0.75, g = 0.5625 within the bound 1), the refused 0.5 giving g = 2.25."""
-    from types import SimpleNamespace
-    from stewart_plan.planner import sqp
     from stewart_plan.planner.settings import SQPSettings
-
-    def rows(x):
-        return np.asarray(x, float) ** 2
-    sel = SimpleNamespace(lbg=np.array([-np.inf]), ubg=np.array([1.0]))
-    prob = SimpleNamespace(g_values=lambda x, sel: rows(x),
-                           evaluate_at=lambda x: (None, rows(x), None))
-    exact = SimpleNamespace(all_row_values=lambda g: (np.reshape(g, (1, 1)),
-                                                      np.zeros((0, 1))),
-                            stop_violation=lambda g: np.zeros(0))
-    state = SimpleNamespace(prob=prob, exact=exact, rho=10.0, s=SQPSettings(ls_refine=0),
-                            sel=sel,
-                            cost=SimpleNamespace(value=lambda x: float((x[0] - 3.0) ** 2)))
-    alpha, xn, vn = sqp.SQPSolve.line_search(state, np.zeros(1), np.array([3.0]), rows(np.zeros(1)))
+    alpha, xn, vn = _toy_line_search(SQPSettings(ls_refine=0))
     assert alpha == 0.25 and xn[0] == 0.75 and vn == 0.5625 - 1.0   # (its worst violation)
 
 

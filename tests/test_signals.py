@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from fuzz_harness import previous_run, snapshot
+from fuzz_harness import disposition, previous_run, snapshot
 from helpers import z_sine_problem
 
 WAIT_S = 120.0
@@ -42,26 +42,13 @@ def _command(*argv: str) -> list[str]:
     return [sys.executable, "-m", "stewart_plan", *argv]
 
 
-def _disposition(pid: int, sig: int = signal.SIGTERM) -> str | None:
-    """"caught", "ignored" or "default" for ``sig`` in process ``pid`` (None: gone)."""
-    try:
-        fields = dict(line.split(":", 1) for line in
-                      (PROC / str(pid) / "status").read_text().splitlines() if ":" in line)
-    except (FileNotFoundError, ProcessLookupError):
-        return None
-    bit = 1 << (sig - 1)
-    if int(fields["SigCgt"], 16) & bit:
-        return "caught"
-    return "ignored" if int(fields["SigIgn"], 16) & bit else "default"
-
-
 def _wait_until_caught(proc: subprocess.Popen, limit_s: float = 60.0) -> bool:
     """Poll until ``proc`` catches SIGTERM; False if it exited first."""
     t_end = time.monotonic() + limit_s
     while time.monotonic() < t_end:
         if proc.poll() is not None:
             return False
-        if _disposition(proc.pid) == "caught":
+        if disposition(proc.pid) == "caught":
             return True
         time.sleep(0.0005)
     raise AssertionError(f"SIGTERM not caught {limit_s} s after the start")
@@ -123,7 +110,7 @@ def test_sigterm_never_meets_the_default_disposition_once_caught(tmp_path, argv)
                                 stderr=subprocess.DEVNULL, env=_env(), cwd=tmp_path)
         seen = []
         while proc.poll() is None:
-            d = _disposition(proc.pid)
+            d = disposition(proc.pid)
             if d is not None and (not seen or seen[-1] != d):
                 seen.append(d)
             time.sleep(0.0002)
