@@ -243,7 +243,11 @@ def test_a_commit_never_follows_a_sigterm(tmp_path, delay_s):
     if not running:
         assert proc.returncode == 0, err
         return
-    assert proc.returncode in (143, -signal.SIGTERM), (proc.returncode, err)
+    # 0: the run had finished its commit and was exiting when the signal came (the poll
+    # above and the signal race); its manifest then predates the signal like any commit's
+    assert proc.returncode in (0, 143, -signal.SIGTERM), (proc.returncode, err)
+    if proc.returncode == 0:
+        assert after != before
     if after != before:
         listed = json.loads(after["manifest.json"])["files"]
         assert all(n in after for n in listed) and "setpoints.npz" in listed
