@@ -344,6 +344,8 @@ SPEC = section(
 )
 
 PREDICTORS = ("hold", "constant_velocity", "ar", "oracle")
+#: the MRU telegram formats (stewart_plan.control.telegrams)
+MRU_FORMATS = ("csv", "psxn23", "em3000", "tss1")
 CONTROLLER = section(
     "controller",
     Key("rate_hz", "control rate: one MPC step (and one MRU sample in simulate) per period; "
@@ -376,6 +378,19 @@ CONTROLLER = section(
         "as the offline planner does; off by default: with every DOF banded its step is "
         "1.6x slower (p99 4x) and it gave no more time within spec", kind="bool",
         default=False, field="dead_band"),
+    Key("mru_format", "the MRU's telegrams: \"csv\" (t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg), "
+        "\"psxn23\" (NMEA $PSXN,23), \"em3000\" (Kongsberg EM Attitude 3000 binary) or "
+        "\"tss1\" (TSS1 ASCII); serve reads them (--mru-format overrides), simulate "
+        "passes its MRU through the same encoder and parser (csv: unchanged)",
+        kind="string", default="csv", choices=MRU_FORMATS, field="mru_format"),
+    Key("mru_position_m", "where the MRU sits, in the base (deck) frame from the base's "
+        "origin: its motion is carried to the base as a rigid body (serve), and simulate's "
+        "MRU measures there", unit="m", kind="numbers", length=3, default=(0.0, 0.0, 0.0),
+        range=(-1e4, 1e4), shown="[0, 0, 0]", field="mru_position_m"),
+    Key("mru_heading_ref_deg", "the true heading (clockwise from north) of rz = 0 for the "
+        "formats that carry an absolute heading (psxn23, em3000): rz = -(heading - this), "
+        "wrapped to (-180, 180]", unit="deg", si=DEG, range=(0.0, 360.0),
+        sign="nonnegative", shown="the first heading taken", field="mru_heading_ref"),
 )
 
 # --------------------------------------------------------------------------- [base]

@@ -63,6 +63,9 @@ class ControllerOptions:
     seed:        seed of the simulated MRU noise
     dead_band:   the MPC honours the planner's dead band
     mru_history_s: simulate: MRU samples given from before the start, s
+    mru_format:  the MRU's telegram format (``csv``, ``psxn23``, ``em3000``, ``tss1``)
+    mru_position_m: (3,) the MRU's position in the base frame, m
+    mru_heading_ref: true heading of rz = 0, rad (None: the first heading taken)
     """
 
     rate_hz: float = CONTROLLER["rate_hz"].default
@@ -76,6 +79,9 @@ class ControllerOptions:
     seed: int = CONTROLLER["seed"].default
     dead_band: bool = CONTROLLER["dead_band"].default
     mru_history_s: float = CONTROLLER["mru_history_s"].default
+    mru_format: str = CONTROLLER["mru_format"].default
+    mru_position_m: tuple[float, float, float] = CONTROLLER["mru_position_m"].default
+    mru_heading_ref: float | None = CONTROLLER["mru_heading_ref_deg"].default
 
     def as_dict(self) -> dict:
         return asdict(self)

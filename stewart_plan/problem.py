@@ -270,10 +270,14 @@ def _parse_controller(table, src, setpoint_rate: float) -> ControllerOptions:
     seed = int(K["seed"].read(table, src))
     history = K["mru_history_s"].read(table, src)
     band = K["dead_band"].read(table, src)
+    mru_position = tuple(float(x) for x in K["mru_position_m"].read(table, src))
     return ControllerOptions(rate_hz=rate, horizon_s=horizon, latency_s=latency,
                              noise=tuple(float(x) for x in noise * SPEC_TO_SI),
                              predictor=predictor, ar_order=order, ar_window_s=window,
-                             ar_step_s=step, seed=seed, dead_band=band, mru_history_s=history)
+                             ar_step_s=step, seed=seed, dead_band=band, mru_history_s=history,
+                             mru_format=K["mru_format"].read(table, src),
+                             mru_position_m=mru_position,
+                             mru_heading_ref=K["mru_heading_ref_deg"].read(table, src))
 
 
 def load_problem(path: str | os.PathLike) -> Problem:

@@ -1,8 +1,10 @@
 """``stewart-plan serve PROBLEM.toml --listen HOST:PORT --send HOST:PORT``: the causal
-controller on the wire.  MRU samples in (one UDP datagram each, ASCII
-``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg``), leg setpoints out (one datagram per tick,
+controller on the wire.  MRU samples in (one UDP datagram each: ASCII
+``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg``, or with --mru-format an MRU's own $PSXN,23,
+EM Attitude 3000 or TSS1 telegram), leg setpoints out (one datagram per tick,
 ``t_s,D1_mm..D6_mm,v1_mm_s..v6_mm_s``, t_s on the MRU's clock).  Bad datagrams
-(malformed, implausible, duplicated, out of order, late) are counted and ignored; after
+(malformed, bad checksum, sensor-invalid, implausible, duplicated, out of order, late)
+are counted and ignored; after
 --timeout-s of silence the legs park at mid-stroke.  Stops on SIGINT/SIGTERM or after
 --duration; writes OUT/serve_log.csv and OUT/report.json (with a manifest.json).
 Exit 0 when every sent setpoint kept the limits, 1 otherwise, 2 bad input, 130/143 on
@@ -19,6 +21,9 @@ def register(sub) -> None:
     p.add_argument("--timeout-s", type=float, default=0.5,
                    help="park at mid-stroke after this much silence (default 0.5)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
+    from ..keys import MRU_FORMATS
+    p.add_argument("--mru-format", choices=MRU_FORMATS, default=None,
+                   help="the MRU's telegrams (default: [controller] mru_format, else csv)")
     p.add_argument("-o", "--out", default="out", help="output folder (default: out)")
     p.add_argument("--quiet", action="store_true", help="print only errors")
     from ..control.serve import SERVE_OUTPUTS
@@ -40,12 +45,15 @@ def run(args) -> int:
     check_output_dir(args.out)
     try:
         rep = serve(problem, listen, send, rate_hz=args.rate_hz, timeout_s=args.timeout_s,
-                    duration=args.duration, out=args.out, quiet=args.quiet)
+                    duration=args.duration, out=args.out, quiet=args.quiet,
+                    mru_format=args.mru_format)
     except OSError as exc:
         raise input_error(f"cannot use the socket: {exc.strerror or exc}", key="--listen") from None
     if not args.quiet:
         c = rep["counts"]
         print(f"serve: {c['accepted']} samples accepted ({c['malformed']} malformed, "
+              f"{c['bad_checksum']} with a bad checksum, {c['sensor_invalid']} flagged "
+              "non-valid by the sensor, "
               f"{c['implausible']} implausible, {c['duplicated']} duplicated, "
               f"{c['out_of_order']} out of order, {c['late']} late; MRU clock re-locked "
               f"{c['clock_relocks']} times), "

@@ -30,8 +30,11 @@ import math
 import numpy as np
 
 from ..geometry import DEG
+from ..rotations import rot_lower_np
+from .telegrams import HeadingReference, TelegramError, csv_values, encode, parse
 
-__all__ = ["parse_sample", "MruClock", "MAX_POSITION_M", "MAX_ANGLE_DEG", "MAX_TIME_S",
+__all__ = ["parse_sample", "parse_values", "MruClock", "MruInput", "mru_from_base",
+           "base_from_mru", "mru_readings", "MAX_POSITION_M", "MAX_ANGLE_DEG", "MAX_TIME_S",
            "CLOCK_WINDOW_S", "RELOCK_SAMPLES", "DRIFT_S"]
 
 #: largest |x|, |y|, |z| of a base pose an MRU can report, m
@@ -50,21 +53,10 @@ DRIFT_S = 1e-3
 
 _TO_SI = np.array([1.0, 1.0, 1.0, DEG, DEG, DEG])
 _LIMITS = np.array([MAX_TIME_S] + [MAX_POSITION_M] * 3 + [MAX_ANGLE_DEG] * 3)
+_LIMITS_SI = _LIMITS[1:] * _TO_SI
 
-
-def parse_values(data: bytes) -> np.ndarray | None:
-    """One datagram -> its seven numbers (t_s, x_m, y_m, z_m, rx_deg, ry_deg, rz_deg),
-    or None when it is not seven finite ASCII numbers."""
-    try:
-        parts = data.decode("ascii").strip().split(",")
-        if len(parts) != 7:
-            return None
-        v = np.array([float(x) for x in parts])
-    except (UnicodeDecodeError, ValueError):
-        return None
-    if not np.all(np.isfinite(v)):
-        return None
-    return v
+#: one csv datagram -> its seven numbers, or None (:func:`.telegrams.csv_values`)
+parse_values = csv_values
 
 
 def parse_sample(data: bytes) -> tuple[float, np.ndarray] | None:
@@ -98,15 +90,21 @@ class MruClock:
         return local + self.offset
 
     def admit(self, data: bytes, arrival: float) -> tuple[str, tuple[float, np.ndarray] | None]:
-        """(verdict, (t_s, pose (6,) SI) when taken, else None) for one datagram."""
+        """(verdict, (t_s, pose (6,) SI) when taken, else None) for one csv datagram."""
         self.relocked = False
         v = parse_values(data)
         if v is None:
             return "malformed", None
-        if np.any(np.abs(v) > _LIMITS):
+        return self.admit_sample(float(v[0]), v[1:] * _TO_SI, arrival)
+
+    def admit_sample(self, t: float, pose: np.ndarray, arrival: float
+                     ) -> tuple[str, tuple[float, np.ndarray] | None]:
+        """(verdict, (t, pose) when taken, else None) for one parsed sample: MRU time
+        ``t`` (s), ``pose`` (6,) SI, arrived at local time ``arrival``."""
+        self.relocked = False
+        if abs(t) > MAX_TIME_S or np.any(np.abs(pose) > _LIMITS_SI):
             return "implausible", None
-        t = float(v[0])
-        sample = (t, v[1:] * _TO_SI)
+        sample = (t, pose)
         if self.offset is None:
             return self._take(sample, arrival, relock=True)
         ahead = t - (arrival + self.offset - self.latency_s)   # s ahead of the clock
@@ -145,3 +143,112 @@ class MruClock:
         self.last_t = t
         self._off.clear()
         return "ok", sample
+
+
+# --------------------------------------------------------------------------- the lever arm
+
+def mru_from_base(pose: np.ndarray, position) -> np.ndarray:
+    """The pose an MRU at ``position`` (3,) (m, in the base frame, from the base's
+    origin) reports for the base pose ``pose`` (..., 6) (m, rad): the same orientation,
+    origin ``p_B + (R_B - I) r``, so that it reads the base's own position when the base
+    is level (docs/design.md §1, as ``[base] platform_position_m``)."""
+    return _carry(pose, position, +1.0)
+
+
+def base_from_mru(pose: np.ndarray, position) -> np.ndarray:
+    """The base pose (..., 6) from the pose ``pose`` (..., 6) reported by an MRU at
+    ``position`` (3,) (m, base frame): the inverse of :func:`mru_from_base`, exact
+    (both share the orientation): ``p_B = p_M - (R_B - I) r``."""
+    return _carry(pose, position, -1.0)
+
+
+def _carry(pose, position, sign: float) -> np.ndarray:
+    q = np.array(pose, float)
+    r = np.asarray(position, float)
+    if not np.any(r):
+        return q
+    R = rot_lower_np(q[..., 3:6])
+    q[..., 0:3] += sign * (R @ r - r)
+    return q
+
+
+# --------------------------------------------------------------------------- one stream
+
+class MruInput:
+    """One MRU stream on the wire: each telegram of format ``fmt``
+    (:mod:`.telegrams`) parsed, stamped, judged by the :class:`MruClock` and carried
+    from the MRU's point ``position`` (m, base frame) to the base's origin.
+
+    A telegram without a time (every format but csv) is stamped at its arrival minus
+    ``latency_s``.  An absolute heading becomes a relative rz against ``heading_ref``
+    (rad, clockwise from north), or against the first heading taken when None.  Verdicts
+    are those of :class:`MruClock` plus the parser's (``"malformed"``,
+    ``"bad_checksum"``, ``"implausible"``, ``"sensor_invalid"``).
+    """
+
+    def __init__(self, fmt: str, latency_s: float, timeout_s: float,
+                 position=(0.0, 0.0, 0.0), heading_ref: float | None = None):
+        self.fmt = fmt
+        self.clock = MruClock(latency_s, timeout_s)
+        self.position = np.asarray(position, float)
+        self.heading = HeadingReference(heading_ref)
+
+    @property
+    def offset(self) -> float | None:
+        return self.clock.offset
+
+    @property
+    def relocked(self) -> bool:
+        return self.clock.relocked
+
+    def now(self, local: float) -> float:
+        """:meth:`MruClock.now`."""
+        return self.clock.now(local)
+
+    def admit(self, data: bytes, arrival: float) -> tuple[str, tuple[float, np.ndarray] | None]:
+        """(verdict, (t_s, base pose (6,) SI) when taken, else None) for one telegram
+        arrived at local time ``arrival``."""
+        self.clock.relocked = False
+        try:
+            reading = parse(self.fmt, data)
+        except TelegramError as exc:
+            return exc.verdict, None
+        pose = reading.pose.copy()
+        ref = self.heading.reference
+        if reading.heading is not None:
+            pose[5] = self.heading.rz(reading.heading)
+        t = reading.t if reading.t is not None else arrival - self.clock.latency_s
+        verdict, sample = self.clock.admit_sample(t, pose, arrival)
+        if sample is None:
+            self.heading.reference = ref         # only a heading taken sets it
+            return verdict, None
+        return verdict, (t, base_from_mru(pose, self.position))
+
+    def log_text(self, data: bytes) -> str:
+        """The telegram as serve_log.csv shows it: text, or hex for the binary format."""
+        if self.fmt == "em3000":
+            return data[:64].hex()
+        return data[:200].decode("ascii", "replace").strip().replace("\n", " ") \
+            .replace("\r", " ").replace('"', "'")
+
+
+def mru_readings(controller, pose: np.ndarray) -> np.ndarray:
+    """What the controller takes from a simulated MRU: the poses ``pose`` (N, 6) of the
+    MRU's point (m, rad), each sent as a telegram of ``controller.mru_format`` and parsed
+    back (its resolution, its missing DOFs at zero, its heading relative), then carried
+    to the base (``mru_position_m``).  csv carries full precision: the poses go as they
+    are.  The true heading of rz = 0 is ``mru_heading_ref`` (0, north, when None)."""
+    fmt = controller.mru_format
+    q = np.array(pose, float)
+    if fmt != "csv":
+        ref = controller.mru_heading_ref
+        enc_ref = 0.0 if ref is None else ref
+        heading = HeadingReference(ref)
+        out = np.empty_like(q)
+        for i in range(q.shape[0]):
+            r = parse(fmt, encode(fmt, q[i], heading_ref=enc_ref))
+            out[i] = r.pose
+            if r.heading is not None:
+                out[i, 5] = heading.rz(r.heading)
+        q = out
+    return base_from_mru(q, controller.mru_position_m)

@@ -1,10 +1,14 @@
 """The causal controller on the wire (``stewart-plan serve``): UDP in, UDP out.
 
-* In: one datagram per MRU sample, ASCII ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (the
-  base pose in {abs}).  Malformed, implausible (values no MRU sends, or a time far
-  ahead of the MRU clock), duplicated, out-of-order and late (older than ``timeout_s``
-  on arrival) datagrams are counted and ignored, each as a whole; only the samples
-  taken move the MRU clock (:mod:`.mru_input`).
+* In: one datagram per MRU telegram, of ``[controller] mru_format`` (or ``mru_format``):
+  csv ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (the base pose in {abs}), or an MRU's
+  own $PSXN,23, EM Attitude 3000 or TSS1 telegram (:mod:`.telegrams`; those carry no
+  time: each is stamped at its arrival minus ``latency_s``).  Malformed, bad-checksum,
+  sensor-invalid, implausible (values no MRU sends, or a time far ahead of the MRU
+  clock), duplicated, out-of-order and late (older than ``timeout_s`` on arrival)
+  telegrams are counted and ignored, each as a whole; only the samples taken move the
+  MRU clock.  Each sample taken is carried from the MRU's point (``mru_position_m``) to
+  the base (:mod:`.mru_input`).
 * Out: one datagram per setpoint tick, ASCII ``t_s,D1_mm,...,D6_mm,v1_mm_s,...,v6_mm_s``;
   ``t_s`` is on the MRU's clock (the local clock plus the offset of the freshest sample,
   plus ``latency_s``, at the first setpoint, then one setpoint period per tick): the
@@ -18,6 +22,7 @@
 """
 from __future__ import annotations
 
+import math
 import signal
 import socket
 import sys
@@ -30,8 +35,9 @@ from .. import feasibility
 from ..errors import input_error
 from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
-from .mru_input import MruClock, parse_sample
+from .mru_input import MruInput, parse_sample
 from .predictors import make_predictor
+from .telegrams import FORMATS
 from .simulate import reference_on
 
 __all__ = ["parse_address", "parse_sample", "serve", "SERVE_OUTPUTS"]
@@ -56,8 +62,10 @@ def parse_address(text: str, key: str) -> tuple[str, int]:
 def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: float = 100.0,
           timeout_s: float = 0.5, duration: float | None = None, out=None,
           stop: threading.Event | None = None, ready=None, quiet: bool = False,
-          kin: Kinematics | None = None) -> dict:
+          kin: Kinematics | None = None, mru_format: str | None = None) -> dict:
     """Run the service until ``stop`` is set, a signal (main thread only) or ``duration``.
+
+    ``mru_format``: the telegrams read (default ``[controller] mru_format``).
 
     ``ready(port)`` is called with the bound listening port once it listens.  Returns the
     report (also written to ``out``/report.json with ``out``/serve_log.csv when ``out``).
@@ -79,6 +87,9 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                           key="[controller] predictor")
     if not timeout_s > 0:
         raise input_error(f"expected a positive timeout, got {timeout_s:g}", key="--timeout-s")
+    if mru_format is not None and mru_format not in FORMATS:
+        raise input_error(f"expected one of {', '.join(FORMATS)}, got {mru_format!r}",
+                          key="--mru-format")
     sub = int(round(sub))
     kin = kin or Kinematics(problem.platform)
     dt_c = 1.0 / c.rate_hz
@@ -116,7 +127,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         ready(rx.getsockname()[1])
     counts = {"received": 0, "accepted": 0, "malformed": 0, "implausible": 0,
               "duplicated": 0, "out_of_order": 0, "late": 0, "clock_relocks": 0, "sent": 0,
-              "send_errors": 0, "parked": 0}
+              "send_errors": 0, "parked": 0, "bad_checksum": 0, "sensor_invalid": 0}
     log: list[str] = []
     sent_rows: list[list[float]] = []
     lateness: list[float] = []
@@ -124,7 +135,8 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     period = 1.0 / rate_hz
     t_start = time.monotonic()
     next_tick = t_start
-    clock = MruClock(c.latency_s, timeout_s)
+    clock = MruInput(mru_format or c.mru_format, c.latency_s, timeout_s,
+                     c.mru_position_m, c.mru_heading_ref)
     last_rx = None
     parked = True
     tick = 0
@@ -153,7 +165,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                     break
                 counts["received"] += 1
                 arrival = time.monotonic()
-                text = data[:200].decode("ascii", "replace").strip().replace("\n", " ")
+                text = clock.log_text(data)
                 verdict, sample = clock.admit(data, arrival)
                 if verdict != "ok":
                     counts[verdict] += 1
@@ -217,6 +229,10 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             signal.signal(s, h)
     report = _report(problem, counts, sent_rows, lateness, ctrl_ms, period, dt_c, ctrl,
                      got_signal["sig"])
+    rc = report["controller"]            # the keys' own units, the format actually read
+    rc["mru_format"] = clock.fmt
+    ref = rc.pop("mru_heading_ref")
+    rc["mru_heading_ref_deg"] = None if ref is None else math.degrees(ref)
     if out is not None:  # committed with a manifest, as `run` does (a signal's stop too)
         with staged_output(out, SERVE_OUTPUTS) as stage:
             write_text_atomic(stage.path / "serve_log.csv",

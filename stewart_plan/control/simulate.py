@@ -32,6 +32,7 @@ from ..planner.reference import ResidualStats
 from ..problem import Problem
 from ..spec import SPEC_TO_SI, within_spec
 from .controller import CausalController, ControllerLimits, realtime_loop
+from .mru_input import mru_from_base, mru_readings
 from .predictors import make_predictor
 
 __all__ = ["SimResult", "SimChecks", "simulate", "reference_on", "mru_samples", "timing_stats",
@@ -68,15 +69,17 @@ def _span(m):
 
 
 def mru_samples(problem: Problem, t: np.ndarray) -> np.ndarray:
-    """What the simulated MRU measures at sample times t (N,): the true base pose (N, 6)
-    plus seeded Gaussian noise (``[controller] noise_mm_deg``, ``seed``)."""
+    """The base poses (N, 6) the controller takes from the simulated MRU at sample times
+    t (N,): the true motion at the MRU's point (``[controller] mru_position_m``) plus
+    seeded Gaussian noise (``noise_mm_deg``, ``seed``), through the telegrams of
+    ``mru_format`` and carried back to the base (:func:`.mru_input.mru_readings`)."""
     c = problem.controller
-    pose = np.array(problem.base.evaluate(t).pose)
+    pose = mru_from_base(problem.base.evaluate(t).pose, c.mru_position_m)
     noise = np.asarray(c.noise, float)
     if np.any(noise > 0):
         rng = np.random.default_rng(c.seed)
         pose = pose + rng.standard_normal(pose.shape) * noise
-    return pose
+    return mru_readings(c, pose)
 
 
 def timing_stats(records, period: float) -> dict:
@@ -307,6 +310,9 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                        "ar_window_s": c.ar_window_s, "ar_step_s": c.ar_step_s,
                        "seed": c.seed, "dead_band": c.dead_band,
                        "mru_history_s": n_hist * dt_c, "setpoint_rate_hz": sp_rate,
+                       "mru_format": c.mru_format, "mru_position_m": list(c.mru_position_m),
+                       "mru_heading_ref_deg": None if c.mru_heading_ref is None
+                       else c.mru_heading_ref / DEG,
                        "ticks": counts, "fallback_reasons": reasons},
         "timing": timing_stats(ctrl.records, dt_c),
         "platform": {**p.to_dict(), "fingerprint": p.fingerprint()},
