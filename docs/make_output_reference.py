@@ -332,7 +332,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "timing.deadline_misses": (SIM, "ticks longer than the control period"),
     "wall_time_s": (SIM, "wall time of the simulation, s"),
     "counts": (SERVE, "datagrams and ticks: `received`, `accepted`, `malformed`, "
-               "`duplicated`, `out_of_order`, `late`, `parked`, `sent`, `send_errors`"),
+               "`bad_checksum`, `sensor_invalid`, `implausible`, `duplicated`, "
+               "`out_of_order`, `late`, `clock_relocks`, `parked`, `sent`, `send_errors`"),
     "counts.<reason>": (SERVE, "a count"),
     "deadlines": (SERVE, "timing of the setpoint ticks and of the controller"),
     "deadlines.setpoint_period_ms": (SERVE, "setpoint period, ms"),
