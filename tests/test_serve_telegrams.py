@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from stewart_plan.cli import main
+from stewart_plan.control.mru_input import receive, stamp_arrivals
 from stewart_plan.control.serve import serve
 from stewart_plan.control.simulate import mru_samples, simulate
 from stewart_plan.control.telegrams import encode, nmea_checksum
@@ -103,6 +104,25 @@ def test_serve_reads_each_format_and_counts_the_bad_telegrams(tmp_path, fmt):
         assert f',rx,ok,"{encode(fmt, _motion(0.0), heading_ref=1.0).hex()}"' in log
     assert json.loads((tmp_path / "out" / "report.json").read_text())["counts"] == c
     sink.close()
+
+
+def test_a_telegram_is_stamped_when_it_arrived_not_when_it_is_read():
+    """A datagram left 80 ms in the socket: its arrival is when it came (the kernel's
+    stamp), where the kernel gives one; else when it is read."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    stamped = stamp_arrivals(rx)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sent = time.monotonic()
+    tx.sendto(b"x", rx.getsockname())
+    time.sleep(0.08)
+    data, arrival = receive(rx, stamped)
+    read = time.monotonic()
+    assert data == b"x" and arrival <= read
+    if stamped:
+        assert sent - 0.002 <= arrival <= sent + 0.04, (arrival - sent, read - sent)
+    rx.close()
+    tx.close()
 
 
 def test_serve_refuses_an_unknown_format(tmp_path, capsys):

@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from stewart_plan.control.mru_input import (MruInput, base_from_mru, mru_from_base,
@@ -286,3 +288,24 @@ def test_simulated_mru_carries_back_to_the_base(fmt):
     assert np.all(np.abs(got[:, :3] - want[:, :3]) <= tol_pos + 1e-12)
     if fmt == "csv":
         assert np.allclose(got, q, rtol=0, atol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(fmt=st.sampled_from(FORMATS), data=st.binary(max_size=40),
+       template=st.booleans(), cut=st.integers(0, 40), junk=st.binary(min_size=1, max_size=3))
+def test_any_bytes_are_refused_or_read_within_the_format(fmt, data, template, cut, junk):
+    """Arbitrary bytes, or a good telegram with bytes spliced in: the parser refuses them
+    (TelegramError, nothing else) or reads values inside the format's ranges."""
+    if template:
+        good = encode(fmt, [0.0, 0.0, 0.4, 3 * DEG, -2 * DEG, 10 * DEG], t=2.0)
+        data = good[:cut] + junk + good[cut + len(junk):]
+    try:
+        r = parse(fmt, data)
+    except TelegramError as e:
+        assert e.verdict in ("malformed", "bad_checksum", "implausible", "sensor_invalid")
+        return
+    assert np.all(np.isfinite(r.pose))
+    if fmt != "csv":
+        assert abs(r.pose[2]) <= 100.0 and np.all(np.abs(r.pose[3:5]) <= math.pi)
+        assert np.all(r.pose[[0, 1, 5]] == 0.0)
+        assert r.heading is None or 0.0 <= r.heading < 2 * math.pi

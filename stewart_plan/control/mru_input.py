@@ -1,7 +1,17 @@
-"""MRU datagrams on the wire: what ``stewart-plan serve`` takes, and its MRU clock.
+"""MRU datagrams on the wire: what ``stewart-plan serve`` takes, its MRU clock, and the
+MRU's lever arm.
 
-A datagram is ASCII ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (the base pose in {abs}),
-taken or rejected as a whole.  :meth:`MruClock.admit` gives each one a verdict:
+A datagram is one telegram of ``[controller] mru_format`` (:mod:`.telegrams`): csv,
+ASCII ``t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (the base pose in {abs}), or an MRU's
+own $PSXN,23, EM Attitude 3000 or TSS1 telegram, which carry no time: those are
+stamped at their arrival (the kernel's stamp where it gives one,
+:func:`stamp_arrivals`) minus ``latency_s``.  Each is taken or rejected as a whole.
+:class:`MruInput` parses it (verdicts ``"malformed"``, ``"bad_checksum"``,
+``"sensor_invalid"``, ``"implausible"`` from the format), turns an absolute heading
+into a relative rz, and :meth:`MruClock.admit_sample` gives the sample its verdict;
+a sample taken is carried from the MRU's point (``mru_position_m``) to the base's
+origin as a rigid body (:func:`base_from_mru`).  The clock's verdicts (for csv
+through :meth:`MruClock.admit`):
 
 * ``"malformed"``: not seven finite numbers;
 * ``"implausible"``: seven numbers no MRU sends: a position beyond
@@ -26,6 +36,11 @@ it, and the caller drops the history measured on the old clock.
 from __future__ import annotations
 
 import math
+import platform
+import socket
+import struct
+import sys
+import time
 
 import numpy as np
 
@@ -34,7 +49,7 @@ from ..rotations import rot_lower_np
 from .telegrams import HeadingReference, TelegramError, csv_values, encode, parse
 
 __all__ = ["parse_sample", "parse_values", "MruClock", "MruInput", "mru_from_base",
-           "base_from_mru", "mru_readings", "MAX_POSITION_M", "MAX_ANGLE_DEG", "MAX_TIME_S",
+           "base_from_mru", "mru_readings", "stamp_arrivals", "receive", "MAX_POSITION_M", "MAX_ANGLE_DEG", "MAX_TIME_S",
            "CLOCK_WINDOW_S", "RELOCK_SAMPLES", "DRIFT_S"]
 
 #: largest |x|, |y|, |z| of a base pose an MRU can report, m
@@ -252,3 +267,43 @@ def mru_readings(controller, pose: np.ndarray) -> np.ndarray:
                 out[i, 5] = heading.rz(r.heading)
         q = out
     return base_from_mru(q, controller.mru_position_m)
+
+
+# --------------------------------------------------------------------------- arrival times
+
+# SO_TIMESTAMPNS of Linux's generic socket ABI (Python does not name it); the
+# architectures listed use that ABI
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
+_GENERIC_ABI = ("x86_64", "aarch64", "i386", "i686", "armv7l", "armv6l", "riscv64",
+                "ppc64le", "s390x")
+
+
+def stamp_arrivals(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp each datagram's arrival (Linux); True when it does.  A
+    telegram without a time is for the moment it arrived, not the (up to one tick)
+    later moment the loop reads it."""
+    if not (sys.platform.startswith("linux") and platform.machine() in _GENERIC_ABI):
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
+def receive(sock: socket.socket, stamped: bool) -> tuple[bytes, float]:
+    """One datagram and its arrival on :func:`time.monotonic`'s clock: the kernel's stamp
+    when ``stamped`` (:func:`stamp_arrivals`) and it has one, else now.  Raises what
+    ``recvfrom`` raises (BlockingIOError when none is waiting)."""
+    if not stamped:
+        data, _ = sock.recvfrom(4096)
+        return data, time.monotonic()
+    data, anc, _, _ = sock.recvmsg(4096, socket.CMSG_SPACE(16))
+    now = time.monotonic()
+    for level, kind, raw in anc:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(raw) >= 16:
+            sec, nsec = struct.unpack("qq", raw[:16])
+            waited = time.time() - (sec + nsec * 1e-9)
+            if 0.0 <= waited < 1.0:          # else a stepped wall clock: use now
+                return data, now - waited
+    return data, now

@@ -35,10 +35,10 @@ from .. import feasibility
 from ..errors import input_error
 from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
-from .mru_input import MruInput, parse_sample
+from .mru_input import MruInput, parse_sample, receive, stamp_arrivals
 from .predictors import make_predictor
-from .telegrams import FORMATS
 from .simulate import reference_on
+from .telegrams import FORMATS
 
 __all__ = ["parse_address", "parse_sample", "serve", "SERVE_OUTPUTS"]
 
@@ -113,6 +113,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(listen)
     rx.setblocking(False)
+    stamped = stamp_arrivals(rx)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     stop = stop or threading.Event()
     got_signal = {"sig": None}
@@ -158,13 +159,12 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             # ---- drain the socket
             while True:
                 try:
-                    data, _ = rx.recvfrom(4096)
+                    data, arrival = receive(rx, stamped)
                 except (BlockingIOError, InterruptedError):
                     break
                 except OSError:
                     break
                 counts["received"] += 1
-                arrival = time.monotonic()
                 text = clock.log_text(data)
                 verdict, sample = clock.admit(data, arrival)
                 if verdict != "ok":
