@@ -309,3 +309,17 @@ def test_any_bytes_are_refused_or_read_within_the_format(fmt, data, template, cu
         assert abs(r.pose[2]) <= 100.0 and np.all(np.abs(r.pose[3:5]) <= math.pi)
         assert np.all(r.pose[[0, 1, 5]] == 0.0)
         assert r.heading is None or 0.0 <= r.heading < 2 * math.pi
+
+
+def test_a_stream_from_an_mru_away_from_the_base_is_carried_to_the_base():
+    """MruInput with the MRU at r: each sample taken is the base's pose (csv: exactly,
+    to rounding; em3000: within its steps times the arm)."""
+    q = _motions(30, seed=8, angle_deg=10, heave_m=1)
+    r = (6.0, -2.0, 3.0)
+    for fmt, tol in (("csv", 1e-12), ("em3000", 0.005 + 0.006 * DEG * 7 * 2)):
+        mru = MruInput(fmt, latency_s=0.0, timeout_s=0.5, position=r, heading_ref=0.0)
+        for k, qk in enumerate(mru_from_base(q, r)):
+            v, (t, p) = mru.admit(encode(fmt, qk, t=0.02 * k), 0.02 * k)
+            want = q[k] if fmt == "csv" else \
+                base_from_mru(np.where(CARRIED[fmt], qk, 0.0), r)
+            assert v == "ok" and np.allclose(p, want, rtol=0, atol=tol)

@@ -233,8 +233,9 @@ def encode(fmt: str, pose, *, t: float = 0.0, heading_ref: float = 0.0,
     base's conventions) at time ``t`` (s; csv only).  ``heading_ref`` (rad): the true
     heading of ``rz = 0`` (psxn23, em3000: heading = heading_ref - rz); ``status``: the
     EM3000 status byte (default 90h) or the TSS1 flag (default ``F``); ``acc``: TSS1
-    horizontal and vertical accelerations, m/s².  Values beyond a field's range are
-    clipped to it (as a sensor saturates)."""
+    horizontal and vertical accelerations, m/s².  em3000 and tss1 clip a value beyond
+    its field's range to it (as a sensor saturates); psxn23 writes two decimals, as
+    Seapath units do."""
     q = np.asarray(pose, float)
     rx, ry, rz = (float(a) / DEG for a in q[3:6])
     heading = _wrap360(heading_ref / DEG - rz)
