@@ -384,6 +384,9 @@ ar_step_s = 0.2
 seed = 3
 dead_band = true
 mru_history_s = 30
+mru_format = "em3000"
+mru_position_m = [12.0, -1.5, 4.0]
+mru_heading_ref_deg = 270
 """))
     assert np.allclose(pr.spec, [1e-3, 2e-3, 3e-3, np.radians(0.5), np.radians(0.25),
                                  np.radians(4.0)])
@@ -396,6 +399,9 @@ mru_history_s = 30
         (100, 1.5, 0.05, "constant_velocity", 4, 10, 0.2, 3, True, 30)
     assert np.allclose(c.noise, [1e-3, 2e-3, 3e-3, np.radians(0.1), np.radians(0.2),
                                     np.radians(0.3)])
+    assert (c.mru_format, c.mru_position_m) == ("em3000", (12.0, -1.5, 4.0))
+    assert c.mru_heading_ref == pytest.approx(np.radians(270))
     d = load_problem(write(tmp_path, "")).controller
     assert (d.rate_hz, d.horizon_s, d.latency_s, d.predictor, d.dead_band,
             d.mru_history_s) == (50, 2, 0.02, "ar", False, 0)
+    assert (d.mru_format, d.mru_position_m, d.mru_heading_ref) == ("csv", (0, 0, 0), None)
