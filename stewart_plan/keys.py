@@ -242,7 +242,13 @@ REFERENCE = section(
         default="hold", choices=("hold", "path"), field="reference_kind"),
     Key("pose_mm_deg", "\"hold\": the pose held; \"path\" with sines: the path's centre",
         unit="mm, deg", kind="numbers", length=6, range=(-1e5, 1e5),
-        shown="home pose [0, 0, z_home, 0, 0, 0]", field="reference_pose"),
+        shown="home pose [0, 0, z_home, 0, 0, 0] (of the tool point: + tool_point_m)",
+        field="reference_pose"),
+    Key("tool_point_m", "the point the reference is for (gangway tip, hook, sensor), in "
+        "the upper-platform frame from the centre of its joint plane: the reference, the "
+        "residual, [spec] and the planner's cost are then that point's pose (its world "
+        "position, the platform's orientation)", unit="m", kind="numbers", length=3,
+        range=(-1e4, 1e4), shown="(none: the centre)", field="tool_point"),
     Key("file", "\"path\": CSV of upper poses t_s,x_m,...,rz_deg (base-CSV columns), must "
         "cover the horizon", kind="string", shown="(none)"),
     Key("cutoff_hz", "\"path\" from a file: smoothing cut-off for its rates", unit="Hz",

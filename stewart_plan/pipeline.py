@@ -26,6 +26,7 @@ from .planner.reference import SI_TO_FILE, ResidualStats
 from .results import StepTimes, Tracking, Transition
 from .problem import Problem
 from .spec import within_spec
+from .tool_point import TOOL_COLUMNS, tool_residual
 
 if TYPE_CHECKING:       # smoothing (ruckig) is imported when a run smooths
     from .smoothing import Setpoints
@@ -91,6 +92,8 @@ class PlanResult:
                         "reference": self.problem.reference_kind,
                         "washout": list(self.problem.washout)},
         }
+        if self.plan.tool_point is not None:
+            extra["tool_point_m"] = [float(v) for v in self.plan.tool_point]
         if self.baseline is not None:
             extra["baseline"] = {
                 "method": "exact inversion, legs clipped to the stroke, forward kinematics",
@@ -185,6 +188,9 @@ def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:
               + [f"D{i}_mm" for i in range(1, 7)])
     data = np.hstack([plan.t[:, None], plan.upper * _POSE_FILE, plan.base * _POSE_FILE,
                       plan.legs.stroke * 1e3])
+    if plan.tool_point is not None:     # the tool point in the world
+        header += list(TOOL_COLUMNS)
+        data = np.hstack([data, plan.tool])
     return header, data
 
 
@@ -322,9 +328,10 @@ def setpoint_pose(kin: Kinematics, problem: Problem, plan: Plan, sp) -> tuple[np
 
 def gate_residual(t: np.ndarray, upper: np.ndarray, plan: Plan) -> ResidualStats:
     """Residual per DOF of the setpoints' pose (from :func:`setpoint_pose`) against the
-    plan's reference (which the plan carries at its knots)."""
+    plan's reference (which the plan carries at its knots), at its tool point if any."""
     ref = np.column_stack([np.interp(t, plan.t, plan.reference[:, j]) for j in range(6)])
-    return residual_stats(t, upper - ref, tol_m=5e-5, tol_rad=0.005 * DEG)
+    return residual_stats(t, tool_residual(upper, ref, plan.tool_point), tol_m=5e-5,
+                          tol_rad=0.005 * DEG)
 
 
 def gate_tracking(t: np.ndarray, upper: np.ndarray, plan: Plan, sp: Setpoints) -> Tracking:

@@ -61,6 +61,8 @@ class Problem:
     spec: np.ndarray = field(default_factory=lambda: np.zeros(6))
     #: [controller]: the causal controller's settings (SI)
     controller: ControllerOptions = field(default_factory=ControllerOptions)
+    #: [reference] tool_point_m: (3,) m in {U}, or None (the centre)
+    tool_point: np.ndarray | None = None
 
     # ---------------------------------------------------------------- arrays
     def knot_times(self) -> np.ndarray:
@@ -74,7 +76,7 @@ class Problem:
     def reference(self, base: motion.Trajectory | None = None) -> Reference:
         t = self.knot_times()
         if self.reference_kind == "hold":
-            ref = hold_reference(t, self.reference_pose)
+            ref = hold_reference(t, self.reference_pose, self.tool_point)
         else:
             lo, hi = _span(self.reference_path)
             if t[0] < lo - 1e-9 or t[-1] > hi + 1e-9:
@@ -82,7 +84,7 @@ class Problem:
                                   f"horizon is {t[0]:g}..{t[-1]:g} s", self.source,
                                   key="[reference] file")
             tr = self.reference_path.evaluate(t)
-            ref = path_reference(t, tr.pose, tr.rate, tr.acc)
+            ref = path_reference(t, tr.pose, tr.rate, tr.acc, self.tool_point)
         if self.washout:
             b = base if base is not None else self.base_trajectory()
             ref = apply_washout(ref, b.pose, self.washout, self.washout_period)
@@ -145,8 +147,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         raise input_error(f"the horizon ({duration:g} s) is shorter than one knot "
                           f"({dt:g} s)", src, key="[base] duration_s")
 
-    kind, pose, path, wo, wo_period = _parse_reference(data.get("reference", {}), platform,
-                                                       dt, duration, src)
+    kind, pose, path, wo, wo_period, tool = _parse_reference(data.get("reference", {}),
+                                                             platform, dt, duration, src)
     smoothing = _parse_smoothing(data.get("smoothing", {}), dt, duration, base, src)
     rate = smoothing.rate_hz
     export = _parse_export(data.get("export", {}), rate, src)
@@ -159,16 +161,24 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
                    duration=duration, reference_kind=kind, reference_pose=pose,
                    reference_path=path, washout=tuple(wo), washout_period=wo_period,
                    planner=opts, initial=initial, smoothing=smoothing, export=export,
-                   spec=spec, controller=controller)
+                   spec=spec, controller=controller, tool_point=tool)
 
 
 def _parse_reference(ref: Mapping, platform: Platform, dt: float, duration: float, src):
-    """``[reference]``: ``(kind, pose (6,) SI, path or None, washout DOFs, washout period s)``."""
+    """``[reference]``: ``(kind, pose (6,) SI, path or None, washout DOFs, washout period s,
+    tool point (3,) m or None)``."""
     K = REFERENCE
     reject_unknown(ref, K, src, "reference")
     kind = K["kind"].read(ref, src)
+    tool = K["tool_point_m"].read(ref, src)
+    tool = None if tool is None else np.asarray(tool, float)
     pose = K["pose_mm_deg"].read(ref, src)
-    pose = platform.home_pose() if pose is None else pose * np.array([1e-3] * 3 + [DEG] * 3)
+    if pose is None:
+        pose = platform.home_pose()
+        if tool is not None:          # the tool point where it is at home
+            pose = pose + np.concatenate([tool, np.zeros(3)])
+    else:
+        pose = pose * np.array([1e-3] * 3 + [DEG] * 3)
     path = None
     if kind == "hold":
         for k in ("file", "sines", "cutoff_hz"):
@@ -196,7 +206,7 @@ def _parse_reference(ref: Mapping, platform: Platform, dt: float, duration: floa
     if wo and wo_period < 4 * dt:
         raise input_error("washout_period_s must span several knots", src,
                           key="[reference] washout_period_s")
-    return kind, pose, path, wo, wo_period
+    return kind, pose, path, wo, wo_period, tool
 
 
 def _parse_smoothing(sm: Mapping, dt: float, duration: float, base, src) -> SmoothingOptions:

@@ -91,3 +91,41 @@ def rot_lower_derivatives(theta, rate, acc) -> tuple[np.ndarray, np.ndarray, np.
           + 2 * (prod(1, 1, 0) * wz * wy + prod(1, 0, 1) * wz * wx
                  + prod(0, 1, 1) * wy * wx))
     return R, R1, R2
+
+
+def rot_upper_derivatives(theta, rate, acc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``R_U = Rx Ry Rz`` and its exact first and second time derivatives, as
+    :func:`rot_lower_derivatives` (angles, rates, accelerations (..., 3) in rad, rad/s,
+    rad/s²; each result (..., 3, 3))."""
+    t = np.asarray(theta, float)
+    w = np.asarray(rate, float)
+    a = np.asarray(acc, float)
+    E = []
+    for k in range(3):
+        e0 = _elem(k, t[..., k])
+        e1 = e0 @ _GEN[k]
+        E.append((e0, e1, e1 @ _GEN[k]))
+    X, Y, Z = E[0], E[1], E[2]
+
+    def prod(ix, iy, iz):
+        return X[ix] @ Y[iy] @ Z[iz]
+
+    R = prod(0, 0, 0)
+    dx, dy, dz = prod(1, 0, 0), prod(0, 1, 0), prod(0, 0, 1)
+    s = (..., None, None)
+    wx, wy, wz = w[..., 0][s], w[..., 1][s], w[..., 2][s]
+    ax, ay, az = a[..., 0][s], a[..., 1][s], a[..., 2][s]
+    R1 = dx * wx + dy * wy + dz * wz
+    R2 = (dx * ax + dy * ay + dz * az
+          + prod(2, 0, 0) * wx ** 2 + prod(0, 2, 0) * wy ** 2 + prod(0, 0, 2) * wz ** 2
+          + 2 * (prod(1, 1, 0) * wx * wy + prod(1, 0, 1) * wx * wz
+                 + prod(0, 1, 1) * wy * wz))
+    return R, R1, R2
+
+
+def rot_upper_partials(theta) -> np.ndarray:
+    """The partial derivatives ``dR_U/dθ_i`` (..., 3, 3, 3), i the leading of the last
+    three axes (i, row, column), for angles (..., 3) rad."""
+    t = np.asarray(theta, float)
+    X, Y, Z = (_elem(k, t[..., k]) for k in range(3))
+    return np.stack([X @ _GEN[0] @ Y @ Z, X @ Y @ _GEN[1] @ Z, X @ Y @ Z @ _GEN[2]], axis=-3)

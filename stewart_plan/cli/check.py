@@ -3,7 +3,7 @@
 ::
 
     stewart-plan check MOTION.csv [--platform P.toml] [--joint-model paper|hardware]
-                       [--json OUT.json] [-o DIR]
+                       [--tool-point-m X,Y,Z] [--json OUT.json] [-o DIR]
 
 The CSV holds either poses (``t_s`` + ``x_m … rz_deg`` [+ ``base_x_m …``]) or leg
 setpoints (``t_s`` + ``D1_mm … D6_mm`` [+ ``v1_mm_s …``, ``a1_mm_s2 …``]); which one is
@@ -14,6 +14,10 @@ input.  A limit the motion cannot show (a rate of too few samples, the joint ang
 setpoints) is "not checked", and the verdict names it.  Everything is read, validated and
 computed before
 any file is written, so bad input leaves no partial output.
+
+With a tool point (``--tool-point-m``, else ``[reference] tool_point_m`` of the
+``--platform`` file) the report's ``residual`` is that point's pose against holding it
+where it is at the first sample (a pose CSV only).
 """
 from __future__ import annotations
 
@@ -37,6 +41,11 @@ def register(subparsers) -> None:
     add_platform_option(p)
     p.add_argument("--joint-model", choices=JOINT_MODELS, default=None,
                    help="joint-limit model (default: the platform file's, else 'paper')")
+    p.add_argument("--tool-point-m", metavar="X,Y,Z", default=None,
+                   help="a point of the upper platform (m, from the centre of its joint "
+                        "plane; default: the --platform file's [reference] tool_point_m): "
+                        "report its residual against holding it where it is at the first "
+                        "sample (pose CSVs)")
     p.add_argument("--json", metavar="OUT.json",
                    help="write the report as JSON ('-': to standard output, the table then "
                         "to standard error)")
@@ -50,9 +59,13 @@ def run(args) -> int:
     platform = platform_of(args)
     if args.joint_model:
         platform = platform.with_joint_model(args.joint_model)
+    tool = _tool_point(args)
     check_destinations(args, "the JSON report")
     report = check_csv(args.motion, platform)
+    extra = _tool_residual(args.motion, report, tool) if tool is not None else None
     print(report.table(), file=text_out(args))
+    if extra is not None:
+        print(_residual_table(extra), file=text_out(args))
 
     def plot(outdir):
         from ..plots.legs import decimation_note, plot_leg_quantities
@@ -62,5 +75,56 @@ def run(args) -> int:
             print(f"plots {note}")
         return files
     # the JSON document of a long motion's many violations only when it is written
-    write_plots_and_json(args, plot, report.to_dict() if args.json is not None else None)
+    write_plots_and_json(args, plot, report.to_dict(extra) if args.json is not None else None)
     return 0 if report.feasible else 1
+
+
+def _tool_point(args):
+    """The tool point (3,) m of ``--tool-point-m``, else of the ``--platform`` file's
+    ``[reference] tool_point_m``, else None."""
+    from ..errors import input_error
+    from ..tool_point import tool_point_of
+    if args.tool_point_m is not None:
+        try:
+            v = [float(x) for x in args.tool_point_m.split(",")]
+        except ValueError:
+            v = None
+        if v is None or len(v) != 3:
+            raise input_error(f"expected X,Y,Z in m, got {args.tool_point_m!r}",
+                              key="--tool-point-m")
+        return tool_point_of(v, "--tool-point-m")
+    if args.platform:
+        from ..files import load_toml
+        from ..keys import REFERENCE
+        ref = load_toml(args.platform).get("reference", {})
+        if isinstance(ref, dict) and "tool_point_m" in ref:
+            return tool_point_of(REFERENCE["tool_point_m"].read(ref, args.platform),
+                                 "[reference] tool_point_m", args.platform)
+    return None
+
+
+def _tool_residual(path, report, tool) -> dict:
+    """``report.json``'s ``residual`` (and ``tool_point_m``) at the tool point: its pose
+    against holding the pose it has at the first sample."""
+    import numpy as np
+
+    from ..errors import input_error
+    from ..feasibility import load_motion_csv
+    from ..planner import residual_stats
+    from ..tool_point import tool_residual
+    if report.trajectory.kind != "poses":
+        raise input_error("the residual at a tool point needs poses (x_m ... rz_deg), "
+                          "not leg setpoints", path, key="--tool-point-m")
+    t, upper, _ = load_motion_csv(path)
+    held = np.tile(tool_residual(upper[:1], np.zeros((1, 6)), tool), (t.size, 1))
+    res = residual_stats(t, tool_residual(upper, held, tool))
+    return {"residual": res.to_report(), "tool_point_m": [float(v) for v in tool]}
+
+
+def _residual_table(extra: dict) -> str:
+    x, y, z = extra["tool_point_m"]
+    lines = [f"tool point ({x:g}, {y:g}, {z:g}) m against its pose at the first sample:",
+             f"  {'residual':<10} {'RMS':>10} {'max':>10}"]
+    for key, d in extra["residual"].items():
+        lines.append(f"  {key:<10} {d['rms']:>10.4f} {d['max']:>10.4f}")
+    return "\n".join(lines)

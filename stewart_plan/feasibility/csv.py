@@ -12,6 +12,7 @@ from ..files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_unknown_co
                      pose_column_names, pose_columns, read_numeric_csv,
                      time_column)
 from ..geometry import Platform
+from ..tool_point import TOOL_COLUMNS
 from .checks import DEFAULT_TOLERANCE
 from .poses import check_poses
 from .setpoints import check_setpoints
@@ -47,10 +48,14 @@ def csv_kind(table: Table) -> str:
                       "v1_mm_s …, a1_mm_s2 …) found", table.path)
 
 
+def _derived(name: str) -> bool:
+    return bool(_SETPOINT_RE.match(name)) or name in TOOL_COLUMNS
+
+
 def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
-    """The table without its leg-setpoint columns, and their names."""
-    keep = [j for j, c in enumerate(table.columns) if not _SETPOINT_RE.match(c)]
-    dropped = tuple(c for c in table.columns if _SETPOINT_RE.match(c))
+    """The table without its leg-setpoint (and tool-point) columns, and their names."""
+    keep = [j for j, c in enumerate(table.columns) if not _derived(c)]
+    dropped = tuple(c for c in table.columns if _derived(c))
     if not dropped:
         return table, ()
     return Table(table.path, tuple(table.columns[j] for j in keep), table.data[:, keep],

@@ -23,15 +23,36 @@ from __future__ import annotations
 import numpy as np
 
 from ..intervals import dilate
+from ..tool_point import lever_map
 from .reference import SI_TO_FILE
 from .rows import ROW_WIDTH, row_windows
 
-__all__ = ["TrackingCost", "PROX_WEIGHT"]
+__all__ = ["TrackingCost", "PROX_WEIGHT", "lever_terms"]
 
 #: smallest weight of the banded residuals' change in the QP's Hessian: a proximal
 #: term that keeps the Hessian positive definite where the deviation has a band and no
 #: other cost, and changes the steps but not the solution
 PROX_WEIGHT = 1e-6
+
+
+def lever_terms(tool_point, theta: np.ndarray, interval_knots: np.ndarray):
+    """Which deviations make up each DOF's cost residual, at the knots and per control
+    interval: two lists of six lists of ``(DOF i, multiplier (n,) or None for 1)``.
+
+    Without a tool point DOF j's residual is its own deviation.  At a tool point c the
+    translation residuals are the point's deviation, ``δp + M δθ`` with ``M`` of
+    :func:`stewart_plan.tool_point.lever_map` at the reference's angles ``theta`` (K, 3)
+    rad (for the jerk, at the knots ``interval_knots`` that start each interval): to
+    first order, exact where the rotation follows the reference.
+    """
+    plain = [[(j, None)] for j in range(6)]
+    if tool_point is None:
+        return plain, plain
+    out = []
+    for M in (lever_map(theta, tool_point), lever_map(theta[interval_knots], tool_point)):
+        out.append([[(j, None)] + [(3 + i, M[:, j, i]) for i in range(3)] for j in range(3)]
+                   + plain[3:])
+    return out[0], out[1]
 
 
 class TrackingCost:

@@ -43,6 +43,10 @@ class PlannerOptions:
     dead_band:     (6,) the tolerance spec, m (x, y, z) and rad (rx, ry, rz): a deviation
                    within it costs nothing, beyond it costs from its edge (``[spec]``;
                    zeros: exact, the plain quadratic cost)
+    tool_point:    (3,) m in {U} or None: the deviation cost and its dead band act at
+                   this point of the upper platform (to first order in the rotation's
+                   deviation, :func:`stewart_plan.tool_point.lever_map`); set from the
+                   reference's ``tool_point`` by :func:`~.windows.plan_motion`
     sqp:           :class:`~.settings.SQPSettings`, how the SQP searches (Python only)
     known_future:  :class:`~.settings.KnownFutureSettings`, the known-future MPC of last
                    resort (Python only)
@@ -74,6 +78,7 @@ class PlannerOptions:
     max_rounds: int = 8
     progress: bool = False
     dead_band: tuple[float, ...] = (0.0,) * 6
+    tool_point: tuple[float, ...] | None = None
     sqp: SQPSettings = SQPSettings()
     known_future: KnownFutureSettings = KnownFutureSettings()
 

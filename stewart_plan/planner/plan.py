@@ -2,18 +2,19 @@
 its leg states and the solvers' statistics."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..files import knot_period
 from ..geometry import Platform
 from ..kinematics import Kinematics, LegStates
+from ..tool_point import tool_position
 from .reference import Reference, ResidualStats, residual_stats
 from .rows import Y_ACC, Y_POSE, Y_RATE
 from .stats import SolverStats
 
-__all__ = ["Plan", "plan_from_states"]
+__all__ = ["Plan", "plan_from_states", "judged_at"]
 
 
 @dataclass(frozen=True)
@@ -24,9 +25,11 @@ class Plan:
     ``base*`` the lower platform; ``reference*`` the reference; ``legs`` the leg states
     from :class:`Kinematics` (length, stroke, velocity, acceleration, psi, gamma,
     tilt, Jacobians); ``leg_jerk`` (K, 6) m/s^3 between knots (last row repeats);
-    ``residual`` = upper - reference (K, 6); ``solver`` the :class:`SolverStats`
-    (also readable as the report's dict); ``control_points`` (ncp, 6) of the deviation
-    spline (None when the plan rides the base).
+    ``residual`` = upper - reference (K, 6), at the tool point when there is one;
+    ``solver`` the :class:`SolverStats` (also readable as the report's dict);
+    ``control_points`` (ncp, 6) of the deviation spline (None when the plan rides the
+    base); ``tool_point`` (3,) m in {U} or None: the reference (and the residual) is
+    that point's pose (:attr:`tool`: its world position).
     """
 
     t: np.ndarray
@@ -43,6 +46,13 @@ class Plan:
     solver: SolverStats
     control_points: np.ndarray
     platform: Platform
+    tool_point: np.ndarray | None = None
+
+    @property
+    def tool(self) -> np.ndarray:
+        """(K, 3) m: the world position of the tool point (of the centre without one)."""
+        return tool_position(self.upper, np.zeros(3) if self.tool_point is None
+                             else self.tool_point)
 
     @property
     def dt(self) -> float:
@@ -74,3 +84,12 @@ def plan_from_states(kin: Kinematics, ref: Reference, base, Y: np.ndarray,
                 base_acc=np.asarray(base.acc), reference=ref.pose, legs=legs, leg_jerk=jerk,
                 residual=Y[:, Y_POSE] - ref.pose, solver=solver, control_points=d,
                 platform=kin.platform)
+
+
+def judged_at(plan: Plan, ref: Reference) -> Plan:
+    """``plan`` measured against ``ref`` (a tool point's reference: its reference pose,
+    residual and tool point); ``plan`` itself when ``ref`` has no tool point."""
+    if ref.tool_point is None:
+        return plan
+    return replace(plan, reference=ref.pose, residual=ref.residual(plan.upper),
+                   tool_point=ref.tool_point)

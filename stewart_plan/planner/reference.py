@@ -19,6 +19,7 @@ from ..files import POSE_DOFS
 from ..geometry import DEG
 from ..intervals import run_bounds
 from ..motion.trajectory import Trajectory
+from ..tool_point import centre_states, tool_point_of, tool_residual
 
 __all__ = ["Reference", "hold_reference", "path_reference", "apply_washout", "residual_stats",
            "ResidualStats", "DofResidual", "SI_TO_FILE"]
@@ -31,29 +32,61 @@ SI_TO_FILE = np.array([1e3, 1e3, 1e3, 1 / DEG, 1 / DEG, 1 / DEG])
 class Reference(Trajectory):
     """What the upper platform should do in {abs}: a :class:`~stewart_plan.motion.Trajectory`
     of the upper pose on the knot grid, (K,) times and (K, 6) pose, rate, acc (SI;
-    validated and read-only as any trajectory)."""
+    validated and read-only as any trajectory).
+
+    ``tool_point`` (3,) m in {U}, from the centre of the upper joint plane, or None (the
+    centre): with it, the pose is the *tool point's* world pose (the point's position
+    and the platform's orientation, :mod:`stewart_plan.tool_point`), and every residual
+    is measured there (:meth:`residual`); :meth:`centre` is the platform centre's
+    reference that puts the point on it.
+    """
+
+    tool_point: np.ndarray | None = None
+
+    def __post_init__(self):
+        super().__post_init__()
+        object.__setattr__(self, "tool_point", tool_point_of(self.tool_point,
+                                                             "Reference.tool_point"))
 
     def window(self, sl: slice) -> "Reference":
         """The knots ``sl`` of the reference (a receding-horizon window)."""
-        return Reference(self.t[sl], self.pose[sl], self.rate[sl], self.acc[sl])
+        return Reference(self.t[sl], self.pose[sl], self.rate[sl], self.acc[sl],
+                         tool_point=self.tool_point)
+
+    def centre(self) -> "Reference":
+        """The reference of the upper platform's centre (no tool point) that holds the
+        tool point on this one, exactly (pose, rate and acceleration); itself without a
+        tool point."""
+        if self.tool_point is None:
+            return self
+        pose, rate, acc = centre_states(self.pose, self.rate, self.acc, self.tool_point)
+        return Reference(self.t, pose, rate, acc)
+
+    def residual(self, upper: np.ndarray) -> np.ndarray:
+        """(K, 6) SI: the tool point's pose for the upper poses ``upper`` (K, 6) minus
+        the reference (upper - reference without a tool point)."""
+        return tool_residual(upper, self.pose, self.tool_point)
 
     def state(self, k: int = 0) -> np.ndarray:
         """(18,) pose, rate and acceleration at knot ``k``."""
         return np.concatenate([self.pose[k], self.rate[k], self.acc[k]])
 
 
-def hold_reference(t: np.ndarray, pose: np.ndarray) -> Reference:
-    """Hold a fixed world pose (6,) SI over the knot times (K,)."""
+def hold_reference(t: np.ndarray, pose: np.ndarray, tool_point=None) -> Reference:
+    """Hold a fixed world pose (6,) SI over the knot times (K,); with ``tool_point`` (3,)
+    m in {U}, the pose of that point."""
     t = np.asarray(t, float)
     pose = np.asarray(pose, float).reshape(6)
     z = np.zeros((t.size, 6))
-    return Reference(t, np.tile(pose, (t.size, 1)), z, z.copy())
+    return Reference(t, np.tile(pose, (t.size, 1)), z, z.copy(), tool_point=tool_point)
 
 
-def path_reference(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, acc: np.ndarray) -> Reference:
-    """A task path in the world: (K, 6) pose, rate and acceleration on the knot times."""
+def path_reference(t: np.ndarray, pose: np.ndarray, rate: np.ndarray, acc: np.ndarray,
+                   tool_point=None) -> Reference:
+    """A task path in the world: (K, 6) pose, rate and acceleration on the knot times;
+    with ``tool_point`` (3,) m in {U}, the path of that point."""
     return Reference(np.asarray(t, float), np.asarray(pose, float), np.asarray(rate, float),
-                     np.asarray(acc, float))
+                     np.asarray(acc, float), tool_point=tool_point)
 
 
 def apply_washout(ref: Reference, base_pose: np.ndarray, dofs: Iterable[str],
@@ -97,7 +130,7 @@ def apply_washout(ref: Reference, base_pose: np.ndarray, dofs: Iterable[str],
     pose[:, idx] += x
     rate[:, idx] += v
     acc[:, idx] += a
-    return Reference(t, pose, rate, acc)
+    return Reference(t, pose, rate, acc, tool_point=ref.tool_point)
 
 
 @dataclass(frozen=True)

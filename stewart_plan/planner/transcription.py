@@ -120,6 +120,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled_rows import CompiledRows, rows_lib
+from .cost import lever_terms
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
@@ -571,16 +572,27 @@ class Transcription:
         jerk_cps = np.arange(nint)[:, None] + np.arange(4)[None, :]
         # the jerk of one control interval stands for its m knots
         jerk_coef = np.broadcast_to(JERK_STENCIL * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
-        for cp, coef0 in ((self.cps, self.w0), (jerk_cps, jerk_coef)):
+        # at a tool point, DOF j's residual is the point's deviation (cost.lever_terms)
+        knots = np.minimum(np.arange(nint) * self.m, self.K - 1)
+        levers = lever_terms(self.opts.tool_point, self.ref.pose[:, 3:6], knots)
+        for cp, coef0, lever in ((self.cps, self.w0, levers[0]),
+                                 (jerk_cps, jerk_coef, levers[1])):
+            free = self.free_cp[cp]
+            rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
             for j in range(6):
-                coef = coef0 * W[j]
-                free = self.free_cp[cp]
-                rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
-                rows.append(rr[free])
-                cols.append(self.cp_index[cp[free]] * 6 + j)
-                vals.append(coef[free])
-                b.append((coef * np.where(free, 0.0, self.d_fixed[cp, j])).sum(axis=1))
+                bj = 0.0
+                for i, mult in lever[j]:
+                    coef = coef0 * W[j] if mult is None else coef0 * (W[j] * mult)[:, None]
+                    rows.append(rr[free])
+                    cols.append(self.cp_index[cp[free]] * 6 + i)
+                    vals.append(coef[free])
+                    bj = bj + (coef * np.where(free, 0.0, self.d_fixed[cp, i])).sum(axis=1)
+                b.append(bj)
+                rr = rr + cp.shape[0]
                 nres += cp.shape[0]
-        self._cost = (nres, np.concatenate(rows), np.concatenate(cols),
-                      np.concatenate(vals), np.concatenate(b))
+        rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
+        if self.opts.tool_point is not None:    # TrackingCost wants them row by row
+            order = np.argsort(rows, kind="stable")
+            rows, cols, vals = rows[order], cols[order], vals[order]
+        self._cost = (nres, rows, cols, vals, np.concatenate(b))
         return self._cost

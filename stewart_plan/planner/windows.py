@@ -27,7 +27,7 @@ from .initial import base_window, resolve_initial, ride_states
 from .fallback import WINDOW_CHAIN, Strategy, WindowRun, run_chain
 from .known_future import mpc_through_window
 from .options import PlannerOptions
-from .plan import Plan, plan_from_states
+from .plan import Plan, judged_at, plan_from_states
 from .reference import Reference
 from .rows import KNOT_CP, knot_model
 from .sqp import BestIterate, exact_problem, violation_mask
@@ -515,11 +515,20 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
 def _plan_motion(kin, base, reference: Reference, options, initial, source) -> Plan:
     opts = options or PlannerOptions()
     K = reference.t.size
-    dt = knot_period(reference.t)
     for name, arr in (("base.pose", base.pose), ("base.rate", base.rate), ("base.acc", base.acc),
                       ("reference.pose", reference.pose), ("reference.rate", reference.rate),
                       ("reference.acc", reference.acc)):
         series6(arr, K, name, source, row_name="knot")
+    judged = reference
+    if reference.tool_point is not None:
+        # plan the centre's reference; the cost acts at the tool point
+        opts = replace(opts, tool_point=tuple(float(v) for v in reference.tool_point))
+        reference = reference.centre()
+    return judged_at(_plan_centre(kin, base, reference, opts, initial, source), judged)
+
+
+def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan:
+    dt = knot_period(reference.t)
     y0, init_info = resolve_initial(kin, base, reference, initial, source)
     free_start = y0 is None
     dev0 = np.zeros(18) if free_start else y0 - reference.state(0)
