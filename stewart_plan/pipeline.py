@@ -236,6 +236,8 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
     lines.append(verdict + ("; every limit kept." if result.check.feasible
                             else "; LIMITS VIOLATED (see the report)."))
     lines.append("")
+    if p.tool_point is not None:
+        lines.append("residual at the tool point ({:g}, {:g}, {:g}) m:".format(*p.tool_point))
     lines.append(f"{'residual':<10} {'RMS':>10} {'max':>10}" +
                  ("   baseline RMS   max" if result.baseline is not None else ""))
     bres = residual_stats(result.baseline.t, result.baseline.residual) \

@@ -155,7 +155,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     spec = _parse_spec(data.get("spec", {}), src)
     # the planner spends the platform's freedom where the spec is tight: a dead band
     band = (1.0 - PLANNER["spec_margin"].read(pl, src)) * spec
-    opts = replace(opts, dead_band=tuple(float(v) for v in band))
+    opts = replace(opts, dead_band=tuple(float(v) for v in band),
+                   tool_point=None if tool is None else tuple(float(v) for v in tool))
     controller = _parse_controller(data.get("controller", {}), src, rate)
     return Problem(source=src, name=name, description=desc, platform=platform, base=base,
                    duration=duration, reference_kind=kind, reference_pose=pose,

@@ -32,6 +32,7 @@ from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
 from .mru_input import MruClock, parse_sample
 from .predictors import make_predictor
+from ..planner import hold_reference
 from .simulate import reference_on
 
 __all__ = ["parse_address", "parse_sample", "serve", "SERVE_OUTPUTS"]
@@ -85,13 +86,15 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     # the reference on a grid from 0; times beyond it hold its last value
     span = problem.duration + c.horizon_s + 3600.0 if problem.reference_kind != "hold" else 0
     ref_hold = problem.reference_kind == "hold" and not problem.washout
+    # the controller plans the platform's centre (its cost acts at the tool point)
     if not ref_hold:
-        ref_grid = reference_on(problem, np.arange(0.0, span, dt_c))
+        ref_grid = reference_on(problem, np.arange(0.0, span, dt_c)).centre()
+    held = hold_reference([0.0], problem.reference_pose, problem.tool_point).centre().pose[0]
 
     def reference(times):
-        from ..planner import Reference, hold_reference
+        from ..planner import Reference
         if ref_hold:
-            return hold_reference(times, problem.reference_pose)
+            return hold_reference(times, held)
         i = np.clip(np.round(times / dt_c).astype(int), 0, ref_grid.t.size - 1)
         return Reference(times, ref_grid.pose[i], ref_grid.rate[i], ref_grid.acc[i])
 
@@ -258,4 +261,6 @@ def _report(problem, counts, rows, lateness, ctrl_ms, period, dt_c, ctrl, sig) -
                     "margins": {k: m.to_dict() for k, m in chk.margins.items()}})
     else:
         rep.update({"feasible": True, "violations": [], "margins": {}})
+    if problem.tool_point is not None:
+        rep["tool_point_m"] = [float(v) for v in problem.tool_point]
     return rep

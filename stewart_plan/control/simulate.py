@@ -47,14 +47,14 @@ def reference_on(problem: Problem, t: np.ndarray) -> Reference:
     (a causal filter, but of the true motion, not of the measurements)."""
     t = np.asarray(t, float)
     if problem.reference_kind == "hold":
-        ref = hold_reference(t, problem.reference_pose)
+        ref = hold_reference(t, problem.reference_pose, problem.tool_point)
     else:
         lo, hi = _span(problem.reference_path)
         tc = np.clip(t, lo, hi)
         tr = problem.reference_path.evaluate(tc)
         inside = ((t >= lo) & (t <= hi))[:, None]
         ref = path_reference(t, tr.pose, np.where(inside, tr.rate, 0.0),
-                             np.where(inside, tr.acc, 0.0))
+                             np.where(inside, tr.acc, 0.0), problem.tool_point)
     if problem.washout:
         ref = apply_washout(ref, problem.base.evaluate(t).pose, problem.washout,
                             problem.washout_period)
@@ -237,6 +237,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     ref_c = reference_on(problem, np.arange(n_ticks + K + 1) * dt_c)
 
     predictor = make_predictor(c, problem.base)
+    ref_c = ref_c.centre()      # the controller plans the centre (its cost at the tool point)
     ctrl = CausalController(kin, lambda times: _slice_ref(ref_c, times, dt_c), predictor,
                             rate_hz=c.rate_hz, horizon_s=c.horizon_s,
                             setpoint_rate_hz=sp_rate, options=problem.planner,
@@ -282,7 +283,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     true = problem.base.evaluate(t)
     ref = reference_on(problem, t)
     upper = _fk(kin, SP["stroke"][idx], true.pose, None)
-    res = upper - ref.pose
+    res = ref.residual(upper)         # at the tool point, if any
     spc = feasibility.check_setpoints(p, SP["t"], SP["stroke"], SP["velocity"],
                                       SP["acceleration"], source="simulate")
     poc = feasibility.check_poses(kin, t, upper, true.pose, lower_rate=true.rate,
@@ -316,6 +317,8 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                     "dt_s": dt, "reference": problem.reference_kind},
         "wall_time_s": wall,
     }
+    if problem.tool_point is not None:
+        report["tool_point_m"] = [float(v) for v in problem.tool_point]
     refs = {}
     wanted = ("clairvoyant", "reactive") if references is True else \
         (references or ())
@@ -332,7 +335,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     if "reactive" in wanted:
         D = _reactive(problem, kin, ctrl.lim, ref_c, meas_t, meas_q, avail, n_ticks, sub, dt_c)
         up_r = _fk(kin, D[idx], true.pose, None)
-        res_r = up_r - ref.pose
+        res_r = ref.residual(up_r)
         refs["reactive"] = (t, res_r)
         rsp = feasibility.check_setpoints(p, SP["t"], D, source="reactive")
         rpo = feasibility.check_poses(kin, t, up_r, true.pose, lower_rate=true.rate,

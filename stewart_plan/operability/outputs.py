@@ -7,6 +7,9 @@
 * ``operability_<heading>.png``: within-spec % over Hs x Tp per heading, annotated;
 * ``operability_polar.png``: operability per heading, when more than two are swept.
 
+With ``[reference] tool_point_m`` in the problem every record's residual and within-spec
+% are the tool point's, and ``operability.json`` names it (``tool_point_m``).
+
 **Cell operability** ``W_c``: the mean over the cell's seeds of the record's
 within-spec % (the share of time the top is within ``[spec]`` in every DOF), where a
 record that breaks a limit counts as 0 % and records that failed are left out; a cell
@@ -28,6 +31,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -165,11 +169,22 @@ def operability_summary(sweep, cells: list[dict], records: list[dict]) -> dict:
         "records": len(records), "status_counts": statuses,
         "failed": sum(r["status"] in FAILED for r in records),
     }
+    tool = tool_point_of_text(sweep.problem_text)
+    if tool is not None:        # the records' residual and within-spec are at this point
+        out["tool_point_m"] = tool
     if sweep.scatter is not None:
         out["scatter"] = {"source": sweep.scatter.source, "rows": int(sweep.scatter.hs_m.size),
                           "probability_beyond_sweep": beyond,
                           "probability_failed_cells": failed_p}
     return out
+
+
+def tool_point_of_text(problem_text: str) -> list[float] | None:
+    """The problem's ``[reference] tool_point_m`` (m; None without one), from its text
+    (checked when the sweep was read)."""
+    ref = tomllib.loads(problem_text).get("reference", {})
+    tool = ref.get("tool_point_m") if isinstance(ref, dict) else None
+    return None if tool is None else [float(v) for v in tool]
 
 
 def write_outputs(sweep, records: list[dict], out, figures: bool = True

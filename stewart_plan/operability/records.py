@@ -154,7 +154,8 @@ def run_record(task: dict) -> dict:
     duration_s, mode, name, task_hash``; ``status`` and ``message``;
     ``within_spec_pct`` (share of time within ``[spec]`` in every DOF, 0..100) and
     ``within_spec`` per DOF; ``feasible`` (every limit kept) and the number of
-    ``violations``; ``rms_<dof>`` and ``max_<dof>`` of upper pose - reference (mm, deg);
+    ``violations``; ``rms_<dof>`` and ``max_<dof>`` of upper pose - reference (mm, deg; at the
+    problem's tool point, if any);
     ``usage_<limit>`` (:func:`usage`); ``solver_status``; ``solve_time_s`` (planner
     solve time; simulate: the closed loop's wall time) and ``wall_time_s`` (the whole
     task).

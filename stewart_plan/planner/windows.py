@@ -520,9 +520,10 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
                       ("reference.acc", reference.acc)):
         series6(arr, K, name, source, row_name="knot")
     judged = reference
-    if reference.tool_point is not None:
-        # plan the centre's reference; the cost acts at the tool point
-        opts = replace(opts, tool_point=tuple(float(v) for v in reference.tool_point))
+    if reference.tool_point is not None or opts.tool_point is not None:
+        # plan the centre's reference; the cost acts at the reference's tool point
+        opts = replace(opts, tool_point=None if reference.tool_point is None
+                       else tuple(float(v) for v in reference.tool_point))
         reference = reference.centre()
     return judged_at(_plan_centre(kin, base, reference, opts, initial, source), judged)
 

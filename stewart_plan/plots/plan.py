@@ -64,7 +64,9 @@ def plot_residual(result, path) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
     axes[0, 0].legend(loc="upper right", fontsize=7)
-    fig.suptitle("Upper platform: world pose minus reference"
+    at = "" if plan.tool_point is None else \
+        " at the tool point ({:g}, {:g}, {:g}) m".format(*plan.tool_point)
+    fig.suptitle("Upper platform: world pose minus reference" + at
                  + (" (green: tolerance spec)" if spec.any() else ""))
     return savefig_atomic(fig, path)
 
@@ -102,10 +104,17 @@ def plot_snapshot(kin, plan, path, k: int | None = None) -> Path:
         ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=cmap(u), lw=3)
         mid = seg.mean(axis=0)
         ax.text(mid[0], mid[1], mid[2], f"{i + 1}: {D[k, i] * 1e3:.1f} mm", fontsize=7)
+    pts = [top, bot]
+    if plan.tool_point is not None:
+        tip = plan.tool[k] * 1e3
+        ax.plot([plan.upper[k, 0] * 1e3, tip[0]], [plan.upper[k, 1] * 1e3, tip[1]],
+                [plan.upper[k, 2] * 1e3, tip[2]], color="tab:red", lw=1, ls=":")
+        ax.scatter([tip[0]], [tip[1]], [tip[2]], color="tab:red", s=30, label="tool point")
+        pts.append(plan.tool[k][None, :])
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_zlabel("z [mm]")
-    allp = np.vstack([top, bot]) * 1e3
+    allp = np.vstack(pts) * 1e3
     c = allp.mean(axis=0)
     r = max(np.ptp(allp, axis=0).max() / 2, 1.0)
     ax.set_xlim(c[0] - r, c[0] + r)
