@@ -101,8 +101,12 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "limits.joint_model": ("plan, run, check, smooth, simulate", "`paper` or `hardware`"),
     "limits.min_conditioning": ("plan, run, check, smooth, simulate", "the singularity guard"),
     # ---- the plan
-    "residual": ("plan, run, check, simulate", "per DOF, upper pose − reference; null for "
-                 "`check`"),
+    "residual": ("plan, run, check, simulate", "per DOF, upper pose − reference (the tool "
+                 "point's pose with `[reference] tool_point_m`); null for `check` without "
+                 "`--tool-point-m`, which gives the tool point against its first sample's pose"),
+    "tool_point_m": ("plan, run, check, simulate, serve", "the tool point (upper-platform "
+                     "frame, m) the reference, the residual and `within_spec_pct` are for; "
+                     "absent without one"),
     "residual.<dof>.rms": ("plan, run, simulate", "RMS, mm or deg"),
     "residual.<dof>.max": ("plan, run, simulate", "largest absolute value, mm or deg"),
     "residual.<dof>.partial": ("plan, run, simulate", "true when the DOF leaves its `[spec]` "
@@ -463,13 +467,16 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
     from stewart_plan.export import csv_header
     from stewart_plan.files import POSE_COLUMNS
     from stewart_plan.operability.outputs import CELL_COLUMNS, RECORD_COLUMNS
+    from stewart_plan.tool_point import TOOL_COLUMNS
     plan = ["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS] + \
         [f"D{i}_mm" for i in range(1, 7)]
     return [
-        ("plan.csv", "plan, run", plan,
+        ("plan.csv", "plan, run", plan + list(TOOL_COLUMNS),
          "One row per knot: the upper world pose, the lower (base) pose with the prefix "
-         "`base_`, the six strokes. `stewart-plan check plan.csv` reads its poses and ignores "
-         "the strokes; `stewart-plan smooth plan.csv` reads it back."),
+         "`base_`, the six strokes, and with `[reference] tool_point_m` the tool point in the "
+         "world (" + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + ", absent without one). "
+         "`stewart-plan check plan.csv` reads its poses and ignores the strokes and the tool "
+         "point; `stewart-plan smooth plan.csv` reads it back."),
         ("setpoints.csv", "run, smooth", csv_header("mm"),
          "One row per controller tick (1 kHz by default): stroke, speed, acceleration of each "
          "leg. `t_s` is the problem's time: compensation starts at 0, the homing move from "
@@ -538,7 +545,8 @@ def render_columns() -> str:
         "pitch, `reference_point_m`, `headings_mirrored_deg`, and the BEM run (panels, time, "
         "cache, fingerprint) |",
         "| `operability.json` | operability | `operability_pct`, `by_heading_pct`, the "
-        "formula, the status counts and the scatter's coverage |",
+        "formula, the status counts, the scatter's coverage and the problem's "
+        "`tool_point_m` (when it has one: the records are measured there) |",
         "| `records/<cell>_<seed>.json` | operability | one record, written as it finishes "
         "(e.g. `hs1.5_tp8_hd180_0.json`), with its `status` and `message` |",
         "| `manifest.json` | every command that writes a folder | the files of the last "
