@@ -471,10 +471,10 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
     plan = ["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS] + \
         [f"D{i}_mm" for i in range(1, 7)]
     return [
-        ("plan.csv", "plan, run", plan + list(TOOL_COLUMNS),
+        ("plan.csv", "plan, run", plan,
          "One row per knot: the upper world pose, the lower (base) pose with the prefix "
-         "`base_`, the six strokes, and with `[reference] tool_point_m` the tool point in the "
-         "world (" + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + ", absent without one). "
+         "`base_`, the six strokes; with `[reference] tool_point_m` three more columns follow, "
+         "the tool point in the world (" + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + "). "
          "`stewart-plan check plan.csv` reads its poses and ignores the strokes and the tool "
          "point; `stewart-plan smooth plan.csv` reads it back."),
         ("setpoints.csv", "run, smooth", csv_header("mm"),

@@ -176,6 +176,34 @@ phase_deg = 90
     np.testing.assert_allclose(ref.acc[:, 3], -2 * DEG * w * w * np.cos(w * t), atol=1e-12)
 
 
+def test_tool_point_path_is_the_points_path():
+    """With tool_point_m the path (sines about pose_mm_deg) is the tool point's; the
+    platform's centre sits R_U c below it, and the planner's cost acts there."""
+    pr = parse_problem(tomllib.loads("""
+[base]
+duration_s = 3.0
+[reference]
+kind = "path"
+pose_mm_deg = [0, 0, 880, 0, 0, 0]
+tool_point_m = [0.0, 0.1, 0.4]
+[[reference.sines]]
+dof = "rx"
+amplitude_deg = 2.0
+period_s = 3.0
+"""), "inline.toml")
+    ref = pr.reference()
+    np.testing.assert_allclose(ref.tool_point, [0.0, 0.1, 0.4])
+    assert pr.planner.tool_point == (0.0, 0.1, 0.4)
+    np.testing.assert_allclose(ref.pose[:, 2], 0.880, atol=1e-15)
+    c = np.array([0.0, 0.1, 0.4])
+    a = ref.pose[:, 3]
+    centre = ref.centre().pose
+    want_y = -(np.cos(a) * c[1] - np.sin(a) * c[2])          # Rx(a) c, y row
+    want_z = 0.880 - (np.sin(a) * c[1] + np.cos(a) * c[2])
+    np.testing.assert_allclose(centre[:, 1], want_y, atol=1e-15)
+    np.testing.assert_allclose(centre[:, 2], want_z, atol=1e-15)
+
+
 def test_documented_keys_are_all_covered_here():
     """Each key of PROBLEM_KEYS is exercised by one of the files above."""
     here = Path(__file__).read_text()
