@@ -287,3 +287,23 @@ def test_simulate_judges_the_controller_and_its_baselines_at_the_tool_point(tmp_
     d_c = np.linalg.norm(tip_positions(centre.upper) - ref.pose[0, :3], axis=1)
     d_s = np.linalg.norm(tip - ref.pose[0, :3], axis=1)
     assert np.sqrt(np.mean(d_s ** 2)) < 0.8 * np.sqrt(np.mean(d_c ** 2))
+
+
+@pytest.mark.slow
+def test_the_documented_figure_holds_the_tip_better(tmp_path, capsys):
+    """docs/make_tool_point_figure.py on problems/paper_tool_point_roll.toml: the tip
+    held moves a fraction of what it does with the centre held, and the figure is drawn."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "docs" / "make_tool_point_figure.py"
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    t, series, c = mod.tip_residuals()
+    np.testing.assert_allclose(c, TIP)
+    rms = {k: np.sqrt(np.mean(np.sum(r ** 2, axis=1))) for k, r in series.items()}
+    assert rms["holding the tip"] < 0.15 * rms["holding the centre"]
+    out = mod.draw(tmp_path / "tip.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert list(tmp_path.iterdir()) == [out]
+    assert "holding the tip: tip RMS" in capsys.readouterr().out

@@ -124,3 +124,32 @@ def plot_snapshot(kin, plan, path, k: int | None = None) -> Path:
     ax.set_title(f"Platform at t = {plan.t[k]:.2f} s (smallest stroke margin); "
                  f"stroke 0..{p.stroke * 1e3:g} mm")
     return savefig_atomic(fig, path)
+
+
+def plot_tool_point_residual(t: np.ndarray, series: dict, path, title: str = "") -> Path:
+    """The tool point's world position minus where it should be, per axis and as a
+    distance, for several plans: ``series`` label -> (K, 3) m on the times ``t`` (K,) s
+    (e.g. holding the centre against holding the point); the legend gives each one's
+    RMS and peak distance in mm."""
+    fig = Figure(figsize=(10, 7), constrained_layout=True)
+    axes = fig.subplots(4, 1, sharex=True)
+    colours = ("tab:red", "tab:blue", "tab:green", "tab:orange")
+    for n, (label, r) in enumerate(series.items()):
+        r = np.asarray(r, float) * 1e3
+        d = np.linalg.norm(r, axis=1)
+        rms, peak = float(np.sqrt(np.mean(d ** 2))), float(d.max())
+        c = colours[n % len(colours)]
+        for j in range(3):
+            axes[j].plot(t, r[:, j], color=c, lw=1.0)
+        axes[3].plot(t, d, color=c, lw=1.2,
+                     label=f"{label}: RMS {rms:.2f} mm, peak {peak:.2f} mm")
+    for j, name in enumerate(("x", "y", "z")):
+        axes[j].set_ylabel(f"tool {name} − held [mm]")
+    axes[3].set_ylabel("distance [mm]")
+    for ax in axes:
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.grid(alpha=0.3)
+    axes[3].legend(loc="upper center", fontsize=8)
+    axes[3].set_xlabel("time t [s]")
+    fig.suptitle(title or "Tool point: world position minus the held position")
+    return savefig_atomic(fig, path)
