@@ -185,6 +185,11 @@ def render() -> str:
               "`rate_hz`), and a sea state at most 2e9 wave-component evaluations "
               "(samples times `n_components`).", ""]
     lines += _table(cols, platform_rows()) + [""]
+    lines += ["### `[payload]`: what the upper platform carries", "",
+              "Read from a problem file, and by `check --platform P.toml` from the platform "
+              "file. No `[payload]`: nothing (zero mass).", ""]
+    lines += _table(cols, problem_rows("payload")) + [""]
+    lines += ["### `[environment]`", ""] + _table(cols, problem_rows("environment")) + [""]
     lines += ["### `[base]`: the lower platform's motion in {abs}", "",
               "`kinds` says which `kind` uses the key; a key of another kind is refused. "
               "`sines.*` are the keys of each `[[base.sines]]` entry, `rao.<dof>.*` those "

@@ -100,6 +100,15 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "limits.min_length_mm": ("plan, run, check, smooth, simulate", "l_min"),
     "limits.joint_model": ("plan, run, check, smooth, simulate", "`paper` or `hardware`"),
     "limits.min_conditioning": ("plan, run, check, smooth, simulate", "the singularity guard"),
+    "limits.max_push_force_N": ("plan, run, check, smooth, simulate",
+                                "push force limit, N (absent: not checked)"),
+    "limits.max_pull_force_N": ("plan, run, check, smooth, simulate",
+                                "pull force limit, N, a positive number (absent: not checked)"),
+    "limits.max_leg_power_W": ("plan, run, check, smooth, simulate",
+                               "limit of |F·dl/dt| per leg, W (absent: not checked)"),
+    "limits.max_total_power_W": ("plan, run, check, smooth, simulate",
+                                 "limit of the sum over the legs of max(F·dl/dt, 0), W "
+                                 "(absent: not checked)"),
     # ---- the plan
     "residual": ("plan, run, check, simulate", "per DOF, upper pose − reference; null for "
                  "`check`"),

@@ -19,6 +19,10 @@ _LAZY = {
     "Platform": "geometry",
     "Kinematics": "kinematics",
     "LegStates": "kinematics",
+    # its dynamics: payload, leg forces and powers
+    "Payload": "payload",
+    "Dynamics": "dynamics",
+    "LegLoads": "dynamics",
     # base motions
     "Sines": "motion",
     "SeaState": "motion",

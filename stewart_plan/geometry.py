@@ -109,6 +109,20 @@ class Platform:
     max_jerk: float = DEFAULT_MAX_JERK
     min_conditioning: float = DEFAULT_MIN_CONDITIONING
     name: str = PLATFORM["name"].default
+    #: the legs' two bodies (kg, m, kg m²): a cylinder hinged at the lower joint, its
+    #: centre of mass ``cylinder_com`` from that joint along the leg, and a rod hinged at
+    #: the upper joint, ``rod_com`` from it; inertias transverse, about their own centres
+    cylinder_mass: float = PLATFORM["cylinder_mass_kg"].default
+    cylinder_com: float = PLATFORM["cylinder_com_m"].default
+    cylinder_inertia: float = PLATFORM["cylinder_inertia_kg_m2"].default
+    rod_mass: float = PLATFORM["rod_mass_kg"].default
+    rod_com: float = PLATFORM["rod_com_m"].default
+    rod_inertia: float = PLATFORM["rod_inertia_kg_m2"].default
+    #: actuator force (N, both positive) and power (W) limits; None: not checked
+    max_push_force: float | None = PLATFORM["max_push_force_N"].default
+    max_pull_force: float | None = PLATFORM["max_pull_force_N"].default
+    max_leg_power: float | None = PLATFORM["max_leg_power_W"].default
+    max_total_power: float | None = PLATFORM["max_total_power_W"].default
 
     # ------------------------------------------------------------------ construction
     def __post_init__(self):
@@ -126,8 +140,24 @@ class Platform:
 
     @classmethod
     def paper(cls, **overrides) -> "Platform":
-        """The platform of Mohamed & Ali (Table 1, eq. 51), docs/design.md §2."""
+        """The platform of Mohamed & Ali (Table 1, eq. 51), docs/design.md §2, with the
+        assumed legs and actuator limits of :data:`stewart_plan.keys.PAPER_LEG`."""
         return cls(**overrides)
+
+    @classmethod
+    def offshore(cls, **overrides) -> "Platform":
+        """A full-scale platform of the offshore motion-compensated gangway class
+        (:data:`OFFSHORE`: our own assumptions, not a vendor's data)."""
+        return cls(**{**OFFSHORE, **overrides})
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "Platform":
+        """The platform of a ``[platform] preset``: "paper", "offshore" or "none" (the
+        paper's geometry, massless legs, no force or power limits)."""
+        if name not in PRESETS:
+            raise input_error(f"'{name}' is not one of: {', '.join(PRESETS)}",
+                              key="[platform] preset")
+        return cls(**{**PRESETS[name], **overrides})
 
     def replace(self, **changes) -> "Platform":
         """A copy with some fields changed (validated again)."""
@@ -145,6 +175,12 @@ class Platform:
             bad("name", f"expected a string of at most 200 characters, got {self.name!r:.60}")
         if not isinstance(self.joint_model, str):
             bad("joint_model", f"expected a string, got {self.joint_model!r:.40}")
+        for key in ("cylinder_mass", "cylinder_com", "cylinder_inertia", "rod_mass",
+                    "rod_com", "rod_inertia"):
+            finite_number(getattr(self, key), key, source, nonnegative=True)
+        for key in ("max_push_force", "max_pull_force", "max_leg_power", "max_total_power"):
+            if getattr(self, key) is not None:
+                finite_number(getattr(self, key), key, source, positive=True)
         mc = self.min_conditioning
         if isinstance(mc, bool) or not isinstance(mc, (int, float)) or not (0 <= mc < 1):
             bad("min_conditioning", f"must be in [0, 1), got {self.min_conditioning!r}")
@@ -297,7 +333,17 @@ class Platform:
         }
         if self.tilt_limit is not None:
             d["joint_limit_deg"]["tilt"] = self.tilt_limit / DEG
+        for key, v in self._force_limits().items():
+            d[key] = v
         return d
+
+    def _force_limits(self) -> dict:
+        """The set force and power limits with unit-named keys (N, W)."""
+        return {k: v for k, v in (("max_push_force_N", self.max_push_force),
+                                  ("max_pull_force_N", self.max_pull_force),
+                                  ("max_leg_power_W", self.max_leg_power),
+                                  ("max_total_power_W", self.max_total_power))
+                if v is not None}
 
     def to_dict(self) -> dict:
         """The platform as the unit-named keys of a ``[platform]`` TOML table."""
@@ -317,6 +363,13 @@ class Platform:
             "max_accel_mm_s2": self.max_accel * 1e3,
             "max_jerk_mm_s3": self.max_jerk * 1e3,
             "min_conditioning": self.min_conditioning,
+            "cylinder_mass_kg": self.cylinder_mass,
+            "cylinder_com_m": self.cylinder_com,
+            "cylinder_inertia_kg_m2": self.cylinder_inertia,
+            "rod_mass_kg": self.rod_mass,
+            "rod_com_m": self.rod_com,
+            "rod_inertia_kg_m2": self.rod_inertia,
+            **self._force_limits(),
         }
 
     def to_toml(self, path: str | Path | None = None) -> str:
@@ -361,14 +414,17 @@ class Platform:
         def read(key):
             return K[key].read(table, source, default=None, section=section)
         preset = K["preset"].read(table, source, section=section)
-        base = cls.paper() if preset == "paper" else None
+        base = cls.preset(preset)
         kw = {}
         if "radius_mm" in table:
             kw["radius_upper"] = kw["radius_lower"] = read("radius_mm")
         for key in ("radius_upper_mm", "radius_lower_mm", "anchors_upper_deg",
                     "anchors_lower_deg", "min_length_mm", "stroke_mm", "joint_limit_deg",
                     "universal_limit_deg", "spherical_limit_deg", "max_speed_mm_s",
-                    "max_accel_mm_s2", "max_jerk_mm_s3", "min_conditioning"):
+                    "max_accel_mm_s2", "max_jerk_mm_s3", "min_conditioning",
+                    "cylinder_mass_kg", "cylinder_com_m", "cylinder_inertia_kg_m2",
+                    "rod_mass_kg", "rod_com_m", "rod_inertia_kg_m2", "max_push_force_N",
+                    "max_pull_force_N", "max_leg_power_W", "max_total_power_W"):
             v = read(key)
             if v is None:
                 continue
@@ -379,6 +435,8 @@ class Platform:
                 v = tuple(v)
             kw[K[key].field] = v
         changed = bool(kw)  # geometry or limits differ from the preset
+        if preset != "paper" and not changed:
+            kw["name"] = base.name
         kw["joint_model"] = K["joint_model"].read(table, source, base.joint_model, section)
         kw["name"] = K["name"].read(table, source, "custom" if changed else base.name, section)
         # validate with keys named as the file names them
@@ -399,3 +457,27 @@ class Platform:
         data = load_toml(path)
         table = data["platform"] if "platform" in data else data
         return cls.from_mapping(table, source=str(path))
+
+
+#: the ``offshore`` preset: a full-scale platform of the class of offshore
+#: motion-compensated gangways.  Our own assumptions (no vendor's data): a 6 m base
+#: circle, a 4 m upper circle, 2 m of stroke, hydraulic cylinders of 1 m/s and 5 m/s²,
+#: 1.2 MN push and 0.8 MN pull (the rod side's smaller area), 0.6 MW per leg and a
+#: 2 MW power unit; legs of 3.5 t (cylinder 2.5 t, rod 1 t).
+OFFSHORE = dict(
+    name="offshore", radius_upper=2.0, radius_lower=3.0, min_length=3.6, stroke=2.0,
+    anchors_upper=tuple(math.radians(a) for a in (50.0, 70.0, 170.0, 190.0, 290.0, 310.0)),
+    anchors_lower=tuple(math.radians(a) for a in (10.0, 110.0, 130.0, 230.0, 250.0, 350.0)),
+    joint_model="hardware", universal_limit=math.radians(40.0),
+    spherical_limit=math.radians(40.0), max_speed=1.0, max_accel=5.0, max_jerk=50.0,
+    cylinder_mass=2500.0, cylinder_com=1.4, cylinder_inertia=2500.0, rod_mass=1000.0,
+    rod_com=1.3, rod_inertia=700.0, max_push_force=1.2e6, max_pull_force=0.8e6,
+    max_leg_power=0.6e6, max_total_power=2.0e6)
+#: ``[platform] preset`` name -> the fields it sets over the dataclass defaults
+PRESETS = {
+    "paper": {},
+    "offshore": OFFSHORE,
+    "none": dict(name="none", cylinder_mass=0.0, cylinder_com=0.0, cylinder_inertia=0.0,
+                 rod_mass=0.0, rod_com=0.0, rod_inertia=0.0, max_push_force=None,
+                 max_pull_force=None, max_leg_power=None, max_total_power=None),
+}

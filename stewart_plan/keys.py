@@ -177,11 +177,25 @@ def paper_min_length() -> float:
     return math.hypot(PAPER_Z_MIN, chord)
 
 
+#: the paper preset's legs and actuator limits: our own assumptions for a small electric
+#: linear actuator of the 150 mm stroke class (ball screw, ~100 mm/s): a 1.5 kg motor
+#: and cylinder, a 0.4 kg rod, 1 kN each way, 150 W per leg and a 500 W supply
+PAPER_LEG = {
+    "cylinder_mass_kg": 1.5, "cylinder_com_m": 0.12, "cylinder_inertia_kg_m2": 0.012,
+    "rod_mass_kg": 0.4, "rod_com_m": 0.12, "rod_inertia_kg_m2": 0.002,
+    "max_push_force_N": 1000.0, "max_pull_force_N": 1000.0, "max_leg_power_W": 150.0,
+    "max_total_power_W": 500.0,
+}
+PRESETS = ("paper", "offshore", "none")
+
 _LIMIT = dict(unit="deg", si=DEG, range=(0.01, 90.0), sign="positive")
 PLATFORM = section(
     "platform",
-    Key("preset", "start from this platform, then apply the keys below (only \"paper\")",
-        kind="string", default="paper", choices=("paper",)),
+    Key("preset", "start from this platform, then apply the keys below: \"paper\" (the "
+        "paper's platform with assumed small electric actuators), \"offshore\" (a "
+        "full-scale gangway-class platform, docs/design.md) or \"none\" (the paper's "
+        "geometry with massless legs and no force or power limits)",
+        kind="string", default="paper", choices=PRESETS),
     Key("name", "a name shown in reports (\"custom\" once any geometry or limit key is "
         "given)", kind="string", default="paper", field="name"),
     Key("joint_model", "\"paper\" (|psi|, |gamma| <= joint_limit_deg) or \"hardware\" "
@@ -225,6 +239,60 @@ PLATFORM = section(
     Key("min_conditioning", "singularity guard: smallest allowed inverse condition number "
         "of J_U (rotation columns scaled by r_U)", default=0.02, range_doc="[0, 1)",
         field="min_conditioning"),
+    # the legs' two bodies (docs/design.md, "Dynamics"); the defaults are the paper
+    # preset's assumed small electric actuator (PAPER_LEG); preset "none": massless legs
+    Key("cylinder_mass_kg", "mass of a leg's cylinder (the body hinged at the lower joint)",
+        unit="kg", default=PAPER_LEG["cylinder_mass_kg"], range=(0.0, 1e6),
+        sign="nonnegative", field="cylinder_mass"),
+    Key("cylinder_com_m", "distance of the cylinder's centre of mass from the lower joint, "
+        "along the leg", unit="m", default=PAPER_LEG["cylinder_com_m"], range=(0.0, 100.0),
+        sign="nonnegative", field="cylinder_com"),
+    Key("cylinder_inertia_kg_m2", "the cylinder's transverse moment of inertia about its "
+        "centre of mass (its spin about the leg axis carries none)", unit="kg m²",
+        default=PAPER_LEG["cylinder_inertia_kg_m2"], range=(0.0, 1e8), sign="nonnegative",
+        field="cylinder_inertia"),
+    Key("rod_mass_kg", "mass of a leg's rod (the body hinged at the upper joint)",
+        unit="kg", default=PAPER_LEG["rod_mass_kg"], range=(0.0, 1e6), sign="nonnegative",
+        field="rod_mass"),
+    Key("rod_com_m", "distance of the rod's centre of mass from the upper joint, along the "
+        "leg", unit="m", default=PAPER_LEG["rod_com_m"], range=(0.0, 100.0),
+        sign="nonnegative", field="rod_com"),
+    Key("rod_inertia_kg_m2", "the rod's transverse moment of inertia about its centre of "
+        "mass", unit="kg m²", default=PAPER_LEG["rod_inertia_kg_m2"], range=(0.0, 1e8),
+        sign="nonnegative", field="rod_inertia"),
+    Key("max_push_force_N", "actuator force limit pushing the joints apart (absent under "
+        "preset \"none\": not checked)", unit="N", default=PAPER_LEG["max_push_force_N"],
+        range=(1e-3, 1e9), sign="positive", field="max_push_force"),
+    Key("max_pull_force_N", "actuator force limit pulling the joints together, a positive "
+        "number", unit="N", default=PAPER_LEG["max_pull_force_N"], range=(1e-3, 1e9),
+        sign="positive", field="max_pull_force"),
+    Key("max_leg_power_W", "limit of |F dl/dt| per leg", unit="W",
+        default=PAPER_LEG["max_leg_power_W"], range=(1e-3, 1e10), sign="positive",
+        field="max_leg_power"),
+    Key("max_total_power_W", "limit of the sum over the legs of max(F dl/dt, 0)", unit="W",
+        default=PAPER_LEG["max_total_power_W"], range=(1e-3, 1e11), sign="positive",
+        field="max_total_power"),
+)
+
+# --------------------------------------------------------------------------- [payload]
+PAYLOAD = section(
+    "payload",
+    Key("mass_kg", "mass carried by the upper platform (its own and the load's)",
+        unit="kg", default=0.0, range=(0.0, 1e8), sign="nonnegative", field="mass_kg"),
+    Key("com_m", "its centre of mass [x, y, z] in the upper frame, from the centre of the "
+        "upper joint plane", unit="m", kind="numbers", length=3, range=(-100.0, 100.0),
+        default=(0.0, 0.0, 0.0), shown="[0, 0, 0]", field="com_m"),
+    Key("inertia_kg_m2", "its inertia tensor about the centre of mass, upper frame: [Ixx, "
+        "Iyy, Izz, Ixy, Ixz, Iyz], the tensor's own entries (not products of inertia of "
+        "the opposite sign); positive semidefinite, each principal moment at most the sum "
+        "of the other two", unit="kg m²", kind="numbers", length=6, range=(-1e10, 1e10),
+        default=(0.0,) * 6, shown="[0, 0, 0, 0, 0, 0]", field="inertia_kg_m2"),
+)
+
+ENVIRONMENT = section(
+    "environment",
+    Key("gravity_m_s2", "gravitational acceleration, along world -z", unit="m/s²",
+        default=9.80665, range=(0.0, 100.0), sign="nonnegative", field="gravity"),
 )
 
 # --------------------------------------------------------------------------- [problem]
@@ -469,8 +537,8 @@ BASE_RAO = section(
 
 #: every declared section, by name, in the order docs/keys.md shows them
 SECTIONS: dict[str, dict[str, Key]] = {
-    "platform": PLATFORM, "base": BASE, "base.sines": BASE_SINES, "base.rao": BASE_RAO,
-    "problem": PROBLEM, "reference": REFERENCE, "planner": PLANNER,
+    "platform": PLATFORM, "payload": PAYLOAD, "environment": ENVIRONMENT, "base": BASE,
+    "base.sines": BASE_SINES, "base.rao": BASE_RAO, "problem": PROBLEM, "reference": REFERENCE, "planner": PLANNER,
     "smoothing": SMOOTHING, "export": EXPORT, "spec": SPEC, "controller": CONTROLLER,
 }
 #: the sections of a problem file other than [platform] and [base], with their own tables

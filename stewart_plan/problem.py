@@ -23,14 +23,16 @@ from .errors import input_error
 from . import keys
 from .files import POSE_DOFS, load_toml, reject_unknown
 from .geometry import DEG, Platform
-from .keys import CONTROLLER, EXPORT, PLANNER, PROBLEM, REFERENCE, SMOOTHING, SPEC
+from .keys import (CONTROLLER, ENVIRONMENT, EXPORT, PLANNER, PROBLEM, REFERENCE, SMOOTHING,
+                   SPEC)
 from .keys import problem_table, read_fields
 from .options import ControllerOptions, ExportOptions, SmoothingOptions
+from .payload import Payload
 from .planner import PlannerOptions, Reference, apply_washout, hold_reference, path_reference
 from .spec import SPEC_TO_SI
 
-SECTIONS = ("platform", "base", "reference", "planner", "smoothing", "export", "problem",
-            "spec", "controller")
+SECTIONS = ("platform", "payload", "environment", "base", "reference", "planner",
+            "smoothing", "export", "problem", "spec", "controller")
 
 #: key -> (unit, default, meaning), per section: a view of the declarations in
 #: :mod:`stewart_plan.keys`
@@ -61,6 +63,10 @@ class Problem:
     spec: np.ndarray = field(default_factory=lambda: np.zeros(6))
     #: [controller]: the causal controller's settings (SI)
     controller: ControllerOptions = field(default_factory=ControllerOptions)
+    #: [payload]: what the upper platform carries (none: zero mass)
+    payload: Payload = field(default_factory=Payload)
+    #: [environment] gravity_m_s2: gravitational acceleration along world -z, m/s²
+    gravity: float = ENVIRONMENT["gravity_m_s2"].default
 
     # ---------------------------------------------------------------- arrays
     def knot_times(self) -> np.ndarray:
@@ -155,11 +161,15 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     band = (1.0 - PLANNER["spec_margin"].read(pl, src)) * spec
     opts = replace(opts, dead_band=tuple(float(v) for v in band))
     controller = _parse_controller(data.get("controller", {}), src, rate)
+    payload = Payload.from_mapping(data.get("payload", {}), src)
+    env = data.get("environment", {})
+    reject_unknown(env, ENVIRONMENT, src, "environment")
+    gravity = ENVIRONMENT["gravity_m_s2"].read(env, src)
     return Problem(source=src, name=name, description=desc, platform=platform, base=base,
                    duration=duration, reference_kind=kind, reference_pose=pose,
                    reference_path=path, washout=tuple(wo), washout_period=wo_period,
                    planner=opts, initial=initial, smoothing=smoothing, export=export,
-                   spec=spec, controller=controller)
+                   spec=spec, controller=controller, payload=payload, gravity=gravity)
 
 
 def _parse_reference(ref: Mapping, platform: Platform, dt: float, duration: float, src):
