@@ -307,3 +307,77 @@ def test_the_documented_figure_holds_the_tip_better(tmp_path, capsys):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert list(tmp_path.iterdir()) == [out]
     assert "holding the tip: tip RMS" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_serve_holds_the_tool_point_where_it_is_at_home(tmp_path):
+    """serve with a tool point 0.3 m above and off-centre, on a deck at rest: the
+    platform's centre stays at home (every leg at mid-stroke), which holds the point
+    where it is at home; the report names the point."""
+    import socket
+    import threading
+    import time
+    from stewart_plan.control.serve import serve
+    text = """
+[base]
+kind = "sines"
+duration_s = 30.0
+[[base.sines]]
+dof = "z"
+amplitude_mm = 0.0
+period_s = 4.0
+[reference]
+tool_point_m = [0.1, 0.0, 0.3]
+[controller]
+rate_hz = 50
+"""
+    problem = load_problem(write(tmp_path, text, "p.toml"))
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    ready = threading.Event()
+    port, result = {}, {}
+
+    def run():
+        result["rep"] = serve(problem, ("127.0.0.1", 0), sink.getsockname(), rate_hz=50.0,
+                              timeout_s=0.5, duration=2.0, out=tmp_path / "out", quiet=True,
+                              ready=lambda p: (port.setdefault("p", p), ready.set()))
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    assert ready.wait(60)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    t0 = time.monotonic()
+    for k in range(75):
+        tx.sendto(f"{time.monotonic() - t0:.4f},0,0,0,0,0,0".encode(), ("127.0.0.1", port["p"]))
+        time.sleep(max(0.0, t0 + 0.02 * (k + 1) - time.monotonic()))
+    th.join(60)
+    tx.close()
+    sink.close()
+    rep = result["rep"]
+    assert rep["tool_point_m"] == [0.1, 0.0, 0.3]
+    assert rep["counts"]["sent"] > 20 and rep["feasible"]
+    strokes = rep["margins"]["stroke_min"]["margin"], rep["margins"]["stroke_max"]["margin"]
+    half = Platform.paper().stroke * 1e3 / 2
+    assert min(strokes) == pytest.approx(half, abs=0.01)     # mid-stroke throughout
+
+
+def test_spec_and_dead_band_at_the_tool_point(kin):
+    """[spec] at the tool point: 1 mm on the point's position, 10 deg on the rotation.
+    The planner's dead band lets the platform turn within the rotation's band and keeps
+    the point within its own; within_spec_pct is the point's, recomputed here from the
+    forward kinematics of the planned legs."""
+    from stewart_plan.spec import within_spec
+    text = roll_problem(True) + ("[spec]\nx_mm = 1.0\ny_mm = 1.0\nz_mm = 1.0\n"
+                                 "rx_deg = 10.0\nry_deg = 10.0\nrz_deg = 10.0\n")
+    problem = parse_problem(tomllib.loads(text))
+    res = plan_problem(problem, kin, with_baseline=False)
+    rep = res.report()
+    upper_fk = kin.forward(res.plan.legs.length, res.plan.base, guess=res.plan.upper)
+    held = problem.reference().pose
+    r = np.column_stack([tip_positions(upper_fk) - held[:, :3], upper_fk[:, 3:] - held[:, 3:]])
+    want = within_spec(res.plan.t, r, problem.spec)
+    for key, pct in want.items():
+        assert rep["within_spec_pct"][key] == pytest.approx(pct, abs=1e-9) \
+            if key != "within" else rep["within_spec_pct"][key] == pct
+    assert want["overall"] > 99.0
+    assert np.abs(r[:, :3]).max() < 1.0e-3
+    assert np.abs(r[:, 3]).max() > 2 * DEG           # the rotation gives way inside its band
