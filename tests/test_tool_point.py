@@ -85,6 +85,28 @@ def test_lever_map_is_the_derivative_of_the_point(rng):
         np.testing.assert_allclose(M[:, :, i], fd, atol=1e-8)
 
 
+def test_lever_about_a_plans_angles_is_exact_there(rng):
+    """The point's displacement from the reference's angles is M(θ) δθ + o: exact at
+    the plan's angles θ, and off by O(ε²) a distance ε from them."""
+    from stewart_plan.planner.cost import lever_about
+    theta_r = rng.uniform(-0.3, 0.3, (10, 3))
+    theta = theta_r + rng.uniform(-0.1, 0.1, (10, 3))
+    c = np.array([18.0, 0.5, 3.0])
+    lever = lever_about(theta_r, theta, c)
+    np.testing.assert_array_equal(lever[:, :3], theta)
+    M = lever_map(theta, c)
+
+    def moved(ang):
+        return Rotation.from_euler("XYZ", ang).apply(c) - Rotation.from_euler("XYZ", theta_r).apply(c)
+    for eps in (0.0, 1e-3, 2e-3):
+        ang = theta + eps * np.array([1.0, -0.5, 0.3])
+        approx = np.einsum("kri,ki->kr", M, ang - theta_r) + lever[:, 3:]
+        err = np.abs(approx - moved(ang)).max()
+        assert err < 1e-12 + 30 * eps ** 2
+    # about the reference's own angles the remainder vanishes
+    np.testing.assert_allclose(lever_about(theta_r, theta_r, c)[:, 3:], 0.0, atol=1e-15)
+
+
 def test_centre_states_are_consistent_with_finite_differences():
     """The centre's rate and acceleration of a moving tool point's reference are the
     time derivatives of its pose (central differences), and the centre carries the
@@ -201,6 +223,9 @@ def test_holding_the_tip_holds_it_better_than_holding_the_centre(roll_plans):
         return math.sqrt(np.mean(d ** 2)), d.max()
     rms_c, peak_c = tip_error(centre.plan)
     rms_t, peak_t = tip_error(tip.plan)
+    # the cost sees the point's second-order drop c (1 - cos Δθ) too: the platform does
+    # not let the tip sink while it tilts (0.7 mm at the peaks were it linear in Δθ)
+    assert np.abs(tip.plan.residual[:, 2]).max() < 0.2e-3
     assert centre.check.feasible and tip.check.feasible
     assert rms_c > 3e-3 and peak_c > 8e-3           # millimetres at the tip
     assert rms_t < 0.15 * rms_c and peak_t < 0.15 * peak_c

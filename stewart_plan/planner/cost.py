@@ -23,11 +23,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..intervals import dilate
+from ..rotations import rot_upper_np
 from ..tool_point import lever_map
 from .reference import SI_TO_FILE
 from .rows import ROW_WIDTH, row_windows
 
-__all__ = ["TrackingCost", "PROX_WEIGHT", "lever_terms"]
+__all__ = ["TrackingCost", "PROX_WEIGHT", "lever_terms", "lever_about"]
 
 #: smallest weight of the banded residuals' change in the QP's Hessian: a proximal
 #: term that keeps the Hessian positive definite where the deviation has a band and no
@@ -40,10 +41,11 @@ def lever_terms(tool_point, theta: np.ndarray, interval_knots: np.ndarray):
     interval: two lists of six lists of ``(DOF i, multiplier (n,) or None for 1)``.
 
     Without a tool point DOF j's residual is its own deviation.  At a tool point c the
-    translation residuals are the point's deviation, ``δp + M δθ`` with ``M`` of
-    :func:`stewart_plan.tool_point.lever_map` at the reference's angles ``theta`` (K, 3)
-    rad (for the jerk, at the knots ``interval_knots`` that start each interval): to
-    first order, exact where the rotation follows the reference.
+    translation residuals are the point's deviation, ``δp + M δθ (+ o)`` with ``M`` of
+    :func:`stewart_plan.tool_point.lever_map` at the angles ``theta`` (K, 3) rad (for
+    the jerk, at the knots ``interval_knots`` that start each interval): the reference's
+    angles (exact to first order in the rotation's deviation), or those of a first plan
+    with its second-order remainder o (``Reference.lever``; :func:`lever_about`).
     """
     plain = [[(j, None)] for j in range(6)]
     if tool_point is None:
@@ -53,6 +55,18 @@ def lever_terms(tool_point, theta: np.ndarray, interval_knots: np.ndarray):
         out.append([[(j, None)] + [(3 + i, M[:, j, i]) for i in range(3)] for j in range(3)]
                    + plain[3:])
     return out[0], out[1]
+
+
+def lever_about(theta_ref: np.ndarray, theta: np.ndarray, tool_point) -> np.ndarray:
+    """``Reference.lever`` (K, 6) for linearising the tool point's cost about the angles
+    ``theta`` (K, 3) rad of a plan instead of the reference's ``theta_ref`` (K, 3): those
+    angles and the remainder ``o = (R(θ) - R(θ_r)) c - M(θ) (θ - θ_r)`` (K, 3) m, so
+    that the point's deviation is ``δp + M(θ) δθ + o`` to second order about ``θ``."""
+    c = np.asarray(tool_point, float)
+    M = lever_map(theta, c)
+    o = (rot_upper_np(theta) @ c - rot_upper_np(theta_ref) @ c
+         - np.einsum("kri,ki->kr", M, theta - theta_ref))
+    return np.hstack([theta, o])
 
 
 class TrackingCost:

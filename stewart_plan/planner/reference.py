@@ -39,19 +39,33 @@ class Reference(Trajectory):
     and the platform's orientation, :mod:`stewart_plan.tool_point`), and every residual
     is measured there (:meth:`residual`); :meth:`centre` is the platform centre's
     reference that puts the point on it.
+
+    ``lever`` (K, 6) or None, the planner's own (set by
+    :func:`~.windows.plan_motion` on a centre's reference): where the tool point's cost
+    is linearised, the angles (K, 3) rad and the second-order remainder (K, 3) m of the
+    point's position there (:func:`~.cost.lever_terms`); None: about the reference's
+    angles.
     """
 
     tool_point: np.ndarray | None = None
+    lever: np.ndarray | None = None
 
     def __post_init__(self):
         super().__post_init__()
         object.__setattr__(self, "tool_point", tool_point_of(self.tool_point,
                                                              "Reference.tool_point"))
+        if self.lever is not None:
+            lever = np.array(self.lever, float)
+            if lever.shape != (self.t.size, 6) or not np.all(np.isfinite(lever)):
+                raise ValueError(f"Reference.lever must be ({self.t.size}, 6) finite")
+            lever.setflags(write=False)
+            object.__setattr__(self, "lever", lever)
 
     def window(self, sl: slice) -> "Reference":
         """The knots ``sl`` of the reference (a receding-horizon window)."""
         return Reference(self.t[sl], self.pose[sl], self.rate[sl], self.acc[sl],
-                         tool_point=self.tool_point)
+                         tool_point=self.tool_point,
+                         lever=None if self.lever is None else self.lever[sl])
 
     def centre(self) -> "Reference":
         """The reference of the upper platform's centre (no tool point) that holds the

@@ -574,13 +574,17 @@ class Transcription:
         jerk_coef = np.broadcast_to(JERK_STENCIL * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
         # at a tool point, DOF j's residual is the point's deviation (cost.lever_terms)
         knots = np.minimum(np.arange(nint) * self.m, self.K - 1)
-        levers = lever_terms(self.opts.tool_point, self.ref.pose[:, 3:6], knots)
-        for cp, coef0, lever in ((self.cps, self.w0, levers[0]),
-                                 (jerk_cps, jerk_coef, levers[1])):
+        about = self.ref.lever
+        levers = lever_terms(self.opts.tool_point, self.ref.pose[:, 3:6] if about is None
+                             else about[:, :3], knots)
+        for n, (cp, coef0, lever) in enumerate(((self.cps, self.w0, levers[0]),
+                                                (jerk_cps, jerk_coef, levers[1]))):
             free = self.free_cp[cp]
             rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
             for j in range(6):
-                bj = 0.0
+                # the point's second-order remainder about a first plan's angles
+                bj = W[j] * about[:, 3 + j] if (n == 0 and j < 3 and about is not None
+                                                 and self.opts.tool_point is not None) else 0.0
                 for i, mult in lever[j]:
                     coef = coef0 * W[j] if mult is None else coef0 * (W[j] * mult)[:, None]
                     rows.append(rr[free])

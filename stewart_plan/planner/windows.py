@@ -28,7 +28,8 @@ from .fallback import WINDOW_CHAIN, Strategy, WindowRun, run_chain
 from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .plan import Plan, judged_at, plan_from_states
-from .reference import Reference
+from .cost import lever_about
+from .reference import SI_TO_FILE, Reference
 from .rows import KNOT_CP, knot_model
 from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import SolverStats
@@ -525,7 +526,37 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
         opts = replace(opts, tool_point=None if reference.tool_point is None
                        else tuple(float(v) for v in reference.tool_point))
         reference = reference.centre()
-    return judged_at(_plan_centre(kin, base, reference, opts, initial, source), judged)
+    plan = judged_at(_plan_centre(kin, base, reference, opts, initial, source), judged)
+    if opts.tool_point is not None:
+        plan = _about_the_plan(kin, base, reference, judged, opts, initial, source, plan)
+    return plan
+
+
+def _about_the_plan(kin, base, centre: Reference, judged: Reference, opts, initial, source,
+                    first: Plan) -> Plan:
+    """Plan a tool point once more with its cost linearised about the first plan's angles
+    (so the cost sees the point's second-order motion, ``c (1 - cos Δθ)``, where the plan
+    gives way in rotation); the second plan is kept when it keeps the limits as well and
+    holds the point better (its weighted residual's sum of squares is lower)."""
+    if first.solver.status is SolverStatus.REFERENCE_FEASIBLE:
+        return first
+    lever = lever_about(centre.pose[:, 3:6], first.upper[:, 3:6], opts.tool_point)
+    if not np.all(np.isfinite(lever)) or np.abs(lever[:, 3:]).max() < 1e-7:
+        return first
+    about = Reference(centre.t, centre.pose, centre.rate, centre.acc, lever=lever)
+    second = judged_at(_plan_centre(kin, base, about, opts, initial, source), judged)
+    W = np.asarray(opts.weights, float) * SI_TO_FILE
+
+    def cost(p: Plan) -> float:
+        return float(np.sum((p.residual * W) ** 2))
+    for name in ("solve_time_s", "wall_time_s"):      # the work of both
+        setattr(second.solver, name,
+                (getattr(second.solver, name) or 0.0) + (getattr(first.solver, name) or 0.0))
+    if (second.solver.feasible or not first.solver.feasible) and cost(second) < cost(first):
+        return second
+    for name in ("solve_time_s", "wall_time_s"):
+        setattr(first.solver, name, getattr(second.solver, name))
+    return first
 
 
 def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan:
