@@ -36,25 +36,29 @@ __all__ = ["TrackingCost", "PROX_WEIGHT", "lever_terms", "lever_about"]
 PROX_WEIGHT = 1e-6
 
 
-def lever_terms(tool_point, theta: np.ndarray, interval_knots: np.ndarray):
-    """Which deviations make up each DOF's cost residual, at the knots and per control
-    interval: two lists of six lists of ``(DOF i, multiplier (n,) or None for 1)``.
+def lever_terms(tool_point, ref, interval_knots: np.ndarray):
+    """Which deviations make up each DOF's cost residual: ``(terms, offset)``, ``terms``
+    a pair (the knots', the control intervals') of six lists of ``(DOF i, multiplier
+    (n,) or None for 1)``, ``offset`` (K, 3) m or None, a constant added to the knots'
+    translation residuals.
 
     Without a tool point DOF j's residual is its own deviation.  At a tool point c the
-    translation residuals are the point's deviation, ``δp + M δθ (+ o)`` with ``M`` of
-    :func:`stewart_plan.tool_point.lever_map` at the angles ``theta`` (K, 3) rad (for
-    the jerk, at the knots ``interval_knots`` that start each interval): the reference's
-    angles (exact to first order in the rotation's deviation), or those of a first plan
-    with its second-order remainder o (``Reference.lever``; :func:`lever_about`).
+    translation residuals are the point's deviation, ``δp + M δθ + o``, with ``M`` of
+    :func:`stewart_plan.tool_point.lever_map` at the angles of the reference ``ref``
+    (:class:`~.reference.Reference`; o = 0: exact to first order in the rotation's
+    deviation) or, with ``ref.lever``, at a first plan's angles with the second-order
+    remainder o there (:func:`lever_about`); the jerk's at the knots ``interval_knots``
+    that start each interval.
     """
     plain = [[(j, None)] for j in range(6)]
     if tool_point is None:
-        return plain, plain
+        return (plain, plain), None
+    theta = ref.pose[:, 3:6] if ref.lever is None else ref.lever[:, :3]
     out = []
     for M in (lever_map(theta, tool_point), lever_map(theta[interval_knots], tool_point)):
         out.append([[(j, None)] + [(3 + i, M[:, j, i]) for i in range(3)] for j in range(3)]
                    + plain[3:])
-    return out[0], out[1]
+    return (out[0], out[1]), None if ref.lever is None else ref.lever[:, 3:]
 
 
 def lever_about(theta_ref: np.ndarray, theta: np.ndarray, tool_point) -> np.ndarray:

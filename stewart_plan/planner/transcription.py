@@ -573,19 +573,14 @@ class Transcription:
         # the jerk of one control interval stands for its m knots
         jerk_coef = np.broadcast_to(JERK_STENCIL * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
         # at a tool point, DOF j's residual is the point's deviation (cost.lever_terms)
-        knots = np.minimum(np.arange(nint) * self.m, self.K - 1)
-        about = self.ref.lever
-        levers = lever_terms(self.opts.tool_point, self.ref.pose[:, 3:6] if about is None
-                             else about[:, :3], knots)
-        for n, (cp, coef0, lever) in enumerate(((self.cps, self.w0, levers[0]),
-                                                (jerk_cps, jerk_coef, levers[1]))):
+        levers, offset = lever_terms(self.opts.tool_point, self.ref,
+                                     np.minimum(np.arange(nint) * self.m, self.K - 1))
+        for n, (cp, coef0) in enumerate(((self.cps, self.w0), (jerk_cps, jerk_coef))):
             free = self.free_cp[cp]
             rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
             for j in range(6):
-                # the point's second-order remainder about a first plan's angles
-                bj = W[j] * about[:, 3 + j] if (n == 0 and j < 3 and about is not None
-                                                 and self.opts.tool_point is not None) else 0.0
-                for i, mult in lever[j]:
+                bj = W[j] * offset[:, j] if n == 0 and j < 3 and offset is not None else 0.0
+                for i, mult in levers[n][j]:
                     coef = coef0 * W[j] if mult is None else coef0 * (W[j] * mult)[:, None]
                     rows.append(rr[free])
                     cols.append(self.cp_index[cp[free]] * 6 + i)
