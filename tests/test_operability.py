@@ -420,3 +420,30 @@ def test_docs_document_every_sweep_key_with_its_bound():
     for key, (_unit, _default, bound, _meaning) in SWEEP_KEYS.items():
         assert f"| `{key}` |" in section and bound in section, key
     assert f"{MAX_RECORDS:,}" in section
+
+
+def test_a_tool_point_problem_s_records_and_summary_are_at_the_tool_point(tmp_path):
+    """With [reference] tool_point_m the records' residual is the point's (recomputed
+    here from the plan's upper poses) and operability.json names the point."""
+    from scipy.spatial.transform import Rotation
+    from stewart_plan.operability.outputs import operability_summary, cell_table
+    from stewart_plan.pipeline import plan_problem
+    text = VESSEL.read_text().replace('[reference]\nkind = "hold"',
+                                      '[reference]\nkind = "hold"\ntool_point_m = [0.0, 0.0, 0.3]')
+    assert "tool_point_m" in text
+    path = _sweep_dir(tmp_path, SWEEP.replace("seeds = [0, 1, 2]", "seeds = [0]"), "")
+    (tmp_path / "vessel.toml").write_text(text)
+    sweep = load_sweep(path)
+    task = next(t for t in sweep.records() if t["hs_m"] == 3.0)
+    rec = run_record(task)
+    assert rec["status"] == "ok"
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="blas"):
+        plan = plan_problem(problem_of(task), with_baseline=False).plan
+    tip = plan.upper[:, :3] + Rotation.from_euler("XYZ", plan.upper[:, 3:]).apply([0, 0, 0.3])
+    held = plan.reference[0, :3]
+    assert rec["max_y_mm"] == pytest.approx(1e3 * np.abs(tip[:, 1] - held[1]).max(), rel=1e-9)
+    summary = operability_summary(sweep, cell_table(sweep, [rec]), [rec])
+    assert summary["tool_point_m"] == [0.0, 0.0, 0.3]
+    assert "tool_point_m" not in operability_summary(
+        load_sweep(_sweep_dir(tmp_path / "plain")), [], [])
