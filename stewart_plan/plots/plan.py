@@ -64,7 +64,9 @@ def plot_residual(result, path) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
     axes[0, 0].legend(loc="upper right", fontsize=7)
-    fig.suptitle("Upper platform: world pose minus reference"
+    at = "" if plan.tool_point is None else \
+        " at the tool point ({:g}, {:g}, {:g}) m".format(*plan.tool_point)
+    fig.suptitle("Upper platform: world pose minus reference" + at
                  + (" (green: tolerance spec)" if spec.any() else ""))
     return savefig_atomic(fig, path)
 
@@ -102,10 +104,17 @@ def plot_snapshot(kin, plan, path, k: int | None = None) -> Path:
         ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color=cmap(u), lw=3)
         mid = seg.mean(axis=0)
         ax.text(mid[0], mid[1], mid[2], f"{i + 1}: {D[k, i] * 1e3:.1f} mm", fontsize=7)
+    pts = [top, bot]
+    if plan.tool_point is not None:
+        tip = plan.tool[k] * 1e3
+        ax.plot([plan.upper[k, 0] * 1e3, tip[0]], [plan.upper[k, 1] * 1e3, tip[1]],
+                [plan.upper[k, 2] * 1e3, tip[2]], color="tab:red", lw=1, ls=":")
+        ax.scatter([tip[0]], [tip[1]], [tip[2]], color="tab:red", s=30, label="tool point")
+        pts.append(plan.tool[k][None, :])
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_zlabel("z [mm]")
-    allp = np.vstack([top, bot]) * 1e3
+    allp = np.vstack(pts) * 1e3
     c = allp.mean(axis=0)
     r = max(np.ptp(allp, axis=0).max() / 2, 1.0)
     ax.set_xlim(c[0] - r, c[0] + r)
@@ -114,4 +123,33 @@ def plot_snapshot(kin, plan, path, k: int | None = None) -> Path:
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(f"Platform at t = {plan.t[k]:.2f} s (smallest stroke margin); "
                  f"stroke 0..{p.stroke * 1e3:g} mm")
+    return savefig_atomic(fig, path)
+
+
+def plot_tool_point_residual(t: np.ndarray, series: dict, path, title: str = "") -> Path:
+    """The tool point's world position minus where it should be, per axis and as a
+    distance, for several plans: ``series`` label -> (K, 3) m on the times ``t`` (K,) s
+    (e.g. holding the centre against holding the point); the legend gives each one's
+    RMS and peak distance in mm."""
+    fig = Figure(figsize=(10, 7), constrained_layout=True)
+    axes = fig.subplots(4, 1, sharex=True)
+    colours = ("tab:red", "tab:blue", "tab:green", "tab:orange")
+    for n, (label, r) in enumerate(series.items()):
+        r = np.asarray(r, float) * 1e3
+        d = np.linalg.norm(r, axis=1)
+        rms, peak = float(np.sqrt(np.mean(d ** 2))), float(d.max())
+        c = colours[n % len(colours)]
+        for j in range(3):
+            axes[j].plot(t, r[:, j], color=c, lw=1.0)
+        axes[3].plot(t, d, color=c, lw=1.2,
+                     label=f"{label}: RMS {rms:.2f} mm, peak {peak:.2f} mm")
+    for j, name in enumerate(("x", "y", "z")):
+        axes[j].set_ylabel(f"tool {name} − held [mm]")
+    axes[3].set_ylabel("distance [mm]")
+    for ax in axes:
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.grid(alpha=0.3)
+    axes[3].legend(loc="upper center", fontsize=8)
+    axes[3].set_xlabel("time t [s]")
+    fig.suptitle(title or "Tool point: world position minus the held position")
     return savefig_atomic(fig, path)
