@@ -32,7 +32,7 @@ COLUMNS_PAGE = DOCS / "columns.md"
 
 DOFS = ("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg")
 LIMITS = ("stroke_min", "stroke_max", "psi", "gamma", "tilt", "speed", "accel", "jerk",
-          "singularity")
+          "singularity", "push_force", "pull_force", "leg_power", "total_power")
 
 #: commands whose report.json has the field
 ALL = "all"
@@ -48,8 +48,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
                  "the setpoints; for `simulate` and `serve`: what was applied or sent)"),
     "violations[]": (ALL, "one entry per maximal interval in which one leg breaks one limit"),
     "violations[].limit": (ALL, "`<limit>`: the limit broken"),
-    "violations[].leg": (ALL, "1..6; null for `singularity` (the conditioning belongs to the "
-                         "whole platform)"),
+    "violations[].leg": (ALL, "1..6; null for `singularity` and `total_power` (the "
+                         "conditioning and the total power belong to the whole platform)"),
     "violations[].t_start_s": (ALL, "first sample of the interval, s"),
     "violations[].t_end_s": (ALL, "last sample of the interval, s"),
     "violations[].worst": (ALL, "the extreme value inside the interval, in `unit`"),
@@ -59,7 +59,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "margins.<limit>.margin": (ALL, "bound minus the worst value (negative: broken), in `unit`; "
                                "a margin less than 1e-6 of the limit's scale below zero counts "
                                "as kept"),
-    "margins.<limit>.leg": (ALL, "the leg of the smallest margin (null for `singularity`)"),
+    "margins.<limit>.leg": (ALL, "the leg of the smallest margin (null for `singularity` and "
+                                 "`total_power`)"),
     "margins.<limit>.t_s": (ALL, "time of the smallest margin, s"),
     "margins.<limit>.bound": (ALL, "the limit, in `unit`"),
     "margins.<limit>.unit": (ALL, "unit of `margin` and `bound`"),
@@ -100,6 +101,16 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "limits.min_length_mm": ("plan, run, check, smooth, simulate", "l_min"),
     "limits.joint_model": ("plan, run, check, smooth, simulate", "`paper` or `hardware`"),
     "limits.min_conditioning": ("plan, run, check, smooth, simulate", "the singularity guard"),
+    "dynamics": ("plan, run, check", "what the forces and powers were computed with (absent "
+                 "when no force or power limit is set and none was asked for)"),
+    "dynamics.payload": ("plan, run, check", "the `[payload]`: `mass_kg`, `com_m`, "
+                         "`inertia_kg_m2` (upper frame, [keys.md]"
+                         "(keys.md#payload-what-the-upper-platform-carries))"),
+    "dynamics.payload.mass_kg": ("plan, run, check", "payload mass, kg (0: none given)"),
+    "dynamics.payload.com_m[]": ("plan, run, check", "its centre of mass x, y, z, m"),
+    "dynamics.payload.inertia_kg_m2[]": ("plan, run, check", "Ixx, Iyy, Izz, Ixy, Ixz, Iyz "
+                                         "about the centre of mass, kg m²"),
+    "dynamics.gravity_m_s2": ("plan, run, check", "gravitational acceleration, m/s²"),
     "limits.max_push_force_N": ("plan, run, check, smooth, simulate",
                                 "push force limit, N (absent: not checked)"),
     "limits.max_pull_force_N": ("plan, run, check, smooth, simulate",
@@ -472,13 +483,16 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
     from stewart_plan.export import csv_header
     from stewart_plan.files import POSE_COLUMNS
     from stewart_plan.operability.outputs import CELL_COLUMNS, RECORD_COLUMNS
-    plan = ["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS] + \
+    sim = ["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS] + \
         [f"D{i}_mm" for i in range(1, 7)]
+    plan = sim + [f"F{i}_N" for i in range(1, 7)] + [f"P{i}_W" for i in range(1, 7)]
     return [
         ("plan.csv", "plan, run", plan,
          "One row per knot: the upper world pose, the lower (base) pose with the prefix "
-         "`base_`, the six strokes. `stewart-plan check plan.csv` reads its poses and ignores "
-         "the strokes; `stewart-plan smooth plan.csv` reads it back."),
+         "`base_`, the six strokes, the six actuator forces (N, positive pushing the joints "
+         "apart) and powers (force × leg speed, W) with the problem's `[payload]`. "
+         "`stewart-plan check plan.csv` reads its poses and ignores the strokes, forces and "
+         "powers; `stewart-plan smooth plan.csv` reads it back."),
         ("setpoints.csv", "run, smooth", csv_header("mm"),
          "One row per controller tick (1 kHz by default): stroke, speed, acceleration of each "
          "leg. `t_s` is the problem's time: compensation starts at 0, the homing move from "
@@ -486,7 +500,7 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
          "`[export] units = \"m\"`: " + ", ".join(f"`{c}`" for c in csv_header("m")[1:2]
                                                   + csv_header("m")[7:8]
                                                   + csv_header("m")[13:14]) + " …"),
-        ("simulate.csv", "simulate", plan,
+        ("simulate.csv", "simulate", sim,
          "On the planner's knot grid: the applied upper pose, the true base pose, the "
          "strokes."),
         ("serve_log.csv", "serve", ["wall_s", "direction", "verdict", "datagram"],

@@ -453,26 +453,30 @@ class Platform:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Platform":
-        """Load a platform file: either a ``[platform]`` table or the same keys at top level."""
+        """Load a platform file: either a ``[platform]`` table or the same keys at top level
+        (beside which ``[payload]`` and ``[environment]`` may stand)."""
         data = load_toml(path)
-        table = data["platform"] if "platform" in data else data
+        # the other tables of a platform file ([payload], [environment]) are read by
+        # their own loaders
+        table = data["platform"] if "platform" in data else \
+            {k: v for k, v in data.items() if k not in ("payload", "environment")}
         return cls.from_mapping(table, source=str(path))
 
 
 #: the ``offshore`` preset: a full-scale platform of the class of offshore
 #: motion-compensated gangways.  Our own assumptions (no vendor's data): a 6 m base
-#: circle, a 4 m upper circle, 2 m of stroke, hydraulic cylinders of 1 m/s and 5 m/s²,
-#: 1.2 MN push and 0.8 MN pull (the rod side's smaller area), 0.6 MW per leg and a
-#: 2 MW power unit; legs of 3.5 t (cylinder 2.5 t, rod 1 t).
+#: circle, a 4 m upper circle, 2 m of stroke, hydraulic cylinders of 1 m/s, 2.5 m/s² and 25 m/s³,
+#: 600 kN push and 400 kN pull (the rod side's smaller area), 300 kW per leg and a
+#: 1 MW power unit; legs of 3.5 t (cylinder 2.5 t, rod 1 t).
 OFFSHORE = dict(
     name="offshore", radius_upper=2.0, radius_lower=3.0, min_length=3.6, stroke=2.0,
     anchors_upper=tuple(math.radians(a) for a in (50.0, 70.0, 170.0, 190.0, 290.0, 310.0)),
     anchors_lower=tuple(math.radians(a) for a in (10.0, 110.0, 130.0, 230.0, 250.0, 350.0)),
     joint_model="hardware", universal_limit=math.radians(40.0),
-    spherical_limit=math.radians(40.0), max_speed=1.0, max_accel=5.0, max_jerk=50.0,
+    spherical_limit=math.radians(40.0), max_speed=1.0, max_accel=2.5, max_jerk=25.0,
     cylinder_mass=2500.0, cylinder_com=1.4, cylinder_inertia=2500.0, rod_mass=1000.0,
-    rod_com=1.3, rod_inertia=700.0, max_push_force=1.2e6, max_pull_force=0.8e6,
-    max_leg_power=0.6e6, max_total_power=2.0e6)
+    rod_com=1.3, rod_inertia=700.0, max_push_force=0.6e6, max_pull_force=0.4e6,
+    max_leg_power=0.3e6, max_total_power=1.0e6)
 #: ``[platform] preset`` name -> the fields it sets over the dataclass defaults
 PRESETS = {
     "paper": {},

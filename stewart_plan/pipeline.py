@@ -159,17 +159,18 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
         opts = replace(opts, progress=True)
     plan = plan_motion(kin, base, ref, opts, initial=problem.initial, source=problem.source)
     t1 = time.perf_counter()
+    dyn = problem.dynamics()
     chk = feasibility.check_poses(kin, plan.t, plan.upper, plan.base,
                                   upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,
                                   lower_rate=plan.base_rate, lower_acc=plan.base_acc,
-                                  source=problem.source or problem.name)
+                                  source=problem.source or problem.name, dynamics=dyn)
     bl = blc = None
     if with_baseline:
         try:
             bl = baseline(kin, base, ref)
             blc = feasibility.check_poses(kin, bl.t, bl.upper, base.pose,
                                           lower_rate=base.rate, lower_acc=base.acc,
-                                          source="baseline")
+                                          source="baseline", dynamics=dyn)
         except Exception:  # the baseline is a comparison; FK may fail far outside
             bl = blc = None
     t2 = time.perf_counter()
@@ -179,20 +180,26 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
                       timings=StepTimes(plan_s=t1 - t0, check_s=t2 - t1))
 
 
-def plan_table(plan: Plan) -> tuple[list[str], np.ndarray]:
-    """``plan.csv`` columns (docs/design.md §6) and data."""
+def plan_table(plan: Plan, check: feasibility.FeasibilityReport | None = None
+               ) -> tuple[list[str], np.ndarray]:
+    """``plan.csv`` columns (docs/design.md §6) and data; with the plan's ``check``
+    also the leg forces ``F1_N..F6_N`` and powers ``P1_W..P6_W`` it computed."""
     header = (["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS]
               + [f"D{i}_mm" for i in range(1, 7)])
-    data = np.hstack([plan.t[:, None], plan.upper * _POSE_FILE, plan.base * _POSE_FILE,
-                      plan.legs.stroke * 1e3])
-    return header, data
+    cols = [plan.t[:, None], plan.upper * _POSE_FILE, plan.base * _POSE_FILE,
+            plan.legs.stroke * 1e3]
+    tr = None if check is None else check.trajectory
+    if tr is not None and tr.force is not None and tr.pose_index is None:
+        header += [f"F{i}_N" for i in range(1, 7)] + [f"P{i}_W" for i in range(1, 7)]
+        cols += [tr.force, tr.power]
+    return header, np.hstack(cols)
 
 
 def write_plan(result: PlanResult, outdir, report: dict | None = None) -> dict[str, Path]:
     """Write ``plan.csv`` and ``report.json`` (default ``result.report()``) into
     ``outdir``, atomically; returns ``{file name: path}``."""
     out = ensure_output_dir(outdir)
-    header, data = plan_table(result.plan)
+    header, data = plan_table(result.plan, result.check)
     paths = {"plan.csv": out / "plan.csv", "report.json": out / "report.json"}
     write_csv_atomic(paths["plan.csv"], header, data, fmt="%.12g")
     write_json_atomic(paths["report.json"], result.report() if report is None else report)
@@ -311,13 +318,19 @@ def setpoint_pose(kin: Kinematics, problem: Problem, plan: Plan, sp) -> tuple[np
     """(t (M,), upper (M, 6)): the upper world pose the setpoints really produce (forward
     kinematics at the controller rate) over the compensation phase ``0 <= t <= T``, on
     the problem's base motion evaluated at the controller ticks."""
-    inside = (sp.t >= plan.t[0] - 1e-12) & (sp.t <= plan.t[-1] + 1e-12)
-    idx = np.flatnonzero(inside)
+    idx, base = _compensation_phase(problem, plan, sp)
     t = sp.t[idx]
-    base = problem.base.evaluate(t)
     guess = np.column_stack([np.interp(t, plan.t, plan.upper[:, j]) for j in range(6)])
     length = sp.stroke[idx] + kin.platform.min_length
     return t, kin.forward(length, base.pose, guess=guess)
+
+
+def _compensation_phase(problem: Problem, plan: Plan, sp):
+    """(the indices (M,) of the setpoints with ``0 <= t <= T``, the problem's base
+    motion at those ticks)."""
+    inside = (sp.t >= plan.t[0] - 1e-12) & (sp.t <= plan.t[-1] + 1e-12)
+    idx = np.flatnonzero(inside)
+    return idx, problem.base.evaluate(sp.t[idx])
 
 
 def gate_residual(t: np.ndarray, upper: np.ndarray, plan: Plan) -> ResidualStats:
@@ -399,9 +412,15 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
         return _run_unreachable(pr, exc, outdir, kin, figures, t1 - t0)
     tick("smooth")
     t2 = time.perf_counter()
-    spc = feasibility.check_setpoints(problem.platform, sp.t, sp.stroke, sp.velocity,
-                                      sp.acceleration, source="setpoints")
     t_fk, upper_fk = setpoint_pose(kin, problem, pr.plan, sp)
+    # the joint angles, the singularity guard and the forces at the controller rate, over
+    # the compensation phase (where the base's motion is given)
+    idx, base = _compensation_phase(problem, pr.plan, sp)
+    spc = feasibility.check_setpoints(problem.platform, sp.t, sp.stroke, sp.velocity,
+                                      sp.acceleration, source="setpoints", lower=base.pose,
+                                      lower_rate=base.rate, lower_acc=base.acc,
+                                      pose_index=idx, upper=upper_fk, kin=kin,
+                                      dynamics=problem.dynamics())
     gate = gate_residual(t_fk, upper_fk, pr.plan)
     tracking = gate_tracking(t_fk, upper_fk, pr.plan, sp)
     tick("check")

@@ -94,6 +94,12 @@ class Problem:
             ref = apply_washout(ref, b.pose, self.washout, self.washout_period)
         return ref
 
+    def dynamics(self, mode: str = "auto"):
+        """The :class:`~stewart_plan.dynamics.Dynamics` of this problem's platform,
+        ``[payload]`` and ``[environment] gravity_m_s2``."""
+        from .dynamics import Dynamics
+        return Dynamics(self.platform, self.payload, self.gravity, mode=mode)
+
     def with_duration(self, seconds: float) -> "Problem":
         """The same problem on a shorter horizon (for tests and quick runs)."""
         from dataclasses import replace
@@ -296,7 +302,8 @@ def load_problem(path: str | os.PathLike) -> Problem:
 #: roll and pitch, loose surge, sway and yaw.  Exact inversion cannot follow this sea
 #: within the leg speed limit; the planner spends the loose DOFs' freedom (the spec is
 #: its dead band) and the plan stays within spec everywhere, every limit kept: exit 0,
-#: with a solver status other than reference_feasible.
+#: with a solver status other than reference_feasible.  The top carries a 40 kg payload
+#: (a 0.5 m disc), so the run shows the actuators' force and power margins.
 DEFAULT_PROBLEM_TOML = """
 [problem]
 name = "default"
@@ -304,6 +311,11 @@ description = "Paper platform on a 1:10 model-scale sea state (Hs 0.6 m, Tp 9 s 
 
 [platform]
 preset = "paper"
+
+[payload]
+mass_kg = 40.0
+com_m = [0.0, 0.0, 0.05]
+inertia_kg_m2 = [0.65, 0.65, 1.25, 0.0, 0.0, 0.0]
 
 [base]
 kind = "sea_state"

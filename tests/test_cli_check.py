@@ -106,7 +106,9 @@ def test_setpoints_csv_is_detected(tmp_path, capsys):
     d = json.loads(js.read_text())
     assert rc == 1 and d["check"]["input"] == "setpoints"
     assert {v["limit"] for v in d["violations"]} == {"speed"}
-    assert set(d["check"]["not_checked"]) == {"psi", "gamma", "tilt", "singularity"}
+    assert set(d["check"]["not_checked"]) == {"psi", "gamma", "tilt", "singularity",
+                                              "push_force", "pull_force", "leg_power",
+                                              "total_power"}
     assert "not checked" in text
     assert not (tmp_path / "p" / "joint_angles.png").exists()
     assert (tmp_path / "p" / "leg_speeds.png").exists()

@@ -330,7 +330,8 @@ def test_setpoint_speed_violation_intervals(paper):
         else:
             rep = check_setpoints(paper, t, D)
         assert not rep.feasible
-        assert rep.not_checked == ("psi", "gamma", "tilt", "singularity")
+        assert rep.not_checked == ("psi", "gamma", "tilt", "singularity", "push_force",
+                                   "pull_force", "leg_power", "total_power")
         assert "setpoints" in rep.margins["psi"].reason
         sp = [x for x in rep.violations if x.limit == "speed"]
         assert {x.limit for x in rep.violations} == {"speed"}
@@ -411,7 +412,9 @@ def test_single_sample_checks_statics_only(paper, kin):
     for k, need in (("speed", 2), ("accel", 3), ("jerk", 4)):
         assert rep.margins[k].status == "not checked"
         assert f"needs at least {need} samples" in rep.margins[k].reason
-    assert rep.unchecked_limits == ("speed", "accel", "jerk")
+    # the forces need the accelerations of the poses
+    assert rep.unchecked_limits == ("speed", "accel", "jerk", "push_force", "pull_force",
+                                    "leg_power", "total_power")
     assert rep.margins["stroke_max"].margin == pytest.approx(paper.stroke / 2 * 1e3, abs=1e-6)
 
 
@@ -430,7 +433,10 @@ def test_report_json_follows_design(paper, kin):
     assert list(d)[:7] == ["feasible", "violations", "margins", "residual", "platform",
                            "limits", "solver"]
     assert set(d) == {"feasible", "violations", "margins", "residual", "platform", "limits",
-                      "solver", "check"}
+                      "solver", "check", "dynamics"}
+    # the paper platform's force limits are checked with its legs and no payload
+    assert d["dynamics"] == {"payload": {"mass_kg": 0.0, "com_m": [0.0] * 3,
+                                         "inertia_kg_m2": [0.0] * 6}, "gravity_m_s2": 9.80665}
     assert d["feasible"] is False
     assert d["residual"] is None and d["solver"] is None
     assert d["limits"] == paper.limits_dict()
@@ -564,7 +570,8 @@ def test_plots_written_as_png(tmp_path, paper, kin, kin_hw):
     files = plot_leg_quantities(rep, tmp_path, prefix="a_")
     names = {f.name for f in files}
     assert names == {"a_leg_strokes.png", "a_leg_speeds.png", "a_leg_accelerations.png",
-                     "a_leg_jerks.png", "a_joint_angles.png", "a_conditioning.png"}
+                     "a_leg_jerks.png", "a_joint_angles.png", "a_conditioning.png",
+                     "a_leg_forces.png", "a_leg_power.png"}
     for f in files:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 10_000
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(names)   # no temp files left

@@ -3,11 +3,14 @@
 ::
 
     stewart-plan check MOTION.csv [--platform P.toml] [--joint-model paper|hardware]
-                       [--json OUT.json] [-o DIR]
+                       [--json OUT.json] [-o DIR] [--base BASE.csv]
 
 The CSV holds either poses (``t_s`` + ``x_m … rz_deg`` [+ ``base_x_m …``]) or leg
-setpoints (``t_s`` + ``D1_mm … D6_mm`` [+ ``v1_mm_s …``, ``a1_mm_s2 …``]); which one is
-detected from its columns.  Prints a table of margins and violations; ``--json`` writes
+setpoints (``t_s`` + ``D1_mm … D6_mm`` [+ ``v1_mm_s …``, ``a1_mm_s2 …``] [+ the base's
+motion as ``base_x_m …``, or ``--base BASE.csv``]); which one is detected from its
+columns.  Leg setpoints with the base's motion are checked in full: the forward
+kinematics gives the upper poses.  The forces take the ``[payload]`` and
+``[environment]`` of the ``--platform`` file.  Prints a table of margins and violations; ``--json`` writes
 ``report.json`` (docs/design.md §6; ``-``: to standard output, the table then to standard
 error), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible, 1 a limit is violated, 2 bad
 input.  A limit the motion cannot show (a rate of too few samples, the joint angles of
@@ -32,7 +35,9 @@ def register(subparsers) -> None:
                     "speed/acceleration/jerk, singularity guard). MOTION.csv holds poses "
                     "(t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg and optional base_-prefixed lower "
                     "pose; absent = base at rest) or leg setpoints (t_s,D1_mm..D6_mm, optional "
-                    "v1_mm_s.., a1_mm_s2..). Exit 0 feasible, 1 violated, 2 bad input.")
+                    "v1_mm_s.., a1_mm_s2.., and the base's motion as base_x_m.. columns or "
+                    "--base). Forces and powers take the [payload] of the --platform file. "
+                    "Exit 0 feasible, 1 violated, 2 bad input.")
     p.add_argument("motion", metavar="MOTION.csv", help="the motion to check")
     add_platform_option(p)
     p.add_argument("--joint-model", choices=JOINT_MODELS, default=None,
@@ -41,6 +46,10 @@ def register(subparsers) -> None:
                    help="write the report as JSON ('-': to standard output, the table then "
                         "to standard error)")
     p.add_argument("-o", "--outdir", metavar="DIR", help="write PNG plots of the leg quantities")
+    p.add_argument("--base", metavar="BASE.csv",
+                   help="leg setpoints only: the base's motion (t_s,x_m,y_m,z_m,rx_deg,"
+                        "ry_deg,rz_deg, covering the setpoints' times); the upper poses then "
+                        "follow by forward kinematics and every limit is checked")
     p.set_defaults(func=run)
 
 
@@ -51,7 +60,14 @@ def run(args) -> int:
     if args.joint_model:
         platform = platform.with_joint_model(args.joint_model)
     check_destinations(args, "the JSON report")
-    report = check_csv(args.motion, platform)
+    dynamics = None
+    if args.platform:        # its [payload] and [environment] give the forces' load
+        from .common import dynamics_of_file
+        dynamics = dynamics_of_file(args.platform, platform)
+    if args.base is not None and not args.base.strip():
+        from ..errors import input_error
+        raise input_error("expected a base CSV file name, got an empty string", key="--base")
+    report = check_csv(args.motion, platform, dynamics=dynamics, base=args.base)
     print(report.table(), file=text_out(args))
 
     def plot(outdir):

@@ -35,6 +35,23 @@ def platform_of(args) -> Platform:
     return platform_arg(args.platform)
 
 
+def dynamics_of_file(path: str, platform: Platform):
+    """The dynamics of ``platform`` with the ``[payload]`` and ``[environment]
+    gravity_m_s2`` of the TOML file ``path`` (absent: no payload, standard gravity)."""
+    from ..dynamics import Dynamics
+    from ..files import load_toml, reject_unknown
+    from ..keys import ENVIRONMENT
+    from ..payload import Payload
+    data = load_toml(path)
+    env = data.get("environment", {})
+    if not isinstance(env, dict):
+        from ..errors import input_error
+        raise input_error("expected a table", path, key="[environment]")
+    reject_unknown(env, ENVIRONMENT, path, "environment")
+    gravity = ENVIRONMENT["gravity_m_s2"].read(env, path)
+    return Dynamics(platform, Payload.from_mapping(data.get("payload", {}), path), gravity)
+
+
 def json_to_stdout(args) -> bool:
     """``--json -``: the JSON goes to standard output."""
     return getattr(args, "json", None) == "-"

@@ -11,25 +11,34 @@ import numpy as np
 
 from ..geometry import Platform
 from ..intervals import run_bounds
-from .report import LIMITS, TO_UNIT, UNITS, FeasibilityReport, LegTrajectory, Margin, Violation
+from .report import (FORCE_KEYS, LIMITS, POSE_LIMITS, TO_UNIT, UNITS, FeasibilityReport,
+                     LegTrajectory, Margin, Violation)
 
 #: the quantity each limit bounds (attribute of LegTrajectory)
 _QUANTITY = {"stroke_min": "stroke", "stroke_max": "stroke", "psi": "psi", "gamma": "gamma",
              "tilt": "tilt", "speed": "velocity", "accel": "acceleration", "jerk": "jerk",
-             "singularity": "conditioning"}
+             "singularity": "conditioning", "push_force": "force", "pull_force": "force",
+             "leg_power": "power", "total_power": "total_power"}
 DEFAULT_TOLERANCE = 1e-6
+#: the Platform field of each force and power limit
+_FIELD = {"push_force": "max_push_force", "pull_force": "max_pull_force",
+          "leg_power": "max_leg_power", "total_power": "max_total_power"}
 
 
 def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
              tolerance: float = DEFAULT_TOLERANCE,
-             ignored_columns: tuple[str, ...] = ()) -> FeasibilityReport:
-    """Margins and violation intervals of an already computed :class:`LegTrajectory`."""
+             ignored_columns: tuple[str, ...] = (), dynamics=None) -> FeasibilityReport:
+    """Margins and violation intervals of an already computed :class:`LegTrajectory`
+    (``dynamics``: what its forces were computed with, for the report)."""
     t = traj.t
     S = platform.stroke
     bounds = {"stroke_min": 0.0, "stroke_max": S, "psi": platform.psi_limit,
               "gamma": platform.gamma_limit, "tilt": platform.tilt_limit,
               "speed": platform.max_speed, "accel": platform.max_accel,
-              "jerk": platform.max_jerk, "singularity": platform.min_conditioning}
+              "jerk": platform.max_jerk, "singularity": platform.min_conditioning,
+              "push_force": platform.max_push_force, "pull_force": platform.max_pull_force,
+              "leg_power": platform.max_leg_power, "total_power": platform.max_total_power}
+    tp = traj.pose_times()
     margins: dict[str, Margin] = {}
     found: list[_Runs] = []
     for order, k in enumerate(LIMITS):
@@ -49,8 +58,10 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
             m = Q - 0.0
         elif k == "stroke_max":
             m = S - Q
-        elif k in ("tilt",):
+        elif k in ("tilt", "push_force", "total_power"):
             m = bound - Q
+        elif k == "pull_force":
+            m = bound + Q
         elif k == "singularity":
             m = Q - bound
         else:
@@ -60,10 +71,11 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
         # not within any limit: count it as the worst violation
         m = np.where(np.isfinite(m), m, -np.inf)
         bad = m < -tolerance * scale
+        tk = tp if k in POSE_LIMITS else t
         kk, jj = np.unravel_index(int(np.argmin(m)), m.shape)
         status = "violated" if np.any(bad) else "ok"
         margins[k] = Margin(k, float(m[kk, jj] * f), int(jj) + 1 if per_leg else None,
-                            float(t[kk]), float(bound * f), unit, status)
+                            float(tk[kk]), float(bound * f), unit, status)
         if status == "ok":
             continue
         for j in range(Q.shape[1]):
@@ -71,12 +83,12 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
             if starts.size == 0:
                 continue
             worst = _worst(starts, ends, Q[:, j], k)
-            ts, te = _edges(t, m[:, j], starts, ends)
+            ts, te = _edges(tk, m[:, j], starts, ends)
             found.append(_Runs(ts, te, worst * f, order, j + 1 if per_leg else None, k, unit))
     return FeasibilityReport(feasible=not found, violations=_in_report_order(found),
                              margins=margins, platform=platform, trajectory=traj,
                              source=None if source is None else str(source),
-                             ignored_columns=tuple(ignored_columns))
+                             ignored_columns=tuple(ignored_columns), dynamics=dynamics)
 
 
 class _Runs(NamedTuple):
@@ -86,7 +98,7 @@ class _Runs(NamedTuple):
     t_end: np.ndarray         # (R,) s
     worst: np.ndarray         # (R,) in ``unit``
     order: int                # the limit's place in LIMITS
-    leg: int | None           # 1..6, None for the singularity guard
+    leg: int | None           # 1..6, None for the singularity guard and total power
     limit: str
     unit: str
 
@@ -111,8 +123,11 @@ def _in_report_order(found: list[_Runs]) -> tuple[Violation, ...]:
 def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
     if k == "tilt" and platform.tilt_limit is None:
         return f"no spherical-joint limit under the '{platform.joint_model}' joint model"
-    if traj.kind == "setpoints" and k in ("psi", "gamma", "tilt", "singularity"):
-        return "needs poses; leg setpoints give strokes only"
+    if k in FORCE_KEYS and getattr(platform, _FIELD[k]) is None:
+        return f"no limit set ([platform] {FORCE_KEYS[k]})"
+    if traj.kind == "setpoints" and k in POSE_LIMITS and traj.psi is None:
+        return ("needs poses; leg setpoints give strokes only (give the base's motion: "
+                "base_ columns or --base)")
     if k in traj.samples_needed:
         n = traj.t.size
         return (f"needs at least {traj.samples_needed[k]} samples; the motion has {n} "
@@ -153,9 +168,9 @@ def _worst(starts: np.ndarray, ends: np.ndarray, q: np.ndarray, limit: str) -> n
         idx = idx[:-1]
     hi = np.maximum.reduceat(q, idx)[::2]
     lo = np.minimum.reduceat(q, idx)[::2]
-    if limit in ("stroke_max", "tilt"):
+    if limit in ("stroke_max", "tilt", "push_force", "total_power"):
         return hi
-    if limit in ("stroke_min", "singularity"):
+    if limit in ("stroke_min", "singularity", "pull_force"):
         return lo
     return np.where(np.abs(hi) >= np.abs(lo), hi, lo)
 

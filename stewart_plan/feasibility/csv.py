@@ -13,11 +13,13 @@ from ..files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_unknown_co
                      time_column)
 from ..geometry import Platform
 from .checks import DEFAULT_TOLERANCE
-from .poses import check_poses
+from .poses import check_poses, pose_derivatives
 from .setpoints import check_setpoints
 from .report import FeasibilityReport
 
 _SETPOINT_RE = re.compile(r"^([Dva])(\d+)_(.+)$")
+#: the leg forces and powers of a plan.csv: derived from its poses, so not read
+_LOADS_RE = re.compile(r"^[FP][1-6]_(N|W)$")
 _SETPOINT_KIND = {"D": ("length", "stroke", "mm"), "v": ("speed", "speed", "mm_s"),
                   "a": ("accel", "acceleration", "mm_s2")}
 
@@ -27,18 +29,19 @@ def csv_kind(table: Table) -> str:
 
     A table with both (e.g. ``plan.csv``: poses then ``D1_mm…``) is checked as poses,
     the leg columns being derived data.
+    A table of leg setpoints may carry the base's motion as ``base_x_m …`` columns.
     """
-    pose = False
-    legs = False
+    upper = base = legs = False
     for name in table.columns:
         if name == "t_s":
             continue
-        stem = name[5:] if name.startswith("base_") else name
-        if name.startswith("base_") or stem.split("_")[0] in POSE_DOFS:
-            pose = True
+        if name.startswith("base_"):
+            base = True
+        elif name.split("_")[0] in POSE_DOFS:
+            upper = True
         elif _SETPOINT_RE.match(name):
             legs = True
-    if pose:
+    if upper or (base and not legs):
         return "poses"
     if legs:
         return "setpoints"
@@ -48,9 +51,11 @@ def csv_kind(table: Table) -> str:
 
 
 def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
-    """The table without its leg-setpoint columns, and their names."""
-    keep = [j for j, c in enumerate(table.columns) if not _SETPOINT_RE.match(c)]
-    dropped = tuple(c for c in table.columns if _SETPOINT_RE.match(c))
+    """The table without its leg-setpoint, force and power columns, and their names."""
+    def derived(c):
+        return _SETPOINT_RE.match(c) or _LOADS_RE.match(c)
+    keep = [j for j, c in enumerate(table.columns) if not derived(c)]
+    dropped = tuple(c for c in table.columns if derived(c))
     if not dropped:
         return table, ()
     return Table(table.path, tuple(table.columns[j] for j in keep), table.data[:, keep],
@@ -67,6 +72,21 @@ def _poses_from_table(table: Table):
     lower = pose_columns(poses, "base_", required=False, max_abs=MAX_POSE_VALUE)
     names = pose_column_names(poses, "") + (pose_column_names(poses, "base_") or ())
     return t, upper, lower, dropped, names
+
+
+def _base_columns(table: Table) -> tuple[Table, Table | None]:
+    """A setpoint table split into its leg columns and its ``base_`` columns (with
+    ``t_s``; None when it has none)."""
+    base = [j for j, c in enumerate(table.columns) if c.startswith("base_")]
+    if not base:
+        return table, None
+    legs = [j for j in range(len(table.columns)) if j not in base]
+    tj = [j for j, c in enumerate(table.columns) if c == "t_s"]
+
+    def sub(cols):
+        return Table(table.path, tuple(table.columns[j] for j in cols), table.data[:, cols],
+                     table.lines, table.header_line)
+    return sub(legs), sub(tj + base)
 
 
 def _setpoints_from_table(table: Table):
@@ -135,20 +155,78 @@ def load_setpoints_csv(path):
 
 
 def check_csv(path, platform: Platform, kin=None, *,
-              tolerance: float = DEFAULT_TOLERANCE) -> FeasibilityReport:
+              tolerance: float = DEFAULT_TOLERANCE, dynamics=None,
+              base=None) -> FeasibilityReport:
     """Read a motion CSV (poses or setpoints, detected by its columns) and check it.
 
-    ``kin`` (a :class:`Kinematics` of ``platform``) is built when needed and not given.
+    ``kin`` (a :class:`Kinematics` of ``platform``) is built when needed and not given;
+    ``dynamics`` (a :class:`~stewart_plan.dynamics.Dynamics` of ``platform``, with its
+    payload) computes the forces (None: the platform's legs without payload, when it
+    sets a force or power limit).  Leg setpoints are checked in full (joint angles,
+    singularity guard, forces) when the base's motion comes with them: as ``base_x_m
+    …`` columns of the same file, or as ``base``, a pose CSV (``t_s, x_m … rz_deg``)
+    whose span covers the setpoints (:func:`base_at`).
     """
     table = read_numeric_csv(path)
     kind = csv_kind(table)
     if kind == "setpoints":
-        t, D, v, a = _setpoints_from_table(table)
-        return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance)
+        legs, cols = _base_columns(table)
+        if cols is not None and base is not None:
+            raise input_error("the setpoints carry base_ columns and a base file is given "
+                              "too; give one", path, table.header_line)
+        t, D, v, a = _setpoints_from_table(legs)
+        lower = None
+        if cols is not None:
+            check_unknown_columns(cols, ("base_",))
+            from ..kinematics import MAX_POSE_VALUE
+            qB = pose_columns(cols, "base_", max_abs=MAX_POSE_VALUE)
+            rB, aB = pose_derivatives(t, qB, source=path, lines=table.lines,
+                                      columns=pose_column_names(cols, "base_"))
+            lower = (qB, rB, aB)
+        elif base is not None:
+            lower = base_at(base, t)
+        if lower is None:
+            return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance)
+        return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance,
+                               lower=lower[0], lower_rate=lower[1], lower_acc=lower[2],
+                               kin=kin if kin is not None and kin.platform == platform
+                               else None, dynamics=dynamics)
+    if base is not None:
+        raise input_error("a base file is for leg setpoints; a pose CSV carries the base's "
+                          "motion as base_x_m … columns", path, table.header_line)
     t, upper, lower, dropped, names = _poses_from_table(table)
     if kin is None or kin.platform != platform:
         from ..kinematics import Kinematics
         kin = Kinematics(platform)
     rep = check_poses(kin, t, upper, lower, source=path, tolerance=tolerance,
-                      lines=table.lines, columns=names)
+                      lines=table.lines, columns=names, dynamics=dynamics)
     return dataclasses.replace(rep, ignored_columns=dropped) if dropped else rep
+
+
+def base_at(path, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The base's motion of a pose CSV (``t_s, x_m … rz_deg``: the base's pose, as in
+    ``[base] kind = "csv"``) at the times ``t`` (N,): poses, rates and accelerations
+    (N, 6), SI.  On the file's own times, 5-sample stencil derivatives (as a pose check
+    takes); elsewhere the cubic spline through the samples (angles unwrapped) and its
+    derivatives.  ``t`` must lie within the file's span."""
+    from ..kinematics import MAX_POSE_VALUE
+    table = read_numeric_csv(path)
+    tb = time_column(table)
+    check_unknown_columns(table, ("",))
+    qB = pose_columns(table, "", max_abs=MAX_POSE_VALUE)
+    span = 1e-9 * max(1.0, tb[-1] - tb[0])
+    if t[0] < tb[0] - span or t[-1] > tb[-1] + span:
+        raise input_error(f"the base's motion covers {tb[0]:g}..{tb[-1]:g} s, the "
+                          f"setpoints {t[0]:g}..{t[-1]:g} s", path)
+    if tb.size == t.size and np.allclose(tb, t, rtol=0, atol=1e-9):
+        rB, aB = pose_derivatives(tb, qB, source=path, lines=table.lines,
+                                  columns=pose_column_names(table, ""))
+        return qB, rB, aB
+    if tb.size < 4:
+        raise input_error(f"expected at least 4 samples of the base's motion to "
+                          f"interpolate, got {tb.size}", path)
+    from scipy.interpolate import CubicSpline
+    from .derivatives import unwrap_angles
+    sp = CubicSpline(tb, unwrap_angles(qB), axis=0)
+    tt = np.clip(t, tb[0], tb[-1])
+    return sp(tt), sp(tt, 1), sp(tt, 2)

@@ -64,10 +64,41 @@ def pose_derivatives(t, pose, *, source=None, lines=None, columns=None
     return _rates(q, t, None, None, "pose", source, w, where)
 
 
+def dynamics_for(platform, dynamics=None):
+    """The :class:`~stewart_plan.dynamics.Dynamics` a check computes forces with:
+    ``dynamics`` when given, else one of ``platform`` without payload when it sets a
+    force or power limit, else None (no forces: those limits are not checked)."""
+    if dynamics is not None:
+        if dynamics.platform != platform:
+            raise input_error("the dynamics belong to another platform than the "
+                              "kinematics", key="dynamics")
+        return dynamics
+    if all(getattr(platform, k) is None for k in ("max_push_force", "max_pull_force",
+                                                  "max_leg_power", "max_total_power")):
+        return None
+    from ..dynamics import Dynamics
+    return Dynamics(platform)
+
+
+def loads_of(dyn, qU, qB, rU, rB, aU, aB) -> dict:
+    """``force``, ``power``, ``total_power`` of a trajectory (None without ``dyn``)."""
+    if dyn is None:
+        return {}
+    ld = dyn.loads(qU, qB, rU, rB, aU, aB)
+    return {"force": ld.force, "power": ld.power, "total_power": ld.total_power}
+
+
+def dynamics_info(dyn) -> dict | None:
+    """What the forces of a check were computed with, for ``report.json``."""
+    if dyn is None:
+        return None
+    return {"payload": dyn.payload.to_dict(), "gravity_m_s2": dyn.gravity}
+
+
 def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
                 lower_rate=None, lower_acc=None, source=None,
                 tolerance: float = DEFAULT_TOLERANCE, lines=None,
-                columns=None) -> FeasibilityReport:
+                columns=None, dynamics=None) -> FeasibilityReport:
     """Check a motion given as poses against every limit of ``kin.platform``.
 
     Parameters
@@ -84,6 +115,9 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
     lines, columns : of a CSV, for messages: the (N,) line of each sample and the names
         of the upper (then lower) pose columns (6 or 12); a derived rate beyond the
         kinematics' range then names the line and the column
+    dynamics : a :class:`~stewart_plan.dynamics.Dynamics` of ``kin.platform`` (its
+        payload and gravity) for the force and power limits; None: the platform's legs
+        without payload when it sets such a limit (:func:`dynamics_for`)
     """
     t = time_axis(t, "t", source)
     n = t.size
@@ -94,7 +128,11 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
     exact_acc = upper_acc is not None and (qB is None or lower_acc is not None)
     orders = {"speed": 0 if exact_rate else 1, "accel": 0 if exact_acc else 2,
               "jerk": 1 if exact_acc else 3}
+    for k in ("push_force", "pull_force", "leg_power", "total_power"):
+        orders[k] = orders["accel"]     # the forces need the pose accelerations
     short = samples_needed(n, orders)
+    dyn = dynamics_for(platform, dynamics)
+    loads = {}
     if n >= 2:
         weights = stencil_weights(t) if n >= 5 else None
         whereU = whereB = None
@@ -111,6 +149,8 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
         st = kin.inverse(qU, qB, rU, rB, aU, aB)
         vel, acc = st.velocity, st.acceleration
         jerk = gradient(acc, t)
+        if "accel" not in short:
+            loads = loads_of(dyn, qU, qB, rU, rB, aU, aB)
     else:   # one sample: no rate at all (given rates too: the jerk needs two)
         st = kin.inverse(qU, qB)
         vel = acc = jerk = None
@@ -119,5 +159,7 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
                       (("speed", vel), ("accel", acc), ("jerk", jerk)))
     traj = LegTrajectory(t=t, stroke=st.stroke, velocity=vel, acceleration=acc, jerk=jerk,
                          psi=st.psi, gamma=st.gamma, tilt=st.tilt,
-                         conditioning=st.conditioning, kind="poses", samples_needed=short)
-    return evaluate(traj, platform, source=source, tolerance=tolerance)
+                         conditioning=st.conditioning, kind="poses", samples_needed=short,
+                         **loads)
+    return evaluate(traj, platform, source=source, tolerance=tolerance,
+                    dynamics=dynamics_info(dyn) if loads else None)

@@ -16,13 +16,23 @@ from ..geometry import Platform
 
 #: every limit, in the order reports list them
 LIMITS = ("stroke_min", "stroke_max", "psi", "gamma", "tilt", "speed", "accel", "jerk",
-          "singularity")
+          "singularity", "push_force", "pull_force", "leg_power", "total_power")
 #: the unit each limit is reported in
 UNITS = {"stroke_min": "mm", "stroke_max": "mm", "psi": "deg", "gamma": "deg", "tilt": "deg",
-         "speed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "singularity": "1"}
+         "speed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "singularity": "1",
+         "push_force": "N", "pull_force": "N", "leg_power": "W", "total_power": "W"}
 #: factor from SI to the report unit
 TO_UNIT = {"mm": 1e3, "deg": 180.0 / math.pi, "mm/s": 1e3, "mm/s^2": 1e3, "mm/s^3": 1e3,
-            "1": 1.0}
+           "1": 1.0, "N": 1.0, "W": 1.0}
+#: the limits of the whole platform, not of one leg (their violations have leg None)
+PLATFORM_LIMITS = ("singularity", "total_power")
+#: the limits whose quantities need the platform's poses (leg setpoints give them only
+#: with the base's motion)
+POSE_LIMITS = ("psi", "gamma", "tilt", "singularity", "push_force", "pull_force",
+               "leg_power", "total_power")
+#: the ``[platform]`` key of each force and power limit
+FORCE_KEYS = {"push_force": "max_push_force_N", "pull_force": "max_pull_force_N",
+              "leg_power": "max_leg_power_W", "total_power": "max_total_power_W"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,7 +41,12 @@ class LegTrajectory:
 
     ``t`` (N,) s; ``stroke`` (N, 6) m; ``velocity`` m/s, ``acceleration`` m/s^2,
     ``jerk`` m/s^3 (N, 6); ``psi``, ``gamma``, ``tilt`` (N, 6) rad; ``conditioning``
-    (N,) dimensionless.  Quantities the input does not determine are None.
+    (N,) dimensionless; ``force`` (N, 6) N (positive pushing), ``power`` (N, 6) W
+    (force x leg speed) and ``total_power`` (N,) W (the sum of the legs' positive
+    powers).  Quantities the input does not determine are None.  ``pose_index``: the
+    samples (M,) that the pose quantities (joint angles, conditioning, forces and
+    powers, then (M, ...)) belong to, None for all (leg setpoints checked with a base
+    that covers part of them).
     ``kind`` is ``"poses"`` or ``"setpoints"``.  ``samples_needed`` maps a limit whose
     quantity the motion has too few samples to derive (a rate by differences needs one
     sample more than its order) to the samples it needs; that quantity is then None.
@@ -48,13 +63,22 @@ class LegTrajectory:
     conditioning: np.ndarray | None = None
     kind: str = "poses"
     samples_needed: Mapping[str, int] = field(default_factory=dict)
+    force: np.ndarray | None = None
+    power: np.ndarray | None = None
+    total_power: np.ndarray | None = None
+    pose_index: np.ndarray | None = None
+
+    def pose_times(self) -> np.ndarray:
+        """(M,) s: the times of the pose quantities."""
+        return self.t if self.pose_index is None else self.t[self.pose_index]
 
 
 @dataclass(frozen=True)
 class Violation:
     """One maximal interval in which one leg breaks one limit.
 
-    ``leg`` is 1..6 (None for ``singularity``, a property of the whole platform);
+    ``leg`` is 1..6 (None for ``singularity`` and ``total_power``, properties of the
+    whole platform);
     ``worst`` is the extreme of the bounded quantity inside the interval (signed, for
     two-sided limits the value of largest magnitude), in ``unit``.
     """
@@ -112,6 +136,8 @@ class FeasibilityReport:
     trajectory: LegTrajectory
     source: str | None = None
     ignored_columns: tuple[str, ...] = field(default=())
+    #: what the forces were computed with: {"payload": {...}, "gravity_m_s2": g}, or None
+    dynamics: Mapping | None = None
 
     @property
     def first_violation(self) -> Violation | None:
@@ -175,6 +201,8 @@ class FeasibilityReport:
                 "ignored_columns": list(self.ignored_columns),
             },
         }
+        if self.dynamics is not None:
+            d["dynamics"] = dict(self.dynamics)
         if extra:
             d.update(extra)
         return d
@@ -189,6 +217,16 @@ class FeasibilityReport:
         if self.ignored_columns:
             lines.append("ignored columns (derived from the poses): "
                          + ", ".join(self.ignored_columns))
+        if self.dynamics is not None:
+            pay = self.dynamics["payload"]
+            lines.append(f"forces with a payload of {pay['mass_kg']:g} kg"
+                         + (" (none given)" if pay["mass_kg"] == 0 else "")
+                         + f", gravity {self.dynamics['gravity_m_s2']:g} m/s²")
+        if tr.pose_index is not None:
+            tp = tr.pose_times()
+            lines.append(f"joint angles, singularity and forces at {tp.size} of the samples "
+                         f"(t = {tp[0]:.3f} .. {tp[-1]:.3f} s, where the base's motion is "
+                         "given)")
         counts = {k: 0 for k in LIMITS}
         for v in self.violations:
             counts[v.limit] += 1
@@ -237,7 +275,9 @@ def _bound_text(k: str, m: Margin) -> str:
         return f"<= {m.bound:g} {u}"
     if k == "singularity":
         return f"cond >= {m.bound:g}"
-    if k == "tilt":
+    if k in ("tilt", "push_force", "total_power"):
         return f"<= {m.bound:g} {u}"
+    if k == "pull_force":
+        return f">= {-m.bound:g} {u}"
     return f"|.| <= {m.bound:g} {u}"
 

@@ -1,22 +1,41 @@
 """Check leg setpoints (strokes, optional speeds and accelerations) against the actuator
-limits."""
+limits, and, given the base's motion, against every limit: the forward kinematics gives
+the upper poses, their rates and accelerations follow exactly from the leg speeds and
+accelerations."""
 from __future__ import annotations
 
+import numpy as np
+
+from ..errors import SolverError, input_error
 from ..files import series6, time_axis
 from ..geometry import Platform
 from .checks import DEFAULT_TOLERANCE, evaluate, samples_needed
 from .derivatives import gradient, second_difference
+from .poses import dynamics_for, dynamics_info, loads_of
 from .report import FeasibilityReport, LegTrajectory
 
 
 def check_setpoints(platform: Platform, t, stroke, velocity=None, acceleration=None, *,
-                    source=None, tolerance: float = DEFAULT_TOLERANCE) -> FeasibilityReport:
-    """Check leg setpoints against the stroke and actuator limits of ``platform``.
+                    source=None, tolerance: float = DEFAULT_TOLERANCE, lower=None,
+                    lower_rate=None, lower_acc=None, pose_index=None, upper=None,
+                    kin=None, dynamics=None) -> FeasibilityReport:
+    """Check leg setpoints against the limits of ``platform``.
 
     ``t`` (N,) s; ``stroke`` (N, 6) ``D = l - l_min`` in m; ``velocity`` (N, 6) m/s and
     ``acceleration`` (N, 6) m/s^2 optional (absent: differences of what is given).
-    Joint angles, tilt and the singularity guard need poses: they are "not checked",
-    as is a rate the samples are too few to derive (e.g. any rate of one sample).
+
+    Without ``lower`` the joint angles, tilt, singularity guard and forces need poses:
+    they are "not checked", as is a rate the samples are too few to derive.
+
+    With the base's motion, ``lower`` (M, 6) poses in {abs} (m, rad) and optionally
+    ``lower_rate``, ``lower_acc`` (M, 6) (absent: zero) at the samples ``pose_index``
+    (M,) (None: all N), those limits are checked at those samples: the upper poses are
+    the forward kinematics of the lengths (or ``upper`` (M, 6) when the caller has them),
+    their rates ``J_U^-1 (v - J_B q_B')`` and accelerations
+    ``J_U^-1 (a - J_B q_B'' - J' q')`` from the leg speeds and accelerations, and the
+    forces those of ``dynamics`` (:func:`~stewart_plan.feasibility.poses.dynamics_for`).
+    ``kin``: a :class:`~stewart_plan.kinematics.Kinematics` of ``platform`` (built when
+    absent).
     """
     t = time_axis(t, "t", source)
     n = t.size
@@ -24,8 +43,11 @@ def check_setpoints(platform: Platform, t, stroke, velocity=None, acceleration=N
     v = None if velocity is None else series6(velocity, n, "velocity", source)
     a = None if acceleration is None else series6(acceleration, n, "acceleration", source)
     acc_order = 0 if a is not None else (1 if v is not None else 2)
-    short = samples_needed(n, {"speed": 0 if v is not None else 1, "accel": acc_order,
-                               "jerk": acc_order + 1})
+    orders = {"speed": 0 if v is not None else 1, "accel": acc_order, "jerk": acc_order + 1}
+    if lower is not None:
+        for k in ("push_force", "pull_force", "leg_power", "total_power"):
+            orders[k] = acc_order
+    short = samples_needed(n, orders)
     if n >= 2:
         if a is None:
             a = second_difference(D, t) if v is None else gradient(v, t)
@@ -36,6 +58,69 @@ def check_setpoints(platform: Platform, t, stroke, velocity=None, acceleration=N
         jerk = None
     v, a, jerk = (None if k in short else q for k, q in
                   (("speed", v), ("accel", a), ("jerk", jerk)))
+    poses, dyn = {}, None
+    if lower is not None:
+        poses, dyn = _pose_quantities(platform, t, D, v, a, lower, lower_rate, lower_acc,
+                                      pose_index, upper, kin, dynamics, source)
     traj = LegTrajectory(t=t, stroke=D, velocity=v, acceleration=a, jerk=jerk,
-                         kind="setpoints", samples_needed=short)
-    return evaluate(traj, platform, source=source, tolerance=tolerance)
+                         kind="setpoints", samples_needed=short, **poses)
+    return evaluate(traj, platform, source=source, tolerance=tolerance,
+                    dynamics=dynamics_info(dyn) if "force" in poses else None)
+
+
+def _pose_quantities(platform, t, D, v, a, lower, lower_rate, lower_acc, pose_index, upper,
+                     kin, dynamics, source) -> tuple[dict, object]:
+    """The LegTrajectory fields of the poses (joint angles, conditioning, forces) at the
+    samples ``pose_index``, and the dynamics used."""
+    n = t.size
+    if pose_index is None:
+        idx = np.arange(n)
+    else:
+        idx = np.asarray(pose_index)
+        if idx.ndim != 1 or idx.size == 0 or idx.dtype.kind not in "iu" \
+                or idx.min() < 0 or idx.max() >= n or np.any(np.diff(idx) <= 0):
+            raise input_error("expected increasing sample indices within the setpoints",
+                              source, key="pose_index")
+    m = idx.size
+    qB = series6(lower, m, "lower", source)
+    rB = np.zeros((m, 6)) if lower_rate is None else series6(lower_rate, m, "lower_rate",
+                                                              source)
+    aB = np.zeros((m, 6)) if lower_acc is None else series6(lower_acc, m, "lower_acc", source)
+    if kin is None:
+        from ..kinematics import Kinematics
+        kin = Kinematics(platform)
+    elif kin.platform != platform:
+        raise input_error("the kinematics belong to another platform", key="kin")
+    if upper is None:
+        try:
+            qU = kin.forward(D[idx] + platform.min_length, qB)
+        except SolverError as exc:
+            raise input_error(f"the leg lengths and the base's motion give no upper pose "
+                              f"({exc})", source) from None
+    else:
+        qU = series6(upper, m, "upper", source)
+    st = kin.inverse(qU, qB)
+    out = {"psi": st.psi, "gamma": st.gamma, "tilt": st.tilt,
+           "conditioning": st.conditioning}
+    if pose_index is not None and m < n:
+        out["pose_index"] = idx
+    dyn = dynamics_for(platform, dynamics)
+    if dyn is not None and v is not None and a is not None:
+        JU, JB = st.jacobian_upper, st.jacobian_lower
+        rU = _solve(JU, v[idx] - np.einsum("nij,nj->ni", JB, rB))
+        # the leg accelerations at zero pose accelerations are the J' q' term
+        jdq = kin.inverse(qU, qB, rU, rB, np.zeros((m, 6)), np.zeros((m, 6))).acceleration
+        aU = _solve(JU, a[idx] - np.einsum("nij,nj->ni", JB, aB) - jdq)
+        out.update(loads_of(dyn, qU, qB, rU, rB, aU, aB))
+    return out, dyn
+
+
+def _solve(J: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x (M, 6) with J x = b for (M, 6, 6) J; NaN at a singular J (the singularity guard
+    reports that sample, and a NaN force counts as breaking its limits)."""
+    cond = np.linalg.cond(J)
+    ok = np.isfinite(cond) & (cond < 1e14)
+    x = np.full(b.shape, np.nan)
+    if ok.any():
+        x[ok] = np.linalg.solve(J[ok], b[ok][..., None])[..., 0]
+    return x

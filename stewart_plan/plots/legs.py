@@ -137,7 +137,9 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
     ``platform`` is given, and nothing is shaded).  File names:
     ``{prefix}leg_strokes.png``, ``leg_speeds.png``, ``leg_accelerations.png``,
     ``leg_jerks.png``, ``joint_angles.png``, ``joint_tilt.png`` (hardware model),
-    ``conditioning.png`` — each only when its quantity is known.
+    ``conditioning.png``, ``leg_forces.png`` (push and pull limits), ``leg_power.png``
+    (each leg's and the total power, with their limits) — each only when its quantity
+    is known.
     """
     if hasattr(report_or_traj, "trajectory"):
         traj = report_or_traj.trajectory
@@ -151,15 +153,17 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
     written: list[Path] = []
     src = f" — {Path(report_or_traj.source).name}" if getattr(report_or_traj, "source", None) else ""
 
-    def one(name, q, scale, ylabel, title, limits, lo=None, hi=None):
+    tp = np.asarray(traj.pose_times(), float)   # the times of the pose quantities
+
+    def one(name, q, scale, ylabel, title, limits, lo=None, hi=None, tt=t):
         fig = Figure(figsize=(9, 4.8), layout="constrained")
         ax = fig.subplots()
-        _legs(ax, t, q, scale)
+        _legs(ax, tt, q, scale)
         for v in (lo, hi):
             if v is not None:
                 ax.axhline(v, **_LIMIT_STYLE)
-        _shade(ax, violations, limits, t)
-        _note(ax, t)
+        _shade(ax, violations, limits, tt)
+        _note(ax, tt)
         _finish(ax, ylabel, title + src)
         shaded = any(v.limit in limits for v in violations)
         _legend(fig, ax, shaded)
@@ -185,18 +189,72 @@ def plot_leg_quantities(report_or_traj, outdir, prefix: str = "", platform=None)
             None if b is None else -b, b)
 
     if traj.psi is not None and traj.gamma is not None:
-        written.append(_save(_joint_angles_figure(t, traj, platform, violations, src),
+        written.append(_save(_joint_angles_figure(tp, traj, platform, violations, src),
                              outdir / f"{prefix}joint_angles.png"))
 
     if traj.tilt is not None and platform is not None and platform.tilt_limit is not None:
         b = platform.tilt_limit * TO_DEG
         one("joint_tilt", traj.tilt, TO_DEG, "tilt [deg]",
-            f"Spherical joint tilt (limit {b:g}°, hardware model)", ("tilt",), None, b)
+            f"Spherical joint tilt (limit {b:g}°, hardware model)", ("tilt",), None, b,
+            tt=tp)
 
     if traj.conditioning is not None:
-        written.append(_save(_conditioning_figure(t, traj, platform, violations, src),
+        written.append(_save(_conditioning_figure(tp, traj, platform, violations, src),
                              outdir / f"{prefix}conditioning.png"))
+
+    if traj.force is not None:
+        push = None if platform is None else platform.max_push_force
+        pull = None if platform is None else platform.max_pull_force
+        scale, unit = _force_unit(traj.force, push, pull)
+        lim = ", ".join(x for x in (
+            None if push is None else f"push {push / scale:g} {unit}",
+            None if pull is None else f"pull {pull / scale:g} {unit}") if x)
+        one("leg_forces", traj.force, 1 / scale, f"actuator force F (push > 0) [{unit}]",
+            "Leg forces" + (f" (limits {lim})" if lim else " (no limit set)"),
+            ("push_force", "pull_force"), None if pull is None else -pull / scale,
+            None if push is None else push / scale, tt=tp)
+    if traj.power is not None:
+        written.append(_save(_power_figure(tp, traj, platform, violations, src),
+                             outdir / f"{prefix}leg_power.png"))
     return written
+
+
+def _force_unit(q, *limits) -> tuple[float, str]:
+    """(SI per drawn unit, unit): N, kN or MN by the largest value drawn."""
+    big = max([float(np.max(np.abs(q))) if np.size(q) else 0.0]
+              + [v for v in limits if v is not None])
+    return (1e6, "MN") if big >= 1e6 else (1e3, "kN") if big >= 1e4 else (1.0, "N")
+
+
+def _power_figure(t, traj, platform, violations, src: str) -> Figure:
+    """Each leg's power F dl/dt with ±max_leg_power, and the total positive power with
+    max_total_power."""
+    leg_lim = None if platform is None else platform.max_leg_power
+    tot_lim = None if platform is None else platform.max_total_power
+    total = np.asarray(traj.total_power, float)
+    big = max(float(np.max(np.abs(traj.power))), float(np.max(total)),
+              *(v for v in (leg_lim, tot_lim) if v is not None))
+    scale, unit = (1e6, "MW") if big >= 1e6 else (1e3, "kW") if big >= 1e4 else (1.0, "W")
+    fig = Figure(figsize=(9, 7.0), layout="constrained")
+    ax, ax2 = fig.subplots(2, 1, sharex=True)
+    _legs(ax, t, traj.power, 1 / scale)
+    if leg_lim is not None:
+        ax.axhline(leg_lim / scale, **_LIMIT_STYLE)
+        ax.axhline(-leg_lim / scale, **_LIMIT_STYLE)
+    _shade(ax, violations, ("leg_power",), t)
+    _finish(ax, f"leg power F·dl/dt [{unit}]", "Leg power" + (
+        "" if leg_lim is None else f" (limit ±{leg_lim / scale:g} {unit})") + src)
+    tt, yy = envelope(t, total / scale)
+    ax2.plot(tt, yy, color="k", linewidth=1.0, label="total of max(F·dl/dt, 0)")
+    if tot_lim is not None:
+        ax2.axhline(tot_lim / scale, **_LIMIT_STYLE)
+    _shade(ax2, violations, ("total_power",), t)
+    _note(ax2, t)
+    _finish(ax2, f"total power [{unit}]", "Total power drawn" + (
+        "" if tot_lim is None else f" (limit {tot_lim / scale:g} {unit})"))
+    _legend(fig, ax, any(v.limit in ("leg_power", "total_power") for v in violations))
+    fig.get_layout_engine().set(rect=(0, 0.06, 1, 0.94))
+    return fig
 
 
 def _joint_angles_figure(t, traj, platform, violations, src: str) -> Figure:
