@@ -263,15 +263,16 @@ def test_check_of_one_row_names_what_it_did_not_check(tmp_path, capsys):
     # exit 0: no limit is broken and one pose is valid input; the verdict says what the
     # data could not show
     assert rc == 0
-    verdict = "FEASIBLE for the limits checked; not checked: speed, accel, jerk " \
-              "(too few samples: 1)."
+    verdict = "FEASIBLE for the limits checked; not checked: speed, accel, jerk, " \
+              "push_force, pull_force, leg_power, total_power (too few samples: 1)."
     assert verdict in out.splitlines()
     assert "FEASIBLE: every checked limit" not in out
     rep = json.loads((tmp_path / "r.json").read_text())
     assert rep["feasible"] is True
     assert rep["check"]["all_limits_checked"] is False
     assert rep["check"]["verdict"] == verdict
-    assert rep["check"]["not_checked"] == ["tilt", "speed", "accel", "jerk"]
+    assert rep["check"]["not_checked"] == ["tilt", "speed", "accel", "jerk", "push_force",
+                                           "pull_force", "leg_power", "total_power"]
     for k, need in (("speed", 2), ("accel", 3), ("jerk", 4)):
         m = rep["margins"][k]
         assert m["status"] == "not checked" and m["margin"] is None
@@ -305,7 +306,8 @@ def test_rates_need_one_sample_more_than_their_order(n):
         top = 4 * (t[-1] - 0.005)
         assert rep.margins["speed"].margin == pytest.approx(100.0 - 1e3 * top, abs=1e-9)
     # setpoints never give the joint angles
-    assert "not checked: psi, gamma, singularity (needs poses)" in rep.verdict()
+    assert "not checked: psi, gamma, singularity, push_force, pull_force, leg_power, " \
+        "total_power (needs poses)" in rep.verdict()
 
 
 def test_given_rates_count_as_checked_with_one_sample():
@@ -322,7 +324,8 @@ def test_given_rates_count_as_checked_with_one_sample():
 def test_pose_checks_of_few_samples(kin):
     P = kin.platform
     home = P.home_pose()
-    for n, unchecked in ((2, ("accel", "jerk")), (3, ("jerk",)), (4, ())):
+    forces = ("push_force", "pull_force", "leg_power", "total_power")
+    for n, unchecked in ((2, ("accel", "jerk") + forces), (3, ("jerk",)), (4, ())):
         t = np.arange(n) * 0.01
         upper = np.tile(home, (n, 1))
         upper[:, 2] += 1e-5 * np.arange(n) ** 2          # 0.2 m/s^2 of heave

@@ -144,7 +144,9 @@ def test_fuzz_short_motions(rows, kind, step, heave):
     if kind == "poses":
         head = "t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg"
         body = [f"{i * step:.4f},0,0,{0.49 + heave * i * i:.6f},0,0,0" for i in range(rows)]
-        order = {"speed": 1, "accel": 2, "jerk": 3}
+        # the forces and powers need the poses' accelerations
+        order = {"speed": 1, "accel": 2, "jerk": 3, "push_force": 2, "pull_force": 2,
+                 "leg_power": 2, "total_power": 2}
     else:
         cols = [f"D{j}_mm" for j in range(1, 7)]
         cols += [f"v{j}_mm_s" for j in range(1, 7)] if "v" in kind else []
