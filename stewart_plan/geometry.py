@@ -346,8 +346,13 @@ class Platform:
                 if v is not None}
 
     def to_dict(self) -> dict:
-        """The platform as the unit-named keys of a ``[platform]`` TOML table."""
+        """The platform as the unit-named keys of a ``[platform]`` TOML table.
+
+        A limit that is not checked (None) has no key; then ``preset = "none"`` leads the
+        table, so that the file reads back without it (every other key is written)."""
+        unset = len(self._force_limits()) < 4
         return {
+            **({"preset": "none"} if unset else {}),
             "name": self.name,
             "joint_model": self.joint_model,
             "radius_upper_mm": self.radius_upper * 1e3,
