@@ -16,7 +16,17 @@ limit           condition                              unit
 ``accel``       ``|d2l/dt2| <= max_accel``             mm/s^2
 ``jerk``        ``|d3l/dt3| <= max_jerk``              mm/s^3
 ``singularity`` ``conditioning >= min_conditioning``   1 (dimensionless)
+``push_force``  ``F <= max_push_force``                N
+``pull_force``  ``F >= -max_pull_force``               N
+``leg_power``   ``|F dl/dt| <= max_leg_power``         W
+``total_power`` ``sum(max(P, 0)) <= max_total_power``  W  (whole platform, ``P = F dl/dt``)
 ==============  =====================================  =========
+
+The forces ``F`` (positive pushing the joints apart) are those of
+:class:`~stewart_plan.dynamics.Dynamics` (payload, legs, gravity, the base's motion in
+full) at the poses, their rates and accelerations; a force or power limit the platform
+does not set is not checked.  Leg setpoints give them only with the base's motion
+(:func:`check_setpoints` ``lower=``): the upper poses are then their forward kinematics.
 
 How derivatives are obtained (rates "come from the data consistently"):
 
