@@ -23,7 +23,7 @@ from .geometry import DEG
 from .kinematics import Kinematics
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .planner.reference import SI_TO_FILE, ResidualStats
-from .results import StepTimes, Tracking, Transition
+from .results import RunFiles, StepTimes, Tracking, Transition
 from .problem import Problem
 from .spec import within_spec
 
@@ -132,16 +132,15 @@ def _residuals(plan: Plan, spec) -> tuple[ResidualStats, Transition | None]:
     """(residual stats, transition) for the report.  After a start from home the
     transition to the reference is reported on its own and the residual (and so
     'compensated') covers what follows it; after an optimized start it stays in."""
-    init = plan.solver.initial or {}
-    t_end = transition_end(plan.t, plan.residual) if init.get("used") in ("home", "optimized") \
-        else None
+    used = plan.solver.initial.used if plan.solver.initial is not None else None
+    t_end = transition_end(plan.t, plan.residual) if used in ("home", "optimized") else None
     if t_end is None:
         return residual_stats(plan.t, plan.residual, spec=spec), None
     inside = plan.t <= t_end
-    trans = Transition(start=init["used"], t_start_s=float(plan.t[0]), t_end_s=t_end,
-                       counted_as_partial=init["used"] != "home",
+    trans = Transition(start=used, t_start_s=float(plan.t[0]), t_end_s=t_end,
+                       counted_as_partial=used != "home",
                        residual=residual_stats(plan.t[inside], plan.residual[inside]))
-    if init["used"] != "home" or inside.all():
+    if used != "home" or inside.all():
         return residual_stats(plan.t, plan.residual, spec=spec), trans
     return residual_stats(plan.t[~inside], plan.residual[~inside], spec=spec), trans
 
@@ -208,9 +207,8 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
              f"horizon {p.t[-1] - p.t[0]:g} s"]
     lines.append(f"solver: {s.text} in {s.iterations} iterations, "
                  f"solve {s.solve_time_s:.3f} s, setup {s.setup_time_s:.3f} s")
-    init = s.initial or {}
-    if init:
-        lines.append(f"initial state: {init.get('used')} ({init.get('reason')})")
+    if s.initial is not None:
+        lines.append(f"initial state: {s.initial.used} ({s.initial.reason})")
     if not result.converged:
         lines.append("SOLVER DID NOT CONVERGE: the plan is its best limit-keeping answer "
                      "(see solver.status in the report)")
@@ -273,15 +271,15 @@ class RunResult:
     rate) against the reference; ``tracking`` whether they follow the plan (all four
     None when ruckig cannot reach a knot: ``smoothing_error`` says which);
     ``export_refused`` why no setpoint files were written (None: written); ``files``
-    file name -> path of everything written; ``allow_lag`` setpoints that lag the plan
-    were allowed.
+    the path of each file written (:class:`~stewart_plan.results.RunFiles`);
+    ``allow_lag`` setpoints that lag the plan were allowed.
     """
 
     plan: PlanResult
     setpoints: Setpoints | None
     setpoint_check: feasibility.FeasibilityReport | None
     gate_residual: ResidualStats | None
-    files: dict[str, Path]
+    files: RunFiles
     timings: StepTimes
     tracking: Tracking | None = None
     smoothing_error: str | None = None
@@ -376,7 +374,7 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
         with staged_output(outdir, RUN_OUTPUTS) as stage:
             res = _run(problem, stage.path, kin, allow_violations, figures, progress, bar,
                        tick, allow_lag)
-        return replace(res, files=stage.final_paths(res.files))
+        return replace(res, files=res.files.in_folder(stage.final))
     finally:
         if bar is not None:
             bar.close()
@@ -420,12 +418,12 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
     feasible = bool(pr.check.feasible and spc.feasible)
     report["feasible"] = feasible
     out = ensure_output_dir(outdir)  # only now: bad input never leaves an empty folder
-    files = {}
+    exported = {}
     # setpoints that do not follow the plan are a finding (exit 1) unless allowed
     refused = None
     ex = problem.export
     try:
-        files.update({f"setpoints.{k}": v for k, v in write_setpoints(
+        exported = write_setpoints(
             sp, out, platform=problem.platform, formats=ex.formats, rate_hz=ex.rate_hz,
             units=ex.units, c_type=ex.c_type,
             metadata={"checks": {"plan_feasible": bool(pr.check.feasible),
@@ -435,18 +433,17 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
                                    "setpoints_fk": gate.to_report()}},
             # the run's verdict: the plan's check when it fails, else the setpoints' own
             report=spc if pr.check.feasible else pr.check,
-            allow_violations=allow_violations).items()})
+            allow_violations=allow_violations)
         report["export"] = {"written": True, "allow_violations": allow_violations}
     except ExportRefused as exc:
         refused = str(exc)
         report["export"] = {"written": False, "reason": refused}
         remove_stale(out, SETPOINT_OUTPUTS)
     paths = write_plan(pr, out, report)
-    files.update(paths)
     tick("export")
     t4 = time.perf_counter()
-    if figures:
-        files.update(make_figures(kin, pr, spc, out))
+    files = RunFiles.written(paths, exported, make_figures(kin, pr, spc, out) if figures
+                             else None)
     tick("figures")
     t5 = time.perf_counter()
     return RunResult(plan=pr, setpoints=sp, setpoint_check=spc, gate_residual=gate,
@@ -465,9 +462,8 @@ def _run_unreachable(pr: PlanResult, exc, outdir, kin, figures, plan_s) -> RunRe
     report["feasible"] = False
     report["export"] = {"written": False, "reason": f"no setpoints: {why}"}
     out = ensure_output_dir(outdir)
-    files = write_plan(pr, out, report)
-    if figures:
-        files.update(make_figures(kin, pr, None, out))
+    files = RunFiles.written(write_plan(pr, out, report),
+                             figures=make_figures(kin, pr, None, out) if figures else None)
     return RunResult(plan=pr, setpoints=None, setpoint_check=None, gate_residual=None,
                      files=files, timings=StepTimes(plan_s=plan_s), smoothing_error=why,
                      export_refused=report["export"]["reason"])

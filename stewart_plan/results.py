@@ -2,17 +2,20 @@
 ``report.json`` form.
 
 :class:`Transition` the move from a start off the reference onto it; :class:`Tracking`
-whether the setpoints follow the plan; :class:`StepTimes` how long each step took.
+whether the setpoints follow the plan; :class:`StepTimes` how long each step took;
+:class:`RunFiles` the files a run wrote.
 Each ``to_report`` gives the keys and file units ``report.json`` holds.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
 
 from .files import POSE_DOFS
 from .planner.reference import SI_TO_FILE, ResidualStats
 
-__all__ = ["Transition", "Tracking", "StepTimes"]
+__all__ = ["Transition", "Tracking", "StepTimes", "RunFiles"]
 
 
 @dataclass(frozen=True)
@@ -84,3 +87,70 @@ class StepTimes:
     smooth_s: float | None = None
     export_s: float | None = None
     figures_s: float | None = None
+
+
+@dataclass(frozen=True)
+class RunFiles:
+    """The files a run wrote, each its path, or None when it was not written.
+
+    ``plan_csv``/``report_json`` the plan and the report (always, once the input is
+    good); ``setpoints_csv``/``setpoints_json``/``setpoints_npz``/``setpoints_h`` the
+    exported setpoints in the formats asked for (all None when the export was refused);
+    ``base_png``/``residual_png``/``snapshot_png`` the plan's figures and
+    ``leg_figures`` the leg-quantity figures of the plan (``plan_*.png``) and of the
+    setpoints (``setpoints_*.png``), empty without figures.
+    """
+
+    plan_csv: Path | None = None
+    report_json: Path | None = None
+    setpoints_csv: Path | None = None
+    setpoints_json: Path | None = None
+    setpoints_npz: Path | None = None
+    setpoints_h: Path | None = None
+    base_png: Path | None = None
+    residual_png: Path | None = None
+    snapshot_png: Path | None = None
+    leg_figures: tuple[Path, ...] = ()
+
+    @property
+    def setpoints_exported(self) -> bool:
+        """Some setpoint file was written (False: the export was refused)."""
+        return any(getattr(self, f"setpoints_{f}") is not None for f in _SETPOINT_FORMATS)
+
+    @property
+    def figures(self) -> tuple[Path, ...]:
+        """The PNG figures written."""
+        return tuple(p for p in (self.base_png, self.residual_png, self.snapshot_png)
+                     if p is not None) + self.leg_figures
+
+    def items(self) -> tuple[tuple[str, Path], ...]:
+        """(file name, path) of each file written: setpoints, plan, report, figures."""
+        named = [(f"setpoints.{f}", getattr(self, f"setpoints_{f}")) for f in _SETPOINT_FORMATS]
+        named += [("plan.csv", self.plan_csv), ("report.json", self.report_json)]
+        return tuple((n, p) for n, p in named if p is not None) + \
+            tuple((Path(p).name, p) for p in self.figures)
+
+    @classmethod
+    def written(cls, plan: Mapping[str, Path], setpoints: Mapping[str, Path] | None = None,
+                figures: Mapping[str, Path] | None = None) -> RunFiles:
+        """The files of ``plan`` (:func:`~stewart_plan.pipeline.write_plan`'s file name ->
+        path), ``setpoints`` (:func:`~stewart_plan.export.write_setpoints`' format ->
+        path) and ``figures`` (:func:`~stewart_plan.pipeline.make_figures`' file name ->
+        path)."""
+        figs = dict(figures or {})
+        named = {n: figs.pop(n, None) for n in ("base.png", "residual.png", "snapshot.png")}
+        return cls(plan_csv=plan.get("plan.csv"), report_json=plan.get("report.json"),
+                   **{f"setpoints_{f}": p for f, p in (setpoints or {}).items()},
+                   base_png=named["base.png"], residual_png=named["residual.png"],
+                   snapshot_png=named["snapshot.png"], leg_figures=tuple(figs.values()))
+
+    def in_folder(self, folder: Path) -> RunFiles:
+        """The same files in ``folder`` (a staged run's, once committed)."""
+        def moved(p):
+            return None if p is None else Path(folder) / Path(p).name
+        return RunFiles(**{f.name: moved(getattr(self, f.name)) for f in fields(self)
+                           if f.name != "leg_figures"},
+                        leg_figures=tuple(moved(p) for p in self.leg_figures))
+
+
+_SETPOINT_FORMATS = ("csv", "json", "npz", "h")

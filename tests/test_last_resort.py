@@ -72,8 +72,8 @@ def test_an_auto_start_that_cannot_be_held_is_chosen_by_the_planner(sea):
     assert feasibility.check_poses(kin, ref.t[:1], ref.pose[:1], base.pose[:1]).feasible
     pr = plan_problem(pb, kin, with_baseline=False)
     s = pr.plan.solver
-    assert s.initial["used"] == "optimized" and "cannot be held" in s.initial["reason"]
-    assert "leg 2" in s.initial["reason"]
+    assert s.initial.used == "optimized" and "cannot be held" in s.initial.reason
+    assert "leg 2" in s.initial.reason
     assert s.success and s.fallback is None
     assert len(s.window_answers) == 5 and set(s.window_answers) <= {"sqp", "reference_feasible"}
     assert pr.check.feasible

@@ -276,7 +276,7 @@ def test_a_start_that_cannot_be_reached_from_rest(kin):
     with pytest.raises(StewartInputError, match="from rest"):
         plan_motion(kin, base, ref, initial="reference")
     plan = plan_motion(kin, base, ref, initial="auto")
-    assert plan.solver.initial["used"] == "optimized"
+    assert plan.solver.initial.used == "optimized"
     sp = smooth(P, KnotStates.from_leg_states(plan.t, plan.legs))
     assert check_setpoints(P, sp.t, sp.stroke, sp.velocity, sp.acceleration).feasible
     assert sp.summary["homing"]["within_limits"]

@@ -373,6 +373,15 @@ def test_run_problem_api_gate_matches_cli(tmp_path, kin):
     assert res.plan.check.feasible and not res.plan.compensated
     assert res.gate_residual.z.max > 1e-3          # m
     assert "setpoints.csv" in files_in(tmp_path / "out")
+    # the result names each file written, in the output folder (not the stage it was
+    # written in), and no other
+    f = res.files
+    assert f.setpoints_csv == tmp_path / "out" / "setpoints.csv" and f.setpoints_exported
+    assert f.plan_csv.is_file() and f.report_json.is_file() and f.figures == ()
+    assert {n for n, _ in f.items()} == set(files_in(tmp_path / "out"))
+    assert all(p.parent == tmp_path / "out" and p.name == n for n, p in f.items())
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.plan_csv = None
 
 
 def test_cli_run_default_problem_short(tmp_path, capsys):
@@ -386,6 +395,7 @@ def test_cli_run_default_problem_short(tmp_path, capsys):
     for n in ("plan.csv", "report.json", "setpoints.csv", "setpoints.json"):
         assert n in names
     assert any(n.endswith(".png") for n in names)
+    assert f"{sum(n.endswith('.png') for n in names)} PNG in {out}" in captured.out
     rep = json.loads((out / "report.json").read_text())
     assert rep["problem"]["name"] == "default"
 

@@ -261,7 +261,7 @@ def test_iteration_limit_still_answers_with_a_limit_keeping_plan(kin, heave_case
     assert "sqp end: Maximum_Iterations_Exceeded" in caplog.text   # debug lines by logging
     # the fallback layers say which solver failed and why, in order
     limit = planner.SolverStatus.ITERATION_LIMIT
-    assert plan.solver.fallbacks == [("sqp", limit), ("ipopt", limit)]
+    assert plan.solver.fallbacks == (("sqp", limit), ("ipopt", limit))
     assert plan.solver.status in (planner.SolverStatus.BEST_ITERATE,
                                   planner.SolverStatus.NO_FEASIBLE_ITERATE)
     s = plan.solver

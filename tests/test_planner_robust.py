@@ -98,8 +98,8 @@ def test_auto_start_out_of_reach_is_optimized_and_keeps_every_limit(kin):
         planner.plan_motion(kin, base, ref, initial="reference")
     plan = planner.plan_motion(kin, base, ref)               # "auto" is the default
     init = plan.solver.initial
-    assert init["mode"] == "auto" and init["used"] == "optimized"
-    assert "stroke" in init["reason"] and "mm" in init["reason"]   # file units
+    assert init.mode == "auto" and init.used == "optimized"
+    assert "stroke" in init.reason and "mm" in init.reason   # file units
     keeps_every_limit(kin, plan, base)
     assert not plan.compensated
 
@@ -109,7 +109,7 @@ def test_auto_start_within_reach_uses_the_reference_state(kin):
     base = Sines((("z", 0.030, 4.0, 0.4),)).evaluate(t)        # moving at t = 0, in reach
     ref = planner.hold_reference(t, kin.platform.home_pose())
     plan = planner.plan_motion(kin, base, ref)
-    assert plan.solver.initial["used"] == "reference"
+    assert plan.solver.initial.used == "reference"
     assert plan.compensated
     keeps_every_limit(kin, plan, base)
 
@@ -118,7 +118,7 @@ def test_receding_horizon_from_an_out_of_reach_start(kin):
     t, base, ref = out_of_reach_start(kin)
     opts = planner.PlannerOptions(dt=DT, horizon=1.5, step=0.75)
     plan = planner.plan_motion(kin, base, ref, opts)
-    assert plan.solver.initial["used"] == "optimized"
+    assert plan.solver.initial.used == "optimized"
     assert (plan.solver.windows_solved or 0) >= 2
     keeps_every_limit(kin, plan, base)
 

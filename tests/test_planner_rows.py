@@ -3,6 +3,7 @@ something independent: the IK of ``Kinematics.inverse``, a quintic polynomial so
 with numpy, a transcription built afresh, and the report keys of ``pipeline``."""
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 import numpy as np
@@ -172,14 +173,18 @@ def test_row_windows_follow_the_selection_and_the_cached_points(kin, rng):
 
 def test_solver_stats_report_keys_and_status_enum():
     s = SolverStats(status=SolverStatus.SUCCESS, success=True, iterations=3, rows=10,
-                    variables=4, rounds=2, windows=[[0.0, 1.0]], solver="sqp+bandqp")
+                    variables=4, rounds=2, windows=((0.0, 1.0),), solver="sqp+bandqp")
     d = s.to_dict()
     assert d["status"] == "Solve_Succeeded" and d["success"] is True and d["rows"] == 10
     assert "qp_iterations" not in d and "sqp_fallback" not in d     # unset keys stay out
     assert s.iterations == 3 and s.wall_time_s is None and s.solver == "sqp+bandqp"
     assert not isinstance(s, Mapping)       # attributes, not a mapping of report keys
-    s.failed("sqp", SolverStatus.LINE_SEARCH_FAILED)
-    assert s.to_dict()["sqp_fallback"] == "Line_Search_Failed"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.iterations = 4                    # built once by the solver
+    f = s.failed("sqp", SolverStatus.LINE_SEARCH_FAILED)
+    assert f.to_dict()["sqp_fallback"] == "Line_Search_Failed" and "sqp_fallback" not in d
+    assert f.fallbacks == (("sqp", SolverStatus.LINE_SEARCH_FAILED),) and s.fallbacks == ()
+    assert d["windows"] == [[0.0, 1.0]]     # tuples in the report as JSON lists
     # the enum is its report string
     assert SolverStatus.ITERATION_LIMIT == "Maximum_Iterations_Exceeded"
     assert f"{SolverStatus.ITERATION_LIMIT.qp()}" == "QP_Maximum_Iterations_Exceeded"

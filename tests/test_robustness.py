@@ -540,14 +540,14 @@ def test_a_hard_case_plans_on_the_coarse_knots_first_and_lands_on_the_same_plan(
     s, c = res.plan.solver, res.plan.solver.coarse
     K = res.plan.t.size
     assert res.report()["solver"]["initial"]["used"] == "optimized"
-    assert c is not None and c["status"] in (
+    assert c is not None and c.status in (
         "Solve_Succeeded", "every knot after one step from the coarser plan"), c
-    assert c["knots"] == (K - 1) // 3 + 1 and c["iterations"] >= 3
-    cc = c["coarser"]
-    assert cc["status"] == "Solve_Succeeded" and cc["knots"] == (K - 1) // 6 + 1
-    assert 3 <= cc["iterations"] < c["iterations"]
-    assert s.success and s.iterations > c["iterations"] and s.solve_time_s >= c["solve_time_s"]
-    assert res.report()["solver"]["coarse"] == c
+    assert c.knots == (K - 1) // 3 + 1 and c.iterations >= 3
+    cc = c.coarser
+    assert cc.status == "Solve_Succeeded" and cc.knots == (K - 1) // 6 + 1
+    assert 3 <= cc.iterations < c.iterations
+    assert s.success and s.iterations > c.iterations and s.solve_time_s >= c.solve_time_s
+    assert res.report()["solver"]["coarse"] == c.to_report()
     assert not independent_check(pr, res.plan, kin)["breaks"]
 
     flat = dataclasses.replace(pr, planner=dataclasses.replace(pr.planner, coarse_start=False))
@@ -559,7 +559,7 @@ def test_a_hard_case_plans_on_the_coarse_knots_first_and_lands_on_the_same_plan(
     w = np.array([1e3] * 3 + [np.degrees(1.0)] * 3)      # deviation in mm and deg
     cost = [float(((r.plan.residual * w) ** 2).sum()) for r in (res, ref)]
     assert cost[0] <= cost[1] * (1 + 1e-4), cost
-    assert s.iterations - c["iterations"] < ref.plan.solver.iterations
+    assert s.iterations - c.iterations < ref.plan.solver.iterations
 
 
 def test_an_easy_problem_goes_to_every_knot_after_one_coarse_step(kin):
@@ -570,6 +570,6 @@ def test_an_easy_problem_goes_to_every_knot_after_one_coarse_step(kin):
     pr = bench.bench_problem(499 * 0.01)
     res = pipeline.plan_problem(pr, kin, with_baseline=False)
     c = res.plan.solver.coarse
-    assert c is not None and c["status"].startswith("easy") and c["iterations"] <= 3, c
+    assert c is not None and c.status.startswith("easy") and c.iterations <= 3, c
     assert res.plan.solver.success
     assert not independent_check(pr, res.plan, kin)["breaks"]

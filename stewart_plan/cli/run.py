@@ -37,7 +37,7 @@ def run(args) -> int:
                       figures=not args.no_figures, progress=not args.quiet,
                       allow_lag=args.allow_lag)
     if not args.quiet and res.setpoints is None:
-        print(summary_text(res.plan, files=res.files,
+        print(summary_text(res.plan, files=dict(res.files.items()),
                            extra=[f"SMOOTHING FAILED: {res.smoothing_error}",
                                   "EXPORT REFUSED: no setpoints were made (see report.json)"]))
     elif not args.quiet:
@@ -57,12 +57,11 @@ def run(args) -> int:
             + ("on time" if tr.late_knots == 0 else
                f"late at {tr.late_knots} knots by up to {1e3 * tr.max_lateness_s:.3g} ms")
             + ("" if tr.follows_plan or not args.allow_lag else " (allowed: --allow-lag)"))
-        exp = res.files
-        if not any(k.startswith("setpoints.") for k in exp):
+        if not res.files.setpoints_exported:
             extra.append("EXPORT REFUSED: the setpoints break a limit (see report.json); "
                          "use --allow-violations to export anyway")
         print(summary_text(res.plan, files={k: v for k, v in res.files.items()
                                             if not k.endswith(".png")} |
-                           {"figures": f"{sum(k.endswith('.png') for k in res.files)} PNG in "
-                                       f"{args.out}"}, extra=extra))
+                           {"figures": f"{len(res.files.figures)} PNG in {args.out}"},
+                           extra=extra))
     return res.exit_code

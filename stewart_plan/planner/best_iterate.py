@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -88,17 +89,14 @@ class BestIterate:
         return True
 
     def answer(self, stats: SolverStats, failures: list[str]):
-        """The best iterate (not converged, every limit kept) and ``stats`` saying so, or
-        no answer (None) and ``stats`` saying there was none.  ``failures`` "solver:
+        """The best iterate (not converged, every limit kept) and ``stats`` updated to say
+        so, or no answer (None) and ``stats`` updated to say there was none.  ``failures`` "solver:
         status" texts of the solvers that failed, in order."""
-        stats.success = False
         if self.d is None:
-            stats.status = SolverStatus.NO_FEASIBLE_ITERATE
-            stats.message = "; ".join(failures) + "; no limit-keeping iterate"
-            stats.feasible = False
-            return None, stats
-        stats.status = SolverStatus.BEST_ITERATE
-        stats.message = "; ".join(failures) + f"; best limit-keeping iterate ({self.source})"
-        stats.feasible = True
-        stats.answer = self.source
-        return self.d.copy(), stats
+            return None, replace(stats, success=False, feasible=False,
+                                 status=SolverStatus.NO_FEASIBLE_ITERATE,
+                                 message="; ".join(failures) + "; no limit-keeping iterate")
+        return self.d.copy(), replace(
+            stats, success=False, feasible=True, status=SolverStatus.BEST_ITERATE,
+            message="; ".join(failures) + f"; best limit-keeping iterate ({self.source})",
+            answer=self.source)

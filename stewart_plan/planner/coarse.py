@@ -10,6 +10,7 @@ window's spline.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from .options import PlannerOptions
 from .reference import Reference
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .spline import n_control_points, subdivision
+from .stats import CoarseSolve
 from .transcription import Transcription
 
 
@@ -51,14 +53,14 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
     x_c, st, info = _solve_level(prob_c, x, level, opts.sqp.coarse_select * level)
     if st.easy and coarser is not None and coarser[0] is not None:
         # (not an easy problem: the coarser plan was near enough)
-        info["status"] = "every knot after one step from the coarser plan"
+        info = replace(info, status="every knot after one step from the coarser plan")
     elif st.easy:
-        info["status"] = "easy: every knot at once"
+        info = replace(info, status="easy: every knot at once")
     if coarser is not None:     # its effort counts in the coarse solve's
-        info["coarser"] = coarser[1]
-        info["iterations"] += coarser[1]["iterations"]
-        info["qp_iterations"] += coarser[1]["qp_iterations"]
-    info["solve_time_s"] = time.perf_counter() - t0
+        info = replace(info, coarser=coarser[1],
+                       iterations=info.iterations + coarser[1].iterations,
+                       qp_iterations=info.qp_iterations + coarser[1].qp_iterations)
+    info = replace(info, solve_time_s=time.perf_counter() - t0)
     if not np.all(np.isfinite(x_c)):
         x_c = None
     return x_c, info
@@ -91,7 +93,7 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
                           np.zeros((ncp2, 6)), np.ones(ncp2, bool), 1)
     x2, st, info = _solve_level(prob2, D0.ravel(), level, level)
     if st.easy:
-        info["status"] = "easy"
+        info = replace(info, status="easy")
     if st.easy or not st.success or not np.all(np.isfinite(x2)):
         return None, info
     return (P @ x2.reshape(ncp2, 6)).ravel(), info
@@ -112,22 +114,6 @@ def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float
     x, st = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=prob.opts.max_iter,
                       flat_rel=s.coarse_flat_rel, probe=s.coarse_probe, drop=False,
                       settings=s)
-    info = {"knots": int(prob.K), "iterations": int(st.iterations),
-            "qp_iterations": int(st.qp_iterations or 0), "status": st.status.value}
+    info = CoarseSolve(knots=int(prob.K), iterations=int(st.iterations),
+                       qp_iterations=int(st.qp_iterations or 0), status=st.status.value)
     return x, st, info
-
-
-def sum_coarse(total: dict | None, one: dict) -> dict:
-    """The receding horizon's :attr:`SolverStats.coarse`: windows that ran a coarse
-    solve, how many of them went on to every knot after one step (easy), and their
-    iterations, interior-point iterations and seconds (and the first window's coarser
-    level, when its start was free)."""
-    t = dict(total or {"windows": 0, "easy": 0, "iterations": 0, "qp_iterations": 0,
-                       "solve_time_s": 0.0})
-    t["windows"] += 1
-    t["easy"] += int(one["status"].startswith("easy"))
-    for k in ("iterations", "qp_iterations", "solve_time_s"):
-        t[k] += one[k]
-    if "coarser" in one:        # (the first window's, of a free start)
-        t["coarser"] = one["coarser"]
-    return t

@@ -9,7 +9,7 @@ none gives an answer) are in :mod:`.windows`.  Each solver that fails adds ``"na
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -68,13 +68,11 @@ def _sqp(r: WindowRun) -> bool:
     x_sqp, info = solve_sqp(r.prob, r.half, r.x, r.sel_k, r.sel_j, r.level, r.best,
                             max_sqp=opts.max_iter, settings=opts.sqp)
     if info.success:
-        info.windows = r.stats.windows
-        r.answer = r.prob.control_points(x_sqp), info
+        r.answer = r.prob.control_points(x_sqp), replace(info, windows=r.stats.windows)
         return True
     r.failures.append(f"sqp: {info.text}")
-    r.stats.failed("sqp", info.status)
-    r.stats.iterations, r.stats.solve_time_s = info.iterations, info.solve_time_s
-    r.stats.qp_iterations = info.qp_iterations
+    r.stats = replace(r.stats.failed("sqp", info.status), iterations=info.iterations,
+                      solve_time_s=info.solve_time_s, qp_iterations=info.qp_iterations)
     return False
 
 
@@ -88,17 +86,17 @@ def _ipopt(r: WindowRun) -> bool:
         r.sel_k, r.sel_j = violation_mask(prob, r.g0, r.level)
     x_ip, info = ipopt_rounds(prob, r.half, r.x, r.sel_k, r.sel_j, r.level, r.best)
     stats = r.stats
-    stats.iterations = info.iterations + (stats.iterations if after_sqp else 0)
-    stats.solve_time_s = info.solve_time_s + (stats.solve_time_s if after_sqp else 0)
-    stats.setup_time_s = info.setup_time_s + (stats.setup_time_s if after_sqp else 0)
-    stats.rows, stats.variables, stats.rounds = info.rows, info.variables, info.rounds
+    stats = replace(stats, iterations=info.iterations + (stats.iterations if after_sqp else 0),
+                    solve_time_s=info.solve_time_s + (stats.solve_time_s if after_sqp else 0),
+                    setup_time_s=info.setup_time_s + (stats.setup_time_s if after_sqp else 0),
+                    rows=info.rows, variables=info.variables, rounds=info.rounds)
     if info.success:
-        stats.status, stats.message = info.status, info.message
-        stats.success = stats.feasible = True
-        r.answer = prob.control_points(x_ip), stats
+        r.stats = replace(stats, status=info.status, message=info.message, success=True,
+                          feasible=True)
+        r.answer = prob.control_points(x_ip), r.stats
         return True
     r.failures.append(f"ipopt: {info.text}")
-    stats.failed("ipopt", info.status)
+    r.stats = stats.failed("ipopt", info.status)
     return False
 
 
@@ -107,7 +105,7 @@ def _known_future(r: WindowRun) -> bool:
     (:func:`.known_future.mpc_through_window`): a candidate answer, verified on every
     knot by the best iterate."""
     d, info = r.known_future()
-    r.stats.solve_time_s += info["time_s"]
+    r.stats = replace(r.stats, solve_time_s=r.stats.solve_time_s + info["time_s"])
     if d is None:
         r.failures.append(f"known-future MPC: a QP failed after {info['ticks']} ticks")
     elif not r.best.offer_points(d, "known-future MPC") and r.best.d is None:

@@ -17,6 +17,7 @@ from ..kinematics import Kinematics, home_on_base
 from ..stopping import stop_extremes
 from .reference import Reference
 from .rows import Y_POSE, knot_model
+from .stats import InitialState
 from .transcription import stack_base
 
 __all__ = ["INITIAL_MODES", "ride_states", "start_violation", "start_unstoppable",
@@ -123,7 +124,8 @@ def start_unstoppable(kin: Kinematics, base0, y0: np.ndarray) -> str | None:
 
 
 def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source):
-    """(upper state (18,) at t0, or None for a free start; the report's ``initial`` dict)."""
+    """(upper state (18,) at t0, or None for a free start; how it was chosen,
+    :class:`.stats.InitialState`)."""
     y_ref0 = reference.state(0)
     b0 = base_window(base, slice(0, 1))
     t0 = float(reference.t[0])
@@ -135,14 +137,14 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
         if broken is not None:
             raise input_error(f"the given initial state at t = {t0:g} s breaks a limit: "
                               f"{broken[0]}", source, key="initial")
-        return y0, {"mode": "given", "used": "given", "reason": "given by the caller"}
+        return y0, InitialState(mode="given", used="given", reason="given by the caller")
     if initial not in INITIAL_MODES:
         raise input_error(f"expected one of {', '.join(INITIAL_MODES)}, got {initial!r}",
                           source, key="[planner] initial")
     if initial == "home":
         y0 = ride_states(kin, b0)[0]
-        return y0, {"mode": "home", "used": "home",
-                    "reason": "legs at mid-stroke and at rest, riding the base"}
+        return y0, InitialState(mode="home", used="home",
+                                reason="legs at mid-stroke and at rest, riding the base")
     broken = start_violation(kin, b0, y_ref0)
     if broken is None:
         why = start_unstoppable(kin, b0, y_ref0)
@@ -154,14 +156,16 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
                 key="[base]/[reference] ([platform] stroke_mm, max_speed_mm_s, "
                     "max_accel_mm_s2, max_jerk_mm_s3)")
         if why is None:
-            return y_ref0, {"mode": initial, "used": "reference",
-                            "reason": "the reference's own state at t = 0 keeps every limit"}
+            return y_ref0, InitialState(
+                mode=initial, used="reference",
+                reason="the reference's own state at t = 0 keeps every limit")
         # keeps every limit at t0, but is on its way out of them: no plan from it can
         # keep them (the solvers would spend their iterations on it, and the plan ride
         # the base at home)
-        return None, {"mode": "auto", "used": "optimized",
-                      "reason": f"the reference's state at t = {t0:g} s cannot be held within "
-                                f"the limits ({why}); the planner chose the start"}
+        return None, InitialState(
+            mode="auto", used="optimized",
+            reason=f"the reference's state at t = {t0:g} s cannot be held within the "
+                   f"limits ({why}); the planner chose the start")
     why, keys = broken
     if initial == "reference":
         # the start is the reference's own state over the base: the keys the user typed
@@ -171,6 +175,6 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
             f"the base motion or the reference at the start is outside the workspace (use "
             f"[planner] initial = \"auto\" to let the planner choose the start, or "
             f"\"home\")", source, key="[base]/[reference]" + (f" ({keys})" if keys else ""))
-    return None, {"mode": "auto", "used": "optimized",
-                  "reason": f"the reference's state at t = {t0:g} s is out of reach "
-                            f"({why}); the planner chose the start"}
+    return None, InitialState(mode="auto", used="optimized",
+                              reason=f"the reference's state at t = {t0:g} s is out of "
+                                     f"reach ({why}); the planner chose the start")

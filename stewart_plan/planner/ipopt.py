@@ -7,6 +7,7 @@ are generated in rounds (:func:`ipopt_rounds`) as in the SQP.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -221,7 +222,7 @@ def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k,
         iters += stats.iterations
         best.offer(x, f"ipopt round {rnd + 1}")
         if not stats.success or not np.all(np.isfinite(x)):
-            stats.success = False
+            stats = replace(stats, success=False)
             break
         _, g, _ = prob.evaluate(prob.control_points(x), jacobian=False)
         # Another round only for rows that use up more than half of their margin: the
@@ -231,6 +232,5 @@ def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k,
         if not new_k.any() and not new_j.any():
             break
         sel_k, sel_j = grow_selection(prob, g, sel_k, sel_j, new_k, new_j, level)
-    stats.solve_time_s, stats.setup_time_s, stats.iterations = total_solve, total_setup, iters
-    stats.rounds = rnd + 1
-    return x, stats
+    return x, replace(stats, solve_time_s=total_solve, setup_time_s=total_setup,
+                      iterations=iters, rounds=rnd + 1)

@@ -22,7 +22,7 @@ from ..files import knot_period, series6
 from ..intervals import dilate, run_bounds
 from ..kinematics import Kinematics
 from ..status import SolverStatus
-from .coarse import coarse_solve, sum_coarse
+from .coarse import coarse_solve
 from .initial import base_window, resolve_initial, ride_states
 from .fallback import WINDOW_CHAIN, Strategy, WindowRun, run_chain
 from .known_future import mpc_through_window
@@ -31,7 +31,7 @@ from .plan import Plan, plan_from_states
 from .reference import Reference
 from .rows import KNOT_CP, knot_model
 from .sqp import BestIterate, exact_problem, violation_mask
-from .stats import SolverStats
+from .stats import CoarseTotal, SolverStats
 from .spline import initial_control_points, n_control_points
 from .transcription import Transcription, stack_base
 
@@ -235,10 +235,11 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     _, g0, _ = probe.evaluate(d_fixed, jacobian=False)
     bad_knots, free_knots, free_cp = _free_points(probe, g0, opts, free_start)
     stats = SolverStats(status=SolverStatus.REFERENCE_FEASIBLE, success=True, feasible=True,
-                        rows=0, variables=0, rounds=0, windows=[])
+                        rows=0, variables=0, rounds=0, windows=())
     if not bad_knots.any():             # (a free start counts as a bad first knot)
         return d_fixed, stats
-    stats.windows = [[float(ref.t[s]), float(ref.t[e])] for s, e in zip(*run_bounds(free_knots))]
+    stats = replace(stats, windows=tuple((float(ref.t[s]), float(ref.t[e]))
+                                         for s, e in zip(*run_bounds(free_knots))))
     prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m, stops)
     off_start = bool(np.any(d_init != 0) or free_start)
     guess = _initial_guess(kin, ref, base, opts, probe, g0, bad_knots, free_cp, off_start,
@@ -279,10 +280,10 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         if last_resort else None
     d, st = run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x, known)
     if coarse is not None:      # its effort counts (the time includes its set-up)
-        st.iterations += coarse[1]["iterations"]
-        st.qp_iterations = (st.qp_iterations or 0) + coarse[1]["qp_iterations"]
-        st.solve_time_s += coarse[1]["solve_time_s"]
-        st.coarse = coarse[1]
+        c = coarse[1]
+        st = replace(st, iterations=st.iterations + c.iterations,
+                     qp_iterations=(st.qp_iterations or 0) + c.qp_iterations,
+                     solve_time_s=st.solve_time_s + c.solve_time_s, coarse=c)
     return d, st
 
 
@@ -315,9 +316,7 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
     S = min(S, (H - 3 * m) // m * m) or m
     d_all = np.zeros((n_control_points(K, m), 6))
     d_all[:3] = d_init
-    agg = SolverStats(status=SolverStatus.SUCCESS, success=True, feasible=True,
-                      windows_solved=0, windows_not_converged=0, step_times_s=[],
-                      window_answers=[])
+    agg = _HorizonTotals()
     starts = list(range(0, max(K - H, 0) + 1, S))
     if starts[-1] + H < K:
         starts.append(starts[-1] + S)
@@ -346,19 +345,12 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
                                   d_all[c0:c0 + 3], guess, free_start=free_start and i == 0,
                                   selection=carried, last_resort=last_resort,
                                   final=i == len(starts) - 1)
-            agg.iterations += st.iterations
-            agg.solve_time_s += st.solve_time_s
-            if st.coarse is not None:   # the windows' coarse solves, summed
-                agg.coarse = sum_coarse(agg.coarse, st.coarse)
-            agg.setup_time_s += st.setup_time_s
-            agg.step_times_s.append(st.solve_time_s + st.setup_time_s)
-            agg.windows_solved += 1
-            agg.window_answers.append(_answer_of(st))
+            agg.add(st)
             where = f"window {i + 1} at t = {ref.t[k0]:g} s: {st.text}"
             if d_w is None:
                 agg.success = agg.feasible = False
                 agg.status, agg.message = st.status, where
-                return None, agg
+                return None, agg.stats()
             if not st.success:
                 agg.windows_not_converged += 1
                 agg.success = False
@@ -376,7 +368,46 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
             bar.close()
     if not agg.success:
         agg.message += "; the windows' plans: " + ", ".join(agg.window_answers)
-    return d_all, agg
+    return d_all, agg.stats()
+
+
+@dataclass
+class _HorizonTotals:
+    """A receding horizon's statistics while its windows are solved (the windows' sums;
+    :meth:`stats` the frozen :class:`SolverStats` of the horizon)."""
+
+    status: SolverStatus = SolverStatus.SUCCESS
+    success: bool = True
+    feasible: bool = True
+    message: str | None = None
+    iterations: int = 0
+    solve_time_s: float = 0.0
+    setup_time_s: float = 0.0
+    windows_solved: int = 0
+    windows_not_converged: int = 0
+    step_times_s: list = field(default_factory=list)
+    window_answers: list = field(default_factory=list)
+    coarse: CoarseTotal | None = None
+
+    def add(self, st: SolverStats) -> None:
+        """Count the window whose statistics are ``st``."""
+        self.iterations += st.iterations
+        self.solve_time_s += st.solve_time_s
+        if st.coarse is not None:   # the windows' coarse solves, summed
+            self.coarse = (self.coarse or CoarseTotal()).add(st.coarse)
+        self.setup_time_s += st.setup_time_s
+        self.step_times_s.append(st.solve_time_s + st.setup_time_s)
+        self.windows_solved += 1
+        self.window_answers.append(_answer_of(st))
+
+    def stats(self) -> SolverStats:
+        return SolverStats(status=self.status, success=self.success, feasible=self.feasible,
+                           iterations=self.iterations, solve_time_s=self.solve_time_s,
+                           setup_time_s=self.setup_time_s, message=self.message,
+                           windows_solved=self.windows_solved,
+                           windows_not_converged=self.windows_not_converged,
+                           step_times_s=tuple(self.step_times_s),
+                           window_answers=tuple(self.window_answers), coarse=self.coarse)
 
 
 # --------------------------------------------------------------------------- the plan
@@ -393,10 +424,10 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: Solver
 def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats) -> Plan:
     """The plan of last resort: ride the base at home (every leg at mid-stroke, at rest),
     which keeps every limit whatever the base does."""
-    solver.success, solver.feasible = False, True
-    solver.message = (f"{solver.text}; fell back to riding the base at home "
-                      f"(legs at mid-stroke)")
-    solver.fallback = "ride_base_at_home"
+    solver = replace(solver, success=False, feasible=True,
+                     message=f"{solver.text}; fell back to riding the base at home "
+                             f"(legs at mid-stroke)",
+                     fallback="ride_base_at_home")
     return plan_from_states(kin, ref, base, ride_states(kin, base), solver, None)
 
 
@@ -454,13 +485,13 @@ def _on_every_knot(p: _Planning) -> bool:
     attempt's limit-keeping one, and why the second gave none."""
     first = p.first
     d, stats, m = p.attempt(1, p.opts.ipopt_fallback)
-    stats.control_every_fallback = f"{first[2]} -> 1"
-    stats.solve_time_s += first[1].solve_time_s                   # both attempts
+    stats = replace(stats, control_every_fallback=f"{first[2]} -> 1",
+                    solve_time_s=stats.solve_time_s + first[1].solve_time_s)  # both attempts
     if d is None and first[0] is not None:     # the coarse attempt kept the limits
         d, m = first[0], first[2]
-        stats.message = f"{first[1].text}; with one control point per knot: {stats.text}"
-        stats.status = first[1].status
-        stats.feasible = True
+        stats = replace(stats, status=first[1].status, feasible=True,
+                        message=f"{first[1].text}; with one control point per knot: "
+                                f"{stats.text}")
     p.answer = d, stats, m
     return True
 
@@ -527,12 +558,11 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
     p = _Planning(kin, base, reference, opts, dev0, free_start, opts.knots_per_interval(dt))
     run_chain(PLAN_CHAIN, p)
     d, stats, m = p.answer
-    stats.initial = init_info
-    stats.wall_time_s = time.perf_counter() - t_start
+    stats = replace(stats, initial=init_info, wall_time_s=time.perf_counter() - t_start)
     if d is None or not np.all(np.isfinite(d)):
         return _ride_plan(kin, reference, base, stats)
     plan = _finish(kin, reference, base, d, stats, m)
     if not (np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))):
-        stats.message = f"{stats.text}; the plan held NaN"
+        stats = replace(stats, message=f"{stats.text}; the plan held NaN")
         return _ride_plan(kin, reference, base, stats)
     return plan
