@@ -476,7 +476,7 @@ def control_section(quick: bool) -> list[dict]:
             p = replace(p, spec=gangway.spec, planner=replace(
                 p.planner, dead_band=gangway.planner.dead_band))
         r = simulate(p, references=False)
-        tm = r.report["timing"]
+        tm = r.timing.to_report()
         rows.append({"predictor": pred, "dead_band": band, "rate_hz": p.controller.rate_hz,
                      "horizon_s": p.controller.horizon_s, "ticks": tm["ticks"],
                      "mpc_median_ms": tm["mpc_p50_ms"], "mpc_p99_ms": tm["mpc_p99_ms"],

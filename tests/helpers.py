@@ -47,7 +47,7 @@ def check_every_limit(res, kin):
     assert np.abs(jerk).max() <= p.max_jerk * (1 + 1e-6)
     st = kin.legs(res.upper, res.base)
     assert np.abs(st.psi).max() <= p.psi_limit and np.abs(st.gamma).max() <= p.gamma_limit
-    assert res.report["feasible"]
+    assert res.report()["feasible"]
 
 
 def mid_stroke_setpoints(platform: Platform | None = None):

@@ -2,6 +2,7 @@
 simulate, serve over loopback, bad input."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import socket
 import threading
@@ -263,6 +264,36 @@ def test_simulate_cli_writes_csv_report_and_exits(tmp_path):
     assert main(["simulate", str(f), "-o", str(out), "--quiet", "--no-figures"]) == 1
 
 
+def test_simulate_report_is_the_typed_result_in_file_units(kin):
+    """``report()`` is serialised from the result's typed fields: the ticks by mode, their
+    wall times (s in the result, ms in the report), and each reference run's residual,
+    recomputed here from its arrays."""
+    from stewart_plan.planner import residual_stats
+    pb = sea(hs=0.4, T=2.0, noise=0.5)
+    res = simulate(pb, kin, references=True)
+    rep = res.report()
+    assert json.loads(json.dumps(rep)) == rep == res.report()
+    assert rep["controller"]["ticks"] == dataclasses.asdict(res.ticks)
+    assert sum(rep["controller"]["ticks"][m] for m in ("track", "brake", "park")) == \
+        res.timing.ticks == rep["timing"]["ticks"] == round(res.duration_s * 50)
+    assert rep["timing"]["period_ms"] == pytest.approx(res.timing.period_s * 1e3) == 20.0
+    assert rep["timing"]["step_max_ms"] == pytest.approx(res.timing.step_max_s * 1e3)
+    assert rep["timing"]["step_p50_ms"] <= rep["timing"]["step_max_ms"]
+    assert rep["wall_time_s"] == res.wall_time_s and rep["problem"]["duration_s"] == 2.0
+    assert [c.name for c in res.references] == ["clairvoyant", "reactive"]
+    for c in res.references:
+        assert rep[c.name]["residual"] == residual_stats(c.t, c.residual).to_report()
+        assert rep[c.name]["within_spec_pct"] == within_spec(c.t, c.residual, pb.spec)
+        assert rep[c.name]["feasible"] is c.feasible
+    reactive = res.references[1]
+    assert np.array_equal(reactive.t, res.t) and reactive.residual.shape == res.residual.shape
+    assert rep["reactive"]["violations"] == [] and reactive.feasible
+    assert "violations" not in rep["clairvoyant"]
+    assert rep["residual"] == res.residual_stats.to_report()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.ticks.track = 0
+
+
 def test_simulate_summary_names_why_ticks_braked(monkeypatch, kin):
     """A tick that brakes says why in the summary; an exception inside a tick (a defect,
     never a broken limit: the controller brakes) is called an internal error."""
@@ -279,9 +310,9 @@ def test_simulate_summary_names_why_ticks_braked(monkeypatch, kin):
 
     monkeypatch.setattr(CausalController, "safe", failing)
     res = simulate(pb, kin, references=False)
-    reasons = res.report["controller"]["fallback_reasons"]
+    reasons = res.report()["controller"]["fallback_reasons"]
     assert reasons.get("error: IndexError", 0) >= 1
-    assert res.report["feasible"]               # a brake keeps every limit
+    assert res.report()["feasible"]               # a brake keeps every limit
     text = summary(res, {})
     line = [x for x in text.splitlines() if x.startswith("ticks that braked")]
     assert line and "error: IndexError (an internal error: please report it)" in line[0]
@@ -334,13 +365,13 @@ def test_mru_history_starts_the_ar_predictor_warm(kin):
         C.CausalController.control_tick = orig
     (count, first), fitted = seen
     assert count == 500 and abs(first - (-10.0)) < 1e-9 and fitted      # 10 s at 50 Hz
-    assert res.report["controller"]["ticks"]["park"] == 0
-    assert res.report["controller"]["mru_history_s"] == pytest.approx(10.0)
+    assert res.report()["controller"]["ticks"]["park"] == 0
+    assert res.report()["controller"]["mru_history_s"] == pytest.approx(10.0)
     check_every_limit(res, kin)
     again = simulate(pb, kin, references=False)
     np.testing.assert_array_equal(res.stroke, again.stroke)
     cold = simulate(sea(hs=0.6, T=1.0, noise=0.5), kin, references=False)
-    assert cold.report["controller"]["ticks"]["park"] == 1
+    assert cold.report()["controller"]["ticks"]["park"] == 1
 
 
 def test_mru_history_of_a_recorded_log_starts_at_its_first_sample(kin, tmp_path):
@@ -359,8 +390,8 @@ def test_mru_history_of_a_recorded_log_starts_at_its_first_sample(kin, tmp_path)
         runs.append(simulate(parse_problem(tomllib.loads(f.read_text()), str(f)), kin,
                              references=False))
     np.testing.assert_array_equal(runs[0].stroke, runs[1].stroke)
-    assert runs[1].report["controller"]["ticks"]["park"] == 1
-    assert runs[1].report["controller"]["mru_history_s"] == 0.0     # what it really had
+    assert runs[1].report()["controller"]["ticks"]["park"] == 1
+    assert runs[1].report()["controller"]["mru_history_s"] == 0.0     # what it really had
 
 
 # --------------------------------------------------------------------------- serve
@@ -503,6 +534,6 @@ def test_mpc_keeps_its_own_state_while_the_legs_follow(kin):
     states its last solution did not contain, in 38 % of the ticks): on a sea state
     within the envelope, one re-anchor (the first plan) in 4 s."""
     res = simulate(sea(hs=0.4, T=4.0), kin, references=False)
-    ticks = res.report["controller"]["ticks"]
+    ticks = res.report()["controller"]["ticks"]
     assert ticks["brake"] == 0 and ticks["reanchor"] == 1
     assert ticks["track"] + ticks["park"] == 200          # 4 s at 50 Hz, the first parked

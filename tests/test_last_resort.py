@@ -172,7 +172,8 @@ def _clairvoyant_against_causal(seeds, duration):
     from stewart_plan.control.simulate import simulate
     rows = []
     for seed in seeds:
-        rep = simulate(_beyond_envelope_seed(seed, duration), references=("clairvoyant",)).report
+        rep = simulate(_beyond_envelope_seed(seed, duration),
+                       references=("clairvoyant",)).report()
         rows.append((seed, rep["residual"]["z_mm"]["rms"],
                      rep["clairvoyant"]["residual"]["z_mm"]["rms"],
                      rep["clairvoyant"]["feasible"]))

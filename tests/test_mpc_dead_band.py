@@ -112,8 +112,8 @@ def test_an_offset_inside_the_band_costs_no_stroke(kin):
     off = "[0, 0, 8, 0.3, 0, 0]"
     res = simulate(problem(spec, True, off), kin, references=False)
     assert _stroke_travel(res).max() < 1e-4
-    w = res.report["within_spec_pct"]
-    assert w["y_mm"] == w["z_mm"] == w["rx_deg"] == 100.0 and res.report["feasible"]
+    w = res.report()["within_spec_pct"]
+    assert w["y_mm"] == w["z_mm"] == w["rx_deg"] == 100.0 and res.report()["feasible"]
     late = res.t > 2.0
     assert np.allclose(res.residual[late, 2], 0.008, atol=1e-4)
     off_res = simulate(problem(spec, False, off), kin, references=False)
@@ -146,7 +146,7 @@ def test_every_limit_kept_with_a_band_beyond_the_envelope(kin):
     pb = problem(spec, True, kind="sea_state", T=3.0, pred="ar", extra=extra)
     res = simulate(pb, kin, references=False)
     check_every_limit(res, kin)
-    assert res.report["controller"]["ticks"]["track"] > 0.9 * len(res.t) / 2
+    assert res.report()["controller"]["ticks"]["track"] > 0.9 * len(res.t) / 2
 
 
 def test_zero_spec_reproduces_the_plain_controller(kin):
@@ -158,7 +158,7 @@ def test_zero_spec_reproduces_the_plain_controller(kin):
                  references=False)
     np.testing.assert_array_equal(a.stroke, b.stroke)
     np.testing.assert_array_equal(a.upper, b.upper)
-    assert a.report["controller"]["dead_band"] and not b.report["controller"]["dead_band"]
+    assert a.report()["controller"]["dead_band"] and not b.report()["controller"]["dead_band"]
 
 
 def test_dead_band_key_must_be_a_bool():

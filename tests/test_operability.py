@@ -405,7 +405,7 @@ def test_simulate_mode_record_is_the_closed_loop_of_stewart_plan_simulate(tmp_pa
     task = load_sweep(_sweep_dir(tmp_path, text)).records()[0]
     rec = run_record(task)
     assert rec["status"] == "ok" and rec["mode"] == "simulate", rec["message"]
-    rep = simulate(problem_of(task), references=False).report
+    rep = simulate(problem_of(task), references=False).report()
     assert rec["within_spec_pct"] == rep["within_spec_pct"]["overall"]
     assert rec["feasible"] == rep["feasible"]
     assert rec["max_z_mm"] == rep["residual"]["z_mm"]["max"]

@@ -184,6 +184,18 @@ def deviation_cost(plan) -> np.ndarray:
     return np.sum((plan.residual * TO_MM_DEG) ** 2, axis=1)
 
 
+def assert_optimal(kin: Kinematics, plan, base, ref) -> None:
+    """``plan`` (the SQP's) is the optimum of its problem: IPOPT, an independent solver,
+    converges on the same problem to a plan that keeps every limit too, and the two
+    deviation costs agree within a relative 1e-4 (both solvers converge to a relative
+    cost change far below that)."""
+    other = planner.plan_motion(kin, base, ref, PlannerOptions(solver="ipopt", max_iter=200))
+    assert plan.solver.success and other.solver.success, other.solver.text
+    assert_every_limit(kin, other, base)
+    a, b = deviation_cost(plan).sum(), deviation_cost(other).sum()
+    assert abs(a - b) <= 1e-4 * b, (a, b)
+
+
 # --------------------------------------------------------------------------- fixtures
 
 @pytest.fixture(scope="module")
@@ -302,9 +314,8 @@ def test_heave_beyond_stroke_keeps_limits_near_clip_bound(kin, heave_case):
     assert bound.max() > 0.020          # premise: really beyond the stroke (> 20 mm)
     rms_plan = math.sqrt(np.mean(plan.residual[:, 2] ** 2))
     rms_bound = math.sqrt(np.mean(bound ** 2))
-    ratio = rms_plan / rms_bound
-    # measured 1.028 with the default margins (0.5 mm stroke margin, 1 % speed/accel)
-    assert 1.0 - 1e-9 <= ratio <= 1.25, ratio
+    assert rms_plan >= rms_bound * (1.0 - 1e-9)       # no plan keeps the stroke with less
+    assert_optimal(kin, plan, c.base, c.ref)
     # the residual is where the bound is: nowhere far from it
     assert np.abs(plan.residual[:, 2]).max() <= bound.max() + 0.005
     # and no other DOF is used for pure heave beyond 1 um / 1e-3 deg
@@ -326,13 +337,14 @@ def test_roll_beyond_joint_limits_keeps_psi_gamma(kin):
     assert not plan.compensated
     assert_every_limit(kin, plan, base)
     assert_c2(plan)
-    # near the best possible: deviation cost vs the per-knot projection lower bound
+    # the best possible: no less than the per-knot projection lower bound, and the
+    # optimum an independent solver finds
     lb = projection_bound(kin, ref.pose, base.pose)
-    cost = deviation_cost(plan)
-    ratio = math.sqrt(cost.sum() / lb.sum())
-    assert 1.0 - 1e-6 <= ratio <= 1.25, ratio      # measured 1.048
+    assert deviation_cost(plan).sum() >= lb.sum() * (1.0 - 1e-6)
+    assert_optimal(kin, plan, base, ref)
 
 
+@pytest.mark.slow
 def test_sea_state_beyond_envelope_keeps_every_limit(kin):
     """6-DOF irregular sea (JONSWAP Hs 0.45 m, Tp 12 s, 1:2 model scale): the exact
     inversion breaks the stroke by ~44 mm and the leg speed by ~20 %."""
@@ -349,8 +361,8 @@ def test_sea_state_beyond_envelope_keeps_every_limit(kin):
     assert_every_limit(kin, plan, base)
     assert_c2(plan)
     lb = projection_bound(kin, ref.pose, base.pose)
-    ratio = math.sqrt(deviation_cost(plan).sum() / lb.sum())
-    assert 1.0 - 1e-6 <= ratio <= 1.25, ratio      # measured 1.023
+    assert deviation_cost(plan).sum() >= lb.sum() * (1.0 - 1e-6)
+    assert_optimal(kin, plan, base, ref)
 
 
 def test_hardware_joint_model_keeps_tilt(kin):

@@ -191,8 +191,9 @@ def test_no_limit_keeping_iterate_falls_back_to_riding_the_base(kin, monkeypatch
 def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
     """The guess's control points after a fixed start (or the previous receding window's
     plan) meet the fill over the join by a quintic: the third differences of the control
-    points (the spline's jerk x h^3) stay small, where an offset that only kept the
-    positions continuous leaves a spike as large as the slope's mismatch."""
+    points (the spline's jerk x h^3) stay within the quintic's own third derivative,
+    where an offset that only kept the positions continuous leaves a spike as large as
+    the slope's mismatch."""
     from stewart_plan.planner.windows import fade_join
     ncp, n, F = 60, 3, 16.0
     j = np.arange(ncp, dtype=float)[:, None]
@@ -201,17 +202,23 @@ def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
     out = fade_join(given, fill, n, F)
     np.testing.assert_array_equal(out[:n], given[:n])
     np.testing.assert_allclose(out[n + int(F):], fill[n + int(F):])
-    jerk = np.abs(np.diff(out, 3, axis=0)).max()
+    jerk = np.abs(np.diff(out, 3, axis=0)).max(axis=0)             # per DOF
+    # the mismatch at the seam (value, slope, curvature per control interval, by backward
+    # differences) and the bound of the third derivative of the quintic that fades it out
+    # over F intervals (the third derivatives of h0, h1, h2 on [0, 1] are at most 60, 36
+    # and 9 in magnitude)
+    e = given[n - 3:n] - fill[n - 3:n]
+    e0, e1, e2 = e[2], e[2] - e[1], e[2] - 2 * e[1] + e[0]
+    bound = 60 * np.abs(e0) / F**3 + 36 * np.abs(e1) / F**2 + 9 * np.abs(e2) / F
+    assert np.all(jerk <= bound), (jerk, bound)
     # a join that keeps only the positions continuous: an offset faded by a smoothstep
     s = np.clip(1.0 - np.arange(ncp - n) / F, 0.0, 1.0)
     old = fill.copy()
     old[:n] = given[:n]
     old[n:] += (given[n - 1] - fill[n - 1]) * (s * s * (3 - 2 * s))[:, None]
-    old_jerk = np.abs(np.diff(old, 3, axis=0)).max()
-    assert old_jerk > 0.9                 # the slope's mismatch (1 per interval) as a spike
-    # the quintic's own third derivative: at most 60 |e0| / F^3 + 36 |e1| / F^2 + 9 |e2| / F
-    # (mismatch of value 2.6, slope 1, curvature 0.1 here): 0.16
-    assert jerk < 0.2 * old_jerk, (jerk, old_jerk)
+    old_jerk = np.abs(np.diff(old, 3, axis=0)).max(axis=0)
+    # it leaves the slope's mismatch as a spike, beyond the quintic's bound
+    assert old_jerk[0] >= 0.9 * abs(e1[0]) and old_jerk[0] > bound[0], (old_jerk, bound)
 
 
 def test_the_planner_runs_blas_on_one_thread(kin, monkeypatch):

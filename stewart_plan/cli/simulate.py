@@ -34,18 +34,20 @@ def run(args) -> int:
         header, data = simulate_table(res)
         files = {"simulate.csv": out / "simulate.csv", "report.json": out / "report.json"}
         write_csv_atomic(files["simulate.csv"], header, data, fmt="%.12g")
-        write_json_atomic(files["report.json"], res.report)
+        report = res.report()
+        write_json_atomic(files["report.json"], report)
         if not args.no_figures:
             from ..plots.control import plot_simulation
             files.update(plot_simulation(res, out))
     files = stage.final_paths(files)
     if not args.quiet:
-        print(summary(res, files))
+        print(summary(res, files, report))
     return res.exit_code
 
 
-def summary(res, files) -> str:
-    r = res.report
+def summary(res, files, r: dict | None = None) -> str:
+    """The closed loop's one-screen summary; ``r`` its report (default ``res.report()``)."""
+    r = res.report() if r is None else r
     lines = [f"problem '{res.problem.name}': {r['problem']['duration_s']:g} s closed loop, "
              f"predictor {r['controller']['predictor']}, latency "
              f"{r['controller']['latency_s'] * 1e3:g} ms"]

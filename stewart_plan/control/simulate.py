@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import ruckig
@@ -34,8 +34,8 @@ from ..spec import SPEC_TO_SI, within_spec
 from .controller import CausalController, ControllerLimits, realtime_loop
 from .predictors import make_predictor
 
-__all__ = ["SimResult", "SimChecks", "simulate", "reference_on", "mru_samples", "timing_stats",
-           "SIMULATE_OUTPUTS"]
+__all__ = ["SimResult", "SimChecks", "Comparison", "TickTiming", "TickCounts", "simulate",
+           "reference_on", "mru_samples", "timing_stats", "SIMULATE_OUTPUTS"]
 
 SIMULATE_OUTPUTS = ("simulate.csv", "report.json")
 _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])
@@ -79,21 +79,58 @@ def mru_samples(problem: Problem, t: np.ndarray) -> np.ndarray:
     return pose
 
 
-def timing_stats(records, period: float) -> dict:
-    """``timing`` of a report: control-tick times (predict + state estimate + MPC + guard)
-    in ms, their MPC and predictor parts, and the ticks longer than the period."""
-    tot = np.array([r.total_s for r in records if r.mode != "park" or r.mpc_s]) * 1e3
-    mpc = np.array([r.mpc_s for r in records if r.mpc_s > 0]) * 1e3
-    pred = np.array([r.predict_s for r in records if r.predict_s > 0]) * 1e3
+@dataclass(frozen=True)
+class TickTiming:
+    """Wall times of a closed loop's control ticks (predict + state estimate + MPC +
+    guard), s: ``period_s`` the control period, ``ticks`` how many ran, the median,
+    99th percentile and largest tick, ``deadline_misses`` ticks longer than the period,
+    and the median and 99th percentile of their MPC and predictor parts (0 when none
+    ran)."""
+
+    period_s: float
+    ticks: int
+    step_p50_s: float
+    step_p99_s: float
+    step_max_s: float
+    deadline_misses: int
+    mpc_p50_s: float
+    mpc_p99_s: float
+    predictor_p50_s: float
+    predictor_p99_s: float
+
+    def to_report(self) -> dict:
+        """``report.json``'s ``timing``: the same in ms (``period_ms``, ``step_p50_ms``...)."""
+        return {k.removesuffix("_s") + "_ms" if k.endswith("_s") else k:
+                v * 1e3 if k.endswith("_s") else v for k, v in asdict(self).items()}
+
+
+def timing_stats(records, period: float) -> TickTiming:
+    """The :class:`TickTiming` of the ticks ``records`` (:class:`.controller.TickRecord`)
+    of a loop of control period ``period`` s."""
+    tot = np.array([r.total_s for r in records if r.mode != "park" or r.mpc_s])
+    mpc = np.array([r.mpc_s for r in records if r.mpc_s > 0])
+    pred = np.array([r.predict_s for r in records if r.predict_s > 0])
 
     def q(a, p):
         return float(np.percentile(a, p)) if a.size else 0.0
-    return {"period_ms": period * 1e3, "ticks": len(records),
-            "step_p50_ms": q(tot, 50), "step_p99_ms": q(tot, 99),
-            "step_max_ms": float(tot.max()) if tot.size else 0.0,
-            "deadline_misses": int(np.sum(tot > period * 1e3)),
-            "mpc_p50_ms": q(mpc, 50), "mpc_p99_ms": q(mpc, 99),
-            "predictor_p50_ms": q(pred, 50), "predictor_p99_ms": q(pred, 99)}
+    return TickTiming(period_s=period, ticks=len(records),
+                      step_p50_s=q(tot, 50), step_p99_s=q(tot, 99),
+                      step_max_s=float(tot.max()) if tot.size else 0.0,
+                      deadline_misses=int(np.sum(tot > period)),
+                      mpc_p50_s=q(mpc, 50), mpc_p99_s=q(mpc, 99),
+                      predictor_p50_s=q(pred, 50), predictor_p99_s=q(pred, 99))
+
+
+@dataclass(frozen=True)
+class TickCounts:
+    """How many control ticks ended in each mode (:class:`.controller.CausalController`):
+    tracking, braking, parked, with a failed QP, re-anchored on the legs' state."""
+
+    track: int = 0
+    brake: int = 0
+    park: int = 0
+    qp_fail: int = 0
+    reanchor: int = 0
 
 
 @dataclass(frozen=True)
@@ -107,6 +144,35 @@ class SimChecks:
 
 
 @dataclass(frozen=True)
+class Comparison:
+    """A reference run on the same base motion (and measurements) as the closed loop.
+
+    ``name`` (``"clairvoyant"``, ``"reactive"``) and ``method`` in words; ``t`` (M,) s
+    and ``residual`` (M, 6) its upper pose - reference, SI; ``feasible`` every limit
+    kept; ``check`` the checks of its applied motion when they ran here (the reactive
+    one's), whose violations the report lists.
+    """
+
+    name: str
+    method: str
+    t: np.ndarray
+    residual: np.ndarray
+    feasible: bool
+    check: SimChecks | None = None
+
+    def to_report(self, spec) -> dict:
+        """``report.json``'s entry of this reference (file units); ``spec`` (6,) SI."""
+        out = {"method": self.method,
+               "residual": residual_stats(self.t, self.residual).to_report(),
+               "within_spec_pct": within_spec(self.t, self.residual, spec),
+               "feasible": self.feasible}
+        if self.check is not None:
+            out["violations"] = _merged_check(self.check.setpoints,
+                                              self.check.poses)["violations"]
+        return out
+
+
+@dataclass(frozen=True)
 class SimResult:
     """Everything one closed-loop run produced (SI arrays on the knot grid ``t``).
 
@@ -116,9 +182,12 @@ class SimResult:
     the setpoint rate (t, stroke, velocity, acceleration); ``check`` their checks;
     ``residual_stats`` of ``upper - reference``; ``feasible`` every limit kept (the
     verdict of both checks); ``compensated`` within the tolerance spec everywhere;
-    ``references`` name -> (t (M,), residual (M, 6)) of the comparisons that ran
-    (``clairvoyant``, ``reactive``); ``report`` the ``report.json`` document (JSON-ready,
-    file units).
+    ``duration_s`` the closed loop's length (whole control periods); ``mru_history_s``
+    the MRU history the controller had at the start; ``ticks`` the control ticks by mode
+    and ``fallback_reasons`` (reason, ticks) of those that did not track; ``timing`` the
+    ticks' wall times; ``wall_time_s`` the loop's; ``references`` the
+    :class:`Comparison` runs that ran (``clairvoyant``, ``reactive``, in that order).
+    :meth:`report` is the ``report.json`` document.
     """
 
     problem: Problem
@@ -132,8 +201,13 @@ class SimResult:
     residual_stats: ResidualStats
     feasible: bool
     compensated: bool
-    report: dict
-    references: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    duration_s: float
+    mru_history_s: float
+    ticks: TickCounts
+    fallback_reasons: tuple[tuple[str, int], ...]
+    timing: TickTiming
+    wall_time_s: float
+    references: tuple[Comparison, ...] = ()
 
     @property
     def residual(self) -> np.ndarray:
@@ -144,6 +218,39 @@ class SimResult:
     def exit_code(self) -> int:
         """0: within spec everywhere and every limit kept; 1 otherwise."""
         return 0 if (self.feasible and self.compensated) else 1
+
+    def report(self) -> dict:
+        """``report.json`` of the closed loop (docs/design.md §6; JSON-ready, file units)."""
+        problem, c, p = self.problem, self.problem.controller, self.problem.platform
+        report = {
+            **_merged_check(self.check.setpoints, self.check.poses),
+            "residual": self.residual_stats.to_report(),
+            "within_spec_pct": within_spec(self.t, self.residual, problem.spec),
+            "compensated": self.compensated,
+            "spec": {key: float(v / f) for key, v, f in
+                     zip(("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"), problem.spec,
+                         SPEC_TO_SI)},
+            "controller": {"rate_hz": c.rate_hz, "horizon_s": c.horizon_s,
+                           "latency_s": c.latency_s, "noise_mm_deg": list(
+                               np.asarray(c.noise) / SPEC_TO_SI),
+                           "predictor": c.predictor, "ar_order": c.ar_order,
+                           "ar_window_s": c.ar_window_s, "ar_step_s": c.ar_step_s,
+                           "seed": c.seed, "dead_band": c.dead_band,
+                           "mru_history_s": self.mru_history_s,
+                           "setpoint_rate_hz": problem.smoothing.rate_hz,
+                           "ticks": asdict(self.ticks),
+                           "fallback_reasons": dict(self.fallback_reasons)},
+            "timing": self.timing.to_report(),
+            "platform": {**p.to_dict(), "fingerprint": p.fingerprint()},
+            "limits": p.limits_dict(),
+            "problem": {"name": problem.name, "source": problem.source,
+                        "description": problem.description, "duration_s": self.duration_s,
+                        "dt_s": problem.planner.dt, "reference": problem.reference_kind},
+            "wall_time_s": self.wall_time_s,
+        }
+        for ref in self.references:
+            report[ref.name] = ref.to_report(problem.spec)
+        return report
 
 
 def _merged_check(sp: feasibility.FeasibilityReport, po: feasibility.FeasibilityReport) -> dict:
@@ -287,71 +394,41 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                                       SP["acceleration"], source="simulate")
     poc = feasibility.check_poses(kin, t, upper, true.pose, lower_rate=true.rate,
                                   lower_acc=true.acc, source="simulate")
-    merged = _merged_check(spc, poc)
     wsp = within_spec(t, res, problem.spec)
-    counts = dict(ctrl.counts)
-    reasons = ctrl.fallback_reasons()
-    residual = residual_stats(t, res)
-    report = {
-        **merged,
-        "residual": residual.to_report(),
-        "within_spec_pct": wsp,
-        "compensated": bool(wsp["within"]),
-        "spec": {key: float(v / f) for key, v, f in
-                 zip(("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"), problem.spec,
-                     SPEC_TO_SI)},
-        "controller": {"rate_hz": c.rate_hz, "horizon_s": c.horizon_s,
-                       "latency_s": c.latency_s, "noise_mm_deg": list(
-                           np.asarray(c.noise) / SPEC_TO_SI),
-                       "predictor": c.predictor, "ar_order": c.ar_order,
-                       "ar_window_s": c.ar_window_s, "ar_step_s": c.ar_step_s,
-                       "seed": c.seed, "dead_band": c.dead_band,
-                       "mru_history_s": n_hist * dt_c, "setpoint_rate_hz": sp_rate,
-                       "ticks": counts, "fallback_reasons": reasons},
-        "timing": timing_stats(ctrl.records, dt_c),
-        "platform": {**p.to_dict(), "fingerprint": p.fingerprint()},
-        "limits": p.limits_dict(),
-        "problem": {"name": problem.name, "source": problem.source,
-                    "description": problem.description, "duration_s": T,
-                    "dt_s": dt, "reference": problem.reference_kind},
-        "wall_time_s": wall,
-    }
-    refs = {}
+    refs = []
     wanted = ("clairvoyant", "reactive") if references is True else \
         (references or ())
     if "clairvoyant" in wanted:
         from ..pipeline import plan_problem
         pr = plan_problem(problem.with_duration(T), kin, with_baseline=False)
-        refs["clairvoyant"] = (pr.plan.t, pr.plan.residual)
-        report["clairvoyant"] = {
-            "method": "the offline plan (stewart_plan.pipeline.plan_problem): the whole "
-                      "base motion known in advance",
-            "residual": residual_stats(pr.plan.t, pr.plan.residual).to_report(),
-            "within_spec_pct": within_spec(pr.plan.t, pr.plan.residual, problem.spec),
-            "feasible": bool(pr.check.feasible)}
+        refs.append(Comparison(
+            "clairvoyant", "the offline plan (stewart_plan.pipeline.plan_problem): the "
+                           "whole base motion known in advance",
+            pr.plan.t, pr.plan.residual, feasible=bool(pr.check.feasible)))
     if "reactive" in wanted:
         D = _reactive(problem, kin, ctrl.lim, ref_c, meas_t, meas_q, avail, n_ticks, sub, dt_c)
         up_r = _fk(kin, D[idx], true.pose, None)
-        res_r = up_r - ref.pose
-        refs["reactive"] = (t, res_r)
         rsp = feasibility.check_setpoints(p, SP["t"], D, source="reactive")
         rpo = feasibility.check_poses(kin, t, up_r, true.pose, lower_rate=true.rate,
                                       lower_acc=true.acc, source="reactive")
-        rm = _merged_check(rsp, rpo)
-        report["reactive"] = {
-            "method": "exact inversion of the latest (delayed, noisy) measurement, legs "
-                      "clipped to the stroke, ruckig online",
-            "residual": residual_stats(t, res_r).to_report(),
-            "within_spec_pct": within_spec(t, res_r, problem.spec),
-            "feasible": rm["feasible"], "violations": rm["violations"]}
+        refs.append(Comparison(
+            "reactive", "exact inversion of the latest (delayed, noisy) measurement, legs "
+                        "clipped to the stroke, ruckig online",
+            t, up_r - ref.pose, feasible=_merged_check(rsp, rpo)["feasible"],
+            check=SimChecks(setpoints=rsp, poses=rpo)))
     return SimResult(problem=problem, t=t, upper=upper, base=np.array(true.pose),
                      reference=np.array(ref.pose), stroke=SP["stroke"][idx],
                      setpoints=feasibility.LegTrajectory(
                          t=SP["t"], stroke=SP["stroke"], velocity=SP["velocity"],
                          acceleration=SP["acceleration"], kind="setpoints"),
-                     check=SimChecks(setpoints=spc, poses=poc), residual_stats=residual,
-                     feasible=bool(report["feasible"]), compensated=bool(wsp["within"]),
-                     report=report, references=refs)
+                     check=SimChecks(setpoints=spc, poses=poc),
+                     residual_stats=residual_stats(t, res),
+                     feasible=_merged_check(spc, poc)["feasible"],
+                     compensated=bool(wsp["within"]), duration_s=T,
+                     mru_history_s=n_hist * dt_c, ticks=TickCounts(**ctrl.counts),
+                     fallback_reasons=tuple(ctrl.fallback_reasons().items()),
+                     timing=timing_stats(ctrl.records, dt_c), wall_time_s=wall,
+                     references=tuple(refs))
 
 
 def _slice_ref(ref: Reference, times: np.ndarray, dt: float) -> Reference:

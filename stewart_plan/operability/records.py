@@ -177,9 +177,9 @@ def _run_record(task: dict) -> dict:
         if task["mode"] == "simulate":
             from ..control.simulate import simulate
             res = simulate(problem, kin, references=False)
-            _fill(rec, res.report)
+            _fill(rec, res.report())
             rec["solver_status"] = "closed_loop"
-            rec["solve_time_s"] = float(res.report["wall_time_s"])
+            rec["solve_time_s"] = float(res.wall_time_s)
             rec["status"] = "ok"
         else:
             from ..pipeline import plan_problem

@@ -23,7 +23,7 @@ def plot_simulation(res, out) -> dict[str, Path]:
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
     spec = np.asarray(res.problem.spec) * _SCALE
     series = [("causal", res.t, res.residual)] + \
-        [(k, t, r) for k, (t, r) in res.references.items()]
+        [(c.name, c.t, c.residual) for c in res.references]
     for j, ax in enumerate(axes):
         for name, t, r in series:
             ax.plot(t, r[:, j] * _SCALE[j], lw=0.8, label=name)
