@@ -413,7 +413,7 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
         "samples": int(sp.t.size),
         "gate_residual": gate.to_report(),
         "tracking": tracking.to_report(),
-        "summary": getattr(sp, "summary", {}),
+        "summary": sp.summary.to_report(),
     }
     feasible = bool(pr.check.feasible and spc.feasible)
     report["feasible"] = feasible
@@ -547,7 +547,7 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,
                                       source="setpoints")
     report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
-                          "summary": getattr(sp, "summary", {})})
+                          "summary": sp.summary.to_report()})
     if export_rate_hz is not None:
         sp.decimated(export_rate_hz)   # a rate that does not divide fails before any folder
     out = ensure_output_dir(outdir)

@@ -134,9 +134,11 @@ def test_parking_stops_each_leg_first_then_moves_at_rest_to_mid_stroke():
     assert np.all(np.diff(D[k:, 0]) <= 1e-12)          # at rest, then down to mid-stroke
     np.testing.assert_allclose(sp.length[-1], MID, atol=1e-12)
     assert check_setpoints(P, sp.t, sp.stroke, sp.velocity, sp.acceleration).feasible
-    info = sp.summary["parking"]
-    assert info["within_limits"] and info["stop_duration_s"] > 0
-    assert info["stroke_reached_m"][1] == pytest.approx(D.max(), abs=1e-12)
+    info = sp.summary.parking
+    assert info.within_limits and info.brake_duration_s > 0
+    assert info.stroke_reached_m[1] == pytest.approx(D.max(), abs=1e-12)
+    rep = info.to_report()          # report.json names the parking's stop as such
+    assert rep["stop_duration_s"] == info.brake_duration_s and "start_length_m" not in rep
 
 
 def test_a_stop_beyond_the_stroke_is_caught():
@@ -145,7 +147,7 @@ def test_a_stop_beyond_the_stroke_is_caught():
     sp = smooth(P, end_knots(149.5, 100.0), homing=False)
     st = stop_extremes(0.1, 0.0, P.max_accel, P.max_jerk)
     assert sp.stroke.max() == pytest.approx(0.1495 + float(st.up), abs=1e-9)
-    assert not sp.summary["parking"]["within_limits"]
+    assert not sp.summary.parking.within_limits
     rep = check_setpoints(P, sp.t, sp.stroke, sp.velocity, sp.acceleration)
     assert {v.limit for v in rep.violations} == {"stroke_max"}
 
@@ -169,7 +171,7 @@ def test_homing_plays_the_stop_from_the_first_knot_backwards():
     sp2 = smooth(P, end_knots(2.0, 80.0, -300.0, at_start=True), parking=False)
     rep = check_setpoints(P, sp2.t, sp2.stroke, sp2.velocity, sp2.acceleration)
     assert {v.limit for v in rep.violations} == {"stroke_min"}
-    assert not sp2.summary["homing"]["within_limits"]
+    assert not sp2.summary.homing.within_limits
 
 
 def test_homing_to_a_knot_past_the_speed_limit_is_a_finding_not_bad_input():
@@ -279,7 +281,7 @@ def test_a_start_that_cannot_be_reached_from_rest(kin):
     assert plan.solver.initial.used == "optimized"
     sp = smooth(P, KnotStates.from_leg_states(plan.t, plan.legs))
     assert check_setpoints(P, sp.t, sp.stroke, sp.velocity, sp.acceleration).feasible
-    assert sp.summary["homing"]["within_limits"]
+    assert sp.summary.homing.within_limits
 
 
 # --------------------------------------------------------------------------- the sweep

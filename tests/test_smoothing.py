@@ -11,12 +11,14 @@ sampled setpoints are checked *independently* of the smoother's own bookkeeping:
 """
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from stewart_plan.errors import StewartInputError
 from stewart_plan.geometry import Platform
-from stewart_plan.smoothing import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING,
+from stewart_plan.smoothing import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES,
                                     KnotStates, Setpoints, smooth)
 from stewart_plan.smoothing.benchmark import benchmark_smoothing
 
@@ -71,8 +73,8 @@ def test_knots_reached_on_time_and_limits_kept():
     assert_jerk_consistent(sp, P.max_jerk)
     assert_within_limits(sp, P)
     assert np.max(sp.knot_error) <= 1e-9
-    assert np.all(sp.lateness == 0) and sp.summary["on_time"]
-    assert sp.summary["n_late_knots"] == 0
+    assert np.all(sp.lateness == 0) and sp.summary.on_time
+    assert sp.summary.n_late_knots == 0
     assert sp.ruckig_cycles == knots.t.size - 1
     assert np.all(sp.phase == PHASE_COMPENSATION)
 
@@ -84,7 +86,7 @@ def test_fast_knots_near_limits_reach_knots_within_1e9():
     knots = limit_sines(P, seconds=20.0, knot_hz=100.0, fraction=0.5, seed=3)
     sp = smooth(P, knots, rate_hz=1000.0, homing=False, parking=False)
     assert np.max(sp.knot_error) <= 1e-9
-    assert sp.summary["on_time"]
+    assert sp.summary.on_time
     idx = np.rint((knots.t - sp.t[0]) * sp.rate_hz).astype(int)
     assert np.max(np.abs(sp.length[idx] - knots.length)) <= 1e-9
     assert_within_limits(sp, P)
@@ -163,9 +165,9 @@ def test_too_fast_knots_are_late_and_reported():
     assert np.max(np.abs(knots.velocity)) < P.max_speed
     assert np.max(np.abs(knots.acceleration)) < P.max_accel
     sp = smooth(P, knots, rate_hz=1000.0, homing=False, parking=False)
-    assert not sp.summary["on_time"]
-    assert sp.summary["n_late_knots"] > 0
-    assert sp.summary["max_lateness_s"] > 0
+    assert not sp.summary.on_time
+    assert sp.summary.n_late_knots > 0
+    assert sp.summary.max_lateness_s > 0
     assert np.all(sp.lateness >= 0)
     # the error reported at each knot is what the samples show (independent measurement)
     idx = np.rint((knots.t - sp.t[0]) * sp.rate_hz).astype(int)
@@ -173,7 +175,7 @@ def test_too_fast_knots_are_late_and_reported():
     np.testing.assert_allclose(sp.knot_error, err, rtol=0, atol=1e-12)
     assert np.max(err) > 1e-6            # not silently absorbed
     assert np.all(err[sp.lateness == 0] <= 1e-9)
-    assert sp.summary["first_late_knot_t_s"] == knots.t[np.nonzero(sp.lateness)[0][0]]
+    assert sp.summary.first_late_knot_t_s == knots.t[np.nonzero(sp.lateness)[0][0]]
     # re-synchronised from the state reached: still one continuous, limited motion
     assert_within_limits(sp, P)
     assert_jerk_consistent(sp, P.max_jerk, slack=1e-11)
@@ -183,9 +185,9 @@ def test_stroke_not_assumed():
     # knots below the bottom of the stroke: ruckig does not know position limits
     knots = sine_knots(0.5, center=P.min_length + 0.0005)
     sp = smooth(P, knots, homing=False, parking=False)
-    lo, hi = sp.summary["stroke_reached_m"]
+    lo, hi = sp.summary.stroke_reached_m
     assert lo == pytest.approx(sp.stroke.min()) and lo < 0
-    assert not sp.summary["stroke_within_limits"]
+    assert not sp.summary.stroke_within_limits
 
 
 # --------------------------------------------------------------------------- bad input
@@ -225,7 +227,7 @@ def test_round_off_beyond_limit_is_clamped():
     v[5, 2], a[5, 2] = P.max_speed * (1 + 1e-8), 0.0
     sp = smooth(P, KnotStates(knots.t, knots.length, v, a),
                 homing=False, parking=False)
-    assert sp.summary["clamped_targets"] == 1
+    assert sp.summary.clamped_targets == 1
     assert np.max(np.abs(sp.velocity)) <= P.max_speed
 
 
@@ -275,6 +277,15 @@ def test_decimated_profile():
     np.testing.assert_allclose(d.jerk[:-1], np.diff(d.acceleration, axis=0) * 200, atol=1e-9)
     assert np.max(np.abs(d.jerk)) <= P.max_jerk * (1 + 1e-9)
     assert sp.decimated(1000.0) is sp
+    # the summary of the decimated profile says so; the rest is the smoother's
+    rep, drep = sp.summary.to_report(), d.summary.to_report()
+    assert "decimated_from_hz" not in rep and drep.pop("decimated_from_hz") == 1000.0
+    assert drep.pop("rate_hz") == 200.0 and rep.pop("rate_hz") == 1000.0 and drep == rep
+    assert list(rep)[:3] == ["knot_period_s", "n_knots", "n_samples"]
+    assert rep["phases"] == {name: [s.start, s.stop] for name in PHASES
+                             if (s := sp.phase_slice(name)).stop > s.start}
+    assert rep["homing"]["start_duration_s"] == sp.summary.homing.brake_duration_s
+    assert json.loads(json.dumps(rep)) == rep
     with pytest.raises(StewartInputError, match="does not divide"):
         sp.decimated(300.0)
     with pytest.raises(StewartInputError, match="does not divide"):
@@ -303,7 +314,7 @@ def test_jerk_budget_keeps_gentle_plans_gentle():
     assert np.max(np.abs(plain.jerk)) >= 0.9 * P.max_jerk
     assert np.max(np.abs(gentle.jerk)) <= 0.1 * P.max_jerk
     for sp in (plain, gentle):
-        assert np.max(sp.knot_error) <= 1e-9 and sp.summary["on_time"]
+        assert np.max(sp.knot_error) <= 1e-9 and sp.summary.on_time
     assert_jerk_consistent(gentle, 0.1 * P.max_jerk)
 
 
@@ -311,8 +322,8 @@ def test_jerk_budget_escalates_when_too_small():
     from stewart_plan.smoothing.benchmark import sine_knots as limit_sines
     knots = limit_sines(P, seconds=3.0, fraction=0.3, seed=5)
     sp = smooth(P, knots, homing=False, parking=False, jerk_budget=0.0, jerk_floor=1e-4)
-    assert sp.summary["jerk_escalations"] > 0
-    assert sp.summary["on_time"] and np.max(sp.knot_error) <= 1e-9
+    assert sp.summary.jerk_escalations > 0
+    assert sp.summary.on_time and np.max(sp.knot_error) <= 1e-9
     assert_within_limits(sp, P)
     with pytest.raises(StewartInputError, match="jerk_budget"):
         smooth(P, knots, jerk_budget=-1.0)

@@ -55,7 +55,8 @@ constant and bounded by ``max_jerk``, so is this mean.
 Units: SI throughout (m, m/s, m/s², m/s³, s); stroke ``D = l - l_min``.
 
 The package, one idea per module: :mod:`~stewart_plan.smoothing.setpoints` (the
-containers :class:`KnotStates` and :class:`Setpoints`, phases, decimation),
+containers :class:`KnotStates`, :class:`Setpoints` and its :class:`SmoothingSummary`,
+phases, decimation),
 :mod:`~stewart_plan.smoothing.targets` (clamping or refusing knot targets, the per-interval
 jerk budget), :mod:`~stewart_plan.smoothing.moves` (the ruckig wrapper, homing/parking
 transfers), :mod:`~stewart_plan.smoothing.smoother` (:func:`smooth`); the benchmark
@@ -64,10 +65,10 @@ transfers), :mod:`~stewart_plan.smoothing.smoother` (:func:`smooth`); the benchm
 from __future__ import annotations
 
 from .setpoints import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES, KnotStates,
-                        Setpoints)
+                        MoveSummary, Setpoints, SmoothingSummary)
 from .smoother import smooth
 from .targets import (DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE,
                       UnreachableTarget)
 
-__all__ = ["KnotStates", "Setpoints", "smooth", "UnreachableTarget", "PHASES", "PHASE_HOMING",
-           "PHASE_COMPENSATION", "PHASE_PARKING"]
+__all__ = ["KnotStates", "Setpoints", "SmoothingSummary", "MoveSummary", "smooth",
+           "UnreachableTarget", "PHASES", "PHASE_HOMING", "PHASE_COMPENSATION", "PHASE_PARKING"]

@@ -2,21 +2,22 @@
 
 :class:`KnotStates` holds the plan's leg states at its knots, :class:`Setpoints` the
 sampled actuator profile at the controller rate, with its phases (:data:`PHASES`) and
-decimation to a lower rate.  :func:`check_rate` validates a controller rate and
+decimation to a lower rate, and :class:`SmoothingSummary` (with a :class:`MoveSummary`
+of the homing and of the parking) what the smoother reports of it.  :func:`check_rate` validates a controller rate and
 :func:`mean_jerk` is the jerk both the smoother and the decimation report.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from ..errors import input_error
 from ..files import knot_period, series6
 
-__all__ = ["KnotStates", "Setpoints", "PHASES", "PHASE_HOMING", "PHASE_COMPENSATION",
-           "PHASE_PARKING", "check_rate", "mean_jerk"]
+__all__ = ["KnotStates", "Setpoints", "SmoothingSummary", "MoveSummary", "PHASES",
+           "PHASE_HOMING", "PHASE_COMPENSATION", "PHASE_PARKING", "check_rate", "mean_jerk"]
 
 #: phase labels of the samples (``Setpoints.phase`` holds the index into this tuple)
 PHASES = ("homing", "compensation", "parking")
@@ -62,6 +63,111 @@ class KnotStates:
 
 
 @dataclass(frozen=True)
+class MoveSummary:
+    """A homing or parking move of the setpoints (SI).
+
+    ``move`` ``"homing"`` or ``"parking"``; ``duration_s`` the whole move, s;
+    ``state_length_m`` (6,) the leg lengths of the home state it starts from (homing) or
+    of the park state it ends in (parking), m; ``brake_duration_s`` and
+    ``brake_length_m`` (6,) its fastest-stop part (homing: from rest into the first knot
+    state; parking: stopping the legs after the last knot) and the lengths at rest at
+    that part's far end; ``ruckig_duration_s`` the move between rest and the home or park
+    state and ``end_error_m`` its largest end error, m; ``stroke_reached_m`` (lowest,
+    highest) stroke and ``max_abs_velocity_m_s`` the largest leg speed its samples reach;
+    ``within_limits`` they keep the stroke and the speed limit.
+    """
+
+    move: str
+    duration_s: float
+    state_length_m: tuple[float, ...]
+    brake_duration_s: float
+    brake_length_m: tuple[float, ...]
+    ruckig_duration_s: float
+    end_error_m: float
+    stroke_reached_m: tuple[float, float]
+    max_abs_velocity_m_s: float
+    within_limits: bool
+
+    def to_report(self) -> dict:
+        """The move in ``report.json`` (``start_length_m``, ``start_duration_s``,
+        ``rest_length_m`` of a homing; ``end_length_m``, ``stop_duration_s``,
+        ``stop_length_m`` of a parking)."""
+        names = (("start_length_m", "start_duration_s", "rest_length_m")
+                 if self.move == "homing" else
+                 ("end_length_m", "stop_duration_s", "stop_length_m"))
+        return {"duration_s": self.duration_s, names[0]: list(self.state_length_m),
+                names[1]: self.brake_duration_s, names[2]: list(self.brake_length_m),
+                "ruckig_duration_s": self.ruckig_duration_s, "end_error_m": self.end_error_m,
+                "stroke_reached_m": list(self.stroke_reached_m),
+                "max_abs_velocity_m_s": self.max_abs_velocity_m_s,
+                "within_limits": self.within_limits}
+
+
+@dataclass(frozen=True)
+class SmoothingSummary:
+    """What the smoother reports of its setpoints (SI; the ``summary`` of
+    ``report.json`` in the same names and order, :meth:`to_report`).
+
+    ``rate_hz`` the setpoint rate; ``knot_period_s``, ``n_knots`` of the plan;
+    ``n_samples``, ``t_start_s``, ``t_end_s`` of the setpoints; ``phases`` (name, first
+    sample, one past the last) of each phase present; ``max_knot_error_m`` the largest
+    |l(t_k) - l_k|; ``n_late_knots``, ``max_lateness_s``, ``first_late_knot_t_s`` (None
+    when on time) and ``on_time`` of ruckig reaching the knots; ``clamped_targets``
+    knot speeds or accelerations clamped onto their limit; ``jerk_budget`` the budget
+    asked for and ``jerk_escalations`` how often an interval's was raised;
+    ``stroke_reached_m`` (lowest, highest) and ``stroke_within_limits``; the largest
+    |speed|, |acceleration| and |jerk| (m/s, m/s², m/s³); ``homing``/``parking`` their
+    :class:`MoveSummary` (None without); ``ruckig_cycles``, ``ruckig_time_s`` and
+    ``us_per_ruckig_cycle`` (µs) of the ruckig calls; ``decimated_from_hz`` the rate
+    the setpoints were smoothed at when decimated since (None: not decimated).
+    """
+
+    rate_hz: float
+    knot_period_s: float
+    n_knots: int
+    n_samples: int
+    t_start_s: float
+    t_end_s: float
+    phases: tuple[tuple[str, int, int], ...]
+    max_knot_error_m: float
+    n_late_knots: int
+    max_lateness_s: float
+    first_late_knot_t_s: float | None
+    on_time: bool
+    clamped_targets: int
+    jerk_budget: float | None
+    jerk_escalations: int
+    stroke_reached_m: tuple[float, float]
+    stroke_within_limits: bool
+    max_abs_velocity_m_s: float
+    max_abs_acceleration_m_s2: float
+    max_abs_jerk_m_s3: float
+    homing: MoveSummary | None
+    parking: MoveSummary | None
+    ruckig_cycles: int
+    ruckig_time_s: float
+    us_per_ruckig_cycle: float
+    decimated_from_hz: float | None = None
+
+    def to_report(self) -> dict:
+        """``report.json``'s ``summary`` (JSON-ready; ``decimated_from_hz`` only when
+        decimated)."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "decimated_from_hz" and v is None:
+                continue
+            if f.name == "phases":
+                v = {name: [start, stop] for name, start, stop in v}
+            elif isinstance(v, MoveSummary):
+                v = v.to_report()
+            elif isinstance(v, tuple):
+                v = list(v)
+            out[f.name] = v
+        return out
+
+
+@dataclass(frozen=True)
 class Setpoints:
     """Actuator setpoints at the controller rate (SI).
 
@@ -72,7 +178,8 @@ class Setpoints:
     :data:`PHASES`.  ``knot_t`` (K,) knot times; ``knot_error`` (K,) max over legs of
     |l(t_k) - l_k| in m; ``lateness`` (K,) s by which ruckig would have reached knot k
     after its time (0 when on time).  ``ruckig_cycles`` number of ruckig ``calculate``
-    calls, ``ruckig_time_s`` time spent in them.  ``summary`` is a JSON-ready dict.
+    calls, ``ruckig_time_s`` time spent in them.  ``summary`` the smoother's
+    :class:`SmoothingSummary` of them (None when not made by the smoother).
     """
 
     t: np.ndarray
@@ -88,7 +195,7 @@ class Setpoints:
     min_length: float
     ruckig_cycles: int = 0
     ruckig_time_s: float = 0.0
-    summary: dict = field(default_factory=dict)
+    summary: SmoothingSummary | None = None
 
     @property
     def length(self) -> np.ndarray:
@@ -135,9 +242,8 @@ class Setpoints:
         src = np.clip(rel + i0, 0, n - 1)
         t = self.knot_t[0] + rel * h
         acc = self.acceleration[src]
-        s = dict(self.summary)
-        s["rate_hz"] = rate_hz
-        s["decimated_from_hz"] = self.rate_hz
+        s = None if self.summary is None else \
+            replace(self.summary, rate_hz=rate_hz, decimated_from_hz=self.rate_hz)
         return Setpoints(t=t, stroke=self.stroke[src], velocity=self.velocity[src],
                          acceleration=acc, jerk=mean_jerk(acc, rate_hz), rate_hz=float(rate_hz),
                          phase=self.phase[src], knot_t=self.knot_t, knot_error=self.knot_error,

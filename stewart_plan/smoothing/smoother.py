@@ -4,7 +4,7 @@ The method is described in :mod:`stewart_plan.smoothing`.
 """
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -12,7 +12,7 @@ from ..errors import input_error
 from ..geometry import Platform
 from .moves import MM, Mover, homing_move, leg_state, parking_move
 from .setpoints import (PHASE_COMPENSATION, PHASE_HOMING, PHASE_PARKING, PHASES, KnotStates,
-                        Setpoints, check_rate, mean_jerk)
+                        MoveSummary, Setpoints, SmoothingSummary, check_rate, mean_jerk)
 from .targets import (DEFAULT_JERK_BUDGET, DEFAULT_JERK_FLOOR, DEFAULT_TARGET_TOLERANCE,
                       check_targets, interval_jerk_budget)
 
@@ -43,7 +43,7 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
     target_tolerance : float
         Relative excess of a knot's speed/acceleration over the limits that counts as
         solver round-off and is clamped to the limit (counted in
-        ``summary['clamped_targets']``); larger excesses raise.
+        ``summary.clamped_targets``); larger excesses raise.
     jerk_budget, jerk_floor : float
         Per-interval jerk limit given to ruckig first: ``min(max_jerk, jerk_budget ·
         |a_{k+1} - a_k| / dt + jerk_floor · max_jerk)`` per leg, multiplied by 4 until
@@ -199,9 +199,10 @@ def _add_homing_parking(mover: Mover, platform: Platform, comp: np.ndarray, firs
         smp, info = homing_move(mover, home, first, rate_hz, lmin)
         parts.append(smp[:-1])
         phases.append(np.full(len(smp) - 1, PHASE_HOMING, np.int8))
-        home_info = dict({"duration_s": (len(smp) - 1) * h,
-                          "start_length_m": np.asarray(home[0]).tolist()}, **info,
-                         **_move_range(platform, smp))
+        home_info = MoveSummary(
+            "homing", (len(smp) - 1) * h, tuple(np.asarray(home[0]).tolist()),
+            info["start_duration_s"], tuple(info["rest_length_m"]),
+            info["ruckig_duration_s"], info["end_error_m"], *_move_range(platform, smp))
     parts.append(comp)
     phases.append(np.full(len(comp), PHASE_COMPENSATION, np.int8))
     if parking:
@@ -209,58 +210,60 @@ def _add_homing_parking(mover: Mover, platform: Platform, comp: np.ndarray, firs
         smp, info = parking_move(mover, tuple(comp[-1]), park, rate_hz, lmin)
         parts.append(smp[1:])
         phases.append(np.full(len(smp) - 1, PHASE_PARKING, np.int8))
-        park_info = dict({"duration_s": (len(smp) - 1) * h,
-                          "end_length_m": np.asarray(park[0]).tolist()}, **info,
-                         **_move_range(platform, smp))
+        park_info = MoveSummary(
+            "parking", (len(smp) - 1) * h, tuple(np.asarray(park[0]).tolist()),
+            info["stop_duration_s"], tuple(info["stop_length_m"]),
+            info["ruckig_duration_s"], info["end_error_m"], *_move_range(platform, smp))
     n_home = len(parts[0]) if homing else 0
     return np.concatenate(parts), np.concatenate(phases), n_home, home_info, park_info
 
 
-def _move_range(platform: Platform, smp: np.ndarray) -> dict[str, Any]:
-    """The stroke (m) and the largest speed (m/s) a homing or parking move's samples
-    ``smp`` (n, 3, 6) reach, and whether they keep the stroke and the speed limit."""
+def _move_range(platform: Platform, smp: np.ndarray) -> tuple:
+    """The stroke (lowest, highest; m) and the largest speed (m/s) a homing or parking
+    move's samples ``smp`` (n, 3, 6) reach, and whether they keep the stroke and the
+    speed limit."""
     D = smp[:, 0] - platform.min_length
     lo, hi = float(D.min()), float(D.max())
     vmax = float(np.max(np.abs(smp[:, 1])))
-    return {"stroke_reached_m": [lo, hi], "max_abs_velocity_m_s": vmax,
-            "within_limits": bool(lo >= 0 and hi <= platform.stroke
-                                  and vmax <= platform.max_speed * (1 + 1e-9))}
+    return ((lo, hi), vmax, bool(lo >= 0 and hi <= platform.stroke
+                                 and vmax <= platform.max_speed * (1 + 1e-9)))
 
 
 def _summary(platform: Platform, knots: KnotStates, rate_hz: float, t, phase, stroke, vel,
              acc, jerk, comp: _Compensation, mover: Mover, *, clamped_targets: int,
-             jerk_budget, homing, parking) -> dict[str, Any]:
-    """``Setpoints.summary``: a JSON-ready dict (SI).
+             jerk_budget, homing, parking) -> SmoothingSummary:
+    """``Setpoints.summary`` (SI).
 
     ``t`` (M,) s, ``phase`` (M,), ``stroke``/``vel``/``acc``/``jerk`` (M, 6) m, m/s,
     m/s², m/s³; ``homing`` / ``parking`` the moves' summaries or None.
     """
     late_idx = np.nonzero(comp.lateness > 0)[0]
-    return {
-        "rate_hz": rate_hz,
-        "knot_period_s": knots.dt,
-        "n_knots": int(knots.t.size),
-        "n_samples": int(len(t)),
-        "t_start_s": float(t[0]),
-        "t_end_s": float(t[-1]),
-        "phases": {name: [int(np.argmax(phase == i)), int(len(phase) - np.argmax(phase[::-1] == i))]
-                   for i, name in enumerate(PHASES) if np.any(phase == i)},
-        "max_knot_error_m": float(np.max(comp.knot_error)),
-        "n_late_knots": int(late_idx.size),
-        "max_lateness_s": float(np.max(comp.lateness)),
-        "first_late_knot_t_s": float(knots.t[late_idx[0]]) if late_idx.size else None,
-        "on_time": bool(late_idx.size == 0),
-        "clamped_targets": clamped_targets,
-        "jerk_budget": jerk_budget,
-        "jerk_escalations": comp.escalations,
-        "stroke_reached_m": [float(stroke.min()), float(stroke.max())],
-        "stroke_within_limits": bool(stroke.min() >= 0 and stroke.max() <= platform.stroke),
-        "max_abs_velocity_m_s": float(np.max(np.abs(vel))),
-        "max_abs_acceleration_m_s2": float(np.max(np.abs(acc))),
-        "max_abs_jerk_m_s3": float(np.max(np.abs(jerk))),
-        "homing": homing,
-        "parking": parking,
-        "ruckig_cycles": mover.cycles,
-        "ruckig_time_s": mover.time,
-        "us_per_ruckig_cycle": 1e6 * mover.time / max(mover.cycles, 1),
-    }
+    return SmoothingSummary(
+        rate_hz=rate_hz,
+        knot_period_s=knots.dt,
+        n_knots=int(knots.t.size),
+        n_samples=int(len(t)),
+        t_start_s=float(t[0]),
+        t_end_s=float(t[-1]),
+        phases=tuple((name, int(np.argmax(phase == i)),
+                      int(len(phase) - np.argmax(phase[::-1] == i)))
+                     for i, name in enumerate(PHASES) if np.any(phase == i)),
+        max_knot_error_m=float(np.max(comp.knot_error)),
+        n_late_knots=int(late_idx.size),
+        max_lateness_s=float(np.max(comp.lateness)),
+        first_late_knot_t_s=float(knots.t[late_idx[0]]) if late_idx.size else None,
+        on_time=bool(late_idx.size == 0),
+        clamped_targets=clamped_targets,
+        jerk_budget=jerk_budget,
+        jerk_escalations=comp.escalations,
+        stroke_reached_m=(float(stroke.min()), float(stroke.max())),
+        stroke_within_limits=bool(stroke.min() >= 0 and stroke.max() <= platform.stroke),
+        max_abs_velocity_m_s=float(np.max(np.abs(vel))),
+        max_abs_acceleration_m_s2=float(np.max(np.abs(acc))),
+        max_abs_jerk_m_s3=float(np.max(np.abs(jerk))),
+        homing=homing,
+        parking=parking,
+        ruckig_cycles=mover.cycles,
+        ruckig_time_s=mover.time,
+        us_per_ruckig_cycle=1e6 * mover.time / max(mover.cycles, 1),
+    )
