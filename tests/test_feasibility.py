@@ -411,6 +411,8 @@ def test_single_sample_checks_statics_only(paper, kin):
     for k, need in (("speed", 2), ("accel", 3), ("jerk", 4)):
         assert rep.margins[k].status == "not checked"
         assert f"needs at least {need} samples" in rep.margins[k].reason
+        assert rep.trajectory.needs(k) == need
+    assert rep.trajectory.needs("stroke_max") is None
     assert rep.unchecked_limits == ("speed", "accel", "jerk")
     assert rep.margins["stroke_max"].margin == pytest.approx(paper.stroke / 2 * 1e3, abs=1e-6)
 
@@ -436,6 +438,13 @@ def test_report_json_follows_design(paper, kin):
     assert d["limits"] == paper.limits_dict()
     assert d["platform"]["stroke_mm"] == pytest.approx(150.0)
     assert set(d["margins"]) == set(LIMITS)
+    # the report's margins are the typed ones, every limit once, in the order of LIMITS
+    assert [m.limit for m in rep.margins.all] == list(LIMITS) == [k for k, _ in
+                                                                  rep.margins.items()]
+    assert d["margins"] == rep.margins.to_report()
+    assert rep.margins["psi"] is rep.margins.all[LIMITS.index("psi")]
+    with pytest.raises(KeyError):
+        rep.margins["no_such_limit"]
     for name, m in d["margins"].items():
         assert m["unit"] == UNITS[name]
         assert {"margin", "leg", "t_s", "bound", "unit", "status"} <= set(m)

@@ -51,10 +51,11 @@ from __future__ import annotations
 from .checks import DEFAULT_TOLERANCE, evaluate
 from .csv import check_csv, csv_kind, load_motion_csv, load_setpoints_csv
 from .poses import check_poses, pose_derivatives
-from .report import LIMITS, UNITS, FeasibilityReport, LegTrajectory, Margin, Violation
+from .report import LIMITS, UNITS, FeasibilityReport, LegTrajectory, Margin, Margins, Violation
 from .setpoints import check_setpoints
 
-__all__ = ["LIMITS", "UNITS", "LegTrajectory", "Violation", "Margin", "FeasibilityReport",
+__all__ = ["LIMITS", "UNITS", "LegTrajectory", "Violation", "Margin", "Margins",
+           "FeasibilityReport",
            "check_poses", "check_setpoints", "check_csv", "load_motion_csv",
            "load_setpoints_csv", "csv_kind", "pose_derivatives", "evaluate",
            "DEFAULT_TOLERANCE"]

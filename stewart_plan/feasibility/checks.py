@@ -11,7 +11,8 @@ import numpy as np
 
 from ..geometry import Platform
 from ..intervals import run_bounds
-from .report import LIMITS, TO_UNIT, UNITS, FeasibilityReport, LegTrajectory, Margin, Violation
+from .report import (LIMITS, TO_UNIT, UNITS, FeasibilityReport, LegTrajectory, Margin, Margins,
+                     Violation)
 
 #: the quantity each limit bounds (attribute of LegTrajectory)
 _QUANTITY = {"stroke_min": "stroke", "stroke_max": "stroke", "psi": "psi", "gamma": "gamma",
@@ -74,7 +75,8 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
             ts, te = _edges(t, m[:, j], starts, ends)
             found.append(_Runs(ts, te, worst * f, order, j + 1 if per_leg else None, k, unit))
     return FeasibilityReport(feasible=not found, violations=_in_report_order(found),
-                             margins=margins, platform=platform, trajectory=traj,
+                             margins=Margins(tuple(margins.values())), platform=platform,
+                             trajectory=traj,
                              source=None if source is None else str(source),
                              ignored_columns=tuple(ignored_columns))
 
@@ -113,9 +115,9 @@ def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
         return f"no spherical-joint limit under the '{platform.joint_model}' joint model"
     if traj.kind == "setpoints" and k in ("psi", "gamma", "tilt", "singularity"):
         return "needs poses; leg setpoints give strokes only"
-    if k in traj.samples_needed:
+    if traj.needs(k) is not None:
         n = traj.t.size
-        return (f"needs at least {traj.samples_needed[k]} samples; the motion has {n} "
+        return (f"needs at least {traj.needs(k)} samples; the motion has {n} "
                 f"sample{'s' if n != 1 else ''}")
     return "quantity not available"
 

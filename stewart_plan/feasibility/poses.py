@@ -119,5 +119,6 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
                       (("speed", vel), ("accel", acc), ("jerk", jerk)))
     traj = LegTrajectory(t=t, stroke=st.stroke, velocity=vel, acceleration=acc, jerk=jerk,
                          psi=st.psi, gamma=st.gamma, tilt=st.tilt,
-                         conditioning=st.conditioning, kind="poses", samples_needed=short)
+                         conditioning=st.conditioning, kind="poses",
+                         samples_needed=tuple(short.items()))
     return evaluate(traj, platform, source=source, tolerance=tolerance)

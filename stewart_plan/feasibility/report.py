@@ -1,5 +1,6 @@
 """Results of a feasibility check: :class:`LegTrajectory`, :class:`Violation`,
-:class:`Margin` and :class:`FeasibilityReport`, with its table and ``report.json``.
+:class:`Margin`, :class:`Margins` and :class:`FeasibilityReport`, with its table and
+``report.json``.
 
 The limits, their report units and the factor from SI to each unit are defined here,
 once, for the checks and the report alike.
@@ -7,8 +8,8 @@ once, for the checks and the report alike.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
@@ -32,9 +33,10 @@ class LegTrajectory:
     ``t`` (N,) s; ``stroke`` (N, 6) m; ``velocity`` m/s, ``acceleration`` m/s^2,
     ``jerk`` m/s^3 (N, 6); ``psi``, ``gamma``, ``tilt`` (N, 6) rad; ``conditioning``
     (N,) dimensionless.  Quantities the input does not determine are None.
-    ``kind`` is ``"poses"`` or ``"setpoints"``.  ``samples_needed`` maps a limit whose
-    quantity the motion has too few samples to derive (a rate by differences needs one
-    sample more than its order) to the samples it needs; that quantity is then None.
+    ``kind`` is ``"poses"`` or ``"setpoints"``.  ``samples_needed`` (limit, samples)
+    of each limit whose quantity the motion has too few samples to derive (a rate by
+    differences needs one sample more than its order); that quantity is then None
+    (:meth:`needs`).
     """
 
     t: np.ndarray
@@ -47,7 +49,12 @@ class LegTrajectory:
     tilt: np.ndarray | None = None
     conditioning: np.ndarray | None = None
     kind: str = "poses"
-    samples_needed: Mapping[str, int] = field(default_factory=dict)
+    samples_needed: tuple[tuple[str, int], ...] = ()
+
+    def needs(self, limit: str) -> int | None:
+        """The samples the quantity of ``limit`` needs when the motion has too few to
+        derive it, else None."""
+        return next((n for k, n in self.samples_needed if k == limit), None)
 
 
 @dataclass(frozen=True)
@@ -97,17 +104,39 @@ class Margin:
         return d
 
 
+@dataclass(frozen=True)
+class Margins:
+    """The smallest margin of each limit of :data:`LIMITS`, in that order: ``all`` a
+    :class:`Margin` per limit; ``margins["psi"]`` the one of a limit by name,
+    :meth:`items` (limit, margin) pairs."""
+
+    all: tuple[Margin, ...]
+
+    def __getitem__(self, limit: str) -> Margin:
+        for m in self.all:
+            if m.limit == limit:
+                return m
+        raise KeyError(limit)
+
+    def items(self) -> tuple[tuple[str, Margin], ...]:
+        return tuple((m.limit, m) for m in self.all)
+
+    def to_report(self) -> dict:
+        """``report.json``'s ``margins``: limit -> :meth:`Margin.to_dict`."""
+        return {m.limit: m.to_dict() for m in self.all}
+
+
 @dataclass(frozen=True, eq=False)
 class FeasibilityReport:
     """Result of a check: verdict, violations, margins and the per-sample data.
 
     ``violations`` are sorted by start time (then limit order, then leg).
-    ``margins`` maps every name of :data:`LIMITS` to a :class:`Margin`.
+    ``margins`` the :class:`Margin` of every name of :data:`LIMITS` (:class:`Margins`).
     """
 
     feasible: bool
     violations: tuple[Violation, ...]
-    margins: dict
+    margins: Margins
     platform: Platform
     trajectory: LegTrajectory
     source: str | None = None
@@ -142,7 +171,7 @@ class FeasibilityReport:
         by_reason: dict[str, list[str]] = {}
         for k in self.unchecked_limits:   # the reasons in short; the margins say more
             why = (f"too few samples: {self.trajectory.t.size}"
-                   if k in self.trajectory.samples_needed
+                   if self.trajectory.needs(k) is not None
                    else (self.margins[k].reason or "not available").split(";")[0])
             by_reason.setdefault(why, []).append(k)
         return (f"{head}; not checked: "

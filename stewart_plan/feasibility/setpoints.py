@@ -37,5 +37,5 @@ def check_setpoints(platform: Platform, t, stroke, velocity=None, acceleration=N
     v, a, jerk = (None if k in short else q for k, q in
                   (("speed", v), ("accel", a), ("jerk", jerk)))
     traj = LegTrajectory(t=t, stroke=D, velocity=v, acceleration=a, jerk=jerk,
-                         kind="setpoints", samples_needed=short)
+                         kind="setpoints", samples_needed=tuple(short.items()))
     return evaluate(traj, platform, source=source, tolerance=tolerance)
