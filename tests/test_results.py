@@ -84,3 +84,35 @@ def test_a_reference_is_a_validated_trajectory():
     bad[2, 1] = np.nan
     with pytest.raises(StewartInputError, match="sample 2"):
         Reference(t, bad, ref.rate, ref.acc)
+
+
+# --------------------------------------------------------------------------- typed results
+
+def _result_types():
+    from stewart_plan import feasibility, pipeline, results, smoothing
+    from stewart_plan.control import simulate
+    from stewart_plan.planner import plan, stats
+    return (pipeline.PlanResult, pipeline.RunResult, simulate.SimResult, simulate.SimChecks,
+            simulate.Comparison, simulate.TickTiming, simulate.TickCounts, plan.Plan,
+            stats.SolverStats, stats.InitialState, stats.CoarseSolve, stats.CoarseTotal,
+            stats.MPCStepStats, results.RunFiles, results.Tracking, results.Transition,
+            results.StepTimes, smoothing.Setpoints, smoothing.SmoothingSummary,
+            smoothing.MoveSummary, feasibility.FeasibilityReport, feasibility.Margins,
+            feasibility.Margin, feasibility.Violation, feasibility.LegTrajectory,
+            ResidualStats, DofResidual)
+
+
+@pytest.mark.parametrize("cls", _result_types(), ids=lambda c: c.__name__)
+def test_results_are_frozen_with_typed_fields(cls):
+    """Every result a user gets is a frozen dataclass whose fields name their types: no
+    dict, list, Mapping, object or Any (a report's JSON form comes from its methods)."""
+    assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen, cls
+    untyped = [(f.name, f.type) for f in dataclasses.fields(cls)
+               if any(w in str(f.type) for w in ("dict", "list", "Mapping", "object", "Any"))]
+    assert not untyped, untyped
+
+
+def test_the_results_of_the_three_jobs_have_an_exit_code_property():
+    from stewart_plan import PlanResult, RunResult, SimResult
+    for cls in (PlanResult, RunResult, SimResult):
+        assert isinstance(cls.__dict__.get("exit_code"), property), cls

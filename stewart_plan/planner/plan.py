@@ -25,7 +25,7 @@ class Plan:
     from :class:`Kinematics` (length, stroke, velocity, acceleration, psi, gamma,
     tilt, Jacobians); ``leg_jerk`` (K, 6) m/s^3 between knots (last row repeats);
     ``residual`` = upper - reference (K, 6); ``solver`` the :class:`SolverStats`
-    (also readable as the report's dict); ``control_points`` (ncp, 6) of the deviation
+    (its ``report.json`` form ``to_dict()``); ``control_points`` (ncp, 6) of the deviation
     spline (None when the plan rides the base).
     """
 
