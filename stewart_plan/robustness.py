@@ -29,11 +29,15 @@ import math
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import SolverError, StewartInputError
 from .kinematics import Kinematics
+
+if TYPE_CHECKING:
+    from .pipeline import PlanResult
 
 #: the corpus generator (committed in the repository, not in the package)
 GENERATOR = Path(__file__).resolve().parent.parent / "problems" / "robustness" / "generate.py"
@@ -265,12 +269,14 @@ def setpoint_check(problem, plan) -> dict:
 
 # --------------------------------------------------------------------------- one case
 
-@dataclass
+@dataclass(frozen=True)
 class CaseResult:
-    """What planning and checking one corpus file gave (see :func:`run_case`)."""
+    """What planning and checking one corpus file gave (see :func:`run_case`): ``row``
+    the benchmark table's row (column -> value), ``result`` the plan (None on exit 2 or
+    a solver error), ``check`` the :func:`independent_check` of it."""
 
     row: dict
-    result: object = None          # the PlanResult, None on exit 2 or a solver error
+    result: PlanResult | None = None
     check: dict | None = None
 
 
