@@ -123,6 +123,10 @@ class RunFiles:
         return tuple(p for p in (self.base_png, self.residual_png, self.snapshot_png)
                      if p is not None) + self.leg_figures
 
+    def __iter__(self):
+        """The names of the files written (as :meth:`items` gives them)."""
+        return iter([n for n, _ in self.items()])
+
     def items(self) -> tuple[tuple[str, Path], ...]:
         """(file name, path) of each file written: setpoints, plan, report, figures."""
         named = [(f"setpoints.{f}", getattr(self, f"setpoints_{f}")) for f in _SETPOINT_FORMATS]

@@ -378,7 +378,7 @@ def test_run_problem_api_gate_matches_cli(tmp_path, kin):
     f = res.files
     assert f.setpoints_csv == tmp_path / "out" / "setpoints.csv" and f.setpoints_exported
     assert f.plan_csv.is_file() and f.report_json.is_file() and f.figures == ()
-    assert {n for n, _ in f.items()} == set(files_in(tmp_path / "out"))
+    assert {n for n, _ in f.items()} == set(files_in(tmp_path / "out")) == set(f)
     assert all(p.parent == tmp_path / "out" and p.name == n for n, p in f.items())
     with pytest.raises(dataclasses.FrozenInstanceError):
         f.plan_csv = None

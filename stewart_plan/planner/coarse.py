@@ -103,9 +103,8 @@ def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float
     """One level of the coarse start: the SQP on ``prob`` from ``x``, starting with the
     rows beyond ``select`` (normalised) there, to ``coarse_flat_rel``, stopping after an
     easy first step (``coarse_probe``), its rows only ever joining (the settings
-    ``prob.opts.sqp``).  (x, statistics, the
-    level's part of :attr:`SolverStats.coarse`: knots, iterations, qp_iterations,
-    status)."""
+    ``prob.opts.sqp``).  (x, statistics, the level's :class:`~.stats.CoarseSolve`:
+    knots, iterations, qp_iterations, status)."""
     half = prob.with_options(prob.opts.scaled_margins(0.5))
     best = BestIterate(prob, exact_problem(prob))
     _, g, _ = prob.evaluate(prob.control_points(x), jacobian=False)
