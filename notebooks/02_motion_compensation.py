@@ -160,7 +160,7 @@ print(Path(files["csv"]).read_text().splitlines()[0][:120], "...")
 # %%
 ok = load_problem(PROBLEMS / "sea_state_model_scale_ok.toml").with_duration(5.0)
 run = pipeline.run_problem(ok, "nb02_run", figures=False, progress=False)
-report = json.loads(Path(run.files["report.json"]).read_text())
+report = json.loads(run.files.report_json.read_text())
 print("exit code", run.exit_code, "| compensated:", report["compensated"],
       "| feasible:", report["feasible"])
-print("files:", sorted(Path(f).name for f in run.files.values()))
+print("files:", sorted(name for name, _ in run.files.items()))
