@@ -23,7 +23,7 @@ from .geometry import DEG
 from .kinematics import Kinematics
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .planner.reference import SI_TO_FILE, ResidualStats
-from .results import RunFiles, StepTimes, Tracking, Transition
+from .results import RunFiles, SmoothResult, StepTimes, Tracking, Transition
 from .problem import Problem
 from .spec import within_spec
 
@@ -527,12 +527,13 @@ def load_plan_csv(path, kin: Kinematics):
 def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
                      export_rate_hz: float | None = None, units: str = "mm",
                      formats=("csv", "json", "npz", "h"), homing: bool = True,
-                     parking: bool = True, allow_violations: bool = False) -> dict:
+                     parking: bool = True, allow_violations: bool = False) -> SmoothResult:
     """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks).
 
     A plan whose knots break a speed or acceleration limit (ruckig cannot reach them)
     gives no setpoints: ``report.json`` then holds the check of the plan and the knot
-    that cannot be reached (``smoothing``), and the export is refused."""
+    that cannot be reached (``smoothing``), and the export is refused.  Returns the
+    :class:`~stewart_plan.results.SmoothResult`."""
     from .export import ExportRefused, write_setpoints
     from .smoothing import KnotStates, UnreachableTarget, smooth
     kin = Kinematics(platform)
@@ -551,25 +552,25 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     if export_rate_hz is not None:
         sp.decimated(export_rate_hz)   # a rate that does not divide fails before any folder
     out = ensure_output_dir(outdir)
-    files = {}
+    written = {}
     exported = True
     try:
-        files.update({f"setpoints.{k}": v for k, v in write_setpoints(
+        written = write_setpoints(
             sp, out, platform=platform, formats=formats, rate_hz=export_rate_hz, units=units,
             metadata={"checks": {"setpoints_feasible": bool(chk.feasible),
                                  "violations": [v.to_dict() for v in chk.violations]},
                       "source_plan": str(plan_path)},
-            report=chk, allow_violations=allow_violations).items()})
+            report=chk, allow_violations=allow_violations)
     except ExportRefused as exc:
         exported = False
         report["export"] = {"written": False, "reason": str(exc)}
         remove_stale(out, SETPOINT_OUTPUTS)
-    files["report.json"] = out / "report.json"
-    write_json_atomic(files["report.json"], report)
-    return {"check": chk, "setpoints": sp, "files": files, "exported": exported}
+    write_json_atomic(out / "report.json", report)
+    return SmoothResult(check=chk, setpoints=sp, exported=exported,
+                        files=RunFiles.written({"report.json": out / "report.json"}, written))
 
 
-def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> dict:
+def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> SmoothResult:
     """``smooth_plan_file``'s result for a plan ruckig cannot follow: the plan's own check
     (``check``) and ``report.json`` with the unreachable knot; no setpoints."""
     chk = feasibility.check_poses(kin, t, upper, lower, source=str(plan_path))
@@ -580,7 +581,7 @@ def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> 
                                      "reason": f"no setpoints: {where}: {exc.detail}"}})
     report["feasible"] = False     # the plan breaks a limit at that knot, seen or not
     out = ensure_output_dir(outdir)
-    files = {"report.json": out / "report.json"}
-    write_json_atomic(files["report.json"], report)
-    return {"check": chk, "setpoints": None, "files": files, "exported": False,
-            "unreachable": f"{where}: {exc.detail}"}
+    write_json_atomic(out / "report.json", report)
+    return SmoothResult(check=chk, setpoints=None, exported=False,
+                        files=RunFiles.written({"report.json": out / "report.json"}),
+                        unreachable=f"{where}: {exc.detail}")

@@ -3,7 +3,8 @@
 
 :class:`Transition` the move from a start off the reference onto it; :class:`Tracking`
 whether the setpoints follow the plan; :class:`StepTimes` how long each step took;
-:class:`RunFiles` the files a run wrote.
+:class:`RunFiles` the files a run wrote; :class:`SmoothResult` what smoothing a plan
+file gave.
 Each ``to_report`` gives the keys and file units ``report.json`` holds.
 """
 from __future__ import annotations
@@ -11,11 +12,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .files import POSE_DOFS
 from .planner.reference import SI_TO_FILE, ResidualStats
 
-__all__ = ["Transition", "Tracking", "StepTimes", "RunFiles"]
+if TYPE_CHECKING:
+    from .feasibility import FeasibilityReport
+    from .smoothing import Setpoints
+
+__all__ = ["Transition", "Tracking", "StepTimes", "RunFiles", "SmoothResult"]
 
 
 @dataclass(frozen=True)
@@ -158,3 +164,26 @@ class RunFiles:
 
 
 _SETPOINT_FORMATS = ("csv", "json", "npz", "h")
+
+
+@dataclass(frozen=True)
+class SmoothResult:
+    """What smoothing a plan file gave (:func:`~stewart_plan.pipeline.smooth_plan_file`,
+    ``stewart-plan smooth``).
+
+    ``check`` the setpoints' check (the plan's own when ruckig cannot reach a knot);
+    ``setpoints`` the ruckig setpoints (None then, and ``unreachable`` names the knot);
+    ``files`` what was written (``report_json`` and the setpoint files); ``exported``
+    the setpoints were exported (False: refused, or none were made).
+    """
+
+    check: FeasibilityReport
+    setpoints: Setpoints | None
+    files: RunFiles
+    exported: bool
+    unreachable: str | None = None
+
+    @property
+    def exit_code(self) -> int:
+        """0: the setpoints keep every limit and were exported; 1 otherwise."""
+        return 0 if (self.check.feasible and self.exported) else 1

@@ -38,6 +38,24 @@ def test_smooth_exports_checked_setpoints(plan_csv, tmp_path, capsys):
     assert np.allclose(D[k] * 1e3, [plan[f"D{i}_mm"][0] for i in range(1, 7)], atol=1e-6)
 
 
+def test_smooth_plan_file_api_is_the_cli_result(plan_csv, tmp_path, capsys):
+    """The API's result names what the CLI prints and writes: the files, the check and
+    the exit code."""
+    from stewart_plan.pipeline import smooth_plan_file
+    res = smooth_plan_file(plan_csv, Platform.paper(), tmp_path / "api", formats=("csv",))
+    assert res.exported and res.unreachable is None and res.exit_code == 0
+    assert res.check.feasible and res.setpoints.summary.on_time
+    assert res.files.setpoints_csv == tmp_path / "api" / "setpoints.csv"
+    assert res.files.report_json.is_file() and res.files.setpoints_json is None
+    assert sorted(res.files) == sorted(p.name for p in (tmp_path / "api").iterdir())
+    t, D, v, a = load_setpoints_csv(res.files.setpoints_csv)
+    np.testing.assert_allclose(t, res.setpoints.t, rtol=0, atol=1e-9)
+    rc = main(["smooth", str(plan_csv), "-o", str(tmp_path / "cli"), "--formats", "csv"])
+    out = capsys.readouterr().out
+    assert rc == res.exit_code
+    assert f"{'setpoints.csv':<16} {tmp_path / 'cli' / 'setpoints.csv'}" in out
+
+
 def test_smooth_refuses_plan_of_another_platform(plan_csv, tmp_path, capsys):
     other = tmp_path / "other.toml"
     other.write_text("[platform]\nradius_mm = 180\n")

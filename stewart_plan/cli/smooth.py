@@ -54,19 +54,19 @@ def run(args) -> int:
                                formats=formats, homing=not args.no_homing,
                                parking=not args.no_parking,
                                allow_violations=args.allow_violations)
-    res["files"] = stage.final_paths(res["files"])
-    print(res["check"].table())
+    files = res.files.in_folder(stage.final)
+    print(res.check.table())
     print()
-    if res.get("unreachable") is not None:
-        print(f"SMOOTHING FAILED: {res['unreachable']}")
+    if res.unreachable is not None:
+        print(f"SMOOTHING FAILED: {res.unreachable}")
         print("EXPORT REFUSED: no setpoints were made (see report.json)")
-        print(f"  report           {res['files']['report.json']}")
-    elif res["exported"]:
+        print(f"  report           {files.report_json}")
+    elif res.exported:
         print("exported:")
-        for k, v in res["files"].items():
+        for k, v in files.items():
             print(f"  {k:<16} {v}")
     else:
         print("EXPORT REFUSED: the setpoints break a limit (see report.json); use "
               "--allow-violations to export anyway")
-        print(f"  report           {res['files']['report.json']}")
-    return 0 if (res["check"].feasible and res["exported"]) else 1
+        print(f"  report           {files.report_json}")
+    return res.exit_code

@@ -3,8 +3,9 @@
 :class:`KnotStates` holds the plan's leg states at its knots, :class:`Setpoints` the
 sampled actuator profile at the controller rate, with its phases (:data:`PHASES`) and
 decimation to a lower rate, and :class:`SmoothingSummary` (with a :class:`MoveSummary`
-of the homing and of the parking) what the smoother reports of it.  :func:`check_rate` validates a controller rate and
-:func:`mean_jerk` is the jerk both the smoother and the decimation report.
+of the homing and of the parking) what the smoother reports of it.  :func:`check_rate`
+validates a controller rate and :func:`mean_jerk` is the jerk both the smoother and the
+decimation report.
 """
 from __future__ import annotations
 
