@@ -23,7 +23,7 @@ from .geometry import DEG
 from .kinematics import Kinematics
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .planner.reference import SI_TO_FILE, ResidualStats
-from .results import StepTimes, Tracking, Transition
+from .results import RunFiles, SmoothResult, StepTimes, Tracking, Transition
 from .problem import Problem
 from .spec import within_spec
 from .tool_point import TOOL_COLUMNS, tool_residual
@@ -135,16 +135,15 @@ def _residuals(plan: Plan, spec) -> tuple[ResidualStats, Transition | None]:
     """(residual stats, transition) for the report.  After a start from home the
     transition to the reference is reported on its own and the residual (and so
     'compensated') covers what follows it; after an optimized start it stays in."""
-    init = plan.solver.initial or {}
-    t_end = transition_end(plan.t, plan.residual) if init.get("used") in ("home", "optimized") \
-        else None
+    used = plan.solver.initial.used if plan.solver.initial is not None else None
+    t_end = transition_end(plan.t, plan.residual) if used in ("home", "optimized") else None
     if t_end is None:
         return residual_stats(plan.t, plan.residual, spec=spec), None
     inside = plan.t <= t_end
-    trans = Transition(start=init["used"], t_start_s=float(plan.t[0]), t_end_s=t_end,
-                       counted_as_partial=init["used"] != "home",
+    trans = Transition(start=used, t_start_s=float(plan.t[0]), t_end_s=t_end,
+                       counted_as_partial=used != "home",
                        residual=residual_stats(plan.t[inside], plan.residual[inside]))
-    if init["used"] != "home" or inside.all():
+    if used != "home" or inside.all():
         return residual_stats(plan.t, plan.residual, spec=spec), trans
     return residual_stats(plan.t[~inside], plan.residual[~inside], spec=spec), trans
 
@@ -221,9 +220,8 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
              f"horizon {p.t[-1] - p.t[0]:g} s"]
     lines.append(f"solver: {s.text} in {s.iterations} iterations, "
                  f"solve {s.solve_time_s:.3f} s, setup {s.setup_time_s:.3f} s")
-    init = s.initial or {}
-    if init:
-        lines.append(f"initial state: {init.get('used')} ({init.get('reason')})")
+    if s.initial is not None:
+        lines.append(f"initial state: {s.initial.used} ({s.initial.reason})")
     if not result.converged:
         lines.append("SOLVER DID NOT CONVERGE: the plan is its best limit-keeping answer "
                      "(see solver.status in the report)")
@@ -288,15 +286,15 @@ class RunResult:
     rate) against the reference; ``tracking`` whether they follow the plan (all four
     None when ruckig cannot reach a knot: ``smoothing_error`` says which);
     ``export_refused`` why no setpoint files were written (None: written); ``files``
-    file name -> path of everything written; ``allow_lag`` setpoints that lag the plan
-    were allowed.
+    the path of each file written (:class:`~stewart_plan.results.RunFiles`);
+    ``allow_lag`` setpoints that lag the plan were allowed.
     """
 
     plan: PlanResult
     setpoints: Setpoints | None
     setpoint_check: feasibility.FeasibilityReport | None
     gate_residual: ResidualStats | None
-    files: dict[str, Path]
+    files: RunFiles
     timings: StepTimes
     tracking: Tracking | None = None
     smoothing_error: str | None = None
@@ -398,7 +396,7 @@ def run_problem(problem: Problem, outdir, *, allow_violations: bool = False,
         with staged_output(outdir, RUN_OUTPUTS) as stage:
             res = _run(problem, stage.path, kin, allow_violations, figures, progress, bar,
                        tick, allow_lag)
-        return replace(res, files=stage.final_paths(res.files))
+        return replace(res, files=res.files.in_folder(stage.final))
     finally:
         if bar is not None:
             bar.close()
@@ -443,17 +441,17 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
         "samples": int(sp.t.size),
         "gate_residual": gate.to_report(),
         "tracking": tracking.to_report(),
-        "summary": getattr(sp, "summary", {}),
+        "summary": sp.summary.to_report(),
     }
     feasible = bool(pr.check.feasible and spc.feasible)
     report["feasible"] = feasible
     out = ensure_output_dir(outdir)  # only now: bad input never leaves an empty folder
-    files = {}
+    exported = {}
     # setpoints that do not follow the plan are a finding (exit 1) unless allowed
     refused = None
     ex = problem.export
     try:
-        files.update({f"setpoints.{k}": v for k, v in write_setpoints(
+        exported = write_setpoints(
             sp, out, platform=problem.platform, formats=ex.formats, rate_hz=ex.rate_hz,
             units=ex.units, c_type=ex.c_type,
             metadata={"checks": {"plan_feasible": bool(pr.check.feasible),
@@ -463,18 +461,17 @@ def _run(problem, outdir, kin, allow_violations, figures, progress, bar, tick,
                                    "setpoints_fk": gate.to_report()}},
             # the run's verdict: the plan's check when it fails, else the setpoints' own
             report=spc if pr.check.feasible else pr.check,
-            allow_violations=allow_violations).items()})
+            allow_violations=allow_violations)
         report["export"] = {"written": True, "allow_violations": allow_violations}
     except ExportRefused as exc:
         refused = str(exc)
         report["export"] = {"written": False, "reason": refused}
         remove_stale(out, SETPOINT_OUTPUTS)
     paths = write_plan(pr, out, report)
-    files.update(paths)
     tick("export")
     t4 = time.perf_counter()
-    if figures:
-        files.update(make_figures(kin, pr, spc, out))
+    files = RunFiles.written(paths, exported, make_figures(kin, pr, spc, out) if figures
+                             else None)
     tick("figures")
     t5 = time.perf_counter()
     return RunResult(plan=pr, setpoints=sp, setpoint_check=spc, gate_residual=gate,
@@ -493,9 +490,8 @@ def _run_unreachable(pr: PlanResult, exc, outdir, kin, figures, plan_s) -> RunRe
     report["feasible"] = False
     report["export"] = {"written": False, "reason": f"no setpoints: {why}"}
     out = ensure_output_dir(outdir)
-    files = write_plan(pr, out, report)
-    if figures:
-        files.update(make_figures(kin, pr, None, out))
+    files = RunFiles.written(write_plan(pr, out, report),
+                             figures=make_figures(kin, pr, None, out) if figures else None)
     return RunResult(plan=pr, setpoints=None, setpoint_check=None, gate_residual=None,
                      files=files, timings=StepTimes(plan_s=plan_s), smoothing_error=why,
                      export_refused=report["export"]["reason"])
@@ -559,12 +555,13 @@ def load_plan_csv(path, kin: Kinematics):
 def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
                      export_rate_hz: float | None = None, units: str = "mm",
                      formats=("csv", "json", "npz", "h"), homing: bool = True,
-                     parking: bool = True, allow_violations: bool = False) -> dict:
+                     parking: bool = True, allow_violations: bool = False) -> SmoothResult:
     """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks).
 
     A plan whose knots break a speed or acceleration limit (ruckig cannot reach them)
     gives no setpoints: ``report.json`` then holds the check of the plan and the knot
-    that cannot be reached (``smoothing``), and the export is refused."""
+    that cannot be reached (``smoothing``), and the export is refused.  Returns the
+    :class:`~stewart_plan.results.SmoothResult`."""
     from .export import ExportRefused, write_setpoints
     from .smoothing import KnotStates, UnreachableTarget, smooth
     kin = Kinematics(platform)
@@ -579,29 +576,29 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,
                                       source="setpoints")
     report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
-                          "summary": getattr(sp, "summary", {})})
+                          "summary": sp.summary.to_report()})
     if export_rate_hz is not None:
         sp.decimated(export_rate_hz)   # a rate that does not divide fails before any folder
     out = ensure_output_dir(outdir)
-    files = {}
+    written = {}
     exported = True
     try:
-        files.update({f"setpoints.{k}": v for k, v in write_setpoints(
+        written = write_setpoints(
             sp, out, platform=platform, formats=formats, rate_hz=export_rate_hz, units=units,
             metadata={"checks": {"setpoints_feasible": bool(chk.feasible),
                                  "violations": [v.to_dict() for v in chk.violations]},
                       "source_plan": str(plan_path)},
-            report=chk, allow_violations=allow_violations).items()})
+            report=chk, allow_violations=allow_violations)
     except ExportRefused as exc:
         exported = False
         report["export"] = {"written": False, "reason": str(exc)}
         remove_stale(out, SETPOINT_OUTPUTS)
-    files["report.json"] = out / "report.json"
-    write_json_atomic(files["report.json"], report)
-    return {"check": chk, "setpoints": sp, "files": files, "exported": exported}
+    write_json_atomic(out / "report.json", report)
+    return SmoothResult(check=chk, setpoints=sp, exported=exported,
+                        files=RunFiles.written({"report.json": out / "report.json"}, written))
 
 
-def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> dict:
+def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> SmoothResult:
     """``smooth_plan_file``'s result for a plan ruckig cannot follow: the plan's own check
     (``check``) and ``report.json`` with the unreachable knot; no setpoints."""
     chk = feasibility.check_poses(kin, t, upper, lower, source=str(plan_path))
@@ -612,7 +609,7 @@ def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> 
                                      "reason": f"no setpoints: {where}: {exc.detail}"}})
     report["feasible"] = False     # the plan breaks a limit at that knot, seen or not
     out = ensure_output_dir(outdir)
-    files = {"report.json": out / "report.json"}
-    write_json_atomic(files["report.json"], report)
-    return {"check": chk, "setpoints": None, "files": files, "exported": False,
-            "unreachable": f"{where}: {exc.detail}"}
+    write_json_atomic(out / "report.json", report)
+    return SmoothResult(check=chk, setpoints=None, exported=False,
+                        files=RunFiles.written({"report.json": out / "report.json"}),
+                        unreachable=f"{where}: {exc.detail}")

@@ -7,7 +7,7 @@ from ..errors import input_error
 from ..files import series6, time_axis
 from .checks import DEFAULT_TOLERANCE, evaluate, samples_needed
 from .derivatives import gradient, stencil_derivative, stencil_weights, unwrap_angles
-from .report import FeasibilityReport, LegTrajectory
+from .report import FeasibilityReport, LegTrajectory, LoadCase
 
 
 def _rates(q, t, rate, acc, name, source, weights, where=None):
@@ -88,11 +88,11 @@ def loads_of(dyn, qU, qB, rU, rB, aU, aB) -> dict:
     return {"force": ld.force, "power": ld.power, "total_power": ld.total_power}
 
 
-def dynamics_info(dyn) -> dict | None:
-    """What the forces of a check were computed with, for ``report.json``."""
+def dynamics_info(dyn) -> LoadCase | None:
+    """What the forces of a check were computed with."""
     if dyn is None:
         return None
-    return {"payload": dyn.payload.to_dict(), "gravity_m_s2": dyn.gravity}
+    return LoadCase(payload=dyn.payload, gravity=dyn.gravity)
 
 
 def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
@@ -159,7 +159,7 @@ def check_poses(kin, t, upper, lower=None, *, upper_rate=None, upper_acc=None,
                       (("speed", vel), ("accel", acc), ("jerk", jerk)))
     traj = LegTrajectory(t=t, stroke=st.stroke, velocity=vel, acceleration=acc, jerk=jerk,
                          psi=st.psi, gamma=st.gamma, tilt=st.tilt,
-                         conditioning=st.conditioning, kind="poses", samples_needed=short,
-                         **loads)
+                         conditioning=st.conditioning, kind="poses",
+                         samples_needed=tuple(short.items()), **loads)
     return evaluate(traj, platform, source=source, tolerance=tolerance,
                     dynamics=dynamics_info(dyn) if loads else None)

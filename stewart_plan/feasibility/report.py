@@ -1,5 +1,6 @@
 """Results of a feasibility check: :class:`LegTrajectory`, :class:`Violation`,
-:class:`Margin` and :class:`FeasibilityReport`, with its table and ``report.json``.
+:class:`Margin`, :class:`Margins` and :class:`FeasibilityReport`, with its table and
+``report.json``.
 
 The limits, their report units and the factor from SI to each unit are defined here,
 once, for the checks and the report alike.
@@ -7,12 +8,13 @@ once, for the checks and the report alike.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
 from ..geometry import Platform
+from ..payload import Payload
 
 #: every limit, in the order reports list them
 LIMITS = ("stroke_min", "stroke_max", "psi", "gamma", "tilt", "speed", "accel", "jerk",
@@ -47,9 +49,10 @@ class LegTrajectory:
     samples (M,) that the pose quantities (joint angles, conditioning, forces and
     powers, then (M, ...)) belong to, None for all (leg setpoints checked with a base
     that covers part of them).
-    ``kind`` is ``"poses"`` or ``"setpoints"``.  ``samples_needed`` maps a limit whose
-    quantity the motion has too few samples to derive (a rate by differences needs one
-    sample more than its order) to the samples it needs; that quantity is then None.
+    ``kind`` is ``"poses"`` or ``"setpoints"``.  ``samples_needed`` (limit, samples)
+    of each limit whose quantity the motion has too few samples to derive (a rate by
+    differences needs one sample more than its order); that quantity is then None
+    (:meth:`needs`).
     """
 
     t: np.ndarray
@@ -62,7 +65,7 @@ class LegTrajectory:
     tilt: np.ndarray | None = None
     conditioning: np.ndarray | None = None
     kind: str = "poses"
-    samples_needed: Mapping[str, int] = field(default_factory=dict)
+    samples_needed: tuple[tuple[str, int], ...] = ()
     force: np.ndarray | None = None
     power: np.ndarray | None = None
     total_power: np.ndarray | None = None
@@ -71,6 +74,11 @@ class LegTrajectory:
     def pose_times(self) -> np.ndarray:
         """(M,) s: the times of the pose quantities."""
         return self.t if self.pose_index is None else self.t[self.pose_index]
+
+    def needs(self, limit: str) -> int | None:
+        """The samples the quantity of ``limit`` needs when the motion has too few to
+        derive it, else None."""
+        return next((n for k, n in self.samples_needed if k == limit), None)
 
 
 @dataclass(frozen=True)
@@ -121,23 +129,58 @@ class Margin:
         return d
 
 
+@dataclass(frozen=True)
+class Margins:
+    """The smallest margin of each limit of :data:`LIMITS`, in that order: ``all`` a
+    :class:`Margin` per limit; ``margins["psi"]`` the one of a limit by name,
+    :meth:`items` (limit, margin) pairs."""
+
+    all: tuple[Margin, ...]
+
+    def __getitem__(self, limit: str) -> Margin:
+        for m in self.all:
+            if m.limit == limit:
+                return m
+        raise KeyError(limit)
+
+    def items(self) -> tuple[tuple[str, Margin], ...]:
+        return tuple((m.limit, m) for m in self.all)
+
+    def to_report(self) -> dict:
+        """``report.json``'s ``margins``: limit -> :meth:`Margin.to_dict`."""
+        return {m.limit: m.to_dict() for m in self.all}
+
+
+@dataclass(frozen=True)
+class LoadCase:
+    """What a check's forces were computed with: the ``payload`` and ``gravity`` (m/s²,
+    along world -z)."""
+
+    payload: Payload
+    gravity: float
+
+    def to_report(self) -> dict:
+        """``report.json``'s ``dynamics`` field."""
+        return {"payload": self.payload.to_dict(), "gravity_m_s2": self.gravity}
+
+
 @dataclass(frozen=True, eq=False)
 class FeasibilityReport:
     """Result of a check: verdict, violations, margins and the per-sample data.
 
     ``violations`` are sorted by start time (then limit order, then leg).
-    ``margins`` maps every name of :data:`LIMITS` to a :class:`Margin`.
+    ``margins`` the :class:`Margin` of every name of :data:`LIMITS` (:class:`Margins`).
     """
 
     feasible: bool
     violations: tuple[Violation, ...]
-    margins: dict
+    margins: Margins
     platform: Platform
     trajectory: LegTrajectory
     source: str | None = None
     ignored_columns: tuple[str, ...] = field(default=())
-    #: what the forces were computed with: {"payload": {...}, "gravity_m_s2": g}, or None
-    dynamics: Mapping | None = None
+    #: what the forces were computed with, or None (no forces computed)
+    dynamics: LoadCase | None = None
 
     @property
     def first_violation(self) -> Violation | None:
@@ -168,7 +211,7 @@ class FeasibilityReport:
         by_reason: dict[str, list[str]] = {}
         for k in self.unchecked_limits:   # the reasons in short; the margins say more
             why = (f"too few samples: {self.trajectory.t.size}"
-                   if k in self.trajectory.samples_needed
+                   if self.trajectory.needs(k) is not None
                    else (self.margins[k].reason or "not available").split(";")[0])
             by_reason.setdefault(why, []).append(k)
         return (f"{head}; not checked: "
@@ -202,7 +245,7 @@ class FeasibilityReport:
             },
         }
         if self.dynamics is not None:
-            d["dynamics"] = dict(self.dynamics)
+            d["dynamics"] = self.dynamics.to_report()
         if extra:
             d.update(extra)
         return d
@@ -218,10 +261,10 @@ class FeasibilityReport:
             lines.append("ignored columns (derived from the poses): "
                          + ", ".join(self.ignored_columns))
         if self.dynamics is not None:
-            pay = self.dynamics["payload"]
-            lines.append(f"forces with a payload of {pay['mass_kg']:g} kg"
-                         + (" (none given)" if pay["mass_kg"] == 0 else "")
-                         + f", gravity {self.dynamics['gravity_m_s2']:g} m/s²")
+            mass = self.dynamics.payload.mass_kg
+            lines.append(f"forces with a payload of {mass:g} kg"
+                         + (" (none given)" if mass == 0 else "")
+                         + f", gravity {self.dynamics.gravity:g} m/s²")
         if tr.pose_index is not None:
             tp = tr.pose_times()
             lines.append(f"joint angles, singularity and forces at {tp.size} of the samples "

@@ -63,7 +63,7 @@ def check_setpoints(platform: Platform, t, stroke, velocity=None, acceleration=N
         poses, dyn = _pose_quantities(platform, t, D, v, a, lower, lower_rate, lower_acc,
                                       pose_index, upper, kin, dynamics, source)
     traj = LegTrajectory(t=t, stroke=D, velocity=v, acceleration=a, jerk=jerk,
-                         kind="setpoints", samples_needed=short, **poses)
+                         kind="setpoints", samples_needed=tuple(short.items()), **poses)
     return evaluate(traj, platform, source=source, tolerance=tolerance,
                     dynamics=dynamics_info(dyn) if "force" in poses else None)
 

@@ -26,7 +26,7 @@ class Plan:
     from :class:`Kinematics` (length, stroke, velocity, acceleration, psi, gamma,
     tilt, Jacobians); ``leg_jerk`` (K, 6) m/s^3 between knots (last row repeats);
     ``residual`` = upper - reference (K, 6), at the tool point when there is one;
-    ``solver`` the :class:`SolverStats` (also readable as the report's dict);
+    ``solver`` the :class:`SolverStats` (its ``report.json`` form ``to_dict()``);
     ``control_points`` (ncp, 6) of the deviation spline (None when the plan rides the
     base); ``tool_point`` (3,) m in {U} or None: the reference (and the residual) is
     that point's pose (:attr:`tool`: its world position).
