@@ -184,7 +184,7 @@ def test_simulate_through_each_format(tmp_path, kin):
         assert np.all(np.abs(q[:, 3] - true[:, 3]) <= (0.006 * DEG if fmt != "csv" else 1e-12))
         res = simulate(pb, kin, references=False)
         check_every_limit(res, kin)
-        assert res.feasible and res.report["controller"]["mru_format"] == fmt
+        assert res.feasible and res.report()["controller"]["mru_format"] == fmt
         runs[fmt] = res
     again = simulate(replace(base, controller=replace(base.controller, mru_format="tss1")),
                      kin, references=False)
@@ -204,7 +204,7 @@ def test_simulate_with_the_mru_away_from_the_base(tmp_path, kin):
     c = replace(base.controller, mru_position_m=(5.0, 0.0, 2.0))
     away = simulate(replace(base, controller=c), kin, references=False)
     assert np.allclose(away.stroke, at_base.stroke, rtol=0, atol=1e-7)
-    assert away.report["controller"]["mru_position_m"] == [5.0, 0.0, 2.0]
+    assert away.report()["controller"]["mru_position_m"] == [5.0, 0.0, 2.0]
     t = np.arange(0, 100) * 0.02
     true = np.array(base.base.evaluate(t).pose)
     em = replace(base, controller=replace(c, mru_format="em3000"))

@@ -293,7 +293,7 @@ def test_simulate_judges_the_controller_and_its_baselines_at_the_tool_point(tmp_
     text = roll_problem(True, duration_s=3.0) + "[controller]\nnoise_mm_deg = [0, 0, 0, 0, 0, 0]\n"
     problem = load_problem(write(tmp_path, text))
     res = simulate(problem)
-    assert res.report["tool_point_m"] == [0.0, 0.0, 0.4]
+    assert res.report()["tool_point_m"] == [0.0, 0.0, 0.4]
     ref = problem.reference()
     k = min(ref.n, res.t.size)
     np.testing.assert_allclose(res.reference[:k], ref.pose[:k], atol=1e-12)
@@ -302,13 +302,13 @@ def test_simulate_judges_the_controller_and_its_baselines_at_the_tool_point(tmp_
     np.testing.assert_allclose(tip - ref.pose[0, :3], ref.residual(res.upper)[:, :3],
                                atol=1e-12)
     rms_x = math.sqrt(np.mean((tip[:, 0] - ref.pose[0, 0]) ** 2)) * 1e3
-    assert res.report["residual"]["x_mm"]["rms"] == pytest.approx(rms_x, rel=1e-9, abs=1e-9)
+    assert res.report()["residual"]["x_mm"]["rms"] == pytest.approx(rms_x, rel=1e-9, abs=1e-9)
     clair = plan_problem(problem.with_duration(res.t[-1]), with_baseline=False)
-    assert res.report["clairvoyant"]["residual"] == clair.plan.residual_stats().to_report()
+    assert res.report()["clairvoyant"]["residual"] == clair.plan.residual_stats().to_report()
     # the causal controller holding the tip holds it better than one holding the centre
     centre = simulate(parse_problem(tomllib.loads(text.replace("tool_point_m", "# "))),
                       references=False)
-    assert centre.report.get("tool_point_m") is None
+    assert centre.report().get("tool_point_m") is None
     d_c = np.linalg.norm(tip_positions(centre.upper) - ref.pose[0, :3], axis=1)
     d_s = np.linalg.norm(tip - ref.pose[0, :3], axis=1)
     assert np.sqrt(np.mean(d_s ** 2)) < 0.8 * np.sqrt(np.mean(d_c ** 2))
