@@ -580,14 +580,11 @@ def _about_the_plan(kin, base, centre: Reference, judged: Reference, opts, initi
 
     def cost(p: Plan) -> float:
         return float(np.sum((p.residual * W) ** 2))
-    for name in ("solve_time_s", "wall_time_s"):      # the work of both
-        setattr(second.solver, name,
-                (getattr(second.solver, name) or 0.0) + (getattr(first.solver, name) or 0.0))
-    if (second.solver.feasible or not first.solver.feasible) and cost(second) < cost(first):
-        return second
-    for name in ("solve_time_s", "wall_time_s"):
-        setattr(first.solver, name, getattr(second.solver, name))
-    return first
+    both = {name: (getattr(second.solver, name) or 0.0) + (getattr(first.solver, name) or 0.0)
+            for name in ("solve_time_s", "wall_time_s")}      # the work of both plans
+    keep = second if (second.solver.feasible or not first.solver.feasible) \
+        and cost(second) < cost(first) else first
+    return replace(keep, solver=replace(keep.solver, **both))
 
 
 def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan:
