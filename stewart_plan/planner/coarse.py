@@ -15,6 +15,7 @@ import numpy as np
 
 from .options import PlannerOptions
 from .reference import Reference
+from .rows import turn_rows_needed
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .spline import n_control_points, subdivision
 from .transcription import Transcription
@@ -41,7 +42,10 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
     work)."""
     t0 = time.perf_counter()
     ks = np.arange(0, ref.t.size, m)
-    prob_c = Transcription(model, opts, dt * m, ref.window(ks), B[ks], d_fixed, free_cp, 1)
+    # the plan's rows on the coarse knots: the turn rows as every knot needs them
+    turn = turn_rows_needed(model.platform, opts, dt)
+    prob_c = Transcription(model, opts, dt * m, ref.window(ks), B[ks], d_fixed, free_cp, 1,
+                           turn=turn)
     if prob_c.ncp != d_fixed.shape[0]:      # (the same control points by construction)
         return None
     coarser = _coarser_solve(model, opts, dt, ref, B, free_cp, m, x, level) \
@@ -88,7 +92,8 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
     d = np.asarray(x, float).reshape(ncp, 6)
     D0 = np.linalg.lstsq(P, d, rcond=None)[0]       # the guess on the 2h spline
     prob2 = Transcription(model, opts, dt * 2 * m, ref.window(ks), B[ks],
-                          np.zeros((ncp2, 6)), np.ones(ncp2, bool), 1)
+                          np.zeros((ncp2, 6)), np.ones(ncp2, bool), 1,
+                          turn=turn_rows_needed(model.platform, opts, dt))
     x2, st, info = _solve_level(prob2, D0.ravel(), level, level)
     if st.easy:
         info["status"] = "easy"

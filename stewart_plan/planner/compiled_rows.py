@@ -39,7 +39,7 @@ class CompiledRows:
         self.tr, self.lib = tr, lib
         rows = tr.rows
         cols = (rows["length"].start, rows["speed"].start, rows["accel"].start)
-        jc = tr._jerk_coefficients(np.array([0, 1]))
+        jc = tr._jerk_coefficients(np.arange(rows.n_interval // 6))
         colof = np.where(tr.cp_index >= 0, 6 * tr.cp_index, -1).astype(np.int64)
         band = [np.ascontiguousarray(a, float) for a in (tr.w0, tr.w1, tr.w2)]
         band += [np.ascontiguousarray(tr.cps, np.int64), colof,

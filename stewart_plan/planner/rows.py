@@ -24,7 +24,7 @@ from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
 from .options import PlannerOptions
 
-__all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
+__all__ = ["RowBlock", "RowTable", "KnotModel", "turn_rows_needed", "knot_model", "use_knot_model", "JERK_ENDS", "MID_SPEED", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
 
 #: columns of a knot state y = (q, q', q'') (18)
@@ -35,6 +35,11 @@ Y_POSE, Y_RATE, Y_ACC = slice(0, 6), slice(6, 12), slice(12, 18)
 #: coefficients on (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-3, h^-2, h^-1, ...).
 JERK_ENDS = np.array([[-60.0, -36.0, -9.0, 60.0, -24.0, 3.0],
                       [-60.0, -24.0, -3.0, 60.0, -36.0, 9.0]])
+
+#: Leg speed at the middle of a knot interval, from the same quintic Hermite:
+#: coefficients on (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-1, 1, h, ...).
+MID_SPEED = np.array([-15.0 / 8.0, -7.0 / 16.0, -1.0 / 32.0, 15.0 / 8.0, -7.0 / 16.0,
+                      1.0 / 32.0])
 
 #: control points a knot row depends on (the cubic basis) ...
 KNOT_CP = 4
@@ -87,24 +92,32 @@ class RowTable:
     """The constraint rows by name: every block of the module docstring's table.
 
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
-    joint model, cos_tilt; 6 each) then the singularity guard (1); interval rows: the
-    leg jerk at the start (jerk_start) and end (jerk_end) of each knot interval."""
+    joint model, cos_tilt; 6 each) then the singularity guard (1) and, with ``turn``,
+    the turn speed rows (turn_up, turn_down; 6 each, :func:`turn_rows_needed`);
+    interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of each
+    knot interval and, with ``turn``, the leg speed at its middle (speed_mid)."""
 
     IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
     _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
               "gamma": ("gamma", "deg", 1 / DEG), "speed": ("speed", "mm/s", 1e3),
               "accel": ("acceleration", "mm/s^2", 1e3), "cos_tilt": ("cos(tilt)", "", 1.0),
               "singularity": ("conditioning", "", 1.0),
-              "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3)}
+              "turn_up": ("1 - turn speed / max_speed", "", 1.0),
+              "turn_down": ("1 + turn speed / max_speed", "", 1.0),
+              "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3),
+              "speed_mid": ("mid-interval speed x jerk limit / speed limit", "mm/s^3", 1e3)}
     _LIMIT_KEYS = {"length": "the stroke: [platform] min_length_mm, stroke_mm",
                    "speed": "speed limit: [platform] max_speed_mm_s",
                    "accel": "acceleration limit: [platform] max_accel_mm_s2",
                    "cos_tilt": "joint limits: [platform] spherical_limit_deg",
                    "singularity": "singularity guard: [platform] min_conditioning",
+                   "turn_up": "speed limit: [platform] max_speed_mm_s, max_jerk_mm_s3",
+                   "turn_down": "speed limit: [platform] max_speed_mm_s, max_jerk_mm_s3",
                    "jerk_start": "jerk limit: [platform] max_jerk_mm_s3",
-                   "jerk_end": "jerk limit: [platform] max_jerk_mm_s3"}
+                   "jerk_end": "jerk limit: [platform] max_jerk_mm_s3",
+                   "speed_mid": "speed limit: [platform] max_speed_mm_s"}
 
-    def __init__(self, tilt: bool):
+    def __init__(self, tilt: bool, turn: bool = False):
         # psi and gamma: the paper model's joint limit, or the hardware model's universal one
         joint = "universal_limit_deg" if tilt else "joint_limit_deg"
         self._limit_keys = dict(self._LIMIT_KEYS, psi=f"joint limits: [platform] {joint}",
@@ -114,9 +127,20 @@ class RowTable:
         self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
         blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
         self.n_knot = self.n_ik + 1
+        #: the turn speed rows follow the singularity guard (computed from the speed and
+        #: acceleration rows, :meth:`~.transcription.Transcription.evaluate`)
+        self.turn = bool(turn)
+        if self.turn:
+            blocks += [self._block("turn_up", self.n_knot, 6, lower_only=True),
+                       self._block("turn_down", self.n_knot + 6, 6, lower_only=True)]
+            self.n_knot += 12
         blocks += [self._block("jerk_start", 0, 6, interval=True),
                    self._block("jerk_end", 6, 6, interval=True)]
         self.n_interval = 12
+        if self.turn:
+            # stored x (1 - mu_j) j_max / (1 - mu_v) v_max: the jerk rows' bounds
+            blocks.append(self._block("speed_mid", 12, 6, interval=True))
+            self.n_interval += 6
         self.blocks = {b.name: b for b in blocks}
 
     def _block(self, name, start, size, lower_only=None, interval=False) -> RowBlock:
@@ -161,6 +185,9 @@ class RowTable:
         if name == "singularity":
             cmin = p.min_conditioning * (1 + o.singularity_margin)
             return cmin, 1e20, max(cmin, 1e-3)
+        if name in ("turn_up", "turn_down"):
+            # 1 -+ (v +- a^2 / 2 j_max) / v_max >= mu_v: |v| + a^2 / 2 j_max <= (1 - mu_v) v_max
+            return o.speed_margin, 1e20, 1.0
         if name in ("jerk_start", "jerk_end"):
             lim = p.max_jerk * (1 - o.jerk_margin)
             return -lim, lim, p.max_jerk
@@ -173,6 +200,20 @@ class RowTable:
             lo[b.cols], hi[b.cols], sc[b.cols] = self.limits(b.name, p, o)
         n = self.n_ik if ik_only else self.n_knot
         return lo[:n], hi[:n], sc[:n]
+
+
+def turn_rows_needed(platform: Platform, opts: PlannerOptions, dt: float) -> bool:
+    """Whether a plan on knots ``dt`` s apart needs the turn speed rows.
+
+    A leg whose jerk stays within ``max_jerk`` J passes the speed it has at the two ends
+    of a knot interval by at most J dt^2 / 8 inside it (the speed's curvature is the
+    jerk), and a jerk-limited move through a knot state (v, a) reaches the speed
+    |v| + a^2 / 2J on one side of the knot or the other.  While J dt^2 / 8 fits in the
+    speed margin, the speed rows at the knots keep that turn speed within the limit
+    too; on coarser knots the turn rows bound it at each knot (else ruckig's setpoints
+    through the knots would pass the limit, or ruckig refuses the knot).
+    """
+    return platform.max_jerk * dt * dt / 8.0 > opts.speed_margin * platform.max_speed
 
 
 def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Function]:

@@ -123,8 +123,8 @@ from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
-from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
-                   row_windows)
+from .rows import (JERK_ENDS, KNOT_CP, MID_SPEED, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
+                   RowTable, row_windows, turn_rows_needed)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
 from .stop_rows import StopRows, stop_band_rows, stop_blocks
 
@@ -156,10 +156,15 @@ class Transcription:
 
     def __init__(self, model: KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
                  B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1,
-                 stops: tuple[bool, bool] = (False, False)):
+                 stops: tuple[bool, bool] = (False, False), turn: bool | None = None):
         self.model, self.opts, self.dt, self.m = model, opts, dt, m
         self._cost = None                # cost_terms(), built once
-        self.rows = model.rows
+        p = model.platform
+        #: whether the turn speed rows are in the row table (None: as the knot period
+        #: needs them, :func:`~.rows.turn_rows_needed`; a coarser level of the same plan
+        #: passes the plan's choice)
+        self.turn = turn_rows_needed(p, opts, dt) if turn is None else bool(turn)
+        self.rows = RowTable(p.tilt_limit is not None, turn=True) if self.turn else model.rows
         self.h = m * dt
         self.K = ref.t.size
         self.ncp = n_control_points(self.K, m)
@@ -167,7 +172,6 @@ class Transcription:
         self.cp_index = -np.ones(self.ncp, dtype=np.int64)
         self.cp_index[free_cp] = np.arange(int(free_cp.sum()))
         self.nx = int(free_cp.sum()) * 6
-        p = model.platform
         self.ngx = self.rows.n_knot
         self.glo, self.ghi, self.gsc = self.rows.knot_bounds(p, opts)
         self.cmin = self.glo[self.rows["singularity"].start]
@@ -201,7 +205,7 @@ class Transcription:
     def with_options(self, opts: PlannerOptions) -> "Transcription":
         """The same transcription with other options (e.g. scaled margins)."""
         return Transcription(self.model, opts, self.dt, self.ref, self.B, self.d_fixed,
-                             self.free_cp, self.m, self.stops)
+                             self.free_cp, self.m, self.stops, self.turn)
 
     # -- spline algebra
     def control_points(self, x: np.ndarray) -> np.ndarray:
@@ -239,9 +243,13 @@ class Transcription:
         L, s = self.rows["length"].cols, self.rows["singularity"].start
         if jacobian:
             g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
+            if self.turn:
+                g, J = self._with_turn(g, J)
             JU = J[:, L, Y_POSE]
         else:
             g, J = self.model.values(Y, self.B), None
+            if self.turn:
+                g, _ = self._with_turn(g, None)
             guard = slice(None) if self.guard_knots is None else self.guard_knots
             JU = np.zeros((self.K, 6, 6))
             JU[guard] = self.model.length_jacobian(Y[guard], self.B[guard])
@@ -264,6 +272,34 @@ class Transcription:
             cd = cd.reshape(12, idx.size)
             J[idx, s, :6] = ((cd[:6] - cd[6:]) / (2 * h)).T
         return Y, g, J
+
+    def _with_turn(self, g: np.ndarray, J: np.ndarray | None):
+        """The knot model's rows g (K, n) and Jacobian J (K, n, 18) or None, with the turn
+        speed rows appended (K, n + 12), (K, n + 12, 18).
+
+        turn_up = 1 - (v + a^2 / 2 j_max) / v_max and turn_down = 1 + (v - a^2 / 2 j_max)
+        / v_max per leg, from its speed v and acceleration a rows: both >= mu_v is
+        |v| + a^2 / 2 j_max <= (1 - mu_v) v_max, the fastest a jerk-limited leg moves
+        just before or just after the knot (smooth, unlike v -+ a|a| / 2 j_max, and it
+        implies the speed row, which the turn table leaves out)."""
+        p = self.model.platform
+        n = g.shape[1]
+        V, A = g[:, self.rows["speed"].cols], g[:, self.rows["accel"].cols]
+        q = A * A / (2.0 * p.max_jerk)
+        up, dn = self.rows["turn_up"].cols, self.rows["turn_down"].cols
+        gt = np.empty((g.shape[0], self.rows.n_knot))
+        gt[:, :n] = g
+        gt[:, up] = 1.0 - (V + q) / p.max_speed
+        gt[:, dn] = 1.0 + (V - q) / p.max_speed
+        if J is None:
+            return gt, None
+        Jt = np.empty((g.shape[0], self.rows.n_knot, J.shape[2]))
+        Jt[:, :n] = J
+        dV = J[:, self.rows["speed"].cols]
+        dq = J[:, self.rows["accel"].cols] * (A / p.max_jerk)[:, :, None]
+        Jt[:, up] = -(dV + dq) / p.max_speed
+        Jt[:, dn] = (dV - dq) / p.max_speed
+        return gt, Jt
 
     def evaluate_at(self, x, jacobian: bool = False):
         """:meth:`evaluate` at the free control points ``x``, cached for the last two x
@@ -297,6 +333,9 @@ class Transcription:
             a[:n] = 0.5 * (self.glo[:n] + self.ghi[:n])
             d[:n] = 0.5 * (self.ghi[:n] - self.glo[:n])
             for blk in self.rows.knot_blocks():
+                if blk.name == "speed" and self.rows.turn:
+                    mode[blk.cols] = 2        # the turn rows imply it (never selected)
+                    continue
                 if not blk.lower_only:
                     continue
                 if blk.name == "singularity" and not self.cmin > 0:
@@ -320,24 +359,39 @@ class Transcription:
         return knot, jerk
 
     def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For jerk-row columns ``ji``: the end of the interval (0: jerk_start, 1:
-        jerk_end) and the leg (0..5), int64 arrays."""
+        """For interval-row columns ``ji``: the row's kind (0: jerk_start, 1: jerk_end,
+        2: speed_mid) and the leg (0..5), int64 arrays."""
+        ji = np.asarray(ji)
+        if self.rows.turn:
+            return (ji // 6).astype(np.int64), (ji % 6).astype(np.int64)
         end = self.rows["jerk_end"].start
-        side = (np.asarray(ji) >= end).astype(np.int64)
-        return side, np.asarray(ji) - np.where(side == 1, end, self.rows["jerk_start"].start)
+        side = (ji >= end).astype(np.int64)
+        return side, ji - np.where(side == 1, end, self.rows["jerk_start"].start)
 
     def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
-        """(n, 6) coefficients of jerk rows (side 0: start, 1: end of the interval) on
-        (l, v, a)_k, (l, v, a)_k+1, m/s^3 per (m, m/s, m/s^2)."""
+        """(n, 6) coefficients of interval rows (side 0: jerk at the start, 1: at the end
+        of the interval, 2: speed at its middle) on (l, v, a)_k, (l, v, a)_k+1, m/s^3 per
+        (m, m/s, m/s^2).  The mid-interval speed (``MID_SPEED``) is scaled by
+        (1 - mu_j) j_max / (1 - mu_v) v_max, so every interval row has the jerk rows'
+        bounds and scale."""
         h = self.dt
-        return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
+        if not self.rows.turn:
+            return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
+        vlim = self.rows.limits("speed", self.model.platform, self.opts)[1]
+        c = np.vstack([JERK_ENDS / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h]),
+                       MID_SPEED / np.array([h, 1.0, 1.0 / h, h, 1.0, 1.0 / h])
+                       * (self.jmax / vlim)])
+        return c[side]
 
     def interval_jerk(self, g: np.ndarray) -> np.ndarray:
-        """(K-1, n_interval) leg jerk (m/s^3) at the start (jerk_start) and end (jerk_end)
-        of each knot interval, from the knot rows of ``g`` (see ``JERK_ENDS``)."""
+        """(K-1, n_interval) interval rows: the leg jerk (m/s^3) at the start (jerk_start)
+        and end (jerk_end) of each knot interval and, with the turn rows, its
+        mid-interval speed scaled as :meth:`_jerk_coefficients` says, from the knot rows
+        of ``g`` (see ``JERK_ENDS``, ``MID_SPEED``)."""
         L, V, A = (g[:, self.rows[n].cols] for n in ("length", "speed", "accel"))
         out = np.empty((max(self.K - 1, 0), self.rows.n_interval))
-        for side, name in enumerate(("jerk_start", "jerk_end")):
+        names = ("jerk_start", "jerk_end") + (("speed_mid",) if self.rows.turn else ())
+        for side, name in enumerate(names):
             c = self._jerk_coefficients(side)
             out[:, self.rows[name].cols] = (c[0] * L[:-1] + c[1] * V[:-1] + c[2] * A[:-1]
                                             + c[3] * L[1:] + c[4] * V[1:] + c[5] * A[1:])
