@@ -76,7 +76,7 @@ class BestIterate:
         if not np.array_equal(d[~free], prob.d_fixed[~free]):
             return False                # another start: not an answer of this window
         wide = Transcription(prob.model, prob.opts, prob.dt, prob.ref, prob.B, prob.d_fixed,
-                             free, prob.m, turn=prob.turn)
+                             free, prob.m, between=prob.between)
         exact = exact_problem(wide)
         _, g, _ = exact.evaluate(d, jacobian=False)
         if not keeps_limits(exact, g):

@@ -15,7 +15,7 @@ import numpy as np
 
 from .options import PlannerOptions
 from .reference import Reference
-from .rows import turn_rows_needed
+from .rows import between_knot_rows
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .spline import n_control_points, subdivision
 from .transcription import Transcription
@@ -42,10 +42,10 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
     work)."""
     t0 = time.perf_counter()
     ks = np.arange(0, ref.t.size, m)
-    # the plan's rows on the coarse knots: the turn rows as every knot needs them
-    turn = turn_rows_needed(model.platform, opts, dt)
+    # the plan's rows on the coarse knots: the between-knot rows as its knots need them
+    between = between_knot_rows(model.platform, opts, dt)
     prob_c = Transcription(model, opts, dt * m, ref.window(ks), B[ks], d_fixed, free_cp, 1,
-                           turn=turn)
+                           between=between)
     if prob_c.ncp != d_fixed.shape[0]:      # (the same control points by construction)
         return None
     coarser = _coarser_solve(model, opts, dt, ref, B, free_cp, m, x, level) \
@@ -93,7 +93,7 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
     D0 = np.linalg.lstsq(P, d, rcond=None)[0]       # the guess on the 2h spline
     prob2 = Transcription(model, opts, dt * 2 * m, ref.window(ks), B[ks],
                           np.zeros((ncp2, 6)), np.ones(ncp2, bool), 1,
-                          turn=turn_rows_needed(model.platform, opts, dt))
+                          between=between_knot_rows(model.platform, opts, dt))
     x2, st, info = _solve_level(prob2, D0.ravel(), level, level)
     if st.easy:
         info["status"] = "easy"

@@ -24,7 +24,7 @@ from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
 from .options import PlannerOptions
 
-__all__ = ["RowBlock", "RowTable", "KnotModel", "turn_rows_needed", "knot_model", "use_knot_model", "JERK_ENDS", "MID_SPEED", "KNOT_CP", "ROW_CP", "row_windows",
+__all__ = ["RowBlock", "RowTable", "KnotModel", "between_knot_rows", "FINE_KNOT_S", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
 
 #: columns of a knot state y = (q, q', q'') (18)
@@ -35,11 +35,6 @@ Y_POSE, Y_RATE, Y_ACC = slice(0, 6), slice(6, 12), slice(12, 18)
 #: coefficients on (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-3, h^-2, h^-1, ...).
 JERK_ENDS = np.array([[-60.0, -36.0, -9.0, 60.0, -24.0, 3.0],
                       [-60.0, -24.0, -3.0, 60.0, -36.0, 9.0]])
-
-#: Leg speed at the middle of a knot interval, from the same quintic Hermite:
-#: coefficients on (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-1, 1, h, ...).
-MID_SPEED = np.array([-15.0 / 8.0, -7.0 / 16.0, -1.0 / 32.0, 15.0 / 8.0, -7.0 / 16.0,
-                      1.0 / 32.0])
 
 #: control points a knot row depends on (the cubic basis) ...
 KNOT_CP = 4
@@ -92,10 +87,11 @@ class RowTable:
     """The constraint rows by name: every block of the module docstring's table.
 
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
-    joint model, cos_tilt; 6 each) then the singularity guard (1) and, with ``turn``,
-    the turn speed rows (turn_up, turn_down; 6 each, :func:`turn_rows_needed`);
-    interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of each
-    knot interval and, with ``turn``, the leg speed at its middle (speed_mid)."""
+    joint model, cos_tilt; 6 each) then the singularity guard (1) and, with
+    ``between`` (:func:`between_knot_rows`), the turn speed rows (turn_up, turn_down; 6
+    each); interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of
+    each knot interval and, with ``between``, the leg's mean speed (speed_mean) and mean
+    acceleration (accel_mean) over it."""
 
     IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
     _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
@@ -105,7 +101,9 @@ class RowTable:
               "turn_up": ("1 - turn speed / max_speed", "", 1.0),
               "turn_down": ("1 + turn speed / max_speed", "", 1.0),
               "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3),
-              "speed_mid": ("mid-interval speed x jerk limit / speed limit", "mm/s^3", 1e3)}
+              "speed_mean": ("mean speed x jerk limit / speed limit", "mm/s^3", 1e3),
+              "accel_mean": ("mean acceleration x jerk limit / acceleration limit", "mm/s^3",
+                             1e3)}
     _LIMIT_KEYS = {"length": "the stroke: [platform] min_length_mm, stroke_mm",
                    "speed": "speed limit: [platform] max_speed_mm_s",
                    "accel": "acceleration limit: [platform] max_accel_mm_s2",
@@ -115,9 +113,10 @@ class RowTable:
                    "turn_down": "speed limit: [platform] max_speed_mm_s, max_jerk_mm_s3",
                    "jerk_start": "jerk limit: [platform] max_jerk_mm_s3",
                    "jerk_end": "jerk limit: [platform] max_jerk_mm_s3",
-                   "speed_mid": "speed limit: [platform] max_speed_mm_s"}
+                   "speed_mean": "speed limit: [platform] max_speed_mm_s",
+                   "accel_mean": "acceleration limit: [platform] max_accel_mm_s2"}
 
-    def __init__(self, tilt: bool, turn: bool = False):
+    def __init__(self, tilt: bool, between: bool = False):
         # psi and gamma: the paper model's joint limit, or the hardware model's universal one
         joint = "universal_limit_deg" if tilt else "joint_limit_deg"
         self._limit_keys = dict(self._LIMIT_KEYS, psi=f"joint limits: [platform] {joint}",
@@ -127,20 +126,22 @@ class RowTable:
         self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
         blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
         self.n_knot = self.n_ik + 1
+        #: the rows that keep the limits between the knots (:func:`between_knot_rows`):
         #: the turn speed rows follow the singularity guard (computed from the speed and
         #: acceleration rows, :meth:`~.transcription.Transcription.evaluate`)
-        self.turn = bool(turn)
-        if self.turn:
+        self.between = bool(between)
+        if self.between:
             blocks += [self._block("turn_up", self.n_knot, 6, lower_only=True),
                        self._block("turn_down", self.n_knot + 6, 6, lower_only=True)]
             self.n_knot += 12
         blocks += [self._block("jerk_start", 0, 6, interval=True),
                    self._block("jerk_end", 6, 6, interval=True)]
         self.n_interval = 12
-        if self.turn:
-            # stored x (1 - mu_j) j_max / (1 - mu_v) v_max: the jerk rows' bounds
-            blocks.append(self._block("speed_mid", 12, 6, interval=True))
-            self.n_interval += 6
+        if self.between:
+            # stored scaled to the jerk rows' bounds (Transcription._jerk_coefficients)
+            blocks += [self._block("speed_mean", 12, 6, interval=True),
+                       self._block("accel_mean", 18, 6, interval=True)]
+            self.n_interval += 12
         self.blocks = {b.name: b for b in blocks}
 
     def _block(self, name, start, size, lower_only=None, interval=False) -> RowBlock:
@@ -202,18 +203,25 @@ class RowTable:
         return lo[:n], hi[:n], sc[:n]
 
 
-def turn_rows_needed(platform: Platform, opts: PlannerOptions, dt: float) -> bool:
-    """Whether a plan on knots ``dt`` s apart needs the turn speed rows.
+#: knot period (s) up to which the knot rows keep the limits between the knots too
+FINE_KNOT_S = 0.01
 
-    A leg whose jerk stays within ``max_jerk`` J passes the speed it has at the two ends
-    of a knot interval by at most J dt^2 / 8 inside it (the speed's curvature is the
-    jerk), and a jerk-limited move through a knot state (v, a) reaches the speed
-    |v| + a^2 / 2J on one side of the knot or the other.  While J dt^2 / 8 fits in the
-    speed margin, the speed rows at the knots keep that turn speed within the limit
-    too; on coarser knots the turn rows bound it at each knot (else ruckig's setpoints
-    through the knots would pass the limit, or ruckig refuses the knot).
+
+def between_knot_rows(platform: Platform, opts: PlannerOptions, dt: float) -> bool:
+    """Whether a plan on knots ``dt`` s apart needs the rows that keep the limits
+    between its knots (the turn speed rows and the interval means of the row table).
+
+    Between two knots ruckig moves the legs jerk-limited, and a jerk-limited move
+    through a knot state (v, a) reaches the speed |v| + a^2 / 2J just before or just
+    after it (J = ``max_jerk``); inside an interval of length dt the speed passes the
+    values at its ends by up to J dt^2 / 8, and the acceleration by up to J dt / 4.  On
+    knots up to ``FINE_KNOT_S`` apart whose J dt^2 / 8 fits in the speed margin the
+    knot rows' margins hold that; on coarser knots ruckig would refuse a knot, pass
+    the speed limit or reach a knot late unless each knot's turn speed and each
+    interval's mean speed and acceleration are bounded too.
     """
-    return platform.max_jerk * dt * dt / 8.0 > opts.speed_margin * platform.max_speed
+    return (dt > FINE_KNOT_S * (1.0 + 1e-9)
+            or platform.max_jerk * dt * dt / 8.0 > opts.speed_margin * platform.max_speed)
 
 
 def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Function]:

@@ -123,8 +123,8 @@ from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
-from .rows import (JERK_ENDS, KNOT_CP, MID_SPEED, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
-                   RowTable, row_windows, turn_rows_needed)
+from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
+                   RowTable, between_knot_rows, row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
 from .stop_rows import StopRows, stop_band_rows, stop_blocks
 
@@ -156,15 +156,16 @@ class Transcription:
 
     def __init__(self, model: KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
                  B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1,
-                 stops: tuple[bool, bool] = (False, False), turn: bool | None = None):
+                 stops: tuple[bool, bool] = (False, False), between: bool | None = None):
         self.model, self.opts, self.dt, self.m = model, opts, dt, m
         self._cost = None                # cost_terms(), built once
         p = model.platform
-        #: whether the turn speed rows are in the row table (None: as the knot period
-        #: needs them, :func:`~.rows.turn_rows_needed`; a coarser level of the same plan
-        #: passes the plan's choice)
-        self.turn = turn_rows_needed(p, opts, dt) if turn is None else bool(turn)
-        self.rows = RowTable(p.tilt_limit is not None, turn=True) if self.turn else model.rows
+        #: whether the rows that keep the limits between the knots are in the row table
+        #: (None: as the knot period needs them, :func:`~.rows.between_knot_rows`; a
+        #: coarser level of a plan passes the plan's choice)
+        self.between = between_knot_rows(p, opts, dt) if between is None else bool(between)
+        self.rows = (RowTable(p.tilt_limit is not None, between=True) if self.between
+                     else model.rows)
         self.h = m * dt
         self.K = ref.t.size
         self.ncp = n_control_points(self.K, m)
@@ -205,7 +206,7 @@ class Transcription:
     def with_options(self, opts: PlannerOptions) -> "Transcription":
         """The same transcription with other options (e.g. scaled margins)."""
         return Transcription(self.model, opts, self.dt, self.ref, self.B, self.d_fixed,
-                             self.free_cp, self.m, self.stops, self.turn)
+                             self.free_cp, self.m, self.stops, self.between)
 
     # -- spline algebra
     def control_points(self, x: np.ndarray) -> np.ndarray:
@@ -243,12 +244,12 @@ class Transcription:
         L, s = self.rows["length"].cols, self.rows["singularity"].start
         if jacobian:
             g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
-            if self.turn:
+            if self.between:
                 g, J = self._with_turn(g, J)
             JU = J[:, L, Y_POSE]
         else:
             g, J = self.model.values(Y, self.B), None
-            if self.turn:
+            if self.between:
                 g, _ = self._with_turn(g, None)
             guard = slice(None) if self.guard_knots is None else self.guard_knots
             JU = np.zeros((self.K, 6, 6))
@@ -333,7 +334,7 @@ class Transcription:
             a[:n] = 0.5 * (self.glo[:n] + self.ghi[:n])
             d[:n] = 0.5 * (self.ghi[:n] - self.glo[:n])
             for blk in self.rows.knot_blocks():
-                if blk.name == "speed" and self.rows.turn:
+                if blk.name == "speed" and self.rows.between:
                     mode[blk.cols] = 2        # the turn rows imply it (never selected)
                     continue
                 if not blk.lower_only:
@@ -360,9 +361,9 @@ class Transcription:
 
     def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For interval-row columns ``ji``: the row's kind (0: jerk_start, 1: jerk_end,
-        2: speed_mid) and the leg (0..5), int64 arrays."""
+        2: speed_mean, 3: accel_mean) and the leg (0..5), int64 arrays."""
         ji = np.asarray(ji)
-        if self.rows.turn:
+        if self.rows.between:
             return (ji // 6).astype(np.int64), (ji % 6).astype(np.int64)
         end = self.rows["jerk_end"].start
         side = (ji >= end).astype(np.int64)
@@ -370,27 +371,30 @@ class Transcription:
 
     def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
         """(n, 6) coefficients of interval rows (side 0: jerk at the start, 1: at the end
-        of the interval, 2: speed at its middle) on (l, v, a)_k, (l, v, a)_k+1, m/s^3 per
-        (m, m/s, m/s^2).  The mid-interval speed (``MID_SPEED``) is scaled by
-        (1 - mu_j) j_max / (1 - mu_v) v_max, so every interval row has the jerk rows'
-        bounds and scale."""
+        of the interval; 2: mean speed, 3: mean acceleration over it) on (l, v, a)_k,
+        (l, v, a)_k+1, m/s^3 per (m, m/s, m/s^2).  The means are scaled by (1 - mu_j)
+        j_max over their own limit with its margin, so every interval row has the jerk
+        rows' bounds and scale."""
         h = self.dt
-        if not self.rows.turn:
+        if not self.rows.between:
             return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
-        vlim = self.rows.limits("speed", self.model.platform, self.opts)[1]
+        p = self.model.platform
+        vlim = self.rows.limits("speed", p, self.opts)[1]
+        alim = self.rows.limits("accel", p, self.opts)[1]
         c = np.vstack([JERK_ENDS / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h]),
-                       MID_SPEED / np.array([h, 1.0, 1.0 / h, h, 1.0, 1.0 / h])
-                       * (self.jmax / vlim)])
+                       np.array([-1.0, 0, 0, 1.0, 0, 0]) / h * (self.jmax / vlim),
+                       np.array([0, -1.0, 0, 0, 1.0, 0]) / h * (self.jmax / alim)])
         return c[side]
 
     def interval_jerk(self, g: np.ndarray) -> np.ndarray:
         """(K-1, n_interval) interval rows: the leg jerk (m/s^3) at the start (jerk_start)
-        and end (jerk_end) of each knot interval and, with the turn rows, its
-        mid-interval speed scaled as :meth:`_jerk_coefficients` says, from the knot rows
-        of ``g`` (see ``JERK_ENDS``, ``MID_SPEED``)."""
+        and end (jerk_end) of each knot interval and, with the between-knot rows, its
+        mean speed and acceleration scaled as :meth:`_jerk_coefficients` says, from the
+        knot rows of ``g`` (see ``JERK_ENDS``)."""
         L, V, A = (g[:, self.rows[n].cols] for n in ("length", "speed", "accel"))
         out = np.empty((max(self.K - 1, 0), self.rows.n_interval))
-        names = ("jerk_start", "jerk_end") + (("speed_mid",) if self.rows.turn else ())
+        names = ("jerk_start", "jerk_end") + (("speed_mean", "accel_mean")
+                                              if self.rows.between else ())
         for side, name in enumerate(names):
             c = self._jerk_coefficients(side)
             out[:, self.rows[name].cols] = (c[0] * L[:-1] + c[1] * V[:-1] + c[2] * A[:-1]
