@@ -24,7 +24,7 @@ from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
 from .options import PlannerOptions
 
-__all__ = ["RowBlock", "RowTable", "KnotModel", "between_knot_rows", "FINE_KNOT_S", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
+__all__ = ["RowBlock", "RowTable", "KnotModel", "between_knot_rows", "FINE_KNOT_S", "knot_model", "use_knot_model", "JERK_ENDS", "MID_SPEED", "QUARTER_ACCELS", "JERK_MID", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
 
 #: columns of a knot state y = (q, q', q'') (18)
@@ -35,6 +35,19 @@ Y_POSE, Y_RATE, Y_ACC = slice(0, 6), slice(6, 12), slice(12, 18)
 #: coefficients on (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-3, h^-2, h^-1, ...).
 JERK_ENDS = np.array([[-60.0, -36.0, -9.0, 60.0, -24.0, 3.0],
                       [-60.0, -24.0, -3.0, 60.0, -36.0, 9.0]])
+
+#: Inside a knot interval, from the same quintic (the between-knot rows,
+#: :func:`between_knot_rows`): the leg speed at its middle, coefficients on (l_k, v_k,
+#: a_k, l_k+1, v_k+1, a_k+1) times (h^-1, 1, h, ...) ...
+MID_SPEED = np.array([-15.0 / 8.0, -7.0 / 16.0, -1.0 / 32.0, 15.0 / 8.0, -7.0 / 16.0,
+                      1.0 / 32.0])
+#: ... the acceleration at a quarter, the middle and three quarters of it, times (h^-2,
+#: h^-1, 1, ...) ...
+QUARTER_ACCELS = np.array([[-5.625, -3.9375, -0.28125, 5.625, -1.6875, 0.15625],
+                           [0.0, -1.5, -0.25, 0.0, 1.5, -0.25],
+                           [5.625, 1.6875, 0.15625, -5.625, 3.9375, -0.28125]])
+#: ... and its jerk there, times (h^-3, h^-2, h^-1, ...) as JERK_ENDS
+JERK_MID = np.array([30.0, 15.0, 1.5, -30.0, 15.0, -1.5])
 
 #: control points a knot row depends on (the cubic basis) ...
 KNOT_CP = 4
@@ -90,8 +103,12 @@ class RowTable:
     joint model, cos_tilt; 6 each) then the singularity guard (1) and, with
     ``between`` (:func:`between_knot_rows`), the turn speed rows (turn_up, turn_down; 6
     each); interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of
-    each knot interval and, with ``between``, the leg's mean speed (speed_mean) and mean
-    acceleration (accel_mean) over it."""
+    each knot interval and, with ``between``, the leg's speed at its middle
+    (speed_mid), its acceleration at a quarter, the middle and three quarters of it
+    (accel_q1, accel_mid, accel_q3) and its jerk at the middle (jerk_mid)."""
+
+    #: the interval rows of the between-knot rows, in order (after jerk_start, jerk_end)
+    BETWEEN_INTERVAL = ("speed_mid", "accel_q1", "accel_mid", "accel_q3", "jerk_mid")
 
     IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
     _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
@@ -101,9 +118,11 @@ class RowTable:
               "turn_up": ("1 - turn speed / max_speed", "", 1.0),
               "turn_down": ("1 + turn speed / max_speed", "", 1.0),
               "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3),
-              "speed_mean": ("mean speed x jerk limit / speed limit", "mm/s^3", 1e3),
-              "accel_mean": ("mean acceleration x jerk limit / acceleration limit", "mm/s^3",
-                             1e3)}
+              "speed_mid": ("mid-interval speed x jerk limit / speed limit", "mm/s^3", 1e3),
+              "accel_q1": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
+              "accel_mid": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
+              "accel_q3": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
+              "jerk_mid": ("jerk", "mm/s^3", 1e3)}
     _LIMIT_KEYS = {"length": "the stroke: [platform] min_length_mm, stroke_mm",
                    "speed": "speed limit: [platform] max_speed_mm_s",
                    "accel": "acceleration limit: [platform] max_accel_mm_s2",
@@ -113,8 +132,11 @@ class RowTable:
                    "turn_down": "speed limit: [platform] max_speed_mm_s, max_jerk_mm_s3",
                    "jerk_start": "jerk limit: [platform] max_jerk_mm_s3",
                    "jerk_end": "jerk limit: [platform] max_jerk_mm_s3",
-                   "speed_mean": "speed limit: [platform] max_speed_mm_s",
-                   "accel_mean": "acceleration limit: [platform] max_accel_mm_s2"}
+                   "speed_mid": "speed limit: [platform] max_speed_mm_s",
+                   "accel_q1": "acceleration limit: [platform] max_accel_mm_s2",
+                   "accel_mid": "acceleration limit: [platform] max_accel_mm_s2",
+                   "accel_q3": "acceleration limit: [platform] max_accel_mm_s2",
+                   "jerk_mid": "jerk limit: [platform] max_jerk_mm_s3"}
 
     def __init__(self, tilt: bool, between: bool = False):
         # psi and gamma: the paper model's joint limit, or the hardware model's universal one
@@ -139,9 +161,9 @@ class RowTable:
         self.n_interval = 12
         if self.between:
             # stored scaled to the jerk rows' bounds (Transcription._jerk_coefficients)
-            blocks += [self._block("speed_mean", 12, 6, interval=True),
-                       self._block("accel_mean", 18, 6, interval=True)]
-            self.n_interval += 12
+            for name in self.BETWEEN_INTERVAL:
+                blocks.append(self._block(name, self.n_interval, 6, interval=True))
+                self.n_interval += 6
         self.blocks = {b.name: b for b in blocks}
 
     def _block(self, name, start, size, lower_only=None, interval=False) -> RowBlock:
@@ -218,7 +240,7 @@ def between_knot_rows(platform: Platform, opts: PlannerOptions, dt: float) -> bo
     knots up to ``FINE_KNOT_S`` apart whose J dt^2 / 8 fits in the speed margin the
     knot rows' margins hold that; on coarser knots ruckig would refuse a knot, pass
     the speed limit or reach a knot late unless each knot's turn speed and each
-    interval's mean speed and acceleration are bounded too.
+    interval's speed, acceleration and jerk inside it are bounded too.
     """
     return (dt > FINE_KNOT_S * (1.0 + 1e-9)
             or platform.max_jerk * dt * dt / 8.0 > opts.speed_margin * platform.max_speed)

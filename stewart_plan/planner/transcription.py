@@ -123,7 +123,7 @@ from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
-from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
+from .rows import (JERK_ENDS, JERK_MID, KNOT_CP, MID_SPEED, QUARTER_ACCELS, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
                    RowTable, between_knot_rows, row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
 from .stop_rows import StopRows, stop_band_rows, stop_blocks
@@ -361,7 +361,8 @@ class Transcription:
 
     def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For interval-row columns ``ji``: the row's kind (0: jerk_start, 1: jerk_end,
-        2: speed_mean, 3: accel_mean) and the leg (0..5), int64 arrays."""
+        2-6: the between-knot rows, ``RowTable.BETWEEN_INTERVAL``) and the leg (0..5),
+        int64 arrays."""
         ji = np.asarray(ji)
         if self.rows.between:
             return (ji // 6).astype(np.int64), (ji % 6).astype(np.int64)
@@ -371,10 +372,12 @@ class Transcription:
 
     def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
         """(n, 6) coefficients of interval rows (side 0: jerk at the start, 1: at the end
-        of the interval; 2: mean speed, 3: mean acceleration over it) on (l, v, a)_k,
-        (l, v, a)_k+1, m/s^3 per (m, m/s, m/s^2).  The means are scaled by (1 - mu_j)
-        j_max over their own limit with its margin, so every interval row has the jerk
-        rows' bounds and scale."""
+        of the interval; 2: speed at its middle, 3-5: acceleration at a quarter, the
+        middle and three quarters, 6: jerk at the middle; ``MID_SPEED``,
+        ``QUARTER_ACCELS``, ``JERK_MID``) on (l, v, a)_k, (l, v, a)_k+1, m/s^3 per
+        (m, m/s, m/s^2).  The speed and acceleration rows are scaled by (1 - mu_j) j_max
+        over their own limit with its margin, so every interval row has the jerk rows'
+        bounds and scale."""
         h = self.dt
         if not self.rows.between:
             return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
@@ -382,18 +385,21 @@ class Transcription:
         vlim = self.rows.limits("speed", p, self.opts)[1]
         alim = self.rows.limits("accel", p, self.opts)[1]
         c = np.vstack([JERK_ENDS / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h]),
-                       np.array([-1.0, 0, 0, 1.0, 0, 0]) / h * (self.jmax / vlim),
-                       np.array([0, -1.0, 0, 0, 1.0, 0]) / h * (self.jmax / alim)])
+                       MID_SPEED / np.array([h, 1.0, 1.0 / h, h, 1.0, 1.0 / h])
+                       * (self.jmax / vlim),
+                       QUARTER_ACCELS / np.array([h * h, h, 1.0, h * h, h, 1.0])
+                       * (self.jmax / alim),
+                       JERK_MID / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])])
         return c[side]
 
     def interval_jerk(self, g: np.ndarray) -> np.ndarray:
         """(K-1, n_interval) interval rows: the leg jerk (m/s^3) at the start (jerk_start)
-        and end (jerk_end) of each knot interval and, with the between-knot rows, its
-        mean speed and acceleration scaled as :meth:`_jerk_coefficients` says, from the
-        knot rows of ``g`` (see ``JERK_ENDS``)."""
+        and end (jerk_end) of each knot interval and, with the between-knot rows, the
+        speed, accelerations and jerk inside it, scaled as :meth:`_jerk_coefficients` says,
+        from the knot rows of ``g`` (see ``JERK_ENDS``)."""
         L, V, A = (g[:, self.rows[n].cols] for n in ("length", "speed", "accel"))
         out = np.empty((max(self.K - 1, 0), self.rows.n_interval))
-        names = ("jerk_start", "jerk_end") + (("speed_mean", "accel_mean")
+        names = ("jerk_start", "jerk_end") + (self.rows.BETWEEN_INTERVAL
                                               if self.rows.between else ())
         for side, name in enumerate(names):
             c = self._jerk_coefficients(side)
