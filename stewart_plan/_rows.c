@@ -17,9 +17,11 @@
  *
  * Knot row (k, c), scaled by 1/gsc[c]: value g[k, c]; gradient on free control point
  * cps[k, i], DOF d: w0[k, i] J[k, c, d] + w1[k, i] J[k, c, 6 + d] + w2[k, i] J[k, c, 12 + d].
- * Jerk row (k, side, leg): the sum over the two knots t = k, k + 1 of c_l l + c_v v + c_a a
- * of that leg (c = jc[side], 6 coefficients, already divided by the jerk scale), and its
- * gradient the same combination of the three rows' gradients.
+ * Interval row (k, side, leg): the sum over the two knots t = k, k + 1 of c_0 g_0 + c_1 g_1
+ * + c_2 g_2 of that leg (c = jc[side], 6 coefficients, already divided by the jerk scale;
+ * g_i the knot rows in the columns ic[6 side + 3 t + i] + leg: length, speed and
+ * acceleration for the jerk rows), and its gradient the same combination of the three
+ * rows' gradients.
  *
  * colof (ncp,): 6 x (index of the free control point), or -1 for a fixed one.
  * band_rows writes vals (nk + nj,) and Ar (nk + nj, W) row-major, zero outside the row's
@@ -29,12 +31,14 @@
 #include <stdint.h>
 #include <string.h>
 
-/* One knot's part of a jerk row of leg `leg`: c_l l + c_v v + c_a a at knot k (cl: the
-   three coefficients) and, into grad (18,), the same combination of the rows' dg/dy */
+/* One knot's part of an interval row of leg `leg`: c_0 g_0 + c_1 g_1 + c_2 g_2 at knot k
+   (cl: the three coefficients, col: the three columns) and, into grad (18,), the same
+   combination of the rows' dg/dy */
 static double jerk_part(int64_t k, int64_t leg, const double *cl, int64_t n_knot,
-                        const double *g, const double *J, int64_t Lc, int64_t Vc,
-                        int64_t Ac, double *grad) {
-  int64_t rl = k * n_knot + Lc + leg, rv = k * n_knot + Vc + leg, ra = k * n_knot + Ac + leg;
+                        const double *g, const double *J, const int64_t *col,
+                        double *grad) {
+  int64_t rl = k * n_knot + col[0] + leg, rv = k * n_knot + col[1] + leg,
+          ra = k * n_knot + col[2] + leg;
   for (int i = 0; i < 18; ++i)
     grad[i] = cl[0] * J[18 * rl + i] + cl[1] * J[18 * rv + i] + cl[2] * J[18 * ra + i];
   return cl[0] * g[rl] + cl[1] * g[rv] + cl[2] * g[ra];
@@ -60,7 +64,7 @@ int band_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
               int64_t n_knot, const double *g, const double *J,
               const double *w0, const double *w1, const double *w2, const int64_t *cps,
               const int64_t *colof, const double *gsc, const double *jc,
-              int64_t Lc, int64_t Vc, int64_t Ac, const int64_t *c0, int64_t W,
+              const int64_t *ic, const int64_t *c0, int64_t W,
               double *vals, double *Ar) {
   memset(Ar, 0, sizeof(double) * (size_t)((nk + nj) * W));
   for (int64_t r = 0; r < nk; ++r) {
@@ -79,7 +83,7 @@ int band_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
       int64_t k = jk[q] + t;
       const double *cl = cf + 3 * t;
       double grad[18];
-      val += jerk_part(k, leg, cl, n_knot, g, J, Lc, Vc, Ac, grad);
+      val += jerk_part(k, leg, cl, n_knot, g, J, ic + 6 * jside[q] + 3 * t, grad);
       if (add_grad(k, grad, w0, w1, w2, cps, colof, 1.0, c0[r], W, Ar + W * r)) return 1;
     }
     vals[r] = val;
@@ -111,8 +115,7 @@ int mpc_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
              int64_t n_knot, const double *g, const double *J,
              const double *w0, const double *w1, const double *w2, const int64_t *cps,
              const int64_t *colof, const double *gsc, const double *glo,
-             const double *ghi, const double *jc, double jlim,
-             int64_t Lc, int64_t Vc, int64_t Ac,
+             const double *ghi, const double *jc, double jlim, const int64_t *ic,
              const double *x, int64_t n_x, int64_t n_col, const double *Rinv,
              int64_t ld, int64_t n_rows_max, double *AuT, double *lb, double *ub) {
   if (n_col > MAX_COL) return 1;
@@ -136,7 +139,7 @@ int mpc_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
       int64_t k = jk[q] + t;
       const double *cl = cf + 3 * t;
       double grad[18];
-      val += jerk_part(k, leg, cl, n_knot, g, J, Lc, Vc, Ac, grad);
+      val += jerk_part(k, leg, cl, n_knot, g, J, ic + 6 * jside[q] + 3 * t, grad);
       add_grad(k, grad, w0, w1, w2, cps, colof, 1.0, 0, n_col, row);
     }
     double jx = put_row(row, n_col, Rinv, x, n_x, AuT, ld, r);
@@ -156,7 +159,7 @@ int mpc_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
 void row_values(int64_t K, int64_t n_knot, const double *g, const int64_t *mode,
                 const double *a, const double *b, int64_t n_int, const int64_t *jside,
                 const int64_t *jleg, const double *jc, double inv_jmax,
-                int64_t Lc, int64_t Vc, int64_t Ac, double *out) {
+                const int64_t *ic, double *out) {
   for (int64_t k = 0; k < K; ++k) {
     const double *gk = g + k * n_knot;
     double *o = out + k * n_knot;
@@ -172,9 +175,10 @@ void row_values(int64_t K, int64_t n_knot, const double *g, const int64_t *mode,
     const double *g0 = g + k * n_knot, *g1 = g0 + n_knot;
     for (int64_t i = 0; i < n_int; ++i) {
       const double *cf = jc + 6 * jside[i];
+      const int64_t *c = ic + 6 * jside[i];
       int64_t l = jleg[i];
-      double j = cf[0] * g0[Lc + l] + cf[1] * g0[Vc + l] + cf[2] * g0[Ac + l]
-               + cf[3] * g1[Lc + l] + cf[4] * g1[Vc + l] + cf[5] * g1[Ac + l];
+      double j = cf[0] * g0[c[0] + l] + cf[1] * g0[c[1] + l] + cf[2] * g0[c[2] + l]
+               + cf[3] * g1[c[3] + l] + cf[4] * g1[c[4] + l] + cf[5] * g1[c[5] + l];
       oj[k * n_int + i] = fabs(j) * inv_jmax;
     }
   }

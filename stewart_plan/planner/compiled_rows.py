@@ -22,12 +22,12 @@ def rows_lib() -> ctypes.CDLL | None:
     i64, ptr, dbl = ctypes.c_int64, ctypes.c_void_p, ctypes.c_double
     return package_library("_rows.c", "sp_rows", {
         "band_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 7
-                      + [i64, i64, i64, ptr, i64, ptr, ptr], ctypes.c_int),
+                      + [ptr, ptr, i64, ptr, ptr], ctypes.c_int),
         "mpc_rows": ([i64, ptr, ptr, i64, ptr, ptr, ptr, i64, ptr, ptr] + [ptr] * 9
-                     + [dbl, i64, i64, i64, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
+                     + [dbl, ptr, ptr, i64, i64, ptr, i64, i64, ptr, ptr, ptr],
                      ctypes.c_int),
-        "row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, i64, i64,
-                        i64, ptr], None)})
+        "row_values": ([i64, i64, ptr, ptr, ptr, ptr, i64, ptr, ptr, ptr, dbl, ptr, ptr],
+                       None)})
 
 
 class CompiledRows:
@@ -38,8 +38,10 @@ class CompiledRows:
     def __init__(self, tr, lib: ctypes.CDLL):
         self.tr, self.lib = tr, lib
         rows = tr.rows
-        cols = (rows["length"].start, rows["speed"].start, rows["accel"].start)
-        jc = tr._jerk_coefficients(np.arange(rows.n_interval // 6))
+        sides = np.arange(rows.n_interval // 6)
+        # the knot columns each kind of interval row reads (kind, knot k then k + 1, 3)
+        ic = np.ascontiguousarray(tr.interval_columns(sides), np.int64)
+        jc = tr._jerk_coefficients(sides)
         colof = np.where(tr.cp_index >= 0, 6 * tr.cp_index, -1).astype(np.int64)
         band = [np.ascontiguousarray(a, float) for a in (tr.w0, tr.w1, tr.w2)]
         band += [np.ascontiguousarray(tr.cps, np.int64), colof,
@@ -49,15 +51,15 @@ class CompiledRows:
         value = [np.ascontiguousarray(mode, np.int64), np.ascontiguousarray(a, float),
                  1.0 / d, side, leg, np.ascontiguousarray(jc)]
         bounds = [np.ascontiguousarray(tr.glo, float), np.ascontiguousarray(tr.ghi, float)]
-        self._arrays = band + value + bounds          # the C reads their memory
+        self._arrays = band + value + bounds + [ic]   # the C reads their memory
         #: the fixed arguments of ``band_rows`` and of ``mpc_rows`` (``_rows.c``)
-        self.band_args = tuple(v.ctypes.data for v in band) + cols
+        self.band_args = tuple(v.ctypes.data for v in band) + (ic.ctypes.data,)
         self.mpc_args = tuple(v.ctypes.data for v in band[:6] + bounds + band[6:]) + (
-            float(tr.jmax / tr.jsc),) + cols
+            float(tr.jmax / tr.jsc), ic.ctypes.data)
         #: the arguments of ``row_values`` after g (``_rows.c``)
         self.value_args = (value[0].ctypes.data, value[1].ctypes.data, value[2].ctypes.data,
                            rows.n_interval, value[3].ctypes.data, value[4].ctypes.data,
-                           value[5].ctypes.data, float(1.0 / tr.jmax)) + cols
+                           value[5].ctypes.data, float(1.0 / tr.jmax), ic.ctypes.data)
 
     def band_c0(self, sel) -> np.ndarray:
         """Each selected row's first QP column (``Transcription.row_windows``' c0) from the

@@ -24,7 +24,7 @@ from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
 from .options import PlannerOptions
 
-__all__ = ["RowBlock", "RowTable", "KnotModel", "between_knot_rows", "FINE_KNOT_S", "knot_model", "use_knot_model", "JERK_ENDS", "MID_SPEED", "QUARTER_ACCELS", "JERK_MID", "KNOT_CP", "ROW_CP", "row_windows",
+__all__ = ["RowBlock", "RowTable", "KnotModel", "between_knot_rows", "FINE_KNOT_S", "knot_model", "use_knot_model", "JERK_ENDS", "MID_LENGTH", "MID_SPEED", "QUARTER_ACCELS", "JERK_MID", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
 
 #: columns of a knot state y = (q, q', q'') (18)
@@ -37,8 +37,10 @@ JERK_ENDS = np.array([[-60.0, -36.0, -9.0, 60.0, -24.0, 3.0],
                       [-60.0, -24.0, -3.0, 60.0, -36.0, 9.0]])
 
 #: Inside a knot interval, from the same quintic (the between-knot rows,
-#: :func:`between_knot_rows`): the leg speed at its middle, coefficients on (l_k, v_k,
-#: a_k, l_k+1, v_k+1, a_k+1) times (h^-1, 1, h, ...) ...
+#: :func:`between_knot_rows`): the leg length at its middle, coefficients on (l_k, v_k,
+#: a_k, l_k+1, v_k+1, a_k+1) times (1, h, h^2, ...) ...
+MID_LENGTH = np.array([0.5, 5.0 / 32.0, 1.0 / 64.0, 0.5, -5.0 / 32.0, 1.0 / 64.0])
+#: ... the leg speed there, times (h^-1, 1, h, ...) ...
 MID_SPEED = np.array([-15.0 / 8.0, -7.0 / 16.0, -1.0 / 32.0, 15.0 / 8.0, -7.0 / 16.0,
                       1.0 / 32.0])
 #: ... the acceleration at a quarter, the middle and three quarters of it, times (h^-2,
@@ -102,13 +104,17 @@ class RowTable:
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
     joint model, cos_tilt; 6 each) then the singularity guard (1) and, with
     ``between`` (:func:`between_knot_rows`), the turn speed rows (turn_up, turn_down; 6
-    each); interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of
-    each knot interval and, with ``between``, the leg's speed at its middle
-    (speed_mid), its acceleration at a quarter, the middle and three quarters of it
+    each) and the helper column length_off (6); interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of
+    each knot interval and, with ``between``, the leg's length and speed at its middle
+    (length_mid, speed_mid), its acceleration at a quarter, the middle and three quarters of it
     (accel_q1, accel_mid, accel_q3) and its jerk at the middle (jerk_mid)."""
 
     #: the interval rows of the between-knot rows, in order (after jerk_start, jerk_end)
-    BETWEEN_INTERVAL = ("speed_mid", "accel_q1", "accel_mid", "accel_q3", "jerk_mid")
+    BETWEEN_INTERVAL = ("length_mid", "speed_mid", "accel_q1", "accel_mid", "accel_q3",
+                        "jerk_mid")
+    #: knot columns that only carry the terms of between-knot interval rows (never rows of
+    #: their own: no bounds, never selected): the length from mid-stroke
+    HELPERS = ("length_off",)
 
     IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
     _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
@@ -119,6 +125,9 @@ class RowTable:
               "turn_down": ("1 + turn speed / max_speed", "", 1.0),
               "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3),
               "speed_mid": ("mid-interval speed x jerk limit / speed limit", "mm/s^3", 1e3),
+              "length_mid": ("mid-interval stroke x jerk limit / half the stroke", "mm/s^3",
+                             1e3),
+              "length_off": ("length from mid-stroke", "mm", 1e3),
               "accel_q1": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
               "accel_mid": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
               "accel_q3": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
@@ -133,6 +142,8 @@ class RowTable:
                    "jerk_start": "jerk limit: [platform] max_jerk_mm_s3",
                    "jerk_end": "jerk limit: [platform] max_jerk_mm_s3",
                    "speed_mid": "speed limit: [platform] max_speed_mm_s",
+                   "length_mid": "the stroke: [platform] min_length_mm, stroke_mm",
+                   "length_off": "",
                    "accel_q1": "acceleration limit: [platform] max_accel_mm_s2",
                    "accel_mid": "acceleration limit: [platform] max_accel_mm_s2",
                    "accel_q3": "acceleration limit: [platform] max_accel_mm_s2",
@@ -156,6 +167,9 @@ class RowTable:
             blocks += [self._block("turn_up", self.n_knot, 6, lower_only=True),
                        self._block("turn_down", self.n_knot + 6, 6, lower_only=True)]
             self.n_knot += 12
+            for name in self.HELPERS:
+                blocks.append(self._block(name, self.n_knot, 6))
+                self.n_knot += 6
         blocks += [self._block("jerk_start", 0, 6, interval=True),
                    self._block("jerk_end", 6, 6, interval=True)]
         self.n_interval = 12
@@ -208,6 +222,8 @@ class RowTable:
         if name == "singularity":
             cmin = p.min_conditioning * (1 + o.singularity_margin)
             return cmin, 1e20, max(cmin, 1e-3)
+        if name in RowTable.HELPERS:
+            return -1e20, 1e20, p.stroke
         if name in ("turn_up", "turn_down"):
             # 1 -+ (v +- a^2 / 2 j_max) / v_max >= mu_v: |v| + a^2 / 2 j_max <= (1 - mu_v) v_max
             return o.speed_margin, 1e20, 1.0

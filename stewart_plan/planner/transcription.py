@@ -123,7 +123,7 @@ from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
-from .rows import (JERK_ENDS, JERK_MID, KNOT_CP, MID_SPEED, QUARTER_ACCELS, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
+from .rows import (JERK_ENDS, JERK_MID, KNOT_CP, MID_LENGTH, MID_SPEED, QUARTER_ACCELS, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
                    RowTable, between_knot_rows, row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
 from .stop_rows import StopRows, stop_band_rows, stop_blocks
@@ -282,7 +282,9 @@ class Transcription:
         / v_max per leg, from its speed v and acceleration a rows: both >= mu_v is
         |v| + a^2 / 2 j_max <= (1 - mu_v) v_max, the fastest a jerk-limited leg moves
         just before or just after the knot (smooth, unlike v -+ a|a| / 2 j_max, and it
-        implies the speed row, which the turn table leaves out)."""
+        implies the speed row, which the turn table leaves out).  The helper length_off
+        = l - (l_min + l_max) / 2 carries the mid-interval length row (a row is
+        homogeneous in the columns it reads)."""
         p = self.model.platform
         n = g.shape[1]
         V, A = g[:, self.rows["speed"].cols], g[:, self.rows["accel"].cols]
@@ -292,6 +294,8 @@ class Transcription:
         gt[:, :n] = g
         gt[:, up] = 1.0 - (V + q) / p.max_speed
         gt[:, dn] = 1.0 + (V - q) / p.max_speed
+        L, off = self.rows["length"].cols, self.rows["length_off"].cols
+        gt[:, off] = g[:, L] - 0.5 * (p.min_length + p.max_length)
         if J is None:
             return gt, None
         Jt = np.empty((g.shape[0], self.rows.n_knot, J.shape[2]))
@@ -300,6 +304,7 @@ class Transcription:
         dq = J[:, self.rows["accel"].cols] * (A / p.max_jerk)[:, :, None]
         Jt[:, up] = -(dV + dq) / p.max_speed
         Jt[:, dn] = (dV - dq) / p.max_speed
+        Jt[:, off] = J[:, L]
         return gt, Jt
 
     def evaluate_at(self, x, jacobian: bool = False):
@@ -334,8 +339,9 @@ class Transcription:
             a[:n] = 0.5 * (self.glo[:n] + self.ghi[:n])
             d[:n] = 0.5 * (self.ghi[:n] - self.glo[:n])
             for blk in self.rows.knot_blocks():
-                if blk.name == "speed" and self.rows.between:
-                    mode[blk.cols] = 2        # the turn rows imply it (never selected)
+                if (blk.name == "speed" and self.rows.between) or blk.name in self.rows.HELPERS:
+                    # the turn rows imply the speed row; a helper is no row (never selected)
+                    mode[blk.cols] = 2
                     continue
                 if not blk.lower_only:
                     continue
@@ -361,7 +367,7 @@ class Transcription:
 
     def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For interval-row columns ``ji``: the row's kind (0: jerk_start, 1: jerk_end,
-        2-6: the between-knot rows, ``RowTable.BETWEEN_INTERVAL``) and the leg (0..5),
+        2-7: the between-knot rows, ``RowTable.BETWEEN_INTERVAL``) and the leg (0..5),
         int64 arrays."""
         ji = np.asarray(ji)
         if self.rows.between:
@@ -372,19 +378,23 @@ class Transcription:
 
     def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
         """(n, 6) coefficients of interval rows (side 0: jerk at the start, 1: at the end
-        of the interval; 2: speed at its middle, 3-5: acceleration at a quarter, the
-        middle and three quarters, 6: jerk at the middle; ``MID_SPEED``,
-        ``QUARTER_ACCELS``, ``JERK_MID``) on (l, v, a)_k, (l, v, a)_k+1, m/s^3 per
-        (m, m/s, m/s^2).  The speed and acceleration rows are scaled by (1 - mu_j) j_max
-        over their own limit with its margin, so every interval row has the jerk rows'
-        bounds and scale."""
+        of the interval; 2: length from mid-stroke, 3: speed at its middle, 4-6:
+        acceleration at a quarter, the middle and three quarters, 7: jerk at the middle;
+        ``MID_LENGTH``, ``MID_SPEED``, ``QUARTER_ACCELS``, ``JERK_MID``) on the columns
+        of :meth:`interval_columns` at k and k + 1 ((l, v, a) but for the length row),
+        m/s^3 per (m, m/s, m/s^2).  The length, speed and acceleration rows are scaled
+        by (1 - mu_j) j_max over their own bound's half width with its margin, so every
+        interval row has the jerk rows' bounds and scale."""
         h = self.dt
         if not self.rows.between:
             return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
         p = self.model.platform
         vlim = self.rows.limits("speed", p, self.opts)[1]
         alim = self.rows.limits("accel", p, self.opts)[1]
+        llo, lhi, _ = self.rows.limits("length", p, self.opts)
         c = np.vstack([JERK_ENDS / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h]),
+                       MID_LENGTH * np.array([1.0, h, h * h, 1.0, h, h * h])
+                       * (self.jmax / (0.5 * (lhi - llo))),
                        MID_SPEED / np.array([h, 1.0, 1.0 / h, h, 1.0, 1.0 / h])
                        * (self.jmax / vlim),
                        QUARTER_ACCELS / np.array([h * h, h, 1.0, h * h, h, 1.0])
@@ -397,15 +407,30 @@ class Transcription:
         and end (jerk_end) of each knot interval and, with the between-knot rows, the
         speed, accelerations and jerk inside it, scaled as :meth:`_jerk_coefficients` says,
         from the knot rows of ``g`` (see ``JERK_ENDS``)."""
-        L, V, A = (g[:, self.rows[n].cols] for n in ("length", "speed", "accel"))
         out = np.empty((max(self.K - 1, 0), self.rows.n_interval))
         names = ("jerk_start", "jerk_end") + (self.rows.BETWEEN_INTERVAL
                                               if self.rows.between else ())
         for side, name in enumerate(names):
             c = self._jerk_coefficients(side)
-            out[:, self.rows[name].cols] = (c[0] * L[:-1] + c[1] * V[:-1] + c[2] * A[:-1]
-                                            + c[3] * L[1:] + c[4] * V[1:] + c[5] * A[1:])
+            L0, V0, A0, L1, V1, A1 = (g[:-1, s:s + 6] if i < 3 else g[1:, s:s + 6]
+                                      for i, s in enumerate(self.interval_columns(side)))
+            out[:, self.rows[name].cols] = (c[0] * L0 + c[1] * V0 + c[2] * A0
+                                            + c[3] * L1 + c[4] * V1 + c[5] * A1)
         return out
+
+    def interval_columns(self, side) -> np.ndarray:
+        """(n, 6) the knot-row columns (of leg 1; leg i adds i - 1) that interval rows of
+        kind ``side`` (n,) (or (6,) for one) combine at knot k (three) and k + 1
+        (three): length, speed and acceleration, the length_off helper in place of the
+        length for the mid-interval length row."""
+        r = self.rows
+        lva = [r["length"].start, r["speed"].start, r["accel"].start]
+        table = [lva + lva] * (r.n_interval // 6)
+        if r.between:
+            k = 2 + r.BETWEEN_INTERVAL.index("length_mid")
+            off = [r["length_off"].start] + lva[1:]
+            table[k] = off + off
+        return np.array(table, np.int64)[side]
 
     def movable(self) -> tuple[np.ndarray, np.ndarray]:
         """(K,) knots and (K-1,) knot intervals whose rows some free control point moves
@@ -572,19 +597,21 @@ class Transcription:
         _, g, _ = self.evaluate_at(x, jacobian)
         vals = g[sel.kk, sel.cc] / self.gsc[sel.cc]
         c = self._jerk_coefficients(sel.jside) / self.jsc
-        t0 = self._lva_terms(g, sel.jk, sel.jleg, c[:, 0:3])
-        t1 = self._lva_terms(g, sel.jk + 1, sel.jleg, c[:, 3:6])
+        ic = self.interval_columns(sel.jside)
+        t0 = self._lva_terms(g, sel.jk, sel.jleg, c[:, 0:3], ic[:, 0:3])
+        t1 = self._lva_terms(g, sel.jk + 1, sel.jleg, c[:, 3:6], ic[:, 3:6])
         jv = t0[0] + t0[1] + t0[2] + t1[0] + t1[1] + t1[2]
         if sel.stop.size:
             return np.concatenate([vals, jv, self._stop_values(g, sel)])
         return np.concatenate([vals, jv])
 
     def _lva_terms(self, arr: np.ndarray, k: np.ndarray, leg: np.ndarray,
-                   c: np.ndarray) -> list:
-        """c_0 l, c_1 v, c_2 a of the selected jerk rows' legs ``leg`` (n,) at knots
-        ``k`` (n,), from knot-row values (K, n_knot) or their Jacobian (K, n_knot, 18);
-        ``c`` (n, 3)."""
-        cols = [self.rows[n].start + leg for n in ("length", "speed", "accel")]
+                   c: np.ndarray, ic: np.ndarray) -> list:
+        """c_0 g_0, c_1 g_1, c_2 g_2 of the selected interval rows' legs ``leg`` (n,) at
+        knots ``k`` (n,), from knot-row values (K, n_knot) or their Jacobian (K, n_knot,
+        18); ``c`` (n, 3), ``ic`` (n, 3) the columns (:meth:`interval_columns`: l, v, a
+        for the jerk rows)."""
+        cols = [ic[:, i] + leg for i in range(3)]
         if arr.ndim == 3:
             return [c[:, i:i + 1] * arr[k, col, :] for i, col in enumerate(cols)]
         return [c[:, i] * arr[k, col] for i, col in enumerate(cols)]
@@ -608,8 +635,9 @@ class Transcription:
         if sel.jk.size:
             c = self._jerk_coefficients(sel.jside) / self.jsc
             k0, k1 = sel.jk, sel.jk + 1
-            t0 = self._lva_terms(J, k0, sel.jleg, c[:, 0:3])
-            t1 = self._lva_terms(J, k1, sel.jleg, c[:, 3:6])
+            ic = self.interval_columns(sel.jside)
+            t0 = self._lva_terms(J, k0, sel.jleg, c[:, 0:3], ic[:, 0:3])
+            t1 = self._lva_terms(J, k1, sel.jleg, c[:, 3:6], ic[:, 3:6])
             a0 = -self._blocks(k0, t0[0] + t0[1] + t0[2])     # jb = a1 - a0 below
             a1 = self._blocks(k1, t1[0] + t1[1] + t1[2])
             off = (self.j[k1] - self.j[k0])                    # 0 or 1 control interval
