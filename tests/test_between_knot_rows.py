@@ -37,7 +37,8 @@ def _between(kin, K=9, dt=0.05, m=1, rng=None):
     free[:3] = False
     B = np.zeros((K, 18)) if rng is None else _states(kin, rng, K)[1]
     d = np.zeros((ncp, 6)) if rng is None else 1e-3 * rng.standard_normal((ncp, 6))
-    tr = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, B, d, free, m)
+    tr = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, B, d, free, m,
+                       between=between_knot_rows(kin.platform, PlannerOptions(), dt))
     assert tr.between and tr.rows.between
     return tr, d
 

@@ -124,7 +124,7 @@ from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
 from .rows import (JERK_ENDS, JERK_MID, KNOT_CP, MID_LENGTH, MID_SPEED, QUARTER_ACCELS, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
-                   RowTable, between_knot_rows, row_windows)
+                   RowTable, row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
 from .stop_rows import StopRows, stop_band_rows, stop_blocks
 
@@ -156,14 +156,15 @@ class Transcription:
 
     def __init__(self, model: KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
                  B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1,
-                 stops: tuple[bool, bool] = (False, False), between: bool | None = None):
+                 stops: tuple[bool, bool] = (False, False), between: bool = False):
         self.model, self.opts, self.dt, self.m = model, opts, dt, m
         self._cost = None                # cost_terms(), built once
         p = model.platform
-        #: whether the rows that keep the limits between the knots are in the row table
-        #: (None: as the knot period needs them, :func:`~.rows.between_knot_rows`; a
-        #: coarser level of a plan passes the plan's choice)
-        self.between = between_knot_rows(p, opts, dt) if between is None else bool(between)
+        #: whether the rows that keep the limits between the knots are in the row table:
+        #: a plan's windows (and their coarser levels) have them where its knot period
+        #: needs them (:func:`~.rows.between_knot_rows`); the MPC's ticks do not (their
+        #: plans are followed by the controller's own ruckig, not smoothed through knots)
+        self.between = bool(between)
         self.rows = (RowTable(p.tilt_limit is not None, between=True) if self.between
                      else model.rows)
         self.h = m * dt

@@ -29,7 +29,7 @@ from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .plan import Plan, plan_from_states
 from .reference import Reference
-from .rows import KNOT_CP, knot_model
+from .rows import KNOT_CP, between_knot_rows, knot_model
 from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import SolverStats
 from .spline import initial_control_points, n_control_points
@@ -231,7 +231,9 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     d_fixed[:3] = d_init
     # exact inversion after the initial transient: which rows break a limit?
     stops = (free_start, final)
-    probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m, stops)
+    between = between_knot_rows(model.platform, opts, dt)     # on coarse knots
+    probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m, stops,
+                          between)
     _, g0, _ = probe.evaluate(d_fixed, jacobian=False)
     bad_knots, free_knots, free_cp = _free_points(probe, g0, opts, free_start)
     stats = SolverStats(status=SolverStatus.REFERENCE_FEASIBLE, success=True, feasible=True,
@@ -239,7 +241,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     if not bad_knots.any():             # (a free start counts as a bad first knot)
         return d_fixed, stats
     stats.windows = [[float(ref.t[s]), float(ref.t[e])] for s, e in zip(*run_bounds(free_knots))]
-    prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m, stops)
+    prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m, stops, between)
     off_start = bool(np.any(d_init != 0) or free_start)
     guess = _initial_guess(kin, ref, base, opts, probe, g0, bad_knots, free_cp, off_start,
                            guess)
