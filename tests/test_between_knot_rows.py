@@ -13,7 +13,8 @@ import pytest
 from stewart_plan.geometry import Platform
 from stewart_plan.kinematics import Kinematics
 from stewart_plan.planner import PlannerOptions, hold_reference, n_control_points
-from stewart_plan.planner.rows import FINE_KNOT_S, between_knot_rows, knot_model
+from stewart_plan.planner.between_rows import FINE_KNOT_S, between_knot_rows
+from stewart_plan.planner.rows import knot_model
 from stewart_plan.planner.transcription import Transcription
 
 from test_planner_rows import _states

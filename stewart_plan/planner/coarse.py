@@ -15,7 +15,7 @@ import numpy as np
 
 from .options import PlannerOptions
 from .reference import Reference
-from .rows import between_knot_rows
+from .between_rows import between_knot_rows
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .spline import n_control_points, subdivision
 from .transcription import Transcription

@@ -24,7 +24,7 @@ from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
 from .options import PlannerOptions
 
-__all__ = ["RowBlock", "RowTable", "KnotModel", "between_knot_rows", "FINE_KNOT_S", "knot_model", "use_knot_model", "JERK_ENDS", "MID_LENGTH", "MID_SPEED", "QUARTER_ACCELS", "JERK_MID", "KNOT_CP", "ROW_CP", "row_windows",
+__all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
 
 #: columns of a knot state y = (q, q', q'') (18)
@@ -35,21 +35,6 @@ Y_POSE, Y_RATE, Y_ACC = slice(0, 6), slice(6, 12), slice(12, 18)
 #: coefficients on (l_k, v_k, a_k, l_k+1, v_k+1, a_k+1) times (h^-3, h^-2, h^-1, ...).
 JERK_ENDS = np.array([[-60.0, -36.0, -9.0, 60.0, -24.0, 3.0],
                       [-60.0, -24.0, -3.0, 60.0, -36.0, 9.0]])
-
-#: Inside a knot interval, from the same quintic (the between-knot rows,
-#: :func:`between_knot_rows`): the leg length at its middle, coefficients on (l_k, v_k,
-#: a_k, l_k+1, v_k+1, a_k+1) times (1, h, h^2, ...) ...
-MID_LENGTH = np.array([0.5, 5.0 / 32.0, 1.0 / 64.0, 0.5, -5.0 / 32.0, 1.0 / 64.0])
-#: ... the leg speed there, times (h^-1, 1, h, ...) ...
-MID_SPEED = np.array([-15.0 / 8.0, -7.0 / 16.0, -1.0 / 32.0, 15.0 / 8.0, -7.0 / 16.0,
-                      1.0 / 32.0])
-#: ... the acceleration at a quarter, the middle and three quarters of it, times (h^-2,
-#: h^-1, 1, ...) ...
-QUARTER_ACCELS = np.array([[-5.625, -3.9375, -0.28125, 5.625, -1.6875, 0.15625],
-                           [0.0, -1.5, -0.25, 0.0, 1.5, -0.25],
-                           [5.625, 1.6875, 0.15625, -5.625, 3.9375, -0.28125]])
-#: ... and its jerk there, times (h^-3, h^-2, h^-1, ...) as JERK_ENDS
-JERK_MID = np.array([30.0, 15.0, 1.5, -30.0, 15.0, -1.5])
 
 #: control points a knot row depends on (the cubic basis) ...
 KNOT_CP = 4
@@ -103,7 +88,7 @@ class RowTable:
 
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
     joint model, cos_tilt; 6 each) then the singularity guard (1) and, with
-    ``between`` (:func:`between_knot_rows`), the turn speed rows (turn_up, turn_down; 6
+    ``between`` (:func:`~.between_rows.between_knot_rows`), the turn speed rows (turn_up, turn_down; 6
     each) and the helper column length_off (6); interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of
     each knot interval and, with ``between``, the leg's length and speed at its middle
     (length_mid, speed_mid), its acceleration at a quarter, the middle and three quarters of it
@@ -159,7 +144,7 @@ class RowTable:
         self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
         blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
         self.n_knot = self.n_ik + 1
-        #: the rows that keep the limits between the knots (:func:`between_knot_rows`):
+        #: the rows that keep the limits between the knots (:func:`~.between_rows.between_knot_rows`):
         #: the turn speed rows follow the singularity guard (computed from the speed and
         #: acceleration rows, :meth:`~.transcription.Transcription.evaluate`)
         self.between = bool(between)
@@ -239,27 +224,6 @@ class RowTable:
             lo[b.cols], hi[b.cols], sc[b.cols] = self.limits(b.name, p, o)
         n = self.n_ik if ik_only else self.n_knot
         return lo[:n], hi[:n], sc[:n]
-
-
-#: knot period (s) up to which the knot rows keep the limits between the knots too
-FINE_KNOT_S = 0.01
-
-
-def between_knot_rows(platform: Platform, opts: PlannerOptions, dt: float) -> bool:
-    """Whether a plan on knots ``dt`` s apart needs the rows that keep the limits
-    between its knots (the turn speed rows and the interval means of the row table).
-
-    Between two knots ruckig moves the legs jerk-limited, and a jerk-limited move
-    through a knot state (v, a) reaches the speed |v| + a^2 / 2J just before or just
-    after it (J = ``max_jerk``); inside an interval of length dt the speed passes the
-    values at its ends by up to J dt^2 / 8, and the acceleration by up to J dt / 4.  On
-    knots up to ``FINE_KNOT_S`` apart whose J dt^2 / 8 fits in the speed margin the
-    knot rows' margins hold that; on coarser knots ruckig would refuse a knot, pass
-    the speed limit or reach a knot late unless each knot's turn speed and each
-    interval's speed, acceleration and jerk inside it are bounded too.
-    """
-    return (dt > FINE_KNOT_S * (1.0 + 1e-9)
-            or platform.max_jerk * dt * dt / 8.0 > opts.speed_margin * platform.max_speed)
 
 
 def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Function]:

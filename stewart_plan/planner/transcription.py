@@ -55,6 +55,8 @@ jerk_end
 stop_up,       at the last knot (and a free first knot, in reversed time): the legs' fastest
 stop_down,     stop keeps the stroke and the speed limit (:mod:`.stop_rows`), so the
 stop_turn      parking (homing) move can keep every limit
+turn_*, *_mid  on knots coarser than 10 ms: each knot's turn speed and the quintic inside
+               each interval within the limits (:mod:`.between_rows`)
 =============  ===========================================================================
 
 :math:`\tilde\kappa` is a smooth lower bound of the inverse condition number
@@ -123,7 +125,8 @@ from .compiled_rows import CompiledRows, rows_lib
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
-from .rows import (JERK_ENDS, JERK_MID, KNOT_CP, MID_LENGTH, MID_SPEED, QUARTER_ACCELS, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
+from .between_rows import between_coefficients, interval_columns, with_between_rows
+from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
                    RowTable, row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
 from .stop_rows import StopRows, stop_band_rows, stop_blocks
@@ -162,8 +165,8 @@ class Transcription:
         p = model.platform
         #: whether the rows that keep the limits between the knots are in the row table:
         #: a plan's windows (and their coarser levels) have them where its knot period
-        #: needs them (:func:`~.rows.between_knot_rows`); the MPC's ticks do not (their
-        #: plans are followed by the controller's own ruckig, not smoothed through knots)
+        #: needs them (:func:`~.between_rows.between_knot_rows`); the MPC's ticks do not
+        #: (the controller's own ruckig follows them, not the smoother through knots)
         self.between = bool(between)
         self.rows = (RowTable(p.tilt_limit is not None, between=True) if self.between
                      else model.rows)
@@ -246,12 +249,12 @@ class Transcription:
         if jacobian:
             g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
             if self.between:
-                g, J = self._with_turn(g, J)
+                g, J = with_between_rows(self, g, J)
             JU = J[:, L, Y_POSE]
         else:
             g, J = self.model.values(Y, self.B), None
             if self.between:
-                g, _ = self._with_turn(g, None)
+                g, _ = with_between_rows(self, g, None)
             guard = slice(None) if self.guard_knots is None else self.guard_knots
             JU = np.zeros((self.K, 6, 6))
             JU[guard] = self.model.length_jacobian(Y[guard], self.B[guard])
@@ -274,39 +277,6 @@ class Transcription:
             cd = cd.reshape(12, idx.size)
             J[idx, s, :6] = ((cd[:6] - cd[6:]) / (2 * h)).T
         return Y, g, J
-
-    def _with_turn(self, g: np.ndarray, J: np.ndarray | None):
-        """The knot model's rows g (K, n) and Jacobian J (K, n, 18) or None, with the turn
-        speed rows appended (K, n + 12), (K, n + 12, 18).
-
-        turn_up = 1 - (v + a^2 / 2 j_max) / v_max and turn_down = 1 + (v - a^2 / 2 j_max)
-        / v_max per leg, from its speed v and acceleration a rows: both >= mu_v is
-        |v| + a^2 / 2 j_max <= (1 - mu_v) v_max, the fastest a jerk-limited leg moves
-        just before or just after the knot (smooth, unlike v -+ a|a| / 2 j_max, and it
-        implies the speed row, which the turn table leaves out).  The helper length_off
-        = l - (l_min + l_max) / 2 carries the mid-interval length row (a row is
-        homogeneous in the columns it reads)."""
-        p = self.model.platform
-        n = g.shape[1]
-        V, A = g[:, self.rows["speed"].cols], g[:, self.rows["accel"].cols]
-        q = A * A / (2.0 * p.max_jerk)
-        up, dn = self.rows["turn_up"].cols, self.rows["turn_down"].cols
-        gt = np.empty((g.shape[0], self.rows.n_knot))
-        gt[:, :n] = g
-        gt[:, up] = 1.0 - (V + q) / p.max_speed
-        gt[:, dn] = 1.0 + (V - q) / p.max_speed
-        L, off = self.rows["length"].cols, self.rows["length_off"].cols
-        gt[:, off] = g[:, L] - 0.5 * (p.min_length + p.max_length)
-        if J is None:
-            return gt, None
-        Jt = np.empty((g.shape[0], self.rows.n_knot, J.shape[2]))
-        Jt[:, :n] = J
-        dV = J[:, self.rows["speed"].cols]
-        dq = J[:, self.rows["accel"].cols] * (A / p.max_jerk)[:, :, None]
-        Jt[:, up] = -(dV + dq) / p.max_speed
-        Jt[:, dn] = (dV - dq) / p.max_speed
-        Jt[:, off] = J[:, L]
-        return gt, Jt
 
     def evaluate_at(self, x, jacobian: bool = False):
         """:meth:`evaluate` at the free control points ``x``, cached for the last two x
@@ -379,35 +349,19 @@ class Transcription:
 
     def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
         """(n, 6) coefficients of interval rows (side 0: jerk at the start, 1: at the end
-        of the interval; 2: length from mid-stroke, 3: speed at its middle, 4-6:
-        acceleration at a quarter, the middle and three quarters, 7: jerk at the middle;
-        ``MID_LENGTH``, ``MID_SPEED``, ``QUARTER_ACCELS``, ``JERK_MID``) on the columns
-        of :meth:`interval_columns` at k and k + 1 ((l, v, a) but for the length row),
-        m/s^3 per (m, m/s, m/s^2).  The length, speed and acceleration rows are scaled
-        by (1 - mu_j) j_max over their own bound's half width with its margin, so every
-        interval row has the jerk rows' bounds and scale."""
+        of the interval; 2-7: :func:`~.between_rows.between_coefficients`) on the columns
+        of :meth:`interval_columns` at k and k + 1, m/s^3 per (m, m/s, m/s^2)."""
         h = self.dt
         if not self.rows.between:
             return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
-        p = self.model.platform
-        vlim = self.rows.limits("speed", p, self.opts)[1]
-        alim = self.rows.limits("accel", p, self.opts)[1]
-        llo, lhi, _ = self.rows.limits("length", p, self.opts)
         c = np.vstack([JERK_ENDS / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h]),
-                       MID_LENGTH * np.array([1.0, h, h * h, 1.0, h, h * h])
-                       * (self.jmax / (0.5 * (lhi - llo))),
-                       MID_SPEED / np.array([h, 1.0, 1.0 / h, h, 1.0, 1.0 / h])
-                       * (self.jmax / vlim),
-                       QUARTER_ACCELS / np.array([h * h, h, 1.0, h * h, h, 1.0])
-                       * (self.jmax / alim),
-                       JERK_MID / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])])
+                       between_coefficients(self)])
         return c[side]
 
     def interval_jerk(self, g: np.ndarray) -> np.ndarray:
         """(K-1, n_interval) interval rows: the leg jerk (m/s^3) at the start (jerk_start)
-        and end (jerk_end) of each knot interval and, with the between-knot rows, the
-        speed, accelerations and jerk inside it, scaled as :meth:`_jerk_coefficients` says,
-        from the knot rows of ``g`` (see ``JERK_ENDS``)."""
+        and end (jerk_end) of each knot interval and the between-knot rows (scaled as
+        :meth:`_jerk_coefficients` says), from the knot rows of ``g``."""
         out = np.empty((max(self.K - 1, 0), self.rows.n_interval))
         names = ("jerk_start", "jerk_end") + (self.rows.BETWEEN_INTERVAL
                                               if self.rows.between else ())
@@ -420,18 +374,9 @@ class Transcription:
         return out
 
     def interval_columns(self, side) -> np.ndarray:
-        """(n, 6) the knot-row columns (of leg 1; leg i adds i - 1) that interval rows of
-        kind ``side`` (n,) (or (6,) for one) combine at knot k (three) and k + 1
-        (three): length, speed and acceleration, the length_off helper in place of the
-        length for the mid-interval length row."""
-        r = self.rows
-        lva = [r["length"].start, r["speed"].start, r["accel"].start]
-        table = [lva + lva] * (r.n_interval // 6)
-        if r.between:
-            k = 2 + r.BETWEEN_INTERVAL.index("length_mid")
-            off = [r["length_off"].start] + lva[1:]
-            table[k] = off + off
-        return np.array(table, np.int64)[side]
+        """(n, 6) the knot columns interval rows of kind ``side`` (n,) combine
+        (:func:`~.between_rows.interval_columns`)."""
+        return interval_columns(self.rows)[side]
 
     def movable(self) -> tuple[np.ndarray, np.ndarray]:
         """(K,) knots and (K-1,) knot intervals whose rows some free control point moves

@@ -29,7 +29,8 @@ from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .plan import Plan, plan_from_states
 from .reference import Reference
-from .rows import KNOT_CP, between_knot_rows, knot_model
+from .between_rows import between_knot_rows
+from .rows import KNOT_CP, knot_model
 from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import SolverStats
 from .spline import initial_control_points, n_control_points
