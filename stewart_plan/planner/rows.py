@@ -87,12 +87,13 @@ class RowTable:
     """The constraint rows by name: every block of the module docstring's table.
 
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
-    joint model, cos_tilt; 6 each) then the singularity guard (1) and, with
-    ``between`` (:func:`~.between_rows.between_knot_rows`), the turn speed rows (turn_up, turn_down; 6
-    each) and the helper column length_off (6); interval rows: the leg jerk at the start (jerk_start) and end (jerk_end) of
-    each knot interval and, with ``between``, the leg's length and speed at its middle
-    (length_mid, speed_mid), its acceleration at a quarter, the middle and three quarters of it
-    (accel_q1, accel_mid, accel_q3) and its jerk at the middle (jerk_mid)."""
+    joint model, cos_tilt; 6 each) then the singularity guard (1) and, with ``between``
+    (:func:`~.between_rows.between_knot_rows`), the turn speed rows (turn_up, turn_down;
+    6 each) and the helper column length_off (6); interval rows: the leg jerk at the
+    start (jerk_start) and end (jerk_end) of each knot interval and, with ``between``,
+    the leg's length and speed at its middle (length_mid, speed_mid), its acceleration
+    at a quarter, the middle and three quarters of it (accel_q1, accel_mid, accel_q3)
+    and its jerk at the middle (jerk_mid)."""
 
     #: the interval rows of the between-knot rows, in order (after jerk_start, jerk_end)
     BETWEEN_INTERVAL = ("length_mid", "speed_mid", "accel_q1", "accel_mid", "accel_q3",
@@ -144,9 +145,9 @@ class RowTable:
         self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
         blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
         self.n_knot = self.n_ik + 1
-        #: the rows that keep the limits between the knots (:func:`~.between_rows.between_knot_rows`):
-        #: the turn speed rows follow the singularity guard (computed from the speed and
-        #: acceleration rows, :meth:`~.transcription.Transcription.evaluate`)
+        #: the rows that keep the limits between the knots (:mod:`.between_rows`): the
+        #: turn speed rows follow the singularity guard (computed from the speed and
+        #: acceleration rows, :func:`~.between_rows.with_between_rows`)
         self.between = bool(between)
         if self.between:
             blocks += [self._block("turn_up", self.n_knot, 6, lower_only=True),
@@ -159,7 +160,7 @@ class RowTable:
                    self._block("jerk_end", 6, 6, interval=True)]
         self.n_interval = 12
         if self.between:
-            # stored scaled to the jerk rows' bounds (Transcription._jerk_coefficients)
+            # stored scaled to the jerk rows' bounds (between_rows.between_coefficients)
             for name in self.BETWEEN_INTERVAL:
                 blocks.append(self._block(name, self.n_interval, 6, interval=True))
                 self.n_interval += 6
