@@ -63,11 +63,13 @@ def between_knot_rows(platform: Platform, opts: PlannerOptions, dt: float) -> bo
     Between two knots ruckig moves the legs jerk-limited, and a jerk-limited move
     through a knot state (v, a) reaches the speed |v| + a^2 / 2J just before or just
     after it (J = ``max_jerk``); inside an interval of length dt the speed passes the
-    values at its ends by up to J dt^2 / 8, and the acceleration by up to J dt / 4.  On
-    knots up to ``FINE_KNOT_S`` apart whose J dt^2 / 8 fits in the speed margin the
-    knot rows' margins hold that; on coarser knots ruckig would refuse a knot, pass
-    the speed limit or reach a knot late unless each knot's turn speed and each
-    interval's speed, acceleration and jerk inside it are bounded too.
+    values at its ends by up to J dt^2 / 8, the acceleration by up to J dt / 4.  On
+    knots up to ``FINE_KNOT_S`` apart the knot rows and their margins keep ruckig's
+    setpoints within the limits and on time (the robustness corpus's random problems,
+    whose jerk limits reach 60 m/s^3), unless J dt^2 / 8 passes the speed margin; on
+    coarser knots ruckig would refuse a knot, pass a limit or reach a knot late
+    unless each knot's turn speed and the plan's path inside each interval are
+    bounded too.
     """
     return (dt > FINE_KNOT_S * (1.0 + 1e-9)
             or platform.max_jerk * dt * dt / 8.0 > opts.speed_margin * platform.max_speed)
