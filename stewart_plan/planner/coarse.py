@@ -16,6 +16,7 @@ import numpy as np
 
 from .options import PlannerOptions
 from .reference import Reference
+from .between_rows import between_knot_rows
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .spline import n_control_points, subdivision
 from .stats import CoarseSolve
@@ -43,7 +44,10 @@ def coarse_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, d_fi
     work)."""
     t0 = time.perf_counter()
     ks = np.arange(0, ref.t.size, m)
-    prob_c = Transcription(model, opts, dt * m, ref.window(ks), B[ks], d_fixed, free_cp, 1)
+    # the plan's rows on the coarse knots: the between-knot rows as its knots need them
+    between = between_knot_rows(model.platform, opts, dt)
+    prob_c = Transcription(model, opts, dt * m, ref.window(ks), B[ks], d_fixed, free_cp, 1,
+                           between=between)
     if prob_c.ncp != d_fixed.shape[0]:      # (the same control points by construction)
         return None
     coarser = _coarser_solve(model, opts, dt, ref, B, free_cp, m, x, level) \
@@ -90,7 +94,8 @@ def _coarser_solve(model, opts: PlannerOptions, dt: float, ref: Reference, B, fr
     d = np.asarray(x, float).reshape(ncp, 6)
     D0 = np.linalg.lstsq(P, d, rcond=None)[0]       # the guess on the 2h spline
     prob2 = Transcription(model, opts, dt * 2 * m, ref.window(ks), B[ks],
-                          np.zeros((ncp2, 6)), np.ones(ncp2, bool), 1)
+                          np.zeros((ncp2, 6)), np.ones(ncp2, bool), 1,
+                          between=between_knot_rows(model.platform, opts, dt))
     x2, st, info = _solve_level(prob2, D0.ravel(), level, level)
     if st.easy:
         info = replace(info, status="easy")

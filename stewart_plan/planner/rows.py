@@ -87,24 +87,55 @@ class RowTable:
     """The constraint rows by name: every block of the module docstring's table.
 
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
-    joint model, cos_tilt; 6 each) then the singularity guard (1); interval rows: the
-    leg jerk at the start (jerk_start) and end (jerk_end) of each knot interval."""
+    joint model, cos_tilt; 6 each) then the singularity guard (1) and, with ``between``
+    (:func:`~.between_rows.between_knot_rows`), the turn speed rows (turn_up, turn_down;
+    6 each) and the helper column length_off (6); interval rows: the leg jerk at the
+    start (jerk_start) and end (jerk_end) of each knot interval and, with ``between``,
+    the leg's length and speed at its middle (length_mid, speed_mid), its acceleration
+    at a quarter, the middle and three quarters of it (accel_q1, accel_mid, accel_q3)
+    and its jerk at the middle (jerk_mid)."""
+
+    #: the interval rows of the between-knot rows, in order (after jerk_start, jerk_end)
+    BETWEEN_INTERVAL = ("length_mid", "speed_mid", "accel_q1", "accel_mid", "accel_q3",
+                        "jerk_mid")
+    #: knot columns that only carry the terms of between-knot interval rows (never rows of
+    #: their own: no bounds, never selected): the length from mid-stroke
+    HELPERS = ("length_off",)
 
     IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
     _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
               "gamma": ("gamma", "deg", 1 / DEG), "speed": ("speed", "mm/s", 1e3),
               "accel": ("acceleration", "mm/s^2", 1e3), "cos_tilt": ("cos(tilt)", "", 1.0),
               "singularity": ("conditioning", "", 1.0),
-              "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3)}
+              "turn_up": ("1 - turn speed / max_speed", "", 1.0),
+              "turn_down": ("1 + turn speed / max_speed", "", 1.0),
+              "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3),
+              "speed_mid": ("mid-interval speed x jerk limit / speed limit", "mm/s^3", 1e3),
+              "length_mid": ("mid-interval stroke x jerk limit / half the stroke", "mm/s^3",
+                             1e3),
+              "length_off": ("length from mid-stroke", "mm", 1e3),
+              "accel_q1": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
+              "accel_mid": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
+              "accel_q3": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
+              "jerk_mid": ("jerk", "mm/s^3", 1e3)}
     _LIMIT_KEYS = {"length": "the stroke: [platform] min_length_mm, stroke_mm",
                    "speed": "speed limit: [platform] max_speed_mm_s",
                    "accel": "acceleration limit: [platform] max_accel_mm_s2",
                    "cos_tilt": "joint limits: [platform] spherical_limit_deg",
                    "singularity": "singularity guard: [platform] min_conditioning",
+                   "turn_up": "speed limit: [platform] max_speed_mm_s, max_jerk_mm_s3",
+                   "turn_down": "speed limit: [platform] max_speed_mm_s, max_jerk_mm_s3",
                    "jerk_start": "jerk limit: [platform] max_jerk_mm_s3",
-                   "jerk_end": "jerk limit: [platform] max_jerk_mm_s3"}
+                   "jerk_end": "jerk limit: [platform] max_jerk_mm_s3",
+                   "speed_mid": "speed limit: [platform] max_speed_mm_s",
+                   "length_mid": "the stroke: [platform] min_length_mm, stroke_mm",
+                   "length_off": "",
+                   "accel_q1": "acceleration limit: [platform] max_accel_mm_s2",
+                   "accel_mid": "acceleration limit: [platform] max_accel_mm_s2",
+                   "accel_q3": "acceleration limit: [platform] max_accel_mm_s2",
+                   "jerk_mid": "jerk limit: [platform] max_jerk_mm_s3"}
 
-    def __init__(self, tilt: bool):
+    def __init__(self, tilt: bool, between: bool = False):
         # psi and gamma: the paper model's joint limit, or the hardware model's universal one
         joint = "universal_limit_deg" if tilt else "joint_limit_deg"
         self._limit_keys = dict(self._LIMIT_KEYS, psi=f"joint limits: [platform] {joint}",
@@ -114,9 +145,25 @@ class RowTable:
         self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
         blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
         self.n_knot = self.n_ik + 1
+        #: the rows that keep the limits between the knots (:mod:`.between_rows`): the
+        #: turn speed rows follow the singularity guard (computed from the speed and
+        #: acceleration rows, :func:`~.between_rows.with_between_rows`)
+        self.between = bool(between)
+        if self.between:
+            blocks += [self._block("turn_up", self.n_knot, 6, lower_only=True),
+                       self._block("turn_down", self.n_knot + 6, 6, lower_only=True)]
+            self.n_knot += 12
+            for name in self.HELPERS:
+                blocks.append(self._block(name, self.n_knot, 6))
+                self.n_knot += 6
         blocks += [self._block("jerk_start", 0, 6, interval=True),
                    self._block("jerk_end", 6, 6, interval=True)]
         self.n_interval = 12
+        if self.between:
+            # stored scaled to the jerk rows' bounds (between_rows.between_coefficients)
+            for name in self.BETWEEN_INTERVAL:
+                blocks.append(self._block(name, self.n_interval, 6, interval=True))
+                self.n_interval += 6
         self.blocks = {b.name: b for b in blocks}
 
     def _block(self, name, start, size, lower_only=None, interval=False) -> RowBlock:
@@ -161,6 +208,11 @@ class RowTable:
         if name == "singularity":
             cmin = p.min_conditioning * (1 + o.singularity_margin)
             return cmin, 1e20, max(cmin, 1e-3)
+        if name in RowTable.HELPERS:
+            return -1e20, 1e20, p.stroke
+        if name in ("turn_up", "turn_down"):
+            # 1 -+ (v +- a^2 / 2 j_max) / v_max >= mu_v: |v| + a^2 / 2 j_max <= (1 - mu_v) v_max
+            return o.speed_margin, 1e20, 1.0
         if name in ("jerk_start", "jerk_end"):
             lim = p.max_jerk * (1 - o.jerk_margin)
             return -lim, lim, p.max_jerk

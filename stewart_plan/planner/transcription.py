@@ -55,6 +55,8 @@ jerk_end
 stop_up,       at the last knot (and a free first knot, in reversed time): the legs' fastest
 stop_down,     stop keeps the stroke and the speed limit (:mod:`.stop_rows`), so the
 stop_turn      parking (homing) move can keep every limit
+turn_*, *_mid  on knots coarser than 10 ms: each knot's turn speed and the quintic inside
+               each interval within the limits (:mod:`.between_rows`)
 =============  ===========================================================================
 
 :math:`\tilde\kappa` is a smooth lower bound of the inverse condition number
@@ -124,8 +126,9 @@ from .cost import lever_terms
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
+from .between_rows import between_coefficients, interval_columns, with_between_rows
 from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
-                   row_windows)
+                   RowTable, row_windows)
 from .spline import JERK_STENCIL, n_control_points, spline_weights
 from .stop_rows import StopRows, stop_band_rows, stop_blocks
 
@@ -157,10 +160,17 @@ class Transcription:
 
     def __init__(self, model: KnotModel, opts: PlannerOptions, dt: float, ref: Reference,
                  B: np.ndarray, d_fixed: np.ndarray, free_cp: np.ndarray, m: int = 1,
-                 stops: tuple[bool, bool] = (False, False)):
+                 stops: tuple[bool, bool] = (False, False), between: bool = False):
         self.model, self.opts, self.dt, self.m = model, opts, dt, m
         self._cost = None                # cost_terms(), built once
-        self.rows = model.rows
+        p = model.platform
+        #: whether the rows that keep the limits between the knots are in the row table:
+        #: a plan's windows (and their coarser levels) have them where its knot period
+        #: needs them (:func:`~.between_rows.between_knot_rows`); the MPC's ticks do not
+        #: (the controller's own ruckig follows them, not the smoother through knots)
+        self.between = bool(between)
+        self.rows = (RowTable(p.tilt_limit is not None, between=True) if self.between
+                     else model.rows)
         self.h = m * dt
         self.K = ref.t.size
         self.ncp = n_control_points(self.K, m)
@@ -168,7 +178,6 @@ class Transcription:
         self.cp_index = -np.ones(self.ncp, dtype=np.int64)
         self.cp_index[free_cp] = np.arange(int(free_cp.sum()))
         self.nx = int(free_cp.sum()) * 6
-        p = model.platform
         self.ngx = self.rows.n_knot
         self.glo, self.ghi, self.gsc = self.rows.knot_bounds(p, opts)
         self.cmin = self.glo[self.rows["singularity"].start]
@@ -202,7 +211,7 @@ class Transcription:
     def with_options(self, opts: PlannerOptions) -> "Transcription":
         """The same transcription with other options (e.g. scaled margins)."""
         return Transcription(self.model, opts, self.dt, self.ref, self.B, self.d_fixed,
-                             self.free_cp, self.m, self.stops)
+                             self.free_cp, self.m, self.stops, self.between)
 
     # -- spline algebra
     def control_points(self, x: np.ndarray) -> np.ndarray:
@@ -240,9 +249,13 @@ class Transcription:
         L, s = self.rows["length"].cols, self.rows["singularity"].start
         if jacobian:
             g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
+            if self.between:
+                g, J = with_between_rows(self, g, J)
             JU = J[:, L, Y_POSE]
         else:
             g, J = self.model.values(Y, self.B), None
+            if self.between:
+                g, _ = with_between_rows(self, g, None)
             guard = slice(None) if self.guard_knots is None else self.guard_knots
             JU = np.zeros((self.K, 6, 6))
             JU[guard] = self.model.length_jacobian(Y[guard], self.B[guard])
@@ -298,6 +311,10 @@ class Transcription:
             a[:n] = 0.5 * (self.glo[:n] + self.ghi[:n])
             d[:n] = 0.5 * (self.ghi[:n] - self.glo[:n])
             for blk in self.rows.knot_blocks():
+                if (blk.name == "speed" and self.rows.between) or blk.name in self.rows.HELPERS:
+                    # the turn rows imply the speed row; a helper is no row (never selected)
+                    mode[blk.cols] = 2
+                    continue
                 if not blk.lower_only:
                     continue
                 if blk.name == "singularity" and not self.cmin > 0:
@@ -321,28 +338,46 @@ class Transcription:
         return knot, jerk
 
     def jerk_side_leg(self, ji: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For jerk-row columns ``ji``: the end of the interval (0: jerk_start, 1:
-        jerk_end) and the leg (0..5), int64 arrays."""
+        """For interval-row columns ``ji``: the row's kind (0: jerk_start, 1: jerk_end,
+        2-7: the between-knot rows, ``RowTable.BETWEEN_INTERVAL``) and the leg (0..5),
+        int64 arrays."""
+        ji = np.asarray(ji)
+        if self.rows.between:
+            return (ji // 6).astype(np.int64), (ji % 6).astype(np.int64)
         end = self.rows["jerk_end"].start
-        side = (np.asarray(ji) >= end).astype(np.int64)
-        return side, np.asarray(ji) - np.where(side == 1, end, self.rows["jerk_start"].start)
+        side = (ji >= end).astype(np.int64)
+        return side, ji - np.where(side == 1, end, self.rows["jerk_start"].start)
 
     def _jerk_coefficients(self, side: np.ndarray) -> np.ndarray:
-        """(n, 6) coefficients of jerk rows (side 0: start, 1: end of the interval) on
-        (l, v, a)_k, (l, v, a)_k+1, m/s^3 per (m, m/s, m/s^2)."""
+        """(n, 6) coefficients of interval rows (side 0: jerk at the start, 1: at the end
+        of the interval; 2-7: :func:`~.between_rows.between_coefficients`) on the columns
+        of :meth:`interval_columns` at k and k + 1, m/s^3 per (m, m/s, m/s^2)."""
         h = self.dt
-        return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
+        if not self.rows.between:
+            return JERK_ENDS[side] / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h])
+        c = np.vstack([JERK_ENDS / np.array([h ** 3, h ** 2, h, h ** 3, h ** 2, h]),
+                       between_coefficients(self)])
+        return c[side]
 
     def interval_jerk(self, g: np.ndarray) -> np.ndarray:
-        """(K-1, n_interval) leg jerk (m/s^3) at the start (jerk_start) and end (jerk_end)
-        of each knot interval, from the knot rows of ``g`` (see ``JERK_ENDS``)."""
-        L, V, A = (g[:, self.rows[n].cols] for n in ("length", "speed", "accel"))
+        """(K-1, n_interval) interval rows: the leg jerk (m/s^3) at the start (jerk_start)
+        and end (jerk_end) of each knot interval and the between-knot rows (scaled as
+        :meth:`_jerk_coefficients` says), from the knot rows of ``g``."""
         out = np.empty((max(self.K - 1, 0), self.rows.n_interval))
-        for side, name in enumerate(("jerk_start", "jerk_end")):
+        names = ("jerk_start", "jerk_end") + (self.rows.BETWEEN_INTERVAL
+                                              if self.rows.between else ())
+        for side, name in enumerate(names):
             c = self._jerk_coefficients(side)
-            out[:, self.rows[name].cols] = (c[0] * L[:-1] + c[1] * V[:-1] + c[2] * A[:-1]
-                                            + c[3] * L[1:] + c[4] * V[1:] + c[5] * A[1:])
+            L0, V0, A0, L1, V1, A1 = (g[:-1, s:s + 6] if i < 3 else g[1:, s:s + 6]
+                                      for i, s in enumerate(self.interval_columns(side)))
+            out[:, self.rows[name].cols] = (c[0] * L0 + c[1] * V0 + c[2] * A0
+                                            + c[3] * L1 + c[4] * V1 + c[5] * A1)
         return out
+
+    def interval_columns(self, side) -> np.ndarray:
+        """(n, 6) the knot columns interval rows of kind ``side`` (n,) combine
+        (:func:`~.between_rows.interval_columns`)."""
+        return interval_columns(self.rows)[side]
 
     def movable(self) -> tuple[np.ndarray, np.ndarray]:
         """(K,) knots and (K-1,) knot intervals whose rows some free control point moves
@@ -509,19 +544,21 @@ class Transcription:
         _, g, _ = self.evaluate_at(x, jacobian)
         vals = g[sel.kk, sel.cc] / self.gsc[sel.cc]
         c = self._jerk_coefficients(sel.jside) / self.jsc
-        t0 = self._lva_terms(g, sel.jk, sel.jleg, c[:, 0:3])
-        t1 = self._lva_terms(g, sel.jk + 1, sel.jleg, c[:, 3:6])
+        ic = self.interval_columns(sel.jside)
+        t0 = self._lva_terms(g, sel.jk, sel.jleg, c[:, 0:3], ic[:, 0:3])
+        t1 = self._lva_terms(g, sel.jk + 1, sel.jleg, c[:, 3:6], ic[:, 3:6])
         jv = t0[0] + t0[1] + t0[2] + t1[0] + t1[1] + t1[2]
         if sel.stop.size:
             return np.concatenate([vals, jv, self._stop_values(g, sel)])
         return np.concatenate([vals, jv])
 
     def _lva_terms(self, arr: np.ndarray, k: np.ndarray, leg: np.ndarray,
-                   c: np.ndarray) -> list:
-        """c_0 l, c_1 v, c_2 a of the selected jerk rows' legs ``leg`` (n,) at knots
-        ``k`` (n,), from knot-row values (K, n_knot) or their Jacobian (K, n_knot, 18);
-        ``c`` (n, 3)."""
-        cols = [self.rows[n].start + leg for n in ("length", "speed", "accel")]
+                   c: np.ndarray, ic: np.ndarray) -> list:
+        """c_0 g_0, c_1 g_1, c_2 g_2 of the selected interval rows' legs ``leg`` (n,) at
+        knots ``k`` (n,), from knot-row values (K, n_knot) or their Jacobian (K, n_knot,
+        18); ``c`` (n, 3), ``ic`` (n, 3) the columns (:meth:`interval_columns`: l, v, a
+        for the jerk rows)."""
+        cols = [ic[:, i] + leg for i in range(3)]
         if arr.ndim == 3:
             return [c[:, i:i + 1] * arr[k, col, :] for i, col in enumerate(cols)]
         return [c[:, i] * arr[k, col] for i, col in enumerate(cols)]
@@ -545,8 +582,9 @@ class Transcription:
         if sel.jk.size:
             c = self._jerk_coefficients(sel.jside) / self.jsc
             k0, k1 = sel.jk, sel.jk + 1
-            t0 = self._lva_terms(J, k0, sel.jleg, c[:, 0:3])
-            t1 = self._lva_terms(J, k1, sel.jleg, c[:, 3:6])
+            ic = self.interval_columns(sel.jside)
+            t0 = self._lva_terms(J, k0, sel.jleg, c[:, 0:3], ic[:, 0:3])
+            t1 = self._lva_terms(J, k1, sel.jleg, c[:, 3:6], ic[:, 3:6])
             a0 = -self._blocks(k0, t0[0] + t0[1] + t0[2])     # jb = a1 - a0 below
             a1 = self._blocks(k1, t1[0] + t1[1] + t1[2])
             off = (self.j[k1] - self.j[k0])                    # 0 or 1 control interval

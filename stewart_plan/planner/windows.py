@@ -30,6 +30,7 @@ from .options import PlannerOptions
 from .plan import Plan, judged_at, plan_from_states
 from .cost import lever_about
 from .reference import SI_TO_FILE, Reference
+from .between_rows import between_knot_rows
 from .rows import KNOT_CP, knot_model
 from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import CoarseTotal, SolverStats
@@ -232,7 +233,9 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     d_fixed[:3] = d_init
     # exact inversion after the initial transient: which rows break a limit?
     stops = (free_start, final)
-    probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m, stops)
+    between = between_knot_rows(model.platform, opts, dt)     # on coarse knots
+    probe = Transcription(model, opts, dt, ref, B, d_fixed, np.zeros(ncp, bool), m, stops,
+                          between)
     _, g0, _ = probe.evaluate(d_fixed, jacobian=False)
     bad_knots, free_knots, free_cp = _free_points(probe, g0, opts, free_start)
     stats = SolverStats(status=SolverStatus.REFERENCE_FEASIBLE, success=True, feasible=True,
@@ -241,7 +244,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         return d_fixed, stats
     stats = replace(stats, windows=tuple((float(ref.t[s]), float(ref.t[e]))
                                          for s, e in zip(*run_bounds(free_knots))))
-    prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m, stops)
+    prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m, stops, between)
     off_start = bool(np.any(d_init != 0) or free_start)
     guess = _initial_guess(kin, ref, base, opts, probe, g0, bad_knots, free_cp, off_start,
                            guess)
