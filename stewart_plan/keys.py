@@ -346,9 +346,13 @@ SPEC = section(
 PREDICTORS = ("hold", "constant_velocity", "ar", "oracle")
 CONTROLLER = section(
     "controller",
-    Key("rate_hz", "control rate: one MPC step (and one MRU sample in simulate) per period; "
-        "must divide [smoothing] rate_hz", unit="Hz", default=50.0, range=(1e-3, 1000.0),
+    Key("rate_hz", "control rate: one leg target (and one MRU sample in simulate) per "
+        "period; must divide [smoothing] rate_hz", unit="Hz", default=50.0, range=(1e-3, 1000.0),
         field="rate_hz"),
+    Key("mpc_rate_hz", "MPC rate: one plan per period, on its own thread beside the "
+        "control loop (used one MPC period after it began); at most rate_hz, which it "
+        "must divide; the MPC's knot period", unit="Hz", default=50.0, range=(1e-3, 1000.0),
+        shown="50 (at most rate_hz)", field="mpc_rate_hz"),
     Key("horizon_s", "MPC window (at least 4 control periods, at most 30 s)", unit="s",
         default=2.0, range=(1e-3, 30.0), field="horizon_s"),
     Key("latency_s", "measurement delay of the MRU (0..1 s)", unit="s", default=0.02,

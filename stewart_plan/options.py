@@ -52,7 +52,7 @@ class ExportOptions:
 class ControllerOptions:
     """``[controller]``: the causal controller's settings (SI).
 
-    rate_hz:     control rate, Hz (one MPC step and one MRU sample per period)
+    rate_hz:     control rate, Hz (one leg target and one MRU sample per period)
     horizon_s:   MPC window, s
     latency_s:   MRU measurement delay, s
     noise:       (6,) MRU noise standard deviation, m (x, y, z) and rad (rx, ry, rz)
@@ -63,6 +63,7 @@ class ControllerOptions:
     seed:        seed of the simulated MRU noise
     dead_band:   the MPC honours the planner's dead band
     mru_history_s: simulate: MRU samples given from before the start, s
+    mpc_rate_hz: MPC rate, Hz (at most ``rate_hz``, dividing it)
     """
 
     rate_hz: float = CONTROLLER["rate_hz"].default
@@ -76,6 +77,7 @@ class ControllerOptions:
     seed: int = CONTROLLER["seed"].default
     dead_band: bool = CONTROLLER["dead_band"].default
     mru_history_s: float = CONTROLLER["mru_history_s"].default
+    mpc_rate_hz: float = CONTROLLER["mpc_rate_hz"].default
 
     def as_dict(self) -> dict:
         return asdict(self)

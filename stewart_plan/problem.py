@@ -248,10 +248,16 @@ def _parse_controller(table, src, setpoint_rate: float) -> ControllerOptions:
         raise input_error(f"the control rate {rate:g} Hz must divide the setpoint rate "
                           f"([smoothing] rate_hz = {setpoint_rate:g} Hz)", src,
                           key=f"[{sec}] rate_hz")
+    mpc_rate = K["mpc_rate_hz"].read(table, src)
+    ratio = rate / min(mpc_rate, rate)
+    if abs(ratio - round(ratio)) > 1e-6:
+        raise input_error(f"the MPC rate {mpc_rate:g} Hz must divide the control rate "
+                          f"([controller] rate_hz = {rate:g} Hz)", src,
+                          key=f"[{sec}] mpc_rate_hz")
     horizon = K["horizon_s"].read(table, src)
-    if horizon < 4 / rate - 1e-9:
-        raise input_error(f"horizon_s = {horizon:g} s holds fewer than 4 control periods of "
-                          f"{1 / rate:g} s", src, key=f"[{sec}] horizon_s")
+    if horizon < 4 / min(mpc_rate, rate) - 1e-9:
+        raise input_error(f"horizon_s = {horizon:g} s holds fewer than 4 MPC periods of "
+                          f"{1 / min(mpc_rate, rate):g} s", src, key=f"[{sec}] horizon_s")
     latency = K["latency_s"].read(table, src)
     # one number for every DOF, or six
     noise = table.get("noise_mm_deg", 0.0)
@@ -273,7 +279,8 @@ def _parse_controller(table, src, setpoint_rate: float) -> ControllerOptions:
     return ControllerOptions(rate_hz=rate, horizon_s=horizon, latency_s=latency,
                              noise=tuple(float(x) for x in noise * SPEC_TO_SI),
                              predictor=predictor, ar_order=order, ar_window_s=window,
-                             ar_step_s=step, seed=seed, dead_band=band, mru_history_s=history)
+                             ar_step_s=step, seed=seed, dead_band=band, mru_history_s=history,
+                             mpc_rate_hz=mpc_rate)
 
 
 def load_problem(path: str | os.PathLike) -> Problem:

@@ -1,19 +1,27 @@
-"""The causal controller: MPC on predicted base motion, ruckig online, a limit guard.
+"""The causal controller: a fast loop on the latency-compensated estimate, the MPC at its
+own rate beside it anticipating the limits, ruckig, a limit guard.
 
-Every control period (``1 / rate_hz``) :meth:`CausalController.control_tick`
+Every MPC period (``1 / mpc_rate_hz``, :mod:`.mpc_worker`, on its own thread in
+``simulate`` and ``serve``) a job
 
 1. predicts the base over the MPC window from the measurements so far (a
-   :mod:`~stewart_plan.control.predictors` predictor);
-2. takes the MPC's starting state from its last plan one period on while the legs
-   follow their targets, and re-estimates it from what is really applied (the legs'
-   lengths, speeds and accelerations, ruckig's state, through the forward kinematics on
-   the predicted base, :class:`MPCAdapter`) at the start, after a brake, or when a leg
-   lags its target by more than :attr:`CausalController.REANCHOR_LAG_M`;
-3. plans the window with :class:`~stewart_plan.planner.RecedingHorizonMPC` (one real-
-   time SQP iteration, warm started from the previous solution);
-4. turns the plan's state one control period ahead into a leg target (length, speed,
-   acceleration) by the inverse kinematics on the predicted base;
-5. guards it (:meth:`CausalController.safe`): the target must keep the stroke and the
+   :mod:`~stewart_plan.control.predictors` predictor), and on the fast grid of the next
+   periods (the latency-compensated estimate the fast loop inverts);
+2. plans the deviation from the reference over the window with
+   :class:`~stewart_plan.planner.RecedingHorizonMPC` (one real-time SQP iteration,
+   warm started), from its own last plan one period on: where the forecast keeps
+   every limit the deviation is zero, and the top tracks the estimate exactly; where
+   it does not, the plan gives way in time.  It starts from the applied legs (the
+   forward kinematics on the predicted base, :class:`MPCAdapter`) after a brake or
+   when the QP fails from its own state.
+
+The plan is used from one MPC period after its job began (a fixed delay: the run does
+not depend on how long the solve took).  Every fast period (``1 / rate_hz``)
+:meth:`CausalController.control_tick`
+
+3. turns reference + the plan's deviation one period ahead into a leg target (length,
+   speed, acceleration) by the inverse kinematics on the estimate;
+4. guards it (:meth:`CausalController.safe`): the target must keep the stroke and the
    joint and singularity limits (these depend on the legs alone: the relative pose of
    the two platforms is fixed by the six lengths), the ruckig move to it must stay
    inside the stroke, neither the target nor where the move stands at the next control
@@ -21,11 +29,11 @@ Every control period (``1 / rate_hz``) :meth:`CausalController.control_tick`
    stop of it, and a full brake from that next state must stay inside the stroke and
    end within the joint limits.  Otherwise the
    controller brakes the legs to rest (they then ride the base): it gives up
-   compensation, never a limit.
-
-Between control ticks :meth:`CausalController.setpoint_tick` runs ruckig in online mode
-(``Ruckig(6, 1 / setpoint_rate).update``), which keeps the speed, acceleration and jerk
-limits on every setpoint.
+   compensation, never a limit;
+5. moves to it with ruckig: one time-optimal, jerk-limited trajectory of at least one
+   period per leg (each leg on its own), whose samples are the setpoints
+   (:meth:`CausalController.setpoint_tick`).  From a cold start this is the time-
+   optimal catch-up to the moving target; once there, the tracking.
 """
 from __future__ import annotations
 
@@ -40,6 +48,7 @@ import ruckig
 from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC, Reference
+from .mpc_worker import MPCWorker, Plan
 from .predictors import Prediction, Predictor
 
 __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "realtime_loop"]
@@ -152,6 +161,15 @@ class MPCAdapter:
         return LegState(st.length, st.velocity, st.acceleration), st
 
 
+def _first(st):
+    """The first of a two-row IK record (its joint angles, for the guard)."""
+    class _One:
+        psi = np.asarray(st.psi).reshape(2, -1)[0]
+        gamma = np.asarray(st.gamma).reshape(2, -1)[0]
+        tilt = None if st.tilt is None else np.asarray(st.tilt).reshape(2, -1)[0]
+    return _One
+
+
 @dataclass
 class TickRecord:
     """What one control tick did (times in s)."""
@@ -166,27 +184,40 @@ class TickRecord:
 
 
 class CausalController:
-    """The causal controller of one platform.
+    """The causal controller of one platform: a fast loop at ``rate_hz`` and the MPC at
+    ``mpc_rate_hz`` beside it (:mod:`.mpc_worker`).
+
+    Every fast period (:meth:`control_tick`) the loop takes the base's latency-
+    compensated estimate one period ahead (the forecast of the active plan, on the fast
+    grid) and the plan's deviation there, inverts reference + deviation on it, guards
+    the leg target (:meth:`safe`) and moves to it with ruckig (time-optimal, at least
+    one period: from a cold start that is the catch-up, then tracking).  The MPC plans
+    the deviation from the reference that the limits ahead require (zero wherever the
+    forecast keeps every limit), from its own last plan; it starts from the applied
+    legs only after a brake or when the QP fails from its own state.
 
     Parameters
     ----------
     kin : Kinematics
     reference : callable ``t (K,) -> Reference`` of the upper platform in {abs}
-    predictor : Predictor (fed by :meth:`observe`)
-    rate_hz : control rate (one MPC step per period), Hz
+    predictor : Predictor (fed by :meth:`observe`; the MPC's job calls it)
+    rate_hz : fast loop rate, Hz (one leg target per period)
+    mpc_rate_hz : MPC rate, Hz, dividing ``rate_hz`` (None: ``rate_hz``); its knot period
     horizon_s : MPC window, s
-    setpoint_rate_hz : ruckig online rate, a whole multiple of ``rate_hz``
+    setpoint_rate_hz : setpoint rate, a whole multiple of ``rate_hz``
     options : PlannerOptions (margins, weights, dead band) of the MPC and the guard
     dead_band : the MPC honours ``options.dead_band`` (``RecedingHorizonMPC(dead_band=)``,
         ``[controller] dead_band``); off by default
     initial : LegState at start (default: every leg at mid-stroke, at rest)
+    threaded : the MPC runs on its own thread (else inline, at its tick; the same run)
     """
 
     def __init__(self, kin: Kinematics, reference, predictor: Predictor, *,
                  rate_hz: float = 50.0, horizon_s: float = 2.0,
                  setpoint_rate_hz: float = 1000.0, options: PlannerOptions | None = None,
                  initial: LegState | None = None, control_every: int = 10,
-                 mpc_options: dict | None = None, dead_band: bool = False):
+                 mpc_options: dict | None = None, dead_band: bool = False,
+                 mpc_rate_hz: float | None = None, threaded: bool = False):
         self.kin = kin
         self.platform = kin.platform
         self.reference = reference
@@ -195,34 +226,63 @@ class CausalController:
         self.sub = int(round(setpoint_rate_hz / rate_hz))
         if self.sub < 1 or abs(self.sub * rate_hz - setpoint_rate_hz) > 1e-6 * setpoint_rate_hz:
             raise ValueError("the setpoint rate must be a whole multiple of the control rate")
+        mpc_rate_hz = rate_hz if mpc_rate_hz is None else min(mpc_rate_hz, rate_hz)
+        self.every = int(round(rate_hz / mpc_rate_hz))
+        if abs(self.every * mpc_rate_hz - rate_hz) > 1e-6 * rate_hz:
+            raise ValueError("the MPC rate must divide the control rate")
+        self.dt_mpc = self.every * self.dt
         self.setpoint_dt = 1.0 / setpoint_rate_hz
         self.opts = options or PlannerOptions()
         self.lim = ControllerLimits.of(self.platform,
                                        self.opts.scaled_margins(GUARD_MARGIN_SCALE))
         mopts = self.mpc_options(predictor) if mpc_options is None else mpc_options
-        self.mpc = RecedingHorizonMPC(kin, horizon_s, self.dt, self.opts,
+        self.mpc = RecedingHorizonMPC(kin, horizon_s, self.dt_mpc, self.opts,
                                       control_every=control_every,
                                       **{"dead_band": dead_band, **mopts})
         self.adapter = MPCAdapter(kin, self.mpc)
         mid = self.platform.min_length + self.platform.stroke / 2
         self.state = initial.copy() if initial is not None else \
             LegState(np.full(6, mid), np.zeros(6), np.zeros(6))
-        self._otg = ruckig.Ruckig(6, self.setpoint_dt)
-        self._inp = ruckig.InputParameter(6)
-        self._out = ruckig.OutputParameter(6)
-        self._set_limits(self._inp)
-        self._inp.current_position = list(self.state.length)
-        self._inp.current_velocity = list(self.state.velocity)
-        self._inp.current_acceleration = list(self.state.acceleration)
-        self.brake_inp(self._inp)
-        self._calc = ruckig.Ruckig(6)            # offline, for the guard's look-ahead
-        self._traj = ruckig.Trajectory(6)
+        self._calc = ruckig.Ruckig(6)            # offline: every move is one trajectory
+        self._traj = ruckig.Trajectory(6)        # the guard's look-ahead (a brake's end)
+        self._cand = ruckig.Trajectory(6)        # the move the guard checks
+        self._applied = ruckig.Trajectory(6)     # the move the setpoints follow
+        self._k = 0                              # setpoints taken from it
+        self.track_s = max(self.TRACK_S, self.dt)
+        self._sp_times = np.arange(1, self.sub + 1) * self.setpoint_dt
+        tp = self._sp_times[:, None]
+        n = np.arange(6)[None, :]
+        #: a quintic's value, rate, acceleration at the setpoints: (sub, 6 powers) each
+        self._powers = (tp ** n, n * tp ** np.maximum(n - 1, 0),
+                        n * (n - 1) * tp ** np.maximum(n - 2, 0))
+        self._leg_calc = ruckig.Ruckig(1)       # one leg at a time (see _leg_moves)
+        self._leg_inp = [ruckig.InputParameter(1) for _ in range(6)]
+        self._leg_traj = [ruckig.Trajectory(1) for _ in range(6)]
+        for inp in self._leg_inp:
+            inp.max_velocity = [self.lim.v_max]
+            inp.max_acceleration = [self.lim.a_max]
+            inp.max_jerk = [self.lim.j_max]
+            inp.minimum_duration = self.dt
+        self._samples = None
+        self._cand_samples = None
+        self._set_move(self._brake_traj(self.state))
         self._d_prev = None
-        self._dev_next = None        # the last plan's deviation state one period on (18,)
-        self._target = None          # the leg target it gave
+        self._dev_next = None        # the last plan's deviation state at the next start
+        self._target = None          # the last leg target
+        self._reanchor = False       # the next job starts from the applied legs
+        self._queue: list = []       # measurements for the next job
+        self._tick = 0
+        self.plan: Plan | None = None
         self.mode = "park"
         self.records: list[TickRecord] = []
-        self.counts = {"track": 0, "brake": 0, "park": 0, "qp_fail": 0, "reanchor": 0}
+        self.mpc_records: list[Plan] = []
+        self.counts = {"track": 0, "brake": 0, "park": 0, "qp_fail": 0, "reanchor": 0,
+                       "mpc_overruns": 0, "mpc_skipped": 0}
+        self.worker = MPCWorker(self._plan_job, threaded=threaded)
+
+    def close(self) -> None:
+        """Stop the MPC's thread."""
+        self.worker.close()
 
     @staticmethod
     def mpc_options(predictor: Predictor) -> dict:
@@ -246,6 +306,7 @@ class CausalController:
         inp.max_velocity = [L.v_max] * 6
         inp.max_acceleration = [L.a_max] * 6
         inp.max_jerk = [L.j_max] * 6
+        inp.synchronization = ruckig.Synchronization.No     # a brake: each leg at once
 
     def brake_inp(self, inp) -> None:
         """Velocity control to rest as fast as the limits allow (the legs then ride the base)."""
@@ -270,9 +331,14 @@ class CausalController:
         return inp
 
     def _stroke_ok(self, traj) -> bool:
+        """Every leg of ``traj`` within the stroke: the positions at the times of its
+        extrema (ruckig's extremum *values* of a velocity-interface brake can be wrong:
+        a minimum of 0 for a leg braking from 0.50 m to 0.50 m; its times are right)."""
         L = self.lim
-        for e in traj.position_extrema:
-            if e.min < L.l_lo - 1e-9 or e.max > L.l_hi + 1e-9:
+        for j, e in enumerate(traj.position_extrema):
+            lo = traj.at_time(e.t_min)[0][j]
+            hi = traj.at_time(e.t_max)[0][j]
+            if min(lo, hi) < L.l_lo - 1e-9 or max(lo, hi) > L.l_hi + 1e-9:
                 return False
         return True
 
@@ -325,8 +391,9 @@ class CausalController:
         v, a = s.velocity, s.acceleration
         return bool(np.max(np.abs(v + a * np.abs(a) / (2 * L.j_max))) <= L.v_max)
 
-    def safe(self, target: LegState, ik) -> str:
-        """'' when tracking ``target`` keeps every limit, else the reason."""
+    def safe(self, target: LegState, ik, aim: LegState | None = None) -> str:
+        """'' when tracking ``target`` (one period ahead; ``aim`` the tracking move's
+        end, :meth:`_leg_moves`) keeps every limit, else the reason."""
         L = self.lim
         l, v, a = target.length, target.velocity, target.acceleration
         if not (np.all(np.isfinite(l)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
@@ -340,22 +407,11 @@ class CausalController:
         if np.max(np.abs(ik.psi)) > L.joint or np.max(np.abs(ik.gamma)) > L.joint or \
                 (L.tilt is not None and np.max(ik.tilt) > L.tilt):
             return "target joint"
-        inp = self.state_inp(self.state)
-        self._position_inp(inp, target, self.dt)
-        try:
-            res = self._calc.calculate(inp, self._traj)
-        except (RuntimeError, ruckig.RuckigError):
-            return "move not computable"
-        if res not in (ruckig.Result.Working, ruckig.Result.Finished):
-            return "move not computable"
-        if not self._stroke_ok(self._traj):
-            return "move stroke"
-        T = self._traj.duration
-        if T > self.dt + 1e-9:
-            p, vv, aa = self._traj.at_time(self.dt)
-            nxt = LegState(np.asarray(p), np.asarray(vv), np.asarray(aa))
-        else:
-            nxt = target
+        samples = self._leg_moves(target, aim)
+        if isinstance(samples, str):
+            return samples
+        self._cand_samples = samples
+        nxt = LegState(samples[0][-1], samples[1][-1], samples[2][-1])
         if not self.speed_recoverable(nxt):
             return "brake speed"
         end = self._brake_end(nxt)
@@ -365,96 +421,238 @@ class CausalController:
             return "brake joint"
         return ""
 
-    #: re-anchor the MPC on the applied legs when they are this far (m) from the last
-    #: target.  Small lags are left alone on purpose: the plan's own state is consistent
-    #: with its window, while a state estimated by the forward kinematics on the *new*
-    #: prediction every time the legs lag a little (ruckig cannot meet every target's
-    #: acceleration within one period when the forecast moves) restarts the plan from
-    #: a state its last solution does not contain.  Measured on the beyond-envelope sea
-    #: state (20 s, AR): re-anchoring at 0.5 mm / 5 mm/s / 0.1 m/s^2 (38 % of the ticks)
-    #: gave a z residual of 40 mm, at 20 mm (a few ticks) 25 mm.  Limits do not depend
-    #: on it: the guard checks every move from the applied state.
-    REANCHOR_LAG_M = 0.02
+    #: the tracking move ends this far ahead (s), on the estimate's path; one period of
+    #: it is applied
+    TRACK_S = 0.1
 
-    def _tracking_ok(self) -> bool:
-        """The legs are within :attr:`REANCHOR_LAG_M` of the last target."""
-        if self._target is None:
-            return False
-        return bool(np.max(np.abs(self.state.length - self._target.length))
-                    < self.REANCHOR_LAG_M)
+    def _quintic(self, target: LegState, T: float):
+        """Per leg, the quintic from the applied state to ``target`` in ``T`` s (>= one
+        period), sampled over the first period: the exact interpolant of two states of
+        a smooth motion.  (Ruckig's minimum-duration profile between such states
+        sometimes took ten periods instead of one; and an estimate whose rate is off by
+        0.3 mm/s from one period to the next needs the jerk limit to be met within one
+        20 ms period, within TRACK_S = 0.1 s it needs 1/25 of it.)
+        Returns its setpoints (p, v, a), each (sub, 6), and (6,) bool: the legs whose
+        quintic keeps the stroke, speed, acceleration and jerk limits at every setpoint
+        (jerk: the setpoints' acceleration differences over a setpoint period)."""
+        L = self.lim
+        s0 = self.state
+        p0, v0, a0 = s0.length, s0.velocity, s0.acceleration
+        d = target.length - (p0 + v0 * T + a0 * T * T / 2)
+        e = target.velocity - (v0 + a0 * T)
+        f = target.acceleration - a0
+        C = np.array([p0, v0, a0 / 2,
+                      (10 * d - 4 * e * T + f * T * T / 2) / T ** 3,
+                      (-15 * d + 7 * e * T - f * T * T) / T ** 4,
+                      (6 * d - 3 * e * T + f * T * T / 2) / T ** 5])      # (6 powers, 6 legs)
+        P, V, A = self._powers[0] @ C, self._powers[1] @ C, self._powers[2] @ C
+        jerk = np.diff(np.vstack([a0[None], A]), axis=0) / self.setpoint_dt
+        ok = (P.min(0) >= L.l_lo) & (P.max(0) <= L.l_hi) & (np.abs(V).max(0) <= L.v_max) & \
+            (np.abs(A).max(0) <= L.a_max) & (np.abs(jerk).max(0) <= L.j_max)
+        return P, V, A, ok
+
+    def _leg_moves(self, target: LegState, aim: LegState | None = None):
+        """The move to ``target``: per leg, the quintic of one period (:meth:`_quintic`)
+        where it keeps the limits (the leg is on its target's path), else ruckig's
+        time-optimal jerk-limited trajectory of at least one period from the applied
+        state (the catch-up), each leg on its own.  Returns
+        the setpoints of the period (p, v, a), each (sub, 6), or the reason it is
+        refused ("move not computable", "move stroke").
+
+        One ruckig per leg: ruckig's own synchronisation of six legs to one duration
+        took profiles that swung off a target one period ahead by up to 0.4 mm, and
+        without it the minimum duration is not kept (a leg arrives early, then runs on
+        past its target)."""
+        L = self.lim
+        s0 = self.state
+        if aim is None:
+            P, V, A, ok = self._quintic(target, self.dt)
+        else:
+            P, V, A, ok = self._quintic(aim, self.track_s)
+        for j in np.flatnonzero(~ok):
+            inp = self._leg_inp[j]
+            inp.current_position = [s0.length[j]]
+            inp.current_velocity = [s0.velocity[j]]
+            inp.current_acceleration = [s0.acceleration[j]]
+            inp.target_position = [target.length[j]]
+            inp.target_velocity = [target.velocity[j]]
+            inp.target_acceleration = [target.acceleration[j]]
+            tr = self._leg_traj[j]
+            try:
+                res = self._leg_calc.calculate(inp, tr)
+            except (RuntimeError, ruckig.RuckigError):
+                return "move not computable"
+            if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+                return "move not computable"
+            e = tr.position_extrema[0]
+            lo, hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]
+            if min(lo, hi) < L.l_lo - 1e-9 or max(lo, hi) > L.l_hi + 1e-9:
+                return "move stroke"
+            for k, tk in enumerate(self._sp_times):
+                (P[k, j],), (V[k, j],), (A[k, j],) = tr.at_time(tk)
+        return P, V, A
 
     # ----------------------------------------------------------------- the loop
     def observe(self, t: float, pose) -> None:
-        """One MRU measurement: MRU time t (s) of the sample, base pose (6,) m, rad."""
-        self.predictor.observe(t, pose)
+        """One MRU measurement: MRU time t (s) of the sample, base pose (6,) m, rad (it
+        reaches the predictor with the next MPC job)."""
+        self._queue.append((float(t), np.array(pose, float)))
 
-    def control_tick(self, t: float) -> TickRecord:
-        """Plan at controller time t (s) and set the target for t + 1/rate_hz."""
+    def _plan_job(self, t: float, samples, legs: LegState, reanchor: bool,
+                  predictor) -> Plan:
+        """The MPC's job at MPC tick t: the plan that starts one MPC period later."""
         t0 = time.perf_counter()
-        if self.predictor.count == 0:
-            self.mode = "park"
+        if predictor is not None:
+            self.predictor = predictor
+            self._dev_next = self._d_prev = None
+        for s in samples:
+            self.predictor.observe(*s)
+        H, K = self.dt_mpc, self.mpc.K
+        start = t + H
+        # the fast grid: this period and two more, and the tracking move's end past them
+        n_fast = 3 * self.every + 1 + int(np.ceil(self.track_s / self.dt))
+        times = start + np.arange(K) * H
+        counts = {"qp_fail": 0, "reanchor": 0}
+        ftimes = start + np.arange(n_fast) * self.dt
+        # the window's times last: a predictor may forecast up to the last time only
+        pred = self.predictor.predict(np.concatenate([ftimes, times]))
+        base = Prediction(times, pred.pose[n_fast:], pred.rate[n_fast:], pred.acc[n_fast:])
+        planned = (pred.pose[:n_fast], pred.rate[:n_fast], pred.acc[:n_fast])
+        near = getattr(self.predictor, "near_term", None)
+        if near is not None:        # the fast loop's estimate a few samples ahead
+            pred = near(ftimes)
+        t1 = time.perf_counter()
+        ref = self.reference(times)
+        zero = np.zeros(18)
+        ok, reason, d, t2 = False, "", None, t1
+        try:
+            def anchored():
+                q, r, a = self.adapter.upper_state(legs, base, 0)
+                counts["reanchor"] += 1
+                return np.concatenate([q - ref.pose[0], r - ref.rate[0], a - ref.acc[0]])
+            # from its own last state (the plan chain: the legs follow it, or catch up
+            # with it); from the reference itself at the start; from the applied legs
+            # after a brake, or when the QP fails from the others
+            if reanchor:
+                starts = [anchored]
+            elif self._dev_next is not None:
+                starts = [lambda: self._dev_next, lambda: zero, anchored]
+            else:
+                starts = [lambda: zero, anchored]
+            t2 = time.perf_counter()
+            guess = self._d_prev
+            for i, dev0 in enumerate(starts):
+                d, st = self.mpc.step(ref, base, self.mpc.initial_points(dev0()), guess)
+                ok = bool(st.success)
+                if ok:
+                    break
+                counts["qp_fail"] += 1
+                guess = None
+            if not ok:
+                reason = "qp failed"
+        except Exception as exc:   # FK or IK failed far outside: never a limit
+            stop_if_signalled()
+            reason = f"error: {type(exc).__name__}"
+            ok = False
+        t3 = time.perf_counter()
+        if ok:
+            self._d_prev = d
+            self._dev_next = self.mpc.state_at(d, 1)
+            dev = np.array([self.mpc.state_at(d, k) for k in range(4)])
+        else:
+            self._d_prev = self._dev_next = None
+            dev = np.zeros((4, 18))
+        return Plan(start, H, dev, self.dt, pred.pose[:n_fast], pred.rate[:n_fast],
+                    pred.acc[:n_fast],
+                    ok, planned_base=planned, mpc_s=t3 - t2, predict_s=t1 - t0,
+                    total_s=time.perf_counter() - t0, reason=reason, counts=counts)
+
+    def _activate(self, plan: Plan) -> None:
+        for k, v in (plan.counts or {}).items():
+            self.counts[k] += v
+        if plan.total_s > self.dt_mpc:
+            self.counts["mpc_overruns"] += 1
+        self.mpc_records.append(plan)
+        self.plan = plan
+
+    def control_tick(self, t: float, wait: bool = True) -> TickRecord:
+        """One fast period at controller time t (s): on an MPC tick, take the plan due
+        now and start the next job; then set the leg target for t + 1/rate_hz.
+
+        ``wait``: wait for a plan that is due (``simulate``: the run does not depend on
+        how long the solve took); otherwise (``serve``) the last plan stays in use and
+        the overrun is counted."""
+        new_predictor = getattr(self, "_new_predictor", None)
+        if self._tick % self.every == 0:
+            if self.worker.pending:
+                if not (wait or self.worker.ready()):
+                    self.counts["mpc_skipped"] += 1
+                else:
+                    self._activate(self.worker.collect(wait=True))
+            if not self.worker.pending and (self._queue or self.predictor.count or
+                                            new_predictor is not None):
+                samples, self._queue = self._queue, []
+                self._new_predictor = None
+                self.worker.submit(t, samples, self.state.copy(), self._reanchor,
+                                   new_predictor)
+                self._reanchor = False
+        self._tick += 1
+        return self.fast_tick(t)
+
+    def fast_tick(self, t: float) -> TickRecord:
+        """The leg target for t + 1/rate_hz from the active plan, guarded."""
+        t0 = time.perf_counter()
+        plan = self.plan
+        if plan is None:
             self.counts["park"] += 1
             rec = TickRecord(t, 0.0, 0.0, time.perf_counter() - t0, "park", False,
                              "no measurement yet")
             self.records.append(rec)
             return rec
-        times = t + np.arange(self.mpc.K) * self.dt
-        base = self.predictor.predict(times)
-        t1 = time.perf_counter()
-        ref = self.reference(times)
-        reason = ""
-        ok = False
-        t2 = t1
-        try:
-            if self._dev_next is not None and self._tracking_ok():
-                # the previous plan's state one period on: consistent with that plan, so
-                # the QP stays feasible; the new measurements enter through the base
-                # prediction (the legs' target is the IK of this state on it)
-                dev0 = self._dev_next
-            else:
-                # re-anchor on what is really applied (start, after a brake, or when the
-                # legs lag their target): FK of the legs on the predicted base
-                q, r, a = self.adapter.upper_state(self.state, base, 0)
-                dev0 = np.concatenate([q - ref.pose[0], r - ref.rate[0], a - ref.acc[0]])
-                self._d_prev = None
-                self.counts["reanchor"] += 1
-            t2 = time.perf_counter()
-            d, st = self.mpc.step(ref, base, self.mpc.initial_points(dev0), self._d_prev)
-            ok = bool(st.success)
-            if not ok and self._d_prev is not None:
-                # the new prediction made the old plan's state infeasible: once more,
-                # from the real state and without the warm start
-                q, r, a = self.adapter.upper_state(self.state, base, 0)
-                dev0 = np.concatenate([q - ref.pose[0], r - ref.rate[0], a - ref.acc[0]])
-                d, st = self.mpc.step(ref, base, self.mpc.initial_points(dev0), None)
-                ok = bool(st.success)
-            t3 = time.perf_counter()
-            if ok:
-                self._d_prev = d
-                self._dev_next = self.mpc.state_at(d, 1)
-                target, ik = self.adapter.leg_target(ref, self._dev_next, base, 1)
-                reason = self.safe(target, ik)
-            else:
-                self.counts["qp_fail"] += 1
-                reason = "qp failed"
-        except Exception as exc:   # FK or IK failed far outside: never a limit, brake
-            stop_if_signalled()    # (unless a signal's exception came out as this one)
-            t3 = time.perf_counter()
-            reason = f"error: {type(exc).__name__}"
+        tt = t + self.dt
+        tau = tt - plan.start
+        reason = plan.reason
+        if tau > plan.span + 1e-9:
+            reason = "plan stale"
+        target = None
+        if not reason:
+            try:
+                # the target one period ahead, and the aim of the tracking move
+                # (TRACK_S ahead): reference + deviation on the estimate; if the guard
+                # refuses it, on the base the MPC planned with (where the limits bind,
+                # the estimate's small difference from it can break one)
+                taus = np.array([tau, tau + self.track_s - self.dt])
+                dev = np.array([plan.deviation(x) for x in taus])
+                ref = self.reference(t + np.array([self.dt, self.track_s]))
+                for planned in (False, True):
+                    if planned and plan.planned_base is None:
+                        break
+                    qb, rb, ab = (np.array(x) for x in
+                                  zip(*(plan.base(x, planned) for x in taus)))
+                    st = self.kin.inverse(ref.pose + dev[:, 0:6], qb,
+                                          ref.rate + dev[:, 6:12], rb,
+                                          ref.acc + dev[:, 12:18], ab)
+                    L, V, A = (np.asarray(x).reshape(2, 6) for x in
+                               (st.length, st.velocity, st.acceleration))
+                    target = LegState(L[0], V[0], A[0])
+                    reason = self.safe(target, _first(st), LegState(L[1], V[1], A[1]))
+                    if not reason:
+                        break
+            except Exception as exc:   # IK failed far outside: brake
+                stop_if_signalled()
+                reason = f"error: {type(exc).__name__}"
         if reason:
-            self._d_prev = None
-            self._dev_next = None
             self._target = None
+            self._set_move(self._brake_traj(self.state))
+            self.mode = "brake"
+            self._reanchor = True
         else:
             self._target = target
-        if reason == "":
-            self._position_inp(self._inp, target, self.dt)
+            self._samples = self._cand_samples
+            self._k = 0
             self.mode = "track"
-        else:
-            self.brake_inp(self._inp)
-            self.mode = "brake"
         self.counts[self.mode] += 1
-        rec = TickRecord(t, t1 - t0, t3 - t2, time.perf_counter() - t0, self.mode, ok, reason)
+        rec = TickRecord(t, 0.0, 0.0, time.perf_counter() - t0, self.mode, plan.ok, reason)
         self.records.append(rec)
         return rec
 
@@ -469,31 +667,54 @@ class CausalController:
 
     def new_clock(self, predictor: Predictor) -> None:
         """The MRU's clock has stepped: measure afresh with ``predictor`` (the history's
-        times are on the old clock); the legs keep their state, and the next tick
-        re-anchors on it."""
-        self.predictor = predictor
-        self._d_prev = None
-        self._dev_next = None
+        times are on the old clock; the next MPC job takes it); the legs keep their
+        state."""
+        self._queue = []
+        self._new_predictor = predictor
 
     def park(self) -> None:
         """Move every leg to mid-stroke, at rest (a safe state, e.g. when the MRU is silent)."""
         mid = self.platform.min_length + self.platform.stroke / 2
-        self._position_inp(self._inp, LegState(np.full(6, mid), np.zeros(6), np.zeros(6)),
-                           None)
+        inp = self.state_inp(self.state)
+        self._position_inp(inp, LegState(np.full(6, mid), np.zeros(6), np.zeros(6)), None)
+        try:
+            res = self._calc.calculate(inp, self._cand)
+        except (RuntimeError, ruckig.RuckigError):
+            res = None
+        if res in (ruckig.Result.Working, ruckig.Result.Finished):
+            self._cand, self._applied = self._applied, self._cand
+            self._k = 0
+        else:
+            self._set_move(self._brake_traj(self.state))
         self.mode = "park"
-        self._d_prev = None
-        self._dev_next = None
+        self.plan = None
         self._target = None
+        self._reanchor = True
+
+    def _brake_traj(self, state: LegState):
+        """A brake from ``state`` to rest (velocity interface), in ``_cand``."""
+        inp = self.state_inp(state)
+        self.brake_inp(inp)
+        self._calc.calculate(inp, self._cand)
+        return self._cand
+
+    def _set_move(self, traj) -> None:
+        if traj is self._cand:
+            self._cand, self._applied = self._applied, self._cand
+        self._samples = None
+        self._k = 0
 
     def setpoint_tick(self) -> LegState:
-        """Advance ruckig by one setpoint period; returns the applied leg state."""
-        res = self._otg.update(self._inp, self._out)
-        if res not in (ruckig.Result.Working, ruckig.Result.Finished):
-            # cannot happen with targets the guard accepted; brake as the last resort
-            self.brake_inp(self._inp)
-            self._otg.update(self._inp, self._out)
-        self._out.pass_to_input(self._inp)
-        self.state = LegState(np.asarray(self._out.new_position),
-                              np.asarray(self._out.new_velocity),
-                              np.asarray(self._out.new_acceleration))
+        """Advance by one setpoint period on the applied move; returns the leg state."""
+        self._k += 1
+        smp = getattr(self, "_samples", None)
+        if smp is not None and self._k <= self.sub:
+            j = self._k - 1
+            self.state = LegState(smp[0][j].copy(), smp[1][j].copy(), smp[2][j].copy())
+            return self.state
+        if smp is not None:        # past its period (no new target): brake from here
+            self._set_move(self._brake_traj(self.state))
+            self._k = 1
+        p, v, a = self._applied.at_time(self._k * self.setpoint_dt)
+        self.state = LegState(np.asarray(p), np.asarray(v), np.asarray(a))
         return self.state

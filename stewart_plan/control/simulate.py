@@ -30,7 +30,7 @@ from ..kinematics import Kinematics
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from ..planner.reference import ResidualStats
 from ..problem import Problem
-from ..spec import SPEC_TO_SI, within_spec
+from ..spec import EXACT_TOL, SPEC_TO_SI, within_spec
 from .controller import CausalController, ControllerLimits, realtime_loop
 from .predictors import make_predictor
 
@@ -38,6 +38,8 @@ __all__ = ["SimResult", "SimChecks", "simulate", "reference_on", "mru_samples", 
            "SIMULATE_OUTPUTS"]
 
 SIMULATE_OUTPUTS = ("simulate.csv", "report.json")
+#: engage: the top within [spec] for this long (s)
+ENGAGE_HOLD_S = 2.0
 _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])
 
 
@@ -79,12 +81,18 @@ def mru_samples(problem: Problem, t: np.ndarray) -> np.ndarray:
     return pose
 
 
-def timing_stats(records, period: float) -> dict:
-    """``timing`` of a report: control-tick times (predict + state estimate + MPC + guard)
-    in ms, their MPC and predictor parts, and the ticks longer than the period."""
-    tot = np.array([r.total_s for r in records if r.mode != "park" or r.mpc_s]) * 1e3
-    mpc = np.array([r.mpc_s for r in records if r.mpc_s > 0]) * 1e3
-    pred = np.array([r.predict_s for r in records if r.predict_s > 0]) * 1e3
+def timing_stats(records, period: float, mpc_records=(), mpc_period: float | None = None
+                 ) -> dict:
+    """``timing`` of a report, ms.  The fast loop's ticks (estimate, inverse kinematics,
+    guard, ruckig): p50, p99, max and the deadline misses (a tick longer than its period:
+    its setpoint came after the next period began).  The MPC's jobs (predictor + QP, on
+    their own thread): p50, p99, max and the overruns (a job longer than its MPC period:
+    its plan came late), counted apart; and their MPC and predictor parts."""
+    tot = np.array([r.total_s for r in records if r.mode != "park"]) * 1e3
+    job = np.array([r.total_s for r in mpc_records]) * 1e3
+    mpc = np.array([r.mpc_s for r in mpc_records if r.mpc_s > 0]) * 1e3
+    pred = np.array([r.predict_s for r in mpc_records if r.predict_s > 0]) * 1e3
+    mpc_period = period if mpc_period is None else mpc_period
 
     def q(a, p):
         return float(np.percentile(a, p)) if a.size else 0.0
@@ -92,6 +100,10 @@ def timing_stats(records, period: float) -> dict:
             "step_p50_ms": q(tot, 50), "step_p99_ms": q(tot, 99),
             "step_max_ms": float(tot.max()) if tot.size else 0.0,
             "deadline_misses": int(np.sum(tot > period * 1e3)),
+            "mpc_period_ms": mpc_period * 1e3, "mpc_jobs": int(job.size),
+            "mpc_job_p50_ms": q(job, 50), "mpc_job_p99_ms": q(job, 99),
+            "mpc_job_max_ms": float(job.max()) if job.size else 0.0,
+            "mpc_overruns": int(np.sum(job > mpc_period * 1e3)),
             "mpc_p50_ms": q(mpc, 50), "mpc_p99_ms": q(mpc, 99),
             "predictor_p50_ms": q(pred, 50), "predictor_p99_ms": q(pred, 99)}
 
@@ -206,12 +218,13 @@ def _reactive(problem, kin, lim: ControllerLimits, ref_c, meas_t, meas_q, avail,
 
 
 def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool = False,
-             references: bool | tuple = True) -> SimResult:
+             references: bool | tuple = True, threaded: bool = True) -> SimResult:
     """Run the closed loop of ``problem`` (its ``[controller]`` and ``[spec]``).
 
     ``references``: True for both references, False for none, or a tuple of the names
     wanted (``"clairvoyant"``, ``"reactive"``; the offline plan is the slow one and does
-    not depend on the controller's latency, noise or predictor)."""
+    not depend on the controller's latency, noise or predictor).  ``threaded``: the MPC
+    on its own thread, as ``serve`` runs it (False: inline; the same run, timing aside)."""
     # Long (~130 lines) on purpose: it reads as the loop it simulates, top to bottom (the
     # MRU samples, the controller ticks, the setpoints, then the checks of what the
     # platform did), and its arrays are shared by all of those steps.
@@ -234,13 +247,16 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     tick_t = np.arange(n_ticks) * dt_c
     avail = np.searchsorted(meas_t + c.latency_s, tick_t + 1e-9, side="right") - 1
     K = int(round(c.horizon_s / dt_c)) + 1
-    ref_c = reference_on(problem, np.arange(n_ticks + K + 1) * dt_c)
+    mpc_rate = mpc_rate_of(c)
+    every = int(round(c.rate_hz / mpc_rate))
+    ref_c = reference_on(problem, np.arange(n_ticks + K + 4 * every + 2) * dt_c)
 
     predictor = make_predictor(c, problem.base)
     ctrl = CausalController(kin, lambda times: _slice_ref(ref_c, times, dt_c), predictor,
                             rate_hz=c.rate_hz, horizon_s=c.horizon_s,
                             setpoint_rate_hz=sp_rate, options=problem.planner,
-                            dead_band=c.dead_band)
+                            dead_band=c.dead_band, mpc_rate_hz=mpc_rate,
+                            threaded=threaded)
     n_sp = n_ticks * sub + 1
     SP = {"t": np.arange(n_sp) * (dt_c / sub), "stroke": np.empty((n_sp, 6)),
           "velocity": np.empty((n_sp, 6)), "acceleration": np.empty((n_sp, 6))}
@@ -270,6 +286,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                 if bar is not None and i % 25 == 0:
                     bar.update(min(25, n_ticks - bar.n))
         finally:
+            ctrl.close()
             if bar is not None:
                 bar.close()
     wall = time.perf_counter() - wall0
@@ -292,9 +309,12 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     counts = dict(ctrl.counts)
     reasons = ctrl.fallback_reasons()
     residual = residual_stats(t, res)
+    engage = engage_time(t, res, problem.spec)
     report = {
         **merged,
         "residual": residual.to_report(),
+        "engage_s": engage,
+        "after_engage": after_engage(t, res, engage, problem.spec),
         "within_spec_pct": wsp,
         "compensated": bool(wsp["within"]),
         "spec": {key: float(v / f) for key, v, f in
@@ -306,9 +326,10 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                        "predictor": c.predictor, "ar_order": c.ar_order,
                        "ar_window_s": c.ar_window_s, "ar_step_s": c.ar_step_s,
                        "seed": c.seed, "dead_band": c.dead_band,
+                       "mpc_rate_hz": mpc_rate,
                        "mru_history_s": n_hist * dt_c, "setpoint_rate_hz": sp_rate,
                        "ticks": counts, "fallback_reasons": reasons},
-        "timing": timing_stats(ctrl.records, dt_c),
+        "timing": timing_stats(ctrl.records, dt_c, ctrl.mpc_records, 1.0 / mpc_rate),
         "platform": {**p.to_dict(), "fingerprint": p.fingerprint()},
         "limits": p.limits_dict(),
         "problem": {"name": problem.name, "source": problem.source,
@@ -323,7 +344,10 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
         from ..pipeline import plan_problem
         pr = plan_problem(problem.with_duration(T), kin, with_baseline=False)
         refs["clairvoyant"] = (pr.plan.t, pr.plan.residual)
+        ce = engage_time(pr.plan.t, pr.plan.residual, problem.spec)
         report["clairvoyant"] = {
+            "engage_s": ce,
+            "after_engage": after_engage(pr.plan.t, pr.plan.residual, engage, problem.spec),
             "method": "the offline plan (stewart_plan.pipeline.plan_problem): the whole "
                       "base motion known in advance",
             "residual": residual_stats(pr.plan.t, pr.plan.residual).to_report(),
@@ -338,7 +362,10 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
         rpo = feasibility.check_poses(kin, t, up_r, true.pose, lower_rate=true.rate,
                                       lower_acc=true.acc, source="reactive")
         rm = _merged_check(rsp, rpo)
+        re_ = engage_time(t, res_r, problem.spec)
         report["reactive"] = {
+            "engage_s": re_,
+            "after_engage": after_engage(t, res_r, engage, problem.spec),
             "method": "exact inversion of the latest (delayed, noisy) measurement, legs "
                       "clipped to the stroke, ruckig online",
             "residual": residual_stats(t, res_r).to_report(),
@@ -355,9 +382,48 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
 
 
 def _slice_ref(ref: Reference, times: np.ndarray, dt: float) -> Reference:
-    i = int(round(times[0] / dt))
-    n = times.size
-    return ref.window(slice(i, i + n))
+    """``ref`` (on the grid ``j dt``) at ``times`` (on that grid)."""
+    i = np.clip(np.round(np.asarray(times) / dt).astype(int), 0, ref.t.size - 1)
+    return Reference(np.asarray(times, float), ref.pose[i], ref.rate[i], ref.acc[i])
+
+
+def mpc_rate_of(c) -> float:
+    """The MPC's rate (Hz) of ``[controller]`` ``c``: ``mpc_rate_hz``, at most the
+    control rate."""
+    return min(float(c.mpc_rate_hz), float(c.rate_hz))
+
+
+def engage_time(t: np.ndarray, residual: np.ndarray, spec, hold_s: float = ENGAGE_HOLD_S):
+    """The first time (s) after which the top stays within ``spec`` (6,) SI for
+    ``hold_s`` s, or None (never, or too little run left).  The DOFs the spec bounds
+    count (spec > 0; every DOF, exactly, when none is bounded)."""
+    t = np.asarray(t, float)
+    spec = np.asarray(spec, float)
+    dofs = spec > 0
+    if not dofs.any():
+        dofs[:] = True
+    tol = np.maximum(spec, EXACT_TOL)[dofs]
+    bad = np.flatnonzero(np.any(np.abs(np.asarray(residual)[:, dofs]) > tol, axis=1))
+    # candidates: the start, and the sample after each one out of spec
+    starts = np.concatenate([[0], bad + 1])
+    for s0 in starts:
+        if s0 >= t.size or t[s0] + hold_s > t[-1] + 1e-9:
+            return None
+        nxt = bad[bad >= s0]
+        if nxt.size == 0 or t[nxt[0]] > t[s0] + hold_s + 1e-9:
+            return float(t[s0])
+    return None
+
+
+def after_engage(t, residual, engage_s, spec) -> dict | None:
+    """``residual`` and ``within_spec_pct`` of the samples from ``engage_s`` on (None
+    when it never engaged)."""
+    if engage_s is None:
+        return None
+    m = np.asarray(t) >= engage_s - 1e-12
+    return {"from_s": float(engage_s),
+            "residual": residual_stats(np.asarray(t)[m], np.asarray(residual)[m]).to_report(),
+            "within_spec_pct": within_spec(np.asarray(t)[m], np.asarray(residual)[m], spec)}
 
 
 def simulate_table(res: SimResult) -> tuple[list[str], np.ndarray]:

@@ -1,0 +1,157 @@
+"""The MPC at its own rate: one plan per MPC period, computed beside the fast loop.
+
+A job is submitted at an MPC tick ``t`` with the measurements that arrived since the
+last one; its :class:`Plan` starts at ``t + 1 / mpc_rate_hz`` (the *activation* time:
+the fast loop uses it from the next MPC tick on).  The delay is one MPC period whatever
+the solve took, so a run is a function of its inputs alone: the same seed gives the
+same run, on a thread or inline.  :class:`MPCWorker` runs the jobs on a thread
+(``threaded=True``) or at submission (``threaded=False``, for tests and one-shot use).
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Plan", "MPCWorker"]
+
+
+@dataclass
+class Plan:
+    """One MPC solution in time.
+
+    ``start`` s: its knot 0 (the activation time); ``dt`` s its knot period;
+    ``dev`` (n, 18) the deviation state (delta, delta', delta'') from the reference at
+    knots 0..n-1; ``base_dt`` s and ``base_pose``/``base_rate``/``base_acc`` (m, 6): the
+    latency-compensated base estimate on the fast grid ``start + j base_dt``
+    (``planned_base``: the MPC's own forecast there, (pose, rate, acc)); ``ok`` the
+    QP succeeded (else ``dev`` is zero: the fast loop tracks the reference on the
+    forecast and the guard decides); ``mpc_s``/``predict_s``/``total_s`` the job's
+    compute times; ``counts`` what the job did ("qp_fail", "reanchor")."""
+
+    start: float
+    dt: float
+    dev: np.ndarray
+    base_dt: float
+    base_pose: np.ndarray
+    base_rate: np.ndarray
+    base_acc: np.ndarray
+    ok: bool
+    planned_base: tuple | None = None
+    mpc_s: float = 0.0
+    predict_s: float = 0.0
+    total_s: float = 0.0
+    reason: str = ""
+    counts: dict | None = None
+
+    @property
+    def span(self) -> float:
+        """How far past ``start`` (s) the plan reaches (its fast-grid forecast)."""
+        return (self.base_pose.shape[0] - 1) * self.base_dt
+
+    def deviation(self, tau: float) -> np.ndarray:
+        """Deviation state (18,) at ``tau`` s after ``start``: between knots the
+        B-spline is a cubic, so the Taylor expansion from the knot before with the
+        knot interval's constant jerk is exact."""
+        n = self.dev.shape[0]
+        k = int(min(max(np.floor(tau / self.dt + 1e-9), 0), n - 2))
+        s = tau - k * self.dt
+        d0, d1 = self.dev[k], self.dev[k + 1]
+        jerk = (d1[12:18] - d0[12:18]) / self.dt
+        p, v, a = d0[0:6], d0[6:12], d0[12:18]
+        return np.concatenate([p + v * s + a * s * s / 2 + jerk * s ** 3 / 6,
+                               v + a * s + jerk * s * s / 2, a + jerk * s])
+
+    def base(self, tau: float, planned: bool = False):
+        """Base pose, rate, acc (6,) each at ``tau`` s after ``start`` (the nearest
+        fast-grid point): the latency-compensated estimate, or with ``planned`` the
+        forecast the MPC planned with."""
+        j = int(min(max(round(tau / self.base_dt), 0), self.base_pose.shape[0] - 1))
+        if planned and self.planned_base is not None:
+            return tuple(x[j] for x in self.planned_base)
+        return self.base_pose[j], self.base_rate[j], self.base_acc[j]
+
+
+class MPCWorker:
+    """Runs ``job(*args) -> Plan`` one at a time, on a thread or inline.
+
+    :meth:`submit` hands over a job (the worker must be idle: :meth:`busy` false);
+    :meth:`collect` returns its plan, waiting for it with ``wait`` (``simulate``: the
+    plan is due, so the run stays the same whatever the solve took) or None while it
+    is still running (``serve``: the fast loop keeps the last plan).  An exception in a
+    job is raised again by :meth:`collect`."""
+
+    def __init__(self, job, threaded: bool = True):
+        self.job = job
+        self.threaded = threaded
+        self._args = None
+        self._result = None
+        self._error: BaseException | None = None
+        self._pending = False
+        self._done = threading.Event()
+        self._go = threading.Event()
+        self._closed = False
+        self._thread = None
+        if threaded:
+            self._thread = threading.Thread(target=self._run, name="stewart-plan-mpc",
+                                            daemon=True)
+            self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            self._go.wait()
+            self._go.clear()
+            if self._closed:
+                return
+            self._execute()
+
+    def _execute(self) -> None:
+        try:
+            self._result = self.job(*self._args)
+        except BaseException as exc:      # re-raised in the caller's thread by collect
+            self._error = exc
+        self._args = None
+        self._done.set()
+
+    @property
+    def pending(self) -> bool:
+        """A job was submitted and its plan not yet collected."""
+        return self._pending
+
+    def submit(self, *args) -> None:
+        if self._pending:
+            raise RuntimeError("the MPC worker is busy")
+        self._pending = True
+        self._done.clear()
+        self._args = args
+        if self.threaded:
+            self._go.set()
+        else:
+            self._execute()
+
+    def ready(self) -> bool:
+        return self._pending and self._done.is_set()
+
+    def collect(self, wait: bool = True):
+        """The submitted job's plan (None when ``wait`` is false and it is still
+        running, or when nothing was submitted)."""
+        if not self._pending:
+            return None
+        if not self._done.is_set():
+            if not wait:
+                return None
+            self._done.wait()
+        self._pending = False
+        res, err = self._result, self._error
+        self._result = self._error = None
+        if err is not None:
+            raise err
+        return res
+
+    def close(self) -> None:
+        """Stop the thread (after the job it runs, if any)."""
+        self._closed = True
+        if self._thread is not None:
+            self._go.set()
+            self._thread.join(timeout=5.0)
