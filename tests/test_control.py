@@ -271,11 +271,11 @@ def test_simulate_summary_names_why_ticks_braked(monkeypatch, kin):
     orig = CausalController.safe
     calls = {"n": 0}
 
-    def failing(self, target, ik):
+    def failing(self, target, ik, aim=None):
         calls["n"] += 1
         if calls["n"] % 5 == 0:
             raise IndexError("a planted fault")
-        return orig(self, target, ik)
+        return orig(self, target, ik, aim)
 
     monkeypatch.setattr(CausalController, "safe", failing)
     res = simulate(pb, kin, references=False)
@@ -317,30 +317,33 @@ def test_mru_history_starts_the_ar_predictor_warm(kin):
     seeded MRU, so the run stays deterministic, and every limit is kept."""
     import stewart_plan.control.controller as C
     seen = []
-    orig = C.CausalController.control_tick
+    orig = C.CausalController._plan_job
 
-    def tick(self, t):
+    def job(self, t, *args):
+        out = orig(self, t, *args)
         if not seen:
             seen.append((self.predictor.count, self.predictor.history[0][0]))
-            self.predictor.predict(t + np.arange(3) * 0.02)
             seen.append(self.predictor.last_coefficients is not None)
-        return orig(self, t)
+        return out
 
-    C.CausalController.control_tick = tick
+    C.CausalController._plan_job = job
     try:
         pb = sea(hs=0.6, T=1.0, noise=0.5, extra="mru_history_s = 10\n")
         res = simulate(pb, kin, references=False)
     finally:
-        C.CausalController.control_tick = orig
+        C.CausalController._plan_job = orig
     (count, first), fitted = seen
-    assert count == 500 and abs(first - (-10.0)) < 1e-9 and fitted      # 10 s at 50 Hz
-    assert res.report["controller"]["ticks"]["park"] == 0
+    # the first job has the history: 10 s at 50 Hz (t = 0 arrives latency_s later)
+    assert count == 500 and abs(first - (-10.0)) < 1e-9 and fitted
+    # the first plan is used one MPC period after its job began: one tick parked
+    assert res.report["controller"]["ticks"]["park"] == 1
     assert res.report["controller"]["mru_history_s"] == pytest.approx(10.0)
     check_every_limit(res, kin)
     again = simulate(pb, kin, references=False)
     np.testing.assert_array_equal(res.stroke, again.stroke)
     cold = simulate(sea(hs=0.6, T=1.0, noise=0.5), kin, references=False)
-    assert cold.report["controller"]["ticks"]["park"] == 1
+    # cold: the first sample arrives latency_s = 20 ms in, its plan a period later
+    assert cold.report["controller"]["ticks"]["park"] == 2
 
 
 def test_mru_history_of_a_recorded_log_starts_at_its_first_sample(kin, tmp_path):
@@ -359,7 +362,8 @@ def test_mru_history_of_a_recorded_log_starts_at_its_first_sample(kin, tmp_path)
         runs.append(simulate(parse_problem(tomllib.loads(f.read_text()), str(f)), kin,
                              references=False))
     np.testing.assert_array_equal(runs[0].stroke, runs[1].stroke)
-    assert runs[1].report["controller"]["ticks"]["park"] == 1
+    assert runs[1].report["controller"]["ticks"]["park"] == \
+        runs[0].report["controller"]["ticks"]["park"] == 2
     assert runs[1].report["controller"]["mru_history_s"] == 0.0     # what it really had
 
 
@@ -498,11 +502,10 @@ def test_guard_refuses_states_whose_brake_breaks_the_speed_limit(kin):
 
 
 def test_mpc_keeps_its_own_state_while_the_legs_follow(kin):
-    """The MPC re-anchors on the applied legs at the start and after a brake only, not
-    on every small lag of ruckig behind a target (that made the plan restart from
-    states its last solution did not contain, in 38 % of the ticks): on a sea state
-    within the envelope, one re-anchor (the first plan) in 4 s."""
+    """The MPC plans from its own last plan (from the reference itself at the start),
+    never from the legs while they catch up or follow: on a sea state within the
+    envelope, no re-anchor and no brake in 4 s, and its deviation stays zero."""
     res = simulate(sea(hs=0.4, T=4.0), kin, references=False)
     ticks = res.report["controller"]["ticks"]
-    assert ticks["brake"] == 0 and ticks["reanchor"] == 1
-    assert ticks["track"] + ticks["park"] == 200          # 4 s at 50 Hz, the first parked
+    assert ticks["brake"] == 0 and ticks["reanchor"] == 0
+    assert ticks["track"] + ticks["park"] == 200          # 4 s at 50 Hz

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import threading
 import time
 from dataclasses import dataclass
 
@@ -278,6 +279,9 @@ class CausalController:
         self.mpc_records: list[Plan] = []
         self.counts = {"track": 0, "brake": 0, "park": 0, "qp_fail": 0, "reanchor": 0,
                        "mpc_overruns": 0, "mpc_skipped": 0}
+        # the kinematics' CasADi functions are shared and not reentrant: the MPC's
+        # thread (its re-anchoring FK) and the fast loop take turns (two at once crashed)
+        self._kin_lock = threading.Lock()
         self.worker = MPCWorker(self._plan_job, threaded=threaded)
 
     def close(self) -> None:
@@ -514,8 +518,11 @@ class CausalController:
         times = start + np.arange(K) * H
         counts = {"qp_fail": 0, "reanchor": 0}
         ftimes = start + np.arange(n_fast) * self.dt
-        # the window's times last: a predictor may forecast up to the last time only
-        pred = self.predictor.predict(np.concatenate([ftimes, times]))
+        # one forecast on both grids (their times in increasing order, once each)
+        grid, back = np.unique(np.round(np.concatenate([ftimes, times]), 9),
+                               return_inverse=True)
+        p_ = self.predictor.predict(grid)
+        pred = Prediction(grid[back], p_.pose[back], p_.rate[back], p_.acc[back])
         base = Prediction(times, pred.pose[n_fast:], pred.rate[n_fast:], pred.acc[n_fast:])
         planned = (pred.pose[:n_fast], pred.rate[:n_fast], pred.acc[:n_fast])
         near = getattr(self.predictor, "near_term", None)
@@ -527,7 +534,8 @@ class CausalController:
         ok, reason, d, t2 = False, "", None, t1
         try:
             def anchored():
-                q, r, a = self.adapter.upper_state(legs, base, 0)
+                with self._kin_lock:
+                    q, r, a = self.adapter.upper_state(legs, base, 0)
                 counts["reanchor"] += 1
                 return np.concatenate([q - ref.pose[0], r - ref.rate[0], a - ref.acc[0]])
             # from its own last state (the plan chain: the legs follow it, or catch up
@@ -616,6 +624,7 @@ class CausalController:
             reason = "plan stale"
         target = None
         if not reason:
+            self._kin_lock.acquire()
             try:
                 # the target one period ahead, and the aim of the tracking move
                 # (TRACK_S ahead): reference + deviation on the estimate; if the guard
@@ -641,6 +650,8 @@ class CausalController:
             except Exception as exc:   # IK failed far outside: brake
                 stop_if_signalled()
                 reason = f"error: {type(exc).__name__}"
+            finally:
+                self._kin_lock.release()
         if reason:
             self._target = None
             self._set_move(self._brake_traj(self.state))
@@ -682,8 +693,7 @@ class CausalController:
         except (RuntimeError, ruckig.RuckigError):
             res = None
         if res in (ruckig.Result.Working, ruckig.Result.Finished):
-            self._cand, self._applied = self._applied, self._cand
-            self._k = 0
+            self._set_move(self._cand)
         else:
             self._set_move(self._brake_traj(self.state))
         self.mode = "park"

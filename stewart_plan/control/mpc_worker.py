@@ -16,6 +16,10 @@ import numpy as np
 
 __all__ = ["Plan", "MPCWorker"]
 
+#: the MPC thread's stack: CasADi's forward kinematics (a rootfinder) overflowed the
+#: default thread stack (a segmentation fault) where the main thread's was enough
+STACK_BYTES = 64 * 1024 * 1024
+
 
 @dataclass
 class Plan:
@@ -94,9 +98,13 @@ class MPCWorker:
         self._closed = False
         self._thread = None
         if threaded:
-            self._thread = threading.Thread(target=self._run, name="stewart-plan-mpc",
-                                            daemon=True)
-            self._thread.start()
+            old = threading.stack_size(STACK_BYTES)
+            try:
+                self._thread = threading.Thread(target=self._run, name="stewart-plan-mpc",
+                                                daemon=True)
+                self._thread.start()
+            finally:
+                threading.stack_size(old)
 
     def _run(self) -> None:
         while True:

@@ -32,7 +32,7 @@ from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
 from .mru_input import MruClock, parse_sample
 from .predictors import make_predictor
-from .simulate import reference_on
+from .simulate import mpc_rate_of, reference_on
 
 __all__ = ["parse_address", "parse_sample", "serve", "SERVE_OUTPUTS"]
 
@@ -98,7 +98,8 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     ctrl = CausalController(kin, reference, make_predictor(c), rate_hz=c.rate_hz,
                             horizon_s=c.horizon_s, setpoint_rate_hz=rate_hz,
                             options=problem.planner,
-                            dead_band=c.dead_band)
+                            dead_band=c.dead_band, mpc_rate_hz=mpc_rate_of(c),
+                            threaded=True)
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(listen)
     rx.setblocking(False)
@@ -187,7 +188,8 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                         print("stewart-plan serve: MRU data again: controlling", file=sys.stderr)
                     parked = False
                     t0 = time.perf_counter()
-                    ctrl.control_tick(clock.now(now))
+                    # a plan not ready when due: the last one stays (an MPC overrun)
+                    ctrl.control_tick(clock.now(now), wait=False)
                     ctrl_ms.append(1e3 * (time.perf_counter() - t0))
             tick += 1
             st = ctrl.setpoint_tick()
@@ -210,6 +212,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                 counts["send_errors"] += 1
             log.append(f"{time.monotonic() - t_start:.6f},tx,ok,\"{msg}\"")
     finally:
+        ctrl.close()
         loop.__exit__(None, None, None)
         rx.close()
         tx.close()
@@ -238,7 +241,9 @@ def _report(problem, counts, rows, lateness, ctrl_ms, period, dt_c, ctrl, sig) -
                          "setpoint_deadline_misses": int(np.sum(lat > period * 1e3)),
                          "control_p50_ms": q(cm, 50), "control_p99_ms": q(cm, 99),
                          "control_max_ms": float(cm.max()) if cm.size else 0.0,
-                         "control_deadline_misses": int(np.sum(cm > dt_c * 1e3))},
+                         "control_deadline_misses": int(np.sum(cm > dt_c * 1e3)),
+                         "mpc_overruns": int(ctrl.counts["mpc_overruns"]),
+                         "mpc_skipped": int(ctrl.counts["mpc_skipped"])},
            "controller": {**{k: v for k, v in problem.controller.as_dict().items()
                              if k != "noise"},
                           "ticks": dict(ctrl.counts),
