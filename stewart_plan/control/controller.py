@@ -67,6 +67,10 @@ class LegState:
         return LegState(self.length.copy(), self.velocity.copy(), self.acceleration.copy())
 
 
+#: the interpreter's thread switch interval inside :func:`realtime_loop`, s
+SWITCH_INTERVAL_S = 2e-4
+
+
 @contextlib.contextmanager
 def realtime_loop():
     """Run a control loop as a real-time loop: the objects that exist now out of the
@@ -76,13 +80,19 @@ def realtime_loop():
     matrices are small, where two OpenBLAS threads were half as fast as one (the AR fit's
     30 x 2850 products: 0.5 against 0.25 ms) and stalled for milliseconds when the other
     core was busy."""
+    import sys
     from threadpoolctl import threadpool_limits
     gc.collect()
     gc.freeze()
+    # the MPC's thread gives the interpreter back to the fast loop within 0.2 ms (the
+    # default 5 ms is two periods at 500 Hz)
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
         with threadpool_limits(1, "blas"):
             yield
     finally:
+        sys.setswitchinterval(switch)
         gc.unfreeze()
 
 
@@ -173,7 +183,8 @@ def _first(st):
 
 @dataclass
 class TickRecord:
-    """What one control tick did (times in s)."""
+    """What one fast tick did (times in s: ``total_s`` wall clock, ``cpu_s`` the loop's
+    own thread's CPU time, which other processes on a loaded machine do not inflate)."""
 
     t: float
     predict_s: float
@@ -182,6 +193,7 @@ class TickRecord:
     mode: str            # "track", "brake" or "park"
     qp_success: bool
     reason: str = ""
+    cpu_s: float = 0.0
 
 
 class CausalController:
@@ -200,7 +212,8 @@ class CausalController:
     Parameters
     ----------
     kin : Kinematics
-    reference : callable ``t (K,) -> Reference`` of the upper platform in {abs}
+    reference : callable ``t (K,) -> Reference`` of the upper platform in {abs} (with an
+        ``at(t)`` method giving (pose, rate, acc) arrays, the fast loop uses that)
     predictor : Predictor (fed by :meth:`observe`; the MPC's job calls it)
     rate_hz : fast loop rate, Hz (one leg target per period)
     mpc_rate_hz : MPC rate, Hz, dividing ``rate_hz`` (None: ``rate_hz``); its knot period
@@ -610,11 +623,12 @@ class CausalController:
     def fast_tick(self, t: float) -> TickRecord:
         """The leg target for t + 1/rate_hz from the active plan, guarded."""
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         plan = self.plan
         if plan is None:
             self.counts["park"] += 1
             rec = TickRecord(t, 0.0, 0.0, time.perf_counter() - t0, "park", False,
-                             "no measurement yet")
+                             "no measurement yet", time.thread_time() - c0)
             self.records.append(rec)
             return rec
         tt = t + self.dt
@@ -632,15 +646,17 @@ class CausalController:
                 # the estimate's small difference from it can break one)
                 taus = np.array([tau, tau + self.track_s - self.dt])
                 dev = np.array([plan.deviation(x) for x in taus])
-                ref = self.reference(t + np.array([self.dt, self.track_s]))
+                at = getattr(self.reference, "at", None)
+                when = t + np.array([self.dt, self.track_s])
+                rp, rr, ra = at(when) if at is not None else \
+                    (lambda r: (r.pose, r.rate, r.acc))(self.reference(when))
                 for planned in (False, True):
                     if planned and plan.planned_base is None:
                         break
                     qb, rb, ab = (np.array(x) for x in
                                   zip(*(plan.base(x, planned) for x in taus)))
-                    st = self.kin.inverse(ref.pose + dev[:, 0:6], qb,
-                                          ref.rate + dev[:, 6:12], rb,
-                                          ref.acc + dev[:, 12:18], ab)
+                    st = self.kin.inverse(rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb,
+                                          ra + dev[:, 12:18], ab)
                     L, V, A = (np.asarray(x).reshape(2, 6) for x in
                                (st.length, st.velocity, st.acceleration))
                     target = LegState(L[0], V[0], A[0])
@@ -663,7 +679,8 @@ class CausalController:
             self._k = 0
             self.mode = "track"
         self.counts[self.mode] += 1
-        rec = TickRecord(t, 0.0, 0.0, time.perf_counter() - t0, self.mode, plan.ok, reason)
+        rec = TickRecord(t, 0.0, 0.0, time.perf_counter() - t0, self.mode, plan.ok, reason,
+                         time.thread_time() - c0)
         self.records.append(rec)
         return rec
 

@@ -87,8 +87,14 @@ def timing_stats(records, period: float, mpc_records=(), mpc_period: float | Non
     guard, ruckig): p50, p99, max and the deadline misses (a tick longer than its period:
     its setpoint came after the next period began).  The MPC's jobs (predictor + QP, on
     their own thread): p50, p99, max and the overruns (a job longer than its MPC period:
-    its plan came late), counted apart; and their MPC and predictor parts."""
+    its plan came late), counted apart; and their MPC and predictor parts.  ``step_cpu_*``
+    and ``cpu_over_period``: the ticks' own CPU time (what an idle machine's wall clock
+    would show; the wall clock also counts the time other processes took the core).
+    A job's time is its wall clock.  ``simulate`` does not pace the loop to the clock: a
+    job always has its MPC period of the run, however fast the loop runs.  (``total_s``
+    includes the time the MPC's thread held the interpreter.)"""
     tot = np.array([r.total_s for r in records if r.mode != "park"]) * 1e3
+    cpu = np.array([r.cpu_s for r in records if r.mode != "park"]) * 1e3
     job = np.array([r.total_s for r in mpc_records]) * 1e3
     mpc = np.array([r.mpc_s for r in mpc_records if r.mpc_s > 0]) * 1e3
     pred = np.array([r.predict_s for r in mpc_records if r.predict_s > 0]) * 1e3
@@ -100,6 +106,9 @@ def timing_stats(records, period: float, mpc_records=(), mpc_period: float | Non
             "step_p50_ms": q(tot, 50), "step_p99_ms": q(tot, 99),
             "step_max_ms": float(tot.max()) if tot.size else 0.0,
             "deadline_misses": int(np.sum(tot > period * 1e3)),
+            "step_cpu_p50_ms": q(cpu, 50), "step_cpu_p99_ms": q(cpu, 99),
+            "step_cpu_max_ms": float(cpu.max()) if cpu.size else 0.0,
+            "cpu_over_period": int(np.sum(cpu > period * 1e3)),
             "mpc_period_ms": mpc_period * 1e3, "mpc_jobs": int(job.size),
             "mpc_job_p50_ms": q(job, 50), "mpc_job_p99_ms": q(job, 99),
             "mpc_job_max_ms": float(job.max()) if job.size else 0.0,
@@ -252,7 +261,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     ref_c = reference_on(problem, np.arange(n_ticks + K + 4 * every + 2) * dt_c)
 
     predictor = make_predictor(c, problem.base)
-    ctrl = CausalController(kin, lambda times: _slice_ref(ref_c, times, dt_c), predictor,
+    ctrl = CausalController(kin, _RefGrid(ref_c, dt_c), predictor,
                             rate_hz=c.rate_hz, horizon_s=c.horizon_s,
                             setpoint_rate_hz=sp_rate, options=problem.planner,
                             dead_band=c.dead_band, mpc_rate_hz=mpc_rate,
@@ -381,10 +390,26 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                      report=report, references=refs)
 
 
-def _slice_ref(ref: Reference, times: np.ndarray, dt: float) -> Reference:
-    """``ref`` (on the grid ``j dt``) at ``times`` (on that grid)."""
-    i = np.clip(np.round(np.asarray(times) / dt).astype(int), 0, ref.t.size - 1)
-    return Reference(np.asarray(times, float), ref.pose[i], ref.rate[i], ref.acc[i])
+class _RefGrid:
+    """The reference on the grid ``j dt``: ``(times)`` -> :class:`Reference` at times on
+    that grid; :meth:`at` the same as plain (pose, rate, acc) arrays (the fast loop's,
+    without a validated trajectory's cost)."""
+
+    def __init__(self, ref: Reference, dt: float):
+        self.ref, self.dt = ref, dt
+        self._pose, self._rate, self._acc = (np.asarray(x) for x in (ref.pose, ref.rate, ref.acc))
+
+    def _index(self, times):
+        return np.clip(np.round(np.asarray(times) / self.dt).astype(int), 0,
+                       self._pose.shape[0] - 1)
+
+    def __call__(self, times) -> Reference:
+        i = self._index(times)
+        return Reference(np.asarray(times, float), self._pose[i], self._rate[i], self._acc[i])
+
+    def at(self, times):
+        i = self._index(times)
+        return self._pose[i], self._rate[i], self._acc[i]
 
 
 def mpc_rate_of(c) -> float:
