@@ -44,6 +44,10 @@ def run(args) -> int:
     return res.exit_code
 
 
+def _fmt_s(x) -> str:
+    return "never" if x is None else f"{x:.2f} s"
+
+
 def summary(res, files) -> str:
     r = res.report
     lines = [f"problem '{res.problem.name}': {r['problem']['duration_s']:g} s closed loop, "
@@ -57,6 +61,20 @@ def summary(res, files) -> str:
         c = r.get("clairvoyant", {}).get("residual", {}).get(k, {}).get("rms", float("nan"))
         x = r.get("reactive", {}).get("residual", {}).get(k, {}).get("rms", float("nan"))
         lines.append(f"{k:<12} {v['rms']:>9.3f} {c:>12.3f} {x:>9.3f}")
+    ae = r.get("after_engage")
+    if r.get("engage_s") is None:
+        lines.append("engage: the top never stayed within [spec] for 2 s")
+    else:
+        lines.append(f"engage: within [spec] from {r['engage_s']:.2f} s on for 2 s or more "
+                     f"(clairvoyant {_fmt_s(r.get('clairvoyant', {}).get('engage_s'))}, "
+                     f"reactive {_fmt_s(r.get('reactive', {}).get('engage_s'))})")
+        lines.append(f"{'after engage':<12} {'causal':>9} {'clairvoyant':>12} {'reactive':>9}")
+        for k, v in ae["residual"].items():
+            c = (r.get("clairvoyant", {}).get("after_engage") or {}).get(
+                "residual", {}).get(k, {}).get("rms", float("nan"))
+            x = (r.get("reactive", {}).get("after_engage") or {}).get(
+                "residual", {}).get(k, {}).get("rms", float("nan"))
+            lines.append(f"{k:<12} {v['rms']:>9.3f} {c:>12.3f} {x:>9.3f}")
     reasons = r["controller"].get("fallback_reasons", {})
     if reasons:
         # why ticks gave up compensation (a brake keeps every limit); an exception in a
@@ -68,7 +86,10 @@ def summary(res, files) -> str:
     tm = r["timing"]
     lines.append(f"control tick: p50 {tm['step_p50_ms']:.2f} ms, p99 {tm['step_p99_ms']:.2f} ms, "
                  f"max {tm['step_max_ms']:.2f} ms, {tm['deadline_misses']} deadline misses "
-                 f"(period {tm['period_ms']:g} ms)")
+                 f"(period {tm['period_ms']:g} ms; own CPU p99 {tm['step_cpu_p99_ms']:.2f} ms)")
+    lines.append(f"MPC job ({tm['mpc_period_ms']:g} ms period, on its own thread): p50 "
+                 f"{tm['mpc_job_p50_ms']:.2f} ms, p99 {tm['mpc_job_p99_ms']:.2f} ms, "
+                 f"{tm['mpc_overruns']} overruns")
     lines.append("files:")
     lines += [f"  {k:<14} {v}" for k, v in files.items()]
     return "\n".join(lines)

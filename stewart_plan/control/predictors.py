@@ -266,15 +266,18 @@ class Autoregressive(Predictor):
 
     def near_term(self, t) -> Prediction:
         """The forecast at times t (K,) a few samples ahead: :func:`local_polynomial` on
-        the DOFs whose measurements are not noise-dominated (as of the last fit), this
-        forecast on the others."""
+        the DOFs whose measurements are not noise-dominated (as of the last fit, or of
+        the history before it), this forecast on the others."""
         t = np.asarray(t, float)
         far = self.predict(t)
         ts, qs = self.history
-        if ts.size < 8 or self.last_coefficients is None:
+        if ts.size < 9:
             return far
         near = local_polynomial(ts, qs, t)
-        keep = ~self._noisy
+        # before the first fit (which judges the noise with it), from the history so far
+        noisy = self._noisy if self.last_coefficients is not None else \
+            self.noise_dominated(qs - qs.mean(axis=0))
+        keep = ~noisy
         for a, b in ((far.pose, near.pose), (far.rate, near.rate), (far.acc, near.acc)):
             a[:, keep] = b[:, keep]
         return far
