@@ -40,8 +40,6 @@ MAIN_SECTIONS = ("ik", "plan", "receding", "smoothing", "control")
 IK_TARGET = 2.0          # x vectorized numpy
 PLAN_TARGET_S = 0.5      # at 2000 knots
 MPC_TARGET_MS = 5.0      # median step
-CONTROL_MEDIAN_MS = 2.0  # causal controller's MPC step, median
-CONTROL_P99_MS = 5.0     # and 99th percentile
 SMOOTH_TARGET_S = 1.0    # 60 s at 1 kHz
 ROBUST_MEDIAN_MS = 0.3   # per knot, median over the cases that need a solve
 ROBUST_WORST_MS = 1.0    # per knot, worst case
@@ -193,25 +191,22 @@ def render(data: dict, machine: str | None = None) -> str:
                   f"{r['closed_loop_worst_violation']:g} (fraction of the limit).", ""]
     ctl = res.get("control", [])
     if ctl:
-        plain = [r for r in ctl if not r.get("dead_band")]
-        ok = all(r["mpc_median_ms"] <= CONTROL_MEDIAN_MS and r["mpc_p99_ms"] <= CONTROL_P99_MS
-                 for r in plain)
+        ok = all(r["deadline_misses"] == 0 for r in ctl)
         lines += ["**Causal controller** (`stewart-plan simulate`'s closed loop on "
-                  "`problems/sea_state_beyond_envelope.toml`, 20 s; a 2 s horizon at 50 Hz, "
-                  "one real-time MPC iteration per tick; the MPC step and the predictor timed "
-                  "separately). Target MPC step median ≤ "
-                  f"{CONTROL_MEDIAN_MS:g} ms and p99 ≤ {CONTROL_P99_MS:g} ms, every "
-                  f"predictor without the dead band: {_met(ok)}.", "",
-                  "| predictor | MPC dead band | ticks | MPC step median [ms] | p99 [ms] | "
-                  "predictor median [ms] | p99 [ms] | whole tick median [ms] | p99 [ms] | "
-                  "deadline misses |",
-                  "|---|:-:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  f"`problems/sea_state_beyond_envelope.toml`, {ctl[0]['duration_s']:g} s per "
+                  "rate; the fast loop at each control rate, the MPC (2 s horizon) at 50 Hz on "
+                  "its own thread; wall-clock tick times, the tick's own CPU time, and the load "
+                  "average of the machine). Target: no missed deadline at any rate: "
+                  f"{_met(ok)}.", "",
+                  "| rate [Hz] | ticks | tick p50 [ms] | p99 [ms] | max [ms] | deadline misses | "
+                  "tick CPU p99 [ms] | MPC job p50 [ms] | p99 [ms] | MPC overruns | load |",
+                  "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in ctl:
-            lines.append(f"| `{r['predictor']}` | {'yes' if r.get('dead_band') else 'no'} | "
-                         f"{r['ticks']:,} | {r['mpc_median_ms']:.2f} | {r['mpc_p99_ms']:.2f} | "
-                         f"{r['predictor_median_ms']:.2f} | {r['predictor_p99_ms']:.2f} | "
-                         f"{r['tick_median_ms']:.2f} | {r['tick_p99_ms']:.2f} | "
-                         f"{r['deadline_misses']} |")
+            lines.append(f"| {r['rate_hz']:g} | {r['ticks']:,} | {r['tick_p50_ms']:.2f} | "
+                         f"{r['tick_p99_ms']:.2f} | {r['tick_max_ms']:.2f} | "
+                         f"{r['deadline_misses']} | {r['tick_cpu_p99_ms']:.2f} | "
+                         f"{r['mpc_job_p50_ms']:.2f} | {r['mpc_job_p99_ms']:.2f} | "
+                         f"{r['mpc_overruns']} | {r['load_1min']:.1f} |")
         lines.append("")
     sm = res.get("smoothing", [])
     if sm:

@@ -298,6 +298,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "clairvoyant.residual": (SIM, "as `residual`"),
     "clairvoyant.within_spec_pct": (SIM, "as `within_spec_pct`"),
     "clairvoyant.violations[]": (SIM, "as `violations[]`"),
+    "clairvoyant.engage_s": (SIM, "as `engage_s` (0 when the plan starts on the reference)"),
+    "clairvoyant.after_engage": (SIM, "as `after_engage`, from the controller's `engage_s`"),
     "reactive": (SIM, "exact inversion of the delayed measurement, clipped to the stroke and "
                  "smoothed by ruckig"),
     "reactive.method": (SIM, "what it is"),
@@ -305,6 +307,15 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "reactive.residual": (SIM, "as `residual`"),
     "reactive.within_spec_pct": (SIM, "as `within_spec_pct`"),
     "reactive.violations[]": (SIM, "as `violations[]`"),
+    "reactive.engage_s": (SIM, "as `engage_s`: its own (a ruckig catch-up from mid-stroke)"),
+    "reactive.after_engage": (SIM, "as `after_engage`, from the controller's `engage_s`"),
+    "engage_s": (SIM, "the first time after which the top stays within `[spec]` for 2 s "
+                      "(the DOFs the spec bounds; all, exactly, when it bounds none), s; null: "
+                      "never"),
+    "after_engage": (SIM, "the residual from `engage_s` on; null when it never engaged"),
+    "after_engage.from_s": (SIM, "`engage_s`"),
+    "after_engage.residual": (SIM, "as `residual`"),
+    "after_engage.within_spec_pct": (SIM, "as `within_spec_pct`"),
     "controller": ("simulate, serve", "the `[controller]` settings used (keys as in "
                    "[keys.md](keys.md#controller)), and what it did"),
     "controller.<key>": ("simulate, serve", "a `[controller]` key's value"),
@@ -315,6 +326,9 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "controller.ticks.park": ("simulate, serve", "ticks that parked at mid-stroke (no "
                               "measurement yet, or silence)"),
     "controller.ticks.qp_fail": ("simulate, serve", "ticks whose QP failed"),
+    "controller.ticks.mpc_overruns": ("simulate, serve", "MPC jobs longer than their period"),
+    "controller.ticks.mpc_skipped": ("simulate, serve", "MPC ticks that found the last job "
+                                     "still running (serve: the last plan stayed in use)"),
     "controller.ticks.reanchor": ("simulate, serve", "ticks that re-anchored the MPC on the "
                                   "applied legs"),
     "controller.fallback_reasons.<reason>": ("simulate, serve", "ticks that did not track, "
@@ -329,7 +343,19 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "timing.mpc_p99_ms": (SIM, "MPC step, 99th percentile, ms"),
     "timing.predictor_p50_ms": (SIM, "base prediction, median, ms"),
     "timing.predictor_p99_ms": (SIM, "base prediction, 99th percentile, ms"),
-    "timing.deadline_misses": (SIM, "ticks longer than the control period"),
+    "timing.deadline_misses": (SIM, "fast ticks longer than the control period (wall clock): "
+                                    "the setpoint came after the next period began"),
+    "timing.step_cpu_p50_ms": (SIM, "fast tick's own CPU time, median, ms"),
+    "timing.step_cpu_p99_ms": (SIM, "99th percentile, ms"),
+    "timing.step_cpu_max_ms": (SIM, "largest, ms"),
+    "timing.cpu_over_period": (SIM, "fast ticks whose own CPU time passed the period"),
+    "timing.mpc_period_ms": (SIM, "MPC period, ms"),
+    "timing.mpc_jobs": (SIM, "MPC jobs (one per MPC period)"),
+    "timing.mpc_job_p50_ms": (SIM, "MPC job (prediction + QP), median, ms"),
+    "timing.mpc_job_p99_ms": (SIM, "99th percentile, ms"),
+    "timing.mpc_job_max_ms": (SIM, "largest, ms"),
+    "timing.mpc_overruns": (SIM, "MPC jobs longer than their period (counted apart from the "
+                                 "deadline misses)"),
     "wall_time_s": (SIM, "wall time of the simulation, s"),
     "counts": (SERVE, "datagrams and ticks: `received`, `accepted`, `malformed`, "
                "`duplicated`, `out_of_order`, `late`, `parked`, `sent`, `send_errors`"),
@@ -343,6 +369,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "deadlines.setpoint_deadline_misses": (SERVE, "ticks later than a setpoint period"),
     "deadlines.control_p50_ms": (SERVE, "controller compute per tick, median, ms"),
     "deadlines.control_p99_ms": (SERVE, "99th percentile, ms"),
+    "deadlines.mpc_overruns": (SERVE, "MPC jobs longer than their period"),
+    "deadlines.mpc_skipped": (SERVE, "MPC ticks whose plan was not ready (the last one stayed)"),
     "deadlines.control_max_ms": (SERVE, "largest, ms"),
     "deadlines.control_deadline_misses": (SERVE, "ticks longer than the control period"),
     "stopped_by": (SERVE, "`duration`, `SIGINT` or `SIGTERM`"),

@@ -451,40 +451,39 @@ def smoothing_section(quick: bool) -> list[dict]:
     return [{k: v for k, v in r.items() if isinstance(v, (int, float))}]
 
 
-@register("control", "causal controller in closed loop: MPC step and predictor cost")
+@register("control", "causal controller in closed loop per control rate: fast tick p50/p99/"
+                     "max and deadline misses, MPC jobs and overruns")
 def control_section(quick: bool) -> list[dict]:
-    """The causal controller (stewart_plan.control) in closed loop at 50 Hz with a 2 s
-    horizon on the beyond-envelope sea state: the MPC step (median, p99) and the
-    predictor's cost, measured separately, per predictor; and AR once more with the MPC
-    honouring a dead band (``dead_band``: the default problem's gangway spec, every DOF
-    banded, ``[controller] dead_band = true``), in the same run."""
+    """The causal controller (stewart_plan.control) in ``simulate`` on the beyond-envelope
+    sea state (the MPC's hardest: the most rows near their bounds), AR predictor, 2 s
+    horizon, the MPC at 50 Hz on its own thread, for 60 s at each control rate 50, 100,
+    200 and 500 Hz (quick: 2 s at 50 and 500 Hz): the fast tick's wall time (p50, p99,
+    max) and deadline misses (a tick longer than its period), its own CPU time (p99,
+    max: what an idle machine's clock shows), the MPC jobs (p50, p99) and overruns (a
+    job longer than its period), and the load average when the rate's run ended (other
+    processes on the machine slow the wall clock, not the CPU time)."""
     from dataclasses import replace
     from pathlib import Path
 
     from .control.simulate import simulate
-    from .problem import default_problem, load_problem
+    from .problem import load_problem
     path = Path(__file__).resolve().parent.parent / "problems" / "sea_state_beyond_envelope.toml"
-    pb = load_problem(path).with_duration(1.0 if quick else 20.0)
-    pb = replace(pb, smoothing=replace(pb.smoothing, rate_hz=100.0))
-    gangway = default_problem()
+    pb = load_problem(path).with_duration(2.0 if quick else 60.0)
     rows = []
-    for pred, band in ((("ar", False), ("ar", True)) if quick else
-                       (("hold", False), ("constant_velocity", False), ("ar", False),
-                        ("ar", True))):
-        p = replace(pb, controller=replace(pb.controller, predictor=pred, dead_band=band))
-        if band:
-            p = replace(p, spec=gangway.spec, planner=replace(
-                p.planner, dead_band=gangway.planner.dead_band))
+    for rate in ((50.0, 500.0) if quick else (50.0, 100.0, 200.0, 500.0)):
+        p = replace(pb, controller=replace(pb.controller, rate_hz=rate, mpc_rate_hz=50.0))
         r = simulate(p, references=False)
         tm = r.report["timing"]
-        rows.append({"predictor": pred, "dead_band": band, "rate_hz": p.controller.rate_hz,
-                     "horizon_s": p.controller.horizon_s, "ticks": tm["ticks"],
-                     "mpc_median_ms": tm["mpc_p50_ms"], "mpc_p99_ms": tm["mpc_p99_ms"],
-                     "predictor_median_ms": tm["predictor_p50_ms"],
-                     "predictor_p99_ms": tm["predictor_p99_ms"],
-                     "tick_median_ms": tm["step_p50_ms"], "tick_p99_ms": tm["step_p99_ms"],
-                     "deadline_misses": tm["deadline_misses"],
-                     "goal_met": bool(tm["mpc_p50_ms"] <= 2.0 and tm["mpc_p99_ms"] <= 5.0)})
+        rows.append({"rate_hz": rate, "mpc_rate_hz": r.report["controller"]["mpc_rate_hz"],
+                     "duration_s": p.duration, "ticks": tm["ticks"],
+                     "tick_p50_ms": tm["step_p50_ms"], "tick_p99_ms": tm["step_p99_ms"],
+                     "tick_max_ms": tm["step_max_ms"], "deadline_misses": tm["deadline_misses"],
+                     "tick_cpu_p99_ms": tm["step_cpu_p99_ms"],
+                     "tick_cpu_max_ms": tm["step_cpu_max_ms"],
+                     "mpc_job_p50_ms": tm["mpc_job_p50_ms"], "mpc_job_p99_ms": tm["mpc_job_p99_ms"],
+                     "mpc_overruns": tm["mpc_overruns"],
+                     "load_1min": round(os.getloadavg()[0], 2),
+                     "goal_met": bool(tm["deadline_misses"] == 0)})
     return rows
 
 
