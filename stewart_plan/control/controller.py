@@ -441,6 +441,10 @@ class CausalController:
     #: the tracking move ends this far ahead (s), on the estimate's path; one period of
     #: it is applied
     TRACK_S = 0.1
+    #: ruckig calculations per catch-up leg and tick (:meth:`_leg_moves`), and how far
+    #: past one period (s) it carries the target on at most
+    CATCH_UP_ITERATIONS = 6
+    CATCH_UP_MAX_LEAD_S = 0.25
 
     def _quintic(self, target: LegState, T: float):
         """Per leg, the quintic from the applied state to ``target`` in ``T`` s (>= one
@@ -491,16 +495,27 @@ class CausalController:
             inp.current_position = [s0.length[j]]
             inp.current_velocity = [s0.velocity[j]]
             inp.current_acceleration = [s0.acceleration[j]]
-            inp.target_position = [target.length[j]]
-            inp.target_velocity = [target.velocity[j]]
-            inp.target_acceleration = [target.acceleration[j]]
             tr = self._leg_traj[j]
-            try:
-                res = self._leg_calc.calculate(inp, tr)
-            except (RuntimeError, ruckig.RuckigError):
-                return "move not computable"
-            if res not in (ruckig.Result.Working, ruckig.Result.Finished):
-                return "move not computable"
+            p1, v1, a1 = target.length[j], target.velocity[j], target.acceleration[j]
+            lead = 0.0
+            # the catch-up aims where the target will be when the move ends (the target
+            # one period ahead, carried on at its speed and acceleration for the move's
+            # duration past that period, a few times): aimed at the target itself, a
+            # move of duration T lands T - one period behind it and overshoots
+            for _ in range(self.CATCH_UP_ITERATIONS):
+                inp.target_position = [p1 + v1 * lead + a1 * lead * lead / 2]
+                inp.target_velocity = [float(np.clip(v1 + a1 * lead, -L.v_max, L.v_max))]
+                inp.target_acceleration = [a1]
+                try:
+                    res = self._leg_calc.calculate(inp, tr)
+                except (RuntimeError, ruckig.RuckigError):
+                    return "move not computable"
+                if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+                    return "move not computable"
+                nxt = min(tr.duration - self.dt, self.CATCH_UP_MAX_LEAD_S)
+                if abs(nxt - lead) < 1e-3 * self.dt:
+                    break
+                lead = (lead + nxt) / 2     # damped: the duration is not monotonic in it
             e = tr.position_extrema[0]
             lo, hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]
             if min(lo, hi) < L.l_lo - 1e-9 or max(lo, hi) > L.l_hi + 1e-9:

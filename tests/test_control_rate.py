@@ -1,0 +1,245 @@
+"""The causal controller's engage, its precision inside the envelope, the MPC at its own
+rate (a fixed delay: the same run on a thread or inline), how misses and MPC overruns
+are counted, and serve's setpoint stream over loopback."""
+from __future__ import annotations
+
+import socket
+import threading
+import time
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stewart_plan import Kinematics, Platform
+from stewart_plan.control import controller as C
+from stewart_plan.control.mpc_worker import Plan
+from stewart_plan.control.predictors import make_predictor
+from stewart_plan.control.serve import serve
+from stewart_plan.control.simulate import engage_time, simulate, timing_stats
+from stewart_plan.planner import hold_reference
+from stewart_plan.problem import load_problem, parse_problem
+
+from helpers import check_every_limit
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return Kinematics(Platform.paper())
+
+
+def model_scale(T: float, z_mm: float = 2.0, **controller):
+    """The suite's model-scale sea state with [spec] z_mm and [controller] overrides."""
+    p = load_problem(PROBLEMS / "sea_state_model_scale_ok.toml").with_duration(T)
+    spec = np.zeros(6)
+    spec[2] = z_mm * 1e-3
+    return replace(p, spec=tuple(spec), controller=replace(p.controller, **controller))
+
+
+# --------------------------------------------------------------------------- engage
+
+def test_engage_time_is_the_first_time_within_spec_for_the_hold():
+    t = np.arange(0, 6.0001, 0.01)
+    r = np.zeros((t.size, 6))
+    r[:, 2] = np.where(t < 1.0, 0.01, 0.0005)         # out of a 2 mm spec before 1 s
+    r[(t > 2.0) & (t < 2.05), 2] = 0.003              # one excursion at 2 s
+    spec = np.array([0, 0, 0.002, 0, 0, 0])
+    # 1 s holds only until 2 s; from 2.05 s on it holds to the end (more than 2 s)
+    assert engage_time(t, r, spec) == pytest.approx(2.05)
+    assert engage_time(t[t < 3.5], r[t < 3.5], spec) is None    # too little run left
+    r[:, 0] = 1.0                                     # x is not bounded: it does not count
+    assert engage_time(t, r, spec) == pytest.approx(2.05)
+
+
+def test_cold_start_engages_fast_and_as_fast_as_the_offline_plan_from_home(kin):
+    """From mid-stroke at rest on the moving deck, the controller is within a 2 mm z spec
+    (and stays there for 2 s) within 1.5 s, and within 1.5 x the offline plan's own
+    transition from home (initial = "home"); the reactive baseline gets the same
+    ruckig catch-up and reports its engage too."""
+    from stewart_plan.pipeline import plan_problem
+    p = model_scale(6.0)
+    res = simulate(p, kin, references=("reactive",))
+    e = res.report["engage_s"]
+    assert e is not None and e <= 1.5
+    assert res.report["reactive"]["engage_s"] is not None
+    home = replace(p, initial="home")
+    pr = plan_problem(home, kin, with_baseline=False)
+    offline = engage_time(pr.plan.t, pr.plan.residual, p.spec)
+    assert offline is not None and offline > 0
+    assert e <= 1.5 * offline
+    after = res.report["after_engage"]
+    assert after["from_s"] == e and after["within_spec_pct"]["z_mm"] == 100.0
+    check_every_limit(res, kin)
+
+
+# --------------------------------------------------------------------------- precision
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate", [50.0, 200.0])
+def test_inside_the_envelope_the_top_is_held_to_a_fifth_of_a_millimetre(kin, rate):
+    """No noise, 20 ms latency, on the suite's model-scale sea state (the offline plan
+    leaves 0 mm there): after engage the z residual is at most 0.2 mm RMS and within
+    2 mm everywhere, at 50 Hz and at 200 Hz (the MPC at 50 Hz)."""
+    res = simulate(model_scale(10.0, rate_hz=rate), kin, references=False)
+    e = res.report["engage_s"]
+    assert e is not None
+    after = res.report["after_engage"]
+    assert after["residual"]["z_mm"]["rms"] <= 0.2
+    assert after["within_spec_pct"]["z_mm"] == 100.0
+    # and the controller's own floor once the AR model is fitted: well under 0.1 mm
+    m = res.t >= 5.0
+    assert np.sqrt(np.mean(res.residual[m, 2] ** 2)) < 1e-4
+
+
+# --------------------------------------------------------------------------- rate
+
+def test_the_mpc_at_its_own_rate_gives_the_same_run_on_a_thread_and_inline(kin):
+    """200 Hz control, the MPC at 50 Hz: its plan is used one MPC period after its job
+    began, however long the solve took, so the thread and the inline run (and two
+    threaded runs) are the same run to the bit."""
+    p = model_scale(1.5, rate_hz=200.0, mpc_rate_hz=50.0, noise=(2e-4,) * 3 + (1e-3,) * 3)
+    a = simulate(p, kin, references=False, threaded=True)
+    b = simulate(p, kin, references=False, threaded=True)
+    c = simulate(p, kin, references=False, threaded=False)
+    np.testing.assert_array_equal(a.setpoints.stroke, b.setpoints.stroke)
+    np.testing.assert_array_equal(a.setpoints.stroke, c.setpoints.stroke)
+    tm = a.report["timing"]
+    # one job per 4 ticks from the first sample's arrival (20 ms: tick 4) on; the last
+    # one's plan would be due after the run
+    assert tm["ticks"] == 300 and tm["mpc_jobs"] == 300 // 4 - 2
+    assert a.report["controller"]["mpc_rate_hz"] == 50.0
+    check_every_limit(a, kin)
+
+
+def test_mpc_rate_must_divide_the_control_rate(tmp_path):
+    text = ('[base]\nkind = "rest"\n[smoothing]\nrate_hz = 1000\n[controller]\n'
+            'rate_hz = 200\nmpc_rate_hz = 30\n')
+    with pytest.raises(Exception) as ei:
+        parse_problem(tomllib.loads(text), "p.toml")
+    assert "mpc_rate_hz" in str(ei.value)
+
+
+class _Clock:
+    """A fake ``time`` for the controller's module: perf_counter and thread_time
+    advance by ``step`` s per call."""
+
+    def __init__(self):
+        self.now = 0.0
+        self.step = 1e-6
+
+    def perf_counter(self):
+        self.now += self.step
+        return self.now
+
+    thread_time = perf_counter
+
+
+def test_misses_and_mpc_overruns_are_counted_apart(kin, monkeypatch):
+    """A fast tick longer than its period is a deadline miss; an MPC job longer than
+    its MPC period is an overrun, not a miss (its plan is still used at its time)."""
+    rec = [C.TickRecord(0.0, 0, 0, s, "track", True, cpu_s=s) for s in
+           (0.001, 0.0049, 0.0051, 0.012)]
+    jobs = [Plan(0.0, 0.02, np.zeros((4, 18)), 0.005, *(np.zeros((1, 6)),) * 3, True,
+                 total_s=s) for s in (0.004, 0.019, 0.021)]
+    tm = timing_stats(rec, 0.005, jobs, 0.02)
+    assert tm["deadline_misses"] == 2 and tm["mpc_overruns"] == 1
+    assert tm["step_max_ms"] == pytest.approx(12.0) and tm["mpc_job_max_ms"] == pytest.approx(21.0)
+    # in a run: the clock says every call takes 6 ms: each fast tick (two calls or more)
+    # passes its 2 ms period, each job (four calls or more) its 20 ms period
+    clock = _Clock()
+    monkeypatch.setattr(C, "time", clock)
+    p = model_scale(0.3, rate_hz=500.0, mpc_rate_hz=50.0)
+    clock.step = 6e-3
+    res = simulate(p, kin, references=False, threaded=False)
+    tm = res.report["timing"]
+    assert tm["deadline_misses"] == tm["ticks"] - res.report["controller"]["ticks"]["park"]
+    assert tm["mpc_overruns"] == tm["mpc_jobs"] > 0
+    assert res.report["controller"]["ticks"]["mpc_overruns"] == tm["mpc_overruns"]
+
+
+def test_a_late_plan_keeps_the_last_one_in_serve_mode(kin):
+    """serve's loop does not wait: an MPC tick whose job is still running keeps the last
+    plan (counted as skipped) and the fast loop goes on producing setpoints."""
+    p = model_scale(1.0)
+    gate = threading.Event()
+    ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
+                              make_predictor(p.controller), rate_hz=100.0, mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
+                              options=p.planner, threaded=True)
+    job = ctrl.worker.job
+
+    def slow_job(*args):
+        out = job(*args)
+        if len(ctrl.mpc_records) >= 2:
+            gate.wait(5.0)          # the third job and on: late until the gate opens
+        return out
+    ctrl.worker.job = slow_job
+    try:
+        t = np.arange(0, 1.0, 0.01)
+        base = p.base.evaluate(t)
+        start = time.monotonic()
+        modes = []
+        for i, ti in enumerate(t):            # in real time, as serve runs
+            ctrl.observe(ti, base.pose[i])
+            modes.append(ctrl.control_tick(ti, wait=False).mode)
+            for _ in range(10):
+                ctrl.setpoint_tick()
+            time.sleep(max(0.0, start + ti + 0.01 - time.monotonic()))
+        assert len(ctrl.mpc_records) == 2 and ctrl.counts["mpc_skipped"] > 10
+        # it tracked on the plans it had, then (the last plan's span run out) braked
+        assert "track" in modes and modes[-1] == "brake"
+        assert ctrl.records[-1].reason == "plan stale"
+    finally:
+        gate.set()
+        ctrl.close()
+
+
+# --------------------------------------------------------------------------- serve
+
+def test_serve_keeps_its_setpoint_rate_over_loopback(tmp_path, kin):
+    """200 Hz setpoints, control at 100 Hz, the MPC at 50 Hz on its thread, 2 s of a
+    50 Hz MRU over loopback UDP: the stream keeps its rate (the setpoints sent, one per
+    period, within a fifth of the count the duration holds) and every limit."""
+    p = model_scale(30.0, rate_hz=100.0, mpc_rate_hz=50.0)
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    ready = threading.Event()
+    port = {}
+    result = {}
+
+    def run():
+        result["rep"] = serve(p, ("127.0.0.1", 0), sink.getsockname(), rate_hz=200,
+                              timeout_s=0.5, duration=2.5, quiet=True, kin=kin,
+                              ready=lambda q: (port.setdefault("p", q), ready.set()))
+    th = threading.Thread(target=run)
+    th.start()
+    assert ready.wait(10)
+    mru = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    t0 = time.monotonic()
+    k = 0
+    first_sent = None
+    while time.monotonic() - t0 < 2.3:
+        tm = 0.02 * k
+        q = p.base.evaluate(np.array([tm])).pose[0]
+        msg = f"{tm:.4f}," + ",".join(f"{x:.6f}" for x in
+                                       np.concatenate([q[:3], np.degrees(q[3:])]))
+        mru.sendto(msg.encode(), ("127.0.0.1", port["p"]))
+        if first_sent is None:
+            first_sent = time.monotonic()
+        k += 1
+        time.sleep(max(0.0, t0 + 0.02 * k - time.monotonic()))
+    th.join(20)
+    assert not th.is_alive()
+    rep = result["rep"]
+    sent = rep["counts"]["sent"]
+    span = t0 + 2.5 - first_sent                     # from the first sample to the end
+    # (a loaded machine's scheduler delays some ticks: the loop does not burst to catch
+    # up, so a late tick is a setpoint fewer)
+    assert sent >= 0.8 * span * 200, (sent, span, rep["deadlines"])
+    assert rep["feasible"], rep["violations"][:3]
+    assert rep["controller"]["ticks"]["track"] > 50
+    sink.close()
+    mru.close()
