@@ -48,23 +48,13 @@ import ruckig
 
 from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
-from ..planner import PlannerOptions, RecedingHorizonMPC, Reference
+from ..planner import PlannerOptions, RecedingHorizonMPC
+from .legs import GUARD_MARGIN_SCALE, ControllerLimits, LegMover, LegState
 from .mpc_worker import MPCWorker, Plan
 from .predictors import Prediction, Predictor
 
-__all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "realtime_loop"]
-
-
-@dataclass
-class LegState:
-    """Leg lengths (6,) m, speeds m/s, accelerations m/s^2."""
-
-    length: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-
-    def copy(self) -> "LegState":
-        return LegState(self.length.copy(), self.velocity.copy(), self.acceleration.copy())
+__all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "realtime_loop",
+           "GUARD_MARGIN_SCALE"]
 
 
 #: the interpreter's thread switch interval inside :func:`realtime_loop`, s
@@ -96,46 +86,6 @@ def realtime_loop():
         gc.unfreeze()
 
 
-#: The MPC plans with the planner's margins; the guard and ruckig hold what is applied to
-#: this fraction of them.  A plan on its (linearised) bound lands a hair beyond it (7 of
-#: the 8 brakes of the oracle on the beyond-envelope sea state, 20 s: a target leg speed
-#: 1e-5 over the margin-reduced limit), and the spline's speed between two knots can pass
-#: its knots' bound by about half the speed margin (AR: a target ruckig cannot arrive at
-#: within the limits), and each brake gives up compensation for about a second.  Mean
-#: over base seeds 5-8 (20 s), AR: 28 brakes and 17.5 mm (3-D RMS) with half the margins,
-#: 19 and 16.1 mm with a quarter, 15 and 17.2 mm with none; the oracle 29 brakes with the
-#: full margins, none with half or a quarter.  What is applied keeps a quarter of them.
-GUARD_MARGIN_SCALE = 0.25
-
-
-@dataclass(frozen=True)
-class ControllerLimits:
-    """The limits the guard keeps (SI), with margins applied (the controller's:
-    ``GUARD_MARGIN_SCALE`` of the planner's)."""
-
-    l_lo: float
-    l_hi: float
-    v_max: float
-    a_max: float
-    j_max: float
-    joint: float          # psi, gamma (paper and hardware models)
-    tilt: float | None    # hardware model only
-    min_conditioning: float
-
-    @classmethod
-    def of(cls, platform, opts: PlannerOptions) -> "ControllerLimits":
-        p = platform
-        hardware = p.joint_model == "hardware"
-        return cls(l_lo=p.min_length + opts.stroke_margin,
-                   l_hi=p.min_length + p.stroke - opts.stroke_margin,
-                   v_max=p.max_speed * (1 - opts.speed_margin),
-                   a_max=p.max_accel * (1 - opts.accel_margin),
-                   j_max=p.max_jerk * (1 - opts.jerk_margin),
-                   joint=min(p.psi_limit, p.gamma_limit) - opts.joint_margin,
-                   tilt=(p.tilt_limit - opts.joint_margin) if hardware else None,
-                   min_conditioning=p.min_conditioning * (1 + opts.singularity_margin))
-
-
 class MPCAdapter:
     """What the controller needs from :class:`RecedingHorizonMPC` beyond its public API
     (``step``, ``state_at``, ``initial_points``): deviation states from leg states and
@@ -162,15 +112,6 @@ class MPCAdapter:
         s1 = self.kin.inverse(q, qB, rate, rB, z, aB)
         acc = np.linalg.solve(JU, legs.acceleration - s1.acceleration)
         return q, rate, acc
-
-    def leg_target(self, ref: Reference, dev: np.ndarray, base: Prediction, k: int):
-        """Leg state (and the IK record) of reference + deviation state (18,) at knot k."""
-        q = ref.pose[k] + dev[0:6]
-        r = ref.rate[k] + dev[6:12]
-        a = ref.acc[k] + dev[12:18]
-        st = self.kin.inverse(q, base.pose[k], r, base.rate[k], a, base.acc[k])
-        return LegState(st.length, st.velocity, st.acceleration), st
-
 
 def _first(st):
     """The first of a two-row IK record (its joint angles, for the guard)."""
@@ -262,21 +203,8 @@ class CausalController:
         self._cand = ruckig.Trajectory(6)        # the move the guard checks
         self._applied = ruckig.Trajectory(6)     # the move the setpoints follow
         self._k = 0                              # setpoints taken from it
-        self.track_s = max(self.TRACK_S, self.dt)
-        self._sp_times = np.arange(1, self.sub + 1) * self.setpoint_dt
-        tp = self._sp_times[:, None]
-        n = np.arange(6)[None, :]
-        #: a quintic's value, rate, acceleration at the setpoints: (sub, 6 powers) each
-        self._powers = (tp ** n, n * tp ** np.maximum(n - 1, 0),
-                        n * (n - 1) * tp ** np.maximum(n - 2, 0))
-        self._leg_calc = ruckig.Ruckig(1)       # one leg at a time (see _leg_moves)
-        self._leg_inp = [ruckig.InputParameter(1) for _ in range(6)]
-        self._leg_traj = [ruckig.Trajectory(1) for _ in range(6)]
-        for inp in self._leg_inp:
-            inp.max_velocity = [self.lim.v_max]
-            inp.max_acceleration = [self.lim.a_max]
-            inp.max_jerk = [self.lim.j_max]
-            inp.minimum_duration = self.dt
+        self.mover = LegMover(self.lim, self.dt, self.sub, self.setpoint_dt)
+        self.track_s = self.mover.track_s
         self._samples = None
         self._cand_samples = None
         self._set_move(self._brake_traj(self.state))
@@ -410,7 +338,7 @@ class CausalController:
 
     def safe(self, target: LegState, ik, aim: LegState | None = None) -> str:
         """'' when tracking ``target`` (one period ahead; ``aim`` the tracking move's
-        end, :meth:`_leg_moves`) keeps every limit, else the reason."""
+        end, :meth:`LegMover.moves`) keeps every limit, else the reason."""
         L = self.lim
         l, v, a = target.length, target.velocity, target.acceleration
         if not (np.all(np.isfinite(l)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
@@ -424,7 +352,7 @@ class CausalController:
         if np.max(np.abs(ik.psi)) > L.joint or np.max(np.abs(ik.gamma)) > L.joint or \
                 (L.tilt is not None and np.max(ik.tilt) > L.tilt):
             return "target joint"
-        samples = self._leg_moves(target, aim)
+        samples = self.mover.moves(self.state, target, aim)
         if isinstance(samples, str):
             return samples
         self._cand_samples = samples
@@ -437,92 +365,6 @@ class CausalController:
         if not self._joints_ok(end):
             return "brake joint"
         return ""
-
-    #: the tracking move ends this far ahead (s), on the estimate's path; one period of
-    #: it is applied
-    TRACK_S = 0.1
-    #: ruckig calculations per catch-up leg and tick (:meth:`_leg_moves`), and how far
-    #: past one period (s) it carries the target on at most
-    CATCH_UP_ITERATIONS = 6
-    CATCH_UP_MAX_LEAD_S = 0.25
-
-    def _quintic(self, target: LegState, T: float):
-        """Per leg, the quintic from the applied state to ``target`` in ``T`` s (>= one
-        period), sampled over the first period: the exact interpolant of two states of
-        a smooth motion.  (Ruckig's minimum-duration profile between such states
-        sometimes took ten periods instead of one; and an estimate whose rate is off by
-        0.3 mm/s from one period to the next needs the jerk limit to be met within one
-        20 ms period, within TRACK_S = 0.1 s it needs 1/25 of it.)
-        Returns its setpoints (p, v, a), each (sub, 6), and (6,) bool: the legs whose
-        quintic keeps the stroke, speed, acceleration and jerk limits at every setpoint
-        (jerk: the setpoints' acceleration differences over a setpoint period)."""
-        L = self.lim
-        s0 = self.state
-        p0, v0, a0 = s0.length, s0.velocity, s0.acceleration
-        d = target.length - (p0 + v0 * T + a0 * T * T / 2)
-        e = target.velocity - (v0 + a0 * T)
-        f = target.acceleration - a0
-        C = np.array([p0, v0, a0 / 2,
-                      (10 * d - 4 * e * T + f * T * T / 2) / T ** 3,
-                      (-15 * d + 7 * e * T - f * T * T) / T ** 4,
-                      (6 * d - 3 * e * T + f * T * T / 2) / T ** 5])      # (6 powers, 6 legs)
-        P, V, A = self._powers[0] @ C, self._powers[1] @ C, self._powers[2] @ C
-        jerk = np.diff(np.vstack([a0[None], A]), axis=0) / self.setpoint_dt
-        ok = (P.min(0) >= L.l_lo) & (P.max(0) <= L.l_hi) & (np.abs(V).max(0) <= L.v_max) & \
-            (np.abs(A).max(0) <= L.a_max) & (np.abs(jerk).max(0) <= L.j_max)
-        return P, V, A, ok
-
-    def _leg_moves(self, target: LegState, aim: LegState | None = None):
-        """The move to ``target``: per leg, the quintic of one period (:meth:`_quintic`)
-        where it keeps the limits (the leg is on its target's path), else ruckig's
-        time-optimal jerk-limited trajectory of at least one period from the applied
-        state (the catch-up), each leg on its own.  Returns
-        the setpoints of the period (p, v, a), each (sub, 6), or the reason it is
-        refused ("move not computable", "move stroke").
-
-        One ruckig per leg: ruckig's own synchronisation of six legs to one duration
-        took profiles that swung off a target one period ahead by up to 0.4 mm, and
-        without it the minimum duration is not kept (a leg arrives early, then runs on
-        past its target)."""
-        L = self.lim
-        s0 = self.state
-        if aim is None:
-            P, V, A, ok = self._quintic(target, self.dt)
-        else:
-            P, V, A, ok = self._quintic(aim, self.track_s)
-        for j in np.flatnonzero(~ok):
-            inp = self._leg_inp[j]
-            inp.current_position = [s0.length[j]]
-            inp.current_velocity = [s0.velocity[j]]
-            inp.current_acceleration = [s0.acceleration[j]]
-            tr = self._leg_traj[j]
-            p1, v1, a1 = target.length[j], target.velocity[j], target.acceleration[j]
-            lead = 0.0
-            # the catch-up aims where the target will be when the move ends (the target
-            # one period ahead, carried on at its speed and acceleration for the move's
-            # duration past that period, a few times): aimed at the target itself, a
-            # move of duration T lands T - one period behind it and overshoots
-            for _ in range(self.CATCH_UP_ITERATIONS):
-                inp.target_position = [p1 + v1 * lead + a1 * lead * lead / 2]
-                inp.target_velocity = [float(np.clip(v1 + a1 * lead, -L.v_max, L.v_max))]
-                inp.target_acceleration = [a1]
-                try:
-                    res = self._leg_calc.calculate(inp, tr)
-                except (RuntimeError, ruckig.RuckigError):
-                    return "move not computable"
-                if res not in (ruckig.Result.Working, ruckig.Result.Finished):
-                    return "move not computable"
-                nxt = min(tr.duration - self.dt, self.CATCH_UP_MAX_LEAD_S)
-                if abs(nxt - lead) < 1e-3 * self.dt:
-                    break
-                lead = (lead + nxt) / 2     # damped: the duration is not monotonic in it
-            e = tr.position_extrema[0]
-            lo, hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]
-            if min(lo, hi) < L.l_lo - 1e-9 or max(lo, hi) > L.l_hi + 1e-9:
-                return "move stroke"
-            for k, tk in enumerate(self._sp_times):
-                (P[k, j],), (V[k, j],), (A[k, j],) = tr.at_time(tk)
-        return P, V, A
 
     # ----------------------------------------------------------------- the loop
     def observe(self, t: float, pose) -> None:

@@ -1,0 +1,181 @@
+"""The legs: their state, the limits the controller keeps on them, and the move of each
+leg to its target in one control period (:class:`LegMover`): the quintic on the
+target's path while tracking, ruckig's time-optimal jerk-limited move while catching up.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import ruckig
+
+from ..planner import PlannerOptions
+
+__all__ = ["LegState", "ControllerLimits", "GUARD_MARGIN_SCALE", "LegMover", "TRACK_S"]
+
+#: the tracking move ends this far ahead (s), on the estimate's path; one period of it is
+#: applied (:meth:`LegMover.quintic`)
+TRACK_S = 0.1
+
+
+@dataclass
+class LegState:
+    """Leg lengths (6,) m, speeds m/s, accelerations m/s^2."""
+
+    length: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+    def copy(self) -> "LegState":
+        return LegState(self.length.copy(), self.velocity.copy(), self.acceleration.copy())
+
+
+
+#: The MPC plans with the planner's margins; the guard and ruckig hold what is applied to
+#: this fraction of them.  A plan on its (linearised) bound lands a hair beyond it (7 of
+#: the 8 brakes of the oracle on the beyond-envelope sea state, 20 s: a target leg speed
+#: 1e-5 over the margin-reduced limit), and the spline's speed between two knots can pass
+#: its knots' bound by about half the speed margin (AR: a target ruckig cannot arrive at
+#: within the limits), and each brake gives up compensation for about a second.  Mean
+#: over base seeds 5-8 (20 s), AR: 28 brakes and 17.5 mm (3-D RMS) with half the margins,
+#: 19 and 16.1 mm with a quarter, 15 and 17.2 mm with none; the oracle 29 brakes with the
+#: full margins, none with half or a quarter.  What is applied keeps a quarter of them.
+GUARD_MARGIN_SCALE = 0.25
+
+
+@dataclass(frozen=True)
+class ControllerLimits:
+    """The limits the guard keeps (SI), with margins applied (the controller's:
+    ``GUARD_MARGIN_SCALE`` of the planner's)."""
+
+    l_lo: float
+    l_hi: float
+    v_max: float
+    a_max: float
+    j_max: float
+    joint: float          # psi, gamma (paper and hardware models)
+    tilt: float | None    # hardware model only
+    min_conditioning: float
+
+    @classmethod
+    def of(cls, platform, opts: PlannerOptions) -> "ControllerLimits":
+        p = platform
+        hardware = p.joint_model == "hardware"
+        return cls(l_lo=p.min_length + opts.stroke_margin,
+                   l_hi=p.min_length + p.stroke - opts.stroke_margin,
+                   v_max=p.max_speed * (1 - opts.speed_margin),
+                   a_max=p.max_accel * (1 - opts.accel_margin),
+                   j_max=p.max_jerk * (1 - opts.jerk_margin),
+                   joint=min(p.psi_limit, p.gamma_limit) - opts.joint_margin,
+                   tilt=(p.tilt_limit - opts.joint_margin) if hardware else None,
+                   min_conditioning=p.min_conditioning * (1 + opts.singularity_margin))
+
+
+class LegMover:
+    """The move of each leg from its applied state to a target, one control period
+    ``dt`` s at a time, sampled at the setpoints (``sub`` per period, ``setpoint_dt``
+    apart), within the limits ``lim``: :meth:`moves`."""
+
+    def __init__(self, lim: ControllerLimits, dt: float, sub: int, setpoint_dt: float,
+                 track_s: float = TRACK_S):
+        self.lim = lim
+        self.dt = dt
+        self.setpoint_dt = setpoint_dt
+        self.track_s = max(track_s, dt)
+        self.sp_times = np.arange(1, sub + 1) * setpoint_dt
+        tp = self.sp_times[:, None]
+        n = np.arange(6)[None, :]
+        #: a quintic's value, rate, acceleration at the setpoints: (sub, 6 powers) each
+        self._powers = (tp ** n, n * tp ** np.maximum(n - 1, 0),
+                        n * (n - 1) * tp ** np.maximum(n - 2, 0))
+        self._calc = ruckig.Ruckig(1)            # one leg at a time (see moves)
+        self._inp = [ruckig.InputParameter(1) for _ in range(6)]
+        self._traj = [ruckig.Trajectory(1) for _ in range(6)]
+        for inp in self._inp:
+            inp.max_velocity = [lim.v_max]
+            inp.max_acceleration = [lim.a_max]
+            inp.max_jerk = [lim.j_max]
+            inp.minimum_duration = dt
+
+    #: ruckig calculations per catch-up leg and tick (:meth:`moves`), and how far
+    #: past one period (s) it carries the target on at most
+    CATCH_UP_ITERATIONS = 6
+    CATCH_UP_MAX_LEAD_S = 0.25
+
+    def quintic(self, state: LegState, target: LegState, T: float):
+        """Per leg, the quintic from the applied state to ``target`` in ``T`` s (>= one
+        period), sampled over the first period: the exact interpolant of two states of
+        a smooth motion.  (Ruckig's minimum-duration profile between such states
+        sometimes took ten periods instead of one; and an estimate whose rate is off by
+        0.3 mm/s from one period to the next needs the jerk limit to be met within one
+        20 ms period, within TRACK_S = 0.1 s it needs 1/25 of it.)
+        Returns its setpoints (p, v, a), each (sub, 6), and (6,) bool: the legs whose
+        quintic keeps the stroke, speed, acceleration and jerk limits at every setpoint
+        (jerk: the setpoints' acceleration differences over a setpoint period)."""
+        L = self.lim
+        s0 = state
+        p0, v0, a0 = s0.length, s0.velocity, s0.acceleration
+        d = target.length - (p0 + v0 * T + a0 * T * T / 2)
+        e = target.velocity - (v0 + a0 * T)
+        f = target.acceleration - a0
+        C = np.array([p0, v0, a0 / 2,
+                      (10 * d - 4 * e * T + f * T * T / 2) / T ** 3,
+                      (-15 * d + 7 * e * T - f * T * T) / T ** 4,
+                      (6 * d - 3 * e * T + f * T * T / 2) / T ** 5])      # (6 powers, 6 legs)
+        P, V, A = self._powers[0] @ C, self._powers[1] @ C, self._powers[2] @ C
+        jerk = np.diff(np.vstack([a0[None], A]), axis=0) / self.setpoint_dt
+        ok = (P.min(0) >= L.l_lo) & (P.max(0) <= L.l_hi) & (np.abs(V).max(0) <= L.v_max) & \
+            (np.abs(A).max(0) <= L.a_max) & (np.abs(jerk).max(0) <= L.j_max)
+        return P, V, A, ok
+
+    def moves(self, state: LegState, target: LegState, aim: LegState | None = None):
+        """The move to ``target``: per leg, the quintic of one period (:meth:`quintic`)
+        where it keeps the limits (the leg is on its target's path), else ruckig's
+        time-optimal jerk-limited trajectory of at least one period from the applied
+        state (the catch-up), each leg on its own.  Returns
+        the setpoints of the period (p, v, a), each (sub, 6), or the reason it is
+        refused ("move not computable", "move stroke").
+
+        One ruckig per leg: ruckig's own synchronisation of six legs to one duration
+        took profiles that swung off a target one period ahead by up to 0.4 mm, and
+        without it the minimum duration is not kept (a leg arrives early, then runs on
+        past its target)."""
+        L = self.lim
+        s0 = state
+        if aim is None:
+            P, V, A, ok = self.quintic(state, target, self.dt)
+        else:
+            P, V, A, ok = self.quintic(state, aim, self.track_s)
+        for j in np.flatnonzero(~ok):
+            inp = self._inp[j]
+            inp.current_position = [s0.length[j]]
+            inp.current_velocity = [s0.velocity[j]]
+            inp.current_acceleration = [s0.acceleration[j]]
+            tr = self._traj[j]
+            p1, v1, a1 = target.length[j], target.velocity[j], target.acceleration[j]
+            lead = 0.0
+            # the catch-up aims where the target will be when the move ends (the target
+            # one period ahead, carried on at its speed and acceleration for the move's
+            # duration past that period, a few times): aimed at the target itself, a
+            # move of duration T lands T - one period behind it and overshoots
+            for _ in range(self.CATCH_UP_ITERATIONS):
+                inp.target_position = [p1 + v1 * lead + a1 * lead * lead / 2]
+                inp.target_velocity = [float(np.clip(v1 + a1 * lead, -L.v_max, L.v_max))]
+                inp.target_acceleration = [a1]
+                try:
+                    res = self._calc.calculate(inp, tr)
+                except (RuntimeError, ruckig.RuckigError):
+                    return "move not computable"
+                if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+                    return "move not computable"
+                nxt = min(tr.duration - self.dt, self.CATCH_UP_MAX_LEAD_S)
+                if abs(nxt - lead) < 1e-3 * self.dt:
+                    break
+                lead = (lead + nxt) / 2     # damped: the duration is not monotonic in it
+            e = tr.position_extrema[0]
+            lo, hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]
+            if min(lo, hi) < L.l_lo - 1e-9 or max(lo, hi) > L.l_hi + 1e-9:
+                return "move stroke"
+            for k, tk in enumerate(self.sp_times):
+                (P[k, j],), (V[k, j],), (A[k, j],) = tr.at_time(tk)
+        return P, V, A
