@@ -219,7 +219,14 @@ def _reactive(problem, kin, lim: ControllerLimits, ref_c, meas_t, meas_q, avail,
             inp.target_velocity = list(V[i])
             inp.target_acceleration = [0.0] * 6
         for _ in range(sub):
-            otg.update(inp, out)
+            try:
+                otg.update(inp, out)
+            except ruckig.RuckigError:
+                # ruckig's time synchronisation of the legs can fail (step 2) on a
+                # saturating sea: that update with each leg on its own
+                inp.synchronization = ruckig.Synchronization.No
+                otg.update(inp, out)
+                inp.synchronization = ruckig.Synchronization.Time
             out.pass_to_input(inp)
             out_D[k] = np.asarray(out.new_position) - p.min_length
             k += 1
