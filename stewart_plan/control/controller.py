@@ -409,12 +409,15 @@ class CausalController:
                 counts["reanchor"] += 1
                 return np.concatenate([q - ref.pose[0], r - ref.rate[0], a - ref.acc[0]])
             # from its own last state (the plan chain: the legs follow it, or catch up
-            # with it); from the reference itself at the start; from the applied legs
-            # after a brake, or when the QP fails from the others
+            # with it); from the reference itself at the start (with a dead band: from
+            # the applied legs, a start inside the band is left there); from the applied
+            # legs after a brake, or when the QP fails from the others
             if reanchor:
                 starts = [anchored]
             elif self._dev_next is not None:
                 starts = [lambda: self._dev_next, lambda: zero, anchored]
+            elif self.mpc.band_dofs.size:
+                starts = [anchored, lambda: zero]
             else:
                 starts = [lambda: zero, anchored]
             t2 = time.perf_counter()
