@@ -158,20 +158,28 @@ class LegMover:
             # one period ahead, carried on at its speed and acceleration for the move's
             # duration past that period, a few times): aimed at the target itself, a
             # move of duration T lands T - one period behind it and overshoots
-            for _ in range(self.CATCH_UP_ITERATIONS):
+            def aim(lead):
                 inp.target_position = [p1 + v1 * lead + a1 * lead * lead / 2]
                 inp.target_velocity = [float(np.clip(v1 + a1 * lead, -L.v_max, L.v_max))]
                 inp.target_acceleration = [a1]
                 try:
                     res = self._calc.calculate(inp, tr)
                 except (RuntimeError, ruckig.RuckigError):
-                    return "move not computable"
-                if res not in (ruckig.Result.Working, ruckig.Result.Finished):
-                    return "move not computable"
+                    return False
+                return res in (ruckig.Result.Working, ruckig.Result.Finished)
+            reached = None           # the last lead ruckig could reach (tr holds its move)
+            for _ in range(self.CATCH_UP_ITERATIONS):
+                if not aim(lead):
+                    break
+                reached = lead
                 nxt = min(tr.duration - self.dt, self.CATCH_UP_MAX_LEAD_S)
                 if abs(nxt - lead) < 1e-3 * self.dt:
                     break
                 lead = (lead + nxt) / 2     # damped: the duration is not monotonic in it
+            if reached is None:
+                return "move not computable"
+            if reached != lead and not aim(reached):
+                return "move not computable"
             e = tr.position_extrema[0]
             lo, hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]
             if min(lo, hi) < L.l_lo - 1e-9 or max(lo, hi) > L.l_hi + 1e-9:
