@@ -30,10 +30,11 @@ not depend on how long the solve took).  Every fast period (``1 / rate_hz``)
    end within the joint limits.  Otherwise the
    controller brakes the legs to rest (they then ride the base): it gives up
    compensation, never a limit;
-5. moves to it with ruckig: one time-optimal, jerk-limited trajectory of at least one
-   period per leg (each leg on its own), whose samples are the setpoints
-   (:meth:`CausalController.setpoint_tick`).  From a cold start this is the time-
-   optimal catch-up to the moving target; once there, the tracking.
+5. moves each leg to it (:class:`~.legs.LegMover`): on the target's path, the quintic
+   to where the path is ``TRACK_S`` ahead, one period of it; off the path (a cold
+   start, after a brake), ruckig's time-optimal jerk-limited move to where the target
+   will be when the move ends: the catch-up.  Both within the speed, acceleration and
+   jerk limits at every setpoint (:meth:`CausalController.setpoint_tick`).
 """
 from __future__ import annotations
 
