@@ -466,9 +466,11 @@ def control_section(quick: bool) -> list[dict]:
     from pathlib import Path
 
     from .control.simulate import simulate
-    from .problem import load_problem
+    from .problem import load_toml, parse_problem
     path = Path(__file__).resolve().parent.parent / "problems" / "sea_state_beyond_envelope.toml"
-    pb = load_problem(path).with_duration(2.0 if quick else 60.0)
+    data = load_toml(path)
+    data["base"]["duration_s"] = 2.0 if quick else 60.0       # the sea state, 60 s long
+    pb = parse_problem(data, str(path))
     rows = []
     for rate in ((50.0, 500.0) if quick else (50.0, 100.0, 200.0, 500.0)):
         p = replace(pb, controller=replace(pb.controller, rate_hz=rate, mpc_rate_hz=50.0))
