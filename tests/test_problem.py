@@ -384,6 +384,7 @@ ar_step_s = 0.2
 seed = 3
 dead_band = true
 mru_history_s = 30
+mpc_rate_hz = 25
 """))
     assert np.allclose(pr.spec, [1e-3, 2e-3, 3e-3, np.radians(0.5), np.radians(0.25),
                                  np.radians(4.0)])
@@ -392,10 +393,11 @@ mru_history_s = 30
     assert np.allclose(default_problem().planner.dead_band, 0.8 * default_problem().spec)
     c = pr.controller
     assert (c.rate_hz, c.horizon_s, c.latency_s, c.predictor, c.ar_order,
-            c.ar_window_s, c.ar_step_s, c.seed, c.dead_band, c.mru_history_s) == \
-        (100, 1.5, 0.05, "constant_velocity", 4, 10, 0.2, 3, True, 30)
+            c.ar_window_s, c.ar_step_s, c.seed, c.dead_band, c.mru_history_s,
+            c.mpc_rate_hz) == \
+        (100, 1.5, 0.05, "constant_velocity", 4, 10, 0.2, 3, True, 30, 25)
     assert np.allclose(c.noise, [1e-3, 2e-3, 3e-3, np.radians(0.1), np.radians(0.2),
                                     np.radians(0.3)])
     d = load_problem(write(tmp_path, "")).controller
     assert (d.rate_hz, d.horizon_s, d.latency_s, d.predictor, d.dead_band,
-            d.mru_history_s) == (50, 2, 0.02, "ar", False, 0)
+            d.mru_history_s, d.mpc_rate_hz) == (50, 2, 0.02, "ar", False, 0, 50)
