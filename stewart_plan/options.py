@@ -52,7 +52,7 @@ class ExportOptions:
 class ControllerOptions:
     """``[controller]``: the causal controller's settings (SI).
 
-    rate_hz:     control rate, Hz (one MPC step and one MRU sample per period)
+    rate_hz:     control rate, Hz (one leg target and one MRU sample per period)
     horizon_s:   MPC window, s
     latency_s:   MRU measurement delay, s
     noise:       (6,) MRU noise standard deviation, m (x, y, z) and rad (rx, ry, rz)
@@ -66,6 +66,7 @@ class ControllerOptions:
     mru_format:  the MRU's telegram format (``csv``, ``psxn23``, ``em3000``, ``tss1``)
     mru_position_m: (3,) the MRU's position in the base frame, m
     mru_heading_ref: true heading of rz = 0, rad (None: the first heading taken)
+    mpc_rate_hz: MPC rate, Hz (at most ``rate_hz``, dividing it)
     """
 
     rate_hz: float = CONTROLLER["rate_hz"].default
@@ -82,6 +83,7 @@ class ControllerOptions:
     mru_format: str = CONTROLLER["mru_format"].default
     mru_position_m: tuple[float, float, float] = CONTROLLER["mru_position_m"].default
     mru_heading_ref: float | None = CONTROLLER["mru_heading_ref_deg"].default
+    mpc_rate_hz: float = CONTROLLER["mpc_rate_hz"].default
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -30,7 +30,7 @@ from ..kinematics import Kinematics
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from ..planner.reference import ResidualStats
 from ..problem import Problem
-from ..spec import SPEC_TO_SI, within_spec
+from ..spec import EXACT_TOL, SPEC_TO_SI, within_spec
 from .controller import CausalController, ControllerLimits, realtime_loop
 from .mru_input import mru_from_base, mru_readings
 from .predictors import make_predictor
@@ -39,6 +39,8 @@ __all__ = ["SimResult", "SimChecks", "Comparison", "TickTiming", "TickCounts", "
            "reference_on", "mru_samples", "timing_stats", "SIMULATE_OUTPUTS"]
 
 SIMULATE_OUTPUTS = ("simulate.csv", "report.json")
+#: engage: the top within [spec] for this long (s)
+ENGAGE_HOLD_S = 2.0
 _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])
 
 
@@ -84,11 +86,18 @@ def mru_samples(problem: Problem, t: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TickTiming:
-    """Wall times of a closed loop's control ticks (predict + state estimate + MPC +
-    guard), s: ``period_s`` the control period, ``ticks`` how many ran, the median,
-    99th percentile and largest tick, ``deadline_misses`` ticks longer than the period,
-    and the median and 99th percentile of their MPC and predictor parts (0 when none
-    ran)."""
+    """Wall times of a closed loop, s.  The fast loop's ticks (estimate, inverse
+    kinematics, guard, ruckig): ``period_s`` its period, ``ticks`` how many ran, their
+    median, 99th percentile and largest, ``deadline_misses`` ticks longer than the period
+    (the setpoint came after the next period began), ``step_cpu_*`` and
+    ``cpu_over_period`` the ticks' own CPU time (what an idle machine's wall clock would
+    show; the wall clock also counts the time other processes took the core).  The MPC's
+    jobs (predictor + QP, on their own thread): ``mpc_period_s``, ``mpc_jobs``, their
+    median, 99th percentile and largest, ``mpc_overruns`` jobs longer than their MPC
+    period (the plan came late), counted apart from the misses; and the median and 99th
+    percentile of their MPC and predictor parts (0 when none ran).  ``simulate`` does not
+    pace the loop to the clock: a job always has its MPC period of the run, however fast
+    the loop runs."""
 
     period_s: float
     ticks: int
@@ -96,6 +105,16 @@ class TickTiming:
     step_p99_s: float
     step_max_s: float
     deadline_misses: int
+    step_cpu_p50_s: float
+    step_cpu_p99_s: float
+    step_cpu_max_s: float
+    cpu_over_period: int
+    mpc_period_s: float
+    mpc_jobs: int
+    mpc_job_p50_s: float
+    mpc_job_p99_s: float
+    mpc_job_max_s: float
+    mpc_overruns: int
     mpc_p50_s: float
     mpc_p99_s: float
     predictor_p50_s: float
@@ -107,19 +126,31 @@ class TickTiming:
                 v * 1e3 if k.endswith("_s") else v for k, v in asdict(self).items()}
 
 
-def timing_stats(records, period: float) -> TickTiming:
-    """The :class:`TickTiming` of the ticks ``records`` (:class:`.controller.TickRecord`)
-    of a loop of control period ``period`` s."""
-    tot = np.array([r.total_s for r in records if r.mode != "park" or r.mpc_s])
-    mpc = np.array([r.mpc_s for r in records if r.mpc_s > 0])
-    pred = np.array([r.predict_s for r in records if r.predict_s > 0])
+def timing_stats(records, period: float, mpc_records=(), mpc_period: float | None = None
+                 ) -> TickTiming:
+    """The :class:`TickTiming` of the fast ticks ``records`` (period ``period`` s) and the
+    MPC jobs ``mpc_records`` (period ``mpc_period`` s, default ``period``).  (``total_s``
+    includes the time the MPC's thread held the interpreter.)"""
+    tot = np.array([r.total_s for r in records if r.mode != "park"])
+    cpu = np.array([r.cpu_s for r in records if r.mode != "park"])
+    job = np.array([r.total_s for r in mpc_records])
+    mpc = np.array([r.mpc_s for r in mpc_records if r.mpc_s > 0])
+    pred = np.array([r.predict_s for r in mpc_records if r.predict_s > 0])
+    mpc_period = period if mpc_period is None else mpc_period
 
     def q(a, p):
         return float(np.percentile(a, p)) if a.size else 0.0
+
+    def top(a):
+        return float(a.max()) if a.size else 0.0
     return TickTiming(period_s=period, ticks=len(records),
-                      step_p50_s=q(tot, 50), step_p99_s=q(tot, 99),
-                      step_max_s=float(tot.max()) if tot.size else 0.0,
+                      step_p50_s=q(tot, 50), step_p99_s=q(tot, 99), step_max_s=top(tot),
                       deadline_misses=int(np.sum(tot > period)),
+                      step_cpu_p50_s=q(cpu, 50), step_cpu_p99_s=q(cpu, 99),
+                      step_cpu_max_s=top(cpu), cpu_over_period=int(np.sum(cpu > period)),
+                      mpc_period_s=mpc_period, mpc_jobs=int(job.size),
+                      mpc_job_p50_s=q(job, 50), mpc_job_p99_s=q(job, 99),
+                      mpc_job_max_s=top(job), mpc_overruns=int(np.sum(job > mpc_period)),
                       mpc_p50_s=q(mpc, 50), mpc_p99_s=q(mpc, 99),
                       predictor_p50_s=q(pred, 50), predictor_p99_s=q(pred, 99))
 
@@ -127,13 +158,16 @@ def timing_stats(records, period: float) -> TickTiming:
 @dataclass(frozen=True)
 class TickCounts:
     """How many control ticks ended in each mode (:class:`.controller.CausalController`):
-    tracking, braking, parked, with a failed QP, re-anchored on the legs' state."""
+    tracking, braking, parked, with a failed QP, re-anchored on the legs' state; and the
+    MPC jobs whose plan came late (``mpc_overruns``) or was skipped (``mpc_skipped``)."""
 
     track: int = 0
     brake: int = 0
     park: int = 0
     qp_fail: int = 0
     reanchor: int = 0
+    mpc_overruns: int = 0
+    mpc_skipped: int = 0
 
 
 @dataclass(frozen=True)
@@ -163,9 +197,12 @@ class Comparison:
     feasible: bool
     check: SimChecks | None = None
 
-    def to_report(self, spec) -> dict:
-        """``report.json``'s entry of this reference (file units); ``spec`` (6,) SI."""
-        out = {"method": self.method,
+    def to_report(self, spec, engage_s: float | None = None) -> dict:
+        """``report.json``'s entry of this reference (file units); ``spec`` (6,) SI;
+        ``after_engage`` from the controller's ``engage_s``."""
+        out = {"engage_s": engage_time(self.t, self.residual, spec),
+               "after_engage": after_engage(self.t, self.residual, engage_s, spec),
+               "method": self.method,
                "residual": residual_stats(self.t, self.residual).to_report(),
                "within_spec_pct": within_spec(self.t, self.residual, spec),
                "feasible": self.feasible}
@@ -190,7 +227,9 @@ class SimResult:
     ``duration_s`` the closed loop's length (whole control periods); ``mru_history_s``
     the MRU history the controller had at the start; ``ticks`` the control ticks by mode
     and ``fallback_reasons`` (reason, ticks) of those that did not track; ``timing`` the
-    ticks' wall times; ``wall_time_s`` the loop's; ``references`` the
+    ticks' wall times; ``wall_time_s`` the loop's; ``engage_s`` the first time after
+    which the top stays within ``[spec]`` for 2 s (None: never); ``mpc_rate_hz`` the
+    MPC's rate; ``references`` the
     :class:`Comparison` runs that ran (``clairvoyant``, ``reactive``, in that order).
     :meth:`report` is the ``report.json`` document.
     """
@@ -213,6 +252,8 @@ class SimResult:
     fallback_reasons: tuple[tuple[str, int], ...]
     timing: TickTiming
     wall_time_s: float
+    engage_s: float | None = None
+    mpc_rate_hz: float = 50.0
     references: tuple[Comparison, ...] = ()
 
     @property
@@ -226,6 +267,8 @@ class SimResult:
         report = {
             **_merged_check(self.check.setpoints, self.check.poses),
             "residual": self.residual_stats.to_report(),
+            "engage_s": self.engage_s,
+            "after_engage": after_engage(self.t, self.residual, self.engage_s, problem.spec),
             "within_spec_pct": within_spec(self.t, self.residual, problem.spec),
             "compensated": self.compensated,
             "spec": {key: float(v / f) for key, v, f in
@@ -237,6 +280,7 @@ class SimResult:
                            "predictor": c.predictor, "ar_order": c.ar_order,
                            "ar_window_s": c.ar_window_s, "ar_step_s": c.ar_step_s,
                            "seed": c.seed, "dead_band": c.dead_band,
+                           "mpc_rate_hz": self.mpc_rate_hz,
                            "mru_history_s": self.mru_history_s,
                            "setpoint_rate_hz": problem.smoothing.rate_hz,
                            "mru_format": c.mru_format,
@@ -256,7 +300,7 @@ class SimResult:
         if problem.tool_point is not None:
             report["tool_point_m"] = [float(v) for v in problem.tool_point]
         for ref in self.references:
-            report[ref.name] = ref.to_report(problem.spec)
+            report[ref.name] = ref.to_report(problem.spec, self.engage_s)
         return report
 
 
@@ -312,7 +356,14 @@ def _reactive(problem, kin, lim: ControllerLimits, ref_c, meas_t, meas_q, avail,
             inp.target_velocity = list(V[i])
             inp.target_acceleration = [0.0] * 6
         for _ in range(sub):
-            otg.update(inp, out)
+            try:
+                otg.update(inp, out)
+            except ruckig.RuckigError:
+                # ruckig's time synchronisation of the legs can fail (step 2) on a
+                # saturating sea: that update with each leg on its own
+                inp.synchronization = ruckig.Synchronization.No
+                otg.update(inp, out)
+                inp.synchronization = ruckig.Synchronization.Time
             out.pass_to_input(inp)
             out_D[k] = np.asarray(out.new_position) - p.min_length
             k += 1
@@ -320,12 +371,13 @@ def _reactive(problem, kin, lim: ControllerLimits, ref_c, meas_t, meas_q, avail,
 
 
 def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool = False,
-             references: bool | tuple = True) -> SimResult:
+             references: bool | tuple = True, threaded: bool = True) -> SimResult:
     """Run the closed loop of ``problem`` (its ``[controller]`` and ``[spec]``).
 
     ``references``: True for both references, False for none, or a tuple of the names
     wanted (``"clairvoyant"``, ``"reactive"``; the offline plan is the slow one and does
-    not depend on the controller's latency, noise or predictor)."""
+    not depend on the controller's latency, noise or predictor).  ``threaded``: the MPC
+    on its own thread, as ``serve`` runs it (False: inline; the same run, timing aside)."""
     # Long (~130 lines) on purpose: it reads as the loop it simulates, top to bottom (the
     # MRU samples, the controller ticks, the setpoints, then the checks of what the
     # platform did), and its arrays are shared by all of those steps.
@@ -348,14 +400,17 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     tick_t = np.arange(n_ticks) * dt_c
     avail = np.searchsorted(meas_t + c.latency_s, tick_t + 1e-9, side="right") - 1
     K = int(round(c.horizon_s / dt_c)) + 1
-    ref_c = reference_on(problem, np.arange(n_ticks + K + 1) * dt_c)
+    mpc_rate = mpc_rate_of(c)
+    every = int(round(c.rate_hz / mpc_rate))
+    ref_c = reference_on(problem, np.arange(n_ticks + K + 4 * every + 2) * dt_c)
 
     predictor = make_predictor(c, problem.base)
     ref_c = ref_c.centre()      # the controller plans the centre (its cost at the tool point)
-    ctrl = CausalController(kin, lambda times: _slice_ref(ref_c, times, dt_c), predictor,
+    ctrl = CausalController(kin, _RefGrid(ref_c, dt_c), predictor,
                             rate_hz=c.rate_hz, horizon_s=c.horizon_s,
                             setpoint_rate_hz=sp_rate, options=problem.planner,
-                            dead_band=c.dead_band)
+                            dead_band=c.dead_band, mpc_rate_hz=mpc_rate,
+                            threaded=threaded)
     n_sp = n_ticks * sub + 1
     SP = {"t": np.arange(n_sp) * (dt_c / sub), "stroke": np.empty((n_sp, 6)),
           "velocity": np.empty((n_sp, 6)), "acceleration": np.empty((n_sp, 6))}
@@ -385,6 +440,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                 if bar is not None and i % 25 == 0:
                     bar.update(min(25, n_ticks - bar.n))
         finally:
+            ctrl.close()
             if bar is not None:
                 bar.close()
     wall = time.perf_counter() - wall0
@@ -403,6 +459,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     poc = feasibility.check_poses(kin, t, upper, true.pose, lower_rate=true.rate,
                                   lower_acc=true.acc, source="simulate")
     wsp = within_spec(t, res, problem.spec)
+    engage = engage_time(t, res, problem.spec)
     refs = []
     wanted = ("clairvoyant", "reactive") if references is True else \
         (references or ())
@@ -436,14 +493,71 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                      compensated=bool(wsp["within"]), duration_s=T,
                      mru_history_s=n_hist * dt_c, ticks=TickCounts(**ctrl.counts),
                      fallback_reasons=tuple(ctrl.fallback_reasons().items()),
-                     timing=timing_stats(ctrl.records, dt_c), wall_time_s=wall,
+                     timing=timing_stats(ctrl.records, dt_c, ctrl.mpc_records,
+                                         1.0 / mpc_rate),
+                     wall_time_s=wall, engage_s=engage, mpc_rate_hz=mpc_rate,
                      references=tuple(refs))
 
 
-def _slice_ref(ref: Reference, times: np.ndarray, dt: float) -> Reference:
-    i = int(round(times[0] / dt))
-    n = times.size
-    return ref.window(slice(i, i + n))
+class _RefGrid:
+    """The reference on the grid ``j dt``: ``(times)`` -> :class:`Reference` at times on
+    that grid; :meth:`at` the same as plain (pose, rate, acc) arrays (the fast loop's,
+    without a validated trajectory's cost)."""
+
+    def __init__(self, ref: Reference, dt: float):
+        self.ref, self.dt = ref, dt
+        self._pose, self._rate, self._acc = (np.asarray(x) for x in (ref.pose, ref.rate, ref.acc))
+
+    def _index(self, times):
+        return np.clip(np.round(np.asarray(times) / self.dt).astype(int), 0,
+                       self._pose.shape[0] - 1)
+
+    def __call__(self, times) -> Reference:
+        i = self._index(times)
+        return Reference(np.asarray(times, float), self._pose[i], self._rate[i], self._acc[i])
+
+    def at(self, times):
+        i = self._index(times)
+        return self._pose[i], self._rate[i], self._acc[i]
+
+
+def mpc_rate_of(c) -> float:
+    """The MPC's rate (Hz) of ``[controller]`` ``c``: ``mpc_rate_hz``, at most the
+    control rate."""
+    return min(float(c.mpc_rate_hz), float(c.rate_hz))
+
+
+def engage_time(t: np.ndarray, residual: np.ndarray, spec, hold_s: float = ENGAGE_HOLD_S):
+    """The first time (s) after which the top stays within ``spec`` (6,) SI for
+    ``hold_s`` s, or None (never, or too little run left).  The DOFs the spec bounds
+    count (spec > 0; every DOF, exactly, when none is bounded)."""
+    t = np.asarray(t, float)
+    spec = np.asarray(spec, float)
+    dofs = spec > 0
+    if not dofs.any():
+        dofs[:] = True
+    tol = np.maximum(spec, EXACT_TOL)[dofs]
+    bad = np.flatnonzero(np.any(np.abs(np.asarray(residual)[:, dofs]) > tol, axis=1))
+    # candidates: the start, and the sample after each one out of spec
+    starts = np.concatenate([[0], bad + 1])
+    for s0 in starts:
+        if s0 >= t.size or t[s0] + hold_s > t[-1] + 1e-9:
+            return None
+        nxt = bad[bad >= s0]
+        if nxt.size == 0 or t[nxt[0]] > t[s0] + hold_s + 1e-9:
+            return float(t[s0])
+    return None
+
+
+def after_engage(t, residual, engage_s, spec) -> dict | None:
+    """``residual`` and ``within_spec_pct`` of the samples from ``engage_s`` on (None
+    when it never engaged)."""
+    if engage_s is None:
+        return None
+    m = np.asarray(t) >= engage_s - 1e-12
+    return {"from_s": float(engage_s),
+            "residual": residual_stats(np.asarray(t)[m], np.asarray(residual)[m]).to_report(),
+            "within_spec_pct": within_spec(np.asarray(t)[m], np.asarray(residual)[m], spec)}
 
 
 def simulate_table(res: SimResult) -> tuple[list[str], np.ndarray]:
