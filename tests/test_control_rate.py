@@ -145,7 +145,7 @@ def test_misses_and_mpc_overruns_are_counted_apart(kin, monkeypatch):
            (0.001, 0.0049, 0.0051, 0.012)]
     jobs = [Plan(0.0, 0.02, np.zeros((4, 18)), 0.005, *(np.zeros((1, 6)),) * 3, True,
                  total_s=s) for s in (0.004, 0.019, 0.021)]
-    tm = timing_stats(rec, 0.005, jobs, 0.02)
+    tm = timing_stats(rec, 0.005, jobs, 0.02).to_report()
     assert tm["deadline_misses"] == 2 and tm["mpc_overruns"] == 1
     assert tm["step_max_ms"] == pytest.approx(12.0) and tm["mpc_job_max_ms"] == pytest.approx(21.0)
     # in a run: the clock says every call takes 6 ms: each fast tick (two calls or more)
