@@ -86,9 +86,10 @@ def main(argv) -> int:
                         noise=(nz[0] * 1e-3,) * 3 + (np.radians(nz[1]),) * 3, **extra)
             want = ("reactive",) if clair is not None else ("clairvoyant", "reactive")
             sim = simulate(replace(pb, controller=c), kin, references=want)
+            refs = {r.name: (r.t, r.residual) for r in sim.references}
             if clair is None:
-                clair = sim.references["clairvoyant"]
-            series = {"causal": (sim.t, sim.residual), "reactive": sim.references["reactive"],
+                clair = refs["clairvoyant"]
+            series = {"causal": (sim.t, sim.residual), "reactive": refs["reactive"],
                       "clairvoyant": clair}
 
             def cell(name, cols, t0s=(0.0, a.settle)):
@@ -108,7 +109,7 @@ def main(argv) -> int:
                         f"| {c.get('mru_history_s', 0.0):g} "
                         f"| {pair(z['causal'])} | {pair(z['reactive'])} | {pair(z['clairvoyant'])} "
                         f"| {' / '.join(rc)} | {pair(rr)} "
-                        f"| {'yes' if sim.report['feasible'] else 'no'} |")
+                        f"| {'yes' if sim.feasible else 'no'} |")
             print(rows[-1], file=sys.stderr, flush=True)
     table = "\n".join(rows) + "\n"
     sys.path.insert(0, os.path.join(root, "docs"))
