@@ -106,7 +106,7 @@ def main(argv) -> int:
             name = pred if not extra else \
                 f"ar (up to {extra['ar_order']} lags, {extra['ar_window_s']:g} s)"
             rows.append(f"| {pb.name} | {name} | {lat * 1e3:g} | {nz[0]:g}, {nz[1]:g} "
-                        f"| {c.get('mru_history_s', 0.0):g} "
+                        f"| {c.mru_history_s:g} "
                         f"| {pair(z['causal'])} | {pair(z['reactive'])} | {pair(z['clairvoyant'])} "
                         f"| {' / '.join(rc)} | {pair(rr)} "
                         f"| {'yes' if sim.feasible else 'no'} |")
