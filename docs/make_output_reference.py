@@ -137,6 +137,9 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "problem.dt_s": (PLAN, "knot period, s"),
     "problem.reference": (PLAN, "`hold` or `path`"),
     "problem.washout[]": (PLAN, "DOFs with washout"),
+    "problem.base_notes[]": ("plan, run, simulate", "what the sea state models "
+                             "approximately, present only then: at forward speed, "
+                             "zero-speed RAOs taken at the encounter frequency"),
     "baseline": (PLAN, "the clipping baseline: exact inversion, legs clipped to the stroke, "
                  "forward kinematics for the pose that results (absent with --no-baseline)"),
     "baseline.method": (PLAN, "what the baseline is"),

@@ -411,6 +411,26 @@ BASE = section(
         default=1.0, range=(1e-3, 1e4), sign="positive", **_SEA),
     Key("n_components", "number of wave components", kind="integer", default=200,
         range=(1, 5000), sign="positive", **_SEA),
+    Key("amplitudes", '"deterministic": a_k = sqrt(2 S(omega_k) dw); "rayleigh": '
+        'Rayleigh-distributed, seeded (a Gaussian sea, expected m0 = Hs^2/16 exactly; the '
+        'default of operability sweeps)', kind="string", default="deterministic",
+        choices=("deterministic", "rayleigh"), **_SEA),
+    Key("speed_m_s", "forward speed of the vessel along its +x (full scale): the waves "
+        "are met at the encounter frequency omega - omega^2 U cos(heading) / g (or "
+        "speed_kn)", unit="m/s", default=0.0, range=(0.0, 50.0), sign="nonnegative",
+        shown="0", **_SEA),
+    Key("speed_kn", "forward speed in knots (1 kn = 1852/3600 m/s)", unit="kn",
+        si=1852.0 / 3600.0, range=(0.0, 100.0), sign="nonnegative", alias_of="speed_m_s",
+        shown="0",
+        **_SEA),
+    Key("spreading_exponent", "s of the cos-2s directional spreading "
+        "D ~ cos^(2s)((theta - heading_deg) / 2): a short-crested sea (needs a "
+        "multi-heading rao_file or the parametric RAOs)", range=(1e-3, 1000.0),
+        sign="positive", shown="(none: long-crested)", **_SEA),
+    Key("n_directions", "directions of a short-crested sea, odd (the mean heading is one "
+        "of them), spaced 360/n_directions deg round the circle; each carries "
+        "n_components components", kind="integer", default=15, range=(1, 361),
+        sign="positive", **_SEA),
     Key("rao", '"default" (generic parametric RAOs) or per-DOF override tables '
         '[base.rao.<dof>]', kind="other", shown='"default"', **_SEA),
     Key("rao_file", "RAO table CSV (period_s or freq_hz, <dof>_amp_<unit>_m, "

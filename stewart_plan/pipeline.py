@@ -21,6 +21,7 @@ from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_ato
                     write_json_atomic)
 from .geometry import DEG
 from .kinematics import Kinematics
+from .motion.waves import base_notes
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .planner.reference import SI_TO_FILE, ResidualStats
 from .results import StepTimes, Tracking, Transition
@@ -91,6 +92,9 @@ class PlanResult:
                         "reference": self.problem.reference_kind,
                         "washout": list(self.problem.washout)},
         }
+        notes = base_notes(self.problem.base)
+        if notes:
+            extra["problem"]["base_notes"] = notes
         if self.baseline is not None:
             extra["baseline"] = {
                 "method": "exact inversion, legs clipped to the stroke, forward kinematics",

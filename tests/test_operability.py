@@ -34,7 +34,8 @@ REPO = Path(__file__).resolve().parent.parent
 VESSEL = REPO / "problems" / "operability" / "vessel.toml"
 SCATTER = REPO / "problems" / "operability" / "scatter.csv"
 #: the standard tiny sweep: 2 Hs x 2 Tp x 1 heading x 3 seeds = 12 records of 2 s; Hs 3 m
-#: is beyond the envelope (partial plans, the slow records), Hs 1 m inside it
+#: is beyond the envelope (partial plans, the slow records), Hs 1 m inside it, in every
+#: seed with fixed (deterministic) amplitudes
 SWEEP = """
 [sweep]
 problem = "vessel.toml"
@@ -44,6 +45,7 @@ heading_deg = [165]
 seeds = [0, 1, 2]
 duration_s = 2
 scatter = "scatter.csv"
+amplitudes = "deterministic"
 """
 N_RECORDS = 12
 LIMIT_S = 120

@@ -88,8 +88,12 @@ def summary(res) -> str:
              f"{len(sw.heading_deg)} headings x {len(sw.seeds)} seeds, {sw.duration_s:g} s "
              f"each, mode {sw.mode}): {res.computed} computed, {res.reused} reused, "
              f"{res.failed} failed"]
+    best = s.get("heading_mode") == "best"
     lines.append(f"operability: {s['operability_pct']:.1f} % "
-                 f"({'weighted by the scatter' if sw.scatter is not None else 'unweighted'})")
+                 f"({'weighted by the scatter' if sw.scatter is not None else 'unweighted'}"
+                 f"{', best heading in each sea state' if best else ''})")
+    if best:
+        lines.append(f"mean over the headings: {s['mean_over_headings_pct']:.1f} %")
     lines.append("by heading: " + ", ".join(f"{h} deg {v:.1f} %"
                                             for h, v in s["by_heading_pct"].items()))
     failed = [r for r in res.records if r["status"] not in ("ok",)]

@@ -27,6 +27,7 @@ import ruckig
 from .. import feasibility
 from ..geometry import DEG
 from ..kinematics import Kinematics
+from ..motion.waves import base_notes
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from ..planner.reference import ResidualStats
 from ..problem import Problem
@@ -316,6 +317,9 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                     "dt_s": dt, "reference": problem.reference_kind},
         "wall_time_s": wall,
     }
+    notes = base_notes(problem.base)
+    if notes:
+        report["problem"]["base_notes"] = notes
     refs = {}
     wanted = ("clairvoyant", "reactive") if references is True else \
         (references or ())

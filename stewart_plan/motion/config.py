@@ -12,7 +12,7 @@ from ..keys import BASE, BASE_RAO, BASE_SINES, Key
 from .recorded import DEFAULT_CUTOFF_HZ, load_base_csv
 from .sines import SineComponent, Sines
 from .trajectory import DOF_INDEX, LINEAR, BaseMotion, DeckPoint, RampedIn, Rest
-from .rao import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO,
+from .rao import (BUILTIN_PREFIX, DEFAULT_RAO, HeadingRAOTable, ParametricRAO, RAOTable,
                   builtin_rao_tables, load_rao_file)
 from .waves import SeaState
 
@@ -47,7 +47,8 @@ KIND_KEYS = {
     "sines": {"kind", "duration_s", "offset_mm_deg", "sines", "ramp_s", "platform_position_m"},
     "sea_state": {"kind", "duration_s", "offset_mm_deg", "hs_m", "tp_s", "gamma",
                   "heading_deg", "seed", "scale", "n_components", "rao", "rao_file",
-                  "ramp_s", "platform_position_m"},
+                  "ramp_s", "platform_position_m", "amplitudes", "speed_m_s", "speed_kn",
+                  "spreading_exponent", "n_directions"},
     "csv": {"kind", "duration_s", "file", "time_offset_s", "cutoff_hz", "platform_position_m"},
 }
 _ALL_KEYS = list(BASE)
@@ -226,6 +227,41 @@ def base_from_config(table: Mapping, source_path, section: str = "base") -> Base
         raise input_error(f"{heading:g} deg is outside the headings of {rao.source} ({lst} "
                           f"deg, which do not go round the circle)", src,
                           key=f"[{section}] heading_deg")
+    sea = _sea_options(table, src, section)
+    if sea.get("spreading_exponent") is not None and isinstance(rao, HeadingRAOTable) \
+            and rao.headings_deg.size == 1:
+        raise input_error(f"a short-crested sea needs RAOs at every heading; {rao.source} has "
+                          f"one heading ({rao.headings_deg[0]:g} deg)", src,
+                          key=f"[{section}] spreading_exponent")
+    if sea.get("spreading_exponent") is not None and isinstance(rao, RAOTable):
+        raise input_error(f"a short-crested sea needs RAOs at every heading; {rao.source} has "
+                          f"one heading (no heading_deg column)", src,
+                          key=f"[{section}] spreading_exponent")
+    motion = SeaState(hs, tp, gamma, heading, rao, seed, scale, ncomp, offset, duration, **sea)
     # platform_position_m is full scale, like the sea state: 1/scale at model scale
-    return at_deck(ramped(SeaState(hs, tp, gamma, heading, rao, seed, scale, ncomp, offset,
-                                   duration)), 1.0 / scale)
+    return at_deck(ramped(motion), 1.0 / scale)
+
+
+def _sea_options(table, src, section) -> dict:
+    """The SeaState keywords of the amplitude, speed and spreading keys that are given."""
+    out = {}
+    if "amplitudes" in table:
+        out["amplitudes"] = BASE["amplitudes"].read(table, src, section=section)
+    if "speed_m_s" in table and "speed_kn" in table:
+        raise input_error("give either speed_m_s or speed_kn, not both", src,
+                          key=f"[{section}] speed_kn")
+    for k in ("speed_m_s", "speed_kn"):
+        if k in table:
+            out["speed_m_s"] = BASE[k].read(table, src, section=section)
+    if "n_directions" in table and "spreading_exponent" not in table:
+        raise input_error("n_directions needs spreading_exponent (a long-crested sea has one "
+                          "direction)", src, key=f"[{section}] n_directions")
+    if "spreading_exponent" in table:
+        out["spreading_exponent"] = BASE["spreading_exponent"].read(table, src,
+                                                                    section=section)
+        n = BASE["n_directions"].read(table, src, section=section)
+        if n % 2 == 0:
+            raise input_error(f"expected an odd number of directions (the mean heading is one "
+                              f"of them), got {n}", src, key=f"[{section}] n_directions")
+        out["n_directions"] = n
+    return out

@@ -1,8 +1,9 @@
 """Irregular seas: the JONSWAP spectrum, Froude scaling and the :class:`SeaState` base
 motion they make with the response amplitude operators of :mod:`.rao`.
 
-Sea states are long-crested (one wave direction), linear, and at zero forward speed
-(the wave frequency is the encounter frequency); see the README's Limitations.
+Sea states are linear; long-crested (one wave direction) or short-crested (cos-2s
+spreading over directions); with deterministic or Rayleigh (Gaussian-sea) amplitudes; at
+zero or forward speed (the encounter frequency, with zero-speed RAOs).
 """
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ from .rao import (BUILTIN_PREFIX, DEFAULT_RAO, G, HeadingRAOTable, ParametricRAO
 from .trajectory import LINEAR, BaseMotion, Trajectory, pose6, readonly, times
 
 # the RAO names are re-exported: they were defined here before motion/rao.py existed
-__all__ = ["jonswap", "ParametricRAO", "DEFAULT_RAO", "RAOTable", "load_rao_csv",
+__all__ = ["jonswap", "AMPLITUDES", "DEFAULT_N_DIRECTIONS", "KNOT", "cos2s_weights",
+           "encounter_frequency", "base_notes", "ParametricRAO", "DEFAULT_RAO", "RAOTable", "load_rao_csv",
            "HeadingRAOTable", "load_rao_file", "builtin_rao_tables", "BUILTIN_PREFIX",
            "FroudeScale", "froude_scale", "FroudeScaled", "SeaState", "G"]
 
@@ -142,6 +144,49 @@ class FroudeScaled(BaseMotion):
 _BAND = (0.4, 5.0)   # discretised band, in units of omega_p
 
 
+#: component amplitudes of a :class:`SeaState`
+AMPLITUDES = ("deterministic", "rayleigh")
+#: directions of a short-crested :class:`SeaState` when ``n_directions`` is not given
+#: (odd, so that the mean heading is one of them)
+DEFAULT_N_DIRECTIONS = 15
+KNOT = 1852.0 / 3600.0       # m/s per knot
+
+
+def cos2s_weights(spreading_exponent: float, n_directions: int) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """Directions (K,) in rad relative to the mean heading and their weights (K,),
+    summing to 1, of the cos-2s spreading ``D(theta) ∝ cos^(2s)(theta / 2)``.
+
+    The K directions are spaced 2 pi / K round the circle, the mean heading (theta = 0)
+    among them for odd K; the weight of each is D at it times the spacing, normalised
+    (the periodic trapezoidal rule, exact for the trigonometric polynomial D of an
+    integer s when K > s, and for any response of heading degree < K - s)."""
+    s = float(spreading_exponent)
+    k = int(n_directions)
+    theta = (np.arange(k) - (k - 1) / 2.0) * (2 * math.pi / k)
+    d = np.cos(theta / 2.0) ** (2.0 * s)
+    return theta, d / d.sum()
+
+
+def encounter_frequency(omega, heading_rad, speed_m_s: float) -> np.ndarray:
+    """Encounter frequency ``omega - omega² U cos(beta) / g`` (rad/s, signed) of waves of
+    frequency omega (rad/s, deep water) travelling at heading beta (rad; 180 deg = head
+    seas) past a vessel moving at U (m/s) along its +x.  Negative in following seas
+    faster than U = g / (omega cos beta): the vessel overtakes the waves."""
+    w = np.asarray(omega, float)
+    return w - w ** 2 * (float(speed_m_s) * np.cos(heading_rad) / G)
+
+
+def _bin_energy(lo: float, dw: float, m: int, hs_m: float, tp_s: float,
+                gamma: float) -> np.ndarray:
+    """(M,) integral of the JONSWAP spectrum over each bin [lo + k dw, lo + (k+1) dw],
+    8-point Gauss-Legendre (the bins are narrow and S smooth: ~1e-12 relative)."""
+    x, wts = np.polynomial.legendre.leggauss(8)
+    edges = lo + np.arange(m)[:, None] * dw
+    nodes = edges + (x[None, :] + 1.0) * (dw / 2.0)
+    return jonswap(nodes, hs_m, tp_s, gamma) @ wts * (dw / 2.0)
+
+
 @dataclass(frozen=True, eq=False)
 class SeaState(BaseMotion):
     """Irregular-sea base motion: JONSWAP spectrum x RAOs, seeded, optionally Froude-scaled.
@@ -150,26 +195,45 @@ class SeaState(BaseMotion):
         hs_m: significant wave height (m, > 0).
         tp_s: peak period (s, > 0).
         gamma: JONSWAP peak enhancement (>= 1; 1 = Pierson-Moskowitz).
-        heading_deg: direction of wave travel relative to the vessel's x axis
+        heading_deg: (mean) direction of wave travel relative to the vessel's x axis
             (0 following, 90 beam seas travelling to +y, 180 head seas).
         rao: None (the generic :data:`DEFAULT_RAO`), a mapping dof ->
             :class:`ParametricRAO` overriding some DOFs, an :class:`RAOTable` (one
             heading, taken as is), or a :class:`HeadingRAOTable` (or a
-            :class:`stewart_plan.bem.RAOSet`), interpolated at ``heading_deg``.
+            :class:`stewart_plan.bem.RAOSet`), interpolated at each direction.
         seed: seed of ``numpy.random.default_rng``.
         scale: Froude scale 1:lam of the output (1 = full scale).
-        n_components: number M of wave components.
+        n_components: number M of wave components (per direction).
         offset: (6,) mean pose (m, rad), added at model scale.
         duration_s: horizon used by :meth:`grid` (model-scale s).
+        amplitudes: ``"deterministic"`` (a_k = sqrt(2 S(omega_k) dw)) or ``"rayleigh"``
+            (a_k Rayleigh-distributed with E[a_k²] = 2 x the bin's energy: Gaussian
+            Fourier coefficients, a Gaussian sea).
+        speed_m_s: forward speed U of the vessel along its +x (m/s, full scale, >= 0).
+        spreading_exponent: None (long-crested) or s > 0 of the cos-2s spreading
+            ``D(theta) ∝ cos^(2s)((theta - heading) / 2)``.
+        n_directions: directions K of a short-crested sea (odd; default
+            :data:`DEFAULT_N_DIRECTIONS`), see :func:`cos2s_weights`.
 
-    Discretisation: the band 0.4..5 omega_p (it holds all but ~0.2% of the
-    energy) is cut into M equal bins of width dw; component k sits at a
-    uniformly random point of its bin (seeded jitter, which keeps the record
-    from repeating every 2 pi / dw) with amplitude a_k = sqrt(2 S(omega_k) dw)
-    and a uniformly random phase phi_k.  Draw order: M jitters, then M
-    phases.  Wave elevation eta(t) = sum_k a_k cos(omega_k t + phi_k); DOF j
-    responds with q_j(t) = offset_j + sum_k a_k |H_j| cos(omega_k t + phi_k +
-    arg H_j) (zero forward speed: omega is also the encounter frequency).
+    Discretisation: the band 0.4..5 omega_p (it holds all but ~0.2% of the energy) is
+    cut into M equal bins of width dw; in each direction d (weight w_d, summing to 1),
+    component k sits at a uniformly random point of its bin (seeded jitter, which keeps
+    the record from repeating every 2 pi / dw) with a uniformly random phase phi_k and
+    amplitude a_k = sqrt(2 S(omega_k) dw w_d) (``"deterministic"``) or
+    a_k = R_k sqrt(2 E_k w_d), E_k the bin's integral of S scaled so that the E_k sum to
+    Hs²/16, R_k Rayleigh with E[R²] = 1 (``"rayleigh"``: the expected m0 is Hs²/16
+    exactly).  Draw order: the K x M jitters, the K x M phases, then (``"rayleigh"``)
+    the K x M factors R.
+
+    Forward speed: component k meets the vessel at the encounter frequency
+    omega_e,k = omega_k - omega_k² U cos(beta_d) / g (:func:`encounter_frequency`); the
+    elevation at the moving vessel's origin is eta(t) = sum_k a_k cos(omega_e,k t +
+    phi_k) and DOF j responds with q_j(t) = offset_j + sum_k a_k |H_j| cos(omega_e,k t +
+    phi_k + arg H_j), the RAO H taken at |omega_e,k| and beta_d: zero-speed RAOs at the
+    encounter frequency (:attr:`notes`).  A component the vessel overtakes (omega_e < 0,
+    following seas) is the wave cos(|omega_e| t - phi) to the hull, so its response
+    uses the conjugate RAO: the encountered spectrum folds onto |omega_e|.  At U = 0
+    omega_e = omega.
     """
 
     hs_m: float
@@ -182,46 +246,128 @@ class SeaState(BaseMotion):
     n_components: int = 200
     offset: np.ndarray | None = None
     duration_s: float | None = None
-    omega: np.ndarray = field(init=False, repr=False)       # (M,) rad/s, full scale
-    amplitude: np.ndarray = field(init=False, repr=False)   # (M,) m, full scale
-    phase: np.ndarray = field(init=False, repr=False)       # (M,) rad
-    response: np.ndarray = field(init=False, repr=False)    # (6, M) complex a_k H_j
+    amplitudes: str = "deterministic"
+    speed_m_s: float = 0.0
+    spreading_exponent: float | None = None
+    n_directions: int | None = None
+    omega: np.ndarray = field(init=False, repr=False)       # (n,) rad/s, full scale
+    omega_e: np.ndarray = field(init=False, repr=False)     # (n,) rad/s encounter, signed
+    direction_deg: np.ndarray = field(init=False, repr=False)  # (n,) deg, each component's
+    amplitude: np.ndarray = field(init=False, repr=False)   # (n,) m, full scale
+    phase: np.ndarray = field(init=False, repr=False)       # (n,) rad
+    response: np.ndarray = field(init=False, repr=False)    # (6, n) complex a_k H_j e^(i phi)
 
     def __post_init__(self):
         for name, kw, what in (("hs_m", dict(positive=True), "a wave height in m"),
                                ("tp_s", dict(positive=True), "a peak period in s"),
                                ("gamma", dict(at_least=1.0), "a peak enhancement"),
-                               ("heading_deg", {}, "a heading in deg")):
+                               ("heading_deg", {}, "a heading in deg"),
+                               ("speed_m_s", dict(nonnegative=True), "a speed in m/s")):
             files.finite_number(getattr(self, name), name, what=what, **kw)
         files.finite_number(self.n_components, "n_components", integer=True, at_least=1,
                             what="a number of components")
+        if self.amplitudes not in AMPLITUDES:
+            raise input_error(f"{self.amplitudes!r} is not one of: "
+                              + ", ".join(f'"{a}"' for a in AMPLITUDES), key="amplitudes")
+        k = self._directions()
         fs = froude_scale(self.scale)
         object.__setattr__(self, "offset", readonly(pose6(self.offset, "offset")))
+        object.__setattr__(self, "rao", as_rao_table(self.rao))
         rng = np.random.default_rng(self.seed)
         m = int(self.n_components)
         wp = 2 * math.pi / self.tp_s
         lo, hi = _BAND[0] * wp, _BAND[1] * wp
         dw = (hi - lo) / m
-        w = lo + (np.arange(m) + rng.uniform(size=m)) * dw
-        phi = rng.uniform(0.0, 2 * math.pi, size=m)
-        a = np.sqrt(2.0 * jonswap(w, self.hs_m, self.tp_s, self.gamma) * dw)
-        object.__setattr__(self, "rao", as_rao_table(self.rao))
-        H = rao_matrix(self.rao, w, math.radians(self.heading_deg))
+        if k == 1:
+            # the long-crested draws, in the order they always had
+            theta, wdir = np.zeros(1), np.ones(1)
+            w = (lo + (np.arange(m) + rng.uniform(size=m)) * dw)[None, :]
+            phi = rng.uniform(0.0, 2 * math.pi, size=m)[None, :]
+        else:
+            theta, wdir = cos2s_weights(self.spreading_exponent, k)
+            w = lo + (np.arange(m)[None, :] + rng.uniform(size=(k, m))) * dw
+            phi = rng.uniform(0.0, 2 * math.pi, size=(k, m))
+        if self.amplitudes == "deterministic":
+            a = np.sqrt(2.0 * jonswap(w, self.hs_m, self.tp_s, self.gamma) * dw
+                        * wdir[:, None]) if k > 1 else \
+                np.sqrt(2.0 * jonswap(w, self.hs_m, self.tp_s, self.gamma) * dw)
+        else:
+            e = _bin_energy(lo, dw, m, self.hs_m, self.tp_s, self.gamma)
+            e *= (self.hs_m ** 2 / 16.0) / e.sum()
+            r = rng.rayleigh(scale=math.sqrt(0.5), size=(k, m))     # E[R²] = 1
+            a = r * np.sqrt(2.0 * e[None, :] * wdir[:, None])
+        beta = np.array([math.radians(self.heading_deg)]) if k == 1 else \
+            math.radians(self.heading_deg) + theta                  # (K,) rad
+        U = float(self.speed_m_s)
+        we = w if U == 0 else encounter_frequency(w, beta[:, None], U)
+        H = np.empty((6,) + w.shape, complex)
+        for d in range(k):
+            H[:, d] = rao_matrix(self.rao, np.abs(we[d]) if U else w[d], float(beta[d]))
+        if U:
+            H = np.where(we < 0, H.conj(), H)
         if isinstance(self.rao, (RAOTable, HeadingRAOTable)):
-            s = jonswap(w, self.hs_m, self.tp_s, self.gamma)
-            outside = (w < self.rao.omega[0]) | (w > self.rao.omega[-1])
+            s = jonswap(w, self.hs_m, self.tp_s, self.gamma) * wdir[:, None]
+            aw = np.abs(we)
+            outside = (aw < self.rao.omega[0]) | (aw > self.rao.omega[-1])
             frac = float(s[outside].sum() / s.sum())
             if frac > 0.05:
                 warnings.warn(f"{self.rao.source}: {100 * frac:.0f}% of the wave energy lies "
-                              f"outside the RAO table's frequency range, where the response "
-                              f"is taken as zero", stacklevel=2)
-        object.__setattr__(self, "omega", readonly(w))
-        object.__setattr__(self, "amplitude", readonly(a))
-        object.__setattr__(self, "phase", readonly(phi))
-        resp = a * H * np.exp(1j * phi)
+                              f"outside the RAO table's frequency range"
+                              f"{' (encounter frequencies)' if U else ''}, where the "
+                              f"response is taken as zero", stacklevel=2)
+        direction = np.broadcast_to(np.degrees(beta)[:, None], w.shape)
+        for name, v in (("omega", w), ("omega_e", we), ("direction_deg", direction),
+                        ("amplitude", a), ("phase", phi)):
+            object.__setattr__(self, name, readonly(np.array(v, float).reshape(-1)))
+        if U == 0:
+            object.__setattr__(self, "omega_e", self.omega)
+        resp = (a * H * np.exp(1j * phi)).reshape(6, -1)
         resp.setflags(write=False)
         object.__setattr__(self, "response", resp)
         object.__setattr__(self, "_fs", fs)
+
+    def _directions(self) -> int:
+        """Check the spreading arguments; the number of directions K (1: long-crested)."""
+        s, k = self.spreading_exponent, self.n_directions
+        if s is None:
+            if k not in (None, 1):
+                raise input_error("n_directions needs spreading_exponent (a long-crested "
+                                  "sea has one direction)", key="n_directions")
+            return 1
+        files.finite_number(s, "spreading_exponent", positive=True,
+                            what="a cos-2s spreading exponent")
+        if k is None:
+            k = DEFAULT_N_DIRECTIONS
+        files.finite_number(k, "n_directions", integer=True, at_least=1,
+                            what="a number of directions")
+        if int(k) % 2 == 0:
+            raise input_error(f"expected an odd number of directions (the mean heading is "
+                              f"one of them), got {k}", key="n_directions")
+        rao = as_rao_table(self.rao)
+        if isinstance(rao, RAOTable) or (isinstance(rao, HeadingRAOTable)
+                                         and rao.headings_deg.size == 1):
+            raise input_error("a short-crested sea needs RAOs at every heading; this RAO "
+                              "table has one heading (give a table with a heading_deg column, "
+                              "or no spreading_exponent)", getattr(rao, "source", None),
+                              key="spreading_exponent")
+        if isinstance(rao, HeadingRAOTable):
+            theta, _ = cos2s_weights(s, int(k))
+            miss = [b for b in self.heading_deg + np.degrees(theta) if not rao.covers(b)]
+            if miss:
+                raise input_error(f"the spread directions reach {miss[0] % 360:g} deg, outside "
+                                  f"the RAO table's headings "
+                                  f"({', '.join(f'{v:g}' for v in rao.headings_deg)} deg); "
+                                  f"a short-crested sea needs RAOs round the circle",
+                                  rao.source, key="spreading_exponent")
+        return int(k)
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """What a report should say about the model behind this sea state."""
+        if self.speed_m_s:
+            return (f"forward speed {self.speed_m_s:g} m/s: zero-speed RAOs taken at the "
+                    f"encounter frequency",)
+        return ()
 
     def _full(self, tf: np.ndarray):
         """Full-scale pose, rate, acc (N, 6) at full-scale times tf (N,), without offset.
@@ -233,7 +379,7 @@ class SeaState(BaseMotion):
         rate = np.empty((tf.size, 6))
         acc = np.empty((tf.size, 6))
         C = self.response.T                              # (M, 6) complex
-        w = self.omega
+        w = self.omega_e
         with _one_blas_thread():
             for s in range(0, tf.size, 4096):            # bounded memory: N x M blocks
                 E = np.exp(1j * np.outer(tf[s:s + 4096], w))
@@ -249,9 +395,21 @@ class SeaState(BaseMotion):
         return Trajectory(t, pose + self.offset, rate, acc, self)
 
     def elevation(self, t) -> np.ndarray:
-        """Wave elevation (N,) in m at the vessel's origin, at model scale and model times."""
+        """Wave elevation (N,) in m at the (moving) vessel's origin, at model scale and
+        model times."""
         t = times(t)
         tf = t / self._fs.time
         with _one_blas_thread():                             # (see _full)
-            return self._fs.length * (np.cos(np.outer(tf, self.omega) + self.phase)
+            return self._fs.length * (np.cos(np.outer(tf, self.omega_e) + self.phase)
                                       @ self.amplitude)
+
+
+def base_notes(motion) -> list[str]:
+    """The :attr:`SeaState.notes` of a base motion, through its wrappers (ramp, deck
+    point, Froude scaling); [] for other motions."""
+    seen = 0
+    while motion is not None and seen < 16:
+        if isinstance(motion, SeaState):
+            return list(motion.notes)
+        motion, seen = getattr(motion, "motion", None), seen + 1
+    return []

@@ -17,7 +17,11 @@ of probabilities ``p_r`` for rows ``r = (Hs_r, Tp_r)`` (normalised to sum 1):
 
     O_h = sum_r p_r W(cell_h(r)),   O = (1 / H) sum_h O_h
 
-over the H swept headings (equally likely).  ``cell_h(r)`` is the swept cell at heading
+over the H swept headings (equally likely: ``[sweep] heading_mode = "each"``).  With
+``heading_mode = "best"`` the vessel takes the best swept heading in each sea state:
+``W_best(i, j) = max_h W(cell_h(i, j))`` and ``O = sum_r p_r W_best(cell(r))`` (the
+best heading of each (Hs, Tp) is in ``operability.json`` -> ``best_heading`` and
+``operability_best.png``); ``by_heading_pct`` stays the per-heading ``O_h``.  ``cell_h(r)`` is the swept cell at heading
 h whose Hs is the smallest swept Hs >= Hs_r (conservative: the next higher sea) and
 whose Tp is the swept Tp nearest Tp_r; a row with Hs_r above every swept Hs counts as
 0 % (the platform is not known to work there).  Without a scatter every cell is equally
@@ -142,6 +146,10 @@ def operability_summary(sweep, cells: list[dict], records: list[dict]) -> dict:
                 o += p * G[i, j]
         by_heading[h] = float(o)
     overall = float(np.mean(list(by_heading.values())))
+    best = None
+    if getattr(sweep, "heading_mode", "each") == "best":
+        best_grid, best_rows = best_heading(sweep, cells)
+        best = {"overall": _weighted(sweep, best_grid), "rows": best_rows}
     statuses: dict[str, int] = {}
     for r in records:
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
@@ -164,12 +172,51 @@ def operability_summary(sweep, cells: list[dict], records: list[dict]) -> dict:
                  "heading_deg": list(sweep.heading_deg), "seeds": list(sweep.seeds)},
         "records": len(records), "status_counts": statuses,
         "failed": sum(r["status"] in FAILED for r in records),
+        "heading_mode": getattr(sweep, "heading_mode", "each"),
+        "amplitudes": getattr(sweep, "amplitudes", "deterministic"),
     }
+    if best is not None:
+        out["mean_over_headings_pct"] = overall
+        out["operability_pct"] = best["overall"]
+        out["best_heading"] = best["rows"]
+        out["formula"] = ("O = sum_r p_r W_best(cell(r)), W_best = max over the swept headings "
+                          "of W_c (the vessel takes the best heading in each sea state); "
+                          if sweep.scatter is not None else
+                          "O = mean over the (Hs, Tp) cells of W_best, W_best = max over the "
+                          "swept headings of W_c; ") + \
+            "W_c = mean over the cell's seeds of within-spec % (0 when a limit is broken)"
     if sweep.scatter is not None:
         out["scatter"] = {"source": sweep.scatter.source, "rows": int(sweep.scatter.hs_m.size),
                           "probability_beyond_sweep": beyond,
                           "probability_failed_cells": failed_p}
     return out
+
+
+def best_heading(sweep, cells: list[dict]) -> tuple[np.ndarray, list[dict]]:
+    """(len(hs_m), len(tp_s)) best cell operability over the headings (NaN where every
+    heading failed) and one row per (Hs, Tp): ``hs_m, tp_s, heading_deg`` (the best; the
+    first swept of equals; None when all failed), ``within_spec_pct``."""
+    stack = np.stack([grid(sweep, cells, h) for h in sweep.heading_deg])
+    G = np.full(stack.shape[1:], math.nan)
+    rows = []
+    for i, hs in enumerate(sweep.hs_m):
+        for j, tp in enumerate(sweep.tp_s):
+            v = stack[:, i, j]
+            k = None if np.all(np.isnan(v)) else int(np.nanargmax(v))
+            if k is not None:
+                G[i, j] = v[k]
+            rows.append({"hs_m": hs, "tp_s": tp,
+                         "heading_deg": None if k is None else sweep.heading_deg[k],
+                         "within_spec_pct": None if k is None else float(v[k])})
+    return G, rows
+
+
+def _weighted(sweep, G: np.ndarray) -> float:
+    """Scatter-weighted (or plain mean) operability of one (Hs, Tp) grid, NaN = 0 %."""
+    if sweep.scatter is None:
+        return float(np.mean(np.nan_to_num(G, nan=0.0)))
+    return float(sum(p * G[i, j] for i, j, p in scatter_cells(sweep)
+                     if i is not None and not math.isnan(G[i, j])))
 
 
 def write_outputs(sweep, records: list[dict], out, figures: bool = True
@@ -188,6 +235,10 @@ def write_outputs(sweep, records: list[dict], out, figures: bool = True
         for h in sweep.heading_deg:
             name = f"operability_{h:g}.png"
             files[name] = plot_heatmap(sweep, grid(sweep, cells, h), h, out / name)
+        if summary.get("heading_mode") == "best":
+            G, _ = best_heading(sweep, cells)
+            files["operability_best.png"] = plot_heatmap(sweep, G, None,
+                                                         out / "operability_best.png")
         if len(sweep.heading_deg) > 2:
             files["operability_polar.png"] = plot_polar(summary, out / "operability_polar.png")
     return files, summary
@@ -195,7 +246,7 @@ def write_outputs(sweep, records: list[dict], out, figures: bool = True
 
 # --------------------------------------------------------------------------- figures
 
-def plot_heatmap(sweep, G: np.ndarray, heading: float, path) -> Path:
+def plot_heatmap(sweep, G: np.ndarray, heading: float | None, path) -> Path:
     """Within-spec % over Hs (rows, rising downwards) x Tp (columns) at one heading,
     each cell annotated, colour scale 0-100 %; a cell with no result is grey "n/a"."""
     from matplotlib import colormaps
@@ -218,7 +269,8 @@ def plot_heatmap(sweep, G: np.ndarray, heading: float, path) -> Path:
                     color="black" if math.isnan(v) or 25 <= v <= 85 else "white")
     ax.set_xlabel("peak period Tp [s]")
     ax.set_ylabel("significant wave height Hs [m]")
-    ax.set_title(f"time within spec [%], heading {heading:g} deg\n({sweep.mode}, "
+    where = "best heading" if heading is None else f"heading {heading:g} deg"
+    ax.set_title(f"time within spec [%], {where}\n({sweep.mode}, "
                  f"{len(sweep.seeds)} seed{'s' if len(sweep.seeds) > 1 else ''} x "
                  f"{sweep.duration_s:g} s per cell)", fontsize=9)
     fig.colorbar(im, ax=ax, label="time within spec [%]")

@@ -62,7 +62,7 @@ def make_task(sweep, hs_m: float, tp_s: float, heading_deg: float, seed: int) ->
     task = {"problem_text": sweep.problem_text, "problem_path": sweep.problem_path,
             "mode": sweep.mode, "hs_m": float(hs_m), "tp_s": float(tp_s),
             "heading_deg": float(heading_deg), "seed": int(seed),
-            "duration_s": float(sweep.duration_s)}
+            "duration_s": float(sweep.duration_s), "amplitudes": sweep.amplitudes}
     blob = json.dumps({**{k: v for k, v in task.items() if k != "problem_path"},
                        "version": __version__}, sort_keys=True).encode()
     task["task_hash"] = hashlib.sha256(blob).hexdigest()[:16]
@@ -70,13 +70,20 @@ def make_task(sweep, hs_m: float, tp_s: float, heading_deg: float, seed: int) ->
     return task
 
 
+def base_overrides(task: dict) -> dict:
+    """The ``[base]`` keys a record sets: the problem with them is the record (``stewart-plan
+    run`` of that problem plans it again)."""
+    out = {k: task[k] for k in ("hs_m", "tp_s", "heading_deg", "seed", "duration_s")}
+    out["amplitudes"] = task.get("amplitudes", "deterministic")
+    return out
+
+
 def problem_of(task: dict):
     """The :class:`~stewart_plan.problem.Problem` of a task (its [base] overridden)."""
     from ..problem import parse_problem
     data = tomllib.loads(task["problem_text"])
     base = dict(data.get("base", {}))
-    base.update(hs_m=task["hs_m"], tp_s=task["tp_s"], heading_deg=task["heading_deg"],
-                seed=task["seed"], duration_s=task["duration_s"])
+    base.update(base_overrides(task))
     data["base"] = base
     return parse_problem(data, task["problem_path"])
 
@@ -121,7 +128,8 @@ def usage(margins: dict) -> dict:
 def _blank(task: dict) -> dict:
     rec = {"name": task["name"], "task_hash": task["task_hash"], "mode": task["mode"],
            "hs_m": task["hs_m"], "tp_s": task["tp_s"], "heading_deg": task["heading_deg"],
-           "seed": task["seed"], "duration_s": task["duration_s"], "status": "error",
+           "seed": task["seed"], "duration_s": task["duration_s"],
+           "base": base_overrides(task), "status": "error",
            "message": "", "within_spec_pct": math.nan, "within_spec": {}, "feasible": None,
            "violations": 0, "solver_status": None}
     for d in DOFS:

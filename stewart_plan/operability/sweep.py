@@ -11,13 +11,17 @@
     duration_s = 120             # per record, model time
     mode = "plan"                # "plan" (offline, clairvoyant) or "simulate" (causal controller)
     scatter = "scatter.csv"      # optional: hs_m,tp_s,probability (or counts)
+    amplitudes = "rayleigh"      # the default: a Gaussian sea ("deterministic": fixed amplitudes)
+    heading_mode = "each"        # "best": the vessel takes the best heading in each sea state
 
 Every key, its unit and bound are in :data:`SWEEP_KEYS`; the total number of records
 (cells x seeds) is at most :data:`MAX_RECORDS`.  Paths are relative to the sweep file.
 Unknown keys and bad values raise :class:`StewartInputError` naming the file and key,
 like every problem file.  The problem's ``[base]`` must be ``kind = "sea_state"``; each
-record overrides its ``hs_m``, ``tp_s``, ``heading_deg``, ``seed`` and ``duration_s``
-(full-scale sea state, model-scale duration when the problem has a ``scale``).
+record overrides its ``hs_m``, ``tp_s``, ``heading_deg``, ``seed``, ``duration_s``
+(full-scale sea state, model-scale duration when the problem has a ``scale``) and
+``amplitudes`` (``[sweep] amplitudes``, else the problem's, else ``"rayleigh"``); the
+record stores these overrides (``base``), so the problem with them is the record.
 """
 from __future__ import annotations
 
@@ -44,6 +48,8 @@ HEADING_RANGE_DEG = (-360.0, 360.0)
 SEED_RANGE = (0, 2 ** 32 - 1)
 DURATION_RANGE_S = (0.0, 3600.0)  # (0, 3600]
 MODES = ("plan", "simulate")
+HEADING_MODES = ("each", "best")
+AMPLITUDES = ("rayleigh", "deterministic")
 
 #: [sweep] key -> (unit, default, bound, meaning)
 SWEEP_KEYS: dict[str, tuple[str, str, str, str]] = {
@@ -66,6 +72,14 @@ SWEEP_KEYS: dict[str, tuple[str, str, str, str]] = {
              "in closed loop (stewart-plan simulate)"),
     "scatter": ("", "(none)", "a CSV hs_m,tp_s,probability (or counts), rows >= 0, sum > 0",
                 "occurrence of each sea state; weights the overall operability"),
+    "amplitudes": ("", "the problem's [base] amplitudes, else \"rayleigh\"",
+                   "\"rayleigh\" or \"deterministic\"",
+                   "wave component amplitudes of every record ([base] amplitudes): "
+                   "\"rayleigh\", a Gaussian sea, seed to seed as real records differ"),
+    "heading_mode": ("", "\"each\"", "\"each\" or \"best\"",
+                     "\"each\": operability_pct is the mean over the swept headings "
+                     "(each equally likely); \"best\": the vessel takes, in each sea state, "
+                     "the swept heading with the highest within-spec %"),
 }
 
 
@@ -95,6 +109,8 @@ class Sweep:
     duration_s: float
     mode: str
     scatter: Scatter | None
+    amplitudes: str = "rayleigh"
+    heading_mode: str = "each"
 
     @property
     def n_cells(self) -> int:
@@ -191,13 +207,22 @@ def parse_sweep(data: dict, source: str | None) -> Sweep:
         raise input_error(f"{mode!r} is not one of: {', '.join(MODES)}", src,
                           key="[sweep] mode")
 
+    amplitudes = table.get("amplitudes", base.get("amplitudes", "rayleigh"))
+    if amplitudes not in AMPLITUDES:
+        raise input_error(f"{amplitudes!r} is not one of: {', '.join(AMPLITUDES)}", src,
+                          key="[sweep] amplitudes")
+    heading_mode = table.get("heading_mode", "each")
+    if heading_mode not in HEADING_MODES:
+        raise input_error(f"{heading_mode!r} is not one of: {', '.join(HEADING_MODES)}", src,
+                          key="[sweep] heading_mode")
+
     # the problem itself, checked once per heading with the sweep's overrides (a heading
     # that the RAO table does not cover is a bad value of this file, not a failed record)
     from ..problem import parse_problem
     problem = None
     for h in (hd or (None,)):
         over = dict(pdata)
-        b = dict(base, hs_m=hs[0], tp_s=tp[0], seed=seeds[0])
+        b = dict(base, hs_m=hs[0], tp_s=tp[0], seed=seeds[0], amplitudes=amplitudes)
         if h is not None:
             b["heading_deg"] = h
         if duration is not None:
@@ -228,7 +253,8 @@ def parse_sweep(data: dict, source: str | None) -> Sweep:
         scatter = load_scatter(base_dir / sname)
     return Sweep(source=src, problem_path=str(ppath), problem_text=problem_text,
                  hs_m=hs, tp_s=tp, heading_deg=hd, seeds=seeds, duration_s=duration,
-                 mode=mode, scatter=scatter)
+                 mode=mode, scatter=scatter, amplitudes=amplitudes,
+                 heading_mode=heading_mode)
 
 
 def load_sweep(path: str | os.PathLike) -> Sweep:
