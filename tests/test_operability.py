@@ -422,3 +422,76 @@ def test_docs_document_every_sweep_key_with_its_bound():
     for key, (_unit, _default, bound, _meaning) in SWEEP_KEYS.items():
         assert f"| `{key}` |" in section and bound in section, key
     assert f"{MAX_RECORDS:,}" in section
+
+
+# --------------------------------------------------------------------------- seas and headings
+
+def _sea_of(problem):
+    from stewart_plan.motion import SeaState
+    m = problem.base
+    while not isinstance(m, SeaState):
+        m = m.motion
+    return m
+
+
+def test_records_default_to_rayleigh_and_replay_with_run(tmp_path):
+    """A sweep without `amplitudes` draws Rayleigh amplitudes; the record stores the [base]
+    keys it set, and the problem file with them (what `stewart-plan run` reads) is the
+    record's sea state, bit for bit."""
+    import tomllib
+    path = _sweep_dir(tmp_path, SWEEP.replace('amplitudes = "deterministic"\n', ""))
+    sw = load_sweep(path)
+    assert sw.amplitudes == "rayleigh"
+    task = sw.records()[4]
+    rec = run_record(task)
+    assert rec["status"] == "ok" and rec["base"]["amplitudes"] == "rayleigh"
+    assert rec["base"]["seed"] == task["seed"] and rec["base"]["hs_m"] == task["hs_m"]
+    data = tomllib.loads((tmp_path / "vessel.toml").read_text())
+    data["base"].update(rec["base"])
+    from stewart_plan.problem import parse_problem
+    replay = _sea_of(parse_problem(data, str(tmp_path / "vessel.toml")))
+    rec_sea = _sea_of(problem_of(task))
+    assert replay.amplitudes == rec_sea.amplitudes == "rayleigh"
+    t = np.linspace(0.0, 2.0, 201)
+    assert np.array_equal(replay.evaluate(t).pose, rec_sea.evaluate(t).pose)
+    # the problem's own choice stands when the sweep gives none
+    path = _sweep_dir(tmp_path / "d", SWEEP.replace('amplitudes = "deterministic"\n', ""),
+                      problem_extra="")
+    text = (tmp_path / "d" / "vessel.toml").read_text().replace(
+        'kind = "sea_state"\n', 'kind = "sea_state"\namplitudes = "deterministic"\n')
+    (tmp_path / "d" / "vessel.toml").write_text(text)
+    assert load_sweep(path).amplitudes == "deterministic"
+
+
+def test_best_heading_workability(tmp_path):
+    """heading_mode = "best": in each (Hs, Tp) the best swept heading, and the workability
+    with it (the plain mean over the cells without a scatter), from operability_table.csv;
+    never below any single heading's."""
+    text = SWEEP.replace("heading_deg = [165]", "heading_deg = [120, 180]").replace(
+        "seeds = [0, 1, 2]", "seeds = [0]").replace('scatter = "scatter.csv"\n', "") \
+        + 'heading_mode = "best"\n'
+    path = _sweep_dir(tmp_path, text)
+    res = run_sweep(load_sweep(path), tmp_path / "out", workers=0, progress=False)
+    assert res.failed == 0
+    s = res.summary
+    assert s["heading_mode"] == "best" and (tmp_path / "out" / "operability_best.png").is_file()
+    cells = _csv_rows(tmp_path / "out" / "operability_table.csv")
+    best = {}
+    for c in cells:
+        key = (float(c["hs_m"]), float(c["tp_s"]))
+        v = float(c["within_spec_pct"])
+        if key not in best or v > best[key][0]:
+            best[key] = (v, float(c["heading_deg"]))
+    rows = {(r["hs_m"], r["tp_s"]): r for r in s["best_heading"]}
+    assert set(rows) == set(best)
+    for key, (v, h) in best.items():
+        assert rows[key]["within_spec_pct"] == pytest.approx(v, abs=1e-9)
+        assert rows[key]["heading_deg"] == h or rows[key]["within_spec_pct"] == v
+    assert s["operability_pct"] == pytest.approx(np.mean([v for v, _ in best.values()]),
+                                                 abs=1e-9)
+    assert s["operability_pct"] >= max(s["by_heading_pct"].values()) - 1e-9
+    assert s["mean_over_headings_pct"] == pytest.approx(np.mean(list(
+        s["by_heading_pct"].values())), abs=1e-12)
+    bad = _sweep_dir(tmp_path / "bad", SWEEP + 'heading_mode = "worst"\n')
+    with pytest.raises(StewartInputError, match=r"\[sweep\] heading_mode"):
+        load_sweep(bad)
