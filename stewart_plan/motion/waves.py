@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import files
 from ..errors import input_error
+from ..keys import BASE
 from .rao import (BUILTIN_PREFIX, DEFAULT_RAO, G, HeadingRAOTable, ParametricRAO, RAOTable,
                   as_rao_table, builtin_rao_tables, load_rao_csv, load_rao_file, rao_matrix)
 from .trajectory import LINEAR, BaseMotion, Trajectory, pose6, readonly, times
@@ -145,10 +146,10 @@ _BAND = (0.4, 5.0)   # discretised band, in units of omega_p
 
 
 #: component amplitudes of a :class:`SeaState`
-AMPLITUDES = ("deterministic", "rayleigh")
+AMPLITUDES = BASE["amplitudes"].choices
 #: directions of a short-crested :class:`SeaState` when ``n_directions`` is not given
-#: (odd, so that the mean heading is one of them)
-DEFAULT_N_DIRECTIONS = 15
+#: (odd, so that the mean heading is one of them; the ``[base] n_directions`` default)
+DEFAULT_N_DIRECTIONS = BASE["n_directions"].default
 KNOT = 1852.0 / 3600.0       # m/s per knot
 
 
