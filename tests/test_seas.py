@@ -156,7 +156,7 @@ def test_short_crested_response_variance_against_the_double_integral(heading):
                             * cos2s_density(th, s))
             return integrate.quad(f, -math.pi, math.pi, epsabs=1e-12, limit=200)[0]
         direct = quad_spectrum(inner, hs, tp)
-        assert var[j] == pytest.approx(direct, rel=5e-3, abs=1e-12), dof
+        assert var[j] == pytest.approx(direct, rel=1e-3, abs=1e-12), dof
 
 
 def test_short_crested_barge_uses_the_interpolated_multi_heading_table():
