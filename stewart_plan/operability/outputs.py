@@ -236,9 +236,11 @@ def write_outputs(sweep, records: list[dict], out, figures: bool = True
             name = f"operability_{h:g}.png"
             files[name] = plot_heatmap(sweep, grid(sweep, cells, h), h, out / name)
         if summary.get("heading_mode") == "best":
-            G, _ = best_heading(sweep, cells)
+            G, rows = best_heading(sweep, cells)
+            hd = np.array([math.nan if r["heading_deg"] is None else r["heading_deg"]
+                           for r in rows]).reshape(G.shape)
             files["operability_best.png"] = plot_heatmap(sweep, G, None,
-                                                         out / "operability_best.png")
+                                                         out / "operability_best.png", hd)
         if len(sweep.heading_deg) > 2:
             files["operability_polar.png"] = plot_polar(summary, out / "operability_polar.png")
     return files, summary
@@ -246,9 +248,11 @@ def write_outputs(sweep, records: list[dict], out, figures: bool = True
 
 # --------------------------------------------------------------------------- figures
 
-def plot_heatmap(sweep, G: np.ndarray, heading: float | None, path) -> Path:
-    """Within-spec % over Hs (rows, rising downwards) x Tp (columns) at one heading,
-    each cell annotated, colour scale 0-100 %; a cell with no result is grey "n/a"."""
+def plot_heatmap(sweep, G: np.ndarray, heading: float | None, path,
+                 best: np.ndarray | None = None) -> Path:
+    """Within-spec % over Hs (rows, rising downwards) x Tp (columns) at one heading (None:
+    the best heading of each cell, ``best`` (nh, nt) deg, written under its value), each
+    cell annotated, colour scale 0-100 %; a cell with no result is grey "n/a"."""
     from matplotlib import colormaps
     from matplotlib.figure import Figure
 
@@ -265,6 +269,8 @@ def plot_heatmap(sweep, G: np.ndarray, heading: float | None, path) -> Path:
             v = G[i, j]
             text = "n/a" if math.isnan(v) else f"{v:.0f}" if v >= 99.95 or v < 0.05 \
                 else f"{v:.1f}"
+            if best is not None and not math.isnan(best[i, j]):
+                text += f"\n{best[i, j]:g}°"
             ax.text(j, i, text, ha="center", va="center", fontsize=8,
                     color="black" if math.isnan(v) or 25 <= v <= 85 else "white")
     ax.set_xlabel("peak period Tp [s]")
