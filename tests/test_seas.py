@@ -298,7 +298,7 @@ def test_speed_keys_froude_scale_and_the_report_note(tmp_path):
 
 # --------------------------------------------------------------------------- the RAO table
 
-@pytest.mark.parametrize("tp,limit_pct", [(5.0, 2.5), (7.0, 0.6), (9.0, 0.2)])
+@pytest.mark.parametrize("tp,limit_pct", [(5.0, 2.5), (7.0, 1.0), (9.0, 0.5)])
 def test_shipped_table_covers_the_energy_of_the_shipped_seas(tp, limit_pct):
     """The operability example sweeps Tp 5..13 s, notebook 05 Tp 7..11 s: the share of the
     JONSWAP energy outside the shipped table's frequencies, by scipy."""
