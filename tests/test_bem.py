@@ -40,7 +40,9 @@ headings_deg = [0, 90, 180]
 def test_default_barge_file_reads():
     v = load_vessel(BARGE)
     assert (v.kind, v.length_m, v.beam_m, v.draft_m) == ("box", 100.0, 30.0, 6.0)
-    assert v.periods_s.size == 30 and v.periods_s[0] == 4.0 and v.periods_s[-1] == 33.0
+    assert v.periods_s.size == 34 and v.periods_s[0] == 2.0 and v.periods_s[-1] == 33.0
+    # six panels per wavelength at the shortest period (deep water, g T² / 2 pi)
+    assert v.panel_size_m <= G * v.periods_s[0] ** 2 / (2 * math.pi) / 6
     assert list(v.headings_deg) == [0, 30, 60, 90, 120, 150, 180]
     assert math.isinf(v.water_depth_m) and v.roll_damping_ratio == 0.05
     assert v.mass_kg is None and v.box_volume_m3 == 18000.0

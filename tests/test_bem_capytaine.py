@@ -211,3 +211,19 @@ def test_no_cache_solves_again_and_refreshes(vessel_file, result, tmp_path, monk
     fresh = solve_hydrodynamics(v, progress=False, cache=False)
     assert not fresh.cached and np.allclose(fresh.excitation, result.hydro.excitation)
     assert solve_hydrodynamics(v, progress=False).cached
+
+
+def test_a_solved_frequency_keeps_no_bem_matrix(vessel_file):
+    """Memory stays flat over the frequencies: after each frequency no matrix of it is
+    held (capytaine's class-level cache of the symmetric matrices is emptied), so a
+    4,500-panel hull over 34 periods fits where it ran out of memory at 16."""
+    import capytaine as cpt
+    from capytaine.tools.block_circulant_matrices import NestedBlockCirculantMatrix
+
+    from stewart_plan.bem.solve import _problems, _solve_group, build_body
+    v = load_vessel(vessel_file)
+    body = build_body(v)
+    solver = cpt.BEMSolver()
+    for g in _problems(cpt, body, v, np.array([0.8, 1.2])):
+        _solve_group(solver, g)
+        assert NestedBlockCirculantMatrix.to_BlockCirculantMatrix.cache_info().currsize == 0

@@ -305,7 +305,20 @@ def _solve_group(solver, group):
         else:
             fk = froude_krylov_force(pb)
             F.append([res.forces[d] + fk[d] for d in CAPY_DOFS])
+    _release_matrices()
     return A, Bd, np.asarray(F, complex)
+
+
+def _release_matrices() -> None:
+    """Free the BEM matrices of the frequency just solved.  capytaine 3 caches the
+    conversion of each two-plane-symmetric matrix with functools.lru_cache on the class
+    (128 entries), which keeps every frequency's matrices alive: about 1 GB per frequency
+    for a 4,500-panel hull, out of memory after 16 frequencies on a 24 GB machine."""
+    try:
+        from capytaine.tools.block_circulant_matrices import NestedBlockCirculantMatrix
+        NestedBlockCirculantMatrix.to_BlockCirculantMatrix.cache_clear()
+    except (ImportError, AttributeError):     # other capytaine versions: nothing cached
+        pass
 
 
 @contextlib.contextmanager
