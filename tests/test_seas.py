@@ -185,6 +185,11 @@ def test_spreading_refusals(tmp_path, capsys):
     one = mo.load_rao_file("builtin:example")
     with pytest.raises(StewartInputError, match="one heading"):
         mo.SeaState(2.0, 8.0, rao=one, spreading_exponent=2.0)
+    barge = mo.load_rao_file("builtin:box_barge")
+    sector = mo.HeadingRAOTable(barge.headings_deg[:7], barge.omega, barge.rao[:7], "sector")
+    assert not sector.wraps
+    with pytest.raises(StewartInputError, match="round the circle"):
+        mo.SeaState(2.0, 8.0, heading_deg=90.0, rao=sector, spreading_exponent=2.0)
     with pytest.raises(StewartInputError, match="odd"):
         mo.SeaState(2.0, 8.0, spreading_exponent=2.0, n_directions=8)
     with pytest.raises(StewartInputError, match="n_directions needs spreading_exponent"):
