@@ -21,6 +21,7 @@ from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_ato
                     write_json_atomic)
 from .geometry import DEG
 from .kinematics import Kinematics
+from .motion.waves import base_notes
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .planner.reference import SI_TO_FILE, ResidualStats
 from .results import RunFiles, SmoothResult, StepTimes, Tracking, Transition
@@ -94,6 +95,9 @@ class PlanResult:
         }
         if self.plan.tool_point is not None:
             extra["tool_point_m"] = [float(v) for v in self.plan.tool_point]
+        notes = base_notes(self.problem.base)
+        if notes:
+            extra["problem"]["base_notes"] = notes
         if self.baseline is not None:
             extra["baseline"] = {
                 "method": "exact inversion, legs clipped to the stroke, forward kinematics",

@@ -27,6 +27,7 @@ import ruckig
 from .. import feasibility
 from ..geometry import DEG
 from ..kinematics import Kinematics
+from ..motion.waves import base_notes
 from ..planner import Reference, apply_washout, hold_reference, path_reference, residual_stats
 from ..planner.reference import ResidualStats
 from ..problem import Problem
@@ -297,6 +298,9 @@ class SimResult:
                         "dt_s": problem.planner.dt, "reference": problem.reference_kind},
             "wall_time_s": self.wall_time_s,
         }
+        notes = base_notes(problem.base)
+        if notes:
+            report["problem"]["base_notes"] = notes
         if problem.tool_point is not None:
             report["tool_point_m"] = [float(v) for v in problem.tool_point]
         for ref in self.references:
