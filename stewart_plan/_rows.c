@@ -151,7 +151,8 @@ int mpc_rows(int64_t nk, const int64_t *kk, const int64_t *cc,
 /* Every row's normalised violation (Transcription.all_row_values; 1 = at the bound),
  * flat: knot row (k, c) at k n_knot + c, jerk row (k, i) at K n_knot + k n_int + i.
  * Knot column c: mode 0 |g - a| b (two-sided: a the middle, b 1 / half width);
- * mode 1 (1 - g) b (one-sided, ideal value 1: b = 1 / (1 - lo)); mode 2: 0 (no guard).
+ * mode 1 (1 - g) b (one-sided, ideal value 1: b = 1 / (1 - lo)); mode 2: 0 (no guard);
+ * mode 3 (g - a) b (a force row with one side's limit: b = 1 / that bound, signed).
  * Jerk column i: |jc[side] . (l, v, a)_k, (l, v, a)_k+1| / jmax of leg jleg[i]. */
 void row_values(int64_t K, int64_t n_knot, const double *g, const int64_t *mode,
                 const double *a, const double *b, int64_t n_int, const int64_t *jside,
@@ -164,6 +165,7 @@ void row_values(int64_t K, int64_t n_knot, const double *g, const int64_t *mode,
       double v = 0.0;
       if (mode[c] == 0) v = fabs(gk[c] - a[c]) * b[c];
       else if (mode[c] == 1) v = (1.0 - gk[c]) * b[c];
+      else if (mode[c] == 3) v = (gk[c] - a[c]) * b[c];
       o[c] = v;
     }
   }

@@ -279,6 +279,10 @@ PLANNER = section(
         "smoothing's error stay within spec", default=0.2, **_FRACTION),
     Key("singularity_margin", "kept above min_conditioning by the planner's (smooth, "
         "conservative) guard", default=0.01, field="singularity_margin", **_FRACTION),
+    Key("force_margin", "of the push and pull force limits kept free", default=0.01,
+        field="force_margin", **_FRACTION),
+    Key("power_margin", "of the leg and total power limits kept free", default=0.01,
+        field="power_margin", **_FRACTION),
     Key("solver", "\"sqp\" (Gauss-Newton SQP on a banded interior-point QP solver) or "
         "\"ipopt\" (also the fallback)", kind="string", default="sqp",
         choices=("sqp", "ipopt"), field="solver"),

@@ -126,7 +126,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         dt=dt, weights=tuple(float(x) for x in w),
         **read_fields(PLANNER, ("jerk_weight_s", "stroke_margin_mm", "joint_margin_deg",
                                 "speed_margin", "accel_margin", "jerk_margin",
-                                "singularity_margin", "control_every", "control_interval_s",
+                                "singularity_margin", "force_margin", "power_margin",
+                                "control_every", "control_interval_s",
                                 "solver", "windows", "coarse_start", "buffer_s", "horizon_s",
                                 "step_s", "max_iter"), pl, src))
     if 2 * opts.stroke_margin >= platform.stroke:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from ..keys import PLANNER
 from .settings import KnownFutureSettings, SQPSettings
@@ -23,6 +24,13 @@ class PlannerOptions:
                    free [``speed_margin``, ``accel_margin``, ``jerk_margin``]
     singularity_margin: fraction above ``min_conditioning`` kept by the smooth
                    singularity guard [``singularity_margin``]
+    force_margin, power_margin: fractions of the push and pull force limits, and of
+                   the leg and total power limits, kept free [``force_margin``,
+                   ``power_margin``]
+    payload:       the :class:`~stewart_plan.dynamics.Payload` the legs carry, or None
+                   (the legs' own masses alone); with a force or power limit on the
+                   platform, the planner keeps it (Python only: the problem file's
+                   ``[payload]``)
     windows:       optimise only around the places where exact inversion breaks a
                    limit [``windows``]; ``buffer``: s of transition on each side
                    [``buffer_s``]
@@ -58,6 +66,8 @@ class PlannerOptions:
     accel_margin: float = PLANNER["accel_margin"].default
     jerk_margin: float = PLANNER["jerk_margin"].default
     singularity_margin: float = PLANNER["singularity_margin"].default
+    force_margin: float = PLANNER["force_margin"].default
+    power_margin: float = PLANNER["power_margin"].default
     windows: bool = PLANNER["windows"].default
     buffer: float = PLANNER["buffer_s"].default
     horizon: float = PLANNER["horizon_s"].default
@@ -74,6 +84,7 @@ class PlannerOptions:
     max_rounds: int = 8
     progress: bool = False
     dead_band: tuple[float, ...] = (0.0,) * 6
+    payload: Any = None
     sqp: SQPSettings = SQPSettings()
     known_future: KnownFutureSettings = KnownFutureSettings()
 
@@ -85,7 +96,9 @@ class PlannerOptions:
                        speed_margin=self.speed_margin * scale,
                        accel_margin=self.accel_margin * scale,
                        jerk_margin=self.jerk_margin * scale,
-                       singularity_margin=self.singularity_margin * scale)
+                       singularity_margin=self.singularity_margin * scale,
+                       force_margin=self.force_margin * scale,
+                       power_margin=self.power_margin * scale)
 
     def knots_per_interval(self, dt: float) -> int:
         """Knots per control interval: ``control_every``, else ``control_interval`` / dt

@@ -22,6 +22,8 @@ from ..cbuild import compile_kernels
 from ..geometry import DEG, Platform
 from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
+from .force_rows import (FORCE_BLOCKS, TOTAL_POWER_SMOOTHING, dynamics_vector, force_blocks,
+                         force_limits, force_row_expressions, n_dynamics_parameters)
 from .options import PlannerOptions
 
 __all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
@@ -87,31 +89,43 @@ class RowTable:
     """The constraint rows by name: every block of the module docstring's table.
 
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
-    joint model, cos_tilt; 6 each) then the singularity guard (1); interval rows: the
-    leg jerk at the start (jerk_start) and end (jerk_end) of each knot interval."""
+    joint model, cos_tilt; 6 each), the force blocks ``forces`` (of
+    :data:`~.force_rows.FORCE_BLOCKS`: force 6, leg_power 6, total_power 1; those the
+    platform limits), then the singularity guard (1); interval rows: the leg jerk at the
+    start (jerk_start) and end (jerk_end) of each knot interval."""
 
     IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
+    FORCE_SIZES = {"force": 6, "leg_power": 6, "total_power": 1}
     _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
               "gamma": ("gamma", "deg", 1 / DEG), "speed": ("speed", "mm/s", 1e3),
               "accel": ("acceleration", "mm/s^2", 1e3), "cos_tilt": ("cos(tilt)", "", 1.0),
               "singularity": ("conditioning", "", 1.0),
-              "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3)}
+              "jerk_start": ("jerk", "mm/s^3", 1e3), "jerk_end": ("jerk", "mm/s^3", 1e3),
+              "force": ("force", "N", 1.0), "leg_power": ("leg power", "W", 1.0),
+              "total_power": ("total power", "W", 1.0)}
     _LIMIT_KEYS = {"length": "the stroke: [platform] min_length_mm, stroke_mm",
                    "speed": "speed limit: [platform] max_speed_mm_s",
                    "accel": "acceleration limit: [platform] max_accel_mm_s2",
                    "cos_tilt": "joint limits: [platform] spherical_limit_deg",
                    "singularity": "singularity guard: [platform] min_conditioning",
                    "jerk_start": "jerk limit: [platform] max_jerk_mm_s3",
-                   "jerk_end": "jerk limit: [platform] max_jerk_mm_s3"}
+                   "jerk_end": "jerk limit: [platform] max_jerk_mm_s3",
+                   "force": "force limits: [platform] max_push_force_N, max_pull_force_N",
+                   "leg_power": "leg power limit: [platform] max_leg_power_W",
+                   "total_power": "total power limit: [platform] max_total_power_W"}
 
-    def __init__(self, tilt: bool):
+    def __init__(self, tilt: bool, forces: tuple[str, ...] = ()):
         # psi and gamma: the paper model's joint limit, or the hardware model's universal one
         joint = "universal_limit_deg" if tilt else "joint_limit_deg"
         self._limit_keys = dict(self._LIMIT_KEYS, psi=f"joint limits: [platform] {joint}",
                                 gamma=f"joint limits: [platform] {joint}")
         self.ik = [n for n in self.IK_BLOCKS if tilt or n != "cos_tilt"]
         blocks = [self._block(n, 6 * i, 6) for i, n in enumerate(self.ik)]
-        self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
+        self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function ...
+        self.forces = tuple(n for n in FORCE_BLOCKS if n in forces)
+        for n in self.forces:                 # ... and its force rows
+            blocks.append(self._block(n, self.n_ik, self.FORCE_SIZES[n]))
+            self.n_ik += self.FORCE_SIZES[n]
         blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
         self.n_knot = self.n_ik + 1
         blocks += [self._block("jerk_start", 0, 6, interval=True),
@@ -164,6 +178,8 @@ class RowTable:
         if name in ("jerk_start", "jerk_end"):
             lim = p.max_jerk * (1 - o.jerk_margin)
             return -lim, lim, p.max_jerk
+        if name in FORCE_BLOCKS:
+            return force_bounds(name, force_limits(p), o)
         raise KeyError(name)
 
     def knot_bounds(self, p: Platform, o: PlannerOptions, ik_only: bool = False):
@@ -175,10 +191,25 @@ class RowTable:
         return lo[:n], hi[:n], sc[:n]
 
 
+def force_bounds(name: str, lim: dict, o: PlannerOptions) -> tuple[float, float, float]:
+    """(lo, hi, scale) of a force block's rows (:mod:`.force_rows`) with the margins of
+    ``o``; an absent push or pull limit is an infinite bound."""
+    if name == "force":
+        push, pull = lim["push"], lim["pull"]
+        f = 1 - o.force_margin
+        hi = 1e20 if push is None else push * f
+        lo = -1e20 if pull is None else -pull * f
+        return lo, hi, max(v for v in (push, pull) if v is not None)
+    P = lim[name]
+    return -P * (1 - o.power_margin), P * (1 - o.power_margin), P
+
+
 def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Function]:
     """``sp_knot_g`` (g and dg/dy), ``sp_knot_ju`` (J_U) and ``sp_knot_v`` (g) of the knot
     rows ``rows``: functions of (y, b, p) with the geometry the parameters ``p``
-    (``platform`` None), or of (y, b) with the platform's numbers as constants."""
+    (``platform`` None), or of (y, b) with the platform's numbers as constants; with
+    force rows, of (y, b, p, pd) or (y, b, pd), ``pd`` the dynamics parameters and the
+    total power's smoothing (:func:`~.force_rows.force_row_expressions`)."""
     y = ca.SX.sym("y", 18)
     b = ca.SX.sym("b", 18)
     p = ca.SX.sym("p", N_PARAMETERS) if platform is None else None
@@ -188,6 +219,11 @@ def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Functi
     expr = {"length": "length", "psi": "psi", "gamma": "gamma", "speed": "velocity",
             "accel": "acceleration", "cos_tilt": "cos_tilt"}
     g = ca.vertcat(*[ex[expr[n]] for n in rows.ik])
+    if rows.forces:
+        pd = ca.SX.sym("pd", n_dynamics_parameters() + 1)
+        geo = p if platform is None else platform
+        g = ca.vertcat(g, *force_row_expressions(rows.forces, geo, pd, y, b, ex["velocity"]))
+        tail.append(pd)
     J = ca.jacobian(g, y)
     # a spare row (zeros) for the singularity guard, and the Jacobian row-major per
     # knot, so numpy gets (K, n_knot, 18) without a copy
@@ -220,16 +256,22 @@ class KnotModel:
     :class:`~stewart_plan.kinematics.Kinematics`: ``parameter`` (default) evaluates the
     kernels shared by every platform of the joint model at this platform's parameters
     ``p``; ``constant`` compiles the platform's numbers into kernels of its own (the
-    benchmark's baseline)."""
+    benchmark's baseline).  ``payload``: the :class:`~stewart_plan.dynamics.Payload`
+    the legs carry (None: their own masses alone), for the force rows
+    (:mod:`.force_rows`)."""
 
-    def __init__(self, platform: Platform, geometry: str = "parameter"):
+    def __init__(self, platform: Platform, geometry: str = "parameter", payload=None):
         if geometry not in GEOMETRY_BUILDS:
             raise ValueError(f"geometry: '{geometry}' is not one of {', '.join(GEOMETRY_BUILDS)}")
         self.platform = platform
         self.geometry = geometry
-        self.rows = RowTable(platform.tilt_limit is not None)
+        self.payload = payload
+        forces = force_blocks(platform, payload)
+        self.rows = RowTable(platform.tilt_limit is not None, forces)
         self.ng = self.rows.n_ik
         shape = "h" if platform.tilt_limit is not None else "p"
+        if forces:      # the force rows' kernels: one per joint model and set of blocks
+            shape += "_" + "".join(n[0] for n in self.rows.forces)
         if geometry == "parameter":
             if shape not in _SHARED:
                 _SHARED[shape] = _knot_functions(self.rows, None)
@@ -243,6 +285,13 @@ class KnotModel:
             tag, shared = "sp_plan_" + platform.geometry_fingerprint() + shape, 0
         self.f, self.f_ju, self.f_v = fns
         self._tail = () if self.p is None else (self.p,)
+        if forces:
+            lim = force_limits(platform)
+            eps = TOTAL_POWER_SMOOTHING * (lim["total_power"] or 0.0)
+            #: the dynamics parameters the force rows read (and the smoothing, W)
+            self.pd = np.append(dynamics_vector(platform, payload), eps)
+            self._tail += (self.pd,)
+            shared += 1
         ker = compile_kernels([self.f, self.f_ju, self.f_v], tag, shared=shared)
         self.kernel = None if ker is None else ker["sp_knot_g"]
         self.kernel_ju = None if ker is None else ker["sp_knot_ju"]
@@ -336,12 +385,20 @@ def _conditioning_lib():
                                ctypes.c_void_p], None)})
 
 
-def knot_model(platform: Platform) -> KnotModel:
-    """The :class:`KnotModel` of a platform (one per platform and joint model; the
-    compiled kernels are one per joint model)."""
+def _model_key(platform: Platform, payload) -> str:
     key = platform.fingerprint() + platform.joint_model
+    if payload is not None:
+        key += "/" + np.asarray(dynamics_vector(platform, payload), float).tobytes().hex()
+    return key
+
+
+def knot_model(platform: Platform, payload=None) -> KnotModel:
+    """The :class:`KnotModel` of a platform carrying ``payload`` (one per platform,
+    joint model and payload; the compiled kernels are one per joint model and set of
+    force blocks)."""
+    key = _model_key(platform, payload)
     if key not in _model_cache:
-        _model_cache[key] = KnotModel(platform)
+        _model_cache[key] = KnotModel(platform, payload=payload)
     return _model_cache[key]
 
 
@@ -350,7 +407,7 @@ def use_knot_model(model: KnotModel):
     """Within the block, :func:`knot_model` of ``model.platform`` is ``model`` (the
     benchmark plans with the geometry-constant build this way); the model before is
     back after it."""
-    key = model.platform.fingerprint() + model.platform.joint_model
+    key = _model_key(model.platform, model.payload)
     before = _model_cache.get(key)
     _model_cache[key] = model
     try:

@@ -288,7 +288,8 @@ class Transcription:
         (n_knot,) a mode and two numbers a, d.  Mode 0: |g - a| / d (two-sided, a the
         middle, d the half width); mode 1: (1 - g) / d (a one-sided row whose ideal
         value is 1, cos 0 or an isotropic Jacobian: d = 1 - lo); mode 2: 0 (a
-        singularity guard of 0 is no guard)."""
+        singularity guard of 0 is no guard); mode 3: (g - a) / d (a force row with one
+        side's limit only: a = 0, d the bound, negative for a pull limit)."""
         if self._value_scales is None:
             n = self.rows.n_ik
             mode = np.zeros(self.rows.n_knot, np.int64)
@@ -297,6 +298,10 @@ class Transcription:
             a[:n] = 0.5 * (self.glo[:n] + self.ghi[:n])
             d[:n] = 0.5 * (self.ghi[:n] - self.glo[:n])
             for blk in self.rows.knot_blocks():
+                c = blk.cols
+                if blk.name == "force" and max(-self.glo[c.start], self.ghi[c.start]) >= 1e20:
+                    one = self.ghi[c.start] if self.ghi[c.start] < 1e20 else self.glo[c.start]
+                    mode[c], a[c], d[c] = 3, 0.0, one
                 if not blk.lower_only:
                     continue
                 if blk.name == "singularity" and not self.cmin > 0:
@@ -315,7 +320,8 @@ class Transcription:
         if cr is not None and g.shape == (self.K, self.ngx):
             return cr.row_values(g)
         mode, a, d = self.knot_value_scales()
-        knot = np.where(mode == 0, np.abs(g - a) / d, np.where(mode == 1, (1 - g) / d, 0.0))
+        knot = np.where(mode == 0, np.abs(g - a) / d, np.where(
+            mode == 1, (1 - g) / d, np.where(mode == 3, (g - a) / d, 0.0)))
         jerk = np.abs(self.interval_jerk(g)) / self.jmax
         return knot, jerk
 

@@ -221,7 +221,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     and statistics: ``success`` (converged), ``feasible`` (the returned points keep
     every limit, also when not converged).
     """
-    model = knot_model(kin.platform)
+    model = knot_model(kin.platform, opts.payload)
     K = ref.t.size
     dt = knot_period(ref.t)
     m = opts.knots_per_interval(dt)
