@@ -50,6 +50,10 @@ class SolverStatus(str, Enum):
     BEST_ITERATE = "best_limit_keeping_iterate"
     #: no solver converged and no iterate kept every limit
     NO_FEASIBLE_ITERATE = "no_limit_keeping_iterate"
+    #: no solver found a plan within the force and power limits: the answer is the best
+    #: compromise, the candidate that keeps the kinematic limits and breaks the force
+    #: and power limits least
+    BEST_COMPROMISE = "best_force_compromise"
     #: ruckig: the input (a target, a limit) was rejected
     INVALID_INPUT = "ErrorInvalidInput"
     #: ruckig: the target cannot be reached within the position limits

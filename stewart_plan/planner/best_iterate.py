@@ -36,15 +36,52 @@ def keeps_limits(exact: Transcription, g: np.ndarray) -> bool:
     return worst_violation(exact, g) <= 1e-9
 
 
+def force_columns(rows) -> np.ndarray:
+    """(n_knot,) bool: the knot-row columns of the force and power blocks."""
+    cols = np.zeros(rows.n_knot, bool)
+    for name in rows.forces:
+        cols[rows[name].cols] = True
+    return cols
+
+
+def split_violation(exact: Transcription, g: np.ndarray) -> tuple[float, float]:
+    """(worst violation of the kinematic limits, of the force and power limits), as
+    :func:`worst_violation` (<= 0: kept)."""
+    if not np.all(np.isfinite(g)):
+        return math.inf, math.inf
+    kv, jv = exact.all_row_values(g)
+    fc = force_columns(exact.rows)
+    sv = exact.stop_violation(g)
+    kin = max(float(kv[:, ~fc].max(initial=0.0)), float(jv.max(initial=0.0)),
+              float(sv.max(initial=0.0))) - 1.0
+    return kin, float(kv[:, fc].max(initial=0.0)) - 1.0
+
+
 class BestIterate:
     """The lowest-cost limit-keeping iterate seen so far (the answer when no solver
-    converges: iterations running out must not lose a plan that keeps every limit)."""
+    converges: iterations running out must not lose a plan that keeps every limit).
+
+    With force rows it also keeps the *best compromise*: of the candidates that keep
+    every kinematic limit but break a force or power limit, the one that breaks them
+    least (then the cheaper): the answer when no candidate keeps every limit."""
 
     def __init__(self, prob: Transcription, exact: Transcription):
         self.prob, self.exact = prob, exact
         self.x, self.cost, self.source = None, math.inf, None
         self.d = None           # the best one's control points (ncp, 6)
         self.tracking = TrackingCost(prob)
+        #: (force violation, cost, control points, source) of the best compromise
+        self.compromise = None
+
+    def _offer_compromise(self, g: np.ndarray, cost_of, d_of, source: str) -> None:
+        if not self.prob.rows.forces or self.d is not None:
+            return
+        kin, force = split_violation(self.exact, g)
+        if kin > 1e-9 or not math.isfinite(force):
+            return
+        key = (round(force, 9), cost_of())
+        if self.compromise is None or key < self.compromise[:2]:
+            self.compromise = key + (d_of(), source)
 
     def cost_of(self, x: np.ndarray) -> float:
         return self.tracking.value(x)
@@ -57,6 +94,8 @@ class BestIterate:
         if g is None:
             _, g, _ = self.exact.evaluate(self.prob.control_points(x), jacobian=False)
         if not keeps_limits(self.exact, g):
+            self._offer_compromise(g, lambda: self.cost_of(x),
+                                   lambda: self.prob.control_points(np.array(x, float)), source)
             return
         c = self.cost_of(x)
         if c < self.cost:
@@ -80,6 +119,8 @@ class BestIterate:
         exact = exact_problem(wide)
         _, g, _ = exact.evaluate(d, jacobian=False)
         if not keeps_limits(exact, g):
+            self._offer_compromise(g, lambda: TrackingCost(wide).value(d[free].ravel()),
+                                   lambda: np.array(d, float), source)
             return False
         c = TrackingCost(wide).value(d[free].ravel())
         if c >= self.cost:
@@ -92,6 +133,16 @@ class BestIterate:
         no answer (None) and ``stats`` saying there was none.  ``failures`` "solver:
         status" texts of the solvers that failed, in order."""
         stats.success = False
+        if self.d is None and self.compromise is not None:
+            force, _, d, source = self.compromise
+            stats.status = SolverStatus.BEST_COMPROMISE
+            stats.message = "; ".join(failures) + (
+                f"; no plan keeps the force and power limits: the best compromise "
+                f"({source}) keeps the kinematic limits and breaks them by "
+                f"{force:.3g} of a half range")
+            stats.feasible = False
+            stats.answer = f"best compromise ({source})"
+            return d.copy(), stats
         if self.d is None:
             stats.status = SolverStatus.NO_FEASIBLE_ITERATE
             stats.message = "; ".join(failures) + "; no limit-keeping iterate"

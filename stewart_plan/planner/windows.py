@@ -363,6 +363,8 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
                 agg.windows_not_converged += 1
                 agg.success = False
                 agg.status, agg.message = st.status, where
+            if not st.feasible:         # a best compromise beyond the force limits
+                agg.feasible = False
             if free_start and i == 0:
                 d_all[:3] = d_w[:3]
             d_last, sel_last = d_w, st.selection
@@ -390,14 +392,44 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: Solver
     return plan_from_states(kin, ref, base, prob.states(d), solver, d)
 
 
-def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats) -> Plan:
+def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats,
+               payload=None) -> Plan:
     """The plan of last resort: ride the base at home (every leg at mid-stroke, at rest),
-    which keeps every limit whatever the base does."""
-    solver.success, solver.feasible = False, True
+    which keeps every kinematic limit whatever the base does.  The base's accelerations
+    load the locked legs, so it is checked against the force and power limits: when it
+    breaks them, nothing kept them and ``feasible`` is False."""
+    Y = ride_states(kin, base)
+    broken = ride_force_check(kin, base, Y, payload, ref.t)
+    solver.success, solver.feasible = False, broken is None
     solver.message = (f"{solver.text}; fell back to riding the base at home "
                       f"(legs at mid-stroke)")
+    if broken is not None:
+        solver.message += f", which breaks {broken}: no plan keeps the force limits"
     solver.fallback = "ride_base_at_home"
-    return plan_from_states(kin, ref, base, ride_states(kin, base), solver, None)
+    return plan_from_states(kin, ref, base, Y, solver, None)
+
+
+def ride_force_check(kin: Kinematics, base, Y: np.ndarray, payload,
+                     t: np.ndarray) -> str | None:
+    """What upper states ``Y`` (K, 18) over ``base`` at times ``t`` (K,) s break of the force and power limits
+    (the worst excess of each broken block, in its unit), or None when they keep them
+    (or the platform sets none)."""
+    model = knot_model(kin.platform, payload)
+    if not model.rows.forces:
+        return None
+    g = model.values(Y, stack_base(base))
+    lo, hi = model.true_bounds()
+    out = []
+    for name in model.rows.forces:
+        c = model.rows[name].cols
+        over = np.maximum(g[:, c] - hi[c], lo[c] - g[:, c])      # (K, size)
+        if over.max() > 1e-9 * model.rows.limits(name, kin.platform, PlannerOptions())[2]:
+            k, leg = np.unravel_index(int(np.argmax(over)), over.shape)
+            where = f" at t = {t[k]:g} s"
+            who = f" (leg {leg + 1})" if over.shape[1] > 1 else ""
+            out.append(f"the {model.rows[name].label} limit by {over.max():.4g} "
+                       f"{model.rows[name].unit}{who}{where}")
+    return "; ".join(out) or None
 
 
 def _plan_once(kin, base, reference: Reference, opts: PlannerOptions, dev0: np.ndarray,
@@ -456,7 +488,8 @@ def _on_every_knot(p: _Planning) -> bool:
     d, stats, m = p.attempt(1, p.opts.ipopt_fallback)
     stats.control_every_fallback = f"{first[2]} -> 1"
     stats.solve_time_s += first[1].solve_time_s                   # both attempts
-    if d is None and first[0] is not None:     # the coarse attempt kept the limits
+    if (d is None or not stats.feasible) and first[0] is not None and first[1].feasible:
+        # the coarse attempt kept the limits
         d, m = first[0], first[2]
         stats.message = f"{first[1].text}; with one control point per knot: {stats.text}"
         stats.status = first[1].status
@@ -520,7 +553,7 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
                       ("reference.pose", reference.pose), ("reference.rate", reference.rate),
                       ("reference.acc", reference.acc)):
         series6(arr, K, name, source, row_name="knot")
-    y0, init_info = resolve_initial(kin, base, reference, initial, source)
+    y0, init_info = resolve_initial(kin, base, reference, initial, source, opts.payload)
     free_start = y0 is None
     dev0 = np.zeros(18) if free_start else y0 - reference.state(0)
     t_start = time.perf_counter()
@@ -530,9 +563,14 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
     stats.initial = init_info
     stats.wall_time_s = time.perf_counter() - t_start
     if d is None or not np.all(np.isfinite(d)):
-        return _ride_plan(kin, reference, base, stats)
+        return _ride_plan(kin, reference, base, stats, opts.payload)
+    if not stats.feasible and ride_force_check(kin, base, ride_states(kin, base),
+                                               opts.payload, reference.t) is None:
+        # a compromise beyond the force limits, where riding the base keeps every limit
+        stats.message = f"{stats.text}; riding the base at home keeps the force limits"
+        return _ride_plan(kin, reference, base, stats, opts.payload)
     plan = _finish(kin, reference, base, d, stats, m)
     if not (np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))):
         stats.message = f"{stats.text}; the plan held NaN"
-        return _ride_plan(kin, reference, base, stats)
+        return _ride_plan(kin, reference, base, stats, opts.payload)
     return plan
