@@ -55,18 +55,22 @@ def _dynamics():
     return dynamics
 
 
-def dynamics_vector(platform, payload) -> np.ndarray:
-    """The dynamics parameters (masses, centres, inertias, gravity) of the kernels."""
-    return np.asarray(_dynamics().dynamics_parameters(platform, payload), float)
+def dynamics_vector(platform, payload, gravity: float) -> np.ndarray:
+    """The dynamics parameters ``d`` (masses, centres, inertias, gravity) of the
+    kernels (:func:`stewart_plan.dynamics.dynamics_parameters`)."""
+    return np.asarray(_dynamics().dynamics_parameters(platform, payload, gravity), float)
 
 
 def n_dynamics_parameters() -> int:
     """How many dynamics parameters the force kernels read."""
-    return int(_dynamics().N_DYN_PARAMETERS)
+    return int(_dynamics().N_DYNAMICS)
 
 
 def _has_mass(platform, payload) -> bool:
-    return bool(np.any(np.asarray(_dynamics().mass_vector(platform, payload)) != 0))
+    sl = _dynamics().dynamics_slices()
+    d = dynamics_vector(platform, payload, 1.0)
+    return bool(d[sl["payload_mass"]].any() or d[sl["cylinder"]][:1].any()
+                or d[sl["rod"]][:1].any())
 
 
 def force_blocks(platform, payload) -> tuple[str, ...]:
@@ -91,8 +95,10 @@ def force_row_expressions(blocks: tuple[str, ...], p, pd, y, b, velocity) -> lis
     state b (18): the geometry parameters ``p`` (or a platform), the dynamics
     parameters ``pd`` (the last entry: epsilon of the total power's smooth max, W), and
     the leg speeds ``velocity`` (6, the knot rows' own)."""
-    F = _dynamics().force_expression(p, pd[:-1], y[0:6], b[0:6], y[6:12], b[6:12],
-                                     y[12:18], b[12:18])
+    if not isinstance(p, (ca.SX, ca.MX)):        # a platform: its geometry as numbers
+        p = ca.DM(_dynamics().platform_parameters(p))
+    F = _dynamics().force_function()(y[0:6], b[0:6], y[6:12], b[6:12], y[12:18],
+                                     b[12:18], p, pd[:-1])     # one output: the forces
     P = F * velocity
     out = []
     for name in blocks:
@@ -107,23 +113,36 @@ def force_row_expressions(blocks: tuple[str, ...], p, pd, y, b, velocity) -> lis
 
 
 class _Placeholder:      # PROTOTYPE ONLY: replaced by stewart_plan.dynamics
-    N_DYN_PARAMETERS = 2
-    @staticmethod
-    def dynamics_parameters(platform, payload):
-        return [0.0 if payload is None else float(payload.mass_kg), 9.80665]
+    N_DYNAMICS = 2
 
     @staticmethod
-    def mass_vector(platform, payload):
-        return [0.0 if payload is None else float(payload.mass_kg)]
+    def dynamics_slices():
+        return {"payload_mass": slice(0, 1), "cylinder": slice(1, 1), "rod": slice(1, 1)}
 
     @staticmethod
-    def force_expression(p, pd, qU, qB, dqU, dqB, ddqU, ddqB):
-        from ..kinematics import leg_expressions
+    def dynamics_parameters(platform, payload, gravity):
+        return [0.0 if payload is None else float(payload.mass_kg), gravity]
+
+    @staticmethod
+    def platform_parameters(platform):
+        from ..kinematics import platform_parameters
+        return platform_parameters(platform)
+
+    @staticmethod
+    def force_function():
+        from ..kinematics import leg_expressions, N_PARAMETERS
+        xs = [ca.SX.sym("x", 6) for _ in range(6)]
+        p, d = ca.SX.sym("p", N_PARAMETERS), ca.SX.sym("d", 2)
+        qU, qB, ddqU = xs[0], xs[1], xs[4]
         l = leg_expressions(p, qU, qB)["length"]
         JU = ca.jacobian(l, qU)
-        W = ca.vertcat(pd[0] * (ddqU[0:3] + ca.vertcat(0, 0, pd[1])), ca.SX.zeros(3))
-        return ca.solve(JU.T, W)
+        W = ca.vertcat(d[0] * (ddqU[0:3] + ca.vertcat(0, 0, d[1])), ca.SX.zeros(3))
+        return ca.Function("f", xs + [p, d], [ca.solve(JU.T, W)])
 
 
 def _dynamics():  # noqa: F811
-    return _Placeholder
+    try:
+        from .. import dynamics
+        return dynamics
+    except ImportError:
+        return _Placeholder

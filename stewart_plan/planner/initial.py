@@ -53,14 +53,15 @@ def ride_states(kin: Kinematics, base) -> np.ndarray:
 
 
 def start_violation(kin: Kinematics, base0, y0: np.ndarray,
-                    payload=None) -> tuple[str, str] | None:
+                    opts=None) -> tuple[str, str] | None:
     """Why the upper state ``y0`` (18,) over the base state ``base0`` (pose, rate, acc at
     one instant) breaks a limit, or cannot be reached from rest within the limits (the
     homing move plays the legs' fastest stop from it backwards, :mod:`.stop_rows`):
     (the reason in file units, the platform keys that set that limit), or None when it
-    keeps every limit.  ``payload``: the force and power limits count too, with the
-    legs carrying it (:mod:`.force_rows`)."""
-    model = knot_model(kin.platform, payload)
+    keeps every limit.  ``opts`` (:class:`~.options.PlannerOptions`): the force and
+    power limits count too, with its payload and gravity (:mod:`.force_rows`)."""
+    model = knot_model(kin.platform) if opts is None else \
+        knot_model(kin.platform, opts.payload, opts.gravity)
     p = kin.platform
     g, J = model(y0[None, :], stack_base(base0)[:1])
     if not np.all(np.isfinite(g)):
@@ -126,9 +127,10 @@ def start_unstoppable(kin: Kinematics, base0, y0: np.ndarray) -> str | None:
 
 
 def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source,
-                    payload=None):
+                    opts=None):
     """(upper state (18,) at t0, or None for a free start; the report's ``initial`` dict).
-    ``payload``: the reference's start must keep the force and power limits too."""
+    ``opts``: the reference's start must keep the force and power limits too, with its
+    payload and gravity."""
     y_ref0 = reference.state(0)
     b0 = base_window(base, slice(0, 1))
     t0 = float(reference.t[0])
@@ -148,7 +150,7 @@ def resolve_initial(kin: Kinematics, base, reference: Reference, initial, source
         y0 = ride_states(kin, b0)[0]
         return y0, {"mode": "home", "used": "home",
                     "reason": "legs at mid-stroke and at rest, riding the base"}
-    broken = start_violation(kin, b0, y_ref0, payload)
+    broken = start_violation(kin, b0, y_ref0, opts)
     if broken is None:
         why = start_unstoppable(kin, b0, y_ref0)
         if why is not None and initial == "reference":

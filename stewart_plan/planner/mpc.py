@@ -90,7 +90,7 @@ class RecedingHorizonMPC:
         self.max_rows = max_rows
         self.threshold = active_threshold
         self.lead_tau_s = lead_tau_s
-        self.model = knot_model(kin.platform, self.opts.payload)
+        self.model = knot_model(kin.platform, self.opts.payload, self.opts.gravity)
         t = np.arange(self.K) * dt
         z = np.zeros((self.K, 6))
         free = np.ones(self.ncp, bool)

@@ -7,7 +7,10 @@ from typing import Any
 from ..keys import PLANNER
 from .settings import KnownFutureSettings, SQPSettings
 
-__all__ = ["PlannerOptions"]
+__all__ = ["PlannerOptions", "GRAVITY"]
+
+#: standard gravity, m/s^2, along world -z (the ``[environment] gravity_m_s2`` default)
+GRAVITY = 9.80665
 
 
 @dataclass(frozen=True)
@@ -30,7 +33,8 @@ class PlannerOptions:
     payload:       the :class:`~stewart_plan.dynamics.Payload` the legs carry, or None
                    (the legs' own masses alone); with a force or power limit on the
                    platform, the planner keeps it (Python only: the problem file's
-                   ``[payload]``)
+                   ``[payload]``); ``gravity``: m/s^2 along world -z
+                   (``[environment] gravity_m_s2``)
     windows:       optimise only around the places where exact inversion breaks a
                    limit [``windows``]; ``buffer``: s of transition on each side
                    [``buffer_s``]
@@ -85,6 +89,7 @@ class PlannerOptions:
     progress: bool = False
     dead_band: tuple[float, ...] = (0.0,) * 6
     payload: Any = None
+    gravity: float = GRAVITY
     sqp: SQPSettings = SQPSettings()
     known_future: KnownFutureSettings = KnownFutureSettings()
 

@@ -24,7 +24,7 @@ from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
 from .force_rows import (FORCE_BLOCKS, TOTAL_POWER_SMOOTHING, dynamics_vector, force_blocks,
                          force_limits, force_row_expressions, n_dynamics_parameters)
-from .options import PlannerOptions
+from .options import GRAVITY, PlannerOptions
 
 __all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
@@ -257,15 +257,16 @@ class KnotModel:
     kernels shared by every platform of the joint model at this platform's parameters
     ``p``; ``constant`` compiles the platform's numbers into kernels of its own (the
     benchmark's baseline).  ``payload``: the :class:`~stewart_plan.dynamics.Payload`
-    the legs carry (None: their own masses alone), for the force rows
-    (:mod:`.force_rows`)."""
+    the legs carry (None: their own masses alone) and ``gravity`` (m/s^2), for the
+    force rows (:mod:`.force_rows`)."""
 
-    def __init__(self, platform: Platform, geometry: str = "parameter", payload=None):
+    def __init__(self, platform: Platform, geometry: str = "parameter", payload=None,
+                 gravity: float = GRAVITY):
         if geometry not in GEOMETRY_BUILDS:
             raise ValueError(f"geometry: '{geometry}' is not one of {', '.join(GEOMETRY_BUILDS)}")
         self.platform = platform
         self.geometry = geometry
-        self.payload = payload
+        self.payload, self.gravity = payload, float(gravity)
         forces = force_blocks(platform, payload)
         self.rows = RowTable(platform.tilt_limit is not None, forces)
         self.ng = self.rows.n_ik
@@ -289,7 +290,7 @@ class KnotModel:
             lim = force_limits(platform)
             eps = TOTAL_POWER_SMOOTHING * (lim["total_power"] or 0.0)
             #: the dynamics parameters the force rows read (and the smoothing, W)
-            self.pd = np.append(dynamics_vector(platform, payload), eps)
+            self.pd = np.append(dynamics_vector(platform, payload, gravity), eps)
             self._tail += (self.pd,)
             shared += 1
         ker = compile_kernels([self.f, self.f_ju, self.f_v], tag, shared=shared)
@@ -385,20 +386,20 @@ def _conditioning_lib():
                                ctypes.c_void_p], None)})
 
 
-def _model_key(platform: Platform, payload) -> str:
+def _model_key(platform: Platform, payload, gravity: float) -> str:
     key = platform.fingerprint() + platform.joint_model
-    if payload is not None:
-        key += "/" + np.asarray(dynamics_vector(platform, payload), float).tobytes().hex()
+    if force_blocks(platform, payload):
+        key += "/" + dynamics_vector(platform, payload, gravity).tobytes().hex()
     return key
 
 
-def knot_model(platform: Platform, payload=None) -> KnotModel:
+def knot_model(platform: Platform, payload=None, gravity: float = GRAVITY) -> KnotModel:
     """The :class:`KnotModel` of a platform carrying ``payload`` (one per platform,
     joint model and payload; the compiled kernels are one per joint model and set of
     force blocks)."""
-    key = _model_key(platform, payload)
+    key = _model_key(platform, payload, gravity)
     if key not in _model_cache:
-        _model_cache[key] = KnotModel(platform, payload=payload)
+        _model_cache[key] = KnotModel(platform, payload=payload, gravity=gravity)
     return _model_cache[key]
 
 
@@ -407,7 +408,7 @@ def use_knot_model(model: KnotModel):
     """Within the block, :func:`knot_model` of ``model.platform`` is ``model`` (the
     benchmark plans with the geometry-constant build this way); the model before is
     back after it."""
-    key = _model_key(model.platform, model.payload)
+    key = _model_key(model.platform, model.payload, model.gravity)
     before = _model_cache.get(key)
     _model_cache[key] = model
     try:

@@ -221,7 +221,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     and statistics: ``success`` (converged), ``feasible`` (the returned points keep
     every limit, also when not converged).
     """
-    model = knot_model(kin.platform, opts.payload)
+    model = knot_model(kin.platform, opts.payload, opts.gravity)
     K = ref.t.size
     dt = knot_period(ref.t)
     m = opts.knots_per_interval(dt)
@@ -393,13 +393,13 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: Solver
 
 
 def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats,
-               payload=None) -> Plan:
+               opts: PlannerOptions | None = None) -> Plan:
     """The plan of last resort: ride the base at home (every leg at mid-stroke, at rest),
     which keeps every kinematic limit whatever the base does.  The base's accelerations
     load the locked legs, so it is checked against the force and power limits: when it
     breaks them, nothing kept them and ``feasible`` is False."""
     Y = ride_states(kin, base)
-    broken = ride_force_check(kin, base, Y, payload, ref.t)
+    broken = None if opts is None else ride_force_check(kin, base, Y, opts, ref.t)
     solver.success, solver.feasible = False, broken is None
     solver.message = (f"{solver.text}; fell back to riding the base at home "
                       f"(legs at mid-stroke)")
@@ -409,12 +409,12 @@ def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats,
     return plan_from_states(kin, ref, base, Y, solver, None)
 
 
-def ride_force_check(kin: Kinematics, base, Y: np.ndarray, payload,
+def ride_force_check(kin: Kinematics, base, Y: np.ndarray, opts: PlannerOptions,
                      t: np.ndarray) -> str | None:
     """What upper states ``Y`` (K, 18) over ``base`` at times ``t`` (K,) s break of the force and power limits
     (the worst excess of each broken block, in its unit), or None when they keep them
-    (or the platform sets none)."""
-    model = knot_model(kin.platform, payload)
+    (or the platform sets none); ``opts`` gives the payload and gravity."""
+    model = knot_model(kin.platform, opts.payload, opts.gravity)
     if not model.rows.forces:
         return None
     g = model.values(Y, stack_base(base))
@@ -553,7 +553,7 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
                       ("reference.pose", reference.pose), ("reference.rate", reference.rate),
                       ("reference.acc", reference.acc)):
         series6(arr, K, name, source, row_name="knot")
-    y0, init_info = resolve_initial(kin, base, reference, initial, source, opts.payload)
+    y0, init_info = resolve_initial(kin, base, reference, initial, source, opts)
     free_start = y0 is None
     dev0 = np.zeros(18) if free_start else y0 - reference.state(0)
     t_start = time.perf_counter()
@@ -563,14 +563,14 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
     stats.initial = init_info
     stats.wall_time_s = time.perf_counter() - t_start
     if d is None or not np.all(np.isfinite(d)):
-        return _ride_plan(kin, reference, base, stats, opts.payload)
+        return _ride_plan(kin, reference, base, stats, opts)
     if not stats.feasible and ride_force_check(kin, base, ride_states(kin, base),
-                                               opts.payload, reference.t) is None:
+                                               opts, reference.t) is None:
         # a compromise beyond the force limits, where riding the base keeps every limit
         stats.message = f"{stats.text}; riding the base at home keeps the force limits"
-        return _ride_plan(kin, reference, base, stats, opts.payload)
+        return _ride_plan(kin, reference, base, stats, opts)
     plan = _finish(kin, reference, base, d, stats, m)
     if not (np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))):
         stats.message = f"{stats.text}; the plan held NaN"
-        return _ride_plan(kin, reference, base, stats, opts.payload)
+        return _ride_plan(kin, reference, base, stats, opts)
     return plan
