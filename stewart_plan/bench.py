@@ -6,8 +6,9 @@ and strings (JSON-ready).  ``quick=True`` runs a tiny case that only proves the 
 path works: it asserts nothing about timing.
 
 Sections: ``ik``, ``plan``, ``receding``, ``smoothing``, ``control``, ``robustness`` (the
-corpus of ``problems/robustness``, :mod:`stewart_plan.robustness`), ``operability`` and
-``check`` (:mod:`stewart_plan.bench_check`).  The first:
+corpus of ``problems/robustness``, :mod:`stewart_plan.robustness`), ``operability``,
+``check`` (:mod:`stewart_plan.bench_check`) and ``forces``
+(:mod:`stewart_plan.bench_forces`).  The first:
 
 * ``ik`` — :func:`ik_benchmark`: throughput of ``length, stroke, psi, gamma, tilt``
   over pose pairs for each evaluation mode of :class:`~stewart_plan.kinematics.Kinematics`,
@@ -359,7 +360,8 @@ def constant_geometry_row(pr, k: int, repeats: int, kin) -> dict:
     from .planner.rows import KnotModel, use_knot_model
     kin = kin or Kinematics(pr.platform)
     kin_c = Kinematics(pr.platform, geometry="constant")
-    model_c = KnotModel(pr.platform, geometry="constant")
+    # (the benchmark's force limits lie far from its forces: its plans have no force rows)
+    model_c = KnotModel(pr.platform, geometry="constant", forces=False)
 
     def par():
         return plan_problem(pr, kin, with_baseline=False)
@@ -426,7 +428,7 @@ def mpc_step_benchmark(steps: int = 200, horizon: float = 2.0, dt: float = 0.02)
     tt = np.arange(steps) * dt
     b = motion.evaluate(tt)
     legs = kin.inverse(Y[:, 0:6], b.pose, Y[:, 6:12], b.rate, Y[:, 12:18], b.acc)
-    model = knot_model(p)
+    model = knot_model(p, forces=False)
     lo, hi = model.true_bounds()
     scale = model.rows.knot_bounds(p, PlannerOptions(), ik_only=True)[2]
     values = {"length": legs.length, "psi": legs.psi, "gamma": legs.gamma,
@@ -569,3 +571,14 @@ def operability_section(quick: bool) -> list[dict]:
                    "<= 30 s with -o figures), against numpy.loadtxt of the same file")
 def check_section(quick: bool) -> list[dict]:
     return check_benchmark(rows=20_000 if quick else ROWS)
+
+
+@register("forces", "force and power rows: the 2,000-knot benchmark with a payload and force "
+                    "limits over its time without them (target <= 1.5x), and the robustness "
+                    "corpus with a payload (target median <= 0.3, worst <= 1 ms per knot)")
+def forces_section(quick: bool) -> list[dict]:
+    from .bench_forces import force_corpus_benchmark, force_plan_benchmark
+    if quick:
+        return (force_plan_benchmark(bench_problem, knots=200, repeats=1)
+                + force_corpus_benchmark("quick"))
+    return force_plan_benchmark(bench_problem) + force_corpus_benchmark()

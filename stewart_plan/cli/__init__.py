@@ -20,7 +20,7 @@ from ..errors import OutputError, SolverError, StewartInputError
 
 #: subcommand modules, in the order ``--help`` lists them
 COMMANDS = ("run", "plan", "check", "smooth", "simulate", "serve", "workspace", "codegen", "bench",
-            "rao", "operability")
+            "rao", "operability", "size")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,7 +1,9 @@
 """The sweep's tables, summary and figures, from its records.
 
 * ``operability.csv``: one row per record (:data:`RECORD_COLUMNS`);
-* ``operability_table.csv``: one row per cell, the mean over its seeds
+* ``operability_table.csv``: one row per cell, the mean over its seeds, and the sizing
+  per sea state: the largest share of each limit its seeds' motions demand by exact
+  inversion (``required_<limit>``) and the limit of the largest (``binds_first``)
   (:data:`CELL_COLUMNS`);
 * ``operability.json``: the overall operability (:func:`operability_summary`);
 * ``operability_<heading>.png``: within-spec % over Hs x Tp per heading, annotated;
@@ -33,16 +35,21 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_json_atomic, write_text_atomic
-from .records import DOFS, FAILED, USAGE_LIMITS
+from .records import DOFS, FAILED, REQUIRED_LIMITS, USAGE_LIMITS
 
 RECORD_COLUMNS = (["hs_m", "tp_s", "heading_deg", "seed", "status", "within_spec_pct",
                    "feasible"] + [f"rms_{d}" for d in DOFS] + [f"max_{d}" for d in DOFS]
-                  + [f"usage_{k}" for k in USAGE_LIMITS] + ["solve_time_s"])
+                  + [f"usage_{k}" for k in USAGE_LIMITS]
+                  + [f"required_{k}" for k in REQUIRED_LIMITS] + ["binds_first",
+                                                                  "solve_time_s"])
+#: the sizing columns: per cell the largest share over its seeds (what the actuators
+#: must carry in that sea state), and the limit of the largest
+_MAXES = [f"required_{k}" for k in REQUIRED_LIMITS]
 #: numeric columns averaged per cell
 _MEANS = ([f"rms_{d}" for d in DOFS] + [f"max_{d}" for d in DOFS]
           + [f"usage_{k}" for k in USAGE_LIMITS] + ["solve_time_s"])
 CELL_COLUMNS = (["hs_m", "tp_s", "heading_deg", "records", "failed", "within_spec_pct",
-                 "feasible_pct"] + _MEANS)
+                 "feasible_pct"] + _MEANS + _MAXES + ["binds_first"])
 
 
 def _cell(v) -> str:
@@ -92,6 +99,13 @@ def cell_table(sweep, records: list[dict]) -> list[dict]:
         for c in _MEANS:
             v = [float(r[c]) for r in good if r.get(c) is not None and math.isfinite(r[c])]
             row[c] = float(np.mean(v)) if v else math.nan
+        top = (-math.inf, None)
+        for c in _MAXES:       # the sizing: the record's own demand, failed or not
+            v = [float(r[c]) for r in rs if r.get(c) is not None and math.isfinite(r[c])]
+            row[c] = float(np.max(v)) if v else math.nan
+            if v and row[c] > top[0]:
+                top = (row[c], c[len("required_"):])
+        row["binds_first"] = top[1]
         rows.append(row)
     return rows
 
@@ -164,11 +178,21 @@ def operability_summary(sweep, cells: list[dict], records: list[dict]) -> dict:
                  "heading_deg": list(sweep.heading_deg), "seeds": list(sweep.seeds)},
         "records": len(records), "status_counts": statuses,
         "failed": sum(r["status"] in FAILED for r in records),
+        # which limit the motion of each sea state demands most of (exact inversion)
+        "binds_first_cells": _count(c.get("binds_first") for c in cells),
     }
     if sweep.scatter is not None:
         out["scatter"] = {"source": sweep.scatter.source, "rows": int(sweep.scatter.hs_m.size),
                           "probability_beyond_sweep": beyond,
                           "probability_failed_cells": failed_p}
+    return out
+
+
+def _count(names) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for n in names:
+        if n is not None:
+            out[n] = out.get(n, 0) + 1
     return out
 
 

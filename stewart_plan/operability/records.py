@@ -33,7 +33,12 @@ from .. import __version__
 
 DOFS = ("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg")
 #: the limits whose largest used fraction a record reports (``usage_<limit>``)
-USAGE_LIMITS = ("stroke", "psi", "gamma", "speed", "accel", "jerk")
+USAGE_LIMITS = ("stroke", "psi", "gamma", "speed", "accel", "jerk", "push_force",
+                "pull_force", "leg_power", "total_power")
+#: the limits whose share the exact inversion of the record's motion demands
+#: (``required_<limit>``, :mod:`stewart_plan.sizing`): the sizing figures per sea state
+REQUIRED_LIMITS = ("stroke", "psi", "gamma", "speed", "accel", "jerk", "push_force",
+                   "pull_force", "leg_power", "total_power")
 #: fields that are measurements of time, not results (they differ run to run)
 TIMING_FIELDS = ("solve_time_s", "wall_time_s")
 #: record statuses that do not count as a result
@@ -99,7 +104,8 @@ def usage(margins: dict) -> dict:
     """``usage_<limit>``: the largest fraction of each limit used, from a report's
     ``margins`` (``{limit: {"margin", "bound", "status"}}``, report units).
 
-    psi, gamma, speed, accel, jerk: ``1 - margin / bound`` (margin = bound - max |q|).
+    psi, gamma, speed, accel, jerk, push_force, pull_force, leg_power, total_power:
+    ``1 - margin / bound`` (margin = bound - the peak).
     stroke: the largest excursion from mid-stroke over half the stroke,
     ``1 - min(margin_min, margin_max) / (S / 2)`` (1 = at an end).  A limit that was not
     checked gives NaN.  Above 1 means broken."""
@@ -129,6 +135,9 @@ def _blank(task: dict) -> dict:
         rec[f"max_{d}"] = math.nan
     for k in USAGE_LIMITS:
         rec[f"usage_{k}"] = math.nan
+    for k in REQUIRED_LIMITS:
+        rec[f"required_{k}"] = math.nan
+    rec["binds_first"] = None
     rec["solve_time_s"] = math.nan
     rec["wall_time_s"] = math.nan
     return rec
@@ -147,6 +156,30 @@ def _fill(rec: dict, report: dict) -> None:
     rec.update(usage(report["margins"]))
 
 
+def required(problem, kin) -> dict:
+    """``required_<limit>``: the share of each limit (:data:`REQUIRED_LIMITS`) the exact
+    inversion of the record's reference over its base demands (:mod:`stewart_plan.sizing`;
+    the stroke's is its excursion from mid-stroke; NaN where the platform sets no limit),
+    and ``binds_first``: the limit of the largest share (None without one)."""
+    from ..dynamics import Dynamics
+    from ..sizing import demands, size_entries
+    base = problem.base_trajectory()
+    ref = problem.reference(base)
+    dyn = Dynamics(problem.platform, problem.payload, problem.gravity)
+    d = demands(kin, dyn, ref.t, ref.pose, base.pose, ref.rate, base.rate, ref.acc, base.acc)
+    e = size_entries(problem.platform, d, None)
+    out, best = {}, (-math.inf, None)
+    for k in REQUIRED_LIMITS:
+        names = ("stroke_max", "stroke_min") if k == "stroke" else (k,)
+        us = [e[n]["usage"] for n in names if e.get(n, {}).get("usage") is not None]
+        u = max(us) if us else math.nan
+        out[f"required_{k}"] = float(u)
+        if us and u > best[0]:
+            best = (u, k)
+    out["binds_first"] = best[1]
+    return out
+
+
 def run_record(task: dict) -> dict:
     """Plan (``mode = "plan"``) or simulate (``"simulate"``) one record; never raises.
 
@@ -155,7 +188,8 @@ def run_record(task: dict) -> dict:
     ``within_spec_pct`` (share of time within ``[spec]`` in every DOF, 0..100) and
     ``within_spec`` per DOF; ``feasible`` (every limit kept) and the number of
     ``violations``; ``rms_<dof>`` and ``max_<dof>`` of upper pose - reference (mm, deg);
-    ``usage_<limit>`` (:func:`usage`); ``solver_status``; ``solve_time_s`` (planner
+    ``usage_<limit>`` (:func:`usage`); ``required_<limit>`` and ``binds_first``
+    (:func:`required`); ``solver_status``; ``solve_time_s`` (planner
     solve time; simulate: the closed loop's wall time) and ``wall_time_s`` (the whole
     task).
     """
@@ -174,6 +208,7 @@ def _run_record(task: dict) -> dict:
     try:
         problem = problem_of(task)
         kin = _kinematics(problem.platform)
+        rec.update(required(problem, kin))
         if task["mode"] == "simulate":
             from ..control.simulate import simulate
             res = simulate(problem, kin, references=False)

@@ -31,6 +31,8 @@ import math
 import casadi as ca
 import numpy as np
 
+from ..dynamics import N_DYNAMICS, dynamics_parameters, dynamics_slices, force_expressions
+
 __all__ = ["FORCE_BLOCKS", "force_blocks", "force_limits", "dynamics_vector",
            "force_row_expressions", "TOTAL_POWER_SMOOTHING", "n_dynamics_parameters"]
 
@@ -50,24 +52,19 @@ def force_limits(platform) -> dict[str, float | None]:
             "leg_power": get("max_leg_power"), "total_power": get("max_total_power")}
 
 
-def _dynamics():
-    from .. import dynamics       # the inverse dynamics (its kernels' parameters)
-    return dynamics
-
-
 def dynamics_vector(platform, payload, gravity: float) -> np.ndarray:
     """The dynamics parameters ``d`` (masses, centres, inertias, gravity) of the
     kernels (:func:`stewart_plan.dynamics.dynamics_parameters`)."""
-    return np.asarray(_dynamics().dynamics_parameters(platform, payload, gravity), float)
+    return np.asarray(dynamics_parameters(platform, payload, gravity), float)
 
 
 def n_dynamics_parameters() -> int:
     """How many dynamics parameters the force kernels read."""
-    return int(_dynamics().N_DYNAMICS)
+    return N_DYNAMICS
 
 
 def _has_mass(platform, payload) -> bool:
-    sl = _dynamics().dynamics_slices()
+    sl = dynamics_slices()
     d = dynamics_vector(platform, payload, 1.0)
     return bool(d[sl["payload_mass"]].any() or d[sl["cylinder"]][:1].any()
                 or d[sl["rod"]][:1].any())
@@ -90,59 +87,39 @@ def force_blocks(platform, payload) -> tuple[str, ...]:
     return tuple(want)
 
 
-def force_row_expressions(blocks: tuple[str, ...], p, pd, y, b, velocity) -> list:
+def force_row_expressions(blocks: tuple[str, ...], p, pd, y, b, velocity, dvelocity
+                          ) -> tuple[list, list]:
     """SX expressions of the force blocks ``blocks`` at knot state y (18) over base
-    state b (18): the geometry parameters ``p`` (or a platform), the dynamics
-    parameters ``pd`` (the last entry: epsilon of the total power's smooth max, W), and
-    the leg speeds ``velocity`` (6, the knot rows' own)."""
-    if not isinstance(p, (ca.SX, ca.MX)):        # a platform: its geometry as numbers
-        p = ca.DM(_dynamics().platform_parameters(p))
-    F = _dynamics().force_function()(y[0:6], b[0:6], y[6:12], b[6:12], y[12:18],
-                                     b[12:18], p, pd[:-1])     # one output: the forces
+    state b (18), and their Jacobians d/dy: (values, Jacobians), one of each per block.
+    ``p`` the geometry parameters (or a platform), ``pd`` the dynamics parameters (the
+    last entry: epsilon of the total power's smooth max, W), ``velocity`` (6) the leg
+    speeds and ``dvelocity`` (6x18) their Jacobian (the knot rows' own).
+
+    The forces solve J_U^T F = Q (:func:`stewart_plan.dynamics.force_expressions`).  Their
+    Jacobian is the implicit one, dF/dy = J_U^-T (dQ/dy - d(J_U^T phi)/dy at phi = F):
+    differentiating through the symbolic 6x6 solve instead made a kernel 8x the size
+    that took 10x as long per knot."""
+    ex = force_expressions(p, pd[:-1], y[0:6], b[0:6], y[6:12], b[6:12], y[12:18],
+                           b[12:18])
+    Q, JU = ex["generalized"], ex["jacobian_upper"]
+    JT = JU.T
+    F = ca.solve(JT, Q)
+    phi = ca.SX.sym("phi", 6)
+    dR = ca.jacobian(Q - ca.mtimes(JT, phi), y)
+    dF = ca.solve(JT, ca.substitute(dR, phi, F))
     P = F * velocity
-    out = []
+    dP = dF * ca.repmat(velocity, 1, 18) + dvelocity * ca.repmat(F, 1, 18)
+    vals, jacs = [], []
     for name in blocks:
         if name == "force":
-            out.append(F)
+            vals.append(F)
+            jacs.append(dF)
         elif name == "leg_power":
-            out.append(P)
+            vals.append(P)
+            jacs.append(dP)
         else:
             eps = pd[-1]
-            out.append(ca.sum1(0.5 * (P + ca.sqrt(P * P + eps * eps))))
-    return out
-
-
-class _Placeholder:      # PROTOTYPE ONLY: replaced by stewart_plan.dynamics
-    N_DYNAMICS = 2
-
-    @staticmethod
-    def dynamics_slices():
-        return {"payload_mass": slice(0, 1), "cylinder": slice(1, 1), "rod": slice(1, 1)}
-
-    @staticmethod
-    def dynamics_parameters(platform, payload, gravity):
-        return [0.0 if payload is None else float(payload.mass_kg), gravity]
-
-    @staticmethod
-    def platform_parameters(platform):
-        from ..kinematics import platform_parameters
-        return platform_parameters(platform)
-
-    @staticmethod
-    def force_function():
-        from ..kinematics import leg_expressions, N_PARAMETERS
-        xs = [ca.SX.sym("x", 6) for _ in range(6)]
-        p, d = ca.SX.sym("p", N_PARAMETERS), ca.SX.sym("d", 2)
-        qU, qB, ddqU = xs[0], xs[1], xs[4]
-        l = leg_expressions(p, qU, qB)["length"]
-        JU = ca.jacobian(l, qU)
-        W = ca.vertcat(d[0] * (ddqU[0:3] + ca.vertcat(0, 0, d[1])), ca.SX.zeros(3))
-        return ca.Function("f", xs + [p, d], [ca.solve(JU.T, W)])
-
-
-def _dynamics():  # noqa: F811
-    try:
-        from .. import dynamics
-        return dynamics
-    except ImportError:
-        return _Placeholder
+            root = ca.sqrt(P * P + eps * eps)
+            vals.append(ca.sum1(0.5 * (P + root)))
+            jacs.append(ca.sum1(dP * ca.repmat(0.5 * (1 + P / root), 1, 18)))
+    return vals, jacs

@@ -60,7 +60,7 @@ def start_violation(kin: Kinematics, base0, y0: np.ndarray,
     (the reason in file units, the platform keys that set that limit), or None when it
     keeps every limit.  ``opts`` (:class:`~.options.PlannerOptions`): the force and
     power limits count too, with its payload and gravity (:mod:`.force_rows`)."""
-    model = knot_model(kin.platform) if opts is None else \
+    model = knot_model(kin.platform, forces=False) if opts is None else \
         knot_model(kin.platform, opts.payload, opts.gravity)
     p = kin.platform
     g, J = model(y0[None, :], stack_base(base0)[:1])

@@ -11,7 +11,7 @@ from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
-from .rows import knot_model
+from .rows import planning_model
 from .compiled_rows import rows_lib
 from .spline import initial_control_points, n_control_points
 from .stats import MPCStepStats
@@ -90,7 +90,7 @@ class RecedingHorizonMPC:
         self.max_rows = max_rows
         self.threshold = active_threshold
         self.lead_tau_s = lead_tau_s
-        self.model = knot_model(kin.platform, self.opts.payload, self.opts.gravity)
+        self.model = planning_model(kin.platform, self.opts)
         t = np.arange(self.K) * dt
         z = np.zeros((self.K, 6))
         free = np.ones(self.ncp, bool)

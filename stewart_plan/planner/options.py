@@ -34,7 +34,9 @@ class PlannerOptions:
                    (the legs' own masses alone); with a force or power limit on the
                    platform, the planner keeps it (Python only: the problem file's
                    ``[payload]``); ``gravity``: m/s^2 along world -z
-                   (``[environment] gravity_m_s2``)
+                   (``[environment] gravity_m_s2``); ``force_rows``: False builds no
+                   force rows (:func:`.windows.plan_motion` solves without them where
+                   exact inversion stays far from the force limits, then checks the plan)
     windows:       optimise only around the places where exact inversion breaks a
                    limit [``windows``]; ``buffer``: s of transition on each side
                    [``buffer_s``]
@@ -90,6 +92,7 @@ class PlannerOptions:
     dead_band: tuple[float, ...] = (0.0,) * 6
     payload: Any = None
     gravity: float = GRAVITY
+    force_rows: bool = True
     sqp: SQPSettings = SQPSettings()
     known_future: KnownFutureSettings = KnownFutureSettings()
 

@@ -219,12 +219,22 @@ def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Functi
     expr = {"length": "length", "psi": "psi", "gamma": "gamma", "speed": "velocity",
             "accel": "acceleration", "cos_tilt": "cos_tilt"}
     g = ca.vertcat(*[ex[expr[n]] for n in rows.ik])
+    J = ca.jacobian(g, y)
+    jf = None
     if rows.forces:
+        # the force rows' values with the others; their Jacobian (an order of magnitude
+        # more work than every other row's) in a kernel of its own, evaluated only at
+        # the knots where a force row comes near its limit (KnotModel.__call__)
         pd = ca.SX.sym("pd", n_dynamics_parameters() + 1)
         geo = p if platform is None else platform
-        g = ca.vertcat(g, *force_row_expressions(rows.forces, geo, pd, y, b, ex["velocity"]))
+        V = rows["speed"].cols
+        vals, jacs = force_row_expressions(rows.forces, geo, pd, y, b, g[V], J[V, :])
+        nf = sum(v.numel() for v in vals)
+        g, J = ca.vertcat(g, *vals), ca.vertcat(J, ca.DM.zeros(nf, 18))
         tail.append(pd)
-    J = ca.jacobian(g, y)
+        Jf = ca.vertcat(*jacs)
+        jf = ca.Function("sp_knot_fj", [y, b] + tail,
+                         [ca.densify(ca.reshape(Jf.T, nf * 18, 1))])
     # a spare row (zeros) for the singularity guard, and the Jacobian row-major per
     # knot, so numpy gets (K, n_knot, 18) without a copy
     g1 = ca.vertcat(g, 0)
@@ -239,8 +249,11 @@ def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Functi
     # the rows' values alone: line-search trials and screens need no Jacobian
     # (it is 18x the values and most of their cost)
     f_v = ca.Function("sp_knot_v", [y, b] + tail, [ca.densify(g1)])
-    return [f, f_ju, f_v]
+    return [f, f_ju, f_v] + ([jf] if jf is not None else [])
 
+
+#: the share of its limit above which a force row's Jacobian is computed
+FORCE_NEAR = 0.25
 
 #: the geometry-free knot functions by joint model ("h" with the tilt rows, "p"
 #: without), built once per process
@@ -258,16 +271,16 @@ class KnotModel:
     ``p``; ``constant`` compiles the platform's numbers into kernels of its own (the
     benchmark's baseline).  ``payload``: the :class:`~stewart_plan.dynamics.Payload`
     the legs carry (None: their own masses alone) and ``gravity`` (m/s^2), for the
-    force rows (:mod:`.force_rows`)."""
+    force rows (:mod:`.force_rows`); ``forces`` False: none, whatever the limits."""
 
     def __init__(self, platform: Platform, geometry: str = "parameter", payload=None,
-                 gravity: float = GRAVITY):
+                 gravity: float = GRAVITY, forces: bool = True):
         if geometry not in GEOMETRY_BUILDS:
             raise ValueError(f"geometry: '{geometry}' is not one of {', '.join(GEOMETRY_BUILDS)}")
         self.platform = platform
         self.geometry = geometry
         self.payload, self.gravity = payload, float(gravity)
-        forces = force_blocks(platform, payload)
+        forces = force_blocks(platform, payload) if forces else ()
         self.rows = RowTable(platform.tilt_limit is not None, forces)
         self.ng = self.rows.n_ik
         shape = "h" if platform.tilt_limit is not None else "p"
@@ -284,7 +297,9 @@ class KnotModel:
             fns = _knot_functions(self.rows, platform)
             self.p = None
             tag, shared = "sp_plan_" + platform.geometry_fingerprint() + shape, 0
-        self.f, self.f_ju, self.f_v = fns
+        self.f, self.f_ju, self.f_v = fns[:3]
+        #: the force rows' Jacobian (None without force rows)
+        self.f_fj = fns[3] if len(fns) > 3 else None
         self._tail = () if self.p is None else (self.p,)
         if forces:
             lim = force_limits(platform)
@@ -293,21 +308,55 @@ class KnotModel:
             self.pd = np.append(dynamics_vector(platform, payload, gravity), eps)
             self._tail += (self.pd,)
             shared += 1
-        ker = compile_kernels([self.f, self.f_ju, self.f_v], tag, shared=shared)
+        ker = compile_kernels(list(fns), tag, shared=shared)
         self.kernel = None if ker is None else ker["sp_knot_g"]
         self.kernel_ju = None if ker is None else ker["sp_knot_ju"]
         self.kernel_v = None if ker is None else ker["sp_knot_v"]
+        self.kernel_fj = None if ker is None or self.f_fj is None else ker["sp_knot_fj"]
+        if forces:
+            cols = [self.rows[n].cols for n in self.rows.forces]
+            #: the force rows' columns (contiguous) and 1 / their limit (row scale)
+            self.force_cols = slice(cols[0].start, cols[-1].stop)
+            sc = self.rows.knot_bounds(platform, PlannerOptions())[2]
+            self.force_inv = 1.0 / sc[self.force_cols]
         self._maps: dict[tuple, ca.Function] = {}
 
-    def __call__(self, Y: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, Y: np.ndarray, B: np.ndarray, force_knots: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """g (K, n_knot) and dg/dy (K, n_knot, 18) over all knots (the singularity
-        guard's column zero)."""
+        guard's column zero).
+
+        The force rows' Jacobian is computed only at the knots where a force row uses
+        more than ``FORCE_NEAR`` of its limit, and at those of ``force_knots`` (K,)
+        (e.g. where the caller holds force rows); elsewhere it reads zero.  Every
+        selection threshold lies above FORCE_NEAR, and a row that a step brings nearer
+        gets its Jacobian at the next point: the QPs see the exact Jacobian of every
+        force row that can become active."""
         n = Y.shape[0]
         if self.kernel is not None:
             g, J = self.kernel(Y, B, *self._tail)
         else:
             g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T, *self._tail))
-        return g, J.reshape(n, self.rows.n_knot, 18)
+        J = J.reshape(n, self.rows.n_knot, 18)
+        if self.f_fj is not None:
+            fc = self.force_cols
+            near = np.max(np.abs(g[:, fc]) * self.force_inv, axis=1) > FORCE_NEAR
+            if force_knots is not None:
+                near |= force_knots
+            idx = np.flatnonzero(near)
+            if idx.size:
+                J[idx, fc, :] = self.force_jacobian(Y[idx], B[idx])
+        return g, J
+
+    def force_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """d(force rows)/dy (N, n_force, 18) at upper states Y (N, 18) over B (N, 18)."""
+        n, nf = Y.shape[0], self.force_cols.stop - self.force_cols.start
+        if self.kernel_fj is not None:
+            (J,) = self.kernel_fj(np.ascontiguousarray(Y), np.ascontiguousarray(B),
+                                  *self._tail)
+        else:
+            J = np.asarray(self._mapped(self.f_fj, n)(Y.T, B.T, *self._tail)).T
+        return J.reshape(n, nf, 18)
 
     def values(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """g (K, n_knot) of :meth:`__call__` without the Jacobian (the same numbers)."""
@@ -386,20 +435,30 @@ def _conditioning_lib():
                                ctypes.c_void_p], None)})
 
 
-def _model_key(platform: Platform, payload, gravity: float) -> str:
+def _model_key(platform: Platform, payload, gravity: float, forces: bool = True) -> str:
     key = platform.fingerprint() + platform.joint_model
-    if force_blocks(platform, payload):
+    if forces and force_blocks(platform, payload):
         key += "/" + dynamics_vector(platform, payload, gravity).tobytes().hex()
     return key
 
 
-def knot_model(platform: Platform, payload=None, gravity: float = GRAVITY) -> KnotModel:
+def planning_model(platform: Platform, opts: PlannerOptions) -> KnotModel:
+    """The :class:`KnotModel` the planner uses under ``opts``: its payload and gravity,
+    with force rows unless ``opts.force_rows`` is False."""
+    if not opts.force_rows:
+        return knot_model(platform, forces=False)
+    return knot_model(platform, opts.payload, opts.gravity)
+
+
+def knot_model(platform: Platform, payload=None, gravity: float = GRAVITY,
+               forces: bool = True) -> KnotModel:
     """The :class:`KnotModel` of a platform carrying ``payload`` (one per platform,
     joint model and payload; the compiled kernels are one per joint model and set of
     force blocks)."""
-    key = _model_key(platform, payload, gravity)
+    key = _model_key(platform, payload, gravity, forces)
     if key not in _model_cache:
-        _model_cache[key] = KnotModel(platform, payload=payload, gravity=gravity)
+        _model_cache[key] = KnotModel(platform, payload=payload, gravity=gravity,
+                                      forces=forces)
     return _model_cache[key]
 
 
@@ -408,7 +467,8 @@ def use_knot_model(model: KnotModel):
     """Within the block, :func:`knot_model` of ``model.platform`` is ``model`` (the
     benchmark plans with the geometry-constant build this way); the model before is
     back after it."""
-    key = _model_key(model.platform, model.payload, model.gravity)
+    key = _model_key(model.platform, model.payload, model.gravity,
+                     bool(model.rows.forces))
     before = _model_cache.get(key)
     _model_cache[key] = model
     try:

@@ -52,6 +52,12 @@ cos_tilt       :math:`\cos\vartheta_k \ge \cos(\vartheta_{max} - \mu_\theta)` (h
 singularity    1 row: :math:`\tilde\kappa(J_U(y_k)) \ge (1 + \mu_\kappa)\, \kappa_{min}`
 jerk_start,    :math:`|j^{0}_k|, |j^{1}_k| \le (1 - \mu_j)\, j_{max}` on each knot interval
 jerk_end
+force          :math:`-(1 - \mu_F) F_{pull} \le F_k \le (1 - \mu_F) F_{push}`, the inverse
+               dynamics' leg forces (:mod:`.force_rows`: only for the limits the platform
+               sets; their Jacobian only where a row uses a quarter of its limit)
+leg_power      :math:`|F_k \dot l_k| \le (1 - \mu_P) P_{leg}`
+total_power    1 row: a smooth upper bound of :math:`\sum_i \max(F_{k,i} \dot l_{k,i}, 0)
+               \le (1 - \mu_P) P_{total}`
 stop_up,       at the last knot (and a free first knot, in reversed time): the legs' fastest
 stop_down,     stop keeps the stroke and the speed limit (:mod:`.stop_rows`), so the
 stop_turn      parking (homing) move can keep every limit
@@ -110,7 +116,15 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
   :class:`~.sqp.BestIterate`; when no solver converges (SQP, then IPOPT as fallback,
   then one control point per knot) the answer is the lowest-cost one, and when there is
   none the platform rides the base at home (legs at mid-stroke, at rest), which keeps
-  every limit whatever the base does.
+  every kinematic limit whatever the base does.
+* *Forces*: with force rows and no limit-keeping candidate, the answer is the *best
+  compromise*, the candidate that keeps every kinematic limit and breaks the force and
+  power limits least (``best_force_compromise``; riding the base instead when that keeps
+  them).  Riding the base is checked against them (the deck's accelerations load the
+  locked legs); the plan's statistics say when nothing keeps them (``feasible`` false).
+  Where exact inversion uses less than half of every force and power limit, the plan is
+  solved without force rows and then checked against them, and solved again with them
+  when it breaks their margins.
 """
 from __future__ import annotations
 
@@ -238,7 +252,7 @@ class Transcription:
         Y = self.states(d)
         L, s = self.rows["length"].cols, self.rows["singularity"].start
         if jacobian:
-            g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
+            g, J = self.model(Y, self.B, self._force_knots())   # fresh arrays: filled below
             JU = J[:, L, Y_POSE]
         else:
             g, J = self.model.values(Y, self.B), None
@@ -264,6 +278,20 @@ class Transcription:
             cd = cd.reshape(12, idx.size)
             J[idx, s, :6] = ((cd[:6] - cd[6:]) / (2 * h)).T
         return Y, g, J
+
+    def _force_knots(self) -> np.ndarray | None:
+        """(K,) the knots of the last selection's force rows (their Jacobian is computed
+        there whatever their value, :meth:`KnotModel.__call__`), or None."""
+        sel = self._selection
+        if sel is None or not self.rows.forces:
+            return None
+        fc = self.model.force_cols
+        held = (sel.cc >= fc.start) & (sel.cc < fc.stop)
+        if not held.any():
+            return None
+        out = np.zeros(self.K, bool)
+        out[sel.kk[held]] = True
+        return out
 
     def evaluate_at(self, x, jacobian: bool = False):
         """:meth:`evaluate` at the free control points ``x``, cached for the last two x

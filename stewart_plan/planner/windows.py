@@ -29,7 +29,7 @@ from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .plan import Plan, plan_from_states
 from .reference import Reference
-from .rows import KNOT_CP, knot_model
+from .rows import KNOT_CP, knot_model, planning_model
 from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import SolverStats
 from .spline import initial_control_points, n_control_points
@@ -221,7 +221,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     and statistics: ``success`` (converged), ``feasible`` (the returned points keep
     every limit, also when not converged).
     """
-    model = knot_model(kin.platform, opts.payload, opts.gravity)
+    model = planning_model(kin.platform, opts)
     K = ref.t.size
     dt = knot_period(ref.t)
     m = opts.knots_per_interval(dt)
@@ -387,7 +387,8 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: Solver
             m: int) -> Plan:
     """The plan of the control points ``d`` (ncp, 6), m knots per control interval."""
     dt = knot_period(ref.t)
-    prob = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, stack_base(base),
+    prob = Transcription(knot_model(kin.platform, forces=False), PlannerOptions(), dt, ref,
+                         stack_base(base),
                          d, np.zeros(d.shape[0], bool), m)
     return plan_from_states(kin, ref, base, prob.states(d), solver, d)
 
@@ -545,6 +546,35 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
         return _plan_motion(kin, base, reference, options, initial, source)
 
 
+#: exact inversion using less than this share of every force and power limit: the plan
+#: is solved without force rows, then checked against them
+FORCE_FAR = 0.5
+
+
+def far_from_force_limits(kin: Kinematics, base, reference: Reference,
+                          opts: PlannerOptions) -> bool:
+    """True when the platform has force rows and exact inversion of ``reference`` over
+    ``base`` uses less than ``FORCE_FAR`` of each force and power limit."""
+    model = knot_model(kin.platform, opts.payload, opts.gravity)
+    if not model.rows.forces:
+        return False
+    Y = np.hstack([reference.pose, reference.rate, reference.acc])
+    g = model.values(Y, stack_base(base))[:, model.force_cols]
+    return bool(np.all(np.abs(g) * model.force_inv < FORCE_FAR))
+
+
+def _breaks_force_margins(kin, ref: Reference, base, d: np.ndarray, m: int,
+                          opts: PlannerOptions) -> bool:
+    """Whether the plan of control points ``d`` breaks a force or power row's margin."""
+    model = knot_model(kin.platform, opts.payload, opts.gravity)
+    prob = Transcription(model, opts, knot_period(ref.t), ref, stack_base(base), d,
+                         np.zeros(d.shape[0], bool), m)
+    g = model.values(prob.states(d), prob.B)
+    fc = model.force_cols
+    lo, hi = prob.glo[fc], prob.ghi[fc]
+    return bool(np.any((g[:, fc] < lo) | (g[:, fc] > hi)) or not np.all(np.isfinite(g)))
+
+
 def _plan_motion(kin, base, reference: Reference, options, initial, source) -> Plan:
     opts = options or PlannerOptions()
     K = reference.t.size
@@ -557,9 +587,22 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
     free_start = y0 is None
     dev0 = np.zeros(18) if free_start else y0 - reference.state(0)
     t_start = time.perf_counter()
-    p = _Planning(kin, base, reference, opts, dev0, free_start, opts.knots_per_interval(dt))
+    # Far from the force limits the plan is solved without force rows (their values and
+    # Jacobians are most of a knot's work), then checked against them: a plan that
+    # breaks their margins is solved again with them
+    lazy = opts.force_rows and far_from_force_limits(kin, base, reference, opts)
+    p = _Planning(kin, base, reference, replace(opts, force_rows=not lazy), dev0,
+                  free_start, opts.knots_per_interval(dt))
     run_chain(PLAN_CHAIN, p)
     d, stats, m = p.answer
+    if lazy and d is not None and np.all(np.isfinite(d)) and _breaks_force_margins(
+            kin, reference, base, d, m, opts):
+        first = stats
+        p = _Planning(kin, base, reference, opts, dev0, free_start,
+                      opts.knots_per_interval(dt))
+        run_chain(PLAN_CHAIN, p)
+        d, stats, m = p.answer
+        stats.solve_time_s += first.solve_time_s
     stats.initial = init_info
     stats.wall_time_s = time.perf_counter() - t_start
     if d is None or not np.all(np.isfinite(d)):

@@ -1,0 +1,262 @@
+"""Sizing: what a motion demands of each leg, by exact inversion and by the plan.
+
+:func:`demands` measures one motion (upper and base states over time): for every limit of
+:data:`SIZE_LIMITS` (named as in ``report.json``) the peak the motion reaches, the leg
+and time it reaches it, the peak of each leg, and for the powers the RMS per leg and the
+mean of the total.  :func:`size_problem` measures the reference by exact inversion (the
+demand of the motion itself, whatever the limits) and the plan (what the planner makes of
+it within them), and :func:`size_entries` sets them against the platform's limits: the
+``size.json`` entries, each with ``required`` (exact inversion), ``planned``, ``limit``,
+``unit``, ``leg`` and ``t_s``.
+
+Units are the report's: mm, deg, mm/s, mm/s^2, mm/s^3, N, W; the conditioning is
+dimensionless.  ``stroke_min`` is the lowest stroke reached (its limit 0) and
+``singularity`` the lowest conditioning (its limit ``min_conditioning``): the other
+limits bound a peak from above.  ``usage`` is the share of a limit used (1 at the
+limit, above 1 beyond it): the peak over the limit; for the stroke the excursion from
+mid-stroke over half the stroke; for the conditioning the guard over the lowest value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SIZE_LIMITS", "SIZE_UNITS", "Demand", "demands", "size_entries", "size_problem",
+           "SizeResult", "size_table", "binds_first", "limit_values", "usage_of"]
+
+#: every limit sizing reports, in report.json's names and order
+SIZE_LIMITS = ("stroke_max", "stroke_min", "psi", "gamma", "tilt", "speed", "accel", "jerk",
+               "singularity", "push_force", "pull_force", "leg_power", "total_power")
+#: each limit's unit and the factor from SI to it
+SIZE_UNITS = {"stroke_max": ("mm", 1e3), "stroke_min": ("mm", 1e3),
+              "psi": ("deg", 180 / math.pi), "gamma": ("deg", 180 / math.pi),
+              "tilt": ("deg", 180 / math.pi), "speed": ("mm/s", 1e3),
+              "accel": ("mm/s^2", 1e3), "jerk": ("mm/s^3", 1e3), "singularity": ("1", 1.0),
+              "push_force": ("N", 1.0), "pull_force": ("N", 1.0), "leg_power": ("W", 1.0),
+              "total_power": ("W", 1.0)}
+#: limits that bound a low value (the others bound a peak)
+_LOWER = ("stroke_min", "singularity")
+
+
+@dataclass(frozen=True)
+class Demand:
+    """One limit's demand over a motion, in its unit (:data:`SIZE_UNITS`): ``value`` the
+    peak (the lowest value for ``stroke_min`` and ``singularity``), reached by ``leg``
+    (1..6, None for a whole-platform quantity) at ``t_s``; ``per_leg`` (6,) each leg's
+    peak (None for a whole-platform quantity); ``rms`` (6,) per leg (the leg power) and
+    ``mean`` (the total power), else None."""
+
+    value: float
+    leg: int | None
+    t_s: float
+    per_leg: tuple | None = None
+    rms: tuple | None = None
+    mean: float | None = None
+
+
+def _peak(name: str, t: np.ndarray, q: np.ndarray) -> Demand:
+    """The demand of quantity ``q`` (N, 6) or (N,), SI, for limit ``name``."""
+    f = SIZE_UNITS[name][1]
+    q = np.asarray(q, float)
+    per_leg = q.ndim == 2
+    Q = q if per_leg else q[:, None]
+    low = name in _LOWER
+    Qf = np.where(np.isfinite(Q), Q, np.inf if low else -np.inf)
+    k, j = np.unravel_index(int(np.argmin(Qf) if low else np.argmax(Qf)), Qf.shape)
+    legs = (Qf.min(axis=0) if low else Qf.max(axis=0)) * f
+    return Demand(value=float(Qf[k, j] * f), leg=int(j) + 1 if per_leg else None,
+                  t_s=float(t[k]), per_leg=tuple(float(v) for v in legs) if per_leg else None)
+
+
+def demands(kin, dynamics, t, upper, base, upper_rate, base_rate, upper_acc, base_acc,
+            jerk: np.ndarray | None = None) -> dict[str, Demand]:
+    """Every limit's :class:`Demand` over one motion: upper and base poses, rates (d/dt
+    of the pose vector) and accelerations (N, 6), SI, at times ``t`` (N,) s, through
+    ``kin`` (:class:`~stewart_plan.kinematics.Kinematics`) and ``dynamics``
+    (:class:`~stewart_plan.dynamics.Dynamics`).  ``jerk`` (N, 6) m/s^3: the leg jerk
+    (default: the acceleration's differences over the samples, the last one repeated);
+    ``tilt`` only under the hardware joint model."""
+    t = np.asarray(t, float)
+    legs = kin.inverse(upper, base, upper_rate, base_rate, upper_acc, base_acc)
+    if jerk is None:
+        jerk = np.zeros_like(legs.acceleration)
+        if t.size > 1:
+            jerk[:-1] = np.diff(legs.acceleration, axis=0) / np.diff(t)[:, None]
+            jerk[-1] = jerk[-2]
+    loads = dynamics.loads(upper, base, upper_rate, base_rate, upper_acc, base_acc)
+    F, P = loads.force, loads.power
+    total = loads.total_power
+    q = {"stroke_max": legs.stroke, "stroke_min": legs.stroke, "psi": np.abs(legs.psi),
+         "gamma": np.abs(legs.gamma), "speed": np.abs(legs.velocity),
+         "accel": np.abs(legs.acceleration), "jerk": np.abs(jerk),
+         "singularity": kin.conditioning_of(legs.jacobian_upper),
+         "push_force": np.maximum(F, 0.0), "pull_force": np.maximum(-F, 0.0),
+         "leg_power": np.abs(P), "total_power": total}
+    if kin.platform.tilt_limit is not None:
+        q["tilt"] = legs.tilt
+    out = {name: _peak(name, t, q[name]) for name in SIZE_LIMITS if name in q}
+    lp, tp = out["leg_power"], out["total_power"]
+    out["leg_power"] = Demand(lp.value, lp.leg, lp.t_s, lp.per_leg,
+                              rms=tuple(float(v) for v in np.sqrt(np.mean(P ** 2, axis=0))))
+    out["total_power"] = Demand(tp.value, tp.leg, tp.t_s, mean=float(np.mean(total)))
+    return out
+
+
+def limit_values(platform) -> dict[str, float | None]:
+    """Each limit of :data:`SIZE_LIMITS` in its unit (None: the platform sets none)."""
+    f = {k: v[1] for k, v in SIZE_UNITS.items()}
+    tilt = platform.tilt_limit
+
+    def opt(v, k):
+        return None if v is None else float(v) * f[k]
+    return {"stroke_max": platform.stroke * f["stroke_max"], "stroke_min": 0.0,
+            "psi": platform.psi_limit * f["psi"], "gamma": platform.gamma_limit * f["gamma"],
+            "tilt": opt(tilt, "tilt"), "speed": platform.max_speed * f["speed"],
+            "accel": platform.max_accel * f["accel"], "jerk": platform.max_jerk * f["jerk"],
+            "singularity": float(platform.min_conditioning),
+            "push_force": opt(platform.max_push_force, "push_force"),
+            "pull_force": opt(platform.max_pull_force, "pull_force"),
+            "leg_power": opt(platform.max_leg_power, "leg_power"),
+            "total_power": opt(platform.max_total_power, "total_power")}
+
+
+def usage_of(name: str, value: float | None, limit: float | None,
+             stroke_mm: float) -> float | None:
+    """The share of limit ``name`` a demand ``value`` uses (module docstring); None
+    without a limit or a value."""
+    if value is None or limit is None or not math.isfinite(value):
+        return None
+    half = stroke_mm / 2
+    if name == "stroke_max":
+        return (value - half) / half
+    if name == "stroke_min":
+        return (half - value) / half
+    if name == "singularity":
+        return limit / value if value > 0 else math.inf
+    return value / limit if limit > 0 else None
+
+
+def _margin(name: str, value: float, limit: float | None) -> float | None:
+    if limit is None or not math.isfinite(value):
+        return None
+    return value - limit if name in _LOWER else limit - value
+
+
+def size_entries(platform, required: dict[str, Demand],
+                 planned: dict[str, Demand] | None) -> dict[str, dict]:
+    """The ``size.json`` entries: per limit ``required`` (exact inversion) and
+    ``planned`` (None without a plan) in ``unit``, the ``limit`` (None: not set),
+    ``leg`` and ``t_s`` of the required peak, the ``margin`` of each (limit - peak,
+    or lowest value - limit; negative: beyond it), each's ``usage``, and per leg the
+    peaks (``per_leg``), the leg power's RMS (``rms``) and the total power's mean
+    (``mean``)."""
+    lim = limit_values(platform)
+    stroke = lim["stroke_max"]
+    out = {}
+    for name in SIZE_LIMITS:
+        r = required.get(name)
+        if r is None:
+            continue
+        p = None if planned is None else planned.get(name)
+        e = {"required": r.value, "planned": None if p is None else p.value,
+             "limit": lim[name], "unit": SIZE_UNITS[name][0], "leg": r.leg, "t_s": r.t_s,
+             "planned_leg": None if p is None else p.leg,
+             "planned_t_s": None if p is None else p.t_s,
+             "margin": _margin(name, r.value, lim[name]),
+             "planned_margin": None if p is None else _margin(name, p.value, lim[name]),
+             "usage": usage_of(name, r.value, lim[name], stroke),
+             "planned_usage": None if p is None else usage_of(name, p.value, lim[name],
+                                                                stroke)}
+        if r.per_leg is not None:
+            e["per_leg"] = {"required": list(r.per_leg),
+                            "planned": None if p is None else list(p.per_leg)}
+        if r.rms is not None:
+            e["rms"] = {"required": list(r.rms), "planned": None if p is None else list(p.rms)}
+        if r.mean is not None:
+            e["mean"] = {"required": r.mean, "planned": None if p is None else p.mean}
+        out[name] = e
+    return out
+
+
+def binds_first(entries: dict[str, dict], key: str = "usage") -> str | None:
+    """The limit whose demand uses the largest share of it (``key`` "usage": by exact
+    inversion; "planned_usage": by the plan), or None when no limit is set."""
+    best, name = -math.inf, None
+    for k, e in entries.items():
+        u = e.get(key)
+        if u is not None and u > best:
+            best, name = u, k
+    return name
+
+
+@dataclass(frozen=True)
+class SizeResult:
+    """A problem's sizing: ``entries`` (:func:`size_entries`), the plan's result
+    (:class:`~stewart_plan.pipeline.PlanResult`) and the motions' :class:`Demand`."""
+
+    entries: dict
+    result: object
+    required: dict
+    planned: dict
+
+    def to_dict(self) -> dict:
+        pr = self.result
+        plan = pr.plan
+        pl = pr.problem.platform
+        return {"problem": pr.problem.source or pr.problem.name, "platform": pl.name,
+                "payload": pr.problem.payload.to_dict(), "duration_s": float(plan.t[-1] -
+                                                                               plan.t[0]),
+                "binds_first": binds_first(self.entries),
+                "binds_first_planned": binds_first(self.entries, "planned_usage"),
+                "plan": {"status": plan.solver.text, "feasible": bool(pr.check.feasible),
+                         "exit_code": int(pr.exit_code)},
+                "limits": self.entries}
+
+
+def size_problem(problem, kin=None, progress: bool = False) -> SizeResult:
+    """Size ``problem``: the demand of its reference by exact inversion over its base,
+    and that of its plan (:func:`~stewart_plan.pipeline.plan_problem`)."""
+    from .dynamics import Dynamics
+    from .kinematics import Kinematics
+    from .pipeline import plan_problem
+    kin = kin or Kinematics(problem.platform)
+    dyn = Dynamics(problem.platform, problem.payload, problem.gravity)
+    pr = plan_problem(problem, kin, with_baseline=False, progress=progress)
+    plan = pr.plan
+    ref = problem.reference(problem.base_trajectory())
+    req = demands(kin, dyn, plan.t, ref.pose, plan.base, ref.rate, plan.base_rate, ref.acc,
+                  plan.base_acc)
+    got = demands(kin, dyn, plan.t, plan.upper, plan.base, plan.upper_rate, plan.base_rate,
+                  plan.upper_acc, plan.base_acc, jerk=plan.leg_jerk)
+    return SizeResult(size_entries(problem.platform, req, got), pr, req, got)
+
+
+def _fmt(v, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    if not math.isfinite(v):
+        return str(v)
+    return f"{v:.4g}"
+
+
+def size_table(entries: dict[str, dict]) -> str:
+    """The entries as a text table (one line per limit)."""
+    head = (f"{'limit':<12} {'unit':<7} {'required':>10} {'planned':>10} {'limit':>10} "
+            f"{'margin':>10} {'usage':>7} {'leg':>4} {'t_s':>8}")
+    lines = [head, "-" * len(head)]
+    for name, e in entries.items():
+        u = e["usage"]
+        lines.append(f"{name:<12} {e['unit']:<7} {_fmt(e['required']):>10} "
+                     f"{_fmt(e['planned']):>10} {_fmt(e['limit']):>10} "
+                     f"{_fmt(e['margin']):>10} "
+                     f"{'-' if u is None else f'{100 * u:.0f} %':>7} "
+                     f"{'-' if e['leg'] is None else e['leg']:>4} {e['t_s']:>8.3f}")
+    lp, tp = entries.get("leg_power"), entries.get("total_power")
+    if lp is not None and tp is not None:
+        rms = lp["rms"]["required"]
+        lines.append(f"leg power RMS (W, exact inversion): "
+                     + ", ".join(f"{v:.4g}" for v in rms)
+                     + f"; total power mean {tp['mean']['required']:.4g} W")
+    return "\n".join(lines)

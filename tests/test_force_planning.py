@@ -1,0 +1,244 @@
+"""The planner keeps the force and power limits, and sizing reports the motion's demand.
+
+Every force here is checked with :class:`stewart_plan.dynamics.Dynamics` on the plan's
+own states, independently of the planner's rows."""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from stewart_plan.dynamics import Dynamics
+from stewart_plan.feasibility import check_poses
+from stewart_plan.kinematics import Kinematics
+from stewart_plan.payload import Payload
+from stewart_plan.pipeline import plan_problem
+from stewart_plan.planner import plan_motion
+from stewart_plan.planner.initial import ride_states
+from stewart_plan.planner.rows import knot_model
+from stewart_plan.planner.windows import ride_force_check
+from stewart_plan.problem import parse_problem
+from stewart_plan.status import SolverStatus
+
+PAYLOAD = {"mass_kg": 30.0, "com_m": [0.0, 0.0, 0.05],
+           "inertia_kg_m2": [0.3, 0.3, 0.5, 0.0, 0.0, 0.0]}
+
+
+def _problem(platform: dict | None = None, seconds: float = 4.0, z_mm: float = 25.0,
+             period_s: float = 1.0):
+    """The paper's platform carrying a 30 kg payload up and down (``z_mm`` at
+    ``period_s``) on a base that heaves 10 mm."""
+    data = {"problem": {"name": "force_case"},
+            "platform": dict({"preset": "paper"}, **(platform or {})),
+            "payload": PAYLOAD,
+            "base": {"kind": "sines", "duration_s": seconds, "ramp_s": 0.5,
+                     "sines": [{"dof": "z", "amplitude_mm": 10.0, "period_s": 2.0}]},
+            "reference": {"kind": "path", "pose_mm_deg": [0, 0, 492.349, 0, 0, 0],
+                          "sines": [{"dof": "z", "amplitude_mm": z_mm,
+                                     "period_s": period_s}]},
+            "planner": {"dt_s": 0.01}}
+    return parse_problem(data, "force_case")
+
+
+def _loads(problem, plan):
+    dyn = Dynamics(problem.platform, problem.payload, problem.gravity)
+    return dyn.loads(plan.upper, plan.base, plan.upper_rate, plan.base_rate, plan.upper_acc,
+                     plan.base_acc)
+
+
+def _exact_loads(problem):
+    base = problem.base_trajectory()
+    ref = problem.reference(base)
+    dyn = Dynamics(problem.platform, problem.payload, problem.gravity)
+    return dyn.loads(ref.pose, base.pose, ref.rate, base.rate, ref.acc, base.acc)
+
+
+@pytest.fixture(scope="module")
+def exact():
+    """The exact inversion's loads of the unconstrained case."""
+    return _exact_loads(_problem())
+
+
+def test_force_rows_match_the_dynamics_and_their_jacobian_finite_differences(exact):
+    pr = _problem({"max_leg_power_W": 100.0, "max_total_power_W": 300.0})
+    model = knot_model(pr.platform, pr.payload, pr.gravity)
+    assert model.rows.forces == ("force", "leg_power", "total_power")
+    base = pr.base_trajectory()
+    ref = pr.reference(base)
+    Y = np.hstack([ref.pose, ref.rate, ref.acc])[::25]
+    B = np.hstack([base.pose, base.rate, base.acc])[::25]
+    near = np.ones(Y.shape[0], bool)
+    g, J = model(Y, B, near)
+    L = _exact_loads(pr)
+    F, P = L.force[::25], L.power[::25]
+    rows = model.rows
+    assert np.allclose(g[:, rows["force"].cols], F, rtol=1e-9, atol=1e-9)
+    assert np.allclose(g[:, rows["leg_power"].cols], P, rtol=1e-9, atol=1e-9)
+    # the smooth total power lies above the sum of max(P, 0), by at most 3 epsilon
+    tot = g[:, rows["total_power"].start]
+    eps = model.pd[-1]
+    assert np.all(tot >= L.total_power[::25] - 1e-12)
+    assert np.all(tot <= L.total_power[::25] + 3 * eps + 1e-12)
+    h = 1e-6
+    for col in (rows["force"].start + 2, rows["leg_power"].start + 4,
+                rows["total_power"].start):
+        for j in (2, 3, 8, 14):           # z, rx, a rate and an acceleration
+            Yp, Ym = Y.copy(), Y.copy()
+            Yp[:, j] += h
+            Ym[:, j] -= h
+            fd = (model.values(Yp, B)[:, col] - model.values(Ym, B)[:, col]) / (2 * h)
+            assert np.allclose(J[:, col, j], fd, rtol=1e-5, atol=1e-6 * max(1, np.abs(fd).max()))
+
+
+def test_no_force_rows_without_limits_or_mass():
+    none = _problem({"preset": "none"})
+    assert knot_model(none.platform, none.payload).rows.forces == ()
+    massless = Payload()
+    assert knot_model(none.platform.replace(max_push_force=10.0), massless).rows.forces == ()
+    assert knot_model(none.platform.replace(max_push_force=10.0),
+                      Payload(mass_kg=1.0)).rows.forces == ("force",)
+
+
+def test_planner_keeps_the_push_limit(exact):
+    peak = float(exact.force.max())
+    static = float(_exact_loads(_problem(z_mm=0.0)).force.max())
+    limit = static + 0.6 * (peak - static)
+    pr = _problem({"max_push_force_N": limit})
+    res = plan_problem(pr, with_baseline=False)
+    plan = res.plan
+    F = _loads(pr, plan).force
+    assert peak > limit * 1.02                  # exact inversion breaks it ...
+    assert F.max() <= limit * (1 + 1e-6)        # ... the plan keeps it (its margin too)
+    assert F.max() <= limit * (1 - pr.planner.force_margin) * (1 + 1e-4)
+    assert plan.solver.feasible
+    assert np.abs(plan.residual[:, 2]).max() > 1e-4   # by leaving the reference
+    chk = check_poses(Kinematics(pr.platform), plan.t, plan.upper, plan.base,
+                      upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,
+                      lower_rate=plan.base_rate, lower_acc=plan.base_acc)
+    assert all(m.status != "violated" for m in chk.margins.values())
+
+
+def test_planner_keeps_the_leg_and_total_power_limits(exact):
+    leg = 0.7 * float(np.abs(exact.power).max())
+    total = 0.7 * float(exact.total_power.max())
+    pr = _problem({"max_leg_power_W": leg, "max_total_power_W": total})
+    plan = plan_problem(pr, with_baseline=False).plan
+    L = _loads(pr, plan)
+    assert np.abs(L.power).max() <= leg * (1 + 1e-6)
+    assert L.total_power.max() <= total * (1 + 1e-6)
+    assert plan.solver.feasible
+
+
+def test_receding_horizon_keeps_the_push_limit(exact):
+    peak = float(exact.force.max())
+    static = float(_exact_loads(_problem(z_mm=0.0)).force.max())
+    limit = static + 0.6 * (peak - static)
+    pr = _problem({"max_push_force_N": limit})
+    pr = replace(pr, planner=replace(pr.planner, horizon=2.0, step=1.0))
+    plan = plan_problem(pr, with_baseline=False).plan
+    assert _loads(pr, plan).force.max() <= limit * (1 + 1e-6)
+
+
+def test_ipopt_keeps_the_push_limit(exact):
+    peak = float(exact.force.max())
+    static = float(_exact_loads(_problem(z_mm=0.0)).force.max())
+    limit = static + 0.6 * (peak - static)
+    pr = _problem({"max_push_force_N": limit}, seconds=2.0)
+    pr = replace(pr, planner=replace(pr.planner, solver="ipopt"))
+    plan = plan_problem(pr, with_baseline=False).plan
+    assert _loads(pr, plan).force.max() <= limit * (1 + 1e-6)
+
+
+def test_force_limit_below_the_static_load_is_the_best_compromise():
+    static = float(_exact_loads(_problem(z_mm=0.0)).force.min())
+    pr = _problem({"max_push_force_N": 0.5 * static}, seconds=2.0)
+    kin = Kinematics(pr.platform)
+    base = pr.base_trajectory()
+    ref = pr.reference(base)
+    plan = plan_motion(kin, base, ref, pr.planner, initial="auto")
+    s = plan.solver
+    assert not s.feasible
+    assert s.status is SolverStatus.BEST_COMPROMISE or s.fallback == "ride_base_at_home"
+    assert "force" in s.text
+    # the compromise keeps every kinematic limit
+    chk = check_poses(kin, plan.t, plan.upper, plan.base, upper_rate=plan.upper_rate,
+                      upper_acc=plan.upper_acc, lower_rate=plan.base_rate,
+                      lower_acc=plan.base_acc)
+    assert chk.feasible
+    # and breaks the force limit less than riding the base does
+    ride = ride_states(kin, base)
+    dyn = Dynamics(pr.platform, pr.payload, pr.gravity)
+    F_ride = dyn.leg_forces(ride[:, :6], base.pose, ride[:, 6:12], base.rate, ride[:, 12:],
+                            base.acc)
+    assert _loads(pr, plan).force.max() <= F_ride.max() * (1 + 1e-9)
+
+
+def test_riding_the_base_is_checked_against_the_force_limits():
+    pr = _problem(seconds=2.0)
+    kin = Kinematics(pr.platform)
+    base = pr.base_trajectory()
+    ride = ride_states(kin, base)
+    dyn = Dynamics(pr.platform, pr.payload, pr.gravity)
+    F = dyn.leg_forces(ride[:, :6], base.pose, ride[:, 6:12], base.rate, ride[:, 12:],
+                       base.acc)
+    t = pr.reference(base).t
+    assert ride_force_check(kin, base, ride, pr.planner, t) is None
+    low = replace(pr, platform=pr.platform.replace(max_push_force=0.9 * float(F.max())))
+    text = ride_force_check(Kinematics(low.platform), base, ride, low.planner, t)
+    k, leg = np.unravel_index(int(np.argmax(F)), F.shape)
+    assert text is not None and f"leg {leg + 1}" in text and "force" in text
+    excess = float(F.max()) - 0.9 * float(F.max())
+    assert f"{excess:.4g} N" in text
+
+
+def test_size_reports_the_exact_inversion_demand(tmp_path, exact):
+    from stewart_plan.sizing import size_problem
+    pr = _problem({"max_push_force_N": 1e4}, seconds=3.0)
+    res = size_problem(pr)
+    e = res.entries
+    kin = Kinematics(pr.platform)
+    base = pr.base_trajectory()
+    ref = pr.reference(base)
+    legs = kin.inverse(ref.pose, base.pose, ref.rate, base.rate, ref.acc, base.acc)
+    L = _exact_loads(pr)
+    assert e["push_force"]["required"] == pytest.approx(L.force.max(), rel=1e-12)
+    assert e["pull_force"]["required"] == pytest.approx(max(-L.force.min(), 0.0), abs=1e-12)
+    assert e["leg_power"]["required"] == pytest.approx(np.abs(L.power).max(), rel=1e-12)
+    assert e["total_power"]["required"] == pytest.approx(L.total_power.max(), rel=1e-12)
+    assert e["total_power"]["mean"]["required"] == pytest.approx(L.total_power.mean())
+    rms = np.sqrt(np.mean(L.power ** 2, axis=0))
+    assert e["leg_power"]["rms"]["required"] == pytest.approx(list(rms))
+    assert e["stroke_max"]["required"] == pytest.approx(legs.stroke.max() * 1e3)
+    assert e["stroke_min"]["required"] == pytest.approx(legs.stroke.min() * 1e3)
+    assert e["speed"]["required"] == pytest.approx(np.abs(legs.velocity).max() * 1e3)
+    k, j = np.unravel_index(int(np.argmax(L.force)), L.force.shape)
+    assert e["push_force"]["leg"] == j + 1 and e["push_force"]["t_s"] == pytest.approx(ref.t[k])
+    assert e["push_force"]["limit"] == 1e4 and e["push_force"]["unit"] == "N"
+    assert e["push_force"]["margin"] == pytest.approx(1e4 - L.force.max())
+    assert e["total_power"]["leg"] is None
+    # the plan meets the reference here: planned = required
+    assert e["push_force"]["planned"] == pytest.approx(e["push_force"]["required"], rel=1e-9)
+
+
+def test_size_cli_writes_size_json(tmp_path):
+    from stewart_plan.cli import main
+    src = tmp_path / "p.toml"
+    src.write_text(
+        "[problem]\nname = \"sz\"\n[platform]\npreset = \"paper\"\n"
+        "[payload]\nmass_kg = 30.0\n"
+        "[base]\nkind = \"sines\"\nduration_s = 2.0\n[[base.sines]]\ndof = \"z\"\n"
+        "amplitude_mm = 10.0\nperiod_s = 2.0\n")
+    out = tmp_path / "out"
+    assert main(["size", str(src), "-o", str(out), "--quiet"]) == 0
+    d = json.loads((out / "size.json").read_text())
+    for name in ("stroke_max", "stroke_min", "speed", "accel", "push_force", "pull_force",
+                 "leg_power", "total_power"):
+        e = d["limits"][name]
+        assert set(e) >= {"required", "planned", "limit", "unit", "leg", "t_s"}
+    assert d["limits"]["push_force"]["limit"] == 1000.0
+    assert (out / "size_usage.png").stat().st_size > 0
+    assert main(["size", str(tmp_path / "missing.toml"), "-o", str(out)]) == 2
+    assert not math.isnan(d["limits"]["total_power"]["mean"]["required"])
