@@ -512,10 +512,15 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
          "One row per record. `rms_<dof>`, `max_<dof>`: upper pose − reference, mm or deg. "
          "`usage_<limit>`: the largest fraction of the limit used (`1 − margin/bound`; the "
          "stroke as the largest excursion from mid-stroke over half the stroke), 1 = at the "
-         "limit. `feasible` is 1 or 0; a failed record has empty numbers."),
+         "limit. `required_<limit>`: the share of the limit the exact inversion of the "
+         "record's reference over its base demands (the sizing of `stewart-plan size`; the "
+         "stroke's as its excursion from mid-stroke), `binds_first` the limit of the largest "
+         "share. `feasible` is 1 or 0; a failed record has empty numbers."),
         ("operability_table.csv", "operability", list(CELL_COLUMNS),
          "One row per cell (Hs × Tp × heading): the mean over its seeds, with `records`, "
-         "`failed` and `feasible_pct`."),
+         "`failed` and `feasible_pct`; `required_<limit>` the largest over its seeds and "
+         "`binds_first` the limit of the largest: what the actuators must carry in that "
+         "sea state."),
         ("rao.csv", "rao", list(RAO_COLUMNS),
          "Amplitude (m/m for x, y, z; deg/m for rx, ry, rz) and phase (deg, lead over the "
          "wave elevation at the vessel frame's origin) of the centre of gravity's motion, "
@@ -561,14 +566,25 @@ def render_columns() -> str:
         "pitch, `reference_point_m`, `headings_mirrored_deg`, and the BEM run (panels, time, "
         "cache, fingerprint) |",
         "| `operability.json` | operability | `operability_pct`, `by_heading_pct`, the "
-        "formula, the status counts and the scatter's coverage |",
+        "formula, the status counts, the scatter's coverage and `binds_first_cells` (how "
+        "many sea states each limit binds first in) |",
+        "| `size.json` | size | `limits`: one entry per limit, named as in report.json "
+        "(`stroke_max`, `stroke_min`, `psi`, `gamma`, `speed`, `accel`, `jerk`, "
+        "`singularity`, `push_force`, `pull_force`, `leg_power`, `total_power`; `tilt` "
+        "under the hardware joint model), each with `required` (the peak of exact "
+        "inversion; the lowest value for `stroke_min` and `singularity`), `planned` (the "
+        "plan's), `limit` (null: not set), `unit`, `leg` (null for `total_power` and "
+        "`singularity`), `t_s`, `margin`, `usage` (1 = at the limit), their `planned_` "
+        "twins, `per_leg` peaks, the leg power's `rms` and the total power's `mean`; "
+        "`binds_first` (exact inversion) and `binds_first_planned`; the plan's status |",
         "| `records/<cell>_<seed>.json` | operability | one record, written as it finishes "
         "(e.g. `hs1.5_tp8_hd180_0.json`), with its `status` and `message` |",
         "| `manifest.json` | every command that writes a folder | the files of the last "
         "complete run |",
         "| `stewart_ik.{c,h}`, `stewart_ik_eval.{c,h}`, `main.c`, `README.txt` | codegen | "
         "the C inverse kinematics ([README](../README.md#stewart-plan-codegen)) |",
-        "| `*.png` | run, check -o, workspace -o, simulate, rao, operability | figures, axes "
+        "| `*.png` | run, check -o, workspace -o, simulate, rao, operability, size | figures, "
+        "axes "
         "labelled with units, limits drawn |",
     ]
     return "\n".join(lines).rstrip() + "\n"

@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from ..cbuild import compile_kernels
+from ..dynamics import force_function
 from ..geometry import DEG, Platform
 from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
@@ -207,9 +208,11 @@ def force_bounds(name: str, lim: dict, o: PlannerOptions) -> tuple[float, float,
 def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Function]:
     """``sp_knot_g`` (g and dg/dy), ``sp_knot_ju`` (J_U) and ``sp_knot_v`` (g) of the knot
     rows ``rows``: functions of (y, b, p) with the geometry the parameters ``p``
-    (``platform`` None), or of (y, b) with the platform's numbers as constants; with
-    force rows, of (y, b, p, pd) or (y, b, pd), ``pd`` the dynamics parameters and the
-    total power's smoothing (:func:`~.force_rows.force_row_expressions`)."""
+    (``platform`` None), or of (y, b) with the platform's numbers as constants.  Their
+    force rows read zero (:class:`KnotModel` fills them); with force rows a fourth,
+    ``sp_knot_fj``, their Jacobian, of (y, b, p, pd) or (y, b, pd), ``pd`` the dynamics
+    parameters and the total power's smoothing
+    (:func:`~.force_rows.force_row_expressions`)."""
     y = ca.SX.sym("y", 18)
     b = ca.SX.sym("b", 18)
     p = ca.SX.sym("p", N_PARAMETERS) if platform is None else None
@@ -222,18 +225,19 @@ def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Functi
     J = ca.jacobian(g, y)
     jf = None
     if rows.forces:
-        # the force rows' values with the others; their Jacobian (an order of magnitude
-        # more work than every other row's) in a kernel of its own, evaluated only at
-        # the knots where a force row comes near its limit (KnotModel.__call__)
+        # The force rows' values come from the inverse dynamics' own kernel
+        # (KnotModel.force_values); their Jacobian (an order of magnitude more work than
+        # every other row's) from a kernel of its own, compiled when first needed and
+        # evaluated only at the knots where a force row comes near its limit
+        # (KnotModel.__call__).  Here they are zero rows.
         pd = ca.SX.sym("pd", n_dynamics_parameters() + 1)
         geo = p if platform is None else platform
         V = rows["speed"].cols
-        vals, jacs = force_row_expressions(rows.forces, geo, pd, y, b, g[V], J[V, :])
-        nf = sum(v.numel() for v in vals)
-        g, J = ca.vertcat(g, *vals), ca.vertcat(J, ca.DM.zeros(nf, 18))
-        tail.append(pd)
+        _, jacs = force_row_expressions(rows.forces, geo, pd, y, b, g[V], J[V, :])
         Jf = ca.vertcat(*jacs)
-        jf = ca.Function("sp_knot_fj", [y, b] + tail,
+        nf = Jf.size1()
+        g, J = ca.vertcat(g, ca.DM.zeros(nf, 1)), ca.vertcat(J, ca.DM.zeros(nf, 18))
+        jf = ca.Function("sp_knot_fj", [y, b] + tail + [pd],
                          [ca.densify(ca.reshape(Jf.T, nf * 18, 1))])
     # a spare row (zeros) for the singularity guard, and the Jacobian row-major per
     # knot, so numpy gets (K, n_knot, 18) without a copy
@@ -254,6 +258,13 @@ def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Functi
 
 #: the share of its limit above which a force row's Jacobian is computed
 FORCE_NEAR = 0.25
+
+
+def force_values_kernel():
+    """The inverse dynamics' compiled force kernel (the one
+    :class:`~stewart_plan.dynamics.Dynamics` evaluates), or None without a compiler."""
+    ker = compile_kernels([force_function(with_velocity=True)], "sp_dyn", shared=2)
+    return None if ker is None else ker["sp_dyn"]
 
 #: the geometry-free knot functions by joint model ("h" with the tilt rows, "p"
 #: without), built once per process
@@ -301,19 +312,20 @@ class KnotModel:
         #: the force rows' Jacobian (None without force rows)
         self.f_fj = fns[3] if len(fns) > 3 else None
         self._tail = () if self.p is None else (self.p,)
+        ker = compile_kernels(list(fns[:3]), tag, shared=shared)
+        self.kernel = None if ker is None else ker["sp_knot_g"]
+        self.kernel_ju = None if ker is None else ker["sp_knot_ju"]
+        self.kernel_v = None if ker is None else ker["sp_knot_v"]
+        self._fj_build = (tag + "_fj", shared + 1, ker is not None)
+        self._kernel_fj = None
         if forces:
             lim = force_limits(platform)
             eps = TOTAL_POWER_SMOOTHING * (lim["total_power"] or 0.0)
             #: the dynamics parameters the force rows read (and the smoothing, W)
             self.pd = np.append(dynamics_vector(platform, payload, gravity), eps)
-            self._tail += (self.pd,)
-            shared += 1
-        ker = compile_kernels(list(fns), tag, shared=shared)
-        self.kernel = None if ker is None else ker["sp_knot_g"]
-        self.kernel_ju = None if ker is None else ker["sp_knot_ju"]
-        self.kernel_v = None if ker is None else ker["sp_knot_v"]
-        self.kernel_fj = None if ker is None or self.f_fj is None else ker["sp_knot_fj"]
-        if forces:
+            self._dyn = force_values_kernel()
+            self._geo = platform_parameters(platform)
+            self._eps = eps
             cols = [self.rows[n].cols for n in self.rows.forces]
             #: the force rows' columns (contiguous) and 1 / their limit (row scale)
             self.force_cols = slice(cols[0].start, cols[-1].stop)
@@ -339,6 +351,7 @@ class KnotModel:
             g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T, *self._tail))
         J = J.reshape(n, self.rows.n_knot, 18)
         if self.f_fj is not None:
+            self.force_values(Y, B, g)
             fc = self.force_cols
             near = np.max(np.abs(g[:, fc]) * self.force_inv, axis=1) > FORCE_NEAR
             if force_knots is not None:
@@ -351,19 +364,50 @@ class KnotModel:
     def force_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """d(force rows)/dy (N, n_force, 18) at upper states Y (N, 18) over B (N, 18)."""
         n, nf = Y.shape[0], self.force_cols.stop - self.force_cols.start
-        if self.kernel_fj is not None:
-            (J,) = self.kernel_fj(np.ascontiguousarray(Y), np.ascontiguousarray(B),
-                                  *self._tail)
+        tag, shared, compiled = self._fj_build
+        if self._kernel_fj is None and compiled:
+            ker = compile_kernels([self.f_fj], tag, shared=shared)
+            self._kernel_fj = False if ker is None else ker["sp_knot_fj"]
+        if self._kernel_fj:
+            (J,) = self._kernel_fj(np.ascontiguousarray(Y), np.ascontiguousarray(B),
+                                   *self._tail, self.pd)
         else:
-            J = np.asarray(self._mapped(self.f_fj, n)(Y.T, B.T, *self._tail)).T
+            J = np.asarray(self._mapped(self.f_fj, n)(Y.T, B.T, *self._tail, self.pd)).T
         return J.reshape(n, nf, 18)
+
+    def force_values(self, Y: np.ndarray, B: np.ndarray, g: np.ndarray) -> None:
+        """Fill the force rows of knot rows ``g`` (K, n_knot) at upper states Y (K, 18)
+        over base states B (K, 18): the forces of the inverse dynamics' compiled kernel
+        (:func:`stewart_plan.dynamics.force_function`), the powers with the speed rows
+        of ``g``, the total power's smooth sum (:mod:`.force_rows`)."""
+        arrs = [np.ascontiguousarray(a[:, s]) for s in (Y_POSE, Y_RATE, Y_ACC)
+                for a in (Y, B)]
+        if self._dyn is not None:
+            F, _ = self._dyn(*arrs, self._geo, self.pd[:-1])
+        else:
+            fn = force_function(with_velocity=True)
+            F = np.asarray(fn.map(Y.shape[0])(*[a.T for a in arrs], self._geo,
+                                              self.pd[:-1])[0]).T
+        rows = self.rows
+        P = F * g[:, rows["speed"].cols]
+        for name in rows.forces:
+            c = rows[name].cols
+            if name == "force":
+                g[:, c] = F
+            elif name == "leg_power":
+                g[:, c] = P
+            else:
+                g[:, c.start] = np.sum(0.5 * (P + np.sqrt(P * P + self._eps ** 2)), axis=1)
 
     def values(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """g (K, n_knot) of :meth:`__call__` without the Jacobian (the same numbers)."""
         if self.kernel_v is not None:
             (g,) = self.kernel_v(Y, B, *self._tail)
-            return g
-        return np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T, *self._tail)).T
+        else:
+            g = np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T, *self._tail)).T
+        if self.f_fj is not None:
+            self.force_values(Y, B, g)
+        return g
 
     def length_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """J_U = d(length)/d(upper pose) (K, 6, 6) at upper states Y (K, 18) over base
