@@ -47,7 +47,8 @@ def _variants(knots: int, bench_problem):
 
 def force_plan_benchmark(bench_problem, knots: int = 2000, repeats: int = 5) -> list[dict]:
     """The benchmark problem ``bench_problem(seconds)`` (the saturating heave of
-    :func:`stewart_plan.bench.bench_problem`) at ``knots`` knots.  Rows per variant: median solve time over ``repeats`` (alternating) solves, the
+    :func:`stewart_plan.bench.bench_problem`) at ``knots`` knots.  Rows per variant:
+    median solve time over ``repeats`` (alternating) solves, the
     ratio to the variant without force rows, the force rows' share of the knot rows, and
     the plan's peak force against its limit."""
     from .dynamics import Dynamics

@@ -19,7 +19,7 @@ from stewart_plan.pipeline import plan_problem
 from stewart_plan.planner import plan_motion
 from stewart_plan.planner.initial import ride_states
 from stewart_plan.planner.rows import knot_model
-from stewart_plan.planner.windows import ride_force_check
+from stewart_plan.planner.force_check import ride_force_check
 from stewart_plan.problem import parse_problem
 from stewart_plan.status import SolverStatus
 
@@ -219,8 +219,12 @@ def test_size_reports_the_exact_inversion_demand(tmp_path, exact):
     assert e["push_force"]["limit"] == 1e4 and e["push_force"]["unit"] == "N"
     assert e["push_force"]["margin"] == pytest.approx(1e4 - L.force.max())
     assert e["total_power"]["leg"] is None
-    # the plan meets the reference here: planned = required
-    assert e["push_force"]["planned"] == pytest.approx(e["push_force"]["required"], rel=1e-9)
+    # planned: the same figures of the plan itself
+    Lp = _loads(pr, res.result.plan)
+    assert e["push_force"]["planned"] == pytest.approx(Lp.force.max(), rel=1e-12)
+    assert e["leg_power"]["planned"] == pytest.approx(np.abs(Lp.power).max(), rel=1e-12)
+    assert e["leg_power"]["planned_usage"] == pytest.approx(
+        np.abs(Lp.power).max() / pr.platform.max_leg_power, rel=1e-12)
 
 
 def test_size_cli_writes_size_json(tmp_path):
@@ -242,3 +246,34 @@ def test_size_cli_writes_size_json(tmp_path):
     assert (out / "size_usage.png").stat().st_size > 0
     assert main(["size", str(tmp_path / "missing.toml"), "-o", str(out)]) == 2
     assert not math.isnan(d["limits"]["total_power"]["mean"]["required"])
+
+
+def test_causal_mpc_builds_force_rows_with_their_jacobian_near_the_limit():
+    """The causal MPC's model has the force rows, and where they come near their limit
+    (each side against its own limit: a push limit of 1/0.9 of the static load beside a
+    pull limit 20x larger) their Jacobian is there for its QPs."""
+    from stewart_plan.planner import RecedingHorizonMPC
+    from stewart_plan.planner.initial import base_window
+    from stewart_plan.planner.transcription import stack_base
+    static = float(_exact_loads(_problem(z_mm=0.0)).force.max())
+    pr = _problem({"max_push_force_N": static / 0.9, "max_pull_force_N": 20 * static,
+                   "max_leg_power_W": 1e5, "max_total_power_W": 1e5}, z_mm=5.0)
+    kin = Kinematics(pr.platform)
+    mpc = RecedingHorizonMPC(kin, 1.0, 0.02, options=pr.planner, control_every=5)
+    assert mpc.model.rows.forces == ("force", "leg_power", "total_power")
+    base = pr.base_trajectory()
+    ref = pr.reference(base)
+    sl = slice(0, mpc.K)
+    tr = mpc.transcription
+    tr.rebase(ref.window(sl), stack_base(base_window(base, sl)), np.zeros((mpc.ncp, 6)))
+    _, g, J = tr.evaluate(np.zeros((mpc.ncp, 6)), jacobian=True)
+    fc = mpc.model.force_cols
+    assert np.all(mpc.model.force_share(g) > 0.8)
+    assert np.all(np.abs(J[:, fc, :]).sum(axis=(1, 2)) > 0)
+    # far from every limit (the limits of the paper's preset): no Jacobian computed
+    far = _problem(z_mm=5.0)
+    m2 = knot_model(far.platform, far.payload, far.gravity)
+    Y = np.hstack([ref.pose, ref.rate, ref.acc])[:20]
+    B = stack_base(base)[:20]
+    g2, J2 = m2(Y, B)
+    assert np.all(m2.force_share(g2) < 0.25) and not J2[:, m2.force_cols, :].any()

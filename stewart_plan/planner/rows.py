@@ -327,10 +327,13 @@ class KnotModel:
             self._geo = platform_parameters(platform)
             self._eps = eps
             cols = [self.rows[n].cols for n in self.rows.forces]
-            #: the force rows' columns (contiguous) and 1 / their limit (row scale)
+            #: the force rows' columns (contiguous)
             self.force_cols = slice(cols[0].start, cols[-1].stop)
-            sc = self.rows.knot_bounds(platform, PlannerOptions())[2]
-            self.force_inv = 1.0 / sc[self.force_cols]
+            lo, hi, _ = self.rows.knot_bounds(platform, PlannerOptions().scaled_margins(0.0))
+            lo, hi = lo[self.force_cols], hi[self.force_cols]
+            # 1 / each side's limit (0 where a side has none): see force_share
+            self._share_hi = np.where(hi < 1e20, 1.0 / hi, 0.0)
+            self._share_lo = np.where(lo > -1e20, 1.0 / lo, 0.0)
         self._maps: dict[tuple, ca.Function] = {}
 
     def __call__(self, Y: np.ndarray, B: np.ndarray, force_knots: np.ndarray | None = None
@@ -353,13 +356,20 @@ class KnotModel:
         if self.f_fj is not None:
             self.force_values(Y, B, g)
             fc = self.force_cols
-            near = np.max(np.abs(g[:, fc]) * self.force_inv, axis=1) > FORCE_NEAR
+            near = self.force_share(g) > FORCE_NEAR
             if force_knots is not None:
                 near |= force_knots
             idx = np.flatnonzero(near)
             if idx.size:
                 J[idx, fc, :] = self.force_jacobian(Y[idx], B[idx])
         return g, J
+
+    def force_share(self, g: np.ndarray) -> np.ndarray:
+        """(K,) the largest share of its limit any force row of knot rows ``g`` (K,
+        n_knot) uses, each side against its own limit (a push against the push limit, a
+        pull against the pull limit); 1 at a limit."""
+        f = g[:, self.force_cols]
+        return np.max(np.maximum(f * self._share_hi, f * self._share_lo), axis=1)
 
     def force_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """d(force rows)/dy (N, n_force, 18) at upper states Y (N, 18) over B (N, 18)."""

@@ -29,6 +29,7 @@ from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .plan import Plan, plan_from_states
 from .reference import Reference
+from .force_check import breaks_force_margins, far_from_force_limits, ride_force_check
 from .rows import KNOT_CP, knot_model, planning_model
 from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import SolverStats
@@ -410,29 +411,6 @@ def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats,
     return plan_from_states(kin, ref, base, Y, solver, None)
 
 
-def ride_force_check(kin: Kinematics, base, Y: np.ndarray, opts: PlannerOptions,
-                     t: np.ndarray) -> str | None:
-    """What upper states ``Y`` (K, 18) over ``base`` at times ``t`` (K,) s break of the force and power limits
-    (the worst excess of each broken block, in its unit), or None when they keep them
-    (or the platform sets none); ``opts`` gives the payload and gravity."""
-    model = knot_model(kin.platform, opts.payload, opts.gravity)
-    if not model.rows.forces:
-        return None
-    g = model.values(Y, stack_base(base))
-    lo, hi = model.true_bounds()
-    out = []
-    for name in model.rows.forces:
-        c = model.rows[name].cols
-        over = np.maximum(g[:, c] - hi[c], lo[c] - g[:, c])      # (K, size)
-        if over.max() > 1e-9 * model.rows.limits(name, kin.platform, PlannerOptions())[2]:
-            k, leg = np.unravel_index(int(np.argmax(over)), over.shape)
-            where = f" at t = {t[k]:g} s"
-            who = f" (leg {leg + 1})" if over.shape[1] > 1 else ""
-            out.append(f"the {model.rows[name].label} limit by {over.max():.4g} "
-                       f"{model.rows[name].unit}{who}{where}")
-    return "; ".join(out) or None
-
-
 def _plan_once(kin, base, reference: Reference, opts: PlannerOptions, dev0: np.ndarray,
                free_start: bool, m: int, ipopt_fallback: bool, last_resort: bool = True):
     """One attempt with m knots per control interval: (control points or None, stats, m);
@@ -546,35 +524,6 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
         return _plan_motion(kin, base, reference, options, initial, source)
 
 
-#: exact inversion using less than this share of every force and power limit: the plan
-#: is solved without force rows, then checked against them
-FORCE_FAR = 0.5
-
-
-def far_from_force_limits(kin: Kinematics, base, reference: Reference,
-                          opts: PlannerOptions) -> bool:
-    """True when the platform has force rows and exact inversion of ``reference`` over
-    ``base`` uses less than ``FORCE_FAR`` of each force and power limit."""
-    model = knot_model(kin.platform, opts.payload, opts.gravity)
-    if not model.rows.forces:
-        return False
-    Y = np.hstack([reference.pose, reference.rate, reference.acc])
-    g = model.values(Y, stack_base(base))[:, model.force_cols]
-    return bool(np.all(np.abs(g) * model.force_inv < FORCE_FAR))
-
-
-def _breaks_force_margins(kin, ref: Reference, base, d: np.ndarray, m: int,
-                          opts: PlannerOptions) -> bool:
-    """Whether the plan of control points ``d`` breaks a force or power row's margin."""
-    model = knot_model(kin.platform, opts.payload, opts.gravity)
-    prob = Transcription(model, opts, knot_period(ref.t), ref, stack_base(base), d,
-                         np.zeros(d.shape[0], bool), m)
-    g = model.values(prob.states(d), prob.B)
-    fc = model.force_cols
-    lo, hi = prob.glo[fc], prob.ghi[fc]
-    return bool(np.any((g[:, fc] < lo) | (g[:, fc] > hi)) or not np.all(np.isfinite(g)))
-
-
 def _plan_motion(kin, base, reference: Reference, options, initial, source) -> Plan:
     opts = options or PlannerOptions()
     K = reference.t.size
@@ -595,7 +544,7 @@ def _plan_motion(kin, base, reference: Reference, options, initial, source) -> P
                   free_start, opts.knots_per_interval(dt))
     run_chain(PLAN_CHAIN, p)
     d, stats, m = p.answer
-    if lazy and d is not None and np.all(np.isfinite(d)) and _breaks_force_margins(
+    if lazy and d is not None and np.all(np.isfinite(d)) and breaks_force_margins(
             kin, reference, base, d, m, opts):
         first = stats
         p = _Planning(kin, base, reference, opts, dev0, free_start,
