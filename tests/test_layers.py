@@ -162,4 +162,7 @@ def test_the_benchmarks_are_imported_by_the_command_line_only(graph):
         assert users == {"stewart_plan.bench"}
     # the robustness corpus: run by its own script and by the benchmarks
     assert graph.find_modules_that_directly_import("stewart_plan.robustness") <= {
-        "stewart_plan.bench", "stewart_plan.cli.bench"}
+        "stewart_plan.bench", "stewart_plan.bench_forces", "stewart_plan.cli.bench"}
+    # the forces section's module: by the benchmarks alone
+    assert graph.find_modules_that_directly_import("stewart_plan.bench_forces") <= {
+        "stewart_plan.bench"}
