@@ -173,7 +173,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     reject_unknown(env, ENVIRONMENT, src, "environment")
     gravity = ENVIRONMENT["gravity_m_s2"].read(env, src)
     # the planner keeps the force and power limits with the legs carrying the payload
-    opts = replace(opts, payload=payload, gravity=gravity)
+    # (no payload: None, the options' default)
+    opts = replace(opts, payload=None if payload == Payload() else payload, gravity=gravity)
     return Problem(source=src, name=name, description=desc, platform=platform, base=base,
                    duration=duration, reference_kind=kind, reference_pose=pose,
                    reference_path=path, washout=tuple(wo), washout_period=wo_period,

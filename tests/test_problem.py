@@ -69,6 +69,8 @@ speed_margin = 0.02
 accel_margin = 0.03
 jerk_margin = 0.04
 singularity_margin = 0.05
+force_margin = 0.06
+power_margin = 0.07
 control_every = 2
 control_interval_s = 0.05
 solver = "ipopt"
@@ -112,6 +114,7 @@ def test_every_key_of_a_hold_problem_reaches_the_objects(tmp_path):
     assert (o.speed_margin, o.accel_margin, o.jerk_margin) == (0.02, 0.03, 0.04)
     assert o.singularity_margin == 0.05 and o.control_every == 2 and o.solver == "ipopt"
     assert o.control_interval == 0.05
+    assert (o.force_margin, o.power_margin) == (0.06, 0.07)
     assert o.windows is False and o.buffer == 0.75 and o.coarse_start is False
     assert (o.horizon, o.step, o.max_iter) == (1.0, 0.5, 77)
     assert pr.initial == "home"
