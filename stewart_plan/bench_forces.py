@@ -5,7 +5,8 @@
   power limits (``preset = "none"``: massless legs, no force rows), against the same
   problem with a payload and every force and power limit set (``limits_set``: rows
   built, the limits far away) and with the push and pull limits where they bind
-  (``limits_binding``: 0.97 of the exact inversion's peak force).  Solves alternate
+  (``limits_binding``: exact inversion breaks their margin at a tenth of the knots; the
+  benchmark's forces vary by 2 % only, so a limit nearer the peak leaves no plan).  Solves alternate
   (which goes first alternates too), so a burst of other jobs weighs on both sides of
   the ratio ``time_over_none``.
 * :func:`force_corpus_benchmark`: the robustness corpus
@@ -39,7 +40,8 @@ def _variants(knots: int, bench_problem):
     b = with_payload.base_trajectory()
     ref = with_payload.reference(b)
     F = Dynamics(p, payload).leg_forces(ref.pose, b.pose, ref.rate, b.rate, ref.acc, b.acc)
-    lim = 0.97 * float(np.max(np.abs(F)))
+    # the limit (with its 1 % margin) that exact inversion breaks at a tenth of the knots
+    lim = float(np.quantile(np.max(np.abs(F), axis=1), 0.9)) / 0.99
     binding = replace(with_payload, platform=p.replace(max_push_force=lim,
                                                        max_pull_force=lim))
     return [("none", none), ("limits_set", with_payload), ("limits_binding", binding)]
