@@ -140,7 +140,8 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
         dt=dt, weights=tuple(float(x) for x in w),
         **read_fields(PLANNER, ("jerk_weight_s", "stroke_margin_mm", "joint_margin_deg",
                                 "speed_margin", "accel_margin", "jerk_margin",
-                                "singularity_margin", "control_every", "control_interval_s",
+                                "singularity_margin", "force_margin", "power_margin",
+                                "control_every", "control_interval_s",
                                 "solver", "windows", "coarse_start", "buffer_s", "horizon_s",
                                 "step_s", "max_iter"), pl, src))
     if 2 * opts.stroke_margin >= platform.stroke:
@@ -174,6 +175,9 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
     env = data.get("environment", {})
     reject_unknown(env, ENVIRONMENT, src, "environment")
     gravity = ENVIRONMENT["gravity_m_s2"].read(env, src)
+    # the planner keeps the force and power limits with the legs carrying the payload
+    # (no payload: None, the options' default)
+    opts = replace(opts, payload=None if payload == Payload() else payload, gravity=gravity)
     return Problem(source=src, name=name, description=desc, platform=platform, base=base,
                    duration=duration, reference_kind=kind, reference_pose=pose,
                    reference_path=path, washout=tuple(wo), washout_period=wo_period,

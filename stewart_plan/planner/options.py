@@ -2,11 +2,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 from ..keys import PLANNER
 from .settings import KnownFutureSettings, SQPSettings
 
-__all__ = ["PlannerOptions"]
+__all__ = ["PlannerOptions", "GRAVITY"]
+
+#: standard gravity, m/s^2, along world -z (the ``[environment] gravity_m_s2`` default)
+GRAVITY = 9.80665
 
 
 @dataclass(frozen=True)
@@ -23,6 +27,16 @@ class PlannerOptions:
                    free [``speed_margin``, ``accel_margin``, ``jerk_margin``]
     singularity_margin: fraction above ``min_conditioning`` kept by the smooth
                    singularity guard [``singularity_margin``]
+    force_margin, power_margin: fractions of the push and pull force limits, and of
+                   the leg and total power limits, kept free [``force_margin``,
+                   ``power_margin``]
+    payload:       the :class:`~stewart_plan.dynamics.Payload` the legs carry, or None
+                   (the legs' own masses alone); with a force or power limit on the
+                   platform, the planner keeps it (Python only: the problem file's
+                   ``[payload]``); ``gravity``: m/s^2 along world -z
+                   (``[environment] gravity_m_s2``); ``force_rows``: False builds no
+                   force rows (:func:`.windows.plan_motion` solves without them where
+                   exact inversion stays far from the force limits, then checks the plan)
     windows:       optimise only around the places where exact inversion breaks a
                    limit [``windows``]; ``buffer``: s of transition on each side
                    [``buffer_s``]
@@ -62,6 +76,8 @@ class PlannerOptions:
     accel_margin: float = PLANNER["accel_margin"].default
     jerk_margin: float = PLANNER["jerk_margin"].default
     singularity_margin: float = PLANNER["singularity_margin"].default
+    force_margin: float = PLANNER["force_margin"].default
+    power_margin: float = PLANNER["power_margin"].default
     windows: bool = PLANNER["windows"].default
     buffer: float = PLANNER["buffer_s"].default
     horizon: float = PLANNER["horizon_s"].default
@@ -79,6 +95,9 @@ class PlannerOptions:
     progress: bool = False
     dead_band: tuple[float, ...] = (0.0,) * 6
     tool_point: tuple[float, ...] | None = None
+    payload: Any = None
+    gravity: float = GRAVITY
+    force_rows: bool = True
     sqp: SQPSettings = SQPSettings()
     known_future: KnownFutureSettings = KnownFutureSettings()
 
@@ -90,7 +109,9 @@ class PlannerOptions:
                        speed_margin=self.speed_margin * scale,
                        accel_margin=self.accel_margin * scale,
                        jerk_margin=self.jerk_margin * scale,
-                       singularity_margin=self.singularity_margin * scale)
+                       singularity_margin=self.singularity_margin * scale,
+                       force_margin=self.force_margin * scale,
+                       power_margin=self.power_margin * scale)
 
     def knots_per_interval(self, dt: float) -> int:
         """Knots per control interval: ``control_every``, else ``control_interval`` / dt

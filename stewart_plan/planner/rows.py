@@ -19,10 +19,13 @@ import casadi as ca
 import numpy as np
 
 from ..cbuild import compile_kernels
+from ..dynamics import force_function
 from ..geometry import DEG, Platform
 from ..kinematics import (GEOMETRY_BUILDS, N_PARAMETERS, platform_parameters,
                           rate_expressions)
-from .options import PlannerOptions
+from .force_rows import (FORCE_BLOCKS, TOTAL_POWER_SMOOTHING, dynamics_vector, force_blocks,
+                         force_limits, force_row_expressions, n_dynamics_parameters)
+from .options import GRAVITY, PlannerOptions
 
 __all__ = ["RowBlock", "RowTable", "KnotModel", "knot_model", "use_knot_model", "JERK_ENDS", "KNOT_CP", "ROW_CP", "row_windows",
            "ROW_WIDTH", "Y_POSE", "Y_RATE", "Y_ACC"]
@@ -87,7 +90,9 @@ class RowTable:
     """The constraint rows by name: every block of the module docstring's table.
 
     Knot rows: the IK outputs (length, psi, gamma, speed, accel and, under the hardware
-    joint model, cos_tilt; 6 each) then the singularity guard (1) and, with ``between``
+    joint model, cos_tilt; 6 each), the force blocks ``forces`` (of
+    :data:`~.force_rows.FORCE_BLOCKS`: force 6, leg_power 6, total_power 1; those the
+    platform limits), then the singularity guard (1) and, with ``between``
     (:func:`~.between_rows.between_knot_rows`), the turn speed rows (turn_up, turn_down;
     6 each) and the helper column length_off (6); interval rows: the leg jerk at the
     start (jerk_start) and end (jerk_end) of each knot interval and, with ``between``,
@@ -103,6 +108,7 @@ class RowTable:
     HELPERS = ("length_off",)
 
     IK_BLOCKS = ("length", "psi", "gamma", "speed", "accel", "cos_tilt")
+    FORCE_SIZES = {"force": 6, "leg_power": 6, "total_power": 1}
     _UNITS = {"length": ("stroke", "mm", 1e3), "psi": ("psi", "deg", 1 / DEG),
               "gamma": ("gamma", "deg", 1 / DEG), "speed": ("speed", "mm/s", 1e3),
               "accel": ("acceleration", "mm/s^2", 1e3), "cos_tilt": ("cos(tilt)", "", 1.0),
@@ -117,7 +123,9 @@ class RowTable:
               "accel_q1": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
               "accel_mid": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
               "accel_q3": ("acceleration x jerk limit / acceleration limit", "mm/s^3", 1e3),
-              "jerk_mid": ("jerk", "mm/s^3", 1e3)}
+              "jerk_mid": ("jerk", "mm/s^3", 1e3),
+              "force": ("force", "N", 1.0), "leg_power": ("leg power", "W", 1.0),
+              "total_power": ("total power", "W", 1.0)}
     _LIMIT_KEYS = {"length": "the stroke: [platform] min_length_mm, stroke_mm",
                    "speed": "speed limit: [platform] max_speed_mm_s",
                    "accel": "acceleration limit: [platform] max_accel_mm_s2",
@@ -133,16 +141,23 @@ class RowTable:
                    "accel_q1": "acceleration limit: [platform] max_accel_mm_s2",
                    "accel_mid": "acceleration limit: [platform] max_accel_mm_s2",
                    "accel_q3": "acceleration limit: [platform] max_accel_mm_s2",
-                   "jerk_mid": "jerk limit: [platform] max_jerk_mm_s3"}
+                   "jerk_mid": "jerk limit: [platform] max_jerk_mm_s3",
+                   "force": "force limits: [platform] max_push_force_N, max_pull_force_N",
+                   "leg_power": "leg power limit: [platform] max_leg_power_W",
+                   "total_power": "total power limit: [platform] max_total_power_W"}
 
-    def __init__(self, tilt: bool, between: bool = False):
+    def __init__(self, tilt: bool, between: bool = False, forces: tuple[str, ...] = ()):
         # psi and gamma: the paper model's joint limit, or the hardware model's universal one
         joint = "universal_limit_deg" if tilt else "joint_limit_deg"
         self._limit_keys = dict(self._LIMIT_KEYS, psi=f"joint limits: [platform] {joint}",
                                 gamma=f"joint limits: [platform] {joint}")
         self.ik = [n for n in self.IK_BLOCKS if tilt or n != "cos_tilt"]
         blocks = [self._block(n, 6 * i, 6) for i, n in enumerate(self.ik)]
-        self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function
+        self.n_ik = 6 * len(self.ik)          # rows from the compiled IK function ...
+        self.forces = tuple(n for n in FORCE_BLOCKS if n in forces)
+        for n in self.forces:                 # ... and its force rows
+            blocks.append(self._block(n, self.n_ik, self.FORCE_SIZES[n]))
+            self.n_ik += self.FORCE_SIZES[n]
         blocks.append(self._block("singularity", self.n_ik, 1, lower_only=True))
         self.n_knot = self.n_ik + 1
         #: the rows that keep the limits between the knots (:mod:`.between_rows`): the
@@ -216,6 +231,8 @@ class RowTable:
         if name in ("jerk_start", "jerk_end"):
             lim = p.max_jerk * (1 - o.jerk_margin)
             return -lim, lim, p.max_jerk
+        if name in FORCE_BLOCKS:
+            return force_bounds(name, force_limits(p), o)
         raise KeyError(name)
 
     def knot_bounds(self, p: Platform, o: PlannerOptions, ik_only: bool = False):
@@ -227,10 +244,27 @@ class RowTable:
         return lo[:n], hi[:n], sc[:n]
 
 
+def force_bounds(name: str, lim: dict, o: PlannerOptions) -> tuple[float, float, float]:
+    """(lo, hi, scale) of a force block's rows (:mod:`.force_rows`) with the margins of
+    ``o``; an absent push or pull limit is an infinite bound."""
+    if name == "force":
+        push, pull = lim["push"], lim["pull"]
+        f = 1 - o.force_margin
+        hi = 1e20 if push is None else push * f
+        lo = -1e20 if pull is None else -pull * f
+        return lo, hi, max(v for v in (push, pull) if v is not None)
+    P = lim[name]
+    return -P * (1 - o.power_margin), P * (1 - o.power_margin), P
+
+
 def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Function]:
     """``sp_knot_g`` (g and dg/dy), ``sp_knot_ju`` (J_U) and ``sp_knot_v`` (g) of the knot
     rows ``rows``: functions of (y, b, p) with the geometry the parameters ``p``
-    (``platform`` None), or of (y, b) with the platform's numbers as constants."""
+    (``platform`` None), or of (y, b) with the platform's numbers as constants.  Their
+    force rows read zero (:class:`KnotModel` fills them); with force rows a fourth,
+    ``sp_knot_fj``, their Jacobian, of (y, b, p, pd) or (y, b, pd), ``pd`` the dynamics
+    parameters and the total power's smoothing
+    (:func:`~.force_rows.force_row_expressions`)."""
     y = ca.SX.sym("y", 18)
     b = ca.SX.sym("b", 18)
     p = ca.SX.sym("p", N_PARAMETERS) if platform is None else None
@@ -241,6 +275,22 @@ def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Functi
             "accel": "acceleration", "cos_tilt": "cos_tilt"}
     g = ca.vertcat(*[ex[expr[n]] for n in rows.ik])
     J = ca.jacobian(g, y)
+    jf = None
+    if rows.forces:
+        # The force rows' values come from the inverse dynamics' own kernel
+        # (KnotModel.force_values); their Jacobian (an order of magnitude more work than
+        # every other row's) from a kernel of its own, compiled when first needed and
+        # evaluated only at the knots where a force row comes near its limit
+        # (KnotModel.__call__).  Here they are zero rows.
+        pd = ca.SX.sym("pd", n_dynamics_parameters() + 1)
+        geo = p if platform is None else platform
+        V = rows["speed"].cols
+        _, jacs = force_row_expressions(rows.forces, geo, pd, y, b, g[V], J[V, :])
+        Jf = ca.vertcat(*jacs)
+        nf = Jf.size1()
+        g, J = ca.vertcat(g, ca.DM.zeros(nf, 1)), ca.vertcat(J, ca.DM.zeros(nf, 18))
+        jf = ca.Function("sp_knot_fj", [y, b] + tail + [pd],
+                         [ca.densify(ca.reshape(Jf.T, nf * 18, 1))])
     # a spare row (zeros) for the singularity guard, and the Jacobian row-major per
     # knot, so numpy gets (K, n_knot, 18) without a copy
     g1 = ca.vertcat(g, 0)
@@ -255,8 +305,18 @@ def _knot_functions(rows: RowTable, platform: Platform | None) -> list[ca.Functi
     # the rows' values alone: line-search trials and screens need no Jacobian
     # (it is 18x the values and most of their cost)
     f_v = ca.Function("sp_knot_v", [y, b] + tail, [ca.densify(g1)])
-    return [f, f_ju, f_v]
+    return [f, f_ju, f_v] + ([jf] if jf is not None else [])
 
+
+#: the share of its limit above which a force row's Jacobian is computed
+FORCE_NEAR = 0.25
+
+
+def force_values_kernel():
+    """The inverse dynamics' compiled force kernel (the one
+    :class:`~stewart_plan.dynamics.Dynamics` evaluates), or None without a compiler."""
+    ker = compile_kernels([force_function(with_velocity=True)], "sp_dyn", shared=2)
+    return None if ker is None else ker["sp_dyn"]
 
 #: the geometry-free knot functions by joint model ("h" with the tilt rows, "p"
 #: without), built once per process
@@ -272,16 +332,23 @@ class KnotModel:
     :class:`~stewart_plan.kinematics.Kinematics`: ``parameter`` (default) evaluates the
     kernels shared by every platform of the joint model at this platform's parameters
     ``p``; ``constant`` compiles the platform's numbers into kernels of its own (the
-    benchmark's baseline)."""
+    benchmark's baseline).  ``payload``: the :class:`~stewart_plan.dynamics.Payload`
+    the legs carry (None: their own masses alone) and ``gravity`` (m/s^2), for the
+    force rows (:mod:`.force_rows`); ``forces`` False: none, whatever the limits."""
 
-    def __init__(self, platform: Platform, geometry: str = "parameter"):
+    def __init__(self, platform: Platform, geometry: str = "parameter", payload=None,
+                 gravity: float = GRAVITY, forces: bool = True):
         if geometry not in GEOMETRY_BUILDS:
             raise ValueError(f"geometry: '{geometry}' is not one of {', '.join(GEOMETRY_BUILDS)}")
         self.platform = platform
         self.geometry = geometry
-        self.rows = RowTable(platform.tilt_limit is not None)
+        self.payload, self.gravity = payload, float(gravity)
+        forces = force_blocks(platform, payload) if forces else ()
+        self.rows = RowTable(platform.tilt_limit is not None, forces)
         self.ng = self.rows.n_ik
         shape = "h" if platform.tilt_limit is not None else "p"
+        if forces:      # the force rows' kernels: one per joint model and set of blocks
+            shape += "_" + "".join(n[0] for n in self.rows.forces)
         if geometry == "parameter":
             if shape not in _SHARED:
                 _SHARED[shape] = _knot_functions(self.rows, None)
@@ -293,30 +360,116 @@ class KnotModel:
             fns = _knot_functions(self.rows, platform)
             self.p = None
             tag, shared = "sp_plan_" + platform.geometry_fingerprint() + shape, 0
-        self.f, self.f_ju, self.f_v = fns
+        self.f, self.f_ju, self.f_v = fns[:3]
+        #: the force rows' Jacobian (None without force rows)
+        self.f_fj = fns[3] if len(fns) > 3 else None
         self._tail = () if self.p is None else (self.p,)
-        ker = compile_kernels([self.f, self.f_ju, self.f_v], tag, shared=shared)
+        ker = compile_kernels(list(fns[:3]), tag, shared=shared)
         self.kernel = None if ker is None else ker["sp_knot_g"]
         self.kernel_ju = None if ker is None else ker["sp_knot_ju"]
         self.kernel_v = None if ker is None else ker["sp_knot_v"]
+        self._fj_build = (tag + "_fj", shared + 1, ker is not None)
+        self._kernel_fj = None
+        if forces:
+            lim = force_limits(platform)
+            eps = TOTAL_POWER_SMOOTHING * (lim["total_power"] or 0.0)
+            #: the dynamics parameters the force rows read (and the smoothing, W)
+            self.pd = np.append(dynamics_vector(platform, payload, gravity), eps)
+            self._dyn = force_values_kernel()
+            self._geo = platform_parameters(platform)
+            self._eps = eps
+            cols = [self.rows[n].cols for n in self.rows.forces]
+            #: the force rows' columns (contiguous)
+            self.force_cols = slice(cols[0].start, cols[-1].stop)
+            lo, hi, _ = self.rows.knot_bounds(platform, PlannerOptions().scaled_margins(0.0))
+            lo, hi = lo[self.force_cols], hi[self.force_cols]
+            # 1 / each side's limit (0 where a side has none): see force_share
+            self._share_hi = np.where(hi < 1e20, 1.0 / hi, 0.0)
+            self._share_lo = np.where(lo > -1e20, 1.0 / lo, 0.0)
         self._maps: dict[tuple, ca.Function] = {}
 
-    def __call__(self, Y: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, Y: np.ndarray, B: np.ndarray, force_knots: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """g (K, n_knot) and dg/dy (K, n_knot, 18) over all knots (the singularity
-        guard's column zero)."""
+        guard's column zero).
+
+        The force rows' Jacobian is computed only at the knots where a force row uses
+        more than ``FORCE_NEAR`` of its limit, and at those of ``force_knots`` (K,)
+        (e.g. where the caller holds force rows); elsewhere it reads zero.  Every
+        selection threshold lies above FORCE_NEAR, and a row that a step brings nearer
+        gets its Jacobian at the next point: the QPs see the exact Jacobian of every
+        force row that can become active."""
         n = Y.shape[0]
         if self.kernel is not None:
             g, J = self.kernel(Y, B, *self._tail)
         else:
             g, J = (np.asarray(a).T for a in self._mapped(self.f, n)(Y.T, B.T, *self._tail))
-        return g, J.reshape(n, self.rows.n_knot, 18)
+        J = J.reshape(n, self.rows.n_knot, 18)
+        if self.f_fj is not None:
+            self.force_values(Y, B, g)
+            fc = self.force_cols
+            near = self.force_share(g) > FORCE_NEAR
+            if force_knots is not None:
+                near |= force_knots
+            idx = np.flatnonzero(near)
+            if idx.size:
+                J[idx, fc, :] = self.force_jacobian(Y[idx], B[idx])
+        return g, J
+
+    def force_share(self, g: np.ndarray) -> np.ndarray:
+        """(K,) the largest share of its limit any force row of knot rows ``g`` (K,
+        n_knot) uses, each side against its own limit (a push against the push limit, a
+        pull against the pull limit); 1 at a limit."""
+        f = g[:, self.force_cols]
+        return np.max(np.maximum(f * self._share_hi, f * self._share_lo), axis=1)
+
+    def force_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """d(force rows)/dy (N, n_force, 18) at upper states Y (N, 18) over B (N, 18)."""
+        n, nf = Y.shape[0], self.force_cols.stop - self.force_cols.start
+        tag, shared, compiled = self._fj_build
+        if self._kernel_fj is None and compiled:
+            ker = compile_kernels([self.f_fj], tag, shared=shared)
+            self._kernel_fj = False if ker is None else ker["sp_knot_fj"]
+        if self._kernel_fj:
+            (J,) = self._kernel_fj(np.ascontiguousarray(Y), np.ascontiguousarray(B),
+                                   *self._tail, self.pd)
+        else:
+            J = np.asarray(self._mapped(self.f_fj, n)(Y.T, B.T, *self._tail, self.pd)).T
+        return J.reshape(n, nf, 18)
+
+    def force_values(self, Y: np.ndarray, B: np.ndarray, g: np.ndarray) -> None:
+        """Fill the force rows of knot rows ``g`` (K, n_knot) at upper states Y (K, 18)
+        over base states B (K, 18): the forces of the inverse dynamics' compiled kernel
+        (:func:`stewart_plan.dynamics.force_function`), the powers with the speed rows
+        of ``g``, the total power's smooth sum (:mod:`.force_rows`)."""
+        arrs = [np.ascontiguousarray(a[:, s]) for s in (Y_POSE, Y_RATE, Y_ACC)
+                for a in (Y, B)]
+        if self._dyn is not None:
+            F, _ = self._dyn(*arrs, self._geo, self.pd[:-1])
+        else:
+            fn = force_function(with_velocity=True)
+            F = np.asarray(fn.map(Y.shape[0])(*[a.T for a in arrs], self._geo,
+                                              self.pd[:-1])[0]).T
+        rows = self.rows
+        P = F * g[:, rows["speed"].cols]
+        for name in rows.forces:
+            c = rows[name].cols
+            if name == "force":
+                g[:, c] = F
+            elif name == "leg_power":
+                g[:, c] = P
+            else:
+                g[:, c.start] = np.sum(0.5 * (P + np.sqrt(P * P + self._eps ** 2)), axis=1)
 
     def values(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """g (K, n_knot) of :meth:`__call__` without the Jacobian (the same numbers)."""
         if self.kernel_v is not None:
             (g,) = self.kernel_v(Y, B, *self._tail)
-            return g
-        return np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T, *self._tail)).T
+        else:
+            g = np.asarray(self._mapped(self.f_v, Y.shape[0])(Y.T, B.T, *self._tail)).T
+        if self.f_fj is not None:
+            self.force_values(Y, B, g)
+        return g
 
     def length_jacobian(self, Y: np.ndarray, B: np.ndarray) -> np.ndarray:
         """J_U = d(length)/d(upper pose) (K, 6, 6) at upper states Y (K, 18) over base
@@ -388,12 +541,30 @@ def _conditioning_lib():
                                ctypes.c_void_p], None)})
 
 
-def knot_model(platform: Platform) -> KnotModel:
-    """The :class:`KnotModel` of a platform (one per platform and joint model; the
-    compiled kernels are one per joint model)."""
+def _model_key(platform: Platform, payload, gravity: float, forces: bool = True) -> str:
     key = platform.fingerprint() + platform.joint_model
+    if forces and force_blocks(platform, payload):
+        key += "/" + dynamics_vector(platform, payload, gravity).tobytes().hex()
+    return key
+
+
+def planning_model(platform: Platform, opts: PlannerOptions) -> KnotModel:
+    """The :class:`KnotModel` the planner uses under ``opts``: its payload and gravity,
+    with force rows unless ``opts.force_rows`` is False."""
+    if not opts.force_rows:
+        return knot_model(platform, forces=False)
+    return knot_model(platform, opts.payload, opts.gravity)
+
+
+def knot_model(platform: Platform, payload=None, gravity: float = GRAVITY,
+               forces: bool = True) -> KnotModel:
+    """The :class:`KnotModel` of a platform carrying ``payload`` (one per platform,
+    joint model and payload; the compiled kernels are one per joint model and set of
+    force blocks)."""
+    key = _model_key(platform, payload, gravity, forces)
     if key not in _model_cache:
-        _model_cache[key] = KnotModel(platform)
+        _model_cache[key] = KnotModel(platform, payload=payload, gravity=gravity,
+                                      forces=forces)
     return _model_cache[key]
 
 
@@ -402,7 +573,8 @@ def use_knot_model(model: KnotModel):
     """Within the block, :func:`knot_model` of ``model.platform`` is ``model`` (the
     benchmark plans with the geometry-constant build this way); the model before is
     back after it."""
-    key = model.platform.fingerprint() + model.platform.joint_model
+    key = _model_key(model.platform, model.payload, model.gravity,
+                     bool(model.rows.forces))
     before = _model_cache.get(key)
     _model_cache[key] = model
     try:

@@ -52,6 +52,12 @@ cos_tilt       :math:`\cos\vartheta_k \ge \cos(\vartheta_{max} - \mu_\theta)` (h
 singularity    1 row: :math:`\tilde\kappa(J_U(y_k)) \ge (1 + \mu_\kappa)\, \kappa_{min}`
 jerk_start,    :math:`|j^{0}_k|, |j^{1}_k| \le (1 - \mu_j)\, j_{max}` on each knot interval
 jerk_end
+force          :math:`-(1 - \mu_F) F_{pull} \le F_k \le (1 - \mu_F) F_{push}`, the inverse
+               dynamics' leg forces (:mod:`.force_rows`: only for the limits the platform
+               sets; their Jacobian only where a row uses a quarter of its limit)
+leg_power      :math:`|F_k \dot l_k| \le (1 - \mu_P) P_{leg}`
+total_power    1 row: a smooth upper bound of :math:`\sum_i \max(F_{k,i} \dot l_{k,i}, 0)
+               \le (1 - \mu_P) P_{total}`
 stop_up,       at the last knot (and a free first knot, in reversed time): the legs' fastest
 stop_down,     stop keeps the stroke and the speed limit (:mod:`.stop_rows`), so the
 stop_turn      parking (homing) move can keep every limit
@@ -112,7 +118,15 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
   :class:`~.sqp.BestIterate`; when no solver converges (SQP, then IPOPT as fallback,
   then one control point per knot) the answer is the lowest-cost one, and when there is
   none the platform rides the base at home (legs at mid-stroke, at rest), which keeps
-  every limit whatever the base does.
+  every kinematic limit whatever the base does.
+* *Forces*: with force rows and no limit-keeping candidate, the answer is the *best
+  compromise*, the candidate that keeps every kinematic limit and breaks the force and
+  power limits least (``best_force_compromise``; riding the base instead when that keeps
+  them).  Riding the base is checked against them (the deck's accelerations load the
+  locked legs); the plan's statistics say when nothing keeps them (``feasible`` false).
+  Where exact inversion uses less than half of every force and power limit, the plan is
+  solved without force rows and then checked against them, and solved again with them
+  when it breaks their margins.
 """
 from __future__ import annotations
 
@@ -169,7 +183,8 @@ class Transcription:
         #: needs them (:func:`~.between_rows.between_knot_rows`); the MPC's ticks do not
         #: (the controller's own ruckig follows them, not the smoother through knots)
         self.between = bool(between)
-        self.rows = (RowTable(p.tilt_limit is not None, between=True) if self.between
+        self.rows = (RowTable(p.tilt_limit is not None, between=True, forces=model.rows.forces)
+                     if self.between
                      else model.rows)
         self.h = m * dt
         self.K = ref.t.size
@@ -248,7 +263,7 @@ class Transcription:
         Y = self.states(d)
         L, s = self.rows["length"].cols, self.rows["singularity"].start
         if jacobian:
-            g, J = self.model(Y, self.B)          # fresh arrays: filled in place below
+            g, J = self.model(Y, self.B, self._force_knots())   # fresh arrays: filled below
             if self.between:
                 g, J = with_between_rows(self, g, J)
             JU = J[:, L, Y_POSE]
@@ -279,6 +294,20 @@ class Transcription:
             J[idx, s, :6] = ((cd[:6] - cd[6:]) / (2 * h)).T
         return Y, g, J
 
+    def _force_knots(self) -> np.ndarray | None:
+        """(K,) the knots of the last selection's force rows (their Jacobian is computed
+        there whatever their value, :meth:`KnotModel.__call__`), or None."""
+        sel = self._selection
+        if sel is None or not self.rows.forces:
+            return None
+        fc = self.model.force_cols
+        held = (sel.cc >= fc.start) & (sel.cc < fc.stop)
+        if not held.any():
+            return None
+        out = np.zeros(self.K, bool)
+        out[sel.kk[held]] = True
+        return out
+
     def evaluate_at(self, x, jacobian: bool = False):
         """:meth:`evaluate` at the free control points ``x``, cached for the last two x
         (an SQP step visits x + dx to screen it, x again for the line search's start,
@@ -302,7 +331,8 @@ class Transcription:
         (n_knot,) a mode and two numbers a, d.  Mode 0: |g - a| / d (two-sided, a the
         middle, d the half width); mode 1: (1 - g) / d (a one-sided row whose ideal
         value is 1, cos 0 or an isotropic Jacobian: d = 1 - lo); mode 2: 0 (a
-        singularity guard of 0 is no guard)."""
+        singularity guard of 0 is no guard); mode 3: (g - a) / d (a force row with one
+        side's limit only: a = 0, d the bound, negative for a pull limit)."""
         if self._value_scales is None:
             n = self.rows.n_ik
             mode = np.zeros(self.rows.n_knot, np.int64)
@@ -315,6 +345,10 @@ class Transcription:
                     # the turn rows imply the speed row; a helper is no row (never selected)
                     mode[blk.cols] = 2
                     continue
+                c = blk.cols
+                if blk.name == "force" and max(-self.glo[c.start], self.ghi[c.start]) >= 1e20:
+                    one = self.ghi[c.start] if self.ghi[c.start] < 1e20 else self.glo[c.start]
+                    mode[c], a[c], d[c] = 3, 0.0, one
                 if not blk.lower_only:
                     continue
                 if blk.name == "singularity" and not self.cmin > 0:
@@ -333,7 +367,8 @@ class Transcription:
         if cr is not None and g.shape == (self.K, self.ngx):
             return cr.row_values(g)
         mode, a, d = self.knot_value_scales()
-        knot = np.where(mode == 0, np.abs(g - a) / d, np.where(mode == 1, (1 - g) / d, 0.0))
+        knot = np.where(mode == 0, np.abs(g - a) / d, np.where(
+            mode == 1, (1 - g) / d, np.where(mode == 3, (g - a) / d, 0.0)))
         jerk = np.abs(self.interval_jerk(g)) / self.jmax
         return knot, jerk
 

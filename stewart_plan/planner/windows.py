@@ -31,7 +31,8 @@ from .plan import Plan, judged_at, plan_from_states
 from .cost import lever_about
 from .reference import SI_TO_FILE, Reference
 from .between_rows import between_knot_rows
-from .rows import KNOT_CP, knot_model
+from .force_check import breaks_force_margins, far_from_force_limits, ride_force_check
+from .rows import KNOT_CP, knot_model, planning_model
 from .sqp import BestIterate, exact_problem, violation_mask
 from .stats import CoarseTotal, SolverStats
 from .spline import initial_control_points, n_control_points
@@ -223,7 +224,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
     and statistics: ``success`` (converged), ``feasible`` (the returned points keep
     every limit, also when not converged).
     """
-    model = knot_model(kin.platform)
+    model = planning_model(kin.platform, opts)
     K = ref.t.size
     dt = knot_period(ref.t)
     m = opts.knots_per_interval(dt)
@@ -359,6 +360,8 @@ def _receding(kin, base, ref: Reference, opts: PlannerOptions, d_init: np.ndarra
                 agg.windows_not_converged += 1
                 agg.success = False
                 agg.status, agg.message = st.status, where
+            if not st.feasible:         # a best compromise beyond the force limits
+                agg.feasible = False
             if free_start and i == 0:
                 d_all[:3] = d_w[:3]
             d_last, sel_last = d_w, st.selection
@@ -420,19 +423,26 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: Solver
             m: int) -> Plan:
     """The plan of the control points ``d`` (ncp, 6), m knots per control interval."""
     dt = knot_period(ref.t)
-    prob = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, stack_base(base),
+    prob = Transcription(knot_model(kin.platform, forces=False), PlannerOptions(), dt, ref,
+                         stack_base(base),
                          d, np.zeros(d.shape[0], bool), m)
     return plan_from_states(kin, ref, base, prob.states(d), solver, d)
 
 
-def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats) -> Plan:
+def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats,
+               opts: PlannerOptions | None = None) -> Plan:
     """The plan of last resort: ride the base at home (every leg at mid-stroke, at rest),
-    which keeps every limit whatever the base does."""
-    solver = replace(solver, success=False, feasible=True,
-                     message=f"{solver.text}; fell back to riding the base at home "
-                             f"(legs at mid-stroke)",
+    which keeps every kinematic limit whatever the base does.  The base's accelerations
+    load the locked legs, so it is checked against the force and power limits: when it
+    breaks them, nothing kept them and ``feasible`` is False."""
+    Y = ride_states(kin, base)
+    broken = None if opts is None else ride_force_check(kin, base, Y, opts, ref.t)
+    message = f"{solver.text}; fell back to riding the base at home (legs at mid-stroke)"
+    if broken is not None:
+        message += f", which breaks {broken}: no plan keeps the force limits"
+    solver = replace(solver, success=False, feasible=broken is None, message=message,
                      fallback="ride_base_at_home")
-    return plan_from_states(kin, ref, base, ride_states(kin, base), solver, None)
+    return plan_from_states(kin, ref, base, Y, solver, None)
 
 
 def _plan_once(kin, base, reference: Reference, opts: PlannerOptions, dev0: np.ndarray,
@@ -491,7 +501,8 @@ def _on_every_knot(p: _Planning) -> bool:
     d, stats, m = p.attempt(1, p.opts.ipopt_fallback)
     stats = replace(stats, control_every_fallback=f"{first[2]} -> 1",
                     solve_time_s=stats.solve_time_s + first[1].solve_time_s)  # both attempts
-    if d is None and first[0] is not None:     # the coarse attempt kept the limits
+    if (d is None or not stats.feasible) and first[0] is not None and first[1].feasible:
+        # the coarse attempt kept the limits
         d, m = first[0], first[2]
         stats = replace(stats, status=first[1].status, feasible=True,
                         message=f"{first[1].text}; with one control point per knot: "
@@ -592,18 +603,37 @@ def _about_the_plan(kin, base, centre: Reference, judged: Reference, opts, initi
 
 def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan:
     dt = knot_period(reference.t)
-    y0, init_info = resolve_initial(kin, base, reference, initial, source)
+    y0, init_info = resolve_initial(kin, base, reference, initial, source, opts)
     free_start = y0 is None
     dev0 = np.zeros(18) if free_start else y0 - reference.state(0)
     t_start = time.perf_counter()
-    p = _Planning(kin, base, reference, opts, dev0, free_start, opts.knots_per_interval(dt))
+    # Far from the force limits the plan is solved without force rows (their values and
+    # Jacobians are most of a knot's work), then checked against them: a plan that
+    # breaks their margins is solved again with them
+    lazy = opts.force_rows and far_from_force_limits(kin, base, reference, opts)
+    p = _Planning(kin, base, reference, replace(opts, force_rows=not lazy), dev0,
+                  free_start, opts.knots_per_interval(dt))
     run_chain(PLAN_CHAIN, p)
     d, stats, m = p.answer
+    if lazy and d is not None and np.all(np.isfinite(d)) and breaks_force_margins(
+            kin, reference, base, d, m, opts):
+        first = stats
+        p = _Planning(kin, base, reference, opts, dev0, free_start,
+                      opts.knots_per_interval(dt))
+        run_chain(PLAN_CHAIN, p)
+        d, stats, m = p.answer
+        stats = replace(stats, solve_time_s=stats.solve_time_s + first.solve_time_s)
     stats = replace(stats, initial=init_info, wall_time_s=time.perf_counter() - t_start)
     if d is None or not np.all(np.isfinite(d)):
-        return _ride_plan(kin, reference, base, stats)
+        return _ride_plan(kin, reference, base, stats, opts)
+    if not stats.feasible and ride_force_check(kin, base, ride_states(kin, base),
+                                               opts, reference.t) is None:
+        # a compromise beyond the force limits, where riding the base keeps every limit
+        stats = replace(stats, message=f"{stats.text}; riding the base at home keeps the "
+                                       f"force limits")
+        return _ride_plan(kin, reference, base, stats, opts)
     plan = _finish(kin, reference, base, d, stats, m)
     if not (np.all(np.isfinite(plan.upper)) and np.all(np.isfinite(plan.legs.acceleration))):
         stats = replace(stats, message=f"{stats.text}; the plan held NaN")
-        return _ride_plan(kin, reference, base, stats)
+        return _ride_plan(kin, reference, base, stats, opts)
     return plan
