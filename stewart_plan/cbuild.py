@@ -399,15 +399,18 @@ KERNEL_LIBS: dict[tuple, tuple] = {}
 
 
 def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
-                    shared: int = 0) -> dict[str, BatchKernel] | None:
+                    shared: int = 0, extra_flags: tuple[str, ...] = ()
+                    ) -> dict[str, BatchKernel] | None:
     """Generate, compile (cached) and load batched kernels; None if no compiler works.
 
     The last ``shared`` inputs of every function are one row for all samples
     (:class:`BatchKernel`).  Each call returns new :class:`BatchKernel` objects (their
     ``threads`` are the caller's own); with shared inputs, the same functions again (the
     same objects: every platform's) load the library built for them without generating
-    its source again."""
-    memo = (tuple(id(f) for f in functions), tag, openmp, shared, find_compiler(),
+    its source again.  ``extra_flags`` follow the compiler's default flags (``("-O1",)``
+    for a kernel whose source is too large to optimise fully in reasonable time)."""
+    memo = (tuple(id(f) for f in functions), tag, openmp, shared, tuple(extra_flags),
+            find_compiler(),
             tuple(host_vector_flags()), str(cache_dir()))
     got = KERNEL_LIBS.get(memo)
     if got is not None and all(a is b for a, b in zip(got[0], functions)):
@@ -440,9 +443,9 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
                                [f.size1_out(j) * f.size2_out(j) for j in range(f.n_out())],
                                f.sz_w(), f.sz_iw(), lanes=lanes[f.name()] is not None,
                                shared=shared)
-    lib = build_library(src, tag, openmp)
+    lib = build_library(src, tag, openmp, list(extra_flags))
     if lib is None and openmp:
-        lib = build_library(src, tag, False)
+        lib = build_library(src, tag, False, list(extra_flags))
     if lib is None:
         return None
     has_lanes = {k: v is not None for k, v in lanes.items()}

@@ -344,7 +344,7 @@ class KnotModel:
         self.geometry = geometry
         self.payload, self.gravity = payload, float(gravity)
         forces = force_blocks(platform, payload) if forces else ()
-        self.rows = RowTable(platform.tilt_limit is not None, forces)
+        self.rows = RowTable(platform.tilt_limit is not None, forces=forces)
         self.ng = self.rows.n_ik
         shape = "h" if platform.tilt_limit is not None else "p"
         if forces:      # the force rows' kernels: one per joint model and set of blocks
@@ -428,7 +428,8 @@ class KnotModel:
         n, nf = Y.shape[0], self.force_cols.stop - self.force_cols.start
         tag, shared, compiled = self._fj_build
         if self._kernel_fj is None and compiled:
-            ker = compile_kernels([self.f_fj], tag, shared=shared)
+            # about 6 MB of C: -O3 takes tens of minutes to build it, -O1 a fraction
+            ker = compile_kernels([self.f_fj], tag, shared=shared, extra_flags=("-O1",))
             self._kernel_fj = False if ker is None else ker["sp_knot_fj"]
         if self._kernel_fj:
             (J,) = self._kernel_fj(np.ascontiguousarray(Y), np.ascontiguousarray(B),
