@@ -24,9 +24,9 @@ SOURCES = sorted(NB_DIR.glob("[0-9]*.py"))
 TIMEOUT_S = 300
 
 
-def test_the_five_notebooks_exist():
+def test_the_six_notebooks_exist():
     names = ["01_ik_and_workspace", "02_motion_compensation", "03_verify_your_trajectory",
-             "04_vessel_raos", "05_operability"]
+             "04_vessel_raos", "05_operability", "06_forces_and_sizing"]
     assert [p.name for p in NOTEBOOKS] == [n + ".ipynb" for n in names]
     assert [p.name for p in SOURCES] == [n + ".py" for n in names]
 
