@@ -13,7 +13,7 @@ import pytest
 from stewart_plan.geometry import Platform
 from stewart_plan.kinematics import Kinematics
 from stewart_plan.planner import PlannerOptions, hold_reference, n_control_points
-from stewart_plan.planner.between_rows import FINE_KNOT_S, between_knot_rows
+from stewart_plan.planner.between_rows import FINE_KNOT_S, TurnCurvature, between_knot_rows
 from stewart_plan.planner.rows import knot_model
 from stewart_plan.planner.transcription import Transcription
 
@@ -135,6 +135,45 @@ def test_between_rows_jacobian_is_their_central_difference(kin, rng):
         fd[:, i] = (tr.g_values(x + e, sel) - tr.g_values(x - e, sel)) / (2 * h)
     scale = np.abs(Jd).max(axis=1, keepdims=True) + 1e-12
     np.testing.assert_allclose(Jd / scale, fd / scale, atol=2e-5)
+
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_turn_curvature_is_the_outer_product_of_the_acceleration_gradient(kin, rng, m):
+    """TurnCurvature (IPOPT's Hessian term of the turn rows) is, summed over its
+    entries, the upper triangle of sum_i max(-lambda_i, 0) grad a_i grad a_i^T /
+    (j_max v_max) over the selected turn rows i, with grad a_i the central difference
+    of the leg's acceleration row at that knot; the other rows add nothing."""
+    tr, d = _between(kin, K=8, dt=0.05, m=m, rng=rng)
+    x = d[tr.free_cp].ravel()
+    r, p = tr.rows, kin.platform
+    knot = np.zeros((tr.K, r.n_knot), bool)
+    for name in ("length", "turn_up", "turn_down"):
+        knot[:, r[name].cols] = rng.random((tr.K, 6)) < 0.7
+    sel = tr.select(knot, rng.random((tr.K - 1, r.n_interval)) < 0.5)
+    lam = rng.standard_normal(sel.ng)
+    tc = TurnCurvature(tr, sel)
+    assert tc.size == np.isin(sel.cc, np.r_[r["turn_up"].cols, r["turn_down"].cols]).sum() > 0
+    H = np.zeros((tr.nx, tr.nx))
+    np.add.at(H, (tc.rows, tc.cols), tc.values(x, lam))
+    # the acceleration row of each selected turn row's leg and knot
+    up = r["turn_up"].start
+    leg = np.where(sel.cc >= r["turn_down"].start, sel.cc - r["turn_down"].start, sel.cc - up)
+    turn = np.flatnonzero((sel.cc >= up) & (sel.cc < r["turn_down"].start + 6))
+    acc = np.zeros((tr.K, r.n_knot), bool)
+    acc[sel.kk[turn], r["accel"].start + leg[turn]] = True
+    asel = tr.select(acc, np.zeros((tr.K - 1, r.n_interval), bool))
+    h = 1e-7
+    G = np.empty((asel.ng, tr.nx))
+    for i in range(tr.nx):
+        e = np.zeros(tr.nx)
+        e[i] = h
+        G[:, i] = (tr.g_values(x + e, asel) - tr.g_values(x - e, asel)) / (2 * h) * tr.gsc[asel.cc]
+    want = np.zeros_like(H)
+    for i in turn:
+        a = np.flatnonzero((asel.kk == sel.kk[i]) & (asel.cc == r["accel"].start + leg[i]))[0]
+        want += max(-lam[i], 0.0) / (p.max_jerk * p.max_speed) * np.outer(G[a], G[a])
+    assert np.abs(want).max() > 0
+    np.testing.assert_allclose(H, np.triu(want), atol=1e-6 * np.abs(want).max())
 
 
 def test_compiled_between_rows_equal_the_numpy_path(kin, rng):

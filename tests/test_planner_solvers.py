@@ -55,6 +55,29 @@ def test_sqp_and_ipopt_agree(case):
     assert ca > 0 and abs(ca - cb) <= 1e-4 * max(ca, cb), (ca, cb)
 
 
+@pytest.mark.slow
+def test_sqp_and_ipopt_agree_on_coarse_knots():
+    """On 20 ms knots (the between-knot rows: turn speed rows curved in the leg
+    acceleration, and the quintic inside each interval) both solvers end optimal, keep
+    every limit by the independent check, and their costs agree to a relative 1e-4."""
+    from test_planner import grid, hold, ramped, sine
+    kin = Kinematics(Platform.paper())
+    t = grid(8.0, 0.02)
+    base, ref = ramped(sine(t, "z", 0.1, 6.0), 2.5), hold(t, kin.platform)
+    opts = PlannerOptions()
+    a = plan_motion(kin, base, ref, replace(opts, solver="sqp"))
+    b = plan_motion(kin, base, ref, replace(opts, solver="ipopt"))
+    assert b.solver.solver != "sqp+bandqp"
+    for p in (a, b):
+        assert p.dt == pytest.approx(0.02)
+        assert p.solver.success and not p.solver.fallbacks, p.solver.text
+        rep = check_poses(kin, p.t, p.upper, p.base, upper_rate=p.upper_rate,
+                          upper_acc=p.upper_acc, lower_rate=p.base_rate, lower_acc=p.base_acc)
+        assert rep.feasible
+    ca, cb = tracking_cost(a, opts), tracking_cost(b, opts)
+    assert ca > 0 and abs(ca - cb) <= 1e-4 * max(ca, cb), (ca, cb)
+
+
 def _toy_line_search(settings):
     """The SQP's line search on one row curving out of its bound (g = x^2 <= 1, cost
     (x - 3)^2, the step 0 -> 3) with the settings ``settings``: (alpha, x, violation)."""

@@ -35,6 +35,7 @@ from .options import PlannerOptions
 from .rows import RowTable
 
 __all__ = ["FINE_KNOT_S", "between_knot_rows", "with_between_rows", "between_coefficients",
+           "TurnCurvature",
            "interval_columns", "MID_LENGTH", "MID_SPEED", "QUARTER_ACCELS", "JERK_MID"]
 
 #: Inside a knot interval, from the same quintic (the between-knot rows,
@@ -139,3 +140,61 @@ def interval_columns(rows: RowTable) -> np.ndarray:
         off = [rows["length_off"].start] + lva[1:]
         table[k] = off + off
     return np.array(table, np.int64)
+
+
+class TurnCurvature:
+    r"""The curvature of the selected turn rows, for IPOPT's Hessian of the Lagrangian
+    (the SQP's line search and second-order correction follow it; IPOPT, whose
+    Gauss-Newton Hessian would hold the cost's alone, cycles around the curved
+    bounds without it).
+
+    A turn row is :math:`1 - (v \pm a^2 / 2 j_{max}) / v_{max}`; with the IK's own
+    curvature left out (as in the cost's Gauss-Newton Hessian) its Hessian in the free
+    control points x is :math:`-\nabla a\, \nabla a^T / (j_{max} v_{max})`, and the
+    Lagrangian's term :math:`-\lambda \nabla a \nabla a^T / (j_{max} v_{max})`
+    (IPOPT's multiplier lambda of a lower bound is <= 0) is positive semidefinite: with
+    lambda clipped at 0 the Hessian stays convex.  ``tr`` a transcription with the
+    between-knot rows, ``sel`` its row selection; :attr:`rows`, :attr:`cols` (n,) the
+    upper-triangle entries (row <= col, duplicates summed by the caller) that
+    :meth:`values` fills."""
+
+    def __init__(self, tr, sel):
+        self.tr = tr
+        rows = tr.rows
+        up, dn = rows["turn_up"], rows["turn_down"]
+        cc = sel.cc
+        turn = ((cc >= up.start) & (cc < up.start + 6)) | ((cc >= dn.start) & (cc < dn.start + 6))
+        #: the selected rows (indices into the selection's rows) that are turn rows
+        self.idx = np.flatnonzero(turn)
+        self.kk = sel.kk[self.idx]
+        leg = np.where(cc[self.idx] >= dn.start, cc[self.idx] - dn.start, cc[self.idx] - up.start)
+        self.acol = rows["accel"].start + leg
+        cps = tr.cps[self.kk]                                            # (n, 4)
+        ok = cps < tr.ncp
+        ok[ok] &= tr.free_cp[cps[ok]]
+        col = np.where(ok, tr.cp_index[np.minimum(cps, tr.ncp - 1)], -1)
+        col = (col[:, :, None] * 6 + np.arange(6)[None, None, :]).reshape(-1, col.shape[1] * 6)
+        col[np.repeat(~ok, 6, axis=1)] = -1                               # (n, 24)
+        r = np.broadcast_to(col[:, :, None], col.shape + (col.shape[1],))
+        c = np.broadcast_to(col[:, None, :], r.shape)
+        #: (n, 24, 24) entries of each row's outer product that are kept
+        self.keep = (r >= 0) & (c >= 0) & (r <= c)
+        self.rows, self.cols = r[self.keep], c[self.keep]
+        p = tr.model.platform
+        self.scale = 1.0 / (p.max_jerk * p.max_speed * tr.gsc[cc[self.idx]])
+
+    @property
+    def size(self) -> int:
+        """Number of selected turn rows."""
+        return int(self.idx.size)
+
+    def values(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """Values (as :attr:`rows`, :attr:`cols`) of the turn rows' Lagrangian curvature
+        at the free control points ``x`` with the selection's multipliers ``lam``
+        (sel.ng,)."""
+        w = np.maximum(-np.asarray(lam)[self.idx], 0.0) * self.scale      # (n,)
+        if not self.size:
+            return np.zeros(0)
+        _, _, J = self.tr.evaluate_at(x, jacobian=True)
+        G = self.tr._blocks(self.kk, J[self.kk, self.acol, :]).reshape(self.size, -1)
+        return (w[:, None, None] * G[:, :, None] * G[:, None, :])[self.keep]

@@ -1,6 +1,9 @@
 """IPOPT on the transcription: the fallback when the SQP fails, and ``solver = "ipopt"``.
 
-IPOPT with MUMPS and the same Gauss-Newton Hessian as the SQP; the constraint values
+IPOPT with MUMPS and the same Gauss-Newton Hessian as the SQP, plus, where the
+between-knot rows are selected, the turn rows' curvature in the leg acceleration
+(:class:`~.between_rows.TurnCurvature`; the SQP's line search and second-order
+correction follow those curved bounds, IPOPT needs their Hessian); the constraint values
 and Jacobian come from the compiled per-knot kernels through CasADi callbacks, and rows
 are generated in rounds (:func:`ipopt_rounds`) as in the SQP.
 """
@@ -17,6 +20,7 @@ from .sqp import BestIterate, grow_selection, missing_rows
 from .stats import SolverStats
 from .cost import TrackingCost
 from .row_selection import RowSelection
+from .between_rows import TurnCurvature
 from .transcription import Transcription, carried_by_id, ccs_sparsity
 
 __all__ = ["NumpyCallback", "solve_nlp", "ipopt_rounds"]
@@ -96,12 +100,12 @@ class _StopOnSignal(ca.Callback):
 
 
 def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool,
-                   stop: ca.Callback | None = None) -> dict:
+                   stop: ca.Callback | None = None, constant: bool = True) -> dict:
     opts = {
         "jac_g": jac_cb, "hess_lag": hess_cb,
         "print_time": False, "calc_lam_p": False,
         "ipopt.print_level": 0, "ipopt.sb": "yes",
-        "ipopt.hessian_constant": "yes",
+        "ipopt.hessian_constant": "yes" if constant else "no",
         "ipopt.tol": prob.opts.tol, "ipopt.max_iter": prob.opts.max_iter,
         "ipopt.acceptable_tol": 1e-6, "ipopt.acceptable_iter": 3,
         "ipopt.linear_solver": "mumps", "ipopt.mumps_pivot_order": 0,
@@ -120,8 +124,8 @@ def _ipopt_options(prob: Transcription, jac_cb, hess_cb, warm: bool,
 def solve_nlp(prob: Transcription, sel: RowSelection, x0: np.ndarray,
               lam0: np.ndarray | None = None, tracking: TrackingCost | None = None
               ) -> tuple[np.ndarray, SolverStats, np.ndarray]:
-    """IPOPT on the rows ``sel`` (:meth:`Transcription.select`), Gauss-Newton Hessian,
-    callbacks into compiled kernels: (solution, statistics, multipliers of the selected rows).
+    """IPOPT on the rows ``sel`` (:meth:`Transcription.select`), Gauss-Newton Hessian
+    (and the selected turn rows' curvature), callbacks into compiled kernels: (solution, statistics, multipliers of the selected rows).
 
     With ``lam0`` (multipliers of the selected rows from an earlier round) IPOPT is
     warm-started: the earlier solution is nearly optimal, so a small barrier
@@ -144,6 +148,15 @@ def solve_nlp(prob: Transcription, sel: RowSelection, x0: np.ndarray,
     Hu = ca.triu(2 * ca.mtimes(A.T, A))
     hsp = Hu.sparsity()
     hnz = np.asarray(Hu.nonzeros())
+    # The turn rows curve in the leg acceleration, which IPOPT must see (it cycles around
+    # their bounds on the cost's Hessian alone); every other row's Hessian is left out.
+    turn = TurnCurvature(prob, sel) if prob.between else None
+    if turn is not None and not turn.size:
+        turn = None
+    if turn is None:
+        hess_fn = lambda xv, p, lf, lg: [lf[0] * hnz]  # noqa: E731
+    else:
+        hsp, hess_fn = _with_curvature(hsp, hnz, turn, nv, nx)
     x = ca.MX.sym("x", nv)
     f = ca.sumsqr(ca.mtimes(A, x) + ca.DM(bvec))
     D = ca.Sparsity.dense
@@ -162,13 +175,13 @@ def solve_nlp(prob: Transcription, sel: RowSelection, x0: np.ndarray,
     jac_cb = NumpyCallback("sp_jac_g", lambda xv, p: [prob.g_values(xv[:nx], sel),
                                                       prob.g_jacobian(xv[:nx], sel)],
                            [sp_x, sp_p], [sp_g, jac_sp])
-    hess_cb = NumpyCallback("sp_hess_l", lambda xv, p, lf, lg: [lf[0] * hnz],
-                            [sp_x, sp_p, D(1, 1), sp_g], [hsp])
+    hess_cb = NumpyCallback("sp_hess_l", hess_fn, [sp_x, sp_p, D(1, 1), sp_g], [hsp])
     t0 = time.perf_counter()
     g = g_cb(x, ca.MX(0, 1))
     stop_cb = _StopOnSignal(nv, ng)
     solver = ca.nlpsol("sp_plan", "ipopt", {"x": x, "f": f, "g": g},
-                       _ipopt_options(prob, jac_cb, hess_cb, lam0 is not None, stop_cb))
+                       _ipopt_options(prob, jac_cb, hess_cb, lam0 is not None, stop_cb,
+                                      constant=turn is None))
     setup = time.perf_counter() - t0
     t1 = time.perf_counter()
     beta = tracking.beta[tracking.band_ids]
@@ -190,6 +203,28 @@ def solve_nlp(prob: Transcription, sel: RowSelection, x0: np.ndarray,
                         iterations=int(st.get("iter_count", 0)), solve_time_s=solve,
                         setup_time_s=setup, rows=int(ng), variables=int(nv))
     return np.asarray(sol["x"]).ravel()[:nx], stats, np.asarray(sol["lam_g"]).ravel()
+
+
+def _with_curvature(hsp: ca.Sparsity, hnz: np.ndarray, turn: TurnCurvature, nv: int,
+                    nx: int):
+    """The upper-triangle Hessian sparsity of the cost's ``hsp`` (nonzeros ``hnz``) and
+    the turn rows' curvature (:class:`~.between_rows.TurnCurvature`), and the Hessian
+    callback's function (x, p, lam_f, lam_g) -> [nonzeros]."""
+    hc, hr = hsp.get_col(), hsp.row()
+    key_h = np.asarray(hc, np.int64) * nv + np.asarray(hr, np.int64)
+    key_t = turn.cols.astype(np.int64) * nv + turn.rows.astype(np.int64)
+    keys = np.union1d(key_h, key_t)                     # sorted: column-major (CCS) order
+    sp, _ = ccs_sparsity(nv, nv, keys % nv, keys // nv)
+    at_h = np.searchsorted(keys, key_h)
+    at_t = np.searchsorted(keys, key_t)
+    n = keys.size
+
+    def hess(xv, p, lf, lg):
+        out = np.zeros(n)
+        out[at_h] = lf[0] * hnz
+        out += np.bincount(at_t, weights=turn.values(xv[:nx], lg), minlength=n)
+        return [out]
+    return sp, hess
 
 
 def ipopt_rounds(prob: Transcription, half: Transcription, x: np.ndarray, sel_k, sel_j,
