@@ -68,9 +68,18 @@ def fuzz_cases(cases: int) -> int:
 @pytest.fixture(scope="module")
 def own_kernel_cache(tmp_path_factory):
     """Random geometries compile their own kernels: keep them out of the user's cache
-    (a module's tests share one cache folder)."""
+    (a module's tests share one cache folder).  The folder starts with links to what the
+    user's cache holds already: the force rows' Jacobian kernels alone take minutes to
+    build, and the same library built again would be the same bits."""
+    from stewart_plan.cbuild import cache_dir
     old = os.environ.get("STEWART_PLAN_CACHE")
-    os.environ["STEWART_PLAN_CACHE"] = str(tmp_path_factory.mktemp("kernel_cache"))
+    own = tmp_path_factory.mktemp("kernel_cache")
+    user = cache_dir()
+    if user.is_dir():
+        for f in user.iterdir():
+            if f.is_file() and f.name.endswith((".so", ".sha256")):
+                (own / f.name).symlink_to(f.resolve())
+    os.environ["STEWART_PLAN_CACHE"] = str(own)
     yield
     if old is None:
         os.environ.pop("STEWART_PLAN_CACHE", None)
