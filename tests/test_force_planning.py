@@ -118,7 +118,7 @@ def test_planner_keeps_the_push_limit(exact):
     chk = check_poses(Kinematics(pr.platform), plan.t, plan.upper, plan.base,
                       upper_rate=plan.upper_rate, upper_acc=plan.upper_acc,
                       lower_rate=plan.base_rate, lower_acc=plan.base_acc)
-    assert all(m.status != "violated" for m in chk.margins.values())
+    assert all(m.status != "violated" for m in (m for _, m in chk.margins.items()))
 
 
 def test_planner_keeps_the_leg_and_total_power_limits(exact):

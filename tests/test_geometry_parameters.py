@@ -93,8 +93,11 @@ def test_knot_model_source_does_not_depend_on_the_geometry(monkeypatch, joint_mo
     for p in (Platform.paper(), SKEWED):
         monkeypatch.setattr(cbuild, "KERNEL_LIBS", {})      # generate the source again
         KnotModel(p.with_joint_model(joint_model))
+    built = [b for b in built if b[0].startswith("sp_plan_")]   # (the dynamics' own kernel aside)
     assert len(built) == 2
-    assert {t for t, _ in built} == {"sp_plan_" + ("p" if joint_model == "paper" else "h")}
+    # one tag per joint model (and set of force blocks: the paper preset's three, "_flt")
+    assert {t for t, _ in built} == {"sp_plan_" + ("p" if joint_model == "paper" else "h")
+                                     + "_flt"}
     assert built[0][1] == built[1][1] and "sp_knot_g" in built[0][1]
 
 
