@@ -62,6 +62,9 @@ FILE_NAMES = {"csv": "setpoints.csv", "json": "setpoints.json", "npz": "setpoint
               "h": "setpoints.h"}
 _FACTOR = {"mm": 1e3, "m": 1.0}
 
+#: the setpoint files of every format (those a run or smooth did not write are stale)
+SETPOINT_OUTPUTS = ("setpoints.csv", "setpoints.json", "setpoints.npz", "setpoints.h")
+
 
 class ExportRefused(RuntimeError):
     """The setpoints break a limit and ``allow_violations`` was not given.

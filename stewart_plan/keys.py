@@ -452,14 +452,12 @@ CONTROLLER = section(
         default=0.1, range=(1e-3, 10.0), field="ar_step_s"),
     Key("seed", "seed of the simulated MRU noise", kind="integer", default=0,
         range=(0, 2**32 - 1), field="seed"),
-    Key("mru_history_s", "simulate: MRU samples the predictor is given from before the "
-        "start (the MRU ran before the controller did; a recorded log gives none before "
-        "its first sample); 0: none, the controller starts cold", unit="s", default=0.0,
-        range=(0.0, 3600.0), field="mru_history_s"),
-    Key("dead_band", "the MPC honours the planner's dead band ((1 - spec_margin) x [spec]) "
-        "as the offline planner does; off by default: with every DOF banded its step is "
-        "1.6x slower (p99 4x) and it gave no more time within spec", kind="bool",
-        default=False, field="dead_band"),
+    Key("mru_history_s", "simulate: MRU history the predictor has from before the start "
+        "(a recorded log gives none before its first sample); 0: the controller starts "
+        "cold", unit="s", default=0.0, range=(0.0, 3600.0), field="mru_history_s"),
+    Key("dead_band", "the MPC honours the planner's dead band ((1 - spec_margin) x [spec]); "
+        "off by default: with every DOF banded its step is 1.6x slower (p99 4x) for no "
+        "more time within spec", kind="bool", default=False, field="dead_band"),
     Key("mru_format", "the MRU's telegrams: \"csv\" (t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg), "
         "\"psxn23\" (NMEA $PSXN,23), \"em3000\" (Kongsberg EM Attitude 3000 binary) or "
         "\"tss1\" (TSS1 ASCII); serve reads them (--mru-format overrides), simulate "

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import feasibility
-from .errors import input_error
+from .export import SETPOINT_OUTPUTS
 from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_atomic,
                     write_json_atomic)
 from .geometry import DEG
@@ -24,7 +24,7 @@ from .kinematics import Kinematics
 from .motion.waves import base_notes
 from .planner import Baseline, Plan, SolverStats, baseline, plan_motion, residual_stats
 from .planner.reference import SI_TO_FILE, ResidualStats
-from .results import RunFiles, SmoothResult, StepTimes, Tracking, Transition
+from .results import RunFiles, StepTimes, Tracking, Transition
 from .problem import Problem
 from .spec import within_spec
 from .tool_point import TOOL_COLUMNS, tool_residual
@@ -36,7 +36,6 @@ _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])  # SI -> x_m .
 #: the files each job writes (removed when a later run of the job fails or refuses, so
 #: that old results never look like new ones)
 PLAN_OUTPUTS = ("plan.csv", "report.json")
-SETPOINT_OUTPUTS = ("setpoints.csv", "setpoints.json", "setpoints.npz", "setpoints.h")
 #: file-name patterns of everything ``run`` writes (a folder without a manifest.json)
 RUN_OUTPUTS = PLAN_OUTPUTS + SETPOINT_OUTPUTS + ("base.png", "residual.png", "snapshot.png",
                                                  "plan_*.png", "setpoints_*.png")
@@ -514,106 +513,3 @@ def make_figures(kin: Kinematics, pr: PlanResult, spc, out: Path) -> dict[str, P
     for p in plot_leg_quantities(spc, out, prefix="setpoints_") if spc is not None else ():
         files[Path(p).name] = p
     return files
-
-
-# --------------------------------------------------------------------------- plan file -> setpoints
-
-def load_plan_csv(path, kin: Kinematics):
-    """Read ``plan.csv`` and check it belongs to ``kin.platform``.
-
-    Returns ``(t, upper, lower, legs)``: (K,) times, (K, 6) poses (SI) and the leg
-    states at the knots (rates from 5-sample stencils of the poses).  A plan whose
-    strokes do not match the inverse kinematics of its poses was planned for another
-    platform: :class:`StewartInputError` names the leg, line and difference.
-    """
-    from .files import (knot_period, pose_column_names, pose_columns, read_numeric_csv,
-                        time_column)
-    from .kinematics import MAX_POSE_VALUE
-    table = read_numeric_csv(path)
-    t = time_column(table)
-    knot_period(t, "t_s", path, table.lines)  # knots uniformly spaced, or name the line
-    upper = pose_columns(table, "", max_abs=MAX_POSE_VALUE)
-    lower = pose_columns(table, "base_", max_abs=MAX_POSE_VALUE)
-    cols = [f"D{i}_mm" for i in range(1, 7)]
-    missing = [c for c in cols if not table.has(c)]
-    if missing:
-        raise input_error(f"missing column(s) {', '.join(missing)}; a plan.csv holds "
-                          f"D1_mm..D6_mm after the poses", path, table.header_line)
-    D = np.column_stack([table.column(c) for c in cols]) * 1e-3
-    rU, aU = feasibility.pose_derivatives(t, upper, source=path, lines=table.lines,
-                                          columns=pose_column_names(table, ""))
-    rB, aB = feasibility.pose_derivatives(t, lower, source=path, lines=table.lines,
-                                          columns=pose_column_names(table, "base_"))
-    legs = kin.inverse(upper, lower, rU, rB, aU, aB)
-    diff = np.abs(legs.stroke - D)
-    k, i = np.unravel_index(np.argmax(diff), diff.shape)
-    if diff[k, i] > 1e-5:
-        raise input_error(
-            f"planned for another platform: leg {i + 1} stroke from the poses is "
-            f"{legs.stroke[k, i] * 1e3:.3f} mm on this platform but the file says "
-            f"{D[k, i] * 1e3:.3f} mm; pass the platform it was planned for (--platform)",
-            path, int(table.lines[k]))
-    return t, upper, lower, legs
-
-
-def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
-                     export_rate_hz: float | None = None, units: str = "mm",
-                     formats=("csv", "json", "npz", "h"), homing: bool = True,
-                     parking: bool = True, allow_violations: bool = False) -> SmoothResult:
-    """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks).
-
-    A plan whose knots break a speed or acceleration limit (ruckig cannot reach them)
-    gives no setpoints: ``report.json`` then holds the check of the plan and the knot
-    that cannot be reached (``smoothing``), and the export is refused.  Returns the
-    :class:`~stewart_plan.results.SmoothResult`."""
-    from .export import ExportRefused, write_setpoints
-    from .smoothing import KnotStates, UnreachableTarget, smooth
-    kin = Kinematics(platform)
-    t, upper, lower, legs = load_plan_csv(plan_path, kin)
-    from .bounds import check_run_size  # a typo in the rate must not fill the memory
-    check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key="rate_hz")
-    knots = KnotStates.from_leg_states(t, legs)
-    try:
-        sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
-    except UnreachableTarget as exc:
-        return _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir)
-    chk = feasibility.check_setpoints(platform, sp.t, sp.stroke, sp.velocity, sp.acceleration,
-                                      source="setpoints")
-    report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
-                          "summary": sp.summary.to_report()})
-    if export_rate_hz is not None:
-        sp.decimated(export_rate_hz)   # a rate that does not divide fails before any folder
-    out = ensure_output_dir(outdir)
-    written = {}
-    exported = True
-    try:
-        written = write_setpoints(
-            sp, out, platform=platform, formats=formats, rate_hz=export_rate_hz, units=units,
-            metadata={"checks": {"setpoints_feasible": bool(chk.feasible),
-                                 "violations": [v.to_dict() for v in chk.violations]},
-                      "source_plan": str(plan_path)},
-            report=chk, allow_violations=allow_violations)
-    except ExportRefused as exc:
-        exported = False
-        report["export"] = {"written": False, "reason": str(exc)}
-        remove_stale(out, SETPOINT_OUTPUTS)
-    write_json_atomic(out / "report.json", report)
-    return SmoothResult(check=chk, setpoints=sp, exported=exported,
-                        files=RunFiles.written({"report.json": out / "report.json"}, written))
-
-
-def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> SmoothResult:
-    """``smooth_plan_file``'s result for a plan ruckig cannot follow: the plan's own check
-    (``check``) and ``report.json`` with the unreachable knot; no setpoints."""
-    chk = feasibility.check_poses(kin, t, upper, lower, source=str(plan_path))
-    where = f"{plan_path}: knot {exc.knot} (t = {exc.t_s:g} s), leg {exc.leg}"
-    report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
-                          "smoothing": {"done": False, **exc.to_dict()},
-                          "export": {"written": False,
-                                     "reason": f"no setpoints: {where}: {exc.detail}"}})
-    report["feasible"] = False     # the plan breaks a limit at that knot, seen or not
-    out = ensure_output_dir(outdir)
-    write_json_atomic(out / "report.json", report)
-    return SmoothResult(check=chk, setpoints=None, exported=False,
-                        files=RunFiles.written({"report.json": out / "report.json"}),
-                        unreachable=f"{where}: {exc.detail}")

@@ -168,7 +168,7 @@ _SETPOINT_FORMATS = ("csv", "json", "npz", "h")
 
 @dataclass(frozen=True)
 class SmoothResult:
-    """What smoothing a plan file gave (:func:`~stewart_plan.pipeline.smooth_plan_file`,
+    """What smoothing a plan file gave (:func:`~stewart_plan.plan_file.smooth_plan_file`,
     ``stewart-plan smooth``).
 
     ``check`` the setpoints' check (the plan's own when ruckig cannot reach a knot);

@@ -194,7 +194,7 @@ def test_an_initial_guess_leaves_a_fixed_start_without_a_jerk_spike():
     points (the spline's jerk x h^3) stay within the quintic's own third derivative,
     where an offset that only kept the positions continuous leaves a spike as large as
     the slope's mismatch."""
-    from stewart_plan.planner.windows import fade_join
+    from stewart_plan.planner.guess import fade_join
     ncp, n, F = 60, 3, 16.0
     j = np.arange(ncp, dtype=float)[:, None]
     given = np.hstack([1.0 * j + 0.05 * j**2, -0.3 * j, np.zeros((ncp, 4))])

@@ -41,7 +41,7 @@ def test_smooth_exports_checked_setpoints(plan_csv, tmp_path, capsys):
 def test_smooth_plan_file_api_is_the_cli_result(plan_csv, tmp_path, capsys):
     """The API's result names what the CLI prints and writes: the files, the check and
     the exit code."""
-    from stewart_plan.pipeline import smooth_plan_file
+    from stewart_plan.plan_file import smooth_plan_file
     res = smooth_plan_file(plan_csv, Platform.paper(), tmp_path / "api", formats=("csv",))
     assert res.exported and res.unreachable is None and res.exit_code == 0
     assert res.check.feasible and res.setpoints.summary.on_time

@@ -36,7 +36,7 @@ def run(args) -> int:
     from ..errors import input_error
     from ..files import check_output_dir, staged_output
     from .common import platform_of
-    from ..pipeline import smooth_plan_file
+    from ..plan_file import smooth_plan_file
     platform = platform_of(args)
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     bad = [f for f in formats if f not in ("csv", "json", "npz", "h")]

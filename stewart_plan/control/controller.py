@@ -21,20 +21,16 @@ not depend on how long the solve took).  Every fast period (``1 / rate_hz``)
 
 3. turns reference + the plan's deviation one period ahead into a leg target (length,
    speed, acceleration) by the inverse kinematics on the estimate;
-4. guards it (:meth:`CausalController.safe`): the target must keep the stroke and the
-   joint and singularity limits (these depend on the legs alone: the relative pose of
-   the two platforms is fixed by the six lengths), the ruckig move to it must stay
-   inside the stroke, neither the target nor where the move stands at the next control
-   tick may carry an acceleration that overshoots the speed limit before a jerk-limited
-   stop of it, and a full brake from that next state must stay inside the stroke and
-   end within the joint limits.  Otherwise the
-   controller brakes the legs to rest (they then ride the base): it gives up
-   compensation, never a limit;
-5. moves each leg to it (:class:`~.legs.LegMover`): on the target's path, the quintic
-   to where the path is ``TRACK_S`` ahead, one period of it; off the path (a cold
-   start, after a brake), ruckig's time-optimal jerk-limited move to where the target
-   will be when the move ends: the catch-up.  Both within the speed, acceleration and
-   jerk limits at every setpoint (:meth:`CausalController.setpoint_tick`).
+4. guards it (:meth:`CausalController.safe`): the target keeps the stroke, joint and
+   singularity limits (functions of the six lengths alone), the move to it stays in the
+   stroke, neither the target nor the next tick's state overshoots the speed limit
+   before a jerk-limited stop, and a full brake from there stays in the stroke and the
+   joint limits; otherwise the legs brake to rest and ride the base (compensation is
+   given up, never a limit);
+5. moves each leg to it (:class:`~.legs.LegMover`): on the target's path, one period of
+   the quintic to where the path is ``TRACK_S`` ahead; off it (a cold start, after a
+   brake), ruckig's time-optimal move to where the target will be when the move ends,
+   within the speed, acceleration and jerk limits at every setpoint.
 """
 from __future__ import annotations
 
@@ -65,12 +61,10 @@ SWITCH_INTERVAL_S = 2e-4
 @contextlib.contextmanager
 def realtime_loop():
     """Run a control loop as a real-time loop: the objects that exist now out of the
-    garbage collector's sight (``gc.freeze``), so a full collection scans only what the
-    loop allocates (one over the loaded modules, casadi, scipy, ..., took 15-20 ms, a
-    missed deadline at 50 Hz); and BLAS on one thread (``threadpoolctl``): the loop's
-    matrices are small, where two OpenBLAS threads were half as fast as one (the AR fit's
-    30 x 2850 products: 0.5 against 0.25 ms) and stalled for milliseconds when the other
-    core was busy."""
+    garbage collector's sight (``gc.freeze``: a full collection over the loaded modules
+    took 15-20 ms, a missed deadline at 50 Hz); BLAS on one thread (``threadpoolctl``:
+    for the loop's small matrices two OpenBLAS threads were half as fast as one, and
+    stalled when the other core was busy)."""
     import sys
     from threadpoolctl import threadpool_limits
     gc.collect()
@@ -89,8 +83,7 @@ def realtime_loop():
 
 class MPCAdapter:
     """What the controller needs from :class:`RecedingHorizonMPC` beyond its public API
-    (``step``, ``state_at``, ``initial_points``): deviation states from leg states and
-    back, by the kinematics.  (The planner could expose these; see the report.)"""
+    (``step``, ``state_at``, ``initial_points``): upper states from leg states."""
 
     def __init__(self, kin: Kinematics, mpc: RecedingHorizonMPC):
         self.kin = kin
@@ -113,6 +106,7 @@ class MPCAdapter:
         s1 = self.kin.inverse(q, qB, rate, rB, z, aB)
         acc = np.linalg.solve(JU, legs.acceleration - s1.acceleration)
         return q, rate, acc
+
 
 def _first(st):
     """The first of a two-row IK record (its joint angles, for the guard)."""

@@ -20,6 +20,8 @@ Without a spec J is the plain quadratic and its Hessian is constant.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..intervals import dilate
@@ -27,6 +29,7 @@ from ..rotations import rot_upper_np
 from ..tool_point import lever_map
 from .reference import SI_TO_FILE
 from .rows import ROW_WIDTH, row_windows
+from .spline import JERK_STENCIL
 
 __all__ = ["TrackingCost", "PROX_WEIGHT", "lever_terms", "lever_about"]
 
@@ -193,3 +196,38 @@ class TrackingCost:
         j, k = np.divmod(self.band_ids, self.K)
         near = grid[k, j]
         return near if rows is None else rows | near
+
+
+def cost_terms_of(tr):
+    """Sparse A (as triplets) and b of the transcription ``tr``'s weighted deviation and
+    jerk residuals: (number of residuals, rows, cols, values, b)."""
+    W = np.asarray(tr.opts.weights, float) * SI_TO_FILE   # per SI unit
+    tau3 = tr.opts.jerk_weight ** 3
+    rows, cols, vals, b = [], [], [], []
+    nres = 0
+    nint = tr.ncp - 3
+    jerk_cps = np.arange(nint)[:, None] + np.arange(4)[None, :]
+    # the jerk of one control interval stands for its m knots
+    jerk_coef = np.broadcast_to(JERK_STENCIL * tau3 / tr.h ** 3 * math.sqrt(tr.m), (nint, 4))
+    # at a tool point, DOF j's residual is the point's deviation (lever_terms)
+    levers, offset = lever_terms(tr.opts.tool_point, tr.ref,
+                                 np.minimum(np.arange(nint) * tr.m, tr.K - 1))
+    for n, (cp, coef0) in enumerate(((tr.cps, tr.w0), (jerk_cps, jerk_coef))):
+        free = tr.free_cp[cp]
+        rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
+        for j in range(6):
+            bj = W[j] * offset[:, j] if n == 0 and j < 3 and offset is not None else 0.0
+            for i, mult in levers[n][j]:
+                coef = coef0 * W[j] if mult is None else coef0 * (W[j] * mult)[:, None]
+                rows.append(rr[free])
+                cols.append(tr.cp_index[cp[free]] * 6 + i)
+                vals.append(coef[free])
+                bj = bj + (coef * np.where(free, 0.0, tr.d_fixed[cp, i])).sum(axis=1)
+            b.append(bj)
+            rr = rr + cp.shape[0]
+            nres += cp.shape[0]
+    rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
+    if tr.opts.tool_point is not None:    # TrackingCost wants them row by row
+        order = np.argsort(rows, kind="stable")
+        rows, cols, vals = rows[order], cols[order], vals[order]
+    return nres, rows, cols, vals, np.concatenate(b)

@@ -130,21 +130,18 @@ beyond it (:math:`|g - \text{mid}|/\text{half}` for two-sided rows,
 """
 from __future__ import annotations
 
-import math
-
-import casadi as ca
 import numpy as np
 
 from .compiled_rows import CompiledRows, rows_lib
-from .cost import lever_terms
+from .cost import cost_terms_of
+from .jacobian_pattern import JacobianPattern
 from .options import PlannerOptions
-from .reference import SI_TO_FILE, Reference
+from .reference import Reference
 from .row_selection import RowSelection, carried_by_id, ccs_sparsity  # noqa: F401 (re-exported)
 from .between_rows import between_coefficients, interval_columns, with_between_rows
-from .rows import (JERK_ENDS, KNOT_CP, ROW_CP, ROW_WIDTH, Y_ACC, Y_POSE, Y_RATE, KnotModel,
-                   RowTable, row_windows)
-from .spline import JERK_STENCIL, n_control_points, spline_weights
-from .stop_rows import StopRows, stop_band_rows, stop_blocks
+from .rows import JERK_ENDS, KNOT_CP, ROW_CP, Y_ACC, Y_POSE, Y_RATE, KnotModel, RowTable
+from .spline import n_control_points, spline_weights
+from .stop_rows import StopRows, stop_blocks
 
 __all__ = ["Transcription", "stack_base", "ccs_sparsity", "carried_by_id"]
 
@@ -158,7 +155,7 @@ def stack_base(base) -> np.ndarray:
                       np.asarray(base.acc, float)])
 
 
-class Transcription:
+class Transcription(JacobianPattern):
     """One transcription: knots [0, K), control points every ``m`` knots, some free.
 
     Knot k lies in control interval j = k // m and depends on control points
@@ -454,92 +451,6 @@ class Transcription:
             stop=stop)
         return self._selection
 
-    def jac_rows(self, sel: RowSelection) -> np.ndarray:
-        """Row (0 .. sel.ng - 1) of each Jacobian nonzero of the selection (triplets)."""
-        return self._triplet_pattern(sel)[0]
-
-    def jac_cols(self, sel: RowSelection) -> np.ndarray:
-        """Column (0 .. nx - 1) of each Jacobian nonzero of the selection (triplets)."""
-        return self._triplet_pattern(sel)[1]
-
-    def _triplet_pattern(self, sel: RowSelection):
-        """(jac_rows, jac_cols, keep) of the selection, built once it is asked for (by
-        IPOPT and the numpy paths; the compiled :meth:`band_rows` does without it)."""
-        got = sel._derived.get("pattern")
-        if got is not None:
-            return got
-        kk, jk, free = sel.kk, sel.jk, self.free_cp
-        # knot rows touch KNOT_CP control points, jerk rows (knots k, k+1) at most ROW_CP
-        r1 = np.repeat(np.arange(kk.size), KNOT_CP * 6)
-        cp1 = np.repeat(self.cps[kk], 6, axis=1).reshape(-1)
-        dof1 = np.tile(np.arange(6), kk.size * KNOT_CP)
-        r2 = kk.size + np.repeat(np.arange(jk.size), ROW_CP * 6)
-        cp2 = np.repeat(self.j[jk][:, None] + np.arange(ROW_CP)[None, :], 6, axis=1).reshape(-1)
-        dof2 = np.tile(np.arange(6), jk.size * ROW_CP)
-        sr = sel.stop
-        r3 = kk.size + jk.size + np.repeat(np.arange(sr.size), KNOT_CP * 6)
-        cp3 = np.repeat(self.cps[self.stop.k[sr]] if sr.size else np.zeros((0, KNOT_CP), np.int64),
-                        6, axis=1).reshape(-1)
-        dof3 = np.tile(np.arange(6), sr.size * KNOT_CP)
-        rows = np.concatenate([r1, r2, r3])
-        cps = np.concatenate([cp1, cp2, cp3])
-        dofs = np.concatenate([dof1, dof2, dof3])
-        keep = (cps < self.ncp)
-        keep[keep] &= free[cps[keep]]
-        cols = self.cp_index[cps[keep]] * 6 + dofs[keep]
-        return sel._derive("pattern", (rows[keep], cols, keep))     # triplet order
-
-    def jac_sp(self, sel: RowSelection) -> ca.Sparsity:
-        """CCS sparsity of the selected rows' Jacobian (built when IPOPT needs it)."""
-        return self._ccs(sel)[0]
-
-    def _ccs(self, sel: RowSelection):
-        got = sel._derived.get("ccs")
-        if got is None:
-            got = sel._derive("ccs", ccs_sparsity(sel.ng, self.nx, self.jac_rows(sel),
-                                                  self.jac_cols(sel)))
-        return got
-
-    def row_windows(self, vals: np.ndarray, sel: RowSelection
-                    ) -> tuple[np.ndarray, np.ndarray]:
-        """The selected rows' Jacobian nonzeros ``vals`` (in the order of jac_rows,
-        jac_cols) as the banded QP wants them (:func:`~.rows.row_windows`): each row's
-        first column (sel.ng,) and its values from there (sel.ng, ROW_WIDTH); the
-        windows are placed once per selection."""
-        c0, flat, width = self._placed_windows(sel)
-        Ar = np.zeros(sel.ng * width)
-        Ar[flat] = vals
-        return c0, Ar.reshape(sel.ng, width)
-
-    def _placed_windows(self, sel: RowSelection):
-        """(c0, flat positions of the triplets in Ar, width) of the selection, placed once."""
-        got = sel._derived.get("windows")
-        if got is None:
-            rows, cols = self.jac_rows(sel), self.jac_cols(sel)
-            c0, _ = row_windows(sel.ng, self.nx, rows, cols, np.zeros(rows.size))
-            width = min(ROW_WIDTH, self.nx)
-            got = sel._derive("windows", (c0, rows * width + cols - c0[rows], width))
-        return got
-
-    def band_rows(self, x, sel: RowSelection, path: str = "c"
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The selected rows linearised at ``x`` as the banded QP wants them: values
-        (sel.ng,) (scaled, as :meth:`g_values`), first columns c0 (sel.ng,) and windows
-        Ar (sel.ng, ROW_WIDTH) (as :meth:`row_windows` of :meth:`jacobian_triplets`).
-        ``path="c"``: one compiled pass (``_rows.c``), the numpy path when no C
-        compiler works; ``"numpy"``: the numpy path."""
-        cr = self.compiled_rows() if path == "c" else None
-        if cr is not None and self.nx >= ROW_WIDTH:
-            got = cr.band_rows(x, sel)
-            if got is not None:
-                if sel.stop.size:        # the stop rows in numpy: they are few
-                    got = stop_band_rows(self, sel, *self.evaluate_at(x, jacobian=True)[1:],
-                                         *got)
-                return got
-        vals = self.g_values(x, sel)
-        c0, Ar = self.row_windows(self.jacobian_triplets(x, sel), sel)
-        return vals, c0, Ar
-
     def _stop_values(self, g: np.ndarray, sel: RowSelection) -> np.ndarray:
         """The selected stop rows' values, scaled (bounds sel.lbg, sel.ubg)."""
         sr = sel.stop
@@ -634,37 +545,7 @@ class Transcription:
     # -- cost: sum |A x + b|^2, a sparse least-squares term
     def cost_terms(self):
         """Sparse A (as triplets) and b for the weighted deviation and jerk residuals:
-        (number of residuals, rows, cols, values, b)."""
-        if self._cost is not None:      # fixed while the free points and d_fixed stay
-            return self._cost
-        W = np.asarray(self.opts.weights, float) * SI_TO_FILE   # per SI unit
-        tau3 = self.opts.jerk_weight ** 3
-        rows, cols, vals, b = [], [], [], []
-        nres = 0
-        nint = self.ncp - 3
-        jerk_cps = np.arange(nint)[:, None] + np.arange(4)[None, :]
-        # the jerk of one control interval stands for its m knots
-        jerk_coef = np.broadcast_to(JERK_STENCIL * tau3 / self.h ** 3 * math.sqrt(self.m), (nint, 4))
-        # at a tool point, DOF j's residual is the point's deviation (cost.lever_terms)
-        levers, offset = lever_terms(self.opts.tool_point, self.ref,
-                                     np.minimum(np.arange(nint) * self.m, self.K - 1))
-        for n, (cp, coef0) in enumerate(((self.cps, self.w0), (jerk_cps, jerk_coef))):
-            free = self.free_cp[cp]
-            rr = nres + np.broadcast_to(np.arange(cp.shape[0])[:, None], cp.shape)
-            for j in range(6):
-                bj = W[j] * offset[:, j] if n == 0 and j < 3 and offset is not None else 0.0
-                for i, mult in levers[n][j]:
-                    coef = coef0 * W[j] if mult is None else coef0 * (W[j] * mult)[:, None]
-                    rows.append(rr[free])
-                    cols.append(self.cp_index[cp[free]] * 6 + i)
-                    vals.append(coef[free])
-                    bj = bj + (coef * np.where(free, 0.0, self.d_fixed[cp, i])).sum(axis=1)
-                b.append(bj)
-                rr = rr + cp.shape[0]
-                nres += cp.shape[0]
-        rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
-        if self.opts.tool_point is not None:    # TrackingCost wants them row by row
-            order = np.argsort(rows, kind="stable")
-            rows, cols, vals = rows[order], cols[order], vals[order]
-        self._cost = (nres, rows, cols, vals, np.concatenate(b))
+        (number of residuals, rows, cols, values, b) (:func:`.cost.cost_terms_of`)."""
+        if self._cost is None:      # fixed while the free points and d_fixed stay
+            self._cost = cost_terms_of(self)
         return self._cost
