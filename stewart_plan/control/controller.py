@@ -233,10 +233,8 @@ class CausalController:
         (34 mm z instead of 25 mm, AR, 20 s): the plan must still see the limits ahead
         to give way in time."""
         tau = getattr(predictor, "confidence_tau_s", None)
-        # rows past 0.5 s at every 3rd knot, at most 350: the QP's cost is in its rows.
-        # Beyond-envelope sea state, AR, base seeds 5-8, in one run: MPC step median
-        # 1.5-1.7 ms and p99 2.5-2.7 ms, mean z residual 18.6 mm (every 2nd knot, 400 rows:
-        # p99 3.0-6.5 ms, the same residual; every 2nd knot, 300 rows: 19.1 mm)
+        # rows past 0.5 s at every 3rd knot, at most 350: the QP's cost is in its rows
+        # (every 2nd knot and 400 rows: twice the step's p99 for the same residual)
         fast = {"thin_after_s": 0.5, "thin_every": 3, "max_rows": 350}
         return fast if tau is None else {**fast, "lead_tau_s": tau}
 
