@@ -3,6 +3,7 @@
 Other test files rely on the names ``platform``, ``kin`` and ``rng``; keep them stable.
 """
 import os
+import shutil
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -67,20 +68,30 @@ def fuzz_cases(cases: int) -> int:
 
 @pytest.fixture(scope="module")
 def own_kernel_cache(tmp_path_factory):
-    """Random geometries compile their own kernels: keep them out of the user's cache
-    (a module's tests share one cache folder).  The folder starts with links to what the
-    user's cache holds already: the force rows' Jacobian kernels alone take minutes to
-    build, and the same library built again would be the same bits."""
+    """Random geometries compile their own kernels: keep them out of the user's cache (one
+    folder for the session's tests).  The folder starts with links to what the user's
+    cache holds, and the kernels that take the geometry as a parameter (the force rows'
+    Jacobians, ``*_fj_*``, minutes to build) go back to it: the same library built again
+    would be the same bits."""
     from stewart_plan.cbuild import cache_dir
     old = os.environ.get("STEWART_PLAN_CACHE")
-    own = tmp_path_factory.mktemp("kernel_cache")
     user = cache_dir()
+    own = tmp_path_factory.getbasetemp() / "kernel_cache"
+    own.mkdir(exist_ok=True)
     if user.is_dir():
         for f in user.iterdir():
-            if f.is_file() and f.name.endswith((".so", ".sha256")):
+            if f.is_file() and f.name.endswith((".so", ".sha256")) \
+                    and not (own / f.name).exists():
                 (own / f.name).symlink_to(f.resolve())
     os.environ["STEWART_PLAN_CACHE"] = str(own)
     yield
+    for f in own.iterdir():
+        if "_fj_" in f.name and not f.is_symlink() and f.name.endswith((".so", ".sha256")):
+            user.mkdir(parents=True, exist_ok=True)
+            if not (user / f.name).exists():
+                tmp = user / (f.name + ".part")
+                shutil.copyfile(f, tmp)
+                os.replace(tmp, user / f.name)
     if old is None:
         os.environ.pop("STEWART_PLAN_CACHE", None)
     else:
