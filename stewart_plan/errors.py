@@ -42,9 +42,17 @@ def where(source: str | os.PathLike | None = None, line: int | None = None,
     return ": ".join(parts)
 
 
+#: the characters besides \n that end a line for ``str.splitlines``, and how a one-line
+#: message shows them
+_ESCAPED_BREAKS = str.maketrans({c: repr(c)[1:-1] for c in
+                                 "\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"})
+
+
 def input_error(message: str, source=None, line: int | None = None,
                 key: str | None = None) -> StewartInputError:
     """Build a one-line :class:`StewartInputError` with its location prefix."""
     loc = where(source, line, key)
     text = f"{loc}: {message}" if loc else message
-    return StewartInputError(" ".join(text.split("\n")))
+    # one line whatever the input held: a value's other line breaks (\r, \f, \x1c,
+    # U+2028 ...) are shown escaped
+    return StewartInputError(" ".join(text.split("\n")).translate(_ESCAPED_BREAKS))

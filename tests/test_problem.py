@@ -438,3 +438,14 @@ mpc_rate_hz = 25
     assert (d.rate_hz, d.horizon_s, d.latency_s, d.predictor, d.dead_band,
             d.mru_history_s, d.mpc_rate_hz) == (50, 2, 0.02, "ar", False, 0, 50)
     assert (d.mru_format, d.mru_position_m, d.mru_heading_ref) == ("csv", (0, 0, 0), None)
+
+
+def test_a_value_with_line_breaks_gives_a_one_line_error(tmp_path, capsys):
+    """A bad value that holds characters str.splitlines breaks at (a form feed, U+2028,
+    a carriage return) is named escaped, on one line (exit 2)."""
+    from stewart_plan.cli import main
+    f = tmp_path / "p.toml"
+    f.write_text('[platform]\npreset = "pa\\fp\\u2028er\\r"\n', encoding="utf-8")
+    assert main(["plan", str(f), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "[platform] preset" in err and "\\x0c" in err
