@@ -66,6 +66,17 @@ def fuzz_cases(cases: int) -> int:
     return cases * FUZZ_SCALE
 
 
+def _build_force_jacobians():
+    """Build (or load) the force rows' Jacobian kernel of both joint models here, once,
+    rather than inside a command a fuzz case gives a time limit."""
+    from stewart_plan.planner.rows import knot_model
+    for joint_model in ("paper", "hardware"):
+        p = Platform.paper().with_joint_model(joint_model)
+        y = np.zeros((1, 18))
+        y[0, :6] = p.home_pose()
+        knot_model(p).force_jacobian(y, np.zeros((1, 18)))
+
+
 @pytest.fixture(scope="module")
 def own_kernel_cache(tmp_path_factory):
     """Random geometries compile their own kernels: keep them out of the user's cache (one
@@ -84,6 +95,7 @@ def own_kernel_cache(tmp_path_factory):
                     and not (own / f.name).exists():
                 (own / f.name).symlink_to(f.resolve())
     os.environ["STEWART_PLAN_CACHE"] = str(own)
+    _build_force_jacobians()
     yield
     for f in own.iterdir():
         if "_fj_" in f.name and not f.is_symlink() and f.name.endswith((".so", ".sha256")):

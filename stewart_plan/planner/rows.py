@@ -428,8 +428,9 @@ class KnotModel:
         n, nf = Y.shape[0], self.force_cols.stop - self.force_cols.start
         tag, shared, compiled = self._fj_build
         if self._kernel_fj is None and compiled:
-            # about 6 MB of C: -O3 takes tens of minutes to build it, -O1 a fraction
-            ker = compile_kernels([self.f_fj], tag, shared=shared, extra_flags=("-O1",))
+            # about 6 MB of C: -O0 builds it in seconds, -O3 in tens of minutes (it runs only
+            # at the knots near a force limit, 40 us each)
+            ker = compile_kernels([self.f_fj], tag, shared=shared, extra_flags=("-O0",))
             self._kernel_fj = False if ker is None else ker["sp_knot_fj"]
         if self._kernel_fj:
             (J,) = self._kernel_fj(np.ascontiguousarray(Y), np.ascontiguousarray(B),
