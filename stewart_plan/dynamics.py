@@ -40,7 +40,7 @@ import numpy as np
 
 from .errors import input_error
 from .geometry import N_PARAMETERS, Platform, platform_parameters
-from .kinematics import _as_poses, _Geometry, rot_lower, rot_upper
+from .kinematics import _Geometry, pose_arguments, rot_lower, rot_upper
 from .payload import Payload
 
 __all__ = ["Dynamics", "LegLoads", "DYNAMICS_BLOCKS", "N_DYNAMICS", "GRAVITY",
@@ -300,15 +300,8 @@ class Dynamics:
         ``lower`` None = the base at rest at the origin; absent rates and accelerations
         are zero (a pose at rest: the static load).
         """
-        inputs = (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
-        names = ("upper", "lower", "upper_rate", "lower_rate", "upper_acc", "lower_acc")
-        if upper is None:
-            raise input_error("expected the upper pose(s), shape (6,) or (N, 6), got None",
-                              key="upper")
-        single = all(a is None or np.ndim(a) == 1 for a in inputs)
-        n = max(_as_poses(a, nm).shape[0] for a, nm in zip(inputs, names) if a is not None)
-        arrs = [_as_poses(np.zeros(6) if a is None else a, nm, n)
-                for a, nm in zip(inputs, names)]
+        single, n, arrs = pose_arguments(upper, lower, upper_rate, lower_rate, upper_acc,
+                                         lower_acc)
         if self._kernel is not None:
             force, vel = self._kernel(*arrs, self._p, self._d)
         else:

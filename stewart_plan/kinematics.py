@@ -277,6 +277,20 @@ def _as_poses(a, name: str, n: int | None = None) -> np.ndarray:
 GEOMETRY_BUILDS = ("parameter", "constant")
 
 
+def pose_arguments(upper, lower, upper_rate, lower_rate, upper_acc, lower_acc):
+    """The arguments of :meth:`Kinematics.inverse` (and the dynamics' like it) checked:
+    (all given as (6,), N, the six (N, 6) arrays, an absent one zero)."""
+    inputs = (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
+    names = ("upper", "lower", "upper_rate", "lower_rate", "upper_acc", "lower_acc")
+    if upper is None:
+        raise input_error("expected the upper pose(s), shape (6,) or (N, 6), got None",
+                          key="upper")
+    single = all(a is None or np.ndim(a) == 1 for a in inputs)
+    n = max(_as_poses(a, nm).shape[0] for a, nm in zip(inputs, names) if a is not None)
+    return single, n, [_as_poses(np.zeros(6) if a is None else a, nm, n)
+                       for a, nm in zip(inputs, names)]
+
+
 def _ik_functions(platform: Platform | None) -> dict[str, ca.Function]:
     """The per-sample CasADi functions of the IK: ``sp_full`` (every quantity, rates and
     Jacobians), ``sp_legs_fast`` (the fast path) and ``sp_fk`` (the forward kinematics'
@@ -452,15 +466,8 @@ class Kinematics:
         (6,) or (N, 6); ``lower`` None = base at rest at the origin; absent rates
         are zero.  ``velocity``/``acceleration`` are returned when any rate is given.
         """
-        inputs = (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
-        names = ("upper", "lower", "upper_rate", "lower_rate", "upper_acc", "lower_acc")
-        if upper is None:
-            raise input_error("expected the upper pose(s), shape (6,) or (N, 6), got None",
-                              key="upper")
-        single = all(a is None or np.ndim(a) == 1 for a in inputs)
-        n = max(_as_poses(a, nm).shape[0] for a, nm in zip(inputs, names) if a is not None)
-        arrs = [_as_poses(np.zeros(6) if a is None else a, nm, n)
-                for a, nm in zip(inputs, names)]
+        single, n, arrs = pose_arguments(upper, lower, upper_rate, lower_rate, upper_acc,
+                                         lower_acc)
         l, psi, gamma, tilt, v, a, e, JU, JB = self._eval(self._f_full, *arrs)
         has_rates = any(x is not None for x in (upper_rate, lower_rate, upper_acc, lower_acc))
         JU = JU.reshape(n, 6, 6).transpose(0, 2, 1)  # CasADi is column-major

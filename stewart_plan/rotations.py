@@ -66,6 +66,19 @@ def rot_lower_derivatives(theta, rate, acc) -> tuple[np.ndarray, np.ndarray, np.
     ``R' = sum_i (dR/dθ_i) θ̇_i``,
     ``R'' = sum_i (dR/dθ_i) θ̈_i + sum_ij (d²R/dθ_i dθ_j) θ̇_i θ̇_j``.
     """
+    return _chained_derivatives(theta, rate, acc, (2, 1, 0))
+
+
+def rot_upper_derivatives(theta, rate, acc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``R_U = Rx Ry Rz`` and its exact first and second time derivatives, as
+    :func:`rot_lower_derivatives` (angles, rates, accelerations (..., 3) in rad, rad/s,
+    rad/s²; each result (..., 3, 3))."""
+    return _chained_derivatives(theta, rate, acc, (0, 1, 2))
+
+
+def _chained_derivatives(theta, rate, acc, order):
+    """R = E_{o0} E_{o1} E_{o2} (the elementary rotations about the axes ``order``) and
+    its first and second time derivatives by the chain rule; sums run in ``order``."""
     t = np.asarray(theta, float)
     w = np.asarray(rate, float)
     a = np.asarray(acc, float)
@@ -75,52 +88,25 @@ def rot_lower_derivatives(theta, rate, acc) -> tuple[np.ndarray, np.ndarray, np.
         e0 = _elem(k, t[..., k])
         e1 = e0 @ _GEN[k]
         E.append((e0, e1, e1 @ _GEN[k]))
-    X, Y, Z = E[0], E[1], E[2]
 
-    def prod(iz, iy, ix):
-        return Z[iz] @ Y[iy] @ X[ix]
+    def prod(**d):          # the product with axis k differentiated d.get(k) times
+        i = [d.get("xyz"[k], 0) for k in range(3)]
+        return E[order[0]][i[order[0]]] @ E[order[1]][i[order[1]]] @ E[order[2]][i[order[2]]]
 
-    R = prod(0, 0, 0)
-    dz, dy, dx = prod(1, 0, 0), prod(0, 1, 0), prod(0, 0, 1)
     s = (..., None, None)
-    wx, wy, wz = w[..., 0][s], w[..., 1][s], w[..., 2][s]
-    ax, ay, az = a[..., 0][s], a[..., 1][s], a[..., 2][s]
-    R1 = dz * wz + dy * wy + dx * wx
-    R2 = (dz * az + dy * ay + dx * ax
-          + prod(2, 0, 0) * wz ** 2 + prod(0, 2, 0) * wy ** 2 + prod(0, 0, 2) * wx ** 2
-          + 2 * (prod(1, 1, 0) * wz * wy + prod(1, 0, 1) * wz * wx
-                 + prod(0, 1, 1) * wy * wx))
-    return R, R1, R2
-
-
-def rot_upper_derivatives(theta, rate, acc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``R_U = Rx Ry Rz`` and its exact first and second time derivatives, as
-    :func:`rot_lower_derivatives` (angles, rates, accelerations (..., 3) in rad, rad/s,
-    rad/s²; each result (..., 3, 3))."""
-    t = np.asarray(theta, float)
-    w = np.asarray(rate, float)
-    a = np.asarray(acc, float)
-    E = []
-    for k in range(3):
-        e0 = _elem(k, t[..., k])
-        e1 = e0 @ _GEN[k]
-        E.append((e0, e1, e1 @ _GEN[k]))
-    X, Y, Z = E[0], E[1], E[2]
-
-    def prod(ix, iy, iz):
-        return X[ix] @ Y[iy] @ Z[iz]
-
-    R = prod(0, 0, 0)
-    dx, dy, dz = prod(1, 0, 0), prod(0, 1, 0), prod(0, 0, 1)
-    s = (..., None, None)
-    wx, wy, wz = w[..., 0][s], w[..., 1][s], w[..., 2][s]
-    ax, ay, az = a[..., 0][s], a[..., 1][s], a[..., 2][s]
-    R1 = dx * wx + dy * wy + dz * wz
-    R2 = (dx * ax + dy * ay + dz * az
-          + prod(2, 0, 0) * wx ** 2 + prod(0, 2, 0) * wy ** 2 + prod(0, 0, 2) * wz ** 2
-          + 2 * (prod(1, 1, 0) * wx * wy + prod(1, 0, 1) * wx * wz
-                 + prod(0, 1, 1) * wy * wz))
-    return R, R1, R2
+    n = "xyz"
+    W = [w[..., k][s] for k in range(3)]
+    A = [a[..., k][s] for k in range(3)]
+    o0, o1, o2 = order
+    D = {k: prod(**{n[k]: 1}) for k in order}
+    R1 = D[o0] * W[o0] + D[o1] * W[o1] + D[o2] * W[o2]
+    R2 = (D[o0] * A[o0] + D[o1] * A[o1] + D[o2] * A[o2]
+          + prod(**{n[o0]: 2}) * W[o0] ** 2 + prod(**{n[o1]: 2}) * W[o1] ** 2
+          + prod(**{n[o2]: 2}) * W[o2] ** 2
+          + 2 * (prod(**{n[o0]: 1, n[o1]: 1}) * W[o0] * W[o1]
+                 + prod(**{n[o0]: 1, n[o2]: 1}) * W[o0] * W[o2]
+                 + prod(**{n[o1]: 1, n[o2]: 1}) * W[o1] * W[o2]))
+    return prod(), R1, R2
 
 
 def rot_upper_partials(theta) -> np.ndarray:
