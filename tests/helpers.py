@@ -61,3 +61,21 @@ def mid_stroke_setpoints(platform: Platform | None = None):
     mid = P.min_length + 0.5 * P.stroke
     knots = KnotStates(t, mid + c * np.sin(arg), c * w * np.cos(arg), -c * w ** 2 * np.sin(arg))
     return smooth(P, knots, rate_hz=1000.0)
+
+
+#: a problem for serve over loopback: the deck heaving 30 mm at 4 s, the AR controller
+#: at 50 Hz (a test appends its own [controller] keys)
+SERVE_PROBLEM = """
+[problem]
+name = "srv"
+[base]
+kind = "sines"
+duration_s = 30.0
+[[base.sines]]
+dof = "z"
+amplitude_mm = 30.0
+period_s = 4.0
+[controller]
+rate_hz = 50
+predictor = "ar"
+"""

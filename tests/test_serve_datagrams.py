@@ -23,23 +23,10 @@ from stewart_plan.control.mru_input import (CLOCK_WINDOW_S, MAX_ANGLE_DEG, MAX_P
                                             RELOCK_SAMPLES, MruClock, parse_sample)
 from stewart_plan.control.serve import serve
 from stewart_plan.problem import load_problem
-from helpers import write
+from helpers import SERVE_PROBLEM, write
 
 RATE_HZ = 50.0
-PROBLEM = """
-[problem]
-name = "srv"
-[base]
-kind = "sines"
-duration_s = 30.0
-[[base.sines]]
-dof = "z"
-amplitude_mm = 30.0
-period_s = 4.0
-[controller]
-rate_hz = 50
-predictor = "ar"
-"""
+PROBLEM = SERVE_PROBLEM
 
 
 def _good(t: float) -> bytes:

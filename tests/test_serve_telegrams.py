@@ -20,24 +20,10 @@ from stewart_plan.control.serve import serve
 from stewart_plan.control.simulate import mru_samples, simulate
 from stewart_plan.control.telegrams import encode, nmea_checksum
 from stewart_plan.problem import load_problem
-from helpers import check_every_limit, write
+from helpers import SERVE_PROBLEM, check_every_limit, write
 
 DEG = math.pi / 180
-PROBLEM = """
-[problem]
-name = "srv"
-[base]
-kind = "sines"
-duration_s = 30.0
-[[base.sines]]
-dof = "z"
-amplitude_mm = 30.0
-period_s = 4.0
-[controller]
-rate_hz = 50
-predictor = "ar"
-mru_format = "{fmt}"
-"""
+PROBLEM = SERVE_PROBLEM + 'mru_format = "{fmt}"\n'
 
 
 def _motion(t: float) -> np.ndarray:
