@@ -9,8 +9,11 @@ it within them), and :func:`size_entries` sets them against the platform's limit
 ``size.json`` entries (:class:`SizeEntries`, one :class:`SizeEntry` per limit), each with
 ``required`` (exact inversion), ``planned``, ``limit``, ``unit``, ``leg`` and ``t_s``.
 
-Units are the report's: mm, deg, mm/s, mm/s^2, mm/s^3, N, W; the conditioning is
-dimensionless.  ``stroke_min`` is the lowest stroke reached (its limit 0) and
+The results are SI (:data:`SI_UNITS`: m, rad, m/s, m/s^2, m/s^3, N, W; the conditioning
+is dimensionless).  ``size.json`` and the table carry the report's units (:data:`SIZE_UNITS`:
+mm, deg, mm/s, ...), applied in :meth:`SizeEntry.to_report` alone: its margins are
+computed there from the converted peak and limit, so the file's numbers are those of a
+computation in its units.  ``stroke_min`` is the lowest stroke reached (its limit 0) and
 ``singularity`` the lowest conditioning (its limit ``min_conditioning``): the other
 limits bound a peak from above.  ``usage`` is the share of a limit used (1 at the
 limit, above 1 beyond it): the peak over the limit; for the stroke the excursion from
@@ -27,27 +30,31 @@ import numpy as np
 if TYPE_CHECKING:
     from .pipeline import PlanResult
 
-__all__ = ["SIZE_LIMITS", "SIZE_UNITS", "Demand", "Demands", "demands", "SizeEntry",
+__all__ = ["SIZE_LIMITS", "SIZE_UNITS", "SI_UNITS", "Demand", "Demands", "demands", "SizeEntry",
            "SizeEntries", "size_entries", "size_problem", "SizeResult", "size_table",
            "binds_first", "limit_values", "usage_of"]
 
 #: every limit sizing reports, in report.json's names and order
 SIZE_LIMITS = ("stroke_max", "stroke_min", "psi", "gamma", "tilt", "speed", "accel", "jerk",
                "singularity", "push_force", "pull_force", "leg_power", "total_power")
-#: each limit's unit and the factor from SI to it
+#: each limit's unit in ``size.json`` and the factor from SI to it
 SIZE_UNITS = {"stroke_max": ("mm", 1e3), "stroke_min": ("mm", 1e3),
               "psi": ("deg", 180 / math.pi), "gamma": ("deg", 180 / math.pi),
               "tilt": ("deg", 180 / math.pi), "speed": ("mm/s", 1e3),
               "accel": ("mm/s^2", 1e3), "jerk": ("mm/s^3", 1e3), "singularity": ("1", 1.0),
               "push_force": ("N", 1.0), "pull_force": ("N", 1.0), "leg_power": ("W", 1.0),
               "total_power": ("W", 1.0)}
+#: each limit's SI unit: the unit of the results (:class:`Demand`, :class:`SizeEntry`)
+SI_UNITS = {"stroke_max": "m", "stroke_min": "m", "psi": "rad", "gamma": "rad", "tilt": "rad",
+            "speed": "m/s", "accel": "m/s^2", "jerk": "m/s^3", "singularity": "1",
+            "push_force": "N", "pull_force": "N", "leg_power": "W", "total_power": "W"}
 #: limits that bound a low value (the others bound a peak)
 _LOWER = ("stroke_min", "singularity")
 
 
 @dataclass(frozen=True)
 class Demand:
-    """One limit's demand over a motion, in its unit (:data:`SIZE_UNITS`): ``value`` the
+    """One limit's demand over a motion, SI (:data:`SI_UNITS`): ``value`` the
     peak (the lowest value for ``stroke_min`` and ``singularity``), reached by ``leg``
     (1..6, None for a whole-platform quantity) at ``t_s``; ``per_leg`` (6,) each leg's
     peak (None for a whole-platform quantity); ``rms`` (6,) per leg (the leg power) and
@@ -87,15 +94,14 @@ class Demands:
 
 def _peak(name: str, t: np.ndarray, q: np.ndarray) -> Demand:
     """The demand of quantity ``q`` (N, 6) or (N,), SI, for limit ``name``."""
-    f = SIZE_UNITS[name][1]
     q = np.asarray(q, float)
     per_leg = q.ndim == 2
     Q = q if per_leg else q[:, None]
     low = name in _LOWER
     Qf = np.where(np.isfinite(Q), Q, np.inf if low else -np.inf)
     k, j = np.unravel_index(int(np.argmin(Qf) if low else np.argmax(Qf)), Qf.shape)
-    legs = (Qf.min(axis=0) if low else Qf.max(axis=0)) * f
-    return Demand(value=float(Qf[k, j] * f), leg=int(j) + 1 if per_leg else None,
+    legs = Qf.min(axis=0) if low else Qf.max(axis=0)
+    return Demand(value=float(Qf[k, j]), leg=int(j) + 1 if per_leg else None,
                   t_s=float(t[k]), per_leg=tuple(float(v) for v in legs) if per_leg else None)
 
 
@@ -134,30 +140,34 @@ def demands(kin, dynamics, t, upper, base, upper_rate, base_rate, upper_acc, bas
 
 
 def limit_values(platform) -> dict[str, float | None]:
-    """Each limit of :data:`SIZE_LIMITS` in its unit (None: the platform sets none)."""
-    f = {k: v[1] for k, v in SIZE_UNITS.items()}
-    tilt = platform.tilt_limit
-
-    def opt(v, k):
-        return None if v is None else float(v) * f[k]
-    return {"stroke_max": platform.stroke * f["stroke_max"], "stroke_min": 0.0,
-            "psi": platform.psi_limit * f["psi"], "gamma": platform.gamma_limit * f["gamma"],
-            "tilt": opt(tilt, "tilt"), "speed": platform.max_speed * f["speed"],
-            "accel": platform.max_accel * f["accel"], "jerk": platform.max_jerk * f["jerk"],
+    """Each limit of :data:`SIZE_LIMITS`, SI (:data:`SI_UNITS`; None: the platform sets
+    none)."""
+    def opt(v):
+        return None if v is None else float(v)
+    return {"stroke_max": float(platform.stroke), "stroke_min": 0.0,
+            "psi": float(platform.psi_limit), "gamma": float(platform.gamma_limit),
+            "tilt": opt(platform.tilt_limit), "speed": float(platform.max_speed),
+            "accel": float(platform.max_accel), "jerk": float(platform.max_jerk),
             "singularity": float(platform.min_conditioning),
-            "push_force": opt(platform.max_push_force, "push_force"),
-            "pull_force": opt(platform.max_pull_force, "pull_force"),
-            "leg_power": opt(platform.max_leg_power, "leg_power"),
-            "total_power": opt(platform.max_total_power, "total_power")}
+            "push_force": opt(platform.max_push_force),
+            "pull_force": opt(platform.max_pull_force),
+            "leg_power": opt(platform.max_leg_power),
+            "total_power": opt(platform.max_total_power)}
+
+
+def _in_file_units(name: str, v: float | None) -> float | None:
+    """A value of limit ``name``, SI, in its ``size.json`` unit (:data:`SIZE_UNITS`)."""
+    return None if v is None else v * SIZE_UNITS[name][1]
 
 
 def usage_of(name: str, value: float | None, limit: float | None,
-             stroke_mm: float) -> float | None:
+             stroke: float) -> float | None:
     """The share of limit ``name`` a demand ``value`` uses (module docstring); None
-    without a limit or a value."""
+    without a limit or a value.  ``value``, ``limit`` and, for the stroke limits, the
+    platform's ``stroke`` in one unit (the share is dimensionless)."""
     if value is None or limit is None or not math.isfinite(value):
         return None
-    half = stroke_mm / 2
+    half = stroke / 2
     if name == "stroke_max":
         return (value - half) / half
     if name == "stroke_min":
@@ -175,7 +185,8 @@ def _margin(name: str, value: float, limit: float | None) -> float | None:
 
 @dataclass(frozen=True)
 class SizeEntry:
-    """One limit's line of ``size.json``, in the limit's ``unit`` (:data:`SIZE_UNITS`).
+    """One limit's line of ``size.json``, SI (the limit's :attr:`unit`, :data:`SI_UNITS`);
+    :meth:`to_report` gives it in the file's unit (:data:`SIZE_UNITS`).
 
     ``name`` the limit (:data:`SIZE_LIMITS`); ``required`` the peak (lowest value for
     ``stroke_min`` and ``singularity``) by exact inversion, reached by ``leg`` (1..6, None
@@ -186,10 +197,11 @@ class SizeEntry:
     docstring); ``per_leg``/``planned_per_leg`` (6,) each leg's peak (None for a
     whole-platform quantity); ``rms``/``planned_rms`` (6,) the leg power's RMS per leg;
     ``mean``/``planned_mean`` the total power's mean (None for the other limits).
+    ``usage`` is dimensionless, the same number as in the file (computed from the peak
+    and limit in the file's unit, as the sweep records' ``required_<limit>``).
     """
 
     name: str
-    unit: str
     required: float
     planned: float | None
     limit: float | None
@@ -208,18 +220,34 @@ class SizeEntry:
     mean: float | None = None
     planned_mean: float | None = None
 
+    @property
+    def unit(self) -> str:
+        """The SI unit of the entry's values (:data:`SI_UNITS`)."""
+        return SI_UNITS[self.name]
+
     def to_report(self) -> dict:
-        """The entry as ``size.json`` holds it (``per_leg``, ``rms`` and ``mean`` each a
-        ``{"required", "planned"}`` pair)."""
-        out = {k: getattr(self, k) for k in ("required", "planned", "limit", "unit", "leg",
-                                             "t_s", "planned_leg", "planned_t_s", "margin",
-                                             "planned_margin", "usage", "planned_usage")}
+        """The entry as ``size.json`` holds it, in the file's unit (:data:`SIZE_UNITS`;
+        ``per_leg``, ``rms`` and ``mean`` each a ``{"required", "planned"}`` pair).  The
+        margins are those of the converted peak and limit."""
+        n = self.name
+
+        def f(v):
+            return _in_file_units(n, v)
+
+        def fs(v):
+            return None if v is None else [f(x) for x in v]
+        req, pl, lim = f(self.required), f(self.planned), f(self.limit)
+        out = {"required": req, "planned": pl, "limit": lim, "unit": SIZE_UNITS[n][0],
+               "leg": self.leg, "t_s": self.t_s, "planned_leg": self.planned_leg,
+               "planned_t_s": self.planned_t_s, "margin": _margin(n, req, lim),
+               "planned_margin": None if pl is None else _margin(n, pl, lim),
+               "usage": self.usage, "planned_usage": self.planned_usage}
         for k in ("per_leg", "rms"):
             v, p = getattr(self, k), getattr(self, f"planned_{k}")
             if v is not None:
-                out[k] = {"required": list(v), "planned": None if p is None else list(p)}
+                out[k] = {"required": fs(v), "planned": fs(p)}
         if self.mean is not None:
-            out["mean"] = {"required": self.mean, "planned": self.planned_mean}
+            out["mean"] = {"required": f(self.mean), "planned": f(self.planned_mean)}
         return out
 
 
@@ -264,22 +292,26 @@ def size_entries(platform, required: Demands, planned: Demands | None) -> SizeEn
     and by the plan (``planned``; None without a plan) against the platform's limit
     (:class:`SizeEntry`)."""
     lim = limit_values(platform)
-    stroke = lim["stroke_max"]
+    stroke = _in_file_units("stroke_max", lim["stroke_max"])
     out = []
     for name in SIZE_LIMITS:
         r = required.get(name)
         if r is None:
             continue
         p = None if planned is None else planned.get(name)
+        # the share, dimensionless, from the file's numbers: size.json and the sweep
+        # records carry it bit for bit
+        lim_f = _in_file_units(name, lim[name])
         out.append(SizeEntry(
-            name=name, unit=SIZE_UNITS[name][0], required=r.value,
+            name=name, required=r.value,
             planned=None if p is None else p.value, limit=lim[name], leg=r.leg, t_s=r.t_s,
             planned_leg=None if p is None else p.leg,
             planned_t_s=None if p is None else p.t_s,
             margin=_margin(name, r.value, lim[name]),
             planned_margin=None if p is None else _margin(name, p.value, lim[name]),
-            usage=usage_of(name, r.value, lim[name], stroke),
-            planned_usage=None if p is None else usage_of(name, p.value, lim[name], stroke),
+            usage=usage_of(name, _in_file_units(name, r.value), lim_f, stroke),
+            planned_usage=None if p is None else usage_of(name, _in_file_units(name, p.value),
+                                                          lim_f, stroke),
             per_leg=r.per_leg, planned_per_leg=None if p is None else p.per_leg,
             rms=r.rms, planned_rms=None if p is None else p.rms,
             mean=r.mean, planned_mean=None if p is None else p.mean))
@@ -345,7 +377,7 @@ def size_problem(problem, kin=None, progress: bool = False) -> SizeResult:
     return SizeResult(size_entries(problem.platform, req, got), pr, req, got)
 
 
-def _fmt(v, unit: str = "") -> str:
+def _fmt(v) -> str:
     if v is None:
         return "-"
     if not math.isfinite(v):
@@ -354,20 +386,22 @@ def _fmt(v, unit: str = "") -> str:
 
 
 def size_table(entries: SizeEntries) -> str:
-    """The entries as a text table (one line per limit)."""
+    """The entries as a text table (one line per limit), in the file's units
+    (:meth:`SizeEntry.to_report`)."""
     head = (f"{'limit':<12} {'unit':<7} {'required':>10} {'planned':>10} {'limit':>10} "
             f"{'margin':>10} {'usage':>7} {'leg':>4} {'t_s':>8}")
     lines = [head, "-" * len(head)]
     for e in entries:
-        u = e.usage
-        lines.append(f"{e.name:<12} {e.unit:<7} {_fmt(e.required):>10} "
-                     f"{_fmt(e.planned):>10} {_fmt(e.limit):>10} "
-                     f"{_fmt(e.margin):>10} "
+        d = e.to_report()
+        u = d["usage"]
+        lines.append(f"{e.name:<12} {d['unit']:<7} {_fmt(d['required']):>10} "
+                     f"{_fmt(d['planned']):>10} {_fmt(d['limit']):>10} "
+                     f"{_fmt(d['margin']):>10} "
                      f"{'-' if u is None else f'{100 * u:.0f} %':>7} "
                      f"{'-' if e.leg is None else e.leg:>4} {e.t_s:>8.3f}")
     lp, tp = entries.get("leg_power"), entries.get("total_power")
     if lp is not None and tp is not None:
         lines.append("leg power RMS (W, exact inversion): "
-                     + ", ".join(f"{v:.4g}" for v in lp.rms)
-                     + f"; total power mean {tp.mean:.4g} W")
+                     + ", ".join(f"{v:.4g}" for v in lp.to_report()["rms"]["required"])
+                     + f"; total power mean {tp.to_report()['mean']['required']:.4g} W")
     return "\n".join(lines)

@@ -211,9 +211,13 @@ def test_size_reports_the_exact_inversion_demand(tmp_path, exact):
     assert e["total_power"].mean == pytest.approx(L.total_power.mean())
     rms = np.sqrt(np.mean(L.power ** 2, axis=0))
     assert e["leg_power"].rms == pytest.approx(list(rms))
-    assert e["stroke_max"].required == pytest.approx(legs.stroke.max() * 1e3)
-    assert e["stroke_min"].required == pytest.approx(legs.stroke.min() * 1e3)
-    assert e["speed"].required == pytest.approx(np.abs(legs.velocity).max() * 1e3)
+    assert e["stroke_max"].required == pytest.approx(legs.stroke.max(), rel=1e-12)
+    assert e["stroke_min"].required == pytest.approx(legs.stroke.min(), rel=1e-12)
+    assert e["speed"].required == pytest.approx(np.abs(legs.velocity).max(), rel=1e-12)
+    assert e["psi"].required == pytest.approx(np.abs(legs.psi).max(), rel=1e-12)
+    assert (e["stroke_max"].unit, e["psi"].unit, e["speed"].unit) == ("m", "rad", "m/s")
+    assert e["stroke_max"].limit == pr.platform.stroke
+    assert e["stroke_max"].margin == pytest.approx(pr.platform.stroke - legs.stroke.max())
     k, j = np.unravel_index(int(np.argmax(L.force)), L.force.shape)
     assert e["push_force"].leg == j + 1 and e["push_force"].t_s == pytest.approx(ref.t[k])
     assert e["push_force"].limit == 1e4 and e["push_force"].unit == "N"
@@ -225,6 +229,40 @@ def test_size_reports_the_exact_inversion_demand(tmp_path, exact):
     assert e["leg_power"].planned == pytest.approx(np.abs(Lp.power).max(), rel=1e-12)
     assert e["leg_power"].planned_usage == pytest.approx(
         np.abs(Lp.power).max() / pr.platform.max_leg_power, rel=1e-12)
+
+
+def test_size_results_are_si_and_size_json_is_in_report_units(tmp_path):
+    """A sizing entry holds SI: the plan's peak stroke in m is the largest leg setpoint
+    of plan.csv (mm) / 1000, the joint angle in rad is size.json's deg in rad, and the
+    file's margin is its limit - peak in its own unit."""
+    import csv
+    from stewart_plan.cli import main
+    from stewart_plan.problem import load_problem
+    from stewart_plan.sizing import size_problem
+    src = tmp_path / "p.toml"
+    src.write_text(
+        "[problem]\nname = \"sz\"\n[platform]\npreset = \"paper\"\n"
+        "[base]\nkind = \"sines\"\nduration_s = 2.0\n[[base.sines]]\ndof = \"z\"\n"
+        "amplitude_mm = 15.0\nperiod_s = 2.0\n[[base.sines]]\ndof = \"rx\"\n"
+        "amplitude_deg = 1.0\nperiod_s = 3.0\n")
+    assert main(["plan", str(src), "-o", str(tmp_path / "plan"), "--quiet"]) == 0
+    with open(tmp_path / "plan" / "plan.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    stroke_mm = max(float(r[f"D{i}_mm"]) for r in rows for i in range(1, 7))
+    res = size_problem(load_problem(src))
+    e = res.entries
+    assert e["stroke_max"].planned == pytest.approx(stroke_mm / 1000, rel=1e-9, abs=1e-9)
+    assert main(["size", str(src), "-o", str(tmp_path / "size"), "--quiet"]) == 0
+    d = json.loads((tmp_path / "size" / "size.json").read_text())["limits"]
+    assert d["psi"]["unit"] == "deg" and d["stroke_max"]["unit"] == "mm"
+    assert e["psi"].required == pytest.approx(math.radians(d["psi"]["required"]), rel=1e-12)
+    assert e["psi"].limit == pytest.approx(math.radians(d["psi"]["limit"]), rel=1e-12)
+    assert e["speed"].planned == pytest.approx(d["speed"]["planned"] / 1000, rel=1e-12)
+    assert e["speed"].margin == pytest.approx(d["speed"]["margin"] / 1000, rel=1e-9)
+    assert d["speed"]["margin"] == d["speed"]["limit"] - d["speed"]["required"]
+    assert e["stroke_max"].per_leg == pytest.approx(
+        [v / 1000 for v in d["stroke_max"]["per_leg"]["required"]], rel=1e-12)
+    assert e["stroke_max"].usage == d["stroke_max"]["usage"]
 
 
 def test_size_cli_writes_size_json(tmp_path):
