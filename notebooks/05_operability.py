@@ -73,22 +73,25 @@ print(f"{sweep.n_records} records")
 result = run_sweep(sweep, "operability_out", workers=2, progress=False, figures=False)
 print(f"computed {result.computed}, failed {result.failed}")
 summary = result.summary
-print(f"operability {summary.operability_pct:.1f} % (weighted by the scatter)")
-print({h: round(v, 1) for h, v in zip(summary.heading_deg, summary.by_heading_pct)})
+print(f"operability {100 * summary.operability:.1f} % (weighted by the scatter)")
+print({round(np.degrees(h)): round(100 * v, 1) for h, v in zip(summary.heading_rad,
+                                                              summary.by_heading)})
 
 # %% [markdown]
 # `operability.csv` holds one row per record: the share of time within spec, the
 # residual per DOF (RMS and max), and how much of each limit the plan used (1 = at the
 # limit).  Near the edge of the envelope the speed and acceleration limits (with the
-# planner's 1 % margins) are what stop the compensation.
+# planner's 1 % margins) are what stop the compensation.  The typed records
+# (`result.records`) hold the same figures in SI: m, rad, and shares from 0 to 1.
 
 # %%
 rows = result.records
 print(f"{'Hs':>4} {'Tp':>4} {'head':>5} {'within %':>9} {'max z mm':>9} "
       f"{'stroke':>7} {'speed':>6} {'accel':>6}")
 for r in rows:
-    print(f"{r.hs_m:>4g} {r.tp_s:>4g} {r.heading_deg:>5g} {r.within_spec_pct:>9.1f} "
-          f"{r.max_z_mm:>9.2f} {r.usage_stroke:>7.2f} {r.usage_speed:>6.2f} "
+    print(f"{r.hs_m:>4g} {r.tp_s:>4g} {np.degrees(r.heading_rad):>5.0f} "
+          f"{100 * r.within_spec:>9.1f} {1e3 * r.max_z_m:>9.2f} {r.usage_stroke:>7.2f} "
+          f"{r.usage_speed:>6.2f} "
           f"{r.usage_accel:>6.2f}")
 
 # %% [markdown]
@@ -126,8 +129,8 @@ plt.show()
 # %%
 files, _ = write_outputs(sweep, rows, "operability_out")
 print(sorted(files))
-th = np.radians(summary.heading_deg)
-r = list(summary.by_heading_pct)
+th = np.array(summary.heading_rad)
+r = 100 * np.array(summary.by_heading)
 ax = plt.subplot(projection="polar")
 ax.set_theta_zero_location("S")
 ax.set_theta_direction(-1)

@@ -143,7 +143,8 @@ print(size_table(sized.entries))
 
 # %% [markdown]
 # An actuator for this motion needs at least the exact inversion's push, pull, speed and
-# power; with a design factor of 1.5 on the forces and powers:
+# power; with a design factor of 1.5 on the forces and powers.  The entries are SI (m,
+# m/s, N, W; `e.unit`); the table above and `size.json` carry mm, mm/s, N, W:
 
 # %%
 for name in ("stroke_max", "speed", "accel", "push_force", "pull_force", "leg_power",

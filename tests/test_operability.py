@@ -181,7 +181,7 @@ def test_record_usage_and_residual_against_the_plan_itself(serial):
     against the plan's own leg arrays and residual (computed here, independently)."""
     from stewart_plan.kinematics import Kinematics
     from stewart_plan.pipeline import plan_problem
-    worst = min(serial.records, key=lambda r: r.within_spec_pct)
+    worst = min(serial.records, key=lambda r: r.within_spec)
     task = next(t for t in serial.sweep.records() if t["name"] == worst.name)
     rec = run_record(task)
     assert rec["status"] == "ok" and rec["feasible"]
@@ -208,6 +208,11 @@ def test_record_usage_and_residual_against_the_plan_itself(serial):
     assert rec["within_spec_pct"] == pytest.approx(100 * ok.mean(), abs=100 / ok.size)
     assert 0 < rec["within_spec_pct"] < 100          # Hs 3 m: beyond the envelope
     assert comparable(run_record(task)) == comparable(rec)   # deterministic
+    # the typed record is SI: m, rad and shares, of the same residual
+    assert worst.max_z_m == pytest.approx(np.abs(res[:, 2]).max(), rel=1e-9)
+    assert worst.max_ry_rad == pytest.approx(np.abs(res[:, 4]).max(), rel=1e-9)
+    assert worst.within_spec == pytest.approx(ok.mean(), abs=1 / ok.size)
+    assert worst.heading_rad == pytest.approx(math.radians(task["heading_deg"]))
 
 
 def test_outputs_and_the_scatter_weighted_operability(serial, tmp_path):
@@ -241,19 +246,60 @@ def test_outputs_and_the_scatter_weighted_operability(serial, tmp_path):
     assert not (out / "operability_polar.png").exists()   # one heading: no polar plot
 
 
+def _same_to_rounding(a, b, path=""):
+    """``a`` and ``b`` (JSON data) are equal, their numbers to a relative 1e-15 (a value
+    converted to SI and back may differ in its last bit)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and list(a) == list(b), path
+        for k in a:
+            _same_to_rounding(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same_to_rounding(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and not isinstance(b, bool):
+        assert b == pytest.approx(a, rel=1e-15, abs=0.0, nan_ok=True), path
+    else:
+        assert a == b, path
+
+
 def test_the_typed_results_are_the_stored_records_and_the_summary_file(serial):
-    """Each typed record is its stored JSON form field for field (and back), holds every
-    column of operability.csv, and the typed summary is operability.json."""
-    from stewart_plan.outputs import json_text
+    """Each typed record is its stored JSON form field for field (and back, to the last
+    bit of a converted number), holds every column of operability.csv, and the typed
+    summary is operability.json."""
+    from stewart_plan.operability.records import FILE_UNITS
     out = serial.files.operability_json.parent
     assert [r.name for r in serial.records] == [t["name"] for t in serial.sweep.records()]
+    file_keys = {key: name for name, (key, _) in FILE_UNITS.items()}
     for r in serial.records:
         stored = json.loads((out / "records" / f"{r.name}.json").read_text())
-        assert json_text(r.to_dict()) == json_text(stored)
-        assert SweepRecord.from_dict(stored).to_dict().keys() == stored.keys()
-        assert all(hasattr(r, c) for c in RECORD_COLUMNS)
+        _same_to_rounding(stored, r.to_dict())
+        assert SweepRecord.from_dict(stored) == r
+        assert all(hasattr(r, file_keys.get(c, c)) for c in RECORD_COLUMNS)
         assert r.failed == (r.status in FAILED)
-    assert json_text(serial.summary.to_report()) == (out / "operability.json").read_text()
+    _same_to_rounding(json.loads((out / "operability.json").read_text()),
+                      serial.summary.to_report())
+
+
+def test_the_typed_records_and_summary_are_si(serial):
+    """The typed record holds SI, the files their units: per record the z residual in m
+    is operability.csv's mm / 1000, the rotation in rad its deg in rad, within spec a
+    share of the CSV's %; the summary's operability a share of operability.json's %."""
+    out = serial.files.operability_json.parent
+    rows = _csv_rows(out / "operability.csv")
+    assert len(rows) == len(serial.records)
+    for r, row in zip(serial.records, rows):
+        assert r.max_z_m == pytest.approx(float(row["max_z_mm"]) / 1000, rel=1e-9)
+        assert r.rms_z_m == pytest.approx(float(row["rms_z_mm"]) / 1000, rel=1e-9)
+        assert r.max_ry_rad == pytest.approx(math.radians(float(row["max_ry_deg"])), rel=1e-9)
+        assert r.within_spec == pytest.approx(float(row["within_spec_pct"]) / 100, rel=1e-9)
+        assert r.heading_rad == pytest.approx(math.radians(float(row["heading_deg"])))
+        assert 0.0 <= r.within_spec <= 1.0
+    assert max(r.max_z_m for r in serial.records) > 1e-4       # Hs 3 m: a residual
+    doc = json.loads((out / "operability.json").read_text())
+    s = serial.summary
+    assert s.operability == pytest.approx(doc["operability_pct"] / 100, rel=1e-15)
+    assert s.heading_rad == (math.radians(165.0),)
     assert list(serial.files) == ["operability.csv", "operability_table.csv",
                                   "operability.json", "operability_165.png"]
     assert dict(serial.files.items())["operability.json"] == serial.files.operability_json
@@ -267,9 +313,10 @@ def test_polar_plot_and_unweighted_summary_with_three_headings(tmp_path):
                     progress=False)
     s = res.summary
     assert s.weighted_by.startswith("none")
-    assert s.heading_deg == (150.0, 165.0, 180.0)
+    assert s.heading_rad == pytest.approx(np.radians([150.0, 165.0, 180.0]), rel=1e-15)
     assert set(s.to_report()["by_heading_pct"]) == {"150", "165", "180"}
-    assert s.operability_pct == pytest.approx(np.mean(s.by_heading_pct))
+    assert s.operability == pytest.approx(np.mean(s.by_heading))
+    assert 0.0 <= s.operability <= 1.0
     assert list(res.files) == ["operability.csv", "operability_table.csv", "operability.json",
                                "operability_150.png", "operability_165.png",
                                "operability_180.png", "operability_polar.png"]
@@ -306,7 +353,7 @@ def test_cluster_matches_serial_exactly_and_is_closed(serial, tmp_path):
     strip = [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in a]
     assert strip == [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in b]
     assert json.loads((tmp_path / "out" / "operability.json").read_text())["operability_pct"] \
-        == serial.summary.operability_pct
+        == json.loads(Path(serial.files.operability_json).read_text())["operability_pct"]
     # the LocalCluster's worker processes are gone
     deadline = time.time() + 10
     while _children() - before and time.time() < deadline:
@@ -535,12 +582,13 @@ def test_best_heading_workability(tmp_path):
     rows = {(r.hs_m, r.tp_s): r for r in s.best_heading}
     assert set(rows) == set(best)
     for key, (v, h) in best.items():
-        assert rows[key].within_spec_pct == pytest.approx(v, abs=1e-9)
-        assert rows[key].heading_deg == h or rows[key].within_spec_pct == v
-    assert s.operability_pct == pytest.approx(np.mean([v for v, _ in best.values()]),
-                                                 abs=1e-9)
-    assert s.operability_pct >= max(s.by_heading_pct) - 1e-9
-    assert s.mean_over_headings_pct == pytest.approx(np.mean(s.by_heading_pct), abs=1e-12)
+        assert rows[key].within_spec == pytest.approx(v / 100, abs=1e-11)
+        assert rows[key].heading_rad == pytest.approx(math.radians(h)) \
+            or rows[key].within_spec == pytest.approx(v / 100, abs=1e-15)
+    assert s.operability == pytest.approx(np.mean([v for v, _ in best.values()]) / 100,
+                                          abs=1e-11)
+    assert s.operability >= max(s.by_heading) - 1e-11
+    assert s.mean_over_headings == pytest.approx(np.mean(s.by_heading), abs=1e-14)
     bad = _sweep_dir(tmp_path / "bad", SWEEP + 'heading_mode = "worst"\n')
     with pytest.raises(StewartInputError, match=r"\[sweep\] heading_mode"):
         load_sweep(bad)
@@ -551,8 +599,12 @@ def test_a_sweep_records_fields_are_its_limits_and_dofs():
     and requirement the records report (adding a limit to one list and not the type
     fails here)."""
     from dataclasses import fields
-    from stewart_plan.operability.records import DOFS, REQUIRED_LIMITS, USAGE_LIMITS
+    from stewart_plan.operability.records import (DOF_SI, DOFS, FILE_UNITS, REQUIRED_LIMITS,
+                                                  USAGE_LIMITS)
     names = {f.name for f in fields(SweepRecord)}
-    wanted = ({f"rms_{d}" for d in DOFS} | {f"max_{d}" for d in DOFS}
+    wanted = ({f"{s}_{d}_{u}" for d, u, _ in DOF_SI for s in ("rms", "max")}
               | {f"usage_{k}" for k in USAGE_LIMITS} | {f"required_{k}" for k in REQUIRED_LIMITS})
     assert wanted <= names, sorted(wanted - names)
+    # each SI field has its file column, in the files' units
+    assert {FILE_UNITS[f"{s}_{d}_{u}"][0] for d, u, _ in DOF_SI for s in ("rms", "max")} \
+        == {f"{s}_{d}" for d in DOFS for s in ("rms", "max")}

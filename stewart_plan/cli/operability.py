@@ -10,6 +10,7 @@ the outputs with their status); 2: bad input.
 """
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import threading
@@ -89,13 +90,13 @@ def summary(res) -> str:
              f"each, mode {sw.mode}): {res.computed} computed, {res.reused} reused, "
              f"{res.failed} failed"]
     best = s.heading_mode == "best"
-    lines.append(f"operability: {s.operability_pct:.1f} % "
+    lines.append(f"operability: {100 * s.operability:.1f} % "
                  f"({'weighted by the scatter' if sw.scatter is not None else 'unweighted'}"
                  f"{', best heading in each sea state' if best else ''})")
     if best:
-        lines.append(f"mean over the headings: {s.mean_over_headings_pct:.1f} %")
-    lines.append("by heading: " + ", ".join(f"{h:g} deg {v:.1f} %"
-                                            for h, v in zip(s.heading_deg, s.by_heading_pct)))
+        lines.append(f"mean over the headings: {100 * s.mean_over_headings:.1f} %")
+    lines.append("by heading: " + ", ".join(f"{math.degrees(h):g} deg {100 * v:.1f} %"
+                                            for h, v in zip(s.heading_rad, s.by_heading)))
     failed = [r for r in res.records if r.status not in ("ok",)]
     for r in failed[:10]:
         lines.append(f"  failed {r.name}: {r.status}: {r.message}")

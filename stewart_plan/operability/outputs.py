@@ -9,6 +9,11 @@
 * ``operability_<heading>.png``: within-spec % over Hs x Tp per heading, annotated;
 * ``operability_polar.png``: operability per heading, when more than two are swept.
 
+The files are in their units (mm, deg, %) and are computed from the records' JSON
+forms (as stored in ``OUT/records``, or :meth:`SweepRecord.to_dict`): the files'
+numbers are those of a computation in their units, bit for bit; the typed summary
+(:class:`OperabilitySummary`, SI) is read from ``operability.json``'s numbers.
+
 With ``[reference] tool_point_m`` in the problem every record's residual and within-spec
 % are the tool point's, and ``operability.json`` names it (``tool_point_m``).
 
@@ -44,7 +49,7 @@ import numpy as np
 
 from ..files import write_json_atomic, write_text_atomic
 from .records import DOFS, FAILED, REQUIRED_LIMITS, USAGE_LIMITS, SweepRecord
-from .results import BestHeading, OperabilitySummary, ScatterCoverage
+from .results import OperabilitySummary, summary_report
 
 RECORD_COLUMNS = (["hs_m", "tp_s", "heading_deg", "seed", "status", "within_spec_pct",
                    "feasible"] + [f"rms_{d}" for d in DOFS] + [f"max_{d}" for d in DOFS]
@@ -59,6 +64,17 @@ _MEANS = ([f"rms_{d}" for d in DOFS] + [f"max_{d}" for d in DOFS]
           + [f"usage_{k}" for k in USAGE_LIMITS] + ["solve_time_s"])
 CELL_COLUMNS = (["hs_m", "tp_s", "heading_deg", "records", "failed", "within_spec_pct",
                  "feasible_pct"] + _MEANS + _MAXES + ["binds_first"])
+#: the numbers of a record's JSON form that may be stored as "nan", "inf" or "-inf"
+_NUMBERS = ["within_spec_pct"] + _MEANS + _MAXES
+
+
+def record_form(rec: SweepRecord | dict) -> dict:
+    """A record's JSON form, in the files' units: a :class:`SweepRecord`'s
+    (:meth:`~SweepRecord.to_dict`) or a stored one (a dict, as ``OUT/records`` holds it:
+    the exact numbers) with its non-finite numbers as floats."""
+    if isinstance(rec, SweepRecord):
+        return rec.to_dict()
+    return {**rec, **{k: float(rec[k]) for k in _NUMBERS if isinstance(rec.get(k), str)}}
 
 
 def _cell(v) -> str:
@@ -82,37 +98,36 @@ def _csv_text(columns, rows) -> str:
     return buf.getvalue()
 
 
-def record_value(rec: SweepRecord) -> float:
-    """A record's contribution to its cell: within-spec %, 0 if it breaks a limit,
-    NaN if it failed."""
-    if rec.status in FAILED:
+def record_value(rec: dict) -> float:
+    """A record's (JSON form, :func:`record_form`) contribution to its cell: within-spec
+    %, 0 if it breaks a limit, NaN if it failed."""
+    if rec["status"] in FAILED:
         return math.nan
-    return float(rec.within_spec_pct) if rec.feasible else 0.0
+    return float(rec["within_spec_pct"]) if rec["feasible"] else 0.0
 
 
-def cell_table(sweep, records: list[SweepRecord]) -> list[dict]:
-    """One row per cell (sweep order): :data:`CELL_COLUMNS`."""
-    by_cell: dict[tuple, list[SweepRecord]] = {}
-    for r in records:
-        by_cell.setdefault((r.hs_m, r.tp_s, r.heading_deg), []).append(r)
+def cell_table(sweep, records: list[SweepRecord] | list[dict]) -> list[dict]:
+    """One row per cell (sweep order): :data:`CELL_COLUMNS`, in the files' units, from
+    the records (:func:`record_form`)."""
+    by_cell: dict[tuple, list[dict]] = {}
+    for r in map(record_form, records):
+        by_cell.setdefault((r["hs_m"], r["tp_s"], r["heading_deg"]), []).append(r)
     rows = []
     for key in sweep.cells():
         rs = by_cell.get(key, [])
-        good = [r for r in rs if r.status not in FAILED]
+        good = [r for r in rs if r["status"] not in FAILED]
         vals = [record_value(r) for r in good]
         row = {"hs_m": key[0], "tp_s": key[1], "heading_deg": key[2], "records": len(rs),
                "failed": len(rs) - len(good),
                "within_spec_pct": float(np.mean(vals)) if vals else math.nan,
-               "feasible_pct": 100.0 * float(np.mean([bool(r.feasible) for r in good]))
+               "feasible_pct": 100.0 * float(np.mean([bool(r["feasible"]) for r in good]))
                if good else math.nan}
         for c in _MEANS:
-            v = [float(getattr(r, c)) for r in good if getattr(r, c) is not None
-                 and math.isfinite(getattr(r, c))]
+            v = [float(r[c]) for r in good if r[c] is not None and math.isfinite(r[c])]
             row[c] = float(np.mean(v)) if v else math.nan
         top = (-math.inf, None)
         for c in _MAXES:       # the sizing: the record's own demand, failed or not
-            v = [float(getattr(r, c)) for r in rs if getattr(r, c) is not None
-                 and math.isfinite(getattr(r, c))]
+            v = [float(r[c]) for r in rs if r[c] is not None and math.isfinite(r[c])]
             row[c] = float(np.max(v)) if v else math.nan
             if v and row[c] > top[0]:
                 top = (row[c], c[len("required_"):])
@@ -146,10 +161,18 @@ def scatter_cells(sweep) -> list[tuple[int | None, int, float]]:
     return out
 
 
-def operability_summary(sweep, cells: list[dict], records: list[SweepRecord]
+def operability_summary(sweep, cells: list[dict], records: list[SweepRecord] | list[dict]
                         ) -> OperabilitySummary:
-    """``operability.json``: ``operability_pct`` overall and ``by_heading_pct``, the
-    formula, the scatter's coverage and the record counts."""
+    """The typed summary (SI) of :func:`operability_report`."""
+    return OperabilitySummary.from_report(operability_report(sweep, cells, records))
+
+
+def operability_report(sweep, cells: list[dict], records: list[SweepRecord] | list[dict]
+                       ) -> dict:
+    """``operability.json``, in its units: ``operability_pct`` overall and
+    ``by_heading_pct``, the formula, the scatter's coverage and the record counts, from
+    the cells (:func:`cell_table`) and the records (:func:`record_form`)."""
+    records = [record_form(r) for r in records]
     by_heading = {}
     beyond = failed_p = 0.0      # scatter probability above the sweep / on failed cells
     H = len(sweep.heading_deg)
@@ -171,7 +194,7 @@ def operability_summary(sweep, cells: list[dict], records: list[SweepRecord]
     heading_mode = getattr(sweep, "heading_mode", "each")
     statuses: dict[str, int] = {}
     for r in records:
-        statuses[r.status] = statuses.get(r.status, 0) + 1
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
     formula = ("O_h = sum_r p_r W(cell_h(r)), O = mean over headings of O_h; W_c = mean "
                "over the cell's seeds of within-spec % (0 when a limit is broken, failed "
                "records left out); cell_h(r): the smallest swept Hs >= Hs_r and the "
@@ -192,26 +215,26 @@ def operability_summary(sweep, cells: list[dict], records: list[SweepRecord]
                    "swept headings of W_c; ") + \
             "W_c = mean over the cell's seeds of within-spec % (0 when a limit is broken)"
     tool = tool_point_of_text(sweep.problem_text)
-    return OperabilitySummary(
-        operability_pct=operability, heading_deg=tuple(by_heading),
-        by_heading_pct=tuple(by_heading.values()),
+    return summary_report(
+        operability_pct=operability, heading_deg=list(by_heading),
+        by_heading_pct=list(by_heading.values()),
         weighted_by="scatter" if sweep.scatter is not None else "none (every cell "
                     "equally likely)",
         formula=formula, mode=sweep.mode, duration_s=sweep.duration_s,
-        problem=sweep.problem_path, sweep=sweep.source, hs_m=tuple(sweep.hs_m),
-        tp_s=tuple(sweep.tp_s), seeds=tuple(sweep.seeds), records=len(records),
-        status_counts=tuple(statuses.items()),
-        failed=sum(r.status in FAILED for r in records), heading_mode=heading_mode,
+        problem=sweep.problem_path, sweep=sweep.source, hs_m=list(sweep.hs_m),
+        tp_s=list(sweep.tp_s), seeds=list(sweep.seeds), records=len(records),
+        status_counts=statuses,
+        failed=sum(r["status"] in FAILED for r in records), heading_mode=heading_mode,
         amplitudes=getattr(sweep, "amplitudes", "deterministic"),
         # which limit the motion of each sea state demands most of (exact inversion)
-        binds_first_cells=tuple(_count(c.get("binds_first") for c in cells).items()),
+        binds_first_cells=_count(c.get("binds_first") for c in cells),
         # the records' residual and within-spec are at this point
-        tool_point_m=None if tool is None else tuple(tool),
+        tool_point_m=tool,
         mean_over_headings_pct=overall if best is not None else None,
-        best_heading=None if best is None else tuple(best),
-        scatter=None if sweep.scatter is None else ScatterCoverage(
-            source=sweep.scatter.source, rows=int(sweep.scatter.hs_m.size),
-            probability_beyond_sweep=beyond, probability_failed_cells=failed_p))
+        best_heading=best,
+        scatter=None if sweep.scatter is None else {
+            "source": sweep.scatter.source, "rows": int(sweep.scatter.hs_m.size),
+            "probability_beyond_sweep": beyond, "probability_failed_cells": failed_p})
 
 
 def tool_point_of_text(problem_text: str) -> list[float] | None:
@@ -222,9 +245,11 @@ def tool_point_of_text(problem_text: str) -> list[float] | None:
     return None if tool is None else [float(v) for v in tool]
 
 
-def best_heading(sweep, cells: list[dict]) -> tuple[np.ndarray, list[BestHeading]]:
-    """(len(hs_m), len(tp_s)) best cell operability over the headings (NaN where every
-    heading failed) and one :class:`BestHeading` per (Hs, Tp), Tp fastest."""
+def best_heading(sweep, cells: list[dict]) -> tuple[np.ndarray, list[dict]]:
+    """(len(hs_m), len(tp_s)) best cell operability (%) over the headings (NaN where every
+    heading failed) and one ``operability.json`` ``best_heading`` entry per (Hs, Tp), Tp
+    fastest: ``{"hs_m", "tp_s", "heading_deg", "within_spec_pct"}`` (None where every
+    heading failed)."""
     stack = np.stack([grid(sweep, cells, h) for h in sweep.heading_deg])
     G = np.full(stack.shape[1:], math.nan)
     rows = []
@@ -234,9 +259,9 @@ def best_heading(sweep, cells: list[dict]) -> tuple[np.ndarray, list[BestHeading
             k = None if np.all(np.isnan(v)) else int(np.nanargmax(v))
             if k is not None:
                 G[i, j] = v[k]
-            rows.append(BestHeading(hs_m=hs, tp_s=tp,
-                                    heading_deg=None if k is None else sweep.heading_deg[k],
-                                    within_spec_pct=None if k is None else float(v[k])))
+            rows.append({"hs_m": hs, "tp_s": tp,
+                         "heading_deg": None if k is None else sweep.heading_deg[k],
+                         "within_spec_pct": None if k is None else float(v[k])})
     return G, rows
 
 
@@ -256,26 +281,28 @@ def _count(names) -> dict[str, int]:
     return out
 
 
-def write_outputs(sweep, records: list[SweepRecord], out, figures: bool = True
+def write_outputs(sweep, records: list[SweepRecord] | list[dict], out, figures: bool = True
                   ) -> tuple[dict[str, Path], OperabilitySummary]:
-    """Write the tables, the summary and (``figures``) the PNGs; ({name: path}, summary)."""
+    """Write the tables, the summary and (``figures``) the PNGs of the records (typed, or
+    their stored JSON forms: :func:`record_form`); ({name: path}, the typed summary)."""
     out = Path(out)
-    cells = cell_table(sweep, records)
+    forms = [record_form(r) for r in records]
+    cells = cell_table(sweep, forms)
     files = {"operability.csv": out / "operability.csv",
              "operability_table.csv": out / "operability_table.csv",
              "operability.json": out / "operability.json"}
-    write_text_atomic(files["operability.csv"],
-                      _csv_text(RECORD_COLUMNS, [r.to_dict() for r in records]))
+    write_text_atomic(files["operability.csv"], _csv_text(RECORD_COLUMNS, forms))
     write_text_atomic(files["operability_table.csv"], _csv_text(CELL_COLUMNS, cells))
-    summary = operability_summary(sweep, cells, records)
-    write_json_atomic(files["operability.json"], summary.to_report())
+    report = operability_report(sweep, cells, forms)
+    write_json_atomic(files["operability.json"], report)
+    summary = OperabilitySummary.from_report(report)
     if figures:
         for h in sweep.heading_deg:
             name = f"operability_{h:g}.png"
             files[name] = plot_heatmap(sweep, grid(sweep, cells, h), h, out / name)
         if summary.heading_mode == "best":
             G, rows = best_heading(sweep, cells)
-            hd = np.array([math.nan if r.heading_deg is None else r.heading_deg
+            hd = np.array([math.nan if r["heading_deg"] is None else r["heading_deg"]
                            for r in rows]).reshape(G.shape)
             files["operability_best.png"] = plot_heatmap(sweep, G, None,
                                                          out / "operability_best.png", hd)
@@ -327,9 +354,9 @@ def plot_polar(summary: OperabilitySummary, path) -> Path:
     from matplotlib.figure import Figure
 
     from ..plots import savefig_atomic
-    items = sorted(zip(summary.heading_deg, summary.by_heading_pct))
-    th = np.radians([h for h, _ in items])
-    r = np.array([v for _, v in items])
+    items = sorted(zip(summary.heading_rad, summary.by_heading))
+    th = np.array([h for h, _ in items])
+    r = 100.0 * np.array([v for _, v in items])
     fig = Figure(figsize=(5.2, 5.2), layout="constrained")
     ax = fig.add_subplot(projection="polar")
     ax.set_theta_zero_location("S")          # 0 deg (following seas) at the bottom
@@ -344,5 +371,5 @@ def plot_polar(summary: OperabilitySummary, path) -> Path:
                   "operability [%]", fontsize=8)
     weighted = "scatter-weighted" if summary.weighted_by == "scatter" else "unweighted"
     ax.set_title(f"operability by heading ({weighted}), overall "
-                 f"{summary.operability_pct:.1f} %", fontsize=9)
+                 f"{100 * summary.operability:.1f} %", fontsize=9)
     return savefig_atomic(fig, path)

@@ -32,7 +32,12 @@ from dataclasses import dataclass, fields
 
 from .. import __version__
 
+#: the DOFs' keys in the files (``rms_<dof>``, ``max_<dof>``, ``within_spec``): mm, deg
 DOFS = ("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg")
+#: each DOF of :data:`DOFS` in the typed record: its name and SI unit (``rms_x_m``,
+#: ``max_rx_rad``, ...) and the factor from SI to the file's unit
+DOF_SI = (("x", "m", 1e3), ("y", "m", 1e3), ("z", "m", 1e3), ("rx", "rad", 180 / math.pi),
+          ("ry", "rad", 180 / math.pi), ("rz", "rad", 180 / math.pi))
 #: the limits whose largest used fraction a record reports (``usage_<limit>``)
 USAGE_LIMITS = ("stroke", "psi", "gamma", "speed", "accel", "jerk", "push_force",
                 "pull_force", "leg_power", "total_power")
@@ -51,19 +56,24 @@ _KIN_CACHE: dict = {}
 
 @dataclass(frozen=True)
 class SweepRecord:
-    """One record of a sweep, typed: the fields of its JSON form (:func:`run_record`,
-    ``OUT/records/<name>.json``) and of its ``operability.csv`` row, in their units
-    (m, s, deg, mm, %).
+    """One record of a sweep, typed, SI: the fields of its JSON form (:func:`run_record`,
+    ``OUT/records/<name>.json``) and of its ``operability.csv`` row.
 
-    The task: ``name``, ``task_hash``, ``mode``, ``hs_m``, ``tp_s``, ``heading_deg``,
-    ``seed``, ``duration_s`` and ``amplitudes`` (with the others the record's ``[base]``
-    overrides, :func:`base_overrides`).  The result: ``status`` and ``message``;
-    ``within_spec_pct`` (0..100) and ``within_spec`` (DOF key, %) per DOF (empty when not
-    measured); ``feasible`` (None when not measured) and ``violations``;
-    ``solver_status``; ``rms_<dof>``/``max_<dof>`` of upper pose - reference (mm, deg);
-    ``usage_<limit>`` (:func:`usage`); ``required_<limit>`` and ``binds_first``
-    (:func:`required`); ``solve_time_s`` and ``wall_time_s`` (s).  NaN: not measured
-    (the JSON form writes it as the string "nan").
+    The task: ``name``, ``task_hash``, ``mode``, ``hs_m`` (m), ``tp_s`` (s),
+    ``heading_rad`` (rad), ``seed``, ``duration_s`` (s) and ``amplitudes`` (with the
+    others the record's ``[base]`` overrides, :func:`base_overrides`).  The result:
+    ``status`` and ``message``; ``within_spec`` the share of time within ``[spec]`` in
+    every DOF (0..1) and ``within_spec_by_dof`` (DOF, share) per DOF ``x`` ... ``rz``
+    (empty when not measured); ``feasible`` (None when not measured) and ``violations``;
+    ``solver_status``; ``rms_<dof>_<unit>``/``max_<dof>_<unit>`` RMS and max |upper pose -
+    reference| (``rms_x_m`` ... in m, ``rms_rx_rad`` ... in rad, :data:`DOF_SI`);
+    ``usage_<limit>`` (:func:`usage`) and ``required_<limit>`` (:func:`required`), shares
+    of a limit (1 at the limit), and ``binds_first``; ``solve_time_s`` and ``wall_time_s``
+    (s).  NaN: not measured.
+
+    The JSON form (and ``operability.csv``) has the files' units (:data:`FILE_UNITS`):
+    ``heading_deg`` in deg, ``within_spec_pct`` and ``within_spec`` in %, ``rms_x_mm``
+    ... ``rms_rz_deg`` in mm and deg; :meth:`from_dict` and :meth:`to_dict` convert.
     """
 
     name: str
@@ -71,29 +81,29 @@ class SweepRecord:
     mode: str
     hs_m: float
     tp_s: float
-    heading_deg: float
+    heading_rad: float
     seed: int
     duration_s: float
     amplitudes: str
     status: str
     message: str
-    within_spec_pct: float
-    within_spec: tuple[tuple[str, float], ...]
+    within_spec: float
+    within_spec_by_dof: tuple[tuple[str, float], ...]
     feasible: bool | None
     violations: int
     solver_status: str | None
-    rms_x_mm: float
-    max_x_mm: float
-    rms_y_mm: float
-    max_y_mm: float
-    rms_z_mm: float
-    max_z_mm: float
-    rms_rx_deg: float
-    max_rx_deg: float
-    rms_ry_deg: float
-    max_ry_deg: float
-    rms_rz_deg: float
-    max_rz_deg: float
+    rms_x_m: float
+    max_x_m: float
+    rms_y_m: float
+    max_y_m: float
+    rms_z_m: float
+    max_z_m: float
+    rms_rx_rad: float
+    max_rx_rad: float
+    rms_ry_rad: float
+    max_ry_rad: float
+    rms_rz_rad: float
+    max_rz_rad: float
     usage_stroke: float
     usage_psi: float
     usage_gamma: float
@@ -125,27 +135,52 @@ class SweepRecord:
 
     @classmethod
     def from_dict(cls, rec: dict) -> SweepRecord:
-        """The record of its JSON form (values as they are: a stored record's NaN stays
-        the string "nan")."""
-        base = rec["base"]
-        return cls(**{f.name: rec[f.name] for f in fields(cls)
-                      if f.name not in ("amplitudes", "within_spec")},
-                   amplitudes=base["amplitudes"],
-                   within_spec=tuple((k, v) for k, v in rec["within_spec"].items()))
+        """The record of its JSON form (a stored record's "nan", "inf" strings are the
+        numbers), in SI."""
+        kw = {}
+        for f in fields(cls):
+            if f.name in ("amplitudes", "within_spec_by_dof"):
+                continue
+            key, factor = FILE_UNITS.get(f.name, (f.name, 1.0))
+            v = rec[key]
+            kw[f.name] = _number(v) / factor if f.type == "float" else v
+        by_dof = {k: _number(v) / 100.0 for k, v in rec["within_spec"].items()}
+        return cls(**kw, amplitudes=rec["base"]["amplitudes"],
+                   within_spec_by_dof=tuple((d, by_dof[k]) for (d, _, _), k in zip(DOF_SI, DOFS)
+                                            if k in by_dof))
 
     def to_dict(self) -> dict:
-        """The JSON form (:func:`run_record`'s dict, its keys in their order)."""
+        """The JSON form (:func:`run_record`'s dict, its keys in their order), in the
+        files' units.  The stored form is the exact one (the sweep's files are written
+        from it); a converted number of this may differ from it in its last bit."""
         out = {}
         for f in fields(self):
-            if f.name == "amplitudes":
+            if f.name in ("amplitudes", "within_spec_by_dof"):
                 continue
             if f.name == "status":
-                out["base"] = {k: getattr(self, k) for k in ("hs_m", "tp_s", "heading_deg",
-                                                             "seed", "duration_s",
-                                                             "amplitudes")}
+                out["base"] = {"hs_m": self.hs_m, "tp_s": self.tp_s,
+                               "heading_deg": out["heading_deg"], "seed": self.seed,
+                               "duration_s": self.duration_s, "amplitudes": self.amplitudes}
+            key, factor = FILE_UNITS.get(f.name, (f.name, None))
             v = getattr(self, f.name)
-            out[f.name] = dict(v) if f.name == "within_spec" else v
+            out[key] = v if factor is None else v * factor
+            if f.name == "within_spec":
+                keys = dict(zip((d for d, _, _ in DOF_SI), DOFS))
+                out["within_spec"] = {keys[d]: v * 100.0 for d, v in self.within_spec_by_dof}
         return out
+
+
+#: the fields of :class:`SweepRecord` whose JSON form has another unit: field -> (key in
+#: the JSON form and operability.csv, factor from SI to the file's unit)
+FILE_UNITS = {"heading_rad": ("heading_deg", 180 / math.pi),
+              "within_spec": ("within_spec_pct", 100.0),
+              **{f"{s}_{d}_{u}": (f"{s}_{key}", factor)
+                 for (d, u, factor), key in zip(DOF_SI, DOFS) for s in ("rms", "max")}}
+
+
+def _number(v) -> float:
+    """A stored number: the strict-JSON strings "nan", "inf", "-inf" are the floats."""
+    return float(v)
 
 
 def cell_name(hs_m: float, tp_s: float, heading_deg: float) -> str:

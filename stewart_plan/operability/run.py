@@ -168,12 +168,14 @@ def run_sweep(sweep: Sweep, out, *, workers: int | None = None, scheduler: str |
                 _run_on(cl, todo, store)
     finally:
         bar.close()
-    records = [SweepRecord.from_dict(done[t["name"]]) for t in tasks]
     assert set(done) >= names
-    # the tables and figures: a stage committed with a manifest, as `run` does (the
-    # records stay in RECORDS_DIR, for --resume)
+    forms = [done[t["name"]] for t in tasks]
+    records = [SweepRecord.from_dict(f) for f in forms]
+    # the tables and figures, from the records as stored (the files' numbers bit for bit):
+    # a stage committed with a manifest, as `run` does (the records stay in RECORDS_DIR,
+    # for --resume)
     with staged_output(outdir, OUTPUT_PATTERNS) as stage:
-        files, summary = write_outputs(sweep, records, stage.path, figures=figures)
+        files, summary = write_outputs(sweep, forms, stage.path, figures=figures)
     files = stage.final_paths(files)
     return SweepResult(sweep=sweep, records=tuple(records), computed=len(todo),
                        reused=len(stored), files=SweepFiles.written(files), summary=summary)
