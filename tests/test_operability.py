@@ -274,11 +274,29 @@ def test_the_typed_results_are_the_stored_records_and_the_summary_file(serial):
     for r in serial.records:
         stored = json.loads((out / "records" / f"{r.name}.json").read_text())
         _same_to_rounding(stored, r.to_dict())
-        assert SweepRecord.from_dict(stored) == r
+        assert repr(SweepRecord.from_dict(stored)) == repr(r)       # NaN as "nan" on disk too
         assert all(hasattr(r, file_keys.get(c, c)) for c in RECORD_COLUMNS)
         assert r.failed == (r.status in FAILED)
     _same_to_rounding(json.loads((out / "operability.json").read_text()),
                       serial.summary.to_report())
+
+
+def test_a_stored_record_s_nan_strings_are_numbers_to_the_tables(serial):
+    """A stored record writes a number not measured as "nan" (strict JSON): the typed
+    record reads it as NaN, and the tables leave it out of the cell's mean, as they do
+    the fresh record's NaN."""
+    from stewart_plan.operability.outputs import cell_table
+    out = serial.files.operability_json.parent
+    name = serial.records[0].name
+    stored = json.loads((out / "records" / f"{name}.json").read_text())
+    stored["usage_push_force"] = "nan"
+    typed = SweepRecord.from_dict(stored)
+    assert math.isnan(typed.usage_push_force)
+    fresh = dict(stored, usage_push_force=math.nan)
+    cells = cell_table(serial.sweep, [stored])
+    assert repr(cells) == repr(cell_table(serial.sweep, [fresh]))
+    row = next(c for c in cells if c["records"] == 1)
+    assert math.isnan(row["usage_push_force"]) and math.isfinite(row["usage_speed"])
 
 
 def test_the_typed_records_and_summary_are_si(serial):
