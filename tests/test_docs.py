@@ -400,3 +400,17 @@ def test_pages_speak_of_the_product(page):
                     r"`[0-9a-f]{7,40}`", r"\bcommit [0-9a-f]{7,40}\b"):
         m = re.search(pattern, text)
         assert not m, f"{page.name}: '{m.group(0)}' is development history"
+
+
+def test_no_merge_conflict_markers_anywhere():
+    """No text file of the repository keeps a merge's conflict markers."""
+    marker = re.compile(r"^(<{7} |>{7} |={7}$)", re.M)
+    found = []
+    for path in sorted(REPO.rglob("*")):
+        if path.suffix not in (".md", ".py", ".toml", ".c", ".txt", ".cfg") or \
+                any(part.startswith(".") or part in ("build", "dist") for part in
+                    path.relative_to(REPO).parts):
+            continue
+        if marker.search(path.read_text(encoding="utf-8", errors="replace")):
+            found.append(str(path.relative_to(REPO)))
+    assert not found, f"merge conflict markers in {found}"
