@@ -16,6 +16,9 @@ __all__ = ["LegState", "ControllerLimits", "GUARD_MARGIN_SCALE", "LegMover", "TR
 #: the tracking move ends this far ahead (s), on the estimate's path; one period of it is
 #: applied (:meth:`LegMover.quintic`)
 TRACK_S = 0.1
+#: a move whose accelerations leave the on-path ones by more than this share of the
+#: acceleration limit has its forces checked (:meth:`LegMover.moves`)
+HEADROOM_CHECK = 1e-3
 
 
 @dataclass
@@ -96,6 +99,11 @@ class LegMover:
         self._rel_inp.target_position = [0.0]
         self._rel_inp.target_velocity = [0.0]
         self._rel_inp.target_acceleration = [0.0]
+        #: a callable () -> float | None: the legs' acceleration off the target's
+        #: (m/s^2) that keeps the force limits, None where the limits alone bind (the
+        #: controller's :meth:`~.controller.CausalController.catch_up_headroom`); None:
+        #: no force limits to keep
+        self.headroom = None
         self._inp = [ruckig.InputParameter(1) for _ in range(6)]
         self._traj = [ruckig.Trajectory(1) for _ in range(6)]
         for inp in self._inp:
@@ -138,7 +146,8 @@ class LegMover:
     #: ruckig calculations of :meth:`intercept` per leg and tick, at most
     INTERCEPT_ITERATIONS = 4
 
-    def intercept(self, j: int, state: LegState, target: LegState, P, V, A) -> bool:
+    def intercept(self, j: int, state: LegState, target: LegState, P, V, A,
+                  cap: float | None = None) -> bool:
         """Leg j's catch-up in the frame of its target (one period ahead, carried on at
         its speed and acceleration): ruckig's time-optimal move of the leg's offset from
         the target to zero offset, rate and acceleration, with the leg's limits moved
@@ -164,8 +173,8 @@ class LegMover:
         inp.current_acceleration = [state.acceleration[j] - a1]
         if abs(a1) >= L.a_max:
             return False
-        inp.max_acceleration = [L.a_max - a1]
-        inp.min_acceleration = [-L.a_max - a1]
+        inp.max_acceleration = [L.a_max - a1 if cap is None else min(L.a_max - a1, cap)]
+        inp.min_acceleration = [-L.a_max - a1 if cap is None else max(-L.a_max - a1, -cap)]
         D = dt
         for _ in range(self.INTERCEPT_ITERATIONS):
             fv = (fv0, fv0 + a1 * D)         # the frame's speed range over [0, D]
@@ -221,16 +230,44 @@ class LegMover:
         took profiles that swung off a target one period ahead by up to 0.4 mm, and
         without it the minimum duration is not kept (a leg arrives early, then runs on
         past its target)."""
+        if aim is None:
+            quintic = self.quintic(state, target, self.dt)
+        else:
+            quintic = self.quintic(state, aim, self.track_s)
+        # The legs' accelerations off the on-path motion load them (the payload's
+        # inertia, through the mass matrix): with force limits, off the target's they
+        # keep within the headroom the limits leave at the target (:attr:`headroom`,
+        # where it is below the acceleration limit), in the catch-up and in the
+        # quintic that closes on the path after it (a quintic beyond it catches up)
+        cap = None
+        if self.headroom is not None:
+            off = np.abs(self._off_path(quintic[2], state, target)).max(0)
+            if (~quintic[3]).any() or off.max() > HEADROOM_CHECK * self.lim.a_max:
+                cap = self.headroom()
+        return self._moves(state, target, quintic, cap)
+
+    def _off_path(self, A: np.ndarray, state: LegState, target: LegState) -> np.ndarray:
+        """(sub, 6) the accelerations ``A`` of a period's setpoints off the on-path ones
+        (from the applied state's to the target's, linearly over the period)."""
+        w = self.sp_times[:, None] / self.dt
+        return A - ((1 - w) * state.acceleration + w * target.acceleration)
+
+    def _moves(self, state: LegState, target: LegState, quintic, cap: float | None):
+        """:meth:`moves` from the period's quintic ``quintic`` (:meth:`quintic`'s P, V,
+        A, ok), with the legs' accelerations off the target's bounded by ``cap`` m/s^2
+        (None: the limits alone)."""
         L = self.lim
         s0 = state
-        if aim is None:
-            P, V, A, ok = self.quintic(state, target, self.dt)
-        else:
-            P, V, A, ok = self.quintic(state, aim, self.track_s)
-        for j in np.flatnonzero(~ok):
-            if self.intercept(j, s0, target, P, V, A):
+        P, V, A, ok = quintic
+        if cap is not None:            # a quintic beyond the cap catches up instead
+            ok = ok & (np.abs(self._off_path(A, state, target)).max(0) <= cap)
+        catch_up = np.flatnonzero(~ok)
+        for j in catch_up:
+            if self.intercept(j, s0, target, P, V, A, cap):
                 continue
             inp = self._inp[j]
+            inp.max_acceleration = [L.a_max if cap is None else
+                                    min(L.a_max, abs(target.acceleration[j]) + cap)]
             inp.current_position = [s0.length[j]]
             inp.current_velocity = [s0.velocity[j]]
             inp.current_acceleration = [s0.acceleration[j]]
