@@ -115,7 +115,14 @@ class LimitGuard:
 
     def safe(self, target: LegState, ik, aim: LegState | None = None) -> str:
         """'' when tracking ``target`` (one period ahead; ``aim`` the tracking move's
-        end, :meth:`LegMover.moves`) keeps every limit, else the reason."""
+        end, :meth:`LegMover.moves`) keeps every limit, else the reason.
+
+        The leg forces are not among the reasons: the fallback, a brake to rest, leaves
+        the legs riding the moving deck, whose accelerations (and the brake's own) load
+        them more than the target the MPC planned within its force rows; the catch-up
+        keeps the force limits where the target leaves room
+        (:meth:`~.controller.CausalController.catch_up_headroom`), and the check of the
+        applied motion reports any force beyond them."""
         L = self.lim
         l, v, a = target.length, target.velocity, target.acceleration
         if not (np.all(np.isfinite(l)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
