@@ -34,7 +34,9 @@ tracked on the estimate, guarded.  Every fast period (``1 / rate_hz``)
    the quintic to where the path is ``TRACK_S`` ahead; off it (a cold start, after a
    brake), ruckig's time-optimal move in the target's frame (:meth:`.LegMover.intercept`),
    else to where the target will be when the move ends, within the speed, acceleration
-   and jerk limits at every setpoint.
+   and jerk limits at every setpoint; with force limits, off the target's path within
+   the force headroom the plan's job computed at its start
+   (:meth:`CausalController.catch_up_headroom`).
 """
 from __future__ import annotations
 
@@ -326,10 +328,23 @@ class CausalController(LimitGuard):
         else:
             self._d_prev = self._dev_next = None
             dev = np.zeros((4, 18))
+        headroom = None
+        if self._dyn is not None:      # here, not in the fast loop: seven inverse dynamics
+            try:
+                up, ur, ua = (r[0] + dev[0, s] for r, s in
+                              ((ref.pose, slice(0, 6)), (ref.rate, slice(6, 12)),
+                               (ref.acc, slice(12, 18))))
+                with self._kin_lock:
+                    JU = np.asarray(self.kin.inverse(up, base.pose[0]).jacobian_upper)
+                headroom = self.catch_up_headroom(up, ur, ua, base.pose[0], base.rate[0],
+                                                  base.acc[0], JU.reshape(6, 6))
+            except Exception:          # IK failed far outside: the limits alone
+                stop_if_signalled()
         return Plan(start, H, dev, self.dt, pred.pose[:n_fast], pred.rate[:n_fast],
                     pred.acc[:n_fast],
                     ok, planned_base=planned, mpc_s=t3 - t2, predict_s=t1 - t0,
-                    total_s=time.perf_counter() - t0, reason=reason, counts=counts)
+                    total_s=time.perf_counter() - t0, reason=reason, counts=counts,
+                    headroom=headroom)
 
     def _activate(self, plan: Plan) -> None:
         for k, v in (plan.counts or {}).items():
@@ -430,6 +445,8 @@ class CausalController(LimitGuard):
         reason = plan.reason
         if tau > plan.span + 1e-9:
             reason = "plan stale"
+        if self._dyn is not None:
+            self.mover.headroom = lambda: plan.headroom
         target = None
         if not reason:
             self._kin_lock.acquire()
@@ -454,11 +471,6 @@ class CausalController(LimitGuard):
                     L, V, A = (np.asarray(x).reshape(2, 6) for x in
                                (st.length, st.velocity, st.acceleration))
                     target = LegState(L[0], V[0], A[0])
-                    if self._dyn is not None:
-                        self.mover.headroom = self._headroom_at(
-                            rp[0] + dev[0, 0:6], rr[0] + dev[0, 6:12],
-                            ra[0] + dev[0, 12:18], qb[0], rb[0], ab[0],
-                            np.asarray(st.jacobian_upper)[0])
                     reason = self.safe(target, _first(st), LegState(L[1], V[1], A[1]))
                     if not reason:
                         break
@@ -482,11 +494,6 @@ class CausalController(LimitGuard):
                          time.thread_time() - c0)
         self.records.append(rec)
         return rec
-
-    def _headroom_at(self, up, ur, ua, qb, rb, ab, JU):
-        """:meth:`catch_up_headroom` of a target as a callable (evaluated only for a move
-        off the target's path)."""
-        return lambda: self.catch_up_headroom(up, ur, ua, qb, rb, ab, JU)
 
     def catch_up_headroom(self, up, ur, ua, qb, rb, ab, JU) -> float | None:
         """The leg acceleration (m/s^2), off the target's own, up to which a move off

@@ -53,6 +53,9 @@ class Plan:
     total_s: float = 0.0
     reason: str = ""
     counts: dict | None = None
+    #: the catch-up's force headroom at the plan's start, m/s^2 (None: the limits
+    #: alone bind; :meth:`~.controller.CausalController.catch_up_headroom`)
+    headroom: float | None = None
 
     @property
     def span(self) -> float:
