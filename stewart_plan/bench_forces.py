@@ -89,8 +89,10 @@ def force_plan_benchmark(bench_problem, knots: int = 2000, repeats: int = 5) -> 
 
 def force_corpus_benchmark(subset=None, seed: int = 0) -> list[dict]:
     """The robustness corpus with and without :data:`FORCE_PAYLOAD` on every case: one row
-    per run, its solve ms per knot (median, worst over the cases that needed the
-    planner) and how many cases exit 0, 1 and 2 (as the CLI would)."""
+    per run, its solve ms per knot (median, p95, worst over the cases that needed the
+    planner, as the robustness section counts them), the same of the planning's CPU
+    time (``plan_cpu_ms_per_knot_*``: this process's work alone, on a shared machine)
+    and how many cases exit 0, 1 and 2 (as the CLI would)."""
     import tempfile
     from pathlib import Path
     from .robustness import load_generator, run_case
@@ -105,15 +107,21 @@ def force_corpus_benchmark(subset=None, seed: int = 0) -> list[dict]:
                     if "[payload]" not in text:
                         Path(path).write_text(text + "\n[payload]\n" + "".join(
                             f"{k} = {v}\n" for k, v in FORCE_PAYLOAD.items()))
-            per, kins, codes = [], {}, []
+            per, cpu, kins, codes = [], [], {}, []
             for path in paths:
                 row = run_case(path, kins).row
-                if row.get("solve_ms_per_knot", 0.0) > 0:
+                if row["solve_s"] > 0:
                     per.append(row["solve_ms_per_knot"])
+                    cpu.append(row["plan_cpu_ms_per_knot"])
                 codes.append(row["exit_code"])
             rows.append({"corpus": label, "cases": len(paths), "solved": len(per),
                          "solve_ms_per_knot_median": float(np.median(per)) if per else 0.0,
+                         "solve_ms_per_knot_p95": float(np.percentile(per, 95)) if per
+                         else 0.0,
                          "solve_ms_per_knot_worst": max(per, default=0.0),
+                         "plan_cpu_ms_per_knot_median": float(np.median(cpu)) if cpu
+                         else 0.0,
+                         "plan_cpu_ms_per_knot_worst": max(cpu, default=0.0),
                          "exit_0": codes.count(0), "exit_1": codes.count(1),
                          "exit_2": codes.count(2)})
     return rows

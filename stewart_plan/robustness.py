@@ -293,7 +293,10 @@ def run_case(path, kin_cache: dict | None = None, outdir=None,
     :class:`SolverError` or any other exception, status ``crash: <type>``, also
     defects), ``status``, ``converged``, ``initial``,
     ``knots``, ``solve_s`` (solver.solve_time_s), ``wall_s`` (load + plan + check),
-    ``solve_ms_per_knot``, ``wall_ms_per_knot``, ``breaks`` (count of the independent
+    ``solve_ms_per_knot``, ``wall_ms_per_knot``, ``plan_cpu_ms_per_knot`` (the
+    process's CPU time of :func:`pipeline.plan_problem` per knot: on a shared machine
+    it counts this work alone, where the wall-clock times count the others' too),
+    ``breaks`` (count of the independent
     check's findings), ``break_limits``, ``nan``, ``error``; with ``setpoints``:
     ``sp_feasible``, ``refused`` (1 when the plan keeps every limit and its setpoints
     do not: ``stewart-plan run`` would refuse their export), ``sp_break``
@@ -307,7 +310,8 @@ def run_case(path, kin_cache: dict | None = None, outdir=None,
     family = path.stem.split("__", 1)[0]
     row = {"family": family, "case": path.name, "exit_code": None, "status": None,
            "converged": None, "initial": None, "knots": 0, "solve_s": 0.0, "wall_s": 0.0,
-           "solve_ms_per_knot": 0.0, "wall_ms_per_knot": 0.0, "breaks": 0,
+           "solve_ms_per_knot": 0.0, "wall_ms_per_knot": 0.0, "plan_cpu_ms_per_knot": 0.0,
+           "breaks": 0,
            "break_limits": "", "nan": 0, "no_plan": 0, "fine_control": 0,
            "speed_over_mm_s": None, "accel_over_mm_s2": None, "fd_tol_speed_mm_s": None,
            "fd_tol_accel_mm_s2": None, "error": "", "sp_feasible": None, "refused": 0,
@@ -324,7 +328,9 @@ def run_case(path, kin_cache: dict | None = None, outdir=None,
             kin = kin_cache.get(key)
             if kin is None:
                 kin = kin_cache[key] = Kinematics(problem.platform)
+        cpu0 = time.process_time()
         pr = plan_problem(problem, kin, with_baseline=False)
+        cpu = time.process_time() - cpu0
     except StewartInputError as exc:
         row.update(exit_code=2, error=str(exc), wall_s=time.perf_counter() - t0)
         return CaseResult(row)
@@ -371,6 +377,7 @@ def run_case(path, kin_cache: dict | None = None, outdir=None,
                initial=str(s.initial.used if s.initial is not None else None), knots=k,
                solve_s=solve,
                wall_s=wall, solve_ms_per_knot=1e3 * solve / k, wall_ms_per_knot=1e3 * wall / k,
+               plan_cpu_ms_per_knot=1e3 * cpu / k,
                breaks=len(chk["breaks"]),
                break_limits=",".join(sorted({b["limit"] for b in chk["breaks"]})),
                nan=int(bool(chk["nan"])),
@@ -398,6 +405,7 @@ def family_rows(case_rows: list[dict]) -> list[dict]:
         solved = [r for r in rs if r["knots"]]
         needed = [r for r in solved if r["solve_s"] > 0]      # exact inversion failed
         per = [r["solve_ms_per_knot"] for r in needed]
+        cpu = [r.get("plan_cpu_ms_per_knot", 0.0) for r in needed]
         wall = [r["wall_ms_per_knot"] for r in solved]
         out.append({
             "kind": "family", "family": fam, "cases": len(rs),
@@ -413,6 +421,8 @@ def family_rows(case_rows: list[dict]) -> list[dict]:
             "solve_ms_per_knot_median": _pct(per, 50),
             "solve_ms_per_knot_p95": _pct(per, 95),
             "solve_ms_per_knot_worst": max(per, default=0.0),
+            "plan_cpu_ms_per_knot_median": _pct(cpu, 50),
+            "plan_cpu_ms_per_knot_worst": max(cpu, default=0.0),
             "wall_ms_per_knot_median": _pct(wall, 50),
             "wall_ms_per_knot_p95": _pct(wall, 95),
             "wall_ms_per_knot_worst": max(wall, default=0.0),

@@ -57,6 +57,9 @@ class WindowRun:
     level: float
     stats: SolverStats
     known_future: Callable | None
+    #: a callable returning another start (x, sel_k, sel_j): riding the base at home over
+    #: a receding window's new stretch (:func:`.windows.plan_window`), or None
+    restart: Callable | None = None
     failures: list = field(default_factory=list)
     tried: list = field(default_factory=list)
     answer: tuple | None = None     # (control points (ncp, 6) or None, statistics)
@@ -73,6 +76,36 @@ def _sqp(r: WindowRun) -> bool:
     r.failures.append(f"sqp: {info.text}")
     r.stats = replace(r.stats.failed("sqp", info.status), iterations=info.iterations,
                       solve_time_s=info.solve_time_s, qp_iterations=info.qp_iterations)
+    return False
+
+
+def _sqp_restart(r: WindowRun) -> bool:
+    """The SQP again (after the coarse solve, as the first) from riding the base at home
+    over the window's new stretch, where the first started from the previous window's
+    share of that ride: a mix of the reference's and the ride's poses can lie where no
+    linearisation of the singularity guard or the joint angles leads out, while riding
+    keeps every limit.  Both SQPs' effort counts."""
+    x, sel_k, sel_j, guess_x, coarse = r.restart()
+    if guess_x is not None:
+        r.best.offer(guess_x, "initial guess")
+    r.best.offer(x, "initial guess" if guess_x is None else "coarse plan")
+    first = r.stats
+    opts = r.prob.opts
+    x_sqp, info = solve_sqp(r.prob, r.half, x, sel_k, sel_j, r.level, r.best,
+                            max_sqp=opts.max_iter, settings=opts.sqp)
+    extra = [first] + ([coarse] if coarse is not None else [])
+    info = replace(info, iterations=info.iterations + sum(e.iterations for e in extra),
+                   solve_time_s=info.solve_time_s + sum(e.solve_time_s or 0.0 for e in extra),
+                   qp_iterations=(info.qp_iterations or 0) + sum(e.qp_iterations or 0
+                                                                 for e in extra))
+    if info.success:
+        r.answer = r.prob.control_points(x_sqp), replace(info, windows=first.windows,
+                                                         fallbacks=first.fallbacks)
+        return True
+    r.failures.append(f"sqp from riding the base: {info.text}")
+    r.stats = replace(first.failed("sqp from riding the base", info.status),
+                      iterations=info.iterations, solve_time_s=info.solve_time_s,
+                      qp_iterations=info.qp_iterations)
     return False
 
 
@@ -121,11 +154,14 @@ def _best_iterate(r: WindowRun) -> bool:
 
 
 #: a window's solvers in order (:func:`.windows.run_solvers`): the SQP (``solver = "sqp"`` with
-#: the banded QP), IPOPT (the solver, or the SQP's fallback), the known-future MPC (the
+#: the banded QP; on a receding window that starts from the previous window's plan, again
+#: from riding the base), IPOPT (the solver, or the SQP's fallback), the known-future MPC (the
 #: last attempt's windows), then the best limit-keeping candidate; a window with none
 #: has no answer and the plan rides the base (:data:`.windows.PLAN_CHAIN`)
 WINDOW_CHAIN = (
     Strategy("sqp", lambda r: r.prob.opts.solver == "sqp" and bandqp.available(), _sqp),
+    Strategy("sqp from riding the base", lambda r: "sqp" in r.tried and r.restart is not None,
+             _sqp_restart),
     Strategy("ipopt", lambda r: not r.tried or r.prob.opts.ipopt_fallback, _ipopt),
     Strategy("known-future MPC", lambda r: r.known_future is not None, _known_future),
     Strategy("best iterate", lambda r: True, _best_iterate),

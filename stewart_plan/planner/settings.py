@@ -32,10 +32,11 @@ class SQPSettings:
         interior point's Newton systems lose their digits.
 
         ``penalty_strikes``: tenfold penalty raises in a row that have not halved how far
-        the rows give way, after which the rows that give way no longer raise it (2).
+        the rows give way, after which the penalty is not raised until they do (2).
         Rows that give way at a linearisation without a limit-keeping point do so by the
         same amount at every penalty; counting them ran the penalty up tenfold per
-        iteration, to 1e10 in five, where the QP stops at its iteration limit.
+        iteration, to 1e10 in five, where the QP stops at its iteration limit (and the
+        held rows beside them, whose multipliers sit at the penalty too, to 5e13).
 
         ``held``: how far (in the rows' scales) a row may give way and still count as
         held (1e-9, below the QPs' tightest tolerance of 1e-8).

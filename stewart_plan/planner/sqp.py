@@ -289,8 +289,8 @@ class SQPSolve:
         the penalty helps only the first; counting the second runs it up tenfold per
         iteration (to 1e10 in five, where the banded QP's normal matrix needs a
         diagonal shift of 1e22 and the QP stops at its iteration limit).  So once two tenfold raises
-        in a row have not halved how far the rows give way, the rows that give way
-        no longer count (the others' multipliers still do)."""
+        in a row have not halved how far the rows give way, the penalty is not raised
+        until they do (the held rows beside those that give way sit at the penalty too)."""
         cols = c0[:, None] + np.arange(Ar.shape[1])
         lin = g + np.einsum("rw,rw->r", Ar, dx[cols])
         give = np.maximum(np.maximum(self.sel.lbg - lin, lin - self.sel.ubg), 0.0)
@@ -306,7 +306,10 @@ class SQPSolve:
         logger.debug("elastic %.3g: %d rows give way, by up to %.3g (%d raises without "
                      "halving that)", self.elastic, int((~held).sum()), gmax, self.strikes)
         if self.strikes >= self.s.penalty_strikes:
-            return float(zabs[held].max(initial=0.0))
+            # no raise: counting the held rows alone still ran it up tenfold per
+            # iteration (to 5e13 in ten, each QP then at its iteration limit, on a
+            # receding window started near a singular pose)
+            return 0.0
         self.give_prev = gmax
         return zmax
 

@@ -65,19 +65,22 @@ def _free_points(probe: Transcription, g0, opts: PlannerOptions, free_start: boo
 
 
 def run_solvers(prob: Transcription, g0, x, sel_k, sel_j, level: float,
-                 stats: SolverStats, guess: np.ndarray | None = None, known_future=None):
+                 stats: SolverStats, guess: np.ndarray | None = None, known_future=None,
+                 restart=None):
     """The window's solver chain (:data:`WINDOW_CHAIN`): (control points (ncp, 6) or
     None, statistics).  ``x`` the start (the coarse plan, when there is one; ``guess``
     then the initial guess, a candidate answer too); ``known_future``: a callable
     returning control points (ncp, 6) or None, and statistics
-    (:func:`.known_future.mpc_through_window`), or None."""
+    (:func:`.known_future.mpc_through_window`), or None; ``restart``: a callable
+    returning the SQP's second start (x, sel_k, sel_j), or None."""
     opts = prob.opts
     half = prob.with_options(opts.scaled_margins(0.5))
     best = BestIterate(prob, exact_problem(prob))
     if guess is not None:
         best.offer(guess, "initial guess")
     best.offer(x, "initial guess" if guess is None else "coarse plan")
-    run = WindowRun(prob, half, best, g0, x, sel_k, sel_j, level, stats, known_future)
+    run = WindowRun(prob, half, best, g0, x, sel_k, sel_j, level, stats, known_future,
+                    restart)
     run_chain(WINDOW_CHAIN, run)
     return run.answer
 
@@ -128,49 +131,66 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
                                          for s, e in zip(*run_bounds(free_knots))))
     prob = Transcription(model, opts, dt, ref, B, d_fixed, free_cp, m, stops, between)
     off_start = bool(np.any(d_init != 0) or free_start)
+    given_guess = guess
     guess = initial_guess(kin, ref, base, opts, probe, g0, bad_knots, free_cp, off_start,
                            guess)
-    x = np.asarray(guess, float)[free_cp].ravel()
     # short windows under IPOPT: every row at once is cheaper than rounds of row generation
     level = opts.active_threshold if (K > opts.all_rows_below or opts.solver == "sqp") \
         else -1.0
-    _, g_guess, _ = prob.evaluate(prob.control_points(x), jacobian=False)
-    sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_guess), g_guess, 1e9), level)
-    s0k, s0j = violation_mask(prob, g0, level)      # and those exact inversion breaks
-    sel_k, sel_j = sel_k | s0k, sel_j | s0j
+    s0k, s0j = violation_mask(prob, g0, level)      # the rows exact inversion breaks
     carried = None
     if selection is not None and level > 0:
         # rows at their bounds in the last plan (value just under 1) would otherwise be
         # found only by screens (10 % of the QP work on seven receding-horizon cases)
         n = min(selection[0].shape[0], K)
-        carried = np.zeros_like(sel_k), np.zeros_like(sel_j)
+        carried = np.zeros((K, s0k.shape[1]), bool), np.zeros((K - 1, s0j.shape[1]), bool)
         carried[0][:n] = selection[0][:n]
         carried[1][:n - 1] = selection[1][:n - 1]
-        sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
-    coarse, guess_x = None, None
-    if opts.coarse_start and m > 1 and opts.solver == "sqp" and level > 0 \
-            and bandqp.available():
-        coarse = coarse_solve(model, opts, dt, ref, B, d_fixed, free_cp, m, x, level)
-    if coarse is not None and coarse[0] is not None:
+    coarse_ok = opts.coarse_start and m > 1 and opts.solver == "sqp" and level > 0 \
+        and bandqp.available()
+
+    def solver_start(g: np.ndarray):
+        """The solvers' start from the initial guess ``g`` (ncp, 6): (x, the rows
+        selected (knot, interval masks), the guess's x when the start is the coarse
+        plan (else None), the coarse solve's statistics or None)."""
+        x = np.asarray(g, float)[free_cp].ravel()
+        _, g_guess, _ = prob.evaluate(prob.control_points(x), jacobian=False)
+        sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_guess), g_guess, 1e9),
+                                      level)
+        sel_k, sel_j = sel_k | s0k, sel_j | s0j
+        if carried is not None:
+            sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
+        coarse = coarse_solve(model, opts, dt, ref, B, d_fixed, free_cp, m, x, level) \
+            if coarse_ok else None
+        if coarse is None or coarse[0] is None:
+            return x, sel_k, sel_j, None, None if coarse is None else coarse[1]
         # from the coarse plan, with the rows it comes near on every knot besides the
         # first selection; the guess stays a candidate answer (it may keep every limit
         # on every knot where the coarse plan does not)
-        guess_x, x = x, coarse[0]
-        _, g_c, _ = prob.evaluate(prob.control_points(x), jacobian=False)
+        xc = coarse[0]
+        _, g_c, _ = prob.evaluate(prob.control_points(xc), jacobian=False)
         sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9),
                                       opts.sqp.fine_select * level,
                                       opts.sqp.force_select * level)
         if carried is not None:
             sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
+        return xc, sel_k, sel_j, x, coarse[1]
+
+    x, sel_k, sel_j, guess_x, coarse = solver_start(guess)
     start = np.asarray(guess, float)[:3] if free_start else d_init
     known = (lambda: mpc_through_window(kin, ref, base, opts, start, m, ncp)) \
         if last_resort else None
-    d, st = run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x, known)
+    restart = None
+    if given_guess is not None and np.isfinite(given_guess).all(axis=1).any():
+        # a receding window from the previous window's plan: should the SQP fail from
+        # it, the SQP again from riding the base over the new stretch
+        restart = lambda: solver_start(initial_guess(       # noqa: E731
+            kin, ref, base, opts, probe, g0, bad_knots, free_cp, off_start, None))
+    d, st = run_solvers(prob, g0, x, sel_k, sel_j, level, stats, guess_x, known, restart)
     if coarse is not None:      # its effort counts (the time includes its set-up)
-        c = coarse[1]
-        st = replace(st, iterations=st.iterations + c.iterations,
-                     qp_iterations=(st.qp_iterations or 0) + c.qp_iterations,
-                     solve_time_s=st.solve_time_s + c.solve_time_s, coarse=c)
+        st = replace(st, iterations=st.iterations + coarse.iterations,
+                     qp_iterations=(st.qp_iterations or 0) + coarse.qp_iterations,
+                     solve_time_s=st.solve_time_s + coarse.solve_time_s, coarse=coarse)
     return d, st
 
 
