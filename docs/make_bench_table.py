@@ -304,6 +304,11 @@ def render_robustness(data: dict, machine: str | None = None) -> str:
               f"({total['cases_breaking']} cases); median ≤ {ROBUST_MEDIAN_MS:g} ms per knot: "
               f"{_met(med <= ROBUST_MEDIAN_MS)} ({med:.2f} ms); worst ≤ {ROBUST_WORST_MS:g} ms "
               f"per knot: {_met(worst <= ROBUST_WORST_MS)} ({worst:.2f} ms).", ""]
+    if total.get("plan_cpu_ms_per_knot_worst"):
+        # on a shared machine the wall clock counts the other jobs too
+        lines += [f"The process's CPU time of planning per knot, over the same cases "
+                  f"(this work alone): median {total['plan_cpu_ms_per_knot_median']:.2f} ms, "
+                  f"worst {total['plan_cpu_ms_per_knot_worst']:.2f} ms.", ""]
     lines += ["| family | what | cases | exit 0 / 1 / 2 | no plan | limits broken (cases) | "
               "NaN | not converged | solved | solve ms/knot median | p95 | worst | "
               "wall ms/knot median | worst |",
