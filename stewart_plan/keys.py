@@ -280,6 +280,8 @@ SPEC = section(
 PREDICTORS = ("hold", "constant_velocity", "ar", "oracle")
 #: the MRU telegram formats (stewart_plan.control.telegrams)
 MRU_FORMATS = ("csv", "psxn23", "em3000", "tss1")
+#: [controller] realtime: the set-up where the system permits it, or none
+REALTIME_MODES = ("auto", "off")
 CONTROLLER = section(
     "controller",
     Key("rate_hz", "control rate: one leg target (and one MRU sample in simulate) per "
@@ -327,6 +329,10 @@ CONTROLLER = section(
         "formats that carry an absolute heading (psxn23, em3000): rz = -(heading - this), "
         "wrapped to (-180, 180]", unit="deg", si=DEG, range=(0.0, 360.0),
         sign="nonnegative", shown="the first heading taken", field="mru_heading_ref"),
+    Key("realtime", "the fast loop's real-time set-up, in serve and simulate --paced: "
+        "\"auto\" (where the system permits it: memory locked, a core of its own, "
+        "SCHED_FIFO; the MPC's process on the other cores, niced) or \"off\"",
+        kind="string", default="auto", choices=REALTIME_MODES, field="realtime"),
 )
 
 # --------------------------------------------------------------------------- [base]

@@ -538,6 +538,35 @@ class Kinematics:
                               status="not_converged")
         return sol[0] if single else sol
 
+    # ------------------------------------------------------------------ a control loop's
+    def tick_inverse(self, upper, lower, upper_rate, lower_rate, upper_acc, lower_acc):
+        """:meth:`inverse`'s length, psi, gamma, tilt, velocity and acceleration, (N, 6)
+        each, of (N, 6) float arrays, without its checks of the arguments and its
+        Jacobians' processing: a control loop's tick, on arrays it made itself (the
+        checks took twice the kernel's own time)."""
+        arrs = [np.ascontiguousarray(a, dtype=np.float64)
+                for a in (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)]
+        return tuple(self._eval(self._f_full, *arrs)[:6])
+
+    def tick_forward(self, length, guess, tol: float = 1e-10):
+        """:meth:`forward` of leg lengths (6,) m on the base at rest, from ``guess`` (6,),
+        with the pose's joint angles: (pose, psi, gamma, tilt, conditioning), or None
+        where the Newton's leg-length residual exceeds ``tol`` m (a control loop's
+        tick, on lengths it made itself: no checks of the arguments)."""
+        L = np.asarray(length, dtype=np.float64).reshape(1, 6)
+        z = np.zeros((1, 6))
+        p = np.hstack([L, z] + ([] if self._p is None else [self._p.reshape(1, -1)]))
+        if 1 not in self._fk_maps:
+            self._fk_maps[1] = self._fk.map(1)
+        q = np.asarray(self._fk_maps[1](np.asarray(guess, float).reshape(6, 1), p.T)).reshape(1, 6)
+        if not np.all(np.isfinite(q)):
+            return None
+        l, psi, gamma, tilt, _, _, _, JU, _ = self._eval(self._f_full, q, z, z, z, z, z)
+        if not np.max(np.abs(l - L)) <= tol:
+            return None
+        cond = self.conditioning_of(JU.reshape(6, 6).T)
+        return q[0], psi[0], gamma[0], tilt[0], float(cond)
+
     @property
     def kernels(self) -> dict | None:
         """The compiled C kernels by function name (None in the CasADi modes); their

@@ -67,6 +67,7 @@ class ControllerOptions:
     mru_position_m: (3,) the MRU's position in the base frame, m
     mru_heading_ref: true heading of rz = 0, rad (None: the first heading taken)
     mpc_rate_hz: MPC rate, Hz (at most ``rate_hz``, dividing it)
+    realtime:    the fast loop's real-time set-up: ``auto`` or ``off``
     """
 
     rate_hz: float = CONTROLLER["rate_hz"].default
@@ -84,6 +85,7 @@ class ControllerOptions:
     mru_position_m: tuple[float, float, float] = CONTROLLER["mru_position_m"].default
     mru_heading_ref: float | None = CONTROLLER["mru_heading_ref_deg"].default
     mpc_rate_hz: float = CONTROLLER["mpc_rate_hz"].default
+    realtime: str = CONTROLLER["realtime"].default
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -316,7 +316,8 @@ def _parse_controller(table, src, setpoint_rate: float) -> ControllerOptions:
                              mru_format=K["mru_format"].read(table, src),
                              mru_position_m=mru_position,
                              mru_heading_ref=K["mru_heading_ref_deg"].read(table, src),
-                             mpc_rate_hz=mpc_rate)
+                             mpc_rate_hz=mpc_rate,
+                             realtime=K["realtime"].read(table, src))
 
 
 def load_problem(path: str | os.PathLike) -> Problem:

@@ -86,15 +86,6 @@ class MPCAdapter:
         return q, rate, acc
 
 
-def _first(st):
-    """The first of a two-row IK record (its joint angles, for the guard; a plain
-    namespace: no class, and no garbage cycle, built per tick)."""
-    return SimpleNamespace(psi=np.asarray(st.psi).reshape(2, -1)[0],
-                           gamma=np.asarray(st.gamma).reshape(2, -1)[0],
-                           tilt=None if st.tilt is None else
-                           np.asarray(st.tilt).reshape(2, -1)[0])
-
-
 @dataclass
 class TickRecord:
     """What one fast tick did (times in s: ``total_s`` wall clock, ``cpu_s`` the loop's
@@ -195,6 +186,7 @@ class CausalController(LimitGuard):
         self._observed = 0           # measurements observed (on the MRU's present clock)
         self._tick = 0
         self.plan: Plan | None = None
+        self._held: Plan | None = None   # the plan due at the next MPC tick, taken early
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.mpc_records: list[Plan] = []
@@ -239,8 +231,8 @@ class CausalController(LimitGuard):
         if predictor is not None:
             self.predictor = predictor
             self._dev_next = self._d_prev = None
-        for s in samples:
-            self.predictor.observe(*s)
+        for s in samples:           # rows (t, pose)
+            self.predictor.observe(s[0], s[1:7])
         H, K = self.dt_mpc, self.mpc.K
         start = t if now else t + H
         # the fast grid: this period and two more, and the tracking move's end past them
@@ -325,14 +317,17 @@ class CausalController(LimitGuard):
         how long the solve took); otherwise (``serve``) the last plan stays in use and
         the overrun is counted."""
         new_predictor = getattr(self, "_new_predictor", None)
-        w0, c0 = time.perf_counter(), time.thread_time()
+        w0, c0 = self.worker.waited
         mpc_tick = self._tick % self.every == 0
         # with no plan in force (a cold start, after a park) the first plan starts at
         # its own tick and is taken as soon as it is done (simulate: at once), not an
         # MPC period later: the legs, at rest, must not wait while the deck moves on
         cold = self.plan is None
         if mpc_tick or cold:
-            if self.worker.pending:
+            held, self._held = self._held, None
+            if held is not None:
+                self._activate(held)
+            elif self.worker.pending:
                 if wait or self.worker.ready():
                     self._activate(self.worker.collect(wait=True))
                 elif mpc_tick:
@@ -340,7 +335,10 @@ class CausalController(LimitGuard):
             if not self.worker.pending and (mpc_tick or self.plan is None) and \
                     self._can_plan(new_predictor):
                 now = self.plan is None
-                samples, self._queue = self._queue, []
+                # the samples as one (n, 7) array (t, pose): a third of the list's
+                # pickling in the hand-over
+                samples = np.array([(t_, *q) for t_, q in self._queue]).reshape(-1, 7)
+                self._queue = []
                 self._fed = len(samples) + (0 if new_predictor is not None else self._fed)
                 self._new_predictor = None
                 self.worker.submit(t, samples, self.state.copy(), self._reanchor,
@@ -348,9 +346,15 @@ class CausalController(LimitGuard):
                 self._reanchor = False
                 if now and (wait or self.worker.ready()):
                     self._activate(self.worker.collect(wait=True))
+        elif self.every > 1 and self._tick % self.every == self.every - 1 and \
+                self.worker.pending and self.worker.ready():
+            # the plan due at the next MPC tick is done: taken now, so that its
+            # unpickling and the next job's hand-over fall in two periods
+            self._held = self.worker.collect(wait=False)
         # the MPC's share of this period (waiting for its plan, or its job inline): a
-        # fixed delay in the model, not the fast loop's work
-        self._mpc_share = (time.perf_counter() - w0, time.thread_time() - c0)
+        # fixed delay in the model, not the fast loop's work (handing the job over and
+        # taking the plan are)
+        self._mpc_share = (self.worker.waited[0] - w0, self.worker.waited[1] - c0)
         self.mpc_share_s = self._mpc_share[0]
         self._tick += 1
         return self.fast_tick(t)
@@ -427,12 +431,12 @@ class CausalController(LimitGuard):
                         break
                     qb, rb, ab = (np.array(x) for x in
                                   zip(*(plan.base(x, planned) for x in taus)))
-                    st = self.kin.inverse(rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb,
-                                          ra + dev[:, 12:18], ab)
-                    L, V, A = (np.asarray(x).reshape(2, 6) for x in
-                               (st.length, st.velocity, st.acceleration))
+                    L, psi, gamma, tilt, V, A = self.kin.tick_inverse(
+                        rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb, ra + dev[:, 12:18], ab)
                     target = LegState(L[0], V[0], A[0])
-                    reason = self.safe(target, _first(st), LegState(L[1], V[1], A[1]))
+                    reason = self.safe(target, SimpleNamespace(psi=psi[0], gamma=gamma[0],
+                                                               tilt=tilt[0]),
+                                       LegState(L[1], V[1], A[1]))
                     if not reason:
                         break
             except Exception as exc:   # IK failed far outside: brake
@@ -488,6 +492,7 @@ class CausalController(LimitGuard):
             self._set_move(self._brake_traj(self.state))
         self.mode = "park"
         self.plan = None
+        self._held = None
         self._target = None
         self._reanchor = True
 

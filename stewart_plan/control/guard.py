@@ -79,20 +79,22 @@ class LimitGuard:
         """Joint and singularity limits of leg lengths (6,): they depend on the relative
         pose only, so the base is put at rest."""
         L = self.lim
-        try:
-            rel = self.kin.forward(length, None, guess=self._rel_guess())
+        try:                    # (the loop's lean FK: a third of kin.forward + inverse)
+            fk = self.kin.tick_forward(length, self._rel_guess())
         except Exception:
+            fk = None
+        if fk is None:
             self._rel_last = None
             return False
+        rel, psi, gamma, tilt, conditioning = fk
         # the next brake ends near this one: its pose is the next FK's guess (fewer
         # Newton steps than from home; the home pose again after a failure)
         self._rel_last = rel
-        st = self.kin.inverse(rel)
-        if np.max(np.abs(st.psi)) > L.joint or np.max(np.abs(st.gamma)) > L.joint:
+        if np.max(np.abs(psi)) > L.joint or np.max(np.abs(gamma)) > L.joint:
             return False
-        if L.tilt is not None and np.max(st.tilt) > L.tilt:
+        if L.tilt is not None and np.max(tilt) > L.tilt:
             return False
-        return bool(st.conditioning >= L.min_conditioning)
+        return bool(conditioning >= L.min_conditioning)
 
     def _rel_guess(self):
         if getattr(self, "_rel_last", None) is not None:

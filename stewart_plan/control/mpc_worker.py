@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -152,6 +153,10 @@ class MPCWorker:
                 self._proc.join(timeout=1.0)
                 self._conn.close()
                 raise RuntimeError("the MPC's process did not start")
+        #: the caller's time spent waiting for plans or running jobs inline (wall s,
+        #: its thread's CPU s): the MPC's share, not the caller's own work (handing a
+        #: job over and taking its plan are the caller's)
+        self.waited = [0.0, 0.0]
         self._args = None
         self._result = None
         self._error: BaseException | None = None
@@ -189,6 +194,11 @@ class MPCWorker:
         self._done.set()
 
     @property
+    def pid(self) -> int | None:
+        """The MPC's process id (None: the jobs run on a thread or inline)."""
+        return None if self._proc is None else self._proc.pid
+
+    @property
     def pending(self) -> bool:
         """A job was submitted and its plan not yet collected."""
         return self._pending
@@ -205,7 +215,13 @@ class MPCWorker:
         if self.threaded:
             self._go.set()
         else:
+            w0, c0 = time.perf_counter(), time.thread_time()
             self._execute()
+            self._waited(w0, c0)
+
+    def _waited(self, w0: float, c0: float) -> None:
+        self.waited[0] += time.perf_counter() - w0
+        self.waited[1] += time.thread_time() - c0
 
     def ready(self) -> bool:
         if self._conn is not None:
@@ -218,8 +234,12 @@ class MPCWorker:
         if not self._pending:
             return None
         if self._conn is not None:
-            if not (wait or self._conn.poll()):
-                return None
+            if not self._conn.poll():
+                if not wait:
+                    return None
+                w0, c0 = time.perf_counter(), time.thread_time()
+                self._conn.poll(None)
+                self._waited(w0, c0)
             self._pending = False
             res, err = self._conn.recv()
             if err is not None:
@@ -228,7 +248,9 @@ class MPCWorker:
         if not self._done.is_set():
             if not wait:
                 return None
+            w0, c0 = time.perf_counter(), time.thread_time()
             self._done.wait()
+            self._waited(w0, c0)
         self._pending = False
         res, err = self._result, self._error
         self._result = self._error = None

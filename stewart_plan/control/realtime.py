@@ -9,21 +9,36 @@
   period begins or when the tick before it ended, whichever is later.
 * :class:`Pacer` paces a loop on the monotonic clock against absolute deadlines
   (``start + k period``: no drift), skipping whole periods when two or more behind.
+* :func:`realtime_priority` gives the loop's thread the operating system's real-time
+  set-up where it is permitted: its memory locked, a core of its own, SCHED_FIFO, and
+  the MPC's process on the other cores at a lower priority.
 """
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import gc
+import os
 import sys
 import time
 
 import numpy as np
 
-__all__ = ["SWITCH_INTERVAL_S", "realtime_loop", "collect_young", "schedule_lateness",
-           "Pacer"]
+__all__ = ["SWITCH_INTERVAL_S", "RT_PRIORITY", "HELPER_NICE",
+           "realtime_loop", "realtime_priority", "prefault", "collect_young",
+           "schedule_lateness", "Pacer"]
 
 #: the interpreter's thread switch interval inside :func:`realtime_loop`, s
 SWITCH_INTERVAL_S = 2e-4
+#: the fast loop's SCHED_FIFO priority (1..99): above every ordinary process, below the
+#: kernel's own real-time threads (threaded interrupts run at 50)
+RT_PRIORITY = 20
+#: the MPC's process: this much nicer than the loop's ordinary processes
+HELPER_NICE = 5
+_MCL_CURRENT, _MCL_FUTURE = 1, 2
+#: a paced loop that has not slept for this long (s: every period overran) sleeps
+#: :data:`YIELD_S` before its next period
+YIELD_AFTER_S, YIELD_S = 0.5, 1e-3
 
 
 @contextlib.contextmanager
@@ -70,6 +85,125 @@ def collect_young() -> None:
         gc.collect(1)
 
 
+@contextlib.contextmanager
+def realtime_priority(mode: str = "auto", helpers=()):
+    """Give the calling thread (a control loop's) the system's real-time set-up where it
+    is permitted, and undo it on exit; yields what it got (``status``: ``realtime`` the
+    mode, ``scheduler`` "fifo" or "normal", ``priority``, ``memory_locked``, ``cpu`` the
+    loop's core, ``helper_cpus``, ``notes`` what was not permitted, in words).
+
+    * Its memory is locked (``mlockall``, current and future pages): the system pages
+      out cold pages of the process (its code among them) and reads them back from disk
+      on the next touch, inside a tick; locked pages stay.
+    * With two cores or more, the thread takes the allowed core that serves the fewest
+      device interrupts and the ``helpers`` (process ids: the MPC's) the others, niced
+      by :data:`HELPER_NICE`: neither takes the other's core.
+    * The thread runs SCHED_FIFO at :data:`RT_PRIORITY`: an ordinary process no longer
+      preempts it (it sleeps between periods, so it leaves its core to them).
+
+    A step the system refuses (no privilege: EPERM) is left out and named in
+    ``notes``; the loop then runs at normal priority.  ``mode`` "off": nothing is
+    changed."""
+    status = {"realtime": mode, "scheduler": "normal", "priority": 0,
+              "memory_locked": False, "cpu": None, "helper_cpus": None, "notes": []}
+    undo = []
+    try:
+        if mode != "off":
+            _lock_memory(status, undo)
+            _place(status, undo, [int(p) for p in helpers if p])
+            _fifo(status, undo)
+        yield status
+    finally:
+        for step in reversed(undo):
+            with contextlib.suppress(OSError, ValueError):
+                step()
+
+
+def _why(exc: BaseException) -> str:
+    return os.strerror(exc.errno) if getattr(exc, "errno", None) else str(exc)
+
+
+def _lock_memory(status: dict, undo: list) -> None:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+            raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+    except (OSError, AttributeError) as exc:
+        status["notes"].append(f"memory not locked (mlockall: {_why(exc)})")
+        return
+    status["memory_locked"] = True
+    undo.append(libc.munlockall)
+
+
+def _interrupts_per_cpu() -> dict[int, int]:
+    """Device interrupts served so far per CPU (``/proc/interrupts``' numbered lines;
+    empty where it cannot be read)."""
+    try:
+        with open("/proc/interrupts") as f:
+            head = f.readline().split()
+            cpus = [int(h[3:]) for h in head if h.startswith("CPU")]
+            total = dict.fromkeys(cpus, 0)
+            for line in f:
+                parts = line.split()
+                if not parts or not parts[0].rstrip(":").isdigit():
+                    continue
+                for cpu, n in zip(cpus, parts[1:1 + len(cpus)]):
+                    if n.isdigit():
+                        total[cpu] += int(n)
+            return total
+    except (OSError, ValueError):
+        return {}
+
+
+def _place(status: dict, undo: list, helpers: list[int]) -> None:
+    if not hasattr(os, "sched_getaffinity"):
+        return
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) >= 2:
+        irq = _interrupts_per_cpu()
+        cpu = min(cpus, key=lambda c: (irq.get(c, 0), c))
+        others = [c for c in cpus if c != cpu]
+        try:
+            os.sched_setaffinity(0, {cpu})
+            undo.append(lambda: os.sched_setaffinity(0, cpus))
+            status["cpu"] = cpu
+        except OSError as exc:
+            status["notes"].append(f"no core of its own (sched_setaffinity: {_why(exc)})")
+            others = cpus
+    else:
+        others = cpus
+    for pid in helpers:
+        try:
+            if status["cpu"] is not None:
+                os.sched_setaffinity(pid, others)
+                status["helper_cpus"] = others
+            os.setpriority(os.PRIO_PROCESS, pid,
+                           os.getpriority(os.PRIO_PROCESS, 0) + HELPER_NICE)
+        except OSError as exc:      # gone already, or not permitted: it runs as it is
+            status["notes"].append(f"the MPC's process left as it is ({_why(exc)})")
+
+
+def _fifo(status: dict, undo: list) -> None:
+    if not hasattr(os, "sched_setscheduler"):
+        status["notes"].append("no real-time scheduling on this system")
+        return
+    try:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    except OSError as exc:
+        status["notes"].append(f"normal priority (SCHED_FIFO: {_why(exc)})")
+        return
+    undo.append(lambda: os.sched_setscheduler(0, policy, param))
+    status["scheduler"], status["priority"] = "fifo", RT_PRIORITY
+
+
+def prefault(*arrays: np.ndarray) -> None:
+    """Touch every page of ``arrays`` (written with zeros) before a loop fills them: the
+    first write to a fresh page is a page fault, which inside a tick is its time."""
+    for a in arrays:
+        a.fill(0)
+
+
 def schedule_lateness(work_s, period_s: float, start_late_s=None) -> np.ndarray:
     """How late (s, > 0: a missed deadline) each tick's setpoints were, from the ticks'
     work times ``work_s`` (K,) s and the period ``period_s``: tick k starts at
@@ -106,6 +240,7 @@ class Pacer:
         self.k = 0                   # the next period
         self.skipped = 0
         self._sleep = sleep or time.sleep
+        self._slept = self.start     # when the loop last slept
 
     def deadline(self, k: int) -> float:
         """When period k begins (monotonic clock, s)."""
@@ -116,10 +251,17 @@ class Pacer:
         or None when ``sleep`` said stop."""
         now = time.monotonic()
         due = self.deadline(self.k)
+        if now >= due and now - self._slept > YIELD_AFTER_S:
+            # a real-time loop that never sleeps holds its core against every ordinary
+            # thread there (the kernel's own among them): it gives it up now and then
+            if self._sleep(YIELD_S):
+                return None
+            now = self._slept = time.monotonic()
         while now < due:
             if self._sleep(min(due - now, 0.05)):
                 return None
             now = time.monotonic()
+            self._slept = now
         behind = int((now - due) // self.period) if self.skip else 0
         if behind >= self.catch_up:  # far behind: to the period under way
             self.skipped += behind

@@ -40,7 +40,7 @@ from .controller import CausalController, ControllerLimits, realtime_loop
 from .engage import ENGAGE_HOLD_S, after_engage, engage_time
 from .mru_input import mru_from_base, mru_readings
 from .predictors import make_predictor
-from .realtime import Pacer, collect_young, schedule_lateness
+from .realtime import Pacer, collect_young, prefault, realtime_priority, schedule_lateness
 
 __all__ = ["SimResult", "SimChecks", "Comparison", "TickTiming", "TickCounts", "simulate",
            "reference_on", "mru_samples", "timing_stats", "SIMULATE_OUTPUTS", "engage_time",
@@ -106,7 +106,8 @@ class TickTiming:
     period (the plan came late), counted apart from the misses; and the median and 99th
     percentile of their MPC and predictor parts (0 when none ran); ``paced`` the loop
     ran on the clock (``simulate(paced=True)``; otherwise each period began when the one
-    before ended).  A job always has its MPC period of the run, however fast the loop
+    before ended); ``realtime`` the loop's real-time set-up
+    (:func:`.realtime.realtime_priority`'s status; None: none was tried).  A job always has its MPC period of the run, however fast the loop
     runs."""
 
     period_s: float
@@ -131,6 +132,7 @@ class TickTiming:
     predictor_p50_s: float
     predictor_p99_s: float
     paced: bool = False
+    realtime: dict | None = None
 
     def to_report(self) -> dict:
         """``report.json``'s ``timing``: the same in ms (``period_ms``, ``step_p50_ms``...)."""
@@ -139,7 +141,7 @@ class TickTiming:
 
 
 def timing_stats(records, period: float, mpc_records=(), mpc_period: float | None = None,
-                 paced: bool = False) -> TickTiming:
+                 paced: bool = False, realtime: dict | None = None) -> TickTiming:
     """The :class:`TickTiming` of the fast ticks ``records`` (every tick of the run, in
     order; period ``period`` s) and the MPC jobs ``mpc_records`` (period ``mpc_period``
     s, default ``period``).  (``total_s`` is the period's own work, the MPC's share
@@ -169,7 +171,7 @@ def timing_stats(records, period: float, mpc_records=(), mpc_period: float | Non
                       mpc_job_max_s=top(job), mpc_overruns=int(np.sum(job > mpc_period)),
                       mpc_p50_s=q(mpc, 50), mpc_p99_s=q(mpc, 99),
                       predictor_p50_s=q(pred, 50), predictor_p99_s=q(pred, 99),
-                      paced=bool(paced))
+                      paced=bool(paced), realtime=realtime)
 
 
 @dataclass(frozen=True)
@@ -453,8 +455,12 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
         raise
     fed = 0
     k = 1
+    prefault(*(SP[x][1:] for x in ("stroke", "velocity", "acceleration")))
     wall0 = time.perf_counter()
-    with realtime_loop():
+    # a paced loop gets the real-time set-up (an unpaced one never sleeps: at real-time
+    # priority it would hold its core)
+    with realtime_loop(), realtime_priority(c.realtime if paced else "off",
+                                            (ctrl.worker.pid,)) as rt:
         try:
             pacer = Pacer(dt_c, skip=False) if paced else None
             for i in range(n_ticks):
@@ -534,7 +540,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                      mru_history_s=n_hist * dt_c, ticks=TickCounts(**ctrl.counts),
                      fallback_reasons=tuple(ctrl.fallback_reasons().items()),
                      timing=timing_stats(ctrl.records, dt_c, ctrl.mpc_records,
-                                         1.0 / mpc_rate, paced),
+                                         1.0 / mpc_rate, paced, rt),
                      wall_time_s=wall, engage_s=engage, mpc_rate_hz=mpc_rate,
                      references=tuple(refs))
 
