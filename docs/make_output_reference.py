@@ -390,6 +390,15 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
                                  "deadline misses)"),
     "timing.paced": (SIM, "the loop ran on the clock (`simulate --paced`); otherwise each "
                           "period began when the one before ended"),
+    "timing.realtime": (SIM, "the loop's real-time set-up (`[controller] realtime`; paced "
+                             "runs only)"),
+    "timing.realtime.realtime": (SIM, "`[controller] realtime` as applied (`off` in an unpaced run)"),
+    "timing.realtime.scheduler": (SIM, "`fifo` (SCHED_FIFO) or `normal`"),
+    "timing.realtime.priority": (SIM, "the loop thread's real-time priority (0: normal)"),
+    "timing.realtime.memory_locked": (SIM, "the process's memory locked (`mlockall`)"),
+    "timing.realtime.cpu": (SIM, "the loop's own core (null: not pinned)"),
+    "timing.realtime.helper_cpus": (SIM, "the MPC process's cores (null: not pinned)"),
+    "timing.realtime.notes": (SIM, "the steps the system refused, in words"),
     "wall_time_s": (SIM, "wall time of the simulation, s"),
     "counts": (SERVE, "datagrams and ticks: `received`, `accepted`, `malformed`, "
                "`bad_checksum`, `sensor_invalid`, `implausible`, `duplicated`, "
@@ -416,6 +425,15 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "deadlines.control_p99_ms": (SERVE, "99th percentile, ms"),
     "deadlines.mpc_overruns": (SERVE, "MPC jobs longer than their period"),
     "deadlines.mpc_skipped": (SERVE, "MPC ticks whose plan was not ready (the last one stayed)"),
+    "deadlines.realtime": (SERVE, "the loop's real-time set-up, as `timing.realtime` of "
+                                  "`simulate`"),
+    "deadlines.realtime.realtime": (SERVE, "as `timing.realtime.realtime`"),
+    "deadlines.realtime.scheduler": (SERVE, "as `timing.realtime.scheduler`"),
+    "deadlines.realtime.priority": (SERVE, "as `timing.realtime.priority`"),
+    "deadlines.realtime.memory_locked": (SERVE, "as `timing.realtime.memory_locked`"),
+    "deadlines.realtime.cpu": (SERVE, "as `timing.realtime.cpu`"),
+    "deadlines.realtime.helper_cpus": (SERVE, "as `timing.realtime.helper_cpus`"),
+    "deadlines.realtime.notes": (SERVE, "as `timing.realtime.notes`"),
     "deadlines.control_max_ms": (SERVE, "largest, ms"),
     "deadlines.control_deadline_misses": (SERVE, "ticks longer than the control period"),
     "stopped_by": (SERVE, "`duration`, `SIGINT` or `SIGTERM`"),

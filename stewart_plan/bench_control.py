@@ -2,22 +2,31 @@
 
 :func:`control_benchmark` runs ``simulate`` paced on the clock at each control rate, and
 with a payload and force limits, and reports per run the period's work in wall and CPU
-time, the deadline misses, the MPC's jobs and overruns, and the machine's load.
+time, the deadline misses, the MPC's jobs and overruns, and the machine's load; and per
+rate the machine's floor (:func:`floor_run`): a bare loop of the same period, set-up
+and work, beside a process as busy as the MPC's, whose misses are the machine's alone.
 """
 from __future__ import annotations
 
 import copy
+import multiprocessing
 import os
+import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from .bench_forces import FORCE_PAYLOAD
+from .control.realtime import Pacer, realtime_priority, schedule_lateness
 from .control.simulate import reference_on, simulate
 from .problem import Problem, load_toml, parse_problem
 
-__all__ = ["control_benchmark"]
+__all__ = ["control_benchmark", "floor_run", "STALL_S"]
+
+#: a gap this long (s) between two clock readings of a busy loop is a stall of the
+#: machine (the loop itself reads the clock every microsecond or so)
+STALL_S = 1e-3
 
 
 def control_benchmark(quick: bool) -> list[dict]:
@@ -50,7 +59,7 @@ def control_benchmark(quick: bool) -> list[dict]:
         r = simulate(p, references=False, paced=True)
         rep = r.report()
         tm = rep["timing"]
-        rows.append({"rate_hz": rate, "forces": forces,
+        rows.append({"run": "controller", "rate_hz": rate, "forces": forces,
                      "mpc_rate_hz": rep["controller"]["mpc_rate_hz"],
                      "duration_s": p.duration, "ticks": tm["ticks"],
                      "tick_p50_ms": tm["step_p50_ms"], "tick_p99_ms": tm["step_p99_ms"],
@@ -63,8 +72,74 @@ def control_benchmark(quick: bool) -> list[dict]:
                      "mpc_job_p50_ms": tm["mpc_job_p50_ms"], "mpc_job_p99_ms": tm["mpc_job_p99_ms"],
                      "mpc_overruns": tm["mpc_overruns"],
                      "load_1min": round(os.getloadavg()[0], 2),
+                     "scheduler": (tm.get("realtime") or {}).get("scheduler", "normal"),
                      "goal_met": bool(tm["deadline_misses"] == 0)})
+        if not forces:
+            fl = floor_run(rate, p.duration, tm["step_cpu_p50_ms"] * 1e-3,
+                           tm["mpc_job_p50_ms"] * 1e-3, 1.0 / rows[-1]["mpc_rate_hz"],
+                           p.controller.realtime)
+            rows.append({"run": "floor", "rate_hz": rate, "forces": False,
+                         "duration_s": p.duration, **fl,
+                         "load_1min": round(os.getloadavg()[0], 2)})
     return rows
+
+
+def _busy(stop, busy_s: float, period_s: float) -> None:
+    """The other core's load: busy ``busy_s`` s of every ``period_s`` s until ``stop``."""
+    while not stop.is_set():
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < busy_s:
+            pass
+        stop.wait(max(period_s - (time.monotonic() - t0), 0.0))
+
+
+def floor_run(rate_hz: float, duration_s: float, work_s: float, helper_busy_s: float,
+              helper_period_s: float, realtime: str = "auto") -> dict:
+    """The machine's floor for a control loop: a bare loop paced at ``rate_hz`` for
+    ``duration_s`` s, with the controller's real-time set-up (``realtime``,
+    :func:`.control.realtime.realtime_priority`), whose every period is ``work_s`` s of
+    reading the clock, beside a process busy ``helper_busy_s`` of every
+    ``helper_period_s`` s (the MPC's duty) on the other cores.  Its misses (the deadline
+    rule of :func:`.control.realtime.schedule_lateness`) are the machine's, as no
+    period's work is longer than its period; ``stalls`` counts the gaps longer than
+    :data:`STALL_S` between two clock readings (the loop did not run), the longest
+    ``stall_max_ms``."""
+    period = 1.0 / rate_hz
+    n = int(round(duration_s * rate_hz))
+    work = np.empty(n)
+    woke = np.empty(n)
+    gaps = []
+    ctx = multiprocessing.get_context("fork")
+    stop = ctx.Event()
+    helper = ctx.Process(target=_busy, args=(stop, helper_busy_s, helper_period_s),
+                         daemon=True)
+    helper.start()
+    try:
+        with realtime_priority(realtime, (helper.pid,)) as rt:
+            pacer = Pacer(period, skip=False)
+            for i in range(n):
+                _, woke[i] = pacer.wait()
+                t0 = last = time.monotonic()
+                while last - t0 < work_s:
+                    now = time.monotonic()
+                    if now - last > STALL_S:
+                        gaps.append(now - last)
+                    last = now
+                work[i] = last - t0
+    finally:
+        stop.set()
+        helper.join(timeout=5.0)
+        if helper.is_alive():
+            helper.terminate()
+    late = schedule_lateness(work, period, woke)
+    g = np.array(gaps)
+    return {"ticks": n, "tick_p50_ms": float(np.percentile(work, 50)) * 1e3,
+            "tick_p99_ms": float(np.percentile(work, 99)) * 1e3,
+            "tick_max_ms": float(work.max()) * 1e3,
+            "deadline_misses": int(np.sum(late > 0)),
+            "late_max_ms": max(float(late.max()), 0.0) * 1e3,
+            "stalls": int(g.size), "stall_max_ms": float(g.max()) * 1e3 if g.size else 0.0,
+            "scheduler": rt["scheduler"]}
 
 
 def _with_force_limits(data: dict, path) -> Problem:

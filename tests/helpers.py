@@ -84,13 +84,18 @@ predictor = "ar"
 def start_serve(problem, sink_addr, *, rate_hz: float, duration: float, kin=None,
                 ready_s: float = 30.0, **options):
     """``serve`` of ``problem`` in a thread on a loopback port of its own, its setpoints
-    sent to ``sink_addr`` (``options``: serve's others, ``out``, ``mru_format``): (the
+    sent to ``sink_addr`` (``options``: serve's others, ``out``, ``mru_format``, and
+    ``realtime``, the problem's ``[controller] realtime``, "off" unless given): (the
     thread, the MRU port, a dict whose ``"rep"`` is the report once the thread has
     ended)."""
     import threading
+    from dataclasses import replace
 
     from stewart_plan.control.serve import serve
     ready, port, result = threading.Event(), {}, {}
+    # the real-time set-up (its memory lock is the whole test process's) only where asked
+    problem = replace(problem, controller=replace(problem.controller,
+                                                  realtime=options.pop("realtime", "off")))
 
     def run():
         result["rep"] = serve(problem, ("127.0.0.1", 0), sink_addr, rate_hz=rate_hz,

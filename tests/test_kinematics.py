@@ -483,3 +483,30 @@ def test_bench_cli_rejects_unknown_section(capsys):
     assert main(["bench", "--quick", "--only", "ik,nope"]) == 2
     err = capsys.readouterr().err
     assert "nope" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_control_loops_lean_calls_give_inverse_and_forward_exactly(kin, platform, rng):
+    """tick_inverse: inverse's leg quantities bit for bit; tick_forward: the pose whose
+    lengths are the given ones (round trip to 1e-10 m), its joint angles and conditioning
+    as inverse gives them there, and None where forward does not converge."""
+    h = platform.home_pose()
+    q = h + rng.normal(0, [0.02, 0.02, 0.02, 0.03, 0.03, 0.03], (2, 6))
+    b = rng.normal(0, 0.02, (2, 6))
+    rates = [rng.normal(0, 0.05, (2, 6)) for _ in range(4)]
+    st = kin.inverse(q, b, *rates)
+    for got, want in zip(kin.tick_inverse(q, b, *rates),
+                         (st.length, st.psi, st.gamma, st.tilt, st.velocity, st.acceleration)):
+        np.testing.assert_array_equal(got, want)
+    L = kin.legs(q[0]).length
+    pose, psi, gamma, tilt, cond = kin.tick_forward(L, h)
+    np.testing.assert_allclose(kin.legs(pose).length, L, rtol=0, atol=1e-10)
+    at = kin.inverse(pose)
+    np.testing.assert_array_equal(psi, at.psi)
+    np.testing.assert_array_equal(gamma, at.gamma)
+    np.testing.assert_array_equal(tilt, at.tilt)
+    assert cond == at.conditioning
+    np.testing.assert_allclose(pose, q[0], rtol=0, atol=1e-9)
+    bad = L * np.array([0.3, 3, 0.3, 3, 0.3, 3])
+    with pytest.raises(SolverError):
+        kin.forward(bad, None, guess=h)
+    assert kin.tick_forward(bad, h) is None

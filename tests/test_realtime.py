@@ -3,8 +3,11 @@ collector kept out of the loop, the MPC in a process of its own, and serve's set
 stream at 100, 200 and 500 Hz over loopback."""
 from __future__ import annotations
 
+import errno
 import gc
 import multiprocessing
+import os
+import re
 import socket
 import threading
 import time
@@ -204,7 +207,8 @@ def test_serves_setpoint_stream_keeps_its_rate(kin, rate):
             times.append(float(data.split(b",")[0]))
     rx = threading.Thread(target=drain)
     rx.start()
-    th, port, result = start_serve(p, sink.getsockname(), rate_hz=rate, duration=2.3, kin=kin)
+    th, port, result = start_serve(p, sink.getsockname(), rate_hz=rate, duration=2.3, kin=kin,
+                                   realtime="auto")
     send_mru_csv(p, port, 2.2)
     th.join(30)
     time.sleep(0.2)
@@ -225,6 +229,10 @@ def test_serves_setpoint_stream_keeps_its_rate(kin, rate):
     assert d["setpoint_deadline_misses"] == d["late_sends"] + d["skipped_periods"]
     assert d["skipped_periods"] <= 0.5 * span_periods, d
     assert rep["feasible"], rep["violations"][:3]
+    # the loop's real-time set-up, as far as the system permitted it, reported
+    rt = d["realtime"]
+    assert rt["realtime"] == "auto" and rt["scheduler"] in ("fifo", "normal")
+    assert (rt["scheduler"] == "fifo") == (not any("SCHED_FIFO" in n for n in rt["notes"]))
 
 
 def test_the_mpc_process_ends_with_its_parent():
@@ -275,3 +283,87 @@ def test_a_daemonic_process_runs_the_mpc_on_a_thread():
     assert q.get(timeout=30) == (True, True, 42)
     p.join(10)
     assert p.exitcode == 0
+
+
+# --------------------------------------------------------------------------- set-up
+
+def _policy():
+    return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, \
+        os.sched_getaffinity(0)
+
+
+def test_the_real_time_set_up_is_what_it_reports_and_is_undone_on_exit():
+    """Where the system permits it (root here) the loop's thread runs SCHED_FIFO on a
+    core of its own, its memory locked, the helper process on the other cores; after
+    the block the thread's policy and cores are as before.  "off" changes nothing."""
+    before = _policy()
+    ctx = multiprocessing.get_context("fork")
+    helper = ctx.Process(target=time.sleep, args=(30,), daemon=True)
+    helper.start()
+    try:
+        with R.realtime_priority("off", (helper.pid,)) as st:
+            assert _policy() == before and st["scheduler"] == "normal"
+            assert not st["memory_locked"] and st["cpu"] is None
+        with R.realtime_priority("auto", (helper.pid,)) as st:
+            policy, prio, cpus = _policy()
+            if st["scheduler"] == "fifo":
+                assert policy == os.SCHED_FIFO and prio == R.RT_PRIORITY
+            else:
+                assert policy == before[0] and st["notes"]
+            locked = int(re.search(r"VmLck:\s+(\d+)", Path("/proc/self/status").read_text())[1])
+            assert (locked > 0) == st["memory_locked"]
+            if len(before[2]) >= 2 and st["cpu"] is not None:
+                assert cpus == {st["cpu"]}
+                assert os.sched_getaffinity(helper.pid) == set(st["helper_cpus"])
+                assert st["cpu"] not in st["helper_cpus"]
+        assert _policy() == before
+        assert int(re.search(r"VmLck:\s+(\d+)", Path("/proc/self/status").read_text())[1]) == 0
+    finally:
+        helper.terminate()
+        helper.join(5)
+
+
+def test_a_refused_real_time_set_up_runs_at_normal_priority_and_says_so(monkeypatch):
+    def refuse(*args, **kw):
+        raise PermissionError(errno.EPERM, os.strerror(errno.EPERM))
+    monkeypatch.setattr(R.os, "sched_setscheduler", refuse)
+    monkeypatch.setattr(R.os, "sched_setaffinity", refuse)
+    monkeypatch.setattr(R.ctypes, "CDLL", refuse)
+    before = _policy()
+    with R.realtime_priority("auto") as st:
+        assert _policy() == before
+        assert st["scheduler"] == "normal" and not st["memory_locked"] and st["cpu"] is None
+        assert any(n.startswith("normal priority (SCHED_FIFO: Operation not permitted")
+                   for n in st["notes"])
+        assert any(n.startswith("memory not locked") for n in st["notes"])
+    assert _policy() == before
+
+
+def test_a_paced_loop_that_never_sleeps_gives_up_its_core_now_and_then(monkeypatch):
+    """Every period overran (the clock 3 periods on per tick): the loop sleeps
+    YIELD_S once each YIELD_AFTER_S (a real-time thread that never sleeps would hold its
+    core against every ordinary thread there)."""
+    clock = _FakeClock()
+    monkeypatch.setattr(R.time, "monotonic", clock.monotonic)
+    slept = []
+    pacer = R.Pacer(0.002, sleep=lambda dt: (slept.append(dt), clock.sleep(dt))[-1],
+                    skip=False)
+    for _ in range(3000):               # 18 s of overrun ticks
+        pacer.wait()
+        clock.now += 0.006
+    assert slept and all(dt == R.YIELD_S for dt in slept)
+    assert len(slept) == pytest.approx(3000 * 0.006 / R.YIELD_AFTER_S, abs=2)
+
+
+def test_the_floor_counts_the_machines_misses_by_the_deadline_rule():
+    """The machine's floor: a bare loop whose every period's work is longer than the
+    period misses every deadline; one with a tenth of its period works that long each
+    period (at least), and the stalls it counts are clock gaps past STALL_S."""
+    from stewart_plan.bench_control import STALL_S, floor_run
+    over = floor_run(200.0, 0.2, 6e-3, 1e-3, 0.02, "off")
+    assert over["ticks"] == 40 and over["deadline_misses"] == 40
+    assert over["tick_p50_ms"] >= 6.0 and over["late_max_ms"] >= 40 * 1.0 - 1e-6
+    ok = floor_run(200.0, 1.0, 5e-4, 1e-3, 0.02, "off")
+    assert ok["ticks"] == 200 and ok["tick_p50_ms"] >= 0.5
+    assert ok["stalls"] == 0 or ok["stall_max_ms"] > STALL_S * 1e3
+    assert (ok["late_max_ms"] > 0) == (ok["deadline_misses"] > 0)

@@ -95,11 +95,13 @@ def realtime_priority(mode: str = "auto", helpers=()):
     * Its memory is locked (``mlockall``, current and future pages): the system pages
       out cold pages of the process (its code among them) and reads them back from disk
       on the next touch, inside a tick; locked pages stay.
-    * With two cores or more, the thread takes the allowed core that serves the fewest
-      device interrupts and the ``helpers`` (process ids: the MPC's) the others, niced
-      by :data:`HELPER_NICE`: neither takes the other's core.
     * The thread runs SCHED_FIFO at :data:`RT_PRIORITY`: an ordinary process no longer
       preempts it (it sleeps between periods, so it leaves its core to them).
+    * With two cores or more, the thread takes the allowed core that serves the fewest
+      device interrupts and the ``helpers`` (process ids: the MPC's) the others: neither
+      takes the other's core.  At normal priority the helpers are niced by
+      :data:`HELPER_NICE` (at SCHED_FIFO the loop wins its turns anyway, and a niced MPC
+      would lose its own to the machine's other processes).
 
     A step the system refuses (no privilege: EPERM) is left out and named in
     ``notes``; the loop then runs at normal priority.  ``mode`` "off": nothing is
@@ -110,8 +112,8 @@ def realtime_priority(mode: str = "auto", helpers=()):
     try:
         if mode != "off":
             _lock_memory(status, undo)
-            _place(status, undo, [int(p) for p in helpers if p])
             _fifo(status, undo)
+            _place(status, undo, [int(p) for p in helpers if p])
         yield status
     finally:
         for step in reversed(undo):
@@ -177,8 +179,9 @@ def _place(status: dict, undo: list, helpers: list[int]) -> None:
             if status["cpu"] is not None:
                 os.sched_setaffinity(pid, others)
                 status["helper_cpus"] = others
-            os.setpriority(os.PRIO_PROCESS, pid,
-                           os.getpriority(os.PRIO_PROCESS, 0) + HELPER_NICE)
+            if status["scheduler"] != "fifo":   # a real-time loop wins its turns anyway
+                os.setpriority(os.PRIO_PROCESS, pid,
+                               os.getpriority(os.PRIO_PROCESS, 0) + HELPER_NICE)
         except OSError as exc:      # gone already, or not permitted: it runs as it is
             status["notes"].append(f"the MPC's process left as it is ({_why(exc)})")
 

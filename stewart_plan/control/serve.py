@@ -42,7 +42,7 @@ from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
 from .mru_input import MruInput, parse_sample, receive, stamp_arrivals
 from .predictors import make_predictor
-from .realtime import Pacer, collect_young
+from .realtime import Pacer, collect_young, realtime_priority
 from ..planner import hold_reference
 from .simulate import mpc_rate_of, reference_on
 from .telegrams import FORMATS
@@ -161,6 +161,9 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     t_origin = None
     loop = realtime_loop()          # frozen heap, BLAS on one thread
     loop.__enter__()
+    # memory locked, a core of its own, SCHED_FIFO, where the system permits them
+    priority = realtime_priority(c.realtime, (ctrl.worker.pid,))
+    rt = priority.__enter__()
     # absolute deadlines on the monotonic clock: period k begins at t_start + k period
     pacer = Pacer(period, sleep=stop.wait)
     t_start = pacer.start
@@ -244,6 +247,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             _collect_in_slack(pacer, k)
     finally:
         ctrl.close()
+        priority.__exit__(None, None, None)
         loop.__exit__(None, None, None)
         rx.close()
         tx.close()
@@ -251,6 +255,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             signal.signal(s, h)
     report = _report(problem, counts, sent_rows, lateness, ctrl_ms, period, dt_c, ctrl,
                      got_signal["sig"], sends, pacer.skipped)
+    report["deadlines"]["realtime"] = rt
     rc = report["controller"]            # the keys' own units, the format actually read
     rc["mru_format"] = clock.fmt
     ref = rc.pop("mru_heading_ref")
