@@ -107,8 +107,8 @@ class TickTiming:
     percentile of their MPC and predictor parts (0 when none ran); ``paced`` the loop
     ran on the clock (``simulate(paced=True)``; otherwise each period began when the one
     before ended); ``realtime`` the loop's real-time set-up
-    (:func:`.realtime.realtime_priority`'s status; None: none was tried).  A job always has its MPC period of the run, however fast the loop
-    runs."""
+    (:func:`.realtime.realtime_priority`'s status; None: none was tried).  A job always
+    has its MPC period of the run, however fast the loop runs."""
 
     period_s: float
     ticks: int
@@ -404,8 +404,10 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     same run, timing aside).
     ``paced``: each control period begins on the clock, ``k / rate_hz`` s after the
     start (:class:`.realtime.Pacer`), as a rig's loop runs, the MPC beside it
-    in its slack (the run takes its duration; the same run, timing aside); otherwise each
-    period begins when the one before ended."""
+    in its slack (the run takes its duration; the same run, timing aside), with the
+    loop's real-time set-up (``[controller] realtime``,
+    :func:`.realtime.realtime_priority`); otherwise each period begins when the one
+    before ended."""
     # Long (~130 lines) on purpose: it reads as the loop it simulates, top to bottom (the
     # MRU samples, the controller ticks, the setpoints, then the checks of what the
     # platform did), and its arrays are shared by all of those steps.
@@ -540,7 +542,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                      mru_history_s=n_hist * dt_c, ticks=TickCounts(**ctrl.counts),
                      fallback_reasons=tuple(ctrl.fallback_reasons().items()),
                      timing=timing_stats(ctrl.records, dt_c, ctrl.mpc_records,
-                                         1.0 / mpc_rate, paced, rt),
+                                         1.0 / mpc_rate, paced, rt if paced else None),
                      wall_time_s=wall, engage_s=engage, mpc_rate_hz=mpc_rate,
                      references=tuple(refs))
 
