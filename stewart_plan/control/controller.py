@@ -196,6 +196,8 @@ class CausalController(LimitGuard):
         # thread (its re-anchoring FK) and the fast loop take turns (two at once crashed)
         self._kin_lock = threading.Lock()
         self._fed = predictor.count  # samples handed to the jobs since the last clock
+        # the guard's FK built now (its first call builds it: 0.4 ms of a first tick)
+        self.kin.tick_forward(self.state.length, self.platform.home_pose())
         self.worker = MPCWorker(self._plan_job, threaded=threaded, process=process)
 
     def close(self) -> None:
