@@ -419,6 +419,7 @@ mru_format = "em3000"
 mru_position_m = [12.0, -1.5, 4.0]
 mru_heading_ref_deg = 270
 mpc_rate_hz = 25
+realtime = "off"
 """))
     assert np.allclose(pr.spec, [1e-3, 2e-3, 3e-3, np.radians(0.5), np.radians(0.25),
                                  np.radians(4.0)])
@@ -434,10 +435,12 @@ mpc_rate_hz = 25
                                     np.radians(0.3)])
     assert (c.mru_format, c.mru_position_m) == ("em3000", (12.0, -1.5, 4.0))
     assert c.mru_heading_ref == pytest.approx(np.radians(270))
+    assert c.realtime == "off"
     d = load_problem(write(tmp_path, "")).controller
     assert (d.rate_hz, d.horizon_s, d.latency_s, d.predictor, d.dead_band,
             d.mru_history_s, d.mpc_rate_hz) == (50, 2, 0.02, "ar", False, 0, 50)
     assert (d.mru_format, d.mru_position_m, d.mru_heading_ref) == ("csv", (0, 0, 0), None)
+    assert d.realtime == "auto"
 
 
 def test_a_value_with_line_breaks_gives_a_one_line_error(tmp_path, capsys):
