@@ -329,14 +329,22 @@ def test_a_refused_real_time_set_up_runs_at_normal_priority_and_says_so(monkeypa
     monkeypatch.setattr(R.os, "sched_setscheduler", refuse)
     monkeypatch.setattr(R.os, "sched_setaffinity", refuse)
     monkeypatch.setattr(R.ctypes, "CDLL", refuse)
+    monkeypatch.setattr(R, "_may_lock_all", lambda: True)
     before = _policy()
     with R.realtime_priority("auto") as st:
         assert _policy() == before
         assert st["scheduler"] == "normal" and not st["memory_locked"] and st["cpu"] is None
         assert any(n.startswith("normal priority (SCHED_FIFO: Operation not permitted")
                    for n in st["notes"])
-        assert any(n.startswith("memory not locked") for n in st["notes"])
+        assert any(n.startswith("memory not locked (mlockall: Operation not permitted")
+                   for n in st["notes"])
     assert _policy() == before
+    # under a finite lock limit, without CAP_IPC_LOCK: not locked at all (growth past the
+    # limit would fail inside a tick)
+    monkeypatch.setattr(R, "_may_lock_all", lambda: False)
+    with R.realtime_priority("auto") as st:
+        assert not st["memory_locked"]
+        assert any("RLIMIT_MEMLOCK" in n for n in st["notes"])
 
 
 def test_a_paced_loop_that_never_sleeps_gives_up_its_core_now_and_then(monkeypatch):

@@ -92,9 +92,10 @@ def realtime_priority(mode: str = "auto", helpers=()):
     mode, ``scheduler`` "fifo" or "normal", ``priority``, ``memory_locked``, ``cpu`` the
     loop's core, ``helper_cpus``, ``notes`` what was not permitted, in words).
 
-    * Its memory is locked (``mlockall``, current and future pages): the system pages
-      out cold pages of the process (its code among them) and reads them back from disk
-      on the next touch, inside a tick; locked pages stay.
+    * Its memory is locked (``mlockall``, current and future pages; only where the
+      process may lock without limit): the system pages out cold pages of the process
+      (its code among them) and reads them back from disk on the next touch, inside a
+      tick; locked pages stay.
     * The thread runs SCHED_FIFO at :data:`RT_PRIORITY`: an ordinary process no longer
       preempts it (it sleeps between periods, so it leaves its core to them).
     * With two cores or more, the thread takes the allowed core that serves the fewest
@@ -125,7 +126,27 @@ def _why(exc: BaseException) -> str:
     return os.strerror(exc.errno) if getattr(exc, "errno", None) else str(exc)
 
 
+def _may_lock_all() -> bool:
+    """Locking every future page is safe: the process may lock without limit
+    (CAP_IPC_LOCK, bit 14 of its effective capabilities, or no RLIMIT_MEMLOCK).  Under a
+    finite limit, memory the loop allocates past it would fail (an allocation error
+    inside a tick) rather than stay unlocked."""
+    try:
+        import resource
+        if resource.getrlimit(resource.RLIMIT_MEMLOCK)[0] == resource.RLIM_INFINITY:
+            return True
+        with open("/proc/self/status") as f:
+            cap = next(int(ln.split()[1], 16) for ln in f if ln.startswith("CapEff:"))
+        return bool(cap >> 14 & 1)
+    except (ImportError, OSError, StopIteration, ValueError):
+        return False
+
+
 def _lock_memory(status: dict, undo: list) -> None:
+    if not _may_lock_all():
+        status["notes"].append("memory not locked (no CAP_IPC_LOCK and a finite "
+                               "RLIMIT_MEMLOCK)")
+        return
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
