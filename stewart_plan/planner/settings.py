@@ -53,6 +53,15 @@ class SQPSettings:
         its worst case) with the plans within 0.11 mm and 0.3 deg; 0.5 s padding or 0.9
         of the columns cost accuracy against IPOPT's plan.
 
+        ``local_warm_step``: with force rows, a screen's local QP starts from the last
+        QP's multipliers when that QP's step (max-norm, in the control points' units)
+        was below this (1e-2).  Force rows lie near their bounds wherever the static
+        load dominates, so a small step's screen adds rows beside many held ones and the
+        solution moves little: on the 2,000-knot benchmark with binding push and pull
+        limits the local QPs take 2-4 interior-point iterations instead of 7.  After a
+        larger step (the coarse start's first, 2.4e-2) a warm local QP took 13-16
+        instead of 7-11.  Plans without force rows keep cold screens.
+
     Inexact SQP: the QPs' tolerance
         ``qp_tol_first``: the first QP's tolerance (1e-2: the first steps are large).
 
@@ -150,15 +159,26 @@ class SQPSettings:
         (0.95: 0.96).
 
         ``force_select``: the force and power rows join the first selections of
-        ``fine_select`` and ``coarse_select`` beyond this x the active threshold instead
-        (0.99).  A force row's normalised value is its force over its limit, near 1
-        wherever the static load dominates:
+        ``coarse_select`` and ``fine_select`` beyond this x the active threshold instead
+        (0.99; the solve on every knot: ``fine_force_select``).  A force row's normalised
+        value is its force over its limit, near 1 wherever the static load dominates:
         at 0.95 nearly every knot's six force rows joined (11,646 rows on the 2,000-knot
         benchmark with binding push and pull limits, 3,546 of them active at the end),
         and row generation brings in those a step comes near anyway.  0.72-0.89 of the
         QP work on that benchmark at 500-4,000 knots and 0.67-0.94 on four push-bound
         test problems (1.0 on a power-bound one), the costs within 1e-8; 0.98 and 1.0
         did worse than 0.99.
+
+        ``fine_force_select``: the force and power rows the solve on every knot starts
+        with, beyond this x the active threshold at the coarse plan (0.995).  The coarse
+        plan lies near the answer and its screens are warm (``local_warm_step``), so
+        fewer rows pay: on the binding benchmark 4,860 force rows at the end instead of
+        8,058 (about 3,540 at their bounds).  Over that benchmark at 500-4,000 knots,
+        three push-bound and one power-bound test problems and a receding horizon,
+        0.77 of the QP work (interior-point iterations times rows) of 0.99 with cold
+        screens (0.56-0.93 on the benchmark, 1.06 and 1.22 on two small push-bound
+        problems), the costs within 1e-7; 0.993 and 0.997 did worse (0.83, 0.79), and
+        0.995 for the coarse start too (its QP work 1.9x).
 
         ``coarser_min_knots``: the fewest knots of the coarser level (a free start's
         spline of twice the control interval) worth solving (12).
@@ -186,6 +206,7 @@ class SQPSettings:
     local_max_new: float = 0.5
     local_pad_s: float = 1.0
     local_max_cols: float = 0.8
+    local_warm_step: float = 1e-2
     qp_tol_first: float = 1e-2
     qp_tol_schedule: tuple[tuple[float, float], ...] = (
         (1e-2, 1e-2), (1e-3, 1e-4), (1e-4, 1e-6), (-math.inf, 1e-8))
@@ -212,6 +233,7 @@ class SQPSettings:
     fine_select: float = 0.95
     coarse_select: float = 0.9
     force_select: float = 0.99
+    fine_force_select: float = 0.995
     coarser_min_knots: int = 12
     mild: float = 1.5
     join_s: float = 0.5

@@ -216,7 +216,8 @@ class SQPSolve:
         little far from a change (its sensitivity decays along the band), so each
         stretch of columns the new rows touch, widened by ``local_pad_s`` s each side, is
         solved with the last step held outside it (rows reaching outside carry that
-        part into their bounds)."""
+        part into their bounds).  With force rows, after a step below ``local_warm_step``,
+        each stretch starts from the last QP's multipliers (its new rows' at zero)."""
         Hb, grad, c0, Ar, lo, hi, _ = args
         reg = kw["reg"]
         dx_prev = self.screen_dx
@@ -244,6 +245,10 @@ class SQPSolve:
                 merged.append([a, e])
         zl = carried_by_id(self.z_prev[0], self.z_prev[1], ids)
         zu = carried_by_id(self.z_prev[0], self.z_prev[2], ids)
+        # with force rows, after a small step: from the last QP's multipliers
+        # (SQPSettings.local_warm_step)
+        warm = bool(self.prob.model.rows.forces) and \
+            float(np.max(np.abs(dx_prev), initial=0.0)) < self.s.local_warm_step
         dx = dx_prev.copy()
         qit, viol = 0, 0.0
         b = Hb.shape[0] - 1
@@ -266,7 +271,9 @@ class SQPSolve:
             kws = dict(kw, info=info, reg=None if reg is None else reg[rows])
             ds, zls, zus, qst, it = bandqp.solve(Hs, grad[a:e] + Hv[a:e], c0s, As,
                                                  lo[rows] - shift, hi[rows] - shift,
-                                                 np.zeros(ns), **kws)
+                                                 np.zeros(ns),
+                                                 z0=(zl[rows], zu[rows]) if warm else None,
+                                                 **kws)
             qit += it
             if qst is not SolverStatus.SUCCESS or not np.all(np.isfinite(ds)):
                 self.qp_iters += qit

@@ -159,7 +159,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
         _, g_c, _ = prob.evaluate(prob.control_points(x), jacobian=False)
         sel_k, sel_j = violation_mask(prob, np.where(np.isfinite(g_c), g_c, 1e9),
                                       opts.sqp.fine_select * level,
-                                      opts.sqp.force_select * level)
+                                      opts.sqp.fine_force_select * level)
         if carried is not None:
             sel_k, sel_j = sel_k | carried[0], sel_j | carried[1]
     start = np.asarray(guess, float)[:3] if free_start else d_init
