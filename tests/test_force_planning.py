@@ -374,3 +374,59 @@ def test_jacobian_evaluation_after_the_values_gives_the_same_rows():
     fc = model.force_cols
     assert np.abs(g1[:, fc]).min() > 0
     assert np.array_equal(g1, g2) and np.array_equal(J1, J2) and np.array_equal(g1, gv)
+
+
+def _local_qps(monkeypatch):
+    """Record (columns, warm started) of every banded QP the SQP solves, and each SQP's
+    number of variables: a screen's local QP has fewer columns than its SQP."""
+    import stewart_plan.planner.sqp as sqp
+    calls, sizes = [], []
+    solve, init = sqp.bandqp.solve, sqp.SQPSolve.__init__
+
+    def recorded(Hb, *args, **kw):
+        calls.append((Hb.shape[1], kw.get("z0") is not None))
+        return solve(Hb, *args, **kw)
+
+    def recorded_init(self, prob, *args, **kw):
+        sizes.append(prob.nx)
+        init(self, prob, *args, **kw)
+    monkeypatch.setattr(sqp.bandqp, "solve", recorded)
+    monkeypatch.setattr(sqp.SQPSolve, "__init__", recorded_init)
+    return calls, sizes
+
+
+def test_force_screens_start_warm_after_small_steps_and_keep_the_plan(monkeypatch):
+    """With force rows, a screen's local QP after a step below ``local_warm_step`` starts
+    from the last QP's multipliers; the plan keeps the push and pull limits (checked
+    with the dynamics) and is the plan with cold screens, to the QPs' tolerance (the
+    500-knot force benchmark, whose push and pull limits bind at a tenth of the knots)."""
+    from stewart_plan.bench import bench_problem
+    from stewart_plan.bench_forces import _variants
+    pr = dict(_variants(500, bench_problem))["limits_binding"]
+    limit = pr.platform.max_push_force
+    calls, sizes = _local_qps(monkeypatch)
+    warm = plan_problem(pr, with_baseline=False).plan
+    assert any(w for n, w in calls if n < max(sizes))      # warm local screens
+    cold_pr = replace(pr, planner=replace(pr.planner, sqp=replace(pr.planner.sqp,
+                                                                  local_warm_step=0.0)))
+    calls.clear()
+    cold = plan_problem(cold_pr, with_baseline=False).plan
+    assert not any(w for n, w in calls if n < max(sizes))
+    for plan in (warm, cold):
+        assert np.abs(_loads(pr, plan).force).max() <= limit * (1 + 1e-6)
+        assert plan.solver.feasible
+    assert np.abs(warm.upper - cold.upper).max() < 1e-6      # m, rad
+    rms = [float(np.sqrt(np.mean(p.residual ** 2))) for p in (warm, cold)]
+    assert abs(rms[0] - rms[1]) <= 1e-6 * rms[1]
+
+
+def test_screens_without_force_rows_stay_cold(monkeypatch):
+    """Without force rows no screen's QP starts warm, whatever ``local_warm_step``."""
+    pr = _problem({"preset": "none"}, z_mm=60.0, period_s=0.8)
+    pr = replace(pr, planner=replace(pr.planner, sqp=replace(pr.planner.sqp,
+                                                             local_warm_step=1e9)))
+    assert knot_model(pr.platform, pr.payload, pr.gravity).rows.forces == ()
+    calls, sizes = _local_qps(monkeypatch)
+    plan_problem(pr, with_baseline=False)
+    local = [w for n, w in calls if n < max(sizes)]
+    assert local and not any(local)
