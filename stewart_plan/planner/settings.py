@@ -58,9 +58,10 @@ class SQPSettings:
         was below this (1e-2).  Force rows lie near their bounds wherever the static
         load dominates, so a small step's screen adds rows beside many held ones and the
         solution moves little: on the 2,000-knot benchmark with binding push and pull
-        limits the local QPs take 2-4 interior-point iterations instead of 7.  After a
-        larger step (the coarse start's first, 2.4e-2) a warm local QP took 13-16
-        instead of 7-11.  Plans without force rows keep cold screens.
+        limits the solve on every knot's local QPs take 3-7 interior-point iterations
+        (7-17 cold).  After a larger step (the coarse start's first, 2.4e-2) a warm
+        local QP took 13-16 instead of 7-11.  Plans without force rows keep cold
+        screens.
 
     Inexact SQP: the QPs' tolerance
         ``qp_tol_first``: the first QP's tolerance (1e-2: the first steps are large).
@@ -174,11 +175,12 @@ class SQPSettings:
         plan lies near the answer and its screens are warm (``local_warm_step``), so
         fewer rows pay: on the binding benchmark 4,860 force rows at the end instead of
         8,058 (about 3,540 at their bounds).  Over that benchmark at 500-4,000 knots,
-        three push-bound and one power-bound test problems and a receding horizon,
-        0.77 of the QP work (interior-point iterations times rows) of 0.99 with cold
-        screens (0.56-0.93 on the benchmark, 1.06 and 1.22 on two small push-bound
-        problems), the costs within 1e-7; 0.993 and 0.997 did worse (0.83, 0.79), and
-        0.995 for the coarse start too (its QP work 1.9x).
+        three push-bound and one power-bound test problems and a receding horizon, with
+        warm screens 0.77 of the QP work (interior-point iterations times rows) of 0.99
+        with cold ones (0.56-0.93 on the benchmark, 1.06 and 1.22 on two small
+        push-bound problems; warm screens alone 0.92), the costs within 1e-7; 0.993
+        and 0.997 did worse (0.83, 0.79), and 0.995 for the coarse start too (its QP
+        work 1.9x).
 
         ``coarser_min_knots``: the fewest knots of the coarser level (a free start's
         spline of twice the control interval) worth solving (12).
