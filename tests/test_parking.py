@@ -250,7 +250,8 @@ def test_the_planner_ends_where_the_legs_can_stop(near_end, kin):
         return (L + st.up - p.min_length).max(), (L + st.down - p.min_length).min()
 
     d0 = np.zeros((3, 6))
-    free, _ = plan_window(kinp, ref, base, opts, d0, final=False)
+    # without force rows, as plan_problem plans it (far from the preset's force limits)
+    free, _ = plan_window(kinp, ref, base, replace(opts, force_rows=False), d0, final=False)
     assert end_stop(free)[0] > p.stroke                    # a stop would break the stroke
     res = plan_problem(pr, kinp, with_baseline=False)
     assert res.check.feasible and res.plan.solver.success
