@@ -359,6 +359,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
                                      "still running (serve: the last plan stayed in use)"),
     "controller.ticks.reanchor": ("simulate, serve", "ticks that re-anchored the MPC on the "
                                   "applied legs"),
+    "controller.ticks.saturated": ("simulate, serve", "tracking ticks whose target asked "
+                                   "more than the speed limit: met at the limit"),
     "controller.fallback_reasons.<reason>": ("simulate, serve", "ticks that did not track, "
                                              "by reason"),
     "timing": (SIM, "the controller's compute time per tick"),

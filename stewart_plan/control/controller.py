@@ -12,8 +12,9 @@ Every MPC period (``1 / mpc_rate_hz``, :mod:`.mpc_worker`, in its own process in
    warm started), from its own last plan one period on: where the forecast keeps
    every limit the deviation is zero, and the top tracks the estimate exactly; where
    it does not, the plan gives way in time.  It starts from the applied legs (the
-   forward kinematics on the predicted base, :class:`MPCAdapter`) after a brake or
-   when the QP fails from its own state.
+   forward kinematics on the predicted base, :class:`MPCAdapter`) only when the QP
+   fails from its own state (or after a park): after a brake the legs catch up with
+   the plan, as on a cold start.
 
 The plan is used from one MPC period after its job began (a fixed delay: the run does
 not depend on how long the solve took); with no plan in force (a cold start, after a
@@ -28,8 +29,11 @@ tracked on the estimate, guarded.  Every fast period (``1 / rate_hz``)
    singularity limits (functions of the six lengths alone), the move to it stays in the
    stroke, neither the target nor the next tick's state overshoots the speed limit
    before a jerk-limited stop, and a full brake from there stays in the stroke and the
-   joint limits; otherwise the legs brake to rest and ride the base (compensation is
-   given up, never a limit);
+   joint limits.  A target refused for its speed (the plan, on a forecast short of
+   the base, asks more than the limit) is met at the limit instead: its lengths with
+   the speed and acceleration brought within the limits (:meth:`.LimitGuard.
+   saturated`), guarded the same way.  Otherwise the legs brake to rest and ride the
+   base (compensation is given up, never a limit);
 5. moves each leg to it (:class:`~.legs.LegMover`): on the target's path, one period of
    the quintic to where the path is ``TRACK_S`` ahead; off it (a cold start, after a
    brake), ruckig's time-optimal move in the target's frame (:meth:`.LegMover.intercept`),
@@ -124,7 +128,7 @@ class CausalController(LimitGuard):
     one period: from a cold start that is the catch-up, then tracking).  The MPC plans
     the deviation from the reference that the limits ahead require (zero wherever the
     forecast keeps every limit), from its own last plan; it starts from the applied
-    legs only after a brake or when the QP fails from its own state.
+    legs only when the QP fails from its own state (or after a park).
 
     Parameters
     ----------
@@ -199,7 +203,7 @@ class CausalController(LimitGuard):
         self.records: list[TickRecord] = []
         self.mpc_records: list[Plan] = []
         self.counts = {"track": 0, "brake": 0, "park": 0, "qp_fail": 0, "reanchor": 0,
-                       "mpc_overruns": 0, "mpc_skipped": 0}
+                       "mpc_overruns": 0, "mpc_skipped": 0, "saturated": 0}
         # the kinematics' CasADi functions are shared and not reentrant: the MPC's
         # thread (its re-anchoring FK) and the fast loop take turns (two at once crashed)
         self._kin_lock = threading.Lock()
@@ -271,7 +275,10 @@ class CausalController(LimitGuard):
             # from its own last state (the plan chain: the legs follow it, or catch up
             # with it); from the reference itself at the start (with a dead band: from
             # the applied legs, a start inside the band is left there); from the applied
-            # legs after a brake, or when the QP fails from the others
+            # legs after a park, or when the QP fails from the others (not after a
+            # brake: planned from a brake's transient, the plan carried its deceleration
+            # on, and the legs fell further behind than catching up with the plan left
+            # them)
             if reanchor:
                 starts = [anchored]
             elif self._dev_next is not None:
@@ -355,6 +362,10 @@ class CausalController(LimitGuard):
         self._tick += 1
         return self.fast_tick(t)
 
+    #: the guard's refusals of the estimate's target that the legs meet at the speed
+    #: limit instead of braking (:meth:`.LimitGuard.saturated`)
+    SATURABLE = ("target speed/accel", "brake speed")
+
     #: MRU samples before the first plan of a cold start: its estimate of the base then
     #: has a rate.  From one sample the estimate holds the deck still, and the legs,
     #: sent towards where the deck was, lose more than a period undoing that start at
@@ -422,6 +433,7 @@ class CausalController(LimitGuard):
                 when = t + np.array([self.dt, self.track_s])
                 rp, rr, ra = at(when) if at is not None else \
                     (lambda r: (r.pose, r.rate, r.acc))(self.reference(when))
+                est = None
                 for planned in (False, True):
                     if planned and plan.planned_base is None:
                         break
@@ -435,6 +447,19 @@ class CausalController(LimitGuard):
                     reason = self.safe(target, _first(st), LegState(L[1], V[1], A[1]))
                     if not reason:
                         break
+                    if not planned:
+                        est = (target, _first(st), reason)
+                if reason and est is not None and est[2] in self.SATURABLE:
+                    # the legs cannot follow the plan within the speed limit (its
+                    # forecast fell short of the base): they go on towards the
+                    # estimate's target as fast as the limits allow, compensating,
+                    # where a brake gave up compensation for about a second and its
+                    # transient more (seed 7 of the beyond-envelope sea: z RMS after
+                    # engage 5.7 mm with the brake, 3.6 mm without)
+                    fb = self.saturated(est[0])
+                    if not self.safe(fb, est[1]):
+                        target, reason = fb, ""
+                        self.counts["saturated"] += 1
             except Exception as exc:   # IK failed far outside: brake
                 stop_if_signalled()
                 reason = f"error: {type(exc).__name__}"
@@ -444,7 +469,6 @@ class CausalController(LimitGuard):
             self._target = None
             self._set_move(self._brake_traj(self.state))
             self.mode = "brake"
-            self._reanchor = True
         else:
             self._target = target
             self._samples = self._cand_samples

@@ -113,6 +113,23 @@ class LimitGuard:
         return bool(np.max(np.abs(v + a * np.abs(a) / (2 * L.j_max))) <=
                     L.v_max * (1 + 1e-12))
 
+    def saturated(self, target: LegState) -> LegState:
+        """``target`` (lengths m, speeds m/s, accelerations m/s^2, (6,) each) with each
+        leg's speed clipped to the speed limit and its acceleration to the acceleration
+        limit and to |v| + a^2 / 2 j_max <= v_max (1 - 1e-6): the speed stays within the limit
+        after the target (:meth:`speed_recoverable`) and was within it before (ruckig
+        refuses a target at the limit still decelerating: it can only be reached from
+        above the limit); the same lengths.  The target of a leg that cannot follow its
+        path: the move to it runs at the limits towards the path (:meth:`.LegMover.
+        moves`)."""
+        L = self.lim
+        v = np.clip(target.velocity, -L.v_max, L.v_max)
+        # a millionth of the limit inside that curve: exactly on it ruckig's first
+        # step can fail (a target at 98.5 mm/s decelerating at its bound)
+        room = np.sqrt(2 * L.j_max * np.maximum(L.v_max * (1 - 1e-6) - np.abs(v), 0.0))
+        a = np.clip(target.acceleration, -np.minimum(room, L.a_max), np.minimum(room, L.a_max))
+        return LegState(target.length.copy(), v, a)
+
     def safe(self, target: LegState, ik, aim: LegState | None = None) -> str:
         """'' when tracking ``target`` (one period ahead; ``aim`` the tracking move's
         end, :meth:`LegMover.moves`) keeps every limit, else the reason."""

@@ -176,7 +176,9 @@ class LegMover:
             inp.min_velocity = [lo]
             try:
                 res = self._calc.calculate(inp, tr)
-            except (RuntimeError, ruckig.RuckigError):
+            except (RuntimeError, ValueError, ruckig.RuckigError):
+                # (ValueError: a result code the binding has no name for, e.g. -101,
+                # a duration past ruckig's range in a frame at the speed limit)
                 return False
             if res not in (ruckig.Result.Working, ruckig.Result.Finished):
                 return False
@@ -247,7 +249,7 @@ class LegMover:
                 inp.target_acceleration = [a1]
                 try:
                     res = self._calc.calculate(inp, tr)
-                except (RuntimeError, ruckig.RuckigError):
+                except (RuntimeError, ValueError, ruckig.RuckigError):
                     return False
                 return res in (ruckig.Result.Working, ruckig.Result.Finished)
             reached = None           # the last lead ruckig could reach (tr holds its move)

@@ -176,7 +176,9 @@ def timing_stats(records, period: float, mpc_records=(), mpc_period: float | Non
 class TickCounts:
     """How many control ticks ended in each mode (:class:`.controller.CausalController`):
     tracking, braking, parked, with a failed QP, re-anchored on the legs' state; and the
-    MPC jobs whose plan came late (``mpc_overruns``) or was skipped (``mpc_skipped``)."""
+    MPC jobs whose plan came late (``mpc_overruns``) or was skipped (``mpc_skipped``);
+    ``saturated``: the tracking ticks whose target was the estimate's, brought within
+    the speed limit (the plan asked more)."""
 
     track: int = 0
     brake: int = 0
@@ -185,6 +187,7 @@ class TickCounts:
     reanchor: int = 0
     mpc_overruns: int = 0
     mpc_skipped: int = 0
+    saturated: int = 0
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,124 @@
+"""The causal controller at the speed limit: a target the plan asks beyond it is met at
+the limit (``LimitGuard.saturated``), not braked from."""
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+import ruckig
+
+from stewart_plan import Kinematics, Platform
+from stewart_plan.control.controller import CausalController, LegState
+from stewart_plan.control.predictors import Hold
+from stewart_plan.control.simulate import simulate
+from stewart_plan.planner import hold_reference
+from stewart_plan.problem import parse_problem
+
+from helpers import check_every_limit
+
+SEA = """
+[base]
+kind = "sea_state"
+hs_m = 1.0
+tp_s = 10.0
+heading_deg = 150.0
+scale = 10.0
+seed = 5
+duration_s = 4.0
+[smoothing]
+rate_hz = 100
+"""
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return Kinematics(Platform.paper())
+
+
+@pytest.fixture(scope="module")
+def ctrl(kin):
+    p = kin.platform
+    c = CausalController(kin, lambda t: hold_reference(t, p.home_pose()), Hold(),
+                         setpoint_rate_hz=100)
+    yield c
+    c.close()
+
+
+def _reachable(lim, state: LegState, target: LegState) -> bool:
+    """Ruckig (independent of the guard) finds a move of each leg from ``state`` to
+    ``target`` within the limits."""
+    for j in range(6):
+        inp = ruckig.InputParameter(1)
+        inp.max_velocity, inp.max_acceleration = [lim.v_max], [lim.a_max]
+        inp.max_jerk = [lim.j_max]
+        inp.current_position = [state.length[j]]
+        inp.current_velocity = [state.velocity[j]]
+        inp.current_acceleration = [state.acceleration[j]]
+        inp.target_position = [target.length[j]]
+        inp.target_velocity = [target.velocity[j]]
+        inp.target_acceleration = [target.acceleration[j]]
+        try:
+            res = ruckig.Ruckig(1).calculate(inp, ruckig.Trajectory(1))
+        except (RuntimeError, ruckig.RuckigError):
+            return False
+        if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+            return False
+    return True
+
+
+def test_saturated_target_keeps_the_speed_limit_before_and_after(ctrl):
+    """Random targets up to twice the limits: the saturated one has the same lengths,
+    speed and acceleration within the limits with |v| + a^2 / 2 j <= v_max (the speed
+    limit kept after it, and before: ruckig reaches it from rest, which it refuses for
+    a target at the limit still decelerating); a target that already keeps that is
+    left as it is."""
+    L = ctrl.lim
+    rng = np.random.default_rng(3)
+    mid = np.full(6, (L.l_lo + L.l_hi) / 2)
+    rest = LegState(mid - 0.03, np.zeros(6), np.zeros(6))
+    for _ in range(200):
+        tg = LegState(mid + rng.uniform(-0.01, 0.01, 6), rng.uniform(-2, 2, 6) * L.v_max,
+                      rng.uniform(-2, 2, 6) * L.a_max)
+        s = ctrl.saturated(tg)
+        np.testing.assert_array_equal(s.length, tg.length)
+        v, a = s.velocity, s.acceleration
+        assert np.all(np.abs(v) <= L.v_max) and np.all(np.abs(a) <= L.a_max)
+        assert np.all(np.abs(v) + a * a / (2 * L.j_max) <= L.v_max * (1 + 1e-12))
+        assert ctrl.speed_recoverable(s) and ctrl.speed_recoverable(
+            LegState(s.length, -v, a))
+        assert _reachable(L, rest, s)
+        again = ctrl.saturated(s)
+        np.testing.assert_allclose(again.velocity, v, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(again.acceleration, a, rtol=0, atol=1e-12)
+    # at the limit, decelerating: ruckig refuses the target, and accepts it saturated
+    at = LegState(mid, np.full(6, L.v_max), np.full(6, -0.3 * L.a_max))
+    assert not _reachable(L, rest, at)
+    s = ctrl.saturated(at)
+    np.testing.assert_array_equal(s.acceleration, 0.0)
+    assert _reachable(L, rest, s)
+
+
+def _sea():
+    return parse_problem(tomllib.loads(SEA), "sea.toml")
+
+
+def test_a_plan_beyond_the_speed_limit_is_met_at_the_limit_not_braked(kin, monkeypatch):
+    """Beyond the envelope the AR forecast falls short of the base and the plan asks
+    more than the speed limit: the legs are taken there at the limit (ticks counted as
+    ``saturated``), where without it they brake; every limit is kept, and the top is
+    held better (z RMS from 1 s on)."""
+    res = simulate(_sea(), kin, references=False, threaded=False)
+    ticks = res.report()["controller"]["ticks"]
+    check_every_limit(res, kin)
+    monkeypatch.setattr(CausalController, "SATURABLE", ())
+    braked = simulate(_sea(), kin, references=False, threaded=False)
+    bt = braked.report()["controller"]["ticks"]
+    check_every_limit(braked, kin)
+    assert bt["saturated"] == 0 and bt["brake"] >= 5
+    assert ticks["saturated"] >= 3 and ticks["brake"] < bt["brake"]
+
+    def z_rms(r):
+        m = r.t >= 1.0
+        return float(np.sqrt(np.mean(r.residual[m, 2] ** 2)))
+    assert z_rms(res) < z_rms(braked)
