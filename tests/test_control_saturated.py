@@ -122,3 +122,39 @@ def test_a_plan_beyond_the_speed_limit_is_met_at_the_limit_not_braked(kin, monke
         m = r.t >= 1.0
         return float(np.sqrt(np.mean(r.residual[m, 2] ** 2)))
     assert z_rms(res) < z_rms(braked)
+
+
+def test_after_a_brake_the_legs_catch_up_with_the_plan_without_re_anchoring(kin,
+                                                                             monkeypatch):
+    """A brake (here three planted refusals of a joint limit, 1 s into a sea within the
+    envelope) leaves the MPC on its own plan: no job re-anchors on the braked legs, the
+    legs catch up with the plan, and the top is back within 2 mm of z 0.5 s later, with
+    every limit kept."""
+    from stewart_plan.control.guard import LimitGuard
+    pb = replace_sea(hs=0.4, T=2.5)
+    orig = LimitGuard.safe
+    hits = []
+
+    def planted(self, target, ik, aim=None):
+        if 50 <= self._tick <= 52 and aim is not None:
+            hits.append(self._tick)
+            return "target joint"
+        return orig(self, target, ik, aim)
+
+    monkeypatch.setattr(LimitGuard, "safe", planted)
+    res = simulate(pb, kin, references=False, threaded=False)
+    ticks = res.report()["controller"]["ticks"]
+    assert ticks["brake"] == 3 and hits
+    assert ticks["reanchor"] == 0 and ticks["saturated"] == 0
+    check_every_limit(res, kin)
+    m = res.t >= 1.6
+    assert np.abs(res.residual[m, 2]).max() < 2e-3
+    # the brake did give up compensation for a while (the planted refusals acted)
+    b = (res.t > 1.0) & (res.t < 1.6)
+    assert np.abs(res.residual[b, 2]).max() > np.abs(res.residual[m, 2]).max()
+
+
+def replace_sea(hs: float, T: float):
+    text = SEA.replace("hs_m = 1.0", f"hs_m = {hs}").replace("duration_s = 4.0",
+                                                            f"duration_s = {T}")
+    return parse_problem(tomllib.loads(text), "sea.toml")
