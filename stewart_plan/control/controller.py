@@ -455,7 +455,7 @@ class CausalController(LimitGuard):
                     # estimate's target as fast as the limits allow, compensating,
                     # where a brake gave up compensation for about a second and its
                     # transient more (seed 7 of the beyond-envelope sea: z RMS after
-                    # engage 5.7 mm with the brake, 3.6 mm without)
+                    # engage 5.7 mm braking and re-anchoring, 3.5 mm so)
                     fb = self.saturated(est[0])
                     if not self.safe(fb, est[1]):
                         target, reason = fb, ""
