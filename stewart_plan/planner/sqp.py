@@ -327,9 +327,14 @@ class SQPSolve:
     def second_order_correction(self, x: np.ndarray, dx: np.ndarray, g: np.ndarray):
         """The step of the last QP with its rows' bounds shifted by their linearisation
         error at ``x + dx`` (a second-order correction: the full step then lands on the
-        rows' curved bounds instead of beyond them), warm started from that QP; None when
-        that QP fails."""
-        args, kw, m, c0, Ar, zl, zu = self._last_qp
+        rows' curved bounds instead of beyond them); None when that QP fails.
+
+        It starts cold, as a first QP does: started from the last QP's multipliers
+        (re-centred to a complementarity of 0.1 each) it took 30 interior-point
+        iterations on the hard corpus cases, where a cold start takes 15; the bounds
+        move by the linearisation error alone, so the step lands within the QP's
+        tolerance of the same solution either way."""
+        args, kw, m, c0, Ar, _, _ = self._last_qp
         prob = self.prob
         cols = np.minimum(c0[:m, None] + np.arange(Ar.shape[1]), prob.nx - 1)
         lin = g + np.einsum("rw,rw->r", Ar[:m], dx[cols])
@@ -340,7 +345,7 @@ class SQPSolve:
         lo[:m] -= err
         hi[:m] -= err
         kw = dict(kw, info={})
-        ds, _, _, qst, qit = bandqp.solve(*args[:4], lo, hi, args[6], z0=(zl, zu), **kw)
+        ds, _, _, qst, qit = bandqp.solve(*args[:4], lo, hi, args[6], **kw)
         self.qp_iters += qit
         if qst is not SolverStatus.SUCCESS or not np.all(np.isfinite(ds)):
             return None
