@@ -487,13 +487,12 @@ class CausalController(LimitGuard):
                     L, psi, gamma, tilt, V, A = self.kin.tick_inverse(
                         rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb, ra + dev[:, 12:18], ab)
                     target = LegState(L[0], V[0], A[0])
-                    reason = self.safe(target, SimpleNamespace(psi=psi[0], gamma=gamma[0],
-                                                               tilt=tilt[0]),
-                                       LegState(L[1], V[1], A[1]))
+                    joints = SimpleNamespace(psi=psi[0], gamma=gamma[0], tilt=tilt[0])
+                    reason = self.safe(target, joints, LegState(L[1], V[1], A[1]))
                     if not reason:
                         break
                     if not planned:
-                        est = (target, _first(st), reason)
+                        est = (target, joints, reason)
                 if reason and est is not None and est[2] in self.SATURABLE:
                     # the legs cannot follow the plan within the speed limit (its
                     # forecast fell short of the base): they go on towards the
