@@ -199,7 +199,7 @@ for name, (prob, base, ref, st) in scenarios.items():
 # %% [markdown]
 # As the paper reports for its scenarios, every quantity stays inside its limit.  The check
 # below confirms it and gives the smallest margin of each limit (negative would mean a
-# violation).
+# violation), SI as every result (`m.unit`; `report.json` carries mm and deg).
 
 # %%
 for name, (prob, base, ref, st) in scenarios.items():
@@ -209,5 +209,5 @@ for name, (prob, base, ref, st) in scenarios.items():
     print(f"{name}: feasible = {rep.feasible}")
     for limit, m in rep.margins.items():
         if m.status != "not checked":
-            print(f"    {limit:<12} margin {m.margin:10.3f} {m.unit}")
+            print(f"    {limit:<12} margin {m.margin:10.4g} {m.unit}")
     assert rep.feasible

@@ -66,12 +66,13 @@ print(report.table(max_violations=12))
 # %% [markdown]
 # The table lists every limit with its smallest margin (negative: violated), the leg and
 # the time, then each violation interval: one maximal time interval in which one leg breaks
-# one limit, with the worst value reached.  The same data is in the report object:
+# one limit, with the worst value reached.  The same data is in the report object, SI
+# (`v.unit`: m, rad, m/s, ...; `v.to_dict()` gives the table's mm, deg, mm/s):
 
 # %%
 first = report.first_violation
 print(f"first violation: {first.limit} on leg {first.leg} from t = {first.t_start_s:.3f} s "
-      f"to {first.t_end_s:.3f} s, worst {first.worst:.2f} {first.unit}")
+      f"to {first.t_end_s:.3f} s, worst {first.worst:.4g} {first.unit}")
 by_limit = {}
 for v in report.violations:
     by_limit.setdefault(v.limit, set()).add(v.leg)

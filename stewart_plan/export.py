@@ -434,5 +434,6 @@ def _first_violation(report: FeasibilityReport) -> str:
     if v is None:
         return "see the report"
     leg = f" of leg {v.leg}" if v.leg is not None else ""
+    d = v.to_dict()                          # in the report's unit, as report.json
     return (f"first: {v.limit}{leg}, t = {v.t_start_s:.3f}..{v.t_end_s:.3f} s, "
-            f"worst {v.worst:.6g} {v.unit}")
+            f"worst {d['worst']:.6g} {d['unit']}")

@@ -82,7 +82,8 @@ class PlanResult:
         extra = {
             "residual": self.residual.to_report(),
             "transition": None if self.transition is None else self.transition.to_report(),
-            "within_spec_pct": within_spec(self.plan.t, self.plan.residual, self.problem.spec),
+            "within_spec_pct": within_spec(self.plan.t, self.plan.residual,
+                                           self.problem.spec).to_report(),
             "solver": _solver_dict(self.plan.solver),
             "compensated": self.compensated,
             "partial": self.residual.partial_intervals(),
@@ -103,7 +104,7 @@ class PlanResult:
                 "residual": residual_stats(self.baseline.t, self.baseline.residual,
                                            spec=self.problem.spec).to_report(),
                 "within_spec_pct": within_spec(self.baseline.t, self.baseline.residual,
-                                               self.problem.spec),
+                                               self.problem.spec).to_report(),
                 "feasible": bool(self.baseline_check.feasible),
                 "violations": [v.to_dict() for v in self.baseline_check.violations],
                 "clipped_samples": int(self.baseline.clipped.any(axis=1).sum()),
@@ -266,7 +267,8 @@ def summary_text(result: PlanResult, files: dict | None = None, extra: list[str]
         if m.status == "not checked":
             continue
         leg = "" if m.leg is None else f" leg {m.leg}"
-        lines.append(f"  {k:<12} {m.margin:>10.4g} {m.unit:<7}{leg} at t = {m.t_s:.3f} s")
+        md = m.to_dict()                     # in the report's units, as report.json
+        lines.append(f"  {k:<12} {md['margin']:>10.4g} {md['unit']:<7}{leg} at t = {m.t_s:.3f} s")
     if extra:
         lines.append("")
         lines += extra

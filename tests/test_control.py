@@ -165,10 +165,18 @@ def test_within_spec_counts_time_inside_the_band():
     r = np.zeros((101, 6))
     r[:51, 2] = 0.002          # 2 mm on the first half, z spec 1 mm
     out = within_spec(t, r, np.array([0, 0, 1e-3, 0, 0, 0]))
-    assert out["x_mm"] == 100.0 and not out["within"]
-    assert abs(out["z_mm"] - 49.5) < 1e-9     # trapezoid weights: 0.495 s of 1 s outside
-    assert out["overall"] == out["z_mm"]
-    assert within_spec(t, r, np.array([0, 0, 2e-3, 0, 0, 0]))["within"]
+    # trapezoid weights: samples 0..50 stand for 0.005 + 50 x 0.01 = 0.505 s outside
+    assert out.duration_s == pytest.approx(1.0, abs=1e-12)
+    assert out.dof_time_s[0] == out.duration_s and not out.within
+    assert out.dof_time_s[2] == pytest.approx(1.0 - 0.505, abs=1e-12)
+    assert out.overall_time_s == out.dof_time_s[2]
+    assert out.by_dof[2] == pytest.approx(0.495, abs=1e-12) and out.overall == out.by_dof[2]
+    d = out.to_report()        # report.json's per cent
+    assert d["x_mm"] == 100.0 and d["within"] is False
+    assert abs(d["z_mm"] - 49.5) < 1e-9 and d["overall"] == d["z_mm"]
+    assert within_spec(t, r, np.array([0, 0, 2e-3, 0, 0, 0])).within
+    one = within_spec(t[:1], r[:1], np.array([0, 0, 1e-3, 0, 0, 0]))   # a single sample
+    assert one.by_dof[2] == 0.0 and one.by_dof[0] == 1.0 and one.to_report()["z_mm"] == 0.0
 
 
 # --------------------------------------------------------------------------- limits
@@ -283,7 +291,8 @@ def test_simulate_report_is_the_typed_result_in_file_units(kin):
     assert [c.name for c in res.references] == ["clairvoyant", "reactive"]
     for c in res.references:
         assert rep[c.name]["residual"] == residual_stats(c.t, c.residual).to_report()
-        assert rep[c.name]["within_spec_pct"] == within_spec(c.t, c.residual, pb.spec)
+        assert rep[c.name]["within_spec_pct"] == within_spec(c.t, c.residual,
+                                                             pb.spec).to_report()
         assert rep[c.name]["feasible"] is c.feasible
     reactive = res.references[1]
     assert np.array_equal(reactive.t, res.t) and reactive.residual.shape == res.residual.shape

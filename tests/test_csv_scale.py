@@ -103,11 +103,11 @@ def test_violation_edges_are_the_interpolated_crossings():
     rep = check_setpoints(p, t, D, np.zeros((11, 6)), np.zeros((11, 6)))
     got = {(v.limit, v.leg): (v.t_start_s, v.t_end_s, v.worst) for v in rep.violations}
     # margin of leg 1 (stroke_min): -0.001 at t = 0.1, 0.07 at t = 0.2
-    assert got[("stroke_min", 1)] == pytest.approx((0.0, 0.1 + 0.1 * 0.001 / 0.071, -1.0))
+    assert got[("stroke_min", 1)] == pytest.approx((0.0, 0.1 + 0.1 * 0.001 / 0.071, -0.001))
     # leg 2: margin 0.08 at 0.3, -0.002 at 0.4, 0.08 at 0.5
     f = 0.08 / 0.082
-    assert got[("stroke_max", 2)] == pytest.approx((0.3 + 0.1 * f, 0.4 + 0.1 * (1 - f), 152.0))
-    assert got[("stroke_max", 3)] == pytest.approx((0.8 + 0.1 * 0.08 / 0.09, 1.0, 160.0))
+    assert got[("stroke_max", 2)] == pytest.approx((0.3 + 0.1 * f, 0.4 + 0.1 * (1 - f), 0.152))
+    assert got[("stroke_max", 3)] == pytest.approx((0.8 + 0.1 * 0.08 / 0.09, 1.0, 0.16))
     # the report's order: by start time, then limit order, then leg
     assert [(v.limit, v.leg) for v in rep.violations] == [("stroke_min", 1), ("stroke_max", 2),
                                                          ("stroke_max", 3)]

@@ -297,14 +297,14 @@ def test_rates_need_one_sample_more_than_their_order(n):
         assert (rep.margins[k].status == "not checked") == (n < need), (k, n)
     if n >= 3:   # the acceleration seen is the parabola's, 4 m/s^2: a violation
         assert not rep.feasible
-        assert rep.margins["accel"].margin == pytest.approx(1000.0 - 4000.0, rel=1e-9)
+        assert rep.margins["accel"].margin == pytest.approx(1.0 - 4.0, rel=1e-9)   # m/s^2
         assert "NOT FEASIBLE" in rep.verdict()
     else:        # two samples would have given an acceleration of 0, not 4 m/s^2
         assert rep.feasible and "accel" in rep.unchecked_limits
     if n >= 2:   # on a parabola the one-sided difference at the last sample is the
         # largest: 4 (t_end - h/2); the central ones inside are exact, 4 t
         top = 4 * (t[-1] - 0.005)
-        assert rep.margins["speed"].margin == pytest.approx(100.0 - 1e3 * top, abs=1e-9)
+        assert rep.margins["speed"].margin == pytest.approx(0.1 - top, abs=1e-12)
     # setpoints never give the joint angles
     assert "not checked: psi, gamma, singularity, push_force, pull_force, leg_power, " \
         "total_power (needs poses)" in rep.verdict()
@@ -315,8 +315,8 @@ def test_given_rates_count_as_checked_with_one_sample():
     t, D = heave_setpoints(1)
     rep = check_setpoints(P, t, D, np.full((1, 6), 0.05), np.full((1, 6), 0.5))
     assert rep.margins["speed"].status == "ok"
-    assert rep.margins["speed"].margin == pytest.approx(50.0)
-    assert rep.margins["accel"].margin == pytest.approx(500.0)
+    assert rep.margins["speed"].margin == pytest.approx(0.05)        # m/s
+    assert rep.margins["accel"].margin == pytest.approx(0.5)         # m/s^2
     assert rep.margins["jerk"].status == "not checked"
     assert "needs at least 2 samples" in rep.margins["jerk"].reason
 

@@ -110,8 +110,8 @@ def test_heave_stroke_violations_match_analytic_intervals(paper, kin):
           for n in range(2)]
     lo = [((math.pi - math.asin(s_lo) + 2 * math.pi * n) / w,
            (2 * math.pi + math.asin(s_lo) + 2 * math.pi * n) / w) for n in range(2)]
-    worst_hi = (math.hypot(z0 + A, CHORD) - lmin) * 1e3
-    worst_lo = (math.hypot(z0 - A, CHORD) - lmin) * 1e3
+    worst_hi = math.hypot(z0 + A, CHORD) - lmin             # m
+    worst_lo = math.hypot(z0 - A, CHORD) - lmin
 
     by = {(v.limit, v.leg): [] for v in rep.violations}
     for v in rep.violations:
@@ -127,12 +127,13 @@ def test_heave_stroke_violations_match_analytic_intervals(paper, kin):
                 assert v.t_start_s == pytest.approx(a, abs=1e-4)
                 assert v.t_end_s == pytest.approx(b, abs=1e-4)
                 # the peak (t = 1, 5 s) and trough (3, 7 s) are samples of the grid
-                assert v.worst == pytest.approx(worst, abs=1e-6)
-                assert v.unit == "mm"
+                assert v.worst == pytest.approx(worst, abs=1e-9)
+                assert (v.unit, v.report_unit) == ("m", "mm")
+                assert v.to_dict()["worst"] == v.worst * 1e3 and v.to_dict()["unit"] == "mm"
     m = rep.margins
-    assert m["stroke_max"].margin == pytest.approx(p.stroke * 1e3 - worst_hi, abs=1e-6)
+    assert m["stroke_max"].margin == pytest.approx(p.stroke - worst_hi, abs=1e-9)
     assert m["stroke_max"].t_s == pytest.approx(1.0) or m["stroke_max"].t_s == pytest.approx(5.0)
-    assert m["stroke_min"].margin == pytest.approx(worst_lo, abs=1e-6)
+    assert m["stroke_min"].margin == pytest.approx(worst_lo, abs=1e-9)
     assert m["stroke_min"].t_s in (pytest.approx(3.0), pytest.approx(7.0))
     assert m["stroke_max"].status == m["stroke_min"].status == "violated"
     for name in ("psi", "gamma", "speed", "accel", "jerk", "singularity"):
@@ -165,14 +166,15 @@ def test_feasible_motion_margins_match_direct_formulas(paper, kin):
 
     l, psi, gamma, _ = numpy_angles(paper, qU, qB)
     D = l - paper.min_length
-    assert rep.margins["stroke_min"].margin == pytest.approx(D.min() * 1e3, abs=1e-9)
-    assert rep.margins["stroke_max"].margin == pytest.approx((paper.stroke - D.max()) * 1e3, abs=1e-9)
+    assert rep.margins["stroke_min"].margin == pytest.approx(D.min(), abs=1e-12)
+    assert rep.margins["stroke_max"].margin == pytest.approx(paper.stroke - D.max(), abs=1e-12)
     kk, jj = np.unravel_index(np.argmax(D), D.shape)
     assert rep.margins["stroke_max"].leg == jj + 1
     assert rep.margins["stroke_max"].t_s == pytest.approx(t[kk])
-    lim = math.degrees(paper.psi_limit)
-    assert rep.margins["psi"].margin == pytest.approx(lim - np.degrees(np.abs(psi)).max(), abs=1e-9)
-    assert rep.margins["gamma"].margin == pytest.approx(lim - np.degrees(np.abs(gamma)).max(), abs=1e-9)
+    lim = paper.psi_limit
+    assert rep.margins["psi"].margin == pytest.approx(lim - np.abs(psi).max(), abs=1e-11)
+    assert rep.margins["gamma"].margin == pytest.approx(lim - np.abs(gamma).max(), abs=1e-11)
+    assert rep.margins["psi"].unit == "rad" and rep.margins["psi"].report_unit == "deg"
 
     # singularity guard against a finite-difference Jacobian of the direct formula
     eps = 1e-6
@@ -201,18 +203,20 @@ def test_hardware_model_checks_tilt(paper, kin_hw):
     rep = check_poses(kin_hw, t, qU)
     _, psi, _, tilt = numpy_angles(p, qU, np.zeros_like(qU))
     assert rep.margins["tilt"].status == "ok"
-    assert rep.margins["tilt"].bound == pytest.approx(24.25)
-    assert rep.margins["tilt"].margin == pytest.approx(24.25 - np.degrees(tilt).max(), abs=1e-8)
-    assert rep.margins["psi"].bound == pytest.approx(32.25)
-    assert rep.margins["psi"].margin == pytest.approx(32.25 - np.degrees(np.abs(psi)).max(), abs=1e-8)
+    assert rep.margins["tilt"].bound == pytest.approx(math.radians(24.25))
+    assert rep.margins["tilt"].to_dict()["bound"] == pytest.approx(24.25)
+    assert rep.margins["tilt"].margin == pytest.approx(math.radians(24.25) - tilt.max(), abs=1e-10)
+    assert rep.margins["psi"].bound == pytest.approx(math.radians(32.25))
+    assert rep.margins["psi"].margin == pytest.approx(math.radians(32.25) - np.abs(psi).max(),
+                                                      abs=1e-10)
     # a tilt limit just below the motion's largest tilt is then violated
     tight = p.replace(spherical_limit=float(tilt.max()) - math.radians(0.5))
     rep2 = check_poses(Kinematics(tight), t, qU)
     assert {v.limit for v in rep2.violations} == {"tilt"}
     for v in rep2.violations:
         inside = (t >= v.t_start_s) & (t <= v.t_end_s)
-        assert v.worst == pytest.approx(np.degrees(tilt[inside, v.leg - 1]).max(), abs=1e-8)
-        assert v.worst > math.degrees(tight.spherical_limit)
+        assert v.worst == pytest.approx(tilt[inside, v.leg - 1].max(), abs=1e-10)
+        assert v.worst > tight.spherical_limit
 
 
 # --------------------------------------------------------------------------- derivatives
@@ -266,10 +270,11 @@ def test_speed_margin_matches_analytic_peak(paper, kin):
     t = np.arange(0, 4 + h / 2, h)
     rep = check_poses(kin, t, heave_poses(t, z0, A, w))
     ld = heave_legs(t, z0, A, w)[1]
-    expected = paper.max_speed * 1e3 - np.abs(ld).max() * 1e3
-    assert rep.margins["speed"].margin == pytest.approx(expected, abs=0.05)  # mm/s
+    expected = paper.max_speed - np.abs(ld).max()
+    assert rep.margins["speed"].margin == pytest.approx(expected, abs=5e-5)  # m/s
     speed = [v for v in rep.violations if v.limit == "speed"]
-    assert speed and all(v.unit == "mm/s" and abs(v.worst) > 100 for v in speed)
+    assert speed and all(v.unit == "m/s" and abs(v.worst) > paper.max_speed for v in speed)
+    assert all(v.to_dict()["unit"] == "mm/s" for v in speed)
 
 
 def test_base_and_upper_moving_together_gives_zero_leg_speed(paper, kin):
@@ -342,12 +347,12 @@ def test_setpoint_speed_violation_intervals(paper):
                 tol = 1e-4 if given == "all" else 2e-3
                 assert x.t_start_s == pytest.approx(s, abs=tol)
                 assert x.t_end_s == pytest.approx(e, abs=tol)
-                assert x.worst == pytest.approx((-1) ** k * A * w * 1e3, rel=1e-3)
-        assert rep.margins["speed"].margin == pytest.approx((paper.max_speed - A * w) * 1e3,
-                                                            abs=0.02 if given == "all" else 0.1)
-        assert rep.margins["stroke_max"].margin == pytest.approx((S / 2 - A) * 1e3, abs=1e-6)
-        acc_ref = A * w ** 2 * 1e3
-        assert rep.margins["accel"].margin == pytest.approx(paper.max_accel * 1e3 - acc_ref,
+                assert x.worst == pytest.approx((-1) ** k * A * w, rel=1e-3)
+        assert rep.margins["speed"].margin == pytest.approx(paper.max_speed - A * w,
+                                                            abs=2e-5 if given == "all" else 1e-4)
+        assert rep.margins["stroke_max"].margin == pytest.approx(S / 2 - A, abs=1e-9)
+        acc_ref = A * w ** 2
+        assert rep.margins["accel"].margin == pytest.approx(paper.max_accel - acc_ref,
                                                             rel=1e-3)
 
 
@@ -369,7 +374,7 @@ def test_jerk_differences_never_invent_violations(paper):
     rep = check_setpoints(paper, t, six(D), six(vel), six(acc))
     assert rep.feasible, rep.table()
     jm = rep.margins["jerk"].margin
-    assert -1e-6 * J * 1e3 <= jm < 0.01 * J * 1e3     # reaches the limit, never beyond it
+    assert -1e-6 * J <= jm < 0.01 * J     # reaches the limit, never beyond it
 
 
 def test_single_sample_spike_and_violation_at_the_end(paper):
@@ -386,11 +391,12 @@ def test_single_sample_spike_and_violation_at_the_end(paper):
     spike, tail = sp
     assert spike.t_start_s < t[50] < spike.t_end_s
     assert spike.t_end_s - spike.t_start_s < 2 * h
-    # margin 100 mm/s at 0.49 s falls to -50 mm/s at 0.50 s: crossing 2/3 of the way
+    # margin 0.1 m/s at 0.49 s falls to -0.05 m/s at 0.50 s: crossing 2/3 of the way
     assert spike.t_start_s == pytest.approx(t[49] + h * 100 / 150)
-    assert spike.worst == pytest.approx(150.0)
-    assert tail.t_end_s == t[-1] and tail.worst == pytest.approx(-120.0)
-    assert rep.margins["speed"].margin == pytest.approx(-50.0)
+    assert spike.worst == pytest.approx(0.15)
+    assert tail.t_end_s == t[-1] and tail.worst == pytest.approx(-0.12)
+    assert rep.margins["speed"].margin == pytest.approx(-0.05)
+    assert rep.margins["speed"].to_dict()["margin"] == pytest.approx(-50.0)   # mm/s
     assert rep.margins["speed"].leg == 3 and rep.margins["speed"].t_s == pytest.approx(0.5)
 
 
@@ -417,7 +423,7 @@ def test_single_sample_checks_statics_only(paper, kin):
     # the forces need the accelerations of the poses
     assert rep.unchecked_limits == ("speed", "accel", "jerk", "push_force", "pull_force",
                                     "leg_power", "total_power")
-    assert rep.margins["stroke_max"].margin == pytest.approx(paper.stroke / 2 * 1e3, abs=1e-6)
+    assert rep.margins["stroke_max"].margin == pytest.approx(paper.stroke / 2, abs=1e-9)
 
 
 # --------------------------------------------------------------------------- report

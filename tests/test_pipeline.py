@@ -385,6 +385,31 @@ def test_run_problem_api_gate_matches_cli(tmp_path, kin):
         f.plan_csv = None
 
 
+def test_plan_margins_are_si_and_the_report_their_mm(tmp_path, kin):
+    """The plan's typed stroke margins are metres, as plan.csv's strokes say; report.json
+    holds the same margins in mm, serialised from them."""
+    res = pipeline.plan_problem(load_problem(write(tmp_path, PARTIAL_TOML.format(extra=""))),
+                                kin, with_baseline=False)
+    pipeline.write_plan(res, tmp_path / "out")
+    header, data = read_csv(tmp_path / "out" / "plan.csv")
+    D = data[:, [header.index(f"D{i}_mm") for i in range(1, 7)]] / 1000      # m
+    S = Platform.paper().stroke
+    m = res.check.margins
+    assert (m["stroke_max"].unit, m["stroke_max"].report_unit) == ("m", "mm")
+    # %.12g of mm: the strokes are in the file to 1e-12 m
+    assert m["stroke_max"].margin == pytest.approx(S - D.max(), abs=2e-12)
+    assert m["stroke_min"].margin == pytest.approx(D.min(), abs=2e-12)
+    assert m["stroke_max"].leg == int(np.argmax(D.max(axis=0))) + 1
+    assert m["stroke_max"].bound == S and m["stroke_min"].bound == 0.0
+    assert 0 < m["stroke_max"].margin < 0.01        # the 90 mm heave rides the stroke end
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())["margins"]
+    for k in ("stroke_max", "stroke_min", "speed", "accel"):
+        assert rep[k]["margin"] == m[k].margin * 1e3 and rep[k]["bound"] == m[k].bound * 1e3
+        assert rep[k]["unit"] == m[k].report_unit
+    assert rep["psi"]["margin"] == pytest.approx(math.degrees(m["psi"].margin), rel=1e-15)
+    assert rep["psi"]["unit"] == "deg" and m["psi"].unit == "rad"
+
+
 def test_cli_run_default_problem_short(tmp_path, capsys):
     """``run`` without PROBLEM runs the built-in default (here its first second, figures on)."""
     out = tmp_path / "out"

@@ -79,9 +79,9 @@ def assert_every_limit(kin: Kinematics, plan, base) -> None:
     # A fitted second derivative of a C2 spline whose jerk jumps by up to 2 max_jerk at a
     # knot is off by up to about dt * max_jerk / 3: an acceleration riding its limit (minus
     # the 1 % margin) can read a little beyond it.  Anything more is a real break.
-    acc_tol = 1e3 * dt * p.max_jerk / 3                              # mm/s^2
+    acc_tol = dt * p.max_jerk / 3                                    # m/s^2
     bad = [v for v in bad if not (v.limit == "accel"
-                                  and abs(v.worst) <= 1e3 * p.max_accel + acc_tol)]
+                                  and abs(v.worst) <= p.max_accel + acc_tol)]
     assert not bad, fd.table()
     st = kin.inverse(plan.upper, base.pose, plan.upper_rate, base.rate, plan.upper_acc,
                      base.acc)

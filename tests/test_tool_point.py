@@ -411,7 +411,7 @@ def test_spec_and_dead_band_at_the_tool_point(kin):
     upper_fk = kin.forward(res.plan.legs.length, res.plan.base, guess=res.plan.upper)
     held = problem.reference().pose
     r = np.column_stack([tip_positions(upper_fk) - held[:, :3], upper_fk[:, 3:] - held[:, 3:]])
-    want = within_spec(res.plan.t, r, problem.spec)
+    want = within_spec(res.plan.t, r, problem.spec).to_report()
     for key, pct in want.items():
         assert rep["within_spec_pct"][key] == pytest.approx(pct, abs=1e-9) \
             if key != "within" else rep["within_spec_pct"][key] == pct

@@ -43,4 +43,5 @@ def after_engage(t, residual, engage_s, spec) -> dict | None:
     m = np.asarray(t) >= engage_s - 1e-12
     return {"from_s": float(engage_s),
             "residual": residual_stats(np.asarray(t)[m], np.asarray(residual)[m]).to_report(),
-            "within_spec_pct": within_spec(np.asarray(t)[m], np.asarray(residual)[m], spec)}
+            "within_spec_pct": within_spec(np.asarray(t)[m], np.asarray(residual)[m],
+                                           spec).to_report()}

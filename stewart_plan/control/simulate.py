@@ -221,7 +221,7 @@ class Comparison:
                "after_engage": after_engage(self.t, self.residual, engage_s, spec),
                "method": self.method,
                "residual": residual_stats(self.t, self.residual).to_report(),
-               "within_spec_pct": within_spec(self.t, self.residual, spec),
+               "within_spec_pct": within_spec(self.t, self.residual, spec).to_report(),
                "feasible": self.feasible}
         if self.check is not None:
             out["violations"] = _merged_check(self.check.setpoints,
@@ -286,7 +286,7 @@ class SimResult:
             "residual": self.residual_stats.to_report(),
             "engage_s": self.engage_s,
             "after_engage": after_engage(self.t, self.residual, self.engage_s, problem.spec),
-            "within_spec_pct": within_spec(self.t, self.residual, problem.spec),
+            "within_spec_pct": within_spec(self.t, self.residual, problem.spec).to_report(),
             "compensated": self.compensated,
             "spec": {key: float(v / f) for key, v, f in
                      zip(("x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"), problem.spec,
@@ -530,7 +530,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                      check=SimChecks(setpoints=spc, poses=poc),
                      residual_stats=residual_stats(t, res),
                      feasible=_merged_check(spc, poc)["feasible"],
-                     compensated=bool(wsp["within"]), duration_s=T,
+                     compensated=wsp.within, duration_s=T,
                      mru_history_s=n_hist * dt_c, ticks=TickCounts(**ctrl.counts),
                      fallback_reasons=tuple(ctrl.fallback_reasons().items()),
                      timing=timing_stats(ctrl.records, dt_c, ctrl.mpc_records,

@@ -4,23 +4,27 @@ A motion is given either as **poses** (times, upper pose and optionally lower po
 or as **leg setpoints** (times, strokes ``D = l - l_min`` and optionally leg speeds and
 accelerations).  Every limit is checked at every sample:
 
-==============  =====================================  =========
-limit           condition                              unit
-==============  =====================================  =========
-``stroke_min``  ``D >= 0``                             mm
-``stroke_max``  ``D <= stroke``                        mm
-``psi``         ``|psi| <= platform.psi_limit``        deg
-``gamma``       ``|gamma| <= platform.gamma_limit``    deg
-``tilt``        ``tilt <= platform.tilt_limit``        deg  (``hardware`` model only)
-``speed``       ``|dl/dt| <= max_speed``               mm/s
-``accel``       ``|d2l/dt2| <= max_accel``             mm/s^2
-``jerk``        ``|d3l/dt3| <= max_jerk``              mm/s^3
-``singularity`` ``conditioning >= min_conditioning``   1 (dimensionless)
-``push_force``  ``F <= max_push_force``                N
-``pull_force``  ``F >= -max_pull_force``               N
-``leg_power``   ``|F dl/dt| <= max_leg_power``         W
-``total_power`` ``sum(max(P, 0)) <= max_total_power``  W  (whole platform, ``P = F dl/dt``)
-==============  =====================================  =========
+==============  =====================================  ========  ===========
+limit           condition                              SI unit   report unit
+==============  =====================================  ========  ===========
+``stroke_min``  ``D >= 0``                             m         mm
+``stroke_max``  ``D <= stroke``                        m         mm
+``psi``         ``|psi| <= platform.psi_limit``        rad       deg
+``gamma``       ``|gamma| <= platform.gamma_limit``    rad       deg
+``tilt``        ``tilt <= platform.tilt_limit``        rad       deg  (``hardware`` model only)
+``speed``       ``|dl/dt| <= max_speed``               m/s       mm/s
+``accel``       ``|d2l/dt2| <= max_accel``             m/s^2     mm/s^2
+``jerk``        ``|d3l/dt3| <= max_jerk``              m/s^3     mm/s^3
+``singularity`` ``conditioning >= min_conditioning``   1         1 (dimensionless)
+``push_force``  ``F <= max_push_force``                N         N
+``pull_force``  ``F >= -max_pull_force``               N         N
+``leg_power``   ``|F dl/dt| <= max_leg_power``         W         W
+``total_power`` ``sum(max(P, 0)) <= max_total_power``  W         W  (whole platform, ``P = F dl/dt``)
+==============  =====================================  ========  ===========
+
+The :class:`Margin` and :class:`Violation` results carry SI (their ``unit``,
+:data:`SI_UNITS`); ``report.json`` and the table carry the report unit (their
+``report_unit``, :data:`UNITS`), applied in their ``to_dict`` alone.
 
 The forces ``F`` (positive pushing the joints apart) are those of
 :class:`~stewart_plan.dynamics.Dynamics` (payload, legs, gravity, the base's motion in
@@ -61,10 +65,11 @@ from __future__ import annotations
 from .checks import DEFAULT_TOLERANCE, evaluate
 from .csv import check_csv, csv_kind, load_motion_csv, load_setpoints_csv
 from .poses import check_poses, pose_derivatives
-from .report import LIMITS, UNITS, FeasibilityReport, LegTrajectory, Margin, Margins, Violation
+from .report import (LIMITS, SI_UNITS, UNITS, FeasibilityReport, LegTrajectory, Margin, Margins,
+                     Violation)
 from .setpoints import check_setpoints, check_setpoints_on_base, compensation_poses
 
-__all__ = ["LIMITS", "UNITS", "LegTrajectory", "Violation", "Margin", "Margins",
+__all__ = ["LIMITS", "SI_UNITS", "UNITS", "LegTrajectory", "Violation", "Margin", "Margins",
            "FeasibilityReport",
            "check_poses", "check_setpoints", "check_setpoints_on_base", "compensation_poses",
            "check_csv", "load_motion_csv",

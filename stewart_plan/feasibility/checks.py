@@ -11,8 +11,8 @@ import numpy as np
 
 from ..geometry import Platform
 from ..intervals import run_bounds
-from .report import (FORCE_KEYS, LIMITS, POSE_LIMITS, TO_UNIT, UNITS, FeasibilityReport,
-                     LegTrajectory, Margin, Margins, Violation)
+from .report import (FORCE_KEYS, LIMITS, POSE_LIMITS, FeasibilityReport, LegTrajectory,
+                     Margin, Margins, Violation)
 
 #: the quantity each limit bounds (attribute of LegTrajectory)
 _QUANTITY = {"stroke_min": "stroke", "stroke_max": "stroke", "psi": "psi", "gamma": "gamma",
@@ -42,14 +42,12 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
     margins: dict[str, Margin] = {}
     found: list[_Runs] = []
     for order, k in enumerate(LIMITS):
-        unit = UNITS[k]
-        f = TO_UNIT[unit]
         q = getattr(traj, _QUANTITY[k])
         bound = bounds[k]
         if q is None or bound is None:
             reason = _reason(k, traj, platform)
-            margins[k] = Margin(k, None, None, None, None if bound is None else bound * f,
-                                unit, "not checked", reason)
+            margins[k] = Margin(k, None, None, None, None if bound is None else float(bound),
+                                "not checked", reason)
             continue
         q = np.asarray(q, float)
         per_leg = q.ndim == 2
@@ -74,8 +72,8 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
         tk = tp if k in POSE_LIMITS else t
         kk, jj = np.unravel_index(int(np.argmin(m)), m.shape)
         status = "violated" if np.any(bad) else "ok"
-        margins[k] = Margin(k, float(m[kk, jj] * f), int(jj) + 1 if per_leg else None,
-                            float(tk[kk]), float(bound * f), unit, status)
+        margins[k] = Margin(k, float(m[kk, jj]), int(jj) + 1 if per_leg else None,
+                            float(tk[kk]), float(bound), status)
         if status == "ok":
             continue
         for j in range(Q.shape[1]):
@@ -84,7 +82,7 @@ def evaluate(traj: LegTrajectory, platform: Platform, *, source=None,
                 continue
             worst = _worst(starts, ends, Q[:, j], k)
             ts, te = _edges(tk, m[:, j], starts, ends)
-            found.append(_Runs(ts, te, worst * f, order, j + 1 if per_leg else None, k, unit))
+            found.append(_Runs(ts, te, worst, order, j + 1 if per_leg else None, k))
     return FeasibilityReport(feasible=not found, violations=_in_report_order(found),
                              margins=Margins(tuple(margins.values())), platform=platform,
                              trajectory=traj,
@@ -97,11 +95,10 @@ class _Runs(NamedTuple):
 
     t_start: np.ndarray       # (R,) s
     t_end: np.ndarray         # (R,) s
-    worst: np.ndarray         # (R,) in ``unit``
+    worst: np.ndarray         # (R,) SI, the limit's unit
     order: int                # the limit's place in LIMITS
     leg: int | None           # 1..6, None for the singularity guard and total power
     limit: str
-    unit: str
 
 
 def _in_report_order(found: list[_Runs]) -> tuple[Violation, ...]:
@@ -116,7 +113,7 @@ def _in_report_order(found: list[_Runs]) -> tuple[Violation, ...]:
     order = np.array([r.order for r in found])[which]
     leg = np.array([0 if r.leg is None else r.leg for r in found])[which]
     idx = np.lexsort((leg, order, round_ns(ts)))
-    return tuple(Violation(found[i].limit, found[i].leg, a, b, w, found[i].unit)
+    return tuple(Violation(found[i].limit, found[i].leg, a, b, w)
                  for i, a, b, w in zip(which[idx].tolist(), ts[idx].tolist(),
                                        te[idx].tolist(), worst[idx].tolist()))
 

@@ -2,8 +2,11 @@
 :class:`Margin`, :class:`Margins` and :class:`FeasibilityReport`, with its table and
 ``report.json``.
 
-The limits, their report units and the factor from SI to each unit are defined here,
-once, for the checks and the report alike.
+The results are SI (:data:`SI_UNITS`: m, rad, m/s, m/s^2, m/s^3, N, W; the conditioning
+is dimensionless).  ``report.json`` and the table carry the report's units (:data:`UNITS`:
+mm, deg, mm/s, ...), applied in :meth:`Margin.to_dict` and :meth:`Violation.to_dict`
+alone.  The limits, both units and the factor from SI to each report unit are defined
+here, once, for the checks and the report alike.
 """
 from __future__ import annotations
 
@@ -23,6 +26,10 @@ LIMITS = ("stroke_min", "stroke_max", "psi", "gamma", "tilt", "speed", "accel", 
 UNITS = {"stroke_min": "mm", "stroke_max": "mm", "psi": "deg", "gamma": "deg", "tilt": "deg",
          "speed": "mm/s", "accel": "mm/s^2", "jerk": "mm/s^3", "singularity": "1",
          "push_force": "N", "pull_force": "N", "leg_power": "W", "total_power": "W"}
+#: the SI unit of each limit: the unit of the results (:class:`Margin`, :class:`Violation`)
+SI_UNITS = {"stroke_min": "m", "stroke_max": "m", "psi": "rad", "gamma": "rad", "tilt": "rad",
+            "speed": "m/s", "accel": "m/s^2", "jerk": "m/s^3", "singularity": "1",
+            "push_force": "N", "pull_force": "N", "leg_power": "W", "total_power": "W"}
 #: factor from SI to the report unit
 TO_UNIT = {"mm": 1e3, "deg": 180.0 / math.pi, "mm/s": 1e3, "mm/s^2": 1e3, "mm/s^3": 1e3,
            "1": 1.0, "N": 1.0, "W": 1.0}
@@ -81,14 +88,21 @@ class LegTrajectory:
         return next((n for k, n in self.samples_needed if k == limit), None)
 
 
+def in_report_unit(limit: str, value: float | None) -> float | None:
+    """A value of ``limit``, SI (:data:`SI_UNITS`), in its report unit (:data:`UNITS`)."""
+    return None if value is None else value * TO_UNIT[UNITS[limit]]
+
+
 @dataclass(frozen=True)
 class Violation:
-    """One maximal interval in which one leg breaks one limit.
+    """One maximal interval in which one leg breaks one limit, SI (:attr:`unit`).
 
-    ``leg`` is 1..6 (None for ``singularity`` and ``total_power``, properties of the
-    whole platform);
-    ``worst`` is the extreme of the bounded quantity inside the interval (signed, for
-    two-sided limits the value of largest magnitude), in ``unit``.
+    ``limit`` the limit's name (:data:`LIMITS`); ``leg`` is 1..6 (None for
+    ``singularity`` and ``total_power``, properties of the whole platform);
+    ``t_start_s``, ``t_end_s`` the interval, s; ``worst`` the extreme of the bounded
+    quantity inside the interval (signed, for two-sided limits the value of largest
+    magnitude) in the limit's SI unit (m, rad, m/s, m/s^2, m/s^3, N, W, 1).
+    :meth:`to_dict` gives it in the report's unit (:attr:`report_unit`).
     """
 
     limit: str
@@ -96,20 +110,37 @@ class Violation:
     t_start_s: float
     t_end_s: float
     worst: float
-    unit: str
+
+    @property
+    def unit(self) -> str:
+        """The SI unit of ``worst`` (:data:`SI_UNITS`)."""
+        return SI_UNITS[self.limit]
+
+    @property
+    def report_unit(self) -> str:
+        """The unit of ``worst`` in ``report.json`` and the table (:data:`UNITS`)."""
+        return UNITS[self.limit]
 
     def to_dict(self) -> dict:
+        """``report.json``'s violation, in the report's unit."""
         return {"limit": self.limit, "leg": self.leg, "t_start_s": self.t_start_s,
-                "t_end_s": self.t_end_s, "worst": self.worst, "unit": self.unit}
+                "t_end_s": self.t_end_s, "worst": in_report_unit(self.limit, self.worst),
+                "unit": self.report_unit}
 
 
 @dataclass(frozen=True)
 class Margin:
-    """Smallest margin of one limit over the motion (negative = violated), in ``unit``.
+    """Smallest margin of one limit over the motion (negative = violated), SI
+    (:attr:`unit`).
 
-    ``status`` is ``"ok"``, ``"violated"`` or ``"not checked"`` (then ``margin``,
-    ``leg`` and ``t_s`` are None and ``reason`` says why).  ``bound`` is the limit
-    value in ``unit`` (0 for ``stroke_min``).
+    ``limit`` the limit's name (:data:`LIMITS`); ``margin`` the smallest distance of
+    the bounded quantity to its bound, inside positive, in the limit's SI unit (m, rad,
+    m/s, m/s^2, m/s^3, N, W, 1), reached by ``leg`` (1..6, None for a whole-platform
+    limit) at ``t_s`` (s); ``bound`` the limit value in the same unit (0 for
+    ``stroke_min``; None: the platform sets no such limit).  ``status`` is ``"ok"``,
+    ``"violated"`` or ``"not checked"`` (then ``margin``, ``leg`` and ``t_s`` are None
+    and ``reason`` says why).  :meth:`to_dict` gives it in the report's unit
+    (:attr:`report_unit`).
     """
 
     limit: str
@@ -117,13 +148,25 @@ class Margin:
     leg: int | None
     t_s: float | None
     bound: float | None
-    unit: str
     status: str
     reason: str | None = None
 
+    @property
+    def unit(self) -> str:
+        """The SI unit of ``margin`` and ``bound`` (:data:`SI_UNITS`)."""
+        return SI_UNITS[self.limit]
+
+    @property
+    def report_unit(self) -> str:
+        """The unit of ``margin`` and ``bound`` in ``report.json`` and the table
+        (:data:`UNITS`)."""
+        return UNITS[self.limit]
+
     def to_dict(self) -> dict:
-        d = {"margin": self.margin, "leg": self.leg, "t_s": self.t_s, "bound": self.bound,
-             "unit": self.unit, "status": self.status}
+        """``report.json``'s margin, in the report's unit."""
+        d = {"margin": in_report_unit(self.limit, self.margin), "leg": self.leg,
+             "t_s": self.t_s, "bound": in_report_unit(self.limit, self.bound),
+             "unit": self.report_unit, "status": self.status}
         if self.reason is not None:
             d["reason"] = self.reason
         return d
@@ -277,7 +320,8 @@ class FeasibilityReport:
         lines += ["", hdr, "-" * len(hdr)]
         for k in LIMITS:
             m = self.margins[k]
-            bound = _bound_text(k, m)
+            md = m.to_dict()     # the table speaks the report's units
+            bound = _bound_text(k, md)
             if m.status == "not checked":
                 lines.append(f"{k:<12} {bound:>20} {'-':>13} {'-':>4} {'-':>10}  "
                              f"not checked ({m.reason})")
@@ -285,7 +329,7 @@ class FeasibilityReport:
             leg = "-" if m.leg is None else str(m.leg)
             status = "OK" if m.status == "ok" else f"VIOLATED ({counts[k]} interval" \
                      f"{'s' if counts[k] != 1 else ''})"
-            lines.append(f"{k:<12} {bound:>20} {_num(m.margin):>13} {leg:>4} "
+            lines.append(f"{k:<12} {bound:>20} {_num(md['margin']):>13} {leg:>4} "
                          f"{m.t_s:>10.4f}  {status}")
         lines.append("")
         lines.append(self.verdict())
@@ -296,8 +340,9 @@ class FeasibilityReport:
             lines += [vh, "-" * len(vh)]
             for i, v in enumerate(self.violations[:max_violations]):
                 leg = "-" if v.leg is None else str(v.leg)
+                d = v.to_dict()
                 lines.append(f"{i + 1:>4}  {v.limit:<12} {leg:>4} {v.t_start_s:>12.4f} "
-                             f"{v.t_end_s:>12.4f} {_num(v.worst):>12}  {v.unit}")
+                             f"{v.t_end_s:>12.4f} {_num(d['worst']):>12}  {d['unit']}")
             if len(self.violations) > max_violations:
                 lines.append(f"... and {len(self.violations) - max_violations} more "
                              "(all are in the JSON report)")
@@ -308,19 +353,21 @@ def _num(x: float) -> str:
     return f"{x:.4g}" if abs(x) >= 1e5 or (x != 0 and abs(x) < 1e-3) else f"{x:.3f}"
 
 
-def _bound_text(k: str, m: Margin) -> str:
-    if m.bound is None:
+def _bound_text(k: str, m: dict) -> str:
+    """The bound column of the table, from :meth:`Margin.to_dict` (the report's unit)."""
+    b = m["bound"]
+    if b is None:
         return "-"
-    u = m.unit if m.unit != "1" else ""
+    u = m["unit"] if m["unit"] != "1" else ""
     if k == "stroke_min":
-        return f">= {m.bound:g} {u}"
+        return f">= {b:g} {u}"
     if k == "stroke_max":
-        return f"<= {m.bound:g} {u}"
+        return f"<= {b:g} {u}"
     if k == "singularity":
-        return f"cond >= {m.bound:g}"
+        return f"cond >= {b:g}"
     if k in ("tilt", "push_force", "total_power"):
-        return f"<= {m.bound:g} {u}"
+        return f"<= {b:g} {u}"
     if k == "pull_force":
-        return f">= {-m.bound:g} {u}"
-    return f"|.| <= {m.bound:g} {u}"
+        return f">= {-b:g} {u}"
+    return f"|.| <= {b:g} {u}"
 
