@@ -19,7 +19,7 @@ limit           condition                              SI unit   report unit
 ``push_force``  ``F <= max_push_force``                N         N
 ``pull_force``  ``F >= -max_pull_force``               N         N
 ``leg_power``   ``|F dl/dt| <= max_leg_power``         W         W
-``total_power`` ``sum(max(P, 0)) <= max_total_power``  W         W  (whole platform, ``P = F dl/dt``)
+``total_power`` ``sum(max(P, 0)) <= max_total_power``  W         W  (whole platform, P = F dl/dt)
 ==============  =====================================  ========  ===========
 
 The :class:`Margin` and :class:`Violation` results carry SI (their ``unit``,
