@@ -12,7 +12,7 @@ import pytest
 
 from stewart_plan.bem import (COLUMNS, default_rao_table, default_rao_table_path, load_vessel,
                               read_rao_table, write_rao_csv)
-from stewart_plan.bem.solve import MIRROR_SIGN, natural_period
+from stewart_plan.bem.solve import MIRROR_SIGN, file_degrees, natural_period
 from stewart_plan.cli import main
 from stewart_plan.errors import StewartInputError
 from helpers import write
@@ -46,6 +46,18 @@ def test_default_barge_file_reads():
     assert list(v.headings_deg) == [0, 30, 60, 90, 120, 150, 180]
     assert math.isinf(v.water_depth_m) and v.roll_damping_ratio == 0.05
     assert v.mass_kg is None and v.box_volume_m3 == 18000.0
+
+
+def test_file_degrees_are_the_vessel_files_values():
+    """Headings in rad back in degrees: radians to degrees is not exact (30 deg comes back
+    29.999999999999996), so each heading is the vessel file's value or its mirror image."""
+    v = load_vessel(BARGE)
+    given = np.asarray(v.headings_deg, float)
+    mirrored = (360.0 - given[1:-1]) % 360.0
+    rad = np.radians(np.concatenate([given, mirrored]))
+    assert not np.array_equal(np.degrees(rad[:7]), given)     # the inexact round trip
+    assert file_degrees(rad, v).tolist() == given.tolist() + [330, 300, 270, 240, 210]
+    assert file_degrees((), v).size == 0
 
 
 def test_fingerprint_is_the_hulls(tmp_path):

@@ -63,7 +63,7 @@ def result(vessel_file, cache):
 
 def test_heave_follows_long_waves(result):
     """T = 60 s (a 5.6 km wave over a 40 m box): heave RAO -> 1, in phase with the wave."""
-    for b in result.headings_deg:
+    for b in np.degrees(result.headings_rad):
         assert result.at_heading(b)[2, -1] == pytest.approx(1.0, abs=0.01)
 
 
@@ -72,9 +72,9 @@ def test_pitch_and_roll_follow_the_wave_slope(result):
     (eta = cos(wt - k x cos b - k y sin b) -> ry = Re(i k cos b e^{iwt}),
     rx = Re(-i k sin b e^{iwt})); heading 0 = following seas, 180 = head seas."""
     k = (2 * math.pi / PERIODS[-1]) ** 2 / G
-    for b in result.headings_deg:
+    for br in result.headings_rad:
+        b = math.degrees(br)
         H = result.at_heading(b)[:, -1]
-        br = math.radians(b)
         assert H[4] == pytest.approx(1j * k * math.cos(br), abs=0.02 * k), b
         assert H[3] == pytest.approx(-1j * k * math.sin(br), abs=0.02 * k), b
 
@@ -88,7 +88,7 @@ def test_head_and_following_seas_excite_no_sway_roll_yaw(result):
 def test_mirror_heading_matches_a_direct_solve(result):
     """315 deg was solved, 270 deg mirrored from 90: the mirror rule y, rx, rz -> -y, -rx, -rz
     reproduces the direct solve of 315 from 45."""
-    assert result.mirrored_deg == (270.0,)
+    assert result.mirrored_rad == (math.radians(270.0),)
     assert np.allclose(result.at_heading(315), result.at_heading(45) * MIRROR_SIGN[:, None],
                        rtol=1e-5, atol=1e-9)
 
@@ -98,7 +98,7 @@ def test_heave_natural_period_is_the_hydrostatic_estimate(result):
     added mass at w_n (interpolated); the stiffness is the box's waterplane, exactly."""
     h = result.hydro
     assert h.stiffness[2, 2] == pytest.approx(RHO * G * L * B, rel=1e-9)
-    Tn = result.natural_periods_s["heave"]
+    Tn = result.natural_periods.heave_s
     wn = 2 * math.pi / Tn
     a33 = np.interp(wn, h.omega, h.added_mass[:, 2, 2])
     m = RHO * L * B * T
@@ -113,7 +113,7 @@ def test_roll_natural_period_from_gm_and_inertia(result):
     h = result.hydro
     m = RHO * L * B * T
     gm = T / 2 + B ** 2 / (12 * T) - KG
-    Tn = result.natural_periods_s["roll"]
+    Tn = result.natural_periods.roll_s
     a44 = np.interp(2 * math.pi / Tn, h.omega, h.added_mass[:, 3, 3])
     assert Tn == pytest.approx(2 * math.pi * math.sqrt((m * KXX ** 2 + a44) / (m * G * gm)),
                                rel=0.02)
@@ -126,7 +126,7 @@ def test_extra_roll_damping_lowers_the_roll_peak(result):
     import dataclasses
     damped = response(dataclasses.replace(result.vessel, roll_damping_ratio=0.2), result.hydro)
     h = result.hydro
-    Tn = damped.natural_periods_s["roll"]
+    Tn = damped.natural_periods.roll_s
     a44 = np.interp(2 * math.pi / Tn, h.omega, h.added_mass[:, 3, 3])
     i44 = result.mass_matrix[3, 3]
     assert damped.roll_damping_added == pytest.approx(
@@ -198,7 +198,7 @@ def test_mesh_hull_matches_the_box(tmp_path, result, monkeypatch):
     v = load_vessel(tmp_path / "mesh.toml")
     r = compute_raos(v, progress=False)
     assert r.hydro.hydrostatics["displaced_volume_m3"] == pytest.approx(L * B * T, rel=1e-9)
-    assert r.mirrored_deg == ()      # a mesh is not assumed symmetric
+    assert r.mirrored_rad == ()      # a mesh is not assumed symmetric
     box = result.at_heading(45)[:, [2, 3]]       # periods 7 and 12 s
     mesh = r.at_heading(45)
     for j in (2, 3, 4):              # heave, roll, pitch: the motions that matter

@@ -293,8 +293,8 @@ def test_a_vanishing_speed_gives_the_zero_speed_table(tmp_path, use_cache):
     scale = np.abs(rest.rao).max(axis=(0, 2))[None, :, None]
     assert np.allclose(tiny.rao / scale, rest.rao / scale, atol=1e-6, rtol=0)
     assert np.allclose(tiny.encounter_omega, rest.encounter_omega, rtol=1e-9)
-    for name, t in rest.natural_periods_s.items():
-        assert tiny.natural_periods_s[name] == pytest.approx(t, rel=1e-6)
+    for name, t in rest.natural_periods.to_dict().items():
+        assert getattr(tiny.natural_periods, f"{name}_s") == pytest.approx(t, rel=1e-6)
 
 
 def test_forward_speed_raos_tend_to_zero_speed_raos_at_the_encounter_frequency(tmp_path,
@@ -336,10 +336,10 @@ def test_long_waves_at_speed_are_followed(at_speed):
     (ry -> i k cos beta, rx -> -i k sin beta, k the wave's wavenumber), as at rest: the
     wave is long, whatever the speed."""
     k = (2 * math.pi / 60.0) ** 2 / G
-    for b in at_speed.headings_deg:
+    for br in at_speed.headings_rad:
+        b = math.degrees(br)
         H = at_speed.at_heading(b)[:, -1]
         assert H[2] == pytest.approx(1.0, abs=0.01), b
-        br = math.radians(b)
         assert H[4] == pytest.approx(1j * k * math.cos(br), abs=0.03 * k), b
         assert H[3] == pytest.approx(-1j * k * math.sin(br), abs=0.03 * k), b
 

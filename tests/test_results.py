@@ -90,6 +90,7 @@ def test_a_reference_is_a_validated_trajectory():
 
 def _result_types():
     from stewart_plan import feasibility, operability, pipeline, results, sizing, smoothing, spec
+    from stewart_plan.bem import solve as bem_solve
     from stewart_plan.control import simulate
     from stewart_plan.planner import plan, stats
     return (pipeline.PlanResult, pipeline.RunResult, simulate.SimResult, simulate.SimChecks,
@@ -103,7 +104,8 @@ def _result_types():
             ResidualStats, DofResidual, sizing.SizeResult, sizing.SizeEntries,
             sizing.SizeEntry, sizing.Demands, sizing.Demand, operability.SweepResult,
             operability.SweepRecord, operability.SweepFiles, operability.OperabilitySummary,
-            operability.BestHeading, operability.ScatterCoverage, spec.WithinSpec)
+            operability.BestHeading, operability.ScatterCoverage, spec.WithinSpec,
+            bem_solve.RAOResult, bem_solve.NaturalPeriods)
 
 
 #: words that mark a field as untyped: a container of anything, or anything at all

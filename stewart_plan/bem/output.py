@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import files
+from .solve import file_degrees
 from .table import DOFS, write_rao_csv
 
 PLOT_FILES = tuple(f"rao_{d}.png" for d in DOFS)
@@ -32,8 +33,9 @@ def csv_comments(result) -> list[str]:
                    f"wave periods; the phase is the lead over the elevation the vessel meets, "
                    f"eta = a cos(we t + eps), we = w - k U cos(heading) the encounter "
                    f"frequency (negative: the vessel overtakes the wave); rao.json holds we")
-    if result.mirrored_deg:
-        out.append("headings " + ", ".join(f"{h:g}" for h in result.mirrored_deg)
+    if result.mirrored_rad:
+        out.append("headings " + ", ".join(f"{h:g}" for h in
+                                           file_degrees(result.mirrored_rad, result.vessel))
                    + " deg: port/starboard mirror images of the computed ones")
     return out
 
@@ -42,7 +44,8 @@ def write_rao_outputs(result, outdir, figures: bool = True) -> list[Path]:
     """Write rao.csv, rao.json (and the PNG plots) into ``outdir``, each atomically."""
     out = Path(outdir)
     written = []
-    write_rao_csv(out / "rao.csv", result.headings_deg, result.periods_s, result.rao,
+    write_rao_csv(out / "rao.csv", file_degrees(result.headings_rad, result.vessel),
+                  result.periods_s, result.rao,
                   csv_comments(result), forward_speed_m_s=result.forward_speed_m_s)
     written.append(out / "rao.csv")
     files.write_json_atomic(out / "rao.json", result.summary())
@@ -61,16 +64,17 @@ def save_rao_plots(result, outdir) -> list[Path]:
     amp = result.amplitude()
     ph = result.phase_deg()
     T = result.periods_s
-    heads = result.headings_deg
+    heads = file_degrees(result.headings_rad, result.vessel)
+    mirrored_deg = file_degrees(result.mirrored_rad, result.vessel)
     cmap = plt.get_cmap("viridis")
     written = []
     # at speed the natural periods are encounter periods: not on this wave-period axis
-    nat = {} if result.forward_speed_m_s else result.natural_periods_s
+    nat = {} if result.forward_speed_m_s else result.natural_periods.to_dict()
     for j, d in enumerate(DOFS):
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
         scale, unit = (1.0, "m/m") if j < 3 else (180 / math.pi, "deg/m")
         for i, b in enumerate(heads):
-            mirrored = any(np.isclose(b, m) for m in result.mirrored_deg)
+            mirrored = any(np.isclose(b, m) for m in mirrored_deg)
             style = dict(color=cmap((b % 360) / 360.0), lw=1.4,
                          ls="--" if mirrored else "-")
             a1.plot(T, amp[i, j] * scale, label=f"{b:g}°", **style)

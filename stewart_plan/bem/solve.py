@@ -139,31 +139,46 @@ class Hydrodynamics:
                        forward_speed_m_s=float(meta.get("forward_speed_m_s", 0.0)))
 
 
+@dataclass(frozen=True)
+class NaturalPeriods:
+    """Uncoupled natural periods (s) of heave, roll and pitch, with the added mass at
+    that period (at forward speed, encounter periods); nan where the stiffness is not
+    positive."""
+
+    heave_s: float
+    roll_s: float
+    pitch_s: float
+
+    def to_dict(self) -> dict:
+        """``{"heave", "roll", "pitch"}`` s (``rao.json`` ``natural_periods_s``)."""
+        return {"heave": self.heave_s, "roll": self.roll_s, "pitch": self.pitch_s}
+
+
 @dataclass(frozen=True, eq=False)
 class RAOResult:
     """The 6-DOF RAOs of a vessel and its mass properties, hydrostatics and natural periods.
 
-    ``periods_s`` (K,) s increasing; ``headings_deg`` (H,) deg in [0, 360) increasing,
+    ``periods_s`` (K,) s increasing; ``headings_rad`` (H,) rad in [0, 2 pi) increasing,
     the computed ones plus, for a hull symmetric port/starboard, their mirror images
-    (``mirrored_deg``); ``rao`` (H, 6, K) complex, stewart_plan's convention (see the
-    module docstring): m per m of wave amplitude for x, y, z, rad per m for rx, ry, rz,
-    of the centre of gravity (the RAO reference point ``reference_point_m``), phase
-    relative to the wave elevation at the vessel frame's origin.
-    ``natural_periods_s``: {"heave", "roll", "pitch"} s (uncoupled, with the added
-    mass at that period; at forward speed, encounter periods); ``mass_matrix`` (6, 6);
+    (``mirrored_rad``, increasing); ``rao`` (H, 6, K) complex, stewart_plan's convention
+    (see the module docstring): m per m of wave amplitude for x, y, z, rad per m for rx,
+    ry, rz, of the centre of gravity (the RAO reference point ``reference_point_m``),
+    phase relative to the wave elevation at the vessel frame's origin.
+    ``natural_periods`` heave, roll and pitch (s); ``mass_matrix`` (6, 6);
     ``roll_damping_added`` (N m s).  ``forward_speed_m_s`` the speed U the RAOs are
     for and ``encounter_omega`` (H, K) the signed encounter frequency of each heading
-    and period (rad/s; the wave frequency at U = 0).
+    and period (rad/s; the wave frequency at U = 0).  The files (rao.csv, rao.json)
+    give headings in degrees: :func:`file_degrees`.
     """
 
     vessel: Vessel
     periods_s: np.ndarray
-    headings_deg: np.ndarray
+    headings_rad: np.ndarray
     rao: np.ndarray
-    mirrored_deg: tuple
+    mirrored_rad: tuple[float, ...]
     mass_kg: float
     mass_matrix: np.ndarray
-    natural_periods_s: dict
+    natural_periods: NaturalPeriods
     roll_damping_added: float
     hydro: Hydrodynamics
     reference_point_m: np.ndarray = field(default=None)
@@ -181,10 +196,11 @@ class RAOResult:
 
     def at_heading(self, heading_deg: float) -> np.ndarray:
         """The (6, K) complex RAO at one of the table's headings (deg)."""
-        i = np.nonzero(np.isclose(self.headings_deg, float(heading_deg) % 360.0))[0]
+        heads = file_degrees(self.headings_rad, self.vessel)
+        i = np.nonzero(np.isclose(heads, float(heading_deg) % 360.0))[0]
         if i.size == 0:
             raise KeyError(f"heading {heading_deg:g} deg is not in the table "
-                           f"({', '.join(f'{h:g}' for h in self.headings_deg)})")
+                           f"({', '.join(f'{h:g}' for h in heads)})")
         return self.rao[i[0]]
 
     def summary(self) -> dict:
@@ -213,11 +229,11 @@ class RAOResult:
                                   "Izz": float(diag[5])},
             },
             "hydrostatics": hs,
-            "natural_periods_s": self.natural_periods_s,
+            "natural_periods_s": self.natural_periods.to_dict(),
             "roll_damping": {"ratio_of_critical": v.roll_damping_ratio,
                              "added_N_m_s": self.roll_damping_added},
-            "headings_deg": list(map(float, self.headings_deg)),
-            "headings_mirrored_deg": list(map(float, self.mirrored_deg)),
+            "headings_deg": list(map(float, file_degrees(self.headings_rad, v))),
+            "headings_mirrored_deg": list(map(float, file_degrees(self.mirrored_rad, v))),
             "periods_s": list(map(float, self.periods_s)),
             **self._speed_summary(),
             "bem": {"solver": "capytaine", "version": self.hydro.capytaine_version,
@@ -231,6 +247,7 @@ class RAOResult:
         if not U:
             return {}
         we = np.asarray(self.encounter_omega, float)
+        heads = file_degrees(self.headings_rad, self.vessel)
         return {"forward_speed": {
             "speed_m_s": U,
             "model": "capytaine forward speed: zero-speed free-surface Green function at "
@@ -243,8 +260,18 @@ class RAOResult:
                                     "a cos(omega_e t + eps)",
             "tau_max": float(np.max(U * np.abs(we) / G)),
             "encounter_omega_rad_s": {f"{b:g}": list(map(float, we[i]))
-                                      for i, b in enumerate(self.headings_deg)},
+                                      for i, b in enumerate(heads)},
         }}
+
+
+def file_degrees(rad, vessel: Vessel) -> np.ndarray:
+    """Headings ``rad`` (n,) in degrees, each the exact value of the vessel's heading (or
+    its mirror image) it is: radians to degrees and back is not exact (30 deg comes back
+    29.999999999999996), and the files carry the input's values."""
+    given = np.asarray(vessel.headings_deg, float)
+    exact = np.concatenate([given, (360.0 - given) % 360.0])
+    d = np.degrees(np.asarray(rad, float))
+    return exact[np.argmin(np.abs(d[:, None] - exact[None, :]), axis=1)] if d.size else d
 
 
 # --------------------------------------------------------------------------- mesh
@@ -506,11 +533,10 @@ def response(vessel: Vessel, hydro: Hydrodynamics) -> RAOResult:
     A, Bd, F = hydro.added_mass, hydro.damping, hydro.excitation
     we = hydro.encounter_omega                                 # (K, H) or None at rest
     wn, An = (w, A) if we is None else _by_encounter_frequency(we, A)
-    T = {name: natural_period(M[j, j], C[j, j], wn, An[:, j, j])
-         for name, j in (("heave", 2), ("roll", 3), ("pitch", 4))}
+    T = NaturalPeriods(*(natural_period(M[j, j], C[j, j], wn, An[:, j, j]) for j in (2, 3, 4)))
     b44 = 0.0
-    if vessel.roll_damping_ratio > 0 and math.isfinite(T["roll"]):
-        wr = 2 * math.pi / T["roll"]
+    if vessel.roll_damping_ratio > 0 and math.isfinite(T.roll_s):
+        wr = 2 * math.pi / T.roll_s
         a44 = float(np.interp(wr, wn, An[:, 3, 3]))
         b44 = 2 * vessel.roll_damping_ratio * math.sqrt(C[3, 3] * (M[3, 3] + a44))
     Badd = np.zeros((6, 6))
@@ -549,9 +575,9 @@ def response(vessel: Vessel, hydro: Hydrodynamics) -> RAOResult:
             H = np.concatenate([H, np.stack(extra)])
             enc = np.concatenate([enc, np.stack(extra_e)])
     o = np.argsort(heads)
-    return RAOResult(vessel=vessel, periods_s=periods, headings_deg=heads[o], rao=H[o],
-                     mirrored_deg=tuple(mirrored), mass_kg=m, mass_matrix=M,
-                     natural_periods_s=T, roll_damping_added=b44, hydro=hydro,
+    return RAOResult(vessel=vessel, periods_s=periods, headings_rad=np.radians(heads[o]),
+                     rao=H[o], mirrored_rad=tuple(math.radians(b) for b in mirrored),
+                     mass_kg=m, mass_matrix=M, natural_periods=T, roll_damping_added=b44, hydro=hydro,
                      reference_point_m=np.asarray(vessel.cog_m, float).copy(),
                      forward_speed_m_s=float(hydro.forward_speed_m_s),
                      encounter_omega=np.array(enc[o], float))

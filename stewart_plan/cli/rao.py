@@ -46,7 +46,7 @@ def register(subparsers) -> None:
 def _summary(result, elapsed: float) -> str:
     v, h = result.vessel, result.hydro
     hs = h.hydrostatics
-    T = result.natural_periods_s
+    T = result.natural_periods
     lines = [
         f"vessel {v.name}: {v.kind}"
         + (f" {v.length_m:g} x {v.beam_m:g} m, draft {v.draft_m:g} m" if v.kind == "box" else
@@ -54,10 +54,10 @@ def _summary(result, elapsed: float) -> str:
         f"  mass {result.mass_kg:.4g} kg (displacement {hs['displacement_kg']:.4g} kg), "
         f"GM_T {hs['GM_transverse_m']:.3f} m, GM_L {hs['GM_longitudinal_m']:.1f} m",
         f"  natural periods{' (encounter)' if result.forward_speed_m_s else ''}: heave "
-        f"{T['heave']:.2f} s, roll {T['roll']:.2f} s, pitch {T['pitch']:.2f} s",
+        f"{T.heave_s:.2f} s, roll {T.roll_s:.2f} s, pitch {T.pitch_s:.2f} s",
         f"  {len(v.periods_s)} periods {v.periods_s[0]:g}-{v.periods_s[-1]:g} s x "
         f"{len(v.headings_deg)} headings"
-        + (f" (+{len(result.mirrored_deg)} mirrored)" if result.mirrored_deg else "")
+        + (f" (+{len(result.mirrored_rad)} mirrored)" if result.mirrored_rad else "")
         + f", {h.n_panels} panels: "
         + (f"from the cache ({elapsed:.2f} s)" if h.cached else f"solved in {elapsed:.1f} s"),
     ]
