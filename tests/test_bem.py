@@ -235,3 +235,16 @@ def test_rao_command_bad_input(tmp_path, capsys):
     assert err.startswith("stewart-plan rao: error:") and "[hull] width_m" in err
     assert main(["rao", str(tmp_path / "missing.toml")]) == 2
     assert main(["rao", str(write(tmp_path, BOX)), "--jobs", "0"]) == 2
+
+
+def test_hydrostatics_round_trip_the_shipped_json():
+    """The shipped rao.json's hydrostatics read into Hydrostatics and written back are the
+    same JSON, key order included (rao.json and the BEM cache use this form)."""
+    from stewart_plan.bem.hydrostatics import Hydrostatics
+    text = default_rao_table_path().with_suffix(".json").read_text()
+    hs = json.loads(text)["hydrostatics"]
+    h = Hydrostatics.from_dict(hs)
+    assert h.C33_N_m == hs["stiffness"]["C33_N_m"] and h.centre_of_buoyancy_m[2] < 0
+    assert json.dumps(h.to_dict()) == json.dumps(hs)
+    with pytest.raises(KeyError, match="GM_transverse_m"):
+        Hydrostatics.from_dict({k: v for k, v in hs.items() if k != "GM_transverse_m"})

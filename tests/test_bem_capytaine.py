@@ -117,7 +117,7 @@ def test_roll_natural_period_from_gm_and_inertia(result):
     a44 = np.interp(2 * math.pi / Tn, h.omega, h.added_mass[:, 3, 3])
     assert Tn == pytest.approx(2 * math.pi * math.sqrt((m * KXX ** 2 + a44) / (m * G * gm)),
                                rel=0.02)
-    assert result.hydro.hydrostatics["GM_transverse_m"] == pytest.approx(gm, rel=0.04)
+    assert result.hydro.hydrostatics.GM_transverse_m == pytest.approx(gm, rel=0.04)
 
 
 def test_extra_roll_damping_lowers_the_roll_peak(result):
@@ -197,7 +197,7 @@ def test_mesh_hull_matches_the_box(tmp_path, result, monkeypatch):
     (tmp_path / "mesh.toml").write_text(text)
     v = load_vessel(tmp_path / "mesh.toml")
     r = compute_raos(v, progress=False)
-    assert r.hydro.hydrostatics["displaced_volume_m3"] == pytest.approx(L * B * T, rel=1e-9)
+    assert r.hydro.hydrostatics.displaced_volume_m3 == pytest.approx(L * B * T, rel=1e-9)
     assert r.mirrored_rad == ()      # a mesh is not assumed symmetric
     box = result.at_heading(45)[:, [2, 3]]       # periods 7 and 12 s
     mesh = r.at_heading(45)

@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import input_error
+from .hydrostatics import Hydrostatics
 from .vessel import G, MASS_TOLERANCE, Vessel
 
 DOFS = ("x", "y", "z", "rx", "ry", "rz")
@@ -87,24 +88,25 @@ def bem_cache_dir() -> Path:
 class Hydrodynamics:
     """Solved BEM coefficients of one hull (capytaine's convention, exp(-i omega t)).
 
-    ``omega`` (K,) rad/s increasing; ``headings_deg`` (H,) deg; ``added_mass`` and
+    ``omega`` (K,) rad/s increasing; ``headings_rad`` (H,) rad; ``added_mass`` and
     ``damping`` (K, 6, 6) in kg, kg m, kg m² (and per s for damping), indexed
     [k, influenced, radiating]; ``excitation`` (K, H, 6) complex N/m and N m/m of wave
     amplitude (diffraction + Froude-Krylov); ``stiffness`` (6, 6) N/m, N, N m (rotation
-    centre: the centre of gravity); ``hydrostatics`` a dict of SI values (volume,
-    centre of buoyancy, waterplane area, metacentric heights, ...).
+    centre: the centre of gravity); ``hydrostatics`` the :class:`.Hydrostatics` (volume,
+    centre of buoyancy, waterplane area, metacentric heights, ...).  The cache file
+    holds the headings in degrees (``headings_deg``) and the hydrostatics as JSON.
     At forward speed ``forward_speed_m_s`` U > 0, ``encounter_omega`` (K, H) rad/s is
     capytaine's signed encounter frequency of each wave frequency and heading, and
     ``added_mass`` and ``damping`` are (K, H, 6, 6), at that encounter frequency.
     """
 
     omega: np.ndarray
-    headings_deg: np.ndarray
+    headings_rad: np.ndarray
     added_mass: np.ndarray
     damping: np.ndarray
     excitation: np.ndarray
     stiffness: np.ndarray
-    hydrostatics: dict
+    hydrostatics: Hydrostatics
     n_panels: int
     solve_time_s: float
     capytaine_version: str
@@ -115,14 +117,14 @@ class Hydrodynamics:
     def save(self, path: Path) -> None:
         """Write to ``path`` (.npz) atomically."""
         from ..files import atomic_open
-        meta = dict(hydrostatics=self.hydrostatics, n_panels=self.n_panels,
+        meta = dict(hydrostatics=self.hydrostatics.to_dict(), n_panels=self.n_panels,
                     solve_time_s=self.solve_time_s, capytaine_version=self.capytaine_version)
         speed = {}
         if self.encounter_omega is not None:
             meta["forward_speed_m_s"] = self.forward_speed_m_s
             speed["encounter_omega"] = self.encounter_omega
         with atomic_open(path, "wb") as fh:
-            np.savez(fh, omega=self.omega, headings_deg=self.headings_deg,
+            np.savez(fh, omega=self.omega, headings_deg=np.degrees(self.headings_rad),
                      added_mass=self.added_mass, damping=self.damping,
                      excitation=self.excitation, stiffness=self.stiffness,
                      meta=np.array(json.dumps(meta)), **speed)
@@ -132,8 +134,9 @@ class Hydrodynamics:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             we = z["encounter_omega"] if "encounter_omega" in z.files else None
-            return cls(z["omega"], z["headings_deg"], z["added_mass"], z["damping"],
-                       z["excitation"], z["stiffness"], meta["hydrostatics"],
+            return cls(z["omega"], np.radians(z["headings_deg"]), z["added_mass"],
+                       z["damping"], z["excitation"], z["stiffness"],
+                       Hydrostatics.from_dict(meta["hydrostatics"]),
                        int(meta["n_panels"]), float(meta["solve_time_s"]),
                        meta["capytaine_version"], cached=True, encounter_omega=we,
                        forward_speed_m_s=float(meta.get("forward_speed_m_s", 0.0)))
@@ -206,7 +209,7 @@ class RAOResult:
     def summary(self) -> dict:
         """Hull, mass properties, hydrostatics and natural periods (``rao.json``)."""
         v = self.vessel
-        hs = self.hydro.hydrostatics
+        hs = self.hydro.hydrostatics.to_dict()
         diag = np.diag(self.mass_matrix)
         return {
             "vessel": v.to_dict(),
@@ -317,8 +320,8 @@ def _draft(mesh, vessel) -> float:
     return float(-mesh.vertices[:, 2].min())
 
 
-def _hydrostatics(body, vessel: Vessel) -> tuple[np.ndarray, dict]:
-    """Hydrostatic stiffness (6, 6) and a dict of hydrostatics from capytaine."""
+def _hydrostatics(body, vessel: Vessel) -> tuple[np.ndarray, Hydrostatics]:
+    """Hydrostatic stiffness (6, 6) and the hydrostatics from capytaine."""
     rho = vessel.water_density_kg_m3
     hs = body.compute_hydrostatics(rho=rho, g=G)
     C = np.asarray(hs["hydrostatic_stiffness"].sel(influenced_dof=list(CAPY_DOFS),
@@ -342,7 +345,7 @@ def _hydrostatics(body, vessel: Vessel) -> tuple[np.ndarray, dict]:
                       "C35_N_rad": C[2, 4]},
         "water_density_kg_m3": rho, "g_m_s2": G,
     }
-    return C, out
+    return C, Hydrostatics.from_dict(out)
 
 
 # --------------------------------------------------------------------------- BEM
@@ -421,7 +424,7 @@ def solve_hydrodynamics(vessel: Vessel, *, n_jobs: int | None = None, progress: 
     body = build_body(vessel)
     C, hs = _hydrostatics(body, vessel)
     if vessel.mass_kg is not None:
-        disp = hs["displacement_kg"]
+        disp = hs.displacement_kg
         if abs(vessel.mass_kg - disp) > MASS_TOLERANCE * disp:
             raise input_error(f"the hull displaces {disp:.6g} kg; mass_kg {vessel.mass_kg:.6g} "
                               f"differs by {100 * (vessel.mass_kg / disp - 1):+.1f}% (more "
@@ -473,7 +476,7 @@ def solve_hydrodynamics(vessel: Vessel, *, n_jobs: int | None = None, progress: 
         raise SolverError(f"capytaine returned non-finite coefficients for {vessel.name}",
                           status="bem_failed")
     n_panels = int(body.mesh.nb_faces)
-    hydro = Hydrodynamics(omega, np.asarray(vessel.headings_deg, float), A, Bd, F, C, hs,
+    hydro = Hydrodynamics(omega, np.radians(vessel.headings_deg), A, Bd, F, C, hs,
                           n_panels, time.perf_counter() - t0, cpt.__version__,
                           encounter_omega=omega_e if speed else None,
                           forward_speed_m_s=speed)
@@ -524,7 +527,7 @@ def natural_period(mass: float, stiffness: float, omega: np.ndarray,
 
 def response(vessel: Vessel, hydro: Hydrodynamics) -> RAOResult:
     """The equation of motion (module docstring, step 3) for every period and heading."""
-    disp = hydro.hydrostatics["displacement_kg"]
+    disp = hydro.hydrostatics.displacement_kg
     m = float(vessel.mass_kg) if vessel.mass_kg is not None else float(disp)
     kx, ky, kz = (float(r) for r in vessel.radii_m)
     M = np.diag([m, m, m, m * kx * kx, m * ky * ky, m * kz * kz])
@@ -558,7 +561,7 @@ def response(vessel: Vessel, hydro: Hydrodynamics) -> RAOResult:
     periods = 2 * math.pi / w                                  # decreasing with w
     order = np.argsort(periods)
     periods, H, enc = periods[order], H[:, :, order], enc[:, order]
-    heads = np.asarray(hydro.headings_deg, float)
+    heads = file_degrees(hydro.headings_rad, vessel)
     mirrored = []
     if vessel.symmetric_port_starboard():
         # the mirror y -> -y keeps the hull, the speed along x and omega_e (cos is even)

@@ -51,8 +51,8 @@ def _summary(result, elapsed: float) -> str:
         f"vessel {v.name}: {v.kind}"
         + (f" {v.length_m:g} x {v.beam_m:g} m, draft {v.draft_m:g} m" if v.kind == "box" else
            f" {v.mesh_file}"),
-        f"  mass {result.mass_kg:.4g} kg (displacement {hs['displacement_kg']:.4g} kg), "
-        f"GM_T {hs['GM_transverse_m']:.3f} m, GM_L {hs['GM_longitudinal_m']:.1f} m",
+        f"  mass {result.mass_kg:.4g} kg (displacement {hs.displacement_kg:.4g} kg), "
+        f"GM_T {hs.GM_transverse_m:.3f} m, GM_L {hs.GM_longitudinal_m:.1f} m",
         f"  natural periods{' (encounter)' if result.forward_speed_m_s else ''}: heave "
         f"{T.heave_s:.2f} s, roll {T.roll_s:.2f} s, pitch {T.pitch_s:.2f} s",
         f"  {len(v.periods_s)} periods {v.periods_s[0]:g}-{v.periods_s[-1]:g} s x "
