@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from stewart_plan.bem.hydrostatics import Hydrostatics
 from stewart_plan.geometry import DEG
 from stewart_plan.planner import residual_stats
 from stewart_plan.planner.reference import DofResidual, ResidualStats
@@ -92,7 +93,11 @@ def _result_types():
     from stewart_plan import feasibility, operability, pipeline, results, sizing, smoothing, spec
     from stewart_plan.bem import solve as bem_solve
     from stewart_plan.control import simulate
+    from stewart_plan.dynamics import LegLoads
+    from stewart_plan.kinematics import LegStates
     from stewart_plan.planner import plan, stats
+    from stewart_plan.planner.baseline import Baseline
+    from stewart_plan.workspace import regions
     return (pipeline.PlanResult, pipeline.RunResult, simulate.SimResult, simulate.SimChecks,
             simulate.Comparison, simulate.TickTiming, simulate.TickCounts, plan.Plan,
             stats.SolverStats, stats.InitialState, stats.CoarseSolve, stats.CoarseTotal,
@@ -105,7 +110,9 @@ def _result_types():
             sizing.SizeEntry, sizing.Demands, sizing.Demand, operability.SweepResult,
             operability.SweepRecord, operability.SweepFiles, operability.OperabilitySummary,
             operability.BestHeading, operability.ScatterCoverage, spec.WithinSpec,
-            bem_solve.RAOResult, bem_solve.NaturalPeriods)
+            bem_solve.RAOResult, bem_solve.NaturalPeriods, bem_solve.Hydrodynamics,
+            Hydrostatics, regions.XYRegion, regions.LimitMasks, regions.OrientationRegion,
+            LegStates, LegLoads, Baseline)
 
 
 #: words that mark a field as untyped: a container of anything, or anything at all

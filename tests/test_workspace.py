@@ -230,6 +230,13 @@ def test_xy_region(kin, model):
     assert (independent_ok(kin, up, model=model).reshape(n, n) == reg.feasible).all()
     assert ((reg.margin >= 0) == reg.feasible).all()
     assert ((reg.leg_margin >= 0) == reg.leg_feasible).all()
+    # the per-limit masks: their conjunction is the legs' feasibility; 354 mm off-centre
+    # a stroke limit is among the broken ones
+    masks = [getattr(reg.limits, k) for k in ("stroke_min", "stroke_max", "psi", "gamma",
+                                              "tilt")]
+    assert all(m.shape == (6, n, n) and m.dtype == bool for m in masks)
+    assert (np.logical_and.reduce(masks) == reg.leg_feasible).all()
+    assert not (reg.limits.stroke_min[:, 0, 0] & reg.limits.stroke_max[:, 0, 0]).all()
     # just outside the region the limiting leg is one that breaks a limit there
     lim = reg.limiting_leg()
     out = ~reg.feasible & reg.well_conditioned

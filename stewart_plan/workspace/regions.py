@@ -16,12 +16,24 @@ from .masks import (LIMITS, feasible_mask, first_boundary, limits_platform, marg
 
 
 @dataclass(frozen=True)
+class LimitMasks:
+    """Per-limit masks (6, ...) bool of a grid: leg i keeps that limit (the names of
+    :data:`.masks.LIMITS`)."""
+
+    stroke_min: np.ndarray
+    stroke_max: np.ndarray
+    psi: np.ndarray
+    gamma: np.ndarray
+    tilt: np.ndarray
+
+
+@dataclass(frozen=True)
 class XYRegion:
     """Reachable x-y positions of the upper platform at one height (base at rest).
 
     ``x`` (nx,), ``y`` (ny,) grid lines in m; ``z`` m; ``orientation`` (3,) rad;
-    ``leg_feasible`` (6, ny, nx): leg i keeps all its limits; ``limits``
-    ``{limit: (6, ny, nx)}`` per-limit masks; ``well_conditioned`` (ny, nx);
+    ``leg_feasible`` (6, ny, nx): leg i keeps all its limits; ``limits`` the
+    per-limit masks (6, ny, nx) (:class:`LimitMasks`); ``well_conditioned`` (ny, nx);
     ``feasible`` (ny, nx): all legs and the singularity guard; ``leg_margin``
     (6, ny, nx) and ``margin`` (ny, nx): the normalised margins (>= 0 where
     feasible, continuous, for contour lines).
@@ -33,7 +45,7 @@ class XYRegion:
     orientation: np.ndarray
     joint_model: str
     leg_feasible: np.ndarray
-    limits: dict
+    limits: LimitMasks
     well_conditioned: np.ndarray
     feasible: np.ndarray
     leg_margin: np.ndarray
@@ -74,7 +86,8 @@ def xy_region(kin: Kinematics, z: float, orientation=(0.0, 0.0, 0.0), resolution
     wc = m["singularity"].reshape(X.shape)
     lm = lm.T.reshape(shape)
     return XYRegion(x=x, y=y, z=float(z), orientation=np.asarray(orientation, float),
-                    joint_model=p.joint_model, leg_feasible=leg_ok, limits=limits,
+                    joint_model=p.joint_model, leg_feasible=leg_ok,
+                    limits=LimitMasks(**limits),
                     well_conditioned=wc, feasible=leg_ok.all(axis=0) & wc,
                     leg_margin=lm, margin=np.minimum(lm.min(axis=0), cm.reshape(X.shape)))
 
