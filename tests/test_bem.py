@@ -248,3 +248,22 @@ def test_hydrostatics_round_trip_the_shipped_json():
     assert json.dumps(h.to_dict()) == json.dumps(hs)
     with pytest.raises(KeyError, match="GM_transverse_m"):
         Hydrostatics.from_dict({k: v for k, v in hs.items() if k != "GM_transverse_m"})
+
+
+def test_bem_cache_keeps_the_vessel_files_headings(tmp_path):
+    """The cache holds the headings in degrees as the vessel file gives them (30, 60 and
+    the 1e-9-rounded 100/3 included), and loads them back in rad."""
+    from stewart_plan.bem.hydrostatics import Hydrostatics
+    from stewart_plan.bem.solve import Hydrodynamics
+    heads = np.array([0.0, 30.0, 60.0, round(100 / 3, 9)])
+    hs = Hydrostatics.from_dict(json.loads(
+        default_rao_table_path().with_suffix(".json").read_text())["hydrostatics"])
+    k, h = 2, heads.size
+    hydro = Hydrodynamics(np.array([0.5, 1.0]), np.radians(heads), np.zeros((k, 6, 6)),
+                          np.zeros((k, 6, 6)), np.zeros((k, h, 6), complex), np.eye(6), hs,
+                          10, 0.1, "x")
+    hydro.save(tmp_path / "c.npz")
+    with np.load(tmp_path / "c.npz") as z:
+        assert z["headings_deg"].tolist() == heads.tolist()
+    back = Hydrodynamics.load(tmp_path / "c.npz")
+    assert np.array_equal(back.headings_rad, np.radians(heads)) and back.hydrostatics == hs

@@ -58,8 +58,9 @@ CAPY_DOFS = ("Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw")
 #: sign of each DOF under the mirror y -> -y (port <-> starboard)
 MIRROR_SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
-__all__ = ["Hydrodynamics", "RAOResult", "build_body", "solve_hydrodynamics", "response",
-           "compute_raos", "natural_period", "bem_cache_dir", "require_capytaine"]
+__all__ = ["Hydrodynamics", "Hydrostatics", "RAOResult", "NaturalPeriods", "build_body",
+           "solve_hydrodynamics", "response", "compute_raos", "natural_period",
+           "file_degrees", "bem_cache_dir", "require_capytaine"]
 
 
 def require_capytaine():
@@ -124,7 +125,9 @@ class Hydrodynamics:
             meta["forward_speed_m_s"] = self.forward_speed_m_s
             speed["encounter_omega"] = self.encounter_omega
         with atomic_open(path, "wb") as fh:
-            np.savez(fh, omega=self.omega, headings_deg=np.degrees(self.headings_rad),
+            # the vessel file's headings are rounded to 1e-9 deg (vessel.py): rounding
+            # again gives them back exactly, where radians to degrees alone is off by an ulp
+            np.savez(fh, omega=self.omega, headings_deg=np.round(np.degrees(self.headings_rad), 9),
                      added_mass=self.added_mass, damping=self.damping,
                      excitation=self.excitation, stiffness=self.stiffness,
                      meta=np.array(json.dumps(meta)), **speed)
@@ -580,7 +583,8 @@ def response(vessel: Vessel, hydro: Hydrodynamics) -> RAOResult:
     o = np.argsort(heads)
     return RAOResult(vessel=vessel, periods_s=periods, headings_rad=np.radians(heads[o]),
                      rao=H[o], mirrored_rad=tuple(math.radians(b) for b in mirrored),
-                     mass_kg=m, mass_matrix=M, natural_periods=T, roll_damping_added=b44, hydro=hydro,
+                     mass_kg=m, mass_matrix=M, natural_periods=T, roll_damping_added=b44,
+                     hydro=hydro,
                      reference_point_m=np.asarray(vessel.cog_m, float).copy(),
                      forward_speed_m_s=float(hydro.forward_speed_m_s),
                      encounter_omega=np.array(enc[o], float))
