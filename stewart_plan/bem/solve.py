@@ -25,15 +25,12 @@ Steps (:func:`compute_raos`):
    as :class:`stewart_plan.motion.SeaState`), i.e. the complex conjugate of X: a wave
    eta(t) = a cos(omega t + eps) at the vessel frame's origin gives
    q_j(t) = a |H_j| cos(omega t + eps + arg H_j).
-   At forward speed the equation is solved at |omega_e| with A, B of that pair, and the
-   RAO is defined by the elevation the moving vessel meets: for eta(t) = a cos(omega_e t
-   + eps) at the vessel frame's origin, q_j(t) = a |H_j| cos(omega_e t + eps + arg H_j)
-   with omega_e signed, so H is the conjugate of capytaine's X where omega_e > 0 and X
-   itself where the vessel overtakes the wave (capytaine solves that at |omega_e|).  A
-   sea state at the same speed takes H at the wave frequency and heading as it is.
+   At forward speed it is solved at |omega_e| with A, B of that pair, the RAO defined by
+   the elevation the moving vessel meets (eta = a cos(omega_e t + eps) at its origin,
+   omega_e signed): H is the conjugate of capytaine's X where omega_e > 0 and X itself
+   where the vessel overtakes the wave; a sea state at that speed takes H as it is.
 
-capytaine is imported only here, and only when a solve is needed: install it with
-``pip install -e ".[bem]"``.
+capytaine is imported only here, when a solve is needed (``pip install -e ".[bem]"``).
 """
 from __future__ import annotations
 

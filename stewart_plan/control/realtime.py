@@ -21,10 +21,11 @@ import gc
 import os
 import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SWITCH_INTERVAL_S", "RT_PRIORITY", "HELPER_NICE",
+__all__ = ["RealtimeSetup", "SWITCH_INTERVAL_S", "RT_PRIORITY", "HELPER_NICE",
            "realtime_loop", "realtime_priority", "prefault", "collect_young",
            "schedule_lateness", "Pacer"]
 
@@ -83,6 +84,31 @@ def collect_young() -> None:
     off (inside :func:`realtime_loop`); what survives is kept to the loop's end."""
     if not gc.isenabled():
         gc.collect(1)
+
+
+@dataclass(frozen=True)
+class RealtimeSetup:
+    """What a loop's real-time set-up got (:func:`realtime_priority`'s status, typed):
+    ``realtime`` the mode asked ("auto", "off"), ``scheduler`` "fifo" or "normal",
+    ``priority`` its real-time priority (0: normal), ``memory_locked``, ``cpu`` the
+    loop's core (None: not pinned), ``helper_cpus`` the MPC's cores (None: not placed),
+    ``notes`` the steps the system refused, in words."""
+
+    realtime: str
+    scheduler: str
+    priority: int
+    memory_locked: bool
+    cpu: int | None
+    helper_cpus: tuple[int, ...] | None
+    notes: tuple[str, ...]
+
+    @classmethod
+    def from_status(cls, status) -> "RealtimeSetup":
+        cpus = status.get("helper_cpus")
+        return cls(str(status["realtime"]), str(status["scheduler"]), int(status["priority"]),
+                   bool(status["memory_locked"]), status.get("cpu"),
+                   None if cpus is None else tuple(int(c) for c in cpus),
+                   tuple(str(n) for n in status.get("notes", ())))
 
 
 @contextlib.contextmanager

@@ -40,7 +40,8 @@ from .controller import CausalController, ControllerLimits, realtime_loop
 from .engage import ENGAGE_HOLD_S, after_engage, engage_time
 from .mru_input import mru_from_base, mru_readings
 from .predictors import make_predictor
-from .realtime import Pacer, collect_young, prefault, realtime_priority, schedule_lateness
+from .realtime import (Pacer, RealtimeSetup, collect_young, prefault, realtime_priority,
+                       schedule_lateness)
 
 __all__ = ["SimResult", "SimChecks", "Comparison", "TickTiming", "TickCounts", "simulate",
            "reference_on", "mru_samples", "timing_stats", "SIMULATE_OUTPUTS", "engage_time",
@@ -132,7 +133,7 @@ class TickTiming:
     predictor_p50_s: float
     predictor_p99_s: float
     paced: bool = False
-    realtime: dict | None = None
+    realtime: RealtimeSetup | None = None
 
     def to_report(self) -> dict:
         """``report.json``'s ``timing``: the same in ms (``period_ms``, ``step_p50_ms``...)."""
@@ -171,7 +172,8 @@ def timing_stats(records, period: float, mpc_records=(), mpc_period: float | Non
                       mpc_job_max_s=top(job), mpc_overruns=int(np.sum(job > mpc_period)),
                       mpc_p50_s=q(mpc, 50), mpc_p99_s=q(mpc, 99),
                       predictor_p50_s=q(pred, 50), predictor_p99_s=q(pred, 99),
-                      paced=bool(paced), realtime=realtime)
+                      paced=bool(paced),
+                      realtime=None if realtime is None else RealtimeSetup.from_status(realtime))
 
 
 @dataclass(frozen=True)
