@@ -306,8 +306,7 @@ def build_body(vessel: Vessel):
             raise input_error("the mesh has no panels below the waterline z = 0 (the vessel "
                               "frame has z up from the calm waterline)", vessel.source,
                               key="[hull] file")
-    # The lid sits just below the waterline, as capytaine recommends, so it does not
-    # share edges with the free surface.
+    # the lid just below the waterline (capytaine's advice): no edge shared with the surface
     lid = mesh.generate_lid(z=-0.01 * _draft(mesh, vessel))
     return cpt.FloatingBody(mesh=mesh, lid_mesh=lid,
                             dofs=cpt.rigid_body_dofs(rotation_center=cog),
