@@ -191,24 +191,33 @@ def render(data: dict, machine: str | None = None) -> str:
                   f"{r['closed_loop_worst_violation']:g} (fraction of the limit).", ""]
     ctl = res.get("control", [])
     if ctl:
-        ok = all(r["deadline_misses"] == 0 for r in ctl)
+        runs = [r for r in ctl if r.get("run", "controller") == "controller"]
+        floor = {r["rate_hz"]: r for r in ctl if r.get("run") == "floor"}
+        ok = all(r["deadline_misses"] == 0 for r in runs)
         lines += ["**Causal controller** (`stewart-plan simulate`'s closed loop on "
                   f"`problems/sea_state_beyond_envelope.toml`, {ctl[0]['duration_s']:g} s per "
-                  "run, paced on the clock as a rig's loop runs; the fast loop at each control "
+                  "run, paced on the clock as a rig's loop runs, with its real-time set-up "
+                  "(*scheduler*); the fast loop at each control "
                   "rate, the MPC (2 s horizon) at 50 Hz in its own process; *forces*: a 20 kg "
                   "payload and push and pull limits in the problem. A deadline is missed when "
                   "a period's setpoints come after the next period began; wall-clock times of "
-                  "a period's work, its own CPU time, and the load average of the machine). "
+                  "a period's work, its own CPU time, and the load average of the machine; "
+                  "*floor*: the misses of a bare loop of the same period, set-up and work "
+                  "beside a process as busy as the MPC's, the machine's own). "
                   f"Target: no missed deadline in any run: {_met(ok)}.", "",
-                  "| rate [Hz] | forces | ticks | tick p50 [ms] | p99 [ms] | max [ms] | "
-                  "deadline misses | tick CPU p99 [ms] | CPU max [ms] | MPC job p50 [ms] | "
-                  "p99 [ms] | MPC overruns | load |",
-                  "|---:|:---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-        for r in ctl:
+                  "| rate [Hz] | forces | scheduler | ticks | tick p50 [ms] | p99 [ms] | "
+                  "max [ms] | deadline misses | floor misses | tick CPU p99 [ms] | "
+                  "CPU max [ms] | MPC job p50 [ms] | p99 [ms] | MPC overruns | load |",
+                  "|---:|:---:|:---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in runs:
+            fl = floor.get(r["rate_hz"]) if not r.get("forces") else None
             lines.append(f"| {r['rate_hz']:g} | {'yes' if r.get('forces') else 'no'} | "
+                         f"{r.get('scheduler', 'normal')} | "
                          f"{r['ticks']:,} | {r['tick_p50_ms']:.2f} | "
                          f"{r['tick_p99_ms']:.2f} | {r['tick_max_ms']:.2f} | "
-                         f"{r['deadline_misses']} | {r['tick_cpu_p99_ms']:.2f} | "
+                         f"{r['deadline_misses']} | "
+                         f"{fl['deadline_misses'] if fl else '–'} | "
+                         f"{r['tick_cpu_p99_ms']:.2f} | "
                          f"{r['tick_cpu_max_ms']:.2f} | "
                          f"{r['mpc_job_p50_ms']:.2f} | {r['mpc_job_p99_ms']:.2f} | "
                          f"{r['mpc_overruns']} | {r['load_1min']:.1f} |")
