@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["force_plan_benchmark", "force_corpus_benchmark", "FORCE_PAYLOAD"]
+__all__ = ["force_plan_benchmark", "force_corpus_benchmark", "force_variants", "FORCE_PAYLOAD"]
 
 #: the payload the benchmarks add (kg, m, kg m^2): a 20 kg block a little above the top
 FORCE_PAYLOAD = {"mass_kg": 20.0, "com_m": [0.0, 0.0, 0.05],
                  "inertia_kg_m2": [0.2, 0.2, 0.3, 0.0, 0.0, 0.0]}
 
 
-def _variants(knots: int, bench_problem):
+def force_variants(knots: int, bench_problem):
     """(name, problem) of the three variants at ``knots`` knots of the benchmark problem
     ``bench_problem(seconds)``."""
     from dataclasses import replace
@@ -56,7 +56,7 @@ def force_plan_benchmark(bench_problem, knots: int = 2000, repeats: int = 5) -> 
     from .dynamics import Dynamics
     from .kinematics import Kinematics
     from .pipeline import plan_problem
-    variants = _variants(knots, bench_problem)
+    variants = force_variants(knots, bench_problem)
     kins = {name: Kinematics(pr.platform) for name, pr in variants}
     times: dict[str, list] = {name: [] for name, _ in variants}
     last = {}

@@ -129,3 +129,13 @@ def send_mru_csv(problem, port: int, seconds: float, period_s: float = 0.02):
         time.sleep(max(0.0, t0 + period_s * k - time.monotonic()))
     mru.close()
     return t0, first_sent
+
+
+def random_knot_states(kin, rng, n):
+    """n upper/base knot state pairs near home (pose, rate, acc: (n, 18) each), SI."""
+    home = kin.platform.home_pose()
+    scale = np.array([0.02, 0.02, 0.02, 0.05, 0.05, 0.05])
+    qU = home + scale * rng.uniform(-1, 1, (n, 6))
+    qB = scale * rng.uniform(-1, 1, (n, 6))
+    rU, rB, aU, aB = (scale * rng.uniform(-1, 1, (n, 6)) for _ in range(4))
+    return np.hstack([qU, rU, aU]), np.hstack([qB, rB, aB])

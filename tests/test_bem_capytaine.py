@@ -220,10 +220,10 @@ def test_a_solved_frequency_keeps_no_bem_matrix(vessel_file):
     import capytaine as cpt
     from capytaine.tools.block_circulant_matrices import NestedBlockCirculantMatrix
 
-    from stewart_plan.bem.solve import _problems, _solve_group, build_body
+    from stewart_plan.bem.solve import bem_problems, solve_group, build_body
     v = load_vessel(vessel_file)
     body = build_body(v)
     solver = cpt.BEMSolver()
-    for g in _problems(cpt, body, v, np.array([0.8, 1.2])):
-        _solve_group(solver, g)
+    for g in bem_problems(cpt, body, v, np.array([0.8, 1.2])):
+        solve_group(solver, g)
         assert NestedBlockCirculantMatrix.to_BlockCirculantMatrix.cache_info().currsize == 0

@@ -17,7 +17,7 @@ from stewart_plan.planner.between_rows import FINE_KNOT_S, TurnCurvature, betwee
 from stewart_plan.planner.rows import knot_model
 from stewart_plan.planner.transcription import Transcription
 
-from test_planner_rows import _states
+from helpers import random_knot_states
 
 
 def test_between_knot_rows_on_knots_coarser_than_10_ms_or_a_fast_jerk_limit():
@@ -36,7 +36,7 @@ def _between(kin, K=9, dt=0.05, m=1, rng=None):
     ncp = n_control_points(K, m)
     free = np.ones(ncp, bool)
     free[:3] = False
-    B = np.zeros((K, 18)) if rng is None else _states(kin, rng, K)[1]
+    B = np.zeros((K, 18)) if rng is None else random_knot_states(kin, rng, K)[1]
     d = np.zeros((ncp, 6)) if rng is None else 1e-3 * rng.standard_normal((ncp, 6))
     tr = Transcription(knot_model(kin.platform), PlannerOptions(), dt, ref, B, d, free, m,
                        between=between_knot_rows(kin.platform, PlannerOptions(), dt))

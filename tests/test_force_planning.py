@@ -439,8 +439,8 @@ def test_force_screens_start_warm_after_small_steps_and_keep_the_plan(monkeypatc
     with the dynamics) and is the plan with cold screens, to the QPs' tolerance (the
     500-knot force benchmark, whose push and pull limits bind at a tenth of the knots)."""
     from stewart_plan.bench import bench_problem
-    from stewart_plan.bench_forces import _variants
-    pr = dict(_variants(500, bench_problem))["limits_binding"]
+    from stewart_plan.bench_forces import force_variants
+    pr = dict(force_variants(500, bench_problem))["limits_binding"]
     limit = pr.platform.max_push_force
     calls, sizes = _local_qps(monkeypatch)
     warm = plan_problem(pr, with_baseline=False).plan

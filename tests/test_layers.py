@@ -169,3 +169,22 @@ def test_the_benchmarks_are_imported_by_the_command_line_only(graph):
         "stewart_plan.bench", "stewart_plan.bench_control"}
     assert graph.find_modules_that_directly_import("stewart_plan.bench_control") <= {
         "stewart_plan.bench"}
+
+
+def test_no_test_imports_a_private_name():
+    """Tests use the package's public names (and the shared helpers'): no
+    ``from stewart_plan... import _name`` nor ``from helpers import _name``."""
+    import ast
+    local = {p.stem for p in (REPO / "tests").glob("*.py")}
+    found = []
+    for path in sorted((REPO / "tests").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom) or node.module is None:
+                continue
+            top = node.module.split(".")[0]
+            if top not in ("stewart_plan", "tests") and top not in local:
+                continue
+            for alias in node.names:
+                if alias.name.startswith("_") and not alias.name.startswith("__"):
+                    found.append(f"{path.name}:{node.lineno} {node.module}.{alias.name}")
+    assert not found, f"tests import private names: {found}"

@@ -17,15 +17,7 @@ from stewart_plan.planner import (PlannerOptions, SolverStats, SolverStatus, hol
 from stewart_plan.planner.rows import ROW_WIDTH, knot_model
 from stewart_plan.planner.transcription import Transcription, stack_base
 
-
-def _states(kin, rng, n):
-    """n upper/base state pairs near home (pose, rate, acc), SI."""
-    home = kin.platform.home_pose()
-    scale = np.array([0.02, 0.02, 0.02, 0.05, 0.05, 0.05])
-    qU = home + scale * rng.uniform(-1, 1, (n, 6))
-    qB = scale * rng.uniform(-1, 1, (n, 6))
-    rU, rB, aU, aB = (scale * rng.uniform(-1, 1, (n, 6)) for _ in range(4))
-    return np.hstack([qU, rU, aU]), np.hstack([qB, rB, aB])
+from helpers import random_knot_states
 
 
 @pytest.mark.parametrize("joints", ["paper", "hardware"])
@@ -34,7 +26,7 @@ def test_row_blocks_name_what_the_ik_computes(joints, rng):
     kin = Kinematics(Platform.paper().with_joint_model(joints))
     model = knot_model(kin.platform)
     rows = model.rows
-    Y, B = _states(kin, rng, 7)
+    Y, B = random_knot_states(kin, rng, 7)
     g, J = model(Y, B)
     legs = kin.inverse(Y[:, :6], B[:, :6], Y[:, 6:12], B[:, 6:12], Y[:, 12:], B[:, 12:])
     expect = {"length": legs.length, "psi": legs.psi, "gamma": legs.gamma,
@@ -110,7 +102,7 @@ def test_rebase_equals_a_fresh_transcription(kin, rng):
     a = _transcription(kin, K, dt, m)
     ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose() + 0.003)
     base = type("B", (), {})()
-    _, Bst = _states(kin, rng, K)
+    _, Bst = random_knot_states(kin, rng, K)
     base.pose, base.rate, base.acc = Bst[:, :6], Bst[:, 6:12], Bst[:, 12:]
     d = 1e-3 * rng.standard_normal((a.ncp, 6))
     fresh = Transcription(a.model, a.opts, dt, ref, stack_base(base), d, a.free_cp, m)
@@ -359,7 +351,7 @@ def test_compiled_rows_equal_the_numpy_path(kin, rng, m):
         pytest.skip("no C compiler")
     K, dt = 31, 0.02
     ref = hold_reference(np.arange(K) * dt, kin.platform.home_pose() + 0.002)
-    _, Bst = _states(kin, rng, K)
+    _, Bst = random_knot_states(kin, rng, K)
     ncp = n_control_points(K, m)
     free = np.ones(ncp, bool)
     free[:3] = False

@@ -166,7 +166,7 @@ def test_local_rows_are_the_rows_on_their_columns_with_the_rest_held():
     """The rows of a local QP on columns [a, e) (the step held outside them): every row
     reaching into [a, e) with a nonzero there, and each local row plus its held part is
     the row's value at the whole step (dense products)."""
-    from stewart_plan.planner.sqp import _local_rows
+    from stewart_plan.planner.sqp import local_rows
     rng = np.random.default_rng(11)
     n, W, m = 300, 24, 400
     c0 = np.sort(rng.integers(0, n - W + 1, m))
@@ -176,7 +176,7 @@ def test_local_rows_are_the_rows_on_their_columns_with_the_rest_held():
     a, e = 100, 180
     v = rng.normal(size=n)
     v[a:e] = 0.0
-    rows, c0s, As, shift = _local_rows(c0, Ar, v, a, e)
+    rows, c0s, As, shift = local_rows(c0, Ar, v, a, e)
     dense = np.zeros((m, n))
     for r in range(m):
         dense[r, c0[r]:c0[r] + W] = Ar[r]

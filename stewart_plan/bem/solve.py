@@ -349,7 +349,7 @@ def _hydrostatics(body, vessel: Vessel) -> tuple[np.ndarray, Hydrostatics]:
 
 # --------------------------------------------------------------------------- BEM
 
-def _problems(cpt, body, vessel: Vessel, omega: np.ndarray) -> list[list]:
+def bem_problems(cpt, body, vessel: Vessel, omega: np.ndarray) -> list[list]:
     """One group of problems per frequency: 6 radiation + H diffraction problems that
     share the same BEM matrix (solved in one process, so its LU factors are reused)."""
     depth = vessel.water_depth_m
@@ -363,7 +363,7 @@ def _problems(cpt, body, vessel: Vessel, omega: np.ndarray) -> list[list]:
     return groups
 
 
-def _solve_group(solver, group):
+def solve_group(solver, group):
     """Solve one frequency's problems; return (added mass (6, 6), damping (6, 6),
     excitation (H, 6) complex) as plain arrays (cheap to send between processes)."""
     from capytaine.bem.airy_waves import froude_krylov_force
@@ -438,7 +438,7 @@ def solve_hydrodynamics(vessel: Vessel, *, n_jobs: int | None = None, progress: 
         groups, members, omega_e = encounter_groups(cpt, omega, vessel.headings_deg, speed,
                                                     common, CAPY_DOFS)
     else:
-        groups = _problems(cpt, body, vessel, omega)
+        groups = bem_problems(cpt, body, vessel, omega)
     solver = cpt.BEMSolver()
     n_jobs = max(1, min(n_jobs or os.cpu_count() or 1, len(groups)))
     from tqdm.auto import tqdm
@@ -450,7 +450,7 @@ def solve_hydrodynamics(vessel: Vessel, *, n_jobs: int | None = None, progress: 
             out = []
             for g in groups:
                 with _quiet():
-                    out.append(_solve_group(solver, g))
+                    out.append(solve_group(solver, g))
                 bar.update(1)
         else:
             import joblib
@@ -500,7 +500,7 @@ def _by_pair(out, members, shape):
 def _solve_group_quiet(solver, group):
     logging.getLogger("capytaine").setLevel(logging.ERROR)
     with _quiet():
-        return _solve_group(solver, group)
+        return solve_group(solver, group)
 
 
 # --------------------------------------------------------------------------- response

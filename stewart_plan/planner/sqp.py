@@ -63,7 +63,7 @@ def missing_rows(half: Transcription, g: np.ndarray, sel_k, sel_j):
     return kv & ~sel_k, jv & ~sel_j
 
 
-def _local_rows(c0: np.ndarray, Ar: np.ndarray, v: np.ndarray, a: int, e: int):
+def local_rows(c0: np.ndarray, Ar: np.ndarray, v: np.ndarray, a: int, e: int):
     """The QP rows (first columns ``c0`` (m,), windows ``Ar`` (m, W)) that reach into
     columns [a, e), as rows of the QP on those columns alone with the step ``v`` (n,)
     held outside them (zero inside): (their indices, local first columns, local windows
@@ -266,7 +266,7 @@ class SQPSolve:
             for d in range(1, b + 1):
                 Hs[d, max(ns - d, 0):] = 0.0
             # the rows reaching into [a, e) (their (m, W) masks only for those that can)
-            rows, c0s, As, shift = _local_rows(c0, Ar, v, a, e)
+            rows, c0s, As, shift = local_rows(c0, Ar, v, a, e)
             info = {}
             kws = dict(kw, info=info, reg=None if reg is None else reg[rows])
             ds, zls, zus, qst, it = bandqp.solve(Hs, grad[a:e] + Hv[a:e], c0s, As,
