@@ -6,7 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from stewart_plan.control.simulate import reference_on
 from stewart_plan.geometry import Platform
+from stewart_plan.kinematics import Kinematics
 from stewart_plan.smoothing import KnotStates, smooth
 
 
@@ -139,3 +141,27 @@ def random_knot_states(kin, rng, n):
     qB = scale * rng.uniform(-1, 1, (n, 6))
     rU, rB, aU, aB = (scale * rng.uniform(-1, 1, (n, 6)) for _ in range(4))
     return np.hstack([qU, rU, aU]), np.hstack([qB, rB, aB])
+
+
+def exact_hold_forces(pr) -> np.ndarray:
+    """(N, 6) the leg forces exact inversion of the hold needs on the knot grid (N)."""
+    t = np.arange(0.0, pr.duration, 0.01)
+    ref = reference_on(pr, t).centre()
+    b = pr.base.evaluate(t)
+    return np.asarray(pr.dynamics().leg_forces(ref.pose, b.pose, ref.rate, b.rate,
+                                               ref.acc, b.acc))
+
+
+def applied_forces(pr, res):
+    """(t, F (N, 6)) of the applied setpoints: the upper poses by the forward kinematics
+    of the setpoint lengths on the true base, their rates and accelerations by central
+    differences at the setpoint rate, and the inverse dynamics there."""
+    sp = res.setpoints
+    t = sp.t
+    b = pr.base.evaluate(t)
+    up = np.asarray(Kinematics(pr.platform).forward(sp.stroke + pr.platform.min_length,
+                                                    b.pose))
+    h = t[1] - t[0]
+    rate = np.gradient(up, h, axis=0)
+    acc = np.gradient(rate, h, axis=0)
+    return t, np.asarray(pr.dynamics().leg_forces(up, b.pose, rate, b.rate, acc, b.acc))

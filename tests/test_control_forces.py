@@ -18,6 +18,8 @@ from stewart_plan.control.predictors import make_predictor
 from stewart_plan.control.simulate import reference_on, simulate
 from stewart_plan.problem import load_problem, parse_problem
 
+from helpers import applied_forces, exact_hold_forces
+
 DATA = Path(__file__).parent / "data"
 PROBLEMS = Path(__file__).parent.parent / "problems"
 
@@ -56,30 +58,6 @@ def problem(push: float = 1000.0, T: float = 3.0):
                          "forces.toml")
 
 
-def exact_forces(pr) -> np.ndarray:
-    """(N, 6) the leg forces exact inversion of the hold needs on the knot grid (N)."""
-    t = np.arange(0.0, pr.duration, 0.01)
-    ref = reference_on(pr, t).centre()
-    b = pr.base.evaluate(t)
-    return np.asarray(pr.dynamics().leg_forces(ref.pose, b.pose, ref.rate, b.rate,
-                                               ref.acc, b.acc))
-
-
-def applied_forces(pr, res):
-    """(t, F (N, 6)) of the applied setpoints: the upper poses by the forward kinematics
-    of the setpoint lengths on the true base, their rates and accelerations by central
-    differences at the setpoint rate, and the inverse dynamics there."""
-    sp = res.setpoints
-    t = sp.t
-    b = pr.base.evaluate(t)
-    up = np.asarray(Kinematics(pr.platform).forward(sp.stroke + pr.platform.min_length,
-                                                    b.pose))
-    h = t[1] - t[0]
-    rate = np.gradient(up, h, axis=0)
-    acc = np.gradient(rate, h, axis=0)
-    return t, np.asarray(pr.dynamics().leg_forces(up, b.pose, rate, b.rate, acc, b.acc))
-
-
 def guard_push(pr) -> float:
     """The push limit the controller keeps: the guard's share of the force margin."""
     return pr.platform.max_push_force * (1 - GUARD_MARGIN_SCALE * pr.planner.force_margin)
@@ -92,7 +70,7 @@ def test_the_catch_up_headroom_is_the_largest_acceleration_that_keeps_the_limit(
     within c of the target's keeps the limit, and c times the worst signs puts the
     binding leg on it.  Checked through the inverse kinematics' leg accelerations and
     the inverse dynamics directly (not the controller's mass matrix)."""
-    peak = exact_forces(problem()).max()
+    peak = exact_hold_forces(problem()).max()
     pr = problem(push=1.2 * peak)
     kin = Kinematics(pr.platform)
     ctrl = CausalController(kin, lambda t: reference_on(pr, t),
@@ -139,7 +117,7 @@ def test_a_cold_starts_catch_up_keeps_a_push_limit_it_leaves_room_under():
     mid-stroke at rest (legs at the acceleration limit, each on its own) loads the legs
     50 N beyond it; slowed to the headroom the target leaves, it keeps it, and the top
     still closes on the reference."""
-    peak = exact_forces(problem()).max()
+    peak = exact_hold_forces(problem()).max()
     pr = problem(push=1.2 * peak, T=4.0)
     res = simulate(pr, references=False, threaded=False)
     t, F = applied_forces(pr, res)
@@ -175,7 +153,7 @@ def tight():
 @pytest.mark.slow
 def test_the_tight_problems_limits_bind(tight):
     pr, _ = tight
-    F = exact_forces(pr)
+    F = exact_hold_forces(pr)
     assert pr.platform.max_push_force == pytest.approx(0.95 * F.max(), rel=1e-9)
     assert pr.platform.max_pull_force == pytest.approx(0.95 * -F.min(), rel=1e-9)
 

@@ -8,9 +8,10 @@ import tomllib
 import numpy as np
 import pytest
 
-from stewart_plan import Kinematics
-from stewart_plan.control.simulate import reference_on, simulate
+from stewart_plan.control.simulate import simulate
 from stewart_plan.problem import parse_problem
+
+from helpers import applied_forces, exact_hold_forces
 
 #: the paper platform carrying 40 kg on a 1:10 model-scale sea that exact inversion
 #: compensates; its legs push 64-77 N
@@ -51,26 +52,7 @@ def problem(push: float | None = None):
 
 def exact_peak_push(pr) -> float:
     """The largest leg force exact inversion of the hold needs (N)."""
-    t = np.arange(0.0, pr.duration, 0.01)
-    ref = reference_on(pr, t).centre()
-    b = pr.base.evaluate(t)
-    return float(np.max(pr.dynamics().leg_forces(ref.pose, b.pose, ref.rate, b.rate,
-                                                  ref.acc, b.acc)))
-
-
-def applied_forces(pr, res):
-    """(t, F (N, 6)) of the applied setpoints: the upper poses by the forward kinematics
-    of the setpoint lengths on the true base, their rates and accelerations by central
-    differences at the setpoint rate, and the inverse dynamics there."""
-    sp = res.setpoints
-    t = sp.t
-    b = pr.base.evaluate(t)
-    up = np.asarray(Kinematics(pr.platform).forward(sp.stroke + pr.platform.min_length,
-                                                    b.pose))
-    h = t[1] - t[0]
-    rate = np.gradient(up, h, axis=0)
-    acc = np.gradient(rate, h, axis=0)
-    return t, np.asarray(pr.dynamics().leg_forces(up, b.pose, rate, b.rate, acc, b.acc))
+    return float(exact_hold_forces(pr).max())
 
 
 @pytest.fixture(scope="module")
