@@ -179,6 +179,8 @@ class Autoregressive(Predictor):
         self._fit_stride = 0
         self._cv = ConstantVelocity()
         self.last_coefficients: np.ndarray | None = None   # (6, p), for inspection
+        #: (6,) the measurements' known noise variance, SI² (None: judged from them)
+        self.noise_variance: np.ndarray | None = None
 
     def observe(self, t, pose) -> None:
         super().observe(t, pose)
@@ -223,7 +225,7 @@ class Autoregressive(Predictor):
                 self.last_coefficients is None or self.last_coefficients.shape[1] != p:
             self.last_coefficients = self._fit(x, s, p)
             self._fit_time, self._fit_stride = ts[-1], s
-            self._noisy = self.noise_dominated(x)         # as slow to change as the fit
+            self._noisy = self.noise_dominated(x, variance=self.noise_variance)
         a = self.last_coefficients
         h = s * period
         # one forecast per phase of the lag grid (the newest sample, the one before, ...
@@ -276,25 +278,32 @@ class Autoregressive(Predictor):
         near = local_polynomial(ts, qs, t)
         # before the first fit (which judges the noise with it), from the history so far
         noisy = self._noisy if self.last_coefficients is not None else \
-            self.noise_dominated(qs - qs.mean(axis=0))
+            self.noise_dominated(qs - qs.mean(axis=0), variance=self.noise_variance)
         keep = ~noisy
         for a, b in ((far.pose, near.pose), (far.rate, near.rate), (far.acc, near.acc)):
             a[:, keep] = b[:, keep]
         return far
 
     @staticmethod
-    def noise_dominated(x: np.ndarray, n: int = 100) -> np.ndarray:
+    def noise_dominated(x: np.ndarray, n: int = 100, variance=None) -> np.ndarray:
         """(6,) bool: the DOFs whose sample-to-sample curvature is mostly measurement
         noise, from the last ``n`` samples of x (n, 6).  For white noise the 4th
         difference has 70/6 times the variance of the 2nd; for a motion smooth at the
         sampling rate it has almost none.  So var(d4) / var(d2) * 6/70 estimates the
-        noise's share of the 2nd difference; above one half the DOF is noisy."""
+        noise's share of the 2nd difference; above one half the DOF is noisy.  Where
+        the measurement variance is known (``variance`` (6,) SI², the rounding of a
+        telegram format: :attr:`noise_variance`), its share, 6 variance / var(d2), counts too: a
+        staircase's steps are rare, so its 4th difference alone does not always show
+        them."""
         y = x[-n:]
         if y.shape[0] < 9:
             return np.zeros(6, bool)
         v2 = np.var(np.diff(y, 2, axis=0), axis=0)
         v4 = np.var(np.diff(y, 4, axis=0), axis=0)
-        return v4 * 6.0 > 0.5 * 70.0 * np.maximum(v2, 1e-300)
+        noisy = v4 * 6.0 > 0.5 * 70.0 * np.maximum(v2, 1e-300)
+        if variance is not None:
+            noisy |= 6.0 * np.asarray(variance, float) > 0.5 * v2
+        return noisy
 
 
 def lagged_normal_equations(x: np.ndarray, s: int, p: int):

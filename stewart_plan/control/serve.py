@@ -41,7 +41,7 @@ from ..errors import input_error
 from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
 from .mru_input import MruInput, parse_sample, receive, stamp_arrivals
-from .predictors import make_predictor
+from .quantised import estimator_for
 from .realtime import Pacer, collect_young, realtime_priority
 from ..planner import hold_reference
 from .simulate import mpc_rate_of, reference_on
@@ -123,7 +123,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         rx.setblocking(False)
         stamped = stamp_arrivals(rx)
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        ctrl = CausalController(kin, reference, make_predictor(c), rate_hz=c.rate_hz,
+        ctrl = CausalController(kin, reference, estimator_for(c), rate_hz=c.rate_hz,
                                 horizon_s=c.horizon_s, setpoint_rate_hz=rate_hz,
                                 options=problem.planner,
                                 dead_band=c.dead_band, mpc_rate_hz=mpc_rate_of(c),
@@ -195,7 +195,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                         # the MRU's clock stepped: the history on the old one goes, the
                         # setpoints' times continue on the new one
                         counts["clock_relocks"] += 1
-                        ctrl.new_clock(make_predictor(c))
+                        ctrl.new_clock(estimator_for(c))
                         if t_origin is not None:
                             t_origin = clock.now(arrival) - counts["sent"] * period
                     last_rx = arrival

@@ -39,7 +39,7 @@ from ..spec import SPEC_TO_SI, within_spec
 from .controller import CausalController, ControllerLimits, realtime_loop
 from .engage import ENGAGE_HOLD_S, after_engage, engage_time
 from .mru_input import mru_from_base, mru_readings
-from .predictors import make_predictor
+from .quantised import estimator_for
 from .realtime import (Pacer, RealtimeSetup, collect_young, prefault, realtime_priority,
                        schedule_lateness)
 
@@ -439,7 +439,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     every = int(round(c.rate_hz / mpc_rate))
     ref_c = reference_on(problem, np.arange(n_ticks + K + 4 * every + 2) * dt_c)
 
-    predictor = make_predictor(c, problem.base)
+    predictor = estimator_for(c, problem.base)
     ref_c = ref_c.centre()      # the controller plans the centre (its cost at the tool point)
     ctrl = CausalController(kin, _RefGrid(ref_c, dt_c), predictor,
                             rate_hz=c.rate_hz, horizon_s=c.horizon_s,
