@@ -5,6 +5,8 @@ estimate of a staircase against the unfiltered predictor's, and csv left alone."
 from __future__ import annotations
 
 import pickle
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +16,13 @@ from stewart_plan.control.predictors import Autoregressive, Oracle, make_predict
 from stewart_plan.control.quantised import (Filtered, ca_model, estimator_for, jerk_density,
                                             measurement_variance)
 from stewart_plan.control.telegrams import RESOLUTION
+from stewart_plan.control.simulate import simulate
 from stewart_plan.options import ControllerOptions
+from stewart_plan.problem import load_problem
+
+from helpers import check_every_limit
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 
 Q_STEP = 0.01       # psxn23's heave step, m
 
@@ -186,3 +194,27 @@ def test_filter_is_causal_deterministic_and_pickles():
     hist = a.history[1].copy()
     a.observe(t[400], meas[400] + 1.0)
     np.testing.assert_array_equal(a.history[1][:-1], hist[-(a.history[1].shape[0] - 1):])
+
+
+def _closed_loop(kin, fmt: str, T: float = 8.0):
+    """The suite's model-scale sea state (base seed 11), T s from a cold start, AR at
+    50 Hz, 20 ms latency, the MRU's telegrams of ``fmt``: (the run, z rms from 3 s, m)."""
+    p = load_problem(PROBLEMS / "sea_state_model_scale_ok.toml").with_duration(T)
+    p = replace(p, controller=replace(p.controller, predictor="ar", latency_s=0.02,
+                                      rate_hz=50.0, mru_format=fmt))
+    res = simulate(p, kin, references=False, threaded=False)
+    late = res.t >= 3.0
+    return res, float(np.sqrt(np.mean(res.residual[late, 2] ** 2)))
+
+
+def test_closed_loop_through_a_centimetre_format(kin):
+    """Heave in whole centimetres (psxn23) through the closed loop: the MPC's QP fails
+    a handful of times in 8 s (about 70 with the forecast of the staircase itself) and
+    the z residual from 3 s on is near the rounding's own 2.9 mm RMS (3.5 mm with it),
+    every limit kept; csv (not filtered) tracks to a fraction of a millimetre."""
+    res, z3 = _closed_loop(kin, "psxn23")
+    assert res.ticks.qp_fail <= 12, res.ticks
+    assert z3 < 3.0e-3, z3
+    check_every_limit(res, kin)
+    csv, z3_csv = _closed_loop(kin, "csv", 4.0)
+    assert z3_csv < 0.3e-3 and csv.ticks.qp_fail == 0
