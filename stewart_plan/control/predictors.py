@@ -292,9 +292,9 @@ class Autoregressive(Predictor):
         sampling rate it has almost none.  So var(d4) / var(d2) * 6/70 estimates the
         noise's share of the 2nd difference; above one half the DOF is noisy.  Where
         the measurement variance is known (``variance`` (6,) SI², the rounding of a
-        telegram format: :attr:`noise_variance`), its share, 6 variance / var(d2), counts too: a
-        staircase's steps are rare, so its 4th difference alone does not always show
-        them."""
+        telegram format: :attr:`noise_variance`), its share, 6 variance / var(d2),
+        counts too: a short staircase that sits on one step has no difference at all,
+        and is not a motion at rest."""
         y = x[-n:]
         if y.shape[0] < 9:
             return np.zeros(6, bool)

@@ -10,23 +10,24 @@ constant-acceleration model (state: pose, rate, acceleration, driven by a white 
 whose measurement noise is the rounding's own, ``q² / 12`` (a uniform error of ±q/2),
 plus the MRU's noise.  The predictor it wraps forecasts from the filtered poses.  The
 near-term estimate (the fast loop's, a few samples ahead) stays the one of the
-measurements as they came, through a second copy of the predictor: there the
-staircase's phases average out to the rounding's own floor, where the filter's
-estimate lags (it was 20-25 % further off 40 ms ahead).
+measurements as they came, through a second copy of the predictor told the rounding's
+variance (so the steps count as noise there from the first sample, and the forecasts
+of the lag grid's phases are averaged): that lands below the rounding's own error,
+where the filter's estimate lags (20-25 % further off 40 ms ahead).
 
 The white jerk's spectral density is the motion's own, from the measurements: the
 density whose third differences at a stride h have the variance the measurements'
 have, less the steps' share (20 q² / 12 for white rounding errors),
 ``(var(Δ³_h y) - 20 R) / (11/20 h⁵)``, at the shortest stride of :data:`STRIDES_S`
-where the steps' share is at most a tenth.  On the model-scale sea states it agrees
-with the true motion's within 10 %, and it sets the filter's crossover near 7 rad/s.
+where the steps' share is at most a tenth.  On the model-scale sea state the filter's
+crossover ``(S / (R T))^(1/6)`` (T the sample period) comes out at 5-8 rad/s, within
+10 % of the one from the true motion's third differences at the same stride.
 It is estimated once :data:`MIN_HISTORY_S` of measurements are in, then every
 :data:`REESTIMATE_S`, on the last :data:`JERK_WINDOW_S`; until then the density is
-the one of a crossover at :data:`PRIOR_CROSSOVER_RAD_S`, ``R T ω_c⁶`` (T the sample
-period: the crossover of a white jerk with white measurement noise of two-sided
-density R T).  Causal and deterministic: each measurement is used once, in order.  A
-format with no step (csv) is not wrapped (:func:`estimator_for`): its runs are the
-predictor's alone.
+the one of a crossover at :data:`PRIOR_CROSSOVER_RAD_S`, ``R T ω_c⁶`` (where a white
+jerk's spectrum meets that of white measurement noise of two-sided density R T).
+Causal and deterministic: each measurement is used once, in order.  A format with no
+step (csv) is not wrapped (:func:`estimator_for`): its runs are the predictor's alone.
 """
 from __future__ import annotations
 
