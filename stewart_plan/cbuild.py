@@ -277,6 +277,38 @@ class BatchKernel:
             self._c(n, self.threads, *[a.ctypes.data for a in arrs + outs])
         return outs
 
+    def bind(self, n: int, *shared: np.ndarray) -> "BoundKernel":
+        """The kernel on ``n`` samples with its buffers allocated once (the shared
+        inputs ``shared`` copied in): a control loop's call without a per-call
+        allocation or check (:class:`BoundKernel`)."""
+        if len(shared) != self.shared or n < 1:
+            raise ValueError(f"{self.name}: bind(n >= 1, {self.shared} shared inputs)")
+        per = self.n_in - self.shared
+        ins = [np.zeros((n, m)) for m in self.sizes_in[:per]]
+        rows = []
+        for a, m in zip(shared, self.sizes_in[per:]):
+            rows.append(np.array(a, dtype=np.float64).reshape(m))
+        outs = [np.empty((n, m)) for m in self.sizes_out]
+        return BoundKernel(self._c, n, ins, rows, outs)
+
+
+class BoundKernel:
+    """A :class:`BatchKernel` bound to buffers: write the per-sample inputs into
+    ``inputs`` ((n, n_i) arrays, in place), call, read ``outputs`` ((n, m_j) arrays,
+    overwritten by the next call: copy what is kept).  A call is the C function's own
+    time and a few microseconds."""
+
+    def __init__(self, c_fn, n: int, inputs, shared, outputs):
+        self.inputs = inputs
+        self.outputs = outputs
+        self._keep = (inputs, shared, outputs)      # the addresses below stay valid
+        self._c = c_fn
+        self._args = (n, 1, *[a.ctypes.data for a in inputs + shared + outputs])
+
+    def __call__(self) -> list[np.ndarray]:
+        self._c(*self._args)          # (its status ignored, as BatchKernel's call does)
+        return self.outputs
+
 
 def build_library(src: str, tag: str, openmp: bool = False,
                   extra_flags: list[str] | None = None) -> ctypes.CDLL | None:

@@ -34,6 +34,7 @@ import numpy as np
 from .errors import SolverError, input_error
 from .geometry import (N_PARAMETERS, PARAMETER_BLOCKS, Platform, parameter_slices,
                        platform_parameters)
+from .kinematics_tick import TickKinematics
 
 __all__ = ["Kinematics", "LegStates", "leg_expressions", "rot_upper", "rot_lower",
            "PARAMETER_BLOCKS", "N_PARAMETERS", "parameter_slices", "platform_parameters"]
@@ -381,10 +382,13 @@ class Kinematics:
         self._f_full, self._f_fast, self._fk = fns["sp_full"], fns["sp_legs_fast"], fns["sp_fk"]
         self._fk_maps: dict[int, ca.Function] = {}
         self._jit_maps: dict[tuple[str, int], tuple] = {}
-        self._kernels = None
+        self._kernels = self._tick = None
         if mode in ("auto", "compiled"):
             from .cbuild import compile_kernels
             self._kernels = compile_kernels([self._f_fast, self._f_full], tag, shared=shared)
+            if self._kernels is not None:
+                self._tick = TickKinematics(self._kernels["sp_full"], () if self._p is None
+                                            else (self._p,), platform.radius_upper)
             if self._kernels is None:
                 if mode == "compiled":
                     raise RuntimeError("no working C compiler for mode='compiled'")
@@ -544,6 +548,9 @@ class Kinematics:
         each, of (N, 6) float arrays, without its checks of the arguments and its
         Jacobians' processing: a control loop's tick, on arrays it made itself (the
         checks took twice the kernel's own time)."""
+        if self._tick is not None and self.mode == "compiled":
+            return self._tick.inverse(upper, lower, upper_rate, lower_rate, upper_acc,
+                                      lower_acc)
         arrs = [np.ascontiguousarray(a, dtype=np.float64)
                 for a in (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)]
         return tuple(self._eval(self._f_full, *arrs)[:6])
@@ -552,7 +559,10 @@ class Kinematics:
         """:meth:`forward` of leg lengths (6,) m on the base at rest, from ``guess`` (6,),
         with the pose's joint angles: (pose, psi, gamma, tilt, conditioning), or None
         where the Newton's leg-length residual exceeds ``tol`` m (a control loop's
-        tick, on lengths it made itself: no checks of the arguments)."""
+        tick, on lengths it made itself: no checks of the arguments; compiled, Newton on
+        the IK kernel, :class:`.kinematics_tick.TickKinematics`)."""
+        if self._tick is not None and self.mode == "compiled":
+            return self._tick.forward(length, guess, tol)
         L = np.asarray(length, dtype=np.float64).reshape(1, 6)
         z = np.zeros((1, 6))
         p = np.hstack([L, z] + ([] if self._p is None else [self._p.reshape(1, -1)]))

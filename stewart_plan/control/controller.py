@@ -56,6 +56,7 @@ from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC
 from .guard import LimitGuard
+from .handover import HANDOVER
 from .legs import GUARD_MARGIN_SCALE, ControllerLimits, LegMover, LegState
 from .headroom import catch_up_force_limits, catch_up_headroom
 from .mpc_worker import MPCWorker, Plan
@@ -211,7 +212,8 @@ class CausalController(LimitGuard):
         self._fed = predictor.count  # samples handed to the jobs since the last clock
         # the guard's FK built now (its first call builds it: 0.4 ms of a first tick)
         self.kin.tick_forward(self.state.length, self.platform.home_pose())
-        self.worker = MPCWorker(self._plan_job, threaded=threaded, process=process)
+        self.worker = MPCWorker(self._plan_job, threaded=threaded, process=process,
+                                codec=HANDOVER)
 
     def close(self) -> None:
         """Stop the MPC's process or thread."""
@@ -458,7 +460,7 @@ class CausalController(LimitGuard):
                 # refuses it, on the base the MPC planned with (where the limits bind,
                 # the estimate's small difference from it can break one)
                 taus = np.array([tau, tau + self.track_s - self.dt])
-                dev = np.array([plan.deviation(x) for x in taus])
+                dev = plan.deviations(taus)
                 at = getattr(self.reference, "at", None)
                 when = t + np.array([self.dt, self.track_s])
                 rp, rr, ra = at(when) if at is not None else \
@@ -467,8 +469,7 @@ class CausalController(LimitGuard):
                 for planned in (False, True):
                     if planned and plan.planned_base is None:
                         break
-                    qb, rb, ab = (np.array(x) for x in
-                                  zip(*(plan.base(x, planned) for x in taus)))
+                    qb, rb, ab = plan.bases(taus, planned)
                     L, psi, gamma, tilt, V, A = self.kin.tick_inverse(
                         rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb, ra + dev[:, 12:18], ab)
                     target = LegState(L[0], V[0], A[0])

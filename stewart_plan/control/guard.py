@@ -63,8 +63,14 @@ class LimitGuard:
 
     def _brake_end(self, state: LegState):
         """Where a full brake from ``state`` ends (6,), or None if it leaves the stroke."""
-        inp = self.state_inp(state)
-        self.brake_inp(inp)
+        inp = getattr(self, "_brake_in", None)
+        if inp is None:           # the brake's input, built once: its state set per call
+            inp = self._brake_in = self.state_inp(state)
+            self.brake_inp(inp)
+        else:
+            inp.current_position = state.length.tolist()
+            inp.current_velocity = state.velocity.tolist()
+            inp.current_acceleration = state.acceleration.tolist()
         try:
             res = self._calc.calculate(inp, self._traj)
         except (RuntimeError, ruckig.RuckigError):

@@ -16,6 +16,10 @@ __all__ = ["LegState", "ControllerLimits", "GUARD_MARGIN_SCALE", "LegMover", "TR
 #: the tracking move ends this far ahead (s), on the estimate's path; one period of it is
 #: applied (:meth:`LegMover.quintic`)
 TRACK_S = 0.1
+#: the quintic's top three coefficients' factors of d, e T and f T^2 (:meth:`LegMover.quintic`)
+_QD = np.array([[10.0], [-15.0], [6.0]])
+_QE = np.array([[-4.0], [7.0], [-3.0]])
+_QF = np.array([[0.5], [-1.0], [0.5]])
 #: a move whose accelerations leave the on-path ones by more than this share of the
 #: acceleration limit has its forces checked (:meth:`LegMover.moves`)
 HEADROOM_CHECK = 1e-3
@@ -86,6 +90,10 @@ class LegMover:
         self.setpoint_dt = setpoint_dt
         self.track_s = max(track_s, dt)
         self.sp_times = np.arange(1, sub + 1) * setpoint_dt
+        #: the quintic's limit check (:meth:`quintic`): its buffer and limits per row
+        self._check = np.empty((5 * sub, 6))
+        self._limits = np.repeat([-lim.l_lo, lim.l_hi, lim.v_max, lim.a_max, lim.j_max],
+                                 sub)[:, None]
         tp = self.sp_times[:, None]
         n = np.arange(6)[None, :]
         #: a quintic's value, rate, acceleration at the setpoints: (sub, 6 powers) each
@@ -127,21 +135,34 @@ class LegMover:
         Returns its setpoints (p, v, a), each (sub, 6), and (6,) bool: the legs whose
         quintic keeps the stroke, speed, acceleration and jerk limits at every setpoint
         (jerk: the setpoints' acceleration differences over a setpoint period)."""
-        L = self.lim
         s0 = state
         p0, v0, a0 = s0.length, s0.velocity, s0.acceleration
         d = target.length - (p0 + v0 * T + a0 * T * T / 2)
         e = target.velocity - (v0 + a0 * T)
         f = target.acceleration - a0
-        C = np.array([p0, v0, a0 / 2,
-                      (10 * d - 4 * e * T + f * T * T / 2) / T ** 3,
-                      (-15 * d + 7 * e * T - f * T * T) / T ** 4,
-                      (6 * d - 3 * e * T + f * T * T / 2) / T ** 5])      # (6 powers, 6 legs)
+        # the three top coefficients at once, each by the operations of
+        #   (10 d - 4 e T + f T^2 / 2) / T^3, (-15 d + 7 e T - f T^2) / T^4,
+        #   (6 d - 3 e T + f T^2 / 2) / T^5
+        # (x - y as x + (-1) y and y / 2 as y * 0.5 round alike: the same numbers)
+        C = np.empty((6, 6))                                  # (6 powers, 6 legs)
+        C[0], C[1], C[2] = p0, v0, a0 / 2
+        C[3:] = (_QD * d + _QE * e * T + _QF * (f * T * T)) / np.array(
+            [T ** 3, T ** 4, T ** 5])[:, None]
         P, V, A = self._powers[0] @ C, self._powers[1] @ C, self._powers[2] @ C
-        jerk = np.diff(np.vstack([a0[None], A]), axis=0) / self.setpoint_dt
-        ok = (P.min(0) >= L.l_lo) & (P.max(0) <= L.l_hi) & (np.abs(V).max(0) <= L.v_max) & \
-            (np.abs(A).max(0) <= L.a_max) & (np.abs(jerk).max(0) <= L.j_max)
-        return P, V, A, ok
+        # every limit at once: W's rows -P, P, |V|, |A|, |jerk| less (-lo, hi, v, a, j)
+        # are <= 0 exactly where the limit holds (a NaN fails, as a comparison does)
+        W, n = self._check, A.shape[0]
+        np.negative(P, out=W[:n])
+        W[n:2 * n] = P
+        np.abs(V, out=W[2 * n:3 * n])
+        np.abs(A, out=W[3 * n:4 * n])
+        jerk = W[4 * n:]
+        jerk[0] = A[0] - a0
+        np.subtract(A[1:], A[:-1], out=jerk[1:])
+        jerk /= self.setpoint_dt
+        np.abs(jerk, out=jerk)
+        W -= self._limits
+        return P, V, A, W.max(0) <= 0.0
 
     #: ruckig calculations of :meth:`intercept` per leg and tick, at most
     INTERCEPT_ITERATIONS = 4
@@ -274,7 +295,8 @@ class LegMover:
             inp.current_velocity = [s0.velocity[j]]
             inp.current_acceleration = [s0.acceleration[j]]
             tr = self._traj[j]
-            p1, v1, a1 = target.length[j], target.velocity[j], target.acceleration[j]
+            p1, v1, a1 = (float(target.length[j]), float(target.velocity[j]),
+                          float(target.acceleration[j]))
             lead = 0.0
             # the catch-up aims where the target will be when the move ends (the target
             # one period ahead, carried on at its speed and acceleration for the move's
@@ -282,7 +304,8 @@ class LegMover:
             # move of duration T lands T - one period behind it and overshoots
             def aim(lead):
                 inp.target_position = [p1 + v1 * lead + a1 * lead * lead / 2]
-                inp.target_velocity = [float(np.clip(v1 + a1 * lead, -L.v_max, L.v_max))]
+                # (np.clip's value, without its cost on a scalar)
+                inp.target_velocity = [min(max(v1 + a1 * lead, -L.v_max), L.v_max)]
                 inp.target_acceleration = [a1]
                 try:
                     res = self._calc.calculate(inp, tr)

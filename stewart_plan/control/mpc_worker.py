@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from multiprocessing.reduction import ForkingPickler
 
 from .realtime import collect_young
 
@@ -76,6 +77,28 @@ class Plan:
         return np.concatenate([p + v * s + a * s * s / 2 + jerk * s ** 3 / 6,
                                v + a * s + jerk * s * s / 2, a + jerk * s])
 
+    def deviations(self, taus) -> np.ndarray:
+        """(len(taus), 18) :meth:`deviation` at each of ``taus`` (s after ``start``), the
+        same numbers by the same operations, in one pass over the rows."""
+        n, h = self.dev.shape[0], self.dt
+        ks = [int(min(max(np.floor(x / h + 1e-9), 0), n - 2)) for x in taus]
+        ss = [x - k * h for k, x in zip(ks, taus)]
+        s = np.array(ss)[:, None]
+        s3 = np.array([x ** 3 for x in ss])[:, None]   # the scalar power, as deviation's
+        d0, d1 = self.dev[ks], self.dev[[k + 1 for k in ks]]
+        jerk = (d1[:, 12:18] - d0[:, 12:18]) / h
+        p, v, a = d0[:, 0:6], d0[:, 6:12], d0[:, 12:18]
+        return np.concatenate([p + v * s + a * s * s / 2 + jerk * s3 / 6,
+                               v + a * s + jerk * s * s / 2, a + jerk * s], axis=1)
+
+    def bases(self, taus, planned: bool = False):
+        """:meth:`base` at each of ``taus``: base pose, rate, acc (len(taus), 6) each."""
+        m = self.base_pose.shape[0]
+        j = [int(min(max(round(x / self.base_dt), 0), m - 1)) for x in taus]
+        src = self.planned_base if planned and self.planned_base is not None else \
+            (self.base_pose, self.base_rate, self.base_acc)
+        return src[0][j], src[1][j], src[2][j]
+
     def base(self, tau: float, planned: bool = False):
         """Base pose, rate, acc (6,) each at ``tau`` s after ``start`` (the nearest
         fast-grid point): the latency-compensated estimate, or with ``planned`` the
@@ -86,9 +109,10 @@ class Plan:
         return self.base_pose[j], self.base_rate[j], self.base_acc[j]
 
 
-def _job_process(job, conn, parent_end) -> None:
+def _job_process(job, conn, parent_end, codec=None) -> None:
     """The MPC's process: run each job received on ``conn`` and send back (plan, None)
-    or (None, the exception); stop on None or when the other end closes (the parent's
+    or (None, the exception), or the plan packed by ``codec`` (:class:`MPCWorker`);
+    stop on None or when the other end closes (the parent's
     end, inherited by the fork, is closed here, so a parent that dies ends this one).
     Its objects are frozen out of the collector's sight and its young ones collected
     after each job, as in the loop; SIGINT and SIGTERM are the parent's to handle (it
@@ -101,7 +125,7 @@ def _job_process(job, conn, parent_end) -> None:
         conn.send("ready")        # set up (its heap frozen): the first job waits no longer
         while True:
             try:
-                args = conn.recv()
+                args = _loads(conn.recv_bytes(), codec, 1)
             except (EOFError, OSError):
                 return
             if args is None:
@@ -111,10 +135,27 @@ def _job_process(job, conn, parent_end) -> None:
             except BaseException as exc:      # re-raised in the parent by collect
                 out = (None, exc)
             try:
-                conn.send(out)
+                _send(conn, out[0] if out[1] is None else None, out, codec, 2)
             except Exception as exc:          # an exception that does not pickle
                 conn.send((None, RuntimeError(f"the MPC's job failed: {out[1]!r}: {exc}")))
             collect_young()
+
+
+def _send(conn, obj, fallback, codec, k: int) -> None:
+    """Send ``obj`` packed by ``codec[k]`` where it packs, else ``fallback`` pickled."""
+    data = None if codec is None or obj is None else codec[k](*(obj if k == 0 else (obj,)))
+    if data is None:
+        conn.send(fallback)
+    else:
+        conn.send_bytes(data)
+
+
+def _loads(data: bytes, codec, k: int):
+    """What :func:`_send` sent: pickled (a pickle's first byte is 0x80), or packed by
+    ``codec`` (unpacked by ``codec[k]``)."""
+    if data[:1] == b"\x80" or codec is None:
+        return ForkingPickler.loads(data)
+    return codec[k](data)
 
 
 class MPCWorker:
@@ -129,13 +170,16 @@ class MPCWorker:
     ``process``: the jobs run in a child process forked here, holding a copy of
     everything the job reaches (so what a job changes stays there: the caller must
     not read it, only the plans); the arguments and plans travel pickled (tens of
-    microseconds).  A daemonic process (a Dask worker's, say) may have no children, and
+    microseconds), or packed by ``codec`` where it packs them: (args -> bytes | None,
+    bytes -> args, plan -> bytes | None, bytes -> plan), :data:`.handover.HANDOVER`.
+    A daemonic process (a Dask worker's, say) may have no children, and
     a platform without ``fork`` cannot copy the job's state: there the jobs run on a
     thread (the same run)."""
 
-    def __init__(self, job, threaded: bool = True, process: bool = False):
+    def __init__(self, job, threaded: bool = True, process: bool = False, codec=None):
         import multiprocessing
         self.job = job
+        self.codec = codec
         self.threaded = threaded or process
         self._conn = self._proc = None
         process = process and not multiprocessing.current_process().daemon and \
@@ -143,7 +187,7 @@ class MPCWorker:
         if process:
             ctx = multiprocessing.get_context("fork")
             self._conn, child = ctx.Pipe()
-            self._proc = ctx.Process(target=_job_process, args=(job, child, self._conn),
+            self._proc = ctx.Process(target=_job_process, args=(job, child, self._conn, codec),
                                      name="stewart-plan-mpc", daemon=True)
             self._proc.start()
             child.close()
@@ -211,7 +255,7 @@ class MPCWorker:
             raise RuntimeError("the MPC worker is busy")
         self._pending = True
         if self._conn is not None:
-            self._conn.send(args)
+            _send(self._conn, args, args, self.codec, 0)
             return
         self._done.clear()
         self._args = args
@@ -244,7 +288,8 @@ class MPCWorker:
                 self._conn.poll(None)
                 self._waited(w0, c0)
             self._pending = False
-            res, err = self._conn.recv()
+            got = _loads(self._conn.recv_bytes(), self.codec, 3)
+            res, err = got if isinstance(got, tuple) else (got, None)
             if err is not None:
                 raise err
             return res

@@ -570,7 +570,9 @@ class _RefGrid:
         return Reference(np.asarray(times, float), self._pose[i], self._rate[i], self._acc[i])
 
     def at(self, times):
-        i = self._index(times)
+        # the fast loop's few times: indices in Python (a quarter of _index's cost)
+        n = self._pose.shape[0] - 1
+        i = [min(max(int(round(x / self.dt)), 0), n) for x in times]
         return self._pose[i], self._rate[i], self._acc[i]
 
 

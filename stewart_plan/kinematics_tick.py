@@ -1,0 +1,94 @@
+"""A control loop's kinematics on the compiled IK kernel, its buffers allocated once.
+
+:class:`TickKinematics` is what :meth:`.kinematics.Kinematics.tick_inverse` and
+:meth:`~.kinematics.Kinematics.tick_forward` run when the kernels are compiled: the
+inverse kinematics is the kernel ``sp_full`` on buffers bound once per sample count and
+thread (:meth:`.cbuild.BatchKernel.bind`: a call costs the C function's own time and a
+few microseconds, against about 25 through the checked call), and the forward
+kinematics is Newton's method on the same kernel (its leg lengths and their Jacobian
+J_U at each iterate), from the caller's guess.
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+__all__ = ["TickKinematics", "FK_ABSTOL", "FK_STEPTOL", "FK_MAX_ITER"]
+
+#: Newton's stopping rule (the rootfinder's of :meth:`.kinematics.Kinematics.forward`):
+#: a leg-length residual of at most FK_ABSTOL m, or a step of at most FK_STEPTOL, or
+#: FK_MAX_ITER iterations
+FK_ABSTOL, FK_STEPTOL, FK_MAX_ITER = 1e-13, 1e-15, 50
+
+
+class TickKinematics:
+    """``sp_full`` (a :class:`~.cbuild.BatchKernel` of the IK's nine outputs: length,
+    psi, gamma, tilt, velocity, acceleration, unit, J_U, J_B) with its ``shared`` inputs
+    (the platform's parameter row, or none); ``radius_upper`` m scales the rotations in
+    the conditioning (as :meth:`.kinematics.Kinematics.conditioning_of`)."""
+
+    def __init__(self, kernel, shared: tuple, radius_upper: float):
+        self._kernel = kernel
+        self._shared = shared
+        self._radius = radius_upper
+        self._bound: dict[tuple[int, int], object] = {}
+
+    def _bind(self, n: int):
+        # one set of buffers per thread and sample count: the loop's and any other
+        # caller's calls never share them
+        key = (threading.get_ident(), n)
+        b = self._bound.get(key)
+        if b is None:
+            b = self._bound[key] = self._kernel.bind(n, *self._shared)
+        return b
+
+    def inverse(self, upper, lower, upper_rate, lower_rate, upper_acc, lower_acc):
+        """Length, psi, gamma, tilt, velocity, acceleration (N, 6) each (new arrays) of
+        (N, 6) poses, rates and accelerations (m, rad; upper in {abs})."""
+        args = (upper, lower, upper_rate, lower_rate, upper_acc, lower_acc)
+        n = np.shape(upper)[0]
+        b = self._bind(n)
+        for buf, a in zip(b.inputs, args):
+            buf[...] = a
+        out = b()
+        return tuple(o.copy() for o in out[:6])
+
+    def forward(self, length, guess, tol: float = 1e-10):
+        """The upper pose (6,) whose leg lengths on the base at rest are ``length`` (6,)
+        m, by Newton from ``guess`` (6,), with its psi, gamma, tilt (6,) and conditioning:
+        (pose, psi, gamma, tilt, conditioning), or None where the leg-length residual
+        stays above ``tol`` m (or an iterate is not finite, or J_U is singular)."""
+        b = self._bind(1)
+        L = np.asarray(length, dtype=np.float64)
+        q = np.array(guess, dtype=np.float64).reshape(6)
+        for buf in b.inputs[1:]:
+            buf[...] = 0.0
+        qin = b.inputs[0]
+        l, JU = b.outputs[0], b.outputs[7]
+        for it in range(FK_MAX_ITER + 1):
+            qin[0] = q
+            b()
+            r = l[0] - L
+            err = np.max(np.abs(r))
+            if not err > FK_ABSTOL or it == FK_MAX_ITER:
+                break               # converged, not finite, or out of iterations
+            try:
+                step = np.linalg.solve(JU[0].reshape(6, 6).T, r)
+            except np.linalg.LinAlgError:
+                return None
+            q = q - step
+            if np.max(np.abs(step)) <= FK_STEPTOL:
+                qin[0] = q
+                b()
+                err = np.max(np.abs(l[0] - L))
+                break
+        if not (np.all(np.isfinite(q)) and err <= tol):
+            return None
+        out = b.outputs
+        J = JU[0].reshape(6, 6).T.copy()
+        J[..., 3:] /= self._radius
+        s = np.linalg.svd(J, compute_uv=False)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cond = s[..., -1] / s[..., 0]
+        return q, out[1][0].copy(), out[2][0].copy(), out[3][0].copy(), float(cond)
