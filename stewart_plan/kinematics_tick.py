@@ -13,6 +13,7 @@ from __future__ import annotations
 import threading
 
 import numpy as np
+from scipy.linalg.lapack import dgesv
 
 __all__ = ["TickKinematics", "FK_ABSTOL", "FK_STEPTOL", "FK_MAX_ITER"]
 
@@ -70,20 +71,20 @@ class TickKinematics:
             qin[0] = q
             b()
             r = l[0] - L
-            err = np.max(np.abs(r))
+            err = np.abs(r).max()
             if not err > FK_ABSTOL or it == FK_MAX_ITER:
                 break               # converged, not finite, or out of iterations
-            try:
-                step = np.linalg.solve(JU[0].reshape(6, 6).T, r)
-            except np.linalg.LinAlgError:
+            # LAPACK's solve itself (numpy's solve: four times its cost in checks)
+            _, _, step, info = dgesv(JU[0].reshape(6, 6).T, r)
+            if info != 0:                    # J_U singular
                 return None
             q = q - step
-            if np.max(np.abs(step)) <= FK_STEPTOL:
+            if np.abs(step).max() <= FK_STEPTOL:
                 qin[0] = q
                 b()
-                err = np.max(np.abs(l[0] - L))
+                err = np.abs(l[0] - L).max()
                 break
-        if not (np.all(np.isfinite(q)) and err <= tol):
+        if not (np.isfinite(q).all() and err <= tol):
             return None
         out = b.outputs
         J = JU[0].reshape(6, 6).T.copy()

@@ -96,9 +96,9 @@ class LimitGuard:
         # the next brake ends near this one: its pose is the next FK's guess (fewer
         # Newton steps than from home; the home pose again after a failure)
         self._rel_last = rel
-        if np.max(np.abs(psi)) > L.joint or np.max(np.abs(gamma)) > L.joint:
+        if np.abs(psi).max() > L.joint or np.abs(gamma).max() > L.joint:
             return False
-        if L.tilt is not None and np.max(tilt) > L.tilt:
+        if L.tilt is not None and tilt.max() > L.tilt:
             return False
         return bool(conditioning >= L.min_conditioning)
 
@@ -118,8 +118,7 @@ class LimitGuard:
         v, a = s.velocity, s.acceleration
         # a rounding's tolerance: ruckig's time-optimal move runs onto the speed limit
         # along v + a|a| / 2j = v_max itself (1e-17 m/s over it braked a catch-up)
-        return bool(np.max(np.abs(v + a * np.abs(a) / (2 * L.j_max))) <=
-                    L.v_max * (1 + 1e-12))
+        return bool(np.abs(v + a * np.abs(a) / (2 * L.j_max)).max() <= L.v_max * (1 + 1e-12))
 
     def saturated(self, target: LegState) -> LegState:
         """``target`` (lengths m, speeds m/s, accelerations m/s^2, (6,) each) with each
@@ -150,16 +149,16 @@ class LimitGuard:
         applied motion reports any force beyond them."""
         L = self.lim
         l, v, a = target.length, target.velocity, target.acceleration
-        if not (np.all(np.isfinite(l)) and np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
+        if not (np.isfinite(l).all() and np.isfinite(v).all() and np.isfinite(a).all()):
             return "target not finite"
         if l.min() < L.l_lo or l.max() > L.l_hi:
             return "target stroke"
-        if np.max(np.abs(v)) > L.v_max or np.max(np.abs(a)) > L.a_max:
+        if np.abs(v).max() > L.v_max or np.abs(a).max() > L.a_max:
             return "target speed/accel"
         if not self.speed_recoverable(target):
             return "target speed/accel"
-        if np.max(np.abs(ik.psi)) > L.joint or np.max(np.abs(ik.gamma)) > L.joint or \
-                (L.tilt is not None and np.max(ik.tilt) > L.tilt):
+        if np.abs(ik.psi).max() > L.joint or np.abs(ik.gamma).max() > L.joint or \
+                (L.tilt is not None and ik.tilt.max() > L.tilt):
             return "target joint"
         samples = self.mover.moves(self.state, target, aim)
         if isinstance(samples, str):

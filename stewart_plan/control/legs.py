@@ -313,8 +313,10 @@ class LegMover:
                     return False
                 return res in (ruckig.Result.Working, ruckig.Result.Finished)
             reached = None           # the last lead ruckig could reach (tr holds its move)
+            fresh = False            # tr's move is the last calculation's, for reached
             for _ in range(self.CATCH_UP_ITERATIONS):
-                if not aim(lead):
+                fresh = aim(lead)
+                if not fresh:
                     break
                 reached = lead
                 nxt = min(tr.duration - self.dt, self.CATCH_UP_MAX_LEAD_S)
@@ -323,7 +325,7 @@ class LegMover:
                 lead = (lead + nxt) / 2     # damped: the duration is not monotonic in it
             if reached is None:
                 return "move not computable"
-            if reached != lead and not aim(reached):
+            if not fresh and not aim(reached):
                 return "move not computable"
             e = tr.position_extrema[0]
             lo, hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]

@@ -11,10 +11,11 @@ interpreter, so the fast loop never waits for the MPC's Python code), on a threa
 """
 from __future__ import annotations
 
+import math
 import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from multiprocessing.reduction import ForkingPickler
@@ -58,6 +59,7 @@ class Plan:
     #: the catch-up's force headroom at the plan's start, m/s^2 (None: the limits
     #: alone bind; :meth:`~.controller.CausalController.catch_up_headroom`)
     headroom: float | None = None
+    _jerk: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def span(self) -> float:
@@ -81,15 +83,19 @@ class Plan:
         """(len(taus), 18) :meth:`deviation` at each of ``taus`` (s after ``start``), the
         same numbers by the same operations, in one pass over the rows."""
         n, h = self.dev.shape[0], self.dt
-        ks = [int(min(max(np.floor(x / h + 1e-9), 0), n - 2)) for x in taus]
+        ks = [int(min(max(math.floor(x / h + 1e-9), 0), n - 2)) for x in taus]
         ss = [x - k * h for k, x in zip(ks, taus)]
         s = np.array(ss)[:, None]
         s3 = np.array([x ** 3 for x in ss])[:, None]   # the scalar power, as deviation's
-        d0, d1 = self.dev[ks], self.dev[[k + 1 for k in ks]]
-        jerk = (d1[:, 12:18] - d0[:, 12:18]) / h
+        if self._jerk is None:      # each knot interval's jerk (n - 1, 6), once a plan
+            self._jerk = (self.dev[1:, 12:18] - self.dev[:-1, 12:18]) / h
+        d0, jerk = self.dev[ks], self._jerk[ks]
         p, v, a = d0[:, 0:6], d0[:, 6:12], d0[:, 12:18]
-        return np.concatenate([p + v * s + a * s * s / 2 + jerk * s3 / 6,
-                               v + a * s + jerk * s * s / 2, a + jerk * s], axis=1)
+        out = np.empty((len(ks), 18))
+        out[:, 0:6] = p + v * s + a * s * s / 2 + jerk * s3 / 6
+        out[:, 6:12] = v + a * s + jerk * s * s / 2
+        out[:, 12:18] = a + jerk * s
+        return out
 
     def bases(self, taus, planned: bool = False):
         """:meth:`base` at each of ``taus``: base pose, rate, acc (len(taus), 6) each."""
