@@ -386,9 +386,6 @@ class Kinematics:
         if mode in ("auto", "compiled"):
             from .cbuild import compile_kernels
             self._kernels = compile_kernels([self._f_fast, self._f_full], tag, shared=shared)
-            if self._kernels is not None:
-                self._tick = TickKinematics(self._kernels["sp_full"], () if self._p is None
-                                            else (self._p,), platform.radius_upper)
             if self._kernels is None:
                 if mode == "compiled":
                     raise RuntimeError("no working C compiler for mode='compiled'")
@@ -400,6 +397,8 @@ class Kinematics:
                 mode = "map"
             else:
                 mode = "compiled"
+                self._tick = TickKinematics(self._kernels["sp_full"], () if self._p is None
+                                            else (self._p,), platform.radius_upper)
         self.mode = mode
 
     # ------------------------------------------------------------------ evaluation
@@ -548,7 +547,7 @@ class Kinematics:
         each, of (N, 6) float arrays, without its checks of the arguments and its
         Jacobians' processing: a control loop's tick, on arrays it made itself (the
         checks took twice the kernel's own time)."""
-        if self._tick is not None and self.mode == "compiled":
+        if self._tick is not None:
             return self._tick.inverse(upper, lower, upper_rate, lower_rate, upper_acc,
                                       lower_acc)
         arrs = [np.ascontiguousarray(a, dtype=np.float64)
@@ -559,9 +558,8 @@ class Kinematics:
         """:meth:`forward` of leg lengths (6,) m on the base at rest, from ``guess`` (6,),
         with the pose's joint angles: (pose, psi, gamma, tilt, conditioning), or None
         where the Newton's leg-length residual exceeds ``tol`` m (a control loop's
-        tick, on lengths it made itself: no checks of the arguments; compiled, Newton on
-        the IK kernel, :class:`.kinematics_tick.TickKinematics`)."""
-        if self._tick is not None and self.mode == "compiled":
+        tick, on lengths it made itself: no checks; :mod:`.kinematics_tick`)."""
+        if self._tick is not None:
             return self._tick.forward(length, guess, tol)
         L = np.asarray(length, dtype=np.float64).reshape(1, 6)
         z = np.zeros((1, 6))

@@ -510,3 +510,33 @@ def test_the_control_loops_lean_calls_give_inverse_and_forward_exactly(kin, plat
     with pytest.raises(SolverError):
         kin.forward(bad, None, guess=h)
     assert kin.tick_forward(bad, h) is None
+
+
+def test_the_lean_calls_return_their_own_arrays_and_agree_with_the_casadi_forward(
+        kin, platform, rng):
+    """The lean calls' results are not the bound kernel's buffers (a second call leaves
+    the first call's results as they were); the Newton of tick_forward lands on the pose
+    CasADi's rootfinder (forward) finds, from guesses near and far, as the CasADi-mapped
+    build's lean calls do."""
+    h = platform.home_pose()
+    q = h + rng.normal(0, [0.02, 0.02, 0.02, 0.03, 0.03, 0.03], (2, 6))
+    z = np.zeros((2, 6))
+    first = kin.tick_inverse(q, z, z, z, z, z)
+    kept = [a.copy() for a in first]
+    kin.tick_inverse(q + 0.01, z, z, z, z, z)
+    for a, b in zip(first, kept):
+        np.testing.assert_array_equal(a, b)
+    mapped = Kinematics(platform, mode="map")
+    for a, b in zip(mapped.tick_inverse(q, z, z, z, z, z), first):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    for k in range(6):
+        pose = h + rng.normal(0, [0.03, 0.03, 0.02, 0.05, 0.05, 0.05])
+        L = kin.legs(pose).length
+        for guess in (h, pose + 1e-4):
+            got = kin.tick_forward(L, guess)
+            assert got is not None
+            np.testing.assert_allclose(got[0], kin.forward(L, None, guess=guess), rtol=0,
+                                       atol=1e-11)
+            again = mapped.tick_forward(L, guess)
+            np.testing.assert_allclose(got[0], again[0], rtol=0, atol=1e-11)
+            np.testing.assert_allclose(got[4], again[4], rtol=1e-9)

@@ -16,6 +16,7 @@ __all__ = ["LegState", "ControllerLimits", "GUARD_MARGIN_SCALE", "LegMover", "TR
 #: the tracking move ends this far ahead (s), on the estimate's path; one period of it is
 #: applied (:meth:`LegMover.quintic`)
 TRACK_S = 0.1
+_WORKING, _FINISHED = ruckig.Result.Working, ruckig.Result.Finished
 #: the quintic's top three coefficients' factors of d, e T and f T^2 (:meth:`LegMover.quintic`)
 _QD = np.array([[10.0], [-15.0], [6.0]])
 _QE = np.array([[-4.0], [7.0], [-3.0]])
@@ -302,16 +303,18 @@ class LegMover:
             # one period ahead, carried on at its speed and acceleration for the move's
             # duration past that period, a few times): aimed at the target itself, a
             # move of duration T lands T - one period behind it and overshoots
+            inp.target_acceleration = [a1]
+            calc, vmax = self._calc, L.v_max
+
             def aim(lead):
                 inp.target_position = [p1 + v1 * lead + a1 * lead * lead / 2]
                 # (np.clip's value, without its cost on a scalar)
-                inp.target_velocity = [min(max(v1 + a1 * lead, -L.v_max), L.v_max)]
-                inp.target_acceleration = [a1]
+                inp.target_velocity = [min(max(v1 + a1 * lead, -vmax), vmax)]
                 try:
-                    res = self._calc.calculate(inp, tr)
+                    res = calc.calculate(inp, tr)
                 except (RuntimeError, ValueError, ruckig.RuckigError):
                     return False
-                return res in (ruckig.Result.Working, ruckig.Result.Finished)
+                return res == _WORKING or res == _FINISHED
             reached = None           # the last lead ruckig could reach (tr holds its move)
             fresh = False            # tr's move is the last calculation's, for reached
             for _ in range(self.CATCH_UP_ITERATIONS):
