@@ -34,6 +34,9 @@ class TickKinematics:
         self._shared = shared
         self._radius = radius_upper
         self._bound: dict[tuple[int, int], object] = {}
+        # LAPACK's first solve sets up its library's buffers: here, not in a tick (12 ms
+        # inside the first tick of a loop whose memory is locked, which faults them in)
+        dgesv(np.eye(6), np.zeros(6))
 
     def _bind(self, n: int):
         # one set of buffers per thread and sample count: the loop's and any other
