@@ -593,6 +593,36 @@ def test_a_hard_case_plans_on_the_coarse_knots_first_and_lands_on_the_same_plan(
     assert s.iterations - c.iterations < ref.plan.solver.iterations
 
 
+def test_the_coarse_level_stops_where_its_cost_no_longer_falls(tmp_path, kin):
+    """A roll sine beyond the envelope from home: on the coarse knots the Gauss-Newton
+    iterates creep along the curved bounds they hold, each step lowering the cost by
+    about 5e-4 of itself.  The coarse level stops once three steps together have lowered
+    it by less than ``coarse_stall_rel`` (2e-3): fewer coarse iterations than with that
+    test off, and the solve on every knot lands on a plan as good (its deviation beyond
+    the tolerance spec within 1e-3 in the weighted sum of squares, the poses within 0.1
+    deg and 5 mm: inside the spec's band the deviation costs nothing, so the plan is
+    not unique there), keeping every limit by the independent check."""
+    from stewart_plan.planner.settings import SQPSettings
+    path = GEN.write_corpus(tmp_path, subset=["random__r199"])[0]
+    pr = load_problem(path).with_duration(8.0)
+    off = dataclasses.replace(pr, planner=dataclasses.replace(
+        pr.planner, sqp=SQPSettings(coarse_stall_rel=0.0)))
+    res, ref = (pipeline.plan_problem(p, kin, with_baseline=False) for p in (pr, off))
+    c, c_off = res.plan.solver.coarse, ref.plan.solver.coarse
+    assert c.status == c_off.status == "Solve_Succeeded", (c, c_off)
+    assert c.iterations < c_off.iterations and c.qp_iterations < c_off.qp_iterations
+    assert res.exit_code == ref.exit_code
+    assert not independent_check(pr, res.plan, kin)["breaks"]
+    d = np.abs(res.plan.upper - ref.plan.upper)
+    assert d[:, :3].max() < 5e-3 and np.degrees(d[:, 3:].max()) < 0.1, d.max(axis=0)
+    band = np.asarray(pr.planner.dead_band)
+    assert band[:3].max() > 5e-3        # (the spec's band is wider than that)
+    w = np.asarray(pr.planner.weights) * np.array([1e3] * 3 + [np.degrees(1.0)] * 3)
+    cost = [float(((np.maximum(np.abs(r.plan.residual) - band, 0.0) * w) ** 2).sum())
+            for r in (res, ref)]
+    assert abs(cost[0] - cost[1]) <= 1e-3 * cost[1], cost
+
+
 def test_an_easy_problem_goes_to_every_knot_after_one_coarse_step(kin):
     """The saturating-heave benchmark problem (5 SQP iterations on every knot): its first
     coarse step is taken whole and keeps the limits, so the SQP goes on to every knot

@@ -121,7 +121,7 @@ def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float
     s = prob.opts.sqp
     x, st = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=prob.opts.max_iter,
                       flat_rel=s.coarse_flat_rel, probe=s.coarse_probe, drop=False,
-                      settings=s)
+                      settings=s, stall=(s.coarse_stall, s.coarse_stall_rel))
     info = CoarseSolve(knots=int(prob.K), iterations=int(st.iterations),
                        qp_iterations=int(st.qp_iterations or 0), status=st.status.value)
     return x, st, info

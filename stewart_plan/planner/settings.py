@@ -130,10 +130,16 @@ class SQPSettings:
         and 0.08 deg; 1e-5 moved plans in flat valleys by 2.2 mm.
 
         ``stall``, ``stall_rel``: a limit-keeping SQP whose cost fell by less than
-        ``stall_rel`` of itself (1e-4) over the last ``stall`` iterations (5) has
-        converged: on a dead band's flat valleys the iterates crawl at no gain (the
-        operability vessel's records took 850 and 501 interior-point iterations instead
-        of 1,889 and 1,145 at 1e-5, their time within spec the same to 0.1 %).
+        ``stall_rel`` of itself (1e-4) over the last ``stall`` iterations (2) has
+        converged: on a dead band's flat valleys, and along curved bounds held for
+        seconds, the iterates crawl at no gain (the operability vessel's records took
+        850 and 501 interior-point iterations instead of 1,889 and 1,145 at 1e-5, their
+        time within spec the same to 0.1 %).  Where the limits bind for seconds the
+        Gauss-Newton steps, blind to the bounds' curvature, each lower the cost by
+        1e-5-1e-4 of itself: on the nine random corpus cases with a payload that took
+        over 1 ms per knot, 2 iterations instead of 5 took 0.44-0.85 of the QP work
+        (interior-point iterations times rows), every objective within 3.5e-4 (3
+        iterations: 0.70-0.90, at 3e-4 0.51-0.90).
 
         ``stuck``, ``stuck_rel``, ``stuck_cost``: an SQP whose iterates break a limit by
         no less than (1 - ``stuck_rel``) (0.01) of what they did ``stuck`` (10) accepted
@@ -146,6 +152,21 @@ class SQPSettings:
         (1e-4).  The solve on every knot converges from its plan to ``flat_rel``;
         1e-6 here took 8 % more QP work on four hard corpus cases, 1e-3 17 % more on
         the worst one.
+
+        ``coarse_stall``, ``coarse_stall_rel``: the coarse solve has also converged,
+        keeping every limit, once its cost fell by less than ``coarse_stall_rel`` of
+        itself (2e-3) over the last ``coarse_stall`` iterations (3).  From a start far
+        from the answer (riding the base at home under a roll beyond the envelope) the
+        coarse iterates creep along the bounds they hold, each step lowering the cost
+        by 4e-4-6e-4 of itself, which ``coarse_flat_rel`` never stops: 25 coarse
+        iterations there, of which the last nine lowered the cost by 0.3 %.  Stopped
+        after 19, the solve on every knot ends as well (the plan's objective the same
+        to 3e-7) and the QP work is 0.90 of that; the coarse solves of the other slow
+        corpus cases mostly stop as before.  The coarse rows only ever join: of that
+        case's 22,000 coarse QP rows 2,500 have nonzero multipliers and 9,000 lie below
+        half their range, but letting those with zero multipliers go below 0.15-0.5
+        took 1.05x the QP work there (0.6-0.7x on one other case, 1.0x on a third):
+        the next steps' screens brought most of them back, each with a whole QP.
 
         ``coarse_probe``: a first coarse step taken whole that breaks no limit by more
         than this (normalised, of a half range) marks an easy problem, which goes on to
@@ -226,13 +247,15 @@ class SQPSettings:
     band_step: float = 0.9
     flat_cost: float = 1e-7
     flat_rel: float = 1e-6
-    stall: int = 5
+    stall: int = 2
     stall_rel: float = 1e-4
     stuck: int = 10
     stuck_rel: float = 0.01
     stuck_cost: float = 1e-3
     coarse_flat_rel: float = 1e-4
     coarse_probe: float = 0.1
+    coarse_stall: int = 3
+    coarse_stall_rel: float = 2e-3
     fine_select: float = 0.95
     coarse_select: float = 0.9
     force_select: float = 0.99

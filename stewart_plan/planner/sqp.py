@@ -119,7 +119,8 @@ class SQPSolve:
 
     def __init__(self, prob: Transcription, half: Transcription, best: BestIterate,
                  level: float, settings: SQPSettings, flat_rel: float,
-                 probe: float | None = None, drop: bool = True):
+                 probe: float | None = None, drop: bool = True,
+                 stall: tuple[int, float] | None = None):
         self.prob, self.half, self.best, self.level = prob, half, best, level
         self.s = settings
         self.exact = best.exact
@@ -147,6 +148,7 @@ class SQPSolve:
         self.screen_dx = None  # at a screen: the last step (the next QP may be solved locally)
         self.flat_rel, self.probe = flat_rel, probe     # (see solve_sqp)
         self.drop_below = settings.drop_below if drop else None
+        self.stall = (settings.stall, settings.stall_rel) if stall is None else stall
         self.probed_easy = False
         self.sel = None        # the rows of the current QP (RowSelection)
 
@@ -518,8 +520,9 @@ class SQPSolve:
             # band or of rows held at their bounds: the iterates crawl along them at no
             # gain)
             flat = max(self.s.flat_cost * prob.K, self.flat_rel * abs(f1))
-            stalled = len(history) > self.s.stall and \
-                history[-1 - self.s.stall] - f1 <= self.s.stall_rel * abs(f1)
+            n_stall, stall_rel = self.stall
+            stalled = len(history) > n_stall and \
+                history[-1 - n_stall] - f1 <= stall_rel * abs(f1)
             if step < step_tol or vn <= 0 and (
                     abs(f1 - f0) <= flat or stalled
                     or (step < 2e-5 and abs(f1 - f0) <= 1e-8 * max(abs(f1), 1.0))):
@@ -532,7 +535,7 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
               sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
               step_tol: float = 1e-7, flat_rel: float | None = None,
               probe: float | None = None, drop: bool = True,
-              settings: SQPSettings | None = None
+              settings: SQPSettings | None = None, stall: tuple[int, float] | None = None
               ) -> tuple[np.ndarray, SolverStats]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
@@ -551,12 +554,14 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     ``easy`` then says so (the coarse start of :func:`.windows.plan_window`).
     ``drop``: rows an accepted step leaves below the settings' ``drop_below``
     (normalised) leave the selection (False: rows only ever join).
+    ``stall``: (iterations, relative cost change) of the stall test (default the
+    settings' ``stall``, ``stall_rel``).
     """
     t0 = time.perf_counter()
     s = settings if settings is not None else prob.opts.sqp
     prob.force_jacobian_selected = True      # its QPs hold its selected rows only
     sqp = SQPSolve(prob, half, best, level, s, s.flat_rel if flat_rel is None else flat_rel,
-               probe, drop)
+               probe, drop, stall)
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)
