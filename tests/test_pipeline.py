@@ -399,7 +399,8 @@ def test_plan_margins_are_si_and_the_report_their_mm(tmp_path, kin):
     # %.12g of mm: the strokes are in the file to 1e-12 m
     assert m["stroke_max"].margin == pytest.approx(S - D.max(), abs=2e-12)
     assert m["stroke_min"].margin == pytest.approx(D.min(), abs=2e-12)
-    assert m["stroke_max"].leg == int(np.argmax(D.max(axis=0))) + 1
+    # the leg at the longest stroke (to the file's 1e-12 m: the heave's six legs tie)
+    assert D.max(axis=0)[m["stroke_max"].leg - 1] == pytest.approx(D.max(), abs=2e-12)
     assert m["stroke_max"].bound == S and m["stroke_min"].bound == 0.0
     assert 0 < m["stroke_max"].margin < 0.01        # the 90 mm heave rides the stroke end
     rep = json.loads((tmp_path / "out" / "report.json").read_text())["margins"]
