@@ -598,10 +598,10 @@ def test_the_coarse_level_stops_where_its_cost_no_longer_falls(tmp_path, kin):
     iterates creep along the curved bounds they hold, each step lowering the cost by
     about 5e-4 of itself.  The coarse level stops once three steps together have lowered
     it by less than ``coarse_stall_rel`` (2e-3): fewer coarse iterations than with that
-    test off, and the solve on every knot lands on a plan as good (its deviation beyond
-    the tolerance spec within 1e-3 in the weighted sum of squares, the poses within 0.1
-    deg and 5 mm: inside the spec's band the deviation costs nothing, so the plan is
-    not unique there), keeping every limit by the independent check."""
+    test off, and the solve on every knot lands on a plan as good: its deviation beyond
+    the tolerance spec within 1e-3 in the weighted sum of squares, the DOFs without a
+    band within 0.5 mm and 0.1 deg (inside the spec's band the deviation costs nothing,
+    so the plan is not unique there), keeping every limit by the independent check."""
     from stewart_plan.planner.settings import SQPSettings
     path = GEN.write_corpus(tmp_path, subset=["random__r199"])[0]
     pr = load_problem(path).with_duration(8.0)
@@ -613,10 +613,11 @@ def test_the_coarse_level_stops_where_its_cost_no_longer_falls(tmp_path, kin):
     assert c.iterations < c_off.iterations and c.qp_iterations < c_off.qp_iterations
     assert res.exit_code == ref.exit_code
     assert not independent_check(pr, res.plan, kin)["breaks"]
-    d = np.abs(res.plan.upper - ref.plan.upper)
-    assert d[:, :3].max() < 5e-3 and np.degrees(d[:, 3:].max()) < 0.1, d.max(axis=0)
     band = np.asarray(pr.planner.dead_band)
-    assert band[:3].max() > 5e-3        # (the spec's band is wider than that)
+    d = np.abs(res.plan.upper - ref.plan.upper)[:, band == 0]
+    lin = (band == 0)[:3].sum()           # the unbanded translations come first
+    assert 0 < lin < 3 and d[:, :lin].max() < 0.5e-3, d.max(axis=0)
+    assert np.degrees(d[:, lin:].max()) < 0.1, d.max(axis=0)
     w = np.asarray(pr.planner.weights) * np.array([1e3] * 3 + [np.degrees(1.0)] * 3)
     cost = [float(((np.maximum(np.abs(r.plan.residual) - band, 0.0) * w) ** 2).sum())
             for r in (res, ref)]

@@ -130,16 +130,16 @@ class SQPSettings:
         and 0.08 deg; 1e-5 moved plans in flat valleys by 2.2 mm.
 
         ``stall``, ``stall_rel``: a limit-keeping SQP whose cost fell by less than
-        ``stall_rel`` of itself (1e-4) over the last ``stall`` iterations (2) has
+        ``stall_rel`` of itself (1e-4) over the last ``stall`` iterations (3) has
         converged: on a dead band's flat valleys, and along curved bounds held for
         seconds, the iterates crawl at no gain (the operability vessel's records took
         850 and 501 interior-point iterations instead of 1,889 and 1,145 at 1e-5, their
         time within spec the same to 0.1 %).  Where the limits bind for seconds the
         Gauss-Newton steps, blind to the bounds' curvature, each lower the cost by
         1e-5-1e-4 of itself: on the nine random corpus cases with a payload that took
-        over 1 ms per knot, 2 iterations instead of 5 took 0.44-0.85 of the QP work
-        (interior-point iterations times rows), every objective within 3.5e-4 (3
-        iterations: 0.70-0.90, at 3e-4 0.51-0.90).
+        over 1 ms per knot, 3 iterations instead of 5 took 0.70-0.90 of the QP work
+        (interior-point iterations times rows).  2 iterations took 0.44-0.85, but
+        stopped on plateaus a later step leaves (one objective 1.2 % higher).
 
         ``stuck``, ``stuck_rel``, ``stuck_cost``: an SQP whose iterates break a limit by
         no less than (1 - ``stuck_rel``) (0.01) of what they did ``stuck`` (10) accepted
@@ -247,7 +247,7 @@ class SQPSettings:
     band_step: float = 0.9
     flat_cost: float = 1e-7
     flat_rel: float = 1e-6
-    stall: int = 2
+    stall: int = 3
     stall_rel: float = 1e-4
     stuck: int = 10
     stuck_rel: float = 0.01
