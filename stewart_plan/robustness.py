@@ -74,8 +74,8 @@ def load_generator():
 
 # --------------------------------------------------------------------------- the check
 
-def fd_rates(length: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                      np.ndarray]:
+def fd_rates(length: np.ndarray, h: float, max_jerk: float | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Leg speeds and accelerations by finite differences, and their error bounds.
 
     ``length`` (K, 6) m on a uniform grid of step ``h`` s, K >= 5.  Returns
@@ -98,6 +98,18 @@ def fd_rates(length: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.n
     small, so a break found on such a plan needs a look.  Rounding (about 1e-16 m over
     h or h^2) is far below these and below the ``REL_TOL`` of the limit added by the
     caller.
+
+    At an end the one-sided formulas see no jerk change inside their stencil: the
+    plan's last control interval is shorter than the others when the horizon is not a
+    whole number of them, so its jerk differs from that of the knots before it, and a
+    jump Δj at the last knot but one moves the end's acceleration estimate by
+    (2/3) h Δj while moving its fourth-difference estimate by only (1/6) h Δj (less
+    still when the jerk also drifts).  With ``max_jerk`` (m/s^3, the platform's leg
+    jerk limit) the end tolerances are therefore at least the formulas' error bounds
+    for any length whose jerk stays within it (Peano kernels of the one-sided
+    stencils, exact for cubics and quadratics): (4/3) h max_jerk for the acceleration
+    (attained by a jerk switching from +max_jerk to -max_jerk one knot before the end)
+    and h^2/3 max_jerk for the speed.
     """
     l = np.asarray(length, float)
     K = l.shape[0]
@@ -129,7 +141,12 @@ def fd_rates(length: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.n
         w[1:] = np.maximum(w[1:], e[:-1])
         w[:-1] = np.maximum(w[:-1], e[1:])
         return w
-    return v, a, SPEED_FACTOR * widen(ev), ACCEL_FACTOR * widen(ea)
+    tv, ta = SPEED_FACTOR * widen(ev), ACCEL_FACTOR * widen(ea)
+    if max_jerk is not None:
+        for k in (0, K - 1):
+            tv[k] = np.maximum(tv[k], h**2 / 3 * max_jerk)
+            ta[k] = np.maximum(ta[k], 4 * h / 3 * max_jerk)
+    return v, a, tv, ta
 
 
 def _finite(obj) -> bool:
@@ -206,7 +223,7 @@ def independent_check(problem, plan, kin: Kinematics | None = None) -> dict:
         checks.append(("tilt", legs.tilt, p.spherical_limit, REL_TOL * p.spherical_limit,
                        180 / np.pi, "deg"))
     if t.size >= 5:
-        v, a, tv, ta = fd_rates(legs.length, h)
+        v, a, tv, ta = fd_rates(legs.length, h, p.max_jerk)
         checks += [("speed", np.abs(v), p.max_speed, REL_TOL * p.max_speed + tv, 1e3, "mm/s"),
                    ("accel", np.abs(a), p.max_accel, REL_TOL * p.max_accel + ta, 1e3,
                     "mm/s^2")]

@@ -14,7 +14,7 @@ from .cost import TrackingCost
 from .stats import SolverStats
 from .transcription import Transcription
 
-__all__ = ["BestIterate", "exact_problem", "worst_violation", "keeps_limits"]
+__all__ = ["BestIterate", "exact_problem", "worst_violation", "keeps_limits", "first_break"]
 
 
 def exact_problem(prob: Transcription) -> Transcription:
@@ -35,6 +35,36 @@ def worst_violation(exact: Transcription, g: np.ndarray) -> float:
 
 def keeps_limits(exact: Transcription, g: np.ndarray) -> bool:
     return worst_violation(exact, g) <= 1e-9
+
+
+def first_break(exact: Transcription, g: np.ndarray) -> str | None:
+    """The worst limit the knot rows ``g`` (K, n_knot) of ``exact`` break, in words and
+    file units with its time (None when they keep every limit, as :func:`keeps_limits`)."""
+    if not np.all(np.isfinite(g)):
+        return "a limit (the plan's rows hold NaN)"
+    if keeps_limits(exact, g):
+        return None
+    kv, jv = exact.all_row_values(g)
+    sv = exact.stop_violation(g)
+    t = exact.ref.t
+    worst = (float(kv.max(initial=0.0)), float(jv.max(initial=0.0)),
+             float(sv.max(initial=0.0)))
+    if worst[0] >= max(worst[1:]):
+        k, c = np.unravel_index(int(np.argmax(kv)), kv.shape)
+        b = exact.rows.block_of(int(c))
+        who = f"leg {c - b.start + 1} " if b.size > 1 else ""
+        off = exact.model.platform.min_length if b.name == "length" else 0.0
+        lo, hi = (exact.glo[c] - off) * b.factor, (exact.ghi[c] - off) * b.factor
+        bound = f">= {lo:.4g}" if b.lower_only or hi >= 1e20 else \
+            f"<= {hi:.4g}" if lo <= -1e20 else f"within [{lo:.4g}, {hi:.4g}]"
+        return (f"{who}{b.label or b.name} {(g[k, c] - off) * b.factor:.4g} {b.unit} at "
+                f"t = {t[k]:.6g} s (limit: {bound} {b.unit})")
+    if worst[1] >= worst[2]:
+        k, c = np.unravel_index(int(np.argmax(jv)), jv.shape)
+        b = exact.rows.block_of(int(c), interval=True)
+        return (f"the {b.label or b.name} limit by {worst[1] - 1.0:.3g} of its bound between "
+                f"t = {t[k]:.6g} and {t[k + 1]:.6g} s")
+    return f"the stop at the end of the horizon, by {worst[2] - 1.0:.3g} of a half range"
 
 
 def force_columns(rows) -> np.ndarray:

@@ -35,7 +35,8 @@ from .force_check import breaks_force_margins, far_from_force_limits, ride_force
 from .guess import initial_guess
 from .rows import KNOT_CP, knot_model, planning_model
 from .sqp import BestIterate, exact_problem, violation_mask
-from .stats import CoarseTotal, SolverStats
+from .best_iterate import first_break
+from .stats import CoarseTotal, InitialState, SolverStats
 from .spline import initial_control_points, n_control_points
 from .transcription import Transcription, stack_base
 
@@ -331,6 +332,22 @@ def _finish(kin: Kinematics, ref: Reference, base, d: np.ndarray, solver: Solver
     return plan_from_states(kin, ref, base, prob.states(d), solver, d)
 
 
+def _plan_breaks(kin: Kinematics, ref: Reference, base, d, m: int,
+                 opts: PlannerOptions) -> str | None:
+    """The worst limit the plan of control points ``d`` (ncp, 6), m knots per control
+    interval, breaks at its knots and knot intervals (:func:`.best_iterate.first_break`),
+    or None when it keeps every limit (or has no finite points: the plan rides the base)."""
+    if d is None or not np.all(np.isfinite(d)):
+        return None
+    dt = knot_period(ref.t)
+    model = planning_model(kin.platform, opts)
+    prob = Transcription(model, opts, dt, ref, stack_base(base), d,
+                         np.zeros(d.shape[0], bool), m,
+                         between=between_knot_rows(model.platform, opts, dt))
+    exact = exact_problem(prob)
+    return first_break(exact, exact.evaluate(d, jacobian=False)[1])
+
+
 def _ride_plan(kin: Kinematics, ref: Reference, base, solver: SolverStats,
                opts: PlannerOptions | None = None) -> Plan:
     """The plan of last resort: ride the base at home (every leg at mid-stroke, at rest),
@@ -525,11 +542,36 @@ def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan
         run_chain(PLAN_CHAIN, p)
         d, stats, m = p.answer
         stats = replace(stats, solve_time_s=stats.solve_time_s + first.solve_time_s)
+    broken = _plan_breaks(kin, reference, base, d, m, opts) if stats.feasible else None
+    if broken is not None and not free_start and init_info.mode == "auto":
+        # The SQP ends on a vanishing step within its line search's slack beyond a limit
+        # it cannot keep, from a start that keeps every limit but heads out of one faster
+        # than any plan can turn it back: then the optimizer chooses the start
+        q = _Planning(kin, base, reference, p.opts, np.zeros(18), True, p.m)
+        run_chain(PLAN_CHAIN, q)
+        d2, st2, m2 = q.answer
+        if d2 is not None and np.all(np.isfinite(d2)) and st2.feasible \
+                and _plan_breaks(kin, reference, base, d2, m2, opts) is None:
+            init_info = InitialState(
+                mode="auto", used="optimized",
+                reason=f"the reference's state at t = {float(reference.t[0]):g} s keeps "
+                       f"every limit, but the plan from it breaks {broken}; the planner "
+                       f"chose the start")
+            d, m, broken = d2, m2, None
+            stats = replace(st2, solve_time_s=st2.solve_time_s + stats.solve_time_s,
+                            iterations=st2.iterations + stats.iterations,
+                            qp_iterations=(st2.qp_iterations or 0) + (stats.qp_iterations or 0))
+    if broken is not None:
+        stats = replace(stats, feasible=False,
+                        message=f"{stats.text}; the plan breaks {broken}" + (
+                            f" (from the {init_info.used} start; [planner] initial = "
+                            f"\"auto\" lets the planner choose it)"
+                            if init_info.mode != "auto" else ""))
     stats = replace(stats, initial=init_info, wall_time_s=time.perf_counter() - t_start)
     if d is None or not np.all(np.isfinite(d)):
         return _ride_plan(kin, reference, base, stats, opts)
-    if not stats.feasible and ride_force_check(kin, base, ride_states(kin, base),
-                                               opts, reference.t) is None:
+    if not stats.feasible and broken is None and ride_force_check(
+            kin, base, ride_states(kin, base), opts, reference.t) is None:
         # a compromise beyond the force limits, where riding the base keeps every limit
         stats = replace(stats, message=f"{stats.text}; riding the base at home keeps the "
                                        f"force limits")
