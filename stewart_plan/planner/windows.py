@@ -542,11 +542,13 @@ def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan
         run_chain(PLAN_CHAIN, p)
         d, stats, m = p.answer
         stats = replace(stats, solve_time_s=stats.solve_time_s + first.solve_time_s)
-    broken = _plan_breaks(kin, reference, base, d, m, opts) if stats.feasible else None
+    broken = _plan_breaks(kin, reference, base, d, m, opts) if stats.feasible and \
+        stats.status is not SolverStatus.REFERENCE_FEASIBLE else None
     if broken is not None and not free_start and init_info.mode == "auto":
-        # The SQP ends on a vanishing step within its line search's slack beyond a limit
-        # it cannot keep, from a start that keeps every limit but heads out of one faster
-        # than any plan can turn it back: then the optimizer chooses the start
+        # The SQP can end on a vanishing step within its line search's slack beyond a
+        # limit: from a start that keeps every limit but heads out of one (a joint angle)
+        # faster than the plan from it turns back.  "auto" promises a start from which
+        # the plan keeps every limit, so the optimizer chooses one
         q = _Planning(kin, base, reference, p.opts, np.zeros(18), True, p.m)
         run_chain(PLAN_CHAIN, q)
         d2, st2, m2 = q.answer
