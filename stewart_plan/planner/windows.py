@@ -456,15 +456,18 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     ``base``: the lower platform on the knot grid, with ``pose``, ``rate``, ``acc``
     (K, 6) (e.g. ``motion.Trajectory``); ``reference``: :class:`Reference` on the
     same grid; ``initial``: the upper state at the first knot, ``"auto"`` (default:
-    the reference's own state when it keeps every limit, otherwise the optimizer
-    chooses it), ``"reference"`` (strict), ``"home"`` (legs at mid-stroke at rest,
+    the reference's own state when it and the plan from it keep every limit, otherwise
+    the optimizer chooses it), ``"reference"`` (strict), ``"home"`` (legs at mid-stroke at rest,
     riding the base) or an (18,) state (pose, rate, acc); ``source`` names the problem
     file in errors.  Runs single-shot, or receding-horizon when ``options.horizon`` > 0
     (overlapping windows sharing control points).
 
     Always answers with a plan that keeps every limit: when the solvers do not converge
     it is their best limit-keeping iterate, else the platform riding the base at home;
-    ``plan.solver.success`` is then False and its status says what happened.  Raises
+    ``plan.solver.success`` is then False and its status says what happened.  A plan
+    the solver ends beyond a limit (from a fixed start, or under ``"auto"`` when a start
+    the optimizer chooses does no better) has ``plan.solver.feasible`` False, and its
+    status names the limit.  Raises
     :class:`StewartInputError` only for bad input (shapes, NaN, a strict start that
     breaks a limit).
 
@@ -562,7 +565,8 @@ def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan
             d, m, broken = d2, m2, None
             stats = replace(st2, solve_time_s=st2.solve_time_s + stats.solve_time_s,
                             iterations=st2.iterations + stats.iterations,
-                            qp_iterations=(st2.qp_iterations or 0) + (stats.qp_iterations or 0))
+                            qp_iterations=(st2.qp_iterations or 0)
+                            + (stats.qp_iterations or 0))
     if broken is not None:
         stats = replace(stats, feasible=False,
                         message=f"{stats.text}; the plan breaks {broken}" + (
