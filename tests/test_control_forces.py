@@ -176,9 +176,9 @@ def test_simulates_report_gives_the_applied_forces_margins(tight):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the causal MPC's force rows give way beyond the "
-                   "limits on the AR forecast when they bind within 5 % of exact "
-                   "inversion's needs")
+@pytest.mark.xfail(strict=True, reason="the payload's static load breaks the push limit "
+                   "at the reference, and the MPC's real-time step, within its trust "
+                   "region, cannot reach the shifted top the offline plan uses")
 def test_the_applied_forces_keep_tight_limits_after_the_start(tight):
     pr, res = tight
     t, F = applied_forces(pr, res)
