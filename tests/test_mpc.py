@@ -253,3 +253,52 @@ def test_a_row_no_free_point_moves_is_left_out_or_infeasible():
     mpc.qp_inputs["lba"][0] = 0.5                   # 0 outside [0.5, 1]: infeasible
     u, ok, status = mpc.solve_daqp(n)
     assert not ok and status == "-1"
+
+
+def _window_cost(mpc, d):
+    """The MPC's cost |A d|^2 of control points d (ncp, 6) (its first three included)."""
+    nres, rows, cols, vals, _ = mpc._cost_tr.cost_terms()
+    A = np.zeros((nres, mpc.ncp * 6))
+    A[rows, cols] = vals
+    return float(np.sum((A @ d.ravel()) ** 2))
+
+
+def test_finer_control_intervals_give_way_less_where_the_speed_limit_binds():
+    """A cubic spline of 0.2 s intervals is one of 0.1 s intervals too (knot insertion),
+    and one QP linearised at zero deviation has the same rows at every knot for both:
+    the finer QP's optimum costs at most the coarser one's, and on a heave faster than
+    the legs (126 mm/s peak against 100 mm/s; from rest at its crest) less."""
+    kin = Kinematics(Platform.paper())
+    p = kin.platform
+    out = {}
+    for m in (10, 5):
+        mpc = RecedingHorizonMPC(kin, 2.0, 0.02, control_every=m, max_rows=2000)
+        t = np.arange(mpc.K) * 0.02
+        b = motion.Sines((motion.SineComponent(2, 0.06, 3.0, math.pi / 2),), np.zeros(6),
+                         None).evaluate(t)
+        d, st = mpc.step(hold_reference(t, p.home_pose()), b,
+                         mpc.initial_points(np.zeros(18)))
+        assert st.success and st.rows < mpc.max_rows
+        out[m] = (_window_cost(mpc, d), mpc.transcription.states(d))
+    (c10, s10), (c5, s5) = out[10], out[5]
+    assert c5 <= c10 * (1 + 1e-9)
+    assert c5 < 0.95 * c10       # 9 % less
+    # the deviation is where the legs cannot follow: the same sign of heave offset
+    assert np.max(np.abs(s5[:, 2])) > 1e-4 and np.max(np.abs(s10[:, 2])) > 1e-4
+
+
+def test_the_controllers_mpc_has_tenth_of_a_second_control_intervals():
+    """The MPC's control interval is MPC_CONTROL_INTERVAL_S in whole MPC periods, whatever
+    the MPC's rate."""
+    from stewart_plan.control.controller import MPC_CONTROL_INTERVAL_S, CausalController
+    from stewart_plan.control.predictors import Hold
+    kin = Kinematics(Platform.paper())
+    p = kin.platform
+    for mpc_hz, m in ((50.0, 5), (100.0, 10), (20.0, 2)):
+        c = CausalController(kin, lambda t: hold_reference(t, p.home_pose()), Hold(),
+                             rate_hz=100.0, mpc_rate_hz=mpc_hz, setpoint_rate_hz=100.0)
+        try:
+            assert c.mpc.m == m
+            assert abs(c.mpc.m * c.dt_mpc - MPC_CONTROL_INTERVAL_S) < 1e-12
+        finally:
+            c.close()

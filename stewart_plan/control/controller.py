@@ -63,7 +63,15 @@ from .predictors import Prediction, Predictor
 from .realtime import realtime_loop
 
 __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "realtime_loop",
-           "GUARD_MARGIN_SCALE"]
+           "GUARD_MARGIN_SCALE", "MPC_CONTROL_INTERVAL_S"]
+
+#: the MPC deviation's control interval (s; rounded to whole MPC periods, at least one).
+#: Beyond the envelope the best compromise runs the legs along their speed limit and
+#: leaves it within a fraction of a second: a deviation of 0.2 s cubics cannot, and
+#: gave way later and harder (the MPC on the true future at 1.38-1.41x the offline
+#: plan's z residual on base seeds 4 and 7 of the beyond-envelope sea state, at 0.1 s
+#: 1.30x and 1.01x; 0.06 s is no better than 0.1 s)
+MPC_CONTROL_INTERVAL_S = 0.1
 
 
 class MPCAdapter:
@@ -138,6 +146,8 @@ class CausalController(LimitGuard):
     dead_band : the MPC honours ``options.dead_band`` (``RecedingHorizonMPC(dead_band=)``,
         ``[controller] dead_band``); off by default
     initial : LegState at start (default: every leg at mid-stroke, at rest)
+    control_every : MPC knots per control interval of its deviation (None: the
+        MPC periods nearest ``MPC_CONTROL_INTERVAL_S``)
     threaded : the MPC runs on its own thread (else inline, at its tick; the same run)
     process : the MPC runs in a process of its own (forked here: what its job changes,
         the predictor, the MPC's warm start, stays there; the same run again)
@@ -146,7 +156,7 @@ class CausalController(LimitGuard):
     def __init__(self, kin: Kinematics, reference, predictor: Predictor, *,
                  rate_hz: float = 50.0, horizon_s: float = 2.0,
                  setpoint_rate_hz: float = 1000.0, options: PlannerOptions | None = None,
-                 initial: LegState | None = None, control_every: int = 10,
+                 initial: LegState | None = None, control_every: int | None = None,
                  mpc_options: dict | None = None, dead_band: bool = False,
                  mpc_rate_hz: float | None = None, threaded: bool = False,
                  process: bool = False):
@@ -168,6 +178,8 @@ class CausalController(LimitGuard):
         self.lim = ControllerLimits.of(self.platform,
                                        self.opts.scaled_margins(GUARD_MARGIN_SCALE))
         mopts = self.mpc_options(predictor) if mpc_options is None else mpc_options
+        if control_every is None:
+            control_every = max(1, int(round(MPC_CONTROL_INTERVAL_S / self.dt_mpc)))
         self.mpc = RecedingHorizonMPC(kin, horizon_s, self.dt_mpc, self.opts,
                                       control_every=control_every,
                                       **{"dead_band": dead_band, **mopts})
@@ -226,9 +238,12 @@ class CausalController(LimitGuard):
         (34 mm z instead of 25 mm, AR, 20 s): the plan must still see the limits ahead
         to give way in time."""
         tau = getattr(predictor, "confidence_tau_s", None)
-        # rows past 0.5 s at every 3rd knot, at most 350: the QP's cost is in its rows
-        # (every 2nd knot and 400 rows: twice the step's p99 for the same residual)
-        fast = {"thin_after_s": 0.5, "thin_every": 3, "max_rows": 350}
+        # rows past 0.5 s at every 3rd knot, at most 500: the QP's cost is in its rows
+        # (every 2nd knot and 400 rows: twice the step's p99 for the same residual), but
+        # a plan breaks the rows left out of its QP, and the next job, which starts from
+        # that plan, then finds its QP infeasible (base seed 6 of the beyond-envelope sea
+        # state: 166 failed QPs in 21-22.6 s, each at the budget of 350; none with 500)
+        fast = {"thin_after_s": 0.5, "thin_every": 3, "max_rows": 500}
         return fast if tau is None else {**fast, "lead_tau_s": tau}
 
     # ----------------------------------------------------------------- the loop
