@@ -3,7 +3,7 @@ states, the residual RMS of each predictor against `clairvoyant` (the offline pl
 `reactive` (exact inversion of the delayed measurement, clipped, ruckig), and how the
 AR controller degrades with latency and noise.
 
-    python docs/make_control_table.py [--engage] [--duration S] [--predictors hold,constant_velocity,ar,oracle]
+    python docs/make_control_table.py [--engage [--beyond-seeds 1,...,8]] [--duration S] [--predictors hold,constant_velocity,ar,oracle]
                                       [--latencies-ms 0,20,50,100] [--noise 1:0.05,1:1]
                                       [--settle S] [--write | --check]
 
@@ -22,8 +22,9 @@ compensating; and AR predicts like constant_velocity until it has 3 x order lags
 history.
 ``--engage`` makes the engage and precision table instead (between
 ``<!-- engage-table:start -->`` and ``<!-- engage-table:end -->``): 30 s per base seed of
-both sea states, ``[spec] z_mm = 2``, the engage time beside the offline plan's own from
-home, and z RMS after engage.
+both sea states (11-14 within the envelope, ``--beyond-seeds``, default 1-8, beyond
+it), ``[spec] z_mm = 2``, the engage time beside the offline plan's own from home, and z
+RMS after engage.
 """
 from __future__ import annotations
 
@@ -45,9 +46,9 @@ def _rms(t, res, t0, cols):
     return float(np.sqrt(np.mean(np.sum(res[m][:, cols] ** 2, axis=1)))) * 1e3
 
 
-#: the engage table's runs: (problem, base seeds)
+#: the engage table's runs: (problem, base seeds); ``--beyond-seeds`` replaces the second's
 ENGAGE_SEAS = (("sea_state_model_scale_ok", (11, 12, 13, 14)),
-               ("sea_state_beyond_envelope", (5, 6, 7, 8)))
+               ("sea_state_beyond_envelope", (1, 2, 3, 4, 5, 6, 7, 8)))
 
 
 def _seeded(root, name, seed, duration, **planner):
@@ -63,7 +64,7 @@ def _seeded(root, name, seed, duration, **planner):
     return parse_problem(d, f"{name}.toml")
 
 
-def engage_table(root, duration) -> str:
+def engage_table(root, duration, seas=ENGAGE_SEAS) -> str:
     """The engage and precision table: per base seed of each sea state (``duration`` s,
     no noise, 20 ms, ``ar``, 50 Hz, ``[spec] z_mm = 2``), the engage time of the causal
     controller, of ``reactive`` and of the offline plan from home (``initial = "home"``),
@@ -81,7 +82,7 @@ def engage_table(root, duration) -> str:
             "z RMS after engage mm: causal / clairvoyant / reactive | "
             "causal / clairvoyant | causal / reactive | z max after engage mm |",
             "|---|--:|--:|--:|--:|---|--:|--:|--:|"]
-    for name, seeds in ENGAGE_SEAS:
+    for name, seeds in seas:
         short = "model" if "model" in name else "beyond"
         acc = []
         for seed in seeds:
@@ -139,6 +140,8 @@ def main(argv) -> int:
                     help="the second figure of each cell: from this time on, s")
     ap.add_argument("--engage", action="store_true",
                     help="the engage and precision table instead (30 s runs per base seed)")
+    ap.add_argument("--beyond-seeds", default=",".join(str(x) for x in ENGAGE_SEAS[1][1]),
+                    help="--engage: the base seeds of sea_state_beyond_envelope, comma separated")
     ap.add_argument("--write", action="store_true", help="write the table into docs/controller.md")
     ap.add_argument("--check", action="store_true", help="exit 1 if docs/controller.md differs")
     a = ap.parse_args(argv)
@@ -147,7 +150,9 @@ def main(argv) -> int:
     if a.engage:
         sys.path.insert(0, os.path.join(root, "docs"))
         from doc_block import publish_block
-        return publish_block(engage_table(root, 30.0), Path(root) / "docs" / "controller.md",
+        seas = (ENGAGE_SEAS[0], (ENGAGE_SEAS[1][0],
+                                 tuple(int(x) for x in a.beyond_seeds.split(",") if x)))
+        return publish_block(engage_table(root, 30.0, seas), Path(root) / "docs" / "controller.md",
                              "<!-- engage-table:start -->", "<!-- engage-table:end -->",
                              flags, "make_control_table.py --engage")
     rows = ["| sea state | predictor | latency ms | noise mm, deg | MRU history s | z RMS mm | "
