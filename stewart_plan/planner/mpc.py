@@ -89,7 +89,8 @@ class RecedingHorizonMPC:
     on to the band's edge and back; ``band_settle_s`` (T) adds a cost
     ``W_j tau^3 / T^2 delta_j'`` per knot on the banded DOFs' deviation rate (tau the
     jerk weight), which brings such a rate to rest in about T.  The QP then has
-    ``n + (ncp - 1) x banded DOFs`` variables (66 + 78 at 2 s, 50 Hz, every DOF banded),
+    ``n + (ncp - 1) x banded DOFs`` variables (at 2 s, 50 Hz, every DOF banded: 66 + 78
+    with 0.2 s control intervals, 126 + 138 with the causal controller's 0.1 s),
     and daqp's cost grows with their square (see the README for the step times).
     Without a band (or ``dead_band=False``, the default) the QP is the plain one.
     """

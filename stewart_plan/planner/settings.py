@@ -263,7 +263,7 @@ class KnownFutureSettings:
     controller's default window).
 
     ``control_s``: s per control interval of the MPC's own spline, rounded to whole
-    ticks (0.2 s: the causal controller's 10 ticks of 20 ms).
+    ticks (0.2 s: 10 ticks of 20 ms; the causal controller's MPC has 0.1 s).
 
     ``sqp_iterations``: Gauss-Newton iterations per tick (2: with one, the
     linearisation at the last tick's solution let the acceleration pass its limit by
