@@ -68,9 +68,9 @@ __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "re
 #: the MPC deviation's control interval (s; rounded to whole MPC periods, at least one).
 #: Beyond the envelope the best compromise runs the legs along their speed limit and
 #: leaves it within a fraction of a second: a deviation of 0.2 s cubics cannot, and
-#: gave way later and harder (the MPC on the true future at 1.38-1.41x the offline
-#: plan's z residual on base seeds 4 and 7 of the beyond-envelope sea state, at 0.1 s
-#: 1.30x and 1.01x; 0.06 s is no better than 0.1 s)
+#: gives way later and harder (the MPC on the true future is at 1.38-1.41x the offline
+#: plan's z residual on base seeds 4 and 7 of the beyond-envelope sea state with 0.2 s,
+#: 1.30x and 1.01x with 0.1 s; 0.06 s is no better than 0.1 s)
 MPC_CONTROL_INTERVAL_S = 0.1
 
 
