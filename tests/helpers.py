@@ -165,3 +165,42 @@ def applied_forces(pr, res):
     rate = np.gradient(up, h, axis=0)
     acc = np.gradient(rate, h, axis=0)
     return t, np.asarray(pr.dynamics().leg_forces(up, b.pose, rate, b.rate, acc, b.acc))
+
+
+#: 40 kg on the paper platform on a 1:10 model-scale sea, held still (its legs push
+#: 64-77 N): ``{push}`` a ``max_push_force_N`` line or nothing, ``{T}`` the duration (s),
+#: ``{controller}`` a ``[controller]`` table or nothing
+PAYLOAD_SEA_PROBLEM = """
+[platform]
+preset = "paper"
+{push}
+[payload]
+mass_kg = 40.0
+com_m = [0.0, 0.0, 0.05]
+inertia_kg_m2 = [0.65, 0.65, 1.25, 0.0, 0.0, 0.0]
+[base]
+kind = "sea_state"
+hs_m = 0.4
+tp_s = 10.0
+gamma = 3.3
+heading_deg = 135.0
+scale = 10.0
+seed = 11
+duration_s = {T!r}
+[reference]
+kind = "hold"
+[planner]
+dt_s = 0.01
+[smoothing]
+rate_hz = 1000
+{controller}"""
+
+
+def payload_sea_problem(push: float | None, duration_s: float, controller: str = ""):
+    """:data:`PAYLOAD_SEA_PROBLEM` parsed, with the push limit ``push`` N (None: none)."""
+    import tomllib
+
+    from stewart_plan.problem import parse_problem
+    line = "" if push is None else f"max_push_force_N = {float(push)!r}"
+    text = PAYLOAD_SEA_PROBLEM.format(push=line, T=float(duration_s), controller=controller)
+    return parse_problem(tomllib.loads(text), "forces.toml")

@@ -4,7 +4,6 @@ start's catch-up, runs far from the limits unchanged, and a payload whose push a
 limits bind (the simulate report's margins against the applied motion's forces)."""
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -16,46 +15,17 @@ from stewart_plan.control.controller import CausalController
 from stewart_plan.control.legs import GUARD_MARGIN_SCALE
 from stewart_plan.control.predictors import make_predictor
 from stewart_plan.control.simulate import reference_on, simulate
-from stewart_plan.problem import load_problem, parse_problem
+from stewart_plan.problem import load_problem
 
-from helpers import applied_forces, exact_hold_forces
+from helpers import applied_forces, exact_hold_forces, payload_sea_problem
 
 DATA = Path(__file__).parent / "data"
 PROBLEMS = Path(__file__).parent.parent / "problems"
 
-#: 40 kg on the paper platform on a 1:10 model-scale sea (its legs push 64-77 N)
-PROBLEM = """
-[platform]
-preset = "paper"
-max_push_force_N = {push!r}
-[payload]
-mass_kg = 40.0
-com_m = [0.0, 0.0, 0.05]
-inertia_kg_m2 = [0.65, 0.65, 1.25, 0.0, 0.0, 0.0]
-[base]
-kind = "sea_state"
-hs_m = 0.4
-tp_s = 10.0
-gamma = 3.3
-heading_deg = 135.0
-scale = 10.0
-seed = 11
-duration_s = {T!r}
-[reference]
-kind = "hold"
-[planner]
-dt_s = 0.01
-[smoothing]
-rate_hz = 1000
-[controller]
-latency_s = 0.02
-predictor = "ar"
-"""
-
-
 def problem(push: float = 1000.0, T: float = 3.0):
-    return parse_problem(tomllib.loads(PROBLEM.format(push=float(push), T=float(T))),
-                         "forces.toml")
+    """40 kg on the paper platform on a 1:10 model-scale sea (its legs push 64-77 N), 20 ms
+    latency, AR (:func:`helpers.payload_sea_problem`)."""
+    return payload_sea_problem(push, T, '[controller]\nlatency_s = 0.02\npredictor = "ar"\n')
 
 
 def guard_push(pr) -> float:

@@ -3,42 +3,13 @@ forces, computed here from the applied setpoints alone, stay within the limit, a
 simulate's report counts the payload."""
 from __future__ import annotations
 
-import tomllib
-
 import numpy as np
 import pytest
 
 from stewart_plan.control.simulate import simulate
-from stewart_plan.problem import parse_problem
 
-from helpers import applied_forces, exact_hold_forces
+from helpers import applied_forces, exact_hold_forces, payload_sea_problem
 
-#: the paper platform carrying 40 kg on a 1:10 model-scale sea that exact inversion
-#: compensates; its legs push 64-77 N
-PROBLEM = """
-[platform]
-preset = "paper"
-{push}
-[payload]
-mass_kg = 40.0
-com_m = [0.0, 0.0, 0.05]
-inertia_kg_m2 = [0.65, 0.65, 1.25, 0.0, 0.0, 0.0]
-[base]
-kind = "sea_state"
-hs_m = 0.4
-tp_s = 10.0
-gamma = 3.3
-heading_deg = 135.0
-scale = 10.0
-seed = 11
-duration_s = 6.0
-[reference]
-kind = "hold"
-[planner]
-dt_s = 0.01
-[smoothing]
-rate_hz = 1000
-"""
 #: the catch-up from mid-stroke at rest to the tracking state (a time-optimal move at
 #: the acceleration limit) loads the legs beyond any limit near the static load: the
 #: check starts after it
@@ -46,8 +17,9 @@ SETTLED_S = 0.6
 
 
 def problem(push: float | None = None):
-    line = "" if push is None else f"max_push_force_N = {push!r}"
-    return parse_problem(tomllib.loads(PROBLEM.format(push=line)), "forces.toml")
+    """The paper platform carrying 40 kg on a 1:10 model-scale sea that exact inversion
+    compensates (:func:`helpers.payload_sea_problem`, 6 s)."""
+    return payload_sea_problem(push, 6.0)
 
 
 def exact_peak_push(pr) -> float:
