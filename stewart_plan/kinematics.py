@@ -34,7 +34,7 @@ import numpy as np
 from .errors import SolverError, input_error
 from .geometry import (N_PARAMETERS, PARAMETER_BLOCKS, Platform, parameter_slices,
                        platform_parameters)
-from .kinematics_tick import TickKinematics
+from .kinematics_tick import TickKinematics, scaled_conditioning
 
 __all__ = ["Kinematics", "LegStates", "leg_expressions", "rot_upper", "rot_lower",
            "PARAMETER_BLOCKS", "N_PARAMETERS", "parameter_slices", "platform_parameters"]
@@ -490,10 +490,7 @@ class Kinematics:
         if J.ndim < 2 or J.shape[-2:] != (6, 6):
             raise input_error(f"expected (..., 6, 6) Jacobians, got shape {J.shape}",
                               key="jacobian_upper")
-        J[..., 3:] /= self.platform.radius_upper
-        s = np.linalg.svd(J, compute_uv=False)
-        with np.errstate(invalid="ignore", divide="ignore"):  # degenerate poses give NaN
-            return s[..., -1] / s[..., 0]
+        return scaled_conditioning(J, self.platform.radius_upper)
 
     # ------------------------------------------------------------------ forward kinematics
     def forward(self, length, lower=None, guess=None, tol: float = 1e-10) -> np.ndarray:

@@ -15,12 +15,21 @@ import threading
 import numpy as np
 from scipy.linalg.lapack import dgesv
 
-__all__ = ["TickKinematics", "FK_ABSTOL", "FK_STEPTOL", "FK_MAX_ITER"]
+__all__ = ["TickKinematics", "scaled_conditioning", "FK_ABSTOL", "FK_STEPTOL", "FK_MAX_ITER"]
 
 #: Newton's stopping rule (the rootfinder's of :meth:`.kinematics.Kinematics.forward`):
 #: a leg-length residual of at most FK_ABSTOL m, or a step of at most FK_STEPTOL, or
 #: FK_MAX_ITER iterations
 FK_ABSTOL, FK_STEPTOL, FK_MAX_ITER = 1e-13, 1e-15, 50
+
+
+def scaled_conditioning(J: np.ndarray, radius_upper: float) -> np.ndarray:
+    """Inverse condition number of J_U (..., 6, 6), its rotation columns divided by the
+    upper radius ``radius_upper`` m (``J`` is scaled in place: pass a copy)."""
+    J[..., 3:] /= radius_upper
+    s = np.linalg.svd(J, compute_uv=False)
+    with np.errstate(invalid="ignore", divide="ignore"):  # degenerate poses give NaN
+        return s[..., -1] / s[..., 0]
 
 
 class TickKinematics:
@@ -90,9 +99,5 @@ class TickKinematics:
         if not (np.isfinite(q).all() and err <= tol):
             return None
         out = b.outputs
-        J = JU[0].reshape(6, 6).T.copy()
-        J[..., 3:] /= self._radius
-        s = np.linalg.svd(J, compute_uv=False)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cond = s[..., -1] / s[..., 0]
+        cond = scaled_conditioning(JU[0].reshape(6, 6).T.copy(), self._radius)
         return q, out[1][0].copy(), out[2][0].copy(), out[3][0].copy(), float(cond)

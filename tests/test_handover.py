@@ -100,3 +100,20 @@ def test_the_mpc_process_hands_plans_over_packed_and_pickled_alike(rng):
     finally:
         w.close()
     assert not [p for p in multiprocessing.active_children() if p.name == "stewart-plan-mpc"]
+
+
+def test_a_plans_deviation_is_its_knots_cubic(rng):
+    """Between knots the deviation is the cubic of the knot before with the interval's
+    constant jerk: at the knots it is their rows, at an interval's end the next knot's
+    acceleration, and its rate and acceleration are the central differences of its pose
+    and rate."""
+    p = _plan(rng)
+    h, n = p.dt, p.dev.shape[0]
+    knots = np.arange(n - 1) * h
+    np.testing.assert_allclose(p.deviations(knots), p.dev[:-1], rtol=0, atol=1e-12)
+    ends = np.arange(1, n) * h - 1e-7
+    np.testing.assert_allclose(p.deviations(ends)[:, 12:18], p.dev[1:, 12:18], atol=1e-4)
+    t, e = 0.0317, 1e-5
+    lo, mid, hi = p.deviations([t - e, t, t + e])
+    np.testing.assert_allclose((hi[0:12] - lo[0:12]) / (2 * e), mid[6:18], rtol=1e-6,
+                               atol=1e-6)

@@ -66,27 +66,17 @@ class Plan:
         """How far past ``start`` (s) the plan reaches (its fast-grid forecast)."""
         return (self.base_pose.shape[0] - 1) * self.base_dt
 
-    def deviation(self, tau: float) -> np.ndarray:
-        """Deviation state (18,) at ``tau`` s after ``start``: between knots the
-        B-spline is a cubic, so the Taylor expansion from the knot before with the
-        knot interval's constant jerk is exact."""
-        n = self.dev.shape[0]
-        k = int(min(max(np.floor(tau / self.dt + 1e-9), 0), n - 2))
-        s = tau - k * self.dt
-        d0, d1 = self.dev[k], self.dev[k + 1]
-        jerk = (d1[12:18] - d0[12:18]) / self.dt
-        p, v, a = d0[0:6], d0[6:12], d0[12:18]
-        return np.concatenate([p + v * s + a * s * s / 2 + jerk * s ** 3 / 6,
-                               v + a * s + jerk * s * s / 2, a + jerk * s])
-
     def deviations(self, taus) -> np.ndarray:
-        """(len(taus), 18) :meth:`deviation` at each of ``taus`` (s after ``start``), the
-        same numbers by the same operations, in one pass over the rows."""
+        """Deviation states (len(taus), 18) at ``taus`` s after ``start``: between knots
+        the B-spline is a cubic, so the Taylor expansion from the knot before with the
+        knot interval's constant jerk is exact."""
         n, h = self.dev.shape[0], self.dt
         ks = [int(min(max(math.floor(x / h + 1e-9), 0), n - 2)) for x in taus]
         ss = [x - k * h for k, x in zip(ks, taus)]
         s = np.array(ss)[:, None]
-        s3 = np.array([x ** 3 for x in ss])[:, None]   # the scalar power, as deviation's
+        # s^3 by the scalar power: numpy's vectorised power may differ in the last bit
+        # between builds, and the setpoints must not
+        s3 = np.array([x ** 3 for x in ss])[:, None]
         if self._jerk is None:      # each knot interval's jerk (n - 1, 6), once a plan
             self._jerk = (self.dev[1:, 12:18] - self.dev[:-1, 12:18]) / h
         d0, jerk = self.dev[ks], self._jerk[ks]
@@ -98,21 +88,14 @@ class Plan:
         return out
 
     def bases(self, taus, planned: bool = False):
-        """:meth:`base` at each of ``taus``: base pose, rate, acc (len(taus), 6) each."""
+        """Base pose, rate, acc (len(taus), 6) each at ``taus`` s after ``start`` (the
+        nearest fast-grid points): the latency-compensated estimate, or with ``planned``
+        the forecast the MPC planned with."""
         m = self.base_pose.shape[0]
         j = [int(min(max(round(x / self.base_dt), 0), m - 1)) for x in taus]
         src = self.planned_base if planned and self.planned_base is not None else \
             (self.base_pose, self.base_rate, self.base_acc)
         return src[0][j], src[1][j], src[2][j]
-
-    def base(self, tau: float, planned: bool = False):
-        """Base pose, rate, acc (6,) each at ``tau`` s after ``start`` (the nearest
-        fast-grid point): the latency-compensated estimate, or with ``planned`` the
-        forecast the MPC planned with."""
-        j = int(min(max(round(tau / self.base_dt), 0), self.base_pose.shape[0] - 1))
-        if planned and self.planned_base is not None:
-            return tuple(x[j] for x in self.planned_base)
-        return self.base_pose[j], self.base_rate[j], self.base_acc[j]
 
 
 def _job_process(job, conn, parent_end, codec=None) -> None:
