@@ -51,14 +51,12 @@ def first_break(exact: Transcription, g: np.ndarray) -> str | None:
              float(sv.max(initial=0.0)))
     if worst[0] >= max(worst[1:]):
         k, c = np.unravel_index(int(np.argmax(kv)), kv.shape)
-        b = exact.rows.block_of(int(c))
-        who = f"leg {c - b.start + 1} " if b.size > 1 else ""
-        off = exact.model.platform.min_length if b.name == "length" else 0.0
-        lo, hi = (exact.glo[c] - off) * b.factor, (exact.ghi[c] - off) * b.factor
-        bound = f">= {lo:.4g}" if b.lower_only or hi >= 1e20 else \
+        c = int(c)
+        name, (v, lo, hi), unit = exact.rows.in_file_units(
+            c, (g[k, c], exact.glo[c], exact.ghi[c]), exact.model.platform.min_length)
+        bound = f">= {lo:.4g}" if exact.rows.block_of(c).lower_only or hi >= 1e20 else \
             f"<= {hi:.4g}" if lo <= -1e20 else f"within [{lo:.4g}, {hi:.4g}]"
-        return (f"{who}{b.label or b.name} {(g[k, c] - off) * b.factor:.4g} {b.unit} at "
-                f"t = {t[k]:.6g} s (limit: {bound} {b.unit})")
+        return f"{name} {v:.4g} {unit} at t = {t[k]:.6g} s (limit: {bound} {unit})"
     if worst[1] >= worst[2]:
         k, c = np.unravel_index(int(np.argmax(jv)), jv.shape)
         b = exact.rows.block_of(int(c), interval=True)

@@ -75,13 +75,10 @@ def start_violation(kin: Kinematics, base0, y0: np.ndarray,
                 f"(too close to a singularity)", model.rows["singularity"].limit_keys)
     for c in range(lo.size):
         if g[c] < lo[c] - 1e-12 or g[c] > hi[c] + 1e-12:
-            b = model.rows.block_of(c)
-            off = p.min_length if b.name == "length" else 0.0
-            f = b.factor
-            who = f"leg {c - b.start + 1} " if b.size > 1 else ""
-            return (f"{who}{b.label} {(g[c] - off) * f:.4g} {b.unit} outside "
-                    f"[{(lo[c] - off) * f:.4g}, {(hi[c] - off) * f:.4g}] {b.unit}",
-                    b.limit_keys)
+            name, (v, a, z), unit = model.rows.in_file_units(c, (g[c], lo[c], hi[c]),
+                                                             p.min_length)
+            return (f"{name} {v:.4g} {unit} outside [{a:.4g}, {z:.4g}] {unit}",
+                    model.rows.block_of(c).limit_keys)
     rows = model.rows
     L, V, A = (g[rows[n].cols] for n in ("length", "speed", "accel"))
     st = stop_extremes(-V, A, p.max_accel, p.max_jerk)       # reversed time

@@ -203,6 +203,13 @@ class RowTable:
                 return b
         raise IndexError(col)
 
+    def in_file_units(self, col: int, values, min_length: float) -> tuple[str, list, str]:
+        """Knot row ``col``'s name ("leg 3 psi"), ``values`` (SI) in file units, its unit."""
+        b = self.block_of(col)
+        off = min_length if b.name == "length" else 0.0
+        name = (f"leg {col - b.start + 1} " if b.size > 1 else "") + b.label
+        return name, [(v - off) * b.factor for v in values], b.unit
+
     @staticmethod
     def limits(name: str, p: Platform, o: PlannerOptions) -> tuple[float, float, float]:
         """(lo, hi, scale) of one row of block ``name`` with the margins of ``o``."""
@@ -313,8 +320,7 @@ FORCE_NEAR = 0.25
 
 
 def force_values_kernel():
-    """The force rows' compiled force kernel (:func:`~.force_rows.force_value_function`),
-    or None without a compiler."""
+    """The force rows' compiled kernel (:func:`~.force_rows.force_value_function`) or None."""
     ker = compile_kernels([force_value_function()], "sp_force_rows", shared=2)
     return None if ker is None else ker["sp_force_rows"]
 
