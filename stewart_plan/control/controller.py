@@ -59,7 +59,7 @@ from .guard import LimitGuard
 from .handover import HANDOVER
 from .legs import GUARD_MARGIN_SCALE, ControllerLimits, LegMover, LegState
 from .headroom import catch_up_force_limits, catch_up_headroom
-from .mpc_worker import MPCWorker, Plan
+from .mpc_worker import JobTiming, MPCWorker, Plan
 from .predictors import Prediction, Predictor
 from .realtime import realtime_loop
 
@@ -215,7 +215,7 @@ class CausalController(LimitGuard):
         self._held: Plan | None = None   # the plan due at the next MPC tick, taken early
         self.mode = "park"
         self.records: list[TickRecord] = []
-        self.mpc_records: list[Plan] = []
+        self.mpc_records: list[JobTiming] = []
         self.counts = {"track": 0, "brake": 0, "park": 0, "qp_fail": 0, "reanchor": 0,
                        "mpc_overruns": 0, "mpc_skipped": 0, "saturated": 0}
         # the kinematics' CasADi functions are shared and not reentrant: the MPC's
@@ -354,7 +354,7 @@ class CausalController(LimitGuard):
             self.counts[k] += v
         if plan.total_s > self.dt_mpc:
             self.counts["mpc_overruns"] += 1
-        self.mpc_records.append(plan)
+        self.mpc_records.append(plan.timing())     # (a plan's arrays are not kept)
         self.plan = plan
 
     def control_tick(self, t: float, wait: bool = True) -> TickRecord:
@@ -395,10 +395,12 @@ class CausalController(LimitGuard):
                 if now and (wait or self.worker.ready()):
                     self._activate(self.worker.collect(wait=True))
         elif self.every > 1 and self._tick % self.every == self.every - 1 and \
-                self.worker.pending and self.worker.ready():
+                self.worker.pending and (wait or self.worker.ready()):
             # the plan due at the next MPC tick is done: taken now, so that its
-            # unpickling and the next job's hand-over fall in two periods
-            self._held = self.worker.collect(wait=False)
+            # unpacking and the next job's hand-over fall in two periods (``wait``: it
+            # is waited for now; taken at the MPC tick with the hand-over, after the
+            # wait, a period's CPU time came to 2.1 ms at 500 Hz, against 1.0 ms)
+            self._held = self.worker.collect(wait=wait)
         # the MPC's share of this period (waiting for its plan, or its job inline): a
         # fixed delay in the model, not the fast loop's work (handing the job over and
         # taking the plan are)

@@ -12,7 +12,10 @@ interpreter, so the fast loop never waits for the MPC's Python code), on a threa
 from __future__ import annotations
 
 import math
+import mmap
+import select
 import signal
+import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -22,11 +25,16 @@ from multiprocessing.reduction import ForkingPickler
 
 from .realtime import collect_young
 
-__all__ = ["Plan", "MPCWorker"]
+__all__ = ["Plan", "JobTiming", "MPCWorker"]
 
 #: the MPC thread's stack: CasADi's forward kinematics (a rootfinder) overflowed the
 #: default thread stack (a segmentation fault) where the main thread's was enough
 STACK_BYTES = 64 * 1024 * 1024
+#: the memory shared with the MPC's process, where its plans land (bytes): a packed
+#: plan at 500 Hz is 24 kB; a larger one travels through the pipe
+SLOT_BYTES = 256 * 1024
+#: the notice that a packed plan is in the slot, followed by its length ("<q")
+_IN_SLOT = b"SPS1"
 
 
 @dataclass
@@ -60,6 +68,10 @@ class Plan:
     #: alone bind; :meth:`~.controller.CausalController.catch_up_headroom`)
     headroom: float | None = None
     _jerk: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+
+    def timing(self) -> "JobTiming":
+        """What a record of the job keeps (its times), without the plan's arrays."""
+        return JobTiming(self.start, self.total_s, self.mpc_s, self.predict_s)
 
     @property
     def span(self) -> float:
@@ -98,10 +110,23 @@ class Plan:
         return src[0][j], src[1][j], src[2][j]
 
 
-def _job_process(job, conn, parent_end, codec=None) -> None:
+@dataclass(frozen=True, slots=True)
+class JobTiming:
+    """One MPC job's record: its plan's ``start`` s and the job's compute times
+    ``total_s``, ``mpc_s``, ``predict_s`` (:class:`Plan`'s), without the plan's arrays
+    (a run's records keep every job's)."""
+
+    start: float
+    total_s: float
+    mpc_s: float
+    predict_s: float
+
+
+def _job_process(job, conn, parent_end, codec=None, slot=None) -> None:
     """The MPC's process: run each job received on ``conn`` and send back (plan, None)
-    or (None, the exception), or the plan packed by ``codec`` (:class:`MPCWorker`);
-    stop on None or when the other end closes (the parent's
+    or (None, the exception), or the plan packed by ``codec`` (:class:`MPCWorker`;
+    written into ``slot``, the memory shared with the parent, where it fits, and only
+    its length sent); stop on None or when the other end closes (the parent's
     end, inherited by the fork, is closed here, so a parent that dies ends this one).
     Its objects are frozen out of the collector's sight and its young ones collected
     after each job, as in the loop; SIGINT and SIGTERM are the parent's to handle (it
@@ -124,24 +149,40 @@ def _job_process(job, conn, parent_end, codec=None) -> None:
             except BaseException as exc:      # re-raised in the parent by collect
                 out = (None, exc)
             try:
-                _send(conn, out[0] if out[1] is None else None, out, codec, 2)
+                _send(conn, out[0] if out[1] is None else None, out, codec, 2, slot)
             except Exception as exc:          # an exception that does not pickle
                 conn.send((None, RuntimeError(f"the MPC's job failed: {out[1]!r}: {exc}")))
             collect_young()
 
 
-def _send(conn, obj, fallback, codec, k: int) -> None:
-    """Send ``obj`` packed by ``codec[k]`` where it packs, else ``fallback`` pickled."""
+def _send(conn, obj, fallback, codec, k: int, slot=None) -> None:
+    """Send ``obj`` packed by ``codec[k]`` where it packs, else ``fallback`` pickled.
+    With a ``slot`` (shared memory) what fits there is written there and only its
+    length sent: the pipe then carries no message of more than one write (the pipe's
+    own messages past 16 kB are two writes, and a reader woken by the first waited
+    inside its read until the writer, preempted in between, wrote the second)."""
     data = None if codec is None or obj is None else codec[k](*(obj if k == 0 else (obj,)))
+    if slot is None:
+        if data is None:
+            conn.send(fallback)
+        else:
+            conn.send_bytes(data)
+        return
     if data is None:
-        conn.send(fallback)
-    else:
-        conn.send_bytes(data)
+        data = ForkingPickler.dumps(fallback)
+    if len(data) <= len(slot):
+        slot[:len(data)] = data
+        data = _IN_SLOT + struct.pack("<q", len(data))
+    conn.send_bytes(data)
 
 
-def _loads(data: bytes, codec, k: int):
+def _loads(data: bytes, codec, k: int, slot=None):
     """What :func:`_send` sent: pickled (a pickle's first byte is 0x80), or packed by
-    ``codec`` (unpacked by ``codec[k]``)."""
+    ``codec`` (unpacked by ``codec[k]``); read from ``slot`` when the message says so
+    (a copy: the next job writes there again)."""
+    if slot is not None and data[:len(_IN_SLOT)] == _IN_SLOT:
+        n, = struct.unpack_from("<q", data, len(_IN_SLOT))
+        data = slot[:n]
     if data[:1] == b"\x80" or codec is None:
         return ForkingPickler.loads(data)
     return codec[k](data)
@@ -173,13 +214,21 @@ class MPCWorker:
         self._conn = self._proc = None
         process = process and not multiprocessing.current_process().daemon and \
             "fork" in multiprocessing.get_all_start_methods()
+        self._slot = self._poll = None
         if process:
             ctx = multiprocessing.get_context("fork")
             self._conn, child = ctx.Pipe()
-            self._proc = ctx.Process(target=_job_process, args=(job, child, self._conn, codec),
+            self._slot = mmap.mmap(-1, SLOT_BYTES)      # shared with the child
+            self._slot.write(bytes(SLOT_BYTES))         # its pages touched now
+            self._proc = ctx.Process(target=_job_process,
+                                     args=(job, child, self._conn, codec, self._slot),
                                      name="stewart-plan-mpc", daemon=True)
             self._proc.start()
             child.close()
+            # the pipe's readiness in one system call (Connection.poll builds a
+            # selector per call: tens of microseconds of a fast period)
+            self._poll = select.poll()
+            self._poll.register(self._conn.fileno(), select.POLLIN)
             try:
                 started = self._conn.poll(60.0) and self._conn.recv() == "ready"
             except (EOFError, OSError):       # the child died before it was ready
@@ -259,9 +308,15 @@ class MPCWorker:
         self.waited[0] += time.perf_counter() - w0
         self.waited[1] += time.thread_time() - c0
 
+    def _readable(self, wait: bool = False) -> bool:
+        """The MPC's process has sent (``wait``: once it has).  Its messages are one
+        write each (up to :data:`SLOT_BYTES`: :func:`_send`), so a readable pipe holds
+        a whole one and reading it does not wait."""
+        return bool(self._poll.poll(None if wait else 0))
+
     def ready(self) -> bool:
         if self._conn is not None:
-            return self._pending and self._conn.poll()
+            return self._pending and self._readable()
         return self._pending and self._done.is_set()
 
     def collect(self, wait: bool = True):
@@ -270,14 +325,14 @@ class MPCWorker:
         if not self._pending:
             return None
         if self._conn is not None:
-            if not self._conn.poll():
+            if not self._readable():
                 if not wait:
                     return None
                 w0, c0 = time.perf_counter(), time.thread_time()
-                self._conn.poll(None)
+                self._readable(wait=True)
                 self._waited(w0, c0)
             self._pending = False
-            got = _loads(self._conn.recv_bytes(), self.codec, 3)
+            got = _loads(self._conn.recv_bytes(), self.codec, 3, self._slot)
             res, err = got if isinstance(got, tuple) else (got, None)
             if err is not None:
                 raise err
@@ -309,6 +364,9 @@ class MPCWorker:
                 self._proc.join(timeout=1.0)
             self._conn.close()
             self._proc = None
+            if self._slot is not None:
+                self._slot.close()
+                self._slot = None
         if self._thread is not None:
             self._go.set()
             self._thread.join(timeout=5.0)
