@@ -196,6 +196,49 @@ def test_a_late_plan_keeps_the_last_one_in_serve_mode(kin):
         ctrl.close()
 
 
+def test_a_due_plan_is_taken_a_period_before_the_next_jobs_hand_over(kin):
+    """simulate's loop waits for a due plan (the same run whatever the solve took) in
+    the period before the MPC tick, as it takes a plan that is ready then: no period
+    both takes a plan and hands the next job over (with a job longer than its MPC
+    period, every plan is waited for)."""
+    p = model_scale(1.0)
+    ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
+                              make_predictor(p.controller), rate_hz=500.0,
+                              mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
+                              options=p.planner, threaded=True)
+    w = ctrl.worker
+    job, submit, collect = w.job, w.submit, w.collect
+    calls = []
+
+    def slow_job(*args):
+        time.sleep(0.025)           # longer than the 20 ms MPC period
+        return job(*args)
+
+    def submitted(*args):
+        calls.append(("submit", ctrl._tick))
+        return submit(*args)
+
+    def collected(wait=True):
+        calls.append(("collect", ctrl._tick))
+        return collect(wait=wait)
+    w.job, w.submit, w.collect = slow_job, submitted, collected
+    try:
+        t = np.arange(0, 0.5, 0.002)
+        base = p.base.evaluate(t)
+        for i, ti in enumerate(t):
+            ctrl.observe(ti, base.pose[i])
+            ctrl.control_tick(ti, wait=True)
+            for _ in range(2):
+                ctrl.setpoint_tick()
+    finally:
+        ctrl.close()
+    first = calls.index(("collect", calls[0][1]))    # the cold start's, at its own tick
+    later = calls[first + 1:]
+    assert len(later) > 20 and w.waited[0] > 0.1      # the plans were waited for
+    assert {tick % 10 for what, tick in later if what == "collect"} == {9}
+    assert {tick % 10 for what, tick in later if what == "submit"} == {0}
+
+
 # --------------------------------------------------------------------------- serve
 
 def test_serve_keeps_its_setpoint_rate_over_loopback(tmp_path, kin):

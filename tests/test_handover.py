@@ -77,6 +77,7 @@ def _job(t, samples, legs, reanchor, predictor, now):
         raise ValueError("negative tick")
     rng = np.random.default_rng(int(samples.shape[0]))
     p = _plan(rng, planned=not reanchor, headroom=float(legs.length[0]),
+              n_base=max(23, samples.shape[0]),
               reason="error: ValueError" if samples.shape[0] == 3 else "")
     p.start = t
     return p
@@ -117,3 +118,54 @@ def test_a_plans_deviation_is_its_knots_cubic(rng):
     lo, mid, hi = p.deviations([t - e, t, t + e])
     np.testing.assert_allclose((hi[0:12] - lo[0:12]) / (2 * e), mid[6:18], rtol=1e-6,
                                atol=1e-6)
+
+
+def _slow_halves_job(t, samples, legs, reanchor, predictor, now):
+    """:func:`_job`, in a process whose pipe writes stall 0.3 s after a lone message
+    header (as a writer preempted between the two writes of a long message)."""
+    import multiprocessing.connection as mc
+    import time
+    send = mc.Connection._send
+    if not getattr(send, "stalls", False):
+        def stalling(self, buf, write=None):
+            if write is None:
+                send(self, buf)
+            else:
+                send(self, buf, write)
+            if len(buf) == 4:
+                time.sleep(0.3)
+        stalling.stalls = True
+        mc.Connection._send = stalling
+    return _job(t, samples, legs, reanchor, predictor, now)
+
+
+@pytest.mark.parametrize("n_base", [23, 81, 3000])
+def test_a_plan_once_ready_is_read_without_waiting(rng, n_base):
+    """Once the pipe says a plan is there, reading it does not wait for the MPC's
+    process: a plan of 500 Hz's size (81 fast-grid rows, 24 kB: past the pipe's 16 kB,
+    which it sends in two writes) arrives whole even when the writer stalls between
+    writes (the read, on a non-blocking pipe, finds all of it), and what does not fit
+    the shared slot (3000 rows) still arrives, through the pipe, bit for bit."""
+    import os
+    import time
+    from stewart_plan.control import mpc_worker as M
+    legs = LegState(*rng.normal(size=(3, 6)))
+    w = MPCWorker(_slow_halves_job, process=True, codec=HANDOVER)
+    try:
+        args = (0.25, rng.normal(size=(n_base, 7)), legs, False, None, False)
+        want = _job(*args)
+        big = len(plan_bytes(want)) > M.SLOT_BYTES
+        w.submit(*args)
+        deadline = time.monotonic() + 30
+        while not w.ready():
+            assert time.monotonic() < deadline
+            time.sleep(1e-3)
+        if big:
+            got = w.collect(wait=True)
+        else:
+            os.set_blocking(w._conn.fileno(), False)
+            got = w.collect(wait=False)
+            os.set_blocking(w._conn.fileno(), True)
+        _same_plan(want, got)
+    finally:
+        w.close()
