@@ -398,8 +398,8 @@ class CausalController(LimitGuard):
                 self.worker.pending and (wait or self.worker.ready()):
             # the plan due at the next MPC tick is done: taken now, so that its
             # unpacking and the next job's hand-over fall in two periods (``wait``: it
-            # is waited for now; taken at the MPC tick with the hand-over, after the
-            # wait, a period's CPU time came to 2.1 ms at 500 Hz, against 1.0 ms)
+            # is waited for now; taken after the wait at the MPC tick, with the
+            # hand-over, a period's CPU time reached 2.1 ms at 500 Hz, p99 1.7 ms)
             self._held = self.worker.collect(wait=wait)
         # the MPC's share of this period (waiting for its plan, or its job inline): a
         # fixed delay in the model, not the fast loop's work (handing the job over and

@@ -204,9 +204,10 @@ class MPCWorker:
     bytes -> args, plan -> bytes | None, bytes -> plan), :data:`.handover.HANDOVER`.
     The process's replies (up to :data:`SLOT_BYTES`) land in memory shared with it,
     touched before the loop, and the pipe carries only a notice of one write: once
-    :meth:`ready`, :meth:`collect` reads without waiting for the process.  A daemonic process (a
-    Dask worker's, say) may have no children, and a platform without ``fork`` cannot
-    copy the job's state: there the jobs run on a thread (the same run)."""
+    :meth:`ready`, :meth:`collect` reads without waiting for the process.  A daemonic
+    process (a Dask worker's, say) may have no children, and a platform without
+    ``fork`` cannot copy the job's state: there the jobs run on a thread (the same
+    run)."""
 
     def __init__(self, job, threaded: bool = True, process: bool = False, codec=None):
         import multiprocessing
