@@ -107,7 +107,26 @@ def start_serve(problem, sink_addr, *, rate_hz: float, duration: float, kin=None
     th = threading.Thread(target=run, daemon=True)
     th.start()
     assert ready.wait(ready_s)
+    wait_for_serve_loop(th, ready_s)
     return th, port["p"], result
+
+
+def wait_for_serve_loop(th, limit_s: float = 60.0) -> None:
+    """Until ``serve``, running in the thread ``th`` of this process, is past its set-up
+    and in its loop (the loop runs with automatic collection off: ``realtime_loop``).
+    The set-up after ``ready`` (a full collection of the test process's heap, and the
+    memory lock where asked) took 1-3 s on a loaded machine, and a datagram that waits
+    1 s or more in the socket is stamped when it is read, not when it arrived
+    (``mru_input.receive``'s guard against a stepped wall clock): the MRU clock would
+    start late and the next samples look implausibly early.  A test of what serve
+    makes of its samples starts its stream here."""
+    import gc
+    import time
+    t_end = time.monotonic() + limit_s
+    while gc.isenabled():
+        assert th.is_alive(), "serve ended before its loop"
+        assert time.monotonic() < t_end, f"serve not in its loop {limit_s} s after ready"
+        time.sleep(0.001)
 
 
 def send_mru_csv(problem, port: int, seconds: float, period_s: float = 0.02):

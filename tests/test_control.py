@@ -23,7 +23,7 @@ from stewart_plan.planner import hold_reference
 from stewart_plan.problem import parse_problem
 from stewart_plan.spec import within_spec
 
-from helpers import check_every_limit
+from helpers import check_every_limit, wait_for_serve_loop
 
 SEA = """
 [base]
@@ -428,6 +428,9 @@ def _free_port():
 
 def test_serve_survives_bad_datagrams_and_parks_when_the_mru_falls_silent(tmp_path, kin):
     pb = sea(T=30.0, pred="constant_velocity")
+    # no real-time set-up (as helpers.start_serve): its memory lock is the whole test
+    # process's
+    pb = replace(pb, controller=replace(pb.controller, realtime="off"))
     sink, sink_port = _free_port()
     sink.settimeout(0.05)
     ready = threading.Event()
@@ -440,12 +443,15 @@ def test_serve_survives_bad_datagrams_and_parks_when_the_mru_falls_silent(tmp_pa
                               ready=lambda p: (port.setdefault("p", p), ready.set()))
     th = threading.Thread(target=run)
     th.start()
-    assert ready.wait(10)
+    assert ready.wait(60)
+    wait_for_serve_loop(th)
     mru = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     dest = ("127.0.0.1", port["p"])
     t0 = time.monotonic()
-    k = 0
-    while time.monotonic() - t0 < 1.2:                     # 1.2 s of a 50 Hz MRU
+    # 1.2 s of a 50 Hz MRU: 60 samples (a count, not a time: a loaded machine stalls the
+    # sender, which then catches up on its absolute schedule), with 6 malformed,
+    # 6 duplicated and 4 out of order
+    for k in range(60):
         tm = 0.02 * k
         q = pb.base.evaluate(np.array([tm])).pose[0]
         msg = f"{tm:.4f}," + ",".join(f"{x:.6f}" for x in
@@ -456,10 +462,9 @@ def test_serve_survives_bad_datagrams_and_parks_when_the_mru_falls_silent(tmp_pa
             mru.sendto(msg.encode(), dest)                # duplicate
         if k % 17 == 5:
             mru.sendto(f"{tm - 0.5:.4f},0,0,0,0,0,0".encode(), dest)   # out of order
-        k += 1
-        time.sleep(0.02)
+        time.sleep(max(0.0, t0 + 0.02 * (k + 1) - time.monotonic()))
     # then silence: the service parks at mid-stroke
-    th.join(15)
+    th.join(60)
     assert not th.is_alive()
     rep = result["rep"]
     c = rep["counts"]

@@ -201,14 +201,17 @@ def test_a_late_plan_keeps_the_last_one_in_serve_mode(kin):
 def test_serve_keeps_its_setpoint_rate_over_loopback(tmp_path, kin):
     """200 Hz setpoints, control at 100 Hz, the MPC at 50 Hz on its thread, 2 s of a
     50 Hz MRU over loopback UDP: the stream keeps its rate (the setpoints sent, one per
-    period, within a fifth of the count the duration holds) and every limit."""
+    period, within a fifth of the count the duration holds) and every limit.  With serve's
+    real-time set-up (its default), which keeps the rate on a loaded machine: at normal
+    priority beside a dozen busy processes on two cores it sent a third of them, a
+    measure of the machine's scheduler, not of serve."""
     p = model_scale(30.0, rate_hz=100.0, mpc_rate_hz=50.0)
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     th, port, result = start_serve(p, sink.getsockname(), rate_hz=200, duration=2.5,
-                                   kin=kin, ready_s=10)
+                                   kin=kin, ready_s=60, realtime="auto")
     t0, first_sent = send_mru_csv(p, port, 2.3)
-    th.join(20)
+    th.join(60)
     assert not th.is_alive()
     rep = result["rep"]
     sent = rep["counts"]["sent"]

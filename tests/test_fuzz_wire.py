@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 
 from conftest import FUZZ_SCALE
 from fuzz_harness import CASE_TIMEOUT_S, CODES, COUNTS, previous_run, signal_run, snapshot
+from helpers import wait_for_serve_loop
 from stewart_plan.control.mru_input import (CLOCK_WINDOW_S, MAX_TIME_S, RELOCK_SAMPLES,
                                             MruClock)
 
@@ -113,7 +114,11 @@ def test_fuzz_serve_on_the_wire(tmp_path, seed):
     p = tmp_path / "p.toml"
     p.write_text('[base]\nkind = "sines"\nduration_s = 30.0\n[[base.sines]]\ndof = "z"\n'
                  'amplitude_mm = 20.0\nperiod_s = 4.0\n[controller]\nrate_hz = 50\n'
-                 'predictor = "constant_velocity"\n')
+                 'predictor = "constant_velocity"\n'
+                 # no real-time set-up (as helpers.start_serve): its memory lock is the
+                 # whole test process's, and its seconds on a loaded machine hold the
+                 # first datagrams in the socket
+                 'realtime = "off"\n')
     ready, port, result = threading.Event(), {}, {}
 
     def run():
@@ -123,6 +128,7 @@ def test_fuzz_serve_on_the_wire(tmp_path, seed):
     th = threading.Thread(target=run, daemon=True)
     th.start()
     assert ready.wait(60)
+    wait_for_serve_loop(th)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     dest = ("127.0.0.1", port["p"])
     kinds = [b"\xff\xfe", b"", b"1,2", b"{t},0,0,0,0,0,nan", b"1e300,0,0,0,0,0,0",

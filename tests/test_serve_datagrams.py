@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from stewart_plan.control.mru_input import (CLOCK_WINDOW_S, MAX_ANGLE_DEG, MAX_P
                                             RELOCK_SAMPLES, MruClock, parse_sample)
 from stewart_plan.control.serve import serve
 from stewart_plan.problem import load_problem
-from helpers import SERVE_PROBLEM, write
+from helpers import SERVE_PROBLEM, wait_for_serve_loop, write
 
 RATE_HZ = 50.0
 PROBLEM = SERVE_PROBLEM
@@ -105,8 +106,12 @@ def test_bad_samples_that_disagree_with_each_other_never_relock():
 # --------------------------------------------------------------------------- on the wire
 
 def _serve(tmp_path, duration, **kw):
-    """serve() in a thread on loopback: (thread, result dict, listening port, sink)."""
+    """serve() in a thread on loopback: (thread, result dict, listening port, sink).
+    Without the real-time set-up (as ``helpers.start_serve``): its memory lock is the
+    whole test process's, and the seconds it takes on a loaded machine hold the first
+    datagrams in the socket (tests/test_realtime.py tests the set-up)."""
     problem = load_problem(write(tmp_path, PROBLEM, "p.toml"))
+    problem = replace(problem, controller=replace(problem.controller, realtime="off"))
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     ready = threading.Event()
@@ -120,17 +125,22 @@ def _serve(tmp_path, duration, **kw):
     th = threading.Thread(target=run, daemon=True)
     th.start()
     assert ready.wait(60), "serve did not start listening"
+    wait_for_serve_loop(th)
     return th, result, port["p"], sink
 
 
 def _stream(port, n, bad_at=None, bad=(), step_at=None, step=0.0):
     """n good samples at 50 Hz, each stamped with the time it is sent (the MRU clock
     from 0, stepped by ``step`` s from sample ``step_at``), the datagrams ``bad`` after
-    sample ``bad_at`` (``T`` in them: that sample's time); returns n."""
+    sample ``bad_at`` (``T`` in them: that sample's time); returns n.  A sender stalled
+    by a loaded machine catches up in a burst: its stamps stay 1 ms apart at least, as
+    an MRU's own (four decimals would make two of a burst one time, a duplicate)."""
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     t0 = time.monotonic()
+    clock = -1.0
     for k in range(n):
-        t = time.monotonic() - t0 + (step if step_at is not None and k >= step_at else 0.0)
+        clock = max(time.monotonic() - t0, clock + 1e-3)
+        t = clock + (step if step_at is not None and k >= step_at else 0.0)
         tx.sendto(_good(t), ("127.0.0.1", port))
         if k == bad_at:
             for b in bad:
@@ -210,49 +220,51 @@ def test_sigterm_to_serve_writes_its_log_and_manifest(tmp_path):
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.setblocking(False)
     root = str(Path(__file__).resolve().parent.parent)
     env = dict(os.environ, PYTHONPATH=root)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "stewart_plan", "serve", str(f), "--listen",
-                             f"127.0.0.1:{port}", "--send", "127.0.0.1:9", "-o", str(out),
+                             f"127.0.0.1:{port}", "--send",
+                             f"127.0.0.1:{sink.getsockname()[1]}", "-o", str(out),
                              "--quiet", "--duration", "60"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             env=env, cwd=tmp_path)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        # until serve listens (its signal handlers come with the socket), then 1 s of
-        # samples
+        # samples at 50 Hz until serve's loop runs (its first setpoint: a sample taken,
+        # its signal handlers in place; the port is bound before the controller is
+        # built), then 0.5 s more
         t_end = time.monotonic() + 60
-        while not _bound(port):
-            assert time.monotonic() < t_end and proc.poll() is None, "serve did not listen"
-            time.sleep(0.01)
-        for k in range(50):
+        k, setpoints, until = 0, 0, None
+        while until is None or k < until:
+            assert time.monotonic() < t_end and proc.poll() is None, "serve sent nothing"
             tx.sendto(_good(0.02 * k), ("127.0.0.1", port))
+            k += 1
             time.sleep(0.02)
+            try:
+                while sink.recv(4096):
+                    setpoints += 1
+            except BlockingIOError:
+                pass
+            if setpoints and until is None:
+                until = k + 25
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
         tx.close()
+        sink.close()
     assert proc.returncode == 143, err
     rep = json.loads((out / "report.json").read_text())
     assert rep["stopped_by"] == "SIGTERM" and rep["counts"]["accepted"] > 0
+    assert rep["counts"]["sent"] >= setpoints
     listed = json.loads((out / "manifest.json").read_text())["files"]
     assert sorted(listed) == ["report.json", "serve_log.csv"]
     assert (out / "serve_log.csv").read_text().startswith("wall_s,direction,verdict,datagram\n")
-
-
-def _bound(port: int) -> bool:
-    """Is the UDP port taken (by the serve under test)?"""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        s.bind(("127.0.0.1", port))
-    except OSError:
-        return True
-    finally:
-        s.close()
-    return False
 
 
 def test_a_port_in_use_leaves_no_mpc_process(tmp_path):
