@@ -55,19 +55,29 @@ def test_a_plain_log_takes_the_fast_path(tmp_path, monkeypatch):
 
 
 def test_one_hour_log_reads_quickly(tmp_path):
-    """360k rows x 7 columns (a 1-hour 100 Hz log): about 0.3 s here (the cell-by-cell
-    parser took 4-5 s).  The bound is loose, for slow shared machines."""
+    """360k rows x 7 columns (a 1-hour 100 Hz log) against ``numpy.loadtxt`` of the same
+    file, timed in the same test (so that a loaded machine slows both): about 0.3 s, 1-3
+    times loadtxt's time, where the cell-by-cell parser took 4-5 s, 15 times or more.
+    Each the best of two reads."""
     rng = np.random.default_rng(1)
     data = np.column_stack([np.arange(360_001) * 0.01, rng.standard_normal((360_001, 6))])
     f = tmp_path / "hour.csv"
     with open(f, "w") as fh:
         fh.write(HEADER + "\n")
         np.savetxt(fh, data, delimiter=",", fmt="%.9g")
-    t0 = time.perf_counter()
-    tab = read_numeric_csv(f)
-    elapsed = time.perf_counter() - t0
+
+    def best_of_two(read):
+        times = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            out = read()
+            times.append(time.perf_counter() - t0)
+        return out, min(times)
+    tab, elapsed = best_of_two(lambda: read_numeric_csv(f))
+    ref, baseline = best_of_two(lambda: np.loadtxt(f, delimiter=",", skiprows=1))
     assert tab.data.shape == (360_001, 7) and int(tab.lines[-1]) == 360_002
-    assert elapsed < 2.0, f"{elapsed:.2f} s"
+    np.testing.assert_array_equal(tab.data, ref)
+    assert elapsed < 5.0 * baseline, f"{elapsed:.2f} s, loadtxt {baseline:.2f} s"
 
 
 @pytest.mark.parametrize("newline", ["\n", "\r\n", "\r"])
