@@ -107,23 +107,32 @@ def start_serve(problem, sink_addr, *, rate_hz: float, duration: float, kin=None
     th = threading.Thread(target=run, daemon=True)
     th.start()
     assert ready.wait(ready_s)
-    wait_for_serve_loop(th, ready_s)
+    wait_for_serve_loop(th, ready_s, problem.controller.realtime)
     return th, port["p"], result
 
 
-def wait_for_serve_loop(th, limit_s: float = 60.0) -> None:
+def wait_for_serve_loop(th, limit_s: float = 60.0, realtime: str = "off") -> None:
     """Until ``serve``, running in the thread ``th`` of this process, is past its set-up
-    and in its loop (the loop runs with automatic collection off: ``realtime_loop``).
-    The set-up after ``ready`` (a full collection of the test process's heap, and the
-    memory lock where asked) took 1-3 s on a loaded machine, and a datagram that waits
-    1 s or more in the socket is stamped when it is read, not when it arrived
-    (``mru_input.receive``'s guard against a stepped wall clock): the MRU clock would
-    start late and the next samples look implausibly early.  A test of what serve
-    makes of its samples starts its stream here."""
+    and in its loop: automatic collection off (``realtime_loop``) and, with its
+    real-time set-up (``realtime`` not "off") on two cores or more, the thread on a core
+    of its own (the set-up's last step).  The set-up after ``ready`` (a full collection
+    of the test process's heap, the memory lock) took 1-3 s on a loaded machine, and a
+    datagram that waits 1 s or more in the socket is stamped when it is read, not when
+    it arrived (``mru_input.receive``'s guard against a stepped wall clock): the MRU
+    clock would start late and the next samples look implausibly early.  A test of
+    what serve makes of its samples starts its stream here."""
     import gc
+    import os
     import time
+
+    def in_loop():
+        if gc.isenabled():
+            return False
+        if realtime == "off" or len(os.sched_getaffinity(0)) < 2:
+            return True
+        return len(os.sched_getaffinity(th.native_id)) == 1
     t_end = time.monotonic() + limit_s
-    while gc.isenabled():
+    while not in_loop():
         assert th.is_alive(), "serve ended before its loop"
         assert time.monotonic() < t_end, f"serve not in its loop {limit_s} s after ready"
         time.sleep(0.001)
