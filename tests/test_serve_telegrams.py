@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from stewart_plan.cli import main
-from stewart_plan.control.mru_input import receive, stamp_arrivals
+from stewart_plan.control.mru_input import Arrivals, MruClock, receive, stamp_arrivals
 from stewart_plan.control.simulate import mru_samples, simulate
 from stewart_plan.control.telegrams import encode, nmea_checksum
 from stewart_plan.problem import load_problem
@@ -98,6 +98,62 @@ def test_a_telegram_is_stamped_when_it_arrived_not_when_it_is_read():
     assert data == b"x" and arrival <= read
     if stamped:
         assert before - 0.002 <= arrival <= sent + 0.04, (arrival - sent, read - sent)
+    rx.close()
+    tx.close()
+
+
+def test_a_datagram_held_through_the_readers_set_up_keeps_its_arrival():
+    """The MRU streams while serve sets up: a sample that waited over a second in the
+    socket keeps the time it came, so the clock locks on it and the samples after it are
+    all taken, none judged implausible, no re-lock."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    arrivals = Arrivals(rx)
+    if not arrivals.stamped:
+        rx.close()
+        pytest.skip("the kernel does not stamp arrivals here")
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    t0 = time.monotonic()
+    tx.sendto(b"0.000000,0,0,0,0,0,0", rx.getsockname())
+    time.sleep(1.1)
+    for _ in range(10):
+        tx.sendto(f"{time.monotonic() - t0:.6f},0,0,0,0,0,0".encode(), rx.getsockname())
+        time.sleep(0.02)
+    clock = MruClock(latency_s=0.0, timeout_s=0.5)
+    rx.setblocking(False)
+    verdicts = []
+    first = None
+    while True:
+        try:
+            data, arrival = arrivals.receive()
+        except BlockingIOError:
+            break
+        first = arrival if first is None else first
+        verdicts.append(clock.admit(data, arrival)[0] + ("+relock" if clock.relocked else ""))
+    assert verdicts == ["ok"] * 11
+    assert first - t0 < 0.5          # the first sample's arrival, not its read 1.1 s later
+    rx.close()
+    tx.close()
+
+
+def test_a_stepped_wall_clock_leaves_the_kernels_stamp(monkeypatch):
+    """The kernel stamps on the wall clock: should that clock step (here 0.5 s ahead)
+    between two reads, a stamp no longer tells how long the datagram waited, and its
+    arrival is the read."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    arrivals = Arrivals(rx)
+    if not arrivals.stamped:
+        rx.close()
+        pytest.skip("the kernel does not stamp arrivals here")
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.sendto(b"x", rx.getsockname())
+    time.sleep(0.02)
+    wall = time.time
+    monkeypatch.setattr(time, "time", lambda: wall() + 0.5)
+    before = time.monotonic()
+    data, arrival = arrivals.receive()
+    assert data == b"x" and arrival >= before
     rx.close()
     tx.close()
 

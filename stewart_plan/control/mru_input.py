@@ -49,7 +49,8 @@ from ..rotations import rot_lower_np
 from .telegrams import HeadingReference, TelegramError, csv_values, encode, parse
 
 __all__ = ["parse_sample", "parse_values", "MruClock", "MruInput", "mru_from_base",
-           "base_from_mru", "mru_readings", "stamp_arrivals", "receive", "MAX_POSITION_M", "MAX_ANGLE_DEG", "MAX_TIME_S",
+           "base_from_mru", "mru_readings", "stamp_arrivals", "receive", "Arrivals",
+           "wall_offset", "MAX_POSITION_M", "MAX_ANGLE_DEG", "MAX_TIME_S",
            "CLOCK_WINDOW_S", "RELOCK_SAMPLES", "DRIFT_S"]
 
 #: largest |x|, |y|, |z| of a base pose an MRU can report, m
@@ -291,19 +292,60 @@ def stamp_arrivals(sock: socket.socket) -> bool:
     return True
 
 
-def receive(sock: socket.socket, stamped: bool) -> tuple[bytes, float]:
+#: a change of the wall clock against the monotonic one beyond this (s) between two reads
+#: is a stepped wall clock (NTP's slew moves it by at most 0.5 ms per second)
+WALL_STEP_S = 0.01
+
+
+def wall_offset() -> float:
+    """The wall clock less the monotonic clock now, s: constant but for steps and slews."""
+    return time.time() - time.monotonic()
+
+
+def receive(sock: socket.socket, stamped: bool, offset: float | None = None
+            ) -> tuple[bytes, float]:
     """One datagram and its arrival on :func:`time.monotonic`'s clock: the kernel's stamp
     when ``stamped`` (:func:`stamp_arrivals`) and it has one, else now.  Raises what
-    ``recvfrom`` raises (BlockingIOError when none is waiting)."""
+    ``recvfrom`` raises (BlockingIOError when none is waiting).
+
+    The kernel stamps on the wall clock.  ``offset``, :func:`wall_offset` at the last read
+    (or when the socket was opened), tells a stepped wall clock from a datagram that
+    waited long in the socket (one sent while the reader was still setting up): with it,
+    a stamp of any age is taken unless the wall clock moved by more than
+    :data:`WALL_STEP_S` against the monotonic one since; without it, a stamp over 1 s old
+    is taken for a step and the datagram is for now.  :class:`Arrivals` keeps ``offset``."""
     if not stamped:
         data, _ = sock.recvfrom(4096)
         return data, time.monotonic()
     data, anc, _, _ = sock.recvmsg(4096, socket.CMSG_SPACE(16))
     now = time.monotonic()
+    wall = time.time()
     for level, kind, raw in anc:
         if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(raw) >= 16:
             sec, nsec = struct.unpack("qq", raw[:16])
-            waited = time.time() - (sec + nsec * 1e-9)
-            if 0.0 <= waited < 1.0:          # else a stepped wall clock: use now
+            waited = wall - (sec + nsec * 1e-9)
+            if offset is not None:
+                steady = abs((wall - now) - offset) <= WALL_STEP_S
+                if steady and 0.0 <= waited <= now:
+                    return data, now - waited
+            elif 0.0 <= waited < 1.0:          # else a stepped wall clock: use now
                 return data, now - waited
     return data, now
+
+
+class Arrivals:
+    """The datagrams of one socket with their arrival times (:func:`receive`), the wall
+    clock's offset kept from read to read, so that a datagram held in the socket through
+    the reader's set-up keeps the time it came."""
+
+    def __init__(self, sock: socket.socket):
+        self.sock = sock
+        self.stamped = stamp_arrivals(sock)
+        self._offset = wall_offset()
+
+    def receive(self) -> tuple[bytes, float]:
+        """The next datagram and its arrival (monotonic s); BlockingIOError when none."""
+        try:
+            return receive(self.sock, self.stamped, self._offset)
+        finally:
+            self._offset = wall_offset()

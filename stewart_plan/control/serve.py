@@ -40,7 +40,7 @@ from .. import feasibility
 from ..errors import input_error
 from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
-from .mru_input import MruInput, parse_sample, receive, stamp_arrivals
+from .mru_input import Arrivals, MruInput, parse_sample
 from .quantised import estimator_for
 from .realtime import Pacer, collect_young, realtime_priority
 from ..planner import hold_reference
@@ -121,7 +121,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     try:
         rx.bind(listen)
         rx.setblocking(False)
-        stamped = stamp_arrivals(rx)
+        arrivals = Arrivals(rx)
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         ctrl = CausalController(kin, reference, estimator_for(c), rate_hz=c.rate_hz,
                                 horizon_s=c.horizon_s, setpoint_rate_hz=rate_hz,
@@ -179,7 +179,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             # ---- drain the socket
             while True:
                 try:
-                    data, arrival = receive(rx, stamped)
+                    data, arrival = arrivals.receive()
                 except (BlockingIOError, InterruptedError):
                     break
                 except OSError:
