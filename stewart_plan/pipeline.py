@@ -17,6 +17,7 @@ import numpy as np
 
 from . import feasibility
 from .export import SETPOINT_OUTPUTS
+from .feasibility.pose_rates import PLAN_RATE_COLUMNS
 from .files import (POSE_COLUMNS, ensure_output_dir, remove_stale, write_csv_atomic,
                     write_json_atomic)
 from .geometry import DEG
@@ -189,7 +190,10 @@ def plan_problem(problem: Problem, kin: Kinematics | None = None,
 def plan_table(plan: Plan, check: feasibility.FeasibilityReport | None = None
                ) -> tuple[list[str], np.ndarray]:
     """``plan.csv`` columns (docs/design.md §6) and data; with the plan's ``check``
-    also the leg forces ``F1_N..F6_N`` and powers ``P1_W..P6_W`` it computed."""
+    also the leg forces ``F1_N..F6_N`` and powers ``P1_W..P6_W`` it computed.  The last
+    24 columns are the plan's exact pose rates and accelerations at the knots, the
+    upper's then the base's (``x_m_s … rz_deg_s2``, :mod:`.feasibility.pose_rates`):
+    what ``check plan.csv`` and ``smooth plan.csv`` read instead of differencing."""
     header = (["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS]
               + [f"D{i}_mm" for i in range(1, 7)])
     cols = [plan.t[:, None], plan.upper * _POSE_FILE, plan.base * _POSE_FILE,
@@ -201,6 +205,9 @@ def plan_table(plan: Plan, check: feasibility.FeasibilityReport | None = None
     if plan.tool_point is not None:     # the tool point in the world
         header += list(TOOL_COLUMNS)
         cols.append(plan.tool)
+    header += list(PLAN_RATE_COLUMNS)
+    cols += [q * _POSE_FILE for q in (plan.upper_rate, plan.upper_acc, plan.base_rate,
+                                      plan.base_acc)]
     return header, np.hstack(cols)
 
 

@@ -9,6 +9,8 @@ motion is the quintic Hermite through each knot's base pose and the rate and
 acceleration the plan file gives it (:meth:`~stewart_plan.motion.Trajectory.sample`)."""
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from . import feasibility
@@ -26,16 +28,39 @@ def load_plan_csv(path, kin: Kinematics):
     """Read ``plan.csv`` and check it belongs to ``kin.platform``.
 
     Returns ``(t, upper, lower, legs)``: (K,) times, (K, 6) poses (SI) and the leg
-    states at the knots (rates from 5-sample stencils of the poses).  A plan whose
-    strokes do not match the inverse kinematics of its poses was planned for another
-    platform: :class:`StewartInputError` names the leg, line and difference.
+    states at the knots, from the plan's exact pose rates and accelerations (its
+    ``x_m_s …`` columns, checked against the poses) or, in a file without them,
+    5-sample stencils of the poses.  A plan whose strokes do not match the inverse
+    kinematics of its poses was planned for another platform:
+    :class:`StewartInputError` names the leg, line and difference.
     """
+    knots = _read_plan(path, kin)
+    return knots.t, knots.upper, knots.lower, knots.legs
+
+
+class _PlanKnots(NamedTuple):
+    """A plan file's knots: times (K,), poses (K, 6) SI, their rates and accelerations
+    (``rates``: ``upper_rate``, ``upper_acc``, ``lower_rate``, ``lower_acc``, (K, 6) SI;
+    ``given``: those the file gives, the others None) and the leg states of the inverse
+    kinematics."""
+    t: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    rates: dict
+    given: dict
+    legs: object
+
+
+def _read_plan(path, kin: Kinematics) -> _PlanKnots:
+    """:func:`load_plan_csv`, with the rates the leg states came from."""
+    from .feasibility.pose_rates import check_given_rates, split_rate_columns
     from .files import (knot_period, pose_column_names, pose_columns, read_numeric_csv,
                         time_column)
     from .kinematics import MAX_POSE_VALUE
     table = read_numeric_csv(path)
     t = time_column(table)
     knot_period(t, "t_s", path, table.lines)  # knots uniformly spaced, or name the line
+    table, given = split_rate_columns(table)
     upper = pose_columns(table, "", max_abs=MAX_POSE_VALUE)
     lower = pose_columns(table, "base_", max_abs=MAX_POSE_VALUE)
     cols = [f"D{i}_mm" for i in range(1, 7)]
@@ -44,11 +69,17 @@ def load_plan_csv(path, kin: Kinematics):
         raise input_error(f"missing column(s) {', '.join(missing)}; a plan.csv holds "
                           f"D1_mm..D6_mm after the poses", path, table.header_line)
     D = np.column_stack([table.column(c) for c in cols]) * 1e-3
-    rU, aU = feasibility.pose_derivatives(t, upper, source=path, lines=table.lines,
-                                          columns=pose_column_names(table, ""))
-    rB, aB = feasibility.pose_derivatives(t, lower, source=path, lines=table.lines,
-                                          columns=pose_column_names(table, "base_"))
-    legs = kin.inverse(upper, lower, rU, rB, aU, aB)
+    rates, exact = {}, {}
+    for side, prefix, q in (("upper", "", upper), ("lower", "base_", lower)):
+        r, a = check_given_rates(t, q, given, prefix, path, table.lines)
+        exact[side + "_rate"], exact[side + "_acc"] = r, a
+        if r is None or a is None:
+            dr, da = feasibility.pose_derivatives(t, q, source=path, lines=table.lines,
+                                                  columns=pose_column_names(table, prefix))
+            r, a = (dr if r is None else r), (da if a is None else a)
+        rates[side + "_rate"], rates[side + "_acc"] = r, a
+    legs = kin.inverse(upper, lower, rates["upper_rate"], rates["lower_rate"],
+                       rates["upper_acc"], rates["lower_acc"])
     diff = np.abs(legs.stroke - D)
     k, i = np.unravel_index(np.argmax(diff), diff.shape)
     if diff[k, i] > 1e-5:
@@ -57,7 +88,7 @@ def load_plan_csv(path, kin: Kinematics):
             f"{legs.stroke[k, i] * 1e3:.3f} mm on this platform but the file says "
             f"{D[k, i] * 1e3:.3f} mm; pass the platform it was planned for (--platform)",
             path, int(table.lines[k]))
-    return t, upper, lower, legs
+    return _PlanKnots(t, upper, lower, rates, exact, legs)
 
 
 def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
@@ -77,15 +108,16 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     from .export import ExportRefused, write_setpoints
     from .smoothing import KnotStates, UnreachableTarget, smooth
     kin = Kinematics(platform)
-    t, upper, lower, legs = load_plan_csv(plan_path, kin)
+    plan = _read_plan(plan_path, kin)
+    t, upper, lower = plan.t, plan.upper, plan.lower
     from .bounds import check_run_size  # a typo in the rate must not fill the memory
     check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key="rate_hz")
-    knots = KnotStates.from_leg_states(t, legs)
+    knots = KnotStates.from_leg_states(t, plan.legs)
     try:
         sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
     except UnreachableTarget as exc:
-        return _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir)
-    rB, aB = feasibility.pose_derivatives(t, lower)   # as load_plan_csv gave the knots
+        return _unreachable_plan(exc, kin, plan, plan_path, rate_hz, outdir)
+    rB, aB = plan.rates["lower_rate"], plan.rates["lower_acc"]   # as the knots have them
     _, _, chk = feasibility.check_setpoints_on_base(
         kin, sp.t, sp.stroke, sp.velocity, sp.acceleration, t, upper,
         Trajectory(t, lower, rB, aB).sample, dynamics=dynamics)
@@ -112,10 +144,12 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
                         files=RunFiles.written({"report.json": out / "report.json"}, written))
 
 
-def _unreachable_plan(exc, kin, t, upper, lower, plan_path, rate_hz, outdir) -> SmoothResult:
+def _unreachable_plan(exc, kin, plan: _PlanKnots, plan_path, rate_hz, outdir
+                      ) -> SmoothResult:
     """``smooth_plan_file``'s result for a plan ruckig cannot follow: the plan's own check
     (``check``) and ``report.json`` with the unreachable knot; no setpoints."""
-    chk = feasibility.check_poses(kin, t, upper, lower, source=str(plan_path))
+    chk = feasibility.check_poses(kin, plan.t, plan.upper, plan.lower,
+                                  source=str(plan_path), **plan.given)
     where = f"{plan_path}: knot {exc.knot} (t = {exc.t_s:g} s), leg {exc.leg}"
     report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
                           "smoothing": {"done": False, **exc.to_dict()},

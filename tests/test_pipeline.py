@@ -25,7 +25,10 @@ from helpers import write
 POSE_COLS = ["x_m", "y_m", "z_m", "rx_deg", "ry_deg", "rz_deg"]
 PLAN_HEADER = (["t_s"] + POSE_COLS + ["base_" + c for c in POSE_COLS]
                + [f"D{i}_mm" for i in range(1, 7)] + [f"F{i}_N" for i in range(1, 7)]
-               + [f"P{i}_W" for i in range(1, 7)])
+               + [f"P{i}_W" for i in range(1, 7)]
+               # the plan's exact pose rates and accelerations, the upper's then the base's
+               + [f"{b}{d}_{u}{s}" for b in ("", "base_") for s in ("_s", "_s2")
+                  for d, u in zip(("x", "y", "z", "rx", "ry", "rz"), ["m"] * 3 + ["deg"] * 3)])
 SETPOINT_HEADER = (["t_s"] + [f"D{i}_mm" for i in range(1, 7)]
                    + [f"v{i}_mm_s" for i in range(1, 7)] + [f"a{i}_mm_s2" for i in range(1, 7)])
 DOF_KEYS = ["x_mm", "y_mm", "z_mm", "rx_deg", "ry_deg", "rz_deg"]

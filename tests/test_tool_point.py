@@ -196,11 +196,12 @@ def test_tool_point_of_the_plan_from_forward_kinematics(roll_plans, kin):
     _, tip = roll_plans
     plan = tip.plan
     header, data = plan_table(plan)
-    assert header[-3:] == ["tool_x_m", "tool_y_m", "tool_z_m"]
-    assert header[:-3] == plan_table(roll_plans[0].plan)[0]
+    tool = header.index("tool_x_m")
+    assert header[tool:tool + 3] == ["tool_x_m", "tool_y_m", "tool_z_m"]
+    assert header[:tool] + header[tool + 3:] == plan_table(roll_plans[0].plan)[0]
     upper_fk = kin.forward(plan.legs.length, plan.base, guess=plan.upper)
     fk_tip = tip_positions(upper_fk, TIP)
-    assert np.abs(data[:, -3:] - fk_tip).max() < 1e-9
+    assert np.abs(data[:, tool:tool + 3] - fk_tip).max() < 1e-9
     held = Platform.paper().home_pose() + np.r_[TIP, 0, 0, 0]
     np.testing.assert_allclose(plan.residual[:, :3], fk_tip - held[:3], atol=1e-9)
     np.testing.assert_allclose(plan.residual[:, 3:], upper_fk[:, 3:], atol=1e-9)

@@ -14,6 +14,7 @@ from ..files import (POSE_DOFS, UNIT_FACTORS, UNIT_KIND, Table, check_unknown_co
 from ..geometry import Platform
 from ..tool_point import TOOL_COLUMNS
 from .checks import DEFAULT_TOLERANCE
+from .pose_rates import check_given_rates, split_rate_columns
 from .poses import check_poses, pose_derivatives
 from .setpoints import check_setpoints
 from .report import FeasibilityReport
@@ -67,15 +68,21 @@ def _split_leg_columns(table: Table) -> tuple[Table, tuple[str, ...]]:
 
 
 def _poses_from_table(table: Table):
-    """(t, upper, lower or None, dropped leg columns, the pose columns' names)."""
+    """(t, upper, lower or None, dropped leg columns, the pose columns' names, the given
+    rates ``{"upper_rate": (N, 6) or None, "upper_acc", "lower_rate", "lower_acc"}``)."""
     from ..kinematics import MAX_POSE_VALUE
     t = time_column(table)
     poses, dropped = _split_leg_columns(table)
+    poses, given = split_rate_columns(poses)
     check_unknown_columns(poses, ("", "base_"))
     upper = pose_columns(poses, "", max_abs=MAX_POSE_VALUE)
     lower = pose_columns(poses, "base_", required=False, max_abs=MAX_POSE_VALUE)
     names = pose_column_names(poses, "") + (pose_column_names(poses, "base_") or ())
-    return t, upper, lower, dropped, names
+    rates = {}
+    for side, prefix, q in (("upper", "", upper), ("lower", "base_", lower)):
+        rates[side + "_rate"], rates[side + "_acc"] = check_given_rates(
+            t, q, given, prefix, table.path, table.lines)
+    return t, upper, lower, dropped, names, rates
 
 
 def _base_columns(table: Table) -> tuple[Table, Table | None]:
@@ -141,7 +148,8 @@ def load_motion_csv(path):
     """Read a pose CSV: ``t_s``, upper pose, optional ``base_`` lower pose.
 
     Columns ``x_m,y_m,z_m,rx_deg,ry_deg,rz_deg`` (suffixes ``_mm``, ``_rad`` accepted);
-    leg columns (``D1_mm`` …, as in ``plan.csv``) are ignored.  Returns
+    leg columns (``D1_mm`` …, as in ``plan.csv``) are ignored, rate columns (``x_m_s``
+    …, :mod:`.pose_rates`) checked against the poses and not returned.  Returns
     ``(t (N,), upper (N, 6), lower (N, 6) or None)`` in SI.
     """
     table = read_numeric_csv(path)
@@ -181,11 +189,15 @@ def check_csv(path, platform: Platform, kin=None, *,
         t, D, v, a = _setpoints_from_table(legs)
         lower = None
         if cols is not None:
+            cols, given = split_rate_columns(cols)
             check_unknown_columns(cols, ("base_",))
             from ..kinematics import MAX_POSE_VALUE
             qB = pose_columns(cols, "base_", max_abs=MAX_POSE_VALUE)
-            rB, aB = pose_derivatives(t, qB, source=path, lines=table.lines,
+            rB, aB = check_given_rates(t, qB, given, "base_", path, table.lines)
+            if rB is None or aB is None:
+                dB = pose_derivatives(t, qB, source=path, lines=table.lines,
                                       columns=pose_column_names(cols, "base_"))
+                rB, aB = (d if g is None else g for g, d in zip((rB, aB), dB))
             lower = (qB, rB, aB)
         elif base is not None:
             lower = base_at(base, t)
@@ -198,12 +210,12 @@ def check_csv(path, platform: Platform, kin=None, *,
     if base is not None:
         raise input_error("a base file is for leg setpoints; a pose CSV carries the base's "
                           "motion as base_x_m … columns", path, table.header_line)
-    t, upper, lower, dropped, names = _poses_from_table(table)
+    t, upper, lower, dropped, names, rates = _poses_from_table(table)
     if kin is None or kin.platform != platform:
         from ..kinematics import Kinematics
         kin = Kinematics(platform)
     rep = check_poses(kin, t, upper, lower, source=path, tolerance=tolerance,
-                      lines=table.lines, columns=names, dynamics=dynamics)
+                      lines=table.lines, columns=names, dynamics=dynamics, **rates)
     return dataclasses.replace(rep, ignored_columns=dropped) if dropped else rep
 
 
