@@ -554,21 +554,26 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
     """(file, written by, columns, notes) of every CSV the package writes, from its code."""
     from stewart_plan.bem.table import COLUMNS as RAO_COLUMNS
     from stewart_plan.export import csv_header
+    from stewart_plan.feasibility.pose_rates import PLAN_RATE_COLUMNS
     from stewart_plan.files import POSE_COLUMNS
     from stewart_plan.operability.outputs import CELL_COLUMNS, RECORD_COLUMNS
     from stewart_plan.tool_point import TOOL_COLUMNS
     sim = ["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS] + \
         [f"D{i}_mm" for i in range(1, 7)]
-    plan = sim + [f"F{i}_N" for i in range(1, 7)] + [f"P{i}_W" for i in range(1, 7)]
+    plan = sim + [f"F{i}_N" for i in range(1, 7)] + [f"P{i}_W" for i in range(1, 7)] + \
+        list(PLAN_RATE_COLUMNS)
     return [
         ("plan.csv", "plan, run", plan,
          "One row per knot: the upper world pose, the lower (base) pose with the prefix "
          "`base_`, the six strokes, the six actuator forces (N, positive pushing the joints "
          "apart) and powers (force × leg speed, W) with the problem's `[payload]`; with "
          "`[reference] tool_point_m` three more columns follow, the tool point in the world ("
-         + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + "). "
-         "`stewart-plan check plan.csv` reads its poses and ignores the strokes, forces, "
-         "powers and the tool point; `stewart-plan smooth plan.csv` reads it back."),
+         + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + "); last, the plan's exact pose "
+         "rates and accelerations at the knot, the upper's (`x_m_s` … `rz_deg_s`, "
+         "`x_m_s2` … `rz_deg_s2`: m/s, deg/s, m/s², deg/s²) then the base's (`base_x_m_s` "
+         "… `base_rz_deg_s2`). `stewart-plan check plan.csv` reads its poses with those "
+         "rates and ignores the strokes, forces, powers and the tool point; "
+         "`stewart-plan smooth plan.csv` reads it back."),
         ("setpoints.csv", "run, smooth", csv_header("mm"),
          "One row per controller tick (1 kHz by default): stroke, speed, acceleration of each "
          "leg. `t_s` is the problem's time: compensation starts at 0, the homing move from "

@@ -221,6 +221,33 @@ def test_a_true_break_at_the_last_samples_is_reported_at_its_time_and_leg(tmp_pa
     assert main(["check", str(path)]) == 1
 
 
+def test_a_smooth_motion_on_coarse_samples_with_its_rates_is_accepted(tmp_path):
+    """Sines sampled every 0.1 s with their exact rates: the given rates pass the check
+    against the poses (whose 5-sample stencils would err by far more there), and the
+    legs' acceleration is the numpy IK's on the exact state."""
+    platform = Platform.paper()
+    t = np.round(np.arange(0.0, 6.0 + 1e-9, 0.1), 10)
+    w = 2 * np.pi / np.array([2.1, 2.5, 1.9, 3.0, 2.7, 3.3])
+    amp = np.array([0.01, 0.012, 0.015, 0.03, 0.025, 0.04])
+    ph = np.arange(6.0)
+    arg = np.outer(t, w) + ph
+    q = platform.home_pose() + amp * np.sin(arg)
+    r = amp * w * np.cos(arg)
+    a = -amp * w ** 2 * np.sin(arg)
+    f = 1 / TO_SI
+    head = (["t_s"] + list(POSE_COLUMNS) + list(rate_columns("", 1))
+            + list(rate_columns("", 2)))
+    rows = np.column_stack([t, q * f, r * f, a * f])
+    path = tmp_path / "coarse.csv"
+    path.write_text(",".join(head) + "\n" + "\n".join(",".join(f"{v:.12g}" for v in row)
+                                                   for row in rows) + "\n")
+    rep = check_csv(path, platform)
+    zero = np.zeros(6)
+    for k in (0, 30, t.size - 1):
+        want = _leg_accel(platform, [q[k], r[k], a[k]], [zero, zero, zero])
+        np.testing.assert_allclose(rep.trajectory.acceleration[k], want, rtol=0, atol=2e-5)
+
+
 # --------------------------------------------------------------------------- bad input
 
 def _edit(path: Path, dst: Path, fn) -> Path:
@@ -250,7 +277,7 @@ def test_rates_that_are_not_those_of_the_poses_are_refused(plans, tmp_path, caps
     bad = _edit(path, tmp_path / "rad.csv", radians)
     msg = _error(capsys, ["check", str(bad)])
     assert f"{bad}:" in msg and "column 'rz_deg_s'" in msg
-    assert "is not the rate of the poses" in msg
+    assert "the poses and their rates disagree" in msg
 
     def moved(head, rows):            # one pose edited by 5 mm, its rates not
         j = head.index("z_m")

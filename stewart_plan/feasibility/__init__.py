@@ -39,11 +39,17 @@ How derivatives are obtained (rates "come from the data consistently"):
   quartics on any, also irregular, time grid; centred inside, shifted at the two ends),
   rotational DOFs unwrapped first.  Leg speeds and accelerations then come from the
   exact AD Jacobians of :meth:`Kinematics.inverse` applied to those rates.  Callers
-  that know the exact rates (the planner) may pass them instead.
+  that know the exact rates (the planner) may pass them instead, and a pose CSV may
+  carry them (``x_m_s`` … ``base_rz_deg_s2``, :mod:`.pose_rates`; ``plan.csv`` does):
+  the stencils' one-sided windows at the two ends err by a fraction of the jerk.
 * setpoints: given speeds/accelerations are used as they are; absent ones are
   differences of what is given (speed = ``np.gradient`` of stroke, acceleration = the
   three-point second difference of stroke, or the gradient of the given speed).
-* jerk (both kinds): ``np.gradient`` of the leg acceleration.
+* jerk (both kinds): ``np.gradient`` of the leg acceleration.  Of exact accelerations
+  (a plan's) it is, at each end, the mean jerk of the end interval and, inside, the mean
+  of the two intervals' means: each the leg's jerk somewhere in its interval, so it
+  never exceeds the leg's largest jerk over them, also at a knot where a cubic
+  B-spline's jerk jumps.
 
 ``np.gradient`` (second-order inside, first-order at the ends) is a convex combination
 of the chord slopes of the two neighbouring intervals, so by the mean-value theorem it

@@ -3,23 +3,29 @@
 A rate or acceleration column is a pose column's DOF with a rate or acceleration unit:
 ``x_m_s, y_m_s, z_m_s, rx_deg_s, ry_deg_s, rz_deg_s`` (rates) and ``x_m_s2 …
 rz_deg_s2`` (accelerations), ``base_`` before them for the lower platform; ``mm_s``,
-``rad_s``, ``mm_s2``, ``rad_s2`` are accepted too.  Each group of six is all present or
-all absent.  A check given them uses them instead of stencil derivatives of the poses,
-whose one-sided windows at the first and last samples err by a fraction of the jerk
-(a cubic B-spline's acceleration kinks at its knots).
+``rad_s``, ``mm_s2``, ``rad_s2`` are accepted too.  A pose's twelve rate and
+acceleration columns are all present or all absent.  A check given them uses them
+instead of stencil derivatives of the poses, whose one-sided windows at the first and
+last samples err by a fraction of the jerk (a cubic B-spline's acceleration kinks at
+its knots).
 
-Given rates must be those of the poses: :func:`check_given_rates` compares them, inside
-the record, with the 5-sample derivatives of what they are the rates of (the rates with
-the poses, the accelerations with the rates) and refuses a gross disagreement (a unit,
-a swapped column, poses edited without their rates) naming the line and the column.
+Given rates must be those of the poses: :func:`check_given_rates` compares, on every
+sample interval, the step of each pose with the cubic Hermite rule
+``h (r0 + r1) / 2 + h^2 (a0 - a1) / 12`` and the step of each rate with the trapezoid
+``h (a0 + a1) / 2``.  Both are exact on a cubic B-spline's knot intervals (a plan) and
+err by O(h^5) and O(h^3) on a smooth motion, where stencil derivatives err by a large
+fraction of the acceleration at the kinks of coarse knots.  A gross disagreement (a
+unit, a swapped column, poses edited without their rates) is refused naming the line
+and the column.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..errors import input_error
-from ..files import POSE_DOFS, POSE_KIND, UNIT_FACTORS, UNIT_KIND, Table, split_unit
-from .derivatives import stencil_derivative, stencil_weights, unwrap_angles
+from ..files import (POSE_DOFS, POSE_KIND, UNIT_FACTORS, UNIT_KIND, Table, pose_column_names,
+                     split_unit)
+from .derivatives import unwrap_angles
 
 #: the unit kind of each (DOF kind, order): 1 rate, 2 acceleration
 _KIND = {("length", 1): "speed", ("angle", 1): "angular speed",
@@ -29,13 +35,13 @@ _ORDER = {kind: (dof_kind, order) for (dof_kind, order), kind in _KIND.items()}
 _FILE_UNIT = {("length", 1): "m_s", ("angle", 1): "deg_s",
               ("length", 2): "m_s2", ("angle", 2): "deg_s2"}
 _WHAT = {1: "rate", 2: "acceleration"}
+_POSE = {"": "upper pose", "base_": "base's pose"}
 #: the relative rounding of a file's poses and rates that the comparison allows for
 #: (plan.csv writes 12 significant digits; a hand-made file may hold 6)
 _DIGITS = 5e-7
-#: a given rate or acceleration that differs from the derivative of the data by more
-#: than this fraction of the column's peak disagrees grossly (the stencils themselves
-#: err by a few % of the peak inside a cubic B-spline's record)
-_GROSS = 0.5
+#: a step that differs from its rule by more than this fraction of the step the
+#: column's peak rate (acceleration) makes in the interval disagrees grossly
+_GROSS = 0.25
 
 
 def rate_columns(prefix: str = "", order: int = 1) -> tuple[str, ...]:
@@ -61,12 +67,12 @@ def _parse(name: str):
 
 def split_rate_columns(table: Table) -> tuple[Table, dict]:
     """The table without its pose rate and acceleration columns, and what they give:
-    ``{(prefix, order): ((N, 6) SI, the six column names)}`` for each complete group
-    (prefix ``""`` or ``"base_"``, order 1 rate, 2 acceleration).
+    ``{(prefix, order): ((N, 6) SI, the six column names)}`` (prefix ``""`` or
+    ``"base_"``, order 1 rate, 2 acceleration; both orders of a prefix or neither).
 
     A unit of the wrong kind for its DOF (``x_deg_s``), two columns for one quantity,
-    and a group with some of its six columns missing are errors naming the file and
-    its header line."""
+    a pose with some of its twelve columns missing, and base rates without base poses
+    are errors naming the file and its header line."""
     from ..kinematics import MAX_POSE_VALUE
     found: dict[tuple[str, int], dict[str, tuple[int, str, str]]] = {}
     keep = []
@@ -98,9 +104,8 @@ def split_rate_columns(table: Table) -> tuple[Table, dict]:
                    if d not in group]
         if missing:
             raise input_error(f"missing column(s) {', '.join(missing)}: the "
-                              f"{_WHAT[order]} columns of the {prefix or 'upper '}pose "
-                              f"are all present or all absent", table.path,
-                              table.header_line)
+                              f"{_WHAT[order]} columns of the {_POSE[prefix]} are all "
+                              f"present or all absent", table.path, table.header_line)
         arr = np.empty((table.data.shape[0], 6))
         for i, d in enumerate(POSE_DOFS):
             j, unit, name = group[d]
@@ -113,64 +118,64 @@ def split_rate_columns(table: Table) -> tuple[Table, dict]:
                                   f"(|value| <= {MAX_POSE_VALUE / f:g} {unit})", table.path,
                                   int(table.lines[k]))
         out[(prefix, order)] = (arr, tuple(group[d][2] for d in POSE_DOFS))
+    for prefix, order in list(out):
+        if (prefix, 3 - order) not in out:
+            raise input_error(f"missing column(s) {', '.join(rate_columns(prefix, 3 - order))}"
+                              f": the rate and acceleration columns of the "
+                              f"{_POSE[prefix]} are all present or all absent",
+                              table.path, table.header_line)
     rest = Table(table.path, tuple(table.columns[j] for j in keep), table.data[:, keep],
                  table.lines, table.header_line)
+    if ("base_", 1) in out and pose_column_names(rest, "base_") is None:
+        raise input_error(f"column '{out[('base_', 1)][1][0]}': rates of the base without "
+                          f"its poses (base_x_m … base_rz_deg)", table.path,
+                          table.header_line)
     return rest, out
 
 
-def check_given_rates(t: np.ndarray, pose: np.ndarray, given: dict, prefix: str,
+def check_given_rates(t: np.ndarray, pose: np.ndarray | None, given: dict, prefix: str,
                       source, lines) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """The rate and acceleration (N, 6) SI of the pose with ``prefix`` (None where the
-    file gives none), checked against the data (module docstring).
+    """The rate and acceleration (N, 6) SI of the pose with ``prefix`` that the file
+    gives (None, None when it gives none), checked against its poses (module docstring).
 
-    ``t`` (N,) s, ``pose`` (N, 6) SI, ``given`` from :func:`split_rate_columns`,
-    ``lines`` (N,) the CSV line of each sample.  With fewer than 5 samples there is no
-    stencil to compare with: the given values are used as they are."""
-    rate = given.get((prefix, 1))
-    acc = given.get((prefix, 2))
-    if pose is None:
-        if rate is not None or acc is not None:
-            names = (rate or acc)[1]
-            raise input_error(f"column '{names[0]}': base rates without the base's poses "
-                              f"(base_x_m … base_rz_deg)", source)
+    ``t`` (N,) s, ``pose`` (N, 6) SI (None: the file has no such pose), ``given`` from
+    :func:`split_rate_columns`, ``lines`` (N,) the CSV line of each sample."""
+    if (prefix, 1) not in given:
         return None, None
-    if t.size >= 5:
-        w = stencil_weights(t)
-        h = float(np.min(np.diff(t)))
+    (r, rnames), (a, anames) = given[(prefix, 1)], given[(prefix, 2)]
+    if pose is None:
+        raise input_error(f"column '{rnames[0]}': rates without their poses", source)
+    if t.size >= 2:
+        h = np.diff(t)[:, None]
         q = unwrap_angles(pose)
-        if rate is not None:
-            _agree(rate, stencil_derivative(q, t, 1, w),
-                   3 * _DIGITS * np.maximum(1.0, np.abs(q).max(axis=0)) / h,
-                   "rate", "poses", source, lines)
-        if acc is not None:
-            if rate is not None:
-                ref = stencil_derivative(rate[0], t, 1, w)
-                floor = 3 * _DIGITS * np.abs(rate[0]).max(axis=0) / h
-                of = "rates"
-            else:
-                ref = stencil_derivative(q, t, 2, w)
-                floor = 6 * _DIGITS * np.maximum(1.0, np.abs(q).max(axis=0)) / h ** 2
-                of = "poses"
-            _agree(acc, ref, floor, "acceleration", of, source, lines)
-    return (None if rate is None else rate[0]), (None if acc is None else acc[0])
+        # the poses' steps against the cubic Hermite rule, then the rates' steps
+        # against the trapezoid of the accelerations
+        _agree(np.diff(q, axis=0), h * (r[:-1] + r[1:]) / 2 + h ** 2 * (a[:-1] - a[1:]) / 12,
+               _GROSS * h * np.abs(r).max(axis=0)
+               + 2 * _DIGITS * np.maximum(1.0, np.abs(q).max(axis=0)), rnames, "poses",
+               source, lines)
+        _agree(np.diff(r, axis=0), h * (a[:-1] + a[1:]) / 2,
+               _GROSS * h * np.abs(a).max(axis=0) + 2 * _DIGITS * np.abs(r).max(axis=0),
+               anames, "rates", source, lines)
+    return r, a
 
 
-def _agree(given, ref: np.ndarray, floor: np.ndarray, what: str, of: str, source,
+def _agree(step: np.ndarray, rule: np.ndarray, tol: np.ndarray, names, of: str, source,
            lines) -> None:
-    """Refuse given values (``(arr, names)``) that differ from the stencil derivative
-    ``ref`` (N, 6) of the ``of`` by more than :data:`_GROSS` of the column's peak plus
-    ``floor`` (6,), at the samples whose stencil is centred (2 .. N-3)."""
-    arr, names = given
-    inner = slice(2, arr.shape[0] - 2)
-    tol = _GROSS * np.abs(arr).max(axis=0) + floor + 1e-12
-    bad = np.abs(arr[inner] - ref[inner]) > tol
+    """Refuse steps (N-1, 6) of the ``of`` that differ from their ``rule`` by more than
+    ``tol``, naming the interval's second line and the column (``names``) of the rates
+    (or accelerations) that disagree with them."""
+    bad = np.abs(step - rule) > tol + 1e-15
     if not bad.any():
         return
     k, j = map(int, np.argwhere(bad)[0])
-    k += 2
     name = names[j]
     unit = split_unit(name[5:] if name.startswith("base_") else name)[1]
-    f = UNIT_FACTORS[unit]
-    raise input_error(f"column '{name}': {arr[k, j] / f:.6g} {unit} is not the {what} of "
-                      f"the {of} ({ref[k, j] / f:.6g} {unit} from the samples around this "
-                      f"line): the poses and their rates disagree", source, int(lines[k]))
+    what = "rates" if of == "poses" else "accelerations"
+    step_unit = {"m_s": "m", "mm_s": "mm", "deg_s": "deg", "rad_s": "rad",
+                 "m_s2": "m/s", "mm_s2": "mm/s", "deg_s2": "deg/s", "rad_s2": "rad/s"}[unit]
+    g = UNIT_FACTORS[unit]
+    raise input_error(f"column '{name}': the {what} here and on the previous line make a "
+                      f"step of {rule[k, j] / g:.6g} {step_unit} where the {of} step by "
+                      f"{step[k, j] / g:.6g} {step_unit}: the poses and their rates "
+                      f"disagree", source, int(lines[k + 1]))
