@@ -73,10 +73,9 @@ def _read_plan(path, kin: Kinematics) -> _PlanKnots:
     for side, prefix, q in (("upper", "", upper), ("lower", "base_", lower)):
         r, a = check_given_rates(t, q, given, prefix, path, table.lines)
         exact[side + "_rate"], exact[side + "_acc"] = r, a
-        if r is None or a is None:
-            dr, da = feasibility.pose_derivatives(t, q, source=path, lines=table.lines,
-                                                  columns=pose_column_names(table, prefix))
-            r, a = (dr if r is None else r), (da if a is None else a)
+        if r is None:
+            r, a = feasibility.pose_derivatives(t, q, source=path, lines=table.lines,
+                                                columns=pose_column_names(table, prefix))
         rates[side + "_rate"], rates[side + "_acc"] = r, a
     legs = kin.inverse(upper, lower, rates["upper_rate"], rates["lower_rate"],
                        rates["upper_acc"], rates["lower_acc"])

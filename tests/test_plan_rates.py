@@ -342,3 +342,28 @@ def test_smooth_reads_the_plan_with_its_rates(plans, tmp_path):
     assert rc in (0, 1) and "margins" in rep
     assert main(["smooth", str(tmp_path / "bare.csv"), "--platform", str(pfile), "-o",
                  str(tmp_path / "sp_bare"), "--formats", "csv"]) in (0, 1)
+
+
+def test_setpoints_with_the_base_motion_read_its_rates(plans, tmp_path, capsys):
+    """Leg setpoints with the base's motion as base_ columns: its rate columns are read
+    and checked against its poses like a pose CSV's."""
+    path, res = plans[FIRST_KNOT]
+    table = read_numeric_csv(path)
+    base_cols = ["base_" + c for c in POSE_COLUMNS] + list(PLAN_RATE_COLUMNS[12:])
+    cols = ["t_s"] + [f"D{i}_mm" for i in range(1, 7)] + base_cols
+    data = np.column_stack([table.column(c) for c in cols])
+
+    def write(name, d):
+        p = tmp_path / name
+        p.write_text(",".join(cols) + "\n" + "\n".join(",".join(f"{v:.12g}" for v in r)
+                                                       for r in d) + "\n")
+        return p
+    pfile = tmp_path / "platform.toml"
+    pfile.write_text(FIRST_KNOT.read_text())
+    good = write("sp.csv", data)
+    rep = check_csv(good, res.problem.platform)
+    assert rep.margins["psi"].status != "not checked"      # the base's motion was used
+    bad = data.copy()
+    bad[:, cols.index("base_y_m_s")] *= 2.0
+    msg = _error(capsys, ["check", str(write("bad.csv", bad)), "--platform", str(pfile)])
+    assert "column 'base_y_m_s'" in msg and "disagree" in msg

@@ -194,10 +194,9 @@ def check_csv(path, platform: Platform, kin=None, *,
             from ..kinematics import MAX_POSE_VALUE
             qB = pose_columns(cols, "base_", max_abs=MAX_POSE_VALUE)
             rB, aB = check_given_rates(t, qB, given, "base_", path, table.lines)
-            if rB is None or aB is None:
-                dB = pose_derivatives(t, qB, source=path, lines=table.lines,
-                                      columns=pose_column_names(cols, "base_"))
-                rB, aB = (d if g is None else g for g, d in zip((rB, aB), dB))
+            if rB is None:
+                rB, aB = pose_derivatives(t, qB, source=path, lines=table.lines,
+                                          columns=pose_column_names(cols, "base_"))
             lower = (qB, rB, aB)
         elif base is not None:
             lower = base_at(base, t)

@@ -87,8 +87,7 @@ def split_rate_columns(table: Table) -> tuple[Table, dict]:
             units = [u for u, k in UNIT_KIND.items() if k == want]
             article = "an" if want[0] in "aeiou" else "a"
             raise input_error(f"column '{name}': unit '{unit}' is not {article} {want} unit "
-                              f"for the "
-                              f"{_WHAT[order]} of {prefix}{dof} (expected "
+                              f"for the {_WHAT[order]} of {prefix}{dof} (expected "
                               f"{' or '.join(units)})", table.path, table.header_line)
         group = found.setdefault((prefix, order), {})
         if dof in group:
