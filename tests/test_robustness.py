@@ -101,8 +101,8 @@ def test_quick_corpus_plans_every_case_within_every_limit(tmp_path, kin):
         assert rep["solver"]["status"] == r["status"]
         assert rep["solver"]["initial"]["used"] in ("reference", "optimized", "home")
         data = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1)
-        # poses, base poses, strokes, forces, powers
-        assert data.shape == (r["knots"], 31) and np.all(np.isfinite(data))
+        # poses, base poses, strokes, forces, powers, the poses' rates and accelerations
+        assert data.shape == (r["knots"], 55) and np.all(np.isfinite(data))
     wall = time.perf_counter() - t0
     assert wall < 120, f"the quick corpus took {wall:.0f} s"
     fam = {r["family"]: r for r in family_rows(rows)}
