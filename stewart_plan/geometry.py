@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import input_error
 from .files import finite_number, load_toml, reject_unknown, toml_dumps, write_text_atomic
-from .keys import DEG, PLATFORM
+from .keys import DEG, PLATFORM, PROBLEM_SECTIONS
 
 JOINT_MODELS = PLATFORM["joint_model"].choices
 
@@ -465,12 +465,17 @@ class Platform:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Platform":
         """Load a platform file: either a ``[platform]`` table or the same keys at top level
-        (beside which ``[payload]`` and ``[environment]`` may stand)."""
+        (beside which ``[payload]`` and ``[environment]`` may stand).  A problem file
+        without ``[platform]`` (it has ``[base]`` or another problem table) is the
+        default platform, as that problem plans it."""
         data = load_toml(path)
+        problem_file = any(k in data for k in ("base", *PROBLEM_SECTIONS))
         # the other tables of a platform file ([payload], [environment]) are read by
         # their own loaders
-        table = data["platform"] if "platform" in data else \
-            {k: v for k, v in data.items() if k not in ("payload", "environment")}
+        if "platform" in data or problem_file:
+            table = data.get("platform", {})
+        else:
+            table = {k: v for k, v in data.items() if k not in ("payload", "environment")}
         return cls.from_mapping(table, source=str(path))
 
 

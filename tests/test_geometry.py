@@ -58,6 +58,21 @@ def test_toml_round_trip(tmp_path, platform):
     assert p.radius_upper == p.radius_lower == pytest.approx(0.17)
 
 
+def test_a_problem_file_without_a_platform_table_is_the_default_platform(tmp_path):
+    """`check --platform PROBLEM.toml` of a problem planned on the default platform: its
+    tables are the problem's, not platform keys, and the platform is the one it plans on."""
+    from stewart_plan.problem import load_problem
+    f = tmp_path / "p.toml"
+    f.write_text('[problem]\nname = "p"\n[base]\nkind = "rest"\nduration_s = 1.0\n'
+                 '[reference]\nkind = "hold"\n')
+    _same(load_problem(f).platform, Platform.from_toml(f))
+    # a misspelled table in a platform file is still refused
+    g = tmp_path / "q.toml"
+    g.write_text("[platfrom]\nstroke_mm = 120\n")
+    with pytest.raises(StewartInputError, match="platfrom"):
+        Platform.from_toml(g)
+
+
 def test_toml_preset_and_overrides(tmp_path):
     f = tmp_path / "p.toml"
     f.write_text('[platform]\npreset = "paper"\njoint_model = "hardware"\nmax_speed_mm_s = 80\n')
