@@ -302,3 +302,69 @@ def test_the_controllers_mpc_has_tenth_of_a_second_control_intervals():
             assert abs(c.mpc.m * c.dt_mpc - MPC_CONTROL_INTERVAL_S) < 1e-12
         finally:
             c.close()
+
+
+def test_the_force_qps_levels_relax_only_the_rows_beyond_their_bounds():
+    """The tries of a QP with force rows (``RecedingHorizonMPC._force_tries``) on
+    random rows of unit norm: a row within its bounds at the linearisation point keeps
+    them at every level; a row beyond them keeps its value there from its level on (the
+    first interval's from 1, a force row's from 2, any from 3) and its own bound
+    before; the translations leave the trust region at levels 2 and 3 only; the
+    linearisation point satisfies the last level, which daqp solves; and a row beyond
+    its bound by more than the trust region can move it leaves out level 0."""
+    import daqp
+
+    from helpers import payload_sea_problem
+    from stewart_plan.planner.mpc import FORCE_TRUST
+    pr = payload_sea_problem(70.0, 2.0)
+    mpc = RecedingHorizonMPC(Kinematics(pr.platform), 2.0, 0.02, pr.planner,
+                             control_every=5)
+    assert mpc.max_force_rows > 0
+    nk = mpc.transcription.rows.n_knot
+    fcol = mpc.model.force_cols.start
+    rng = np.random.default_rng(7)
+    x = rng.normal(0.0, 1e-3, mpc.n)
+    u0 = mpc.R @ np.concatenate([x, mpc._slack])
+    r = 30
+    A = rng.normal(size=(r, mpc.nq))
+    A /= np.linalg.norm(A, axis=1)[:, None]
+    at = A @ u0
+    hi, lo = at + rng.uniform(0.01, 1.0, r), at - rng.uniform(0.01, 1.0, r)
+    # rows 0-9 force rows (0-4 in the first control interval), the rest kinematic
+    ids = np.concatenate([np.arange(10) * nk * 3 // 2 + fcol, 1000 * nk + np.arange(r - 10)])
+    ids[:5] = np.arange(5) * nk + fcol
+    fr = np.arange(10)
+    beyond = np.array([1, 7, 20])          # first-interval force, later force, kinematic
+    hi[beyond] = at[beyond] - 1e-4         # beyond the upper bound, within reach
+    reach = FORCE_TRUST * np.abs(A @ mpc.R[:, :mpc.n]).sum(axis=1)
+    assert np.all(reach[beyond] > 1e-4)
+    from_level = {1: 1, 7: 2, 20: 3}
+    step = FORCE_TRUST * mpc._trust_scale
+    at_tr = mpc._trust_rows @ u0
+    trans = np.arange(mpc.n) % 6 < 3
+
+    def check(tries, levels):
+        assert [t[0] for t in tries] == levels
+        for level, h, l in tries:
+            for i in range(r):
+                if i in from_level and level >= from_level[i]:
+                    assert h[i] == at[i] and l[i] == lo[i]
+                else:
+                    assert h[i] == hi[i] and l[i] == lo[i]
+            free = trans if level >= 2 else np.zeros(mpc.n, bool)
+            assert np.all(h[r:][free] >= 1e30) and np.all(l[r:][free] <= -1e30)
+            assert np.allclose(h[r:][~free], (at_tr + step)[~free])
+            assert np.allclose(l[r:][~free], (at_tr - step)[~free])
+        level, h, l = tries[-1]
+        AA = np.vstack([A, mpc._trust_rows])
+        v = AA @ u0
+        assert np.all(v <= h + 1e-12) and np.all(v >= l - 1e-12)
+        _, _, flag, _ = daqp.solve(np.eye(mpc.nq), np.ones(mpc.nq), AA, h, l)
+        assert flag == 1
+
+    check(mpc._force_tries(A, hi, lo, x, ids, fr), [0, 1, 2, 3])
+    # a kinematic row beyond its bound by ten times its reach: no level 0, and it keeps
+    # its value from level 1 on
+    hi[25] = at[25] - 10 * reach[25]
+    from_level[25] = 1
+    check(mpc._force_tries(A, hi, lo, x, ids, fr), [1, 2, 3])
