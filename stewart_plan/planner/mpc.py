@@ -183,9 +183,6 @@ class RecedingHorizonMPC:
         self._daqp = _daqp if qp == "daqp" else None
         self._eye = np.eye(self.nq)
         self.warm_start = None     # the last QP's (row ids ascending, multipliers) for daqp
-        #: the level of the last solved QP's bounds (:meth:`_force_tries`; 0: every
-        #: bound kept)
-        self.relax_level = 0
         self.qp_inputs["lbx"][:] = -np.inf
         self.qp_inputs["ubx"][:] = np.inf
         self._slack = np.zeros(self.ns)     # the last solution's slack (x's tail)
@@ -509,7 +506,7 @@ class RecedingHorizonMPC:
         dual = None if self.warm_start is None else carried_by_id(*self.warm_start, ids)
         if dual is not None and not dual.any():
             dual = None
-        for i, (level, hi, lo) in enumerate(tries):
+        for i, (_, hi, lo) in enumerate(tries):
             u, _, flag, info = self._daqp.solve(self._eye, g, A, hi, lo, dual_start=dual,
                                                 iter_limit=_DAQP_ITER_LIMIT)
             self._qp_iterations += int(info["iterations"])
@@ -525,7 +522,6 @@ class RecedingHorizonMPC:
         if ok:
             order = np.argsort(ids)
             self.warm_start = (ids[order], np.asarray(info["lam"], float)[order])
-            self.relax_level = level
         else:
             self.warm_start = None
         return np.asarray(u, float), ok, str(int(flag))
