@@ -563,13 +563,14 @@ class RecedingHorizonMPC:
         force[fr] = True
         moved = np.flatnonzero(np.arange(self.n) % 6 < 3) + out.size   # translations
         tries = [] if far.any() else [(0, h, l)]
+        kept = None
         for level, keep in ((1, far | (first & out)), (2, far | (force & out)), (3, out)):
             hk, lk = h.copy(), l.copy()
             hk[:out.size][keep] = np.maximum(hi[keep], at[keep])
             lk[:out.size][keep] = np.minimum(lo[keep], at[keep])
             if level >= 2:
                 hk[moved], lk[moved] = 1e30, -1e30
-            if tries and level == 3 and tries[-1][0] == 2 and np.array_equal(keep, kept):
+            if level == 3 and np.array_equal(keep, kept):
                 tries[-1] = (3,) + tries[-1][1:]        # the same QP as level 2's
                 continue
             kept = keep
