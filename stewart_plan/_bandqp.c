@@ -13,6 +13,7 @@
  * costs O(n b^2) instead of a general sparse factorisation.
  */
 #include <math.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -230,6 +231,54 @@ static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int
   }
 }
 
+/* y[c ..] += A_g' f_g over the groups' rows (group g: rows gstart[g] .. gstart[g+1]-1,
+   first column gcol[g], width gw[g]; f the rows' weights, a zero weight adds nothing).
+   Each entry of y is loaded and stored once per group and its sum kept in a register
+   while the group's rows add to it in their order: the operations of adding the rows
+   one after the other, in the same order (the same bits), without each row's loads of
+   y waiting on the last row's stores.  Empty rows belong to no group and add nothing. */
+static void scatter_groups(double *restrict y, int64_t ng, const int64_t *restrict gstart,
+                           const int64_t *restrict gcol, const int64_t *restrict gw,
+                           const double *restrict Ap, int64_t WP, const double *restrict f) {
+  for (int64_t g = 0; g < ng; ++g) {
+    int64_t p0 = gstart[g], p1 = gstart[g + 1], w = gw[g];
+    double *yy = y + gcol[g];
+    int64_t j = 0;
+    for (; j + 8 <= w; j += 8) {
+      v2d s0 = *(v2d *)(yy + j), s1 = *(v2d *)(yy + j + 2);
+      v2d s2 = *(v2d *)(yy + j + 4), s3 = *(v2d *)(yy + j + 6);
+      for (int64_t p = p0; p < p1; ++p) {
+        double fp = f[p];
+        if (fp == 0) continue;
+        v2d f2 = {fp, fp};
+        const double *a = Ap + WP * p + j;
+        s0 += *(const v2d *)a * f2;
+        s1 += *(const v2d *)(a + 2) * f2;
+        s2 += *(const v2d *)(a + 4) * f2;
+        s3 += *(const v2d *)(a + 6) * f2;
+      }
+      *(v2d *)(yy + j) = s0; *(v2d *)(yy + j + 2) = s1;
+      *(v2d *)(yy + j + 4) = s2; *(v2d *)(yy + j + 6) = s3;
+    }
+    for (; j + 2 <= w; j += 2) {
+      v2d s0 = *(v2d *)(yy + j);
+      for (int64_t p = p0; p < p1; ++p) {
+        double fp = f[p];
+        if (fp == 0) continue;
+        v2d f2 = {fp, fp};
+        s0 += *(const v2d *)(Ap + WP * p + j) * f2;
+      }
+      *(v2d *)(yy + j) = s0;
+    }
+    for (; j < w; ++j) {
+      double s0 = yy[j];
+      for (int64_t p = p0; p < p1; ++p)
+        if (f[p] != 0) s0 += Ap[WP * p + j] * f[p];
+      yy[j] = s0;
+    }
+  }
+}
+
 /* N = H + A'DA and its band Cholesky in one sweep over the columns: before the block of
    columns j .. j+NB-1 is factored, the columns it updates are initialised from H and the
    rows that start in the block are added (rows only touch columns >= their start, which
@@ -254,7 +303,8 @@ static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, in
   return 0;
 }
 
-/* returns 0 converged, 1 max iterations, 2 factorisation failed, 3 non-finite values.
+/* returns 0 converged, 1 max iterations, 2 factorisation failed, 3 non-finite values,
+   4 no memory for the workspace.
 
    With rho > 0 the rows are elastic (an l1 penalty, as in Sl1QP methods): each side
    of a row r gets a variable t >= 0 that lets it give way, l - t_l <= a_r x <= u + t_u,
@@ -325,6 +375,32 @@ static inline __attribute__((always_inline)) double side_residual(
   return 1.0 / (s * iz + rg);
 }
 
+/* The solver's arrays come from one workspace per thread, kept between calls and grown
+   to the largest QP seen (freed when the thread ends).  Allocated and freed per call,
+   the large arrays (about 70 doubles per row) went back to the system at every free and
+   came back as fresh pages, zeroed by the kernel: on the worst corpus case's QPs,
+   replayed, those page faults were a fifth of the solver's time. */
+typedef struct { void *p; size_t cap; } workspace;
+static pthread_key_t ws_key;
+static pthread_once_t ws_once = PTHREAD_ONCE_INIT;
+static void ws_release(void *w) { free(((workspace *)w)->p); free(w); }
+static void ws_make_key(void) { pthread_key_create(&ws_key, ws_release); }
+
+static void *workspace_get(size_t bytes) {
+  pthread_once(&ws_once, ws_make_key);
+  workspace *w = pthread_getspecific(ws_key);
+  if (!w) {
+    w = calloc(1, sizeof *w);
+    if (!w || pthread_setspecific(ws_key, w)) { free(w); return NULL; }
+  }
+  if (w->cap < bytes) {
+    free(w->p);
+    w->p = malloc(bytes);
+    w->cap = w->p ? bytes : 0;
+  }
+  return w->p;
+}
+
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, int64_t max_iter,
@@ -334,14 +410,42 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int elastic = rho > 0;
   size_t mm = sizeof(double) * (m ? m : 1);
   size_t m1 = m ? m : 1;
-  double *N = malloc(sizeof(double) * ld * n);
-  double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
-  double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
-  double *Ax = malloc(mm);
-  double *sl = malloc(mm), *su = malloc(mm), *zl = malloc(mm), *zu = malloc(mm);
+  int64_t WP = W + TILE;             /* the stride of Ap (see add_group) */
+  int64_t nc = (n > W ? n : W) + 2;  /* the counting sorts' bins */
+  double *N, *rd, *rhs, *dx, *tmp, *fw, *Ax, *sl, *su, *zl, *zu, *side, *D, *Ap, *ls, *us;
+  double *rs = NULL, *xb, *zlb, *zub;
+  char *hl, *hu;
+  int64_t *wid, *order, *diag, *gstart, *gcol, *gw, *cnt, *byw, *cs, *ws;
+  {  /* carve the arrays out of the workspace (64-byte aligned): a first pass sizes it */
+    uintptr_t base = 0, cur = 0;
+    size_t need = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+      cur = base;
+#define TAKE(ptr, T, count) do { size_t b_ = (sizeof(T) * (size_t)(count) + 63) & ~(size_t)63; \
+        ptr = (T *)cur; cur += b_; if (!pass) need += b_; } while (0)
+      TAKE(N, double, ld * n); TAKE(rd, double, n); TAKE(rhs, double, n);
+      TAKE(dx, double, n); TAKE(tmp, double, n); TAKE(xb, double, n);
+      TAKE(fw, double, m1); TAKE(Ax, double, m1); TAKE(sl, double, m1); TAKE(su, double, m1); TAKE(zl, double, m1);
+      TAKE(zu, double, m1); TAKE(D, double, m1); TAKE(ls, double, m1); TAKE(us, double, m1);
+      TAKE(zlb, double, m1); TAKE(zub, double, m1);
+      if (reg) TAKE(rs, double, m1);
+      TAKE(side, double, (size_t)24 * m1); TAKE(Ap, double, (size_t)WP * m1);
+      TAKE(hl, char, m1); TAKE(hu, char, m1);
+      TAKE(wid, int64_t, m1); TAKE(order, int64_t, m1); TAKE(diag, int64_t, b + 1);
+      TAKE(gstart, int64_t, m1 + 1); TAKE(gcol, int64_t, m1); TAKE(gw, int64_t, m1);
+      TAKE(cnt, int64_t, nc); TAKE(byw, int64_t, m1); TAKE(cs, int64_t, m1);
+      TAKE(ws, int64_t, m1);
+#undef TAKE
+      if (!pass) {
+        void *w = workspace_get(need + 64);
+        if (!w) return 4;
+        base = ((uintptr_t)w + 63) & ~(uintptr_t)63;
+      }
+    }
+  }
   /* the 24 per-row vectors of the two sides' slacks, multipliers and steps, zeroed: one
      block of m1 doubles each, SIDE(k) the k-th */
-  double *side = calloc((size_t)24 * m1, sizeof(double));
+  memset(side, 0, sizeof(double) * 24 * m1);
 #define SIDE(k) (side + (size_t)(k) * m1)
   double *dsl = SIDE(0), *dsu = SIDE(1), *dzl = SIDE(2), *dzu = SIDE(3), *tl = SIDE(4);
   double *tu = SIDE(5), *yl = SIDE(6), *yu = SIDE(7), *dtl = SIDE(8), *dtu = SIDE(9);
@@ -349,11 +453,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   double *wu = SIDE(15), *El = SIDE(16), *Eu = SIDE(17), *izl = SIDE(18), *izu = SIDE(19);
   double *iyl = SIDE(20), *iyu = SIDE(21), *rl = SIDE(22), *ru = SIDE(23);
 #undef SIDE
-  double *D = malloc(mm);
-  char *hl = malloc(m1), *hu = malloc(m1);
-  int64_t *wid = malloc(sizeof(int64_t) * m1);
-  int64_t *order = malloc(sizeof(int64_t) * m1);
-  int64_t *diag = malloc(sizeof(int64_t) * (b + 1)), nd = 0;
+  int64_t nd = 0;
   for (int64_t d = 1; d <= b; ++d) {       /* the diagonals of H that hold a nonzero */
     int64_t any = 0;
     for (int64_t j = 0; j + d < n && !any; ++j) any = Hb[ld * j + d] != 0;
@@ -364,11 +464,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     while (w > 0 && Ar[W * r + w - 1] == 0) --w;
     wid[r] = w;
   }
-  int64_t ng = 0, *gstart = malloc(sizeof(int64_t) * (m1 + 1));
-  int64_t *gcol = malloc(sizeof(int64_t) * m1), *gw = malloc(sizeof(int64_t) * m1);
+  int64_t ng = 0;
   {  /* rows by first column and width (two stable counting sorts), and their groups */
-    int64_t nc = (n > W ? n : W) + 2;
-    int64_t *cnt = calloc(nc, sizeof(int64_t)), *byw = malloc(sizeof(int64_t) * m1);
+    memset(cnt, 0, sizeof(int64_t) * nc);
     for (int64_t r = 0; r < m; ++r) cnt[wid[r] + 1]++;
     for (int64_t i = 0; i <= W; ++i) cnt[i + 1] += cnt[i];
     for (int64_t r = 0; r < m; ++r) byw[cnt[wid[r]]++] = r;
@@ -376,8 +474,6 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
     for (int64_t i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
     for (int64_t p = 0; p < m; ++p) order[cnt[c0[byw[p]]]++] = byw[p];
-    free(cnt);
-    free(byw);
     for (int64_t p = 0; p < m; ++p) {
       int64_t r = order[p];
       if (wid[r] == 0) continue;            /* an empty row adds nothing */
@@ -390,13 +486,10 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   /* Every row-wise array from here on is in that sorted order (row p is order[p]), so
      the sweeps over the rows walk along the columns: the products with A and A' stay
      in cache.  Ap holds the rows zero padded for add_group's tiles, with stride WP. */
-  int64_t WP = W + TILE;
-  double *Ap = calloc((size_t)WP * m1, sizeof(double));
-  int64_t *cs = malloc(sizeof(int64_t) * m1), *ws = malloc(sizeof(int64_t) * m1);
-  double *ls = malloc(mm), *us = malloc(mm), *rs = reg ? malloc(mm) : NULL;
   for (int64_t p = 0; p < m; ++p) {
     int64_t r = order[p];
     memcpy(Ap + WP * p, Ar + W * r, sizeof(double) * W);
+    memset(Ap + WP * p + W, 0, sizeof(double) * (WP - W));   /* the zero padding */
     cs[p] = c0[r]; ws[p] = wid[r]; ls[p] = l[r]; us[p] = u[r];
     if (reg) rs[p] = reg[r];
   }
@@ -404,8 +497,6 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int64_t it = 0, ncomp = 0;
   double best = INFINITY;
   int64_t it_best = 0;
-  double *xb = malloc(sizeof(double) * n);
-  double *zlb = malloc(mm), *zub = malloc(mm);
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (int64_t i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
@@ -483,11 +574,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       int64_t wr = ws[r];
       double Axr = dot(a, x + cs[r], wr);
       Ax[r] = Axr;
-      double yr = zu[r] - zl[r];
-      if (yr != 0) {
-        double *oo = tmp + cs[r];
-        for (int64_t j = 0; j < wr; ++j) oo[j] += a[j] * yr;
-      }
+      fw[r] = zu[r] - zl[r];     /* A'(zu - zl) after the sweep (scatter_groups) */
       double el = 0, eu = 0, rg = rs ? rs[r] : 0;
       if (hl[r]) el = side_residual(-1.0, Axr, ls[r], sl[r], zl[r], tl[r], yl[r], rg, elastic,
                                     rho, rl + r, izl + r, iyl + r, &chk, &rpn, &rdy);
@@ -500,6 +587,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       Eu[r] = eu;
       D[r] = el + eu;
     }
+    scatter_groups(tmp, ng, gstart, gcol, gw, Ap, WP, fw);
     for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
     for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
     if (elastic) MAXF(rdn, rdy * dscale / (1 + rho));
@@ -544,7 +632,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
          side is dz = w - E (+-a dx), w from the eliminated s, t and y */
       for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
-      for (int64_t r = 0; r < m; ++r) {  /* ... and rhs = -rd + A'w in the same sweep */
+      for (int64_t r = 0; r < m; ++r) {  /* ... and rhs = -rd + A'w after the sweep */
         double cl = 0, cu = 0, wlr = 0, wur = 0;
         if (hl[r]) {
           cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
@@ -570,13 +658,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         wu[r] = wur;
         dzl[r] = cl;   /* keep the targets */
         dzu[r] = cu;
-        double wr = wlr - wur;
-        if (wr != 0) {
-          const double *a = Ap + WP * r;
-          double *xx = rhs + cs[r];
-          for (int64_t j = 0, wk = ws[r]; j < wk; ++j) xx[j] += a[j] * wr;
-        }
+        fw[r] = wlr - wur;
       }
+      scatter_groups(rhs, ng, gstart, gcol, gw, Ap, WP, fw);
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
       double ap = 1.0, ad = 1.0;
@@ -636,10 +720,5 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   if (zl_out) for (int64_t p = 0; p < m; ++p) zl_out[order[p]] = zl[p];
   if (zu_out) for (int64_t p = 0; p < m; ++p) zu_out[order[p]] = zu[p];
   *iters_out = it;
-  free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax);
-  free(sl); free(su); free(zl); free(zu); free(side); free(diag);
-  free(D); free(Ap); free(gstart); free(gcol); free(gw); free(hl); free(hu);
-  free(wid); free(order); free(xb); free(zlb); free(zub);
-  free(cs); free(ws); free(ls); free(us); free(rs);
   return status;
 }

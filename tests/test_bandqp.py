@@ -93,3 +93,73 @@ def test_vector_build_gives_the_same_bits(monkeypatch):
     assert vec[3] == plain[3]
     for a, b in zip(vec[:3], plain[:3]):
         assert a.tobytes() == b.tobytes()
+
+
+def test_rows_sharing_their_columns_match_qpoases():
+    """Rows in groups of one first column and width (as a knot's rows are), some of
+    them narrower than the window, some empty: the grouped sweeps over A and A' solve
+    the same QP as qpOASES."""
+    rng = np.random.default_rng(7)
+    H, Hb, q, c0, Ar, A, lo, hi = random_qp(rng, n=120, b=11, W=12, m=300)
+    c0 = rng.choice(np.arange(0, 120 - 12, 6), size=c0.size)
+    Ar[::3, 9:] = 0.0                       # narrower rows
+    Ar[5::17] = 0.0                         # empty rows
+    A = np.zeros_like(A)
+    for r in range(c0.size):
+        A[r, c0[r]:c0[r] + 12] = Ar[r]
+    x, zl, zu, status, _ = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size))
+    assert status == "Solve_Succeeded"
+    n, m = q.size, lo.size
+    qp = ca.conic("q", "qpoases", {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)},
+                  {"printLevel": "none"})
+    r = qp(h=H, g=q, a=A, lba=np.where(np.isfinite(lo), lo, -1e20),
+           uba=np.where(np.isfinite(hi), hi, 1e20))
+    assert np.max(np.abs(x - np.asarray(r["x"]).ravel())) < 1e-5
+    assert np.max(np.abs(H @ x + q - A.T @ (zl - zu))) < 1e-6
+
+
+def test_the_workspace_carries_nothing_between_solves():
+    """The solver's arrays are kept per thread between calls: a QP solved after a larger
+    one, twice in a row, or in threads at once (ctypes lets go of the GIL) gives the
+    bits it gives first in a fresh thread."""
+    import threading
+    rng = np.random.default_rng(11)
+    big = random_qp(rng, n=600, b=29, W=30, m=2000)
+    small = random_qp(rng, n=200, b=7, W=5, m=150)
+
+    def run(qp, out, key, warm=False):
+        H, Hb, q, c0, Ar, A, lo, hi = qp
+        z0 = (np.full(lo.size, 0.5), np.full(lo.size, 0.5)) if warm else None
+        out[key] = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size), z0=z0, elastic=1e3)
+
+    def fresh(qp, warm=False):
+        out = {}
+        t = threading.Thread(target=run, args=(qp, out, 0, warm))
+        t.start()
+        t.join()
+        return out[0]
+
+    ref_small, ref_big = fresh(small), fresh(big)
+    ref_warm = fresh(small, warm=True)
+    out = {}
+    run(big, out, "big")
+    run(small, out, "after_big")
+    run(small, out, "again")
+    run(small, out, "warm", warm=True)
+    threads = [threading.Thread(target=run, args=(qp, out, f"t{i}"))
+               for i, qp in enumerate([big, small, big, small])]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+
+    def same(a, b):
+        assert a[3] == b[3] and a[4] == b[4]
+        for u, v in zip(a[:3], b[:3]):
+            assert u.tobytes() == v.tobytes()
+
+    assert ref_small[3] == "Solve_Succeeded" and ref_big[3] == "Solve_Succeeded"
+    for key, ref in [("big", ref_big), ("after_big", ref_small), ("again", ref_small),
+                     ("warm", ref_warm), ("t0", ref_big), ("t1", ref_small),
+                     ("t2", ref_big), ("t3", ref_small)]:
+        same(out[key], ref)

@@ -340,6 +340,18 @@ def test_values_carried_by_row_id():
     assert carried_by_id(ids, vals, np.array([], int)).size == 0
 
 
+
+def test_known_row_ids_are_numpys_isin(rng):
+    """known_ids (which rows of a screen's QP are new) is np.isin on random row ids,
+    large (the band rows' offset ids) and small with repeats, and with no row before."""
+    from stewart_plan.planner.row_selection import known_ids
+    for t in range(100):
+        top = 10 ** 12 if t % 2 else 50
+        ids = np.unique(rng.integers(0, top, rng.integers(0, 40)))
+        new = np.concatenate([rng.integers(0, top, rng.integers(0, 40)), ids[:3]])
+        np.testing.assert_array_equal(known_ids(ids, new), np.isin(new, ids))
+    assert known_ids(np.array([], np.int64), np.array([3, 4])).tolist() == [False, False]
+
 @pytest.mark.parametrize("m", [1, 3])
 def test_compiled_rows_equal_the_numpy_path(kin, rng, m):
     """band_rows (``_rows.c``) gives the values and QP windows of g_values and

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-__all__ = ["RowSelection", "carried_by_id", "ccs_sparsity"]
+__all__ = ["RowSelection", "carried_by_id", "ccs_sparsity", "known_ids"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +67,16 @@ def carried_by_id(ids: np.ndarray, values: np.ndarray, new_ids: np.ndarray) -> n
     hit = ids[pos] == new_ids
     out[hit] = values[pos[hit]]
     return out
+
+
+def known_ids(ids: np.ndarray, new_ids: np.ndarray) -> np.ndarray:
+    """(len(new_ids),) bool: which of the rows ``new_ids`` are among ``ids`` (ascending).
+    ``np.isin``'s result, by a binary search in the sorted ids (``np.isin`` hashes both
+    arrays: 17 ms on a QP of 24k rows, where a screen's QP takes 10-50 ms)."""
+    if ids.size == 0:
+        return np.zeros(np.shape(new_ids), bool)
+    pos = np.clip(np.searchsorted(ids, new_ids), 0, ids.size - 1)
+    return ids[pos] == new_ids
 
 
 def ccs_sparsity(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray):

@@ -17,6 +17,7 @@ from ..intervals import dilate
 from ..status import SolverStatus
 from .settings import SQPSettings
 from .stats import SolverStats
+from .row_selection import known_ids
 from .transcription import Transcription, carried_by_id
 from .best_iterate import BestIterate, exact_problem, keeps_limits, worst_violation
 
@@ -224,7 +225,7 @@ class SQPSolve:
         reg = kw["reg"]
         dx_prev = self.screen_dx
         old_ids = self.z_prev[0]
-        new = ~np.isin(ids, old_ids)
+        new = ~known_ids(old_ids, ids)
         n, W = dx_prev.size, Ar.shape[1]
         if not new.any() or new.sum() > self.s.local_max_new * ids.size or n < 4 * W:
             return None
