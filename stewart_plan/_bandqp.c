@@ -125,11 +125,12 @@ static void band_solve(int64_t n, int64_t b, const double *L, double *x) {
   }
 }
 
-/* y = A x; a row's products stop at its last nonzero (wid[r] <= W) */
-static void mult_A(int64_t m, int64_t W, const int64_t *restrict c0, const double *restrict Ar,
-                   const int64_t *restrict wid, const double *restrict x, double *restrict y) {
+/* y = A x; row r's wid[r] values (to its last nonzero) at Ap + ao[r] */
+static void mult_A(int64_t m, const int64_t *restrict ao, const int64_t *restrict c0,
+                   const double *restrict Ap, const int64_t *restrict wid,
+                   const double *restrict x, double *restrict y) {
   for (int64_t r = 0; r < m; ++r) {
-    const double *a = Ar + W * r;
+    const double *a = Ap + ao[r];
     const double *xx = x + c0[r];
     y[r] = dot(a, xx, wid[r]);
   }
@@ -152,12 +153,12 @@ static void mult_H(int64_t n, int64_t b, const double *restrict Hb, int64_t nd,
   }
 }
 
-static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t *c0, const double *Ar,
-                     const int64_t *wid, const double *D) {
+static void add_AtDA(double *N, int64_t ld, int64_t m, const int64_t *ao, const int64_t *c0,
+                     const double *Ap, const int64_t *wid, const double *D) {
   for (int64_t r = 0; r < m; ++r) {
     double dr = D[r];
     if (dr == 0) continue;
-    const double *a = Ar + W * r;
+    const double *a = Ap + ao[r];
     int64_t c = c0[r], w = wid[r];
     for (int64_t j = 0; j < w; ++j) {
       double aj = a[j] * dr;
@@ -170,12 +171,14 @@ static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t 
 #define TILE 8   /* the lanes of add_group's tiles */
 
 /* N[columns j ..] += A_g' D_g A_g for a group of k rows that all start at column j
-   and end at column j + wg - 1.  The rows come from Ap, the sorted rows with stride
-   WP >= W + TILE - 1, zero padded.  The sums over the group run in a tile of TILE
-   accumulators held in registers, and each entry of N is loaded and stored once per
-   group instead of once per row: the rank-1 updates of single rows were bound by those
-   loads and stores.  The lanes of a tile past the column's end are computed (from the
-   zero padding) but not stored; a column's last tile is only as wide as it needs. */
+   and end at column j + wg - 1.  The rows come from Ap, the group's rows packed one
+   after the other (stride WP = wg), the array padded at its end.  The sums over the
+   group run in a tile of TILE accumulators held in registers, and each entry of N is
+   loaded and stored once per group instead of once per row: the rank-1 updates of
+   single rows were bound by those loads and stores.  The lanes of a tile past the
+   column's end are computed (from the next row's values, or the padding) but not
+   stored, and lanes do not mix: they change nothing; a column's last tile is only as
+   wide as it needs. */
 
 /* the sums of one tile of 2 NV lanes over the group's rows (NV a constant: the loops
    unroll and the accumulators stay in registers) */
@@ -231,18 +234,21 @@ static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int
   }
 }
 
-/* y[c ..] += A_g' f_g over the groups' rows (group g: rows gstart[g] .. gstart[g+1]-1,
+/* y[c ..] += A_g' f_g over the groups' rows (group g: rows gstart[g] .. gend[g]-1,
    first column gcol[g], width gw[g]; f the rows' weights, a zero weight adds nothing).
    Each entry of y is loaded and stored once per group and its sum kept in a register
    while the group's rows add to it in their order: the operations of adding the rows
    one after the other, in the same order (the same bits), without each row's loads of
    y waiting on the last row's stores.  Empty rows belong to no group and add nothing. */
 static void scatter_groups(double *restrict y, int64_t ng, const int64_t *restrict gstart,
+                           const int64_t *restrict gend,
                            const int64_t *restrict gcol, const int64_t *restrict gw,
-                           const double *restrict Ap, int64_t WP, const double *restrict f) {
+                           const double *restrict Ap, const int64_t *restrict ao,
+                           const double *restrict f) {
   for (int64_t g = 0; g < ng; ++g) {
-    int64_t p0 = gstart[g], p1 = gstart[g + 1], w = gw[g];
+    int64_t p0 = gstart[g], p1 = gend[g], w = gw[g];
     double *yy = y + gcol[g];
+    const double *A0 = Ap + ao[p0] - w * p0;      /* row p of the group at A0 + w p */
     int64_t j = 0;
     for (; j + 8 <= w; j += 8) {
       v2d s0 = *(v2d *)(yy + j), s1 = *(v2d *)(yy + j + 2);
@@ -251,7 +257,7 @@ static void scatter_groups(double *restrict y, int64_t ng, const int64_t *restri
         double fp = f[p];
         if (fp == 0) continue;
         v2d f2 = {fp, fp};
-        const double *a = Ap + WP * p + j;
+        const double *a = A0 + w * p + j;
         s0 += *(const v2d *)a * f2;
         s1 += *(const v2d *)(a + 2) * f2;
         s2 += *(const v2d *)(a + 4) * f2;
@@ -266,14 +272,14 @@ static void scatter_groups(double *restrict y, int64_t ng, const int64_t *restri
         double fp = f[p];
         if (fp == 0) continue;
         v2d f2 = {fp, fp};
-        s0 += *(const v2d *)(Ap + WP * p + j) * f2;
+        s0 += *(const v2d *)(A0 + w * p + j) * f2;
       }
       *(v2d *)(yy + j) = s0;
     }
     for (; j < w; ++j) {
       double s0 = yy[j];
       for (int64_t p = p0; p < p1; ++p)
-        if (f[p] != 0) s0 += Ap[WP * p + j] * f[p];
+        if (f[p] != 0) s0 += A0[w * p + j] * f[p];
       yy[j] = s0;
     }
   }
@@ -284,19 +290,21 @@ static void scatter_groups(double *restrict y, int64_t ng, const int64_t *restri
    rows that start in the block are added (rows only touch columns >= their start, which
    are not factored yet, and the sums commute).  One pass over N and A instead of three
    keeps the work in cache for long horizons.  The rows are sorted by first column and
-   width: Ap holds them (see add_group) and D their weights in that order; group g (the
-   rows of one first column gcol[g] and one width gw[g]) is rows gstart[g] .. gstart[g+1]-1. */
+   width: Ap holds them (row p at ao[p], see add_group) and D their weights in that
+   order; group g (the rows of one first column gcol[g] and one width gw[g]) is rows
+   gstart[g] .. gend[g]-1 (empty rows, of width 0, belong to no group). */
 static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t ng,
-                           const int64_t *gstart, const int64_t *gcol, const int64_t *gw,
-                           const double *Ap, int64_t WP, const double *D) {
+                           const int64_t *gstart, const int64_t *gend, const int64_t *gcol,
+                           const int64_t *gw, const double *Ap, const int64_t *ao,
+                           const double *D) {
   int64_t ld = b + 1, init = 0, g = 0;
   for (int64_t j = 0; j < n; j += NB) {
     int64_t nb = n - j < NB ? n - j : NB, je = j + nb;
     int64_t need = je - 1 + b < n ? je - 1 + b : n - 1;
     for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
     for (; g < ng && gcol[g] < je; ++g) {
-      int64_t p0 = gstart[g], k = gstart[g + 1] - p0;
-      add_group(N, ld, gcol[g], gw[g], k, Ap + WP * p0, WP, D + p0);
+      int64_t p0 = gstart[g], k = gend[g] - p0;
+      add_group(N, ld, gcol[g], gw[g], k, Ap + ao[p0], gw[g], D + p0);
     }
     if (factor_block(n, b, N, j, nb)) return -1;
   }
@@ -410,12 +418,11 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int elastic = rho > 0;
   size_t mm = sizeof(double) * (m ? m : 1);
   size_t m1 = m ? m : 1;
-  int64_t WP = W + TILE;             /* the stride of Ap (see add_group) */
   int64_t nc = (n > W ? n : W) + 2;  /* the counting sorts' bins */
   double *N, *rd, *rhs, *dx, *tmp, *fw, *Ax, *sl, *su, *zl, *zu, *side, *D, *Ap, *ls, *us;
   double *rs = NULL, *xb, *zlb, *zub;
   char *hl, *hu;
-  int64_t *wid, *order, *diag, *gstart, *gcol, *gw, *cnt, *byw, *cs, *ws;
+  int64_t *wid, *order, *diag, *gstart, *gend, *gcol, *gw, *cnt, *byw, *cs, *ws, *ao;
   {  /* carve the arrays out of the workspace (64-byte aligned): a first pass sizes it */
     uintptr_t base = 0, cur = 0;
     size_t need = 0;
@@ -425,16 +432,18 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         ptr = (T *)cur; cur += b_; if (!pass) need += b_; } while (0)
       TAKE(N, double, ld * n); TAKE(rd, double, n); TAKE(rhs, double, n);
       TAKE(dx, double, n); TAKE(tmp, double, n); TAKE(xb, double, n);
-      TAKE(fw, double, m1); TAKE(Ax, double, m1); TAKE(sl, double, m1); TAKE(su, double, m1); TAKE(zl, double, m1);
-      TAKE(zu, double, m1); TAKE(D, double, m1); TAKE(ls, double, m1); TAKE(us, double, m1);
+      TAKE(fw, double, m1); TAKE(Ax, double, m1); TAKE(sl, double, m1);
+      TAKE(su, double, m1); TAKE(zl, double, m1); TAKE(zu, double, m1); TAKE(D, double, m1);
+      TAKE(ls, double, m1); TAKE(us, double, m1);
       TAKE(zlb, double, m1); TAKE(zub, double, m1);
       if (reg) TAKE(rs, double, m1);
-      TAKE(side, double, (size_t)24 * m1); TAKE(Ap, double, (size_t)WP * m1);
+      TAKE(side, double, (size_t)24 * m1); TAKE(Ap, double, (size_t)W * m1 + 2 * TILE);
       TAKE(hl, char, m1); TAKE(hu, char, m1);
       TAKE(wid, int64_t, m1); TAKE(order, int64_t, m1); TAKE(diag, int64_t, b + 1);
-      TAKE(gstart, int64_t, m1 + 1); TAKE(gcol, int64_t, m1); TAKE(gw, int64_t, m1);
+      TAKE(gstart, int64_t, m1 + 1); TAKE(gend, int64_t, m1); TAKE(gcol, int64_t, m1);
+      TAKE(gw, int64_t, m1);
       TAKE(cnt, int64_t, nc); TAKE(byw, int64_t, m1); TAKE(cs, int64_t, m1);
-      TAKE(ws, int64_t, m1);
+      TAKE(ws, int64_t, m1); TAKE(ao, int64_t, m1);
 #undef TAKE
       if (!pass) {
         void *w = workspace_get(need + 64);
@@ -480,19 +489,26 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       if (!(ng > 0 && gcol[ng - 1] == c0[r] && gw[ng - 1] == wid[r] && gstart[ng] == p)) {
         gstart[ng] = p; gcol[ng] = c0[r]; gw[ng] = wid[r]; ++ng;
       }
-      gstart[ng] = p + 1;           /* the end of the last group */
+      gstart[ng] = p + 1;           /* where the last group would go on */
+      gend[ng - 1] = p + 1;
     }
   }
   /* Every row-wise array from here on is in that sorted order (row p is order[p]), so
      the sweeps over the rows walk along the columns: the products with A and A' stay
-     in cache.  Ap holds the rows zero padded for add_group's tiles, with stride WP. */
+     in cache.  Ap holds the rows packed, each to its last nonzero (row p at ao[p]): on
+     the planner's QPs a knot row is 24 wide in windows of 30, and the sweeps over Ap
+     are most of the memory an iteration reads.  add_group's tiles read up to TILE
+     values past a row's end: the next rows, or the zero padding at the end. */
+  int64_t off = 0;
   for (int64_t p = 0; p < m; ++p) {
     int64_t r = order[p];
-    memcpy(Ap + WP * p, Ar + W * r, sizeof(double) * W);
-    memset(Ap + WP * p + W, 0, sizeof(double) * (WP - W));   /* the zero padding */
+    ao[p] = off;
+    memcpy(Ap + off, Ar + W * r, sizeof(double) * wid[r]);
+    off += wid[r];
     cs[p] = c0[r]; ws[p] = wid[r]; ls[p] = l[r]; us[p] = u[r];
     if (reg) rs[p] = reg[r];
   }
+  memset(Ap + off, 0, sizeof(double) * 2 * TILE);
   int status = 1;
   int64_t it = 0, ncomp = 0;
   double best = INFINITY;
@@ -500,7 +516,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (int64_t i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
-  mult_A(m, WP, cs, Ap, ws, x, Ax);
+  mult_A(m, ao, cs, Ap, ws, x, Ax);
   /* A cold start's multipliers: of elastic rows a tenth of the penalty, whose box
      [0, rho] holds them.  Started at 1, the rows that end up at their bounds (with
      multipliers of 1e4 .. rho) spent a QP's first 10-25 iterations on steps of 1e-6 .. 1e-1:
@@ -570,7 +586,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     double rdn = 0, rpn = 0, mu = 0, rdy = 0, chk = 0;
     memset(tmp, 0, sizeof(double) * n);
     for (int64_t r = 0; r < m; ++r) {
-      const double *a = Ap + WP * r;
+      const double *a = Ap + ao[r];
       int64_t wr = ws[r];
       double Axr = dot(a, x + cs[r], wr);
       Ax[r] = Axr;
@@ -587,7 +603,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       Eu[r] = eu;
       D[r] = el + eu;
     }
-    scatter_groups(tmp, ng, gstart, gcol, gw, Ap, WP, fw);
+    scatter_groups(tmp, ng, gstart, gend, gcol, gw, Ap, ao, fw);
     for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
     for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
     if (elastic) MAXF(rdn, rdy * dscale / (1 + rho));
@@ -609,19 +625,19 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       memcpy(zub, zu, mm);
     }
     /* normal matrix N = H + A' D A, D = E_l + E_u */
-    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gcol, gw, Ap, WP, D) == 0;
+    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gend, gcol, gw, Ap, ao, D) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
        digits: retry with a growing diagonal shift (a proximal term), which only
        slows the step down. */
     double dmax = 0;
     if (!ok) {
       memcpy(N, Hb, sizeof(double) * ld * n);
-      add_AtDA(N, ld, m, WP, cs, Ap, ws, D);
+      add_AtDA(N, ld, m, ao, cs, Ap, ws, D);
       for (int64_t i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
     }
     for (double shift = 1e-12 * dmax; !ok && shift < 1e-2 * dmax; shift *= 100) {
       memcpy(N, Hb, sizeof(double) * ld * n);
-      add_AtDA(N, ld, m, WP, cs, Ap, ws, D);
+      add_AtDA(N, ld, m, ao, cs, Ap, ws, D);
       for (int64_t i = 0; i < n; ++i) N[ld * i] += shift;
       ok = band_chol(n, b, N) == 0;
       if (debug) fprintf(stderr, "  retry with shift %.3e: %s\n", shift, ok ? "ok" : "failed");
@@ -660,12 +676,12 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         dzu[r] = cu;
         fw[r] = wlr - wur;
       }
-      scatter_groups(rhs, ng, gstart, gcol, gw, Ap, WP, fw);
+      scatter_groups(rhs, ng, gstart, gend, gcol, gw, Ap, ao, fw);
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
       double ap = 1.0, ad = 1.0;
       for (int64_t r = 0; r < m; ++r) {  /* a'dx and the steps of the row's sides */
-        double adx = dot(Ap + WP * r, dx + cs[r], ws[r]);
+        double adx = dot(Ap + ao[r], dx + cs[r], ws[r]);
         if (hl[r]) side_step(-1.0, El[r], adx, wl[r], sl[r], zl[r], izl[r], yl[r], iyl[r],
                              tl[r], ctl[r], dsl + r, dzl + r, dyl + r, dtl + r, elastic, rho,
                              &ap, &ad);
@@ -709,7 +725,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     if (!isfinite(x[i])) status = 3;
   if (viol_out) {  /* how far the (linearised) rows give way at the end */
     double v = 0;
-    mult_A(m, WP, cs, Ap, ws, x, Ax);
+    mult_A(m, ao, cs, Ap, ws, x, Ax);
     for (int64_t r = 0; r < m; ++r) {
       if (hl[r]) v = fmax(v, ls[r] - Ax[r]);
       if (hu[r]) v = fmax(v, Ax[r] - us[r]);

@@ -163,3 +163,31 @@ def test_the_workspace_carries_nothing_between_solves():
                      ("warm", ref_warm), ("t0", ref_big), ("t1", ref_small),
                      ("t2", ref_big), ("t3", ref_small)]:
         same(out[key], ref)
+
+
+def test_empty_rows_that_give_way_change_nothing_else():
+    """Elastic rows of no columns whose bounds exclude 0 give way at the penalty (their
+    multipliers at it, at the solution): the step is the one of the QP without them,
+    and stationarity holds with A's other rows.  Among rows grouped by first column,
+    an empty row sits between the groups of two columns."""
+    rng = np.random.default_rng(8)
+    H, Hb, q, c0, Ar, A, lo, hi = random_qp(rng, n=120, b=11, W=12, m=300)
+    c0 = rng.choice(np.arange(0, 120 - 12, 6), size=c0.size)
+    empty = np.zeros(c0.size, bool)
+    empty[4::13] = True
+    Ar[empty] = 0.0
+    lo[empty], hi[empty] = 0.1, 0.2              # a'x = 0 cannot keep them
+    A = np.zeros_like(A)
+    for r in range(c0.size):
+        A[r, c0[r]:c0[r] + 12] = Ar[r]
+    rho = 50.0
+    x, zl, zu, status, _ = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size), elastic=rho,
+                                        tol=1e-10)
+    assert status == "Solve_Succeeded"
+    assert np.all(zl[empty] > 0.99 * rho)
+    keep = ~empty
+    x2, *_, status2, _ = bandqp.solve(Hb, q, c0[keep], Ar[keep], lo[keep], hi[keep],
+                                      np.zeros(q.size), elastic=rho, tol=1e-10)
+    assert status2 == "Solve_Succeeded"
+    assert np.max(np.abs(x - x2)) < 1e-7
+    assert np.max(np.abs(H @ x + q - A.T @ (zl - zu))) < 1e-6
