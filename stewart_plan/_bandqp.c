@@ -409,6 +409,19 @@ static void *workspace_get(size_t bytes) {
   return w->p;
 }
 
+/* Row r's step: primal lengths a (slacks s, elastic t), dual b (multipliers z, y);
+   absent sides have zero steps. */
+static inline __attribute__((always_inline)) void take_step(
+    int64_t r, double a, double b, double *restrict sl, double *restrict zl,
+    double *restrict tl, double *restrict yl, double *restrict su, double *restrict zu,
+    double *restrict tu, double *restrict yu, const double *restrict dsl,
+    const double *restrict dzl, const double *restrict dtl, const double *restrict dyl,
+    const double *restrict dsu, const double *restrict dzu, const double *restrict dtu,
+    const double *restrict dyu) {
+  sl[r] += a * dsl[r]; zl[r] += b * dzl[r]; tl[r] += a * dtl[r]; yl[r] += b * dyl[r];
+  su[r] += a * dsu[r]; zu[r] += b * dzu[r]; tu[r] += a * dtu[r]; yu[r] += b * dyu[r];
+}
+
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, int64_t max_iter,
@@ -573,6 +586,12 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     }
   }
   if (ncomp == 0) ncomp = 1;
+  /* The last step of the rows' variables (lengths sa, sb) is taken in the next
+     residual sweep, row by row, instead of in a sweep of its own: the same operations
+     on each row before it is read, one pass over 16 of the row-wise arrays less per
+     iteration. */
+  int pending = 0;
+  double sa = 0, sb = 0;
   for (it = 0; it < max_iter; ++it) {
     /* residuals: rd = Hx + q - A'(zl - zu), and Ax */
     mult_H(n, b, Hb, nd, diag, x, rd);
@@ -586,6 +605,8 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     double rdn = 0, rpn = 0, mu = 0, rdy = 0, chk = 0;
     memset(tmp, 0, sizeof(double) * n);
     for (int64_t r = 0; r < m; ++r) {
+      if (pending) take_step(r, sa, sb, sl, zl, tl, yl, su, zu, tu, yu, dsl, dzl, dtl, dyl, dsu,
+                             dzu, dtu, dyu);
       const double *a = Ap + ao[r];
       int64_t wr = ws[r];
       double Axr = dot(a, x + cs[r], wr);
@@ -603,6 +624,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       Eu[r] = eu;
       D[r] = el + eu;
     }
+    pending = 0;
     scatter_groups(tmp, ng, gstart, gend, gcol, gw, Ap, ao, fw);
     for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
     for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
@@ -709,12 +731,14 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       double a = fmin(1.0, 0.995 * ap), bd = fmin(1.0, 0.995 * ad);
       if (debug) fprintf(stderr, "  ap %.3e ad %.3e sigma_mu %.3e\n", ap, ad, sigma_mu);
       for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
-      for (int64_t r = 0; r < m; ++r) {  /* absent sides have zero steps */
-        sl[r] += a * dsl[r]; zl[r] += bd * dzl[r]; tl[r] += a * dtl[r]; yl[r] += bd * dyl[r];
-        su[r] += a * dsu[r]; zu[r] += bd * dzu[r]; tu[r] += a * dtu[r]; yu[r] += bd * dyu[r];
-      }
+      pending = 1;                    /* the rows' step: in the next residual sweep */
+      sa = a;
+      sb = bd;
     }
   }
+  if (pending)                        /* the iteration limit: take the last step now */
+    for (int64_t r = 0; r < m; ++r)
+      take_step(r, sa, sb, sl, zl, tl, yl, su, zu, tu, yu, dsl, dzl, dtl, dyl, dsu, dzu, dtu, dyu);
   if (status == 1 && best <= 1e3 * tol) {   /* stalled at the solution's accuracy limit */
     memcpy(x, xb, sizeof(double) * n);
     memcpy(zl, zlb, mm);
