@@ -387,7 +387,8 @@ static inline __attribute__((always_inline)) double side_residual(
    to the largest QP seen (freed when the thread ends).  Allocated and freed per call,
    the large arrays (about 70 doubles per row) went back to the system at every free and
    came back as fresh pages, zeroed by the kernel: on the worst corpus case's QPs,
-   replayed, those page faults were a fifth of the solver's time. */
+   replayed, those page faults were a fifth of the solver's time.  bandqp_release frees
+   it: the planner does at the end of a plan. */
 typedef struct { void *p; size_t cap; } workspace;
 static pthread_key_t ws_key;
 static pthread_once_t ws_once = PTHREAD_ONCE_INIT;
@@ -407,6 +408,18 @@ static void *workspace_get(size_t bytes) {
     w->cap = w->p ? bytes : 0;
   }
   return w->p;
+}
+
+/* Frees the calling thread's workspace (a plan's last QP may have been large); the
+   next solve makes a new one. */
+void bandqp_release(void) {
+  pthread_once(&ws_once, ws_make_key);
+  workspace *w = pthread_getspecific(ws_key);
+  if (w) {
+    free(w->p);
+    w->p = NULL;
+    w->cap = 0;
+  }
 }
 
 /* Row r's step: primal lengths a (slacks s, elastic t), dual b (multipliers z, y);

@@ -25,7 +25,8 @@ def _load():
     i64, dbl, pd = ctypes.c_int64, ctypes.c_double, ctypes.POINTER(ctypes.c_double)
     return package_library("_bandqp.c", "sp_bandqp", {
         "bandqp_solve": ([i64, i64, pd, pd, i64, i64, P(i64), pd, pd, pd, pd, pd, pd, dbl,
-                          i64, P(i64), i64, dbl, pd, pd], ctypes.c_int)},
+                          i64, P(i64), i64, dbl, pd, pd], ctypes.c_int),
+        "bandqp_release": ([], None)},
         extra_flags=_FLAGS)
 
 
@@ -36,6 +37,15 @@ def available() -> bool:
 #: the C solver's return codes
 STATUS = {0: SolverStatus.SUCCESS, 1: SolverStatus.ITERATION_LIMIT,
           2: SolverStatus.FACTORIZATION_FAILED, 3: SolverStatus.NON_FINITE}
+
+
+def release_workspace() -> None:
+    """Free the calling thread's solver workspace.  The C solver keeps its arrays (about
+    600 bytes a row) between solves, in each thread, so that an SQP's QPs of similar
+    size reuse them; a plan frees them when it ends.  A no-op without a compiler."""
+    lib = _load()
+    if lib is not None:
+        lib.bandqp_release()
 
 
 def band_matvec(Hb: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -120,8 +120,8 @@ def test_rows_sharing_their_columns_match_qpoases():
 
 def test_the_workspace_carries_nothing_between_solves():
     """The solver's arrays are kept per thread between calls: a QP solved after a larger
-    one, twice in a row, or in threads at once (ctypes lets go of the GIL) gives the
-    bits it gives first in a fresh thread."""
+    one, twice in a row, after the workspace is released, or in threads at once (ctypes
+    lets go of the GIL) gives the bits it gives first in a fresh thread."""
     import threading
     rng = np.random.default_rng(11)
     big = random_qp(rng, n=600, b=29, W=30, m=2000)
@@ -146,6 +146,10 @@ def test_the_workspace_carries_nothing_between_solves():
     run(small, out, "after_big")
     run(small, out, "again")
     run(small, out, "warm", warm=True)
+    bandqp.release_workspace()
+    run(big, out, "released")
+    bandqp.release_workspace()
+    bandqp.release_workspace()          # nothing to free: no harm
     threads = [threading.Thread(target=run, args=(qp, out, f"t{i}"))
                for i, qp in enumerate([big, small, big, small])]
     for t in threads:
@@ -160,7 +164,7 @@ def test_the_workspace_carries_nothing_between_solves():
 
     assert ref_small[3] == "Solve_Succeeded" and ref_big[3] == "Solve_Succeeded"
     for key, ref in [("big", ref_big), ("after_big", ref_small), ("again", ref_small),
-                     ("warm", ref_warm), ("t0", ref_big), ("t1", ref_small),
+                     ("warm", ref_warm), ("released", ref_big), ("t0", ref_big), ("t1", ref_small),
                      ("t2", ref_big), ("t3", ref_small)]:
         same(out[key], ref)
 

@@ -476,8 +476,11 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
     each, 1.03-1.18x on one thread; the MPC and the operability records do the same).
     """
     from threadpoolctl import threadpool_limits
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _plan_motion(kin, base, reference, options, initial, source)
+    try:
+        with threadpool_limits(limits=1, user_api="blas"):
+            return _plan_motion(kin, base, reference, options, initial, source)
+    finally:
+        bandqp.release_workspace()     # the QPs' arrays, kept between their solves
 
 
 def _plan_motion(kin, base, reference: Reference, options, initial, source) -> Plan:
