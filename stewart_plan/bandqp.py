@@ -15,8 +15,9 @@ from .cbuild import package_library
 from .status import SolverStatus
 
 # portable: no -march=native in a shared cache (the CPU's AVX2 comes from
-# cbuild.host_vector_flags, part of the cache key)
-_FLAGS = ["-funroll-loops"]
+# cbuild.host_vector_flags, part of the cache key); -pthread for the per-thread
+# workspace's key (in libc itself from glibc 2.34 on, in libpthread before)
+_FLAGS = ["-funroll-loops", "-pthread"]
 
 
 def _load():
