@@ -384,11 +384,11 @@ static inline __attribute__((always_inline)) double side_residual(
 }
 
 /* The solver's arrays come from one workspace per thread, kept between calls and grown
-   to the largest QP seen (freed when the thread ends).  Allocated and freed per call,
-   the large arrays (about 70 doubles per row) went back to the system at every free and
-   came back as fresh pages, zeroed by the kernel: on the worst corpus case's QPs,
-   replayed, those page faults were a fifth of the solver's time.  bandqp_release frees
-   it: the planner does at the end of a plan. */
+   to the largest QP seen (freed when the thread ends, or by bandqp_release, which the
+   planner calls at the end of a plan).  Allocated and freed per call, the large arrays
+   (about 75 values per row) go back to the system at every free and come back as
+   fresh pages the kernel zeroes: about 1,100 page faults per QP on the worst corpus
+   case's QPs. */
 typedef struct { void *p; size_t cap; } workspace;
 static pthread_key_t ws_key;
 static pthread_once_t ws_once = PTHREAD_ONCE_INIT;
