@@ -13,6 +13,7 @@
  * costs O(n b^2) instead of a general sparse factorisation.
  */
 #include <math.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -124,11 +125,12 @@ static void band_solve(int64_t n, int64_t b, const double *L, double *x) {
   }
 }
 
-/* y = A x; a row's products stop at its last nonzero (wid[r] <= W) */
-static void mult_A(int64_t m, int64_t W, const int64_t *restrict c0, const double *restrict Ar,
-                   const int64_t *restrict wid, const double *restrict x, double *restrict y) {
+/* y = A x; row r's wid[r] values (to its last nonzero) at Ap + ao[r] */
+static void mult_A(int64_t m, const int64_t *restrict ao, const int64_t *restrict c0,
+                   const double *restrict Ap, const int64_t *restrict wid,
+                   const double *restrict x, double *restrict y) {
   for (int64_t r = 0; r < m; ++r) {
-    const double *a = Ar + W * r;
+    const double *a = Ap + ao[r];
     const double *xx = x + c0[r];
     y[r] = dot(a, xx, wid[r]);
   }
@@ -151,12 +153,12 @@ static void mult_H(int64_t n, int64_t b, const double *restrict Hb, int64_t nd,
   }
 }
 
-static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t *c0, const double *Ar,
-                     const int64_t *wid, const double *D) {
+static void add_AtDA(double *N, int64_t ld, int64_t m, const int64_t *ao, const int64_t *c0,
+                     const double *Ap, const int64_t *wid, const double *D) {
   for (int64_t r = 0; r < m; ++r) {
     double dr = D[r];
     if (dr == 0) continue;
-    const double *a = Ar + W * r;
+    const double *a = Ap + ao[r];
     int64_t c = c0[r], w = wid[r];
     for (int64_t j = 0; j < w; ++j) {
       double aj = a[j] * dr;
@@ -169,12 +171,14 @@ static void add_AtDA(double *N, int64_t ld, int64_t m, int64_t W, const int64_t 
 #define TILE 8   /* the lanes of add_group's tiles */
 
 /* N[columns j ..] += A_g' D_g A_g for a group of k rows that all start at column j
-   and end at column j + wg - 1.  The rows come from Ap, the sorted rows with stride
-   WP >= W + TILE - 1, zero padded.  The sums over the group run in a tile of TILE
-   accumulators held in registers, and each entry of N is loaded and stored once per
-   group instead of once per row: the rank-1 updates of single rows were bound by those
-   loads and stores.  The lanes of a tile past the column's end are computed (from the
-   zero padding) but not stored; a column's last tile is only as wide as it needs. */
+   and end at column j + wg - 1.  The rows come from Ap, the group's rows packed one
+   after the other (stride WP = wg), the array padded at its end.  The sums over the
+   group run in a tile of TILE accumulators held in registers, and each entry of N is
+   loaded and stored once per group instead of once per row: the rank-1 updates of
+   single rows were bound by those loads and stores.  The lanes of a tile past the
+   column's end are computed (from the next row's values, or the padding) but not
+   stored, and lanes do not mix: they change nothing; a column's last tile is only as
+   wide as it needs. */
 
 /* the sums of one tile of 2 NV lanes over the group's rows (NV a constant: the loops
    unroll and the accumulators stay in registers) */
@@ -230,31 +234,85 @@ static void add_group(double *restrict N, int64_t ld, int64_t j, int64_t wg, int
   }
 }
 
+/* y[c ..] += A_g' f_g over the groups' rows (group g: rows gstart[g] .. gend[g]-1,
+   first column gcol[g], width gw[g]; f the rows' weights, a zero weight adds nothing).
+   Each entry of y is loaded and stored once per group and its sum kept in a register
+   while the group's rows add to it in their order: the operations of adding the rows
+   one after the other, in the same order (the same bits), without each row's loads of
+   y waiting on the last row's stores.  Empty rows belong to no group and add nothing. */
+static void scatter_groups(double *restrict y, int64_t ng, const int64_t *restrict gstart,
+                           const int64_t *restrict gend,
+                           const int64_t *restrict gcol, const int64_t *restrict gw,
+                           const double *restrict Ap, const int64_t *restrict ao,
+                           const double *restrict f) {
+  for (int64_t g = 0; g < ng; ++g) {
+    int64_t p0 = gstart[g], p1 = gend[g], w = gw[g];
+    double *yy = y + gcol[g];
+    const double *A0 = Ap + ao[p0] - w * p0;      /* row p of the group at A0 + w p */
+    int64_t j = 0;
+    for (; j + 8 <= w; j += 8) {
+      v2d s0 = *(v2d *)(yy + j), s1 = *(v2d *)(yy + j + 2);
+      v2d s2 = *(v2d *)(yy + j + 4), s3 = *(v2d *)(yy + j + 6);
+      for (int64_t p = p0; p < p1; ++p) {
+        double fp = f[p];
+        if (fp == 0) continue;
+        v2d f2 = {fp, fp};
+        const double *a = A0 + w * p + j;
+        s0 += *(const v2d *)a * f2;
+        s1 += *(const v2d *)(a + 2) * f2;
+        s2 += *(const v2d *)(a + 4) * f2;
+        s3 += *(const v2d *)(a + 6) * f2;
+      }
+      *(v2d *)(yy + j) = s0; *(v2d *)(yy + j + 2) = s1;
+      *(v2d *)(yy + j + 4) = s2; *(v2d *)(yy + j + 6) = s3;
+    }
+    for (; j + 2 <= w; j += 2) {
+      v2d s0 = *(v2d *)(yy + j);
+      for (int64_t p = p0; p < p1; ++p) {
+        double fp = f[p];
+        if (fp == 0) continue;
+        v2d f2 = {fp, fp};
+        s0 += *(const v2d *)(A0 + w * p + j) * f2;
+      }
+      *(v2d *)(yy + j) = s0;
+    }
+    for (; j < w; ++j) {
+      double s0 = yy[j];
+      for (int64_t p = p0; p < p1; ++p)
+        if (f[p] != 0) s0 += A0[w * p + j] * f[p];
+      yy[j] = s0;
+    }
+  }
+}
+
 /* N = H + A'DA and its band Cholesky in one sweep over the columns: before the block of
    columns j .. j+NB-1 is factored, the columns it updates are initialised from H and the
    rows that start in the block are added (rows only touch columns >= their start, which
    are not factored yet, and the sums commute).  One pass over N and A instead of three
    keeps the work in cache for long horizons.  The rows are sorted by first column and
-   width: Ap holds them (see add_group) and D their weights in that order; group g (the
-   rows of one first column gcol[g] and one width gw[g]) is rows gstart[g] .. gstart[g+1]-1. */
+   width: Ap holds them (row p at ao[p], see add_group) and D their weights in that
+   order; group g (the rows of one first column gcol[g] and one width gw[g]) is rows
+   gstart[g] .. gend[g]-1 (empty rows, of width 0, belong to no group). */
 static int assemble_factor(int64_t n, int64_t b, const double *Hb, double *N, int64_t ng,
-                           const int64_t *gstart, const int64_t *gcol, const int64_t *gw,
-                           const double *Ap, int64_t WP, const double *D) {
+                           const int64_t *gstart, const int64_t *gend, const int64_t *gcol,
+                           const int64_t *gw, const double *Ap, const int64_t *ao,
+                           const double *D) {
   int64_t ld = b + 1, init = 0, g = 0;
   for (int64_t j = 0; j < n; j += NB) {
     int64_t nb = n - j < NB ? n - j : NB, je = j + nb;
     int64_t need = je - 1 + b < n ? je - 1 + b : n - 1;
     for (; init <= need; ++init) memcpy(N + ld * init, Hb + ld * init, sizeof(double) * ld);
     for (; g < ng && gcol[g] < je; ++g) {
-      int64_t p0 = gstart[g], k = gstart[g + 1] - p0;
-      add_group(N, ld, gcol[g], gw[g], k, Ap + WP * p0, WP, D + p0);
+      int64_t p0 = gstart[g], k = gend[g] - p0;
+      add_group(N, ld, gcol[g], gw[g], k, Ap + ao[p0], gw[g], D + p0);
     }
     if (factor_block(n, b, N, j, nb)) return -1;
   }
   return 0;
 }
 
-/* returns 0 converged, 1 max iterations, 2 factorisation failed, 3 non-finite values.
+/* returns 0 converged, 1 max iterations, 2 factorisation failed, 3 non-finite values,
+   4 no memory for the workspace.
 
    With rho > 0 the rows are elastic (an l1 penalty, as in Sl1QP methods): each side
    of a row r gets a variable t >= 0 that lets it give way, l - t_l <= a_r x <= u + t_u,
@@ -325,6 +383,58 @@ static inline __attribute__((always_inline)) double side_residual(
   return 1.0 / (s * iz + rg);
 }
 
+/* The solver's arrays come from one workspace per thread, kept between calls and grown
+   to the largest QP seen (freed when the thread ends, or by bandqp_release, which the
+   planner calls at the end of a plan).  Allocated and freed per call, the large arrays
+   (about 75 values per row) go back to the system at every free and come back as
+   fresh pages the kernel zeroes: about 1,100 page faults per QP on the worst corpus
+   case's QPs. */
+typedef struct { void *p; size_t cap; } workspace;
+static pthread_key_t ws_key;
+static pthread_once_t ws_once = PTHREAD_ONCE_INIT;
+static void ws_release(void *w) { free(((workspace *)w)->p); free(w); }
+static void ws_make_key(void) { pthread_key_create(&ws_key, ws_release); }
+
+static void *workspace_get(size_t bytes) {
+  pthread_once(&ws_once, ws_make_key);
+  workspace *w = pthread_getspecific(ws_key);
+  if (!w) {
+    w = calloc(1, sizeof *w);
+    if (!w || pthread_setspecific(ws_key, w)) { free(w); return NULL; }
+  }
+  if (w->cap < bytes) {
+    free(w->p);
+    w->p = malloc(bytes);
+    w->cap = w->p ? bytes : 0;
+  }
+  return w->p;
+}
+
+/* Frees the calling thread's workspace (a plan's last QP may have been large); the
+   next solve makes a new one. */
+void bandqp_release(void) {
+  pthread_once(&ws_once, ws_make_key);
+  workspace *w = pthread_getspecific(ws_key);
+  if (w) {
+    free(w->p);
+    w->p = NULL;
+    w->cap = 0;
+  }
+}
+
+/* Row r's step: primal lengths a (slacks s, elastic t), dual b (multipliers z, y);
+   absent sides have zero steps. */
+static inline __attribute__((always_inline)) void take_step(
+    int64_t r, double a, double b, double *restrict sl, double *restrict zl,
+    double *restrict tl, double *restrict yl, double *restrict su, double *restrict zu,
+    double *restrict tu, double *restrict yu, const double *restrict dsl,
+    const double *restrict dzl, const double *restrict dtl, const double *restrict dyl,
+    const double *restrict dsu, const double *restrict dzu, const double *restrict dtu,
+    const double *restrict dyu) {
+  sl[r] += a * dsl[r]; zl[r] += b * dzl[r]; tl[r] += a * dtl[r]; yl[r] += b * dyl[r];
+  su[r] += a * dsu[r]; zu[r] += b * dzu[r]; tu[r] += a * dtu[r]; yu[r] += b * dyu[r];
+}
+
 int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_t m, int64_t W,
                  const int64_t *c0, const double *Ar, const double *l, const double *u,
                  double *x, double *zl_out, double *zu_out, double tol, int64_t max_iter,
@@ -334,14 +444,43 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   int elastic = rho > 0;
   size_t mm = sizeof(double) * (m ? m : 1);
   size_t m1 = m ? m : 1;
-  double *N = malloc(sizeof(double) * ld * n);
-  double *rd = malloc(sizeof(double) * n), *rhs = malloc(sizeof(double) * n);
-  double *dx = malloc(sizeof(double) * n), *tmp = malloc(sizeof(double) * n);
-  double *Ax = malloc(mm);
-  double *sl = malloc(mm), *su = malloc(mm), *zl = malloc(mm), *zu = malloc(mm);
+  int64_t nc = (n > W ? n : W) + 2;  /* the counting sorts' bins */
+  double *N, *rd, *rhs, *dx, *tmp, *fw, *Ax, *sl, *su, *zl, *zu, *side, *D, *Ap, *ls, *us;
+  double *rs = NULL, *xb, *zlb, *zub;
+  char *hl, *hu;
+  int64_t *wid, *order, *diag, *gstart, *gend, *gcol, *gw, *cnt, *byw, *cs, *ws, *ao;
+  {  /* carve the arrays out of the workspace (64-byte aligned): a first pass sizes it */
+    uintptr_t base = 0, cur = 0;
+    size_t need = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+      cur = base;
+#define TAKE(ptr, T, count) do { size_t b_ = (sizeof(T) * (size_t)(count) + 63) & ~(size_t)63; \
+        ptr = (T *)cur; cur += b_; if (!pass) need += b_; } while (0)
+      TAKE(N, double, ld * n); TAKE(rd, double, n); TAKE(rhs, double, n);
+      TAKE(dx, double, n); TAKE(tmp, double, n); TAKE(xb, double, n);
+      TAKE(fw, double, m1); TAKE(Ax, double, m1); TAKE(sl, double, m1);
+      TAKE(su, double, m1); TAKE(zl, double, m1); TAKE(zu, double, m1); TAKE(D, double, m1);
+      TAKE(ls, double, m1); TAKE(us, double, m1);
+      TAKE(zlb, double, m1); TAKE(zub, double, m1);
+      if (reg) TAKE(rs, double, m1);
+      TAKE(side, double, (size_t)24 * m1); TAKE(Ap, double, (size_t)W * m1 + 2 * TILE);
+      TAKE(hl, char, m1); TAKE(hu, char, m1);
+      TAKE(wid, int64_t, m1); TAKE(order, int64_t, m1); TAKE(diag, int64_t, b + 1);
+      TAKE(gstart, int64_t, m1 + 1); TAKE(gend, int64_t, m1); TAKE(gcol, int64_t, m1);
+      TAKE(gw, int64_t, m1);
+      TAKE(cnt, int64_t, nc); TAKE(byw, int64_t, m1); TAKE(cs, int64_t, m1);
+      TAKE(ws, int64_t, m1); TAKE(ao, int64_t, m1);
+#undef TAKE
+      if (!pass) {
+        void *w = workspace_get(need + 64);
+        if (!w) return 4;
+        base = ((uintptr_t)w + 63) & ~(uintptr_t)63;
+      }
+    }
+  }
   /* the 24 per-row vectors of the two sides' slacks, multipliers and steps, zeroed: one
      block of m1 doubles each, SIDE(k) the k-th */
-  double *side = calloc((size_t)24 * m1, sizeof(double));
+  memset(side, 0, sizeof(double) * 24 * m1);
 #define SIDE(k) (side + (size_t)(k) * m1)
   double *dsl = SIDE(0), *dsu = SIDE(1), *dzl = SIDE(2), *dzu = SIDE(3), *tl = SIDE(4);
   double *tu = SIDE(5), *yl = SIDE(6), *yu = SIDE(7), *dtl = SIDE(8), *dtu = SIDE(9);
@@ -349,11 +488,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   double *wu = SIDE(15), *El = SIDE(16), *Eu = SIDE(17), *izl = SIDE(18), *izu = SIDE(19);
   double *iyl = SIDE(20), *iyu = SIDE(21), *rl = SIDE(22), *ru = SIDE(23);
 #undef SIDE
-  double *D = malloc(mm);
-  char *hl = malloc(m1), *hu = malloc(m1);
-  int64_t *wid = malloc(sizeof(int64_t) * m1);
-  int64_t *order = malloc(sizeof(int64_t) * m1);
-  int64_t *diag = malloc(sizeof(int64_t) * (b + 1)), nd = 0;
+  int64_t nd = 0;
   for (int64_t d = 1; d <= b; ++d) {       /* the diagonals of H that hold a nonzero */
     int64_t any = 0;
     for (int64_t j = 0; j + d < n && !any; ++j) any = Hb[ld * j + d] != 0;
@@ -364,11 +499,9 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     while (w > 0 && Ar[W * r + w - 1] == 0) --w;
     wid[r] = w;
   }
-  int64_t ng = 0, *gstart = malloc(sizeof(int64_t) * (m1 + 1));
-  int64_t *gcol = malloc(sizeof(int64_t) * m1), *gw = malloc(sizeof(int64_t) * m1);
+  int64_t ng = 0;
   {  /* rows by first column and width (two stable counting sorts), and their groups */
-    int64_t nc = (n > W ? n : W) + 2;
-    int64_t *cnt = calloc(nc, sizeof(int64_t)), *byw = malloc(sizeof(int64_t) * m1);
+    memset(cnt, 0, sizeof(int64_t) * nc);
     for (int64_t r = 0; r < m; ++r) cnt[wid[r] + 1]++;
     for (int64_t i = 0; i <= W; ++i) cnt[i + 1] += cnt[i];
     for (int64_t r = 0; r < m; ++r) byw[cnt[wid[r]]++] = r;
@@ -376,40 +509,40 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     for (int64_t r = 0; r < m; ++r) cnt[c0[r] + 1]++;
     for (int64_t i = 0; i < n; ++i) cnt[i + 1] += cnt[i];
     for (int64_t p = 0; p < m; ++p) order[cnt[c0[byw[p]]]++] = byw[p];
-    free(cnt);
-    free(byw);
     for (int64_t p = 0; p < m; ++p) {
       int64_t r = order[p];
       if (wid[r] == 0) continue;            /* an empty row adds nothing */
       if (!(ng > 0 && gcol[ng - 1] == c0[r] && gw[ng - 1] == wid[r] && gstart[ng] == p)) {
         gstart[ng] = p; gcol[ng] = c0[r]; gw[ng] = wid[r]; ++ng;
       }
-      gstart[ng] = p + 1;           /* the end of the last group */
+      gstart[ng] = p + 1;           /* where the last group would go on */
+      gend[ng - 1] = p + 1;
     }
   }
   /* Every row-wise array from here on is in that sorted order (row p is order[p]), so
      the sweeps over the rows walk along the columns: the products with A and A' stay
-     in cache.  Ap holds the rows zero padded for add_group's tiles, with stride WP. */
-  int64_t WP = W + TILE;
-  double *Ap = calloc((size_t)WP * m1, sizeof(double));
-  int64_t *cs = malloc(sizeof(int64_t) * m1), *ws = malloc(sizeof(int64_t) * m1);
-  double *ls = malloc(mm), *us = malloc(mm), *rs = reg ? malloc(mm) : NULL;
+     in cache.  Ap holds the rows packed, each to its last nonzero (row p at ao[p]): on
+     the planner's QPs a knot row is 24 wide in windows of 30, and the sweeps over Ap
+     are most of the memory an iteration reads.  add_group's tiles read up to TILE
+     values past a row's end: the next rows, or the zero padding at the end. */
+  int64_t off = 0;
   for (int64_t p = 0; p < m; ++p) {
     int64_t r = order[p];
-    memcpy(Ap + WP * p, Ar + W * r, sizeof(double) * W);
+    ao[p] = off;
+    memcpy(Ap + off, Ar + W * r, sizeof(double) * wid[r]);
+    off += wid[r];
     cs[p] = c0[r]; ws[p] = wid[r]; ls[p] = l[r]; us[p] = u[r];
     if (reg) rs[p] = reg[r];
   }
+  memset(Ap + off, 0, sizeof(double) * 2 * TILE);
   int status = 1;
   int64_t it = 0, ncomp = 0;
   double best = INFINITY;
   int64_t it_best = 0;
-  double *xb = malloc(sizeof(double) * n);
-  double *zlb = malloc(mm), *zub = malloc(mm);
   int debug = getenv("BANDQP_DEBUG") != NULL;
   double qn = 0;
   for (int64_t i = 0; i < n; ++i) qn = fmax(qn, fabs(q[i]));
-  mult_A(m, WP, cs, Ap, ws, x, Ax);
+  mult_A(m, ao, cs, Ap, ws, x, Ax);
   /* A cold start's multipliers: of elastic rows a tenth of the penalty, whose box
      [0, rho] holds them.  Started at 1, the rows that end up at their bounds (with
      multipliers of 1e4 .. rho) spent a QP's first 10-25 iterations on steps of 1e-6 .. 1e-1:
@@ -466,6 +599,12 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     }
   }
   if (ncomp == 0) ncomp = 1;
+  /* The last step of the rows' variables (lengths sa, sb) is taken in the next
+     residual sweep, row by row, instead of in a sweep of its own: the same operations
+     on each row before it is read, one pass over 16 of the row-wise arrays less per
+     iteration. */
+  int pending = 0;
+  double sa = 0, sb = 0;
   for (it = 0; it < max_iter; ++it) {
     /* residuals: rd = Hx + q - A'(zl - zu), and Ax */
     mult_H(n, b, Hb, nd, diag, x, rd);
@@ -479,15 +618,13 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     double rdn = 0, rpn = 0, mu = 0, rdy = 0, chk = 0;
     memset(tmp, 0, sizeof(double) * n);
     for (int64_t r = 0; r < m; ++r) {
-      const double *a = Ap + WP * r;
+      if (pending) take_step(r, sa, sb, sl, zl, tl, yl, su, zu, tu, yu, dsl, dzl, dtl, dyl, dsu,
+                             dzu, dtu, dyu);
+      const double *a = Ap + ao[r];
       int64_t wr = ws[r];
       double Axr = dot(a, x + cs[r], wr);
       Ax[r] = Axr;
-      double yr = zu[r] - zl[r];
-      if (yr != 0) {
-        double *oo = tmp + cs[r];
-        for (int64_t j = 0; j < wr; ++j) oo[j] += a[j] * yr;
-      }
+      fw[r] = zu[r] - zl[r];     /* A'(zu - zl) after the sweep (scatter_groups) */
       double el = 0, eu = 0, rg = rs ? rs[r] : 0;
       if (hl[r]) el = side_residual(-1.0, Axr, ls[r], sl[r], zl[r], tl[r], yl[r], rg, elastic,
                                     rho, rl + r, izl + r, iyl + r, &chk, &rpn, &rdy);
@@ -500,6 +637,8 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       Eu[r] = eu;
       D[r] = el + eu;
     }
+    pending = 0;
+    scatter_groups(tmp, ng, gstart, gend, gcol, gw, Ap, ao, fw);
     for (int64_t i = 0; i < n; ++i) { MAXF(dscale, fabs(tmp[i])); rd[i] += tmp[i]; }
     for (int64_t i = 0; i < n; ++i) { MAXF(rdn, fabs(rd[i])); chk += rd[i]; }
     if (elastic) MAXF(rdn, rdy * dscale / (1 + rho));
@@ -521,19 +660,19 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       memcpy(zub, zu, mm);
     }
     /* normal matrix N = H + A' D A, D = E_l + E_u */
-    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gcol, gw, Ap, WP, D) == 0;
+    int ok = assemble_factor(n, b, Hb, N, ng, gstart, gend, gcol, gw, Ap, ao, D) == 0;
     /* Near the solution z/s spans many decades and the pivots can lose all their
        digits: retry with a growing diagonal shift (a proximal term), which only
        slows the step down. */
     double dmax = 0;
     if (!ok) {
       memcpy(N, Hb, sizeof(double) * ld * n);
-      add_AtDA(N, ld, m, WP, cs, Ap, ws, D);
+      add_AtDA(N, ld, m, ao, cs, Ap, ws, D);
       for (int64_t i = 0; i < n; ++i) dmax = fmax(dmax, N[ld * i]);
     }
     for (double shift = 1e-12 * dmax; !ok && shift < 1e-2 * dmax; shift *= 100) {
       memcpy(N, Hb, sizeof(double) * ld * n);
-      add_AtDA(N, ld, m, WP, cs, Ap, ws, D);
+      add_AtDA(N, ld, m, ao, cs, Ap, ws, D);
       for (int64_t i = 0; i < n; ++i) N[ld * i] += shift;
       ok = band_chol(n, b, N) == 0;
       if (debug) fprintf(stderr, "  retry with shift %.3e: %s\n", shift, ok ? "ok" : "failed");
@@ -544,7 +683,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       /* complementarity targets c = -s z + sigma mu (- ds_aff dz_aff); the step of a
          side is dz = w - E (+-a dx), w from the eliminated s, t and y */
       for (int64_t i = 0; i < n; ++i) rhs[i] = -rd[i];
-      for (int64_t r = 0; r < m; ++r) {  /* ... and rhs = -rd + A'w in the same sweep */
+      for (int64_t r = 0; r < m; ++r) {  /* ... and rhs = -rd + A'w after the sweep */
         double cl = 0, cu = 0, wlr = 0, wur = 0;
         if (hl[r]) {
           cl = -sl[r] * zl[r] + sigma_mu - (pass ? dsl[r] * dzl[r] : 0);
@@ -570,18 +709,14 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         wu[r] = wur;
         dzl[r] = cl;   /* keep the targets */
         dzu[r] = cu;
-        double wr = wlr - wur;
-        if (wr != 0) {
-          const double *a = Ap + WP * r;
-          double *xx = rhs + cs[r];
-          for (int64_t j = 0, wk = ws[r]; j < wk; ++j) xx[j] += a[j] * wr;
-        }
+        fw[r] = wlr - wur;
       }
+      scatter_groups(rhs, ng, gstart, gend, gcol, gw, Ap, ao, fw);
       memcpy(dx, rhs, sizeof(double) * n);
       band_solve(n, b, N, dx);
       double ap = 1.0, ad = 1.0;
       for (int64_t r = 0; r < m; ++r) {  /* a'dx and the steps of the row's sides */
-        double adx = dot(Ap + WP * r, dx + cs[r], ws[r]);
+        double adx = dot(Ap + ao[r], dx + cs[r], ws[r]);
         if (hl[r]) side_step(-1.0, El[r], adx, wl[r], sl[r], zl[r], izl[r], yl[r], iyl[r],
                              tl[r], ctl[r], dsl + r, dzl + r, dyl + r, dtl + r, elastic, rho,
                              &ap, &ad);
@@ -609,12 +744,14 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
       double a = fmin(1.0, 0.995 * ap), bd = fmin(1.0, 0.995 * ad);
       if (debug) fprintf(stderr, "  ap %.3e ad %.3e sigma_mu %.3e\n", ap, ad, sigma_mu);
       for (int64_t i = 0; i < n; ++i) x[i] += a * dx[i];
-      for (int64_t r = 0; r < m; ++r) {  /* absent sides have zero steps */
-        sl[r] += a * dsl[r]; zl[r] += bd * dzl[r]; tl[r] += a * dtl[r]; yl[r] += bd * dyl[r];
-        su[r] += a * dsu[r]; zu[r] += bd * dzu[r]; tu[r] += a * dtu[r]; yu[r] += bd * dyu[r];
-      }
+      pending = 1;                    /* the rows' step: in the next residual sweep */
+      sa = a;
+      sb = bd;
     }
   }
+  if (pending)                        /* the iteration limit: take the last step now */
+    for (int64_t r = 0; r < m; ++r)
+      take_step(r, sa, sb, sl, zl, tl, yl, su, zu, tu, yu, dsl, dzl, dtl, dyl, dsu, dzu, dtu, dyu);
   if (status == 1 && best <= 1e3 * tol) {   /* stalled at the solution's accuracy limit */
     memcpy(x, xb, sizeof(double) * n);
     memcpy(zl, zlb, mm);
@@ -625,7 +762,7 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
     if (!isfinite(x[i])) status = 3;
   if (viol_out) {  /* how far the (linearised) rows give way at the end */
     double v = 0;
-    mult_A(m, WP, cs, Ap, ws, x, Ax);
+    mult_A(m, ao, cs, Ap, ws, x, Ax);
     for (int64_t r = 0; r < m; ++r) {
       if (hl[r]) v = fmax(v, ls[r] - Ax[r]);
       if (hu[r]) v = fmax(v, Ax[r] - us[r]);
@@ -636,10 +773,5 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
   if (zl_out) for (int64_t p = 0; p < m; ++p) zl_out[order[p]] = zl[p];
   if (zu_out) for (int64_t p = 0; p < m; ++p) zu_out[order[p]] = zu[p];
   *iters_out = it;
-  free(N); free(rd); free(rhs); free(dx); free(tmp); free(Ax);
-  free(sl); free(su); free(zl); free(zu); free(side); free(diag);
-  free(D); free(Ap); free(gstart); free(gcol); free(gw); free(hl); free(hu);
-  free(wid); free(order); free(xb); free(zlb); free(zub);
-  free(cs); free(ws); free(ls); free(us); free(rs);
   return status;
 }
