@@ -302,7 +302,7 @@ CONTROLLER = section(
         "\"constant_velocity\", \"ar\" (autoregressive, fitted online) or \"oracle\" (the "
         "true future)", kind="string", default="ar", choices=PREDICTORS, field="predictor"),
     Key("ar_order", "\"ar\": the largest number of lags (1..64); the model uses one lag per "
-        "20 lag-spaced samples of its history, at least 8 (or ar_order)", kind="integer",
+        "6 lag-spaced samples of its history, at least 8 (or ar_order)", kind="integer",
         default=30, range=(1, 64), field="ar_order"),
     Key("ar_window_s", "\"ar\": sliding window the model is fitted on", unit="s",
         default=60.0, range=(1e-3, 3600.0), field="ar_window_s"),

@@ -108,16 +108,16 @@ def test_ar_averages_its_phases_only_on_noisy_dofs():
 
 
 def test_ar_order_grows_with_its_history():
-    """The AR model uses one lag per 20 lag-spaced samples of its window, at least 8 and
-    at most ar_order: 8 lags on 10 s of 50 Hz samples (100 lag-spaced samples), 15 on
-    15 s... 30 once 60 s are in (its window); a model of ar_order <= 8 keeps its order.
+    """The AR model uses one lag per 6 lag-spaced samples of its window, at least 8 and
+    at most ar_order: 8 lags on 4 s of 50 Hz samples (40 lag-spaced samples), 16 on
+    10 s, 30 from 18 s on; a model of ar_order <= 8 keeps its order.
     Every order forecasts a two-sine motion (an AR(4) process) to a few mm at 0.5 s
     (about 2 mm on 10 s of history, under 1.1 mm on more)."""
     w1, w2 = 2 * np.pi / 3.0, 2 * np.pi / 1.7
     f = lambda t: np.array([0, 0, 0.04 * np.sin(w1 * t) + 0.01 * np.sin(w2 * t + 1),   # noqa: E731
                             0, 0, 0])
     orders = []
-    for T in (10.0, 30.0, 80.0):
+    for T in (4.0, 10.0, 30.0, 80.0):
         ar, small = Autoregressive(30, 60.0, 0.1), Autoregressive(6, 60.0, 0.1)
         t = np.arange(0, T, 0.02)
         for p in (ar, small):
@@ -128,7 +128,7 @@ def test_ar_order_grows_with_its_history():
             err = np.max(np.abs(p.predict(fut).pose[:, 2] - truth))
             assert err < (2.5e-3 if T < 20 else 1.2e-3)
         orders.append((ar.last_coefficients.shape[1], small.last_coefficients.shape[1]))
-    assert orders == [(8, 6), (15, 6), (30, 6)]
+    assert orders == [(8, 6), (16, 6), (30, 6), (30, 6)]
 
 
 def test_ar_normal_equations_are_the_explicit_least_squares_ones():
@@ -145,6 +145,38 @@ def test_ar_normal_equations_are_the_explicit_least_squares_ones():
         np.testing.assert_allclose(A, np.einsum("dmi,dmj->dij", X, X), rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(b, np.einsum("dmi,dm->di", X, Y), rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(c, (Y * Y).sum(axis=1), rtol=1e-12)
+
+
+def test_ar_backward_equations_are_the_explicit_reversed_ones():
+    """With both_ways, the normal equations add those of the backward regression: each
+    row r = p s .. n-1 also predicts x[r - p s] from x[r - p s + s (i + 1)], i < p; and
+    the fit is the least-squares solution of the stacked forward and backward rows."""
+    from stewart_plan.control.predictors import lagged_normal_equations
+    rng = np.random.default_rng(5)
+    for n, s, p in ((600, 5, 12), (50, 1, 3)):
+        x = rng.standard_normal((n, 6))
+        A, b, c = lagged_normal_equations(x, s, p, both_ways=True)
+        rows = np.arange(p * s, n)
+        Xf = x.T[:, rows[:, None] - s * np.arange(1, p + 1)[None, :]]   # (6, m, p)
+        Yf = x.T[:, rows]
+        Xb = x.T[:, rows[:, None] - p * s + s * np.arange(1, p + 1)[None, :]]
+        Yb = x.T[:, rows - p * s]
+        X, Y = np.concatenate([Xf, Xb], axis=1), np.concatenate([Yf, Yb], axis=1)
+        np.testing.assert_allclose(A, np.einsum("dmi,dmj->dij", X, X), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(b, np.einsum("dmi,dm->di", X, Y), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(c, (Y * Y).sum(axis=1), rtol=1e-12)
+    # the fit (ridge 1e-6 of the energy aside) solves the stacked rows in least squares
+    ar = Autoregressive(12, 60.0, 0.1)
+    x = rng.standard_normal((600, 6)).cumsum(axis=0) * 1e-3
+    x -= x.mean(axis=0)
+    a = ar._fit(x, 5, 12)
+    rows = np.arange(60, 600)
+    for d in range(6):
+        X = np.concatenate([x[rows[:, None] - 5 * np.arange(1, 13)[None, :], d],
+                            x[rows[:, None] - 60 + 5 * np.arange(1, 13)[None, :], d]])
+        Y = np.concatenate([x[rows, d], x[rows - 60, d]])
+        ref = np.linalg.lstsq(X, Y, rcond=None)[0]
+        np.testing.assert_allclose(a[d], ref, rtol=1e-3, atol=1e-3 * np.abs(ref).max())
 
 
 def test_ar_without_enough_history_predicts_like_constant_velocity():

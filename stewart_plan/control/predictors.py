@@ -9,7 +9,8 @@ Only :class:`Oracle` looks at the true motion: it measures what prediction is wo
 * :class:`Hold`: the last measured pose, at rest.
 * :class:`ConstantVelocity`: a straight line fitted to the last ``fit_s`` of samples.
 * :class:`Autoregressive`: per DOF, an AR(p) model with lags ``step`` s apart (p growing
-  with the history, up to ``order``), fitted by least squares on a sliding window
+  with the history, up to ``order``), fitted by forward-backward least squares on a
+  sliding window
   (refitted every ``refit_s``), iterated forward,
   and interpolated by a C2 cubic spline through the forecast points (whose
   derivatives give the rate and acceleration).  The standard tool for short-term ship-motion
@@ -145,15 +146,19 @@ class Autoregressive(Predictor):
 
     The order p grows with the history: one lag per ``samples_per_lag`` lag-spaced
     samples of the window, at least ``min(8, order)`` and at most ``order``.  A model of
-    30 lags fitted on 60 s forecast the beyond-envelope sea state about a third better at
-    1-1.5 s lead than one of 8 lags on 20 s, but fitted on less than 20 s it was worse
-    than the small one (it overfits): the growing order is the small model while the
-    history is short and the large one once it is long.
+    30 lags forecasts the beyond-envelope sea state about a third better at 1-1.5 s lead
+    than one of 8 lags, but a large order fitted forward only on a short history
+    overfits: the growing order is the small model while the history is short and the
+    large one once it is long.
 
     The lag stride is ``step`` rounded to whole measurement periods (the median spacing
     of the history).  Each DOF is centred on its window mean and fitted by ridge-
     regularised least squares (a ridge of 1e-6 of the signal's energy keeps the fit
-    unique on a motion at rest).  A model whose characteristic roots leave the unit circle
+    unique on a motion at rest) on the forward and, with ``both_ways``, the backward
+    equations (:func:`lagged_normal_equations`): a sea is statistically the same run
+    backwards, so the backward ones are as many equations again from the same short
+    history, and the larger order then fits from a third of the history it needs
+    forward only.  A model whose characteristic roots leave the unit circle
     is pulled back inside (all roots scaled by 0.999/max|root|), so forecasts never grow.
     The forecast is started from up to ``phases`` phases of the lag grid (the newest
     sample, the one before, ...) and, for the DOFs whose measurements are noise-dominated
@@ -166,7 +171,8 @@ class Autoregressive(Predictor):
     name = "ar"
 
     def __init__(self, order: int = 30, window: float = 60.0, step: float = 0.1,
-                 refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 20):
+                 refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 6,
+                 both_ways: bool = True):
         super().__init__(keep_s=window)
         self.order = int(order)
         self.window = float(window)
@@ -174,6 +180,7 @@ class Autoregressive(Predictor):
         self.refit_s = float(refit_s)
         self.phases = int(phases)
         self.samples_per_lag = int(samples_per_lag)
+        self.both_ways = bool(both_ways)
         self._noisy = np.zeros(6, bool)
         self._fit_time = -np.inf
         self._fit_stride = 0
@@ -193,7 +200,7 @@ class Autoregressive(Predictor):
 
     def _fit(self, x: np.ndarray, s: int, p: int) -> np.ndarray:
         """AR coefficients (6, p) for centred series x (n, 6) at lag stride s."""
-        XtX, XtY, YtY = lagged_normal_equations(x, s, p)
+        XtX, XtY, YtY = lagged_normal_equations(x, s, p, both_ways=self.both_ways)
         ridge = 1e-6 * YtY + 1e-18
         XtX = XtX + ridge[:, None, None] * np.eye(p)[None]
         a = np.linalg.solve(XtX, XtY[..., None])[..., 0]   # (6, p)
@@ -306,10 +313,12 @@ class Autoregressive(Predictor):
         return noisy
 
 
-def lagged_normal_equations(x: np.ndarray, s: int, p: int):
+def lagged_normal_equations(x: np.ndarray, s: int, p: int, both_ways: bool = False):
     """Normal equations of the AR(p) least-squares fit with lag stride s on the centred
     series x (n, 6): every sample r = p s .. n-1 is one equation x[r] = sum_i a_i
-    x[r - s i].  Returns X'X (6, p, p), X'y (6, p) and y'y (6,).
+    x[r - s i], and with ``both_ways`` also the backward one x[r - p s] = sum_i a_i
+    x[r - p s + s i] (the forward-backward or modified covariance method).  Returns
+    X'X (6, p, p), X'y (6, p) and y'y (6,).
 
     Per DOF, Z = [y, X] is a strided window view copied once (a fancy-index gather of X
     cost more than the products) and Z'Z one BLAS product: about 3 ms for 30 lags on
@@ -320,6 +329,8 @@ def lagged_normal_equations(x: np.ndarray, s: int, p: int):
         W = sliding_window_view(xt[d], p * s + 1)[:, ::s]   # (m, p+1): x[r - p s] .. x[r]
         Z = np.ascontiguousarray(W[:, ::-1])                # x[r], x[r - s], ..., x[r - p s]
         M[d] = Z.T @ Z
+    if both_ways:   # the backward equations are the forward ones with Z's columns reversed
+        M = M + M[:, ::-1, ::-1]
     return M[:, 1:, 1:], M[:, 1:, 0], M[:, 0, 0]
 
 
