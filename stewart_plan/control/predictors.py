@@ -145,11 +145,11 @@ class Autoregressive(Predictor):
     """Per-DOF AR(p) with lags ``step`` s apart, fitted on the last ``window`` s.
 
     The order p grows with the history: one lag per ``samples_per_lag`` lag-spaced
-    samples of the window, at least ``min(8, order)`` and at most ``order``.  A model of
-    30 lags forecasts the beyond-envelope sea state about a third better at 1-1.5 s lead
-    than one of 8 lags, but a large order fitted forward only on a short history
-    overfits: the growing order is the small model while the history is short and the
-    large one once it is long.
+    samples of the window, at least ``min(8, order)`` and at most ``order`` (at 50 Hz and
+    0.1 s lags: 8 lags up to 5 s, 16 at 10 s, 30 from 18 s on).  A large order forecasts
+    a sea better 1-1.5 s ahead than a small one, but fitted on a few seconds of history
+    it overfits: the growing order is the small model while the history is short and the
+    large one once it holds a few wave periods.
 
     The lag stride is ``step`` rounded to whole measurement periods (the median spacing
     of the history).  Each DOF is centred on its window mean and fitted by ridge-
@@ -157,8 +157,7 @@ class Autoregressive(Predictor):
     unique on a motion at rest) on the forward and, with ``both_ways``, the backward
     equations (:func:`lagged_normal_equations`): a sea is statistically the same run
     backwards, so the backward ones are as many equations again from the same short
-    history, and the larger order then fits from a third of the history it needs
-    forward only.  A model whose characteristic roots leave the unit circle
+    history, which matters most in the first seconds of a cold start.  A model whose characteristic roots leave the unit circle
     is pulled back inside (all roots scaled by 0.999/max|root|), so forecasts never grow.
     The forecast is started from up to ``phases`` phases of the lag grid (the newest
     sample, the one before, ...) and, for the DOFs whose measurements are noise-dominated
