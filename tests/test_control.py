@@ -112,7 +112,7 @@ def test_ar_order_grows_with_its_history():
     at most ar_order: 8 lags on 4 s of 50 Hz samples (40 lag-spaced samples), 16 on
     10 s, 30 from 18 s on; a model of ar_order <= 8 keeps its order.
     Every order forecasts a two-sine motion (an AR(4) process) to a few mm at 0.5 s
-    (about 2 mm on 10 s of history, under 1.1 mm on more)."""
+    (under 3 mm on 4 s of history, about 2 mm on 10 s, under 1.1 mm on more)."""
     w1, w2 = 2 * np.pi / 3.0, 2 * np.pi / 1.7
     f = lambda t: np.array([0, 0, 0.04 * np.sin(w1 * t) + 0.01 * np.sin(w2 * t + 1),   # noqa: E731
                             0, 0, 0])
@@ -126,7 +126,7 @@ def test_ar_order_grows_with_its_history():
         truth = np.array([f(x)[2] for x in fut])
         for p in (ar, small):
             err = np.max(np.abs(p.predict(fut).pose[:, 2] - truth))
-            assert err < (2.5e-3 if T < 20 else 1.2e-3)
+            assert err < (3e-3 if T < 5 else 2.5e-3 if T < 20 else 1.2e-3)
         orders.append((ar.last_coefficients.shape[1], small.last_coefficients.shape[1]))
     assert orders == [(8, 6), (16, 6), (30, 6), (30, 6)]
 
@@ -166,7 +166,7 @@ def test_ar_backward_equations_are_the_explicit_reversed_ones():
         np.testing.assert_allclose(b, np.einsum("dmi,dm->di", X, Y), rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(c, (Y * Y).sum(axis=1), rtol=1e-12)
     # the fit (ridge 1e-6 of the energy aside) solves the stacked rows in least squares
-    ar = Autoregressive(12, 60.0, 0.1)
+    ar = Autoregressive(12, 60.0, 0.1, both_ways=True)
     x = rng.standard_normal((600, 6)).cumsum(axis=0) * 1e-3
     x -= x.mean(axis=0)
     a = ar._fit(x, 5, 12)

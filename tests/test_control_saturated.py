@@ -115,7 +115,7 @@ def test_a_plan_beyond_the_speed_limit_is_met_at_the_limit_not_braked(kin, monke
     braked = simulate(_sea(), kin, references=False, threaded=False)
     bt = braked.report()["controller"]["ticks"]
     check_every_limit(braked, kin)
-    assert bt["saturated"] == 0 and bt["brake"] >= 3
+    assert bt["saturated"] == 0 and bt["brake"] >= 5
     assert ticks["saturated"] >= 3 and ticks["brake"] < bt["brake"]
 
     def z_rms(r):

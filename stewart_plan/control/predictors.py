@@ -9,8 +9,7 @@ Only :class:`Oracle` looks at the true motion: it measures what prediction is wo
 * :class:`Hold`: the last measured pose, at rest.
 * :class:`ConstantVelocity`: a straight line fitted to the last ``fit_s`` of samples.
 * :class:`Autoregressive`: per DOF, an AR(p) model with lags ``step`` s apart (p growing
-  with the history, up to ``order``), fitted by forward-backward least squares on a
-  sliding window
+  with the history, up to ``order``), fitted by least squares on a sliding window
   (refitted every ``refit_s``), iterated forward,
   and interpolated by a C2 cubic spline through the forecast points (whose
   derivatives give the rate and acceleration).  The standard tool for short-term ship-motion
@@ -154,11 +153,14 @@ class Autoregressive(Predictor):
     The lag stride is ``step`` rounded to whole measurement periods (the median spacing
     of the history).  Each DOF is centred on its window mean and fitted by ridge-
     regularised least squares (a ridge of 1e-6 of the signal's energy keeps the fit
-    unique on a motion at rest) on the forward and, with ``both_ways``, the backward
-    equations (:func:`lagged_normal_equations`): a sea is statistically the same run
-    backwards, so the backward ones are as many equations again from the same short
-    history, which matters most in the first seconds of a cold start.  A model whose characteristic roots leave the unit circle
-    is pulled back inside (all roots scaled by 0.999/max|root|), so forecasts never grow.
+    unique on a motion at rest) on the forward equations and, with ``both_ways``, the
+    backward ones too (:func:`lagged_normal_equations`): a sea is statistically the
+    same run backwards, so they are as many equations again from a short history.  Off
+    by default: beyond the envelope it forecasts 5 % better in the first 10 s of a cold
+    start, but in the closed loop it is no better there, and under a push limit near
+    the static load (the paper preset, 40 kg) the applied forces peaked 4 % higher.  A
+    model whose characteristic roots leave the unit circle is pulled back inside (all
+    roots scaled by 0.999/max|root|), so forecasts never grow.
     The forecast is started from up to ``phases`` phases of the lag grid (the newest
     sample, the one before, ...) and, for the DOFs whose measurements are noise-dominated
     at the sampling rate (:meth:`noise_dominated`), averaged over them; the others use
@@ -171,7 +173,7 @@ class Autoregressive(Predictor):
 
     def __init__(self, order: int = 30, window: float = 60.0, step: float = 0.1,
                  refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 6,
-                 both_ways: bool = True):
+                 both_ways: bool = False):
         super().__init__(keep_s=window)
         self.order = int(order)
         self.window = float(window)
