@@ -102,10 +102,10 @@ def test_a_telegram_is_stamped_when_it_arrived_not_when_it_is_read():
     tx.close()
 
 
-def test_a_datagram_held_through_the_readers_set_up_keeps_its_arrival():
-    """The MRU streams while serve sets up: a sample that waited over a second in the
-    socket keeps the time it came, so the clock locks on it and the samples after it are
-    all taken, none judged implausible, no re-lock."""
+@pytest.fixture
+def stamped_pair():
+    """A loopback receiver whose datagrams the kernel stamps (:class:`Arrivals`) and a
+    sender; skips where the kernel gives no stamps."""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     arrivals = Arrivals(rx)
@@ -113,6 +113,16 @@ def test_a_datagram_held_through_the_readers_set_up_keeps_its_arrival():
         rx.close()
         pytest.skip("the kernel does not stamp arrivals here")
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    yield rx, arrivals, tx
+    rx.close()
+    tx.close()
+
+
+def test_a_datagram_held_through_the_readers_set_up_keeps_its_arrival(stamped_pair):
+    """The MRU streams while serve sets up: a sample that waited over a second in the
+    socket keeps the time it came, so the clock locks on it and the samples after it are
+    all taken, none judged implausible, no re-lock."""
+    rx, arrivals, tx = stamped_pair
     t0 = time.monotonic()
     tx.sendto(b"0.000000,0,0,0,0,0,0", rx.getsockname())
     time.sleep(1.1)
@@ -132,21 +142,13 @@ def test_a_datagram_held_through_the_readers_set_up_keeps_its_arrival():
         verdicts.append(clock.admit(data, arrival)[0] + ("+relock" if clock.relocked else ""))
     assert verdicts == ["ok"] * 11
     assert first - t0 < 0.5          # the first sample's arrival, not its read 1.1 s later
-    rx.close()
-    tx.close()
 
 
-def test_a_stepped_wall_clock_leaves_the_kernels_stamp(monkeypatch):
+def test_a_stepped_wall_clock_leaves_the_kernels_stamp(monkeypatch, stamped_pair):
     """The kernel stamps on the wall clock: should that clock step (here 0.5 s ahead)
     between two reads, a stamp no longer tells how long the datagram waited, and its
     arrival is the read."""
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    arrivals = Arrivals(rx)
-    if not arrivals.stamped:
-        rx.close()
-        pytest.skip("the kernel does not stamp arrivals here")
-    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx, arrivals, tx = stamped_pair
     tx.sendto(b"x", rx.getsockname())
     time.sleep(0.02)
     wall = time.time
@@ -154,8 +156,6 @@ def test_a_stepped_wall_clock_leaves_the_kernels_stamp(monkeypatch):
     before = time.monotonic()
     data, arrival = arrivals.receive()
     assert data == b"x" and arrival >= before
-    rx.close()
-    tx.close()
 
 
 def test_serve_refuses_an_unknown_format(tmp_path, capsys):
