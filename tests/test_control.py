@@ -131,29 +131,6 @@ def test_ar_order_grows_with_its_history():
     assert orders == [(8, 6), (16, 6), (30, 6), (30, 6)]
 
 
-def test_ar_order_grows_slower_on_noisy_measurements():
-    """With measurement noise that dominates the samples' differences the order grows by
-    one lag per 20 lag-spaced samples: 20 lags on 40 s of 50 Hz samples (400 lag-spaced
-    samples) where clean ones give 30; the noise-free motion keeps the faster growth."""
-    w1 = 2 * np.pi / 3.0
-    rng = np.random.default_rng(3)
-    t = np.arange(0, 40.0, 0.02)
-    clean = lambda x: np.array([0, 0, 0.04 * np.sin(w1 * x), 0, 0, 0])     # noqa: E731
-    noisy, plain = Autoregressive(30, 60.0, 0.1), Autoregressive(30, 60.0, 0.1)
-    for x in t:
-        q = clean(x)
-        plain.observe(x, q)
-        noisy.observe(x, q + np.r_[rng.normal(0, 1e-3, 3), rng.normal(0, np.radians(1), 3)])
-    fut = t[-1] + 0.02 + np.arange(5) * 0.02
-    noisy.predict(fut)          # the first fit judges the noise; the next one's order
-    noisy._fit_time = -np.inf   # follows it
-    noisy.predict(fut)
-    plain.predict(fut)
-    assert noisy._noisy.any() and not plain._noisy.any()
-    assert noisy.last_coefficients.shape[1] == 20
-    assert plain.last_coefficients.shape[1] == 30
-
-
 def test_ar_normal_equations_are_the_explicit_least_squares_ones():
     """The AR fit's X'X, X'y, y'y (from strided windows) equal those of the explicit
     regression matrix X (rows r = p s .. n-1, column i = x[r - s (i + 1)])."""

@@ -148,10 +148,7 @@ class Autoregressive(Predictor):
     0.1 s lags: 8 lags up to 5 s, 16 at 10 s, 30 from 18 s on).  A large order forecasts
     a sea better 1-1.5 s ahead than a small one, but fitted on a few seconds of history
     it overfits: the growing order is the small model while the history is short and the
-    large one once it holds a few wave periods.  Where a DOF's measurements are
-    noise-dominated (:meth:`noise_dominated`) the order grows by one lag per
-    ``noisy_samples_per_lag`` (20): fitted on noisy samples, the larger model fits the
-    noise (with 1 mm and 1° of MRU noise the closed loop's residual rose 1.5-4x).
+    large one once it holds a few wave periods.
 
     The lag stride is ``step`` rounded to whole measurement periods (the median spacing
     of the history).  Each DOF is centred on its window mean and fitted by ridge-
@@ -176,7 +173,7 @@ class Autoregressive(Predictor):
 
     def __init__(self, order: int = 30, window: float = 60.0, step: float = 0.1,
                  refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 6,
-                 both_ways: bool = False, noisy_samples_per_lag: int = 20):
+                 both_ways: bool = False):
         super().__init__(keep_s=window)
         self.order = int(order)
         self.window = float(window)
@@ -184,7 +181,6 @@ class Autoregressive(Predictor):
         self.refit_s = float(refit_s)
         self.phases = int(phases)
         self.samples_per_lag = int(samples_per_lag)
-        self.noisy_samples_per_lag = int(noisy_samples_per_lag)
         self.both_ways = bool(both_ways)
         self._noisy = np.zeros(6, bool)
         self._fit_time = -np.inf
@@ -199,10 +195,8 @@ class Autoregressive(Predictor):
         self._cv.observe(t, pose)
 
     def order_for(self, n_samples: int, stride: int) -> int:
-        """The order used with ``n_samples`` in the window at lag stride ``stride`` (the
-        slower growth once the last fit found a DOF noise-dominated)."""
-        per = self.noisy_samples_per_lag if self._noisy.any() else self.samples_per_lag
-        grown = (n_samples // max(stride, 1)) // per
+        """The order used with ``n_samples`` in the window at lag stride ``stride``."""
+        grown = (n_samples // max(stride, 1)) // self.samples_per_lag
         return int(min(self.order, max(min(8, self.order), grown)))
 
     def _fit(self, x: np.ndarray, s: int, p: int) -> np.ndarray:
