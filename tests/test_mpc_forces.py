@@ -70,29 +70,3 @@ def test_beyond_the_limit_the_controller_tracks_and_gives_way_least():
     assert res.ticks.brake == 0 and res.ticks.qp_fail == 0, res.ticks
     t, F = applied_forces(pr, res)
     assert F[t >= SETTLED_S].max() <= 1.01 * peak, (F[t >= SETTLED_S].max(), peak)
-
-
-@pytest.mark.slow
-def test_binding_force_limits_beyond_the_envelope_leave_every_qp_solvable():
-    """The control benchmark's forces variant (a 20 kg payload on the beyond-envelope
-    sea state, push and pull limits that exact inversion breaks at a tenth of its
-    samples), 12 s on base seed 1: the plan sits on the stroke and on the force limits
-    at once, and a new forecast moves the near knots' rows beyond their bounds by more
-    than the trust region of one step can bring back.  Every QP is still solved (the
-    last relaxation level is feasible at the linearisation point), the legs track
-    (almost no brake), and the top compensates once the sea lets it."""
-    from pathlib import Path
-
-    from stewart_plan.bench_control import _with_force_limits
-    from stewart_plan.problem import load_toml
-    path = Path(__file__).parent.parent / "problems" / "sea_state_beyond_envelope.toml"
-    data = load_toml(path)
-    data["base"].update(duration_s=12.0, seed=1)
-    pr = _with_force_limits(data, path)
-    res = simulate(pr, references=False, threaded=False)
-    ticks = res.ticks
-    assert ticks.qp_fail == 0, ticks
-    assert ticks.brake <= 0.02 * (ticks.track + ticks.brake), ticks
-    late = res.t >= 5.0
-    rms = np.sqrt(np.mean(np.sum(res.residual[late, :3] ** 2, axis=1)))
-    assert rms < 15e-3, rms

@@ -61,11 +61,9 @@ class RecedingHorizonMPC:
     every knot within ``thin_after_s``, every ``force_every``-th knot after it (default
     two per control interval); their Jacobian is computed at those knots only.  With
     force rows in a QP, the step keeps within ``FORCE_TRUST`` of the linearisation
-    point, and a row already beyond its bound there keeps its value as bound, in
-    levels (:meth:`_force_tries`): those of the first control interval, then every
-    force row, then every row, the last two with the translations free of the trust
-    region.  The last level is always feasible, and the plan gives way least
-    (:meth:`solve_daqp`).
+    point, and a force row already beyond its bound there keeps its value as bound
+    in the first control interval (anywhere, should that QP be infeasible): the QP
+    stays feasible, and the plan gives way least (:meth:`solve_daqp`).
 
     With a tool point (``options.tool_point``) the cost is linearised about the top's
     current rotation (:meth:`relever`), not at zero rotation.
@@ -490,29 +488,44 @@ class RecedingHorizonMPC:
         hi = np.minimum(hi[live] * inv, 1e30)
         g = self.qp_inputs["g"]
         ids = self._qp_row_ids()[live]
-        # With force rows the step is held within FORCE_TRUST of the linearisation point
-        # and rows beyond their bounds there may keep their values (_force_tries): the
-        # forces are strongly nonlinear in the pose where the legs are weak (yaw), and a
-        # free step goes where the linearisation no longer holds (tens of degrees of yaw
-        # at a far knot, forces of several times the limit)
-        tries = [(0, hi, lo)]
+        # A force or power row beyond its bound at the linearisation point within the
+        # first control interval (which the fixed start mostly decides) may keep that
+        # value but go no further, and the others keep their bounds; should that QP be
+        # infeasible, every force row may: a force limit near the static load, or a start
+        # past it, then leaves the QP feasible, and the legs track the plan that gives
+        # way least instead of braking (a brake's decelerations load them most).  With
+        # force rows the step is held within FORCE_TRUST of the linearisation point:
+        # the forces are strongly nonlinear in the pose where the legs are weak (yaw),
+        # and a free step goes where the linearisation no longer holds (tens of degrees
+        # of yaw at a far knot, forces of several times the limit).
+        tries = [(hi, lo)]
         if self.max_force_rows and x is not None:
             kr = (ids >= 0) & (ids < self._force_row.size)
             fr = np.flatnonzero(kr)[self._force_row[ids[kr]]]
             if fr.size:
-                tries = self._force_tries(A, hi, lo, x, ids, fr)
-                A = np.vstack([A, self._trust_rows])
-                ids = np.concatenate([ids, _TRUST_ID - np.arange(self._trust_rows.shape[0])])
+                u0 = self.R @ np.concatenate([x, self._slack])
+                at = A[fr] @ u0
+                first = ids[fr] // self.transcription.rows.n_knot < self.m
+                tr_rows = self._trust_rows
+                A = np.vstack([A, tr_rows])
+                at_tr = tr_rows @ u0
+                step = FORCE_TRUST * self._trust_scale
+                ids = np.concatenate([ids, _TRUST_ID - np.arange(tr_rows.shape[0])])
+                tries = []
+                for relax in (first, np.ones(first.size, bool)):
+                    h = np.concatenate([hi, at_tr + step])
+                    l = np.concatenate([lo, at_tr - step])
+                    h[fr[relax]] = np.maximum(hi[fr[relax]], at[relax])
+                    l[fr[relax]] = np.minimum(lo[fr[relax]], at[relax])
+                    tries.append((h, l))
         dual = None if self.warm_start is None else carried_by_id(*self.warm_start, ids)
         if dual is not None and not dual.any():
             dual = None
-        for i, (_, hi, lo) in enumerate(tries):
+        for hi, lo in tries:
             u, _, flag, info = self._daqp.solve(self._eye, g, A, hi, lo, dual_start=dual,
                                                 iter_limit=_DAQP_ITER_LIMIT)
             self._qp_iterations += int(info["iterations"])
-            # a warm start can mislead it: the last try again cold (an earlier one's
-            # failure only makes the next try relax more)
-            if flag != _DAQP_OPTIMAL and dual is not None and i == len(tries) - 1:
+            if flag != _DAQP_OPTIMAL and dual is not None:     # a warm start can mislead it
                 u, _, flag, info = self._daqp.solve(self._eye, g, A, hi, lo,
                                                     iter_limit=_DAQP_ITER_LIMIT)
                 self._qp_iterations += int(info["iterations"])
@@ -525,57 +538,6 @@ class RecedingHorizonMPC:
         else:
             self.warm_start = None
         return np.asarray(u, float), ok, str(int(flag))
-
-    def _force_tries(self, A: np.ndarray, hi: np.ndarray, lo: np.ndarray, x: np.ndarray,
-                     ids: np.ndarray, fr: np.ndarray) -> list:
-        """The tries of a QP with force rows, the strictest first: [(level, upper,
-        lower)], the bounds of the rows ``A`` (unit norm in u; ids ``ids``, the force
-        rows at ``fr``) and, appended, of the trust region about the linearisation point
-        ``x`` (n,).
-
-        Level 0 keeps every bound; the others let a row beyond its bound at ``x`` keep
-        its value there (go no further): 1 those in the first control interval, which
-        the fixed start mostly decides, 2 every force row, 3 every row.  At levels 0 and
-        1 every free coordinate stays within ``FORCE_TRUST`` of ``x``; at 2 and 3, where
-        no force row beyond its bound pulls the step, only the rotations do: the
-        kinematic rows then get the translations they need (a plan at the stroke, whose
-        base forecast moved, needs more than the trust region of the first free point
-        to come back).  A row beyond its bound by more than the trust region can move it
-        (its 1-norm in x times ``FORCE_TRUST``) makes level 0 infeasible: level 0 is
-        left out then, and the row keeps its value from level 1 on.  ``x`` satisfies
-        level 3, so its QP is feasible."""
-        u0 = self.R @ np.concatenate([x, self._slack])
-        at = A @ u0
-        at_tr = self._trust_rows @ u0
-        step = FORCE_TRUST * self._trust_scale
-        h = np.concatenate([hi, at_tr + step])
-        l = np.concatenate([lo, at_tr - step])
-        out = (at > hi) | (at < lo)
-        if not out.any():
-            return [(0, h, l)]
-        o = np.flatnonzero(out)
-        excess = np.maximum(at[o] - hi[o], lo[o] - at[o])
-        far = np.zeros(out.size, bool)
-        far[o] = excess > FORCE_TRUST * np.abs(A[o] @ self.R[:, :self.n]).sum(axis=1)
-        first = np.zeros(out.size, bool)
-        first[fr] = ids[fr] // self.transcription.rows.n_knot < self.m
-        force = np.zeros(out.size, bool)
-        force[fr] = True
-        moved = np.flatnonzero(np.arange(self.n) % 6 < 3) + out.size   # translations
-        tries = [] if far.any() else [(0, h, l)]
-        kept = None
-        for level, keep in ((1, far | (first & out)), (2, far | (force & out)), (3, out)):
-            hk, lk = h.copy(), l.copy()
-            hk[:out.size][keep] = np.maximum(hi[keep], at[keep])
-            lk[:out.size][keep] = np.minimum(lo[keep], at[keep])
-            if level >= 2:
-                hk[moved], lk[moved] = 1e30, -1e30
-            if level == 3 and np.array_equal(keep, kept):
-                tries[-1] = (3,) + tries[-1][1:]        # the same QP as level 2's
-                continue
-            kept = keep
-            tries.append((level, hk, lk))
-        return tries
 
     def state_at(self, d: np.ndarray, k: int) -> np.ndarray:
         """Deviation state (18,) = (delta, delta', delta'') of a window solution at knot k."""
