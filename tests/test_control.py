@@ -147,38 +147,6 @@ def test_ar_normal_equations_are_the_explicit_least_squares_ones():
         np.testing.assert_allclose(c, (Y * Y).sum(axis=1), rtol=1e-12)
 
 
-def test_ar_backward_equations_are_the_explicit_reversed_ones():
-    """With both_ways, the normal equations add those of the backward regression: each
-    row r = p s .. n-1 also predicts x[r - p s] from x[r - p s + s (i + 1)], i < p; and
-    the fit is the least-squares solution of the stacked forward and backward rows."""
-    from stewart_plan.control.predictors import lagged_normal_equations
-    rng = np.random.default_rng(5)
-    for n, s, p in ((600, 5, 12), (50, 1, 3)):
-        x = rng.standard_normal((n, 6))
-        A, b, c = lagged_normal_equations(x, s, p, both_ways=True)
-        rows = np.arange(p * s, n)
-        Xf = x.T[:, rows[:, None] - s * np.arange(1, p + 1)[None, :]]   # (6, m, p)
-        Yf = x.T[:, rows]
-        Xb = x.T[:, rows[:, None] - p * s + s * np.arange(1, p + 1)[None, :]]
-        Yb = x.T[:, rows - p * s]
-        X, Y = np.concatenate([Xf, Xb], axis=1), np.concatenate([Yf, Yb], axis=1)
-        np.testing.assert_allclose(A, np.einsum("dmi,dmj->dij", X, X), rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(b, np.einsum("dmi,dm->di", X, Y), rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(c, (Y * Y).sum(axis=1), rtol=1e-12)
-    # the fit (ridge 1e-6 of the energy aside) solves the stacked rows in least squares
-    ar = Autoregressive(12, 60.0, 0.1, both_ways=True)
-    x = rng.standard_normal((600, 6)).cumsum(axis=0) * 1e-3
-    x -= x.mean(axis=0)
-    a = ar._fit(x, 5, 12)
-    rows = np.arange(60, 600)
-    for d in range(6):
-        X = np.concatenate([x[rows[:, None] - 5 * np.arange(1, 13)[None, :], d],
-                            x[rows[:, None] - 60 + 5 * np.arange(1, 13)[None, :], d]])
-        Y = np.concatenate([x[rows, d], x[rows - 60, d]])
-        ref = np.linalg.lstsq(X, Y, rcond=None)[0]
-        np.testing.assert_allclose(a[d], ref, rtol=1e-3, atol=1e-3 * np.abs(ref).max())
-
-
 def test_ar_without_enough_history_predicts_like_constant_velocity():
     ar, cv = Autoregressive(8, 20.0, 0.1), ConstantVelocity()
     f = lambda t: np.full(6, 0.01 * t)   # noqa: E731

@@ -153,13 +153,8 @@ class Autoregressive(Predictor):
     The lag stride is ``step`` rounded to whole measurement periods (the median spacing
     of the history).  Each DOF is centred on its window mean and fitted by ridge-
     regularised least squares (a ridge of 1e-6 of the signal's energy keeps the fit
-    unique on a motion at rest) on the forward equations and, with ``both_ways``, the
-    backward ones too (:func:`lagged_normal_equations`): a sea is statistically the
-    same run backwards, so they are as many equations again from a short history.  Off
-    by default: beyond the envelope it forecasts 5 % better in the first 10 s of a cold
-    start, but in the closed loop it is no better there, and under a push limit near
-    the static load (the paper preset, 40 kg) the applied forces peaked 4 % higher.  A
-    model whose characteristic roots leave the unit circle is pulled back inside (all
+    unique on a motion at rest) on the forward equations
+    (:func:`lagged_normal_equations`).  A model whose characteristic roots leave the unit circle is pulled back inside (all
     roots scaled by 0.999/max|root|), so forecasts never grow.
     The forecast is started from up to ``phases`` phases of the lag grid (the newest
     sample, the one before, ...) and, for the DOFs whose measurements are noise-dominated
@@ -172,8 +167,7 @@ class Autoregressive(Predictor):
     name = "ar"
 
     def __init__(self, order: int = 30, window: float = 60.0, step: float = 0.1,
-                 refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 6,
-                 both_ways: bool = False):
+                 refit_s: float = 0.5, phases: int = 5, samples_per_lag: int = 6):
         super().__init__(keep_s=window)
         self.order = int(order)
         self.window = float(window)
@@ -181,7 +175,6 @@ class Autoregressive(Predictor):
         self.refit_s = float(refit_s)
         self.phases = int(phases)
         self.samples_per_lag = int(samples_per_lag)
-        self.both_ways = bool(both_ways)
         self._noisy = np.zeros(6, bool)
         self._fit_time = -np.inf
         self._fit_stride = 0
@@ -201,7 +194,7 @@ class Autoregressive(Predictor):
 
     def _fit(self, x: np.ndarray, s: int, p: int) -> np.ndarray:
         """AR coefficients (6, p) for centred series x (n, 6) at lag stride s."""
-        XtX, XtY, YtY = lagged_normal_equations(x, s, p, both_ways=self.both_ways)
+        XtX, XtY, YtY = lagged_normal_equations(x, s, p)
         ridge = 1e-6 * YtY + 1e-18
         XtX = XtX + ridge[:, None, None] * np.eye(p)[None]
         a = np.linalg.solve(XtX, XtY[..., None])[..., 0]   # (6, p)
@@ -314,12 +307,10 @@ class Autoregressive(Predictor):
         return noisy
 
 
-def lagged_normal_equations(x: np.ndarray, s: int, p: int, both_ways: bool = False):
+def lagged_normal_equations(x: np.ndarray, s: int, p: int):
     """Normal equations of the AR(p) least-squares fit with lag stride s on the centred
     series x (n, 6): every sample r = p s .. n-1 is one equation x[r] = sum_i a_i
-    x[r - s i], and with ``both_ways`` also the backward one x[r - p s] = sum_i a_i
-    x[r - p s + s i] (the forward-backward or modified covariance method).  Returns
-    X'X (6, p, p), X'y (6, p) and y'y (6,).
+    x[r - s i].  Returns X'X (6, p, p), X'y (6, p) and y'y (6,).
 
     Per DOF, Z = [y, X] is a strided window view copied once (a fancy-index gather of X
     cost more than the products) and Z'Z one BLAS product: about 3 ms for 30 lags on
@@ -330,8 +321,6 @@ def lagged_normal_equations(x: np.ndarray, s: int, p: int, both_ways: bool = Fal
         W = sliding_window_view(xt[d], p * s + 1)[:, ::s]   # (m, p+1): x[r - p s] .. x[r]
         Z = np.ascontiguousarray(W[:, ::-1])                # x[r], x[r - s], ..., x[r - p s]
         M[d] = Z.T @ Z
-    if both_ways:   # the backward equations are the forward ones with Z's columns reversed
-        M = M + M[:, ::-1, ::-1]
     return M[:, 1:, 1:], M[:, 1:, 0], M[:, 0, 0]
 
 
