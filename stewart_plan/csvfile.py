@@ -299,6 +299,11 @@ def _row_values(cells: list[str], header: list[str], path: str, line: int) -> li
 
 
 def _header_error(header: list[str]) -> str | None:
+    if len(header) == 1:        # a spreadsheet's export with another separator
+        sep = next((s for s in (";", "\t", "|") if s in header[0]), None)
+        if sep is not None:
+            return (f"the header is separated by {sep!r}, not by commas: expected "
+                    f"comma-separated columns (t_s,x_m,...) with '.' as the decimal point")
     seen = set()
     for h in header:
         if not h:

@@ -4,6 +4,7 @@ naming the file and line (CLI exit 2), whatever the line endings or the locale."
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import time
@@ -117,6 +118,22 @@ def test_malformed_motion_csv_exits_2_with_one_line(tmp_path, capsys):
     assert main(["check", str(f)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and f"{f}:3" in err and "NUL" in err
+
+
+@pytest.mark.parametrize("sep", [";", "\t", "|"])
+def test_another_separator_is_named_on_the_header_line(tmp_path, capsys, sep):
+    # a spreadsheet's export: ';' (often with decimal commas), tabs or bars
+    text, _ = _log_text(5)
+    body = text.replace(",", sep)
+    if sep == ";":
+        body = body.replace(".", ",")
+    f = tmp_path / "export.csv"
+    f.write_bytes(("\ufeff# exported\r\n" + body.replace("\n", "\r\n")).encode())
+    with pytest.raises(StewartInputError, match=re.escape(f"separated by {sep!r}, not by commas")):
+        read_numeric_csv(f)
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"{f}:2: the header is separated by" in err
 
 
 def test_files_are_utf8_whatever_the_locale(tmp_path):
