@@ -145,8 +145,12 @@ def parse_problem(data: Mapping, source: str | None = None) -> Problem:
                                 "solver", "windows", "coarse_start", "buffer_s", "horizon_s",
                                 "step_s", "max_iter"), pl, src))
     if 2 * opts.stroke_margin >= platform.stroke:
-        raise input_error("the stroke margins leave no stroke", src,
-                          key="[planner] stroke_margin_mm")
+        # name the key the file gave: a stroke written in metres is the likelier typo
+        key = "[platform] stroke_mm" if "stroke_mm" in data.get("platform", {}) \
+            else "[planner] stroke_margin_mm"
+        raise input_error(f"a stroke of {platform.stroke * 1e3:g} mm leaves nothing inside "
+                          f"the stroke margins of {opts.stroke_margin * 1e3:g} mm at each end "
+                          f"(the stroke is in mm: 150 for the paper's platform)", src, key=key)
     if opts.horizon and opts.horizon < 4 * dt:
         raise input_error(f"horizon_s = {opts.horizon:g} s holds fewer than 4 knots of "
                           f"{dt:g} s", src, key="[planner] horizon_s")

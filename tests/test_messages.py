@@ -85,3 +85,14 @@ def test_empty_names_are_refused(tmp_path, capsys, argv, key):
     argv = [{"M": str(m), "P": str(p)}.get(a, a) for a in argv]
     assert main(argv) == 2
     assert key in err_line(capsys)
+
+
+@pytest.mark.parametrize("body,key", [
+    ("[platform]\nstroke_mm = 0.15\n", "[platform] stroke_mm"),        # metres in a mm key
+    ("[planner]\nstroke_margin_mm = 80\n", "[planner] stroke_margin_mm"),
+])
+def test_no_stroke_inside_the_margins_names_the_key_given(tmp_path, capsys, body, key):
+    assert run_plan(tmp_path, body + "[base]\nduration_s = 1\n") == 2
+    err = err_line(capsys)
+    assert f"p.toml: {key}: a stroke of" in err and "margins of" in err
+    assert ("0.15 mm" in err) == ("stroke_mm = 0.15" in body)
