@@ -321,7 +321,8 @@ def check_output_file(path: str | os.PathLike, what: str = "the output",
                       key: str | None = None) -> Path:
     """Fail early if ``path`` cannot be written as a file by :func:`atomic_open` (it is a
     folder or another kind of file that is neither a FIFO nor a character device, or
-    the folder of the file it names is missing or not writable); creates nothing and
+    the folder of the file it names is missing: :class:`StewartInputError`; that folder
+    not writable: :class:`OutputError`, as for an output folder); creates nothing and
     opens nothing (opening a FIFO would be seen by its reader)."""
     if not str(os.fspath(path)).strip():
         raise input_error(f"expected a file name for {what}, got an empty string", key=key)
@@ -334,8 +335,8 @@ def check_output_file(path: str | os.PathLike, what: str = "the output",
     parent = target.parent
     if not parent.is_dir():
         raise input_error(f"folder '{parent}' does not exist", p)
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise input_error(f"folder '{parent}' is not writable", p)
+    if not os.access(parent, os.W_OK | os.X_OK):   # a write that fails, as for a folder: exit 1
+        raise OutputError(f"{p}: cannot write the output (folder '{parent}' is not writable)")
     return p
 
 

@@ -241,6 +241,26 @@ def test_unwritable_folder_early_is_exit_1(tmp_path, capsys, monkeypatch):
         ro.chmod(0o700)
 
 
+def test_json_into_an_unwritable_folder_is_exit_1(tmp_path, capsys, monkeypatch):
+    # the same failure as an unwritable -o folder, so the same exit code
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if os.geteuid() == 0:   # root ignores permission bits: the folder as others see it
+        real = os.access
+        monkeypatch.setattr(os, "access", lambda p, m, **k: False if Path(p) == ro
+                            else real(p, m, **k))
+    else:
+        ro.chmod(0o500)
+    try:
+        rc = main(["check", str(poses_file(tmp_path)), "--json", str(ro / "r.json")])
+        assert rc == 1
+        assert (f"{ro / 'r.json'}: cannot write the output (folder '{ro}' is not writable)"
+                in one_line(capsys.readouterr().err))
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o700)
+
+
 @pytest.mark.parametrize("command", ["check", "codegen"])
 def test_a_name_that_is_no_folder_is_bad_input(tmp_path, capsys, command):
     f = tmp_path / "a_file"
