@@ -151,7 +151,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "transition.t_end_s": (PLAN, "end of the move, s"),
     "transition.counted_as_partial": (PLAN, "false after a home start (the residual and "
                                       "`compensated` cover what follows the move); true "
-                                      "after an optimized start"),
+                                      "after an optimized start, or a home start whose "
+                                      "move lasts to the end of the horizon"),
     "transition.residual": (PLAN, "the move's own residual, as `residual`"),
     "problem": (PLAN, "the problem run"),
     "problem.name": (PLAN, "`[problem] name`"),

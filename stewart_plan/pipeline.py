@@ -145,8 +145,10 @@ def _residuals(plan: Plan, spec) -> tuple[ResidualStats, Transition | None]:
     if t_end is None:
         return residual_stats(plan.t, plan.residual, spec=spec), None
     inside = plan.t <= t_end
+    # a move from home that never reaches the reference leaves nothing after it: then the
+    # residual is the whole horizon's, transition included
     trans = Transition(start=used, t_start_s=float(plan.t[0]), t_end_s=t_end,
-                       counted_as_partial=used != "home",
+                       counted_as_partial=used != "home" or bool(inside.all()),
                        residual=residual_stats(plan.t[inside], plan.residual[inside]))
     if used != "home" or inside.all():
         return residual_stats(plan.t, plan.residual, spec=spec), trans

@@ -31,7 +31,8 @@ class Transition:
     ``start`` how the initial state was chosen (``"home"`` or ``"optimized"``);
     ``t_start_s``/``t_end_s`` its first and last knot time (s); ``counted_as_partial``
     whether the plan's residual (and so "compensated") includes it (after an optimized
-    start) or follows it (after a start from home); ``residual`` over the transition.
+    start, or a start from home that never reaches the reference) or follows it (after a
+    start from home); ``residual`` over the transition.
     """
 
     start: str

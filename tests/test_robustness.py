@@ -357,6 +357,32 @@ def test_auto_initial_from_an_out_of_reach_start_is_optimized(tmp_path, kin, ext
     assert res.plan.residual[0, 2] > 0.01     # the top gives way (upwards) at t = 0
 
 
+#: from home under a base held 100 mm up: the stroke (about +-76 mm) never reaches the
+#: reference, so the move from home lasts the whole horizon
+HOME_NEVER_REACHED = """
+[base]
+kind = "rest"
+duration_s = 1.0
+offset_mm_deg = [0, 0, 100, 0, 0, 0]
+[planner]
+initial = "home"
+"""
+
+
+def test_a_move_from_home_that_never_ends_is_counted(tmp_path, kin, capsys):
+    rc, rep, problem = _plan_cli(tmp_path, HOME_NEVER_REACHED, "never")
+    tr = rep["transition"]
+    assert tr["from"] == "home" and tr["t_end_s"] == pytest.approx(rep["problem"]["duration_s"])
+    # nothing follows the move: the residual is the whole horizon's, so it counts
+    assert tr["counted_as_partial"] is True
+    assert rep["residual"]["z_mm"]["max"] == pytest.approx(tr["residual"]["z_mm"]["max"])
+    assert rep["residual"]["z_mm"]["max"] > 20
+    assert rc == 1 and rep["compensated"] is False and rep["feasible"] is True
+    main(["plan", str(tmp_path / "never.toml"), "-o", str(tmp_path / "never")])
+    out = capsys.readouterr().out
+    assert "reported apart" not in out and "PARTIAL" in out
+
+
 def test_home_initial_compensated_after_the_transition_exits_0(tmp_path, kin):
     rc, rep, problem = _plan_cli(tmp_path, HOME_START, "home")
     assert rep["solver"]["initial"]["used"] == "home"
