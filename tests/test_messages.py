@@ -1,4 +1,6 @@
 """Messages name what the user typed."""
+import json
+
 import pytest
 
 from stewart_plan.cli import main
@@ -96,3 +98,17 @@ def test_no_stroke_inside_the_margins_names_the_key_given(tmp_path, capsys, body
     err = err_line(capsys)
     assert f"p.toml: {key}: a stroke of" in err and "margins of" in err
     assert ("0.15 mm" in err) == ("stroke_mm = 0.15" in body)
+
+
+def test_simulate_out_of_spec_says_the_share_within(tmp_path, capsys):
+    # a heave beyond the stroke: the top leaves the 1 mm spec at every crest
+    f = tmp_path / "s.toml"
+    f.write_text("[base]\nkind = 'sines'\nduration_s = 3\n[[base.sines]]\ndof = 'z'\n"
+                 "amplitude_mm = 100\nperiod_s = 3\n[spec]\nz_mm = 1\n")
+    assert main(["simulate", str(f), "-o", str(tmp_path / "o"), "--no-figures"]) == 1
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("OUT OF SPEC"))
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    pct = rep["within_spec_pct"]["overall"]
+    assert 0 <= pct < 100
+    assert line.startswith(f"OUT OF SPEC: within [spec] {pct:.1f} % of the time;")

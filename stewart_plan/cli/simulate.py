@@ -58,8 +58,9 @@ def summary(res, files, r: dict | None = None) -> str:
     lines = [f"problem '{res.problem.name}': {r['problem']['duration_s']:g} s closed loop, "
              f"predictor {r['controller']['predictor']}, latency "
              f"{r['controller']['latency_s'] * 1e3:g} ms"]
+    pct = r["within_spec_pct"]["overall"]
     lines.append(("WITHIN SPEC everywhere" if r["compensated"] else
-                  f"OUT OF SPEC part of the time ({r['within_spec_pct']['overall']:.1f} % within)")
+                  f"OUT OF SPEC: within [spec] {pct:.1f} % of the time")
                  + ("; every limit kept." if r["feasible"] else "; LIMITS VIOLATED."))
     lines.append(f"{'residual RMS':<12} {'causal':>9} {'clairvoyant':>12} {'reactive':>9}")
     for k, v in r["residual"].items():
