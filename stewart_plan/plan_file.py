@@ -94,7 +94,8 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
                      export_rate_hz: float | None = None, units: str = "mm",
                      formats=("csv", "json", "npz", "h"), homing: bool = True,
                      parking: bool = True, allow_violations: bool = False,
-                     dynamics=None) -> SmoothResult:
+                     dynamics=None, keys: tuple[str, str] = ("rate_hz", "export_rate_hz")
+                     ) -> SmoothResult:
     """plan.csv -> ruckig setpoints -> check -> export (refused when a limit breaks).
 
     The setpoints are checked against every limit as ``run`` checks its own (module
@@ -102,16 +103,22 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     (None: ``platform`` without payload when it sets a force or power limit).
     A plan whose knots break a speed or acceleration limit (ruckig cannot reach them)
     gives no setpoints: ``report.json`` then holds the check of the plan and the knot
-    that cannot be reached (``smoothing``), and the export is refused.  Returns the
-    :class:`~stewart_plan.results.SmoothResult`."""
+    that cannot be reached (``smoothing``), and the export is refused.  ``keys`` name
+    ``rate_hz`` and ``export_rate_hz`` in errors (the command line's options).  Returns
+    the :class:`~stewart_plan.results.SmoothResult`."""
     from .export import ExportRefused, write_setpoints
     from .smoothing import KnotStates, UnreachableTarget, smooth
+    from .smoothing.setpoints import check_rate
+    from .smoothing.smoother import samples_per_knot
+    rate_key, export_key = keys
+    rate_hz = check_rate(rate_hz, rate_key)
     kin = Kinematics(platform)
     plan = _read_plan(plan_path, kin)
     t, upper, lower = plan.t, plan.upper, plan.lower
     from .bounds import check_run_size  # a typo in the rate must not fill the memory
-    check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key="rate_hz")
+    check_run_size(float(t[-1] - t[0]), None, rate_hz, plan_path, key=rate_key)
     knots = KnotStates.from_leg_states(t, plan.legs)
+    samples_per_knot(knots.dt, rate_hz, key=rate_key)
     try:
         sp = smooth(platform, knots, rate_hz=rate_hz, homing=homing, parking=parking)
     except UnreachableTarget as exc:
@@ -123,7 +130,8 @@ def smooth_plan_file(plan_path, platform, outdir, *, rate_hz: float = 1000.0,
     report = chk.to_dict({"source_plan": str(plan_path), "rate_hz": rate_hz,
                           "summary": sp.summary.to_report()})
     if export_rate_hz is not None:
-        sp.decimated(export_rate_hz)   # a rate that does not divide fails before any folder
+        # a rate that does not divide fails before any folder
+        sp.decimated(export_rate_hz, key=export_key)
     out = ensure_output_dir(outdir)
     written = {}
     exported = True

@@ -139,3 +139,16 @@ def test_the_base_between_knots_is_the_quintic_hermite_of_the_knots():
     tr = at(ts)
     for d, got in enumerate((tr.pose, tr.rate, tr.acc)):
         np.testing.assert_allclose(got, motion(ts, d), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("opts,option", [
+    (["--rate-hz", "333"], "--rate-hz: controller rate 333 Hz does not fit"),
+    (["--export-rate-hz", "300"], "--export-rate-hz: 300 Hz does not divide"),
+    (["--rate-hz", "-5"], "--rate-hz:"),
+])
+def test_a_rate_that_does_not_fit_names_the_option(plan_csv, tmp_path, capsys, opts, option):
+    out = tmp_path / "sp"
+    assert main(["smooth", str(plan_csv), "-o", str(out), *opts]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and option in err and "Traceback" not in err
+    assert not out.exists()

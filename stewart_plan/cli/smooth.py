@@ -61,7 +61,8 @@ def run(args) -> int:
                                export_rate_hz=args.export_rate_hz, units=args.units,
                                formats=formats, homing=not args.no_homing,
                                parking=not args.no_parking,
-                               allow_violations=args.allow_violations, dynamics=dynamics)
+                               allow_violations=args.allow_violations, dynamics=dynamics,
+                               keys=("--rate-hz", "--export-rate-hz"))
     files = res.files.in_folder(stage.final)
     print(res.check.table())
     print()

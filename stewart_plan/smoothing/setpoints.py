@@ -212,7 +212,7 @@ class Setpoints:
         idx = np.nonzero(self.phase == PHASES.index(name))[0]
         return slice(0, 0) if idx.size == 0 else slice(int(idx[0]), int(idx[-1]) + 1)
 
-    def decimated(self, rate_hz: float) -> "Setpoints":
+    def decimated(self, rate_hz: float, key: str = "rate_hz") -> "Setpoints":
         """The same profile sampled at a lower rate that divides the controller rate.
 
         Keeps every ``f``-th sample counted from the first knot time (so ``t = t_0``
@@ -220,15 +220,16 @@ class Setpoints:
         the jerk is recomputed as the mean over the new period.  When the motion starts
         or ends at rest (homing / parking) the rest state is held to the next coarse tick
         so the coarse profile still starts and ends at rest; otherwise samples beyond the
-        last coarse tick are dropped.
+        last coarse tick are dropped.  An error names ``key`` (the caller's name of the
+        rate).
         """
-        rate_hz = check_rate(rate_hz, "rate_hz")
+        rate_hz = check_rate(rate_hz, key)
         f = self.rate_hz / rate_hz
         if abs(f - round(f)) > 1e-9 * max(1.0, f) or round(f) < 1:
             raise input_error(f"{rate_hz:g} Hz does not divide the controller rate "
-                              f"{self.rate_hz:g} Hz (expected rate_hz = "
+                              f"{self.rate_hz:g} Hz (expected {key} = "
                               f"{self.rate_hz:g}/n for a whole n, or smooth again at the "
-                              f"rate you need)", key="rate_hz")
+                              f"rate you need)", key=key)
         f = int(round(f))
         if f == 1:
             return self

@@ -65,7 +65,7 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
     if not isinstance(knots, KnotStates):
         raise input_error(f"expected KnotStates, got {type(knots).__name__}", key="knots")
     rate_hz = check_rate(rate_hz, "rate_hz")
-    R = _samples_per_knot(knots.dt, rate_hz)
+    R = samples_per_knot(knots.dt, rate_hz)
     vmax, amax, jmax = platform.max_speed, platform.max_accel, platform.max_jerk
     V, A, n_clamped = check_targets(knots, vmax, amax, jmax, target_tolerance,
                                     first=0 if homing else 1)
@@ -95,15 +95,16 @@ def smooth(platform: Platform, knots: KnotStates, rate_hz: float = 1000.0, home=
                      ruckig_cycles=mover.cycles, ruckig_time_s=mover.time, summary=summary)
 
 
-def _samples_per_knot(dt: float, rate_hz: float) -> int:
-    """Controller samples per knot period ``dt`` (s) at ``rate_hz``; raises unless whole."""
+def samples_per_knot(dt: float, rate_hz: float, key: str = "rate_hz") -> int:
+    """Controller samples per knot period ``dt`` (s) at ``rate_hz``; raises unless whole
+    (the error names ``key``)."""
     r = dt * rate_hz
     R = int(round(r))
     if R < 1 or abs(r - R) > 1e-9 * max(1.0, r):
         raise input_error(f"controller rate {rate_hz:g} Hz does not fit the knot period "
                           f"{dt:g} s: dt x rate = {r:.9g} must be a whole number of "
-                          f"samples per knot (e.g. rate_hz = {max(1, round(r)) / dt:g})",
-                          key="rate_hz")
+                          f"samples per knot (e.g. {key} = {max(1, round(r)) / dt:g})",
+                          key=key)
     return R
 
 
