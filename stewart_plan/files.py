@@ -215,8 +215,9 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
         if not ok:
             stem, unit = split_unit(name)
             if unit is None and "_" in name:
+                known = ", ".join(u for u, k in UNIT_KIND.items() if k in ("length", "angle"))
                 raise input_error(f"column '{name}': unknown unit suffix '{name.rsplit('_', 1)[1]}' "
-                                  f"(known: m, mm, rad, deg)", table.path, table.header_line)
+                                  f"(known: {known})", table.path, table.header_line)
             raise input_error(f"unexpected column '{name}'", table.path, table.header_line)
 
 

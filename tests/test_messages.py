@@ -112,3 +112,16 @@ def test_simulate_out_of_spec_says_the_share_within(tmp_path, capsys):
     pct = rep["within_spec_pct"]["overall"]
     assert 0 <= pct < 100
     assert line.startswith(f"OUT OF SPEC: within [spec] {pct:.1f} % of the time;")
+
+
+def test_an_unknown_unit_lists_every_unit_a_pose_column_takes(tmp_path, capsys):
+    from stewart_plan.files import UNIT_FACTORS, UNIT_KIND
+    f = tmp_path / "log.csv"
+    f.write_text("t_s,x_cm,y_m,z_m,rx_deg,ry_deg,rz_deg,temp_C\n0,1,0,0.49,0,0,0,20\n")
+    assert main(["check", str(f)]) == 2
+    err = err_line(capsys)
+    assert f"{f}:1: column 'temp_C': unknown unit suffix 'C'" in err
+    listed = err.split("(known: ")[1].rstrip(")\n").split(", ")
+    # every unit listed is converted, and x_cm above was read with one of them
+    assert "cm" in listed and all(u in UNIT_FACTORS and UNIT_KIND[u] in ("length", "angle")
+                                  for u in listed)

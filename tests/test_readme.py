@@ -168,6 +168,18 @@ def test_named_problem_files_exist():
         assert (REPO / "problems" / name).is_file(), f"problems/{name} is not there"
 
 
+def test_named_report_fields_are_documented():
+    """Each ``report.json`` → `a.b` the README names is a field (or the start of one) of
+    docs/report.md, so the README never sends a reader to a key that is not there."""
+    fields = set(re.findall(r"^\| `([^`]+)` \|", (REPO / "docs" / "report.md").read_text(
+        encoding="utf-8"), re.M))
+    named = re.findall(r"`report\.json` → `([\w.]+)`", TEXT)
+    assert named, "the README names no report.json field"
+    for name in named:
+        assert any(f == name or f.startswith(name + ".") or f.startswith(name + "[")
+                   for f in fields), f"report.json field {name!r} is not in docs/report.md"
+
+
 def test_reference_pages_are_linked():
     for page in ("keys.md", "cli.md", "report.md", "columns.md", "bench.md", "design.md"):
         assert f"](docs/{page})" in TEXT, f"the README does not link docs/{page}"
