@@ -304,6 +304,9 @@ def _header_error(header: list[str]) -> str | None:
         if sep is not None:
             return (f"the header is separated by {sep!r}, not by commas: expected "
                     f"comma-separated columns (t_s,x_m,...) with '.' as the decimal point")
+        if header[0].startswith("[") and header[0].endswith("]"):   # a problem file
+            return (f"'{_cell_text(header[0])}' is a TOML table, not a CSV header: expected "
+                    f"a CSV file whose first row names its columns (t_s,x_m,...)")
     seen = set()
     for h in header:
         if not h:

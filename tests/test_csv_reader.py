@@ -136,6 +136,15 @@ def test_another_separator_is_named_on_the_header_line(tmp_path, capsys, sep):
     assert err.count("\n") == 0 and f"{f}:2: the header is separated by" in err
 
 
+def test_a_toml_file_given_as_csv_is_named_so(tmp_path, capsys):
+    f = tmp_path / "problem.toml"
+    f.write_text("# my problem\n[platform]\npreset = 'paper'\n")
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert f"{f}:2: '[platform]' is a TOML table, not a CSV header" in err
+
+
 def test_files_are_utf8_whatever_the_locale(tmp_path):
     """A UTF-8 comment (and a BOM) in a CSV and a TOML file, read under the C locale."""
     csv_file = tmp_path / "log.csv"
