@@ -353,7 +353,10 @@ def loads_toml(text: str, source=None) -> dict:
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
         if m:
             base = msg[: m.start()].strip()
-            raise input_error(f"malformed TOML: {base} (column {m.group(2)})", source,
+            hint = ""
+            if str(source or "").lower().endswith(".csv"):   # a motion log given by mistake
+                hint = "; this is a CSV file, expected a problem file (TOML)"
+            raise input_error(f"malformed TOML: {base} (column {m.group(2)}){hint}", source,
                               int(m.group(1))) from None
         raise input_error(f"malformed TOML: {msg}", source) from None
     except RecursionError:

@@ -125,3 +125,13 @@ def test_an_unknown_unit_lists_every_unit_a_pose_column_takes(tmp_path, capsys):
     # every unit listed is converted, and x_cm above was read with one of them
     assert "cm" in listed and all(u in UNIT_FACTORS and UNIT_KIND[u] in ("length", "angle")
                                   for u in listed)
+
+
+def test_a_csv_given_as_the_problem_file_is_named_so(tmp_path, capsys):
+    f = tmp_path / "log.csv"
+    f.write_text("t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg\n0,0,0,0.49,0,0,0\n")
+    assert main(["plan", str(f), "-o", str(tmp_path / "o")]) == 2
+    err = err_line(capsys)
+    assert err.startswith(f"stewart-plan plan: error: {f}:1: malformed TOML: ")
+    assert err.rstrip().endswith("this is a CSV file, expected a problem file (TOML)")
+    assert not (tmp_path / "o").exists()
