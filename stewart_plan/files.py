@@ -372,13 +372,27 @@ def load_toml(path: str | os.PathLike) -> dict:
     return loads_toml(read_text(path, "a TOML file"), path)
 
 
+#: a ship's names of the degrees of freedom, and this package's
+_SHIP_DOF_NAMES = {"surge": "x", "sway": "y", "heave": "z", "roll": "rx", "pitch": "ry",
+                   "yaw": "rz"}
+
+
+def _ship_name_match(key: str, known: list[str]) -> str | None:
+    """``rx_deg`` for ``roll_deg`` when it is a known key (and so on for each DOF)."""
+    stem, _, rest = key.partition("_")
+    alias = _SHIP_DOF_NAMES.get(stem.lower())
+    name = f"{alias}_{rest}" if alias and rest else alias
+    return name if name in known else None
+
+
 def reject_unknown(table: Mapping, known: Iterable[str], source, section: str) -> None:
     """Raise for the first key of ``table`` not in ``known``."""
     known = list(known)
     for k in table:
         if k not in known:
             import difflib
-            close = difflib.get_close_matches(k, known, n=1)
+            ship = _ship_name_match(k, known)
+            close = [ship] if ship else difflib.get_close_matches(k, known, n=1)
             hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(known)}"
             raise input_error(f"unknown key{hint}", source, key=f"[{section}] {k}" if section else k)
 

@@ -135,3 +135,11 @@ def test_a_csv_given_as_the_problem_file_is_named_so(tmp_path, capsys):
     assert err.startswith(f"stewart-plan plan: error: {f}:1: malformed TOML: ")
     assert err.rstrip().endswith("this is a CSV file, expected a problem file (TOML)")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("key,meant", [("roll_deg", "rx_deg"), ("pitch_deg", "ry_deg"),
+                                       ("yaw_deg", "rz_deg"), ("heave_mm", "z_mm"),
+                                       ("surge_mm", "x_mm"), ("Sway_mm", "y_mm")])
+def test_a_ship_name_of_a_dof_suggests_the_key(tmp_path, capsys, key, meant):
+    assert run_plan(tmp_path, f"[base]\nduration_s = 1\n[spec]\n{key} = 1\n") == 2
+    assert f"[spec] {key}: unknown key; did you mean '{meant}'?" in err_line(capsys)
