@@ -484,7 +484,10 @@ def get_string(table: Mapping, key: str, default, source, section: str,
     if not isinstance(v, str):
         raise input_error(f"expected a string, got {v!r}", source, key=label)
     if choices is not None and v not in choices:
-        raise input_error(f"'{v}' is not one of: {', '.join(choices)}", source, key=label)
+        choices = list(choices)
+        ship = _ship_name_match(v, choices)
+        hint = f" ('{v}' is '{ship}')" if ship else ""
+        raise input_error(f"'{v}' is not one of: {', '.join(choices)}{hint}", source, key=label)
     return v
 
 

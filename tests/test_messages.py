@@ -143,3 +143,11 @@ def test_a_csv_given_as_the_problem_file_is_named_so(tmp_path, capsys):
 def test_a_ship_name_of_a_dof_suggests_the_key(tmp_path, capsys, key, meant):
     assert run_plan(tmp_path, f"[base]\nduration_s = 1\n[spec]\n{key} = 1\n") == 2
     assert f"[spec] {key}: unknown key; did you mean '{meant}'?" in err_line(capsys)
+
+
+def test_a_ship_name_as_a_dof_value_says_which_it_is(tmp_path, capsys):
+    assert run_plan(tmp_path, "[base]\nkind = 'sines'\nduration_s = 1\n[[base.sines]]\n"
+                              "dof = 'heave'\namplitude_mm = 3\nperiod_s = 2\n") == 2
+    err = err_line(capsys)
+    assert "[base.sines #1] dof: 'heave' is not one of: x, y, z, rx, ry, rz ('heave' is 'z')" \
+        in err
