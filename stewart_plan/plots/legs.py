@@ -244,6 +244,7 @@ def _power_figure(t, traj, platform, violations, src: str) -> Figure:
     _shade(ax, violations, ("leg_power",), t)
     _finish(ax, f"leg power F·dl/dt [{unit}]", "Leg power" + (
         "" if leg_lim is None else f" (limit ±{leg_lim / scale:g} {unit})") + src)
+    ax.set_xlabel("")            # the shared time axis is labelled once, under the total
     tt, yy = envelope(t, total / scale)
     ax2.plot(tt, yy, color="k", linewidth=1.0, label="total of max(F·dl/dt, 0)")
     if tot_lim is not None:
