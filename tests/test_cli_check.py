@@ -134,6 +134,33 @@ def test_plan_csv_with_leg_columns_is_checked_as_poses(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_a_plan_checked_with_its_problem_file_has_the_plans_margins(tmp_path, capsys):
+    """check plan.csv --platform PROBLEM.toml: the problem's platform and payload, so every
+    margin (the forces' too) is the plan's own; without it the payload is missing."""
+    f = tmp_path / "p.toml"
+    f.write_text("[platform]\nmax_speed_mm_s = 150\n[payload]\nmass_kg = 60\n"
+                 "[base]\nkind = 'sines'\nduration_s = 2\n[[base.sines]]\ndof = 'z'\n"
+                 "amplitude_mm = 20\nperiod_s = 2\n")
+    assert main(["plan", str(f), "-o", str(tmp_path / "o"), "--quiet"]) == 0
+    plan = json.loads((tmp_path / "o" / "report.json").read_text())
+    js = tmp_path / "c.json"
+    assert main(["check", str(tmp_path / "o" / "plan.csv"), "--platform", str(f),
+                 "--json", str(js)]) == 0
+    chk = json.loads(js.read_text())
+    assert plan["margins"].keys() == chk["margins"].keys()
+    checked = [k for k, m in plan["margins"].items() if m["margin"] is not None]
+    assert {"stroke_max", "speed", "push_force", "leg_power"} <= set(checked)
+    for k, m in plan["margins"].items():
+        if m["margin"] is None:               # not checked (tilt under the paper model)
+            assert chk["margins"][k]["margin"] is None, k
+            continue
+        assert chk["margins"][k]["margin"] == pytest.approx(m["margin"], rel=1e-6, abs=1e-6), k
+    assert main(["check", str(tmp_path / "o" / "plan.csv"), "--json", str(js)]) == 0
+    bare = json.loads(js.read_text())        # the paper's platform, no payload
+    assert bare["margins"]["push_force"]["margin"] > plan["margins"]["push_force"]["margin"] + 50
+    capsys.readouterr()
+
+
 # --------------------------------------------------------------------------- bad input
 
 GOOD_ROWS = ["0,0,0,0.49,0,0,0", "0.1,0,0,0.49,0,0,0", "0.2,0,0,0.49,0,0,0"]
