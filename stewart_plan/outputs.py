@@ -334,7 +334,8 @@ def check_output_file(path: str | os.PathLike, what: str = "the output",
         return p
     parent = target.parent
     if not parent.is_dir():
-        raise input_error(f"folder '{parent}' does not exist", p)
+        raise input_error(f"'{parent}' is a file, not a folder" if parent.exists()
+                          else f"folder '{parent}' does not exist", p)
     if not os.access(parent, os.W_OK | os.X_OK):   # a write that fails, as for a folder: exit 1
         raise OutputError(f"{p}: cannot write the output (folder '{parent}' is not writable)")
     return p

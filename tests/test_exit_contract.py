@@ -241,6 +241,15 @@ def test_unwritable_folder_early_is_exit_1(tmp_path, capsys, monkeypatch):
         ro.chmod(0o700)
 
 
+def test_json_under_a_file_names_the_file(tmp_path, capsys):
+    afile = tmp_path / "notes.txt"
+    afile.write_text("mine")
+    rc = main(["check", str(poses_file(tmp_path)), "--json", str(afile / "r.json")])
+    assert rc == 2
+    assert f"'{afile}' is a file, not a folder" in one_line(capsys.readouterr().err)
+    assert afile.read_text() == "mine"
+
+
 def test_json_into_an_unwritable_folder_is_exit_1(tmp_path, capsys, monkeypatch):
     # the same failure as an unwritable -o folder, so the same exit code
     ro = tmp_path / "ro"
