@@ -134,7 +134,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "residual.<dof>.intervals[]": ("plan, run, simulate", "[t_start_s, t_end_s] of each "
                                    "stretch outside the tolerance"),
     "residual.<dof>.intervals[][]": ("plan, run, simulate", "a time, s"),
-    "within_spec_pct": ("plan, run, simulate", "share of the time within `[spec]`"),
+    "within_spec_pct": ("plan, run, simulate", "share of the time within `[spec]` (after "
+                        "a home start, of the time `residual` covers)"),
     "within_spec_pct.<dof>": ("plan, run, simulate", "per DOF, %"),
     "within_spec_pct.overall": ("plan, run, simulate", "every DOF at once, %"),
     "within_spec_pct.within": ("plan, run, simulate", "true when within spec everywhere"),

@@ -78,13 +78,23 @@ class PlanResult:
         the solver converged; 1 otherwise."""
         return 0 if (self.compensated and self.check.feasible and self.converged) else 1
 
+    def _counted(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t, residual) of the knots the residual covers: after a move from home that
+        is reported apart, what follows it (so ``within_spec_pct`` agrees with
+        ``compensated``)."""
+        t, r = self.plan.t, self.plan.residual
+        tr = self.transition
+        if tr is not None and not tr.counted_as_partial:
+            after = t > tr.t_end_s
+            t, r = t[after], r[after]
+        return t, r
+
     def report(self) -> dict:
         """``report.json`` (docs/design.md §6) of the plan."""
         extra = {
             "residual": self.residual.to_report(),
             "transition": None if self.transition is None else self.transition.to_report(),
-            "within_spec_pct": within_spec(self.plan.t, self.plan.residual,
-                                           self.problem.spec).to_report(),
+            "within_spec_pct": within_spec(*self._counted(), self.problem.spec).to_report(),
             "solver": _solver_dict(self.plan.solver),
             "compensated": self.compensated,
             "partial": self.residual.partial_intervals(),

@@ -378,6 +378,7 @@ def test_a_move_from_home_that_never_ends_is_counted(tmp_path, kin, capsys):
     assert rep["residual"]["z_mm"]["max"] == pytest.approx(tr["residual"]["z_mm"]["max"])
     assert rep["residual"]["z_mm"]["max"] > 20
     assert rc == 1 and rep["compensated"] is False and rep["feasible"] is True
+    assert rep["within_spec_pct"]["within"] is False
     main(["plan", str(tmp_path / "never.toml"), "-o", str(tmp_path / "never")])
     out = capsys.readouterr().out
     assert "reported apart" not in out and "PARTIAL" in out
@@ -391,6 +392,9 @@ def test_home_initial_compensated_after_the_transition_exits_0(tmp_path, kin):
     assert 0 < tr["t_end_s"] < 2.0
     assert any(v["partial"] for v in tr["residual"].values())   # it does move to the ref.
     assert rc == 0 and rep["compensated"] is True and rep["feasible"] is True
+    # the share within spec covers what the residual covers: all of it, as compensated says
+    assert rep["within_spec_pct"]["within"] is True
+    assert rep["within_spec_pct"]["overall"] == pytest.approx(100.0)
     res, chk = _check_plan_file(problem, tmp_path / "home", kin)
     assert chk["breaks"] == []
     # at t = 0 the legs are at mid-stroke (home on the base), after it on the reference
