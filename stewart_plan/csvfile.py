@@ -308,9 +308,10 @@ def _header_error(header: list[str]) -> str | None:
             return (f"'{_cell_text(header[0])}' is a TOML table, not a CSV header: expected "
                     f"a CSV file whose first row names its columns (t_s,x_m,...)")
     seen = set()
-    for h in header:
+    for i, h in enumerate(header):
         if not h:
-            return "empty column name in the header"
+            return ("empty column name at the end of the header (a trailing comma?)"
+                    if i == len(header) - 1 else "empty column name in the header")
         try:
             float(h)
         except ValueError:

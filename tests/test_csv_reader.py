@@ -145,6 +145,18 @@ def test_a_toml_file_given_as_csv_is_named_so(tmp_path, capsys):
     assert f"{f}:2: '[platform]' is a TOML table, not a CSV header" in err
 
 
+def test_a_trailing_comma_is_named(tmp_path):
+    text, _ = _log_text(3)
+    f = tmp_path / "sheet.csv"
+    f.write_text(text.replace("\n", ",\n"))
+    with pytest.raises(StewartInputError, match=r"sheet.csv:1: empty column name at the end "
+                                                r"of the header \(a trailing comma\?\)"):
+        read_numeric_csv(f)
+    f.write_text(text.replace("t_s,x_m", "t_s,,x_m", 1))
+    with pytest.raises(StewartInputError, match=r"sheet.csv:1: empty column name in the header$"):
+        read_numeric_csv(f)
+
+
 def test_files_are_utf8_whatever_the_locale(tmp_path):
     """A UTF-8 comment (and a BOM) in a CSV and a TOML file, read under the C locale."""
     csv_file = tmp_path / "log.csv"
