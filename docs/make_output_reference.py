@@ -134,7 +134,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "residual.<dof>.intervals[]": ("plan, run, simulate", "[t_start_s, t_end_s] of each "
                                    "stretch outside the tolerance"),
     "residual.<dof>.intervals[][]": ("plan, run, simulate", "a time, s"),
-    "within_spec_pct": ("plan, run, simulate", "share of the time within `[spec]`"),
+    "within_spec_pct": ("plan, run, simulate", "share of the time within `[spec]` (after "
+                        "a home start, of the time `residual` covers)"),
     "within_spec_pct.<dof>": ("plan, run, simulate", "per DOF, %"),
     "within_spec_pct.overall": ("plan, run, simulate", "every DOF at once, %"),
     "within_spec_pct.within": ("plan, run, simulate", "true when within spec everywhere"),
@@ -151,7 +152,8 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "transition.t_end_s": (PLAN, "end of the move, s"),
     "transition.counted_as_partial": (PLAN, "false after a home start (the residual and "
                                       "`compensated` cover what follows the move); true "
-                                      "after an optimized start"),
+                                      "after an optimized start, or a home start whose "
+                                      "move lasts to the end of the horizon"),
     "transition.residual": (PLAN, "the move's own residual, as `residual`"),
     "problem": (PLAN, "the problem run"),
     "problem.name": (PLAN, "`[problem] name`"),

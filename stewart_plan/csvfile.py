@@ -299,10 +299,19 @@ def _row_values(cells: list[str], header: list[str], path: str, line: int) -> li
 
 
 def _header_error(header: list[str]) -> str | None:
+    if len(header) == 1:        # a spreadsheet's export with another separator
+        sep = next((s for s in (";", "\t", "|") if s in header[0]), None)
+        if sep is not None:
+            return (f"the header is separated by {sep!r}, not by commas: expected "
+                    f"comma-separated columns (t_s,x_m,...) with '.' as the decimal point")
+        if header[0].startswith("[") and header[0].endswith("]"):   # a problem file
+            return (f"'{_cell_text(header[0])}' is a TOML table, not a CSV header: expected "
+                    f"a CSV file whose first row names its columns (t_s,x_m,...)")
     seen = set()
-    for h in header:
+    for i, h in enumerate(header):
         if not h:
-            return "empty column name in the header"
+            return ("empty column name at the end of the header (a trailing comma?)"
+                    if i == len(header) - 1 else "empty column name in the header")
         try:
             float(h)
         except ValueError:

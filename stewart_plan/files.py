@@ -215,8 +215,9 @@ def check_unknown_columns(table: Table, known_prefixes: Iterable[str]) -> None:
         if not ok:
             stem, unit = split_unit(name)
             if unit is None and "_" in name:
+                known = ", ".join(u for u, k in UNIT_KIND.items() if k in ("length", "angle"))
                 raise input_error(f"column '{name}': unknown unit suffix '{name.rsplit('_', 1)[1]}' "
-                                  f"(known: m, mm, rad, deg)", table.path, table.header_line)
+                                  f"(known: {known})", table.path, table.header_line)
             raise input_error(f"unexpected column '{name}'", table.path, table.header_line)
 
 
@@ -352,7 +353,10 @@ def loads_toml(text: str, source=None) -> dict:
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
         if m:
             base = msg[: m.start()].strip()
-            raise input_error(f"malformed TOML: {base} (column {m.group(2)})", source,
+            hint = ""
+            if str(source or "").lower().endswith(".csv"):   # a motion log given by mistake
+                hint = "; this is a CSV file, expected a problem file (TOML)"
+            raise input_error(f"malformed TOML: {base} (column {m.group(2)}){hint}", source,
                               int(m.group(1))) from None
         raise input_error(f"malformed TOML: {msg}", source) from None
     except RecursionError:
@@ -368,13 +372,27 @@ def load_toml(path: str | os.PathLike) -> dict:
     return loads_toml(read_text(path, "a TOML file"), path)
 
 
+#: a ship's names of the degrees of freedom, and this package's
+_SHIP_DOF_NAMES = {"surge": "x", "sway": "y", "heave": "z", "roll": "rx", "pitch": "ry",
+                   "yaw": "rz"}
+
+
+def _ship_name_match(key: str, known: list[str]) -> str | None:
+    """``rx_deg`` for ``roll_deg`` when it is a known key (and so on for each DOF)."""
+    stem, _, rest = key.partition("_")
+    alias = _SHIP_DOF_NAMES.get(stem.lower())
+    name = f"{alias}_{rest}" if alias and rest else alias
+    return name if name in known else None
+
+
 def reject_unknown(table: Mapping, known: Iterable[str], source, section: str) -> None:
     """Raise for the first key of ``table`` not in ``known``."""
     known = list(known)
     for k in table:
         if k not in known:
             import difflib
-            close = difflib.get_close_matches(k, known, n=1)
+            ship = _ship_name_match(k, known)
+            close = [ship] if ship else difflib.get_close_matches(k, known, n=1)
             hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(known)}"
             raise input_error(f"unknown key{hint}", source, key=f"[{section}] {k}" if section else k)
 
@@ -466,7 +484,10 @@ def get_string(table: Mapping, key: str, default, source, section: str,
     if not isinstance(v, str):
         raise input_error(f"expected a string, got {v!r}", source, key=label)
     if choices is not None and v not in choices:
-        raise input_error(f"'{v}' is not one of: {', '.join(choices)}", source, key=label)
+        choices = list(choices)
+        ship = _ship_name_match(v, choices)
+        hint = f" ('{v}' is '{ship}')" if ship else ""
+        raise input_error(f"'{v}' is not one of: {', '.join(choices)}{hint}", source, key=label)
     return v
 
 

@@ -1,4 +1,6 @@
 """Messages name what the user typed."""
+import json
+
 import pytest
 
 from stewart_plan.cli import main
@@ -85,3 +87,67 @@ def test_empty_names_are_refused(tmp_path, capsys, argv, key):
     argv = [{"M": str(m), "P": str(p)}.get(a, a) for a in argv]
     assert main(argv) == 2
     assert key in err_line(capsys)
+
+
+@pytest.mark.parametrize("body,key", [
+    ("[platform]\nstroke_mm = 0.15\n", "[platform] stroke_mm"),        # metres in a mm key
+    ("[planner]\nstroke_margin_mm = 80\n", "[planner] stroke_margin_mm"),
+])
+def test_no_stroke_inside_the_margins_names_the_key_given(tmp_path, capsys, body, key):
+    assert run_plan(tmp_path, body + "[base]\nduration_s = 1\n") == 2
+    err = err_line(capsys)
+    assert f"p.toml: {key}: a stroke of" in err and "margins of" in err
+    assert ("0.15 mm" in err) == ("stroke_mm = 0.15" in body)
+
+
+def test_simulate_out_of_spec_says_the_share_within(tmp_path, capsys):
+    # a heave beyond the stroke: the top leaves the 1 mm spec at every crest
+    f = tmp_path / "s.toml"
+    f.write_text("[base]\nkind = 'sines'\nduration_s = 3\n[[base.sines]]\ndof = 'z'\n"
+                 "amplitude_mm = 100\nperiod_s = 3\n[spec]\nz_mm = 1\n")
+    assert main(["simulate", str(f), "-o", str(tmp_path / "o"), "--no-figures"]) == 1
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("OUT OF SPEC"))
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    pct = rep["within_spec_pct"]["overall"]
+    assert 0 <= pct < 100
+    assert line.startswith(f"OUT OF SPEC: within [spec] {pct:.1f} % of the time;")
+
+
+def test_an_unknown_unit_lists_every_unit_a_pose_column_takes(tmp_path, capsys):
+    from stewart_plan.files import UNIT_FACTORS, UNIT_KIND
+    f = tmp_path / "log.csv"
+    f.write_text("t_s,x_cm,y_m,z_m,rx_deg,ry_deg,rz_deg,temp_C\n0,1,0,0.49,0,0,0,20\n")
+    assert main(["check", str(f)]) == 2
+    err = err_line(capsys)
+    assert f"{f}:1: column 'temp_C': unknown unit suffix 'C'" in err
+    listed = err.split("(known: ")[1].rstrip(")\n").split(", ")
+    # every unit listed is converted, and x_cm above was read with one of them
+    assert "cm" in listed and all(u in UNIT_FACTORS and UNIT_KIND[u] in ("length", "angle")
+                                  for u in listed)
+
+
+def test_a_csv_given_as_the_problem_file_is_named_so(tmp_path, capsys):
+    f = tmp_path / "log.csv"
+    f.write_text("t_s,x_m,y_m,z_m,rx_deg,ry_deg,rz_deg\n0,0,0,0.49,0,0,0\n")
+    assert main(["plan", str(f), "-o", str(tmp_path / "o")]) == 2
+    err = err_line(capsys)
+    assert err.startswith(f"stewart-plan plan: error: {f}:1: malformed TOML: ")
+    assert err.rstrip().endswith("this is a CSV file, expected a problem file (TOML)")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("key,meant", [("roll_deg", "rx_deg"), ("pitch_deg", "ry_deg"),
+                                       ("yaw_deg", "rz_deg"), ("heave_mm", "z_mm"),
+                                       ("surge_mm", "x_mm"), ("Sway_mm", "y_mm")])
+def test_a_ship_name_of_a_dof_suggests_the_key(tmp_path, capsys, key, meant):
+    assert run_plan(tmp_path, f"[base]\nduration_s = 1\n[spec]\n{key} = 1\n") == 2
+    assert f"[spec] {key}: unknown key; did you mean '{meant}'?" in err_line(capsys)
+
+
+def test_a_ship_name_as_a_dof_value_says_which_it_is(tmp_path, capsys):
+    assert run_plan(tmp_path, "[base]\nkind = 'sines'\nduration_s = 1\n[[base.sines]]\n"
+                              "dof = 'heave'\namplitude_mm = 3\nperiod_s = 2\n") == 2
+    err = err_line(capsys)
+    assert "[base.sines #1] dof: 'heave' is not one of: x, y, z, rx, ry, rz ('heave' is 'z')" \
+        in err
