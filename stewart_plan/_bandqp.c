@@ -590,9 +590,31 @@ int bandqp_solve(int64_t n, int64_t b, const double *Hb, const double *q, int64_
         double slack = side ? us[r] - Ax[r] : Ax[r] - ls[r];
         double zc = fmax(side ? zu_out[order[r]] : zl_out[order[r]], 1e-8);
         if (elastic) zc = fmin(zc, 0.5 * rho);
-        double t = elastic ? viol : 0;
-        double sv = fmax(slack + t, fmin(wmu / zc, wcap));
-        *Z = fmax(zc, wmu / sv);
+        double rg = rs ? rs[r] : 0, t, sv;
+        if (rg > 0) {
+          /* A quadratically elastic row (a dead band's) gives way by reg z at its
+             multiplier z, and its residual a'x - l + t - s + reg z (lower side) counts
+             that: the l1 give-way t takes only what reg z leaves, and z is the least
+             z >= zc with s z >= WARM_MU at s = slack + t + reg z (the root of
+             reg z^2 + (slack + t) z = WARM_MU), so the start has no primal residual.
+             With the violation in t and s as for a hard row and z raised to WARM_MU /
+             WARM_SLACK_CAP, it started reg z off (12 on a small QP whose rows give way
+             by 1.6), and on the corpus's cases with a dead band a warm QP took
+             1.5-2.5x the interior-point iterations of a cold one. */
+          t = elastic ? fmax(viol - rg * zc, 0) : 0;
+          double base = slack + t, zz = zc;
+          if ((base + rg * zc) * zc < wmu) {     /* the root, without cancellation */
+            double q = sqrt(base * base + 4 * rg * wmu);
+            zz = base >= 0 ? 2 * wmu / (base + q) : (q - base) / (2 * rg);
+          }
+          if (elastic) zz = fmin(zz, 0.5 * rho);
+          sv = fmax(base + rg * zz, fmin(wmu / zz, wcap));
+          *Z = zz;
+        } else {
+          t = elastic ? viol : 0;
+          sv = fmax(slack + t, fmin(wmu / zc, wcap));
+          *Z = fmax(zc, wmu / sv);
+        }
         if (elastic) { *Z = fmin(*Z, 0.5 * rho); *Y = rho - *Z; *T = t + wmu / *Y; sv += wmu / *Y; }
         *S = sv;
       }

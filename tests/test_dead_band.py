@@ -71,6 +71,35 @@ def test_quadratically_elastic_rows_solve_the_dead_band_qp(seed):
     np.testing.assert_allclose(a[over] - hi[over], reg[over] * zu[over], rtol=1e-4, atol=1e-8)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_warm_start_of_rows_beyond_their_band_starts_on_their_residual(seed, capfd,
+                                                                          monkeypatch):
+    """Warm-started from its own solution, an elastic dead-band QP whose soft rows give
+    way starts with (almost) no primal residual: a soft row's give-way reg z is part of
+    its residual, so its slack and elastic variable must not count the violation again.
+    The first iterate's largest primal residual (BANDQP_DEBUG's ``rp``) stays within
+    the warm start's slack cap of 0.01 instead of reg z; the warm solve ends at the cold
+    one's solution in fewer iterations."""
+    H, Hb, q, c0, Ar, A, lo, hi, reg = _soft_qp(seed)
+    q = 3 * q                                    # push soft rows beyond their bands
+    kw = dict(tol=1e-8, elastic=1e3, reg=reg)
+    x, zl, zu, st, it = bandqp.solve(Hb, q, c0, Ar, lo, hi, np.zeros(q.size), **kw)
+    assert st == "Solve_Succeeded"
+    a = A @ x
+    soft = reg > 0
+    give = np.maximum(a - hi, lo - a)[soft]
+    assert np.max(give) > 0.3                    # soft rows give way: reg z is large
+    capfd.readouterr()
+    monkeypatch.setenv("BANDQP_DEBUG", "1")
+    xw, _, _, stw, itw = bandqp.solve(Hb, q, c0, Ar, lo, hi, x, z0=(zl, zu), **kw)
+    err = capfd.readouterr().err
+    first = next(line for line in err.splitlines() if line.startswith("it 0 "))
+    rp = float(first.split()[5])
+    assert rp <= 1e-2 + 1e-12, first
+    assert stw == "Solve_Succeeded" and itw < it
+    np.testing.assert_allclose(xw, x, atol=1e-6)
+
+
 def test_reg_is_validated():
     H, Hb, q, c0, Ar, A, lo, hi, reg = _soft_qp(0)
     with pytest.raises(ValueError, match="reg"):
