@@ -77,6 +77,11 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
                             "from this input"),
     "check.all_limits_checked": ("plan, run, check, smooth", "true when every limit of the "
                                  "platform could be checked from this input"),
+    "check.pose_samples": ("plan, run, check, smooth", "how many samples the joint "
+                           "angles, the singularity guard and the forces were checked at: "
+                           "every sample of poses; of leg setpoints those where the base's "
+                           "motion is given (a run's homing and parking lie outside its "
+                           "`plan.csv`), 0 without it"),
     "check.verdict": ("plan, run, check, smooth", "the verdict as printed, naming the limits "
                       "left unchecked (e.g. `FEASIBLE for the limits checked; not checked: "
                       "speed, accel, jerk (too few samples: 1).`)"),
@@ -574,8 +579,11 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
          "rates and accelerations at the knot, the upper's (`x_m_s` … `rz_deg_s`, "
          "`x_m_s2` … `rz_deg_s2`: m/s, deg/s, m/s², deg/s²) then the base's (`base_x_m_s` "
          "… `base_rz_deg_s2`). `stewart-plan check plan.csv` reads its poses with those "
-         "rates and ignores the strokes, forces, powers and the tool point; "
-         "`stewart-plan smooth plan.csv` reads it back."),
+         "rates, refuses a file whose strokes are not its poses' on the platform checked "
+         "against (a plan of another platform: give `--platform PROBLEM.toml`), and "
+         "ignores the forces, powers and the tool point; `stewart-plan smooth plan.csv` "
+         "reads it back, and `stewart-plan check setpoints.csv --base plan.csv` checks "
+         "the exported setpoints on the plan's base motion."),
         ("setpoints.csv", "run, smooth", csv_header("mm"),
          "One row per controller tick (1 kHz by default): stroke, speed, acceleration of each "
          "leg. `t_s` is the problem's time: compensation starts at 0, the homing move from "

@@ -161,6 +161,58 @@ def test_a_plan_checked_with_its_problem_file_has_the_plans_margins(tmp_path, ca
     capsys.readouterr()
 
 
+def test_a_plan_checked_against_another_platform_is_refused(tmp_path, capsys):
+    """A plan.csv's strokes are those of its poses on its own platform: a file whose
+    strokes are not (another platform's plan, checked without its problem file) would
+    be judged on strokes it never had, so it is bad input naming the line and leg."""
+    p = Platform.paper()
+    t = np.linspace(0, 1, 11)
+    pose = np.zeros((11, 6))
+    pose[:, 2] = p.home_height()
+    D = np.full((11, 6), 75.0)
+    D[7, 4] += 0.5                          # leg 5 at t = 0.7 s, the file's line 9
+    hdr = (POSE_HDR + ",base_x_m,base_y_m,base_z_m,base_rx_deg,base_ry_deg,base_rz_deg,"
+           + ",".join(f"D{i}_mm" for i in range(1, 7)))
+    f = write_rows(tmp_path / "plan.csv", hdr,
+                   np.hstack([t[:, None], pose, np.zeros((11, 6)), D]))
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert f"{f}:9:" in err and "leg 5" in err and "75.500 mm in the file" in err
+    assert "--platform" in err
+
+
+def test_run_setpoints_checked_on_the_plans_base_motion(tmp_path, capsys):
+    """check setpoints.csv --base plan.csv: the plan's base motion (its base_ columns and
+    exact rates) gives the poses over the plan's horizon, and there the joint angles and
+    the forces are those of run's own check of the same setpoints; homing and parking,
+    outside the horizon, keep their leg checks."""
+    f = tmp_path / "p.toml"
+    f.write_text("[platform]\nmax_speed_mm_s = 150\n[payload]\nmass_kg = 60\n"
+                 "[base]\nkind = 'sines'\nduration_s = 2\n[[base.sines]]\ndof = 'z'\n"
+                 "amplitude_mm = 20\nperiod_s = 2\n[[base.sines]]\ndof = 'rx'\n"
+                 "amplitude_deg = 2\nperiod_s = 3\n")
+    out = tmp_path / "o"
+    assert main(["run", str(f), "-o", str(out), "--quiet", "--no-figures"]) == 0
+    run = json.loads((out / "report.json").read_text())["setpoints"]
+    js = tmp_path / "c.json"
+    assert main(["check", str(out / "setpoints.csv"), "--base", str(out / "plan.csv"),
+                 "--platform", str(f), "--json", str(js)]) == 0
+    chk = json.loads(js.read_text())
+    for k in ("psi", "gamma", "singularity", "push_force", "pull_force", "leg_power"):
+        assert chk["margins"][k]["margin"] is not None, k
+        # run checks its setpoints unrounded, the file holds them to 1e-6 mm
+        assert chk["margins"][k]["margin"] == pytest.approx(
+            run["margins"][k]["margin"], rel=1e-4, abs=1e-3), k
+    text = capsys.readouterr().out
+    assert "where the base's motion is given" in text
+    # a base file the setpoints never meet is bad input
+    late = write_rows(tmp_path / "late.csv", POSE_HDR,
+                      [[100.0 + i, 0, 0, 0, 0, 0, 0] for i in range(5)])
+    assert main(["check", str(out / "setpoints.csv"), "--base", str(late)]) == 2
+    assert "no setpoint within it" in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------- bad input
 
 GOOD_ROWS = ["0,0,0,0.49,0,0,0", "0.1,0,0,0.49,0,0,0", "0.2,0,0,0.49,0,0,0"]

@@ -170,10 +170,13 @@ def test_cli_checks_setpoints_with_base_columns_or_file_and_reads_the_payload(tm
     d2 = json.loads(js2.read_text())
     assert d2["margins"]["push_force"]["margin"] == pytest.approx(
         d["margins"]["push_force"]["margin"], rel=1e-4)
-    # a base file that does not cover the setpoints, and one given twice: exit 2
+    assert d2["check"]["pose_samples"] == d2["check"]["samples"] == t.size
+    # a base file that covers a part of the setpoints: the poses there, and the report
+    # says at how many samples; a base file given twice is bad input
     np.savetxt(base, np.hstack([t[:100, None], _file_pose(s[1])[:100]]), delimiter=",",
                header="t_s," + ",".join(POSES), comments="", fmt="%.15g")
-    assert main(["check", str(bare), "--base", str(base)]) == 2
+    assert main(["check", str(bare), "--base", str(base), "--json", str(js2)]) == 0
+    assert json.loads(js2.read_text())["check"]["pose_samples"] == 100
     assert main(["check", str(with_cols), "--base", str(base)]) == 2
 
 

@@ -57,8 +57,9 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--outdir", metavar="DIR", help="write PNG plots of the leg quantities")
     p.add_argument("--base", metavar="BASE.csv",
                    help="leg setpoints only: the base's motion (t_s,x_m,y_m,z_m,rx_deg,"
-                        "ry_deg,rz_deg, covering the setpoints' times); the upper poses then "
-                        "follow by forward kinematics and every limit is checked")
+                        "ry_deg,rz_deg, or the plan.csv the setpoints came from); the upper "
+                        "poses then follow by forward kinematics and every limit is checked "
+                        "where it is given (a run's homing and parking lie outside its plan)")
     p.set_defaults(func=run)
 
 

@@ -198,12 +198,14 @@ def check_csv(path, platform: Platform, kin=None, *,
                 rB, aB = pose_derivatives(t, qB, source=path, lines=table.lines,
                                           columns=pose_column_names(cols, "base_"))
             lower = (qB, rB, aB)
-        elif base is not None:
-            lower = base_at(base, t)
+        index = None
+        if base is not None:
+            index, lower = _base_within_span(base, t)
         if lower is None:
             return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance)
         return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance,
                                lower=lower[0], lower_rate=lower[1], lower_acc=lower[2],
+                               pose_index=index,
                                kin=kin if kin is not None and kin.platform == platform
                                else None, dynamics=dynamics)
     if base is not None:
@@ -213,26 +215,76 @@ def check_csv(path, platform: Platform, kin=None, *,
     if kin is None or kin.platform != platform:
         from ..kinematics import Kinematics
         kin = Kinematics(platform)
+    _strokes_match(table, kin, upper, lower)
     rep = check_poses(kin, t, upper, lower, source=path, tolerance=tolerance,
                       lines=table.lines, columns=names, dynamics=dynamics, **rates)
     return dataclasses.replace(rep, ignored_columns=dropped) if dropped else rep
 
 
+def _strokes_match(table: Table, kin, upper: np.ndarray, lower) -> None:
+    """A pose CSV with the strokes ``D1_mm … D6_mm`` (a ``plan.csv``) checked against
+    another platform than its own would be judged on strokes it never had: the
+    strokes of its poses on ``kin``'s platform must be the file's (to 0.01 mm), else
+    :class:`StewartInputError` names the leg, the line and both strokes."""
+    cols = {}
+    for name in table.columns:
+        m = _SETPOINT_RE.match(name)
+        if m and m.group(1) == "D" and m.group(3) in UNIT_FACTORS \
+                and UNIT_KIND.get(m.group(3)) == "length":
+            cols[int(m.group(2))] = table.column(name) * UNIT_FACTORS[m.group(3)]
+    if sorted(cols) != [1, 2, 3, 4, 5, 6]:
+        return
+    D = np.column_stack([cols[i] for i in range(1, 7)])
+    stroke = kin.legs(upper, lower).stroke
+    diff = np.abs(stroke - D)
+    diff[~np.isfinite(diff)] = np.inf
+    k, i = np.unravel_index(np.argmax(diff), diff.shape)
+    if diff[k, i] > 1e-5:
+        raise input_error(
+            f"the strokes are not those of the poses on platform '{kin.platform.name}': "
+            f"leg {i + 1} {stroke[k, i] * 1e3:.3f} mm from the poses, {D[k, i] * 1e3:.3f} mm "
+            "in the file; check it against the platform it was planned for "
+            "(--platform PROBLEM.toml)", table.path, int(table.lines[k]))
+
+
+def _base_within_span(path, t: np.ndarray):
+    """The base's motion of ``path`` (:func:`base_at`) at the setpoints' times ``t`` (N,)
+    within the file's span: (their indices (M,), or None when every time is within it;
+    poses, rates and accelerations (M, 6) SI).  A run's setpoints home before and park
+    after the plan's horizon, where its ``plan.csv`` gives no base motion; those
+    samples keep their leg checks only.  No time within the span is bad input."""
+    tb = time_column(read_numeric_csv(path))
+    span = 1e-9 * max(1.0, tb[-1] - tb[0])
+    inside = (t >= tb[0] - span) & (t <= tb[-1] + span)
+    if not inside.any():
+        raise input_error(f"the base's motion covers {tb[0]:g}..{tb[-1]:g} s, the "
+                          f"setpoints {t[0]:g}..{t[-1]:g} s: no setpoint within it", path)
+    if inside.all():
+        return None, base_at(path, t)
+    idx = np.flatnonzero(inside)
+    return idx, base_at(path, t[idx])
+
+
 def base_at(path, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The base's motion of a pose CSV (``t_s, x_m … rz_deg``: the base's pose, as in
-    ``[base] kind = "csv"``) at the times ``t`` (N,): poses, rates and accelerations
-    (N, 6), SI.  On the file's own times, 5-sample stencil derivatives (as a pose check
-    takes); elsewhere the cubic spline through the samples (angles unwrapped) and its
+    """The base's motion of a pose CSV at the times ``t`` (N,): poses, rates and
+    accelerations (N, 6), SI.  The file is the base's pose (``t_s, x_m … rz_deg``, as in
+    ``[base] kind = "csv"``), or a ``plan.csv``, whose ``base_x_m …`` columns and, when
+    it gives them, the base's exact rates and accelerations are taken (between its
+    knots the quintic Hermite through them, as ``smooth`` checks its setpoints).  A
+    pose file: on its own times, 5-sample stencil derivatives (as a pose check takes);
+    elsewhere the cubic spline through the samples (angles unwrapped) and its
     derivatives.  ``t`` must lie within the file's span."""
     from ..kinematics import MAX_POSE_VALUE
     table = read_numeric_csv(path)
     tb = time_column(table)
-    check_unknown_columns(table, ("",))
-    qB = pose_columns(table, "", max_abs=MAX_POSE_VALUE)
     span = 1e-9 * max(1.0, tb[-1] - tb[0])
     if t[0] < tb[0] - span or t[-1] > tb[-1] + span:
         raise input_error(f"the base's motion covers {tb[0]:g}..{tb[-1]:g} s, the "
                           f"setpoints {t[0]:g}..{t[-1]:g} s", path)
+    if any(c.startswith("base_") for c in table.columns):
+        return _plan_base_at(table, tb, t)
+    check_unknown_columns(table, ("",))
+    qB = pose_columns(table, "", max_abs=MAX_POSE_VALUE)
     if tb.size == t.size and np.allclose(tb, t, rtol=0, atol=1e-9):
         rB, aB = pose_derivatives(tb, qB, source=path, lines=table.lines,
                                   columns=pose_column_names(table, ""))
@@ -245,3 +297,19 @@ def base_at(path, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sp = CubicSpline(tb, unwrap_angles(qB), axis=0)
     tt = np.clip(t, tb[0], tb[-1])
     return sp(tt), sp(tt, 1), sp(tt, 2)
+
+
+def _plan_base_at(table: Table, tb: np.ndarray, t: np.ndarray):
+    """:func:`base_at` of a table with ``base_`` columns (a ``plan.csv``)."""
+    from ..kinematics import MAX_POSE_VALUE
+    from ..motion import Trajectory
+    poses, _ = _split_leg_columns(table)
+    poses, given = split_rate_columns(poses)
+    check_unknown_columns(poses, ("", "base_"))
+    qB = pose_columns(poses, "base_", max_abs=MAX_POSE_VALUE)
+    rB, aB = check_given_rates(tb, qB, given, "base_", table.path, table.lines)
+    if rB is None:
+        rB, aB = pose_derivatives(tb, qB, source=table.path, lines=table.lines,
+                                  columns=pose_column_names(poses, "base_"))
+    m = Trajectory(tb, qB, rB, aB).sample(np.clip(t, tb[0], tb[-1]))
+    return m.pose, m.rate, m.acc

@@ -283,6 +283,7 @@ class FeasibilityReport:
                 "t_end_s": float(t[-1]),
                 "not_checked": list(self.not_checked),
                 "all_limits_checked": not self.unchecked_limits,
+                "pose_samples": self._pose_samples(),
                 "verdict": self.verdict(),
                 "ignored_columns": list(self.ignored_columns),
             },
@@ -292,6 +293,15 @@ class FeasibilityReport:
         if extra:
             d.update(extra)
         return d
+
+    def _pose_samples(self) -> int:
+        """How many samples the pose limits (joint angles, singularity, forces) were
+        checked at: every one of a pose input; of leg setpoints, those where the base's
+        motion is given (none without it)."""
+        tr = self.trajectory
+        if tr.pose_index is not None:
+            return int(tr.pose_index.size)
+        return int(tr.t.size) if tr.psi is not None else 0
 
     def table(self, max_violations: int = 50) -> str:
         """A human-readable summary: one row per limit, then the violations in time order."""
