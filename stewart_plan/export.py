@@ -314,7 +314,9 @@ def write_setpoints(setpoints: Setpoints, outdir: str | os.PathLike, *,
 
     Setpoints that break a limit are refused (:class:`ExportRefused`, nothing written)
     unless ``allow_violations``.  The verdict comes from ``report`` when given, else
-    from checking the setpoints against ``platform`` here.
+    from checking the setpoints against ``platform`` here.  Each file is written to a
+    temporary name and renamed; the folder's ``manifest.json`` is the command line's
+    (its staged folder), not written here.
 
     Parameters
     ----------

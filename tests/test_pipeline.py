@@ -239,6 +239,18 @@ def test_cli_plan_missing_file_and_bad_duration(tmp_path, capsys):
     assert files_in(out) == []
 
 
+def test_cli_plan_duration_beyond_the_horizon_says_so(tmp_path, capsys):
+    """--duration longer than the horizon plans the whole horizon, and says so."""
+    f = write(tmp_path, WITHIN_TOML.format(duration=1.0))
+    out = tmp_path / "out"
+    assert main(["plan", str(f), "-o", str(out), "--duration", "50", "--quiet"]) == 0
+    err = capsys.readouterr().err.strip()
+    assert err == ("note: --duration 50 s is longer than the problem's horizon (1 s): "
+                   "the whole horizon is used")
+    t = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1, usecols=0)
+    assert t[-1] == pytest.approx(1.0)
+
+
 def test_cli_plan_unwritable_output(tmp_path, capsys):
     f = write(tmp_path, WITHIN_TOML.format(duration=1.0))
     blocker = tmp_path / "a_file"

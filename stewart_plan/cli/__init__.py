@@ -83,6 +83,9 @@ def load_problem_arg(path: str | None, duration: float | None):
         check_run_size(duration, problem.planner.dt, problem.smoothing.rate_hz,
                        key="--duration",
                        n_components=wave_components(problem.base))
+        if duration > problem.duration:     # "only the first S s": all of them, said once
+            print(f"note: --duration {duration:g} s is longer than the problem's horizon "
+                  f"({problem.duration:g} s): the whole horizon is used", file=sys.stderr)
         problem = problem.with_duration(duration)
     return problem
 
