@@ -323,6 +323,40 @@ def test_the_real_time_set_up_is_what_it_reports_and_is_undone_on_exit():
         helper.join(5)
 
 
+def _mapping_locked_kb(addr: int) -> int:
+    """The ``Locked:`` kB of the mapping that starts at ``addr`` (/proc/self/smaps)."""
+    block = Path("/proc/self/smaps").read_text().split(f"{addr:x}-", 1)[1]
+    return int(re.search(r"Locked:\s+(\d+) kB", block)[1])
+
+
+def test_locked_memory_maps_fresh_pages_only_when_touched():
+    """With the memory locked, a mapping made later (as the interpreter maps a 1 MiB
+    arena inside a tick) costs no page fault when it is made, one per page when each
+    is first written, and the written pages are locked (the kernel's own account)."""
+    import ctypes
+    import mmap
+    import resource
+
+    def faults():
+        return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+    with R.realtime_priority("auto") as st:
+        if not st["memory_locked"]:
+            pytest.skip("memory locking not permitted here")
+        f0 = faults()
+        m = mmap.mmap(-1, 1 << 20)
+        f1 = faults()
+        for i in range(0, 1 << 19, mmap.PAGESIZE):     # its first half
+            m[i] = 1
+        f2 = faults()
+        addr = ctypes.addressof(ctypes.c_char.from_buffer(m))
+        locked = _mapping_locked_kb(addr)
+        del m
+    pages = (1 << 19) // mmap.PAGESIZE
+    assert f1 - f0 < pages // 8                   # not filled when made (256 pages)
+    assert pages <= f2 - f1 <= pages + 8           # a fault per page written
+    assert locked == (1 << 19) // 1024             # exactly the written half, locked
+
+
 def test_a_refused_real_time_set_up_runs_at_normal_priority_and_says_so(monkeypatch):
     def refuse(*args, **kw):
         raise PermissionError(errno.EPERM, os.strerror(errno.EPERM))

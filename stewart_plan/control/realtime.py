@@ -36,7 +36,7 @@ SWITCH_INTERVAL_S = 2e-4
 RT_PRIORITY = 20
 #: the MPC's process: this much nicer than the loop's ordinary processes
 HELPER_NICE = 5
-_MCL_CURRENT, _MCL_FUTURE = 1, 2
+_MCL_CURRENT, _MCL_FUTURE, _MCL_ONFAULT = 1, 2, 4
 #: a paced loop that has not slept for this long (s: every period overran) sleeps
 #: :data:`YIELD_S` before its next period
 YIELD_AFTER_S, YIELD_S = 0.5, 1e-3
@@ -175,7 +175,14 @@ def _lock_memory(status: dict, undo: list) -> None:
         return
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+        if libc.mlockall(_MCL_CURRENT) != 0:
+            raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+        # future mappings locked page by page as they are first touched: locked whole,
+        # each is filled at once when mapped, and the interpreter maps its small-object
+        # arenas 1 MiB at a time, inside a tick (256 page faults, 0.4-3.5 ms); without
+        # MCL_ONFAULT (Linux < 4.4) filled whole
+        if libc.mlockall(_MCL_FUTURE | _MCL_ONFAULT) != 0 and \
+                libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
             raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
     except (OSError, AttributeError) as exc:
         status["notes"].append(f"memory not locked (mlockall: {_why(exc)})")
@@ -282,8 +289,9 @@ class Pacer:
     waiting (``threading.Event.wait``: a stop interrupts the wait)."""
 
     def __init__(self, period_s: float, start: float | None = None, sleep=None,
-                 skip: bool = True, catch_up: int = 2):
+                 skip: bool = True, catch_up: int = 2, spin_s: float = 0.0):
         self.period = float(period_s)
+        self.spin = min(max(float(spin_s), 0.0), self.period)
         self.skip = skip             # False: every period runs, late ones at once
         self.catch_up = max(1, int(catch_up))
         self.start = time.monotonic() if start is None else float(start)
@@ -307,11 +315,17 @@ class Pacer:
             if self._sleep(YIELD_S):
                 return None
             now = self._slept = time.monotonic()
-        while now < due:
-            if self._sleep(min(due - now, 0.05)):
+        # sleep until spin s before the period begins, then read the clock until it
+        # does; a loop already inside that window sleeps to the start instead, so it
+        # spins only after a sleep (at most spin s of every period)
+        wake = due - self.spin if now < due - self.spin else due
+        while now < wake:
+            if self._sleep(min(wake - now, 0.05)):
                 return None
             now = time.monotonic()
             self._slept = now
+        while now < due:
+            now = time.monotonic()
         behind = int((now - due) // self.period) if self.skip else 0
         if behind >= self.catch_up:  # far behind: to the period under way
             self.skipped += behind
