@@ -118,10 +118,10 @@ def realtime_priority(mode: str = "auto", helpers=()):
     mode, ``scheduler`` "fifo" or "normal", ``priority``, ``memory_locked``, ``cpu`` the
     loop's core, ``helper_cpus``, ``notes`` what was not permitted, in words).
 
-    * Its memory is locked (``mlockall``, current and future pages; only where the
-      process may lock without limit): the system pages out cold pages of the process
-      (its code among them) and reads them back from disk on the next touch, inside a
-      tick; locked pages stay.
+    * Its memory is locked (``mlockall``, current and future pages, a future page when
+      it is first touched; only where the process may lock without limit): the system
+      pages out cold pages of the process (its code among them) and reads them back
+      from disk on the next touch, inside a tick; locked pages stay.
     * The thread runs SCHED_FIFO at :data:`RT_PRIORITY`: an ordinary process no longer
       preempts it (it sleeps between periods, so it leaves its core to them).
     * With two cores or more, the thread takes the allowed core that serves the fewest
@@ -289,9 +289,8 @@ class Pacer:
     waiting (``threading.Event.wait``: a stop interrupts the wait)."""
 
     def __init__(self, period_s: float, start: float | None = None, sleep=None,
-                 skip: bool = True, catch_up: int = 2, spin_s: float = 0.0):
+                 skip: bool = True, catch_up: int = 2):
         self.period = float(period_s)
-        self.spin = min(max(float(spin_s), 0.0), self.period)
         self.skip = skip             # False: every period runs, late ones at once
         self.catch_up = max(1, int(catch_up))
         self.start = time.monotonic() if start is None else float(start)
@@ -315,17 +314,11 @@ class Pacer:
             if self._sleep(YIELD_S):
                 return None
             now = self._slept = time.monotonic()
-        # sleep until spin s before the period begins, then read the clock until it
-        # does; a loop already inside that window sleeps to the start instead, so it
-        # spins only after a sleep (at most spin s of every period)
-        wake = due - self.spin if now < due - self.spin else due
-        while now < wake:
-            if self._sleep(min(wake - now, 0.05)):
+        while now < due:
+            if self._sleep(min(due - now, 0.05)):
                 return None
             now = time.monotonic()
             self._slept = now
-        while now < due:
-            now = time.monotonic()
         behind = int((now - due) // self.period) if self.skip else 0
         if behind >= self.catch_up:  # far behind: to the period under way
             self.skipped += behind
