@@ -357,6 +357,38 @@ def test_locked_memory_maps_fresh_pages_only_when_touched():
     assert locked == (1 << 19) // 1024             # exactly the written half, locked
 
 
+def test_without_lock_on_fault_future_mappings_are_locked_whole(monkeypatch):
+    """A kernel that refuses MCL_ONFAULT (before Linux 4.4: EINVAL) still gets every
+    page locked, future mappings filled when made; one that refuses locking itself
+    leaves the memory unlocked and says so."""
+    calls = []
+
+    class _Libc:
+        def __init__(self, refuse):
+            self.refuse = refuse
+
+        def mlockall(self, flags):
+            calls.append(flags)
+            return -1 if self.refuse(flags) else 0
+
+        def munlockall(self):
+            calls.append("unlock")
+            return 0
+    monkeypatch.setattr(R, "_may_lock_all", lambda: True)
+    for refuse, locked, made in ((lambda f: f & R._MCL_ONFAULT, True,
+                                  [R._MCL_CURRENT, R._MCL_FUTURE | R._MCL_ONFAULT,
+                                   R._MCL_CURRENT | R._MCL_FUTURE, "unlock"]),
+                                 (lambda f: True, False, [R._MCL_CURRENT])):
+        calls.clear()
+        monkeypatch.setattr(R.ctypes, "CDLL", lambda *a, _r=refuse, **k: _Libc(_r))
+        st, undo = {"memory_locked": False, "notes": []}, []
+        R._lock_memory(st, undo)
+        for step in undo:
+            step()
+        assert st["memory_locked"] is locked and calls == made
+        assert bool(st["notes"]) is not locked
+
+
 def test_a_refused_real_time_set_up_runs_at_normal_priority_and_says_so(monkeypatch):
     def refuse(*args, **kw):
         raise PermissionError(errno.EPERM, os.strerror(errno.EPERM))
