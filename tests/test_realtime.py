@@ -359,8 +359,8 @@ def test_locked_memory_maps_fresh_pages_only_when_touched():
 
 def test_without_lock_on_fault_future_mappings_are_locked_whole(monkeypatch):
     """A kernel that refuses MCL_ONFAULT (before Linux 4.4: EINVAL) still gets every
-    page locked, future mappings filled when made; one that refuses locking itself
-    leaves the memory unlocked and says so."""
+    page locked, future mappings filled when made; one that refuses locking leaves
+    the memory unlocked and says so."""
     calls = []
 
     class _Libc:
@@ -378,7 +378,12 @@ def test_without_lock_on_fault_future_mappings_are_locked_whole(monkeypatch):
     for refuse, locked, made in ((lambda f: f & R._MCL_ONFAULT, True,
                                   [R._MCL_CURRENT, R._MCL_FUTURE | R._MCL_ONFAULT,
                                    R._MCL_CURRENT | R._MCL_FUTURE, "unlock"]),
-                                 (lambda f: True, False, [R._MCL_CURRENT])):
+                                 (lambda f: True, False, [R._MCL_CURRENT]),
+                                 # the present pages locked, every future lock
+                                 # refused: unlocked again
+                                 (lambda f: f != R._MCL_CURRENT, False,
+                                  [R._MCL_CURRENT, R._MCL_FUTURE | R._MCL_ONFAULT,
+                                   R._MCL_CURRENT | R._MCL_FUTURE, "unlock"])):
         calls.clear()
         monkeypatch.setattr(R.ctypes, "CDLL", lambda *a, _r=refuse, **k: _Libc(_r))
         st, undo = {"memory_locked": False, "notes": []}, []

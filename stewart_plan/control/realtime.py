@@ -183,7 +183,9 @@ def _lock_memory(status: dict, undo: list) -> None:
         # MCL_ONFAULT (Linux < 4.4) filled whole
         if libc.mlockall(_MCL_FUTURE | _MCL_ONFAULT) != 0 and \
                 libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
-            raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+            err = ctypes.get_errno()
+            libc.munlockall()
+            raise OSError(err, os.strerror(err))
     except (OSError, AttributeError) as exc:
         status["notes"].append(f"memory not locked (mlockall: {_why(exc)})")
         return
