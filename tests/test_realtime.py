@@ -323,6 +323,77 @@ def test_the_real_time_set_up_is_what_it_reports_and_is_undone_on_exit():
         helper.join(5)
 
 
+def _mapping_locked_kb(addr: int) -> int:
+    """The ``Locked:`` kB of the mapping that starts at ``addr`` (/proc/self/smaps)."""
+    block = Path("/proc/self/smaps").read_text().split(f"{addr:x}-", 1)[1]
+    return int(re.search(r"Locked:\s+(\d+) kB", block)[1])
+
+
+def test_locked_memory_maps_fresh_pages_only_when_touched():
+    """With the memory locked, a mapping made later (as the interpreter maps a 1 MiB
+    arena inside a tick) costs no page fault when it is made, one per page when each
+    is first written, and the written pages are locked (the kernel's own account)."""
+    import ctypes
+    import mmap
+    import resource
+
+    def faults():
+        return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+    with R.realtime_priority("auto") as st:
+        if not st["memory_locked"]:
+            pytest.skip("memory locking not permitted here")
+        f0 = faults()
+        m = mmap.mmap(-1, 1 << 20)
+        f1 = faults()
+        for i in range(0, 1 << 19, mmap.PAGESIZE):     # its first half
+            m[i] = 1
+        f2 = faults()
+        addr = ctypes.addressof(ctypes.c_char.from_buffer(m))
+        locked = _mapping_locked_kb(addr)
+        del m
+    pages = (1 << 19) // mmap.PAGESIZE
+    assert f1 - f0 < pages // 8                   # not filled when made (256 pages)
+    assert pages <= f2 - f1 <= pages + 8           # a fault per page written
+    assert locked == (1 << 19) // 1024             # exactly the written half, locked
+
+
+def test_without_lock_on_fault_future_mappings_are_locked_whole(monkeypatch):
+    """A kernel that refuses MCL_ONFAULT (before Linux 4.4: EINVAL) still gets every
+    page locked, future mappings filled when made; one that refuses locking leaves
+    the memory unlocked and says so."""
+    calls = []
+
+    class _Libc:
+        def __init__(self, refuse):
+            self.refuse = refuse
+
+        def mlockall(self, flags):
+            calls.append(flags)
+            return -1 if self.refuse(flags) else 0
+
+        def munlockall(self):
+            calls.append("unlock")
+            return 0
+    monkeypatch.setattr(R, "_may_lock_all", lambda: True)
+    for refuse, locked, made in ((lambda f: f & R._MCL_ONFAULT, True,
+                                  [R._MCL_CURRENT, R._MCL_FUTURE | R._MCL_ONFAULT,
+                                   R._MCL_CURRENT | R._MCL_FUTURE, "unlock"]),
+                                 (lambda f: True, False, [R._MCL_CURRENT]),
+                                 # the present pages locked, every future lock
+                                 # refused: unlocked again
+                                 (lambda f: f != R._MCL_CURRENT, False,
+                                  [R._MCL_CURRENT, R._MCL_FUTURE | R._MCL_ONFAULT,
+                                   R._MCL_CURRENT | R._MCL_FUTURE, "unlock"])):
+        calls.clear()
+        monkeypatch.setattr(R.ctypes, "CDLL", lambda *a, _r=refuse, **k: _Libc(_r))
+        st, undo = {"memory_locked": False, "notes": []}, []
+        R._lock_memory(st, undo)
+        for step in undo:
+            step()
+        assert st["memory_locked"] is locked and calls == made
+        assert bool(st["notes"]) is not locked
+
+
 def test_a_refused_real_time_set_up_runs_at_normal_priority_and_says_so(monkeypatch):
     def refuse(*args, **kw):
         raise PermissionError(errno.EPERM, os.strerror(errno.EPERM))

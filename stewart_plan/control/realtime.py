@@ -36,7 +36,7 @@ SWITCH_INTERVAL_S = 2e-4
 RT_PRIORITY = 20
 #: the MPC's process: this much nicer than the loop's ordinary processes
 HELPER_NICE = 5
-_MCL_CURRENT, _MCL_FUTURE = 1, 2
+_MCL_CURRENT, _MCL_FUTURE, _MCL_ONFAULT = 1, 2, 4
 #: a paced loop that has not slept for this long (s: every period overran) sleeps
 #: :data:`YIELD_S` before its next period
 YIELD_AFTER_S, YIELD_S = 0.5, 1e-3
@@ -118,10 +118,10 @@ def realtime_priority(mode: str = "auto", helpers=()):
     mode, ``scheduler`` "fifo" or "normal", ``priority``, ``memory_locked``, ``cpu`` the
     loop's core, ``helper_cpus``, ``notes`` what was not permitted, in words).
 
-    * Its memory is locked (``mlockall``, current and future pages; only where the
-      process may lock without limit): the system pages out cold pages of the process
-      (its code among them) and reads them back from disk on the next touch, inside a
-      tick; locked pages stay.
+    * Its memory is locked (``mlockall``, current and future pages, a future page when
+      it is first touched; only where the process may lock without limit): the system
+      pages out cold pages of the process (its code among them) and reads them back
+      from disk on the next touch, inside a tick; locked pages stay.
     * The thread runs SCHED_FIFO at :data:`RT_PRIORITY`: an ordinary process no longer
       preempts it (it sleeps between periods, so it leaves its core to them).
     * With two cores or more, the thread takes the allowed core that serves the fewest
@@ -175,8 +175,17 @@ def _lock_memory(status: dict, undo: list) -> None:
         return
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+        if libc.mlockall(_MCL_CURRENT) != 0:
             raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+        # future mappings locked page by page as they are first touched: locked whole,
+        # each is filled at once when mapped, and the interpreter maps its small-object
+        # arenas 1 MiB at a time, inside a tick (256 page faults, 0.4-3.5 ms); without
+        # MCL_ONFAULT (Linux < 4.4) filled whole
+        if libc.mlockall(_MCL_FUTURE | _MCL_ONFAULT) != 0 and \
+                libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
+            err = ctypes.get_errno()
+            libc.munlockall()
+            raise OSError(err, os.strerror(err))
     except (OSError, AttributeError) as exc:
         status["notes"].append(f"memory not locked (mlockall: {_why(exc)})")
         return
