@@ -146,12 +146,15 @@ def test_simulates_report_gives_the_applied_forces_margins(tight):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the payload's static load breaks the push limit "
-                   "at the reference, and the MPC's real-time step, within its trust "
-                   "region, cannot reach the shifted top the offline plan uses")
 def test_the_applied_forces_keep_tight_limits_after_the_start(tight):
+    """The payload's static load breaks the push limit at the reference (142 N at rest
+    against 140.3 N): the MPC shifts the top to where it keeps the limits, as the offline
+    plan does (x forward, ry negative), and the applied forces keep push and pull once
+    the cold start's catch-up is over."""
     pr, res = tight
     t, F = applied_forces(pr, res)
     late = t >= 2.0
     assert F[late].max() <= pr.platform.max_push_force
     assert -F[late].min() <= pr.platform.max_pull_force
+    dev = res.residual[res.t >= 2.0].mean(axis=0)
+    assert dev[0] > 2e-3 and dev[4] < -np.radians(2.0)

@@ -11,10 +11,12 @@ from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
+from .force_rows import force_limits
 from .rows import planning_model
 from .compiled_rows import rows_lib
 from .cost import lever_about
 from .spline import initial_control_points, n_control_points
+from .static_shift import StaticShift
 from .stats import MPCStepStats
 from .transcription import Transcription, carried_by_id, stack_base
 
@@ -32,6 +34,11 @@ _DAQP_ITER_LIMIT = 2000
 #: with force rows in the QP, each free control point moves at most this far in one
 #: step (m for translations, rad for rotations)
 FORCE_TRUST = 0.005
+#: the most the static shift of the reference moves in one step (m for translations,
+#: rad for rotations; :class:`~.static_shift.StaticShift`): the tilt of the deck moves
+#: the static load within a wave, and a shift that follows it faster loads the legs
+#: with its own accelerations
+SHIFT_TRUST = (5e-4, 2e-3)
 #: how far (rad) the top's rotation moves before the tool point's cost is factored
 #: again about it (:meth:`RecedingHorizonMPC.relever`)
 RELEVER_TOL = 2e-3
@@ -126,6 +133,8 @@ class RecedingHorizonMPC:
                                    np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
         pr = self.transcription
         self.n = pr.nx
+        if fc is not None and "force" in self.model.rows.forces:
+            self._margin_of_the_larger_limit()
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         self._cost_tr = Transcription(self.model, self.opts, dt, pr.ref, pr.B, pr.d_fixed,
                                       np.ones(self.ncp, bool), self.m)
@@ -241,6 +250,32 @@ class RecedingHorizonMPC:
             el[:, fc] = keep_f[:, None]
             # the force rows' Jacobian (40 us a knot) only where they can be selected
             pr.force_knots_only = keep_f
+        #: the static shift of the reference (force limits that the payload's static
+        #: load can break; None otherwise)
+        self.static_shift = None
+        if fc is not None and "force" in self.model.rows.forces and _daqp is not None:
+            trust = np.repeat(np.asarray(SHIFT_TRUST, float), 3)
+            self.static_shift = StaticShift(self.model, pr.glo, pr.ghi, self._shift_metric,
+                                            trust, np.arange(0, self.K, self.m), _daqp)
+
+    def _margin_of_the_larger_limit(self) -> None:
+        """The force rows of the smaller of the push and pull limits keep the margin of
+        the larger, ``force_margin`` x max(push, pull) N: what a causal plan misses of
+        the forces (the forecast's error times the load's sensitivity to the pose)
+        scales with the load the legs carry, not with the limit (a 6.1 N pull limit
+        beside a 140 N push one: the forecast adds 0.2-0.3 N of pull beyond the plan's,
+        against the 0.06 N of its own margin)."""
+        pr = self.transcription
+        lim = force_limits(self.kin.platform)
+        push, pull = lim["push"], lim["pull"]
+        if push is None or pull is None or push == pull:
+            return
+        c = self.model.rows["force"].cols
+        room = self.opts.force_margin * max(push, pull)
+        if pull < push:
+            pr.glo[c] = -max(pull - room, 0.0)
+        else:
+            pr.ghi[c] = max(push - room, 0.0)
 
     def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
@@ -335,6 +370,13 @@ class RecedingHorizonMPC:
         self.H = H
         self.G = self._Rinv.T @ (2 * Af.T @ Ax)
         self._Af = Af
+        # a deviation that is the same at every knot: its residuals (B_o o) and the
+        # cost's gradient in u of a reference shifted by it (g_u -= G_o o)
+        Bo = Afull[:, :self.ncp * 6] @ np.tile(np.eye(6), (self.ncp, 1))
+        self._shift_metric = 2 * Bo.T @ Bo
+        self._Go = self._Rinv.T @ (2 * Af.T @ Bo)
+        if getattr(self, "static_shift", None) is not None:
+            self.static_shift.metric = self._shift_metric
 
     def near_row_ids(self, x: np.ndarray) -> np.ndarray:
         """Ids (ascending, :meth:`Transcription.row_ids`) of the rows near a bound at
@@ -430,6 +472,10 @@ class RecedingHorizonMPC:
             self.qp_inputs["g"][:] = self.G @ np.asarray(d_init, float).ravel() + self._g_offset
         else:
             self.qp_inputs["g"][:] = self.G @ np.asarray(d_init, float).ravel()
+        if self.static_shift is not None:
+            o = self.static_shift.update(ref.pose, pr.B[:, :6])
+            if o.any():          # the cost tracks the reference shifted by o
+                self.qp_inputs["g"][:] -= self._Go @ o
         n_rows = 0
         qp_s = 0.0
         ok, status = False, "no iteration"
