@@ -16,7 +16,7 @@ from .rows import planning_model
 from .compiled_rows import rows_lib
 from .cost import lever_about
 from .spline import initial_control_points, n_control_points
-from .static_shift import StaticShift
+from .static_shift import StaticShift, static_forces
 from .stats import MPCStepStats
 from .transcription import Transcription, carried_by_id, stack_base
 
@@ -39,6 +39,7 @@ FORCE_TRUST = 0.005
 #: the static load within a wave, and a shift that follows it faster loads the legs
 #: with its own accelerations
 SHIFT_TRUST = (5e-4, 2e-3)
+STATIC_LEAD_S = 1.0
 #: how far (rad) the top's rotation moves before the tool point's cost is factored
 #: again about it (:meth:`RecedingHorizonMPC.relever`)
 RELEVER_TOL = 2e-3
@@ -134,7 +135,7 @@ class RecedingHorizonMPC:
         pr = self.transcription
         self.n = pr.nx
         if fc is not None and "force" in self.model.rows.forces:
-            self._margin_of_the_larger_limit()
+            self._margin_of_the_load()
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         self._cost_tr = Transcription(self.model, self.opts, dt, pr.ref, pr.B, pr.d_fixed,
                                       np.ones(self.ncp, bool), self.m)
@@ -255,27 +256,33 @@ class RecedingHorizonMPC:
         self.static_shift = None
         if fc is not None and "force" in self.model.rows.forces and _daqp is not None:
             trust = np.repeat(np.asarray(SHIFT_TRUST, float), 3)
+            knots = np.arange(0, min(self.K, int(round(STATIC_LEAD_S / dt)) + 1), self.m)
             self.static_shift = StaticShift(self.model, pr.glo, pr.ghi, self._shift_metric,
-                                            trust, np.arange(0, self.K, self.m), _daqp)
+                                            trust, knots, _daqp)
 
-    def _margin_of_the_larger_limit(self) -> None:
-        """The force rows of the smaller of the push and pull limits keep the margin of
-        the larger, ``force_margin`` x max(push, pull) N: what a causal plan misses of
-        the forces (the forecast's error times the load's sensitivity to the pose)
-        scales with the load the legs carry, not with the limit (a 6.1 N pull limit
-        beside a 140 N push one: the forecast adds 0.2-0.3 N of pull beyond the plan's,
-        against the 0.06 N of its own margin)."""
+    def _margin_of_the_load(self) -> bool:
+        """A force row whose limit lies below the legs' static load at home (the largest
+        leg force, N, with the top at the home pose on a level base at rest) keeps the
+        margin of that load, ``force_margin`` x load, instead of its own: what a causal
+        plan misses of the forces (the forecast's error times the forces' sensitivity to
+        the poses) scales with the load the legs carry, not with the limit (a 6.1 N pull
+        limit under a 142 N load: the AR forecast adds 0.2-0.3 N of pull beyond the
+        plan's, against the 0.06 N of the limit's own margin).  Returns whether a bound
+        changed."""
         pr = self.transcription
         lim = force_limits(self.kin.platform)
-        push, pull = lim["push"], lim["pull"]
-        if push is None or pull is None or push == pull:
-            return
+        home = np.asarray(self.kin.platform.home_pose(), float)[None]
+        load = float(np.max(np.abs(static_forces(self.model, home, np.zeros((1, 6))))))
+        room = self.opts.force_margin * load
         c = self.model.rows["force"].cols
-        room = self.opts.force_margin * max(push, pull)
-        if pull < push:
-            pr.glo[c] = -max(pull - room, 0.0)
-        else:
-            pr.ghi[c] = max(push - room, 0.0)
+        changed = False
+        if lim["pull"] is not None and lim["pull"] < load:
+            pr.glo[c] = -max(lim["pull"] - room, 0.0)
+            changed = True
+        if lim["push"] is not None and lim["push"] < load:
+            pr.ghi[c] = max(lim["push"] - room, 0.0)
+            changed = True
+        return changed
 
     def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'

@@ -21,13 +21,32 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["StaticShift"]
+__all__ = ["StaticShift", "static_forces"]
 
 #: daqp's exit flag of an optimal solution
 _OPTIMAL = 1
 #: the share of the trust region a step takes when the shift that keeps the static
 #: bounds lies beyond it
 _SHARE = 0.8
+
+
+def static_forces(model, upper: np.ndarray, base: np.ndarray, jacobian: bool = False):
+    """The legs' static forces (n, 6) N of the planning model ``model`` (with force
+    rows) with the top at poses ``upper`` (n, 6) over the base at ``base`` (n, 6), every
+    rate and acceleration zero; with ``jacobian`` also their derivative (n, 6, 6) by the
+    top's pose."""
+    c = model.rows["force"].cols
+    fc = slice(c.start - model.force_cols.start, c.stop - model.force_cols.start)
+    n = upper.shape[0]
+    Y = np.zeros((n, 18))
+    B = np.zeros((n, 18))
+    Y[:, :6], B[:, :6] = upper, base
+    g = np.zeros((n, model.rows.n_knot))
+    model.force_values(Y, B, g)
+    F = g[:, model.force_cols][:, fc]
+    if not jacobian:
+        return F
+    return F, model.force_jacobian(Y, B)[:, fc, :6]
 
 
 class StaticShift:
@@ -44,8 +63,7 @@ class StaticShift:
                  trust: np.ndarray, knots: np.ndarray, solver):
         c = model.rows["force"].cols
         self.model = model
-        self._fc = slice(c.start - model.force_cols.start, c.stop - model.force_cols.start)
-        self.lo, self.hi = np.asarray(lo[c], float), np.asarray(hi[c], float)
+        self.lo, self.hi = np.array(lo[c], float), np.array(hi[c], float)
         self.metric = np.asarray(metric, float)
         self.trust = np.asarray(trust, float)
         self.knots = np.asarray(knots, int)
@@ -54,19 +72,8 @@ class StaticShift:
         self.shift = np.zeros(6)
 
     def static_forces(self, upper: np.ndarray, base: np.ndarray, jacobian: bool = False):
-        """The legs' static forces (n, 6) N with the top at poses ``upper`` (n, 6) over the
-        base at ``base`` (n, 6), every rate and acceleration zero; with ``jacobian`` also
-        their derivative (n, 6, 6) by the top's pose."""
-        n = upper.shape[0]
-        Y = np.zeros((n, 18))
-        B = np.zeros((n, 18))
-        Y[:, :6], B[:, :6] = upper, base
-        g = np.zeros((n, self.model.rows.n_knot))
-        self.model.force_values(Y, B, g)
-        F = g[:, self.model.force_cols][:, self._fc]
-        if not jacobian:
-            return F
-        return F, self.model.force_jacobian(Y, B)[:, self._fc, :6]
+        """:func:`static_forces` of this shift's model."""
+        return static_forces(self.model, upper, base, jacobian)
 
     def update(self, ref_pose: np.ndarray, base_pose: np.ndarray) -> np.ndarray:
         """One step of the shift for a window with the reference's poses ``ref_pose``
