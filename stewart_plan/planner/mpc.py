@@ -38,8 +38,12 @@ FORCE_TRUST = 0.005
 #: rad for rotations; :class:`~.static_shift.StaticShift`): the tilt of the deck moves
 #: the static load within a wave, and a shift that follows it faster loads the legs
 #: with its own accelerations
-SHIFT_TRUST = (5e-4, 2e-3)
+SHIFT_TRUST = (5e-4, 1.8e-3)
+#: the static shift counts the static loads of the window's first this many s: the far
+#: knots of a young forecast extrapolate the deck's tilt (a 72 N load read 91 N 2 s on)
 STATIC_LEAD_S = 1.0
+#: ... and starts where they break a bound within this many s of the window's start
+START_LEAD_S = 0.2
 #: how far (rad) the top's rotation moves before the tool point's cost is factored
 #: again about it (:meth:`RecedingHorizonMPC.relever`)
 RELEVER_TOL = 2e-3
@@ -71,7 +75,11 @@ class RecedingHorizonMPC:
     force rows in a QP, the step keeps within ``FORCE_TRUST`` of the linearisation
     point, and a force row already beyond its bound there keeps its value as bound
     in the first control interval (anywhere, should that QP be infeasible): the QP
-    stays feasible, and the plan gives way least (:meth:`solve_daqp`).
+    stays feasible, and the plan gives way least (:meth:`solve_daqp`).  Where the
+    payload's static load breaks a force limit at the reference, the cost tracks the
+    reference plus a static shift (:class:`~.static_shift.StaticShift`), and a force
+    limit below the legs' static load keeps that load's margin
+    (:meth:`_margin_of_the_load`).
 
     With a tool point (``options.tool_point``) the cost is linearised about the top's
     current rotation (:meth:`relever`), not at zero rotation.
@@ -257,32 +265,28 @@ class RecedingHorizonMPC:
         if fc is not None and "force" in self.model.rows.forces and _daqp is not None:
             trust = np.repeat(np.asarray(SHIFT_TRUST, float), 3)
             knots = np.arange(0, min(self.K, int(round(STATIC_LEAD_S / dt)) + 1), self.m)
+            n_start = int(round(START_LEAD_S / (self.m * dt))) + 1
             self.static_shift = StaticShift(self.model, pr.glo, pr.ghi, self._shift_metric,
-                                            trust, knots, _daqp)
+                                            trust, knots, n_start, _daqp)
 
-    def _margin_of_the_load(self) -> bool:
+    def _margin_of_the_load(self) -> None:
         """A force row whose limit lies below the legs' static load at home (the largest
         leg force, N, with the top at the home pose on a level base at rest) keeps the
         margin of that load, ``force_margin`` x load, instead of its own: what a causal
         plan misses of the forces (the forecast's error times the forces' sensitivity to
         the poses) scales with the load the legs carry, not with the limit (a 6.1 N pull
         limit under a 142 N load: the AR forecast adds 0.2-0.3 N of pull beyond the
-        plan's, against the 0.06 N of the limit's own margin).  Returns whether a bound
-        changed."""
+        plan's, against the 0.06 N of the limit's own margin)."""
         pr = self.transcription
         lim = force_limits(self.kin.platform)
         home = np.asarray(self.kin.platform.home_pose(), float)[None]
         load = float(np.max(np.abs(static_forces(self.model, home, np.zeros((1, 6))))))
         room = self.opts.force_margin * load
         c = self.model.rows["force"].cols
-        changed = False
         if lim["pull"] is not None and lim["pull"] < load:
             pr.glo[c] = -max(lim["pull"] - room, 0.0)
-            changed = True
         if lim["push"] is not None and lim["push"] < load:
             pr.ghi[c] = max(lim["push"] - room, 0.0)
-            changed = True
-        return changed
 
     def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
@@ -480,7 +484,7 @@ class RecedingHorizonMPC:
         else:
             self.qp_inputs["g"][:] = self.G @ np.asarray(d_init, float).ravel()
         if self.static_shift is not None:
-            o = self.static_shift.update(ref.pose, pr.B[:, :6])
+            o = self.static_shift.update(ref.t[0], ref.pose, pr.B[:, :6])
             if o.any():          # the cost tracks the reference shifted by o
                 self.qp_inputs["g"][:] -= self._Go @ o
         n_rows = 0

@@ -56,39 +56,51 @@ class StaticShift:
     ``lo``, ``hi`` (n_knot,) the knot rows' bounds (the force rows' with their margins);
     ``metric`` (6, 6) the tracking cost's Hessian on a deviation that is the same at
     every knot; ``trust`` (6,) the most the shift moves in one step (m, rad); ``knots``
-    the window's knots whose static loads count; ``solver`` daqp's package.
+    the window's knots whose static loads count, the first ``n_start`` of which decide
+    whether a shift starts; ``solver`` daqp's package.
     """
 
     def __init__(self, model, lo: np.ndarray, hi: np.ndarray, metric: np.ndarray,
-                 trust: np.ndarray, knots: np.ndarray, solver):
+                 trust: np.ndarray, knots: np.ndarray, n_start: int, solver):
         c = model.rows["force"].cols
         self.model = model
         self.lo, self.hi = np.array(lo[c], float), np.array(hi[c], float)
         self.metric = np.asarray(metric, float)
         self.trust = np.asarray(trust, float)
         self.knots = np.asarray(knots, int)
+        #: the first ``n_start`` of ``knots`` decide whether a shift starts
+        self.n_start = int(n_start)
         self._solver = solver
         #: the shift (6,) m, rad
         self.shift = np.zeros(6)
+        self._t0 = None             # the window of the last step
 
     def static_forces(self, upper: np.ndarray, base: np.ndarray, jacobian: bool = False):
         """:func:`static_forces` of this shift's model."""
         return static_forces(self.model, upper, base, jacobian)
 
-    def update(self, ref_pose: np.ndarray, base_pose: np.ndarray) -> np.ndarray:
-        """One step of the shift for a window with the reference's poses ``ref_pose``
-        (K, 6) over the forecast base's poses ``base_pose`` (K, 6); returns the shift (6,).
+    def update(self, t0: float, ref_pose: np.ndarray, base_pose: np.ndarray) -> np.ndarray:
+        """One step of the shift for the window from ``t0`` (s) with the reference's poses
+        ``ref_pose`` (K, 6) over the forecast base's poses ``base_pose`` (K, 6); returns
+        the shift (6,).  Another plan of the same window (a retry from another start)
+        takes the shift as it is.
 
         The step is the smallest change (in ``metric``) that takes the shift to the
         nearest one keeping the static bounds, within the trust region; where that lies
         beyond it, the least-norm step to it (linearised) scaled into ``_SHARE`` of the
         trust region (the static forces are nearly linear in the shift: 0.3 % off along
         a 5 mm, 5 mrad step); where no shift keeps the static bounds, the shift stays."""
+        if t0 == self._t0:
+            return self.shift
+        self._t0 = t0
         k = self.knots
         up = ref_pose[k] + self.shift
         lo, hi = self.lo, self.hi
         if not self.shift.any():
-            F = self.static_forces(up, base_pose[k])
+            # the shift starts where the static load breaks a bound near the window's
+            # start: the far knots of a young forecast extrapolate the deck's tilt
+            near = k[:self.n_start]
+            F = self.static_forces(up[:near.size], base_pose[near])
             if np.all((F >= lo) & (F <= hi)):
                 return self.shift        # the static load keeps the bounds: no shift
         F, J = self.static_forces(up, base_pose[k], jacobian=True)
@@ -100,14 +112,14 @@ class StaticShift:
         A, blo, bhi = A[live] * inv[:, None], blo[live] * inv, bhi[live] * inv
         H = self.metric
         f = H @ self.shift
-        d, ok = self._solve(H, f, np.vstack([A, np.eye(6)]),
-                            np.concatenate([bhi, self.trust]),
-                            np.concatenate([blo, -self.trust]))
+        trust = self.trust
+        d, ok = self._solve(H, f, np.vstack([A, np.eye(6)]), np.concatenate([bhi, trust]),
+                            np.concatenate([blo, -trust]))
         if not ok:
             d, ok = self._solve(H, f, A, bhi, blo)
             if not ok:
                 return self.shift
-            ratio = float(np.max(np.abs(d) / self.trust))
+            ratio = float(np.max(np.abs(d) / trust))
             if ratio > _SHARE:
                 d = d * (_SHARE / ratio)
         self.shift = self.shift + d
