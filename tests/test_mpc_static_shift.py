@@ -25,7 +25,8 @@ DATA = Path(__file__).parent / "data"
 def tight():
     """40 kg 0.11 m off the axis: 142 N of static push against a 140.3 N limit."""
     pr = load_problem(DATA / "sea_model_scale_payload_tight_forces.toml")
-    mpc = RecedingHorizonMPC(Kinematics(pr.platform), 2.0, 0.02, pr.planner, control_every=5)
+    mpc = RecedingHorizonMPC(Kinematics(pr.platform), 2.0, 0.02, pr.planner, control_every=5,
+                             static_shift=True)
     return pr, mpc
 
 
@@ -96,7 +97,8 @@ def test_no_shift_where_the_static_load_keeps_the_limits():
     pr = payload_sea_problem(1000.0, 2.0, "")
     load = np.abs(static(pr, pr.platform.home_pose()[None], np.zeros((1, 6)))).max()
     pr = payload_sea_problem(1.05 * load, 2.0, "")
-    mpc = RecedingHorizonMPC(Kinematics(pr.platform), 2.0, 0.02, pr.planner, control_every=5)
+    mpc = RecedingHorizonMPC(Kinematics(pr.platform), 2.0, 0.02, pr.planner, control_every=5,
+                             static_shift=True)
     ref = np.tile(pr.platform.home_pose(), (mpc.K, 1))
     for i in range(20):
         assert not mpc.static_shift.update(float(i), ref, np.zeros((mpc.K, 6))).any()

@@ -245,7 +245,9 @@ class CausalController(LimitGuard):
         # a plan breaks the rows left out of its QP, and the next job, which starts from
         # that plan, then finds its QP infeasible (base seed 6 of the beyond-envelope sea
         # state: 166 failed QPs in 21-22.6 s, each at the budget of 350; none with 500)
-        fast = {"thin_after_s": 0.5, "thin_every": 3, "max_rows": 500}
+        # and the static shift where the payload's static load breaks a force limit
+        # (:class:`~stewart_plan.planner.static_shift.StaticShift`)
+        fast = {"thin_after_s": 0.5, "thin_every": 3, "max_rows": 500, "static_shift": True}
         return fast if tau is None else {**fast, "lead_tau_s": tau}
 
     # ----------------------------------------------------------------- the loop

@@ -75,11 +75,11 @@ class RecedingHorizonMPC:
     force rows in a QP, the step keeps within ``FORCE_TRUST`` of the linearisation
     point, and a force row already beyond its bound there keeps its value as bound
     in the first control interval (anywhere, should that QP be infeasible): the QP
-    stays feasible, and the plan gives way least (:meth:`solve_daqp`).  Where the
-    payload's static load breaks a force limit at the reference, the cost tracks the
-    reference plus a static shift (:class:`~.static_shift.StaticShift`), and a force
-    limit below the legs' static load keeps that load's margin
-    (:meth:`_margin_of_the_load`).
+    stays feasible, and the plan gives way least (:meth:`solve_daqp`).  With
+    ``static_shift`` (the causal controller's), where the payload's static load breaks
+    a force limit at the reference the cost tracks the reference plus a static shift
+    (:class:`~.static_shift.StaticShift`), and a force limit below the legs' static
+    load keeps that load's margin (:meth:`_margin_of_the_load`).
 
     With a tool point (``options.tool_point``) the cost is linearised about the top's
     current rotation (:meth:`relever`), not at zero rotation.
@@ -118,7 +118,7 @@ class RecedingHorizonMPC:
                  thin_after_s: float = np.inf, thin_every: int = 1,
                  dead_band: bool = False, band_settle_s: float = 0.05,
                  row_path: str = "c", max_force_rows: int = 250,
-                 force_every: int | None = None):
+                 force_every: int | None = None, static_shift: bool = False):
         self.kin = kin
         self.opts = replace(options or PlannerOptions(), control_every=control_every)
         self.dt = dt
@@ -142,7 +142,9 @@ class RecedingHorizonMPC:
                                    np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
         pr = self.transcription
         self.n = pr.nx
-        if fc is not None and "force" in self.model.rows.forces:
+        shifting = static_shift and fc is not None and "force" in self.model.rows.forces \
+            and _daqp is not None
+        if shifting:
             self._margin_of_the_load()
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         self._cost_tr = Transcription(self.model, self.opts, dt, pr.ref, pr.B, pr.d_fixed,
@@ -262,7 +264,7 @@ class RecedingHorizonMPC:
         #: the static shift of the reference (force limits that the payload's static
         #: load can break; None otherwise)
         self.static_shift = None
-        if fc is not None and "force" in self.model.rows.forces and _daqp is not None:
+        if shifting:
             trust = np.repeat(np.asarray(SHIFT_TRUST, float), 3)
             knots = np.arange(0, min(self.K, int(round(STATIC_LEAD_S / dt)) + 1), self.m)
             n_start = int(round(START_LEAD_S / (self.m * dt))) + 1
