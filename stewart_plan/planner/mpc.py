@@ -11,10 +11,12 @@ from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from .options import PlannerOptions
 from .reference import SI_TO_FILE, Reference
+from .force_rows import force_limits
 from .rows import planning_model
 from .compiled_rows import rows_lib
 from .cost import lever_about
 from .spline import initial_control_points, n_control_points
+from .static_shift import StaticShift, static_forces
 from .stats import MPCStepStats
 from .transcription import Transcription, carried_by_id, stack_base
 
@@ -32,6 +34,16 @@ _DAQP_ITER_LIMIT = 2000
 #: with force rows in the QP, each free control point moves at most this far in one
 #: step (m for translations, rad for rotations)
 FORCE_TRUST = 0.005
+#: the most the static shift of the reference moves in one step (m for translations,
+#: rad for rotations; :class:`~.static_shift.StaticShift`): the tilt of the deck moves
+#: the static load within a wave, and a shift that follows it faster loads the legs
+#: with its own accelerations
+SHIFT_TRUST = (5e-4, 1.8e-3)
+#: the static shift counts the static loads of the window's first this many s: the far
+#: knots of a young forecast extrapolate the deck's tilt (a 72 N load read 91 N 2 s on)
+STATIC_LEAD_S = 1.0
+#: ... and starts where they break a bound within this many s of the window's start
+START_LEAD_S = 0.2
 #: how far (rad) the top's rotation moves before the tool point's cost is factored
 #: again about it (:meth:`RecedingHorizonMPC.relever`)
 RELEVER_TOL = 2e-3
@@ -63,7 +75,11 @@ class RecedingHorizonMPC:
     force rows in a QP, the step keeps within ``FORCE_TRUST`` of the linearisation
     point, and a force row already beyond its bound there keeps its value as bound
     in the first control interval (anywhere, should that QP be infeasible): the QP
-    stays feasible, and the plan gives way least (:meth:`solve_daqp`).
+    stays feasible, and the plan gives way least (:meth:`solve_daqp`).  With
+    ``static_shift`` (the causal controller's), where the payload's static load breaks
+    a force limit at the reference the cost tracks the reference plus a static shift
+    (:class:`~.static_shift.StaticShift`), and a force limit below the legs' static
+    load keeps that load's margin (:meth:`_margin_of_the_load`).
 
     With a tool point (``options.tool_point``) the cost is linearised about the top's
     current rotation (:meth:`relever`), not at zero rotation.
@@ -102,7 +118,7 @@ class RecedingHorizonMPC:
                  thin_after_s: float = np.inf, thin_every: int = 1,
                  dead_band: bool = False, band_settle_s: float = 0.05,
                  row_path: str = "c", max_force_rows: int = 250,
-                 force_every: int | None = None):
+                 force_every: int | None = None, static_shift: bool = False):
         self.kin = kin
         self.opts = replace(options or PlannerOptions(), control_every=control_every)
         self.dt = dt
@@ -126,6 +142,10 @@ class RecedingHorizonMPC:
                                    np.zeros((self.K, 18)), np.zeros((self.ncp, 6)), free, self.m)
         pr = self.transcription
         self.n = pr.nx
+        shifting = static_shift and fc is not None and "force" in self.model.rows.forces \
+            and _daqp is not None
+        if shifting:
+            self._margin_of_the_load()
         # cost |A_free x + A_fix d_init|^2 -> H = 2 A_free' A_free, q = G d_init
         self._cost_tr = Transcription(self.model, self.opts, dt, pr.ref, pr.B, pr.d_fixed,
                                       np.ones(self.ncp, bool), self.m)
@@ -241,6 +261,34 @@ class RecedingHorizonMPC:
             el[:, fc] = keep_f[:, None]
             # the force rows' Jacobian (40 us a knot) only where they can be selected
             pr.force_knots_only = keep_f
+        #: the static shift of the reference (force limits that the payload's static
+        #: load can break; None otherwise)
+        self.static_shift = None
+        if shifting:
+            trust = np.repeat(np.asarray(SHIFT_TRUST, float), 3)
+            knots = np.arange(0, min(self.K, int(round(STATIC_LEAD_S / dt)) + 1), self.m)
+            n_start = int(round(START_LEAD_S / (self.m * dt))) + 1
+            self.static_shift = StaticShift(self.model, pr.glo, pr.ghi, self._shift_metric,
+                                            trust, knots, n_start, _daqp)
+
+    def _margin_of_the_load(self) -> None:
+        """A force row whose limit lies below the legs' static load at home (the largest
+        leg force, N, with the top at the home pose on a level base at rest) keeps the
+        margin of that load, ``force_margin`` x load, instead of its own: what a causal
+        plan misses of the forces (the forecast's error times the forces' sensitivity to
+        the poses) scales with the load the legs carry, not with the limit (a 6.1 N pull
+        limit under a 142 N load: the AR forecast adds 0.2-0.3 N of pull beyond the
+        plan's, against the 0.06 N of the limit's own margin)."""
+        pr = self.transcription
+        lim = force_limits(self.kin.platform)
+        home = np.asarray(self.kin.platform.home_pose(), float)[None]
+        load = float(np.max(np.abs(static_forces(self.model, home, np.zeros((1, 6))))))
+        room = self.opts.force_margin * load
+        c = self.model.rows["force"].cols
+        if lim["pull"] is not None and lim["pull"] < load:
+            pr.glo[c] = -max(lim["pull"] - room, 0.0)
+        if lim["push"] is not None and lim["push"] < load:
+            pr.ghi[c] = max(lim["push"] - room, 0.0)
 
     def _with_slack(self, Afull: np.ndarray, band: np.ndarray, settle_s: float):
         """The cost matrix (residuals x ncp * 6) with the dead band: the banded DOFs'
@@ -335,6 +383,13 @@ class RecedingHorizonMPC:
         self.H = H
         self.G = self._Rinv.T @ (2 * Af.T @ Ax)
         self._Af = Af
+        # a deviation that is the same at every knot: its residuals (B_o o) and the
+        # cost's gradient in u of a reference shifted by it (g_u -= G_o o)
+        Bo = Afull[:, :self.ncp * 6] @ np.tile(np.eye(6), (self.ncp, 1))
+        self._shift_metric = 2 * Bo.T @ Bo
+        self._Go = self._Rinv.T @ (2 * Af.T @ Bo)
+        if getattr(self, "static_shift", None) is not None:
+            self.static_shift.metric = self._shift_metric
 
     def near_row_ids(self, x: np.ndarray) -> np.ndarray:
         """Ids (ascending, :meth:`Transcription.row_ids`) of the rows near a bound at
@@ -430,6 +485,10 @@ class RecedingHorizonMPC:
             self.qp_inputs["g"][:] = self.G @ np.asarray(d_init, float).ravel() + self._g_offset
         else:
             self.qp_inputs["g"][:] = self.G @ np.asarray(d_init, float).ravel()
+        if self.static_shift is not None:
+            o = self.static_shift.update(ref.t[0], ref.pose, pr.B[:, :6])
+            if o.any():          # the cost tracks the reference shifted by o
+                self.qp_inputs["g"][:] -= self._Go @ o
         n_rows = 0
         qp_s = 0.0
         ok, status = False, "no iteration"
