@@ -39,11 +39,10 @@ FORCE_TRUST = 0.005
 #: the static load within a wave, and a shift that follows it faster loads the legs
 #: with its own accelerations
 SHIFT_TRUST = (5e-4, 1.8e-3)
-#: the static shift counts the static loads of the window's first this many s: the far
-#: knots of a young forecast extrapolate the deck's tilt (a 72 N load read 91 N 2 s on)
-STATIC_LEAD_S = 1.0
-#: ... and starts where they break a bound within this many s of the window's start
-START_LEAD_S = 0.2
+#: the static shift counts the static loads of the window's first STATIC_LEAD_S (a young
+#: forecast's far knots extrapolate the tilt: 72 N read 91 N 2 s on), and starts where
+#: they break a bound within START_LEAD_S of the window's start
+STATIC_LEAD_S, START_LEAD_S = 1.0, 0.2
 #: how far (rad) the top's rotation moves before the tool point's cost is factored
 #: again about it (:meth:`RecedingHorizonMPC.relever`)
 RELEVER_TOL = 2e-3
@@ -63,10 +62,9 @@ class RecedingHorizonMPC:
     once (H = R'R) and daqp gets the QP in u = R x, its own least-distance form.  daqp's
     own package is called with the last step's multipliers as its warm start (its
     active set: rows are matched by knot and column, which stay where they are in the
-    window from tick to tick); another ``qp`` (a ``casadi.conic`` plugin) is called
-    cold through ``Function.buffer``.  ``row_path="c"`` assembles the rows in
-    ``_rows.c`` (the transcription's numpy path when no C compiler works, or with
-    ``row_path="numpy"``).
+    window from tick to tick); another ``qp`` (a ``casadi.conic`` plugin) cold through
+    ``Function.buffer``.  ``row_path="c"`` assembles the rows in ``_rows.c`` (numpy
+    without a C compiler, or with ``row_path="numpy"``).
 
     Force and power rows (a platform with force limits) have a budget of their own,
     ``max_force_rows`` beside the ``max_rows`` of the others, and their own thinning:
@@ -82,13 +80,12 @@ class RecedingHorizonMPC:
     load keeps that load's margin (:meth:`_margin_of_the_load`).
 
     With a tool point (``options.tool_point``) the cost is linearised about the top's
-    current rotation (:meth:`relever`), not at zero rotation.
+    current rotation (:meth:`relever`).
 
     Causal use (the base ahead is a forecast whose error grows with the lead time):
 
-    * ``lead_tau_s``: the deviation cost of knot k is weighted by the forecast
-      confidence ``1 / (1 + (t_k / lead_tau_s)^2)`` (t_k the lead time, s); the far
-      future, which is mostly forecast error, then pulls the plan less.  ``None``: flat.
+    * ``lead_tau_s``: the deviation cost of knot k is weighted by the forecast's
+      confidence ``1 / (1 + (t_k / lead_tau_s)^2)`` (t_k the lead, s).  ``None``: flat.
 
     ``dead_band=True``: the tolerance spec (``options.dead_band``, (6,) m, rad, as in the
     offline planner's :class:`~.cost.TrackingCost`) is a dead band, modelled per control
@@ -105,10 +102,9 @@ class RecedingHorizonMPC:
     on to the band's edge and back; ``band_settle_s`` (T) adds a cost
     ``W_j tau^3 / T^2 delta_j'`` per knot on the banded DOFs' deviation rate (tau the
     jerk weight), which brings such a rate to rest in about T.  The QP then has
-    ``n + (ncp - 1) x banded DOFs`` variables (at 2 s, 50 Hz, every DOF banded: 66 + 78
-    with 0.2 s control intervals, 126 + 138 with the causal controller's 0.1 s),
-    and daqp's cost grows with their square (see the README for the step times).
-    Without a band (or ``dead_band=False``, the default) the QP is the plain one.
+    ``n + (ncp - 1) x banded DOFs`` variables (2 s at 50 Hz, every DOF banded: 66 + 78
+    with 0.2 s control intervals, 126 + 138 with 0.1 s; daqp's cost grows with their
+    square).  Without a band (or ``dead_band=False``, the default) the QP is the plain one.
     """
 
     def __init__(self, kin: Kinematics, horizon: float = 2.0, dt: float = 0.02,
@@ -272,13 +268,10 @@ class RecedingHorizonMPC:
                                             trust, knots, n_start, _daqp)
 
     def _margin_of_the_load(self) -> None:
-        """A force row whose limit lies below the legs' static load at home (the largest
-        leg force, N, with the top at the home pose on a level base at rest) keeps the
-        margin of that load, ``force_margin`` x load, instead of its own: what a causal
-        plan misses of the forces (the forecast's error times the forces' sensitivity to
-        the poses) scales with the load the legs carry, not with the limit (a 6.1 N pull
-        limit under a 142 N load: the AR forecast adds 0.2-0.3 N of pull beyond the
-        plan's, against the 0.06 N of the limit's own margin)."""
+        """A force limit below the legs' static load at home (the largest leg force, N,
+        home pose, level base at rest) keeps the margin ``force_margin`` x load: what a
+        causal plan misses of the forces scales with the load, not the limit (a 6.1 N pull
+        limit under 142 N: the AR forecast adds 0.2-0.3 N, the limit's margin is 0.06 N)."""
         pr = self.transcription
         lim = force_limits(self.kin.platform)
         home = np.asarray(self.kin.platform.home_pose(), float)[None]
