@@ -565,9 +565,10 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
     from stewart_plan.files import POSE_COLUMNS
     from stewart_plan.operability.outputs import CELL_COLUMNS, RECORD_COLUMNS
     from stewart_plan.tool_point import TOOL_COLUMNS
-    sim = ["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS] + \
+    poses = ["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS] + \
         [f"D{i}_mm" for i in range(1, 7)]
-    plan = sim + [f"F{i}_N" for i in range(1, 7)] + [f"P{i}_W" for i in range(1, 7)] + \
+    sim = poses + list(PLAN_RATE_COLUMNS)
+    plan = poses + [f"F{i}_N" for i in range(1, 7)] + [f"P{i}_W" for i in range(1, 7)] + \
         list(PLAN_RATE_COLUMNS)
     return [
         ("plan.csv", "plan, run", plan,
@@ -595,7 +596,12 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
          "On the planner's knot grid: the applied upper pose, the true base pose, the "
          "strokes; with `[reference] tool_point_m` three more columns follow, the tool "
          "point in the world under the applied pose ("
-         + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + ")."),
+         + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + "); last, the applied pose's "
+         "exact rates and accelerations at the knot, from the legs' speeds and "
+         "accelerations of the applied setpoints, then the base's, named as in "
+         "`plan.csv` (`x_m_s` … `base_rz_deg_s2`): `stewart-plan check simulate.csv "
+         "--platform PROBLEM.toml` reads them and gives the margins of simulate's own "
+         "check."),
         ("serve_log.csv", "serve", ["wall_s", "direction", "verdict", "datagram"],
          "Every datagram, with the time since the start: `direction` `rx` (received), `tx` "
          "(sent) or `park` (a tick that parked for silence); `verdict` of a received one "

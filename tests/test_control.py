@@ -19,6 +19,7 @@ from stewart_plan.control.controller import CausalController, LegState
 from stewart_plan.control.predictors import Autoregressive, ConstantVelocity, Hold, Predictor
 from stewart_plan.control.serve import parse_sample, serve
 from stewart_plan.control.simulate import simulate
+from stewart_plan.feasibility.pose_rates import PLAN_RATE_COLUMNS
 from stewart_plan.planner import hold_reference
 from stewart_plan.problem import parse_problem
 from stewart_plan.spec import within_spec
@@ -266,7 +267,20 @@ def test_simulate_cli_writes_csv_report_and_exits(tmp_path):
     assert set(rep["clairvoyant"]["residual"]) == set(rep["residual"]) == \
         set(rep["reactive"]["residual"])
     head = (out / "simulate.csv").read_text().splitlines()[0].split(",")
-    assert head[0] == "t_s" and head[1] == "x_m" and head[7] == "base_x_m" and head[-1] == "D6_mm"
+    assert head[0] == "t_s" and head[1] == "x_m" and head[7] == "base_x_m"
+    assert head[18] == "D6_mm" and head[-24:] == list(PLAN_RATE_COLUMNS)
+    # check simulate.csv reads the applied pose's exact rates, so it gives the margins of
+    # simulate's own check (the leg rates from the setpoints, not stencils of the knots)
+    js = tmp_path / "c.json"
+    assert main(["check", str(out / "simulate.csv"), "--platform", str(f),
+                 "--json", str(js)]) == 0
+    chk = json.loads(js.read_text())
+    for k in ("speed", "accel", "psi", "gamma", "push_force", "pull_force", "leg_power"):
+        m, c = rep["margins"][k]["margin"], chk["margins"][k]["margin"]
+        # the knots' leg speeds (accelerations) are the setpoints' at those ticks; the
+        # setpoint check sees the ticks between them too
+        assert c >= m - 1e-6 * abs(rep["margins"][k]["bound"]) - 1e-9, k
+        assert c == pytest.approx(m, rel=0.02, abs=1e-6 * abs(rep["margins"][k]["bound"])), k
     # the exact spec (default) is not met by a causal controller: exit 1
     f.write_text(SEA.format(hs=0.4, T=2.0, pred="ar", lat=0.02, noise=0.0))
     assert main(["simulate", str(f), "-o", str(out), "--quiet", "--no-figures"]) == 1

@@ -324,12 +324,13 @@ def test_simulate_csv_has_the_tool_point_of_the_applied_poses(tmp_path, kin):
         "[controller]\nnoise_mm_deg = [0, 0, 0, 0, 0, 0]\n"
     res = simulate(load_problem(write(tmp_path, text)), kin, references=False)
     header, data = simulate_table(res)
-    assert header[-3:] == ["tool_x_m", "tool_y_m", "tool_z_m"]
+    tool = slice(19, 22)        # after the poses and strokes, before the rates
+    assert header[tool] == ["tool_x_m", "tool_y_m", "tool_z_m"]
     upper_fk = kin.forward(res.stroke + kin.platform.min_length, res.base, guess=res.upper)
-    assert np.abs(data[:, -3:] - tip_positions(upper_fk, TIP)).max() < 1e-9
+    assert np.abs(data[:, tool] - tip_positions(upper_fk, TIP)).max() < 1e-9
     plain = simulate(load_problem(write(tmp_path, text.replace("tool_point_m", "# "),
                                         "centre.toml")), kin, references=False)
-    assert simulate_table(plain)[0] == header[:-3]
+    assert simulate_table(plain)[0] == header[:19] + header[22:]
     out = tmp_path / "o"
     main(["simulate", str(tmp_path / "problem.toml"), "-o", str(out), "--quiet",
           "--no-figures"])

@@ -12,11 +12,10 @@ measurements, two references:
 * ``reactive``: what most controllers do: exact inversion of the latest (delayed, noisy)
   measurement, legs clipped to the stroke, smoothed by ruckig online.
 
-Computation time is measured per control period (its measurements, the control tick,
-its setpoints; the MPC's share is a fixed delay in the model, not the fast loop's) but
-does not delay the simulated time.  A deadline is missed when a period's setpoints come
-after the next period began, on the schedule a real-time loop would keep with those
-times (:func:`.realtime.schedule_lateness`: a long tick delays the next one).
+Computation time is measured per control period (measurements, tick, setpoints; the
+MPC's share is a fixed delay in the model) but does not delay the simulated time.  A
+deadline is missed when a period's setpoints come after the next period began, on the
+schedule a real-time loop keeps (:func:`.realtime.schedule_lateness`).
 """
 from __future__ import annotations
 
@@ -52,9 +51,8 @@ _POSE_FILE = np.array([1.0, 1.0, 1.0, 1 / DEG, 1 / DEG, 1 / DEG])
 
 
 def reference_on(problem: Problem, t: np.ndarray) -> Reference:
-    """The problem's reference on times ``t`` (may run past the horizon: the MPC window
-    does).  A path is held at its last pose past its end; washout filters the true base
-    (a causal filter, but of the true motion, not of the measurements)."""
+    """The problem's reference on times ``t`` (past the horizon too, as the MPC's window
+    runs): a path held at its last pose past its end; washout filters the true base."""
     t = np.asarray(t, float)
     if problem.reference_kind == "hold":
         ref = hold_reference(t, problem.reference_pose, problem.tool_point)
@@ -97,19 +95,16 @@ class TickTiming:
     kinematics, guard, ruckig, the period's setpoints): ``period_s`` its period,
     ``ticks`` how many ran, their median, 99th percentile and largest,
     ``deadline_misses`` periods whose setpoints came after the next period began (each
-    tick starting when its period begins or when the tick before it ended, whichever
-    is later), ``late_max_s`` the latest they came past it (0: none late),
-    ``step_cpu_*`` and
-    ``cpu_over_period`` the ticks' own CPU time (what an idle machine's wall clock would
-    show; the wall clock also counts the time other processes took the core).  The MPC's
-    jobs (predictor + QP, in their own process): ``mpc_period_s``, ``mpc_jobs``, their
-    median, 99th percentile and largest, ``mpc_overruns`` jobs longer than their MPC
-    period (the plan came late), counted apart from the misses; and the median and 99th
-    percentile of their MPC and predictor parts (0 when none ran); ``paced`` the loop
-    ran on the clock (``simulate(paced=True)``; otherwise each period began when the one
-    before ended); ``realtime`` the loop's real-time set-up
-    (:func:`.realtime.realtime_priority`'s status; None: none was tried).  A job always
-    has its MPC period of the run, however fast the loop runs."""
+    tick starting when its period begins or the tick before it ended, whichever is
+    later), ``late_max_s`` the latest they came past it (0: none late), ``step_cpu_*``
+    and ``cpu_over_period`` the ticks' own CPU time (what an idle machine's wall clock
+    would show).  The MPC's jobs (predictor + QP, in their own process): ``mpc_period_s``,
+    ``mpc_jobs``, their median, 99th percentile and largest, ``mpc_overruns`` jobs longer
+    than their MPC period (the plan came late), counted apart from the misses; the median
+    and 99th percentile of their MPC and predictor parts (0 when none ran); ``paced`` the
+    loop ran on the clock (``simulate(paced=True)``; else each period began when the one
+    before ended); ``realtime`` the real-time set-up's status (None: none was tried).
+    A job always has its MPC period of the run, however fast the loop runs."""
 
     period_s: float
     ticks: int
@@ -196,9 +191,9 @@ class TickCounts:
 
 @dataclass(frozen=True)
 class SimChecks:
-    """The checks of a closed-loop run: ``setpoints`` the applied leg setpoints (stroke and
+    """The checks of a closed-loop run: ``setpoints`` the applied leg setpoints (stroke,
     actuator limits, at the setpoint rate), ``poses`` the applied upper poses on the true
-    base (joints and the singularity guard, on the knot grid)."""
+    base with their exact rates (joints, singularity guard, forces, on the knot grid)."""
 
     setpoints: feasibility.FeasibilityReport
     poses: feasibility.FeasibilityReport
@@ -246,16 +241,15 @@ class SimResult:
     has one (the reference is then the point's pose);
     ``stroke`` (N, 6) the applied strokes, m; ``setpoints`` the applied leg setpoints at
     the setpoint rate (t, stroke, velocity, acceleration); ``check`` their checks;
-    ``residual_stats`` of ``upper - reference``; ``feasible`` every limit kept (the
-    verdict of both checks); ``compensated`` within the tolerance spec everywhere;
-    ``duration_s`` the closed loop's length (whole control periods); ``mru_history_s``
-    the MRU history the controller had at the start; ``ticks`` the control ticks by mode
-    and ``fallback_reasons`` (reason, ticks) of those that did not track; ``timing`` the
-    ticks' wall times; ``wall_time_s`` the loop's; ``engage_s`` the first time after
-    which the top stays within ``[spec]`` for 2 s (None: never); ``mpc_rate_hz`` the
-    MPC's rate; ``references`` the
-    :class:`Comparison` runs that ran (``clairvoyant``, ``reactive``, in that order).
-    :meth:`report` is the ``report.json`` document.
+    ``residual_stats`` of ``upper - reference``; ``feasible`` every limit kept (both
+    checks); ``compensated`` within the spec everywhere; ``duration_s`` the loop's length
+    (whole control periods); ``mru_history_s`` the MRU history at the start; ``ticks``
+    the control ticks by mode, ``fallback_reasons`` (reason, ticks) of those that did not
+    track; ``timing`` the ticks' wall times; ``wall_time_s`` the loop's; ``engage_s`` the
+    first time after which the top stays within ``[spec]`` for 2 s (None: never);
+    ``references`` the :class:`Comparison` runs (``clairvoyant``, ``reactive``, in that
+    order); ``rates`` the applied pose's rate and acceleration, then the base's (N, 6)
+    SI.  :meth:`report` is the ``report.json`` document.
     """
 
     problem: Problem
@@ -279,6 +273,7 @@ class SimResult:
     engage_s: float | None = None
     mpc_rate_hz: float = 50.0
     references: tuple[Comparison, ...] = ()
+    rates: tuple = ()
 
     @property
     def exit_code(self) -> int:
@@ -335,13 +330,12 @@ def _merged_check(sp: feasibility.FeasibilityReport, po: feasibility.Feasibility
     """One verdict of the applied motion: stroke and actuator limits from the setpoints
     (full rate), joints and the singularity guard from the poses (knot grid)."""
     pose_only = set(sp.not_checked)
-    viol = [v.to_dict() for v in sp.violations] + \
-        [v.to_dict() for v in po.violations if v.limit in pose_only]
+    po_v = [v for v in po.violations if v.limit in pose_only]
+    viol = [v.to_dict() for v in list(sp.violations) + po_v]
     margins = {k: (po.margins[k] if k in pose_only else m).to_dict()
                for k, m in sp.margins.items()}
-    feasible = bool(sp.feasible and not any(v.limit in pose_only for v in po.violations))
-    return {"feasible": feasible, "violations": sorted(viol, key=lambda v: v["t_start_s"]),
-            "margins": margins}
+    return {"feasible": bool(sp.feasible and not po_v),
+            "violations": sorted(viol, key=lambda v: v["t_start_s"]), "margins": margins}
 
 
 def _fk(kin, stroke, base, guess):
@@ -509,8 +503,11 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     # the forces of what was applied, with the legs carrying the problem's payload
     # (the platform's legs alone otherwise understate them)
     dyn = problem.dynamics() if dynamics_for(p) is not None else None
-    poc = feasibility.check_poses(kin, t, upper, true.pose, lower_rate=true.rate,
-                                  lower_acc=true.acc, source="simulate", dynamics=dyn)
+    rate, acc = feasibility.pose_rates_from_legs(   # the applied pose's, exact
+        kin, upper, true.pose, true.rate, true.acc, SP["velocity"][idx], SP["acceleration"][idx])
+    poc = feasibility.check_poses(kin, t, upper, true.pose, upper_rate=rate, upper_acc=acc,
+                                  lower_rate=true.rate, lower_acc=true.acc,
+                                  source="simulate", dynamics=dyn)
     wsp = within_spec(t, res, problem.spec)
     engage = engage_time(t, res, problem.spec)
     refs = []
@@ -536,6 +533,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
             t, res_r, feasible=_merged_check(rsp, rpo)["feasible"],
             check=SimChecks(setpoints=rsp, poses=rpo)))
     return SimResult(problem=problem, t=t, upper=upper, base=np.array(true.pose),
+                     rates=(rate, acc, np.array(true.rate), np.array(true.acc)),
                      reference=np.array(ref.pose), residual=res, stroke=SP["stroke"][idx],
                      setpoints=feasibility.LegTrajectory(
                          t=SP["t"], stroke=SP["stroke"], velocity=SP["velocity"],
@@ -585,7 +583,9 @@ def mpc_rate_of(c) -> float:
 def simulate_table(res: SimResult) -> tuple[list[str], np.ndarray]:
     """``simulate.csv``: t_s, applied upper pose, base pose, D1_mm..D6_mm; with the
     problem's tool point its world position under the applied pose (``tool_x_m``..
-    ``tool_z_m``, m, as plan.csv names them)."""
+    ``tool_z_m``, m); then the applied pose's exact rates and accelerations and the
+    base's (``x_m_s`` .. ``base_rz_deg_s2``), as plan.csv names them."""
+    from ..feasibility.pose_rates import PLAN_RATE_COLUMNS
     from ..files import POSE_COLUMNS
     from ..tool_point import TOOL_COLUMNS, tool_position
     header = (["t_s"] + list(POSE_COLUMNS) + ["base_" + c for c in POSE_COLUMNS]
@@ -594,4 +594,7 @@ def simulate_table(res: SimResult) -> tuple[list[str], np.ndarray]:
     if res.problem.tool_point is not None:
         header += list(TOOL_COLUMNS)
         cols.append(tool_position(res.upper, res.problem.tool_point))
+    if res.rates:
+        header += list(PLAN_RATE_COLUMNS)
+        cols += [q * _POSE_FILE for q in res.rates]
     return header, np.hstack(cols)

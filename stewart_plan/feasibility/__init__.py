@@ -73,11 +73,13 @@ from .csv import check_csv, csv_kind, load_motion_csv, load_setpoints_csv
 from .poses import check_poses, pose_derivatives
 from .report import (LIMITS, SI_UNITS, UNITS, FeasibilityReport, LegTrajectory, Margin, Margins,
                      Violation)
-from .setpoints import check_setpoints, check_setpoints_on_base, compensation_poses
+from .setpoints import (check_setpoints, check_setpoints_on_base, compensation_poses,
+                        pose_rates_from_legs)
 
 __all__ = ["LIMITS", "SI_UNITS", "UNITS", "LegTrajectory", "Violation", "Margin", "Margins",
            "FeasibilityReport",
            "check_poses", "check_setpoints", "check_setpoints_on_base", "compensation_poses",
+           "pose_rates_from_legs",
            "check_csv", "load_motion_csv",
            "load_setpoints_csv", "csv_kind", "pose_derivatives", "evaluate",
            "DEFAULT_TOLERANCE"]

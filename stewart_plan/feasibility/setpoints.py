@@ -106,13 +106,27 @@ def _pose_quantities(platform, t, D, v, a, lower, lower_rate, lower_acc, pose_in
         out["pose_index"] = idx
     dyn = dynamics_for(platform, dynamics)
     if dyn is not None and v is not None and a is not None:
-        JU, JB = st.jacobian_upper, st.jacobian_lower
-        rU = _solve(JU, v[idx] - np.einsum("nij,nj->ni", JB, rB))
-        # the leg accelerations at zero pose accelerations are the J' q' term
-        jdq = kin.inverse(qU, qB, rU, rB, np.zeros((m, 6)), np.zeros((m, 6))).acceleration
-        aU = _solve(JU, a[idx] - np.einsum("nij,nj->ni", JB, aB) - jdq)
+        rU, aU = pose_rates_from_legs(kin, qU, qB, rB, aB, v[idx], a[idx], states=st)
         out.update(loads_of(dyn, qU, qB, rU, rB, aU, aB))
     return out, dyn
+
+
+def pose_rates_from_legs(kin, upper, lower, lower_rate, lower_acc, velocity, acceleration,
+                         states=None) -> tuple[np.ndarray, np.ndarray]:
+    """The upper pose's rates and accelerations (M, 6) SI that the legs' speeds
+    ``velocity`` and accelerations ``acceleration`` (M, 6) m/s, m/s² give at the poses
+    ``upper`` over the base at ``lower`` moving at ``lower_rate``, ``lower_acc`` (M, 6):
+    J_U q_U' = l' - J_B q_B', and l'' = J_U q_U'' + J_B q_B'' + (J' q')(q'), the last
+    term the legs' accelerations at zero pose accelerations.  NaN at a singular pose.
+    ``states``: ``kin.inverse(upper, lower)`` when already computed."""
+    st = kin.inverse(upper, lower) if states is None else states
+    m = np.shape(upper)[0]
+    JU, JB = st.jacobian_upper, st.jacobian_lower
+    rU = _solve(JU, velocity - np.einsum("nij,nj->ni", JB, lower_rate))
+    jdq = kin.inverse(upper, lower, rU, lower_rate, np.zeros((m, 6)),
+                      np.zeros((m, 6))).acceleration
+    aU = _solve(JU, acceleration - np.einsum("nij,nj->ni", JB, lower_acc) - jdq)
+    return rU, aU
 
 
 def compensation_poses(kin, t, stroke, knot_t, knot_upper, base_at):
