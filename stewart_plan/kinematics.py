@@ -428,8 +428,13 @@ class Kinematics:
         key = (fn.name(), n)
         shared = [] if self._p is None else [len(arrays)]   # p: one column for all
         if key not in self._jit_maps:
+            # its C source and objects in the system's temporary folder, not the
+            # working one: a process killed while they exist leaves them there
+            import os
+            import tempfile
             opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
-                    "jit_options": {"flags": ["-O3"], "verbose": False}}
+                    "jit_options": {"flags": ["-O3"], "verbose": False,
+                                    "directory": tempfile.gettempdir() + os.sep}}
             xs = fn.sx_in()
             fj = ca.Function(fn.name() + "_jit", xs, fn.call(xs), opts)
             self._jit_maps[key] = fj.map(fn.name() + "_map", "serial", n, shared, [])

@@ -417,6 +417,22 @@ def test_jit_mode_agrees_with_compiled(kin, platform, rng):
         np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=0, atol=1e-14)
 
 
+def test_jit_mode_writes_nothing_into_the_working_folder(platform, rng, tmp_path,
+                                                         monkeypatch):
+    """CasADi's jit writes its C source and objects while the function lives: into the
+    temporary folder, so a run killed meanwhile leaves none in the user's folder."""
+    import os
+    import shutil
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler for CasADi's jit")
+    monkeypatch.chdir(tmp_path)
+    kin = Kinematics(platform)
+    qU, qB = random_pairs(platform, rng, 3)
+    kin.legs(qU, qB, mode="jit")
+    assert kin._jit_maps                      # the jit function is alive
+    assert os.listdir(tmp_path) == []
+
+
 def test_bad_mode_is_an_input_error(platform):
     with pytest.raises(StewartInputError, match="mode"):
         Kinematics(platform, mode="fast")
