@@ -114,6 +114,30 @@ def test_setpoints_csv_is_detected(tmp_path, capsys):
     assert (tmp_path / "p" / "leg_speeds.png").exists()
 
 
+def test_setpoints_with_a_tool_point_problem_file(tmp_path, capsys):
+    """A problem file's [reference] tool_point_m is a default for pose CSVs: leg
+    setpoints checked with that file (for its platform and payload) are checked as
+    without it; --tool-point-m given with setpoints is bad input, naming it."""
+    h = 0.01
+    t = np.arange(0, 1 + h / 2, h)
+    D = 75 + 10 * np.sin(math.pi * t)
+    cols = ["t_s"] + [f"D{i}_mm" for i in range(1, 7)]
+    f = write_rows(tmp_path / "setpoints.csv", ",".join(cols),
+                   np.hstack([t[:, None], np.tile(D[:, None], 6)]))
+    prob = tmp_path / "p.toml"
+    prob.write_text("[reference]\nkind = 'hold'\ntool_point_m = [0.0, 0.0, 0.4]\n"
+                    "[base]\nkind = 'sines'\nduration_s = 1\n[[base.sines]]\ndof = 'z'\n"
+                    "amplitude_mm = 5\nperiod_s = 1\n")
+    js = tmp_path / "r.json"
+    assert main(["check", str(f), "--platform", str(prob), "--json", str(js)]) == 0
+    d = json.loads(js.read_text())
+    assert d["check"]["input"] == "setpoints" and "tool_point_m" not in d
+    capsys.readouterr()
+    assert main(["check", str(f), "--platform", str(prob), "--tool-point-m", "0,0,0.4"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--tool-point-m" in err and "needs poses" in err
+
+
 def test_plan_csv_with_leg_columns_is_checked_as_poses(tmp_path, capsys):
     p = Platform.paper()
     z0 = p.home_height()

@@ -79,6 +79,8 @@ def run(args) -> int:
         from ..errors import input_error
         raise input_error("expected a base CSV file name, got an empty string", key="--base")
     report = check_csv(args.motion, platform, dynamics=dynamics, base=args.base)
+    if args.tool_point_m is None and report.trajectory.kind != "poses":
+        tool = None      # the --platform file's tool point is for pose CSVs
     extra = _tool_residual(args.motion, report, tool) if tool is not None else None
     print(report.table(), file=text_out(args))
     if extra is not None:
@@ -98,7 +100,7 @@ def run(args) -> int:
 
 def _tool_point(args):
     """The tool point (3,) m of ``--tool-point-m``, else of the ``--platform`` file's
-    ``[reference] tool_point_m``, else None."""
+    ``[reference] tool_point_m`` (used for a pose CSV only), else None."""
     from ..errors import input_error
     from ..tool_point import tool_point_of
     if args.tool_point_m is not None:
