@@ -237,6 +237,36 @@ def test_run_setpoints_checked_on_the_plans_base_motion(tmp_path, capsys):
     assert "no setpoint within it" in capsys.readouterr().err
 
 
+def test_setpoints_on_a_plan_of_another_platform_are_refused(tmp_path, capsys):
+    """check setpoints.csv --base plan.csv on another platform than the plan's: the
+    setpoints' forward kinematics would give poses the plan never had, so, as for the
+    plan.csv itself, the plan's strokes must be its poses' there (exit 2 naming the
+    plan's line and leg)."""
+    p = Platform.paper()
+    t = np.linspace(0, 1, 11)
+    pose = np.zeros((11, 6))
+    pose[:, 2] = p.home_height()
+    D = np.full((11, 6), 75.0)
+    hdr = (POSE_HDR + ",base_x_m,base_y_m,base_z_m,base_rx_deg,base_ry_deg,base_rz_deg,"
+           + ",".join(f"D{i}_mm" for i in range(1, 7)))
+    plan = write_rows(tmp_path / "plan.csv", hdr,
+                      np.hstack([t[:, None], pose, np.zeros((11, 6)), D]))
+    ts = np.linspace(0, 1, 101)
+    sp = write_rows(tmp_path / "setpoints.csv",
+                    "t_s," + ",".join(f"D{i}_mm" for i in range(1, 7)),
+                    np.hstack([ts[:, None], np.full((101, 6), 75.0)]))
+    js = tmp_path / "c.json"
+    assert main(["check", str(sp), "--base", str(plan), "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["check"]["pose_samples"] == 101
+    other = tmp_path / "other.toml"
+    other.write_text("[platform]\nmin_length_mm = 440\n")
+    capsys.readouterr()
+    assert main(["check", str(sp), "--base", str(plan), "--platform", str(other)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert f"{plan}:2:" in err and "75.000 mm in the file" in err and "--platform" in err
+
+
 # --------------------------------------------------------------------------- bad input
 
 GOOD_ROWS = ["0,0,0,0.49,0,0,0", "0.1,0,0,0.49,0,0,0", "0.2,0,0,0.49,0,0,0"]

@@ -176,8 +176,10 @@ def check_csv(path, platform: Platform, kin=None, *,
     payload) computes the forces (None: the platform's legs without payload, when it
     sets a force or power limit).  Leg setpoints are checked in full (joint angles,
     singularity guard, forces) when the base's motion comes with them: as ``base_x_m
-    …`` columns of the same file, or as ``base``, a pose CSV (``t_s, x_m … rz_deg``)
-    whose span covers the setpoints (:func:`base_at`).
+    …`` columns of the same file, or as ``base``, a pose CSV (``t_s, x_m … rz_deg``) or
+    the ``plan.csv`` the setpoints came from (:func:`base_at`), at the setpoints within
+    its span.  A pose CSV with the strokes ``D1_mm … D6_mm`` (a ``plan.csv``, as the
+    motion or as ``base``) must have its poses' strokes on ``platform``.
     """
     table = read_numeric_csv(path)
     kind = csv_kind(table)
@@ -200,7 +202,10 @@ def check_csv(path, platform: Platform, kin=None, *,
             lower = (qB, rB, aB)
         index = None
         if base is not None:
-            index, lower = _base_within_span(base, t)
+            if kin is None or kin.platform != platform:
+                from ..kinematics import Kinematics
+                kin = Kinematics(platform)
+            index, lower = _base_within_span(base, t, kin)
         if lower is None:
             return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance)
         return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance,
@@ -247,22 +252,31 @@ def _strokes_match(table: Table, kin, upper: np.ndarray, lower) -> None:
             "(--platform PROBLEM.toml)", table.path, int(table.lines[k]))
 
 
-def _base_within_span(path, t: np.ndarray):
+def _base_within_span(path, t: np.ndarray, kin):
     """The base's motion of ``path`` (:func:`base_at`) at the setpoints' times ``t`` (N,)
     within the file's span: (their indices (M,), or None when every time is within it;
     poses, rates and accelerations (M, 6) SI).  A run's setpoints home before and park
     after the plan's horizon, where its ``plan.csv`` gives no base motion; those
-    samples keep their leg checks only.  No time within the span is bad input."""
-    tb = time_column(read_numeric_csv(path))
+    samples keep their leg checks only.  No time within the span is bad input, and so
+    is a ``plan.csv`` whose strokes are not its poses' on ``kin``'s platform (the
+    setpoints' forward kinematics would run on another platform than the plan's)."""
+    table = read_numeric_csv(path)
+    tb = time_column(table)
+    if any(c.startswith("base_") for c in table.columns) and any(
+            _SETPOINT_RE.match(c) for c in table.columns):
+        poses, _ = _split_leg_columns(table)
+        if pose_column_names(split_rate_columns(poses)[0], "") is not None:
+            _, upper, lower, *_ = _poses_from_table(table)
+            _strokes_match(table, kin, upper, lower)
     span = 1e-9 * max(1.0, tb[-1] - tb[0])
     inside = (t >= tb[0] - span) & (t <= tb[-1] + span)
     if not inside.any():
         raise input_error(f"the base's motion covers {tb[0]:g}..{tb[-1]:g} s, the "
                           f"setpoints {t[0]:g}..{t[-1]:g} s: no setpoint within it", path)
     if inside.all():
-        return None, base_at(path, t)
+        return None, _base_at_table(table, t)
     idx = np.flatnonzero(inside)
-    return idx, base_at(path, t[idx])
+    return idx, _base_at_table(table, t[idx])
 
 
 def base_at(path, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -274,8 +288,13 @@ def base_at(path, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     pose file: on its own times, 5-sample stencil derivatives (as a pose check takes);
     elsewhere the cubic spline through the samples (angles unwrapped) and its
     derivatives.  ``t`` must lie within the file's span."""
+    return _base_at_table(read_numeric_csv(path), t)
+
+
+def _base_at_table(table: Table, t: np.ndarray):
+    """:func:`base_at` of the file's table."""
     from ..kinematics import MAX_POSE_VALUE
-    table = read_numeric_csv(path)
+    path = table.path
     tb = time_column(table)
     span = 1e-9 * max(1.0, tb[-1] - tb[0])
     if t[0] < tb[0] - span or t[-1] > tb[-1] + span:
