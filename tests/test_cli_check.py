@@ -230,6 +230,12 @@ def test_run_setpoints_checked_on_the_plans_base_motion(tmp_path, capsys):
             run["margins"][k]["margin"], rel=1e-4, abs=1e-3), k
     text = capsys.readouterr().out
     assert "where the base's motion is given" in text
+    # the pose limits at the setpoints within the plan's horizon, the homing before and
+    # the parking after it by their leg checks alone
+    ts = np.loadtxt(out / "setpoints.csv", delimiter=",", skiprows=1, usecols=0)
+    assert ts[0] < 0 < 2 < ts[-1]
+    assert chk["check"]["samples"] == ts.size
+    assert chk["check"]["pose_samples"] == np.count_nonzero((ts >= -1e-9) & (ts <= 2 + 1e-9))
     # a base file the setpoints never meet is bad input
     late = write_rows(tmp_path / "late.csv", POSE_HDR,
                       [[100.0 + i, 0, 0, 0, 0, 0, 0] for i in range(5)])
