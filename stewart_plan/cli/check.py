@@ -14,7 +14,9 @@ kinematics gives the upper poses.  The forces take the ``[payload]`` and
 ``report.json`` (docs/design.md §6; ``-``: to standard output, the table then to standard
 error), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible, 1 a limit is violated, 2 bad
 input.  A limit the motion cannot show (a rate of too few samples, the joint angles of
-setpoints) is "not checked", and the verdict names it.  Everything is read, validated and
+setpoints without the base's motion) is "not checked", and the verdict names it.  With
+``--base`` a plan.csv, the setpoints of a run are checked in full over the plan's
+horizon, and its homing and parking by their leg limits.  Everything is read, validated and
 computed before
 any file is written, so bad input leaves no partial output.
 
