@@ -206,6 +206,23 @@ def test_a_plan_checked_against_another_platform_is_refused(tmp_path, capsys):
     assert "--platform" in err
 
 
+@pytest.mark.parametrize("unit,scale,rc", [("m", 1e-3, 0), ("mm", 1.0, 0), ("m", 1.0, 2)])
+def test_a_plans_strokes_are_compared_in_their_columns_unit(tmp_path, capsys, unit, scale,
+                                                            rc):
+    """D columns in m are strokes in m: the same plan in mm or m is accepted, and mm
+    figures under an _m name (a stroke of 75 m) are refused."""
+    p = Platform.paper()
+    t = np.linspace(0, 1, 11)
+    pose = np.zeros((11, 6))
+    pose[:, 2] = p.home_height()
+    hdr = POSE_HDR + "," + ",".join(f"D{i}_{unit}" for i in range(1, 7))
+    f = write_rows(tmp_path / "plan.csv", hdr,
+                   np.hstack([t[:, None], pose, np.full((11, 6), 75.0 * scale)]))
+    assert main(["check", str(f)]) == rc
+    err = capsys.readouterr().err
+    assert ("75000.000 mm in the file" in err) == (rc == 2)
+
+
 def test_run_setpoints_checked_on_the_plans_base_motion(tmp_path, capsys):
     """check setpoints.csv --base plan.csv: the plan's base motion (its base_ columns and
     exact rates) gives the poses over the plan's horizon, and there the joint angles and
