@@ -114,6 +114,30 @@ def test_setpoints_csv_is_detected(tmp_path, capsys):
     assert (tmp_path / "p" / "leg_speeds.png").exists()
 
 
+def test_setpoints_with_a_tool_point_problem_file(tmp_path, capsys):
+    """A problem file's [reference] tool_point_m is a default for pose CSVs: leg
+    setpoints checked with that file (for its platform and payload) are checked as
+    without it; --tool-point-m given with setpoints is bad input, naming it."""
+    h = 0.01
+    t = np.arange(0, 1 + h / 2, h)
+    D = 75 + 10 * np.sin(math.pi * t)
+    cols = ["t_s"] + [f"D{i}_mm" for i in range(1, 7)]
+    f = write_rows(tmp_path / "setpoints.csv", ",".join(cols),
+                   np.hstack([t[:, None], np.tile(D[:, None], 6)]))
+    prob = tmp_path / "p.toml"
+    prob.write_text("[reference]\nkind = 'hold'\ntool_point_m = [0.0, 0.0, 0.4]\n"
+                    "[base]\nkind = 'sines'\nduration_s = 1\n[[base.sines]]\ndof = 'z'\n"
+                    "amplitude_mm = 5\nperiod_s = 1\n")
+    js = tmp_path / "r.json"
+    assert main(["check", str(f), "--platform", str(prob), "--json", str(js)]) == 0
+    d = json.loads(js.read_text())
+    assert d["check"]["input"] == "setpoints" and "tool_point_m" not in d
+    capsys.readouterr()
+    assert main(["check", str(f), "--platform", str(prob), "--tool-point-m", "0,0,0.4"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--tool-point-m" in err and "needs poses" in err
+
+
 def test_plan_csv_with_leg_columns_is_checked_as_poses(tmp_path, capsys):
     p = Platform.paper()
     z0 = p.home_height()
@@ -182,6 +206,23 @@ def test_a_plan_checked_against_another_platform_is_refused(tmp_path, capsys):
     assert "--platform" in err
 
 
+@pytest.mark.parametrize("unit,scale,rc", [("m", 1e-3, 0), ("mm", 1.0, 0), ("m", 1.0, 2)])
+def test_a_plans_strokes_are_compared_in_their_columns_unit(tmp_path, capsys, unit, scale,
+                                                            rc):
+    """D columns in m are strokes in m: the same plan in mm or m is accepted, and mm
+    figures under an _m name (a stroke of 75 m) are refused."""
+    p = Platform.paper()
+    t = np.linspace(0, 1, 11)
+    pose = np.zeros((11, 6))
+    pose[:, 2] = p.home_height()
+    hdr = POSE_HDR + "," + ",".join(f"D{i}_{unit}" for i in range(1, 7))
+    f = write_rows(tmp_path / "plan.csv", hdr,
+                   np.hstack([t[:, None], pose, np.full((11, 6), 75.0 * scale)]))
+    assert main(["check", str(f)]) == rc
+    err = capsys.readouterr().err
+    assert ("75000.000 mm in the file" in err) == (rc == 2)
+
+
 def test_run_setpoints_checked_on_the_plans_base_motion(tmp_path, capsys):
     """check setpoints.csv --base plan.csv: the plan's base motion (its base_ columns and
     exact rates) gives the poses over the plan's horizon, and there the joint angles and
@@ -206,11 +247,47 @@ def test_run_setpoints_checked_on_the_plans_base_motion(tmp_path, capsys):
             run["margins"][k]["margin"], rel=1e-4, abs=1e-3), k
     text = capsys.readouterr().out
     assert "where the base's motion is given" in text
+    # the pose limits at the setpoints within the plan's horizon, the homing before and
+    # the parking after it by their leg checks alone
+    ts = np.loadtxt(out / "setpoints.csv", delimiter=",", skiprows=1, usecols=0)
+    assert ts[0] < 0 < 2 < ts[-1]
+    assert chk["check"]["samples"] == ts.size
+    assert chk["check"]["pose_samples"] == np.count_nonzero((ts >= -1e-9) & (ts <= 2 + 1e-9))
     # a base file the setpoints never meet is bad input
     late = write_rows(tmp_path / "late.csv", POSE_HDR,
                       [[100.0 + i, 0, 0, 0, 0, 0, 0] for i in range(5)])
     assert main(["check", str(out / "setpoints.csv"), "--base", str(late)]) == 2
     assert "no setpoint within it" in capsys.readouterr().err
+
+
+def test_setpoints_on_a_plan_of_another_platform_are_refused(tmp_path, capsys):
+    """check setpoints.csv --base plan.csv on another platform than the plan's: the
+    setpoints' forward kinematics would give poses the plan never had, so, as for the
+    plan.csv itself, the plan's strokes must be its poses' there (exit 2 naming the
+    plan's line and leg)."""
+    p = Platform.paper()
+    t = np.linspace(0, 1, 11)
+    pose = np.zeros((11, 6))
+    pose[:, 2] = p.home_height()
+    D = np.full((11, 6), 75.0)
+    hdr = (POSE_HDR + ",base_x_m,base_y_m,base_z_m,base_rx_deg,base_ry_deg,base_rz_deg,"
+           + ",".join(f"D{i}_mm" for i in range(1, 7)))
+    plan = write_rows(tmp_path / "plan.csv", hdr,
+                      np.hstack([t[:, None], pose, np.zeros((11, 6)), D]))
+    ts = np.linspace(0, 1, 101)
+    sp = write_rows(tmp_path / "setpoints.csv",
+                    "t_s," + ",".join(f"D{i}_mm" for i in range(1, 7)),
+                    np.hstack([ts[:, None], np.full((101, 6), 75.0)]))
+    js = tmp_path / "c.json"
+    assert main(["check", str(sp), "--base", str(plan), "--json", str(js)]) == 0
+    assert json.loads(js.read_text())["check"]["pose_samples"] == 101
+    other = tmp_path / "other.toml"
+    other.write_text("[platform]\nmin_length_mm = 440\n")
+    capsys.readouterr()
+    assert main(["check", str(sp), "--base", str(plan), "--platform", str(other)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert f"{plan}:2:" in err and "75.000 mm in the file" in err and "--platform" in err
 
 
 # --------------------------------------------------------------------------- bad input

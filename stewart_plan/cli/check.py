@@ -14,7 +14,9 @@ kinematics gives the upper poses.  The forces take the ``[payload]`` and
 ``report.json`` (docs/design.md §6; ``-``: to standard output, the table then to standard
 error), ``-o DIR`` the leg-quantity plots.  Exit 0 feasible, 1 a limit is violated, 2 bad
 input.  A limit the motion cannot show (a rate of too few samples, the joint angles of
-setpoints) is "not checked", and the verdict names it.  Everything is read, validated and
+setpoints without the base's motion) is "not checked", and the verdict names it.  With
+``--base`` a plan.csv, the setpoints of a run are checked in full over the plan's
+horizon, and its homing and parking by their leg limits.  Everything is read, validated and
 computed before
 any file is written, so bad input leaves no partial output.
 
@@ -79,6 +81,8 @@ def run(args) -> int:
         from ..errors import input_error
         raise input_error("expected a base CSV file name, got an empty string", key="--base")
     report = check_csv(args.motion, platform, dynamics=dynamics, base=args.base)
+    if args.tool_point_m is None and report.trajectory.kind != "poses":
+        tool = None      # the --platform file's tool point is for pose CSVs
     extra = _tool_residual(args.motion, report, tool) if tool is not None else None
     print(report.table(), file=text_out(args))
     if extra is not None:
@@ -98,7 +102,7 @@ def run(args) -> int:
 
 def _tool_point(args):
     """The tool point (3,) m of ``--tool-point-m``, else of the ``--platform`` file's
-    ``[reference] tool_point_m``, else None."""
+    ``[reference] tool_point_m`` (used for a pose CSV only), else None."""
     from ..errors import input_error
     from ..tool_point import tool_point_of
     if args.tool_point_m is not None:
