@@ -13,10 +13,9 @@ automatic differentiation.  :class:`Kinematics` compiles the per-pose functions 
 The geometry enters the compiled kernels as parameters: one flat vector ``p``
 (:func:`~stewart_plan.geometry.platform_parameters`, layout
 :data:`~stewart_plan.geometry.PARAMETER_BLOCKS`) is an input of every kernel, shared by
-all samples, so the generated C does not depend on the platform and is compiled once,
-whatever the radii and anchor angles (``geometry="constant"`` bakes the numbers in
-instead: one build per geometry, the benchmark's baseline; the exported C of
-:mod:`stewart_plan.codegen` keeps them baked in too, for a controller).
+all samples, so the generated C does not depend on the platform and is compiled once
+(``geometry="constant"`` bakes the numbers in: one build per geometry, the benchmark's
+baseline; the exported C of :mod:`stewart_plan.codegen` bakes them in too).
 
 Conventions (docs/design.md §1): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI units;
 ``R_U = Rx Ry Rz`` (upper), ``R_B = Rz Ry Rx`` (lower, ship convention).
@@ -24,6 +23,8 @@ Conventions (docs/design.md §1): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -428,10 +429,7 @@ class Kinematics:
         key = (fn.name(), n)
         shared = [] if self._p is None else [len(arrays)]   # p: one column for all
         if key not in self._jit_maps:
-            # its C source and objects in the system's temporary folder, not the
-            # working one: a process killed while they exist leaves them there
-            import os
-            import tempfile
+            # C source and objects in the temporary folder (a killed process leaves them)
             opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
                     "jit_options": {"flags": ["-O3"], "verbose": False,
                                     "directory": tempfile.gettempdir() + os.sep}}
