@@ -103,9 +103,14 @@ class Problem:
         return Dynamics(self.platform, self.payload, self.gravity, mode=mode)
 
     def with_duration(self, seconds: float) -> "Problem":
-        """The same problem on a shorter horizon (for tests and quick runs)."""
+        """The same problem on a shorter horizon (for tests and quick runs): its first
+        ``seconds`` s, at least two knots (a longer one keeps the whole horizon)."""
         from dataclasses import replace
-        return replace(self, duration=min(self.duration, float(seconds)))
+        s = float(seconds)
+        if not s >= 2 * self.planner.dt:
+            raise input_error(f"expected a duration of at least two knots "
+                              f"({2 * self.planner.dt:g} s), got {s:g} s", key="seconds")
+        return replace(self, duration=min(self.duration, s))
 
 
 def _span(m) -> tuple[float, float]:

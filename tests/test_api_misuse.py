@@ -42,3 +42,44 @@ def test_misuse_is_a_clear_error(kin, call, exc, match):
     with pytest.raises(exc, match=match) as e:
         call(kin)
     assert "\n" not in str(e.value)
+
+
+# --------------------------------------------------------------------------- planning
+
+def _sines(t):
+    from stewart_plan import Sines
+    return Sines([("z", 0.01, 4.0)]).evaluate(t)
+
+
+T = np.arange(0.0, 0.5 + 1e-9, 0.01)
+
+
+@pytest.mark.parametrize("call,match", [
+    # a base sampled on other times than the reference's knots (the same count)
+    (lambda k, pm, hr: pm(k, _sines(2 * T), hr(T, HOME)), r"base\.t.*same knot grid"),
+    (lambda k, pm, hr: pm(k, _sines(T), hr(T[:-1], HOME)), r"base\.t.*51 times.*50 times"),
+    (lambda k, pm, hr: pm(k, np.zeros((T.size, 6)), hr(T, HOME)), r"base: .*pose, rate and acc"),
+    (lambda k, pm, hr: pm(k, _sines(T), HOME), r"reference: expected a Reference"),
+    (lambda k, pm, hr: pm(k, _sines(T), hr(T, HOME), options={"dt": 0.01}),
+     r"options: expected PlannerOptions"),
+    (lambda k, pm, hr: hr(T, HOME[:5]), r"pose: expected a pose \(6,\)"),
+    (lambda k, pm, hr: hr(T, "home"), r"pose: expected a pose"),
+])
+def test_planning_misuse_names_the_argument(kin, call, match):
+    from stewart_plan import hold_reference, plan_motion
+    with pytest.raises(StewartInputError, match=match):
+        call(kin, plan_motion, hold_reference)
+
+
+@pytest.mark.parametrize("seconds", [-1.0, 0.0, 0.015, float("nan")])
+def test_a_horizon_shorter_than_two_knots_is_refused(seconds):
+    from pathlib import Path
+
+    from stewart_plan import load_problem
+    path = (Path(__file__).resolve().parent.parent / "problems"
+            / "paper_scenario1_moving_base.toml")
+    problem = load_problem(path)
+    with pytest.raises(StewartInputError, match=r"seconds: expected a duration of at least "
+                                                r"two knots \(0\.02 s\)"):
+        problem.with_duration(seconds)
+    np.testing.assert_allclose(problem.with_duration(0.02).knot_times(), [0.0, 0.01, 0.02])

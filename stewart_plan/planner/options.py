@@ -17,6 +17,9 @@ GRAVITY = 9.80665
 class PlannerOptions:
     """Planner settings (SI; problem-file keys in brackets, see the README).
 
+    dt:            knot period, s [``dt_s``]: the grid of a problem's knots
+                   (``Problem.knot_times``); :func:`~.windows.plan_motion` plans on
+                   the reference's own times and does not read it
     weights:       per-DOF weight on the deviation, per mm (x, y, z) and per deg
                    (rx, ry, rz) [``weights``]
     jerk_weight:   tau in s: a deviation jerk of J mm/s^3 costs like J*tau^3 mm

@@ -89,8 +89,14 @@ class Reference(Trajectory):
 def hold_reference(t: np.ndarray, pose: np.ndarray, tool_point=None) -> Reference:
     """Hold a fixed world pose (6,) SI over the knot times (K,); with ``tool_point`` (3,)
     m in {U}, the pose of that point."""
+    from ..errors import input_error
+    from ..files import float_array
     t = np.asarray(t, float)
-    pose = np.asarray(pose, float).reshape(6)
+    pose = float_array(pose, "pose", "a pose (6,) in m and rad")
+    if pose.size != 6:
+        raise input_error(f"expected a pose (6,) in m and rad, got shape {pose.shape}",
+                          key="pose")
+    pose = pose.reshape(6)
     z = np.zeros((t.size, 6))
     return Reference(t, np.tile(pose, (t.size, 1)), z, z.copy(), tool_point=tool_point)
 
@@ -240,3 +246,31 @@ def residual_stats(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
             max=float(np.max(np.abs(r))) if r.size else 0.0,
             partial=bool(np.any(bad)), intervals=tuple(intervals)))
     return ResidualStats(tuple(dofs))
+
+
+def check_plan_arguments(base, reference, options, source) -> None:
+    """:func:`~.windows.plan_motion`'s argument types, and the base and the reference on
+    one knot grid (StewartInputError naming the argument)."""
+    from ..errors import input_error
+    from .options import PlannerOptions
+    if not isinstance(reference, Reference):
+        raise input_error(f"expected a Reference (hold_reference or path_reference), got "
+                          f"{type(reference).__name__}", source, key="reference")
+    if options is not None and not isinstance(options, PlannerOptions):
+        raise input_error(f"expected PlannerOptions or None, got {type(options).__name__}",
+                          source, key="options")
+    if not all(hasattr(base, a) for a in ("pose", "rate", "acc")):
+        raise input_error("expected the base motion on the knot grid, with pose, rate and "
+                          "acc (K, 6) (e.g. Sines(...).evaluate(t)), got "
+                          f"{type(base).__name__}", source, key="base")
+    bt = getattr(base, "t", None)
+    if bt is not None:
+        bt = np.asarray(bt, float)
+        same = bt.shape == reference.t.shape and np.allclose(bt, reference.t, rtol=0,
+                                                             atol=1e-9)
+        if not same:
+            span = (lambda t: f"{t.size} times {t[0]:g}..{t[-1]:g} s" if t.size else
+                    "no times")
+            raise input_error(f"the base's times ({span(bt.reshape(-1))}) are not the "
+                              f"reference's knot times ({span(reference.t)}): expected "
+                              "both on the same knot grid", source, key="base.t")

@@ -29,7 +29,7 @@ from .known_future import mpc_through_window
 from .options import PlannerOptions
 from .plan import Plan, judged_at, plan_from_states
 from .cost import lever_about
-from .reference import SI_TO_FILE, Reference
+from .reference import SI_TO_FILE, Reference, check_plan_arguments
 from .between_rows import between_knot_rows
 from .force_check import breaks_force_margins, far_from_force_limits, ride_force_check
 from .guess import initial_guess
@@ -484,6 +484,7 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
 
 
 def _plan_motion(kin, base, reference: Reference, options, initial, source) -> Plan:
+    check_plan_arguments(base, reference, options, source)
     opts = options or PlannerOptions()
     K = reference.t.size
     for name, arr in (("base.pose", base.pose), ("base.rate", base.rate), ("base.acc", base.acc),
