@@ -143,11 +143,18 @@ print(size_table(sized.entries))
 
 # %% [markdown]
 # An actuator for this motion needs at least the exact inversion's push, pull, speed and
-# power; with a design factor of 1.5 on the forces and powers.  The entries are SI (m,
-# m/s, N, W; `e.unit`); the table above and `size.json` carry mm, mm/s, N, W:
+# power; with a design factor of 1.5 on the forces and powers.  Its stroke is not the
+# highest stroke reached: the home pose sits at mid-stroke, so it needs twice the
+# motion's largest excursion from mid-stroke (the stroke's usage times the stroke).  The
+# entries are SI (m, m/s, N, W; `e.unit`); the table above and `size.json` carry mm,
+# mm/s, N, W:
 
 # %%
-for name in ("stroke_max", "speed", "accel", "push_force", "pull_force", "leg_power",
+mid = p.stroke / 2
+low, high = sized.entries["stroke_min"].required, sized.entries["stroke_max"].required
+print(f"{'stroke':12s} reached {low:.4g} .. {high:.4g} m -> rate it at "
+      f"{2 * max(high - mid, mid - low):10.4g} m (the paper preset: {p.stroke})")
+for name in ("speed", "accel", "push_force", "pull_force", "leg_power",
              "total_power"):
     e = sized.entries[name]
     need = e.required
