@@ -597,10 +597,12 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
          "point in the world under the applied pose ("
          + ", ".join(f"`{c}`" for c in TOOL_COLUMNS) + ")."),
         ("serve_log.csv", "serve", ["wall_s", "direction", "verdict", "datagram"],
-         "Every datagram, with the time since the start: `direction` `rx` (received), `tx` "
-         "(sent) or `park` (a tick that parked for silence); `verdict` of a received one "
-         "`ok`, `malformed`, `duplicated`, `out_of_order` or `late`; the datagram's text, "
-         "quoted."),
+         "Every datagram, with the time since the control loop started, s (negative for "
+         "one that arrived while the service was starting): `direction` `rx` (received), "
+         "`tx` (sent) or `park` (a tick that parked for silence); `verdict` of a received "
+         "one `ok`, `malformed`, `bad_checksum`, `sensor_invalid`, `implausible`, "
+         "`duplicated`, `out_of_order` or `late`; the datagram's text, quoted (an em3000 "
+         "telegram in hex)."),
         ("operability.csv", "operability", list(RECORD_COLUMNS),
          "One row per record. `rms_<dof>`, `max_<dof>`: upper pose − reference, mm or deg. "
          "`usage_<limit>`: the largest fraction of the limit used (`1 − margin/bound`; the "

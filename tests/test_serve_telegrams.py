@@ -245,3 +245,26 @@ def test_simulate_with_the_mru_away_from_the_base(tmp_path, kin):
     # z: half a heave step plus 5.4 m times half a roll/pitch step (and a little more)
     assert np.all(np.abs(q[:, 2] - true[:, 2]) <= 0.005 + 5.4 * 0.005 * DEG * 2)
     check_every_limit(simulate(em, kin, references=False), kin)
+
+
+def test_serve_says_when_it_is_ready(tmp_path, capsys):
+    """Starting takes seconds (the MPC's process, the kernels): one line on stderr says
+    when the loop runs, with the format and both addresses; ``quiet`` keeps it silent."""
+    from stewart_plan.control.serve import serve
+    problem = load_problem(write(tmp_path, PROBLEM.format(fmt="psxn23"), "p.toml"))
+    problem = replace(problem, controller=replace(problem.controller, realtime="off"))
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    port = {}
+    for quiet in (False, True):
+        serve(problem, ("127.0.0.1", 0), sink.getsockname(), rate_hz=100.0, timeout_s=0.5,
+              duration=0.1, quiet=quiet, ready=lambda p: port.setdefault(quiet, p))
+        err = capsys.readouterr().err
+        ready = [ln for ln in err.splitlines() if "ready" in ln]
+        if quiet:
+            assert ready == []
+        else:
+            assert ready == [f"stewart-plan serve: ready: psxn23 telegrams on "
+                             f"127.0.0.1:{port[False]}, setpoints to "
+                             f"127.0.0.1:{sink.getsockname()[1]}"]
+    sink.close()

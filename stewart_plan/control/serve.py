@@ -167,6 +167,11 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     # absolute deadlines on the monotonic clock: period k begins at t_start + k period
     pacer = Pacer(period, sleep=stop.wait)
     t_start = pacer.start
+    if not quiet:
+        # starting (the MPC's process, the kernels) takes seconds: say when it controls
+        print(f"stewart-plan serve: ready: {clock.fmt} telegrams on "
+              f"{listen[0]}:{rx.getsockname()[1]}, setpoints to {send[0]}:{send[1]}",
+              file=sys.stderr)
     try:
         while not stop.is_set():
             woke = pacer.wait()               # far behind: it skips, never bursts
