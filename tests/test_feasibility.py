@@ -338,6 +338,11 @@ def test_setpoint_speed_violation_intervals(paper):
         assert rep.not_checked == ("psi", "gamma", "tilt", "singularity", "push_force",
                                    "pull_force", "leg_power", "total_power")
         assert "setpoints" in rep.margins["psi"].reason
+        # the table's "not checked (reason)": the reason says how, in one parenthesis
+        row = next(ln for ln in rep.table().splitlines() if ln.startswith("psi "))
+        why = row[row.index("not checked (") + len("not checked ("):]
+        assert why.endswith(")") and "(" not in why[:-1] and ")" not in why[:-1], row
+        assert "--base" in why and "lower=" in why, row
         sp = [x for x in rep.violations if x.limit == "speed"]
         assert {x.limit for x in rep.violations} == {"speed"}
         for leg in range(1, 7):

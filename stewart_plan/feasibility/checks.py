@@ -124,8 +124,9 @@ def _reason(k: str, traj: LegTrajectory, platform: Platform) -> str:
     if k in FORCE_KEYS and getattr(platform, _FIELD[k]) is None:
         return f"no limit set ([platform] {FORCE_KEYS[k]})"
     if traj.kind == "setpoints" and k in POSE_LIMITS and traj.psi is None:
-        return ("needs poses; leg setpoints give strokes only (give the base's motion: "
-                "base_ columns or --base)")
+        # one level of parentheses: the table prints it as "not checked (...)"
+        return ("needs poses; leg setpoints give strokes only: give the base's motion as "
+                "base_ columns, check --base or check_setpoints' lower=")
     if traj.needs(k) is not None:
         n = traj.t.size
         return (f"needs at least {traj.needs(k)} samples; the motion has {n} "
