@@ -61,14 +61,15 @@ plt.show()
 # ## 2. The plan
 #
 # `pipeline.plan_problem` builds the reference (hold the home pose still in {abs}),
-# solves the compensation NLP (IPOPT) where exact inversion would break a limit, checks
-# the plan with exact rates and computes the clipping baseline.
+# solves the compensation NLP where exact inversion would break a limit (a Gauss–Newton
+# SQP on a banded interior-point QP, `sqp+bandqp`; IPOPT is its fallback), checks the
+# plan with exact rates and computes the clipping baseline.
 
 # %%
 result = pipeline.plan_problem(prob, kin)
 plan = result.plan
-print("solver:", plan.solver.text, "|", plan.solver.iterations, "iterations in",
-      f"{plan.solver.solve_time_s:.3f} s")
+print("solver:", plan.solver.solver, plan.solver.text, "|", plan.solver.iterations,
+      "iterations in", f"{plan.solver.solve_time_s:.3f} s")
 print("compensated everywhere:", result.compensated, "| plan keeps every limit:",
       result.check.feasible, "| baseline keeps every limit:", result.baseline_check.feasible)
 for dof, r in result.residual.to_report().items():      # in mm and deg, as report.json
