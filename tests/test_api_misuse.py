@@ -83,3 +83,21 @@ def test_a_horizon_shorter_than_two_knots_is_refused(seconds):
                                                 r"two knots \(0\.02 s\)"):
         problem.with_duration(seconds)
     np.testing.assert_allclose(problem.with_duration(0.02).knot_times(), [0.0, 0.01, 0.02])
+
+
+@pytest.mark.parametrize("options,match", [
+    (dict(weights=(1, 2)), r"options\.weights: expected 6 weights"),
+    (dict(weights=(1, 1, 1, 1, 1, -1)), r"options\.weights"),
+    (dict(weights=(0,) * 6), r"options\.weights.*not all zero"),
+    (dict(jerk_weight=-1.0), r"options\.jerk_weight: expected a value >= 0"),
+    (dict(control_interval=-0.03), r"options\.control_interval"),
+    (dict(buffer=float("nan")), r"options\.buffer: expected a finite number"),
+    (dict(speed_margin=1.0), r"options\.speed_margin: expected a fraction in \[0, 1\)"),
+    (dict(max_iter=0), r"options\.max_iter"),
+    # a margin that leaves no stroke: exact inversion was taken as keeping every limit
+    (dict(stroke_margin=0.075), r"options\.stroke_margin: a stroke of 0\.15 m leaves nothing"),
+])
+def test_planner_options_are_checked_as_a_problem_file_is(kin, options, match):
+    from stewart_plan import PlannerOptions, hold_reference, plan_motion
+    with pytest.raises(StewartInputError, match=match):
+        plan_motion(kin, _sines(T), hold_reference(T, HOME), PlannerOptions(**options))

@@ -124,3 +124,56 @@ class PlannerOptions:
         if self.control_interval > 0:
             return max(1, int(round(self.control_interval / dt)))
         return 1
+
+
+#: the fractions of :class:`PlannerOptions`, each in [0, 1)
+_FRACTIONS = ("speed_margin", "accel_margin", "jerk_margin", "singularity_margin",
+              "force_margin", "power_margin")
+#: its lengths, angles and times, each >= 0 (m, rad, s)
+_NON_NEGATIVE = ("jerk_weight", "stroke_margin", "joint_margin", "buffer", "horizon", "step",
+                 "control_interval")
+
+
+def check_options(opts: PlannerOptions, platform, source=None) -> None:
+    """Options built in Python checked as a problem file's ``[planner]`` is (the same
+    bounds, SI): a StewartInputError naming the field, never a plan that ignores it.
+    ``platform``: the :class:`~stewart_plan.geometry.Platform` planned (its stroke)."""
+    import math
+
+    import numpy as np
+
+    from ..errors import input_error
+
+    def number(name):
+        v = getattr(opts, name)
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            x = math.nan
+        if isinstance(v, (bool, str)) or not math.isfinite(x):
+            raise input_error(f"expected a finite number, got {v!r}", source,
+                              key=f"options.{name}")
+        return x
+
+    try:
+        w = np.asarray(opts.weights, float)
+    except (TypeError, ValueError):
+        w = np.full(1, np.nan)
+    if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+        raise input_error(f"expected 6 weights (x, y, z, rx, ry, rz) >= 0, not all zero, got "
+                          f"{opts.weights!r}", source, key="options.weights")
+    for name in _NON_NEGATIVE:
+        if number(name) < 0:
+            raise input_error(f"expected a value >= 0 (SI), got {getattr(opts, name)!r}",
+                              source, key=f"options.{name}")
+    for name in _FRACTIONS:
+        if not 0 <= number(name) < 1:
+            raise input_error(f"expected a fraction in [0, 1), got {getattr(opts, name)!r}",
+                              source, key=f"options.{name}")
+    if not number("max_iter") >= 1:
+        raise input_error(f"expected at least 1 iteration, got {opts.max_iter!r}", source,
+                          key="options.max_iter")
+    if 2 * opts.stroke_margin >= platform.stroke:
+        raise input_error(f"a stroke of {platform.stroke:g} m leaves nothing inside the "
+                          f"stroke margins of {opts.stroke_margin:g} m at each end (options "
+                          "are SI: m)", source, key="options.stroke_margin")

@@ -26,7 +26,7 @@ from .coarse import coarse_solve
 from .initial import base_window, resolve_initial, ride_states
 from .fallback import WINDOW_CHAIN, Strategy, WindowRun, run_chain
 from .known_future import mpc_through_window
-from .options import PlannerOptions
+from .options import PlannerOptions, check_options
 from .plan import Plan, judged_at, plan_from_states
 from .cost import lever_about
 from .reference import SI_TO_FILE, Reference, check_plan_arguments
@@ -486,6 +486,7 @@ def plan_motion(kin: Kinematics, base, reference: Reference, options: PlannerOpt
 def _plan_motion(kin, base, reference: Reference, options, initial, source) -> Plan:
     check_plan_arguments(base, reference, options, source)
     opts = options or PlannerOptions()
+    check_options(opts, kin.platform, source)
     K = reference.t.size
     for name, arr in (("base.pose", base.pose), ("base.rate", base.rate), ("base.acc", base.acc),
                       ("reference.pose", reference.pose), ("reference.rate", reference.rate),
