@@ -101,3 +101,16 @@ def test_planner_options_are_checked_as_a_problem_file_is(kin, options, match):
     from stewart_plan import PlannerOptions, hold_reference, plan_motion
     with pytest.raises(StewartInputError, match=match):
         plan_motion(kin, _sines(T), hold_reference(T, HOME), PlannerOptions(**options))
+
+
+def test_an_unknown_phase_is_named():
+    from stewart_plan import KnotStates, smooth
+    p = Platform.paper()
+    t = np.arange(0.0, 0.1 + 1e-9, 0.01)
+    L = np.full((t.size, 6), p.min_length + p.stroke / 2)
+    sp = smooth(p, KnotStates(t, L, np.zeros_like(L), np.zeros_like(L)), rate_hz=100)
+    assert sp.phase_slice("compensation") == slice(int(np.argmax(sp.t >= 0)),
+                                                   int(np.argmax(sp.t >= 0)) + t.size)
+    with pytest.raises(StewartInputError, match=r"name: 'plan' is not a phase; expected one "
+                                                r"of homing, compensation, parking"):
+        sp.phase_slice("plan")

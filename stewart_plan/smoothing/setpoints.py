@@ -209,6 +209,9 @@ class Setpoints:
 
     def phase_slice(self, name: str) -> slice:
         """Index range of one phase (``'homing'``, ``'compensation'``, ``'parking'``)."""
+        if name not in PHASES:
+            raise input_error(f"{name!r} is not a phase; expected one of "
+                              f"{', '.join(PHASES)}", key="name")
         idx = np.nonzero(self.phase == PHASES.index(name))[0]
         return slice(0, 0) if idx.size == 0 else slice(int(idx[0]), int(idx[-1]) + 1)
 
