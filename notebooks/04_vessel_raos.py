@@ -171,10 +171,10 @@ fig.tight_layout()
 # third of their speed limit.  At the bow the base heaves three to four times as far,
 # faster than the 100 mm/s legs can follow: the plan keeps every limit by giving up some
 # heave and pitch (the residual), with the legs on their speed and acceleration limits.
-# Its largest heave residual falls on the last knot, the horizon's edge: a plan ends in a
-# state from which every leg can still stop within its stroke and speed limit, so it eases
-# off there (before 5.9 s the residual stays under 1.7 mm; planned over 8 s, it is 0.2 mm
-# at 6 s).
+# Its largest heave residual falls on the last knot, the horizon's edge: there exact
+# inversion asks 137 mm/s of the legs, and a plan cut off at 6 s cannot prepare for it as
+# it prepares for the demands inside its horizon (before 5.9 s the residual stays under
+# 1.7 mm; planned over 8 s, it is 0.2 mm at 6 s).
 
 # %%
 import copy
