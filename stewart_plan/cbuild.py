@@ -75,24 +75,6 @@ def cache_dir() -> Path:
     return Path(xdg or Path.home() / ".cache") / "stewart_plan"
 
 
-_JIT_DIR: str | None = None
-
-
-def jit_directory() -> str:
-    """A private folder of this process for CasADi's JIT files (``jit_options``
-    ``directory``), removed at exit: CasADi writes them to the working directory
-    otherwise, where a process that ends abruptly (a signal, ``os._exit``) leaves them
-    behind.  The JIT is told not to clean up itself (``jit_cleanup``, ``cleanup``
-    False): its files stay loaded until CasADi's objects go, after this folder is
-    removed."""
-    global _JIT_DIR
-    if _JIT_DIR is None:
-        import atexit
-        _JIT_DIR = tempfile.mkdtemp(prefix="stewart_plan_jit_")
-        atexit.register(shutil.rmtree, _JIT_DIR, ignore_errors=True)
-    return _JIT_DIR + os.sep
-
-
 def find_compiler() -> str | None:
     for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cc and shutil.which(cc):

@@ -428,10 +428,8 @@ class Kinematics:
         key = (fn.name(), n)
         shared = [] if self._p is None else [len(arrays)]   # p: one column for all
         if key not in self._jit_maps:
-            from .cbuild import jit_directory
-            opts = {"jit": True, "compiler": "shell", "jit_cleanup": False,
-                    "jit_options": {"flags": ["-O3"], "verbose": False,
-                                    "directory": jit_directory(), "cleanup": False}}
+            opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
+                    "jit_options": {"flags": ["-O3"], "verbose": False}}
             xs = fn.sx_in()
             fj = ca.Function(fn.name() + "_jit", xs, fn.call(xs), opts)
             self._jit_maps[key] = fj.map(fn.name() + "_map", "serial", n, shared, [])

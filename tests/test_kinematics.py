@@ -417,44 +417,6 @@ def test_jit_mode_agrees_with_compiled(kin, platform, rng):
         np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=0, atol=1e-14)
 
 
-_JIT_RUN = """
-import os, sys, numpy as np
-from stewart_plan import Platform, Kinematics
-from stewart_plan.cbuild import jit_directory
-p = Platform.paper()
-Kinematics(p, mode="jit").inverse(np.tile(p.home_pose(), (4, 1)))
-print(jit_directory(), flush=True)
-if sys.argv[1] == "abrupt":
-    os._exit(0)
-"""
-
-
-@pytest.mark.parametrize("end", ["normal", "abrupt"])
-def test_jit_mode_leaves_the_working_directory_alone(tmp_path, end):
-    """CasADi's JIT files go to a folder of the process, removed at a normal exit; the
-    working directory gets none, even when the process ends abruptly."""
-    import os
-    import shutil
-    import subprocess
-    import sys
-    if shutil.which("gcc") is None and shutil.which("cc") is None:
-        pytest.skip("no C compiler for CasADi's jit")
-    from pathlib import Path
-    repo = Path(__file__).resolve().parent.parent
-    env = dict(os.environ, PYTHONPATH=str(repo))
-    out = subprocess.run([sys.executable, "-c", _JIT_RUN, end], cwd=tmp_path, env=env,
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    assert sorted(os.listdir(tmp_path)) == []
-    jit_dir = Path(out.stdout.strip())
-    assert jit_dir.name.startswith("stewart_plan_jit_")
-    if end == "normal":
-        assert not jit_dir.exists()
-        assert "Failed to remove" not in out.stderr
-    else:
-        shutil.rmtree(jit_dir, ignore_errors=True)
-
-
 def test_bad_mode_is_an_input_error(platform):
     with pytest.raises(StewartInputError, match="mode"):
         Kinematics(platform, mode="fast")
