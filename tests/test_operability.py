@@ -626,3 +626,10 @@ def test_a_sweep_records_fields_are_its_limits_and_dofs():
     # each SI field has its file column, in the files' units
     assert {FILE_UNITS[f"{s}_{d}_{u}"][0] for d, u, _ in DOF_SI for s in ("rms", "max")} \
         == {f"{s}_{d}" for d in DOFS for s in ("rms", "max")}
+
+
+def test_the_summary_counts_in_words(serial):
+    from stewart_plan.cli.operability import summary
+    assert summary(serial).splitlines()[0] == (
+        "sweep of 12 records (2 Hs x 2 Tp x 1 heading x 3 seeds, 2 s each, mode plan): "
+        "12 computed, 0 reused, 0 failed")

@@ -85,10 +85,12 @@ def run(args) -> int:
 def summary(res) -> str:
     s = res.summary
     sw = res.sweep
-    lines = [f"sweep of {sw.n_records} records ({len(sw.hs_m)} Hs x {len(sw.tp_s)} Tp x "
-             f"{len(sw.heading_deg)} headings x {len(sw.seeds)} seeds, {sw.duration_s:g} s "
-             f"each, mode {sw.mode}): {res.computed} computed, {res.reused} reused, "
-             f"{res.failed} failed"]
+    def count(n: int, noun: str) -> str:
+        return f"{n} {noun}{'' if n == 1 else 's'}"
+    lines = [f"sweep of {count(sw.n_records, 'record')} ({len(sw.hs_m)} Hs x {len(sw.tp_s)} "
+             f"Tp x {count(len(sw.heading_deg), 'heading')} x {count(len(sw.seeds), 'seed')}, "
+             f"{sw.duration_s:g} s each, mode {sw.mode}): {res.computed} computed, "
+             f"{res.reused} reused, {res.failed} failed"]
     best = s.heading_mode == "best"
     lines.append(f"operability: {100 * s.operability:.1f} % "
                  f"({'weighted by the scatter' if sw.scatter is not None else 'unweighted'}"
