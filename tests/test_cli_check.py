@@ -258,6 +258,17 @@ def test_run_setpoints_checked_on_the_plans_base_motion(tmp_path, capsys):
                       [[100.0 + i, 0, 0, 0, 0, 0, 0] for i in range(5)])
     assert main(["check", str(out / "setpoints.csv"), "--base", str(late)]) == 2
     assert "no setpoint within it" in capsys.readouterr().err
+    # setpoints that are not the plan's (shifted 50 ms, the base's motion no longer
+    # theirs) are bad input naming the plan's line, not judged on that plan's base
+    rows = (out / "setpoints.csv").read_text().splitlines()
+    hdr, body = rows[0], np.loadtxt(out / "setpoints.csv", delimiter=",", skiprows=1)
+    body[:, 0] += 0.05
+    shifted = write_rows(tmp_path / "shifted.csv", hdr, body)
+    assert main(["check", str(shifted), "--base", str(out / "plan.csv"),
+                 "--platform", str(f)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "plan.csv:" in err and "the setpoints are not this plan's" in err
+    assert err.count("\n") == 0
 
 
 def test_setpoints_on_a_plan_of_another_platform_are_refused(tmp_path, capsys):

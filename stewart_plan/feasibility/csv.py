@@ -205,7 +205,7 @@ def check_csv(path, platform: Platform, kin=None, *,
             if kin is None or kin.platform != platform:
                 from ..kinematics import Kinematics
                 kin = Kinematics(platform)
-            index, lower = _base_within_span(base, t, kin)
+            index, lower = _base_within_span(base, t, kin, D)
         if lower is None:
             return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance)
         return check_setpoints(platform, t, D, v, a, source=path, tolerance=tolerance,
@@ -226,11 +226,9 @@ def check_csv(path, platform: Platform, kin=None, *,
     return dataclasses.replace(rep, ignored_columns=dropped) if dropped else rep
 
 
-def _strokes_match(table: Table, kin, upper: np.ndarray, lower) -> None:
-    """A pose CSV with the strokes ``D1_mm … D6_mm`` (a ``plan.csv``) checked against
-    another platform than its own would be judged on strokes it never had: the
-    strokes of its poses on ``kin``'s platform must be the file's (to 0.01 mm), else
-    :class:`StewartInputError` names the leg, the line and both strokes."""
+def _file_strokes(table: Table):
+    """The strokes (N, 6) m of a table's ``D1_mm … D6_mm`` (or ``_m``) columns, or None
+    without all six."""
     cols = {}
     for name in table.columns:
         m = _SETPOINT_RE.match(name)
@@ -238,8 +236,41 @@ def _strokes_match(table: Table, kin, upper: np.ndarray, lower) -> None:
                 and UNIT_KIND.get(m.group(3)) == "length":
             cols[int(m.group(2))] = table.column(name) * UNIT_FACTORS[m.group(3)]
     if sorted(cols) != [1, 2, 3, 4, 5, 6]:
+        return None
+    return np.column_stack([cols[i] for i in range(1, 7)])
+
+
+def _setpoints_follow_plan(table: Table, t: np.ndarray, stroke: np.ndarray) -> None:
+    """Setpoints checked on a ``plan.csv``'s base motion must be that plan's: ruckig's
+    profile passes through every knot (to 0.1 mm when it is on time), so a setpoint
+    stroke more than 1 mm from the plan's at a knot within the setpoints' span (another
+    plan's setpoints, or times shifted) is :class:`StewartInputError` naming the line."""
+    D = _file_strokes(table)
+    if D is None or t.size < 2:
         return
-    D = np.column_stack([cols[i] for i in range(1, 7)])
+    tb = time_column(table)
+    k = np.flatnonzero((tb >= t[0]) & (tb <= t[-1]))
+    if k.size == 0:
+        return
+    at = np.column_stack([np.interp(tb[k], t, stroke[:, j]) for j in range(6)])
+    diff = np.abs(at - D[k])
+    diff[~np.isfinite(diff)] = np.inf
+    r, i = np.unravel_index(np.argmax(diff), diff.shape)
+    if diff[r, i] > 1e-3:
+        raise input_error(
+            f"the setpoints are not this plan's: leg {i + 1} at t = {tb[k[r]]:g} s is "
+            f"{at[r, i] * 1e3:.3f} mm in the setpoints, {D[k[r], i] * 1e3:.3f} mm in the plan",
+            table.path, int(table.lines[k[r]]))
+
+
+def _strokes_match(table: Table, kin, upper: np.ndarray, lower) -> None:
+    """A pose CSV with the strokes ``D1_mm … D6_mm`` (a ``plan.csv``) checked against
+    another platform than its own would be judged on strokes it never had: the
+    strokes of its poses on ``kin``'s platform must be the file's (to 0.01 mm), else
+    :class:`StewartInputError` names the leg, the line and both strokes."""
+    D = _file_strokes(table)
+    if D is None:
+        return
     stroke = kin.legs(upper, lower).stroke
     diff = np.abs(stroke - D)
     diff[~np.isfinite(diff)] = np.inf
@@ -252,14 +283,15 @@ def _strokes_match(table: Table, kin, upper: np.ndarray, lower) -> None:
             "(--platform PROBLEM.toml)", table.path, int(table.lines[k]))
 
 
-def _base_within_span(path, t: np.ndarray, kin):
+def _base_within_span(path, t: np.ndarray, kin, stroke=None):
     """The base's motion of ``path`` (:func:`base_at`) at the setpoints' times ``t`` (N,)
     within the file's span: (their indices (M,), or None when every time is within it;
     poses, rates and accelerations (M, 6) SI).  A run's setpoints home before and park
     after the plan's horizon, where its ``plan.csv`` gives no base motion; those
     samples keep their leg checks only.  No time within the span is bad input, and so
     is a ``plan.csv`` whose strokes are not its poses' on ``kin``'s platform (the
-    setpoints' forward kinematics would run on another platform than the plan's)."""
+    setpoints' forward kinematics would run on another platform than the plan's), or
+    not the setpoints' ``stroke`` (N, 6) m at its knots (:func:`_setpoints_follow_plan`)."""
     table = read_numeric_csv(path)
     tb = time_column(table)
     if any(c.startswith("base_") for c in table.columns) and any(
@@ -268,6 +300,8 @@ def _base_within_span(path, t: np.ndarray, kin):
         if pose_column_names(split_rate_columns(poses)[0], "") is not None:
             _, upper, lower, *_ = _poses_from_table(table)
             _strokes_match(table, kin, upper, lower)
+            if stroke is not None:
+                _setpoints_follow_plan(table, t, stroke)
     span = 1e-9 * max(1.0, tb[-1] - tb[0])
     inside = (t >= tb[0] - span) & (t <= tb[-1] + span)
     if not inside.any():
