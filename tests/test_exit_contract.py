@@ -221,24 +221,30 @@ def test_folder_refused_late_is_exit_1_naming_it(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "new").exists()        # the folders it made are gone again
 
 
-def test_unwritable_folder_early_is_exit_1(tmp_path, capsys, monkeypatch):
+@pytest.fixture
+def unwritable(tmp_path, monkeypatch):
+    """A folder ``ro`` that this process may not write into (as others see it when the
+    tests run as root, who ignores permission bits)."""
     ro = tmp_path / "ro"
     ro.mkdir()
-    if os.geteuid() == 0:   # root ignores permission bits: the folder as others see it
+    if os.geteuid() == 0:
         real = os.access
         monkeypatch.setattr(os, "access", lambda p, m, **k: False if Path(p) == ro
                             else real(p, m, **k))
     else:
         ro.chmod(0o500)
-    try:
-        with pytest.raises(OutputError, match=f"^{ro}: cannot write the output .output folder "
-                                              "is not writable"):
-            check_output_dir(ro)
-        rc = main(["check", str(poses_file(tmp_path)), "-o", str(ro)])
-        assert rc == 1
-        assert f"{ro}: cannot write the output" in one_line(capsys.readouterr().err)
-    finally:
-        ro.chmod(0o700)
+    yield ro
+    ro.chmod(0o700)
+
+
+def test_unwritable_folder_early_is_exit_1(tmp_path, capsys, unwritable):
+    ro = unwritable
+    with pytest.raises(OutputError, match=f"^{ro}: cannot write the output .output folder "
+                                          "is not writable"):
+        check_output_dir(ro)
+    rc = main(["check", str(poses_file(tmp_path)), "-o", str(ro)])
+    assert rc == 1
+    assert f"{ro}: cannot write the output" in one_line(capsys.readouterr().err)
 
 
 def test_json_under_a_file_names_the_file(tmp_path, capsys):
@@ -250,24 +256,14 @@ def test_json_under_a_file_names_the_file(tmp_path, capsys):
     assert afile.read_text() == "mine"
 
 
-def test_json_into_an_unwritable_folder_is_exit_1(tmp_path, capsys, monkeypatch):
+def test_json_into_an_unwritable_folder_is_exit_1(tmp_path, capsys, unwritable):
     # the same failure as an unwritable -o folder, so the same exit code
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    if os.geteuid() == 0:   # root ignores permission bits: the folder as others see it
-        real = os.access
-        monkeypatch.setattr(os, "access", lambda p, m, **k: False if Path(p) == ro
-                            else real(p, m, **k))
-    else:
-        ro.chmod(0o500)
-    try:
-        rc = main(["check", str(poses_file(tmp_path)), "--json", str(ro / "r.json")])
-        assert rc == 1
-        assert (f"{ro / 'r.json'}: cannot write the output (folder '{ro}' is not writable)"
-                in one_line(capsys.readouterr().err))
-        assert list(ro.iterdir()) == []
-    finally:
-        ro.chmod(0o700)
+    ro = unwritable
+    rc = main(["check", str(poses_file(tmp_path)), "--json", str(ro / "r.json")])
+    assert rc == 1
+    assert (f"{ro / 'r.json'}: cannot write the output (folder '{ro}' is not writable)"
+            in one_line(capsys.readouterr().err))
+    assert list(ro.iterdir()) == []
 
 
 @pytest.mark.parametrize("command", ["check", "codegen"])
