@@ -584,7 +584,8 @@ def column_sets() -> list[tuple[str, str, list[str], str]]:
          "against (a plan of another platform: give `--platform PROBLEM.toml`), and "
          "ignores the forces, powers and the tool point; `stewart-plan smooth plan.csv` "
          "reads it back, and `stewart-plan check setpoints.csv --base plan.csv` checks "
-         "the exported setpoints on the plan's base motion."),
+         "the exported setpoints on the plan's base motion (setpoints more than 1 mm "
+         "from the plan's strokes at a knot are refused as another plan's)."),
         ("setpoints.csv", "run, smooth", csv_header("mm"),
          "One row per controller tick (1 kHz by default): stroke, speed, acceleration of each "
          "leg. `t_s` is the problem's time: compensation starts at 0, the homing move from "
