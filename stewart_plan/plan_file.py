@@ -53,6 +53,7 @@ class _PlanKnots(NamedTuple):
 
 def _read_plan(path, kin: Kinematics) -> _PlanKnots:
     """:func:`load_plan_csv`, with the rates the leg states came from."""
+    from .feasibility.csv import check_file_strokes
     from .feasibility.pose_rates import check_given_rates, split_rate_columns
     from .files import (knot_period, pose_column_names, pose_columns, read_numeric_csv,
                         time_column)
@@ -68,7 +69,6 @@ def _read_plan(path, kin: Kinematics) -> _PlanKnots:
     if missing:
         raise input_error(f"missing column(s) {', '.join(missing)}; a plan.csv holds "
                           f"D1_mm..D6_mm after the poses", path, table.header_line)
-    D = np.column_stack([table.column(c) for c in cols]) * 1e-3
     rates, exact = {}, {}
     for side, prefix, q in (("upper", "", upper), ("lower", "base_", lower)):
         r, a = check_given_rates(t, q, given, prefix, path, table.lines)
@@ -79,14 +79,7 @@ def _read_plan(path, kin: Kinematics) -> _PlanKnots:
         rates[side + "_rate"], rates[side + "_acc"] = r, a
     legs = kin.inverse(upper, lower, rates["upper_rate"], rates["lower_rate"],
                        rates["upper_acc"], rates["lower_acc"])
-    diff = np.abs(legs.stroke - D)
-    k, i = np.unravel_index(np.argmax(diff), diff.shape)
-    if diff[k, i] > 1e-5:
-        raise input_error(
-            f"planned for another platform: leg {i + 1} stroke from the poses is "
-            f"{legs.stroke[k, i] * 1e3:.3f} mm on this platform but the file says "
-            f"{D[k, i] * 1e3:.3f} mm; pass the platform it was planned for (--platform)",
-            path, int(table.lines[k]))
+    check_file_strokes(table, legs.stroke, kin.platform.name)
     return _PlanKnots(t, upper, lower, rates, exact, legs)
 
 

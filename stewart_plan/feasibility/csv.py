@@ -265,22 +265,31 @@ def _setpoints_follow_plan(table: Table, t: np.ndarray, stroke: np.ndarray) -> N
 
 def _strokes_match(table: Table, kin, upper: np.ndarray, lower) -> None:
     """A pose CSV with the strokes ``D1_mm … D6_mm`` (a ``plan.csv``) checked against
-    another platform than its own would be judged on strokes it never had: the
-    strokes of its poses on ``kin``'s platform must be the file's (to 0.01 mm), else
-    :class:`StewartInputError` names the leg, the line and both strokes."""
+    another platform than its own would be judged on strokes it never had:
+    :func:`check_file_strokes` of its poses' strokes on ``kin``'s platform."""
+    if _file_strokes(table) is not None:
+        check_file_strokes(table, kin.legs(upper, lower).stroke, kin.platform.name)
+
+
+def check_file_strokes(table: Table, stroke: np.ndarray, platform_name: str) -> None:
+    """The strokes ``stroke`` (N, 6) m of a plan file's poses on the platform named
+    ``platform_name`` must be the file's ``D1_mm … D6_mm`` (to 0.01 mm): else the plan
+    was planned for another platform, and :class:`StewartInputError` names the leg, the
+    line and both strokes (``check`` and ``smooth`` alike).  A table without all six
+    stroke columns is bad input too."""
     D = _file_strokes(table)
     if D is None:
-        return
-    stroke = kin.legs(upper, lower).stroke
+        raise input_error("missing column(s) D1_mm..D6_mm; a plan.csv holds them after "
+                          "the poses", table.path, table.header_line)
     diff = np.abs(stroke - D)
     diff[~np.isfinite(diff)] = np.inf
     k, i = np.unravel_index(np.argmax(diff), diff.shape)
     if diff[k, i] > 1e-5:
         raise input_error(
-            f"the strokes are not those of the poses on platform '{kin.platform.name}': "
-            f"leg {i + 1} {stroke[k, i] * 1e3:.3f} mm from the poses, {D[k, i] * 1e3:.3f} mm "
-            "in the file; check it against the platform it was planned for "
-            "(--platform PROBLEM.toml)", table.path, int(table.lines[k]))
+            f"planned for another platform: leg {i + 1} is {stroke[k, i] * 1e3:.3f} mm from "
+            f"the poses on platform '{platform_name}', {D[k, i] * 1e3:.3f} mm in the file; "
+            "check it against the platform it was planned for (--platform PROBLEM.toml)",
+            table.path, int(table.lines[k]))
 
 
 def _base_within_span(path, t: np.ndarray, kin, stroke=None):
