@@ -22,7 +22,7 @@ import pytest
 
 from stewart_plan.control.mru_input import (CLOCK_WINDOW_S, MAX_ANGLE_DEG, MAX_POSITION_M,
                                             RELOCK_SAMPLES, MruClock, parse_sample)
-from stewart_plan.control.serve import serve
+from stewart_plan.control.serve import SignalStop, serve
 from stewart_plan.problem import load_problem
 from helpers import SERVE_PROBLEM, wait_for_serve_loop, write
 
@@ -265,6 +265,27 @@ def test_sigterm_to_serve_writes_its_log_and_manifest(tmp_path):
     listed = json.loads((out / "manifest.json").read_text())["files"]
     assert sorted(listed) == ["report.json", "serve_log.csv"]
     assert (out / "serve_log.csv").read_text().startswith("wall_s,direction,verdict,datagram\n")
+
+
+def test_a_signal_while_the_stop_event_is_locked_does_not_deadlock():
+    """serve's SIGTERM handler may run while the main thread holds the stop Event's own
+    lock (inside ``Event.wait``): it must not take that lock (``Event.set()`` there waits
+    forever), and the pacer's next sleep must still say stop."""
+    event = threading.Event()
+    stopping = SignalStop(event)
+    done = threading.Event()
+
+    def handler_under_the_lock():
+        with event._cond:                    # where Event.wait holds it
+            stopping.on_signal(signal.SIGTERM, None)
+        done.set()
+    th = threading.Thread(target=handler_under_the_lock, daemon=True)
+    th.start()
+    assert done.wait(5.0), "the signal handler waited for the stop Event's lock"
+    assert stopping.requested() and stopping.signum == signal.SIGTERM
+    t0 = time.monotonic()
+    assert stopping.sleep(10.0) is True and time.monotonic() - t0 < 1.0
+    assert not SignalStop(threading.Event()).sleep(0.01)       # no stop: it sleeps
 
 
 def test_a_port_in_use_leaves_no_mpc_process(tmp_path):

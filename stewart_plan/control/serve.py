@@ -133,15 +133,11 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         if tx is not None:
             tx.close()
         raise
-    stop = stop or threading.Event()
-    got_signal = {"sig": None}
+    stopping = SignalStop(stop or threading.Event())
     old = {}
     if threading.current_thread() is threading.main_thread():
-        def handler(signum, frame):
-            got_signal["sig"] = signum
-            stop.set()
         for s in (signal.SIGINT, signal.SIGTERM):
-            old[s] = signal.signal(s, handler)
+            old[s] = signal.signal(s, stopping.on_signal)
     if ready is not None:
         ready(rx.getsockname()[1])
     counts = {"received": 0, "accepted": 0, "malformed": 0, "implausible": 0,
@@ -165,7 +161,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     priority = realtime_priority(c.realtime, (ctrl.worker.pid,))
     rt = priority.__enter__()
     # absolute deadlines on the monotonic clock: period k begins at t_start + k period
-    pacer = Pacer(period, sleep=stop.wait)
+    pacer = Pacer(period, sleep=stopping.sleep)
     t_start = pacer.start
     if not quiet:
         # starting (the MPC's process, the kernels) takes seconds: say when it controls
@@ -173,7 +169,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
               f"{listen[0]}:{rx.getsockname()[1]}, setpoints to {send[0]}:{send[1]}",
               file=sys.stderr)
     try:
-        while not stop.is_set():
+        while not stopping.requested():
             woke = pacer.wait()               # far behind: it skips, never bursts
             if woke is None:
                 break
@@ -259,7 +255,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         for s, h in old.items():
             signal.signal(s, h)
     report = _report(problem, counts, sent_rows, lateness, ctrl_ms, period, dt_c, ctrl,
-                     got_signal["sig"], sends, pacer.skipped)
+                     stopping.signum, sends, pacer.skipped)
     report["deadlines"]["realtime"] = rt
     rc = report["controller"]            # the keys' own units, the format actually read
     rc["mru_format"] = clock.fmt
@@ -271,6 +267,28 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                               "wall_s,direction,verdict,datagram\n" + "\n".join(log) + "\n")
             write_json_atomic(stage.path / "report.json", report)
     return report
+
+
+class SignalStop:
+    """serve's stop: ``event`` set by another thread, or SIGINT/SIGTERM recorded by
+    :meth:`on_signal`.  The handler only records: it runs in the main thread, which may
+    be inside ``event.wait`` holding the Event's own lock, where ``event.set()`` would
+    wait for that lock forever.  :meth:`sleep` (the pacer's, at most 50 ms a call) sees
+    the record when it wakes."""
+
+    def __init__(self, event: threading.Event):
+        self.event = event
+        self.signum: int | None = None
+
+    def on_signal(self, signum, frame) -> None:
+        self.signum = signum
+
+    def requested(self) -> bool:
+        return self.event.is_set() or self.signum is not None
+
+    def sleep(self, dt: float) -> bool:
+        """Sleep at most dt s; true to stop."""
+        return self.requested() or self.event.wait(dt) or self.signum is not None
 
 
 def _collect_in_slack(pacer: Pacer, k: int) -> None:
