@@ -249,6 +249,9 @@ def test_cli_plan_duration_beyond_the_horizon_says_so(tmp_path, capsys):
                    "the whole horizon is used")
     t = np.loadtxt(out / "plan.csv", delimiter=",", skiprows=1, usecols=0)
     assert t[-1] == pytest.approx(1.0)
+    # far beyond it (too long a run by itself): the horizon is what runs, so it is planned
+    assert main(["plan", str(f), "-o", str(out), "--duration", "1e9", "--quiet"]) == 0
+    assert "the whole horizon is used" in capsys.readouterr().err
 
 
 def test_cli_plan_unwritable_output(tmp_path, capsys):

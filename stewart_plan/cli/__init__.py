@@ -80,7 +80,8 @@ def load_problem_arg(path: str | None, duration: float | None):
                               f"({2 * problem.planner.dt:g} s), got {duration:g} s",
                               key="--duration")
         from ..bounds import check_run_size, wave_components
-        check_run_size(duration, problem.planner.dt, problem.smoothing.rate_hz,
+        # the horizon it runs: a longer --duration keeps the problem's own
+        check_run_size(min(duration, problem.duration), problem.planner.dt, problem.smoothing.rate_hz,
                        key="--duration",
                        n_components=wave_components(problem.base))
         if duration > problem.duration:     # "only the first S s": all of them, said once
