@@ -241,6 +241,60 @@ def test_a_due_plan_is_taken_a_period_before_the_next_jobs_hand_over(kin):
 
 # --------------------------------------------------------------------------- serve
 
+def test_the_hand_over_after_the_setpoints_gives_the_same_run(kin):
+    """With ``slack`` the MPC's hand-over that a period's setpoints do not need (the
+    next job sent, the plan due at the next MPC tick taken) runs after them
+    (``handover``): every submit and collect after a cold start falls after its
+    period's setpoints, the setpoints are those of the hand-over inside the tick bit
+    for bit, and the hand-over's time is the record's ``after_s``."""
+    p = model_scale(0.6)
+    t = np.arange(0, 0.6, 0.002)
+    base = p.base.evaluate(t)
+
+    def run(slack):
+        ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
+                                  make_predictor(p.controller), rate_hz=500.0,
+                                  mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
+                                  options=p.planner, threaded=False)
+        w = ctrl.worker
+        submit, collect = w.submit, w.collect
+        log = []
+        w.submit = lambda *a: (log.append("submit"), submit(*a))[1]
+        w.collect = lambda wait=True: (log.append("collect"), collect(wait=wait))[1]
+        out = []
+        try:
+            for i, ti in enumerate(t):
+                ctrl.observe(ti, base.pose[i])
+                log.append("tick")
+                ctrl.control_tick(ti, wait=True, slack=slack)
+                for _ in range(2):
+                    out.append(ctrl.setpoint_tick().length.copy())
+                log.append("setpoints")
+                if slack:
+                    ctrl.handover()
+        finally:
+            ctrl.close()
+        return np.array(out), log, ctrl
+    inside, log_in, _ = run(False)
+    after, log_after, ctrl = run(True)
+    assert np.array_equal(inside, after)
+    # the cold start's job and plan stay in their tick (the legs wait for it); after
+    # it, every hand-over comes between a period's setpoints and the next tick
+    first = log_after.index("setpoints", log_after.index("collect"))
+    later = log_after[first:]
+    moved = [i for i, x in enumerate(later) if x in ("submit", "collect")]
+    assert len(moved) > 40
+    assert all(later[i - 1] in ("setpoints", "submit", "collect") for i in moved)
+    # in the tick without slack: some hand-over falls between a tick and its setpoints
+    k = log_in.index("setpoints")
+    assert any(log_in[i - 1] == "tick" and x in ("submit", "collect")
+               for i, x in enumerate(log_in[k:], k))
+    # inline, the job's own time is the MPC's share, not the hand-over's
+    recs = ctrl.records
+    assert sum(r.after_s > 0 for r in recs) > 40
+    assert max(r.after_s for r in recs) < 0.02
+
+
 def test_serve_keeps_its_setpoint_rate_over_loopback(tmp_path, kin):
     """200 Hz setpoints, control at 100 Hz, the MPC at 50 Hz on its thread, 2 s of a
     50 Hz MRU over loopback UDP: the stream keeps its rate (the setpoints sent, one per

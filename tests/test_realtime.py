@@ -55,6 +55,13 @@ def test_a_period_is_late_when_its_setpoints_come_after_the_next_began():
     # next tick starts at 5.5 ms, not 5)
     woke = R.schedule_lateness([2.5 * ms, 1 * ms], 5 * ms, [3 * ms, 0.0])
     np.testing.assert_allclose(woke / ms, [5.5 - 5, 6.5 - 10], atol=1e-9)
+    # work after a period's setpoints (the MPC's hand-over) delays the next tick, not
+    # its own setpoints: 1 ms of work and 5 ms after it free the loop at 6 ms, and the
+    # next tick's 4.5 ms end at 10.5 ms, 0.5 ms late; 3.5 ms after it would not
+    after = R.schedule_lateness([1 * ms, 4.5 * ms], 5 * ms, None, [5 * ms, 0.0])
+    np.testing.assert_allclose(after / ms, [1 - 5, 10.5 - 10], atol=1e-9)
+    slack = R.schedule_lateness([1 * ms, 4.5 * ms], 5 * ms, None, [3.5 * ms, 0.0])
+    np.testing.assert_allclose(slack / ms, [1 - 5, 9.5 - 10], atol=1e-9)
 
 
 class _FakeClock:

@@ -107,7 +107,9 @@ class TickRecord:
     """What one fast tick did (times in s: ``total_s`` wall clock, ``cpu_s`` the loop's
     own thread's CPU time, which other processes on a loaded machine do not inflate;
     both of the whole period's work when the loop marks it, :meth:`CausalController.
-    begin_period`, else of the tick alone)."""
+    begin_period`, else of the tick alone; ``after_s`` the wall time of the MPC's
+    hand-over the loop ran after the period's setpoints, :meth:`CausalController.
+    handover`)."""
 
     t: float
     predict_s: float
@@ -118,6 +120,7 @@ class TickRecord:
     reason: str = ""
     cpu_s: float = 0.0
     start_late_s: float = 0.0     # how late a paced loop began the period
+    after_s: float = 0.0          # the MPC's hand-over after the setpoints (wall s)
 
 
 class CausalController(LimitGuard):
@@ -213,6 +216,7 @@ class CausalController(LimitGuard):
         self._tick = 0
         self.plan: Plan | None = None
         self._held: Plan | None = None   # the plan due at the next MPC tick, taken early
+        self._slack = None           # the hand-over left to the period's slack (handover)
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.mpc_records: list[JobTiming] = []
@@ -359,13 +363,17 @@ class CausalController(LimitGuard):
         self.mpc_records.append(plan.timing())     # (a plan's arrays are not kept)
         self.plan = plan
 
-    def control_tick(self, t: float, wait: bool = True) -> TickRecord:
+    def control_tick(self, t: float, wait: bool = True, slack: bool = False) -> TickRecord:
         """One fast period at controller time t (s): on an MPC tick, take the plan due
         now and start the next job; then set the leg target for t + 1/rate_hz.
 
         ``wait``: wait for a plan that is due (``simulate``: the run does not depend on
         how long the solve took); otherwise (``serve``) the last plan stays in use and
-        the overrun is counted."""
+        the overrun is counted.  ``slack``: the MPC's hand-over that the period's
+        setpoints do not need (sending the next job, taking the plan due at the next
+        MPC tick) is left to :meth:`handover`, which the loop calls once the setpoints
+        are out (else the next tick runs it first); the same run."""
+        self.handover()
         new_predictor = getattr(self, "_new_predictor", None)
         w0, c0 = self.worker.waited
         mpc_tick = self._tick % self.every == 0
@@ -391,18 +399,27 @@ class CausalController(LimitGuard):
                 self._queue = []
                 self._fed = len(samples) + (0 if new_predictor is not None else self._fed)
                 self._new_predictor = None
-                self.worker.submit(t, samples, self.state.copy(), self._reanchor,
-                                   new_predictor, now)
+                job = (t, samples, self.state.copy(), self._reanchor, new_predictor, now)
                 self._reanchor = False
-                if now and (wait or self.worker.ready()):
-                    self._activate(self.worker.collect(wait=True))
+                if slack and not now:
+                    # its hand-over (packing, the pipe) after the setpoints: they do
+                    # not depend on it, and the job plans from the state taken here
+                    self._slack = ("submit", job)
+                else:
+                    self.worker.submit(*job)
+                    if now and (wait or self.worker.ready()):
+                        self._activate(self.worker.collect(wait=True))
         elif self.every > 1 and self._tick % self.every == self.every - 1 and \
-                self.worker.pending and (wait or self.worker.ready()):
-            # the plan due at the next MPC tick is done: taken now, so that its
-            # unpacking and the next job's hand-over fall in two periods (``wait``: it
-            # is waited for now; taken after the wait at the MPC tick, with the
-            # hand-over, a period's CPU time reached 2.1 ms at 500 Hz, p99 1.7 ms)
-            self._held = self.worker.collect(wait=wait)
+                self.worker.pending:
+            # the plan due at the next MPC tick, taken in this period (after its
+            # setpoints with ``slack``), so that its unpacking and the next job's
+            # hand-over fall in two periods (``wait``: it is waited for now; taken after
+            # the wait at the MPC tick, with the hand-over, a period's CPU time reached
+            # 2.1 ms at 500 Hz, p99 1.7 ms)
+            if slack:
+                self._slack = ("collect", wait)
+            elif wait or self.worker.ready():
+                self._held = self.worker.collect(wait=wait)
         # the MPC's share of this period (waiting for its plan, or its job inline): a
         # fixed delay in the model, not the fast loop's work (handing the job over and
         # taking the plan are)
@@ -410,6 +427,25 @@ class CausalController(LimitGuard):
         self.mpc_share_s = self._mpc_share[0]
         self._tick += 1
         return self.fast_tick(t)
+
+    def handover(self) -> float:
+        """The MPC's hand-over that :meth:`control_tick` (``slack=True``) left for after
+        the period's setpoints: send the job it prepared, or take the plan due at the
+        next MPC tick (waiting for it if the tick asked to).  Returns the wall time
+        (s) spent waiting for the MPC or running its job inline (the model's fixed
+        delay, as in :attr:`mpc_share_s`); nothing to do: 0."""
+        todo, self._slack = self._slack, None
+        if todo is None:
+            return 0.0
+        t0, w0 = time.perf_counter(), self.worker.waited[0]
+        if todo[0] == "submit":
+            self.worker.submit(*todo[1])
+        elif self.worker.pending and (todo[1] or self.worker.ready()):
+            self._held = self.worker.collect(wait=todo[1])
+        waited = self.worker.waited[0] - w0
+        if self.records:            # the period's work after its setpoints
+            self.records[-1].after_s += time.perf_counter() - t0 - waited
+        return waited
 
     #: the guard's refusals of the estimate's target that the legs meet at the speed
     #: limit instead of braking (:meth:`.LimitGuard.saturated`)
@@ -554,6 +590,7 @@ class CausalController(LimitGuard):
 
     def park(self) -> None:
         """Move every leg to mid-stroke, at rest (a safe state, e.g. when the MRU is silent)."""
+        self.handover()
         mid = self.platform.min_length + self.platform.stroke / 2
         inp = self.state_inp(self.state)
         self._position_inp(inp, LegState(np.full(6, mid), np.zeros(6), np.zeros(6)), None)

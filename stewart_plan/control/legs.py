@@ -91,6 +91,7 @@ class LegMover:
         self.setpoint_dt = setpoint_dt
         self.track_s = max(track_s, dt)
         self.sp_times = np.arange(1, sub + 1) * setpoint_dt
+        self._sp_list = self.sp_times.tolist()
         #: the quintic's limit check (:meth:`quintic`): its buffer and limits per row
         self._check = np.empty((5 * sub, 6))
         self._limits = np.repeat([-lim.l_lo, lim.l_hi, lim.v_max, lim.a_max, lim.j_max],
@@ -184,61 +185,72 @@ class LegMover:
         can cross the target's path with a speed of its own (on a deck heaving at 40
         mm/s a leg 8 mm behind crossed it at 50 mm/s relative and overshot by 2 mm)."""
         L = self.lim
-        p1, v1, a1 = target.length[j], target.velocity[j], target.acceleration[j]
+        # Python floats throughout: the same operations in the same order as on
+        # numpy's scalars and (sub,) arrays, so the same numbers, at a fraction of the
+        # cost (a tick of six catching-up legs ran 1.5-2 ms at 500 Hz)
+        p1, v1, a1 = float(target.length[j]), float(target.velocity[j]), \
+            float(target.acceleration[j])
         dt = self.dt
         # the frame at time u after the move's start (the target is at u = dt)
         f0 = p1 - v1 * dt + a1 * dt * dt / 2
         fv0 = v1 - a1 * dt
         inp, tr = self._rel_inp, self._rel_traj
-        inp.current_position = [state.length[j] - f0]
-        inp.current_velocity = [state.velocity[j] - fv0]
-        inp.current_acceleration = [state.acceleration[j] - a1]
-        if abs(a1) >= L.a_max:
+        s_a = float(state.acceleration[j])
+        inp.current_position = [float(state.length[j]) - f0]
+        inp.current_velocity = [float(state.velocity[j]) - fv0]
+        inp.current_acceleration = [s_a - a1]
+        a_max = L.a_max
+        if abs(a1) >= a_max:
             return False
-        inp.max_acceleration = [L.a_max - a1 if cap is None else min(L.a_max - a1, cap)]
-        inp.min_acceleration = [-L.a_max - a1 if cap is None else max(-L.a_max - a1, -cap)]
+        inp.max_acceleration = [a_max - a1 if cap is None else min(a_max - a1, cap)]
+        inp.min_acceleration = [-a_max - a1 if cap is None else max(-a_max - a1, -cap)]
+        v_max = L.v_max
+        calc = self._calc
         D = dt
         for _ in range(self.INTERCEPT_ITERATIONS):
-            fv = (fv0, fv0 + a1 * D)         # the frame's speed range over [0, D]
-            hi, lo = L.v_max - max(fv), -L.v_max - min(fv)
+            fv1 = fv0 + a1 * D               # the frame's speed range over [0, D]
+            hi, lo = v_max - max(fv0, fv1), -v_max - min(fv0, fv1)
             if hi <= 0.0 or lo >= 0.0:
                 return False
             inp.max_velocity = [hi]
             inp.min_velocity = [lo]
             try:
-                res = self._calc.calculate(inp, tr)
+                res = calc.calculate(inp, tr)
             except (RuntimeError, ValueError, ruckig.RuckigError):
                 # (ValueError: a result code the binding has no name for, e.g. -101,
                 # a duration past ruckig's range in a frame at the speed limit)
                 return False
-            if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+            if res != _WORKING and res != _FINISHED:
                 return False
-            if tr.duration <= D + 1e-12:
+            dur = tr.duration
+            if dur <= D + 1e-12:
                 break
-            D = tr.duration
+            D = dur
         else:
             return False
         # the offset's extrema, plus the frame's, bound the leg's stroke over the move
         e = tr.position_extrema[0]
-        u = np.array([0.0, D, min(max(-fv0 / a1, 0.0), D) if a1 else 0.0])
-        fr = f0 + fv0 * u + a1 * u * u / 2
+        u2 = min(max(-fv0 / a1, 0.0), D) if a1 else 0.0
+        fr0 = f0 + fv0 * 0.0 + a1 * 0.0 * 0.0 / 2
+        fr1 = f0 + fv0 * D + a1 * D * D / 2
+        fr2 = f0 + fv0 * u2 + a1 * u2 * u2 / 2
         x_lo, x_hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]
         lo_e, hi_e = min(x_lo, x_hi), max(x_lo, x_hi)
-        if fr.min() + lo_e < L.l_lo - 1e-9 or fr.max() + hi_e > L.l_hi + 1e-9:
+        if min(fr0, fr1, fr2) + lo_e < L.l_lo - 1e-9 or \
+                max(fr0, fr1, fr2) + hi_e > L.l_hi + 1e-9:
             return False
-        tp = self.sp_times
-        p = np.empty(tp.size)
-        v = np.empty(tp.size)
-        a = np.empty(tp.size)
-        for k, tk in enumerate(tp):
-            (p[k],), (v[k],), (a[k],) = tr.at_time(tk)
-        p += f0 + fv0 * tp + a1 * tp * tp / 2
-        v += fv0 + a1 * tp
-        a += a1
-        jerk = np.diff(np.concatenate([[state.acceleration[j]], a])) / self.setpoint_dt
-        if np.abs(v).max() > L.v_max or np.abs(a).max() > L.a_max or \
-                np.abs(jerk).max() > L.j_max * (1 + 1e-9):
-            return False
+        n = len(self._sp_list)
+        p, v, a = [0.0] * n, [0.0] * n, [0.0] * n
+        a_prev, spdt, j_lim = s_a, self.setpoint_dt, L.j_max * (1 + 1e-9)
+        for k, tk in enumerate(self._sp_list):
+            (pk,), (vk,), (ak,) = tr.at_time(tk)
+            pk = pk + (f0 + fv0 * tk + a1 * tk * tk / 2)
+            vk = vk + (fv0 + a1 * tk)
+            ak = ak + a1
+            if abs(vk) > v_max or abs(ak) > a_max or abs(ak - a_prev) / spdt > j_lim:
+                return False
+            p[k], v[k], a[k] = pk, vk, ak
+            a_prev = ak
         P[:, j], V[:, j], A[:, j] = p, v, a
         return True
 
@@ -285,55 +297,64 @@ class LegMover:
         P, V, A, ok = quintic
         if cap is not None:            # a quintic beyond the cap catches up instead
             ok = ok & (np.abs(self._off_path(A, state, target)).max(0) <= cap)
-        catch_up = np.flatnonzero(~ok)
+        catch_up = np.flatnonzero(~ok).tolist()
+        if not catch_up:
+            return P, V, A
+        calc, vmax, a_max = self._calc, L.v_max, L.a_max
+        step_dt, lead_max, tol = self.dt, self.CATCH_UP_MAX_LEAD_S, 1e-3 * self.dt
         for j in catch_up:
             if self.intercept(j, s0, target, P, V, A, cap):
                 continue
             inp = self._inp[j]
-            inp.max_acceleration = [L.a_max if cap is None else
-                                    min(L.a_max, abs(target.acceleration[j]) + cap)]
+            inp.max_acceleration = [a_max if cap is None else
+                                    min(a_max, abs(target.acceleration[j]) + cap)]
             inp.current_position = [s0.length[j]]
             inp.current_velocity = [s0.velocity[j]]
             inp.current_acceleration = [s0.acceleration[j]]
             tr = self._traj[j]
             p1, v1, a1 = (float(target.length[j]), float(target.velocity[j]),
                           float(target.acceleration[j]))
-            lead = 0.0
             # the catch-up aims where the target will be when the move ends (the target
             # one period ahead, carried on at its speed and acceleration for the move's
             # duration past that period, a few times): aimed at the target itself, a
             # move of duration T lands T - one period behind it and overshoots
             inp.target_acceleration = [a1]
-            calc, vmax = self._calc, L.v_max
-
-            def aim(lead):
+            reached = None           # the last lead ruckig could reach (tr holds its move)
+            fresh = False            # tr's move is the last calculation's, for reached
+            lead = 0.0
+            for _ in range(self.CATCH_UP_ITERATIONS):
+                # (the aim's calculation inline: a call per iteration cost as much)
                 inp.target_position = [p1 + v1 * lead + a1 * lead * lead / 2]
                 # (np.clip's value, without its cost on a scalar)
                 inp.target_velocity = [min(max(v1 + a1 * lead, -vmax), vmax)]
                 try:
                     res = calc.calculate(inp, tr)
+                    fresh = res == _WORKING or res == _FINISHED
                 except (RuntimeError, ValueError, ruckig.RuckigError):
-                    return False
-                return res == _WORKING or res == _FINISHED
-            reached = None           # the last lead ruckig could reach (tr holds its move)
-            fresh = False            # tr's move is the last calculation's, for reached
-            for _ in range(self.CATCH_UP_ITERATIONS):
-                fresh = aim(lead)
+                    fresh = False
                 if not fresh:
                     break
                 reached = lead
-                nxt = min(tr.duration - self.dt, self.CATCH_UP_MAX_LEAD_S)
-                if abs(nxt - lead) < 1e-3 * self.dt:
+                nxt = min(tr.duration - step_dt, lead_max)
+                if abs(nxt - lead) < tol:
                     break
                 lead = (lead + nxt) / 2     # damped: the duration is not monotonic in it
             if reached is None:
                 return "move not computable"
-            if not fresh and not aim(reached):
-                return "move not computable"
+            if not fresh:
+                # the last lead failed after a reachable one: that one again
+                inp.target_position = [p1 + v1 * reached + a1 * reached * reached / 2]
+                inp.target_velocity = [min(max(v1 + a1 * reached, -vmax), vmax)]
+                try:
+                    res = calc.calculate(inp, tr)
+                except (RuntimeError, ValueError, ruckig.RuckigError):
+                    return "move not computable"
+                if res != _WORKING and res != _FINISHED:
+                    return "move not computable"
             e = tr.position_extrema[0]
             lo, hi = tr.at_time(e.t_min)[0][0], tr.at_time(e.t_max)[0][0]
             if min(lo, hi) < L.l_lo - 1e-9 or max(lo, hi) > L.l_hi + 1e-9:
                 return "move stroke"
-            for k, tk in enumerate(self.sp_times):
+            for k, tk in enumerate(self._sp_list):
                 (P[k, j],), (V[k, j],), (A[k, j],) = tr.at_time(tk)
         return P, V, A

@@ -83,20 +83,23 @@ class Plan:
         the B-spline is a cubic, so the Taylor expansion from the knot before with the
         knot interval's constant jerk is exact."""
         n, h = self.dev.shape[0], self.dt
-        ks = [int(min(max(math.floor(x / h + 1e-9), 0), n - 2)) for x in taus]
-        ss = [x - k * h for k, x in zip(ks, taus)]
-        s = np.array(ss)[:, None]
-        # s^3 by the scalar power: numpy's vectorised power may differ in the last bit
-        # between builds, and the setpoints must not
-        s3 = np.array([x ** 3 for x in ss])[:, None]
         if self._jerk is None:      # each knot interval's jerk (n - 1, 6), once a plan
             self._jerk = (self.dev[1:, 12:18] - self.dev[:-1, 12:18]) / h
-        d0, jerk = self.dev[ks], self._jerk[ks]
-        p, v, a = d0[:, 0:6], d0[:, 6:12], d0[:, 12:18]
-        out = np.empty((len(ks), 18))
-        out[:, 0:6] = p + v * s + a * s * s / 2 + jerk * s3 / 6
-        out[:, 6:12] = v + a * s + jerk * s * s / 2
-        out[:, 12:18] = a + jerk * s
+        out = np.empty((len(taus), 18))
+        # on Python floats, row by row: the same operations in the same order as on
+        # (len(taus), 6) arrays, a third of their cost for the loop's two times
+        for i, x in enumerate(taus):
+            x = float(x)
+            k = int(min(max(math.floor(x / h + 1e-9), 0), n - 2))
+            s = x - k * h
+            # s^3 by the scalar power: numpy's vectorised power may differ in the last
+            # bit between builds, and the setpoints must not
+            s3 = s ** 3
+            d, jk = self.dev[k].tolist(), self._jerk[k].tolist()
+            p, v, a = d[0:6], d[6:12], d[12:18]
+            out[i] = ([p[c] + v[c] * s + a[c] * s * s / 2 + jk[c] * s3 / 6 for c in range(6)]
+                      + [v[c] + a[c] * s + jk[c] * s * s / 2 for c in range(6)]
+                      + [a[c] + jk[c] * s for c in range(6)])
         return out
 
     def bases(self, taus, planned: bool = False):

@@ -263,20 +263,25 @@ def prefault(*arrays: np.ndarray) -> None:
         a.fill(0)
 
 
-def schedule_lateness(work_s, period_s: float, start_late_s=None) -> np.ndarray:
+def schedule_lateness(work_s, period_s: float, start_late_s=None,
+                      after_s=None) -> np.ndarray:
     """How late (s, > 0: a missed deadline) each tick's setpoints were, from the ticks'
     work times ``work_s`` (K,) s and the period ``period_s``: tick k starts at
-    ``max(k period + start_late_s[k], end of tick k - 1)`` and its setpoints are due
-    when period k + 1 begins, ``(k + 1) period`` (a tick that overran delays the next
-    one).  ``start_late_s`` (K,) s: how late a paced loop woke for each period (default
-    0: an unpaced run's ticks, each as if started on time)."""
+    ``max(k period + start_late_s[k], end of tick k - 1 + after_s[k - 1])`` and its
+    setpoints are due when period k + 1 begins, ``(k + 1) period`` (a tick that overran
+    delays the next one).  ``start_late_s`` (K,) s: how late a paced loop woke for each
+    period (default 0: an unpaced run's ticks, each as if started on time); ``after_s``
+    (K,) s: each period's work after its setpoints (the MPC's hand-over; default 0),
+    which delays the next tick but not its own setpoints."""
     work = np.asarray(work_s, float)
     woke = np.zeros(work.size) if start_late_s is None else np.asarray(start_late_s, float)
+    after = np.zeros(work.size) if after_s is None else np.asarray(after_s, float)
     late = np.empty(work.size)
-    end = 0.0
+    free = 0.0                  # when the loop is free for the next tick
     for k, w in enumerate(work):
-        end = max(k * period_s + woke[k], end) + w
+        end = max(k * period_s + woke[k], free) + w
         late[k] = end - (k + 1) * period_s
+        free = end + after[k]
     return late
 
 

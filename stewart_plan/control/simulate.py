@@ -143,7 +143,8 @@ def timing_stats(records, period: float, mpc_records=(), mpc_period: float | Non
     s, default ``period``).  (``total_s`` is the period's own work, the MPC's share
     left out.)"""
     late = schedule_lateness([r.total_s for r in records], period,
-                             [r.start_late_s for r in records])
+                             [r.start_late_s for r in records],
+                             [r.after_s for r in records])
     tot = np.array([r.total_s for r in records if r.mode != "park"])
     cpu = np.array([r.cpu_s for r in records if r.mode != "park"])
     job = np.array([r.total_s for r in mpc_records])
@@ -469,7 +470,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                 while fed <= avail[i]:
                     ctrl.observe(meas_t[fed], meas_q[fed])
                     fed += 1
-                ctrl.control_tick(tick_t[i])
+                ctrl.control_tick(tick_t[i], slack=True)
                 for _ in range(sub):
                     s = ctrl.setpoint_tick()
                     SP["stroke"][k] = s.length - p.min_length
@@ -477,8 +478,11 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                     SP["acceleration"][k] = s.acceleration
                     k += 1
                 ctrl.end_period()
+                # the MPC's hand-over, once the setpoints are out (its time delays the
+                # next period, not this one's setpoints)
+                waited = ctrl.handover()
                 if pacer is not None:   # the wait for a due plan pauses the model's clock
-                    pacer.start += ctrl.mpc_share_s
+                    pacer.start += ctrl.mpc_share_s + waited
                 if i % every == 0:      # the loop's young objects, between periods
                     collect_young()
                 if bar is not None and i % 25 == 0:
