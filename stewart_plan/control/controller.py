@@ -393,20 +393,18 @@ class CausalController(LimitGuard):
             if not self.worker.pending and (mpc_tick or self.plan is None) and \
                     self._can_plan(new_predictor):
                 now = self.plan is None
-                # the samples as one (n, 7) array (t, pose): a third of the list's
-                # pickling in the hand-over
-                samples = np.array([(t_, *q) for t_, q in self._queue]).reshape(-1, 7)
-                self._queue = []
-                self._fed = len(samples) + (0 if new_predictor is not None else self._fed)
+                queue, self._queue = self._queue, []
+                self._fed = len(queue) + (0 if new_predictor is not None else self._fed)
                 self._new_predictor = None
-                job = (t, samples, self.state.copy(), self._reanchor, new_predictor, now)
+                job = (t, queue, self.state.copy(), self._reanchor, new_predictor, now)
                 self._reanchor = False
                 if slack and not now:
-                    # its hand-over (packing, the pipe) after the setpoints: they do
-                    # not depend on it, and the job plans from the state taken here
+                    # its hand-over (the samples' array, packing, the pipe) after the
+                    # setpoints: they do not depend on it, and the job plans from the
+                    # state and the samples taken here
                     self._slack = ("submit", job)
                 else:
-                    self.worker.submit(*job)
+                    self._submit(*job)
                     if now and (wait or self.worker.ready()):
                         self._activate(self.worker.collect(wait=True))
         elif self.every > 1 and self._tick % self.every == self.every - 1 and \
@@ -428,6 +426,12 @@ class CausalController(LimitGuard):
         self._tick += 1
         return self.fast_tick(t)
 
+    def _submit(self, t, queue, legs, reanchor, predictor, now) -> None:
+        # the samples as one (n, 7) array (t, pose): a third of the list's pickling in
+        # the hand-over
+        samples = np.array([(t_, *q) for t_, q in queue]).reshape(-1, 7)
+        self.worker.submit(t, samples, legs, reanchor, predictor, now)
+
     def handover(self) -> float:
         """The MPC's hand-over that :meth:`control_tick` (``slack=True``) left for after
         the period's setpoints: send the job it prepared, or take the plan due at the
@@ -439,9 +443,11 @@ class CausalController(LimitGuard):
             return 0.0
         t0, w0 = time.perf_counter(), self.worker.waited[0]
         if todo[0] == "submit":
-            self.worker.submit(*todo[1])
+            self._submit(*todo[1])
         elif self.worker.pending and (todo[1] or self.worker.ready()):
             self._held = self.worker.collect(wait=todo[1])
+            if self._held is not None:
+                self._held.knot_jerks()     # here, not in the tick that activates it
         waited = self.worker.waited[0] - w0
         if self.records:            # the period's work after its setpoints
             self.records[-1].after_s += time.perf_counter() - t0 - waited

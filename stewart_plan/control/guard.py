@@ -8,6 +8,8 @@ ruckig calculator and trajectory ``_calc``, ``_traj``.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import ruckig
 
@@ -148,14 +150,19 @@ class LimitGuard:
         (:meth:`~.controller.CausalController.catch_up_headroom`), and the check of the
         applied motion reports any force beyond them."""
         L = self.lim
-        l, v, a = target.length, target.velocity, target.acceleration
-        if not (np.isfinite(l).all() and np.isfinite(v).all() and np.isfinite(a).all()):
+        # the target's checks on Python floats (finite first, so that min and max are
+        # numpy's; :meth:`speed_recoverable`'s operations in its order): a third of
+        # their cost on (6,) arrays, and a tick may check three targets
+        ls, vs, acs = target.length.tolist(), target.velocity.tolist(), \
+            target.acceleration.tolist()
+        if not all(map(math.isfinite, ls + vs + acs)):
             return "target not finite"
-        if l.min() < L.l_lo or l.max() > L.l_hi:
+        if min(ls) < L.l_lo or max(ls) > L.l_hi:
             return "target stroke"
-        if np.abs(v).max() > L.v_max or np.abs(a).max() > L.a_max:
+        if max(map(abs, vs)) > L.v_max or max(map(abs, acs)) > L.a_max:
             return "target speed/accel"
-        if not self.speed_recoverable(target):
+        j2, v_ok = 2 * L.j_max, L.v_max * (1 + 1e-12)
+        if not all(abs(x + y * abs(y) / j2) <= v_ok for x, y in zip(vs, acs)):
             return "target speed/accel"
         if np.abs(ik.psi).max() > L.joint or np.abs(ik.gamma).max() > L.joint or \
                 (L.tilt is not None and ik.tilt.max() > L.tilt):

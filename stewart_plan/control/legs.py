@@ -138,18 +138,26 @@ class LegMover:
         quintic keeps the stroke, speed, acceleration and jerk limits at every setpoint
         (jerk: the setpoints' acceleration differences over a setpoint period)."""
         s0 = state
-        p0, v0, a0 = s0.length, s0.velocity, s0.acceleration
-        d = target.length - (p0 + v0 * T + a0 * T * T / 2)
-        e = target.velocity - (v0 + a0 * T)
-        f = target.acceleration - a0
-        # the three top coefficients at once, each by the operations of
+        a0 = s0.acceleration
+        # the three top coefficients per leg, each by the operations of
         #   (10 d - 4 e T + f T^2 / 2) / T^3, (-15 d + 7 e T - f T^2) / T^4,
         #   (6 d - 3 e T + f T^2 / 2) / T^5
-        # (x - y as x + (-1) y and y / 2 as y * 0.5 round alike: the same numbers)
-        C = np.empty((6, 6))                                  # (6 powers, 6 legs)
-        C[0], C[1], C[2] = p0, v0, a0 / 2
-        C[3:] = (_QD * d + _QE * e * T + _QF * (f * T * T)) / np.array(
-            [T ** 3, T ** 4, T ** 5])[:, None]
+        # (x - y as x + (-1) y and y / 2 as y * 0.5 round alike: the same numbers), on
+        # Python floats: the operations of (6,) arrays in the same order, a fraction of
+        # their cost
+        T3, T4, T5 = T ** 3, T ** 4, T ** 5
+        c3, c4, c5 = [0.0] * 6, [0.0] * 6, [0.0] * 6
+        p0s, v0s, a0s = s0.length.tolist(), s0.velocity.tolist(), a0.tolist()
+        for c, (p0, v0, a0c, p1, v1, a1) in enumerate(zip(
+                p0s, v0s, a0s, target.length.tolist(), target.velocity.tolist(),
+                target.acceleration.tolist())):
+            d = p1 - (p0 + v0 * T + a0c * T * T / 2)
+            e = v1 - (v0 + a0c * T)
+            fTT = (a1 - a0c) * T * T
+            c3[c] = (10.0 * d + -4.0 * e * T + 0.5 * fTT) / T3
+            c4[c] = (-15.0 * d + 7.0 * e * T + -1.0 * fTT) / T4
+            c5[c] = (6.0 * d + -3.0 * e * T + 0.5 * fTT) / T5
+        C = np.array([p0s, v0s, [x / 2 for x in a0s], c3, c4, c5])   # (6 powers, 6 legs)
         P, V, A = self._powers[0] @ C, self._powers[1] @ C, self._powers[2] @ C
         # every limit at once: W's rows -P, P, |V|, |A|, |jerk| less (-lo, hi, v, a, j)
         # are <= 0 exactly where the limit holds (a NaN fails, as a comparison does)
@@ -194,17 +202,19 @@ class LegMover:
         # the frame at time u after the move's start (the target is at u = dt)
         f0 = p1 - v1 * dt + a1 * dt * dt / 2
         fv0 = v1 - a1 * dt
+        a_max, v_max = L.a_max, L.v_max
+        if abs(a1) >= a_max:
+            return False
+        fv1 = fv0 + a1 * dt
+        if v_max - max(fv0, fv1) <= 0.0 or -v_max - min(fv0, fv1) >= 0.0:
+            return False          # (the first iteration's test, before any input is set)
         inp, tr = self._rel_inp, self._rel_traj
         s_a = float(state.acceleration[j])
         inp.current_position = [float(state.length[j]) - f0]
         inp.current_velocity = [float(state.velocity[j]) - fv0]
         inp.current_acceleration = [s_a - a1]
-        a_max = L.a_max
-        if abs(a1) >= a_max:
-            return False
         inp.max_acceleration = [a_max - a1 if cap is None else min(a_max - a1, cap)]
         inp.min_acceleration = [-a_max - a1 if cap is None else max(-a_max - a1, -cap)]
-        v_max = L.v_max
         calc = self._calc
         D = dt
         for _ in range(self.INTERCEPT_ITERATIONS):

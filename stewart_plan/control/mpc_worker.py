@@ -83,8 +83,7 @@ class Plan:
         the B-spline is a cubic, so the Taylor expansion from the knot before with the
         knot interval's constant jerk is exact."""
         n, h = self.dev.shape[0], self.dt
-        if self._jerk is None:      # each knot interval's jerk (n - 1, 6), once a plan
-            self._jerk = (self.dev[1:, 12:18] - self.dev[:-1, 12:18]) / h
+        jerks = self.knot_jerks()
         out = np.empty((len(taus), 18))
         # on Python floats, row by row: the same operations in the same order as on
         # (len(taus), 6) arrays, a third of their cost for the loop's two times
@@ -95,12 +94,19 @@ class Plan:
             # s^3 by the scalar power: numpy's vectorised power may differ in the last
             # bit between builds, and the setpoints must not
             s3 = s ** 3
-            d, jk = self.dev[k].tolist(), self._jerk[k].tolist()
+            d, jk = self.dev[k].tolist(), jerks[k].tolist()
             p, v, a = d[0:6], d[6:12], d[12:18]
             out[i] = ([p[c] + v[c] * s + a[c] * s * s / 2 + jk[c] * s3 / 6 for c in range(6)]
                       + [v[c] + a[c] * s + jk[c] * s * s / 2 for c in range(6)]
                       + [a[c] + jk[c] * s for c in range(6)])
         return out
+
+    def knot_jerks(self) -> np.ndarray:
+        """Each knot interval's constant jerk (n - 1, 6) of the deviation, computed
+        once a plan."""
+        if self._jerk is None:
+            self._jerk = (self.dev[1:, 12:18] - self.dev[:-1, 12:18]) / self.dt
+        return self._jerk
 
     def bases(self, taus, planned: bool = False):
         """Base pose, rate, acc (len(taus), 6) each at ``taus`` s after ``start`` (the
