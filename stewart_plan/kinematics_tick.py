@@ -79,22 +79,23 @@ class TickKinematics:
             buf[...] = 0.0
         qin = b.inputs[0]
         l, JU = b.outputs[0], b.outputs[7]
+        l0, JT = l[0], JU[0].reshape(6, 6).T     # views of the outputs, made once
         for it in range(FK_MAX_ITER + 1):
             qin[0] = q
             b()
-            r = l[0] - L
+            r = l0 - L
             err = np.abs(r).max()
             if not err > FK_ABSTOL or it == FK_MAX_ITER:
                 break               # converged, not finite, or out of iterations
             # LAPACK's solve itself (numpy's solve: four times its cost in checks)
-            _, _, step, info = dgesv(JU[0].reshape(6, 6).T, r)
+            _, _, step, info = dgesv(JT, r)
             if info != 0:                    # J_U singular
                 return None
             q = q - step
             if np.abs(step).max() <= FK_STEPTOL:
                 qin[0] = q
                 b()
-                err = np.abs(l[0] - L).max()
+                err = np.abs(l0 - L).max()
                 break
         if not (np.isfinite(q).all() and err <= tol):
             return None
