@@ -221,11 +221,12 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                     parked = False
                     t0 = time.perf_counter()
                     # a plan not ready when due: the last one stays (an MPC overrun)
-                    ctrl.control_tick(clock.now(now), wait=False)
+                    ctrl.control_tick(clock.now(now), wait=False, slack=True)
                     ctrl_ms.append(1e3 * (time.perf_counter() - t0))
             tick += 1
             st = ctrl.setpoint_tick()
             if clock.offset is None:
+                ctrl.handover()
                 _collect_in_slack(pacer, k)
                 continue
             # on the MRU clock, on the setpoint grid from the first one sent (the legs'
@@ -245,6 +246,9 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             except OSError:
                 counts["send_errors"] += 1
             log.append(f"{time.monotonic() - t_start:.6f},tx,ok,\"{msg}\"")
+            # the MPC's hand-over the control tick left (the next job sent, the plan due
+            # at the next MPC tick taken), once the setpoint is out
+            ctrl.handover()
             _collect_in_slack(pacer, k)
     finally:
         ctrl.close()
