@@ -158,3 +158,52 @@ def replace_sea(hs: float, T: float):
     text = SEA.replace("hs_m = 1.0", f"hs_m = {hs}").replace("duration_s = 4.0",
                                                             f"duration_s = {T}")
     return parse_problem(tomllib.loads(text), "sea.toml")
+
+
+def test_the_tracking_quintic_is_the_interpolant_of_both_states_and_flags_the_limits():
+    """LegMover.quintic against the quintic solved independently (a 6x6 linear system of
+    the two end states per leg) at the period's setpoints, and its limit flags against
+    the setpoints' own extremes (stroke, speed, acceleration and the jerk of successive
+    setpoints)."""
+    from stewart_plan.control.legs import ControllerLimits, LegMover
+    from stewart_plan.planner import PlannerOptions
+    p = Platform.paper()
+    lim = ControllerLimits.of(p, PlannerOptions())
+    rng = np.random.default_rng(3)
+    mid = p.min_length + p.stroke / 2
+    flags = []
+    for sub, dt in ((2, 0.002), (5, 0.005), (20, 0.02)):
+        mover = LegMover(lim, dt, sub, dt / sub)
+        for T in (dt, 0.1):
+            s0 = LegState(mid + rng.uniform(-0.05, 0.05, 6), rng.uniform(-0.08, 0.08, 6),
+                          rng.uniform(-0.5, 0.5, 6))
+            s1 = LegState(s0.length + rng.uniform(-0.01, 0.01, 6), rng.uniform(-0.08, 0.08, 6),
+                          rng.uniform(-0.5, 0.5, 6))
+            # legs 0-2 carry their motion on (a smooth path: within the limits), 3-5 jump
+            s0.acceleration[:3] *= 0.01
+            a = s0.acceleration[:3]
+            s1.length[:3] = s0.length[:3] + s0.velocity[:3] * T + a * T * T / 2 + 1e-9
+            s1.velocity[:3] = s0.velocity[:3] + a * T
+            s1.acceleration[:3] = a
+            P, V, A, ok = mover.quintic(s0, s1, T)
+            flags.append(ok)
+            t = mover.sp_times
+            for j in range(6):
+                M = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
+                              [1, T, T**2, T**3, T**4, T**5],
+                              [0, 1, 2 * T, 3 * T**2, 4 * T**3, 5 * T**4],
+                              [0, 0, 2, 6 * T, 12 * T**2, 20 * T**3]])
+                c = np.linalg.solve(M, [s0.length[j], s0.velocity[j], s0.acceleration[j],
+                                        s1.length[j], s1.velocity[j], s1.acceleration[j]])
+                np.testing.assert_allclose(P[:, j], np.polyval(c[::-1], t), rtol=0, atol=1e-12)
+                np.testing.assert_allclose(V[:, j], np.polyval(np.polyder(c[::-1]), t),
+                                           rtol=0, atol=1e-9)
+                np.testing.assert_allclose(A[:, j], np.polyval(np.polyder(c[::-1], 2), t),
+                                           rtol=0, atol=1e-6)
+                jerk = np.diff(np.concatenate([[s0.acceleration[j]], A[:, j]])) / (dt / sub)
+                within = (P[:, j].min() >= lim.l_lo and P[:, j].max() <= lim.l_hi and
+                          np.abs(V[:, j]).max() <= lim.v_max and
+                          np.abs(A[:, j]).max() <= lim.a_max and np.abs(jerk).max() <= lim.j_max)
+                assert bool(ok[j]) == within
+    flags = np.array(flags)
+    assert flags.any() and not flags.all()      # both kinds of leg were checked
