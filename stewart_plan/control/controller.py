@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
@@ -59,12 +58,13 @@ from .guard import LimitGuard
 from .handover import HANDOVER
 from .legs import GUARD_MARGIN_SCALE, ControllerLimits, LegMover, LegState
 from .headroom import catch_up_force_limits, catch_up_headroom
+from .adapter import MPCAdapter
 from .mpc_worker import JobTiming, MPCWorker, Plan
 from .predictors import Prediction, Predictor
-from .realtime import realtime_loop
+from .realtime import TickRecord, realtime_loop
 
 __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "realtime_loop",
-           "GUARD_MARGIN_SCALE", "MPC_CONTROL_INTERVAL_S"]
+           "GUARD_MARGIN_SCALE", "MPC_CONTROL_INTERVAL_S", "TickRecord"]
 
 #: the MPC deviation's control interval (s; rounded to whole MPC periods, at least one).
 #: Beyond the envelope the best compromise runs the legs along their speed limit and
@@ -73,54 +73,6 @@ __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "re
 #: plan's z residual on base seeds 4 and 7 of the beyond-envelope sea state with 0.2 s,
 #: 1.30x and 1.01x with 0.1 s; 0.06 s is no better than 0.1 s)
 MPC_CONTROL_INTERVAL_S = 0.1
-
-
-class MPCAdapter:
-    """What the controller needs from :class:`RecedingHorizonMPC` beyond its public API
-    (``step``, ``state_at``, ``initial_points``): upper states from leg states."""
-
-    def __init__(self, kin: Kinematics, mpc: RecedingHorizonMPC):
-        self.kin = kin
-        self.mpc = mpc
-        self._upper_guess = None
-
-    def upper_state(self, legs: LegState, base: Prediction, k: int = 0):
-        """Upper world pose, rate, acc (6,) each from the leg state on the base at knot k.
-
-        FK for the pose; l' = J_U q_U' + J_B q_B' and l'' = J_U q_U'' + (the rest at
-        q_U'' = 0) give the rate and acceleration (two IK evaluations).
-        """
-        qB, rB, aB = base.pose[k], base.rate[k], base.acc[k]
-        q = self.kin.forward(legs.length, qB, guess=self._upper_guess)
-        self._upper_guess = q
-        z = np.zeros(6)
-        s0 = self.kin.inverse(q, qB, z, rB, z, z)
-        JU = s0.jacobian_upper
-        rate = np.linalg.solve(JU, legs.velocity - s0.velocity)
-        s1 = self.kin.inverse(q, qB, rate, rB, z, aB)
-        acc = np.linalg.solve(JU, legs.acceleration - s1.acceleration)
-        return q, rate, acc
-
-
-@dataclass
-class TickRecord:
-    """What one fast tick did (times in s: ``total_s`` wall clock, ``cpu_s`` the loop's
-    own thread's CPU time, which other processes on a loaded machine do not inflate;
-    both of the whole period's work when the loop marks it, :meth:`CausalController.
-    begin_period`, else of the tick alone; ``after_s`` the wall time of the MPC's
-    hand-over the loop ran after the period's setpoints, :meth:`CausalController.
-    handover`)."""
-
-    t: float
-    predict_s: float
-    mpc_s: float
-    total_s: float
-    mode: str            # "track", "brake" or "park"
-    qp_success: bool
-    reason: str = ""
-    cpu_s: float = 0.0
-    start_late_s: float = 0.0     # how late a paced loop began the period
-    after_s: float = 0.0          # the MPC's hand-over after the setpoints (wall s)
 
 
 class CausalController(LimitGuard):

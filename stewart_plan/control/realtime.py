@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RealtimeSetup", "SWITCH_INTERVAL_S", "RT_PRIORITY", "HELPER_NICE",
+__all__ = ["TickRecord", "RealtimeSetup", "SWITCH_INTERVAL_S", "RT_PRIORITY", "HELPER_NICE",
            "realtime_loop", "realtime_priority", "prefault", "collect_young",
            "schedule_lateness", "Pacer"]
 
@@ -261,6 +261,27 @@ def prefault(*arrays: np.ndarray) -> None:
     first write to a fresh page is a page fault, which inside a tick is its time."""
     for a in arrays:
         a.fill(0)
+
+
+@dataclass
+class TickRecord:
+    """What one fast tick did (times in s: ``total_s`` wall clock, ``cpu_s`` the loop's
+    own thread's CPU time, which other processes on a loaded machine do not inflate;
+    both of the whole period's work when the loop marks it
+    (:meth:`.controller.CausalController.begin_period`), else of the tick alone;
+    ``after_s`` the wall time of the MPC's hand-over the loop ran after the period's
+    setpoints, :meth:`.controller.CausalController.handover`)."""
+
+    t: float
+    predict_s: float
+    mpc_s: float
+    total_s: float
+    mode: str            # "track", "brake" or "park"
+    qp_success: bool
+    reason: str = ""
+    cpu_s: float = 0.0
+    start_late_s: float = 0.0     # how late a paced loop began the period
+    after_s: float = 0.0          # the MPC's hand-over after the setpoints (wall s)
 
 
 def schedule_lateness(work_s, period_s: float, start_late_s=None,
