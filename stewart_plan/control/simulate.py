@@ -408,9 +408,8 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     loop's real-time set-up (``[controller] realtime``,
     :func:`.realtime.realtime_priority`); otherwise each period begins when the one
     before ended."""
-    # Long (~130 lines) on purpose: it reads as the loop it simulates, top to bottom (the
-    # MRU samples, the controller ticks, the setpoints, then the checks of what the
-    # platform did), and its arrays are shared by all of those steps.
+    # Long on purpose: it reads as the loop it simulates, top to bottom (MRU samples,
+    # ticks, setpoints, the checks of what the platform did), sharing its arrays.
     kin = kin or Kinematics(problem.platform)
     c = problem.controller
     p = problem.platform
@@ -459,8 +458,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     k = 1
     prefault(*(SP[x][1:] for x in ("stroke", "velocity", "acceleration")))
     wall0 = time.perf_counter()
-    # a paced loop gets the real-time set-up (an unpaced one never sleeps: at real-time
-    # priority it would hold its core)
+    # a paced loop is real-time (an unpaced one never sleeps: at FIFO it holds its core)
     with realtime_loop(), realtime_priority(c.realtime if paced else "off",
                                             (ctrl.worker.pid,)) as rt:
         try:
@@ -478,9 +476,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                     SP["acceleration"][k] = s.acceleration
                     k += 1
                 ctrl.end_period()
-                # the MPC's hand-over, once the setpoints are out (its time delays the
-                # next period, not this one's setpoints)
-                waited = ctrl.handover()
+                waited = ctrl.handover()    # once the setpoints are out: in the slack
                 if pacer is not None:   # the wait for a due plan pauses the model's clock
                     pacer.start += ctrl.mpc_share_s + waited
                 if i % every == 0:      # the loop's young objects, between periods
