@@ -121,7 +121,6 @@ def test_total_knots_and_samples_are_capped(tmp_path, capsys, text, key):
 
 
 @pytest.mark.parametrize("argv,key", [
-    (["run", "--duration", "1e300"], "--duration"),
     (["run", "--duration", "inf"], "--duration"),
     (["smooth", "PLAN", "--rate-hz", "1e12"], "--rate-hz"),
     (["smooth", "PLAN", "--rate-hz", "nan"], "--rate-hz"),

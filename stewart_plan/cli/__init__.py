@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import os
 import sys
 import signal
@@ -75,8 +76,8 @@ def load_problem_arg(path: str | None, duration: float | None):
     from ..problem import default_problem, load_problem
     problem = default_problem() if path is None else load_problem(path)
     if duration is not None:
-        if not duration >= 2 * problem.planner.dt:
-            raise input_error(f"expected a duration of at least two knots "
+        if not (math.isfinite(duration) and duration >= 2 * problem.planner.dt):
+            raise input_error(f"expected a finite duration of at least two knots "
                               f"({2 * problem.planner.dt:g} s), got {duration:g} s",
                               key="--duration")
         from ..bounds import check_run_size, wave_components
