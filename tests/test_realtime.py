@@ -264,6 +264,80 @@ def test_the_mpc_process_ends_with_its_parent():
         pytest.fail("the MPC's process outlived its parent")
 
 
+def _nap_job(x):
+    time.sleep(x)
+    return x
+
+
+def test_a_killed_mpc_process_is_an_error_that_says_so():
+    """An MPC process killed under the caller (SIGKILL) is a SolverError naming the
+    signal, at once, whether a plan was awaited or a job is handed over next; no wait."""
+    import signal
+    from stewart_plan.errors import SolverError
+    for awaited in (True, False):
+        w = MPCWorker(_nap_job, process=True)
+        try:
+            if awaited:
+                w.submit(2.0)
+            os.kill(w.pid, signal.SIGKILL)
+            t0 = time.monotonic()
+            with pytest.raises(SolverError, match="ended unexpectedly .killed by SIGKILL"):
+                if awaited:
+                    w.collect(wait=True)
+                else:
+                    w._proc.join(5.0)
+                    w.submit(0.0)
+            assert time.monotonic() - t0 < 5.0
+        finally:
+            w.close()
+    assert not [p for p in multiprocessing.active_children() if p.name == "stewart-plan-mpc"]
+
+
+def test_a_parent_gone_mid_job_ends_the_mpc_process_quietly():
+    """A parent that exits while its MPC process runs a job (the command line's exit on
+    a signal skips the worker's close): the child ends without a traceback on the
+    terminal they share."""
+    import subprocess
+    import sys
+    code = ("import os, time\n"
+            "from stewart_plan.control.mpc_worker import MPCWorker\n"
+            "w = MPCWorker(time.sleep, process=True)\n"
+            "w.submit(0.5)\n"
+            "print(w.pid, flush=True)\n"
+            "os._exit(0)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)})
+    try:
+        # stderr closes once both have gone (the child holds it too)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    child = int(out.split()[0])
+    assert not os.path.exists(f"/proc/{child}") or \
+        open(f"/proc/{child}/stat").read().split()[2] == "Z"
+    assert err == "", err
+
+
+def test_a_signal_while_the_mpc_process_starts_leaves_no_process(monkeypatch):
+    """Ctrl-C while the worker waits for its process to be ready: the process is
+    stopped before the interrupt goes on (no child left behind until the exit)."""
+    import multiprocessing.connection as mc
+
+    def interrupted(self, timeout=0.0):
+        raise KeyboardInterrupt
+    before = {p.pid for p in multiprocessing.active_children()}
+    monkeypatch.setattr(mc.Connection, "poll", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        MPCWorker(_nap_job, process=True)
+    monkeypatch.undo()
+    left = [p for p in multiprocessing.active_children() if p.pid not in before]
+    for p in left:
+        p.kill()
+    assert left == []
+
+
 def _worker_in_a_daemon(q):
     w = MPCWorker(lambda x: x + 1, process=True)
     try:

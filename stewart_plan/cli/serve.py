@@ -48,6 +48,8 @@ def run(args) -> int:
                     duration=args.duration, out=args.out, quiet=args.quiet,
                     mru_format=args.mru_format)
     except OSError as exc:
+        if exc.filename is not None:    # a file (the output's), not the socket
+            raise
         raise input_error(f"cannot use the socket: {exc.strerror or exc}", key="--listen") from None
     if not args.quiet:
         c = rep["counts"]

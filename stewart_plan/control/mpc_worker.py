@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from multiprocessing.reduction import ForkingPickler
 
+from ..errors import SolverError
 from .realtime import collect_young
 
 __all__ = ["Plan", "JobTiming", "MPCWorker"]
@@ -130,29 +131,40 @@ def _job_process(job, conn, parent_end, codec=None, slot=None) -> None:
     end, inherited by the fork, is closed here, so a parent that dies ends this one).
     Its objects are frozen out of the collector's sight and its young ones collected
     after each job, as in the loop; SIGINT and SIGTERM are the parent's to handle (it
-    stops this one)."""
+    stops this one).  A parent gone while this one sets up or runs a job (its pipe
+    broken) ends this one quietly: the parent's own exit said what happened."""
     from .realtime import realtime_loop
     parent_end.close()
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, signal.SIG_IGN)
     with realtime_loop(collect=False):
-        conn.send("ready")        # set up (its heap frozen): the first job waits no longer
-        while True:
-            try:
-                args = _loads(conn.recv_bytes(), codec, 1)
-            except (EOFError, OSError):
-                return
-            if args is None:
-                return
-            try:
-                out = (job(*args), None)
-            except BaseException as exc:      # re-raised in the parent by collect
-                out = (None, exc)
-            try:
-                _send(conn, out[0] if out[1] is None else None, out, codec, 2, slot)
-            except Exception as exc:          # an exception that does not pickle
-                conn.send((None, RuntimeError(f"the MPC's job failed: {out[1]!r}: {exc}")))
-            collect_young()
+        try:
+            _serve_jobs(job, conn, codec, slot)
+        except OSError:             # the parent has gone (EPIPE, ECONNRESET)
+            return
+
+
+def _serve_jobs(job, conn, codec, slot) -> None:
+    """(The MPC's process) The job loop of :func:`_job_process`."""
+    conn.send("ready")        # set up (its heap frozen): the first job waits no longer
+    while True:
+        try:
+            args = _loads(conn.recv_bytes(), codec, 1)
+        except (EOFError, OSError):
+            return
+        if args is None:
+            return
+        try:
+            out = (job(*args), None)
+        except BaseException as exc:      # re-raised in the parent by collect
+            out = (None, exc)
+        try:
+            _send(conn, out[0] if out[1] is None else None, out, codec, 2, slot)
+        except OSError:
+            raise
+        except Exception as exc:          # an exception that does not pickle
+            conn.send((None, RuntimeError(f"the MPC's job failed: {out[1]!r}: {exc}")))
+        collect_young()
 
 
 def _send(conn, obj, fallback, codec, k: int, slot=None) -> None:
@@ -236,10 +248,11 @@ class MPCWorker:
                 started = self._conn.poll(60.0) and self._conn.recv() == "ready"
             except (EOFError, OSError):       # the child died before it was ready
                 started = False
+            except BaseException:             # a signal's unwinding: no child left behind
+                self._stop_process()
+                raise
             if not started:
-                self._proc.terminate()
-                self._proc.join(timeout=1.0)
-                self._conn.close()
+                self._stop_process()
                 raise RuntimeError("the MPC's process did not start")
         #: the caller's time spent waiting for plans or running jobs inline (wall s,
         #: its thread's CPU s): the MPC's share, not the caller's own work (handing a
@@ -296,7 +309,10 @@ class MPCWorker:
             raise RuntimeError("the MPC worker is busy")
         self._pending = True
         if self._conn is not None:
-            _send(self._conn, args, args, self.codec, 0)
+            try:
+                _send(self._conn, args, args, self.codec, 0)
+            except OSError:               # EPIPE, ECONNRESET: the process has gone
+                raise self._died() from None
             return
         self._done.clear()
         self._args = args
@@ -335,7 +351,11 @@ class MPCWorker:
                 self._readable(wait=True)
                 self._waited(w0, c0)
             self._pending = False
-            got = _loads(self._conn.recv_bytes(), self.codec, 3, self._slot)
+            try:
+                data = self._conn.recv_bytes()
+            except (EOFError, OSError):   # its end closed: the process has gone
+                raise self._died() from None
+            got = _loads(data, self.codec, 3, self._slot)
             res, err = got if isinstance(got, tuple) else (got, None)
             if err is not None:
                 raise err
@@ -352,6 +372,31 @@ class MPCWorker:
         if err is not None:
             raise err
         return res
+
+    def _died(self) -> SolverError:
+        """The error of an MPC process gone from under the caller (killed, say): its end
+        of the pipe closed, which the poll for its plan sees at once (no wait)."""
+        self._proc.join(timeout=1.0)
+        code = self._proc.exitcode
+        if code is None:
+            how = "its pipe closed"
+        elif code < 0:
+            try:
+                how = f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                how = f"killed by signal {-code}"
+        else:
+            how = f"exit code {code}"
+        return SolverError(f"the MPC's process ended unexpectedly ({how})",
+                           status="mpc_process_died")
+
+    def _stop_process(self) -> None:
+        self._proc.terminate()
+        self._proc.join(timeout=1.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(timeout=1.0)
+        self._conn.close()
 
     def close(self) -> None:
         """Stop the MPC's process or thread (after the job it runs, if any)."""
