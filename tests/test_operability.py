@@ -633,3 +633,26 @@ def test_the_summary_counts_in_words(serial):
     assert summary(serial).splitlines()[0] == (
         "sweep of 12 records (2 Hs x 2 Tp x 1 heading x 3 seeds, 2 s each, mode plan): "
         "12 computed, 0 reused, 0 failed")
+
+
+def test_a_scheduler_without_workers_ends_the_sweep_with_its_records_lost(tmp_path,
+                                                                          monkeypatch):
+    """A cluster whose workers are all gone (none restarts them) holds the tasks: after
+    NO_WORKERS_S without a worker the records still to come are stored as "lost", the
+    tables are written and the sweep ends (exit code 1), rather than waiting forever;
+    --resume computes them again."""
+    from distributed import Client, LocalCluster
+    from stewart_plan.operability import run as R
+    monkeypatch.setattr(R, "NO_WORKERS_S", 1.0)
+    path = _sweep_dir(tmp_path, SWEEP.replace("seeds = [0, 1, 2]", "seeds = [0]"))
+    t0 = time.monotonic()
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        res = run_sweep(load_sweep(path), tmp_path / "out", client=client, progress=False)
+    assert time.monotonic() - t0 < 30
+    assert res.computed == 4 and res.exit_code == 1
+    assert {r.status for r in res.records} == {"lost"}
+    rows = _csv_rows(tmp_path / "out" / "operability.csv")
+    assert len(rows) == 4 and {r["status"] for r in rows} == {"lost"}
+    rec = json.loads((tmp_path / "out" / "records" / "hs1_tp8_hd165_0.json").read_text())
+    assert "no Dask worker on the scheduler for 1 s" in rec["message"]

@@ -15,6 +15,9 @@ on the client with ``as_completed``, and each is written at once, atomically, to
 ``OUT/records/<cell>_<seed>.json``.  A worker that dies is replaced by its nanny and the
 scheduler runs its tasks again on the others (up to ``distributed.scheduler.allowed-
 failures`` deaths per task, default 3; past that the record is stored as ``"lost"``).
+A scheduler with no worker left (an existing cluster's workers all gone, nothing
+restarting them) holds the tasks until one joins: after :data:`NO_WORKERS_S` without any,
+the records still to come are stored as ``"lost"`` and the sweep ends (exit 1).
 With ``resume=True``, a stored record whose ``task_hash`` matches the task (same
 problem text, overrides, mode and package version) and whose status is not ``"lost"``
 is reused and not computed again.
@@ -23,8 +26,10 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import logging
 import os
+import time
 import warnings
 from pathlib import Path
 from typing import Callable
@@ -38,6 +43,9 @@ RECORDS_DIR = "records"
 #: the files of the sweep's outputs (their folder's manifest lists those written)
 OUTPUT_PATTERNS = ("operability.csv", "operability_table.csv", "operability.json",
                    "operability_*.png")
+#: how long (s) the sweep waits on a scheduler that has no worker before it stores the
+#: records still to come as "lost" (workers started a little after the sweep still join)
+NO_WORKERS_S = 300.0
 
 
 def _load_stored(path: Path, task: dict) -> dict | None:
@@ -192,8 +200,8 @@ def _run_on(client, todo: list[dict], store) -> None:
     try:
         ac = as_completed([f for f, _ in futures.values()])
         remaining = len(futures)
-        for fut in ac:
-            _, task = futures[fut.key]
+        for fut in _completed(ac, client):
+            _, task = futures.pop(fut.key)
             try:
                 rec = fut.result()
             except Exception as exc:  # noqa: BLE001 -- KilledWorker, a lost connection...
@@ -201,11 +209,45 @@ def _run_on(client, todo: list[dict], store) -> None:
             remaining -= 1
             store(rec, _running(client, remaining), client)
             fut.release()
+        if futures:                  # no worker for NO_WORKERS_S: the rest will not run
+            client.cancel([f for f, _ in futures.values()])
+            gone = RuntimeError(f"no Dask worker on the scheduler for {NO_WORKERS_S:g} s")
+            for fut, task in futures.values():
+                remaining -= 1
+                store(_lost(task, gone), 0, client)
     except BaseException:
         # interrupted (Ctrl-C, SIGTERM): what is stored stays; nothing else is kept running
         with contextlib.suppress(Exception):
             client.cancel([f for f, _ in futures.values()])
         raise
+
+
+def _completed(ac, client, check_s: float = 1.0):
+    """The futures of ``ac`` (``distributed.as_completed``) as they complete, until
+    none is left or the scheduler has had no worker for :data:`NO_WORKERS_S` (its
+    workers asked every ``check_s``; a scheduler that does not answer counts as
+    having some: the client's own reconnection then ends the futures)."""
+    idle_since = None
+    asked = -math.inf
+    while not ac.is_empty():
+        if ac.has_ready():
+            idle_since = None
+            yield next(ac)
+            continue
+        now = time.monotonic()
+        if now - asked >= check_s:
+            asked = now
+            try:
+                has_workers = bool(client.nthreads())
+            except Exception:  # noqa: BLE001 -- see above
+                has_workers = True
+            if has_workers:
+                idle_since = None
+            elif idle_since is None:
+                idle_since = now
+            elif now - idle_since >= NO_WORKERS_S:
+                return
+        time.sleep(0.02)
 
 
 def _running(client, remaining: int) -> int:
