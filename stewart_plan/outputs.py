@@ -490,11 +490,13 @@ def _commit_guard(folder: Path):
     to another thread (a library's worker) runs its Python handler in the main thread,
     which must not raise half-way through the renames.  On leaving, the handlers of
     before are back, and what was held is delivered to them.  An ignored signal stays
-    ignored.
+    ignored.  The lock is waited for (another run's commit) until a signal comes; then
+    ``stop()`` says so and the commit is given up.
     """
     import fcntl
     import signal
     import threading
+    import time
     from . import _signals
     stops = (signal.SIGINT, signal.SIGTERM)
     held: list[int] = []
@@ -512,7 +514,17 @@ def _commit_guard(folder: Path):
 
         fd = os.open(folder, os.O_RDONLY)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
+            # another run's commit may hold the lock, for as long as that run is
+            # stopped: a signal while waiting for it gives the commit up (the signals
+            # are held back here, so a blocking flock would never see it)
+            while True:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if stop() is not None:
+                        break
+                    time.sleep(0.005)
             yield stop
         finally:
             os.close(fd)  # releases the lock

@@ -245,3 +245,46 @@ def test_signal_before_the_command_line_is_imported(sig, code, word):
                           timeout=60)
     assert proc.returncode == code
     assert proc.stderr == f"stewart-plan: {word}\n"
+
+
+def test_a_signal_while_the_commit_waits_for_the_folder_lock_stops_it(tmp_path):
+    """A commit waiting for the folder's lock (another run's commit holds it, that run
+    stopped, say) still answers SIGTERM: it gives up, commits nothing and the signal's
+    handler unwinds the run, rather than waiting, the signal held back, until the lock
+    is free.  (The lock is released after 10 s at the latest: the bound of this test.)"""
+    import fcntl
+    import threading
+    from stewart_plan._signals import Terminated
+    from stewart_plan.outputs import staged_output
+
+    def terminated(signum, frame):
+        raise Terminated()
+    out = tmp_path / "out"
+    out.mkdir()
+    holder = os.open(out, os.O_RDONLY)
+    fcntl.flock(holder, fcntl.LOCK_EX)
+    freed = []
+
+    def free():
+        if not freed:
+            freed.append(True)
+            os.close(holder)
+    release = threading.Timer(10.0, free)
+    release.start()
+    kill = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM))
+    old = signal.signal(signal.SIGTERM, terminated)
+    t0 = time.monotonic()
+    try:
+        kill.start()
+        with pytest.raises(Terminated):
+            with staged_output(out) as stage:
+                (stage.path / "a.txt").write_text("new\n")
+        waited = time.monotonic() - t0
+    finally:
+        kill.cancel()
+        signal.signal(signal.SIGTERM, old)
+        release.cancel()
+        release.join()
+        free()
+    assert waited < 5.0, f"the commit waited {waited:.1f} s for the lock"
+    assert sorted(p.name for p in out.iterdir()) == []
