@@ -338,6 +338,56 @@ def test_a_signal_while_the_mpc_process_starts_leaves_no_process(monkeypatch):
     assert left == []
 
 
+def _gone(pid: int) -> bool:
+    """The process ``pid`` has ended (a zombie not yet reaped counts)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def test_closing_stops_an_mpc_process_whose_job_never_ends(monkeypatch):
+    """A job that does not end (stuck: here a long sleep): collect gives up after
+    ANSWER_S with a SolverError that says so, and close stops the process at once (it
+    ignores SIGTERM; left running, it would outlive its parent)."""
+    import signal
+    from stewart_plan.control import mpc_worker
+    from stewart_plan.errors import SolverError
+    monkeypatch.setattr(mpc_worker, "ANSWER_S", 0.5)
+    w = MPCWorker(time.sleep, process=True)
+    pid = w.pid
+    try:
+        w.submit(60.0)
+        t0 = time.monotonic()
+        with pytest.raises(SolverError, match="gave no plan in 0.5 s"):
+            w.collect(wait=True)
+        assert time.monotonic() - t0 < 5.0
+        t0 = time.monotonic()
+        w.close()
+        assert time.monotonic() - t0 < 5.0
+        assert _gone(pid)
+    finally:
+        w.close()
+        if not _gone(pid):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_closing_while_a_job_runs_on_leaves_no_process():
+    """close() while a job runs on past close's own wait (5 s): the process is stopped,
+    not left running its job after its parent has gone."""
+    import signal
+    w = MPCWorker(time.sleep, process=True)
+    pid = w.pid
+    try:
+        w.submit(60.0)
+        w.close()
+        assert _gone(pid)
+    finally:
+        if not _gone(pid):
+            os.kill(pid, signal.SIGKILL)
+
+
 def _worker_in_a_daemon(q):
     w = MPCWorker(lambda x: x + 1, process=True)
     try:

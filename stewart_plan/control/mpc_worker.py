@@ -36,6 +36,9 @@ STACK_BYTES = 64 * 1024 * 1024
 SLOT_BYTES = 256 * 1024
 #: the notice that a packed plan is in the slot, followed by its length ("<q")
 _IN_SLOT = b"SPS1"
+#: how long (s) :meth:`MPCWorker.collect` waits for the MPC's process to answer before it
+#: gives up on it (stopped or stuck: a job takes milliseconds)
+ANSWER_S = 120.0
 
 
 @dataclass
@@ -230,6 +233,7 @@ class MPCWorker:
         process = process and not multiprocessing.current_process().daemon and \
             "fork" in multiprocessing.get_all_start_methods()
         self._slot = self._poll = None
+        self._stuck = False
         if process:
             ctx = multiprocessing.get_context("fork")
             self._conn, child = ctx.Pipe()
@@ -327,11 +331,11 @@ class MPCWorker:
         self.waited[0] += time.perf_counter() - w0
         self.waited[1] += time.thread_time() - c0
 
-    def _readable(self, wait: bool = False) -> bool:
-        """The MPC's process has sent (``wait``: once it has).  Its messages are one
-        write each (up to :data:`SLOT_BYTES`: :func:`_send`), so a readable pipe holds
-        a whole one and reading it does not wait."""
-        return bool(self._poll.poll(None if wait else 0))
+    def _readable(self) -> bool:
+        """The MPC's process has sent.  Its messages are one write each (up to
+        :data:`SLOT_BYTES`: :func:`_send`), so a readable pipe holds a whole one and
+        reading it does not wait."""
+        return bool(self._poll.poll(0))
 
     def ready(self) -> bool:
         if self._conn is not None:
@@ -348,8 +352,12 @@ class MPCWorker:
                 if not wait:
                     return None
                 w0, c0 = time.perf_counter(), time.thread_time()
-                self._readable(wait=True)
+                answered = bool(self._poll.poll(ANSWER_S * 1e3))
                 self._waited(w0, c0)
+                if not answered:
+                    self._stuck = True
+                    raise SolverError(f"the MPC's process gave no plan in {ANSWER_S:g} s "
+                                      "(stopped or stuck)", status="mpc_process_stuck")
             self._pending = False
             try:
                 data = self._conn.recv_bytes()
@@ -391,11 +399,8 @@ class MPCWorker:
                            status="mpc_process_died")
 
     def _stop_process(self) -> None:
-        self._proc.terminate()
-        self._proc.join(timeout=1.0)
-        if self._proc.is_alive():
-            self._proc.kill()
-            self._proc.join(timeout=1.0)
+        self._proc.kill()             # (it ignores SIGTERM)
+        self._proc.join(timeout=5.0)
         self._conn.close()
 
     def close(self) -> None:
@@ -406,10 +411,12 @@ class MPCWorker:
                 self._conn.send(None)
             except OSError:
                 pass
-            self._proc.join(timeout=5.0)
+            self._proc.join(timeout=0.0 if self._stuck else 5.0)
             if self._proc.is_alive():
-                self._proc.terminate()
-                self._proc.join(timeout=1.0)
+                # killed: it ignores SIGTERM (the parent's to handle), and a job that
+                # never ends would keep it running after this process has gone
+                self._proc.kill()
+                self._proc.join(timeout=5.0)
             self._conn.close()
             self._proc = None
             if self._slot is not None:
