@@ -388,6 +388,33 @@ def test_closing_while_a_job_runs_on_leaves_no_process():
             os.kill(pid, signal.SIGKILL)
 
 
+def test_an_mpc_worker_never_closed_does_not_hang_the_exit():
+    """A worker its owner never closed (an exception on its way out, with the collector
+    off, as in the loop): the interpreter's exit still ends, and the process with it
+    (multiprocessing's exit handler joins its children without a timeout, and the MPC's
+    process ignores the SIGTERM it sends first)."""
+    import subprocess
+    import sys
+    code = ("import gc, sys\n"
+            "from stewart_plan.control.mpc_worker import MPCWorker\n"
+            "gc.disable()\n"
+            "w = MPCWorker(lambda x: x, process=True)\n"
+            "w.cycle = w\n"
+            "print(w.pid, flush=True)\n"
+            "sys.exit(3)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)})
+    try:
+        out, _ = p.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, _ = p.communicate()
+    child = int(out.split()[0])
+    if not _gone(child):
+        os.kill(child, 9)
+    assert p.returncode == 3, "the exit hung on the MPC's process"
+
+
 def _worker_in_a_daemon(q):
     w = MPCWorker(lambda x: x + 1, process=True)
     try:

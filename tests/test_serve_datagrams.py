@@ -302,3 +302,25 @@ def test_a_port_in_use_leaves_no_mpc_process(tmp_path):
     left = [p for p in multiprocessing.active_children() if p.pid not in before]
     busy.close()
     assert left == []
+
+
+def test_a_failure_while_serve_sets_up_its_loop_leaves_no_mpc_process(tmp_path, monkeypatch):
+    """An error once the MPC's process runs but before the loop does (here the real-time
+    set-up raising): the process is stopped and the signal handlers are back."""
+    import multiprocessing
+    from stewart_plan.control import serve as S
+
+    def refused(*args, **kwargs):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(S, "realtime_priority", refused)
+    problem = load_problem(write(tmp_path, PROBLEM, "p.toml"))
+    before = set(p.pid for p in multiprocessing.active_children())
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    with pytest.raises(PermissionError):
+        serve(problem, ("127.0.0.1", 0), ("127.0.0.1", 9), rate_hz=RATE_HZ,
+              timeout_s=0.5, duration=1.0, quiet=True)
+    left = [p for p in multiprocessing.active_children() if p.pid not in before]
+    for p in left:
+        p.kill()
+    assert left == []
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == handlers

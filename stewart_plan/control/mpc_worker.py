@@ -11,6 +11,8 @@ interpreter, so the fast loop never waits for the MPC's Python code), on a threa
 """
 from __future__ import annotations
 
+import atexit
+import functools
 import math
 import mmap
 import select
@@ -203,6 +205,13 @@ def _loads(data: bytes, codec, k: int, slot=None):
     return codec[k](data)
 
 
+def _kill_if_alive(proc) -> None:
+    """(At the interpreter's exit) Stop an MPC process its worker did not close."""
+    if proc.is_alive():
+        proc.kill()
+        proc.join(timeout=5.0)
+
+
 class MPCWorker:
     """Runs ``job(*args) -> Plan`` one at a time, in a process, on a thread or inline.
 
@@ -244,6 +253,11 @@ class MPCWorker:
                                      name="stewart-plan-mpc", daemon=True)
             self._proc.start()
             child.close()
+            # an owner that never closes the worker (an exception on its way) must not
+            # hang the exit: multiprocessing's own exit handler joins its children
+            # without a timeout, and this one ignores the SIGTERM it sends first
+            self._at_exit = functools.partial(_kill_if_alive, self._proc)
+            atexit.register(self._at_exit)
             # the pipe's readiness in one system call (Connection.poll builds a
             # selector per call: tens of microseconds of a fast period)
             self._poll = select.poll()
@@ -402,6 +416,7 @@ class MPCWorker:
         self._proc.kill()             # (it ignores SIGTERM)
         self._proc.join(timeout=5.0)
         self._conn.close()
+        atexit.unregister(self._at_exit)
 
     def close(self) -> None:
         """Stop the MPC's process or thread (after the job it runs, if any)."""
@@ -418,6 +433,7 @@ class MPCWorker:
                 self._proc.kill()
                 self._proc.join(timeout=5.0)
             self._conn.close()
+            atexit.unregister(self._at_exit)
             self._proc = None
             if self._slot is not None:
                 self._slot.close()

@@ -135,40 +135,44 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         raise
     stopping = SignalStop(stop or threading.Event())
     old = {}
-    if threading.current_thread() is threading.main_thread():
-        for s in (signal.SIGINT, signal.SIGTERM):
-            old[s] = signal.signal(s, stopping.on_signal)
-    if ready is not None:
-        ready(rx.getsockname()[1])
-    counts = {"received": 0, "accepted": 0, "malformed": 0, "implausible": 0,
-              "duplicated": 0, "out_of_order": 0, "late": 0, "clock_relocks": 0, "sent": 0,
-              "send_errors": 0, "parked": 0, "bad_checksum": 0, "sensor_invalid": 0}
-    log: list[str] = []
-    sent_rows: list[list[float]] = []
-    lateness: list[float] = []
-    ctrl_ms: list[float] = []
-    period = 1.0 / rate_hz
-    sends: list[tuple[float, float]] = []     # (sent at, next period's start)
-    clock = MruInput(mru_format or c.mru_format, c.latency_s, timeout_s,
-                     c.mru_position_m, c.mru_heading_ref)
-    last_rx = None
-    parked = True
-    tick = 0
-    t_origin = None
-    loop = realtime_loop()          # frozen heap, BLAS on one thread
-    loop.__enter__()
-    # memory locked, a core of its own, SCHED_FIFO, where the system permits them
-    priority = realtime_priority(c.realtime, (ctrl.worker.pid,))
-    rt = priority.__enter__()
-    # absolute deadlines on the monotonic clock: period k begins at t_start + k period
-    pacer = Pacer(period, sleep=stopping.sleep)
-    t_start = pacer.start
-    if not quiet:
-        # starting (the MPC's process, the kernels) takes seconds: say when it controls
-        print(f"stewart-plan serve: ready: {clock.fmt} telegrams on "
-              f"{listen[0]}:{rx.getsockname()[1]}, setpoints to {send[0]}:{send[1]}",
-              file=sys.stderr)
+    loop = priority = None
+    # the MPC's process runs from here: the finally below stops it, whatever is raised
     try:
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                old[s] = signal.signal(s, stopping.on_signal)
+        if ready is not None:
+            ready(rx.getsockname()[1])
+        counts = {"received": 0, "accepted": 0, "malformed": 0, "implausible": 0,
+                  "duplicated": 0, "out_of_order": 0, "late": 0, "clock_relocks": 0, "sent": 0,
+                  "send_errors": 0, "parked": 0, "bad_checksum": 0, "sensor_invalid": 0}
+        log: list[str] = []
+        sent_rows: list[list[float]] = []
+        lateness: list[float] = []
+        ctrl_ms: list[float] = []
+        period = 1.0 / rate_hz
+        sends: list[tuple[float, float]] = []     # (sent at, next period's start)
+        clock = MruInput(mru_format or c.mru_format, c.latency_s, timeout_s,
+                         c.mru_position_m, c.mru_heading_ref)
+        last_rx = None
+        parked = True
+        tick = 0
+        t_origin = None
+        entering = realtime_loop()      # frozen heap, BLAS on one thread
+        entering.__enter__()
+        loop = entering
+        # memory locked, a core of its own, SCHED_FIFO, where the system permits them
+        entering = realtime_priority(c.realtime, (ctrl.worker.pid,))
+        rt = entering.__enter__()
+        priority = entering
+        # absolute deadlines on the monotonic clock: period k begins at t_start + k period
+        pacer = Pacer(period, sleep=stopping.sleep)
+        t_start = pacer.start
+        if not quiet:
+            # starting (the MPC's process, the kernels) takes seconds: say when it controls
+            print(f"stewart-plan serve: ready: {clock.fmt} telegrams on "
+                  f"{listen[0]}:{rx.getsockname()[1]}, setpoints to {send[0]}:{send[1]}",
+                  file=sys.stderr)
         while not stopping.requested():
             woke = pacer.wait()               # far behind: it skips, never bursts
             if woke is None:
@@ -248,8 +252,10 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             _collect_in_slack(pacer, k)
     finally:
         ctrl.close()
-        priority.__exit__(None, None, None)
-        loop.__exit__(None, None, None)
+        if priority is not None:
+            priority.__exit__(None, None, None)
+        if loop is not None:
+            loop.__exit__(None, None, None)
         rx.close()
         tx.close()
         for s, h in old.items():
