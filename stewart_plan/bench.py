@@ -505,9 +505,12 @@ def operability_benchmark(workers=(1, 2), records: int = 16, duration_s: float =
         warm = sweep.records()[-1]
         for n in workers:
             with dask_client(n) as client:
-                # warm-up: one record on every worker (imports, compiled kernels)
+                # warm-up: one record on every worker (imports, compiled kernels); a
+                # worker that dies meanwhile is replaced under another address, which
+                # a strict restriction would wait for forever
                 client.gather([client.submit(run_record, warm, key=f"warm-{n}-{i}",
-                                             workers=[w], pure=False)
+                                             workers=[w], pure=False,
+                                             allow_other_workers=True)
                                for i, w in enumerate(client.scheduler_info()["workers"])])
                 t0 = time.perf_counter()
                 res = run_sweep(sweep, Path(tmp) / f"out{n}", client=client, progress=False,
