@@ -78,3 +78,34 @@ def _deliver_later(sig: int, after_s: float = 0.01) -> None:
     import time
     time.sleep(after_s)
     _thread.interrupt_main(sig)
+
+
+class held_back:
+    """``with held_back():`` SIGINT/SIGTERM are noted, not handled, inside the block
+    (main thread only; elsewhere, and for an ignored signal, nothing changes); on
+    leaving, the handlers of before are back and what was noted is delivered to them.
+
+    For a start-up that a raise half-way would leave half-built with nothing to close it
+    (a Dask LocalCluster's worker processes and their semaphores).  The signals are not
+    blocked: a process started inside inherits the mask, through exec too."""
+
+    _STOPS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        import threading
+        self.noted: list[int] = []
+        self.handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            for s in self._STOPS:
+                if signal.getsignal(s) is not signal.SIG_IGN:
+                    self.handlers[s] = signal.signal(s, self._note)
+        return self
+
+    def _note(self, signum, frame) -> None:
+        self.noted.append(signum)
+
+    def __exit__(self, *exc) -> None:
+        for s, h in self.handlers.items():
+            signal.signal(s, h)
+        for s in dict.fromkeys(self.noted):
+            signal.raise_signal(s)

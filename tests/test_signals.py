@@ -349,3 +349,33 @@ def test_operability_commits_its_tables_with_a_manifest_and_keeps_records_on_sig
     present = {p.name for p in out.iterdir()}
     assert present == set(listed) | {"manifest.json", "user_notes.txt", "records"}
     assert len(list((out / "records").glob("*.json"))) == 4
+
+
+def test_a_signal_held_back_is_delivered_once_the_block_ends():
+    """Inside ``held_back`` SIGTERM only is noted (a start-up a raise would leave
+    half-built runs on); on leaving it reaches the handler of before, once, and that
+    handler is back in place."""
+    from stewart_plan._signals import held_back
+
+    class Stop(Exception):
+        pass
+    calls = []
+
+    def handler(signum, frame):
+        calls.append(signum)
+        raise Stop()
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        with pytest.raises(Stop):
+            with held_back():
+                os.kill(os.getpid(), signal.SIGTERM)
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)                  # (the handlers run between lines)
+                inside = list(calls)
+        assert inside == [] and calls == [signal.SIGTERM]
+        assert signal.getsignal(signal.SIGTERM) is handler
+        with held_back():                         # nothing noted: nothing delivered
+            pass
+        assert calls == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, old)

@@ -108,12 +108,22 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
             client.close()
         return
     n = workers or os.cpu_count() or 1
-    with warnings.catch_warnings():
-        # no dashboard; the scheduler's health endpoint moves off a busy port on its own
-        warnings.filterwarnings("ignore", message="Port .* is already in use")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+    from .._signals import held_back
+    # a signal is delivered once the cluster exists, inside the try that closes it: one
+    # landing inside its start left its processes' semaphores to the resource tracker,
+    # which said so on stderr after the exit
+    hold = held_back().__enter__()
     try:
+        with warnings.catch_warnings():
+            # no dashboard; the scheduler's health endpoint moves off a busy port itself
+            warnings.filterwarnings("ignore", message="Port .* is already in use")
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+    except BaseException:
+        hold.__exit__(None, None, None)
+        raise
+    try:
+        hold.__exit__(None, None, None)
         client = Client(cluster)
         try:
             yield client
