@@ -271,6 +271,157 @@ def test_the_mpc_process_ends_with_its_parent():
         pytest.fail("the MPC's process outlived its parent")
 
 
+def _nap_job(x):
+    time.sleep(x)
+    return x
+
+
+def test_a_killed_mpc_process_is_an_error_that_says_so():
+    """An MPC process killed under the caller (SIGKILL) is a SolverError naming the
+    signal, at once, whether a plan was awaited or a job is handed over next; no wait."""
+    import signal
+    from stewart_plan.errors import SolverError
+    for awaited in (True, False):
+        w = MPCWorker(_nap_job, process=True)
+        try:
+            if awaited:
+                w.submit(2.0)
+            os.kill(w.pid, signal.SIGKILL)
+            t0 = time.monotonic()
+            with pytest.raises(SolverError, match="ended unexpectedly .killed by SIGKILL"):
+                if awaited:
+                    w.collect(wait=True)
+                else:
+                    w._proc.join(5.0)
+                    w.submit(0.0)
+            assert time.monotonic() - t0 < 5.0
+        finally:
+            w.close()
+    assert not [p for p in multiprocessing.active_children() if p.name == "stewart-plan-mpc"]
+
+
+def test_a_parent_gone_mid_job_ends_the_mpc_process_quietly():
+    """A parent that exits while its MPC process runs a job (the command line's exit on
+    a signal skips the worker's close): the child ends without a traceback on the
+    terminal they share."""
+    import subprocess
+    import sys
+    code = ("import os, time\n"
+            "from stewart_plan.control.mpc_worker import MPCWorker\n"
+            "w = MPCWorker(time.sleep, process=True)\n"
+            "w.submit(0.5)\n"
+            "print(w.pid, flush=True)\n"
+            "os._exit(0)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)})
+    try:
+        # stderr closes once both have gone (the child holds it too)
+        out, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    child = int(out.split()[0])
+    assert not os.path.exists(f"/proc/{child}") or \
+        open(f"/proc/{child}/stat").read().split()[2] == "Z"
+    assert err == "", err
+
+
+def test_a_signal_while_the_mpc_process_starts_leaves_no_process(monkeypatch):
+    """Ctrl-C while the worker waits for its process to be ready: the process is
+    stopped before the interrupt goes on (no child left behind until the exit)."""
+    import multiprocessing.connection as mc
+
+    def interrupted(self, timeout=0.0):
+        raise KeyboardInterrupt
+    before = {p.pid for p in multiprocessing.active_children()}
+    monkeypatch.setattr(mc.Connection, "poll", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        MPCWorker(_nap_job, process=True)
+    monkeypatch.undo()
+    left = [p for p in multiprocessing.active_children() if p.pid not in before]
+    for p in left:
+        p.kill()
+    assert left == []
+
+
+def _gone(pid: int) -> bool:
+    """The process ``pid`` has ended (a zombie not yet reaped counts)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def test_closing_stops_an_mpc_process_whose_job_never_ends(monkeypatch):
+    """A job that does not end (stuck: here a long sleep): collect gives up after
+    ANSWER_S with a SolverError that says so, and close stops the process at once (it
+    ignores SIGTERM; left running, it would outlive its parent)."""
+    import signal
+    from stewart_plan.control import mpc_worker
+    from stewart_plan.errors import SolverError
+    monkeypatch.setattr(mpc_worker, "ANSWER_S", 0.5)
+    w = MPCWorker(time.sleep, process=True)
+    pid = w.pid
+    try:
+        w.submit(60.0)
+        t0 = time.monotonic()
+        with pytest.raises(SolverError, match="gave no plan in 0.5 s"):
+            w.collect(wait=True)
+        assert time.monotonic() - t0 < 5.0
+        t0 = time.monotonic()
+        w.close()
+        assert time.monotonic() - t0 < 5.0
+        assert _gone(pid)
+    finally:
+        w.close()
+        if not _gone(pid):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_closing_while_a_job_runs_on_leaves_no_process():
+    """close() while a job runs on past close's own wait (5 s): the process is stopped,
+    not left running its job after its parent has gone."""
+    import signal
+    w = MPCWorker(time.sleep, process=True)
+    pid = w.pid
+    try:
+        w.submit(60.0)
+        w.close()
+        assert _gone(pid)
+    finally:
+        if not _gone(pid):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_an_mpc_worker_never_closed_does_not_hang_the_exit():
+    """A worker its owner never closed (an exception on its way out, with the collector
+    off, as in the loop): the interpreter's exit still ends, and the process with it
+    (multiprocessing's exit handler joins its children without a timeout, and the MPC's
+    process ignores the SIGTERM it sends first)."""
+    import subprocess
+    import sys
+    code = ("import gc, sys\n"
+            "from stewart_plan.control.mpc_worker import MPCWorker\n"
+            "gc.disable()\n"
+            "w = MPCWorker(lambda x: x, process=True)\n"
+            "w.cycle = w\n"
+            "print(w.pid, flush=True)\n"
+            "sys.exit(3)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                         env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)})
+    try:
+        out, _ = p.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, _ = p.communicate()
+    child = int(out.split()[0])
+    if not _gone(child):
+        os.kill(child, 9)
+    assert p.returncode == 3, "the exit hung on the MPC's process"
+
+
 def _worker_in_a_daemon(q):
     w = MPCWorker(lambda x: x + 1, process=True)
     try:

@@ -11,6 +11,8 @@ interpreter, so the fast loop never waits for the MPC's Python code), on a threa
 """
 from __future__ import annotations
 
+import atexit
+import functools
 import math
 import mmap
 import select
@@ -23,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from multiprocessing.reduction import ForkingPickler
 
+from ..errors import SolverError
 from .realtime import collect_young
 
 __all__ = ["Plan", "JobTiming", "MPCWorker"]
@@ -35,6 +38,9 @@ STACK_BYTES = 64 * 1024 * 1024
 SLOT_BYTES = 256 * 1024
 #: the notice that a packed plan is in the slot, followed by its length ("<q")
 _IN_SLOT = b"SPS1"
+#: how long (s) :meth:`MPCWorker.collect` waits for the MPC's process to answer before it
+#: gives up on it (stopped or stuck: a job takes milliseconds)
+ANSWER_S = 120.0
 
 
 @dataclass
@@ -139,29 +145,40 @@ def _job_process(job, conn, parent_end, codec=None, slot=None) -> None:
     end, inherited by the fork, is closed here, so a parent that dies ends this one).
     Its objects are frozen out of the collector's sight and its young ones collected
     after each job, as in the loop; SIGINT and SIGTERM are the parent's to handle (it
-    stops this one)."""
+    stops this one).  A parent gone while this one sets up or runs a job (its pipe
+    broken) ends this one quietly: the parent's own exit said what happened."""
     from .realtime import realtime_loop
     parent_end.close()
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, signal.SIG_IGN)
     with realtime_loop(collect=False):
-        conn.send("ready")        # set up (its heap frozen): the first job waits no longer
-        while True:
-            try:
-                args = _loads(conn.recv_bytes(), codec, 1)
-            except (EOFError, OSError):
-                return
-            if args is None:
-                return
-            try:
-                out = (job(*args), None)
-            except BaseException as exc:      # re-raised in the parent by collect
-                out = (None, exc)
-            try:
-                _send(conn, out[0] if out[1] is None else None, out, codec, 2, slot)
-            except Exception as exc:          # an exception that does not pickle
-                conn.send((None, RuntimeError(f"the MPC's job failed: {out[1]!r}: {exc}")))
-            collect_young()
+        try:
+            _serve_jobs(job, conn, codec, slot)
+        except OSError:             # the parent has gone (EPIPE, ECONNRESET)
+            return
+
+
+def _serve_jobs(job, conn, codec, slot) -> None:
+    """(The MPC's process) The job loop of :func:`_job_process`."""
+    conn.send("ready")        # set up (its heap frozen): the first job waits no longer
+    while True:
+        try:
+            args = _loads(conn.recv_bytes(), codec, 1)
+        except (EOFError, OSError):
+            return
+        if args is None:
+            return
+        try:
+            out = (job(*args), None)
+        except BaseException as exc:      # re-raised in the parent by collect
+            out = (None, exc)
+        try:
+            _send(conn, out[0] if out[1] is None else None, out, codec, 2, slot)
+        except OSError:
+            raise
+        except Exception as exc:          # an exception that does not pickle
+            conn.send((None, RuntimeError(f"the MPC's job failed: {out[1]!r}: {exc}")))
+        collect_young()
 
 
 def _send(conn, obj, fallback, codec, k: int, slot=None) -> None:
@@ -197,6 +214,13 @@ def _loads(data: bytes, codec, k: int, slot=None):
     return codec[k](data)
 
 
+def _kill_if_alive(proc) -> None:
+    """(At the interpreter's exit) Stop an MPC process its worker did not close."""
+    if proc.is_alive():
+        proc.kill()
+        proc.join(timeout=5.0)
+
+
 class MPCWorker:
     """Runs ``job(*args) -> Plan`` one at a time, in a process, on a thread or inline.
 
@@ -227,6 +251,7 @@ class MPCWorker:
         process = process and not multiprocessing.current_process().daemon and \
             "fork" in multiprocessing.get_all_start_methods()
         self._slot = self._poll = None
+        self._stuck = False
         if process:
             ctx = multiprocessing.get_context("fork")
             self._conn, child = ctx.Pipe()
@@ -237,6 +262,11 @@ class MPCWorker:
                                      name="stewart-plan-mpc", daemon=True)
             self._proc.start()
             child.close()
+            # an owner that never closes the worker (an exception on its way) must not
+            # hang the exit: multiprocessing's own exit handler joins its children
+            # without a timeout, and this one ignores the SIGTERM it sends first
+            self._at_exit = functools.partial(_kill_if_alive, self._proc)
+            atexit.register(self._at_exit)
             # the pipe's readiness in one system call (Connection.poll builds a
             # selector per call: tens of microseconds of a fast period)
             self._poll = select.poll()
@@ -245,10 +275,11 @@ class MPCWorker:
                 started = self._conn.poll(60.0) and self._conn.recv() == "ready"
             except (EOFError, OSError):       # the child died before it was ready
                 started = False
+            except BaseException:             # a signal's unwinding: no child left behind
+                self._stop_process()
+                raise
             if not started:
-                self._proc.terminate()
-                self._proc.join(timeout=1.0)
-                self._conn.close()
+                self._stop_process()
                 raise RuntimeError("the MPC's process did not start")
         #: the caller's time spent waiting for plans or running jobs inline (wall s,
         #: its thread's CPU s): the MPC's share, not the caller's own work (handing a
@@ -305,7 +336,10 @@ class MPCWorker:
             raise RuntimeError("the MPC worker is busy")
         self._pending = True
         if self._conn is not None:
-            _send(self._conn, args, args, self.codec, 0)
+            try:
+                _send(self._conn, args, args, self.codec, 0)
+            except OSError:               # EPIPE, ECONNRESET: the process has gone
+                raise self._died() from None
             return
         self._done.clear()
         self._args = args
@@ -320,11 +354,11 @@ class MPCWorker:
         self.waited[0] += time.perf_counter() - w0
         self.waited[1] += time.thread_time() - c0
 
-    def _readable(self, wait: bool = False) -> bool:
-        """The MPC's process has sent (``wait``: once it has).  Its messages are one
-        write each (up to :data:`SLOT_BYTES`: :func:`_send`), so a readable pipe holds
-        a whole one and reading it does not wait."""
-        return bool(self._poll.poll(None if wait else 0))
+    def _readable(self) -> bool:
+        """The MPC's process has sent.  Its messages are one write each (up to
+        :data:`SLOT_BYTES`: :func:`_send`), so a readable pipe holds a whole one and
+        reading it does not wait."""
+        return bool(self._poll.poll(0))
 
     def ready(self) -> bool:
         if self._conn is not None:
@@ -341,10 +375,18 @@ class MPCWorker:
                 if not wait:
                     return None
                 w0, c0 = time.perf_counter(), time.thread_time()
-                self._readable(wait=True)
+                answered = bool(self._poll.poll(ANSWER_S * 1e3))
                 self._waited(w0, c0)
+                if not answered:
+                    self._stuck = True
+                    raise SolverError(f"the MPC's process gave no plan in {ANSWER_S:g} s "
+                                      "(stopped or stuck)", status="mpc_process_stuck")
             self._pending = False
-            got = _loads(self._conn.recv_bytes(), self.codec, 3, self._slot)
+            try:
+                data = self._conn.recv_bytes()
+            except (EOFError, OSError):   # its end closed: the process has gone
+                raise self._died() from None
+            got = _loads(data, self.codec, 3, self._slot)
             res, err = got if isinstance(got, tuple) else (got, None)
             if err is not None:
                 raise err
@@ -362,6 +404,29 @@ class MPCWorker:
             raise err
         return res
 
+    def _died(self) -> SolverError:
+        """The error of an MPC process gone from under the caller (killed, say): its end
+        of the pipe closed, which the poll for its plan sees at once (no wait)."""
+        self._proc.join(timeout=1.0)
+        code = self._proc.exitcode
+        if code is None:
+            how = "its pipe closed"
+        elif code < 0:
+            try:
+                how = f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                how = f"killed by signal {-code}"
+        else:
+            how = f"exit code {code}"
+        return SolverError(f"the MPC's process ended unexpectedly ({how})",
+                           status="mpc_process_died")
+
+    def _stop_process(self) -> None:
+        self._proc.kill()             # (it ignores SIGTERM)
+        self._proc.join(timeout=5.0)
+        self._conn.close()
+        atexit.unregister(self._at_exit)
+
     def close(self) -> None:
         """Stop the MPC's process or thread (after the job it runs, if any)."""
         self._closed = True
@@ -370,11 +435,14 @@ class MPCWorker:
                 self._conn.send(None)
             except OSError:
                 pass
-            self._proc.join(timeout=5.0)
+            self._proc.join(timeout=0.0 if self._stuck else 5.0)
             if self._proc.is_alive():
-                self._proc.terminate()
-                self._proc.join(timeout=1.0)
+                # killed: it ignores SIGTERM (the parent's to handle), and a job that
+                # never ends would keep it running after this process has gone
+                self._proc.kill()
+                self._proc.join(timeout=5.0)
             self._conn.close()
+            atexit.unregister(self._at_exit)
             self._proc = None
             if self._slot is not None:
                 self._slot.close()
