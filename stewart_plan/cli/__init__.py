@@ -94,7 +94,6 @@ def load_problem_arg(path: str | None, duration: float | None):
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns the exit code (0, 1, 2; 130 on SIGINT, 143 on SIGTERM)."""
-    import signal
     import threading
     restore = None
     if threading.current_thread() is threading.main_thread():
@@ -179,7 +178,6 @@ def _unexpected(who: str, exc: Exception) -> int:
 
 def entry() -> None:
     """The console script: SIGTERM unwinds like Ctrl-C from the first instant."""
-    import signal
     try:
         signal.signal(signal.SIGTERM, _on_sigterm)
         signal.signal(signal.SIGINT, _on_sigint)
