@@ -242,20 +242,25 @@ def test_serves_setpoint_stream_keeps_its_rate(kin, rate):
     assert (rt["scheduler"] == "fifo") == (not any("SCHED_FIFO" in n for n in rt["notes"]))
 
 
+def _python_snippet(code: str, **kw):
+    """A Python process running ``code`` with this checkout's package, stdout piped."""
+    import subprocess
+    import sys
+    return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)}, **kw)
+
+
 def test_the_mpc_process_ends_with_its_parent():
     """A parent that dies without closing the worker (SIGKILL) leaves no MPC process
     behind: the child sees its pipe close."""
     import os
     import signal
-    import subprocess
-    import sys
     code = ("import os, sys, time\n"
             "from stewart_plan.control.mpc_worker import MPCWorker\n"
             "w = MPCWorker(lambda x: x, process=True)\n"
             "print(w._proc.pid, flush=True)\n"
             "time.sleep(60)\n")
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
-                         env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)})
+    p = _python_snippet(code)
     child = int(p.stdout.readline())
     p.send_signal(signal.SIGKILL)
     p.wait(10)
@@ -305,16 +310,13 @@ def test_a_parent_gone_mid_job_ends_the_mpc_process_quietly():
     a signal skips the worker's close): the child ends without a traceback on the
     terminal they share."""
     import subprocess
-    import sys
     code = ("import os, time\n"
             "from stewart_plan.control.mpc_worker import MPCWorker\n"
             "w = MPCWorker(time.sleep, process=True)\n"
             "w.submit(0.5)\n"
             "print(w.pid, flush=True)\n"
             "os._exit(0)\n")
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True,
-                         env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)})
+    p = _python_snippet(code, stderr=subprocess.PIPE)
     try:
         # stderr closes once both have gone (the child holds it too)
         out, err = p.communicate(timeout=30)
@@ -401,7 +403,6 @@ def test_an_mpc_worker_never_closed_does_not_hang_the_exit():
     (multiprocessing's exit handler joins its children without a timeout, and the MPC's
     process ignores the SIGTERM it sends first)."""
     import subprocess
-    import sys
     code = ("import gc, sys\n"
             "from stewart_plan.control.mpc_worker import MPCWorker\n"
             "gc.disable()\n"
@@ -409,8 +410,7 @@ def test_an_mpc_worker_never_closed_does_not_hang_the_exit():
             "w.cycle = w\n"
             "print(w.pid, flush=True)\n"
             "sys.exit(3)\n")
-    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
-                         env={**os.environ, "PYTHONPATH": str(PROBLEMS.parent)})
+    p = _python_snippet(code)
     try:
         out, _ = p.communicate(timeout=30)
     except subprocess.TimeoutExpired:
