@@ -116,11 +116,16 @@ class LimitGuard:
         the jerk limit: |v + a|a| / 2 j_max| <= v_max.  A brake (ruckig's velocity
         interface) from a state that fails this overshoots the speed limit, and ruckig
         does not refuse it (it would apply 101 mm/s against a 100 mm/s limit)."""
+        return self._speed_recoverable(s.velocity.tolist(), s.acceleration.tolist())
+
+    def _speed_recoverable(self, vs: list, acs: list) -> bool:
+        """:meth:`speed_recoverable` of speeds and accelerations as Python floats (the
+        operations of (6,) arrays in the same order, at a fraction of their cost)."""
         L = self.lim
-        v, a = s.velocity, s.acceleration
         # a rounding's tolerance: ruckig's time-optimal move runs onto the speed limit
         # along v + a|a| / 2j = v_max itself (1e-17 m/s over it braked a catch-up)
-        return bool(np.abs(v + a * np.abs(a) / (2 * L.j_max)).max() <= L.v_max * (1 + 1e-12))
+        j2, v_ok = 2 * L.j_max, L.v_max * (1 + 1e-12)
+        return all(abs(x + y * abs(y) / j2) <= v_ok for x, y in zip(vs, acs))
 
     def saturated(self, target: LegState) -> LegState:
         """``target`` (lengths m, speeds m/s, accelerations m/s^2, (6,) each) with each
@@ -151,8 +156,7 @@ class LimitGuard:
         applied motion reports any force beyond them."""
         L = self.lim
         # the target's checks on Python floats (finite first, so that min and max are
-        # numpy's; :meth:`speed_recoverable`'s operations in its order): a third of
-        # their cost on (6,) arrays, and a tick may check three targets
+        # numpy's): a third of their cost on (6,) arrays, and a tick may check three
         ls, vs, acs = target.length.tolist(), target.velocity.tolist(), \
             target.acceleration.tolist()
         if not all(map(math.isfinite, ls + vs + acs)):
@@ -161,8 +165,7 @@ class LimitGuard:
             return "target stroke"
         if max(map(abs, vs)) > L.v_max or max(map(abs, acs)) > L.a_max:
             return "target speed/accel"
-        j2, v_ok = 2 * L.j_max, L.v_max * (1 + 1e-12)
-        if not all(abs(x + y * abs(y) / j2) <= v_ok for x, y in zip(vs, acs)):
+        if not self._speed_recoverable(vs, acs):
             return "target speed/accel"
         if np.abs(ik.psi).max() > L.joint or np.abs(ik.gamma).max() > L.joint or \
                 (L.tilt is not None and ik.tilt.max() > L.tilt):
