@@ -86,8 +86,10 @@ class held_back:
     leaving, the handlers of before are back and what was noted is delivered to them.
 
     For a start-up that a raise half-way would leave half-built with nothing to close it
-    (a Dask LocalCluster's worker processes and their semaphores).  The signals are not
-    blocked: a process started inside inherits the mask, through exec too."""
+    (a Dask LocalCluster's worker processes and their semaphores), and for a commit's
+    renames (:func:`stewart_plan.outputs._commit_guard`, which blocks the signals
+    too).  They are not blocked here: a process started inside inherits the mask,
+    through exec too."""
 
     _STOPS = (signal.SIGINT, signal.SIGTERM)
 

@@ -495,45 +495,37 @@ def _commit_guard(folder: Path):
     """
     import fcntl
     import signal
-    import threading
     import time
     from . import _signals
     stops = (signal.SIGINT, signal.SIGTERM)
-    held: list[int] = []
-    handlers = {}
     old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, stops)
     try:
-        if threading.current_thread() is threading.main_thread():
-            for s in stops:
-                if signal.getsignal(s) is not signal.SIG_IGN:
-                    handlers[s] = signal.signal(s, lambda signum, frame: held.append(signum))
+        with _signals.held_back() as hold:   # on leaving, a noted signal is raised
 
-        def stop():
-            pending = [s for s in stops if s in signal.sigpending()]
-            return next(iter(held + pending), None) or _signals.received()
+            def stop():
+                pending = [s for s in stops if s in signal.sigpending()]
+                return next(iter(hold.noted + pending), None) or _signals.received()
 
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            # another run's commit may hold the lock, for as long as that run is
-            # stopped: a signal while waiting for it gives the commit up (the signals
-            # are held back here, so a blocking flock would never see it)
-            while True:
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if stop() is not None:
+            fd = os.open(folder, os.O_RDONLY)
+            try:
+                # another run's commit may hold the lock, for as long as that run is
+                # stopped: a signal while waiting for it gives the commit up (the
+                # signals are held back here, so a blocking flock would never see it)
+                while True:
+                    try:
+                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                         break
-                    time.sleep(0.005)
-            yield stop
-        finally:
-            os.close(fd)  # releases the lock
+                    except BlockingIOError:
+                        if stop() is not None:
+                            break
+                        time.sleep(0.005)
+                yield stop
+            finally:
+                os.close(fd)  # releases the lock
     finally:
-        for s, h in handlers.items():
-            signal.signal(s, h)
-        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)  # a blocked signal arrives now
-        for s in dict.fromkeys(held):                          # a noted one too
-            signal.raise_signal(s)
+        # a blocked signal arrives now (a noted one, raised while blocked, too), to the
+        # handlers of before
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
 def _commit(stage: Path, final: Path, legacy: Iterable[str]) -> None:
