@@ -27,6 +27,7 @@
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import socket
@@ -135,7 +136,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         raise
     stopping = SignalStop(stop or threading.Event())
     old = {}
-    loop = priority = None
+    setup = contextlib.ExitStack()
     # the MPC's process runs from here: the finally below stops it, whatever is raised
     try:
         if threading.current_thread() is threading.main_thread():
@@ -158,13 +159,9 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         parked = True
         tick = 0
         t_origin = None
-        entering = realtime_loop()      # frozen heap, BLAS on one thread
-        entering.__enter__()
-        loop = entering
+        setup.enter_context(realtime_loop())      # frozen heap, BLAS on one thread
         # memory locked, a core of its own, SCHED_FIFO, where the system permits them
-        entering = realtime_priority(c.realtime, (ctrl.worker.pid,))
-        rt = entering.__enter__()
-        priority = entering
+        rt = setup.enter_context(realtime_priority(c.realtime, (ctrl.worker.pid,)))
         # absolute deadlines on the monotonic clock: period k begins at t_start + k period
         pacer = Pacer(period, sleep=stopping.sleep)
         t_start = pacer.start
@@ -256,10 +253,7 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             _collect_in_slack(pacer, k)
     finally:
         ctrl.close()
-        if priority is not None:
-            priority.__exit__(None, None, None)
-        if loop is not None:
-            loop.__exit__(None, None, None)
+        setup.close()                  # the priority, then the loop's set-up
         rx.close()
         tx.close()
         for s, h in old.items():
