@@ -445,7 +445,11 @@ REPORT_FIELDS: dict[str, tuple[str, str]] = {
     "deadlines.realtime.notes": (SERVE, "as `timing.realtime.notes`"),
     "deadlines.control_max_ms": (SERVE, "largest, ms"),
     "deadlines.control_deadline_misses": (SERVE, "ticks longer than the control period"),
-    "stopped_by": (SERVE, "`duration`, `SIGINT` or `SIGTERM`"),
+    "stopped_by": (SERVE, "`duration`, `SIGINT`, `SIGTERM`, or `mpc_process_died` (the MPC's "
+                          "process ended under the service: the legs were parked at mid-stroke "
+                          "first)"),
+    "error": (SERVE, "the MPC's process's end, one line, when `stopped_by` is "
+                     "`mpc_process_died`"),
 }
 
 #: a field with the layout of another: every field below it is documented there

@@ -212,6 +212,52 @@ def test_a_stepped_mru_clock_on_the_wire(tmp_path):
     sink.close()
 
 
+def test_a_killed_mpc_process_parks_the_legs_and_serve_writes_its_output(tmp_path):
+    """The MPC's process killed (SIGKILL) while serve controls: the fast loop alone
+    parks the legs at mid-stroke within every limit, serve stops once they are at rest
+    (long before its duration), and its log and report, saying why, are written."""
+    import multiprocessing
+    th, result, port, sink = _serve(tmp_path, duration=60.0)
+    sink.settimeout(0.05)
+    got = []
+
+    def drain():
+        while th.is_alive():
+            try:
+                got.append(sink.recv(4096))
+            except socket.timeout:
+                pass
+    rx = threading.Thread(target=drain, daemon=True)
+    rx.start()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    t0 = time.monotonic()
+    killed_at = None
+    while th.is_alive() and time.monotonic() - t0 < 60:
+        tx.sendto(_good(time.monotonic() - t0), ("127.0.0.1", port))
+        if killed_at is None and len(got) > 50:
+            (mpc,) = [p for p in multiprocessing.active_children() if p.name == "stewart-plan-mpc"]
+            os.kill(mpc.pid, signal.SIGKILL)
+            killed_at = len(got)
+        time.sleep(0.02)
+    tx.close()
+    th.join(10)
+    rx.join(5)
+    sink.close()
+    assert killed_at is not None and not th.is_alive()
+    rep = result["rep"]
+    assert rep["stopped_by"] == "mpc_process_died", rep["stopped_by"]
+    assert "killed by SIGKILL" in rep["error"] and rep["counts"]["parked"] == 1
+    assert rep["feasible"], rep["violations"]
+    # the last setpoint: every leg at mid-stroke (75 mm of 150), at rest
+    last = np.array([float(v) for v in got[-1].split(b",")])
+    assert np.allclose(last[1:7], 75.0, atol=1e-6) and np.all(last[7:13] == 0), last
+    assert len(got) > killed_at and time.monotonic() - t0 < 40
+    listed = json.loads((tmp_path / "out" / "manifest.json").read_text())["files"]
+    assert sorted(listed) == ["report.json", "serve_log.csv"]
+    assert ",park,mpc_process_died," in (tmp_path / "out" / "serve_log.csv").read_text()
+    assert not [p for p in multiprocessing.active_children() if p.name == "stewart-plan-mpc"]
+
+
 def test_sigterm_to_serve_writes_its_log_and_manifest(tmp_path):
     """SIGTERM stops serve with 143 after it has written serve_log.csv and report.json,
     committed with their manifest."""

@@ -7,9 +7,12 @@ EM Attitude 3000 or TSS1 telegram), leg setpoints out (one datagram per tick,
 are counted and ignored; after
 --timeout-s of silence the legs park at mid-stroke.  Stops on SIGINT/SIGTERM or after
 --duration; writes OUT/serve_log.csv and OUT/report.json (with a manifest.json).
-Exit 0 when every sent setpoint kept the limits, 1 otherwise, 2 bad input, 130/143 on
-SIGINT/SIGTERM."""
+Should the MPC's process end under it, the legs park at mid-stroke and it stops.
+Exit 0 when every sent setpoint kept the limits, 1 otherwise or when the MPC's process
+ended, 2 bad input, 130/143 on SIGINT/SIGTERM."""
 from __future__ import annotations
+
+import sys
 
 
 def register(sub) -> None:
@@ -62,4 +65,8 @@ def run(args) -> int:
               f"{c['sent']} setpoints sent, parked {c['parked']} times; "
               f"limits {'kept' if rep['feasible'] else 'BROKEN'}; wrote {args.out}")
     code = 0 if rep["feasible"] else 1
+    if "error" in rep:      # the MPC's process gone: the legs parked, the output written
+        print(f"stewart-plan serve: solver failed ({rep['stopped_by']}): {rep['error']}; "
+              f"parked the legs; wrote {args.out}", file=sys.stderr)
+        code = 1
     return {"SIGINT": 130, "SIGTERM": 143}.get(rep["stopped_by"], code)

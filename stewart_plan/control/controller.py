@@ -550,12 +550,13 @@ class CausalController(LimitGuard):
         self._observed = 0
         self._new_predictor = predictor
 
-    def park(self) -> None:
-        """Move every leg to mid-stroke, at rest (a safe state, e.g. when the MRU is silent)."""
+    def park(self, handover: bool = True) -> None:
+        """Move every leg to mid-stroke, at rest (a safe state, e.g. when the MRU is silent);
+        ``handover=False``: the MPC's pending hand-over dropped (its process is gone)."""
+        self._slack = self._slack if handover else None
         self.handover()
-        mid = self.platform.min_length + self.platform.stroke / 2
-        inp = self.state_inp(self.state)
-        self._position_inp(inp, LegState(np.full(6, mid), np.zeros(6), np.zeros(6)), None)
+        mid = np.full(6, self.platform.min_length + self.platform.stroke / 2)
+        self._position_inp(inp := self.state_inp(self.state), LegState(mid, 0 * mid, 0 * mid), None)
         try:
             res = self._calc.calculate(inp, self._cand)
         except (RuntimeError, ruckig.RuckigError):

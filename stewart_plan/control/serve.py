@@ -16,6 +16,8 @@
   first sample (the MRU clock is unknown); the legs wait at mid-stroke.
 * After ``timeout_s`` without a valid sample the legs move to mid-stroke within every
   limit (parking) and the service says so on stderr; control resumes with the data.
+* Should the MPC's process end under it (killed, say), the fast loop alone parks the
+  legs at mid-stroke within every limit and the service stops once they are at rest.
 * It stops on SIGINT, SIGTERM or after ``duration`` s and writes ``serve_log.csv`` (every
   datagram received and sent) and ``report.json`` (counts, deadlines, the limits check of
   what was sent).
@@ -38,7 +40,7 @@ import time
 import numpy as np
 
 from .. import feasibility
-from ..errors import input_error
+from ..errors import SolverError, input_error
 from ..kinematics import Kinematics
 from .controller import CausalController, realtime_loop
 from .mru_input import Arrivals, MruInput, parse_sample
@@ -159,6 +161,24 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
         parked = True
         tick = 0
         t_origin = None
+        failure: list[SolverError] = []     # the MPC's process gone: its error
+
+        def mpc(call, *args, **kw) -> None:
+            """A call into the controller's MPC side.  The MPC's process gone (killed,
+            say): the fast loop alone parks the legs at mid-stroke, within every limit,
+            and the service ends once they are at rest, its log and report written."""
+            try:
+                call(*args, **kw)
+            except SolverError as exc:
+                if exc.status != "mpc_process_died" or failure:
+                    raise
+                failure.append(exc)
+                ctrl.park(handover=False)
+                counts["parked"] += 1
+                log.append(f"{time.monotonic() - t_start:.6f},park,{exc.status},")
+                if not quiet:
+                    print(f"stewart-plan serve: {exc}: parking the legs at mid-stroke",
+                          file=sys.stderr)
         setup.enter_context(realtime_loop())      # frozen heap, BLAS on one thread
         # memory locked, a core of its own, SCHED_FIFO, where the system permits them
         rt = setup.enter_context(realtime_priority(c.realtime, (ctrl.worker.pid,)))
@@ -206,10 +226,10 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             # ---- control
             now = time.monotonic()
             silent = last_rx is None or now - last_rx > timeout_s
-            if tick % sub == 0:
+            if tick % sub == 0 and not failure:
                 if silent:
                     if not parked:
-                        ctrl.park()
+                        mpc(ctrl.park)
                         parked = True
                         counts["parked"] += 1
                         if not quiet:
@@ -222,13 +242,18 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                     parked = False
                     t0 = time.perf_counter()
                     # a plan not ready when due: the last one stays (an MPC overrun)
-                    ctrl.control_tick(clock.now(now), wait=False, slack=True)
+                    mpc(ctrl.control_tick, clock.now(now), wait=False, slack=True)
                     ctrl_ms.append(1e3 * (time.perf_counter() - t0))
             tick += 1
             st = ctrl.setpoint_tick()
+            # (at the park's end ruckig's state is at rest to rounding: 1 nm/s, 1 nm/s²)
+            at_rest = bool(failure) and max(np.abs(st.velocity).max(),
+                                            np.abs(st.acceleration).max()) < 1e-9
             if clock.offset is None:
-                ctrl.handover()
+                mpc(ctrl.handover)
                 _collect_in_slack(pacer, k)
+                if at_rest:
+                    break
                 continue
             # on the MRU clock, on the setpoint grid from the first one sent (the legs'
             # state is one setpoint period per tick)
@@ -249,8 +274,10 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             log.append(f"{time.monotonic() - t_start:.6f},tx,ok,\"{msg}\"")
             # the MPC's hand-over the control tick left (the next job sent, the plan due
             # at the next MPC tick taken), once the setpoint is out
-            ctrl.handover()
+            mpc(ctrl.handover)
             _collect_in_slack(pacer, k)
+            if at_rest:             # parked after the MPC's process went: the last row sent
+                break
     finally:
         ctrl.close()
         setup.close()                  # the priority, then the loop's set-up
@@ -265,6 +292,9 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
     rc["mru_format"] = clock.fmt
     ref = rc.pop("mru_heading_ref")
     rc["mru_heading_ref_deg"] = None if ref is None else math.degrees(ref)
+    if failure:
+        report["stopped_by"] = failure[0].status
+        report["error"] = str(failure[0])
     if out is not None:  # committed with a manifest, as `run` does (a signal's stop too)
         with staged_output(out, SERVE_OUTPUTS) as stage:
             write_text_atomic(stage.path / "serve_log.csv",
