@@ -150,6 +150,23 @@ def _stream(port, n, bad_at=None, bad=(), step_at=None, step=0.0):
     return n
 
 
+def _drain(th, sink):
+    """A thread gathering the setpoints ``sink`` receives while serve's thread ``th``
+    runs: (that thread, the list of datagrams it fills)."""
+    sink.settimeout(0.05)
+    got = []
+
+    def drain():
+        while th.is_alive():
+            try:
+                got.append(sink.recv(4096))
+            except socket.timeout:
+                pass
+    rx = threading.Thread(target=drain, daemon=True)
+    rx.start()
+    return rx, got
+
+
 BAD = (b"1e300,0,0,0,0,0,0", b"T,1e300,0,0,0,0,0", b"T,1e300", b"1e9,0,0,0,0,0,0",
        b"T,0,0,0,0,0,nan")
 
@@ -185,17 +202,7 @@ def test_a_stepped_mru_clock_on_the_wire(tmp_path):
     """The MRU's clock jumps back 100 s at sample 60: one re-lock, the samples after it
     taken, setpoints' times on the new clock."""
     th, result, port, sink = _serve(tmp_path, duration=3.5)
-    sink.settimeout(0.05)
-    got = []
-
-    def drain():
-        while th.is_alive():
-            try:
-                got.append(sink.recv(4096))
-            except socket.timeout:
-                pass
-    rx = threading.Thread(target=drain, daemon=True)
-    rx.start()
+    rx, got = _drain(th, sink)
     sent = _stream(port, 130, step_at=60, step=-100.0)
     th.join(60)
     assert not th.is_alive()
@@ -218,17 +225,7 @@ def test_a_killed_mpc_process_parks_the_legs_and_serve_writes_its_output(tmp_pat
     (long before its duration), and its log and report, saying why, are written."""
     import multiprocessing
     th, result, port, sink = _serve(tmp_path, duration=60.0)
-    sink.settimeout(0.05)
-    got = []
-
-    def drain():
-        while th.is_alive():
-            try:
-                got.append(sink.recv(4096))
-            except socket.timeout:
-                pass
-    rx = threading.Thread(target=drain, daemon=True)
-    rx.start()
+    rx, got = _drain(th, sink)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     t0 = time.monotonic()
     killed_at = None
