@@ -222,6 +222,18 @@ def render(data: dict, machine: str | None = None) -> str:
                          f"{r['mpc_job_p50_ms']:.2f} | {r['mpc_job_p99_ms']:.2f} | "
                          f"{r['mpc_overruns']} | {r['load_1min']:.1f} |")
         lines.append("")
+        for r in (r for r in ctl if r.get("run") == "serve"):
+            lines += [f"**`serve`** on loopback at {r['rate_hz']:g} Hz for {r['duration_s']:g} s "
+                      f"(the same sea state, its real-time set-up: {r['scheduler']}; MRU CSV "
+                      f"telegrams at 50 Hz from another process, which takes the setpoints): "
+                      f"{r['sent']:,} setpoints sent, {r['received']:,} received; send interval "
+                      f"p50 / p99 / max {r['send_interval_p50_ms']:.2f} / "
+                      f"{r['send_interval_p99_ms']:.2f} / {r['send_interval_max_ms']:.2f} ms; "
+                      f"deadline misses {r['deadline_misses']} ({r['late_sends']} sent late, "
+                      f"{r['skipped_periods']} periods skipped); MPC overruns "
+                      f"{r['mpc_overruns']}; limits {'kept' if r['feasible'] else 'BROKEN'}; "
+                      f"load {r['load_1min']:.1f}. Target: no missed deadline: "
+                      f"{_met(r['deadline_misses'] == 0)}.", ""]
     sm = res.get("smoothing", [])
     if sm:
         r = sm[0]

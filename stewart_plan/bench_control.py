@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import multiprocessing
 import os
+import socket
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -22,7 +23,7 @@ from .control.realtime import Pacer, realtime_priority, schedule_lateness
 from .control.simulate import reference_on, simulate
 from .problem import Problem, load_toml, parse_problem
 
-__all__ = ["control_benchmark", "floor_run", "STALL_S"]
+__all__ = ["control_benchmark", "floor_run", "serve_run", "STALL_S"]
 
 #: a gap this long (s) between two clock readings of a busy loop is a stall of the
 #: machine (the loop itself reads the clock every microsecond or so)
@@ -41,7 +42,8 @@ def control_benchmark(quick: bool) -> list[dict]:
     after the next period began) and the latest, its own CPU time (p50, p99, max: what
     an idle machine's clock shows; other processes slow the wall clock, not the CPU
     time), the MPC jobs (p50, p99) and overruns (a job longer than its period), and the
-    load average over the run's minute."""
+    load average over the run's minute.  Then ``serve`` at 500 Hz (:func:`serve_run`),
+    its setpoint stream's deadlines and send intervals."""
     path = Path(__file__).resolve().parent.parent / "problems" / "sea_state_beyond_envelope.toml"
     data = load_toml(path)
     data["base"]["duration_s"] = 2.0 if quick else 60.0       # the sea state, 60 s long
@@ -81,7 +83,74 @@ def control_benchmark(quick: bool) -> list[dict]:
             rows.append({"run": "floor", "rate_hz": rate, "forces": False,
                          "duration_s": p.duration, **fl,
                          "load_1min": round(os.getloadavg()[0], 2)})
+    rate = 500.0
+    p = replace(pb, controller=replace(pb.controller, rate_hz=rate, mpc_rate_hz=50.0))
+    rows.append({"run": "serve", "rate_hz": rate, "forces": False, "duration_s": p.duration,
+                 **serve_run(p, rate, p.duration), "load_1min": round(os.getloadavg()[0], 2)})
     return rows
+
+
+def serve_run(problem: Problem, rate_hz: float, duration_s: float) -> dict:
+    """``serve`` of ``problem`` on loopback at ``rate_hz`` for ``duration_s`` s, with its
+    real-time set-up, fed the problem's base motion as CSV telegrams at 50 Hz by a process
+    of its own, which also takes the setpoints: the stream's deadline misses (setpoints
+    sent after the next period began, and periods skipped), its send intervals (p50, p99,
+    max, ms), the setpoints sent and received, the telegrams taken, the parks and the MRU
+    clock's re-locks (the telegrams queued while it set up), and the MPC's overruns."""
+    from .control.serve import serve
+    ctx = multiprocessing.get_context("fork")
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    listen = probe.getsockname()
+    probe.close()
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    stop, got = ctx.Event(), ctx.Value("q", 0)
+    mru = ctx.Process(target=_mru_stream, args=(problem, listen, sink, stop, got), daemon=True)
+    mru.start()
+    try:
+        rep = serve(problem, listen, sink.getsockname(), rate_hz=rate_hz, timeout_s=0.5,
+                    duration=duration_s, quiet=True)
+    finally:
+        stop.set()
+        mru.join(timeout=5.0)
+        if mru.is_alive():
+            mru.kill()
+        sink.close()
+    d = rep["deadlines"]
+    c = rep["counts"]
+    return {"sent": c["sent"], "received": int(got.value), "accepted": c["accepted"],
+            "parked": c["parked"], "clock_relocks": c["clock_relocks"],
+            "deadline_misses": d["setpoint_deadline_misses"], "late_sends": d["late_sends"],
+            "skipped_periods": d["skipped_periods"],
+            "send_interval_p50_ms": d["send_interval_p50_ms"],
+            "send_interval_p99_ms": d["send_interval_p99_ms"],
+            "send_interval_max_ms": d["send_interval_max_ms"],
+            "mpc_overruns": d["mpc_overruns"], "feasible": bool(rep["feasible"]),
+            "scheduler": d["realtime"]["scheduler"]}
+
+
+def _mru_stream(problem: Problem, listen, sink, stop, got) -> None:
+    """The MRU for :func:`serve_run`: the base motion as CSV telegrams to ``listen`` every
+    20 ms of wall time (the MRU's clock from its first), until ``stop``; the setpoints
+    arriving on ``sink`` counted into ``got``."""
+    t = np.arange(0.0, problem.duration + 120.0, 0.02)
+    q = problem.base.evaluate(t).pose
+    q = np.hstack([q[:, :3], np.degrees(q[:, 3:])])
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.setblocking(False)
+    t0 = time.monotonic()
+    for k in range(t.size):
+        tx.sendto((f"{t[k]:.4f}," + ",".join(f"{x:.6f}" for x in q[k])).encode(), listen)
+        while True:
+            try:
+                sink.recv(256)
+            except BlockingIOError:
+                break
+            got.value += 1
+        if stop.wait(max(t0 + 0.02 * (k + 1) - time.monotonic(), 0.0)):
+            break
+    tx.close()
 
 
 def _busy(stop, busy_s: float, period_s: float) -> None:

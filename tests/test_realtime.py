@@ -242,6 +242,19 @@ def test_serves_setpoint_stream_keeps_its_rate(kin, rate):
     assert (rt["scheduler"] == "fifo") == (not any("SCHED_FIFO" in n for n in rt["notes"]))
 
 
+def test_the_benchmarks_serve_run_streams_at_its_rate():
+    """``bench``'s serve run: its MRU process's telegrams are taken (the platform never
+    parks), every setpoint sent arrives at the MRU process's sink, the median send
+    interval is the period, and the limits hold."""
+    from stewart_plan.bench_control import serve_run
+    p = model_scale(3.0, rate_hz=100.0, mpc_rate_hz=50.0)
+    r = serve_run(p, 100.0, 3.0)
+    assert 250 <= r["sent"] <= 300 and r["received"] == r["sent"], r
+    assert abs(r["send_interval_p50_ms"] - 10.0) <= 2.5, r
+    assert r["accepted"] >= 100 and r["parked"] == 0, r
+    assert r["feasible"] and r["skipped_periods"] <= 0.5 * r["sent"], r
+
+
 def _python_snippet(code: str, **kw):
     """A Python process running ``code`` with this checkout's package, stdout piped."""
     import subprocess
