@@ -121,7 +121,8 @@ def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float
     s = prob.opts.sqp
     x, st = solve_sqp(prob, half, x, sel_k, sel_j, level, best, max_sqp=prob.opts.max_iter,
                       flat_rel=s.coarse_flat_rel, probe=s.coarse_probe, drop=False,
-                      settings=s, stall=(s.coarse_stall, s.coarse_stall_rel))
+                      settings=s, stall=(s.coarse_stall, s.coarse_stall_rel),
+                      prox=s.coarse_prox_start, prox_rise=False)
     info = CoarseSolve(knots=int(prob.K), iterations=int(st.iterations),
                        qp_iterations=int(st.qp_iterations or 0), status=st.status.value)
     return x, st, info

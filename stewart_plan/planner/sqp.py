@@ -121,7 +121,8 @@ class SQPSolve:
     def __init__(self, prob: Transcription, half: Transcription, best: BestIterate,
                  level: float, settings: SQPSettings, flat_rel: float,
                  probe: float | None = None, drop: bool = True,
-                 stall: tuple[int, float] | None = None):
+                 stall: tuple[int, float] | None = None, prox: float | None = None,
+                 prox_rise: bool = True):
         self.prob, self.half, self.best, self.level = prob, half, best, level
         self.s = settings
         self.exact = best.exact
@@ -140,8 +141,10 @@ class SQPSolve:
         self.tol_floor = 0.0    # raised when a QP failed at a tighter tolerance
         # the dead band's proximal weight (Levenberg-Marquardt-like): up when the line
         # search cuts the step (the band let the QP jump further than the
-        # linearisation holds), down when full steps are taken
-        self.prox = 1e-2
+        # linearisation holds) or, with prox_rise, when a taken step raises the cost
+        # (the steps swing across the band), down when full steps are taken
+        self.prox = settings.prox_start if prox is None else prox
+        self.prox_rise = prox_rise
         self.z_prev = None
         self.band_rows = None  # the dead band's residuals the QP holds (mask over band_ids)
         self.grow_knots = int(round(0.1 / prob.dt))
@@ -475,7 +478,9 @@ class SQPSolve:
                 status = SolverStatus.LINE_SEARCH_FAILED
                 break
             alpha, x, vn = found
-            self.prox = min(self.prox * 4, 1.0) if alpha < 1 else max(self.prox / 2, 1e-6)
+            rose = self.prox_rise and self.cost.has_band and self.cost.value(x) > f0
+            self.prox = min(self.prox * 4, 1.0) if alpha < 1 or rose \
+                else max(self.prox / 2, 1e-6)
             step = float(np.max(np.abs(alpha * dx), initial=0.0))
             self.qp_tol = max(next(tol for above, tol in self.s.qp_tol_schedule if step > above),
                               self.tol_floor)
@@ -536,7 +541,8 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
               sel_j: np.ndarray, level: float, best: BestIterate, max_sqp: int = 30,
               step_tol: float = 1e-7, flat_rel: float | None = None,
               probe: float | None = None, drop: bool = True,
-              settings: SQPSettings | None = None, stall: tuple[int, float] | None = None
+              settings: SQPSettings | None = None, stall: tuple[int, float] | None = None,
+              prox: float | None = None, prox_rise: bool = True
               ) -> tuple[np.ndarray, SolverStats]:
     """Gauss-Newton SQP with the banded interior-point QP solver (:mod:`bandqp`).
 
@@ -557,12 +563,15 @@ def solve_sqp(prob: Transcription, half: Transcription, x: np.ndarray, sel_k: np
     (normalised) leave the selection (False: rows only ever join).
     ``stall``: (iterations, relative cost change) of the stall test (default the
     settings' ``stall``, ``stall_rel``).
+    ``prox``: the dead band's proximal weight at the start (default the settings'
+    ``prox_start``); ``prox_rise``: a taken step that raises the cost raises it too,
+    as a cut step does.
     """
     t0 = time.perf_counter()
     s = settings if settings is not None else prob.opts.sqp
     prob.force_jacobian_selected = True      # its QPs hold its selected rows only
     sqp = SQPSolve(prob, half, best, level, s, s.flat_rel if flat_rel is None else flat_rel,
-               probe, drop, stall)
+               probe, drop, stall, prox, prox_rise)
     x, status, iterations, selection = sqp.run(x, sel_k, sel_j, max_sqp, step_tol)
     logger.debug("sqp end: %s after %d iterations, %d QP iterations", status, iterations,
                  sqp.qp_iters)
