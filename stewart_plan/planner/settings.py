@@ -123,18 +123,20 @@ class SQPSettings:
 
         ``prox_start``, ``coarse_prox_start``: the weight of the dead band's proximal
         term (on the banded residuals' change, in the QP's Hessian) at the start of the
-        solve on every knot (1e-4) and of the coarse levels (1e-3).  It is raised 4x
-        when the line search cuts a step, and on every knot also when a taken step
-        raises the cost, and halved after a full step (down to 1e-6).  The solve on
-        every knot starts from the coarse plan, near the answer, where the band's flat
-        directions are what is left to move along; started at 1e-2 its weight took
-        seven full steps to fall to 1e-4, and until then each step crept a few mm
-        along the band (the corpus's worst case: 21 iterations on every knot, the cost
-        falling by 1.3e-3 of itself after the first).  Over 27 hard and median corpus
-        cases 0.82 of the QP work (geometric mean; the worst case 0.59, none above
-        1.19), the objectives within 6.4e-4 of themselves (the median 0); at 1e-4 on
-        every level 0.93; without the raise on a cost rise an oscillating case ended
-        0.9 % higher.  Plans without a dead band do not use it.
+        solve on every knot (1e-3) and of the coarse levels (1e-2).  It is raised 4x
+        when the line search cuts a step, on every knot also when a taken step raises
+        the cost, and halved after a full step (down to 1e-6).  The solve on every knot
+        starts from the coarse plan, near the answer, where moving along the band is
+        most of what is left; from 1e-2 each of its steps crept a few mm along the band
+        while the weight fell by halves (the corpus's worst case: 21 iterations on
+        every knot, the cost falling by 1.3e-3 of itself after the first step).  Over
+        the corpus 0.94 of the QP work (the 109 plans that change: geometric mean 0.88;
+        the worst case 0.67; the most 2.5x, on a small case), the objectives within
+        -0.6 % and +0.5 % (median -1e-6), the plans within 20 mm and 2.9 deg inside
+        their bands.  1e-4 gave 0.97 (a band with nothing to gain then wanders: 4.7x on
+        one case), 1e-4 with the coarse levels at 1e-3 1.00; without the raise on a
+        cost rise, steps swinging across a band ended 0.2-0.9 % higher; a floor of
+        1e-4 or 1e-5 instead of 1e-6 alike.  Plans without a dead band do not use it.
 
     Convergence and stopping
         ``flat_cost``: cost change per knot (mm^2 for unit weights) below which a
@@ -260,8 +262,8 @@ class SQPSettings:
     grow_near: float = 0.0
     band_near: float = 0.5
     band_step: float = 0.9
-    prox_start: float = 1e-4
-    coarse_prox_start: float = 1e-3
+    prox_start: float = 1e-3
+    coarse_prox_start: float = 1e-2
     flat_cost: float = 1e-7
     flat_rel: float = 1e-6
     stall: int = 3
