@@ -132,11 +132,13 @@ class SQPSettings:
         every knot, the cost falling by 1.3e-3 of itself after the first step).  Over
         the corpus 0.94 of the QP work (the 109 plans that change: geometric mean 0.88;
         the worst case 0.67; the most 2.5x, on a small case), the objectives within
-        -0.6 % and +0.5 % (median -1e-6), the plans within 20 mm and 2.9 deg inside
-        their bands.  1e-4 gave 0.97 (a band with nothing to gain then wanders: 4.7x on
-        one case), 1e-4 with the coarse levels at 1e-3 1.00; without the raise on a
-        cost rise, steps swinging across a band ended 0.2-0.9 % higher; a floor of
-        1e-4 or 1e-5 instead of 1e-6 alike.  Plans without a dead band do not use it.
+        -0.6 % and +0.5 % (median -1e-6), the same statuses and exit codes, the plans
+        within 20 mm and 2.9 deg inside their bands.  The coarse levels at 1e-3 too:
+        0.92, but two receding cases 1.3x, past 1 ms per knot; every knot at 1e-4:
+        0.97 (a band with nothing to gain then wanders: 4.7x on one case); without the
+        raise on a cost rise, steps swinging across a band ended 0.2-0.9 % higher; a
+        floor of 1e-4 or 1e-5 instead of 1e-6 alike.  Plans without a dead band do not
+        use it.
 
     Convergence and stopping
         ``flat_cost``: cost change per knot (mm^2 for unit weights) below which a
