@@ -250,8 +250,12 @@ def test_the_planner_ends_where_the_legs_can_stop(near_end, kin):
         return (L + st.up - p.min_length).max(), (L + st.down - p.min_length).min()
 
     d0 = np.zeros((3, 6))
-    # without force rows, as plan_problem plans it (far from the preset's force limits)
-    free, _ = plan_window(kinp, ref, base, replace(opts, force_rows=False), d0, final=False)
+    # without force rows, as plan_problem plans it (far from the preset's force limits);
+    # where a free plan ends inside the dead band depends on the SQP's path: with the
+    # band's proximal weight at 1e-2 on every knot this one ends with a leg whose stop
+    # passes the stroke end (at the default 1e-3, 1 mm inside it)
+    free_opts = replace(opts, force_rows=False, sqp=replace(opts.sqp, prox_start=1e-2))
+    free, _ = plan_window(kinp, ref, base, free_opts, d0, final=False)
     assert end_stop(free)[0] > p.stroke                    # a stop would break the stroke
     res = plan_problem(pr, kinp, with_baseline=False)
     assert res.check.feasible and res.plan.solver.success
