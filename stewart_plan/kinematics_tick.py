@@ -10,9 +10,11 @@ J_U at each iterate), from the caller's guess.
 """
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 from scipy.linalg.lapack import dgesv
 
 __all__ = ["TickKinematics", "scaled_conditioning", "FK_ABSTOL", "FK_STEPTOL", "FK_MAX_ITER"]
@@ -21,6 +23,9 @@ __all__ = ["TickKinematics", "scaled_conditioning", "FK_ABSTOL", "FK_STEPTOL", "
 #: a leg-length residual of at most FK_ABSTOL m, or a step of at most FK_STEPTOL, or
 #: FK_MAX_ITER iterations
 FK_ABSTOL, FK_STEPTOL, FK_MAX_ITER = 1e-13, 1e-15, 50
+#: the singular values of (..., m, n) matrices: the gufunc behind np.linalg.svd's
+#: ``compute_uv=False``
+_svd_values = _umath_linalg.svd
 
 
 def scaled_conditioning(J: np.ndarray, radius_upper: float) -> np.ndarray:
@@ -100,5 +105,13 @@ class TickKinematics:
         if not (np.isfinite(q).all() and err <= tol):
             return None
         out = b.outputs
-        cond = scaled_conditioning(JU[0].reshape(6, 6).T.copy(), self._radius)
-        return q, out[1][0].copy(), out[2][0].copy(), out[3][0].copy(), float(cond)
+        J = JU[0].reshape(6, 6).T.copy()
+        J[:, 3:] /= self._radius
+        # scaled_conditioning of one matrix: numpy's own SVD (the gufunc np.linalg.svd
+        # calls, the same bits) without the wrapper's checks, a third of its cost; a
+        # matrix LAPACK cannot decompose (NaN) is no pose, as np.linalg.svd's error is
+        s = _svd_values(J, signature="d->d").tolist()
+        if not (math.isfinite(s[0]) and math.isfinite(s[5])):
+            return None
+        cond = s[5] / s[0] if s[0] != 0.0 else math.nan
+        return q, out[1][0].copy(), out[2][0].copy(), out[3][0].copy(), cond

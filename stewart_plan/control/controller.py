@@ -169,6 +169,7 @@ class CausalController(LimitGuard):
         self.plan: Plan | None = None
         self._held: Plan | None = None   # the plan due at the next MPC tick, taken early
         self._slack = None           # the hand-over left to the period's slack (handover)
+        self._prepared = None        # the next tick's plan, time and aims (_prepare)
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.mpc_records: list[JobTiming] = []
@@ -388,22 +389,28 @@ class CausalController(LimitGuard):
         samples = np.array([(t_, *q) for t_, q in queue]).reshape(-1, 7)
         self.worker.submit(t, samples, legs, reanchor, predictor, now)
 
-    def handover(self) -> float:
+    def handover(self, prepare: float | None = None) -> float:
         """The MPC's hand-over that :meth:`control_tick` (``slack=True``) left for after
         the period's setpoints: send the job it prepared, or take the plan due at the
-        next MPC tick (waiting for it if the tick asked to).  Returns the wall time
-        (s) spent waiting for the MPC or running its job inline (the model's fixed
-        delay, as in :attr:`mpc_share_s`); nothing to do: 0."""
+        next MPC tick (waiting for it if the tick asked to); with ``prepare`` (the next
+        tick's time, s), what that tick's targets take from the plan and the reference
+        alone (:meth:`_prepare`).  Returns the wall time (s) spent waiting for the MPC
+        or running its job inline (the model's fixed delay, as in
+        :attr:`mpc_share_s`); nothing to do: 0."""
         todo, self._slack = self._slack, None
-        if todo is None:
+        if todo is None and prepare is None:
             return 0.0
         t0, w0 = time.perf_counter(), self.worker.waited[0]
-        if todo[0] == "submit":
+        if todo is None:
+            pass
+        elif todo[0] == "submit":
             self._submit(*todo[1])
         elif self.worker.pending and (todo[1] or self.worker.ready()):
             self._held = self.worker.collect(wait=todo[1])
             if self._held is not None:
                 self._held.knot_jerks()     # here, not in the tick that activates it
+        if prepare is not None:
+            self._prepare(prepare)
         waited = self.worker.waited[0] - w0
         if self.records:            # the period's work after its setpoints
             self.records[-1].after_s += time.perf_counter() - t0 - waited
@@ -476,19 +483,22 @@ class CausalController(LimitGuard):
                 # (TRACK_S ahead): reference + deviation on the estimate; if the guard
                 # refuses it, on the base the MPC planned with (where the limits bind,
                 # the estimate's small difference from it can break one)
-                taus = np.array([tau, tau + self.track_s - self.dt])
-                dev = plan.deviations(taus)
-                at = getattr(self.reference, "at", None)
-                when = t + np.array([self.dt, self.track_s])
-                rp, rr, ra = at(when) if at is not None else \
-                    (lambda r: (r.pose, r.rate, r.acc))(self.reference(when))
+                pre, self._prepared = self._prepared, None
+                if pre is not None and pre[0] is plan and pre[1] == t:
+                    taus, dev, rp, rr, ra, first = pre[2]
+                else:
+                    taus, dev, rp, rr, ra, first = self._aims(plan, t)
                 est = None
                 for planned in (False, True):
                     if planned and plan.planned_base is None:
                         break
-                    qb, rb, ab = plan.bases(taus, planned)
-                    L, psi, gamma, tilt, V, A = self.kin.tick_inverse(
-                        rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb, ra + dev[:, 12:18], ab)
+                    if planned:
+                        qb, rb, ab = plan.bases(taus, planned)
+                        L, psi, gamma, tilt, V, A = self.kin.tick_inverse(
+                            rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb,
+                            ra + dev[:, 12:18], ab)
+                    else:
+                        L, psi, gamma, tilt, V, A = first
                     target = LegState(L[0], V[0], A[0])
                     joints = SimpleNamespace(psi=psi[0], gamma=gamma[0], tilt=tilt[0])
                     reason = self.safe(target, joints, LegState(L[1], V[1], A[1]))
@@ -526,6 +536,42 @@ class CausalController(LimitGuard):
                          time.thread_time() - c0)
         self.records.append(rec)
         return rec
+
+    def _aims(self, plan: Plan, t: float):
+        """What tick t's targets take from ``plan`` and the reference alone, not from
+        the legs' state: the plan's times (tau one period ahead, and the tracking move's
+        end), its deviations there, the reference's pose, rate and acceleration there,
+        and the inverse kinematics of reference + deviation on the estimate
+        (:meth:`.Kinematics.tick_inverse`'s six arrays)."""
+        tau = t + self.dt - plan.start
+        taus = np.array([tau, tau + self.track_s - self.dt])
+        dev = plan.deviations(taus)
+        at = getattr(self.reference, "at", None)
+        when = t + np.array([self.dt, self.track_s])
+        rp, rr, ra = at(when) if at is not None else \
+            (lambda r: (r.pose, r.rate, r.acc))(self.reference(when))
+        qb, rb, ab = plan.bases(taus, False)
+        first = self.kin.tick_inverse(rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb,
+                                      ra + dev[:, 12:18], ab)
+        return taus, dev, rp, rr, ra, first
+
+    def _prepare(self, t: float) -> None:
+        """Compute tick t's :meth:`_aims` now (in the slack before it) for the plan that
+        will be in force then, where it is known: the plan due at an MPC tick, taken
+        early, or the one in force.  The tick uses them when its plan and time are
+        these (the same function of the same numbers: the same bits), else computes
+        them itself."""
+        self._prepared = None
+        mpc_tick = self._tick % self.every == 0
+        plan = self._held if mpc_tick and self._held is not None else \
+            (None if mpc_tick and self.worker.pending else self.plan)
+        if plan is None or plan.reason or t + self.dt - plan.start > plan.span + 1e-9:
+            return
+        try:
+            with self._kin_lock:
+                self._prepared = (plan, t, self._aims(plan, t))
+        except Exception:           # the tick meets it again, and brakes
+            stop_if_signalled()
 
     def catch_up_headroom(self, up, ur, ua, qb, rb, ab, JU) -> float | None:
         """The leg acceleration (m/s^2), off the target's own, up to which a catch-up

@@ -285,12 +285,12 @@ class LegMover:
         # keep within the headroom the limits leave at the target (:attr:`headroom`,
         # where it is below the acceleration limit), in the catch-up and in the
         # quintic that closes on the path after it (a quintic beyond it catches up)
-        cap = None
+        cap = off = None
         if self.headroom is not None:
             off = np.abs(self._off_path(quintic[2], state, target)).max(0)
             if (~quintic[3]).any() or off.max() > HEADROOM_CHECK * self.lim.a_max:
                 cap = self.headroom()
-        return self._moves(state, target, quintic, cap)
+        return self._moves(state, target, quintic, cap, off)
 
     def _off_path(self, A: np.ndarray, state: LegState, target: LegState) -> np.ndarray:
         """(sub, 6) the accelerations ``A`` of a period's setpoints off the on-path ones
@@ -298,15 +298,19 @@ class LegMover:
         w = self.sp_times[:, None] / self.dt
         return A - ((1 - w) * state.acceleration + w * target.acceleration)
 
-    def _moves(self, state: LegState, target: LegState, quintic, cap: float | None):
+    def _moves(self, state: LegState, target: LegState, quintic, cap: float | None,
+               off: np.ndarray | None = None):
         """:meth:`moves` from the period's quintic ``quintic`` (:meth:`quintic`'s P, V,
         A, ok), with the legs' accelerations off the target's bounded by ``cap`` m/s^2
-        (None: the limits alone)."""
+        (None: the limits alone); ``off`` (6,) the quintic's largest accelerations off
+        the on-path ones per leg, where the caller has them (:meth:`_off_path`)."""
         L = self.lim
         s0 = state
         P, V, A, ok = quintic
         if cap is not None:            # a quintic beyond the cap catches up instead
-            ok = ok & (np.abs(self._off_path(A, state, target)).max(0) <= cap)
+            if off is None:
+                off = np.abs(self._off_path(A, state, target)).max(0)
+            ok = ok & (off <= cap)
         catch_up = np.flatnonzero(~ok).tolist()
         if not catch_up:
             return P, V, A

@@ -476,7 +476,9 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                     SP["acceleration"][k] = s.acceleration
                     k += 1
                 ctrl.end_period()
-                waited = ctrl.handover()    # once the setpoints are out: in the slack
+                # once the setpoints are out, in the slack: the MPC's hand-over, and
+                # what the next tick's targets take from the plan and the reference
+                waited = ctrl.handover(tick_t[i + 1] if i + 1 < n_ticks else None)
                 if pacer is not None:   # the wait for a due plan pauses the model's clock
                     pacer.start += ctrl.mpc_share_s + waited
                 if i % every == 0:      # the loop's young objects, between periods
