@@ -322,16 +322,16 @@ def test_simulate_summary_names_why_ticks_braked(monkeypatch, kin):
     never a broken limit: the controller brakes) is called an internal error."""
     from stewart_plan.cli.simulate import summary
     pb = sea(hs=0.4, T=3.0, pred="hold", lat=0.02).with_duration(1.0)
-    orig = CausalController.safe
+    orig = CausalController.move_reason      # the guard's checks on the legs' move
     calls = {"n": 0}
 
-    def failing(self, target, ik, aim=None):
+    def failing(self, target, aim=None):
         calls["n"] += 1
         if calls["n"] % 5 == 0:
             raise IndexError("a planted fault")
-        return orig(self, target, ik, aim)
+        return orig(self, target, aim)
 
-    monkeypatch.setattr(CausalController, "safe", failing)
+    monkeypatch.setattr(CausalController, "move_reason", failing)
     res = simulate(pb, kin, references=False)
     reasons = res.report()["controller"]["fallback_reasons"]
     assert reasons.get("error: IndexError", 0) >= 1

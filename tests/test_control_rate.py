@@ -295,6 +295,67 @@ def test_the_hand_over_after_the_setpoints_gives_the_same_run(kin):
     assert max(r.after_s for r in recs) < 0.02
 
 
+def test_the_next_ticks_targets_made_in_the_slack_give_the_same_run(kin, monkeypatch):
+    """``handover(prepare=t)`` makes tick t's targets and their own checks in the slack
+    before it (:meth:`.targets.TickTargets._prepare`): the setpoints are those of the
+    ticks that make them themselves bit for bit, the ticks take what was prepared (they
+    make no target of their own on the estimate), and a tick whose time or plan is not
+    the prepared one makes its own."""
+    p = model_scale(0.6)
+    t = np.arange(0, 0.6, 0.002)
+    base = p.base.evaluate(t)
+    made = {"tick": 0}
+    aims = C.CausalController._aims
+
+    def run(prepare, shift=0.0):
+        ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
+                                  make_predictor(p.controller), rate_hz=500.0,
+                                  mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
+                                  options=p.planner, threaded=False)
+        out, reasons = [], []
+        made["tick"] = 0
+        in_tick = {"on": False}
+
+        def counted(self, plan, ti):
+            made["tick"] += in_tick["on"]
+            return aims(self, plan, ti)
+        monkeypatch.setattr(C.CausalController, "_aims", counted)
+        fast = ctrl.fast_tick
+
+        def fast_tick(ti):
+            in_tick["on"] = True
+            try:
+                return fast(ti)
+            finally:
+                in_tick["on"] = False
+        ctrl.fast_tick = fast_tick
+        try:
+            for i, ti in enumerate(t):
+                ctrl.observe(ti, base.pose[i])
+                ctrl.control_tick(ti, wait=True, slack=True)
+                for _ in range(2):
+                    out.append(ctrl.setpoint_tick().length.copy())
+                nxt = t[i + 1] + shift if i + 1 < t.size else None
+                ctrl.handover(nxt if prepare else None)
+        finally:
+            ctrl.close()
+        reasons = [r.reason for r in ctrl.records]
+        return np.array(out), reasons, made["tick"], ctrl
+    own, why_own, n_own, _ = run(False)
+    slack, why_slack, n_slack, ctrl = run(True)
+    np.testing.assert_array_equal(own, slack)
+    assert why_own == why_slack
+    assert any(r for r in why_own)          # the guard refused targets on the way
+    assert n_own > 200
+    # made in the slack: only the cold start's first tick (its plan taken inside it)
+    # and the tick whose plan came with it make their own
+    assert n_slack <= 2
+    # prepared for other times: every tick makes its own, the same run again
+    other, _, n_other, _ = run(True, shift=1e-9)
+    np.testing.assert_array_equal(own, other)
+    assert n_other == n_own
+
+
 def test_serve_keeps_its_setpoint_rate_over_loopback(tmp_path, kin):
     """200 Hz setpoints, control at 100 Hz, the MPC at 50 Hz on its thread, 2 s of a
     50 Hz MRU over loopback UDP: the stream keeps its rate (the setpoints sent, one per

@@ -132,16 +132,16 @@ def test_after_a_brake_the_legs_catch_up_with_the_plan_without_re_anchoring(kin,
     every limit kept."""
     from stewart_plan.control.guard import LimitGuard
     pb = replace_sea(hs=0.4, T=2.5)
-    orig = LimitGuard.safe
+    orig = LimitGuard.move_reason            # the guard's checks inside the tick
     hits = []
 
-    def planted(self, target, ik, aim=None):
+    def planted(self, target, aim=None):
         if 50 <= self._tick <= 52 and aim is not None:
             hits.append(self._tick)
             return "target joint"
-        return orig(self, target, ik, aim)
+        return orig(self, target, aim)
 
-    monkeypatch.setattr(LimitGuard, "safe", planted)
+    monkeypatch.setattr(LimitGuard, "move_reason", planted)
     res = simulate(pb, kin, references=False, threaded=False)
     ticks = res.report()["controller"]["ticks"]
     assert ticks["brake"] == 3 and hits

@@ -522,6 +522,11 @@ def test_the_control_loops_lean_calls_give_inverse_and_forward_exactly(kin, plat
     np.testing.assert_array_equal(tilt, at.tilt)
     assert cond == at.conditioning
     np.testing.assert_allclose(pose, q[0], rtol=0, atol=1e-9)
+    # its conditioning (numpy's SVD gufunc on the one matrix) is the checked call's
+    # (np.linalg.svd) bit for bit, across the workspace
+    for pose_k in h + rng.normal(0, [0.04, 0.04, 0.03, 0.08, 0.08, 0.08], (20, 6)):
+        got = kin.tick_forward(kin.legs(pose_k).length, h)
+        assert got is not None and got[4] == kin.inverse(got[0]).conditioning
     bad = L * np.array([0.3, 3, 0.3, 3, 0.3, 3])
     with pytest.raises(SolverError):
         kin.forward(bad, None, guess=h)

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import threading
 import time
-from types import SimpleNamespace
 
 import numpy as np
 import ruckig
@@ -55,6 +54,7 @@ from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC
 from .guard import LimitGuard
+from .targets import TickTargets
 from .handover import HANDOVER
 from .legs import GUARD_MARGIN_SCALE, ControllerLimits, LegMover, LegState
 from .headroom import catch_up_force_limits, catch_up_headroom
@@ -75,7 +75,7 @@ __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "re
 MPC_CONTROL_INTERVAL_S = 0.1
 
 
-class CausalController(LimitGuard):
+class CausalController(TickTargets, LimitGuard):
     """The causal controller of one platform: a fast loop at ``rate_hz`` and the MPC at
     ``mpc_rate_hz`` beside it (:mod:`.mpc_worker`).
 
@@ -169,7 +169,7 @@ class CausalController(LimitGuard):
         self.plan: Plan | None = None
         self._held: Plan | None = None   # the plan due at the next MPC tick, taken early
         self._slack = None           # the hand-over left to the period's slack (handover)
-        self._prepared = None        # the next tick's plan, time and aims (_prepare)
+        self._prepared = None        # the next tick's plan, time and targets (_prepare)
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.mpc_records: list[JobTiming] = []
@@ -484,24 +484,17 @@ class CausalController(LimitGuard):
                 # refuses it, on the base the MPC planned with (where the limits bind,
                 # the estimate's small difference from it can break one)
                 pre, self._prepared = self._prepared, None
-                if pre is not None and pre[0] is plan and pre[1] == t:
-                    taus, dev, rp, rr, ra, first = pre[2]
-                else:
-                    taus, dev, rp, rr, ra, first = self._aims(plan, t)
+                cands = pre[2] if pre is not None and pre[0] is plan and pre[1] == t \
+                    else {}
+                aims = cands.get("aims") or self._aims(plan, t)
                 est = None
                 for planned in (False, True):
                     if planned and plan.planned_base is None:
                         break
-                    if planned:
-                        qb, rb, ab = plan.bases(taus, planned)
-                        L, psi, gamma, tilt, V, A = self.kin.tick_inverse(
-                            rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb,
-                            ra + dev[:, 12:18], ab)
-                    else:
-                        L, psi, gamma, tilt, V, A = first
-                    target = LegState(L[0], V[0], A[0])
-                    joints = SimpleNamespace(psi=psi[0], gamma=gamma[0], tilt=tilt[0])
-                    reason = self.safe(target, joints, LegState(L[1], V[1], A[1]))
+                    target, joints, aim, reason = \
+                        cands.get("planned" if planned else "est") or \
+                        self._candidate(aims, plan, planned)
+                    reason = reason or self.move_reason(target, aim)
                     if not reason:
                         break
                     if not planned:
@@ -513,8 +506,8 @@ class CausalController(LimitGuard):
                     # where a brake gave up compensation for about a second and its
                     # transient more (seed 7 of the beyond-envelope sea: z RMS after
                     # engage 5.7 mm braking and re-anchoring, 3.5 mm so)
-                    fb = self.saturated(est[0])
-                    if not self.safe(fb, est[1]):
+                    fb, why = cands.get("saturated") or self._saturated(est[0], est[1])
+                    if not (why or self.move_reason(fb)):
                         target, reason = fb, ""
                         self.counts["saturated"] += 1
             except Exception as exc:   # IK failed far outside: brake
@@ -536,42 +529,6 @@ class CausalController(LimitGuard):
                          time.thread_time() - c0)
         self.records.append(rec)
         return rec
-
-    def _aims(self, plan: Plan, t: float):
-        """What tick t's targets take from ``plan`` and the reference alone, not from
-        the legs' state: the plan's times (tau one period ahead, and the tracking move's
-        end), its deviations there, the reference's pose, rate and acceleration there,
-        and the inverse kinematics of reference + deviation on the estimate
-        (:meth:`.Kinematics.tick_inverse`'s six arrays)."""
-        tau = t + self.dt - plan.start
-        taus = np.array([tau, tau + self.track_s - self.dt])
-        dev = plan.deviations(taus)
-        at = getattr(self.reference, "at", None)
-        when = t + np.array([self.dt, self.track_s])
-        rp, rr, ra = at(when) if at is not None else \
-            (lambda r: (r.pose, r.rate, r.acc))(self.reference(when))
-        qb, rb, ab = plan.bases(taus, False)
-        first = self.kin.tick_inverse(rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb,
-                                      ra + dev[:, 12:18], ab)
-        return taus, dev, rp, rr, ra, first
-
-    def _prepare(self, t: float) -> None:
-        """Compute tick t's :meth:`_aims` now (in the slack before it) for the plan that
-        will be in force then, where it is known: the plan due at an MPC tick, taken
-        early, or the one in force.  The tick uses them when its plan and time are
-        these (the same function of the same numbers: the same bits), else computes
-        them itself."""
-        self._prepared = None
-        mpc_tick = self._tick % self.every == 0
-        plan = self._held if mpc_tick and self._held is not None else \
-            (None if mpc_tick and self.worker.pending else self.plan)
-        if plan is None or plan.reason or t + self.dt - plan.start > plan.span + 1e-9:
-            return
-        try:
-            with self._kin_lock:
-                self._prepared = (plan, t, self._aims(plan, t))
-        except Exception:           # the tick meets it again, and brakes
-            stop_if_signalled()
 
     def catch_up_headroom(self, up, ur, ua, qb, rb, ab, JU) -> float | None:
         """The leg acceleration (m/s^2), off the target's own, up to which a catch-up

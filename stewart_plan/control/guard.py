@@ -154,6 +154,12 @@ class LimitGuard:
         keeps the force limits where the target leaves room
         (:meth:`~.controller.CausalController.catch_up_headroom`), and the check of the
         applied motion reports any force beyond them."""
+        return self.target_reason(target, ik) or self.move_reason(target, aim)
+
+    def target_reason(self, target: LegState, ik) -> str:
+        """The checks of :meth:`safe` on the target alone (its lengths, speeds,
+        accelerations and joints; not on the legs' state): '' when it passes them, else
+        the reason.  They depend on the target only, so a tick's can be made before it."""
         L = self.lim
         # the target's checks on Python floats (finite first, so that min and max are
         # numpy's): a third of their cost on (6,) arrays, and a tick may check three
@@ -170,6 +176,12 @@ class LimitGuard:
         if np.abs(ik.psi).max() > L.joint or np.abs(ik.gamma).max() > L.joint or \
                 (L.tilt is not None and ik.tilt.max() > L.tilt):
             return "target joint"
+        return ""
+
+    def move_reason(self, target: LegState, aim: LegState | None = None) -> str:
+        """The checks of :meth:`safe` on the move from the legs' state to ``target``
+        (its stroke, the next tick's speed, a brake from there): '' when it keeps every
+        limit (its setpoints then in ``_cand_samples``), else the reason."""
         samples = self.mover.moves(self.state, target, aim)
         if isinstance(samples, str):
             return samples
