@@ -41,6 +41,10 @@ tracked on the estimate, guarded.  Every fast period (``1 / rate_hz``)
    and jerk limits at every setpoint; with force limits, off the target's path within
    the force headroom the plan's job computed at its start
    (:meth:`CausalController.catch_up_headroom`).
+
+Step 3 and the target's own checks of step 4 depend on the plan and the reference alone,
+not on the legs' state: ``simulate`` makes them in the slack before the tick
+(:mod:`.targets`, :meth:`CausalController.handover`), and the tick moves the legs.
 """
 from __future__ import annotations
 

@@ -269,8 +269,9 @@ class TickRecord:
     own thread's CPU time, which other processes on a loaded machine do not inflate;
     both of the whole period's work when the loop marks it
     (:meth:`.controller.CausalController.begin_period`), else of the tick alone;
-    ``after_s`` the wall time of the MPC's hand-over the loop ran after the period's
-    setpoints, :meth:`.controller.CausalController.handover`)."""
+    ``after_s`` the wall time of the work the loop ran after the period's setpoints:
+    the MPC's hand-over and the next tick's targets,
+    :meth:`.controller.CausalController.handover`)."""
 
     t: float
     predict_s: float
@@ -281,7 +282,7 @@ class TickRecord:
     reason: str = ""
     cpu_s: float = 0.0
     start_late_s: float = 0.0     # how late a paced loop began the period
-    after_s: float = 0.0          # the MPC's hand-over after the setpoints (wall s)
+    after_s: float = 0.0          # the work after the setpoints (wall s)
 
 
 def schedule_lateness(work_s, period_s: float, start_late_s=None,
@@ -292,7 +293,8 @@ def schedule_lateness(work_s, period_s: float, start_late_s=None,
     setpoints are due when period k + 1 begins, ``(k + 1) period`` (a tick that overran
     delays the next one).  ``start_late_s`` (K,) s: how late a paced loop woke for each
     period (default 0: an unpaced run's ticks, each as if started on time); ``after_s``
-    (K,) s: each period's work after its setpoints (the MPC's hand-over; default 0),
+    (K,) s: each period's work after its setpoints (the MPC's hand-over, the next
+    tick's targets; default 0),
     which delays the next tick but not its own setpoints."""
     work = np.asarray(work_s, float)
     woke = np.zeros(work.size) if start_late_s is None else np.asarray(start_late_s, float)
