@@ -41,12 +41,15 @@ tracked on the estimate, guarded.  Every fast period (``1 / rate_hz``)
    and jerk limits at every setpoint; with force limits, off the target's path within
    the force headroom the plan's job computed at its start
    (:meth:`CausalController.catch_up_headroom`).
+
+Step 3 and the target's own checks of step 4 depend on the plan and the reference alone,
+not on the legs' state: ``simulate`` makes them in the slack before the tick
+(:mod:`.targets`, :meth:`CausalController.handover`), and the tick moves the legs.
 """
 from __future__ import annotations
 
 import threading
 import time
-from types import SimpleNamespace
 
 import numpy as np
 import ruckig
@@ -55,6 +58,7 @@ from .._signals import stop_if_signalled
 from ..kinematics import Kinematics
 from ..planner import PlannerOptions, RecedingHorizonMPC
 from .guard import LimitGuard
+from .targets import TickTargets
 from .handover import HANDOVER
 from .legs import GUARD_MARGIN_SCALE, ControllerLimits, LegMover, LegState
 from .headroom import catch_up_force_limits, catch_up_headroom
@@ -75,7 +79,7 @@ __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "re
 MPC_CONTROL_INTERVAL_S = 0.1
 
 
-class CausalController(LimitGuard):
+class CausalController(TickTargets, LimitGuard):
     """The causal controller of one platform: a fast loop at ``rate_hz`` and the MPC at
     ``mpc_rate_hz`` beside it (:mod:`.mpc_worker`).
 
@@ -169,6 +173,7 @@ class CausalController(LimitGuard):
         self.plan: Plan | None = None
         self._held: Plan | None = None   # the plan due at the next MPC tick, taken early
         self._slack = None           # the hand-over left to the period's slack (handover)
+        self._prepared = None        # the next tick's plan, time and targets (_prepare)
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.mpc_records: list[JobTiming] = []
@@ -388,22 +393,28 @@ class CausalController(LimitGuard):
         samples = np.array([(t_, *q) for t_, q in queue]).reshape(-1, 7)
         self.worker.submit(t, samples, legs, reanchor, predictor, now)
 
-    def handover(self) -> float:
+    def handover(self, prepare: float | None = None) -> float:
         """The MPC's hand-over that :meth:`control_tick` (``slack=True``) left for after
         the period's setpoints: send the job it prepared, or take the plan due at the
-        next MPC tick (waiting for it if the tick asked to).  Returns the wall time
-        (s) spent waiting for the MPC or running its job inline (the model's fixed
-        delay, as in :attr:`mpc_share_s`); nothing to do: 0."""
+        next MPC tick (waiting for it if the tick asked to); with ``prepare`` (the next
+        tick's time, s), what that tick's targets take from the plan and the reference
+        alone (:meth:`_prepare`).  Returns the wall time (s) spent waiting for the MPC
+        or running its job inline (the model's fixed delay, as in
+        :attr:`mpc_share_s`); nothing to do: 0."""
         todo, self._slack = self._slack, None
-        if todo is None:
+        if todo is None and prepare is None:
             return 0.0
         t0, w0 = time.perf_counter(), self.worker.waited[0]
-        if todo[0] == "submit":
+        if todo is None:
+            pass
+        elif todo[0] == "submit":
             self._submit(*todo[1])
         elif self.worker.pending and (todo[1] or self.worker.ready()):
             self._held = self.worker.collect(wait=todo[1])
             if self._held is not None:
                 self._held.knot_jerks()     # here, not in the tick that activates it
+        if prepare is not None:
+            self._prepare(prepare)
         waited = self.worker.waited[0] - w0
         if self.records:            # the period's work after its setpoints
             self.records[-1].after_s += time.perf_counter() - t0 - waited
@@ -476,22 +487,18 @@ class CausalController(LimitGuard):
                 # (TRACK_S ahead): reference + deviation on the estimate; if the guard
                 # refuses it, on the base the MPC planned with (where the limits bind,
                 # the estimate's small difference from it can break one)
-                taus = np.array([tau, tau + self.track_s - self.dt])
-                dev = plan.deviations(taus)
-                at = getattr(self.reference, "at", None)
-                when = t + np.array([self.dt, self.track_s])
-                rp, rr, ra = at(when) if at is not None else \
-                    (lambda r: (r.pose, r.rate, r.acc))(self.reference(when))
+                pre, self._prepared = self._prepared, None
+                cands = pre[2] if pre is not None and pre[0] is plan and pre[1] == t \
+                    else {}
+                aims = cands.get("aims") or self._aims(plan, t)
                 est = None
                 for planned in (False, True):
                     if planned and plan.planned_base is None:
                         break
-                    qb, rb, ab = plan.bases(taus, planned)
-                    L, psi, gamma, tilt, V, A = self.kin.tick_inverse(
-                        rp + dev[:, 0:6], qb, rr + dev[:, 6:12], rb, ra + dev[:, 12:18], ab)
-                    target = LegState(L[0], V[0], A[0])
-                    joints = SimpleNamespace(psi=psi[0], gamma=gamma[0], tilt=tilt[0])
-                    reason = self.safe(target, joints, LegState(L[1], V[1], A[1]))
+                    target, joints, aim, reason = \
+                        cands.get("planned" if planned else "est") or \
+                        self._candidate(aims, plan, planned)
+                    reason = reason or self.move_reason(target, aim)
                     if not reason:
                         break
                     if not planned:
@@ -503,8 +510,8 @@ class CausalController(LimitGuard):
                     # where a brake gave up compensation for about a second and its
                     # transient more (seed 7 of the beyond-envelope sea: z RMS after
                     # engage 5.7 mm braking and re-anchoring, 3.5 mm so)
-                    fb = self.saturated(est[0])
-                    if not self.safe(fb, est[1]):
+                    fb, why = cands.get("saturated") or self._saturated(est[0], est[1])
+                    if not (why or self.move_reason(fb)):
                         target, reason = fb, ""
                         self.counts["saturated"] += 1
             except Exception as exc:   # IK failed far outside: brake
