@@ -84,20 +84,30 @@ def test_serve_reads_each_format_and_counts_the_bad_telegrams(tmp_path, fmt):
 
 def test_a_telegram_is_stamped_when_it_arrived_not_when_it_is_read():
     """A datagram left 80 ms in the socket: its arrival is when it came (the kernel's
-    stamp), where the kernel gives one; else when it is read."""
+    stamp), where the kernel gives one; else when it is read.  (The kernel stamps a
+    loopback datagram when its soft interrupt delivers it, which a loaded machine may
+    defer past the send: of five tries, one delivered at once suffices, and a stamp is
+    never later than the read.)"""
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     stamped = stamp_arrivals(rx)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    before = time.monotonic()
-    tx.sendto(b"x", rx.getsockname())
-    sent = time.monotonic()           # (a loaded machine may stall between the two)
-    time.sleep(0.08)
-    data, arrival = receive(rx, stamped)
-    read = time.monotonic()
-    assert data == b"x" and arrival <= read
-    if stamped:
-        assert before - 0.002 <= arrival <= sent + 0.04, (arrival - sent, read - sent)
+    tries = []
+    for _ in range(5):
+        before = time.monotonic()
+        tx.sendto(b"x", rx.getsockname())
+        sent = time.monotonic()           # (a loaded machine may stall between the two)
+        time.sleep(0.08)
+        data, arrival = receive(rx, stamped)
+        read = time.monotonic()
+        assert data == b"x" and before - 0.002 <= arrival <= read
+        tries.append((arrival - sent, read - sent))
+        if not stamped or arrival <= sent + 0.04:
+            break
+    else:
+        pytest.fail(f"no datagram stamped when it came (arrival, read - sent): {tries}")
+    if not stamped:
+        assert arrival >= sent + 0.08
     rx.close()
     tx.close()
 

@@ -42,9 +42,8 @@ tracked on the estimate, guarded.  Every fast period (``1 / rate_hz``)
    the force headroom the plan's job computed at its start
    (:meth:`CausalController.catch_up_headroom`).
 
-Step 3 and the target's own checks of step 4 depend on the plan and the reference alone,
-not on the legs' state: ``simulate`` makes them in the slack before the tick
-(:mod:`.targets`, :meth:`CausalController.handover`), and the tick moves the legs.
+Step 3 and step 4's checks of the target alone depend on the plan and the reference, not
+the legs: ``simulate`` makes them in the slack before the tick (:mod:`.targets`).
 """
 from __future__ import annotations
 
@@ -173,7 +172,6 @@ class CausalController(TickTargets, LimitGuard):
         self.plan: Plan | None = None
         self._held: Plan | None = None   # the plan due at the next MPC tick, taken early
         self._slack = None           # the hand-over left to the period's slack (handover)
-        self._prepared = None        # the next tick's plan, time and targets (_prepare)
         self.mode = "park"
         self.records: list[TickRecord] = []
         self.mpc_records: list[JobTiming] = []
@@ -399,20 +397,17 @@ class CausalController(TickTargets, LimitGuard):
         next MPC tick (waiting for it if the tick asked to); with ``prepare`` (the next
         tick's time, s), what that tick's targets take from the plan and the reference
         alone (:meth:`_prepare`).  Returns the wall time (s) spent waiting for the MPC
-        or running its job inline (the model's fixed delay, as in
-        :attr:`mpc_share_s`); nothing to do: 0."""
-        todo, self._slack = self._slack, None
-        if todo is None and prepare is None:
+        or running its job inline (the model's fixed delay, :attr:`mpc_share_s`)."""
+        if (todo := self._slack) is None and prepare is None:
             return 0.0
+        self._slack = None
         t0, w0 = time.perf_counter(), self.worker.waited[0]
-        if todo is None:
-            pass
-        elif todo[0] == "submit":
+        if todo is not None and todo[0] == "submit":
             self._submit(*todo[1])
-        elif self.worker.pending and (todo[1] or self.worker.ready()):
-            self._held = self.worker.collect(wait=todo[1])
-            if self._held is not None:
-                self._held.knot_jerks()     # here, not in the tick that activates it
+        elif todo is not None and self.worker.pending and (todo[1] or self.worker.ready()):
+            if (held := self.worker.collect(wait=todo[1])) is not None:
+                held.knot_jerks()           # here, not in the tick that activates it
+            self._held = held
         if prepare is not None:
             self._prepare(prepare)
         waited = self.worker.waited[0] - w0

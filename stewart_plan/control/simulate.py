@@ -445,9 +445,8 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
     try:                        # nothing between here and the loop leaves the MPC running
         SP = {"t": np.arange(n_sp) * (dt_c / sub), "stroke": np.empty((n_sp, 6)),
               "velocity": np.empty((n_sp, 6)), "acceleration": np.empty((n_sp, 6))}
-        SP["stroke"][0] = ctrl.state.length - p.min_length
-        SP["velocity"][0] = ctrl.state.velocity
-        SP["acceleration"][0] = ctrl.state.acceleration
+        SP["stroke"][0], SP["velocity"][0], SP["acceleration"][0] = \
+            ctrl.state.length - p.min_length, ctrl.state.velocity, ctrl.state.acceleration
         if progress:
             from tqdm import tqdm
             bar = tqdm(total=n_ticks, desc="stewart-plan simulate", unit="tick", leave=False)
@@ -476,8 +475,7 @@ def simulate(problem: Problem, kin: Kinematics | None = None, *, progress: bool 
                     SP["acceleration"][k] = s.acceleration
                     k += 1
                 ctrl.end_period()
-                # once the setpoints are out, in the slack: the MPC's hand-over, and
-                # what the next tick's targets take from the plan and the reference
+                # in the slack: the MPC's hand-over, the next tick's targets (.targets)
                 waited = ctrl.handover(tick_t[i + 1] if i + 1 < n_ticks else None)
                 if pacer is not None:   # the wait for a due plan pauses the model's clock
                     pacer.start += ctrl.mpc_share_s + waited
