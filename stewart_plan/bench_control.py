@@ -95,8 +95,9 @@ def serve_run(problem: Problem, rate_hz: float, duration_s: float) -> dict:
     real-time set-up, fed the problem's base motion as CSV telegrams at 50 Hz by a process
     of its own, which also takes the setpoints: the stream's deadline misses (setpoints
     sent after the next period began, and periods skipped), its send intervals (p50, p99,
-    max, ms), the setpoints sent and received, the telegrams taken, the parks and the MRU
-    clock's re-locks (the telegrams queued while it set up), and the MPC's overruns."""
+    max, ms), the control tick's wall time (p50, p99, max, ms), the setpoints sent and
+    received, the telegrams taken, the parks and the MRU clock's re-locks (the telegrams
+    queued while it set up), and the MPC's overruns."""
     from .control.serve import serve
     ctx = multiprocessing.get_context("fork")
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -126,6 +127,8 @@ def serve_run(problem: Problem, rate_hz: float, duration_s: float) -> dict:
             "send_interval_p50_ms": d["send_interval_p50_ms"],
             "send_interval_p99_ms": d["send_interval_p99_ms"],
             "send_interval_max_ms": d["send_interval_max_ms"],
+            "control_p50_ms": d["control_p50_ms"], "control_p99_ms": d["control_p99_ms"],
+            "control_max_ms": d["control_max_ms"],
             "mpc_overruns": d["mpc_overruns"], "feasible": bool(rep["feasible"]),
             "scheduler": d["realtime"]["scheduler"]}
 

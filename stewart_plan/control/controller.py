@@ -43,7 +43,7 @@ tracked on the estimate, guarded.  Every fast period (``1 / rate_hz``)
    (:meth:`CausalController.catch_up_headroom`).
 
 Step 3 and step 4's checks of the target alone depend on the plan and the reference, not
-the legs: ``simulate`` makes them in the slack before the tick (:mod:`.targets`).
+the legs: ``simulate`` and ``serve`` make them in the slack before it (:mod:`.targets`).
 """
 from __future__ import annotations
 

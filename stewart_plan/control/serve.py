@@ -241,8 +241,11 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
                         print("stewart-plan serve: MRU data again: controlling", file=sys.stderr)
                     parked = False
                     t0 = time.perf_counter()
-                    # a plan not ready when due: the last one stays (an MPC overrun)
-                    mpc(ctrl.control_tick, clock.now(now), wait=False, slack=True)
+                    # a plan not ready when due: the last one stays (an MPC overrun); the
+                    # tick's time is its period's start on the MRU's clock, so the slack
+                    # before it could make its targets (below)
+                    mpc(ctrl.control_tick, clock.now(pacer.deadline(k)), wait=False,
+                        slack=True)
                     ctrl_ms.append(1e3 * (time.perf_counter() - t0))
             tick += 1
             st = ctrl.setpoint_tick()
@@ -272,9 +275,12 @@ def serve(problem, listen: tuple[str, int], send: tuple[str, int], *, rate_hz: f
             except OSError:
                 counts["send_errors"] += 1
             log.append(f"{time.monotonic() - t_start:.6f},tx,ok,\"{msg}\"")
-            # the MPC's hand-over the control tick left (the next job sent, the plan due
-            # at the next MPC tick taken), once the setpoint is out
-            mpc(ctrl.handover)
+            # once the setpoint is out: the MPC's hand-over the control tick left (the
+            # next job sent, the plan due at the next MPC tick taken) and, controlling,
+            # what the next tick's targets take from the plan and the reference (they
+            # serve it if no sample moves the MRU clock meanwhile, else it makes its own)
+            ahead = not parked and not failure and tick % sub == 0
+            mpc(ctrl.handover, clock.now(pacer.deadline(k + 1)) if ahead else None)
             _collect_in_slack(pacer, k)
             if at_rest:             # parked after the MPC's process went: the last row sent
                 break
