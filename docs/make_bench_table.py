@@ -229,6 +229,9 @@ def render(data: dict, machine: str | None = None) -> str:
                       f"{r['sent']:,} setpoints sent, {r['received']:,} received; send interval "
                       f"p50 / p99 / max {r['send_interval_p50_ms']:.2f} / "
                       f"{r['send_interval_p99_ms']:.2f} / {r['send_interval_max_ms']:.2f} ms; "
+                      + (f"control tick p50 / p99 / max {r['control_p50_ms']:.2f} / "
+                         f"{r['control_p99_ms']:.2f} / {r['control_max_ms']:.2f} ms; "
+                         if "control_p50_ms" in r else "") +
                       f"deadline misses {r['deadline_misses']} ({r['late_sends']} sent late, "
                       f"{r['skipped_periods']} periods skipped); MPC overruns "
                       f"{r['mpc_overruns']}; limits {'kept' if r['feasible'] else 'BROKEN'}; "
