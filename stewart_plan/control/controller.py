@@ -415,8 +415,7 @@ class CausalController(TickTargets, LimitGuard):
             self.records[-1].after_s += time.perf_counter() - t0 - waited
         return waited
 
-    #: the guard's refusals of the estimate's target that the legs meet at the speed
-    #: limit instead of braking (:meth:`.LimitGuard.saturated`)
+    #: refusals of the estimate's target met at the speed limit (:meth:`.LimitGuard.saturated`)
     SATURABLE = ("target speed/accel", "brake speed")
 
     #: MRU samples before the first plan of a cold start: its estimate of the base then
@@ -553,9 +552,8 @@ class CausalController(TickTargets, LimitGuard):
         self._new_predictor = predictor
 
     def park(self, handover: bool = True) -> None:
-        """Move every leg to mid-stroke, at rest (a safe state, e.g. when the MRU is silent);
-        ``handover=False``: the MPC's pending hand-over dropped (its process is gone)."""
-        self._slack = self._slack if handover else None
+        """Every leg to mid-stroke, at rest: the safe state (MRU silent; MPC process gone)."""
+        self._slack = self._slack if handover else None   # (False: its process is gone)
         self.handover()
         mid = np.full(6, self.platform.min_length + self.platform.stroke / 2)
         self._position_inp(inp := self.state_inp(self.state), LegState(mid, 0 * mid, 0 * mid), None)
