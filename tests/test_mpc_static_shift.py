@@ -84,7 +84,10 @@ def test_the_shift_converges_on_the_nearest_statically_feasible_pose(tight):
             {"type": "ineq", "fun": lambda z: (static(pr, ref[k] + z / 1e3, base[k]) - lo).ravel()}]
     best = minimize(lambda z: 0.5 * z @ Hz @ z, np.zeros(6), jac=lambda z: Hz @ z,
                     constraints=cons, method="SLSQP", options={"ftol": 1e-12, "maxiter": 500})
-    assert best.success, best.message
+    # (status 8, a line search at the optimum to rounding, is SLSQP's answer too: the
+    # last bits of the forces vary with the kernels' threads)
+    assert best.success or best.status == 8, best.message
+    assert np.all(np.concatenate([c["fun"](best.x) for c in cons]) >= -1e-6)
     z = o * 1e3
     assert 0.5 * z @ Hz @ z == pytest.approx(best.fun, rel=2e-3)
     assert z == pytest.approx(best.x, abs=0.2)
