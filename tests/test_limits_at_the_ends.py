@@ -78,6 +78,67 @@ def test_reference_start_heading_out_of_a_joint_limit_is_reported(tmp_path):
     assert "the plan breaks leg 3 psi" in msg and 'initial = "auto"' in msg
 
 
+def _spy_solves(monkeypatch):
+    """Record each window's coarse solves (lost, violation) and the SQPs on every knot
+    (their status strings)."""
+    from stewart_plan.planner import fallback, windows
+    coarse, fine = [], []
+    real_coarse, real_sqp = windows.coarse_solve, fallback.solve_sqp
+
+    def spy_coarse(*args, **kw):
+        out = real_coarse(*args, **kw)
+        coarse.append((out[1].lost, out[1].violation))
+        return out
+
+    def spy_sqp(*args, **kw):
+        x, info = real_sqp(*args, **kw)
+        fine.append(info.status.value)
+        return x, info
+    monkeypatch.setattr(windows, "coarse_solve", spy_coarse)
+    monkeypatch.setattr(fallback, "solve_sqp", spy_sqp)
+    return coarse, fine
+
+
+def test_auto_start_whose_coarse_plan_breaks_a_limit_is_left_before_every_knot(
+        monkeypatch):
+    """The coarse plan from the reference's state already breaks psi on its own knots
+    (by 1.6 % of the half range), so under ``"auto"`` the optimizer chooses the start
+    at once: the only SQP on every knot is the free start's, the reason names the
+    coarse plan's break, and the plan keeps every limit by the independent check."""
+    coarse, fine = _spy_solves(monkeypatch)
+    res = run_case(HEADING_OUT)
+    s = res.result.plan.solver
+    assert coarse[0][0] and coarse[0][1] > 1e-3          # the fixed start's: lost
+    assert not any(lost for lost, _ in coarse[1:])
+    assert fine == ["Solve_Succeeded"]
+    assert s.initial.used == "optimized"
+    assert "but the plan from it breaks leg 3 psi" in s.initial.reason
+    assert res.check["breaks"] == [] and s.feasible
+
+
+def test_a_lost_start_whose_free_start_fails_too_is_planned_in_full(monkeypatch):
+    """Should the optimizer's start give no limit-keeping plan, the reference's state is
+    planned in full after all: the plan is the one ``initial = "reference"`` gives, bit
+    for bit, and the report says which limit it breaks."""
+    from stewart_plan.planner import attempts
+    real_good = attempts._plan_good
+    monkeypatch.setattr(attempts, "_plan_good",
+                        lambda p, opts: False if p.free_start else real_good(p, opts))
+    pb = load_problem(HEADING_OUT)
+    base = pb.base_trajectory()
+    ref = pb.reference(base)
+    from stewart_plan.kinematics import Kinematics
+    from stewart_plan.planner import plan_motion
+    kin = Kinematics(pb.platform)
+    auto = plan_motion(kin, base, ref, pb.planner, initial="auto")
+    strict = plan_motion(kin, base, ref, pb.planner, initial="reference")
+    assert auto.solver.initial.used == "reference"
+    assert np.array_equal(auto.upper, strict.upper)
+    assert not auto.solver.feasible and "the plan breaks leg 3 psi" in auto.solver.text
+    # its effort counts the lost coarse solve's and the free start's too
+    assert auto.solver.qp_iterations > strict.solver.qp_iterations
+
+
 # --------------------------------------------------------------------------- the end
 
 def _integrate(jerk: np.ndarray, h: float, l0=0.5, v0=0.05, a0=0.5):

@@ -441,10 +441,8 @@ def test_receding_window_starts_with_the_last_windows_rows(kin, heave_case, monk
     seen = []
     real = windows.run_solvers
 
-    def spy(prob, g0, x, sel_k, sel_j, level, stats, guess=None, known_future=None,
-            restart=None):
-        got = real(prob, g0, x, sel_k.copy(), sel_j.copy(), level, stats, guess,
-                   known_future, restart)
+    def spy(prob, g0, x, sel_k, sel_j, level, stats, *rest):
+        got = real(prob, g0, x, sel_k.copy(), sel_j.copy(), level, stats, *rest)
         seen.append((sel_k.copy(), sel_j.copy(), got[1].selection))
         return got
 

@@ -226,19 +226,19 @@ def test_the_planner_runs_blas_on_one_thread(kin, monkeypatch):
     took 1.6x as long.  plan_motion limits BLAS to one thread while it plans, and
     gives the caller's setting back."""
     from threadpoolctl import threadpool_info, threadpool_limits
-    from stewart_plan.planner import windows
+    from stewart_plan.planner import attempts
 
     def blas_threads():
         return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
     if not blas_threads():
         pytest.skip("numpy reports no BLAS library")
     seen = []
-    real = windows.plan_window
+    real = attempts.plan_window
 
     def spy(*a, **k):
         seen.append(blas_threads())
         return real(*a, **k)
-    monkeypatch.setattr(windows, "plan_window", spy)
+    monkeypatch.setattr(attempts, "plan_window", spy)
     t, base, ref = out_of_reach_start(kin)
     with threadpool_limits(limits=2, user_api="blas"):
         before = blas_threads()

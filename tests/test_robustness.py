@@ -110,23 +110,31 @@ def test_quick_corpus_plans_every_case_within_every_limit(tmp_path, kin):
     assert sum(fam[f]["cases"] for f in GEN.FAMILIES) == len(paths)
 
 
-def test_receding_window_that_fails_from_the_last_plan_restarts_from_riding_the_base(
+def test_receding_window_lost_from_the_last_plan_starts_from_riding_the_base(
         tmp_path, monkeypatch):
-    """A 6-DOF log at 4x the envelope in 5 s windows: the sixth window's SQP, started
-    from the fifth window's plan and its share of riding the base over the new stretch,
-    meets a pose near the singularity guard that no linearisation leads out of; started
-    again from riding the base, it converges.  Every window converges (no plan rides the
-    base at home), the plan keeps every limit by the independent check, and the penalty
-    of the failed start does not run away (its QPs finish within their iterations)."""
-    from stewart_plan.planner import fallback
-    starts = []
-    real = fallback.solve_sqp
+    """A 6-DOF log at 4x the envelope in 5 s windows: the sixth window's coarse solve,
+    started from the fifth window's plan and its share of riding the base over the new
+    stretch, meets a pose near the singularity guard that no linearisation leads out of,
+    and ends beyond a limit (lost); the window then starts again from riding the base,
+    before any SQP on every knot from the lost plan, and converges.  Every window
+    converges (no plan rides the base at home), the plan keeps every limit by the
+    independent check, and the penalty of the lost start does not run away (its QPs
+    finish within their iterations)."""
+    from stewart_plan.planner import fallback, windows
+    coarse, fine = [], []
+    real_coarse, real_sqp = windows.coarse_solve, fallback.solve_sqp
 
-    def spy(prob, half, x, *args, **kw):
-        x_out, info = real(prob, half, x, *args, **kw)
-        starts.append(info.status.value)
+    def spy_coarse(*args, **kw):
+        out = real_coarse(*args, **kw)
+        coarse.append((out[1].lost, out[1].status))
+        return out
+
+    def spy_sqp(*args, **kw):
+        x_out, info = real_sqp(*args, **kw)
+        fine.append(info.status.value)
         return x_out, info
-    monkeypatch.setattr(fallback, "solve_sqp", spy)
+    monkeypatch.setattr(windows, "coarse_solve", spy_coarse)
+    monkeypatch.setattr(fallback, "solve_sqp", spy_sqp)
     path = GEN.write_corpus(tmp_path, subset=["receding__log_level4_w5"])[0]
     res = run_case(path)
     s = res.result.plan.solver
@@ -134,10 +142,13 @@ def test_receding_window_that_fails_from_the_last_plan_restarts_from_riding_the_
     assert s.success and s.fallback is None, s.text
     assert set(s.window_answers) == {"sqp"} and s.windows_not_converged == 0
     assert res.check["breaks"] == [] and res.check["nan"] == []
-    # one SQP per window, and one more for each start it failed from
-    failed = [st for st in starts if st != "Solve_Succeeded"]
-    assert failed and len(starts) == len(s.window_answers) + len(failed), starts
-    assert "QP_Maximum_Iterations_Exceeded" not in failed
+    # one coarse solve per window and one more for each lost one; one SQP on every knot
+    # per window, none of them failed
+    lost = [st for is_lost, st in coarse if is_lost]
+    assert lost and len(coarse) == len(s.window_answers) + len(lost), coarse
+    assert "QP_Maximum_Iterations_Exceeded" not in lost
+    assert fine == ["Solve_Succeeded"] * len(s.window_answers), fine
+    assert s.coarse.windows == len(s.window_answers)
 
 
 # --------------------------------------------------------------------------- the check

@@ -37,7 +37,8 @@ from .stats import SolverStats
 from .spline import n_control_points, spline_weights
 from .plan import Plan
 from .settings import KnownFutureSettings, SQPSettings
-from .windows import plan_motion, plan_window
+from .attempts import plan_motion
+from .windows import plan_window
 
 __all__ = ["Reference", "PlannerOptions", "SQPSettings", "KnownFutureSettings", "Plan",
            "Baseline", "plan_motion", "plan_window",

@@ -16,6 +16,7 @@ import numpy as np
 
 from .options import PlannerOptions
 from .reference import Reference
+from .best_iterate import first_break, worst_violation
 from .between_rows import between_knot_rows
 from .sqp import BestIterate, exact_problem, solve_sqp, violation_mask
 from .spline import n_control_points, subdivision
@@ -123,6 +124,10 @@ def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float
                       flat_rel=s.coarse_flat_rel, probe=s.coarse_probe, drop=False,
                       settings=s, stall=(s.coarse_stall, s.coarse_stall_rel),
                       prox=s.coarse_prox_start, prox_rise=False)
+    g_end = prob.evaluate_at(x)[1] if np.all(np.isfinite(x)) else np.full(1, np.nan)
     info = CoarseSolve(knots=int(prob.K), iterations=int(st.iterations),
-                       qp_iterations=int(st.qp_iterations or 0), status=st.status.value)
+                       qp_iterations=int(st.qp_iterations or 0), status=st.status.value,
+                       violation=worst_violation(best.exact, g_end),
+                       breaks=first_break(best.exact, g_end))
+    info = replace(info, lost=not st.easy and info.violation > s.coarse_lost)
     return x, st, info

@@ -2,7 +2,7 @@
 answer), a chain the ordered tuple of them, tried until one ends it.
 
 :data:`WINDOW_CHAIN` is a window's: the SQP, IPOPT, the known-future MPC, the best
-limit-keeping candidate.  The plan's attempts around it (:data:`.windows.PLAN_CHAIN`:
+limit-keeping candidate.  The plan's attempts around it (:data:`.attempts.PLAN_CHAIN`:
 coarse control intervals, then one control point per knot; riding the base at home when
 none gives an answer) are in :mod:`.windows`.  Each solver that fails adds ``"name: why"`` to the failures and
 ``(name, status)`` to :attr:`SolverStats.fallbacks`, in the chain's order.
@@ -60,6 +60,8 @@ class WindowRun:
     #: a callable returning another start (x, sel_k, sel_j): riding the base at home over
     #: a receding window's new stretch (:func:`.windows.plan_window`), or None
     restart: Callable | None = None
+    #: how failures and fallbacks name the second start's SQP
+    restart_name: str = "sqp from riding the base"
     failures: list = field(default_factory=list)
     tried: list = field(default_factory=list)
     answer: tuple | None = None     # (control points (ncp, 6) or None, statistics)
@@ -102,8 +104,8 @@ def _sqp_restart(r: WindowRun) -> bool:
         r.answer = r.prob.control_points(x_sqp), replace(info, windows=first.windows,
                                                          fallbacks=first.fallbacks)
         return True
-    r.failures.append(f"sqp from riding the base: {info.text}")
-    r.stats = replace(first.failed("sqp from riding the base", info.status),
+    r.failures.append(f"{r.restart_name}: {info.text}")
+    r.stats = replace(first.failed(r.restart_name, info.status),
                       iterations=info.iterations, solve_time_s=info.solve_time_s,
                       qp_iterations=info.qp_iterations)
     return False
@@ -157,7 +159,7 @@ def _best_iterate(r: WindowRun) -> bool:
 #: the banded QP; on a receding window that starts from the previous window's plan, again
 #: from riding the base), IPOPT (the solver, or the SQP's fallback), the known-future MPC (the
 #: last attempt's windows), then the best limit-keeping candidate; a window with none
-#: has no answer and the plan rides the base (:data:`.windows.PLAN_CHAIN`)
+#: has no answer and the plan rides the base (:data:`.attempts.PLAN_CHAIN`)
 WINDOW_CHAIN = (
     Strategy("sqp", lambda r: r.prob.opts.solver == "sqp" and bandqp.available(), _sqp),
     Strategy("sqp from riding the base", lambda r: "sqp" in r.tried and r.restart is not None,

@@ -18,7 +18,7 @@ class PlannerOptions:
     """Planner settings (SI; problem-file keys in brackets, see the README).
 
     dt:            knot period, s [``dt_s``]: the grid of a problem's knots
-                   (``Problem.knot_times``); :func:`~.windows.plan_motion` plans on
+                   (``Problem.knot_times``); :func:`~.attempts.plan_motion` plans on
                    the reference's own times and does not read it
     weights:       per-DOF weight on the deviation, per mm (x, y, z) and per deg
                    (rx, ry, rz) [``weights``]
@@ -38,7 +38,7 @@ class PlannerOptions:
                    platform, the planner keeps it (Python only: the problem file's
                    ``[payload]``); ``gravity``: m/s^2 along world -z
                    (``[environment] gravity_m_s2``); ``force_rows``: False builds no
-                   force rows (:func:`.windows.plan_motion` solves without them where
+                   force rows (:func:`.attempts.plan_motion` solves without them where
                    exact inversion stays far from the force limits, then checks the plan)
     windows:       optimise only around the places where exact inversion breaks a
                    limit [``windows``]; ``buffer``: s of transition on each side
@@ -63,7 +63,7 @@ class PlannerOptions:
     tool_point:    (3,) m in {U} or None: the deviation cost and its dead band act at
                    this point of the upper platform (to first order in the rotation's
                    deviation, :func:`stewart_plan.tool_point.lever_map`); set from the
-                   reference's ``tool_point`` by :func:`~.windows.plan_motion`
+                   reference's ``tool_point`` by :func:`~.attempts.plan_motion`
     sqp:           :class:`~.settings.SQPSettings`, how the SQP searches (Python only)
     known_future:  :class:`~.settings.KnownFutureSettings`, the known-future MPC of last
                    resort (Python only)

@@ -41,7 +41,7 @@ class Reference(Trajectory):
     reference that puts the point on it.
 
     ``lever`` (K, 6) or None, the planner's own (set by
-    :func:`~.windows.plan_motion` on a centre's reference): where the tool point's cost
+    :func:`~.attempts.plan_motion` on a centre's reference): where the tool point's cost
     is linearised, the angles (K, 3) rad and the second-order remainder (K, 3) m of the
     point's position there (:func:`~.cost.lever_terms`); None: about the reference's
     angles.
@@ -249,7 +249,7 @@ def residual_stats(t: np.ndarray, residual: np.ndarray, tol_m: float = 1e-6,
 
 
 def check_plan_arguments(base, reference, options, source) -> None:
-    """:func:`~.windows.plan_motion`'s argument types, and the base and the reference on
+    """:func:`~.attempts.plan_motion`'s argument types, and the base and the reference on
     one knot grid (StewartInputError naming the argument)."""
     from ..errors import input_error
     from .options import PlannerOptions

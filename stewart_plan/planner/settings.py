@@ -187,6 +187,15 @@ class SQPSettings:
         took 1.05x the QP work there (0.6-0.7x on one other case, 1.0x on a third):
         the next steps' screens brought most of them back, each with a whole QP.
 
+        ``coarse_lost``: a coarse plan (not an easy one) that ends beyond a limit on
+        its own knots by more than this (normalised, of a half range: 1e-3, 0.024 deg of
+        a 24.25 deg joint limit) is lost: its start found no limit-keeping way, and the
+        solve on every knot from it none either.  A receding window lost from the last
+        window's plan starts again from riding the base before that solve
+        (receding__log_level4_w5: 0.82 of its QP work), and under ``initial = "auto"``
+        a fixed start lost there goes to a start the optimizer chooses at once
+        (random__r098: 0.52); no plan of the corpus changes.
+
         ``coarse_probe``: a first coarse step taken whole that breaks no limit by more
         than this (normalised, of a half range) marks an easy problem, which goes on to
         every knot from there (0.1): a coarse solve would only add work there.
@@ -274,6 +283,7 @@ class SQPSettings:
     stuck_rel: float = 0.01
     stuck_cost: float = 1e-3
     coarse_flat_rel: float = 1e-4
+    coarse_lost: float = 1e-3
     coarse_probe: float = 0.1
     coarse_stall: int = 3
     coarse_stall_rel: float = 2e-3

@@ -39,7 +39,11 @@ class CoarseSolve:
     level's), ``status`` how it ended (the SQP's status string, or ``"easy: ..."`` when
     the first step was taken whole), ``solve_time_s`` s including its set-up (None for
     a ``coarser`` level, whose time is in its parent's), ``coarser`` the level one
-    coarser still that started it (a free start's), or None."""
+    coarser still that started it (a free start's), or None; ``violation`` the coarse
+    plan's worst excess over a limit on its own knots (a fraction of the row's half
+    range, <= 0: every limit kept), ``breaks`` that limit in words (None when kept) and
+    ``lost`` whether it is beyond ``SQPSettings.coarse_lost`` (its start found no
+    limit-keeping way there); these three are not part of the report."""
 
     knots: int
     iterations: int
@@ -47,6 +51,9 @@ class CoarseSolve:
     status: str
     solve_time_s: float | None = None
     coarser: CoarseSolve | None = None
+    violation: float | None = field(default=None, repr=False, compare=False)
+    breaks: str | None = field(default=None, repr=False, compare=False)
+    lost: bool = field(default=False, repr=False, compare=False)
 
     @property
     def easy(self) -> bool:
