@@ -40,12 +40,11 @@ __all__ = ["plan_window", "receding", "run_solvers", "StartLost"]
 
 class StartLost(Exception):
     """A fixed start whose coarse plan breaks a limit (:func:`plan_window` with
-    ``abandon``): ``points`` (ncp, 6) the coarse plan's control points, ``coarse`` its
-    :class:`~.stats.CoarseSolve` (the effort spent)."""
+    ``abandon``): ``coarse`` its :class:`~.stats.CoarseSolve` (the effort spent, and the
+    limit broken in words)."""
 
-    def __init__(self, points: np.ndarray, coarse):
+    def __init__(self, coarse):
         super().__init__("the coarse plan from the fixed start breaks a limit")
-        self.points = points
         self.coarse = coarse
 
 
@@ -188,7 +187,7 @@ def plan_window(kin: Kinematics, ref: Reference, base, opts: PlannerOptions,
 
     x, sel_k, sel_j, guess_x, coarse = solver_start(guess)
     if abandon and not free_start and coarse is not None and coarse.lost:
-        raise StartLost(prob.control_points(x), coarse)
+        raise StartLost(coarse)
     start = np.asarray(guess, float)[:3] if free_start else d_init
     known = (lambda: mpc_through_window(kin, ref, base, opts, start, m, ncp)) \
         if last_resort else None
