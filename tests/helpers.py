@@ -232,3 +232,24 @@ def payload_sea_problem(push: float | None, duration_s: float, controller: str =
     line = "" if push is None else f"max_push_force_N = {float(push)!r}"
     text = PAYLOAD_SEA_PROBLEM.format(push=line, T=float(duration_s), controller=controller)
     return parse_problem(tomllib.loads(text), "forces.toml")
+
+
+def spy_window_solves(monkeypatch):
+    """Record each window's coarse solves (their :class:`~stewart_plan.planner.stats.CoarseSolve`)
+    and the status strings of the SQPs on every knot, in order, while a plan runs."""
+    from stewart_plan.planner import fallback, windows
+    coarse, fine = [], []
+    real_coarse, real_sqp = windows.coarse_solve, fallback.solve_sqp
+
+    def spy_coarse(*args, **kw):
+        out = real_coarse(*args, **kw)
+        coarse.append(out[1])
+        return out
+
+    def spy_sqp(*args, **kw):
+        x, info = real_sqp(*args, **kw)
+        fine.append(info.status.value)
+        return x, info
+    monkeypatch.setattr(windows, "coarse_solve", spy_coarse)
+    monkeypatch.setattr(fallback, "solve_sqp", spy_sqp)
+    return coarse, fine

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import spy_window_solves
 from stewart_plan import bandqp
 from stewart_plan.cli import main
 from stewart_plan.problem import load_problem
@@ -78,38 +79,17 @@ def test_reference_start_heading_out_of_a_joint_limit_is_reported(tmp_path):
     assert "the plan breaks leg 3 psi" in msg and 'initial = "auto"' in msg
 
 
-def _spy_solves(monkeypatch):
-    """Record each window's coarse solves (lost, violation) and the SQPs on every knot
-    (their status strings)."""
-    from stewart_plan.planner import fallback, windows
-    coarse, fine = [], []
-    real_coarse, real_sqp = windows.coarse_solve, fallback.solve_sqp
-
-    def spy_coarse(*args, **kw):
-        out = real_coarse(*args, **kw)
-        coarse.append((out[1].lost, out[1].violation))
-        return out
-
-    def spy_sqp(*args, **kw):
-        x, info = real_sqp(*args, **kw)
-        fine.append(info.status.value)
-        return x, info
-    monkeypatch.setattr(windows, "coarse_solve", spy_coarse)
-    monkeypatch.setattr(fallback, "solve_sqp", spy_sqp)
-    return coarse, fine
-
-
 def test_auto_start_whose_coarse_plan_breaks_a_limit_is_left_before_every_knot(
         monkeypatch):
     """The coarse plan from the reference's state already breaks psi on its own knots
     (by 1.6 % of the half range), so under ``"auto"`` the optimizer chooses the start
     at once: the only SQP on every knot is the free start's, the reason names the
     coarse plan's break, and the plan keeps every limit by the independent check."""
-    coarse, fine = _spy_solves(monkeypatch)
+    coarse, fine = spy_window_solves(monkeypatch)
     res = run_case(HEADING_OUT)
     s = res.result.plan.solver
-    assert coarse[0][0] and coarse[0][1] > 1e-3          # the fixed start's: lost
-    assert not any(lost for lost, _ in coarse[1:])
+    assert coarse[0].lost and coarse[0].violation > 1e-3          # the fixed start's
+    assert not any(c.lost for c in coarse[1:])
     assert fine == ["Solve_Succeeded"]
     assert s.initial.used == "optimized"
     assert "but the plan from it breaks leg 3 psi" in s.initial.reason

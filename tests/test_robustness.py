@@ -26,7 +26,7 @@ from stewart_plan.cli import main
 from stewart_plan.problem import load_problem
 from stewart_plan.robustness import (fd_rates, family_rows, independent_check, load_generator,
                                      run_case)
-from helpers import write
+from helpers import spy_window_solves, write
 
 GEN = load_generator()
 
@@ -120,21 +120,7 @@ def test_receding_window_lost_from_the_last_plan_starts_from_riding_the_base(
     converges (no plan rides the base at home), the plan keeps every limit by the
     independent check, and the penalty of the lost start does not run away (its QPs
     finish within their iterations)."""
-    from stewart_plan.planner import fallback, windows
-    coarse, fine = [], []
-    real_coarse, real_sqp = windows.coarse_solve, fallback.solve_sqp
-
-    def spy_coarse(*args, **kw):
-        out = real_coarse(*args, **kw)
-        coarse.append((out[1].lost, out[1].status))
-        return out
-
-    def spy_sqp(*args, **kw):
-        x_out, info = real_sqp(*args, **kw)
-        fine.append(info.status.value)
-        return x_out, info
-    monkeypatch.setattr(windows, "coarse_solve", spy_coarse)
-    monkeypatch.setattr(fallback, "solve_sqp", spy_sqp)
+    coarse, fine = spy_window_solves(monkeypatch)
     path = GEN.write_corpus(tmp_path, subset=["receding__log_level4_w5"])[0]
     res = run_case(path)
     s = res.result.plan.solver
@@ -144,7 +130,7 @@ def test_receding_window_lost_from_the_last_plan_starts_from_riding_the_base(
     assert res.check["breaks"] == [] and res.check["nan"] == []
     # one coarse solve per window and one more for each lost one; one SQP on every knot
     # per window, none of them failed
-    lost = [st for is_lost, st in coarse if is_lost]
+    lost = [c.status for c in coarse if c.lost]
     assert lost and len(coarse) == len(s.window_answers) + len(lost), coarse
     assert "QP_Maximum_Iterations_Exceeded" not in lost
     assert fine == ["Solve_Succeeded"] * len(s.window_answers), fine
