@@ -265,6 +265,22 @@ def _with_effort(stats: SolverStats, *others) -> SolverStats:
                    + sum(o.qp_iterations or 0 for o in others))
 
 
+def _free_start(p: _Planning) -> _Planning:
+    """The attempts of ``p``'s plan from a start the optimizer chooses, run."""
+    q = _Planning(p.kin, p.base, p.reference, p.opts, np.zeros(18), True, p.m)
+    run_chain(PLAN_CHAIN, q)
+    return q
+
+
+def _optimized(reference: Reference, broken: str) -> InitialState:
+    """The report's initial state when ``"auto"`` left the reference's state because the
+    plan from it breaks ``broken``."""
+    return InitialState(
+        mode="auto", used="optimized",
+        reason=f"the reference's state at t = {float(reference.t[0]):g} s keeps every "
+               f"limit, but the plan from it breaks {broken}; the planner chose the start")
+
+
 def _after_lost_start(p: _Planning, lost: StartLost, init_info: InitialState, opts):
     """Under ``initial = "auto"`` the coarse plan from the reference's state broke a limit,
     so the plan from it would too (random__r098: 356 interior-point iterations on every
@@ -272,18 +288,11 @@ def _after_lost_start(p: _Planning, lost: StartLost, init_info: InitialState, op
     once, and only should that plan break a limit is the reference's state planned in
     full.  (The attempts whose answer is the plan's, with ``abandon`` off; the initial
     state's report.)"""
-    q = _Planning(p.kin, p.base, p.reference, p.opts, np.zeros(18), True, p.m)
-    run_chain(PLAN_CHAIN, q)
+    q = _free_start(p)
     if _plan_good(q, opts):
-        broken = lost.coarse.breaks
-        init_info = InitialState(
-            mode="auto", used="optimized",
-            reason=f"the reference's state at t = {float(p.reference.t[0]):g} s keeps every "
-                   f"limit, but the plan from it breaks {broken or 'a limit'}; the planner "
-                   f"chose the start")
         d, st, m = q.answer
         q.answer = d, _with_effort(st, lost.coarse), m
-        return q, init_info
+        return q, _optimized(p.reference, lost.coarse.breaks or "a limit")
     fixed = _Planning(p.kin, p.base, p.reference, p.opts, p.dev0, False, p.m)
     run_chain(PLAN_CHAIN, fixed)
     d, st, m = fixed.answer
@@ -325,21 +334,11 @@ def _plan_centre(kin, base, reference: Reference, opts, initial, source) -> Plan
         # limit: from a start that keeps every limit but heads out of one (a joint angle)
         # faster than the plan from it turns back.  "auto" promises a start from which
         # the plan keeps every limit, so the optimizer chooses one
-        q = _Planning(kin, base, reference, p.opts, np.zeros(18), True, p.m)
-        run_chain(PLAN_CHAIN, q)
-        d2, st2, m2 = q.answer
-        if d2 is not None and np.all(np.isfinite(d2)) and st2.feasible \
-                and _plan_breaks(kin, reference, base, d2, m2, opts) is None:
-            init_info = InitialState(
-                mode="auto", used="optimized",
-                reason=f"the reference's state at t = {float(reference.t[0]):g} s keeps "
-                       f"every limit, but the plan from it breaks {broken}; the planner "
-                       f"chose the start")
-            d, m, broken = d2, m2, None
-            stats = replace(st2, solve_time_s=st2.solve_time_s + stats.solve_time_s,
-                            iterations=st2.iterations + stats.iterations,
-                            qp_iterations=(st2.qp_iterations or 0)
-                            + (stats.qp_iterations or 0))
+        q = _free_start(p)
+        if _plan_good(q, opts):
+            init_info = _optimized(reference, broken)
+            d, st2, m = q.answer
+            stats, broken = _with_effort(st2, stats), None
     if broken is not None:
         stats = replace(stats, feasible=False,
                         message=f"{stats.text}; the plan breaks {broken}" + (
