@@ -125,9 +125,10 @@ def _solve_level(prob: Transcription, x: np.ndarray, level: float, select: float
                       settings=s, stall=(s.coarse_stall, s.coarse_stall_rel),
                       prox=s.coarse_prox_start, prox_rise=False)
     g_end = prob.evaluate_at(x)[1] if np.all(np.isfinite(x)) else np.full(1, np.nan)
+    viol = worst_violation(best.exact, g_end)
+    lost = not st.easy and viol > s.coarse_lost
     info = CoarseSolve(knots=int(prob.K), iterations=int(st.iterations),
                        qp_iterations=int(st.qp_iterations or 0), status=st.status.value,
-                       violation=worst_violation(best.exact, g_end),
-                       breaks=first_break(best.exact, g_end))
-    info = replace(info, lost=not st.easy and info.violation > s.coarse_lost)
+                       violation=viol, lost=lost,
+                       breaks=first_break(best.exact, g_end) if lost else None)
     return x, st, info

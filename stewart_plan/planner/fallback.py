@@ -4,7 +4,7 @@ answer), a chain the ordered tuple of them, tried until one ends it.
 :data:`WINDOW_CHAIN` is a window's: the SQP, IPOPT, the known-future MPC, the best
 limit-keeping candidate.  The plan's attempts around it (:data:`.attempts.PLAN_CHAIN`:
 coarse control intervals, then one control point per knot; riding the base at home when
-none gives an answer) are in :mod:`.windows`.  Each solver that fails adds ``"name: why"`` to the failures and
+none gives an answer) are in :mod:`.attempts`.  Each solver that fails adds ``"name: why"`` to the failures and
 ``(name, status)`` to :attr:`SolverStats.fallbacks`, in the chain's order.
 """
 from __future__ import annotations

@@ -41,7 +41,7 @@ class CoarseSolve:
     a ``coarser`` level, whose time is in its parent's), ``coarser`` the level one
     coarser still that started it (a free start's), or None; ``violation`` the coarse
     plan's worst excess over a limit on its own knots (a fraction of the row's half
-    range, <= 0: every limit kept), ``breaks`` that limit in words (None when kept) and
+    range, <= 0: every limit kept), ``breaks`` that limit in words (only when lost) and
     ``lost`` whether it is beyond ``SQPSettings.coarse_lost`` (its start found no
     limit-keeping way there); these three are not part of the report."""
 
