@@ -356,6 +356,71 @@ def test_the_next_ticks_targets_made_in_the_slack_give_the_same_run(kin, monkeyp
     assert n_other == n_own
 
 
+def test_the_tracking_path_warmed_ahead_of_need_gives_the_same_run(kin, monkeypatch):
+    """The controller runs a tracking tick's work on a made-up plan when it is built and
+    in each parked period's slack (:func:`.warm.warm_up`): the run is the same bit for
+    bit as without it, the warm-up's moves are catch-ups (the path of a cold start's
+    first tracking tick), and the guard's state between ticks is put back as it was."""
+    from stewart_plan.control import warm
+    p = model_scale(0.6)
+    t = np.arange(0, 0.6, 0.002)
+    base = p.base.evaluate(t)
+    calls = {"warm": 0, "intercept": 0}
+    intercept = C.LegMover.intercept
+
+    def counted_intercept(self, *a, **k):
+        calls["intercept"] += calls["in_warm"]
+        return intercept(self, *a, **k)
+
+    def run(warmed):
+        calls.update(warm=0, intercept=0, in_warm=0)
+
+        def counted_warm(ctrl, passes):
+            calls["warm"] += 1
+            calls["in_warm"] = 1
+            try:
+                if warmed:
+                    warm.warm_up(ctrl, passes)
+            finally:
+                calls["in_warm"] = 0
+        monkeypatch.setattr(C, "warm_up", counted_warm)
+        monkeypatch.setattr(C.LegMover, "intercept", counted_intercept)
+        ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
+                                  make_predictor(p.controller), rate_hz=500.0,
+                                  mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
+                                  options=p.planner, threaded=False)
+        out = []
+        try:
+            for i, ti in enumerate(t):
+                ctrl.observe(ti, base.pose[i])
+                ctrl.control_tick(ti, wait=True, slack=True)
+                for _ in range(2):
+                    out.append(ctrl.setpoint_tick().length.copy())
+                ctrl.handover(t[i + 1] if i + 1 < t.size else None)
+        finally:
+            ctrl.close()
+        return np.array(out), [r.reason for r in ctrl.records], dict(calls)
+    cold, why_cold, _ = run(False)
+    warmed, why_warmed, n = run(True)
+    np.testing.assert_array_equal(cold, warmed)
+    assert why_cold == why_warmed
+    assert any(why_cold)                    # the guard refused targets on the way
+    assert n["warm"] >= 2                   # built, and a parked period at least
+    assert n["intercept"] > 0               # its moves caught up
+    # what the guard keeps between ticks, as it was
+    ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
+                              make_predictor(p.controller), rate_hz=500.0,
+                              mpc_rate_hz=50.0, options=p.planner, threaded=False)
+    try:
+        kept = (np.array(p.reference_pose), (np.zeros((2, 6)),) * 3, ("plan", 0.0, {}))
+        ctrl._rel_last, ctrl._cand_samples, ctrl._prepared = kept
+        warm.warm_up(ctrl, 1)
+        now = (ctrl._rel_last, ctrl._cand_samples, ctrl._prepared)
+        assert all(a is b for a, b in zip(now, kept))
+    finally:
+        ctrl.close()
+
+
 def test_serve_keeps_its_setpoint_rate_over_loopback(tmp_path, kin):
     """200 Hz setpoints, control at 100 Hz, the MPC at 50 Hz on its thread, 2 s of a
     50 Hz MRU over loopback UDP: the stream keeps its rate (the setpoints sent, one per

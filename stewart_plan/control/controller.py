@@ -65,6 +65,7 @@ from .adapter import MPCAdapter
 from .mpc_worker import JobTiming, MPCWorker, Plan
 from .predictors import Prediction, Predictor
 from .realtime import TickRecord, realtime_loop
+from .warm import WARM_UP_PASSES, warm_up
 
 __all__ = ["ControllerLimits", "MPCAdapter", "CausalController", "LegState", "realtime_loop",
            "GUARD_MARGIN_SCALE", "MPC_CONTROL_INTERVAL_S", "TickRecord"]
@@ -183,10 +184,11 @@ class CausalController(TickTargets, LimitGuard):
         self._fed = predictor.count  # samples handed to the jobs since the last clock
         # the guard's FK built now (its first call builds it: 0.4 ms of a first tick),
         # and the tick's IK of two samples bound to its buffers
-        home = self.platform.home_pose()
+        self._home = home = self.platform.home_pose()       # the guard's first FK guess
         self.kin.tick_forward(self.state.length, home)
         two, zero = np.array([home, home]), np.zeros((2, 6))
         self.kin.tick_inverse(two, zero, zero, zero, zero, zero)
+        warm_up(self, WARM_UP_PASSES)
         self.worker = MPCWorker(self._plan_job, threaded=threaded, process=process,
                                 codec=HANDOVER)
 
@@ -410,6 +412,8 @@ class CausalController(TickTargets, LimitGuard):
             self._held = held
         if prepare is not None:
             self._prepare(prepare)
+            if self.plan is None and not self.worker.pending:
+                warm_up(self, 1)    # parked: the tracking path kept in the caches
         waited = self.worker.waited[0] - w0
         if self.records:            # the period's work after its setpoints
             self.records[-1].after_s += time.perf_counter() - t0 - waited
