@@ -39,6 +39,32 @@ def model_scale(T: float, z_mm: float = 2.0, **controller):
     return replace(p, spec=tuple(spec), controller=replace(p.controller, **controller))
 
 
+def controller_500(kin, p):
+    """The causal controller of problem ``p`` at 500 Hz, the MPC at 50 Hz inline."""
+    return C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
+                              make_predictor(p.controller), rate_hz=500.0,
+                              mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
+                              options=p.planner, threaded=False)
+
+
+def slack_loop(ctrl, t, base, prepare=True, shift=0.0) -> np.ndarray:
+    """Run ``ctrl`` over the times ``t`` on the base ``base`` as ``simulate`` does (the
+    MPC's hand-over after the setpoints; with ``prepare`` the next tick's targets, for
+    that tick's time + ``shift``) and close it; returns the leg lengths (2 per tick)."""
+    out = []
+    try:
+        for i, ti in enumerate(t):
+            ctrl.observe(ti, base.pose[i])
+            ctrl.control_tick(ti, wait=True, slack=True)
+            for _ in range(2):
+                out.append(ctrl.setpoint_tick().length.copy())
+            nxt = t[i + 1] + shift if i + 1 < t.size else None
+            ctrl.handover(nxt if prepare else None)
+    finally:
+        ctrl.close()
+    return np.array(out)
+
+
 # --------------------------------------------------------------------------- engage
 
 def test_engage_time_is_the_first_time_within_spec_for_the_hold():
@@ -308,11 +334,7 @@ def test_the_next_ticks_targets_made_in_the_slack_give_the_same_run(kin, monkeyp
     aims = C.CausalController._aims
 
     def run(prepare, shift=0.0):
-        ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
-                                  make_predictor(p.controller), rate_hz=500.0,
-                                  mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
-                                  options=p.planner, threaded=False)
-        out, reasons = [], []
+        ctrl = controller_500(kin, p)
         made["tick"] = 0
         in_tick = {"on": False}
 
@@ -329,18 +351,9 @@ def test_the_next_ticks_targets_made_in_the_slack_give_the_same_run(kin, monkeyp
             finally:
                 in_tick["on"] = False
         ctrl.fast_tick = fast_tick
-        try:
-            for i, ti in enumerate(t):
-                ctrl.observe(ti, base.pose[i])
-                ctrl.control_tick(ti, wait=True, slack=True)
-                for _ in range(2):
-                    out.append(ctrl.setpoint_tick().length.copy())
-                nxt = t[i + 1] + shift if i + 1 < t.size else None
-                ctrl.handover(nxt if prepare else None)
-        finally:
-            ctrl.close()
+        out = slack_loop(ctrl, t, base, prepare, shift)
         reasons = [r.reason for r in ctrl.records]
-        return np.array(out), reasons, made["tick"], ctrl
+        return out, reasons, made["tick"], ctrl
     own, why_own, n_own, _ = run(False)
     slack, why_slack, n_slack, ctrl = run(True)
     np.testing.assert_array_equal(own, slack)
@@ -375,31 +388,18 @@ def test_the_tracking_path_warmed_ahead_of_need_gives_the_same_run(kin, monkeypa
     def run(warmed):
         calls.update(warm=0, intercept=0, in_warm=0)
 
-        def counted_warm(ctrl, passes):
+        def counted_warm(ctrl, passes, bind=False):
             calls["warm"] += 1
             calls["in_warm"] = 1
-            try:
-                if warmed:
-                    warm.warm_up(ctrl, passes)
+            try:        # (not warmed: the kernels bound alone, as before warming)
+                warm.warm_up(ctrl, passes if warmed else 0, bind)
             finally:
                 calls["in_warm"] = 0
         monkeypatch.setattr(C, "warm_up", counted_warm)
         monkeypatch.setattr(C.LegMover, "intercept", counted_intercept)
-        ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
-                                  make_predictor(p.controller), rate_hz=500.0,
-                                  mpc_rate_hz=50.0, setpoint_rate_hz=1000.0,
-                                  options=p.planner, threaded=False)
-        out = []
-        try:
-            for i, ti in enumerate(t):
-                ctrl.observe(ti, base.pose[i])
-                ctrl.control_tick(ti, wait=True, slack=True)
-                for _ in range(2):
-                    out.append(ctrl.setpoint_tick().length.copy())
-                ctrl.handover(t[i + 1] if i + 1 < t.size else None)
-        finally:
-            ctrl.close()
-        return np.array(out), [r.reason for r in ctrl.records], dict(calls)
+        ctrl = controller_500(kin, p)
+        out = slack_loop(ctrl, t, base)
+        return out, [r.reason for r in ctrl.records], dict(calls)
     cold, why_cold, _ = run(False)
     warmed, why_warmed, n = run(True)
     np.testing.assert_array_equal(cold, warmed)
@@ -408,9 +408,7 @@ def test_the_tracking_path_warmed_ahead_of_need_gives_the_same_run(kin, monkeypa
     assert n["warm"] >= 2                   # built, and a parked period at least
     assert n["intercept"] > 0               # its moves caught up
     # what the guard keeps between ticks, as it was
-    ctrl = C.CausalController(kin, lambda t: hold_reference(t, p.reference_pose),
-                              make_predictor(p.controller), rate_hz=500.0,
-                              mpc_rate_hz=50.0, options=p.planner, threaded=False)
+    ctrl = controller_500(kin, p)
     try:
         kept = (np.array(p.reference_pose), (np.zeros((2, 6)),) * 3, ("plan", 0.0, {}))
         ctrl._rel_last, ctrl._cand_samples, ctrl._prepared = kept

@@ -182,13 +182,8 @@ class CausalController(TickTargets, LimitGuard):
         # thread (its re-anchoring FK) and the fast loop take turns (two at once crashed)
         self._kin_lock = threading.Lock()
         self._fed = predictor.count  # samples handed to the jobs since the last clock
-        # the guard's FK built now (its first call builds it: 0.4 ms of a first tick),
-        # and the tick's IK of two samples bound to its buffers
-        self._home = home = self.platform.home_pose()       # the guard's first FK guess
-        self.kin.tick_forward(self.state.length, home)
-        two, zero = np.array([home, home]), np.zeros((2, 6))
-        self.kin.tick_inverse(two, zero, zero, zero, zero, zero)
-        warm_up(self, WARM_UP_PASSES)
+        self._home = self.platform.home_pose()       # the guard's first FK guess
+        warm_up(self, WARM_UP_PASSES, bind=True)
         self.worker = MPCWorker(self._plan_job, threaded=threaded, process=process,
                                 codec=HANDOVER)
 

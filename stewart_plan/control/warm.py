@@ -25,8 +25,9 @@ __all__ = ["WARM_UP_PASSES", "warm_up"]
 WARM_UP_PASSES = 10
 
 
-def warm_up(ctrl, passes: int) -> None:
-    """Run a tracking tick's work ``passes`` times on a made-up plan (2 mm up, rising at
+def warm_up(ctrl, passes: int, bind: bool = False) -> None:
+    """(With ``bind``, a controller being built: first the loop's compiled kinematics
+    bound to their buffers.)  Run a tracking tick's work ``passes`` times on a made-up plan (2 mm up, rising at
     50 mm/s, on a base at rest: every leg catches up): the job's and the plan's hand-over
     codecs, :meth:`~.targets.TickTargets._aims`, the targets on the estimate and on the
     planned base with their saturated ones, and the guard's move and brake
@@ -43,6 +44,13 @@ def warm_up(ctrl, passes: int) -> None:
     plan = Plan(0.0, ctrl.dt_mpc, dev, ctrl.dt, base, base, base, True,
                 planned_base=(base, base, base), counts={"qp_fail": 0, "reanchor": 0})
     samples = np.zeros((ctrl.COLD_START_SAMPLES, 7))
+    if bind:
+        # the guard's FK built (its first call builds it: 0.4 ms of a first tick), and
+        # the tick's IK of two samples bound to its buffers, whatever fails below
+        home = ctrl._home
+        ctrl.kin.tick_forward(ctrl.state.length, home)
+        two, zero = np.array([home, home]), np.zeros((2, 6))
+        ctrl.kin.tick_inverse(two, zero, zero, zero, zero, zero)
     kept = (getattr(ctrl, "_rel_last", None), ctrl._cand_samples, ctrl._prepared)
     try:
         with ctrl._kin_lock:        # (the kinematics' functions are not reentrant)
