@@ -20,6 +20,12 @@ block, between ``<!-- robustness:start -->`` and ``<!-- robustness:end -->``; a 
 holding both kinds of sections fills both blocks.  Its targets: no exit 2, no limit
 broken by the independent check, a median solve of at most 0.3 ms per knot and a worst of
 at most 1 ms per knot.
+
+The force and power rows (``stewart-plan bench --only forces --json FILE``) fill the block
+between ``<!-- forces:start -->`` and ``<!-- forces:end -->``.  Their targets: the
+2,000-knot benchmark with binding force limits in at most 1.5x its time without force
+rows, and the corpus with a payload at a median of at most 0.3 and a worst of at most 1 ms
+per knot.
 """
 from __future__ import annotations
 
@@ -35,6 +41,9 @@ OPER_START = "<!-- operability:start -->"
 OPER_END = "<!-- operability:end -->"
 ROBUST_START = "<!-- robustness:start -->"
 ROBUST_END = "<!-- robustness:end -->"
+FORCES_START = "<!-- forces:start -->"
+FORCES_END = "<!-- forces:end -->"
+FORCE_RATIO_TARGET = 1.5   # the 2,000-knot benchmark with binding force limits over none
 MAIN_SECTIONS = ("ik", "plan", "receding", "smoothing", "control")
 
 IK_TARGET = 2.0          # x vectorized numpy
@@ -390,6 +399,72 @@ def render_operability(data: dict, machine: str | None = None) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+FORCE_VARIANT_TEXT = {
+    "none": "no payload, no force rows (the platform's preset `none`)",
+    "limits_set": "the 20 kg payload, the paper preset's force limits (far from binding)",
+    "limits_binding": "the payload, push and pull limits that exact inversion breaks at a "
+                      "tenth of the knots",
+}
+
+
+def render_forces(data: dict, machine: str | None = None) -> str:
+    """The block of the force and power rows from their bench rows."""
+    rows = data["results"]["forces"]
+    plans = [r for r in rows if "variant" in r]
+    corpus = [r for r in rows if "corpus" in r]
+    lines = []
+    if data.get("quick"):
+        lines += ["**These rows come from `--quick`: the timings mean nothing.**", ""]
+    if plans:
+        k = plans[0]["knots"]
+        worst = max((r for r in plans if r["variant"] != "none"),
+                    key=lambda r: r["time_over_none"], default=None)
+        verdict = "" if worst is None else (
+            f" Target ≤ {FORCE_RATIO_TARGET:g}× the time without force rows: "
+            f"{_met(worst['time_over_none'] <= FORCE_RATIO_TARGET)} "
+            f"({worst['time_over_none']:.2f}×).")
+        lines += [f"**Force and power rows** (`stewart-plan bench --only forces`): "
+                  f"`problems/bench_heave_saturating.toml` at {k:,} knots with a payload "
+                  f"of 20 kg, on {_machine(data, plans, machine)}; median of "
+                  f"{plans[0]['repeats']} solves, alternating.{verdict}", "",
+                  "| variant | solve [s] | per knot [ms] | × none | status | feasible | "
+                  "peak force [N] | push limit [N] |", "|---|---:|---:|---:|---|:-:|---:|---:|"]
+        for r in plans:
+            lim = r["push_limit_N"]         # (no limit: NaN, which the JSON writes "nan")
+            lim = float(lim) if isinstance(lim, (int, float, str)) else float("nan")
+            lines.append(f"| {FORCE_VARIANT_TEXT.get(r['variant'], r['variant'])} | "
+                         f"{r['solve_s']:.3f} | {r['solve_ms_per_knot']:.3f} | "
+                         f"{r['time_over_none']:.2f} | {r['status']} | "
+                         f"{'yes' if r['feasible'] else 'no'} | {r['peak_force_N']:.1f} | "
+                         f"{'–' if lim != lim else f'{lim:.1f}'} |")
+        lines.append("")
+    if corpus:
+        pay = next((r for r in corpus if r["corpus"] == "payload"), corpus[-1])
+        lines += [f"**The robustness corpus with a payload** (the same run): every case "
+                  f"planned as by `bench --only robustness`, then again with the 20 kg "
+                  f"payload added to each. Targets with the payload: median ≤ "
+                  f"{ROBUST_MEDIAN_MS:g} ms per knot: "
+                  f"{_met(pay['solve_ms_per_knot_median'] <= ROBUST_MEDIAN_MS)} "
+                  f"({pay['solve_ms_per_knot_median']:.2f} ms); worst ≤ "
+                  f"{ROBUST_WORST_MS:g} ms per knot: "
+                  f"{_met(pay['solve_ms_per_knot_worst'] <= ROBUST_WORST_MS)} "
+                  f"({pay['solve_ms_per_knot_worst']:.2f} ms"
+                  + (f", `{pay['worst_case']}`" if pay.get("worst_case") else "") + ").", "",
+                  "| corpus | cases | solved | exit 0 / 1 / 2 | solve ms/knot median | p95 | "
+                  "worst | worst case | planning CPU ms/knot median | worst |",
+                  "|---|---:|---:|:-:|---:|---:|---:|---|---:|---:|"]
+        for r in corpus:
+            lines.append(f"| {r['corpus']} | {r['cases']} | {r['solved']} | "
+                         f"{r['exit_0']} / {r['exit_1']} / {r['exit_2']} | "
+                         f"{r['solve_ms_per_knot_median']:.2f} | "
+                         f"{r['solve_ms_per_knot_p95']:.2f} | "
+                         f"{r['solve_ms_per_knot_worst']:.2f} | "
+                         f"{('`' + r['worst_case'] + '`') if r.get('worst_case') else '–'} | "
+                         f"{r['plan_cpu_ms_per_knot_median']:.2f} | "
+                         f"{r['plan_cpu_ms_per_knot_worst']:.2f} |")
+    return "\n".join(lines).rstrip() + "\n"
+
+
 def main(argv: list[str]) -> int:
     """Print, write (``--write``) or check (``--check``) the blocks of docs/bench.md."""
     argv = list(argv)
@@ -416,6 +491,8 @@ def main(argv: list[str]) -> int:
         blocks.append((render_operability(data, machine), OPER_START, OPER_END))
     if "robustness" in res:
         blocks.append((render_robustness(data, machine), ROBUST_START, ROBUST_END))
+    if "forces" in res:
+        blocks.append((render_forces(data, machine), FORCES_START, FORCES_END))
     if not blocks:
         print(f"{args[0]}: no benchmark section this script renders", file=sys.stderr)
         return 2

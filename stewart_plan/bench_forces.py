@@ -91,10 +91,12 @@ def force_corpus_benchmark(subset=None, seed: int = 0) -> list[dict]:
     """The robustness corpus with and without :data:`FORCE_PAYLOAD` on every case: one row
     per run, its solve ms per knot (median, p95, worst over the cases that needed the
     planner, as the robustness section counts them), the same of the planning's CPU
-    time (``plan_cpu_ms_per_knot_*``: this process's work alone, on a shared machine)
-    and how many cases exit 0, 1 and 2 (as the CLI would)."""
+    time (``plan_cpu_ms_per_knot_*``: this process's work alone, on a shared machine),
+    the case of the worst solve (``worst_case``) and how many cases exit 0, 1 and 2 (as
+    the CLI would); a progress bar per run."""
     import tempfile
     from pathlib import Path
+    from tqdm import tqdm
     from .robustness import load_generator, run_case
     gen = load_generator()
     rows = []
@@ -107,18 +109,20 @@ def force_corpus_benchmark(subset=None, seed: int = 0) -> list[dict]:
                     if "[payload]" not in text:
                         Path(path).write_text(text + "\n[payload]\n" + "".join(
                             f"{k} = {v}\n" for k, v in FORCE_PAYLOAD.items()))
-            per, cpu, kins, codes = [], [], {}, []
-            for path in paths:
+            per, cpu, kins, codes, names = [], [], {}, [], []
+            for path in tqdm(paths, desc=f"forces corpus, {label}", unit="case", leave=False):
                 row = run_case(path, kins).row
                 if row["solve_s"] > 0:
                     per.append(row["solve_ms_per_knot"])
                     cpu.append(row["plan_cpu_ms_per_knot"])
+                    names.append(Path(path).stem)
                 codes.append(row["exit_code"])
             rows.append({"corpus": label, "cases": len(paths), "solved": len(per),
                          "solve_ms_per_knot_median": float(np.median(per)) if per else 0.0,
                          "solve_ms_per_knot_p95": float(np.percentile(per, 95)) if per
                          else 0.0,
                          "solve_ms_per_knot_worst": max(per, default=0.0),
+                         "worst_case": names[int(np.argmax(per))] if per else "",
                          "plan_cpu_ms_per_knot_median": float(np.median(cpu)) if cpu
                          else 0.0,
                          "plan_cpu_ms_per_knot_worst": max(cpu, default=0.0),

@@ -321,6 +321,35 @@ def test_bench_page_robustness_block_is_from_a_full_run():
     assert total >= 100
 
 
+def _force_rows(ratio, median, worst):
+    plans = [{"knots": 2000, "variant": v, "solve_s": 0.2 * r, "solve_ms_per_knot": 0.1 * r,
+              "time_over_none": r, "repeats": 5, "status": "Solve_Succeeded", "feasible": 1,
+              "peak_force_N": f, "push_limit_N": lim}
+             for v, r, f, lim in (("none", 1.0, 0.0, "nan"), ("limits_set", 1.05, 41.0, 1000.0),
+                                  ("limits_binding", ratio, 37.9, 38.2))]
+    corpus = [{"corpus": c, "cases": 302, "solved": 222, "solve_ms_per_knot_median": median,
+               "solve_ms_per_knot_p95": 0.5, "solve_ms_per_knot_worst": worst,
+               "worst_case": "random__r199", "plan_cpu_ms_per_knot_median": median,
+               "plan_cpu_ms_per_knot_worst": worst, "exit_0": 119, "exit_1": 183, "exit_2": 0}
+              for c in ("no payload", "payload")]
+    return {"results": {"forces": plans + corpus}}
+
+
+def test_forces_block_states_each_target_honestly():
+    """The force rows' verdicts follow the numbers: the benchmark's worst ratio with force
+    rows against 1.5x, the payload corpus's median and worst against 0.3 and 1 ms."""
+    gen = _load_script("make_bench_table.py")
+    good = gen.render_forces(_force_rows(1.37, 0.13, 0.93))
+    assert "**met** (1.37×)" in good and "NOT" not in good
+    assert "**met** (0.13 ms)" in good and "**met** (0.93 ms, `random__r199`)" in good
+    assert "| 0.200 | 0.100 | 1.00 | Solve_Succeeded | yes | 0.0 | – |" in good
+    bad = gen.render_forces(_force_rows(1.6, 0.35, 1.2))
+    assert bad.count("**NOT met**") == 3, bad
+    block = _block(gen.FORCES_START, gen.FORCES_END)
+    assert "--quick" not in block and "**Force and power rows**" in block
+    assert block.count("\n| ") >= 7
+
+
 def test_operability_block_renders_its_rows():
     gen = _load_script("make_bench_table.py")
     rows = [{"workers": w, "records": 24, "duration_s": 30.0, "records_per_min": r,
