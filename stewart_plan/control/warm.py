@@ -5,10 +5,11 @@ A cold start's first tracking tick takes its plan the moment it is done, has not
 made in the slack before it, and catches every leg up: code the loop has not run yet
 (or not since it parked), whose first run costs more than its later ones (CPython
 specialises a function's code after a few calls; the core's caches lose what a parked
-loop does not touch).  At 500 Hz that tick took 1.9 ms of CPU time in its 2 ms period,
-against 0.5 ms for the ticks after it.  :func:`warm_up` runs that path on a plan made up
-here: :class:`~.controller.CausalController` calls it :data:`WARM_UP_PASSES` times when
-it is built and once in each parked period's slack.
+loop does not touch).  At 500 Hz that tick took 1.8-2.0 ms of CPU time in its 2 ms
+period, against at most 1.0-1.3 ms for the ticks after it; warmed, 0.95-1.4 ms (five
+runs each).  :func:`warm_up` runs that path on a plan made up here:
+:class:`~.controller.CausalController` calls it :data:`WARM_UP_PASSES` times when it is
+built and once in each parked period's slack.
 """
 from __future__ import annotations
 
@@ -26,12 +27,12 @@ WARM_UP_PASSES = 10
 
 
 def warm_up(ctrl, passes: int, bind: bool = False) -> None:
-    """(With ``bind``, a controller being built: first the loop's compiled kinematics
-    bound to their buffers.)  Run a tracking tick's work ``passes`` times on a made-up plan (2 mm up, rising at
+    """Run a tracking tick's work ``passes`` times on a made-up plan (2 mm up, rising at
     50 mm/s, on a base at rest: every leg catches up): the job's and the plan's hand-over
     codecs, :meth:`~.targets.TickTargets._aims`, the targets on the estimate and on the
     planned base with their saturated ones, and the guard's move and brake
-    (:meth:`~.guard.LimitGuard.move_reason`) from the legs' state.
+    (:meth:`~.guard.LimitGuard.move_reason`) from the legs' state.  With ``bind`` (a
+    controller being built), first the loop's compiled kinematics bound to their buffers.
 
     Nothing here changes a run: these are the loop's functions on numbers of their own,
     and what the guard keeps between ticks (the last brake's pose, the checked move's
