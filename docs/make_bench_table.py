@@ -325,7 +325,9 @@ def render_robustness(data: dict, machine: str | None = None) -> str:
               "(1-minute load average "
               f"{load:.2f} when it started). Solve time per knot is `solver.solve_time_s` / "
               "knots over the cases that needed a solve (not those whose reference is "
-              "feasible as it is); wall time covers loading, planning and checking.", ""]
+              "feasible as it is); a case over 0.5 ms per knot is solved twice more at the "
+              "end of the run and counted at the median of its three solves (the same plan "
+              "each time); wall time covers loading, planning and checking.", ""]
     if total.get("smoothed"):
         lines += [f"Setpoints: {total['smoothed']} plans smoothed (homing and parking "
                   f"included) and checked; exports refused though the plan keeps every "
@@ -441,8 +443,8 @@ def render_forces(data: dict, machine: str | None = None) -> str:
     if corpus:
         pay = next((r for r in corpus if r["corpus"] == "payload"), corpus[-1])
         lines += [f"**The robustness corpus with a payload** (the same run): every case "
-                  f"planned as by `bench --only robustness`, then again with the 20 kg "
-                  f"payload added to each. Targets with the payload: median ≤ "
+                  f"planned as by `bench --only robustness` (a slow case counted at the median "
+                  f"of three solves), then again with the 20 kg payload added to each. Targets with the payload: median ≤ "
                   f"{ROBUST_MEDIAN_MS:g} ms per knot: "
                   f"{_met(pay['solve_ms_per_knot_median'] <= ROBUST_MEDIAN_MS)} "
                   f"({pay['solve_ms_per_knot_median']:.2f} ms); worst ≤ "

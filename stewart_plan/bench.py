@@ -471,9 +471,12 @@ def robustness_section(quick: bool) -> list[dict]:
     :func:`stewart_plan.robustness.independent_check`: one row per case
     (``kind = "case"``), then one per family and one for all (``kind = "family"``); the
     random family's plans are smoothed and their setpoints checked too (``refused``).
-    ``quick``: the fast subset (12 cases, 3-8 s horizons)."""
+    The cases slower than :data:`~stewart_plan.robustness.RETIME_MS_PER_KNOT` are timed
+    twice more at the end, each counted at the median of its three solves
+    (:func:`~stewart_plan.robustness.retime`).  ``quick``: the fast subset (12 cases, 3-8 s
+    horizons)."""
     from .robustness import run_corpus
-    return run_corpus(subset="quick" if quick else None)
+    return run_corpus(subset="quick" if quick else None, retimed=True)
 
 
 # --------------------------------------------------------------------------- operability

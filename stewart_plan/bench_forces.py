@@ -93,11 +93,12 @@ def force_corpus_benchmark(subset=None, seed: int = 0) -> list[dict]:
     planner, as the robustness section counts them), the same of the planning's CPU
     time (``plan_cpu_ms_per_knot_*``: this process's work alone, on a shared machine),
     the case of the worst solve (``worst_case``) and how many cases exit 0, 1 and 2 (as
-    the CLI would); a progress bar per run."""
+    the CLI would); a progress bar per run.  The slow cases are timed again and counted
+    at their median, as in the robustness section (:func:`.robustness.retime`)."""
     import tempfile
     from pathlib import Path
     from tqdm import tqdm
-    from .robustness import load_generator, run_case
+    from .robustness import load_generator, retime, run_case
     gen = load_generator()
     rows = []
     with tempfile.TemporaryDirectory(prefix="stewart_forces_") as folder:
@@ -109,14 +110,15 @@ def force_corpus_benchmark(subset=None, seed: int = 0) -> list[dict]:
                     if "[payload]" not in text:
                         Path(path).write_text(text + "\n[payload]\n" + "".join(
                             f"{k} = {v}\n" for k, v in FORCE_PAYLOAD.items()))
-            per, cpu, kins, codes, names = [], [], {}, [], []
-            for path in tqdm(paths, desc=f"forces corpus, {label}", unit="case", leave=False):
-                row = run_case(path, kins).row
-                if row["solve_s"] > 0:
-                    per.append(row["solve_ms_per_knot"])
-                    cpu.append(row["plan_cpu_ms_per_knot"])
-                    names.append(Path(path).stem)
-                codes.append(row["exit_code"])
+            kins = {}
+            case_rows = [run_case(path, kins).row for path in
+                         tqdm(paths, desc=f"forces corpus, {label}", unit="case", leave=False)]
+            retime(case_rows, paths, kins)
+            solved = [r for r in case_rows if r["solve_s"] > 0]
+            per = [r["solve_ms_per_knot"] for r in solved]
+            cpu = [r["plan_cpu_ms_per_knot"] for r in solved]
+            names = [Path(r["case"]).stem for r in solved]
+            codes = [r["exit_code"] for r in case_rows]
             rows.append({"corpus": label, "cases": len(paths), "solved": len(per),
                          "solve_ms_per_knot_median": float(np.median(per)) if per else 0.0,
                          "solve_ms_per_knot_p95": float(np.percentile(per, 95)) if per

@@ -43,6 +43,10 @@ if TYPE_CHECKING:
 GENERATOR = Path(__file__).resolve().parent.parent / "problems" / "robustness" / "generate.py"
 #: a solve slower than this per knot is listed as slow (the worst case's time budget)
 SLOW_MS_PER_KNOT = 1.0
+#: a case slower than this per knot (ms) is timed :data:`RETIMES` times more at the end of
+#: a corpus run (:func:`retime`); its solve counts at the median of its runs
+RETIME_MS_PER_KNOT = 0.5
+RETIMES = 2
 #: safety factors on the truncation-error estimates of :func:`fd_rates`
 SPEED_FACTOR = 2.0
 ACCEL_FACTOR = 4.0
@@ -462,12 +466,40 @@ def _least(rows: list[dict], key: str):
     return min(vals) if vals else None
 
 
+def retime(rows: list[dict], paths, kins: dict | None = None,
+           above_ms: float = RETIME_MS_PER_KNOT, times: int = RETIMES) -> None:
+    """Time the case rows ``rows`` (of :func:`run_case`, planned from ``paths``) slower
+    than ``above_ms`` per knot ``times`` times more, each pass over all of them after the
+    last (minutes apart on the full corpus), and count each at the median of its runs, in
+    place: ``solve_s``, ``solve_ms_per_knot`` and ``plan_cpu_ms_per_knot`` become the
+    medians, ``solve_s_runs`` lists every run's solve (s).  On a shared machine one solve
+    spreads by about 20 % from run to run, and a slow phase of the host doubles it for
+    minutes; a plan is the same bit for bit each time (``repeat_differs`` = 1 where a
+    repeat's status, exit code or limit excesses differ: a defect)."""
+    by_name = {Path(p).name: p for p in paths}
+    slow = [r for r in rows if r.get("solve_ms_per_knot", 0.0) > above_ms
+            and r.get("case") in by_name]
+    same = ("status", "exit_code", "speed_over_mm_s", "accel_over_mm_s2")
+    for _ in range(times):
+        for r in slow:
+            again = run_case(by_name[r["case"]], kins, setpoints=False).row
+            r.setdefault("solve_s_runs", [r["solve_s"]]).append(again["solve_s"])
+            r.setdefault("_cpu_runs", [r["plan_cpu_ms_per_knot"]]).append(
+                again["plan_cpu_ms_per_knot"])
+            if any(again[k] != r[k] for k in same):
+                r["repeat_differs"] = 1
+    for r in slow:
+        r["solve_s"] = float(np.median(r["solve_s_runs"]))
+        r["solve_ms_per_knot"] = 1e3 * r["solve_s"] / r["knots"]
+        r["plan_cpu_ms_per_knot"] = float(np.median(r.pop("_cpu_runs")))
+
+
 def run_corpus(folder=None, seed: int = 0, subset=None, progress: bool = True,
-               outdir=None) -> list[dict]:
+               outdir=None, retimed: bool = False) -> list[dict]:
     """Write the corpus (into ``folder``, or a temporary folder removed afterwards),
     plan and check every case; returns the case rows (``kind = "case"``) followed by
     :func:`family_rows`.  ``outdir``: also write each case's plan.csv/report.json into
-    ``outdir/<case>/``."""
+    ``outdir/<case>/``.  ``retimed``: the slow cases timed again (:func:`retime`)."""
     import os
     import tempfile
     gen = load_generator()
@@ -493,6 +525,8 @@ def run_corpus(folder=None, seed: int = 0, subset=None, progress: bool = True,
                 bar.update(1)
         if bar is not None:
             bar.close()
+        if retimed:
+            retime(rows, paths, kins)
     finally:
         if tmp is not None:
             tmp.cleanup()
@@ -516,7 +550,8 @@ FAMILY_COLUMNS = ("family", "cases", "exit0", "exit1", "exit2", "no_plan", "case
 def notable(rows: list[dict]) -> list[dict]:
     """The case rows that need a look: exit 2, no plan, a limit broken by the
     independent check, NaN, not converged, setpoints refused though the plan keeps
-    every limit, or slower than ``SLOW_MS_PER_KNOT``; each with a ``why`` list."""
+    every limit, slower than ``SLOW_MS_PER_KNOT``, or a repeat's plan not the same
+    (:func:`retime`); each with a ``why`` list."""
     out = []
     for r in rows:
         if r.get("kind") != "case":
@@ -536,6 +571,8 @@ def notable(rows: list[dict]) -> list[dict]:
             why.append(f"export refused: setpoints break {r['sp_break']}")
         if r["solve_ms_per_knot"] > SLOW_MS_PER_KNOT:
             why.append(f"slow {r['solve_ms_per_knot']:.2f} ms/knot")
+        if r.get("repeat_differs"):
+            why.append("a repeat's plan differs")
         if why:
             out.append(dict(r, why=why))
     return out

@@ -24,6 +24,7 @@ import pytest
 from stewart_plan import pipeline, smoothing
 from stewart_plan.cli import main
 from stewart_plan.problem import load_problem
+from stewart_plan import robustness as R
 from stewart_plan.robustness import (fd_rates, family_rows, independent_check, load_generator,
                                      run_case)
 from helpers import spy_window_solves, write
@@ -489,6 +490,46 @@ def test_bench_cli_robustness_section_writes_rows(tmp_path, capsys, monkeypatch)
     assert len(cases) == 2 and fams["all"]["cases"] == 2
     assert all(r["exit_code"] in (0, 1) and r["breaks"] == 0 for r in cases)
     assert fams["all"]["exit0"] + fams["all"]["exit1"] == 2
+
+
+def test_retime_counts_a_slow_case_at_the_median_of_its_solves(tmp_path, monkeypatch):
+    """:func:`robustness.retime` solves the cases over its threshold again, each pass after
+    the last, and counts each at the median of its runs; the rest keep their one solve;
+    a repeat whose plan differs is flagged (and listed among the notable cases)."""
+    paths = GEN.write_corpus(tmp_path, subset="quick")[:3]
+    kins = {}
+    rows = [R.run_case(p, kins, setpoints=False).row for p in paths]
+    solved = [r for r in rows if r["solve_s"] > 0]
+    assert solved
+    first = {r["case"]: r["solve_s"] for r in rows}
+    order = []
+    real = R.run_case
+
+    def timed(path, kin_cache=None, outdir=None, setpoints=None):
+        order.append(Path(path).name)
+        return real(path, kin_cache, outdir, setpoints)
+    monkeypatch.setattr(R, "run_case", timed)
+    slowest = max(solved, key=lambda r: r["solve_ms_per_knot"])
+    above = min(r["solve_ms_per_knot"] for r in solved) - 1e-12
+    R.retime(rows, paths, kins, above_ms=above, times=2)
+    names = [r["case"] for r in solved]
+    assert order == names + names                    # pass after pass
+    for r in rows:
+        if r["case"] in names:
+            runs = r["solve_s_runs"]
+            assert len(runs) == 3 and runs[0] == first[r["case"]]
+            assert r["solve_s"] == float(np.median(runs))
+            assert r["solve_ms_per_knot"] == 1e3 * r["solve_s"] / r["knots"]
+            assert not r.get("repeat_differs")
+        else:
+            assert "solve_s_runs" not in r and r["solve_s"] == first[r["case"]]
+    # a repeat that plans otherwise is a defect, and says so
+    monkeypatch.setattr(R, "run_case", lambda *a, **k: type("C", (), {
+        "row": dict(slowest, status="Maximum_Iterations_Exceeded")})())
+    again = [dict(slowest)]
+    R.retime(again, paths, kins, above_ms=0.0, times=1)
+    assert again[0]["repeat_differs"] == 1
+    assert "a repeat's plan differs" in R.notable([dict(again[0], kind="case")])[0]["why"]
 
 
 def test_run_case_rows_for_bad_input_and_a_crash(tmp_path, monkeypatch):
