@@ -43,10 +43,8 @@ if TYPE_CHECKING:
 GENERATOR = Path(__file__).resolve().parent.parent / "problems" / "robustness" / "generate.py"
 #: a solve slower than this per knot is listed as slow (the worst case's time budget)
 SLOW_MS_PER_KNOT = 1.0
-#: a case slower than this per knot (ms) is timed :data:`RETIMES` times more at the end of
-#: a corpus run (:func:`retime`); its solve counts at the median of its runs
-RETIME_MS_PER_KNOT = 0.5
-RETIMES = 2
+#: a case slower than this (ms per knot) is solved RETIMES times more (:func:`retime`)
+RETIME_MS_PER_KNOT, RETIMES = 0.5, 2
 #: safety factors on the truncation-error estimates of :func:`fd_rates`
 SPEED_FACTOR = 2.0
 ACCEL_FACTOR = 4.0
@@ -468,17 +466,15 @@ def _least(rows: list[dict], key: str):
 
 def retime(rows: list[dict], paths, kins: dict | None = None,
            above_ms: float = RETIME_MS_PER_KNOT, times: int = RETIMES) -> None:
-    """Time the case rows ``rows`` (of :func:`run_case`, planned from ``paths``) slower
-    than ``above_ms`` per knot ``times`` times more, each pass over all of them after the
-    last (minutes apart on the full corpus), and count each at the median of its runs, in
-    place: ``solve_s``, ``solve_ms_per_knot`` and ``plan_cpu_ms_per_knot`` become the
-    medians, ``solve_s_runs`` lists every run's solve (s).  On a shared machine one solve
-    spreads by about 20 % from run to run, and a slow phase of the host doubles it for
-    minutes; a plan is the same bit for bit each time (``repeat_differs`` = 1 where a
-    repeat's status, exit code or limit excesses differ: a defect)."""
+    """Solve the case rows ``rows`` (of :func:`run_case`, from ``paths``) slower than
+    ``above_ms`` per knot ``times`` times more, pass after pass, and count each at the
+    median of its runs, in place (``solve_s``, ``solve_ms_per_knot``,
+    ``plan_cpu_ms_per_knot``; ``solve_s_runs`` every run's solve, s): one solve spreads
+    by about 20 % on a shared machine.  A repeat plans the same bits (``repeat_differs``
+    = 1 where its status, exit code or limit excesses differ: a defect)."""
     by_name = {Path(p).name: p for p in paths}
-    slow = [r for r in rows if r.get("solve_ms_per_knot", 0.0) > above_ms
-            and r.get("case") in by_name]
+    slow = [r for r in rows if r.get("solve_ms_per_knot", 0.0) > above_ms and
+            r.get("case") in by_name]
     same = ("status", "exit_code", "speed_over_mm_s", "accel_over_mm_s2")
     for _ in range(times):
         for r in slow:
@@ -508,23 +504,16 @@ def run_corpus(folder=None, seed: int = 0, subset=None, progress: bool = True,
         tmp = tempfile.TemporaryDirectory(prefix="stewart_robustness_")
         folder = tmp.name
     try:
+        from tqdm import tqdm
         paths = gen.write_corpus(folder, seed=seed, subset=subset)
-        bar = None
-        if progress:
-            from tqdm import tqdm
-            bar = tqdm(total=len(paths), desc="robustness", unit="case")
         rows, kins = [], {}
         load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-        for path in paths:
-            if bar is not None:
+        with tqdm(paths, desc="robustness", unit="case", disable=not progress) as bar:
+            for path in bar:
                 bar.set_postfix_str(Path(path).stem[:40])
-            od = None if outdir is None else Path(outdir) / Path(path).stem
-            res = run_case(path, kins, od)
-            rows.append(dict({"kind": "case"}, **res.row, seed=seed))
-            if bar is not None:
-                bar.update(1)
-        if bar is not None:
-            bar.close()
+                od = None if outdir is None else Path(outdir) / Path(path).stem
+                res = run_case(path, kins, od)
+                rows.append(dict({"kind": "case"}, **res.row, seed=seed))
         if retimed:
             retime(rows, paths, kins)
     finally:
