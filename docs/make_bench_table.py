@@ -59,7 +59,8 @@ IK_MODE_TEXT = {
     "numpy_blocked": "numpy in cache-sized blocks",
     "map": "CasADi `map`, numpy↔DM conversion",
     "jit": "CasADi JIT (`-O3`), `Function.buffer()`",
-    "compiled_1thread": "own C kernel (CasADi C + batch loop), 1 thread",
+    "compiled_1thread": "own C kernel (CasADi C + batch loop; sin, cos, asin from libmvec "
+                        "where the host has it), 1 thread",
     "compiled": "own C kernel, OpenMP on every core",
     "compiled_1thread_constant": "the same, geometry compiled in as constants, 1 thread",
     "compiled_constant": "the same, geometry compiled in as constants",

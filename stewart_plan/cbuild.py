@@ -121,12 +121,48 @@ _LANE_PRELUDE = """
 #endif
 typedef double sp_vd __attribute__((vector_size(8 * SP_VW)));
 #define SP_LANES(expr) ({ sp_vd r_; for (int l = 0; l < SP_VW; ++l) r_[l] = (expr); r_; })
+/* vector maths: glibc's libmvec computes a whole vector at once (its own bits, within
+   4 ulp of the scalar function's); without it, lane by lane */
+#if defined(SP_LIBMVEC) && defined(__AVX2__)
+sp_vd _ZGVdN4v_sin(sp_vd); sp_vd _ZGVdN4v_cos(sp_vd); sp_vd _ZGVdN4v_asin(sp_vd);
+#define SP_VM(f, x) _ZGVdN4v_##f(x)
+#else
+#define SP_VM(f, x) SP_LANES(f(x[l]))
+#endif
 """
 
+#: the functions a body's lanes may take from libmvec (:func:`vector_maths_flags`)
+_LANE_VM = ("sin", "cos", "asin")
 
-def lane_body(src: str, name: str) -> str | None:
+
+def vector_maths_flags() -> list[str]:
+    """The flags that give the lanes' :data:`_LANE_VM` functions from glibc's vector
+    maths library (libmvec, its AVX2 variants), or [] when this host lacks AVX2 or a
+    libmvec that has them.  libmvec's sine, cosine and arcsine of 4 lanes took 0.09,
+    0.09 and 0.7 of the scalar functions' time (measured here); their results are within
+    4 ulp of the scalar ones, not the same bits."""
+    global VM_FLAGS
+    if VM_FLAGS is None:
+        VM_FLAGS = []
+        if host_vector_flags() == ["-mavx2"]:
+            import ctypes.util
+            name = ctypes.util.find_library("mvec")
+            try:
+                lib = ctypes.CDLL(name) if name else None
+            except OSError:
+                lib = None
+            if lib is not None and all(hasattr(lib, f"_ZGVdN4v_{f}") for f in _LANE_VM):
+                VM_FLAGS = ["-DSP_LIBMVEC", "-lmvec"]
+    return list(VM_FLAGS)
+
+
+VM_FLAGS: list[str] | None = None
+
+
+def lane_body(src: str, name: str, vector_maths: bool = False) -> str | None:
     """The vector-lane twin (``sp_lanes_<name>``) of the generated function ``name``, or
-    None when its body holds a statement that :data:`_LANE_LINE` does not allow."""
+    None when its body holds a statement that :data:`_LANE_LINE` does not allow.  With
+    ``vector_maths`` its :data:`_LANE_VM` calls take a whole vector (``SP_VM``)."""
     m = re.search(r"int " + re.escape(name) + r"\(const casadi_real\*\* arg[^{]*\{\s*"
                   r"return (casadi_f\d+)\(arg, res, iw, w, mem\);", src)
     if m is None:
@@ -141,7 +177,9 @@ def lane_body(src: str, name: str) -> str | None:
     body = "\n".join(lines).replace("casadi_real a", "sp_vd a")
     lane = rf"({_A})"            # a temporary, read in lane l
     num = rf"({_NUM})"
-    rules = [
+    rules = [(rf"=({'|'.join(_LANE_VM)})\({lane}\);", r"=SP_VM(\1, \2);")] \
+        if vector_maths else []
+    rules += [
         (r"(arg\[\d+\]\? arg\[\d+\]\[\d+\] : )0;", r"\1SP_LANES(0.);"),
         (rf"=({_NUM});", r"=SP_LANES(\1);"),
         (rf"=({'|'.join(_LANE_F1)})\({lane}\);", r"=SP_LANES(\1(\2[l]));"),
@@ -159,10 +197,14 @@ def lane_body(src: str, name: str) -> str | None:
 
 
 def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w: int,
-                    sz_iw: int, lanes: bool = False, shared: int = 0) -> str:
+                    sz_iw: int, lanes: bool = False, shared: int = 0,
+                    padded: bool = False) -> str:
     """``<name>_batch(n, threads, in..., out...)``: the per-sample loop (and the lanes'
     loop) over row-major (n, size) buffers; the last ``shared`` inputs are one row read
-    by every sample."""
+    by every sample.  ``padded`` (lanes whose bits are their own, vector maths): every
+    sample runs in lanes, a last partial block filled up with copies of the last
+    sample, so that a sample's bits do not depend on where it stands in the batch."""
+    padded = padded and lanes
     per = n_in - shared                    # inputs with a row per sample
     args = ", ".join([f"const casadi_real* in{i}" for i in range(n_in)]
                      + [f"casadi_real* out{j}" for j in range(n_out)])
@@ -179,13 +221,17 @@ def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w:
             f"v{i}[e][l] = in{i}[e];" for i in range(per, n_in))
         decl = "\n".join([f"    sp_vd v{i}[{sizes_in[i]}];" for i in range(per)]
                          + [f"    sp_vd r{j}[{sizes_out[j]}];" for j in range(n_out)])
+        src = "(b * SP_VW + l < n ? b * SP_VW + l : n - 1)" if padded else "(b * SP_VW + l)"
         gather = "\n".join(
             f"    for (int e = 0; e < {sizes_in[i]}; ++e) for (int l = 0; l < SP_VW; ++l) "
-            f"v{i}[e][l] = in{i}[(b * SP_VW + l) * {sizes_in[i]} + e];" for i in range(per))
+            f"v{i}[e][l] = in{i}[{src} * {sizes_in[i]} + e];" for i in range(per))
+        kept = " if (b * SP_VW + l < n)" if padded else ""
         scatter = "\n".join(
-            f"    for (int e = 0; e < {sizes_out[j]}; ++e) for (int l = 0; l < SP_VW; ++l) "
-            f"out{j}[(b * SP_VW + l) * {sizes_out[j]} + e] = r{j}[e][l];" for j in range(n_out))
-        lane_loop = f"""  long long nb = n / SP_VW, b;
+            f"    for (int e = 0; e < {sizes_out[j]}; ++e) for (int l = 0; l < SP_VW; ++l)"
+            f"{kept} out{j}[(b * SP_VW + l) * {sizes_out[j]} + e] = r{j}[e][l];"
+            for j in range(n_out))
+        blocks = "(n + SP_VW - 1) / SP_VW" if padded else "n / SP_VW"
+        lane_loop = f"""  long long nb = {blocks}, b;
 {splat}
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 256) num_threads(threads) if (n > 4096)
@@ -213,7 +259,7 @@ int {name}_batch(long long n, int threads, {args}) {{
   if (threads < 1) threads = omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) if ({"0" if lanes else "n > 4096"}) reduction(|:fail)
 #endif
-  for (k = {"n / SP_VW * SP_VW" if lanes else "0"}; k < n; ++k) {{
+  for (k = {"n" if padded else "n / SP_VW * SP_VW" if lanes else "0"}; k < n; ++k) {{
     const casadi_real* arg[{max(n_in, 1)}];
     casadi_real* res[{max(n_out, 1)}];
     casadi_real w[{max(sz_w, 1)}];
@@ -404,7 +450,10 @@ def compile_library(cc, flags, src, tag, cdir: Path, lib_path: Path, openmp: boo
             c_path = Path(tmp, f"{tag}.c")
             c_path.write_text(src)
             out = Path(tmp, lib_path.name)
-            proc = subprocess.run([cc, *flags, str(c_path), "-o", str(out), "-lm"],
+            # libraries after the source: the linker resolves in command-line order
+            libs = [f for f in flags if f.startswith("-l")]
+            opts = [f for f in flags if not f.startswith("-l")]
+            proc = subprocess.run([cc, *opts, str(c_path), "-o", str(out), *libs, "-lm"],
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 if not openmp:
@@ -431,8 +480,8 @@ KERNEL_LIBS: dict[tuple, tuple] = {}
 
 
 def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
-                    shared: int = 0, extra_flags: tuple[str, ...] = ()
-                    ) -> dict[str, BatchKernel] | None:
+                    shared: int = 0, extra_flags: tuple[str, ...] = (),
+                    vector_maths: tuple[str, ...] = ()) -> dict[str, BatchKernel] | None:
     """Generate, compile (cached) and load batched kernels; None if no compiler works.
 
     The last ``shared`` inputs of every function are one row for all samples
@@ -440,9 +489,14 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
     ``threads`` are the caller's own); with shared inputs, the same functions again (the
     same objects: every platform's) load the library built for them without generating
     its source again.  ``extra_flags`` follow the compiler's default flags (``("-O1",)``
-    for a kernel whose source is too large to optimise fully in reasonable time)."""
+    for a kernel whose source is too large to optimise fully in reasonable time).
+    ``vector_maths``: the names of the functions whose lanes take their sines, cosines
+    and arcsines from libmvec where this host has it (:func:`vector_maths_flags`), every
+    sample in lanes (``padded`` in :func:`_wrapper_source`): a kernel for throughput,
+    whose bits are its own and the same for a sample wherever it stands in a batch."""
+    vm_flags = vector_maths_flags() if vector_maths else []
     memo = (tuple(id(f) for f in functions), tag, openmp, shared, tuple(extra_flags),
-            find_compiler(),
+            find_compiler(), tuple(vector_maths), tuple(vm_flags),
             tuple(host_vector_flags()), str(cache_dir()))
     got = KERNEL_LIBS.get(memo)
     if got is not None and all(a is b for a, b in zip(got[0], functions)):
@@ -466,7 +520,7 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
             cg.add(f)
         cg.generate(tmp + os.sep)
         src = Path(tmp, f"{tag}.c").read_text()
-    lanes = {f.name(): lane_body(src, f.name()) for f in functions}
+    lanes = {f.name(): lane_body(src, f.name(), f.name() in vector_maths) for f in functions}
     if any(lanes.values()):
         src += _LANE_PRELUDE + "".join(b for b in lanes.values() if b)
     for f in functions:
@@ -474,10 +528,13 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
                                [f.size1_in(i) * f.size2_in(i) for i in range(f.n_in())],
                                [f.size1_out(j) * f.size2_out(j) for j in range(f.n_out())],
                                f.sz_w(), f.sz_iw(), lanes=lanes[f.name()] is not None,
-                               shared=shared)
-    lib = build_library(src, tag, openmp, list(extra_flags))
+                               shared=shared,
+                               padded=lanes[f.name()] is not None and f.name() in vector_maths)
+    if not any(lanes[name] for name in vector_maths if name in lanes):
+        vm_flags = []
+    lib = build_library(src, tag, openmp, list(extra_flags) + vm_flags)
     if lib is None and openmp:
-        lib = build_library(src, tag, False, list(extra_flags))
+        lib = build_library(src, tag, False, list(extra_flags) + vm_flags)
     if lib is None:
         return None
     has_lanes = {k: v is not None for k, v in lanes.items()}

@@ -6,7 +6,8 @@ automatic differentiation.  :class:`Kinematics` compiles the per-pose functions 
 (for every platform: see below) and evaluates them over whole trajectories:
 
 * ``compiled`` (default when a C compiler exists): CasADi-generated C inside an OpenMP
-  loop over samples that reads and writes numpy buffers in place;
+  loop over samples that reads and writes numpy buffers in place (the fast path's
+  sines, cosines and arcsines from libmvec where the host has it: ``vector_maths``);
 * ``map``: ``Function.map`` with numpy <-> DM conversion (no compiler needed);
 * ``jit``: CasADi's own JIT of the mapped function, called through ``Function.buffer``.
 
@@ -15,7 +16,7 @@ The geometry enters the compiled kernels as parameters: one flat vector ``p``
 :data:`~stewart_plan.geometry.PARAMETER_BLOCKS`) is an input of every kernel, shared by
 all samples, so the generated C does not depend on the platform and is compiled once
 (``geometry="constant"`` bakes the numbers in: one build per geometry, the benchmark's
-baseline; the exported C of :mod:`stewart_plan.codegen` bakes them in too).
+baseline, as does the exported C of :mod:`stewart_plan.codegen`).
 
 Conventions (docs/design.md §1): pose ``q = (x, y, z, thx, thy, thz)`` in {abs}, SI units;
 ``R_U = Rx Ry Rz`` (upper), ``R_B = Rz Ry Rx`` (lower, ship convention).
@@ -386,7 +387,8 @@ class Kinematics:
         self._kernels = self._tick = None
         if mode in ("auto", "compiled"):
             from .cbuild import compile_kernels
-            self._kernels = compile_kernels([self._f_fast, self._f_full], tag, shared=shared)
+            self._kernels = compile_kernels([self._f_fast, self._f_full], tag, shared=shared,
+                                            vector_maths=("sp_legs_fast",))
             if self._kernels is None:
                 if mode == "compiled":
                     raise RuntimeError("no working C compiler for mode='compiled'")
@@ -420,11 +422,8 @@ class Kinematics:
         return [np.asarray(o).T.copy() for o in outs]
 
     def _eval_jit(self, fn: ca.Function, arrays) -> list[np.ndarray]:
-        """CasADi JIT of ``fn.map(N)``, called through ``Function.buffer`` (zero copy).
-
-        (N, n) C-contiguous arrays are exactly the (n, N) column-major matrices the
-        mapped function reads, so the memoryviews are passed as they are.
-        """
+        """CasADi JIT of ``fn.map(N)`` through ``Function.buffer``, zero copy: (N, n)
+        C-contiguous arrays are the (n, N) column-major matrices the mapped function reads."""
         n = arrays[0].shape[0]
         key = (fn.name(), n)
         shared = [] if self._p is None else [len(arrays)]   # p: one column for all
@@ -452,7 +451,8 @@ class Kinematics:
         """Lengths, strokes, psi, gamma and tilt only: the fast path for long trajectories.
 
         ``upper`` and ``lower`` are (6,) or (N, 6) poses (m, rad); ``lower`` None
-        means the base at rest at the origin.
+        means the base at rest at the origin.  The values are :meth:`inverse`'s to a few
+        units of the last place (compiled: its sines and arcsines are libmvec's).
         """
         single = np.ndim(upper) == 1 and (lower is None or np.ndim(lower) == 1)
         qU = _as_poses(upper, "upper")

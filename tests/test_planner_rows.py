@@ -306,6 +306,42 @@ def test_ik_kernels_in_lanes_give_the_one_pose_bits(rng):
             assert out.tobytes() == np.vstack([o[j] for o in one]).tobytes(), (name, j)
 
 
+def test_fast_ik_kernel_in_vector_maths_gives_a_pose_its_bits_wherever_it_stands(rng,
+                                                                                 monkeypatch):
+    """The fast path's kernel takes its sines, cosines and arcsines from libmvec where the
+    host has it, every pose in lanes: a pose gets the same bits in any batch (its place,
+    the batch's size, a last partial block's padding), within 1e-15 of the one-pose code
+    (CasADi's own evaluation), whose bits it gives exactly without libmvec."""
+    from stewart_plan import cbuild
+    from stewart_plan.kinematics import _SHARED
+    platform = Platform.paper()
+    n = 23
+    qU = platform.home_pose() + 0.03 * rng.standard_normal((n, 6))
+    qB = 0.03 * rng.standard_normal((n, 6))
+    p = platform_parameters(platform)
+    kin = Kinematics(platform, mode="compiled")
+    one_pose = kin.legs(qU, qB, mode="map")
+    names = ("length", "stroke", "psi", "gamma", "tilt")
+
+    def check(ker):
+        full = ker(qU, qB, p)
+        for start, size in ((0, 1), (0, 2), (3, 5), (7, 13), (22, 1), (1, 22)):
+            part = ker(qU[start:start + size], qB[start:start + size], p)
+            for a, b in zip(part, full):
+                assert a.tobytes() == b[start:start + size].tobytes(), (start, size)
+        for a, name in zip(full, names):
+            np.testing.assert_allclose(a, getattr(one_pose, name), rtol=0, atol=1e-15)
+        return [a.tobytes() == getattr(one_pose, k).tobytes() for a, k in zip(full, names)]
+
+    same = check(kin.kernels["sp_legs_fast"])
+    if cbuild.vector_maths_flags():
+        assert not any(same)                # libmvec's own rounding, in every output
+    monkeypatch.setattr(cbuild, "VM_FLAGS", [])
+    plain = cbuild.compile_kernels([_SHARED["ik"]["sp_legs_fast"]], "sp_kin_plain", shared=1,
+                                   vector_maths=("sp_legs_fast",))["sp_legs_fast"]
+    assert all(check(plain))
+
+
 def test_lanes_only_for_the_statements_they_know():
     """Arithmetic stays vector arithmetic, comparisons and selections go lane by lane,
     and a generated body with a statement the lanes do not know (a work array, another
@@ -324,6 +360,10 @@ def test_lanes_only_for_the_statements_they_know():
     assert "a1=SP_LANES(a1[l]<a0[l]);" in ok        # a comparison lane by lane
     ok = cbuild.lane_body(body.format("a1=(a0?a1:0);") + head, "f")
     assert "a1=SP_LANES(a0[l]?a1[l]:0);" in ok
+    ok = cbuild.lane_body(body.format("a1=sin(a0);") + head, "f")
+    assert "a1=SP_LANES(sin(a0[l]));" in ok         # a maths call lane by lane,
+    ok = cbuild.lane_body(body.format("a1=sin(a0);") + head, "f", vector_maths=True)
+    assert "a1=SP_VM(sin, a0);" in ok               # or on the vector (libmvec)
     assert cbuild.lane_body(body.format("w[0]=a1;") + head, "f") is None
     assert cbuild.lane_body(body.format("a1=casadi_dot(a0);") + head, "f") is None
 
