@@ -313,7 +313,6 @@ def test_fast_ik_kernel_in_vector_maths_gives_a_pose_its_bits_wherever_it_stands
     the batch's size, a last partial block's padding), within 1e-15 of the one-pose code
     (CasADi's own evaluation), whose bits it gives exactly without libmvec."""
     from stewart_plan import cbuild
-    from stewart_plan.kinematics import _SHARED
     platform = Platform.paper()
     n = 23
     qU = platform.home_pose() + 0.03 * rng.standard_normal((n, 6))
@@ -337,7 +336,7 @@ def test_fast_ik_kernel_in_vector_maths_gives_a_pose_its_bits_wherever_it_stands
     if cbuild.vector_maths_flags():
         assert not any(same)                # libmvec's own rounding, in every output
     monkeypatch.setattr(cbuild, "VM_FLAGS", [])
-    plain = cbuild.compile_kernels([_SHARED["ik"]["sp_legs_fast"]], "sp_kin_plain", shared=1,
+    plain = cbuild.compile_kernels([kin.kernels["sp_legs_fast"].fn], "sp_kin_plain", shared=1,
                                    vector_maths=("sp_legs_fast",))["sp_legs_fast"]
     assert all(check(plain))
 
