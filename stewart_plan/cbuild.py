@@ -8,7 +8,8 @@ compiled once with the system C compiler and cached by a hash of the source.  A
 function whose generated body is plain arithmetic, maths calls, comparisons and
 selections (the planner's knot model, the inverse kinematics) also gets a twin that runs
 4 samples at once in vector lanes (2 without AVX2), with the same bits
-(:func:`lane_body`).  A function's last ``shared`` inputs (the platform's parameters)
+(:func:`lane_body`), unless its maths calls take libmvec's vector functions
+(``vector_maths``, its own bits).  A function's last ``shared`` inputs (the platform's parameters)
 are one row for all samples: the C reads them in place (broadcast to every lane), so
 the generated source, and its compiled library, is the same whatever their values.
 
@@ -213,7 +214,7 @@ def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w:
     res_set = "\n".join(f"    res[{j}] = out{j} + k * {sizes_out[j]};" for j in range(n_out))
     lane_loop = ""
     if lanes:   # whole blocks of SP_VW samples in lanes; the last few above, one by one
-                # and on one thread
+                # and on one thread (padded: in one more block)
         # a shared input in every lane, once for the whole batch (read only)
         splat = "\n".join(
             f"  sp_vd v{i}[{sizes_in[i]}];\n"
@@ -494,6 +495,8 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
     and arcsines from libmvec where this host has it (:func:`vector_maths_flags`), every
     sample in lanes (``padded`` in :func:`_wrapper_source`): a kernel for throughput,
     whose bits are its own and the same for a sample wherever it stands in a batch."""
+    if isinstance(vector_maths, str):
+        raise TypeError("vector_maths: a tuple of function names")
     vm_flags = vector_maths_flags() if vector_maths else []
     memo = (tuple(id(f) for f in functions), tag, openmp, shared, tuple(extra_flags),
             find_compiler(), tuple(vector_maths), tuple(vm_flags),
@@ -532,9 +535,14 @@ def compile_kernels(functions: list[ca.Function], tag: str, openmp: bool = True,
                                padded=lanes[f.name()] is not None and f.name() in vector_maths)
     if not any(lanes[name] for name in vector_maths if name in lanes):
         vm_flags = []
-    lib = build_library(src, tag, openmp, list(extra_flags) + vm_flags)
+    # libmvec on one try (a compiler that cannot link it, e.g. $CC for another libc,
+    # builds the same source without: its lanes then call the scalar functions)
+    lib = build_library(src, tag, True, list(extra_flags) + vm_flags) \
+        if vm_flags and openmp else None
+    if lib is None:
+        lib = build_library(src, tag, openmp, list(extra_flags))
     if lib is None and openmp:
-        lib = build_library(src, tag, False, list(extra_flags) + vm_flags)
+        lib = build_library(src, tag, False, list(extra_flags))
     if lib is None:
         return None
     has_lanes = {k: v is not None for k, v in lanes.items()}

@@ -452,7 +452,7 @@ class Kinematics:
 
         ``upper`` and ``lower`` are (6,) or (N, 6) poses (m, rad); ``lower`` None
         means the base at rest at the origin.  The values are :meth:`inverse`'s to a few
-        units of the last place (compiled: its sines and arcsines are libmvec's).
+        units of the last place (compiled: its sin, cos and asin are libmvec's).
         """
         single = np.ndim(upper) == 1 and (lower is None or np.ndim(lower) == 1)
         qU = _as_poses(upper, "upper")

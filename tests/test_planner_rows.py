@@ -289,8 +289,8 @@ def test_knot_kernels_in_lanes_give_the_one_knot_bits(monkeypatch, rng):
 
 def test_ik_kernels_in_lanes_give_the_one_pose_bits(rng):
     """The inverse kinematics' compiled kernels (the fast path with its branches on the
-    joint angles, and the full one with rates and Jacobians) run in lanes too, with the
-    one-pose loop's bits."""
+    joint angles, and the full one with rates and Jacobians) run in lanes too, every pose
+    with the bits of its call alone (the full one's: the one-pose loop's)."""
     platform = Platform.paper()
     kin = Kinematics(platform, mode="compiled")
     n = 13
@@ -311,7 +311,8 @@ def test_fast_ik_kernel_in_vector_maths_gives_a_pose_its_bits_wherever_it_stands
     """The fast path's kernel takes its sines, cosines and arcsines from libmvec where the
     host has it, every pose in lanes: a pose gets the same bits in any batch (its place,
     the batch's size, a last partial block's padding), within 1e-15 of the one-pose code
-    (CasADi's own evaluation), whose bits it gives exactly without libmvec."""
+    (CasADi's own evaluation), whose bits it gives exactly without libmvec (also where the
+    compiler cannot link it)."""
     from stewart_plan import cbuild
     platform = Platform.paper()
     n = 23
@@ -336,9 +337,15 @@ def test_fast_ik_kernel_in_vector_maths_gives_a_pose_its_bits_wherever_it_stands
     if cbuild.vector_maths_flags():
         assert not any(same)                # libmvec's own rounding, in every output
     monkeypatch.setattr(cbuild, "VM_FLAGS", [])
-    plain = cbuild.compile_kernels([kin.kernels["sp_legs_fast"].fn], "sp_kin_plain", shared=1,
+    fast = kin.kernels["sp_legs_fast"].fn
+    plain = cbuild.compile_kernels([fast], "sp_kin_plain", shared=1,
                                    vector_maths=("sp_legs_fast",))["sp_legs_fast"]
     assert all(check(plain))
+    # a compiler that cannot link libmvec builds the same kernel without it
+    monkeypatch.setattr(cbuild, "VM_FLAGS", ["-DSP_LIBMVEC", "-lstewart_plan_no_such_lib"])
+    unlinked = cbuild.compile_kernels([fast], "sp_kin_plain", shared=1,
+                                      vector_maths=("sp_legs_fast",))
+    assert unlinked is not None and all(check(unlinked["sp_legs_fast"]))
 
 
 def test_lanes_only_for_the_statements_they_know():
