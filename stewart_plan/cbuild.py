@@ -246,21 +246,11 @@ def _wrapper_source(name: str, n_in: int, n_out: int, sizes_in, sizes_out, sz_w:
 {scatter}
   }}
 """
-    return f"""
-#include <stdint.h>
+    one_by_one = "" if padded else f"""  long long k;
 #ifdef _OPENMP
-#include <omp.h>
-#endif
-int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-
-int {name}_batch(long long n, int threads, {args}) {{
-  long long k;
-  int fail = 0;
-#ifdef _OPENMP
-  if (threads < 1) threads = omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 1024) num_threads(threads) if ({"0" if lanes else "n > 4096"}) reduction(|:fail)
 #endif
-  for (k = {"n" if padded else "n / SP_VW * SP_VW" if lanes else "0"}; k < n; ++k) {{
+  for (k = {"n / SP_VW * SP_VW" if lanes else "0"}; k < n; ++k) {{
     const casadi_real* arg[{max(n_in, 1)}];
     casadi_real* res[{max(n_out, 1)}];
     casadi_real w[{max(sz_w, 1)}];
@@ -269,7 +259,20 @@ int {name}_batch(long long n, int threads, {args}) {{
 {res_set}
     fail |= {name}(arg, res, iw, w, 0);
   }}
-{lane_loop}  return fail;
+"""
+    return f"""
+#include <stdint.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+
+int {name}_batch(long long n, int threads, {args}) {{
+  int fail = 0;
+#ifdef _OPENMP
+  if (threads < 1) threads = omp_get_max_threads();
+#endif
+{one_by_one}{lane_loop}  return fail;
 }}
 """
 
